@@ -1,0 +1,1 @@
+//! REACH: the FEM state of an eel augmented with actuator health, estimated by a sigma-point filter.
