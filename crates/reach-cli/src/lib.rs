@@ -1,1 +1,2 @@
 //! REACH: the FEM state of an eel augmented with actuator health, estimated by a sigma-point filter.
+pub mod output;
