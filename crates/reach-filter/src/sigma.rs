@@ -1,0 +1,196 @@
+//! Sigma-point schemes, their weights and the generation of the symmetric point set.
+//!
+//! All three schemes generate the same symmetric set of `2n + 1` points from a mean `x` and the
+//! lower Cholesky factor `L` of the covariance (`P = L L^T`):
+//!
+//! ```text
+//! X_0 = x,   X_i = x + gamma L[:, i-1],   X_{n+i} = x - gamma L[:, i-1]   (i = 1..n)
+//! ```
+//!
+//! and differ only in `gamma` and in the weights `Wm_0, Wc_0, W_i` (`W_i` is the same for the
+//! mean and the covariance and for every `i >= 1`):
+//!
+//! | scheme | `gamma` | `Wm_0` | `Wc_0` | `W_i` |
+//! |---|---|---|---|---|
+//! | `Paper { n_sigma }` | `n_sigma` | `1 - n / n_sigma^2` | `= Wm_0` | `1 / (2 n_sigma^2)` |
+//! | `Julier { kappa }` | `sqrt(n + kappa)` | `kappa / (n + kappa)` | `= Wm_0` | `1 / (2 (n + kappa))` |
+//! | `Merwe { alpha, beta, kappa }` | `sqrt(n + lambda)` | `lambda / (n + lambda)` | `Wm_0 + 1 - alpha^2 + beta` | `1 / (2 (n + lambda))` |
+//!
+//! with `lambda = alpha^2 (n + kappa) - n`.
+//!
+//! Equivalences: the paper form is Julier's set with `kappa = n_sigma^2 - n` (so `n_sigma =
+//! sqrt(n)` gives `W_0 = 0`), and Merwe with `alpha = 1, beta = 0` is Julier with the same
+//! `kappa`. In every scheme `2 W_i gamma^2 = 1` and `Wm_0 + 2 n W_i = 1`, which is why the
+//! unscented transform reproduces the mean and covariance of a linear map exactly.
+
+use crate::error::FilterError;
+
+/// A sigma-point scheme (see the module documentation for the formulas).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SigmaScheme {
+    /// The paper's form: spread `n_sigma` (> 0), `W_0 = 1 - n / n_sigma^2`.
+    Paper {
+        /// Spread of the points in standard deviations.
+        n_sigma: f64,
+    },
+    /// Julier's original set with parameter `kappa` (`n + kappa > 0`).
+    Julier {
+        /// Julier's kappa.
+        kappa: f64,
+    },
+    /// Van der Merwe's scaled set (`alpha > 0`, `n + lambda > 0`).
+    Merwe {
+        /// Spread, typically 1e-3..1.
+        alpha: f64,
+        /// Prior-knowledge term in `Wc_0` (2 for Gaussian priors).
+        beta: f64,
+        /// Secondary scaling, usually 0 or `3 - n`.
+        kappa: f64,
+    },
+}
+
+/// The weights and spread of a scheme for a given dimension `n`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Weights {
+    /// State dimension the weights were computed for.
+    pub n: usize,
+    /// Spread: `X_{i} = x ± gamma L[:, i-1]`.
+    pub gamma: f64,
+    /// Mean weight of the central point.
+    pub wm0: f64,
+    /// Covariance weight of the central point.
+    pub wc0: f64,
+    /// Weight (mean and covariance) of each of the `2n` outer points.
+    pub wi: f64,
+}
+
+impl Weights {
+    /// Number of sigma points, `2n + 1`.
+    pub fn len(&self) -> usize {
+        2 * self.n + 1
+    }
+    /// Always false (there is at least the central point).
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+    /// Mean weight of point `i`.
+    pub fn mean(&self, i: usize) -> f64 {
+        if i == 0 { self.wm0 } else { self.wi }
+    }
+    /// Covariance weight of point `i`.
+    pub fn cov(&self, i: usize) -> f64 {
+        if i == 0 { self.wc0 } else { self.wi }
+    }
+    /// All mean weights (allocates; for inspection).
+    pub fn mean_weights(&self) -> Vec<f64> {
+        (0..self.len()).map(|i| self.mean(i)).collect()
+    }
+    /// All covariance weights (allocates; for inspection).
+    pub fn cov_weights(&self) -> Vec<f64> {
+        (0..self.len()).map(|i| self.cov(i)).collect()
+    }
+}
+
+fn finite(name: &'static str, v: f64) -> Result<(), FilterError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(FilterError::InvalidParameter {
+            name,
+            value: v,
+            reason: "must be finite",
+        })
+    }
+}
+
+impl SigmaScheme {
+    /// Weights and spread for dimension `n`, validating the parameters.
+    pub fn weights(&self, n: usize) -> Result<Weights, FilterError> {
+        if n == 0 {
+            return Err(FilterError::InvalidParameter {
+                name: "n",
+                value: 0.0,
+                reason: "state dimension must be at least 1",
+            });
+        }
+        let nf = n as f64;
+        // c = n + lambda (the squared spread).
+        let (c, wm0, wc0) = match *self {
+            SigmaScheme::Paper { n_sigma } => {
+                finite("n_sigma", n_sigma)?;
+                if n_sigma <= 0.0 {
+                    return Err(FilterError::InvalidParameter {
+                        name: "n_sigma",
+                        value: n_sigma,
+                        reason: "must be > 0",
+                    });
+                }
+                let c = n_sigma * n_sigma;
+                let w0 = 1.0 - nf / c;
+                (c, w0, w0)
+            }
+            SigmaScheme::Julier { kappa } => {
+                finite("kappa", kappa)?;
+                let c = nf + kappa;
+                if c <= 0.0 {
+                    return Err(FilterError::InvalidParameter {
+                        name: "kappa",
+                        value: kappa,
+                        reason: "n + kappa must be > 0",
+                    });
+                }
+                let w0 = kappa / c;
+                (c, w0, w0)
+            }
+            SigmaScheme::Merwe { alpha, beta, kappa } => {
+                finite("alpha", alpha)?;
+                finite("beta", beta)?;
+                finite("kappa", kappa)?;
+                if alpha <= 0.0 {
+                    return Err(FilterError::InvalidParameter {
+                        name: "alpha",
+                        value: alpha,
+                        reason: "must be > 0",
+                    });
+                }
+                let c = alpha * alpha * (nf + kappa);
+                if c <= 0.0 || !c.is_finite() {
+                    return Err(FilterError::InvalidParameter {
+                        name: "kappa",
+                        value: kappa,
+                        reason: "n + lambda = alpha^2 (n + kappa) must be > 0",
+                    });
+                }
+                let lambda = c - nf;
+                let wm0 = lambda / c;
+                (c, wm0, wm0 + 1.0 - alpha * alpha + beta)
+            }
+        };
+        Ok(Weights {
+            n,
+            gamma: c.sqrt(),
+            wm0,
+            wc0,
+            wi: 0.5 / c,
+        })
+    }
+}
+
+/// Write the `2n + 1` sigma points of `(x, L)` into `out` (column-major `n x (2n + 1)`, point `i`
+/// in `out[i n .. (i + 1) n]`). Only the lower triangle of `l` is read.
+pub fn generate(x: &[f64], l: faer::MatRef<'_, f64>, gamma: f64, out: &mut [f64]) {
+    let n = x.len();
+    out[..n].copy_from_slice(x);
+    for j in 0..n {
+        let (plus, minus) = out[(1 + j) * n..(1 + n + j + 1) * n].split_at_mut(n * n);
+        let minus = &mut minus[..n];
+        let plus = &mut plus[..n];
+        plus[..j].copy_from_slice(&x[..j]);
+        minus[..j].copy_from_slice(&x[..j]);
+        for i in j..n {
+            let d = gamma * l[(i, j)];
+            plus[i] = x[i] + d;
+            minus[i] = x[i] - d;
+        }
+    }
+}

@@ -1,0 +1,1089 @@
+//! The unscented Kalman filter: predict and update with additive noise.
+//!
+//! See the crate documentation for the equations. All buffers are allocated in [`Ukf::new`];
+//! [`Ukf::predict`] and [`Ukf::update`] allocate nothing in serial mode.
+
+use std::time::{Duration, Instant};
+
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt;
+use faer::linalg::matmul::matmul;
+use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
+use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::{Accum, Mat, MatMut, MatRef, Par};
+use rayon::prelude::*;
+
+use crate::error::{FilterError, Stage};
+use crate::model::{MeasurementModel, ProcessModel};
+use crate::sigma::{self, SigmaScheme, Weights};
+use crate::sqrt;
+
+/// A covariance matrix: diagonal (what REACH uses for `Q` and `R`) or dense.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Covariance {
+    /// Diagonal matrix given by its diagonal (variances).
+    Diagonal(Vec<f64>),
+    /// Dense symmetric matrix (only the symmetric part is used).
+    Full(Mat<f64>),
+}
+
+impl Covariance {
+    /// `sigma^2 I` of dimension `n`.
+    pub fn scalar(n: usize, variance: f64) -> Self {
+        Covariance::Diagonal(vec![variance; n])
+    }
+    /// Dimension of the (square) matrix; for `Full`, the number of rows.
+    pub fn dim(&self) -> usize {
+        match self {
+            Covariance::Diagonal(d) => d.len(),
+            Covariance::Full(m) => m.nrows(),
+        }
+    }
+    /// Entry `(i, j)`.
+    pub fn get(&self, i: usize, j: usize) -> f64 {
+        match self {
+            Covariance::Diagonal(d) => {
+                if i == j {
+                    d[i]
+                } else {
+                    0.0
+                }
+            }
+            Covariance::Full(m) => m[(i, j)],
+        }
+    }
+    /// The dense matrix (allocates).
+    pub fn to_mat(&self) -> Mat<f64> {
+        let n = self.dim();
+        Mat::from_fn(n, n, |i, j| self.get(i, j))
+    }
+    /// Check the shape (`n x n`) and that every entry is finite; diagonal variances must be >= 0.
+    pub fn validate(&self, what: &'static str, n: usize) -> Result<(), FilterError> {
+        match self {
+            Covariance::Diagonal(d) => {
+                if d.len() != n {
+                    return Err(FilterError::DimensionMismatch {
+                        what,
+                        expected: n,
+                        got: d.len(),
+                    });
+                }
+                for &v in d {
+                    if !v.is_finite() {
+                        return Err(FilterError::NonFinite {
+                            stage: Stage::Input,
+                        });
+                    }
+                    if v < 0.0 {
+                        return Err(FilterError::InvalidParameter {
+                            name: what,
+                            value: v,
+                            reason: "variances must be >= 0",
+                        });
+                    }
+                }
+            }
+            Covariance::Full(m) => {
+                if m.nrows() != n {
+                    return Err(FilterError::DimensionMismatch {
+                        what,
+                        expected: n,
+                        got: m.nrows(),
+                    });
+                }
+                if m.ncols() != n {
+                    return Err(FilterError::DimensionMismatch {
+                        what,
+                        expected: n,
+                        got: m.ncols(),
+                    });
+                }
+                for j in 0..n {
+                    for i in 0..n {
+                        if !m[(i, j)].is_finite() {
+                            return Err(FilterError::NonFinite {
+                                stage: Stage::Input,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl From<Mat<f64>> for Covariance {
+    fn from(m: Mat<f64>) -> Self {
+        Covariance::Full(m)
+    }
+}
+
+impl From<&Mat<f64>> for Covariance {
+    fn from(m: &Mat<f64>) -> Self {
+        Covariance::Full(m.clone())
+    }
+}
+
+impl From<MatRef<'_, f64>> for Covariance {
+    fn from(m: MatRef<'_, f64>) -> Self {
+        Covariance::Full(m.to_owned())
+    }
+}
+
+impl From<&Covariance> for Covariance {
+    fn from(c: &Covariance) -> Self {
+        c.clone()
+    }
+}
+
+/// Jitter-and-retry policy for failed Cholesky factorisations.
+///
+/// When a factorisation of `A` (`P` before predict, `P^-` before the redraw, or `S`) fails, the
+/// filter adds `eps I` with `eps = absolute + relative * mean(|diag(A)|)` and tries **once**
+/// more. If the retry succeeds the jittered matrix is the one used from then on (it becomes part
+/// of `P^-` or `S`) and [`FilterStats::jitter_retries`] is incremented; if it fails the typed
+/// [`FilterError::NotPositiveDefinite`] is returned and the state is unchanged.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JitterPolicy {
+    /// Jitter relative to the mean absolute diagonal of the failing matrix.
+    pub relative: f64,
+    /// Absolute jitter floor.
+    pub absolute: f64,
+}
+
+impl JitterPolicy {
+    /// Relative jitter only.
+    pub fn relative(eps: f64) -> Self {
+        JitterPolicy {
+            relative: eps,
+            absolute: 0.0,
+        }
+    }
+    fn validate(&self) -> Result<(), FilterError> {
+        for (name, v) in [
+            ("jitter.relative", self.relative),
+            ("jitter.absolute", self.absolute),
+        ] {
+            if !v.is_finite() || v < 0.0 {
+                return Err(FilterError::InvalidParameter {
+                    name,
+                    value: v,
+                    reason: "must be finite and >= 0",
+                });
+            }
+        }
+        if self.relative == 0.0 && self.absolute == 0.0 {
+            return Err(FilterError::InvalidParameter {
+                name: "jitter.relative",
+                value: 0.0,
+                reason: "relative and absolute jitter cannot both be 0",
+            });
+        }
+        Ok(())
+    }
+    fn amount(&self, a: MatRef<'_, f64>) -> f64 {
+        let n = a.nrows();
+        let mut s = 0.0;
+        for i in 0..n {
+            s += a[(i, i)].abs();
+        }
+        let mean = if n > 0 { s / n as f64 } else { 0.0 };
+        let eps = self.absolute + self.relative * mean;
+        if eps > 0.0 { eps } else { self.relative }
+    }
+}
+
+impl Default for JitterPolicy {
+    fn default() -> Self {
+        JitterPolicy::relative(1e-9)
+    }
+}
+
+/// Filter options.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UkfOptions {
+    /// Sigma-point scheme.
+    pub scheme: SigmaScheme,
+    /// Propagate sigma points through `f` and `h` in parallel with rayon (bit-identical to serial).
+    pub parallel: bool,
+    /// Optional jitter-and-retry policy for failed Cholesky factorisations.
+    pub jitter: Option<JitterPolicy>,
+    /// Box constraints `(state index, lo, hi)`: sigma points are clipped after `f`, and the
+    /// predicted and posterior means are clipped.
+    pub bounds: Vec<(usize, f64, f64)>,
+    /// Use the square-root form (propagate the Cholesky factor of `P` with QR and rank-1
+    /// updates instead of `P`).
+    pub square_root: bool,
+}
+
+impl Default for UkfOptions {
+    fn default() -> Self {
+        UkfOptions {
+            scheme: SigmaScheme::Merwe {
+                alpha: 1.0,
+                beta: 2.0,
+                kappa: 0.0,
+            },
+            parallel: false,
+            jitter: None,
+            bounds: Vec::new(),
+            square_root: false,
+        }
+    }
+}
+
+/// Counters and timings, so the real-time budget can be read.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FilterStats {
+    /// Successful predicts.
+    pub predicts: u64,
+    /// Successful updates (including updates with no row present).
+    pub updates: u64,
+    /// Calls that returned an error.
+    pub failures: u64,
+    /// Jitter retries that were attempted (successful or not).
+    pub jitter_retries: u64,
+    /// Total wall time in `predict` (successful or not).
+    pub predict_time: Duration,
+    /// Of which: propagating sigma points through `f`.
+    pub process_time: Duration,
+    /// Total wall time in `update`.
+    pub update_time: Duration,
+    /// Of which: evaluating `h` on the sigma points.
+    pub measurement_time: Duration,
+    /// Wall time of the last predict.
+    pub last_predict: Duration,
+    /// Wall time of the last update.
+    pub last_update: Duration,
+}
+
+/// Result of an update: the normalised innovation squared and its degrees of freedom.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Innovation {
+    /// `v^T S^-1 v` over the present rows.
+    pub nis: f64,
+    /// Number of rows present (degrees of freedom of the NIS).
+    pub dof: usize,
+}
+
+/// Cholesky-factor `a` into `l` (lower, strict upper zeroed), with the optional jitter retry.
+/// On success after jitter, `a` holds the jittered matrix. Returns the number of retries.
+fn factor(
+    mut a: MatMut<'_, f64>,
+    mut l: MatMut<'_, f64>,
+    stack: &mut MemStack,
+    jitter: Option<JitterPolicy>,
+    stage: Stage,
+    retries: &mut u64,
+) -> Result<(), FilterError> {
+    let n = a.nrows();
+    l.copy_from(a.rb());
+    let first = llt::factor::cholesky_in_place(
+        l.rb_mut(),
+        Default::default(),
+        Par::Seq,
+        stack,
+        Default::default(),
+    );
+    let result = match first {
+        Ok(_) => Ok(()),
+        Err(llt::factor::LltError::NonPositivePivot { index }) => match jitter {
+            None => Err(FilterError::NotPositiveDefinite { stage, index }),
+            Some(j) => {
+                *retries += 1;
+                let eps = j.amount(a.rb());
+                l.copy_from(a.rb());
+                for i in 0..n {
+                    l[(i, i)] += eps;
+                }
+                match llt::factor::cholesky_in_place(
+                    l.rb_mut(),
+                    Default::default(),
+                    Par::Seq,
+                    stack,
+                    Default::default(),
+                ) {
+                    Ok(_) => {
+                        for i in 0..n {
+                            a[(i, i)] += eps;
+                        }
+                        Ok(())
+                    }
+                    Err(llt::factor::LltError::NonPositivePivot { index }) => {
+                        Err(FilterError::NotPositiveDefinite { stage, index })
+                    }
+                }
+            }
+        },
+    };
+    result?;
+    for j in 0..n {
+        for i in 0..n {
+            let v = l[(i, j)];
+            if !v.is_finite() {
+                return Err(FilterError::NonFinite { stage });
+            }
+            if i < j {
+                l[(i, j)] = 0.0;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Copy the lower triangle into the upper one (after an update of the lower triangle) or
+/// average both triangles.
+fn symmetrize(mut a: MatMut<'_, f64>) {
+    let n = a.nrows();
+    for j in 0..n {
+        for i in j + 1..n {
+            let v = 0.5 * (a[(i, j)] + a[(j, i)]);
+            a[(i, j)] = v;
+            a[(j, i)] = v;
+        }
+    }
+}
+
+pub(crate) fn all_finite(a: MatRef<'_, f64>) -> bool {
+    for j in 0..a.ncols() {
+        for i in 0..a.nrows() {
+            if !a[(i, j)].is_finite() {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+fn add_cov(mut a: MatMut<'_, f64>, c: &Covariance) {
+    match c {
+        Covariance::Diagonal(d) => {
+            for (i, &v) in d.iter().enumerate() {
+                a[(i, i)] += v;
+            }
+        }
+        Covariance::Full(m) => {
+            let n = a.nrows();
+            for j in 0..n {
+                for i in 0..n {
+                    a[(i, j)] += 0.5 * (m[(i, j)] + m[(j, i)]);
+                }
+            }
+        }
+    }
+}
+
+pub(crate) fn clip_bounds(x: &mut [f64], bounds: &[(usize, f64, f64)]) {
+    for &(i, lo, hi) in bounds {
+        x[i] = x[i].clamp(lo, hi);
+    }
+}
+
+/// Weighted mean of the columns of `pts` (column-major `d x L`), computed as
+/// `X_0 + sum_{i>=1} W_i (X_i - X_0)` in a fixed order (exact when the points coincide, and free
+/// of the cancellation a large negative `W_0` would cause).
+fn weighted_mean(pts: &[f64], d: usize, w: &Weights, out: &mut [f64]) {
+    let l = w.len();
+    out[..d].copy_from_slice(&pts[..d]);
+    for r in 0..d {
+        let x0 = pts[r];
+        let mut s = 0.0;
+        for i in 1..l {
+            s += pts[i * d + r] - x0;
+        }
+        out[r] = x0 + w.wi * s;
+    }
+}
+
+/// A sigma-point (unscented) Kalman filter with additive noise.
+///
+/// `P` and `M` are the process and measurement model types; the filter owns one workspace of
+/// each per sigma point but not the models themselves, which are passed to every call.
+pub struct Ukf<P: ProcessModel, M: MeasurementModel> {
+    pub(crate) n: usize,
+    pub(crate) m_max: usize,
+    pub(crate) w: Weights,
+    pub(crate) opts: UkfOptions,
+    pub(crate) x: Vec<f64>,
+    pub(crate) p: Mat<f64>,
+    /// Lower Cholesky factor of `p` (standard form: scratch; square-root form: the state).
+    pub(crate) l: Mat<f64>,
+    pub(crate) x_new: Vec<f64>,
+    pub(crate) p_new: Mat<f64>,
+    /// Sigma points / propagated points / deviations / weighted deviations, `n x L`.
+    pub(crate) sig: Vec<f64>,
+    pub(crate) prop: Vec<f64>,
+    pub(crate) dev: Vec<f64>,
+    pub(crate) devw: Vec<f64>,
+    /// Measurement buffers: full `h` outputs `m_max x L`, compact present rows, deviations.
+    pub(crate) zfull: Vec<f64>,
+    pub(crate) zc: Vec<f64>,
+    pub(crate) dz: Vec<f64>,
+    pub(crate) dzw: Vec<f64>,
+    pub(crate) zhat: Vec<f64>,
+    pub(crate) v: Vec<f64>,
+    pub(crate) a: Mat<f64>,
+    pub(crate) rows: Vec<usize>,
+    pub(crate) m_last: usize,
+    pub(crate) s: Mat<f64>,
+    pub(crate) ls: Mat<f64>,
+    pub(crate) pxz: Mat<f64>,
+    pub(crate) bt: Mat<f64>,
+    pub(crate) sq: sqrt::SqrtBuffers,
+    pub(crate) mem: MemBuffer,
+    pub(crate) pws: Vec<P::Workspace>,
+    pub(crate) mws: Vec<M::Workspace>,
+    pub(crate) stats: FilterStats,
+}
+
+impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
+    /// Build a filter with initial mean `x0` and covariance `p0`, validating dimensions,
+    /// parameters and that `p0` is positive definite (or becomes so with the jitter policy).
+    /// Allocates every buffer used by later steps.
+    pub fn new(
+        process: &P,
+        measurement: &M,
+        x0: &[f64],
+        p0: impl Into<Covariance>,
+        options: UkfOptions,
+    ) -> Result<Self, FilterError> {
+        let n = process.state_dim();
+        let m_max = measurement.measurement_dim();
+        let w = options.scheme.weights(n)?;
+        if x0.len() != n {
+            return Err(FilterError::DimensionMismatch {
+                what: "x0",
+                expected: n,
+                got: x0.len(),
+            });
+        }
+        if let Some(j) = options.jitter {
+            j.validate()?;
+        }
+        for &(i, lo, hi) in &options.bounds {
+            if i >= n {
+                return Err(FilterError::InvalidParameter {
+                    name: "bounds.index",
+                    value: i as f64,
+                    reason: "state index out of range",
+                });
+            }
+            if lo.is_nan() || hi.is_nan() || lo > hi {
+                return Err(FilterError::InvalidParameter {
+                    name: "bounds.lo",
+                    value: lo,
+                    reason: "need lo <= hi (not NaN)",
+                });
+            }
+        }
+        if options.square_root && !(w.wi > 0.0) {
+            return Err(FilterError::InvalidParameter {
+                name: "square_root",
+                value: w.wi,
+                reason: "the square-root form needs positive outer weights",
+            });
+        }
+        let big = n.max(m_max).max(1);
+        let mm = m_max.max(1);
+        let nl = w.len();
+        let par = Par::Seq;
+        let req = StackReq::any_of(&[
+            llt::factor::cholesky_in_place_scratch::<f64>(big, par, Default::default()),
+            llt::solve::solve_in_place_scratch::<f64>(big, big, par),
+            sqrt::scratch(n, m_max, nl),
+        ]);
+        let mut f = Ukf {
+            n,
+            m_max,
+            w,
+            opts: options,
+            x: vec![0.0; n],
+            p: Mat::zeros(n, n),
+            l: Mat::zeros(n, n),
+            x_new: vec![0.0; n],
+            p_new: Mat::zeros(n, n),
+            sig: vec![0.0; n * nl],
+            prop: vec![0.0; n * nl],
+            dev: vec![0.0; n * nl],
+            devw: vec![0.0; n * nl],
+            zfull: vec![0.0; mm * nl],
+            zc: vec![0.0; mm * nl],
+            dz: vec![0.0; mm * nl],
+            dzw: vec![0.0; mm * nl],
+            zhat: vec![0.0; mm],
+            v: vec![0.0; mm],
+            a: Mat::zeros(mm, 1),
+            rows: vec![0; mm],
+            m_last: 0,
+            s: Mat::zeros(mm, mm),
+            ls: Mat::zeros(mm, mm),
+            pxz: Mat::zeros(n, mm),
+            bt: Mat::zeros(mm, n),
+            sq: sqrt::SqrtBuffers::new(n, m_max, nl),
+            mem: MemBuffer::new(req),
+            pws: (0..nl).map(|_| process.workspace()).collect(),
+            mws: (0..nl).map(|_| measurement.workspace()).collect(),
+            stats: FilterStats::default(),
+        };
+        f.set_state(x0)?;
+        f.set_covariance(p0)?;
+        f.warm_up();
+        Ok(f)
+    }
+
+    /// Run the products once so that lazily allocated thread-local matmul scratch (faer/gemm)
+    /// exists before the first step.
+    fn warm_up(&mut self) {
+        let n = self.n;
+        let nl = self.w.len();
+        let a = MatRef::from_column_major_slice(&self.dev, n, nl);
+        let b = MatRef::from_column_major_slice(&self.devw, n, nl);
+        matmul(
+            self.p_new.as_mut(),
+            Accum::Replace,
+            b,
+            a.transpose(),
+            1.0,
+            Par::Seq,
+        );
+        let mut l = self.l.clone();
+        let _ = llt::factor::cholesky_in_place(
+            l.as_mut(),
+            Default::default(),
+            Par::Seq,
+            MemStack::new(&mut self.mem),
+            Default::default(),
+        );
+        if self.opts.square_root {
+            self.refresh_factor_products();
+        }
+    }
+
+    /// State dimension `n`.
+    pub fn state_dim(&self) -> usize {
+        self.n
+    }
+    /// Full measurement dimension `m`.
+    pub fn measurement_dim(&self) -> usize {
+        self.m_max
+    }
+    /// The weights in use.
+    pub fn weights(&self) -> &Weights {
+        &self.w
+    }
+    /// The options in use.
+    pub fn options(&self) -> &UkfOptions {
+        &self.opts
+    }
+    /// Current mean (posterior after `update`, prior after `predict`).
+    pub fn state(&self) -> &[f64] {
+        &self.x
+    }
+    /// Current covariance `P` (symmetric).
+    pub fn covariance(&self) -> MatRef<'_, f64> {
+        self.p.as_ref()
+    }
+    /// Lower Cholesky factor of `P`: in the square-root form the propagated factor; in the
+    /// standard form the factor computed in the last step (not necessarily of the current `P`).
+    pub fn covariance_factor(&self) -> MatRef<'_, f64> {
+        self.l.as_ref()
+    }
+    /// `P[i, i]`.
+    pub fn variance(&self, i: usize) -> f64 {
+        self.p[(i, i)]
+    }
+    /// Counters and timings.
+    pub fn stats(&self) -> &FilterStats {
+        &self.stats
+    }
+    /// Reset counters and timings.
+    pub fn reset_stats(&mut self) {
+        self.stats = FilterStats::default();
+    }
+    /// Innovation `v = z - z^` of the last update (present rows only, in order).
+    pub fn innovation(&self) -> &[f64] {
+        &self.v[..self.m_last]
+    }
+    /// Innovation covariance `S` of the last update (present rows/cols only).
+    pub fn innovation_covariance(&self) -> MatRef<'_, f64> {
+        self.s.as_ref().submatrix(0, 0, self.m_last, self.m_last)
+    }
+    /// Indices (into the full measurement) of the rows present in the last update.
+    pub fn present_rows(&self) -> &[usize] {
+        &self.rows[..self.m_last]
+    }
+
+    /// Replace the mean (clipped to the bounds). Errors on a wrong length or a non-finite value.
+    pub fn set_state(&mut self, x: &[f64]) -> Result<(), FilterError> {
+        if x.len() != self.n {
+            return Err(FilterError::DimensionMismatch {
+                what: "x",
+                expected: self.n,
+                got: x.len(),
+            });
+        }
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(FilterError::NonFinite {
+                stage: Stage::Input,
+            });
+        }
+        self.x.copy_from_slice(x);
+        clip_bounds(&mut self.x, &self.opts.bounds);
+        Ok(())
+    }
+
+    /// Replace the covariance (symmetrised). It must be positive definite (the jitter policy
+    /// applies); otherwise `NotPositiveDefinite { stage: Init, .. }` and nothing changes.
+    pub fn set_covariance(&mut self, p: impl Into<Covariance>) -> Result<(), FilterError> {
+        let c: Covariance = p.into();
+        c.validate("P", self.n)?;
+        self.p_new.fill(0.0);
+        add_cov(self.p_new.as_mut(), &c);
+        let mut retries = 0;
+        let r = factor(
+            self.p_new.as_mut(),
+            self.l.as_mut(),
+            MemStack::new(&mut self.mem),
+            self.opts.jitter,
+            Stage::Init,
+            &mut retries,
+        );
+        self.stats.jitter_retries += retries;
+        r?;
+        std::mem::swap(&mut self.p, &mut self.p_new);
+        Ok(())
+    }
+
+    /// Propagate `f` over all sigma points in `sig` into `prop`.
+    fn propagate(&mut self, process: &P, t: f64, dt: f64) {
+        let n = self.n;
+        if self.opts.parallel {
+            self.sig
+                .par_chunks(n)
+                .zip(self.prop.par_chunks_mut(n))
+                .zip(self.pws.par_iter_mut())
+                .for_each(|((x, out), ws)| process.f(ws, x, t, dt, out));
+        } else {
+            for ((x, out), ws) in self
+                .sig
+                .chunks(n)
+                .zip(self.prop.chunks_mut(n))
+                .zip(self.pws.iter_mut())
+            {
+                process.f(ws, x, t, dt, out);
+            }
+        }
+    }
+
+    fn measure(&mut self, measurement: &M, t: f64) {
+        let n = self.n;
+        let m = self.m_max;
+        let nl = self.w.len();
+        let zfull = &mut self.zfull[..m * nl];
+        if self.opts.parallel {
+            self.sig
+                .par_chunks(n)
+                .zip(zfull.par_chunks_mut(m))
+                .zip(self.mws.par_iter_mut())
+                .for_each(|((x, out), ws)| measurement.h(ws, x, t, out));
+        } else {
+            for ((x, out), ws) in self
+                .sig
+                .chunks(n)
+                .zip(zfull.chunks_mut(m))
+                .zip(self.mws.iter_mut())
+            {
+                measurement.h(ws, x, t, out);
+            }
+        }
+    }
+
+    /// Time update with additive process noise `q` (`n x n`):
+    ///
+    /// ```text
+    /// L = chol(P),  X_i = sigma points of (x, L),  Y_i = clip_bounds(f(X_i, t, dt))
+    /// x^- = sum_i Wm_i Y_i  (clipped),   P^- = sum_i Wc_i (Y_i - x^-)(Y_i - x^-)^T + Q
+    /// ```
+    ///
+    /// `P^-` is symmetrised. On error the state is unchanged.
+    pub fn predict(
+        &mut self,
+        process: &P,
+        t: f64,
+        dt: f64,
+        q: &Covariance,
+    ) -> Result<(), FilterError> {
+        let start = Instant::now();
+        let r = self.predict_inner(process, t, dt, q);
+        let el = start.elapsed();
+        self.stats.predict_time += el;
+        self.stats.last_predict = el;
+        match r {
+            Ok(()) => self.stats.predicts += 1,
+            Err(_) => self.stats.failures += 1,
+        }
+        r
+    }
+
+    fn predict_inner(
+        &mut self,
+        process: &P,
+        t: f64,
+        dt: f64,
+        q: &Covariance,
+    ) -> Result<(), FilterError> {
+        let n = self.n;
+        let nl = self.w.len();
+        if process.state_dim() != n {
+            return Err(FilterError::DimensionMismatch {
+                what: "process.state_dim",
+                expected: n,
+                got: process.state_dim(),
+            });
+        }
+        if !t.is_finite() || !dt.is_finite() {
+            return Err(FilterError::NonFinite {
+                stage: Stage::Input,
+            });
+        }
+        q.validate("Q", n)?;
+
+        if !self.opts.square_root {
+            let mut retries = 0;
+            // Factor a copy of P (p_new is scratch here) so a jitter does not touch P on failure.
+            self.p_new.copy_from(self.p.as_ref());
+            let r = factor(
+                self.p_new.as_mut(),
+                self.l.as_mut(),
+                MemStack::new(&mut self.mem),
+                self.opts.jitter,
+                Stage::Predict,
+                &mut retries,
+            );
+            self.stats.jitter_retries += retries;
+            r?;
+        }
+        sigma::generate(&self.x, self.l.as_ref(), self.w.gamma, &mut self.sig);
+
+        let tp = Instant::now();
+        self.propagate(process, t, dt);
+        self.stats.process_time += tp.elapsed();
+        if self.prop.iter().any(|v| !v.is_finite()) {
+            return Err(FilterError::NonFinite {
+                stage: Stage::Process,
+            });
+        }
+        if !self.opts.bounds.is_empty() {
+            for y in self.prop.chunks_mut(n) {
+                clip_bounds(y, &self.opts.bounds);
+            }
+        }
+        weighted_mean(&self.prop, n, &self.w, &mut self.x_new);
+        clip_bounds(&mut self.x_new, &self.opts.bounds);
+        for i in 0..nl {
+            let wc = self.w.cov(i);
+            let y = &self.prop[i * n..(i + 1) * n];
+            let d = &mut self.dev[i * n..(i + 1) * n];
+            let dw = &mut self.devw[i * n..(i + 1) * n];
+            for r in 0..n {
+                let v = y[r] - self.x_new[r];
+                d[r] = v;
+                dw[r] = wc * v;
+            }
+        }
+        if self.opts.square_root {
+            sqrt::predict_factor(self, q)?;
+        } else {
+            let dev = MatRef::from_column_major_slice(&self.dev, n, nl);
+            let devw = MatRef::from_column_major_slice(&self.devw, n, nl);
+            matmul(
+                self.p_new.as_mut(),
+                Accum::Replace,
+                devw,
+                dev.transpose(),
+                1.0,
+                Par::Seq,
+            );
+            add_cov(self.p_new.as_mut(), q);
+            symmetrize(self.p_new.as_mut());
+            if !all_finite(self.p_new.as_ref()) {
+                return Err(FilterError::NonFinite {
+                    stage: Stage::PredictCovariance,
+                });
+            }
+            std::mem::swap(&mut self.p, &mut self.p_new);
+        }
+        std::mem::swap(&mut self.x, &mut self.x_new);
+        Ok(())
+    }
+
+    /// Measurement update with the rows of `z` for which `present[j]` is true (`z`, `present` and
+    /// `r` have the full measurement dimension; only the present rows/columns of `r` are used):
+    ///
+    /// ```text
+    /// L = chol(P^-),  X_i = sigma points of (x^-, L)  (redrawn),  Z_i = h(X_i, t)[present]
+    /// z^ = sum_i Wm_i Z_i,   S = sum_i Wc_i (Z_i - z^)(Z_i - z^)^T + R
+    /// P_xz = sum_i Wc_i (X_i - x^-)(Z_i - z^)^T,   S = L_S L_S^T,   v = z - z^
+    /// nis = v^T S^-1 v,   x^+ = clip_bounds(x^- + P_xz S^-1 v),   P^+ = P^- - B^T B,  B = L_S^-1 P_xz^T
+    /// ```
+    ///
+    /// (`B^T B = K S K^T` with `K = P_xz S^-1`; no inverse is formed.) `P^+` is symmetrised. With
+    /// no row present the state is unchanged and `Innovation { nis: 0, dof: 0 }` is returned. On
+    /// error the state is unchanged.
+    pub fn update(
+        &mut self,
+        measurement: &M,
+        t: f64,
+        z: &[f64],
+        present: &[bool],
+        r: &Covariance,
+    ) -> Result<Innovation, FilterError> {
+        let start = Instant::now();
+        let res = self.update_inner(measurement, t, z, present, r);
+        let el = start.elapsed();
+        self.stats.update_time += el;
+        self.stats.last_update = el;
+        match res {
+            Ok(_) => self.stats.updates += 1,
+            Err(_) => self.stats.failures += 1,
+        }
+        res
+    }
+
+    fn update_inner(
+        &mut self,
+        measurement: &M,
+        t: f64,
+        z: &[f64],
+        present: &[bool],
+        r: &Covariance,
+    ) -> Result<Innovation, FilterError> {
+        let n = self.n;
+        let mf = self.m_max;
+        let nl = self.w.len();
+        if measurement.measurement_dim() != mf {
+            return Err(FilterError::DimensionMismatch {
+                what: "measurement.measurement_dim",
+                expected: mf,
+                got: measurement.measurement_dim(),
+            });
+        }
+        for (what, got) in [("z", z.len()), ("present", present.len()), ("R", r.dim())] {
+            if got != mf {
+                return Err(FilterError::DimensionMismatch {
+                    what,
+                    expected: mf,
+                    got,
+                });
+            }
+        }
+        if let Covariance::Full(rm) = r {
+            if rm.ncols() != mf {
+                return Err(FilterError::DimensionMismatch {
+                    what: "R",
+                    expected: mf,
+                    got: rm.ncols(),
+                });
+            }
+        }
+        if !t.is_finite() {
+            return Err(FilterError::NonFinite {
+                stage: Stage::Input,
+            });
+        }
+        let mut m = 0;
+        for (j, &p) in present.iter().enumerate() {
+            if p {
+                if !z[j].is_finite() {
+                    return Err(FilterError::NonFinite {
+                        stage: Stage::Input,
+                    });
+                }
+                self.rows[m] = j;
+                m += 1;
+            }
+        }
+        for a in 0..m {
+            for b in 0..m {
+                let v = r.get(self.rows[a], self.rows[b]);
+                if !v.is_finite() {
+                    return Err(FilterError::NonFinite {
+                        stage: Stage::Input,
+                    });
+                }
+                if a == b && v < 0.0 {
+                    return Err(FilterError::InvalidParameter {
+                        name: "R",
+                        value: v,
+                        reason: "variances must be >= 0",
+                    });
+                }
+            }
+        }
+        if m == 0 {
+            self.m_last = 0;
+            return Ok(Innovation { nis: 0.0, dof: 0 });
+        }
+
+        // Redraw sigma points from (x^-, P^-).
+        if !self.opts.square_root {
+            let mut retries = 0;
+            self.p_new.copy_from(self.p.as_ref());
+            let res = factor(
+                self.p_new.as_mut(),
+                self.l.as_mut(),
+                MemStack::new(&mut self.mem),
+                self.opts.jitter,
+                Stage::Redraw,
+                &mut retries,
+            );
+            self.stats.jitter_retries += retries;
+            res?;
+            // p_new now holds P^- (possibly jittered): it is the prior used below.
+        }
+        sigma::generate(&self.x, self.l.as_ref(), self.w.gamma, &mut self.sig);
+        let tm = Instant::now();
+        self.measure(measurement, t);
+        self.stats.measurement_time += tm.elapsed();
+
+        // Compact present rows.
+        for i in 0..nl {
+            for (a, &row) in self.rows[..m].iter().enumerate() {
+                let v = self.zfull[i * mf + row];
+                if !v.is_finite() {
+                    return Err(FilterError::NonFinite {
+                        stage: Stage::Measurement,
+                    });
+                }
+                self.zc[i * m + a] = v;
+            }
+        }
+        weighted_mean(&self.zc[..m * nl], m, &self.w, &mut self.zhat[..m]);
+        for i in 0..nl {
+            let wc = self.w.cov(i);
+            for a in 0..m {
+                let d = self.zc[i * m + a] - self.zhat[a];
+                self.dz[i * m + a] = d;
+                self.dzw[i * m + a] = wc * d;
+            }
+            for rr in 0..n {
+                self.dev[i * n + rr] = self.sig[i * n + rr] - self.x[rr];
+            }
+        }
+        for a in 0..m {
+            self.v[a] = z[self.rows[a]] - self.zhat[a];
+        }
+        let dx = MatRef::from_column_major_slice(&self.dev, n, nl);
+        let dz = MatRef::from_column_major_slice(&self.dz[..m * nl], m, nl);
+        let dzw = MatRef::from_column_major_slice(&self.dzw[..m * nl], m, nl);
+        // P_xz = Dx diag(Wc) Dz^T
+        matmul(
+            self.pxz.as_mut().submatrix_mut(0, 0, n, m),
+            Accum::Replace,
+            dx,
+            dzw.transpose(),
+            1.0,
+            Par::Seq,
+        );
+        if self.opts.square_root {
+            self.m_last = m;
+            return sqrt::update_factor(self, m, r);
+        }
+        // S = Dz diag(Wc) Dz^T + R
+        {
+            let mut s = self.s.as_mut().submatrix_mut(0, 0, m, m);
+            matmul(
+                s.rb_mut(),
+                Accum::Replace,
+                dzw,
+                dz.transpose(),
+                1.0,
+                Par::Seq,
+            );
+            for a in 0..m {
+                for b in 0..m {
+                    s[(a, b)] += r.get(self.rows[a], self.rows[b]);
+                }
+            }
+            symmetrize(s.rb_mut());
+        }
+        self.m_last = m;
+        {
+            let mut retries = 0;
+            let res = factor(
+                self.s.as_mut().submatrix_mut(0, 0, m, m),
+                self.ls.as_mut().submatrix_mut(0, 0, m, m),
+                MemStack::new(&mut self.mem),
+                self.opts.jitter,
+                Stage::Innovation,
+                &mut retries,
+            );
+            self.stats.jitter_retries += retries;
+            res?;
+        }
+        let ls = self.ls.as_ref().submatrix(0, 0, m, m);
+        // a = S^-1 v (Cholesky solve), nis = v^T a
+        {
+            let mut a = self.a.as_mut().submatrix_mut(0, 0, m, 1);
+            for k in 0..m {
+                a[(k, 0)] = self.v[k];
+            }
+            llt::solve::solve_in_place(ls, a.rb_mut(), Par::Seq, MemStack::new(&mut self.mem));
+        }
+        let mut nis = 0.0;
+        for k in 0..m {
+            nis += self.v[k] * self.a[(k, 0)];
+        }
+        // x^+ = x^- + P_xz a
+        self.x_new.copy_from_slice(&self.x);
+        for k in 0..m {
+            let ak = self.a[(k, 0)];
+            for rr in 0..n {
+                self.x_new[rr] += self.pxz[(rr, k)] * ak;
+            }
+        }
+        clip_bounds(&mut self.x_new, &self.opts.bounds);
+        // B = L_S^-1 P_xz^T ; P^+ = P^- - B^T B   (P^- is in p_new)
+        {
+            let mut bt = self.bt.as_mut().submatrix_mut(0, 0, m, n);
+            bt.copy_from(self.pxz.as_ref().submatrix(0, 0, n, m).transpose());
+            solve_lower_triangular_in_place(ls, bt.rb_mut(), Par::Seq);
+            let bt = self.bt.as_ref().submatrix(0, 0, m, n);
+            matmul(
+                self.p_new.as_mut(),
+                Accum::Add,
+                bt.transpose(),
+                bt,
+                -1.0,
+                Par::Seq,
+            );
+        }
+        symmetrize(self.p_new.as_mut());
+        if !nis.is_finite()
+            || self.x_new.iter().any(|v| !v.is_finite())
+            || !all_finite(self.p_new.as_ref())
+        {
+            return Err(FilterError::NonFinite {
+                stage: Stage::Update,
+            });
+        }
+        std::mem::swap(&mut self.x, &mut self.x_new);
+        std::mem::swap(&mut self.p, &mut self.p_new);
+        Ok(Innovation { nis, dof: m })
+    }
+
+    /// Square-root form: recompute `P = L L^T` from the propagated factor.
+    pub(crate) fn refresh_factor_products(&mut self) {
+        let l = self.l.as_ref();
+        matmul(
+            self.p.as_mut(),
+            Accum::Replace,
+            l,
+            l.transpose(),
+            1.0,
+            Par::Seq,
+        );
+        symmetrize(self.p.as_mut());
+    }
+}
