@@ -1,2 +1,88 @@
 //! assrsim: a planar co-rotational FEM model of a free-floating soft eel with nonlinear
 //! hydrodynamics (see `shared/design/model.md`).
+//!
+//! Layout (rapier style): a [`FishDesign`] (data) builds an immutable [`Model`] (parameters);
+//! a [`State`] holds generalized coordinates and velocities; a [`Stepper`] owns the
+//! preallocated workspace and advances the state with fixed-sub-step velocity Verlet.
+//!
+//! ```
+//! use assrsim::{FishDesign, Gait, Model, Stepper};
+//! let design = FishDesign::preset("paper-sim-5").unwrap();
+//! let model = Model::new(&design).unwrap();
+//! let gait = Gait::paper_default(model.n_actuators());
+//! let health = vec![1.0; model.n_actuators()];
+//! let mut state = model.initial_state();
+//! let mut stepper = Stepper::new(&model, 0.01);
+//! for k in 0..10 {
+//!     stepper.step(&model, &gait, &health, &mut state, k as f64 * 0.01);
+//! }
+//! assert!(model.head_position(&state)[0].is_finite());
+//! ```
+
+pub mod design;
+pub mod element;
+pub mod error;
+pub mod gait;
+pub mod health;
+pub mod model;
+pub mod sensors;
+pub mod stepper;
+
+pub use design::{BendPlane, CrossSection, FishDesign, HydroParams, Segment, SegmentKind};
+pub use error::{DesignError, GaitError, HealthError, SensorError, StepError};
+pub use gait::{Gait, Waveform};
+pub use health::{HealthEvent, HealthSchedule};
+pub use model::{Body, Model, ModelOptions, NodeKinematics, State, wrap_angle};
+pub use sensors::{Sensor, SensorKind, SensorNoise};
+pub use stepper::{StepCounters, Stepper};
+
+/// Diagnostics are methods on [`Model`] taking a [`State`]; this module re-exports them as
+/// free functions for callers that prefer that style.
+pub mod diagnostics {
+    use crate::model::{Model, State};
+
+    /// See [`Model::node_positions`]. Units: m, m, rad.
+    pub fn node_positions(m: &Model, s: &State, out: &mut [f64]) {
+        m.node_positions(s, out)
+    }
+    /// See [`Model::node_velocities`]. Units: m/s, m/s, rad/s.
+    pub fn node_velocities(m: &Model, s: &State, out: &mut [f64]) {
+        m.node_velocities(s, out)
+    }
+    /// See [`Model::head_position`]. Units: m.
+    pub fn head_position(m: &Model, s: &State) -> [f64; 2] {
+        m.head_position(s)
+    }
+    /// See [`Model::heading`]. Units: rad.
+    pub fn heading(m: &Model, s: &State) -> f64 {
+        m.heading(s)
+    }
+    /// See [`Model::center_of_mass`]. Units: m.
+    pub fn center_of_mass(m: &Model, s: &State) -> [f64; 2] {
+        m.center_of_mass(s)
+    }
+    /// See [`Model::com_velocity`]. Units: m/s.
+    pub fn com_velocity(m: &Model, s: &State) -> [f64; 2] {
+        m.com_velocity(s)
+    }
+    /// See [`Model::bends`]. Units: rad.
+    pub fn bends(m: &Model, s: &State, out: &mut [f64]) {
+        m.bends(s, out)
+    }
+    /// See [`Model::kinetic_energy`]. Units: J.
+    pub fn kinetic_energy(m: &Model, s: &State) -> f64 {
+        m.kinetic_energy(s)
+    }
+    /// See [`Model::strain_energy`]. Units: J.
+    pub fn strain_energy(m: &Model, s: &State) -> f64 {
+        m.strain_energy(s)
+    }
+    /// See [`Model::linear_momentum`]. Units: kg*m/s.
+    pub fn linear_momentum(m: &Model, s: &State) -> [f64; 2] {
+        m.linear_momentum(s)
+    }
+    /// See [`Model::angular_momentum`]. Units: kg*m^2/s.
+    pub fn angular_momentum(m: &Model, s: &State) -> f64 {
+        m.angular_momentum(s)
+    }
+}

@@ -1,0 +1,1187 @@
+//! The built model: nodes, elements, lumped masses, rigid groups and the DOF map, plus the
+//! force kernel shared by the [`crate::Stepper`] and the diagnostics.
+//!
+//! Generalized coordinates: the model is a list of *bodies* from head to tail, three DOF each.
+//! A free node is a body with DOF (x, y, theta) (m, m, rad). A rigid group (every node of a
+//! passive segment with E > [`ModelOptions::rigid_ratio`] x the largest actuator E, with
+//! consecutive such segments merged) is one body with DOF (x_c, y_c, phi): its dry centre of
+//! mass and the tangent angle of its (straight) centre line (`model.md` section 4.3 A). Every
+//! node of such a group is a slave: `p_j = c + R(phi) rho_j`, `theta_j = phi`.
+
+use std::f64::consts::PI;
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::design::{FishDesign, SegmentKind};
+use crate::element::{element_forces, element_tangent, local};
+use crate::error::DesignError;
+
+/// Options for building a [`Model`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ModelOptions {
+    /// A passive segment with E > `rigid_ratio` x (largest actuator E) is reduced to a rigid
+    /// body. `f64::INFINITY` disables the reduction. Units: dimensionless. Default 1e3.
+    pub rigid_ratio: f64,
+    /// Safety factor applied to the explicit stability limit 2/omega_max. Default 0.5.
+    pub safety: f64,
+}
+
+impl Default for ModelOptions {
+    fn default() -> Self {
+        ModelOptions {
+            rigid_ratio: 1e3,
+            safety: 0.5,
+        }
+    }
+}
+
+/// One body of the generalized-coordinate layout.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Body {
+    /// A free node (index), DOF (x, y, theta).
+    Free(usize),
+    /// A rigid group (index into the rigid groups), DOF (x_c, y_c, phi).
+    Rigid(usize),
+}
+
+/// A rigid group of slave nodes `first..=last`.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct RigidGroup {
+    pub first: usize,
+    pub last: usize,
+    pub mass: f64,
+    pub inertia: f64,
+}
+
+/// Kinematics of one node.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NodeKinematics {
+    /// Position x. Units: m.
+    pub x: f64,
+    /// Position y. Units: m.
+    pub y: f64,
+    /// Tangent angle (points head -> tail; pi at t = 0). Units: rad.
+    pub theta: f64,
+    /// Velocity x. Units: m/s.
+    pub vx: f64,
+    /// Velocity y. Units: m/s.
+    pub vy: f64,
+    /// Angular velocity. Units: rad/s.
+    pub omega: f64,
+}
+
+/// Generalized state: coordinates `q` and velocities `v` (`n_dof` each). See the module docs for
+/// the layout; units per DOF are (m, m, rad) and (m/s, m/s, rad/s).
+#[derive(Debug, Clone, PartialEq)]
+pub struct State {
+    /// Generalized coordinates. Units: m, m, rad per body.
+    pub q: Vec<f64>,
+    /// Generalized velocities. Units: m/s, m/s, rad/s per body.
+    pub v: Vec<f64>,
+}
+
+impl State {
+    /// Packs `[q; v]` into `out` (length at least `2*n_dof`). No allocation.
+    pub fn write_to(&self, out: &mut [f64]) {
+        let n = self.q.len();
+        out[..n].copy_from_slice(&self.q);
+        out[n..2 * n].copy_from_slice(&self.v);
+    }
+    /// Unpacks `[q; v]` from `x` (length at least `2*n_dof`). No allocation.
+    pub fn read_from(&mut self, x: &[f64]) {
+        let n = self.q.len();
+        self.q.copy_from_slice(&x[..n]);
+        self.v.copy_from_slice(&x[n..2 * n]);
+    }
+}
+
+/// The immutable discretised model.
+#[derive(Debug, Clone)]
+pub struct Model {
+    pub(crate) design: FishDesign,
+    pub(crate) n_nodes: usize,
+    // elements (element e joins nodes e and e+1)
+    pub(crate) el_l0: Vec<f64>,
+    pub(crate) el_ea: Vec<f64>,
+    pub(crate) el_ei: Vec<f64>,
+    pub(crate) el_ea_l0: Vec<f64>,
+    pub(crate) el_k2: Vec<f64>,
+    pub(crate) el_flex: Vec<bool>,
+    pub(crate) el_cd: Vec<f64>,
+    pub(crate) el_cf: Vec<f64>,
+    pub(crate) el_slice: Vec<f64>,
+    pub(crate) el_hydro: bool,
+    // nodes
+    pub(crate) node_s: Vec<f64>,
+    pub(crate) node_m: Vec<f64>,
+    pub(crate) node_j: Vec<f64>,
+    pub(crate) node_ma: Vec<f64>,
+    pub(crate) node_body: Vec<usize>,
+    pub(crate) node_rho: Vec<[f64; 2]>,
+    pub(crate) bodies: Vec<Body>,
+    pub(crate) rigid: Vec<RigidGroup>,
+    pub(crate) all_free: bool,
+    // actuators
+    pub(crate) act_nodes: Vec<(usize, usize)>,
+    pub(crate) act_len: Vec<f64>,
+    pub(crate) tail_ma: f64,
+    pub(crate) total_mass: f64,
+    pub(crate) length: f64,
+    pub(crate) omega_max: f64,
+    pub(crate) safety: f64,
+    pub(crate) q0: Vec<f64>,
+}
+
+pub(crate) const GAUSS: [f64; 2] = [
+    0.5 - 0.288_675_134_594_812_9, // 1/(2 sqrt 3)
+    0.5 + 0.288_675_134_594_812_9,
+];
+
+impl Model {
+    /// Builds the model with default [`ModelOptions`] (validates the design first).
+    pub fn new(design: &FishDesign) -> Result<Model, DesignError> {
+        Model::with_options(design, ModelOptions::default())
+    }
+
+    /// Builds the model with explicit options.
+    pub fn with_options(design: &FishDesign, opts: ModelOptions) -> Result<Model, DesignError> {
+        design.validate()?;
+        if !(opts.safety.is_finite() && opts.safety > 0.0 && opts.safety <= 1.0) {
+            return Err(DesignError::InvalidValue {
+                field: "options.safety".into(),
+                value: format!("{}", opts.safety),
+                reason: "must be in (0, 1]".into(),
+            });
+        }
+        if opts.rigid_ratio.is_nan() || opts.rigid_ratio <= 0.0 {
+            return Err(DesignError::InvalidValue {
+                field: "options.rigid_ratio".into(),
+                value: format!("{}", opts.rigid_ratio),
+                reason: "must be > 0 (infinity disables the rigid reduction)".into(),
+            });
+        }
+        let h = &design.hydro;
+        let rw = h.water_density;
+        let max_act_e = design
+            .segments
+            .iter()
+            .filter(|s| s.kind == SegmentKind::Actuator)
+            .map(|s| s.youngs_modulus)
+            .fold(0.0, f64::max);
+        let n_el: usize = design.segments.iter().map(|s| s.elements).sum();
+        let n_nodes = n_el + 1;
+        let mut m = Model {
+            design: design.clone(),
+            n_nodes,
+            el_l0: Vec::with_capacity(n_el),
+            el_ea: Vec::with_capacity(n_el),
+            el_ei: Vec::with_capacity(n_el),
+            el_ea_l0: Vec::with_capacity(n_el),
+            el_k2: Vec::with_capacity(n_el),
+            el_flex: Vec::with_capacity(n_el),
+            el_cd: Vec::with_capacity(n_el),
+            el_cf: Vec::with_capacity(n_el),
+            el_slice: Vec::with_capacity(n_el),
+            el_hydro: h.drag_normal || h.drag_tangential || h.lighthill_slice,
+            node_s: vec![0.0; n_nodes],
+            node_m: vec![0.0; n_nodes],
+            node_j: vec![0.0; n_nodes],
+            node_ma: vec![0.0; n_nodes],
+            node_body: vec![0; n_nodes],
+            node_rho: vec![[0.0; 2]; n_nodes],
+            bodies: Vec::new(),
+            rigid: Vec::new(),
+            all_free: true,
+            act_nodes: Vec::new(),
+            act_len: Vec::new(),
+            tail_ma: 0.0,
+            total_mass: 0.0,
+            length: design.length(),
+            omega_max: 0.0,
+            safety: opts.safety,
+            q0: Vec::new(),
+        };
+        // rigid flags per node
+        let mut node_rigid_seg: Vec<Option<usize>> = vec![None; n_nodes];
+        let mut e0 = 0usize;
+        let mut s0 = 0.0;
+        let mut last_ma = 0.0;
+        for (si, seg) in design.segments.iter().enumerate() {
+            let ne = seg.elements;
+            let l0 = seg.length / ne as f64;
+            let rigid = seg.kind != SegmentKind::Actuator
+                && seg.youngs_modulus > opts.rigid_ratio * max_act_e;
+            for k in 0..ne {
+                let xi = (k as f64 + 0.5) / ne as f64;
+                let p = seg.section.props(design.bend_plane, seg.scale_at(xi));
+                let ea = seg.youngs_modulus * p.area;
+                let ei = seg.youngs_modulus * p.second_moment;
+                let rho_a = seg.density * p.area;
+                let ma = h.c_a * rw * PI * 0.25 * p.height * p.height;
+                let w = 0.5 * l0;
+                m.el_l0.push(l0);
+                m.el_ea.push(ea);
+                m.el_ei.push(ei);
+                m.el_ea_l0.push(ea / l0);
+                m.el_k2.push(2.0 * ei / l0);
+                m.el_flex.push(!rigid);
+                m.el_cd.push(if h.drag_normal {
+                    w * 0.5 * rw * h.c_d * p.height
+                } else {
+                    0.0
+                });
+                m.el_cf.push(if h.drag_tangential {
+                    w * 0.5 * rw * h.c_f * p.perimeter
+                } else {
+                    0.0
+                });
+                m.el_slice
+                    .push(if h.lighthill_slice { w * ma } else { 0.0 });
+                let e = e0 + k;
+                for node in [e, e + 1] {
+                    m.node_m[node] += rho_a * w;
+                    m.node_j[node] += seg.density * p.second_moment * w;
+                    if h.added_mass {
+                        m.node_ma[node] += ma * w;
+                    }
+                }
+                m.node_s[e + 1] = s0 + (k + 1) as f64 * l0;
+                if rigid {
+                    for node in [e, e + 1] {
+                        // consecutive rigid segments share a node: keep the first group id
+                        if node_rigid_seg[node].is_none() {
+                            node_rigid_seg[node] = Some(si);
+                        }
+                    }
+                }
+            }
+            // tip added mass (for the Lighthill tail term): section at the tail-side end
+            let p_end = seg.section.props(design.bend_plane, seg.scale_at(1.0));
+            last_ma = h.c_a * rw * PI * 0.25 * p_end.height * p_end.height;
+            if seg.kind == SegmentKind::Actuator {
+                m.act_nodes.push((e0, e0 + ne));
+                m.act_len.push(seg.length);
+            }
+            e0 += ne;
+            s0 += seg.length;
+        }
+        m.node_s[n_nodes - 1] = s0;
+        m.tail_ma = if h.lighthill_tail { last_ma } else { 0.0 };
+        m.total_mass = m.node_m.iter().sum();
+        // merge consecutive rigid segments: a node flagged rigid whose predecessor is rigid and
+        // joined by a rigid element belongs to the same group.
+        let mut node = 0;
+        while node < n_nodes {
+            let is_rigid = node_rigid_seg[node].is_some();
+            if !is_rigid {
+                m.node_body[node] = m.bodies.len();
+                m.bodies.push(Body::Free(node));
+                node += 1;
+                continue;
+            }
+            let first = node;
+            let mut last = node;
+            while last < n_el && !m.el_flex[last] {
+                last += 1;
+            }
+            // `last` is now the last node reached through rigid elements
+            let gi = m.rigid.len();
+            let b = m.bodies.len();
+            m.bodies.push(Body::Rigid(gi));
+            let mut mass = 0.0;
+            let mut cx = 0.0;
+            for j in first..=last {
+                mass += m.node_m[j];
+                cx += m.node_m[j] * (-m.node_s[j]);
+                m.node_body[j] = b;
+            }
+            cx /= mass;
+            let mut inertia = 0.0;
+            for j in first..=last {
+                let dx = -m.node_s[j] - cx;
+                inertia += m.node_m[j] * dx * dx + m.node_j[j];
+                // body frame: world offset = R(phi) rho with phi = pi at rest, so rho = -offset
+                m.node_rho[j] = [-dx, 0.0];
+            }
+            m.rigid.push(RigidGroup {
+                first,
+                last,
+                mass,
+                inertia,
+            });
+            m.all_free = false;
+            node = last + 1;
+        }
+        // initial generalized coordinates
+        let mut q0 = vec![0.0; 3 * m.bodies.len()];
+        for (b, body) in m.bodies.iter().enumerate() {
+            match *body {
+                Body::Free(i) => {
+                    q0[3 * b] = -m.node_s[i];
+                    q0[3 * b + 2] = PI;
+                }
+                Body::Rigid(g) => {
+                    let rg = &m.rigid[g];
+                    let mut cx = 0.0;
+                    for j in rg.first..=rg.last {
+                        cx += m.node_m[j] * (-m.node_s[j]);
+                    }
+                    q0[3 * b] = cx / rg.mass;
+                    q0[3 * b + 2] = PI;
+                }
+            }
+        }
+        m.q0 = q0;
+        m.omega_max = m.compute_omega_max();
+        if !(m.omega_max.is_finite() && m.omega_max > 0.0) {
+            return Err(DesignError::InvalidValue {
+                field: "segments".into(),
+                value: format!("omega_max = {}", m.omega_max),
+                reason: "the stability analysis failed (no flexible element?)".into(),
+            });
+        }
+        Ok(m)
+    }
+
+    /// The design this model was built from.
+    pub fn design(&self) -> &FishDesign {
+        &self.design
+    }
+    /// Number of actuators.
+    pub fn n_actuators(&self) -> usize {
+        self.act_nodes.len()
+    }
+    /// Number of nodes (elements + 1).
+    pub fn n_nodes(&self) -> usize {
+        self.n_nodes
+    }
+    /// Number of elements.
+    pub fn n_elements(&self) -> usize {
+        self.el_l0.len()
+    }
+    /// Number of generalized coordinates (3 per body, after rigid reduction).
+    pub fn n_dof(&self) -> usize {
+        3 * self.bodies.len()
+    }
+    /// Length of the packed state `[q; v]` = 2 * n_dof.
+    pub fn state_len(&self) -> usize {
+        2 * self.n_dof()
+    }
+    /// The bodies (free nodes and rigid groups), head to tail; body b owns DOF 3b..3b+3.
+    pub fn bodies(&self) -> &[Body] {
+        &self.bodies
+    }
+    /// Number of rigid groups.
+    pub fn n_rigid_groups(&self) -> usize {
+        self.rigid.len()
+    }
+    /// Body owning node `i`.
+    pub fn node_body(&self, i: usize) -> usize {
+        self.node_body[i]
+    }
+    /// Arc length of node `i` from the head. Units: m.
+    pub fn node_arc_length(&self, i: usize) -> f64 {
+        self.node_s[i]
+    }
+    /// Lumped (dry) mass of node `i`. Units: kg.
+    pub fn node_mass(&self, i: usize) -> f64 {
+        self.node_m[i]
+    }
+    /// Lumped rotary inertia of node `i`. Units: kg*m^2.
+    pub fn node_rotary_inertia(&self, i: usize) -> f64 {
+        self.node_j[i]
+    }
+    /// Lumped lateral added mass of node `i` (0 when added mass is off). Units: kg.
+    pub fn node_added_mass(&self, i: usize) -> f64 {
+        self.node_ma[i]
+    }
+    /// Total dry mass. Units: kg.
+    pub fn total_mass(&self) -> f64 {
+        self.total_mass
+    }
+    /// Body length. Units: m.
+    pub fn length(&self) -> f64 {
+        self.length
+    }
+    /// Head-side and tail-side node of actuator `k` (0-based).
+    pub fn actuator_nodes(&self, k: usize) -> (usize, usize) {
+        self.act_nodes[k]
+    }
+    /// Length of actuator `k` (0-based). Units: m.
+    pub fn actuator_length(&self, k: usize) -> f64 {
+        self.act_len[k]
+    }
+    /// Highest undamped angular frequency of the dry linearised model at rest (computed at
+    /// build time, see [`Model::stable_substep`]). Units: rad/s.
+    pub fn omega_max(&self) -> f64 {
+        self.omega_max
+    }
+    /// Explicit stability limit of velocity Verlet, `2/omega_max`. Units: s.
+    pub fn critical_substep(&self) -> f64 {
+        2.0 / self.omega_max
+    }
+    /// Stable sub-step: `safety * 2/omega_max` (safety 0.5 by default). omega_max is the largest
+    /// eigenvalue of the dry lumped M^-1 K at rest (dense symmetric eigen-solve for up to 600
+    /// DOF, power iteration above; K by central differences of the exact internal forces). Added
+    /// mass does not relax the limit (the limiting mode is a nodal rotation). Units: s.
+    pub fn stable_substep(&self) -> f64 {
+        self.safety * 2.0 / self.omega_max
+    }
+
+    /// Straight, at rest, head at the origin, tail at (-L, 0), facing +x.
+    pub fn initial_state(&self) -> State {
+        State {
+            q: self.q0.clone(),
+            v: vec![0.0; self.n_dof()],
+        }
+    }
+
+    /// A state with the centre line on a circular arc of curvature `kappa` (1/m) through the
+    /// head at the origin with the head tangent pointing along -x (at rest). Used for energy
+    /// tests; kappa = 0 gives [`Model::initial_state`]. Rigid groups take the arc's chord
+    /// positions of their nodes in a least-squares sense (exact only for kappa = 0).
+    pub fn arc_state(&self, kappa: f64) -> State {
+        let mut st = self.initial_state();
+        let pos = |s: f64| -> (f64, f64, f64) {
+            if kappa.abs() < 1e-14 {
+                (-s, 0.0, PI)
+            } else {
+                (
+                    -(kappa * s).sin() / kappa,
+                    ((kappa * s).cos() - 1.0) / kappa,
+                    PI + kappa * s,
+                )
+            }
+        };
+        for (b, body) in self.bodies.iter().enumerate() {
+            match *body {
+                Body::Free(i) => {
+                    let (x, y, t) = pos(self.node_s[i]);
+                    st.q[3 * b] = x;
+                    st.q[3 * b + 1] = y;
+                    st.q[3 * b + 2] = t;
+                }
+                Body::Rigid(g) => {
+                    let rg = &self.rigid[g];
+                    let (mut cx, mut cy) = (0.0, 0.0);
+                    for j in rg.first..=rg.last {
+                        let (x, y, _) = pos(self.node_s[j]);
+                        cx += self.node_m[j] * x;
+                        cy += self.node_m[j] * y;
+                    }
+                    let s_mid = 0.5 * (self.node_s[rg.first] + self.node_s[rg.last]);
+                    st.q[3 * b] = cx / rg.mass;
+                    st.q[3 * b + 1] = cy / rg.mass;
+                    st.q[3 * b + 2] = pos(s_mid).2;
+                }
+            }
+        }
+        st
+    }
+
+    /// Kinematics of node `i` from a state (no allocation).
+    #[inline]
+    pub fn node_kinematics(&self, state: &State, i: usize) -> NodeKinematics {
+        let b = self.node_body[i];
+        let d = 3 * b;
+        let (q, v) = (&state.q, &state.v);
+        match self.bodies[b] {
+            Body::Free(_) => NodeKinematics {
+                x: q[d],
+                y: q[d + 1],
+                theta: q[d + 2],
+                vx: v[d],
+                vy: v[d + 1],
+                omega: v[d + 2],
+            },
+            Body::Rigid(_) => {
+                let (s, c) = q[d + 2].sin_cos();
+                let [ox, oy] = self.node_rho[i];
+                let wx = c * ox - s * oy;
+                let wy = s * ox + c * oy;
+                NodeKinematics {
+                    x: q[d] + wx,
+                    y: q[d + 1] + wy,
+                    theta: q[d + 2],
+                    vx: v[d] - v[d + 2] * wy,
+                    vy: v[d + 1] + v[d + 2] * wx,
+                    omega: v[d + 2],
+                }
+            }
+        }
+    }
+
+    /// Acceleration (ax, ay, alpha) of node `i` given generalized accelerations `acc`
+    /// (from [`crate::Stepper::accelerations`]). Units: m/s^2, m/s^2, rad/s^2.
+    #[inline]
+    pub fn node_acceleration(&self, state: &State, acc: &[f64], i: usize) -> [f64; 3] {
+        let b = self.node_body[i];
+        let d = 3 * b;
+        match self.bodies[b] {
+            Body::Free(_) => [acc[d], acc[d + 1], acc[d + 2]],
+            Body::Rigid(_) => {
+                let (s, c) = state.q[d + 2].sin_cos();
+                let [ox, oy] = self.node_rho[i];
+                let wx = c * ox - s * oy;
+                let wy = s * ox + c * oy;
+                let w = state.v[d + 2];
+                let al = acc[d + 2];
+                [
+                    acc[d] - al * wy - w * w * wx,
+                    acc[d + 1] + al * wx - w * w * wy,
+                    al,
+                ]
+            }
+        }
+    }
+
+    // ------------------------------------------------------------------ diagnostics
+
+    /// Node positions `(x, y, theta)` per node, interleaved, into `out` (length >= 3*n_nodes).
+    /// Units: m, m, rad.
+    pub fn node_positions(&self, state: &State, out: &mut [f64]) {
+        for i in 0..self.n_nodes {
+            let k = self.node_kinematics(state, i);
+            out[3 * i] = k.x;
+            out[3 * i + 1] = k.y;
+            out[3 * i + 2] = k.theta;
+        }
+    }
+    /// Node velocities `(vx, vy, omega)` per node, interleaved, into `out` (length >= 3*n_nodes).
+    /// Units: m/s, m/s, rad/s.
+    pub fn node_velocities(&self, state: &State, out: &mut [f64]) {
+        for i in 0..self.n_nodes {
+            let k = self.node_kinematics(state, i);
+            out[3 * i] = k.vx;
+            out[3 * i + 1] = k.vy;
+            out[3 * i + 2] = k.omega;
+        }
+    }
+    /// Head (node 0) position. Units: m.
+    pub fn head_position(&self, state: &State) -> [f64; 2] {
+        let k = self.node_kinematics(state, 0);
+        [k.x, k.y]
+    }
+    /// Tail tip (last node) position. Units: m.
+    pub fn tail_position(&self, state: &State) -> [f64; 2] {
+        let k = self.node_kinematics(state, self.n_nodes - 1);
+        [k.x, k.y]
+    }
+    /// Heading: direction of the forward tangent (-tangent) at the head, wrapped to (-pi, pi];
+    /// 0 at t = 0 (facing +x), positive counter-clockwise. Units: rad.
+    pub fn heading(&self, state: &State) -> f64 {
+        wrap_angle(self.node_kinematics(state, 0).theta - PI)
+    }
+    /// Centre of mass (dry lumped masses). Units: m.
+    pub fn center_of_mass(&self, state: &State) -> [f64; 2] {
+        let (mut x, mut y) = (0.0, 0.0);
+        for i in 0..self.n_nodes {
+            let k = self.node_kinematics(state, i);
+            x += self.node_m[i] * k.x;
+            y += self.node_m[i] * k.y;
+        }
+        [x / self.total_mass, y / self.total_mass]
+    }
+    /// Centre-of-mass velocity. Units: m/s.
+    pub fn com_velocity(&self, state: &State) -> [f64; 2] {
+        let p = self.linear_momentum(state);
+        [p[0] / self.total_mass, p[1] / self.total_mass]
+    }
+    /// Bend of every actuator, `beta_k = wrap(theta_b - theta_a)`, into `out` (n_actuators).
+    /// Units: rad.
+    pub fn bends(&self, state: &State, out: &mut [f64]) {
+        for (k, o) in out.iter_mut().enumerate().take(self.act_nodes.len()) {
+            *o = self.bend(state, k);
+        }
+    }
+    /// Bend of actuator `k` (0-based). Units: rad.
+    pub fn bend(&self, state: &State, k: usize) -> f64 {
+        let (a, b) = self.act_nodes[k];
+        wrap_angle(self.node_kinematics(state, b).theta - self.node_kinematics(state, a).theta)
+    }
+    /// Kinetic energy including the lateral added mass:
+    /// `T = 1/2 sum(m_i|v_i|^2 + m_a,i (v_i.n_i)^2 + J_i omega_i^2)`. Units: J.
+    pub fn kinetic_energy(&self, state: &State) -> f64 {
+        let mut t = 0.0;
+        for i in 0..self.n_nodes {
+            let k = self.node_kinematics(state, i);
+            let (s, c) = k.theta.sin_cos();
+            let vn = -s * k.vx + c * k.vy;
+            t += self.node_m[i] * (k.vx * k.vx + k.vy * k.vy)
+                + self.node_ma[i] * vn * vn
+                + self.node_j[i] * k.omega * k.omega;
+        }
+        0.5 * t
+    }
+    /// Strain energy of the flexible elements. Units: J.
+    pub fn strain_energy(&self, state: &State) -> f64 {
+        let mut u = 0.0;
+        for e in 0..self.el_l0.len() {
+            if !self.el_flex[e] {
+                continue;
+            }
+            let a = self.node_kinematics(state, e);
+            let b = self.node_kinematics(state, e + 1);
+            let p = [a.x, a.y, a.theta, b.x, b.y, b.theta];
+            u += element_forces(&p, self.el_l0[e], self.el_ea[e], self.el_ei[e]).energy;
+        }
+        u
+    }
+    /// Linear momentum of the dry body `sum m_i v_i`. Units: kg*m/s.
+    pub fn linear_momentum(&self, state: &State) -> [f64; 2] {
+        let (mut px, mut py) = (0.0, 0.0);
+        for i in 0..self.n_nodes {
+            let k = self.node_kinematics(state, i);
+            px += self.node_m[i] * k.vx;
+            py += self.node_m[i] * k.vy;
+        }
+        [px, py]
+    }
+    /// Angular momentum of the dry body about the origin,
+    /// `sum m_i (r_i x v_i) + J_i omega_i`. Units: kg*m^2/s.
+    pub fn angular_momentum(&self, state: &State) -> f64 {
+        let mut l = 0.0;
+        for i in 0..self.n_nodes {
+            let k = self.node_kinematics(state, i);
+            l += self.node_m[i] * (k.x * k.vy - k.y * k.vx) + self.node_j[i] * k.omega;
+        }
+        l
+    }
+
+    // ------------------------------------------------------------------ statics / linear
+
+    /// Static generalized force (elastic restoring force plus actuator torques `torques`,
+    /// N*m per actuator; no hydrodynamics, velocities ignored) into `out` (n_dof).
+    /// Units: N, N, N*m per body.
+    pub fn static_force(&self, state: &State, torques: &[f64], out: &mut [f64]) {
+        let mut ws = Workspace::new(self);
+        for (k, u) in ws.u.iter_mut().enumerate() {
+            *u = torques.get(k).copied().unwrap_or(0.0);
+        }
+        let zero = vec![0.0; self.n_dof()];
+        ws.expand(self, &state.q, &zero);
+        ws.loads(self, false);
+        ws.reduce(self, false);
+        out[..self.n_dof()].copy_from_slice(&ws.gf);
+    }
+
+    /// Tangent stiffness `K = -d(static force)/dq` at `state` (n_dof x n_dof). Exact assembly of
+    /// the element tangents when every node is free; central differences otherwise.
+    /// Units: N/m, N, N*m/rad ... per DOF pair.
+    pub fn stiffness_matrix(&self, state: &State) -> DMatrix<f64> {
+        let n = self.n_dof();
+        let mut k = DMatrix::<f64>::zeros(n, n);
+        if self.all_free {
+            for e in 0..self.el_l0.len() {
+                let a = self.node_kinematics(state, e);
+                let b = self.node_kinematics(state, e + 1);
+                let p = [a.x, a.y, a.theta, b.x, b.y, b.theta];
+                let ke = element_tangent(&p, self.el_l0[e], self.el_ea[e], self.el_ei[e]);
+                let base = 3 * e;
+                for i in 0..6 {
+                    for j in 0..6 {
+                        k[(base + i, base + j)] += ke[i][j];
+                    }
+                }
+            }
+            return k;
+        }
+        let mut ws = Workspace::new(self);
+        let zero = vec![0.0; n];
+        let mut q = state.q.clone();
+        let mut fp = vec![0.0; n];
+        let mut fm = vec![0.0; n];
+        for j in 0..n {
+            let eps = 1e-7 * (1.0 + q[j].abs().min(1.0));
+            let q0 = q[j];
+            q[j] = q0 + eps;
+            ws.static_gf(self, &q, &zero, &mut fp);
+            q[j] = q0 - eps;
+            ws.static_gf(self, &q, &zero, &mut fm);
+            q[j] = q0;
+            for i in 0..n {
+                k[(i, j)] = -(fp[i] - fm[i]) / (2.0 * eps);
+            }
+        }
+        let kt = k.transpose();
+        (k + kt) * 0.5
+    }
+
+    /// Generalized mass matrix at `state` (dry, plus the lateral added mass if `added`).
+    /// Units: kg and kg*m^2 per DOF pair.
+    pub fn mass_matrix(&self, state: &State, added: bool) -> DMatrix<f64> {
+        let n = self.n_dof();
+        let mut m = DMatrix::<f64>::zeros(n, n);
+        for (b, body) in self.bodies.iter().enumerate() {
+            let d = 3 * b;
+            match *body {
+                Body::Free(i) => {
+                    m[(d, d)] = self.node_m[i];
+                    m[(d + 1, d + 1)] = self.node_m[i];
+                    m[(d + 2, d + 2)] = self.node_j[i];
+                    if added {
+                        let (s, c) = state.q[d + 2].sin_cos();
+                        let (nx, ny) = (-s, c);
+                        let ma = self.node_ma[i];
+                        m[(d, d)] += ma * nx * nx;
+                        m[(d, d + 1)] += ma * nx * ny;
+                        m[(d + 1, d)] += ma * nx * ny;
+                        m[(d + 1, d + 1)] += ma * ny * ny;
+                    }
+                }
+                Body::Rigid(g) => {
+                    let rg = &self.rigid[g];
+                    m[(d, d)] = rg.mass;
+                    m[(d + 1, d + 1)] = rg.mass;
+                    m[(d + 2, d + 2)] = rg.inertia;
+                    if added {
+                        let (s, c) = state.q[d + 2].sin_cos();
+                        for j in rg.first..=rg.last {
+                            let [ox, oy] = self.node_rho[j];
+                            let wx = c * ox - s * oy;
+                            let wy = s * ox + c * oy;
+                            let g3 = [-s, c, wx * c - wy * (-s)];
+                            for r in 0..3 {
+                                for cc in 0..3 {
+                                    m[(d + r, d + cc)] += self.node_ma[j] * g3[r] * g3[cc];
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        m
+    }
+
+    /// Undamped natural frequencies of the model linearised about the straight rest state,
+    /// sorted ascending (rigid-body modes give ~0). `added` includes the lateral added mass
+    /// (the "wet" frequencies). Units: Hz.
+    pub fn natural_frequencies(&self, added: bool) -> Vec<f64> {
+        let st = self.initial_state();
+        let k = self.stiffness_matrix(&st);
+        let m = self.mass_matrix(&st, added);
+        generalized_eigen(&k, &m)
+            .into_iter()
+            .map(|l| l.max(0.0).sqrt() / (2.0 * PI))
+            .collect()
+    }
+
+    fn compute_omega_max(&self) -> f64 {
+        let n = self.n_dof();
+        let st = self.initial_state();
+        if n <= 600 {
+            let k = self.stiffness_matrix(&st);
+            let m = self.mass_matrix(&st, false);
+            let ev = generalized_eigen(&k, &m);
+            return ev.last().copied().unwrap_or(0.0).max(0.0).sqrt();
+        }
+        // power iteration on M^-1 K with the dry diagonal mass
+        let mut ws = Workspace::new(self);
+        let zero = vec![0.0; n];
+        let mdiag = self.mass_matrix(&st, false).diagonal();
+        let mut x: Vec<f64> = (0..n)
+            .map(|i| {
+                let h = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 11;
+                (h as f64 / (1u64 << 53) as f64) - 0.5 + if i % 2 == 0 { 0.3 } else { -0.3 }
+            })
+            .collect();
+        let mut lambda = 0.0;
+        let mut qp = vec![0.0; n];
+        let mut fp = vec![0.0; n];
+        let mut fm = vec![0.0; n];
+        for it in 0..3000 {
+            let norm = x
+                .iter()
+                .zip(mdiag.iter())
+                .map(|(a, m)| a * a * m)
+                .sum::<f64>()
+                .sqrt();
+            x.iter_mut().for_each(|a| *a /= norm);
+            let xmax = x.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+            let eps = 1e-6 / xmax;
+            for i in 0..n {
+                qp[i] = st.q[i] + eps * x[i];
+            }
+            ws.static_gf(self, &qp, &zero, &mut fp);
+            for i in 0..n {
+                qp[i] = st.q[i] - eps * x[i];
+            }
+            ws.static_gf(self, &qp, &zero, &mut fm);
+            let mut l = 0.0;
+            for i in 0..n {
+                let kx = -(fp[i] - fm[i]) / (2.0 * eps);
+                l += x[i] * kx;
+                x[i] = kx / mdiag[i];
+            }
+            if it > 50 && (l - lambda).abs() < 1e-9 * l.abs() {
+                lambda = l;
+                break;
+            }
+            lambda = l;
+        }
+        lambda.max(0.0).sqrt()
+    }
+}
+
+/// Eigenvalues of K x = lambda M x (M symmetric positive definite), ascending.
+fn generalized_eigen(k: &DMatrix<f64>, m: &DMatrix<f64>) -> Vec<f64> {
+    let n = k.nrows();
+    let Some(ch) = m.clone().cholesky() else {
+        return vec![f64::NAN; n];
+    };
+    let l = ch.l();
+    // A = L^-1 K L^-T
+    let linv = l
+        .clone()
+        .try_inverse()
+        .unwrap_or_else(|| DMatrix::from_element(n, n, f64::NAN));
+    let a = &linv * k * linv.transpose();
+    let a = (&a + a.transpose()) * 0.5;
+    let eig = nalgebra::SymmetricEigen::new(a);
+    let mut v: Vec<f64> = DVector::from(eig.eigenvalues).iter().copied().collect();
+    v.sort_by(|a, b| a.total_cmp(b));
+    v
+}
+
+/// Wraps an angle to (-pi, pi]. Units: rad.
+#[inline]
+pub fn wrap_angle(a: f64) -> f64 {
+    let mut x = a.rem_euclid(2.0 * PI);
+    if x > PI {
+        x -= 2.0 * PI;
+    }
+    x
+}
+
+// ---------------------------------------------------------------------------- workspace
+
+/// Preallocated buffers of the force kernel.
+#[derive(Debug, Clone)]
+pub(crate) struct Workspace {
+    pub px: Vec<f64>,
+    pub py: Vec<f64>,
+    pub th: Vec<f64>,
+    pub vx: Vec<f64>,
+    pub vy: Vec<f64>,
+    pub om: Vec<f64>,
+    pub sn: Vec<f64>,
+    pub cs: Vec<f64>,
+    pub rx: Vec<f64>,
+    pub ry: Vec<f64>,
+    pub fx: Vec<f64>,
+    pub fy: Vec<f64>,
+    pub fm: Vec<f64>,
+    pub gf: Vec<f64>,
+    pub u: Vec<f64>,
+}
+
+impl Workspace {
+    pub fn new(m: &Model) -> Workspace {
+        let nn = m.n_nodes;
+        let z = vec![0.0; nn];
+        Workspace {
+            px: z.clone(),
+            py: z.clone(),
+            th: z.clone(),
+            vx: z.clone(),
+            vy: z.clone(),
+            om: z.clone(),
+            sn: z.clone(),
+            cs: z.clone(),
+            rx: z.clone(),
+            ry: z.clone(),
+            fx: z.clone(),
+            fy: z.clone(),
+            fm: z,
+            gf: vec![0.0; m.n_dof()],
+            u: vec![0.0; m.n_actuators()],
+        }
+    }
+
+    /// Generalized coordinates/velocities -> node kinematics (and sin/cos of node angles).
+    #[inline]
+    pub fn expand(&mut self, m: &Model, q: &[f64], v: &[f64]) {
+        if m.all_free {
+            for i in 0..m.n_nodes {
+                let d = 3 * i;
+                self.px[i] = q[d];
+                self.py[i] = q[d + 1];
+                self.th[i] = q[d + 2];
+                self.vx[i] = v[d];
+                self.vy[i] = v[d + 1];
+                self.om[i] = v[d + 2];
+                let (s, c) = q[d + 2].sin_cos();
+                self.sn[i] = s;
+                self.cs[i] = c;
+            }
+            return;
+        }
+        for (b, body) in m.bodies.iter().enumerate() {
+            let d = 3 * b;
+            match *body {
+                Body::Free(i) => {
+                    self.px[i] = q[d];
+                    self.py[i] = q[d + 1];
+                    self.th[i] = q[d + 2];
+                    self.vx[i] = v[d];
+                    self.vy[i] = v[d + 1];
+                    self.om[i] = v[d + 2];
+                    let (s, c) = q[d + 2].sin_cos();
+                    self.sn[i] = s;
+                    self.cs[i] = c;
+                    self.rx[i] = 0.0;
+                    self.ry[i] = 0.0;
+                }
+                Body::Rigid(g) => {
+                    let rg = &m.rigid[g];
+                    let (s, c) = q[d + 2].sin_cos();
+                    let w = v[d + 2];
+                    for j in rg.first..=rg.last {
+                        let [ox, oy] = m.node_rho[j];
+                        let wx = c * ox - s * oy;
+                        let wy = s * ox + c * oy;
+                        self.rx[j] = wx;
+                        self.ry[j] = wy;
+                        self.px[j] = q[d] + wx;
+                        self.py[j] = q[d + 1] + wy;
+                        self.th[j] = q[d + 2];
+                        self.vx[j] = v[d] - w * wy;
+                        self.vy[j] = v[d + 1] + w * wx;
+                        self.om[j] = w;
+                        self.sn[j] = s;
+                        self.cs[j] = c;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Nodal loads: minus internal forces, hydrodynamics (if `hydro`), actuator torques `u`.
+    #[inline]
+    pub fn loads(&mut self, m: &Model, hydro: bool) {
+        self.fx.fill(0.0);
+        self.fy.fill(0.0);
+        self.fm.fill(0.0);
+        let do_el_hydro = hydro && m.el_hydro;
+        for e in 0..m.el_l0.len() {
+            let a = e;
+            let b = e + 1;
+            let dx = self.px[b] - self.px[a];
+            let dy = self.py[b] - self.py[a];
+            let (l, c, s);
+            if m.el_flex[e] {
+                let lc = local(
+                    dx, dy, self.sn[a], self.cs[a], self.sn[b], self.cs[b], m.el_l0[e],
+                );
+                l = lc.l;
+                c = lc.c;
+                s = lc.s;
+                let n = m.el_ea_l0[e] * lc.u;
+                let k2 = m.el_k2[e];
+                let ma = k2 * (2.0 * lc.ta + lc.tb);
+                let mb = k2 * (lc.ta + 2.0 * lc.tb);
+                let sh = (ma + mb) / l;
+                let fxb = c * n + s * sh;
+                let fyb = s * n - c * sh;
+                // subtract f_int
+                self.fx[a] += fxb;
+                self.fy[a] += fyb;
+                self.fm[a] -= ma;
+                self.fx[b] -= fxb;
+                self.fy[b] -= fyb;
+                self.fm[b] -= mb;
+            } else {
+                if !do_el_hydro {
+                    continue;
+                }
+                l = (dx * dx + dy * dy).sqrt();
+                c = dx / l;
+                s = dy / l;
+            }
+            if do_el_hydro {
+                let cd = m.el_cd[e];
+                let cf = m.el_cf[e];
+                let sl = m.el_slice[e];
+                let dvx = self.vx[b] - self.vx[a];
+                let dvy = self.vy[b] - self.vy[a];
+                let bdot = (c * dvy - s * dvx) / l;
+                let slb = sl * bdot;
+                let (mut fax, mut fay, mut fbx, mut fby) = (0.0, 0.0, 0.0, 0.0);
+                for xi in GAUSS {
+                    let vgx = self.vx[a] + xi * dvx;
+                    let vgy = self.vy[a] + xi * dvy;
+                    let vt = vgx * c + vgy * s;
+                    let vn = vgy * c - vgx * s;
+                    let ft = -cf * vt.abs() * vt + slb * vn;
+                    let fnn = -cd * vn.abs() * vn + slb * vt;
+                    let gx = ft * c - fnn * s;
+                    let gy = ft * s + fnn * c;
+                    fax += (1.0 - xi) * gx;
+                    fay += (1.0 - xi) * gy;
+                    fbx += xi * gx;
+                    fby += xi * gy;
+                }
+                self.fx[a] += fax;
+                self.fy[a] += fay;
+                self.fx[b] += fbx;
+                self.fy[b] += fby;
+            }
+        }
+        for (k, &(a, b)) in m.act_nodes.iter().enumerate() {
+            self.fm[b] += self.u[k];
+            self.fm[a] -= self.u[k];
+        }
+        if hydro && m.tail_ma > 0.0 {
+            let nt = m.n_nodes - 1;
+            let (s, c) = (self.sn[nt], self.cs[nt]);
+            let (tx, ty) = (-c, -s); // forward tangent
+            let (nx, ny) = (-s, c);
+            let (vx, vy) = (self.vx[nt], self.vy[nt]);
+            let ut = vx * tx + vy * ty;
+            let wt = vx * nx + vy * ny;
+            let ma = m.tail_ma;
+            self.fx[nt] += ma * (0.5 * wt * wt * tx - ut * wt * nx);
+            self.fy[nt] += ma * (0.5 * wt * wt * ty - ut * wt * ny);
+        }
+    }
+
+    /// Node loads -> generalized forces `gf`. With `centripetal`, adds the added-mass
+    /// centripetal term of rigid groups, `m_a,j phi_dot^2 (rho_j . n_j) n_j`.
+    #[inline]
+    pub fn reduce(&mut self, m: &Model, centripetal: bool) {
+        if m.all_free {
+            for i in 0..m.n_nodes {
+                self.gf[3 * i] = self.fx[i];
+                self.gf[3 * i + 1] = self.fy[i];
+                self.gf[3 * i + 2] = self.fm[i];
+            }
+            return;
+        }
+        for (b, body) in m.bodies.iter().enumerate() {
+            let d = 3 * b;
+            match *body {
+                Body::Free(i) => {
+                    self.gf[d] = self.fx[i];
+                    self.gf[d + 1] = self.fy[i];
+                    self.gf[d + 2] = self.fm[i];
+                }
+                Body::Rigid(g) => {
+                    let rg = &m.rigid[g];
+                    let (mut fx, mut fy, mut mz) = (0.0, 0.0, 0.0);
+                    let w2 = self.om[rg.first] * self.om[rg.first];
+                    for j in rg.first..=rg.last {
+                        let (mut gx, mut gy) = (self.fx[j], self.fy[j]);
+                        if centripetal {
+                            let nx = -self.sn[j];
+                            let ny = self.cs[j];
+                            let k = m.node_ma[j] * w2 * (self.rx[j] * nx + self.ry[j] * ny);
+                            gx += k * nx;
+                            gy += k * ny;
+                        }
+                        fx += gx;
+                        fy += gy;
+                        mz += self.rx[j] * gy - self.ry[j] * gx + self.fm[j];
+                    }
+                    self.gf[d] = fx;
+                    self.gf[d + 1] = fy;
+                    self.gf[d + 2] = mz;
+                }
+            }
+        }
+    }
+
+    /// Solves M(q) a = gf (dry mass, plus added mass if `added`).
+    #[inline]
+    pub fn solve(&self, m: &Model, added: bool, acc: &mut [f64]) {
+        for (b, body) in m.bodies.iter().enumerate() {
+            let d = 3 * b;
+            match *body {
+                Body::Free(i) => {
+                    let (fx, fy) = (self.gf[d], self.gf[d + 1]);
+                    let inv_m = 1.0 / m.node_m[i];
+                    if added && m.node_ma[i] > 0.0 {
+                        let ma = m.node_ma[i];
+                        let nx = -self.sn[i];
+                        let ny = self.cs[i];
+                        let k = ma / (m.node_m[i] + ma) * (fx * nx + fy * ny);
+                        acc[d] = (fx - k * nx) * inv_m;
+                        acc[d + 1] = (fy - k * ny) * inv_m;
+                    } else {
+                        acc[d] = fx * inv_m;
+                        acc[d + 1] = fy * inv_m;
+                    }
+                    acc[d + 2] = self.gf[d + 2] / m.node_j[i];
+                }
+                Body::Rigid(g) => {
+                    let rg = &m.rigid[g];
+                    let mut a = [[0.0; 3]; 3];
+                    a[0][0] = rg.mass;
+                    a[1][1] = rg.mass;
+                    a[2][2] = rg.inertia;
+                    if added {
+                        for j in rg.first..=rg.last {
+                            let ma = m.node_ma[j];
+                            if ma == 0.0 {
+                                continue;
+                            }
+                            let nx = -self.sn[j];
+                            let ny = self.cs[j];
+                            let g3 = [nx, ny, self.rx[j] * ny - self.ry[j] * nx];
+                            for r in 0..3 {
+                                for c in 0..3 {
+                                    a[r][c] += ma * g3[r] * g3[c];
+                                }
+                            }
+                        }
+                    }
+                    let x = solve3(&a, [self.gf[d], self.gf[d + 1], self.gf[d + 2]]);
+                    acc[d] = x[0];
+                    acc[d + 1] = x[1];
+                    acc[d + 2] = x[2];
+                }
+            }
+        }
+    }
+
+    /// Full generalized acceleration at (q, v) with the torques in `self.u`.
+    #[inline]
+    pub fn accel(&mut self, m: &Model, q: &[f64], v: &[f64], acc: &mut [f64]) {
+        self.expand(m, q, v);
+        self.loads(m, true);
+        let h = &m.design.hydro;
+        self.reduce(m, h.added_mass);
+        self.solve(m, true, acc);
+    }
+
+    /// Static generalized force (no hydro) at (q, v) into `out`.
+    pub fn static_gf(&mut self, m: &Model, q: &[f64], v: &[f64], out: &mut [f64]) {
+        self.expand(m, q, v);
+        self.loads(m, false);
+        self.reduce(m, false);
+        out.copy_from_slice(&self.gf);
+    }
+}
+
+#[inline]
+fn solve3(a: &[[f64; 3]; 3], b: [f64; 3]) -> [f64; 3] {
+    let c00 = a[1][1] * a[2][2] - a[1][2] * a[2][1];
+    let c01 = a[1][2] * a[2][0] - a[1][0] * a[2][2];
+    let c02 = a[1][0] * a[2][1] - a[1][1] * a[2][0];
+    let det = a[0][0] * c00 + a[0][1] * c01 + a[0][2] * c02;
+    let inv = 1.0 / det;
+    let i00 = c00;
+    let i01 = a[0][2] * a[2][1] - a[0][1] * a[2][2];
+    let i02 = a[0][1] * a[1][2] - a[0][2] * a[1][1];
+    let i10 = c01;
+    let i11 = a[0][0] * a[2][2] - a[0][2] * a[2][0];
+    let i12 = a[0][2] * a[1][0] - a[0][0] * a[1][2];
+    let i20 = c02;
+    let i21 = a[0][1] * a[2][0] - a[0][0] * a[2][1];
+    let i22 = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    [
+        (i00 * b[0] + i01 * b[1] + i02 * b[2]) * inv,
+        (i10 * b[0] + i11 * b[1] + i12 * b[2]) * inv,
+        (i20 * b[0] + i21 * b[1] + i22 * b[2]) * inv,
+    ]
+}
