@@ -1,0 +1,107 @@
+//! After construction, `predict` and `update` allocate nothing (serial mode). This binary
+//! installs a counting global allocator, so it holds only this test.
+#![allow(unsafe_code)]
+
+mod common;
+use common::Chain;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+use faer::Mat;
+use reach_filter::{Covariance, JitterPolicy, SigmaScheme, Ukf, UkfOptions};
+
+struct Counting;
+static COUNT: AtomicUsize = AtomicUsize::new(0);
+static ON: AtomicBool = AtomicBool::new(false);
+
+// SAFETY: forwards to the system allocator, only counting calls.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if ON.load(Ordering::Relaxed) {
+            COUNT.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        if ON.load(Ordering::Relaxed) {
+            COUNT.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if ON.load(Ordering::Relaxed) {
+            COUNT.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn count_steps(n: usize, m: usize, square_root: bool) -> usize {
+    let model = Chain { n, m };
+    let x0: Vec<f64> = (0..n).map(|i| 0.1 * i as f64).collect();
+    let p0 = Mat::from_fn(n, n, |i, j| if i == j { 0.5 } else { 0.0 });
+    let q = Covariance::Diagonal(vec![1e-4; n]);
+    let r = Covariance::Diagonal(vec![0.01; m]);
+    let mut ukf = Ukf::new(
+        &model,
+        &model,
+        &x0,
+        p0,
+        UkfOptions {
+            scheme: SigmaScheme::Paper {
+                n_sigma: ((n + 1) as f64).sqrt(),
+            },
+            parallel: false,
+            jitter: Some(JitterPolicy::relative(1e-9)),
+            bounds: vec![(n - 1, -0.5, 1.5)],
+            square_root,
+        },
+    )
+    .unwrap();
+    // A measurement consistent with the state (h at x0, slightly offset).
+    let mut z = vec![0.0; m];
+    reach_filter::MeasurementModel::h(&model, &mut (), &x0, 0.0, &mut z);
+    for (j, v) in z.iter_mut().enumerate() {
+        *v += 0.01 * (j % 3) as f64;
+    }
+    let masks: Vec<Vec<bool>> = vec![
+        vec![true; m],
+        (0..m).map(|j| j % 2 == 0).collect(),
+        vec![false; m],
+        (0..m).map(|j| j != 1).collect(),
+    ];
+    COUNT.store(0, Ordering::SeqCst);
+    ON.store(true, Ordering::SeqCst);
+    for k in 0..12 {
+        let t = k as f64 * 0.01;
+        ukf.predict(&model, t, 0.01, &q).unwrap();
+        let inn = ukf.update(&model, t, &z, &masks[k % masks.len()], &r).unwrap();
+        std::hint::black_box(inn);
+    }
+    ON.store(false, Ordering::SeqCst);
+    COUNT.load(Ordering::SeqCst)
+}
+
+#[test]
+fn predict_and_update_allocate_nothing() {
+    // The counter works: a Vec allocation while counting is seen.
+    COUNT.store(0, Ordering::SeqCst);
+    ON.store(true, Ordering::SeqCst);
+    let v = std::hint::black_box(vec![1u8; 16]);
+    ON.store(false, Ordering::SeqCst);
+    drop(v);
+    assert!(COUNT.load(Ordering::SeqCst) >= 1, "counting allocator is not active");
+    for &(n, m) in &[(8, 3), (41, 5), (131, 5), (131, 25)] {
+        for sr in [false, true] {
+            let c = count_steps(n, m, sr);
+            println!("n = {n}, m = {m}, square_root = {sr}: {c} allocations in 12 predict+update");
+            assert_eq!(c, 0, "n = {n}, m = {m}, square_root = {sr}");
+        }
+    }
+}
