@@ -13,7 +13,7 @@ use std::f64::consts::PI;
 use nalgebra::{DMatrix, DVector};
 
 use crate::design::{FishDesign, SegmentKind};
-use crate::element::{element_forces, element_tangent, local};
+use crate::element::{element_forces, element_tangent};
 use crate::error::DesignError;
 
 /// Options for building a [`Model`].
@@ -116,11 +116,15 @@ pub struct Model {
     pub(crate) node_m: Vec<f64>,
     pub(crate) node_j: Vec<f64>,
     pub(crate) node_ma: Vec<f64>,
+    pub(crate) node_inv_m: Vec<f64>,
+    pub(crate) node_inv_j: Vec<f64>,
+    pub(crate) node_ma_ratio: Vec<f64>,
     pub(crate) node_body: Vec<usize>,
     pub(crate) node_rho: Vec<[f64; 2]>,
     pub(crate) bodies: Vec<Body>,
     pub(crate) rigid: Vec<RigidGroup>,
     pub(crate) all_free: bool,
+    pub(crate) node_free: Vec<bool>,
     // actuators
     pub(crate) act_nodes: Vec<(usize, usize)>,
     pub(crate) act_len: Vec<f64>,
@@ -187,11 +191,15 @@ impl Model {
             node_m: vec![0.0; n_nodes],
             node_j: vec![0.0; n_nodes],
             node_ma: vec![0.0; n_nodes],
+            node_inv_m: Vec::new(),
+            node_inv_j: Vec::new(),
+            node_ma_ratio: Vec::new(),
             node_body: vec![0; n_nodes],
             node_rho: vec![[0.0; 2]; n_nodes],
             bodies: Vec::new(),
             rigid: Vec::new(),
             all_free: true,
+            node_free: vec![true; n_nodes],
             act_nodes: Vec::new(),
             act_len: Vec::new(),
             tail_ma: 0.0,
@@ -268,6 +276,11 @@ impl Model {
         m.node_s[n_nodes - 1] = s0;
         m.tail_ma = if h.lighthill_tail { last_ma } else { 0.0 };
         m.total_mass = m.node_m.iter().sum();
+        m.node_inv_m = m.node_m.iter().map(|x| 1.0 / x).collect();
+        m.node_inv_j = m.node_j.iter().map(|x| 1.0 / x).collect();
+        m.node_ma_ratio = (0..n_nodes)
+            .map(|i| m.node_ma[i] / (m.node_m[i] + m.node_ma[i]))
+            .collect();
         // merge consecutive rigid segments: a node flagged rigid whose predecessor is rigid and
         // joined by a rigid element belongs to the same group.
         let mut node = 0;
@@ -294,6 +307,7 @@ impl Model {
                 mass += m.node_m[j];
                 cx += m.node_m[j] * (-m.node_s[j]);
                 m.node_body[j] = b;
+                m.node_free[j] = false;
             }
             cx /= mass;
             let mut inertia = 0.0;
@@ -911,9 +925,6 @@ impl Workspace {
                 self.vx[i] = v[d];
                 self.vy[i] = v[d + 1];
                 self.om[i] = v[d + 2];
-                let (s, c) = q[d + 2].sin_cos();
-                self.sn[i] = s;
-                self.cs[i] = c;
             }
             return;
         }
@@ -927,9 +938,6 @@ impl Workspace {
                     self.vx[i] = v[d];
                     self.vy[i] = v[d + 1];
                     self.om[i] = v[d + 2];
-                    let (s, c) = q[d + 2].sin_cos();
-                    self.sn[i] = s;
-                    self.cs[i] = c;
                     self.rx[i] = 0.0;
                     self.ry[i] = 0.0;
                 }
@@ -969,19 +977,23 @@ impl Workspace {
             let b = e + 1;
             let dx = self.px[b] - self.px[a];
             let dy = self.py[b] - self.py[a];
-            let (l, c, s);
+            let l = (dx * dx + dy * dy).sqrt();
+            let inv_l = 1.0 / l;
+            let c = dx * inv_l;
+            let s = dy * inv_l;
             if m.el_flex[e] {
-                let lc = local(
-                    dx, dy, self.sn[a], self.cs[a], self.sn[b], self.cs[b], m.el_l0[e],
-                );
-                l = lc.l;
-                c = lc.c;
-                s = lc.s;
-                let n = m.el_ea_l0[e] * lc.u;
+                // local rotations theta_bar = wrap(theta - beta), beta = chord angle: one atan2
+                // per element; identical to element::local's two-atan2 form.
+                let beta = dy.atan2(dx);
+                let ta = wrap_fast(self.th[a] - beta);
+                let tb = wrap_fast(self.th[b] - beta);
+                let l0 = m.el_l0[e];
+                let u = (l * l - l0 * l0) / (l + l0);
+                let n = m.el_ea_l0[e] * u;
                 let k2 = m.el_k2[e];
-                let ma = k2 * (2.0 * lc.ta + lc.tb);
-                let mb = k2 * (lc.ta + 2.0 * lc.tb);
-                let sh = (ma + mb) / l;
+                let ma = k2 * (2.0 * ta + tb);
+                let mb = k2 * (ta + 2.0 * tb);
+                let sh = (ma + mb) * inv_l;
                 let fxb = c * n + s * sh;
                 let fyb = s * n - c * sh;
                 // subtract f_int
@@ -991,13 +1003,19 @@ impl Workspace {
                 self.fx[b] -= fxb;
                 self.fy[b] -= fyb;
                 self.fm[b] -= mb;
-            } else {
-                if !do_el_hydro {
-                    continue;
+                // nodal sin/cos of free nodes from the chord frame: theta = beta + theta_bar
+                if m.node_free[a] {
+                    let (st, ct) = sincos_small(ta);
+                    self.sn[a] = s * ct + c * st;
+                    self.cs[a] = c * ct - s * st;
                 }
-                l = (dx * dx + dy * dy).sqrt();
-                c = dx / l;
-                s = dy / l;
+                if m.node_free[b] {
+                    let (st, ct) = sincos_small(tb);
+                    self.sn[b] = s * ct + c * st;
+                    self.cs[b] = c * ct - s * st;
+                }
+            } else if !do_el_hydro {
+                continue;
             }
             if do_el_hydro {
                 let cd = m.el_cd[e];
@@ -1005,7 +1023,7 @@ impl Workspace {
                 let sl = m.el_slice[e];
                 let dvx = self.vx[b] - self.vx[a];
                 let dvy = self.vy[b] - self.vy[a];
-                let bdot = (c * dvy - s * dvx) / l;
+                let bdot = (c * dvy - s * dvx) * inv_l;
                 let slb = sl * bdot;
                 let (mut fax, mut fay, mut fbx, mut fby) = (0.0, 0.0, 0.0, 0.0);
                 for xi in GAUSS {
@@ -1099,19 +1117,18 @@ impl Workspace {
             match *body {
                 Body::Free(i) => {
                     let (fx, fy) = (self.gf[d], self.gf[d + 1]);
-                    let inv_m = 1.0 / m.node_m[i];
+                    let inv_m = m.node_inv_m[i];
                     if added && m.node_ma[i] > 0.0 {
-                        let ma = m.node_ma[i];
                         let nx = -self.sn[i];
                         let ny = self.cs[i];
-                        let k = ma / (m.node_m[i] + ma) * (fx * nx + fy * ny);
+                        let k = m.node_ma_ratio[i] * (fx * nx + fy * ny);
                         acc[d] = (fx - k * nx) * inv_m;
                         acc[d + 1] = (fy - k * ny) * inv_m;
                     } else {
                         acc[d] = fx * inv_m;
                         acc[d + 1] = fy * inv_m;
                     }
-                    acc[d + 2] = self.gf[d + 2] / m.node_j[i];
+                    acc[d + 2] = self.gf[d + 2] * m.node_inv_j[i];
                 }
                 Body::Rigid(g) => {
                     let rg = &m.rigid[g];
@@ -1160,6 +1177,44 @@ impl Workspace {
         self.loads(m, false);
         self.reduce(m, false);
         out.copy_from_slice(&self.gf);
+    }
+}
+
+/// wrap to [-pi, pi] without a division-free fmod (cheap rounding form).
+#[inline(always)]
+fn wrap_fast(d: f64) -> f64 {
+    if d.abs() <= PI {
+        d
+    } else {
+        d - 2.0 * PI * (d * (0.5 / PI)).round()
+    }
+}
+
+/// sin and cos; series (error < 1e-16) for |x| < 0.8, libm otherwise.
+#[inline(always)]
+pub(crate) fn sincos_small(x: f64) -> (f64, f64) {
+    if x.abs() < 0.8 {
+        let x2 = x * x;
+        let s = x
+            * (1.0
+                + x2 * (-1.0 / 6.0
+                    + x2 * (1.0 / 120.0
+                        + x2 * (-1.0 / 5040.0
+                            + x2 * (1.0 / 362_880.0
+                                + x2 * (-1.0 / 39_916_800.0
+                                    + x2 * (1.0 / 6_227_020_800.0 - x2 / 1_307_674_368_000.0)))))));
+        let c = 1.0
+            + x2 * (-0.5
+                + x2 * (1.0 / 24.0
+                    + x2 * (-1.0 / 720.0
+                        + x2 * (1.0 / 40_320.0
+                            + x2 * (-1.0 / 3_628_800.0
+                                + x2 * (1.0 / 479_001_600.0
+                                    + x2 * (-1.0 / 87_178_291_200.0
+                                        + x2 / 20_922_789_888_000.0)))))));
+        (s, c)
+    } else {
+        x.sin_cos()
     }
 }
 
