@@ -1,0 +1,796 @@
+//! The `run.mcap` recording: JSON messages with JSON schemas, readable by Foxglove and the
+//! official `mcap` readers.
+//!
+//! Message encoding `json`, schema encoding `jsonschema`; every message's log time and publish
+//! time is its simulation time in nanoseconds. A non-finite number is written as JSON `null`, and
+//! every schema field that can receive one is declared `"type": ["number", "null"]`.
+//!
+//! | topic | schema | content |
+//! | --- | --- | --- |
+//! | `/reach/health` | `reach.Health` | `t`, `estimate[]`, `sd[]`, `truth[]` or `null` |
+//! | `/reach/nis` | `reach.Nis` | `t`, `nis`, `dof`, `window_mean`, `lower`, `upper`, `verdict` |
+//! | `/reach/measurements` | `reach.Measurements` | `t`, `values{name: value or null}` |
+//! | `/reach/alarms` | `reach.Alarm` | `t`, `actuator`, `kind` (`raised`/`cleared`), `probability` |
+//! | `/assrsim/state` | `assrsim.State` | `t`, head pose, centre of mass, `bends[]`, `torques[]`, `health[]` |
+//! | `/assrsim/body` | `foxglove.SceneUpdate` | the body's nodes as one line strip in frame `world` |
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use mcap::records::{MessageHeader, Metadata};
+use mcap::{WriteOptions, Writer};
+use serde_json::{Map, Value, json};
+
+use super::OutputError;
+use super::atomic::AtomicFile;
+
+/// Topic of the health estimates ([`McapRecorder::health`]).
+pub const TOPIC_HEALTH: &str = "/reach/health";
+/// Topic of the filter-consistency (NIS) records ([`McapRecorder::nis`]).
+pub const TOPIC_NIS: &str = "/reach/nis";
+/// Topic of the sensor samples ([`McapRecorder::measurements`]).
+pub const TOPIC_MEASUREMENTS: &str = "/reach/measurements";
+/// Topic of actuator-failure alarms ([`McapRecorder::alarm`]).
+pub const TOPIC_ALARMS: &str = "/reach/alarms";
+/// Topic of the simulated truth state ([`McapRecorder::state`]).
+pub const TOPIC_STATE: &str = "/assrsim/state";
+/// Topic of the body outline for Foxglove's 3D panel ([`McapRecorder::body`]).
+pub const TOPIC_BODY: &str = "/assrsim/body";
+/// Every topic a recorder registers, in registration order.
+pub const TOPICS: [&str; 6] = [
+    TOPIC_HEALTH,
+    TOPIC_NIS,
+    TOPIC_MEASUREMENTS,
+    TOPIC_ALARMS,
+    TOPIC_STATE,
+    TOPIC_BODY,
+];
+/// Schema name of the body topic, the one Foxglove recognises for 3D scene entities.
+pub const SCENE_UPDATE_SCHEMA_NAME: &str = "foxglove.SceneUpdate";
+/// Frame id of the body entity.
+pub const BODY_FRAME_ID: &str = "world";
+
+/// Index of each topic in [`TOPICS`].
+#[derive(Clone, Copy)]
+enum Topic {
+    Health = 0,
+    Nis = 1,
+    Measurements = 2,
+    Alarms = 3,
+    State = 4,
+    Body = 5,
+}
+
+/// Writes a REACH run as an MCAP file through an [`AtomicFile`].
+///
+/// Schemas and channels for all topics are registered at creation; [`finish`](Self::finish)
+/// writes the summary and renames the file into place. A recorder dropped without `finish`
+/// leaves no file behind.
+pub struct McapRecorder {
+    path: PathBuf,
+    writer: Writer<AtomicFile>,
+    channel_ids: [u16; 6],
+    sequences: [u32; 6],
+}
+
+impl std::fmt::Debug for McapRecorder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("McapRecorder")
+            .field("path", &self.path)
+            .finish_non_exhaustive()
+    }
+}
+
+/// A finite `f64` as a JSON number, anything else as `null`.
+fn num(x: f64) -> Value {
+    if x.is_finite() {
+        Value::from(x)
+    } else {
+        Value::Null
+    }
+}
+
+fn num_opt(x: Option<f64>) -> Value {
+    x.map_or(Value::Null, num)
+}
+
+fn nums(xs: &[f64]) -> Value {
+    Value::Array(xs.iter().copied().map(num).collect())
+}
+
+fn nullable_number(description: &str) -> Value {
+    json!({"type": ["number", "null"], "description": description})
+}
+
+fn nullable_number_array(description: &str) -> Value {
+    json!({"type": "array", "items": {"type": ["number", "null"]}, "description": description})
+}
+
+fn time_field() -> Value {
+    json!({
+        "type": "number",
+        "minimum": 0,
+        "description": "simulation time (s); the message log time is this in ns"
+    })
+}
+
+/// An object schema whose listed properties are all required and no others are allowed.
+fn strict_object(title: &str, description: &str, properties: Vec<(&str, Value)>) -> Value {
+    let required: Vec<Value> = properties.iter().map(|(k, _)| json!(k)).collect();
+    let props: Map<String, Value> = properties
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect();
+    json!({
+        "title": title,
+        "description": description,
+        "type": "object",
+        "properties": props,
+        "required": required,
+        "additionalProperties": false
+    })
+}
+
+fn health_schema() -> Value {
+    strict_object(
+        "reach.Health",
+        "REACH actuator health estimate at one time step",
+        vec![
+            ("t", time_field()),
+            (
+                "estimate",
+                nullable_number_array("estimated health per actuator (1 = healthy, 0 = failed)"),
+            ),
+            (
+                "sd",
+                nullable_number_array("standard deviation of the estimate per actuator"),
+            ),
+            (
+                "truth",
+                json!({
+                    "type": ["array", "null"],
+                    "items": {"type": ["number", "null"]},
+                    "description": "true health per actuator, null when unknown (replayed logs)"
+                }),
+            ),
+        ],
+    )
+}
+
+fn nis_schema() -> Value {
+    strict_object(
+        "reach.Nis",
+        "Normalised innovation squared of one filter update and its windowed consistency test",
+        vec![
+            ("t", time_field()),
+            (
+                "nis",
+                nullable_number("NIS of this update; null when there was no measurement"),
+            ),
+            (
+                "dof",
+                json!({"type": "integer", "minimum": 0, "description": "measurement dimension"}),
+            ),
+            (
+                "window_mean",
+                nullable_number("mean NIS over the consistency window"),
+            ),
+            (
+                "lower",
+                nullable_number("lower chi-square bound of the window mean"),
+            ),
+            (
+                "upper",
+                nullable_number("upper chi-square bound of the window mean"),
+            ),
+            (
+                "verdict",
+                json!({"type": "string", "description": "consistency verdict of the window"}),
+            ),
+        ],
+    )
+}
+
+fn measurements_schema() -> Value {
+    strict_object(
+        "reach.Measurements",
+        "Sensor samples at one time step, keyed by measured quantity (as in measurements.csv)",
+        vec![
+            ("t", time_field()),
+            (
+                "values",
+                json!({
+                    "type": "object",
+                    "additionalProperties": {"type": ["number", "null"]},
+                    "description": "value per quantity, e.g. bend_2, imu_3_ax, gps_x; null = no sample"
+                }),
+            ),
+        ],
+    )
+}
+
+fn alarm_schema() -> Value {
+    strict_object(
+        "reach.Alarm",
+        "An actuator-failure alarm raised or cleared",
+        vec![
+            ("t", time_field()),
+            (
+                "actuator",
+                json!({"type": "integer", "minimum": 0, "description": "actuator number (A1 = 1)"}),
+            ),
+            (
+                "kind",
+                json!({"type": "string", "enum": ["raised", "cleared"]}),
+            ),
+            (
+                "probability",
+                nullable_number("probability that the actuator has failed"),
+            ),
+        ],
+    )
+}
+
+fn state_schema() -> Value {
+    strict_object(
+        "assrsim.State",
+        "Simulated (true) state of the swimmer at one time step",
+        vec![
+            ("t", time_field()),
+            ("head_x", nullable_number("head position x (m)")),
+            ("head_y", nullable_number("head position y (m)")),
+            ("heading", nullable_number("heading angle (rad)")),
+            ("com_x", nullable_number("centre of mass x (m)")),
+            ("com_y", nullable_number("centre of mass y (m)")),
+            (
+                "bends",
+                nullable_number_array("bend angle per actuator (rad)"),
+            ),
+            (
+                "torques",
+                nullable_number_array("applied actuator torque per actuator (N m)"),
+            ),
+            (
+                "health",
+                nullable_number_array("true health per actuator (1 = healthy, 0 = failed)"),
+            ),
+        ],
+    )
+}
+
+// ---- foxglove.SceneUpdate -------------------------------------------------------------------
+//
+// Written from Foxglove's published message-schema documentation (SceneUpdate, SceneEntity and
+// the primitive types); Foxglove selects its 3D rendering by the schema name.
+
+/// A Foxglove object schema; Foxglove's schemas list every property as required.
+fn fg_object(title: &str, properties: Vec<(&str, Value)>) -> Value {
+    let required: Vec<Value> = properties.iter().map(|(k, _)| json!(k)).collect();
+    let props: Map<String, Value> = properties
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect();
+    json!({"title": title, "type": "object", "properties": props, "required": required})
+}
+
+fn fg_array(items: Value) -> Value {
+    json!({"type": "array", "items": items})
+}
+
+fn fg_number() -> Value {
+    json!({"type": "number"})
+}
+
+fn fg_time(title: &str, signed_sec: bool) -> Value {
+    let sec = if signed_sec {
+        json!({"type": "integer"})
+    } else {
+        json!({"type": "integer", "minimum": 0})
+    };
+    json!({
+        "title": title,
+        "type": "object",
+        "properties": {
+            "sec": sec,
+            "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999}
+        }
+    })
+}
+
+fn fg_xyz(title: &str) -> Value {
+    fg_object(
+        title,
+        vec![("x", fg_number()), ("y", fg_number()), ("z", fg_number())],
+    )
+}
+
+fn fg_quaternion() -> Value {
+    fg_object(
+        "foxglove.Quaternion",
+        vec![
+            ("x", fg_number()),
+            ("y", fg_number()),
+            ("z", fg_number()),
+            ("w", fg_number()),
+        ],
+    )
+}
+
+fn fg_pose() -> Value {
+    fg_object(
+        "foxglove.Pose",
+        vec![
+            ("position", fg_xyz("foxglove.Vector3")),
+            ("orientation", fg_quaternion()),
+        ],
+    )
+}
+
+fn fg_color() -> Value {
+    fg_object(
+        "foxglove.Color",
+        vec![
+            ("r", fg_number()),
+            ("g", fg_number()),
+            ("b", fg_number()),
+            ("a", fg_number()),
+        ],
+    )
+}
+
+fn fg_indices() -> Value {
+    fg_array(json!({"type": "integer", "minimum": 0}))
+}
+
+fn scene_update_schema() -> Value {
+    let line_type = json!({
+        "title": "foxglove.LineType",
+        "oneOf": [
+            {"title": "LINE_STRIP", "const": 0},
+            {"title": "LINE_LOOP", "const": 1},
+            {"title": "LINE_LIST", "const": 2}
+        ]
+    });
+    let deletion_type = json!({
+        "title": "foxglove.SceneEntityDeletionType",
+        "oneOf": [
+            {"title": "MATCHING_ID", "const": 0},
+            {"title": "ALL", "const": 1}
+        ]
+    });
+    let arrow = fg_object(
+        "foxglove.ArrowPrimitive",
+        vec![
+            ("pose", fg_pose()),
+            ("shaft_length", fg_number()),
+            ("shaft_diameter", fg_number()),
+            ("head_length", fg_number()),
+            ("head_diameter", fg_number()),
+            ("color", fg_color()),
+        ],
+    );
+    let cube = fg_object(
+        "foxglove.CubePrimitive",
+        vec![
+            ("pose", fg_pose()),
+            ("size", fg_xyz("foxglove.Vector3")),
+            ("color", fg_color()),
+        ],
+    );
+    let sphere = fg_object(
+        "foxglove.SpherePrimitive",
+        vec![
+            ("pose", fg_pose()),
+            ("size", fg_xyz("foxglove.Vector3")),
+            ("color", fg_color()),
+        ],
+    );
+    let cylinder = fg_object(
+        "foxglove.CylinderPrimitive",
+        vec![
+            ("pose", fg_pose()),
+            ("size", fg_xyz("foxglove.Vector3")),
+            ("bottom_scale", fg_number()),
+            ("top_scale", fg_number()),
+            ("color", fg_color()),
+        ],
+    );
+    let line = fg_object(
+        "foxglove.LinePrimitive",
+        vec![
+            ("type", line_type),
+            ("pose", fg_pose()),
+            ("thickness", fg_number()),
+            ("scale_invariant", json!({"type": "boolean"})),
+            ("points", fg_array(fg_xyz("foxglove.Point3"))),
+            ("color", fg_color()),
+            ("colors", fg_array(fg_color())),
+            ("indices", fg_indices()),
+        ],
+    );
+    let triangle = fg_object(
+        "foxglove.TriangleListPrimitive",
+        vec![
+            ("pose", fg_pose()),
+            ("points", fg_array(fg_xyz("foxglove.Point3"))),
+            ("color", fg_color()),
+            ("colors", fg_array(fg_color())),
+            ("indices", fg_indices()),
+        ],
+    );
+    let text = fg_object(
+        "foxglove.TextPrimitive",
+        vec![
+            ("pose", fg_pose()),
+            ("billboard", json!({"type": "boolean"})),
+            ("font_size", fg_number()),
+            ("scale_invariant", json!({"type": "boolean"})),
+            ("color", fg_color()),
+            ("text", json!({"type": "string"})),
+        ],
+    );
+    let model = fg_object(
+        "foxglove.ModelPrimitive",
+        vec![
+            ("pose", fg_pose()),
+            ("scale", fg_xyz("foxglove.Vector3")),
+            ("color", fg_color()),
+            ("override_color", json!({"type": "boolean"})),
+            ("url", json!({"type": "string"})),
+            ("media_type", json!({"type": "string"})),
+            (
+                "data",
+                json!({"type": "string", "contentEncoding": "base64"}),
+            ),
+        ],
+    );
+    let key_value = fg_object(
+        "foxglove.KeyValuePair",
+        vec![
+            ("key", json!({"type": "string"})),
+            ("value", json!({"type": "string"})),
+        ],
+    );
+    let deletion = fg_object(
+        "foxglove.SceneEntityDeletion",
+        vec![
+            ("timestamp", fg_time("time", false)),
+            ("type", deletion_type),
+            ("id", json!({"type": "string"})),
+        ],
+    );
+    let entity = fg_object(
+        "foxglove.SceneEntity",
+        vec![
+            ("timestamp", fg_time("time", false)),
+            ("frame_id", json!({"type": "string"})),
+            ("id", json!({"type": "string"})),
+            ("lifetime", fg_time("duration", true)),
+            ("frame_locked", json!({"type": "boolean"})),
+            ("metadata", fg_array(key_value)),
+            ("arrows", fg_array(arrow)),
+            ("cubes", fg_array(cube)),
+            ("spheres", fg_array(sphere)),
+            ("cylinders", fg_array(cylinder)),
+            ("lines", fg_array(line)),
+            ("triangles", fg_array(triangle)),
+            ("texts", fg_array(text)),
+            ("models", fg_array(model)),
+        ],
+    );
+    let mut schema = fg_object(
+        SCENE_UPDATE_SCHEMA_NAME,
+        vec![
+            ("deletions", fg_array(deletion)),
+            ("entities", fg_array(entity)),
+        ],
+    );
+    schema["description"] = json!("An update to the entities displayed in a 3D scene");
+    schema
+}
+
+/// The JSON schema registered for `topic` (one of [`TOPICS`]), or `None` for an unknown topic.
+///
+/// Exposed so that tests and tools can validate messages without reading them back.
+pub fn schema_for(topic: &str) -> Option<(&'static str, Value)> {
+    match topic {
+        TOPIC_HEALTH => Some(("reach.Health", health_schema())),
+        TOPIC_NIS => Some(("reach.Nis", nis_schema())),
+        TOPIC_MEASUREMENTS => Some(("reach.Measurements", measurements_schema())),
+        TOPIC_ALARMS => Some(("reach.Alarm", alarm_schema())),
+        TOPIC_STATE => Some(("assrsim.State", state_schema())),
+        TOPIC_BODY => Some((SCENE_UPDATE_SCHEMA_NAME, scene_update_schema())),
+        _ => None,
+    }
+}
+
+impl McapRecorder {
+    /// Creates the recording at `path` (written under a temporary name until
+    /// [`finish`](Self::finish)) and registers the schema and channel of every topic.
+    ///
+    /// Chunks are zstd-compressed on the calling thread (no compression worker threads, so many
+    /// recorders can run in parallel in a study).
+    pub fn create(path: impl AsRef<Path>) -> Result<Self, OutputError> {
+        let path = path.as_ref().to_path_buf();
+        let file = AtomicFile::create(&path)?;
+        let mcap_err = |source| OutputError::Mcap {
+            path: path.clone(),
+            source,
+        };
+        let options = WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_threads(0);
+        let mut writer = options.create(file).map_err(mcap_err)?;
+        let mut channel_ids = [0u16; 6];
+        for (i, topic) in TOPICS.iter().enumerate() {
+            let (name, schema) = schema_for(topic).expect("every listed topic has a schema");
+            let data = serde_json::to_vec(&schema).expect("a JSON value always serialises");
+            let schema_id = writer
+                .add_schema(name, "jsonschema", &data)
+                .map_err(mcap_err)?;
+            channel_ids[i] = writer
+                .add_channel(schema_id, topic, "json", &BTreeMap::new())
+                .map_err(mcap_err)?;
+        }
+        Ok(Self {
+            path,
+            writer,
+            channel_ids,
+            sequences: [0; 6],
+        })
+    }
+
+    /// The final path of the recording.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    fn invalid(&self, message: String) -> OutputError {
+        OutputError::Invalid {
+            path: self.path.clone(),
+            message,
+        }
+    }
+
+    /// Simulation time `t` (s) as a log time in ns; negative or non-finite times are rejected.
+    fn log_time(&self, topic: &str, t: f64) -> Result<u64, OutputError> {
+        if !t.is_finite() || t < 0.0 {
+            return Err(self.invalid(format!(
+                "{topic}: time stamp {t} s is not a finite, non-negative number"
+            )));
+        }
+        let ns = (t * 1e9).round();
+        if ns >= u64::MAX as f64 {
+            return Err(self.invalid(format!("{topic}: time stamp {t} s is too large")));
+        }
+        Ok(ns as u64)
+    }
+
+    fn write(&mut self, topic: Topic, t: f64, message: &Value) -> Result<(), OutputError> {
+        let index = topic as usize;
+        let log_time = self.log_time(TOPICS[index], t)?;
+        let data = serde_json::to_vec(message).expect("a JSON value always serialises");
+        let header = MessageHeader {
+            channel_id: self.channel_ids[index],
+            sequence: self.sequences[index],
+            log_time,
+            publish_time: log_time,
+        };
+        self.sequences[index] = self.sequences[index].wrapping_add(1);
+        self.writer
+            .write_to_known_channel(&header, &data)
+            .map_err(|source| OutputError::Mcap {
+                path: self.path.clone(),
+                source,
+            })
+    }
+
+    /// `/reach/health`: the estimated health and its standard deviation per actuator at
+    /// simulation time `t` (s), and the true health when known (`None` for replayed logs).
+    ///
+    /// `sd` and `truth` must have as many entries as `estimate`.
+    pub fn health(
+        &mut self,
+        t: f64,
+        estimate: &[f64],
+        sd: &[f64],
+        truth: Option<&[f64]>,
+    ) -> Result<(), OutputError> {
+        if sd.len() != estimate.len() || truth.is_some_and(|h| h.len() != estimate.len()) {
+            return Err(self.invalid(format!(
+                "{TOPIC_HEALTH}: {} estimates, {} standard deviations and {} true values",
+                estimate.len(),
+                sd.len(),
+                truth.map_or("no".to_string(), |h| h.len().to_string())
+            )));
+        }
+        let message = json!({
+            "t": t,
+            "estimate": nums(estimate),
+            "sd": nums(sd),
+            "truth": truth.map_or(Value::Null, nums),
+        });
+        self.write(Topic::Health, t, &message)
+    }
+
+    /// `/reach/nis`: the normalised innovation squared of the update at time `t` (s) (`None`
+    /// when there was no measurement), its degrees of freedom, the windowed mean with its lower
+    /// and upper chi-square bounds (`None` before the window is full), and the verdict text.
+    pub fn nis(
+        &mut self,
+        t: f64,
+        nis: Option<f64>,
+        dof: usize,
+        window_mean: Option<f64>,
+        lower: Option<f64>,
+        upper: Option<f64>,
+        verdict: &str,
+    ) -> Result<(), OutputError> {
+        let message = json!({
+            "t": t,
+            "nis": num_opt(nis),
+            "dof": dof,
+            "window_mean": num_opt(window_mean),
+            "lower": num_opt(lower),
+            "upper": num_opt(upper),
+            "verdict": verdict,
+        });
+        self.write(Topic::Nis, t, &message)
+    }
+
+    /// `/reach/measurements`: the sensor samples at time `t` (s) as an object `values` keyed by
+    /// quantity name (the `measurements.csv` column names); `None` (no sample) becomes `null`.
+    ///
+    /// `names` and `values` must have the same length.
+    pub fn measurements(
+        &mut self,
+        t: f64,
+        names: &[String],
+        values: &[Option<f64>],
+    ) -> Result<(), OutputError> {
+        if names.len() != values.len() {
+            return Err(self.invalid(format!(
+                "{TOPIC_MEASUREMENTS}: {} names but {} values",
+                names.len(),
+                values.len()
+            )));
+        }
+        let map: Map<String, Value> = names
+            .iter()
+            .zip(values)
+            .map(|(n, v)| (n.clone(), num_opt(*v)))
+            .collect();
+        let message = json!({"t": t, "values": map});
+        self.write(Topic::Measurements, t, &message)
+    }
+
+    /// `/reach/alarms`: an alarm of `kind` `"raised"` or `"cleared"` for `actuator` (its number,
+    /// A1 = 1) at time `t` (s), with the estimated failure probability in [0, 1].
+    pub fn alarm(
+        &mut self,
+        t: f64,
+        actuator: usize,
+        kind: &str,
+        probability: f64,
+    ) -> Result<(), OutputError> {
+        if kind != "raised" && kind != "cleared" {
+            return Err(self.invalid(format!(
+                "{TOPIC_ALARMS}: alarm kind {kind:?} is neither \"raised\" nor \"cleared\""
+            )));
+        }
+        let message = json!({
+            "t": t,
+            "actuator": actuator,
+            "kind": kind,
+            "probability": num(probability),
+        });
+        self.write(Topic::Alarms, t, &message)
+    }
+
+    /// `/assrsim/state`: the true state at time `t` (s): head position (m), heading (rad),
+    /// centre of mass (m), and per actuator the bend angle (rad), applied torque (N m) and true
+    /// health (1 = healthy).
+    pub fn state(
+        &mut self,
+        t: f64,
+        head_x: f64,
+        head_y: f64,
+        heading: f64,
+        com_x: f64,
+        com_y: f64,
+        bends: &[f64],
+        torques: &[f64],
+        health: &[f64],
+    ) -> Result<(), OutputError> {
+        let message = json!({
+            "t": t,
+            "head_x": num(head_x),
+            "head_y": num(head_y),
+            "heading": num(heading),
+            "com_x": num(com_x),
+            "com_y": num(com_y),
+            "bends": nums(bends),
+            "torques": nums(torques),
+            "health": nums(health),
+        });
+        self.write(Topic::State, t, &message)
+    }
+
+    /// `/assrsim/body`: the body's node positions (m, world frame, head first) at time `t` (s)
+    /// as a `foxglove.SceneUpdate` with one entity `body` in frame `world` holding one
+    /// `LINE_STRIP` at z = 0.
+    ///
+    /// Foxglove's schema has no null numbers, so nodes with a non-finite coordinate are left out
+    /// of the strip.
+    pub fn body(&mut self, t: f64, nodes_xy: &[[f64; 2]]) -> Result<(), OutputError> {
+        let log_time = self.log_time(TOPIC_BODY, t)?;
+        let points: Vec<Value> = nodes_xy
+            .iter()
+            .filter(|p| p[0].is_finite() && p[1].is_finite())
+            .map(|p| json!({"x": p[0], "y": p[1], "z": 0.0}))
+            .collect();
+        let identity_pose = json!({
+            "position": {"x": 0.0, "y": 0.0, "z": 0.0},
+            "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
+        });
+        let line = json!({
+            "type": 0,
+            "pose": identity_pose,
+            "thickness": 4.0,
+            "scale_invariant": true,
+            "points": points,
+            "color": {"r": 0.95, "g": 0.45, "b": 0.1, "a": 1.0},
+            "colors": [],
+            "indices": []
+        });
+        let entity = json!({
+            "timestamp": {
+                "sec": log_time / 1_000_000_000,
+                "nsec": log_time % 1_000_000_000
+            },
+            "frame_id": BODY_FRAME_ID,
+            "id": "body",
+            "lifetime": {"sec": 0, "nsec": 0},
+            "frame_locked": false,
+            "metadata": [],
+            "arrows": [],
+            "cubes": [],
+            "spheres": [],
+            "cylinders": [],
+            "lines": [line],
+            "triangles": [],
+            "texts": [],
+            "models": []
+        });
+        let message = json!({"deletions": [], "entities": [entity]});
+        self.write(Topic::Body, t, &message)
+    }
+
+    /// Writes an MCAP metadata record `name` holding `map` (e.g. `name = "scenario"` with the
+    /// scenario TOML and the program version).
+    pub fn metadata(
+        &mut self,
+        name: &str,
+        map: BTreeMap<String, String>,
+    ) -> Result<(), OutputError> {
+        let record = Metadata {
+            name: name.to_string(),
+            metadata: map,
+        };
+        self.writer
+            .write_metadata(&record)
+            .map_err(|source| OutputError::Mcap {
+                path: self.path.clone(),
+                source,
+            })
+    }
+
+    /// Writes the summary and footer, then commits the file to its final name.
+    pub fn finish(mut self) -> Result<(), OutputError> {
+        self.writer.finish().map_err(|source| OutputError::Mcap {
+            path: self.path.clone(),
+            source,
+        })?;
+        self.writer.into_inner().commit()
+    }
+}

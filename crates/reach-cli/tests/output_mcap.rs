@@ -1,0 +1,344 @@
+//! `output::mcap_out`: a recording with every topic reads back with the `mcap` crate, every
+//! message validates against its channel's JSON schema, and log times are simulation times.
+
+use std::collections::{BTreeMap, HashMap};
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use reach::output::OutputError;
+use reach::output::mcap_out::{
+    McapRecorder, SCENE_UPDATE_SCHEMA_NAME, TOPIC_ALARMS, TOPIC_BODY, TOPIC_HEALTH,
+    TOPIC_MEASUREMENTS, TOPIC_NIS, TOPIC_STATE, TOPICS, schema_for,
+};
+use serde_json::Value;
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("output_mcap_{name}"));
+    let _ = fs::remove_dir_all(&dir);
+    fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+const SCENARIO: &str = "[run]\nduration = 0.003\ndt = 0.001\nseed = 7\n";
+
+/// Writes a small recording exercising every topic, with NaN and missing values.
+fn write_recording(path: &Path) {
+    let mut rec = McapRecorder::create(path).unwrap();
+    let mut meta = BTreeMap::new();
+    meta.insert("scenario_toml".to_string(), SCENARIO.to_string());
+    meta.insert("version".to_string(), "0.1.0".to_string());
+    rec.metadata("scenario", meta).unwrap();
+    let names: Vec<String> = ["bend_1", "bend_2", "gps_x"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    for k in 0..3 {
+        let t = 0.001 * k as f64;
+        let truth = [1.0, 1.0 - 0.1 * k as f64];
+        rec.health(
+            t,
+            &[0.98, 0.5],
+            &[0.01, if k == 1 { f64::NAN } else { 0.02 }],
+            if k == 2 { None } else { Some(&truth) },
+        )
+        .unwrap();
+        rec.nis(
+            t,
+            if k == 0 { None } else { Some(3.2) },
+            2,
+            if k < 2 { None } else { Some(f64::NAN) },
+            Some(1.1),
+            Some(f64::INFINITY),
+            "consistent",
+        )
+        .unwrap();
+        rec.measurements(t, &names, &[Some(0.1), None, Some(f64::NAN)])
+            .unwrap();
+        rec.state(
+            t,
+            if k == 1 { f64::NAN } else { 0.01 },
+            0.0,
+            0.1,
+            -0.05,
+            0.0,
+            &[0.1, -0.2],
+            &[1e-3, f64::NEG_INFINITY],
+            &truth,
+        )
+        .unwrap();
+        rec.body(
+            t,
+            &[[0.0, 0.0], [0.05, 0.01], [f64::NAN, 0.0], [0.1, -0.01]],
+        )
+        .unwrap();
+    }
+    rec.alarm(0.002, 2, "raised", 0.97).unwrap();
+    rec.alarm(0.003, 2, "cleared", f64::NAN).unwrap();
+    rec.finish().unwrap();
+}
+
+/// The expected log time (ns) of a message: its `t` field, or for the scene update the entity
+/// time stamp.
+fn message_time_ns(topic: &str, msg: &Value) -> u64 {
+    if topic == TOPIC_BODY {
+        let ts = &msg["entities"][0]["timestamp"];
+        ts["sec"].as_u64().unwrap() * 1_000_000_000 + ts["nsec"].as_u64().unwrap()
+    } else {
+        (msg["t"].as_f64().unwrap() * 1e9).round() as u64
+    }
+}
+
+#[test]
+fn every_topic_reads_back_and_validates() {
+    let dir = scratch("roundtrip");
+    let path = dir.join("run.mcap");
+    write_recording(&path);
+    let bytes = fs::read(&path).unwrap();
+
+    // Summary: every topic has a channel with a JSON schema.
+    let summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("a summary section");
+    let mut validators = HashMap::new();
+    for topic in TOPICS {
+        let channel = summary
+            .channels
+            .values()
+            .find(|c| c.topic == topic)
+            .unwrap_or_else(|| panic!("no channel for {topic}"));
+        assert_eq!(channel.message_encoding, "json", "{topic}");
+        let schema = channel.schema.as_ref().expect("channel has a schema");
+        assert_eq!(schema.encoding, "jsonschema", "{topic}");
+        let (name, expected) = schema_for(topic).unwrap();
+        assert_eq!(schema.name, name);
+        let parsed: Value = serde_json::from_slice(&schema.data).unwrap();
+        assert_eq!(parsed, expected, "{topic}: stored schema differs");
+        let validator = jsonschema::validator_for(&parsed)
+            .unwrap_or_else(|e| panic!("{topic}: schema is not a valid JSON schema: {e}"));
+        validators.insert(topic.to_string(), validator);
+    }
+    let body = summary
+        .channels
+        .values()
+        .find(|c| c.topic == TOPIC_BODY)
+        .unwrap();
+    assert_eq!(body.schema.as_ref().unwrap().name, SCENE_UPDATE_SCHEMA_NAME);
+    assert_eq!(SCENE_UPDATE_SCHEMA_NAME, "foxglove.SceneUpdate");
+
+    // Messages: each is JSON, valid against its schema, timed at its simulation time.
+    let mut per_topic: BTreeMap<String, Vec<Value>> = BTreeMap::new();
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        let topic = message.channel.topic.clone();
+        let value: Value = serde_json::from_slice(&message.data)
+            .unwrap_or_else(|e| panic!("{topic}: message is not JSON: {e}"));
+        let validator = &validators[&topic];
+        let errors: Vec<String> = validator
+            .iter_errors(&value)
+            .map(|e| e.to_string())
+            .collect();
+        assert!(
+            errors.is_empty(),
+            "{topic}: {value} fails its schema: {errors:?}"
+        );
+        assert_eq!(message.log_time, message.publish_time, "{topic}");
+        assert_eq!(message.log_time, message_time_ns(&topic, &value), "{topic}");
+        per_topic.entry(topic).or_default().push(value);
+    }
+    let counts: BTreeMap<&str, usize> = per_topic
+        .iter()
+        .map(|(k, v)| (k.as_str(), v.len()))
+        .collect();
+    assert_eq!(
+        counts,
+        BTreeMap::from([
+            (TOPIC_ALARMS, 2),
+            (TOPIC_BODY, 3),
+            (TOPIC_HEALTH, 3),
+            (TOPIC_MEASUREMENTS, 3),
+            (TOPIC_NIS, 3),
+            (TOPIC_STATE, 3),
+        ])
+    );
+
+    // Exact time stamps: 0, 1 ms, 2 ms.
+    let health = &per_topic[TOPIC_HEALTH];
+    let times: Vec<f64> = health.iter().map(|m| m["t"].as_f64().unwrap()).collect();
+    assert_eq!(times, vec![0.0, 0.001, 0.002]);
+
+    // NaN and missing values became null.
+    assert_eq!(health[1]["sd"][1], Value::Null);
+    assert_eq!(health[1]["estimate"][1].as_f64(), Some(0.5));
+    assert_eq!(health[2]["truth"], Value::Null);
+    assert_eq!(health[0]["truth"][1].as_f64(), Some(1.0));
+    let nis = &per_topic[TOPIC_NIS];
+    assert_eq!(nis[0]["nis"], Value::Null);
+    assert_eq!(nis[1]["nis"].as_f64(), Some(3.2));
+    assert_eq!(nis[2]["window_mean"], Value::Null);
+    assert_eq!(nis[2]["upper"], Value::Null);
+    assert_eq!(nis[2]["dof"].as_u64(), Some(2));
+    assert_eq!(nis[2]["verdict"], "consistent");
+    let meas = &per_topic[TOPIC_MEASUREMENTS][0]["values"];
+    assert_eq!(meas["bend_1"].as_f64(), Some(0.1));
+    assert_eq!(meas["bend_2"], Value::Null);
+    assert_eq!(meas["gps_x"], Value::Null);
+    let state = &per_topic[TOPIC_STATE];
+    assert_eq!(state[1]["head_x"], Value::Null);
+    assert_eq!(state[0]["head_x"].as_f64(), Some(0.01));
+    assert_eq!(state[0]["torques"][1], Value::Null);
+    let alarms = &per_topic[TOPIC_ALARMS];
+    assert_eq!(alarms[0]["kind"], "raised");
+    assert_eq!(alarms[0]["actuator"].as_u64(), Some(2));
+    assert_eq!(alarms[1]["probability"], Value::Null);
+    assert_eq!(
+        alarms
+            .iter()
+            .map(|a| a["t"].as_f64().unwrap())
+            .collect::<Vec<_>>(),
+        vec![0.002, 0.003]
+    );
+
+    // The body: one entity in frame "world" with one LINE_STRIP of the finite nodes at z = 0.
+    let scene = &per_topic[TOPIC_BODY][1];
+    let entities = scene["entities"].as_array().unwrap();
+    assert_eq!(entities.len(), 1);
+    assert_eq!(entities[0]["frame_id"], "world");
+    let lines = entities[0]["lines"].as_array().unwrap();
+    assert_eq!(lines.len(), 1);
+    assert_eq!(lines[0]["type"], 0);
+    let points = lines[0]["points"].as_array().unwrap();
+    assert_eq!(points.len(), 3, "the NaN node is left out");
+    assert_eq!(points[1]["x"].as_f64(), Some(0.05));
+    assert_eq!(points[1]["y"].as_f64(), Some(0.01));
+    assert!(points.iter().all(|p| p["z"].as_f64() == Some(0.0)));
+    assert_eq!(entities[0]["timestamp"]["nsec"].as_u64(), Some(1_000_000));
+
+    // The metadata record carries the scenario and version.
+    let index = summary
+        .metadata_indexes
+        .iter()
+        .find(|m| m.name == "scenario")
+        .expect("a scenario metadata record");
+    let meta = mcap::read::metadata(&bytes, index).unwrap();
+    assert_eq!(meta.metadata["scenario_toml"], SCENARIO);
+    assert_eq!(meta.metadata["version"], "0.1.0");
+
+    // No temporary file is left next to the recording.
+    let names: Vec<_> = fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names, vec![std::ffi::OsString::from("run.mcap")]);
+}
+
+#[test]
+fn schemas_reject_what_they_should() {
+    let check = |topic: &str, message: Value| {
+        let (_, schema) = schema_for(topic).unwrap();
+        let validator = jsonschema::validator_for(&schema).unwrap();
+        validator.is_valid(&message)
+    };
+    // A number field holding a string, a missing field, an unknown alarm kind.
+    assert!(!check(
+        TOPIC_HEALTH,
+        serde_json::json!({"t": 0.0, "estimate": ["x"], "sd": [], "truth": null})
+    ));
+    assert!(!check(
+        TOPIC_HEALTH,
+        serde_json::json!({"t": 0.0, "estimate": [], "sd": []})
+    ));
+    assert!(!check(
+        TOPIC_ALARMS,
+        serde_json::json!({"t": 0.0, "actuator": 1, "kind": "maybe", "probability": 0.5})
+    ));
+    assert!(check(
+        TOPIC_ALARMS,
+        serde_json::json!({"t": 0.0, "actuator": 1, "kind": "raised", "probability": null})
+    ));
+    // The scene schema insists on numbers in points (Foxglove has no nullable numbers).
+    let mut scene = serde_json::json!({"deletions": [], "entities": [{
+        "timestamp": {"sec": 0, "nsec": 0}, "frame_id": "world", "id": "body",
+        "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": false, "metadata": [],
+        "arrows": [], "cubes": [], "spheres": [], "cylinders": [],
+        "lines": [{"type": 0,
+            "pose": {"position": {"x": 0, "y": 0, "z": 0},
+                     "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}},
+            "thickness": 2, "scale_invariant": true,
+            "points": [{"x": 0.0, "y": 0.0, "z": 0.0}],
+            "color": {"r": 1, "g": 0, "b": 0, "a": 1}, "colors": [], "indices": []}],
+        "triangles": [], "texts": [], "models": []}]});
+    assert!(check(TOPIC_BODY, scene.clone()));
+    scene["entities"][0]["lines"][0]["points"][0]["x"] = Value::Null;
+    assert!(!check(TOPIC_BODY, scene.clone()));
+    scene["entities"][0]["lines"][0]["points"][0]["x"] = 0.0.into();
+    scene["entities"][0]["lines"][0]["type"] = 7.into();
+    assert!(!check(TOPIC_BODY, scene));
+}
+
+#[test]
+fn bad_input_is_an_error_naming_the_file() {
+    let dir = scratch("bad_input");
+    let path = dir.join("run.mcap");
+    let mut rec = McapRecorder::create(&path).unwrap();
+    assert_eq!(rec.path(), path.as_path());
+    let err = rec.alarm(0.0, 1, "bogus", 0.5).unwrap_err();
+    assert!(matches!(err, OutputError::Invalid { .. }));
+    assert!(err.to_string().contains("run.mcap"), "{err}");
+    assert!(rec.health(-1.0, &[1.0], &[0.1], None).is_err());
+    assert!(rec.health(f64::NAN, &[1.0], &[0.1], None).is_err());
+    assert!(rec.health(0.0, &[1.0], &[0.1, 0.2], None).is_err());
+    assert!(rec.health(0.0, &[1.0], &[0.1], Some(&[])).is_err());
+    assert!(rec.measurements(0.0, &["bend_1".to_string()], &[]).is_err());
+    assert!(rec.body(f64::INFINITY, &[]).is_err());
+    // The recorder is still usable after rejected input.
+    rec.health(0.0, &[1.0], &[0.1], None).unwrap();
+    rec.finish().unwrap();
+    let bytes = fs::read(&path).unwrap();
+    let n = mcap::MessageStream::new(&bytes).unwrap().count();
+    assert_eq!(n, 1);
+}
+
+#[test]
+fn dropping_an_unfinished_recording_leaves_no_file() {
+    let dir = scratch("unfinished");
+    let path = dir.join("run.mcap");
+    {
+        let mut rec = McapRecorder::create(&path).unwrap();
+        rec.health(0.0, &[1.0], &[0.1], Some(&[1.0])).unwrap();
+        rec.body(0.0, &[[0.0, 0.0], [0.1, 0.0]]).unwrap();
+    }
+    assert!(!path.exists());
+    assert_eq!(fs::read_dir(&dir).unwrap().count(), 0);
+}
+
+#[test]
+fn long_recordings_span_several_chunks() {
+    let dir = scratch("long");
+    let path = dir.join("run.mcap");
+    let mut rec = McapRecorder::create(&path).unwrap();
+    let nodes: Vec<[f64; 2]> = (0..41).map(|i| [0.01 * i as f64, 0.0]).collect();
+    let steps = 4000;
+    for k in 0..steps {
+        let t = 0.001 * k as f64;
+        rec.body(t, &nodes).unwrap();
+        rec.health(t, &[1.0; 5], &[0.05; 5], Some(&[1.0; 5]))
+            .unwrap();
+    }
+    rec.finish().unwrap();
+    let bytes = fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    assert!(summary.chunk_indexes.len() > 1, "expected several chunks");
+    assert_eq!(summary.stats.unwrap().message_count, 2 * steps as u64);
+    let mut last = 0;
+    for (i, m) in mcap::MessageStream::new(&bytes).unwrap().enumerate() {
+        let m = m.unwrap();
+        assert!(m.log_time >= last, "messages in time order");
+        last = m.log_time;
+        if i == 2 * (steps - 1) {
+            assert_eq!(
+                m.log_time,
+                (0.001 * (steps - 1) as f64 * 1e9).round() as u64
+            );
+        }
+    }
+}
