@@ -24,6 +24,34 @@ fn bench_case(c: &mut Criterion, label: &str, preset: &str, k: usize) {
         t += dt;
     }
     let start = state.clone();
+    // Load-independent figure: on-CPU time of this thread (from /proc/thread-self/schedstat,
+    // in ns) over a fixed number of steps, next to the wall time. On a shared machine criterion's
+    // wall-clock numbers include time the thread was descheduled.
+    {
+        let mut st = state.clone();
+        let mut tt = t;
+        let n = 20_000u32;
+        let cpu0 = on_cpu_ns();
+        let w0 = std::time::Instant::now();
+        for k in 0..n {
+            if k % 500 == 0 {
+                st.clone_from(&start);
+                tt = t;
+            }
+            stepper.step(&model, &gait, &health, &mut st, tt);
+            tt += dt;
+        }
+        let wall = w0.elapsed().as_secs_f64() / n as f64;
+        if let (Some(a), Some(b)) = (cpu0, on_cpu_ns()) {
+            let cpu = (b - a) as f64 * 1e-9 / n as f64;
+            eprintln!(
+                "{label}: on-CPU {:.2} us/step (real-time factor {:.0}x), wall {:.2} us/step",
+                cpu * 1e6,
+                dt / cpu,
+                wall * 1e6
+            );
+        }
+    }
     let t_start = t;
     eprintln!(
         "{label}: {} nodes, {} DOF, {} sub-steps of {:.3e} s per {dt} s step",
@@ -47,6 +75,11 @@ fn bench_case(c: &mut Criterion, label: &str, preset: &str, k: usize) {
             black_box(state.q[0])
         })
     });
+}
+
+fn on_cpu_ns() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok()
 }
 
 fn benches(c: &mut Criterion) {

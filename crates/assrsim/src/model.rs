@@ -1009,7 +1009,8 @@ impl Workspace {
                     self.sn[a] = s * ct + c * st;
                     self.cs[a] = c * ct - s * st;
                 }
-                if m.node_free[b] {
+                // node b is set here only when no flexible element follows it
+                if m.node_free[b] && (b == m.n_nodes - 1 || !m.el_flex[b]) {
                     let (st, ct) = sincos_small(tb);
                     self.sn[b] = s * ct + c * st;
                     self.cs[b] = c * ct - s * st;
@@ -1185,6 +1186,10 @@ impl Workspace {
 fn wrap_fast(d: f64) -> f64 {
     if d.abs() <= PI {
         d
+    } else if d > PI && d <= 3.0 * PI {
+        d - 2.0 * PI
+    } else if d < -PI && d >= -3.0 * PI {
+        d + 2.0 * PI
     } else {
         d - 2.0 * PI * (d * (0.5 / PI)).round()
     }
@@ -1193,7 +1198,21 @@ fn wrap_fast(d: f64) -> f64 {
 /// sin and cos; series (error < 1e-16) for |x| < 0.8, libm otherwise.
 #[inline(always)]
 pub(crate) fn sincos_small(x: f64) -> (f64, f64) {
-    if x.abs() < 0.8 {
+    if x.abs() < 0.25 {
+        // truncation < 3e-18 (sin to x^11, cos to x^12)
+        let x2 = x * x;
+        let s = x
+            * (1.0
+                + x2 * (-1.0 / 6.0
+                    + x2 * (1.0 / 120.0
+                        + x2 * (-1.0 / 5040.0 + x2 * (1.0 / 362_880.0 - x2 / 39_916_800.0)))));
+        let c = 1.0
+            + x2 * (-0.5
+                + x2 * (1.0 / 24.0
+                    + x2 * (-1.0 / 720.0
+                        + x2 * (1.0 / 40_320.0 + x2 * (-1.0 / 3_628_800.0 + x2 / 479_001_600.0)))));
+        (s, c)
+    } else if x.abs() < 0.8 {
         let x2 = x * x;
         let s = x
             * (1.0
@@ -1239,4 +1258,34 @@ fn solve3(a: &[[f64; 3]; 3], b: [f64; 3]) -> [f64; 3] {
         (i10 * b[0] + i11 * b[1] + i12 * b[2]) * inv,
         (i20 * b[0] + i21 * b[1] + i22 * b[2]) * inv,
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{sincos_small, wrap_fast};
+
+    #[test]
+    fn small_angle_sincos_matches_libm() {
+        let mut worst: f64 = 0.0;
+        for k in -2000..=2000 {
+            let x = k as f64 * 1e-3;
+            let (s, c) = sincos_small(x);
+            worst = worst.max((s - x.sin()).abs()).max((c - x.cos()).abs());
+        }
+        assert!(worst < 4e-16, "{worst}");
+    }
+
+    #[test]
+    fn wrap_fast_wraps() {
+        for k in -100..=100 {
+            let x = k as f64 * 0.37;
+            let w = wrap_fast(x);
+            assert!(w.abs() <= std::f64::consts::PI + 1e-15);
+            assert!(
+                ((x - w) / (2.0 * std::f64::consts::PI)).round() * 2.0 * std::f64::consts::PI
+                    - (x - w)
+                    < 1e-12
+            );
+        }
+    }
 }
