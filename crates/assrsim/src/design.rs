@@ -68,8 +68,27 @@ pub struct SectionProps {
 impl CrossSection {
     /// Section properties with every dimension scaled by `scale` (taper).
     pub fn props(&self, plane: BendPlane, scale: f64) -> SectionProps {
+        self.props_scaled(plane, scale, 1.0)
+    }
+
+    /// Section properties with every dimension scaled by `scale` and the lateral (in-plane)
+    /// dimension additionally scaled by `lateral` (a laterally flattened fin). A circle with
+    /// `lateral != 1` becomes an ellipse.
+    pub fn props_scaled(&self, plane: BendPlane, scale: f64, lateral: f64) -> SectionProps {
         use std::f64::consts::PI;
-        match *self {
+        let this = match *self {
+            CrossSection::Circle { diameter } if lateral != 1.0 => CrossSection::Ellipse {
+                height: diameter,
+                width: diameter,
+            },
+            other => other,
+        };
+        let plane = if matches!(self, CrossSection::Circle { .. }) {
+            BendPlane::WidthLateral
+        } else {
+            plane
+        };
+        match this {
             CrossSection::Circle { diameter } => {
                 let d = diameter * scale;
                 SectionProps {
@@ -85,7 +104,7 @@ impl CrossSection {
                     BendPlane::HeightLateral => (width, height),
                 };
                 let a = 0.5 * v * scale; // vertical semi-axis
-                let b = 0.5 * l * scale; // lateral semi-axis
+                let b = 0.5 * l * scale * lateral; // lateral semi-axis
                 let perim = PI * (3.0 * (a + b) - ((3.0 * a + b) * (a + 3.0 * b)).sqrt());
                 SectionProps {
                     area: PI * a * b,
@@ -119,6 +138,11 @@ pub struct Segment {
     /// Element properties are taken at the element midpoint. Units: dimensionless.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub taper: Option<f64>,
+    /// Optional linear taper of the lateral (in-plane) dimension only: ratio of the tail-side
+    /// to the head-side lateral width, the vertical height being kept (a laterally flattened
+    /// fin). Combines with `taper`. Units: dimensionless.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lateral_taper: Option<f64>,
 }
 
 impl Segment {
@@ -128,6 +152,20 @@ impl Segment {
             Some(r) => 1.0 + (r - 1.0) * xi,
             None => 1.0,
         }
+    }
+
+    /// Extra lateral scale factor at the fraction `xi` (see `lateral_taper`).
+    pub fn lateral_scale_at(&self, xi: f64) -> f64 {
+        match self.lateral_taper {
+            Some(r) => 1.0 + (r - 1.0) * xi,
+            None => 1.0,
+        }
+    }
+
+    /// Section properties at the fraction `xi` along the segment, with both tapers applied.
+    pub fn props_at(&self, plane: BendPlane, xi: f64) -> SectionProps {
+        self.section
+            .props_scaled(plane, self.scale_at(xi), self.lateral_scale_at(xi))
     }
 }
 
@@ -223,8 +261,10 @@ impl FishDesign {
     ///   E = 1e6 Pa, rho = 1000 kg/m^3.
     /// * `ucsd-3`: the laboratory fish of `experiment.md` (L = 0.506 m, 28 elements). Passive
     ///   segments are 1e12 Pa (treated as rigid bodies by [`crate::Model`]). The 0.15 m tail
-    ///   tapers linearly to 30 % of the actuator section at its tip (our choice; the real tail
-    ///   shape is not specified).
+    ///   keeps the 66 mm height and its 40 mm width tapers linearly to 30 % (12 mm) at the tip,
+    ///   a laterally flattened fin (our choice; the real tail shape is not specified). Lighthill's
+    ///   tail thrust scales with the trailing-edge added mass, i.e. with the height squared,
+    ///   so a uniform taper of both axes would remove most of the thrust.
     pub fn preset(name: &str) -> Result<FishDesign, DesignError> {
         match name {
             "paper-sim-5" => {
@@ -236,6 +276,7 @@ impl FishDesign {
                     density: 1000.0,
                     section: CrossSection::Circle { diameter: 0.1 },
                     taper: None,
+                    lateral_taper: None,
                 };
                 Ok(FishDesign {
                     name: name.into(),
@@ -249,14 +290,15 @@ impl FishDesign {
                     height: 0.066,
                     width: 0.040,
                 };
-                let mk = |kind, length, e: f64, taper| Segment {
+                let mk = |kind, length, e: f64, lateral_taper| Segment {
                     kind,
                     length,
                     elements: 4,
                     youngs_modulus: e,
                     density: 1000.0,
                     section,
-                    taper,
+                    taper: None,
+                    lateral_taper,
                 };
                 use SegmentKind::*;
                 Ok(FishDesign {
@@ -317,6 +359,9 @@ impl FishDesign {
             if let Some(t) = s.taper {
                 check_pos(|| format!("segments[{i}].taper"), t)?;
             }
+            if let Some(t) = s.lateral_taper {
+                check_pos(|| format!("segments[{i}].lateral_taper"), t)?;
+            }
         }
         if self.n_actuators() == 0 {
             return Err(DesignError::NoActuator);
@@ -362,7 +407,7 @@ impl FishDesign {
         let mut c = 0.0;
         for e in 0..n {
             let xi = (e as f64 + 0.5) / n as f64;
-            let p = s.section.props(self.bend_plane, s.scale_at(xi));
+            let p = s.props_at(self.bend_plane, xi);
             c += le / (s.youngs_modulus * p.second_moment);
         }
         Some(c)

@@ -221,7 +221,7 @@ impl Model {
                 && seg.youngs_modulus > opts.rigid_ratio * max_act_e;
             for k in 0..ne {
                 let xi = (k as f64 + 0.5) / ne as f64;
-                let p = seg.section.props(design.bend_plane, seg.scale_at(xi));
+                let p = seg.props_at(design.bend_plane, xi);
                 let ea = seg.youngs_modulus * p.area;
                 let ei = seg.youngs_modulus * p.second_moment;
                 let rho_a = seg.density * p.area;
@@ -264,7 +264,7 @@ impl Model {
                 }
             }
             // tip added mass (for the Lighthill tail term): section at the tail-side end
-            let p_end = seg.section.props(design.bend_plane, seg.scale_at(1.0));
+            let p_end = seg.props_at(design.bend_plane, 1.0);
             last_ma = h.c_a * rw * PI * 0.25 * p_end.height * p_end.height;
             if seg.kind == SegmentKind::Actuator {
                 m.act_nodes.push((e0, e0 + ne));

@@ -61,3 +61,31 @@ fn t10_rigid_reduction_agrees_with_capped_stiffness() {
     let m_bend = sa.bend_amp.iter().cloned().fold(0.0, f64::max);
     assert!(m_bend > 0.05, "the lab fish must bend");
 }
+
+/// model.md section 3: the lab-fish geometry swims tail-first under resistive (Morison) terms
+/// only, and head-first only with the Lighthill terms.
+#[test]
+fn labfish_direction_depends_on_lighthill_terms() {
+    let d = FishDesign::preset("ucsd-3").unwrap();
+    let g = Gait::preset("linear", &d).unwrap();
+    let full = Model::new(&d).unwrap();
+    let mut dm = d.clone();
+    dm.hydro = assrsim::HydroParams::morison_only();
+    let morison = Model::new(&dm).unwrap();
+    let h = [1.0; 3];
+    let l = full.length();
+    let a = stats(&swim(&full, &g, &h, 10.0, None), 6.0);
+    let b = stats(&swim(&morison, &g, &h, 10.0, None), 6.0);
+    println!(
+        "ucsd-3 full model: ux = {:.4} L/s (dir {:.1} deg); Morison-only: ux = {:.4} L/s (dir {:.1} deg)",
+        a.ux / l,
+        a.direction.to_degrees(),
+        b.ux / l,
+        b.direction.to_degrees()
+    );
+    assert!(
+        a.ux > 0.0 && a.direction.abs() < 20f64.to_radians(),
+        "full model swims head-first"
+    );
+    assert!(b.ux < 0.0, "Morison-only swims tail-first");
+}
