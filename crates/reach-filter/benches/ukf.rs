@@ -54,7 +54,9 @@ fn bench(c: &mut Criterion) {
                 &x0,
                 p0,
                 UkfOptions {
-                    scheme: SigmaScheme::Paper { n_sigma: 3f64.sqrt() },
+                    scheme: SigmaScheme::Paper {
+                        n_sigma: 3f64.sqrt(),
+                    },
                     square_root: sr,
                     ..Default::default()
                 },

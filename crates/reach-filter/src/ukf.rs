@@ -345,6 +345,63 @@ fn symmetrize(mut a: MatMut<'_, f64>) {
     }
 }
 
+/// `dst = alpha a b^T` (or `dst += ...`) on the lower triangle and on part of the upper one:
+/// row blocks of 32 times the columns up to the block's end, each a plain (allocation-free)
+/// matmul. About `(1 + 1/k)/2` of the flops of the full product for `k` blocks; the strict
+/// upper triangle is left partly written and must be mirrored afterwards.
+fn lower_product(
+    mut dst: MatMut<'_, f64>,
+    accum: Accum,
+    a: MatRef<'_, f64>,
+    b: MatRef<'_, f64>,
+    alpha: f64,
+) {
+    const BS: usize = 32;
+    let n = dst.nrows();
+    let mut r0 = 0;
+    while r0 < n {
+        let r1 = (r0 + BS).min(n);
+        matmul(
+            dst.rb_mut().submatrix_mut(r0, 0, r1 - r0, r1),
+            accum,
+            a.subrows(r0, r1 - r0),
+            b.subrows(0, r1).transpose(),
+            alpha,
+            Par::Seq,
+        );
+        r0 = r1;
+    }
+}
+
+/// Copy the strict lower triangle into the upper one (exact symmetry).
+fn mirror_lower(mut a: MatMut<'_, f64>) {
+    let n = a.nrows();
+    for j in 0..n {
+        for i in j + 1..n {
+            a[(j, i)] = a[(i, j)];
+        }
+    }
+}
+
+/// Add the (symmetric part of the) covariance to the lower triangle of `a`.
+fn add_cov_lower(mut a: MatMut<'_, f64>, c: &Covariance) {
+    match c {
+        Covariance::Diagonal(d) => {
+            for (i, &v) in d.iter().enumerate() {
+                a[(i, i)] += v;
+            }
+        }
+        Covariance::Full(m) => {
+            let n = a.nrows();
+            for j in 0..n {
+                for i in j..n {
+                    a[(i, j)] += 0.5 * (m[(i, j)] + m[(j, i)]);
+                }
+            }
+        }
+    }
+}
+
 pub(crate) fn all_finite(a: MatRef<'_, f64>) -> bool {
     for j in 0..a.ncols() {
         for i in 0..a.nrows() {
@@ -797,16 +854,10 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         } else {
             let dev = MatRef::from_column_major_slice(&self.dev, n, nl);
             let devw = MatRef::from_column_major_slice(&self.devw, n, nl);
-            matmul(
-                self.p_new.as_mut(),
-                Accum::Replace,
-                devw,
-                dev.transpose(),
-                1.0,
-                Par::Seq,
-            );
-            add_cov(self.p_new.as_mut(), q);
-            symmetrize(self.p_new.as_mut());
+            // Lower triangle only (half the flops), then mirrored.
+            lower_product(self.p_new.as_mut(), Accum::Replace, devw, dev, 1.0);
+            add_cov_lower(self.p_new.as_mut(), q);
+            mirror_lower(self.p_new.as_mut());
             if !all_finite(self.p_new.as_ref()) {
                 return Err(FilterError::NonFinite {
                     stage: Stage::PredictCovariance,
@@ -1050,16 +1101,15 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
             bt.copy_from(self.pxz.as_ref().submatrix(0, 0, n, m).transpose());
             solve_lower_triangular_in_place(ls, bt.rb_mut(), Par::Seq);
             let bt = self.bt.as_ref().submatrix(0, 0, m, n);
-            matmul(
+            lower_product(
                 self.p_new.as_mut(),
                 Accum::Add,
                 bt.transpose(),
-                bt,
+                bt.transpose(),
                 -1.0,
-                Par::Seq,
             );
         }
-        symmetrize(self.p_new.as_mut());
+        mirror_lower(self.p_new.as_mut());
         if !nis.is_finite()
             || self.x_new.iter().any(|v| !v.is_finite())
             || !all_finite(self.p_new.as_ref())

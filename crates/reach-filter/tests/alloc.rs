@@ -81,7 +81,9 @@ fn count_steps(n: usize, m: usize, square_root: bool) -> usize {
     for k in 0..12 {
         let t = k as f64 * 0.01;
         ukf.predict(&model, t, 0.01, &q).unwrap();
-        let inn = ukf.update(&model, t, &z, &masks[k % masks.len()], &r).unwrap();
+        let inn = ukf
+            .update(&model, t, &z, &masks[k % masks.len()], &r)
+            .unwrap();
         std::hint::black_box(inn);
     }
     ON.store(false, Ordering::SeqCst);
@@ -96,7 +98,10 @@ fn predict_and_update_allocate_nothing() {
     let v = std::hint::black_box(vec![1u8; 16]);
     ON.store(false, Ordering::SeqCst);
     drop(v);
-    assert!(COUNT.load(Ordering::SeqCst) >= 1, "counting allocator is not active");
+    assert!(
+        COUNT.load(Ordering::SeqCst) >= 1,
+        "counting allocator is not active"
+    );
     for &(n, m) in &[(8, 3), (41, 5), (131, 5), (131, 25)] {
         for sr in [false, true] {
             let c = count_steps(n, m, sr);

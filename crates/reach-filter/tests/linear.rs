@@ -11,15 +11,29 @@ use reach_filter::{Covariance, SigmaScheme, Ukf, UkfOptions};
 
 fn schemes() -> Vec<SigmaScheme> {
     vec![
-        SigmaScheme::Paper { n_sigma: 3f64.sqrt() },
+        SigmaScheme::Paper {
+            n_sigma: 3f64.sqrt(),
+        },
         SigmaScheme::Paper { n_sigma: 2.0 },
         SigmaScheme::Paper { n_sigma: 1.5 },
         SigmaScheme::Julier { kappa: 0.0 },
         SigmaScheme::Julier { kappa: -1.0 },
         SigmaScheme::Julier { kappa: 2.0 },
-        SigmaScheme::Merwe { alpha: 1e-2, beta: 2.0, kappa: 0.0 },
-        SigmaScheme::Merwe { alpha: 0.5, beta: 2.0, kappa: 0.0 },
-        SigmaScheme::Merwe { alpha: 1.0, beta: 0.0, kappa: 1.0 },
+        SigmaScheme::Merwe {
+            alpha: 1e-2,
+            beta: 2.0,
+            kappa: 0.0,
+        },
+        SigmaScheme::Merwe {
+            alpha: 0.5,
+            beta: 2.0,
+            kappa: 0.0,
+        },
+        SigmaScheme::Merwe {
+            alpha: 1.0,
+            beta: 0.0,
+            kappa: 1.0,
+        },
     ]
 }
 
@@ -118,7 +132,11 @@ fn square_root_form_equals_the_kalman_filter() {
 /// agreement is ~1e-9 instead of ~1e-14. This is a property of the scheme, not of the filter.
 #[test]
 fn tiny_alpha_merwe_is_exact_up_to_its_conditioning() {
-    let s = SigmaScheme::Merwe { alpha: 1e-3, beta: 2.0, kappa: 0.0 };
+    let s = SigmaScheme::Merwe {
+        alpha: 1e-3,
+        beta: 2.0,
+        kappa: 0.0,
+    };
     let e = run(s, false).max(run(s, true));
     println!("alpha = 1e-3: worst relative difference {e:.3e}");
     assert!(e < 1e-8, "{e}");
@@ -130,11 +148,19 @@ fn weights_are_inspectable_and_equivalent() {
     // Paper form is Julier with kappa = n_sigma^2 - n.
     let ns = 2.5;
     let a = SigmaScheme::Paper { n_sigma: ns }.weights(n).unwrap();
-    let b = SigmaScheme::Julier { kappa: ns * ns - n as f64 }.weights(n).unwrap();
+    let b = SigmaScheme::Julier {
+        kappa: ns * ns - n as f64,
+    }
+    .weights(n)
+    .unwrap();
     assert!((a.gamma - b.gamma).abs() < 1e-15);
     assert!((a.wm0 - b.wm0).abs() < 1e-15 && (a.wi - b.wi).abs() < 1e-15);
     // n_sigma = sqrt(n) gives W_0 = 0.
-    let c = SigmaScheme::Paper { n_sigma: (n as f64).sqrt() }.weights(n).unwrap();
+    let c = SigmaScheme::Paper {
+        n_sigma: (n as f64).sqrt(),
+    }
+    .weights(n)
+    .unwrap();
     assert!(c.wm0.abs() < 1e-15);
     for s in schemes() {
         let w = s.weights(n).unwrap();
@@ -143,12 +169,34 @@ fn weights_are_inspectable_and_equivalent() {
         assert!((2.0 * w.wi * w.gamma * w.gamma - 1.0).abs() < 1e-12);
         assert_eq!(w.len(), 2 * n + 1);
     }
-    let m = SigmaScheme::Merwe { alpha: 0.5, beta: 2.0, kappa: 0.0 }.weights(n).unwrap();
+    let m = SigmaScheme::Merwe {
+        alpha: 0.5,
+        beta: 2.0,
+        kappa: 0.0,
+    }
+    .weights(n)
+    .unwrap();
     let lambda = 0.25 * n as f64 - n as f64;
     assert!((m.wm0 - lambda / (n as f64 + lambda)).abs() < 1e-14);
     assert!((m.wc0 - (m.wm0 + 1.0 - 0.25 + 2.0)).abs() < 1e-14);
     assert!(SigmaScheme::Paper { n_sigma: 0.0 }.weights(n).is_err());
     assert!(SigmaScheme::Julier { kappa: -5.0 }.weights(n).is_err());
-    assert!(SigmaScheme::Merwe { alpha: 0.0, beta: 2.0, kappa: 0.0 }.weights(n).is_err());
-    assert!(SigmaScheme::Merwe { alpha: f64::NAN, beta: 2.0, kappa: 0.0 }.weights(n).is_err());
+    assert!(
+        SigmaScheme::Merwe {
+            alpha: 0.0,
+            beta: 2.0,
+            kappa: 0.0
+        }
+        .weights(n)
+        .is_err()
+    );
+    assert!(
+        SigmaScheme::Merwe {
+            alpha: f64::NAN,
+            beta: 2.0,
+            kappa: 0.0
+        }
+        .weights(n)
+        .is_err()
+    );
 }

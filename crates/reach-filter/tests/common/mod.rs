@@ -74,10 +74,14 @@ pub fn inv(a: &M) -> M {
 }
 pub fn to_m(c: &Covariance) -> M {
     let n = c.dim();
-    (0..n).map(|i| (0..n).map(|j| c.get(i, j)).collect()).collect()
+    (0..n)
+        .map(|i| (0..n).map(|j| c.get(i, j)).collect())
+        .collect()
 }
 pub fn mat_to_m(p: faer::MatRef<'_, f64>) -> M {
-    (0..p.nrows()).map(|i| (0..p.ncols()).map(|j| p[(i, j)]).collect()).collect()
+    (0..p.nrows())
+        .map(|i| (0..p.ncols()).map(|j| p[(i, j)]).collect())
+        .collect()
 }
 
 /// Linear model x' = F x, z = H x.
@@ -117,7 +121,10 @@ pub struct Kf {
 }
 impl Kf {
     pub fn predict(&mut self, f: &M, q: &M) {
-        let x: Vec<f64> = f.iter().map(|r| r.iter().zip(&self.x).map(|(a, b)| a * b).sum()).collect();
+        let x: Vec<f64> = f
+            .iter()
+            .map(|r| r.iter().zip(&self.x).map(|(a, b)| a * b).sum())
+            .collect();
         self.x = x;
         self.p = add(&mul(&mul(f, &self.p), &tr(f)), q, 1.0);
     }
@@ -127,8 +134,14 @@ impl Kf {
             return 0.0;
         }
         let hs: M = rows.iter().map(|&i| h[i].clone()).collect();
-        let rs: M = rows.iter().map(|&i| rows.iter().map(|&j| r[i][j]).collect()).collect();
-        let zhat: Vec<f64> = hs.iter().map(|r| r.iter().zip(&self.x).map(|(a, b)| a * b).sum()).collect();
+        let rs: M = rows
+            .iter()
+            .map(|&i| rows.iter().map(|&j| r[i][j]).collect())
+            .collect();
+        let zhat: Vec<f64> = hs
+            .iter()
+            .map(|r| r.iter().zip(&self.x).map(|(a, b)| a * b).sum())
+            .collect();
         let v: Vec<f64> = rows.iter().zip(&zhat).map(|(&i, zh)| z[i] - zh).collect();
         let s = add(&mul(&mul(&hs, &self.p), &tr(&hs)), &rs, 1.0);
         let si = inv(&s);
