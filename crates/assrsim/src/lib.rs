@@ -5,6 +5,27 @@
 //! a [`State`] holds generalized coordinates and velocities; a [`Stepper`] owns the
 //! preallocated workspace and advances the state with fixed-sub-step velocity Verlet.
 //!
+//! # Physics and integration choices
+//! * Structure: 2D co-rotational Euler–Bernoulli beam ([`element`]), lumped translational mass
+//!   `rho*A*l/2` and rotary inertia `rho*I*l/2` per node; straight reference configuration.
+//! * Hydrodynamics (per element, two Gauss points): quadratic normal drag on the projected
+//!   height, quadratic tangential friction on the wetted perimeter, lateral added mass
+//!   `C_A*rho_w*pi*(h/2)^2` lumped into the nodal 2x2 mass, Lighthill slice terms and the
+//!   Lighthill tail force at the last node; each switchable in [`HydroParams`]. No water current.
+//! * Actuation: `+u_k` on the tail-side end node's theta, `-u_k` on the head-side one.
+//! * Stiff passive segments (E > 1e3 x the largest actuator E, e.g. the lab fish's 1e12 Pa)
+//!   are reduced to rigid bodies (x_c, y_c, phi) (`model.md` section 4.3 A): nodal loads are
+//!   projected (force and moment about the dry centre of mass), the added mass enters as a 3x3
+//!   matrix with the centripetal term `m_a phi_dot^2 (rho.n) n`; internal forces of rigid
+//!   elements are skipped.
+//! * Time integration: velocity Verlet (kick–drift–kick) with a fixed number of sub-steps
+//!   `ceil(dt / stable_substep)`, `stable_substep = 0.5 * 2/omega_max`, omega_max from a dense
+//!   eigen-solve of the dry lumped `M^-1 K` at rest (power iteration above 600 DOF).
+//!   paper-sim-5: omega_max = 2711 rad/s, 28 sub-steps per 0.01 s.
+//! * Kernel: one `atan2` per flexible element (chord angle) and series sin/cos of the small
+//!   local angles for the nodal normals; no allocation in [`Stepper::step`] and
+//!   [`Stepper::accelerations`].
+//!
 //! ```
 //! use assrsim::{FishDesign, Gait, Model, Stepper};
 //! let design = FishDesign::preset("paper-sim-5").unwrap();

@@ -112,6 +112,47 @@ fn t6_energy_released_arc_and_drag_dissipation() {
 }
 
 #[test]
+fn t6_driven_work_balance_without_hydro() {
+    // E(t) - E(0) = int sum_k u_k (omega_b - omega_a) dt (no hydrodynamics)
+    let m = paper(HydroParams::off());
+    let g = Gait::paper_default(5);
+    let h = [1.0; 5];
+    let dt = 0.0005;
+    let mut sp = Stepper::new(&m, dt);
+    let mut st = m.initial_state();
+    let power = |st: &assrsim::State, t: f64| -> f64 {
+        (0..5)
+            .map(|k| {
+                let (a, b) = m.actuator_nodes(k);
+                g.torque(k, t) * (m.node_kinematics(st, b).omega - m.node_kinematics(st, a).omega)
+            })
+            .sum()
+    };
+    let e0 = m.kinetic_energy(&st) + m.strain_energy(&st);
+    let mut work = 0.0;
+    let mut p_prev = power(&st, 0.0);
+    let mut worst: f64 = 0.0;
+    let mut e_max: f64 = 0.0;
+    let n = (2.0 / dt) as usize;
+    for k in 0..n {
+        let t = k as f64 * dt;
+        sp.step(&m, &g, &h, &mut st, t);
+        let p = power(&st, t + dt);
+        work += 0.5 * dt * (p + p_prev);
+        p_prev = p;
+        let e = m.kinetic_energy(&st) + m.strain_energy(&st) - e0;
+        e_max = e_max.max(e.abs());
+        worst = worst.max((e - work).abs());
+    }
+    println!(
+        "T6 driven: max |dE - W| = {worst:.3e} J against max |dE| = {e_max:.3} J ({:.2e} relative)",
+        worst / e_max
+    );
+    assert!(e_max > 0.1);
+    assert!(worst < 0.01 * e_max);
+}
+
+#[test]
 fn t7_symmetry_without_lighthill() {
     let m = paper(HydroParams::morison_only());
     let h = [1.0; 5];
