@@ -1188,7 +1188,7 @@ fn wrap_fast(d: f64) -> f64 {
         d
     } else if d > PI && d <= 3.0 * PI {
         d - 2.0 * PI
-    } else if d < -PI && d >= -3.0 * PI {
+    } else if (-3.0 * PI..-PI).contains(&d) {
         d + 2.0 * PI
     } else {
         d - 2.0 * PI * (d * (0.5 / PI)).round()
