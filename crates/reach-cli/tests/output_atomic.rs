@@ -51,7 +51,7 @@ fn commit_publishes_the_content() {
     let mut f = AtomicFile::create(&path).unwrap();
     assert_eq!(f.path(), path.as_path());
     f.write_all(b"t,health_hat_1\n").unwrap();
-    write!(f, "{},{}\n", 0.001, 0.5).unwrap();
+    writeln!(f, "{},{}", 0.001, 0.5).unwrap();
     let temp = f.temp_path().to_path_buf();
     f.commit().unwrap();
     assert_eq!(

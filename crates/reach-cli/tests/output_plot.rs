@@ -130,7 +130,8 @@ fn health_figure_without_truth_or_sd_and_with_degenerate_data() {
     for (i, (t, e)) in cases.into_iter().enumerate() {
         let path = dir.join(format!("case{i}.svg"));
         let sd = vec![vec![nan; t.len()]];
-        health_svg(&path, &t, &[e.clone()], &sd, &[e]).unwrap();
+        let e = vec![e];
+        health_svg(&path, &t, &e, &sd, &e).unwrap();
         read(&path);
     }
     no_temp_files(&dir);

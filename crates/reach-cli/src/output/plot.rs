@@ -40,6 +40,9 @@ const ESTIMATE_COLOUR: RGBColor = RGBColor(31, 119, 180);
 const TRUTH_COLOUR: RGBColor = RGBColor(0, 0, 0);
 const BOUND_COLOUR: RGBColor = RGBColor(214, 39, 40);
 const FONT: &str = "sans-serif";
+/// The health axis always shows [0, 1] and never more than this (bands of a diverged estimate
+/// are cut off).
+const HEALTH_AXIS_LIMITS: (f64, f64) = (-0.5, 1.5);
 
 fn colour(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
@@ -122,7 +125,7 @@ fn span_x(values: &[f64]) -> (f64, f64) {
             hi = hi.max(v);
         }
     }
-    if !(lo.is_finite() && hi.is_finite()) || !(hi - lo).is_finite() || hi <= lo {
+    if !(lo.is_finite() && hi.is_finite() && (hi - lo).is_finite()) || hi <= lo {
         return span(values.iter().copied(), &[], (0.0, 1.0));
     }
     (lo, hi)
@@ -204,6 +207,14 @@ fn dashed(run: &[(f64, f64)], dash: f64) -> Vec<Vec<(f64, f64)>> {
     out
 }
 
+/// A legend entry's text, padded with trailing spaces (invisible in SVG) so the legend box is wide
+/// enough even where plotters only estimates text widths (its build without the `ttf` feature
+/// under-estimates them by about a fifth).
+fn legend_text(name: &str) -> String {
+    let pad = name.chars().count() / 5 + 1;
+    format!("{name}{}", " ".repeat(pad))
+}
+
 /// A short horizontal legend sample.
 fn legend_line(colour: RGBColor, width: u32) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
     move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(width))
@@ -280,7 +291,8 @@ pub fn health_svg(
                 .copied()
                 .chain(band.iter().flat_map(|&(lo, hi)| [lo, hi]))
                 .chain(truth.get(i).into_iter().flatten().copied())
-                .map(|v| v.clamp(-1.0, 2.0));
+                .filter(|v| v.is_finite())
+                .map(|v| v.clamp(HEALTH_AXIS_LIMITS.0, HEALTH_AXIS_LIMITS.1));
             let (y0, y1) = span(ys, &[0.0, 1.0], (0.0, 1.0));
             let ylim = (y0, y1);
             let mut chart = ChartBuilder::on(area)
@@ -314,7 +326,7 @@ pub fn health_svg(
                             .into_iter()
                             .map(|p| Polygon::new(p, ESTIMATE_COLOUR.mix(0.2).filled())),
                     )?
-                    .label("estimate ± 2 sd")
+                    .label(legend_text("estimate ± 2 sd"))
                     .legend(|(x, y)| {
                         Rectangle::new(
                             [(x, y - 5), (x + 20, y + 5)],
@@ -328,7 +340,7 @@ pub fn health_svg(
                         .into_iter()
                         .map(|r| PathElement::new(r, ESTIMATE_COLOUR.stroke_width(2))),
                 )?
-                .label("estimate")
+                .label(legend_text("estimate"))
                 .legend(legend_line(ESTIMATE_COLOUR, 2));
             if let Some(h) = truth.get(i) {
                 let dashes: Vec<Vec<(f64, f64)>> = runs(t, h, ylim)
@@ -341,12 +353,12 @@ pub fn health_svg(
                             .into_iter()
                             .map(|r| PathElement::new(r, TRUTH_COLOUR.stroke_width(2))),
                     )?
-                    .label("truth")
+                    .label(legend_text("truth"))
                     .legend(legend_line(TRUTH_COLOUR, 2));
             }
             chart
                 .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
+                .position(SeriesLabelPosition::MiddleRight)
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
                 .label_font((FONT, 13))
@@ -395,7 +407,7 @@ pub fn nis_svg(
                     .into_iter()
                     .map(|r| PathElement::new(r, ESTIMATE_COLOUR.stroke_width(2))),
             )?
-            .label("window mean")
+            .label(legend_text("window mean"))
             .legend(legend_line(ESTIMATE_COLOUR, 2));
         let dash = (x1 - x0) / 120.0;
         for (name, bound) in [("lower bound", lower), ("upper bound", upper)] {
@@ -409,7 +421,7 @@ pub fn nis_svg(
                         .into_iter()
                         .map(|r| PathElement::new(r, BOUND_COLOUR.stroke_width(1))),
                 )?
-                .label(name)
+                .label(legend_text(name))
                 .legend(legend_line(BOUND_COLOUR, 1));
         }
         chart
@@ -506,7 +518,7 @@ pub fn bars_svg(
             });
             chart
                 .draw_series(bars)?
-                .label(name.as_str())
+                .label(legend_text(name))
                 .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], c.filled()));
         }
         if !series.is_empty() {
@@ -709,7 +721,7 @@ pub fn lines_svg(
                         .into_iter()
                         .map(|r| PathElement::new(r, c.stroke_width(2))),
                 )?
-                .label(name.as_str())
+                .label(legend_text(name))
                 .legend(legend_line(c, 2));
         }
         if !series.is_empty() {
