@@ -556,14 +556,14 @@ fn bar_span(values: impl Iterator<Item = f64>) -> (f64, f64) {
 }
 
 /// The fill colour of a rating cell: excellent dark green, good light green, acceptable yellow,
-/// poor red; anything else (or no rating) grey.
-pub fn rating_colour(rating: Option<&str>) -> RGBColor {
+/// poor red; anything else (or no rating) grey. Returned as 8-bit `(red, green, blue)`.
+pub fn rating_colour(rating: Option<&str>) -> (u8, u8, u8) {
     match rating.map(str::to_ascii_lowercase).as_deref() {
-        Some("excellent") => RGBColor(26, 152, 80),
-        Some("good") => RGBColor(166, 217, 106),
-        Some("acceptable") => RGBColor(254, 224, 139),
-        Some("poor") => RGBColor(215, 48, 39),
-        _ => RGBColor(220, 220, 220),
+        Some("excellent") => (26, 152, 80),
+        Some("good") => (166, 217, 106),
+        Some("acceptable") => (254, 224, 139),
+        Some("poor") => (215, 48, 39),
+        _ => (220, 220, 220),
     }
 }
 
@@ -648,7 +648,10 @@ pub fn rating_grid_svg(
                         (SegmentValue::Exact(c as i32), SegmentValue::Exact(j as i32)),
                         (segment_end(c, nc), segment_end(j, nr)),
                     ],
-                    rating_colour(*rating).filled(),
+                    {
+                        let (r, g, b) = rating_colour(*rating);
+                        RGBColor(r, g, b).filled()
+                    },
                 );
                 rect.set_margin(1, 1, 1, 1);
                 rects.push(rect);
