@@ -318,7 +318,7 @@ pub(crate) fn update_factor<P: ProcessModel, M: MeasurementModel>(
     let t = sq.t.as_ref().submatrix(0, 0, k, k);
     let sz = t.submatrix(0, 0, m, m);
     for a in 0..m {
-        if !(sz[(a, a)] > 0.0) {
+        if sz[(a, a)].is_nan() || sz[(a, a)] <= 0.0 {
             return Err(FilterError::NotPositiveDefinite {
                 stage: Stage::Innovation,
                 index: a,

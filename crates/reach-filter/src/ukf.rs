@@ -319,13 +319,23 @@ fn factor(
     };
     result?;
     for j in 0..n {
-        for i in 0..n {
-            let v = l[(i, j)];
-            if !v.is_finite() {
-                return Err(FilterError::NonFinite { stage });
+        let mut c = l.rb_mut().col_mut(j);
+        match c.rb_mut().try_as_col_major_mut() {
+            Some(c) => {
+                let c = c.as_slice_mut();
+                c[..j].fill(0.0);
+                if !c[j..].iter().all(|v| v.is_finite()) {
+                    return Err(FilterError::NonFinite { stage });
+                }
             }
-            if i < j {
-                l[(i, j)] = 0.0;
+            None => {
+                for i in 0..n {
+                    if i < j {
+                        c[i] = 0.0;
+                    } else if !c[i].is_finite() {
+                        return Err(FilterError::NonFinite { stage });
+                    }
+                }
             }
         }
     }
@@ -404,9 +414,19 @@ fn add_cov_lower(mut a: MatMut<'_, f64>, c: &Covariance) {
 
 pub(crate) fn all_finite(a: MatRef<'_, f64>) -> bool {
     for j in 0..a.ncols() {
-        for i in 0..a.nrows() {
-            if !a[(i, j)].is_finite() {
-                return false;
+        let c = a.col(j);
+        match c.try_as_col_major() {
+            Some(c) => {
+                if !c.as_slice().iter().all(|v| v.is_finite()) {
+                    return false;
+                }
+            }
+            None => {
+                for i in 0..a.nrows() {
+                    if !c[i].is_finite() {
+                        return false;
+                    }
+                }
             }
         }
     }
@@ -442,14 +462,18 @@ pub(crate) fn clip_bounds(x: &mut [f64], bounds: &[(usize, f64, f64)]) {
 /// of the cancellation a large negative `W_0` would cause).
 fn weighted_mean(pts: &[f64], d: usize, w: &Weights, out: &mut [f64]) {
     let l = w.len();
-    out[..d].copy_from_slice(&pts[..d]);
-    for r in 0..d {
-        let x0 = pts[r];
-        let mut s = 0.0;
-        for i in 1..l {
-            s += pts[i * d + r] - x0;
+    let x0 = &pts[..d];
+    let out = &mut out[..d];
+    out.fill(0.0);
+    // Column by column (contiguous); for each row the sum still runs over i = 1..L in order.
+    for i in 1..l {
+        let xi = &pts[i * d..(i + 1) * d];
+        for r in 0..d {
+            out[r] += xi[r] - x0[r];
         }
-        out[r] = x0 + w.wi * s;
+    }
+    for r in 0..d {
+        out[r] = x0[r] + w.wi * out[r];
     }
 }
 
@@ -534,7 +558,7 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
                 });
             }
         }
-        if options.square_root && !(w.wi > 0.0) {
+        if options.square_root && (w.wi.is_nan() || w.wi <= 0.0) {
             return Err(FilterError::InvalidParameter {
                 name: "square_root",
                 value: w.wi,
@@ -838,15 +862,21 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         }
         weighted_mean(&self.prop, n, &self.w, &mut self.x_new);
         clip_bounds(&mut self.x_new, &self.opts.bounds);
-        for i in 0..nl {
-            let wc = self.w.cov(i);
-            let y = &self.prop[i * n..(i + 1) * n];
-            let d = &mut self.dev[i * n..(i + 1) * n];
-            let dw = &mut self.devw[i * n..(i + 1) * n];
-            for r in 0..n {
-                let v = y[r] - self.x_new[r];
-                d[r] = v;
-                dw[r] = wc * v;
+        {
+            let xm = &self.x_new[..n];
+            for (i, ((y, d), dw)) in self
+                .prop
+                .chunks(n)
+                .zip(self.dev.chunks_mut(n))
+                .zip(self.devw.chunks_mut(n))
+                .enumerate()
+            {
+                let wc = self.w.cov(i);
+                for r in 0..n {
+                    let v = y[r] - xm[r];
+                    d[r] = v;
+                    dw[r] = wc * v;
+                }
             }
         }
         if self.opts.square_root {
@@ -1018,8 +1048,13 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
                 self.dz[i * m + a] = d;
                 self.dzw[i * m + a] = wc * d;
             }
-            for rr in 0..n {
-                self.dev[i * n + rr] = self.sig[i * n + rr] - self.x[rr];
+        }
+        {
+            let xm = &self.x[..n];
+            for (s, d) in self.sig.chunks(n).zip(self.dev.chunks_mut(n)) {
+                for rr in 0..n {
+                    d[rr] = s[rr] - xm[rr];
+                }
             }
         }
         for a in 0..m {
