@@ -968,68 +968,88 @@ impl Workspace {
     /// Nodal loads: minus internal forces, hydrodynamics (if `hydro`), actuator torques `u`.
     #[inline]
     pub fn loads(&mut self, m: &Model, hydro: bool) {
-        self.fx.fill(0.0);
-        self.fy.fill(0.0);
-        self.fm.fill(0.0);
+        let ne = m.el_l0.len();
+        let nn = ne + 1;
+        // fixed-length local slices so that the optimiser can drop bounds checks
+        let px = &self.px[..nn];
+        let py = &self.py[..nn];
+        let th = &self.th[..nn];
+        let vx = &self.vx[..nn];
+        let vy = &self.vy[..nn];
+        let sn = &mut self.sn[..nn];
+        let cs = &mut self.cs[..nn];
+        let fx = &mut self.fx[..nn];
+        let fy = &mut self.fy[..nn];
+        let fm = &mut self.fm[..nn];
+        let el_l0 = &m.el_l0[..ne];
+        let el_ea_l0 = &m.el_ea_l0[..ne];
+        let el_k2 = &m.el_k2[..ne];
+        let el_flex = &m.el_flex[..ne];
+        let el_cd = &m.el_cd[..ne];
+        let el_cf = &m.el_cf[..ne];
+        let el_slice = &m.el_slice[..ne];
+        let node_free = &m.node_free[..nn];
+        fx.fill(0.0);
+        fy.fill(0.0);
+        fm.fill(0.0);
         let do_el_hydro = hydro && m.el_hydro;
-        for e in 0..m.el_l0.len() {
+        for e in 0..ne {
             let a = e;
             let b = e + 1;
-            let dx = self.px[b] - self.px[a];
-            let dy = self.py[b] - self.py[a];
+            let dx = px[b] - px[a];
+            let dy = py[b] - py[a];
             let l = (dx * dx + dy * dy).sqrt();
             let inv_l = 1.0 / l;
             let c = dx * inv_l;
             let s = dy * inv_l;
-            if m.el_flex[e] {
+            if el_flex[e] {
                 // local rotations theta_bar = wrap(theta - beta), beta = chord angle: one atan2
                 // per element; identical to element::local's two-atan2 form.
                 let beta = dy.atan2(dx);
-                let ta = wrap_fast(self.th[a] - beta);
-                let tb = wrap_fast(self.th[b] - beta);
-                let l0 = m.el_l0[e];
+                let ta = wrap_fast(th[a] - beta);
+                let tb = wrap_fast(th[b] - beta);
+                let l0 = el_l0[e];
                 let u = (l * l - l0 * l0) / (l + l0);
-                let n = m.el_ea_l0[e] * u;
-                let k2 = m.el_k2[e];
+                let n = el_ea_l0[e] * u;
+                let k2 = el_k2[e];
                 let ma = k2 * (2.0 * ta + tb);
                 let mb = k2 * (ta + 2.0 * tb);
                 let sh = (ma + mb) * inv_l;
                 let fxb = c * n + s * sh;
                 let fyb = s * n - c * sh;
                 // subtract f_int
-                self.fx[a] += fxb;
-                self.fy[a] += fyb;
-                self.fm[a] -= ma;
-                self.fx[b] -= fxb;
-                self.fy[b] -= fyb;
-                self.fm[b] -= mb;
+                fx[a] += fxb;
+                fy[a] += fyb;
+                fm[a] -= ma;
+                fx[b] -= fxb;
+                fy[b] -= fyb;
+                fm[b] -= mb;
                 // nodal sin/cos of free nodes from the chord frame: theta = beta + theta_bar
-                if m.node_free[a] {
+                if node_free[a] {
                     let (st, ct) = sincos_small(ta);
-                    self.sn[a] = s * ct + c * st;
-                    self.cs[a] = c * ct - s * st;
+                    sn[a] = s * ct + c * st;
+                    cs[a] = c * ct - s * st;
                 }
                 // node b is set here only when no flexible element follows it
-                if m.node_free[b] && (b == m.n_nodes - 1 || !m.el_flex[b]) {
+                if node_free[b] && (b == ne || !el_flex[b]) {
                     let (st, ct) = sincos_small(tb);
-                    self.sn[b] = s * ct + c * st;
-                    self.cs[b] = c * ct - s * st;
+                    sn[b] = s * ct + c * st;
+                    cs[b] = c * ct - s * st;
                 }
             } else if !do_el_hydro {
                 continue;
             }
             if do_el_hydro {
-                let cd = m.el_cd[e];
-                let cf = m.el_cf[e];
-                let sl = m.el_slice[e];
-                let dvx = self.vx[b] - self.vx[a];
-                let dvy = self.vy[b] - self.vy[a];
+                let cd = el_cd[e];
+                let cf = el_cf[e];
+                let dvx = vx[b] - vx[a];
+                let dvy = vy[b] - vy[a];
                 let bdot = (c * dvy - s * dvx) * inv_l;
-                let slb = sl * bdot;
+                let slb = el_slice[e] * bdot;
                 let (mut fax, mut fay, mut fbx, mut fby) = (0.0, 0.0, 0.0, 0.0);
                 for xi in GAUSS {
-                    let vgx = self.vx[a] + xi * dvx;
-                    let vgy = self.vy[a] + xi * dvy;
+                    let vgx = vx[a] + xi * dvx;
+                    let vgy = vy[a] + xi * dvy;
                     let vt = vgx * c + vgy * s;
                     let vn = vgy * c - vgx * s;
                     let ft = -cf * vt.abs() * vt + slb * vn;
@@ -1041,27 +1061,27 @@ impl Workspace {
                     fbx += xi * gx;
                     fby += xi * gy;
                 }
-                self.fx[a] += fax;
-                self.fy[a] += fay;
-                self.fx[b] += fbx;
-                self.fy[b] += fby;
+                fx[a] += fax;
+                fy[a] += fay;
+                fx[b] += fbx;
+                fy[b] += fby;
             }
         }
         for (k, &(a, b)) in m.act_nodes.iter().enumerate() {
-            self.fm[b] += self.u[k];
-            self.fm[a] -= self.u[k];
+            fm[b] += self.u[k];
+            fm[a] -= self.u[k];
         }
         if hydro && m.tail_ma > 0.0 {
-            let nt = m.n_nodes - 1;
-            let (s, c) = (self.sn[nt], self.cs[nt]);
+            let nt = ne;
+            let (s, c) = (sn[nt], cs[nt]);
             let (tx, ty) = (-c, -s); // forward tangent
             let (nx, ny) = (-s, c);
-            let (vx, vy) = (self.vx[nt], self.vy[nt]);
-            let ut = vx * tx + vy * ty;
-            let wt = vx * nx + vy * ny;
+            let (vxt, vyt) = (vx[nt], vy[nt]);
+            let ut = vxt * tx + vyt * ty;
+            let wt = vxt * nx + vyt * ny;
             let ma = m.tail_ma;
-            self.fx[nt] += ma * (0.5 * wt * wt * tx - ut * wt * nx);
-            self.fy[nt] += ma * (0.5 * wt * wt * ty - ut * wt * ny);
+            fx[nt] += ma * (0.5 * wt * wt * tx - ut * wt * nx);
+            fy[nt] += ma * (0.5 * wt * wt * ty - ut * wt * ny);
         }
     }
 
