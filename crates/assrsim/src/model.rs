@@ -917,14 +917,18 @@ impl Workspace {
     #[inline]
     pub fn expand(&mut self, m: &Model, q: &[f64], v: &[f64]) {
         if m.all_free {
-            for i in 0..m.n_nodes {
+            let nn = m.n_nodes;
+            let (q, v) = (&q[..3 * nn], &v[..3 * nn]);
+            let (px, py, th) = (&mut self.px[..nn], &mut self.py[..nn], &mut self.th[..nn]);
+            let (vx, vy, om) = (&mut self.vx[..nn], &mut self.vy[..nn], &mut self.om[..nn]);
+            for i in 0..nn {
                 let d = 3 * i;
-                self.px[i] = q[d];
-                self.py[i] = q[d + 1];
-                self.th[i] = q[d + 2];
-                self.vx[i] = v[d];
-                self.vy[i] = v[d + 1];
-                self.om[i] = v[d + 2];
+                px[i] = q[d];
+                py[i] = q[d + 1];
+                th[i] = q[d + 2];
+                vx[i] = v[d];
+                vy[i] = v[d + 1];
+                om[i] = v[d + 2];
             }
             return;
         }
@@ -1133,6 +1137,30 @@ impl Workspace {
     /// Solves M(q) a = gf (dry mass, plus added mass if `added`).
     #[inline]
     pub fn solve(&self, m: &Model, added: bool, acc: &mut [f64]) {
+        if m.all_free {
+            let nn = m.n_nodes;
+            let gf = &self.gf[..3 * nn];
+            let acc = &mut acc[..3 * nn];
+            let sn = &self.sn[..nn];
+            let cs = &self.cs[..nn];
+            let inv_m = &m.node_inv_m[..nn];
+            let inv_j = &m.node_inv_j[..nn];
+            let ratio = &m.node_ma_ratio[..nn];
+            for i in 0..nn {
+                let d = 3 * i;
+                let (fx, fy) = (gf[d], gf[d + 1]);
+                let k = if added {
+                    ratio[i] * (cs[i] * fy - sn[i] * fx)
+                } else {
+                    0.0
+                };
+                // n = (-sin, cos)
+                acc[d] = (fx + k * sn[i]) * inv_m[i];
+                acc[d + 1] = (fy - k * cs[i]) * inv_m[i];
+                acc[d + 2] = gf[d + 2] * inv_j[i];
+            }
+            return;
+        }
         for (b, body) in m.bodies.iter().enumerate() {
             let d = 3 * b;
             match *body {
