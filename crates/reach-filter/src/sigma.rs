@@ -22,6 +22,11 @@
 //! sqrt(n)` gives `W_0 = 0`), and Merwe with `alpha = 1, beta = 0` is Julier with the same
 //! `kappa`. In every scheme `2 W_i gamma^2 = 1` and `Wm_0 + 2 n W_i = 1`, which is why the
 //! unscented transform reproduces the mean and covariance of a linear map exactly.
+//!
+//! Caution for large `n`: when `gamma^2 < n` the central weight is negative and large (paper
+//! form with `n_sigma = sqrt(3)` at `n = 131`: `W_0 = -42.7`); with a strongly nonlinear `h`
+//! this can make `S` or `P^+` indefinite, which the filter reports as
+//! [`FilterError::NotPositiveDefinite`]. `n_sigma >= sqrt(n)` (`W_0 >= 0`) avoids it.
 
 use crate::error::FilterError;
 

@@ -28,7 +28,13 @@
 //! `e = S_z^-1 v`, `nis = e^T e`, `x^+ = x^- + Kbar e` (`K = Kbar S_z^-1`).
 //!
 //! The only steps that can fail are the rank-1 downdates (when `Wc_0 < 0`) and a singular
-//! `S_z`; both return [`FilterError::NotPositiveDefinite`].
+//! `S_z`; both return [`FilterError::NotPositiveDefinite`]. A `Full` `Q` or `R` must be
+//! positive definite in this form (it is factorised); a `Diagonal` one may contain zeros. The
+//! jitter policy applies only to the initial covariance here (nothing else is factorised). The
+//! square-root form needs `W_i > 0`, true for every valid scheme.
+//!
+//! Cost: the two QR factorisations make a step about 2-3 times as expensive as the standard
+//! form; use it for ill-conditioned problems.
 
 use faer::dyn_stack::{MemStack, StackReq};
 use faer::linalg::cholesky::llt;

@@ -507,6 +507,10 @@ pub struct Ukf<P: ProcessModel, M: MeasurementModel> {
     pub(crate) a: Mat<f64>,
     pub(crate) rows: Vec<usize>,
     pub(crate) m_last: usize,
+    /// Standard form: `l` is the factor of the current `p` (set by a successful update's
+    /// rank-m downdate or by `set_covariance`), so the next predict need not refactorise.
+    pub(crate) l_valid: bool,
+    pub(crate) neg_ones: Mat<f64>,
     pub(crate) s: Mat<f64>,
     pub(crate) ls: Mat<f64>,
     pub(crate) pxz: Mat<f64>,
@@ -597,6 +601,8 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
             a: Mat::zeros(mm, 1),
             rows: vec![0; mm],
             m_last: 0,
+            l_valid: false,
+            neg_ones: Mat::from_fn(mm, 1, |_, _| -1.0),
             s: Mat::zeros(mm, mm),
             ls: Mat::zeros(mm, mm),
             pxz: Mat::zeros(n, mm),
@@ -733,6 +739,7 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         self.stats.jitter_retries += retries;
         r?;
         std::mem::swap(&mut self.p, &mut self.p_new);
+        self.l_valid = true;
         Ok(())
     }
 
@@ -830,7 +837,7 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         }
         q.validate("Q", n)?;
 
-        if !self.opts.square_root {
+        if !self.opts.square_root && !std::mem::take(&mut self.l_valid) {
             let mut retries = 0;
             // Factor a copy of P (p_new is scratch here) so a jitter does not touch P on failure.
             self.p_new.copy_from(self.p.as_ref());
@@ -1008,6 +1015,7 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         }
 
         // Redraw sigma points from (x^-, P^-).
+        self.l_valid = false;
         if !self.opts.square_root {
             let mut retries = 0;
             self.p_new.copy_from(self.p.as_ref());
@@ -1152,6 +1160,23 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
             return Err(FilterError::NonFinite {
                 stage: Stage::Update,
             });
+        }
+        // L^+ = downdate(L^-, B^T): L^+ L^+^T = P^- - B^T B = P^+ (O(n^2 m) instead of the
+        // O(n^3) Cholesky the next predict would need). If the downdate fails or loses
+        // positivity, the next predict refactorises P^+ as usual (with the jitter policy).
+        {
+            let mut w = self.pxz.as_mut().submatrix_mut(0, 0, n, m);
+            w.copy_from(self.bt.as_ref().submatrix(0, 0, m, n).transpose());
+            let alpha = self.neg_ones.as_mut().submatrix_mut(0, 0, m, 1);
+            let ok = llt::update::rank_r_update_clobber(
+                self.l.as_mut(),
+                w,
+                alpha.col_mut(0).as_diagonal_mut(),
+            )
+            .is_ok();
+            self.neg_ones.fill(-1.0);
+            self.l_valid =
+                ok && (0..n).all(|i| self.l[(i, i)] > 0.0) && all_finite(self.l.as_ref());
         }
         std::mem::swap(&mut self.x, &mut self.x_new);
         std::mem::swap(&mut self.p, &mut self.p_new);
