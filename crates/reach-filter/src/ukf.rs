@@ -676,7 +676,7 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
     pub fn covariance_factor(&self) -> MatRef<'_, f64> {
         self.l.as_ref()
     }
-    /// `P[i, i]`.
+    /// `P[i, i]`. Panics if `i >= n` (like slice indexing).
     pub fn variance(&self, i: usize) -> f64 {
         self.p[(i, i)]
     }

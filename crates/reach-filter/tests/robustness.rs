@@ -382,3 +382,20 @@ fn a_bounded_state_never_leaves_its_bounds() {
         assert!(cmin >= lo && cmax <= hi);
     }
 }
+
+#[test]
+fn filters_can_move_between_threads() {
+    fn assert_send<T: Send>(_: &T) {}
+    let m = lin2();
+    let u = Ukf::new(
+        &m,
+        &m,
+        &[0.0, 0.0],
+        Covariance::Diagonal(vec![1.0, 1.0]),
+        UkfOptions::default(),
+    )
+    .unwrap();
+    assert_send(&u);
+    let h = std::thread::spawn(move || u.state().to_vec());
+    assert_eq!(h.join().unwrap(), vec![0.0, 0.0]);
+}
