@@ -182,7 +182,8 @@ impl SigmaScheme {
 }
 
 /// Write the `2n + 1` sigma points of `(x, L)` into `out` (column-major `n x (2n + 1)`, point `i`
-/// in `out[i n .. (i + 1) n]`). Only the lower triangle of `l` is read.
+/// in `out[i n .. (i + 1) n]`). Only the lower triangle of `l` is read. Panics if
+/// `l` is smaller than `n x n` or `out.len() < n (2n + 1)`.
 pub fn generate(x: &[f64], l: faer::MatRef<'_, f64>, gamma: f64, out: &mut [f64]) {
     let n = x.len();
     out[..n].copy_from_slice(x);
