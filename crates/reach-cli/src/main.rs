@@ -1,1 +1,407 @@
-fn main() {}
+//! The `reach` command.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use reach::report::{self, Outputs};
+use reach::run::{self, RunOptions};
+use reach::scenario::{DEFAULT_SCENARIO, Scenario};
+use reach::study::{self, Shard, StudyKind, StudyOptions};
+
+/// REACH: real-time estimator of actuator control and health for soft swimming robots.
+#[derive(Debug, Parser)]
+#[command(name = "reach", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Truth simulation with sensor noise, REACH filtering and metrics.
+    ///
+    /// With no --config it runs the embedded default scenario (paper fish, linear gait, bend
+    /// sensors on all five actuators, A1 fails to 0 at t = 1 s, 10 s).
+    Simulate {
+        /// Scenario file (TOML); see `reach scenario default`.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Output directory.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Also write health.svg and nis.svg.
+        #[arg(long)]
+        plot: bool,
+        /// The simulator alone (no filter): truth.csv and measurements.csv.
+        #[arg(long)]
+        truth_only: bool,
+        /// No progress bar, no summary on stderr.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// The paper's studies: sensor types, placements, gaits, consistency.
+    ///
+    /// Each study writes into OUT/<study>/ (runs.csv, summary.md, timing.md, SVG figures);
+    /// per-run results under runs/ make an interrupted study resume where it stopped.
+    Study {
+        #[command(subcommand)]
+        which: StudyCommand,
+    },
+    /// Scale Q (and optionally R) until the windowed NIS lies inside its bounds.
+    Tune {
+        /// Scenario file (TOML); default: the embedded default.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Also tune the measurement noise R (after Q).
+        #[arg(long)]
+        tune_r: bool,
+        /// Bisection steps per factor.
+        #[arg(long, default_value_t = 8)]
+        iterations: usize,
+        /// Write the report as JSON to this file as well.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Scenario utilities.
+    Scenario {
+        #[command(subcommand)]
+        what: ScenarioCommand,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum ScenarioCommand {
+    /// Print the embedded default scenario as commented TOML.
+    Default,
+}
+
+#[derive(Debug, Clone, clap::Args)]
+struct StudyArgs {
+    /// Base scenario (fish, duration, filter settings, seed, failure time); default: embedded.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Parallel runs (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Run only every N-th run, starting at the I-th (1-based): I/N.
+    #[arg(long)]
+    shard: Option<Shard>,
+    /// Parent directory; the study writes into OUT/<study>/.
+    #[arg(long, default_value = "study")]
+    out: PathBuf,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum PlacementSensor {
+    Imu,
+    Bend,
+}
+
+#[derive(Debug, Subcommand)]
+enum StudyCommand {
+    /// GPS, IMU and bend sensor on every actuator, against the five failure cases.
+    Sensors(StudyArgs),
+    /// Every placement of 1..4 sensors (default: both IMU and bend), against the five failures.
+    Placement {
+        /// Sensor type (default: both).
+        #[arg(long, value_enum)]
+        sensor: Option<PlacementSensor>,
+        #[command(flatten)]
+        args: StudyArgs,
+    },
+    /// Linear, low- and high-offset turning gaits, five seeds each.
+    Gaits(StudyArgs),
+    /// Windowed NIS against its bounds over time for each sensor type.
+    Consistency(StudyArgs),
+    /// Join shard directories of one study into OUT and write its tables and figures.
+    Merge {
+        /// The merged study directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// Shard directories (each holding study.json and runs/).
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+    },
+}
+
+/// A failure with its exit status: 2 for bad input, 1 for a runtime failure.
+struct Failure {
+    status: u8,
+    error: anyhow::Error,
+}
+
+fn bad_input(error: impl Into<anyhow::Error>) -> Failure {
+    Failure {
+        status: 2,
+        error: error.into(),
+    }
+}
+
+fn runtime(error: impl Into<anyhow::Error>) -> Failure {
+    Failure {
+        status: 1,
+        error: error.into(),
+    }
+}
+
+fn load_scenario(config: &Option<PathBuf>) -> Result<Scenario, Failure> {
+    match config {
+        Some(p) => Scenario::from_path(p).map_err(bad_input),
+        None => Scenario::from_toml(DEFAULT_SCENARIO, "<embedded default>").map_err(bad_input),
+    }
+}
+
+fn simulate(
+    config: Option<PathBuf>,
+    out: PathBuf,
+    plot: bool,
+    truth_only: bool,
+    quiet: bool,
+) -> Result<(), Failure> {
+    let sc = load_scenario(&config)?;
+    let show = !quiet && std::io::stderr().is_terminal();
+    let bar = if show {
+        let b = indicatif::ProgressBar::new(sc.n_steps() as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} steps ({eta})")
+                .expect("valid template"),
+        );
+        b.set_message(if truth_only {
+            "simulating"
+        } else {
+            "filtering"
+        });
+        Some(b)
+    } else {
+        None
+    };
+    let tick = |k: u64| {
+        if let Some(b) = &bar {
+            b.set_position(k);
+        }
+    };
+    let opts = RunOptions {
+        truth_only,
+        progress: Some(&tick),
+    };
+    let rec = run::run(&sc, &opts)
+        .with_context(|| format!("running scenario {}", sc.source))
+        .map_err(runtime)?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let outputs = Outputs::from_scenario(&sc, plot);
+    report::write_all(&out, &sc, &rec, outputs, serde_json::json!({}))
+        .with_context(|| format!("writing outputs to {}", out.display()))
+        .map_err(runtime)?;
+    if !quiet {
+        match &rec.metrics {
+            Some(m) => {
+                let rise = m
+                    .rise_time_s
+                    .map_or("never".to_string(), |r| format!("{r:.2} s"));
+                eprintln!(
+                    "{}: rating {}, rise time {}, RMS {:.4}, consistency {:.0} %, {:.0}x real time -> {}",
+                    sc.name,
+                    m.rating,
+                    rise,
+                    m.rms,
+                    100.0 * m.consistency_fraction,
+                    m.rtf,
+                    out.display()
+                );
+                for a in &m.actuators {
+                    let e = rec
+                        .estimate
+                        .last()
+                        .map_or(f64::NAN, |e| e.health[a.actuator - 1]);
+                    eprintln!(
+                        "  A{}: true {:.2}, estimated {:.3}",
+                        a.actuator, a.true_health_final, e
+                    );
+                }
+            }
+            None => eprintln!(
+                "{}: simulated {} s ({} sub-steps per step) in {:.3} s -> {}",
+                sc.name,
+                sc.duration,
+                rec.truth_substeps,
+                rec.wall_time.as_secs_f64(),
+                out.display()
+            ),
+        }
+    }
+    Ok(())
+}
+
+fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
+    let (kinds, args) = match which {
+        StudyCommand::Merge { out, dirs } => {
+            let r = study::merge(&out, &dirs).map_err(|e| match e {
+                study::StudyError::Invalid { .. } | study::StudyError::Usage(_) => bad_input(e),
+                _ => runtime(e),
+            })?;
+            if r.finalized {
+                eprintln!("merged {} runs into {}", r.planned, out.display());
+            } else {
+                eprintln!(
+                    "merged {} of {} runs into {}; the study is incomplete (run the missing shards, then merge again)",
+                    r.skipped,
+                    r.planned,
+                    out.display()
+                );
+            }
+            return Ok(());
+        }
+        StudyCommand::Sensors(a) => (vec![StudyKind::Sensors], a),
+        StudyCommand::Gaits(a) => (vec![StudyKind::Gaits], a),
+        StudyCommand::Consistency(a) => (vec![StudyKind::Consistency], a),
+        StudyCommand::Placement { sensor, args } => {
+            let kinds = match sensor {
+                Some(PlacementSensor::Imu) => vec![StudyKind::Placement {
+                    sensor: assrsim::SensorKind::Imu,
+                }],
+                Some(PlacementSensor::Bend) => vec![StudyKind::Placement {
+                    sensor: assrsim::SensorKind::Bend,
+                }],
+                None => vec![
+                    StudyKind::Placement {
+                        sensor: assrsim::SensorKind::Imu,
+                    },
+                    StudyKind::Placement {
+                        sensor: assrsim::SensorKind::Bend,
+                    },
+                ],
+            };
+            (kinds, args)
+        }
+    };
+    let base = load_scenario(&args.config)?;
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    for kind in kinds {
+        let dir = args.out.join(kind.name());
+        let show = !args.quiet && std::io::stderr().is_terminal();
+        let bar = show.then(|| {
+            let b = indicatif::ProgressBar::new(0);
+            b.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{msg} [{bar:40}] {pos}/{len} runs ({eta})",
+                )
+                .expect("valid template"),
+            );
+            b.set_message(kind.name());
+            b
+        });
+        let tick = |done: u64, total: u64| {
+            if let Some(b) = &bar {
+                b.set_length(total);
+                b.set_position(done);
+            }
+        };
+        let opts = StudyOptions {
+            jobs,
+            shard: args.shard,
+            progress: Some(&tick),
+        };
+        let r = study::run_study(kind, &base, &dir, opts).map_err(|e| match e {
+            study::StudyError::Usage(_) | study::StudyError::Invalid { .. } => bad_input(e),
+            _ => runtime(e),
+        })?;
+        if let Some(b) = &bar {
+            b.finish_and_clear();
+        }
+        if !args.quiet {
+            eprintln!(
+                "{}: {} runs planned, {} run now, {} already done, {:.1} s{} -> {}",
+                kind.name(),
+                r.planned,
+                r.executed,
+                r.skipped,
+                r.wall_s,
+                if r.finalized {
+                    ""
+                } else {
+                    " (shard: merge to finish)"
+                },
+                dir.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+fn tune_cmd(
+    config: Option<PathBuf>,
+    tune_r: bool,
+    iterations: usize,
+    out: Option<PathBuf>,
+) -> Result<(), Failure> {
+    let sc = load_scenario(&config)?;
+    let r = reach::tune::tune(&sc, tune_r, iterations)
+        .with_context(|| format!("tuning scenario {}", sc.source))
+        .map_err(runtime)?;
+    let row = |name: &str, p: &reach::tune::TunePoint| {
+        println!(
+            "{name:<7} Q x {:<10.4e} R x {:<10.4e} mean NIS/row {:>7.3}  consistent {:>5.1} %  RMS {:.4}  rise {}",
+            p.q_scale,
+            p.r_scale,
+            p.mean_nis_per_row,
+            100.0 * p.consistency_fraction,
+            p.rms,
+            p.rise_time_s
+                .map_or("never".into(), |r| format!("{r:.2} s"))
+        )
+    };
+    row("before", &r.before);
+    row("after", &r.after);
+    println!(
+        "target consistent fraction {:.0} %",
+        100.0 * r.target_fraction
+    );
+    if let Some(path) = out {
+        let text = serde_json::to_string_pretty(&r).expect("serialisable");
+        reach::output::write_atomic(&path, format!("{text}\n").as_bytes()).map_err(runtime)?;
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Simulate {
+            config,
+            out,
+            plot,
+            truth_only,
+            quiet,
+        } => simulate(config, out, plot, truth_only, quiet),
+        Command::Study { which } => study_cmd(which),
+        Command::Tune {
+            config,
+            tune_r,
+            iterations,
+            out,
+        } => tune_cmd(config, tune_r, iterations, out),
+        Command::Scenario {
+            what: ScenarioCommand::Default,
+        } => {
+            print!("{DEFAULT_SCENARIO}");
+            Ok(())
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("error: {:#}", f.error);
+            ExitCode::from(f.status)
+        }
+    }
+}

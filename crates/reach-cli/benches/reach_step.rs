@@ -1,0 +1,64 @@
+//! One REACH step (predict + update with bend sensors on all five actuators) on the default
+//! scenario, and with the paper-fidelity 20-element filter model. Prints the real-time factor
+//! (simulated seconds per wall-clock second; one step is dt = 0.01 s of swimming).
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use reach::run::Reach;
+use reach::scenario::{DEFAULT_SCENARIO, Scenario};
+use reach_filter::ProcessModel;
+
+fn scenario(elements: usize, parallel: bool) -> Scenario {
+    let mut text = DEFAULT_SCENARIO.replace(
+        "[filter_model]\nelements_per_segment = 1",
+        &format!("[filter_model]\nelements_per_segment = {elements}"),
+    );
+    text = text.replace("parallel = true", &format!("parallel = {parallel}"));
+    Scenario::from_toml(&text, "bench").expect("valid bench scenario")
+}
+
+fn bench(c: &mut Criterion) {
+    let mut group = c.benchmark_group("reach_step");
+    group.measurement_time(Duration::from_secs(5));
+    group.sample_size(20);
+    for (label, elements, parallel) in [
+        ("default_1el_serial", 1, false),
+        ("default_1el_parallel", 1, true),
+        ("paper_20el_serial", 4, false),
+        ("paper_20el_parallel", 4, true),
+    ] {
+        let sc = scenario(elements, parallel);
+        let mut reach = Reach::new(&sc).expect("filter set-up");
+        let m = reach.model.sensors().iter().map(|s| s.dim()).sum::<usize>();
+        // A plausible measurement: the bends of a gently swimming fish.
+        let z: Vec<f64> = (0..m).map(|i| 0.05 * (i as f64).sin()).collect();
+        let present = vec![true; m];
+        let dt = sc.dt;
+        let mut t = 1.0;
+        let start = std::time::Instant::now();
+        let mut steps = 0u64;
+        group.bench_function(label, |b| {
+            b.iter(|| {
+                let e = reach.step(t, dt, black_box(&z), &present).expect("step");
+                t += dt;
+                steps += 1;
+                black_box(e)
+            })
+        });
+        let per_step = start.elapsed().as_secs_f64() / steps.max(1) as f64;
+        eprintln!(
+            "{label}: n = {}, {} sigma points, {} sub-steps: ~{:.1} us per step (incl. warm-up) -> real-time factor ~{:.0}x",
+            reach.model.state_dim(),
+            2 * reach.model.state_dim() + 1,
+            reach.model.substeps(),
+            per_step * 1e6,
+            dt / per_step
+        );
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

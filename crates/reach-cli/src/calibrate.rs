@@ -1,0 +1,356 @@
+//! Bend-sensor calibration from a marker video (experiment notes, "Bend-sensor calibration").
+//!
+//! Markers CSV: `t, m1L_x, m1L_y, m1R_x, m1R_y, ..., m{n+1}R_x, m{n+1}R_y, raw_1..raw_n` with a
+//! left/right marker pair on either side of each of the n actuators. The bend of actuator i is
+//! the signed angle between the pair vectors `v_i = m_i^L - m_i^R` and `v_{i+1}`:
+//! `theta_i = atan2(v_i x v_{i+1}, v_i . v_{i+1})`; a least-squares quadratic
+//! `theta_i = C1 x_i^2 + C2 x_i + C3` maps the sensor output `x_i` to the angle.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+/// One sensor's calibration curve and its fit quality.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorCalibration {
+    /// 1-based actuator the sensor sits on.
+    pub actuator: usize,
+    /// Quadratic coefficient. Units: rad per (output unit)².
+    pub c1: f64,
+    /// Linear coefficient. Units: rad per output unit.
+    pub c2: f64,
+    /// Offset. Units: rad.
+    pub c3: f64,
+    /// Residual RMS of the fit. Units: rad.
+    #[serde(default)]
+    pub residual_rms: f64,
+    /// Coefficient of determination of the fit.
+    #[serde(default)]
+    pub r2: f64,
+}
+
+impl SensorCalibration {
+    /// Bend angle for a sensor output. Units: rad.
+    pub fn angle(&self, x: f64) -> f64 {
+        (self.c1 * x + self.c2) * x + self.c3
+    }
+}
+
+/// A calibration file: one entry per sensor, as written by `reach calibrate` and read by
+/// `reach replay --calibration`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Calibration {
+    /// Per-sensor curves, A1 first.
+    pub sensor: Vec<SensorCalibration>,
+}
+
+/// A calibration problem (names the file and the line or field).
+#[derive(Debug, thiserror::Error)]
+pub enum CalibrationError {
+    /// The file could not be read.
+    #[error("{file}: cannot read: {message}")]
+    Io {
+        /// File name.
+        file: String,
+        /// Underlying error.
+        message: String,
+    },
+    /// The markers file is malformed.
+    #[error("{file}: line {line}: {message}")]
+    Markers {
+        /// File name.
+        file: String,
+        /// 1-based line.
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// The fit cannot be made (too few samples, constant sensor output).
+    #[error("{file}: sensor raw_{sensor}: {message}")]
+    Fit {
+        /// File name.
+        file: String,
+        /// 1-based sensor.
+        sensor: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// A calibration file is malformed.
+    #[error("{file}: {message}")]
+    File {
+        /// File name.
+        file: String,
+        /// What is wrong (the TOML message names line and key).
+        message: String,
+    },
+}
+
+/// Marker samples: time, marker pairs and raw outputs per row.
+#[derive(Debug, Clone)]
+pub struct Markers {
+    /// Number of actuators (n); there are n + 1 marker pairs.
+    pub n: usize,
+    /// Sample times. Units: s.
+    pub t: Vec<f64>,
+    /// Per row, per pair: (left x, left y, right x, right y). Any consistent unit.
+    pub pairs: Vec<Vec<[f64; 4]>>,
+    /// Per row, per sensor: raw output.
+    pub raw: Vec<Vec<f64>>,
+}
+
+/// Signed bend angle between two marker-pair vectors. Units: rad.
+pub fn pair_angle(a: [f64; 4], b: [f64; 4]) -> f64 {
+    let v = [a[0] - a[2], a[1] - a[3]];
+    let w = [b[0] - b[2], b[1] - b[3]];
+    (v[0] * w[1] - v[1] * w[0]).atan2(v[0] * w[0] + v[1] * w[1])
+}
+
+/// The expected header for n actuators.
+pub fn markers_header(n: usize) -> Vec<String> {
+    let mut h = vec!["t".to_string()];
+    for i in 1..=n + 1 {
+        for side in ["L", "R"] {
+            h.push(format!("m{i}{side}_x"));
+            h.push(format!("m{i}{side}_y"));
+        }
+    }
+    h.extend((1..=n).map(|i| format!("raw_{i}")));
+    h
+}
+
+/// Parse a markers CSV.
+pub fn parse_markers(text: &str, file: &str) -> Result<Markers, CalibrationError> {
+    let err = |line: usize, message: String| CalibrationError::Markers {
+        file: file.into(),
+        line,
+        message,
+    };
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .ok_or_else(|| err(1, "the file is empty".into()))?
+        .split(',')
+        .map(|c| c.trim().to_string())
+        .collect();
+    let n_raw = header.iter().filter(|c| c.starts_with("raw_")).count();
+    if n_raw == 0 {
+        return Err(err(1, "no raw_i columns".into()));
+    }
+    let expected = markers_header(n_raw);
+    if header != expected {
+        return Err(err(
+            1,
+            format!("expected the header {}", expected.join(",")),
+        ));
+    }
+    let mut m = Markers {
+        n: n_raw,
+        t: vec![],
+        pairs: vec![],
+        raw: vec![],
+    };
+    for (i, line) in lines.enumerate() {
+        let ln = i + 2;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        if f.len() != header.len() {
+            return Err(err(
+                ln,
+                format!("expected {} columns, got {}", header.len(), f.len()),
+            ));
+        }
+        let mut v = Vec::with_capacity(f.len());
+        for (j, x) in f.iter().enumerate() {
+            let y: f64 = x
+                .parse()
+                .ok()
+                .filter(|y: &f64| y.is_finite())
+                .ok_or_else(|| {
+                    err(
+                        ln,
+                        format!("column {}: not a finite number: {x:?}", header[j]),
+                    )
+                })?;
+            v.push(y);
+        }
+        m.t.push(v[0]);
+        m.pairs.push(
+            (0..=n_raw)
+                .map(|p| [v[1 + 4 * p], v[2 + 4 * p], v[3 + 4 * p], v[4 + 4 * p]])
+                .collect(),
+        );
+        m.raw.push(v[1 + 4 * (n_raw + 1)..].to_vec());
+    }
+    Ok(m)
+}
+
+/// Least-squares quadratic `y = c1 x^2 + c2 x + c3`, with x centred and scaled before solving
+/// so the normal equations stay well conditioned for any output unit (volts or ADC counts).
+/// Returns (c1, c2, c3), or `None` for fewer than 3 samples or a degenerate x.
+pub fn fit_quadratic(x: &[f64], y: &[f64]) -> Option<(f64, f64, f64)> {
+    let n = x.len();
+    if n < 3 || y.len() != n {
+        return None;
+    }
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let scale = (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+    if !(scale > 0.0) {
+        return None;
+    }
+    // Normal equations in u = (x - mean)/scale: [Σu⁴ Σu³ Σu²; Σu³ Σu² Σu; Σu² Σu n] a = [Σu²y; Σuy; Σy].
+    let mut s = [0.0f64; 5];
+    let mut b = [0.0f64; 3];
+    for (&xi, &yi) in x.iter().zip(y) {
+        let u = (xi - mean) / scale;
+        let mut p = 1.0;
+        for k in s.iter_mut() {
+            *k += p;
+            p *= u;
+        }
+        b[0] += u * u * yi;
+        b[1] += u * yi;
+        b[2] += yi;
+    }
+    let a = [[s[4], s[3], s[2]], [s[3], s[2], s[1]], [s[2], s[1], s[0]]];
+    let det3 = |m: &[[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det3(&a);
+    if d.abs() < 1e-12 * s[0].powi(3) {
+        return None;
+    }
+    let mut sol = [0.0; 3];
+    for (c, out) in sol.iter_mut().enumerate() {
+        let mut m = a;
+        for r in 0..3 {
+            m[r][c] = b[r];
+        }
+        *out = det3(&m) / d;
+    }
+    // Back to x: y = q2 u² + q1 u + q0 with u = (x - mean)/scale.
+    let (q2, q1, q0) = (sol[0], sol[1], sol[2]);
+    let c1 = q2 / (scale * scale);
+    let c2 = q1 / scale - 2.0 * q2 * mean / (scale * scale);
+    let c3 = q0 - q1 * mean / scale + q2 * mean * mean / (scale * scale);
+    Some((c1, c2, c3))
+}
+
+/// Fit every sensor of a markers file.
+pub fn calibrate(markers: &Markers, file: &str) -> Result<Calibration, CalibrationError> {
+    let mut sensor = Vec::with_capacity(markers.n);
+    for i in 0..markers.n {
+        let theta: Vec<f64> = markers
+            .pairs
+            .iter()
+            .map(|p| pair_angle(p[i], p[i + 1]))
+            .collect();
+        let x: Vec<f64> = markers.raw.iter().map(|r| r[i]).collect();
+        let (c1, c2, c3) = fit_quadratic(&x, &theta).ok_or_else(|| CalibrationError::Fit {
+            file: file.into(),
+            sensor: i + 1,
+            message: format!(
+                "cannot fit a quadratic to {} samples (need at least 3 with varying output)",
+                x.len()
+            ),
+        })?;
+        let c = SensorCalibration {
+            actuator: i + 1,
+            c1,
+            c2,
+            c3,
+            residual_rms: 0.0,
+            r2: 0.0,
+        };
+        let mean = theta.iter().sum::<f64>() / theta.len() as f64;
+        let ss_res: f64 = x
+            .iter()
+            .zip(&theta)
+            .map(|(&xi, &yi)| (yi - c.angle(xi)).powi(2))
+            .sum();
+        let ss_tot: f64 = theta.iter().map(|y| (y - mean).powi(2)).sum();
+        sensor.push(SensorCalibration {
+            residual_rms: (ss_res / x.len() as f64).sqrt(),
+            r2: if ss_tot > 0.0 {
+                1.0 - ss_res / ss_tot
+            } else {
+                f64::NAN
+            },
+            ..c
+        });
+    }
+    Ok(Calibration { sensor })
+}
+
+impl Calibration {
+    /// Read a calibration TOML file.
+    pub fn from_path(path: &Path) -> Result<Calibration, CalibrationError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| CalibrationError::Io {
+            file: file.clone(),
+            message: e.to_string(),
+        })?;
+        let c: Calibration = toml::from_str(&text).map_err(|e| CalibrationError::File {
+            file: file.clone(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        for (i, s) in c.sensor.iter().enumerate() {
+            if s.actuator != i + 1 {
+                return Err(CalibrationError::File {
+                    file,
+                    message: format!(
+                        "sensor[{i}].actuator: expected {}, got {} (list A1 first, in order)",
+                        i + 1,
+                        s.actuator
+                    ),
+                });
+            }
+            if ![s.c1, s.c2, s.c3].iter().all(|v| v.is_finite()) {
+                return Err(CalibrationError::File {
+                    file,
+                    message: format!("sensor[{i}]: coefficients must be finite"),
+                });
+            }
+        }
+        Ok(c)
+    }
+
+    /// As TOML, with a comment saying what it is.
+    pub fn to_toml(&self) -> String {
+        let body = toml::to_string(self).expect("a calibration always serialises");
+        format!(
+            "# Bend-sensor calibration: theta = c1*x^2 + c2*x + c3 (rad), x = raw sensor output.\n# residual_rms (rad) and r2 describe the least-squares fit.\n{body}"
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn signed_pair_angle() {
+        // Pair vectors along +y then rotated by +0.3 rad: angle +0.3; reversed: -0.3.
+        let a = [0.0, 1.0, 0.0, 0.0];
+        let b = [-(0.3f64).sin(), 0.3f64.cos(), 0.0, 0.0];
+        assert!((pair_angle(a, b) - 0.3).abs() < 1e-12);
+        assert!((pair_angle(b, a) + 0.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn quadratic_fit_is_exact_on_exact_data_in_any_unit() {
+        // ADC-count-sized outputs: the centring keeps the fit exact.
+        let x: Vec<f64> = (0..50).map(|i| 2000.0 + 10.0 * i as f64).collect();
+        let y: Vec<f64> = x.iter().map(|&v| 1e-7 * v * v - 3e-4 * v + 0.2).collect();
+        let (c1, c2, c3) = fit_quadratic(&x, &y).unwrap();
+        assert!((c1 - 1e-7).abs() < 1e-13, "{c1}");
+        assert!((c2 + 3e-4).abs() < 1e-9, "{c2}");
+        assert!((c3 - 0.2).abs() < 1e-6, "{c3}");
+        assert!(fit_quadratic(&[1.0, 1.0, 1.0], &[0.0, 1.0, 2.0]).is_none());
+    }
+}

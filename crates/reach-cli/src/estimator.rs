@@ -1,0 +1,168 @@
+//! The REACH model: the filter model's FEM state augmented with actuator health,
+//! `x = [q; qdot; H]`, as a process and measurement model for the sigma-point filter.
+
+use assrsim::{Gait, Model, Sensor, State, Stepper};
+use reach_filter::{MeasurementModel, ProcessModel};
+
+/// The augmented-state model the filter runs: one assrsim step per `f`, the configured sensors'
+/// noise-free outputs per `h`.
+#[derive(Debug, Clone)]
+pub struct ReachModel {
+    model: Model,
+    gait: Gait,
+    sensors: Vec<Sensor>,
+    stepper: Stepper,
+    health_bounds: [f64; 2],
+    n_dof: usize,
+    n_act: usize,
+    needs_accel: bool,
+    meas_dim: usize,
+}
+
+/// Per-sigma-point scratch: a stepper with its own buffers, a state and a health vector, so
+/// sigma points propagate in parallel without allocating.
+#[derive(Debug, Clone)]
+pub struct ReachWorkspace {
+    stepper: Stepper,
+    state: State,
+    health: Vec<f64>,
+}
+
+impl ReachModel {
+    /// Build the REACH model over a filter-model instance.
+    ///
+    /// `dt` is the filter step (s); `substeps` fixes the integrator sub-steps per step (`None`:
+    /// from the model's stability limit). Health bounds clip the health the model applies, so a
+    /// sigma point outside them still drives a physical torque.
+    pub fn new(
+        model: Model,
+        gait: Gait,
+        sensors: Vec<Sensor>,
+        dt: f64,
+        substeps: Option<usize>,
+        health_bounds: [f64; 2],
+    ) -> ReachModel {
+        let stepper = match substeps {
+            Some(n) => Stepper::with_substeps(&model, dt, n),
+            None => Stepper::new(&model, dt),
+        };
+        let n_dof = model.n_dof();
+        let n_act = model.n_actuators();
+        let needs_accel = sensors.iter().any(|s| s.kind == assrsim::SensorKind::Imu);
+        let meas_dim = sensors.iter().map(|s| s.dim()).sum();
+        ReachModel {
+            model,
+            gait,
+            sensors,
+            stepper,
+            health_bounds,
+            n_dof,
+            n_act,
+            needs_accel,
+            meas_dim,
+        }
+    }
+
+    /// The filter model.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// The sensors, in measurement order.
+    pub fn sensors(&self) -> &[Sensor] {
+        &self.sensors
+    }
+
+    /// Number of generalized coordinates of the filter model.
+    pub fn n_dof(&self) -> usize {
+        self.n_dof
+    }
+
+    /// Number of actuators (health states).
+    pub fn n_actuators(&self) -> usize {
+        self.n_act
+    }
+
+    /// Index of the first health entry in the state vector.
+    pub fn health_offset(&self) -> usize {
+        2 * self.n_dof
+    }
+
+    /// Sub-steps per filter step.
+    pub fn substeps(&self) -> usize {
+        self.stepper.substeps()
+    }
+
+    /// The initial augmented state: the straight fish at rest with every health at `h0`.
+    pub fn initial_state(&self, h0: f64) -> Vec<f64> {
+        let mut x = vec![0.0; self.health_offset() + self.n_act];
+        self.model
+            .initial_state()
+            .write_to(&mut x[..2 * self.n_dof]);
+        x[2 * self.n_dof..].fill(h0);
+        x
+    }
+
+    fn load(&self, ws: &mut ReachWorkspace, x: &[f64]) {
+        let off = self.health_offset();
+        ws.state.read_from(&x[..off]);
+        let [lo, hi] = self.health_bounds;
+        for (h, &v) in ws.health.iter_mut().zip(&x[off..]) {
+            *h = v.clamp(lo, hi);
+        }
+    }
+}
+
+impl ProcessModel for ReachModel {
+    type Workspace = ReachWorkspace;
+
+    fn state_dim(&self) -> usize {
+        self.health_offset() + self.n_act
+    }
+
+    fn workspace(&self) -> ReachWorkspace {
+        ReachWorkspace {
+            stepper: self.stepper.clone(),
+            state: self.model.initial_state(),
+            health: vec![1.0; self.n_act],
+        }
+    }
+
+    fn f(&self, ws: &mut ReachWorkspace, x: &[f64], t: f64, _dt: f64, out: &mut [f64]) {
+        self.load(ws, x);
+        ws.stepper
+            .step(&self.model, &self.gait, &ws.health, &mut ws.state, t);
+        let off = self.health_offset();
+        ws.state.write_to(&mut out[..off]);
+        // Health is a random walk: its mean carries over, Q adds the spread.
+        out[off..].copy_from_slice(&x[off..]);
+    }
+}
+
+impl MeasurementModel for ReachModel {
+    type Workspace = ReachWorkspace;
+
+    fn measurement_dim(&self) -> usize {
+        self.meas_dim
+    }
+
+    fn workspace(&self) -> ReachWorkspace {
+        ProcessModel::workspace(self)
+    }
+
+    fn h(&self, ws: &mut ReachWorkspace, x: &[f64], t: f64, out: &mut [f64]) {
+        self.load(ws, x);
+        let accel: &[f64] = if self.needs_accel {
+            ws.stepper
+                .accelerations(&self.model, &self.gait, &ws.health, &ws.state, t)
+        } else {
+            &[]
+        };
+        let mut off = 0;
+        for s in &self.sensors {
+            let d = s.dim();
+            s.output(&self.model, &ws.state, accel, &mut out[off..off + d]);
+            off += d;
+        }
+    }
+}

@@ -1,0 +1,237 @@
+//! Per-run metrics of a health estimate against the truth (estimator notes, "Metrics").
+
+use serde::Serialize;
+
+/// Tolerance that defines "found": |H^ - H| <= this. Units: 1 (health).
+pub const HEALTH_TOLERANCE: f64 = 0.1;
+
+/// Number of final steps over which the RMS error is taken (the last second at dt = 0.01 s).
+pub const RMS_STEPS: usize = 100;
+
+/// Qualitative rating of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Rating {
+    /// Rise < 1 s and RMS < 0.15.
+    Excellent,
+    /// Rise < 1.5 s and RMS < 0.2.
+    Good,
+    /// Rise < 2 s and RMS < 0.25.
+    Acceptable,
+    /// Anything else, including a changed actuator that is never found.
+    Poor,
+}
+
+impl Rating {
+    /// Rate a run from the rise time of its changed actuator(s) and the RMS error.
+    /// `rise_s` is `Some(None)` when a changed actuator was never found, `None` when no actuator
+    /// changed (then only the RMS counts).
+    pub fn from(rise_s: Option<Option<f64>>, rms: f64) -> Rating {
+        let rise = match rise_s {
+            None => 0.0,
+            Some(None) => return Rating::Poor,
+            Some(Some(r)) => r,
+        };
+        if !rms.is_finite() {
+            Rating::Poor
+        } else if rise < 1.0 && rms < 0.15 {
+            Rating::Excellent
+        } else if rise < 1.5 && rms < 0.2 {
+            Rating::Good
+        } else if rise < 2.0 && rms < 0.25 {
+            Rating::Acceptable
+        } else {
+            Rating::Poor
+        }
+    }
+
+    /// Lower-case name, as written in CSV and JSON.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Rating::Excellent => "excellent",
+            Rating::Good => "good",
+            Rating::Acceptable => "acceptable",
+            Rating::Poor => "poor",
+        }
+    }
+}
+
+impl std::fmt::Display for Rating {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Metrics of one actuator.
+#[derive(Debug, Clone, Serialize)]
+pub struct ActuatorMetrics {
+    /// 1-based actuator number.
+    pub actuator: usize,
+    /// True health at the end of the run. Units: 1.
+    pub true_health_final: f64,
+    /// Time of the first change of the true health, if any. Units: s.
+    pub change_time_s: Option<f64>,
+    /// First time after the change at which the estimate is within tolerance, minus the change
+    /// time. `None` if it never is (or if the health never changed). Units: s.
+    pub rise_time_s: Option<f64>,
+    /// Time after which the estimate stays within tolerance to the end, minus the change time.
+    /// Units: s.
+    pub settling_time_s: Option<f64>,
+    /// RMS error over the last [`RMS_STEPS`] steps. Units: 1.
+    pub rms: f64,
+}
+
+/// Metrics of a run.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunMetrics {
+    /// Rating of the run.
+    pub rating: Rating,
+    /// Largest rise time over the changed actuators (`None`: none changed, or one never found).
+    pub rise_time_s: Option<f64>,
+    /// Largest settling time over the changed actuators. Units: s.
+    pub settling_time_s: Option<f64>,
+    /// RMS over the last [`RMS_STEPS`] steps and all actuators. Units: 1.
+    pub rms: f64,
+    /// Fraction of updates whose windowed NIS lies inside its bounds.
+    pub consistency_fraction: f64,
+    /// Real-time factor: simulated seconds filtered per wall-clock second in the filter.
+    pub rtf: f64,
+    /// Per-actuator detail.
+    pub actuators: Vec<ActuatorMetrics>,
+}
+
+/// Compute the metrics of a run.
+///
+/// `t[k]` are the sample times (s), `estimate[k][i]` and `truth[k][i]` the estimated and true
+/// health of actuator i at `t[k]`, `change_times[i]` the time its true health first changes
+/// (`None`: never). Rise and settling times count from the change time.
+pub fn compute(
+    t: &[f64],
+    estimate: &[Vec<f64>],
+    truth: &[Vec<f64>],
+    change_times: &[Option<f64>],
+    consistency_fraction: f64,
+    rtf: f64,
+) -> RunMetrics {
+    let n_k = t.len();
+    let n_act = truth.first().map_or(0, |r| r.len());
+    let tail = RMS_STEPS.min(n_k);
+    let mut actuators = Vec::with_capacity(n_act);
+    let mut any_changed = false;
+    let mut rise_all: Option<f64> = Some(0.0);
+    let mut settle_all: Option<f64> = Some(0.0);
+    let mut sq_all = 0.0;
+    for i in 0..n_act {
+        let change_time = change_times.get(i).copied().flatten();
+        // First sample at or after the change (a sample exactly at the change time counts).
+        let change = change_time.and_then(|tc| (0..n_k).find(|&k| t[k] >= tc - 1e-9));
+        let err = |k: usize| (estimate[k][i] - truth[k][i]).abs();
+        let (rise, settle) = match (change, change_time) {
+            (None, _) | (_, None) => (None, None),
+            (Some(kc), Some(tc)) => {
+                let rise = (kc..n_k)
+                    .find(|&k| err(k) <= HEALTH_TOLERANCE)
+                    .map(|k| t[k] - tc);
+                // Settled from the sample after the last violation, if the run ends inside.
+                let last_bad = (kc..n_k).rev().find(|&k| err(k) > HEALTH_TOLERANCE);
+                let settle = match last_bad {
+                    None => Some((t[kc] - tc).max(0.0)),
+                    Some(k) if k + 1 < n_k => Some(t[k + 1] - tc),
+                    Some(_) => None,
+                };
+                (rise, settle)
+            }
+        };
+        if change.is_some() {
+            any_changed = true;
+            rise_all = match (rise_all, rise) {
+                (Some(a), Some(b)) => Some(a.max(b)),
+                _ => None,
+            };
+            settle_all = match (settle_all, settle) {
+                (Some(a), Some(b)) => Some(a.max(b)),
+                _ => None,
+            };
+        }
+        let sq: f64 = (n_k - tail..n_k)
+            .map(|k| (estimate[k][i] - truth[k][i]).powi(2))
+            .sum();
+        sq_all += sq;
+        actuators.push(ActuatorMetrics {
+            actuator: i + 1,
+            true_health_final: truth[n_k - 1][i],
+            change_time_s: change_time,
+            rise_time_s: rise,
+            settling_time_s: settle,
+            rms: (sq / tail as f64).sqrt(),
+        });
+    }
+    let rms = (sq_all / (tail * n_act.max(1)) as f64).sqrt();
+    let (rise_time_s, settling_time_s) = if any_changed {
+        (rise_all, settle_all)
+    } else {
+        (None, None)
+    };
+    let rating = Rating::from(any_changed.then_some(rise_time_s), rms);
+    RunMetrics {
+        rating,
+        rise_time_s,
+        settling_time_s,
+        rms,
+        consistency_fraction,
+        rtf,
+        actuators,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn series(n: usize, f: impl Fn(f64) -> Vec<f64>) -> (Vec<f64>, Vec<Vec<f64>>) {
+        let t: Vec<f64> = (0..=n).map(|k| k as f64 * 0.01).collect();
+        let v = t.iter().map(|&x| f(x)).collect();
+        (t, v)
+    }
+
+    #[test]
+    fn first_order_lag_rise_time_is_analytic() {
+        // Truth steps 1 -> 0 at t = 1 s; the estimate decays with tau = 0.2 s, so it enters the
+        // 0.1 band when exp(-dt/tau) = 0.1, i.e. 0.2 ln 10 = 0.4605 s after the change.
+        let (t, truth) = series(1000, |x| vec![if x >= 1.0 - 1e-9 { 0.0 } else { 1.0 }, 1.0]);
+        let (_, est) = series(1000, |x| {
+            let e = if x > 1.0 {
+                (-(x - 1.0) / 0.2).exp()
+            } else {
+                1.0
+            };
+            vec![e, 1.0]
+        });
+        let m = compute(&t, &est, &truth, &[Some(1.0), None], 1.0, 10.0);
+        let rise = m.rise_time_s.unwrap();
+        assert!((rise - 0.2 * 10f64.ln()).abs() <= 0.01, "{rise}");
+        assert_eq!(m.settling_time_s, m.rise_time_s);
+        assert!(m.rms < 1e-6);
+        assert_eq!(m.rating, Rating::Excellent);
+        assert_eq!(m.actuators[1].rise_time_s, None);
+    }
+
+    #[test]
+    fn never_found_is_poor_and_rms_is_exact() {
+        let (t, truth) = series(1000, |x| vec![if x >= 1.0 - 1e-9 { 0.0 } else { 1.0 }]);
+        let (_, est) = series(1000, |_| vec![0.5]);
+        let m = compute(&t, &est, &truth, &[Some(1.0)], 1.0, 10.0);
+        assert_eq!(m.rise_time_s, None);
+        assert_eq!(m.rating, Rating::Poor);
+        assert!((m.rms - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rating_thresholds() {
+        assert_eq!(Rating::from(Some(Some(0.99)), 0.149), Rating::Excellent);
+        assert_eq!(Rating::from(Some(Some(1.2)), 0.1), Rating::Good);
+        assert_eq!(Rating::from(Some(Some(1.9)), 0.24), Rating::Acceptable);
+        assert_eq!(Rating::from(Some(Some(0.5)), 0.3), Rating::Poor);
+        assert_eq!(Rating::from(None, 0.1), Rating::Excellent);
+    }
+}

@@ -1,0 +1,359 @@
+//! Writing a run's outputs (formats notes, "Output directory"): CSV files, `summary.json`,
+//! `run.mcap` and figures. Every file is written under a temporary name and renamed when
+//! complete.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use sha2::{Digest, Sha256};
+
+use crate::output::OutputError;
+use crate::output::mcap_out::McapRecorder;
+use crate::output::plot;
+use crate::output::{AtomicFile, write_atomic};
+use crate::run::RunRecord;
+use crate::scenario::{OutputFormat, Scenario};
+
+/// Version of this program, recorded in every output.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// Which files to write.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Outputs {
+    /// CSV files and `summary.json`.
+    pub csv: bool,
+    /// `run.mcap`.
+    pub mcap: bool,
+    /// `health.svg` and `nis.svg`.
+    pub svg: bool,
+}
+
+impl Outputs {
+    /// From the scenario's `[output] formats`, plus `--plot`.
+    pub fn from_scenario(sc: &Scenario, plot: bool) -> Outputs {
+        Outputs {
+            csv: sc.formats.contains(&OutputFormat::Csv),
+            mcap: sc.formats.contains(&OutputFormat::Mcap),
+            svg: plot || sc.formats.contains(&OutputFormat::Svg),
+        }
+    }
+}
+
+/// Format an optional number for CSV: empty when absent or not finite.
+fn opt(v: Option<f64>) -> String {
+    match v {
+        Some(x) if x.is_finite() => format!("{x}"),
+        _ => String::new(),
+    }
+}
+
+fn num(v: f64) -> String {
+    opt(Some(v))
+}
+
+fn write_csv(
+    path: &Path,
+    header: &[String],
+    rows: impl Iterator<Item = Vec<String>>,
+) -> Result<(), OutputError> {
+    let mut file = AtomicFile::create(path)?;
+    {
+        let mut w = csv::Writer::from_writer(&mut file);
+        let io = |e: csv::Error| OutputError::Io {
+            path: path.to_path_buf(),
+            source: std::io::Error::other(e),
+        };
+        w.write_record(header).map_err(io)?;
+        for row in rows {
+            w.write_record(&row).map_err(io)?;
+        }
+        w.flush().map_err(|e| OutputError::Io {
+            path: path.to_path_buf(),
+            source: e,
+        })?;
+    }
+    file.commit()
+}
+
+fn numbered(prefix: &str, n: usize) -> impl Iterator<Item = String> + '_ {
+    (1..=n).map(move |i| format!("{prefix}_{i}"))
+}
+
+/// Hex SHA-256 of the scenario text (identifies the exact scenario in `summary.json`).
+pub fn scenario_hash(sc: &Scenario) -> String {
+    let digest = Sha256::digest(sc.text.as_bytes());
+    digest.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Write `truth.csv` and `measurements.csv`.
+pub fn write_truth(dir: &Path, rec: &RunRecord, n_act: usize) -> Result<(), OutputError> {
+    let mut header: Vec<String> = [
+        "t", "head_x", "head_y", "heading", "com_x", "com_y", "com_vx", "com_vy",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    header.extend(numbered("bend", n_act));
+    header.extend(numbered("u", n_act));
+    header.extend(numbered("health", n_act));
+    write_csv(
+        &dir.join("truth.csv"),
+        &header,
+        rec.t.iter().zip(&rec.truth).map(|(&t, s)| {
+            let mut row = vec![
+                num(t),
+                num(s.head[0]),
+                num(s.head[1]),
+                num(s.heading),
+                num(s.com[0]),
+                num(s.com[1]),
+                num(s.com_vel[0]),
+                num(s.com_vel[1]),
+            ];
+            row.extend(s.bends.iter().map(|&v| num(v)));
+            row.extend(s.torques.iter().map(|&v| num(v)));
+            row.extend(s.health.iter().map(|&v| num(v)));
+            row
+        }),
+    )?;
+    let mut header = vec!["t".to_string()];
+    header.extend(rec.measurement_names.iter().cloned());
+    write_csv(
+        &dir.join("measurements.csv"),
+        &header,
+        rec.t.iter().zip(&rec.measurements).map(|(&t, z)| {
+            let mut row = vec![num(t)];
+            row.extend(z.iter().map(|&v| opt(v)));
+            row
+        }),
+    )
+}
+
+/// Write `estimate.csv` and `metrics.csv`.
+pub fn write_estimate(dir: &Path, rec: &RunRecord, n_act: usize) -> Result<(), OutputError> {
+    let mut header = vec!["t".to_string()];
+    header.extend(numbered("health_hat", n_act));
+    header.extend(numbered("health_sd", n_act));
+    header.extend(
+        [
+            "nis",
+            "nis_dof",
+            "nis_window_mean",
+            "nis_lower",
+            "nis_upper",
+            "verdict",
+        ]
+        .iter()
+        .map(|s| s.to_string()),
+    );
+    write_csv(
+        &dir.join("estimate.csv"),
+        &header,
+        rec.t.iter().zip(&rec.estimate).map(|(&t, e)| {
+            let mut row = vec![num(t)];
+            row.extend(e.health.iter().map(|&v| num(v)));
+            row.extend(e.sd.iter().map(|&v| num(v)));
+            row.push(opt(e.nis));
+            row.push(if e.nis.is_some() {
+                e.dof.to_string()
+            } else {
+                String::new()
+            });
+            row.push(opt(e.window_mean));
+            row.push(opt(e.lower));
+            row.push(opt(e.upper));
+            row.push(e.verdict.clone());
+            row
+        }),
+    )?;
+    if let Some(m) = &rec.metrics {
+        let header: Vec<String> = [
+            "actuator",
+            "true_health_final",
+            "rise_time_s",
+            "settling_time_s",
+            "rms",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        let mut rows: Vec<Vec<String>> = m
+            .actuators
+            .iter()
+            .map(|a| {
+                vec![
+                    a.actuator.to_string(),
+                    num(a.true_health_final),
+                    opt(a.rise_time_s),
+                    opt(a.settling_time_s),
+                    num(a.rms),
+                ]
+            })
+            .collect();
+        rows.push(vec![
+            "all".into(),
+            String::new(),
+            opt(m.rise_time_s),
+            opt(m.settling_time_s),
+            num(m.rms),
+        ]);
+        write_csv(&dir.join("metrics.csv"), &header, rows.into_iter())?;
+    }
+    Ok(())
+}
+
+/// Replace non-finite numbers by JSON null.
+fn jnum(v: f64) -> serde_json::Value {
+    serde_json::Number::from_f64(v)
+        .map(serde_json::Value::Number)
+        .unwrap_or(serde_json::Value::Null)
+}
+
+/// The `summary.json` document.
+pub fn summary_json(sc: &Scenario, rec: &RunRecord, extra: serde_json::Value) -> serde_json::Value {
+    use serde_json::json;
+    let mut doc = json!({
+        "scenario": sc.name,
+        "scenario_source": sc.source,
+        "scenario_sha256": scenario_hash(sc),
+        "seed": sc.seed,
+        "version": VERSION,
+        "wall_time_s": jnum(rec.wall_time.as_secs_f64()),
+        "duration_s": jnum(sc.duration),
+        "dt_s": jnum(sc.dt),
+        "truth_substeps": rec.truth_substeps,
+    });
+    if let Some(m) = &rec.metrics {
+        let o = doc.as_object_mut().expect("object");
+        o.insert("rating".into(), json!(m.rating.as_str()));
+        o.insert(
+            "rise_time_s".into(),
+            m.rise_time_s.map_or(serde_json::Value::Null, jnum),
+        );
+        o.insert(
+            "settling_time_s".into(),
+            m.settling_time_s.map_or(serde_json::Value::Null, jnum),
+        );
+        o.insert("rms".into(), jnum(m.rms));
+        o.insert("consistency_fraction".into(), jnum(m.consistency_fraction));
+        o.insert("rtf".into(), jnum(m.rtf));
+        o.insert("filter_time_s".into(), jnum(rec.filter_time.as_secs_f64()));
+        o.insert("filter_state_dim".into(), json!(rec.state_dim));
+        o.insert("filter_substeps".into(), json!(rec.filter_substeps));
+        o.insert("jitter_retries".into(), json!(rec.jitter_retries));
+        if let Some(st) = &rec.filter_stats {
+            // Per-stage budget: where the filter's time goes.
+            o.insert(
+                "filter_stages_s".into(),
+                json!({
+                    "predict": jnum(st.predict_time.as_secs_f64()),
+                    "process_model": jnum(st.process_time.as_secs_f64()),
+                    "update": jnum(st.update_time.as_secs_f64()),
+                    "measurement_model": jnum(st.measurement_time.as_secs_f64()),
+                    "predicts": st.predicts,
+                    "updates": st.updates,
+                }),
+            );
+        }
+        let acts: Vec<serde_json::Value> = m
+            .actuators
+            .iter()
+            .map(|a| {
+                json!({
+                    "actuator": a.actuator,
+                    "true_health_final": jnum(a.true_health_final),
+                    "change_time_s": a.change_time_s.map_or(serde_json::Value::Null, jnum),
+                    "rise_time_s": a.rise_time_s.map_or(serde_json::Value::Null, jnum),
+                    "settling_time_s": a.settling_time_s.map_or(serde_json::Value::Null, jnum),
+                    "rms": jnum(a.rms),
+                    "final_estimate": rec.estimate.last().map_or(serde_json::Value::Null, |e| jnum(e.health[a.actuator - 1])),
+                })
+            })
+            .collect();
+        o.insert("actuators".into(), json!(acts));
+    }
+    if let (Some(o), serde_json::Value::Object(e)) = (doc.as_object_mut(), extra) {
+        o.extend(e);
+    }
+    doc
+}
+
+/// Write `summary.json`.
+pub fn write_summary(dir: &Path, doc: &serde_json::Value) -> Result<(), OutputError> {
+    let mut text = serde_json::to_string_pretty(doc).expect("JSON values always serialise");
+    text.push('\n');
+    write_atomic(dir.join("summary.json"), text.as_bytes())
+}
+
+/// Write `run.mcap`.
+pub fn write_mcap(dir: &Path, sc: &Scenario, rec: &RunRecord) -> Result<(), OutputError> {
+    let mut mcap = McapRecorder::create(&dir.join("run.mcap"))?;
+    let mut meta = BTreeMap::new();
+    meta.insert("scenario".to_string(), sc.text.clone());
+    meta.insert("scenario_name".to_string(), sc.name.clone());
+    meta.insert("version".to_string(), VERSION.to_string());
+    meta.insert("seed".to_string(), sc.seed.to_string());
+    mcap.metadata("reach", meta)?;
+    for (k, &t) in rec.t.iter().enumerate() {
+        let s = &rec.truth[k];
+        if let Some(e) = rec.estimate.get(k) {
+            mcap.health(t, &e.health, &e.sd, Some(&s.health))?;
+            mcap.nis(t, e.nis, e.dof, e.window_mean, e.lower, e.upper, &e.verdict)?;
+        }
+        mcap.measurements(t, &rec.measurement_names, &rec.measurements[k])?;
+        mcap.state(
+            t, s.head[0], s.head[1], s.heading, s.com[0], s.com[1], &s.bends, &s.torques, &s.health,
+        )?;
+        mcap.body(t, &s.nodes)?;
+    }
+    mcap.finish()
+}
+
+/// Write `health.svg` and `nis.svg`.
+pub fn write_plots(dir: &Path, rec: &RunRecord, n_act: usize) -> Result<(), OutputError> {
+    if rec.estimate.is_empty() {
+        return Ok(());
+    }
+    let series = |f: &dyn Fn(usize, usize) -> f64| -> Vec<Vec<f64>> {
+        (0..n_act)
+            .map(|i| (0..rec.t.len()).map(|k| f(k, i)).collect())
+            .collect()
+    };
+    let est = series(&|k, i| rec.estimate[k].health[i]);
+    let sd = series(&|k, i| rec.estimate[k].sd[i]);
+    let truth = series(&|k, i| rec.truth[k].health[i]);
+    plot::health_svg(&dir.join("health.svg"), &rec.t, &est, &sd, &truth)?;
+    let mean: Vec<Option<f64>> = rec.estimate.iter().map(|e| e.window_mean).collect();
+    let lo: Vec<Option<f64>> = rec.estimate.iter().map(|e| e.lower).collect();
+    let hi: Vec<Option<f64>> = rec.estimate.iter().map(|e| e.upper).collect();
+    plot::nis_svg(&dir.join("nis.svg"), &rec.t, &mean, &lo, &hi)
+}
+
+/// Write every requested output of a run into `dir` (created if needed).
+pub fn write_all(
+    dir: &Path,
+    sc: &Scenario,
+    rec: &RunRecord,
+    outputs: Outputs,
+    extra_summary: serde_json::Value,
+) -> Result<(), OutputError> {
+    std::fs::create_dir_all(dir).map_err(|source| OutputError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let n_act = sc.n_actuators();
+    if outputs.csv {
+        write_truth(dir, rec, n_act)?;
+        if !rec.estimate.is_empty() {
+            write_estimate(dir, rec, n_act)?;
+        }
+    }
+    if outputs.mcap {
+        write_mcap(dir, sc, rec)?;
+    }
+    if outputs.svg {
+        write_plots(dir, rec, n_act)?;
+    }
+    // The summary goes last: its presence means every other output is complete.
+    write_summary(dir, &summary_json(sc, rec, extra_summary))
+}

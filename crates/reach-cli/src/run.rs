@@ -1,0 +1,448 @@
+//! One REACH run: the truth simulation with seeded sensor noise, the filter on its
+//! measurements, and the recorded series the outputs and metrics are made from.
+
+use std::time::{Duration, Instant};
+
+use assrsim::{Model, SensorNoise, State, Stepper};
+use reach_filter::{
+    Consistency, Covariance, FilterError, JitterPolicy, ProcessModel, SigmaScheme, Ukf, UkfOptions,
+};
+
+use crate::estimator::ReachModel;
+use crate::metrics::{self, RunMetrics};
+use crate::scenario::{Scenario, SigmaKind};
+
+/// A failure during a run (the scenario itself was valid).
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The design could not be built into a model.
+    #[error("building the {which} model: {source}")]
+    Model {
+        /// `truth` or `filter`.
+        which: &'static str,
+        /// Underlying error.
+        source: assrsim::DesignError,
+    },
+    /// The filter failed even after its recovery policy.
+    #[error("filter failed at t = {t} s: {source}")]
+    Filter {
+        /// Simulation time of the failure. Units: s.
+        t: f64,
+        /// Underlying error.
+        source: FilterError,
+    },
+}
+
+/// Truth quantities at one sample.
+#[derive(Debug, Clone)]
+pub struct TruthSample {
+    /// Head position. Units: m.
+    pub head: [f64; 2],
+    /// Swimming direction (0 = +x at t = 0). Units: rad.
+    pub heading: f64,
+    /// Centre of mass. Units: m.
+    pub com: [f64; 2],
+    /// Centre-of-mass velocity. Units: m/s.
+    pub com_vel: [f64; 2],
+    /// Bend angle per actuator. Units: rad.
+    pub bends: Vec<f64>,
+    /// Applied (health-scaled) torque per actuator. Units: N·m.
+    pub torques: Vec<f64>,
+    /// True health per actuator. Units: 1.
+    pub health: Vec<f64>,
+    /// Node positions, head to tail. Units: m.
+    pub nodes: Vec<[f64; 2]>,
+}
+
+/// Filter output at one sample.
+#[derive(Debug, Clone)]
+pub struct EstimateSample {
+    /// Estimated health per actuator. Units: 1.
+    pub health: Vec<f64>,
+    /// Its standard deviation. Units: 1.
+    pub sd: Vec<f64>,
+    /// NIS of this update (`None`: no measurement this step).
+    pub nis: Option<f64>,
+    /// Rows present in this update.
+    pub dof: usize,
+    /// Windowed NIS mean.
+    pub window_mean: Option<f64>,
+    /// Lower bound of the windowed NIS.
+    pub lower: Option<f64>,
+    /// Upper bound of the windowed NIS.
+    pub upper: Option<f64>,
+    /// `consistent`, `biased`, `conservative`, or empty when there was no update.
+    pub verdict: String,
+}
+
+/// Everything a run recorded, one entry per sample (k = 0 is the initial state).
+#[derive(Debug, Clone)]
+pub struct RunRecord {
+    /// Sample times. Units: s.
+    pub t: Vec<f64>,
+    /// Truth per sample.
+    pub truth: Vec<TruthSample>,
+    /// Names of the measured components (`bend_2`, `imu_3_ax`, `gps_x`, ...).
+    pub measurement_names: Vec<String>,
+    /// Measured values per sample (`None`: no sample).
+    pub measurements: Vec<Vec<Option<f64>>>,
+    /// Filter output per sample (empty for a truth-only run).
+    pub estimate: Vec<EstimateSample>,
+    /// Metrics (filter runs only).
+    pub metrics: Option<RunMetrics>,
+    /// Wall-clock time spent in the filter.
+    pub filter_time: Duration,
+    /// Wall-clock time of the whole run.
+    pub wall_time: Duration,
+    /// Filter-model state dimension.
+    pub state_dim: usize,
+    /// Filter-model sub-steps per step.
+    pub filter_substeps: usize,
+    /// Truth-model sub-steps per step.
+    pub truth_substeps: usize,
+    /// Number of jitter-and-retry recoveries the filter used.
+    pub jitter_retries: u64,
+    /// The filter's per-stage counters and timers (filter runs only).
+    pub filter_stats: Option<reach_filter::FilterStats>,
+}
+
+/// Run options beyond the scenario.
+#[derive(Clone, Copy, Default)]
+pub struct RunOptions<'a> {
+    /// Simulate the truth and the sensors only (no filter).
+    pub truth_only: bool,
+    /// Called after every step with the number of steps done, for progress reporting.
+    pub progress: Option<&'a (dyn Fn(u64) + Sync)>,
+}
+
+/// Derive an independent stream seed from the scenario seed and a label (FNV-1a then
+/// SplitMix64), so adding a new random consumer never shifts the draws of another.
+pub fn derive_seed(seed: u64, label: &str) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in seed.to_le_bytes().iter().chain(label.as_bytes()) {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    let mut z = h.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// Whether a sensor with `rate_hz` samples at step k (time k*dt): at every step whose interval
+/// contains a multiple of its period, so rates that do not divide the step rate still average
+/// out right.
+pub fn sampled(rate_hz: Option<f64>, k: usize, dt: f64) -> bool {
+    match rate_hz {
+        None => true,
+        Some(r) => {
+            let eps = 1e-9;
+            k == 0
+                || ((k as f64 * dt * r + eps).floor() > ((k as f64 - 1.0) * dt * r + eps).floor())
+        }
+    }
+}
+
+fn truth_sample(
+    model: &Model,
+    sc: &Scenario,
+    state: &State,
+    health: &[f64],
+    t: f64,
+) -> TruthSample {
+    let n = model.n_actuators();
+    let mut bends = vec![0.0; n];
+    model.bends(state, &mut bends);
+    let torques = (0..n).map(|i| health[i] * sc.gait.torque(i, t)).collect();
+    let head = model.head_position(state);
+    let com = model.center_of_mass(state);
+    let com_vel = model.com_velocity(state);
+    let mut flat = vec![0.0; 3 * model.n_nodes()];
+    model.node_positions(state, &mut flat);
+    let nodes = flat.chunks_exact(3).map(|c| [c[0], c[1]]).collect();
+    TruthSample {
+        head,
+        heading: model.heading(state),
+        com,
+        com_vel,
+        bends,
+        torques,
+        health: health.to_vec(),
+        nodes,
+    }
+}
+
+/// REACH itself: the augmented-state model, its filter, the noise models and the consistency
+/// monitor, advanced one measurement at a time.
+pub struct Reach {
+    /// The process and measurement model.
+    pub model: ReachModel,
+    /// The sigma-point filter.
+    pub ukf: Ukf<ReachModel, ReachModel>,
+    /// Process noise per step.
+    pub q: Covariance,
+    /// Measurement noise (all rows; a step uses the present ones).
+    pub r: Covariance,
+    /// Windowed NIS monitor.
+    pub consistency: Consistency,
+}
+
+impl Reach {
+    /// Set REACH up for a scenario: filter model, P0, Q, R, sigma scheme, health bounds.
+    pub fn new(sc: &Scenario) -> Result<Reach, RunError> {
+        let fmodel = Model::new(&sc.filter_design).map_err(|source| RunError::Model {
+            which: "filter",
+            source,
+        })?;
+        let rm = ReachModel::new(
+            fmodel,
+            sc.gait.clone(),
+            sc.sensors.clone(),
+            sc.dt,
+            sc.filter_substeps,
+            sc.filter.health_bounds,
+        );
+        let n = rm.state_dim();
+        let off = rm.health_offset();
+        let nd = rm.n_dof();
+        let x0 = rm.initial_state(sc.filter.initial_health);
+        let f = &sc.filter;
+        // Nodal positions, nodal rates and health get separate variances.
+        let diag = |pos: f64, rate: f64, health: f64| -> Vec<f64> {
+            (0..n)
+                .map(|i| {
+                    if i < nd {
+                        pos * pos
+                    } else if i < off {
+                        rate * rate
+                    } else {
+                        health * health
+                    }
+                })
+                .collect()
+        };
+        let p0 = diag(f.p0_position_sd, f.p0_rate_sd, f.p0_health_sd);
+        let q = Covariance::Diagonal(diag(f.q_position_sd, f.q_rate_sd, f.q_health_sd));
+        let r = Covariance::Diagonal(sc.filter_covariance.iter().flatten().copied().collect());
+        let scheme = match f.sigma {
+            SigmaKind::Paper => SigmaScheme::Paper {
+                n_sigma: f.n_sigma.unwrap_or((n as f64).sqrt()),
+            },
+            SigmaKind::Julier => SigmaScheme::Julier { kappa: f.kappa },
+            SigmaKind::Merwe => SigmaScheme::Merwe {
+                alpha: f.alpha,
+                beta: f.beta,
+                kappa: f.kappa,
+            },
+        };
+        let bounds = (off..n)
+            .map(|i| (i, f.health_bounds[0], f.health_bounds[1]))
+            .collect();
+        let options = UkfOptions {
+            scheme,
+            parallel: f.parallel,
+            jitter: Some(JitterPolicy::default()),
+            bounds,
+            ..UkfOptions::default()
+        };
+        let ukf = Ukf::new(&rm, &rm, &x0, Covariance::Diagonal(p0), options)
+            .map_err(|source| RunError::Filter { t: 0.0, source })?;
+        let consistency = Consistency::new(sc.window, sc.alpha)
+            .map_err(|source| RunError::Filter { t: 0.0, source })?;
+        Ok(Reach {
+            model: rm,
+            ukf,
+            q,
+            r,
+            consistency,
+        })
+    }
+
+    /// The current health estimate (no NIS fields).
+    pub fn estimate(&self) -> EstimateSample {
+        let off = self.model.health_offset();
+        let n_act = self.model.n_actuators();
+        let x = self.ukf.state();
+        EstimateSample {
+            health: x[off..].to_vec(),
+            sd: (off..off + n_act)
+                .map(|i| self.ukf.variance(i).max(0.0).sqrt())
+                .collect(),
+            nis: None,
+            dof: 0,
+            window_mean: None,
+            lower: None,
+            upper: None,
+            verdict: String::new(),
+        }
+    }
+
+    /// Predict from `t_prev` over `dt`, then update with the present rows of `z` (none present:
+    /// prediction only).
+    pub fn step(
+        &mut self,
+        t_prev: f64,
+        dt: f64,
+        z: &[f64],
+        present: &[bool],
+    ) -> Result<EstimateSample, RunError> {
+        let t = t_prev + dt;
+        self.ukf
+            .predict(&self.model, t_prev, dt, &self.q)
+            .map_err(|source| RunError::Filter { t, source })?;
+        let mut innovation = None;
+        if present.iter().any(|&p| p) {
+            let inn = self
+                .ukf
+                .update(&self.model, t, z, present, &self.r)
+                .map_err(|source| RunError::Filter { t, source })?;
+            innovation = Some((inn.nis, inn.dof));
+        }
+        let mut e = self.estimate();
+        if let Some((nis, dof)) = innovation {
+            let w = self.consistency.push(nis, dof);
+            e.nis = Some(nis);
+            e.dof = dof;
+            e.window_mean = Some(w.mean);
+            e.lower = Some(w.lower);
+            e.upper = Some(w.upper);
+            e.verdict = w.verdict.to_string();
+        }
+        Ok(e)
+    }
+}
+
+/// The first time each actuator's true health changes: its earliest health event whose value
+/// differs from 1 (the starting health), or any later event.
+pub fn change_times(sc: &Scenario) -> Vec<Option<f64>> {
+    (1..=sc.n_actuators())
+        .map(|a| {
+            sc.health
+                .events
+                .iter()
+                .filter(|e| e.actuator == a && (e.value != 1.0 || e.ramp_s > 0.0))
+                .map(|e| e.time)
+                .min_by(f64::total_cmp)
+        })
+        .collect()
+}
+
+/// Run a scenario.
+pub fn run(sc: &Scenario, opts: &RunOptions<'_>) -> Result<RunRecord, RunError> {
+    let wall = Instant::now();
+    let n_act = sc.n_actuators();
+    let dt = sc.dt;
+    let n_steps = sc.n_steps();
+
+    let truth_model = Model::new(&sc.truth_design).map_err(|source| RunError::Model {
+        which: "truth",
+        source,
+    })?;
+    let mut truth_stepper = match sc.truth_substeps {
+        Some(n) => Stepper::with_substeps(&truth_model, dt, n),
+        None => Stepper::new(&truth_model, dt),
+    };
+    let mut state = truth_model.initial_state();
+    let mut noise = SensorNoise::new(derive_seed(sc.seed, "sensor-noise"));
+
+    let measurement_names: Vec<String> = sc
+        .sensors
+        .iter()
+        .flat_map(|s| s.component_names())
+        .collect();
+    let m = measurement_names.len();
+
+    let mut filter = if opts.truth_only {
+        None
+    } else {
+        Some(Reach::new(sc)?)
+    };
+
+    let mut rec = RunRecord {
+        t: Vec::with_capacity(n_steps + 1),
+        truth: Vec::with_capacity(n_steps + 1),
+        measurement_names,
+        measurements: Vec::with_capacity(n_steps + 1),
+        estimate: Vec::new(),
+        metrics: None,
+        filter_time: Duration::ZERO,
+        wall_time: Duration::ZERO,
+        state_dim: 0,
+        filter_substeps: 0,
+        truth_substeps: truth_stepper.substeps(),
+        jitter_retries: 0,
+        filter_stats: None,
+    };
+    let mut health = vec![1.0; n_act];
+    let mut z = vec![0.0; m];
+    let mut present = vec![false; m];
+
+    sc.health.at(0.0, &mut health);
+    rec.t.push(0.0);
+    rec.truth
+        .push(truth_sample(&truth_model, sc, &state, &health, 0.0));
+    rec.measurements.push(vec![None; m]);
+    if let Some(f) = &filter {
+        rec.estimate.push(f.estimate());
+        rec.state_dim = f.model.state_dim();
+        rec.filter_substeps = f.model.substeps();
+    }
+
+    for k in 1..=n_steps {
+        let t_prev = (k - 1) as f64 * dt;
+        let t = k as f64 * dt;
+        sc.health.at(t_prev, &mut health);
+        truth_stepper.step(&truth_model, &sc.gait, &health, &mut state, t_prev);
+        sc.health.at(t, &mut health);
+
+        // Sensors: noise-free outputs, then seeded noise, only where a sample is due.
+        let accel = truth_stepper.accelerations(&truth_model, &sc.gait, &health, &state, t);
+        let mut off = 0;
+        for s in &sc.sensors {
+            let d = s.dim();
+            let out = &mut z[off..off + d];
+            s.output(&truth_model, &state, accel, out);
+            noise.corrupt(s, out);
+            let due = sampled(s.rate_hz, k, dt);
+            present[off..off + d].fill(due);
+            off += d;
+        }
+        rec.t.push(t);
+        rec.truth
+            .push(truth_sample(&truth_model, sc, &state, &health, t));
+        rec.measurements.push(
+            z.iter()
+                .zip(&present)
+                .map(|(&v, &p)| p.then_some(v))
+                .collect(),
+        );
+
+        if let Some(f) = &mut filter {
+            let t0 = Instant::now();
+            let e = f.step(t_prev, dt, &z, &present)?;
+            rec.filter_time += t0.elapsed();
+            rec.estimate.push(e);
+        }
+        if let Some(p) = opts.progress {
+            p(k as u64);
+        }
+    }
+
+    if let Some(f) = &filter {
+        rec.jitter_retries = f.ukf.stats().jitter_retries;
+        rec.filter_stats = Some(*f.ukf.stats());
+        let truth_h: Vec<Vec<f64>> = rec.truth.iter().map(|s| s.health.clone()).collect();
+        let est_h: Vec<Vec<f64>> = rec.estimate.iter().map(|s| s.health.clone()).collect();
+        let rtf = sc.duration / rec.filter_time.as_secs_f64().max(1e-12);
+        rec.metrics = Some(metrics::compute(
+            &rec.t,
+            &est_h,
+            &truth_h,
+            &change_times(sc),
+            f.consistency.fraction_consistent(),
+            rtf,
+        ));
+    }
+    rec.wall_time = wall.elapsed();
+    Ok(rec)
+}

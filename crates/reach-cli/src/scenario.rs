@@ -1,0 +1,741 @@
+//! Scenario files: everything one REACH run needs, read from TOML with unknown keys rejected.
+//!
+//! A scenario is parsed in two stages. [`ScenarioFile`] mirrors the TOML one-to-one (every
+//! section optional, so a user writes only what differs from the defaults); [`Scenario::resolve`]
+//! turns it into a fully specified, validated [`Scenario`] whose errors name the field.
+
+use std::path::Path;
+
+use assrsim::{FishDesign, Gait, HealthEvent, HealthSchedule, Sensor, SensorKind, Waveform};
+use serde::{Deserialize, Serialize};
+
+/// The embedded default scenario: the paper fish, linear gait, bend sensors on all five
+/// actuators, A1 failing to 0 at t = 1 s, 10 s. Printed by `reach scenario default`.
+pub const DEFAULT_SCENARIO: &str = include_str!("default_scenario.toml");
+
+/// Why a scenario was refused. Every variant names the file (when there is one) and the field.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        /// Path of the file.
+        file: String,
+        /// Underlying error.
+        source: std::io::Error,
+    },
+    /// TOML syntax error, unknown key or wrong type (the message carries line and column).
+    #[error("{file}: {message}")]
+    Parse {
+        /// Path of the file (or `<embedded default>`).
+        file: String,
+        /// The TOML library's message, which names the line, column and key.
+        message: String,
+    },
+    /// A value is out of range or inconsistent with the rest of the scenario.
+    #[error("{file}: field `{field}`: {message}")]
+    Invalid {
+        /// Path of the file.
+        file: String,
+        /// Dotted path of the offending field, e.g. `sensors[1].actuators`.
+        field: String,
+        /// What is wrong with it, including the value.
+        message: String,
+    },
+}
+
+/// `[run]`: duration, step and seed.
+#[derive(Debug, Clone, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct RunSection {
+    /// Name of the scenario, reported in `summary.json`.
+    pub name: Option<String>,
+    /// Length of the run. Units: s.
+    pub duration: Option<f64>,
+    /// Filter and output step. Units: s.
+    pub dt: Option<f64>,
+    /// Seed of every random draw (sensor noise); ChaCha-based.
+    pub seed: Option<u64>,
+}
+
+/// `[fish]`: a preset or an inline design.
+#[derive(Debug, Clone, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct FishSection {
+    /// `paper-sim-5` or `ucsd-3`.
+    pub preset: Option<String>,
+    /// Inline segment table, head to tail (instead of a preset).
+    pub segments: Option<Vec<assrsim::Segment>>,
+    /// Hydrodynamic coefficients and switches (defaults from the design notes).
+    pub hydro: Option<assrsim::HydroParams>,
+    /// Name of an inline design.
+    pub name: Option<String>,
+}
+
+/// `[truth]` and `[filter_model]`: resolution overrides for one model instance.
+#[derive(Debug, Clone, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct ResolutionSection {
+    /// Number of elements in every segment (overrides the design's own counts).
+    pub elements_per_segment: Option<usize>,
+    /// Fixed number of integrator sub-steps per `dt` (default: from the stability limit).
+    pub substeps: Option<usize>,
+}
+
+/// `[gait]`: a preset with optional overrides of the gait-law parameters.
+#[derive(Debug, Clone, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct GaitSection {
+    /// `linear`, `turn-low` or `turn-high` (default `linear`).
+    pub preset: Option<String>,
+    /// Amplitude gain C_A. Units: 1.
+    pub c_a: Option<f64>,
+    /// Frequency gain C_w. Units: 1.
+    pub c_w: Option<f64>,
+    /// Offset gain C_O. Units: 1.
+    pub c_o: Option<f64>,
+    /// Base angular frequency w. Units: rad/s.
+    pub omega: Option<f64>,
+    /// Torque amplitude per actuator A_i. Units: N·m.
+    pub amplitude: Option<Vec<f64>>,
+    /// Phase per actuator phi_i. Units: rad.
+    pub phase: Option<Vec<f64>>,
+    /// Torque offset per actuator tauO_i. Units: N·m.
+    pub tau_offset: Option<Vec<f64>>,
+    /// Amplitude ramp-in duration. Units: s.
+    pub ramp_s: Option<f64>,
+    /// Waveform `sine` or smoothed `square`.
+    pub waveform: Option<Waveform>,
+    /// Reverse the order of A and phi (braking).
+    pub braking: Option<bool>,
+}
+
+/// One `[[sensors]]` entry: a kind on a list of actuators.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorSection {
+    /// `gps`, `imu` or `bend`.
+    pub kind: SensorKind,
+    /// 1-based actuators carrying one sensor each (ignored for `gps`, which sits on the head).
+    #[serde(default)]
+    pub actuators: Vec<usize>,
+    /// Diagonal covariance per component, overriding the paper's values.
+    /// Units: m² (gps), m²/s⁴ and rad²/s² (imu), rad² (bend).
+    pub covariance: Option<Vec<f64>>,
+    /// Sample rate. Units: Hz (default: every step).
+    pub rate: Option<f64>,
+    /// Diagonal covariance the filter assumes (its R), when it should differ from the true
+    /// noise, e.g. to cover the filter model's own error. Default: `covariance`.
+    pub filter_covariance: Option<Vec<f64>>,
+}
+
+/// Sigma-point scheme selection in `[filter]`.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum SigmaKind {
+    /// The paper's set with scaling `n_sigma`.
+    Paper,
+    /// Julier's set with `kappa`.
+    Julier,
+    /// Van der Merwe's scaled set with `alpha`, `beta`, `kappa`.
+    Merwe,
+}
+
+/// `[filter]`: sigma points, initial covariance, process noise and health bounds.
+#[derive(Debug, Clone, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct FilterSection {
+    /// Sigma-point scheme (default `paper`).
+    pub sigma: Option<SigmaKind>,
+    /// Paper scaling factor n_sigma (default sqrt(n), which gives the centre point weight 0 and
+    /// every weight positive).
+    pub n_sigma: Option<f64>,
+    /// Merwe alpha.
+    pub alpha: Option<f64>,
+    /// Merwe beta.
+    pub beta: Option<f64>,
+    /// Julier / Merwe kappa.
+    pub kappa: Option<f64>,
+    /// Initial standard deviation of nodal positions. Units: m (rad for angles).
+    pub p0_position_sd: Option<f64>,
+    /// Initial standard deviation of nodal rates. Units: m/s (rad/s for angles).
+    pub p0_rate_sd: Option<f64>,
+    /// Initial standard deviation of health. Units: 1.
+    pub p0_health_sd: Option<f64>,
+    /// Process-noise standard deviation of nodal positions per step. Units: m (rad).
+    pub q_position_sd: Option<f64>,
+    /// Process-noise standard deviation of nodal rates per step. Units: m/s (rad/s).
+    pub q_rate_sd: Option<f64>,
+    /// Process-noise standard deviation of the health random walk per step. Units: 1.
+    pub q_health_sd: Option<f64>,
+    /// Initial health estimate of every actuator. Units: 1.
+    pub initial_health: Option<f64>,
+    /// Health bounds [h_min, h_max]. Units: 1.
+    pub health_bounds: Option<[f64; 2]>,
+    /// Run sigma points in parallel (rayon); results are bit-identical to serial.
+    pub parallel: Option<bool>,
+}
+
+/// `[consistency]`: the windowed NIS test.
+#[derive(Debug, Clone, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct ConsistencySection {
+    /// Window length N. Units: updates.
+    pub window: Option<usize>,
+    /// Two-sided false-positive rate alpha, in (0, 1).
+    pub alpha: Option<f64>,
+}
+
+/// Output file kinds.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum OutputFormat {
+    /// The CSV files and `summary.json`.
+    Csv,
+    /// `run.mcap`.
+    Mcap,
+    /// `health.svg` and `nis.svg`.
+    Svg,
+}
+
+/// `[output]`.
+#[derive(Debug, Clone, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSection {
+    /// Which files to write (default `csv` and `mcap`; `svg` also with `--plot`).
+    pub formats: Option<Vec<OutputFormat>>,
+}
+
+/// The scenario file exactly as written.
+#[derive(Debug, Clone, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// `[run]`.
+    #[serde(default)]
+    pub run: RunSection,
+    /// `[fish]`.
+    #[serde(default)]
+    pub fish: FishSection,
+    /// `[truth]`.
+    #[serde(default)]
+    pub truth: ResolutionSection,
+    /// `[filter_model]`.
+    #[serde(default)]
+    pub filter_model: ResolutionSection,
+    /// `[gait]`.
+    #[serde(default)]
+    pub gait: GaitSection,
+    /// `[[health]]` events.
+    #[serde(default)]
+    pub health: Vec<HealthEvent>,
+    /// `[[sensors]]`.
+    #[serde(default)]
+    pub sensors: Vec<SensorSection>,
+    /// `[filter]`.
+    #[serde(default)]
+    pub filter: FilterSection,
+    /// `[consistency]`.
+    #[serde(default)]
+    pub consistency: ConsistencySection,
+    /// `[output]`.
+    #[serde(default)]
+    pub output: OutputSection,
+}
+
+/// Resolved filter settings (every default filled in).
+#[derive(Debug, Clone, Serialize)]
+pub struct FilterSettings {
+    /// Sigma-point scheme.
+    pub sigma: SigmaKind,
+    /// Paper n_sigma; `None` = sqrt(n) for the filter's state dimension n.
+    pub n_sigma: Option<f64>,
+    /// Merwe alpha.
+    pub alpha: f64,
+    /// Merwe beta.
+    pub beta: f64,
+    /// Julier / Merwe kappa.
+    pub kappa: f64,
+    /// Units: m (rad).
+    pub p0_position_sd: f64,
+    /// Units: m/s (rad/s).
+    pub p0_rate_sd: f64,
+    /// Units: 1.
+    pub p0_health_sd: f64,
+    /// Units: m (rad) per step.
+    pub q_position_sd: f64,
+    /// Units: m/s (rad/s) per step.
+    pub q_rate_sd: f64,
+    /// Units: 1 per step.
+    pub q_health_sd: f64,
+    /// Units: 1.
+    pub initial_health: f64,
+    /// Units: 1.
+    pub health_bounds: [f64; 2],
+    /// Parallel sigma-point propagation.
+    pub parallel: bool,
+}
+
+/// A fully resolved, validated scenario.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// Scenario name.
+    pub name: String,
+    /// Where it came from (a path or `<embedded default>`), for error messages.
+    pub source: String,
+    /// The TOML text it was read from (recorded in MCAP metadata and hashed in the summary).
+    pub text: String,
+    /// Run length. Units: s.
+    pub duration: f64,
+    /// Step. Units: s.
+    pub dt: f64,
+    /// Seed of all random draws.
+    pub seed: u64,
+    /// Truth-model design (its own resolution).
+    pub truth_design: FishDesign,
+    /// Filter-model design.
+    pub filter_design: FishDesign,
+    /// Truth sub-steps per dt (None = from the stability limit).
+    pub truth_substeps: Option<usize>,
+    /// Filter sub-steps per dt (None = from the stability limit).
+    pub filter_substeps: Option<usize>,
+    /// The gait.
+    pub gait: Gait,
+    /// True health schedule.
+    pub health: HealthSchedule,
+    /// Sensors, one entry per physical sensor, in the order the scenario lists them; their
+    /// `covariance` is the true noise of the simulated sensor.
+    pub sensors: Vec<Sensor>,
+    /// The filter's measurement covariance per sensor (same order and lengths as `sensors`).
+    pub filter_covariance: Vec<Vec<f64>>,
+    /// Filter settings.
+    pub filter: FilterSettings,
+    /// NIS window length.
+    pub window: usize,
+    /// NIS false-positive rate.
+    pub alpha: f64,
+    /// Output kinds.
+    pub formats: Vec<OutputFormat>,
+}
+
+/// Default filter-model resolution: one element per segment (see the estimator notes).
+pub const DEFAULT_FILTER_ELEMENTS: usize = 1;
+
+impl Scenario {
+    /// The embedded default scenario.
+    pub fn default_scenario() -> Scenario {
+        Scenario::from_toml(DEFAULT_SCENARIO, "<embedded default>")
+            .expect("the embedded default scenario is valid (checked by a unit test)")
+    }
+
+    /// Read and resolve a scenario file.
+    pub fn from_path(path: &Path) -> Result<Scenario, ScenarioError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            file: file.clone(),
+            source,
+        })?;
+        Scenario::from_toml(&text, &file)
+    }
+
+    /// Parse and resolve scenario TOML; `source` names it in errors.
+    pub fn from_toml(text: &str, source: &str) -> Result<Scenario, ScenarioError> {
+        let raw: ScenarioFile = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            file: source.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        Scenario::resolve(raw, text, source)
+    }
+
+    /// Fill defaults in and validate. Errors name the field.
+    pub fn resolve(raw: ScenarioFile, text: &str, source: &str) -> Result<Scenario, ScenarioError> {
+        let invalid = |field: &str, message: String| ScenarioError::Invalid {
+            file: source.to_string(),
+            field: field.to_string(),
+            message,
+        };
+        let positive = |field: &str, v: f64| -> Result<f64, ScenarioError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(v)
+            } else {
+                Err(invalid(
+                    field,
+                    format!("must be a positive number, got {v}"),
+                ))
+            }
+        };
+        let non_negative = |field: &str, v: f64| -> Result<f64, ScenarioError> {
+            if v.is_finite() && v >= 0.0 {
+                Ok(v)
+            } else {
+                Err(invalid(
+                    field,
+                    format!("must be a non-negative number, got {v}"),
+                ))
+            }
+        };
+
+        let duration = positive("run.duration", raw.run.duration.unwrap_or(10.0))?;
+        let dt = positive("run.dt", raw.run.dt.unwrap_or(0.01))?;
+        if dt > duration {
+            return Err(invalid(
+                "run.dt",
+                format!("step {dt} s is longer than the run ({duration} s)"),
+            ));
+        }
+        let seed = raw.run.seed.unwrap_or(1);
+
+        // Fish design: preset or inline segments, never both.
+        let mut design = match (&raw.fish.preset, &raw.fish.segments) {
+            (Some(_), Some(_)) => {
+                return Err(invalid(
+                    "fish",
+                    "give either `preset` or `segments`, not both".into(),
+                ));
+            }
+            (Some(p), None) => {
+                FishDesign::preset(p).map_err(|e| invalid("fish.preset", e.to_string()))?
+            }
+            (None, Some(segs)) => FishDesign {
+                name: raw.fish.name.clone().unwrap_or_else(|| "custom".into()),
+                segments: segs.clone(),
+                ..FishDesign::preset("paper-sim-5").expect("built-in preset")
+            },
+            (None, None) => FishDesign::preset("paper-sim-5").expect("built-in preset"),
+        };
+        if let Some(h) = &raw.fish.hydro {
+            design.hydro = h.clone();
+        }
+        design
+            .validate()
+            .map_err(|e| invalid("fish", e.to_string()))?;
+        let n_act = design.n_actuators();
+
+        let resolution = |sec: &ResolutionSection, name: &str, default: Option<usize>| {
+            let mut d = design.clone();
+            if let Some(k) = sec.elements_per_segment.or(default) {
+                if k == 0 {
+                    return Err(invalid(
+                        &format!("{name}.elements_per_segment"),
+                        "must be at least 1, got 0".into(),
+                    ));
+                }
+                d = d.with_elements_per_segment(k);
+            }
+            if sec.substeps == Some(0) {
+                return Err(invalid(
+                    &format!("{name}.substeps"),
+                    "must be at least 1, got 0".into(),
+                ));
+            }
+            Ok(d)
+        };
+        let truth_design = resolution(&raw.truth, "truth", None)?;
+        let filter_design = resolution(
+            &raw.filter_model,
+            "filter_model",
+            Some(DEFAULT_FILTER_ELEMENTS),
+        )?;
+
+        // Gait: preset, then overrides.
+        let g = &raw.gait;
+        let preset = g.preset.as_deref().unwrap_or("linear");
+        let mut gait =
+            Gait::preset(preset, &design).map_err(|e| invalid("gait.preset", e.to_string()))?;
+        if let Some(v) = g.c_a {
+            gait.c_a = v;
+        }
+        if let Some(v) = g.c_w {
+            gait.c_w = v;
+        }
+        if let Some(v) = g.c_o {
+            gait.c_o = v;
+        }
+        if let Some(v) = g.omega {
+            gait.omega = v;
+        }
+        if let Some(v) = &g.amplitude {
+            gait.amplitude = v.clone();
+        }
+        if let Some(v) = &g.phase {
+            gait.phase = v.clone();
+        }
+        if let Some(v) = &g.tau_offset {
+            gait.tau_offset = v.clone();
+        }
+        if let Some(v) = g.ramp_s {
+            gait.ramp_s = non_negative("gait.ramp_s", v)?;
+        }
+        if let Some(w) = &g.waveform {
+            gait.waveform = w.clone();
+        }
+        if g.braking == Some(true) {
+            gait = gait.braking();
+        }
+        gait.validate(n_act)
+            .map_err(|e| invalid("gait", e.to_string()))?;
+
+        // Filter settings (validated before health, whose bounds they carry).
+        let f = &raw.filter;
+        let bounds = f.health_bounds.unwrap_or([0.0, 1.5]);
+        if !(bounds[0].is_finite() && bounds[1].is_finite() && bounds[0] < bounds[1]) {
+            return Err(invalid(
+                "filter.health_bounds",
+                format!(
+                    "must be [low, high] with low < high, got [{}, {}]",
+                    bounds[0], bounds[1]
+                ),
+            ));
+        }
+        let sd =
+            |field: &str, v: Option<f64>, default: f64| non_negative(field, v.unwrap_or(default));
+        let filter = FilterSettings {
+            sigma: f.sigma.unwrap_or(SigmaKind::Paper),
+            n_sigma: f
+                .n_sigma
+                .map(|v| positive("filter.n_sigma", v))
+                .transpose()?,
+            alpha: positive("filter.alpha", f.alpha.unwrap_or(1e-3))?,
+            beta: non_negative("filter.beta", f.beta.unwrap_or(2.0))?,
+            kappa: f.kappa.unwrap_or(0.0),
+            p0_position_sd: sd("filter.p0_position_sd", f.p0_position_sd, 1e-3)?,
+            p0_rate_sd: sd("filter.p0_rate_sd", f.p0_rate_sd, 1e-3)?,
+            p0_health_sd: sd("filter.p0_health_sd", f.p0_health_sd, 0.1)?,
+            q_position_sd: sd("filter.q_position_sd", f.q_position_sd, 1e-5)?,
+            q_rate_sd: sd("filter.q_rate_sd", f.q_rate_sd, 1e-3)?,
+            q_health_sd: sd("filter.q_health_sd", f.q_health_sd, 0.03)?,
+            initial_health: f.initial_health.unwrap_or(1.0),
+            health_bounds: bounds,
+            parallel: f.parallel.unwrap_or(true),
+        };
+        if !f.kappa.unwrap_or(0.0).is_finite() {
+            return Err(invalid("filter.kappa", "must be finite".into()));
+        }
+        if !(filter.initial_health >= bounds[0] && filter.initial_health <= bounds[1]) {
+            return Err(invalid(
+                "filter.initial_health",
+                format!(
+                    "{} lies outside filter.health_bounds [{}, {}]",
+                    filter.initial_health, bounds[0], bounds[1]
+                ),
+            ));
+        }
+
+        // Health schedule.
+        for (i, ev) in raw.health.iter().enumerate() {
+            if ev.actuator == 0 || ev.actuator > n_act {
+                return Err(invalid(
+                    &format!("health[{i}].actuator"),
+                    format!(
+                        "actuator {} does not exist (the fish has A1..A{n_act})",
+                        ev.actuator
+                    ),
+                ));
+            }
+            non_negative(&format!("health[{i}].time"), ev.time)?;
+            non_negative(&format!("health[{i}].ramp_s"), ev.ramp_s)?;
+            if !ev.value.is_finite() {
+                return Err(invalid(
+                    &format!("health[{i}].value"),
+                    format!("must be finite, got {}", ev.value),
+                ));
+            }
+        }
+        let health = HealthSchedule {
+            events: raw.health.clone(),
+            bounds: (bounds[0], bounds[1]),
+        };
+        health
+            .validate(n_act)
+            .map_err(|e| invalid("health", e.to_string()))?;
+
+        // Sensors: one entry per physical sensor.
+        let mut sensors = Vec::new();
+        let mut filter_covariance = Vec::new();
+        for (i, s) in raw.sensors.iter().enumerate() {
+            let field = |k: &str| format!("sensors[{i}].{k}");
+            if let Some(r) = s.rate {
+                positive(&field("rate"), r)?;
+                if r > 1.0 / dt * (1.0 + 1e-9) {
+                    return Err(invalid(
+                        &field("rate"),
+                        format!("{r} Hz is faster than the step rate {} Hz", 1.0 / dt),
+                    ));
+                }
+            }
+            let actuators: Vec<Option<usize>> = match s.kind {
+                SensorKind::Gps => {
+                    if !s.actuators.is_empty() {
+                        return Err(invalid(
+                            &field("actuators"),
+                            "a gps sensor sits on the head; give no actuators".into(),
+                        ));
+                    }
+                    vec![None]
+                }
+                _ => {
+                    if s.actuators.is_empty() {
+                        return Err(invalid(
+                            &field("actuators"),
+                            "list at least one actuator".into(),
+                        ));
+                    }
+                    let mut seen = Vec::new();
+                    for &a in &s.actuators {
+                        if a == 0 || a > n_act {
+                            return Err(invalid(
+                                &field("actuators"),
+                                format!("actuator {a} does not exist (the fish has A1..A{n_act})"),
+                            ));
+                        }
+                        if seen.contains(&a) {
+                            return Err(invalid(
+                                &field("actuators"),
+                                format!("actuator {a} listed twice"),
+                            ));
+                        }
+                        seen.push(a);
+                    }
+                    s.actuators.iter().map(|&a| Some(a)).collect()
+                }
+            };
+            let default_cov = Sensor::default_covariance(s.kind);
+            let check_cov = |name: &str, c: &Vec<f64>| -> Result<Vec<f64>, ScenarioError> {
+                if c.len() != default_cov.len() {
+                    return Err(invalid(
+                        &field(name),
+                        format!(
+                            "a {:?} sensor has {} components, got {} values",
+                            s.kind,
+                            default_cov.len(),
+                            c.len()
+                        ),
+                    ));
+                }
+                for &v in c {
+                    positive(&field(name), v)?;
+                }
+                Ok(c.clone())
+            };
+            let covariance = match &s.covariance {
+                Some(c) => check_cov("covariance", c)?,
+                None => default_cov.clone(),
+            };
+            let r = match &s.filter_covariance {
+                Some(c) => check_cov("filter_covariance", c)?,
+                None => covariance.clone(),
+            };
+            for a in actuators {
+                let covariance = covariance.clone();
+                filter_covariance.push(r.clone());
+                sensors.push(Sensor {
+                    kind: s.kind,
+                    actuator: a,
+                    covariance,
+                    rate_hz: s.rate,
+                });
+            }
+        }
+        for (i, s) in sensors.iter().enumerate() {
+            if sensors[..i]
+                .iter()
+                .any(|o| o.kind == s.kind && o.actuator == s.actuator)
+            {
+                return Err(invalid(
+                    "sensors",
+                    format!(
+                        "{:?} sensor on {} is listed twice",
+                        s.kind,
+                        s.actuator
+                            .map(|a| format!("A{a}"))
+                            .unwrap_or("the head".into())
+                    ),
+                ));
+            }
+        }
+
+        let window = raw.consistency.window.unwrap_or(50);
+        if window == 0 {
+            return Err(invalid(
+                "consistency.window",
+                "must be at least 1, got 0".into(),
+            ));
+        }
+        let alpha = raw.consistency.alpha.unwrap_or(0.05);
+        if !(alpha > 0.0 && alpha < 1.0) {
+            return Err(invalid(
+                "consistency.alpha",
+                format!("must lie strictly between 0 and 1, got {alpha}"),
+            ));
+        }
+
+        let formats = raw
+            .output
+            .formats
+            .clone()
+            .unwrap_or_else(|| vec![OutputFormat::Csv, OutputFormat::Mcap]);
+
+        Ok(Scenario {
+            name: raw.run.name.clone().unwrap_or_else(|| "unnamed".into()),
+            source: source.to_string(),
+            text: text.to_string(),
+            duration,
+            dt,
+            seed,
+            truth_design,
+            filter_design,
+            truth_substeps: raw.truth.substeps,
+            filter_substeps: raw.filter_model.substeps,
+            gait,
+            health,
+            sensors,
+            filter_covariance,
+            filter,
+            window,
+            alpha,
+            formats,
+        })
+    }
+
+    /// Number of actuators.
+    pub fn n_actuators(&self) -> usize {
+        self.truth_design.n_actuators()
+    }
+
+    /// Number of output steps (excluding t = 0).
+    pub fn n_steps(&self) -> usize {
+        (self.duration / self.dt).round() as usize
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn embedded_default_resolves() {
+        let s = Scenario::from_toml(DEFAULT_SCENARIO, "<embedded default>").unwrap();
+        assert_eq!(s.n_actuators(), 5);
+        assert_eq!(s.sensors.len(), 5);
+        assert!(s.sensors.iter().all(|x| x.kind == SensorKind::Bend));
+        assert_eq!(s.n_steps(), 1000);
+        assert_eq!(s.health.events.len(), 1);
+    }
+
+    fn err(text: &str) -> String {
+        Scenario::from_toml(text, "x.toml").unwrap_err().to_string()
+    }
+
+    #[test]
+    fn bad_inputs_name_the_field() {
+        let e = err("[run]\nduratoin = 3\n");
+        assert!(e.contains("x.toml") && e.contains("duratoin"), "{e}");
+        let e = err("[run]\nduration = -1\n");
+        assert!(e.contains("run.duration") && e.contains("-1"), "{e}");
+        let e = err("[[sensors]]\nkind = \"bend\"\nactuators = [6]\n");
+        assert!(e.contains("sensors[0].actuators") && e.contains('6'), "{e}");
+        let e = err("[consistency]\nalpha = 1.5\n");
+        assert!(e.contains("consistency.alpha") && e.contains("1.5"), "{e}");
+        let e = err("[[health]]\nactuator = 9\ntime = 1.0\nvalue = 0.0\n");
+        assert!(e.contains("health[0].actuator"), "{e}");
+    }
+}

@@ -1,0 +1,1006 @@
+//! The paper's studies (estimator notes, "Studies"): which sensor type, how many sensors and
+//! where, which gait, how consistent — as deterministic sets of runs that can be sharded across
+//! machines, resumed after an interruption, and merged.
+//!
+//! A study directory holds `study.json` (what was planned), `runs/<id>.csv` (one finished run
+//! each, written atomically, so a resumed study skips what is done) and, once every run is
+//! present, `runs.csv`, `summary.md`, `timing.md` and the figures.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use assrsim::{Gait, HealthEvent, Sensor, SensorKind};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::metrics::Rating;
+use crate::output::{OutputError, plot, write_atomic};
+use crate::run::{self, RunOptions, derive_seed};
+use crate::scenario::Scenario;
+
+/// A study failure.
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    /// Writing or reading a study file failed.
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    /// A run failed.
+    #[error("run {id}: {source}")]
+    Run {
+        /// Run id.
+        id: String,
+        /// Underlying failure.
+        source: run::RunError,
+    },
+    /// A study directory is inconsistent (missing `study.json`, different plans, bad row).
+    #[error("{path}: {message}")]
+    Invalid {
+        /// The offending file or directory.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// Bad command-line value.
+    #[error("{0}")]
+    Usage(String),
+}
+
+/// Which study.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "study")]
+pub enum StudyKind {
+    /// GPS, IMU and bend sensor (one on every actuator), five failure cases each.
+    Sensors,
+    /// Every placement of 1..4 sensors of one kind, against the five failure cases.
+    Placement {
+        /// `imu` or `bend`.
+        sensor: SensorKind,
+    },
+    /// Three gaits, bend sensors on all actuators, five seeds each.
+    Gaits,
+    /// Windowed NIS against its bounds for each sensor type.
+    Consistency,
+}
+
+impl StudyKind {
+    /// Short name used in `runs.csv` and file names.
+    pub fn name(&self) -> String {
+        match self {
+            StudyKind::Sensors => "sensors".into(),
+            StudyKind::Placement { sensor } => format!("placement-{}", sensor_name(*sensor)),
+            StudyKind::Gaits => "gaits".into(),
+            StudyKind::Consistency => "consistency".into(),
+        }
+    }
+
+    fn keeps_series(&self) -> bool {
+        !matches!(self, StudyKind::Placement { .. })
+    }
+}
+
+/// `gps`, `imu` or `bend`.
+pub fn sensor_name(k: SensorKind) -> &'static str {
+    match k {
+        SensorKind::Gps => "gps",
+        SensorKind::Imu => "imu",
+        SensorKind::Bend => "bend",
+    }
+}
+
+/// One planned run.
+#[derive(Debug, Clone)]
+pub struct RunSpec {
+    /// Position in the plan (fixes the output order and the shard).
+    pub index: usize,
+    /// Stable identifier, also the per-run file name.
+    pub id: String,
+    /// Study name.
+    pub study: String,
+    /// Sensor type.
+    pub sensor: String,
+    /// Placement like `S245` (empty for GPS).
+    pub placement: String,
+    /// Gait preset name.
+    pub gait: String,
+    /// 1-based failed actuator.
+    pub failed_actuator: usize,
+    /// Seed of this run (derived from the base seed and the run index).
+    pub seed: u64,
+    /// The scenario to run.
+    pub scenario: Scenario,
+}
+
+/// One finished run, a row of `runs.csv`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct RunRow {
+    /// Study name.
+    pub study: String,
+    /// Sensor type.
+    pub sensor: String,
+    /// Placement like `S245`.
+    pub placement: String,
+    /// Gait preset.
+    pub gait: String,
+    /// Failed actuator like `A3`.
+    pub failed_actuator: String,
+    /// Seed of the run.
+    pub seed: u64,
+    /// Rise time of the failed actuator (empty: never within 0.1). Units: s.
+    pub rise_time_s: Option<f64>,
+    /// Settling time of the failed actuator. Units: s.
+    pub settling_time_s: Option<f64>,
+    /// RMS error over the last second, all actuators. Units: 1.
+    pub rms: f64,
+    /// Rating.
+    pub rating: String,
+    /// Fraction of updates with the windowed NIS inside its bounds.
+    pub consistency_fraction: f64,
+    /// Real-time factor of the filter (wall-clock dependent; everything else is deterministic).
+    pub rtf: f64,
+}
+
+/// Placement label: `S245` for sensors on A2, A4, A5.
+pub fn placement_label(actuators: &[usize]) -> String {
+    let mut s = String::from("S");
+    for a in actuators {
+        write!(s, "{a}").expect("writing to a String");
+    }
+    s
+}
+
+/// Every subset of 1..=n of size k, in lexicographic order.
+pub fn combinations(n: usize, k: usize) -> Vec<Vec<usize>> {
+    fn rec(start: usize, n: usize, k: usize, cur: &mut Vec<usize>, out: &mut Vec<Vec<usize>>) {
+        if cur.len() == k {
+            out.push(cur.clone());
+            return;
+        }
+        for a in start..=n {
+            cur.push(a);
+            rec(a + 1, n, k, cur, out);
+            cur.pop();
+        }
+    }
+    let mut out = Vec::new();
+    rec(1, n, k, &mut Vec::new(), &mut out);
+    out
+}
+
+fn sensors_on(kind: SensorKind, actuators: &[usize]) -> Vec<Sensor> {
+    let make = |a: Option<usize>| Sensor {
+        kind,
+        actuator: a,
+        covariance: Sensor::default_covariance(kind),
+        rate_hz: None,
+    };
+    match kind {
+        SensorKind::Gps => vec![make(None)],
+        _ => actuators.iter().map(|&a| make(Some(a))).collect(),
+    }
+}
+
+/// Build the plan of a study from a base scenario (fish, duration, filter settings, seed and
+/// failure time are taken from it; a study's own variables replace its sensors, gait and health).
+pub fn plan(kind: StudyKind, base: &Scenario) -> Result<Vec<RunSpec>, StudyError> {
+    let n = base.n_actuators();
+    let fail_time = base.health.events.first().map_or(1.0, |e| e.time);
+    let all: Vec<usize> = (1..=n).collect();
+    // (sensor kind, actuators, gait, failed actuator, seed slot)
+    let mut cases: Vec<(SensorKind, Vec<usize>, String, usize, usize)> = Vec::new();
+    match kind {
+        StudyKind::Sensors => {
+            for s in [SensorKind::Gps, SensorKind::Imu, SensorKind::Bend] {
+                for f in 1..=n {
+                    cases.push((s, all.clone(), "linear".into(), f, 0));
+                }
+            }
+        }
+        StudyKind::Placement { sensor } => {
+            if sensor == SensorKind::Gps {
+                return Err(StudyError::Usage(
+                    "the placement study takes --sensor imu or --sensor bend (a GPS has no placement)".into(),
+                ));
+            }
+            for k in 1..n.min(5) {
+                for p in combinations(n, k) {
+                    for f in 1..=n {
+                        cases.push((sensor, p.clone(), "linear".into(), f, 0));
+                    }
+                }
+            }
+        }
+        StudyKind::Gaits => {
+            for g in ["linear", "turn-low", "turn-high"] {
+                for slot in 0..5 {
+                    cases.push((SensorKind::Bend, all.clone(), g.into(), 1, slot));
+                }
+            }
+        }
+        StudyKind::Consistency => {
+            for s in [SensorKind::Gps, SensorKind::Imu, SensorKind::Bend] {
+                cases.push((s, all.clone(), "linear".into(), 1, 0));
+            }
+        }
+    }
+    let study = kind.name();
+    cases
+        .into_iter()
+        .enumerate()
+        .map(|(index, (sensor, acts, gait_name, failed, slot))| {
+            let mut sc = base.clone();
+            sc.sensors = sensors_on(sensor, &acts);
+            sc.filter_covariance = sc.sensors.iter().map(|s| s.covariance.clone()).collect();
+            sc.gait = Gait::preset(&gait_name, &sc.truth_design)
+                .map_err(|e| StudyError::Usage(format!("gait {gait_name}: {e}")))?;
+            sc.health.events = vec![HealthEvent {
+                actuator: failed,
+                time: fail_time,
+                value: 0.0,
+                ramp_s: 0.0,
+            }];
+            // Runs already run in parallel with each other: keep each filter single-threaded.
+            sc.filter.parallel = false;
+            // Seeds depend on the case, not on its position, except for the gait study's
+            // repeated runs, which differ by slot.
+            let seed = derive_seed(base.seed, &format!("{study}/{index}/{slot}"));
+            sc.seed = seed;
+            let placement = if sensor == SensorKind::Gps {
+                String::new()
+            } else {
+                placement_label(&acts)
+            };
+            let sname = sensor_name(sensor).to_string();
+            let id = match kind {
+                StudyKind::Gaits => format!("{index:04}-{gait_name}-seed{slot}"),
+                _ => format!("{index:04}-{sname}-{placement}-A{failed}"),
+            }
+            .replace("--", "-");
+            sc.name = format!("{study}/{id}");
+            Ok(RunSpec {
+                index,
+                id,
+                study: study.clone(),
+                sensor: sname,
+                placement,
+                gait: gait_name,
+                failed_actuator: failed,
+                seed,
+                scenario: sc,
+            })
+        })
+        .collect()
+}
+
+/// A shard `I/N`: this invocation runs the plan entries whose index is I-1 modulo N.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// 1-based shard number.
+    pub index: usize,
+    /// Number of shards.
+    pub count: usize,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Shard, String> {
+        let (i, n) = s
+            .split_once('/')
+            .ok_or_else(|| format!("--shard takes I/N (e.g. 2/8), got `{s}`"))?;
+        let index: usize = i
+            .trim()
+            .parse()
+            .map_err(|_| format!("--shard: bad shard number `{i}`"))?;
+        let count: usize = n
+            .trim()
+            .parse()
+            .map_err(|_| format!("--shard: bad shard count `{n}`"))?;
+        if count == 0 || index == 0 || index > count {
+            return Err(format!("--shard {s}: need 1 <= I <= N"));
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+impl Shard {
+    /// Whether this shard runs plan entry `index`.
+    pub fn runs(&self, index: usize) -> bool {
+        index % self.count == self.index - 1
+    }
+}
+
+/// The planned study, recorded as `study.json` so `merge` can check and finish it.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct StudyManifest {
+    /// Which study.
+    pub kind: StudyKind,
+    /// Base scenario TOML.
+    pub scenario: String,
+    /// Where the base scenario came from.
+    pub scenario_source: String,
+    /// Run ids in plan order.
+    pub runs: Vec<String>,
+}
+
+fn runs_dir(dir: &Path) -> PathBuf {
+    dir.join("runs")
+}
+
+fn io_err(path: &Path, source: std::io::Error) -> StudyError {
+    StudyError::Output(OutputError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+fn csv_opt(v: Option<f64>) -> String {
+    v.filter(|x| x.is_finite())
+        .map_or(String::new(), |x| format!("{x}"))
+}
+
+const RUNS_HEADER: &str = "study,sensor,placement,gait,failed_actuator,seed,rise_time_s,settling_time_s,rms,rating,consistency_fraction,rtf";
+
+fn row_line(r: &RunRow) -> String {
+    format!(
+        "{},{},{},{},{},{},{},{},{},{},{},{}",
+        r.study,
+        r.sensor,
+        r.placement,
+        r.gait,
+        r.failed_actuator,
+        r.seed,
+        csv_opt(r.rise_time_s),
+        csv_opt(r.settling_time_s),
+        csv_opt(Some(r.rms)),
+        r.rating,
+        csv_opt(Some(r.consistency_fraction)),
+        csv_opt(Some(r.rtf)),
+    )
+}
+
+fn parse_row(path: &Path, text: &str) -> Result<RunRow, StudyError> {
+    let bad = |m: String| StudyError::Invalid {
+        path: path.to_path_buf(),
+        message: m,
+    };
+    let mut lines = text.lines();
+    if lines.next() != Some(RUNS_HEADER) {
+        return Err(bad("header differs from the runs.csv header".into()));
+    }
+    let line = lines.next().ok_or_else(|| bad("no data row".into()))?;
+    let f: Vec<&str> = line.split(',').collect();
+    if f.len() != 12 {
+        return Err(bad(format!("line 2: expected 12 fields, got {}", f.len())));
+    }
+    let num = |i: usize, name: &str| -> Result<f64, StudyError> {
+        f[i].parse::<f64>()
+            .map_err(|_| bad(format!("line 2, column {name}: not a number: `{}`", f[i])))
+    };
+    let opt = |i: usize, name: &str| -> Result<Option<f64>, StudyError> {
+        if f[i].is_empty() {
+            Ok(None)
+        } else {
+            num(i, name).map(Some)
+        }
+    };
+    Ok(RunRow {
+        study: f[0].into(),
+        sensor: f[1].into(),
+        placement: f[2].into(),
+        gait: f[3].into(),
+        failed_actuator: f[4].into(),
+        seed: f[5]
+            .parse()
+            .map_err(|_| bad(format!("line 2, column seed: `{}`", f[5])))?,
+        rise_time_s: opt(6, "rise_time_s")?,
+        settling_time_s: opt(7, "settling_time_s")?,
+        rms: num(8, "rms")?,
+        rating: f[9].into(),
+        consistency_fraction: num(10, "consistency_fraction")?,
+        rtf: num(11, "rtf")?,
+    })
+}
+
+/// Series kept for a study's figures: t, estimate and truth of the failed actuator, windowed NIS
+/// and its bounds.
+struct Series {
+    t: Vec<f64>,
+    est: Vec<f64>,
+    truth: Vec<f64>,
+    mean: Vec<Option<f64>>,
+    lower: Vec<Option<f64>>,
+    upper: Vec<Option<f64>>,
+}
+
+const SERIES_HEADER: &str = "t,health_hat,health_true,nis_window_mean,nis_lower,nis_upper";
+
+fn read_series(path: &Path) -> Result<Series, StudyError> {
+    let text = std::fs::read_to_string(path).map_err(|e| io_err(path, e))?;
+    let mut s = Series {
+        t: vec![],
+        est: vec![],
+        truth: vec![],
+        mean: vec![],
+        lower: vec![],
+        upper: vec![],
+    };
+    for (ln, line) in text.lines().enumerate().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let bad = || StudyError::Invalid {
+            path: path.to_path_buf(),
+            message: format!("line {}: malformed series row", ln + 1),
+        };
+        if f.len() != 6 {
+            return Err(bad());
+        }
+        let p = |x: &str| x.parse::<f64>().map_err(|_| bad());
+        let o = |x: &str| {
+            if x.is_empty() {
+                Ok(None)
+            } else {
+                p(x).map(Some)
+            }
+        };
+        s.t.push(p(f[0])?);
+        s.est.push(p(f[1])?);
+        s.truth.push(p(f[2])?);
+        s.mean.push(o(f[3])?);
+        s.lower.push(o(f[4])?);
+        s.upper.push(o(f[5])?);
+    }
+    Ok(s)
+}
+
+/// Run one planned run and write its files.
+fn execute(spec: &RunSpec, dir: &Path, keep_series: bool) -> Result<(), StudyError> {
+    let rec =
+        run::run(&spec.scenario, &RunOptions::default()).map_err(|source| StudyError::Run {
+            id: spec.id.clone(),
+            source,
+        })?;
+    let m = rec.metrics.as_ref().expect("a filter run has metrics");
+    let a = &m.actuators[spec.failed_actuator - 1];
+    let rating = Rating::from(Some(a.rise_time_s), m.rms);
+    let row = RunRow {
+        study: spec.study.clone(),
+        sensor: spec.sensor.clone(),
+        placement: spec.placement.clone(),
+        gait: spec.gait.clone(),
+        failed_actuator: format!("A{}", spec.failed_actuator),
+        seed: spec.seed,
+        rise_time_s: a.rise_time_s,
+        settling_time_s: a.settling_time_s,
+        rms: m.rms,
+        rating: rating.as_str().into(),
+        consistency_fraction: m.consistency_fraction,
+        rtf: m.rtf,
+    };
+    if keep_series {
+        let i = spec.failed_actuator - 1;
+        let mut text = String::from(SERIES_HEADER);
+        text.push('\n');
+        for (k, &t) in rec.t.iter().enumerate() {
+            let e = &rec.estimate[k];
+            writeln!(
+                text,
+                "{},{},{},{},{},{}",
+                t,
+                e.health[i],
+                rec.truth[k].health[i],
+                csv_opt(e.window_mean),
+                csv_opt(e.lower),
+                csv_opt(e.upper)
+            )
+            .expect("writing to a String");
+        }
+        write_atomic(
+            runs_dir(dir).join(format!("{}.series.csv", spec.id)),
+            text.as_bytes(),
+        )?;
+    }
+    // The row file goes last: its presence marks the run as done.
+    let text = format!("{RUNS_HEADER}\n{}\n", row_line(&row));
+    write_atomic(
+        runs_dir(dir).join(format!("{}.csv", spec.id)),
+        text.as_bytes(),
+    )?;
+    Ok(())
+}
+
+/// Options of `reach study`.
+#[derive(Clone, Copy)]
+pub struct StudyOptions<'a> {
+    /// Parallel runs.
+    pub jobs: usize,
+    /// Shard of the plan to run (None: all).
+    pub shard: Option<Shard>,
+    /// Called after each finished run with (done, total), for a progress bar.
+    pub progress: Option<&'a (dyn Fn(u64, u64) + Sync)>,
+}
+
+/// What a `reach study` invocation did.
+#[derive(Debug, Clone)]
+pub struct StudyReport {
+    /// Runs in the whole plan.
+    pub planned: usize,
+    /// Runs this invocation executed.
+    pub executed: usize,
+    /// Runs skipped because their result was already present (resume).
+    pub skipped: usize,
+    /// Whether every run is now present and the tables and figures were written.
+    pub finalized: bool,
+    /// Wall-clock time of this invocation. Units: s.
+    pub wall_s: f64,
+}
+
+fn write_manifest(dir: &Path, manifest: &StudyManifest) -> Result<(), StudyError> {
+    let path = dir.join("study.json");
+    if path.exists() {
+        let old = read_manifest(dir)?;
+        if &old != manifest {
+            return Err(StudyError::Invalid {
+                path,
+                message: "this directory holds a different study (kind, scenario or plan); use another --out".into(),
+            });
+        }
+        return Ok(());
+    }
+    let text = serde_json::to_string_pretty(manifest).expect("serialisable");
+    write_atomic(&path, format!("{text}\n").as_bytes())?;
+    Ok(())
+}
+
+fn read_manifest(dir: &Path) -> Result<StudyManifest, StudyError> {
+    let path = dir.join("study.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| io_err(&path, e))?;
+    serde_json::from_str(&text).map_err(|e| StudyError::Invalid {
+        path,
+        message: format!("not a study manifest: {e}"),
+    })
+}
+
+/// Run (a shard of) a study into `dir`, skipping runs already done; when the whole plan is
+/// present, write the tables and figures.
+pub fn run_study(
+    kind: StudyKind,
+    base: &Scenario,
+    dir: &Path,
+    opts: StudyOptions<'_>,
+) -> Result<StudyReport, StudyError> {
+    let start = Instant::now();
+    let specs = plan(kind, base)?;
+    std::fs::create_dir_all(runs_dir(dir)).map_err(|e| io_err(dir, e))?;
+    let manifest = StudyManifest {
+        kind,
+        scenario: base.text.clone(),
+        scenario_source: base.source.clone(),
+        runs: specs.iter().map(|s| s.id.clone()).collect(),
+    };
+    write_manifest(dir, &manifest)?;
+    let todo: Vec<&RunSpec> = specs
+        .iter()
+        .filter(|s| opts.shard.is_none_or(|sh| sh.runs(s.index)))
+        .filter(|s| !runs_dir(dir).join(format!("{}.csv", s.id)).exists())
+        .collect();
+    let mine = specs
+        .iter()
+        .filter(|s| opts.shard.is_none_or(|sh| sh.runs(s.index)))
+        .count();
+    let skipped = mine - todo.len();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.jobs.max(1))
+        .build()
+        .map_err(|e| StudyError::Usage(format!("--jobs: {e}")))?;
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let total = todo.len() as u64;
+    let keep = kind.keeps_series();
+    pool.install(|| {
+        todo.par_iter().try_for_each(|spec| {
+            execute(spec, dir, keep)?;
+            let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            if let Some(p) = opts.progress {
+                p(d, total);
+            }
+            Ok::<(), StudyError>(())
+        })
+    })?;
+    let finalized = finalize_if_complete(dir, &manifest, start.elapsed().as_secs_f64())?;
+    Ok(StudyReport {
+        planned: specs.len(),
+        executed: todo.len(),
+        skipped,
+        finalized,
+        wall_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Join shard directories into `out` and write the tables and figures.
+pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<StudyReport, StudyError> {
+    let start = Instant::now();
+    let first = shards.first().ok_or_else(|| {
+        StudyError::Usage("study merge needs at least one shard directory".into())
+    })?;
+    let manifest = read_manifest(first)?;
+    std::fs::create_dir_all(runs_dir(out)).map_err(|e| io_err(out, e))?;
+    for d in shards {
+        let m = read_manifest(d)?;
+        if m != manifest {
+            return Err(StudyError::Invalid {
+                path: d.join("study.json"),
+                message: format!("planned a different study than {}", first.display()),
+            });
+        }
+        let rd = runs_dir(d);
+        if !rd.is_dir() {
+            continue;
+        }
+        let mut entries: Vec<_> = std::fs::read_dir(&rd)
+            .map_err(|e| io_err(&rd, e))?
+            .filter_map(|e| e.ok())
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|x| x == "csv"))
+            .collect();
+        entries.sort();
+        for p in entries {
+            let name = p.file_name().expect("file name").to_owned();
+            let target = runs_dir(out).join(&name);
+            if p != target {
+                let bytes = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
+                write_atomic(&target, &bytes)?;
+            }
+        }
+    }
+    write_manifest(out, &manifest)?;
+    let finalized = finalize_if_complete(out, &manifest, start.elapsed().as_secs_f64())?;
+    let present = manifest
+        .runs
+        .iter()
+        .filter(|id| runs_dir(out).join(format!("{id}.csv")).exists())
+        .count();
+    Ok(StudyReport {
+        planned: manifest.runs.len(),
+        executed: 0,
+        skipped: present,
+        finalized,
+        wall_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+fn finalize_if_complete(
+    dir: &Path,
+    manifest: &StudyManifest,
+    wall_s: f64,
+) -> Result<bool, StudyError> {
+    let mut rows = Vec::with_capacity(manifest.runs.len());
+    for id in &manifest.runs {
+        let p = runs_dir(dir).join(format!("{id}.csv"));
+        if !p.exists() {
+            return Ok(false);
+        }
+        let text = std::fs::read_to_string(&p).map_err(|e| io_err(&p, e))?;
+        rows.push(parse_row(&p, &text)?);
+    }
+    let mut text = String::from(RUNS_HEADER);
+    text.push('\n');
+    for r in &rows {
+        text.push_str(&row_line(r));
+        text.push('\n');
+    }
+    write_atomic(dir.join("runs.csv"), text.as_bytes())?;
+    let series = |id: &str| -> Result<Option<Series>, StudyError> {
+        let p = runs_dir(dir).join(format!("{id}.series.csv"));
+        if p.exists() {
+            read_series(&p).map(Some)
+        } else {
+            Ok(None)
+        }
+    };
+    let mut md = String::new();
+    match manifest.kind {
+        StudyKind::Sensors => summarize_sensors(dir, &rows, manifest, &series, &mut md)?,
+        StudyKind::Placement { sensor } => summarize_placement(dir, sensor, &rows, &mut md)?,
+        StudyKind::Gaits => summarize_gaits(dir, &rows, &mut md)?,
+        StudyKind::Consistency => summarize_consistency(dir, &rows, manifest, &series, &mut md)?,
+    }
+    write_atomic(dir.join("summary.md"), md.as_bytes())?;
+    // Timing is wall-clock dependent, so it lives apart from the deterministic tables.
+    let rtfs: Vec<f64> = rows.iter().map(|r| r.rtf).collect();
+    let mean_rtf = rtfs.iter().sum::<f64>() / rtfs.len().max(1) as f64;
+    let min_rtf = rtfs.iter().copied().fold(f64::INFINITY, f64::min);
+    let timing = format!(
+        "# {} timing\n\n| runs | last invocation wall time (s) | mean filter RTF | min filter RTF | cores |\n|---|---|---|---|---|\n| {} | {:.1} | {:.1} | {:.1} | {} |\n",
+        manifest.kind.name(),
+        rows.len(),
+        wall_s,
+        mean_rtf,
+        min_rtf,
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    );
+    write_atomic(dir.join("timing.md"), timing.as_bytes())?;
+    Ok(true)
+}
+
+fn fmt_opt(v: Option<f64>) -> String {
+    v.map_or("never".into(), |x| format!("{x:.2}"))
+}
+
+type SeriesFn<'a> = dyn Fn(&str) -> Result<Option<Series>, StudyError> + 'a;
+
+fn summarize_sensors(
+    dir: &Path,
+    rows: &[RunRow],
+    manifest: &StudyManifest,
+    series: &SeriesFn<'_>,
+    md: &mut String,
+) -> Result<(), StudyError> {
+    writeln!(md, "# Sensor-type study\n\nOne sensor of each type on every actuator (GPS: one on the head); each actuator in turn fails to 0. Rise time: first time within 0.1 of the true health after the failure.\n").ok();
+    writeln!(md, "| sensor | failed | rise time (s) | settling (s) | RMS | rating | found within 3 s |\n|---|---|---|---|---|---|---|").ok();
+    for r in rows {
+        writeln!(
+            md,
+            "| {} | {} | {} | {} | {:.3} | {} | {} |",
+            r.sensor,
+            r.failed_actuator,
+            fmt_opt(r.rise_time_s),
+            fmt_opt(r.settling_time_s),
+            r.rms,
+            r.rating,
+            if r.rise_time_s.is_some_and(|x| x < 3.0) {
+                "yes"
+            } else {
+                "no"
+            }
+        )
+        .ok();
+    }
+    let sensors: Vec<String> = dedup(rows.iter().map(|r| r.sensor.clone()));
+    let failures: Vec<String> = dedup(rows.iter().map(|r| r.failed_actuator.clone()));
+    let pick = |f: &dyn Fn(&RunRow) -> Option<f64>| -> Vec<(String, Vec<Option<f64>>)> {
+        sensors
+            .iter()
+            .map(|s| {
+                (
+                    s.clone(),
+                    failures
+                        .iter()
+                        .map(|a| {
+                            rows.iter()
+                                .find(|r| &r.sensor == s && &r.failed_actuator == a)
+                                .and_then(f)
+                        })
+                        .collect(),
+                )
+            })
+            .collect()
+    };
+    plot::bars_svg(
+        &dir.join("rms.svg"),
+        "RMS error by sensor type and failed actuator",
+        &failures,
+        &pick(&|r| Some(r.rms)),
+        "RMS (last 1 s)",
+    )?;
+    plot::bars_svg(
+        &dir.join("rise_time.svg"),
+        "Rise time by sensor type and failed actuator (missing bar: never found)",
+        &failures,
+        &pick(&|r| r.rise_time_s),
+        "rise time (s)",
+    )?;
+    for s in &sensors {
+        let mut lines = Vec::new();
+        for (id, r) in manifest.runs.iter().zip(rows) {
+            if &r.sensor != s {
+                continue;
+            }
+            if let Some(se) = series(id)? {
+                lines.push((
+                    format!("{} estimate", r.failed_actuator),
+                    se.t.clone(),
+                    se.est.clone(),
+                ));
+                if lines.len() == 1 {
+                    lines.push((
+                        "true health (failed actuator)".into(),
+                        se.t.clone(),
+                        se.truth.clone(),
+                    ));
+                }
+            }
+        }
+        plot::lines_svg(
+            &dir.join(format!("health_{s}.svg")),
+            &format!("{s}: health of the failed actuator"),
+            "time (s)",
+            "health",
+            &lines,
+        )?;
+    }
+    Ok(())
+}
+
+fn dedup(it: impl Iterator<Item = String>) -> Vec<String> {
+    let mut v: Vec<String> = Vec::new();
+    for x in it {
+        if !v.contains(&x) {
+            v.push(x);
+        }
+    }
+    v
+}
+
+fn summarize_placement(
+    dir: &Path,
+    sensor: SensorKind,
+    rows: &[RunRow],
+    md: &mut String,
+) -> Result<(), StudyError> {
+    let sname = sensor_name(sensor);
+    let placements = dedup(rows.iter().map(|r| r.placement.clone()));
+    let failures = dedup(rows.iter().map(|r| r.failed_actuator.clone()));
+    writeln!(md, "# Placement study: {sname}\n\nEvery placement of 1 to 4 {sname} sensors; each actuator in turn fails to 0. Cells: rating of that run.\n").ok();
+    let cells: Vec<Vec<Option<String>>> = failures
+        .iter()
+        .map(|a| {
+            placements
+                .iter()
+                .map(|p| {
+                    rows.iter()
+                        .find(|r| &r.placement == p && &r.failed_actuator == a)
+                        .map(|r| r.rating.clone())
+                })
+                .collect()
+        })
+        .collect();
+    write!(md, "| failed |").ok();
+    for p in &placements {
+        write!(md, " {p} |").ok();
+    }
+    writeln!(md).ok();
+    writeln!(md, "|---|{}", "---|".repeat(placements.len())).ok();
+    for (a, row) in failures.iter().zip(&cells) {
+        write!(md, "| {a} |").ok();
+        for c in row {
+            write!(md, " {} |", c.as_deref().unwrap_or("")).ok();
+        }
+        writeln!(md).ok();
+    }
+    writeln!(md, "\n| sensors | placements | placements rating excellent on all five failures | runs rated excellent |\n|---|---|---|---|").ok();
+    let mut by_count: BTreeMap<usize, (usize, usize, usize, usize)> = BTreeMap::new();
+    for (j, p) in placements.iter().enumerate() {
+        let k = p.len() - 1;
+        let e = by_count.entry(k).or_default();
+        e.0 += 1;
+        let ex = cells
+            .iter()
+            .filter(|row| row[j].as_deref() == Some("excellent"))
+            .count();
+        if ex == failures.len() {
+            e.1 += 1;
+        }
+        e.2 += ex;
+        e.3 += failures.len();
+    }
+    for (k, (np, all_ex, ex, runs)) in &by_count {
+        writeln!(md, "| {k} | {np} | {all_ex} | {ex} of {runs} |").ok();
+    }
+    let cell_refs: Vec<Vec<Option<&str>>> = cells
+        .iter()
+        .map(|r| r.iter().map(|c| c.as_deref()).collect())
+        .collect();
+    plot::rating_grid_svg(
+        &dir.join(format!("placement_{sname}.svg")),
+        &format!("Placement study ({sname}): rating per failed actuator and placement"),
+        &failures,
+        &placements,
+        &cell_refs,
+    )?;
+    Ok(())
+}
+
+fn mean_sd(v: &[f64]) -> (f64, f64) {
+    let n = v.len().max(1) as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = if v.len() > 1 {
+        v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)
+    } else {
+        0.0
+    };
+    (m, var.sqrt())
+}
+
+fn summarize_gaits(dir: &Path, rows: &[RunRow], md: &mut String) -> Result<(), StudyError> {
+    let gaits = dedup(rows.iter().map(|r| r.gait.clone()));
+    writeln!(md, "# Gait study\n\nBend sensors on every actuator, A1 fails to 0, five seeds per gait. Mean ± sample standard deviation over the seeds; rise time over the runs that found the failure.\n").ok();
+    writeln!(
+        md,
+        "| gait | runs | RMS | rise time (s) | found | ratings |\n|---|---|---|---|---|---|"
+    )
+    .ok();
+    let mut rms_series = Vec::new();
+    let mut rise_series = Vec::new();
+    for g in &gaits {
+        let rs: Vec<&RunRow> = rows.iter().filter(|r| &r.gait == g).collect();
+        let rms: Vec<f64> = rs.iter().map(|r| r.rms).collect();
+        let rise: Vec<f64> = rs.iter().filter_map(|r| r.rise_time_s).collect();
+        let (mr, sr) = mean_sd(&rms);
+        let (mt, st) = mean_sd(&rise);
+        let ratings = dedup(rs.iter().map(|r| r.rating.clone())).join(", ");
+        writeln!(
+            md,
+            "| {g} | {} | {mr:.3} ± {sr:.3} | {} | {} of {} | {ratings} |",
+            rs.len(),
+            if rise.is_empty() {
+                "never".to_string()
+            } else {
+                format!("{mt:.2} ± {st:.2}")
+            },
+            rise.len(),
+            rs.len()
+        )
+        .ok();
+        rms_series.push((
+            g.clone(),
+            rs.iter().map(|r| Some(r.rms)).collect::<Vec<_>>(),
+        ));
+        rise_series.push((
+            g.clone(),
+            rs.iter().map(|r| r.rise_time_s).collect::<Vec<_>>(),
+        ));
+    }
+    let seeds: Vec<String> = (1..=rms_series.first().map_or(0, |s| s.1.len()))
+        .map(|i| format!("seed {i}"))
+        .collect();
+    plot::bars_svg(
+        &dir.join("gaits_rms.svg"),
+        "RMS error per gait and seed",
+        &seeds,
+        &rms_series,
+        "RMS (last 1 s)",
+    )?;
+    plot::bars_svg(
+        &dir.join("gaits_rise_time.svg"),
+        "Rise time per gait and seed",
+        &seeds,
+        &rise_series,
+        "rise time (s)",
+    )?;
+    Ok(())
+}
+
+fn summarize_consistency(
+    dir: &Path,
+    rows: &[RunRow],
+    manifest: &StudyManifest,
+    series: &SeriesFn<'_>,
+    md: &mut String,
+) -> Result<(), StudyError> {
+    writeln!(md, "# Consistency study\n\nWindowed NIS against its two-sided chi-square bounds, one run per sensor type (A1 fails to 0). Consistent fraction: share of updates whose windowed NIS lies inside the bounds.\n").ok();
+    writeln!(
+        md,
+        "| sensor | consistent fraction | RMS | rise time (s) |\n|---|---|---|---|"
+    )
+    .ok();
+    for (id, r) in manifest.runs.iter().zip(rows) {
+        writeln!(
+            md,
+            "| {} | {:.3} | {:.3} | {} |",
+            r.sensor,
+            r.consistency_fraction,
+            r.rms,
+            fmt_opt(r.rise_time_s)
+        )
+        .ok();
+        if let Some(s) = series(id)? {
+            plot::nis_svg(
+                &dir.join(format!("nis_{}.svg", r.sensor)),
+                &s.t,
+                &s.mean,
+                &s.lower,
+                &s.upper,
+            )?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,395 @@
+//! Trial logs (experiment notes, "Trial logs"): the laboratory's recorded sensor samples.
+//!
+//! A log is CSV with a header: `t` (s, strictly increasing), then either `raw_1..raw_n` (sensor
+//! outputs, to be mapped through a calibration) or `bend_1..bend_n` (angles, rad), optional
+//! `health_1..health_n` (known pump fraction, for metrics only) and optional `flow_1..flow_n`.
+//! Parsing is line-based so that `reach replay` (whole files) and `reach stream` (one line as it
+//! arrives) share one reader and report errors the same way: by line and column.
+
+use std::path::Path;
+
+use serde::Serialize;
+
+/// What the sensor columns hold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SignalKind {
+    /// Raw sensor outputs (`raw_i`), mapped to angles by a calibration.
+    Raw,
+    /// Bend angles (`bend_i`). Units: rad.
+    Bend,
+}
+
+/// A trial-log problem. Every variant names the file and the line (1-based, the header is
+/// line 1).
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum TrialError {
+    /// The file could not be read.
+    #[error("{file}: cannot read: {message}")]
+    Io {
+        /// File name.
+        file: String,
+        /// Underlying error text.
+        message: String,
+    },
+    /// The header is missing or wrong.
+    #[error("{file}: line 1 (header): {message}")]
+    Header {
+        /// File name.
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A data row is malformed.
+    #[error("{file}: line {}: {}", .row.line, .row.describe())]
+    Row {
+        /// File name.
+        file: String,
+        /// The bad row.
+        row: BadRow,
+    },
+}
+
+/// A rejected data row.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BadRow {
+    /// 1-based line number in the file.
+    pub line: usize,
+    /// Column name, where the problem is in one column.
+    pub column: Option<String>,
+    /// What is wrong.
+    pub reason: String,
+}
+
+impl BadRow {
+    /// `column raw_2: not a number: "abc"` or the bare reason.
+    pub fn describe(&self) -> String {
+        match &self.column {
+            Some(c) => format!("column {c}: {}", self.reason),
+            None => self.reason.clone(),
+        }
+    }
+}
+
+/// The column layout of a log, from its header.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialHeader {
+    /// Column names as written.
+    pub columns: Vec<String>,
+    /// Raw outputs or angles.
+    pub signal: SignalKind,
+    /// Number of sensors (= actuators).
+    pub n: usize,
+    sensor_cols: Vec<usize>,
+    health_cols: Option<Vec<usize>>,
+    flow_cols: Option<Vec<usize>>,
+}
+
+/// One parsed data row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialRow {
+    /// Sample time. Units: s.
+    pub t: f64,
+    /// Sensor values (raw outputs, or angles in rad).
+    pub signal: Vec<f64>,
+    /// Known health, when the log carries it. Units: 1.
+    pub health: Option<Vec<f64>>,
+    /// Pump flow, when the log carries it. Units: ml/min.
+    pub flow: Option<Vec<f64>>,
+}
+
+fn numbered_columns(cols: &[String], prefix: &str) -> Result<Option<Vec<usize>>, String> {
+    let mut found: Vec<(usize, usize)> = Vec::new();
+    for (j, c) in cols.iter().enumerate() {
+        if let Some(rest) = c.strip_prefix(prefix).and_then(|r| r.strip_prefix('_')) {
+            let i: usize = rest
+                .parse()
+                .map_err(|_| format!("column `{c}`: expected {prefix}_<number>"))?;
+            if i == 0 {
+                return Err(format!("column `{c}`: numbering starts at 1"));
+            }
+            found.push((i, j));
+        }
+    }
+    if found.is_empty() {
+        return Ok(None);
+    }
+    found.sort();
+    for (k, &(i, _)) in found.iter().enumerate() {
+        if i != k + 1 {
+            return Err(format!(
+                "columns {prefix}_1..{prefix}_{} are not complete (found {prefix}_{i} at position {})",
+                found.len(),
+                k + 1
+            ));
+        }
+    }
+    Ok(Some(found.into_iter().map(|(_, j)| j).collect()))
+}
+
+impl TrialHeader {
+    /// Parse the header line.
+    pub fn parse(line: &str) -> Result<TrialHeader, String> {
+        let columns: Vec<String> = line
+            .trim_end_matches(['\r', '\n'])
+            .split(',')
+            .map(|c| c.trim().to_string())
+            .collect();
+        if columns.first().map(String::as_str) != Some("t") {
+            return Err(format!(
+                "the first column must be `t`, got `{}`",
+                columns.first().map_or("", |c| c.as_str())
+            ));
+        }
+        for (j, c) in columns.iter().enumerate() {
+            if columns[..j].contains(c) {
+                return Err(format!("column `{c}` appears twice"));
+            }
+        }
+        let raw = numbered_columns(&columns, "raw")?;
+        let bend = numbered_columns(&columns, "bend")?;
+        let (signal, sensor_cols) = match (raw, bend) {
+            (Some(_), Some(_)) => return Err("give raw_i or bend_i columns, not both".into()),
+            (Some(r), None) => (SignalKind::Raw, r),
+            (None, Some(b)) => (SignalKind::Bend, b),
+            (None, None) => {
+                return Err("missing required columns raw_1..raw_n or bend_1..bend_n".into());
+            }
+        };
+        let n = sensor_cols.len();
+        let health_cols = numbered_columns(&columns, "health")?;
+        let flow_cols = numbered_columns(&columns, "flow")?;
+        for (name, c) in [("health", &health_cols), ("flow", &flow_cols)] {
+            if let Some(c) = c {
+                if c.len() != n {
+                    return Err(format!(
+                        "{name}_i columns: {} of them for {n} sensors",
+                        c.len()
+                    ));
+                }
+            }
+        }
+        let known = 1
+            + n
+            + health_cols.as_ref().map_or(0, |c| c.len())
+            + flow_cols.as_ref().map_or(0, |c| c.len());
+        if known != columns.len() {
+            let stray: Vec<&String> = columns
+                .iter()
+                .skip(1)
+                .filter(|c| {
+                    !["raw_", "bend_", "health_", "flow_"]
+                        .iter()
+                        .any(|p| c.starts_with(p))
+                })
+                .collect();
+            return Err(format!("unknown column(s): {stray:?}"));
+        }
+        Ok(TrialHeader {
+            columns,
+            signal,
+            n,
+            sensor_cols,
+            health_cols,
+            flow_cols,
+        })
+    }
+
+    /// Parse one data line (`line_no` 1-based). `last_t` is the time of the previous accepted
+    /// row, which this one must exceed.
+    pub fn parse_row(
+        &self,
+        line: &str,
+        line_no: usize,
+        last_t: Option<f64>,
+    ) -> Result<TrialRow, BadRow> {
+        let fields: Vec<&str> = line
+            .trim_end_matches(['\r', '\n'])
+            .split(',')
+            .map(str::trim)
+            .collect();
+        if fields.len() != self.columns.len() {
+            return Err(BadRow {
+                line: line_no,
+                column: None,
+                reason: format!(
+                    "expected {} columns, got {}",
+                    self.columns.len(),
+                    fields.len()
+                ),
+            });
+        }
+        let value = |j: usize| -> Result<f64, BadRow> {
+            let bad = |reason: String| BadRow {
+                line: line_no,
+                column: Some(self.columns[j].clone()),
+                reason,
+            };
+            let v: f64 = fields[j]
+                .parse()
+                .map_err(|_| bad(format!("not a number: {:?}", fields[j])))?;
+            if !v.is_finite() {
+                return Err(bad(format!("not a finite number: {:?}", fields[j])));
+            }
+            Ok(v)
+        };
+        let t = value(0)?;
+        if let Some(prev) = last_t {
+            if t <= prev {
+                return Err(BadRow {
+                    line: line_no,
+                    column: Some("t".into()),
+                    reason: format!("time {t} does not increase (previous row: {prev})"),
+                });
+            }
+        }
+        let many = |cols: &[usize]| {
+            cols.iter()
+                .map(|&j| value(j))
+                .collect::<Result<Vec<f64>, BadRow>>()
+        };
+        Ok(TrialRow {
+            t,
+            signal: many(&self.sensor_cols)?,
+            health: self.health_cols.as_deref().map(many).transpose()?,
+            flow: self.flow_cols.as_deref().map(many).transpose()?,
+        })
+    }
+
+    /// Whether the log carries known health.
+    pub fn has_health(&self) -> bool {
+        self.health_cols.is_some()
+    }
+}
+
+/// A whole log.
+#[derive(Debug, Clone)]
+pub struct TrialLog {
+    /// Where it came from.
+    pub file: String,
+    /// Its header.
+    pub header: TrialHeader,
+    /// Accepted rows, in order.
+    pub rows: Vec<TrialRow>,
+    /// Rows dropped by `--skip-bad-rows`.
+    pub skipped: Vec<BadRow>,
+}
+
+/// Parse a whole log. With `skip_bad_rows` a malformed row is dropped and listed instead of
+/// being an error (the filter then sees a gap).
+pub fn parse_trial(text: &str, file: &str, skip_bad_rows: bool) -> Result<TrialLog, TrialError> {
+    let mut lines = text.lines();
+    let header_line = lines.next().ok_or_else(|| TrialError::Header {
+        file: file.into(),
+        message: "the file is empty".into(),
+    })?;
+    let header = TrialHeader::parse(header_line).map_err(|message| TrialError::Header {
+        file: file.into(),
+        message,
+    })?;
+    let mut rows: Vec<TrialRow> = Vec::new();
+    let mut skipped = Vec::new();
+    for (i, line) in lines.enumerate() {
+        let line_no = i + 2;
+        if line.trim().is_empty() {
+            continue;
+        }
+        match header.parse_row(line, line_no, rows.last().map(|r| r.t)) {
+            Ok(r) => rows.push(r),
+            Err(row) if skip_bad_rows => skipped.push(row),
+            Err(row) => {
+                return Err(TrialError::Row {
+                    file: file.into(),
+                    row,
+                });
+            }
+        }
+    }
+    if rows.len() < 2 {
+        return Err(TrialError::Header {
+            file: file.into(),
+            message: format!("needs at least two data rows, found {}", rows.len()),
+        });
+    }
+    Ok(TrialLog {
+        file: file.into(),
+        header,
+        rows,
+        skipped,
+    })
+}
+
+/// Read and parse a log file.
+pub fn read_trial(path: &Path, skip_bad_rows: bool) -> Result<TrialLog, TrialError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| TrialError::Io {
+        file: file.clone(),
+        message: e.to_string(),
+    })?;
+    parse_trial(&text, &file, skip_bad_rows)
+}
+
+impl TrialLog {
+    /// The median sample period. Units: s.
+    pub fn period(&self) -> f64 {
+        let mut d: Vec<f64> = self.rows.windows(2).map(|w| w[1].t - w[0].t).collect();
+        d.sort_by(f64::total_cmp);
+        d[d.len() / 2]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str =
+        "t,raw_1,raw_2,health_1,health_2\n0.0,1,2,1,1\n0.1,1.5,2.5,1,0.5\n0.2,1.7,2.1,1,0.5\n";
+
+    #[test]
+    fn reads_a_good_log() {
+        let log = parse_trial(GOOD, "g.csv", false).unwrap();
+        assert_eq!(log.header.n, 2);
+        assert_eq!(log.header.signal, SignalKind::Raw);
+        assert_eq!(log.rows.len(), 3);
+        assert_eq!(log.rows[1].health.as_deref(), Some(&[1.0, 0.5][..]));
+        assert!((log.period() - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_rows_name_line_and_column() {
+        let cases = [
+            ("t,bend_1\n0,0.1\n0.1,abc\n", "line 3", "bend_1"),
+            ("t,bend_1\n0,0.1\n0.1,NaN\n", "line 3", "bend_1"),
+            ("t,bend_1\n0,0.1\n0.0,0.2\n", "line 3", "does not increase"),
+            (
+                "t,bend_1\n0,0.1\n0.1,0.2,7\n",
+                "line 3",
+                "expected 2 columns",
+            ),
+            ("t,health_1\n0,1\n", "line 1", "missing required"),
+            ("time,bend_1\n0,1\n", "line 1", "first column"),
+            ("t,bend_1,bend_3\n0,1,1\n", "line 1", "not complete"),
+        ];
+        for (text, line, what) in cases {
+            let e = parse_trial(text, "x.csv", false).unwrap_err().to_string();
+            assert!(
+                e.contains("x.csv") && e.contains(line) && e.contains(what),
+                "{e}"
+            );
+        }
+    }
+
+    #[test]
+    fn skip_bad_rows_drops_and_lists_them() {
+        let text = "t,bend_1\n0,0.1\n0.1,abc\n0.2,0.3\n0.15,0.1\n0.3,0.2\n";
+        let log = parse_trial(text, "x.csv", true).unwrap();
+        assert_eq!(
+            log.rows.iter().map(|r| r.t).collect::<Vec<_>>(),
+            vec![0.0, 0.2, 0.3]
+        );
+        assert_eq!(
+            log.skipped.iter().map(|b| b.line).collect::<Vec<_>>(),
+            vec![3, 5]
+        );
+    }
+}

@@ -1,0 +1,289 @@
+//! End-to-end tests of `reach simulate` (issue: reach simulate).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use reach::run::{self, RunOptions};
+use reach::scenario::{DEFAULT_SCENARIO, Scenario};
+
+fn reach() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_reach"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("e2e-{name}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn header(path: &Path) -> String {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    text.lines().next().unwrap_or_default().to_string()
+}
+
+fn numbered(prefix: &str, n: usize) -> Vec<String> {
+    (1..=n).map(|i| format!("{prefix}_{i}")).collect()
+}
+
+/// The product's main job: the embedded default finds A1's failure, rated excellent.
+#[test]
+fn default_scenario_finds_a1_failure_excellently() {
+    let out = scratch("default");
+    let status = reach()
+        .args(["simulate", "--quiet", "--plot", "--out"])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let rise = summary["rise_time_s"].as_f64().expect("A1 is found");
+    let rms = summary["rms"].as_f64().unwrap();
+    assert!(rise < 1.0, "rise time {rise} s");
+    assert!(rms < 0.15, "RMS {rms}");
+    assert_eq!(summary["rating"], "excellent");
+    assert!(summary["rtf"].as_f64().unwrap() > 0.0);
+    for f in [
+        "truth.csv",
+        "measurements.csv",
+        "estimate.csv",
+        "metrics.csv",
+        "run.mcap",
+        "health.svg",
+        "nis.svg",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    // No temporary files are left behind.
+    for entry in std::fs::read_dir(&out).unwrap() {
+        let name = entry.unwrap().file_name().to_string_lossy().to_string();
+        assert!(!name.contains(".tmp"), "leftover temporary file {name}");
+    }
+}
+
+/// Column headers exactly as formats.md gives them.
+#[test]
+fn output_headers_follow_the_formats_note() {
+    let out = scratch("headers");
+    let cfg = out.join("s.toml");
+    std::fs::write(
+        &cfg,
+        "[run]\nduration = 0.5\nseed = 3\n[[sensors]]\nkind = \"gps\"\n[[sensors]]\nkind = \"imu\"\nactuators = [3]\n[[sensors]]\nkind = \"bend\"\nactuators = [2]\nrate = 50.0\n",
+    )
+    .unwrap();
+    let status = reach()
+        .args(["simulate", "--quiet", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let n = 5;
+    let mut truth = vec![
+        "t", "head_x", "head_y", "heading", "com_x", "com_y", "com_vx", "com_vy",
+    ]
+    .into_iter()
+    .map(String::from)
+    .collect::<Vec<_>>();
+    truth.extend(numbered("bend", n));
+    truth.extend(numbered("u", n));
+    truth.extend(numbered("health", n));
+    assert_eq!(header(&out.join("truth.csv")), truth.join(","));
+    assert_eq!(
+        header(&out.join("measurements.csv")),
+        "t,gps_x,gps_y,imu_3_ax,imu_3_ay,imu_3_wz,bend_2"
+    );
+    let mut est = vec!["t".to_string()];
+    est.extend(numbered("health_hat", n));
+    est.extend(numbered("health_sd", n));
+    est.extend(
+        [
+            "nis",
+            "nis_dof",
+            "nis_window_mean",
+            "nis_lower",
+            "nis_upper",
+            "verdict",
+        ]
+        .map(String::from),
+    );
+    assert_eq!(header(&out.join("estimate.csv")), est.join(","));
+    assert_eq!(
+        header(&out.join("metrics.csv")),
+        "actuator,true_health_final,rise_time_s,settling_time_s,rms"
+    );
+    // The 50 Hz bend sensor has a sample every other 100 Hz step: empty cells in between.
+    let text = std::fs::read_to_string(out.join("measurements.csv")).unwrap();
+    let bend: Vec<bool> = text
+        .lines()
+        .skip(2)
+        .map(|l| !l.rsplit(',').next().unwrap().is_empty())
+        .collect();
+    assert!(bend.len() >= 40);
+    let sampled = bend.iter().filter(|&&b| b).count();
+    assert_eq!(
+        sampled * 2,
+        bend.len(),
+        "50 Hz of 100 Hz steps: {sampled} of {}",
+        bend.len()
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "rating",
+        "rise_time_s",
+        "settling_time_s",
+        "rms",
+        "consistency_fraction",
+        "rtf",
+        "seed",
+        "version",
+    ] {
+        assert!(summary.get(key).is_some(), "summary.json lacks {key}");
+    }
+}
+
+/// The same scenario and seed give byte-identical CSV files.
+#[test]
+fn same_seed_gives_identical_csv() {
+    let cfg_text = "[run]\nduration = 1.5\nseed = 11\n[[sensors]]\nkind = \"imu\"\nactuators = [1, 4]\n[[sensors]]\nkind = \"bend\"\nactuators = [1, 2, 3, 4, 5]\n";
+    let mut dirs = Vec::new();
+    for i in 0..2 {
+        let out = scratch(&format!("det{i}"));
+        let cfg = out.join("s.toml");
+        std::fs::write(&cfg, cfg_text).unwrap();
+        let status = reach()
+            .args(["simulate", "--quiet", "--config"])
+            .arg(&cfg)
+            .arg("--out")
+            .arg(&out)
+            .status()
+            .unwrap();
+        assert!(status.success());
+        dirs.push(out);
+    }
+    for f in [
+        "truth.csv",
+        "measurements.csv",
+        "estimate.csv",
+        "metrics.csv",
+    ] {
+        let a = std::fs::read(dirs[0].join(f)).unwrap();
+        let b = std::fs::read(dirs[1].join(f)).unwrap();
+        assert!(
+            a == b,
+            "{f} differs between two runs of the same scenario and seed"
+        );
+    }
+    // A different seed changes the noise.
+    let out = scratch("det-other");
+    let cfg = out.join("s.toml");
+    std::fs::write(&cfg, cfg_text.replace("seed = 11", "seed = 12")).unwrap();
+    assert!(
+        reach()
+            .args(["simulate", "--quiet", "--config"])
+            .arg(&cfg)
+            .arg("--out")
+            .arg(&out)
+            .status()
+            .unwrap()
+            .success()
+    );
+    assert_ne!(
+        std::fs::read(dirs[0].join("measurements.csv")).unwrap(),
+        std::fs::read(out.join("measurements.csv")).unwrap()
+    );
+}
+
+/// Invalid scenarios exit with status 2 and name the field (and the file).
+#[test]
+fn invalid_scenarios_exit_2_naming_the_field() {
+    let out = scratch("invalid");
+    let cases = [
+        ("unknown-key.toml", "[run]\nduraton = 3.0\n", "duraton"),
+        (
+            "negative-duration.toml",
+            "[run]\nduration = -2.0\n",
+            "run.duration",
+        ),
+        (
+            "missing-actuator.toml",
+            "[[sensors]]\nkind = \"bend\"\nactuators = [2, 7]\n",
+            "sensors[0].actuators",
+        ),
+        (
+            "alpha.toml",
+            "[consistency]\nalpha = 1.0\n",
+            "consistency.alpha",
+        ),
+        (
+            "alpha-neg.toml",
+            "[consistency]\nalpha = -0.1\n",
+            "consistency.alpha",
+        ),
+    ];
+    for (name, text, field) in cases {
+        let cfg = out.join(name);
+        std::fs::write(&cfg, text).unwrap();
+        let o = reach()
+            .args(["simulate", "--quiet", "--config"])
+            .arg(&cfg)
+            .arg("--out")
+            .arg(out.join("never"))
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{name}: {stderr}");
+        assert!(
+            stderr.contains(field),
+            "{name}: error does not name {field}: {stderr}"
+        );
+        assert!(
+            stderr.contains(name),
+            "{name}: error does not name the file: {stderr}"
+        );
+        assert!(!stderr.contains("panicked"), "{name}: {stderr}");
+    }
+    assert!(
+        !out.join("never").exists(),
+        "an invalid scenario must not create outputs"
+    );
+    let o = reach()
+        .args(["simulate", "--config"])
+        .arg(out.join("does-not-exist.toml"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+}
+
+/// `reach scenario default` prints TOML that reads back as the same scenario.
+#[test]
+fn printed_default_scenario_round_trips() {
+    let o = reach().args(["scenario", "default"]).output().unwrap();
+    assert!(o.status.success());
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert_eq!(text, DEFAULT_SCENARIO);
+    let s = Scenario::from_toml(&text, "printed").unwrap();
+    assert_eq!(s.sensors.len(), 5);
+}
+
+/// An IMU on every actuator finds each single-actuator failure (A1..A5) within 3 s.
+#[test]
+fn imu_on_every_actuator_finds_each_failure_within_3_s() {
+    for a in 1..=5 {
+        let text = format!(
+            "[run]\nduration = 5.0\nseed = {a}\n[[health]]\nactuator = {a}\ntime = 1.0\nvalue = 0.0\n[[sensors]]\nkind = \"imu\"\nactuators = [1, 2, 3, 4, 5]\n"
+        );
+        let sc = Scenario::from_toml(&text, "imu").unwrap();
+        let rec = run::run(&sc, &RunOptions::default()).unwrap();
+        let m = rec.metrics.unwrap();
+        let rise = m.actuators[a - 1].rise_time_s;
+        assert!(
+            matches!(rise, Some(r) if r < 3.0),
+            "A{a}: rise time {rise:?}, final estimate {:?}",
+            rec.estimate.last().unwrap().health
+        );
+    }
+}
