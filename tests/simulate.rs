@@ -270,11 +270,15 @@ fn printed_default_scenario_round_trips() {
 }
 
 /// An IMU on every actuator finds each single-actuator failure (A1..A5) within 3 s.
+///
+/// The IMU's accelerations depend on the bending shape inside each actuator, which the
+/// one-element filter model cannot represent, so the IMU scenario uses two elements per
+/// segment (fixtures/scenarios/imu-linear.toml does the same).
 #[test]
 fn imu_on_every_actuator_finds_each_failure_within_3_s() {
     for a in 1..=5 {
         let text = format!(
-            "[run]\nduration = 5.0\nseed = {a}\n[[health]]\nactuator = {a}\ntime = 1.0\nvalue = 0.0\n[[sensors]]\nkind = \"imu\"\nactuators = [1, 2, 3, 4, 5]\n"
+            "[run]\nduration = 5.0\nseed = {a}\n[filter_model]\nelements_per_segment = 2\n[[health]]\nactuator = {a}\ntime = 1.0\nvalue = 0.0\n[[sensors]]\nkind = \"imu\"\nactuators = [1, 2, 3, 4, 5]\n"
         );
         let sc = Scenario::from_toml(&text, "imu").unwrap();
         let rec = run::run(&sc, &RunOptions::default()).unwrap();

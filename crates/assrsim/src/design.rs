@@ -245,7 +245,21 @@ pub struct FishDesign {
     /// Orientation of elliptic sections.
     #[serde(default)]
     pub bend_plane: BendPlane,
+    /// Stiffness-proportional (Kelvin–Voigt) material damping coefficient beta: each flexible
+    /// element's axial force and end moments gain `beta` times their rates (`N += beta*EA/l0*
+    /// d(l)/dt`, `M_a += beta*(2EI/l0)(2 d(theta_a)/dt + d(theta_b)/dt)`, ...), i.e. a damping
+    /// matrix `beta*K` in the co-rotated frame. It gives mode k the damping ratio
+    /// `beta*omega_k/2`: a light touch on the swimming modes (1e-3 at 1 Hz for the preset
+    /// value) and strong on the stiff nodal-rotation modes that an abrupt torque change (a
+    /// failing actuator) would otherwise leave ringing forever, since water barely damps them.
+    /// Silicone elastomers are viscoelastic, so 0 (purely elastic) is the idealisation, not the
+    /// material. Internal, so momentum is still conserved. Units: s.
+    #[serde(default)]
+    pub structural_damping: f64,
 }
+
+/// Structural damping of the presets (see [`FishDesign::structural_damping`]). Units: s.
+pub const PRESET_STRUCTURAL_DAMPING: f64 = 1.0e-4;
 
 const PRESETS: &[&str] = &["paper-sim-5", "ucsd-3"];
 
@@ -283,6 +297,7 @@ impl FishDesign {
                     segments: vec![seg; 5],
                     hydro: HydroParams::default(),
                     bend_plane: BendPlane::WidthLateral,
+                    structural_damping: PRESET_STRUCTURAL_DAMPING,
                 })
             }
             "ucsd-3" => {
@@ -314,6 +329,7 @@ impl FishDesign {
                     ],
                     hydro: HydroParams::default(),
                     bend_plane: BendPlane::WidthLateral,
+                    structural_damping: PRESET_STRUCTURAL_DAMPING,
                 })
             }
             _ => Err(DesignError::UnknownPreset {
@@ -371,6 +387,7 @@ impl FishDesign {
         check_nonneg(|| "hydro.c_d".into(), h.c_d)?;
         check_nonneg(|| "hydro.c_f".into(), h.c_f)?;
         check_nonneg(|| "hydro.c_a".into(), h.c_a)?;
+        check_nonneg(|| "structural_damping".into(), self.structural_damping)?;
         Ok(())
     }
 

@@ -133,6 +133,7 @@ pub struct Model {
     pub(crate) length: f64,
     pub(crate) omega_max: f64,
     pub(crate) safety: f64,
+    pub(crate) damping: f64,
     pub(crate) q0: Vec<f64>,
 }
 
@@ -207,6 +208,7 @@ impl Model {
             length: design.length(),
             omega_max: 0.0,
             safety: opts.safety,
+            damping: design.structural_damping,
             q0: Vec::new(),
         };
         // rigid flags per node
@@ -434,12 +436,21 @@ impl Model {
     pub fn critical_substep(&self) -> f64 {
         2.0 / self.omega_max
     }
-    /// Stable sub-step: `safety * 2/omega_max` (safety 0.5 by default). omega_max is the largest
-    /// eigenvalue of the dry lumped M^-1 K at rest (dense symmetric eigen-solve for up to 600
-    /// DOF, power iteration above; K by central differences of the exact internal forces). Added
-    /// mass does not relax the limit (the limiting mode is a nodal rotation). Units: s.
+    /// Stable sub-step: `safety * (2/omega_max) * (sqrt(1 + zeta^2) - zeta)` (safety 0.5 by
+    /// default), where `zeta = beta*omega_max/2` is the damping ratio that the structural
+    /// damping gives the stiffest mode (the explicit central-difference limit with damping,
+    /// Belytschko et al.; zeta = 0 without damping). omega_max is the largest eigenvalue of the
+    /// dry lumped M^-1 K at rest (dense symmetric eigen-solve for up to 600 DOF, power
+    /// iteration above; K by central differences of the exact internal forces). Added mass
+    /// does not relax the limit (the limiting mode is a nodal rotation). Units: s.
     pub fn stable_substep(&self) -> f64 {
-        self.safety * 2.0 / self.omega_max
+        let zeta = 0.5 * self.damping * self.omega_max;
+        self.safety * 2.0 / self.omega_max * ((1.0 + zeta * zeta).sqrt() - zeta)
+    }
+
+    /// Structural damping coefficient beta (see [`FishDesign::structural_damping`]). Units: s.
+    pub fn structural_damping(&self) -> f64 {
+        self.damping
     }
 
     /// Straight, at rest, head at the origin, tail at (-L, 0), facing +x.
@@ -993,6 +1004,8 @@ impl Workspace {
         let el_cf = &m.el_cf[..ne];
         let el_slice = &m.el_slice[..ne];
         let node_free = &m.node_free[..nn];
+        let om = &self.om[..nn];
+        let kv = m.damping;
         fx.fill(0.0);
         fy.fill(0.0);
         fm.fill(0.0);
@@ -1014,10 +1027,25 @@ impl Workspace {
                 let tb = wrap_fast(th[b] - beta);
                 let l0 = el_l0[e];
                 let u = (l * l - l0 * l0) / (l + l0);
-                let n = el_ea_l0[e] * u;
                 let k2 = el_k2[e];
-                let ma = k2 * (2.0 * ta + tb);
-                let mb = k2 * (ta + 2.0 * tb);
+                // Kelvin-Voigt damping: the local deformations are taken at u + beta*du/dt,
+                // so the damping forces share the elastic forces' B^T map (and balance).
+                let (ud, tad, tbd) = if kv > 0.0 {
+                    let dvx = vx[b] - vx[a];
+                    let dvy = vy[b] - vy[a];
+                    let bdot = (c * dvy - s * dvx) * inv_l;
+                    (
+                        kv * (c * dvx + s * dvy),
+                        kv * (om[a] - bdot),
+                        kv * (om[b] - bdot),
+                    )
+                } else {
+                    (0.0, 0.0, 0.0)
+                };
+                let n = el_ea_l0[e] * (u + ud);
+                let (ta_e, tb_e) = (ta + tad, tb + tbd);
+                let ma = k2 * (2.0 * ta_e + tb_e);
+                let mb = k2 * (ta_e + 2.0 * tb_e);
                 let sh = (ma + mb) * inv_l;
                 let fxb = c * n + s * sh;
                 let fyb = s * n - c * sh;

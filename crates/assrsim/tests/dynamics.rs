@@ -14,6 +14,14 @@ fn paper(hydro: HydroParams) -> Model {
     Model::new(&d).unwrap()
 }
 
+/// The purely elastic fish (no structural damping), for the energy-conservation checks.
+fn elastic(hydro: HydroParams) -> Model {
+    let mut d = FishDesign::preset("paper-sim-5").unwrap();
+    d.hydro = hydro;
+    d.structural_damping = 0.0;
+    Model::new(&d).unwrap()
+}
+
 fn check_momentum(m: &Model, gait: &Gait, label: &str) {
     let h = vec![1.0; m.n_actuators()];
     let mut st = m.initial_state();
@@ -55,7 +63,7 @@ fn t5_momentum_and_com_without_hydro() {
 
 #[test]
 fn t6_energy_released_arc_and_drag_dissipation() {
-    let m = paper(HydroParams::off());
+    let m = elastic(HydroParams::off());
     let st0 = m.arc_state(0.5);
     let e0 = m.kinetic_energy(&st0) + m.strain_energy(&st0);
     println!("T6 arc E0 = {e0:.5} J (EI k^2 L/2 = 0.61359)");
@@ -114,7 +122,7 @@ fn t6_energy_released_arc_and_drag_dissipation() {
 #[test]
 fn t6_driven_work_balance_without_hydro() {
     // E(t) - E(0) = int sum_k u_k (omega_b - omega_a) dt (no hydrodynamics)
-    let m = paper(HydroParams::off());
+    let m = elastic(HydroParams::off());
     let g = Gait::paper_default(5);
     let h = [1.0; 5];
     let dt = 0.0005;
@@ -359,4 +367,41 @@ fn failed_actuator_loses_its_bend() {
             k + 1
         );
     }
+}
+
+#[test]
+fn structural_damping_dissipates_and_conserves_momentum() {
+    // Released arc in vacuum with Kelvin-Voigt damping: the energy never rises (beyond the
+    // Verlet fluctuation bound of T6), is dissipated at least as fast as the fundamental mode
+    // alone would lose it (rate beta*omega_1^2; higher modes decay faster), and the damping
+    // forces, being internal, leave linear and angular momentum at zero.
+    let m = paper(HydroParams::off());
+    let beta = m.structural_damping();
+    assert!(beta > 0.0, "the presets are viscoelastic");
+    let omega1 = 2.0 * PI * 2.7518; // dry lumped f1 (T2)
+    let g = Gait::paper_default(5);
+    let h = [0.0; 5];
+    let st0 = m.arc_state(0.5);
+    let e0 = m.kinetic_energy(&st0) + m.strain_energy(&st0);
+    let mut st = st0.clone();
+    let mut sp = Stepper::new(&m, 0.01);
+    let (mut run_min, mut worst_rise, mut pmax, mut lmax) = (e0, 0.0f64, 0.0f64, 0.0f64);
+    for k in 0..200 {
+        sp.step(&m, &g, &h, &mut st, k as f64 * 0.01);
+        let e = m.kinetic_energy(&st) + m.strain_energy(&st);
+        worst_rise = worst_rise.max((e - run_min) / e0);
+        run_min = run_min.min(e);
+        let p = m.linear_momentum(&st);
+        pmax = pmax.max(p[0].hypot(p[1]));
+        lmax = lmax.max(m.angular_momentum(&st).abs());
+    }
+    let e_end = m.kinetic_energy(&st) + m.strain_energy(&st);
+    let bound = (-beta * omega1 * omega1 * 2.0).exp();
+    println!(
+        "damping beta = {beta:e} s: E(2 s)/E0 = {:.4} (fundamental-only bound {bound:.4}), worst rise {worst_rise:.2e}, |P| {pmax:.1e}, |Lz| {lmax:.1e}",
+        e_end / e0
+    );
+    assert!(worst_rise < 5e-3);
+    assert!(e_end / e0 < bound + 5e-3);
+    assert!(pmax <= 1e-12 && lmax <= 1e-12);
 }

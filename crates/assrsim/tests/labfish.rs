@@ -8,7 +8,10 @@ use common::{stats, swim};
 
 #[test]
 fn t10_rigid_reduction_agrees_with_capped_stiffness() {
-    let d = FishDesign::preset("ucsd-3").unwrap();
+    let mut d = FishDesign::preset("ucsd-3").unwrap();
+    // The reduction is compared on the elastic fish: stiffness-proportional damping on the
+    // 1e8 Pa segments would make the capped run's explicit step some 100x smaller still.
+    d.structural_damping = 0.0;
     let rigid = Model::new(&d).unwrap();
     assert_eq!(rigid.n_rigid_groups(), 4);
     assert_eq!(rigid.n_dof(), 3 * (4 + 3 * 3));
