@@ -95,6 +95,12 @@ struct StudyArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Filter-model elements per segment for every run (default: the scenario's).
+    #[arg(long)]
+    filter_elements: Option<usize>,
+    /// Run length of every run, overriding the scenario's. Units: s.
+    #[arg(long)]
+    duration: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -282,7 +288,24 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
             (kinds, args)
         }
     };
-    let base = load_scenario(&args.config)?;
+    let mut base = load_scenario(&args.config)?;
+    if let Some(k) = args.filter_elements {
+        if k == 0 {
+            return Err(bad_input(anyhow::anyhow!(
+                "--filter-elements: must be at least 1"
+            )));
+        }
+        base.filter_design = base.filter_design.clone().with_elements_per_segment(k);
+    }
+    if let Some(d) = args.duration {
+        if !(d.is_finite() && d > base.dt) {
+            return Err(bad_input(anyhow::anyhow!(
+                "--duration: must be longer than the step ({} s), got {d}",
+                base.dt
+            )));
+        }
+        base.duration = d;
+    }
     let jobs = args
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));

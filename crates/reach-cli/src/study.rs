@@ -319,6 +319,10 @@ pub struct StudyManifest {
     pub scenario: String,
     /// Where the base scenario came from.
     pub scenario_source: String,
+    /// Run length actually used (after command-line overrides). Units: s.
+    pub duration: f64,
+    /// Filter-model element count per segment actually used.
+    pub filter_elements: Vec<usize>,
     /// Run ids in plan order.
     pub runs: Vec<String>,
 }
@@ -575,6 +579,13 @@ pub fn run_study(
         kind,
         scenario: base.text.clone(),
         scenario_source: base.source.clone(),
+        duration: base.duration,
+        filter_elements: base
+            .filter_design
+            .segments
+            .iter()
+            .map(|s| s.elements)
+            .collect(),
         runs: specs.iter().map(|s| s.id.clone()).collect(),
     };
     write_manifest(dir, &manifest)?;

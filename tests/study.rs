@@ -1,0 +1,200 @@
+//! End-to-end tests of `reach study` (issue: studies): every subcommand on a reduced study,
+//! sharding and merging, resuming.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use reach::scenario::Scenario;
+use reach::study::{self, Shard, StudyKind, StudyOptions};
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("study-{name}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Short runs: the failure at 0.5 s, 1.5 s in all.
+const SHORT: &str = "[run]\nduration = 1.5\nseed = 7\n[[health]]\nactuator = 1\ntime = 0.5\nvalue = 0.0\n[[sensors]]\nkind = \"bend\"\nactuators = [1, 2, 3, 4, 5]\n";
+
+fn opts(jobs: usize, shard: Option<Shard>) -> StudyOptions<'static> {
+    StudyOptions {
+        jobs,
+        shard,
+        progress: None,
+    }
+}
+
+fn strip_rtf(runs_csv: &str) -> String {
+    // rtf (the last column) is wall-clock time; everything else must match to the byte.
+    runs_csv
+        .lines()
+        .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string())
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn every_study_subcommand_runs_a_reduced_study() {
+    let out = scratch("cli");
+    let cfg = out.join("short.toml");
+    std::fs::write(&cfg, SHORT).unwrap();
+    let bin = env!("CARGO_BIN_EXE_reach");
+    for args in [
+        vec!["study", "sensors"],
+        vec!["study", "gaits"],
+        vec!["study", "consistency"],
+        vec![
+            "study",
+            "placement",
+            "--sensor",
+            "bend",
+            "--duration",
+            "0.8",
+        ],
+    ] {
+        let status = Command::new(bin)
+            .args(&args)
+            .arg("--quiet")
+            .arg("--config")
+            .arg(&cfg)
+            .arg("--out")
+            .arg(&out)
+            .status()
+            .unwrap();
+        assert!(status.success(), "{args:?}");
+    }
+    let expect = [
+        (
+            "sensors",
+            15,
+            vec![
+                "rms.svg",
+                "rise_time.svg",
+                "health_bend.svg",
+                "health_imu.svg",
+                "health_gps.svg",
+            ],
+        ),
+        ("gaits", 15, vec!["gaits_rms.svg", "gaits_rise_time.svg"]),
+        (
+            "consistency",
+            3,
+            vec!["nis_bend.svg", "nis_imu.svg", "nis_gps.svg"],
+        ),
+        ("placement-bend", 150, vec!["placement_bend.svg"]),
+    ];
+    for (dir, runs, figures) in expect {
+        let d = out.join(dir);
+        let csv = std::fs::read_to_string(d.join("runs.csv")).unwrap();
+        let mut lines = csv.lines();
+        assert_eq!(
+            lines.next().unwrap(),
+            "study,sensor,placement,gait,failed_actuator,seed,rise_time_s,settling_time_s,rms,rating,consistency_fraction,rtf"
+        );
+        assert_eq!(lines.count(), runs, "{dir}");
+        assert!(
+            std::fs::read_to_string(d.join("summary.md"))
+                .unwrap()
+                .starts_with("# ")
+        );
+        for f in figures {
+            let svg =
+                std::fs::read_to_string(d.join(f)).unwrap_or_else(|e| panic!("{dir}/{f}: {e}"));
+            assert!(svg.starts_with("<svg"), "{dir}/{f}");
+        }
+    }
+    // The placement grid covers 5 + 10 + 10 + 5 placements against A1..A5.
+    let csv = std::fs::read_to_string(out.join("placement-bend/runs.csv")).unwrap();
+    let placements: std::collections::BTreeSet<&str> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(2).unwrap())
+        .collect();
+    assert_eq!(placements.len(), 30);
+    assert!(placements.contains("S2345") && placements.contains("S1"));
+    // With bend sensors on all five actuators the A1 failure of the short runs is found.
+    let sensors = std::fs::read_to_string(out.join("sensors/runs.csv")).unwrap();
+    let bend_a1 = sensors
+        .lines()
+        .find(|l| l.starts_with("sensors,bend,S12345,linear,A1,"))
+        .unwrap();
+    let rise: f64 = bend_a1.split(',').nth(6).unwrap().parse().unwrap();
+    assert!(rise < 1.0, "bend sensors find A1 within 1 s: {rise}");
+}
+
+#[test]
+fn two_shards_merged_equal_the_unsharded_study() {
+    let base = Scenario::from_toml(SHORT, "short").unwrap();
+    let whole = scratch("whole");
+    let r = study::run_study(StudyKind::Gaits, &base, &whole, opts(2, None)).unwrap();
+    assert!(r.finalized && r.executed == 15);
+    let s1 = scratch("shard1");
+    let s2 = scratch("shard2");
+    let r1 = study::run_study(
+        StudyKind::Gaits,
+        &base,
+        &s1,
+        opts(1, Some(Shard { index: 1, count: 2 })),
+    )
+    .unwrap();
+    let r2 = study::run_study(
+        StudyKind::Gaits,
+        &base,
+        &s2,
+        opts(1, Some(Shard { index: 2, count: 2 })),
+    )
+    .unwrap();
+    assert_eq!((r1.executed, r2.executed), (8, 7));
+    assert!(!r1.finalized && !r2.finalized);
+    let merged = scratch("merged");
+    let m = study::merge(&merged, &[s1, s2]).unwrap();
+    assert!(m.finalized);
+    let a = std::fs::read_to_string(whole.join("runs.csv")).unwrap();
+    let b = std::fs::read_to_string(merged.join("runs.csv")).unwrap();
+    assert_eq!(strip_rtf(&a), strip_rtf(&b));
+    for f in ["summary.md", "gaits_rms.svg", "gaits_rise_time.svg"] {
+        assert_eq!(
+            std::fs::read(whole.join(f)).unwrap(),
+            std::fs::read(merged.join(f)).unwrap(),
+            "{f} differs"
+        );
+    }
+    // Every per-run series file is identical too (they are the figures' inputs).
+    for entry in std::fs::read_dir(whole.join("runs")).unwrap() {
+        let p = entry.unwrap().path();
+        if p.to_string_lossy().ends_with(".series.csv") {
+            let name = p.file_name().unwrap();
+            assert_eq!(
+                std::fs::read(&p).unwrap(),
+                std::fs::read(merged.join("runs").join(name)).unwrap()
+            );
+        }
+    }
+}
+
+#[test]
+fn a_resumed_study_skips_the_runs_already_done() {
+    let base = Scenario::from_toml(SHORT, "short").unwrap();
+    let dir = scratch("resume");
+    let first = study::run_study(StudyKind::Consistency, &base, &dir, opts(1, None)).unwrap();
+    assert_eq!(first.executed, 3);
+    let before = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
+    // Lose one finished run, as an interruption would have.
+    let lost = std::fs::read_dir(dir.join("runs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| {
+            p.to_string_lossy().contains("-imu-") && !p.to_string_lossy().ends_with(".series.csv")
+        })
+        .unwrap();
+    std::fs::remove_file(&lost).unwrap();
+    let again = study::run_study(StudyKind::Consistency, &base, &dir, opts(1, None)).unwrap();
+    assert_eq!((again.executed, again.skipped), (1, 2));
+    assert!(again.finalized);
+    let after = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
+    assert_eq!(strip_rtf(&before), strip_rtf(&after));
+    // A different study in the same directory is refused rather than mixed in.
+    let other = Scenario::from_toml(&SHORT.replace("seed = 7", "seed = 8"), "short").unwrap();
+    assert!(study::run_study(StudyKind::Consistency, &other, &dir, opts(1, None)).is_err());
+}
