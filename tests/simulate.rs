@@ -55,6 +55,7 @@ fn default_scenario_finds_a1_failure_excellently() {
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
+    check_run_mcap(&out.join("run.mcap"), 1001);
     // No temporary files are left behind.
     for entry in std::fs::read_dir(&out).unwrap() {
         let name = entry.unwrap().file_name().to_string_lossy().to_string();
@@ -290,4 +291,78 @@ fn imu_on_every_actuator_finds_each_failure_within_3_s() {
             rec.estimate.last().unwrap().health
         );
     }
+}
+
+/// `run.mcap` of a run reads back with the `mcap` crate: every topic has a JSON-schema channel,
+/// every message validates against it, log times are the simulation times, and the scenario is
+/// in a metadata record.
+fn check_run_mcap(path: &Path, samples: usize) {
+    use reach::output::mcap_out::{TOPIC_ALARMS, TOPICS};
+    let bytes = std::fs::read(path).unwrap();
+    let summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("a summary section");
+    let mut validators = std::collections::HashMap::new();
+    for topic in TOPICS {
+        let ch = summary
+            .channels
+            .values()
+            .find(|c| c.topic == topic)
+            .unwrap_or_else(|| panic!("run.mcap has no channel {topic}"));
+        let schema = ch.schema.as_ref().unwrap();
+        assert_eq!(
+            (ch.message_encoding.as_str(), schema.encoding.as_str()),
+            ("json", "jsonschema")
+        );
+        let parsed: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
+        validators.insert(
+            topic.to_string(),
+            jsonschema::validator_for(&parsed).unwrap(),
+        );
+    }
+    let mut counts = std::collections::BTreeMap::<String, usize>::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        let errors: Vec<String> = validators[&m.channel.topic]
+            .iter_errors(&v)
+            .map(|e| e.to_string())
+            .collect();
+        assert!(errors.is_empty(), "{}: {errors:?}", m.channel.topic);
+        if let Some(t) = v.get("t").and_then(|t| t.as_f64()) {
+            assert_eq!(m.log_time, (t * 1e9).round() as u64, "{}", m.channel.topic);
+        }
+        *counts.entry(m.channel.topic.clone()).or_default() += 1;
+    }
+    for topic in TOPICS {
+        if topic != TOPIC_ALARMS {
+            assert_eq!(
+                counts.get(topic).copied(),
+                Some(samples),
+                "{topic}: {counts:?}"
+            );
+        }
+    }
+    let meta = summary
+        .metadata_indexes
+        .iter()
+        .map(|i| mcap::read::metadata(&bytes, i).unwrap())
+        .find(|m| m.name == "reach")
+        .expect("a reach metadata record");
+    assert!(meta.metadata["scenario"].contains("[run]"));
+}
+
+/// Every shipped scenario file reads and resolves.
+#[test]
+fn fixture_scenarios_resolve() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/scenarios");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let p = entry.unwrap().path();
+        if p.extension().is_some_and(|e| e == "toml") {
+            Scenario::from_path(&p).unwrap_or_else(|e| panic!("{e}"));
+            n += 1;
+        }
+    }
+    assert!(n >= 5, "{n} scenario files in {}", dir.display());
 }
