@@ -17,6 +17,7 @@ pub struct ReachModel {
     n_act: usize,
     needs_accel: bool,
     meas_dim: usize,
+    fault: Option<(f64, f64)>,
 }
 
 /// Per-sigma-point scratch: a stepper with its own buffers, a state and a health vector, so
@@ -60,7 +61,14 @@ impl ReachModel {
             n_act,
             needs_accel,
             meas_dim,
+            fault: None,
         }
+    }
+
+    /// Fault injection (for robustness tests): while a step starts at a time `t` with
+    /// `from <= t < to`, `f` returns NaN, as a model blowing up would. `None` removes the fault.
+    pub fn inject_fault(&mut self, window: Option<(f64, f64)>) {
+        self.fault = window;
     }
 
     /// The filter model.
@@ -129,6 +137,12 @@ impl ProcessModel for ReachModel {
     }
 
     fn f(&self, ws: &mut ReachWorkspace, x: &[f64], t: f64, _dt: f64, out: &mut [f64]) {
+        if let Some((from, to)) = self.fault {
+            if t >= from && t < to {
+                out.fill(f64::NAN);
+                return;
+            }
+        }
         self.load(ws, x);
         ws.stepper
             .step(&self.model, &self.gait, &ws.health, &mut ws.state, t);

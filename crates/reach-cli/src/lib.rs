@@ -4,10 +4,12 @@
 //! Data flows one way: this crate uses `assrsim` (the simulator) and `reach-filter` (the
 //! filter); neither knows about the other.
 
+pub mod alarm;
 pub mod calibrate;
 pub mod estimator;
 pub mod metrics;
 pub mod output;
+pub mod recovery;
 pub mod report;
 pub mod run;
 pub mod scenario;

@@ -202,6 +202,63 @@ pub fn write_estimate(dir: &Path, rec: &RunRecord, n_act: usize) -> Result<(), O
     Ok(())
 }
 
+/// Write `alarms.csv`: `t, actuator, kind, probability`, one row per raised/cleared event
+/// (header only when there was none).
+pub fn write_alarms(dir: &Path, rec: &RunRecord) -> Result<(), OutputError> {
+    let header: Vec<String> = ["t", "actuator", "kind", "probability"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    write_csv(
+        &dir.join("alarms.csv"),
+        &header,
+        rec.alarms.iter().map(|a| {
+            vec![
+                num(a.t),
+                a.actuator.to_string(),
+                a.kind.as_str().to_string(),
+                num(a.probability),
+            ]
+        }),
+    )
+}
+
+/// The alarm and recovery part of `summary.json`: `alarms` (per actuator: first raise,
+/// time to alarm, counts), `alarm_events`, `recoveries` (count), `recovery_events` and
+/// `skipped_steps`.
+pub fn alarm_recovery_json(
+    alarm_summary: &[crate::alarm::AlarmSummary],
+    alarms: &[crate::alarm::AlarmEvent],
+    recoveries: &[crate::recovery::RecoveryEvent],
+    skipped_steps: u64,
+) -> serde_json::Value {
+    use serde_json::json;
+    let opt = |v: Option<f64>| v.map_or(serde_json::Value::Null, jnum);
+    json!({
+        "alarms": alarm_summary.iter().map(|a| json!({
+            "actuator": a.actuator,
+            "first_raised_s": opt(a.first_raised_s),
+            "time_to_alarm_s": opt(a.time_to_alarm_s),
+            "raised": a.raised,
+            "cleared": a.cleared,
+            "active_at_end": a.active_at_end,
+        })).collect::<Vec<_>>(),
+        "alarm_events": alarms.iter().map(|a| json!({
+            "t": jnum(a.t),
+            "actuator": a.actuator,
+            "kind": a.kind.as_str(),
+            "probability": jnum(a.probability),
+        })).collect::<Vec<_>>(),
+        "recoveries": recoveries.len(),
+        "recovery_events": recoveries.iter().map(|r| json!({
+            "t": jnum(r.t),
+            "cause": r.cause.as_str(),
+            "skipped": r.skipped,
+        })).collect::<Vec<_>>(),
+        "skipped_steps": skipped_steps,
+    })
+}
+
 /// Replace non-finite numbers by JSON null.
 fn jnum(v: f64) -> serde_json::Value {
     serde_json::Number::from_f64(v)
@@ -271,6 +328,14 @@ pub fn summary_json(sc: &Scenario, rec: &RunRecord, extra: serde_json::Value) ->
             })
             .collect();
         o.insert("actuators".into(), json!(acts));
+        if let serde_json::Value::Object(ar) = alarm_recovery_json(
+            &rec.alarm_summary,
+            &rec.alarms,
+            &rec.recoveries,
+            rec.skipped_steps,
+        ) {
+            o.extend(ar);
+        }
     }
     if let (Some(o), serde_json::Value::Object(e)) = (doc.as_object_mut(), extra) {
         o.extend(e);
@@ -294,11 +359,20 @@ pub fn write_mcap(dir: &Path, sc: &Scenario, rec: &RunRecord) -> Result<(), Outp
     meta.insert("version".to_string(), VERSION.to_string());
     meta.insert("seed".to_string(), sc.seed.to_string());
     mcap.metadata("reach", meta)?;
+    let mut next_alarm = 0;
     for (k, &t) in rec.t.iter().enumerate() {
         let s = &rec.truth[k];
         if let Some(e) = rec.estimate.get(k) {
             mcap.health(t, &e.health, &e.sd, Some(&s.health))?;
             mcap.nis(t, e.nis, e.dof, e.window_mean, e.lower, e.upper, &e.verdict)?;
+        }
+        // Alarm times are t_prev + dt, equal to t up to rounding.
+        while let Some(a) = rec.alarms.get(next_alarm) {
+            if a.t > t + 1e-9 {
+                break;
+            }
+            mcap.alarm(t, a.actuator, a.kind.as_str(), a.probability)?;
+            next_alarm += 1;
         }
         mcap.measurements(t, &rec.measurement_names, &rec.measurements[k])?;
         mcap.state(
@@ -346,6 +420,7 @@ pub fn write_all(
         write_truth(dir, rec, n_act)?;
         if !rec.estimate.is_empty() {
             write_estimate(dir, rec, n_act)?;
+            write_alarms(dir, rec)?;
         }
     }
     if outputs.mcap {

@@ -5,11 +5,14 @@ use std::time::{Duration, Instant};
 
 use assrsim::{Model, SensorNoise, State, Stepper};
 use reach_filter::{
-    Consistency, Covariance, FilterError, JitterPolicy, ProcessModel, SigmaScheme, Ukf, UkfOptions,
+    Consistency, Covariance, FilterError, JitterPolicy, MeasurementModel, ProcessModel,
+    SigmaScheme, Ukf, UkfOptions,
 };
 
-use crate::estimator::ReachModel;
+use crate::alarm::{AlarmEvent, AlarmMonitor, AlarmSummary};
+use crate::estimator::{ReachModel, ReachWorkspace};
 use crate::metrics::{self, RunMetrics};
+use crate::recovery::{DivergenceSettings, RecoveryCause, RecoveryEvent};
 use crate::scenario::{Scenario, SigmaKind};
 
 /// A failure during a run (the scenario itself was valid).
@@ -73,6 +76,8 @@ pub struct EstimateSample {
     pub upper: Option<f64>,
     /// `consistent`, `biased`, `conservative`, or empty when there was no update.
     pub verdict: String,
+    /// Set when the filter recovered from divergence at this sample ([`crate::recovery`]).
+    pub recovery: Option<RecoveryCause>,
 }
 
 /// Everything a run recorded, one entry per sample (k = 0 is the initial state).
@@ -104,6 +109,14 @@ pub struct RunRecord {
     pub jitter_retries: u64,
     /// The filter's per-stage counters and timers (filter runs only).
     pub filter_stats: Option<reach_filter::FilterStats>,
+    /// Health-alarm events, in time order (`alarms.csv`, MCAP `/reach/alarms`).
+    pub alarms: Vec<AlarmEvent>,
+    /// Per-actuator alarm outcome (time to alarm etc.; filter runs only).
+    pub alarm_summary: Vec<AlarmSummary>,
+    /// Divergence recoveries, in time order.
+    pub recoveries: Vec<RecoveryEvent>,
+    /// Steps skipped because the recovery's retries failed too.
+    pub skipped_steps: u64,
 }
 
 /// Run options beyond the scenario.
@@ -172,8 +185,12 @@ fn truth_sample(
     }
 }
 
-/// REACH itself: the augmented-state model, its filter, the noise models and the consistency
-/// monitor, advanced one measurement at a time.
+/// REACH itself: the augmented-state model, its filter, the noise models, the consistency
+/// monitor, the health alarms and the divergence recovery, advanced one measurement at a time.
+///
+/// This is the per-sample loop every front end shares (`reach simulate`, `reach stream`, the
+/// batch reader of trial logs): [`Reach::step`] never returns a NaN and recovers from a
+/// diverging filter as described in [`crate::recovery`].
 pub struct Reach {
     /// The process and measurement model.
     pub model: ReachModel,
@@ -183,12 +200,30 @@ pub struct Reach {
     pub q: Covariance,
     /// Measurement noise (all rows; a step uses the present ones).
     pub r: Covariance,
-    /// Windowed NIS monitor.
+    /// Windowed NIS monitor (reset by a recovery).
     pub consistency: Consistency,
+    /// Health alarms.
+    pub alarms: AlarmMonitor,
+    divergence: DivergenceSettings,
+    window: usize,
+    nis_alpha: f64,
+    p0: Vec<f64>,
+    x0: Vec<f64>,
+    present: Vec<bool>,
+    nis_run: usize,
+    prior_steps: u64,
+    prior_consistent: u64,
+    recoveries: Vec<RecoveryEvent>,
+    skipped: u64,
+    last_recovery: Option<RecoveryCause>,
+    coast_ws: ReachWorkspace,
+    coast_x: Vec<f64>,
+    coast_y: Vec<f64>,
 }
 
 impl Reach {
-    /// Set REACH up for a scenario: filter model, P0, Q, R, sigma scheme, health bounds.
+    /// Set REACH up for a scenario: filter model, P0, Q, R, sigma scheme, health bounds,
+    /// alarms and divergence criterion.
     pub fn new(sc: &Scenario) -> Result<Reach, RunError> {
         let fmodel = Model::new(&sc.filter_design).map_err(|source| RunError::Model {
             which: "filter",
@@ -245,16 +280,34 @@ impl Reach {
             bounds,
             ..UkfOptions::default()
         };
-        let ukf = Ukf::new(&rm, &rm, &x0, Covariance::Diagonal(p0), options)
+        let ukf = Ukf::new(&rm, &rm, &x0, Covariance::Diagonal(p0.clone()), options)
             .map_err(|source| RunError::Filter { t: 0.0, source })?;
         let consistency = Consistency::new(sc.window, sc.alpha)
             .map_err(|source| RunError::Filter { t: 0.0, source })?;
+        let m = rm.measurement_dim();
+        let coast_ws = ProcessModel::workspace(&rm);
         Ok(Reach {
+            alarms: AlarmMonitor::new(sc.alarm, rm.n_actuators()),
             model: rm,
             ukf,
             q,
             r,
             consistency,
+            divergence: sc.divergence,
+            window: sc.window,
+            nis_alpha: sc.alpha,
+            p0,
+            present: vec![false; m],
+            nis_run: 0,
+            prior_steps: 0,
+            prior_consistent: 0,
+            recoveries: Vec::new(),
+            skipped: 0,
+            last_recovery: None,
+            coast_ws,
+            coast_x: x0.clone(),
+            coast_y: x0.clone(),
+            x0,
         })
     }
 
@@ -274,11 +327,36 @@ impl Reach {
             lower: None,
             upper: None,
             verdict: String::new(),
+            recovery: None,
         }
     }
 
+    /// One attempt at the step: predict (unless `predicted` says it is done), then update.
+    fn attempt(
+        &mut self,
+        predicted: &mut bool,
+        t_prev: f64,
+        dt: f64,
+        z: &[f64],
+    ) -> Result<Option<(f64, usize)>, FilterError> {
+        let t = t_prev + dt;
+        if !*predicted {
+            self.ukf.predict(&self.model, t_prev, dt, &self.q)?;
+            *predicted = true;
+        }
+        if self.present.iter().any(|&p| p) {
+            let inn = self.ukf.update(&self.model, t, z, &self.present, &self.r)?;
+            return Ok(Some((inn.nis, inn.dof)));
+        }
+        Ok(None)
+    }
+
     /// Predict from `t_prev` over `dt`, then update with the present rows of `z` (none present:
-    /// prediction only).
+    /// prediction only; a non-finite value in a present row is treated as missing).
+    ///
+    /// A failing step is recovered ([`crate::recovery`]) and retried; the windowed-NIS
+    /// divergence criterion is checked after the update; the alarms are evaluated on the
+    /// result ([`Reach::alarm_events`]). The returned estimate is always finite.
     pub fn step(
         &mut self,
         t_prev: f64,
@@ -287,28 +365,191 @@ impl Reach {
         present: &[bool],
     ) -> Result<EstimateSample, RunError> {
         let t = t_prev + dt;
-        self.ukf
-            .predict(&self.model, t_prev, dt, &self.q)
-            .map_err(|source| RunError::Filter { t, source })?;
+        if z.len() != self.present.len() || present.len() != self.present.len() {
+            return Err(RunError::Filter {
+                t,
+                source: FilterError::DimensionMismatch {
+                    what: "z",
+                    expected: self.present.len(),
+                    got: z.len().min(present.len()),
+                },
+            });
+        }
+        for ((p, &given), &v) in self.present.iter_mut().zip(present).zip(z) {
+            *p = given && v.is_finite();
+        }
+        self.last_recovery = None;
+        let mut predicted = false;
         let mut innovation = None;
-        if present.iter().any(|&p| p) {
-            let inn = self
-                .ukf
-                .update(&self.model, t, z, present, &self.r)
-                .map_err(|source| RunError::Filter { t, source })?;
-            innovation = Some((inn.nis, inn.dof));
+        let mut cause = None;
+        for attempt in 0..3 {
+            match self.attempt(&mut predicted, t_prev, dt, z) {
+                Ok(inn) => {
+                    innovation = inn;
+                    break;
+                }
+                Err(e) => {
+                    cause.get_or_insert(RecoveryCause::of(&e));
+                    if attempt == 2 {
+                        self.skipped += 1;
+                    } else {
+                        // First retry: re-inflate; second: also reset the FEM mean.
+                        self.reinflate(attempt == 1, t)?;
+                    }
+                }
+            }
+        }
+        if let Some(cause) = cause {
+            self.note_recovery(t, cause, self.skipped > 0 && innovation.is_none());
         }
         let mut e = self.estimate();
         if let Some((nis, dof)) = innovation {
             let w = self.consistency.push(nis, dof);
-            e.nis = Some(nis);
+            e.nis = Some(nis).filter(|v| v.is_finite());
             e.dof = dof;
-            e.window_mean = Some(w.mean);
-            e.lower = Some(w.lower);
-            e.upper = Some(w.upper);
+            e.window_mean = Some(w.mean).filter(|v| v.is_finite());
+            e.lower = Some(w.lower).filter(|v| v.is_finite());
+            e.upper = Some(w.upper).filter(|v| v.is_finite());
             e.verdict = w.verdict.to_string();
+            if self.divergence.enabled && w.count >= self.window.min(self.divergence.nis_updates) {
+                if w.mean > self.divergence.nis_factor * w.upper {
+                    self.nis_run += 1;
+                } else {
+                    self.nis_run = 0;
+                }
+                if self.nis_run >= self.divergence.nis_updates {
+                    self.reinflate(false, t)?;
+                    self.note_recovery(t, RecoveryCause::Nis, false);
+                }
+            }
         }
+        e.recovery = self.last_recovery;
+        self.alarms.update(t, &e.health, &e.sd);
         Ok(e)
+    }
+
+    fn note_recovery(&mut self, t: f64, cause: RecoveryCause, skipped: bool) {
+        self.last_recovery = Some(cause);
+        self.recoveries.push(RecoveryEvent { t, cause, skipped });
+    }
+
+    /// The recovery of [`crate::recovery`]: non-health covariance back to P0, health block
+    /// kept, cross terms zeroed, consistency window reset; with `reset_mean` the FEM part of
+    /// the mean goes back to the initial state too.
+    fn reinflate(&mut self, reset_mean: bool, t: f64) -> Result<(), RunError> {
+        let n = self.model.state_dim();
+        let off = self.model.health_offset();
+        let p = self.ukf.covariance();
+        let p0 = &self.p0;
+        let health_ok = |i: usize| {
+            let v = p[(i, i)];
+            v.is_finite() && v > 0.0
+        };
+        let full = faer::Mat::from_fn(n, n, |i, j| {
+            if i < off || j < off {
+                if i == j { p0[i] } else { 0.0 }
+            } else if !(health_ok(i) && health_ok(j)) {
+                if i == j { p0[i] } else { 0.0 }
+            } else {
+                let v = p[(i, j)];
+                if v.is_finite() { v } else { 0.0 }
+            }
+        });
+        let fallback = Covariance::Diagonal(
+            (0..n)
+                .map(|i| {
+                    if i >= off && health_ok(i) {
+                        p[(i, i)]
+                    } else {
+                        p0[i]
+                    }
+                })
+                .collect(),
+        );
+        if self.ukf.set_covariance(Covariance::Full(full)).is_err()
+            && self.ukf.set_covariance(fallback).is_err()
+        {
+            self.ukf
+                .set_covariance(Covariance::Diagonal(self.p0.clone()))
+                .map_err(|source| RunError::Filter { t, source })?;
+        }
+        if reset_mean {
+            self.coast_x.copy_from_slice(self.ukf.state());
+            self.coast_x[..off].copy_from_slice(&self.x0[..off]);
+            self.ukf
+                .set_state(&self.coast_x)
+                .map_err(|source| RunError::Filter { t, source })?;
+        }
+        let steps = self.consistency.steps();
+        self.prior_consistent +=
+            (self.consistency.fraction_consistent() * steps as f64).round() as u64;
+        self.prior_steps += steps;
+        self.consistency = Consistency::new(self.window, self.nis_alpha)
+            .map_err(|source| RunError::Filter { t, source })?;
+        self.nis_run = 0;
+        Ok(())
+    }
+
+    /// Advance over `steps` steps of `dt` from `t_prev` with the mean only (one model
+    /// evaluation per step instead of one per sigma point), adding `steps * Q` to the
+    /// covariance: how `reach stream --drop-late` catches up over samples it skips. The health
+    /// mean is unchanged (a random walk), its variance grows by `steps * q_health`.
+    pub fn coast(&mut self, t_prev: f64, dt: f64, steps: usize) -> Result<(), RunError> {
+        if steps == 0 {
+            return Ok(());
+        }
+        let t_end = t_prev + steps as f64 * dt;
+        self.coast_x.copy_from_slice(self.ukf.state());
+        for k in 0..steps {
+            let t = t_prev + k as f64 * dt;
+            self.model
+                .f(&mut self.coast_ws, &self.coast_x, t, dt, &mut self.coast_y);
+            std::mem::swap(&mut self.coast_x, &mut self.coast_y);
+        }
+        if self.coast_x.iter().any(|v| !v.is_finite()) {
+            // Keep the old mean; the covariance grows as below, so the next update can pull it.
+            self.coast_x.copy_from_slice(self.ukf.state());
+            self.note_recovery(t_end, RecoveryCause::NonFinite, false);
+        }
+        let n = self.model.state_dim();
+        let mut p = self.ukf.covariance().to_owned();
+        for i in 0..n {
+            p[(i, i)] += steps as f64 * self.q.get(i, i);
+        }
+        self.ukf
+            .set_covariance(Covariance::Full(p))
+            .map_err(|source| RunError::Filter { t: t_end, source })?;
+        self.ukf
+            .set_state(&self.coast_x)
+            .map_err(|source| RunError::Filter { t: t_end, source })
+    }
+
+    /// The alarm events of the last step (raised / cleared), possibly none.
+    pub fn alarm_events(&self) -> &[AlarmEvent] {
+        self.alarms.events()
+    }
+
+    /// Every recovery so far, in order.
+    pub fn recoveries(&self) -> &[RecoveryEvent] {
+        &self.recoveries
+    }
+
+    /// Steps skipped because every retry failed.
+    pub fn skipped_steps(&self) -> u64 {
+        self.skipped
+    }
+
+    /// Share of updates whose windowed NIS was consistent, over the whole run (across
+    /// consistency-window resets).
+    pub fn consistency_fraction(&self) -> f64 {
+        let steps = self.consistency.steps();
+        let consistent = (self.consistency.fraction_consistent() * steps as f64).round() as u64;
+        let total = self.prior_steps + steps;
+        if total == 0 {
+            0.0
+        } else {
+            (self.prior_consistent + consistent) as f64 / total as f64
+        }
     }
 }
 
@@ -372,6 +613,10 @@ pub fn run(sc: &Scenario, opts: &RunOptions<'_>) -> Result<RunRecord, RunError> 
         truth_substeps: truth_stepper.substeps(),
         jitter_retries: 0,
         filter_stats: None,
+        alarms: Vec::new(),
+        alarm_summary: Vec::new(),
+        recoveries: Vec::new(),
+        skipped_steps: 0,
     };
     let mut health = vec![1.0; n_act];
     let mut z = vec![0.0; m];
@@ -422,6 +667,7 @@ pub fn run(sc: &Scenario, opts: &RunOptions<'_>) -> Result<RunRecord, RunError> 
             let e = f.step(t_prev, dt, &z, &present)?;
             rec.filter_time += t0.elapsed();
             rec.estimate.push(e);
+            rec.alarms.extend_from_slice(f.alarm_events());
         }
         if let Some(p) = opts.progress {
             p(k as u64);
@@ -439,9 +685,12 @@ pub fn run(sc: &Scenario, opts: &RunOptions<'_>) -> Result<RunRecord, RunError> 
             &est_h,
             &truth_h,
             &change_times(sc),
-            f.consistency.fraction_consistent(),
+            f.consistency_fraction(),
             rtf,
         ));
+        rec.alarm_summary = f.alarms.summary(&change_times(sc));
+        rec.recoveries = f.recoveries().to_vec();
+        rec.skipped_steps = f.skipped_steps();
     }
     rec.wall_time = wall.elapsed();
     Ok(rec)

@@ -240,6 +240,12 @@ pub struct ScenarioFile {
     /// `[output]`.
     #[serde(default)]
     pub output: OutputSection,
+    /// `[alarm]`: health alarms (see [`crate::alarm`]).
+    #[serde(default)]
+    pub alarm: crate::alarm::AlarmSection,
+    /// `[divergence]`: divergence detection (see [`crate::recovery`]).
+    #[serde(default)]
+    pub divergence: crate::recovery::DivergenceSection,
 }
 
 /// Resolved filter settings (every default filled in).
@@ -315,6 +321,10 @@ pub struct Scenario {
     pub alpha: f64,
     /// Output kinds.
     pub formats: Vec<OutputFormat>,
+    /// Health-alarm rule.
+    pub alarm: crate::alarm::AlarmSettings,
+    /// Divergence criterion.
+    pub divergence: crate::recovery::DivergenceSettings,
 }
 
 /// Default filter-model resolution: one element per segment (see the estimator notes).
@@ -674,6 +684,15 @@ impl Scenario {
             .clone()
             .unwrap_or_else(|| vec![OutputFormat::Csv, OutputFormat::Mcap]);
 
+        let alarm = raw
+            .alarm
+            .resolve()
+            .map_err(|(field, message)| invalid(&field, message))?;
+        let divergence = raw
+            .divergence
+            .resolve()
+            .map_err(|(field, message)| invalid(&field, message))?;
+
         Ok(Scenario {
             name: raw.run.name.clone().unwrap_or_else(|| "unnamed".into()),
             source: source.to_string(),
@@ -693,6 +712,8 @@ impl Scenario {
             window,
             alpha,
             formats,
+            alarm,
+            divergence,
         })
     }
 
@@ -737,5 +758,11 @@ mod tests {
         assert!(e.contains("consistency.alpha") && e.contains("1.5"), "{e}");
         let e = err("[[health]]\nactuator = 9\ntime = 1.0\nvalue = 0.0\n");
         assert!(e.contains("health[0].actuator"), "{e}");
+        let e = err("[alarm]\nalpha = 0\n");
+        assert!(e.contains("x.toml") && e.contains("alarm.alpha"), "{e}");
+        let e = err("[alarm]\nthreshhold = 0.5\n");
+        assert!(e.contains("threshhold"), "{e}");
+        let e = err("[divergence]\nnis_updates = 0\n");
+        assert!(e.contains("divergence.nis_updates"), "{e}");
     }
 }

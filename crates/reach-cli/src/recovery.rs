@@ -1,0 +1,166 @@
+//! Divergence detection and recovery for REACH.
+//!
+//! **Detection.** The filter diverges when
+//! - a step fails: a non-finite value (`FilterError::NonFinite`, e.g. the model blew up on a
+//!   wild sigma point) or a covariance that is not positive definite even after the jitter
+//!   retry (`FilterError::NotPositiveDefinite`); the filter leaves its state as it was before
+//!   the failing call, so no NaN ever reaches an output; or
+//! - the windowed NIS mean stays above `nis_factor` times its upper bound for `nis_updates`
+//!   consecutive updates (a filter that no longer believes its measurements, or is overconfident
+//!   by orders of magnitude). The defaults (10 x the bound for 100 updates = 1 s at 100 Hz) lie
+//!   far beyond what an actuator failure causes while the health estimate converges.
+//!
+//! **Recovery** (the same for every cause):
+//! 1. the covariance of the non-health states (nodal positions and rates) is re-inflated to its
+//!    initial value `P0` and their cross-covariance with health is zeroed;
+//! 2. the health estimate and its covariance block are kept (a health variance that is not
+//!    finite and positive is reset to `p0_health_sd²`);
+//! 3. the mean is kept (the filter never stores a non-finite mean);
+//! 4. the consistency window is reset (the run's consistent fraction keeps its counts);
+//! 5. a failed step is retried once; if the retry fails too, the FEM part of the mean is reset to
+//!    the initial (straight, at rest) state and the step is retried again; if that fails, the
+//!    sample is skipped (the estimate is held, the time advances) and counted as `skipped`.
+//!
+//! Every recovery is counted (`summary.json` `recoveries`) and flagged on its sample
+//! (`recovery` column / field with the cause).
+//!
+//! Scenario section (every key optional):
+//!
+//! ```toml
+//! [divergence]
+//! enabled = true
+//! nis_factor = 10.0   # windowed NIS mean above nis_factor x upper bound ...
+//! nis_updates = 100   # ... for this many consecutive updates
+//! ```
+
+use serde::{Deserialize, Serialize};
+
+/// `[divergence]` as written in a scenario file.
+#[derive(Debug, Clone, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct DivergenceSection {
+    /// Whether the windowed-NIS criterion is applied (default true; failed steps are always
+    /// recovered).
+    pub enabled: Option<bool>,
+    /// Multiple of the windowed NIS upper bound that counts as far outside (default 10).
+    pub nis_factor: Option<f64>,
+    /// Consecutive updates beyond it that trigger a recovery (default 100).
+    pub nis_updates: Option<usize>,
+}
+
+/// Resolved divergence settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DivergenceSettings {
+    /// Whether the windowed-NIS criterion is applied.
+    pub enabled: bool,
+    /// Multiple of the upper bound.
+    pub nis_factor: f64,
+    /// Consecutive updates.
+    pub nis_updates: usize,
+}
+
+impl Default for DivergenceSettings {
+    fn default() -> Self {
+        DivergenceSettings {
+            enabled: true,
+            nis_factor: 10.0,
+            nis_updates: 100,
+        }
+    }
+}
+
+impl DivergenceSection {
+    /// Fill in defaults and validate; the error is `(field, message)`.
+    pub fn resolve(&self) -> Result<DivergenceSettings, (String, String)> {
+        let d = DivergenceSettings::default();
+        let s = DivergenceSettings {
+            enabled: self.enabled.unwrap_or(d.enabled),
+            nis_factor: self.nis_factor.unwrap_or(d.nis_factor),
+            nis_updates: self.nis_updates.unwrap_or(d.nis_updates),
+        };
+        if !(s.nis_factor.is_finite() && s.nis_factor >= 1.0) {
+            return Err((
+                "divergence.nis_factor".into(),
+                format!("must be a finite number >= 1, got {}", s.nis_factor),
+            ));
+        }
+        if s.nis_updates == 0 {
+            return Err((
+                "divergence.nis_updates".into(),
+                "must be at least 1, got 0".into(),
+            ));
+        }
+        Ok(s)
+    }
+}
+
+/// Why a recovery happened.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RecoveryCause {
+    /// A non-finite value in the prediction or update.
+    NonFinite,
+    /// A covariance that is not positive definite.
+    NotPositiveDefinite,
+    /// The windowed NIS stayed far above its bound.
+    Nis,
+    /// Any other filter error.
+    Other,
+}
+
+impl RecoveryCause {
+    /// `non-finite`, `not-positive-definite`, `nis` or `other`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RecoveryCause::NonFinite => "non-finite",
+            RecoveryCause::NotPositiveDefinite => "not-positive-definite",
+            RecoveryCause::Nis => "nis",
+            RecoveryCause::Other => "other",
+        }
+    }
+
+    /// The cause of a filter error.
+    pub fn of(e: &reach_filter::FilterError) -> RecoveryCause {
+        match e {
+            reach_filter::FilterError::NonFinite { .. } => RecoveryCause::NonFinite,
+            reach_filter::FilterError::NotPositiveDefinite { .. } => {
+                RecoveryCause::NotPositiveDefinite
+            }
+            _ => RecoveryCause::Other,
+        }
+    }
+}
+
+/// One recovery.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RecoveryEvent {
+    /// Time of the sample at which it happened. Units: s.
+    pub t: f64,
+    /// Why.
+    pub cause: RecoveryCause,
+    /// Whether the step had to be skipped after all retries failed.
+    pub skipped: bool,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn validation_names_the_field() {
+        let bad = DivergenceSection {
+            nis_factor: Some(0.5),
+            ..Default::default()
+        };
+        assert_eq!(bad.resolve().unwrap_err().0, "divergence.nis_factor");
+        let bad = DivergenceSection {
+            nis_updates: Some(0),
+            ..Default::default()
+        };
+        assert_eq!(bad.resolve().unwrap_err().0, "divergence.nis_updates");
+        assert_eq!(
+            DivergenceSection::default().resolve().unwrap(),
+            DivergenceSettings::default()
+        );
+    }
+}
