@@ -13,6 +13,7 @@ pub mod recovery;
 pub mod report;
 pub mod run;
 pub mod scenario;
+pub mod stream;
 pub mod study;
 pub mod trial;
 pub mod tune;

@@ -65,6 +65,34 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Live REACH: trial-log rows from stdin as they arrive, one estimate row per sample on
+    /// stdout (flushed at once).
+    ///
+    /// Input: a trial log (header `t,bend_1..bend_n` or `t,raw_1..raw_n` with --calibration,
+    /// optional health_i/flow_i). Output: CSV `t,health_hat_1..n,health_sd_1..n,nis,nis_dof,
+    /// nis_window_mean,nis_lower,nis_upper,verdict,alarms,events,recovery,latency_ms` or JSON
+    /// lines. Bad rows are reported on stderr, counted and skipped. At end of input the latency
+    /// percentiles and deadline misses go to stderr (and summary.json with --out).
+    Stream {
+        /// Scenario file (TOML); default: the embedded default (bend sensors on A1..A5, 100 Hz).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Calibration (TOML from `reach calibrate`) for logs with raw_i columns.
+        #[arg(long)]
+        calibration: Option<PathBuf>,
+        /// JSON lines instead of CSV.
+        #[arg(long)]
+        json: bool,
+        /// When more than one period behind, skip to the newest waiting sample (counted).
+        #[arg(long)]
+        drop_late: bool,
+        /// Write summary.json into this directory at end of input.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Do not report bad rows one by one on stderr (the count is still reported).
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Scenario utilities.
     Scenario {
         #[command(subcommand)]
@@ -396,6 +424,53 @@ fn tune_cmd(
     Ok(())
 }
 
+fn stream_cmd(
+    config: Option<PathBuf>,
+    calibration: Option<PathBuf>,
+    json: bool,
+    drop_late: bool,
+    out: Option<PathBuf>,
+    quiet: bool,
+) -> Result<(), Failure> {
+    use reach::stream::{self, StreamError, StreamOptions};
+    let sc = load_scenario(&config)?;
+    let cal = calibration
+        .as_deref()
+        .map(reach::calibrate::Calibration::from_path)
+        .transpose()
+        .map_err(bad_input)?;
+    let stdout = std::io::stdout().lock();
+    let stderr = std::io::stderr();
+    let opts = StreamOptions {
+        json,
+        drop_late,
+        quiet_rows: quiet,
+    };
+    let report = stream::run_stream(
+        &sc,
+        cal.as_ref(),
+        std::io::BufReader::new(std::io::stdin()),
+        "<stdin>",
+        stdout,
+        stderr,
+        opts,
+    )
+    .map_err(|e| match e {
+        StreamError::Header { .. } | StreamError::Scenario(_) => bad_input(e),
+        _ => runtime(e),
+    })?;
+    eprintln!("{}", stream::describe(&report));
+    if let Some(dir) = out {
+        std::fs::create_dir_all(&dir)
+            .with_context(|| format!("creating {}", dir.display()))
+            .map_err(runtime)?;
+        report::write_summary(&dir, &stream::summary_json(&sc, &report))
+            .with_context(|| format!("writing {}", dir.join("summary.json").display()))
+            .map_err(runtime)?;
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -413,6 +488,14 @@ fn main() -> ExitCode {
             iterations,
             out,
         } => tune_cmd(config, tune_r, iterations, out),
+        Command::Stream {
+            config,
+            calibration,
+            json,
+            drop_late,
+            out,
+            quiet,
+        } => stream_cmd(config, calibration, json, drop_late, out, quiet),
         Command::Scenario {
             what: ScenarioCommand::Default,
         } => {
