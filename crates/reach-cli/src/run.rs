@@ -382,6 +382,7 @@ impl Reach {
         let mut predicted = false;
         let mut innovation = None;
         let mut cause = None;
+        let mut skipped = false;
         for attempt in 0..3 {
             match self.attempt(&mut predicted, t_prev, dt, z) {
                 Ok(inn) => {
@@ -392,6 +393,7 @@ impl Reach {
                     cause.get_or_insert(RecoveryCause::of(&e));
                     if attempt == 2 {
                         self.skipped += 1;
+                        skipped = true;
                     } else {
                         // First retry: re-inflate; second: also reset the FEM mean.
                         self.reinflate(attempt == 1, t)?;
@@ -400,7 +402,7 @@ impl Reach {
             }
         }
         if let Some(cause) = cause {
-            self.note_recovery(t, cause, self.skipped > 0 && innovation.is_none());
+            self.note_recovery(t, cause, skipped);
         }
         let mut e = self.estimate();
         if let Some((nis, dof)) = innovation {

@@ -1,0 +1,503 @@
+//! End-to-end tests of `reach stream`, the health alarms and the divergence recovery (issue:
+//! live REACH).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+use reach::run::{self, RunOptions, RunRecord};
+use reach::scenario::{DEFAULT_SCENARIO, Scenario};
+use reach::stream::{self, Live};
+use reach::trial::parse_trial;
+
+fn reach() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_reach"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("stream-{name}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// The default scenario (A1 fails to 0 at 1 s) or the same fish at full health, shortened.
+fn scenario(failure: bool, duration: f64) -> Scenario {
+    let mut text = DEFAULT_SCENARIO.replace("duration = 10.0", &format!("duration = {duration}"));
+    if !failure {
+        text = text.replace("[[health]]\nactuator = 1\ntime = 1.0\nvalue = 0.0\n", "");
+    }
+    let sc = Scenario::from_toml(&text, "test").unwrap();
+    assert_eq!(sc.health.events.is_empty(), !failure);
+    sc
+}
+
+fn simulate(sc: &Scenario) -> RunRecord {
+    run::run(sc, &RunOptions::default()).unwrap()
+}
+
+/// A trial log (`t,bend_1..bend_5,health_1..health_5`) from a run's measurements, without the
+/// t = 0 row (which has no sample).
+fn log_from(rec: &RunRecord) -> Vec<String> {
+    let n = rec.truth[0].health.len();
+    let mut lines = vec![{
+        let mut h = vec!["t".to_string()];
+        h.extend((1..=n).map(|i| format!("bend_{i}")));
+        h.extend((1..=n).map(|i| format!("health_{i}")));
+        h.join(",")
+    }];
+    for k in 1..rec.t.len() {
+        let mut row = vec![format!("{}", rec.t[k])];
+        row.extend(
+            rec.measurements[k]
+                .iter()
+                .map(|v| format!("{}", v.unwrap())),
+        );
+        row.extend(rec.truth[k].health.iter().map(|v| format!("{v}")));
+        lines.push(row.join(","));
+    }
+    lines
+}
+
+fn run_stream_bin(args: &[&str], input: &[u8]) -> Output {
+    let mut child = reach()
+        .arg("stream")
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let data = input.to_vec();
+    let writer = std::thread::spawn(move || {
+        let _ = stdin.write_all(&data);
+    });
+    let out = child.wait_with_output().unwrap();
+    writer.join().unwrap();
+    out
+}
+
+/// Rows of the stream's CSV output as (column name -> cell).
+fn rows(stdout: &[u8]) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = String::from_utf8(stdout.to_vec()).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let body = lines
+        .map(|l| l.split(',').map(String::from).collect::<Vec<_>>())
+        .collect();
+    (header, body)
+}
+
+fn col(header: &[String], name: &str) -> usize {
+    header
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name}"))
+}
+
+fn f(cell: &str) -> f64 {
+    cell.parse()
+        .unwrap_or_else(|_| panic!("not a number: {cell:?}"))
+}
+
+/// One estimate per sample, in order, with the numbers of the batch REACH loop: bit for bit
+/// the filter of `reach simulate` on the same measurements, and the same as `stream::batch`.
+#[test]
+fn stream_reproduces_the_batch_loop() {
+    let sc = scenario(true, 10.0);
+    let rec = simulate(&sc);
+    let log = log_from(&rec).join("\n") + "\n";
+    let out = run_stream_bin(&[], log.as_bytes());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (h, body) = rows(&out.stdout);
+    assert_eq!(body.len(), rec.t.len() - 1, "one estimate per sample");
+    let parsed = parse_trial(&log, "log.csv", false).unwrap();
+    let batch = stream::batch(&sc, &parsed, None).unwrap();
+    assert_eq!(batch.len(), body.len());
+    for (k, row) in body.iter().enumerate() {
+        let t = f(&row[0]);
+        assert_eq!(t, rec.t[k + 1], "in order");
+        let e = &rec.estimate[k + 1];
+        let b = &batch[k].estimate;
+        for i in 0..5 {
+            let hh = f(&row[col(&h, &format!("health_hat_{}", i + 1))]);
+            let sd = f(&row[col(&h, &format!("health_sd_{}", i + 1))]);
+            assert_eq!(hh, e.health[i], "t = {t}: health_hat_{}", i + 1);
+            assert_eq!(sd, e.sd[i], "t = {t}: health_sd_{}", i + 1);
+            assert_eq!(hh, b.health[i]);
+        }
+        assert_eq!(f(&row[col(&h, "nis")]), e.nis.unwrap());
+        assert_eq!(row[col(&h, "verdict")], e.verdict);
+        assert!(f(&row[col(&h, "latency_ms")]) >= 0.0);
+    }
+    // The failure log raises A1's alarm (and only A1's), soon after the failure.
+    let events: Vec<(f64, &str)> = body
+        .iter()
+        .filter(|r| !r[col(&h, "events")].is_empty())
+        .map(|r| (f(&r[0]), r[col(&h, "events")].as_str()))
+        .collect();
+    assert_eq!(events.len(), 1, "{events:?}");
+    assert_eq!(events[0].1, "raised:A1");
+    assert!(
+        events[0].0 > 1.0 && events[0].0 < 2.0,
+        "raised at {}",
+        events[0].0
+    );
+    assert_eq!(body.last().unwrap()[col(&h, "alarms")], "A1");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("p50") && stderr.contains("p99") && stderr.contains("deadline misses"),
+        "{stderr}"
+    );
+}
+
+/// Alarms fire on a failure run and not on a full-health run; `reach simulate` writes them to
+/// alarms.csv and summary.json (with the time to alarm) as well.
+#[test]
+fn alarms_fire_on_failure_only() {
+    let failed = simulate(&scenario(true, 4.0));
+    assert_eq!(failed.alarms.len(), 1, "{:?}", failed.alarms);
+    let a = failed.alarms[0];
+    assert_eq!((a.actuator, a.kind.as_str()), (1, "raised"));
+    assert!(a.probability > 0.95 && a.probability <= 1.0);
+    let tta = failed.alarm_summary[0].time_to_alarm_s.unwrap();
+    assert!(tta > 0.0 && tta < 1.0, "time to alarm {tta} s");
+    assert!(failed.alarm_summary[1..].iter().all(|s| s.raised == 0));
+
+    let healthy = simulate(&scenario(false, 4.0));
+    assert!(healthy.alarms.is_empty(), "{:?}", healthy.alarms);
+    assert!(healthy.recoveries.is_empty());
+    // The healthy fish's failure probabilities stay far from the alarm level.
+    let worst = healthy
+        .estimate
+        .iter()
+        .flat_map(|e| {
+            e.health
+                .iter()
+                .zip(&e.sd)
+                .map(|(&h, &s)| reach::alarm::failure_probability(h, s, 0.5))
+        })
+        .fold(0.0, f64::max);
+    assert!(worst < 0.05, "worst failure probability {worst}");
+
+    // reach simulate: alarms.csv and the summary.
+    let out = scratch("simulate-alarms");
+    let cfg = out.join("s.toml");
+    std::fs::write(
+        &cfg,
+        DEFAULT_SCENARIO.replace("duration = 10.0", "duration = 3.0"),
+    )
+    .unwrap();
+    let status = reach()
+        .args(["simulate", "--quiet", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let alarms = std::fs::read_to_string(out.join("alarms.csv")).unwrap();
+    let lines: Vec<&str> = alarms.lines().collect();
+    assert_eq!(lines[0], "t,actuator,kind,probability");
+    assert_eq!(lines.len(), 2, "{alarms}");
+    assert!(lines[1].contains(",1,raised,"), "{alarms}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let t = summary["alarms"][0]["time_to_alarm_s"].as_f64().unwrap();
+    assert!(t > 0.0 && t < 1.0);
+    assert!(summary["alarms"][1]["time_to_alarm_s"].is_null());
+    assert_eq!(summary["recoveries"], 0);
+    assert_eq!(summary["rating"], "excellent");
+}
+
+/// Bad rows in the middle are reported by line, counted and skipped; the stream goes on and
+/// writes one estimate per good row, in order; a healthy log raises no alarm.
+#[test]
+fn bad_rows_do_not_stop_the_stream() {
+    let rec = simulate(&scenario(false, 2.0));
+    let mut lines: Vec<Vec<u8>> = log_from(&rec).into_iter().map(String::into_bytes).collect();
+    let good = lines.len() - 1;
+    // Insert after data rows 50, 100, 150 (file lines shift as we insert).
+    let bad: Vec<Vec<u8>> = vec![
+        b"0.505,abc,0,0,0,0,1,1,1,1,1".to_vec(),
+        b"0.505,NaN,0,0,0,0,1,1,1,1,1".to_vec(),
+        b"0.1,0,0,0,0,0,1,1,1,1,1".to_vec(), // time going backwards
+        b"0.505,0,0".to_vec(),               // wrong column count
+        vec![0xff, 0xfe, b',', b'1'],        // not UTF-8
+        b"1e300,0,0,0,0,0,1,1,1,1,1".to_vec(), // a time jump far beyond the gap limit
+        b"".to_vec(),                        // blank: ignored, not counted
+    ];
+    let n_bad = bad.len() - 1;
+    for (j, b) in bad.into_iter().enumerate() {
+        lines.insert(51 + 8 * j, b);
+    }
+    let mut input = Vec::new();
+    for l in &lines {
+        input.extend_from_slice(l);
+        input.push(b'\n');
+    }
+    let out_dir = scratch("bad-rows");
+    let out = run_stream_bin(&["--out", out_dir.to_str().unwrap()], &input);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (h, body) = rows(&out.stdout);
+    assert_eq!(body.len(), good);
+    let ts: Vec<f64> = body.iter().map(|r| f(&r[0])).collect();
+    assert!(ts.windows(2).all(|w| w[1] > w[0]));
+    assert!(body.iter().all(|r| r[col(&h, "events")].is_empty()));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("line 52: column bend_1: not a number"),
+        "{stderr}"
+    );
+    assert!(stderr.contains(&format!("{n_bad} bad rows")), "{stderr}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["bad_rows"], n_bad as u64);
+    assert_eq!(summary["estimates"], good as u64);
+    assert_eq!(summary["bad_row_list"][0]["line"], 52);
+    assert!(summary["latency_p99_s"].as_f64().unwrap() > 0.0);
+    assert!(summary["alarm_events"].as_array().unwrap().is_empty());
+}
+
+/// Divergence: a model that returns NaN for a while and a wild measurement spike are both
+/// recovered from (counted and flagged), no NaN is ever written, and REACH still finds A1.
+#[test]
+fn divergence_recovery_on_injected_faults() {
+    let sc = scenario(true, 5.0);
+    let rec = simulate(&sc);
+    let mut live = Live::new(&sc).unwrap();
+    live.reach.model.inject_fault(Some((1.995, 2.045)));
+    let m = rec.measurements[1].len();
+    let mut flagged = 0;
+    let mut last = None;
+    for k in 1..rec.t.len() {
+        let z: Vec<f64> = rec.measurements[k].iter().map(|v| v.unwrap()).collect();
+        let e = live.push(rec.t[k], &z, &vec![true; m], false).unwrap();
+        assert!(
+            e.health.iter().chain(&e.sd).all(|v| v.is_finite()),
+            "t = {}",
+            rec.t[k]
+        );
+        if e.recovery.is_some() {
+            flagged += 1;
+        }
+        last = Some(e);
+    }
+    let recoveries = live.reach.recoveries();
+    assert!(!recoveries.is_empty());
+    assert!(
+        recoveries
+            .iter()
+            .all(|r| r.t >= 2.0 && r.t <= 2.07 && r.cause.as_str() == "non-finite"),
+        "{recoveries:?}"
+    );
+    assert_eq!(flagged, recoveries.len());
+    // Every step inside the fault window is skipped after its retries fail.
+    assert_eq!(live.reach.skipped_steps(), 5);
+    let last = last.unwrap();
+    assert!(last.health[0] < 0.2, "A1 still found: {}", last.health[0]);
+    assert!(last.health[1..].iter().all(|&h| h > 0.8));
+
+    // A measurement spike through the binary: recovered, flagged, counted, no NaN.
+    let mut lines = log_from(&rec);
+    let spike = 300;
+    let mut cells: Vec<String> = lines[spike].split(',').map(String::from).collect();
+    cells[1] = "1000".into();
+    cells[2] = "-500".into();
+    lines[spike] = cells.join(",");
+    let out_dir = scratch("spike");
+    let out = run_stream_bin(
+        &["--out", out_dir.to_str().unwrap()],
+        (lines.join("\n") + "\n").as_bytes(),
+    );
+    assert!(out.status.success());
+    let (h, body) = rows(&out.stdout);
+    assert_eq!(body.len(), lines.len() - 1);
+    assert!(
+        body.iter()
+            .all(|r| r.iter().all(|c| !c.to_lowercase().contains("nan")))
+    );
+    let flagged: Vec<f64> = body
+        .iter()
+        .filter(|r| !r[col(&h, "recovery")].is_empty())
+        .map(|r| f(&r[0]))
+        .collect();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+            .unwrap();
+    assert!(!flagged.is_empty(), "the spike forces a recovery");
+    assert_eq!(summary["recoveries"], flagged.len() as u64);
+    let t_spike = f(&body[spike - 1][0]);
+    assert!(flagged.iter().all(|&t| t >= t_spike), "{flagged:?}");
+    let final_a1 = f(&body.last().unwrap()[col(&h, "health_hat_1")]);
+    assert!(final_a1 < 0.2, "A1 after the spike: {final_a1}");
+}
+
+/// A windowed NIS far above its bound for a long window triggers the NIS recovery: a filter
+/// told its sensors are 1e4 times more precise than they are.
+#[test]
+fn nis_divergence_triggers_recovery() {
+    let text = DEFAULT_SCENARIO
+        .replace("duration = 10.0", "duration = 3.0")
+        .replace(
+            "actuators = [1, 2, 3, 4, 5]",
+            "actuators = [1, 2, 3, 4, 5]\nfilter_covariance = [1e-12]",
+        )
+        .replace("nis_updates = 100", "nis_updates = 50");
+    let sc = Scenario::from_toml(&text, "overconfident").unwrap();
+    let rec = simulate(&sc);
+    let nis: Vec<_> = rec
+        .recoveries
+        .iter()
+        .filter(|r| r.cause.as_str() == "nis")
+        .collect();
+    assert!(!nis.is_empty(), "{:?}", rec.recoveries);
+    // A recovery resets the window: the next one needs another full run of 50 updates.
+    for w in nis.windows(2) {
+        assert!(w[1].t - w[0].t >= 0.5 - 1e-9, "{nis:?}");
+    }
+    assert!(
+        rec.estimate
+            .iter()
+            .all(|e| e.health.iter().all(|v| v.is_finite()))
+    );
+}
+
+/// Raw logs go through the calibration; JSON lines carry the same numbers.
+#[test]
+fn raw_logs_with_calibration_and_json() {
+    let rec = simulate(&scenario(true, 1.5));
+    let dir = scratch("raw");
+    // theta = 0.01 x^2 + 0.5 x - 0.02, inverted per sample.
+    let (c1, c2, c3) = (0.01, 0.5, -0.02);
+    let mut cal = String::new();
+    for i in 1..=5 {
+        cal.push_str(&format!(
+            "[[sensor]]\nactuator = {i}\nc1 = {c1}\nc2 = {c2}\nc3 = {c3}\n"
+        ));
+    }
+    let cal_path = dir.join("cal.toml");
+    std::fs::write(&cal_path, cal).unwrap();
+    let bend = log_from(&rec);
+    let mut raw = vec![
+        bend[0]
+            .replace("bend_", "raw_")
+            .split(',')
+            .take(6)
+            .collect::<Vec<_>>()
+            .join(","),
+    ];
+    for l in &bend[1..] {
+        let cells: Vec<f64> = l.split(',').take(6).map(f).collect();
+        let mut row = vec![format!("{}", cells[0])];
+        for &theta in &cells[1..] {
+            // c1 x^2 + c2 x + (c3 - theta) = 0, the root near theta / c2.
+            let d = c2 * c2 - 4.0 * c1 * (c3 - theta);
+            row.push(format!("{}", (-c2 + d.sqrt()) / (2.0 * c1)));
+        }
+        raw.push(row.join(","));
+    }
+    let input = raw.join("\n") + "\n";
+    // Without a calibration: bad input (exit 2) naming the header line.
+    let out = run_stream_bin(&[], input.as_bytes());
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("line 1") && stderr.contains("--calibration"),
+        "{stderr}"
+    );
+
+    let out = run_stream_bin(
+        &["--json", "--calibration", cal_path.to_str().unwrap()],
+        input.as_bytes(),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let docs: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(docs.len(), rec.t.len() - 1);
+    for (k, d) in docs.iter().enumerate() {
+        // serde_json's default float parser is not always exact to the last bit.
+        assert!((d["t"].as_f64().unwrap() - rec.t[k + 1]).abs() < 1e-12);
+        for i in 0..5 {
+            let h = d["health_hat"][i].as_f64().unwrap();
+            assert!(
+                (h - rec.estimate[k + 1].health[i]).abs() < 1e-6,
+                "t = {}: {h} vs {}",
+                rec.t[k + 1],
+                rec.estimate[k + 1].health[i]
+            );
+        }
+    }
+    assert_eq!(docs.last().unwrap()["alarms"], serde_json::json!([1]));
+}
+
+/// Bad input that cannot start a stream exits with status 2 and names what is wrong.
+#[test]
+fn unusable_input_exits_2() {
+    let out = run_stream_bin(&[], b"time,bend_1\n0.01,0.1\n");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("line 1"));
+    let out = run_stream_bin(&[], b"");
+    assert_eq!(out.status.code(), Some(2));
+    // An IMU scenario cannot be fed from a bend log.
+    let dir = scratch("imu");
+    let cfg = dir.join("imu.toml");
+    std::fs::write(&cfg, "[[sensors]]\nkind = \"imu\"\nactuators = [1]\n").unwrap();
+    let out = run_stream_bin(
+        &["--config", cfg.to_str().unwrap()],
+        b"t,bend_1,bend_2,bend_3,bend_4,bend_5\n0.01,0,0,0,0,0\n",
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("Imu"));
+}
+
+/// With --drop-late a log fed faster than real time is skipped through to its newest samples:
+/// every sample is either estimated or dropped (counted), times stay increasing, no NaN.
+#[test]
+fn drop_late_skips_to_the_newest_sample() {
+    let rec = simulate(&scenario(true, 3.0));
+    let log = log_from(&rec).join("\n") + "\n";
+    let dir = scratch("drop-late");
+    let out = run_stream_bin(
+        &["--drop-late", "--out", dir.to_str().unwrap()],
+        log.as_bytes(),
+    );
+    assert!(out.status.success());
+    let (_, body) = rows(&out.stdout);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let dropped = summary["dropped"].as_u64().unwrap();
+    assert!(
+        dropped > 0,
+        "the whole log arrives at once, so the stream is late"
+    );
+    assert_eq!(body.len() as u64 + dropped, (rec.t.len() - 1) as u64);
+    let ts: Vec<f64> = body.iter().map(|r| f(&r[0])).collect();
+    assert!(ts.windows(2).all(|w| w[1] > w[0]));
+    assert_eq!(
+        *ts.last().unwrap(),
+        *rec.t.last().unwrap(),
+        "ends on the newest"
+    );
+    assert!(
+        body.iter()
+            .all(|r| r.iter().all(|c| !c.to_lowercase().contains("nan")))
+    );
+}
