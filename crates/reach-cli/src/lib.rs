@@ -7,9 +7,11 @@
 pub mod alarm;
 pub mod calibrate;
 pub mod estimator;
+pub mod lab;
 pub mod metrics;
 pub mod output;
 pub mod recovery;
+pub mod replay;
 pub mod report;
 pub mod run;
 pub mod scenario;

@@ -11,6 +11,8 @@ use reach::run::{self, RunOptions};
 use reach::scenario::{DEFAULT_SCENARIO, Scenario};
 use reach::study::{self, Shard, StudyKind, StudyOptions};
 
+mod lab_cmd;
+
 /// REACH: real-time estimator of actuator control and health for soft swimming robots.
 #[derive(Debug, Parser)]
 #[command(name = "reach", version, about, long_about = None)]
@@ -93,6 +95,103 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Bend-sensor calibration from a markers CSV: a least-squares quadratic per sensor.
+    ///
+    /// Prints C1..C3, the residual RMS and R² per sensor and writes the calibration TOML to
+    /// --out (default: stdout).
+    Calibrate {
+        /// Markers CSV (t, m1L_x, m1L_y, m1R_x, m1R_y, ..., raw_1..raw_n).
+        markers: PathBuf,
+        /// Calibration TOML to write.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// A synthetic laboratory log of the ucsd-3 fish (see fixtures/README.md).
+    ///
+    /// Writes FILE (the log), FILE.truth.toml (true stiffness scales, sensor quadratics, delay,
+    /// seeds) and with --markers the matching calibration markers file.
+    GenerateTrial {
+        /// Pump fraction (health) per actuator, e.g. 1,0.5,1.
+        #[arg(long, value_delimiter = ',', required = true)]
+        health: Vec<f64>,
+        /// Seed of this trial's noise draws.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Seed of the robot: its stiffness scales and sensor curves (same robot = same seed).
+        #[arg(long, default_value_t = 1)]
+        robot_seed: u64,
+        /// Trial length (s); default: the scenario's run.duration.
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Measurement delay (s).
+        #[arg(long, default_value_t = reach::lab::DEFAULT_DELAY_S)]
+        delay_s: f64,
+        /// Raw sensor noise standard deviation (V).
+        #[arg(long, default_value_t = reach::lab::DEFAULT_RAW_NOISE_V)]
+        raw_noise: f64,
+        /// Scenario (fish, gait, rate); default: the embedded ucsd-3 scenario.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// The log to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Also write the markers file for `reach calibrate`.
+        #[arg(long)]
+        markers: Option<PathBuf>,
+    },
+    /// REACH on a recorded trial log, at the log's own rate.
+    Replay {
+        /// Trial log CSV (t, raw_i or bend_i, optional health_i, flow_i).
+        trial: PathBuf,
+        /// Scenario (fish, gait, filter); default: the embedded ucsd-3 scenario.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Calibration TOML from `reach calibrate` (required for raw_i logs).
+        #[arg(long)]
+        calibration: Option<PathBuf>,
+        /// Stiffness scales TOML from `reach fit-stiffness`.
+        #[arg(long)]
+        stiffness: Option<PathBuf>,
+        /// Measurement delay to correct (s).
+        #[arg(long, default_value_t = 0.0)]
+        delay_s: f64,
+        /// Drop malformed rows (listed in summary.json; the filter predicts through the gap).
+        #[arg(long)]
+        skip_bad_rows: bool,
+        /// Let the body-state covariance grow (default: reset to P0 after every update).
+        #[arg(long)]
+        keep_body_covariance: bool,
+        /// Filter steps per log sample (predict-only steps in between).
+        #[arg(long, default_value_t = 10)]
+        steps_per_sample: usize,
+        /// Output directory.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Also write health.svg and nis.svg.
+        #[arg(long)]
+        plot: bool,
+        /// No summary on stderr.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Actuator stiffness scales from a full-health trial (least squares on bend amplitudes and
+    /// relative phases); the TOML is read by `reach replay --stiffness`.
+    FitStiffness {
+        /// Trial log CSV at known (normally full) health.
+        trial: PathBuf,
+        /// Scenario; default: the embedded ucsd-3 scenario.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Calibration TOML (required for raw_i logs).
+        #[arg(long)]
+        calibration: Option<PathBuf>,
+        /// Measurement delay of the log (s); only shifts the time axis.
+        #[arg(long, default_value_t = 0.0)]
+        delay_s: f64,
+        /// Stiffness TOML to write (default: stdout).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Scenario utilities.
     Scenario {
         #[command(subcommand)]
@@ -104,6 +203,9 @@ enum Command {
 enum ScenarioCommand {
     /// Print the embedded default scenario as commented TOML.
     Default,
+    /// Print the embedded ucsd-3 (laboratory fish) replay scenario.
+    #[command(name = "ucsd-3")]
+    Ucsd3,
 }
 
 #[derive(Debug, Clone, clap::Args)]
@@ -502,6 +604,58 @@ fn main() -> ExitCode {
             print!("{DEFAULT_SCENARIO}");
             Ok(())
         }
+        Command::Scenario {
+            what: ScenarioCommand::Ucsd3,
+        } => {
+            print!("{}", reach::lab::UCSD3_SCENARIO);
+            Ok(())
+        }
+        Command::Calibrate { markers, out } => lab_cmd::calibrate(markers, out),
+        Command::GenerateTrial {
+            health,
+            seed,
+            robot_seed,
+            duration,
+            delay_s,
+            raw_noise,
+            config,
+            out,
+            markers,
+        } => lab_cmd::generate_trial(
+            health, seed, robot_seed, duration, delay_s, raw_noise, config, out, markers,
+        ),
+        Command::Replay {
+            trial,
+            config,
+            calibration,
+            stiffness,
+            delay_s,
+            skip_bad_rows,
+            keep_body_covariance,
+            steps_per_sample,
+            out,
+            plot,
+            quiet,
+        } => lab_cmd::replay(
+            trial,
+            config,
+            calibration,
+            stiffness,
+            delay_s,
+            skip_bad_rows,
+            keep_body_covariance,
+            steps_per_sample,
+            out,
+            plot,
+            quiet,
+        ),
+        Command::FitStiffness {
+            trial,
+            config,
+            calibration,
+            delay_s,
+            out,
+        } => lab_cmd::fit_stiffness(trial, config, calibration, delay_s, out),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -116,6 +116,11 @@ pub fn write_truth(dir: &Path, rec: &RunRecord, n_act: usize) -> Result<(), Outp
             row
         }),
     )?;
+    write_measurements(dir, rec)
+}
+
+/// Write `measurements.csv`.
+pub fn write_measurements(dir: &Path, rec: &RunRecord) -> Result<(), OutputError> {
     let mut header = vec!["t".to_string()];
     header.extend(rec.measurement_names.iter().cloned());
     write_csv(

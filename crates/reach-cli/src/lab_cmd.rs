@@ -1,0 +1,320 @@
+//! The laboratory subcommands: calibrate, generate-trial, replay, fit-stiffness.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use reach::calibrate::{self, Calibration};
+use reach::lab::{self, Stiffness, TrialOptions};
+use reach::output::write_atomic;
+use reach::replay::{self, ReplayError, ReplayOptions};
+use reach::report::{self, Outputs};
+use reach::scenario::Scenario;
+use reach::trial;
+
+use crate::{Failure, bad_input, runtime};
+
+fn load(config: &Option<PathBuf>) -> Result<Scenario, Failure> {
+    match config {
+        Some(p) => Scenario::from_path(p).map_err(bad_input),
+        None => Scenario::from_toml(lab::UCSD3_SCENARIO, "<embedded ucsd-3>").map_err(bad_input),
+    }
+}
+
+fn write(path: &Path, text: &str) -> Result<(), Failure> {
+    write_atomic(path, text.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))
+        .map_err(runtime)
+}
+
+fn load_calibration(p: &Option<PathBuf>) -> Result<Option<Calibration>, Failure> {
+    p.as_deref()
+        .map(Calibration::from_path)
+        .transpose()
+        .map_err(bad_input)
+}
+
+pub(crate) fn calibrate(markers: PathBuf, out: Option<PathBuf>) -> Result<(), Failure> {
+    let file = markers.display().to_string();
+    let text = std::fs::read_to_string(&markers)
+        .with_context(|| format!("{file}: cannot read"))
+        .map_err(bad_input)?;
+    let m = calibrate::parse_markers(&text, &file).map_err(bad_input)?;
+    let cal = calibrate::calibrate(&m, &file).map_err(bad_input)?;
+    eprintln!("{file}: {} frames, theta = C1 x^2 + C2 x + C3", m.t.len());
+    eprintln!(
+        "{:>6} {:>14} {:>14} {:>14} {:>14} {:>10}",
+        "sensor", "C1", "C2", "C3", "resid RMS rad", "R2"
+    );
+    for s in &cal.sensor {
+        eprintln!(
+            "{:>6} {:>14.6e} {:>14.6e} {:>14.6e} {:>14.6e} {:>10.6}",
+            format!("A{}", s.actuator),
+            s.c1,
+            s.c2,
+            s.c3,
+            s.residual_rms,
+            s.r2
+        );
+    }
+    let toml = cal.to_toml();
+    match out {
+        Some(p) => write(&p, &toml),
+        None => {
+            print!("{toml}");
+            Ok(())
+        }
+    }
+}
+
+pub(crate) fn generate_trial(
+    health: Vec<f64>,
+    seed: u64,
+    robot_seed: u64,
+    duration: Option<f64>,
+    delay_s: f64,
+    raw_noise: f64,
+    config: Option<PathBuf>,
+    out: PathBuf,
+    markers: Option<PathBuf>,
+) -> Result<(), Failure> {
+    let sc = load(&config)?;
+    let n = sc.n_actuators();
+    if health.len() != n {
+        return Err(bad_input(anyhow::anyhow!(
+            "--health: {} values for a fish with {n} actuators",
+            health.len()
+        )));
+    }
+    if let Some((i, h)) = health
+        .iter()
+        .enumerate()
+        .find(|(_, h)| !(h.is_finite() && **h >= 0.0))
+    {
+        return Err(bad_input(anyhow::anyhow!(
+            "--health: value {} (A{}) must be a finite number >= 0",
+            h,
+            i + 1
+        )));
+    }
+    let duration = duration.unwrap_or(sc.duration);
+    for (name, v, strict) in [
+        ("--duration", duration, true),
+        ("--delay-s", delay_s, false),
+        ("--raw-noise", raw_noise, false),
+    ] {
+        if !(v.is_finite() && (v > 0.0 || (!strict && v == 0.0))) {
+            return Err(bad_input(anyhow::anyhow!(
+                "{name}: must be a {} number, got {v}",
+                if strict { "positive" } else { "non-negative" }
+            )));
+        }
+    }
+    let g = lab::generate_trial(
+        &sc,
+        &TrialOptions {
+            health,
+            seed,
+            robot_seed,
+            duration,
+            delay_s,
+            raw_noise_v: raw_noise,
+            marker_noise_m: lab::DEFAULT_MARKER_NOISE_M,
+        },
+    )
+    .map_err(runtime)?;
+    write(&out, &g.log)?;
+    let truth_path = PathBuf::from(format!("{}.truth.toml", out.display()));
+    write(&truth_path, &g.truth)?;
+    if let Some(m) = &markers {
+        write(m, &g.markers)?;
+    }
+    eprintln!(
+        "{}: {duration} s at {:.3} Hz, stiffness scales {:?} -> {} (truth in {})",
+        sc.name,
+        1.0 / sc.dt,
+        g.robot.stiffness,
+        out.display(),
+        truth_path.display()
+    );
+    Ok(())
+}
+
+fn read_log(trial: &Path, skip: bool) -> Result<trial::TrialLog, Failure> {
+    trial::read_trial(trial, skip).map_err(bad_input)
+}
+
+fn replay_failure(e: ReplayError) -> Failure {
+    match e {
+        ReplayError::Input(_) => bad_input(e),
+        ReplayError::Run(_) => runtime(e),
+    }
+}
+
+pub(crate) fn replay(
+    trial_path: PathBuf,
+    config: Option<PathBuf>,
+    calibration: Option<PathBuf>,
+    stiffness: Option<PathBuf>,
+    delay_s: f64,
+    skip_bad_rows: bool,
+    keep_body_covariance: bool,
+    steps_per_sample: usize,
+    out: PathBuf,
+    plot: bool,
+    quiet: bool,
+) -> Result<(), Failure> {
+    let base = load(&config)?;
+    if steps_per_sample == 0 {
+        return Err(bad_input(anyhow::anyhow!(
+            "--steps-per-sample: must be at least 1"
+        )));
+    }
+    if !delay_s.is_finite() {
+        return Err(bad_input(anyhow::anyhow!(
+            "--delay-s: must be finite, got {delay_s}"
+        )));
+    }
+    let log = read_log(&trial_path, skip_bad_rows)?;
+    let cal = load_calibration(&calibration)?;
+    let stiff = stiffness
+        .as_deref()
+        .map(Stiffness::from_path)
+        .transpose()
+        .map_err(bad_input)?;
+    let opts = ReplayOptions {
+        calibration: cal,
+        stiffness: stiff.map(|s| s.scale),
+        delay_s,
+        reset_body_covariance: !keep_body_covariance,
+        steps_per_sample,
+    };
+    let r = replay::replay(&base, &log, &opts).map_err(replay_failure)?;
+    let rec = &r.record;
+    let sc = &r.scenario;
+    let outputs = Outputs::from_scenario(sc, plot);
+    let rtf = sc.duration / rec.filter_time.as_secs_f64().max(1e-12);
+    let extra = serde_json::json!({
+        "command": "replay",
+        "trial": log.file,
+        "rows": log.rows.len(),
+        "period_s": r.period,
+        "delay_s": delay_s,
+        "calibration": calibration.as_ref().map(|p| p.display().to_string()),
+        "stiffness": stiffness.as_ref().map(|p| p.display().to_string()),
+        "stiffness_scale": opts.stiffness,
+        "skipped_rows_count": log.skipped.len(),
+        "skipped_rows": log.skipped,
+        "gap_steps": r.gap_steps,
+        "recoveries": r.recoveries,
+        "rtf": rtf,
+        "final_estimate": rec.estimate.last().map(|e| e.health.clone()),
+        "truth_csv": "not written: a trial log has no truth (health_i columns, when present, are the reference)",
+    });
+    let io = |e: reach::output::OutputError| {
+        runtime(anyhow::Error::new(e).context(format!("writing outputs to {}", out.display())))
+    };
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("creating {}", out.display()))
+        .map_err(runtime)?;
+    let n = sc.n_actuators();
+    if outputs.csv {
+        report::write_measurements(&out, rec).map_err(io)?;
+        report::write_estimate(&out, rec, n).map_err(io)?;
+    }
+    if outputs.mcap {
+        report::write_mcap(&out, sc, rec).map_err(io)?;
+    }
+    if outputs.svg {
+        report::write_plots(&out, rec, n).map_err(io)?;
+    }
+    report::write_summary(&out, &report::summary_json(sc, rec, extra)).map_err(io)?;
+    if !quiet {
+        let est = rec
+            .estimate
+            .last()
+            .map(|e| e.health.clone())
+            .unwrap_or_default();
+        eprintln!(
+            "{}: {} rows ({} skipped) at {:.3} Hz, {:.0}x real time -> {}",
+            log.file,
+            log.rows.len(),
+            log.skipped.len(),
+            1.0 / r.period,
+            rtf,
+            out.display()
+        );
+        for (i, e) in est.iter().enumerate() {
+            let truth = log
+                .rows
+                .last()
+                .and_then(|r| r.health.as_ref())
+                .map(|h| h[i]);
+            match truth {
+                Some(h) => eprintln!("  A{}: estimated {e:.3} (log health {h:.2})", i + 1),
+                None => eprintln!("  A{}: estimated {e:.3}", i + 1),
+            }
+        }
+        if let Some(m) = &rec.metrics {
+            eprintln!("  rating {}, RMS {:.4}", m.rating, m.rms);
+        }
+    }
+    Ok(())
+}
+
+pub(crate) fn fit_stiffness(
+    trial_path: PathBuf,
+    config: Option<PathBuf>,
+    calibration: Option<PathBuf>,
+    delay_s: f64,
+    out: Option<PathBuf>,
+) -> Result<(), Failure> {
+    let sc = load(&config)?;
+    let log = read_log(&trial_path, false)?;
+    let cal = load_calibration(&calibration)?;
+    if log.header.n != sc.n_actuators() {
+        return Err(bad_input(anyhow::anyhow!(
+            "{}: {} sensor columns but the fish has {} actuators",
+            log.file,
+            log.header.n,
+            sc.n_actuators()
+        )));
+    }
+    let z = replay::angles(&log, cal.as_ref()).map_err(replay_failure)?;
+    let health = log
+        .rows
+        .first()
+        .and_then(|r| r.health.clone())
+        .unwrap_or_else(|| vec![1.0; sc.n_actuators()]);
+    let t: Vec<f64> = log.rows.iter().map(|r| r.t - delay_s).collect();
+    // After the pump ramp-up and one more period of transient.
+    let period_wave = 2.0 * std::f64::consts::PI / (sc.gait.c_w * sc.gait.omega).abs();
+    let t_start = sc.gait.ramp_s + period_wave;
+    let fit = lab::fit_stiffness(&sc, &health, &t, &z, log.period(), t_start).map_err(runtime)?;
+    eprintln!(
+        "{}: health {:?}, {} iterations, residual {:.3e}",
+        log.file, health, fit.iterations, fit.residual
+    );
+    for i in 0..fit.scale.len() {
+        eprintln!(
+            "  A{}: stiffness scale {:.4} (fundamental bend amplitude measured {:.4} rad, fitted {:.4} rad)",
+            i + 1,
+            fit.scale[i],
+            fit.measured_amplitude[i],
+            fit.fitted_amplitude[i]
+        );
+    }
+    let text = Stiffness {
+        scale: fit.scale.clone(),
+    }
+    .to_toml(&format!(
+        "fitted by `reach fit-stiffness` from {} (residual {:.3e})",
+        log.file, fit.residual
+    ));
+    match out {
+        Some(p) => write(&p, &text),
+        None => {
+            print!("{text}");
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,364 @@
+//! `reach replay`: REACH on a recorded trial log (experiment notes, "Trial logs").
+//!
+//! The filter runs at the log's own rate: the REACH model is built with `dt` = the log's median
+//! sample period and the simulator sub-steps internally. Raw sensor columns go through the
+//! calibration; a measurement delay correction relabels the sample stamped t as the body at
+//! `t - delay_s`; rows dropped by `--skip-bad-rows` (and any other gap longer than 1.5 periods)
+//! become predict-only steps (missing measurements).
+//!
+//! Outputs are those of `reach simulate` except `truth.csv` (a log has no truth): the record's
+//! "truth" samples hold the log's `health_i` columns (NaN when absent), the measured angles as
+//! bends, the commanded full-health torques, and the filter's posterior-mean body for the MCAP
+//! body view.
+
+use std::time::{Duration, Instant};
+
+use assrsim::{Sensor, SensorKind};
+use reach_filter::ProcessModel;
+
+use crate::calibrate::Calibration;
+use crate::lab::scale_stiffness;
+use crate::metrics;
+use crate::run::{EstimateSample, Reach, RunError, RunRecord, TruthSample};
+use crate::scenario::Scenario;
+use crate::trial::{SignalKind, TrialLog};
+
+/// Why a replay could not start (bad input; names the file or option).
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    /// Inputs do not fit together.
+    #[error("{0}")]
+    Input(String),
+    /// The filter failed.
+    #[error(transparent)]
+    Run(#[from] RunError),
+}
+
+/// Replay options.
+#[derive(Debug, Clone, Default)]
+pub struct ReplayOptions {
+    /// Sensor calibration (required for `raw_i` logs).
+    pub calibration: Option<Calibration>,
+    /// Per-actuator stiffness scales applied to the filter model.
+    pub stiffness: Option<Vec<f64>>,
+    /// Measurement delay to correct. Units: s.
+    pub delay_s: f64,
+    /// Keep the body-state covariance from growing: after every update the `[q; qdot]` block
+    /// is reset to the scenario's P0 (and its cross-covariance with health to zero), the
+    /// health block is kept. The body's absolute pose and swimming speed are not observable
+    /// from bend sensors; without the reset their variance grows until sigma points crush
+    /// elements (see docs/results/replay.md).
+    pub reset_body_covariance: bool,
+    /// Filter steps per log sample (>= 1): the filter predicts `m - 1` times without a
+    /// measurement between samples and updates on the m-th, so each prediction spans a tenth
+    /// of a 12 Hz frame or so and stays close to linear. The total simulation work is the same
+    /// (the sub-step count per prediction shrinks with the step).
+    pub steps_per_sample: usize,
+}
+
+/// Reset the body block of the filter covariance to P0 (see
+/// [`ReplayOptions::reset_body_covariance`]).
+pub fn reset_body_covariance(reach: &mut Reach, sc: &Scenario) -> Result<(), RunError> {
+    shrink_body_covariance(reach, sc, 1.0)
+}
+
+/// Set the body block of the filter covariance to `factor` times P0 (diagonal), its
+/// cross-covariance with health to zero, and keep the health block.
+pub fn shrink_body_covariance(
+    reach: &mut Reach,
+    sc: &Scenario,
+    factor: f64,
+) -> Result<(), RunError> {
+    let n = reach.model.state_dim();
+    let off = reach.model.health_offset();
+    let nd = reach.model.n_dof();
+    let f = &sc.filter;
+    let mut m = faer::Mat::<f64>::zeros(n, n);
+    for i in 0..off {
+        let sd = if i < nd {
+            f.p0_position_sd
+        } else {
+            f.p0_rate_sd
+        };
+        m[(i, i)] = (factor * sd * sd).max(1e-18);
+    }
+    {
+        let p = reach.ukf.covariance();
+        for i in off..n {
+            for j in off..n {
+                m[(i, j)] = p[(i, j)];
+            }
+        }
+    }
+    reach
+        .ukf
+        .set_covariance(reach_filter::Covariance::Full(m))
+        .map_err(|source| RunError::Filter {
+            t: f64::NAN,
+            source,
+        })
+}
+
+/// A replay's record and the scenario as it was run (dt = the log period, duration = the log
+/// length, bend sensors on every actuator).
+pub struct Replay {
+    /// The run record (see the module notes for what "truth" holds).
+    pub record: RunRecord,
+    /// The scenario used.
+    pub scenario: Scenario,
+    /// Sample period of the log. Units: s.
+    pub period: f64,
+    /// Predict-only steps inserted for gaps (missing samples).
+    pub gap_steps: usize,
+    /// Filter steps that had to be retried after a non-finite sigma point.
+    pub recoveries: usize,
+}
+
+/// Measured angles of every row (rad): raw through the calibration, or the bend columns.
+pub fn angles(log: &TrialLog, cal: Option<&Calibration>) -> Result<Vec<Vec<f64>>, ReplayError> {
+    match log.header.signal {
+        SignalKind::Bend => Ok(log.rows.iter().map(|r| r.signal.clone()).collect()),
+        SignalKind::Raw => {
+            let cal = cal.ok_or_else(|| {
+                ReplayError::Input(format!(
+                    "{}: the log has raw_i columns: give --calibration FILE (from `reach calibrate`)",
+                    log.file
+                ))
+            })?;
+            if cal.sensor.len() != log.header.n {
+                return Err(ReplayError::Input(format!(
+                    "{}: {} raw columns but the calibration has {} sensors",
+                    log.file,
+                    log.header.n,
+                    cal.sensor.len()
+                )));
+            }
+            Ok(log
+                .rows
+                .iter()
+                .map(|r| {
+                    r.signal
+                        .iter()
+                        .zip(&cal.sensor)
+                        .map(|(&x, c)| c.angle(x))
+                        .collect()
+                })
+                .collect())
+        }
+    }
+}
+
+/// Prepare the scenario for a log: dt = period, duration = log length, one bend sensor per
+/// actuator (keeping the scenario's bend covariances), stiffness scales on the filter model.
+pub fn scenario_for_log(
+    base: &Scenario,
+    log: &TrialLog,
+    opts: &ReplayOptions,
+) -> Result<(Scenario, f64), ReplayError> {
+    let n = log.header.n;
+    if n != base.n_actuators() {
+        return Err(ReplayError::Input(format!(
+            "{}: {n} sensor columns but the fish of {} has {} actuators",
+            log.file,
+            base.source,
+            base.n_actuators()
+        )));
+    }
+    let period = log.period();
+    let mut sc = base.clone();
+    sc.dt = period / opts.steps_per_sample.max(1) as f64;
+    let t0 = log.rows[0].t;
+    let t1 = log.rows.last().map_or(t0, |r| r.t);
+    sc.duration = t1 - t0;
+    let bend_cov = |a: usize| -> (Vec<f64>, Vec<f64>) {
+        base.sensors
+            .iter()
+            .zip(&base.filter_covariance)
+            .find(|(s, _)| s.kind == SensorKind::Bend && s.actuator == Some(a))
+            .map(|(s, r)| (s.covariance.clone(), r.clone()))
+            .unwrap_or_else(|| {
+                (
+                    Sensor::default_covariance(SensorKind::Bend),
+                    Sensor::default_covariance(SensorKind::Bend),
+                )
+            })
+    };
+    sc.sensors.clear();
+    sc.filter_covariance.clear();
+    for a in 1..=n {
+        let (c, r) = bend_cov(a);
+        sc.sensors.push(Sensor {
+            kind: SensorKind::Bend,
+            actuator: Some(a),
+            covariance: c,
+            rate_hz: None,
+        });
+        sc.filter_covariance.push(r);
+    }
+    if let Some(s) = &opts.stiffness {
+        sc.filter_design = scale_stiffness(&sc.filter_design, s)
+            .map_err(|m| ReplayError::Input(format!("--stiffness: {m}")))?;
+        sc.truth_design = scale_stiffness(&sc.truth_design, s)
+            .map_err(|m| ReplayError::Input(format!("--stiffness: {m}")))?;
+    }
+    Ok((sc, period))
+}
+
+/// Run REACH over a log.
+pub fn replay(
+    base: &Scenario,
+    log: &TrialLog,
+    opts: &ReplayOptions,
+) -> Result<Replay, ReplayError> {
+    let wall = Instant::now();
+    let (sc, period) = scenario_for_log(base, log, opts)?;
+    let dt = sc.dt;
+    let m = opts.steps_per_sample.max(1);
+    let z_all = angles(log, opts.calibration.as_ref())?;
+    let n = log.header.n;
+    let mut reach = Reach::new(&sc)?;
+    let model = reach.model.model().clone();
+    let nodes_of = |reach: &Reach| -> Vec<[f64; 2]> {
+        let off = reach.model.health_offset();
+        let mut st = model.initial_state();
+        st.read_from(&reach.ukf.state()[..off]);
+        let mut flat = vec![0.0; 3 * model.n_nodes()];
+        model.node_positions(&st, &mut flat);
+        flat.chunks_exact(3).map(|c| [c[0], c[1]]).collect()
+    };
+    let sample = |reach: &Reach, k: usize, t_model: f64| -> TruthSample {
+        let nodes = nodes_of(reach);
+        TruthSample {
+            head: nodes[0],
+            heading: f64::NAN,
+            com: [f64::NAN, f64::NAN],
+            com_vel: [f64::NAN, f64::NAN],
+            bends: z_all[k].clone(),
+            torques: (0..n).map(|i| sc.gait.torque(i, t_model)).collect(),
+            health: log.rows[k]
+                .health
+                .clone()
+                .unwrap_or_else(|| vec![f64::NAN; n]),
+            nodes,
+        }
+    };
+    let mut rec = RunRecord {
+        t: Vec::with_capacity(log.rows.len()),
+        truth: Vec::with_capacity(log.rows.len()),
+        measurement_names: (1..=n).map(|i| format!("bend_{i}")).collect(),
+        measurements: Vec::with_capacity(log.rows.len()),
+        estimate: Vec::with_capacity(log.rows.len()),
+        metrics: None,
+        filter_time: Duration::ZERO,
+        wall_time: Duration::ZERO,
+        state_dim: reach.model.state_dim(),
+        filter_substeps: reach.model.substeps(),
+        truth_substeps: 0,
+        jitter_retries: 0,
+        filter_stats: None,
+        alarms: Vec::new(),
+        alarm_summary: Vec::new(),
+        recoveries: Vec::new(),
+        skipped_steps: 0,
+    };
+    // Model time = log time - delay (the sample stamped t shows the body at t - delay).
+    let tm = |k: usize| log.rows[k].t - opts.delay_s;
+    rec.t.push(log.rows[0].t);
+    rec.truth.push(sample(&reach, 0, tm(0)));
+    rec.measurements.push(vec![None; n]);
+    rec.estimate.push(reach.estimate());
+    let present = vec![true; n];
+    let none = vec![false; n];
+    let mut gap_steps = 0;
+    let mut recoveries = 0;
+    let mut t_model = tm(0);
+    for k in 1..log.rows.len() {
+        let steps = ((tm(k) - t_model) / dt).round().max(1.0) as usize;
+        let t0 = Instant::now();
+        let mut e: Option<EstimateSample> = None;
+        for j in 0..steps {
+            let last = j + 1 == steps;
+            let (zs, pr) = if last {
+                (&z_all[k][..], &present[..])
+            } else {
+                if (steps - 1 - j) % m == 0 {
+                    gap_steps += 1;
+                }
+                (&z_all[k][..], &none[..])
+            };
+            let snapshot = (
+                reach.ukf.state().to_vec(),
+                reach.ukf.covariance().to_owned(),
+            );
+            e = Some(match reach.step(t_model, dt, zs, pr) {
+                Ok(e) => e,
+                Err(first) => {
+                    // Recovery: a sigma point left the model's domain (non-finite dynamics).
+                    // Restore the pre-step mean, shrink the body block of P to a hundredth
+                    // of P0 (health block kept) and retry once; a second failure is fatal.
+                    recoveries += 1;
+                    reach
+                        .ukf
+                        .set_state(&snapshot.0)
+                        .map_err(|source| RunError::Filter { t: t_model, source })?;
+                    reach
+                        .ukf
+                        .set_covariance(reach_filter::Covariance::Full(snapshot.1))
+                        .map_err(|source| RunError::Filter { t: t_model, source })?;
+                    shrink_body_covariance(&mut reach, &sc, 0.01)?;
+                    reach.step(t_model, dt, zs, pr).map_err(|_| first)?
+                }
+            });
+            t_model += dt;
+            if last && opts.reset_body_covariance {
+                reset_body_covariance(&mut reach, &sc)?;
+            }
+        }
+        rec.filter_time += t0.elapsed();
+        // Re-anchor on the log's clock (absorbs timestamp jitter).
+        t_model = tm(k);
+        rec.t.push(log.rows[k].t);
+        rec.truth.push(sample(&reach, k, t_model));
+        rec.measurements
+            .push(z_all[k].iter().map(|&v| Some(v)).collect());
+        rec.estimate.push(e.expect("at least one step"));
+    }
+    rec.jitter_retries = reach.ukf.stats().jitter_retries;
+    rec.filter_stats = Some(*reach.ukf.stats());
+    let rtf = sc.duration / rec.filter_time.as_secs_f64().max(1e-12);
+    if log.header.has_health() {
+        let truth_h: Vec<Vec<f64>> = rec.truth.iter().map(|s| s.health.clone()).collect();
+        let est_h: Vec<Vec<f64>> = rec.estimate.iter().map(|s| s.health.clone()).collect();
+        let h0 = sc.filter.initial_health;
+        // An actuator "changes" at the first row whose known health differs from the filter's
+        // starting value (row 0 for a trial run at reduced pump flow), or when it changes later.
+        let change: Vec<Option<f64>> = (0..n)
+            .map(|i| {
+                let mut prev = h0;
+                for (k, h) in truth_h.iter().enumerate() {
+                    if (h[i] - prev).abs() > 1e-12 {
+                        return Some(rec.t[k]);
+                    }
+                    prev = h[i];
+                }
+                None
+            })
+            .collect();
+        rec.metrics = Some(metrics::compute(
+            &rec.t,
+            &est_h,
+            &truth_h,
+            &change,
+            reach.consistency.fraction_consistent(),
+            rtf,
+        ));
+    }
+    rec.wall_time = wall.elapsed();
+    Ok(Replay {
+        record: rec,
+        scenario: sc,
+        period,
+        gap_steps,
+        recoveries,
+    })
+}
