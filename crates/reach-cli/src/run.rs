@@ -448,13 +448,15 @@ impl Reach {
             v.is_finite() && v > 0.0
         };
         let full = faer::Mat::from_fn(n, n, |i, j| {
-            if i < off || j < off {
-                if i == j { p0[i] } else { 0.0 }
-            } else if !(health_ok(i) && health_ok(j)) {
-                if i == j { p0[i] } else { 0.0 }
-            } else {
+            // Kept: the health block, where both variances are usable. Else P0's diagonal.
+            let keep = i >= off && j >= off && health_ok(i) && health_ok(j);
+            if keep {
                 let v = p[(i, j)];
                 if v.is_finite() { v } else { 0.0 }
+            } else if i == j {
+                p0[i]
+            } else {
+                0.0
             }
         });
         let fallback = Covariance::Diagonal(

@@ -327,6 +327,12 @@ pub struct Scenario {
     pub divergence: crate::recovery::DivergenceSettings,
 }
 
+/// Largest `elements_per_segment` a scenario may ask for (the paper uses 4).
+pub const MAX_ELEMENTS_PER_SEGMENT: usize = 1000;
+
+/// Largest number of steps (`duration / dt`) of one run (1e8: about 12 days at 100 Hz).
+pub const MAX_STEPS: f64 = 1e8;
+
 /// Default filter-model resolution: one element per segment (see the estimator notes).
 pub const DEFAULT_FILTER_ELEMENTS: usize = 1;
 
@@ -392,6 +398,15 @@ impl Scenario {
                 format!("step {dt} s is longer than the run ({duration} s)"),
             ));
         }
+        if duration / dt > MAX_STEPS {
+            return Err(invalid(
+                "run.duration",
+                format!(
+                    "{duration} s at dt = {dt} s is {:e} steps, more than {MAX_STEPS:e}",
+                    duration / dt
+                ),
+            ));
+        }
         let seed = raw.run.seed.unwrap_or(1);
 
         // Fish design: preset or inline segments, never both.
@@ -423,18 +438,18 @@ impl Scenario {
         let resolution = |sec: &ResolutionSection, name: &str, default: Option<usize>| {
             let mut d = design.clone();
             if let Some(k) = sec.elements_per_segment.or(default) {
-                if k == 0 {
+                if k == 0 || k > MAX_ELEMENTS_PER_SEGMENT {
                     return Err(invalid(
                         &format!("{name}.elements_per_segment"),
-                        "must be at least 1, got 0".into(),
+                        format!("must lie in 1..={MAX_ELEMENTS_PER_SEGMENT}, got {k}"),
                     ));
                 }
                 d = d.with_elements_per_segment(k);
             }
-            if sec.substeps == Some(0) {
+            if let Some(n) = sec.substeps.filter(|&n| n == 0 || n > 100_000) {
                 return Err(invalid(
                     &format!("{name}.substeps"),
-                    "must be at least 1, got 0".into(),
+                    format!("must lie in 1..=100000, got {n}"),
                 ));
             }
             Ok(d)
@@ -758,6 +773,10 @@ mod tests {
         assert!(e.contains("consistency.alpha") && e.contains("1.5"), "{e}");
         let e = err("[[health]]\nactuator = 9\ntime = 1.0\nvalue = 0.0\n");
         assert!(e.contains("health[0].actuator"), "{e}");
+        let e = err("[filter_model]\nelements_per_segment = 1000000000\n");
+        assert!(e.contains("filter_model.elements_per_segment"), "{e}");
+        let e = err("[run]\nduration = 1e300\ndt = 1e-300\n");
+        assert!(e.contains("run.duration") && e.contains("steps"), "{e}");
         let e = err("[alarm]\nalpha = 0\n");
         assert!(e.contains("x.toml") && e.contains("alarm.alpha"), "{e}");
         let e = err("[alarm]\nthreshhold = 0.5\n");
