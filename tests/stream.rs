@@ -501,3 +501,40 @@ fn drop_late_skips_to_the_newest_sample() {
             .all(|r| r.iter().all(|c| !c.to_lowercase().contains("nan")))
     );
 }
+
+/// The same numbers as `reach replay` on the same log (a 100 Hz bend log from t = 0, replay's
+/// default options): one estimate per row, in order. Replay builds its model with dt = the
+/// log's median period, which can differ from the scenario's 0.01 s in the last bit, hence
+/// the tolerance.
+#[test]
+fn stream_matches_reach_replay() {
+    let sc = scenario(true, 3.0);
+    let rec = simulate(&sc);
+    let mut lines = log_from(&rec);
+    // A first row at t = 0 (the time origin of both; no update there).
+    lines.insert(1, format!("0,0,0,0,0,0,1,1,1,1,1"));
+    let text = lines.join("\n") + "\n";
+    let log = parse_trial(&text, "log.csv", false).unwrap();
+    let replay =
+        reach::replay::replay(&sc, &log, &reach::replay::ReplayOptions::default()).unwrap();
+    let out = run_stream_bin(&[], text.as_bytes());
+    assert!(out.status.success());
+    let (h, body) = rows(&out.stdout);
+    assert_eq!(body.len(), log.rows.len());
+    assert_eq!(replay.record.estimate.len(), body.len());
+    for (k, row) in body.iter().enumerate() {
+        assert_eq!(f(&row[0]), replay.record.t[k]);
+        let e = &replay.record.estimate[k];
+        for i in 0..5 {
+            let hh = f(&row[col(&h, &format!("health_hat_{}", i + 1))]);
+            let sd = f(&row[col(&h, &format!("health_sd_{}", i + 1))]);
+            assert!(
+                (hh - e.health[i]).abs() < 1e-9,
+                "t = {}: {hh} vs {}",
+                row[0],
+                e.health[i]
+            );
+            assert!((sd - e.sd[i]).abs() < 1e-9);
+        }
+    }
+}
