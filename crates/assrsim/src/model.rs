@@ -22,7 +22,8 @@ pub struct ModelOptions {
     /// A passive segment with E > `rigid_ratio` x (largest actuator E) is reduced to a rigid
     /// body. `f64::INFINITY` disables the reduction. Units: dimensionless. Default 1e3.
     pub rigid_ratio: f64,
-    /// Safety factor applied to the explicit stability limit 2/omega_max. Default 0.5.
+    /// Safety factor applied to the explicit (damped) stability limit. Default 0.6: the linear
+    /// limit is exact for the straight fish and the model notes report stability up to ~1.1x it.
     pub safety: f64,
 }
 
@@ -30,7 +31,7 @@ impl Default for ModelOptions {
     fn default() -> Self {
         ModelOptions {
             rigid_ratio: 1e3,
-            safety: 0.5,
+            safety: 0.6,
         }
     }
 }
@@ -436,7 +437,7 @@ impl Model {
     pub fn critical_substep(&self) -> f64 {
         2.0 / self.omega_max
     }
-    /// Stable sub-step: `safety * (2/omega_max) * (sqrt(1 + zeta^2) - zeta)` (safety 0.5 by
+    /// Stable sub-step: `safety * (2/omega_max) * (sqrt(1 + zeta^2) - zeta)` (safety 0.6 by
     /// default), where `zeta = beta*omega_max/2` is the damping ratio that the structural
     /// damping gives the stiffest mode (the explicit central-difference limit with damping,
     /// Belytschko et al.; zeta = 0 without damping). omega_max is the largest eigenvalue of the
