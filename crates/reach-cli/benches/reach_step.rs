@@ -37,19 +37,22 @@ fn bench(c: &mut Criterion) {
         let present = vec![true; m];
         let dt = sc.dt;
         let mut t = 1.0;
-        let start = std::time::Instant::now();
-        let mut steps = 0u64;
         group.bench_function(label, |b| {
             b.iter(|| {
                 let e = reach.step(t, dt, black_box(&z), &present).expect("step");
                 t += dt;
-                steps += 1;
                 black_box(e)
             })
         });
-        let per_step = start.elapsed().as_secs_f64() / steps.max(1) as f64;
+        // A fixed run of 100 steps (1 s of swimming) gives the real-time factor directly.
+        let start = std::time::Instant::now();
+        for _ in 0..100 {
+            black_box(reach.step(t, dt, &z, &present).expect("step"));
+            t += dt;
+        }
+        let per_step = start.elapsed().as_secs_f64() / 100.0;
         eprintln!(
-            "{label}: n = {}, {} sigma points, {} sub-steps: ~{:.1} us per step (incl. warm-up) -> real-time factor ~{:.0}x",
+            "{label}: n = {}, {} sigma points, {} sub-steps: {:.1} us per step over 100 steps -> real-time factor {:.1}x",
             reach.model.state_dim(),
             2 * reach.model.state_dim() + 1,
             reach.model.substeps(),
