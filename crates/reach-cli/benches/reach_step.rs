@@ -10,10 +10,11 @@ use reach::run::Reach;
 use reach::scenario::{DEFAULT_SCENARIO, Scenario};
 use reach_filter::ProcessModel;
 
-fn scenario(elements: usize, parallel: bool) -> Scenario {
+fn scenario(elements: usize, parallel: bool, substeps: Option<usize>) -> Scenario {
+    let sub = substeps.map_or(String::new(), |n| format!("\nsubsteps = {n}"));
     let mut text = DEFAULT_SCENARIO.replace(
         "[filter_model]\nelements_per_segment = 1",
-        &format!("[filter_model]\nelements_per_segment = {elements}"),
+        &format!("[filter_model]{sub}\nelements_per_segment = {elements}"),
     );
     text = text.replace("parallel = true", &format!("parallel = {parallel}"));
     Scenario::from_toml(&text, "bench").expect("valid bench scenario")
@@ -23,13 +24,16 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("reach_step");
     group.measurement_time(Duration::from_secs(5));
     group.sample_size(20);
-    for (label, elements, parallel) in [
-        ("default_1el_serial", 1, false),
-        ("default_1el_parallel", 1, true),
-        ("paper_20el_serial", 4, false),
-        ("paper_20el_parallel", 4, true),
+    // The last case runs the 20-element filter model at 24 instead of 32 sub-steps per step
+    // (stability safety factor ~0.67 instead of 0.5; see docs/results/stream.md).
+    for (label, elements, parallel, substeps) in [
+        ("default_1el_serial", 1, false, None),
+        ("default_1el_parallel", 1, true, None),
+        ("paper_20el_serial", 4, false, None),
+        ("paper_20el_parallel", 4, true, None),
+        ("paper_20el_parallel_24sub", 4, true, Some(24)),
     ] {
-        let sc = scenario(elements, parallel);
+        let sc = scenario(elements, parallel, substeps);
         let mut reach = Reach::new(&sc).expect("filter set-up");
         let m = reach.model.sensors().iter().map(|s| s.dim()).sum::<usize>();
         // A plausible measurement: the bends of a gently swimming fish.
