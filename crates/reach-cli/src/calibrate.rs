@@ -198,7 +198,7 @@ pub fn fit_quadratic(x: &[f64], y: &[f64]) -> Option<(f64, f64, f64)> {
     }
     let mean = x.iter().sum::<f64>() / n as f64;
     let scale = (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
-    if !(scale > 0.0) {
+    if scale.is_nan() || scale <= 0.0 {
         return None;
     }
     // Normal equations in u = (x - mean)/scale: [Σu⁴ Σu³ Σu²; Σu³ Σu² Σu; Σu² Σu n] a = [Σu²y; Σuy; Σy].

@@ -357,7 +357,7 @@ pub fn write_summary(dir: &Path, doc: &serde_json::Value) -> Result<(), OutputEr
 
 /// Write `run.mcap`.
 pub fn write_mcap(dir: &Path, sc: &Scenario, rec: &RunRecord) -> Result<(), OutputError> {
-    let mut mcap = McapRecorder::create(&dir.join("run.mcap"))?;
+    let mut mcap = McapRecorder::create(dir.join("run.mcap"))?;
     let mut meta = BTreeMap::new();
     meta.insert("scenario".to_string(), sc.text.clone());
     meta.insert("scenario_name".to_string(), sc.name.clone());

@@ -491,7 +491,7 @@ impl Scenario {
             gait.ramp_s = non_negative("gait.ramp_s", v)?;
         }
         if let Some(w) = &g.waveform {
-            gait.waveform = w.clone();
+            gait.waveform = *w;
         }
         if g.braking == Some(true) {
             gait = gait.braking();
