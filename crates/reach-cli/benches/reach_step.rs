@@ -24,8 +24,8 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("reach_step");
     group.measurement_time(Duration::from_secs(5));
     group.sample_size(20);
-    // The last case runs the 20-element filter model at 24 instead of 32 sub-steps per step
-    // (stability safety factor ~0.67 instead of 0.5; see docs/results/stream.md).
+    // The last case runs the 20-element filter model at a fixed 24 sub-steps per step instead
+    // of the count from assrsim's stability limit (see docs/results/stream.md).
     for (label, elements, parallel, substeps) in [
         ("default_1el_serial", 1, false, None),
         ("default_1el_parallel", 1, true, None),
