@@ -787,6 +787,23 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         }
     }
 
+    /// Cholesky-factor a copy of P into L (with the jitter policy, counted), leaving P itself
+    /// untouched on failure; on success `p_new` holds the (possibly jittered) copy.
+    fn factor_p(&mut self, stage: Stage) -> Result<(), FilterError> {
+        let mut retries = 0;
+        self.p_new.copy_from(self.p.as_ref());
+        let r = factor(
+            self.p_new.as_mut(),
+            self.l.as_mut(),
+            MemStack::new(&mut self.mem),
+            self.opts.jitter,
+            stage,
+            &mut retries,
+        );
+        self.stats.jitter_retries += retries;
+        r
+    }
+
     /// Time update with additive process noise `q` (`n x n`):
     ///
     /// ```text
@@ -838,19 +855,7 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         q.validate("Q", n)?;
 
         if !self.opts.square_root && !std::mem::take(&mut self.l_valid) {
-            let mut retries = 0;
-            // Factor a copy of P (p_new is scratch here) so a jitter does not touch P on failure.
-            self.p_new.copy_from(self.p.as_ref());
-            let r = factor(
-                self.p_new.as_mut(),
-                self.l.as_mut(),
-                MemStack::new(&mut self.mem),
-                self.opts.jitter,
-                Stage::Predict,
-                &mut retries,
-            );
-            self.stats.jitter_retries += retries;
-            r?;
+            self.factor_p(Stage::Predict)?;
         }
         sigma::generate(&self.x, self.l.as_ref(), self.w.gamma, &mut self.sig);
 
@@ -1017,18 +1022,7 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         // Redraw sigma points from (x^-, P^-).
         self.l_valid = false;
         if !self.opts.square_root {
-            let mut retries = 0;
-            self.p_new.copy_from(self.p.as_ref());
-            let res = factor(
-                self.p_new.as_mut(),
-                self.l.as_mut(),
-                MemStack::new(&mut self.mem),
-                self.opts.jitter,
-                Stage::Redraw,
-                &mut retries,
-            );
-            self.stats.jitter_retries += retries;
-            res?;
+            self.factor_p(Stage::Redraw)?;
             // p_new now holds P^- (possibly jittered): it is the prior used below.
         }
         sigma::generate(&self.x, self.l.as_ref(), self.w.gamma, &mut self.sig);
