@@ -393,8 +393,9 @@ fn mirror_lower(mut a: MatMut<'_, f64>) {
     }
 }
 
-/// Add the (symmetric part of the) covariance to the lower triangle of `a`.
-fn add_cov_lower(mut a: MatMut<'_, f64>, c: &Covariance) {
+/// Add the symmetric part of the covariance to `a`: to its lower triangle only when
+/// `lower_only` (the caller mirrors it afterwards), else to the whole matrix.
+fn add_cov(mut a: MatMut<'_, f64>, c: &Covariance, lower_only: bool) {
     match c {
         Covariance::Diagonal(d) => {
             for (i, &v) in d.iter().enumerate() {
@@ -404,7 +405,7 @@ fn add_cov_lower(mut a: MatMut<'_, f64>, c: &Covariance) {
         Covariance::Full(m) => {
             let n = a.nrows();
             for j in 0..n {
-                for i in j..n {
+                for i in if lower_only { j } else { 0 }..n {
                     a[(i, j)] += 0.5 * (m[(i, j)] + m[(j, i)]);
                 }
             }
@@ -431,24 +432,6 @@ pub(crate) fn all_finite(a: MatRef<'_, f64>) -> bool {
         }
     }
     true
-}
-
-fn add_cov(mut a: MatMut<'_, f64>, c: &Covariance) {
-    match c {
-        Covariance::Diagonal(d) => {
-            for (i, &v) in d.iter().enumerate() {
-                a[(i, i)] += v;
-            }
-        }
-        Covariance::Full(m) => {
-            let n = a.nrows();
-            for j in 0..n {
-                for i in 0..n {
-                    a[(i, j)] += 0.5 * (m[(i, j)] + m[(j, i)]);
-                }
-            }
-        }
-    }
 }
 
 pub(crate) fn clip_bounds(x: &mut [f64], bounds: &[(usize, f64, f64)]) {
@@ -726,7 +709,7 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         let c: Covariance = p.into();
         c.validate("P", self.n)?;
         self.p_new.fill(0.0);
-        add_cov(self.p_new.as_mut(), &c);
+        add_cov(self.p_new.as_mut(), &c, false);
         let mut retries = 0;
         let r = factor(
             self.p_new.as_mut(),
@@ -898,7 +881,7 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
             let devw = MatRef::from_column_major_slice(&self.devw, n, nl);
             // Lower triangle only (half the flops), then mirrored.
             lower_product(self.p_new.as_mut(), Accum::Replace, devw, dev, 1.0);
-            add_cov_lower(self.p_new.as_mut(), q);
+            add_cov(self.p_new.as_mut(), q, true);
             mirror_lower(self.p_new.as_mut());
             if !all_finite(self.p_new.as_ref()) {
                 return Err(FilterError::NonFinite {
