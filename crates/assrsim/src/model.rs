@@ -793,6 +793,38 @@ impl Model {
             .collect()
     }
 
+    /// Normal modes of the model linearised about `state`: `K x = w^2 M x` with the tangent
+    /// stiffness at `state` and the lumped mass (wet, i.e. with the lateral added mass, when
+    /// `added`). Returns the frequencies (ascending; a negative eigenvalue, e.g. from a
+    /// compressive geometric stiffness, gives 0) and the M-orthonormal mode shapes as the
+    /// matching columns (`n_dof` rows, generalized-coordinate layout). Units: Hz; shapes in
+    /// the DOF units (m, m, rad per body) per sqrt(kg).
+    pub fn modes(&self, state: &State, added: bool) -> (Vec<f64>, DMatrix<f64>) {
+        let k = self.stiffness_matrix(state);
+        let m = self.mass_matrix(state, added);
+        let n = k.nrows();
+        let Some(ch) = m.cholesky() else {
+            return (vec![f64::NAN; n], DMatrix::from_element(n, n, f64::NAN));
+        };
+        let l = ch.l();
+        let linv = l
+            .try_inverse()
+            .unwrap_or_else(|| DMatrix::from_element(n, n, f64::NAN));
+        let a = &linv * k * linv.transpose();
+        let a = (&a + a.transpose()) * 0.5;
+        let eig = nalgebra::SymmetricEigen::new(a);
+        // x = L^-T y is M-orthonormal when the y are orthonormal.
+        let shapes = linv.transpose() * &eig.eigenvectors;
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
+        let freqs = order
+            .iter()
+            .map(|&i| eig.eigenvalues[i].max(0.0).sqrt() / (2.0 * PI))
+            .collect();
+        let sorted = DMatrix::from_fn(n, n, |r, c| shapes[(r, order[c])]);
+        (freqs, sorted)
+    }
+
     fn compute_omega_max(&self) -> f64 {
         let n = self.n_dof();
         let st = self.initial_state();

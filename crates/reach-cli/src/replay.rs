@@ -59,7 +59,74 @@ pub struct ReplayOptions {
 /// Reset the body block of the filter covariance to P0 (see
 /// [`ReplayOptions::reset_body_covariance`]).
 pub fn reset_body_covariance(reach: &mut Reach, sc: &Scenario) -> Result<(), RunError> {
-    shrink_body_covariance(reach, sc, 1.0)
+    match sc.filter.reset_modes_below_hz {
+        None => shrink_body_covariance(reach, sc, 1.0),
+        Some(fc) => modal_body_covariance(reach, sc, fc),
+    }
+}
+
+/// Frequency below which a mode counts as a rigid-body mode (not given the modal variance).
+/// Units: Hz.
+const RIGID_MODE_HZ: f64 = 0.02;
+
+/// The modal reset of [`crate::scenario::FilterSettings::reset_modes_below_hz`].
+fn modal_body_covariance(reach: &mut Reach, sc: &Scenario, fc: f64) -> Result<(), RunError> {
+    let n = reach.model.state_dim();
+    let off = reach.model.health_offset();
+    let nd = reach.model.n_dof();
+    let f = &sc.filter;
+    let model = reach.model.model();
+    let mut st = model.initial_state();
+    st.read_from(&reach.ukf.state()[..off]);
+    let (freq, shapes) = model.modes(&st, true);
+    let mut m = faer::Mat::<f64>::zeros(n, n);
+    for i in 0..off {
+        let sd = if i < nd {
+            f.p0_position_sd
+        } else {
+            f.p0_rate_sd
+        };
+        m[(i, i)] = (sd * sd).max(1e-18);
+    }
+    let (va, vw) = (f.p0_angle_sd.powi(2), f.p0_angular_rate_sd.powi(2));
+    let mut v = vec![0.0; nd];
+    for (j, &fj) in freq.iter().enumerate() {
+        if !(fj > RIGID_MODE_HZ && fj < fc) {
+            continue;
+        }
+        let amax = (0..nd)
+            .filter(|i| i % 3 == 2)
+            .map(|i| shapes[(i, j)].abs())
+            .fold(0.0, f64::max);
+        if !(amax > 0.0 && amax.is_finite()) {
+            continue;
+        }
+        for (i, vi) in v.iter_mut().enumerate() {
+            *vi = shapes[(i, j)] / amax;
+        }
+        for a in 0..nd {
+            for b in 0..nd {
+                let p = v[a] * v[b];
+                m[(a, b)] += va * p;
+                m[(nd + a, nd + b)] += vw * p;
+            }
+        }
+    }
+    {
+        let p = reach.ukf.covariance();
+        for i in off..n {
+            for j in off..n {
+                m[(i, j)] = p[(i, j)];
+            }
+        }
+    }
+    reach
+        .ukf
+        .set_covariance(reach_filter::Covariance::Full(m))
+        .map_err(|source| RunError::Filter {
+            t: f64::NAN,
+            source,
+        })
 }
 
 /// Set the body block of the filter covariance to `factor` times P0 (diagonal), its
@@ -72,15 +139,10 @@ pub fn shrink_body_covariance(
     let n = reach.model.state_dim();
     let off = reach.model.health_offset();
     let nd = reach.model.n_dof();
-    let f = &sc.filter;
+    let var = crate::run::body_health_variances(&sc.filter, nd, off, n, crate::run::Stage::Initial);
     let mut m = faer::Mat::<f64>::zeros(n, n);
-    for i in 0..off {
-        let sd = if i < nd {
-            f.p0_position_sd
-        } else {
-            f.p0_rate_sd
-        };
-        m[(i, i)] = (factor * sd * sd).max(1e-18);
+    for (i, v) in var.iter().enumerate().take(off) {
+        m[(i, i)] = (factor * v).max(1e-18);
     }
     {
         let p = reach.ukf.covariance();

@@ -221,6 +221,57 @@ pub struct Reach {
     coast_y: Vec<f64>,
 }
 
+/// Which variances [`body_health_variances`] gives: the initial covariance or the process
+/// noise per step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// P0.
+    Initial,
+    /// Q per filter step.
+    Process,
+}
+
+/// Diagonal variances of the REACH state `[q; qdot; h]` (length `n`, `n_dof` DOF, health from
+/// `off`): positions, angles (every third DOF, the bodies' rotations), their rates and health
+/// each get their own standard deviation from the filter settings. Units: squares of m, rad,
+/// m/s, rad/s and 1.
+pub fn body_health_variances(
+    f: &crate::scenario::FilterSettings,
+    nd: usize,
+    off: usize,
+    n: usize,
+    stage: Stage,
+) -> Vec<f64> {
+    let (pos, ang, rate, arate, health) = match stage {
+        Stage::Initial => (
+            f.p0_position_sd,
+            f.p0_angle_sd,
+            f.p0_rate_sd,
+            f.p0_angular_rate_sd,
+            f.p0_health_sd,
+        ),
+        Stage::Process => (
+            f.q_position_sd,
+            f.q_angle_sd,
+            f.q_rate_sd,
+            f.q_angular_rate_sd,
+            f.q_health_sd,
+        ),
+    };
+    (0..n)
+        .map(|i| {
+            let sd = if i < nd {
+                if i % 3 == 2 { ang } else { pos }
+            } else if i < off {
+                if (i - nd) % 3 == 2 { arate } else { rate }
+            } else {
+                health
+            };
+            sd * sd
+        })
+        .collect()
+}
+
 impl Reach {
     /// Set REACH up for a scenario: filter model, P0, Q, R, sigma scheme, health bounds,
     /// alarms and divergence criterion.
@@ -242,22 +293,8 @@ impl Reach {
         let nd = rm.n_dof();
         let x0 = rm.initial_state(sc.filter.initial_health);
         let f = &sc.filter;
-        // Nodal positions, nodal rates and health get separate variances.
-        let diag = |pos: f64, rate: f64, health: f64| -> Vec<f64> {
-            (0..n)
-                .map(|i| {
-                    if i < nd {
-                        pos * pos
-                    } else if i < off {
-                        rate * rate
-                    } else {
-                        health * health
-                    }
-                })
-                .collect()
-        };
-        let p0 = diag(f.p0_position_sd, f.p0_rate_sd, f.p0_health_sd);
-        let q = Covariance::Diagonal(diag(f.q_position_sd, f.q_rate_sd, f.q_health_sd));
+        let p0 = body_health_variances(f, nd, off, n, Stage::Initial);
+        let q = Covariance::Diagonal(body_health_variances(f, nd, off, n, Stage::Process));
         let r = Covariance::Diagonal(sc.filter_covariance.iter().flatten().copied().collect());
         let scheme = match f.sigma {
             SigmaKind::Paper => SigmaScheme::Paper {

@@ -78,6 +78,9 @@ pub struct FishSection {
 pub struct ResolutionSection {
     /// Number of elements in every segment (overrides the design's own counts).
     pub elements_per_segment: Option<usize>,
+    /// Number of elements per segment, head to tail (one entry per segment); instead of
+    /// `elements_per_segment`, for a model refined only where it needs it (e.g. a soft hinge).
+    pub elements: Option<Vec<usize>>,
     /// Fixed number of integrator sub-steps per `dt` (default: from the stability limit).
     pub substeps: Option<usize>,
 }
@@ -162,10 +165,28 @@ pub struct FilterSection {
     pub p0_rate_sd: Option<f64>,
     /// Initial standard deviation of health. Units: 1.
     pub p0_health_sd: Option<f64>,
+    /// Initial standard deviation of the angle DOF (node and rigid-body rotations), when it
+    /// should differ from `p0_position_sd`: bend sensors measure angles directly, so the
+    /// filter may be allowed to correct them more than the positions. Units: rad.
+    pub p0_angle_sd: Option<f64>,
+    /// Initial standard deviation of the angular rates (default `p0_rate_sd`). Units: rad/s.
+    pub p0_angular_rate_sd: Option<f64>,
     /// Process-noise standard deviation of nodal positions per step. Units: m (rad).
     pub q_position_sd: Option<f64>,
     /// Process-noise standard deviation of nodal rates per step. Units: m/s (rad/s).
     pub q_rate_sd: Option<f64>,
+    /// Replay's covariance reset in modal form (see `reach::replay`): after every update the
+    /// body block of P is set to the small diagonal P0 plus `p0_angle_sd²` (and
+    /// `p0_angular_rate_sd²` for the rates) along each elastic mode below this frequency,
+    /// linearised about the current estimate and scaled to a unit largest rotation. The
+    /// filter may then correct the soft bends without exciting the stiff modes. Units: Hz.
+    pub reset_modes_below_hz: Option<f64>,
+    /// Process-noise standard deviation of the angle DOF per step (default
+    /// `q_position_sd`). Units: rad.
+    pub q_angle_sd: Option<f64>,
+    /// Process-noise standard deviation of the angular rates per step (default `q_rate_sd`).
+    /// Units: rad/s.
+    pub q_angular_rate_sd: Option<f64>,
     /// Process-noise standard deviation of the health random walk per step. Units: 1.
     pub q_health_sd: Option<f64>,
     /// Initial health estimate of every actuator. Units: 1.
@@ -267,10 +288,20 @@ pub struct FilterSettings {
     pub p0_rate_sd: f64,
     /// Units: 1.
     pub p0_health_sd: f64,
+    /// Units: rad.
+    pub p0_angle_sd: f64,
+    /// Units: rad/s.
+    pub p0_angular_rate_sd: f64,
     /// Units: m (rad) per step.
     pub q_position_sd: f64,
     /// Units: m/s (rad/s) per step.
     pub q_rate_sd: f64,
+    /// Units: Hz (None: diagonal reset).
+    pub reset_modes_below_hz: Option<f64>,
+    /// Units: rad per step.
+    pub q_angle_sd: f64,
+    /// Units: rad/s per step.
+    pub q_angular_rate_sd: f64,
     /// Units: 1 per step.
     pub q_health_sd: f64,
     /// Units: 1.
@@ -437,7 +468,33 @@ impl Scenario {
 
         let resolution = |sec: &ResolutionSection, name: &str, default: Option<usize>| {
             let mut d = design.clone();
-            if let Some(k) = sec.elements_per_segment.or(default) {
+            if let Some(list) = &sec.elements {
+                if sec.elements_per_segment.is_some() {
+                    return Err(invalid(
+                        &format!("{name}.elements"),
+                        "give either `elements` or `elements_per_segment`, not both".into(),
+                    ));
+                }
+                if list.len() != d.segments.len() {
+                    return Err(invalid(
+                        &format!("{name}.elements"),
+                        format!(
+                            "{} entries for a fish of {} segments",
+                            list.len(),
+                            d.segments.len()
+                        ),
+                    ));
+                }
+                for (i, (&k, s)) in list.iter().zip(&mut d.segments).enumerate() {
+                    if k == 0 || k > MAX_ELEMENTS_PER_SEGMENT {
+                        return Err(invalid(
+                            &format!("{name}.elements[{i}]"),
+                            format!("must lie in 1..={MAX_ELEMENTS_PER_SEGMENT}, got {k}"),
+                        ));
+                    }
+                    s.elements = k;
+                }
+            } else if let Some(k) = sec.elements_per_segment.or(default) {
                 if k == 0 || k > MAX_ELEMENTS_PER_SEGMENT {
                     return Err(invalid(
                         &format!("{name}.elements_per_segment"),
@@ -527,11 +584,33 @@ impl Scenario {
             p0_health_sd: sd("filter.p0_health_sd", f.p0_health_sd, 0.1)?,
             q_position_sd: sd("filter.q_position_sd", f.q_position_sd, 1e-5)?,
             q_rate_sd: sd("filter.q_rate_sd", f.q_rate_sd, 1e-3)?,
+            p0_angle_sd: 0.0,
+            p0_angular_rate_sd: 0.0,
+            q_angle_sd: 0.0,
+            q_angular_rate_sd: 0.0,
+            reset_modes_below_hz: f
+                .reset_modes_below_hz
+                .map(|v| positive("filter.reset_modes_below_hz", v))
+                .transpose()?,
             q_health_sd: sd("filter.q_health_sd", f.q_health_sd, 0.03)?,
             initial_health: f.initial_health.unwrap_or(1.0),
             health_bounds: bounds,
             parallel: f.parallel.unwrap_or(true),
         };
+        // The angle DOF default to the position / rate values.
+        let mut filter = filter;
+        filter.p0_angle_sd = sd("filter.p0_angle_sd", f.p0_angle_sd, filter.p0_position_sd)?;
+        filter.p0_angular_rate_sd = sd(
+            "filter.p0_angular_rate_sd",
+            f.p0_angular_rate_sd,
+            filter.p0_rate_sd,
+        )?;
+        filter.q_angle_sd = sd("filter.q_angle_sd", f.q_angle_sd, filter.q_position_sd)?;
+        filter.q_angular_rate_sd = sd(
+            "filter.q_angular_rate_sd",
+            f.q_angular_rate_sd,
+            filter.q_rate_sd,
+        )?;
         if !f.kappa.unwrap_or(0.0).is_finite() {
             return Err(invalid("filter.kappa", "must be finite".into()));
         }
