@@ -260,14 +260,9 @@ fn replay_writes_outputs_and_lists_skipped_rows() {
     assert!(last.iter().all(|v| v.is_finite()));
 }
 
-/// Replaying T1..T9 (calibration and stiffness from the fixtures, 0.1 s delay corrected):
-/// the final health estimate of every actuator within 0.15 of the trial's value.
-///
-/// Not met in full; see docs/results/replay.md. A2 (a near-free hinge whose 0.008 N·m torque
-/// barely changes its bend) misses on T1 and T4..T8, and A3 misses on T3 and T9 by 0.002 and
-/// 0.013. The
-/// test asserts the criterion on every (trial, actuator) pair that meets it, so a regression
-/// on those fails; the documented misses are printed, not asserted.
+/// Replaying T1..T9 (calibration and stiffness from the fixtures, 0.1 s delay corrected, the
+/// embedded ucsd-3 scenario): the final health estimate of every actuator within 0.15 of the
+/// trial's pump fraction (the criterion; docs/results/replay.md has the table).
 #[test]
 fn replay_t1_to_t9_final_health() {
     let f = fixtures();
@@ -281,17 +276,6 @@ fn replay_t1_to_t9_final_health() {
         [0.8, 1.0, 1.0],
         [0.8, 0.5, 1.0],
         [0.5, 0.8, 1.0],
-    ];
-    // (trial, actuator) pairs documented as missing the 0.15 criterion.
-    let known_misses: &[(usize, usize)] = &[
-        (1, 2),
-        (3, 3),
-        (4, 2),
-        (5, 2),
-        (6, 2),
-        (7, 2),
-        (8, 2),
-        (9, 3),
     ];
     let mut report = Vec::new();
     for (i, h) in health.iter().enumerate() {
@@ -319,15 +303,13 @@ fn replay_t1_to_t9_final_health() {
                 a + 1,
                 h[a]
             ));
-            if !known_misses.contains(&(trial, a + 1)) {
-                assert!(
-                    err <= 0.15,
-                    "T{trial} A{}: final estimate {est:.3}, true {} (error {err:.3})\n{}",
-                    a + 1,
-                    h[a],
-                    report.join("\n")
-                );
-            }
+            assert!(
+                err <= 0.15,
+                "T{trial} A{}: final estimate {est:.3}, true {} (error {err:.3})\n{}",
+                a + 1,
+                h[a],
+                report.join("\n")
+            );
         }
     }
     eprintln!("{}", report.join("\n"));

@@ -302,3 +302,57 @@ fn t4_actuator_statics() {
         }
     }
 }
+
+/// `Model::modes` returns M-orthonormal shapes with K x = w^2 M x, and its frequencies are
+/// the natural frequencies; on `ucsd-3` the first elastic wet mode is the soft A2 hinge, below
+/// 1 Hz (the design notes give 0.76 Hz dry).
+#[test]
+fn modes_are_mass_orthonormal_eigenvectors() {
+    let d = assrsim::FishDesign::preset("ucsd-3")
+        .unwrap()
+        .with_elements_per_segment(2);
+    let m = assrsim::Model::new(&d).unwrap();
+    let st = m.initial_state();
+    for added in [false, true] {
+        let (f, x) = m.modes(&st, added);
+        let nf = m.natural_frequencies(added);
+        let k = m.stiffness_matrix(&st);
+        let mm = m.mass_matrix(&st, added);
+        let n = f.len();
+        for j in 0..n {
+            assert!(
+                (f[j] - nf[j]).abs() <= 1e-6 * nf[j].max(1.0),
+                "{j}: {} vs {}",
+                f[j],
+                nf[j]
+            );
+        }
+        let xtmx = x.transpose() * &mm * &x;
+        for a in 0..n {
+            for b in 0..n {
+                let e = if a == b { 1.0 } else { 0.0 };
+                assert!(
+                    (xtmx[(a, b)] - e).abs() < 1e-8,
+                    "X^T M X [{a},{b}] = {}",
+                    xtmx[(a, b)]
+                );
+            }
+        }
+        for j in 3..n {
+            let w2 = (2.0 * std::f64::consts::PI * f[j]).powi(2);
+            let r = &k * x.column(j) - (&mm * x.column(j)) * w2;
+            let scale = (&k * x.column(j)).norm().max(1e-12);
+            assert!(
+                r.norm() / scale < 1e-6,
+                "mode {j}: residual {}",
+                r.norm() / scale
+            );
+        }
+        println!(
+            "ucsd-3 first elastic mode ({}): {:.3} Hz",
+            if added { "wet" } else { "dry" },
+            f[3]
+        );
+        assert!(f[3] > 0.1 && f[3] < 1.0);
+    }
+}

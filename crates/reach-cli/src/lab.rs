@@ -429,6 +429,13 @@ fn fourier(t: &[f64], y: &[f64], w: f64) -> (f64, f64) {
     (2.0 * re / n, 2.0 * im / n)
 }
 
+/// Grid intervals of the coarse stiffness search (per actuator, on the log scale).
+const FIT_GRID_POINTS: usize = 12;
+
+/// Half-width of the coarse stiffness search on the log scale (ln 1.35: scales 0.74-1.35,
+/// twice the generated spread). Units: 1.
+const FIT_GRID_HALF_WIDTH: f64 = 0.3;
+
 /// Result of [`fit_stiffness`].
 #[derive(Debug, Clone)]
 pub struct StiffnessFit {
@@ -479,7 +486,14 @@ fn simulate_bends(
     let mut state = model.initial_state();
     let n = model.n_actuators();
     let mut out = Vec::with_capacity(t.len());
-    let mut now = 0.0;
+    // Start on the samples' own grid (the fish rests until the pump starts at t = 0), so every
+    // sample is taken at its time and not up to half a period away.
+    let first = t.first().copied().unwrap_or(0.0);
+    let mut now = if first < 0.0 {
+        first
+    } else {
+        first - (first / period).floor() * period
+    };
     let mut b = vec![0.0; n];
     for &ti in t {
         while now + 0.5 * period < ti {
@@ -539,9 +553,41 @@ pub fn fit_stiffness(
             .collect();
         Ok((r, amp))
     };
+    let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
+    // Coarse search first: the soft hinge's response is not monotonic in its stiffness, and it
+    // depends on its stiff neighbours' stiffness too, so Gauss-Newton from the nominal point
+    // stalls. Each actuator's scale is searched on a log-scale grid against its own features
+    // only (its log amplitude and, but for A1, its phase relative to A1), which depend mainly
+    // on that scale; two sweeps settle the coupling; Levenberg-Marquardt then refines on all.
+    let own = |r: &[f64], c: usize| -> f64 {
+        let a = r[c] * r[c];
+        if c > 0 {
+            a + r[n + c - 1] * r[n + c - 1]
+        } else {
+            a
+        }
+    };
     let mut p = vec![0.0; n];
     let (mut r, mut amp) = resid(&p)?;
-    let norm = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>().sqrt();
+    for _sweep in 0..2 {
+        for c in 0..n {
+            for g in 0..=FIT_GRID_POINTS {
+                let v = -FIT_GRID_HALF_WIDTH
+                    + 2.0 * FIT_GRID_HALF_WIDTH * g as f64 / FIT_GRID_POINTS as f64;
+                if (v - p[c]).abs() < 1e-12 {
+                    continue;
+                }
+                let mut pp = p.clone();
+                pp[c] = v;
+                let (rc, ac) = resid(&pp)?;
+                if own(&rc, c) < own(&r, c) {
+                    p = pp;
+                    r = rc;
+                    amp = ac;
+                }
+            }
+        }
+    }
     let mut iterations = 0;
     let mut lambda = 1e-3;
     for _ in 0..12 {

@@ -159,6 +159,7 @@ pub(crate) fn replay(
     skip_bad_rows: bool,
     keep_body_covariance: bool,
     steps_per_sample: usize,
+    restart_health_after_ramp: bool,
     out: PathBuf,
     plot: bool,
     quiet: bool,
@@ -187,6 +188,7 @@ pub(crate) fn replay(
         delay_s,
         reset_body_covariance: !keep_body_covariance,
         steps_per_sample,
+        restart_health_after_ramp,
     };
     let r = replay::replay(&base, &log, &opts).map_err(replay_failure)?;
     let rec = &r.record;

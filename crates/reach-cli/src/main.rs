@@ -164,6 +164,11 @@ enum Command {
         /// Filter steps per log sample (predict-only steps in between).
         #[arg(long, default_value_t = 10)]
         steps_per_sample: usize,
+        /// Keep what the filter learned of health during the pump ramp-up (default: health
+        /// restarts from the scenario's initial value and P0 when the ramp ends, because
+        /// ramp and health multiply each other during the ramp).
+        #[arg(long)]
+        no_health_restart: bool,
         /// Output directory.
         #[arg(long, default_value = "out")]
         out: PathBuf,
@@ -633,6 +638,7 @@ fn main() -> ExitCode {
             skip_bad_rows,
             keep_body_covariance,
             steps_per_sample,
+            no_health_restart,
             out,
             plot,
             quiet,
@@ -645,6 +651,7 @@ fn main() -> ExitCode {
             skip_bad_rows,
             keep_body_covariance,
             steps_per_sample,
+            !no_health_restart,
             out,
             plot,
             quiet,

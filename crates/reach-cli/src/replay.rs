@@ -54,6 +54,9 @@ pub struct ReplayOptions {
     /// of a 12 Hz frame or so and stays close to linear. The total simulation work is the same
     /// (the sub-step count per prediction shrinks with the step).
     pub steps_per_sample: usize,
+    /// Restart the health estimate (mean and covariance back to the scenario's initial values)
+    /// when the pump ramp-up ends (see [`restart_health`]).
+    pub restart_health_after_ramp: bool,
 }
 
 /// Reset the body block of the filter covariance to P0 (see
@@ -63,6 +66,37 @@ pub fn reset_body_covariance(reach: &mut Reach, sc: &Scenario) -> Result<(), Run
         None => shrink_body_covariance(reach, sc, 1.0),
         Some(fc) => modal_body_covariance(reach, sc, fc),
     }
+}
+
+/// Put the health estimate back to the scenario's initial health and its covariance to P0's
+/// health block (no cross-covariance with the body): used when the pump ramp-up ends, since
+/// during the ramp the torque amplitude and the health multiply each other and what the
+/// filter learned of health then reflects the ramp model more than the actuator.
+pub fn restart_health(reach: &mut Reach, sc: &Scenario) -> Result<(), RunError> {
+    let n = reach.model.state_dim();
+    let off = reach.model.health_offset();
+    let mut x = reach.ukf.state().to_vec();
+    x[off..]
+        .iter_mut()
+        .for_each(|h| *h = sc.filter.initial_health);
+    let mut m = reach.ukf.covariance().to_owned();
+    let v = sc.filter.p0_health_sd * sc.filter.p0_health_sd;
+    for i in 0..n {
+        for j in off..n {
+            let e = if i == j { v } else { 0.0 };
+            m[(i, j)] = e;
+            m[(j, i)] = e;
+        }
+    }
+    let fail = |source| RunError::Filter {
+        t: f64::NAN,
+        source,
+    };
+    reach.ukf.set_state(&x).map_err(fail)?;
+    reach
+        .ukf
+        .set_covariance(reach_filter::Covariance::Full(m))
+        .map_err(fail)
 }
 
 /// Frequency below which a mode counts as a rigid-body mode (not given the modal variance).
@@ -334,7 +368,12 @@ pub fn replay(
     let mut gap_steps = 0;
     let mut recoveries = 0;
     let mut t_model = tm(0);
+    let mut restart_pending = opts.restart_health_after_ramp && sc.gait.ramp_s > 0.0;
     for k in 1..log.rows.len() {
+        if restart_pending && t_model >= sc.gait.ramp_s {
+            restart_pending = false;
+            restart_health(&mut reach, &sc)?;
+        }
         let steps = ((tm(k) - t_model) / dt).round().max(1.0) as usize;
         let t0 = Instant::now();
         let mut e: Option<EstimateSample> = None;

@@ -841,6 +841,26 @@ mod tests {
     }
 
     #[test]
+    fn per_segment_elements_and_angle_variances() {
+        let sc = Scenario::from_toml(
+            "[filter_model]\nelements = [1, 2, 3, 2, 1]\n[filter]\np0_position_sd = 1e-4\n",
+            "x.toml",
+        )
+        .unwrap();
+        let counts: Vec<usize> = sc
+            .filter_design
+            .segments
+            .iter()
+            .map(|s| s.elements)
+            .collect();
+        assert_eq!(counts, vec![1, 2, 3, 2, 1]);
+        // unset angle sds take the position / rate values
+        assert_eq!(sc.filter.p0_angle_sd, 1e-4);
+        assert_eq!(sc.filter.p0_angular_rate_sd, sc.filter.p0_rate_sd);
+        assert_eq!(sc.filter.q_angle_sd, sc.filter.q_position_sd);
+    }
+
+    #[test]
     fn bad_inputs_name_the_field() {
         let e = err("[run]\nduratoin = 3\n");
         assert!(e.contains("x.toml") && e.contains("duratoin"), "{e}");
@@ -854,6 +874,17 @@ mod tests {
         assert!(e.contains("health[0].actuator"), "{e}");
         let e = err("[filter_model]\nelements_per_segment = 1000000000\n");
         assert!(e.contains("filter_model.elements_per_segment"), "{e}");
+        let e = err("[filter_model]\nelements = [1, 2]\n");
+        assert!(
+            e.contains("filter_model.elements") && e.contains("5 segments"),
+            "{e}"
+        );
+        let e = err("[truth]\nelements = [1, 1, 0, 1, 1]\n");
+        assert!(e.contains("truth.elements[2]"), "{e}");
+        let e = err("[truth]\nelements = [1, 1, 1, 1, 1]\nelements_per_segment = 2\n");
+        assert!(e.contains("not both"), "{e}");
+        let e = err("[filter]\nreset_modes_below_hz = -1\n");
+        assert!(e.contains("filter.reset_modes_below_hz"), "{e}");
         let e = err("[run]\nduration = 1e300\ndt = 1e-300\n");
         assert!(e.contains("run.duration") && e.contains("steps"), "{e}");
         let e = err("[alarm]\nalpha = 0\n");
