@@ -313,6 +313,11 @@ pub fn replay(
     let z_all = angles(log, opts.calibration.as_ref())?;
     let n = log.header.n;
     let mut reach = Reach::new(&sc)?;
+    // Start from the reset form too: the scenario's diagonal P0 would give every body's angle
+    // and rate its own variance, and the first prediction would ring the stiff modes.
+    if opts.reset_body_covariance {
+        reset_body_covariance(&mut reach, &sc)?;
+    }
     let model = reach.model.model().clone();
     let nodes_of = |reach: &Reach| -> Vec<[f64; 2]> {
         let off = reach.model.health_offset();
