@@ -276,10 +276,13 @@ impl Reach {
     /// Set REACH up for a scenario: filter model, P0, Q, R, sigma scheme, health bounds,
     /// alarms and divergence criterion.
     pub fn new(sc: &Scenario) -> Result<Reach, RunError> {
-        let fmodel = Model::new(&sc.filter_design).map_err(|source| RunError::Model {
-            which: "filter",
-            source,
-        })?;
+        let fmodel =
+            Model::with_options(&sc.filter_design, sc.filter_options).map_err(|source| {
+                RunError::Model {
+                    which: "filter",
+                    source,
+                }
+            })?;
         let rm = ReachModel::new(
             fmodel,
             sc.gait.clone(),
@@ -616,10 +619,13 @@ pub fn run(sc: &Scenario, opts: &RunOptions<'_>) -> Result<RunRecord, RunError> 
     let dt = sc.dt;
     let n_steps = sc.n_steps();
 
-    let truth_model = Model::new(&sc.truth_design).map_err(|source| RunError::Model {
-        which: "truth",
-        source,
-    })?;
+    let truth_model =
+        Model::with_options(&sc.truth_design, sc.truth_options).map_err(|source| {
+            RunError::Model {
+                which: "truth",
+                source,
+            }
+        })?;
     let mut truth_stepper = match sc.truth_substeps {
         Some(n) => Stepper::with_substeps(&truth_model, dt, n),
         None => Stepper::new(&truth_model, dt),

@@ -6,7 +6,9 @@
 
 use std::path::Path;
 
-use assrsim::{FishDesign, Gait, HealthEvent, HealthSchedule, Sensor, SensorKind, Waveform};
+use assrsim::{
+    FishDesign, Gait, HealthEvent, HealthSchedule, ModelOptions, Sensor, SensorKind, Waveform,
+};
 use serde::{Deserialize, Serialize};
 
 /// The embedded default scenario: the paper fish, linear gait, bend sensors on all five
@@ -83,6 +85,9 @@ pub struct ResolutionSection {
     pub elements: Option<Vec<usize>>,
     /// Fixed number of integrator sub-steps per `dt` (default: from the stability limit).
     pub substeps: Option<usize>,
+    /// Safety factor on the damped explicit stability limit that sets the sub-step (see
+    /// [`assrsim::Model::stable_substep`]), in (0, 1]. Units: 1. Default 0.6.
+    pub safety: Option<f64>,
 }
 
 /// `[gait]`: a preset with optional overrides of the gait-law parameters.
@@ -335,6 +340,10 @@ pub struct Scenario {
     pub truth_substeps: Option<usize>,
     /// Filter sub-steps per dt (None = from the stability limit).
     pub filter_substeps: Option<usize>,
+    /// Build options of the truth model (its `[truth] safety`).
+    pub truth_options: ModelOptions,
+    /// Build options of the filter model (its `[filter_model] safety`).
+    pub filter_options: ModelOptions,
     /// The gait.
     pub gait: Gait,
     /// True health schedule.
@@ -509,10 +518,20 @@ impl Scenario {
                     format!("must lie in 1..=100000, got {n}"),
                 ));
             }
-            Ok(d)
+            let mut opts = ModelOptions::default();
+            if let Some(f) = sec.safety {
+                if !(f.is_finite() && f > 0.0 && f <= 1.0) {
+                    return Err(invalid(
+                        &format!("{name}.safety"),
+                        format!("must lie in (0, 1], got {f}"),
+                    ));
+                }
+                opts.safety = f;
+            }
+            Ok((d, opts))
         };
-        let truth_design = resolution(&raw.truth, "truth", None)?;
-        let filter_design = resolution(
+        let (truth_design, truth_options) = resolution(&raw.truth, "truth", None)?;
+        let (filter_design, filter_options) = resolution(
             &raw.filter_model,
             "filter_model",
             Some(DEFAULT_FILTER_ELEMENTS),
@@ -798,6 +817,8 @@ impl Scenario {
             filter_design,
             truth_substeps: raw.truth.substeps,
             filter_substeps: raw.filter_model.substeps,
+            truth_options,
+            filter_options,
             gait,
             health,
             sensors,
@@ -834,6 +855,15 @@ mod tests {
         assert!(s.sensors.iter().all(|x| x.kind == SensorKind::Bend));
         assert_eq!(s.n_steps(), 1000);
         assert_eq!(s.health.events.len(), 1);
+        assert_eq!(s.filter_options, assrsim::ModelOptions::default());
+        assert_eq!(s.truth_options, assrsim::ModelOptions::default());
+    }
+
+    #[test]
+    fn safety_reaches_the_model_options() {
+        let s = Scenario::from_toml("[filter_model]\nsafety = 0.9\n", "x.toml").unwrap();
+        assert_eq!(s.filter_options.safety, 0.9);
+        assert_eq!(s.truth_options.safety, ModelOptions::default().safety);
     }
 
     fn err(text: &str) -> String {
@@ -891,6 +921,13 @@ mod tests {
         assert!(e.contains("x.toml") && e.contains("alarm.alpha"), "{e}");
         let e = err("[alarm]\nthreshhold = 0.5\n");
         assert!(e.contains("threshhold"), "{e}");
+        let e = err("[filter_model]\nsafety = 1.5\n");
+        assert!(
+            e.contains("filter_model.safety") && e.contains("1.5"),
+            "{e}"
+        );
+        let e = err("[truth]\nsafety = 0\n");
+        assert!(e.contains("truth.safety"), "{e}");
         let e = err("[divergence]\nnis_updates = 0\n");
         assert!(e.contains("divergence.nis_updates"), "{e}");
     }
