@@ -265,3 +265,43 @@ fn smooth_square(x: f64, half: f64) -> f64 {
     let r = d / half; // 0 at the crossing, 1 at the end of the edge
     sign * (1.5 * r - 0.5 * r * r * r)
 }
+
+/// [`smooth_square`] for the integrator's inner loop: `inv_half` = 1/half (0 for a sharp
+/// edge) and a floor-based phase reduction instead of the (exact but slow, software) fmod;
+/// equal to it to round-off.
+#[inline]
+pub(crate) fn smooth_square_fast(x: f64, half: f64, inv_half: f64) -> f64 {
+    const TAU: f64 = 2.0 * PI;
+    let mut psi = x - TAU * (x * (1.0 / TAU)).floor();
+    if psi < 0.0 {
+        psi += TAU;
+    } else if psi >= TAU {
+        psi -= TAU;
+    }
+    let (d, sign) = if psi < PI {
+        (psi.min(PI - psi), 1.0)
+    } else {
+        ((psi - PI).min(TAU - psi), -1.0)
+    };
+    if d >= half {
+        return sign;
+    }
+    let r = d * inv_half;
+    sign * (1.5 * r - 0.5 * r * r * r)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn fast_square_matches_the_reference() {
+        for half in [0.0, 0.1, 0.6283] {
+            let inv = if half > 0.0 { 1.0 / half } else { 0.0 };
+            for k in -20_000..=20_000 {
+                let x = k as f64 * 3.7e-3;
+                let a = super::smooth_square(x, half);
+                let b = super::smooth_square_fast(x, half, inv);
+                assert!((a - b).abs() < 1e-12, "{x} {half}: {a} {b}");
+            }
+        }
+    }
+}

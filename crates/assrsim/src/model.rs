@@ -52,6 +52,17 @@ pub(crate) struct RigidGroup {
     pub last: usize,
     pub mass: f64,
     pub inertia: f64,
+    /// 1 / mass.
+    pub inv_mass: f64,
+    /// Lower-right 2x2 block `[nn, na, aa]` of the inverse body-frame mass matrix (axes:
+    /// tangent, normal, rotation) without and with the lateral added mass. Every slave's normal
+    /// is the body's normal and its lever arm about it is `rho_x`, so the matrix is constant in
+    /// the body frame and the per-sub-step 3x3 assembly and solve reduce to two rotations.
+    pub inv_dry: [f64; 3],
+    pub inv_wet: [f64; 3],
+    /// `[sum m_a rho_y, sum m_a rho_y rho_x]`: the added-mass centripetal force (along the
+    /// normal) and moment per phi_dot^2; zero for a straight group.
+    pub centripetal: [f64; 2],
 }
 
 /// Kinematics of one node.
@@ -103,6 +114,7 @@ pub struct Model {
     pub(crate) n_nodes: usize,
     // elements (element e joins nodes e and e+1)
     pub(crate) el_l0: Vec<f64>,
+    pub(crate) el_inv_l0: Vec<f64>,
     pub(crate) el_ea: Vec<f64>,
     pub(crate) el_ei: Vec<f64>,
     pub(crate) el_ea_l0: Vec<f64>,
@@ -180,6 +192,7 @@ impl Model {
             design: design.clone(),
             n_nodes,
             el_l0: Vec::with_capacity(n_el),
+            el_inv_l0: Vec::with_capacity(n_el),
             el_ea: Vec::with_capacity(n_el),
             el_ei: Vec::with_capacity(n_el),
             el_ea_l0: Vec::with_capacity(n_el),
@@ -231,6 +244,7 @@ impl Model {
                 let ma = h.c_a * rw * PI * 0.25 * p.height * p.height;
                 let w = 0.5 * l0;
                 m.el_l0.push(l0);
+                m.el_inv_l0.push(1.0 / l0);
                 m.el_ea.push(ea);
                 m.el_ei.push(ei);
                 m.el_ea_l0.push(ea / l0);
@@ -320,11 +334,29 @@ impl Model {
                 // body frame: world offset = R(phi) rho with phi = pi at rest, so rho = -offset
                 m.node_rho[j] = [-dx, 0.0];
             }
+            let (mut ma, mut mx, mut mxx, mut my, mut myx) = (0.0, 0.0, 0.0, 0.0, 0.0);
+            for j in first..=last {
+                let [ox, oy] = m.node_rho[j];
+                let a = m.node_ma[j];
+                ma += a;
+                mx += a * ox;
+                mxx += a * ox * ox;
+                my += a * oy;
+                myx += a * oy * ox;
+            }
+            let inv2 = |mn: f64, b: f64, ja: f64| {
+                let det = mn * ja - b * b;
+                [ja / det, -b / det, mn / det]
+            };
             m.rigid.push(RigidGroup {
                 first,
                 last,
                 mass,
                 inertia,
+                inv_mass: 1.0 / mass,
+                inv_dry: inv2(mass, 0.0, inertia),
+                inv_wet: inv2(mass + ma, mx, inertia + mxx),
+                centripetal: [my, myx],
             });
             m.all_free = false;
             node = last + 1;
@@ -991,7 +1023,7 @@ impl Workspace {
                 }
                 Body::Rigid(g) => {
                     let rg = &m.rigid[g];
-                    let (s, c) = q[d + 2].sin_cos();
+                    let (s, c) = sincos_fast(q[d + 2]);
                     let w = v[d + 2];
                     for j in rg.first..=rg.last {
                         let [ox, oy] = m.node_rho[j];
@@ -1030,6 +1062,7 @@ impl Workspace {
         let fy = &mut self.fy[..nn];
         let fm = &mut self.fm[..nn];
         let el_l0 = &m.el_l0[..ne];
+        let el_inv_l0 = &m.el_inv_l0[..ne];
         let el_ea_l0 = &m.el_ea_l0[..ne];
         let el_k2 = &m.el_k2[..ne];
         let el_flex = &m.el_flex[..ne];
@@ -1046,20 +1079,22 @@ impl Workspace {
         for e in 0..ne {
             let a = e;
             let b = e + 1;
-            let dx = px[b] - px[a];
-            let dy = py[b] - py[a];
-            let l = (dx * dx + dy * dy).sqrt();
-            let inv_l = 1.0 / l;
-            let c = dx * inv_l;
-            let s = dy * inv_l;
+            let (c, s, inv_l);
             if el_flex[e] {
+                let dx = px[b] - px[a];
+                let dy = py[b] - py[a];
+                let l = (dx * dx + dy * dy).sqrt();
+                inv_l = 1.0 / l;
+                c = dx * inv_l;
+                s = dy * inv_l;
                 // local rotations theta_bar = wrap(theta - beta), beta = chord angle: one atan2
                 // per element; identical to element::local's two-atan2 form.
                 let beta = dy.atan2(dx);
                 let ta = wrap_fast(th[a] - beta);
                 let tb = wrap_fast(th[b] - beta);
                 let l0 = el_l0[e];
-                let u = (l * l - l0 * l0) / (l + l0);
+                // exact given l (Sterbenz), and no division
+                let u = l - l0;
                 let k2 = el_k2[e];
                 // Kelvin-Voigt damping: the local deformations are taken at u + beta*du/dt,
                 // so the damping forces share the elastic forces' B^T map (and balance).
@@ -1101,7 +1136,13 @@ impl Workspace {
                     sn[b] = s * ct + c * st;
                     cs[b] = c * ct - s * st;
                 }
-            } else if !do_el_hydro {
+            } else if do_el_hydro {
+                // Both nodes are slaves of one rigid group: the chord is the body axis (the
+                // nodes' angle), of length l0, turning at the body's rate; no sqrt or division.
+                c = cs[a];
+                s = sn[a];
+                inv_l = el_inv_l0[e];
+            } else {
                 continue;
             }
             if do_el_hydro {
@@ -1109,7 +1150,11 @@ impl Workspace {
                 let cf = el_cf[e];
                 let dvx = vx[b] - vx[a];
                 let dvy = vy[b] - vy[a];
-                let bdot = (c * dvy - s * dvx) * inv_l;
+                let bdot = if el_flex[e] {
+                    (c * dvy - s * dvx) * inv_l
+                } else {
+                    om[a]
+                };
                 let slb = el_slice[e] * bdot;
                 let (mut fax, mut fay, mut fbx, mut fby) = (0.0, 0.0, 0.0, 0.0);
                 for xi in GAUSS {
@@ -1173,19 +1218,21 @@ impl Workspace {
                 Body::Rigid(g) => {
                     let rg = &m.rigid[g];
                     let (mut fx, mut fy, mut mz) = (0.0, 0.0, 0.0);
-                    let w2 = self.om[rg.first] * self.om[rg.first];
                     for j in rg.first..=rg.last {
-                        let (mut gx, mut gy) = (self.fx[j], self.fy[j]);
-                        if centripetal {
-                            let nx = -self.sn[j];
-                            let ny = self.cs[j];
-                            let k = m.node_ma[j] * w2 * (self.rx[j] * nx + self.ry[j] * ny);
-                            gx += k * nx;
-                            gy += k * ny;
-                        }
+                        let (gx, gy) = (self.fx[j], self.fy[j]);
                         fx += gx;
                         fy += gy;
                         mz += self.rx[j] * gy - self.ry[j] * gx + self.fm[j];
+                    }
+                    // sum_j m_a,j w^2 (rho_j . n) n: every slave shares the body's normal n
+                    // and rho_j . n = rho_y,j, so the sum is precomputed (zero when straight).
+                    let [cf, cm] = rg.centripetal;
+                    if centripetal && (cf != 0.0 || cm != 0.0) {
+                        let w2 = self.om[rg.first] * self.om[rg.first];
+                        let (nx, ny) = (-self.sn[rg.first], self.cs[rg.first]);
+                        fx += w2 * cf * nx;
+                        fy += w2 * cf * ny;
+                        mz += w2 * cm;
                     }
                     self.gf[d] = fx;
                     self.gf[d + 1] = fy;
@@ -1241,31 +1288,19 @@ impl Workspace {
                     acc[d + 2] = self.gf[d + 2] * m.node_inv_j[i];
                 }
                 Body::Rigid(g) => {
+                    // The mass matrix is constant in the body frame (see RigidGroup): rotate
+                    // the force in, apply the precomputed inverse, rotate back.
                     let rg = &m.rigid[g];
-                    let mut a = [[0.0; 3]; 3];
-                    a[0][0] = rg.mass;
-                    a[1][1] = rg.mass;
-                    a[2][2] = rg.inertia;
-                    if added {
-                        for j in rg.first..=rg.last {
-                            let ma = m.node_ma[j];
-                            if ma == 0.0 {
-                                continue;
-                            }
-                            let nx = -self.sn[j];
-                            let ny = self.cs[j];
-                            let g3 = [nx, ny, self.rx[j] * ny - self.ry[j] * nx];
-                            for r in 0..3 {
-                                for c in 0..3 {
-                                    a[r][c] += ma * g3[r] * g3[c];
-                                }
-                            }
-                        }
-                    }
-                    let x = solve3(&a, [self.gf[d], self.gf[d + 1], self.gf[d + 2]]);
-                    acc[d] = x[0];
-                    acc[d + 1] = x[1];
-                    acc[d + 2] = x[2];
+                    let (s, c) = (self.sn[rg.first], self.cs[rg.first]);
+                    let (fx, fy, mz) = (self.gf[d], self.gf[d + 1], self.gf[d + 2]);
+                    let ft = c * fx + s * fy;
+                    let fnn = c * fy - s * fx;
+                    let [inn, ina, iaa] = if added { rg.inv_wet } else { rg.inv_dry };
+                    let at = ft * rg.inv_mass;
+                    let an = inn * fnn + ina * mz;
+                    acc[d] = c * at - s * an;
+                    acc[d + 1] = s * at + c * an;
+                    acc[d + 2] = ina * fnn + iaa * mz;
                 }
             }
         }
@@ -1346,32 +1381,48 @@ pub(crate) fn sincos_small(x: f64) -> (f64, f64) {
     }
 }
 
-#[inline]
-fn solve3(a: &[[f64; 3]; 3], b: [f64; 3]) -> [f64; 3] {
-    let c00 = a[1][1] * a[2][2] - a[1][2] * a[2][1];
-    let c01 = a[1][2] * a[2][0] - a[1][0] * a[2][2];
-    let c02 = a[1][0] * a[2][1] - a[1][1] * a[2][0];
-    let det = a[0][0] * c00 + a[0][1] * c01 + a[0][2] * c02;
-    let inv = 1.0 / det;
-    let i00 = c00;
-    let i01 = a[0][2] * a[2][1] - a[0][1] * a[2][2];
-    let i02 = a[0][1] * a[1][2] - a[0][2] * a[1][1];
-    let i10 = c01;
-    let i11 = a[0][0] * a[2][2] - a[0][2] * a[2][0];
-    let i12 = a[0][2] * a[1][0] - a[0][0] * a[1][2];
-    let i20 = c02;
-    let i21 = a[0][1] * a[2][0] - a[0][0] * a[2][1];
-    let i22 = a[0][0] * a[1][1] - a[0][1] * a[1][0];
-    [
-        (i00 * b[0] + i01 * b[1] + i02 * b[2]) * inv,
-        (i10 * b[0] + i11 * b[1] + i12 * b[2]) * inv,
-        (i20 * b[0] + i21 * b[1] + i22 * b[2]) * inv,
-    ]
+/// sin and cos of any angle: Cody-Waite reduction by pi/2 to |r| <= pi/4, the series of
+/// [`sincos_small`] on r, then the quadrant's signs (within 1 ulp of libm, several times
+/// cheaper); libm beyond |x| = 1e5, where the two-term reduction loses bits.
+#[inline(always)]
+pub(crate) fn sincos_fast(x: f64) -> (f64, f64) {
+    // pi/2 = PIO2_HI + PIO2_LO, PIO2_HI with 33 significant bits so k * PIO2_HI is exact
+    const PIO2_HI: f64 = 1.570_796_326_734_125_614_17;
+    const PIO2_LO: f64 = 6.077_100_506_506_192_249_32e-11;
+    if !(x.abs() < 1e5) {
+        return x.sin_cos();
+    }
+    let k = (x * std::f64::consts::FRAC_2_PI).round();
+    let r = (x - k * PIO2_HI) - k * PIO2_LO;
+    let (s, c) = sincos_small(r);
+    match (k as i64) & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::{sincos_small, wrap_fast};
+    use super::{sincos_fast, sincos_small, wrap_fast};
+
+    #[test]
+    fn sincos_fast_matches_libm() {
+        let mut worst: f64 = 0.0;
+        for k in -200_000..=200_000 {
+            let x = k as f64 * 2.5e-4 + 1e-9;
+            let (s, c) = sincos_fast(x);
+            let (s0, c0) = x.sin_cos();
+            worst = worst.max((s - s0).abs()).max((c - c0).abs());
+        }
+        assert!(worst < 4e-16, "{worst}");
+        for x in [1e5, -3e7, f64::INFINITY, f64::NAN] {
+            let (s, c) = sincos_fast(x);
+            let (s0, c0) = x.sin_cos();
+            assert!(s.to_bits() == s0.to_bits() && c.to_bits() == c0.to_bits());
+        }
+    }
 
     #[test]
     fn small_angle_sincos_matches_libm() {

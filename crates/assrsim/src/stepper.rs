@@ -2,7 +2,7 @@
 //! (`model.md` section 4.2).
 
 use crate::error::StepError;
-use crate::gait::{Gait, Waveform};
+use crate::gait::{Gait, Waveform, smooth_square_fast};
 use crate::model::{Model, State, Workspace};
 
 /// Work counters of a [`Stepper`].
@@ -151,10 +151,24 @@ impl Stepper {
                     self.ws.u[k] = hk * (r * a * w + gait.c_o * o);
                 }
             }
-            Waveform::Square { .. } => {
+            Waveform::Square { rise_s } => {
+                // Gait::torque with the per-call factors hoisted and no division per actuator.
+                let base = gait.c_w * gait.omega * t;
+                let r = gait.c_a * gait.ramp(t);
+                let half = 0.5 * (rise_s * gait.omega * gait.c_w).abs();
+                let inv_half = if half > 0.0 { 1.0 / half } else { 0.0 };
                 for k in 0..self.ws.u.len() {
+                    let (Some(&a), Some(&p), Some(&o)) = (
+                        gait.amplitude.get(k),
+                        gait.phase.get(k),
+                        gait.tau_offset.get(k),
+                    ) else {
+                        self.ws.u[k] = 0.0;
+                        continue;
+                    };
+                    let w = smooth_square_fast(base + p, half, inv_half);
                     let hk = health.get(k).copied().unwrap_or(1.0);
-                    self.ws.u[k] = hk * gait.torque(k, t);
+                    self.ws.u[k] = hk * (r * a * w + gait.c_o * o);
                 }
             }
         }
