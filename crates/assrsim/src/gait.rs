@@ -272,7 +272,8 @@ fn smooth_square(x: f64, half: f64) -> f64 {
 #[inline]
 pub(crate) fn smooth_square_fast(x: f64, half: f64, inv_half: f64) -> f64 {
     const TAU: f64 = 2.0 * PI;
-    let mut psi = x - TAU * (x * (1.0 / TAU)).floor();
+    // truncation by the integer cast: f64::floor is a libm call on baseline x86-64
+    let mut psi = x - TAU * ((x * (1.0 / TAU)) as i64) as f64;
     if psi < 0.0 {
         psi += TAU;
     } else if psi >= TAU {

@@ -989,7 +989,8 @@ impl Workspace {
         }
     }
 
-    /// Generalized coordinates/velocities -> node kinematics (and sin/cos of node angles).
+    /// Generalized coordinates/velocities -> node kinematics (and sin/cos of node angles);
+    /// zeroes the nodal loads for [`Workspace::loads`].
     #[inline]
     pub fn expand(&mut self, m: &Model, q: &[f64], v: &[f64]) {
         if m.all_free {
@@ -997,6 +998,7 @@ impl Workspace {
             let (q, v) = (&q[..3 * nn], &v[..3 * nn]);
             let (px, py, th) = (&mut self.px[..nn], &mut self.py[..nn], &mut self.th[..nn]);
             let (vx, vy, om) = (&mut self.vx[..nn], &mut self.vy[..nn], &mut self.om[..nn]);
+            let (fx, fy, fm) = (&mut self.fx[..nn], &mut self.fy[..nn], &mut self.fm[..nn]);
             for i in 0..nn {
                 let d = 3 * i;
                 px[i] = q[d];
@@ -1005,6 +1007,9 @@ impl Workspace {
                 vx[i] = v[d];
                 vy[i] = v[d + 1];
                 om[i] = v[d + 2];
+                fx[i] = 0.0;
+                fy[i] = 0.0;
+                fm[i] = 0.0;
             }
             return;
         }
@@ -1020,6 +1025,9 @@ impl Workspace {
                     self.om[i] = v[d + 2];
                     self.rx[i] = 0.0;
                     self.ry[i] = 0.0;
+                    self.fx[i] = 0.0;
+                    self.fy[i] = 0.0;
+                    self.fm[i] = 0.0;
                 }
                 Body::Rigid(g) => {
                     let rg = &m.rigid[g];
@@ -1039,6 +1047,9 @@ impl Workspace {
                         self.om[j] = w;
                         self.sn[j] = s;
                         self.cs[j] = c;
+                        self.fx[j] = 0.0;
+                        self.fy[j] = 0.0;
+                        self.fm[j] = 0.0;
                     }
                 }
             }
@@ -1046,6 +1057,7 @@ impl Workspace {
     }
 
     /// Nodal loads: minus internal forces, hydrodynamics (if `hydro`), actuator torques `u`.
+    /// Call after [`Workspace::expand`] (which zeroes them).
     #[inline]
     pub fn loads(&mut self, m: &Model, hydro: bool) {
         let ne = m.el_l0.len();
@@ -1072,9 +1084,7 @@ impl Workspace {
         let node_free = &m.node_free[..nn];
         let om = &self.om[..nn];
         let kv = m.damping;
-        fx.fill(0.0);
-        fy.fill(0.0);
-        fm.fill(0.0);
+        // fx, fy, fm were zeroed by `expand` (every node once), which saves three memset calls
         let do_el_hydro = hydro && m.el_hydro;
         for e in 0..ne {
             let a = e;
@@ -1339,6 +1349,29 @@ fn wrap_fast(d: f64) -> f64 {
     }
 }
 
+/// sin and cos by their series to x^15 and x^16: truncation error < 5e-17 for |x| < 0.8.
+#[inline(always)]
+fn sincos_series(x: f64) -> (f64, f64) {
+    let x2 = x * x;
+    let s = x
+        * (1.0
+            + x2 * (-1.0 / 6.0
+                + x2 * (1.0 / 120.0
+                    + x2 * (-1.0 / 5040.0
+                        + x2 * (1.0 / 362_880.0
+                            + x2 * (-1.0 / 39_916_800.0
+                                + x2 * (1.0 / 6_227_020_800.0 - x2 / 1_307_674_368_000.0)))))));
+    let c = 1.0
+        + x2 * (-0.5
+            + x2 * (1.0 / 24.0
+                + x2 * (-1.0 / 720.0
+                    + x2 * (1.0 / 40_320.0
+                        + x2 * (-1.0 / 3_628_800.0
+                            + x2 * (1.0 / 479_001_600.0
+                                + x2 * (-1.0 / 87_178_291_200.0 + x2 / 20_922_789_888_000.0)))))));
+    (s, c)
+}
+
 /// sin and cos; series (error < 1e-16) for |x| < 0.8, libm otherwise.
 #[inline(always)]
 pub(crate) fn sincos_small(x: f64) -> (f64, f64) {
@@ -1357,25 +1390,7 @@ pub(crate) fn sincos_small(x: f64) -> (f64, f64) {
                         + x2 * (1.0 / 40_320.0 + x2 * (-1.0 / 3_628_800.0 + x2 / 479_001_600.0)))));
         (s, c)
     } else if x.abs() < 0.8 {
-        let x2 = x * x;
-        let s = x
-            * (1.0
-                + x2 * (-1.0 / 6.0
-                    + x2 * (1.0 / 120.0
-                        + x2 * (-1.0 / 5040.0
-                            + x2 * (1.0 / 362_880.0
-                                + x2 * (-1.0 / 39_916_800.0
-                                    + x2 * (1.0 / 6_227_020_800.0 - x2 / 1_307_674_368_000.0)))))));
-        let c = 1.0
-            + x2 * (-0.5
-                + x2 * (1.0 / 24.0
-                    + x2 * (-1.0 / 720.0
-                        + x2 * (1.0 / 40_320.0
-                            + x2 * (-1.0 / 3_628_800.0
-                                + x2 * (1.0 / 479_001_600.0
-                                    + x2 * (-1.0 / 87_178_291_200.0
-                                        + x2 / 20_922_789_888_000.0)))))));
-        (s, c)
+        sincos_series(x)
     } else {
         x.sin_cos()
     }
@@ -1392,9 +1407,11 @@ pub(crate) fn sincos_fast(x: f64) -> (f64, f64) {
     if !(x.abs() < 1e5) {
         return x.sin_cos();
     }
-    let k = (x * std::f64::consts::FRAC_2_PI).round();
+    // round to nearest by the 1.5 * 2^52 shift: f64::round is a libm call on baseline x86-64
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    let k = (x * std::f64::consts::FRAC_2_PI + SHIFT) - SHIFT;
     let r = (x - k * PIO2_HI) - k * PIO2_LO;
-    let (s, c) = sincos_small(r);
+    let (s, c) = sincos_series(r);
     match (k as i64) & 3 {
         0 => (s, c),
         1 => (c, -s),

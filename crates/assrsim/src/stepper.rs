@@ -44,6 +44,11 @@ pub struct Stepper {
     ph_key: Vec<f64>,
     ph_cos: Vec<f64>,
     ph_sin: Vec<f64>,
+    // per-step gait factors (set by prepare_phases): 1/ramp_s (0: no ramp), the square wave's
+    // edge half-width (rad) and its inverse, so that sub-steps do not divide
+    inv_ramp: f64,
+    sq_half: f64,
+    sq_inv_half: f64,
     counters: StepCounters,
 }
 
@@ -98,6 +103,9 @@ impl Stepper {
             ph_key: vec![f64::NAN; na],
             ph_cos: vec![0.0; na],
             ph_sin: vec![0.0; na],
+            inv_ramp: 0.0,
+            sq_half: 0.0,
+            sq_inv_half: 0.0,
             counters: StepCounters::default(),
         }
     }
@@ -125,6 +133,19 @@ impl Stepper {
 
     #[inline]
     fn prepare_phases(&mut self, gait: &Gait) {
+        self.inv_ramp = if gait.ramp_s > 0.0 {
+            1.0 / gait.ramp_s
+        } else {
+            0.0
+        };
+        if let Waveform::Square { rise_s } = gait.waveform {
+            self.sq_half = 0.5 * (rise_s * gait.omega * gait.c_w).abs();
+            self.sq_inv_half = if self.sq_half > 0.0 {
+                1.0 / self.sq_half
+            } else {
+                0.0
+            };
+        }
         for k in 0..self.ph_key.len() {
             let p = gait.phase.get(k).copied().unwrap_or(0.0);
             if p.to_bits() != self.ph_key[k].to_bits() {
@@ -139,10 +160,16 @@ impl Stepper {
     /// u_k = health_k * gait.torque(k, t) into the workspace (health missing -> 1).
     #[inline]
     fn set_torques(&mut self, gait: &Gait, health: &[f64], t: f64) {
+        // Gait::ramp without its division
+        let ramp = if gait.ramp_s > 0.0 {
+            (t * self.inv_ramp).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
         match gait.waveform {
             Waveform::Sine => {
                 let (sx, cx) = (gait.c_w * gait.omega * t).sin_cos();
-                let r = gait.c_a * gait.ramp(t);
+                let r = gait.c_a * ramp;
                 for k in 0..self.ws.u.len() {
                     let a = gait.amplitude.get(k).copied().unwrap_or(0.0);
                     let o = gait.tau_offset.get(k).copied().unwrap_or(0.0);
@@ -151,12 +178,11 @@ impl Stepper {
                     self.ws.u[k] = hk * (r * a * w + gait.c_o * o);
                 }
             }
-            Waveform::Square { rise_s } => {
-                // Gait::torque with the per-call factors hoisted and no division per actuator.
+            Waveform::Square { .. } => {
+                // Gait::torque with the per-step factors hoisted and no division.
                 let base = gait.c_w * gait.omega * t;
-                let r = gait.c_a * gait.ramp(t);
-                let half = 0.5 * (rise_s * gait.omega * gait.c_w).abs();
-                let inv_half = if half > 0.0 { 1.0 / half } else { 0.0 };
+                let r = gait.c_a * ramp;
+                let (half, inv_half) = (self.sq_half, self.sq_inv_half);
                 for k in 0..self.ws.u.len() {
                     let (Some(&a), Some(&p), Some(&o)) = (
                         gait.amplitude.get(k),
