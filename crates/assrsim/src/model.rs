@@ -1099,7 +1099,7 @@ impl Workspace {
                 s = dy * inv_l;
                 // local rotations theta_bar = wrap(theta - beta), beta = chord angle: one atan2
                 // per element; identical to element::local's two-atan2 form.
-                let beta = dy.atan2(dx);
+                let beta = atan2_fast(dy, dx);
                 let ta = wrap_fast(th[a] - beta);
                 let tb = wrap_fast(th[b] - beta);
                 let l0 = el_l0[e];
@@ -1349,6 +1349,73 @@ fn wrap_fast(d: f64) -> f64 {
     }
 }
 
+/// atan2 for finite arguments: the fdlibm (Sun, freely distributable) argument reduction and
+/// polynomial of atan, with the reduced argument formed from y and x by one division (libm's
+/// atan2 takes about three times longer); within 1 ulp of libm. Zero, huge, tiny or
+/// non-finite arguments go to libm.
+#[inline]
+pub(crate) fn atan2_fast(y: f64, x: f64) -> f64 {
+    const ATANHI: [f64; 4] = [
+        4.636_476_090_008_060_935_15e-1,
+        7.853_981_633_974_482_789_99e-1,
+        9.827_937_232_473_290_540_82e-1,
+        1.570_796_326_794_896_558_00e0,
+    ];
+    const ATANLO: [f64; 4] = [
+        2.269_877_745_296_168_709_24e-17,
+        3.061_616_997_868_383_017_93e-17,
+        1.390_331_103_123_099_845_16e-17,
+        6.123_233_995_736_766_035_87e-17,
+    ];
+    const AT: [f64; 11] = [
+        3.333_333_333_333_293_180_27e-1,
+        -1.999_999_999_987_648_324_76e-1,
+        1.428_571_427_250_346_637_11e-1,
+        -1.111_111_040_546_235_578_80e-1,
+        9.090_887_133_436_506_561_96e-2,
+        -7.691_876_205_044_829_994_95e-2,
+        6.661_073_137_387_531_206_69e-2,
+        -5.833_570_133_790_573_486_45e-2,
+        4.976_877_994_615_932_360_17e-2,
+        -3.653_157_274_421_691_552_70e-2,
+        1.628_582_011_536_578_236_23e-2,
+    ];
+    const PI_LO: f64 = 1.224_646_799_147_353_177_2e-16;
+    let (ax, ay) = (x.abs(), y.abs());
+    let big = ax.max(ay);
+    if !(big < 1e300 && ax.min(ay) > 1e-300) {
+        return y.atan2(x);
+    }
+    // atan(ay/ax) = atanhi[id] + atan(t) with t from the reduction of fdlibm's atan
+    let (num, den, id) = if ay < 0.4375 * ax {
+        (ay, ax, usize::MAX)
+    } else if ay < 0.6875 * ax {
+        (2.0 * ay - ax, 2.0 * ax + ay, 0)
+    } else if ay < 1.1875 * ax {
+        (ay - ax, ay + ax, 1)
+    } else if ay < 2.4375 * ax {
+        (ay - 1.5 * ax, ax + 1.5 * ay, 2)
+    } else {
+        (-ax, ay, 3)
+    };
+    let t = num / den;
+    let z = t * t;
+    let w = z * z;
+    let s1 = z * (AT[0] + w * (AT[2] + w * (AT[4] + w * (AT[6] + w * (AT[8] + w * AT[10])))));
+    let s2 = w * (AT[1] + w * (AT[3] + w * (AT[5] + w * (AT[7] + w * AT[9]))));
+    let a = if id == usize::MAX {
+        t - t * (s1 + s2)
+    } else {
+        ATANHI[id] - ((t * (s1 + s2) - ATANLO[id]) - t)
+    };
+    match (x < 0.0, y.is_sign_negative()) {
+        (false, false) => a,
+        (false, true) => -a,
+        (true, false) => PI - (a - PI_LO),
+        (true, true) => (a - PI_LO) - PI,
+    }
+}
+
 /// sin and cos by their series to x^15 and x^16: truncation error < 5e-17 for |x| < 0.8.
 #[inline(always)]
 fn sincos_series(x: f64) -> (f64, f64) {
@@ -1422,7 +1489,33 @@ pub(crate) fn sincos_fast(x: f64) -> (f64, f64) {
 
 #[cfg(test)]
 mod tests {
-    use super::{sincos_fast, sincos_small, wrap_fast};
+    use super::{atan2_fast, sincos_fast, sincos_small, wrap_fast};
+
+    #[test]
+    fn atan2_fast_matches_libm() {
+        let mut worst: f64 = 0.0;
+        for k in 0..400_000 {
+            let a = -3.2 + k as f64 * 1.6e-5;
+            for r in [1e-3, 0.07, 2.5] {
+                let (y, x) = (r * a.sin(), r * a.cos());
+                let d = atan2_fast(y, x) - y.atan2(x);
+                worst = worst.max(d.abs());
+            }
+        }
+        assert!(worst < 5e-16, "{worst}");
+        for (y, x) in [
+            (0.0, 1.0),
+            (-0.0, -1.0),
+            (1.0, 0.0),
+            (0.0, 0.0),
+            (1e-320, 1.0),
+            (f64::NAN, 1.0),
+            (1.0, f64::INFINITY),
+        ] {
+            let (a, b) = (atan2_fast(y, x), y.atan2(x));
+            assert!(a.to_bits() == b.to_bits(), "{y} {x}: {a} {b}");
+        }
+    }
 
     #[test]
     fn sincos_fast_matches_libm() {
