@@ -374,6 +374,10 @@ pub fn replay(
     let mut recoveries = 0;
     let mut t_model = tm(0);
     let mut restart_pending = opts.restart_health_after_ramp && sc.gait.ramp_s > 0.0;
+    // Retry snapshot of the mean and covariance, allocated once: refilled before every step,
+    // read only when a step fails.
+    let mut snap_x = reach.ukf.state().to_vec();
+    let mut snap_p = reach.ukf.covariance().to_owned();
     for k in 1..log.rows.len() {
         if restart_pending && t_model >= sc.gait.ramp_s {
             restart_pending = false;
@@ -392,10 +396,8 @@ pub fn replay(
                 }
                 (&z_all[k][..], &none[..])
             };
-            let snapshot = (
-                reach.ukf.state().to_vec(),
-                reach.ukf.covariance().to_owned(),
-            );
+            snap_x.copy_from_slice(reach.ukf.state());
+            snap_p.copy_from(reach.ukf.covariance());
             e = Some(match reach.step(t_model, dt, zs, pr) {
                 Ok(e) => e,
                 Err(first) => {
@@ -405,11 +407,11 @@ pub fn replay(
                     recoveries += 1;
                     reach
                         .ukf
-                        .set_state(&snapshot.0)
+                        .set_state(&snap_x)
                         .map_err(|source| RunError::Filter { t: t_model, source })?;
                     reach
                         .ukf
-                        .set_covariance(reach_filter::Covariance::Full(snapshot.1))
+                        .set_covariance(reach_filter::Covariance::Full(snap_p.clone()))
                         .map_err(|source| RunError::Filter { t: t_model, source })?;
                     shrink_body_covariance(&mut reach, &sc, 0.01)?;
                     reach.step(t_model, dt, zs, pr).map_err(|_| first)?

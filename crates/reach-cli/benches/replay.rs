@@ -1,0 +1,107 @@
+//! `reach replay` of a 12 Hz laboratory log on the ucsd-3 fish, one core (`parallel = false`):
+//! the first 12 s of fixtures/trials/T1.csv with the fixtures' calibration and stiffness, the
+//! 0.1 s delay correction and the CLI's defaults (10 filter steps per sample, health restart
+//! after the ramp). Cases: fixtures/scenarios/ucsd-3-fast.toml (one element per segment,
+//! n = 27) and the same with `[filter_model] elements = [1,1,1,2,1,1,4]` (n = 33), each at the
+//! default explicit-step safety factor and at 0.85.
+//!
+//! Prints the real-time factor (log seconds per second spent in the filter, the `rtf` of
+//! summary.json; best of five runs, on a shared machine the best is the least disturbed) next
+//! to criterion's time for the whole replay call (which also builds the filter model).
+//! Run: `cargo bench -p reach-cli --bench replay`.
+
+use std::hint::black_box;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use reach::calibrate::Calibration;
+use reach::lab::Stiffness;
+use reach::replay::{ReplayOptions, replay};
+use reach::scenario::Scenario;
+use reach::trial::{TrialLog, read_trial};
+
+/// Log length replayed. Units: s.
+const SLICE_S: f64 = 12.0;
+
+fn fixtures() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures")
+}
+
+fn scenario(elements: Option<&[usize]>, safety: Option<f64>) -> Scenario {
+    let path = fixtures().join("scenarios/ucsd-3-fast.toml");
+    let text = std::fs::read_to_string(&path).expect("ucsd-3-fast scenario");
+    let mut t: toml::Table = text.parse().expect("ucsd-3-fast parses");
+    let fm = t
+        .entry("filter_model")
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+        .as_table_mut()
+        .expect("[filter_model] is a table");
+    if let Some(e) = elements {
+        fm.remove("elements_per_segment");
+        let list = e.iter().map(|&k| toml::Value::Integer(k as i64)).collect();
+        fm.insert("elements".into(), toml::Value::Array(list));
+    }
+    if let Some(s) = safety {
+        fm.insert("safety".into(), toml::Value::Float(s));
+    }
+    let text = toml::to_string(&t).expect("serialises");
+    Scenario::from_toml(&text, "bench").expect("valid bench scenario")
+}
+
+fn sliced_log() -> TrialLog {
+    let mut log = read_trial(&fixtures().join("trials/T1.csv"), false).expect("fixture T1");
+    let t0 = log.rows[0].t;
+    log.rows.retain(|r| r.t - t0 <= SLICE_S + 1e-9);
+    log
+}
+
+fn bench(c: &mut Criterion) {
+    let f = fixtures().join("trials");
+    let opts = ReplayOptions {
+        calibration: Some(Calibration::from_path(&f.join("calibration.toml")).expect("cal")),
+        stiffness: Some(
+            Stiffness::from_path(&f.join("stiffness.toml"))
+                .expect("stiffness")
+                .scale,
+        ),
+        delay_s: 0.1,
+        reset_body_covariance: true,
+        steps_per_sample: 10,
+        restart_health_after_ramp: true,
+    };
+    let log = sliced_log();
+    let fine: &[usize] = &[1, 1, 1, 2, 1, 1, 4];
+    let mut group = c.benchmark_group("replay_ucsd3_12hz");
+    group.sample_size(10);
+    group.measurement_time(Duration::from_secs(4));
+    group.warm_up_time(Duration::from_millis(500));
+    for (label, elements, safety) in [
+        ("1el", None, None),
+        ("1el_safety0.85", None, Some(0.85)),
+        ("fine", Some(fine), None),
+        ("fine_safety0.85", Some(fine), Some(0.85)),
+    ] {
+        let sc = scenario(elements, safety);
+        let mut best = 0.0f64;
+        let mut substeps = 0;
+        for _ in 0..5 {
+            let r = replay(&sc, &log, &opts).expect("replay");
+            let filter_s = r.record.filter_time.as_secs_f64();
+            best = best.max(r.scenario.duration / filter_s.max(1e-12));
+            substeps = r.record.filter_substeps;
+        }
+        eprintln!(
+            "replay_ucsd3_12hz/{label}: n = {}, {substeps} sub-steps per filter step, \
+             real-time factor {best:.1}x (best of 5, {SLICE_S} s of T1)",
+            replay(&sc, &log, &opts).expect("replay").record.state_dim
+        );
+        group.bench_function(label, |b| {
+            b.iter(|| black_box(replay(&sc, &log, &opts).expect("replay").gap_steps))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(replay_bench, bench);
+criterion_main!(replay_bench);
