@@ -1356,36 +1356,37 @@ fn wrap_fast(d: f64) -> f64 {
 #[inline]
 pub(crate) fn atan2_fast(y: f64, x: f64) -> f64 {
     const ATANHI: [f64; 4] = [
-        4.636_476_090_008_060_935_15e-1,
-        7.853_981_633_974_482_789_99e-1,
-        9.827_937_232_473_290_540_82e-1,
-        1.570_796_326_794_896_558_00e0,
+        f64::from_bits(0x3FDDAC670561BB4F),
+        std::f64::consts::FRAC_PI_4,
+        f64::from_bits(0x3FEF730BD281F69B),
+        std::f64::consts::FRAC_PI_2,
     ];
     const ATANLO: [f64; 4] = [
-        2.269_877_745_296_168_709_24e-17,
-        3.061_616_997_868_383_017_93e-17,
-        1.390_331_103_123_099_845_16e-17,
-        6.123_233_995_736_766_035_87e-17,
+        f64::from_bits(0x3C7A2B7F222F65E2),
+        f64::from_bits(0x3C81A62633145C07),
+        f64::from_bits(0x3C7007887AF0CBBD),
+        f64::from_bits(0x3C91A62633145C07),
     ];
     const AT: [f64; 11] = [
-        3.333_333_333_333_293_180_27e-1,
-        -1.999_999_999_987_648_324_76e-1,
-        1.428_571_427_250_346_637_11e-1,
-        -1.111_111_040_546_235_578_80e-1,
-        9.090_887_133_436_506_561_96e-2,
-        -7.691_876_205_044_829_994_95e-2,
-        6.661_073_137_387_531_206_69e-2,
-        -5.833_570_133_790_573_486_45e-2,
-        4.976_877_994_615_932_360_17e-2,
-        -3.653_157_274_421_691_552_70e-2,
-        1.628_582_011_536_578_236_23e-2,
+        f64::from_bits(0x3FD555555555550D),
+        f64::from_bits(0xBFC999999998EBC4),
+        f64::from_bits(0x3FC24924920083FF),
+        f64::from_bits(0xBFBC71C6FE231671),
+        f64::from_bits(0x3FB745CDC54C206E),
+        f64::from_bits(0xBFB3B0F2AF749A6D),
+        f64::from_bits(0x3FB10D66A0D03D51),
+        f64::from_bits(0xBFADDE2D52DEFD9A),
+        f64::from_bits(0x3FA97B4B24760DEB),
+        f64::from_bits(0xBFA2B4442C6A6C2F),
+        f64::from_bits(0x3F90AD3AE322DA11),
     ];
-    const PI_LO: f64 = 1.224_646_799_147_353_177_2e-16;
+    const PI_LO: f64 = f64::from_bits(0x3CA1A62633145C07);
     let (ax, ay) = (x.abs(), y.abs());
     let big = ax.max(ay);
     if !(big < 1e300 && ax.min(ay) > 1e-300) {
         return y.atan2(x);
     }
+    // fdlibm's coefficients, as their bit patterns
     // atan(ay/ax) = atanhi[id] + atan(t) with t from the reduction of fdlibm's atan
     let (num, den, id) = if ay < 0.4375 * ax {
         (ay, ax, usize::MAX)
@@ -1469,9 +1470,9 @@ pub(crate) fn sincos_small(x: f64) -> (f64, f64) {
 #[inline(always)]
 pub(crate) fn sincos_fast(x: f64) -> (f64, f64) {
     // pi/2 = PIO2_HI + PIO2_LO, PIO2_HI with 33 significant bits so k * PIO2_HI is exact
-    const PIO2_HI: f64 = 1.570_796_326_734_125_614_17;
-    const PIO2_LO: f64 = 6.077_100_506_506_192_249_32e-11;
-    if !(x.abs() < 1e5) {
+    const PIO2_HI: f64 = f64::from_bits(0x3FF921FB54400000);
+    const PIO2_LO: f64 = f64::from_bits(0x3DD0B4611A626331);
+    if x.abs() >= 1e5 || x.is_nan() {
         return x.sin_cos();
     }
     // round to nearest by the 1.5 * 2^52 shift: f64::round is a libm call on baseline x86-64
