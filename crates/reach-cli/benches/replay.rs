@@ -1,9 +1,10 @@
 //! `reach replay` of a 12 Hz laboratory log on the ucsd-3 fish, one core (`parallel = false`):
 //! the first 12 s of fixtures/trials/T1.csv with the fixtures' calibration and stiffness, the
 //! 0.1 s delay correction and the CLI's defaults (10 filter steps per sample, health restart
-//! after the ramp). Cases: fixtures/scenarios/ucsd-3-fast.toml (one element per segment,
-//! n = 27) and the same with `[filter_model] elements = [1,1,1,2,1,1,4]` (n = 33), each at the
-//! default explicit-step safety factor and at 0.85.
+//! after the ramp). Cases: the embedded `ucsd-3` scenario (`elements = [4,2,4,2,4,2,4]`,
+//! n = 45, the one that meets the accuracy target) and fixtures/scenarios/ucsd-3-fast.toml
+//! (one element per segment, n = 27), both at their committed explicit-step safety factor
+//! (0.85), and the fast one also at the truth's 0.6.
 //!
 //! Prints the real-time factor (log seconds per second spent in the filter, the `rtf` of
 //! summary.json; best of five runs, on a shared machine the best is the least disturbed) next
@@ -28,22 +29,20 @@ fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures")
 }
 
-fn scenario(elements: Option<&[usize]>, safety: Option<f64>) -> Scenario {
-    let path = fixtures().join("scenarios/ucsd-3-fast.toml");
-    let text = std::fs::read_to_string(&path).expect("ucsd-3-fast scenario");
-    let mut t: toml::Table = text.parse().expect("ucsd-3-fast parses");
-    let fm = t
-        .entry("filter_model")
-        .or_insert_with(|| toml::Value::Table(toml::Table::new()))
-        .as_table_mut()
-        .expect("[filter_model] is a table");
-    if let Some(e) = elements {
-        fm.remove("elements_per_segment");
-        let list = e.iter().map(|&k| toml::Value::Integer(k as i64)).collect();
-        fm.insert("elements".into(), toml::Value::Array(list));
-    }
+fn scenario(fast: bool, safety: Option<f64>) -> Scenario {
+    let text = if fast {
+        let path = fixtures().join("scenarios/ucsd-3-fast.toml");
+        std::fs::read_to_string(&path).expect("ucsd-3-fast scenario")
+    } else {
+        reach::lab::UCSD3_SCENARIO.to_string()
+    };
+    let mut t: toml::Table = text.parse().expect("the scenario parses");
     if let Some(s) = safety {
-        fm.insert("safety".into(), toml::Value::Float(s));
+        t.entry("filter_model")
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            .as_table_mut()
+            .expect("[filter_model] is a table")
+            .insert("safety".into(), toml::Value::Float(s));
     }
     let text = toml::to_string(&t).expect("serialises");
     Scenario::from_toml(&text, "bench").expect("valid bench scenario")
@@ -71,18 +70,16 @@ fn bench(c: &mut Criterion) {
         restart_health_after_ramp: true,
     };
     let log = sliced_log();
-    let fine: &[usize] = &[1, 1, 1, 2, 1, 1, 4];
     let mut group = c.benchmark_group("replay_ucsd3_12hz");
     group.sample_size(10);
     group.measurement_time(Duration::from_secs(4));
     group.warm_up_time(Duration::from_millis(500));
-    for (label, elements, safety) in [
-        ("1el", None, None),
-        ("1el_safety0.85", None, Some(0.85)),
-        ("fine", Some(fine), None),
-        ("fine_safety0.85", Some(fine), Some(0.85)),
+    for (label, fast, safety) in [
+        ("embedded", false, None),
+        ("fast", true, None),
+        ("fast_safety0.6", true, Some(0.6)),
     ] {
-        let sc = scenario(elements, safety);
+        let sc = scenario(fast, safety);
         let mut best = 0.0f64;
         let mut substeps = 0;
         for _ in 0..5 {
