@@ -512,7 +512,7 @@ fn stream_matches_reach_replay() {
     let rec = simulate(&sc);
     let mut lines = log_from(&rec);
     // A first row at t = 0 (the time origin of both; no update there).
-    lines.insert(1, format!("0,0,0,0,0,0,1,1,1,1,1"));
+    lines.insert(1, "0,0,0,0,0,0,1,1,1,1,1".to_string());
     let text = lines.join("\n") + "\n";
     let log = parse_trial(&text, "log.csv", false).unwrap();
     let replay =
