@@ -55,7 +55,9 @@ pub struct ReplayOptions {
     /// (the sub-step count per prediction shrinks with the step).
     pub steps_per_sample: usize,
     /// Restart the health estimate (mean and covariance back to the scenario's initial values)
-    /// when the pump ramp-up ends (see [`restart_health`]).
+    /// when the pump ramp-up ends (see [`restart_health`]). `reach replay` sets it unless
+    /// `--no-health-restart` is given; `Default` leaves it off, so a library caller gets the
+    /// plain filter (as `reach stream` runs it).
     pub restart_health_after_ramp: bool,
 }
 
