@@ -314,6 +314,22 @@ fn replay_all(tag: &str, extra: &[&str]) -> (Vec<[f64; 3]>, Vec<String>) {
     (finals, report)
 }
 
+/// A1's and A3's final estimates within 0.15 of the trial's pump fraction on every trial.
+fn assert_a1_a3_within(finals: &[[f64; 3]], report: &str) {
+    for (k, (e, h)) in finals.iter().zip(TRIAL_HEALTH).enumerate() {
+        for a in [0, 2] {
+            assert!(
+                (e[a] - h[a]).abs() <= 0.15,
+                "T{} A{}: {:.3} vs {}\n{report}",
+                k + 1,
+                a + 1,
+                e[a],
+                h[a]
+            );
+        }
+    }
+}
+
 /// Replaying T1..T9 with the embedded ucsd-3 scenario: A1 and A3 within 0.15 of the trial's
 /// pump fraction on every trial, and A2 on at least 7 of the 9.
 ///
@@ -326,22 +342,12 @@ fn replay_all(tag: &str, extra: &[&str]) -> (Vec<[f64; 3]>, Vec<String>) {
 fn replay_t1_to_t9_final_health() {
     let (finals, report) = replay_all("embedded", &[]);
     let all = report.join("\n");
-    let mut a2_ok = 0;
-    for (k, (e, h)) in finals.iter().zip(TRIAL_HEALTH).enumerate() {
-        for a in [0, 2] {
-            assert!(
-                (e[a] - h[a]).abs() <= 0.15,
-                "T{} A{}: {:.3} vs {}\n{all}",
-                k + 1,
-                a + 1,
-                e[a],
-                h[a]
-            );
-        }
-        if (e[1] - h[1]).abs() <= 0.15 {
-            a2_ok += 1;
-        }
-    }
+    assert_a1_a3_within(&finals, &all);
+    let a2_ok = finals
+        .iter()
+        .zip(TRIAL_HEALTH)
+        .filter(|(e, h)| (e[1] - h[1]).abs() <= 0.15)
+        .count();
     eprintln!("{all}\nA2 within 0.15 on {a2_ok} of 9");
     assert!(a2_ok >= 7, "A2 within 0.15 on only {a2_ok} of 9\n{all}");
 }
@@ -354,17 +360,6 @@ fn fast_replay_finds_a1_and_a3() {
     let cfg = cfg.to_str().unwrap().to_string();
     let (finals, report) = replay_all("fast", &["--config", &cfg]);
     let all = report.join("\n");
-    for (k, (e, h)) in finals.iter().zip(TRIAL_HEALTH).enumerate() {
-        for a in [0, 2] {
-            assert!(
-                (e[a] - h[a]).abs() <= 0.15,
-                "T{} A{}: {:.3} vs {}\n{all}",
-                k + 1,
-                a + 1,
-                e[a],
-                h[a]
-            );
-        }
-    }
+    assert_a1_a3_within(&finals, &all);
     eprintln!("{all}");
 }

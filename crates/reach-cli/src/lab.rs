@@ -441,7 +441,7 @@ const FIT_GRID_HALF_WIDTH: f64 = 0.3;
 pub struct StiffnessFit {
     /// Fitted scale per actuator. Units: 1.
     pub scale: Vec<f64>,
-    /// Gauss-Newton iterations used.
+    /// Levenberg-Marquardt iterations used (after the grid search).
     pub iterations: usize,
     /// Final residual norm (log-amplitude and relative-phase units).
     pub residual: f64,
@@ -507,7 +507,8 @@ fn simulate_bends(
 }
 
 /// Estimate each actuator's stiffness scale from a trial with known health (normally full
-/// health) by Gauss-Newton on log scales: the residuals are the differences between simulated
+/// health) on log scales, by a per-actuator grid search and then Levenberg-Marquardt: the
+/// residuals are the differences between simulated
 /// and measured fundamental bend amplitudes (log) and relative phases, over the samples after
 /// `t_start` (s). The model is the scenario's truth-resolution design. `t` are the sample times
 /// (s, already delay-corrected), `bends` the measured angles (rad).

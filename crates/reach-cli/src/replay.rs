@@ -148,6 +148,15 @@ fn modal_body_covariance(reach: &mut Reach, sc: &Scenario, fc: f64) -> Result<()
             }
         }
     }
+    install_body_block(reach, m)
+}
+
+/// Install `m` as the filter covariance after copying the current health block into it: the
+/// resets replace the body block (and zero its cross-covariance with health) but keep what the
+/// filter knows of health.
+fn install_body_block(reach: &mut Reach, mut m: faer::Mat<f64>) -> Result<(), RunError> {
+    let n = reach.model.state_dim();
+    let off = reach.model.health_offset();
     {
         let p = reach.ukf.covariance();
         for i in off..n {
@@ -180,21 +189,7 @@ pub fn shrink_body_covariance(
     for (i, v) in var.iter().enumerate().take(off) {
         m[(i, i)] = (factor * v).max(1e-18);
     }
-    {
-        let p = reach.ukf.covariance();
-        for i in off..n {
-            for j in off..n {
-                m[(i, j)] = p[(i, j)];
-            }
-        }
-    }
-    reach
-        .ukf
-        .set_covariance(reach_filter::Covariance::Full(m))
-        .map_err(|source| RunError::Filter {
-            t: f64::NAN,
-            source,
-        })
+    install_body_block(reach, m)
 }
 
 /// A replay's record and the scenario as it was run (dt = the log period, duration = the log
