@@ -161,8 +161,9 @@ enum Command {
         /// Let the body-state covariance grow (default: reset to P0 after every update).
         #[arg(long)]
         keep_body_covariance: bool,
-        /// Filter steps per log sample (predict-only steps in between).
-        #[arg(long, default_value_t = 10)]
+        /// Filter steps per log sample (predict-only steps in between; the scenario's process
+        /// noise is per filter step).
+        #[arg(long, default_value_t = 1)]
         steps_per_sample: usize,
         /// Keep what the filter learned of health during the pump ramp-up (default: health
         /// restarts from the scenario's initial value and P0 when the ramp ends, because

@@ -49,10 +49,13 @@ pub struct ReplayOptions {
     /// from bend sensors; without the reset their variance grows until sigma points crush
     /// elements (see docs/results/replay.md).
     pub reset_body_covariance: bool,
-    /// Filter steps per log sample (>= 1): the filter predicts `m - 1` times without a
-    /// measurement between samples and updates on the m-th, so each prediction spans a tenth
-    /// of a 12 Hz frame or so and stays close to linear. The total simulation work is the same
-    /// (the sub-step count per prediction shrinks with the step).
+    /// Filter steps per log sample (>= 1; `reach replay` uses 1): the filter predicts `m - 1`
+    /// times without a measurement between samples and updates on the m-th. The simulation
+    /// work is about the same (the sub-step count per prediction shrinks with the step), but
+    /// every prediction redraws its sigma points, and the modal reset's low-rank factor
+    /// ([`crate::scenario::FilterSettings::modal_sigma_points`]) serves only the first
+    /// prediction after an update, so `m = 1` is the cheap setting there. The scenario's
+    /// process noise is per filter step.
     pub steps_per_sample: usize,
     /// Restart the health estimate (mean and covariance back to the scenario's initial values)
     /// when the pump ramp-up ends (see [`restart_health`]). `reach replay` sets it unless
@@ -66,7 +69,7 @@ pub struct ReplayOptions {
 pub fn reset_body_covariance(reach: &mut Reach, sc: &Scenario) -> Result<(), RunError> {
     match sc.filter.reset_modes_below_hz {
         None => shrink_body_covariance(reach, sc, 1.0),
-        Some(fc) => modal_body_covariance(reach, sc, fc),
+        Some(fc) => modal_body_covariance(reach, sc, fc, None),
     }
 }
 
@@ -81,8 +84,19 @@ pub fn restart_health(reach: &mut Reach, sc: &Scenario) -> Result<(), RunError> 
     x[off..]
         .iter_mut()
         .for_each(|h| *h = sc.filter.initial_health);
-    let mut m = reach.ukf.covariance().to_owned();
     let v = sc.filter.p0_health_sd * sc.filter.p0_health_sd;
+    let fail = |source| RunError::Filter {
+        t: f64::NAN,
+        source,
+    };
+    reach.ukf.set_state(&x).map_err(fail)?;
+    if let (true, Some(fc)) = (sc.filter.modal_sigma_points, sc.filter.reset_modes_below_hz) {
+        // The covariance is (or is about to be) a modal factor whose P is singular: rebuild
+        // the factor with the fresh health block instead of refactorising P.
+        let hb = faer::Mat::from_fn(n - off, n - off, |i, j| if i == j { v } else { 0.0 });
+        return modal_body_covariance(reach, sc, fc, Some(hb));
+    }
+    let mut m = reach.ukf.covariance().to_owned();
     for i in 0..n {
         for j in off..n {
             let e = if i == j { v } else { 0.0 };
@@ -90,11 +104,6 @@ pub fn restart_health(reach: &mut Reach, sc: &Scenario) -> Result<(), RunError> 
             m[(j, i)] = e;
         }
     }
-    let fail = |source| RunError::Filter {
-        t: f64::NAN,
-        source,
-    };
-    reach.ukf.set_state(&x).map_err(fail)?;
     reach
         .ukf
         .set_covariance(reach_filter::Covariance::Full(m))
@@ -105,8 +114,14 @@ pub fn restart_health(reach: &mut Reach, sc: &Scenario) -> Result<(), RunError> 
 /// Units: Hz.
 const RIGID_MODE_HZ: f64 = 0.02;
 
-/// The modal reset of [`crate::scenario::FilterSettings::reset_modes_below_hz`].
-fn modal_body_covariance(reach: &mut Reach, sc: &Scenario, fc: f64) -> Result<(), RunError> {
+/// The modal reset of [`crate::scenario::FilterSettings::reset_modes_below_hz`], with the
+/// health block `health` (default: the filter's current one).
+fn modal_body_covariance(
+    reach: &mut Reach,
+    sc: &Scenario,
+    fc: f64,
+    health: Option<faer::Mat<f64>>,
+) -> Result<(), RunError> {
     let n = reach.model.state_dim();
     let off = reach.model.health_offset();
     let nd = reach.model.n_dof();
@@ -124,8 +139,9 @@ fn modal_body_covariance(reach: &mut Reach, sc: &Scenario, fc: f64) -> Result<()
         };
         m[(i, i)] = (sd * sd).max(1e-18);
     }
-    let (va, vw) = (f.p0_angle_sd.powi(2), f.p0_angular_rate_sd.powi(2));
     let mut v = vec![0.0; nd];
+    // Unit-largest-rotation shapes of the soft elastic modes.
+    let mut soft: Vec<Vec<f64>> = Vec::new();
     for (j, &fj) in freq.iter().enumerate() {
         if !(fj > RIGID_MODE_HZ && fj < fc) {
             continue;
@@ -140,6 +156,39 @@ fn modal_body_covariance(reach: &mut Reach, sc: &Scenario, fc: f64) -> Result<()
         for (i, vi) in v.iter_mut().enumerate() {
             *vi = shapes[(i, j)] / amax;
         }
+        soft.push(v.clone());
+    }
+    let fail = |source| RunError::Filter {
+        t: f64::NAN,
+        source,
+    };
+    if f.modal_sigma_points {
+        // Factor form: one column per mode for the angles, one for the rates, then the health
+        // block's Cholesky factor (no cross-covariance, as in the full form).
+        let nh = n - off;
+        let r = 2 * soft.len() + nh;
+        let mut s = faer::Mat::<f64>::zeros(n, r);
+        for (k, shape) in soft.iter().enumerate() {
+            for a in 0..nd {
+                s[(a, 2 * k)] = f.p0_angle_sd * shape[a];
+                s[(nd + a, 2 * k + 1)] = f.p0_angular_rate_sd * shape[a];
+            }
+        }
+        let hb = health
+            .unwrap_or_else(|| reach.ukf.covariance().submatrix(off, off, nh, nh).to_owned());
+        let lh = hb.llt(faer::Side::Lower).map_err(|_| {
+            fail(reach_filter::FilterError::NotPositiveDefinite {
+                stage: reach_filter::Stage::Init,
+                index: 0,
+            })
+        })?;
+        s.as_mut()
+            .submatrix_mut(off, 2 * soft.len(), nh, nh)
+            .copy_from(lh.L());
+        return reach.ukf.set_covariance_factor(s.as_ref()).map_err(fail);
+    }
+    let (va, vw) = (f.p0_angle_sd.powi(2), f.p0_angular_rate_sd.powi(2));
+    for v in &soft {
         for a in 0..nd {
             for b in 0..nd {
                 let p = v[a] * v[b];
@@ -148,17 +197,37 @@ fn modal_body_covariance(reach: &mut Reach, sc: &Scenario, fc: f64) -> Result<()
             }
         }
     }
-    install_body_block(reach, m)
+    match health {
+        None => install_body_block(reach, m),
+        Some(hb) => {
+            m.as_mut()
+                .submatrix_mut(off, off, n - off, n - off)
+                .copy_from(&hb);
+            reach
+                .ukf
+                .set_covariance(reach_filter::Covariance::Full(m))
+                .map_err(fail)
+        }
+    }
 }
 
 /// Install `m` as the filter covariance after copying the current health block into it: the
 /// resets replace the body block (and zero its cross-covariance with health) but keep what the
 /// filter knows of health.
-fn install_body_block(reach: &mut Reach, mut m: faer::Mat<f64>) -> Result<(), RunError> {
+fn install_body_block(reach: &mut Reach, m: faer::Mat<f64>) -> Result<(), RunError> {
+    let p = reach.ukf.covariance().to_owned();
+    install_body_block_from(reach, m, p.as_ref())
+}
+
+/// [`install_body_block`] with the health block taken from `p`.
+fn install_body_block_from(
+    reach: &mut Reach,
+    mut m: faer::Mat<f64>,
+    p: faer::MatRef<'_, f64>,
+) -> Result<(), RunError> {
     let n = reach.model.state_dim();
     let off = reach.model.health_offset();
     {
-        let p = reach.ukf.covariance();
         for i in off..n {
             for j in off..n {
                 m[(i, j)] = p[(i, j)];
@@ -181,6 +250,17 @@ pub fn shrink_body_covariance(
     sc: &Scenario,
     factor: f64,
 ) -> Result<(), RunError> {
+    let p = reach.ukf.covariance().to_owned();
+    shrink_body_covariance_from(reach, sc, factor, p.as_ref())
+}
+
+/// [`shrink_body_covariance`] with the health block taken from `p` (the recovery's snapshot).
+fn shrink_body_covariance_from(
+    reach: &mut Reach,
+    sc: &Scenario,
+    factor: f64,
+    p: faer::MatRef<'_, f64>,
+) -> Result<(), RunError> {
     let n = reach.model.state_dim();
     let off = reach.model.health_offset();
     let nd = reach.model.n_dof();
@@ -189,7 +269,7 @@ pub fn shrink_body_covariance(
     for (i, v) in var.iter().enumerate().take(off) {
         m[(i, i)] = (factor * v).max(1e-18);
     }
-    install_body_block(reach, m)
+    install_body_block_from(reach, m, p)
 }
 
 /// A replay's record and the scenario as it was run (dt = the log period, duration = the log
@@ -399,18 +479,15 @@ pub fn replay(
                 Ok(e) => e,
                 Err(first) => {
                     // Recovery: a sigma point left the model's domain (non-finite dynamics).
-                    // Restore the pre-step mean, shrink the body block of P to a hundredth
-                    // of P0 (health block kept) and retry once; a second failure is fatal.
+                    // Restore the pre-step mean, set the body block of P to a hundredth of
+                    // P0 (the pre-step health block kept) and retry once; a second failure
+                    // is fatal. (The snapshot itself may be the singular P of a modal factor.)
                     recoveries += 1;
                     reach
                         .ukf
                         .set_state(&snap_x)
                         .map_err(|source| RunError::Filter { t: t_model, source })?;
-                    reach
-                        .ukf
-                        .set_covariance(reach_filter::Covariance::Full(snap_p.clone()))
-                        .map_err(|source| RunError::Filter { t: t_model, source })?;
-                    shrink_body_covariance(&mut reach, &sc, 0.01)?;
+                    shrink_body_covariance_from(&mut reach, &sc, 0.01, snap_p.as_ref())?;
                     reach.step(t_model, dt, zs, pr).map_err(|_| first)?
                 }
             });

@@ -186,6 +186,11 @@ pub struct FilterSection {
     /// linearised about the current estimate and scaled to a unit largest rotation. The
     /// filter may then correct the soft bends without exciting the stiff modes. Units: Hz.
     pub reset_modes_below_hz: Option<f64>,
+    /// With `reset_modes_below_hz`: the reset hands the filter its covariance as a factor
+    /// (the modes' columns and the health block's Cholesky factor) and the next prediction
+    /// draws its sigma points from those `r` columns only (`2r + 1` model runs instead of
+    /// `2n + 1`); the reset's diagonal floor is left to the process noise. Default false.
+    pub modal_sigma_points: Option<bool>,
     /// Process-noise standard deviation of the angle DOF per step (default
     /// `q_position_sd`). Units: rad.
     pub q_angle_sd: Option<f64>,
@@ -303,6 +308,8 @@ pub struct FilterSettings {
     pub q_rate_sd: f64,
     /// Units: Hz (None: diagonal reset).
     pub reset_modes_below_hz: Option<f64>,
+    /// Sigma points of the prediction from the modal reset's factor only.
+    pub modal_sigma_points: bool,
     /// Units: rad per step.
     pub q_angle_sd: f64,
     /// Units: rad/s per step.
@@ -611,6 +618,7 @@ impl Scenario {
                 .reset_modes_below_hz
                 .map(|v| positive("filter.reset_modes_below_hz", v))
                 .transpose()?,
+            modal_sigma_points: f.modal_sigma_points.unwrap_or(false),
             q_health_sd: sd("filter.q_health_sd", f.q_health_sd, 0.03)?,
             initial_health: f.initial_health.unwrap_or(1.0),
             health_bounds: bounds,
@@ -630,6 +638,13 @@ impl Scenario {
             f.q_angular_rate_sd,
             filter.q_rate_sd,
         )?;
+        if filter.modal_sigma_points && filter.reset_modes_below_hz.is_none() {
+            return Err(invalid(
+                "filter.modal_sigma_points",
+                "needs filter.reset_modes_below_hz (the modes it draws the sigma points from)"
+                    .into(),
+            ));
+        }
         if !f.kappa.unwrap_or(0.0).is_finite() {
             return Err(invalid("filter.kappa", "must be finite".into()));
         }

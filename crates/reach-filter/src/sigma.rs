@@ -181,6 +181,25 @@ impl SigmaScheme {
     }
 }
 
+/// Write the `2r + 1` sigma points of `(x, S)` for a covariance given as an `n x r` factor
+/// `P = S S^T` (any shape, not triangular) into `out` (column-major, point `i` in
+/// `out[i n .. (i + 1) n]`): `X_0 = x`, `X_j = x + gamma S[:, j-1]`, `X_{r+j} = x - gamma
+/// S[:, j-1]`. Panics if `out.len() < n (2r + 1)` or `s` has fewer than `n` rows.
+pub fn generate_factor(x: &[f64], s: faer::MatRef<'_, f64>, gamma: f64, out: &mut [f64]) {
+    let n = x.len();
+    let r = s.ncols();
+    out[..n].copy_from_slice(x);
+    for j in 0..r {
+        let (plus, minus) = out[(1 + j) * n..(1 + r + j + 1) * n].split_at_mut(r * n);
+        let (plus, minus) = (&mut plus[..n], &mut minus[..n]);
+        for i in 0..n {
+            let d = gamma * s[(i, j)];
+            plus[i] = x[i] + d;
+            minus[i] = x[i] - d;
+        }
+    }
+}
+
 /// Write the `2n + 1` sigma points of `(x, L)` into `out` (column-major `n x (2n + 1)`, point `i`
 /// in `out[i n .. (i + 1) n]`). Only the lower triangle of `l` is read. Panics if
 /// `l` is smaller than `n x n` or `out.len() < n (2n + 1)`.

@@ -493,6 +493,9 @@ pub struct Ukf<P: ProcessModel, M: MeasurementModel> {
     /// Standard form: `l` is the factor of the current `p` (set by a successful update's
     /// rank-m downdate or by `set_covariance`), so the next predict need not refactorise.
     pub(crate) l_valid: bool,
+    /// Set by [`Ukf::set_covariance_factor`]: the next predict draws its `2r + 1` points from
+    /// the first `r` columns of `l` with these weights (for dimension `r`).
+    pub(crate) low_rank: Option<Weights>,
     pub(crate) neg_ones: Mat<f64>,
     pub(crate) s: Mat<f64>,
     pub(crate) ls: Mat<f64>,
@@ -585,6 +588,7 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
             rows: vec![0; mm],
             m_last: 0,
             l_valid: false,
+            low_rank: None,
             neg_ones: Mat::from_fn(mm, 1, |_, _| -1.0),
             s: Mat::zeros(mm, mm),
             ls: Mat::zeros(mm, mm),
@@ -723,25 +727,76 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         r?;
         std::mem::swap(&mut self.p, &mut self.p_new);
         self.l_valid = true;
+        self.low_rank = None;
         Ok(())
     }
 
-    /// Propagate `f` over all sigma points in `sig` into `prop`.
-    fn propagate(&mut self, process: &P, t: f64, dt: f64) {
+    /// Replace the covariance by `P = S S^T` given as an `n x r` factor (`1 <= r <= n`, any
+    /// shape, rank-deficient allowed): the unscented transform of a Gaussian confined to the
+    /// column space of `S`. The next [`Ukf::predict`] then draws only `2r + 1` sigma points,
+    /// from the columns of `S`, with the scheme's weights for dimension `r`; since `P^-` gets
+    /// `Q` added, the update after it sees a full-rank prior. Use it when the caller knows the
+    /// uncertainty lives in a few directions (a filter that resets part of `P` to a low-rank
+    /// form, an ensemble): the cost of the predict falls from `2n + 1` to `2r + 1` model calls.
+    /// An update straight after this call (without a predict) refactorises `P`, which must
+    /// then be positive definite. Not available in the square-root form (its state is a full
+    /// triangular factor). Does not allocate.
+    pub fn set_covariance_factor(&mut self, s: MatRef<'_, f64>) -> Result<(), FilterError> {
         let n = self.n;
+        if s.nrows() != n {
+            return Err(FilterError::DimensionMismatch {
+                what: "S rows",
+                expected: n,
+                got: s.nrows(),
+            });
+        }
+        let r = s.ncols();
+        if r == 0 || r > n {
+            return Err(FilterError::InvalidParameter {
+                name: "S columns",
+                value: r as f64,
+                reason: "need 1 <= r <= n",
+            });
+        }
+        if self.opts.square_root {
+            return Err(FilterError::InvalidParameter {
+                name: "square_root",
+                value: 1.0,
+                reason: "a low-rank covariance factor needs the standard form",
+            });
+        }
+        if !all_finite(s) {
+            return Err(FilterError::NonFinite {
+                stage: Stage::Input,
+            });
+        }
+        let w = self.opts.scheme.weights(r)?;
+        matmul(
+            self.p.as_mut(),
+            Accum::Replace,
+            s,
+            s.transpose(),
+            1.0,
+            Par::Seq,
+        );
+        symmetrize(self.p.as_mut());
+        self.l.as_mut().subcols_mut(0, r).copy_from(s);
+        self.l_valid = false;
+        self.low_rank = Some(w);
+        Ok(())
+    }
+
+    /// Propagate `f` over the first `nl` sigma points in `sig` into `prop`.
+    fn propagate(&mut self, process: &P, t: f64, dt: f64, nl: usize) {
+        let n = self.n;
+        let (sig, prop) = (&self.sig[..n * nl], &mut self.prop[..n * nl]);
         if self.opts.parallel {
-            self.sig
-                .par_chunks(n)
-                .zip(self.prop.par_chunks_mut(n))
+            sig.par_chunks(n)
+                .zip(prop.par_chunks_mut(n))
                 .zip(self.pws.par_iter_mut())
                 .for_each(|((x, out), ws)| process.f(ws, x, t, dt, out));
         } else {
-            for ((x, out), ws) in self
-                .sig
-                .chunks(n)
-                .zip(self.prop.chunks_mut(n))
-                .zip(self.pws.iter_mut())
-            {
+            for ((x, out), ws) in sig.chunks(n).zip(prop.chunks_mut(n)).zip(self.pws.iter_mut()) {
                 process.f(ws, x, t, dt, out);
             }
         }
@@ -822,7 +877,6 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         q: &Covariance,
     ) -> Result<(), FilterError> {
         let n = self.n;
-        let nl = self.w.len();
         if process.state_dim() != n {
             return Err(FilterError::DimensionMismatch {
                 what: "process.state_dim",
@@ -837,36 +891,50 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         }
         q.validate("Q", n)?;
 
-        if !self.opts.square_root && !std::mem::take(&mut self.l_valid) {
-            self.factor_p(Stage::Predict)?;
+        // A low-rank factor from set_covariance_factor serves this predict only (kept on error
+        // so that a retry sees the same prior).
+        let low = self.low_rank;
+        let w = low.unwrap_or(self.w);
+        let nl = w.len();
+        match low {
+            Some(wl) => sigma::generate_factor(
+                &self.x,
+                self.l.as_ref().subcols(0, wl.n),
+                wl.gamma,
+                &mut self.sig,
+            ),
+            None => {
+                if !self.opts.square_root && !std::mem::take(&mut self.l_valid) {
+                    self.factor_p(Stage::Predict)?;
+                }
+                sigma::generate(&self.x, self.l.as_ref(), self.w.gamma, &mut self.sig);
+            }
         }
-        sigma::generate(&self.x, self.l.as_ref(), self.w.gamma, &mut self.sig);
 
         let tp = Instant::now();
-        self.propagate(process, t, dt);
+        self.propagate(process, t, dt, nl);
         self.stats.process_time += tp.elapsed();
-        if self.prop.iter().any(|v| !v.is_finite()) {
+        if self.prop[..n * nl].iter().any(|v| !v.is_finite()) {
             return Err(FilterError::NonFinite {
                 stage: Stage::Process,
             });
         }
         if !self.opts.bounds.is_empty() {
-            for y in self.prop.chunks_mut(n) {
+            for y in self.prop[..n * nl].chunks_mut(n) {
                 clip_bounds(y, &self.opts.bounds);
             }
         }
-        weighted_mean(&self.prop, n, &self.w, &mut self.x_new);
+        weighted_mean(&self.prop[..n * nl], n, &w, &mut self.x_new);
         clip_bounds(&mut self.x_new, &self.opts.bounds);
         {
             let xm = &self.x_new[..n];
-            for (i, ((y, d), dw)) in self
-                .prop
+            for (i, ((y, d), dw)) in self.prop[..n * nl]
                 .chunks(n)
                 .zip(self.dev.chunks_mut(n))
                 .zip(self.devw.chunks_mut(n))
                 .enumerate()
             {
-                let wc = self.w.cov(i);
+                let wc = w.cov(i);
                 for r in 0..n {
                     let v = y[r] - xm[r];
                     d[r] = v;
@@ -877,8 +945,8 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         if self.opts.square_root {
             sqrt::predict_factor(self, q)?;
         } else {
-            let dev = MatRef::from_column_major_slice(&self.dev, n, nl);
-            let devw = MatRef::from_column_major_slice(&self.devw, n, nl);
+            let dev = MatRef::from_column_major_slice(&self.dev[..n * nl], n, nl);
+            let devw = MatRef::from_column_major_slice(&self.devw[..n * nl], n, nl);
             // Lower triangle only (half the flops), then mirrored.
             lower_product(self.p_new.as_mut(), Accum::Replace, devw, dev, 1.0);
             add_cov(self.p_new.as_mut(), q, true);
@@ -891,6 +959,7 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
             std::mem::swap(&mut self.p, &mut self.p_new);
         }
         std::mem::swap(&mut self.x, &mut self.x_new);
+        self.low_rank = None;
         Ok(())
     }
 
@@ -1157,6 +1226,7 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         }
         std::mem::swap(&mut self.x, &mut self.x_new);
         std::mem::swap(&mut self.p, &mut self.p_new);
+        self.low_rank = None;
         Ok(Innovation { nis, dof: m })
     }
 
