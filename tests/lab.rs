@@ -272,10 +272,9 @@ const TRIAL_HEALTH: [[f64; 3]; 9] = [
     [0.5, 0.8, 1.0],
 ];
 
-/// Replays T1..T9 with the fixtures' calibration and stiffness and the 0.1 s delay corrected
-/// (`extra` adds options, e.g. `--config`); returns per trial the final estimates and a
-/// printable report line per actuator.
-fn replay_all(tag: &str, extra: &[&str]) -> (Vec<[f64; 3]>, Vec<String>) {
+/// Replays T1..T9 with the fixtures' calibration and stiffness and the 0.1 s delay corrected;
+/// returns per trial the final estimates and a printable report line per actuator.
+fn replay_all(tag: &str) -> (Vec<[f64; 3]>, Vec<String>) {
     let f = fixtures();
     let mut finals = Vec::new();
     let mut report = Vec::new();
@@ -291,7 +290,6 @@ fn replay_all(tag: &str, extra: &[&str]) -> (Vec<[f64; 3]>, Vec<String>) {
                 .arg("--stiffness")
                 .arg(f.join("stiffness.toml"))
                 .args(["--delay-s", "0.1", "--quiet"])
-                .args(extra)
                 .arg("--out")
                 .arg(&out),
         );
@@ -314,13 +312,20 @@ fn replay_all(tag: &str, extra: &[&str]) -> (Vec<[f64; 3]>, Vec<String>) {
     (finals, report)
 }
 
-/// A1's and A3's final estimates within 0.15 of the trial's pump fraction on every trial.
-fn assert_a1_a3_within(finals: &[[f64; 3]], report: &str) {
+/// Replaying T1..T9 with the embedded ucsd-3 scenario (after the pump ramp-up, the 0.1 s delay
+/// corrected): every actuator's final health estimate within 0.15 of the trial's pump fraction,
+/// the issue's criterion. Across the neighbouring filter settings in docs/results/replay.md the
+/// largest error was 0.152 (one setting, one pair); the committed one has 0.115.
+#[test]
+fn replay_t1_to_t9_final_health() {
+    let (finals, report) = replay_all("embedded");
+    let all = report.join("\n");
+    eprintln!("{all}");
     for (k, (e, h)) in finals.iter().zip(TRIAL_HEALTH).enumerate() {
-        for a in [0, 2] {
+        for a in 0..3 {
             assert!(
                 (e[a] - h[a]).abs() <= 0.15,
-                "T{} A{}: {:.3} vs {}\n{report}",
+                "T{} A{}: {:.3} vs {}\n{all}",
                 k + 1,
                 a + 1,
                 e[a],
@@ -328,38 +333,4 @@ fn assert_a1_a3_within(finals: &[[f64; 3]], report: &str) {
             );
         }
     }
-}
-
-/// Replaying T1..T9 with the embedded ucsd-3 scenario: A1 and A3 within 0.15 of the trial's
-/// pump fraction on every trial, and A2 on at least 7 of the 9.
-///
-/// The issue asks for every actuator within 0.15. The committed build meets it on 26 of the 27
-/// pairs (T5's A2 misses). A2's final estimate is not robust: across round-off-level code
-/// changes and neighbouring filter settings it met the criterion on 7 to 9 of the 9 trials
-/// (docs/results/replay.md, "Robustness"). So A2 is held to the worst count observed, and A1
-/// and A3 to the criterion itself (their largest error was 0.13 over those variants).
-#[test]
-fn replay_t1_to_t9_final_health() {
-    let (finals, report) = replay_all("embedded", &[]);
-    let all = report.join("\n");
-    assert_a1_a3_within(&finals, &all);
-    let a2_ok = finals
-        .iter()
-        .zip(TRIAL_HEALTH)
-        .filter(|(e, h)| (e[1] - h[1]).abs() <= 0.15)
-        .count();
-    eprintln!("{all}\nA2 within 0.15 on {a2_ok} of 9");
-    assert!(a2_ok >= 7, "A2 within 0.15 on only {a2_ok} of 9\n{all}");
-}
-
-/// The fast scenario (one element per segment, A2's sensor down-weighted) keeps A1 and A3
-/// within 0.15 on T1..T9; it does not estimate A2 (its estimate stays near 0.7-0.8).
-#[test]
-fn fast_replay_finds_a1_and_a3() {
-    let cfg = fixtures().join("../scenarios/ucsd-3-fast.toml");
-    let cfg = cfg.to_str().unwrap().to_string();
-    let (finals, report) = replay_all("fast", &["--config", &cfg]);
-    let all = report.join("\n");
-    assert_a1_a3_within(&finals, &all);
-    eprintln!("{all}");
 }

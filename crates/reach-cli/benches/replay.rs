@@ -1,10 +1,10 @@
 //! `reach replay` of a 12 Hz laboratory log on the ucsd-3 fish, one core (`parallel = false`):
 //! the first 12 s of fixtures/trials/T1.csv with the fixtures' calibration and stiffness, the
-//! 0.1 s delay correction and the CLI's defaults (10 filter steps per sample, health restart
+//! 0.1 s delay correction and the CLI's defaults (one filter step per sample, health restart
 //! after the ramp). Cases: the embedded `ucsd-3` scenario (`elements = [4,2,4,2,4,2,4]`,
-//! n = 45, the one that meets the accuracy target) and fixtures/scenarios/ucsd-3-fast.toml
-//! (one element per segment, n = 27), both at their committed explicit-step safety factor
-//! (0.85), and the fast one also at the truth's 0.6.
+//! n = 45, modal sigma points: 11 per prediction), the same with the full set of 2n + 1 = 91
+//! (`modal_sigma_points = false`), and the embedded one at the truth's explicit-step safety
+//! factor 0.6 instead of 0.85.
 //!
 //! Prints the real-time factor (log seconds per second spent in the filter, the `rtf` of
 //! summary.json; best of five runs, on a shared machine the best is the least disturbed) next
@@ -29,20 +29,22 @@ fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures")
 }
 
-fn scenario(fast: bool, safety: Option<f64>) -> Scenario {
-    let text = if fast {
-        let path = fixtures().join("scenarios/ucsd-3-fast.toml");
-        std::fs::read_to_string(&path).expect("ucsd-3-fast scenario")
-    } else {
-        reach::lab::UCSD3_SCENARIO.to_string()
-    };
-    let mut t: toml::Table = text.parse().expect("the scenario parses");
-    if let Some(s) = safety {
-        t.entry("filter_model")
+fn scenario(full_sigma: bool, safety: Option<f64>) -> Scenario {
+    let mut t: toml::Table = reach::lab::UCSD3_SCENARIO
+        .parse()
+        .expect("the scenario parses");
+    let mut set = |table: &str, key: &str, v: toml::Value| {
+        t.entry(table)
             .or_insert_with(|| toml::Value::Table(toml::Table::new()))
             .as_table_mut()
-            .expect("[filter_model] is a table")
-            .insert("safety".into(), toml::Value::Float(s));
+            .expect("a table")
+            .insert(key.into(), v);
+    };
+    if let Some(s) = safety {
+        set("filter_model", "safety", toml::Value::Float(s));
+    }
+    if full_sigma {
+        set("filter", "modal_sigma_points", toml::Value::Boolean(false));
     }
     let text = toml::to_string(&t).expect("serialises");
     Scenario::from_toml(&text, "bench").expect("valid bench scenario")
@@ -66,7 +68,7 @@ fn bench(c: &mut Criterion) {
         ),
         delay_s: 0.1,
         reset_body_covariance: true,
-        steps_per_sample: 10,
+        steps_per_sample: 1,
         restart_health_after_ramp: true,
     };
     let log = sliced_log();
@@ -74,12 +76,12 @@ fn bench(c: &mut Criterion) {
     group.sample_size(10);
     group.measurement_time(Duration::from_secs(4));
     group.warm_up_time(Duration::from_millis(500));
-    for (label, fast, safety) in [
+    for (label, full_sigma, safety) in [
         ("embedded", false, None),
-        ("fast", true, None),
-        ("fast_safety0.6", true, Some(0.6)),
+        ("embedded_full_sigma", true, None),
+        ("embedded_safety0.6", false, Some(0.6)),
     ] {
-        let sc = scenario(fast, safety);
+        let sc = scenario(full_sigma, safety);
         let mut best = 0.0f64;
         let mut substeps = 0;
         for _ in 0..5 {

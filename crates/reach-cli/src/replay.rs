@@ -174,8 +174,13 @@ fn modal_body_covariance(
                 s[(nd + a, 2 * k + 1)] = f.p0_angular_rate_sd * shape[a];
             }
         }
-        let hb = health
-            .unwrap_or_else(|| reach.ukf.covariance().submatrix(off, off, nh, nh).to_owned());
+        let hb = health.unwrap_or_else(|| {
+            reach
+                .ukf
+                .covariance()
+                .submatrix(off, off, nh, nh)
+                .to_owned()
+        });
         let lh = hb.llt(faer::Side::Lower).map_err(|_| {
             fail(reach_filter::FilterError::NotPositiveDefinite {
                 stage: reach_filter::Stage::Init,

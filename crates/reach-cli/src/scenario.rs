@@ -945,5 +945,10 @@ mod tests {
         assert!(e.contains("truth.safety"), "{e}");
         let e = err("[divergence]\nnis_updates = 0\n");
         assert!(e.contains("divergence.nis_updates"), "{e}");
+        let e = err("[filter]\nmodal_sigma_points = true\n");
+        assert!(
+            e.contains("filter.modal_sigma_points") && e.contains("reset_modes_below_hz"),
+            "{e}"
+        );
     }
 }

@@ -796,7 +796,11 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
                 .zip(self.pws.par_iter_mut())
                 .for_each(|((x, out), ws)| process.f(ws, x, t, dt, out));
         } else {
-            for ((x, out), ws) in sig.chunks(n).zip(prop.chunks_mut(n)).zip(self.pws.iter_mut()) {
+            for ((x, out), ws) in sig
+                .chunks(n)
+                .zip(prop.chunks_mut(n))
+                .zip(self.pws.iter_mut())
+            {
                 process.f(ws, x, t, dt, out);
             }
         }

@@ -43,6 +43,12 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 fn count_steps(n: usize, m: usize, square_root: bool) -> usize {
+    count_steps_with(n, m, square_root, false)
+}
+
+/// `low_rank`: before every predict the covariance is replaced by a rank-3 factor (the
+/// low-rank predict of `Ukf::set_covariance_factor`).
+fn count_steps_with(n: usize, m: usize, square_root: bool, low_rank: bool) -> usize {
     let model = Chain { n, m };
     let x0: Vec<f64> = (0..n).map(|i| 0.1 * i as f64).collect();
     let p0 = Mat::from_fn(n, n, |i, j| if i == j { 0.5 } else { 0.0 });
@@ -76,10 +82,14 @@ fn count_steps(n: usize, m: usize, square_root: bool) -> usize {
         vec![false; m],
         (0..m).map(|j| j != 1).collect(),
     ];
+    let factor = Mat::from_fn(n, 3, |i, j| if i % 3 == j { 0.3 } else { 0.01 });
     COUNT.store(0, Ordering::SeqCst);
     ON.store(true, Ordering::SeqCst);
     for k in 0..12 {
         let t = k as f64 * 0.01;
+        if low_rank {
+            ukf.set_covariance_factor(factor.as_ref()).unwrap();
+        }
         ukf.predict(&model, t, 0.01, &q).unwrap();
         let inn = ukf
             .update(&model, t, &z, &masks[k % masks.len()], &r)
@@ -108,5 +118,8 @@ fn predict_and_update_allocate_nothing() {
             println!("n = {n}, m = {m}, square_root = {sr}: {c} allocations in 12 predict+update");
             assert_eq!(c, 0, "n = {n}, m = {m}, square_root = {sr}");
         }
+        let c = count_steps_with(n, m, false, true);
+        println!("n = {n}, m = {m}, low-rank predict: {c} allocations in 12 factor+predict+update");
+        assert_eq!(c, 0, "n = {n}, m = {m}, low-rank predict");
     }
 }

@@ -24,7 +24,11 @@ impl Lin {
         let mut f = [[0.0; N]; N];
         for (i, row) in f.iter_mut().enumerate() {
             for (j, v) in row.iter_mut().enumerate() {
-                *v = if i == j { 0.9 } else { 0.1 * ((i * 7 + j * 3) % 5) as f64 - 0.2 };
+                *v = if i == j {
+                    0.9
+                } else {
+                    0.1 * ((i * 7 + j * 3) % 5) as f64 - 0.2
+                };
             }
         }
         Lin {
@@ -154,7 +158,8 @@ fn nonlinear_predict_matches_the_full_rank_limit() {
     let mut p = Mat::<f64>::zeros(N, N);
     for i in 0..N {
         for j in 0..N {
-            p[(i, j)] = s[(i, 0)] * s[(j, 0)] + s[(i, 1)] * s[(j, 1)] + if i == j { eps } else { 0.0 };
+            p[(i, j)] =
+                s[(i, 0)] * s[(j, 0)] + s[(i, 1)] * s[(j, 1)] + if i == j { eps } else { 0.0 };
         }
     }
     full.set_covariance(Covariance::Full(p)).unwrap();
@@ -174,8 +179,13 @@ fn nonlinear_predict_matches_the_full_rank_limit() {
     let mut lin = filter(&Lin::new(false), scheme);
     lin.set_covariance_factor(s.as_ref()).unwrap();
     lin.predict(&Lin::new(false), 0.0, 0.1, &q()).unwrap();
-    let d: f64 = (0..N).map(|i| (lin.state()[i] - low.state()[i]).abs()).sum();
-    assert!(d > 1e-3, "the cubic term should move the mean (moved {d:e})");
+    let d: f64 = (0..N)
+        .map(|i| (lin.state()[i] - low.state()[i]).abs())
+        .sum();
+    assert!(
+        d > 1e-3,
+        "the cubic term should move the mean (moved {d:e})"
+    );
 }
 
 #[test]
