@@ -130,15 +130,6 @@ fn modal_body_covariance(
     let mut st = model.initial_state();
     st.read_from(&reach.ukf.state()[..off]);
     let (freq, shapes) = model.modes(&st, true);
-    let mut m = faer::Mat::<f64>::zeros(n, n);
-    for i in 0..off {
-        let sd = if i < nd {
-            f.p0_position_sd
-        } else {
-            f.p0_rate_sd
-        };
-        m[(i, i)] = (sd * sd).max(1e-18);
-    }
     let mut v = vec![0.0; nd];
     // Unit-largest-rotation shapes of the soft elastic modes.
     let mut soft: Vec<Vec<f64>> = Vec::new();
@@ -191,6 +182,16 @@ fn modal_body_covariance(
             .submatrix_mut(off, 2 * soft.len(), nh, nh)
             .copy_from(lh.L());
         return reach.ukf.set_covariance_factor(s.as_ref()).map_err(fail);
+    }
+    // Full form: the small diagonal floor plus the modes.
+    let mut m = faer::Mat::<f64>::zeros(n, n);
+    for i in 0..off {
+        let sd = if i < nd {
+            f.p0_position_sd
+        } else {
+            f.p0_rate_sd
+        };
+        m[(i, i)] = (sd * sd).max(1e-18);
     }
     let (va, vw) = (f.p0_angle_sd.powi(2), f.p0_angular_rate_sd.powi(2));
     for v in &soft {
