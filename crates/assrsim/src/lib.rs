@@ -40,11 +40,14 @@
 //! assert!(model.head_position(&state)[0].is_finite());
 //! ```
 
+#![forbid(unsafe_code)]
+
 pub mod design;
 pub mod element;
 pub mod error;
 pub mod gait;
 pub mod health;
+pub mod modal;
 pub mod model;
 pub mod sensors;
 pub mod stepper;
@@ -53,6 +56,7 @@ pub use design::{BendPlane, CrossSection, FishDesign, HydroParams, Segment, Segm
 pub use error::{DesignError, GaitError, HealthError, SensorError, StepError};
 pub use gait::{Gait, Waveform};
 pub use health::{HealthEvent, HealthSchedule};
+pub use modal::{ModalAnalysis, ModalError};
 pub use model::{Body, Model, ModelOptions, NodeKinematics, State, wrap_angle};
 pub use sensors::{Sensor, SensorKind, SensorNoise};
 pub use stepper::{StepCounters, Stepper};

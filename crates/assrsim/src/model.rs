@@ -9,6 +9,7 @@
 //! node of such a group is a slave: `p_j = c + R(phi) rho_j`, `theta_j = phi`.
 
 use std::f64::consts::PI;
+use std::ops::IndexMut;
 
 use nalgebra::{DMatrix, DVector};
 
@@ -729,19 +730,7 @@ impl Model {
     pub fn stiffness_matrix(&self, state: &State) -> DMatrix<f64> {
         let n = self.n_dof();
         let mut k = DMatrix::<f64>::zeros(n, n);
-        if self.all_free {
-            for e in 0..self.el_l0.len() {
-                let a = self.node_kinematics(state, e);
-                let b = self.node_kinematics(state, e + 1);
-                let p = [a.x, a.y, a.theta, b.x, b.y, b.theta];
-                let ke = element_tangent(&p, self.el_l0[e], self.el_ea[e], self.el_ei[e]);
-                let base = 3 * e;
-                for i in 0..6 {
-                    for j in 0..6 {
-                        k[(base + i, base + j)] += ke[i][j];
-                    }
-                }
-            }
+        if self.assemble_into(state, &mut k) {
             return k;
         }
         let mut ws = Workspace::new(self);
@@ -765,11 +754,63 @@ impl Model {
         (k + kt) * 0.5
     }
 
+    /// The exact assembly of the element tangents into a zeroed `k` when every node is free
+    /// (returns false and leaves `k` alone otherwise).
+    fn assemble_into<K: IndexMut<(usize, usize), Output = f64>>(
+        &self,
+        state: &State,
+        k: &mut K,
+    ) -> bool {
+        if !self.all_free {
+            return false;
+        }
+        for e in 0..self.el_l0.len() {
+            let a = self.node_kinematics(state, e);
+            let b = self.node_kinematics(state, e + 1);
+            let p = [a.x, a.y, a.theta, b.x, b.y, b.theta];
+            let ke = element_tangent(&p, self.el_l0[e], self.el_ea[e], self.el_ei[e]);
+            let base = 3 * e;
+            for i in 0..6 {
+                for j in 0..6 {
+                    k[(base + i, base + j)] += ke[i][j];
+                }
+            }
+        }
+        true
+    }
+
+    /// [`Model::stiffness_matrix`]'s exact assembly into `k` (faer, for
+    /// [`crate::modal::ModalAnalysis`]); false when some node is in a rigid group.
+    pub(crate) fn assemble_stiffness(&self, state: &State, k: &mut faer::Mat<f64>) -> bool {
+        if !self.all_free {
+            return false;
+        }
+        k.fill(0.0);
+        self.assemble_into(state, k)
+    }
+
     /// Generalized mass matrix at `state` (dry, plus the lateral added mass if `added`).
     /// Units: kg and kg*m^2 per DOF pair.
     pub fn mass_matrix(&self, state: &State, added: bool) -> DMatrix<f64> {
         let n = self.n_dof();
         let mut m = DMatrix::<f64>::zeros(n, n);
+        self.mass_fill(state, added, &mut m);
+        m
+    }
+
+    /// [`Model::mass_matrix`] into `m` (faer, for [`crate::modal::ModalAnalysis`]).
+    pub(crate) fn mass_into(&self, state: &State, added: bool, m: &mut faer::Mat<f64>) {
+        m.fill(0.0);
+        self.mass_fill(state, added, m);
+    }
+
+    /// The mass matrix into a zeroed `m`.
+    fn mass_fill<M: IndexMut<(usize, usize), Output = f64>>(
+        &self,
+        state: &State,
+        added: bool,
+        m: &mut M,
+    ) {
         for (b, body) in self.bodies.iter().enumerate() {
             let d = 3 * b;
             match *body {
@@ -809,7 +850,6 @@ impl Model {
                 }
             }
         }
-        m
     }
 
     /// Undamped natural frequencies of the model linearised about the straight rest state,
@@ -832,29 +872,18 @@ impl Model {
     /// matching columns (`n_dof` rows, generalized-coordinate layout). Units: Hz; shapes in
     /// the DOF units (m, m, rad per body) per sqrt(kg).
     pub fn modes(&self, state: &State, added: bool) -> (Vec<f64>, DMatrix<f64>) {
-        let k = self.stiffness_matrix(state);
-        let m = self.mass_matrix(state, added);
-        let n = k.nrows();
-        let Some(ch) = m.cholesky() else {
-            return (vec![f64::NAN; n], DMatrix::from_element(n, n, f64::NAN));
-        };
-        let l = ch.l();
-        let linv = l
-            .try_inverse()
-            .unwrap_or_else(|| DMatrix::from_element(n, n, f64::NAN));
-        let a = &linv * k * linv.transpose();
-        let a = (&a + a.transpose()) * 0.5;
-        let eig = nalgebra::SymmetricEigen::new(a);
-        // x = L^-T y is M-orthonormal when the y are orthonormal.
-        let shapes = linv.transpose() * &eig.eigenvectors;
-        let mut order: Vec<usize> = (0..n).collect();
-        order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
-        let freqs = order
-            .iter()
-            .map(|&i| eig.eigenvalues[i].max(0.0).sqrt() / (2.0 * PI))
-            .collect();
-        let sorted = DMatrix::from_fn(n, n, |r, c| shapes[(r, order[c])]);
-        (freqs, sorted)
+        let n = self.n_dof();
+        let mut ma = crate::modal::ModalAnalysis::new(self);
+        match ma.compute(self, state, added) {
+            Ok(()) => {
+                let s = ma.shapes();
+                (
+                    ma.frequencies().to_vec(),
+                    DMatrix::from_fn(n, n, |r, c| s[(r, c)]),
+                )
+            }
+            Err(_) => (vec![f64::NAN; n], DMatrix::from_element(n, n, f64::NAN)),
+        }
     }
 
     fn compute_omega_max(&self) -> f64 {

@@ -319,13 +319,11 @@ fn modes_are_mass_orthonormal_eigenvectors() {
         let k = m.stiffness_matrix(&st);
         let mm = m.mass_matrix(&st, added);
         let n = f.len();
+        // Rigid-body modes (the first three) are round-off: w^2 ~ 1e-16 of the largest
+        // eigenvalue, i.e. below 0.01 Hz here; the elastic ones agree to 1e-6.
         for j in 0..n {
-            assert!(
-                (f[j] - nf[j]).abs() <= 1e-6 * nf[j].max(1.0),
-                "{j}: {} vs {}",
-                f[j],
-                nf[j]
-            );
+            let tol = if j < 3 { 0.01 } else { 1e-6 * nf[j] };
+            assert!((f[j] - nf[j]).abs() <= tol, "{j}: {} vs {}", f[j], nf[j]);
         }
         let xtmx = x.transpose() * &mm * &x;
         for a in 0..n {
@@ -354,5 +352,76 @@ fn modes_are_mass_orthonormal_eigenvectors() {
             f[3]
         );
         assert!(f[3] > 0.1 && f[3] < 1.0);
+    }
+}
+
+/// `ModalAnalysis` (the allocation-free form) on a swimming state and on a fish without rigid
+/// groups (the exact stiffness assembly): M-orthonormal shapes, `K x = w^2 M x` for every
+/// elastic mode, ascending frequencies, and repeated calls give the same bits.
+#[test]
+fn modal_analysis_on_bent_states_and_free_fish() {
+    for (preset, k) in [("ucsd-3", 2), ("paper-sim-5", 2)] {
+        let d = assrsim::FishDesign::preset(preset)
+            .unwrap()
+            .with_elements_per_segment(k);
+        let m = assrsim::Model::new(&d).unwrap();
+        // 1 s into the default gait: bent, moving, not in equilibrium
+        let gait = assrsim::Gait::paper_default(m.n_actuators());
+        let mut st = m.initial_state();
+        let mut stepper = assrsim::Stepper::new(&m, 0.01);
+        for i in 0..100 {
+            stepper.step(
+                &m,
+                &gait,
+                &vec![1.0; m.n_actuators()],
+                &mut st,
+                0.01 * i as f64,
+            );
+        }
+        let mut ma = assrsim::ModalAnalysis::new(&m);
+        ma.compute(&m, &st, true).unwrap();
+        let f = ma.frequencies().to_vec();
+        let n = f.len();
+        let x = nalgebra::DMatrix::from_fn(n, n, |r, c| ma.shapes()[(r, c)]);
+        let kk = m.stiffness_matrix(&st);
+        let mm = m.mass_matrix(&st, true);
+        assert!(
+            f.windows(2).all(|w| w[0] <= w[1]),
+            "{preset}: not ascending"
+        );
+        let xtmx = x.transpose() * &mm * &x;
+        for a in 0..n {
+            for b in 0..n {
+                let e = if a == b { 1.0 } else { 0.0 };
+                assert!(
+                    (xtmx[(a, b)] - e).abs() < 1e-8,
+                    "{preset}: X^T M X [{a},{b}] = {}",
+                    xtmx[(a, b)]
+                );
+            }
+        }
+        // the three rigid-body modes sit at round-off level; every other one is checked
+        let elastic: Vec<usize> = (0..n).filter(|&j| f[j] > 0.05).collect();
+        assert_eq!(elastic.len(), n - 3, "{preset}: {:?}", &f[..6]);
+        for j in elastic {
+            let w2 = (2.0 * std::f64::consts::PI * f[j]).powi(2);
+            let r = &kk * x.column(j) - (&mm * x.column(j)) * w2;
+            let scale = (&kk * x.column(j)).norm().max(1e-12);
+            assert!(
+                r.norm() / scale < 1e-6,
+                "{preset} mode {j}: residual {}",
+                r.norm() / scale
+            );
+        }
+        ma.compute(&m, &st, true).unwrap();
+        assert_eq!(ma.frequencies(), &f[..], "{preset}: repeated call differs");
+        let bad = assrsim::State {
+            q: vec![0.0; n + 1],
+            v: vec![0.0; n + 1],
+        };
+        assert!(matches!(
+            ma.compute(&m, &bad, true),
+            Err(assrsim::ModalError::Dimension { .. })
+        ));
     }
 }

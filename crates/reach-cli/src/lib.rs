@@ -4,6 +4,8 @@
 //! Data flows one way: this crate uses `assrsim` (the simulator) and `reach-filter` (the
 //! filter); neither knows about the other.
 
+#![forbid(unsafe_code)]
+
 pub mod alarm;
 pub mod calibrate;
 pub mod estimator;

@@ -65,12 +65,10 @@ pub struct ReplayOptions {
 }
 
 /// Reset the body block of the filter covariance to P0 (see
-/// [`ReplayOptions::reset_body_covariance`]).
+/// [`ReplayOptions::reset_body_covariance`]). Allocates its workspace; a loop should keep a
+/// [`CovarianceReset`] instead.
 pub fn reset_body_covariance(reach: &mut Reach, sc: &Scenario) -> Result<(), RunError> {
-    match sc.filter.reset_modes_below_hz {
-        None => shrink_body_covariance(reach, sc, 1.0),
-        Some(fc) => modal_body_covariance(reach, sc, fc, None),
-    }
+    CovarianceReset::new(reach).reset(reach, sc)
 }
 
 /// Put the health estimate back to the scenario's initial health and its covariance to P0's
@@ -78,155 +76,216 @@ pub fn reset_body_covariance(reach: &mut Reach, sc: &Scenario) -> Result<(), Run
 /// during the ramp the torque amplitude and the health multiply each other and what the
 /// filter learned of health then reflects the ramp model more than the actuator.
 pub fn restart_health(reach: &mut Reach, sc: &Scenario) -> Result<(), RunError> {
-    let n = reach.model.state_dim();
-    let off = reach.model.health_offset();
-    let mut x = reach.ukf.state().to_vec();
-    x[off..]
-        .iter_mut()
-        .for_each(|h| *h = sc.filter.initial_health);
-    let v = sc.filter.p0_health_sd * sc.filter.p0_health_sd;
-    let fail = |source| RunError::Filter {
-        t: f64::NAN,
-        source,
-    };
-    reach.ukf.set_state(&x).map_err(fail)?;
-    if let (true, Some(fc)) = (sc.filter.modal_sigma_points, sc.filter.reset_modes_below_hz) {
-        // The covariance is (or is about to be) a modal factor whose P is singular: rebuild
-        // the factor with the fresh health block instead of refactorising P.
-        let hb = faer::Mat::from_fn(n - off, n - off, |i, j| if i == j { v } else { 0.0 });
-        return modal_body_covariance(reach, sc, fc, Some(hb));
-    }
-    let mut m = reach.ukf.covariance().to_owned();
-    for i in 0..n {
-        for j in off..n {
-            let e = if i == j { v } else { 0.0 };
-            m[(i, j)] = e;
-            m[(j, i)] = e;
-        }
-    }
-    reach
-        .ukf
-        .set_covariance(reach_filter::Covariance::Full(m))
-        .map_err(fail)
+    CovarianceReset::new(reach).restart_health(reach, sc)
 }
 
 /// Frequency below which a mode counts as a rigid-body mode (not given the modal variance).
 /// Units: Hz.
 const RIGID_MODE_HZ: f64 = 0.02;
 
-/// The modal reset of [`crate::scenario::FilterSettings::reset_modes_below_hz`], with the
-/// health block `health` (default: the filter's current one).
-fn modal_body_covariance(
-    reach: &mut Reach,
-    sc: &Scenario,
-    fc: f64,
-    health: Option<faer::Mat<f64>>,
-) -> Result<(), RunError> {
-    let n = reach.model.state_dim();
-    let off = reach.model.health_offset();
-    let nd = reach.model.n_dof();
-    let f = &sc.filter;
-    let model = reach.model.model();
-    let mut st = model.initial_state();
-    st.read_from(&reach.ukf.state()[..off]);
-    let (freq, shapes) = model.modes(&st, true);
-    let mut v = vec![0.0; nd];
-    // Unit-largest-rotation shapes of the soft elastic modes.
-    let mut soft: Vec<Vec<f64>> = Vec::new();
-    for (j, &fj) in freq.iter().enumerate() {
-        if !(fj > RIGID_MODE_HZ && fj < fc) {
-            continue;
-        }
-        let amax = (0..nd)
-            .filter(|i| i % 3 == 2)
-            .map(|i| shapes[(i, j)].abs())
-            .fold(0.0, f64::max);
-        if !(amax > 0.0 && amax.is_finite()) {
-            continue;
-        }
-        for (i, vi) in v.iter_mut().enumerate() {
-            *vi = shapes[(i, j)] / amax;
-        }
-        soft.push(v.clone());
-    }
-    let fail = |source| RunError::Filter {
+fn filter_error(source: reach_filter::FilterError) -> RunError {
+    RunError::Filter {
         t: f64::NAN,
         source,
-    };
-    if f.modal_sigma_points {
-        // Factor form: one column per mode for the angles, one for the rates, then the health
-        // block's Cholesky factor (no cross-covariance, as in the full form).
-        let nh = n - off;
-        let r = 2 * soft.len() + nh;
-        let mut s = faer::Mat::<f64>::zeros(n, r);
-        for (k, shape) in soft.iter().enumerate() {
-            for a in 0..nd {
-                s[(a, 2 * k)] = f.p0_angle_sd * shape[a];
-                s[(nd + a, 2 * k + 1)] = f.p0_angular_rate_sd * shape[a];
-            }
-        }
-        let hb = health.unwrap_or_else(|| {
-            reach
-                .ukf
-                .covariance()
-                .submatrix(off, off, nh, nh)
-                .to_owned()
-        });
-        let lh = hb.llt(faer::Side::Lower).map_err(|_| {
-            fail(reach_filter::FilterError::NotPositiveDefinite {
-                stage: reach_filter::Stage::Init,
-                index: 0,
-            })
-        })?;
-        s.as_mut()
-            .submatrix_mut(off, 2 * soft.len(), nh, nh)
-            .copy_from(lh.L());
-        return reach.ukf.set_covariance_factor(s.as_ref()).map_err(fail);
-    }
-    // Full form: the small diagonal floor plus the modes.
-    let mut m = faer::Mat::<f64>::zeros(n, n);
-    for i in 0..off {
-        let sd = if i < nd {
-            f.p0_position_sd
-        } else {
-            f.p0_rate_sd
-        };
-        m[(i, i)] = (sd * sd).max(1e-18);
-    }
-    let (va, vw) = (f.p0_angle_sd.powi(2), f.p0_angular_rate_sd.powi(2));
-    for v in &soft {
-        for a in 0..nd {
-            for b in 0..nd {
-                let p = v[a] * v[b];
-                m[(a, b)] += va * p;
-                m[(nd + a, nd + b)] += vw * p;
-            }
-        }
-    }
-    match health {
-        None => install_body_block(reach, m),
-        Some(hb) => {
-            m.as_mut()
-                .submatrix_mut(off, off, n - off, n - off)
-                .copy_from(&hb);
-            reach
-                .ukf
-                .set_covariance(reach_filter::Covariance::Full(m))
-                .map_err(fail)
-        }
     }
 }
 
-/// Install `m` as the filter covariance after copying the current health block into it: the
+/// Workspace of replay's covariance resets (the per-sample body reset and the health restart):
+/// the modal analysis of the filter model and the factor buffers, so that the modal reset with
+/// [`crate::scenario::FilterSettings::modal_sigma_points`] allocates nothing per sample. (The
+/// full-matrix forms still build an `n x n` matrix per call.)
+pub struct CovarianceReset {
+    modal: assrsim::ModalAnalysis,
+    state: assrsim::State,
+    /// `n x (2 n_dof + n_health)`: the factor handed to the filter (its first r columns).
+    factor: faer::Mat<f64>,
+    /// Health block and its Cholesky factor.
+    health: faer::Mat<f64>,
+    mem: faer::dyn_stack::MemBuffer,
+}
+
+/// Which health block a reset installs.
+#[derive(Clone, Copy)]
+enum HealthBlock {
+    /// The filter's current one.
+    Current,
+    /// `v I` (the restart's P0).
+    Diagonal(f64),
+}
+
+impl CovarianceReset {
+    /// Buffers for `reach`'s filter model (allocates).
+    pub fn new(reach: &Reach) -> CovarianceReset {
+        let model = reach.model.model();
+        let n = reach.model.state_dim();
+        let nh = n - reach.model.health_offset();
+        let nd = reach.model.n_dof();
+        CovarianceReset {
+            modal: assrsim::ModalAnalysis::new(model),
+            state: model.initial_state(),
+            factor: faer::Mat::zeros(n, 2 * nd + nh),
+            health: faer::Mat::zeros(nh, nh),
+            mem: faer::dyn_stack::MemBuffer::new(
+                faer::linalg::cholesky::llt::factor::cholesky_in_place_scratch::<f64>(
+                    nh.max(1),
+                    faer::Par::Seq,
+                    Default::default(),
+                ),
+            ),
+        }
+    }
+
+    /// [`reset_body_covariance`] with this workspace.
+    pub fn reset(&mut self, reach: &mut Reach, sc: &Scenario) -> Result<(), RunError> {
+        match sc.filter.reset_modes_below_hz {
+            None => shrink_body_covariance(reach, sc, 1.0),
+            Some(fc) => self.modal(reach, sc, fc, HealthBlock::Current),
+        }
+    }
+
+    /// [`restart_health`] with this workspace.
+    pub fn restart_health(&mut self, reach: &mut Reach, sc: &Scenario) -> Result<(), RunError> {
+        let n = reach.model.state_dim();
+        let off = reach.model.health_offset();
+        let mut x = reach.ukf.state().to_vec();
+        x[off..]
+            .iter_mut()
+            .for_each(|h| *h = sc.filter.initial_health);
+        let v = sc.filter.p0_health_sd * sc.filter.p0_health_sd;
+        reach.ukf.set_state(&x).map_err(filter_error)?;
+        if let (true, Some(fc)) = (sc.filter.modal_sigma_points, sc.filter.reset_modes_below_hz) {
+            // The covariance is (or is about to be) a modal factor whose P is singular:
+            // rebuild the factor with the fresh health block instead of refactorising P.
+            return self.modal(reach, sc, fc, HealthBlock::Diagonal(v));
+        }
+        let mut m = reach.ukf.covariance().to_owned();
+        for i in 0..n {
+            for j in off..n {
+                let e = if i == j { v } else { 0.0 };
+                m[(i, j)] = e;
+                m[(j, i)] = e;
+            }
+        }
+        reach
+            .ukf
+            .set_covariance(reach_filter::Covariance::Full(m))
+            .map_err(filter_error)
+    }
+
+    /// The modal reset of [`crate::scenario::FilterSettings::reset_modes_below_hz`]: the soft
+    /// modes are those of the filter model linearised about the current estimate, each scaled
+    /// to a unit largest rotation (if the modal analysis fails, e.g. on a non-finite estimate,
+    /// no mode gets variance and only the health block and the floor remain).
+    fn modal(
+        &mut self,
+        reach: &mut Reach,
+        sc: &Scenario,
+        fc: f64,
+        health: HealthBlock,
+    ) -> Result<(), RunError> {
+        let n = reach.model.state_dim();
+        let off = reach.model.health_offset();
+        let nd = reach.model.n_dof();
+        let nh = n - off;
+        let f = &sc.filter;
+        let model = reach.model.model();
+        self.state.read_from(&reach.ukf.state()[..off]);
+        let ok = self.modal.compute(model, &self.state, true).is_ok();
+        // Soft modes, as columns 2k (angles) and 2k + 1 (rates) of the factor.
+        self.factor.fill(0.0);
+        let mut k = 0;
+        if ok {
+            let (freq, shapes) = (self.modal.frequencies(), self.modal.shapes());
+            for (j, &fj) in freq.iter().enumerate() {
+                if !(fj > RIGID_MODE_HZ && fj < fc) {
+                    continue;
+                }
+                let amax = (0..nd)
+                    .filter(|i| i % 3 == 2)
+                    .map(|i| shapes[(i, j)].abs())
+                    .fold(0.0, f64::max);
+                if !(amax > 0.0 && amax.is_finite()) {
+                    continue;
+                }
+                for a in 0..nd {
+                    let v = shapes[(a, j)] / amax;
+                    self.factor[(a, 2 * k)] = f.p0_angle_sd * v;
+                    self.factor[(nd + a, 2 * k + 1)] = f.p0_angular_rate_sd * v;
+                }
+                k += 1;
+            }
+        }
+        match health {
+            HealthBlock::Current => self
+                .health
+                .copy_from(reach.ukf.covariance().submatrix(off, off, nh, nh)),
+            HealthBlock::Diagonal(v) => {
+                self.health.fill(0.0);
+                for i in 0..nh {
+                    self.health[(i, i)] = v;
+                }
+            }
+        }
+        if f.modal_sigma_points {
+            // Factor form: the modes' columns, then the health block's Cholesky factor (no
+            // cross-covariance, as in the full form).
+            faer::linalg::cholesky::llt::factor::cholesky_in_place(
+                self.health.as_mut(),
+                Default::default(),
+                faer::Par::Seq,
+                faer::dyn_stack::MemStack::new(&mut self.mem),
+                Default::default(),
+            )
+            .map_err(|e| {
+                let faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index } = e;
+                filter_error(reach_filter::FilterError::NotPositiveDefinite {
+                    stage: reach_filter::Stage::Init,
+                    index: off + index,
+                })
+            })?;
+            for c in 0..nh {
+                for r in c..nh {
+                    self.factor[(off + r, 2 * k + c)] = self.health[(r, c)];
+                }
+            }
+            return reach
+                .ukf
+                .set_covariance_factor(self.factor.as_ref().subcols(0, 2 * k + nh))
+                .map_err(filter_error);
+        }
+        // Full form: the small diagonal floor plus the modes (allocates an n x n matrix).
+        let mut m = faer::Mat::<f64>::zeros(n, n);
+        for i in 0..off {
+            let sd = if i < nd {
+                f.p0_position_sd
+            } else {
+                f.p0_rate_sd
+            };
+            m[(i, i)] = (sd * sd).max(1e-18);
+        }
+        for c in 0..k {
+            for b in 0..nd {
+                for a in 0..nd {
+                    m[(a, b)] += self.factor[(a, 2 * c)] * self.factor[(b, 2 * c)];
+                    m[(nd + a, nd + b)] +=
+                        self.factor[(nd + a, 2 * c + 1)] * self.factor[(nd + b, 2 * c + 1)];
+                }
+            }
+        }
+        m.as_mut()
+            .submatrix_mut(off, off, nh, nh)
+            .copy_from(&self.health);
+        reach
+            .ukf
+            .set_covariance(reach_filter::Covariance::Full(m))
+            .map_err(filter_error)
+    }
+}
+
+/// Install `m` as the filter covariance after copying the health block of `p` into it: the
 /// resets replace the body block (and zero its cross-covariance with health) but keep what the
 /// filter knows of health.
-fn install_body_block(reach: &mut Reach, m: faer::Mat<f64>) -> Result<(), RunError> {
-    let p = reach.ukf.covariance().to_owned();
-    install_body_block_from(reach, m, p.as_ref())
-}
-
-/// [`install_body_block`] with the health block taken from `p`.
-fn install_body_block_from(
+fn install_body_block(
     reach: &mut Reach,
     mut m: faer::Mat<f64>,
     p: faer::MatRef<'_, f64>,
@@ -275,7 +334,7 @@ fn shrink_body_covariance_from(
     for (i, v) in var.iter().enumerate().take(off) {
         m[(i, i)] = (factor * v).max(1e-18);
     }
-    install_body_block_from(reach, m, p)
+    install_body_block(reach, m, p)
 }
 
 /// A replay's record and the scenario as it was run (dt = the log period, duration = the log
@@ -398,8 +457,9 @@ pub fn replay(
     let mut reach = Reach::new(&sc)?;
     // Start from the reset form too: the scenario's diagonal P0 would give every body's angle
     // and rate its own variance, and the first prediction would ring the stiff modes.
+    let mut resets = CovarianceReset::new(&reach);
     if opts.reset_body_covariance {
-        reset_body_covariance(&mut reach, &sc)?;
+        resets.reset(&mut reach, &sc)?;
     }
     let model = reach.model.model().clone();
     let nodes_of = |reach: &Reach| -> Vec<[f64; 2]> {
@@ -464,7 +524,7 @@ pub fn replay(
     for k in 1..log.rows.len() {
         if restart_pending && t_model >= sc.gait.ramp_s {
             restart_pending = false;
-            restart_health(&mut reach, &sc)?;
+            resets.restart_health(&mut reach, &sc)?;
         }
         let steps = ((tm(k) - t_model) / dt).round().max(1.0) as usize;
         let t0 = Instant::now();
@@ -499,7 +559,7 @@ pub fn replay(
             });
             t_model += dt;
             if last && opts.reset_body_covariance {
-                reset_body_covariance(&mut reach, &sc)?;
+                resets.reset(&mut reach, &sc)?;
             }
         }
         rec.filter_time += t0.elapsed();
