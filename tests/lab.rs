@@ -314,8 +314,8 @@ fn replay_all(tag: &str) -> (Vec<[f64; 3]>, Vec<String>) {
 
 /// Replaying T1..T9 with the embedded ucsd-3 scenario (after the pump ramp-up, the 0.1 s delay
 /// corrected): every actuator's final health estimate within 0.15 of the trial's pump fraction,
-/// the criterion. Across the neighbouring filter settings in docs/results/replay.md the
-/// largest error was 0.152 (one setting, one pair); the committed one has 0.115.
+/// the criterion. The committed setting's largest error is 0.087 (T1's A2); the
+/// robustness table of docs/results/replay.md shows which neighbouring settings keep it.
 #[test]
 fn replay_t1_to_t9_final_health() {
     let (finals, report) = replay_all("embedded");
