@@ -28,7 +28,12 @@
 //! nis  = v^T S^-1 v  with  dof = number of rows present
 //! ```
 //! Because the points are redrawn before the update, on a linear-Gaussian model the filter
-//! equals the Kalman filter exactly (for every scheme). The optional square-root form
+//! equals the Kalman filter exactly (for every scheme).
+//!
+//! Low-rank prediction ([`Ukf::set_covariance_factor`]): when the caller knows that `P = S S^T`
+//! with an `n x r` factor `S` (its uncertainty lives in `r` directions), the next predict
+//! draws only `X_0 = x`, `X_j = x ± gamma_r S[:, j-1]` (`2r + 1` points, weights for
+//! dimension `r`) instead of `2n + 1`; `P^-` then gets `Q` added as usual. The optional square-root form
 //! ([`UkfOptions::square_root`]) propagates `L` instead of `P` with QR factorisations and rank-1
 //! Cholesky updates (see [`sqrt`]).
 //!
