@@ -1,46 +1,13 @@
 //! The per-sample modal covariance reset of `reach replay` (embedded ucsd-3 scenario, modal
 //! sigma points) allocates nothing once its workspace exists. This binary installs a counting
 //! global allocator, so it holds only this test.
-#![allow(unsafe_code)]
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+#[path = "support/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::{assert_counting, counted};
 
 use reach::replay::CovarianceReset;
 use reach::run::Reach;
 use reach::scenario::Scenario;
-
-struct Counting;
-static COUNT: AtomicUsize = AtomicUsize::new(0);
-static ON: AtomicBool = AtomicBool::new(false);
-
-// SAFETY: forwards to the system allocator, only counting calls.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if ON.load(Ordering::Relaxed) {
-            COUNT.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        if ON.load(Ordering::Relaxed) {
-            COUNT.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if ON.load(Ordering::Relaxed) {
-            COUNT.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 #[test]
 fn modal_reset_allocates_nothing() {
@@ -63,15 +30,12 @@ fn modal_reset_allocates_nothing() {
         "no modal variance in the body block ({body_var:e})"
     );
 
-    let v = std::hint::black_box(vec![1u8; 16]);
-    COUNT.store(0, Ordering::SeqCst);
-    ON.store(true, Ordering::SeqCst);
-    for _ in 0..5 {
-        resets.reset(&mut reach, &sc).unwrap();
-    }
-    ON.store(false, Ordering::SeqCst);
-    let c = COUNT.load(Ordering::SeqCst);
-    drop(v);
+    assert_counting();
+    let c = counted(|| {
+        for _ in 0..5 {
+            resets.reset(&mut reach, &sc).unwrap();
+        }
+    });
     assert_eq!(c, 0, "5 modal resets allocated {c} times");
     // Same estimate, same reset: the same covariance (deterministic).
     let after = reach.ukf.covariance();
@@ -84,13 +48,4 @@ fn modal_reset_allocates_nothing() {
             );
         }
     }
-    // The counter works: a Vec allocation while counting is seen.
-    ON.store(true, Ordering::SeqCst);
-    let w = std::hint::black_box(vec![1u8; 16]);
-    ON.store(false, Ordering::SeqCst);
-    drop(w);
-    assert!(
-        COUNT.load(Ordering::SeqCst) > c,
-        "counting allocator is not active"
-    );
 }

@@ -16,17 +16,13 @@ use faer::linalg::triangular_solve::{
 };
 use faer::{Mat, MatRef, Par};
 
-use crate::model::{Model, State, Workspace};
+use crate::model::{Model, State, StiffnessScratch};
 
 /// The modal analysis of one [`Model`]: buffers for `K`, `M`, the eigen-solve and the sorted
 /// result. Build once per model, call [`ModalAnalysis::compute`] as often as needed.
 pub struct ModalAnalysis {
     n: usize,
-    ws: Workspace,
-    q: Vec<f64>,
-    zero: Vec<f64>,
-    fp: Vec<f64>,
-    fm: Vec<f64>,
+    scratch: StiffnessScratch,
     k: Mat<f64>,
     m: Mat<f64>,
     a: Mat<f64>,
@@ -72,11 +68,7 @@ impl ModalAnalysis {
         ]);
         ModalAnalysis {
             n,
-            ws: Workspace::new(model),
-            q: vec![0.0; n],
-            zero: vec![0.0; n],
-            fp: vec![0.0; n],
-            fm: vec![0.0; n],
+            scratch: StiffnessScratch::new(model),
             k: Mat::zeros(n, n),
             m: Mat::zeros(n, n),
             a: Mat::zeros(n, n),
@@ -101,7 +93,7 @@ impl ModalAnalysis {
                 got: state.q.len(),
             });
         }
-        self.stiffness(model, state);
+        model.stiffness_into(state, &mut self.scratch, &mut self.k);
         model.mass_into(state, added, &mut self.m);
         let stack = MemStack::new(&mut self.mem);
         llt::factor::cholesky_in_place(
@@ -167,34 +159,5 @@ impl ModalAnalysis {
     /// sqrt(kg).
     pub fn shapes(&self) -> MatRef<'_, f64> {
         self.shapes.as_ref()
-    }
-
-    /// Tangent stiffness into `self.k`: the exact element assembly when every node is free,
-    /// central differences of the static forces otherwise (as [`Model::stiffness_matrix`]).
-    fn stiffness(&mut self, model: &Model, state: &State) {
-        let n = self.n;
-        if model.assemble_stiffness(state, &mut self.k) {
-            return;
-        }
-        self.q.copy_from_slice(&state.q);
-        for j in 0..n {
-            let eps = 1e-7 * (1.0 + self.q[j].abs().min(1.0));
-            let q0 = self.q[j];
-            self.q[j] = q0 + eps;
-            self.ws.static_gf(model, &self.q, &self.zero, &mut self.fp);
-            self.q[j] = q0 - eps;
-            self.ws.static_gf(model, &self.q, &self.zero, &mut self.fm);
-            self.q[j] = q0;
-            for i in 0..n {
-                self.k[(i, j)] = -(self.fp[i] - self.fm[i]) / (2.0 * eps);
-            }
-        }
-        for j in 0..n {
-            for i in 0..j {
-                let s = 0.5 * (self.k[(i, j)] + self.k[(j, i)]);
-                self.k[(i, j)] = s;
-                self.k[(j, i)] = s;
-            }
-        }
     }
 }

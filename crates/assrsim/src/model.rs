@@ -730,40 +730,17 @@ impl Model {
     pub fn stiffness_matrix(&self, state: &State) -> DMatrix<f64> {
         let n = self.n_dof();
         let mut k = DMatrix::<f64>::zeros(n, n);
-        if self.assemble_into(state, &mut k) {
-            return k;
+        if self.all_free {
+            self.assemble_into(state, &mut k);
+        } else {
+            let mut scratch = StiffnessScratch::new(self);
+            self.stiffness_fd_into(state, &mut scratch, &mut k);
         }
-        let mut ws = Workspace::new(self);
-        let zero = vec![0.0; n];
-        let mut q = state.q.clone();
-        let mut fp = vec![0.0; n];
-        let mut fm = vec![0.0; n];
-        for j in 0..n {
-            let eps = 1e-7 * (1.0 + q[j].abs().min(1.0));
-            let q0 = q[j];
-            q[j] = q0 + eps;
-            ws.static_gf(self, &q, &zero, &mut fp);
-            q[j] = q0 - eps;
-            ws.static_gf(self, &q, &zero, &mut fm);
-            q[j] = q0;
-            for i in 0..n {
-                k[(i, j)] = -(fp[i] - fm[i]) / (2.0 * eps);
-            }
-        }
-        let kt = k.transpose();
-        (k + kt) * 0.5
+        k
     }
 
-    /// The exact assembly of the element tangents into a zeroed `k` when every node is free
-    /// (returns false and leaves `k` alone otherwise).
-    fn assemble_into<K: IndexMut<(usize, usize), Output = f64>>(
-        &self,
-        state: &State,
-        k: &mut K,
-    ) -> bool {
-        if !self.all_free {
-            return false;
-        }
+    /// The exact assembly of the element tangents into a zeroed `k` (every node free).
+    fn assemble_into<K: IndexMut<(usize, usize), Output = f64>>(&self, state: &State, k: &mut K) {
         for e in 0..self.el_l0.len() {
             let a = self.node_kinematics(state, e);
             let b = self.node_kinematics(state, e + 1);
@@ -776,17 +753,52 @@ impl Model {
                 }
             }
         }
-        true
     }
 
-    /// [`Model::stiffness_matrix`]'s exact assembly into `k` (faer, for
-    /// [`crate::modal::ModalAnalysis`]); false when some node is in a rigid group.
-    pub(crate) fn assemble_stiffness(&self, state: &State, k: &mut faer::Mat<f64>) -> bool {
-        if !self.all_free {
-            return false;
+    /// Central differences of the static forces into `k`, symmetrised (rigid groups present).
+    fn stiffness_fd_into<K: IndexMut<(usize, usize), Output = f64>>(
+        &self,
+        state: &State,
+        s: &mut StiffnessScratch,
+        k: &mut K,
+    ) {
+        let n = self.n_dof();
+        s.q.copy_from_slice(&state.q);
+        for j in 0..n {
+            let eps = 1e-7 * (1.0 + s.q[j].abs().min(1.0));
+            let q0 = s.q[j];
+            s.q[j] = q0 + eps;
+            s.ws.static_gf(self, &s.q, &s.zero, &mut s.fp);
+            s.q[j] = q0 - eps;
+            s.ws.static_gf(self, &s.q, &s.zero, &mut s.fm);
+            s.q[j] = q0;
+            for i in 0..n {
+                k[(i, j)] = -(s.fp[i] - s.fm[i]) / (2.0 * eps);
+            }
         }
-        k.fill(0.0);
-        self.assemble_into(state, k)
+        for j in 0..n {
+            for i in 0..j {
+                let v = 0.5 * (k[(i, j)] + k[(j, i)]);
+                k[(i, j)] = v;
+                k[(j, i)] = v;
+            }
+        }
+    }
+
+    /// [`Model::stiffness_matrix`] into `k` with caller-owned scratch (faer, for
+    /// [`crate::modal::ModalAnalysis`]; does not allocate).
+    pub(crate) fn stiffness_into(
+        &self,
+        state: &State,
+        s: &mut StiffnessScratch,
+        k: &mut faer::Mat<f64>,
+    ) {
+        if self.all_free {
+            k.fill(0.0);
+            self.assemble_into(state, k);
+        } else {
+            self.stiffness_fd_into(state, s, k);
+        }
     }
 
     /// Generalized mass matrix at `state` (dry, plus the lateral added mass if `added`).
@@ -974,6 +986,28 @@ pub fn wrap_angle(a: f64) -> f64 {
 }
 
 // ---------------------------------------------------------------------------- workspace
+
+/// Scratch of the central-difference tangent stiffness.
+pub(crate) struct StiffnessScratch {
+    ws: Workspace,
+    q: Vec<f64>,
+    zero: Vec<f64>,
+    fp: Vec<f64>,
+    fm: Vec<f64>,
+}
+
+impl StiffnessScratch {
+    pub(crate) fn new(m: &Model) -> StiffnessScratch {
+        let n = m.n_dof();
+        StiffnessScratch {
+            ws: Workspace::new(m),
+            q: vec![0.0; n],
+            zero: vec![0.0; n],
+            fp: vec![0.0; n],
+            fm: vec![0.0; n],
+        }
+    }
+}
 
 /// Preallocated buffers of the force kernel.
 #[derive(Debug, Clone)]

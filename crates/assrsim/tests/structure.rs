@@ -303,6 +303,40 @@ fn t4_actuator_statics() {
     }
 }
 
+/// `X^T M X = I` to 1e-8 and `K x_j = w_j^2 M x_j` to 1e-6 (relative to `|K x_j|`) for every
+/// mode `j` in `elastic`; `f` in Hz, shapes as the columns of `x`.
+fn assert_eigenpairs(
+    what: &str,
+    k: &nalgebra::DMatrix<f64>,
+    mm: &nalgebra::DMatrix<f64>,
+    f: &[f64],
+    x: &nalgebra::DMatrix<f64>,
+    elastic: impl IntoIterator<Item = usize>,
+) {
+    let n = f.len();
+    let xtmx = x.transpose() * mm * x;
+    for a in 0..n {
+        for b in 0..n {
+            let e = if a == b { 1.0 } else { 0.0 };
+            assert!(
+                (xtmx[(a, b)] - e).abs() < 1e-8,
+                "{what}: X^T M X [{a},{b}] = {}",
+                xtmx[(a, b)]
+            );
+        }
+    }
+    for j in elastic {
+        let w2 = (2.0 * std::f64::consts::PI * f[j]).powi(2);
+        let r = k * x.column(j) - (mm * x.column(j)) * w2;
+        let scale = (k * x.column(j)).norm().max(1e-12);
+        assert!(
+            r.norm() / scale < 1e-6,
+            "{what} mode {j}: residual {}",
+            r.norm() / scale
+        );
+    }
+}
+
 /// `Model::modes` returns M-orthonormal shapes with K x = w^2 M x, and its frequencies are
 /// the natural frequencies; on `ucsd-3` the first elastic wet mode is the soft A2 hinge, below
 /// 1 Hz (the design notes give 0.76 Hz dry).
@@ -325,27 +359,7 @@ fn modes_are_mass_orthonormal_eigenvectors() {
             let tol = if j < 3 { 0.01 } else { 1e-6 * nf[j] };
             assert!((f[j] - nf[j]).abs() <= tol, "{j}: {} vs {}", f[j], nf[j]);
         }
-        let xtmx = x.transpose() * &mm * &x;
-        for a in 0..n {
-            for b in 0..n {
-                let e = if a == b { 1.0 } else { 0.0 };
-                assert!(
-                    (xtmx[(a, b)] - e).abs() < 1e-8,
-                    "X^T M X [{a},{b}] = {}",
-                    xtmx[(a, b)]
-                );
-            }
-        }
-        for j in 3..n {
-            let w2 = (2.0 * std::f64::consts::PI * f[j]).powi(2);
-            let r = &k * x.column(j) - (&mm * x.column(j)) * w2;
-            let scale = (&k * x.column(j)).norm().max(1e-12);
-            assert!(
-                r.norm() / scale < 1e-6,
-                "mode {j}: residual {}",
-                r.norm() / scale
-            );
-        }
+        assert_eigenpairs("ucsd-3 at rest", &k, &mm, &f, &x, 3..n);
         println!(
             "ucsd-3 first elastic mode ({}): {:.3} Hz",
             if added { "wet" } else { "dry" },
@@ -389,30 +403,10 @@ fn modal_analysis_on_bent_states_and_free_fish() {
             f.windows(2).all(|w| w[0] <= w[1]),
             "{preset}: not ascending"
         );
-        let xtmx = x.transpose() * &mm * &x;
-        for a in 0..n {
-            for b in 0..n {
-                let e = if a == b { 1.0 } else { 0.0 };
-                assert!(
-                    (xtmx[(a, b)] - e).abs() < 1e-8,
-                    "{preset}: X^T M X [{a},{b}] = {}",
-                    xtmx[(a, b)]
-                );
-            }
-        }
         // the three rigid-body modes sit at round-off level; every other one is checked
         let elastic: Vec<usize> = (0..n).filter(|&j| f[j] > 0.05).collect();
         assert_eq!(elastic.len(), n - 3, "{preset}: {:?}", &f[..6]);
-        for j in elastic {
-            let w2 = (2.0 * std::f64::consts::PI * f[j]).powi(2);
-            let r = &kk * x.column(j) - (&mm * x.column(j)) * w2;
-            let scale = (&kk * x.column(j)).norm().max(1e-12);
-            assert!(
-                r.norm() / scale < 1e-6,
-                "{preset} mode {j}: residual {}",
-                r.norm() / scale
-            );
-        }
+        assert_eigenpairs(preset, &kk, &mm, &f, &x, elastic);
         ma.compute(&m, &st, true).unwrap();
         assert_eq!(ma.frequencies(), &f[..], "{preset}: repeated call differs");
         let bad = assrsim::State {

@@ -58,25 +58,10 @@ pub struct ReplayOptions {
     /// process noise is per filter step.
     pub steps_per_sample: usize,
     /// Restart the health estimate (mean and covariance back to the scenario's initial values)
-    /// when the pump ramp-up ends (see [`restart_health`]). `reach replay` sets it unless
-    /// `--no-health-restart` is given; `Default` leaves it off, so a library caller gets the
-    /// plain filter (as `reach stream` runs it).
+    /// when the pump ramp-up ends (see [`CovarianceReset::restart_health`]). `reach replay`
+    /// sets it unless `--no-health-restart` is given; `Default` leaves it off, so a library
+    /// caller gets the plain filter (as `reach stream` runs it).
     pub restart_health_after_ramp: bool,
-}
-
-/// Reset the body block of the filter covariance to P0 (see
-/// [`ReplayOptions::reset_body_covariance`]). Allocates its workspace; a loop should keep a
-/// [`CovarianceReset`] instead.
-pub fn reset_body_covariance(reach: &mut Reach, sc: &Scenario) -> Result<(), RunError> {
-    CovarianceReset::new(reach).reset(reach, sc)
-}
-
-/// Put the health estimate back to the scenario's initial health and its covariance to P0's
-/// health block (no cross-covariance with the body): used when the pump ramp-up ends, since
-/// during the ramp the torque amplitude and the health multiply each other and what the
-/// filter learned of health then reflects the ramp model more than the actuator.
-pub fn restart_health(reach: &mut Reach, sc: &Scenario) -> Result<(), RunError> {
-    CovarianceReset::new(reach).restart_health(reach, sc)
 }
 
 /// Frequency below which a mode counts as a rigid-body mode (not given the modal variance).
@@ -135,7 +120,9 @@ impl CovarianceReset {
         }
     }
 
-    /// [`reset_body_covariance`] with this workspace.
+    /// Reset the body block of the filter covariance to P0 (see
+    /// [`ReplayOptions::reset_body_covariance`]): the diagonal P0, or the modal form when the
+    /// scenario sets `reset_modes_below_hz`.
     pub fn reset(&mut self, reach: &mut Reach, sc: &Scenario) -> Result<(), RunError> {
         match sc.filter.reset_modes_below_hz {
             None => shrink_body_covariance(reach, sc, 1.0),
@@ -143,7 +130,10 @@ impl CovarianceReset {
         }
     }
 
-    /// [`restart_health`] with this workspace.
+    /// Put the health estimate back to the scenario's initial health and its covariance to
+    /// P0's health block (no cross-covariance with the body): used when the pump ramp-up ends,
+    /// since during the ramp the torque amplitude and the health multiply each other and what
+    /// the filter learned of health then reflects the ramp model more than the actuator.
     pub fn restart_health(&mut self, reach: &mut Reach, sc: &Scenario) -> Result<(), RunError> {
         let n = reach.model.state_dim();
         let off = reach.model.health_offset();

@@ -1,46 +1,13 @@
 //! After construction, `predict` and `update` allocate nothing (serial mode). This binary
 //! installs a counting global allocator, so it holds only this test.
-#![allow(unsafe_code)]
-
 mod common;
+#[path = "../../../tests/support/counting_alloc.rs"]
+mod counting_alloc;
 use common::Chain;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use counting_alloc::{assert_counting, counted};
 
 use faer::Mat;
 use reach_filter::{Covariance, JitterPolicy, SigmaScheme, Ukf, UkfOptions};
-
-struct Counting;
-static COUNT: AtomicUsize = AtomicUsize::new(0);
-static ON: AtomicBool = AtomicBool::new(false);
-
-// SAFETY: forwards to the system allocator, only counting calls.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if ON.load(Ordering::Relaxed) {
-            COUNT.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        if ON.load(Ordering::Relaxed) {
-            COUNT.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if ON.load(Ordering::Relaxed) {
-            COUNT.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 fn count_steps(n: usize, m: usize, square_root: bool) -> usize {
     count_steps_with(n, m, square_root, false)
@@ -83,35 +50,24 @@ fn count_steps_with(n: usize, m: usize, square_root: bool, low_rank: bool) -> us
         (0..m).map(|j| j != 1).collect(),
     ];
     let factor = Mat::from_fn(n, 3, |i, j| if i % 3 == j { 0.3 } else { 0.01 });
-    COUNT.store(0, Ordering::SeqCst);
-    ON.store(true, Ordering::SeqCst);
-    for k in 0..12 {
-        let t = k as f64 * 0.01;
-        if low_rank {
-            ukf.set_covariance_factor(factor.as_ref()).unwrap();
+    counted(|| {
+        for k in 0..12 {
+            let t = k as f64 * 0.01;
+            if low_rank {
+                ukf.set_covariance_factor(factor.as_ref()).unwrap();
+            }
+            ukf.predict(&model, t, 0.01, &q).unwrap();
+            let inn = ukf
+                .update(&model, t, &z, &masks[k % masks.len()], &r)
+                .unwrap();
+            std::hint::black_box(inn);
         }
-        ukf.predict(&model, t, 0.01, &q).unwrap();
-        let inn = ukf
-            .update(&model, t, &z, &masks[k % masks.len()], &r)
-            .unwrap();
-        std::hint::black_box(inn);
-    }
-    ON.store(false, Ordering::SeqCst);
-    COUNT.load(Ordering::SeqCst)
+    })
 }
 
 #[test]
 fn predict_and_update_allocate_nothing() {
-    // The counter works: a Vec allocation while counting is seen.
-    COUNT.store(0, Ordering::SeqCst);
-    ON.store(true, Ordering::SeqCst);
-    let v = std::hint::black_box(vec![1u8; 16]);
-    ON.store(false, Ordering::SeqCst);
-    drop(v);
-    assert!(
-        COUNT.load(Ordering::SeqCst) >= 1,
-        "counting allocator is not active"
-    );
+    assert_counting();
     for &(n, m) in &[(8, 3), (41, 5), (131, 5), (131, 25)] {
         for sr in [false, true] {
             let c = count_steps(n, m, sr);
