@@ -4,8 +4,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use reach::calibrate::Calibration;
-use reach::lab::{Stiffness, TruthFile};
+use reach_cli::calibrate::Calibration;
+use reach_cli::lab::{Stiffness, TruthFile};
 
 fn reach() -> Command {
     Command::new(env!("CARGO_BIN_EXE_reach"))
@@ -83,7 +83,7 @@ fn calibration_recovers_the_generating_quadratic() {
         // 0.1 rad/V² (the bend range of A1 is only about ±0.35 rad, so the curvature is the
         // least determined coefficient).
         let xm = 0.5 * (lo + hi);
-        let slope = |c: &reach::calibrate::SensorCalibration| 2.0 * c.c1 * xm + c.c2;
+        let slope = |c: &reach_cli::calibrate::SensorCalibration| 2.0 * c.c1 * xm + c.c2;
         let rel = (slope(f) - slope(g)).abs() / slope(g).abs();
         assert!(rel < 0.05, "A{}: slope off by {:.1} %", i + 1, 100.0 * rel);
         assert!(
@@ -243,7 +243,7 @@ fn replay_writes_outputs_and_lists_skipped_rows() {
     assert_eq!(s["skipped_rows_count"], 1);
     assert_eq!(s["skipped_rows"][0]["line"], 40);
     assert_eq!(s["skipped_rows"][0]["column"], "raw_3");
-    assert!(s["gap_steps"].as_u64().unwrap() >= 1);
+    assert!(s["gap_samples"].as_u64().unwrap() >= 1);
     assert!(s["rtf"].as_f64().unwrap() > 1.0);
     assert!((s["period_s"].as_f64().unwrap() - 1.0 / 12.0).abs() < 1e-4);
     let est = std::fs::read_to_string(out.join("estimate.csv")).unwrap();
@@ -272,27 +272,91 @@ const TRIAL_HEALTH: [[f64; 3]; 9] = [
     [0.5, 0.8, 1.0],
 ];
 
-/// Replays T1..T9 with the fixtures' calibration and stiffness and the 0.1 s delay corrected;
-/// returns per trial the final estimates and a printable report line per actuator.
-fn replay_all(tag: &str) -> (Vec<[f64; 3]>, Vec<String>) {
+/// The health estimates of a CSV with `health_hat_i` columns (replay's estimate.csv, the
+/// stream's output), one row per sample.
+fn health_hat(text: &str) -> Vec<Vec<f64>> {
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let cols: Vec<usize> = (0..header.len())
+        .filter(|&i| header[i].starts_with("health_hat_"))
+        .collect();
+    lines
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            cols.iter().map(|&i| c[i].parse().unwrap()).collect()
+        })
+        .collect()
+}
+
+/// `reach replay LOG` and `reach stream < LOG` with the same lab options, run side by side;
+/// returns replay's output directory and the largest difference between their health
+/// estimates over every row (asserted to have as many rows).
+fn replay_and_stream(log: &Path, lab: &[&std::ffi::OsStr], out: &Path) -> f64 {
+    let mut replay = reach();
+    replay
+        .arg("replay")
+        .arg(log)
+        .args(lab)
+        .arg("--quiet")
+        .arg("--out")
+        .arg(out);
+    let input = std::fs::File::open(log).unwrap();
+    let stream = reach()
+        .arg("stream")
+        .args(lab)
+        .arg("--quiet")
+        .stdin(input)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    run_ok(&mut replay);
+    let streamed = stream.wait_with_output().unwrap();
+    assert!(
+        streamed.status.success(),
+        "stream failed: {}",
+        String::from_utf8_lossy(&streamed.stderr)
+    );
+    let a = health_hat(&std::fs::read_to_string(out.join("estimate.csv")).unwrap());
+    let b = health_hat(&String::from_utf8(streamed.stdout).unwrap());
+    assert_eq!(
+        a.len(),
+        b.len(),
+        "{}: one row per sample in both",
+        log.display()
+    );
+    a.iter()
+        .zip(&b)
+        .flat_map(|(x, y)| x.iter().zip(y).map(|(u, v)| (u - v).abs()))
+        .fold(0.0, f64::max)
+}
+
+/// Replays T1..T9 with the fixtures' calibration and stiffness and the 0.1 s delay corrected,
+/// and streams each with the same options; returns per trial the final estimates, a printable
+/// report line per actuator, and the largest stream-vs-replay difference.
+fn replay_all(tag: &str) -> (Vec<[f64; 3]>, Vec<String>, Vec<f64>) {
     let f = fixtures();
     let mut finals = Vec::new();
     let mut report = Vec::new();
+    let mut diffs = Vec::new();
+    let cal = f.join("calibration.toml");
+    let stiff = f.join("stiffness.toml");
+    let lab: Vec<&std::ffi::OsStr> = vec![
+        "--calibration".as_ref(),
+        cal.as_os_str(),
+        "--stiffness".as_ref(),
+        stiff.as_os_str(),
+        "--delay-s".as_ref(),
+        "0.1".as_ref(),
+    ];
     for (i, h) in TRIAL_HEALTH.iter().enumerate() {
         let trial = i + 1;
         let out = scratch(&format!("replay-{tag}-T{trial}"));
-        run_ok(
-            reach()
-                .arg("replay")
-                .arg(f.join(format!("T{trial}.csv")))
-                .arg("--calibration")
-                .arg(f.join("calibration.toml"))
-                .arg("--stiffness")
-                .arg(f.join("stiffness.toml"))
-                .args(["--delay-s", "0.1", "--quiet"])
-                .arg("--out")
-                .arg(&out),
-        );
+        diffs.push(replay_and_stream(
+            &f.join(format!("T{trial}.csv")),
+            &lab,
+            &out,
+        ));
         let s: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
                 .unwrap();
@@ -300,27 +364,37 @@ fn replay_all(tag: &str) -> (Vec<[f64; 3]>, Vec<String>) {
         for a in 0..3 {
             e[a] = s["final_estimate"][a].as_f64().unwrap();
             report.push(format!(
-                "{tag} T{trial} A{}: {:.3} vs {} ({:.3})",
+                "{tag} T{trial} A{}: {:.3} vs {} ({:.3}), stream-replay {:.1e}",
                 a + 1,
                 e[a],
                 h[a],
-                (e[a] - h[a]).abs()
+                (e[a] - h[a]).abs(),
+                diffs[i]
             ));
         }
         finals.push(e);
     }
-    (finals, report)
+    (finals, report, diffs)
 }
 
 /// Replaying T1..T9 with the embedded ucsd-3 scenario (after the pump ramp-up, the 0.1 s delay
 /// corrected): every actuator's final health estimate within 0.15 of the trial's pump fraction,
 /// the criterion. The committed setting's largest error is 0.087 (T1's A2); the
 /// robustness table of docs/results/replay.md shows which neighbouring settings keep it.
+/// `reach stream` with the same options gives the same estimates on every row (<= 1e-9: both
+/// drive one `Estimator::push` per row, so they agree to the bit).
 #[test]
 fn replay_t1_to_t9_final_health() {
-    let (finals, report) = replay_all("embedded");
+    let (finals, report, diffs) = replay_all("embedded");
     let all = report.join("\n");
     eprintln!("{all}");
+    for (k, d) in diffs.iter().enumerate() {
+        assert!(
+            *d <= 1e-9,
+            "T{}: stream differs from replay by {d:e}",
+            k + 1
+        );
+    }
     for (k, (e, h)) in finals.iter().zip(TRIAL_HEALTH).enumerate() {
         for a in 0..3 {
             assert!(

@@ -3,8 +3,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use reach::run::{self, RunOptions};
-use reach::scenario::{DEFAULT_SCENARIO, Scenario};
+use reach_cli::run::{self, RunOptions};
+use reach_cli::scenario::{DEFAULT_SCENARIO, Scenario};
 
 fn reach() -> Command {
     Command::new(env!("CARGO_BIN_EXE_reach"))
@@ -297,7 +297,7 @@ fn imu_on_every_actuator_finds_each_failure_within_3_s() {
 /// every message validates against it, log times are the simulation times, and the scenario is
 /// in a metadata record.
 fn check_run_mcap(path: &Path, samples: usize) {
-    use reach::output::mcap_out::{TOPIC_ALARMS, TOPICS};
+    use reach_cli::output::mcap_out::{TOPIC_ALARMS, TOPICS};
     let bytes = std::fs::read(path).unwrap();
     let summary = mcap::Summary::read(&bytes)
         .unwrap()

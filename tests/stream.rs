@@ -5,10 +5,11 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
-use reach::run::{self, RunOptions, RunRecord};
-use reach::scenario::{DEFAULT_SCENARIO, Scenario};
-use reach::stream::{self, Live};
-use reach::trial::parse_trial;
+use reach::{Estimator, Sample};
+use reach_cli::log_input::LabOptions;
+use reach_cli::run::{self, RunOptions, RunRecord};
+use reach_cli::scenario::{DEFAULT_SCENARIO, Scenario};
+use reach_cli::trial::parse_trial;
 
 fn reach() -> Command {
     Command::new(env!("CARGO_BIN_EXE_reach"))
@@ -25,7 +26,9 @@ fn scratch(name: &str) -> PathBuf {
 fn scenario(failure: bool, duration: f64) -> Scenario {
     let mut text = DEFAULT_SCENARIO.replace("duration = 10.0", &format!("duration = {duration}"));
     if !failure {
-        text = text.replace("[[health]]\nactuator = 1\ntime = 1.0\nvalue = 0.0\n", "");
+        // `health = []` (no failure), not a left-out [[health]], which takes the default's.
+        text = "health = []\n".to_string()
+            + &text.replace("[[health]]\nactuator = 1\ntime = 1.0\nvalue = 0.0\n", "");
     }
     let sc = Scenario::from_toml(&text, "test").unwrap();
     assert_eq!(sc.health.events.is_empty(), !failure);
@@ -101,8 +104,8 @@ fn f(cell: &str) -> f64 {
         .unwrap_or_else(|_| panic!("not a number: {cell:?}"))
 }
 
-/// One estimate per sample, in order, with the numbers of the batch REACH loop: bit for bit
-/// the filter of `reach simulate` on the same measurements, and the same as `stream::batch`.
+/// One estimate per sample, in order, with the numbers of `reach simulate`'s own estimator,
+/// bit for bit: both are the one `Estimator::push` on the same samples.
 #[test]
 fn stream_reproduces_the_batch_loop() {
     let sc = scenario(true, 10.0);
@@ -116,23 +119,18 @@ fn stream_reproduces_the_batch_loop() {
     );
     let (h, body) = rows(&out.stdout);
     assert_eq!(body.len(), rec.t.len() - 1, "one estimate per sample");
-    let parsed = parse_trial(&log, "log.csv", false).unwrap();
-    let batch = stream::batch(&sc, &parsed, None).unwrap();
-    assert_eq!(batch.len(), body.len());
     for (k, row) in body.iter().enumerate() {
         let t = f(&row[0]);
         assert_eq!(t, rec.t[k + 1], "in order");
         let e = &rec.estimate[k + 1];
-        let b = &batch[k].estimate;
         for i in 0..5 {
             let hh = f(&row[col(&h, &format!("health_hat_{}", i + 1))]);
             let sd = f(&row[col(&h, &format!("health_sd_{}", i + 1))]);
             assert_eq!(hh, e.health[i], "t = {t}: health_hat_{}", i + 1);
             assert_eq!(sd, e.sd[i], "t = {t}: health_sd_{}", i + 1);
-            assert_eq!(hh, b.health[i]);
         }
         assert_eq!(f(&row[col(&h, "nis")]), e.nis.unwrap());
-        assert_eq!(row[col(&h, "verdict")], e.verdict);
+        assert_eq!(row[col(&h, "verdict")], e.verdict_str());
         assert!(f(&row[col(&h, "latency_ms")]) >= 0.0);
     }
     // The failure log raises A1's alarm (and only A1's), soon after the failure.
@@ -275,14 +273,15 @@ fn bad_rows_do_not_stop_the_stream() {
 fn divergence_recovery_on_injected_faults() {
     let sc = scenario(true, 5.0);
     let rec = simulate(&sc);
-    let mut live = Live::new(&sc).unwrap();
-    live.reach.model.inject_fault(Some((1.995, 2.045)));
+    let mut est = Estimator::from_config(&sc.estimator_config()).unwrap();
+    est.inject_fault(Some((1.995, 2.045)));
     let m = rec.measurements[1].len();
     let mut flagged = 0;
     let mut last = None;
+    let all = vec![true; m];
     for k in 1..rec.t.len() {
         let z: Vec<f64> = rec.measurements[k].iter().map(|v| v.unwrap()).collect();
-        let e = live.push(rec.t[k], &z, &vec![true; m], false).unwrap();
+        let e = est.push(&Sample::new(rec.t[k], &z, &all)).unwrap().clone();
         assert!(
             e.health.iter().chain(&e.sd).all(|v| v.is_finite()),
             "t = {}",
@@ -293,7 +292,7 @@ fn divergence_recovery_on_injected_faults() {
         }
         last = Some(e);
     }
-    let recoveries = live.reach.recoveries();
+    let recoveries = est.recoveries();
     assert!(!recoveries.is_empty());
     assert!(
         recoveries
@@ -303,7 +302,7 @@ fn divergence_recovery_on_injected_faults() {
     );
     assert_eq!(flagged, recoveries.len());
     // Every step inside the fault window is skipped after its retries fail.
-    assert_eq!(live.reach.skipped_steps(), 5);
+    assert_eq!(est.counters().skipped_steps, 5);
     let last = last.unwrap();
     assert!(last.health[0] < 0.2, "A1 still found: {}", last.health[0]);
     assert!(last.health[1..].iter().all(|&h| h > 0.8));
@@ -502,10 +501,9 @@ fn drop_late_skips_to_the_newest_sample() {
     );
 }
 
-/// The same numbers as `reach replay` on the same log (a 100 Hz bend log from t = 0, replay's
-/// default options): one estimate per row, in order. Replay builds its model with dt = the
-/// log's median period, which can differ from the scenario's 0.01 s in the last bit, hence
-/// the tolerance.
+/// The same numbers as `reach replay` on the same log (a 100 Hz bend log from t = 0, the
+/// default lab options): one estimate per row, in order, bit for bit, since both make one
+/// `Estimator::push` per row.
 #[test]
 fn stream_matches_reach_replay() {
     let sc = scenario(true, 3.0);
@@ -515,8 +513,7 @@ fn stream_matches_reach_replay() {
     lines.insert(1, "0,0,0,0,0,0,1,1,1,1,1".to_string());
     let text = lines.join("\n") + "\n";
     let log = parse_trial(&text, "log.csv", false).unwrap();
-    let replay =
-        reach::replay::replay(&sc, &log, &reach::replay::ReplayOptions::default()).unwrap();
+    let replay = reach_cli::replay::replay(&sc, &log, &LabOptions::default()).unwrap();
     let out = run_stream_bin(&[], text.as_bytes());
     assert!(out.status.success());
     let (h, body) = rows(&out.stdout);
@@ -528,13 +525,136 @@ fn stream_matches_reach_replay() {
         for i in 0..5 {
             let hh = f(&row[col(&h, &format!("health_hat_{}", i + 1))]);
             let sd = f(&row[col(&h, &format!("health_sd_{}", i + 1))]);
-            assert!(
-                (hh - e.health[i]).abs() < 1e-9,
-                "t = {}: {hh} vs {}",
-                row[0],
-                e.health[i]
-            );
-            assert!((sd - e.sd[i]).abs() < 1e-9);
+            assert_eq!(hh, e.health[i], "t = {}", row[0]);
+            assert_eq!(sd, e.sd[i], "t = {}", row[0]);
         }
     }
+}
+
+/// Health estimates (and sds) of a CSV with `health_hat_i` / `health_sd_i` columns, by row.
+fn estimates_of(text: &str) -> Vec<Vec<f64>> {
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let cols: Vec<usize> = (0..header.len())
+        .filter(|&i| header[i].starts_with("health_hat_") || header[i].starts_with("health_sd_"))
+        .collect();
+    lines
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            cols.iter().map(|&i| f(c[i])).collect()
+        })
+        .collect()
+}
+
+fn max_diff(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
+    assert_eq!(a.len(), b.len(), "one row per sample in both");
+    a.iter()
+        .zip(b)
+        .flat_map(|(x, y)| {
+            assert_eq!(x.len(), y.len());
+            x.iter().zip(y).map(|(u, v)| (u - v).abs())
+        })
+        .fold(0.0, f64::max)
+}
+
+/// `reach simulate`'s own `measurements.csv`, streamed back with the same scenario, gives its
+/// `estimate.csv` again, row for row, on both fish: the paper fish (default scenario, A1
+/// failing) and the laboratory fish (ucsd-3 at 12 Hz past its 3 s pump ramp, so the modal
+/// reset, low-rank sigma points and the health restart all run).
+#[test]
+fn simulate_measurements_stream_back_to_its_estimate() {
+    let dir = scratch("roundtrip");
+    let ucsd3 = reach_cli::lab::UCSD3_SCENARIO.replace("duration = 24.0", "duration = 6.0");
+    assert_ne!(ucsd3, reach_cli::lab::UCSD3_SCENARIO);
+    let default = DEFAULT_SCENARIO.replace("duration = 10.0", "duration = 3.0");
+    for (name, text) in [("paper", default), ("ucsd-3", ucsd3)] {
+        let cfg = dir.join(format!("{name}.toml"));
+        std::fs::write(&cfg, text).unwrap();
+        let out = dir.join(name);
+        let run = reach()
+            .args(["simulate", "--quiet", "--config"])
+            .arg(&cfg)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        let measurements = std::fs::read(out.join("measurements.csv")).unwrap();
+        let streamed = run_stream_bin(&["--config", cfg.to_str().unwrap()], &measurements);
+        let stderr = String::from_utf8_lossy(&streamed.stderr);
+        assert!(streamed.status.success(), "{stderr}");
+        assert!(stderr.contains(" 0 bad rows"), "{name}: {stderr}");
+        let a = estimates_of(&std::fs::read_to_string(out.join("estimate.csv")).unwrap());
+        let b = estimates_of(&String::from_utf8(streamed.stdout).unwrap());
+        let d = max_diff(&a, &b);
+        eprintln!("{name}: simulate vs stream of its measurements: max difference {d:e}");
+        assert!(d <= 1e-12, "{name}: {d:e}");
+    }
+}
+
+/// A freshly generated trial of a robot that is not in the fixtures (robot seed 7: its own
+/// stiffness scales and sensor curves, calibrated from its own markers): `reach stream` with
+/// the lab options gives `reach replay`'s estimates row by row.
+#[test]
+fn stream_matches_replay_on_a_new_robot() {
+    let dir = scratch("new-robot");
+    let log = dir.join("R7.csv");
+    let markers = dir.join("R7-markers.csv");
+    let cal = dir.join("R7-cal.toml");
+    let generated = reach()
+        .args([
+            "generate-trial",
+            "--health",
+            "1,0.4,1",
+            "--seed",
+            "21",
+            "--robot-seed",
+            "7",
+        ])
+        .args(["--duration", "8", "--out"])
+        .arg(&log)
+        .arg("--markers")
+        .arg(&markers)
+        .output()
+        .unwrap();
+    assert!(
+        generated.status.success(),
+        "{}",
+        String::from_utf8_lossy(&generated.stderr)
+    );
+    let c = reach()
+        .arg("calibrate")
+        .arg(&markers)
+        .arg("--out")
+        .arg(&cal)
+        .output()
+        .unwrap();
+    assert!(c.status.success(), "{}", String::from_utf8_lossy(&c.stderr));
+    let out = dir.join("replay");
+    let lab = ["--calibration", cal.to_str().unwrap(), "--delay-s", "0.1"];
+    let r = reach()
+        .arg("replay")
+        .arg(&log)
+        .args(lab)
+        .args(["--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let streamed = run_stream_bin(&lab, &std::fs::read(&log).unwrap());
+    let stderr = String::from_utf8_lossy(&streamed.stderr);
+    assert!(streamed.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("ucsd-3"),
+        "the scenario chosen for 3 columns is said: {stderr}"
+    );
+    let a = estimates_of(&std::fs::read_to_string(out.join("estimate.csv")).unwrap());
+    let b = estimates_of(&String::from_utf8(streamed.stdout).unwrap());
+    let d = max_diff(&a, &b);
+    eprintln!("robot 7: stream vs replay: max difference {d:e}");
+    assert!(d <= 1e-9, "{d:e}");
 }

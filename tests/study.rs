@@ -4,8 +4,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use reach::scenario::Scenario;
-use reach::study::{self, Shard, StudyKind, StudyOptions};
+use reach_cli::scenario::Scenario;
+use reach_cli::study::{self, Shard, StudyKind, StudyOptions};
 
 fn scratch(name: &str) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("study-{name}"));

@@ -1,5 +1,10 @@
 //! The gait law (`model.md` sections 2.4 and 6):
 //! `u_i(t) = H_i * [C_A * A_i * w(C_w*omega*t + phi_i) * ramp(t) + C_O * tauO_i]`.
+//!
+//! The law is written once ([`Gait::torque`]); the integrator evaluates the same code with its
+//! per-step factors hoisted, so a logged `H_i * torque(i, t)` is the applied torque exactly.
+//! Missing values: an actuator without all of `A_i`, `phi_i`, `tauO_i` gets 0 (undriven), a
+//! missing `H_i` counts as 1; [`Gait::validate`] rejects such gaits in the first place.
 
 use std::f64::consts::PI;
 
@@ -212,65 +217,227 @@ impl Gait {
         Ok(())
     }
 
-    /// Ramp factor in [0, 1] at time t (linear over `ramp_s`). Units: dimensionless.
+    /// Ramp factor in [0, 1] at time t: `t / ramp_s` clamped, exactly 1 from `t = ramp_s` on
+    /// (and always 1 for `ramp_s = 0`). Units: dimensionless.
     #[inline]
     pub fn ramp(&self, t: f64) -> f64 {
-        if self.ramp_s > 0.0 {
-            (t / self.ramp_s).clamp(0.0, 1.0)
-        } else {
-            1.0
-        }
+        self.ramp_with(&LawScalars::of(self), t)
     }
 
     /// Waveform value at phase `x` (rad). Units: dimensionless, in [-1, 1].
+    ///
+    /// For the sine the torque law evaluates `sin(x + phi_i)` by angle addition, so
+    /// [`Gait::torque`] may differ from `C_A*A_i*wave(x)*ramp(t) + C_O*tauO_i` by round-off.
     #[inline]
     pub fn wave(&self, x: f64) -> f64 {
         match self.waveform {
             Waveform::Sine => x.sin(),
-            Waveform::Square { rise_s } => {
-                let half = 0.5 * (rise_s * self.omega * self.c_w).abs();
-                smooth_square(x, half)
+            Waveform::Square { .. } => {
+                let s = LawScalars::of(self);
+                smooth_square(x, s.sq_half, s.sq_inv_half)
             }
         }
     }
 
     /// Torque of actuator `i` (0-based) at time `t`, without health:
-    /// `C_A*A_i*w(C_w*omega*t + phi_i)*ramp(t) + C_O*tauO_i`. Returns 0 for an out-of-range `i`.
-    /// Units: N*m.
+    /// `C_A*A_i*w(C_w*omega*t + phi_i)*ramp(t) + C_O*tauO_i`. An actuator lacking any of
+    /// `A_i`, `phi_i`, `tauO_i` (an out-of-range `i`, or a gait [`Gait::validate`] would reject)
+    /// is undriven: 0. This is the integrator's law, value for value: `health[i] * torque(i, t)`
+    /// is the torque [`Stepper`](crate::Stepper) applies at `t`. Units: N*m.
     #[inline]
     pub fn torque(&self, i: usize, t: f64) -> f64 {
-        let (Some(a), Some(p), Some(o)) = (
+        let s = LawScalars::of(self);
+        self.actuator_torque(&s, &self.instant(&s, t), i, f64::sin_cos)
+    }
+
+    /// `out[i] = health[i] * torque(i, t)` for every `i < out.len()`, with a missing `health[i]`
+    /// taken as 1 (the integrator's convention). Does not allocate. Units: N*m.
+    pub fn torques_into(&self, t: f64, health: &[f64], out: &mut [f64]) {
+        self.torques_with(&LawScalars::of(self), t, health, out, |_, p| p.sin_cos());
+    }
+
+    /// Ramp with the division hoisted into `s` (sub-steps must not divide).
+    #[inline(always)]
+    fn ramp_with(&self, s: &LawScalars, t: f64) -> f64 {
+        // Branches rather than a clamp of t * (1/ramp_s): the end of the ramp is exactly 1 (the
+        // product may round to just below it), t = 0 exactly 0 even for a subnormal ramp_s
+        // (1/ramp_s = inf, 0 * inf = NaN), and `min` keeps that case finite.
+        if self.ramp_s > 0.0 && t < self.ramp_s {
+            if t > 0.0 {
+                (t * s.inv_ramp).min(1.0)
+            } else {
+                0.0
+            }
+        } else {
+            1.0
+        }
+    }
+
+    /// The actuator-independent part of the law at time `t`.
+    #[inline(always)]
+    fn instant(&self, s: &LawScalars, t: f64) -> Instant {
+        let base = self.c_w * self.omega * t;
+        let (sin_base, cos_base) = match self.waveform {
+            Waveform::Sine => base.sin_cos(),
+            Waveform::Square { .. } => (0.0, 0.0),
+        };
+        Instant {
+            amp: self.c_a * self.ramp_with(s, t),
+            base,
+            sin_base,
+            cos_base,
+        }
+    }
+
+    /// The gait law for one actuator, the only place it is written down. `phase_sin_cos(phi_i)`
+    /// must return `phi_i.sin_cos()` (the integrator passes its cached values); the sine's
+    /// `sin(base + phi_i)` is taken by angle addition so that a sub-step costs one `sin_cos`
+    /// for all actuators.
+    #[inline(always)]
+    fn actuator_torque(
+        &self,
+        s: &LawScalars,
+        at: &Instant,
+        i: usize,
+        phase_sin_cos: impl FnOnce(f64) -> (f64, f64),
+    ) -> f64 {
+        let (Some(&a), Some(&p), Some(&o)) = (
             self.amplitude.get(i),
             self.phase.get(i),
             self.tau_offset.get(i),
         ) else {
             return 0.0;
         };
-        self.c_a * a * self.wave(self.c_w * self.omega * t + p) * self.ramp(t) + self.c_o * o
+        let w = match self.waveform {
+            Waveform::Sine => {
+                let (sp, cp) = phase_sin_cos(p);
+                at.sin_base * cp + at.cos_base * sp
+            }
+            Waveform::Square { .. } => smooth_square(at.base + p, s.sq_half, s.sq_inv_half),
+        };
+        at.amp * a * w + self.c_o * o
+    }
+
+    /// [`Gait::torques_into`] with the phase sine source of the caller.
+    #[inline(always)]
+    fn torques_with(
+        &self,
+        s: &LawScalars,
+        t: f64,
+        health: &[f64],
+        out: &mut [f64],
+        phase_sin_cos: impl Fn(usize, f64) -> (f64, f64),
+    ) {
+        let at = self.instant(s, t);
+        for (i, u) in out.iter_mut().enumerate() {
+            let hi = health.get(i).copied().unwrap_or(1.0);
+            *u = hi * self.actuator_torque(s, &at, i, |p| phase_sin_cos(i, p));
+        }
+    }
+}
+
+/// Factors of the law that depend on the gait only, so that neither [`Gait::torque`] nor a
+/// sub-step divides per actuator.
+#[derive(Debug, Clone, Copy, Default)]
+struct LawScalars {
+    // 1/ramp_s (unused without a ramp)
+    inv_ramp: f64,
+    // square wave edge half-width (rad of phase) and its inverse (0: sharp edge)
+    sq_half: f64,
+    sq_inv_half: f64,
+}
+
+impl LawScalars {
+    #[inline]
+    fn of(g: &Gait) -> LawScalars {
+        let inv_ramp = if g.ramp_s > 0.0 { 1.0 / g.ramp_s } else { 0.0 };
+        let (sq_half, sq_inv_half) = match g.waveform {
+            Waveform::Square { rise_s } => {
+                let half = 0.5 * (rise_s * g.omega * g.c_w).abs();
+                (half, if half > 0.0 { 1.0 / half } else { 0.0 })
+            }
+            Waveform::Sine => (0.0, 0.0),
+        };
+        LawScalars {
+            inv_ramp,
+            sq_half,
+            sq_inv_half,
+        }
+    }
+}
+
+/// The law at one time, shared by all actuators.
+#[derive(Debug, Clone, Copy)]
+struct Instant {
+    // C_A * ramp(t)
+    amp: f64,
+    // C_w * omega * t and, for the sine, its sine and cosine
+    base: f64,
+    sin_base: f64,
+    cos_base: f64,
+}
+
+/// The gait law's per-step factors for the integrator: the [`LawScalars`] and the phases'
+/// sines and cosines, kept between steps and re-evaluated only for phases that changed, so
+/// that a sub-step costs one `sin_cos` whatever the number of actuators. Evaluates exactly
+/// [`Gait::torque`].
+#[derive(Debug, Clone)]
+pub(crate) struct GaitFactors {
+    s: LawScalars,
+    // bits of the phi_i the sines below belong to (NaN: none yet)
+    ph_key: Vec<f64>,
+    ph_sin: Vec<f64>,
+    ph_cos: Vec<f64>,
+}
+
+impl GaitFactors {
+    /// Factors for `n_actuators` actuators, to be [`prepared`](GaitFactors::prepare).
+    pub(crate) fn new(n_actuators: usize) -> GaitFactors {
+        GaitFactors {
+            s: LawScalars::default(),
+            ph_key: vec![f64::NAN; n_actuators],
+            ph_sin: vec![0.0; n_actuators],
+            ph_cos: vec![0.0; n_actuators],
+        }
+    }
+
+    /// Brings the factors up to date with `gait`; needed whenever the gait may have changed
+    /// (the stepper: once per step). Does not allocate.
+    #[inline]
+    pub(crate) fn prepare(&mut self, gait: &Gait) {
+        self.s = LawScalars::of(gait);
+        for (k, &p) in gait.phase.iter().enumerate().take(self.ph_key.len()) {
+            if p.to_bits() != self.ph_key[k].to_bits() {
+                let (s, c) = p.sin_cos();
+                self.ph_key[k] = p;
+                self.ph_sin[k] = s;
+                self.ph_cos[k] = c;
+            }
+        }
+    }
+
+    /// [`Gait::torques_into`] with the factors of the last [`prepare`](GaitFactors::prepare)
+    /// (`gait` must be that one); `out` at most `n_actuators` long. Units: N*m.
+    #[inline]
+    pub(crate) fn torques_into(&self, gait: &Gait, t: f64, health: &[f64], out: &mut [f64]) {
+        debug_assert!(out.len() <= self.ph_key.len());
+        gait.torques_with(&self.s, t, health, out, |k, p| {
+            debug_assert_eq!(
+                p.to_bits(),
+                self.ph_key[k].to_bits(),
+                "GaitFactors not prepared"
+            );
+            (self.ph_sin[k], self.ph_cos[k])
+        });
     }
 }
 
 /// Smoothed square wave: +1 on (0, pi), -1 on (pi, 2pi), with C1 cubic edges of half-width
-/// `half` (rad of phase) centred on 0 and pi.
-fn smooth_square(x: f64, half: f64) -> f64 {
-    let psi = x.rem_euclid(2.0 * PI);
-    let (d, sign) = if psi < PI {
-        (psi.min(PI - psi), 1.0)
-    } else {
-        ((psi - PI).min(2.0 * PI - psi), -1.0)
-    };
-    if half <= 0.0 || d >= half {
-        return sign;
-    }
-    let r = d / half; // 0 at the crossing, 1 at the end of the edge
-    sign * (1.5 * r - 0.5 * r * r * r)
-}
-
-/// [`smooth_square`] for the integrator's inner loop: `inv_half` = 1/half (0 for a sharp
-/// edge) and a floor-based phase reduction instead of the (exact but slow, software) fmod;
-/// equal to it to round-off.
+/// `half` (rad of phase) centred on 0 and pi; `inv_half` = 1/half (0 for a sharp edge) so that
+/// the integrator's inner loop does not divide. The phase is reduced by truncation rather than
+/// the exact but slow (software) fmod, equal to it to round-off (tested below).
 #[inline]
-pub(crate) fn smooth_square_fast(x: f64, half: f64, inv_half: f64) -> f64 {
+fn smooth_square(x: f64, half: f64, inv_half: f64) -> f64 {
     const TAU: f64 = 2.0 * PI;
     // truncation by the integer cast: f64::floor is a libm call on baseline x86-64
     let mut psi = x - TAU * ((x * (1.0 / TAU)) as i64) as f64;
@@ -293,14 +460,31 @@ pub(crate) fn smooth_square_fast(x: f64, half: f64, inv_half: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    use std::f64::consts::PI;
+
+    /// The smoothed square wave with the exact phase reduction.
+    fn reference(x: f64, half: f64) -> f64 {
+        let psi = x.rem_euclid(2.0 * PI);
+        let (d, sign) = if psi < PI {
+            (psi.min(PI - psi), 1.0)
+        } else {
+            ((psi - PI).min(2.0 * PI - psi), -1.0)
+        };
+        if half <= 0.0 || d >= half {
+            return sign;
+        }
+        let r = d / half; // 0 at the crossing, 1 at the end of the edge
+        sign * (1.5 * r - 0.5 * r * r * r)
+    }
+
     #[test]
-    fn fast_square_matches_the_reference() {
+    fn square_matches_the_exact_phase_reduction() {
         for half in [0.0, 0.1, 0.6283] {
             let inv = if half > 0.0 { 1.0 / half } else { 0.0 };
             for k in -20_000..=20_000 {
                 let x = k as f64 * 3.7e-3;
-                let a = super::smooth_square(x, half);
-                let b = super::smooth_square_fast(x, half, inv);
+                let a = reference(x, half);
+                let b = super::smooth_square(x, half, inv);
                 assert!((a - b).abs() < 1e-12, "{x} {half}: {a} {b}");
             }
         }

@@ -2,7 +2,7 @@
 //! (`model.md` section 4.2).
 
 use crate::error::StepError;
-use crate::gait::{Gait, Waveform, smooth_square_fast};
+use crate::gait::{Gait, GaitFactors};
 use crate::model::{Model, State, Workspace};
 
 /// Work counters of a [`Stepper`].
@@ -40,15 +40,10 @@ pub struct Stepper {
     cache_v: Vec<f64>,
     cache_health: Vec<f64>,
     cache_gait: Gait,
-    // gait phase sin/cos cache
-    ph_key: Vec<f64>,
-    ph_cos: Vec<f64>,
-    ph_sin: Vec<f64>,
-    // per-step gait factors (set by prepare_phases): 1/ramp_s (0: no ramp), the square wave's
-    // edge half-width (rad) and its inverse, so that sub-steps do not divide
-    inv_ramp: f64,
-    sq_half: f64,
-    sq_inv_half: f64,
+    // the gait law's per-step factors, refreshed at the start of every step
+    law: GaitFactors,
+    // time of the torques in ws.u
+    u_time: f64,
     counters: StepCounters,
 }
 
@@ -100,12 +95,8 @@ impl Stepper {
             cache_v: vec![0.0; nd],
             cache_health: vec![0.0; na],
             cache_gait: Gait::paper_default(na),
-            ph_key: vec![f64::NAN; na],
-            ph_cos: vec![0.0; na],
-            ph_sin: vec![0.0; na],
-            inv_ramp: 0.0,
-            sq_half: 0.0,
-            sq_inv_half: 0.0,
+            law: GaitFactors::new(na),
+            u_time: f64::NAN,
             counters: StepCounters::default(),
         }
     }
@@ -131,73 +122,12 @@ impl Stepper {
         self.cache_valid = false;
     }
 
-    #[inline]
-    fn prepare_phases(&mut self, gait: &Gait) {
-        self.inv_ramp = if gait.ramp_s > 0.0 {
-            1.0 / gait.ramp_s
-        } else {
-            0.0
-        };
-        if let Waveform::Square { rise_s } = gait.waveform {
-            self.sq_half = 0.5 * (rise_s * gait.omega * gait.c_w).abs();
-            self.sq_inv_half = if self.sq_half > 0.0 {
-                1.0 / self.sq_half
-            } else {
-                0.0
-            };
-        }
-        for k in 0..self.ph_key.len() {
-            let p = gait.phase.get(k).copied().unwrap_or(0.0);
-            if p.to_bits() != self.ph_key[k].to_bits() {
-                let (s, c) = p.sin_cos();
-                self.ph_key[k] = p;
-                self.ph_sin[k] = s;
-                self.ph_cos[k] = c;
-            }
-        }
-    }
-
-    /// u_k = health_k * gait.torque(k, t) into the workspace (health missing -> 1).
+    /// u_k = health_k * gait.torque(k, t) into the workspace (health missing -> 1), through
+    /// the factors of the last `self.law.prepare(gait)`.
     #[inline]
     fn set_torques(&mut self, gait: &Gait, health: &[f64], t: f64) {
-        // Gait::ramp without its division
-        let ramp = if gait.ramp_s > 0.0 {
-            (t * self.inv_ramp).clamp(0.0, 1.0)
-        } else {
-            1.0
-        };
-        match gait.waveform {
-            Waveform::Sine => {
-                let (sx, cx) = (gait.c_w * gait.omega * t).sin_cos();
-                let r = gait.c_a * ramp;
-                for k in 0..self.ws.u.len() {
-                    let a = gait.amplitude.get(k).copied().unwrap_or(0.0);
-                    let o = gait.tau_offset.get(k).copied().unwrap_or(0.0);
-                    let w = sx * self.ph_cos[k] + cx * self.ph_sin[k];
-                    let hk = health.get(k).copied().unwrap_or(1.0);
-                    self.ws.u[k] = hk * (r * a * w + gait.c_o * o);
-                }
-            }
-            Waveform::Square { .. } => {
-                // Gait::torque with the per-step factors hoisted and no division.
-                let base = gait.c_w * gait.omega * t;
-                let r = gait.c_a * ramp;
-                let (half, inv_half) = (self.sq_half, self.sq_inv_half);
-                for k in 0..self.ws.u.len() {
-                    let (Some(&a), Some(&p), Some(&o)) = (
-                        gait.amplitude.get(k),
-                        gait.phase.get(k),
-                        gait.tau_offset.get(k),
-                    ) else {
-                        self.ws.u[k] = 0.0;
-                        continue;
-                    };
-                    let w = smooth_square_fast(base + p, half, inv_half);
-                    let hk = health.get(k).copied().unwrap_or(1.0);
-                    self.ws.u[k] = hk * (r * a * w + gait.c_o * o);
-                }
-            }
-        }
+        self.law.torques_into(gait, t, health, &mut self.ws.u);
+        self.u_time = t;
     }
 
     fn cache_hit(&self, gait: &Gait, health: &[f64], state: &State, t: f64) -> bool {
@@ -215,7 +145,7 @@ impl Stepper {
     /// first call with a gait whose vectors are longer than the cached ones).
     pub fn step(&mut self, model: &Model, gait: &Gait, health: &[f64], state: &mut State, t: f64) {
         self.counters.steps += 1;
-        self.prepare_phases(gait);
+        self.law.prepare(gait);
         if self.cache_hit(gait, health, state, t) {
             self.counters.fsal_hits += 1;
         } else {
@@ -266,16 +196,24 @@ impl Stepper {
         state: &State,
         t: f64,
     ) -> &[f64] {
-        self.prepare_phases(gait);
+        self.law.prepare(gait);
         self.set_torques(gait, health, t);
         self.ws.accel(model, &state.q, &state.v, &mut self.acc_out);
         self.counters.force_evals += 1;
         &self.acc_out
     }
 
-    /// The actuator torques used in the last force evaluation. Units: N*m.
+    /// The actuator torques used in the last force evaluation, `health[i] *
+    /// gait.torque(i, last_torques_time())` to the bit. Units: N*m.
     pub fn last_torques(&self) -> &[f64] {
         &self.ws.u
+    }
+
+    /// Time of [`Stepper::last_torques`]: after [`Stepper::step`] from `t`, its last sub-step
+    /// (`t + dt` to round-off); after [`Stepper::accelerations`] at `t`, `t`; NaN before any
+    /// force evaluation. Units: s.
+    pub fn last_torques_time(&self) -> f64 {
+        self.u_time
     }
 }
 

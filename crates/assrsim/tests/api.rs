@@ -220,6 +220,90 @@ fn gait_law_presets_and_braking() {
 }
 
 #[test]
+fn logged_torques_are_the_applied_torques() {
+    // truth.csv logs health[i] * gait.torque(i, t); the integrator must have applied exactly
+    // that, for every waveform, during and after the ramp, with offsets, braking and health < 1.
+    let d = FishDesign::preset("paper-sim-5")
+        .unwrap()
+        .with_elements_per_segment(1);
+    let m = Model::new(&d).unwrap();
+    let n = m.n_actuators();
+    let health = [1.0, 0.6, 0.25, 0.9, 0.75];
+    // a ramp end off the sub-step grid, nonzero offsets (C_O = 0.8, tauO = -A)
+    let sine = Gait {
+        ramp_s: 0.37,
+        ..Gait::preset("turn-high", &d).unwrap()
+    };
+    let square = Gait {
+        c_w: 1.3,
+        waveform: Waveform::Square { rise_s: 0.1 },
+        ..sine.clone()
+    };
+    // the documented missing-value rule: an actuator without its offset is undriven
+    let mut short = sine.clone();
+    short.tau_offset.pop();
+    let close = |logged: f64, applied: f64, what: &str| {
+        assert!(
+            (logged - applied).abs() <= 1e-12 * logged.abs().max(applied.abs()),
+            "{what}: logged {logged:e}, applied {applied:e}"
+        );
+    };
+    let mut out = vec![0.0; n];
+    for (label, gait) in [("sine", &sine), ("square", &square), ("short", &short)] {
+        assert_eq!(gait.validate(n).is_ok(), label != "short");
+        let braking = gait.braking();
+        let mut st = m.initial_state();
+        let mut sp = Stepper::new(&m, 0.01);
+        let (mut in_ramp, mut plateau) = (0, 0);
+        for k in 0..100 {
+            let t = k as f64 * 0.01;
+            // braking from 0.6 s: the stepper's cached phase factors must follow the gait
+            let g = if t < 0.6 { gait } else { &braking };
+            sp.step(&m, g, &health, &mut st, t);
+            let tu = sp.last_torques_time();
+            assert!((tu - (t + 0.01)).abs() < 1e-12, "{label}: torques at {tu}");
+            // the last sub-step of the step, and probes between output times
+            let mut check = |sp: &Stepper, tu: f64, where_: &str| {
+                g.torques_into(tu, &health, &mut out);
+                for i in 0..n {
+                    let logged = health[i] * g.torque(i, tu);
+                    let what = format!("{label} {where_} t = {tu} actuator {i}");
+                    close(logged, sp.last_torques()[i], &what);
+                    close(out[i], sp.last_torques()[i], &what);
+                }
+                let r = g.ramp(tu);
+                if r > 0.0 && r < 1.0 && sp.last_torques()[2] != 0.0 {
+                    in_ramp += 1;
+                }
+                if label == "square" && g.wave(g.c_w * g.omega * tu + g.phase[0]).abs() == 1.0 {
+                    plateau += 1;
+                }
+            };
+            check(&sp, tu, "step");
+            for probe in [t + 0.0037, t + 0.01] {
+                sp.accelerations(&m, g, &health, &st, probe);
+                assert_eq!(sp.last_torques_time(), probe);
+                check(&sp, probe, "accelerations");
+            }
+        }
+        assert!(
+            in_ramp > 50,
+            "{label}: only {in_ramp} samples inside the ramp"
+        );
+        assert_eq!(
+            plateau > 0,
+            label == "square",
+            "{label}: {plateau} plateau samples"
+        );
+        if label == "short" {
+            assert_eq!(sp.last_torques()[n - 1], 0.0);
+            assert_eq!(short.torque(n - 1, 0.9), 0.0);
+            assert!(sp.last_torques()[0] != 0.0);
+        }
+    }
+}
+
+#[test]
 fn health_schedule_steps_ramps_and_clamps() {
     let s = HealthSchedule {
         events: vec![

@@ -1,7 +1,7 @@
 //! `reach replay` of a 12 Hz laboratory log on the ucsd-3 fish, one core (`parallel = false`):
 //! the first 12 s of fixtures/trials/T1.csv with the fixtures' calibration and stiffness, the
-//! 0.1 s delay correction and the CLI's defaults (one filter step per sample, health restart
-//! after the ramp). Cases: the embedded `ucsd-3` scenario (`elements = [4,2,4,2,4,2,4]`,
+//! 0.1 s delay correction and the CLI's defaults (one filter step per sample; the scenario's
+//! body-covariance reset and health restart after the ramp). Cases: the embedded `ucsd-3` scenario (`elements = [4,2,4,2,4,2,4]`,
 //! n = 45, modal sigma points: 11 per prediction), the same with the full set of 2n + 1 = 91
 //! (`modal_sigma_points = false`), and the embedded one at the truth's explicit-step safety
 //! factor 0.6 instead of 0.85.
@@ -16,11 +16,12 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use reach::calibrate::Calibration;
-use reach::lab::Stiffness;
-use reach::replay::{ReplayOptions, replay};
-use reach::scenario::Scenario;
-use reach::trial::{TrialLog, read_trial};
+use reach_cli::calibrate::Calibration;
+use reach_cli::lab::Stiffness;
+use reach_cli::log_input::LabOptions;
+use reach_cli::replay::replay;
+use reach_cli::scenario::Scenario;
+use reach_cli::trial::{TrialLog, read_trial};
 
 /// Log length replayed. Units: s.
 const SLICE_S: f64 = 12.0;
@@ -30,7 +31,7 @@ fn fixtures() -> PathBuf {
 }
 
 fn scenario(full_sigma: bool, safety: Option<f64>) -> Scenario {
-    let mut t: toml::Table = reach::lab::UCSD3_SCENARIO
+    let mut t: toml::Table = reach_cli::lab::UCSD3_SCENARIO
         .parse()
         .expect("the scenario parses");
     let mut set = |table: &str, key: &str, v: toml::Value| {
@@ -59,7 +60,7 @@ fn sliced_log() -> TrialLog {
 
 fn bench(c: &mut Criterion) {
     let f = fixtures().join("trials");
-    let opts = ReplayOptions {
+    let opts = LabOptions {
         calibration: Some(Calibration::from_path(&f.join("calibration.toml")).expect("cal")),
         stiffness: Some(
             Stiffness::from_path(&f.join("stiffness.toml"))
@@ -67,9 +68,7 @@ fn bench(c: &mut Criterion) {
                 .scale,
         ),
         delay_s: 0.1,
-        reset_body_covariance: true,
-        steps_per_sample: 1,
-        restart_health_after_ramp: true,
+        ..LabOptions::default()
     };
     let log = sliced_log();
     let mut group = c.benchmark_group("replay_ucsd3_12hz");
@@ -96,7 +95,7 @@ fn bench(c: &mut Criterion) {
             replay(&sc, &log, &opts).expect("replay").record.state_dim
         );
         group.bench_function(label, |b| {
-            b.iter(|| black_box(replay(&sc, &log, &opts).expect("replay").gap_steps))
+            b.iter(|| black_box(replay(&sc, &log, &opts).expect("replay").record.t.len()))
         });
     }
     group.finish();

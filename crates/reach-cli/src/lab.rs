@@ -22,12 +22,13 @@
 use std::f64::consts::PI;
 use std::path::Path;
 
-use assrsim::{FishDesign, Model, SegmentKind, SensorNoise, Stepper};
+use assrsim::{FishDesign, Model, SensorNoise, Stepper};
 use serde::{Deserialize, Serialize};
 
 use crate::calibrate::{SensorCalibration, markers_header};
 use crate::run::{RunError, derive_seed};
 use crate::scenario::Scenario;
+pub use reach::stiffness::scale_stiffness;
 
 /// The embedded `ucsd-3` replay scenario (printed by `reach scenario ucsd-3`).
 pub const UCSD3_SCENARIO: &str = include_str!("ucsd3_scenario.toml");
@@ -125,27 +126,6 @@ impl Stiffness {
             "# Actuator stiffness scales: E_i = scale[i] * nominal E_i (A1 first).\n# {comment}\n{body}"
         )
     }
-}
-
-/// The design with actuator i's Young's modulus multiplied by `scale[i]`. Errors when the
-/// number of scales differs from the number of actuators.
-pub fn scale_stiffness(design: &FishDesign, scale: &[f64]) -> Result<FishDesign, String> {
-    if scale.len() != design.n_actuators() {
-        return Err(format!(
-            "{} stiffness scales for a fish with {} actuators",
-            scale.len(),
-            design.n_actuators()
-        ));
-    }
-    let mut d = design.clone();
-    let mut k = 0;
-    for s in &mut d.segments {
-        if s.kind == SegmentKind::Actuator {
-            s.youngs_modulus *= scale[k];
-            k += 1;
-        }
-    }
-    Ok(d)
 }
 
 /// One sensor's generating quadratic and its inverse.
@@ -275,10 +255,7 @@ pub fn generate_trial(sc: &Scenario, opts: &TrialOptions) -> Result<GeneratedTri
     let robot = Robot::from_seed(opts.robot_seed, n);
     let design = scale_stiffness(&sc.truth_design, &robot.stiffness)
         .expect("one scale per actuator by construction");
-    let model = Model::new(&design).map_err(|source| RunError::Model {
-        which: "truth",
-        source,
-    })?;
+    let model = Model::new(&design).map_err(RunError::Truth)?;
     let frame = sc.dt;
     let h = frame / FINE_PER_FRAME as f64;
     let mut stepper = Stepper::new(&model, h);
@@ -478,10 +455,7 @@ fn simulate_bends(
     period: f64,
     t: &[f64],
 ) -> Result<Vec<Vec<f64>>, RunError> {
-    let model = Model::new(design).map_err(|source| RunError::Model {
-        which: "truth",
-        source,
-    })?;
+    let model = Model::new(design).map_err(RunError::Truth)?;
     let mut stepper = Stepper::new(&model, period);
     let mut state = model.initial_state();
     let n = model.n_actuators();

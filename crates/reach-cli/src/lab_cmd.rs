@@ -3,15 +3,16 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use reach::calibrate::{self, Calibration};
-use reach::lab::{self, Stiffness, TrialOptions};
-use reach::output::write_atomic;
-use reach::replay::{self, ReplayError, ReplayOptions};
-use reach::report::{self, Outputs};
-use reach::scenario::Scenario;
-use reach::trial;
+use reach_cli::calibrate::{self, Calibration};
+use reach_cli::lab::{self, Stiffness, TrialOptions};
+use reach_cli::log_input::{LabOptions, scenario_for_columns};
+use reach_cli::output::write_atomic;
+use reach_cli::replay::{self, ReplayError};
+use reach_cli::report::{self, Outputs};
+use reach_cli::scenario::Scenario;
+use reach_cli::trial;
 
-use crate::{Failure, bad_input, runtime};
+use crate::{Failure, LabArgs, bad_input, runtime};
 
 fn load(config: &Option<PathBuf>) -> Result<Scenario, Failure> {
     match config {
@@ -146,50 +147,72 @@ fn read_log(trial: &Path, skip: bool) -> Result<trial::TrialLog, Failure> {
 fn replay_failure(e: ReplayError) -> Failure {
     match e {
         ReplayError::Input(_) => bad_input(e),
-        ReplayError::Run(_) => runtime(e),
+        ReplayError::Estimator(_) => runtime(e),
     }
 }
 
-pub(crate) fn replay(
-    trial_path: PathBuf,
-    config: Option<PathBuf>,
-    calibration: Option<PathBuf>,
-    stiffness: Option<PathBuf>,
-    delay_s: f64,
-    skip_bad_rows: bool,
-    keep_body_covariance: bool,
-    steps_per_sample: usize,
-    restart_health_after_ramp: bool,
-    out: PathBuf,
-    plot: bool,
-    quiet: bool,
-) -> Result<(), Failure> {
-    let base = load(&config)?;
-    if steps_per_sample == 0 {
+/// The lab options of `replay` and `stream`, files read and values checked (exit 2 naming the
+/// option or file).
+pub(crate) fn lab_options(lab: &LabArgs) -> Result<LabOptions, Failure> {
+    if lab.steps_per_sample == 0 {
         return Err(bad_input(anyhow::anyhow!(
             "--steps-per-sample: must be at least 1"
         )));
     }
-    if !delay_s.is_finite() {
+    if !(lab.delay_s.is_finite() && lab.delay_s >= 0.0) {
         return Err(bad_input(anyhow::anyhow!(
-            "--delay-s: must be finite, got {delay_s}"
+            "--delay-s: must be a finite number >= 0, got {}",
+            lab.delay_s
         )));
     }
-    let log = read_log(&trial_path, skip_bad_rows)?;
-    let cal = load_calibration(&calibration)?;
-    let stiff = stiffness
+    let stiffness = lab
+        .stiffness
         .as_deref()
         .map(Stiffness::from_path)
         .transpose()
         .map_err(bad_input)?;
-    let opts = ReplayOptions {
-        calibration: cal,
-        stiffness: stiff.map(|s| s.scale),
-        delay_s,
-        reset_body_covariance: !keep_body_covariance,
-        steps_per_sample,
-        restart_health_after_ramp,
+    if let (Some(s), Some(p)) = (&stiffness, &lab.stiffness) {
+        if let Some((i, v)) = s
+            .scale
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !(v.is_finite() && **v > 0.0))
+        {
+            return Err(bad_input(anyhow::anyhow!(
+                "{}: field `scale[{i}]`: must be a positive number, got {v}",
+                p.display()
+            )));
+        }
+    }
+    Ok(LabOptions {
+        calibration: load_calibration(&lab.calibration)?,
+        stiffness: stiffness.map(|s| s.scale),
+        delay_s: lab.delay_s,
+        steps_per_sample: lab.steps_per_sample,
+        keep_body_covariance: lab.keep_body_covariance,
+        no_health_restart: lab.no_health_restart,
+    })
+}
+
+pub(crate) fn replay(
+    trial_path: PathBuf,
+    lab: LabArgs,
+    out: PathBuf,
+    plot: bool,
+    quiet: bool,
+) -> Result<(), Failure> {
+    let log = read_log(&trial_path, lab.skip_bad_rows)?;
+    let base = match &lab.config {
+        Some(p) => Scenario::from_path(p).map_err(bad_input)?,
+        None => {
+            let (sc, note) = scenario_for_columns(log.header.n);
+            if !quiet {
+                eprintln!("{note}");
+            }
+            sc
+        }
     };
+    let opts = lab_options(&lab)?;
     let r = replay::replay(&base, &log, &opts).map_err(replay_failure)?;
     let rec = &r.record;
     let sc = &r.scenario;
@@ -200,19 +223,18 @@ pub(crate) fn replay(
         "trial": log.file,
         "rows": log.rows.len(),
         "period_s": r.period,
-        "delay_s": delay_s,
-        "calibration": calibration.as_ref().map(|p| p.display().to_string()),
-        "stiffness": stiffness.as_ref().map(|p| p.display().to_string()),
+        "delay_s": opts.delay_s,
+        "calibration": lab.calibration.as_ref().map(|p| p.display().to_string()),
+        "stiffness": lab.stiffness.as_ref().map(|p| p.display().to_string()),
         "stiffness_scale": opts.stiffness,
         "skipped_rows_count": log.skipped.len(),
         "skipped_rows": log.skipped,
-        "gap_steps": r.gap_steps,
-        "recoveries": r.recoveries,
+        "gap_samples": rec.counters.map_or(0, |c| c.gap_samples),
         "rtf": rtf,
         "final_estimate": rec.estimate.last().map(|e| e.health.clone()),
         "truth_csv": "not written: a trial log has no truth (health_i columns, when present, are the reference)",
     });
-    let io = |e: reach::output::OutputError| {
+    let io = |e: reach_cli::output::OutputError| {
         runtime(anyhow::Error::new(e).context(format!("writing outputs to {}", out.display())))
     };
     std::fs::create_dir_all(&out)
@@ -281,7 +303,11 @@ pub(crate) fn fit_stiffness(
             sc.n_actuators()
         )));
     }
-    let z = replay::angles(&log, cal.as_ref()).map_err(replay_failure)?;
+    let opts = LabOptions {
+        calibration: cal,
+        ..LabOptions::default()
+    };
+    let z = replay::angles(&sc, &log, &opts).map_err(replay_failure)?;
     let health = log
         .rows
         .first()

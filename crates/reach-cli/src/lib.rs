@@ -1,22 +1,37 @@
-//! REACH: the FEM state of an eel augmented with actuator health, estimated by a sigma-point
-//! filter, and the `reach` command's building blocks.
+//! The `reach` command's building blocks: scenario TOML resolved into the typed configuration
+//! of [`reach::Estimator`], the file formats (trial logs, calibration, stiffness, CSV, MCAP,
+//! SVG), and the front ends that drive the one estimator.
 //!
-//! Data flows one way: this crate uses `assrsim` (the simulator) and `reach-filter` (the
-//! filter); neither knows about the other.
+//! # Modules
+//! | module | owns |
+//! | --- | --- |
+//! | [`scenario`] | scenario TOML → [`reach::EstimatorConfig`] and [`reach::SimulationConfig`] |
+//! | [`sections`] | the `[alarm]` and `[divergence]` sections as written |
+//! | [`run`] | `reach simulate`: a scenario handed to [`reach::simulate`] |
+//! | [`log_input`] | what replay and stream share: lab options, scenario for a log, row → measurement |
+//! | [`replay`] | `reach replay`: a log read whole, one `push` per row |
+//! | [`stream`] | `reach stream`: a log read row by row, one `push` per row, latency |
+//! | [`trial`] | the trial-log CSV format |
+//! | [`calibrate`] | bend-sensor calibration (markers CSV, quadratic fit, TOML) |
+//! | [`lab`] | the laboratory fish: embedded scenario, synthetic trials, stiffness fit and TOML |
+//! | [`study`] | the paper's studies, sharded and resumable |
+//! | [`tune`] | the noise search of `reach tune` |
+//! | [`report`] | the run outputs (CSV, `summary.json`, MCAP, SVG) |
+//! | [`output`] | atomic files, the MCAP recorder, the SVG plots |
+//!
+//! Data flows one way: this crate uses `reach` (and through it `assrsim` and `reach-filter`).
 
 #![forbid(unsafe_code)]
 
-pub mod alarm;
 pub mod calibrate;
-pub mod estimator;
 pub mod lab;
-pub mod metrics;
+pub mod log_input;
 pub mod output;
-pub mod recovery;
 pub mod replay;
 pub mod report;
 pub mod run;
 pub mod scenario;
+pub mod sections;
 pub mod stream;
 pub mod study;
 pub mod trial;

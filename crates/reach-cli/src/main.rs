@@ -8,10 +8,10 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use reach::report::{self, Outputs};
-use reach::run::{self, RunOptions};
-use reach::scenario::{DEFAULT_SCENARIO, Scenario};
-use reach::study::{self, Shard, StudyKind, StudyOptions};
+use reach_cli::report::{self, Outputs};
+use reach_cli::run::{self, RunOptions};
+use reach_cli::scenario::{DEFAULT_SCENARIO, Scenario};
+use reach_cli::study::{self, Shard, StudyKind, StudyOptions};
 
 mod lab_cmd;
 
@@ -55,6 +55,9 @@ enum Command {
         which: StudyCommand,
     },
     /// Scale Q (and optionally R) until the windowed NIS lies inside its bounds.
+    ///
+    /// Prints the before/after table. Exits with status 1 when the best point found stays
+    /// below --target (the files are written anyway and hold the best found).
     Tune {
         /// Scenario file (TOML); default: the embedded default.
         #[arg(long)]
@@ -62,12 +65,20 @@ enum Command {
         /// Also tune the measurement noise R (after Q).
         #[arg(long)]
         tune_r: bool,
-        /// Bisection steps per factor.
+        /// Bisection steps per factor (at least 1).
         #[arg(long, default_value_t = 8)]
         iterations: usize,
-        /// Write the report as JSON to this file as well.
+        /// Consistent-fraction target in [0, 1]; default: 1 - alpha of the scenario's
+        /// [consistency].
+        #[arg(long)]
+        target: Option<f64>,
+        /// Write the tuned scenario (TOML) to this file: the input scenario with the tuned
+        /// process-noise sds and, with --tune-r, explicit [[sensors]] with the tuned R.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Write the report (every point tried) as JSON to this file.
+        #[arg(long)]
+        report: Option<PathBuf>,
     },
     /// Live REACH: trial-log rows from stdin as they arrive, one estimate row per sample on
     /// stdout (flushed at once).
@@ -75,15 +86,13 @@ enum Command {
     /// Input: a trial log (header `t,bend_1..bend_n` or `t,raw_1..raw_n` with --calibration,
     /// optional health_i/flow_i). Output: CSV `t,health_hat_1..n,health_sd_1..n,nis,nis_dof,
     /// nis_window_mean,nis_lower,nis_upper,verdict,alarms,events,recovery,latency_ms` or JSON
-    /// lines. Bad rows are reported on stderr, counted and skipped. At end of input the latency
-    /// percentiles and deadline misses go to stderr (and summary.json with --out).
+    /// lines. Bad rows are reported on stderr, counted and skipped (always: a live stream
+    /// cannot be re-read). At end of input the latency percentiles and deadline misses go to
+    /// stderr (and summary.json with --out). The estimates equal `reach replay`'s on the same
+    /// rows with the same options.
     Stream {
-        /// Scenario file (TOML); default: the embedded default (bend sensors on A1..A5, 100 Hz).
-        #[arg(long)]
-        config: Option<PathBuf>,
-        /// Calibration (TOML from `reach calibrate`) for logs with raw_i columns.
-        #[arg(long)]
-        calibration: Option<PathBuf>,
+        #[command(flatten)]
+        lab: LabArgs,
         /// JSON lines instead of CSV.
         #[arg(long)]
         json: bool,
@@ -126,10 +135,10 @@ enum Command {
         #[arg(long)]
         duration: Option<f64>,
         /// Measurement delay (s).
-        #[arg(long, default_value_t = reach::lab::DEFAULT_DELAY_S)]
+        #[arg(long, default_value_t = reach_cli::lab::DEFAULT_DELAY_S)]
         delay_s: f64,
         /// Raw sensor noise standard deviation (V).
-        #[arg(long, default_value_t = reach::lab::DEFAULT_RAW_NOISE_V)]
+        #[arg(long, default_value_t = reach_cli::lab::DEFAULT_RAW_NOISE_V)]
         raw_noise: f64,
         /// Scenario (fish, gait, rate); default: the embedded ucsd-3 scenario.
         #[arg(long)]
@@ -141,37 +150,13 @@ enum Command {
         #[arg(long)]
         markers: Option<PathBuf>,
     },
-    /// REACH on a recorded trial log, at the log's own rate.
+    /// REACH on a recorded trial log, read whole; the same estimator and options as
+    /// `reach stream`.
     Replay {
         /// Trial log CSV (t, raw_i or bend_i, optional health_i, flow_i).
         trial: PathBuf,
-        /// Scenario (fish, gait, filter); default: the embedded ucsd-3 scenario.
-        #[arg(long)]
-        config: Option<PathBuf>,
-        /// Calibration TOML from `reach calibrate` (required for raw_i logs).
-        #[arg(long)]
-        calibration: Option<PathBuf>,
-        /// Stiffness scales TOML from `reach fit-stiffness`.
-        #[arg(long)]
-        stiffness: Option<PathBuf>,
-        /// Measurement delay to correct (s).
-        #[arg(long, default_value_t = 0.0)]
-        delay_s: f64,
-        /// Drop malformed rows (listed in summary.json; the filter predicts through the gap).
-        #[arg(long)]
-        skip_bad_rows: bool,
-        /// Let the body-state covariance grow (default: reset to P0 after every update).
-        #[arg(long)]
-        keep_body_covariance: bool,
-        /// Filter steps per log sample (predict-only steps in between; the scenario's process
-        /// noise is per filter step).
-        #[arg(long, default_value_t = 1)]
-        steps_per_sample: usize,
-        /// Keep what the filter learned of health during the pump ramp-up (default: health
-        /// restarts from the scenario's initial value and P0 when the ramp ends, because
-        /// ramp and health multiply each other during the ramp).
-        #[arg(long)]
-        no_health_restart: bool,
+        #[command(flatten)]
+        lab: LabArgs,
         /// Output directory.
         #[arg(long, default_value = "out")]
         out: PathBuf,
@@ -214,6 +199,40 @@ enum ScenarioCommand {
     /// Print the embedded ucsd-3 (laboratory fish) replay scenario.
     #[command(name = "ucsd-3")]
     Ucsd3,
+}
+
+/// The lab options `replay` and `stream` share: the same estimator configuration for a log.
+#[derive(Debug, Clone, clap::Args)]
+pub(crate) struct LabArgs {
+    /// Scenario (fish, gait, filter); default: the embedded ucsd-3 scenario for a log with
+    /// three sensor columns, else the embedded default (said on stderr).
+    #[arg(long)]
+    pub(crate) config: Option<PathBuf>,
+    /// Calibration TOML from `reach calibrate` (required for raw_i logs).
+    #[arg(long)]
+    pub(crate) calibration: Option<PathBuf>,
+    /// Stiffness scales TOML from `reach fit-stiffness` (applied to the filter model).
+    #[arg(long)]
+    pub(crate) stiffness: Option<PathBuf>,
+    /// Measurement delay to correct: a row stamped t shows the body at t - delay. Units: s.
+    #[arg(long, default_value_t = 0.0)]
+    pub(crate) delay_s: f64,
+    /// Drop malformed rows (listed in summary.json; the filter predicts through the gap).
+    /// `stream` always skips them.
+    #[arg(long)]
+    pub(crate) skip_bad_rows: bool,
+    /// Turn the scenario's body-covariance reset off (`[filter] reset_body_covariance`).
+    #[arg(long)]
+    pub(crate) keep_body_covariance: bool,
+    /// Turn the scenario's health restart after the pump ramp off
+    /// (`[filter] restart_health_after_ramp`; the ucsd-3 scenario has it on, because ramp and
+    /// health multiply each other during the ramp).
+    #[arg(long)]
+    pub(crate) no_health_restart: bool,
+    /// Filter steps per log sample (predict-only steps in between; the scenario's process
+    /// noise is per filter step).
+    #[arg(long, default_value_t = 1)]
+    pub(crate) steps_per_sample: usize,
 }
 
 #[derive(Debug, Clone, clap::Args)]
@@ -503,13 +522,28 @@ fn tune_cmd(
     config: Option<PathBuf>,
     tune_r: bool,
     iterations: usize,
+    target: Option<f64>,
     out: Option<PathBuf>,
+    report_path: Option<PathBuf>,
 ) -> Result<(), Failure> {
+    use reach_cli::tune::{self, TunePoint, format_percent, format_scale};
+    if iterations == 0 {
+        return Err(bad_input(anyhow::anyhow!(
+            "--iterations: must be at least 1, got 0"
+        )));
+    }
+    if let Some(t) = target
+        && !(0.0..=1.0).contains(&t)
+    {
+        return Err(bad_input(anyhow::anyhow!(
+            "--target: must lie in [0, 1] (a consistent fraction), got {t}"
+        )));
+    }
     let sc = load_scenario(&config)?;
-    let r = reach::tune::tune(&sc, tune_r, iterations)
+    let r = tune::tune(&sc, tune_r, iterations, target)
         .with_context(|| format!("tuning scenario {}", sc.source))
         .map_err(runtime)?;
-    let row = |name: &str, p: &reach::tune::TunePoint| {
+    let row = |name: &str, p: &TunePoint| {
         println!(
             "{name:<7} Q x {:<10.4e} R x {:<10.4e} mean NIS/row {:>7.3}  consistent {:>5.1} %  RMS {:.4}  rise {}",
             p.q_scale,
@@ -524,31 +558,51 @@ fn tune_cmd(
     row("before", &r.before);
     row("after", &r.after);
     println!(
-        "target consistent fraction {:.0} %",
-        100.0 * r.target_fraction
+        "target consistent fraction {} %",
+        format_percent(r.target_fraction)
     );
-    if let Some(path) = out {
+    if let Some(path) = &out {
+        let text = tune::tuned_toml(&sc, &r)
+            .with_context(|| format!("writing the tuned scenario {}", path.display()))
+            .map_err(runtime)?;
+        reach_cli::output::write_atomic(path, text.as_bytes()).map_err(runtime)?;
+    }
+    if let Some(path) = &report_path {
         let text = serde_json::to_string_pretty(&r).expect("serialisable");
-        reach::output::write_atomic(&path, format!("{text}\n").as_bytes()).map_err(runtime)?;
+        reach_cli::output::write_atomic(path, format!("{text}\n").as_bytes()).map_err(runtime)?;
+    }
+    if !r.target_reached {
+        let kept = match (&out, &report_path) {
+            (Some(o), _) => format!("written to {} as the best found", o.display()),
+            (None, Some(j)) => format!("reported in {} as the best found", j.display()),
+            (None, None) => "give --out to keep the best found".into(),
+        };
+        return Err(runtime(anyhow::anyhow!(
+            "tune: the consistency target {} % was not reached: best {} % at Q x {}, R x {} ({kept})",
+            format_percent(r.target_fraction),
+            format_percent(r.after.consistency_fraction),
+            format_scale(r.after.q_scale),
+            format_scale(r.after.r_scale),
+        )));
     }
     Ok(())
 }
 
 fn stream_cmd(
-    config: Option<PathBuf>,
-    calibration: Option<PathBuf>,
+    lab: LabArgs,
     json: bool,
     drop_late: bool,
     out: Option<PathBuf>,
     quiet: bool,
 ) -> Result<(), Failure> {
-    use reach::stream::{self, StreamError, StreamOptions};
-    let sc = load_scenario(&config)?;
-    let cal = calibration
+    use reach_cli::stream::{self, StreamError, StreamOptions};
+    let sc = lab
+        .config
         .as_deref()
-        .map(reach::calibrate::Calibration::from_path)
+        .map(Scenario::from_path)
         .transpose()
         .map_err(bad_input)?;
+    let options = lab_cmd::lab_options(&lab)?;
     let stdout = std::io::stdout().lock();
     let stderr = std::io::stderr();
     let opts = StreamOptions {
@@ -557,8 +611,8 @@ fn stream_cmd(
         quiet_rows: quiet,
     };
     let report = stream::run_stream(
-        &sc,
-        cal.as_ref(),
+        sc.as_ref(),
+        &options,
         std::io::BufReader::new(std::io::stdin()),
         "<stdin>",
         stdout,
@@ -570,11 +624,11 @@ fn stream_cmd(
         _ => runtime(e),
     })?;
     eprintln!("{}", stream::describe(&report));
-    if let Some(dir) = out {
+    if let (Some(dir), Some(sc)) = (out, &report.scenario) {
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("creating {}", dir.display()))
             .map_err(runtime)?;
-        report::write_summary(&dir, &stream::summary_json(&sc, &report))
+        report::write_summary(&dir, &stream::summary_json(sc, &report))
             .with_context(|| format!("writing {}", dir.join("summary.json").display()))
             .map_err(runtime)?;
     }
@@ -596,16 +650,17 @@ fn main() -> ExitCode {
             config,
             tune_r,
             iterations,
+            target,
             out,
-        } => tune_cmd(config, tune_r, iterations, out),
+            report,
+        } => tune_cmd(config, tune_r, iterations, target, out, report),
         Command::Stream {
-            config,
-            calibration,
+            lab,
             json,
             drop_late,
             out,
             quiet,
-        } => stream_cmd(config, calibration, json, drop_late, out, quiet),
+        } => stream_cmd(lab, json, drop_late, out, quiet),
         Command::Scenario {
             what: ScenarioCommand::Default,
         } => {
@@ -615,7 +670,7 @@ fn main() -> ExitCode {
         Command::Scenario {
             what: ScenarioCommand::Ucsd3,
         } => {
-            print!("{}", reach::lab::UCSD3_SCENARIO);
+            print!("{}", reach_cli::lab::UCSD3_SCENARIO);
             Ok(())
         }
         Command::Calibrate { markers, out } => lab_cmd::calibrate(markers, out),
@@ -634,31 +689,11 @@ fn main() -> ExitCode {
         ),
         Command::Replay {
             trial,
-            config,
-            calibration,
-            stiffness,
-            delay_s,
-            skip_bad_rows,
-            keep_body_covariance,
-            steps_per_sample,
-            no_health_restart,
+            lab,
             out,
             plot,
             quiet,
-        } => lab_cmd::replay(
-            trial,
-            config,
-            calibration,
-            stiffness,
-            delay_s,
-            skip_bad_rows,
-            keep_body_covariance,
-            steps_per_sample,
-            !no_health_restart,
-            out,
-            plot,
-            quiet,
-        ),
+        } => lab_cmd::replay(trial, lab, out, plot, quiet),
         Command::FitStiffness {
             trial,
             config,

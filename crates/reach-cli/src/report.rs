@@ -167,7 +167,7 @@ pub fn write_estimate(dir: &Path, rec: &RunRecord, n_act: usize) -> Result<(), O
             row.push(opt(e.window_mean));
             row.push(opt(e.lower));
             row.push(opt(e.upper));
-            row.push(e.verdict.clone());
+            row.push(e.verdict_str().to_string());
             row
         }),
     )?;
@@ -232,9 +232,9 @@ pub fn write_alarms(dir: &Path, rec: &RunRecord) -> Result<(), OutputError> {
 /// time to alarm, counts), `alarm_events`, `recoveries` (count), `recovery_events` and
 /// `skipped_steps`.
 pub fn alarm_recovery_json(
-    alarm_summary: &[crate::alarm::AlarmSummary],
-    alarms: &[crate::alarm::AlarmEvent],
-    recoveries: &[crate::recovery::RecoveryEvent],
+    alarm_summary: &[reach::alarm::AlarmSummary],
+    alarms: &[reach::alarm::AlarmEvent],
+    recoveries: &[reach::recovery::RecoveryEvent],
     skipped_steps: u64,
 ) -> serde_json::Value {
     use serde_json::json;
@@ -302,7 +302,13 @@ pub fn summary_json(sc: &Scenario, rec: &RunRecord, extra: serde_json::Value) ->
         o.insert("filter_time_s".into(), jnum(rec.filter_time.as_secs_f64()));
         o.insert("filter_state_dim".into(), json!(rec.state_dim));
         o.insert("filter_substeps".into(), json!(rec.filter_substeps));
-        o.insert("jitter_retries".into(), json!(rec.jitter_retries));
+        o.insert(
+            "jitter_retries".into(),
+            json!(rec.filter_stats.map_or(0, |st| st.jitter_retries)),
+        );
+        if let Some(c) = &rec.counters {
+            o.insert("estimator_counters".into(), json!(c));
+        }
         if let Some(st) = &rec.filter_stats {
             // Per-stage budget: where the filter's time goes.
             o.insert(
@@ -337,7 +343,7 @@ pub fn summary_json(sc: &Scenario, rec: &RunRecord, extra: serde_json::Value) ->
             &rec.alarm_summary,
             &rec.alarms,
             &rec.recoveries,
-            rec.skipped_steps,
+            rec.counters.map_or(0, |c| c.skipped_steps),
         ) {
             o.extend(ar);
         }
@@ -369,7 +375,15 @@ pub fn write_mcap(dir: &Path, sc: &Scenario, rec: &RunRecord) -> Result<(), Outp
         let s = &rec.truth[k];
         if let Some(e) = rec.estimate.get(k) {
             mcap.health(t, &e.health, &e.sd, Some(&s.health))?;
-            mcap.nis(t, e.nis, e.dof, e.window_mean, e.lower, e.upper, &e.verdict)?;
+            mcap.nis(
+                t,
+                e.nis,
+                e.dof,
+                e.window_mean,
+                e.lower,
+                e.upper,
+                e.verdict_str(),
+            )?;
         }
         // Alarm times are t_prev + dt, equal to t up to rounding.
         while let Some(a) = rec.alarms.get(next_alarm) {

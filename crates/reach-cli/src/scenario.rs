@@ -9,6 +9,12 @@ use std::path::Path;
 use assrsim::{
     FishDesign, Gait, HealthEvent, HealthSchedule, ModelOptions, Sensor, SensorKind, Waveform,
 };
+use reach::alarm::AlarmSettings;
+pub use reach::config::{FilterSettings, SigmaKind};
+use reach::recovery::DivergenceSettings;
+use reach::{ConsistencySettings, EstimatorConfig, SimulationConfig};
+
+use crate::sections::{AlarmSection, DivergenceSection};
 use serde::{Deserialize, Serialize};
 
 /// The embedded default scenario: the paper fish, linear gait, bend sensors on all five
@@ -137,18 +143,6 @@ pub struct SensorSection {
     pub filter_covariance: Option<Vec<f64>>,
 }
 
-/// Sigma-point scheme selection in `[filter]`.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "kebab-case")]
-pub enum SigmaKind {
-    /// The paper's set with scaling `n_sigma`.
-    Paper,
-    /// Julier's set with `kappa`.
-    Julier,
-    /// Van der Merwe's scaled set with `alpha`, `beta`, `kappa`.
-    Merwe,
-}
-
 /// `[filter]`: sigma points, initial covariance, process noise and health bounds.
 #[derive(Debug, Clone, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
@@ -180,7 +174,7 @@ pub struct FilterSection {
     pub q_position_sd: Option<f64>,
     /// Process-noise standard deviation of nodal rates per step. Units: m/s (rad/s).
     pub q_rate_sd: Option<f64>,
-    /// Replay's covariance reset in modal form (see `reach::replay`): after every update the
+    /// The body-covariance reset in modal form (see [`reach::covariance`]): after every sample the
     /// body block of P is set to the small diagonal P0 plus `p0_angle_sd²` (and
     /// `p0_angular_rate_sd²` for the rates) along each elastic mode below this frequency,
     /// linearised about the current estimate and scaled to a unit largest rotation. The
@@ -191,6 +185,13 @@ pub struct FilterSection {
     /// draws its sigma points from those `r` columns only (`2r + 1` model runs instead of
     /// `2n + 1`); the reset's diagonal floor is left to the process noise. Default false.
     pub modal_sigma_points: Option<bool>,
+    /// Reset the body block of P after every sample (see [`reach::covariance`]): to the
+    /// diagonal P0, or to the modal form with `reset_modes_below_hz`. Default: true when
+    /// `reset_modes_below_hz` is given, else false. `--keep-body-covariance` turns it off.
+    pub reset_body_covariance: Option<bool>,
+    /// Restart the health estimate (mean and covariance to their initial values) when the
+    /// gait's amplitude ramp ends. Default false. `--no-health-restart` turns it off.
+    pub restart_health_after_ramp: Option<bool>,
     /// Process-noise standard deviation of the angle DOF per step (default
     /// `q_position_sd`). Units: rad.
     pub q_angle_sd: Option<f64>,
@@ -256,12 +257,12 @@ pub struct ScenarioFile {
     /// `[gait]`.
     #[serde(default)]
     pub gait: GaitSection,
-    /// `[[health]]` events.
-    #[serde(default)]
-    pub health: Vec<HealthEvent>,
-    /// `[[sensors]]`.
-    #[serde(default)]
-    pub sensors: Vec<SensorSection>,
+    /// `[[health]]` events; left out: the embedded default's failure (A1 to 0 at 1 s);
+    /// `health = []`: none.
+    pub health: Option<Vec<HealthEvent>>,
+    /// `[[sensors]]`; left out: the embedded default's, a bend sensor on every actuator.
+    /// An empty list is an error (the filter would run blind).
+    pub sensors: Option<Vec<SensorSection>>,
     /// `[filter]`.
     #[serde(default)]
     pub filter: FilterSection,
@@ -271,57 +272,12 @@ pub struct ScenarioFile {
     /// `[output]`.
     #[serde(default)]
     pub output: OutputSection,
-    /// `[alarm]`: health alarms (see [`crate::alarm`]).
+    /// `[alarm]`: health alarms (see [`reach::alarm`]).
     #[serde(default)]
-    pub alarm: crate::alarm::AlarmSection,
-    /// `[divergence]`: divergence detection (see [`crate::recovery`]).
+    pub alarm: AlarmSection,
+    /// `[divergence]`: divergence detection (see [`reach::recovery`]).
     #[serde(default)]
-    pub divergence: crate::recovery::DivergenceSection,
-}
-
-/// Resolved filter settings (every default filled in).
-#[derive(Debug, Clone, Serialize)]
-pub struct FilterSettings {
-    /// Sigma-point scheme.
-    pub sigma: SigmaKind,
-    /// Paper n_sigma; `None` = sqrt(n) for the filter's state dimension n.
-    pub n_sigma: Option<f64>,
-    /// Merwe alpha.
-    pub alpha: f64,
-    /// Merwe beta.
-    pub beta: f64,
-    /// Julier / Merwe kappa.
-    pub kappa: f64,
-    /// Units: m (rad).
-    pub p0_position_sd: f64,
-    /// Units: m/s (rad/s).
-    pub p0_rate_sd: f64,
-    /// Units: 1.
-    pub p0_health_sd: f64,
-    /// Units: rad.
-    pub p0_angle_sd: f64,
-    /// Units: rad/s.
-    pub p0_angular_rate_sd: f64,
-    /// Units: m (rad) per step.
-    pub q_position_sd: f64,
-    /// Units: m/s (rad/s) per step.
-    pub q_rate_sd: f64,
-    /// Units: Hz (None: diagonal reset).
-    pub reset_modes_below_hz: Option<f64>,
-    /// Sigma points of the prediction from the modal reset's factor only.
-    pub modal_sigma_points: bool,
-    /// Units: rad per step.
-    pub q_angle_sd: f64,
-    /// Units: rad/s per step.
-    pub q_angular_rate_sd: f64,
-    /// Units: 1 per step.
-    pub q_health_sd: f64,
-    /// Units: 1.
-    pub initial_health: f64,
-    /// Units: 1.
-    pub health_bounds: [f64; 2],
-    /// Parallel sigma-point propagation.
-    pub parallel: bool,
+    pub divergence: DivergenceSection,
 }
 
 /// A fully resolved, validated scenario.
@@ -369,9 +325,9 @@ pub struct Scenario {
     /// Output kinds.
     pub formats: Vec<OutputFormat>,
     /// Health-alarm rule.
-    pub alarm: crate::alarm::AlarmSettings,
+    pub alarm: AlarmSettings,
     /// Divergence criterion.
-    pub divergence: crate::recovery::DivergenceSettings,
+    pub divergence: DivergenceSettings,
 }
 
 /// Largest `elements_per_segment` a scenario may ask for (the paper uses 4).
@@ -382,6 +338,14 @@ pub const MAX_STEPS: f64 = 1e8;
 
 /// Default filter-model resolution: one element per segment (see the estimator notes).
 pub const DEFAULT_FILTER_ELEMENTS: usize = 1;
+
+/// The embedded default scenario as written (its arrays are the defaults of left-out arrays).
+fn default_file() -> &'static ScenarioFile {
+    static FILE: std::sync::OnceLock<ScenarioFile> = std::sync::OnceLock::new();
+    FILE.get_or_init(|| {
+        toml::from_str(DEFAULT_SCENARIO).expect("the embedded default scenario parses")
+    })
+}
 
 impl Scenario {
     /// The embedded default scenario.
@@ -619,6 +583,10 @@ impl Scenario {
                 .map(|v| positive("filter.reset_modes_below_hz", v))
                 .transpose()?,
             modal_sigma_points: f.modal_sigma_points.unwrap_or(false),
+            reset_body_covariance: f
+                .reset_body_covariance
+                .unwrap_or(f.reset_modes_below_hz.is_some()),
+            restart_health_after_ramp: f.restart_health_after_ramp.unwrap_or(false),
             q_health_sd: sd("filter.q_health_sd", f.q_health_sd, 0.03)?,
             initial_health: f.initial_health.unwrap_or(1.0),
             health_bounds: bounds,
@@ -658,8 +626,12 @@ impl Scenario {
             ));
         }
 
-        // Health schedule.
-        for (i, ev) in raw.health.iter().enumerate() {
+        // Health schedule: left out, the embedded default's failure; `health = []`, none.
+        let events = match &raw.health {
+            Some(h) => h.clone(),
+            None => default_file().health.clone().unwrap_or_default(),
+        };
+        for (i, ev) in events.iter().enumerate() {
             if ev.actuator == 0 || ev.actuator > n_act {
                 return Err(invalid(
                     &format!("health[{i}].actuator"),
@@ -671,25 +643,47 @@ impl Scenario {
             }
             non_negative(&format!("health[{i}].time"), ev.time)?;
             non_negative(&format!("health[{i}].ramp_s"), ev.ramp_s)?;
-            if !ev.value.is_finite() {
+            if !(ev.value.is_finite() && ev.value >= 0.0) {
                 return Err(invalid(
                     &format!("health[{i}].value"),
-                    format!("must be finite, got {}", ev.value),
+                    format!(
+                        "must be a finite number >= 0 (0 = failed, 1 = full torque), got {}",
+                        ev.value
+                    ),
                 ));
             }
         }
         let health = HealthSchedule {
-            events: raw.health.clone(),
+            events,
             bounds: (bounds[0], bounds[1]),
         };
         health
             .validate(n_act)
             .map_err(|e| invalid("health", e.to_string()))?;
 
-        // Sensors: one entry per physical sensor.
+        // Sensors: one entry per physical sensor. Left out, the embedded default's: a bend
+        // sensor on every actuator (the default lists all five of the paper fish).
+        let sections = match &raw.sensors {
+            Some(list) if list.is_empty() => {
+                return Err(invalid(
+                    "sensors",
+                    "the list is empty: the filter would run blind (give at least one \
+                     [[sensors]] entry, or leave the key out for a bend sensor on every actuator)"
+                        .into(),
+                ));
+            }
+            Some(list) => list.clone(),
+            None => vec![SensorSection {
+                kind: SensorKind::Bend,
+                actuators: (1..=n_act).collect(),
+                covariance: None,
+                rate: None,
+                filter_covariance: None,
+            }],
+        };
         let mut sensors = Vec::new();
         let mut filter_covariance = Vec::new();
-        for (i, s) in raw.sensors.iter().enumerate() {
+        for (i, s) in sections.iter().enumerate() {
             let field = |k: &str| format!("sensors[{i}].{k}");
             if let Some(r) = s.rate {
                 positive(&field("rate"), r)?;
@@ -821,7 +815,7 @@ impl Scenario {
             .resolve()
             .map_err(|(field, message)| invalid(&field, message))?;
 
-        Ok(Scenario {
+        let scenario = Scenario {
             name: raw.run.name.clone().unwrap_or_else(|| "unnamed".into()),
             source: source.to_string(),
             text: text.to_string(),
@@ -844,7 +838,61 @@ impl Scenario {
             formats,
             alarm,
             divergence,
-        })
+        };
+        scenario
+            .estimator_config()
+            .validate()
+            .map_err(|e| invalid(&e.field, e.message))?;
+        Ok(scenario)
+    }
+
+    /// The estimator's configuration: the filter model, the gait, the sensors with the
+    /// filter's R, and every policy. Front ends add the lab options (delay, stiffness scales,
+    /// steps per sample) on top.
+    pub fn estimator_config(&self) -> EstimatorConfig {
+        let sensors = self
+            .sensors
+            .iter()
+            .zip(&self.filter_covariance)
+            .map(|(s, r)| Sensor {
+                covariance: r.clone(),
+                ..s.clone()
+            })
+            .collect();
+        EstimatorConfig {
+            design: self.filter_design.clone(),
+            model_options: self.filter_options,
+            substeps: self.filter_substeps,
+            filter: self.filter.clone(),
+            consistency: ConsistencySettings {
+                window: self.window,
+                alpha: self.alpha,
+            },
+            alarm: self.alarm,
+            divergence: self.divergence,
+            ..EstimatorConfig::new(
+                self.filter_design.clone(),
+                self.gait.clone(),
+                sensors,
+                self.dt,
+            )
+        }
+    }
+
+    /// The truth side of `reach simulate`: truth model, health schedule, sensors with their
+    /// true noise, seed.
+    pub fn simulation_config(&self) -> SimulationConfig {
+        SimulationConfig {
+            design: self.truth_design.clone(),
+            model_options: self.truth_options,
+            substeps: self.truth_substeps,
+            gait: self.gait.clone(),
+            health: self.health.clone(),
+            sensors: self.sensors.clone(),
+            dt: self.dt,
+            duration: self.duration,
+            seed: self.seed,
+        }
     }
 
     /// Number of actuators.
@@ -872,6 +920,55 @@ mod tests {
         assert_eq!(s.health.events.len(), 1);
         assert_eq!(s.filter_options, assrsim::ModelOptions::default());
         assert_eq!(s.truth_options, assrsim::ModelOptions::default());
+    }
+
+    /// The embedded default's rule, "what is left out takes the value shown here", holds for
+    /// the arrays: a one-key file gets the default sensors and failure.
+    #[test]
+    fn left_out_arrays_take_the_default() {
+        let d = Scenario::from_toml(DEFAULT_SCENARIO, "<embedded default>").unwrap();
+        let one =
+            Scenario::from_toml("[filter_model]\nelements_per_segment = 4\n", "x.toml").unwrap();
+        assert_eq!(one.sensors, d.sensors);
+        assert_eq!(one.filter_covariance, d.filter_covariance);
+        assert_eq!(one.health, d.health);
+        assert_eq!(one.health.events.len(), 1);
+        assert_eq!(
+            one.filter_design
+                .segments
+                .iter()
+                .map(|s| s.elements)
+                .sum::<usize>(),
+            20
+        );
+        // Every other section too: the one-key file differs from the default only there.
+        assert_eq!(one.filter, d.filter);
+        assert_eq!((one.duration, one.dt, one.seed), (d.duration, d.dt, d.seed));
+        assert_eq!((one.window, one.alpha), (d.window, d.alpha));
+        assert_eq!(one.alarm, d.alarm);
+        assert_eq!(one.divergence, d.divergence);
+        assert_eq!(one.gait, d.gait);
+        // `health = []` means no failure; a left-out [[sensors]] on another fish is a bend
+        // sensor on each of its actuators.
+        let none = Scenario::from_toml("health = []\n", "x.toml").unwrap();
+        assert!(none.health.events.is_empty());
+        let lab = Scenario::from_toml("[fish]\npreset = \"ucsd-3\"\nhealth = []\n", "x.toml");
+        assert!(lab.is_err(), "`health` after [fish] belongs to [fish]");
+        let lab =
+            Scenario::from_toml("health = []\n[fish]\npreset = \"ucsd-3\"\n", "x.toml").unwrap();
+        let on: Vec<Option<usize>> = lab.sensors.iter().map(|s| s.actuator).collect();
+        assert_eq!(on, vec![Some(1), Some(2), Some(3)]);
+        assert!(lab.sensors.iter().all(|s| s.kind == SensorKind::Bend));
+    }
+
+    #[test]
+    fn no_sensors_and_negative_health_are_refused() {
+        let e = err("sensors = []\n");
+        assert!(e.contains("x.toml") && e.contains("field `sensors`"), "{e}");
+        let e = err("[[health]]\nactuator = 1\ntime = 1.0\nvalue = -3.0\n");
+        assert!(e.contains("health[0].value") && e.contains("-3"), "{e}");
+        let e = err("[[health]]\nactuator = 1\ntime = 1.0\nvalue = nan\n");
+        assert!(e.contains("health[0].value"), "{e}");
     }
 
     #[test]

@@ -4,18 +4,15 @@
 //! **Input.** A trial log (experiment notes, "Trial logs") on a reader, line by line: the
 //! header first, then data rows. `bend_i` columns are angles (rad); `raw_i` columns go through
 //! a calibration ([`crate::calibrate`]). The log's sensor `i` feeds the scenario's bend sensor
-//! on actuator `i`, so the scenario may use any subset of the log's sensors, but only bend
-//! sensors (a log carries no IMU or GPS). Rows are parsed by [`TrialHeader::parse_row`], the
-//! reader `reach replay` uses. A bad row (unparsable, non-finite, time not increasing, wrong
-//! column count, or a time jump beyond [`MAX_GAP_S`]) is reported on stderr, counted and
-//! skipped: the stream never stops on one; the filter sees the gap as missing measurements.
+//! on actuator `i` ([`Feed`], shared with `reach replay`). Without a scenario the one for the
+//! log's column count is chosen ([`scenario_for_columns`]) and said on the diagnostics stream.
+//! A bad row (unparsable, non-finite, time not increasing, wrong column count, or a time jump
+//! beyond the estimator's `max_gap_s`) is reported on stderr, counted and skipped: the stream
+//! never stops on one; the estimator sees the gap as missing measurements.
 //!
-//! **Time.** The filter starts at rest at t = 0 (or at the first row's time if that is
-//! negative or beyond [`MAX_GAP_S`]). A row at time t is reached from the previous filter time
-//! by `round(gap / dt)` steps of the scenario's `dt` (at least one): prediction-only steps over
-//! the missing samples, then one step with the update. A row at the filter's own start time gets
-//! the initial estimate (no update), as `reach simulate`'s first row does. The per-sample loop is
-//! [`Live::push`], shared with the batch reader [`batch`].
+//! **Estimator.** Every accepted row is one [`Estimator::push`], the same call `reach replay`
+//! makes per row with the same [`LabOptions`], so both give the same estimates (the time
+//! handling, delay correction and every policy are the estimator's).
 //!
 //! **Real time.** Each sample's compute latency (from taking it off the input queue to its
 //! output row being flushed) is measured against its sample period (its time gap to the previous
@@ -27,7 +24,7 @@
 //! arrival. When a sample is taken off the queue more than one period after it arrived and newer
 //! samples are already waiting, the stream skips to the newest waiting sample: the skipped
 //! samples get no output row and are counted as `dropped`, and the filter crosses the gap with
-//! [`Reach::coast`] (the mean through one model step per skipped sample, `Q` added per step)
+//! [`GapPolicy::Coast`] (the mean through one model step per skipped sample, `Q` added per step)
 //! instead of full sigma-point predictions, so it catches up instead of falling further behind.
 //! Without `--drop-late` every sample is processed (and gets its row).
 
@@ -37,15 +34,12 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-use crate::alarm::AlarmKind;
-use crate::calibrate::Calibration;
-use crate::run::{EstimateSample, Reach, RunError};
-use crate::scenario::Scenario;
-use crate::trial::{BadRow, SignalKind, TrialHeader, TrialLog, TrialRow};
+use reach::alarm::AlarmKind;
+use reach::{Estimate, Estimator, EstimatorError, GapPolicy, Sample};
 
-/// A row whose time is more than this after the previous accepted row (or, for the first row,
-/// after t = 0) is a bad row. Units: s.
-pub const MAX_GAP_S: f64 = 10.0;
+use crate::log_input::{Feed, LabOptions, scenario_for_columns};
+use crate::scenario::Scenario;
+use crate::trial::{BadRow, TrialHeader, TrialRow};
 
 /// Bounded input queue between the reader thread and the filter (lines).
 const QUEUE_LINES: usize = 1024;
@@ -66,226 +60,15 @@ pub enum StreamError {
         /// What is wrong.
         message: String,
     },
-    /// The scenario cannot be fed from a trial log.
+    /// The scenario or the lab options cannot be used (bad input).
     #[error("{0}")]
     Scenario(String),
     /// Reading the input or writing the output failed.
     #[error("{0}")]
     Io(String),
-    /// The filter failed beyond its recovery (runtime failure).
+    /// The estimator failed beyond its recovery (runtime failure).
     #[error(transparent)]
-    Run(#[from] RunError),
-}
-
-/// Maps a trial-log row to the scenario's measurement vector.
-#[derive(Debug, Clone)]
-pub struct Feed {
-    /// For each measurement row of the scenario, the log's sensor index (0-based).
-    source: Vec<usize>,
-    calibration: Option<Calibration>,
-}
-
-impl Feed {
-    /// Check that the scenario can be fed from a log with this header (every sensor a bend
-    /// sensor on an actuator the log has; raw logs need a calibration covering every sensor).
-    pub fn new(
-        sc: &Scenario,
-        header: &TrialHeader,
-        calibration: Option<&Calibration>,
-    ) -> Result<Feed, String> {
-        let mut source = Vec::new();
-        for (i, s) in sc.sensors.iter().enumerate() {
-            match (s.kind, s.actuator) {
-                (assrsim::SensorKind::Bend, Some(a)) if a <= header.n => source.push(a - 1),
-                (assrsim::SensorKind::Bend, Some(a)) => {
-                    return Err(format!(
-                        "the scenario's bend sensor on A{a} has no column in the log (it has {} sensors)",
-                        header.n
-                    ));
-                }
-                (kind, _) => {
-                    return Err(format!(
-                        "the scenario's sensor {} is {kind:?}; a trial log carries bend sensors only",
-                        i + 1
-                    ));
-                }
-            }
-        }
-        if source.is_empty() {
-            return Err("the scenario has no sensors".into());
-        }
-        let calibration = match header.signal {
-            SignalKind::Raw => {
-                let c = calibration.ok_or(
-                    "the log has raw_i columns: give --calibration FILE to map them to angles",
-                )?;
-                if c.sensor.len() < header.n {
-                    return Err(format!(
-                        "the calibration covers {} sensors, the log has {}",
-                        c.sensor.len(),
-                        header.n
-                    ));
-                }
-                Some(c.clone())
-            }
-            SignalKind::Bend => None,
-        };
-        Ok(Feed {
-            source,
-            calibration,
-        })
-    }
-
-    /// Number of measurement rows.
-    pub fn dim(&self) -> usize {
-        self.source.len()
-    }
-
-    /// Fill `z` (angles, rad) from a row; `present` is true where the value is finite.
-    pub fn fill(&self, row: &TrialRow, z: &mut [f64], present: &mut [bool]) {
-        for ((zj, pj), &i) in z.iter_mut().zip(present.iter_mut()).zip(&self.source) {
-            let x = row.signal[i];
-            let v = match &self.calibration {
-                Some(c) => c.sensor[i].angle(x),
-                None => x,
-            };
-            *zj = v;
-            *pj = v.is_finite();
-        }
-    }
-}
-
-/// REACH advanced by timestamped samples: the per-sample loop of `reach stream` and [`batch`].
-pub struct Live {
-    /// The estimator.
-    pub reach: Reach,
-    dt: f64,
-    t_filter: Option<f64>,
-    no_rows: Vec<bool>,
-}
-
-impl Live {
-    /// REACH for a scenario, not started (the first sample fixes the time origin).
-    pub fn new(sc: &Scenario) -> Result<Live, RunError> {
-        let reach = Reach::new(sc)?;
-        let m = reach.model.sensors().iter().map(|s| s.dim()).sum();
-        Ok(Live {
-            reach,
-            dt: sc.dt,
-            t_filter: None,
-            no_rows: vec![false; m],
-        })
-    }
-
-    /// The filter's current time (None before the first sample).
-    pub fn time(&self) -> Option<f64> {
-        self.t_filter
-    }
-
-    /// Whether a sample at `t` is acceptable (after the filter time, within [`MAX_GAP_S`]).
-    pub fn check_time(&self, t: f64) -> Result<(), String> {
-        let from = self.t_filter.unwrap_or(0.0);
-        if self.t_filter.is_some() && t <= from {
-            return Err(format!(
-                "time {t} s does not exceed the filter time {from} s"
-            ));
-        }
-        if t - from > MAX_GAP_S && self.t_filter.is_some() {
-            return Err(format!(
-                "time {t} s is {} s after the previous sample (more than {MAX_GAP_S} s)",
-                t - from
-            ));
-        }
-        Ok(())
-    }
-
-    fn origin(&mut self, t: f64) -> f64 {
-        *self
-            .t_filter
-            .get_or_insert(if (0.0..=MAX_GAP_S).contains(&t) {
-                0.0
-            } else {
-                t
-            })
-    }
-
-    /// Number of filter steps from the filter time to `t`.
-    fn steps_to(&self, from: f64, t: f64) -> usize {
-        (((t - from) / self.dt).round() as usize).max(1)
-    }
-
-    /// Process one sample at `t` with measurement `z` (`present` false: missing) and return
-    /// its estimate. With `coast`, the missing samples before it are crossed with
-    /// [`Reach::coast`] instead of prediction steps (`--drop-late`).
-    pub fn push(
-        &mut self,
-        t: f64,
-        z: &[f64],
-        present: &[bool],
-        coast: bool,
-    ) -> Result<EstimateSample, RunError> {
-        let from = self.origin(t);
-        if t <= from {
-            // The start sample: the initial estimate, no update.
-            return Ok(self.reach.estimate());
-        }
-        let steps = self.steps_to(from, t);
-        let dt = self.dt;
-        if coast && steps > 1 {
-            self.reach.coast(from, dt, steps - 1)?;
-        } else {
-            for j in 0..steps - 1 {
-                let no = std::mem::take(&mut self.no_rows);
-                let r = self.reach.step(from + j as f64 * dt, dt, z, &no);
-                self.no_rows = no;
-                r?;
-            }
-        }
-        let t_prev = if steps == 1 {
-            from
-        } else {
-            from + (steps - 1) as f64 * dt
-        };
-        let e = self.reach.step(t_prev, dt, z, present)?;
-        self.t_filter = Some(t);
-        Ok(e)
-    }
-}
-
-/// One estimate of [`batch`].
-#[derive(Debug, Clone)]
-pub struct BatchSample {
-    /// Sample time. Units: s.
-    pub t: f64,
-    /// The estimate.
-    pub estimate: EstimateSample,
-}
-
-/// REACH over a whole parsed log with the same per-sample loop as the stream (every row
-/// processed): the reference `reach stream` must reproduce.
-pub fn batch(
-    sc: &Scenario,
-    log: &TrialLog,
-    calibration: Option<&Calibration>,
-) -> Result<Vec<BatchSample>, StreamError> {
-    let feed = Feed::new(sc, &log.header, calibration).map_err(|message| StreamError::Header {
-        source_name: log.file.clone(),
-        line: 1,
-        message,
-    })?;
-    let mut live = Live::new(sc)?;
-    let mut z = vec![0.0; feed.dim()];
-    let mut present = vec![false; feed.dim()];
-    let mut out = Vec::with_capacity(log.rows.len());
-    for row in &log.rows {
-        if live.check_time(row.t).is_err() {
-            continue;
-        }
-        feed.fill(row, &mut z, &mut present);
-        let estimate = live.push(row.t, &z, &present, false)?;
-        out.push(BatchSample { t: row.t, estimate });
-    }
-    Ok(out)
+    Estimator(#[from] EstimatorError),
 }
 
 /// Stream options.
@@ -412,6 +195,21 @@ pub struct StreamReport {
     pub peak_rss_kib: Option<u64>,
     /// Health alarms and divergence recoveries (same keys as `reach simulate`'s summary).
     pub alarms_and_recoveries: serde_json::Value,
+    /// Share of updates whose windowed NIS was consistent, over the whole stream.
+    pub consistency_fraction: f64,
+    /// The estimator's counters (updates, gap samples, recoveries, skipped steps, resets).
+    pub counters: Option<reach::Counters>,
+    /// Health estimate after the last sample. Units: 1.
+    pub final_estimate: Vec<f64>,
+    /// The scenario the stream ran with (given or chosen for the log).
+    #[serde(skip)]
+    pub scenario: Option<Scenario>,
+}
+
+fn observe(changes: &mut reach::metrics::ChangeTracker, row: &TrialRow) {
+    if let Some(h) = &row.health {
+        changes.observe(row.t, h);
+    }
 }
 
 /// Peak resident set size of this process (`VmHWM` of `/proc/self/status`), in KiB.
@@ -450,25 +248,17 @@ fn json_num(v: Option<f64>) -> serde_json::Value {
 }
 
 /// Format one output row into `out` (cleared first; no trailing newline).
-fn format_row(
-    out: &mut String,
-    json: bool,
-    t: f64,
-    e: &EstimateSample,
-    reach: &Reach,
-    latency: Duration,
-) {
+fn format_row(out: &mut String, json: bool, t: f64, e: &Estimate, latency: Duration) {
     use std::fmt::Write as _;
     out.clear();
-    let active: Vec<usize> = reach
+    let active: Vec<usize> = e
         .alarms
-        .active()
         .iter()
         .enumerate()
         .filter(|(_, a)| **a)
         .map(|(i, _)| i + 1)
         .collect();
-    let events = reach.alarm_events();
+    let events = &e.events;
     let latency_ms = latency.as_secs_f64() * 1e3;
     if json {
         let v = serde_json::json!({
@@ -480,7 +270,7 @@ fn format_row(
             "nis_window_mean": json_num(e.window_mean),
             "nis_lower": json_num(e.lower),
             "nis_upper": json_num(e.upper),
-            "verdict": e.verdict,
+            "verdict": e.verdict_str(),
             "alarms": active,
             "events": events.iter().map(|a| serde_json::json!({
                 "actuator": a.actuator,
@@ -509,7 +299,7 @@ fn format_row(
         push_num(out, v);
     }
     out.push(',');
-    out.push_str(&e.verdict);
+    out.push_str(e.verdict_str());
     out.push(',');
     for (k, a) in active.iter().enumerate() {
         if k > 0 {
@@ -575,34 +365,12 @@ fn spawn_reader<R: BufRead + Send + 'static>(mut input: R) -> mpsc::Receiver<Arr
     rx
 }
 
-/// Change times from a log's `health_i` columns: the first row whose health differs from the
-/// first row's.
-struct ChangeTracker {
-    first: Option<Vec<f64>>,
-    change: Vec<Option<f64>>,
-}
-
-impl ChangeTracker {
-    fn observe(&mut self, row: &TrialRow) {
-        let Some(h) = &row.health else { return };
-        match &self.first {
-            None => self.first = Some(h.clone()),
-            Some(f) => {
-                for (i, (&a, &b)) in h.iter().zip(f).enumerate() {
-                    if a != b && self.change[i].is_none() {
-                        self.change[i] = Some(row.t);
-                    }
-                }
-            }
-        }
-    }
-}
-
 /// Run a stream: read the log from `input`, write estimates to `output`, report bad rows on
-/// `diag`. Returns the report at end of input.
+/// `diag`. `scenario` `None` chooses the embedded one for the log's column count. Returns the
+/// report at end of input.
 pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
-    sc: &Scenario,
-    calibration: Option<&Calibration>,
+    scenario: Option<&Scenario>,
+    lab: &LabOptions,
     input: R,
     source_name: &str,
     mut output: W,
@@ -645,13 +413,29 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
         }
     };
     let header_line = line_no;
-    let feed = Feed::new(sc, &header, calibration).map_err(|message| StreamError::Header {
-        source_name: source_name.into(),
-        line: header_line,
-        message,
+    let chosen;
+    let sc = match scenario {
+        Some(sc) => sc,
+        None => {
+            let (s, note) = scenario_for_columns(header.n);
+            let _ = writeln!(diag, "{note}");
+            chosen = s;
+            &chosen
+        }
+    };
+    let feed = Feed::new(sc, &header, lab.calibration.as_ref()).map_err(|message| {
+        StreamError::Header {
+            source_name: source_name.into(),
+            line: header_line,
+            message,
+        }
     })?;
     let n_act = sc.n_actuators();
-    let mut live = Live::new(sc)?;
+    let cfg = lab.estimator_config(sc);
+    let mut est = Estimator::from_config(&cfg).map_err(|e| match e {
+        EstimatorError::Config(c) => StreamError::Scenario(format!("{}: {c}", sc.source)),
+        e => StreamError::Estimator(e),
+    })?;
     let mut z = vec![0.0; feed.dim()];
     let mut present = vec![false; feed.dim()];
     let mut buf = String::new();
@@ -679,11 +463,12 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
         wall_s: 0.0,
         peak_rss_kib: None,
         alarms_and_recoveries: serde_json::Value::Null,
+        consistency_fraction: 0.0,
+        counters: None,
+        final_estimate: Vec::new(),
+        scenario: None,
     };
-    let mut changes = ChangeTracker {
-        first: None,
-        change: vec![None; n_act],
-    };
+    let mut changes = reach::metrics::ChangeTracker::new(n_act, cfg.filter.initial_health);
     let mut last_t: Option<f64> = None;
     let mut alarm_log = Vec::new();
 
@@ -691,7 +476,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
     let parse = |line: &str,
                  line_no: usize,
                  last_t: Option<f64>,
-                 live: &Live,
+                 est: &Estimator,
                  report: &mut StreamReport,
                  diag: &mut D|
      -> Option<TrialRow> {
@@ -700,13 +485,11 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
         }
         report.lines += 1;
         let r = header.parse_row(line, line_no, last_t).and_then(|row| {
-            live.check_time(row.t)
-                .map(|_| row)
-                .map_err(|reason| BadRow {
-                    line: line_no,
-                    column: Some("t".into()),
-                    reason,
-                })
+            est.check_time(row.t).map(|_| row).map_err(|reason| BadRow {
+                line: line_no,
+                column: Some("t".into()),
+                reason: reason.to_string(),
+            })
         });
         match r {
             Ok(row) => Some(row),
@@ -739,7 +522,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
             },
         };
         line_no += 1;
-        let Some(mut row) = parse(&line, line_no, last_t, &live, &mut report, &mut diag) else {
+        let Some(mut row) = parse(&line, line_no, last_t, &est, &mut report, &mut diag) else {
             continue;
         };
         let mut arrived = arrived;
@@ -754,9 +537,9 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                 match rx.try_recv() {
                     Ok(Ok(Some((next, at)))) => {
                         line_no += 1;
-                        changes.observe(&row);
+                        observe(&mut changes, &row);
                         if let Some(r) =
-                            parse(&next, line_no, Some(row.t), &live, &mut report, &mut diag)
+                            parse(&next, line_no, Some(row.t), &est, &mut report, &mut diag)
                         {
                             report.dropped += 1;
                             coast = true;
@@ -776,12 +559,22 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
             }
         }
         let start = Instant::now();
-        changes.observe(&row);
+        observe(&mut changes, &row);
         feed.fill(&row, &mut z, &mut present);
-        let e = live.push(row.t, &z, &present, coast)?;
-        alarm_log.extend_from_slice(live.reach.alarm_events());
+        let sample = Sample {
+            t: row.t,
+            z: &z,
+            present: &present,
+            gap: if coast {
+                GapPolicy::Coast
+            } else {
+                GapPolicy::Predict
+            },
+        };
+        let e = est.push(&sample)?;
+        alarm_log.extend_from_slice(&e.events);
         let compute = start.elapsed();
-        format_row(&mut buf, opts.json, row.t, &e, &live.reach, compute);
+        format_row(&mut buf, opts.json, row.t, e, compute);
         buf.push('\n');
         output.write_all(buf.as_bytes()).map_err(io)?;
         output.flush().map_err(io)?;
@@ -804,11 +597,18 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
     report.wall_s = wall.elapsed().as_secs_f64();
     report.peak_rss_kib = peak_rss_kib();
     report.alarms_and_recoveries = crate::report::alarm_recovery_json(
-        &live.reach.alarms.summary(&changes.change),
+        &est.alarm_summary(&reach::metrics::experiment_change_times(
+            changes.change_times(),
+            cfg.gait.ramp_s + cfg.delay_s,
+        )),
         &alarm_log,
-        live.reach.recoveries(),
-        live.reach.skipped_steps(),
+        est.recoveries(),
+        est.counters().skipped_steps,
     );
+    report.consistency_fraction = est.consistency_fraction();
+    report.counters = Some(*est.counters());
+    report.final_estimate = est.estimate().health.clone();
+    report.scenario = Some(sc.clone());
     Ok(report)
 }
 

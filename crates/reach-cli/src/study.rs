@@ -15,10 +15,10 @@ use assrsim::{Gait, HealthEvent, Sensor, SensorKind};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::metrics::Rating;
 use crate::output::{OutputError, plot, write_atomic};
 use crate::run::{self, RunOptions, derive_seed};
 use crate::scenario::Scenario;
+use reach::metrics::Rating;
 
 /// A study failure.
 #[derive(Debug, thiserror::Error)]

@@ -3,6 +3,8 @@
 //! A log is CSV with a header: `t` (s, strictly increasing), then either `raw_1..raw_n` (sensor
 //! outputs, to be mapped through a calibration) or `bend_1..bend_n` (angles, rad), optional
 //! `health_1..health_n` (known pump fraction, for metrics only) and optional `flow_1..flow_n`.
+//! An empty sensor or health cell is a missing value (no sample), so `reach simulate`'s
+//! `measurements.csv` of bend sensors is a trial log too.
 //! Parsing is line-based so that `reach replay` (whole files) and `reach stream` (one line as it
 //! arrives) share one reader and report errors the same way: by line and column.
 
@@ -243,9 +245,17 @@ impl TrialHeader {
                 });
             }
         }
+        // An empty sensor or health cell is a missing value (NaN), as `reach simulate` writes
+        // a sensor without a sample in `measurements.csv`: the estimator skips that row.
         let many = |cols: &[usize]| {
             cols.iter()
-                .map(|&j| value(j))
+                .map(|&j| {
+                    if fields[j].is_empty() {
+                        Ok(f64::NAN)
+                    } else {
+                        value(j)
+                    }
+                })
                 .collect::<Result<Vec<f64>, BadRow>>()
         };
         Ok(TrialRow {

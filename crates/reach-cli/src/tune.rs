@@ -5,11 +5,16 @@
 //! R) grows because S grows with both. So a bisection in log-scale on the factor that brings the
 //! run's mean `eps/nz` to 1 finds the consistent noise level; the factor actually returned is
 //! the tried one with the highest consistent fraction (ties: closest to mean 1).
+//!
+//! [`tuned_toml`] turns the chosen point into a scenario file: the original scenario with the
+//! tuned process-noise standard deviations (and, when R was tuned, explicit `[[sensors]]` with
+//! the tuned `filter_covariance`), which run again reproduces the chosen point exactly.
 
+use assrsim::SensorKind;
 use serde::Serialize;
 
 use crate::run::{self, RunError, RunOptions};
-use crate::scenario::Scenario;
+use crate::scenario::{Scenario, ScenarioError};
 
 /// Quality of one tried noise level.
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -33,20 +38,27 @@ pub struct TunePoint {
 pub struct TuneReport {
     /// The scenario as given.
     pub before: TunePoint,
-    /// The chosen scaling.
+    /// The chosen scaling: the best point tried.
     pub after: TunePoint,
     /// Every point tried, in order.
     pub tried: Vec<TunePoint>,
-    /// The target consistent fraction, 1 - alpha.
+    /// The target consistent fraction (default 1 - alpha of the scenario's `[consistency]`).
     pub target_fraction: f64,
+    /// Whether `after` reaches the target: `after.consistency_fraction >= target_fraction`.
+    pub target_reached: bool,
+    /// Whether R was tuned as well as Q.
+    pub tune_r: bool,
 }
 
-/// Apply variance scale factors to a scenario's noise settings.
+/// Apply variance scale factors to a scenario's noise settings: every process-noise standard
+/// deviation is multiplied by `sqrt(q_scale)`, every entry of the filter's R by `r_scale`.
 pub fn scaled(sc: &Scenario, q_scale: f64, r_scale: f64) -> Scenario {
     let mut s = sc.clone();
     let k = q_scale.sqrt();
     s.filter.q_position_sd *= k;
     s.filter.q_rate_sd *= k;
+    s.filter.q_angle_sd *= k;
+    s.filter.q_angular_rate_sd *= k;
     s.filter.q_health_sd *= k;
     for r in &mut s.filter_covariance {
         for c in r {
@@ -86,8 +98,15 @@ fn better(a: &TunePoint, b: &TunePoint) -> bool {
 }
 
 /// Tune the scenario's Q (and R when `tune_r`): `iterations` bisection steps per factor over
-/// variance scales in [1e-4, 1e4].
-pub fn tune(sc: &Scenario, tune_r: bool, iterations: usize) -> Result<TuneReport, RunError> {
+/// variance scales in [1e-4, 1e4]. `target` is the consistent fraction aimed at (default
+/// `1 - sc.alpha`); the search runs all its steps either way and reports whether the best point
+/// reaches it. A point already run (the runs are deterministic) is not run again.
+pub fn tune(
+    sc: &Scenario,
+    tune_r: bool,
+    iterations: usize,
+    target: Option<f64>,
+) -> Result<TuneReport, RunError> {
     let before = evaluate(sc, 1.0, 1.0)?;
     let mut tried = vec![before];
     let mut best = before;
@@ -97,10 +116,14 @@ pub fn tune(sc: &Scenario, tune_r: bool, iterations: usize) -> Result<TuneReport
             for _ in 0..iterations {
                 let mid = 0.5 * (lo + hi);
                 let s = 10f64.powf(mid);
-                let p = if on_q {
-                    evaluate(sc, s, best.r_scale)?
+                let (q, r) = if on_q {
+                    (s, best.r_scale)
                 } else {
-                    evaluate(sc, best.q_scale, s)?
+                    (best.q_scale, s)
+                };
+                let p = match tried.iter().find(|p| p.q_scale == q && p.r_scale == r) {
+                    Some(p) => *p,
+                    None => evaluate(sc, q, r)?,
                 };
                 tried.push(p);
                 if better(&p, best) {
@@ -119,10 +142,252 @@ pub fn tune(sc: &Scenario, tune_r: bool, iterations: usize) -> Result<TuneReport
     if tune_r {
         bisect(&mut tried, &mut best, false)?;
     }
+    let target_fraction = target.unwrap_or(1.0 - sc.alpha);
     Ok(TuneReport {
         before,
         after: best,
         tried,
-        target_fraction: 1.0 - sc.alpha,
+        target_fraction,
+        target_reached: best.consistency_fraction >= target_fraction,
+        tune_r,
     })
+}
+
+/// A scale factor for people: `1`, `3.16`, `1.2e-1`.
+pub fn format_scale(x: f64) -> String {
+    let s = format!("{x:.2e}");
+    let Some((mantissa, exponent)) = s.split_once('e') else {
+        return s;
+    };
+    let mantissa = if mantissa.contains('.') {
+        mantissa.trim_end_matches('0').trim_end_matches('.')
+    } else {
+        mantissa
+    };
+    if exponent == "0" {
+        mantissa.to_string()
+    } else {
+        format!("{mantissa}e{exponent}")
+    }
+}
+
+/// A fraction as a percentage for people: `95`, `61.2`.
+pub fn format_percent(fraction: f64) -> String {
+    let s = format!("{:.1}", 100.0 * fraction);
+    s.strip_suffix(".0").map(str::to_string).unwrap_or(s)
+}
+
+/// Why the tuned scenario file could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum TunedFileError {
+    /// The original scenario text does not parse as a TOML table (it always does for a
+    /// scenario made by [`Scenario::from_toml`]).
+    #[error("{file}: the scenario text does not parse as TOML: {source}")]
+    Parse {
+        /// The scenario's source.
+        file: String,
+        /// The TOML library's error.
+        source: toml::de::Error,
+    },
+    /// A key the tuner must rewrite holds something other than a table.
+    #[error("{file}: `{key}` is not a table")]
+    NotATable {
+        /// The scenario's source.
+        file: String,
+        /// The key, e.g. `filter`.
+        key: String,
+    },
+    /// The written scenario does not resolve (a bug of the tuner).
+    #[error("the tuned scenario does not resolve: {0}")]
+    Invalid(#[from] ScenarioError),
+}
+
+/// The tuned scenario as TOML: `sc.text` parsed as a table with `[filter]`'s five process-noise
+/// standard deviations set to the tuned absolute values of `report.after` and, when R was
+/// tuned (`report.tune_r`), `sensors` rewritten from the resolved sensors, one `[[sensors]]`
+/// entry per physical sensor with `filter_covariance` the tuned R (so a scenario that left
+/// `[[sensors]]` out gets explicit ones). It starts with a comment naming `reach tune`, the
+/// scales and the consistent fraction reached. Comments of the original are not kept.
+///
+/// The text is checked to resolve; run again it reproduces `report.after` exactly.
+pub fn tuned_toml(sc: &Scenario, report: &TuneReport) -> Result<String, TunedFileError> {
+    let p = &report.after;
+    let tuned = scaled(sc, p.q_scale, p.r_scale);
+    let mut table: toml::Table = sc.text.parse().map_err(|source| TunedFileError::Parse {
+        file: sc.source.clone(),
+        source,
+    })?;
+    let filter = table
+        .entry("filter")
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+        .as_table_mut()
+        .ok_or_else(|| TunedFileError::NotATable {
+            file: sc.source.clone(),
+            key: "filter".into(),
+        })?;
+    let f = &tuned.filter;
+    for (key, v) in [
+        ("q_position_sd", f.q_position_sd),
+        ("q_rate_sd", f.q_rate_sd),
+        ("q_angle_sd", f.q_angle_sd),
+        ("q_angular_rate_sd", f.q_angular_rate_sd),
+        ("q_health_sd", f.q_health_sd),
+    ] {
+        filter.insert(key.into(), toml::Value::Float(v));
+    }
+    if report.tune_r {
+        let floats = |v: &[f64]| {
+            toml::Value::Array(v.iter().map(|&x| toml::Value::Float(x)).collect::<Vec<_>>())
+        };
+        let sensors = tuned
+            .sensors
+            .iter()
+            .zip(&tuned.filter_covariance)
+            .map(|(s, r)| {
+                let mut t = toml::Table::new();
+                let kind = match s.kind {
+                    SensorKind::Gps => "gps",
+                    SensorKind::Imu => "imu",
+                    SensorKind::Bend => "bend",
+                };
+                t.insert("kind".into(), toml::Value::String(kind.into()));
+                if let Some(a) = s.actuator {
+                    t.insert(
+                        "actuators".into(),
+                        toml::Value::Array(vec![toml::Value::Integer(a as i64)]),
+                    );
+                }
+                t.insert("covariance".into(), floats(&s.covariance));
+                if let Some(rate) = s.rate_hz {
+                    t.insert("rate".into(), toml::Value::Float(rate));
+                }
+                t.insert("filter_covariance".into(), floats(r));
+                toml::Value::Table(t)
+            })
+            .collect();
+        table.insert("sensors".into(), toml::Value::Array(sensors));
+    }
+    let text = format!(
+        "# Written by `reach tune` from {}: Q x {} (q_scale = {:?}, process-noise sds x \
+         sqrt(q_scale)), R x {} (r_scale = {:?}).\n# Consistent fraction reached: {} % (target \
+         {} %, {}); mean NIS per row {:.3}.\n\n{}",
+        sc.source,
+        format_scale(p.q_scale),
+        p.q_scale,
+        format_scale(p.r_scale),
+        p.r_scale,
+        format_percent(p.consistency_fraction),
+        format_percent(report.target_fraction),
+        if report.target_reached {
+            "reached"
+        } else {
+            "not reached: this is the best found"
+        },
+        p.mean_nis_per_row,
+        table
+    );
+    Scenario::from_toml(&text, "<tuned scenario>")?;
+    Ok(text)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scaled_scales_every_process_noise_sd() {
+        let sc = Scenario::from_toml(
+            "[filter]\nq_position_sd = 1e-5\nq_rate_sd = 2e-3\nq_angle_sd = 3e-4\n\
+             q_angular_rate_sd = 5e-3\nq_health_sd = 0.03\n",
+            "x.toml",
+        )
+        .unwrap();
+        let s = scaled(&sc, 4.0, 1.0);
+        let (a, b) = (&sc.filter, &s.filter);
+        assert_eq!(b.q_position_sd, 2.0 * a.q_position_sd);
+        assert_eq!(b.q_rate_sd, 2.0 * a.q_rate_sd);
+        assert_eq!(b.q_angle_sd, 2.0 * a.q_angle_sd);
+        assert_eq!(b.q_angular_rate_sd, 2.0 * a.q_angular_rate_sd);
+        assert_eq!(b.q_health_sd, 2.0 * a.q_health_sd);
+        assert_eq!(s.filter_covariance, sc.filter_covariance);
+    }
+
+    fn point(q_scale: f64, r_scale: f64) -> TunePoint {
+        TunePoint {
+            q_scale,
+            r_scale,
+            mean_nis_per_row: 1.0,
+            consistency_fraction: 0.5,
+            rms: 0.1,
+            rise_time_s: None,
+        }
+    }
+
+    fn report(after: TunePoint, tune_r: bool) -> TuneReport {
+        TuneReport {
+            before: point(1.0, 1.0),
+            after,
+            tried: vec![point(1.0, 1.0), after],
+            target_fraction: 0.95,
+            target_reached: false,
+            tune_r,
+        }
+    }
+
+    /// Left-out `[[sensors]]` become explicit entries, one per physical sensor.
+    #[test]
+    fn tuned_file_makes_left_out_sensors_explicit() {
+        let sc = Scenario::from_toml("[run]\nduration = 1.0\n", "x.toml").unwrap();
+        let text = tuned_toml(&sc, &report(point(9.0, 2.0), true)).unwrap();
+        assert!(text.starts_with("# Written by `reach tune`"), "{text}");
+        let t = Scenario::from_toml(&text, "t.toml").unwrap();
+        assert_eq!(t.sensors, sc.sensors);
+        assert_eq!(t.filter_covariance, vec![vec![0.002]; 5]);
+        assert_eq!(t.filter.q_angle_sd, 3.0 * sc.filter.q_angle_sd);
+        assert_eq!(t.filter.q_health_sd, 3.0 * sc.filter.q_health_sd);
+        let table: toml::Table = text.parse().unwrap();
+        assert_eq!(table["sensors"].as_array().unwrap().len(), 5);
+        assert_eq!(table["run"]["duration"].as_float(), Some(1.0));
+    }
+
+    /// GPS entries get no actuators, rates are kept, and without R tuning the sensors stay as
+    /// written.
+    #[test]
+    fn tuned_file_keeps_gps_and_rates() {
+        let text = "[[sensors]]\nkind = \"gps\"\nrate = 10.0\n[[sensors]]\nkind = \"imu\"\n\
+                    actuators = [2, 3]\nfilter_covariance = [0.01, 0.01, 0.004]\n";
+        let sc = Scenario::from_toml(text, "x.toml").unwrap();
+        let tuned = tuned_toml(&sc, &report(point(1.0, 0.5), true)).unwrap();
+        let t = Scenario::from_toml(&tuned, "t.toml").unwrap();
+        assert_eq!(t.sensors, sc.sensors);
+        assert_eq!(
+            t.filter_covariance,
+            vec![
+                vec![0.5, 0.5],
+                vec![0.005, 0.005, 0.002],
+                vec![0.005, 0.005, 0.002]
+            ]
+        );
+        let table: toml::Table = tuned.parse().unwrap();
+        let gps = table["sensors"][0].as_table().unwrap();
+        assert!(!gps.contains_key("actuators"));
+        assert_eq!(gps["rate"].as_float(), Some(10.0));
+
+        let untouched = tuned_toml(&sc, &report(point(4.0, 1.0), false)).unwrap();
+        let table: toml::Table = untouched.parse().unwrap();
+        assert_eq!(table["sensors"].as_array().unwrap().len(), 2);
+        let t = Scenario::from_toml(&untouched, "t.toml").unwrap();
+        assert_eq!(t.filter_covariance, sc.filter_covariance);
+        assert_eq!(t.filter.q_rate_sd, 2.0 * sc.filter.q_rate_sd);
+    }
+
+    #[test]
+    fn scales_and_percentages_read_well() {
+        assert_eq!(format_scale(1.0), "1");
+        assert_eq!(format_scale(0.12), "1.2e-1");
+        assert_eq!(format_scale(10f64.sqrt()), "3.16");
+        assert_eq!(format_scale(1e3), "1e3");
+        assert_eq!(format_percent(0.95), "95");
+        assert_eq!(format_percent(0.612), "61.2");
+    }
 }

@@ -4,7 +4,7 @@ use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use reach::output::{AtomicFile, OutputError, write_atomic};
+use reach_cli::output::{AtomicFile, OutputError, write_atomic};
 
 /// A fresh, empty directory for one test.
 fn scratch(name: &str) -> PathBuf {

@@ -5,8 +5,8 @@ use std::collections::{BTreeMap, HashMap};
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use reach::output::OutputError;
-use reach::output::mcap_out::{
+use reach_cli::output::OutputError;
+use reach_cli::output::mcap_out::{
     McapRecorder, SCENE_UPDATE_SCHEMA_NAME, TOPIC_ALARMS, TOPIC_BODY, TOPIC_HEALTH,
     TOPIC_MEASUREMENTS, TOPIC_NIS, TOPIC_STATE, TOPICS, schema_for,
 };

@@ -7,7 +7,7 @@ use std::fs;
 use std::path::Path;
 use std::process::Command;
 
-use reach::output::mcap_out::{McapRecorder, TOPICS};
+use reach_cli::output::mcap_out::{McapRecorder, TOPICS};
 
 #[test]
 fn recording_reads_back_with_the_python_mcap_reader() {

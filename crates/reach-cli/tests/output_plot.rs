@@ -3,8 +3,8 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use reach::output::OutputError;
-use reach::output::plot::{bars_svg, health_svg, lines_svg, nis_svg, rating_grid_svg};
+use reach_cli::output::OutputError;
+use reach_cli::output::plot::{bars_svg, health_svg, lines_svg, nis_svg, rating_grid_svg};
 
 fn scratch(name: &str) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("output_plot_{name}"));

@@ -148,7 +148,9 @@ impl Consistency {
             dof: vec![0; window],
             head: 0,
             len: 0,
-            cache: HashMap::new(),
+            // Room for every window count at a constant row count (dof sums k * m, k = 1..=N), so
+            // the window's fill allocates nothing after construction either.
+            cache: HashMap::with_capacity(window + 1),
             steps: 0,
             consistent: 0,
             last: None,

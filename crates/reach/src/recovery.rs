@@ -24,7 +24,7 @@
 //! Every recovery is counted (`summary.json` `recoveries`) and flagged on its sample
 //! (`recovery` column / field with the cause).
 //!
-//! Scenario section (every key optional):
+//! Scenario section (`reach-cli` resolves it into [`DivergenceSettings`]; every key optional):
 //!
 //! ```toml
 //! [divergence]
@@ -33,20 +33,7 @@
 //! nis_updates = 100   # ... for this many consecutive updates
 //! ```
 
-use serde::{Deserialize, Serialize};
-
-/// `[divergence]` as written in a scenario file.
-#[derive(Debug, Clone, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields)]
-pub struct DivergenceSection {
-    /// Whether the windowed-NIS criterion is applied (default true; failed steps are always
-    /// recovered).
-    pub enabled: Option<bool>,
-    /// Multiple of the windowed NIS upper bound that counts as far outside (default 10).
-    pub nis_factor: Option<f64>,
-    /// Consecutive updates beyond it that trigger a recovery (default 100).
-    pub nis_updates: Option<usize>,
-}
+use serde::Serialize;
 
 /// Resolved divergence settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -66,31 +53,6 @@ impl Default for DivergenceSettings {
             nis_factor: 10.0,
             nis_updates: 100,
         }
-    }
-}
-
-impl DivergenceSection {
-    /// Fill in defaults and validate; the error is `(field, message)`.
-    pub fn resolve(&self) -> Result<DivergenceSettings, (String, String)> {
-        let d = DivergenceSettings::default();
-        let s = DivergenceSettings {
-            enabled: self.enabled.unwrap_or(d.enabled),
-            nis_factor: self.nis_factor.unwrap_or(d.nis_factor),
-            nis_updates: self.nis_updates.unwrap_or(d.nis_updates),
-        };
-        if !(s.nis_factor.is_finite() && s.nis_factor >= 1.0) {
-            return Err((
-                "divergence.nis_factor".into(),
-                format!("must be a finite number >= 1, got {}", s.nis_factor),
-            ));
-        }
-        if s.nis_updates == 0 {
-            return Err((
-                "divergence.nis_updates".into(),
-                "must be at least 1, got 0".into(),
-            ));
-        }
-        Ok(s)
     }
 }
 
@@ -140,27 +102,4 @@ pub struct RecoveryEvent {
     pub cause: RecoveryCause,
     /// Whether the step had to be skipped after all retries failed.
     pub skipped: bool,
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn validation_names_the_field() {
-        let bad = DivergenceSection {
-            nis_factor: Some(0.5),
-            ..Default::default()
-        };
-        assert_eq!(bad.resolve().unwrap_err().0, "divergence.nis_factor");
-        let bad = DivergenceSection {
-            nis_updates: Some(0),
-            ..Default::default()
-        };
-        assert_eq!(bad.resolve().unwrap_err().0, "divergence.nis_updates");
-        assert_eq!(
-            DivergenceSection::default().resolve().unwrap(),
-            DivergenceSettings::default()
-        );
-    }
 }

@@ -91,6 +91,16 @@ impl ReachModel {
         self.n_act
     }
 
+    /// Dimension of the augmented state `[q; qdot; H]`.
+    pub fn state_dim(&self) -> usize {
+        self.health_offset() + self.n_act
+    }
+
+    /// Number of measurement rows (all sensors).
+    pub fn measurement_dim(&self) -> usize {
+        self.meas_dim
+    }
+
     /// Index of the first health entry in the state vector.
     pub fn health_offset(&self) -> usize {
         2 * self.n_dof
@@ -125,7 +135,7 @@ impl ProcessModel for ReachModel {
     type Workspace = ReachWorkspace;
 
     fn state_dim(&self) -> usize {
-        self.health_offset() + self.n_act
+        ReachModel::state_dim(self)
     }
 
     fn workspace(&self) -> ReachWorkspace {
@@ -157,7 +167,7 @@ impl MeasurementModel for ReachModel {
     type Workspace = ReachWorkspace;
 
     fn measurement_dim(&self) -> usize {
-        self.meas_dim
+        ReachModel::measurement_dim(self)
     }
 
     fn workspace(&self) -> ReachWorkspace {

@@ -184,6 +184,60 @@ pub fn compute(
     }
 }
 
+/// When each actuator's experiment starts, for the rise and settling times: its first health
+/// change, but no earlier than `start`, the end of the gait's amplitude ramp in the samples'
+/// time frame (`ramp_s + delay_s`). During the ramp torque amplitude and health multiply each
+/// other, so a health that differs from the start (a trial run at reduced pump flow) cannot be
+/// seen before the ramp ends. Units: s.
+pub fn experiment_change_times(changes: &[Option<f64>], start: f64) -> Vec<Option<f64>> {
+    changes.iter().map(|c| c.map(|c| c.max(start))).collect()
+}
+
+/// The first time each actuator's known health differs from the estimator's starting health
+/// or from its previous known value, observed sample by sample in constant memory (a live
+/// stream has no end to look back from).
+#[derive(Debug, Clone)]
+pub struct ChangeTracker {
+    prev: Vec<f64>,
+    change: Vec<Option<f64>>,
+}
+
+impl ChangeTracker {
+    /// A tracker for `n` actuators starting at health `h0`.
+    pub fn new(n: usize, h0: f64) -> ChangeTracker {
+        ChangeTracker {
+            prev: vec![h0; n],
+            change: vec![None; n],
+        }
+    }
+
+    /// Observe the known health at `t` (NaN: unknown, which never counts as a change).
+    pub fn observe(&mut self, t: f64, health: &[f64]) {
+        for ((p, c), &h) in self.prev.iter_mut().zip(&mut self.change).zip(health) {
+            if (h - *p).abs() > 1e-12 && c.is_none() {
+                *c = Some(t);
+            }
+            if h.is_finite() {
+                *p = h;
+            }
+        }
+    }
+
+    /// The change times so far. Units: s.
+    pub fn change_times(&self) -> &[Option<f64>] {
+        &self.change
+    }
+}
+
+/// [`ChangeTracker`] over a whole series (`truth[k][i]` at `t[k]`).
+pub fn change_times_of_series(t: &[f64], truth: &[Vec<f64>], h0: f64) -> Vec<Option<f64>> {
+    let mut c = ChangeTracker::new(truth.first().map_or(0, |r| r.len()), h0);
+    for (&tk, h) in t.iter().zip(truth) {
+        c.observe(tk, h);
+    }
+    c.change
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -224,6 +278,25 @@ mod tests {
         assert_eq!(m.rise_time_s, None);
         assert_eq!(m.rating, Rating::Poor);
         assert!((m.rms - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn experiment_starts_after_the_ramp() {
+        // A trial at half flow from t = 0 with a 3 s ramp: its rise counts from 3 s; a failure
+        // at 5 s keeps its own time; unknown health (NaN) never counts as a change.
+        let t = [0.0, 1.0, 2.0, 5.0];
+        let truth = vec![
+            vec![0.5, 1.0, f64::NAN],
+            vec![0.5, 1.0, f64::NAN],
+            vec![0.5, 1.0, f64::NAN],
+            vec![0.5, 0.0, f64::NAN],
+        ];
+        let c = change_times_of_series(&t, &truth, 1.0);
+        assert_eq!(c, vec![Some(0.0), Some(5.0), None]);
+        assert_eq!(
+            experiment_change_times(&c, 3.0),
+            vec![Some(3.0), Some(5.0), None]
+        );
     }
 
     #[test]

@@ -15,7 +15,7 @@
 //! `1 - alpha` does not chatter. With `sd_i = 0` the probability is 1 below the threshold and 0
 //! at or above it.
 //!
-//! Scenario section (every key optional):
+//! Scenario section (`reach-cli` resolves it into [`AlarmSettings`]; every key optional):
 //!
 //! ```toml
 //! [alarm]
@@ -25,21 +25,7 @@
 //! clear_probability = 0.5  # clear when P(H < threshold) < this
 //! ```
 
-use serde::{Deserialize, Serialize};
-
-/// `[alarm]` as written in a scenario file.
-#[derive(Debug, Clone, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields)]
-pub struct AlarmSection {
-    /// Whether alarms are evaluated at all (default true).
-    pub enabled: Option<bool>,
-    /// Health threshold below which an actuator counts as degraded (default 0.5). Units: 1.
-    pub threshold: Option<f64>,
-    /// Raise when `P(H < threshold) > 1 - alpha` (default 0.05), in (0, 1).
-    pub alpha: Option<f64>,
-    /// Clear when `P(H < threshold) < clear_probability` (default 0.5), in [0, 1 - alpha].
-    pub clear_probability: Option<f64>,
-}
+use serde::Serialize;
 
 /// Resolved alarm settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -62,42 +48,6 @@ impl Default for AlarmSettings {
             alpha: 0.05,
             clear_probability: 0.5,
         }
-    }
-}
-
-impl AlarmSection {
-    /// Fill in defaults and validate; the error is `(field, message)`.
-    pub fn resolve(&self) -> Result<AlarmSettings, (String, String)> {
-        let d = AlarmSettings::default();
-        let s = AlarmSettings {
-            enabled: self.enabled.unwrap_or(d.enabled),
-            threshold: self.threshold.unwrap_or(d.threshold),
-            alpha: self.alpha.unwrap_or(d.alpha),
-            clear_probability: self.clear_probability.unwrap_or(d.clear_probability),
-        };
-        if !s.threshold.is_finite() {
-            return Err((
-                "alarm.threshold".into(),
-                format!("must be a finite number, got {}", s.threshold),
-            ));
-        }
-        if !(s.alpha > 0.0 && s.alpha < 1.0) {
-            return Err((
-                "alarm.alpha".into(),
-                format!("must lie strictly between 0 and 1, got {}", s.alpha),
-            ));
-        }
-        if !(s.clear_probability >= 0.0 && s.clear_probability <= 1.0 - s.alpha) {
-            return Err((
-                "alarm.clear_probability".into(),
-                format!(
-                    "must lie in [0, 1 - alarm.alpha] = [0, {}], got {}",
-                    1.0 - s.alpha,
-                    s.clear_probability
-                ),
-            ));
-        }
-        Ok(s)
     }
 }
 
@@ -321,28 +271,5 @@ mod tests {
         assert_eq!(failure_probability(0.5, 0.0, 0.5), 0.0);
         assert_eq!(failure_probability(f64::NAN, 0.1, 0.5), 0.0);
         assert_eq!(failure_probability(0.2, f64::NAN, 0.5), 1.0);
-    }
-
-    #[test]
-    fn settings_validation_names_the_field() {
-        let bad = AlarmSection {
-            alpha: Some(1.0),
-            ..Default::default()
-        };
-        assert_eq!(bad.resolve().unwrap_err().0, "alarm.alpha");
-        let bad = AlarmSection {
-            clear_probability: Some(0.99),
-            ..Default::default()
-        };
-        assert_eq!(bad.resolve().unwrap_err().0, "alarm.clear_probability");
-        let bad = AlarmSection {
-            threshold: Some(f64::INFINITY),
-            ..Default::default()
-        };
-        assert_eq!(bad.resolve().unwrap_err().0, "alarm.threshold");
-        assert_eq!(
-            AlarmSection::default().resolve().unwrap(),
-            AlarmSettings::default()
-        );
     }
 }

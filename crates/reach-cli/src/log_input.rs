@@ -1,0 +1,165 @@
+//! What `reach replay` and `reach stream` share: the lab options that turn a scenario into the
+//! estimator's configuration for a log, the scenario chosen for a log when none is given, and
+//! the mapping of a trial-log row to the estimator's measurement vector.
+
+use reach::EstimatorConfig;
+
+use crate::calibrate::Calibration;
+use crate::scenario::{DEFAULT_SCENARIO, Scenario};
+use crate::trial::{SignalKind, TrialHeader, TrialRow};
+
+/// Relative difference between a log's median sample period and the scenario's `run.dt`
+/// beyond which a replay refuses the log: the estimator steps on the scenario's time grid,
+/// so a log at another rate needs a scenario written for it. 1 % covers time stamps rounded
+/// to a few digits (12 Hz logs stamped to 1 µs differ by 4e-6).
+pub const PERIOD_TOLERANCE: f64 = 0.01;
+
+/// The lab options of `replay` and `stream` (one clap struct in the binary).
+#[derive(Debug, Clone)]
+pub struct LabOptions {
+    /// Sensor calibration (required for `raw_i` logs).
+    pub calibration: Option<Calibration>,
+    /// Per-actuator stiffness scales of the filter model.
+    pub stiffness: Option<Vec<f64>>,
+    /// Measurement delay to correct. Units: s.
+    pub delay_s: f64,
+    /// Filter steps per log sample (>= 1).
+    pub steps_per_sample: usize,
+    /// Turn the scenario's body-covariance reset off (`--keep-body-covariance`).
+    pub keep_body_covariance: bool,
+    /// Turn the scenario's health restart after the ramp off (`--no-health-restart`).
+    pub no_health_restart: bool,
+}
+
+impl Default for LabOptions {
+    fn default() -> Self {
+        LabOptions {
+            calibration: None,
+            stiffness: None,
+            delay_s: 0.0,
+            steps_per_sample: 1,
+            keep_body_covariance: false,
+            no_health_restart: false,
+        }
+    }
+}
+
+impl LabOptions {
+    /// The estimator's configuration: the scenario's, with these options on top.
+    pub fn estimator_config(&self, sc: &Scenario) -> EstimatorConfig {
+        let mut cfg = sc.estimator_config();
+        cfg.delay_s = self.delay_s;
+        cfg.stiffness_scale = self.stiffness.clone();
+        cfg.steps_per_sample = self.steps_per_sample;
+        if self.keep_body_covariance {
+            cfg.filter.reset_body_covariance = false;
+        }
+        if self.no_health_restart {
+            cfg.filter.restart_health_after_ramp = false;
+        }
+        cfg
+    }
+}
+
+/// The embedded scenario for a log with `n` sensor columns when no `--config` is given: the
+/// laboratory fish `ucsd-3` for three, else the default (paper fish, five), with a line for
+/// stderr saying which.
+pub fn scenario_for_columns(n: usize) -> (Scenario, String) {
+    if n == 3 {
+        (
+            crate::lab::ucsd3_scenario(),
+            "no --config: the log has 3 sensor columns, using the embedded ucsd-3 scenario (`reach scenario ucsd-3`)".into(),
+        )
+    } else {
+        (
+            Scenario::from_toml(DEFAULT_SCENARIO, "<embedded default>")
+                .expect("the embedded default scenario is valid"),
+            format!(
+                "no --config: the log has {n} sensor columns, using the embedded default scenario (`reach scenario default`)"
+            ),
+        )
+    }
+}
+
+/// Maps a trial-log row to the scenario's measurement vector.
+#[derive(Debug, Clone)]
+pub struct Feed {
+    /// For each measurement row of the scenario, the log's sensor index (0-based).
+    source: Vec<usize>,
+    calibration: Option<Calibration>,
+}
+
+impl Feed {
+    /// Check that the scenario can be fed from a log with this header (every sensor a bend
+    /// sensor on an actuator the log has; raw logs need a calibration covering every sensor).
+    pub fn new(
+        sc: &Scenario,
+        header: &TrialHeader,
+        calibration: Option<&Calibration>,
+    ) -> Result<Feed, String> {
+        if header.n != sc.n_actuators() {
+            return Err(format!(
+                "{} sensor columns but the fish of {} has {} actuators",
+                header.n,
+                sc.source,
+                sc.n_actuators()
+            ));
+        }
+        let mut source = Vec::new();
+        for (i, s) in sc.sensors.iter().enumerate() {
+            match (s.kind, s.actuator) {
+                (assrsim::SensorKind::Bend, Some(a)) if a <= header.n => source.push(a - 1),
+                (assrsim::SensorKind::Bend, Some(a)) => {
+                    return Err(format!(
+                        "the scenario's bend sensor on A{a} has no column in the log (it has {} sensors)",
+                        header.n
+                    ));
+                }
+                (kind, _) => {
+                    return Err(format!(
+                        "the scenario's sensor {} is {kind:?}; a trial log carries bend sensors only",
+                        i + 1
+                    ));
+                }
+            }
+        }
+        let calibration = match header.signal {
+            SignalKind::Raw => {
+                let c = calibration.ok_or(
+                    "the log has raw_i columns: give --calibration FILE (from `reach calibrate`) to map them to angles",
+                )?;
+                if c.sensor.len() != header.n {
+                    return Err(format!(
+                        "{} raw columns but the calibration has {} sensors",
+                        header.n,
+                        c.sensor.len()
+                    ));
+                }
+                Some(c.clone())
+            }
+            SignalKind::Bend => None,
+        };
+        Ok(Feed {
+            source,
+            calibration,
+        })
+    }
+
+    /// Number of measurement rows.
+    pub fn dim(&self) -> usize {
+        self.source.len()
+    }
+
+    /// Fill `z` (angles, rad) from a row; `present` is true where the value is finite.
+    pub fn fill(&self, row: &TrialRow, z: &mut [f64], present: &mut [bool]) {
+        for ((zj, pj), &i) in z.iter_mut().zip(present.iter_mut()).zip(&self.source) {
+            let x = row.signal[i];
+            let v = match &self.calibration {
+                Some(c) => c.sensor[i].angle(x),
+                None => x,
+            };
+            *zj = v;
+            *pj = v.is_finite();
+        }
+    }
+}

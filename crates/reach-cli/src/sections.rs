@@ -1,0 +1,140 @@
+//! The policy sections of a scenario file, `[alarm]` and `[divergence]`, as written, and their
+//! resolution into the estimator's typed settings.
+
+use reach::alarm::AlarmSettings;
+use reach::recovery::DivergenceSettings;
+use serde::{Deserialize, Serialize};
+
+/// `[alarm]` as written in a scenario file.
+#[derive(Debug, Clone, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct AlarmSection {
+    /// Whether alarms are evaluated at all (default true).
+    pub enabled: Option<bool>,
+    /// Health threshold below which an actuator counts as degraded (default 0.5). Units: 1.
+    pub threshold: Option<f64>,
+    /// Raise when `P(H < threshold) > 1 - alpha` (default 0.05), in (0, 1).
+    pub alpha: Option<f64>,
+    /// Clear when `P(H < threshold) < clear_probability` (default 0.5), in [0, 1 - alpha].
+    pub clear_probability: Option<f64>,
+}
+
+impl AlarmSection {
+    /// Fill in defaults and validate; the error is `(field, message)`.
+    pub fn resolve(&self) -> Result<AlarmSettings, (String, String)> {
+        let d = AlarmSettings::default();
+        let s = AlarmSettings {
+            enabled: self.enabled.unwrap_or(d.enabled),
+            threshold: self.threshold.unwrap_or(d.threshold),
+            alpha: self.alpha.unwrap_or(d.alpha),
+            clear_probability: self.clear_probability.unwrap_or(d.clear_probability),
+        };
+        if !s.threshold.is_finite() {
+            return Err((
+                "alarm.threshold".into(),
+                format!("must be a finite number, got {}", s.threshold),
+            ));
+        }
+        if !(s.alpha > 0.0 && s.alpha < 1.0) {
+            return Err((
+                "alarm.alpha".into(),
+                format!("must lie strictly between 0 and 1, got {}", s.alpha),
+            ));
+        }
+        if !(s.clear_probability >= 0.0 && s.clear_probability <= 1.0 - s.alpha) {
+            return Err((
+                "alarm.clear_probability".into(),
+                format!(
+                    "must lie in [0, 1 - alarm.alpha] = [0, {}], got {}",
+                    1.0 - s.alpha,
+                    s.clear_probability
+                ),
+            ));
+        }
+        Ok(s)
+    }
+}
+
+/// `[divergence]` as written in a scenario file.
+#[derive(Debug, Clone, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct DivergenceSection {
+    /// Whether the windowed-NIS criterion is applied (default true; failed steps are always
+    /// recovered).
+    pub enabled: Option<bool>,
+    /// Multiple of the windowed NIS upper bound that counts as far outside (default 10).
+    pub nis_factor: Option<f64>,
+    /// Consecutive updates beyond it that trigger a recovery (default 100).
+    pub nis_updates: Option<usize>,
+}
+
+impl DivergenceSection {
+    /// Fill in defaults and validate; the error is `(field, message)`.
+    pub fn resolve(&self) -> Result<DivergenceSettings, (String, String)> {
+        let d = DivergenceSettings::default();
+        let s = DivergenceSettings {
+            enabled: self.enabled.unwrap_or(d.enabled),
+            nis_factor: self.nis_factor.unwrap_or(d.nis_factor),
+            nis_updates: self.nis_updates.unwrap_or(d.nis_updates),
+        };
+        if !(s.nis_factor.is_finite() && s.nis_factor >= 1.0) {
+            return Err((
+                "divergence.nis_factor".into(),
+                format!("must be a finite number >= 1, got {}", s.nis_factor),
+            ));
+        }
+        if s.nis_updates == 0 {
+            return Err((
+                "divergence.nis_updates".into(),
+                "must be at least 1, got 0".into(),
+            ));
+        }
+        Ok(s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn settings_validation_names_the_field() {
+        let bad = AlarmSection {
+            alpha: Some(1.0),
+            ..Default::default()
+        };
+        assert_eq!(bad.resolve().unwrap_err().0, "alarm.alpha");
+        let bad = AlarmSection {
+            clear_probability: Some(0.99),
+            ..Default::default()
+        };
+        assert_eq!(bad.resolve().unwrap_err().0, "alarm.clear_probability");
+        let bad = AlarmSection {
+            threshold: Some(f64::INFINITY),
+            ..Default::default()
+        };
+        assert_eq!(bad.resolve().unwrap_err().0, "alarm.threshold");
+        assert_eq!(
+            AlarmSection::default().resolve().unwrap(),
+            AlarmSettings::default()
+        );
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let bad = DivergenceSection {
+            nis_factor: Some(0.5),
+            ..Default::default()
+        };
+        assert_eq!(bad.resolve().unwrap_err().0, "divergence.nis_factor");
+        let bad = DivergenceSection {
+            nis_updates: Some(0),
+            ..Default::default()
+        };
+        assert_eq!(bad.resolve().unwrap_err().0, "divergence.nis_updates");
+        assert_eq!(
+            DivergenceSection::default().resolve().unwrap(),
+            DivergenceSettings::default()
+        );
+    }
+}

@@ -1,0 +1,328 @@
+//! The typed configuration of one estimator: filter model, gait, sensors, noise, sigma points
+//! and every per-sample policy. It knows nothing of TOML: `reach-cli` resolves a scenario file
+//! into it, the Python package builds it from a dict, a robot builds it in code.
+
+use assrsim::{FishDesign, Gait, ModelOptions, Sensor};
+use serde::Serialize;
+
+use crate::alarm::AlarmSettings;
+use crate::error::ConfigError;
+use crate::recovery::DivergenceSettings;
+
+/// Sigma-point scheme.
+#[derive(Debug, Clone, Copy, Serialize, serde::Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum SigmaKind {
+    /// The paper's set with scaling `n_sigma`.
+    Paper,
+    /// Julier's set with `kappa`.
+    Julier,
+    /// Van der Merwe's scaled set with `alpha`, `beta`, `kappa`.
+    Merwe,
+}
+
+/// Filter settings: sigma points, initial covariance, process noise, health bounds and the
+/// covariance policies.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct FilterSettings {
+    /// Sigma-point scheme.
+    pub sigma: SigmaKind,
+    /// Paper n_sigma; `None` = sqrt(n) for the filter's state dimension n. Units: 1.
+    pub n_sigma: Option<f64>,
+    /// Merwe alpha. Units: 1.
+    pub alpha: f64,
+    /// Merwe beta. Units: 1.
+    pub beta: f64,
+    /// Julier / Merwe kappa. Units: 1.
+    pub kappa: f64,
+    /// Initial sd of nodal positions. Units: m.
+    pub p0_position_sd: f64,
+    /// Initial sd of nodal rates. Units: m/s.
+    pub p0_rate_sd: f64,
+    /// Initial sd of health. Units: 1.
+    pub p0_health_sd: f64,
+    /// Initial sd of the angle DOF (and the modal reset's angle scale). Units: rad.
+    pub p0_angle_sd: f64,
+    /// Initial sd of the angular rates (and the modal reset's rate scale). Units: rad/s.
+    pub p0_angular_rate_sd: f64,
+    /// Process-noise sd of nodal positions per filter step. Units: m.
+    pub q_position_sd: f64,
+    /// Process-noise sd of nodal rates per filter step. Units: m/s.
+    pub q_rate_sd: f64,
+    /// Process-noise sd of the angle DOF per filter step. Units: rad.
+    pub q_angle_sd: f64,
+    /// Process-noise sd of the angular rates per filter step. Units: rad/s.
+    pub q_angular_rate_sd: f64,
+    /// Process-noise sd of the health random walk per filter step. Units: 1.
+    pub q_health_sd: f64,
+    /// Reset the body block of P after every sample (see [`crate::covariance`]): the
+    /// body's absolute pose and speed are not observable from bend sensors, and without the
+    /// reset their variance grows until sigma points crush elements.
+    pub reset_body_covariance: bool,
+    /// The body reset in modal form: the elastic modes below this frequency. Units: Hz (None:
+    /// the diagonal reset to P0).
+    pub reset_modes_below_hz: Option<f64>,
+    /// With the modal reset: the next prediction draws its sigma points from the reset's
+    /// factor only (`2r + 1` model runs instead of `2n + 1`).
+    pub modal_sigma_points: bool,
+    /// Restart health (mean and covariance back to the initial values) when the gait's
+    /// amplitude ramp ends: during the ramp torque amplitude and health multiply each other, so
+    /// what the filter learns of health then reflects the ramp model more than the actuator.
+    pub restart_health_after_ramp: bool,
+    /// Initial health estimate of every actuator. Units: 1.
+    pub initial_health: f64,
+    /// Health bounds [h_min, h_max]. Units: 1.
+    pub health_bounds: [f64; 2],
+    /// Run sigma points in parallel (rayon); results are bit-identical to serial.
+    pub parallel: bool,
+}
+
+impl Default for FilterSettings {
+    /// The values of the embedded default scenario.
+    fn default() -> Self {
+        FilterSettings {
+            sigma: SigmaKind::Paper,
+            n_sigma: None,
+            alpha: 1e-3,
+            beta: 2.0,
+            kappa: 0.0,
+            p0_position_sd: 1e-3,
+            p0_rate_sd: 1e-3,
+            p0_health_sd: 0.1,
+            p0_angle_sd: 1e-3,
+            p0_angular_rate_sd: 1e-3,
+            q_position_sd: 1e-5,
+            q_rate_sd: 1e-3,
+            q_angle_sd: 1e-5,
+            q_angular_rate_sd: 1e-3,
+            q_health_sd: 0.03,
+            reset_body_covariance: false,
+            reset_modes_below_hz: None,
+            modal_sigma_points: false,
+            restart_health_after_ramp: false,
+            initial_health: 1.0,
+            health_bounds: [0.0, 1.5],
+            parallel: true,
+        }
+    }
+}
+
+/// The windowed NIS test.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct ConsistencySettings {
+    /// Window length N. Units: updates.
+    pub window: usize,
+    /// Two-sided false-positive rate, in (0, 1). Units: 1.
+    pub alpha: f64,
+}
+
+impl Default for ConsistencySettings {
+    fn default() -> Self {
+        ConsistencySettings {
+            window: 50,
+            alpha: 0.05,
+        }
+    }
+}
+
+/// Everything one [`crate::Estimator`] needs.
+#[derive(Debug, Clone)]
+pub struct EstimatorConfig {
+    /// Filter-model design at its own resolution, before the stiffness scales.
+    pub design: FishDesign,
+    /// Build options of the filter model.
+    pub model_options: ModelOptions,
+    /// Fixed integrator sub-steps per filter step (None: from the stability limit).
+    pub substeps: Option<usize>,
+    /// The gait the robot swims (its torque law drives the filter model).
+    pub gait: Gait,
+    /// The measured sensors, in measurement order; their `covariance` is the filter's R.
+    pub sensors: Vec<Sensor>,
+    /// Sample period: the spacing of the time grid the filter steps on. Units: s.
+    pub dt: f64,
+    /// Filter steps per sample (>= 1): predict-only steps in between; Q is per filter step.
+    pub steps_per_sample: usize,
+    /// Measurement delay: a sample stamped t shows the body at `t - delay_s`. Units: s.
+    pub delay_s: f64,
+    /// Per-actuator Young's-modulus scales of the filter model (None: nominal). Units: 1.
+    pub stiffness_scale: Option<Vec<f64>>,
+    /// Filter settings.
+    pub filter: FilterSettings,
+    /// The windowed NIS test.
+    pub consistency: ConsistencySettings,
+    /// Health alarms.
+    pub alarm: AlarmSettings,
+    /// Divergence criterion and recovery.
+    pub divergence: DivergenceSettings,
+    /// A gap between samples longer than this is refused by [`crate::Estimator::push`].
+    /// Units: s.
+    pub max_gap_s: f64,
+}
+
+/// Default for [`EstimatorConfig::max_gap_s`]. Units: s.
+pub const MAX_GAP_S: f64 = 10.0;
+
+impl EstimatorConfig {
+    /// A configuration with the default filter settings for a design, gait and sensors at
+    /// period `dt` (s).
+    pub fn new(design: FishDesign, gait: Gait, sensors: Vec<Sensor>, dt: f64) -> EstimatorConfig {
+        EstimatorConfig {
+            design,
+            model_options: ModelOptions::default(),
+            substeps: None,
+            gait,
+            sensors,
+            dt,
+            steps_per_sample: 1,
+            delay_s: 0.0,
+            stiffness_scale: None,
+            filter: FilterSettings::default(),
+            consistency: ConsistencySettings::default(),
+            alarm: AlarmSettings::default(),
+            divergence: DivergenceSettings::default(),
+            max_gap_s: MAX_GAP_S,
+        }
+    }
+
+    /// Number of measurement rows.
+    pub fn measurement_dim(&self) -> usize {
+        self.sensors.iter().map(|s| s.dim()).sum()
+    }
+
+    /// Filter step. Units: s.
+    pub fn filter_dt(&self) -> f64 {
+        self.dt / self.steps_per_sample.max(1) as f64
+    }
+
+    /// Check every value the estimator relies on; the error names the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |field: &str, message: String| {
+            Err(ConfigError {
+                field: field.to_string(),
+                message,
+            })
+        };
+        let n_act = self.design.n_actuators();
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return bad("dt", format!("must be a positive number, got {}", self.dt));
+        }
+        if self.steps_per_sample == 0 {
+            return bad("steps_per_sample", "must be at least 1, got 0".into());
+        }
+        if !(self.delay_s.is_finite() && self.delay_s >= 0.0) {
+            return bad(
+                "delay_s",
+                format!("must be a non-negative number, got {}", self.delay_s),
+            );
+        }
+        if self.max_gap_s.is_nan() || self.max_gap_s <= 0.0 {
+            return bad(
+                "max_gap_s",
+                format!("must be positive, got {}", self.max_gap_s),
+            );
+        }
+        if self.sensors.is_empty() {
+            return bad(
+                "sensors",
+                "no sensors: the filter would run blind (list at least one)".into(),
+            );
+        }
+        for (i, s) in self.sensors.iter().enumerate() {
+            if s.covariance.len() != s.dim() {
+                return bad(
+                    &format!("sensors[{i}].covariance"),
+                    format!("{} values for {} components", s.covariance.len(), s.dim()),
+                );
+            }
+            if let Some(v) = s.covariance.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
+                return bad(
+                    &format!("sensors[{i}].covariance"),
+                    format!("must be positive numbers, got {v}"),
+                );
+            }
+            if let Some(a) = s.actuator.filter(|&a| a == 0 || a > n_act) {
+                return bad(
+                    &format!("sensors[{i}].actuator"),
+                    format!("actuator {a} does not exist (the fish has A1..A{n_act})"),
+                );
+            }
+        }
+        if let Some(s) = &self.stiffness_scale {
+            if s.len() != n_act {
+                return bad(
+                    "stiffness_scale",
+                    format!("{} scales for a fish with {n_act} actuators", s.len()),
+                );
+            }
+            if let Some((i, v)) = s
+                .iter()
+                .enumerate()
+                .find(|(_, v)| !(v.is_finite() && **v > 0.0))
+            {
+                return bad(
+                    &format!("stiffness_scale[{i}]"),
+                    format!("must be a positive number, got {v}"),
+                );
+            }
+        }
+        let f = &self.filter;
+        let [lo, hi] = f.health_bounds;
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            return bad(
+                "filter.health_bounds",
+                format!("must be [low, high] with low < high, got [{lo}, {hi}]"),
+            );
+        }
+        if !(f.initial_health >= lo && f.initial_health <= hi) {
+            return bad(
+                "filter.initial_health",
+                format!(
+                    "{} lies outside filter.health_bounds [{lo}, {hi}]",
+                    f.initial_health
+                ),
+            );
+        }
+        for (name, v) in [
+            ("filter.p0_position_sd", f.p0_position_sd),
+            ("filter.p0_rate_sd", f.p0_rate_sd),
+            ("filter.p0_health_sd", f.p0_health_sd),
+            ("filter.p0_angle_sd", f.p0_angle_sd),
+            ("filter.p0_angular_rate_sd", f.p0_angular_rate_sd),
+            ("filter.q_position_sd", f.q_position_sd),
+            ("filter.q_rate_sd", f.q_rate_sd),
+            ("filter.q_angle_sd", f.q_angle_sd),
+            ("filter.q_angular_rate_sd", f.q_angular_rate_sd),
+            ("filter.q_health_sd", f.q_health_sd),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(name, format!("must be a non-negative number, got {v}"));
+            }
+        }
+        if let Some(fc) = f.reset_modes_below_hz {
+            if !(fc.is_finite() && fc > 0.0) {
+                return bad(
+                    "filter.reset_modes_below_hz",
+                    format!("must be a positive number, got {fc}"),
+                );
+            }
+        }
+        if f.modal_sigma_points && f.reset_modes_below_hz.is_none() {
+            return bad(
+                "filter.modal_sigma_points",
+                "needs filter.reset_modes_below_hz (the modes it draws the sigma points from)"
+                    .into(),
+            );
+        }
+        if self.consistency.window == 0 {
+            return bad("consistency.window", "must be at least 1, got 0".into());
+        }
+        let a = self.consistency.alpha;
+        if !(a > 0.0 && a < 1.0) {
+            return bad(
+                "consistency.alpha",
+                format!("must lie strictly between 0 and 1, got {a}"),
+            );
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,335 @@
+//! The covariance policies: P0 and Q of the augmented state, the per-sample body-covariance
+//! reset (diagonal or modal, with the modal factor handed to the filter for low-rank sigma
+//! points), the health restart after the gait's ramp, and the recovery's re-inflation.
+//!
+//! All of them keep what the filter knows of health: they replace the body block
+//! `[q; qdot]` of P and zero its cross-covariance with health.
+
+use faer::Mat;
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::{LltError, cholesky_in_place, cholesky_in_place_scratch};
+use reach_filter::{Covariance, FilterError, Ukf};
+
+use crate::config::FilterSettings;
+use crate::model::ReachModel;
+
+/// Frequency below which a mode counts as a rigid-body mode (not given the modal variance).
+/// Units: Hz.
+const RIGID_MODE_HZ: f64 = 0.02;
+
+/// Smallest diagonal variance a reset installs, so the installed P stays positive definite.
+const VARIANCE_FLOOR: f64 = 1e-18;
+
+/// Which variances [`body_health_variances`] gives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// P0.
+    Initial,
+    /// Q per filter step.
+    Process,
+}
+
+/// Diagonal variances of the REACH state `[q; qdot; h]` (length `n`, `nd` DOF, health from
+/// `off`): positions, angles (every third DOF, the bodies' rotations), their rates and health
+/// each get their own standard deviation. Units: squares of m, rad, m/s, rad/s and 1.
+pub fn body_health_variances(
+    f: &FilterSettings,
+    nd: usize,
+    off: usize,
+    n: usize,
+    stage: Stage,
+) -> Vec<f64> {
+    let (pos, ang, rate, arate, health) = match stage {
+        Stage::Initial => (
+            f.p0_position_sd,
+            f.p0_angle_sd,
+            f.p0_rate_sd,
+            f.p0_angular_rate_sd,
+            f.p0_health_sd,
+        ),
+        Stage::Process => (
+            f.q_position_sd,
+            f.q_angle_sd,
+            f.q_rate_sd,
+            f.q_angular_rate_sd,
+            f.q_health_sd,
+        ),
+    };
+    (0..n)
+        .map(|i| {
+            let sd = if i < nd {
+                if i % 3 == 2 { ang } else { pos }
+            } else if i < off {
+                if (i - nd) % 3 == 2 { arate } else { rate }
+            } else {
+                health
+            };
+            sd * sd
+        })
+        .collect()
+}
+
+/// Which health block a reset installs.
+#[derive(Clone, Copy)]
+enum HealthBlock {
+    /// The filter's current one.
+    Current,
+    /// `v I` (the restart's P0).
+    Diagonal(f64),
+}
+
+/// Workspace of the covariance resets: the modal analysis of the filter model and the factor
+/// buffers, so that the modal reset with low-rank sigma points allocates nothing per sample.
+/// (The full-matrix forms build an `n x n` matrix per call.)
+pub struct CovarianceReset {
+    modal: assrsim::ModalAnalysis,
+    state: assrsim::State,
+    /// `n x (2 n_dof + n_health)`: the factor handed to the filter (its first r columns).
+    factor: Mat<f64>,
+    /// Health block and its Cholesky factor.
+    health: Mat<f64>,
+    mem: MemBuffer,
+    /// The health mean of a restart.
+    x: Vec<f64>,
+}
+
+impl CovarianceReset {
+    /// Buffers for a REACH model (allocates).
+    pub fn new(rm: &ReachModel) -> CovarianceReset {
+        let model = rm.model();
+        let n = rm.state_dim();
+        let nh = n - rm.health_offset();
+        let nd = rm.n_dof();
+        CovarianceReset {
+            modal: assrsim::ModalAnalysis::new(model),
+            state: model.initial_state(),
+            factor: Mat::zeros(n, 2 * nd + nh),
+            health: Mat::zeros(nh, nh),
+            mem: MemBuffer::new(cholesky_in_place_scratch::<f64>(
+                nh.max(1),
+                faer::Par::Seq,
+                Default::default(),
+            )),
+            x: vec![0.0; n],
+        }
+    }
+
+    /// Reset the body block of the filter covariance: the diagonal P0, or the modal form when
+    /// `reset_modes_below_hz` is set.
+    pub fn reset(
+        &mut self,
+        ukf: &mut Ukf<ReachModel, ReachModel>,
+        rm: &ReachModel,
+        f: &FilterSettings,
+    ) -> Result<(), FilterError> {
+        match f.reset_modes_below_hz {
+            None => {
+                let p = ukf.covariance().to_owned();
+                shrink_body_covariance(ukf, rm, f, 1.0, p.as_ref())
+            }
+            Some(fc) => self.modal(ukf, rm, f, fc, HealthBlock::Current),
+        }
+    }
+
+    /// Put the health estimate back to the initial health and its covariance to P0's health
+    /// block (no cross-covariance with the body).
+    pub fn restart_health(
+        &mut self,
+        ukf: &mut Ukf<ReachModel, ReachModel>,
+        rm: &ReachModel,
+        f: &FilterSettings,
+    ) -> Result<(), FilterError> {
+        let n = rm.state_dim();
+        let off = rm.health_offset();
+        self.x.copy_from_slice(ukf.state());
+        self.x[off..].fill(f.initial_health);
+        let v = f.p0_health_sd * f.p0_health_sd;
+        ukf.set_state(&self.x)?;
+        if let (true, true, Some(fc)) = (
+            f.reset_body_covariance,
+            f.modal_sigma_points,
+            f.reset_modes_below_hz,
+        ) {
+            // The covariance is a modal factor whose P is singular: rebuild the factor with the
+            // fresh health block instead of refactorising P.
+            return self.modal(ukf, rm, f, fc, HealthBlock::Diagonal(v));
+        }
+        let mut m = ukf.covariance().to_owned();
+        for i in 0..n {
+            for j in off..n {
+                let e = if i == j { v } else { 0.0 };
+                m[(i, j)] = e;
+                m[(j, i)] = e;
+            }
+        }
+        ukf.set_covariance(Covariance::Full(m))
+    }
+
+    /// The modal reset: the soft modes are those of the filter model linearised about the
+    /// current estimate, each scaled to a unit largest rotation (if the modal analysis fails,
+    /// e.g. on a non-finite estimate, no mode gets variance and only the health block and the
+    /// floor remain).
+    fn modal(
+        &mut self,
+        ukf: &mut Ukf<ReachModel, ReachModel>,
+        rm: &ReachModel,
+        f: &FilterSettings,
+        fc: f64,
+        health: HealthBlock,
+    ) -> Result<(), FilterError> {
+        let n = rm.state_dim();
+        let off = rm.health_offset();
+        let nd = rm.n_dof();
+        let nh = n - off;
+        self.state.read_from(&ukf.state()[..off]);
+        let ok = self.modal.compute(rm.model(), &self.state, true).is_ok();
+        // Soft modes, as columns 2k (angles) and 2k + 1 (rates) of the factor.
+        self.factor.fill(0.0);
+        let mut k = 0;
+        if ok {
+            let (freq, shapes) = (self.modal.frequencies(), self.modal.shapes());
+            for (j, &fj) in freq.iter().enumerate() {
+                if !(fj > RIGID_MODE_HZ && fj < fc) {
+                    continue;
+                }
+                let amax = (0..nd)
+                    .filter(|i| i % 3 == 2)
+                    .map(|i| shapes[(i, j)].abs())
+                    .fold(0.0, f64::max);
+                if !(amax > 0.0 && amax.is_finite()) {
+                    continue;
+                }
+                for a in 0..nd {
+                    let v = shapes[(a, j)] / amax;
+                    self.factor[(a, 2 * k)] = f.p0_angle_sd * v;
+                    self.factor[(nd + a, 2 * k + 1)] = f.p0_angular_rate_sd * v;
+                }
+                k += 1;
+            }
+        }
+        match health {
+            HealthBlock::Current => self
+                .health
+                .copy_from(ukf.covariance().submatrix(off, off, nh, nh)),
+            HealthBlock::Diagonal(v) => {
+                self.health.fill(0.0);
+                for i in 0..nh {
+                    self.health[(i, i)] = v;
+                }
+            }
+        }
+        if f.modal_sigma_points {
+            // Factor form: the modes' columns, then the health block's Cholesky factor.
+            cholesky_in_place(
+                self.health.as_mut(),
+                Default::default(),
+                faer::Par::Seq,
+                MemStack::new(&mut self.mem),
+                Default::default(),
+            )
+            .map_err(|e| {
+                let LltError::NonPositivePivot { index } = e;
+                FilterError::NotPositiveDefinite {
+                    stage: reach_filter::Stage::Init,
+                    index: off + index,
+                }
+            })?;
+            for c in 0..nh {
+                for r in c..nh {
+                    self.factor[(off + r, 2 * k + c)] = self.health[(r, c)];
+                }
+            }
+            return ukf.set_covariance_factor(self.factor.as_ref().subcols(0, 2 * k + nh));
+        }
+        // Full form: the small diagonal floor plus the modes.
+        let mut m = Mat::<f64>::zeros(n, n);
+        for i in 0..off {
+            let sd = if i < nd {
+                f.p0_position_sd
+            } else {
+                f.p0_rate_sd
+            };
+            m[(i, i)] = (sd * sd).max(VARIANCE_FLOOR);
+        }
+        for c in 0..k {
+            for b in 0..nd {
+                for a in 0..nd {
+                    m[(a, b)] += self.factor[(a, 2 * c)] * self.factor[(b, 2 * c)];
+                    m[(nd + a, nd + b)] +=
+                        self.factor[(nd + a, 2 * c + 1)] * self.factor[(nd + b, 2 * c + 1)];
+                }
+            }
+        }
+        m.as_mut()
+            .submatrix_mut(off, off, nh, nh)
+            .copy_from(&self.health);
+        ukf.set_covariance(Covariance::Full(m))
+    }
+}
+
+/// Set the body block of the filter covariance to `factor` times P0 (diagonal), its
+/// cross-covariance with health to zero, and the health block to that of `p`.
+pub fn shrink_body_covariance(
+    ukf: &mut Ukf<ReachModel, ReachModel>,
+    rm: &ReachModel,
+    f: &FilterSettings,
+    factor: f64,
+    p: faer::MatRef<'_, f64>,
+) -> Result<(), FilterError> {
+    let n = rm.state_dim();
+    let off = rm.health_offset();
+    let var = body_health_variances(f, rm.n_dof(), off, n, Stage::Initial);
+    let mut m = Mat::<f64>::zeros(n, n);
+    for (i, v) in var.iter().enumerate().take(off) {
+        m[(i, i)] = (factor * v).max(VARIANCE_FLOOR);
+    }
+    for i in off..n {
+        for j in off..n {
+            m[(i, j)] = p[(i, j)];
+        }
+    }
+    ukf.set_covariance(Covariance::Full(m))
+}
+
+/// The recovery's re-inflation: non-health covariance back to P0's diagonal, the health block
+/// kept where both variances are usable (finite and positive), cross terms zeroed. Falls back to
+/// the diagonal of that, then to P0, if the filter refuses the matrix.
+pub fn reinflate(
+    ukf: &mut Ukf<ReachModel, ReachModel>,
+    off: usize,
+    p0: &[f64],
+) -> Result<(), FilterError> {
+    let n = p0.len();
+    let p = ukf.covariance();
+    let health_ok = |i: usize| {
+        let v = p[(i, i)];
+        v.is_finite() && v > 0.0
+    };
+    let full = Mat::from_fn(n, n, |i, j| {
+        let keep = i >= off && j >= off && health_ok(i) && health_ok(j);
+        if keep {
+            let v = p[(i, j)];
+            if v.is_finite() { v } else { 0.0 }
+        } else if i == j {
+            p0[i]
+        } else {
+            0.0
+        }
+    });
+    let fallback = Covariance::Diagonal(
+        (0..n)
+            .map(|i| {
+                if i >= off && health_ok(i) {
+                    p[(i, i)]
+                } else {
+                    p0[i]
+                }
+            })
+            .collect(),
+    );
+    if ukf.set_covariance(Covariance::Full(full)).is_err() && ukf.set_covariance(fallback).is_err()
+    {
+        ukf.set_covariance(Covariance::Diagonal(p0.to_vec()))?;
+    }
+    Ok(())
+}

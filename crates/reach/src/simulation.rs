@@ -1,0 +1,305 @@
+//! A simulated experiment: the truth model swims with its health schedule, seeded sensor
+//! noise corrupts its outputs, and the [`Estimator`] is fed the samples as a robot would feed
+//! it (one [`Estimator::push`] per sample, starting with an empty sample at t = 0).
+
+use std::time::{Duration, Instant};
+
+use assrsim::{
+    FishDesign, Gait, HealthSchedule, Model, ModelOptions, Sensor, SensorNoise, State, Stepper,
+};
+
+use crate::alarm::{AlarmEvent, AlarmSummary};
+use crate::config::EstimatorConfig;
+use crate::error::EstimatorError;
+use crate::estimator::{Counters, Estimator};
+use crate::metrics::{self, RunMetrics};
+use crate::recovery::RecoveryEvent;
+use crate::sample::{Estimate, Sample};
+
+/// The truth side of an experiment.
+#[derive(Debug, Clone)]
+pub struct SimulationConfig {
+    /// Truth-model design at its own resolution.
+    pub design: FishDesign,
+    /// Build options of the truth model.
+    pub model_options: ModelOptions,
+    /// Fixed integrator sub-steps per step (None: from the stability limit).
+    pub substeps: Option<usize>,
+    /// The gait.
+    pub gait: Gait,
+    /// True health schedule.
+    pub health: HealthSchedule,
+    /// The sensors with their true noise covariances, in measurement order.
+    pub sensors: Vec<Sensor>,
+    /// Output step. Units: s.
+    pub dt: f64,
+    /// Run length. Units: s.
+    pub duration: f64,
+    /// Seed of every random draw (sensor noise, via [`derive_seed`]).
+    pub seed: u64,
+}
+
+impl SimulationConfig {
+    /// Number of output steps (excluding t = 0).
+    pub fn n_steps(&self) -> usize {
+        (self.duration / self.dt).round() as usize
+    }
+
+    /// The first time each actuator's true health changes: its earliest health event whose
+    /// value differs from 1 (the starting health) or that ramps. Units: s.
+    pub fn change_times(&self) -> Vec<Option<f64>> {
+        (1..=self.design.n_actuators())
+            .map(|a| {
+                self.health
+                    .events
+                    .iter()
+                    .filter(|e| e.actuator == a && (e.value != 1.0 || e.ramp_s > 0.0))
+                    .map(|e| e.time)
+                    .min_by(f64::total_cmp)
+            })
+            .collect()
+    }
+}
+
+/// Why a simulation failed (its configuration was valid).
+#[derive(Debug, thiserror::Error)]
+pub enum SimulationError {
+    /// The truth design could not be built into a model.
+    #[error("building the truth model: {0}")]
+    Truth(#[source] assrsim::DesignError),
+    /// The estimator could not be built or failed beyond its recovery.
+    #[error(transparent)]
+    Estimator(#[from] EstimatorError),
+}
+
+/// Truth quantities at one sample.
+#[derive(Debug, Clone)]
+pub struct TruthSample {
+    /// Head position. Units: m.
+    pub head: [f64; 2],
+    /// Swimming direction (0 = +x at t = 0). Units: rad.
+    pub heading: f64,
+    /// Centre of mass. Units: m.
+    pub com: [f64; 2],
+    /// Centre-of-mass velocity. Units: m/s.
+    pub com_vel: [f64; 2],
+    /// Bend angle per actuator. Units: rad.
+    pub bends: Vec<f64>,
+    /// Applied (health-scaled) torque per actuator. Units: N·m.
+    pub torques: Vec<f64>,
+    /// True health per actuator. Units: 1.
+    pub health: Vec<f64>,
+    /// Node positions, head to tail. Units: m.
+    pub nodes: Vec<[f64; 2]>,
+}
+
+/// Everything a run recorded, one entry per sample (k = 0 is the initial state).
+#[derive(Debug, Clone, Default)]
+pub struct RunRecord {
+    /// Sample times. Units: s.
+    pub t: Vec<f64>,
+    /// Truth per sample.
+    pub truth: Vec<TruthSample>,
+    /// Names of the measured components (`bend_2`, `imu_3_ax`, `gps_x`, ...).
+    pub measurement_names: Vec<String>,
+    /// Measured values per sample (`None`: no sample).
+    pub measurements: Vec<Vec<Option<f64>>>,
+    /// Estimator output per sample (empty for a truth-only run).
+    pub estimate: Vec<Estimate>,
+    /// Metrics (runs with a known truth only).
+    pub metrics: Option<RunMetrics>,
+    /// Wall-clock time spent in the estimator.
+    pub filter_time: Duration,
+    /// Wall-clock time of the whole run.
+    pub wall_time: Duration,
+    /// Filter-model state dimension.
+    pub state_dim: usize,
+    /// Filter-model sub-steps per step.
+    pub filter_substeps: usize,
+    /// Truth-model sub-steps per step.
+    pub truth_substeps: usize,
+    /// The filter's per-stage counters and timers.
+    pub filter_stats: Option<reach_filter::FilterStats>,
+    /// The estimator's counters.
+    pub counters: Option<Counters>,
+    /// Health-alarm events, in time order.
+    pub alarms: Vec<AlarmEvent>,
+    /// Per-actuator alarm outcome.
+    pub alarm_summary: Vec<AlarmSummary>,
+    /// Divergence recoveries, in time order.
+    pub recoveries: Vec<RecoveryEvent>,
+}
+
+impl RunRecord {
+    /// Append one estimate and collect its alarm events.
+    pub fn push_estimate(&mut self, e: &Estimate) {
+        self.alarms.extend_from_slice(&e.events);
+        self.estimate.push(e.clone());
+    }
+
+    /// Close the record of an estimator run: statistics, counters, recoveries, the alarm
+    /// summary and, when the truth is known, the metrics with `change_times` (which
+    /// [`metrics::experiment_change_times`] moves to after the ramp).
+    pub fn finish(&mut self, est: &Estimator, change_times: Option<&[Option<f64>]>, duration: f64) {
+        self.filter_stats = Some(*est.filter_stats());
+        self.counters = Some(*est.counters());
+        self.recoveries = est.recoveries().to_vec();
+        let cfg = est.config();
+        let start = cfg.gait.ramp_s + cfg.delay_s;
+        let change = change_times.map(|c| metrics::experiment_change_times(c, start));
+        self.alarm_summary = est.alarm_summary(change.as_deref().unwrap_or(&[]));
+        if let Some(change) = change {
+            let truth_h: Vec<Vec<f64>> = self.truth.iter().map(|s| s.health.clone()).collect();
+            let est_h: Vec<Vec<f64>> = self.estimate.iter().map(|s| s.health.clone()).collect();
+            let rtf = duration / self.filter_time.as_secs_f64().max(1e-12);
+            self.metrics = Some(metrics::compute(
+                &self.t,
+                &est_h,
+                &truth_h,
+                &change,
+                est.consistency_fraction(),
+                rtf,
+            ));
+        }
+    }
+}
+
+/// Derive an independent stream seed from the scenario seed and a label (FNV-1a then
+/// SplitMix64), so adding a new random consumer never shifts the draws of another.
+pub fn derive_seed(seed: u64, label: &str) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in seed.to_le_bytes().iter().chain(label.as_bytes()) {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    let mut z = h.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// Whether a sensor with `rate_hz` samples at step k (time k*dt): at every step whose interval
+/// contains a multiple of its period, so rates that do not divide the step rate still average
+/// out right.
+pub fn sampled(rate_hz: Option<f64>, k: usize, dt: f64) -> bool {
+    match rate_hz {
+        None => true,
+        Some(r) => {
+            let eps = 1e-9;
+            k == 0
+                || ((k as f64 * dt * r + eps).floor() > ((k as f64 - 1.0) * dt * r + eps).floor())
+        }
+    }
+}
+
+fn truth_sample(model: &Model, gait: &Gait, state: &State, health: &[f64], t: f64) -> TruthSample {
+    let n = model.n_actuators();
+    let mut bends = vec![0.0; n];
+    model.bends(state, &mut bends);
+    let torques = (0..n).map(|i| health[i] * gait.torque(i, t)).collect();
+    let mut flat = vec![0.0; 3 * model.n_nodes()];
+    model.node_positions(state, &mut flat);
+    TruthSample {
+        head: model.head_position(state),
+        heading: model.heading(state),
+        com: model.center_of_mass(state),
+        com_vel: model.com_velocity(state),
+        bends,
+        torques,
+        health: health.to_vec(),
+        nodes: flat.chunks_exact(3).map(|c| [c[0], c[1]]).collect(),
+    }
+}
+
+/// Run an experiment: the truth with its sensors and, unless `estimator` is `None` (the
+/// simulator alone), the estimator on every sample. `progress` is called after every step
+/// with the number of steps done.
+pub fn simulate(
+    sim: &SimulationConfig,
+    estimator: Option<&EstimatorConfig>,
+    progress: Option<&(dyn Fn(u64) + Sync)>,
+) -> Result<RunRecord, SimulationError> {
+    let wall = Instant::now();
+    let dt = sim.dt;
+    let n_steps = sim.n_steps();
+    let truth_model =
+        Model::with_options(&sim.design, sim.model_options).map_err(SimulationError::Truth)?;
+    let mut stepper = match sim.substeps {
+        Some(n) => Stepper::with_substeps(&truth_model, dt, n),
+        None => Stepper::new(&truth_model, dt),
+    };
+    let mut state = truth_model.initial_state();
+    let mut noise = SensorNoise::new(derive_seed(sim.seed, "sensor-noise"));
+    let measurement_names: Vec<String> = sim
+        .sensors
+        .iter()
+        .flat_map(|s| s.component_names())
+        .collect();
+    let m = measurement_names.len();
+    let mut est = estimator.map(Estimator::from_config).transpose()?;
+    let mut rec = RunRecord {
+        t: Vec::with_capacity(n_steps + 1),
+        truth: Vec::with_capacity(n_steps + 1),
+        measurement_names,
+        measurements: Vec::with_capacity(n_steps + 1),
+        truth_substeps: stepper.substeps(),
+        ..RunRecord::default()
+    };
+    let mut health = vec![1.0; sim.design.n_actuators()];
+    let mut z = vec![0.0; m];
+    let mut present = vec![false; m];
+
+    sim.health.at(0.0, &mut health);
+    rec.t.push(0.0);
+    rec.truth
+        .push(truth_sample(&truth_model, &sim.gait, &state, &health, 0.0));
+    rec.measurements.push(vec![None; m]);
+    if let Some(e) = &mut est {
+        rec.state_dim = e.model().state_dim();
+        rec.filter_substeps = e.model().substeps();
+        // The empty first sample fixes the estimator's origin at t = 0.
+        let out = e.push(&Sample::new(0.0, &z, &present))?;
+        rec.push_estimate(out);
+    }
+    for k in 1..=n_steps {
+        let t_prev = (k - 1) as f64 * dt;
+        let t = k as f64 * dt;
+        sim.health.at(t_prev, &mut health);
+        stepper.step(&truth_model, &sim.gait, &health, &mut state, t_prev);
+        sim.health.at(t, &mut health);
+        // Sensors: noise-free outputs, then seeded noise, only where a sample is due.
+        let accel = stepper.accelerations(&truth_model, &sim.gait, &health, &state, t);
+        let mut off = 0;
+        for s in &sim.sensors {
+            let d = s.dim();
+            let out = &mut z[off..off + d];
+            s.output(&truth_model, &state, accel, out);
+            noise.corrupt(s, out);
+            present[off..off + d].fill(sampled(s.rate_hz, k, dt));
+            off += d;
+        }
+        rec.t.push(t);
+        rec.truth
+            .push(truth_sample(&truth_model, &sim.gait, &state, &health, t));
+        rec.measurements.push(
+            z.iter()
+                .zip(&present)
+                .map(|(&v, &p)| p.then_some(v))
+                .collect(),
+        );
+        if let Some(e) = &mut est {
+            let t0 = Instant::now();
+            let out = e.push(&Sample::new(t, &z, &present))?;
+            rec.filter_time += t0.elapsed();
+            rec.push_estimate(out);
+        }
+        if let Some(p) = progress {
+            p(k as u64);
+        }
+    }
+    if let Some(e) = &est {
+        rec.finish(e, Some(&sim.change_times()), sim.duration);
+    }
+    rec.wall_time = wall.elapsed();
+    Ok(rec)
+}

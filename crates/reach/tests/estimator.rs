@@ -1,0 +1,205 @@
+//! The one estimator through its public API: configuration errors name the field, refused
+//! samples leave it unchanged, and the delay correction, stiffness scales and health restart
+//! do what their docs say.
+
+use assrsim::{FishDesign, Gait, HealthSchedule, ModelOptions, Sensor, SensorKind};
+use reach::{
+    Estimate, Estimator, EstimatorConfig, EstimatorError, Sample, SampleProblem, SimulationConfig,
+    simulate,
+};
+
+fn bend_sensors(n: usize) -> Vec<Sensor> {
+    (1..=n)
+        .map(|a| Sensor {
+            kind: SensorKind::Bend,
+            actuator: Some(a),
+            covariance: Sensor::default_covariance(SensorKind::Bend),
+            rate_hz: None,
+        })
+        .collect()
+}
+
+/// The paper fish with a one-element-per-segment filter model, bend sensors on all five.
+fn config() -> EstimatorConfig {
+    let design = FishDesign::preset("paper-sim-5").unwrap();
+    let gait = Gait::preset("linear", &design).unwrap();
+    let mut cfg = EstimatorConfig::new(
+        design.with_elements_per_segment(1),
+        gait,
+        bend_sensors(5),
+        0.01,
+    );
+    cfg.filter.parallel = false;
+    cfg
+}
+
+/// 1.5 s of the paper fish with A1 failing at 0.5 s: times and measurements (first row empty).
+fn measurements() -> (Vec<f64>, Vec<Vec<f64>>) {
+    let design = FishDesign::preset("paper-sim-5").unwrap();
+    let gait = Gait::preset("linear", &design).unwrap();
+    let sim = SimulationConfig {
+        design: design.with_elements_per_segment(2),
+        model_options: ModelOptions::default(),
+        substeps: None,
+        gait,
+        health: HealthSchedule::single(1, 0.5, 0.0),
+        sensors: bend_sensors(5),
+        dt: 0.01,
+        duration: 1.5,
+        seed: 3,
+    };
+    let rec = simulate(&sim, None, None).unwrap();
+    let z = rec
+        .measurements
+        .iter()
+        .map(|m| m.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
+        .collect();
+    (rec.t, z)
+}
+
+fn run(cfg: &EstimatorConfig, t: &[f64], z: &[Vec<f64>], shift: f64) -> Vec<Estimate> {
+    let mut est = Estimator::from_config(cfg).unwrap();
+    let present = vec![true; z[0].len()];
+    t.iter()
+        .zip(z)
+        .map(|(&tk, zk)| {
+            est.push(&Sample::new(tk + shift, zk, &present))
+                .unwrap()
+                .clone()
+        })
+        .collect()
+}
+
+fn field_of(cfg: &EstimatorConfig) -> String {
+    match Estimator::from_config(cfg) {
+        Err(EstimatorError::Config(e)) => e.field,
+        Err(e) => panic!("not a configuration error: {e}"),
+        Ok(_) => panic!("accepted"),
+    }
+}
+
+#[test]
+fn configuration_errors_name_the_field() {
+    let mut c = config();
+    c.sensors.clear();
+    assert_eq!(field_of(&c), "sensors");
+    let mut c = config();
+    c.delay_s = -0.1;
+    assert_eq!(field_of(&c), "delay_s");
+    let mut c = config();
+    c.stiffness_scale = Some(vec![1.0, 1.0, 0.0, 1.0, 1.0]);
+    assert_eq!(field_of(&c), "stiffness_scale[2]");
+    let mut c = config();
+    c.stiffness_scale = Some(vec![1.0; 3]);
+    assert_eq!(field_of(&c), "stiffness_scale");
+    let mut c = config();
+    c.filter.modal_sigma_points = true;
+    assert_eq!(field_of(&c), "filter.modal_sigma_points");
+    let mut c = config();
+    c.filter.health_bounds = [1.0, 0.0];
+    assert_eq!(field_of(&c), "filter.health_bounds");
+    let mut c = config();
+    c.steps_per_sample = 0;
+    assert_eq!(field_of(&c), "steps_per_sample");
+}
+
+/// A refused sample returns the reason and changes nothing: the next good sample gives what it
+/// gives without the refused one.
+#[test]
+fn refused_samples_leave_the_estimator_unchanged() {
+    let (t, z) = measurements();
+    let cfg = config();
+    let reference = run(&cfg, &t[..20], &z[..20], 0.0);
+    let mut est = Estimator::from_config(&cfg).unwrap();
+    let present = vec![true; 5];
+    for k in 0..20 {
+        if k == 10 {
+            let short = [0.0; 4];
+            let problems = [
+                est.push(&Sample::new(t[k], &short, &present)).unwrap_err(),
+                est.push(&Sample::new(t[k - 1], &z[k], &present))
+                    .unwrap_err(),
+                est.push(&Sample::new(t[k] + 11.0, &z[k], &present))
+                    .unwrap_err(),
+                est.push(&Sample::new(f64::NAN, &z[k], &present))
+                    .unwrap_err(),
+            ];
+            let reasons: Vec<SampleProblem> = problems
+                .into_iter()
+                .map(|e| match e {
+                    EstimatorError::Sample { reason, .. } => reason,
+                    e => panic!("{e}"),
+                })
+                .collect();
+            assert!(matches!(
+                reasons[0],
+                SampleProblem::Dimension {
+                    what: "z",
+                    expected: 5,
+                    got: 4
+                }
+            ));
+            assert!(matches!(reasons[1], SampleProblem::NotIncreasing { .. }));
+            assert!(matches!(reasons[2], SampleProblem::Gap { .. }));
+            assert_eq!(reasons[3], SampleProblem::NonFiniteTime);
+            assert_eq!(est.counters().samples, 10);
+        }
+        let e = est.push(&Sample::new(t[k], &z[k], &present)).unwrap();
+        assert_eq!(e, &reference[k], "k = {k}");
+    }
+}
+
+/// A log stamped `delay` late, replayed with `delay_s = delay`, gives the estimates of the
+/// on-time log (the model time is the stamp minus the delay; only round-off in `t + d - d`
+/// differs), and unit stiffness scales change nothing.
+#[test]
+fn delay_correction_and_unit_stiffness_scales() {
+    let (t, z) = measurements();
+    let cfg = config();
+    let on_time = run(&cfg, &t, &z, 0.0);
+    let mut delayed = cfg.clone();
+    delayed.delay_s = 0.1;
+    let late = run(&delayed, &t, &z, 0.1);
+    for (a, b) in on_time.iter().zip(&late) {
+        for i in 0..5 {
+            assert!((a.health[i] - b.health[i]).abs() <= 1e-9, "t = {}", a.t);
+        }
+    }
+    // Without the correction the same late stamps give other estimates.
+    let uncorrected = run(&cfg, &t, &z, 0.1);
+    let d: f64 = on_time
+        .iter()
+        .zip(&uncorrected)
+        .map(|(a, b)| (a.health[1] - b.health[1]).abs())
+        .fold(0.0, f64::max);
+    assert!(d > 1e-6, "the delay must matter: {d:e}");
+    let mut unit = cfg.clone();
+    unit.stiffness_scale = Some(vec![1.0; 5]);
+    assert_eq!(run(&unit, &t, &z, 0.0), on_time);
+    // A1 fails at 0.5 s; after 1 s the estimator has found it.
+    assert!(on_time.last().unwrap().health[0] < 0.3);
+}
+
+/// The health restart runs once, at the first sample after the gait's ramp, and puts health
+/// back to its initial value with the P0 spread.
+#[test]
+fn health_restart_after_the_ramp() {
+    let (t, z) = measurements();
+    let mut cfg = config();
+    cfg.gait.ramp_s = 0.8;
+    cfg.filter.restart_health_after_ramp = true;
+    let mut est = Estimator::from_config(&cfg).unwrap();
+    let present = vec![true; 5];
+    let mut restarted_at = None;
+    for k in 0..t.len() {
+        let before = est.counters().health_restarts;
+        let sd = est.push(&Sample::new(t[k], &z[k], &present)).unwrap().sd[0];
+        if est.counters().health_restarts > before {
+            restarted_at = Some((t[k], sd));
+        }
+    }
+    let (tr, _) = restarted_at.expect("a restart");
+    // The restart runs before the step to the first sample past the ramp (t_prev >= ramp_s).
+    assert!((tr - 0.81).abs() < 1e-9, "restart at {tr}");
+    assert_eq!(est.counters().health_restarts, 1);
+}

@@ -1,0 +1,57 @@
+//! The per-sample path of the one estimator, `Estimator::push`, allocates nothing once it is
+//! built: on the embedded ucsd-3 scenario (modal body-covariance reset, low-rank sigma points,
+//! health restart after the ramp, delay correction, stiffness scales) and on the embedded
+//! default (diagonal P0, no reset). This binary installs a counting global allocator, so it
+//! holds only this test.
+#[path = "support/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::{assert_counting, counted};
+
+use reach::{Estimator, Sample};
+use reach_cli::scenario::{DEFAULT_SCENARIO, Scenario};
+
+/// Push `k0..k1` samples of a gentle swim (bend angles only) at the scenario's period.
+fn push_range(est: &mut Estimator, dt: f64, k0: usize, k1: usize, z: &mut [f64], all: &[bool]) {
+    for k in k0..k1 {
+        let t = k as f64 * dt;
+        for (i, v) in z.iter_mut().enumerate() {
+            *v = 0.05 * (t * 4.7 + i as f64).sin();
+        }
+        est.push(&Sample::new(t, z, all)).expect("push");
+    }
+}
+
+#[test]
+fn push_allocates_nothing() {
+    let lab = Scenario::from_toml(reach_cli::lab::UCSD3_SCENARIO, "ucsd-3").unwrap();
+    let mut cfg = lab.estimator_config();
+    assert!(cfg.filter.modal_sigma_points && cfg.filter.reset_body_covariance);
+    assert!(cfg.filter.restart_health_after_ramp && cfg.gait.ramp_s > 0.0);
+    cfg.delay_s = 0.1;
+    cfg.stiffness_scale = Some(vec![1.02, 0.85, 1.0]);
+    let mut def = Scenario::from_toml(DEFAULT_SCENARIO, "default")
+        .unwrap()
+        .estimator_config();
+    // Rayon's pool allocates per job; the serial path is the one that promises nothing.
+    def.filter.parallel = false;
+    for (name, cfg, warm, counted_samples) in [("ucsd-3", cfg, 5, 50), ("default", def, 5, 50)] {
+        let mut est = Estimator::from_config(&cfg).unwrap();
+        let m = est.model().measurement_dim();
+        let mut z = vec![0.0; m];
+        let all = vec![true; m];
+        let dt = cfg.dt;
+        push_range(&mut est, dt, 0, warm, &mut z, &all);
+        assert_counting();
+        // ucsd-3: 50 samples at 12 Hz cross the end of the 3 s ramp, so the health restart
+        // runs inside the count.
+        let c = counted(|| push_range(&mut est, dt, warm, warm + counted_samples, &mut z, &all));
+        assert_eq!(c, 0, "{name}: {counted_samples} pushes allocated {c} times");
+        let n = est.counters();
+        assert_eq!(n.samples as usize, warm + counted_samples, "{name}");
+        if name == "ucsd-3" {
+            assert_eq!(n.health_restarts, 1, "{name}: the restart ran");
+            assert_eq!(n.covariance_resets as usize, warm + counted_samples - 1);
+        }
+        assert!(est.estimate().health.iter().all(|h| h.is_finite()));
+    }
+}
