@@ -163,3 +163,55 @@ impl Feed {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The lab flags only turn the scenario's policies off; delay, stiffness and steps per
+    /// sample land in the estimator's configuration.
+    #[test]
+    fn lab_options_reach_the_estimator_config() {
+        let (sc, note) = scenario_for_columns(3);
+        assert!(note.contains("ucsd-3"), "{note}");
+        let on = LabOptions::default().estimator_config(&sc);
+        assert!(on.filter.reset_body_covariance && on.filter.restart_health_after_ramp);
+        let off = LabOptions {
+            delay_s: 0.1,
+            stiffness: Some(vec![1.1, 0.9, 1.0]),
+            steps_per_sample: 2,
+            keep_body_covariance: true,
+            no_health_restart: true,
+            ..LabOptions::default()
+        }
+        .estimator_config(&sc);
+        assert!(!off.filter.reset_body_covariance && !off.filter.restart_health_after_ramp);
+        assert_eq!(off.delay_s, 0.1);
+        assert_eq!(off.stiffness_scale, Some(vec![1.1, 0.9, 1.0]));
+        assert_eq!(off.steps_per_sample, 2);
+        assert_eq!(off.filter_dt(), sc.dt / 2.0);
+        let (five, note) = scenario_for_columns(5);
+        assert_eq!(five.n_actuators(), 5);
+        assert!(note.contains("default"), "{note}");
+    }
+
+    /// A log at another rate than the scenario's `run.dt` is refused by replay, naming it.
+    #[test]
+    fn replay_refuses_a_log_at_another_rate() {
+        let (sc, _) = scenario_for_columns(3);
+        let mut text = String::from("t,bend_1,bend_2,bend_3\n");
+        for k in 0..50 {
+            text.push_str(&format!("{},0,0,0\n", k as f64 * 0.01));
+        }
+        let log = crate::trial::parse_trial(&text, "fast.csv", false).unwrap();
+        let e = crate::replay::replay(&sc, &log, &LabOptions::default())
+            .err()
+            .expect("refused");
+        let m = e.to_string();
+        assert!(matches!(e, crate::replay::ReplayError::Input(_)), "{m}");
+        assert!(
+            m.contains("fast.csv") && m.contains("run.dt") && m.contains("0.01"),
+            "{m}"
+        );
+    }
+}
