@@ -606,13 +606,6 @@ impl Scenario {
             f.q_angular_rate_sd,
             filter.q_rate_sd,
         )?;
-        if filter.modal_sigma_points && filter.reset_modes_below_hz.is_none() {
-            return Err(invalid(
-                "filter.modal_sigma_points",
-                "needs filter.reset_modes_below_hz (the modes it draws the sigma points from)"
-                    .into(),
-            ));
-        }
         if !f.kappa.unwrap_or(0.0).is_finite() {
             return Err(invalid("filter.kappa", "must be finite".into()));
         }
@@ -785,20 +778,10 @@ impl Scenario {
             }
         }
 
+        // Checked with the rest of the estimator's settings by `EstimatorConfig::validate`
+        // below, which names the same fields.
         let window = raw.consistency.window.unwrap_or(50);
-        if window == 0 {
-            return Err(invalid(
-                "consistency.window",
-                "must be at least 1, got 0".into(),
-            ));
-        }
         let alpha = raw.consistency.alpha.unwrap_or(0.05);
-        if !(alpha > 0.0 && alpha < 1.0) {
-            return Err(invalid(
-                "consistency.alpha",
-                format!("must lie strictly between 0 and 1, got {alpha}"),
-            ));
-        }
 
         let formats = raw
             .output
@@ -1010,6 +993,11 @@ mod tests {
         assert!(e.contains("run.duration") && e.contains("-1"), "{e}");
         let e = err("[[sensors]]\nkind = \"bend\"\nactuators = [6]\n");
         assert!(e.contains("sensors[0].actuators") && e.contains('6'), "{e}");
+        let e = err("[consistency]\nwindow = 0\n");
+        assert!(
+            e.contains("x.toml") && e.contains("consistency.window"),
+            "{e}"
+        );
         let e = err("[consistency]\nalpha = 1.5\n");
         assert!(e.contains("consistency.alpha") && e.contains("1.5"), "{e}");
         let e = err("[[health]]\nactuator = 9\ntime = 1.0\nvalue = 0.0\n");
