@@ -51,7 +51,8 @@
 //!
 //! # Performance
 //! All buffers are allocated in [`Ukf::new`]; `predict` and `update` allocate nothing in serial
-//! mode (tested with a counting allocator). With [`UkfOptions::parallel`] the sigma points go
+//! mode (tested with a counting allocator). The one exception is the first matrix product of
+//! the process, where faer reads the CPU cache sizes once. With [`UkfOptions::parallel`] the sigma points go
 //! through `f` and `h` on the rayon pool; every point writes its own output column and every
 //! reduction runs serially in a fixed order, so parallel and serial runs give identical bits.
 //!
