@@ -20,7 +20,8 @@
 //!   elements are skipped.
 //! * Time integration: velocity Verlet (kick–drift–kick) with a fixed number of sub-steps
 //!   `ceil(dt / stable_substep)`, `stable_substep = 0.5 * 2/omega_max`, omega_max from a dense
-//!   eigen-solve of the dry lumped `M^-1 K` at rest (power iteration above 600 DOF).
+//!   eigen-solve of the dry lumped `M^-1 K` at rest (its Gershgorin upper bound above
+//!   `OMEGA_MAX_DENSE_DOF`, so the sub-step is stable by construction).
 //!   paper-sim-5: omega_max = 2711 rad/s, 28 sub-steps per 0.01 s.
 //! * Kernel: one `atan2` per flexible element (chord angle) and series sin/cos of the small
 //!   local angles for the nodal normals; no allocation in [`Stepper::step`] and
@@ -57,7 +58,9 @@ pub use error::{DesignError, GaitError, HealthError, SensorError, StepError};
 pub use gait::{Gait, Waveform};
 pub use health::{HealthEvent, HealthSchedule};
 pub use modal::{ModalAnalysis, ModalError};
-pub use model::{Body, Model, ModelOptions, NodeKinematics, State, wrap_angle};
+pub use model::{
+    Body, Model, ModelOptions, NodeKinematics, OMEGA_MAX_DENSE_DOF, State, wrap_angle,
+};
 pub use sensors::{Sensor, SensorKind, SensorNoise};
 pub use stepper::{StepCounters, Stepper};
 

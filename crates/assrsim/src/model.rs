@@ -387,7 +387,7 @@ impl Model {
             return Err(DesignError::InvalidValue {
                 field: "segments".into(),
                 value: format!("omega_max = {}", m.omega_max),
-                reason: "the stability analysis failed (no flexible element?)".into(),
+                reason: "the stability analysis failed (no flexible element, or a non-diagonal dry mass)".into(),
             });
         }
         Ok(m)
@@ -474,8 +474,9 @@ impl Model {
     /// default), where `zeta = beta*omega_max/2` is the damping ratio that the structural
     /// damping gives the stiffest mode (the explicit central-difference limit with damping,
     /// Belytschko et al.; zeta = 0 without damping). omega_max is the largest eigenvalue of the
-    /// dry lumped M^-1 K at rest (dense symmetric eigen-solve for up to 600 DOF, power
-    /// iteration above; K by central differences of the exact internal forces). Added mass
+    /// dry lumped M^-1 K at rest (dense symmetric eigen-solve up to [`OMEGA_MAX_DENSE_DOF`],
+    /// the Gershgorin upper bound above, so the sub-step is never too large; K exact or by
+    /// central differences of the exact internal forces). Added mass
     /// does not relax the limit (the limiting mode is a nodal rotation). Units: s.
     pub fn stable_substep(&self) -> f64 {
         let zeta = 0.5 * self.damping * self.omega_max;
@@ -898,61 +899,83 @@ impl Model {
         }
     }
 
+    /// The largest angular frequency of the dry model at rest, `sqrt(lambda_max(M^-1 K))`,
+    /// by the method [`OMEGA_MAX_DENSE_DOF`] picks. The dry lumped mass is diagonal, so the
+    /// generalized problem is the standard one of `A = M^-1/2 K M^-1/2`. Units: rad/s.
     fn compute_omega_max(&self) -> f64 {
+        let a = self.scaled_rest_stiffness();
+        if a.nrows() <= OMEGA_MAX_DENSE_DOF {
+            omega_max_dense(&a)
+        } else {
+            omega_max_gershgorin(&a)
+        }
+    }
+
+    /// The exact `sqrt(lambda_max(M^-1 K))` of the dry model at rest, by a dense eigen-solve
+    /// at any size (O(n^3): seconds above a few thousand DOF). Units: rad/s.
+    pub fn omega_max_exact(&self) -> f64 {
+        omega_max_dense(&self.scaled_rest_stiffness())
+    }
+
+    /// Gershgorin's upper bound on [`Model::omega_max_exact`] (never below it). Units: rad/s.
+    pub fn omega_max_gershgorin(&self) -> f64 {
+        omega_max_gershgorin(&self.scaled_rest_stiffness())
+    }
+
+    /// `M^-1/2 K M^-1/2` at rest with the dry mass (NaN if the mass is not diagonal, which
+    /// `Model::new` then refuses).
+    fn scaled_rest_stiffness(&self) -> faer::Mat<f64> {
         let n = self.n_dof();
         let st = self.initial_state();
-        if n <= 600 {
-            let k = self.stiffness_matrix(&st);
-            let m = self.mass_matrix(&st, false);
-            let ev = generalized_eigen(&k, &m);
-            return ev.last().copied().unwrap_or(0.0).max(0.0).sqrt();
-        }
-        // power iteration on M^-1 K with the dry diagonal mass
-        let mut ws = Workspace::new(self);
-        let zero = vec![0.0; n];
-        let mdiag = self.mass_matrix(&st, false).diagonal();
-        let mut x: Vec<f64> = (0..n)
+        let mut scratch = StiffnessScratch::new(self);
+        let mut k = faer::Mat::<f64>::zeros(n, n);
+        self.stiffness_into(&st, &mut scratch, &mut k);
+        let mut m = faer::Mat::<f64>::zeros(n, n);
+        self.mass_into(&st, false, &mut m);
+        let diagonal = (0..n).all(|j| (0..n).all(|i| i == j || m[(i, j)] == 0.0));
+        let d: Vec<f64> = (0..n)
             .map(|i| {
-                let h = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 11;
-                (h as f64 / (1u64 << 53) as f64) - 0.5 + if i % 2 == 0 { 0.3 } else { -0.3 }
+                if diagonal {
+                    1.0 / m[(i, i)].sqrt()
+                } else {
+                    f64::NAN
+                }
             })
             .collect();
-        let mut lambda = 0.0;
-        let mut qp = vec![0.0; n];
-        let mut fp = vec![0.0; n];
-        let mut fm = vec![0.0; n];
-        for it in 0..3000 {
-            let norm = x
-                .iter()
-                .zip(mdiag.iter())
-                .map(|(a, m)| a * a * m)
-                .sum::<f64>()
-                .sqrt();
-            x.iter_mut().for_each(|a| *a /= norm);
-            let xmax = x.iter().fold(0.0f64, |a, b| a.max(b.abs()));
-            let eps = 1e-6 / xmax;
-            for i in 0..n {
-                qp[i] = st.q[i] + eps * x[i];
-            }
-            ws.static_gf(self, &qp, &zero, &mut fp);
-            for i in 0..n {
-                qp[i] = st.q[i] - eps * x[i];
-            }
-            ws.static_gf(self, &qp, &zero, &mut fm);
-            let mut l = 0.0;
-            for i in 0..n {
-                let kx = -(fp[i] - fm[i]) / (2.0 * eps);
-                l += x[i] * kx;
-                x[i] = kx / mdiag[i];
-            }
-            if it > 50 && (l - lambda).abs() < 1e-9 * l.abs() {
-                lambda = l;
-                break;
-            }
-            lambda = l;
-        }
-        lambda.max(0.0).sqrt()
+        faer::Mat::from_fn(n, n, |i, j| k[(i, j)] * d[i] * d[j])
     }
+}
+
+/// Up to this many DOF the sub-step comes from the exact largest eigenvalue (a dense
+/// symmetric eigen-solve, O(n^3): 0.7 s at 618 DOF and 6.3 s at 1218 on the 2-core
+/// development machine under load); above it from the Gershgorin bound,
+/// which costs one pass over the matrix and can only over-estimate omega_max, so the
+/// sub-step it gives is stable by construction (only smaller than needed).
+pub const OMEGA_MAX_DENSE_DOF: usize = 600;
+
+/// `sqrt` of the largest eigenvalue of the symmetric `a`. Units: rad/s.
+fn omega_max_dense(a: &faer::Mat<f64>) -> f64 {
+    match a.self_adjoint_eigenvalues(faer::Side::Lower) {
+        Ok(ev) => ev
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max)
+            .max(0.0)
+            .sqrt(),
+        Err(_) => f64::NAN,
+    }
+}
+
+/// Gershgorin's bound `lambda_max <= max_i sum_j |a_ij|`, safe for any real symmetric `a`.
+/// Units: rad/s.
+fn omega_max_gershgorin(a: &faer::Mat<f64>) -> f64 {
+    let n = a.nrows();
+    let mut bound = 0.0f64;
+    for i in 0..n {
+        let row: f64 = (0..n).map(|j| a[(i, j)].abs()).sum();
+        bound = bound.max(row);
+    }
+    bound.sqrt()
 }
 
 /// Eigenvalues of K x = lambda M x (M symmetric positive definite), ascending.

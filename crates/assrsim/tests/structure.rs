@@ -419,3 +419,42 @@ fn modal_analysis_on_bent_states_and_free_fish() {
         ));
     }
 }
+
+/// The explicit sub-step comes from the exact omega_max up to `OMEGA_MAX_DENSE_DOF` and from
+/// Gershgorin's bound above it. The bound may only over-estimate (a smaller, still stable
+/// sub-step). For a uniform beam it is nearly tight, because the row sums of the axial
+/// (1, -2, 1) and bending (1, -4, 6, -4, 1) stencils equal their largest eigenvalues; the
+/// rotation-translation coupling adds the rest (measured 7-12 %). The 25 % ceiling guards the
+/// cost: sub-steps scale with omega_max.
+#[test]
+fn substep_omega_max_is_exact_or_a_safe_bound() {
+    let base = FishDesign::preset("paper-sim-5").unwrap();
+    for k in [4, 16] {
+        let m = Model::new(&base.clone().with_elements_per_segment(k)).unwrap();
+        let exact = m.omega_max_exact();
+        let bound = m.omega_max_gershgorin();
+        println!(
+            "{k} el/segment, {} DOF: omega_max {exact:.1} rad/s, Gershgorin {bound:.1} (x{:.4})",
+            m.n_dof(),
+            bound / exact
+        );
+        assert_eq!(m.omega_max(), exact);
+        assert!(bound >= exact * (1.0 - 1e-12), "{bound} < {exact}");
+        assert!(bound <= 1.25 * exact, "{bound} vs {exact}");
+    }
+    // Above the dense limit (41 el/segment: 206 nodes, 618 DOF) the model builds on the
+    // bound, which is above the exact value.
+    let m = Model::new(&base.with_elements_per_segment(41)).unwrap();
+    assert!(m.n_dof() > assrsim::OMEGA_MAX_DENSE_DOF);
+    let t = std::time::Instant::now();
+    let exact = m.omega_max_exact();
+    println!("exact eigen-solve at {} DOF: {:?}", m.n_dof(), t.elapsed());
+    println!(
+        "41 el/segment, {} DOF: omega_max used {:.1} rad/s, exact {exact:.1}",
+        m.n_dof(),
+        m.omega_max()
+    );
+    assert_eq!(m.omega_max(), m.omega_max_gershgorin());
+    assert!(m.omega_max() >= exact * (1.0 - 1e-12));
+    assert!(m.omega_max() <= 1.25 * exact);
+}
