@@ -16,6 +16,7 @@
 //! | [`lab`] | the laboratory fish: embedded scenario, synthetic trials, stiffness fit and TOML |
 //! | [`study`] | the paper's studies, sharded and resumable |
 //! | [`tune`] | the noise search of `reach tune` |
+//! | [`observability`] | `reach observability`: placements ranked by the Cramér–Rao bound on health |
 //! | [`report`] | the run outputs (CSV, `summary.json`, MCAP, SVG) |
 //! | [`output`] | atomic files, the MCAP recorder, the SVG plots |
 //!
@@ -26,6 +27,7 @@
 pub mod calibrate;
 pub mod lab;
 pub mod log_input;
+pub mod observability;
 pub mod output;
 pub mod replay;
 pub mod report;

@@ -185,6 +185,35 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Rank sensor placements by the Cramér–Rao bound on actuator health, before any filter.
+    ///
+    /// Simulates the scenario's fish and gait at full health and with each actuator's health
+    /// moved by ±delta, and from the measurement sensitivities bounds every actuator's health
+    /// sd for each placement (docs/design/experiment.md, "Observability"). Prints the ranking
+    /// (best first per type) with the most confused actuator pair.
+    Observability {
+        /// Scenario (fish, gait, dt, duration); default: the embedded default.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Sensor type (default: both IMU and bend).
+        #[arg(long, value_enum)]
+        sensor: Option<PlacementSensor>,
+        /// `all` (every placement of 1..n sensors) or a comma list such as `S14,S245`.
+        #[arg(long, default_value = "all")]
+        placements: String,
+        /// End of the analysed window (default: the scenario's duration). Units: s.
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Start-up transient left out of the information. Units: s.
+        #[arg(long, default_value_t = 1.0)]
+        skip_s: f64,
+        /// Finite-difference step of the health.
+        #[arg(long, default_value_t = 0.05)]
+        delta: f64,
+        /// Also write observability.csv and observability.svg into this directory.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Scenario utilities.
     Scenario {
         #[command(subcommand)]
@@ -635,6 +664,67 @@ fn stream_cmd(
     Ok(())
 }
 
+/// `S14,S245` -> [[1, 4], [2, 4, 5]]; `all` -> [] (every placement).
+fn parse_placements(s: &str) -> Result<Vec<Vec<usize>>, Failure> {
+    if s.trim() == "all" {
+        return Ok(Vec::new());
+    }
+    s.split(',')
+        .map(|p| {
+            let p = p.trim();
+            let digits = p.strip_prefix('S').unwrap_or(p);
+            if digits.is_empty() || !digits.chars().all(|c| c.is_ascii_digit()) {
+                return Err(bad_input(anyhow::anyhow!(
+                    "--placements: {p:?} is not a placement like S245 (actuator digits)"
+                )));
+            }
+            Ok(digits
+                .chars()
+                .map(|c| c.to_digit(10).expect("checked digit") as usize)
+                .collect())
+        })
+        .collect()
+}
+
+fn observability_cmd(
+    config: Option<PathBuf>,
+    sensor: Option<PlacementSensor>,
+    placements: &str,
+    duration: Option<f64>,
+    skip_s: f64,
+    delta: f64,
+    out: Option<PathBuf>,
+) -> Result<(), Failure> {
+    use reach_cli::observability::{self, ObservabilityOptions};
+    let sc = load_scenario(&config)?;
+    let kinds = match sensor {
+        None => vec![assrsim::SensorKind::Imu, assrsim::SensorKind::Bend],
+        Some(PlacementSensor::Imu) => vec![assrsim::SensorKind::Imu],
+        Some(PlacementSensor::Bend) => vec![assrsim::SensorKind::Bend],
+    };
+    let opts = ObservabilityOptions {
+        kinds,
+        placements: parse_placements(placements)?,
+        duration,
+        skip_s,
+        delta,
+    };
+    let rows = observability::analyse(&sc, &opts).map_err(|e| match e {
+        reach::observability::ObservabilityError::Config { .. } => bad_input(e),
+        _ => runtime(e),
+    })?;
+    print!("{}", observability::table(&rows, sc.n_actuators()));
+    if let Some(dir) = out {
+        std::fs::create_dir_all(&dir)
+            .with_context(|| format!("creating {}", dir.display()))
+            .map_err(runtime)?;
+        observability::write(&dir, &rows, sc.n_actuators())
+            .with_context(|| format!("writing into {}", dir.display()))
+            .map_err(runtime)?;
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -661,6 +751,15 @@ fn main() -> ExitCode {
             out,
             quiet,
         } => stream_cmd(lab, json, drop_late, out, quiet),
+        Command::Observability {
+            config,
+            sensor,
+            placements,
+            duration,
+            skip_s,
+            delta,
+            out,
+        } => observability_cmd(config, sensor, &placements, duration, skip_s, delta, out),
         Command::Scenario {
             what: ScenarioCommand::Default,
         } => {

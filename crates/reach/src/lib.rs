@@ -20,6 +20,7 @@
 //! | [`metrics`] | rise time, settling time, RMS, rating, where the experiment starts |
 //! | [`stiffness`] | per-actuator stiffness scales of the filter model |
 //! | [`simulation`] | a simulated experiment feeding the estimator (truth, seeded noise) |
+//! | [`observability`] | Fisher information and Cramér–Rao bounds on health for a sensor placement, before any filter runs |
 //! | [`error`] | typed errors, tagged with the failing stage or field |
 //!
 //! Data flows one way: this crate uses `assrsim` and `reach-filter`; neither knows the other,
@@ -34,6 +35,7 @@ pub mod error;
 pub mod estimator;
 pub mod metrics;
 pub mod model;
+pub mod observability;
 pub mod recovery;
 pub mod sample;
 pub mod simulation;

@@ -1,0 +1,248 @@
+//! `reach observability`: every placement of IMU or bend sensors ranked by the Cramér–Rao
+//! bound on actuator health ([`reach::observability`]), from one set of simulations per
+//! sensor type.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use assrsim::{Sensor, SensorKind};
+use reach::observability::{HealthBound, ObservabilityConfig, ObservabilityError, Sensitivities};
+
+use crate::output::OutputError;
+use crate::output::atomic::write_atomic;
+use crate::scenario::Scenario;
+use crate::study::{combinations, placement_label};
+
+/// What to analyse.
+#[derive(Debug, Clone)]
+pub struct ObservabilityOptions {
+    /// Sensor types to place (IMU and bend by default).
+    pub kinds: Vec<SensorKind>,
+    /// Placements as 1-based actuator lists; empty = every placement of 1..=n sensors.
+    pub placements: Vec<Vec<usize>>,
+    /// Window end (default: the scenario's duration). Units: s.
+    pub duration: Option<f64>,
+    /// Start-up transient left out of the information. Units: s.
+    pub skip_s: f64,
+    /// Finite-difference step of the health. Units: 1.
+    pub delta: f64,
+}
+
+impl Default for ObservabilityOptions {
+    fn default() -> Self {
+        ObservabilityOptions {
+            kinds: vec![SensorKind::Imu, SensorKind::Bend],
+            placements: Vec::new(),
+            duration: None,
+            skip_s: 1.0,
+            delta: 0.05,
+        }
+    }
+}
+
+/// One placement's bound.
+#[derive(Debug, Clone)]
+pub struct PlacementBound {
+    /// Sensor type.
+    pub kind: SensorKind,
+    /// Actuators carrying a sensor (1-based).
+    pub actuators: Vec<usize>,
+    /// The bound.
+    pub bound: HealthBound,
+}
+
+impl PlacementBound {
+    /// `S245`.
+    pub fn label(&self) -> String {
+        placement_label(&self.actuators)
+    }
+}
+
+fn kind_name(k: SensorKind) -> &'static str {
+    match k {
+        SensorKind::Gps => "gps",
+        SensorKind::Imu => "imu",
+        SensorKind::Bend => "bend",
+    }
+}
+
+/// Candidate sensors of one type on every actuator, with the study's noise (the kind's
+/// default covariance, as `reach study placement` uses).
+fn candidates(kind: SensorKind, n: usize) -> Vec<Sensor> {
+    (1..=n)
+        .map(|a| Sensor {
+            kind,
+            actuator: Some(a),
+            covariance: Sensor::default_covariance(kind),
+            rate_hz: None,
+        })
+        .collect()
+}
+
+/// Bounds of every requested placement, best (smallest worst-actuator bound) first within
+/// each sensor type.
+pub fn analyse(
+    sc: &Scenario,
+    opts: &ObservabilityOptions,
+) -> Result<Vec<PlacementBound>, ObservabilityError> {
+    let n = sc.n_actuators();
+    let placements: Vec<Vec<usize>> = if opts.placements.is_empty() {
+        (1..=n).flat_map(|k| combinations(n, k)).collect()
+    } else {
+        opts.placements.clone()
+    };
+    for p in &placements {
+        if p.is_empty() || p.iter().any(|&a| a == 0 || a > n) {
+            return Err(ObservabilityError::Config {
+                field: "placements",
+                message: format!("{p:?} names an actuator outside 1..={n}"),
+            });
+        }
+    }
+    let per_kind = |kind: SensorKind| -> Result<Vec<PlacementBound>, ObservabilityError> {
+        let cfg = ObservabilityConfig {
+            design: sc.truth_design.clone(),
+            model_options: sc.truth_options,
+            substeps: sc.truth_substeps,
+            gait: sc.gait.clone(),
+            sensors: candidates(kind, n),
+            dt: sc.dt,
+            duration: opts.duration.unwrap_or(sc.duration),
+            skip_s: opts.skip_s,
+            health: vec![1.0; n],
+            delta: opts.delta,
+        };
+        let sens = Sensitivities::of_fish(&cfg)?;
+        let mut rows: Vec<PlacementBound> = placements
+            .iter()
+            .map(|p| {
+                let subset: Vec<usize> = p.iter().map(|a| a - 1).collect();
+                PlacementBound {
+                    kind,
+                    actuators: p.clone(),
+                    bound: reach::observability::bound(&sens.fisher(&subset)),
+                }
+            })
+            .collect();
+        rows.sort_by(|a, b| a.bound.worst().total_cmp(&b.bound.worst()));
+        Ok(rows)
+    };
+    let results: Vec<Result<Vec<PlacementBound>, ObservabilityError>> = {
+        use rayon::prelude::*;
+        opts.kinds.par_iter().map(|&k| per_kind(k)).collect()
+    };
+    let mut out = Vec::new();
+    for r in results {
+        out.extend(r?);
+    }
+    Ok(out)
+}
+
+fn fmt_sd(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x:.4}")
+    } else {
+        "inf".into()
+    }
+}
+
+/// The ranking as a Markdown table: type, placement, the worst bound, each actuator's bound,
+/// the most confused pair and the condition number of the information.
+pub fn table(rows: &[PlacementBound], n_act: usize) -> String {
+    let mut s = String::from("| type | placement | worst sd bound |");
+    for a in 1..=n_act {
+        write!(s, " A{a} |").expect("writing to a String");
+    }
+    s.push_str(" most confused | cond(F) |\n|---|---|---|");
+    for _ in 0..n_act {
+        s.push_str("---|");
+    }
+    s.push_str("---|---|\n");
+    for r in rows {
+        write!(
+            s,
+            "| {} | {} | {} |",
+            kind_name(r.kind),
+            r.label(),
+            fmt_sd(r.bound.worst())
+        )
+        .expect("writing to a String");
+        for &sd in &r.bound.sd {
+            write!(s, " {} |", fmt_sd(sd)).expect("writing to a String");
+        }
+        let conf = match r.bound.strongest_confusion() {
+            Some((a, b, c)) if c.is_finite() => format!("A{}–A{} {c:+.2}", a + 1, b + 1),
+            Some(_) => "unobservable".into(),
+            None => "-".into(),
+        };
+        let cond = if r.bound.condition.is_finite() {
+            format!("{:.2e}", r.bound.condition)
+        } else {
+            "inf".into()
+        };
+        writeln!(s, " {conf} | {cond} |").expect("writing to a String");
+    }
+    s
+}
+
+/// `observability.csv` (one row per placement; `inf` for an unbounded actuator) and
+/// `observability.svg` (log10 of the worst bound per placement and type) under `dir`.
+pub fn write(dir: &Path, rows: &[PlacementBound], n_act: usize) -> Result<(), OutputError> {
+    let mut csv = String::from("type,placement,worst_sd");
+    for a in 1..=n_act {
+        write!(csv, ",sd_a{a}").expect("writing to a String");
+    }
+    csv.push_str(",confused_a,confused_b,correlation,condition\n");
+    for r in rows {
+        write!(
+            csv,
+            "{},{},{}",
+            kind_name(r.kind),
+            r.label(),
+            fmt_sd(r.bound.worst())
+        )
+        .expect("writing to a String");
+        for &sd in &r.bound.sd {
+            write!(csv, ",{}", fmt_sd(sd)).expect("writing to a String");
+        }
+        match r.bound.strongest_confusion() {
+            Some((a, b, c)) => write!(csv, ",{},{},{c:.4}", a + 1, b + 1),
+            None => write!(csv, ",,,"),
+        }
+        .expect("writing to a String");
+        writeln!(csv, ",{:.4e}", r.bound.condition).expect("writing to a String");
+    }
+    write_atomic(dir.join("observability.csv"), csv.as_bytes())?;
+    // The figure keeps one category order (by placement label) for every type.
+    let mut labels: Vec<(usize, String)> = rows
+        .iter()
+        .map(|r| (r.actuators.len(), r.label()))
+        .collect();
+    labels.sort();
+    labels.dedup();
+    let categories: Vec<String> = labels.into_iter().map(|(_, l)| l).collect();
+    let mut kinds: Vec<SensorKind> = rows.iter().map(|r| r.kind).collect();
+    kinds.dedup();
+    let series: Vec<(String, Vec<Option<f64>>)> = kinds
+        .iter()
+        .map(|&k| {
+            let values = categories
+                .iter()
+                .map(|c| {
+                    rows.iter()
+                        .find(|r| r.kind == k && &r.label() == c)
+                        .map(|r| r.bound.worst().log10())
+                        .filter(|v| v.is_finite())
+                })
+                .collect();
+            (kind_name(k).to_string(), values)
+        })
+        .collect();
+    crate::output::plot::bars_svg(
+        &dir.join("observability.svg"),
+        "Cramér–Rao bound on health per placement (lower is better)",
+        &categories,
+        &series,
+        "log10 worst-actuator health sd bound",
+    )
+}

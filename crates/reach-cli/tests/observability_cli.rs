@@ -1,0 +1,71 @@
+//! `reach observability` end to end: the ranking, its files, and bad input.
+
+use std::path::Path;
+use std::process::Command;
+
+fn reach() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_reach"))
+}
+
+/// Bend sensors on A2, A4 and A5 leave A1 and A3 to be inferred through the body; the bound
+/// on those two is an order of magnitude above the bound on a sensed actuator, and adding
+/// A1's sensor (S1245) tightens A1 to the level of the sensed ones.
+#[test]
+fn ranks_placements_and_writes_its_files() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("observability_cli");
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = reach()
+        .args([
+            "observability",
+            "--sensor",
+            "bend",
+            "--placements",
+            "S245,S1245",
+        ])
+        .args(["--duration", "4", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    println!("{stdout}");
+    let csv = std::fs::read_to_string(dir.join("observability.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 2, "{csv}");
+    // Best first: S1245 bounds every actuator better than S245's worst.
+    assert_eq!(rows[0][1], "S1245");
+    assert_eq!(rows[1][1], "S245");
+    let sd = |r: &Vec<&str>, a: usize| r[2 + a].parse::<f64>().unwrap();
+    let s245 = &rows[1];
+    for sensed in [2, 4, 5] {
+        assert!(sd(s245, 1) > 5.0 * sd(s245, sensed), "{csv}");
+        assert!(sd(s245, 3) > 5.0 * sd(s245, sensed), "{csv}");
+    }
+    assert!(sd(&rows[0], 1) < 2.0 * sd(&rows[0], 2), "{csv}");
+    let svg = std::fs::read_to_string(dir.join("observability.svg")).unwrap();
+    assert!(svg.contains("<svg") && svg.contains("S245"));
+    assert!(stdout.contains("| bend | S245 |"), "{stdout}");
+}
+
+#[test]
+fn bad_placements_and_settings_exit_2_naming_them() {
+    for (args, needle) in [
+        (vec!["--placements", "S19"], "placements"),
+        (vec!["--placements", "X2"], "--placements"),
+        (vec!["--delta", "0"], "delta"),
+        (vec!["--duration", "0.5"], "duration"),
+    ] {
+        let out = reach().arg("observability").args(&args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(needle), "{args:?}: {stderr}");
+    }
+}
