@@ -482,6 +482,7 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
             )));
         }
         base.filter_design = base.filter_design.clone().with_elements_per_segment(k);
+        base.filter_resolution_default = false;
     }
     if let Some(d) = args.duration {
         if !(d.is_finite() && d > base.dt) {

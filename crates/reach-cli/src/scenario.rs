@@ -299,6 +299,10 @@ pub struct Scenario {
     pub truth_design: FishDesign,
     /// Filter-model design.
     pub filter_design: FishDesign,
+    /// True when `[filter_model]` gave no element counts: the filter's resolution then follows
+    /// the sensors ([`default_filter_elements`]), also when a study or tool swaps them
+    /// ([`Scenario::set_sensors`]).
+    pub filter_resolution_default: bool,
     /// Truth sub-steps per dt (None = from the stability limit).
     pub truth_substeps: Option<usize>,
     /// Filter sub-steps per dt (None = from the stability limit).
@@ -336,8 +340,26 @@ pub const MAX_ELEMENTS_PER_SEGMENT: usize = 1000;
 /// Largest number of steps (`duration / dt`) of one run (1e8: about 12 days at 100 Hz).
 pub const MAX_STEPS: f64 = 1e8;
 
-/// Default filter-model resolution: one element per segment (see the estimator notes).
+/// Default filter-model resolution: one element per segment (docs/design/estimator.md),
+/// enough for bend and GPS sensors.
 pub const DEFAULT_FILTER_ELEMENTS: usize = 1;
+
+/// Filter-model resolution an IMU needs: two elements per segment. An IMU sits at its
+/// actuator's midpoint and measures acceleration there; with one element per segment the
+/// midpoint is no node, and the model interpolates the acceleration linearly between the
+/// segment's end nodes, which misses the bending curvature the IMU feels (the README's
+/// "one element cannot predict accelerations"). Two elements put a node at the IMU site.
+pub const IMU_FILTER_ELEMENTS: usize = 2;
+
+/// The cheapest filter-model resolution the sensors need: [`IMU_FILTER_ELEMENTS`] with any
+/// IMU, else [`DEFAULT_FILTER_ELEMENTS`]. Units: elements per segment.
+pub fn default_filter_elements(sensors: &[Sensor]) -> usize {
+    if sensors.iter().any(|s| s.kind == SensorKind::Imu) {
+        IMU_FILTER_ELEMENTS
+    } else {
+        DEFAULT_FILTER_ELEMENTS
+    }
+}
 
 /// The embedded default scenario as written (its arrays are the defaults of left-out arrays).
 fn default_file() -> &'static ScenarioFile {
@@ -798,6 +820,13 @@ impl Scenario {
             .resolve()
             .map_err(|(field, message)| invalid(&field, message))?;
 
+        let filter_resolution_default =
+            raw.filter_model.elements.is_none() && raw.filter_model.elements_per_segment.is_none();
+        let filter_design = if filter_resolution_default {
+            filter_design.with_elements_per_segment(default_filter_elements(&sensors))
+        } else {
+            filter_design
+        };
         let scenario = Scenario {
             name: raw.run.name.clone().unwrap_or_else(|| "unnamed".into()),
             source: source.to_string(),
@@ -807,6 +836,7 @@ impl Scenario {
             seed,
             truth_design,
             filter_design,
+            filter_resolution_default,
             truth_substeps: raw.truth.substeps,
             filter_substeps: raw.filter_model.substeps,
             truth_options,
@@ -878,6 +908,30 @@ impl Scenario {
         }
     }
 
+    /// Replaces the sensors; the filter's measurement noise becomes theirs, and a default
+    /// filter resolution follows them ([`default_filter_elements`]).
+    pub fn set_sensors(&mut self, sensors: Vec<Sensor>) {
+        self.filter_covariance = sensors.iter().map(|s| s.covariance.clone()).collect();
+        if self.filter_resolution_default {
+            self.filter_design = self
+                .filter_design
+                .clone()
+                .with_elements_per_segment(default_filter_elements(&sensors));
+        }
+        self.sensors = sensors;
+    }
+
+    /// Filter-model elements per segment, as a summary states it: `2` when uniform, else the
+    /// list (`1,2,3,2,1`).
+    pub fn filter_resolution(&self) -> String {
+        let e: Vec<usize> = self.filter_design.segments.iter().map(|s| s.elements).collect();
+        if e.windows(2).all(|w| w[0] == w[1]) {
+            e.first().map(|k| k.to_string()).unwrap_or_default()
+        } else {
+            e.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(",")
+        }
+    }
+
     /// Number of actuators.
     pub fn n_actuators(&self) -> usize {
         self.truth_design.n_actuators()
@@ -892,6 +946,35 @@ impl Scenario {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A left-out filter resolution follows the sensors; an explicit one holds.
+    #[test]
+    fn filter_resolution_follows_the_sensors_unless_given() {
+        let els = |s: &Scenario| -> Vec<usize> {
+            s.filter_design.segments.iter().map(|x| x.elements).collect()
+        };
+        let bend = Scenario::from_toml("", "x.toml").unwrap();
+        assert!(bend.filter_resolution_default);
+        assert_eq!(els(&bend), vec![DEFAULT_FILTER_ELEMENTS; 5]);
+        let imu_toml = "[[sensors]]\nkind = \"imu\"\nactuators = [1, 4]\n";
+        let imu = Scenario::from_toml(imu_toml, "x.toml").unwrap();
+        assert_eq!(els(&imu), vec![IMU_FILTER_ELEMENTS; 5]);
+        assert_eq!(imu.filter_resolution(), "2");
+        let given = Scenario::from_toml(
+            &format!("{imu_toml}[filter_model]\nelements_per_segment = 1\n"),
+            "x.toml",
+        )
+        .unwrap();
+        assert_eq!(els(&given), vec![1; 5]);
+        // Swapping the sensors re-derives a default resolution, and keeps a given one.
+        let mut swapped = bend.clone();
+        swapped.set_sensors(imu.sensors.clone());
+        assert_eq!(els(&swapped), vec![IMU_FILTER_ELEMENTS; 5]);
+        assert_eq!(swapped.filter_covariance.len(), 2);
+        let mut kept = given.clone();
+        kept.set_sensors(bend.sensors.clone());
+        assert_eq!(els(&kept), vec![1; 5]);
+    }
 
     #[test]
     fn embedded_default_resolves() {

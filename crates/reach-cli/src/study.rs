@@ -230,8 +230,7 @@ pub fn plan(kind: StudyKind, base: &Scenario) -> Result<Vec<RunSpec>, StudyError
         .enumerate()
         .map(|(index, (sensor, acts, gait_name, failed, slot))| {
             let mut sc = base.clone();
-            sc.sensors = sensors_on(sensor, &acts);
-            sc.filter_covariance = sc.sensors.iter().map(|s| s.covariance.clone()).collect();
+            sc.set_sensors(sensors_on(sensor, &acts));
             sc.gait = Gait::preset(&gait_name, &sc.truth_design)
                 .map_err(|e| StudyError::Usage(format!("gait {gait_name}: {e}")))?;
             sc.health.events = vec![HealthEvent {
@@ -321,8 +320,13 @@ pub struct StudyManifest {
     pub scenario_source: String,
     /// Run length actually used (after command-line overrides). Units: s.
     pub duration: f64,
-    /// Filter-model element count per segment actually used.
+    /// Filter-model element count per segment of the base scenario.
     pub filter_elements: Vec<usize>,
+    /// Filter-model resolution each sensor type's runs used (elements per segment, as
+    /// [`Scenario::filter_resolution`] states it): a default resolution follows the sensor
+    /// type ([`crate::scenario::default_filter_elements`]).
+    #[serde(default)]
+    pub filter_resolution: std::collections::BTreeMap<String, String>,
     /// Run ids in plan order.
     pub runs: Vec<String>,
 }
@@ -586,6 +590,10 @@ pub fn run_study(
             .iter()
             .map(|s| s.elements)
             .collect(),
+        filter_resolution: specs
+            .iter()
+            .map(|s| (s.sensor.clone(), s.scenario.filter_resolution()))
+            .collect(),
         runs: specs.iter().map(|s| s.id.clone()).collect(),
     };
     write_manifest(dir, &manifest)?;
@@ -713,6 +721,19 @@ fn finalize_if_complete(
         StudyKind::Placement { sensor } => summarize_placement(dir, sensor, &rows, &mut md)?,
         StudyKind::Gaits => summarize_gaits(dir, &rows, &mut md)?,
         StudyKind::Consistency => summarize_consistency(dir, &rows, manifest, &series, &mut md)?,
+    }
+    if !manifest.filter_resolution.is_empty() {
+        let list: Vec<String> = manifest
+            .filter_resolution
+            .iter()
+            .map(|(sensor, res)| format!("{sensor} {res}"))
+            .collect();
+        writeln!(
+            md,
+            "\nFilter model resolution (elements per segment): {}.",
+            list.join(", ")
+        )
+        .ok();
     }
     write_atomic(dir.join("summary.md"), md.as_bytes())?;
     // Timing is wall-clock dependent, so it lives apart from the deterministic tables.
@@ -1014,4 +1035,41 @@ fn summarize_consistency(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::DEFAULT_SCENARIO;
+
+    fn elements(spec: &RunSpec) -> Vec<usize> {
+        spec.scenario
+            .filter_design
+            .segments
+            .iter()
+            .map(|s| s.elements)
+            .collect()
+    }
+
+    /// Without an explicit `[filter_model]`, IMU runs get the two elements per segment an IMU
+    /// needs and bend runs keep one; an explicit resolution holds for every sensor type.
+    #[test]
+    fn the_plan_gives_each_sensor_type_its_resolution() {
+        let base = Scenario::from_toml(DEFAULT_SCENARIO, "<embedded default>").unwrap();
+        let imu = plan(StudyKind::Placement { sensor: SensorKind::Imu }, &base).unwrap();
+        assert!(!imu.is_empty());
+        assert!(imu.iter().all(|s| elements(s).iter().all(|&k| k >= 2)));
+        let bend = plan(StudyKind::Placement { sensor: SensorKind::Bend }, &base).unwrap();
+        assert!(bend.iter().all(|s| elements(s).iter().all(|&k| k == 1)));
+        for s in plan(StudyKind::Sensors, &base).unwrap() {
+            let want = if s.sensor == "imu" { 2 } else { 1 };
+            assert!(elements(&s).iter().all(|&k| k == want), "{}", s.id);
+        }
+        let explicit =
+            Scenario::from_toml("[filter_model]\nelements_per_segment = 3\n", "x.toml").unwrap();
+        assert!(!explicit.filter_resolution_default);
+        for s in plan(StudyKind::Placement { sensor: SensorKind::Imu }, &explicit).unwrap() {
+            assert!(elements(&s).iter().all(|&k| k == 3), "{}", s.id);
+        }
+    }
 }
