@@ -63,7 +63,7 @@ fn default_scenario_finds_a1_failure_excellently() {
     }
 }
 
-/// Column headers exactly as formats.md gives them.
+/// Column headers exactly as docs/design/formats.md gives them.
 #[test]
 fn output_headers_follow_the_formats_note() {
     let out = scratch("headers");

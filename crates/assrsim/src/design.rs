@@ -45,7 +45,7 @@ pub enum CrossSection {
 #[serde(rename_all = "kebab-case")]
 pub enum BendPlane {
     /// `width` is lateral (in the swimming plane), `height` vertical:
-    /// `I = pi*a*b^3/4` with a = height/2, b = width/2 (the lab fish, `experiment.md`).
+    /// `I = pi*a*b^3/4` with a = height/2, b = width/2 (the lab fish, `docs/design/model.md` section 2.5).
     #[default]
     WidthLateral,
     /// The ellipse is turned by 90 degrees: `height` is lateral, `width` vertical.
@@ -169,7 +169,7 @@ impl Segment {
     }
 }
 
-/// Hydrodynamic coefficients and the switch of every term (`model.md` section 3).
+/// Hydrodynamic coefficients and the switch of every term (`docs/design/model.md` section 3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct HydroParams {
@@ -239,7 +239,7 @@ pub struct FishDesign {
     pub name: String,
     /// Segments from head to tail.
     pub segments: Vec<Segment>,
-    /// Hydrodynamics (defaults: `model.md` section 3, all terms on).
+    /// Hydrodynamics (defaults: `docs/design/model.md` section 3, all terms on).
     #[serde(default)]
     pub hydro: HydroParams,
     /// Orientation of elliptic sections.
@@ -273,7 +273,7 @@ impl FishDesign {
     ///
     /// * `paper-sim-5`: L = 1 m, circle d = 0.1 m, five 0.2 m actuators with 4 elements each,
     ///   E = 1e6 Pa, rho = 1000 kg/m^3.
-    /// * `ucsd-3`: the laboratory fish of `experiment.md` (L = 0.506 m, 28 elements). Passive
+    /// * `ucsd-3`: the laboratory fish of `docs/design/experiment.md` (L = 0.506 m, 28 elements). Passive
     ///   segments are 1e12 Pa (treated as rigid bodies by [`crate::Model`]). The 0.15 m tail
     ///   keeps the 66 mm height and its 40 mm width tapers linearly to 30 % (12 mm) at the tip,
     ///   a laterally flattened fin (our choice; the real tail shape is not specified). Lighthill's

@@ -1,4 +1,4 @@
-//! The planar co-rotational Euler–Bernoulli beam element (`model.md` section 2.2), as pure
+//! The planar co-rotational Euler–Bernoulli beam element (`docs/design/model.md` section 2.2), as pure
 //! functions of the element DOF `p = [x_a, y_a, theta_a, x_b, y_b, theta_b]` (m, m, rad, ...).
 //! Straight reference configuration (zero reference local angles).
 
@@ -74,7 +74,7 @@ pub fn element_energy(p: &[f64; 6], l0: f64, ea: f64, ei: f64) -> f64 {
     element_forces(p, l0, ea, ei).energy
 }
 
-/// Consistent tangent stiffness `K_t = d f_int / d p` (model.md section 2.2).
+/// Consistent tangent stiffness `K_t = d f_int / d p` (`docs/design/model.md` section 2.2).
 pub fn element_tangent(p: &[f64; 6], l0: f64, ea: f64, ei: f64) -> [[f64; 6]; 6] {
     let ef = element_forces(p, l0, ea, ei);
     let dx = p[3] - p[0];

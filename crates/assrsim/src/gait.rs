@@ -1,4 +1,4 @@
-//! The gait law (`model.md` sections 2.4 and 6):
+//! The gait law (`docs/design/model.md` sections 2.4 and 6):
 //! `u_i(t) = H_i * [C_A * A_i * w(C_w*omega*t + phi_i) * ramp(t) + C_O * tauO_i]`.
 //!
 //! The law is written once ([`Gait::torque`]); the integrator evaluates the same code with its
@@ -66,7 +66,7 @@ impl Gait {
         GAIT_PRESETS
     }
 
-    /// The default gait of `model.md` section 6: A_i = 7.36 N*m, phi_i = -(i-1)*2*pi/n,
+    /// The default gait of `docs/design/model.md` section 6: A_i = 7.36 N*m, phi_i = -(i-1)*2*pi/n,
     /// omega = 2*pi rad/s (1 Hz), C_A = C_w = 1, C_O = 0, no offsets, ramp 0.5 s, sine.
     pub fn paper_default(n_actuators: usize) -> Gait {
         let n = n_actuators.max(1) as f64;
@@ -91,7 +91,7 @@ impl Gait {
     /// * `A_i = theta* / int(ds/EI)` over actuator i with theta* = 0.3 rad (= theta*EI/L for a
     ///   uniform actuator: 7.363 N*m on `paper-sim-5`, [0.771, 0.0082, 0.672] N*m on `ucsd-3`).
     /// * `phi_i = -(i-1)*dphi` with `dphi = min(2*pi/n, pi/2)` (72 deg for five actuators, one wave
-    ///   per body; 90 deg for the three-actuator lab fish, `model.md` section 6).
+    ///   per body; 90 deg for the three-actuator lab fish, `docs/design/model.md` section 6).
     /// * `tauO_i = -A_i`: with C_O > 0 every actuator is biased to bend the tail to the fish's
     ///   left, and the fish turns left (counter-clockwise, heading increasing). So the turn has
     ///   the sign of C_O.

@@ -1,5 +1,5 @@
 //! assrsim: a planar co-rotational FEM model of a free-floating soft eel with nonlinear
-//! hydrodynamics (see `shared/design/model.md`).
+//! hydrodynamics (see `docs/design/model.md`).
 //!
 //! Layout (rapier style): a [`FishDesign`] (data) builds an immutable [`Model`] (parameters);
 //! a [`State`] holds generalized coordinates and velocities; a [`Stepper`] owns the
@@ -14,7 +14,7 @@
 //!   Lighthill tail force at the last node; each switchable in [`HydroParams`]. No water current.
 //! * Actuation: `+u_k` on the tail-side end node's theta, `-u_k` on the head-side one.
 //! * Stiff passive segments (E > 1e3 x the largest actuator E, e.g. the lab fish's 1e12 Pa)
-//!   are reduced to rigid bodies (x_c, y_c, phi) (`model.md` section 4.3 A): nodal loads are
+//!   are reduced to rigid bodies (x_c, y_c, phi) (`docs/design/model.md` section 4.3 A): nodal loads are
 //!   projected (force and moment about the dry centre of mass), the added mass enters as a 3x3
 //!   matrix with the centripetal term `m_a phi_dot^2 (rho.n) n`; internal forces of rigid
 //!   elements are skipped.

@@ -5,7 +5,7 @@
 //! A free node is a body with DOF (x, y, theta) (m, m, rad). A rigid group (every node of a
 //! passive segment with E > [`ModelOptions::rigid_ratio`] x the largest actuator E, with
 //! consecutive such segments merged) is one body with DOF (x_c, y_c, phi): its dry centre of
-//! mass and the tangent angle of its (straight) centre line (`model.md` section 4.3 A). Every
+//! mass and the tangent angle of its (straight) centre line (`docs/design/model.md` section 4.3 A). Every
 //! node of such a group is a slave: `p_j = c + R(phi) rho_j`, `theta_j = phi`.
 
 use std::f64::consts::PI;
@@ -24,7 +24,7 @@ pub struct ModelOptions {
     /// body. `f64::INFINITY` disables the reduction. Units: dimensionless. Default 1e3.
     pub rigid_ratio: f64,
     /// Safety factor applied to the explicit (damped) stability limit. Default 0.6: the linear
-    /// limit is exact for the straight fish and the model notes report stability up to ~1.1x it.
+    /// limit is exact for the straight fish and `docs/design/model.md` section 4.1 reports stability up to ~1.1x it.
     pub safety: f64,
 }
 

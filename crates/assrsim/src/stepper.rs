@@ -1,5 +1,5 @@
 //! Fixed-sub-step velocity Verlet (kick–drift–kick) with a preallocated workspace
-//! (`model.md` section 4.2).
+//! (`docs/design/model.md` section 4.2).
 
 use crate::error::StepError;
 use crate::gait::{Gait, GaitFactors};

@@ -120,7 +120,7 @@ fn presets_and_sizes() {
     assert_eq!(
         mu1.n_dof(),
         12,
-        "model.md section 7: 12 DOF with rigid reduction"
+        "docs/design/model.md section 7: 12 DOF with rigid reduction"
     );
     // initial state: straight, head at origin, facing +x
     let st = m.initial_state();

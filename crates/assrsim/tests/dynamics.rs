@@ -329,7 +329,7 @@ fn braking_slows_the_fish() {
     assert!(brake < 0.5 * before);
     // Full model (documented finding, not a pass/fail criterion of this test): the Lighthill
     // tail thrust 1/2 m_a w^2 does not depend on the direction of the body wave, so the
-    // reversed wave does not brake there (model.md section 3: even a standing wave swims).
+    // reversed wave does not brake there (docs/design/model.md section 3: even a standing wave swims).
     let (before, cont, brake) = braking_run(HydroParams::default());
     println!(
         "braking, full model: speed before {before:.4} m/s; over 8..10 s: linear {cont:.4}, braking {brake:.4}"

@@ -65,7 +65,7 @@ fn t10_rigid_reduction_agrees_with_capped_stiffness() {
     assert!(m_bend > 0.05, "the lab fish must bend");
 }
 
-/// model.md section 3: the lab-fish geometry swims tail-first under resistive (Morison) terms
+/// docs/design/model.md section 3: the lab-fish geometry swims tail-first under resistive (Morison) terms
 /// only, and head-first only with the Lighthill terms.
 #[test]
 fn labfish_direction_depends_on_lighthill_terms() {

@@ -167,7 +167,7 @@ fn t2_free_free_frequencies() {
     let wet = m.natural_frequencies(true);
     println!("T2 wet f1 {:.4} Hz (expected ~1.96)", wet[3]);
     assert!((wet[3] / 1.96 - 1.0).abs() < 0.02);
-    // explicit limit agrees with model.md section 4.1 (2711 rad/s, 0.74 ms)
+    // explicit limit agrees with docs/design/model.md section 4.1 (2711 rad/s, 0.74 ms)
     println!(
         "omega_max {:.1} rad/s, dt_crit {:.4e} s",
         m.omega_max(),
@@ -339,7 +339,7 @@ fn assert_eigenpairs(
 
 /// `Model::modes` returns M-orthonormal shapes with K x = w^2 M x, and its frequencies are
 /// the natural frequencies; on `ucsd-3` the first elastic wet mode is the soft A2 hinge, below
-/// 1 Hz (the design notes give 0.76 Hz dry).
+/// 1 Hz (`docs/design/model.md` section 2.5 gives 0.76 Hz dry).
 #[test]
 fn modes_are_mass_orthonormal_eigenvectors() {
     let d = assrsim::FishDesign::preset("ucsd-3")

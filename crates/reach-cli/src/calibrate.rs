@@ -1,4 +1,4 @@
-//! Bend-sensor calibration from a marker video (experiment notes, "Bend-sensor calibration").
+//! Bend-sensor calibration from a marker video (`docs/design/experiment.md`, "Calibrate the bend sensors").
 //!
 //! Markers CSV: `t, m1L_x, m1L_y, m1R_x, m1R_y, ..., m{n+1}R_x, m{n+1}R_y, raw_1..raw_n` with a
 //! left/right marker pair on either side of each of the n actuators. The bend of actuator i is

@@ -1,4 +1,4 @@
-//! The laboratory fish `ucsd-3` (experiment notes): its embedded replay scenario, the pump
+//! The laboratory fish `ucsd-3` (`docs/design/experiment.md`): its embedded replay scenario, the pump
 //! flow-to-torque mapping, per-actuator stiffness scales, and synthetic trial logs
 //! (`reach generate-trial`) with a matching calibration markers file.
 //!

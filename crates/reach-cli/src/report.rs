@@ -1,4 +1,4 @@
-//! Writing a run's outputs (formats notes, "Output directory"): CSV files, `summary.json`,
+//! Writing a run's outputs (`docs/design/formats.md`, "Outputs of `reach simulate`"): CSV files, `summary.json`,
 //! `run.mcap` and figures. Every file is written under a temporary name and renamed when
 //! complete.
 

@@ -74,7 +74,7 @@ pub struct FishSection {
     pub preset: Option<String>,
     /// Inline segment table, head to tail (instead of a preset).
     pub segments: Option<Vec<assrsim::Segment>>,
-    /// Hydrodynamic coefficients and switches (defaults from the design notes).
+    /// Hydrodynamic coefficients and switches (defaults: `docs/design/model.md` section 3).
     pub hydro: Option<assrsim::HydroParams>,
     /// Name of an inline design.
     pub name: Option<String>,
@@ -336,7 +336,7 @@ pub const MAX_ELEMENTS_PER_SEGMENT: usize = 1000;
 /// Largest number of steps (`duration / dt`) of one run (1e8: about 12 days at 100 Hz).
 pub const MAX_STEPS: f64 = 1e8;
 
-/// Default filter-model resolution: one element per segment (see the estimator notes).
+/// Default filter-model resolution: one element per segment (`docs/design/model.md` section 7).
 pub const DEFAULT_FILTER_ELEMENTS: usize = 1;
 
 /// The embedded default scenario as written (its arrays are the defaults of left-out arrays).

@@ -1,7 +1,7 @@
 //! Live REACH (`reach stream`): trial-log rows in as they arrive, one estimate row out per
 //! sample, flushed at once.
 //!
-//! **Input.** A trial log (experiment notes, "Trial logs") on a reader, line by line: the
+//! **Input.** A trial log (`docs/design/formats.md`, "Trial log") on a reader, line by line: the
 //! header first, then data rows. `bend_i` columns are angles (rad); `raw_i` columns go through
 //! a calibration ([`crate::calibrate`]). The log's sensor `i` feeds the scenario's bend sensor
 //! on actuator `i` ([`Feed`], shared with `reach replay`). Without a scenario the one for the

@@ -1,4 +1,4 @@
-//! The paper's studies (estimator notes, "Studies"): which sensor type, how many sensors and
+//! The paper's studies (`docs/design/experiment.md`, "Studies"): which sensor type, how many sensors and
 //! where, which gait, how consistent — as deterministic sets of runs that can be sharded across
 //! machines, resumed after an interruption, and merged.
 //!

@@ -1,4 +1,4 @@
-//! Trial logs (experiment notes, "Trial logs"): the laboratory's recorded sensor samples.
+//! Trial logs (`docs/design/formats.md`, "Trial log"): the laboratory's recorded sensor samples.
 //!
 //! A log is CSV with a header: `t` (s, strictly increasing), then either `raw_1..raw_n` (sensor
 //! outputs, to be mapped through a calibration) or `bend_1..bend_n` (angles, rad), optional

@@ -1,4 +1,4 @@
-//! Per-run metrics of a health estimate against the truth (estimator notes, "Metrics").
+//! Per-run metrics of a health estimate against the truth (`docs/design/experiment.md`, "Metrics of a run").
 
 use serde::Serialize;
 
