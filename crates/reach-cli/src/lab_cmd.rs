@@ -249,7 +249,7 @@ pub(crate) fn replay(
         report::write_mcap(&out, sc, rec).map_err(io)?;
     }
     if outputs.svg {
-        report::write_plots(&out, rec, n).map_err(io)?;
+        report::write_plots(&out, sc, rec, Some(&log.file), opts.delay_s).map_err(io)?;
     }
     report::write_summary(&out, &report::summary_json(sc, rec, extra)).map_err(io)?;
     if !quiet {

@@ -402,24 +402,156 @@ pub fn write_mcap(dir: &Path, sc: &Scenario, rec: &RunRecord) -> Result<(), Outp
     mcap.finish()
 }
 
-/// Write `health.svg` and `nis.svg`.
-pub fn write_plots(dir: &Path, rec: &RunRecord, n_act: usize) -> Result<(), OutputError> {
+/// A number of seconds for a figure label: at most three decimals, trailing zeros dropped.
+fn secs(t: f64) -> String {
+    let s = format!("{t:.3}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    format!("{s} s")
+}
+
+/// The sensors of a scenario for a title, grouped by kind in scenario order:
+/// `bend on A1, A2, A3`, `GPS on the head`.
+fn sensors_text(sc: &Scenario) -> String {
+    let mut groups: Vec<(assrsim::SensorKind, Vec<usize>)> = Vec::new();
+    for s in &sc.sensors {
+        let acts = s.actuator.into_iter();
+        match groups.iter_mut().find(|(k, _)| *k == s.kind) {
+            Some((_, list)) => list.extend(acts),
+            None => groups.push((s.kind, acts.collect())),
+        }
+    }
+    groups
+        .iter()
+        .map(|(kind, acts)| match kind {
+            assrsim::SensorKind::Gps => "GPS on the head".to_string(),
+            k => {
+                let name = if *k == assrsim::SensorKind::Imu {
+                    "IMU"
+                } else {
+                    "bend"
+                };
+                let list: Vec<String> = acts.iter().map(|a| format!("A{a}")).collect();
+                format!("{name} on {}", list.join(", "))
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Title and event markers of a run's figures.
+///
+/// The failures are the scenario's health events, or for a replayed log (`trial`) its logged
+/// true health at the first sample and its changes after it. The ramp marker sits at the end of
+/// the gait's amplitude ramp in the samples' time frame (`ramp_s + delay_s`), where the metrics
+/// start at the earliest (`docs/design/experiment.md`).
+pub fn run_annotations(
+    sc: &Scenario,
+    rec: &RunRecord,
+    trial: Option<&str>,
+    delay_s: f64,
+) -> plot::RunAnnotations {
+    use plot::{Marker, MarkerKind};
+    let mut markers = Vec::new();
+    let mut failures = Vec::new();
+    // A replayed log's truth is its own `health_i` columns, not the scenario's events.
+    if trial.is_none() && !sc.health.events.is_empty() {
+        for e in &sc.health.events {
+            let what = if e.ramp_s > 0.0 {
+                format!(
+                    "A{} → {} from {} over {}",
+                    e.actuator,
+                    e.value,
+                    secs(e.time),
+                    secs(e.ramp_s)
+                )
+            } else {
+                format!("A{} → {} at {}", e.actuator, e.value, secs(e.time))
+            };
+            markers.push(Marker {
+                t: e.time + delay_s,
+                kind: MarkerKind::HealthChange,
+                label: what.clone(),
+            });
+            failures.push(what);
+        }
+    } else if let Some(first) = rec.truth.first() {
+        let h0 = &first.health;
+        if h0.iter().all(|v| v.is_finite()) {
+            let list: Vec<String> = h0.iter().map(|v| format!("{v}")).collect();
+            failures.push(format!("true health [{}]", list.join(", ")));
+            let truth: Vec<Vec<f64>> = rec.truth.iter().map(|s| s.health.clone()).collect();
+            let t0 = rec.t.first().copied().unwrap_or(0.0);
+            let changes = reach::metrics::change_times_of_series(&rec.t, &truth, h0[0]);
+            for (i, c) in changes.iter().enumerate() {
+                // The first sample's values are in the title; only later changes are events.
+                let Some(tc) = c.filter(|&tc| tc > t0) else {
+                    continue;
+                };
+                let k = rec.t.iter().position(|&t| t >= tc).unwrap_or(0);
+                let what = format!("A{} → {} at {}", i + 1, truth[k][i], secs(tc));
+                markers.push(Marker {
+                    t: tc,
+                    kind: MarkerKind::HealthChange,
+                    label: what.clone(),
+                });
+                failures.push(what);
+            }
+        } else {
+            failures.push("true health not logged".to_string());
+        }
+    }
+    if failures.is_empty() {
+        failures.push("no health change".to_string());
+    }
+    let ramp = sc.gait.ramp_s;
+    if ramp > 0.0 {
+        markers.push(Marker {
+            t: ramp + delay_s,
+            kind: MarkerKind::RampEnd,
+            label: format!("torque ramp ends, {}", secs(ramp + delay_s)),
+        });
+    }
+    let name = match trial {
+        Some(file) => format!("{} ({})", file, sc.name),
+        None => sc.name.clone(),
+    };
+    plot::RunAnnotations {
+        title: format!("{name}: {}; {}", sensors_text(sc), failures.join(", ")),
+        markers,
+    }
+}
+
+/// Write `health.svg` and `nis.svg`, titled by [`run_annotations`]. `trial` names a replayed
+/// log; `delay_s` is its measurement delay (0 for a simulation).
+pub fn write_plots(
+    dir: &Path,
+    sc: &Scenario,
+    rec: &RunRecord,
+    trial: Option<&str>,
+    delay_s: f64,
+) -> Result<(), OutputError> {
     if rec.estimate.is_empty() {
         return Ok(());
     }
+    let n_act = sc.n_actuators();
     let series = |f: &dyn Fn(usize, usize) -> f64| -> Vec<Vec<f64>> {
         (0..n_act)
             .map(|i| (0..rec.t.len()).map(|k| f(k, i)).collect())
             .collect()
     };
+    let notes = run_annotations(sc, rec, trial, delay_s);
     let est = series(&|k, i| rec.estimate[k].health[i]);
     let sd = series(&|k, i| rec.estimate[k].sd[i]);
-    let truth = series(&|k, i| rec.truth[k].health[i]);
-    plot::health_svg(&dir.join("health.svg"), &rec.t, &est, &sd, &truth)?;
+    let mut truth = series(&|k, i| rec.truth[k].health[i]);
+    // A log without health columns has no truth to draw (or to name in the legend).
+    if truth.iter().flatten().all(|v| !v.is_finite()) {
+        truth.clear();
+    }
+    plot::health_svg(&dir.join("health.svg"), &notes, &rec.t, &est, &sd, &truth)?;
     let mean: Vec<Option<f64>> = rec.estimate.iter().map(|e| e.window_mean).collect();
     let lo: Vec<Option<f64>> = rec.estimate.iter().map(|e| e.lower).collect();
     let hi: Vec<Option<f64>> = rec.estimate.iter().map(|e| e.upper).collect();
-    plot::nis_svg(&dir.join("nis.svg"), &rec.t, &mean, &lo, &hi)
+    plot::nis_svg(&dir.join("nis.svg"), &notes, &rec.t, &mean, &lo, &hi)
 }
 
 /// Write every requested output of a run into `dir` (created if needed).
@@ -446,7 +578,7 @@ pub fn write_all(
         write_mcap(dir, sc, rec)?;
     }
     if outputs.svg {
-        write_plots(dir, rec, n_act)?;
+        write_plots(dir, sc, rec, None, 0.0)?;
     }
     // The summary goes last: its presence means every other output is complete.
     write_summary(dir, &summary_json(sc, rec, extra_summary))

@@ -801,34 +801,60 @@ fn summarize_sensors(
     )?;
     for s in &sensors {
         let mut lines = Vec::new();
+        let mut markers = Vec::new();
         for (id, r) in manifest.runs.iter().zip(rows) {
             if &r.sensor != s {
                 continue;
             }
             if let Some(se) = series(id)? {
-                lines.push((
-                    format!("{} estimate", r.failed_actuator),
-                    se.t.clone(),
-                    se.est.clone(),
-                ));
+                lines.push(plot::Line {
+                    name: format!(
+                        "run with {a} failing: estimate of {a}",
+                        a = r.failed_actuator
+                    ),
+                    x: se.t.clone(),
+                    y: se.est.clone(),
+                    dashed: false,
+                    colour: None,
+                });
+                if markers.is_empty() {
+                    markers.extend(failure_marker(&se));
+                }
                 if lines.len() == 1 {
-                    lines.push((
-                        "true health (failed actuator)".into(),
-                        se.t.clone(),
-                        se.truth.clone(),
-                    ));
+                    lines.push(plot::Line {
+                        name: "true health of the failing actuator".into(),
+                        x: se.t.clone(),
+                        y: se.truth.clone(),
+                        dashed: true,
+                        colour: Some((0, 0, 0)),
+                    });
                 }
             }
         }
         plot::lines_svg(
             &dir.join(format!("health_{s}.svg")),
-            &format!("{s}: health of the failed actuator"),
+            &format!(
+                "Sensor study ({s} on every actuator): each run's estimate of the actuator that fails in it"
+            ),
             "time (s)",
             "health",
             &lines,
+            &markers,
         )?;
     }
     Ok(())
+}
+
+/// The failure of a study run as a figure marker: the first sample whose true health differs
+/// from the first one.
+fn failure_marker(se: &Series) -> Option<plot::Marker> {
+    let h0 = *se.truth.first()?;
+    let k = se.truth.iter().position(|&h| h != h0)?;
+    Some(plot::Marker {
+        t: se.t[k],
+        kind: plot::MarkerKind::HealthChange,
+        label: format!("failure at {:.2} s", se.t[k]),
+    })
 }
 
 fn dedup(it: impl Iterator<Item = String>) -> Vec<String> {
@@ -900,12 +926,19 @@ fn summarize_placement(
         .iter()
         .map(|r| r.iter().map(|c| c.as_deref()).collect())
         .collect();
+    // Placements down the page, failing actuators across: 30 rows by 5 columns reads at page
+    // width, where 30 columns did not.
+    let by_placement: Vec<Vec<Option<&str>>> = (0..placements.len())
+        .map(|j| cell_refs.iter().map(|row| row[j]).collect())
+        .collect();
     plot::rating_grid_svg(
         &dir.join(format!("placement_{sname}.svg")),
-        &format!("Placement study ({sname}): rating per failed actuator and placement"),
-        &failures,
+        &format!("Placement study ({sname}): rating of each run"),
+        "failing actuator",
+        &format!("{sname} sensors on (S245 = on A2, A4, A5)"),
         &placements,
-        &cell_refs,
+        &failures,
+        &by_placement,
     )?;
     Ok(())
 }
@@ -1004,8 +1037,16 @@ fn summarize_consistency(
         )
         .ok();
         if let Some(s) = series(id)? {
+            let notes = plot::RunAnnotations {
+                title: format!(
+                    "Consistency study: {} on every actuator; {} fails",
+                    r.sensor, r.failed_actuator
+                ),
+                markers: failure_marker(&s).into_iter().collect(),
+            };
             plot::nis_svg(
                 &dir.join(format!("nis_{}.svg", r.sensor)),
+                &notes,
                 &s.t,
                 &s.mean,
                 &s.lower,

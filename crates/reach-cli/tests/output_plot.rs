@@ -4,7 +4,10 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use reach_cli::output::OutputError;
-use reach_cli::output::plot::{bars_svg, health_svg, lines_svg, nis_svg, rating_grid_svg};
+use reach_cli::output::plot::{
+    Line, Marker, MarkerKind, RunAnnotations, bars_svg, health_svg, lines_svg, nis_svg,
+    rating_grid_svg,
+};
 
 fn scratch(name: &str) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("output_plot_{name}"));
@@ -51,6 +54,27 @@ fn assert_well_formed(svg: &str) {
     assert!(stack.is_empty(), "unclosed tags: {stack:?}");
 }
 
+fn notes() -> RunAnnotations {
+    RunAnnotations {
+        title: "default: bend on A1, A2, A3; A1 → 0 at 1 s".into(),
+        markers: vec![Marker {
+            t: 1.0,
+            kind: MarkerKind::HealthChange,
+            label: "A1 → 0 at 1 s".into(),
+        }],
+    }
+}
+
+fn line(name: &str, x: Vec<f64>, y: Vec<f64>, dashed: bool) -> Line {
+    Line {
+        name: name.into(),
+        x,
+        y,
+        dashed,
+        colour: None,
+    }
+}
+
 fn read(path: &Path) -> String {
     let svg = fs::read_to_string(path).unwrap();
     assert_well_formed(&svg);
@@ -88,7 +112,7 @@ fn health_figure_has_a_labelled_panel_per_actuator() {
         truth.push(h);
     }
     truth[1][40] = f64::NAN;
-    health_svg(&path, &t, &estimate, &sd, &truth).unwrap();
+    health_svg(&path, &notes(), &t, &estimate, &sd, &truth).unwrap();
     let svg = read(&path);
     for label in [
         "time (s)",
@@ -114,7 +138,15 @@ fn health_figure_without_truth_or_sd_and_with_degenerate_data() {
     let dir = scratch("health_degenerate");
     // No truth, no sd (a replayed log).
     let path = dir.join("replay.svg");
-    health_svg(&path, &[0.0, 0.1, 0.2], &[vec![1.0, 0.9, 0.8]], &[], &[]).unwrap();
+    health_svg(
+        &path,
+        &RunAnnotations::default(),
+        &[0.0, 0.1, 0.2],
+        &[vec![1.0, 0.9, 0.8]],
+        &[],
+        &[],
+    )
+    .unwrap();
     let svg = read(&path);
     assert!(svg.contains("time (s)") && svg.contains("health"));
     assert!(!svg.contains("truth"));
@@ -131,7 +163,7 @@ fn health_figure_without_truth_or_sd_and_with_degenerate_data() {
         let path = dir.join(format!("case{i}.svg"));
         let sd = vec![vec![nan; t.len()]];
         let e = vec![e];
-        health_svg(&path, &t, &e, &sd, &e).unwrap();
+        health_svg(&path, &notes(), &t, &e, &sd, &e).unwrap();
         read(&path);
     }
     no_temp_files(&dir);
@@ -141,11 +173,22 @@ fn health_figure_without_truth_or_sd_and_with_degenerate_data() {
 fn health_figure_rejects_mismatched_series() {
     let dir = scratch("health_bad");
     let path = dir.join("health.svg");
-    let err = health_svg(&path, &[0.0, 1.0], &[vec![1.0]], &[], &[]).unwrap_err();
+    let none = RunAnnotations::default();
+    let err = health_svg(&path, &none, &[0.0, 1.0], &[vec![1.0]], &[], &[]).unwrap_err();
     assert!(matches!(err, OutputError::Invalid { .. }));
     assert!(err.to_string().contains("health.svg"), "{err}");
-    assert!(health_svg(&path, &[0.0], &[vec![1.0]], &[vec![0.1], vec![0.1]], &[]).is_err());
-    assert!(health_svg(&path, &[0.0], &[], &[], &[]).is_err());
+    assert!(
+        health_svg(
+            &path,
+            &none,
+            &[0.0],
+            &[vec![1.0]],
+            &[vec![0.1], vec![0.1]],
+            &[]
+        )
+        .is_err()
+    );
+    assert!(health_svg(&path, &none, &[0.0], &[], &[], &[]).is_err());
     assert!(!path.exists());
 }
 
@@ -163,7 +206,7 @@ fn nis_figure_shows_the_window_mean_and_bounds() {
         .collect();
     let lower: Vec<Option<f64>> = mean.iter().map(|m| m.map(|_| 1.2)).collect();
     let upper: Vec<Option<f64>> = mean.iter().map(|m| m.map(|_| f64::INFINITY)).collect();
-    nis_svg(&path, &t, &mean, &lower, &upper).unwrap();
+    nis_svg(&path, &notes(), &t, &mean, &lower, &upper).unwrap();
     let svg = read(&path);
     for label in [
         "time (s)",
@@ -177,6 +220,7 @@ fn nis_figure_shows_the_window_mean_and_bounds() {
     let none = vec![None; 3];
     nis_svg(
         &dir.join("empty.svg"),
+        &RunAnnotations::default(),
         &[0.0, 1.0, 2.0],
         &none,
         &none,
@@ -184,7 +228,7 @@ fn nis_figure_shows_the_window_mean_and_bounds() {
     )
     .unwrap();
     read(&dir.join("empty.svg"));
-    assert!(nis_svg(&path, &[0.0], &none, &none, &none).is_err());
+    assert!(nis_svg(&path, &notes(), &[0.0], &none, &none, &none).is_err());
 }
 
 #[test]
@@ -250,7 +294,16 @@ fn rating_grid_colours_cells_by_rating() {
         vec![Some("excellent"), Some("good"), None],
         vec![Some("acceptable"), Some("poor"), Some("unknown")],
     ];
-    rating_grid_svg(&path, "ratings by gait", &rows, &cols, &cells).unwrap();
+    rating_grid_svg(
+        &path,
+        "ratings by gait",
+        "actuator",
+        "gait",
+        &rows,
+        &cols,
+        &cells,
+    )
+    .unwrap();
     let svg = read(&path);
     for label in [
         "ratings by gait",
@@ -276,18 +329,20 @@ fn rating_grid_colours_cells_by_rating() {
         let hex = format!("#{:02X}{:02X}{:02X}", colour.0, colour.1, colour.2);
         assert!(svg.to_uppercase().contains(&hex), "missing colour {hex}");
     }
-    rating_grid_svg(&dir.join("empty.svg"), "empty", &[], &[], &[]).unwrap();
+    rating_grid_svg(&dir.join("empty.svg"), "empty", "x", "y", &[], &[], &[]).unwrap();
     read(&dir.join("empty.svg"));
     rating_grid_svg(
         &dir.join("single.svg"),
         "single",
+        "x",
+        "y",
         &["r".to_string()],
         &["c".to_string()],
         &[vec![Some("good")]],
     )
     .unwrap();
     read(&dir.join("single.svg"));
-    assert!(rating_grid_svg(&path, "bad", &rows, &cols, &cells[..1]).is_err());
+    assert!(rating_grid_svg(&path, "bad", "x", "y", &rows, &cols, &cells[..1]).is_err());
 }
 
 #[test]
@@ -299,11 +354,19 @@ fn lines_figure_draws_every_series() {
     let mut y2: Vec<f64> = x.iter().map(|x| -x).collect();
     y2[5] = f64::NAN;
     let series = vec![
-        ("square".to_string(), x.clone(), y1),
-        ("negative".to_string(), x.clone(), y2),
-        ("empty".to_string(), vec![], vec![]),
+        line("square", x.clone(), y1, false),
+        line("negative", x.clone(), y2, true),
+        line("empty", vec![], vec![], false),
     ];
-    lines_svg(&path, "two lines", "window (samples)", "fraction", &series).unwrap();
+    lines_svg(
+        &path,
+        "two lines",
+        "window (samples)",
+        "fraction",
+        &series,
+        &[],
+    )
+    .unwrap();
     let svg = read(&path);
     for label in [
         "two lines",
@@ -314,7 +377,7 @@ fn lines_figure_draws_every_series() {
     ] {
         assert!(svg.contains(label), "missing {label:?}");
     }
-    lines_svg(&dir.join("nothing.svg"), "nothing", "x", "y", &[]).unwrap();
+    lines_svg(&dir.join("nothing.svg"), "nothing", "x", "y", &[], &[]).unwrap();
     read(&dir.join("nothing.svg"));
     assert!(
         lines_svg(
@@ -322,7 +385,8 @@ fn lines_figure_draws_every_series() {
             "bad",
             "x",
             "y",
-            &[("a".to_string(), vec![1.0], vec![])]
+            &[line("a", vec![1.0], vec![], false)],
+            &[]
         )
         .is_err()
     );
@@ -333,8 +397,313 @@ fn lines_figure_draws_every_series() {
         "x <m>",
         "y",
         &series[..1],
+        &[],
     )
     .unwrap();
     let svg = read(&dir.join("escape.svg"));
     assert!(svg.contains("a &lt; b &amp; c"));
+}
+
+/// A parsed SVG figure: its size, its texts (x, y, content) and its polylines (stroke, points).
+struct Figure {
+    width: f64,
+    height: f64,
+    texts: Vec<(f64, f64, String)>,
+    lines: Vec<(String, Vec<(f64, f64)>)>,
+}
+
+fn attr(n: roxmltree::Node<'_, '_>, name: &str) -> f64 {
+    n.attribute(name)
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(f64::NAN)
+}
+
+/// Parses `path` as XML (roxmltree) and checks the root is an `<svg>` element.
+fn parse(path: &Path) -> Figure {
+    let text = fs::read_to_string(path).unwrap();
+    let doc = roxmltree::Document::parse(&text)
+        .unwrap_or_else(|e| panic!("{} is not well-formed XML: {e}", path.display()));
+    let root = doc.root_element();
+    assert_eq!(root.tag_name().name(), "svg", "{}", path.display());
+    let mut fig = Figure {
+        width: attr(root, "width"),
+        height: attr(root, "height"),
+        texts: Vec::new(),
+        lines: Vec::new(),
+    };
+    for n in root.descendants().filter(|n| n.is_element()) {
+        match n.tag_name().name() {
+            "text" => fig.texts.push((
+                attr(n, "x"),
+                attr(n, "y"),
+                n.text().unwrap_or_default().trim().to_string(),
+            )),
+            "polyline" => {
+                let points = n
+                    .attribute("points")
+                    .unwrap_or_default()
+                    .split_whitespace()
+                    .map(|p| {
+                        let (x, y) = p.split_once(',').unwrap();
+                        (x.parse().unwrap(), y.parse().unwrap())
+                    })
+                    .collect();
+                fig.lines.push((
+                    n.attribute("stroke").unwrap_or_default().to_string(),
+                    points,
+                ));
+            }
+            _ => {}
+        }
+    }
+    fig
+}
+
+impl Figure {
+    /// The text element whose content is exactly `label`.
+    fn text(&self, label: &str) -> (f64, f64) {
+        let found: Vec<_> = self.texts.iter().filter(|t| t.2 == label).collect();
+        assert!(!found.is_empty(), "no text {label:?} in {:?}", self.texts);
+        (found[0].0, found[0].1)
+    }
+
+    /// Polylines of `stroke` lying on the legend row of `label`, left of its text: its sample.
+    fn legend_sample(&self, label: &str, stroke: &str) -> usize {
+        let (x, y) = self.text(label);
+        self.lines
+            .iter()
+            .filter(|(s, p)| {
+                s == stroke
+                    && p.iter()
+                        .all(|&(px, py)| px < x && px > x - 50.0 && (py - y).abs() <= 10.0)
+            })
+            .count()
+    }
+
+    /// The largest x of the long polylines (the data lines, not 2-point samples or dashes).
+    fn data_right_edge(&self) -> f64 {
+        self.lines
+            .iter()
+            .filter(|(_, p)| p.len() > 4)
+            .flat_map(|(_, p)| p.iter().map(|q| q.0))
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
+const ESTIMATE: &str = "#1F77B4";
+const TRUTH: &str = "#000000";
+const FAILURE: &str = "#5A5A5A";
+const RAMP: &str = "#FF7F0E";
+
+/// Every figure kind renders, parses as SVG, and carries its labels: the run title, the legend
+/// entries in a column right of the data, legend samples drawn as their lines are (a dashed
+/// line's sample in three dashes, a solid one in one stroke), the failure and ramp markers, a
+/// log NIS axis when the NIS spans decades, and a placement grid readable at page width with
+/// axis titles.
+#[test]
+fn every_figure_kind_parses_as_svg_with_its_labels() {
+    let dir = scratch("kinds");
+    let t: Vec<f64> = (0..1000).map(|k| 0.01 * k as f64).collect();
+    let truth: Vec<Vec<f64>> = (0..3)
+        .map(|a| {
+            t.iter()
+                .map(|&t| if a == 0 && t >= 1.0 { 0.0 } else { 1.0 })
+                .collect()
+        })
+        .collect();
+    let est: Vec<Vec<f64>> = truth
+        .iter()
+        .map(|h| h.iter().map(|h| 0.95 * h + 0.02).collect())
+        .collect();
+    let sd = vec![vec![0.05; t.len()]; 3];
+    let mut ann = notes();
+    ann.markers.push(Marker {
+        t: 0.5,
+        kind: MarkerKind::RampEnd,
+        label: "torque ramp ends, 0.5 s".into(),
+    });
+
+    // health.svg
+    let path = dir.join("health.svg");
+    health_svg(&path, &ann, &t, &est, &sd, &truth).unwrap();
+    let fig = parse(&path);
+    fig.text("default: bend on A1, A2, A3; A1 → 0 at 1 s");
+    for label in [
+        "actuator A1",
+        "actuator A3",
+        "time (s)",
+        "health",
+        "estimate ± 2 sd",
+    ] {
+        fig.text(label);
+    }
+    let right = fig.data_right_edge();
+    for label in [
+        "estimate",
+        "truth",
+        "A1 → 0 at 1 s",
+        "torque ramp ends, 0.5 s",
+    ] {
+        let (x, _) = fig.text(label);
+        assert!(
+            x > right,
+            "legend entry {label:?} at x = {x} overlaps the data (right edge {right})"
+        );
+    }
+    assert_eq!(
+        fig.legend_sample("estimate", ESTIMATE),
+        1,
+        "solid estimate sample"
+    );
+    assert_eq!(fig.legend_sample("truth", TRUTH), 3, "dashed truth sample");
+    // The failure marker: vertical dashes at one x in every panel.
+    let vertical = |stroke: &str| -> Vec<f64> {
+        fig.lines
+            .iter()
+            .filter(|(s, p)| s == stroke && p.len() == 2 && p[0].0 == p[1].0 && p[0].0 < right)
+            .map(|(_, p)| p[0].0)
+            .collect()
+    };
+    let fail = vertical(FAILURE);
+    assert!(
+        fail.len() >= 3 * 20,
+        "failure marker dashes: {}",
+        fail.len()
+    );
+    let ramp = vertical(RAMP);
+    assert!(!ramp.is_empty(), "no ramp marker");
+    assert!(
+        ramp[0] < fail[0],
+        "the ramp end (0.5 s) lies left of the failure (1 s)"
+    );
+
+    // nis.svg, linear and log
+    let mean: Vec<Option<f64>> = t
+        .iter()
+        .map(|&t| Some(if t < 1.0 { 1.0 } else { 200.0 }))
+        .collect();
+    let lower = vec![Some(0.7); t.len()];
+    let upper = vec![Some(1.4); t.len()];
+    let path = dir.join("nis_log.svg");
+    nis_svg(&path, &ann, &t, &mean, &lower, &upper).unwrap();
+    let fig = parse(&path);
+    fig.text("windowed mean NIS (log scale)");
+    let right = fig.data_right_edge();
+    for label in ["window mean", "lower bound", "upper bound", "A1 → 0 at 1 s"] {
+        assert!(fig.text(label).0 > right, "{label:?} overlaps the data");
+    }
+    assert_eq!(
+        fig.legend_sample("upper bound", "#D62728"),
+        3,
+        "dashed bound sample"
+    );
+    let narrow: Vec<Option<f64>> = t.iter().map(|&t| Some(1.0 + 0.2 * t.sin())).collect();
+    let path = dir.join("nis_linear.svg");
+    nis_svg(&path, &ann, &t, &narrow, &lower, &upper).unwrap();
+    let fig = parse(&path);
+    fig.text("windowed mean NIS");
+    assert!(!fig.texts.iter().any(|x| x.2.contains("log scale")));
+
+    // bars
+    let path = dir.join("bars.svg");
+    let cats: Vec<String> = ["A1", "A2"].iter().map(|s| s.to_string()).collect();
+    bars_svg(
+        &path,
+        "RMS by sensor",
+        &cats,
+        &[("bend".into(), vec![Some(0.1), Some(0.2)])],
+        "RMS",
+    )
+    .unwrap();
+    let fig = parse(&path);
+    for label in ["RMS by sensor", "RMS", "A1", "A2", "bend"] {
+        fig.text(label);
+    }
+
+    // the placement grid: 30 placements down the page, 5 failing actuators across
+    let placements: Vec<String> = (0..30).map(|i| format!("S{}", 100 + i)).collect();
+    let failures: Vec<String> = (1..=5).map(|i| format!("A{i}")).collect();
+    let cells = vec![vec![Some("excellent"); 5]; 30];
+    let path = dir.join("placement.svg");
+    rating_grid_svg(
+        &path,
+        "Placement study (bend)",
+        "failing actuator",
+        "bend sensors on",
+        &placements,
+        &failures,
+        &cells,
+    )
+    .unwrap();
+    let fig = parse(&path);
+    for label in [
+        "Placement study (bend)",
+        "failing actuator",
+        "bend sensors on",
+        "S100",
+        "S129",
+        "A5",
+        "poor",
+    ] {
+        fig.text(label);
+    }
+    assert!(
+        fig.width <= 1200.0 && fig.height <= 1400.0,
+        "{} x {} px",
+        fig.width,
+        fig.height
+    );
+    assert!(
+        fig.width / fig.height > 0.5,
+        "not page-shaped: {} x {}",
+        fig.width,
+        fig.height
+    );
+
+    // lines: the sensor study's health plot
+    let path = dir.join("lines.svg");
+    let series = vec![
+        line(
+            "run with A1 failing: estimate of A1",
+            t.clone(),
+            est[0].clone(),
+            false,
+        ),
+        Line {
+            colour: Some((0, 0, 0)),
+            ..line(
+                "true health of the failing actuator",
+                t.clone(),
+                truth[0].clone(),
+                true,
+            )
+        },
+    ];
+    lines_svg(
+        &path,
+        "Sensor study",
+        "time (s)",
+        "health",
+        &series,
+        &ann.markers,
+    )
+    .unwrap();
+    let fig = parse(&path);
+    let right = fig.data_right_edge();
+    for label in [
+        "run with A1 failing: estimate of A1",
+        "true health of the failing actuator",
+        "A1 → 0 at 1 s",
+    ] {
+        assert!(fig.text(label).0 > right, "{label:?} overlaps the data");
+    }
+    assert_eq!(
+        fig.legend_sample("true health of the failing actuator", TRUTH),
+        3
+    );
+    assert_eq!(
+        fig.legend_sample("run with A1 failing: estimate of A1", ESTIMATE),
+        1
+    );
+    no_temp_files(&dir);
 }

@@ -7,11 +7,18 @@
 //! build notes). Non-finite values are never drawn: a line is broken where a value is NaN or
 //! infinite, and a missing (`None`) or non-finite bar or band is left out. Long series are
 //! thinned to at most [`MAX_POINTS`] points per line to keep the files small.
+//!
+//! So that a reader can trust them: legends sit in a column right of the data, never over it,
+//! and draw each entry as its series is drawn (a dashed line shows dashed); run figures carry
+//! a title (scenario, sensors, failure) and dashed vertical markers at the failure time and the
+//! end of the gait's ramp ([`RunAnnotations`]); the NIS axis is logarithmic when the values span
+//! decades. `docs/design/formats.md` lists the figures.
 
 use std::error::Error;
 use std::path::Path;
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
@@ -207,17 +214,211 @@ fn dashed(run: &[(f64, f64)], dash: f64) -> Vec<Vec<(f64, f64)>> {
     out
 }
 
-/// A legend entry's text, padded with trailing spaces (invisible in SVG) so the legend box is wide
-/// enough even where plotters only estimates text widths (its build without the `ttf` feature
-/// under-estimates them by about a fifth).
-fn legend_text(name: &str) -> String {
-    let pad = name.chars().count() / 5 + 1;
-    format!("{name}{}", " ".repeat(pad))
+/// What a vertical event marker shows. Each kind has its own colour, in the figure and in its
+/// legend entry.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MarkerKind {
+    /// An actuator's true health changes (a failure).
+    HealthChange,
+    /// The gait's amplitude ramp ends (a lab trial's pump ramp-up); the metrics count from
+    /// here at the earliest (`docs/design/experiment.md`).
+    RampEnd,
 }
 
-/// A short horizontal legend sample.
-fn legend_line(colour: RGBColor, width: u32) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
-    move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(width))
+impl MarkerKind {
+    fn colour(self) -> RGBColor {
+        match self {
+            MarkerKind::HealthChange => RGBColor(90, 90, 90),
+            MarkerKind::RampEnd => RGBColor(255, 127, 14),
+        }
+    }
+}
+
+/// A dashed vertical line across every panel at time `t` (s), named `label` in the legend.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Marker {
+    /// Time of the event, on the figure's time axis. Units: s.
+    pub t: f64,
+    /// What happens then.
+    pub kind: MarkerKind,
+    /// Legend text, e.g. `A1 → 0 at 1 s`.
+    pub label: String,
+}
+
+/// What a run figure says beyond its data: a title (scenario, sensors, failure) above the
+/// panels and the event markers.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RunAnnotations {
+    /// Figure title; empty for none.
+    pub title: String,
+    /// Vertical event markers.
+    pub markers: Vec<Marker>,
+}
+
+/// How a legend entry is drawn: the same way as its series.
+#[derive(Debug, Clone, Copy)]
+enum Glyph {
+    /// A line, solid or dashed.
+    Line {
+        colour: RGBColor,
+        width: u32,
+        dashed: bool,
+    },
+    /// A translucent band (the ±2 sd band).
+    Band(RGBColor),
+    /// A filled square (a bar, a grid cell).
+    Swatch(RGBColor),
+    /// A vertical event marker.
+    Marker(MarkerKind),
+}
+
+struct LegendEntry {
+    name: String,
+    glyph: Glyph,
+}
+
+fn entry(name: impl Into<String>, glyph: Glyph) -> LegendEntry {
+    LegendEntry {
+        name: name.into(),
+        glyph,
+    }
+}
+
+fn marker_entries(markers: &[Marker]) -> impl Iterator<Item = LegendEntry> + '_ {
+    markers
+        .iter()
+        .filter(|m| m.t.is_finite())
+        .map(|m| entry(m.label.clone(), Glyph::Marker(m.kind)))
+}
+
+const LEGEND_ROW: i32 = 22;
+const LEGEND_FONT: u32 = 13;
+/// Dash and gap of dashed lines and markers, in pixels of the legend sample.
+const LEGEND_SAMPLE: (i32, i32) = (8, 36);
+
+/// Width of a legend column: sample, gap and the longest text at about 7.5 px per character
+/// (plotters without its `ttf` feature cannot measure text, so this errs wide).
+fn legend_width(entries: &[LegendEntry]) -> u32 {
+    let chars = entries
+        .iter()
+        .map(|e| e.name.chars().count())
+        .max()
+        .unwrap_or(0) as u32;
+    (chars * 15 / 2 + 56).clamp(110, 460)
+}
+
+/// Splits `area` into the plotting part and, on its right, a legend column outside the data
+/// (the whole area when there are no entries).
+fn with_legend<'a>(area: &Area<'a>, entries: &[LegendEntry]) -> DrawResult<Area<'a>> {
+    if entries.is_empty() {
+        return Ok(area.clone());
+    }
+    let (w, _) = area.dim_in_pixel();
+    let lw = legend_width(entries).min(w / 2);
+    let (main, legend) = area.split_horizontally(w - lw);
+    draw_legend(&legend, entries)?;
+    Ok(main)
+}
+
+fn draw_legend(area: &Area<'_>, entries: &[LegendEntry]) -> DrawResult<()> {
+    let style = TextStyle::from((FONT, LEGEND_FONT).into_font())
+        .pos(Pos::new(HPos::Left, VPos::Center))
+        .color(&BLACK);
+    let (x0, x1) = LEGEND_SAMPLE;
+    for (k, e) in entries.iter().enumerate() {
+        let y = 36 + LEGEND_ROW * k as i32;
+        match e.glyph {
+            Glyph::Line {
+                colour,
+                width,
+                dashed,
+            } => {
+                let pieces: &[(i32, i32)] = if dashed {
+                    &[(0, 7), (11, 18), (22, 28)]
+                } else {
+                    &[(0, 28)]
+                };
+                for &(a, b) in pieces {
+                    area.draw(&PathElement::new(
+                        vec![(x0 + a, y), (x0 + b, y)],
+                        colour.stroke_width(width),
+                    ))?;
+                }
+            }
+            Glyph::Band(c) => area.draw(&Rectangle::new(
+                [(x0, y - 6), (x1, y + 6)],
+                c.mix(0.2).filled(),
+            ))?,
+            Glyph::Swatch(c) => area.draw(&Rectangle::new(
+                [(x0 + 7, y - 7), (x0 + 21, y + 7)],
+                c.filled(),
+            ))?,
+            Glyph::Marker(kind) => {
+                let x = (x0 + x1) / 2;
+                for (a, b) in [(-9, -5), (-2, 2), (5, 9)] {
+                    area.draw(&PathElement::new(
+                        vec![(x, y + a), (x, y + b)],
+                        kind.colour().stroke_width(2),
+                    ))?;
+                }
+            }
+        }
+        area.draw(&Text::new(e.name.clone(), (x1 + 8, y), style.clone()))?;
+    }
+    Ok(())
+}
+
+/// A dashed vertical line at x = `t` from `y.0` to `y.1` in data coordinates, as dash segments
+/// (equal on screen: in log space for a log axis).
+fn vertical_dashes(t: f64, y: (f64, f64), log: bool) -> Vec<Vec<(f64, f64)>> {
+    const DASHES: usize = 30;
+    let (a, b) = if log {
+        (y.0.ln(), y.1.ln())
+    } else {
+        (y.0, y.1)
+    };
+    let step = (b - a) / (2 * DASHES) as f64;
+    let back = |v: f64| if log { v.exp() } else { v };
+    (0..DASHES)
+        .map(|k| {
+            let lo = a + 2.0 * k as f64 * step;
+            vec![(t, back(lo)), (t, back(lo + step))]
+        })
+        .collect()
+}
+
+/// Draws the markers that fall inside the time axis `x` as dashed vertical lines.
+fn draw_markers<Y>(
+    chart: &mut ChartContext<'_, SVGBackend<'_>, Cartesian2d<RangedCoordf64, Y>>,
+    markers: &[Marker],
+    x: (f64, f64),
+    y: (f64, f64),
+    log: bool,
+) -> DrawResult<()>
+where
+    Y: Ranged<ValueType = f64>,
+{
+    for m in markers
+        .iter()
+        .filter(|m| m.t.is_finite() && m.t >= x.0 && m.t <= x.1)
+    {
+        let c = m.kind.colour();
+        chart.draw_series(
+            vertical_dashes(m.t, y, log)
+                .into_iter()
+                .map(|d| PathElement::new(d, c.stroke_width(2))),
+        )?;
+    }
+    Ok(())
+}
+
+/// The area below a title (the whole area for an empty title).
+fn titled<'a>(area: &Area<'a>, title: &str) -> DrawResult<Area<'a>> {
+    if title.is_empty() {
+        Ok(area.clone())
+    } else {
+        Ok(area.titled(title, (FONT, 20))?)
+    }
 }
 
 fn check_len(path: &Path, what: &str, len: usize, expected: usize) -> Result<(), OutputError> {
@@ -231,14 +432,15 @@ fn check_len(path: &Path, what: &str, len: usize, expected: usize) -> Result<(),
     }
 }
 
-/// Estimated vs true actuator health: one panel per actuator (A1 first), the estimate as a line
-/// with a shaded ±2 sd band and the truth dashed in another colour; axes "time (s)" and
-/// "health".
+/// Estimated vs true actuator health: under the run title, one panel per actuator (A1 first),
+/// the estimate as a solid line with a shaded ±2 sd band, the truth dashed in black, and the
+/// event markers; axes "time (s)" and "health"; the legend in a column right of the panels.
 ///
 /// `estimate[i]` is actuator i+1's series over the time stamps `t` (s); `sd` and `truth` are
 /// indexed the same way and may be empty (no band / no truth, e.g. for a replayed log).
 pub fn health_svg(
     path: &Path,
+    notes: &RunAnnotations,
     t: &[f64],
     estimate: &[Vec<f64>],
     sd: &[Vec<f64>],
@@ -270,10 +472,35 @@ pub fn health_svg(
             check_len(path, &format!("truth of A{}", i + 1), h.len(), t.len())?;
         }
     }
-    let panel_height = 260;
-    let size = (960, panel_height * n as u32);
+    let mut entries = vec![entry(
+        "estimate",
+        Glyph::Line {
+            colour: ESTIMATE_COLOUR,
+            width: 2,
+            dashed: false,
+        },
+    )];
+    if !sd.is_empty() {
+        entries.push(entry("estimate ± 2 sd", Glyph::Band(ESTIMATE_COLOUR)));
+    }
+    if !truth.is_empty() {
+        entries.push(entry(
+            "truth",
+            Glyph::Line {
+                colour: TRUTH_COLOUR,
+                width: 2,
+                dashed: true,
+            },
+        ));
+    }
+    entries.extend(marker_entries(&notes.markers));
+    let panel_height = 240;
+    let title_height = if notes.title.is_empty() { 0 } else { 40 };
+    let size = (1100, title_height + panel_height * n as u32);
     save(path, size, |root| {
-        let panels = root.split_evenly((n, 1));
+        let body = titled(root, &notes.title)?;
+        let plots = with_legend(&body, &entries)?;
+        let panels = plots.split_evenly((n, 1));
         let (x0, x1) = span_x(t);
         let dash = (x1 - x0) / 120.0;
         for (i, area) in panels.iter().enumerate() {
@@ -296,8 +523,8 @@ pub fn health_svg(
             let (y0, y1) = span(ys, &[0.0, 1.0], (0.0, 1.0));
             let ylim = (y0, y1);
             let mut chart = ChartBuilder::on(area)
-                .caption(format!("actuator A{}", i + 1), (FONT, 18))
-                .margin(10)
+                .caption(format!("actuator A{}", i + 1), (FONT, 16))
+                .margin(8)
                 .x_label_area_size(40)
                 .y_label_area_size(56)
                 .build_cartesian_2d(x0..x1, y0..y1)?;
@@ -320,59 +547,85 @@ pub fn health_svg(
                     upper.chain(lower).collect()
                 })
                 .collect();
-                chart
-                    .draw_series(
-                        polygons
-                            .into_iter()
-                            .map(|p| Polygon::new(p, ESTIMATE_COLOUR.mix(0.2).filled())),
-                    )?
-                    .label(legend_text("estimate ± 2 sd"))
-                    .legend(|(x, y)| {
-                        Rectangle::new(
-                            [(x, y - 5), (x + 20, y + 5)],
-                            ESTIMATE_COLOUR.mix(0.2).filled(),
-                        )
-                    });
-            }
-            chart
-                .draw_series(
-                    runs(t, est, ylim)
+                chart.draw_series(
+                    polygons
                         .into_iter()
-                        .map(|r| PathElement::new(r, ESTIMATE_COLOUR.stroke_width(2))),
-                )?
-                .label(legend_text("estimate"))
-                .legend(legend_line(ESTIMATE_COLOUR, 2));
+                        .map(|p| Polygon::new(p, ESTIMATE_COLOUR.mix(0.2).filled())),
+                )?;
+            }
+            draw_markers(&mut chart, &notes.markers, (x0, x1), ylim, false)?;
+            chart.draw_series(
+                runs(t, est, ylim)
+                    .into_iter()
+                    .map(|r| PathElement::new(r, ESTIMATE_COLOUR.stroke_width(2))),
+            )?;
             if let Some(h) = truth.get(i) {
                 let dashes: Vec<Vec<(f64, f64)>> = runs(t, h, ylim)
                     .iter()
                     .flat_map(|r| dashed(r, dash))
                     .collect();
-                chart
-                    .draw_series(
-                        dashes
-                            .into_iter()
-                            .map(|r| PathElement::new(r, TRUTH_COLOUR.stroke_width(2))),
-                    )?
-                    .label(legend_text("truth"))
-                    .legend(legend_line(TRUTH_COLOUR, 2));
+                chart.draw_series(
+                    dashes
+                        .into_iter()
+                        .map(|r| PathElement::new(r, TRUTH_COLOUR.stroke_width(2))),
+                )?;
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::MiddleRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FONT, 13))
-                .draw()?;
         }
         Ok(())
     })
 }
 
-/// Windowed NIS consistency: the window mean over time with its lower and upper chi-square
-/// bounds (dashed); axes "time (s)" and "windowed mean NIS". `None` or non-finite entries (e.g.
-/// before the first window is full) are gaps.
+/// Whether a positive series spanning `values` needs a logarithmic axis: its finite positive
+/// values span more than a decade.
+fn spans_decades(values: impl IntoIterator<Item = f64>) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0_f64);
+    for v in values {
+        if v.is_finite() && v > 0.0 {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+    }
+    (lo.is_finite() && hi / lo > 10.0).then_some((lo / 1.3, hi * 1.3))
+}
+
+/// Draws the NIS window mean (solid) and its bounds (dashed) on a chart of either y scale.
+fn draw_nis_series<Y>(
+    chart: &mut ChartContext<'_, SVGBackend<'_>, Cartesian2d<RangedCoordf64, Y>>,
+    t: &[f64],
+    series: [&[f64]; 3],
+    ylim: (f64, f64),
+    dash: f64,
+) -> DrawResult<()>
+where
+    Y: Ranged<ValueType = f64>,
+{
+    let [mean, lower, upper] = series;
+    for bound in [lower, upper] {
+        let dashes: Vec<Vec<(f64, f64)>> = runs(t, bound, ylim)
+            .iter()
+            .flat_map(|r| dashed(r, dash))
+            .collect();
+        chart.draw_series(
+            dashes
+                .into_iter()
+                .map(|r| PathElement::new(r, BOUND_COLOUR.stroke_width(1))),
+        )?;
+    }
+    chart.draw_series(
+        runs(t, mean, ylim)
+            .into_iter()
+            .map(|r| PathElement::new(r, ESTIMATE_COLOUR.stroke_width(2))),
+    )?;
+    Ok(())
+}
+
+/// Windowed NIS consistency under the run title: the window mean over time (solid) with its
+/// lower and upper chi-square bounds (dashed) and the event markers; axes "time (s)" and
+/// "windowed mean NIS", the y axis logarithmic when the values span more than a decade. `None`
+/// or non-finite entries (e.g. before the first update) are gaps.
 pub fn nis_svg(
     path: &Path,
+    notes: &RunAnnotations,
     t: &[f64],
     window_mean: &[Option<f64>],
     lower: &[Option<f64>],
@@ -381,56 +634,74 @@ pub fn nis_svg(
     check_len(path, "window mean", window_mean.len(), t.len())?;
     check_len(path, "lower bound", lower.len(), t.len())?;
     check_len(path, "upper bound", upper.len(), t.len())?;
-    save(path, (960, 420), |root| {
+    let bound_glyph = Glyph::Line {
+        colour: BOUND_COLOUR,
+        width: 1,
+        dashed: true,
+    };
+    let mut entries = vec![
+        entry(
+            "window mean",
+            Glyph::Line {
+                colour: ESTIMATE_COLOUR,
+                width: 2,
+                dashed: false,
+            },
+        ),
+        entry("lower bound", bound_glyph),
+        entry("upper bound", bound_glyph),
+    ];
+    entries.extend(marker_entries(&notes.markers));
+    let (mean, lo, hi) = (or_nan(window_mean), or_nan(lower), or_nan(upper));
+    let all = || mean.iter().chain(&lo).chain(&hi).copied();
+    let log = spans_decades(all());
+    let title_height = if notes.title.is_empty() { 0 } else { 40 };
+    save(path, (1100, 420 + title_height), |root| {
+        let body = titled(root, &notes.title)?;
+        let area = with_legend(&body, &entries)?;
         let (x0, x1) = span_x(t);
-        let ys = window_mean
-            .iter()
-            .chain(lower)
-            .chain(upper)
-            .map(|v| v.unwrap_or(f64::NAN));
-        let (y0, y1) = span(ys, &[0.0], (0.0, 1.0));
-        let ylim = (y0, y1);
-        let mut chart = ChartBuilder::on(root)
-            .caption("filter consistency: windowed NIS", (FONT, 20))
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(x0..x1, y0..y1)?;
-        chart
-            .configure_mesh()
-            .x_desc("time (s)")
-            .y_desc("windowed mean NIS")
-            .draw()?;
-        chart
-            .draw_series(
-                runs(t, &or_nan(window_mean), ylim)
-                    .into_iter()
-                    .map(|r| PathElement::new(r, ESTIMATE_COLOUR.stroke_width(2))),
-            )?
-            .label(legend_text("window mean"))
-            .legend(legend_line(ESTIMATE_COLOUR, 2));
         let dash = (x1 - x0) / 120.0;
-        for (name, bound) in [("lower bound", lower), ("upper bound", upper)] {
-            let dashes: Vec<Vec<(f64, f64)>> = runs(t, &or_nan(bound), ylim)
-                .iter()
-                .flat_map(|r| dashed(r, dash))
-                .collect();
-            chart
-                .draw_series(
-                    dashes
-                        .into_iter()
-                        .map(|r| PathElement::new(r, BOUND_COLOUR.stroke_width(1))),
-                )?
-                .label(legend_text(name))
-                .legend(legend_line(BOUND_COLOUR, 1));
+        let mut builder = ChartBuilder::on(&area);
+        builder
+            .caption("filter consistency: windowed NIS", (FONT, 16))
+            .margin(8)
+            .x_label_area_size(40)
+            .y_label_area_size(64);
+        match log {
+            Some((y0, y1)) => {
+                // Non-positive values have no place on a log axis: gaps.
+                let pos = |v: &[f64]| -> Vec<f64> {
+                    v.iter()
+                        .map(|&x| if x > 0.0 { x } else { f64::NAN })
+                        .collect()
+                };
+                let mut chart = builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale())?;
+                chart
+                    .configure_mesh()
+                    .x_desc("time (s)")
+                    .y_desc("windowed mean NIS (log scale)")
+                    .draw()?;
+                draw_markers(&mut chart, &notes.markers, (x0, x1), (y0, y1), true)?;
+                draw_nis_series(
+                    &mut chart,
+                    t,
+                    [&pos(&mean), &pos(&lo), &pos(&hi)],
+                    (y0, y1),
+                    dash,
+                )?;
+            }
+            None => {
+                let (y0, y1) = span(all(), &[0.0], (0.0, 1.0));
+                let mut chart = builder.build_cartesian_2d(x0..x1, y0..y1)?;
+                chart
+                    .configure_mesh()
+                    .x_desc("time (s)")
+                    .y_desc("windowed mean NIS")
+                    .draw()?;
+                draw_markers(&mut chart, &notes.markers, (x0, x1), (y0, y1), false)?;
+                draw_nis_series(&mut chart, t, [&mean, &lo, &hi], (y0, y1), dash)?;
+            }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 13))
-            .draw()?;
         Ok(())
     })
 }
@@ -445,7 +716,7 @@ fn segment_end(i: usize, n: usize) -> SegmentValue<i32> {
 }
 
 /// Grouped bar chart: one group per category along x (labelled with its name), one bar per
-/// series in each group (coloured, with a legend), y axis labelled `y_label`.
+/// series in each group (coloured, with a legend right of the plot), y axis labelled `y_label`.
 ///
 /// `series[k].1[i]` is series k's value for `categories[i]`; `None` or a non-finite value draws
 /// no bar.
@@ -468,15 +739,23 @@ pub fn bars_svg(
             ));
         }
     }
+    let entries: Vec<LegendEntry> = series
+        .iter()
+        .enumerate()
+        .map(|(k, (name, _))| entry(name.clone(), Glyph::Swatch(colour(k))))
+        .collect();
     let n = categories.len().max(1);
-    let width = (120 + 90 * n as u32 * (series.len().max(1) as u32).min(4)).clamp(640, 2400);
+    let width =
+        (120 + 90 * n as u32 * (series.len().max(1) as u32).min(4) + legend_width(&entries))
+            .clamp(640, 2400);
     save(path, (width, 480), |root| {
+        let area = with_legend(root, &entries)?;
         let values = series
             .iter()
             .flat_map(|(_, v)| v.iter().map(|x| x.unwrap_or(f64::NAN)));
         let (y0, y1) = bar_span(values);
-        let mut chart = ChartBuilder::on(root)
-            .caption(title, (FONT, 20))
+        let mut chart = ChartBuilder::on(&area)
+            .caption(title, (FONT, 18))
             .margin(12)
             .x_label_area_size(44)
             .y_label_area_size(64)
@@ -497,7 +776,7 @@ pub fn bars_svg(
         let groups = series.len().max(1) as f64;
         let pad = segment * 0.1;
         let bar = (segment - 2.0 * pad) / groups;
-        for (k, (name, values)) in series.iter().enumerate() {
+        for (k, (_, values)) in series.iter().enumerate() {
             let c = colour(k);
             let left = (pad + bar * k as f64).round() as u32;
             let right = (segment - pad - bar * (k as f64 + 1.0)).max(0.0).round() as u32;
@@ -516,19 +795,7 @@ pub fn bars_svg(
                 r.set_margin(0, 0, left, right);
                 Some(r)
             });
-            chart
-                .draw_series(bars)?
-                .label(legend_text(name))
-                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], c.filled()));
-        }
-        if !series.is_empty() {
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FONT, 13))
-                .draw()?;
+            chart.draw_series(bars)?;
         }
         Ok(())
     })
@@ -568,13 +835,18 @@ pub fn rating_colour(rating: Option<&str>) -> (u8, u8, u8) {
 }
 
 /// A grid of ratings: one row per `rows` entry (first at the top), one column per `cols` entry,
-/// each cell coloured by its rating ([`rating_colour`]) and labelled with it (`n/a` for `None`).
+/// each cell coloured by its rating ([`rating_colour`]) and labelled with it (`n/a` for `None`);
+/// axis titles `x_title` (under the columns) and `y_title` (beside the rows), and a colour key
+/// right of the grid. Cells are 30 px high and about 100 px wide, so a study's 30 placements
+/// go down the page as rows.
 ///
 /// `cells[r][c]` is the rating of row r, column c (`"excellent"`, `"good"`, `"acceptable"` or
 /// `"poor"`).
 pub fn rating_grid_svg(
     path: &Path,
     title: &str,
+    x_title: &str,
+    y_title: &str,
     rows: &[String],
     cols: &[String],
     cells: &[Vec<Option<&str>>],
@@ -598,19 +870,29 @@ pub fn rating_grid_svg(
             ));
         }
     }
+    let swatch = |r: &str| {
+        let (red, g, b) = rating_colour(Some(r));
+        Glyph::Swatch(RGBColor(red, g, b))
+    };
+    let mut entries: Vec<LegendEntry> = ["excellent", "good", "acceptable", "poor"]
+        .into_iter()
+        .map(|r| entry(r, swatch(r)))
+        .collect();
+    entries.push(entry("n/a", swatch("")));
     let nr = rows.len().max(1);
     let nc = cols.len().max(1);
     let longest_row = rows.iter().map(|r| r.chars().count()).max().unwrap_or(0) as u32;
-    let y_area = (longest_row * 8 + 24).clamp(48, 240);
+    let y_area = (longest_row * 9 + 48).clamp(72, 260);
     let size = (
-        (y_area + 40 + 110 * nc as u32).clamp(400, 3000),
-        (110 + 44 * nr as u32).clamp(200, 3000),
+        (y_area + 40 + 100 * nc as u32 + legend_width(&entries)).clamp(420, 2400),
+        (130 + 30 * nr as u32).clamp(220, 4000),
     );
     save(path, size, |root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption(title, (FONT, 20))
+        let area = with_legend(root, &entries)?;
+        let mut chart = ChartBuilder::on(&area)
+            .caption(title, (FONT, 18))
             .margin(12)
-            .x_label_area_size(36)
+            .x_label_area_size(52)
             .y_label_area_size(y_area)
             .build_cartesian_2d(
                 (0..nc as i32 - 1).into_segmented(),
@@ -637,6 +919,8 @@ pub fn rating_grid_svg(
             .y_labels(nr)
             .x_label_formatter(&col_label)
             .y_label_formatter(&row_label)
+            .x_desc(x_title)
+            .y_desc(y_title)
             .draw()?;
         let mut rects = Vec::new();
         let mut texts = Vec::new();
@@ -655,7 +939,7 @@ pub fn rating_grid_svg(
                 );
                 rect.set_margin(1, 1, 1, 1);
                 rects.push(rect);
-                let style = TextStyle::from((FONT, 14).into_font())
+                let style = TextStyle::from((FONT, 13).into_font())
                     .pos(Pos::new(HPos::Center, VPos::Center))
                     .color(&BLACK);
                 texts.push(Text::new(
@@ -674,39 +958,78 @@ pub fn rating_grid_svg(
     })
 }
 
-/// A generic line chart: one line per series `(name, x, y)` with a legend, axes `x_label` and
-/// `y_label`. Lines break at non-finite points.
+/// One line of [`lines_svg`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Line {
+    /// Legend text.
+    pub name: String,
+    /// x values.
+    pub x: Vec<f64>,
+    /// y values (same length as `x`).
+    pub y: Vec<f64>,
+    /// Drawn dashed (and so shown in the legend).
+    pub dashed: bool,
+    /// 8-bit `(red, green, blue)`; `None` takes the next palette colour.
+    pub colour: Option<(u8, u8, u8)>,
+}
+
+/// A generic line chart: one line per [`Line`], solid or dashed, with a legend right of the plot
+/// that draws each line as it is drawn, and the event `markers` as dashed vertical lines; axes
+/// `x_label` and `y_label`. Lines break at non-finite points.
 pub fn lines_svg(
     path: &Path,
     title: &str,
     x_label: &str,
     y_label: &str,
-    series: &[(String, Vec<f64>, Vec<f64>)],
+    series: &[Line],
+    markers: &[Marker],
 ) -> Result<(), OutputError> {
-    for (name, x, y) in series {
-        if x.len() != y.len() {
+    for l in series {
+        if l.x.len() != l.y.len() {
             return Err(invalid(
                 path,
                 format!(
-                    "series {name:?} has {} x values and {} y values",
-                    x.len(),
-                    y.len()
+                    "series {:?} has {} x values and {} y values",
+                    l.name,
+                    l.x.len(),
+                    l.y.len()
                 ),
             ));
         }
     }
-    save(path, (960, 480), |root| {
+    let colours: Vec<RGBColor> = series
+        .iter()
+        .enumerate()
+        .map(|(k, l)| l.colour.map_or(colour(k), |(r, g, b)| RGBColor(r, g, b)))
+        .collect();
+    let mut entries: Vec<LegendEntry> = series
+        .iter()
+        .zip(&colours)
+        .map(|(l, &c)| {
+            entry(
+                l.name.clone(),
+                Glyph::Line {
+                    colour: c,
+                    width: 2,
+                    dashed: l.dashed,
+                },
+            )
+        })
+        .collect();
+    entries.extend(marker_entries(markers));
+    save(path, (1100, 480), |root| {
+        let area = with_legend(root, &entries)?;
         let finite_pairs = || {
-            series.iter().flat_map(|(_, x, y)| {
-                x.iter()
-                    .zip(y)
+            series.iter().flat_map(|l| {
+                l.x.iter()
+                    .zip(&l.y)
                     .filter(|(a, b)| a.is_finite() && b.is_finite())
             })
         };
         let (x0, x1) = span(finite_pairs().map(|(a, _)| *a), &[], (0.0, 1.0));
         let (y0, y1) = span(finite_pairs().map(|(_, b)| *b), &[], (0.0, 1.0));
-        let mut chart = ChartBuilder::on(root)
-            .caption(title, (FONT, 20))
+        let mut chart = ChartBuilder::on(&area)
+            .caption(title, (FONT, 18))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(64)
@@ -716,25 +1039,18 @@ pub fn lines_svg(
             .x_desc(x_label)
             .y_desc(y_label)
             .draw()?;
-        for (k, (name, x, y)) in series.iter().enumerate() {
-            let c = colour(k);
-            chart
-                .draw_series(
-                    runs(x, y, (y0, y1))
-                        .into_iter()
-                        .map(|r| PathElement::new(r, c.stroke_width(2))),
-                )?
-                .label(legend_text(name))
-                .legend(legend_line(c, 2));
-        }
-        if !series.is_empty() {
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FONT, 13))
-                .draw()?;
+        draw_markers(&mut chart, markers, (x0, x1), (y0, y1), false)?;
+        let dash = (x1 - x0) / 120.0;
+        for (l, &c) in series.iter().zip(&colours) {
+            let pieces: Vec<Vec<(f64, f64)>> = runs(&l.x, &l.y, (y0, y1))
+                .into_iter()
+                .flat_map(|r| if l.dashed { dashed(&r, dash) } else { vec![r] })
+                .collect();
+            chart.draw_series(
+                pieces
+                    .into_iter()
+                    .map(|r| PathElement::new(r, c.stroke_width(2))),
+            )?;
         }
         Ok(())
     })
