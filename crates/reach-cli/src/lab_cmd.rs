@@ -12,7 +12,7 @@ use reach_cli::report::{self, Outputs};
 use reach_cli::scenario::Scenario;
 use reach_cli::trial;
 
-use crate::{Failure, LabArgs, bad_input, runtime};
+use crate::{Failure, LabArgs, bad_input, check_out_dir, runtime, spinner};
 
 fn load(config: &Option<PathBuf>) -> Result<Scenario, Failure> {
     match config {
@@ -110,6 +110,7 @@ pub(crate) fn generate_trial(
             )));
         }
     }
+    let bar = spinner("simulating the trial", true);
     let g = lab::generate_trial(
         &sc,
         &TrialOptions {
@@ -123,6 +124,9 @@ pub(crate) fn generate_trial(
         },
     )
     .map_err(runtime)?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
     write(&out, &g.log)?;
     let truth_path = PathBuf::from(format!("{}.truth.toml", out.display()));
     write(&truth_path, &g.truth)?;
@@ -140,8 +144,53 @@ pub(crate) fn generate_trial(
     Ok(())
 }
 
-fn read_log(trial: &Path, skip: bool) -> Result<trial::TrialLog, Failure> {
-    trial::read_trial(trial, skip).map_err(bad_input)
+/// Read a log; unknown columns are refused with `strict`, else named on stderr.
+fn read_log(trial: &Path, skip: bool, strict: bool) -> Result<trial::TrialLog, Failure> {
+    let log = trial::read_trial(trial, skip).map_err(bad_input)?;
+    if strict {
+        log.header
+            .check_strict(&log.file)
+            .map_err(|m| bad_input(anyhow::anyhow!(m)))?;
+    } else if let Some(note) = log.header.unknown_note(&log.file) {
+        eprintln!("{note}");
+    }
+    Ok(log)
+}
+
+/// A raw log needs a calibration with one curve per sensor column (exit 2 naming both files).
+fn check_calibration_count(
+    log: &trial::TrialLog,
+    cal: Option<&Calibration>,
+    path: Option<&Path>,
+) -> Result<(), Failure> {
+    if let (trial::SignalKind::Raw, Some(c), Some(p)) = (log.header.signal, cal, path) {
+        if c.sensor.len() != log.header.n {
+            return Err(bad_input(anyhow::anyhow!(
+                "{}: {} sensors, but the log {} has {} raw columns",
+                p.display(),
+                c.sensor.len(),
+                log.file,
+                log.header.n
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Warn on stderr about each gap of many periods (the first few, then a count).
+fn warn_gaps(log: &trial::TrialLog, dt: f64) {
+    const LISTED: usize = 10;
+    let gaps: Vec<String> = log
+        .rows
+        .windows(2)
+        .filter_map(|w| reach_cli::log_input::gap_warning(&log.file, None, w[0].t, w[1].t, dt))
+        .collect();
+    for g in gaps.iter().take(LISTED) {
+        eprintln!("{g}");
+    }
+    if gaps.len() > LISTED {
+        eprintln!("{}: {} more gaps not listed", log.file, gaps.len() - LISTED);
+    }
 }
 
 fn replay_failure(e: ReplayError) -> Failure {
@@ -201,7 +250,8 @@ pub(crate) fn replay(
     plot: bool,
     quiet: bool,
 ) -> Result<(), Failure> {
-    let log = read_log(&trial_path, lab.skip_bad_rows)?;
+    check_out_dir(&out)?;
+    let log = read_log(&trial_path, lab.skip_bad_rows, lab.strict)?;
     let base = match &lab.config {
         Some(p) => Scenario::from_path(p).map_err(bad_input)?,
         None => {
@@ -213,7 +263,13 @@ pub(crate) fn replay(
         }
     };
     let opts = lab_options(&lab)?;
+    check_calibration_count(&log, opts.calibration.as_ref(), lab.calibration.as_deref())?;
+    let bar = spinner(&format!("replaying {}", log.file), !quiet);
     let r = replay::replay(&base, &log, &opts).map_err(replay_failure)?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    warn_gaps(&log, base.dt);
     let rec = &r.record;
     let sc = &r.scenario;
     let outputs = Outputs::from_scenario(sc, plot);
@@ -259,10 +315,11 @@ pub(crate) fn replay(
             .map(|e| e.health.clone())
             .unwrap_or_default();
         eprintln!(
-            "{}: {} rows ({} skipped) at {:.3} Hz, {:.0}x real time -> {}",
+            "{}: {} rows ({} skipped, {} gap samples) at {:.3} Hz, {:.0}x real time -> {}",
             log.file,
             log.rows.len(),
             log.skipped.len(),
+            rec.counters.map_or(0, |c| c.gap_samples),
             1.0 / r.period,
             rtf,
             out.display()
@@ -292,9 +349,15 @@ pub(crate) fn fit_stiffness(
     delay_s: f64,
     out: Option<PathBuf>,
 ) -> Result<(), Failure> {
+    if !(delay_s.is_finite() && delay_s >= 0.0) {
+        return Err(bad_input(anyhow::anyhow!(
+            "--delay-s: must be a finite number >= 0, got {delay_s}"
+        )));
+    }
     let sc = load(&config)?;
-    let log = read_log(&trial_path, false)?;
+    let log = read_log(&trial_path, false, false)?;
     let cal = load_calibration(&calibration)?;
+    check_calibration_count(&log, cal.as_ref(), calibration.as_deref())?;
     if log.header.n != sc.n_actuators() {
         return Err(bad_input(anyhow::anyhow!(
             "{}: {} sensor columns but the fish has {} actuators",
@@ -317,7 +380,11 @@ pub(crate) fn fit_stiffness(
     // After the pump ramp-up and one more period of transient.
     let period_wave = 2.0 * std::f64::consts::PI / (sc.gait.c_w * sc.gait.omega).abs();
     let t_start = sc.gait.ramp_s + period_wave;
+    let bar = spinner(&format!("fitting stiffness scales to {}", log.file), true);
     let fit = lab::fit_stiffness(&sc, &health, &t, &z, log.period(), t_start).map_err(runtime)?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
     eprintln!(
         "{}: health {:?}, {} iterations, residual {:.3e}",
         log.file, health, fit.iterations, fit.residual

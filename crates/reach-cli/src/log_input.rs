@@ -9,10 +9,52 @@ use crate::scenario::{DEFAULT_SCENARIO, Scenario};
 use crate::trial::{SignalKind, TrialHeader, TrialRow};
 
 /// Relative difference between a log's median sample period and the scenario's `run.dt`
-/// beyond which a replay refuses the log: the estimator steps on the scenario's time grid,
-/// so a log at another rate needs a scenario written for it. 1 % covers time stamps rounded
-/// to a few digits (12 Hz logs stamped to 1 µs differ by 4e-6).
+/// beyond which replay and stream refuse the log: the estimator steps on the scenario's time
+/// grid, so a log at another rate needs a scenario written for it. 1 % covers time stamps
+/// rounded to a few digits (12 Hz logs stamped to 1 µs differ by 4e-6).
 pub const PERIOD_TOLERANCE: f64 = 0.01;
+
+/// Sample intervals whose median `reach stream` checks against `run.dt` (the first ones; a
+/// live stream cannot wait for the whole log). A shorter stream is checked at its end.
+pub const STREAM_PERIOD_INTERVALS: usize = 5;
+
+/// A gap between two rows of this many sample periods or more gets a warning on stderr (the
+/// filter predicts through it; the missing samples are counted as `gap_samples`).
+pub const GAP_WARNING_PERIODS: f64 = 5.0;
+
+/// Refuse a median sample period more than [`PERIOD_TOLERANCE`] away from the scenario's step.
+pub fn check_period(period: f64, sc: &Scenario) -> Result<(), String> {
+    if (period - sc.dt).abs() > PERIOD_TOLERANCE * sc.dt {
+        return Err(format!(
+            "median sample period {period} s differs from the scenario's run.dt = {} s ({}) by more than {} %; give a scenario written for this rate (--config)",
+            sc.dt,
+            sc.source,
+            100.0 * PERIOD_TOLERANCE
+        ));
+    }
+    Ok(())
+}
+
+/// The median of a few positive intervals (`None` when empty).
+pub fn median(values: &[f64]) -> Option<f64> {
+    let mut d = values.to_vec();
+    d.sort_by(f64::total_cmp);
+    d.get(d.len() / 2).copied()
+}
+
+/// The stderr warning for a gap of `GAP_WARNING_PERIODS` or more between rows at `t_prev` and
+/// `t` (`line` names the later row where known).
+pub fn gap_warning(file: &str, line: Option<usize>, t_prev: f64, t: f64, dt: f64) -> Option<String> {
+    let periods = (t - t_prev) / dt;
+    (periods >= GAP_WARNING_PERIODS).then(|| {
+        let at = line.map_or(String::new(), |l| format!("line {l}: "));
+        format!(
+            "{file}: {at}warning: a gap of {:.3} s ({:.0} sample periods) before t = {t} s; the filter predicts through it (counted as gap_samples)",
+            t - t_prev,
+            periods
+        )
+    })
+}
 
 /// The lab options of `replay` and `stream` (one clap struct in the binary).
 #[derive(Debug, Clone)]
@@ -130,7 +172,7 @@ impl Feed {
                 )?;
                 if c.sensor.len() != header.n {
                     return Err(format!(
-                        "{} raw columns but the calibration has {} sensors",
+                        "{} raw columns but the calibration (--calibration) has {} sensors",
                         header.n,
                         c.sensor.len()
                     ));

@@ -33,15 +33,22 @@ enum Command {
         /// Scenario file (TOML); see `reach scenario default`.
         #[arg(long)]
         config: Option<PathBuf>,
-        /// Output directory.
+        /// Output directory (created; an existing file there is refused with exit 2).
         #[arg(long, default_value = "out")]
         out: PathBuf,
-        /// Also write health.svg and nis.svg.
-        #[arg(long)]
+        /// Also write health.svg and nis.svg (the filter's figures: not with --truth-only,
+        /// which runs no filter).
+        #[arg(long, conflicts_with = "truth_only")]
         plot: bool,
         /// The simulator alone (no filter): truth.csv and measurements.csv.
         #[arg(long)]
         truth_only: bool,
+        /// Run length, overriding the scenario's `run.duration`. Units: s.
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Seed of the noise draws, overriding the scenario's `run.seed`.
+        #[arg(long)]
+        seed: Option<u64>,
         /// No progress bar, no summary on stderr.
         #[arg(long)]
         quiet: bool,
@@ -84,7 +91,10 @@ enum Command {
     /// stdout (flushed at once).
     ///
     /// Input: a trial log (header `t,bend_1..bend_n` or `t,raw_1..raw_n` with --calibration,
-    /// optional health_i/flow_i). Output: CSV `t,health_hat_1..n,health_sd_1..n,nis,nis_dof,
+    /// optional health_i/flow_i; other columns are named on stderr and ignored unless
+    /// --strict). The median of the first 5 sample intervals must lie within 1 % of the
+    /// scenario's run.dt (else exit 2, as `reach replay` does on the whole log); a gap of 5
+    /// periods or more is warned about on stderr and counted (gap samples). Output: CSV `t,health_hat_1..n,health_sd_1..n,nis,nis_dof,
     /// nis_window_mean,nis_lower,nis_upper,verdict,alarms,events,recovery,latency_ms` or JSON
     /// lines. Bad rows are reported on stderr, counted and skipped (always: a live stream
     /// cannot be re-read). At end of input the latency percentiles and deadline misses go to
@@ -152,6 +162,11 @@ enum Command {
     },
     /// REACH on a recorded trial log, read whole; the same estimator and options as
     /// `reach stream`.
+    ///
+    /// The log's median sample period must lie within 1 % of the scenario's run.dt (else exit
+    /// 2); a gap of 5 periods or more is warned about on stderr and counted (gap_samples in
+    /// summary.json). CRLF line endings, a UTF-8 byte-order mark and blank lines are accepted;
+    /// unknown columns are named on stderr and ignored unless --strict.
     Replay {
         /// Trial log CSV (t, raw_i or bend_i, optional health_i, flow_i).
         trial: PathBuf,
@@ -189,6 +204,20 @@ enum Command {
     Scenario {
         #[command(subcommand)]
         what: ScenarioCommand,
+    },
+    /// Shell completion script on stdout (e.g. `reach completions bash > /etc/bash_completion.d/reach`).
+    Completions {
+        /// The shell to complete for.
+        #[arg(value_enum)]
+        shell: clap_complete::Shell,
+    },
+    /// The manual page (roff) of `reach` on stdout, or with --out one page per command
+    /// (reach.1, reach-simulate.1, ...) in a directory.
+    #[command(alias = "man")]
+    Manpage {
+        /// Directory to write the pages into (created).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
 }
 
@@ -233,6 +262,10 @@ pub(crate) struct LabArgs {
     /// noise is per filter step).
     #[arg(long, default_value_t = 1)]
     pub(crate) steps_per_sample: usize,
+    /// Refuse a log with columns other than t, raw_i/bend_i, health_i, flow_i (exit 2);
+    /// without it they are named on stderr and ignored.
+    #[arg(long)]
+    pub(crate) strict: bool,
 }
 
 #[derive(Debug, Clone, clap::Args)]
@@ -313,6 +346,96 @@ fn runtime(error: impl Into<anyhow::Error>) -> Failure {
     }
 }
 
+/// The error and its causes on one line, each text once: a cause whose text is already shown
+/// (a library error that prints its source in its own message, as `path: os error` does) is
+/// left out, and a cause that repeats the path its context names loses that prefix.
+fn error_line(error: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in error.chain() {
+        let text = cause.to_string();
+        if line.contains(&text) {
+            continue;
+        }
+        let text = match text.split_once(": ") {
+            Some((head, rest)) if !line.is_empty() && line.contains(head) => rest.to_string(),
+            _ => text,
+        };
+        if line.contains(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line
+}
+
+/// An output directory given as --out: an existing non-directory there is bad input (exit 2),
+/// refused before any work.
+pub(crate) fn check_out_dir(out: &std::path::Path) -> Result<(), Failure> {
+    match std::fs::metadata(out) {
+        Ok(m) if !m.is_dir() => Err(bad_input(anyhow::anyhow!(
+            "--out {}: exists and is not a directory (give a directory, or a new name)",
+            out.display()
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// A spinner with the elapsed time on stderr for a step that gives no progress count, shown
+/// only when stderr is a terminal (`None` otherwise).
+pub(crate) fn spinner(message: &str, show: bool) -> Option<indicatif::ProgressBar> {
+    (show && std::io::stderr().is_terminal()).then(|| {
+        let b = indicatif::ProgressBar::new_spinner();
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{spinner} {msg} ({elapsed})")
+                .expect("valid template"),
+        );
+        b.set_message(message.to_string());
+        b.enable_steady_tick(std::time::Duration::from_millis(100));
+        b
+    })
+}
+
+fn manpage(out: Option<PathBuf>) -> Result<(), Failure> {
+    use clap::CommandFactory;
+    let render = |cmd: clap::Command| -> Vec<u8> {
+        let mut buf = Vec::new();
+        clap_mangen::Man::new(cmd)
+            .render(&mut buf)
+            .expect("rendering into memory");
+        buf
+    };
+    let mut cmd = Cli::command().disable_help_subcommand(true);
+    cmd.build();
+    let Some(dir) = out else {
+        use std::io::Write;
+        return std::io::stdout()
+            .write_all(&render(cmd))
+            .context("writing the manual page to stdout")
+            .map_err(runtime);
+    };
+    check_out_dir(&dir)?;
+    std::fs::create_dir_all(&dir)
+        .with_context(|| format!("creating {}", dir.display()))
+        .map_err(runtime)?;
+    // One page per command, named as clap_mangen names them (reach.1, reach-simulate.1, ...).
+    fn pages(cmd: &clap::Command, out: &mut Vec<clap::Command>) {
+        for sub in cmd.get_subcommands().filter(|s| !s.is_hide_set()) {
+            pages(sub, out);
+        }
+        out.push(cmd.clone());
+    }
+    let mut all = Vec::new();
+    pages(&cmd, &mut all);
+    for page in all {
+        let name = clap_mangen::Man::new(page.clone()).get_filename();
+        reach_cli::output::write_atomic(&dir.join(&name), &render(page)).map_err(runtime)?;
+    }
+    Ok(())
+}
+
 fn load_scenario(config: &Option<PathBuf>) -> Result<Scenario, Failure> {
     match config {
         Some(p) => Scenario::from_path(p).map_err(bad_input),
@@ -325,9 +448,25 @@ fn simulate(
     out: PathBuf,
     plot: bool,
     truth_only: bool,
+    duration: Option<f64>,
+    seed: Option<u64>,
     quiet: bool,
 ) -> Result<(), Failure> {
-    let sc = load_scenario(&config)?;
+    check_out_dir(&out)?;
+    let mut sc = load_scenario(&config)?;
+    if let Some(d) = duration {
+        if !(d.is_finite() && d >= sc.dt && d / sc.dt <= reach_cli::scenario::MAX_STEPS) {
+            return Err(bad_input(anyhow::anyhow!(
+                "--duration: must be a number of seconds from the step ({} s) to {:e} steps, got {d}",
+                sc.dt,
+                reach_cli::scenario::MAX_STEPS
+            )));
+        }
+        sc.duration = d;
+    }
+    if let Some(s) = seed {
+        sc.seed = s;
+    }
     let show = !quiet && std::io::stderr().is_terminal();
     let bar = if show {
         let b = indicatif::ProgressBar::new(sc.n_steps() as u64);
@@ -406,6 +545,7 @@ fn simulate(
 fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
     let (kinds, args) = match which {
         StudyCommand::Merge { out, dirs } => {
+            check_out_dir(&out)?;
             let r = study::merge(&out, &dirs).map_err(|e| match e {
                 study::StudyError::Invalid { .. } | study::StudyError::Usage(_) => bad_input(e),
                 _ => runtime(e),
@@ -445,6 +585,7 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
             (kinds, args)
         }
     };
+    check_out_dir(&args.out)?;
     let mut base = load_scenario(&args.config)?;
     if let Some(k) = args.filter_elements {
         if k == 0 {
@@ -540,9 +681,13 @@ fn tune_cmd(
         )));
     }
     let sc = load_scenario(&config)?;
+    let bar = spinner("tuning", true);
     let r = tune::tune(&sc, tune_r, iterations, target)
         .with_context(|| format!("tuning scenario {}", sc.source))
         .map_err(runtime)?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
     let row = |name: &str, p: &TunePoint| {
         println!(
             "{name:<7} Q x {:<10.4e} R x {:<10.4e} mean NIS/row {:>7.3}  consistent {:>5.1} %  RMS {:.4}  rise {}",
@@ -596,6 +741,9 @@ fn stream_cmd(
     quiet: bool,
 ) -> Result<(), Failure> {
     use reach_cli::stream::{self, StreamError, StreamOptions};
+    if let Some(dir) = &out {
+        check_out_dir(dir)?;
+    }
     let sc = lab
         .config
         .as_deref()
@@ -609,6 +757,7 @@ fn stream_cmd(
         json,
         drop_late,
         quiet_rows: quiet,
+        strict: lab.strict,
     };
     let report = stream::run_stream(
         sc.as_ref(),
@@ -620,7 +769,9 @@ fn stream_cmd(
         opts,
     )
     .map_err(|e| match e {
-        StreamError::Header { .. } | StreamError::Scenario(_) => bad_input(e),
+        StreamError::Header { .. } | StreamError::Scenario(_) | StreamError::Period(_) => {
+            bad_input(e)
+        }
         _ => runtime(e),
     })?;
     eprintln!("{}", stream::describe(&report));
@@ -643,8 +794,10 @@ fn main() -> ExitCode {
             out,
             plot,
             truth_only,
+            duration,
+            seed,
             quiet,
-        } => simulate(config, out, plot, truth_only, quiet),
+        } => simulate(config, out, plot, truth_only, duration, seed, quiet),
         Command::Study { which } => study_cmd(which),
         Command::Tune {
             config,
@@ -701,11 +854,23 @@ fn main() -> ExitCode {
             delay_s,
             out,
         } => lab_cmd::fit_stiffness(trial, config, calibration, delay_s, out),
+        Command::Completions { shell } => {
+            use clap::CommandFactory;
+            use std::io::Write;
+            // Into memory first: the generator panics on a write error (a closed pipe).
+            let mut script = Vec::new();
+            clap_complete::generate(shell, &mut Cli::command(), "reach", &mut script);
+            std::io::stdout()
+                .write_all(&script)
+                .context("writing the completion script to stdout")
+                .map_err(runtime)
+        }
+        Command::Manpage { out } => manpage(out),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {
-            eprintln!("error: {:#}", f.error);
+            eprintln!("error: {}", error_line(&f.error));
             ExitCode::from(f.status)
         }
     }

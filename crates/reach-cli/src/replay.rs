@@ -2,7 +2,7 @@
 //! by row, exactly as `reach stream` feeds it (so both give the same estimates).
 //!
 //! The estimator steps on the scenario's time grid (`run.dt`); a log whose median period
-//! differs from it by more than [`PERIOD_TOLERANCE`] is refused. Raw sensor columns go through
+//! differs from it by more than [`PERIOD_TOLERANCE`](crate::log_input::PERIOD_TOLERANCE) is refused. Raw sensor columns go through
 //! the calibration ([`Feed`]); the delay correction, stiffness scales, covariance resets and
 //! health restart are the estimator's ([`LabOptions`]).
 //!
@@ -16,7 +16,7 @@ use std::time::Instant;
 use reach::metrics;
 use reach::{Estimator, EstimatorError, RunRecord, Sample, TruthSample};
 
-use crate::log_input::{Feed, LabOptions, PERIOD_TOLERANCE};
+use crate::log_input::{Feed, LabOptions};
 use crate::scenario::Scenario;
 use crate::trial::TrialLog;
 
@@ -67,14 +67,7 @@ pub fn replay(base: &Scenario, log: &TrialLog, opts: &LabOptions) -> Result<Repl
     let wall = Instant::now();
     let input = |m: String| ReplayError::Input(format!("{}: {m}", log.file));
     let period = log.period();
-    if (period - base.dt).abs() > PERIOD_TOLERANCE * base.dt {
-        return Err(input(format!(
-            "median sample period {period} s differs from the scenario's run.dt = {} s ({}) by more than {} %; give a scenario written for this rate (--config)",
-            base.dt,
-            base.source,
-            100.0 * PERIOD_TOLERANCE
-        )));
-    }
+    crate::log_input::check_period(period, base).map_err(input)?;
     let feed = Feed::new(base, &log.header, opts.calibration.as_ref()).map_err(input)?;
     let cfg = opts.estimator_config(base);
     let mut est = Estimator::from_config(&cfg).map_err(|e| match e {

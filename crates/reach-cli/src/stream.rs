@@ -37,7 +37,10 @@ use serde::Serialize;
 use reach::alarm::AlarmKind;
 use reach::{Estimate, Estimator, EstimatorError, GapPolicy, Sample};
 
-use crate::log_input::{Feed, LabOptions, scenario_for_columns};
+use crate::log_input::{
+    Feed, LabOptions, STREAM_PERIOD_INTERVALS, check_period, gap_warning, median,
+    scenario_for_columns,
+};
 use crate::scenario::Scenario;
 use crate::trial::{BadRow, TrialHeader, TrialRow};
 
@@ -63,6 +66,10 @@ pub enum StreamError {
     /// The scenario or the lab options cannot be used (bad input).
     #[error("{0}")]
     Scenario(String),
+    /// The log's sample period is not the scenario's (bad input; see
+    /// [`crate::log_input::PERIOD_TOLERANCE`]).
+    #[error("{0}")]
+    Period(String),
     /// Reading the input or writing the output failed.
     #[error("{0}")]
     Io(String),
@@ -80,6 +87,8 @@ pub struct StreamOptions {
     pub drop_late: bool,
     /// Do not report bad rows on stderr one by one (they are still counted).
     pub quiet_rows: bool,
+    /// Refuse a log with unknown columns (default: named on stderr and ignored).
+    pub strict: bool,
 }
 
 /// A fixed-size latency histogram: 100 log-spaced bins per decade from 1 ns to 1000 s, plus the
@@ -413,6 +422,11 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
         }
     };
     let header_line = line_no;
+    if opts.strict {
+        header.check_strict(source_name).map_err(StreamError::Scenario)?;
+    } else if let Some(note) = header.unknown_note(source_name) {
+        let _ = writeln!(diag, "{note}");
+    }
     let chosen;
     let sc = match scenario {
         Some(sc) => sc,
@@ -471,6 +485,15 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
     let mut changes = reach::metrics::ChangeTracker::new(n_act, cfg.filter.initial_health);
     let mut last_t: Option<f64> = None;
     let mut alarm_log = Vec::new();
+    // The first intervals between consecutive accepted rows, for the period check.
+    let mut intervals: Vec<f64> = Vec::with_capacity(STREAM_PERIOD_INTERVALS);
+    let mut period_checked = false;
+    let period_error = |intervals: &[f64]| {
+        let p = median(intervals)?;
+        check_period(p, sc)
+            .err()
+            .map(|m| StreamError::Period(format!("{source_name}: the first {} sample intervals: {m}", intervals.len())))
+    };
 
     // Parse a line into a sample; bad rows are reported and counted here.
     let parse = |line: &str,
@@ -478,7 +501,8 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                  last_t: Option<f64>,
                  est: &Estimator,
                  report: &mut StreamReport,
-                 diag: &mut D|
+                 diag: &mut D,
+                 intervals: &mut Vec<f64>|
      -> Option<TrialRow> {
         if line.trim().is_empty() {
             return None;
@@ -492,7 +516,17 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
             })
         });
         match r {
-            Ok(row) => Some(row),
+            Ok(row) => {
+                if let Some(prev) = last_t {
+                    if intervals.len() < STREAM_PERIOD_INTERVALS {
+                        intervals.push(row.t - prev);
+                    }
+                    if let Some(w) = gap_warning(source_name, Some(line_no), prev, row.t, sc.dt) {
+                        let _ = writeln!(diag, "{w}");
+                    }
+                }
+                Some(row)
+            }
             Err(bad) => {
                 report.bad_rows += 1;
                 if !opts.quiet_rows {
@@ -522,9 +556,23 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
             },
         };
         line_no += 1;
-        let Some(mut row) = parse(&line, line_no, last_t, &est, &mut report, &mut diag) else {
+        let Some(mut row) = parse(
+            &line,
+            line_no,
+            last_t,
+            &est,
+            &mut report,
+            &mut diag,
+            &mut intervals,
+        ) else {
             continue;
         };
+        if !period_checked && intervals.len() == STREAM_PERIOD_INTERVALS {
+            period_checked = true;
+            if let Some(e) = period_error(&intervals) {
+                return Err(e);
+            }
+        }
         let mut arrived = arrived;
         let period = match last_t {
             Some(p) => row.t - p,
@@ -538,9 +586,15 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                     Ok(Ok(Some((next, at)))) => {
                         line_no += 1;
                         observe(&mut changes, &row);
-                        if let Some(r) =
-                            parse(&next, line_no, Some(row.t), &est, &mut report, &mut diag)
-                        {
+                        if let Some(r) = parse(
+                            &next,
+                            line_no,
+                            Some(row.t),
+                            &est,
+                            &mut report,
+                            &mut diag,
+                            &mut intervals,
+                        ) {
                             report.dropped += 1;
                             coast = true;
                             row = r;
@@ -588,6 +642,10 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
         last_t = Some(row.t);
     }
 
+    // A stream shorter than the check's intervals is checked at its end.
+    if let Some(e) = period_error(&intervals).filter(|_| !period_checked) {
+        return Err(e);
+    }
     report.latency_p50_s = hist.quantile(0.50);
     report.latency_p90_s = hist.quantile(0.90);
     report.latency_p99_s = hist.quantile(0.99);
@@ -642,7 +700,7 @@ pub fn describe(report: &StreamReport) -> String {
     let ms = |s: f64| s * 1e3;
     let ar = &report.alarms_and_recoveries;
     format!(
-        "stream: {} samples, {} estimates, {} bad rows, {} dropped; latency p50 {:.3} ms, p90 {:.3} ms, p99 {:.3} ms, max {:.3} ms; {} deadline misses ({:.2} %) against the sample period; {} recoveries; {} alarm events",
+        "stream: {} samples, {} estimates, {} bad rows, {} dropped; latency p50 {:.3} ms, p90 {:.3} ms, p99 {:.3} ms, max {:.3} ms; {} deadline misses ({:.2} %) against the sample period; {} gap samples; {} recoveries; {} alarm events",
         report.lines,
         report.estimates,
         report.bad_rows,
@@ -653,6 +711,7 @@ pub fn describe(report: &StreamReport) -> String {
         ms(report.latency_max_s),
         report.deadline_misses,
         100.0 * report.deadline_misses as f64 / report.estimates.max(1) as f64,
+        report.counters.map_or(0, |c| c.gap_samples),
         ar["recoveries"].as_u64().unwrap_or(0),
         ar["alarm_events"].as_array().map_or(0, |a| a.len()),
     )

@@ -82,6 +82,9 @@ pub struct TrialHeader {
     pub signal: SignalKind,
     /// Number of sensors (= actuators).
     pub n: usize,
+    /// Columns REACH does not know, as written: ignored (the front ends name them on stderr,
+    /// or refuse the log with `--strict`).
+    pub unknown: Vec<String>,
     sensor_cols: Vec<usize>,
     health_cols: Option<Vec<usize>>,
     flow_cols: Option<Vec<usize>>,
@@ -130,9 +133,10 @@ fn numbered_columns(cols: &[String], prefix: &str) -> Result<Option<Vec<usize>>,
 }
 
 impl TrialHeader {
-    /// Parse the header line.
+    /// Parse the header line. A UTF-8 byte-order mark and a CRLF ending are accepted.
     pub fn parse(line: &str) -> Result<TrialHeader, String> {
         let columns: Vec<String> = line
+            .trim_start_matches('\u{feff}')
             .trim_end_matches(['\r', '\n'])
             .split(',')
             .map(|c| c.trim().to_string())
@@ -171,26 +175,23 @@ impl TrialHeader {
                 }
             }
         }
-        let known = 1
-            + n
-            + health_cols.as_ref().map_or(0, |c| c.len())
-            + flow_cols.as_ref().map_or(0, |c| c.len());
-        if known != columns.len() {
-            let stray: Vec<&String> = columns
-                .iter()
-                .skip(1)
-                .filter(|c| {
-                    !["raw_", "bend_", "health_", "flow_"]
-                        .iter()
-                        .any(|p| c.starts_with(p))
-                })
-                .collect();
-            return Err(format!("unknown column(s): {stray:?}"));
+        let known: Vec<usize> = std::iter::once(0)
+            .chain(sensor_cols.iter().copied())
+            .chain(health_cols.iter().flatten().copied())
+            .chain(flow_cols.iter().flatten().copied())
+            .collect();
+        let unknown: Vec<String> = (0..columns.len())
+            .filter(|j| !known.contains(j))
+            .map(|j| columns[j].clone())
+            .collect();
+        if let Some(j) = columns.iter().position(String::is_empty) {
+            return Err(format!("column {} has no name", j + 1));
         }
         Ok(TrialHeader {
             columns,
             signal,
             n,
+            unknown,
             sensor_cols,
             health_cols,
             flow_cols,
@@ -264,6 +265,27 @@ impl TrialHeader {
             health: self.health_cols.as_deref().map(many).transpose()?,
             flow: self.flow_cols.as_deref().map(many).transpose()?,
         })
+    }
+
+    /// The stderr note naming the ignored columns of `file`, if any.
+    pub fn unknown_note(&self, file: &str) -> Option<String> {
+        (!self.unknown.is_empty()).then(|| {
+            format!(
+                "{file}: line 1 (header): ignoring unknown column(s) {} (--strict refuses them)",
+                self.unknown.join(", ")
+            )
+        })
+    }
+
+    /// The `--strict` refusal of a log with unknown columns.
+    pub fn check_strict(&self, file: &str) -> Result<(), String> {
+        match self.unknown.is_empty() {
+            true => Ok(()),
+            false => Err(format!(
+                "{file}: line 1 (header): unknown column(s) {} (--strict: a log may carry only t, raw_i or bend_i, health_i, flow_i)",
+                self.unknown.join(", ")
+            )),
+        }
     }
 
     /// Whether the log carries known health.
@@ -387,6 +409,32 @@ mod tests {
                 "{e}"
             );
         }
+    }
+
+    /// A byte-order mark, CRLF endings, blank lines and an unknown column read as the plain
+    /// log; the unknown column is listed (and refused by the strict check), not read.
+    #[test]
+    fn harmless_variants_read_as_the_plain_log() {
+        let plain = parse_trial(GOOD, "g.csv", false).unwrap();
+        assert!(plain.header.unknown.is_empty() && plain.header.unknown_note("g.csv").is_none());
+        let with_temp = GOOD
+            .lines()
+            .enumerate()
+            .map(|(i, l)| {
+                let (t, rest) = l.split_once(',').unwrap();
+                let extra = if i == 0 { "temp".to_string() } else { format!("{}", 30 + i) };
+                format!("{t},{extra},{rest}\r\n")
+            })
+            .collect::<String>();
+        let text = format!("\u{feff}{with_temp}\r\n\r\n");
+        let log = parse_trial(&text, "v.csv", false).unwrap();
+        assert_eq!(log.rows, plain.rows);
+        assert_eq!(log.header.unknown, vec!["temp".to_string()]);
+        assert!(log.header.unknown_note("v.csv").unwrap().contains("temp"));
+        let e = log.header.check_strict("v.csv").unwrap_err();
+        assert!(e.contains("v.csv") && e.contains("line 1") && e.contains("temp"), "{e}");
+        let e = parse_trial("t,bend_1,\n0,1,\n0.1,1,\n", "x.csv", false).unwrap_err();
+        assert!(e.to_string().contains("column 3 has no name"), "{e}");
     }
 
     #[test]

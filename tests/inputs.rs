@@ -1,0 +1,497 @@
+//! End-to-end tests of the CLI conventions and input checks (issues 16 item 4, 17 items 1 and 3):
+//! completions and man page, `simulate --duration/--seed`, `--out` that is a file or cannot be
+//! written, each error printed once, out-of-domain values refused naming file and field, the
+//! sample-period check of replay and stream, gap warnings, and the harmless variants a lab
+//! produces (CRLF, byte-order mark, blank lines, unknown columns, `--strict`).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+fn reach() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_reach"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("inputs-{name}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn trials() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/trials")
+}
+
+fn calibration() -> String {
+    trials().join("calibration.toml").display().to_string()
+}
+
+/// The header and the first `rows` data rows of the committed trial T1 (12 Hz, raw columns).
+fn short_log(rows: usize) -> String {
+    let text = std::fs::read_to_string(trials().join("T1.csv")).unwrap();
+    text.lines().take(rows + 1).map(|l| format!("{l}\n")).collect()
+}
+
+fn run(cmd: &mut Command, stdin: Option<&[u8]>) -> Output {
+    if let Some(input) = stdin {
+        use std::io::Write;
+        cmd.stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        let mut child = cmd.spawn().unwrap();
+        let mut pipe = child.stdin.take().unwrap();
+        let data = input.to_vec();
+        let writer = std::thread::spawn(move || {
+            let _ = pipe.write_all(&data);
+        });
+        let out = child.wait_with_output().unwrap();
+        writer.join().unwrap();
+        out
+    } else {
+        cmd.output().unwrap()
+    }
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn assert_status(o: &Output, code: i32, what: &str) -> String {
+    let e = stderr(o);
+    assert_eq!(o.status.code(), Some(code), "{what}: stderr: {e}");
+    e
+}
+
+fn replay(log: &Path, extra: &[&str], out: &Path) -> Output {
+    run(
+        reach()
+            .arg("replay")
+            .arg(log)
+            .args(["--calibration", &calibration(), "--quiet", "--out"])
+            .arg(out)
+            .args(extra),
+        None,
+    )
+}
+
+fn stream(input: &[u8], extra: &[&str]) -> Output {
+    run(
+        reach()
+            .args(["stream", "--calibration", &calibration()])
+            .args(extra),
+        Some(input),
+    )
+}
+
+/// The stream's estimate rows without the (timing-dependent) latency column.
+fn stream_estimates(o: &Output) -> Vec<String> {
+    String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| l.rsplit_once(',').map_or(l, |(head, _)| head).to_string())
+        .collect()
+}
+
+#[test]
+fn completions_and_manual_page() {
+    for (shell, mark) in [("bash", "_reach()"), ("zsh", "#compdef reach"), ("fish", "complete -c reach")] {
+        let o = run(reach().args(["completions", shell]), None);
+        assert_status(&o, 0, shell);
+        let s = String::from_utf8_lossy(&o.stdout);
+        assert!(s.contains(mark) && s.contains("fit-stiffness"), "{shell}: {s}");
+    }
+    let o = run(reach().arg("manpage"), None);
+    assert_status(&o, 0, "manpage");
+    let man = String::from_utf8_lossy(&o.stdout);
+    assert!(man.starts_with(".ie") || man.contains(".TH reach"), "{man}");
+    assert!(man.contains("simulate") && man.contains("replay"), "{man}");
+    let dir = scratch("man");
+    let o = run(reach().args(["man", "--out"]).arg(&dir), None);
+    assert_status(&o, 0, "man --out");
+    let page = std::fs::read_to_string(dir.join("reach-simulate.1")).unwrap();
+    assert!(page.contains(".TH reach-simulate") && page.contains("duration"), "{page}");
+    assert!(dir.join("reach.1").is_file() && dir.join("reach-study-placement.1").is_file());
+}
+
+/// `--duration` sets the run length (rows of truth.csv), `--seed` the noise draws (same seed,
+/// same bytes; another seed, other measurements); `--plot` with `--truth-only` is refused.
+#[test]
+fn simulate_duration_and_seed_overrides() {
+    let dir = scratch("overrides");
+    let sim = |name: &str, seed: &str| {
+        let out = dir.join(name);
+        let o = run(
+            reach()
+                .args(["simulate", "--truth-only", "--quiet", "--duration", "0.2", "--seed", seed, "--out"])
+                .arg(&out),
+            None,
+        );
+        assert_status(&o, 0, name);
+        (
+            std::fs::read_to_string(out.join("truth.csv")).unwrap(),
+            std::fs::read_to_string(out.join("measurements.csv")).unwrap(),
+        )
+    };
+    let (truth, a) = sim("a", "7");
+    // Header plus t = 0, 0.01, ..., 0.2 (the default step is 0.01 s).
+    assert_eq!(truth.lines().count(), 1 + 21, "{truth}");
+    let last_t: f64 = truth.lines().last().unwrap().split(',').next().unwrap().parse().unwrap();
+    assert!((last_t - 0.2).abs() < 1e-9, "{last_t}");
+    let (_, b) = sim("b", "7");
+    let (_, c) = sim("c", "8");
+    assert_eq!(a, b);
+    assert_ne!(a, c);
+
+    for bad in ["-1", "nan", "0"] {
+        let o = run(
+            reach()
+                .args(["simulate", "--truth-only", "--quiet", &format!("--duration={bad}"), "--out"])
+                .arg(dir.join("bad")),
+            None,
+        );
+        let e = assert_status(&o, 2, bad).to_lowercase();
+        assert!(e.contains("--duration") && e.contains(bad), "{e}");
+    }
+    let o = run(
+        reach()
+            .args(["simulate", "--truth-only", "--plot", "--out"])
+            .arg(dir.join("plot")),
+        None,
+    );
+    let e = assert_status(&o, 2, "--plot --truth-only");
+    assert!(e.contains("--plot") && e.contains("--truth-only"), "{e}");
+    assert!(!dir.join("plot").exists());
+}
+
+/// An `--out` directory that names an existing file is bad input (exit 2), refused before any
+/// work, and the file is left as it was.
+#[test]
+fn out_that_is_a_file_exits_2() {
+    let dir = scratch("out-file");
+    let file = dir.join("taken");
+    std::fs::write(&file, "keep me\n").unwrap();
+    let log = dir.join("log.csv");
+    std::fs::write(&log, short_log(20)).unwrap();
+    let f = file.to_str().unwrap();
+    let cases: Vec<(&str, Output)> = vec![
+        ("simulate", run(reach().args(["simulate", "--truth-only", "--out", f]), None)),
+        ("replay", replay(&log, &[], &file)),
+        ("stream", stream(short_log(20).as_bytes(), &["--out", f])),
+        ("study", run(reach().args(["study", "sensors", "--out", f]), None)),
+        ("manpage", run(reach().args(["manpage", "--out", f]), None)),
+    ];
+    for (what, o) in cases {
+        let e = assert_status(&o, 2, what);
+        assert!(e.contains(f) && e.contains("not a directory"), "{what}: {e}");
+        assert_eq!(e.lines().count(), 1, "{what}: {e}");
+    }
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "keep me\n");
+}
+
+/// Whether this process can write into a directory without write permission (root can).
+fn writes_past_permissions(dir: &Path) -> bool {
+    let probe = dir.join("probe");
+    let ok = std::fs::write(&probe, "x").is_ok();
+    let _ = std::fs::remove_file(&probe);
+    ok
+}
+
+/// An `--out` that cannot be written exits 1 with one line naming the path, the operating
+/// system's reason once, and no file left behind. The unwritable places: a path under a regular
+/// file (unwritable for root too), /proc, and, when not running as root, a read-only directory.
+#[test]
+fn unwritable_out_exits_1_with_one_line_and_no_partial_file() {
+    let dir = scratch("unwritable");
+    let file = dir.join("plain");
+    std::fs::write(&file, "x").unwrap();
+    let log = dir.join("log.csv");
+    std::fs::write(&log, short_log(20)).unwrap();
+    let markers = trials().join("markers.csv");
+    let under_file = file.join("sub");
+    let mut cases: Vec<(String, PathBuf, Output)> = vec![
+        (
+            "simulate under a file".into(),
+            under_file.clone(),
+            run(
+                reach()
+                    .args(["simulate", "--truth-only", "--quiet", "--duration", "0.05", "--out"])
+                    .arg(&under_file),
+                None,
+            ),
+        ),
+        (
+            "calibrate under a file".into(),
+            under_file.join("cal.toml"),
+            run(
+                reach()
+                    .arg("calibrate")
+                    .arg(&markers)
+                    .arg("--out")
+                    .arg(under_file.join("cal.toml")),
+                None,
+            ),
+        ),
+        (
+            "replay into /proc".into(),
+            PathBuf::from("/proc/reach-test-out"),
+            replay(&log, &[], Path::new("/proc/reach-test-out")),
+        ),
+    ];
+    let ro = dir.join("read-only");
+    std::fs::create_dir_all(&ro).unwrap();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o555)).unwrap();
+    }
+    let root = writes_past_permissions(&ro);
+    if root {
+        eprintln!("running as root: the read-only directory case is covered by the cases above");
+    } else {
+        let out = ro.join("out");
+        let o = run(
+            reach()
+                .args(["simulate", "--truth-only", "--quiet", "--duration", "0.05", "--out"])
+                .arg(&out),
+            None,
+        );
+        cases.push(("simulate into a read-only directory".into(), out.clone(), o));
+        let target = ro.join("cal.toml");
+        let o = run(
+            reach().arg("calibrate").arg(&markers).arg("--out").arg(&target),
+            None,
+        );
+        cases.push(("calibrate into a read-only directory".into(), target, o));
+    }
+    for (what, path, o) in &cases {
+        let e = assert_status(o, 1, what);
+        let errors: Vec<&str> = e.lines().filter(|l| l.starts_with("error:")).collect();
+        assert_eq!(errors.len(), 1, "{what}: {e}");
+        let line = errors[0];
+        assert!(line.contains(&path.display().to_string()) || line.contains(&file.display().to_string()), "{what}: {line}");
+        // The OS reason ("(os error N)") appears once.
+        assert_eq!(line.matches("os error").count(), 1, "{what}: {line}");
+    }
+    // Nothing left behind: the scratch directory holds only what the test put there.
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["log.csv", "plain", "read-only"]);
+    assert_eq!(std::fs::read_dir(&ro).unwrap().count(), 0);
+    assert!(!Path::new("/proc/reach-test-out").exists());
+}
+
+/// A missing input file's OS reason is printed once.
+#[test]
+fn each_error_is_printed_once() {
+    let o = run(reach().args(["simulate", "--config", "/nonexistent/scenario.toml"]), None);
+    let e = assert_status(&o, 2, "missing config");
+    assert_eq!(e.lines().count(), 1, "{e}");
+    assert_eq!(e.matches("os error").count(), 1, "{e}");
+    assert_eq!(e.matches("/nonexistent/scenario.toml").count(), 1, "{e}");
+}
+
+/// Out-of-domain values exit 2 naming the file (or option) and the field.
+#[test]
+fn out_of_domain_values_exit_2_naming_file_and_field() {
+    let dir = scratch("domain");
+    let log = dir.join("log.csv");
+    std::fs::write(&log, short_log(20)).unwrap();
+    let l = log.to_str().unwrap();
+    let cal = calibration();
+
+    for value in ["nan", "inf", "-0.5"] {
+        let sc = dir.join(format!("health-{value}.toml"));
+        std::fs::write(&sc, format!("[[health]]\nactuator = 1\ntime = 1.0\nvalue = {value}\n")).unwrap();
+        let o = run(reach().args(["simulate", "--truth-only", "--config"]).arg(&sc).arg("--out").arg(dir.join("o")), None);
+        let e = assert_status(&o, 2, value);
+        assert!(e.contains(&sc.display().to_string()) && e.contains("health[0].value"), "{e}");
+    }
+
+    for scale in ["[1.0, 0.0, 1.0]", "[1.0, -2.0, 1.0]", "[1.0, nan, 1.0]"] {
+        let st = dir.join("stiffness.toml");
+        std::fs::write(&st, format!("scale = {scale}\n")).unwrap();
+        let s = st.to_str().unwrap();
+        let o = replay(&log, &["--stiffness", s], &dir.join("o"));
+        let e = assert_status(&o, 2, scale);
+        assert!(e.contains(s) && e.contains("scale[1]"), "{e}");
+        let o = stream(short_log(20).as_bytes(), &["--stiffness", s]);
+        let e = assert_status(&o, 2, scale);
+        assert!(e.contains(s) && e.contains("scale[1]"), "{e}");
+    }
+
+    for delay in ["-0.1", "nan", "inf"] {
+        let arg = format!("--delay-s={delay}");
+        let cases = [
+            ("replay", replay(&log, &[&arg], &dir.join("o"))),
+            ("stream", stream(short_log(20).as_bytes(), &[&arg])),
+            (
+                "fit-stiffness",
+                run(reach().args(["fit-stiffness", l, "--calibration", &cal, &arg]), None),
+            ),
+        ];
+        for (what, o) in cases {
+            let e = assert_status(&o, 2, &format!("{what} {arg}")).to_lowercase();
+            assert!(e.contains("--delay-s") && e.contains(delay), "{what}: {e}");
+        }
+    }
+
+    // A calibration for two sensors against a log with three raw columns.
+    let full = std::fs::read_to_string(trials().join("calibration.toml")).unwrap();
+    let two = full[..full.rfind("[[sensor]]").unwrap()].to_string();
+    let cal2 = dir.join("cal2.toml");
+    std::fs::write(&cal2, two).unwrap();
+    let c2 = cal2.to_str().unwrap();
+    let o = run(reach().args(["replay", l, "--quiet", "--calibration", c2, "--out"]).arg(dir.join("o")), None);
+    let e = assert_status(&o, 2, "replay cal2");
+    assert!(e.contains(c2) && e.contains(l) && e.contains("2 sensors") && e.contains("3 raw columns"), "{e}");
+    let o = run(reach().args(["fit-stiffness", l, "--calibration", c2]), None);
+    let e = assert_status(&o, 2, "fit-stiffness cal2");
+    assert!(e.contains(c2) && e.contains("2 sensors"), "{e}");
+    let o = run(reach().args(["stream", "--calibration", c2]), Some(short_log(20).as_bytes()));
+    let e = assert_status(&o, 2, "stream cal2");
+    assert!(e.contains("<stdin>") && e.contains("line 1") && e.contains("2 sensors"), "{e}");
+}
+
+/// The log with its times scaled by `k` (so at `1/k` times the rate).
+fn rescaled(text: &str, k: f64) -> String {
+    let mut lines = text.lines();
+    let mut out = format!("{}\n", lines.next().unwrap());
+    for l in lines {
+        let (t, rest) = l.split_once(',').unwrap();
+        out.push_str(&format!("{},{rest}\n", t.parse::<f64>().unwrap() * k));
+    }
+    out
+}
+
+/// A log at another rate than the scenario's run.dt is refused by replay (whole-log median) and
+/// by stream (median of the first intervals, or of all of a short stream), both exit 2; a log
+/// 0.5 % off the rate (inside the 1 % tolerance) is accepted by both.
+#[test]
+fn sample_period_mismatch_exits_2_in_replay_and_stream() {
+    let dir = scratch("period");
+    for (k, ok) in [(0.5, false), (1.03, false), (1.005, true)] {
+        let text = rescaled(&short_log(20), k);
+        let log = dir.join(format!("log-{k}.csv"));
+        std::fs::write(&log, &text).unwrap();
+        let o = replay(&log, &[], &dir.join("o"));
+        let s = stream(text.as_bytes(), &[]);
+        if ok {
+            assert_status(&o, 0, "replay within tolerance");
+            assert_status(&s, 0, "stream within tolerance");
+            continue;
+        }
+        let e = assert_status(&o, 2, "replay");
+        assert!(e.contains(&log.display().to_string()) && e.contains("run.dt") && e.contains("1 %"), "{e}");
+        let e = assert_status(&s, 2, "stream");
+        assert!(e.contains("<stdin>") && e.contains("run.dt") && e.contains("1 %"), "{e}");
+        // A stream of three rows (two intervals) is checked at its end.
+        let short: String = text.lines().take(4).map(|l| format!("{l}\n")).collect();
+        let e = assert_status(&stream(short.as_bytes(), &[]), 2, "short stream");
+        assert!(e.contains("run.dt"), "{e}");
+    }
+}
+
+/// A gap of many periods is warned about on stderr and its missing samples counted: 20 rows
+/// removed from a 12 Hz log give one gap of 21 periods, so 20 gap samples in both summaries.
+#[test]
+fn gaps_are_warned_about_and_counted() {
+    let dir = scratch("gaps");
+    let full = short_log(60);
+    let text: String = full
+        .lines()
+        .enumerate()
+        .filter(|(i, _)| !(21..=40).contains(i))
+        .map(|(_, l)| format!("{l}\n"))
+        .collect();
+    let log = dir.join("gap.csv");
+    std::fs::write(&log, &text).unwrap();
+    let out = dir.join("replay");
+    let o = run(
+        reach()
+            .arg("replay")
+            .arg(&log)
+            .args(["--calibration", &calibration(), "--out"])
+            .arg(&out),
+        None,
+    );
+    let e = assert_status(&o, 0, "replay");
+    assert_eq!(e.matches("warning: a gap").count(), 1, "{e}");
+    assert!(e.contains("21 sample periods") && e.contains("20 gap samples"), "{e}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["gap_samples"].as_u64(), Some(20), "{s}");
+
+    let sout = dir.join("stream");
+    let o = stream(text.as_bytes(), &["--out", sout.to_str().unwrap()]);
+    let e = assert_status(&o, 0, "stream");
+    // The row after the gap is data row 21, line 22 of the input.
+    assert!(e.contains("<stdin>: line 22: warning: a gap"), "{e}");
+    assert!(e.contains("20 gap samples"), "{e}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(sout.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["counters"]["gap_samples"].as_u64(), Some(20), "{s}");
+}
+
+/// The log with an extra `temp_C` column after `t` (values that would change the estimate if
+/// they were read as a sensor).
+fn with_extra_column(text: &str) -> String {
+    let mut out = String::new();
+    for (i, l) in text.lines().enumerate() {
+        let (t, rest) = l.split_once(',').unwrap();
+        let extra = if i == 0 { "temp_C".to_string() } else { format!("{}", 20 + i) };
+        out.push_str(&format!("{t},{extra},{rest}\n"));
+    }
+    out
+}
+
+/// CRLF endings, a UTF-8 byte-order mark, trailing blank lines and an unknown column give the
+/// same estimates as the plain log, in replay and in stream; the unknown column is named on
+/// stderr, and `--strict` refuses it (exit 2).
+#[test]
+fn harmless_variants_give_the_plain_estimates() {
+    let dir = scratch("variants");
+    let plain = short_log(24);
+    let variants = [
+        ("crlf", plain.replace('\n', "\r\n")),
+        ("bom", format!("\u{feff}{plain}")),
+        ("blank", format!("{plain}\n\n \r\n\n")),
+        ("extra", with_extra_column(&plain)),
+        ("all", format!("\u{feff}{}\r\n\r\n", with_extra_column(&plain).replace('\n', "\r\n"))),
+    ];
+    let replay_estimate = |name: &str, text: &str, extra: &[&str]| -> (Output, Option<String>) {
+        let log = dir.join(format!("{name}.csv"));
+        std::fs::write(&log, text).unwrap();
+        let out = dir.join(format!("out-{name}"));
+        let o = replay(&log, extra, &out);
+        let est = std::fs::read_to_string(out.join("estimate.csv")).ok();
+        (o, est)
+    };
+    let (o, base) = replay_estimate("plain", &plain, &[]);
+    assert_status(&o, 0, "plain replay");
+    let base = base.unwrap();
+    let s = stream(plain.as_bytes(), &[]);
+    assert_status(&s, 0, "plain stream");
+    let base_stream = stream_estimates(&s);
+    assert_eq!(base_stream.len(), 1 + 24);
+    for (name, text) in &variants {
+        let (o, est) = replay_estimate(name, text, &[]);
+        let e = assert_status(&o, 0, name);
+        assert_eq!(est.as_deref(), Some(base.as_str()), "replay {name}");
+        let s = stream(text.as_bytes(), &[]);
+        let se = assert_status(&s, 0, name);
+        assert_eq!(stream_estimates(&s), base_stream, "stream {name}");
+        let named = name == &"extra" || name == &"all";
+        assert_eq!(e.contains("ignoring unknown column(s) temp_C"), named, "replay {name}: {e}");
+        assert_eq!(se.contains("ignoring unknown column(s) temp_C"), named, "stream {name}: {se}");
+        if named {
+            let (o, _) = replay_estimate(&format!("{name}-strict"), text, &["--strict"]);
+            let e = assert_status(&o, 2, "replay --strict");
+            assert!(e.contains("temp_C") && e.contains("line 1") && e.contains("--strict"), "{e}");
+            let s = stream(text.as_bytes(), &["--strict"]);
+            let e = assert_status(&s, 2, "stream --strict");
+            assert!(e.contains("<stdin>") && e.contains("temp_C"), "{e}");
+        }
+    }
+}
