@@ -29,7 +29,10 @@ fn calibration() -> String {
 /// The header and the first `rows` data rows of the committed trial T1 (12 Hz, raw columns).
 fn short_log(rows: usize) -> String {
     let text = std::fs::read_to_string(trials().join("T1.csv")).unwrap();
-    text.lines().take(rows + 1).map(|l| format!("{l}\n")).collect()
+    text.lines()
+        .take(rows + 1)
+        .map(|l| format!("{l}\n"))
+        .collect()
 }
 
 fn run(cmd: &mut Command, stdin: Option<&[u8]>) -> Output {
@@ -93,11 +96,18 @@ fn stream_estimates(o: &Output) -> Vec<String> {
 
 #[test]
 fn completions_and_manual_page() {
-    for (shell, mark) in [("bash", "_reach()"), ("zsh", "#compdef reach"), ("fish", "complete -c reach")] {
+    for (shell, mark) in [
+        ("bash", "_reach()"),
+        ("zsh", "#compdef reach"),
+        ("fish", "complete -c reach"),
+    ] {
         let o = run(reach().args(["completions", shell]), None);
         assert_status(&o, 0, shell);
         let s = String::from_utf8_lossy(&o.stdout);
-        assert!(s.contains(mark) && s.contains("fit-stiffness"), "{shell}: {s}");
+        assert!(
+            s.contains(mark) && s.contains("fit-stiffness"),
+            "{shell}: {s}"
+        );
     }
     let o = run(reach().arg("manpage"), None);
     assert_status(&o, 0, "manpage");
@@ -108,7 +118,10 @@ fn completions_and_manual_page() {
     let o = run(reach().args(["man", "--out"]).arg(&dir), None);
     assert_status(&o, 0, "man --out");
     let page = std::fs::read_to_string(dir.join("reach-simulate.1")).unwrap();
-    assert!(page.contains(".TH reach-simulate") && page.contains("duration"), "{page}");
+    assert!(
+        page.contains(".TH reach-simulate") && page.contains("duration"),
+        "{page}"
+    );
     assert!(dir.join("reach.1").is_file() && dir.join("reach-study-placement.1").is_file());
 }
 
@@ -121,7 +134,16 @@ fn simulate_duration_and_seed_overrides() {
         let out = dir.join(name);
         let o = run(
             reach()
-                .args(["simulate", "--truth-only", "--quiet", "--duration", "0.2", "--seed", seed, "--out"])
+                .args([
+                    "simulate",
+                    "--truth-only",
+                    "--quiet",
+                    "--duration",
+                    "0.2",
+                    "--seed",
+                    seed,
+                    "--out",
+                ])
                 .arg(&out),
             None,
         );
@@ -134,7 +156,15 @@ fn simulate_duration_and_seed_overrides() {
     let (truth, a) = sim("a", "7");
     // Header plus t = 0, 0.01, ..., 0.2 (the default step is 0.01 s).
     assert_eq!(truth.lines().count(), 1 + 21, "{truth}");
-    let last_t: f64 = truth.lines().last().unwrap().split(',').next().unwrap().parse().unwrap();
+    let last_t: f64 = truth
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
     assert!((last_t - 0.2).abs() < 1e-9, "{last_t}");
     let (_, b) = sim("b", "7");
     let (_, c) = sim("c", "8");
@@ -144,7 +174,13 @@ fn simulate_duration_and_seed_overrides() {
     for bad in ["-1", "nan", "0"] {
         let o = run(
             reach()
-                .args(["simulate", "--truth-only", "--quiet", &format!("--duration={bad}"), "--out"])
+                .args([
+                    "simulate",
+                    "--truth-only",
+                    "--quiet",
+                    &format!("--duration={bad}"),
+                    "--out",
+                ])
                 .arg(dir.join("bad")),
             None,
         );
@@ -173,15 +209,24 @@ fn out_that_is_a_file_exits_2() {
     std::fs::write(&log, short_log(20)).unwrap();
     let f = file.to_str().unwrap();
     let cases: Vec<(&str, Output)> = vec![
-        ("simulate", run(reach().args(["simulate", "--truth-only", "--out", f]), None)),
+        (
+            "simulate",
+            run(reach().args(["simulate", "--truth-only", "--out", f]), None),
+        ),
         ("replay", replay(&log, &[], &file)),
         ("stream", stream(short_log(20).as_bytes(), &["--out", f])),
-        ("study", run(reach().args(["study", "sensors", "--out", f]), None)),
+        (
+            "study",
+            run(reach().args(["study", "sensors", "--out", f]), None),
+        ),
         ("manpage", run(reach().args(["manpage", "--out", f]), None)),
     ];
     for (what, o) in cases {
         let e = assert_status(&o, 2, what);
-        assert!(e.contains(f) && e.contains("not a directory"), "{what}: {e}");
+        assert!(
+            e.contains(f) && e.contains("not a directory"),
+            "{what}: {e}"
+        );
         assert_eq!(e.lines().count(), 1, "{what}: {e}");
     }
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "keep me\n");
@@ -213,7 +258,14 @@ fn unwritable_out_exits_1_with_one_line_and_no_partial_file() {
             under_file.clone(),
             run(
                 reach()
-                    .args(["simulate", "--truth-only", "--quiet", "--duration", "0.05", "--out"])
+                    .args([
+                        "simulate",
+                        "--truth-only",
+                        "--quiet",
+                        "--duration",
+                        "0.05",
+                        "--out",
+                    ])
                     .arg(&under_file),
                 None,
             ),
@@ -250,14 +302,25 @@ fn unwritable_out_exits_1_with_one_line_and_no_partial_file() {
         let out = ro.join("out");
         let o = run(
             reach()
-                .args(["simulate", "--truth-only", "--quiet", "--duration", "0.05", "--out"])
+                .args([
+                    "simulate",
+                    "--truth-only",
+                    "--quiet",
+                    "--duration",
+                    "0.05",
+                    "--out",
+                ])
                 .arg(&out),
             None,
         );
         cases.push(("simulate into a read-only directory".into(), out.clone(), o));
         let target = ro.join("cal.toml");
         let o = run(
-            reach().arg("calibrate").arg(&markers).arg("--out").arg(&target),
+            reach()
+                .arg("calibrate")
+                .arg(&markers)
+                .arg("--out")
+                .arg(&target),
             None,
         );
         cases.push(("calibrate into a read-only directory".into(), target, o));
@@ -267,7 +330,11 @@ fn unwritable_out_exits_1_with_one_line_and_no_partial_file() {
         let errors: Vec<&str> = e.lines().filter(|l| l.starts_with("error:")).collect();
         assert_eq!(errors.len(), 1, "{what}: {e}");
         let line = errors[0];
-        assert!(line.contains(&path.display().to_string()) || line.contains(&file.display().to_string()), "{what}: {line}");
+        assert!(
+            line.contains(&path.display().to_string())
+                || line.contains(&file.display().to_string()),
+            "{what}: {line}"
+        );
         // The OS reason ("(os error N)") appears once.
         assert_eq!(line.matches("os error").count(), 1, "{what}: {line}");
     }
@@ -285,7 +352,10 @@ fn unwritable_out_exits_1_with_one_line_and_no_partial_file() {
 /// A missing input file's OS reason is printed once.
 #[test]
 fn each_error_is_printed_once() {
-    let o = run(reach().args(["simulate", "--config", "/nonexistent/scenario.toml"]), None);
+    let o = run(
+        reach().args(["simulate", "--config", "/nonexistent/scenario.toml"]),
+        None,
+    );
     let e = assert_status(&o, 2, "missing config");
     assert_eq!(e.lines().count(), 1, "{e}");
     assert_eq!(e.matches("os error").count(), 1, "{e}");
@@ -303,10 +373,24 @@ fn out_of_domain_values_exit_2_naming_file_and_field() {
 
     for value in ["nan", "inf", "-0.5"] {
         let sc = dir.join(format!("health-{value}.toml"));
-        std::fs::write(&sc, format!("[[health]]\nactuator = 1\ntime = 1.0\nvalue = {value}\n")).unwrap();
-        let o = run(reach().args(["simulate", "--truth-only", "--config"]).arg(&sc).arg("--out").arg(dir.join("o")), None);
+        std::fs::write(
+            &sc,
+            format!("[[health]]\nactuator = 1\ntime = 1.0\nvalue = {value}\n"),
+        )
+        .unwrap();
+        let o = run(
+            reach()
+                .args(["simulate", "--truth-only", "--config"])
+                .arg(&sc)
+                .arg("--out")
+                .arg(dir.join("o")),
+            None,
+        );
         let e = assert_status(&o, 2, value);
-        assert!(e.contains(&sc.display().to_string()) && e.contains("health[0].value"), "{e}");
+        assert!(
+            e.contains(&sc.display().to_string()) && e.contains("health[0].value"),
+            "{e}"
+        );
     }
 
     for scale in ["[1.0, 0.0, 1.0]", "[1.0, -2.0, 1.0]", "[1.0, nan, 1.0]"] {
@@ -328,7 +412,10 @@ fn out_of_domain_values_exit_2_naming_file_and_field() {
             ("stream", stream(short_log(20).as_bytes(), &[&arg])),
             (
                 "fit-stiffness",
-                run(reach().args(["fit-stiffness", l, "--calibration", &cal, &arg]), None),
+                run(
+                    reach().args(["fit-stiffness", l, "--calibration", &cal, &arg]),
+                    None,
+                ),
             ),
         ];
         for (what, o) in cases {
@@ -343,15 +430,32 @@ fn out_of_domain_values_exit_2_naming_file_and_field() {
     let cal2 = dir.join("cal2.toml");
     std::fs::write(&cal2, two).unwrap();
     let c2 = cal2.to_str().unwrap();
-    let o = run(reach().args(["replay", l, "--quiet", "--calibration", c2, "--out"]).arg(dir.join("o")), None);
+    let o = run(
+        reach()
+            .args(["replay", l, "--quiet", "--calibration", c2, "--out"])
+            .arg(dir.join("o")),
+        None,
+    );
     let e = assert_status(&o, 2, "replay cal2");
-    assert!(e.contains(c2) && e.contains(l) && e.contains("2 sensors") && e.contains("3 raw columns"), "{e}");
-    let o = run(reach().args(["fit-stiffness", l, "--calibration", c2]), None);
+    assert!(
+        e.contains(c2) && e.contains(l) && e.contains("2 sensors") && e.contains("3 raw columns"),
+        "{e}"
+    );
+    let o = run(
+        reach().args(["fit-stiffness", l, "--calibration", c2]),
+        None,
+    );
     let e = assert_status(&o, 2, "fit-stiffness cal2");
     assert!(e.contains(c2) && e.contains("2 sensors"), "{e}");
-    let o = run(reach().args(["stream", "--calibration", c2]), Some(short_log(20).as_bytes()));
+    let o = run(
+        reach().args(["stream", "--calibration", c2]),
+        Some(short_log(20).as_bytes()),
+    );
     let e = assert_status(&o, 2, "stream cal2");
-    assert!(e.contains("<stdin>") && e.contains("line 1") && e.contains("2 sensors"), "{e}");
+    assert!(
+        e.contains("<stdin>") && e.contains("line 1") && e.contains("2 sensors"),
+        "{e}"
+    );
 }
 
 /// The log with its times scaled by `k` (so at `1/k` times the rate).
@@ -383,9 +487,15 @@ fn sample_period_mismatch_exits_2_in_replay_and_stream() {
             continue;
         }
         let e = assert_status(&o, 2, "replay");
-        assert!(e.contains(&log.display().to_string()) && e.contains("run.dt") && e.contains("1 %"), "{e}");
+        assert!(
+            e.contains(&log.display().to_string()) && e.contains("run.dt") && e.contains("1 %"),
+            "{e}"
+        );
         let e = assert_status(&s, 2, "stream");
-        assert!(e.contains("<stdin>") && e.contains("run.dt") && e.contains("1 %"), "{e}");
+        assert!(
+            e.contains("<stdin>") && e.contains("run.dt") && e.contains("1 %"),
+            "{e}"
+        );
         // A stream of three rows (two intervals) is checked at its end.
         let short: String = text.lines().take(4).map(|l| format!("{l}\n")).collect();
         let e = assert_status(&stream(short.as_bytes(), &[]), 2, "short stream");
@@ -418,7 +528,10 @@ fn gaps_are_warned_about_and_counted() {
     );
     let e = assert_status(&o, 0, "replay");
     assert_eq!(e.matches("warning: a gap").count(), 1, "{e}");
-    assert!(e.contains("21 sample periods") && e.contains("20 gap samples"), "{e}");
+    assert!(
+        e.contains("21 sample periods") && e.contains("20 gap samples"),
+        "{e}"
+    );
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["gap_samples"].as_u64(), Some(20), "{s}");
@@ -440,7 +553,11 @@ fn with_extra_column(text: &str) -> String {
     let mut out = String::new();
     for (i, l) in text.lines().enumerate() {
         let (t, rest) = l.split_once(',').unwrap();
-        let extra = if i == 0 { "temp_C".to_string() } else { format!("{}", 20 + i) };
+        let extra = if i == 0 {
+            "temp_C".to_string()
+        } else {
+            format!("{}", 20 + i)
+        };
         out.push_str(&format!("{t},{extra},{rest}\n"));
     }
     out
@@ -458,7 +575,13 @@ fn harmless_variants_give_the_plain_estimates() {
         ("bom", format!("\u{feff}{plain}")),
         ("blank", format!("{plain}\n\n \r\n\n")),
         ("extra", with_extra_column(&plain)),
-        ("all", format!("\u{feff}{}\r\n\r\n", with_extra_column(&plain).replace('\n', "\r\n"))),
+        (
+            "all",
+            format!(
+                "\u{feff}{}\r\n\r\n",
+                with_extra_column(&plain).replace('\n', "\r\n")
+            ),
+        ),
     ];
     let replay_estimate = |name: &str, text: &str, extra: &[&str]| -> (Output, Option<String>) {
         let log = dir.join(format!("{name}.csv"));
@@ -483,12 +606,23 @@ fn harmless_variants_give_the_plain_estimates() {
         let se = assert_status(&s, 0, name);
         assert_eq!(stream_estimates(&s), base_stream, "stream {name}");
         let named = name == &"extra" || name == &"all";
-        assert_eq!(e.contains("ignoring unknown column(s) temp_C"), named, "replay {name}: {e}");
-        assert_eq!(se.contains("ignoring unknown column(s) temp_C"), named, "stream {name}: {se}");
+        assert_eq!(
+            e.contains("ignoring unknown column(s) temp_C"),
+            named,
+            "replay {name}: {e}"
+        );
+        assert_eq!(
+            se.contains("ignoring unknown column(s) temp_C"),
+            named,
+            "stream {name}: {se}"
+        );
         if named {
             let (o, _) = replay_estimate(&format!("{name}-strict"), text, &["--strict"]);
             let e = assert_status(&o, 2, "replay --strict");
-            assert!(e.contains("temp_C") && e.contains("line 1") && e.contains("--strict"), "{e}");
+            assert!(
+                e.contains("temp_C") && e.contains("line 1") && e.contains("--strict"),
+                "{e}"
+            );
             let s = stream(text.as_bytes(), &["--strict"]);
             let e = assert_status(&s, 2, "stream --strict");
             assert!(e.contains("<stdin>") && e.contains("temp_C"), "{e}");

@@ -44,7 +44,13 @@ pub fn median(values: &[f64]) -> Option<f64> {
 
 /// The stderr warning for a gap of `GAP_WARNING_PERIODS` or more between rows at `t_prev` and
 /// `t` (`line` names the later row where known).
-pub fn gap_warning(file: &str, line: Option<usize>, t_prev: f64, t: f64, dt: f64) -> Option<String> {
+pub fn gap_warning(
+    file: &str,
+    line: Option<usize>,
+    t_prev: f64,
+    t: f64,
+    dt: f64,
+) -> Option<String> {
     let periods = (t - t_prev) / dt;
     (periods >= GAP_WARNING_PERIODS).then(|| {
         let at = line.map_or(String::new(), |l| format!("line {l}: "));

@@ -431,7 +431,7 @@ fn manpage(out: Option<PathBuf>) -> Result<(), Failure> {
     pages(&cmd, &mut all);
     for page in all {
         let name = clap_mangen::Man::new(page.clone()).get_filename();
-        reach_cli::output::write_atomic(&dir.join(&name), &render(page)).map_err(runtime)?;
+        reach_cli::output::write_atomic(dir.join(&name), &render(page)).map_err(runtime)?;
     }
     Ok(())
 }

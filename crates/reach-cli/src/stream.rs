@@ -9,6 +9,13 @@
 //! A bad row (unparsable, non-finite, time not increasing, wrong column count, or a time jump
 //! beyond the estimator's `max_gap_s`) is reported on stderr, counted and skipped: the stream
 //! never stops on one; the estimator sees the gap as missing measurements.
+//! The median of the first [`STREAM_PERIOD_INTERVALS`] intervals between accepted rows must lie
+//! within [`PERIOD_TOLERANCE`](crate::log_input::PERIOD_TOLERANCE) (1 %) of the scenario's
+//! `run.dt`, as `reach replay` requires of the whole log; otherwise the stream stops with
+//! [`StreamError::Period`] (a stream with fewer rows is checked at its end). A gap of
+//! [`GAP_WARNING_PERIODS`](crate::log_input::GAP_WARNING_PERIODS) periods or more is warned
+//! about on the diagnostics stream; the estimator counts its missing samples (`gap_samples`).
+//! Columns other than the known ones are named there and ignored, or refused with `strict`.
 //!
 //! **Estimator.** Every accepted row is one [`Estimator::push`], the same call `reach replay`
 //! makes per row with the same [`LabOptions`], so both give the same estimates (the time
@@ -423,7 +430,9 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
     };
     let header_line = line_no;
     if opts.strict {
-        header.check_strict(source_name).map_err(StreamError::Scenario)?;
+        header
+            .check_strict(source_name)
+            .map_err(StreamError::Scenario)?;
     } else if let Some(note) = header.unknown_note(source_name) {
         let _ = writeln!(diag, "{note}");
     }
@@ -490,9 +499,12 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
     let mut period_checked = false;
     let period_error = |intervals: &[f64]| {
         let p = median(intervals)?;
-        check_period(p, sc)
-            .err()
-            .map(|m| StreamError::Period(format!("{source_name}: the first {} sample intervals: {m}", intervals.len())))
+        check_period(p, sc).err().map(|m| {
+            StreamError::Period(format!(
+                "{source_name}: the first {} sample intervals: {m}",
+                intervals.len()
+            ))
+        })
     };
 
     // Parse a line into a sample; bad rows are reported and counted here.

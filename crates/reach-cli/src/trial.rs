@@ -422,7 +422,11 @@ mod tests {
             .enumerate()
             .map(|(i, l)| {
                 let (t, rest) = l.split_once(',').unwrap();
-                let extra = if i == 0 { "temp".to_string() } else { format!("{}", 30 + i) };
+                let extra = if i == 0 {
+                    "temp".to_string()
+                } else {
+                    format!("{}", 30 + i)
+                };
                 format!("{t},{extra},{rest}\r\n")
             })
             .collect::<String>();
@@ -432,7 +436,10 @@ mod tests {
         assert_eq!(log.header.unknown, vec!["temp".to_string()]);
         assert!(log.header.unknown_note("v.csv").unwrap().contains("temp"));
         let e = log.header.check_strict("v.csv").unwrap_err();
-        assert!(e.contains("v.csv") && e.contains("line 1") && e.contains("temp"), "{e}");
+        assert!(
+            e.contains("v.csv") && e.contains("line 1") && e.contains("temp"),
+            "{e}"
+        );
         let e = parse_trial("t,bend_1,\n0,1,\n0.1,1,\n", "x.csv", false).unwrap_err();
         assert!(e.to_string().contains("column 3 has no name"), "{e}");
     }
