@@ -8,7 +8,7 @@ fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };
-    match reach::scenario::Scenario::from_toml(text, "fuzz.toml") {
+    match reach_cli::scenario::Scenario::from_toml(text, "fuzz.toml") {
         Ok(sc) => {
             assert!(sc.dt > 0.0 && sc.duration >= sc.dt);
             assert!(sc.alarm.alpha > 0.0 && sc.alarm.alpha < 1.0);

@@ -5,9 +5,10 @@
 use std::sync::OnceLock;
 
 use libfuzzer_sys::fuzz_target;
-use reach::scenario::Scenario;
-use reach::stream::{Feed, MAX_GAP_S};
-use reach::trial::TrialHeader;
+use reach::config::MAX_GAP_S;
+use reach_cli::log_input::Feed;
+use reach_cli::scenario::Scenario;
+use reach_cli::trial::TrialHeader;
 
 fn scenario() -> &'static Scenario {
     static SC: OnceLock<Scenario> = OnceLock::new();

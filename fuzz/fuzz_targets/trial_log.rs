@@ -6,7 +6,7 @@ use libfuzzer_sys::fuzz_target;
 fuzz_target!(|data: &[u8]| {
     let text = String::from_utf8_lossy(data);
     for skip in [false, true] {
-        if let Ok(log) = reach::trial::parse_trial(&text, "fuzz.csv", skip) {
+        if let Ok(log) = reach_cli::trial::parse_trial(&text, "fuzz.csv", skip) {
             assert!(log.rows.len() >= 2);
             assert!(log.rows.windows(2).all(|w| w[1].t > w[0].t));
             assert!(log.rows.iter().all(|r| r.signal.iter().all(|v| v.is_finite())));

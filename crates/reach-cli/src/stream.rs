@@ -6,9 +6,11 @@
 //! a calibration ([`crate::calibrate`]). The log's sensor `i` feeds the scenario's bend sensor
 //! on actuator `i` ([`Feed`], shared with `reach replay`). Without a scenario the one for the
 //! log's column count is chosen ([`scenario_for_columns`]) and said on the diagnostics stream.
-//! A bad row (unparsable, non-finite, time not increasing, wrong column count, or a time jump
-//! beyond the estimator's `max_gap_s`) is reported on stderr, counted and skipped: the stream
-//! never stops on one; the estimator sees the gap as missing measurements.
+//! A bad row (unparsable, non-finite, time not increasing, wrong column count, longer than
+//! [`MAX_LINE_BYTES`], or a time jump beyond the estimator's `max_gap_s`) is reported on
+//! stderr, counted and skipped: the stream never stops on one; the estimator sees the gap as
+//! missing measurements. An over-long line is consumed without being kept, so no input line can
+//! grow the stream's memory.
 //!
 //! **Estimator.** Every accepted row is one [`Estimator::push`], the same call `reach replay`
 //! makes per row with the same [`LabOptions`], so both give the same estimates (the time
@@ -26,7 +28,15 @@
 //! samples get no output row and are counted as `dropped`, and the filter crosses the gap with
 //! [`GapPolicy::Coast`] (the mean through one model step per skipped sample, `Q` added per step)
 //! instead of full sigma-point predictions, so it catches up instead of falling further behind.
-//! Without `--drop-late` every sample is processed (and gets its row).
+//! The skip stops short of a sample more than `max_gap_s` after the last estimated one (the
+//! estimator would refuse that jump): the sample before it is estimated and the skipping goes on
+//! from there, so a burst of any length is crossed with no row refused. The rule: every
+//! estimated sample either started within one period of its arrival or was the newest read (or
+//! the last one within `max_gap_s`); `wait_max_s` in the report is the largest such wait.
+//! Without `--drop-late` every sample is processed (and gets its row). A stalled input blocks
+//! the reader thread in its read and the filter in its queue receive: no polling, and since each
+//! sample's budget is its own period, not the wall time since the last row, the rows after a
+//! stall are not deadline misses.
 
 use std::io::{BufRead, Write};
 use std::sync::mpsc;
@@ -35,7 +45,7 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 
 use reach::alarm::AlarmKind;
-use reach::{Estimate, Estimator, EstimatorError, GapPolicy, Sample};
+use reach::{Estimate, Estimator, EstimatorError, GapPolicy, Sample, SampleProblem};
 
 use crate::log_input::{Feed, LabOptions, scenario_for_columns};
 use crate::scenario::Scenario;
@@ -185,6 +195,10 @@ pub struct StreamReport {
     pub latency_mean_s: f64,
     /// Largest delay from a line's arrival to its row being flushed (includes queueing). Units: s.
     pub lag_max_s: f64,
+    /// Largest wait of an estimated sample from its arrival to the start of its estimate
+    /// (queueing, and with `--drop-late` the skipping; with it, at most one period unless the
+    /// sample was the newest read). Units: s.
+    pub wait_max_s: f64,
     /// The scenario's filter step. Units: s.
     pub dt_s: f64,
     /// Time of the last sample. Units: s.
@@ -326,39 +340,89 @@ fn format_row(out: &mut String, json: bool, t: f64, e: &Estimate, latency: Durat
     let _ = write!(out, "{latency_ms:.4}");
 }
 
+/// Longest line the stream reads (bytes, newline included). A longer line is a bad row: its
+/// bytes are consumed up to its newline without being kept, so memory stays bounded (at most
+/// `QUEUE_LINES` lines of this length wait in the queue) however long a line a sender writes.
+/// 16 KiB holds a row of about 800 numeric columns.
+pub const MAX_LINE_BYTES: usize = 16 * 1024;
+
+/// A line as the reader thread hands it over.
+enum Line {
+    /// The line's text (invalid UTF-8 becomes U+FFFD, a bad row).
+    Text(String),
+    /// A line longer than [`MAX_LINE_BYTES`], discarded; its length in bytes.
+    TooLong(u64),
+}
+
+impl Line {
+    fn text(&self) -> &str {
+        match self {
+            Line::Text(s) => s,
+            Line::TooLong(_) => "",
+        }
+    }
+}
+
 /// A line from the reader thread, stamped on arrival (`None` at end of input; `Err` on a
 /// read error).
-type Arrival = Result<Option<(String, Instant)>, String>;
+type Arrival = Result<Option<(Line, Instant)>, String>;
+
+/// Read one line of at most `cap` bytes into `buf` (cleared first); a longer line is consumed to
+/// its end with only its first `cap` bytes kept. Returns the line's full length in bytes, `None`
+/// at end of input.
+fn read_capped<R: BufRead>(
+    input: &mut R,
+    buf: &mut Vec<u8>,
+    cap: usize,
+) -> std::io::Result<Option<u64>> {
+    buf.clear();
+    let mut total = 0u64;
+    loop {
+        let avail = match input.fill_buf() {
+            Ok(b) => b,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(e),
+        };
+        if avail.is_empty() {
+            return Ok((total > 0).then_some(total));
+        }
+        let (n, done) = match avail.iter().position(|&b| b == b'\n') {
+            Some(i) => (i + 1, true),
+            None => (avail.len(), false),
+        };
+        let room = cap.saturating_sub(buf.len());
+        buf.extend_from_slice(&avail[..n.min(room)]);
+        total += n as u64;
+        input.consume(n);
+        if done {
+            return Ok(Some(total));
+        }
+    }
+}
 
 fn spawn_reader<R: BufRead + Send + 'static>(mut input: R) -> mpsc::Receiver<Arrival> {
     let (tx, rx) = mpsc::sync_channel::<Arrival>(QUEUE_LINES);
     std::thread::spawn(move || {
+        let mut buf = Vec::new();
         loop {
-            let mut line = String::new();
-            match input.read_line(&mut line) {
-                Ok(0) => {
+            let line = match read_capped(&mut input, &mut buf, MAX_LINE_BYTES) {
+                Ok(None) => {
                     let _ = tx.send(Ok(None));
                     return;
                 }
-                Ok(_) => {
-                    if tx.send(Ok(Some((line, Instant::now())))).is_err() {
-                        return;
-                    }
-                }
+                Ok(Some(len)) if len > MAX_LINE_BYTES as u64 => Line::TooLong(len),
+                // Invalid UTF-8 is a bad line, not the end of the stream.
+                Ok(Some(_)) => Line::Text(
+                    String::from_utf8(std::mem::take(&mut buf))
+                        .unwrap_or_else(|_| "\u{fffd}".into()),
+                ),
                 Err(e) => {
-                    // Invalid UTF-8 is a bad line, not the end of the stream.
-                    if e.kind() == std::io::ErrorKind::InvalidData {
-                        if tx
-                            .send(Ok(Some(("\u{fffd}".into(), Instant::now()))))
-                            .is_err()
-                        {
-                            return;
-                        }
-                        continue;
-                    }
                     let _ = tx.send(Err(e.to_string()));
                     return;
                 }
+            };
+            if tx.send(Ok(Some((line, Instant::now())))).is_err() {
+                return;
             }
         }
     });
@@ -380,7 +444,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
     let wall = Instant::now();
     let rx = spawn_reader(input);
     let io = |e: std::io::Error| StreamError::Io(format!("writing the estimates: {e}"));
-    let recv = |rx: &mpsc::Receiver<Arrival>| -> Result<Option<(String, Instant)>, StreamError> {
+    let recv = |rx: &mpsc::Receiver<Arrival>| -> Result<Option<(Line, Instant)>, StreamError> {
         match rx.recv() {
             Ok(Ok(v)) => Ok(v),
             Ok(Err(e)) => Err(StreamError::Io(format!("{source_name}: cannot read: {e}"))),
@@ -401,10 +465,20 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
             }
             Some((line, _)) => {
                 line_no += 1;
+                if let Line::TooLong(len) = line {
+                    return Err(StreamError::Header {
+                        source_name: source_name.into(),
+                        line: line_no,
+                        message: format!(
+                            "the header is {len} bytes long (at most {MAX_LINE_BYTES})"
+                        ),
+                    });
+                }
+                let line = line.text();
                 if line.trim().is_empty() {
                     continue;
                 }
-                break TrialHeader::parse(&line).map_err(|message| StreamError::Header {
+                break TrialHeader::parse(line).map_err(|message| StreamError::Header {
                     source_name: source_name.into(),
                     line: line_no,
                     message,
@@ -458,6 +532,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
         latency_max_s: 0.0,
         latency_mean_s: 0.0,
         lag_max_s: 0.0,
+        wait_max_s: 0.0,
         dt_s: sc.dt,
         last_t: None,
         wall_s: 0.0,
@@ -473,18 +548,26 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
     let mut alarm_log = Vec::new();
 
     // Parse a line into a sample; bad rows are reported and counted here.
-    let parse = |line: &str,
+    let parse = |line: &Line,
                  line_no: usize,
                  last_t: Option<f64>,
                  est: &Estimator,
                  report: &mut StreamReport,
                  diag: &mut D|
      -> Option<TrialRow> {
-        if line.trim().is_empty() {
+        if line.text().trim().is_empty() && !matches!(line, Line::TooLong(_)) {
             return None;
         }
         report.lines += 1;
-        let r = header.parse_row(line, line_no, last_t).and_then(|row| {
+        let r = match line {
+            Line::TooLong(len) => Err(BadRow {
+                line: line_no,
+                column: None,
+                reason: format!("the line is {len} bytes long (at most {MAX_LINE_BYTES})"),
+            }),
+            Line::Text(line) => header.parse_row(line, line_no, last_t),
+        }
+        .and_then(|row| {
             est.check_time(row.t).map(|_| row).map_err(|reason| BadRow {
                 line: line_no,
                 column: Some("t".into()),
@@ -511,7 +594,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
         }
     };
 
-    let mut pending: Option<(String, Instant)> = None;
+    let mut pending: Option<(Line, Instant)> = None;
     let mut ended = false;
     while !ended {
         let (line, arrived) = match pending.take() {
@@ -536,6 +619,20 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
             loop {
                 match rx.try_recv() {
                     Ok(Ok(Some((next, at)))) => {
+                        // Skipping on would cross more than max_gap_s of log time, which the
+                        // estimator refuses as a gap: take this sample, then go on dropping.
+                        let beyond_gap = match &next {
+                            Line::Text(text) => header
+                                .parse_row(text, line_no + 1, Some(row.t))
+                                .is_ok_and(|r| {
+                                    matches!(est.check_time(r.t), Err(SampleProblem::Gap { .. }))
+                                }),
+                            Line::TooLong(_) => false,
+                        };
+                        if beyond_gap {
+                            pending = Some((next, at));
+                            break;
+                        }
                         line_no += 1;
                         observe(&mut changes, &row);
                         if let Some(r) =
@@ -559,6 +656,9 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
             }
         }
         let start = Instant::now();
+        report.wait_max_s = report
+            .wait_max_s
+            .max(start.duration_since(arrived).as_secs_f64());
         observe(&mut changes, &row);
         feed.fill(&row, &mut z, &mut present);
         let sample = Sample {

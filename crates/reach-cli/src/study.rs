@@ -564,6 +564,33 @@ fn read_manifest(dir: &Path) -> Result<StudyManifest, StudyError> {
     })
 }
 
+/// Remove the temporaries (`.NAME.tmp-PID-N`, see [`crate::output::atomic`]) that a killed
+/// process left in `dir`. Only those of processes no longer running go (checked in `/proc`, so
+/// nothing is removed where there is none): another shard may be writing into the same
+/// directory. Best effort: a temporary that cannot be removed is harmless, never read.
+fn remove_stale_temporaries(dir: &Path) {
+    if !Path::new("/proc/self").exists() {
+        return;
+    }
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.filter_map(|e| e.ok()) {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(pid) = name
+            .strip_prefix('.')
+            .and_then(|n| n.rsplit_once(".tmp-"))
+            .and_then(|(_, tail)| tail.split_once('-'))
+            .and_then(|(pid, n)| n.parse::<u64>().ok().and(pid.parse::<u32>().ok()))
+        else {
+            continue;
+        };
+        if pid != std::process::id() && !Path::new("/proc").join(pid.to_string()).exists() {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
 /// Run (a shard of) a study into `dir`, skipping runs already done; when the whole plan is
 /// present, write the tables and figures.
 pub fn run_study(
@@ -589,6 +616,8 @@ pub fn run_study(
         runs: specs.iter().map(|s| s.id.clone()).collect(),
     };
     write_manifest(dir, &manifest)?;
+    remove_stale_temporaries(dir);
+    remove_stale_temporaries(&runs_dir(dir));
     let todo: Vec<&RunSpec> = specs
         .iter()
         .filter(|s| opts.shard.is_none_or(|sh| sh.runs(s.index)))
