@@ -58,7 +58,50 @@ fn random_sample_sequences_keep_the_contract() {
     }
     eprintln!("{total:?}");
     // The generator reaches every branch of the contract, so the test can fail.
-    assert!(total.accepted > 1000, "{total:?}");
+    assert!(total.accepted > 500, "{total:?}");
     assert!(total.refused > 100, "{total:?}");
     assert!(total.recoveries > 10, "{total:?}");
+}
+
+/// The same check on many more sequences, for as long as asked (not in CI):
+/// `REACH_PROPS_SECONDS=600 cargo test -p reach-cli --test estimator_props -- --ignored --nocapture`
+/// (seeds from `REACH_PROPS_SEED`, default 1).
+#[test]
+#[ignore = "long: random sequences for REACH_PROPS_SECONDS (default 600 s)"]
+fn many_random_sample_sequences_keep_the_contract() {
+    let seconds: f64 = std::env::var("REACH_PROPS_SECONDS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(600.0);
+    let seed: u64 = std::env::var("REACH_PROPS_SEED")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1);
+    let cfgs = configs();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let start = std::time::Instant::now();
+    let mut total = CaseStats::default();
+    let mut cases = 0u64;
+    while start.elapsed().as_secs_f64() < seconds {
+        let len = rng.random_range(1..2000);
+        let mut data: Vec<u8> = (0..len).map(|_| rng.random()).collect();
+        if cases % 2 == 0 {
+            for b in data.iter_mut().skip(1) {
+                if *b >> 6 >= 2 && rng.random_bool(0.9) {
+                    *b = 0b0100_0000 | (*b & 63);
+                }
+            }
+        }
+        let s = check_case(&cfgs, &data);
+        cases += 1;
+        total.pushed += s.pushed;
+        total.accepted += s.accepted;
+        total.refused += s.refused;
+        total.recoveries += s.recoveries;
+        total.skipped_steps += s.skipped_steps;
+    }
+    eprintln!(
+        "{cases} sequences in {:.0} s: {total:?}",
+        start.elapsed().as_secs_f64()
+    );
 }

@@ -122,7 +122,7 @@ fn a_long_100_hz_stream_keeps_memory_and_latency_flat() {
     let mut seg_end = segment_s;
     let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
     lines.next().unwrap().unwrap(); // header
-    let mut close = |lat: &mut Vec<f64>, segments: &mut Vec<Segment>| {
+    let close = |lat: &mut Vec<f64>, segments: &mut Vec<Segment>| {
         lat.sort_by(f64::total_cmp);
         let s = Segment {
             samples: lat.len(),

@@ -133,6 +133,7 @@ fn a_stalled_stdin_waits_without_spinning_or_a_miss_storm() {
     assert!(rest.is_empty(), "{rest:?}");
     let misses = |rows: &[String]| rows.iter().filter(|r| latency_ms(r) > DT * 1e3).count();
     let (m0, m1) = (misses(&before), misses(&after));
+    eprintln!("stall: {cpu} s CPU over {stall:?}; deadline misses {m0} before, {m1} after");
     // The same compute before and after: a storm would make (nearly) every row after the
     // stall a miss. Allow load noise of a shared machine: at most a tenth of the rows.
     assert!(m1 <= 20, "{m1} misses after the stall ({m0} before)");
@@ -185,6 +186,7 @@ fn a_10_mb_line_is_a_bad_row_with_bounded_memory() {
         row["reason"].as_str().unwrap().contains("bytes long"),
         "{row}"
     );
+    eprintln!("10 MB line: VmHWM {rss0} KiB without, {rss1} KiB with");
     // Holding the line once would add 10 MiB (a String grown by doubling, up to 16 MiB).
     let grown = rss1.saturating_sub(rss0);
     assert!(
