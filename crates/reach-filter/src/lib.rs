@@ -4,38 +4,61 @@
 //! [`ProcessModel`] (`x_{k+1} = f(x_k, t, dt)`) and [`MeasurementModel`] (`z = h(x, t)`), both
 //! with runtime dimensions and caller-provided output buffers, and passes them to every call.
 //!
+//! # Module map
+//! - [`model`]: the [`ProcessModel`] and [`MeasurementModel`] traits, their mean and residual
+//!   hooks, and the default and angular helpers.
+//! - [`sigma`]: sigma-point sets ([`SigmaScheme`], the [`SigmaPoints`] trait) and generation.
+//! - [`ukf`]: the filter ([`Ukf`]) and its options, covariances, stats and innovations.
+//! - [`sqrt`]: the square-root form.
+//! - [`consistency`]: the windowed NIS chi-square test.
+//! - [`error`]: typed failures.
+//!
 //! # Equations
 //!
 //! Sigma points ([`sigma`]): with `L = chol(P)` (lower, `P = L L^T`),
 //! `X_0 = x`, `X_i = x + gamma L[:, i-1]`, `X_{n+i} = x - gamma L[:, i-1]`; `gamma` and the
-//! weights `Wm_0, Wc_0, W_i` depend on the [`SigmaScheme`] (paper form, Julier, Merwe scaled).
+//! weights `Wm_0, Wc_0, W_i` come from the sigma-point set ([`SigmaScheme`]: paper form,
+//! Julier, Merwe scaled; or any [`SigmaPoints`] implementation).
+//!
+//! Means and residuals go through four hooks of the model traits (filterpy's `x_mean_fn`,
+//! `residual_x`, `z_mean_fn`, `residual_z`), written `mean_x`, `⊖_x`, `mean_z`, `⊖_z` below.
+//! Their defaults are the plain weighted sum and difference (computed exactly as before the
+//! hooks existed, so a flat model gives the same bits); an angle overrides them with a
+//! circular mean and a wrapped difference ([`circular_mean`], [`wrap_angle`]).
 //!
 //! Predict ([`Ukf::predict`]), additive `Q`:
 //! ```text
-//! Y_i = clip(f(X_i, t, dt))                        sigma points through f, clipped to the bounds
-//! x^- = clip(sum_i Wm_i Y_i)
-//! P^- = sum_i Wc_i (Y_i - x^-)(Y_i - x^-)^T + Q   symmetrised
+//! Y_i = clip(f(X_i, t, dt))                          sigma points through f, clipped to the bounds
+//! x^- = clip(mean_x(Y, Wm))                          default: sum_i Wm_i Y_i
+//! D_i = Y_i ⊖_x x^-                                  default: Y_i - x^-
+//! P^- = sum_i Wc_i D_i D_i^T + Q                     symmetrised
 //! ```
 //! Update ([`Ukf::update`]), additive `R`, only the rows present:
 //! ```text
-//! X_i  = sigma points redrawn from (x^-, P^-)
+//! X_i  = sigma points redrawn from (x^-, P^-),  DX_i = X_i - x^-  (= ±gamma L[:, j], as drawn)
 //! Z_i  = h(X_i, t)[present]
-//! z^   = sum_i Wm_i Z_i,               v = z - z^
-//! S    = sum_i Wc_i (Z_i - z^)(Z_i - z^)^T + R[present, present]
-//! P_xz = sum_i Wc_i (X_i - x^-)(Z_i - z^)^T
+//! z^   = mean_z(Z, Wm),        E_i = Z_i ⊖_z z^,        v = z ⊖_z z^
+//! S    = sum_i Wc_i E_i E_i^T + R[present, present]
+//! P_xz = sum_i Wc_i DX_i E_i^T
 //! S    = L_S L_S^T (Cholesky),  K = P_xz S^-1 (triangular solves, never an inverse)
 //! x^+  = clip(x^- + K v),       P^+ = P^- - K S K^T   (= P^- - B^T B, B = L_S^-1 P_xz^T)
 //! nis  = v^T S^-1 v  with  dof = number of rows present
 //! ```
-//! Because the points are redrawn before the update, on a linear-Gaussian model the filter
-//! equals the Kalman filter exactly (for every scheme).
+//! The state deviations of the update are the drawn displacements, so `⊖_x` is not called
+//! there: a residual hook returns the displacement for a point drawn by plain addition (an
+//! angle wrapped into `[-pi, pi)` does so while the spread is below `pi`). The posterior
+//! `x^+` is a plain sum too, so an angle in the state may leave `[-pi, pi)`; the next
+//! predict's `mean_x` and `⊖_x` bring it back. Because the points are redrawn before the
+//! update, on a linear-Gaussian model the filter equals the Kalman filter exactly (for every
+//! scheme).
 //!
 //! Low-rank prediction ([`Ukf::set_covariance_factor`]): when the caller knows that `P = S S^T`
 //! with an `n x r` factor `S` (its uncertainty lives in `r` directions), the next predict
 //! draws only `X_0 = x`, `X_j = x ± gamma_r S[:, j-1]` (`2r + 1` points, weights for
-//! dimension `r`) instead of `2n + 1`; `P^-` then gets `Q` added as usual. The optional square-root form
-//! ([`UkfOptions::square_root`]) propagates `L` instead of `P` with QR factorisations and rank-1
-//! Cholesky updates (see [`sqrt`]).
+//! dimension `r`) instead of `2n + 1`; `mean_x`, `⊖_x` and `Q` then apply as usual. The
+//! optional square-root form ([`UkfOptions::square_root`]) propagates `L` instead of `P` with
+//! QR factorisations and rank-1 Cholesky updates of the same deviations `D_i`, `E_i`, `DX_i`
+//! (see [`sqrt`]).
 //!
 //! Consistency ([`consistency`]): over the last `N` updates
 //! `lambda = (1/N) sum eps_k` is compared with
@@ -43,23 +66,28 @@
 //!
 //! # Failures are values
 //! Every step returns `Result<_, FilterError>`: a failed Cholesky is
-//! [`FilterError::NotPositiveDefinite`] with the [`Stage`] and pivot, a NaN/inf from `f`, `h`
-//! or an input is [`FilterError::NonFinite`], wrong sizes are
-//! [`FilterError::DimensionMismatch`]. On error the filter state is left as it was before the
-//! call (never a NaN). An optional [`JitterPolicy`] adds `eps I` and retries once, counted in
-//! [`FilterStats::jitter_retries`].
+//! [`FilterError::NotPositiveDefinite`] with the [`Stage`] and pivot, a NaN/inf from `f`, `h`,
+//! a hook or an input is [`FilterError::NonFinite`], wrong sizes are
+//! [`FilterError::DimensionMismatch`]. On error the filter is left exactly as it was before
+//! the call, in every mode (standard, square-root, low-rank, parallel): mean, covariance,
+//! factor, the pending low-rank factor, the last innovation and its rows; only the failure
+//! counter, the attempted jitter retries and the timings of [`FilterStats`] move. Every step
+//! computes into scratch buffers and swaps them in only once nothing can fail. An optional
+//! [`JitterPolicy`] adds `eps I` and retries once, counted in [`FilterStats::jitter_retries`].
 //!
 //! # Performance
 //! All buffers are allocated in [`Ukf::new`]; `predict` and `update` allocate nothing in serial
-//! mode (tested with a counting allocator). The one exception is the first matrix product of
-//! the process, where faer reads the CPU cache sizes once. With [`UkfOptions::parallel`] the sigma points go
-//! through `f` and `h` on the rayon pool; every point writes its own output column and every
-//! reduction runs serially in a fixed order, so parallel and serial runs give identical bits.
+//! mode (tested with a counting allocator, with and without the hooks). The one exception is
+//! the first matrix product of the process, where faer reads the CPU cache sizes once. With
+//! [`UkfOptions::parallel`] the sigma points go through `f` and `h` on the rayon pool; every
+//! point writes its own output column and every reduction (the hooks included) runs serially
+//! in a fixed order, so parallel and serial runs give identical bits.
 //!
-//! # Example: tracking a target by range and bearing
+//! # Example: tracking a target by range and bearing across the ±π cut
 //! ```
 //! use reach_filter::{
 //!     Consistency, Covariance, MeasurementModel, ProcessModel, SigmaScheme, Ukf, UkfOptions,
+//!     Weights, circular_mean, weighted_mean, wrap_angle,
 //! };
 //!
 //! /// Constant velocity in 2-D: x = [px, py, vx, vy].
@@ -75,7 +103,7 @@
 //!         out[3] = x[3];
 //!     }
 //! }
-//! /// Range and bearing from the origin.
+//! /// Range and bearing from the origin; the bearing (row 1) is an angle.
 //! struct Radar;
 //! impl MeasurementModel for Radar {
 //!     type Workspace = ();
@@ -85,14 +113,28 @@
 //!         out[0] = x[0].hypot(x[1]);
 //!         out[1] = x[1].atan2(x[0]);
 //!     }
+//!     // The hooks see only the present rows: entry k is row rows[k].
+//!     fn measurement_residual(&self, rows: &[usize], a: &[f64], b: &[f64], out: &mut [f64]) {
+//!         for (k, &row) in rows.iter().enumerate() {
+//!             out[k] = if row == 1 { wrap_angle(a[k] - b[k]) } else { a[k] - b[k] };
+//!         }
+//!     }
+//!     fn measurement_mean(&self, rows: &[usize], z: &[f64], w: &Weights, out: &mut [f64]) {
+//!         weighted_mean(z, rows.len(), w, out);
+//!         if let Some(k) = rows.iter().position(|&row| row == 1) {
+//!             out[k] = circular_mean(z, rows.len(), k, w);
+//!         }
+//!     }
 //! }
 //!
 //! # fn main() -> Result<(), reach_filter::FilterError> {
 //! let (cv, radar) = (Cv, Radar);
+//! // West of the radar, heading south: the bearing crosses +pi -> -pi near step 15.
+//! let mut truth = [-100.0_f64, 15.0, 0.5, -1.0];
 //! let mut ukf = Ukf::new(
 //!     &cv,
 //!     &radar,
-//!     &[100.0, 50.0, 1.0, 0.0],
+//!     &truth,
 //!     Covariance::Diagonal(vec![10.0, 10.0, 1.0, 1.0]),
 //!     UkfOptions {
 //!         scheme: SigmaScheme::Paper { n_sigma: 2.0 },
@@ -103,7 +145,6 @@
 //! let q = Covariance::Diagonal(vec![0.01, 0.01, 0.01, 0.01]);
 //! let r = Covariance::Diagonal(vec![0.25, 1e-4]);
 //! let mut monitor = Consistency::new(10, 0.05)?;
-//! let mut truth = [100.0_f64, 50.0, 1.0, 0.5];
 //! for k in 0..30 {
 //!     let t = k as f64;
 //!     truth[0] += truth[2];
@@ -112,16 +153,48 @@
 //!     ukf.predict(&cv, t, 1.0, &q)?;
 //!     // The bearing sensor runs at half rate: its row is missing on odd steps.
 //!     let innovation = ukf.update(&radar, t, &z, &[true, k % 2 == 0], &r)?;
+//!     assert!(innovation.nis < 30.0, "step {k}: NIS {}", innovation.nis);
 //!     let stat = monitor.push(innovation.nis, innovation.dof);
 //!     assert!(stat.lower < stat.upper);
 //! }
+//! assert!(truth[1] < 0.0, "the target crossed the cut");
 //! assert!((ukf.state()[0] - truth[0]).abs() < 2.0);
-//! assert!((ukf.state()[3] - 0.5).abs() < 0.2);
+//! assert!((ukf.state()[1] - truth[1]).abs() < 2.0);
+//! assert!((ukf.state()[3] + 1.0).abs() < 0.2);
 //! assert!(ukf.variance(0) > 0.0);
 //! println!("consistent on {:.0} % of the steps", 100.0 * monitor.fraction_consistent());
 //! # Ok(())
 //! # }
 //! ```
+//! Without the two hooks (plain arithmetic) the innovation at the cut is about `-2 pi`, the
+//! NIS jumps to ~1e5 and the estimate is thrown off: `tests/bearing.rs` shows both.
+//!
+//! # Coming from filterpy
+//! | filterpy 2.0 | reach-filter |
+//! |---|---|
+//! | `UnscentedKalmanFilter(dim_x, dim_z, dt, hx, fx, points)` | `Ukf::new(&process, &measurement, &x0, p0, UkfOptions { scheme, .. })`; `dim_x` = [`ProcessModel::state_dim`], `dim_z` = [`MeasurementModel::measurement_dim`], `dt` is passed to each predict |
+//! | `fx(x, dt)` | [`ProcessModel::f`]`(ws, x, t, dt, out)` (writes into `out`) |
+//! | `hx(x)` | [`MeasurementModel::h`]`(ws, x, t, out)` |
+//! | `MerweScaledSigmaPoints(n, alpha, beta, kappa)` | `SigmaScheme::Merwe { alpha, beta, kappa }` (`n` from the model) |
+//! | `JulierSigmaPoints(n, kappa)` | `SigmaScheme::Julier { kappa }` |
+//! | a custom `points` object | any type implementing [`SigmaPoints`], via [`UkfOptions::with_sigma_points`] |
+//! | `ukf.predict()` | `ukf.predict(&process, t, dt, &q)?` |
+//! | `ukf.update(z)` | `ukf.update(&measurement, t, &z, &present, &r)?` (returns the NIS; `present` masks missing rows) |
+//! | `residual_x=` | [`ProcessModel::state_residual`] |
+//! | `x_mean_fn=` | [`ProcessModel::state_mean`] |
+//! | `residual_z=` | [`MeasurementModel::measurement_residual`] (sees only the present rows) |
+//! | `z_mean_fn=` | [`MeasurementModel::measurement_mean`] |
+//! | `ukf.Q = ...` | `q: Covariance` passed to each predict ([`Covariance::Diagonal`] or [`Covariance::Full`] with a [`faer::Mat`]) |
+//! | `ukf.R = ...` | `r: Covariance` passed to each update |
+//! | `ukf.P = ...` / `ukf.P` | [`Ukf::set_covariance`] / [`Ukf::covariance`] |
+//! | `ukf.x = ...` / `ukf.x` | [`Ukf::set_state`] / [`Ukf::state`] |
+//! | `ukf.y`, `ukf.S` | [`Ukf::innovation`], [`Ukf::innovation_covariance`] |
+//!
+//! Two differences in the equations: the update redraws its sigma points from `(x^-, P^-)`
+//! (filterpy reuses the propagated points), which makes the filter exact on linear models,
+//! and the state residual is applied to the propagated points only (see above). The example
+//! above is filterpy's range-bearing tracker ported: `examples/bearing.rs` and its filterpy
+//! twin `examples/bearing_filterpy.py` do the same run line for line.
 #![forbid(unsafe_code)]
 
 pub mod consistency;
@@ -135,6 +208,9 @@ pub use consistency::{
     Consistency, Verdict, WindowStat, chi2_bounds, chi2_quantiles, try_chi2_bounds,
 };
 pub use error::{FilterError, Stage};
-pub use model::{MeasurementModel, ProcessModel};
-pub use sigma::{SigmaScheme, Weights};
+pub use faer;
+pub use model::{
+    MeasurementModel, ProcessModel, circular_mean, residual, weighted_mean, wrap_angle,
+};
+pub use sigma::{SigmaPoints, SigmaScheme, Weights};
 pub use ukf::{Covariance, FilterStats, Innovation, JitterPolicy, Ukf, UkfOptions};

@@ -27,6 +27,16 @@
 //! form with `n_sigma = sqrt(3)` at `n = 131`: `W_0 = -42.7`); with a strongly nonlinear `h`
 //! this can make `S` or `P^+` indefinite, which the filter reports as
 //! [`FilterError::NotPositiveDefinite`]. `n_sigma >= sqrt(n)` (`W_0 >= 0`) avoids it.
+//!
+//! # Custom sets
+//! The filter takes its set through the [`SigmaPoints`] trait, which [`SigmaScheme`]
+//! implements; a caller can supply any other spread and weights of the symmetric `2n + 1`
+//! family (a different parametrisation, weights tuned offline, a set for one known `n`). The
+//! filter checks the two identities above (`|Wm_0 + 2 n W_i - 1| <= 1e-9 (1 + |Wm_0|)` and
+//! `|2 W_i gamma^2 - 1| <= 1e-9`) when it is built and rejects a set that breaks them, since the mean and
+//! the linear-map covariance would then be wrong. Sets of another shape (simplex, fifth-order
+//! sets with more points) are not supported: the generation, the low-rank and the square-root
+//! paths rely on the symmetric structure.
 
 use crate::error::FilterError;
 
@@ -52,6 +62,79 @@ pub enum SigmaScheme {
         /// Secondary scaling, usually 0 or `3 - n`.
         kappa: f64,
     },
+}
+
+/// A sigma-point set of the symmetric `2n + 1` family: its spread and weights for a given
+/// dimension. Called once when the filter is built (for `n`) and by
+/// [`crate::Ukf::set_covariance_factor`] (for the factor's rank `r`), so it should not allocate.
+pub trait SigmaPoints {
+    /// Spread and weights for dimension `n` (`Weights::n` must equal `n`), or an error for
+    /// parameters invalid at this `n`.
+    fn weights(&self, n: usize) -> Result<Weights, FilterError>;
+}
+
+impl SigmaPoints for SigmaScheme {
+    fn weights(&self, n: usize) -> Result<Weights, FilterError> {
+        SigmaScheme::weights(self, n)
+    }
+}
+
+impl<T: SigmaPoints + ?Sized> SigmaPoints for &T {
+    fn weights(&self, n: usize) -> Result<Weights, FilterError> {
+        (**self).weights(n)
+    }
+}
+
+/// Weights from [`SigmaPoints::weights`], checked: the right dimension, finite, `gamma > 0`,
+/// and the two identities of the symmetric family to `1e-9`.
+pub(crate) fn checked_weights<S: SigmaPoints + ?Sized>(
+    s: &S,
+    n: usize,
+) -> Result<Weights, FilterError> {
+    let w = s.weights(n)?;
+    let bad = |name, value, reason| {
+        Err(FilterError::InvalidParameter {
+            name,
+            value,
+            reason,
+        })
+    };
+    if w.n != n {
+        return bad(
+            "sigma.n",
+            w.n as f64,
+            "weights returned for another dimension",
+        );
+    }
+    for (name, v) in [
+        ("sigma.gamma", w.gamma),
+        ("sigma.wm0", w.wm0),
+        ("sigma.wc0", w.wc0),
+        ("sigma.wi", w.wi),
+    ] {
+        finite(name, v)?;
+    }
+    if w.gamma <= 0.0 {
+        return bad("sigma.gamma", w.gamma, "must be > 0");
+    }
+    let sum = w.wm0 + 2.0 * n as f64 * w.wi;
+    // Relative to |Wm_0|: a strongly negative central weight cancels against the outer ones.
+    if (sum - 1.0).abs() > 1e-9 * (1.0 + w.wm0.abs()) {
+        return bad(
+            "sigma.wm0",
+            sum,
+            "mean weights must sum to 1 (Wm_0 + 2 n W_i)",
+        );
+    }
+    let spread = 2.0 * w.wi * w.gamma * w.gamma;
+    if (spread - 1.0).abs() > 1e-9 {
+        return bad(
+            "sigma.wi",
+            spread,
+            "need 2 W_i gamma^2 = 1 (covariance of a linear map)",
+        );
+    }
+    Ok(w)
 }
 
 /// The weights and spread of a scheme for a given dimension `n`.

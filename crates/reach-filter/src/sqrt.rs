@@ -46,6 +46,7 @@ use faer::{Accum, Mat, MatMut, Par};
 
 use crate::error::{FilterError, Stage};
 use crate::model::{MeasurementModel, ProcessModel};
+use crate::sigma::SigmaPoints;
 use crate::ukf::{Covariance, Innovation, Ukf};
 
 /// Preallocated buffers of the square-root form (empty when the form is not used is not worth
@@ -186,8 +187,8 @@ fn rank1(
 }
 
 /// Square-root predict: `self.dev` holds `Y_i - x^-`, `self.x_new` holds `x^-`.
-pub(crate) fn predict_factor<P: ProcessModel, M: MeasurementModel>(
-    f: &mut Ukf<P, M>,
+pub(crate) fn predict_factor<P: ProcessModel, M: MeasurementModel, S: SigmaPoints>(
+    f: &mut Ukf<P, M, S>,
     q: &Covariance,
 ) -> Result<(), FilterError> {
     let n = f.n;
@@ -245,8 +246,8 @@ pub(crate) fn predict_factor<P: ProcessModel, M: MeasurementModel>(
 
 /// Square-root update; `self.dz` holds the compact deviations `E_i` (`m x L`), `self.dev` the
 /// state deviations, `self.v` the innovation, `self.rows` the present rows.
-pub(crate) fn update_factor<P: ProcessModel, M: MeasurementModel>(
-    f: &mut Ukf<P, M>,
+pub(crate) fn update_factor<P: ProcessModel, M: MeasurementModel, S: SigmaPoints>(
+    f: &mut Ukf<P, M, S>,
     m: usize,
     r: &Covariance,
 ) -> Result<Innovation, FilterError> {

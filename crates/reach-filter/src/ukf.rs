@@ -15,7 +15,7 @@ use rayon::prelude::*;
 
 use crate::error::{FilterError, Stage};
 use crate::model::{MeasurementModel, ProcessModel};
-use crate::sigma::{self, SigmaScheme, Weights};
+use crate::sigma::{self, SigmaPoints, SigmaScheme, Weights};
 use crate::sqrt;
 
 /// A covariance matrix: diagonal (what REACH uses for `Q` and `R`) or dense.
@@ -200,11 +200,12 @@ impl Default for JitterPolicy {
     }
 }
 
-/// Filter options.
+/// Filter options. `S` is the sigma-point set: a [`SigmaScheme`] by default, or any
+/// [`SigmaPoints`] implementation (see [`UkfOptions::with_sigma_points`]).
 #[derive(Debug, Clone, PartialEq)]
-pub struct UkfOptions {
-    /// Sigma-point scheme.
-    pub scheme: SigmaScheme,
+pub struct UkfOptions<S = SigmaScheme> {
+    /// Sigma-point set.
+    pub scheme: S,
     /// Propagate sigma points through `f` and `h` in parallel with rayon (bit-identical to serial).
     pub parallel: bool,
     /// Optional jitter-and-retry policy for failed Cholesky factorisations.
@@ -215,6 +216,20 @@ pub struct UkfOptions {
     /// Use the square-root form (propagate the Cholesky factor of `P` with QR and rank-1
     /// updates instead of `P`).
     pub square_root: bool,
+}
+
+impl<S> UkfOptions<S> {
+    /// The same options with another sigma-point set (struct-update syntax cannot change the
+    /// type parameter).
+    pub fn with_sigma_points<T: SigmaPoints>(self, scheme: T) -> UkfOptions<T> {
+        UkfOptions {
+            scheme,
+            parallel: self.parallel,
+            jitter: self.jitter,
+            bounds: self.bounds,
+            square_root: self.square_root,
+        }
+    }
 }
 
 impl Default for UkfOptions {
@@ -234,13 +249,16 @@ impl Default for UkfOptions {
 }
 
 /// Counters and timings, so the real-time budget can be read.
+///
+/// A call that fails changes only `failures` (+1), `jitter_retries` (the retries it
+/// attempted) and the time fields; everything else in the filter is as before the call.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct FilterStats {
     /// Successful predicts.
     pub predicts: u64,
     /// Successful updates (including updates with no row present).
     pub updates: u64,
-    /// Calls that returned an error.
+    /// Predicts and updates that returned an error.
     pub failures: u64,
     /// Jitter retries that were attempted (successful or not).
     pub jitter_retries: u64,
@@ -440,39 +458,23 @@ pub(crate) fn clip_bounds(x: &mut [f64], bounds: &[(usize, f64, f64)]) {
     }
 }
 
-/// Weighted mean of the columns of `pts` (column-major `d x L`), computed as
-/// `X_0 + sum_{i>=1} W_i (X_i - X_0)` in a fixed order (exact when the points coincide, and free
-/// of the cancellation a large negative `W_0` would cause).
-fn weighted_mean(pts: &[f64], d: usize, w: &Weights, out: &mut [f64]) {
-    let l = w.len();
-    let x0 = &pts[..d];
-    let out = &mut out[..d];
-    out.fill(0.0);
-    // Column by column (contiguous); for each row the sum still runs over i = 1..L in order.
-    for i in 1..l {
-        let xi = &pts[i * d..(i + 1) * d];
-        for r in 0..d {
-            out[r] += xi[r] - x0[r];
-        }
-    }
-    for r in 0..d {
-        out[r] = x0[r] + w.wi * out[r];
-    }
-}
-
 /// A sigma-point (unscented) Kalman filter with additive noise.
 ///
 /// `P` and `M` are the process and measurement model types; the filter owns one workspace of
 /// each per sigma point but not the models themselves, which are passed to every call.
-pub struct Ukf<P: ProcessModel, M: MeasurementModel> {
+pub struct Ukf<P: ProcessModel, M: MeasurementModel, S: SigmaPoints = SigmaScheme> {
     pub(crate) n: usize,
     pub(crate) m_max: usize,
     pub(crate) w: Weights,
-    pub(crate) opts: UkfOptions,
+    pub(crate) opts: UkfOptions<S>,
     pub(crate) x: Vec<f64>,
     pub(crate) p: Mat<f64>,
-    /// Lower Cholesky factor of `p` (standard form: scratch; square-root form: the state).
+    /// Lower Cholesky factor of `p` (standard form: valid when `l_valid`, or the low-rank
+    /// factor when `low_rank` is set; square-root form: the state).
     pub(crate) l: Mat<f64>,
+    /// Scratch factor: a step factorises into it and swaps it into `l` only on success, so a
+    /// failed step leaves `l` (and with it `l_valid` and `low_rank`) as it was.
+    pub(crate) l_work: Mat<f64>,
     pub(crate) x_new: Vec<f64>,
     pub(crate) p_new: Mat<f64>,
     /// Sigma points / propagated points / deviations / weighted deviations, `n x L`.
@@ -487,8 +489,14 @@ pub struct Ukf<P: ProcessModel, M: MeasurementModel> {
     pub(crate) dzw: Vec<f64>,
     pub(crate) zhat: Vec<f64>,
     pub(crate) v: Vec<f64>,
+    /// The present rows of `z`, compacted.
+    pub(crate) zsel: Vec<f64>,
     pub(crate) a: Mat<f64>,
     pub(crate) rows: Vec<usize>,
+    /// What the last successful update published (swapped from `rows`, `v`, `s` on success).
+    pub(crate) last_rows: Vec<usize>,
+    pub(crate) last_v: Vec<f64>,
+    pub(crate) last_s: Mat<f64>,
     pub(crate) m_last: usize,
     /// Standard form: `l` is the factor of the current `p` (set by a successful update's
     /// rank-m downdate or by `set_covariance`), so the next predict need not refactorise.
@@ -508,7 +516,7 @@ pub struct Ukf<P: ProcessModel, M: MeasurementModel> {
     pub(crate) stats: FilterStats,
 }
 
-impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
+impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
     /// Build a filter with initial mean `x0` and covariance `p0`, validating dimensions,
     /// parameters and that `p0` is positive definite (or becomes so with the jitter policy).
     /// Allocates every buffer used by later steps.
@@ -517,11 +525,11 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         measurement: &M,
         x0: &[f64],
         p0: impl Into<Covariance>,
-        options: UkfOptions,
+        options: UkfOptions<S>,
     ) -> Result<Self, FilterError> {
         let n = process.state_dim();
         let m_max = measurement.measurement_dim();
-        let w = options.scheme.weights(n)?;
+        let w = sigma::checked_weights(&options.scheme, n)?;
         if x0.len() != n {
             return Err(FilterError::DimensionMismatch {
                 what: "x0",
@@ -572,6 +580,7 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
             x: vec![0.0; n],
             p: Mat::zeros(n, n),
             l: Mat::zeros(n, n),
+            l_work: Mat::zeros(n, n),
             x_new: vec![0.0; n],
             p_new: Mat::zeros(n, n),
             sig: vec![0.0; n * nl],
@@ -584,8 +593,12 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
             dzw: vec![0.0; mm * nl],
             zhat: vec![0.0; mm],
             v: vec![0.0; mm],
+            zsel: vec![0.0; mm],
             a: Mat::zeros(mm, 1),
             rows: vec![0; mm],
+            last_rows: vec![0; mm],
+            last_v: vec![0.0; mm],
+            last_s: Mat::zeros(mm, mm),
             m_last: 0,
             l_valid: false,
             low_rank: None,
@@ -647,7 +660,7 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         &self.w
     }
     /// The options in use.
-    pub fn options(&self) -> &UkfOptions {
+    pub fn options(&self) -> &UkfOptions<S> {
         &self.opts
     }
     /// Current mean (posterior after `update`, prior after `predict`).
@@ -659,7 +672,8 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         self.p.as_ref()
     }
     /// Lower Cholesky factor of `P`: in the square-root form the propagated factor; in the
-    /// standard form the factor computed in the last step (not necessarily of the current `P`).
+    /// standard form the factor computed in the last successful step (not necessarily of the
+    /// current `P`; after [`Ukf::set_covariance_factor`] its first `r` columns are `S`).
     pub fn covariance_factor(&self) -> MatRef<'_, f64> {
         self.l.as_ref()
     }
@@ -675,17 +689,19 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
     pub fn reset_stats(&mut self) {
         self.stats = FilterStats::default();
     }
-    /// Innovation `v = z - z^` of the last update (present rows only, in order).
+    /// Innovation `v = z ⊖ z^` of the last successful update (present rows only, in order).
     pub fn innovation(&self) -> &[f64] {
-        &self.v[..self.m_last]
+        &self.last_v[..self.m_last]
     }
-    /// Innovation covariance `S` of the last update (present rows/cols only).
+    /// Innovation covariance `S` of the last successful update (present rows/cols only).
     pub fn innovation_covariance(&self) -> MatRef<'_, f64> {
-        self.s.as_ref().submatrix(0, 0, self.m_last, self.m_last)
+        self.last_s
+            .as_ref()
+            .submatrix(0, 0, self.m_last, self.m_last)
     }
-    /// Indices (into the full measurement) of the rows present in the last update.
+    /// Indices (into the full measurement) of the rows present in the last successful update.
     pub fn present_rows(&self) -> &[usize] {
-        &self.rows[..self.m_last]
+        &self.last_rows[..self.m_last]
     }
 
     /// Replace the mean (clipped to the bounds). Errors on a wrong length or a non-finite value.
@@ -717,7 +733,7 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         let mut retries = 0;
         let r = factor(
             self.p_new.as_mut(),
-            self.l.as_mut(),
+            self.l_work.as_mut(),
             MemStack::new(&mut self.mem),
             self.opts.jitter,
             Stage::Init,
@@ -726,6 +742,7 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         self.stats.jitter_retries += retries;
         r?;
         std::mem::swap(&mut self.p, &mut self.p_new);
+        std::mem::swap(&mut self.l, &mut self.l_work);
         self.l_valid = true;
         self.low_rank = None;
         Ok(())
@@ -770,7 +787,7 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
                 stage: Stage::Input,
             });
         }
-        let w = self.opts.scheme.weights(r)?;
+        let w = sigma::checked_weights(&self.opts.scheme, r)?;
         matmul(
             self.p.as_mut(),
             Accum::Replace,
@@ -829,14 +846,14 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         }
     }
 
-    /// Cholesky-factor a copy of P into L (with the jitter policy, counted), leaving P itself
-    /// untouched on failure; on success `p_new` holds the (possibly jittered) copy.
+    /// Cholesky-factor a copy of P into `l_work` (with the jitter policy, counted), leaving P
+    /// and `l` untouched; on success `p_new` holds the (possibly jittered) copy.
     fn factor_p(&mut self, stage: Stage) -> Result<(), FilterError> {
         let mut retries = 0;
         self.p_new.copy_from(self.p.as_ref());
         let r = factor(
             self.p_new.as_mut(),
-            self.l.as_mut(),
+            self.l_work.as_mut(),
             MemStack::new(&mut self.mem),
             self.opts.jitter,
             stage,
@@ -900,6 +917,8 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         let low = self.low_rank;
         let w = low.unwrap_or(self.w);
         let nl = w.len();
+        // Whether P was factorised into l_work here (swapped into l on success).
+        let mut factored = false;
         match low {
             Some(wl) => sigma::generate_factor(
                 &self.x,
@@ -908,10 +927,12 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
                 &mut self.sig,
             ),
             None => {
-                if !self.opts.square_root && !std::mem::take(&mut self.l_valid) {
+                if !self.opts.square_root && !self.l_valid {
                     self.factor_p(Stage::Predict)?;
+                    factored = true;
                 }
-                sigma::generate(&self.x, self.l.as_ref(), self.w.gamma, &mut self.sig);
+                let l = if factored { &self.l_work } else { &self.l };
+                sigma::generate(&self.x, l.as_ref(), self.w.gamma, &mut self.sig);
             }
         }
 
@@ -928,7 +949,12 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
                 clip_bounds(y, &self.opts.bounds);
             }
         }
-        weighted_mean(&self.prop[..n * nl], n, &w, &mut self.x_new);
+        process.state_mean(&self.prop[..n * nl], &w, &mut self.x_new);
+        if self.x_new.iter().any(|v| !v.is_finite()) {
+            return Err(FilterError::NonFinite {
+                stage: Stage::Process,
+            });
+        }
         clip_bounds(&mut self.x_new, &self.opts.bounds);
         {
             let xm = &self.x_new[..n];
@@ -939,10 +965,9 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
                 .enumerate()
             {
                 let wc = w.cov(i);
+                process.state_residual(y, xm, d);
                 for r in 0..n {
-                    let v = y[r] - xm[r];
-                    d[r] = v;
-                    dw[r] = wc * v;
+                    dw[r] = wc * d[r];
                 }
             }
         }
@@ -961,8 +986,13 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
                 });
             }
             std::mem::swap(&mut self.p, &mut self.p_new);
+            // l no longer factors p (it factors the posterior the points were drawn from).
+            self.l_valid = false;
         }
         std::mem::swap(&mut self.x, &mut self.x_new);
+        if factored {
+            std::mem::swap(&mut self.l, &mut self.l_work);
+        }
         self.low_rank = None;
         Ok(())
     }
@@ -1076,12 +1106,14 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
         }
 
         // Redraw sigma points from (x^-, P^-).
-        self.l_valid = false;
-        if !self.opts.square_root {
+        let l = if self.opts.square_root {
+            &self.l
+        } else {
             self.factor_p(Stage::Redraw)?;
             // p_new now holds P^- (possibly jittered): it is the prior used below.
-        }
-        sigma::generate(&self.x, self.l.as_ref(), self.w.gamma, &mut self.sig);
+            &self.l_work
+        };
+        sigma::generate(&self.x, l.as_ref(), self.w.gamma, &mut self.sig);
         let tm = Instant::now();
         self.measure(measurement, t);
         self.stats.measurement_time += tm.elapsed();
@@ -1098,15 +1130,27 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
                 self.zc[i * m + a] = v;
             }
         }
-        weighted_mean(&self.zc[..m * nl], m, &self.w, &mut self.zhat[..m]);
+        let rows = &self.rows[..m];
+        let zhat = &mut self.zhat[..m];
+        measurement.measurement_mean(rows, &self.zc[..m * nl], &self.w, zhat);
+        if zhat.iter().any(|v| !v.is_finite()) {
+            return Err(FilterError::NonFinite {
+                stage: Stage::Measurement,
+            });
+        }
         for i in 0..nl {
             let wc = self.w.cov(i);
+            let (zi, dzi) = (
+                &self.zc[i * m..(i + 1) * m],
+                &mut self.dz[i * m..(i + 1) * m],
+            );
+            measurement.measurement_residual(rows, zi, zhat, dzi);
             for a in 0..m {
-                let d = self.zc[i * m + a] - self.zhat[a];
-                self.dz[i * m + a] = d;
-                self.dzw[i * m + a] = wc * d;
+                self.dzw[i * m + a] = wc * dzi[a];
             }
         }
+        // The points were drawn as x^- ± gamma L[:, j] by plain addition, so their state
+        // residual is that displacement (the state hooks apply where points come back from f).
         {
             let xm = &self.x[..n];
             for (s, d) in self.sig.chunks(n).zip(self.dev.chunks_mut(n)) {
@@ -1115,8 +1159,14 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
                 }
             }
         }
-        for a in 0..m {
-            self.v[a] = z[self.rows[a]] - self.zhat[a];
+        for (a, &row) in rows.iter().enumerate() {
+            self.zsel[a] = z[row];
+        }
+        measurement.measurement_residual(rows, &self.zsel[..m], zhat, &mut self.v[..m]);
+        if self.v[..m].iter().any(|v| !v.is_finite()) {
+            return Err(FilterError::NonFinite {
+                stage: Stage::Measurement,
+            });
         }
         let dx = MatRef::from_column_major_slice(&self.dev, n, nl);
         let dz = MatRef::from_column_major_slice(&self.dz[..m * nl], m, nl);
@@ -1131,8 +1181,9 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
             Par::Seq,
         );
         if self.opts.square_root {
-            self.m_last = m;
-            return sqrt::update_factor(self, m, r);
+            let innovation = sqrt::update_factor(self, m, r)?;
+            self.publish(m);
+            return Ok(innovation);
         }
         // S = Dz diag(Wc) Dz^T + R
         {
@@ -1152,7 +1203,6 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
             }
             symmetrize(s.rb_mut());
         }
-        self.m_last = m;
         {
             let mut retries = 0;
             let res = factor(
@@ -1219,19 +1269,30 @@ impl<P: ProcessModel, M: MeasurementModel> Ukf<P, M> {
             w.copy_from(self.bt.as_ref().submatrix(0, 0, m, n).transpose());
             let alpha = self.neg_ones.as_mut().submatrix_mut(0, 0, m, 1);
             let ok = llt::update::rank_r_update_clobber(
-                self.l.as_mut(),
+                self.l_work.as_mut(),
                 w,
                 alpha.col_mut(0).as_diagonal_mut(),
             )
             .is_ok();
             self.neg_ones.fill(-1.0);
             self.l_valid =
-                ok && (0..n).all(|i| self.l[(i, i)] > 0.0) && all_finite(self.l.as_ref());
+                ok && (0..n).all(|i| self.l_work[(i, i)] > 0.0) && all_finite(self.l_work.as_ref());
         }
         std::mem::swap(&mut self.x, &mut self.x_new);
         std::mem::swap(&mut self.p, &mut self.p_new);
+        std::mem::swap(&mut self.l, &mut self.l_work);
         self.low_rank = None;
+        self.publish(m);
         Ok(Innovation { nis, dof: m })
+    }
+
+    /// A successful update with `m` rows: make its rows, innovation and `S` the ones the
+    /// accessors show (the work buffers keep the previous ones as scratch).
+    fn publish(&mut self, m: usize) {
+        std::mem::swap(&mut self.rows, &mut self.last_rows);
+        std::mem::swap(&mut self.v, &mut self.last_v);
+        std::mem::swap(&mut self.s, &mut self.last_s);
+        self.m_last = m;
     }
 
     /// Square-root form: recompute `P = L L^T` from the propagated factor.

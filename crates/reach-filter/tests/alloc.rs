@@ -3,7 +3,7 @@
 mod common;
 #[path = "../../../tests/support/counting_alloc.rs"]
 mod counting_alloc;
-use common::Chain;
+use common::{Chain, Radar, RangeBearing};
 use counting_alloc::{assert_counting, counted};
 
 use faer::Mat;
@@ -73,9 +73,46 @@ fn count_steps_with(n: usize, m: usize, square_root: bool, low_rank: bool) -> us
     })
 }
 
+/// The range-bearing tracker with the measurement hooks (wrapped residual, circular mean).
+fn count_steps_hooks(square_root: bool) -> usize {
+    let cv = RangeBearing { dt: 1.0 };
+    let radar = Radar { hooks: true };
+    let mut ukf = Ukf::new(
+        &cv,
+        &radar,
+        &[-100.0, 5.0, 0.0, -1.0],
+        Covariance::Diagonal(vec![1.0; 4]),
+        UkfOptions {
+            square_root,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let q = Covariance::Diagonal(vec![1e-3; 4]);
+    let r = Covariance::Diagonal(vec![0.25, 1e-4]);
+    let mut step = |k: usize| {
+        let y = 5.0 - k as f64;
+        let z = [(100.0_f64).hypot(y), y.atan2(-100.0)];
+        ukf.predict(&cv, k as f64, 1.0, &q).unwrap();
+        let present = [true, k % 2 == 0];
+        std::hint::black_box(ukf.update(&radar, k as f64, &z, &present, &r).unwrap());
+    };
+    step(0);
+    counted(|| {
+        for k in 1..13 {
+            step(k);
+        }
+    })
+}
+
 #[test]
 fn predict_and_update_allocate_nothing() {
     assert_counting();
+    for sr in [false, true] {
+        let c = count_steps_hooks(sr);
+        println!("range-bearing with hooks, square_root = {sr}: {c} allocations in 12 steps");
+        assert_eq!(c, 0, "hooks, square_root = {sr}");
+    }
     for &(n, m) in &[(8, 3), (41, 5), (131, 5), (131, 25)] {
         for sr in [false, true] {
             let c = count_steps(n, m, sr);

@@ -242,3 +242,43 @@ impl MeasurementModel for Chain {
         }
     }
 }
+
+/// Range and bearing from the origin, with the bearing treated as an angle when `hooks` is
+/// set (residual wrapped into `[-pi, pi)`, circular mean) and by plain arithmetic otherwise.
+pub struct Radar {
+    pub hooks: bool,
+}
+impl MeasurementModel for Radar {
+    type Workspace = ();
+    fn measurement_dim(&self) -> usize {
+        2
+    }
+    fn workspace(&self) {}
+    fn h(&self, _: &mut (), x: &[f64], _t: f64, out: &mut [f64]) {
+        out[0] = x[0].hypot(x[1]);
+        out[1] = x[1].atan2(x[0]);
+    }
+    fn measurement_residual(&self, rows: &[usize], a: &[f64], b: &[f64], out: &mut [f64]) {
+        for (k, &row) in rows.iter().enumerate() {
+            out[k] = a[k] - b[k];
+            if self.hooks && row == 1 {
+                out[k] = reach_filter::wrap_angle(out[k]);
+            }
+        }
+    }
+    fn measurement_mean(
+        &self,
+        rows: &[usize],
+        points: &[f64],
+        w: &reach_filter::Weights,
+        out: &mut [f64],
+    ) {
+        let d = rows.len();
+        reach_filter::weighted_mean(points, d, w, out);
+        for (k, &row) in rows.iter().enumerate() {
+            if self.hooks && row == 1 {
+                out[k] = reach_filter::circular_mean(points, d, k, w);
+            }
+        }
+    }
+}
