@@ -166,8 +166,10 @@
 //! # Ok(())
 //! # }
 //! ```
-//! Without the two hooks (plain arithmetic) the innovation at the cut is about `-2 pi`, the
-//! NIS jumps to ~1e5 and the estimate is thrown off: `tests/bearing.rs` shows both.
+//! Without the two hooks (plain arithmetic) the bearing innovation at the cut is of order
+//! `pi` (5.5 rad in `tests/bearing.rs`, against 0.013 rad with them) and the estimate
+//! degrades; it does not diverge only because the points that straddle the cut also
+//! inflate `S`, which discards the bearing at those steps.
 //!
 //! # Coming from filterpy
 //! | filterpy 2.0 | reach-filter |
