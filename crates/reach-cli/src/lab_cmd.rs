@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use reach_cli::calibrate::{self, Calibration};
 use reach_cli::lab::{self, Stiffness, TrialOptions};
-use reach_cli::log_input::{LabOptions, scenario_for_columns};
+use reach_cli::log_input::LabOptions;
 use reach_cli::output::write_atomic;
 use reach_cli::replay::{self, ReplayError};
 use reach_cli::report::{self, Outputs};
@@ -201,19 +201,25 @@ pub(crate) fn replay(
     plot: bool,
     quiet: bool,
 ) -> Result<(), Failure> {
-    let log = read_log(&trial_path, lab.skip_bad_rows)?;
-    let base = match &lab.config {
-        Some(p) => Scenario::from_path(p).map_err(bad_input)?,
-        None => {
-            let (sc, note) = scenario_for_columns(log.header.n);
-            if !quiet {
-                eprintln!("{note}");
-            }
-            sc
-        }
-    };
+    let config = lab
+        .config
+        .as_deref()
+        .map(Scenario::from_path)
+        .transpose()
+        .map_err(bad_input)?;
     let opts = lab_options(&lab)?;
-    let r = replay::replay(&base, &log, &opts).map_err(replay_failure)?;
+    // CSV trial logs, CSV measurement tables and MCAP files (reach_cli::samples::open_log).
+    let (base, log, note) = reach_cli::samples::open_log(
+        &trial_path,
+        config.as_ref(),
+        opts.calibration.as_ref(),
+        lab.skip_bad_rows,
+    )
+    .map_err(|m| bad_input(anyhow::anyhow!(m)))?;
+    if let (Some(note), false) = (note, quiet) {
+        eprintln!("{note}");
+    }
+    let r = replay::replay_samples(&base, &log, &opts).map_err(replay_failure)?;
     let rec = &r.record;
     let sc = &r.scenario;
     let outputs = Outputs::from_scenario(sc, plot);
@@ -221,7 +227,7 @@ pub(crate) fn replay(
     let extra = serde_json::json!({
         "command": "replay",
         "trial": log.file,
-        "rows": log.rows.len(),
+        "rows": log.len(),
         "period_s": r.period,
         "delay_s": opts.delay_s,
         "calibration": lab.calibration.as_ref().map(|p| p.display().to_string()),
@@ -261,18 +267,14 @@ pub(crate) fn replay(
         eprintln!(
             "{}: {} rows ({} skipped) at {:.3} Hz, {:.0}x real time -> {}",
             log.file,
-            log.rows.len(),
+            log.len(),
             log.skipped.len(),
             1.0 / r.period,
             rtf,
             out.display()
         );
         for (i, e) in est.iter().enumerate() {
-            let truth = log
-                .rows
-                .last()
-                .and_then(|r| r.health.as_ref())
-                .map(|h| h[i]);
+            let truth = log.health.as_ref().and_then(|h| h.last()).map(|h| h[i]);
             match truth {
                 Some(h) => eprintln!("  A{}: estimated {e:.3} (log health {h:.2})", i + 1),
                 None => eprintln!("  A{}: estimated {e:.3}", i + 1),

@@ -12,6 +12,8 @@
 //! | [`replay`] | `reach replay`: a log read whole, one `push` per row |
 //! | [`stream`] | `reach stream`: a log read row by row, one `push` per row, latency |
 //! | [`trial`] | the trial-log CSV format |
+//! | [`samples`] | any log as the estimator's samples; which reader a file needs |
+//! | [`mcap_in`] | MCAP input: REACH recordings and ROS 2 bags (CDR) |
 //! | [`calibrate`] | bend-sensor calibration (markers CSV, quadratic fit, TOML) |
 //! | [`lab`] | the laboratory fish: embedded scenario, synthetic trials, stiffness fit and TOML |
 //! | [`study`] | the paper's studies, sharded and resumable |
@@ -26,10 +28,12 @@
 pub mod calibrate;
 pub mod lab;
 pub mod log_input;
+pub mod mcap_in;
 pub mod output;
 pub mod replay;
 pub mod report;
 pub mod run;
+pub mod samples;
 pub mod scenario;
 pub mod sections;
 pub mod stream;

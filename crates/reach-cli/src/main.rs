@@ -610,10 +610,17 @@ fn stream_cmd(
         drop_late,
         quiet_rows: quiet,
     };
+    // An MCAP file on stdin (REACH recording or ROS 2 bag of bend sensors) becomes trial rows.
+    let (input, sc) = reach_cli::samples::stream_input(
+        std::io::BufReader::new(std::io::stdin()),
+        sc,
+        options.calibration.as_ref(),
+    )
+    .map_err(|m| bad_input(anyhow::anyhow!(m)))?;
     let report = stream::run_stream(
         sc.as_ref(),
         &options,
-        std::io::BufReader::new(std::io::stdin()),
+        input,
         "<stdin>",
         stdout,
         stderr,

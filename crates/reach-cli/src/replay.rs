@@ -17,6 +17,7 @@ use reach::metrics;
 use reach::{Estimator, EstimatorError, RunRecord, Sample, TruthSample};
 
 use crate::log_input::{Feed, LabOptions, PERIOD_TOLERANCE};
+use crate::samples::SampleLog;
 use crate::scenario::Scenario;
 use crate::trial::TrialLog;
 
@@ -62,8 +63,19 @@ pub fn angles(
         .collect())
 }
 
-/// Run REACH over a log.
+/// Run REACH over a trial log (its rows through the [`Feed`]).
 pub fn replay(base: &Scenario, log: &TrialLog, opts: &LabOptions) -> Result<Replay, ReplayError> {
+    let samples =
+        SampleLog::from_trial(base, log, opts.calibration.as_ref()).map_err(ReplayError::Input)?;
+    replay_samples(base, &samples, opts)
+}
+
+/// Run REACH over a log's samples (any input format, see [`crate::samples`]).
+pub fn replay_samples(
+    base: &Scenario,
+    log: &SampleLog,
+    opts: &LabOptions,
+) -> Result<Replay, ReplayError> {
     let wall = Instant::now();
     let input = |m: String| ReplayError::Input(format!("{}: {m}", log.file));
     let period = log.period();
@@ -75,38 +87,50 @@ pub fn replay(base: &Scenario, log: &TrialLog, opts: &LabOptions) -> Result<Repl
             100.0 * PERIOD_TOLERANCE
         )));
     }
-    let feed = Feed::new(base, &log.header, opts.calibration.as_ref()).map_err(input)?;
+    let m = log.names.len();
+    if m != crate::samples::measurement_names(base).len() {
+        return Err(input(format!(
+            "{m} measurement rows but the scenario ({}) has {}",
+            base.source,
+            crate::samples::measurement_names(base).len()
+        )));
+    }
     let cfg = opts.estimator_config(base);
     let mut est = Estimator::from_config(&cfg).map_err(|e| match e {
         EstimatorError::Config(c) => input(format!("{c}")),
         e => ReplayError::Estimator(e),
     })?;
     let mut sc = base.clone();
-    let t0 = log.rows[0].t;
-    sc.duration = log.rows.last().map_or(0.0, |r| r.t) - t0;
-    let n = log.header.n;
-    let m = feed.dim();
+    let t0 = log.t[0];
+    sc.duration = log.t.last().map_or(0.0, |t| *t) - t0;
+    let n = sc.n_actuators();
+    // The record's per-actuator "bends": the measured bend where a bend sensor sits.
+    let mut bend_row = vec![None; n];
+    let mut off = 0;
+    for s in &sc.sensors {
+        if let (assrsim::SensorKind::Bend, Some(a)) = (s.kind, s.actuator) {
+            bend_row[a - 1] = Some(off);
+        }
+        off += s.dim();
+    }
     let mut rec = RunRecord {
-        t: Vec::with_capacity(log.rows.len()),
-        truth: Vec::with_capacity(log.rows.len()),
-        measurement_names: sc
-            .sensors
-            .iter()
-            .flat_map(|s| s.component_names())
-            .collect(),
-        measurements: Vec::with_capacity(log.rows.len()),
-        estimate: Vec::with_capacity(log.rows.len()),
+        t: Vec::with_capacity(log.len()),
+        truth: Vec::with_capacity(log.len()),
+        measurement_names: log.names.clone(),
+        measurements: Vec::with_capacity(log.len()),
+        estimate: Vec::with_capacity(log.len()),
         state_dim: est.model().state_dim(),
         filter_substeps: est.model().substeps(),
         ..RunRecord::default()
     };
-    let mut z = vec![0.0; m];
     let mut present = vec![false; m];
-    for row in &log.rows {
-        feed.fill(row, &mut z, &mut present);
+    for (k, (&t, z)) in log.t.iter().zip(&log.z).enumerate() {
+        for (p, v) in present.iter_mut().zip(z) {
+            *p = v.is_finite();
+        }
         let start = Instant::now();
         let e = est
-            .push(&Sample::new(row.t, &z, &present))
+            .push(&Sample::new(t, z, &present))
             .map_err(|e| match e {
                 EstimatorError::Sample { t, reason } => {
                     input(format!("row at t = {t} s: {reason}"))
@@ -116,17 +140,27 @@ pub fn replay(base: &Scenario, log: &TrialLog, opts: &LabOptions) -> Result<Repl
         rec.filter_time += start.elapsed();
         rec.push_estimate(e);
         let nodes = est.node_positions();
-        let t_model = row.t - cfg.delay_s;
-        rec.t.push(row.t);
+        let head = nodes[0];
+        rec.estimated_nodes.push(nodes);
+        let t_model = t - cfg.delay_s;
+        rec.t.push(t);
         rec.truth.push(TruthSample {
-            head: nodes[0],
+            head,
             heading: f64::NAN,
             com: [f64::NAN, f64::NAN],
             com_vel: [f64::NAN, f64::NAN],
-            bends: z.clone(),
+            bends: bend_row
+                .iter()
+                .map(|r| r.map_or(f64::NAN, |r| z[r]))
+                .collect(),
             torques: (0..n).map(|i| sc.gait.torque(i, t_model)).collect(),
-            health: row.health.clone().unwrap_or_else(|| vec![f64::NAN; n]),
-            nodes,
+            health: log
+                .health
+                .as_ref()
+                .map(|h| h[k].clone())
+                .unwrap_or_else(|| vec![f64::NAN; n]),
+            // No true body: the scene draws the estimate alone.
+            nodes: Vec::new(),
         });
         rec.measurements.push(
             z.iter()
@@ -135,7 +169,7 @@ pub fn replay(base: &Scenario, log: &TrialLog, opts: &LabOptions) -> Result<Repl
                 .collect(),
         );
     }
-    let change = log.header.has_health().then(|| {
+    let change = log.health.is_some().then(|| {
         let truth_h: Vec<Vec<f64>> = rec.truth.iter().map(|s| s.health.clone()).collect();
         metrics::change_times_of_series(&rec.t, &truth_h, cfg.filter.initial_health)
     });

@@ -8,7 +8,7 @@ use std::path::Path;
 use sha2::{Digest, Sha256};
 
 use crate::output::OutputError;
-use crate::output::mcap_out::McapRecorder;
+use crate::output::mcap_out::{BodyScene, McapRecorder, SensorMark};
 use crate::output::plot;
 use crate::output::{AtomicFile, write_atomic};
 use crate::run::RunRecord;
@@ -371,6 +371,9 @@ pub fn write_mcap(dir: &Path, sc: &Scenario, rec: &RunRecord) -> Result<(), Outp
     meta.insert("seed".to_string(), sc.seed.to_string());
     mcap.metadata("reach", meta)?;
     let mut next_alarm = 0;
+    let n = sc.n_actuators();
+    let filter_layout = actuator_spans(&sc.filter_design).unwrap_or_default();
+    let truth_layout = actuator_spans(&sc.truth_design);
     for (k, &t) in rec.t.iter().enumerate() {
         let s = &rec.truth[k];
         if let Some(e) = rec.estimate.get(k) {
@@ -397,9 +400,69 @@ pub fn write_mcap(dir: &Path, sc: &Scenario, rec: &RunRecord) -> Result<(), Outp
         mcap.state(
             t, s.head[0], s.head[1], s.heading, s.com[0], s.com[1], &s.bends, &s.torques, &s.health,
         )?;
-        mcap.body(t, &s.nodes)?;
+        let estimate = rec.estimated_nodes.get(k).map(Vec::as_slice);
+        let truth = (!s.nodes.is_empty()).then_some(s.nodes.as_slice());
+        let marks = match (truth, &truth_layout, estimate) {
+            (Some(nodes), Some(l), _) => sensor_marks(sc, l, nodes),
+            (None, _, Some(nodes)) => sensor_marks(sc, &filter_layout, nodes),
+            _ => Vec::new(),
+        };
+        let (health, alarm) = match rec.estimate.get(k) {
+            Some(e) => (e.health.clone(), e.alarms.clone()),
+            None => (vec![f64::NAN; n], vec![false; n]),
+        };
+        mcap.scene(
+            t,
+            &BodyScene {
+                truth,
+                estimate,
+                estimate_actuators: &filter_layout,
+                health: &health,
+                alarm: &alarm,
+                sensors: &marks,
+            },
+        )?;
     }
     mcap.finish()
+}
+
+/// First and last node of each actuator of a design's model (None if it does not build).
+fn actuator_spans(design: &assrsim::FishDesign) -> Option<Vec<(usize, usize)>> {
+    let m = assrsim::Model::new(design).ok()?;
+    Some((0..m.n_actuators()).map(|k| m.actuator_nodes(k)).collect())
+}
+
+/// Where each sensor sits on a body: IMU and bend sensor at their actuator's arc-length
+/// midpoint (the IMU site of `assrsim::sensors`), GPS on the head.
+fn sensor_marks(sc: &Scenario, spans: &[(usize, usize)], nodes: &[[f64; 2]]) -> Vec<SensorMark> {
+    let mid = |k: usize| -> Option<[f64; 2]> {
+        let &(a, b) = spans.get(k)?;
+        let ne = b - a;
+        let i = a + ne / 2;
+        let p = *nodes.get(i)?;
+        if ne % 2 == 0 {
+            Some(p)
+        } else {
+            let q = *nodes.get(i + 1)?;
+            Some([0.5 * (p[0] + q[0]), 0.5 * (p[1] + q[1])])
+        }
+    };
+    sc.sensors
+        .iter()
+        .filter_map(|s| {
+            let k = s.actuator.unwrap_or(1);
+            let (kind, label, position) = match s.kind {
+                assrsim::SensorKind::Gps => ("gps", "gps".to_string(), *nodes.first()?),
+                assrsim::SensorKind::Imu => ("imu", format!("imu_{k}"), mid(k - 1)?),
+                assrsim::SensorKind::Bend => ("bend", format!("bend_{k}"), mid(k - 1)?),
+            };
+            Some(SensorMark {
+                kind,
+                label,
+                position,
+            })
+        })
+        .collect()
 }
 
 /// Write `health.svg` and `nis.svg`.

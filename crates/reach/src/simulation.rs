@@ -106,6 +106,9 @@ pub struct RunRecord {
     pub measurements: Vec<Vec<Option<f64>>>,
     /// Estimator output per sample (empty for a truth-only run).
     pub estimate: Vec<Estimate>,
+    /// Node positions of the estimator's posterior-mean body per sample, head to tail (empty
+    /// for a truth-only run; the MCAP scene draws it beside the true body). Units: m.
+    pub estimated_nodes: Vec<Vec<[f64; 2]>>,
     /// Metrics (runs with a known truth only).
     pub metrics: Option<RunMetrics>,
     /// Wall-clock time spent in the estimator.
@@ -260,6 +263,7 @@ pub fn simulate(
         // The empty first sample fixes the estimator's origin at t = 0.
         let out = e.push(&Sample::new(0.0, &z, &present))?;
         rec.push_estimate(out);
+        rec.estimated_nodes.push(e.node_positions());
     }
     for k in 1..=n_steps {
         let t_prev = (k - 1) as f64 * dt;
@@ -292,6 +296,7 @@ pub fn simulate(
             let out = e.push(&Sample::new(t, &z, &present))?;
             rec.filter_time += t0.elapsed();
             rec.push_estimate(out);
+            rec.estimated_nodes.push(e.node_positions());
         }
         if let Some(p) = progress {
             p(k as u64);

@@ -12,7 +12,7 @@
 //! | `/reach/measurements` | `reach.Measurements` | `t`, `values{name: value or null}` |
 //! | `/reach/alarms` | `reach.Alarm` | `t`, `actuator`, `kind` (`raised`/`cleared`), `probability` |
 //! | `/assrsim/state` | `assrsim.State` | `t`, head pose, centre of mass, `bends[]`, `torques[]`, `health[]` |
-//! | `/assrsim/body` | `foxglove.SceneUpdate` | the body's nodes as one line strip in frame `world` |
+//! | `/assrsim/body` | `foxglove.SceneUpdate` | frame `world`: entity `body` (true body), `estimate` (estimated body, each actuator coloured by its health, thick while alarmed), `sensors` (spheres and labels) |
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -259,234 +259,14 @@ fn state_schema() -> Value {
 }
 
 // ---- foxglove.SceneUpdate -------------------------------------------------------------------
-//
-// Written from Foxglove's published message-schema documentation (SceneUpdate, SceneEntity and
-// the primitive types); Foxglove selects its 3D rendering by the schema name.
 
-/// A Foxglove object schema; Foxglove's schemas list every property as required.
-fn fg_object(title: &str, properties: Vec<(&str, Value)>) -> Value {
-    let required: Vec<Value> = properties.iter().map(|(k, _)| json!(k)).collect();
-    let props: Map<String, Value> = properties
-        .into_iter()
-        .map(|(k, v)| (k.to_string(), v))
-        .collect();
-    json!({"title": title, "type": "object", "properties": props, "required": required})
-}
-
-fn fg_array(items: Value) -> Value {
-    json!({"type": "array", "items": items})
-}
-
-fn fg_number() -> Value {
-    json!({"type": "number"})
-}
-
-fn fg_time(title: &str, signed_sec: bool) -> Value {
-    let sec = if signed_sec {
-        json!({"type": "integer"})
-    } else {
-        json!({"type": "integer", "minimum": 0})
-    };
-    json!({
-        "title": title,
-        "type": "object",
-        "properties": {
-            "sec": sec,
-            "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999}
-        }
-    })
-}
-
-fn fg_xyz(title: &str) -> Value {
-    fg_object(
-        title,
-        vec![("x", fg_number()), ("y", fg_number()), ("z", fg_number())],
-    )
-}
-
-fn fg_quaternion() -> Value {
-    fg_object(
-        "foxglove.Quaternion",
-        vec![
-            ("x", fg_number()),
-            ("y", fg_number()),
-            ("z", fg_number()),
-            ("w", fg_number()),
-        ],
-    )
-}
-
-fn fg_pose() -> Value {
-    fg_object(
-        "foxglove.Pose",
-        vec![
-            ("position", fg_xyz("foxglove.Vector3")),
-            ("orientation", fg_quaternion()),
-        ],
-    )
-}
-
-fn fg_color() -> Value {
-    fg_object(
-        "foxglove.Color",
-        vec![
-            ("r", fg_number()),
-            ("g", fg_number()),
-            ("b", fg_number()),
-            ("a", fg_number()),
-        ],
-    )
-}
-
-fn fg_indices() -> Value {
-    fg_array(json!({"type": "integer", "minimum": 0}))
-}
+/// The official `foxglove.SceneUpdate` JSON schema, vendored from `@foxglove/schemas`
+/// (output/foxglove/README.md: version and MIT licence); Foxglove selects its 3D rendering by
+/// the schema name.
+pub const SCENE_UPDATE_SCHEMA_JSON: &str = include_str!("foxglove/SceneUpdate.json");
 
 fn scene_update_schema() -> Value {
-    let line_type = json!({
-        "title": "foxglove.LineType",
-        "oneOf": [
-            {"title": "LINE_STRIP", "const": 0},
-            {"title": "LINE_LOOP", "const": 1},
-            {"title": "LINE_LIST", "const": 2}
-        ]
-    });
-    let deletion_type = json!({
-        "title": "foxglove.SceneEntityDeletionType",
-        "oneOf": [
-            {"title": "MATCHING_ID", "const": 0},
-            {"title": "ALL", "const": 1}
-        ]
-    });
-    let arrow = fg_object(
-        "foxglove.ArrowPrimitive",
-        vec![
-            ("pose", fg_pose()),
-            ("shaft_length", fg_number()),
-            ("shaft_diameter", fg_number()),
-            ("head_length", fg_number()),
-            ("head_diameter", fg_number()),
-            ("color", fg_color()),
-        ],
-    );
-    let cube = fg_object(
-        "foxglove.CubePrimitive",
-        vec![
-            ("pose", fg_pose()),
-            ("size", fg_xyz("foxglove.Vector3")),
-            ("color", fg_color()),
-        ],
-    );
-    let sphere = fg_object(
-        "foxglove.SpherePrimitive",
-        vec![
-            ("pose", fg_pose()),
-            ("size", fg_xyz("foxglove.Vector3")),
-            ("color", fg_color()),
-        ],
-    );
-    let cylinder = fg_object(
-        "foxglove.CylinderPrimitive",
-        vec![
-            ("pose", fg_pose()),
-            ("size", fg_xyz("foxglove.Vector3")),
-            ("bottom_scale", fg_number()),
-            ("top_scale", fg_number()),
-            ("color", fg_color()),
-        ],
-    );
-    let line = fg_object(
-        "foxglove.LinePrimitive",
-        vec![
-            ("type", line_type),
-            ("pose", fg_pose()),
-            ("thickness", fg_number()),
-            ("scale_invariant", json!({"type": "boolean"})),
-            ("points", fg_array(fg_xyz("foxglove.Point3"))),
-            ("color", fg_color()),
-            ("colors", fg_array(fg_color())),
-            ("indices", fg_indices()),
-        ],
-    );
-    let triangle = fg_object(
-        "foxglove.TriangleListPrimitive",
-        vec![
-            ("pose", fg_pose()),
-            ("points", fg_array(fg_xyz("foxglove.Point3"))),
-            ("color", fg_color()),
-            ("colors", fg_array(fg_color())),
-            ("indices", fg_indices()),
-        ],
-    );
-    let text = fg_object(
-        "foxglove.TextPrimitive",
-        vec![
-            ("pose", fg_pose()),
-            ("billboard", json!({"type": "boolean"})),
-            ("font_size", fg_number()),
-            ("scale_invariant", json!({"type": "boolean"})),
-            ("color", fg_color()),
-            ("text", json!({"type": "string"})),
-        ],
-    );
-    let model = fg_object(
-        "foxglove.ModelPrimitive",
-        vec![
-            ("pose", fg_pose()),
-            ("scale", fg_xyz("foxglove.Vector3")),
-            ("color", fg_color()),
-            ("override_color", json!({"type": "boolean"})),
-            ("url", json!({"type": "string"})),
-            ("media_type", json!({"type": "string"})),
-            (
-                "data",
-                json!({"type": "string", "contentEncoding": "base64"}),
-            ),
-        ],
-    );
-    let key_value = fg_object(
-        "foxglove.KeyValuePair",
-        vec![
-            ("key", json!({"type": "string"})),
-            ("value", json!({"type": "string"})),
-        ],
-    );
-    let deletion = fg_object(
-        "foxglove.SceneEntityDeletion",
-        vec![
-            ("timestamp", fg_time("time", false)),
-            ("type", deletion_type),
-            ("id", json!({"type": "string"})),
-        ],
-    );
-    let entity = fg_object(
-        "foxglove.SceneEntity",
-        vec![
-            ("timestamp", fg_time("time", false)),
-            ("frame_id", json!({"type": "string"})),
-            ("id", json!({"type": "string"})),
-            ("lifetime", fg_time("duration", true)),
-            ("frame_locked", json!({"type": "boolean"})),
-            ("metadata", fg_array(key_value)),
-            ("arrows", fg_array(arrow)),
-            ("cubes", fg_array(cube)),
-            ("spheres", fg_array(sphere)),
-            ("cylinders", fg_array(cylinder)),
-            ("lines", fg_array(line)),
-            ("triangles", fg_array(triangle)),
-            ("texts", fg_array(text)),
-            ("models", fg_array(model)),
-        ],
-    );
-    let mut schema = fg_object(
-        SCENE_UPDATE_SCHEMA_NAME,
-        vec![
-            ("deletions", fg_array(deletion)),
-            ("entities", fg_array(entity)),
-        ],
-    );
-    schema["description"] = json!("An update to the entities displayed in a 3D scene");
-    schema
+    serde_json::from_str(SCENE_UPDATE_SCHEMA_JSON).expect("the vendored schema is valid JSON")
 }
 
 /// The JSON schema registered for `topic` (one of [`TOPICS`]), or `None` for an unknown topic.
@@ -502,6 +282,112 @@ pub fn schema_for(topic: &str) -> Option<(&'static str, Value)> {
         TOPIC_BODY => Some((SCENE_UPDATE_SCHEMA_NAME, scene_update_schema())),
         _ => None,
     }
+}
+
+/// What [`McapRecorder::scene`] draws at one time step.
+#[derive(Debug, Clone, Copy)]
+pub struct BodyScene<'a> {
+    /// True node positions, head to tail (m); `None` when unknown (a replayed log).
+    pub truth: Option<&'a [[f64; 2]]>,
+    /// The estimator's posterior-mean node positions, head to tail (m).
+    pub estimate: Option<&'a [[f64; 2]]>,
+    /// First and last node of each actuator in `estimate` (its model's numbering).
+    pub estimate_actuators: &'a [(usize, usize)],
+    /// Estimated health per actuator (1 = healthy).
+    pub health: &'a [f64],
+    /// Alarm raised per actuator.
+    pub alarm: &'a [bool],
+    /// The sensors' positions.
+    pub sensors: &'a [SensorMark],
+}
+
+/// A sensor drawn in the scene.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorMark {
+    /// `imu`, `bend` or `gps`.
+    pub kind: &'static str,
+    /// Label shown beside it (`imu_3`).
+    pub label: String,
+    /// Position in the world frame. Units: m.
+    pub position: [f64; 2],
+}
+
+fn finite(p: &[f64; 2]) -> bool {
+    p[0].is_finite() && p[1].is_finite()
+}
+
+fn rgba(c: [f64; 4]) -> Value {
+    json!({"r": c[0], "g": c[1], "b": c[2], "a": c[3]})
+}
+
+fn pose(p: &[f64; 2], z: f64) -> Value {
+    json!({
+        "position": {"x": p[0], "y": p[1], "z": z},
+        "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
+    })
+}
+
+/// Health 0 → red, 1 → green (clamped; a non-finite health is grey).
+pub fn health_colour(h: f64) -> [f64; 4] {
+    if !h.is_finite() {
+        return [0.6, 0.6, 0.6, 1.0];
+    }
+    let h = h.clamp(0.0, 1.0);
+    [1.0 - h, 0.2 + 0.6 * h, 0.2, 1.0]
+}
+
+fn line_strip(nodes: &[[f64; 2]], thickness: f64, colour: [f64; 4]) -> Value {
+    let points: Vec<Value> = nodes
+        .iter()
+        .filter(|p| finite(p))
+        .map(|p| json!({"x": p[0], "y": p[1], "z": 0.0}))
+        .collect();
+    json!({
+        "type": 0,
+        "pose": pose(&[0.0, 0.0], 0.0),
+        "thickness": thickness,
+        "scale_invariant": true,
+        "points": points,
+        "color": rgba(colour),
+        "colors": [],
+        "indices": []
+    })
+}
+
+fn text(p: &[f64; 2], s: &str, colour: [f64; 4]) -> Value {
+    json!({
+        "pose": pose(p, 0.01),
+        "billboard": true,
+        "font_size": 14.0,
+        "scale_invariant": true,
+        "color": rgba(colour),
+        "text": s
+    })
+}
+
+fn entity(
+    stamp: &Value,
+    id: &str,
+    lines: Vec<Value>,
+    spheres: Vec<Value>,
+    texts: Vec<Value>,
+) -> Value {
+    json!({
+        "timestamp": stamp,
+        "frame_id": BODY_FRAME_ID,
+        "id": id,
+        "lifetime": {"sec": 0, "nsec": 0},
+        "frame_locked": false,
+        "metadata": [],
+        "arrows": [],
+        "cubes": [],
+        "spheres": spheres,
+        "cylinders": [],
+        "lines": lines,
+        "triangles": [],
+        "texts": texts,
+        "models": []
+    })
 }
 
 impl McapRecorder {
@@ -763,6 +649,76 @@ impl McapRecorder {
             "models": []
         });
         let message = json!({"deletions": [], "entities": [entity]});
+        self.write(Topic::Body, t, &message)
+    }
+
+    /// `/assrsim/body`: the full scene at time `t` (s) as one `foxglove.SceneUpdate` in frame
+    /// `world`: entity `body` (the true body, a thin orange line; left out when `scene.truth`
+    /// is `None`, as in a replay), entity `estimate` (the filter's posterior-mean body, one
+    /// line per actuator coloured by its estimated health from red at 0 to green at 1, drawn
+    /// thicker with a label while its alarm is raised; the passive parts grey) and entity
+    /// `sensors` (a sphere and a label per sensor, on the true body when there is one).
+    ///
+    /// Nodes with a non-finite coordinate are left out (Foxglove's schema has no nulls).
+    pub fn scene(&mut self, t: f64, scene: &BodyScene<'_>) -> Result<(), OutputError> {
+        let log_time = self.log_time(TOPIC_BODY, t)?;
+        let n = scene.health.len();
+        if scene.alarm.len() != n || scene.estimate_actuators.len() != n {
+            return Err(self.invalid(format!(
+                "{TOPIC_BODY}: {n} health values, {} alarm states and {} actuator spans",
+                scene.alarm.len(),
+                scene.estimate_actuators.len()
+            )));
+        }
+        let stamp = json!({"sec": log_time / 1_000_000_000, "nsec": log_time % 1_000_000_000});
+        let mut entities = Vec::new();
+        if let Some(nodes) = scene.truth {
+            let line = line_strip(nodes, 2.0, [0.95, 0.45, 0.1, 1.0]);
+            entities.push(entity(&stamp, "body", vec![line], vec![], vec![]));
+        }
+        if let Some(nodes) = scene.estimate.filter(|n| !n.is_empty()) {
+            let mut lines = Vec::new();
+            let mut texts = Vec::new();
+            let grey = [0.6, 0.6, 0.6, 1.0];
+            let first = scene.estimate_actuators.first().map_or(0, |a| a.0);
+            let last = scene.estimate_actuators.last().map_or(0, |a| a.1);
+            lines.push(line_strip(&nodes[..=first.min(nodes.len() - 1)], 6.0, grey));
+            lines.push(line_strip(&nodes[last.min(nodes.len())..], 6.0, grey));
+            for (k, &(a, b)) in scene.estimate_actuators.iter().enumerate() {
+                let span = &nodes[a.min(nodes.len())..(b + 1).min(nodes.len())];
+                let colour = health_colour(scene.health[k]);
+                let thick = if scene.alarm[k] { 12.0 } else { 6.0 };
+                lines.push(line_strip(span, thick, colour));
+                if scene.alarm[k] {
+                    if let Some(p) = span.get(span.len() / 2).filter(|p| finite(p)) {
+                        texts.push(text(p, &format!("A{} alarm", k + 1), [1.0, 0.2, 0.2, 1.0]));
+                    }
+                }
+            }
+            entities.push(entity(&stamp, "estimate", lines, vec![], texts));
+        }
+        let mut spheres = Vec::new();
+        let mut texts = Vec::new();
+        for s in scene.sensors {
+            if !finite(&s.position) {
+                continue;
+            }
+            let colour = match s.kind {
+                "imu" => [0.2, 0.8, 1.0, 1.0],
+                "gps" => [1.0, 0.9, 0.2, 1.0],
+                _ => [1.0, 1.0, 1.0, 1.0],
+            };
+            spheres.push(json!({
+                "pose": pose(&s.position, 0.003),
+                "size": {"x": 0.012, "y": 0.012, "z": 0.012},
+                "color": rgba(colour)
+            }));
+            texts.push(text(&s.position, &s.label, colour));
+        }
+        if !spheres.is_empty() {
+            entities.push(entity(&stamp, "sensors", vec![], spheres, texts));
+        }
+        let message = json!({"deletions": [], "entities": entities});
         self.write(Topic::Body, t, &message)
     }
 

@@ -1,0 +1,729 @@
+//! MCAP files as `reach replay` / `reach stream` input: REACH's own `run.mcap` and ROS 2 bags
+//! (see docs/design/formats-mcap.md).
+//!
+//! **REACH recordings** (a `/reach/measurements` channel, JSON): each message's `t` and
+//! `values{name: value or null}` is one sample; `null` is no sample. The recording's scenario
+//! (metadata `reach`/`scenario`) is the default scenario.
+//!
+//! **ROS 2 bags** (channels with message encoding `cdr`): `sensor_msgs/msg/Imu` feeds an IMU
+//! (`linear_acceleration.x`, `.y`, `angular_velocity.z` → `imu_k_ax`, `imu_k_ay`, `imu_k_wz`),
+//! `std_msgs/msg/Float64` one bend row, `std_msgs/msg/Float64MultiArray` one bend row per
+//! entry. The scenario's `[log.topics]` maps topics to measurement names (default: `/imu_k` for
+//! the IMU on actuator k, `/bend_k` for its bend sensor); `[log] ignore` lists topics to skip.
+//! Times: an Imu's `header.stamp`; the headerless std_msgs types use the message's log time.
+//! Messages are sorted by that time (stable), and all messages with the same time (to the ns)
+//! make one sample; one topic twice at the same time is an error. With `--calibration` bend
+//! values are raw sensor outputs (voltages) mapped to angles, else angles (rad).
+//!
+//! Every error names the file, the topic and the message's log time (s).
+
+use std::collections::BTreeMap;
+
+use byteorder::{BigEndian, LittleEndian};
+use serde::Deserialize;
+
+use crate::calibrate::Calibration;
+use crate::samples::{SampleLog, measurement_names};
+use crate::scenario::Scenario;
+
+/// The 8 bytes every MCAP file starts with.
+pub const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
+
+/// Topic of a REACH recording's sensor samples.
+pub const REACH_MEASUREMENTS: &str = crate::output::mcap_out::TOPIC_MEASUREMENTS;
+
+/// Whether `bytes` start like an MCAP file.
+pub fn is_mcap(bytes: &[u8]) -> bool {
+    bytes.starts_with(MCAP_MAGIC)
+}
+
+/// `[log]` of a scenario: how a ROS 2 bag's topics feed the scenario's measurements.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LogSection {
+    /// Topic → measurement name (`"imu_3"` for an Imu topic, `"bend_2"` for a Float64) or
+    /// names (a Float64MultiArray's entries in order; `""` skips an entry).
+    #[serde(default)]
+    pub topics: BTreeMap<String, TopicTarget>,
+    /// Topics in the bag that feed nothing (any other unmapped topic is an error).
+    #[serde(default)]
+    pub ignore: Vec<String>,
+}
+
+/// What one topic feeds.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum TopicTarget {
+    /// One sensor (`imu_k`) or one measurement row (`bend_k`).
+    One(String),
+    /// A Float64MultiArray's entries, in order.
+    Many(Vec<String>),
+}
+
+/// A bad MCAP log (exit 2).
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("{file}: {message}")]
+pub struct McapInError {
+    /// File name.
+    pub file: String,
+    /// What is wrong, naming the topic and log time where there is one.
+    pub message: String,
+}
+
+/// One message read from the file.
+#[derive(Debug, Clone)]
+struct RawMessage {
+    topic: String,
+    schema: String,
+    encoding: String,
+    log_time: u64,
+    data: Vec<u8>,
+}
+
+/// A whole MCAP file, read and checked for completeness.
+#[derive(Debug, Clone)]
+pub struct McapLog {
+    file: String,
+    messages: Vec<RawMessage>,
+    scenario_text: Option<String>,
+}
+
+fn secs(ns: u64) -> f64 {
+    ns as f64 / 1e9
+}
+
+impl McapLog {
+    /// Read every message (in file order) and the REACH metadata. A file cut short is an
+    /// error naming the last complete message.
+    pub fn parse(bytes: &[u8], file: &str) -> Result<McapLog, McapInError> {
+        let err = |message: String| McapInError {
+            file: file.into(),
+            message,
+        };
+        let stream = mcap::MessageStream::new(bytes)
+            .map_err(|e| err(format!("not a readable MCAP file: {e}")))?;
+        let mut messages: Vec<RawMessage> = Vec::new();
+        for m in stream {
+            let m = m.map_err(|e| {
+                err(match messages.last() {
+                    Some(l) => format!(
+                        "truncated or corrupt after the message on topic {} at log time {} s: {e}",
+                        l.topic,
+                        secs(l.log_time)
+                    ),
+                    None => format!("truncated or corrupt before the first message: {e}"),
+                })
+            })?;
+            messages.push(RawMessage {
+                topic: m.channel.topic.clone(),
+                schema: m
+                    .channel
+                    .schema
+                    .as_ref()
+                    .map_or(String::new(), |s| s.name.clone()),
+                encoding: m.channel.message_encoding.clone(),
+                log_time: m.log_time,
+                data: m.data.into_owned(),
+            });
+        }
+        // The message stream stops at the data end without checking the footer; a file whose
+        // summary or footer is cut off is still incomplete.
+        if !bytes.ends_with(MCAP_MAGIC) || bytes.len() < 2 * MCAP_MAGIC.len() {
+            let last = messages.last().map_or("no message".to_string(), |l| {
+                format!(
+                    "the last message on topic {} at log time {} s",
+                    l.topic,
+                    secs(l.log_time)
+                )
+            });
+            return Err(err(format!(
+                "truncated: the file does not end with the MCAP magic (read up to {last})"
+            )));
+        }
+        let mut scenario_text = None;
+        for rec in mcap::read::LinearReader::new(bytes).map_err(|e| err(e.to_string()))? {
+            match rec {
+                Ok(mcap::records::Record::Metadata(m)) if m.name == "reach" => {
+                    scenario_text = m.metadata.get("scenario").cloned();
+                }
+                Ok(_) => {}
+                Err(e) => return Err(err(format!("corrupt record: {e}"))),
+            }
+        }
+        Ok(McapLog {
+            file: file.into(),
+            messages,
+            scenario_text,
+        })
+    }
+
+    fn err(&self, message: String) -> McapInError {
+        McapInError {
+            file: self.file.clone(),
+            message,
+        }
+    }
+
+    /// Whether this is a REACH recording (has `/reach/measurements`).
+    pub fn is_reach(&self) -> bool {
+        self.messages.iter().any(|m| m.topic == REACH_MEASUREMENTS)
+    }
+
+    /// The scenario to use without `--config`: a REACH recording's own, else the embedded one
+    /// for the number of `/bend_k` topics (as for a trial log's columns); with a line for stderr.
+    pub fn default_scenario(&self) -> Result<(Scenario, Option<String>), McapInError> {
+        if self.is_reach() {
+            let text = self.scenario_text.as_deref().ok_or_else(|| {
+                self.err("a REACH recording without its scenario metadata: give --config".into())
+            })?;
+            let source = format!("{} (recorded scenario)", self.file);
+            let sc = Scenario::from_toml(text, &source).map_err(|e| self.err(e.to_string()))?;
+            let note = format!("no --config: using the scenario recorded in {}", self.file);
+            return Ok((sc, Some(note)));
+        }
+        let mut topics: Vec<&str> = self.messages.iter().map(|m| m.topic.as_str()).collect();
+        topics.sort();
+        topics.dedup();
+        let n = topics
+            .iter()
+            .filter(|t| {
+                t.strip_prefix("/bend_")
+                    .is_some_and(|k| k.parse::<usize>().is_ok())
+            })
+            .count();
+        if n == 0 {
+            return Err(self.err(
+                "a ROS 2 bag without /bend_k topics: give the scenario with its [log.topics] (--config)"
+                    .into(),
+            ));
+        }
+        let (sc, note) = crate::log_input::scenario_for_columns(n);
+        Ok((sc, Some(note.replace("sensor columns", "/bend_k topics"))))
+    }
+
+    /// The samples for `sc` (bend values through `calibration` when given).
+    pub fn samples(
+        &self,
+        sc: &Scenario,
+        calibration: Option<&Calibration>,
+    ) -> Result<SampleLog, McapInError> {
+        if self.is_reach() {
+            self.reach_samples(sc)
+        } else {
+            self.ros2_samples(sc, calibration)
+        }
+    }
+
+    fn reach_samples(&self, sc: &Scenario) -> Result<SampleLog, McapInError> {
+        let names = measurement_names(sc);
+        let mut t = Vec::new();
+        let mut z = Vec::new();
+        for m in self
+            .messages
+            .iter()
+            .filter(|m| m.topic == REACH_MEASUREMENTS)
+        {
+            let at = |what: String| {
+                self.err(format!(
+                    "topic {} at log time {} s: {what}",
+                    m.topic,
+                    secs(m.log_time)
+                ))
+            };
+            if m.encoding != "json" {
+                return Err(at(format!(
+                    "message encoding {:?}, expected json",
+                    m.encoding
+                )));
+            }
+            let v: serde_json::Value =
+                serde_json::from_slice(&m.data).map_err(|e| at(format!("not JSON: {e}")))?;
+            let ti = v["t"]
+                .as_f64()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| at("no finite number `t`".into()))?;
+            let values = v["values"]
+                .as_object()
+                .ok_or_else(|| at("no object `values`".into()))?;
+            if let Some(k) = values.keys().find(|k| !names.contains(k)) {
+                return Err(at(format!(
+                    "`{k}` is not a measurement of the scenario ({}): {names:?}",
+                    sc.source
+                )));
+            }
+            let mut row = Vec::with_capacity(names.len());
+            for n in &names {
+                row.push(match values.get(n) {
+                    None => {
+                        return Err(at(format!(
+                            "no value `{n}` (the scenario {} measures it)",
+                            sc.source
+                        )));
+                    }
+                    Some(serde_json::Value::Null) => f64::NAN,
+                    Some(x) => x
+                        .as_f64()
+                        .filter(|x| x.is_finite())
+                        .ok_or_else(|| at(format!("`{n}` is not a finite number or null: {x}")))?,
+                });
+            }
+            if let Some(&prev) = t.last() {
+                if ti <= prev {
+                    return Err(at(format!(
+                        "t = {ti} s does not increase (previous: {prev} s)"
+                    )));
+                }
+            }
+            t.push(ti);
+            z.push(row);
+        }
+        self.finish(names, t, z)
+    }
+
+    fn finish(
+        &self,
+        names: Vec<String>,
+        t: Vec<f64>,
+        z: Vec<Vec<f64>>,
+    ) -> Result<SampleLog, McapInError> {
+        if t.len() < 2 {
+            return Err(self.err(format!("needs at least two samples, found {}", t.len())));
+        }
+        Ok(SampleLog {
+            file: self.file.clone(),
+            names,
+            t,
+            z,
+            health: None,
+            skipped: Vec::new(),
+        })
+    }
+
+    fn ros2_samples(
+        &self,
+        sc: &Scenario,
+        calibration: Option<&Calibration>,
+    ) -> Result<SampleLog, McapInError> {
+        let names = measurement_names(sc);
+        let log: LogSection = log_section(sc).map_err(|e| self.err(e))?;
+        let routes = routes(sc, &log, &names).map_err(|e| self.err(e))?;
+        // Rows of a bend sensor's measurement (calibrated when a calibration is given).
+        let bend_actuator: Vec<Option<usize>> = sc
+            .sensors
+            .iter()
+            .flat_map(|s| {
+                let a = (s.kind == assrsim::SensorKind::Bend)
+                    .then_some(s.actuator)
+                    .flatten();
+                vec![a; s.dim()]
+            })
+            .collect();
+        if let Some(c) = calibration {
+            for a in bend_actuator.iter().flatten() {
+                if *a > c.sensor.len() {
+                    return Err(self.err(format!(
+                        "the calibration has {} sensors, none for the bend sensor on A{a}",
+                        c.sensor.len()
+                    )));
+                }
+            }
+        }
+        // (time ns, topic index, row, value, log time ns) in file order, then sorted by time.
+        let mut values: Vec<(u64, usize, usize, f64, u64)> = Vec::new();
+        let mut topic_ids: Vec<&str> = Vec::new();
+        for m in &self.messages {
+            let at = |what: String| {
+                self.err(format!(
+                    "topic {} at log time {} s: {what}",
+                    m.topic,
+                    secs(m.log_time)
+                ))
+            };
+            if log.ignore.contains(&m.topic) {
+                continue;
+            }
+            let Some(route) = routes.get(&m.topic) else {
+                let mapped: Vec<&String> = routes.keys().collect();
+                return Err(at(format!(
+                    "unknown topic: not in the scenario's [log.topics] (mapped: {mapped:?}); map it or list it in [log] ignore"
+                )));
+            };
+            if m.encoding != "cdr" {
+                return Err(at(format!(
+                    "message encoding {:?}, expected cdr",
+                    m.encoding
+                )));
+            }
+            let decoded = decode(&m.schema, &m.data).map_err(at)?;
+            let (stamp, vals) = match (&decoded, route) {
+                (Decoded::Imu { stamp, v }, Route::Imu(_)) => (*stamp, v.to_vec()),
+                (Decoded::Float64(x), Route::Rows(r)) if r.len() == 1 => (m.log_time, vec![*x]),
+                (Decoded::Array(xs), Route::Rows(r)) => {
+                    if xs.len() != r.len() {
+                        return Err(at(format!(
+                            "{} entries but [log.topics] maps {}",
+                            xs.len(),
+                            r.len()
+                        )));
+                    }
+                    (m.log_time, xs.clone())
+                }
+                _ => {
+                    return Err(at(format!(
+                        "wrong message type {}: the topic feeds {}",
+                        m.schema,
+                        route.describe(&names)
+                    )));
+                }
+            };
+            if let Some(i) = vals.iter().position(|v| !v.is_finite()) {
+                return Err(at(format!(
+                    "{} is not finite: {}",
+                    decoded.field(i),
+                    vals[i]
+                )));
+            }
+            let ti = match topic_ids.iter().position(|t| *t == m.topic) {
+                Some(i) => i,
+                None => {
+                    topic_ids.push(&m.topic);
+                    topic_ids.len() - 1
+                }
+            };
+            for (row, v) in route.rows().iter().zip(vals) {
+                if let Some(row) = *row {
+                    let v = match (calibration, bend_actuator[row]) {
+                        (Some(c), Some(a)) => c.sensor[a - 1].angle(v),
+                        _ => v,
+                    };
+                    values.push((stamp, ti, row, v, m.log_time));
+                }
+            }
+        }
+        // Stable: messages of one topic with one stamp stay in file order.
+        values.sort_by_key(|v| v.0);
+        let mut t = Vec::new();
+        let mut z: Vec<Vec<f64>> = Vec::new();
+        let mut seen: Vec<(usize, usize)> = Vec::new();
+        for (stamp, ti, row, v, log_time) in values {
+            let ts = secs(stamp);
+            if t.last() != Some(&ts) {
+                t.push(ts);
+                z.push(vec![f64::NAN; names.len()]);
+                seen.clear();
+            }
+            if seen.iter().any(|&(a, r)| a == ti && r == row) {
+                return Err(self.err(format!(
+                    "topic {} at log time {} s: a second message stamped {ts} s (one sample per topic and stamp)",
+                    topic_ids[ti],
+                    secs(log_time)
+                )));
+            }
+            seen.push((ti, row));
+            z.last_mut().expect("a row was pushed")[row] = v;
+        }
+        for (topic, route) in &routes {
+            if !topic_ids.contains(&topic.as_str()) {
+                return Err(self.err(format!(
+                    "topic {topic} (feeding {}) has no message in the log",
+                    route.describe(&names)
+                )));
+            }
+        }
+        self.finish(names, t, z)
+    }
+}
+
+/// The scenario's `[log]` section (read from its text, so that the scenario struct stays as is).
+pub fn log_section(sc: &Scenario) -> Result<LogSection, String> {
+    #[derive(Deserialize)]
+    struct Only {
+        #[serde(default)]
+        log: LogSection,
+    }
+    toml::from_str::<Only>(&sc.text)
+        .map(|o| o.log)
+        .map_err(|e| format!("{}: [log]: {}", sc.source, e.message()))
+}
+
+/// Where a topic's values go: measurement rows (None = skipped entry) or one IMU.
+#[derive(Debug, Clone)]
+enum Route {
+    Imu([Option<usize>; 3]),
+    Rows(Vec<Option<usize>>),
+}
+
+impl Route {
+    fn rows(&self) -> Vec<Option<usize>> {
+        match self {
+            Route::Imu(r) => r.to_vec(),
+            Route::Rows(r) => r.clone(),
+        }
+    }
+
+    fn describe(&self, names: &[String]) -> String {
+        match self {
+            Route::Imu(r) => format!(
+                "an IMU ({}; needs sensor_msgs/msg/Imu)",
+                r.iter()
+                    .flatten()
+                    .map(|&i| names[i].as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            Route::Rows(r) => format!(
+                "{} (needs std_msgs/msg/Float64{})",
+                r.iter()
+                    .flatten()
+                    .map(|&i| names[i].as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                if r.len() == 1 {
+                    " or Float64MultiArray"
+                } else {
+                    "MultiArray"
+                }
+            ),
+        }
+    }
+}
+
+/// The topic table: the scenario's `[log.topics]`, or `/imu_k` and `/bend_k` per sensor.
+fn routes(
+    sc: &Scenario,
+    log: &LogSection,
+    names: &[String],
+) -> Result<BTreeMap<String, Route>, String> {
+    let row = |n: &str| names.iter().position(|x| x == n);
+    let target = |topic: &str, n: &str| -> Result<Route, String> {
+        if let Some(r) = row(&format!("{n}_ax")) {
+            return Ok(Route::Imu([Some(r), Some(r + 1), Some(r + 2)]));
+        }
+        match row(n) {
+            Some(r) if n.starts_with("bend_") => Ok(Route::Rows(vec![Some(r)])),
+            _ => Err(format!(
+                "{}: [log.topics] \"{topic}\" = \"{n}\": not an imu_k or bend_k sensor of the scenario (it measures {names:?})",
+                sc.source
+            )),
+        }
+    };
+    let mut out = BTreeMap::new();
+    if log.topics.is_empty() {
+        for s in &sc.sensors {
+            let k = s.actuator.unwrap_or(0);
+            let (topic, n) = match s.kind {
+                assrsim::SensorKind::Imu => (format!("/imu_{k}"), format!("imu_{k}")),
+                assrsim::SensorKind::Bend => (format!("/bend_{k}"), format!("bend_{k}")),
+                assrsim::SensorKind::Gps => {
+                    return Err(format!(
+                        "{}: the scenario's gps sensor has no ROS 2 message type here; a bag feeds imu and bend sensors",
+                        sc.source
+                    ));
+                }
+            };
+            let r = target(&topic, &n)?;
+            out.insert(topic, r);
+        }
+    } else {
+        for (topic, t) in &log.topics {
+            let r = match t {
+                TopicTarget::One(n) => target(topic, n)?,
+                TopicTarget::Many(ns) => Route::Rows(
+                    ns.iter()
+                        .map(|n| {
+                            if n.is_empty() {
+                                return Ok(None);
+                            }
+                            match target(topic, n)? {
+                                Route::Rows(r) => Ok(r[0]),
+                                Route::Imu(_) => Err(format!(
+                                    "{}: [log.topics] \"{topic}\": an array lists bend rows, not the IMU {n}",
+                                    sc.source
+                                )),
+                            }
+                        })
+                        .collect::<Result<_, String>>()?,
+                ),
+            };
+            out.insert(topic.clone(), r);
+        }
+    }
+    // Every measurement row fed by exactly one topic entry.
+    let mut fed = vec![0usize; names.len()];
+    for r in out.values() {
+        for i in r.rows().into_iter().flatten() {
+            fed[i] += 1;
+        }
+    }
+    for (n, f) in names.iter().zip(&fed) {
+        match f {
+            1 => {}
+            0 => return Err(format!("{}: [log.topics]: no topic feeds `{n}`", sc.source)),
+            _ => {
+                return Err(format!(
+                    "{}: [log.topics]: {f} topics feed `{n}`",
+                    sc.source
+                ));
+            }
+        }
+    }
+    Ok(out)
+}
+
+// ---- ROS 2 messages (CDR, after the 4-byte encapsulation header) ----------------------------
+
+#[derive(Deserialize)]
+struct Time {
+    sec: i32,
+    nanosec: u32,
+}
+
+#[derive(Deserialize)]
+struct Header {
+    stamp: Time,
+    #[allow(dead_code)]
+    frame_id: String,
+}
+
+#[derive(Deserialize)]
+struct Vector3 {
+    x: f64,
+    y: f64,
+    z: f64,
+}
+
+#[derive(Deserialize)]
+#[allow(dead_code)]
+struct Quaternion {
+    x: f64,
+    y: f64,
+    z: f64,
+    w: f64,
+}
+
+#[derive(Deserialize)]
+#[allow(dead_code)]
+struct Imu {
+    header: Header,
+    orientation: Quaternion,
+    orientation_covariance: [f64; 9],
+    angular_velocity: Vector3,
+    angular_velocity_covariance: [f64; 9],
+    linear_acceleration: Vector3,
+    linear_acceleration_covariance: [f64; 9],
+}
+
+#[derive(Deserialize)]
+struct Float64 {
+    data: f64,
+}
+
+#[derive(Deserialize)]
+#[allow(dead_code)]
+struct MultiArrayDimension {
+    label: String,
+    size: u32,
+    stride: u32,
+}
+
+#[derive(Deserialize)]
+#[allow(dead_code)]
+struct MultiArrayLayout {
+    dim: Vec<MultiArrayDimension>,
+    data_offset: u32,
+}
+
+#[derive(Deserialize)]
+struct Float64MultiArray {
+    #[allow(dead_code)]
+    layout: MultiArrayLayout,
+    data: Vec<f64>,
+}
+
+/// A decoded message: what REACH reads of it.
+enum Decoded {
+    Imu { stamp: u64, v: [f64; 3] },
+    Float64(f64),
+    Array(Vec<f64>),
+}
+
+impl Decoded {
+    fn field(&self, i: usize) -> String {
+        match self {
+            Decoded::Imu { .. } => [
+                "linear_acceleration.x",
+                "linear_acceleration.y",
+                "angular_velocity.z",
+            ][i]
+                .into(),
+            Decoded::Float64(_) => "data".into(),
+            Decoded::Array(_) => format!("data[{i}]"),
+        }
+    }
+}
+
+fn cdr<'de, T: Deserialize<'de>>(data: &'de [u8], schema: &str) -> Result<T, String> {
+    let body = data
+        .get(4..)
+        .ok_or(format!("{schema}: shorter than the CDR header"))?;
+    let r = match data[..2] {
+        [0, 1] => cdr_encoding::from_bytes::<T, LittleEndian>(body),
+        [0, 0] => cdr_encoding::from_bytes::<T, BigEndian>(body),
+        [a, b] => {
+            return Err(format!(
+                "{schema}: unsupported CDR encapsulation {a:#04x}{b:02x}"
+            ));
+        }
+        _ => unreachable!("a two-byte slice"),
+    };
+    r.map(|(v, _)| v)
+        .map_err(|e| format!("{schema}: cannot decode the CDR message: {e}"))
+}
+
+fn decode(schema: &str, data: &[u8]) -> Result<Decoded, String> {
+    match schema {
+        "sensor_msgs/msg/Imu" => {
+            let m: Imu = cdr(data, schema)?;
+            let s = m.header.stamp;
+            if s.sec < 0 || s.nanosec >= 1_000_000_000 {
+                return Err(format!(
+                    "header.stamp {}.{:09} is not a valid non-negative time",
+                    s.sec, s.nanosec
+                ));
+            }
+            Ok(Decoded::Imu {
+                stamp: s.sec as u64 * 1_000_000_000 + s.nanosec as u64,
+                v: [
+                    m.linear_acceleration.x,
+                    m.linear_acceleration.y,
+                    m.angular_velocity.z,
+                ],
+            })
+        }
+        "std_msgs/msg/Float64" => Ok(Decoded::Float64(cdr::<Float64>(data, schema)?.data)),
+        "std_msgs/msg/Float64MultiArray" => {
+            Ok(Decoded::Array(cdr::<Float64MultiArray>(data, schema)?.data))
+        }
+        other => Err(format!(
+            "wrong message type {other:?}: REACH reads sensor_msgs/msg/Imu, std_msgs/msg/Float64 and std_msgs/msg/Float64MultiArray"
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A hand-encoded little-endian Float64 decodes; a short one names the type.
+    #[test]
+    fn float64_cdr() {
+        let d0 = [&[0u8, 1, 0, 0][..], &0.25f64.to_le_bytes()[..]].concat();
+        assert!(
+            matches!(decode("std_msgs/msg/Float64", &d0), Ok(Decoded::Float64(x)) if x == 0.25)
+        );
+        let e = decode("std_msgs/msg/Float64", &d0[..7]).err().unwrap();
+        assert!(e.contains("std_msgs/msg/Float64"), "{e}");
+        let e = decode("geometry_msgs/msg/Twist", &d0).err().unwrap();
+        assert!(e.contains("wrong message type"), "{e}");
+    }
+}

@@ -1,0 +1,478 @@
+//! MCAP input to `reach replay` and `reach stream` (issue 15): REACH's own `run.mcap` and ROS 2
+//! bags (CDR) give the estimates of the CSV replay of the same samples, and bad logs exit 2
+//! naming the topic and the log time. The ROS 2 cross-check writes its bag with the independent
+//! writer of PyPI `mcap-ros2-support` (tests/python/write_ros2_bag.py; CI installs it).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+use byteorder::LittleEndian;
+use serde::Serialize;
+
+fn reach() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_reach"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("mcap-input-{name}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn run_ok(cmd: &mut Command) -> Output {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{cmd:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// Five bend sensors, 1.5 s (A1 fails at 1 s as in the default).
+const BEND_SCENARIO: &str = "[run]\nduration = 1.5\n";
+
+/// An IMU on A3 and a bend sensor on every actuator, 1.5 s; the bag's topics as the Python
+/// writer names them.
+const IMU_SCENARIO: &str = r#"[run]
+duration = 1.5
+
+[[sensors]]
+kind = "imu"
+actuators = [3]
+
+[[sensors]]
+kind = "bend"
+actuators = [1, 2, 3, 4, 5]
+
+[log.topics]
+"/imu_3" = "imu_3"
+"/bends" = ["bend_1", "bend_2", "bend_3", "bend_4", "bend_5"]
+"#;
+
+fn simulate(dir: &Path, scenario: &str) -> (PathBuf, PathBuf) {
+    let sc = dir.join("scenario.toml");
+    std::fs::write(&sc, scenario).unwrap();
+    let out = dir.join("sim");
+    run_ok(
+        reach()
+            .args(["simulate", "--quiet", "--config"])
+            .arg(&sc)
+            .arg("--out")
+            .arg(&out),
+    );
+    (sc, out)
+}
+
+/// estimate.csv as numbers (empty cells NaN), without the header.
+fn estimates(dir: &Path) -> (String, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(dir.join("estimate.csv")).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().to_string();
+    let rows = lines
+        .map(|l| {
+            l.split(',')
+                .map(|c| c.parse::<f64>().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    (header, rows)
+}
+
+/// Largest difference between two estimate files over every numeric cell (NaN = NaN).
+fn max_diff(a: &Path, b: &Path) -> f64 {
+    let (ha, ra) = estimates(a);
+    let (hb, rb) = estimates(b);
+    assert_eq!(ha, hb);
+    assert_eq!(ra.len(), rb.len(), "row counts differ");
+    let mut d: f64 = 0.0;
+    for (x, y) in ra.iter().zip(&rb) {
+        for (u, v) in x.iter().zip(y) {
+            if u.is_nan() || v.is_nan() {
+                assert_eq!(u.is_nan(), v.is_nan(), "{x:?} vs {y:?}");
+            } else {
+                d = d.max((u - v).abs());
+            }
+        }
+    }
+    d
+}
+
+fn replay(log: &Path, sc: Option<&Path>, out: &Path) -> Output {
+    let mut cmd = reach();
+    cmd.args(["replay", "--quiet"])
+        .arg(log)
+        .arg("--out")
+        .arg(out);
+    if let Some(sc) = sc {
+        cmd.arg("--config").arg(sc);
+    }
+    cmd.output().unwrap()
+}
+
+/// `reach simulate`'s run.mcap replays to the same estimates as its measurements.csv, with the
+/// recording's scenario found in its metadata; `reach stream` gives the same from either input.
+#[test]
+fn run_mcap_replays_like_measurements_csv() {
+    let dir = scratch("own");
+    let (sc, sim) = simulate(&dir, BEND_SCENARIO);
+    let a = dir.join("from-mcap");
+    let b = dir.join("from-csv");
+    let out = replay(&sim.join("run.mcap"), None, &a);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = replay(&sim.join("measurements.csv"), Some(&sc), &b);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let d = max_diff(&a, &b);
+    assert!(
+        d == 0.0,
+        "run.mcap and measurements.csv replays differ by {d}"
+    );
+    let (_, rows) = estimates(&a);
+    assert_eq!(rows.len(), 151);
+
+    let stream = |input: &Path| -> String {
+        let out = reach()
+            .args(["stream", "--quiet", "--config"])
+            .arg(&sc)
+            .stdin(Stdio::from(std::fs::File::open(input).unwrap()))
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        // Drop the latency column (wall clock).
+        String::from_utf8(out.stdout)
+            .unwrap()
+            .lines()
+            .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string())
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    let s_mcap = stream(&sim.join("run.mcap"));
+    let s_csv = stream(&sim.join("measurements.csv"));
+    assert_eq!(s_mcap.lines().count(), 152);
+    assert_eq!(s_mcap, s_csv);
+}
+
+/// A ROS 2 bag written by mcap-ros2-support (Imu on /imu_3, Float64MultiArray on /bends) from a
+/// simulated IMU run replays to the estimates of the CSV replay of the same samples (≤ 1e-9:
+/// both carry the same f64 values; only the time stamps pass through integer ns).
+#[test]
+fn ros2_bag_from_an_independent_writer_replays_like_the_csv() {
+    let dir = scratch("ros2-python");
+    let (sc, sim) = simulate(&dir, IMU_SCENARIO);
+    // The same samples: simulate's first row (t = 0) has no sample, which a bag cannot carry.
+    let text = std::fs::read_to_string(sim.join("measurements.csv")).unwrap();
+    let mut lines: Vec<&str> = text.lines().collect();
+    assert!(lines[1].starts_with("0,") && lines[1].split(',').skip(1).all(str::is_empty));
+    lines.remove(1);
+    let csv = dir.join("samples.csv");
+    std::fs::write(&csv, lines.join("\n") + "\n").unwrap();
+    let bag = dir.join("robot.mcap");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/write_ros2_bag.py");
+    let out = Command::new("python3")
+        .arg(&script)
+        .arg(&csv)
+        .arg(&bag)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run python3 (CI installs it): {e}"));
+    assert!(
+        out.status.success(),
+        "{} failed; is mcap-ros2-support installed (`pip install mcap-ros2-support`)?\n{}",
+        script.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        String::from_utf8_lossy(&out.stdout).trim(),
+        "wrote 300 messages"
+    );
+    let a = dir.join("from-bag");
+    let b = dir.join("from-csv");
+    let out = replay(&bag, Some(&sc), &a);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = replay(&csv, Some(&sc), &b);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let d = max_diff(&a, &b);
+    assert!(d <= 1e-9, "bag and CSV replays differ by {d}");
+    // Not vacuous: the run saw A1 fail.
+    let (_, rows) = estimates(&a);
+    assert_eq!(rows.len(), 150);
+    assert!(rows.last().unwrap()[1] < 0.7, "{:?}", rows.last());
+}
+
+// ---- bags written here (CDR by cdr-encoding), for the error cases ---------------------------
+
+#[derive(Serialize)]
+struct Float64 {
+    data: f64,
+}
+
+#[derive(Serialize)]
+struct Time {
+    sec: i32,
+    nanosec: u32,
+}
+
+#[derive(Serialize)]
+struct Header {
+    stamp: Time,
+    frame_id: String,
+}
+
+#[derive(Serialize)]
+struct V3 {
+    x: f64,
+    y: f64,
+    z: f64,
+}
+
+#[derive(Serialize)]
+struct Quat {
+    x: f64,
+    y: f64,
+    z: f64,
+    w: f64,
+}
+
+#[derive(Serialize)]
+struct Imu {
+    header: Header,
+    orientation: Quat,
+    orientation_covariance: [f64; 9],
+    angular_velocity: V3,
+    angular_velocity_covariance: [f64; 9],
+    linear_acceleration: V3,
+    linear_acceleration_covariance: [f64; 9],
+}
+
+fn cdr<T: Serialize>(m: &T) -> Vec<u8> {
+    let mut d = vec![0u8, 1, 0, 0];
+    d.extend(cdr_encoding::to_vec::<T, LittleEndian>(m).unwrap());
+    d
+}
+
+/// One message: topic, schema name, log time (ns), CDR bytes.
+type Msg = (String, &'static str, u64, Vec<u8>);
+
+/// The samples of measurements.csv (bend_1..bend_5, t > 0) as Float64 messages on /bend_k.
+fn bend_messages(csv: &Path) -> Vec<Msg> {
+    let text = std::fs::read_to_string(csv).unwrap();
+    let mut out = Vec::new();
+    for line in text.lines().skip(2) {
+        let f: Vec<&str> = line.split(',').collect();
+        let ns = (f[0].parse::<f64>().unwrap() * 1e9).round() as u64;
+        for (k, v) in f[1..].iter().enumerate() {
+            let data = v.parse::<f64>().unwrap();
+            out.push((
+                format!("/bend_{}", k + 1),
+                "std_msgs/msg/Float64",
+                ns,
+                cdr(&Float64 { data }),
+            ));
+        }
+    }
+    out
+}
+
+fn write_bag(path: &Path, msgs: &[Msg]) {
+    // Small chunks, so that a file cut short still holds complete messages.
+    let mut w = mcap::WriteOptions::new()
+        .chunk_size(Some(2048))
+        .create(std::io::BufWriter::new(
+            std::fs::File::create(path).unwrap(),
+        ))
+        .unwrap();
+    let mut channels: BTreeMap<(String, &str), u16> = BTreeMap::new();
+    for (topic, schema, ns, data) in msgs {
+        let key = (topic.clone(), *schema);
+        let id = match channels.get(&key) {
+            Some(&id) => id,
+            None => {
+                let s = w.add_schema(schema, "ros2msg", b"").unwrap();
+                let id = w.add_channel(s, topic, "cdr", &BTreeMap::new()).unwrap();
+                channels.insert(key, id);
+                id
+            }
+        };
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: 0,
+                log_time: *ns,
+                publish_time: *ns,
+            },
+            data,
+        )
+        .unwrap();
+    }
+    w.finish().unwrap();
+}
+
+/// A bag of the samples replays like the CSV of the same samples (≤ 1e-9); shuffled messages
+/// (unsorted stamps) give exactly the sorted bag's estimates, since samples are sorted by stamp;
+/// without --config the bag's five /bend_k topics pick the embedded default scenario.
+#[test]
+fn ros2_bag_of_bend_topics_replays_like_the_csv_in_any_order() {
+    let dir = scratch("ros2-rust");
+    let (sc, sim) = simulate(&dir, BEND_SCENARIO);
+    let text = std::fs::read_to_string(sim.join("measurements.csv")).unwrap();
+    let mut lines: Vec<&str> = text.lines().collect();
+    lines.remove(1);
+    let csv = dir.join("samples.csv");
+    std::fs::write(&csv, lines.join("\n") + "\n").unwrap();
+    let msgs = bend_messages(&sim.join("measurements.csv"));
+    let bag = dir.join("sorted.mcap");
+    write_bag(&bag, &msgs);
+    let mut shuffled = msgs.clone();
+    shuffled.reverse();
+    shuffled.swap(3, 400);
+    let bag2 = dir.join("unsorted.mcap");
+    write_bag(&bag2, &shuffled);
+    for (name, log, cfg) in [
+        ("csv", &csv, Some(&sc)),
+        ("bag", &bag, Some(&sc)),
+        ("unsorted", &bag2, None),
+    ] {
+        let out = replay(log, cfg.map(|p| p.as_path()), &dir.join(name));
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    // Stamps pass through integer ns (k * 0.01 is not always the double nearest k / 100).
+    let d = max_diff(&dir.join("csv"), &dir.join("bag"));
+    assert!(d <= 1e-9, "bag and CSV replays differ by {d}");
+    assert_eq!(max_diff(&dir.join("bag"), &dir.join("unsorted")), 0.0);
+}
+
+/// Bad logs exit 2 and name the topic and the log time: a truncated file, an unknown topic,
+/// a wrong message type, a NaN in a message, and one topic twice at one stamp.
+#[test]
+fn bad_bags_exit_2_naming_topic_and_log_time() {
+    let dir = scratch("ros2-bad");
+    let (sc, sim) = simulate(&dir, BEND_SCENARIO);
+    let msgs = bend_messages(&sim.join("measurements.csv"));
+    let imu = Imu {
+        header: Header {
+            stamp: Time {
+                sec: 0,
+                nanosec: 500_000_000,
+            },
+            frame_id: "x".into(),
+        },
+        orientation: Quat {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        },
+        orientation_covariance: [0.0; 9],
+        angular_velocity: V3 {
+            x: 0.0,
+            y: 0.0,
+            z: 0.1,
+        },
+        angular_velocity_covariance: [0.0; 9],
+        linear_acceleration: V3 {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+        },
+        linear_acceleration_covariance: [0.0; 9],
+    };
+    let at = |k: usize| {
+        msgs.iter()
+            .position(|m| m.2 == k as u64 * 10_000_000)
+            .unwrap()
+    };
+    let mut unknown = msgs.clone();
+    unknown.insert(
+        at(50),
+        (
+            "/camera".into(),
+            "std_msgs/msg/Float64",
+            500_000_000,
+            cdr(&Float64 { data: 1.0 }),
+        ),
+    );
+    let mut wrong = msgs.clone();
+    let i = at(50) + 1;
+    wrong[i] = (
+        "/bend_2".into(),
+        "sensor_msgs/msg/Imu",
+        500_000_000,
+        cdr(&imu),
+    );
+    let mut nan = msgs.clone();
+    let i = at(30) + 2;
+    nan[i].3 = cdr(&Float64 { data: f64::NAN });
+    let mut dup = msgs.clone();
+    dup.insert(at(20) + 1, dup[at(20)].clone());
+    let cases: [(&str, Vec<Msg>, &[&str]); 4] = [
+        (
+            "unknown",
+            unknown,
+            &["/camera", "log time 0.5 s", "unknown topic"],
+        ),
+        (
+            "wrong",
+            wrong,
+            &[
+                "/bend_2",
+                "log time 0.5 s",
+                "wrong message type",
+                "sensor_msgs/msg/Imu",
+            ],
+        ),
+        ("nan", nan, &["/bend_3", "log time 0.3 s", "not finite"]),
+        ("dup", dup, &["/bend_1", "log time 0.2 s", "second message"]),
+    ];
+    let check = |name: &str, path: &Path, want: &[&str]| {
+        let out = replay(path, Some(&sc), &dir.join(format!("out-{name}")));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        assert!(err.contains(&path.display().to_string()), "{name}: {err}");
+        for w in want {
+            assert!(err.contains(w), "{name}: no {w:?} in: {err}");
+        }
+        assert!(
+            !dir.join(format!("out-{name}"))
+                .join("estimate.csv")
+                .exists(),
+            "{name}"
+        );
+    };
+    for (name, m, want) in cases {
+        let path = dir.join(format!("{name}.mcap"));
+        write_bag(&path, &m);
+        check(name, &path, want);
+    }
+    // Truncated: the good bag cut short names the last complete message.
+    let good = dir.join("good.mcap");
+    write_bag(&good, &msgs);
+    let bytes = std::fs::read(&good).unwrap();
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    check("cut", &cut, &["truncated", "topic /bend_", "log time"]);
+}

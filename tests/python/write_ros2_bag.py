@@ -1,0 +1,104 @@
+"""Write a ROS 2 bag (MCAP, CDR) from `reach simulate`'s measurements.csv with the independent
+writer of the PyPI package `mcap-ros2-support` (tests/mcap_input.rs replays it).
+
+usage: write_ros2_bag.py MEASUREMENTS_CSV OUT_MCAP
+
+Columns imu_K_ax, imu_K_ay, imu_K_wz become sensor_msgs/msg/Imu on /imu_K (header.stamp = t,
+linear_acceleration.x/.y and angular_velocity.z); the bend_K columns become one
+std_msgs/msg/Float64MultiArray on /bends (entries in column order). Rows with no sample are
+left out. Log and publish times are t in ns.
+"""
+
+import csv
+import sys
+
+from mcap_ros2.writer import Writer
+
+SEP = "=" * 80
+IMU = f"""std_msgs/Header header
+geometry_msgs/Quaternion orientation
+float64[9] orientation_covariance
+geometry_msgs/Vector3 angular_velocity
+float64[9] angular_velocity_covariance
+geometry_msgs/Vector3 linear_acceleration
+float64[9] linear_acceleration_covariance
+{SEP}
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+{SEP}
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+{SEP}
+MSG: geometry_msgs/Quaternion
+float64 x
+float64 y
+float64 z
+float64 w
+{SEP}
+MSG: geometry_msgs/Vector3
+float64 x
+float64 y
+float64 z
+"""
+ARRAY = f"""std_msgs/MultiArrayLayout layout
+float64[] data
+{SEP}
+MSG: std_msgs/MultiArrayLayout
+std_msgs/MultiArrayDimension[] dim
+uint32 data_offset
+{SEP}
+MSG: std_msgs/MultiArrayDimension
+string label
+uint32 size
+uint32 stride
+"""
+
+
+def main(src, dst):
+    with open(src, newline="") as f:
+        rows = list(csv.DictReader(f))
+    cols = list(rows[0].keys())
+    imus = sorted({c.split("_")[1] for c in cols if c.startswith("imu_")}, key=int)
+    bends = [c for c in cols if c.startswith("bend_")]
+    with open(dst, "wb") as out:
+        w = Writer(out)
+        imu_schema = w.register_msgdef("sensor_msgs/msg/Imu", IMU)
+        arr_schema = w.register_msgdef("std_msgs/msg/Float64MultiArray", ARRAY)
+        written = 0
+        for r in rows:
+            t = float(r["t"])
+            ns = round(t * 1e9)
+            for k in imus:
+                v = [r[f"imu_{k}_{c}"] for c in ("ax", "ay", "wz")]
+                if any(x == "" for x in v):
+                    continue
+                msg = {
+                    "header": {
+                        "stamp": {"sec": ns // 10**9, "nanosec": ns % 10**9},
+                        "frame_id": f"imu_{k}",
+                    },
+                    "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+                    "orientation_covariance": [-1.0] + [0.0] * 8,
+                    "angular_velocity": {"x": 0.0, "y": 0.0, "z": float(v[2])},
+                    "angular_velocity_covariance": [0.0] * 9,
+                    "linear_acceleration": {"x": float(v[0]), "y": float(v[1]), "z": 0.0},
+                    "linear_acceleration_covariance": [0.0] * 9,
+                }
+                w.write_message(f"/imu_{k}", imu_schema, msg, log_time=ns, publish_time=ns)
+                written += 1
+            b = [r[c] for c in bends]
+            if bends and all(x != "" for x in b):
+                msg = {
+                    "layout": {"dim": [], "data_offset": 0},
+                    "data": [float(x) for x in b],
+                }
+                w.write_message("/bends", arr_schema, msg, log_time=ns, publish_time=ns)
+                written += 1
+        w.finish()
+    print(f"wrote {written} messages")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], sys.argv[2])
