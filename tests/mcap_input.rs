@@ -163,7 +163,15 @@ fn run_mcap_replays_like_measurements_csv() {
     let s_mcap = stream(&sim.join("run.mcap"));
     let s_csv = stream(&sim.join("measurements.csv"));
     assert_eq!(s_mcap.lines().count(), 152);
-    assert_eq!(s_mcap, s_csv);
+    // Same rows to the last printed digit, but for the rounding noted above: compare numbers.
+    for (x, y) in s_mcap.lines().zip(s_csv.lines()).skip(1) {
+        for (u, v) in x.split(',').zip(y.split(',')) {
+            match (u.parse::<f64>(), v.parse::<f64>()) {
+                (Ok(u), Ok(v)) if u.is_finite() => assert!((u - v).abs() <= 1e-9, "{x}\n{y}"),
+                _ => assert_eq!(u, v),
+            }
+        }
+    }
 }
 
 /// A ROS 2 bag written by mcap-ros2-support (Imu on /imu_3, Float64MultiArray on /bends) from a

@@ -38,7 +38,7 @@ pub fn is_mcap(bytes: &[u8]) -> bool {
 }
 
 /// `[log]` of a scenario: how a ROS 2 bag's topics feed the scenario's measurements.
-#[derive(Debug, Clone, Default, Deserialize)]
+#[derive(Debug, Clone, Default, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct LogSection {
     /// Topic → measurement name (`"imu_3"` for an Imu topic, `"bend_2"` for a Float64) or
@@ -51,7 +51,7 @@ pub struct LogSection {
 }
 
 /// What one topic feeds.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, serde::Serialize)]
 #[serde(untagged)]
 pub enum TopicTarget {
     /// One sensor (`imu_k`) or one measurement row (`bend_k`).

@@ -242,6 +242,9 @@ pub struct OutputSection {
 #[derive(Debug, Clone, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct ScenarioFile {
+    /// `[log]`: how a ROS 2 bag's topics feed the sensors (see [`crate::mcap_in`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub log: Option<crate::mcap_in::LogSection>,
     /// `[run]`.
     #[serde(default)]
     pub run: RunSection,
