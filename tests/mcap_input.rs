@@ -133,8 +133,10 @@ fn run_mcap_replays_like_measurements_csv() {
         String::from_utf8_lossy(&out.stderr)
     );
     let d = max_diff(&a, &b);
+    // measurements.csv rounds values for text (4e-13 seen in the estimates); run.mcap keeps
+    // every f64 exactly.
     assert!(
-        d == 0.0,
+        d <= 1e-9,
         "run.mcap and measurements.csv replays differ by {d}"
     );
     let (_, rows) = estimates(&a);

@@ -92,15 +92,13 @@ fn scene_messages_validate_and_show_health() {
     for k in 0..5 {
         let h = h_last[k].as_f64().unwrap();
         let c = health_colour(h);
-        assert_eq!(
-            lines[2 + k]["color"]["r"].as_f64().unwrap(),
-            c[0],
+        assert!(
+            (lines[2 + k]["color"]["r"].as_f64().unwrap() - c[0]).abs() < 1e-12,
             "A{}",
             k + 1
         );
-        assert_eq!(
-            lines[2 + k]["color"]["g"].as_f64().unwrap(),
-            c[1],
+        assert!(
+            (lines[2 + k]["color"]["g"].as_f64().unwrap() - c[1]).abs() < 1e-12,
             "A{}",
             k + 1
         );
