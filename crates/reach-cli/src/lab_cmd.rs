@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use reach_cli::calibrate::{self, Calibration};
 use reach_cli::lab::{self, Stiffness, TrialOptions};
-use reach_cli::log_input::{LabOptions, scenario_for_columns};
+use reach_cli::log_input::LabOptions;
 use reach_cli::output::write_atomic;
 use reach_cli::replay::{self, ReplayError};
 use reach_cli::report::{self, Outputs};
@@ -157,6 +157,22 @@ fn read_log(trial: &Path, skip: bool, strict: bool) -> Result<trial::TrialLog, F
     Ok(log)
 }
 
+/// Whether `path` is a CSV trial log (neither MCAP nor a table of measurement columns); an
+/// unreadable file is left to `open_log`, which names the problem.
+fn is_trial_csv(path: &Path) -> bool {
+    let Ok(bytes) = std::fs::read(path) else {
+        return false;
+    };
+    if reach_cli::mcap_in::is_mcap(&bytes) {
+        return false;
+    }
+    let Ok(text) = std::str::from_utf8(&bytes) else {
+        return false;
+    };
+    let first = text.trim_start_matches('\u{feff}').lines().next().unwrap_or("");
+    !reach_cli::samples::is_measurement_header(first)
+}
+
 /// A raw log needs a calibration with one curve per sensor column (exit 2 naming both files).
 fn check_calibration_count(
     log: &trial::TrialLog,
@@ -251,25 +267,41 @@ pub(crate) fn replay(
     quiet: bool,
 ) -> Result<(), Failure> {
     check_out_dir(&out)?;
-    let log = read_log(&trial_path, lab.skip_bad_rows, lab.strict)?;
-    let base = match &lab.config {
-        Some(p) => Scenario::from_path(p).map_err(bad_input)?,
-        None => {
-            let (sc, note) = scenario_for_columns(log.header.n);
-            if !quiet {
-                eprintln!("{note}");
-            }
-            sc
-        }
-    };
+    let config = lab
+        .config
+        .as_deref()
+        .map(Scenario::from_path)
+        .transpose()
+        .map_err(bad_input)?;
     let opts = lab_options(&lab)?;
-    check_calibration_count(&log, opts.calibration.as_ref(), lab.calibration.as_deref())?;
+    // A CSV trial log first gets the trial-log checks: unknown columns (named, or refused with
+    // --strict) and the calibration's sensor count; its gaps are warned about after the run.
+    let trial_log = if is_trial_csv(&trial_path) {
+        let t = read_log(&trial_path, lab.skip_bad_rows, lab.strict)?;
+        check_calibration_count(&t, opts.calibration.as_ref(), lab.calibration.as_deref())?;
+        Some(t)
+    } else {
+        None
+    };
+    // CSV trial logs, CSV measurement tables and MCAP files (reach_cli::samples::open_log).
+    let (base, log, note) = reach_cli::samples::open_log(
+        &trial_path,
+        config.as_ref(),
+        opts.calibration.as_ref(),
+        lab.skip_bad_rows,
+    )
+    .map_err(|m| bad_input(anyhow::anyhow!(m)))?;
+    if let (Some(note), false) = (note, quiet) {
+        eprintln!("{note}");
+    }
     let bar = spinner(&format!("replaying {}", log.file), !quiet);
-    let r = replay::replay(&base, &log, &opts).map_err(replay_failure)?;
+    let r = replay::replay_samples(&base, &log, &opts).map_err(replay_failure)?;
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    warn_gaps(&log, base.dt);
+    if let Some(t) = &trial_log {
+        warn_gaps(t, base.dt);
+    }
     let rec = &r.record;
     let sc = &r.scenario;
     let outputs = Outputs::from_scenario(sc, plot);
@@ -277,7 +309,7 @@ pub(crate) fn replay(
     let extra = serde_json::json!({
         "command": "replay",
         "trial": log.file,
-        "rows": log.rows.len(),
+        "rows": log.len(),
         "period_s": r.period,
         "delay_s": opts.delay_s,
         "calibration": lab.calibration.as_ref().map(|p| p.display().to_string()),
@@ -317,7 +349,7 @@ pub(crate) fn replay(
         eprintln!(
             "{}: {} rows ({} skipped, {} gap samples) at {:.3} Hz, {:.0}x real time -> {}",
             log.file,
-            log.rows.len(),
+            log.len(),
             log.skipped.len(),
             rec.counters.map_or(0, |c| c.gap_samples),
             1.0 / r.period,
@@ -325,11 +357,7 @@ pub(crate) fn replay(
             out.display()
         );
         for (i, e) in est.iter().enumerate() {
-            let truth = log
-                .rows
-                .last()
-                .and_then(|r| r.health.as_ref())
-                .map(|h| h[i]);
+            let truth = log.health.as_ref().and_then(|h| h.last()).map(|h| h[i]);
             match truth {
                 Some(h) => eprintln!("  A{}: estimated {e:.3} (log health {h:.2})", i + 1),
                 None => eprintln!("  A{}: estimated {e:.3}", i + 1),
