@@ -75,102 +75,161 @@ fn write_csv(
     file.commit()
 }
 
-fn numbered(prefix: &str, n: usize) -> impl Iterator<Item = String> + '_ {
-    (1..=n).map(move |i| format!("{prefix}_{i}"))
-}
-
 /// Hex SHA-256 of the scenario text (identifies the exact scenario in `summary.json`).
 pub fn scenario_hash(sc: &Scenario) -> String {
     let digest = Sha256::digest(sc.text.as_bytes());
     digest.iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// Values of one output column: numbers (NaN where the CSV cell is empty) or text.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ColumnData {
+    /// Numbers; a CSV cell is empty where the value is absent or not finite (NaN here).
+    Num(Vec<f64>),
+    /// Text cells (e.g. the NIS verdict).
+    Text(Vec<String>),
+}
+
+/// One named output column, as in the CSV files (the Python package hands these out as numpy
+/// arrays, so both front ends share the names and the values).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Column {
+    /// The CSV header name.
+    pub name: String,
+    /// The values, one per row.
+    pub data: ColumnData,
+}
+
+impl Column {
+    fn num(name: impl Into<String>, values: Vec<f64>) -> Column {
+        Column {
+            name: name.into(),
+            data: ColumnData::Num(values),
+        }
+    }
+
+    fn len(&self) -> usize {
+        match &self.data {
+            ColumnData::Num(v) => v.len(),
+            ColumnData::Text(v) => v.len(),
+        }
+    }
+
+    fn cell(&self, row: usize) -> String {
+        match &self.data {
+            ColumnData::Num(v) => num(v[row]),
+            ColumnData::Text(v) => v[row].clone(),
+        }
+    }
+}
+
+/// Numbered per-index columns `prefix_1..prefix_n`, column `i` taken from `get(row, i)`.
+fn numbered_columns<T>(
+    prefix: &str,
+    n: usize,
+    rows: &[T],
+    get: impl Fn(&T, usize) -> f64,
+) -> Vec<Column> {
+    (0..n)
+        .map(|i| {
+            Column::num(
+                format!("{prefix}_{}", i + 1),
+                rows.iter().map(|r| get(r, i)).collect(),
+            )
+        })
+        .collect()
+}
+
+fn write_columns(path: &Path, columns: &[Column]) -> Result<(), OutputError> {
+    let header: Vec<String> = columns.iter().map(|c| c.name.clone()).collect();
+    let n = columns.first().map_or(0, Column::len);
+    write_csv(
+        path,
+        &header,
+        (0..n).map(|r| columns.iter().map(|c| c.cell(r)).collect()),
+    )
+}
+
+/// The columns of `truth.csv`.
+pub fn truth_columns(rec: &RunRecord, n_act: usize) -> Vec<Column> {
+    let tr = &rec.truth;
+    let scalar = |name: &str, f: fn(&crate::run::TruthSample) -> f64| {
+        Column::num(name, tr.iter().map(f).collect())
+    };
+    let mut cols = vec![
+        Column::num("t", rec.t.clone()),
+        scalar("head_x", |s| s.head[0]),
+        scalar("head_y", |s| s.head[1]),
+        scalar("heading", |s| s.heading),
+        scalar("com_x", |s| s.com[0]),
+        scalar("com_y", |s| s.com[1]),
+        scalar("com_vx", |s| s.com_vel[0]),
+        scalar("com_vy", |s| s.com_vel[1]),
+    ];
+    let at = |v: &[f64], i: usize| v.get(i).copied().unwrap_or(f64::NAN);
+    cols.extend(numbered_columns("bend", n_act, tr, |s, i| at(&s.bends, i)));
+    cols.extend(numbered_columns("u", n_act, tr, |s, i| at(&s.torques, i)));
+    cols.extend(numbered_columns("health", n_act, tr, |s, i| {
+        at(&s.health, i)
+    }));
+    cols
+}
+
+/// The columns of `measurements.csv` (NaN where a sample was missing).
+pub fn measurement_columns(rec: &RunRecord) -> Vec<Column> {
+    let mut cols = vec![Column::num("t", rec.t.clone())];
+    cols.extend(rec.measurement_names.iter().enumerate().map(|(j, name)| {
+        Column::num(
+            name.clone(),
+            rec.measurements
+                .iter()
+                .map(|z| z.get(j).copied().flatten().unwrap_or(f64::NAN))
+                .collect(),
+        )
+    }));
+    cols
+}
+
+/// The columns of `estimate.csv` (`nis_dof` is NaN where there was no update).
+pub fn estimate_columns(rec: &RunRecord, n_act: usize) -> Vec<Column> {
+    let es = &rec.estimate;
+    let at = |v: &[f64], i: usize| v.get(i).copied().unwrap_or(f64::NAN);
+    let opt = |name: &str, f: fn(&reach::Estimate) -> Option<f64>| {
+        Column::num(name, es.iter().map(|e| f(e).unwrap_or(f64::NAN)).collect())
+    };
+    let mut cols = vec![Column::num("t", rec.t.clone())];
+    cols.extend(numbered_columns("health_hat", n_act, es, |e, i| {
+        at(&e.health, i)
+    }));
+    cols.extend(numbered_columns("health_sd", n_act, es, |e, i| {
+        at(&e.sd, i)
+    }));
+    cols.push(opt("nis", |e| e.nis));
+    cols.push(opt("nis_dof", |e| e.nis.map(|_| e.dof as f64)));
+    cols.push(opt("nis_window_mean", |e| e.window_mean));
+    cols.push(opt("nis_lower", |e| e.lower));
+    cols.push(opt("nis_upper", |e| e.upper));
+    cols.push(Column {
+        name: "verdict".into(),
+        data: ColumnData::Text(es.iter().map(|e| e.verdict_str().to_string()).collect()),
+    });
+    cols
+}
+
 /// Write `truth.csv` and `measurements.csv`.
 pub fn write_truth(dir: &Path, rec: &RunRecord, n_act: usize) -> Result<(), OutputError> {
-    let mut header: Vec<String> = [
-        "t", "head_x", "head_y", "heading", "com_x", "com_y", "com_vx", "com_vy",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    header.extend(numbered("bend", n_act));
-    header.extend(numbered("u", n_act));
-    header.extend(numbered("health", n_act));
-    write_csv(
-        &dir.join("truth.csv"),
-        &header,
-        rec.t.iter().zip(&rec.truth).map(|(&t, s)| {
-            let mut row = vec![
-                num(t),
-                num(s.head[0]),
-                num(s.head[1]),
-                num(s.heading),
-                num(s.com[0]),
-                num(s.com[1]),
-                num(s.com_vel[0]),
-                num(s.com_vel[1]),
-            ];
-            row.extend(s.bends.iter().map(|&v| num(v)));
-            row.extend(s.torques.iter().map(|&v| num(v)));
-            row.extend(s.health.iter().map(|&v| num(v)));
-            row
-        }),
-    )?;
+    write_columns(&dir.join("truth.csv"), &truth_columns(rec, n_act))?;
     write_measurements(dir, rec)
 }
 
 /// Write `measurements.csv`.
 pub fn write_measurements(dir: &Path, rec: &RunRecord) -> Result<(), OutputError> {
-    let mut header = vec!["t".to_string()];
-    header.extend(rec.measurement_names.iter().cloned());
-    write_csv(
-        &dir.join("measurements.csv"),
-        &header,
-        rec.t.iter().zip(&rec.measurements).map(|(&t, z)| {
-            let mut row = vec![num(t)];
-            row.extend(z.iter().map(|&v| opt(v)));
-            row
-        }),
-    )
+    write_columns(&dir.join("measurements.csv"), &measurement_columns(rec))
 }
 
 /// Write `estimate.csv` and `metrics.csv`.
 pub fn write_estimate(dir: &Path, rec: &RunRecord, n_act: usize) -> Result<(), OutputError> {
-    let mut header = vec!["t".to_string()];
-    header.extend(numbered("health_hat", n_act));
-    header.extend(numbered("health_sd", n_act));
-    header.extend(
-        [
-            "nis",
-            "nis_dof",
-            "nis_window_mean",
-            "nis_lower",
-            "nis_upper",
-            "verdict",
-        ]
-        .iter()
-        .map(|s| s.to_string()),
-    );
-    write_csv(
-        &dir.join("estimate.csv"),
-        &header,
-        rec.t.iter().zip(&rec.estimate).map(|(&t, e)| {
-            let mut row = vec![num(t)];
-            row.extend(e.health.iter().map(|&v| num(v)));
-            row.extend(e.sd.iter().map(|&v| num(v)));
-            row.push(opt(e.nis));
-            row.push(if e.nis.is_some() {
-                e.dof.to_string()
-            } else {
-                String::new()
-            });
-            row.push(opt(e.window_mean));
-            row.push(opt(e.lower));
-            row.push(opt(e.upper));
-            row.push(e.verdict_str().to_string());
-            row
-        }),
-    )?;
+    write_columns(&dir.join("estimate.csv"), &estimate_columns(rec, n_act))?;
     if let Some(m) = &rec.metrics {
         let header: Vec<String> = [
             "actuator",

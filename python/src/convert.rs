@@ -1,0 +1,139 @@
+//! Arguments in, results out: a scenario argument resolved into a [`Scenario`] with the CLI's
+//! parser, JSON documents (the summaries) into Python objects, output columns into numpy arrays.
+
+use std::path::PathBuf;
+
+use numpy::PyArray1;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList, PyString};
+
+use reach_cli::report::{Column, ColumnData};
+use reach_cli::scenario::Scenario;
+
+use crate::errors;
+
+/// Where a dict scenario comes from in error messages.
+pub const DICT_SOURCE: &str = "<dict>";
+/// Where a TOML-string scenario comes from in error messages.
+pub const STRING_SOURCE: &str = "<string>";
+
+/// Resolve a scenario argument:
+/// * `None` → the embedded default scenario (`reach scenario default`);
+/// * `"default"` or `"ucsd-3"` → that embedded scenario;
+/// * a `dict` → the TOML document it spells (tables are dicts, arrays of tables lists of dicts);
+/// * an `os.PathLike`, or a `str` without a newline or `=` → a TOML file;
+/// * any other `str` → TOML text.
+pub fn scenario_arg(arg: Option<&Bound<'_, PyAny>>) -> PyResult<Scenario> {
+    let Some(arg) = arg.filter(|a| !a.is_none()) else {
+        return Ok(Scenario::default_scenario());
+    };
+    if arg.is_instance_of::<PyDict>() {
+        let text = dict_to_toml(arg)?;
+        return Scenario::from_toml(&text, DICT_SOURCE).map_err(errors::input);
+    }
+    if let Ok(s) = arg.cast::<PyString>() {
+        let s = s.to_str()?;
+        return match s {
+            "default" => Ok(Scenario::default_scenario()),
+            "ucsd-3" => Ok(reach_cli::lab::ucsd3_scenario()),
+            _ if s.contains('\n') || s.contains('=') => {
+                Scenario::from_toml(s, STRING_SOURCE).map_err(errors::input)
+            }
+            _ => Scenario::from_path(std::path::Path::new(s)).map_err(errors::input),
+        };
+    }
+    let path: PathBuf = arg.extract().map_err(|_| {
+        errors::InputError::new_err(format!(
+            "scenario: expected None, a dict, a TOML string or a path, got {}",
+            arg.get_type().name().map_or("?".into(), |n| n.to_string())
+        ))
+    })?;
+    Scenario::from_path(&path).map_err(errors::input)
+}
+
+/// An optional path argument (`str` or `os.PathLike`).
+pub fn path_arg(name: &str, arg: Option<&Bound<'_, PyAny>>) -> PyResult<Option<PathBuf>> {
+    match arg.filter(|a| !a.is_none()) {
+        None => Ok(None),
+        Some(a) => a.extract::<PathBuf>().map(Some).map_err(|_| {
+            errors::InputError::new_err(format!("{name}: expected a path (str or os.PathLike)"))
+        }),
+    }
+}
+
+/// A Python dict as TOML text, through JSON (so only JSON-like values: str, int, float, bool,
+/// lists and dicts; `None` has no TOML spelling and is refused naming the key).
+fn dict_to_toml(d: &Bound<'_, PyAny>) -> PyResult<String> {
+    let json = d.py().import("json")?;
+    let text: String = json
+        .call_method1("dumps", (d,))
+        .map_err(|e| errors::InputError::new_err(format!("{DICT_SOURCE}: {e}")))?
+        .extract()?;
+    let value: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| errors::InputError::new_err(format!("{DICT_SOURCE}: {e}")))?;
+    if let Some(key) = null_key(&value, "") {
+        return Err(errors::InputError::new_err(format!(
+            "{DICT_SOURCE}: field `{key}`: None has no TOML equivalent (leave the key out for its default)"
+        )));
+    }
+    let table = toml::Value::try_from(&value)
+        .map_err(|e| errors::InputError::new_err(format!("{DICT_SOURCE}: {e}")))?;
+    toml::to_string(&table).map_err(|e| errors::InputError::new_err(format!("{DICT_SOURCE}: {e}")))
+}
+
+/// The dotted path of the first `null` in a JSON document.
+fn null_key(v: &serde_json::Value, at: &str) -> Option<String> {
+    match v {
+        serde_json::Value::Null => Some(at.to_string()),
+        serde_json::Value::Object(o) => o.iter().find_map(|(k, v)| {
+            null_key(
+                v,
+                &if at.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{at}.{k}")
+                },
+            )
+        }),
+        serde_json::Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .find_map(|(i, v)| null_key(v, &format!("{at}[{i}]"))),
+        _ => None,
+    }
+}
+
+/// The TOML text of a scenario argument as the CLI would read it (a dict turned into TOML,
+/// a file's contents, an embedded scenario's text).
+///
+/// Args:
+///     scenario: None, "default", "ucsd-3", a dict, a TOML string or a path.
+///
+/// Returns:
+///     str: the scenario's TOML text.
+///
+/// Raises:
+///     reach.InputError: the scenario cannot be read or is invalid (the message names the field).
+#[pyfunction]
+#[pyo3(signature = (scenario=None))]
+pub fn scenario_toml(scenario: Option<&Bound<'_, PyAny>>) -> PyResult<String> {
+    Ok(scenario_arg(scenario)?.text)
+}
+
+/// A JSON document as Python objects (through the `json` module: dicts, lists, floats, None).
+pub fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
+    py.import("json")?.call_method1("loads", (v.to_string(),))
+}
+
+/// Output columns as a dict: name → 1-D float64 array (NaN where the CSV cell is empty), or a
+/// list of str for text columns.
+pub fn columns_to_dict<'py>(py: Python<'py>, cols: &[Column]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for c in cols {
+        match &c.data {
+            ColumnData::Num(v) => d.set_item(&c.name, PyArray1::from_slice(py, v))?,
+            ColumnData::Text(v) => d.set_item(&c.name, PyList::new(py, v)?)?,
+        }
+    }
+    Ok(d)
+}

@@ -1,0 +1,277 @@
+//! `reach.Estimator`: live samples pushed one at a time, through exactly the path `reach stream`
+//! takes per row: the scenario with the lab options on top ([`LabOptions::estimator_config`]),
+//! the log's sensor `i` mapped onto the scenario's bend sensor on actuator `i` (raw values
+//! through the calibration) by the stream's own [`Feed`], then one [`reach::Estimator::push`]
+//! with the default gap policy. Every policy (time, delay, gaps, resets, alarms) is the
+//! estimator's; nothing is decided here.
+
+use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use reach::{EstimatorError, Sample};
+use reach_cli::calibrate::Calibration;
+use reach_cli::lab::Stiffness;
+use reach_cli::log_input::{Feed, LabOptions};
+use reach_cli::trial::{TrialHeader, TrialRow};
+
+use crate::convert::{path_arg, scenario_arg};
+use crate::errors;
+
+/// The lab options of `replay` and `stream` from Python arguments (files read and checked as
+/// the CLI reads them; the messages name the argument or the file).
+pub fn lab_options(
+    calibration: Option<std::path::PathBuf>,
+    stiffness: Option<std::path::PathBuf>,
+    delay_s: f64,
+    steps_per_sample: usize,
+    keep_body_covariance: bool,
+    no_health_restart: bool,
+) -> PyResult<LabOptions> {
+    if steps_per_sample == 0 {
+        return Err(errors::input("steps_per_sample: must be at least 1"));
+    }
+    if !(delay_s.is_finite() && delay_s >= 0.0) {
+        return Err(errors::input(format!(
+            "delay_s: must be a finite number >= 0, got {delay_s}"
+        )));
+    }
+    Ok(LabOptions {
+        calibration: calibration
+            .as_deref()
+            .map(Calibration::from_path)
+            .transpose()
+            .map_err(errors::input)?,
+        stiffness: stiffness
+            .as_deref()
+            .map(Stiffness::from_path)
+            .transpose()
+            .map_err(errors::input)?
+            .map(|s| s.scale),
+        delay_s,
+        steps_per_sample,
+        keep_body_covariance,
+        no_health_restart,
+    })
+}
+
+/// REACH on live samples: `push` one sample at a time, get the health estimate back.
+///
+/// Each `push` is what `reach stream` does with one row of a trial log, so the same samples
+/// give the same numbers as `reach stream` with the same scenario and options.
+///
+/// Args:
+///     scenario: None (the embedded default), "default", "ucsd-3", a dict, a TOML string or a
+///         path (see `reach.simulate`).
+///     calibration: calibration TOML from `reach calibrate`; with it, `z` holds the sensors'
+///         raw outputs (the log's `raw_i`), without it angles in rad (`bend_i`).
+///     stiffness: stiffness TOML from `reach fit-stiffness` (scales of the filter model).
+///     delay_s (float): measurement delay to correct: a sample stamped t shows the body at
+///         t - delay_s (s).
+///     keep_body_covariance (bool): turn the scenario's body-covariance reset off.
+///     no_health_restart (bool): turn the scenario's health restart after the ramp off.
+///     steps_per_sample (int): filter steps per sample (>= 1).
+///
+/// Raises:
+///     reach.InputError: the scenario, a file or an option cannot be used (the CLI's message).
+#[pyclass(module = "reach", unsendable)]
+pub struct Estimator {
+    est: reach::Estimator,
+    feed: Feed,
+    n_sensors: usize,
+    row: TrialRow,
+    z: Vec<f64>,
+    present: Vec<bool>,
+}
+
+#[pymethods]
+impl Estimator {
+    #[new]
+    #[pyo3(signature = (scenario=None, *, calibration=None, stiffness=None, delay_s=0.0,
+        keep_body_covariance=false, no_health_restart=false, steps_per_sample=1))]
+    fn new(
+        scenario: Option<&Bound<'_, PyAny>>,
+        calibration: Option<&Bound<'_, PyAny>>,
+        stiffness: Option<&Bound<'_, PyAny>>,
+        delay_s: f64,
+        keep_body_covariance: bool,
+        no_health_restart: bool,
+        steps_per_sample: usize,
+    ) -> PyResult<Estimator> {
+        let sc = scenario_arg(scenario)?;
+        let lab = lab_options(
+            path_arg("calibration", calibration)?,
+            path_arg("stiffness", stiffness)?,
+            delay_s,
+            steps_per_sample,
+            keep_body_covariance,
+            no_health_restart,
+        )?;
+        // The header a log for this scenario would have: raw outputs with a calibration,
+        // angles without, one column per actuator (what `reach stream` accepts).
+        let n = sc.n_actuators();
+        let prefix = if lab.calibration.is_some() {
+            "raw"
+        } else {
+            "bend"
+        };
+        let mut header = String::from("t");
+        for i in 1..=n {
+            header.push_str(&format!(",{prefix}_{i}"));
+        }
+        let header = TrialHeader::parse(&header).map_err(errors::input)?;
+        let feed = Feed::new(&sc, &header, lab.calibration.as_ref())
+            .map_err(|m| errors::input(format!("{}: {m}", sc.source)))?;
+        let cfg = lab.estimator_config(&sc);
+        let est = reach::Estimator::from_config(&cfg).map_err(|e| match e {
+            EstimatorError::Config(c) => errors::input(format!("{}: {c}", sc.source)),
+            e => errors::runtime(e),
+        })?;
+        let m = feed.dim();
+        Ok(Estimator {
+            est,
+            feed,
+            n_sensors: n,
+            row: TrialRow {
+                t: 0.0,
+                signal: vec![0.0; n],
+                health: None,
+                flow: None,
+            },
+            z: vec![0.0; m],
+            present: vec![false; m],
+        })
+    }
+
+    /// Push one sample and return the health estimate after it.
+    ///
+    /// Args:
+    ///     t (float): the sample's time stamp (s), increasing from sample to sample.
+    ///     z (array-like of float): one value per sensor, sensor i on actuator i (A1 first):
+    ///         angles in rad, or raw outputs when the estimator has a calibration.
+    ///     present (array-like of bool, optional): False where a sensor has no reading (its
+    ///         value is ignored); default: every finite value is present.
+    ///
+    /// Returns:
+    ///     tuple[numpy.ndarray, numpy.ndarray]: the health mean and its standard deviation per
+    ///     actuator (the stream's `health_hat_i`, `health_sd_i`).
+    ///
+    /// Raises:
+    ///     reach.InputError: wrong number of values, a present value that is not finite, or a
+    ///         sample the estimator refuses (time not increasing, a gap beyond `max_gap_s`);
+    ///         the estimator is then unchanged.
+    ///     reach.ReachError: the filter failed beyond its recovery.
+    #[pyo3(signature = (t, z, present=None))]
+    fn push<'py>(
+        &mut self,
+        py: Python<'py>,
+        t: f64,
+        z: PyArrayLike1<'py, f64, AllowTypeChange>,
+        present: Option<PyArrayLike1<'py, bool, AllowTypeChange>>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+        let n = self.n_sensors;
+        let z = z.as_array();
+        if z.len() != n {
+            return Err(errors::input(format!(
+                "push at t = {t} s: z has {} values, the estimator's fish has {n} sensors",
+                z.len()
+            )));
+        }
+        let present = present.map(|p| p.as_array().to_vec());
+        if let Some(p) = &present {
+            if p.len() != n {
+                return Err(errors::input(format!(
+                    "push at t = {t} s: present has {} values, the estimator's fish has {n} sensors",
+                    p.len()
+                )));
+            }
+        }
+        for (i, &v) in z.iter().enumerate() {
+            let here = present.as_ref().is_none_or(|p| p[i]);
+            if here && present.is_some() && !v.is_finite() {
+                return Err(errors::input(format!(
+                    "push at t = {t} s: z[{i}] = {v} is marked present but is not finite"
+                )));
+            }
+            // An absent reading is NaN in the row, as a log's empty cell: the feed marks it
+            // missing.
+            self.row.signal[i] = if here { v } else { f64::NAN };
+        }
+        self.row.t = t;
+        self.feed.fill(&self.row, &mut self.z, &mut self.present);
+        let e = self
+            .est
+            .push(&Sample::new(t, &self.z, &self.present))
+            .map_err(|e| match e {
+                EstimatorError::Sample { .. } => errors::input(e),
+                e => errors::runtime(e),
+            })?;
+        Ok((
+            PyArray1::from_slice(py, &e.health),
+            PyArray1::from_slice(py, &e.sd),
+        ))
+    }
+
+    /// The estimate after the last push, as the stream's output row.
+    ///
+    /// Returns:
+    ///     dict: `t`, `health_hat` and `health_sd` (arrays), `nis`, `nis_dof`,
+    ///     `nis_window_mean`, `nis_lower`, `nis_upper` (float or None), `verdict` (str),
+    ///     `alarms` (active actuators, 1-based), `events` (list of dicts: actuator, kind,
+    ///     probability) and `recovery` (str or None).
+    fn estimate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let e = self.est.estimate();
+        let d = PyDict::new(py);
+        d.set_item("t", e.t)?;
+        d.set_item("health_hat", PyArray1::from_slice(py, &e.health))?;
+        d.set_item("health_sd", PyArray1::from_slice(py, &e.sd))?;
+        d.set_item("nis", e.nis)?;
+        d.set_item("nis_dof", e.nis.map(|_| e.dof))?;
+        d.set_item("nis_window_mean", e.window_mean)?;
+        d.set_item("nis_lower", e.lower)?;
+        d.set_item("nis_upper", e.upper)?;
+        d.set_item("verdict", e.verdict_str())?;
+        let active: Vec<usize> = (1..=e.alarms.len()).filter(|&i| e.alarms[i - 1]).collect();
+        d.set_item("alarms", active)?;
+        let events = PyList::empty(py);
+        for a in &e.events {
+            let ev = PyDict::new(py);
+            ev.set_item("actuator", a.actuator)?;
+            ev.set_item("kind", a.kind.as_str())?;
+            ev.set_item("probability", a.probability)?;
+            events.append(ev)?;
+        }
+        d.set_item("events", events)?;
+        d.set_item("recovery", e.recovery.map(|c| c.as_str()))?;
+        Ok(d)
+    }
+
+    /// Number of sensors (values per `z`), one per actuator.
+    #[getter]
+    fn n_sensors(&self) -> usize {
+        self.n_sensors
+    }
+
+    /// Node positions of the posterior-mean body, head to tail, shape (nodes, 2), in m.
+    fn node_positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let nodes = self.est.node_positions();
+        nodes_array(py, &nodes)
+    }
+
+    /// The estimator's counters (updates, gap samples, recoveries, skipped steps, resets).
+    ///
+    /// Returns:
+    ///     dict: counter name → count.
+    fn counters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let v = serde_json::to_value(self.est.counters()).map_err(errors::runtime)?;
+        crate::convert::json_to_py(py, &v)
+    }
+}
+
+/// Points `[x, y]` as a numpy array of shape (len, 2).
+pub fn nodes_array<'py>(py: Python<'py>, nodes: &[[f64; 2]]) -> PyResult<Bound<'py, PyAny>> {
+    let flat: Vec<f64> = nodes.iter().flatten().copied().collect();
+    PyArray1::from_vec(py, flat)
+        .reshape([nodes.len(), 2])
+        .map(Bound::into_any)
+}

@@ -1,0 +1,200 @@
+//! `reach.Fish`: the assrsim body (a [`Model`], its [`State`] and a [`Stepper`]) stepped with
+//! torques the user chooses, for controller experiments outside REACH's gait law.
+//!
+//! The torques are held constant over each step (zero-order hold, as a digital controller
+//! applies them): they enter the simulator as a gait whose oscillating part is switched off
+//! (`C_A = 0`) and whose offset torques are the user's (`C_O = 1`), so the integrator, its
+//! sub-steps and its hydrodynamics are exactly those of `reach simulate`.
+
+use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
+use pyo3::prelude::*;
+
+use assrsim::{FishDesign, Gait, Model, State, Stepper, Waveform};
+
+use crate::errors;
+
+/// A simulated soft fish to drive with your own torques.
+///
+/// Args:
+///     design: None or a preset name ("paper-sim-5", the paper's five-actuator fish, the
+///         default; "ucsd-3", the laboratory fish) or a dict with the fields of assrsim's
+///         `FishDesign`.
+///     dt (float): the step (s); the simulator sub-steps inside it for stability.
+///
+/// Raises:
+///     reach.InputError: unknown preset, invalid design or step.
+#[pyclass(module = "reach", unsendable)]
+pub struct Fish {
+    model: Model,
+    state: State,
+    stepper: Stepper,
+    gait: Gait,
+    health: Vec<f64>,
+    t: f64,
+    nodes: Vec<f64>,
+}
+
+#[pymethods]
+impl Fish {
+    #[new]
+    #[pyo3(signature = (design=None, dt=0.01))]
+    fn new(design: Option<&Bound<'_, PyAny>>, dt: f64) -> PyResult<Fish> {
+        let design = match design.filter(|d| !d.is_none()) {
+            None => FishDesign::preset("paper-sim-5").map_err(errors::input)?,
+            Some(d) if d.extract::<String>().is_ok() => {
+                FishDesign::preset(&d.extract::<String>()?).map_err(errors::input)?
+            }
+            Some(design) => {
+                let text: String = design
+                    .py()
+                    .import("json")?
+                    .call_method1("dumps", (design,))?
+                    .extract()?;
+                serde_json::from_str(&text).map_err(|e| errors::input(format!("design: {e}")))?
+            }
+        };
+        let model = Model::new(&design).map_err(errors::input)?;
+        let stepper = Stepper::try_new(&model, dt).map_err(errors::input)?;
+        let n = model.n_actuators();
+        let gait = Gait {
+            c_a: 0.0,
+            c_w: 1.0,
+            c_o: 1.0,
+            omega: 1.0,
+            amplitude: vec![0.0; n],
+            phase: vec![0.0; n],
+            tau_offset: vec![0.0; n],
+            ramp_s: 0.0,
+            waveform: Waveform::Sine,
+        };
+        Ok(Fish {
+            state: model.initial_state(),
+            nodes: vec![0.0; 3 * model.n_nodes()],
+            stepper,
+            gait,
+            health: vec![1.0; n],
+            t: 0.0,
+            model,
+        })
+    }
+
+    /// Advance the body by one step `dt` with the given actuator torques.
+    ///
+    /// Args:
+    ///     torques (array-like of float): one torque per actuator (N·m, A1 first), held over
+    ///         the step.
+    ///
+    /// Returns:
+    ///     float: the time after the step (s).
+    ///
+    /// Raises:
+    ///     reach.InputError: wrong number of torques or a torque that is not finite.
+    fn step(&mut self, torques: PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<f64> {
+        let u = torques.as_array();
+        let n = self.gait.tau_offset.len();
+        if u.len() != n {
+            return Err(errors::input(format!(
+                "torques: {} values for a fish with {n} actuators",
+                u.len()
+            )));
+        }
+        if let Some((i, v)) = u.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(errors::input(format!(
+                "torques[{i}]: must be finite, got {v}"
+            )));
+        }
+        for (o, &v) in self.gait.tau_offset.iter_mut().zip(u.iter()) {
+            *o = v;
+        }
+        self.stepper.step(
+            &self.model,
+            &self.gait,
+            &self.health,
+            &mut self.state,
+            self.t,
+        );
+        self.t += self.stepper.dt();
+        Ok(self.t)
+    }
+
+    /// Back to the straight body at rest at the origin, t = 0.
+    fn reset(&mut self) {
+        self.state = self.model.initial_state();
+        self.stepper.invalidate();
+        self.t = 0.0;
+    }
+
+    /// Node positions head to tail, shape (nodes, 2): x, y in m.
+    fn node_positions<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.model.node_positions(&self.state, &mut self.nodes);
+        let xy: Vec<[f64; 2]> = self.nodes.chunks_exact(3).map(|c| [c[0], c[1]]).collect();
+        crate::estimator::nodes_array(py, &xy)
+    }
+
+    /// Node angles head to tail (rad), shape (nodes,).
+    fn node_angles<'py>(&mut self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.model.node_positions(&self.state, &mut self.nodes);
+        let th: Vec<f64> = self.nodes.chunks_exact(3).map(|c| c[2]).collect();
+        PyArray1::from_vec(py, th)
+    }
+
+    /// Bend angle of each actuator (rad), what a bend sensor on it reads without noise.
+    fn bends<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let mut b = vec![0.0; self.model.n_actuators()];
+        self.model.bends(&self.state, &mut b);
+        PyArray1::from_vec(py, b)
+    }
+
+    /// Head position (x, y) in m.
+    fn head(&self) -> (f64, f64) {
+        let h = self.model.head_position(&self.state);
+        (h[0], h[1])
+    }
+
+    /// Heading of the head segment (rad).
+    fn heading(&self) -> f64 {
+        self.model.heading(&self.state)
+    }
+
+    /// Centre of mass (x, y) in m.
+    fn center_of_mass(&self) -> (f64, f64) {
+        let c = self.model.center_of_mass(&self.state);
+        (c[0], c[1])
+    }
+
+    /// Centre-of-mass velocity (vx, vy) in m/s.
+    fn com_velocity(&self) -> (f64, f64) {
+        let c = self.model.com_velocity(&self.state);
+        (c[0], c[1])
+    }
+
+    /// Time since construction or `reset` (s).
+    #[getter]
+    fn t(&self) -> f64 {
+        self.t
+    }
+
+    /// The step (s).
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.stepper.dt()
+    }
+
+    /// Sub-steps per step (from the model's stability limit).
+    #[getter]
+    fn substeps(&self) -> usize {
+        self.stepper.substeps()
+    }
+
+    /// Number of actuators (torques per `step`).
+    #[getter]
+    fn n_actuators(&self) -> usize {
+        self.model.n_actuators()
+    }
+
+    /// Number of nodes (rows of `node_positions`).
+    #[getter]
+    fn n_nodes(&self) -> usize {
+        self.model.n_nodes()
+    }
+}

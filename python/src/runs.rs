@@ -1,0 +1,250 @@
+//! `reach.simulate` and `reach.replay`: a whole run through the CLI's own code
+//! ([`reach_cli::run::run`], [`reach_cli::replay::replay`]), handed back as the columns of its
+//! CSV files (numpy arrays) and its `summary.json` (a dict).
+
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use reach_cli::log_input::scenario_for_columns;
+use reach_cli::replay::ReplayError;
+use reach_cli::report;
+use reach_cli::run::{RunOptions, RunRecord};
+use reach_cli::scenario::Scenario;
+
+use crate::convert::{columns_to_dict, json_to_py, path_arg, scenario_arg};
+use crate::errors;
+use crate::estimator::lab_options;
+
+/// The outputs of one run, as `reach simulate` / `reach replay` write them.
+///
+/// Attributes:
+///     truth (dict[str, numpy.ndarray] | None): the columns of `truth.csv` (None for a replay:
+///         a log has no truth).
+///     measurements (dict[str, numpy.ndarray]): the columns of `measurements.csv` (NaN where a
+///         sample was missing).
+///     estimate (dict[str, numpy.ndarray | list[str]] | None): the columns of `estimate.csv`
+///         (`verdict` is a list of str; None with `truth_only=True`).
+///     alarms (list[dict]): the rows of `alarms.csv` (t, actuator, kind, probability).
+///     summary (dict): `summary.json`.
+///     scenario (str): the scenario's TOML text.
+#[pyclass(module = "reach", frozen)]
+pub struct Run {
+    /// The columns of `truth.csv` (None for a replay).
+    #[pyo3(get)]
+    truth: Option<Py<PyDict>>,
+    /// The columns of `measurements.csv` (NaN where a sample was missing).
+    #[pyo3(get)]
+    measurements: Py<PyDict>,
+    /// The columns of `estimate.csv` (None with `truth_only=True`).
+    #[pyo3(get)]
+    estimate: Option<Py<PyDict>>,
+    /// The rows of `alarms.csv` as dicts (t, actuator, kind, probability).
+    #[pyo3(get)]
+    alarms: Py<PyList>,
+    /// `summary.json` as a dict.
+    #[pyo3(get)]
+    summary: Py<PyAny>,
+    /// The scenario's TOML text.
+    #[pyo3(get)]
+    scenario: String,
+}
+
+#[pymethods]
+impl Run {
+    /// Health estimate columns `health_hat_1..n` stacked as an array of shape (rows, n).
+    ///
+    /// Returns:
+    ///     numpy.ndarray | None: the estimated health per row and actuator (None without an
+    ///     estimate).
+    fn health(&self, py: Python<'_>) -> PyResult<Option<Py<PyAny>>> {
+        self.stack(py, "health_hat_")
+    }
+
+    /// Health standard-deviation columns `health_sd_1..n` as an array of shape (rows, n).
+    ///
+    /// Returns:
+    ///     numpy.ndarray | None: the posterior standard deviation of health per row and actuator.
+    fn health_sd(&self, py: Python<'_>) -> PyResult<Option<Py<PyAny>>> {
+        self.stack(py, "health_sd_")
+    }
+
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let rows = self
+            .measurements
+            .bind(py)
+            .get_item("t")
+            .ok()
+            .flatten()
+            .and_then(|t| t.len().ok())
+            .unwrap_or(0);
+        format!(
+            "<reach.Run: {rows} rows, truth {}, estimate {}>",
+            if self.truth.is_some() { "yes" } else { "no" },
+            if self.estimate.is_some() { "yes" } else { "no" },
+        )
+    }
+}
+
+impl Run {
+    fn stack(&self, py: Python<'_>, prefix: &str) -> PyResult<Option<Py<PyAny>>> {
+        let Some(est) = &self.estimate else {
+            return Ok(None);
+        };
+        let est = est.bind(py);
+        let mut cols = Vec::new();
+        for i in 1.. {
+            match est.get_item(format!("{prefix}{i}"))? {
+                Some(c) => cols.push(c),
+                None => break,
+            }
+        }
+        let np = py.import("numpy")?;
+        Ok(Some(
+            np.call_method1("column_stack", (PyList::new(py, cols)?,))?
+                .unbind(),
+        ))
+    }
+
+    fn new(
+        py: Python<'_>,
+        sc: &Scenario,
+        rec: &RunRecord,
+        with_truth: bool,
+        summary: serde_json::Value,
+    ) -> PyResult<Run> {
+        let n = sc.n_actuators();
+        let truth = with_truth
+            .then(|| columns_to_dict(py, &report::truth_columns(rec, n)).map(Bound::unbind))
+            .transpose()?;
+        let estimate = (!rec.estimate.is_empty())
+            .then(|| columns_to_dict(py, &report::estimate_columns(rec, n)).map(Bound::unbind))
+            .transpose()?;
+        let alarms = PyList::empty(py);
+        for a in &rec.alarms {
+            let d = PyDict::new(py);
+            d.set_item("t", a.t)?;
+            d.set_item("actuator", a.actuator)?;
+            d.set_item("kind", a.kind.as_str())?;
+            d.set_item("probability", a.probability)?;
+            alarms.append(d)?;
+        }
+        Ok(Run {
+            truth,
+            measurements: columns_to_dict(py, &report::measurement_columns(rec))?.unbind(),
+            estimate,
+            alarms: alarms.unbind(),
+            summary: json_to_py(py, &summary)?.unbind(),
+            scenario: sc.text.clone(),
+        })
+    }
+}
+
+/// Simulate a scenario: the truth fish, its sensors and REACH, as `reach simulate` does.
+///
+/// Nothing is written to disk; the result holds what `reach simulate` writes.
+///
+/// Args:
+///     scenario: None (the embedded default: paper fish, A1 fails at 1 s, 10 s), "default",
+///         "ucsd-3", a dict (the TOML document as nested dicts/lists), a TOML string, or a path
+///         to a TOML file.
+///     truth_only (bool): the simulator alone, no estimator (`reach simulate --truth-only`).
+///
+/// Returns:
+///     reach.Run: `truth`, `measurements`, `estimate` (dicts of numpy arrays keyed by the CSV
+///     column names), `alarms` and `summary` (the `summary.json` dict).
+///
+/// Raises:
+///     reach.InputError: the scenario is invalid (the message names the source and the field).
+///     reach.ReachError: the run failed.
+#[pyfunction]
+#[pyo3(signature = (scenario=None, *, truth_only=false))]
+pub fn simulate(
+    py: Python<'_>,
+    scenario: Option<&Bound<'_, PyAny>>,
+    truth_only: bool,
+) -> PyResult<Run> {
+    let sc = scenario_arg(scenario)?;
+    let rec = py
+        .detach(|| {
+            reach_cli::run::run(
+                &sc,
+                &RunOptions {
+                    truth_only,
+                    progress: None,
+                },
+            )
+        })
+        .map_err(|e| errors::runtime(format!("running scenario {}: {e}", sc.source)))?;
+    let summary = report::summary_json(&sc, &rec, serde_json::json!({}));
+    Run::new(py, &sc, &rec, true, summary)
+}
+
+/// Replay a recorded trial log through REACH, as `reach replay` does.
+///
+/// Args:
+///     path: the trial log (CSV: `t,bend_1..bend_n` or `t,raw_1..raw_n`, optional `health_i`).
+///     scenario: as for `simulate`; None picks the embedded scenario for the log's column count
+///         (ucsd-3 for three sensors, else the default), as the CLI does.
+///     calibration: calibration TOML from `reach calibrate` (required for `raw_i` logs).
+///     stiffness: stiffness TOML from `reach fit-stiffness`.
+///     delay_s (float): measurement delay to correct (s).
+///     skip_bad_rows (bool): drop malformed rows instead of refusing the log.
+///     keep_body_covariance (bool): turn the scenario's body-covariance reset off.
+///     no_health_restart (bool): turn the scenario's health restart after the ramp off.
+///     steps_per_sample (int): filter steps per log sample (>= 1).
+///
+/// Returns:
+///     reach.Run: `measurements`, `estimate`, `alarms`, `summary` (`truth` is None).
+///
+/// Raises:
+///     reach.InputError: bad log, scenario, calibration, stiffness or option (the CLI's message).
+///     reach.ReachError: the estimator failed.
+#[pyfunction]
+#[pyo3(signature = (path, scenario=None, *, calibration=None, stiffness=None, delay_s=0.0,
+    skip_bad_rows=false, keep_body_covariance=false, no_health_restart=false, steps_per_sample=1))]
+pub fn replay(
+    py: Python<'_>,
+    path: &Bound<'_, PyAny>,
+    scenario: Option<&Bound<'_, PyAny>>,
+    calibration: Option<&Bound<'_, PyAny>>,
+    stiffness: Option<&Bound<'_, PyAny>>,
+    delay_s: f64,
+    skip_bad_rows: bool,
+    keep_body_covariance: bool,
+    no_health_restart: bool,
+    steps_per_sample: usize,
+) -> PyResult<Run> {
+    let path = path_arg("path", Some(path))?
+        .ok_or_else(|| errors::input("path: expected the trial log's path, got None"))?;
+    let log = reach_cli::trial::read_trial(&path, skip_bad_rows).map_err(errors::input)?;
+    let base = match scenario.filter(|s| !s.is_none()) {
+        Some(_) => scenario_arg(scenario)?,
+        None => scenario_for_columns(log.header.n).0,
+    };
+    let opts = lab_options(
+        path_arg("calibration", calibration)?,
+        path_arg("stiffness", stiffness)?,
+        delay_s,
+        steps_per_sample,
+        keep_body_covariance,
+        no_health_restart,
+    )?;
+    let r = py
+        .detach(|| reach_cli::replay::replay(&base, &log, &opts))
+        .map_err(|e| match e {
+            ReplayError::Input(_) => errors::input(e),
+            ReplayError::Estimator(_) => errors::runtime(e),
+        })?;
+    let extra = serde_json::json!({
+        "command": "replay",
+        "trial": log.file,
+        "rows": log.rows.len(),
+        "period_s": r.period,
+        "delay_s": opts.delay_s,
+        "stiffness_scale": opts.stiffness,
+        "skipped_rows_count": log.skipped.len(),
+        "gap_samples": r.record.counters.map_or(0, |c| c.gap_samples),
+    });
+    let summary = report::summary_json(&r.scenario, &r.record, extra);
+    Run::new(py, &r.scenario, &r.record, false, summary)
+}

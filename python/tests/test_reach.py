@@ -1,0 +1,244 @@
+"""The Python package against the `reach` command: the same numbers, the same messages.
+
+Every comparison is against the CLI run on the same input: the CLI prints floats in their
+shortest round-trip form, so equal computations parse back to the same doubles and the
+tolerance (1e-12, the issue's) only absorbs nothing but printing.
+"""
+
+import csv
+import io
+import json
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import reach
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - CI runs 3.11
+    tomllib = None
+
+TOL = 1e-12
+
+
+def read_csv(path_or_text):
+    """A CSV as {column: list of str}."""
+    text = path_or_text if isinstance(path_or_text, str) else path_or_text.read_text()
+    rows = list(csv.reader(io.StringIO(text)))
+    header, body = rows[0], rows[1:]
+    return {name: [r[j] for r in body] for j, name in enumerate(header)}
+
+
+def as_floats(cells):
+    return np.array([float(c) if c != "" else np.nan for c in cells])
+
+
+def short_default(duration=2.0):
+    """The embedded default scenario as a dict, shortened (A1 still fails at 1 s)."""
+    if tomllib is None:
+        pytest.skip("tomllib needs Python 3.11")
+    d = tomllib.loads(reach.scenario_toml("default"))
+    d["run"]["duration"] = duration
+    return d
+
+
+def test_simulate_from_dict_equals_reach_simulate(tmp_path, reach_bin):
+    d = short_default()
+    run = reach.simulate(d)
+    # The same scenario through the CLI: its TOML text, `reach simulate --config`.
+    cfg = tmp_path / "short.toml"
+    cfg.write_text(reach.scenario_toml(d))
+    out = tmp_path / "out"
+    subprocess.run(
+        [reach_bin, "simulate", "--config", str(cfg), "--out", str(out), "--quiet"],
+        check=True,
+    )
+    for name, table in [
+        ("truth", run.truth),
+        ("measurements", run.measurements),
+        ("estimate", run.estimate),
+    ]:
+        cli = read_csv(out / f"{name}.csv")
+        assert list(table) == list(cli), f"{name}.csv columns"
+        for col, cells in cli.items():
+            if col == "verdict":
+                assert table[col] == cells
+                continue
+            mine = table[col]
+            assert isinstance(mine, np.ndarray) and mine.dtype == np.float64, col
+            theirs = as_floats(cells)
+            assert np.array_equal(np.isnan(mine), np.isnan(theirs)), f"{name}.{col} gaps"
+            ok = ~np.isnan(theirs)
+            assert np.max(np.abs(mine[ok] - theirs[ok]), initial=0.0) <= TOL, f"{name}.{col}"
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(run.summary) == set(summary)
+    for key in ["scenario_sha256", "rating", "rms", "consistency_fraction", "duration_s"]:
+        assert run.summary[key] == summary[key], key
+    # Rows on the scenario's grid, 2 s at 0.01 s.
+    t = run.estimate["t"]
+    assert len(t) == 200 and np.allclose(np.diff(t), 0.01)
+    # A1 fails to 0 at 1 s: one second later its estimate is well below the healthy four.
+    h = run.health()
+    assert h.shape == (200, 5)
+    assert h[-1, 0] < 0.5 < h[-1, 1:].min(), h[-1]
+    assert np.all(run.health_sd() > 0)
+
+
+def test_simulate_truth_only_has_no_estimate():
+    run = reach.simulate(short_default(0.5), truth_only=True)
+    assert run.estimate is None and run.health() is None
+    assert len(run.truth["t"]) == 50
+    assert np.all(np.isfinite(run.truth["head_x"]))
+
+
+def stream_rows(reach_bin, log, args):
+    """`reach stream ARGS < log` as (t, health_hat, health_sd) arrays."""
+    with open(log) as f:
+        p = subprocess.run(
+            [reach_bin, "stream", *args, "--quiet"],
+            stdin=f,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+    out = read_csv(p.stdout)
+    n = sum(1 for c in out if c.startswith("health_hat_"))
+    hat = np.column_stack([as_floats(out[f"health_hat_{i}"]) for i in range(1, n + 1)])
+    sd = np.column_stack([as_floats(out[f"health_sd_{i}"]) for i in range(1, n + 1)])
+    return as_floats(out["t"]), hat, sd
+
+
+def test_estimator_push_equals_reach_stream(reach_bin, trials):
+    log = trials / "T2.csv"
+    cal, stiff = trials / "calibration.toml", trials / "stiffness.toml"
+    t_cli, hat_cli, sd_cli = stream_rows(
+        reach_bin,
+        log,
+        ["--calibration", str(cal), "--stiffness", str(stiff), "--delay-s", "0.1"],
+    )
+    est = reach.Estimator("ucsd-3", calibration=cal, stiffness=str(stiff), delay_s=0.1)
+    assert est.n_sensors == 3
+    rows = read_csv(log)
+    t = as_floats(rows["t"])
+    raw = np.column_stack([as_floats(rows[f"raw_{i}"]) for i in (1, 2, 3)])
+    assert len(t) == len(t_cli) == 289
+    np.testing.assert_array_equal(t, t_cli)
+    for k in range(len(t)):
+        hat, sd = est.push(t[k], raw[k], np.ones(3, dtype=bool))
+        assert hat.shape == sd.shape == (3,)
+        assert np.max(np.abs(hat - hat_cli[k])) <= TOL, (k, hat, hat_cli[k])
+        assert np.max(np.abs(sd - sd_cli[k])) <= TOL, (k, sd, sd_cli[k])
+    e = est.estimate()
+    assert e["t"] == t[-1] and e["verdict"] in {"consistent", "biased", "conservative", ""}
+    # T2 is A1 at half health: the estimate ends nearer 0.5 than 1 for A1 and near 1 for A2.
+    assert abs(hat[0] - 0.5) < 0.25 and abs(hat[1] - 1.0) < 0.25, hat
+
+
+def test_replay_equals_the_estimator(trials):
+    log = trials / "T2.csv"
+    cal, stiff = trials / "calibration.toml", trials / "stiffness.toml"
+    run = reach.replay(log, calibration=cal, stiffness=stiff, delay_s=0.1)
+    assert run.truth is None
+    est = reach.Estimator("ucsd-3", calibration=cal, stiffness=stiff, delay_s=0.1)
+    rows = read_csv(log)
+    raw = np.column_stack([as_floats(rows[f"raw_{i}"]) for i in (1, 2, 3)])
+    for k, tk in enumerate(as_floats(rows["t"])):
+        hat, _ = est.push(tk, raw[k])
+    np.testing.assert_allclose(run.health()[-1], hat, rtol=0, atol=TOL)
+    assert run.summary["rows"] == 289 and run.summary["command"] == "replay"
+
+
+def test_estimator_refuses_bad_samples_and_stays_usable():
+    est = reach.Estimator("ucsd-3")
+    est.push(0.0, [0.0, 0.0, 0.0])
+    with pytest.raises(reach.InputError, match="z has 2 values"):
+        est.push(0.1, [0.0, 0.0])
+    with pytest.raises(reach.InputError, match="t = 0"):
+        est.push(0.0, [0.0, 0.0, 0.0])  # time not increasing
+    with pytest.raises(reach.InputError, match="not finite"):
+        est.push(0.1, [np.nan, 0.0, 0.0], [True, True, True])
+    # A missing reading is not an error; the refused samples left the estimator unchanged.
+    hat, sd = est.push(1 / 12, [np.nan, 0.0, 0.0], [False, True, True])
+    assert np.all(np.isfinite(hat)) and np.all(sd > 0)
+
+
+def test_bad_scenario_dict_names_the_field():
+    d = short_default()
+    d["run"]["dt"] = -0.01
+    with pytest.raises(reach.InputError) as e:
+        reach.simulate(d)
+    msg = str(e.value)
+    assert "<dict>" in msg and "run.dt" in msg, msg
+    assert isinstance(e.value, ValueError)
+
+
+def test_bad_scenario_file_gives_the_cli_message(tmp_path, reach_bin):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[run]\nduration = 2.0\n\n[gait]\npreset = "sideways"\n')
+    with pytest.raises(reach.InputError) as e:
+        reach.simulate(bad)
+    msg = str(e.value)
+    assert str(bad) in msg and "gait" in msg, msg
+    p = subprocess.run(
+        [reach_bin, "simulate", "--config", str(bad), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+    )
+    assert p.returncode == 2
+    assert msg in p.stderr, (msg, p.stderr)
+    # A syntax error names the line, as the CLI's does.
+    bad.write_text("[run]\nduration = = 2\n")
+    with pytest.raises(reach.InputError, match="line 2"):
+        reach.simulate(str(bad))
+    with pytest.raises(reach.InputError, match="<string>"):
+        reach.simulate("[run]\nnot_a_key = 1\n")
+    with pytest.raises(reach.InputError, match="None"):
+        reach.simulate({"run": {"duration": None}})
+
+
+def test_replay_bad_log_names_the_file(tmp_path):
+    log = tmp_path / "short.csv"
+    log.write_text("t,bend_1,bend_2,bend_3\n0,0,0\n")
+    with pytest.raises(reach.InputError, match="short.csv"):
+        reach.replay(log)
+
+
+def test_fish_mirror_torques_mirror_the_body():
+    a, b = reach.Fish("paper-sim-5"), reach.Fish("paper-sim-5", dt=0.01)
+    assert a.n_actuators == 5 and a.node_positions().shape == (a.n_nodes, 2)
+    # At rest with no torque the body stays straight on the x axis.
+    a.step(np.zeros(5))
+    assert np.max(np.abs(a.node_positions()[:, 1])) < 1e-12
+    a.reset()
+    u = np.array([0.5, 0.0, 0.0, 0.0, -0.2])
+    for _ in range(20):
+        a.step(u)
+        b.step(-u)
+    assert a.t == pytest.approx(0.2)
+    ba, bb = a.bends(), b.bends()
+    # The torque bends A1; the mirrored torques give the mirror image (y and bends negated).
+    assert abs(ba[0]) > 1e-3, ba
+    np.testing.assert_allclose(ba, -bb, rtol=0, atol=1e-12)
+    pa, pb = a.node_positions(), b.node_positions()
+    np.testing.assert_allclose(pa[:, 0], pb[:, 0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(pa[:, 1], -pb[:, 1], rtol=0, atol=1e-12)
+    with pytest.raises(reach.InputError, match="4 values"):
+        a.step([0.0] * 4)
+    with pytest.raises(reach.InputError):
+        reach.Fish("no-such-fish")
+
+
+def test_every_public_function_has_a_docstring():
+    for name in reach.__all__:
+        obj = getattr(reach, name)
+        if name == "__version__":
+            continue
+        assert obj.__doc__ and len(obj.__doc__.strip()) > 20, name
+    for cls in (reach.Estimator, reach.Fish, reach.Run):
+        for attr in dir(cls):
+            if not attr.startswith("_"):
+                assert getattr(cls, attr).__doc__, f"{cls.__name__}.{attr}"
