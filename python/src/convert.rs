@@ -31,8 +31,9 @@ pub fn scenario_arg(arg: Option<&Bound<'_, PyAny>>) -> PyResult<Scenario> {
         let text = dict_to_toml(arg)?;
         return Scenario::from_toml(&text, DICT_SOURCE).map_err(errors::input);
     }
-    if let Ok(s) = arg.cast::<PyString>() {
-        let s = s.to_str()?;
+    if arg.is_instance_of::<PyString>() {
+        let s: String = arg.extract()?;
+        let s = s.as_str();
         return match s {
             "default" => Ok(Scenario::default_scenario()),
             "ucsd-3" => Ok(reach_cli::lab::ucsd3_scenario()),

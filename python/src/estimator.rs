@@ -5,7 +5,7 @@
 //! with the default gap policy. Every policy (time, delay, gaps, resets, alarms) is the
 //! estimator's; nothing is decided here.
 
-use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
+use numpy::{AllowTypeChange, PyArray1, PyArrayLike1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
