@@ -78,12 +78,12 @@ def test_simulate_from_dict_equals_reach_simulate(tmp_path, reach_bin):
     assert set(run.summary) == set(summary)
     for key in ["scenario_sha256", "rating", "rms", "consistency_fraction", "duration_s"]:
         assert run.summary[key] == summary[key], key
-    # Rows on the scenario's grid, 2 s at 0.01 s.
+    # Rows on the scenario grid, t = 0..2 s at 0.01 s (both ends).
     t = run.estimate["t"]
-    assert len(t) == 200 and np.allclose(np.diff(t), 0.01)
+    assert len(t) == 201 and np.allclose(np.diff(t), 0.01)
     # A1 fails to 0 at 1 s: one second later its estimate is well below the healthy four.
     h = run.health()
-    assert h.shape == (200, 5)
+    assert h.shape == (201, 5)
     assert h[-1, 0] < 0.5 < h[-1, 1:].min(), h[-1]
     assert np.all(run.health_sd() > 0)
 
@@ -91,7 +91,7 @@ def test_simulate_from_dict_equals_reach_simulate(tmp_path, reach_bin):
 def test_simulate_truth_only_has_no_estimate():
     run = reach.simulate(short_default(0.5), truth_only=True)
     assert run.estimate is None and run.health() is None
-    assert len(run.truth["t"]) == 50
+    assert len(run.truth["t"]) == 51
     assert np.all(np.isfinite(run.truth["head_x"]))
 
 
