@@ -29,8 +29,8 @@
 pub mod calibrate;
 pub mod lab;
 pub mod log_input;
-pub mod observability;
 pub mod mcap_in;
+pub mod observability;
 pub mod output;
 pub mod replay;
 pub mod report;

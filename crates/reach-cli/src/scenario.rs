@@ -927,11 +927,19 @@ impl Scenario {
     /// Filter-model elements per segment, as a summary states it: `2` when uniform, else the
     /// list (`1,2,3,2,1`).
     pub fn filter_resolution(&self) -> String {
-        let e: Vec<usize> = self.filter_design.segments.iter().map(|s| s.elements).collect();
+        let e: Vec<usize> = self
+            .filter_design
+            .segments
+            .iter()
+            .map(|s| s.elements)
+            .collect();
         if e.windows(2).all(|w| w[0] == w[1]) {
             e.first().map(|k| k.to_string()).unwrap_or_default()
         } else {
-            e.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(",")
+            e.iter()
+                .map(|k| k.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
         }
     }
 
@@ -954,7 +962,11 @@ mod tests {
     #[test]
     fn filter_resolution_follows_the_sensors_unless_given() {
         let els = |s: &Scenario| -> Vec<usize> {
-            s.filter_design.segments.iter().map(|x| x.elements).collect()
+            s.filter_design
+                .segments
+                .iter()
+                .map(|x| x.elements)
+                .collect()
         };
         let bend = Scenario::from_toml("", "x.toml").unwrap();
         assert!(bend.filter_resolution_default);

@@ -1126,10 +1126,22 @@ mod tests {
     #[test]
     fn the_plan_gives_each_sensor_type_its_resolution() {
         let base = Scenario::from_toml(DEFAULT_SCENARIO, "<embedded default>").unwrap();
-        let imu = plan(StudyKind::Placement { sensor: SensorKind::Imu }, &base).unwrap();
+        let imu = plan(
+            StudyKind::Placement {
+                sensor: SensorKind::Imu,
+            },
+            &base,
+        )
+        .unwrap();
         assert!(!imu.is_empty());
         assert!(imu.iter().all(|s| elements(s).iter().all(|&k| k >= 2)));
-        let bend = plan(StudyKind::Placement { sensor: SensorKind::Bend }, &base).unwrap();
+        let bend = plan(
+            StudyKind::Placement {
+                sensor: SensorKind::Bend,
+            },
+            &base,
+        )
+        .unwrap();
         assert!(bend.iter().all(|s| elements(s).iter().all(|&k| k == 1)));
         for s in plan(StudyKind::Sensors, &base).unwrap() {
             let want = if s.sensor == "imu" { 2 } else { 1 };
@@ -1138,7 +1150,14 @@ mod tests {
         let explicit =
             Scenario::from_toml("[filter_model]\nelements_per_segment = 3\n", "x.toml").unwrap();
         assert!(!explicit.filter_resolution_default);
-        for s in plan(StudyKind::Placement { sensor: SensorKind::Imu }, &explicit).unwrap() {
+        for s in plan(
+            StudyKind::Placement {
+                sensor: SensorKind::Imu,
+            },
+            &explicit,
+        )
+        .unwrap()
+        {
             assert!(elements(&s).iter().all(|&k| k == 3), "{}", s.id);
         }
     }
