@@ -18,6 +18,9 @@ use reach_cli::trial::{TrialHeader, TrialRow};
 use crate::convert::{path_arg, scenario_arg};
 use crate::errors;
 
+/// Health mean and standard deviation, one entry per actuator.
+type MeanAndSd<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
 /// The lab options of `replay` and `stream` from Python arguments (files read and checked as
 /// the CLI reads them; the messages name the argument or the file).
 pub fn lab_options(
@@ -168,7 +171,7 @@ impl Estimator {
         t: f64,
         z: PyArrayLike1<'py, f64, AllowTypeChange>,
         present: Option<PyArrayLike1<'py, bool, AllowTypeChange>>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    ) -> PyResult<MeanAndSd<'py>> {
         let n = self.n_sensors;
         let z = z.as_array();
         if z.len() != n {

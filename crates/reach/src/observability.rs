@@ -317,7 +317,7 @@ pub fn bound(f: &Mat<f64>) -> HealthBound {
     let lambda: Vec<f64> = (0..n).map(|i| s[i]).collect();
     let max = lambda.iter().copied().fold(0.0, f64::max);
     let min = lambda.iter().copied().fold(f64::INFINITY, f64::min);
-    if !(max > 0.0) {
+    if max.is_nan() || max <= 0.0 {
         return nan();
     }
     let condition = if min > SINGULAR_RELATIVE * max {

@@ -1,4 +1,5 @@
 //! The Cramér–Rao analysis against closed forms, and its physics on the fish.
+#![allow(clippy::single_range_in_vec_init)] // one sensor: its components are the range 0..1
 
 use assrsim::{FishDesign, Gait, ModelOptions, Sensor};
 use reach::observability::{ObservabilityConfig, Sensitivities, bound};
