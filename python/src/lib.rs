@@ -11,6 +11,9 @@
 //! | [`runs`] | `simulate` and `replay`: a whole run, its CSV columns as numpy arrays, its summary |
 //! | [`estimator`] | `Estimator`: live samples pushed one by one, exactly as `reach stream` does |
 //! | [`fish`] | `Fish`: the assrsim body stepped with the user's own torques |
+// The doc comments here are the Python docstrings, in Python's notation (`dict[str, ...]`,
+// `list[float]`), which rustdoc would read as links.
+#![allow(rustdoc::broken_intra_doc_links)]
 
 use pyo3::prelude::*;
 
