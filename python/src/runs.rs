@@ -5,10 +5,10 @@
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use reach_cli::log_input::scenario_for_columns;
 use reach_cli::replay::ReplayError;
 use reach_cli::report;
 use reach_cli::run::{RunOptions, RunRecord};
+use reach_cli::samples::{OpenOptions, open_log};
 use reach_cli::scenario::Scenario;
 
 use crate::convert::{columns_to_dict, json_to_py, path_arg, scenario_arg};
@@ -182,9 +182,13 @@ pub fn simulate(
 /// Replay a recorded trial log through REACH, as `reach replay` does.
 ///
 /// Args:
-///     path: the trial log (CSV: `t,bend_1..bend_n` or `t,raw_1..raw_n`, optional `health_i`).
-///     scenario: as for `simulate`; None picks the embedded scenario for the log's column count
-///         (ucsd-3 for three sensors, else the default), as the CLI does.
+///     path: the log, read as `reach replay` reads it: a trial log (CSV: `t,bend_1..bend_n` or
+///         `t,raw_1..raw_n`, optional `health_i`), a CSV of the scenario's measurement columns
+///         (`reach simulate`'s measurements.csv), or MCAP (a REACH run.mcap or a ROS 2 bag).
+///         Unknown columns and long gaps are reported with `warnings.warn`.
+///     scenario: as for `simulate`; None picks the recording's own scenario (run.mcap) or the
+///         embedded one for the log's bend-sensor count (ucsd-3 for three, else the default),
+///         as the CLI does.
 ///     calibration: calibration TOML from `reach calibrate` (required for `raw_i` logs).
 ///     stiffness: stiffness TOML from `reach fit-stiffness`.
 ///     delay_s (float): measurement delay to correct (s).
@@ -216,21 +220,38 @@ pub fn replay(
 ) -> PyResult<Run> {
     let path = path_arg("path", Some(path))?
         .ok_or_else(|| errors::input("path: expected the trial log's path, got None"))?;
-    let log = reach_cli::trial::read_trial(&path, skip_bad_rows).map_err(errors::input)?;
-    let base = match scenario.filter(|s| !s.is_none()) {
-        Some(_) => scenario_arg(scenario)?,
-        None => scenario_for_columns(log.header.n).0,
-    };
+    let calibration_path = path_arg("calibration", calibration)?;
     let opts = lab_options(
-        path_arg("calibration", calibration)?,
+        calibration_path.clone(),
         path_arg("stiffness", stiffness)?,
         delay_s,
         steps_per_sample,
         keep_body_covariance,
         no_health_restart,
     )?;
+    let config = match scenario.filter(|s| !s.is_none()) {
+        Some(_) => Some(scenario_arg(scenario)?),
+        None => None,
+    };
+    // The same reader and checks as `reach replay`: trial logs, measurement tables, MCAP.
+    let opened = open_log(
+        &path,
+        &OpenOptions {
+            config: config.as_ref(),
+            calibration: opts.calibration.as_ref(),
+            calibration_path: calibration_path.as_deref(),
+            skip_bad_rows,
+            strict: false,
+        },
+    )
+    .map_err(errors::input)?;
+    let warn = py.import("warnings")?;
+    for w in &opened.warnings {
+        warn.call_method1("warn", (w.as_str(),))?;
+    }
+    let log = &opened.log;
     let r = py
-        .detach(|| reach_cli::replay::replay(&base, &log, &opts))
+        .detach(|| reach_cli::replay::replay_samples(&opened.scenario, log, &opts))
         .map_err(|e| match e {
             ReplayError::Input(_) => errors::input(e),
             ReplayError::Estimator(_) => errors::runtime(e),
@@ -238,7 +259,7 @@ pub fn replay(
     let extra = serde_json::json!({
         "command": "replay",
         "trial": log.file,
-        "rows": log.rows.len(),
+        "rows": log.len(),
         "period_s": r.period,
         "delay_s": opts.delay_s,
         "stiffness_scale": opts.stiffness,

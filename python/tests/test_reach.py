@@ -152,6 +152,26 @@ def test_replay_equals_the_estimator(trials):
     assert run.summary["rows"] == 289 and run.summary["command"] == "replay"
 
 
+def test_replay_reads_mcap_like_reach_replay(tmp_path, reach_bin):
+    """`reach.replay` reads what `reach replay` reads: simulate's run.mcap (with the scenario it
+    recorded) gives the CLI's estimates of the same file and those of measurements.csv."""
+    out = tmp_path / "sim"
+    subprocess.run(
+        [reach_bin, "simulate", "--duration", "2", "--out", str(out), "--quiet"], check=True
+    )
+    cli = tmp_path / "cli"
+    subprocess.run(
+        [reach_bin, "replay", str(out / "run.mcap"), "--out", str(cli), "--quiet"], check=True
+    )
+    from_mcap = reach.replay(out / "run.mcap")
+    from_csv = reach.replay(out / "measurements.csv")
+    expected = read_csv(cli / "estimate.csv")
+    assert len(from_mcap.estimate["t"]) == len(expected["t"]) > 100
+    for col in [c for c in expected if c.startswith("health_")]:
+        np.testing.assert_allclose(from_mcap.estimate[col], as_floats(expected[col]), rtol=0, atol=TOL)
+        np.testing.assert_allclose(from_csv.estimate[col], from_mcap.estimate[col], rtol=0, atol=TOL)
+
+
 def test_estimator_refuses_bad_samples_and_stays_usable():
     est = reach.Estimator("ucsd-3")
     est.push(0.0, [0.0, 0.0, 0.0])

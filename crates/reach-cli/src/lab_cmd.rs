@@ -157,62 +157,6 @@ fn read_log(trial: &Path, skip: bool, strict: bool) -> Result<trial::TrialLog, F
     Ok(log)
 }
 
-/// Whether `path` is a CSV trial log (neither MCAP nor a table of measurement columns); an
-/// unreadable file is left to `open_log`, which names the problem.
-fn is_trial_csv(path: &Path) -> bool {
-    let Ok(bytes) = std::fs::read(path) else {
-        return false;
-    };
-    if reach_cli::mcap_in::is_mcap(&bytes) {
-        return false;
-    }
-    let Ok(text) = std::str::from_utf8(&bytes) else {
-        return false;
-    };
-    let first = text
-        .trim_start_matches('\u{feff}')
-        .lines()
-        .next()
-        .unwrap_or("");
-    !reach_cli::samples::is_measurement_header(first)
-}
-
-/// A raw log needs a calibration with one curve per sensor column (exit 2 naming both files).
-fn check_calibration_count(
-    log: &trial::TrialLog,
-    cal: Option<&Calibration>,
-    path: Option<&Path>,
-) -> Result<(), Failure> {
-    if let (trial::SignalKind::Raw, Some(c), Some(p)) = (log.header.signal, cal, path) {
-        if c.sensor.len() != log.header.n {
-            return Err(bad_input(anyhow::anyhow!(
-                "{}: {} sensors, but the log {} has {} raw columns",
-                p.display(),
-                c.sensor.len(),
-                log.file,
-                log.header.n
-            )));
-        }
-    }
-    Ok(())
-}
-
-/// Warn on stderr about each gap of many periods (the first few, then a count).
-fn warn_gaps(log: &trial::TrialLog, dt: f64) {
-    const LISTED: usize = 10;
-    let gaps: Vec<String> = log
-        .rows
-        .windows(2)
-        .filter_map(|w| reach_cli::log_input::gap_warning(&log.file, None, w[0].t, w[1].t, dt))
-        .collect();
-    for g in gaps.iter().take(LISTED) {
-        eprintln!("{g}");
-    }
-    if gaps.len() > LISTED {
-        eprintln!("{}: {} more gaps not listed", log.file, gaps.len() - LISTED);
-    }
-}
-
 fn replay_failure(e: ReplayError) -> Failure {
     match e {
         ReplayError::Input(_) => bad_input(e),
@@ -278,33 +222,30 @@ pub(crate) fn replay(
         .transpose()
         .map_err(bad_input)?;
     let opts = lab_options(&lab)?;
-    // A CSV trial log first gets the trial-log checks: unknown columns (named, or refused with
-    // --strict) and the calibration's sensor count; its gaps are warned about after the run.
-    let trial_log = if is_trial_csv(&trial_path) {
-        let t = read_log(&trial_path, lab.skip_bad_rows, lab.strict)?;
-        check_calibration_count(&t, opts.calibration.as_ref(), lab.calibration.as_deref())?;
-        Some(t)
-    } else {
-        None
-    };
-    // CSV trial logs, CSV measurement tables and MCAP files (reach_cli::samples::open_log).
-    let (base, log, note) = reach_cli::samples::open_log(
+    // CSV trial logs (with the trial checks), CSV measurement tables and MCAP files, read once
+    // by the library (reach_cli::samples::open_log), as Python's reach.replay reads them.
+    let opened = reach_cli::samples::open_log(
         &trial_path,
-        config.as_ref(),
-        opts.calibration.as_ref(),
-        lab.skip_bad_rows,
+        &reach_cli::samples::OpenOptions {
+            config: config.as_ref(),
+            calibration: opts.calibration.as_ref(),
+            calibration_path: lab.calibration.as_deref(),
+            skip_bad_rows: lab.skip_bad_rows,
+            strict: lab.strict,
+        },
     )
     .map_err(|m| bad_input(anyhow::anyhow!(m)))?;
-    if let (Some(note), false) = (note, quiet) {
+    let (base, log) = (&opened.scenario, &opened.log);
+    if let (Some(note), false) = (&opened.scenario_note, quiet) {
         eprintln!("{note}");
     }
+    for w in &opened.warnings {
+        eprintln!("{w}");
+    }
     let bar = spinner(&format!("replaying {}", log.file), !quiet);
-    let r = replay::replay_samples(&base, &log, &opts).map_err(replay_failure)?;
+    let r = replay::replay_samples(base, log, &opts).map_err(replay_failure)?;
     if let Some(b) = &bar {
         b.finish_and_clear();
-    }
-    if let Some(t) = &trial_log {
-        warn_gaps(t, base.dt);
     }
     let rec = &r.record;
     let sc = &r.scenario;
@@ -389,7 +330,8 @@ pub(crate) fn fit_stiffness(
     let sc = load(&config)?;
     let log = read_log(&trial_path, false, false)?;
     let cal = load_calibration(&calibration)?;
-    check_calibration_count(&log, cal.as_ref(), calibration.as_deref())?;
+    reach_cli::samples::check_calibration_count(&log, cal.as_ref(), calibration.as_deref())
+        .map_err(|m| bad_input(anyhow::anyhow!(m)))?;
     if log.header.n != sc.n_actuators() {
         return Err(bad_input(anyhow::anyhow!(
             "{}: {} sensor columns but the fish has {} actuators",

@@ -224,48 +224,130 @@ pub fn parse_measurement_csv(text: &str, file: &str, sc: &Scenario) -> Result<Sa
     })
 }
 
-/// Open a log for `reach replay`: MCAP (by its magic bytes), a CSV of measurement columns, or a
-/// trial log. Without `config` the scenario is the recording's own (a REACH `run.mcap`), else
-/// the embedded one for the log's bend-sensor count; the second value says which on stderr.
-/// Every error is bad input (exit 2) and names the file.
-pub fn open_log(
-    path: &Path,
-    config: Option<&Scenario>,
-    calibration: Option<&Calibration>,
-    skip_bad_rows: bool,
-) -> Result<(Scenario, SampleLog, Option<String>), String> {
+/// How [`open_log`] reads a log.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct OpenOptions<'a> {
+    /// The scenario (`--config`); without it the recording's own or the embedded one for the
+    /// log's bend-sensor count.
+    pub config: Option<&'a Scenario>,
+    /// Raw bend outputs to angles (`--calibration`).
+    pub calibration: Option<&'a Calibration>,
+    /// Where the calibration came from, for messages.
+    pub calibration_path: Option<&'a Path>,
+    /// Drop bad rows of a trial log instead of refusing the log (`--skip-bad-rows`).
+    pub skip_bad_rows: bool,
+    /// Refuse unknown columns of a trial log instead of naming them (`--strict`).
+    pub strict: bool,
+}
+
+/// A log opened for replay, with what the front end should say about it.
+#[derive(Debug, Clone)]
+pub struct OpenedLog {
+    /// The scenario the log is replayed on.
+    pub scenario: Scenario,
+    /// Its samples.
+    pub log: SampleLog,
+    /// Which embedded or recorded scenario was chosen, when `config` was not given (stderr,
+    /// unless quiet).
+    pub scenario_note: Option<String>,
+    /// Unknown columns ignored and gaps of many periods (stderr, always).
+    pub warnings: Vec<String>,
+}
+
+/// At most this many gaps are listed one by one; the rest are counted in one line.
+const LISTED_GAPS: usize = 10;
+
+/// Open a log for `reach replay` and `reach.replay`: MCAP (by its magic bytes), a CSV of
+/// measurement columns, or a trial log, read once. A trial log also gets the trial checks:
+/// unknown columns (named, or refused with `strict`) and, for raw columns, the calibration's
+/// sensor count. Every error is bad input (exit 2) and names the file.
+pub fn open_log(path: &Path, opts: &OpenOptions) -> Result<OpenedLog, String> {
     let file = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|e| format!("{file}: cannot read: {e}"))?;
-    if crate::mcap_in::is_mcap(&bytes) {
+    let mut warnings = Vec::new();
+    let (scenario, log, scenario_note) = if crate::mcap_in::is_mcap(&bytes) {
         let raw = crate::mcap_in::McapLog::parse(&bytes, &file).map_err(|e| e.to_string())?;
-        let (sc, note) = match config {
+        let (sc, note) = match opts.config {
             Some(sc) => (sc.clone(), None),
             None => raw.default_scenario().map_err(|e| e.to_string())?,
         };
-        let log = raw.samples(&sc, calibration).map_err(|e| e.to_string())?;
-        return Ok((sc, log, note));
-    }
-    let text = String::from_utf8(bytes).map_err(|_| {
-        format!("{file}: neither MCAP (no MCAP magic) nor a CSV text file (not valid UTF-8)")
-    })?;
-    if text.lines().next().is_some_and(is_measurement_header) {
-        let sc = config.cloned().ok_or(format!(
-            "{file}: the log has imu/gps columns: give the scenario that recorded it (--config)"
-        ))?;
-        let log = parse_measurement_csv(&text, &file, &sc)?;
-        return Ok((sc, log, None));
-    }
-    let trial =
-        crate::trial::parse_trial(&text, &file, skip_bad_rows).map_err(|e| e.to_string())?;
-    let (sc, note) = match config {
-        Some(sc) => (sc.clone(), None),
-        None => {
-            let (sc, note) = scenario_for_columns(trial.header.n);
-            (sc, Some(note))
+        let log = raw
+            .samples(&sc, opts.calibration)
+            .map_err(|e| e.to_string())?;
+        (sc, log, note)
+    } else {
+        let text = String::from_utf8(bytes).map_err(|_| {
+            format!("{file}: neither MCAP (no MCAP magic) nor a CSV text file (not valid UTF-8)")
+        })?;
+        let first = text
+            .trim_start_matches('\u{feff}')
+            .lines()
+            .next()
+            .unwrap_or("");
+        if is_measurement_header(first) {
+            let sc = opts.config.cloned().ok_or(format!(
+                "{file}: the log has imu/gps columns: give the scenario that recorded it (--config)"
+            ))?;
+            let log = parse_measurement_csv(&text, &file, &sc)?;
+            (sc, log, None)
+        } else {
+            let trial = crate::trial::parse_trial(&text, &file, opts.skip_bad_rows)
+                .map_err(|e| e.to_string())?;
+            if opts.strict {
+                trial.header.check_strict(&trial.file)?;
+            } else if let Some(note) = trial.header.unknown_note(&trial.file) {
+                warnings.push(note);
+            }
+            check_calibration_count(&trial, opts.calibration, opts.calibration_path)?;
+            let (sc, note) = match opts.config {
+                Some(sc) => (sc.clone(), None),
+                None => {
+                    let (sc, note) = scenario_for_columns(trial.header.n);
+                    (sc, Some(note))
+                }
+            };
+            let log = SampleLog::from_trial(&sc, &trial, opts.calibration)?;
+            (sc, log, note)
         }
     };
-    let log = SampleLog::from_trial(&sc, &trial, calibration)?;
-    Ok((sc, log, note))
+    let gaps: Vec<String> = log
+        .t
+        .windows(2)
+        .filter_map(|w| crate::log_input::gap_warning(&log.file, None, w[0], w[1], scenario.dt))
+        .collect();
+    let more = gaps.len().saturating_sub(LISTED_GAPS);
+    warnings.extend(gaps.into_iter().take(LISTED_GAPS));
+    if more > 0 {
+        warnings.push(format!("{}: {more} more gaps not listed", log.file));
+    }
+    Ok(OpenedLog {
+        scenario,
+        log,
+        scenario_note,
+        warnings,
+    })
+}
+
+/// A raw log needs a calibration with one curve per sensor column (naming both files).
+pub fn check_calibration_count(
+    log: &TrialLog,
+    calibration: Option<&Calibration>,
+    calibration_path: Option<&Path>,
+) -> Result<(), String> {
+    if let (crate::trial::SignalKind::Raw, Some(c), Some(p)) =
+        (log.header.signal, calibration, calibration_path)
+    {
+        if c.sensor.len() != log.header.n {
+            return Err(format!(
+                "{}: {} sensors, but the log {} has {} raw columns",
+                p.display(),
+                c.sensor.len(),
+                log.file,
+                log.header.n
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// `reach stream`'s input: the reader as is for a trial log, or, when it starts with the MCAP
