@@ -262,8 +262,8 @@ fn recipe(u: &mut Unstructured) -> AResult<Vec<u8>> {
             0 => t_ns,
             1 => t_ns.saturating_sub(10_000_000),
             2 => u.arbitrary()?,
-            3 => t_ns + u64::from(u.arbitrary::<u16>()?),
-            _ => t_ns + 10_000_000,
+            3 => t_ns.saturating_add(u64::from(u.arbitrary::<u16>()?)),
+            _ => t_ns.saturating_add(10_000_000),
         };
         let data = payload(u, schema, t_ns)?;
         w.write_to_known_channel(

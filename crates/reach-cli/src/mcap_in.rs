@@ -29,6 +29,10 @@ use crate::scenario::Scenario;
 /// The 8 bytes every MCAP file starts with.
 pub const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
 
+/// The longest record read (1 GiB): far above any sensor message, and what keeps a corrupt
+/// length from overflowing the reader.
+const MAX_RECORD_BYTES: usize = 1 << 30;
+
 /// Topic of a REACH recording's sensor samples.
 pub const REACH_MEASUREMENTS: &str = crate::output::mcap_out::TOPIC_MEASUREMENTS;
 
@@ -100,11 +104,18 @@ impl McapLog {
             file: file.into(),
             message,
         };
-        let stream = mcap::MessageStream::new(bytes)
-            .map_err(|e| err(format!("not a readable MCAP file: {e}")))?;
+        // mcap's `MessageStream` reads records with no length limit, and a corrupt record
+        // length near u64::MAX overflows inside it (a panic, found by
+        // fuzz/fuzz_targets/mcap_log.rs); its sans-io reader takes a limit, so it is driven
+        // here. The bytes fed are at most the file's, so memory stays bounded by the file.
+        let mut reader = mcap::sans_io::MessageReader::new_with_options(
+            mcap::sans_io::LinearReaderOptions::default()
+                .with_record_length_limit(MAX_RECORD_BYTES),
+        );
+        let mut rest = bytes;
         let mut messages: Vec<RawMessage> = Vec::new();
-        for m in stream {
-            let m = m.map_err(|e| {
+        while let Some(event) = reader.next_event() {
+            let event = event.map_err(|e| {
                 err(match messages.last() {
                     Some(l) => format!(
                         "truncated or corrupt after the message on topic {} at log time {} s: {e}",
@@ -114,6 +125,16 @@ impl McapLog {
                     None => format!("truncated or corrupt before the first message: {e}"),
                 })
             })?;
+            let m = match event {
+                mcap::sans_io::MessageReadEvent::ReadRequest(need) => {
+                    let n = need.min(rest.len());
+                    reader.insert(n).copy_from_slice(&rest[..n]);
+                    reader.notify_read(n);
+                    rest = &rest[n..];
+                    continue;
+                }
+                mcap::sans_io::MessageReadEvent::Message(m) => m,
+            };
             messages.push(RawMessage {
                 topic: m.channel.topic.clone(),
                 schema: m
@@ -713,6 +734,26 @@ fn decode(schema: &str, data: &[u8]) -> Result<Decoded, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Regression (fuzz/fuzz_targets/mcap_log.rs, raw mode): a record whose length is near
+    /// u64::MAX made mcap's `MessageStream` overflow (a panic in the test profile, a wrapped
+    /// length in release). It must be a corrupt-file error naming the file.
+    #[test]
+    fn a_record_length_near_u64_max_is_an_error_not_a_panic() {
+        let tail = "0affffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffff05ffffffffffffffffffffff4e4effffffffffffffffffffffffffff000a08";
+        let mut bytes = MCAP_MAGIC.to_vec();
+        bytes.extend(
+            (0..tail.len())
+                .step_by(2)
+                .map(|i| u8::from_str_radix(&tail[i..i + 2], 16).expect("hex")),
+        );
+        let e = McapLog::parse(&bytes, "crash.mcap").err().expect("refused");
+        let m = e.to_string();
+        assert!(
+            m.starts_with("crash.mcap: ") && m.contains("corrupt"),
+            "{m}"
+        );
+    }
 
     /// A hand-encoded little-endian Float64 decodes; a short one names the type.
     #[test]
