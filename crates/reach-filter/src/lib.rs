@@ -2,11 +2,15 @@
 //!
 //! The crate knows nothing about the system it filters: the caller implements
 //! [`ProcessModel`] (`x_{k+1} = f(x_k, t, dt)`) and [`MeasurementModel`] (`z = h(x, t)`), both
-//! with runtime dimensions and caller-provided output buffers, and passes them to every call.
+//! with runtime dimensions and caller-provided output buffers, and passes them to every call;
+//! or writes `f` and `h` as closures ([`FnProcess`], [`FnMeasurement`]) and declares which
+//! components are angles.
 //!
 //! # Module map
 //! - [`model`]: the [`ProcessModel`] and [`MeasurementModel`] traits, their mean and residual
 //!   hooks, and the default and angular helpers.
+//! - [`closure`]: models from closures ([`FnProcess`], [`FnMeasurement`]) with declared angle
+//!   components.
 //! - [`sigma`]: sigma-point sets ([`SigmaScheme`], the [`SigmaPoints`] trait) and generation.
 //! - [`ukf`]: the filter ([`Ukf`]) and its options, covariances, stats and innovations.
 //! - [`sqrt`]: the square-root form.
@@ -174,18 +178,18 @@
 //! # Coming from filterpy
 //! | filterpy 2.0 | reach-filter |
 //! |---|---|
-//! | `UnscentedKalmanFilter(dim_x, dim_z, dt, hx, fx, points)` | `Ukf::new(&process, &measurement, &x0, p0, UkfOptions { scheme, .. })`; `dim_x` = [`ProcessModel::state_dim`], `dim_z` = [`MeasurementModel::measurement_dim`], `dt` is passed to each predict |
-//! | `fx(x, dt)` | [`ProcessModel::f`]`(ws, x, t, dt, out)` (writes into `out`) |
-//! | `hx(x)` | [`MeasurementModel::h`]`(ws, x, t, out)` |
+//! | `UnscentedKalmanFilter(dim_x, dim_z, dt, hx, fx, points)` | `Ukf::new(&fx, &hx, &x0, p0, UkfOptions { scheme, .. })`; `dim_x` and `dim_z` are the models' dimensions ([`ProcessModel::state_dim`], [`MeasurementModel::measurement_dim`]), `dt` is passed to each predict |
+//! | `def fx(x, dt): return ...` | `let fx = FnProcess::new(dim_x, \|x, t, dt, out\| ...)` (writes `f(x, t, dt)` into `out`), or a type implementing [`ProcessModel::f`] |
+//! | `def hx(x): return ...` | `let hx = FnMeasurement::new(dim_z, \|x, t, out\| ...)`, or a type implementing [`MeasurementModel::h`] |
 //! | `MerweScaledSigmaPoints(n, alpha, beta, kappa)` | `SigmaScheme::Merwe { alpha, beta, kappa }` (`n` from the model) |
 //! | `JulierSigmaPoints(n, kappa)` | `SigmaScheme::Julier { kappa }` |
 //! | a custom `points` object | any type implementing [`SigmaPoints`], via [`UkfOptions::with_sigma_points`] |
 //! | `ukf.predict()` | `ukf.predict(&process, t, dt, &q)?` |
 //! | `ukf.update(z)` | `ukf.update(&measurement, t, &z, &present, &r)?` (returns the NIS; `present` masks missing rows) |
-//! | `residual_x=` | [`ProcessModel::state_residual`] |
-//! | `x_mean_fn=` | [`ProcessModel::state_mean`] |
-//! | `residual_z=` | [`MeasurementModel::measurement_residual`] (sees only the present rows) |
-//! | `z_mean_fn=` | [`MeasurementModel::measurement_mean`] |
+//! | `residual_x=`, `x_mean_fn=` for angles in the state | [`FnProcess::angles`]`(&[i, ..])` (wrapped residual, circular mean) |
+//! | `residual_z=`, `z_mean_fn=` for angles in the measurement (a bearing) | [`FnMeasurement::angles`]`(&[row, ..])` |
+//! | any other `residual_x=` / `x_mean_fn=` | [`ProcessModel::state_residual`] / [`ProcessModel::state_mean`] |
+//! | any other `residual_z=` / `z_mean_fn=` | [`MeasurementModel::measurement_residual`] / [`MeasurementModel::measurement_mean`] (they see only the present rows) |
 //! | `ukf.Q = ...` | `q: Covariance` passed to each predict ([`Covariance::Diagonal`] or [`Covariance::Full`] with a [`faer::Mat`]) |
 //! | `ukf.R = ...` | `r: Covariance` passed to each update |
 //! | `ukf.P = ...` / `ukf.P` | [`Ukf::set_covariance`] / [`Ukf::covariance`] |
@@ -195,10 +199,32 @@
 //! Two differences in the equations: the update redraws its sigma points from `(x^-, P^-)`
 //! (filterpy reuses the propagated points), which makes the filter exact on linear models,
 //! and the state residual is applied to the propagated points only (see above). The example
-//! above is filterpy's range-bearing tracker ported: `examples/bearing.rs` and its filterpy
-//! twin `examples/bearing_filterpy.py` do the same run line for line.
+//! above is filterpy's range-bearing tracker ported with the traits; `examples/bearing.rs`
+//! ports its filterpy twin `examples/bearing_filterpy.py` with the closure models, line for
+//! line and in as many lines:
+//! ```
+//! use reach_filter::{FnMeasurement, FnProcess, Ukf, UkfOptions, Covariance};
+//! let fx = FnProcess::new(4, |x, _t, dt, out| {
+//!     out.copy_from_slice(&[x[0] + dt * x[2], x[1] + dt * x[3], x[2], x[3]])
+//! });
+//! let hx = FnMeasurement::new(2, |x, _t, out| {
+//!     out.copy_from_slice(&[x[0].hypot(x[1]), x[1].atan2(x[0])])
+//! })
+//! .angles(&[1]); // the bearing: filterpy's residual_z and z_mean_fn
+//! let p0 = Covariance::Diagonal(vec![10.0, 10.0, 1.0, 1.0]);
+//! // Heading south 1 m west of the radar's x axis: predicted on the cut, bearing pi.
+//! let mut ukf = Ukf::new(&fx, &hx, &[-100.0, 1.0, 0.0, -1.0], p0, UkfOptions::default())?;
+//! ukf.predict(&fx, 0.0, 1.0, &Covariance::scalar(4, 0.01))?;
+//! // Measured just past the cut, at -pi + 0.0016 rad: 0.0016 rad from the prediction.
+//! let z = [100.0, -3.14];
+//! let inn = ukf.update(&hx, 0.0, &z, &[true; 2], &Covariance::Diagonal(vec![0.25, 1e-4]))?;
+//! assert!(ukf.innovation()[1].abs() < 0.05, "bearing innovation {}", ukf.innovation()[1]);
+//! assert!(inn.nis < 30.0);
+//! # Ok::<(), reach_filter::FilterError>(())
+//! ```
 #![forbid(unsafe_code)]
 
+pub mod closure;
 pub mod consistency;
 pub mod error;
 pub mod model;
@@ -206,6 +232,7 @@ pub mod sigma;
 pub mod sqrt;
 pub mod ukf;
 
+pub use closure::{FnMeasurement, FnProcess};
 pub use consistency::{
     Consistency, Verdict, WindowStat, chi2_bounds, chi2_quantiles, try_chi2_bounds,
 };

@@ -3,11 +3,13 @@
 mod common;
 #[path = "../../../tests/support/counting_alloc.rs"]
 mod counting_alloc;
-use common::{Chain, Radar, RangeBearing};
+use common::{Chain, Radar, RangeBearing, fn_cv, fn_radar};
 use counting_alloc::{assert_counting, counted};
 
 use faer::Mat;
-use reach_filter::{Covariance, JitterPolicy, SigmaScheme, Ukf, UkfOptions};
+use reach_filter::{
+    Covariance, JitterPolicy, MeasurementModel, ProcessModel, SigmaScheme, Ukf, UkfOptions,
+};
 
 fn count_steps(n: usize, m: usize, square_root: bool) -> usize {
     count_steps_with(n, m, square_root, false)
@@ -73,13 +75,28 @@ fn count_steps_with(n: usize, m: usize, square_root: bool, low_rank: bool) -> us
     })
 }
 
-/// The range-bearing tracker with the measurement hooks (wrapped residual, circular mean).
-fn count_steps_hooks(square_root: bool) -> usize {
-    let cv = RangeBearing { dt: 1.0 };
-    let radar = Radar { hooks: true };
+/// The range-bearing tracker with the measurement hooks (wrapped residual, circular mean),
+/// as trait models or as closure models.
+fn count_steps_hooks(square_root: bool, closures: bool) -> usize {
+    if closures {
+        count_steps_models(&fn_cv(), &fn_radar().angles(&[1]), square_root)
+    } else {
+        count_steps_models(
+            &RangeBearing { dt: 1.0 },
+            &Radar { hooks: true },
+            square_root,
+        )
+    }
+}
+
+fn count_steps_models<P: ProcessModel, M: MeasurementModel>(
+    cv: &P,
+    radar: &M,
+    square_root: bool,
+) -> usize {
     let mut ukf = Ukf::new(
-        &cv,
-        &radar,
+        cv,
+        radar,
         &[-100.0, 5.0, 0.0, -1.0],
         Covariance::Diagonal(vec![1.0; 4]),
         UkfOptions {
@@ -93,9 +110,9 @@ fn count_steps_hooks(square_root: bool) -> usize {
     let mut step = |k: usize| {
         let y = 5.0 - k as f64;
         let z = [(100.0_f64).hypot(y), y.atan2(-100.0)];
-        ukf.predict(&cv, k as f64, 1.0, &q).unwrap();
+        ukf.predict(cv, k as f64, 1.0, &q).unwrap();
         let present = [true, k % 2 == 0];
-        std::hint::black_box(ukf.update(&radar, k as f64, &z, &present, &r).unwrap());
+        std::hint::black_box(ukf.update(radar, k as f64, &z, &present, &r).unwrap());
     };
     step(0);
     counted(|| {
@@ -108,10 +125,12 @@ fn count_steps_hooks(square_root: bool) -> usize {
 #[test]
 fn predict_and_update_allocate_nothing() {
     assert_counting();
-    for sr in [false, true] {
-        let c = count_steps_hooks(sr);
-        println!("range-bearing with hooks, square_root = {sr}: {c} allocations in 12 steps");
-        assert_eq!(c, 0, "hooks, square_root = {sr}");
+    for (sr, closures) in [(false, false), (true, false), (false, true), (true, true)] {
+        let c = count_steps_hooks(sr, closures);
+        println!(
+            "range-bearing with hooks, square_root = {sr}, closures = {closures}: {c} allocations in 12 steps"
+        );
+        assert_eq!(c, 0, "hooks, square_root = {sr}, closures = {closures}");
     }
     for &(n, m) in &[(8, 3), (41, 5), (131, 5), (131, 25)] {
         for sr in [false, true] {

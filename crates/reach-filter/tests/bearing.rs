@@ -1,14 +1,18 @@
 //! A target crossing the ±pi bearing cut: with the measurement hooks (wrapped residual,
 //! circular mean) the estimate stays within a few noise standard deviations of the truth and
 //! the NIS stays chi-square sized; with plain arithmetic the same run misreads the bearing at
-//! the cut (an innovation of order pi) and its position error grows.
+//! the cut (an innovation of order pi) and its position error grows. The closure models
+//! (`FnProcess`, `FnMeasurement` with the bearing row declared an angle) give the same bits as
+//! the trait models.
 
 mod common;
-use common::{Radar, RangeBearing, cv_q};
+use common::{Radar, RangeBearing, cv_q, fn_cv, fn_radar};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use reach_filter::{Covariance, SigmaScheme, Ukf, UkfOptions, wrap_angle};
+use reach_filter::{
+    Covariance, MeasurementModel, ProcessModel, SigmaScheme, Ukf, UkfOptions, wrap_angle,
+};
 
 const SR: f64 = 0.5; // range std [m]
 const SB: f64 = 0.005; // bearing std [rad]
@@ -23,11 +27,26 @@ struct Run {
     final_err: f64,
     /// Largest |bearing innovation| after acquisition [rad].
     max_bearing_innovation: f64,
+    /// The bits of every step's posterior mean, variances and NIS.
+    bits: Vec<u64>,
 }
 
+/// The trait models: `Radar { hooks }`.
 fn run(hooks: bool, square_root: bool, parallel: bool) -> Run {
-    let cv = RangeBearing { dt: 1.0 };
-    let radar = Radar { hooks };
+    run_with(
+        &RangeBearing { dt: 1.0 },
+        &Radar { hooks },
+        square_root,
+        parallel,
+    )
+}
+
+fn run_with<P: ProcessModel, M: MeasurementModel>(
+    cv: &P,
+    radar: &M,
+    square_root: bool,
+    parallel: bool,
+) -> Run {
     // West of the radar at 100 m, drifting south at 0.25 m/s across the +pi -> -pi cut
     // (at step 11), acquired with a 4 m position uncertainty: for many steps the sigma
     // points and the measurements fall on both sides of the cut.
@@ -37,8 +56,8 @@ fn run(hooks: bool, square_root: bool, parallel: bool) -> Run {
     let nb = Normal::new(0.0, SB).unwrap();
     let x0 = [truth[0] + 3.0, truth[1] - 3.0, 0.3, 0.0];
     let mut ukf = Ukf::new(
-        &cv,
-        &radar,
+        cv,
+        radar,
         &x0,
         Covariance::Diagonal(vec![16.0, 16.0, 0.25, 0.25]),
         UkfOptions {
@@ -57,6 +76,7 @@ fn run(hooks: bool, square_root: bool, parallel: bool) -> Run {
     let r = Covariance::Diagonal(vec![SR * SR, SB * SB]);
     let (mut max_err, mut max_nis, mut max_v) = (0.0_f64, 0.0_f64, 0.0_f64);
     let mut crossed = false;
+    let mut bits = Vec::new();
     for k in 0..STEPS {
         truth[0] += truth[2];
         truth[1] += truth[3];
@@ -65,8 +85,11 @@ fn run(hooks: bool, square_root: bool, parallel: bool) -> Run {
             wrap_angle(truth[1].atan2(truth[0]) + nb.sample(&mut rng)),
         ];
         crossed |= truth[1] < 0.0;
-        ukf.predict(&cv, k as f64, 1.0, &q).unwrap();
-        let inn = ukf.update(&radar, k as f64, &z, &[true, true], &r).unwrap();
+        ukf.predict(cv, k as f64, 1.0, &q).unwrap();
+        let inn = ukf.update(radar, k as f64, &z, &[true, true], &r).unwrap();
+        bits.extend(ukf.state().iter().map(|v| v.to_bits()));
+        bits.extend((0..4).map(|i| ukf.variance(i).to_bits()));
+        bits.push(inn.nis.to_bits());
         let err = (ukf.state()[0] - truth[0]).hypot(ukf.state()[1] - truth[1]);
         // After acquisition (the initial error is 4.2 m).
         if k >= 5 {
@@ -82,6 +105,7 @@ fn run(hooks: bool, square_root: bool, parallel: bool) -> Run {
         max_nis,
         final_err,
         max_bearing_innovation: max_v,
+        bits,
     }
 }
 
@@ -91,6 +115,18 @@ fn run(hooks: bool, square_root: bool, parallel: bool) -> Run {
 const TOL_POS: f64 = 1.5;
 const TOL_NIS: f64 = 25.0;
 
+/// A run that handles the cut: bearing innovations within 6 sigma, position within
+/// [`TOL_POS`], NIS within [`TOL_NIS`].
+fn assert_tracks(good: &Run) {
+    assert!(
+        good.max_bearing_innovation < 6.0 * SB,
+        "{:.4}",
+        good.max_bearing_innovation
+    );
+    assert!(good.max_err < TOL_POS, "{:.3} m", good.max_err);
+    assert!(good.max_nis < TOL_NIS, "{:.2}", good.max_nis);
+}
+
 #[test]
 fn hooks_track_across_the_bearing_cut_and_plain_arithmetic_does_not() {
     for (sr, par) in [(false, false), (true, false), (false, true)] {
@@ -99,13 +135,7 @@ fn hooks_track_across_the_bearing_cut_and_plain_arithmetic_does_not() {
             "hooks, sqrt {sr}, parallel {par}: max error {:.3} m, final {:.3} m, max NIS {:.2}, max |v_b| {:.4} rad",
             good.max_err, good.final_err, good.max_nis, good.max_bearing_innovation
         );
-        assert!(
-            good.max_bearing_innovation < 6.0 * SB,
-            "{:.4}",
-            good.max_bearing_innovation
-        );
-        assert!(good.max_err < TOL_POS, "{:.3} m", good.max_err);
-        assert!(good.max_nis < TOL_NIS, "{:.2}", good.max_nis);
+        assert_tracks(&good);
     }
     let plain = run(false, false, false);
     println!(
@@ -132,6 +162,48 @@ fn hooks_are_bit_identical_in_serial_and_parallel() {
     assert_eq!(a.max_err.to_bits(), b.max_err.to_bits());
     assert_eq!(a.final_err.to_bits(), b.final_err.to_bits());
     assert_eq!(a.max_nis.to_bits(), b.max_nis.to_bits());
+}
+
+#[test]
+fn closure_models_give_the_bits_of_the_trait_models() {
+    let (cv, bearing_is_angle, plain) = (fn_cv(), fn_radar().angles(&[1]), fn_radar());
+    for (sr, par) in [(false, false), (true, false), (false, true)] {
+        let want = run(true, sr, par);
+        let got = run_with(&cv, &bearing_is_angle, sr, par);
+        assert_eq!(got.bits.len(), 9 * STEPS);
+        assert!(
+            got.bits == want.bits,
+            "sqrt {sr}, parallel {par}: angle row"
+        );
+        let want = run(false, sr, par);
+        let got = run_with(&cv, &plain, sr, par);
+        assert!(
+            got.bits == want.bits,
+            "sqrt {sr}, parallel {par}: no angle row"
+        );
+    }
+    // And serial and parallel agree for closures called from the rayon pool.
+    let serial = run_with(&cv, &bearing_is_angle, false, false);
+    let parallel = run_with(&cv, &bearing_is_angle, false, true);
+    assert!(serial.bits == parallel.bits);
+}
+
+#[test]
+fn a_declared_angle_row_crosses_the_bearing_cut() {
+    let cv = fn_cv();
+    let good = run_with(&cv, &fn_radar().angles(&[1]), false, false);
+    println!(
+        "closure, bearing declared: max error {:.3} m, max NIS {:.2}, max |v_b| {:.4} rad",
+        good.max_err, good.max_nis, good.max_bearing_innovation
+    );
+    assert_tracks(&good);
+    // Undeclared, the same closure misreads the bearing at the cut.
+    let plain = run_with(&cv, &fn_radar(), false, false);
+    assert!(
+        plain.max_bearing_innovation > 1.0,
+        "{:.4}",
+        plain.max_bearing_innovation
+    );
 }
 
 #[test]

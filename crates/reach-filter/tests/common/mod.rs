@@ -2,7 +2,7 @@
 #![allow(dead_code)]
 
 use faer::Mat;
-use reach_filter::{Covariance, MeasurementModel, ProcessModel};
+use reach_filter::{Covariance, FnMeasurement, FnProcess, MeasurementModel, ProcessModel};
 
 /// Dense row-major helpers for the reference filter (independent of the crate's algebra).
 pub type M = Vec<Vec<f64>>;
@@ -281,4 +281,23 @@ impl MeasurementModel for Radar {
             }
         }
     }
+}
+
+/// [`RangeBearing`]'s constant-velocity process as a closure model.
+pub fn fn_cv() -> FnProcess<impl Fn(&[f64], f64, f64, &mut [f64]) + Sync> {
+    FnProcess::new(4, |x, _t, dt, out| {
+        out[0] = x[0] + dt * x[2];
+        out[1] = x[1] + dt * x[3];
+        out[2] = x[2];
+        out[3] = x[3];
+    })
+}
+
+/// [`Radar`]'s range and bearing as a closure model, with no angle row declared (give
+/// `.angles(&[1])` for the equivalent of `Radar { hooks: true }`).
+pub fn fn_radar() -> FnMeasurement<impl Fn(&[f64], f64, &mut [f64]) + Sync> {
+    FnMeasurement::new(2, |x, _t, out| {
+        out[0] = x[0].hypot(x[1]);
+        out[1] = x[1].atan2(x[0]);
+    })
 }
