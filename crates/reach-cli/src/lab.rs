@@ -249,8 +249,20 @@ fn round(x: f64, d: i32) -> f64 {
     (x * p).round() / p
 }
 
+/// The number of frames (log rows) of a generated trial of `duration` at the frame period
+/// `dt`, the length of [`generate_trial`]'s progress: one at t = 0 and one per period.
+/// Units: frames.
+pub fn trial_frames(duration: f64, dt: f64) -> u64 {
+    (duration / dt).round() as u64 + 1
+}
+
 /// Generate a synthetic trial of the scenario's fish (`sc.truth_design`, `sc.gait`, `sc.dt`).
-pub fn generate_trial(sc: &Scenario, opts: &TrialOptions) -> Result<GeneratedTrial, RunError> {
+/// `progress` is called after each frame with the frames done ([`trial_frames`] in all).
+pub fn generate_trial(
+    sc: &Scenario,
+    opts: &TrialOptions,
+    progress: Option<&dyn Fn(u64)>,
+) -> Result<GeneratedTrial, RunError> {
     let n = sc.n_actuators();
     let robot = Robot::from_seed(opts.robot_seed, n);
     let design = scale_stiffness(&sc.truth_design, &robot.stiffness)
@@ -260,7 +272,7 @@ pub fn generate_trial(sc: &Scenario, opts: &TrialOptions) -> Result<GeneratedTri
     let h = frame / FINE_PER_FRAME as f64;
     let mut stepper = Stepper::new(&model, h);
     let mut state = model.initial_state();
-    let n_frames = (opts.duration / frame).round() as usize;
+    let n_frames = trial_frames(opts.duration, frame) as usize - 1;
     let delay_fine = (opts.delay_s / h).round() as usize;
     let mut noise = SensorNoise::new(derive_seed(opts.seed, "trial-noise"));
     let mut mnoise = SensorNoise::new(derive_seed(opts.seed, "marker-noise"));
@@ -338,6 +350,9 @@ pub fn generate_trial(sc: &Scenario, opts: &TrialOptions) -> Result<GeneratedTri
         }
         mrow.extend(raw_now);
         fmt_row(&mut markers, &mrow);
+        if let Some(p) = progress {
+            p(k as u64 + 1);
+        }
     }
 
     let truth = TruthFile {
@@ -408,6 +423,20 @@ fn fourier(t: &[f64], y: &[f64], w: f64) -> (f64, f64) {
 
 /// Grid intervals of the coarse stiffness search (per actuator, on the log scale).
 const FIT_GRID_POINTS: usize = 12;
+
+/// Sweeps of the coarse stiffness search over all actuators.
+const FIT_SWEEPS: usize = 2;
+
+/// Most Levenberg-Marquardt iterations of the stiffness fit.
+const FIT_LM_ITERATIONS: usize = 12;
+
+/// The number of simulations [`fit_stiffness`] runs at most for `n` actuators, the length of
+/// its progress: one at the nominal point, `FIT_GRID_POINTS + 1` per actuator and sweep
+/// (the grid point equal to the current scale is skipped but counted), and `n + 1` per
+/// Levenberg-Marquardt iteration (the Jacobian and the candidate step). Units: simulations.
+pub fn fit_evaluations(n: usize) -> u64 {
+    (1 + FIT_SWEEPS * n * (FIT_GRID_POINTS + 1) + FIT_LM_ITERATIONS * (n + 1)) as u64
+}
 
 /// Half-width of the coarse stiffness search on the log scale (ln 1.35: scales 0.74-1.35,
 /// twice the generated spread). Units: 1.
@@ -480,12 +509,42 @@ fn simulate_bends(
     Ok(out)
 }
 
+/// What [`fit_stiffness`] fits a trial log with, besides its measured angles.
+#[derive(Debug, Clone)]
+pub struct FitInputs {
+    /// The health of the log's first row (full health when the log has none). Units: 1.
+    pub health: Vec<f64>,
+    /// The sample times, corrected for the measurement delay. Units: s.
+    pub t: Vec<f64>,
+    /// Start of the fitted window: after the pump ramp-up and one more wave period of
+    /// transient. Units: s.
+    pub t_start: f64,
+}
+
+/// The [`FitInputs`] of a trial log whose measurements lag by `delay_s` (s).
+pub fn fit_inputs(sc: &Scenario, log: &crate::trial::TrialLog, delay_s: f64) -> FitInputs {
+    let health = log
+        .rows
+        .first()
+        .and_then(|r| r.health.clone())
+        .unwrap_or_else(|| vec![1.0; sc.n_actuators()]);
+    let period_wave = 2.0 * PI / (sc.gait.c_w * sc.gait.omega).abs();
+    FitInputs {
+        health,
+        t: log.rows.iter().map(|r| r.t - delay_s).collect(),
+        t_start: sc.gait.ramp_s + period_wave,
+    }
+}
+
 /// Estimate each actuator's stiffness scale from a trial with known health (normally full
 /// health) on log scales, by a per-actuator grid search and then Levenberg-Marquardt: the
 /// residuals are the differences between simulated
 /// and measured fundamental bend amplitudes (log) and relative phases, over the samples after
 /// `t_start` (s). The model is the scenario's truth-resolution design. `t` are the sample times
-/// (s, already delay-corrected), `bends` the measured angles (rad).
+/// (s, already delay-corrected), `bends` the measured angles (rad). `progress` is called
+/// after each simulation (a skipped grid point counts as one) with the count done and
+/// [`fit_evaluations`]; a fit that converges early reports that length as done when it
+/// ends.
 pub fn fit_stiffness(
     sc: &Scenario,
     health: &[f64],
@@ -493,8 +552,17 @@ pub fn fit_stiffness(
     bends: &[Vec<f64>],
     period: f64,
     t_start: f64,
+    progress: Option<&dyn Fn(u64, u64)>,
 ) -> Result<StiffnessFit, RunError> {
     let n = sc.n_actuators();
+    let total = fit_evaluations(n);
+    let done = std::cell::Cell::new(0u64);
+    let tick = || {
+        done.set(done.get() + 1);
+        if let Some(p) = progress {
+            p(done.get(), total);
+        }
+    };
     let w = sc.gait.c_w * sc.gait.omega;
     let keep: Vec<usize> = (0..t.len()).filter(|&k| t[k] >= t_start).collect();
     // A whole number of periods in the window, so the fundamental is not leaked into.
@@ -512,6 +580,7 @@ pub fn fit_stiffness(
         let scale: Vec<f64> = p.iter().map(|v| v.exp()).collect();
         let d = scale_stiffness(&sc.truth_design, &scale).expect("n scales");
         let sim = simulate_bends(&d, sc, health, period, t)?;
+        tick();
         let sw: Vec<Vec<f64>> = keep.iter().map(|&k| sim[k].clone()).collect();
         let (f, amp) = features(&tw, &sw, w);
         let r = f
@@ -544,12 +613,13 @@ pub fn fit_stiffness(
     };
     let mut p = vec![0.0; n];
     let (mut r, mut amp) = resid(&p)?;
-    for _sweep in 0..2 {
+    for _sweep in 0..FIT_SWEEPS {
         for c in 0..n {
             for g in 0..=FIT_GRID_POINTS {
                 let v = -FIT_GRID_HALF_WIDTH
                     + 2.0 * FIT_GRID_HALF_WIDTH * g as f64 / FIT_GRID_POINTS as f64;
                 if (v - p[c]).abs() < 1e-12 {
+                    tick();
                     continue;
                 }
                 let mut pp = p.clone();
@@ -565,7 +635,7 @@ pub fn fit_stiffness(
     }
     let mut iterations = 0;
     let mut lambda = 1e-3;
-    for _ in 0..12 {
+    for _ in 0..FIT_LM_ITERATIONS {
         iterations += 1;
         let eps = 0.03;
         let m = r.len();
@@ -600,6 +670,9 @@ pub fn fit_stiffness(
                 break;
             }
         }
+    }
+    if let (Some(report), true) = (progress, done.get() < total) {
+        report(total, total);
     }
     Ok(StiffnessFit {
         scale: p.iter().map(|v| v.exp()).collect(),

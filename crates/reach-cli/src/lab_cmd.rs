@@ -4,15 +4,16 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use reach_cli::calibrate::{self, Calibration};
-use reach_cli::lab::{self, Stiffness, TrialOptions};
+use reach_cli::lab::{self, FitInputs, Stiffness, TrialOptions};
 use reach_cli::log_input::LabOptions;
 use reach_cli::output::write_atomic;
+use reach_cli::progress::Progress;
 use reach_cli::replay::{self, ReplayError};
 use reach_cli::report::{self, Outputs};
 use reach_cli::scenario::Scenario;
 use reach_cli::trial;
 
-use crate::{Failure, LabArgs, bad_input, check_out_dir, runtime, spinner};
+use crate::{Failure, LabArgs, bad_input, check_out_dir, runtime};
 
 fn load(config: &Option<PathBuf>) -> Result<Scenario, Failure> {
     match config {
@@ -110,7 +111,12 @@ pub(crate) fn generate_trial(
             )));
         }
     }
-    let bar = spinner("simulating the trial", true);
+    let bar = Progress::new(
+        "simulating the trial",
+        "frames",
+        lab::trial_frames(duration, sc.dt),
+        true,
+    );
     let g = lab::generate_trial(
         &sc,
         &TrialOptions {
@@ -122,11 +128,10 @@ pub(crate) fn generate_trial(
             raw_noise_v: raw_noise,
             marker_noise_m: lab::DEFAULT_MARKER_NOISE_M,
         },
+        Some(&|k| bar.set(k)),
     )
     .map_err(runtime)?;
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
+    bar.finish();
     write(&out, &g.log)?;
     let truth_path = PathBuf::from(format!("{}.truth.toml", out.display()));
     write(&truth_path, &g.truth)?;
@@ -298,11 +303,15 @@ pub(crate) fn replay(
     if let (Some(note), false) = (note, quiet) {
         eprintln!("{note}");
     }
-    let bar = spinner(&format!("replaying {}", log.file), !quiet);
-    let r = replay::replay_samples(&base, &log, &opts).map_err(replay_failure)?;
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
+    let bar = Progress::new(
+        &format!("replaying {}", log.file),
+        "samples",
+        log.len() as u64,
+        !quiet,
+    );
+    let r = replay::replay_samples(&base, &log, &opts, Some(&|k| bar.set(k)))
+        .map_err(replay_failure)?;
+    bar.finish();
     if let Some(t) = &trial_log {
         warn_gaps(t, base.dt);
     }
@@ -403,20 +412,17 @@ pub(crate) fn fit_stiffness(
         ..LabOptions::default()
     };
     let z = replay::angles(&sc, &log, &opts).map_err(replay_failure)?;
-    let health = log
-        .rows
-        .first()
-        .and_then(|r| r.health.clone())
-        .unwrap_or_else(|| vec![1.0; sc.n_actuators()]);
-    let t: Vec<f64> = log.rows.iter().map(|r| r.t - delay_s).collect();
-    // After the pump ramp-up and one more period of transient.
-    let period_wave = 2.0 * std::f64::consts::PI / (sc.gait.c_w * sc.gait.omega).abs();
-    let t_start = sc.gait.ramp_s + period_wave;
-    let bar = spinner(&format!("fitting stiffness scales to {}", log.file), true);
-    let fit = lab::fit_stiffness(&sc, &health, &t, &z, log.period(), t_start).map_err(runtime)?;
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
+    let FitInputs { health, t, t_start } = lab::fit_inputs(&sc, &log, delay_s);
+    let bar = Progress::new(
+        &format!("fitting stiffness scales to {}", log.file),
+        "simulations",
+        lab::fit_evaluations(sc.n_actuators()),
+        true,
+    );
+    let tick = |done: u64, total: u64| bar.set_of(done, total);
+    let fit = lab::fit_stiffness(&sc, &health, &t, &z, log.period(), t_start, Some(&tick))
+        .map_err(runtime)?;
+    bar.finish();
     eprintln!(
         "{}: health {:?}, {} iterations, residual {:.3e}",
         log.file, health, fit.iterations, fit.residual

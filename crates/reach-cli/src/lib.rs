@@ -21,6 +21,7 @@
 //! | [`observability`] | `reach observability`: placements ranked by the Cramér–Rao bound on health |
 //! | [`report`] | the run outputs (CSV, `summary.json`, MCAP, SVG) |
 //! | [`output`] | atomic files, the MCAP recorder, the SVG plots |
+//! | [`progress`] | the progress bars of the long commands (stderr, terminals only) |
 //!
 //! Data flows one way: this crate uses `reach` (and through it `assrsim` and `reach-filter`).
 
@@ -32,6 +33,7 @@ pub mod log_input;
 pub mod mcap_in;
 pub mod observability;
 pub mod output;
+pub mod progress;
 pub mod replay;
 pub mod report;
 pub mod run;

@@ -2,12 +2,12 @@
 
 #![forbid(unsafe_code)]
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use reach_cli::progress::Progress;
 use reach_cli::report::{self, Outputs};
 use reach_cli::run::{self, RunOptions};
 use reach_cli::scenario::{DEFAULT_SCENARIO, Scenario};
@@ -412,21 +412,6 @@ pub(crate) fn check_out_dir(out: &std::path::Path) -> Result<(), Failure> {
     }
 }
 
-/// A spinner with the elapsed time on stderr for a step that gives no progress count, shown
-/// only when stderr is a terminal (`None` otherwise).
-pub(crate) fn spinner(message: &str, show: bool) -> Option<indicatif::ProgressBar> {
-    (show && std::io::stderr().is_terminal()).then(|| {
-        let b = indicatif::ProgressBar::new_spinner();
-        b.set_style(
-            indicatif::ProgressStyle::with_template("{spinner} {msg} ({elapsed})")
-                .expect("valid template"),
-        );
-        b.set_message(message.to_string());
-        b.enable_steady_tick(std::time::Duration::from_millis(100));
-        b
-    })
-}
-
 fn manpage(out: Option<PathBuf>) -> Result<(), Failure> {
     use clap::CommandFactory;
     let render = |cmd: clap::Command| -> Vec<u8> {
@@ -496,27 +481,17 @@ fn simulate(
     if let Some(s) = seed {
         sc.seed = s;
     }
-    let show = !quiet && std::io::stderr().is_terminal();
-    let bar = if show {
-        let b = indicatif::ProgressBar::new(sc.n_steps() as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} steps ({eta})")
-                .expect("valid template"),
-        );
-        b.set_message(if truth_only {
+    let bar = Progress::new(
+        if truth_only {
             "simulating"
         } else {
             "filtering"
-        });
-        Some(b)
-    } else {
-        None
-    };
-    let tick = |k: u64| {
-        if let Some(b) = &bar {
-            b.set_position(k);
-        }
-    };
+        },
+        "steps",
+        sc.n_steps() as u64,
+        !quiet,
+    );
+    let tick = |k: u64| bar.set(k);
     let opts = RunOptions {
         truth_only,
         progress: Some(&tick),
@@ -524,9 +499,7 @@ fn simulate(
     let rec = run::run(&sc, &opts)
         .with_context(|| format!("running scenario {}", sc.source))
         .map_err(runtime)?;
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
+    bar.finish();
     let outputs = Outputs::from_scenario(&sc, plot);
     report::write_all(&out, &sc, &rec, outputs, serde_json::json!({}))
         .with_context(|| format!("writing outputs to {}", out.display()))
@@ -639,24 +612,9 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     for kind in kinds {
         let dir = args.out.join(kind.name());
-        let show = !args.quiet && std::io::stderr().is_terminal();
-        let bar = show.then(|| {
-            let b = indicatif::ProgressBar::new(0);
-            b.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{msg} [{bar:40}] {pos}/{len} runs ({eta})",
-                )
-                .expect("valid template"),
-            );
-            b.set_message(kind.name());
-            b
-        });
-        let tick = |done: u64, total: u64| {
-            if let Some(b) = &bar {
-                b.set_length(total);
-                b.set_position(done);
-            }
-        };
+        // The number of runs is known once the study has made its plan.
+        let bar = Progress::new(&kind.name(), "runs", 0, !args.quiet);
+        let tick = |done: u64, total: u64| bar.set_of(done, total);
         let opts = StudyOptions {
             jobs,
             shard: args.shard,
@@ -666,9 +624,7 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
             study::StudyError::Usage(_) | study::StudyError::Invalid { .. } => bad_input(e),
             _ => runtime(e),
         })?;
-        if let Some(b) = &bar {
-            b.finish_and_clear();
-        }
+        bar.finish();
         if !args.quiet {
             eprintln!(
                 "{}: {} runs planned, {} run now, {} already done, {:.1} s{} -> {}",
@@ -711,13 +667,16 @@ fn tune_cmd(
         )));
     }
     let sc = load_scenario(&config)?;
-    let bar = spinner("tuning", true);
-    let r = tune::tune(&sc, tune_r, iterations, target)
+    let bar = Progress::new(
+        "tuning",
+        "evaluations",
+        tune::evaluations(iterations, tune_r),
+        true,
+    );
+    let r = tune::tune(&sc, tune_r, iterations, target, Some(&|k| bar.set(k)))
         .with_context(|| format!("tuning scenario {}", sc.source))
         .map_err(runtime)?;
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
+    bar.finish();
     let row = |name: &str, p: &TunePoint| {
         println!(
             "{name:<7} Q x {:<10.4e} R x {:<10.4e} mean NIS/row {:>7.3}  consistent {:>5.1} %  RMS {:.4}  rise {}",
@@ -868,10 +827,17 @@ fn observability_cmd(
         skip_s,
         delta,
     };
-    let rows = observability::analyse(&sc, &opts).map_err(|e| match e {
+    let bar = Progress::new(
+        "observability",
+        "simulations",
+        observability::simulations(&opts, sc.n_actuators()),
+        true,
+    );
+    let rows = observability::analyse(&sc, &opts, Some(&|| bar.inc())).map_err(|e| match e {
         reach::observability::ObservabilityError::Config { .. } => bad_input(e),
         _ => runtime(e),
     })?;
+    bar.finish();
     print!("{}", observability::table(&rows, sc.n_actuators()));
     if let Some(dir) = out {
         std::fs::create_dir_all(&dir)

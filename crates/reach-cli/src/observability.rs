@@ -79,11 +79,20 @@ fn candidates(kind: SensorKind, n: usize) -> Vec<Sensor> {
         .collect()
 }
 
+/// The number of fish simulations [`analyse`] runs for a fish of `n` actuators, the length of
+/// its progress: `2 n` per sensor type (central differences in each actuator's health); the
+/// placements are then ranked from those without another simulation. Units: simulations.
+pub fn simulations(opts: &ObservabilityOptions, n: usize) -> u64 {
+    (opts.kinds.len() * 2 * n) as u64
+}
+
 /// Bounds of every requested placement, best (smallest worst-actuator bound) first within
-/// each sensor type.
+/// each sensor type. `progress` is called after each simulation ([`simulations`] in all; the
+/// sensor types run in parallel, so it may be called from several threads).
 pub fn analyse(
     sc: &Scenario,
     opts: &ObservabilityOptions,
+    progress: Option<&(dyn Fn() + Sync)>,
 ) -> Result<Vec<PlacementBound>, ObservabilityError> {
     let n = sc.n_actuators();
     let placements: Vec<Vec<usize>> = if opts.placements.is_empty() {
@@ -112,7 +121,7 @@ pub fn analyse(
             health: vec![1.0; n],
             delta: opts.delta,
         };
-        let sens = Sensitivities::of_fish(&cfg)?;
+        let sens = Sensitivities::of_fish_with_progress(&cfg, progress)?;
         let mut rows: Vec<PlacementBound> = placements
             .iter()
             .map(|p| {

@@ -67,14 +67,17 @@ pub fn angles(
 pub fn replay(base: &Scenario, log: &TrialLog, opts: &LabOptions) -> Result<Replay, ReplayError> {
     let samples =
         SampleLog::from_trial(base, log, opts.calibration.as_ref()).map_err(ReplayError::Input)?;
-    replay_samples(base, &samples, opts)
+    replay_samples(base, &samples, opts, None)
 }
 
-/// Run REACH over a log's samples (any input format, see [`crate::samples`]).
+/// Run REACH over a log's samples (any input format, see [`crate::samples`]). `progress` is
+/// called after each sample with the samples done (`log.len()` in all); it runs on the
+/// estimator's hot path, so it must not allocate (see [`crate::progress`]).
 pub fn replay_samples(
     base: &Scenario,
     log: &SampleLog,
     opts: &LabOptions,
+    progress: Option<&dyn Fn(u64)>,
 ) -> Result<Replay, ReplayError> {
     let wall = Instant::now();
     let input = |m: String| ReplayError::Input(format!("{}: {m}", log.file));
@@ -161,6 +164,9 @@ pub fn replay_samples(
                 .map(|(&v, &p)| p.then_some(v))
                 .collect(),
         );
+        if let Some(p) = progress {
+            p(k as u64 + 1);
+        }
     }
     let change = log.health.is_some().then(|| {
         let truth_h: Vec<Vec<f64>> = rec.truth.iter().map(|s| s.health.clone()).collect();

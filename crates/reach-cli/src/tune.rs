@@ -90,6 +90,12 @@ fn evaluate(sc: &Scenario, q_scale: f64, r_scale: f64) -> Result<TunePoint, RunE
     })
 }
 
+/// The number of points [`tune`] evaluates, the length of its progress: the scenario as it is,
+/// then `iterations` bisection steps on Q and as many on R when `tune_r`. Units: points.
+pub fn evaluations(iterations: usize, tune_r: bool) -> u64 {
+    (1 + iterations * (1 + usize::from(tune_r))) as u64
+}
+
 fn better(a: &TunePoint, b: &TunePoint) -> bool {
     let da = (a.mean_nis_per_row.ln()).abs();
     let db = (b.mean_nis_per_row.ln()).abs();
@@ -101,13 +107,24 @@ fn better(a: &TunePoint, b: &TunePoint) -> bool {
 /// variance scales in [1e-4, 1e4]. `target` is the consistent fraction aimed at (default
 /// `1 - sc.alpha`); the search runs all its steps either way and reports whether the best point
 /// reaches it. A point already run (the runs are deterministic) is not run again.
+/// `progress` is called after each point (run or found already run) with the points done,
+/// [`evaluations`] in all.
 pub fn tune(
     sc: &Scenario,
     tune_r: bool,
     iterations: usize,
     target: Option<f64>,
+    progress: Option<&dyn Fn(u64)>,
 ) -> Result<TuneReport, RunError> {
+    let done = std::cell::Cell::new(0u64);
+    let tick = || {
+        done.set(done.get() + 1);
+        if let Some(p) = progress {
+            p(done.get());
+        }
+    };
     let before = evaluate(sc, 1.0, 1.0)?;
+    tick();
     let mut tried = vec![before];
     let mut best = before;
     let bisect =
@@ -126,6 +143,7 @@ pub fn tune(
                     None => evaluate(sc, q, r)?,
                 };
                 tried.push(p);
+                tick();
                 if better(&p, best) {
                     *best = p;
                 }

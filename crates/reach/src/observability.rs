@@ -137,6 +137,14 @@ impl Sensitivities {
 
     /// Runs the fish `2 n_act` times (central differences about `cfg.health`).
     pub fn of_fish(cfg: &ObservabilityConfig) -> Result<Sensitivities, ObservabilityError> {
+        Self::of_fish_with_progress(cfg, None)
+    }
+
+    /// [`Sensitivities::of_fish`], calling `progress` after each of the `2 n_act` runs.
+    pub fn of_fish_with_progress(
+        cfg: &ObservabilityConfig,
+        progress: Option<&(dyn Fn() + Sync)>,
+    ) -> Result<Sensitivities, ObservabilityError> {
         let model = Model::with_options(&cfg.design, cfg.model_options)?;
         let n_act = model.n_actuators();
         if cfg.health.len() != n_act {
@@ -213,6 +221,9 @@ impl Sensitivities {
                     }
                 }
                 y.push(row);
+            }
+            if let Some(p) = progress {
+                p();
             }
             Ok(y)
         };
