@@ -49,6 +49,7 @@ impl ProcessModel for Turn {
 
 /// A compass: the heading's unit vector (smooth across the cut, so only the state hooks
 /// matter).
+#[allow(clippy::type_complexity)] // a closure's type cannot be named
 fn compass() -> FnMeasurement<impl Fn(&[f64], f64, &mut [f64]) + Sync> {
     FnMeasurement::new(2, |x, _t, out| {
         let (s, c) = x[0].sin_cos();
@@ -103,6 +104,7 @@ fn run<P: ProcessModel>(process: &P, parallel: bool) -> Run {
     Run { max_err, bits }
 }
 
+#[allow(clippy::type_complexity)] // a closure's type cannot be named
 fn closure_turn() -> FnProcess<impl Fn(&[f64], f64, f64, &mut [f64]) + Sync> {
     FnProcess::new(2, |x, _t, dt, out| turn(x, dt, out))
 }

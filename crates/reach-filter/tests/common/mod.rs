@@ -284,6 +284,7 @@ impl MeasurementModel for Radar {
 }
 
 /// [`RangeBearing`]'s constant-velocity process as a closure model.
+#[allow(clippy::type_complexity)] // a closure's type cannot be named
 pub fn fn_cv() -> FnProcess<impl Fn(&[f64], f64, f64, &mut [f64]) + Sync> {
     FnProcess::new(4, |x, _t, dt, out| {
         out[0] = x[0] + dt * x[2];
@@ -295,6 +296,7 @@ pub fn fn_cv() -> FnProcess<impl Fn(&[f64], f64, f64, &mut [f64]) + Sync> {
 
 /// [`Radar`]'s range and bearing as a closure model, with no angle row declared (give
 /// `.angles(&[1])` for the equivalent of `Radar { hooks: true }`).
+#[allow(clippy::type_complexity)] // a closure's type cannot be named
 pub fn fn_radar() -> FnMeasurement<impl Fn(&[f64], f64, &mut [f64]) + Sync> {
     FnMeasurement::new(2, |x, _t, out| {
         out[0] = x[0].hypot(x[1]);
