@@ -128,7 +128,7 @@ fn generate_trial_and_replay_count_frames_and_samples() {
         ..LabOptions::default()
     };
     let seen = Positions::default();
-    replay::replay_samples(&sc, &samples, &opts, Some(&|k| seen.push(k))).unwrap();
+    replay::replay_samples_with_progress(&sc, &samples, &opts, Some(&|k| seen.push(k))).unwrap();
     seen.assert_counted_to(samples.len() as u64, "replay");
 }
 

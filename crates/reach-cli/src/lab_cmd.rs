@@ -309,7 +309,7 @@ pub(crate) fn replay(
         log.len() as u64,
         !quiet,
     );
-    let r = replay::replay_samples(&base, &log, &opts, Some(&|k| bar.set(k)))
+    let r = replay::replay_samples_with_progress(&base, &log, &opts, Some(&|k| bar.set(k)))
         .map_err(replay_failure)?;
     bar.finish();
     if let Some(t) = &trial_log {

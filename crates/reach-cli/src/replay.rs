@@ -67,13 +67,22 @@ pub fn angles(
 pub fn replay(base: &Scenario, log: &TrialLog, opts: &LabOptions) -> Result<Replay, ReplayError> {
     let samples =
         SampleLog::from_trial(base, log, opts.calibration.as_ref()).map_err(ReplayError::Input)?;
-    replay_samples(base, &samples, opts, None)
+    replay_samples(base, &samples, opts)
 }
 
-/// Run REACH over a log's samples (any input format, see [`crate::samples`]). `progress` is
-/// called after each sample with the samples done (`log.len()` in all); it runs on the
-/// estimator's hot path, so it must not allocate (see [`crate::progress`]).
+/// Run REACH over a log's samples (any input format, see [`crate::samples`]).
 pub fn replay_samples(
+    base: &Scenario,
+    log: &SampleLog,
+    opts: &LabOptions,
+) -> Result<Replay, ReplayError> {
+    replay_samples_with_progress(base, log, opts, None)
+}
+
+/// [`replay_samples`], calling `progress` after each sample with the samples done
+/// (`log.len()` in all); it runs on the estimator's hot path, so it must not allocate (see
+/// [`crate::progress`]).
+pub fn replay_samples_with_progress(
     base: &Scenario,
     log: &SampleLog,
     opts: &LabOptions,
