@@ -76,6 +76,18 @@ pub fn replay_samples(
     log: &SampleLog,
     opts: &LabOptions,
 ) -> Result<Replay, ReplayError> {
+    replay_samples_with_progress(base, log, opts, None)
+}
+
+/// [`replay_samples`], calling `progress` after each sample with the samples done
+/// (`log.len()` in all); it runs on the estimator's hot path, so it must not allocate (see
+/// [`crate::progress`]).
+pub fn replay_samples_with_progress(
+    base: &Scenario,
+    log: &SampleLog,
+    opts: &LabOptions,
+    progress: Option<&dyn Fn(u64)>,
+) -> Result<Replay, ReplayError> {
     let wall = Instant::now();
     let input = |m: String| ReplayError::Input(format!("{}: {m}", log.file));
     let period = log.period();
@@ -161,6 +173,9 @@ pub fn replay_samples(
                 .map(|(&v, &p)| p.then_some(v))
                 .collect(),
         );
+        if let Some(p) = progress {
+            p(k as u64 + 1);
+        }
     }
     let change = log.health.is_some().then(|| {
         let truth_h: Vec<Vec<f64>> = rec.truth.iter().map(|s| s.health.clone()).collect();
