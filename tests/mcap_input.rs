@@ -4,32 +4,16 @@
 //! writer of PyPI `mcap-ros2-support` (tests/python/write_ros2_bag.py; CI installs it).
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::path::Path;
 
 use byteorder::LittleEndian;
 use serde::Serialize;
 
-fn reach() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_reach"))
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("mcap-input-{name}"));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn run_ok(cmd: &mut Command) -> Output {
-    let out = cmd.output().unwrap();
-    assert!(
-        out.status.success(),
-        "{cmd:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
+#[path = "support/cli.rs"]
+mod cli;
+use cli::{
+    Table, max_diff, ok, replay, samples_after_t0, scratch, simulate, stream, write_ros2_bag,
+};
 
 /// Five bend sensors, 1.5 s (A1 fails at 1 s as in the default).
 const BEND_SCENARIO: &str = "[run]\nduration = 1.5\n";
@@ -52,86 +36,16 @@ actuators = [1, 2, 3, 4, 5]
 "/bends" = ["bend_1", "bend_2", "bend_3", "bend_4", "bend_5"]
 "#;
 
-fn simulate(dir: &Path, scenario: &str) -> (PathBuf, PathBuf) {
-    let sc = dir.join("scenario.toml");
-    std::fs::write(&sc, scenario).unwrap();
-    let out = dir.join("sim");
-    run_ok(
-        reach()
-            .args(["simulate", "--quiet", "--config"])
-            .arg(&sc)
-            .arg("--out")
-            .arg(&out),
-    );
-    (sc, out)
-}
-
-/// estimate.csv as numbers (empty cells NaN), without the header.
-fn estimates(dir: &Path) -> (String, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(dir.join("estimate.csv")).unwrap();
-    let mut lines = text.lines();
-    let header = lines.next().unwrap().to_string();
-    let rows = lines
-        .map(|l| {
-            l.split(',')
-                .map(|c| c.parse::<f64>().unwrap_or(f64::NAN))
-                .collect()
-        })
-        .collect();
-    (header, rows)
-}
-
-/// Largest difference between two estimate files over every numeric cell (NaN = NaN).
-fn max_diff(a: &Path, b: &Path) -> f64 {
-    let (ha, ra) = estimates(a);
-    let (hb, rb) = estimates(b);
-    assert_eq!(ha, hb);
-    assert_eq!(ra.len(), rb.len(), "row counts differ");
-    let mut d: f64 = 0.0;
-    for (x, y) in ra.iter().zip(&rb) {
-        for (u, v) in x.iter().zip(y) {
-            if u.is_nan() || v.is_nan() {
-                assert_eq!(u.is_nan(), v.is_nan(), "{x:?} vs {y:?}");
-            } else {
-                d = d.max((u - v).abs());
-            }
-        }
-    }
-    d
-}
-
-fn replay(log: &Path, sc: Option<&Path>, out: &Path) -> Output {
-    let mut cmd = reach();
-    cmd.args(["replay", "--quiet"])
-        .arg(log)
-        .arg("--out")
-        .arg(out);
-    if let Some(sc) = sc {
-        cmd.arg("--config").arg(sc);
-    }
-    cmd.output().unwrap()
-}
-
 /// `reach simulate`'s run.mcap replays to the same estimates as its measurements.csv, with the
 /// recording's scenario found in its metadata; `reach stream` gives the same from either input.
 #[test]
 fn run_mcap_replays_like_measurements_csv() {
-    let dir = scratch("own");
-    let (sc, sim) = simulate(&dir, BEND_SCENARIO);
+    let dir = scratch("mcap-input-own");
+    let (sc, sim) = simulate(&dir, BEND_SCENARIO, &[]);
     let a = dir.join("from-mcap");
     let b = dir.join("from-csv");
-    let out = replay(&sim.join("run.mcap"), None, &a);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let out = replay(&sim.join("measurements.csv"), Some(&sc), &b);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ok(replay(&sim.join("run.mcap"), None, &a, &[]));
+    ok(replay(&sim.join("measurements.csv"), Some(&sc), &b, &[]));
     let d = max_diff(&a, &b);
     // measurements.csv rounds values for text (4e-13 seen in the estimates); run.mcap keeps
     // every f64 exactly.
@@ -139,41 +53,17 @@ fn run_mcap_replays_like_measurements_csv() {
         d <= 1e-9,
         "run.mcap and measurements.csv replays differ by {d}"
     );
-    let (_, rows) = estimates(&a);
-    assert_eq!(rows.len(), 151);
+    assert_eq!(Table::estimate(&a).rows.len(), 151);
 
-    let stream = |input: &Path| -> String {
-        let out = reach()
-            .args(["stream", "--quiet", "--config"])
-            .arg(&sc)
-            .stdin(Stdio::from(std::fs::File::open(input).unwrap()))
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        // Drop the latency column (wall clock).
-        String::from_utf8(out.stdout)
-            .unwrap()
-            .lines()
-            .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string())
-            .collect::<Vec<_>>()
-            .join("\n")
-    };
-    let s_mcap = stream(&sim.join("run.mcap"));
-    let s_csv = stream(&sim.join("measurements.csv"));
-    assert_eq!(s_mcap.lines().count(), 152);
+    let s_mcap = Table::of_stream(stream(&sim.join("run.mcap"), Some(&sc), &[]));
+    let s_csv = Table::of_stream(stream(&sim.join("measurements.csv"), Some(&sc), &[]));
+    assert_eq!(s_mcap.rows.len(), 151);
     // Same rows to the last printed digit, but for the rounding noted above: compare numbers.
-    for (x, y) in s_mcap.lines().zip(s_csv.lines()).skip(1) {
-        for (u, v) in x.split(',').zip(y.split(',')) {
-            match (u.parse::<f64>(), v.parse::<f64>()) {
-                (Ok(u), Ok(v)) if u.is_finite() => assert!((u - v).abs() <= 1e-9, "{x}\n{y}"),
-                _ => assert_eq!(u, v),
-            }
-        }
-    }
+    let d = s_mcap.max_diff(&s_csv);
+    assert!(
+        d <= 1e-9,
+        "streams of run.mcap and measurements.csv differ by {d}"
+    );
 }
 
 /// A ROS 2 bag written by mcap-ros2-support (Imu on /imu_3, Float64MultiArray on /bends) from a
@@ -181,53 +71,22 @@ fn run_mcap_replays_like_measurements_csv() {
 /// both carry the same f64 values; only the time stamps pass through integer ns).
 #[test]
 fn ros2_bag_from_an_independent_writer_replays_like_the_csv() {
-    let dir = scratch("ros2-python");
-    let (sc, sim) = simulate(&dir, IMU_SCENARIO);
-    // The same samples: simulate's first row (t = 0) has no sample, which a bag cannot carry.
-    let text = std::fs::read_to_string(sim.join("measurements.csv")).unwrap();
-    let mut lines: Vec<&str> = text.lines().collect();
-    assert!(lines[1].starts_with("0,") && lines[1].split(',').skip(1).all(str::is_empty));
-    lines.remove(1);
+    let dir = scratch("mcap-input-ros2-python");
+    let (sc, sim) = simulate(&dir, IMU_SCENARIO, &[]);
     let csv = dir.join("samples.csv");
-    std::fs::write(&csv, lines.join("\n") + "\n").unwrap();
+    samples_after_t0(&sim, &csv);
     let bag = dir.join("robot.mcap");
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/write_ros2_bag.py");
-    let out = Command::new("python3")
-        .arg(&script)
-        .arg(&csv)
-        .arg(&bag)
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run python3 (CI installs it): {e}"));
-    assert!(
-        out.status.success(),
-        "{} failed; is mcap-ros2-support installed (`pip install mcap-ros2-support`)?\n{}",
-        script.display(),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert_eq!(
-        String::from_utf8_lossy(&out.stdout).trim(),
-        "wrote 300 messages"
-    );
+    assert_eq!(write_ros2_bag(&csv, &bag), "wrote 300 messages");
     let a = dir.join("from-bag");
     let b = dir.join("from-csv");
-    let out = replay(&bag, Some(&sc), &a);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let out = replay(&csv, Some(&sc), &b);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ok(replay(&bag, Some(&sc), &a, &[]));
+    ok(replay(&csv, Some(&sc), &b, &[]));
     let d = max_diff(&a, &b);
     assert!(d <= 1e-9, "bag and CSV replays differ by {d}");
     // Not vacuous: the run saw A1 fail.
-    let (_, rows) = estimates(&a);
-    assert_eq!(rows.len(), 150);
-    assert!(rows.last().unwrap()[1] < 0.7, "{:?}", rows.last());
+    let h1 = Table::estimate(&a).numbers("health_hat_1");
+    assert_eq!(h1.len(), 150);
+    assert!(h1[149] < 0.7, "{h1:?}");
 }
 
 // ---- bags written here (CDR by cdr-encoding), for the error cases ---------------------------
@@ -343,13 +202,10 @@ fn write_bag(path: &Path, msgs: &[Msg]) {
 /// without --config the bag's five /bend_k topics pick the embedded default scenario.
 #[test]
 fn ros2_bag_of_bend_topics_replays_like_the_csv_in_any_order() {
-    let dir = scratch("ros2-rust");
-    let (sc, sim) = simulate(&dir, BEND_SCENARIO);
-    let text = std::fs::read_to_string(sim.join("measurements.csv")).unwrap();
-    let mut lines: Vec<&str> = text.lines().collect();
-    lines.remove(1);
+    let dir = scratch("mcap-input-ros2-rust");
+    let (sc, sim) = simulate(&dir, BEND_SCENARIO, &[]);
     let csv = dir.join("samples.csv");
-    std::fs::write(&csv, lines.join("\n") + "\n").unwrap();
+    samples_after_t0(&sim, &csv);
     let msgs = bend_messages(&sim.join("measurements.csv"));
     let bag = dir.join("sorted.mcap");
     write_bag(&bag, &msgs);
@@ -363,7 +219,7 @@ fn ros2_bag_of_bend_topics_replays_like_the_csv_in_any_order() {
         ("bag", &bag, Some(&sc)),
         ("unsorted", &bag2, None),
     ] {
-        let out = replay(log, cfg.map(|p| p.as_path()), &dir.join(name));
+        let out = replay(log, cfg.map(|p| p.as_path()), &dir.join(name), &[]);
         assert!(
             out.status.success(),
             "{name}: {}",
@@ -380,8 +236,8 @@ fn ros2_bag_of_bend_topics_replays_like_the_csv_in_any_order() {
 /// a wrong message type, a NaN in a message, and one topic twice at one stamp.
 #[test]
 fn bad_bags_exit_2_naming_topic_and_log_time() {
-    let dir = scratch("ros2-bad");
-    let (sc, sim) = simulate(&dir, BEND_SCENARIO);
+    let dir = scratch("mcap-input-ros2-bad");
+    let (sc, sim) = simulate(&dir, BEND_SCENARIO, &[]);
     let msgs = bend_messages(&sim.join("measurements.csv"));
     let imu = Imu {
         header: Header {
@@ -459,7 +315,7 @@ fn bad_bags_exit_2_naming_topic_and_log_time() {
         ("dup", dup, &["/bend_1", "log time 0.2 s", "second message"]),
     ];
     let check = |name: &str, path: &Path, want: &[&str]| {
-        let out = replay(path, Some(&sc), &dir.join(format!("out-{name}")));
+        let out = replay(path, Some(&sc), &dir.join(format!("out-{name}")), &[]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{name}: {err}");
         assert!(err.contains(&path.display().to_string()), "{name}: {err}");

@@ -157,9 +157,10 @@ fn read_log(trial: &Path, skip: bool, strict: bool) -> Result<trial::TrialLog, F
     Ok(log)
 }
 
-/// Whether `path` is a CSV trial log (neither MCAP nor a table of measurement columns); an
-/// unreadable file is left to `open_log`, which names the problem.
-fn is_trial_csv(path: &Path) -> bool {
+/// Whether `path` is a CSV trial log (neither MCAP nor a table of measurement columns, as
+/// `reach_cli::samples::RowLayout::parse` tells them apart); an unreadable file is left to
+/// `open_log`, which names the problem.
+fn is_trial_csv(path: &Path, config: Option<&Scenario>, cal: Option<&Calibration>) -> bool {
     let Ok(bytes) = std::fs::read(path) else {
         return false;
     };
@@ -169,12 +170,8 @@ fn is_trial_csv(path: &Path) -> bool {
     let Ok(text) = std::str::from_utf8(&bytes) else {
         return false;
     };
-    let first = text
-        .trim_start_matches('\u{feff}')
-        .lines()
-        .next()
-        .unwrap_or("");
-    !reach_cli::samples::is_measurement_header(first)
+    let first = text.lines().next().unwrap_or("");
+    !reach_cli::samples::is_measurement_table(first, config, cal)
 }
 
 /// A raw log needs a calibration with one curve per sensor column (exit 2 naming both files).
@@ -280,7 +277,7 @@ pub(crate) fn replay(
     let opts = lab_options(&lab)?;
     // A CSV trial log first gets the trial-log checks: unknown columns (named, or refused with
     // --strict) and the calibration's sensor count; its gaps are warned about after the run.
-    let trial_log = if is_trial_csv(&trial_path) {
+    let trial_log = if is_trial_csv(&trial_path, config.as_ref(), opts.calibration.as_ref()) {
         let t = read_log(&trial_path, lab.skip_bad_rows, lab.strict)?;
         check_calibration_count(&t, opts.calibration.as_ref(), lab.calibration.as_deref())?;
         Some(t)
@@ -293,8 +290,14 @@ pub(crate) fn replay(
         config.as_ref(),
         opts.calibration.as_ref(),
         lab.skip_bad_rows,
+        lab.strict,
     )
     .map_err(|m| bad_input(anyhow::anyhow!(m)))?;
+    if let Some(note) =
+        reach_cli::trial::unknown_note(&log.file, &log.unknown).filter(|_| trial_log.is_none())
+    {
+        eprintln!("{note}");
+    }
     if let (Some(note), false) = (note, quiet) {
         eprintln!("{note}");
     }

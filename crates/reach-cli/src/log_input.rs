@@ -198,6 +198,19 @@ impl Feed {
         self.source.len()
     }
 
+    /// The measurement vector of a row (angles, rad), NaN where it has no sample.
+    pub fn values(&self, row: &TrialRow) -> Vec<f64> {
+        let mut z = vec![0.0; self.dim()];
+        let mut present = vec![false; self.dim()];
+        self.fill(row, &mut z, &mut present);
+        for (v, p) in z.iter_mut().zip(&present) {
+            if !p {
+                *v = f64::NAN;
+            }
+        }
+        z
+    }
+
     /// Fill `z` (angles, rad) from a row; `present` is true where the value is finite.
     pub fn fill(&self, row: &TrialRow, z: &mut [f64], present: &mut [bool]) {
         for ((zj, pj), &i) in z.iter_mut().zip(present.iter_mut()).zip(&self.source) {

@@ -91,8 +91,11 @@ enum Command {
     /// stdout (flushed at once).
     ///
     /// Input: a trial log (header `t,bend_1..bend_n` or `t,raw_1..raw_n` with --calibration,
-    /// optional health_i/flow_i; other columns are named on stderr and ignored unless
-    /// --strict). The median of the first 5 sample intervals must lie within 1 % of the
+    /// optional health_i/flow_i), or, with --config, a table of the scenario's measurement
+    /// columns (header `t` and names such as bend_2, imu_3_ax, gps_x, as in `reach simulate`'s
+    /// measurements.csv; empty cell = no sample), for any sensors; other columns are named on
+    /// stderr and ignored unless --strict. An MCAP file (REACH run.mcap or ROS 2 bag) on stdin is
+    /// read whole and streamed as such a table. The median of the first 5 sample intervals must lie within 1 % of the
     /// scenario's run.dt (else exit 2, as `reach replay` does on the whole log); a gap of 5
     /// periods or more is warned about on stderr and counted (gap samples). Output: CSV `t,health_hat_1..n,health_sd_1..n,nis,nis_dof,
     /// nis_window_mean,nis_lower,nis_upper,verdict,alarms,events,recovery,latency_ms` or JSON
@@ -789,7 +792,7 @@ fn stream_cmd(
         quiet_rows: quiet,
         strict: lab.strict,
     };
-    // An MCAP file on stdin (REACH recording or ROS 2 bag of bend sensors) becomes trial rows.
+    // An MCAP file on stdin (REACH recording or ROS 2 bag, any sensors) becomes table rows.
     let (input, sc) = reach_cli::samples::stream_input(
         std::io::BufReader::new(std::io::stdin()),
         sc,

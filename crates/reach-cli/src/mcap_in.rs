@@ -296,6 +296,7 @@ impl McapLog {
             z,
             health: None,
             skipped: Vec::new(),
+            unknown: Vec::new(),
         })
     }
 

@@ -4,13 +4,16 @@
 //! `reach replay` reads every input into a [`SampleLog`] and feeds that: a trial log through
 //! its [`Feed`] (calibration applied), a CSV whose columns are the scenario's measurement names
 //! (`reach simulate`'s `measurements.csv` of any sensors), or an MCAP file ([`crate::mcap_in`]).
+//! `reach stream` reads the same two CSV layouts line by line ([`RowLayout`]) and an MCAP file
+//! as rows of measurement columns ([`stream_input`]).
 
+use std::borrow::Cow;
 use std::path::Path;
 
 use crate::calibrate::Calibration;
 use crate::log_input::{Feed, scenario_for_columns};
 use crate::scenario::Scenario;
-use crate::trial::{BadRow, TrialLog};
+use crate::trial::{BadRow, Cells, TrialHeader, TrialLog, check_strict, header_columns};
 
 /// Samples of a log on the scenario's measurement rows.
 #[derive(Debug, Clone)]
@@ -25,8 +28,10 @@ pub struct SampleLog {
     pub z: Vec<Vec<f64>>,
     /// Known health per sample, when the log carries it (metrics only). Units: 1.
     pub health: Option<Vec<Vec<f64>>>,
-    /// Rows dropped by `--skip-bad-rows` (trial logs only).
+    /// Rows dropped by `--skip-bad-rows` (CSV logs only).
     pub skipped: Vec<BadRow>,
+    /// Columns of a CSV log that were ignored (named on stderr; `--strict` refuses them).
+    pub unknown: Vec<String>,
 }
 
 impl SampleLog {
@@ -38,21 +43,7 @@ impl SampleLog {
     ) -> Result<SampleLog, String> {
         let feed =
             Feed::new(sc, &log.header, calibration).map_err(|m| format!("{}: {m}", log.file))?;
-        let mut present = vec![false; feed.dim()];
-        let z = log
-            .rows
-            .iter()
-            .map(|r| {
-                let mut z = vec![0.0; feed.dim()];
-                feed.fill(r, &mut z, &mut present);
-                for (v, p) in z.iter_mut().zip(&present) {
-                    if !p {
-                        *v = f64::NAN;
-                    }
-                }
-                z
-            })
-            .collect();
+        let z = log.rows.iter().map(|r| feed.values(r)).collect();
         Ok(SampleLog {
             file: log.file.clone(),
             names: measurement_names(sc),
@@ -65,6 +56,7 @@ impl SampleLog {
                     .collect()
             }),
             skipped: log.skipped.clone(),
+            unknown: log.header.unknown.clone(),
         })
     }
 
@@ -85,37 +77,27 @@ impl SampleLog {
         d.get(d.len() / 2).copied().unwrap_or(f64::NAN)
     }
 
-    /// Whether every measurement row is a bend angle (what `reach stream`'s trial-log rows carry).
-    pub fn bend_only(&self) -> bool {
-        self.names.iter().all(|n| n.starts_with("bend_"))
-    }
-
-    /// The log as trial-log CSV (`t,bend_1..bend_n`, empty = no sample) for a scenario whose
-    /// sensors are all bend sensors; `None` otherwise.
-    pub fn to_trial_csv(&self, sc: &Scenario) -> Option<String> {
-        if !self.bend_only() {
-            return None;
-        }
-        let n = sc.n_actuators();
-        let mut col = Vec::with_capacity(self.names.len());
-        for s in &sc.sensors {
-            col.push(s.actuator? - 1);
-        }
+    /// The log as CSV rows of measurement columns (`t` and [`Self::names`], empty = no sample;
+    /// every number written to full precision, so it reads back to the same f64).
+    pub fn to_measurement_csv(&self) -> String {
+        use std::fmt::Write as _;
         let mut out = String::from("t");
-        for k in 1..=n {
-            out.push_str(&format!(",bend_{k}"));
+        for n in &self.names {
+            out.push(',');
+            out.push_str(n);
         }
         out.push('\n');
         for (t, z) in self.t.iter().zip(&self.z) {
-            let mut row = vec![String::new(); n];
-            for (&c, v) in col.iter().zip(z) {
+            let _ = write!(out, "{t}");
+            for v in z {
+                out.push(',');
                 if v.is_finite() {
-                    row[c] = format!("{v}");
+                    let _ = write!(out, "{v}");
                 }
             }
-            out.push_str(&format!("{t},{}\n", row.join(",")));
+            out.push('\n');
         }
-        Some(out)
+        out
     }
 }
 
@@ -128,7 +110,7 @@ pub fn measurement_names(sc: &Scenario) -> Vec<String> {
 }
 
 /// Whether a CSV header names measurement columns a trial log does not have (`imu_*`, `gps_*`):
-/// such a file is read by [`parse_measurement_csv`].
+/// such a file is a table of measurement columns ([`MeasurementHeader`]) whatever the scenario.
 pub fn is_measurement_header(header: &str) -> bool {
     header
         .split(',')
@@ -136,77 +118,217 @@ pub fn is_measurement_header(header: &str) -> bool {
         .any(|c| c.starts_with("imu_") || c.starts_with("gps_"))
 }
 
-/// A CSV with header `t` and the scenario's measurement names in any order (`reach simulate`'s
-/// `measurements.csv`): every name of the scenario must be a column and no other column may
-/// appear; an empty cell is no sample; times strictly increase.
-pub fn parse_measurement_csv(text: &str, file: &str, sc: &Scenario) -> Result<SampleLog, String> {
-    let names = measurement_names(sc);
+/// Whether a CSV log with this header line is read as a table of measurement columns (else as a
+/// trial log): see [`RowLayout::parse`].
+pub fn is_measurement_table(
+    header: &str,
+    config: Option<&Scenario>,
+    calibration: Option<&Calibration>,
+) -> bool {
+    is_measurement_header(header)
+        || matches!(
+            RowLayout::parse(header, config, calibration),
+            Ok((RowLayout::Measurements(_), _, _))
+        )
+}
+
+/// The header of a CSV whose columns are `t` and the scenario's measurement names, in any order
+/// (`reach simulate`'s `measurements.csv`): every measurement of the scenario must be a column;
+/// other columns are unknown (ignored, or refused with `--strict`).
+#[derive(Debug, Clone)]
+pub struct MeasurementHeader {
+    /// Column names as written.
+    pub columns: Vec<String>,
+    /// Columns that are no measurement of the scenario, as written.
+    pub unknown: Vec<String>,
+    /// For each measurement row of the scenario, its column.
+    index: Vec<usize>,
+}
+
+impl MeasurementHeader {
+    /// Parse the header line for `sc` (a byte-order mark and a CRLF ending are accepted).
+    pub fn parse(line: &str, sc: &Scenario) -> Result<MeasurementHeader, String> {
+        let columns = header_columns(line)?;
+        let names = measurement_names(sc);
+        let index = names
+            .iter()
+            .map(|n| {
+                columns.iter().position(|c| c == n).ok_or(format!(
+                    "the scenario ({}) measures `{n}` but the log has no such column",
+                    sc.source
+                ))
+            })
+            .collect::<Result<Vec<usize>, String>>()?;
+        let unknown = columns[1..]
+            .iter()
+            .filter(|c| !names.contains(c))
+            .cloned()
+            .collect();
+        Ok(MeasurementHeader {
+            columns,
+            unknown,
+            index,
+        })
+    }
+
+    /// Parse one data line (`line_no` 1-based); `last_t` is the previous accepted row's time,
+    /// which this one must exceed. An empty cell is no sample (NaN).
+    pub fn parse_row(
+        &self,
+        line: &str,
+        line_no: usize,
+        last_t: Option<f64>,
+    ) -> Result<SampleRow, BadRow> {
+        let cells = Cells::split(line, &self.columns, line_no)?;
+        let t = cells.time(last_t)?;
+        let z = self
+            .index
+            .iter()
+            .map(|&j| cells.optional(j))
+            .collect::<Result<Vec<f64>, BadRow>>()?;
+        Ok(SampleRow { t, z, health: None })
+    }
+}
+
+/// One data row on the scenario's measurement rows, from either CSV layout.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SampleRow {
+    /// Sample time. Units: s.
+    pub t: f64,
+    /// One value per measurement row of the scenario (NaN = no sample); bend angles in rad,
+    /// IMU accelerations in m/s² and rates in rad/s, GPS positions in m.
+    pub z: Vec<f64>,
+    /// Known health, when a trial log carries it (metrics only). Units: 1.
+    pub health: Option<Vec<f64>>,
+}
+
+/// How the rows of a CSV log map to the scenario's measurement vector: a trial log through its
+/// [`Feed`] (calibration applied), or a table of measurement columns read as is.
+#[derive(Debug, Clone)]
+pub enum RowLayout {
+    /// `t,bend_i|raw_i[,health_i][,flow_i]` (`docs/design/formats.md`, "Trial log").
+    Trial {
+        /// The log's header.
+        header: TrialHeader,
+        /// Its mapping to the scenario's bend sensors.
+        feed: Feed,
+    },
+    /// `t` and the scenario's measurement names.
+    Measurements(MeasurementHeader),
+}
+
+impl RowLayout {
+    /// The layout of a header line, with the scenario it is read for and, when the scenario was
+    /// chosen here, the line for stderr saying which. A header with imu/gps columns is a table
+    /// of measurement columns (it needs `config`); any other is a trial log, unless it does not
+    /// fit the given scenario as one but does as a table (bend sensors on some actuators only,
+    /// `t,bend_2,bend_4`). Without `config` a trial log gets the embedded scenario for its
+    /// sensor count. The error is the trial log's (or the table's, for imu/gps headers).
+    pub fn parse<'a>(
+        line: &str,
+        config: Option<&'a Scenario>,
+        calibration: Option<&Calibration>,
+    ) -> Result<(RowLayout, Cow<'a, Scenario>, Option<String>), String> {
+        if is_measurement_header(line) {
+            let sc = config.ok_or(
+                "the log has imu/gps columns: give the scenario that recorded it (--config)",
+            )?;
+            let h = MeasurementHeader::parse(line, sc)?;
+            return Ok((RowLayout::Measurements(h), Cow::Borrowed(sc), None));
+        }
+        let header = TrialHeader::parse(line);
+        let Some(sc) = config else {
+            let header = header?;
+            let (sc, note) = scenario_for_columns(header.n);
+            let feed = Feed::new(&sc, &header, calibration)?;
+            return Ok((
+                RowLayout::Trial { header, feed },
+                Cow::Owned(sc),
+                Some(note),
+            ));
+        };
+        let trial = header.and_then(|header| {
+            Feed::new(sc, &header, calibration).map(|feed| RowLayout::Trial { header, feed })
+        });
+        match trial {
+            Ok(layout) => Ok((layout, Cow::Borrowed(sc), None)),
+            Err(e) => MeasurementHeader::parse(line, sc)
+                .map(|h| (RowLayout::Measurements(h), Cow::Borrowed(sc), None))
+                .map_err(|_| e),
+        }
+    }
+
+    /// Parse one data line (`line_no` 1-based; `last_t` as in [`TrialHeader::parse_row`]).
+    pub fn parse_row(
+        &self,
+        line: &str,
+        line_no: usize,
+        last_t: Option<f64>,
+    ) -> Result<SampleRow, BadRow> {
+        match self {
+            RowLayout::Trial { header, feed } => {
+                let row = header.parse_row(line, line_no, last_t)?;
+                Ok(SampleRow {
+                    t: row.t,
+                    z: feed.values(&row),
+                    health: row.health,
+                })
+            }
+            RowLayout::Measurements(h) => h.parse_row(line, line_no, last_t),
+        }
+    }
+
+    /// The columns ignored as unknown.
+    pub fn unknown(&self) -> &[String] {
+        match self {
+            RowLayout::Trial { header, .. } => &header.unknown,
+            RowLayout::Measurements(h) => &h.unknown,
+        }
+    }
+
+    /// The `--strict` refusal of unknown columns in `file`.
+    pub fn check_strict(&self, file: &str) -> Result<(), String> {
+        match self {
+            RowLayout::Trial { header, .. } => header.check_strict(file),
+            RowLayout::Measurements(h) => {
+                check_strict(file, &h.unknown, "t and the scenario's measurement names")
+            }
+        }
+    }
+}
+
+/// A CSV of measurement columns ([`MeasurementHeader`]) read whole. With `skip_bad_rows` a bad
+/// row is dropped and listed, else it is an error; with `strict` unknown columns are refused.
+/// Times strictly increase; at least two rows are needed.
+pub fn parse_measurement_csv(
+    text: &str,
+    file: &str,
+    sc: &Scenario,
+    skip_bad_rows: bool,
+    strict: bool,
+) -> Result<SampleLog, String> {
     let mut lines = text.lines().enumerate();
     let (_, header) = lines.next().ok_or(format!("{file}: the file is empty"))?;
-    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
-    if cols.first() != Some(&"t") {
-        return Err(format!(
-            "{file}: line 1 (header): the first column must be `t`"
-        ));
+    let header = MeasurementHeader::parse(header, sc)
+        .map_err(|m| format!("{file}: line 1 (header): {m}"))?;
+    if strict {
+        RowLayout::Measurements(header.clone()).check_strict(file)?;
     }
-    let mut index = Vec::with_capacity(names.len());
-    for n in &names {
-        let j = cols.iter().position(|c| c == n).ok_or(format!(
-            "{file}: line 1 (header): the scenario ({}) measures `{n}` but the file has no such column",
-            sc.source
-        ))?;
-        index.push(j);
-    }
-    if let Some(c) = cols[1..].iter().find(|c| !names.iter().any(|n| n == *c)) {
-        return Err(format!(
-            "{file}: line 1 (header): column `{c}` is not a measurement of the scenario ({}): {names:?}",
-            sc.source
-        ));
-    }
-    let mut t = Vec::new();
+    let mut t: Vec<f64> = Vec::new();
     let mut z = Vec::new();
+    let mut skipped = Vec::new();
     for (i, line) in lines {
         if line.trim().is_empty() {
             continue;
         }
-        let line_no = i + 1;
-        let f: Vec<&str> = line.split(',').map(str::trim).collect();
-        if f.len() != cols.len() {
-            return Err(format!(
-                "{file}: line {line_no}: expected {} columns, got {}",
-                cols.len(),
-                f.len()
-            ));
-        }
-        let num = |j: usize| -> Result<f64, String> {
-            match f[j].parse::<f64>() {
-                Ok(v) if v.is_finite() => Ok(v),
-                _ => Err(format!(
-                    "{file}: line {line_no}: column {}: not a finite number: {:?}",
-                    cols[j], f[j]
-                )),
+        match header.parse_row(line, i + 1, t.last().copied()) {
+            Ok(row) => {
+                t.push(row.t);
+                z.push(row.z);
             }
-        };
-        let ti = num(0)?;
-        if let Some(&prev) = t.last() {
-            if ti <= prev {
-                return Err(format!(
-                    "{file}: line {line_no}: column t: time {ti} does not increase (previous row: {prev})"
-                ));
-            }
+            Err(bad) if skip_bad_rows => skipped.push(bad),
+            Err(bad) => return Err(format!("{file}: line {}: {}", bad.line, bad.describe())),
         }
-        let row = index
-            .iter()
-            .map(|&j| {
-                if f[j].is_empty() {
-                    Ok(f64::NAN)
-                } else {
-                    num(j)
-                }
-            })
-            .collect::<Result<Vec<f64>, String>>()?;
-        t.push(ti);
-        z.push(row);
     }
     if t.len() < 2 {
         return Err(format!(
@@ -216,23 +338,27 @@ pub fn parse_measurement_csv(text: &str, file: &str, sc: &Scenario) -> Result<Sa
     }
     Ok(SampleLog {
         file: file.into(),
-        names,
+        names: measurement_names(sc),
         t,
         z,
         health: None,
-        skipped: Vec::new(),
+        skipped,
+        unknown: header.unknown,
     })
 }
 
 /// Open a log for `reach replay`: MCAP (by its magic bytes), a CSV of measurement columns, or a
-/// trial log. Without `config` the scenario is the recording's own (a REACH `run.mcap`), else
-/// the embedded one for the log's bend-sensor count; the second value says which on stderr.
-/// Every error is bad input (exit 2) and names the file.
+/// trial log (told apart by [`RowLayout::parse`], as `reach stream` tells them apart). Without
+/// `config` the scenario is the recording's own (a REACH `run.mcap`), else the embedded one for
+/// the log's bend-sensor count; the third value says which on stderr. `skip_bad_rows` and
+/// `strict` apply to CSV logs (a table's ignored columns are in [`SampleLog::unknown`]; the
+/// caller checks a trial log's). Every error is bad input (exit 2) and names the file.
 pub fn open_log(
     path: &Path,
     config: Option<&Scenario>,
     calibration: Option<&Calibration>,
     skip_bad_rows: bool,
+    strict: bool,
 ) -> Result<(Scenario, SampleLog, Option<String>), String> {
     let file = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|e| format!("{file}: cannot read: {e}"))?;
@@ -248,12 +374,13 @@ pub fn open_log(
     let text = String::from_utf8(bytes).map_err(|_| {
         format!("{file}: neither MCAP (no MCAP magic) nor a CSV text file (not valid UTF-8)")
     })?;
-    if text.lines().next().is_some_and(is_measurement_header) {
-        let sc = config.cloned().ok_or(format!(
-            "{file}: the log has imu/gps columns: give the scenario that recorded it (--config)"
+    let first = text.lines().next().unwrap_or("");
+    if is_measurement_table(first, config, calibration) {
+        let sc = config.ok_or(format!(
+            "{file}: line 1 (header): the log has imu/gps columns: give the scenario that recorded it (--config)"
         ))?;
-        let log = parse_measurement_csv(&text, &file, &sc)?;
-        return Ok((sc, log, None));
+        let log = parse_measurement_csv(&text, &file, sc, skip_bad_rows, strict)?;
+        return Ok((sc.clone(), log, None));
     }
     let trial =
         crate::trial::parse_trial(&text, &file, skip_bad_rows).map_err(|e| e.to_string())?;
@@ -268,11 +395,11 @@ pub fn open_log(
     Ok((sc, log, note))
 }
 
-/// `reach stream`'s input: the reader as is for a trial log, or, when it starts with the MCAP
-/// magic, the whole MCAP file read and turned into trial-log rows (`t,bend_1..bend_n`, bend
-/// values already calibrated, so no calibration is applied again). A stream carries bend
-/// sensors only: an MCAP log whose scenario measures anything else is refused (replay it).
-/// Returns the reader and the scenario (the recording's own when none is given).
+/// `reach stream`'s input: the reader as is for CSV rows, or, when it starts with the MCAP
+/// magic, the whole MCAP file read and turned into CSV rows of measurement columns
+/// ([`SampleLog::to_measurement_csv`]; bend values already calibrated, so no calibration is
+/// applied again), for any sensors. Returns the reader and the scenario (the recording's own
+/// when none is given).
 #[allow(clippy::type_complexity)]
 pub fn stream_input<R: std::io::BufRead + Send + 'static>(
     mut input: R,
@@ -301,9 +428,75 @@ pub fn stream_input<R: std::io::BufRead + Send + 'static>(
         }
     };
     let log = raw.samples(&sc, calibration).map_err(|e| e.to_string())?;
-    let csv = log.to_trial_csv(&sc).ok_or(format!(
-        "<stdin>: the scenario ({}) measures {:?}; reach stream takes bend sensors only (use reach replay for IMU logs)",
-        sc.source, log.names
-    ))?;
+    let csv = log.to_measurement_csv();
     Ok((Box::new(std::io::Cursor::new(csv.into_bytes())), Some(sc)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenario(sensors: &str) -> Scenario {
+        Scenario::from_toml(&format!("[run]\nduration = 1.0\n{sensors}"), "s.toml").unwrap()
+    }
+
+    /// Which layout a header is read as, and the same values from either layout where both fit.
+    #[test]
+    fn layouts_are_told_apart_and_read_alike() {
+        let five = Scenario::default_scenario();
+        let bends = "t,bend_1,bend_2,bend_3,bend_4,bend_5";
+        let (l, _, note) = RowLayout::parse(bends, Some(&five), None).unwrap();
+        assert!(matches!(l, RowLayout::Trial { .. }) && note.is_none());
+        let row = "0.1,0.5,,0.25,-1,2";
+        let trial = l.parse_row(row, 2, None).unwrap();
+        let table = MeasurementHeader::parse(bends, &five).unwrap();
+        let m = table.parse_row(row, 2, None).unwrap();
+        assert_eq!(trial.t, m.t);
+        assert_eq!(format!("{:?}", trial.z), format!("{:?}", m.z));
+        assert!(m.z[1].is_nan());
+        // No trial-log header (bend_1 missing) but the scenario's measurements: a table.
+        let two = scenario("[[sensors]]\nkind = \"bend\"\nactuators = [2, 4]\n");
+        let (l, _, _) = RowLayout::parse("t,bend_4,bend_2", Some(&two), None).unwrap();
+        let r = l.parse_row("0.1,4,2", 2, None).unwrap();
+        assert_eq!(r.z, vec![2.0, 4.0]);
+        assert!(matches!(l, RowLayout::Measurements(_)));
+        // IMU columns need the scenario; a missing measurement is named; the trial-log error
+        // stands when neither layout fits.
+        let e = RowLayout::parse("t,imu_1_ax", None, None).unwrap_err();
+        assert!(e.contains("--config"), "{e}");
+        let imu = scenario("[[sensors]]\nkind = \"imu\"\nactuators = [1]\n");
+        let e = RowLayout::parse("t,imu_1_ax,imu_1_ay", Some(&imu), None).unwrap_err();
+        assert!(e.contains("`imu_1_wz`"), "{e}");
+        let e = RowLayout::parse("t,bend_1,bend_2", Some(&five), None).unwrap_err();
+        assert!(e.contains("2 sensor columns"), "{e}");
+        let (l, _, _) =
+            RowLayout::parse("t,imu_1_wz,temp,imu_1_ax,imu_1_ay", Some(&imu), None).unwrap();
+        assert_eq!(l.unknown(), ["temp".to_string()]);
+        assert!(l.check_strict("x.csv").unwrap_err().contains("temp"));
+        let bad = l.parse_row("0.1,1,2,inf,3", 7, None).unwrap_err();
+        assert_eq!((bad.line, bad.column.as_deref()), (7, Some("imu_1_ax")));
+    }
+
+    /// An MCAP log's rows of measurement columns read back to the same f64 values.
+    #[test]
+    fn measurement_csv_round_trips() {
+        let imu = scenario("[[sensors]]\nkind = \"imu\"\nactuators = [1]\n");
+        let log = SampleLog {
+            file: "x".into(),
+            names: measurement_names(&imu),
+            t: vec![0.0, 0.1, 0.2],
+            z: vec![
+                vec![f64::NAN; 3],
+                vec![0.1 + 0.2, -1e-300, std::f64::consts::PI],
+                vec![1.0 / 3.0, f64::NAN, 2.0],
+            ],
+            health: None,
+            skipped: Vec::new(),
+            unknown: Vec::new(),
+        };
+        let back =
+            parse_measurement_csv(&log.to_measurement_csv(), "x", &imu, false, true).unwrap();
+        assert_eq!(back.t, log.t);
+        assert_eq!(format!("{:?}", back.z), format!("{:?}", log.z));
+    }
 }

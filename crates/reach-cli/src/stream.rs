@@ -1,11 +1,16 @@
 //! Live REACH (`reach stream`): trial-log rows in as they arrive, one estimate row out per
 //! sample, flushed at once.
 //!
-//! **Input.** A trial log (`docs/design/formats.md`, "Trial log") on a reader, line by line: the
-//! header first, then data rows. `bend_i` columns are angles (rad); `raw_i` columns go through
-//! a calibration ([`crate::calibrate`]). The log's sensor `i` feeds the scenario's bend sensor
-//! on actuator `i` ([`Feed`], shared with `reach replay`). Without a scenario the one for the
-//! log's column count is chosen ([`scenario_for_columns`]) and said on the diagnostics stream.
+//! **Input.** CSV rows on a reader, line by line: the header first, then data rows, in either
+//! layout of [`RowLayout`] (shared with `reach replay`): a trial log (`docs/design/formats.md`,
+//! "Trial log"; `bend_i` columns are angles in rad, `raw_i` columns go through a calibration
+//! ([`crate::calibrate`]), the log's sensor `i` feeds the scenario's bend sensor on actuator `i`),
+//! or a table whose columns are `t` and the scenario's measurement names (`reach simulate`'s
+//! `measurements.csv`: `bend_2`, `imu_3_ax`, `gps_x`, ...; an empty cell is no sample), for any
+//! sensors. An MCAP file is turned into the second layout before it gets here
+//! ([`crate::samples::stream_input`]). Without a scenario a trial log gets the one for its
+//! column count ([`crate::log_input::scenario_for_columns`]), said on the diagnostics stream; a
+//! table needs the scenario.
 //! A bad row (unparsable, non-finite, time not increasing, wrong column count, longer than
 //! [`MAX_LINE_BYTES`], or a time jump beyond the estimator's `max_gap_s`) is reported on
 //! stderr, counted and skipped: the stream never stops on one; the estimator sees the gap as
@@ -54,12 +59,10 @@ use serde::Serialize;
 use reach::alarm::AlarmKind;
 use reach::{Estimate, Estimator, EstimatorError, GapPolicy, Sample, SampleProblem};
 
-use crate::log_input::{
-    Feed, LabOptions, STREAM_PERIOD_INTERVALS, check_period, gap_warning, median,
-    scenario_for_columns,
-};
+use crate::log_input::{LabOptions, STREAM_PERIOD_INTERVALS, check_period, gap_warning, median};
+use crate::samples::{RowLayout, SampleRow};
 use crate::scenario::Scenario;
-use crate::trial::{BadRow, TrialHeader, TrialRow};
+use crate::trial::{BadRow, unknown_note};
 
 /// Bounded input queue between the reader thread and the filter (lines).
 const QUEUE_LINES: usize = 1024;
@@ -236,7 +239,7 @@ pub struct StreamReport {
     pub scenario: Option<Scenario>,
 }
 
-fn observe(changes: &mut reach::metrics::ChangeTracker, row: &TrialRow) {
+fn observe(changes: &mut reach::metrics::ChangeTracker, row: &SampleRow) {
     if let Some(h) = &row.health {
         changes.observe(row.t, h);
     }
@@ -470,7 +473,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
 
     // Header: the first non-blank line.
     let mut line_no = 0usize;
-    let header = loop {
+    let (header, header_line) = loop {
         match recv(&rx)? {
             None => {
                 return Err(StreamError::Header {
@@ -494,47 +497,34 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                 if line.trim().is_empty() {
                     continue;
                 }
-                break TrialHeader::parse(line).map_err(|message| StreamError::Header {
-                    source_name: source_name.into(),
-                    line: line_no,
-                    message,
-                })?;
+                break (line.to_string(), line_no);
             }
         }
     };
-    let header_line = line_no;
-    if opts.strict {
-        header
-            .check_strict(source_name)
-            .map_err(StreamError::Scenario)?;
-    } else if let Some(note) = header.unknown_note(source_name) {
-        let _ = writeln!(diag, "{note}");
-    }
-    let chosen;
-    let sc = match scenario {
-        Some(sc) => sc,
-        None => {
-            let (s, note) = scenario_for_columns(header.n);
-            let _ = writeln!(diag, "{note}");
-            chosen = s;
-            &chosen
-        }
-    };
-    let feed = Feed::new(sc, &header, lab.calibration.as_ref()).map_err(|message| {
-        StreamError::Header {
+    let (layout, sc, note) = RowLayout::parse(&header, scenario, lab.calibration.as_ref())
+        .map_err(|message| StreamError::Header {
             source_name: source_name.into(),
             line: header_line,
             message,
-        }
-    })?;
+        })?;
+    if let Some(note) = note {
+        let _ = writeln!(diag, "{note}");
+    }
+    if opts.strict {
+        layout
+            .check_strict(source_name)
+            .map_err(StreamError::Scenario)?;
+    } else if let Some(note) = unknown_note(source_name, layout.unknown()) {
+        let _ = writeln!(diag, "{note}");
+    }
+    let sc: &Scenario = &sc;
     let n_act = sc.n_actuators();
     let cfg = lab.estimator_config(sc);
     let mut est = Estimator::from_config(&cfg).map_err(|e| match e {
         EstimatorError::Config(c) => StreamError::Scenario(format!("{}: {c}", sc.source)),
         e => StreamError::Estimator(e),
     })?;
-    let mut z = vec![0.0; feed.dim()];
-    let mut present = vec![false; feed.dim()];
+    let mut present = vec![false; crate::samples::measurement_names(sc).len()];
     let mut buf = String::new();
     if !opts.json {
         writeln!(output, "{}", csv_header(n_act)).map_err(io)?;
@@ -590,7 +580,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                  report: &mut StreamReport,
                  diag: &mut D,
                  intervals: &mut Vec<f64>|
-     -> Option<TrialRow> {
+     -> Option<SampleRow> {
         if line.text().trim().is_empty() && !matches!(line, Line::TooLong(_)) {
             return None;
         }
@@ -601,7 +591,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                 column: None,
                 reason: format!("the line is {len} bytes long (at most {MAX_LINE_BYTES})"),
             }),
-            Line::Text(line) => header.parse_row(line, line_no, last_t),
+            Line::Text(line) => layout.parse_row(line, line_no, last_t),
         }
         .and_then(|row| {
             est.check_time(row.t).map(|_| row).map_err(|reason| BadRow {
@@ -682,7 +672,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                         // Skipping on would cross more than max_gap_s of log time, which the
                         // estimator refuses as a gap: take this sample, then go on dropping.
                         let beyond_gap = match &next {
-                            Line::Text(text) => header
+                            Line::Text(text) => layout
                                 .parse_row(text, line_no + 1, Some(row.t))
                                 .is_ok_and(|r| {
                                     matches!(est.check_time(r.t), Err(SampleProblem::Gap { .. }))
@@ -726,10 +716,12 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
             .wait_max_s
             .max(start.duration_since(arrived).as_secs_f64());
         observe(&mut changes, &row);
-        feed.fill(&row, &mut z, &mut present);
+        for (p, v) in present.iter_mut().zip(&row.z) {
+            *p = v.is_finite();
+        }
         let sample = Sample {
             t: row.t,
-            z: &z,
+            z: &row.z,
             present: &present,
             gap: if coast {
                 GapPolicy::Coast

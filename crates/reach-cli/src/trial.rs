@@ -132,26 +132,36 @@ fn numbered_columns(cols: &[String], prefix: &str) -> Result<Option<Vec<usize>>,
     Ok(Some(found.into_iter().map(|(_, j)| j).collect()))
 }
 
+/// The column names of a header line (both CSV layouts): a UTF-8 byte-order mark and a CRLF
+/// ending are accepted; the first column must be `t`, and every column needs a distinct name.
+pub fn header_columns(line: &str) -> Result<Vec<String>, String> {
+    let columns: Vec<String> = line
+        .trim_start_matches('\u{feff}')
+        .trim_end_matches(['\r', '\n'])
+        .split(',')
+        .map(|c| c.trim().to_string())
+        .collect();
+    if columns.first().map(String::as_str) != Some("t") {
+        return Err(format!(
+            "the first column must be `t`, got `{}`",
+            columns.first().map_or("", |c| c.as_str())
+        ));
+    }
+    if let Some(j) = columns.iter().position(String::is_empty) {
+        return Err(format!("column {} has no name", j + 1));
+    }
+    for (j, c) in columns.iter().enumerate() {
+        if columns[..j].contains(c) {
+            return Err(format!("column `{c}` appears twice"));
+        }
+    }
+    Ok(columns)
+}
+
 impl TrialHeader {
     /// Parse the header line. A UTF-8 byte-order mark and a CRLF ending are accepted.
     pub fn parse(line: &str) -> Result<TrialHeader, String> {
-        let columns: Vec<String> = line
-            .trim_start_matches('\u{feff}')
-            .trim_end_matches(['\r', '\n'])
-            .split(',')
-            .map(|c| c.trim().to_string())
-            .collect();
-        if columns.first().map(String::as_str) != Some("t") {
-            return Err(format!(
-                "the first column must be `t`, got `{}`",
-                columns.first().map_or("", |c| c.as_str())
-            ));
-        }
-        for (j, c) in columns.iter().enumerate() {
-            if columns[..j].contains(c) {
-                return Err(format!("column `{c}` appears twice"));
-            }
-        }
+        let columns = header_columns(line)?;
         let raw = numbered_columns(&columns, "raw")?;
         let bend = numbered_columns(&columns, "bend")?;
         let (signal, sensor_cols) = match (raw, bend) {
@@ -184,9 +194,6 @@ impl TrialHeader {
             .filter(|j| !known.contains(j))
             .map(|j| columns[j].clone())
             .collect();
-        if let Some(j) = columns.iter().position(String::is_empty) {
-            return Err(format!("column {} has no name", j + 1));
-        }
         Ok(TrialHeader {
             columns,
             signal,
@@ -206,57 +213,11 @@ impl TrialHeader {
         line_no: usize,
         last_t: Option<f64>,
     ) -> Result<TrialRow, BadRow> {
-        let fields: Vec<&str> = line
-            .trim_end_matches(['\r', '\n'])
-            .split(',')
-            .map(str::trim)
-            .collect();
-        if fields.len() != self.columns.len() {
-            return Err(BadRow {
-                line: line_no,
-                column: None,
-                reason: format!(
-                    "expected {} columns, got {}",
-                    self.columns.len(),
-                    fields.len()
-                ),
-            });
-        }
-        let value = |j: usize| -> Result<f64, BadRow> {
-            let bad = |reason: String| BadRow {
-                line: line_no,
-                column: Some(self.columns[j].clone()),
-                reason,
-            };
-            let v: f64 = fields[j]
-                .parse()
-                .map_err(|_| bad(format!("not a number: {:?}", fields[j])))?;
-            if !v.is_finite() {
-                return Err(bad(format!("not a finite number: {:?}", fields[j])));
-            }
-            Ok(v)
-        };
-        let t = value(0)?;
-        if let Some(prev) = last_t {
-            if t <= prev {
-                return Err(BadRow {
-                    line: line_no,
-                    column: Some("t".into()),
-                    reason: format!("time {t} does not increase (previous row: {prev})"),
-                });
-            }
-        }
-        // An empty sensor or health cell is a missing value (NaN), as `reach simulate` writes
-        // a sensor without a sample in `measurements.csv`: the estimator skips that row.
+        let cells = Cells::split(line, &self.columns, line_no)?;
+        let t = cells.time(last_t)?;
         let many = |cols: &[usize]| {
             cols.iter()
-                .map(|&j| {
-                    if fields[j].is_empty() {
-                        Ok(f64::NAN)
-                    } else {
-                        value(j)
-                    }
-                })
+                .map(|&j| cells.optional(j))
                 .collect::<Result<Vec<f64>, BadRow>>()
         };
         Ok(TrialRow {
@@ -269,28 +230,112 @@ impl TrialHeader {
 
     /// The stderr note naming the ignored columns of `file`, if any.
     pub fn unknown_note(&self, file: &str) -> Option<String> {
-        (!self.unknown.is_empty()).then(|| {
-            format!(
-                "{file}: line 1 (header): ignoring unknown column(s) {} (--strict refuses them)",
-                self.unknown.join(", ")
-            )
-        })
+        unknown_note(file, &self.unknown)
     }
 
     /// The `--strict` refusal of a log with unknown columns.
     pub fn check_strict(&self, file: &str) -> Result<(), String> {
-        match self.unknown.is_empty() {
-            true => Ok(()),
-            false => Err(format!(
-                "{file}: line 1 (header): unknown column(s) {} (--strict: a log may carry only t, raw_i or bend_i, health_i, flow_i)",
-                self.unknown.join(", ")
-            )),
-        }
+        check_strict(file, &self.unknown, "t, raw_i or bend_i, health_i, flow_i")
     }
 
     /// Whether the log carries known health.
     pub fn has_health(&self) -> bool {
         self.health_cols.is_some()
+    }
+}
+
+/// The stderr note naming the ignored columns of `file`, if any (both CSV layouts).
+pub fn unknown_note(file: &str, unknown: &[String]) -> Option<String> {
+    (!unknown.is_empty()).then(|| {
+        format!(
+            "{file}: line 1 (header): ignoring unknown column(s) {} (--strict refuses them)",
+            unknown.join(", ")
+        )
+    })
+}
+
+/// The `--strict` refusal of a log with unknown columns; `allowed` says what a log may carry.
+pub fn check_strict(file: &str, unknown: &[String], allowed: &str) -> Result<(), String> {
+    match unknown.is_empty() {
+        true => Ok(()),
+        false => Err(format!(
+            "{file}: line 1 (header): unknown column(s) {} (--strict: a log may carry only {allowed})",
+            unknown.join(", ")
+        )),
+    }
+}
+
+/// The cells of one data line, read for both CSV layouts (trial logs and tables of measurement
+/// columns) with the same checks and messages: the column count, finite numbers, the time.
+pub struct Cells<'a> {
+    fields: Vec<&'a str>,
+    columns: &'a [String],
+    line: usize,
+}
+
+impl<'a> Cells<'a> {
+    /// Split a data line (CRLF accepted) into one cell per header column.
+    pub fn split(line: &'a str, columns: &'a [String], line_no: usize) -> Result<Self, BadRow> {
+        let fields: Vec<&str> = line
+            .trim_end_matches(['\r', '\n'])
+            .split(',')
+            .map(str::trim)
+            .collect();
+        if fields.len() != columns.len() {
+            return Err(BadRow {
+                line: line_no,
+                column: None,
+                reason: format!("expected {} columns, got {}", columns.len(), fields.len()),
+            });
+        }
+        Ok(Cells {
+            fields,
+            columns,
+            line: line_no,
+        })
+    }
+
+    fn bad(&self, j: usize, reason: String) -> BadRow {
+        BadRow {
+            line: self.line,
+            column: Some(self.columns[j].clone()),
+            reason,
+        }
+    }
+
+    /// Cell `j` as a finite number.
+    pub fn number(&self, j: usize) -> Result<f64, BadRow> {
+        let v: f64 = self.fields[j]
+            .parse()
+            .map_err(|_| self.bad(j, format!("not a number: {:?}", self.fields[j])))?;
+        if !v.is_finite() {
+            return Err(self.bad(j, format!("not a finite number: {:?}", self.fields[j])));
+        }
+        Ok(v)
+    }
+
+    /// Cell `j` as a finite number, or NaN when empty: an empty cell is a missing value, as
+    /// `reach simulate` writes a sensor without a sample in `measurements.csv`.
+    pub fn optional(&self, j: usize) -> Result<f64, BadRow> {
+        if self.fields[j].is_empty() {
+            Ok(f64::NAN)
+        } else {
+            self.number(j)
+        }
+    }
+
+    /// The time (column 0), which must exceed `last_t`, the previous accepted row's. Units: s.
+    pub fn time(&self, last_t: Option<f64>) -> Result<f64, BadRow> {
+        let t = self.number(0)?;
+        if let Some(prev) = last_t {
+            if t <= prev {
+                return Err(self.bad(
+                    0,
+                    format!("time {t} does not increase (previous row: {prev})"),
+                ));
+            }
+        }
+        Ok(t)
     }
 }
 
