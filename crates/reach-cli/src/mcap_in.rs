@@ -317,6 +317,7 @@ impl McapLog {
             z,
             health: None,
             skipped: Vec::new(),
+            unknown: Vec::new(),
         })
     }
 
