@@ -72,7 +72,13 @@ enum Command {
         /// Also tune the measurement noise R (after Q).
         #[arg(long)]
         tune_r: bool,
-        /// Bisection steps per factor (at least 1).
+        /// First derive Q and R from the filter model's own error against the truth (one
+        /// filter step from the projected truth state on the same torques, over two gait
+        /// periods after the ramp; R = the sensors' noise + the measurement model's error);
+        /// the factors then scale the derived noise. Writes explicit [[sensors]] with --out.
+        #[arg(long)]
+        derive: bool,
+        /// Bisection steps per factor (at least 1; 0 with --derive: the derived noise alone).
         #[arg(long, default_value_t = 8)]
         iterations: usize,
         /// Consistent-fraction target in [0, 1]; default: 1 - alpha of the scenario's
@@ -691,6 +697,7 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
 
 fn tune_cmd(
     config: Option<PathBuf>,
+    derive: bool,
     tune_r: bool,
     iterations: usize,
     target: Option<f64>,
@@ -698,9 +705,9 @@ fn tune_cmd(
     report_path: Option<PathBuf>,
 ) -> Result<(), Failure> {
     use reach_cli::tune::{self, TunePoint, format_percent, format_scale};
-    if iterations == 0 {
+    if iterations == 0 && !derive {
         return Err(bad_input(anyhow::anyhow!(
-            "--iterations: must be at least 1, got 0"
+            "--iterations: must be at least 1 (0 only with --derive), got 0"
         )));
     }
     if let Some(t) = target
@@ -712,7 +719,7 @@ fn tune_cmd(
     }
     let sc = load_scenario(&config)?;
     let bar = spinner("tuning", true);
-    let r = tune::tune(&sc, tune_r, iterations, target)
+    let r = tune::tune(&sc, derive, tune_r, iterations, target)
         .with_context(|| format!("tuning scenario {}", sc.source))
         .map_err(runtime)?;
     if let Some(b) = &bar {
@@ -731,6 +738,22 @@ fn tune_cmd(
         )
     };
     row("before", &r.before);
+    if let Some(d) = &r.derived {
+        let rows: Vec<String> = d.r_model.iter().map(|v| format!("{v:.3e}")).collect();
+        println!(
+            "derived over [{}, {}] s ({} samples): Q sds position {:.3e} m, angle {:.3e} rad, \
+             rate {:.3e} m/s, angular rate {:.3e} rad/s per step; R model error per row [{}]",
+            d.window_s[0],
+            d.window_s[1],
+            d.samples,
+            d.q_position_sd,
+            d.q_angle_sd,
+            d.q_rate_sd,
+            d.q_angular_rate_sd,
+            rows.join(", ")
+        );
+        row("derived", &r.tried[0]);
+    }
     row("after", &r.after);
     println!(
         "target consistent fraction {} %",
@@ -899,12 +922,13 @@ fn main() -> ExitCode {
         Command::Study { which } => study_cmd(which),
         Command::Tune {
             config,
+            derive,
             tune_r,
             iterations,
             target,
             out,
             report,
-        } => tune_cmd(config, tune_r, iterations, target, out, report),
+        } => tune_cmd(config, derive, tune_r, iterations, target, out, report),
         Command::Stream {
             lab,
             json,

@@ -13,6 +13,8 @@
 use assrsim::SensorKind;
 use serde::Serialize;
 
+use reach::noise::{self, DerivedNoise, NoiseError};
+
 use crate::run::{self, RunError, RunOptions};
 use crate::scenario::{Scenario, ScenarioError};
 
@@ -48,6 +50,9 @@ pub struct TuneReport {
     pub target_reached: bool,
     /// Whether R was tuned as well as Q.
     pub tune_r: bool,
+    /// The noise derived from the model error (`--derive`): the factors of `tried` and
+    /// `after` then scale it, not the scenario's own noise.
+    pub derived: Option<DerivedNoise>,
 }
 
 /// Apply variance scale factors to a scenario's noise settings: every process-noise standard
@@ -66,6 +71,53 @@ pub fn scaled(sc: &Scenario, q_scale: f64, r_scale: f64) -> Scenario {
         }
     }
     s
+}
+
+/// The window `--derive` measures the model error over: from the end of the gait's amplitude
+/// ramp, two gait periods (the run's end if sooner). Units: s.
+pub fn derive_window(sc: &Scenario) -> [f64; 2] {
+    let period = std::f64::consts::TAU / sc.gait.omega;
+    let from = sc.gait.ramp_s.min(sc.duration);
+    [from, (from + 2.0 * period).min(sc.duration)]
+}
+
+/// The noise measured from the filter model's own error against the truth
+/// ([`reach::noise::derive_noise`] on the scenario's truth, gait and health schedule, over
+/// [`derive_window`]).
+pub fn derive(sc: &Scenario) -> Result<DerivedNoise, NoiseError> {
+    noise::derive_noise(
+        &sc.simulation_config(),
+        &sc.estimator_config(),
+        derive_window(sc),
+    )
+}
+
+/// The scenario with derived noise: the four body process-noise sds become the measured
+/// one-step errors, and the filter's R each sensor's true noise plus its measurement model's
+/// error. Health's random walk is kept.
+pub fn with_derived(sc: &Scenario, d: &DerivedNoise) -> Scenario {
+    let mut s = sc.clone();
+    s.filter.q_position_sd = d.q_position_sd;
+    s.filter.q_angle_sd = d.q_angle_sd;
+    s.filter.q_rate_sd = d.q_rate_sd;
+    s.filter.q_angular_rate_sd = d.q_angular_rate_sd;
+    let mut row = 0;
+    for (sensor, r) in s.sensors.iter().zip(&mut s.filter_covariance) {
+        for (c, v) in r.iter_mut().enumerate() {
+            *v = sensor.variance(c) + d.r_model[row];
+            row += 1;
+        }
+    }
+    s
+}
+
+/// The scenario the scale factors of a report apply to: `sc` itself, or `sc` with the derived
+/// noise when the report derived it.
+pub fn base_scenario(sc: &Scenario, report: &TuneReport) -> Scenario {
+    match &report.derived {
+        Some(d) => with_derived(sc, d),
+        None => sc.clone(),
+    }
 }
 
 fn evaluate(sc: &Scenario, q_scale: f64, r_scale: f64) -> Result<TunePoint, RunError> {
@@ -101,17 +153,33 @@ fn better(a: &TunePoint, b: &TunePoint) -> bool {
 /// variance scales in [1e-4, 1e4]. `target` is the consistent fraction aimed at (default
 /// `1 - sc.alpha`); the search runs all its steps either way and reports whether the best point
 /// reaches it. A point already run (the runs are deterministic) is not run again.
+///
+/// With `derive` the noise is first derived from the model error ([`derive`]) and the
+/// factors scale that: `before` is still the scenario as given, the search starts from the
+/// derived noise (factors 1, 1), and `iterations` may be 0 (the derived noise alone).
 pub fn tune(
     sc: &Scenario,
+    derive_noise: bool,
     tune_r: bool,
     iterations: usize,
     target: Option<f64>,
-) -> Result<TuneReport, RunError> {
+) -> Result<TuneReport, TuneError> {
     let before = evaluate(sc, 1.0, 1.0)?;
-    let mut tried = vec![before];
-    let mut best = before;
+    let derived = if derive_noise { Some(derive(sc)?) } else { None };
+    let base = match &derived {
+        Some(d) => with_derived(sc, d),
+        None => sc.clone(),
+    };
+    let sc = &base;
+    let start = if derive_noise {
+        evaluate(sc, 1.0, 1.0)?
+    } else {
+        before
+    };
+    let mut tried = vec![start];
+    let mut best = start;
     let bisect =
-        |tried: &mut Vec<TunePoint>, best: &mut TunePoint, on_q: bool| -> Result<(), RunError> {
+        |tried: &mut Vec<TunePoint>, best: &mut TunePoint, on_q: bool| -> Result<(), TuneError> {
             let (mut lo, mut hi) = (-4.0f64, 4.0f64);
             for _ in 0..iterations {
                 let mid = 0.5 * (lo + hi);
@@ -150,7 +218,19 @@ pub fn tune(
         target_fraction,
         target_reached: best.consistency_fraction >= target_fraction,
         tune_r,
+        derived,
     })
+}
+
+/// Why tuning failed.
+#[derive(Debug, thiserror::Error)]
+pub enum TuneError {
+    /// A run failed.
+    #[error(transparent)]
+    Run(#[from] RunError),
+    /// The noise could not be derived from the model error.
+    #[error("deriving the noise from the model error: {0}")]
+    Derive(#[from] NoiseError),
 }
 
 /// A scale factor for people: `1`, `3.16`, `1.2e-1`.
@@ -212,7 +292,7 @@ pub enum TunedFileError {
 /// The text is checked to resolve; run again it reproduces `report.after` exactly.
 pub fn tuned_toml(sc: &Scenario, report: &TuneReport) -> Result<String, TunedFileError> {
     let p = &report.after;
-    let tuned = scaled(sc, p.q_scale, p.r_scale);
+    let tuned = scaled(&base_scenario(sc, report), p.q_scale, p.r_scale);
     let mut table: toml::Table = sc.text.parse().map_err(|source| TunedFileError::Parse {
         file: sc.source.clone(),
         source,
@@ -235,7 +315,7 @@ pub fn tuned_toml(sc: &Scenario, report: &TuneReport) -> Result<String, TunedFil
     ] {
         filter.insert(key.into(), toml::Value::Float(v));
     }
-    if report.tune_r {
+    if report.tune_r || report.derived.is_some() {
         let floats = |v: &[f64]| {
             toml::Value::Array(v.iter().map(|&x| toml::Value::Float(x)).collect::<Vec<_>>())
         };
@@ -267,15 +347,24 @@ pub fn tuned_toml(sc: &Scenario, report: &TuneReport) -> Result<String, TunedFil
             .collect();
         table.insert("sensors".into(), toml::Value::Array(sensors));
     }
+    let derived_note = match &report.derived {
+        Some(d) => format!(
+            " of the noise derived from the filter model's error against the truth over \
+             [{}, {}] s (`--derive`)",
+            d.window_s[0], d.window_s[1]
+        ),
+        None => String::new(),
+    };
     let text = format!(
         "# Written by `reach tune` from {}: Q x {} (q_scale = {:?}, process-noise sds x \
-         sqrt(q_scale)), R x {} (r_scale = {:?}).\n# Consistent fraction reached: {} % (target \
-         {} %, {}); mean NIS per row {:.3}.\n\n{}",
+         sqrt(q_scale)), R x {} (r_scale = {:?}){}.\n# Consistent fraction reached: {} % \
+         (target {} %, {}); mean NIS per row {:.3}.\n\n{}",
         sc.source,
         format_scale(p.q_scale),
         p.q_scale,
         format_scale(p.r_scale),
         p.r_scale,
+        derived_note,
         format_percent(p.consistency_fraction),
         format_percent(report.target_fraction),
         if report.target_reached {
@@ -331,6 +420,7 @@ mod tests {
             target_fraction: 0.95,
             target_reached: false,
             tune_r,
+            derived: None,
         }
     }
 

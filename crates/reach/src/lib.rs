@@ -17,6 +17,7 @@
 //! | [`covariance`] | P0 and Q, the body-covariance reset (diagonal, modal, low-rank factor), the health restart after the ramp, the recovery's re-inflation |
 //! | [`recovery`] | divergence criterion and recovery causes |
 //! | [`alarm`] | the health-alarm decision rule |
+//! | [`noise`] | Q and the model part of R measured from the filter model's own error against the truth |
 //! | [`metrics`] | rise time, settling time, RMS, rating, where the experiment starts |
 //! | [`stiffness`] | per-actuator stiffness scales of the filter model |
 //! | [`simulation`] | a simulated experiment feeding the estimator (truth, seeded noise) |
@@ -35,6 +36,7 @@ pub mod error;
 pub mod estimator;
 pub mod metrics;
 pub mod model;
+pub mod noise;
 pub mod observability;
 pub mod recovery;
 pub mod sample;
