@@ -230,3 +230,65 @@ fn the_target_is_checked_and_enforced() {
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("target 95 % was not reached"), "{err}");
 }
+
+/// `--blocks`: the joint search keeps only changes that raise the consistent fraction without a
+/// worse rating, its tuned file carries the block factors and reproduces the reported
+/// fraction; `--derive --iterations 0` writes the derived noise (bend sensors: their model
+/// error is zero, so R stays the sensors' noise, and the rates' Q grows from the defaults).
+#[test]
+fn block_search_and_derived_noise() {
+    let dir = scratch("blocks");
+    let text = short_scenario();
+    let (out, tuned, report) = run_tune(
+        &dir,
+        &text,
+        &["--blocks", "--iterations", "1", "--target", "0"],
+    );
+    assert!(out.status.success(), "tune failed: {}", stderr(&out));
+    let (json_text, json) = report_json(&report);
+    let before = json["before"]["consistency_fraction"].as_f64().unwrap();
+    let after = after_exact(&json_text, &json, "consistency_fraction");
+    assert!(after >= before, "{json_text}");
+    let rank = |r: &str| {
+        ["excellent", "good", "acceptable", "poor"]
+            .iter()
+            .position(|x| *x == r)
+    };
+    assert!(
+        rank(json["after"]["rating"].as_str().unwrap())
+            <= rank(json["before"]["rating"].as_str().unwrap()),
+        "{json_text}"
+    );
+    // One sweep: 4 blocks, each tried up and down at most.
+    let tried = json["tried"].as_array().unwrap().len();
+    assert!((2..=9).contains(&tried), "{tried} points tried");
+    let t = Scenario::from_path(&tuned).unwrap();
+    let rec = run::run(&t, &RunOptions::default()).unwrap();
+    assert_eq!(rec.metrics.unwrap().consistency_fraction, after);
+
+    let dir = scratch("derive");
+    let (out, tuned, report) = run_tune(
+        &dir,
+        &text,
+        &["--derive", "--iterations", "0", "--target", "0"],
+    );
+    assert!(out.status.success(), "tune failed: {}", stderr(&out));
+    let (_, json) = report_json(&report);
+    let d = &json["derived"];
+    assert_eq!(d["window_s"][0].as_f64(), Some(0.5));
+    assert_eq!(d["window_s"][1].as_f64(), Some(2.0));
+    let t = Scenario::from_path(&tuned).unwrap();
+    let original = Scenario::from_toml(&text, "original").unwrap();
+    assert_eq!(t.filter_covariance, vec![vec![0.001]; 5]);
+    close(
+        t.filter.q_rate_sd,
+        d["q_rate_sd"].as_f64().unwrap(),
+        "q_rate_sd",
+    );
+    assert!(
+        t.filter.q_rate_sd > original.filter.q_rate_sd,
+        "{}",
+        t.filter.q_rate_sd
+    );
+    assert_eq!(t.filter.q_health_sd, original.filter.q_health_sd);
+}

@@ -78,6 +78,12 @@ enum Command {
         /// the factors then scale the derived noise. Writes explicit [[sensors]] with --out.
         #[arg(long)]
         derive: bool,
+        /// Joint search instead of one factor: Q of the pose DOF, of the rates, of health, and
+        /// R, each in turn x/÷ 10^step (step 1 halved per sweep; --iterations sweeps), keeping
+        /// a change that raises the consistent fraction without a worse rating. Writes explicit
+        /// [[sensors]] with --out.
+        #[arg(long)]
+        blocks: bool,
         /// Bisection steps per factor (at least 1; 0 with --derive: the derived noise alone).
         #[arg(long, default_value_t = 8)]
         iterations: usize,
@@ -698,6 +704,7 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
 fn tune_cmd(
     config: Option<PathBuf>,
     derive: bool,
+    blocks: bool,
     tune_r: bool,
     iterations: usize,
     target: Option<f64>,
@@ -719,7 +726,7 @@ fn tune_cmd(
     }
     let sc = load_scenario(&config)?;
     let bar = spinner("tuning", true);
-    let r = tune::tune(&sc, derive, tune_r, iterations, target)
+    let r = tune::tune(&sc, derive, tune_r, blocks, iterations, target)
         .with_context(|| format!("tuning scenario {}", sc.source))
         .map_err(runtime)?;
     if let Some(b) = &bar {
@@ -727,14 +734,16 @@ fn tune_cmd(
     }
     let row = |name: &str, p: &TunePoint| {
         println!(
-            "{name:<7} Q x {:<10.4e} R x {:<10.4e} mean NIS/row {:>7.3}  consistent {:>5.1} %  RMS {:.4}  rise {}",
+            "{name:<7} Q x {:<10.4e} blocks {:?} R x {:<10.4e} mean NIS/row {:>7.3}  consistent {:>5.1} %  RMS {:.4}  rise {}  {:?}",
             p.q_scale,
+            p.q_blocks.map(|b| format_scale(b)),
             p.r_scale,
             p.mean_nis_per_row,
             100.0 * p.consistency_fraction,
             p.rms,
             p.rise_time_s
-                .map_or("never".into(), |r| format!("{r:.2} s"))
+                .map_or("never".into(), |r| format!("{r:.2} s")),
+            p.rating
         )
     };
     row("before", &r.before);
@@ -923,12 +932,15 @@ fn main() -> ExitCode {
         Command::Tune {
             config,
             derive,
+            blocks,
             tune_r,
             iterations,
             target,
             out,
             report,
-        } => tune_cmd(config, derive, tune_r, iterations, target, out, report),
+        } => tune_cmd(
+            config, derive, blocks, tune_r, iterations, target, out, report,
+        ),
         Command::Stream {
             lab,
             json,

@@ -25,6 +25,11 @@ pub struct TunePoint {
     pub q_scale: f64,
     /// Factor on the R variances. Units: 1.
     pub r_scale: f64,
+    /// Further factors on the Q variances of the pose DOF (positions and angles), the rates
+    /// (nodal and angular) and health, on top of `q_scale` (`--blocks`; else 1). Units: 1.
+    pub q_blocks: [f64; 3],
+    /// Rating of the run.
+    pub rating: reach::metrics::Rating,
     /// Mean NIS per measured row over the run (1 when consistent).
     pub mean_nis_per_row: f64,
     /// Share of updates whose windowed NIS lies inside its bounds.
@@ -58,13 +63,19 @@ pub struct TuneReport {
 /// Apply variance scale factors to a scenario's noise settings: every process-noise standard
 /// deviation is multiplied by `sqrt(q_scale)`, every entry of the filter's R by `r_scale`.
 pub fn scaled(sc: &Scenario, q_scale: f64, r_scale: f64) -> Scenario {
+    scaled_blocks(sc, q_scale, [1.0; 3], r_scale)
+}
+
+/// [`scaled`] with the Q variances of the pose DOF, the rates and health further scaled by
+/// `q_blocks` (see [`TunePoint::q_blocks`]).
+pub fn scaled_blocks(sc: &Scenario, q_scale: f64, q_blocks: [f64; 3], r_scale: f64) -> Scenario {
     let mut s = sc.clone();
-    let k = q_scale.sqrt();
-    s.filter.q_position_sd *= k;
-    s.filter.q_rate_sd *= k;
-    s.filter.q_angle_sd *= k;
-    s.filter.q_angular_rate_sd *= k;
-    s.filter.q_health_sd *= k;
+    let [pose, rate, health] = q_blocks.map(|b| (q_scale * b).sqrt());
+    s.filter.q_position_sd *= pose;
+    s.filter.q_angle_sd *= pose;
+    s.filter.q_rate_sd *= rate;
+    s.filter.q_angular_rate_sd *= rate;
+    s.filter.q_health_sd *= health;
     for r in &mut s.filter_covariance {
         for c in r {
             *c *= r_scale;
@@ -121,7 +132,19 @@ pub fn base_scenario(sc: &Scenario, report: &TuneReport) -> Scenario {
 }
 
 fn evaluate(sc: &Scenario, q_scale: f64, r_scale: f64) -> Result<TunePoint, RunError> {
-    let rec = run::run(&scaled(sc, q_scale, r_scale), &RunOptions::default())?;
+    evaluate_blocks(sc, q_scale, [1.0; 3], r_scale)
+}
+
+fn evaluate_blocks(
+    sc: &Scenario,
+    q_scale: f64,
+    q_blocks: [f64; 3],
+    r_scale: f64,
+) -> Result<TunePoint, RunError> {
+    let rec = run::run(
+        &scaled_blocks(sc, q_scale, q_blocks, r_scale),
+        &RunOptions::default(),
+    )?;
     let (sum, rows) = rec
         .estimate
         .iter()
@@ -131,6 +154,8 @@ fn evaluate(sc: &Scenario, q_scale: f64, r_scale: f64) -> Result<TunePoint, RunE
     Ok(TunePoint {
         q_scale,
         r_scale,
+        q_blocks,
+        rating: m.rating,
         mean_nis_per_row: if rows > 0 {
             sum / rows as f64
         } else {
@@ -157,15 +182,27 @@ fn better(a: &TunePoint, b: &TunePoint) -> bool {
 /// With `derive` the noise is first derived from the model error ([`derive`]) and the
 /// factors scale that: `before` is still the scenario as given, the search starts from the
 /// derived noise (factors 1, 1), and `iterations` may be 0 (the derived noise alone).
+///
+/// With `blocks`, a coordinate search follows: each of the Q blocks (pose, rates, health) and
+/// R in turn is multiplied and divided by `10^step` (step 1, halved every sweep, `iterations`
+/// sweeps), and a change is kept when it raises the consistent fraction without a worse
+/// rating than `before`'s (a tuner that buys consistency with a slower health estimate is
+/// no use). This is the joint search: one factor cannot fix a filter whose blocks are wrong
+/// relative to each other.
 pub fn tune(
     sc: &Scenario,
     derive_noise: bool,
     tune_r: bool,
+    blocks: bool,
     iterations: usize,
     target: Option<f64>,
 ) -> Result<TuneReport, TuneError> {
     let before = evaluate(sc, 1.0, 1.0)?;
-    let derived = if derive_noise { Some(derive(sc)?) } else { None };
+    let derived = if derive_noise {
+        Some(derive(sc)?)
+    } else {
+        None
+    };
     let base = match &derived {
         Some(d) => with_derived(sc, d),
         None => sc.clone(),
@@ -206,9 +243,13 @@ pub fn tune(
             }
             Ok(())
         };
-    bisect(&mut tried, &mut best, true)?;
-    if tune_r {
-        bisect(&mut tried, &mut best, false)?;
+    if blocks {
+        block_search(sc, &before, iterations, &mut tried, &mut best)?;
+    } else {
+        bisect(&mut tried, &mut best, true)?;
+        if tune_r {
+            bisect(&mut tried, &mut best, false)?;
+        }
     }
     let target_fraction = target.unwrap_or(1.0 - sc.alpha);
     Ok(TuneReport {
@@ -217,9 +258,48 @@ pub fn tune(
         tried,
         target_fraction,
         target_reached: best.consistency_fraction >= target_fraction,
-        tune_r,
+        tune_r: tune_r || blocks,
         derived,
     })
+}
+
+/// The coordinate search of `--blocks` (see [`tune`]).
+fn block_search(
+    sc: &Scenario,
+    before: &TunePoint,
+    sweeps: usize,
+    tried: &mut Vec<TunePoint>,
+    best: &mut TunePoint,
+) -> Result<(), TuneError> {
+    let mut step = 1.0f64;
+    for _ in 0..sweeps {
+        for block in 0..4 {
+            for sign in [1.0, -1.0] {
+                let f = 10f64.powf(sign * step);
+                let (mut q_blocks, mut r) = (best.q_blocks, best.r_scale);
+                if block < 3 {
+                    q_blocks[block] *= f;
+                } else {
+                    r *= f;
+                }
+                let p = match tried
+                    .iter()
+                    .find(|p| p.q_blocks == q_blocks && p.r_scale == r && p.q_scale == best.q_scale)
+                {
+                    Some(p) => *p,
+                    None => evaluate_blocks(sc, best.q_scale, q_blocks, r)?,
+                };
+                tried.push(p);
+                if p.rating <= before.rating && better(&p, best) {
+                    *best = p;
+                    // Gone one way with profit: the other way is not tried.
+                    break;
+                }
+            }
+        }
+        step *= 0.5;
+    }
+    Ok(())
 }
 
 /// Why tuning failed.
@@ -292,7 +372,7 @@ pub enum TunedFileError {
 /// The text is checked to resolve; run again it reproduces `report.after` exactly.
 pub fn tuned_toml(sc: &Scenario, report: &TuneReport) -> Result<String, TunedFileError> {
     let p = &report.after;
-    let tuned = scaled(&base_scenario(sc, report), p.q_scale, p.r_scale);
+    let tuned = scaled_blocks(&base_scenario(sc, report), p.q_scale, p.q_blocks, p.r_scale);
     let mut table: toml::Table = sc.text.parse().map_err(|source| TunedFileError::Parse {
         file: sc.source.clone(),
         source,
@@ -357,11 +437,13 @@ pub fn tuned_toml(sc: &Scenario, report: &TuneReport) -> Result<String, TunedFil
     };
     let text = format!(
         "# Written by `reach tune` from {}: Q x {} (q_scale = {:?}, process-noise sds x \
-         sqrt(q_scale)), R x {} (r_scale = {:?}){}.\n# Consistent fraction reached: {} % \
-         (target {} %, {}); mean NIS per row {:.3}.\n\n{}",
+         sqrt(q_scale)), Q blocks (pose, rates, health) x {:?}, R x {} (r_scale = {:?}){}.\n\
+         # Consistent fraction reached: {} % (target {} %, {}); mean NIS per row {:.3}; \
+         rating {:?}.\n\n{}",
         sc.source,
         format_scale(p.q_scale),
         p.q_scale,
+        p.q_blocks,
         format_scale(p.r_scale),
         p.r_scale,
         derived_note,
@@ -373,6 +455,7 @@ pub fn tuned_toml(sc: &Scenario, report: &TuneReport) -> Result<String, TunedFil
             "not reached: this is the best found"
         },
         p.mean_nis_per_row,
+        p.rating,
         table
     );
     Scenario::from_toml(&text, "<tuned scenario>")?;
@@ -405,6 +488,8 @@ mod tests {
         TunePoint {
             q_scale,
             r_scale,
+            q_blocks: [1.0; 3],
+            rating: reach::metrics::Rating::Good,
             mean_nis_per_row: 1.0,
             consistency_fraction: 0.5,
             rms: 0.1,

@@ -132,7 +132,8 @@ impl Projection {
     /// length.
     pub fn new(truth: &Model, filter: &Model) -> Result<Projection, NoiseError> {
         let tol = 1e-9 * filter.length().max(1e-12);
-        let truth_node = |s: f64| (0..truth.n_nodes()).find(|&j| (truth.node_arc_length(j) - s).abs() <= tol);
+        let truth_node =
+            |s: f64| (0..truth.n_nodes()).find(|&j| (truth.node_arc_length(j) - s).abs() <= tol);
         let mut sources = Vec::with_capacity(filter.bodies().len());
         for (b, body) in filter.bodies().iter().enumerate() {
             let first = (0..filter.n_nodes())
@@ -336,5 +337,9 @@ pub fn derive_noise(
     .iter()
     .chain(&out.r_model)
     .all(|v| v.is_finite());
-    if finite { Ok(out) } else { Err(NoiseError::NonFinite) }
+    if finite {
+        Ok(out)
+    } else {
+        Err(NoiseError::NonFinite)
+    }
 }
