@@ -171,7 +171,7 @@ impl Projection {
     }
 
     /// Write the truth state in the filter's coordinates into `out` (`[q; v]`, length at least
-    /// twice the filter's DOF).
+    /// twice the filter's DOF). Units: m, m, rad per body, then m/s, m/s, rad/s.
     pub fn project(&self, truth: &Model, state: &State, out: &mut [f64]) {
         let nd = 3 * self.sources.len();
         for (b, src) in self.sources.iter().enumerate() {
