@@ -736,7 +736,7 @@ fn tune_cmd(
         println!(
             "{name:<7} Q x {:<10.4e} blocks {:?} R x {:<10.4e} mean NIS/row {:>7.3}  consistent {:>5.1} %  RMS {:.4}  rise {}  {:?}",
             p.q_scale,
-            p.q_blocks.map(|b| format_scale(b)),
+            p.q_blocks.map(format_scale),
             p.r_scale,
             p.mean_nis_per_row,
             100.0 * p.consistency_fraction,
