@@ -179,11 +179,11 @@ fn better(a: &TunePoint, b: &TunePoint) -> bool {
 /// `1 - sc.alpha`); the search runs all its steps either way and reports whether the best point
 /// reaches it. A point already run (the runs are deterministic) is not run again.
 ///
-/// With `derive` the noise is first derived from the model error ([`derive`]) and the
+/// With `derive_noise` the noise is first derived from the model error ([`derive()`]) and the
 /// factors scale that: `before` is still the scenario as given, the search starts from the
 /// derived noise (factors 1, 1), and `iterations` may be 0 (the derived noise alone).
 ///
-/// With `blocks`, a coordinate search follows: each of the Q blocks (pose, rates, health) and
+/// With `blocks` a coordinate search replaces the bisection: each of the Q blocks (pose, rates, health) and
 /// R in turn is multiplied and divided by `10^step` (step 1, halved every sweep, `iterations`
 /// sweeps), and a change is kept when it raises the consistent fraction without a worse
 /// rating than `before`'s (a tuner that buys consistency with a slower health estimate is
