@@ -1,5 +1,5 @@
-//! The tuned noise presets (`fixtures/scenarios/tuned/`, found by `reach tune --blocks` on
-//! seed 1, see `docs/results/noise.md`) on a seed the search never saw: the windowed NIS test
+//! The tuned noise presets (`fixtures/scenarios/tuned/`, found by `reach tune --blocks` or
+//! `--tune-r` on seed 1, see `docs/results/noise.md`) on a seed the search never saw: the windowed NIS test
 //! must pass at least as often as measured there, and the rating must stay.
 
 use std::path::Path;
@@ -16,10 +16,10 @@ const HELD_OUT_SEED: u64 = 7;
 const DURATION_S: f64 = 10.0;
 
 /// Thresholds just below what seed 7 measured (the runs are deterministic): bend 84.5 %, IMU
-/// 46.1 %, GPS 96.9 %. The scenarios' original noise gives bend 84.5 %, IMU 0 %, and an ideal
+/// 59.3 %, GPS 96.9 %. The scenarios' original noise gives bend 84.5 %, IMU 0 %, and an ideal
 /// filter's fraction averages 95 % with a 10th percentile of 92 % (crates/reach/tests/noise.rs).
 const BEND_MIN: f64 = 0.82;
-const IMU_MIN: f64 = 0.42;
+const IMU_MIN: f64 = 0.57;
 const GPS_MIN: f64 = 0.95;
 
 fn check(file: &str, min_fraction: f64, worst_rating: Rating) {
