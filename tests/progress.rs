@@ -65,11 +65,22 @@ fn tune_counts_its_evaluations() {
     let sc = short_default(1.0);
     for tune_r in [false, true] {
         let seen = Positions::default();
-        tune::tune(&sc, tune_r, 2, None, Some(&|k| seen.push(k))).unwrap();
-        seen.assert_counted_to(tune::evaluations(2, tune_r), "tune");
+        tune::tune(&sc, false, tune_r, false, 2, None, Some(&|k| seen.push(k))).unwrap();
+        seen.assert_counted_to(tune::evaluations(2, tune_r, false, false), "tune");
     }
-    assert_eq!(tune::evaluations(2, false), 3);
-    assert_eq!(tune::evaluations(12, true), 25);
+    assert_eq!(tune::evaluations(2, false, false, false), 3);
+    assert_eq!(tune::evaluations(12, true, false, false), 25);
+    // The block search stops a block after its first gain, so its length is a maximum: one
+    // sweep tries each of the 4 blocks at least once and at most twice.
+    let seen = Positions::default();
+    tune::tune(&sc, false, false, true, 1, None, Some(&|k| seen.push(k))).unwrap();
+    let got = seen.0.lock().unwrap().clone();
+    let max = tune::evaluations(1, false, false, true);
+    assert_eq!(max, 9);
+    assert!(
+        got.len() >= 5 && got.len() as u64 <= max && got.iter().copied().eq(1..=got.len() as u64),
+        "block search positions {got:?}, at most {max}"
+    );
 }
 
 #[test]

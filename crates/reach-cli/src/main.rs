@@ -72,7 +72,19 @@ enum Command {
         /// Also tune the measurement noise R (after Q).
         #[arg(long)]
         tune_r: bool,
-        /// Bisection steps per factor (at least 1).
+        /// First derive Q and R from the filter model's own error against the truth (one
+        /// filter step from the projected truth state on the same torques, over two gait
+        /// periods after the ramp; R = the sensors' noise + the measurement model's error);
+        /// the factors then scale the derived noise. Writes explicit [[sensors]] with --out.
+        #[arg(long)]
+        derive: bool,
+        /// Joint search instead of one factor: Q of the pose DOF, of the rates, of health, and
+        /// R, each in turn x/÷ 10^step (step 1 halved per sweep; --iterations sweeps), keeping
+        /// a change that raises the consistent fraction without a worse rating. Writes explicit
+        /// [[sensors]] with --out.
+        #[arg(long)]
+        blocks: bool,
+        /// Bisection steps per factor (at least 1; 0 with --derive: the derived noise alone).
         #[arg(long, default_value_t = 8)]
         iterations: usize,
         /// Consistent-fraction target in [0, 1]; default: 1 - alpha of the scenario's
@@ -650,6 +662,8 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
 
 fn tune_cmd(
     config: Option<PathBuf>,
+    derive: bool,
+    blocks: bool,
     tune_r: bool,
     iterations: usize,
     target: Option<f64>,
@@ -657,9 +671,9 @@ fn tune_cmd(
     report_path: Option<PathBuf>,
 ) -> Result<(), Failure> {
     use reach_cli::tune::{self, TunePoint, format_percent, format_scale};
-    if iterations == 0 {
+    if iterations == 0 && !derive {
         return Err(bad_input(anyhow::anyhow!(
-            "--iterations: must be at least 1, got 0"
+            "--iterations: must be at least 1 (0 only with --derive), got 0"
         )));
     }
     if let Some(t) = target
@@ -673,26 +687,52 @@ fn tune_cmd(
     let bar = Progress::new(
         "tuning",
         "evaluations",
-        tune::evaluations(iterations, tune_r),
+        tune::evaluations(iterations, tune_r, derive, blocks),
         true,
     );
-    let r = tune::tune(&sc, tune_r, iterations, target, Some(&|k| bar.set(k)))
+    let r = tune::tune(
+        &sc,
+        derive,
+        tune_r,
+        blocks,
+        iterations,
+        target,
+        Some(&|k| bar.set(k)),
+    )
         .with_context(|| format!("tuning scenario {}", sc.source))
         .map_err(runtime)?;
     bar.finish();
     let row = |name: &str, p: &TunePoint| {
         println!(
-            "{name:<7} Q x {:<10.4e} R x {:<10.4e} mean NIS/row {:>7.3}  consistent {:>5.1} %  RMS {:.4}  rise {}",
+            "{name:<7} Q x {:<10.4e} blocks {:?} R x {:<10.4e} mean NIS/row {:>7.3}  consistent {:>5.1} %  RMS {:.4}  rise {}  {:?}",
             p.q_scale,
+            p.q_blocks.map(format_scale),
             p.r_scale,
             p.mean_nis_per_row,
             100.0 * p.consistency_fraction,
             p.rms,
             p.rise_time_s
-                .map_or("never".into(), |r| format!("{r:.2} s"))
+                .map_or("never".into(), |r| format!("{r:.2} s")),
+            p.rating
         )
     };
     row("before", &r.before);
+    if let Some(d) = &r.derived {
+        let rows: Vec<String> = d.r_model.iter().map(|v| format!("{v:.3e}")).collect();
+        println!(
+            "derived over [{}, {}] s ({} samples): Q sds position {:.3e} m, angle {:.3e} rad, \
+             rate {:.3e} m/s, angular rate {:.3e} rad/s per step; R model error per row [{}]",
+            d.window_s[0],
+            d.window_s[1],
+            d.samples,
+            d.q_position_sd,
+            d.q_angle_sd,
+            d.q_rate_sd,
+            d.q_angular_rate_sd,
+            rows.join(", ")
+        );
+        row("derived", &r.tried[0]);
+    }
     row("after", &r.after);
     println!(
         "target consistent fraction {} %",
@@ -868,12 +908,16 @@ fn main() -> ExitCode {
         Command::Study { which } => study_cmd(which),
         Command::Tune {
             config,
+            derive,
+            blocks,
             tune_r,
             iterations,
             target,
             out,
             report,
-        } => tune_cmd(config, tune_r, iterations, target, out, report),
+        } => tune_cmd(
+            config, derive, blocks, tune_r, iterations, target, out, report,
+        ),
         Command::Stream {
             lab,
             json,

@@ -13,6 +13,8 @@
 use assrsim::SensorKind;
 use serde::Serialize;
 
+use reach::noise::{self, DerivedNoise, NoiseError};
+
 use crate::run::{self, RunError, RunOptions};
 use crate::scenario::{Scenario, ScenarioError};
 
@@ -23,6 +25,11 @@ pub struct TunePoint {
     pub q_scale: f64,
     /// Factor on the R variances. Units: 1.
     pub r_scale: f64,
+    /// Further factors on the Q variances of the pose DOF (positions and angles), the rates
+    /// (nodal and angular) and health, on top of `q_scale` (`--blocks`; else 1). Units: 1.
+    pub q_blocks: [f64; 3],
+    /// Rating of the run.
+    pub rating: reach::metrics::Rating,
     /// Mean NIS per measured row over the run (1 when consistent).
     pub mean_nis_per_row: f64,
     /// Share of updates whose windowed NIS lies inside its bounds.
@@ -48,18 +55,27 @@ pub struct TuneReport {
     pub target_reached: bool,
     /// Whether R was tuned as well as Q.
     pub tune_r: bool,
+    /// The noise derived from the model error (`--derive`): the factors of `tried` and
+    /// `after` then scale it, not the scenario's own noise.
+    pub derived: Option<DerivedNoise>,
 }
 
 /// Apply variance scale factors to a scenario's noise settings: every process-noise standard
 /// deviation is multiplied by `sqrt(q_scale)`, every entry of the filter's R by `r_scale`.
 pub fn scaled(sc: &Scenario, q_scale: f64, r_scale: f64) -> Scenario {
+    scaled_blocks(sc, q_scale, [1.0; 3], r_scale)
+}
+
+/// [`scaled`] with the Q variances of the pose DOF, the rates and health further scaled by
+/// `q_blocks` (see [`TunePoint::q_blocks`]).
+pub fn scaled_blocks(sc: &Scenario, q_scale: f64, q_blocks: [f64; 3], r_scale: f64) -> Scenario {
     let mut s = sc.clone();
-    let k = q_scale.sqrt();
-    s.filter.q_position_sd *= k;
-    s.filter.q_rate_sd *= k;
-    s.filter.q_angle_sd *= k;
-    s.filter.q_angular_rate_sd *= k;
-    s.filter.q_health_sd *= k;
+    let [pose, rate, health] = q_blocks.map(|b| (q_scale * b).sqrt());
+    s.filter.q_position_sd *= pose;
+    s.filter.q_angle_sd *= pose;
+    s.filter.q_rate_sd *= rate;
+    s.filter.q_angular_rate_sd *= rate;
+    s.filter.q_health_sd *= health;
     for r in &mut s.filter_covariance {
         for c in r {
             *c *= r_scale;
@@ -68,8 +84,67 @@ pub fn scaled(sc: &Scenario, q_scale: f64, r_scale: f64) -> Scenario {
     s
 }
 
+/// The window `--derive` measures the model error over: from the end of the gait's amplitude
+/// ramp, two gait periods (the run's end if sooner). Units: s.
+pub fn derive_window(sc: &Scenario) -> [f64; 2] {
+    let period = std::f64::consts::TAU / sc.gait.omega;
+    let from = sc.gait.ramp_s.min(sc.duration);
+    [from, (from + 2.0 * period).min(sc.duration)]
+}
+
+/// The noise measured from the filter model's own error against the truth
+/// ([`reach::noise::derive_noise`] on the scenario's truth, gait and health schedule, over
+/// [`derive_window`]).
+pub fn derive(sc: &Scenario) -> Result<DerivedNoise, NoiseError> {
+    noise::derive_noise(
+        &sc.simulation_config(),
+        &sc.estimator_config(),
+        derive_window(sc),
+    )
+}
+
+/// The scenario with derived noise: the four body process-noise sds become the measured
+/// one-step errors, and the filter's R each sensor's true noise plus its measurement model's
+/// error. Health's random walk is kept.
+pub fn with_derived(sc: &Scenario, d: &DerivedNoise) -> Scenario {
+    let mut s = sc.clone();
+    s.filter.q_position_sd = d.q_position_sd;
+    s.filter.q_angle_sd = d.q_angle_sd;
+    s.filter.q_rate_sd = d.q_rate_sd;
+    s.filter.q_angular_rate_sd = d.q_angular_rate_sd;
+    let mut row = 0;
+    for (sensor, r) in s.sensors.iter().zip(&mut s.filter_covariance) {
+        for (c, v) in r.iter_mut().enumerate() {
+            *v = sensor.variance(c) + d.r_model[row];
+            row += 1;
+        }
+    }
+    s
+}
+
+/// The scenario the scale factors of a report apply to: `sc` itself, or `sc` with the derived
+/// noise when the report derived it.
+pub fn base_scenario(sc: &Scenario, report: &TuneReport) -> Scenario {
+    match &report.derived {
+        Some(d) => with_derived(sc, d),
+        None => sc.clone(),
+    }
+}
+
 fn evaluate(sc: &Scenario, q_scale: f64, r_scale: f64) -> Result<TunePoint, RunError> {
-    let rec = run::run(&scaled(sc, q_scale, r_scale), &RunOptions::default())?;
+    evaluate_blocks(sc, q_scale, [1.0; 3], r_scale)
+}
+
+fn evaluate_blocks(
+    sc: &Scenario,
+    q_scale: f64,
+    q_blocks: [f64; 3],
+    r_scale: f64,
+) -> Result<TunePoint, RunError> {
+    let rec = run::run(
+        &scaled_blocks(sc, q_scale, q_blocks, r_scale),
+        &RunOptions::default(),
+    )?;
     let (sum, rows) = rec
         .estimate
         .iter()
@@ -79,6 +154,8 @@ fn evaluate(sc: &Scenario, q_scale: f64, r_scale: f64) -> Result<TunePoint, RunE
     Ok(TunePoint {
         q_scale,
         r_scale,
+        q_blocks,
+        rating: m.rating,
         mean_nis_per_row: if rows > 0 {
             sum / rows as f64
         } else {
@@ -90,10 +167,18 @@ fn evaluate(sc: &Scenario, q_scale: f64, r_scale: f64) -> Result<TunePoint, RunE
     })
 }
 
-/// The number of points [`tune`] evaluates, the length of its progress: the scenario as it is,
-/// then `iterations` bisection steps on Q and as many on R when `tune_r`. Units: points.
-pub fn evaluations(iterations: usize, tune_r: bool) -> u64 {
-    (1 + iterations * (1 + usize::from(tune_r))) as u64
+/// The number of points [`tune`] evaluates at most, the length of its progress: the scenario
+/// as it is, the derived noise with `derive`, then `iterations` bisection steps on Q (and as
+/// many on R when `tune_r`), or with `blocks` up to 8 points per sweep. Units: points.
+pub fn evaluations(iterations: usize, tune_r: bool, derive: bool, blocks: bool) -> u64 {
+    // A block sweep tries each of the 4 blocks up then down (8 points at most; it moves on
+    // after the first gain), so that count is a maximum.
+    let search = if blocks {
+        iterations * 8
+    } else {
+        iterations * (1 + usize::from(tune_r))
+    };
+    (1 + usize::from(derive) + search) as u64
 }
 
 fn better(a: &TunePoint, b: &TunePoint) -> bool {
@@ -108,14 +193,27 @@ fn better(a: &TunePoint, b: &TunePoint) -> bool {
 /// `1 - sc.alpha`); the search runs all its steps either way and reports whether the best point
 /// reaches it. A point already run (the runs are deterministic) is not run again.
 /// `progress` is called after each point (run or found already run) with the points done,
-/// [`evaluations`] in all.
+/// at most [`evaluations`] in all.
+///
+/// With `derive_noise` the noise is first derived from the model error ([`derive()`]) and the
+/// factors scale that: `before` is still the scenario as given, the search starts from the
+/// derived noise (factors 1, 1), and `iterations` may be 0 (the derived noise alone).
+///
+/// With `blocks` a coordinate search replaces the bisection: each of the Q blocks (pose, rates, health) and
+/// R in turn is multiplied and divided by `10^step` (step 1, halved every sweep, `iterations`
+/// sweeps), and a change is kept when it raises the consistent fraction without a worse
+/// rating than `before`'s (a tuner that buys consistency with a slower health estimate is
+/// no use). This is the joint search: one factor cannot fix a filter whose blocks are wrong
+/// relative to each other.
 pub fn tune(
     sc: &Scenario,
+    derive_noise: bool,
     tune_r: bool,
+    blocks: bool,
     iterations: usize,
     target: Option<f64>,
     progress: Option<&dyn Fn(u64)>,
-) -> Result<TuneReport, RunError> {
+) -> Result<TuneReport, TuneError> {
     let done = std::cell::Cell::new(0u64);
     let tick = || {
         done.set(done.get() + 1);
@@ -125,10 +223,27 @@ pub fn tune(
     };
     let before = evaluate(sc, 1.0, 1.0)?;
     tick();
-    let mut tried = vec![before];
-    let mut best = before;
+    let derived = if derive_noise {
+        Some(derive(sc)?)
+    } else {
+        None
+    };
+    let base = match &derived {
+        Some(d) => with_derived(sc, d),
+        None => sc.clone(),
+    };
+    let sc = &base;
+    let start = if derive_noise {
+        let p = evaluate(sc, 1.0, 1.0)?;
+        tick();
+        p
+    } else {
+        before
+    };
+    let mut tried = vec![start];
+    let mut best = start;
     let bisect =
-        |tried: &mut Vec<TunePoint>, best: &mut TunePoint, on_q: bool| -> Result<(), RunError> {
+        |tried: &mut Vec<TunePoint>, best: &mut TunePoint, on_q: bool| -> Result<(), TuneError> {
             let (mut lo, mut hi) = (-4.0f64, 4.0f64);
             for _ in 0..iterations {
                 let mid = 0.5 * (lo + hi);
@@ -156,9 +271,13 @@ pub fn tune(
             }
             Ok(())
         };
-    bisect(&mut tried, &mut best, true)?;
-    if tune_r {
-        bisect(&mut tried, &mut best, false)?;
+    if blocks {
+        block_search(sc, &before, iterations, &mut tried, &mut best, &tick)?;
+    } else {
+        bisect(&mut tried, &mut best, true)?;
+        if tune_r {
+            bisect(&mut tried, &mut best, false)?;
+        }
     }
     let target_fraction = target.unwrap_or(1.0 - sc.alpha);
     Ok(TuneReport {
@@ -167,8 +286,61 @@ pub fn tune(
         tried,
         target_fraction,
         target_reached: best.consistency_fraction >= target_fraction,
-        tune_r,
+        tune_r: tune_r || blocks,
+        derived,
     })
+}
+
+/// The coordinate search of `--blocks` (see [`tune`]).
+fn block_search(
+    sc: &Scenario,
+    before: &TunePoint,
+    sweeps: usize,
+    tried: &mut Vec<TunePoint>,
+    best: &mut TunePoint,
+    tick: &dyn Fn(),
+) -> Result<(), TuneError> {
+    let mut step = 1.0f64;
+    for _ in 0..sweeps {
+        for block in 0..4 {
+            for sign in [1.0, -1.0] {
+                let f = 10f64.powf(sign * step);
+                let (mut q_blocks, mut r) = (best.q_blocks, best.r_scale);
+                if block < 3 {
+                    q_blocks[block] *= f;
+                } else {
+                    r *= f;
+                }
+                let p = match tried
+                    .iter()
+                    .find(|p| p.q_blocks == q_blocks && p.r_scale == r && p.q_scale == best.q_scale)
+                {
+                    Some(p) => *p,
+                    None => evaluate_blocks(sc, best.q_scale, q_blocks, r)?,
+                };
+                tried.push(p);
+                tick();
+                if p.rating <= before.rating && better(&p, best) {
+                    *best = p;
+                    // Gone one way with profit: the other way is not tried.
+                    break;
+                }
+            }
+        }
+        step *= 0.5;
+    }
+    Ok(())
+}
+
+/// Why tuning failed.
+#[derive(Debug, thiserror::Error)]
+pub enum TuneError {
+    /// A run failed.
+    #[error(transparent)]
+    Run(#[from] RunError),
+    /// The noise could not be derived from the model error.
+    #[error("deriving the noise from the model error: {0}")]
+    Derive(#[from] NoiseError),
 }
 
 /// A scale factor for people: `1`, `3.16`, `1.2e-1`.
@@ -230,7 +402,7 @@ pub enum TunedFileError {
 /// The text is checked to resolve; run again it reproduces `report.after` exactly.
 pub fn tuned_toml(sc: &Scenario, report: &TuneReport) -> Result<String, TunedFileError> {
     let p = &report.after;
-    let tuned = scaled(sc, p.q_scale, p.r_scale);
+    let tuned = scaled_blocks(&base_scenario(sc, report), p.q_scale, p.q_blocks, p.r_scale);
     let mut table: toml::Table = sc.text.parse().map_err(|source| TunedFileError::Parse {
         file: sc.source.clone(),
         source,
@@ -253,7 +425,7 @@ pub fn tuned_toml(sc: &Scenario, report: &TuneReport) -> Result<String, TunedFil
     ] {
         filter.insert(key.into(), toml::Value::Float(v));
     }
-    if report.tune_r {
+    if report.tune_r || report.derived.is_some() {
         let floats = |v: &[f64]| {
             toml::Value::Array(v.iter().map(|&x| toml::Value::Float(x)).collect::<Vec<_>>())
         };
@@ -285,15 +457,26 @@ pub fn tuned_toml(sc: &Scenario, report: &TuneReport) -> Result<String, TunedFil
             .collect();
         table.insert("sensors".into(), toml::Value::Array(sensors));
     }
+    let derived_note = match &report.derived {
+        Some(d) => format!(
+            " of the noise derived from the filter model's error against the truth over \
+             [{}, {}] s (`--derive`)",
+            d.window_s[0], d.window_s[1]
+        ),
+        None => String::new(),
+    };
     let text = format!(
         "# Written by `reach tune` from {}: Q x {} (q_scale = {:?}, process-noise sds x \
-         sqrt(q_scale)), R x {} (r_scale = {:?}).\n# Consistent fraction reached: {} % (target \
-         {} %, {}); mean NIS per row {:.3}.\n\n{}",
+         sqrt(q_scale)), Q blocks (pose, rates, health) x {:?}, R x {} (r_scale = {:?}){}.\n\
+         # Consistent fraction reached: {} % (target {} %, {}); mean NIS per row {:.3}; \
+         rating {:?}.\n\n{}",
         sc.source,
         format_scale(p.q_scale),
         p.q_scale,
+        p.q_blocks,
         format_scale(p.r_scale),
         p.r_scale,
+        derived_note,
         format_percent(p.consistency_fraction),
         format_percent(report.target_fraction),
         if report.target_reached {
@@ -302,6 +485,7 @@ pub fn tuned_toml(sc: &Scenario, report: &TuneReport) -> Result<String, TunedFil
             "not reached: this is the best found"
         },
         p.mean_nis_per_row,
+        p.rating,
         table
     );
     Scenario::from_toml(&text, "<tuned scenario>")?;
@@ -334,6 +518,8 @@ mod tests {
         TunePoint {
             q_scale,
             r_scale,
+            q_blocks: [1.0; 3],
+            rating: reach::metrics::Rating::Good,
             mean_nis_per_row: 1.0,
             consistency_fraction: 0.5,
             rms: 0.1,
@@ -349,6 +535,7 @@ mod tests {
             target_fraction: 0.95,
             target_reached: false,
             tune_r,
+            derived: None,
         }
     }
 
