@@ -41,8 +41,8 @@ use faer::linalg::cholesky::llt;
 use faer::linalg::matmul::matmul;
 use faer::linalg::qr::no_pivoting::factor as qr;
 use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
-use faer::reborrow::ReborrowMut;
-use faer::{Accum, Mat, MatMut, Par};
+use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::{Accum, Mat, MatMut, MatRef, Par};
 
 use crate::error::{FilterError, Stage};
 use crate::model::{MeasurementModel, ProcessModel};
@@ -55,7 +55,10 @@ pub(crate) struct SqrtBuffers {
     /// Pre-array of the predict, `(2n + n) x n`.
     pa: Mat<f64>,
     pa_h: Mat<f64>,
-    /// Pre-array of the update, `(2n + m) x (m + n)`.
+    /// First stage of the update, `(n + m) x m`.
+    ua1: Mat<f64>,
+    ua1_h: Mat<f64>,
+    /// Second stage of the update, `(m + n) x (m + n)`.
     ua: Mat<f64>,
     ua_h: Mat<f64>,
     /// Joint factor `(m + n) x (m + n)`.
@@ -77,12 +80,14 @@ impl SqrtBuffers {
     pub(crate) fn new(n: usize, m: usize, nl: usize) -> Self {
         let k = n + m;
         let pr = nl - 1 + n;
-        let ur = nl - 1 + m;
+        let mm = m.max(1);
         SqrtBuffers {
             pa: Mat::zeros(pr, n),
             pa_h: Mat::zeros(bs(pr, n), n),
-            ua: Mat::zeros(ur, k),
-            ua_h: Mat::zeros(bs(ur, k), k.min(ur)),
+            ua1: Mat::zeros(n + mm, mm),
+            ua1_h: Mat::zeros(bs(n + mm, mm), mm),
+            ua: Mat::zeros(k, k),
+            ua_h: Mat::zeros(bs(k, k), k),
             t: Mat::zeros(k, k),
             lq: Mat::zeros(n.max(m), n.max(m)),
             w: Mat::zeros(k, 1),
@@ -96,10 +101,11 @@ impl SqrtBuffers {
 pub(crate) fn scratch(n: usize, m: usize, nl: usize) -> StackReq {
     let k = n + m;
     let pr = nl - 1 + n;
-    let ur = nl - 1 + m;
+    let mm = m.max(1);
     StackReq::any_of(&[
         qr::qr_in_place_scratch::<f64>(pr, n, bs(pr, n), Par::Seq, Default::default()),
-        qr::qr_in_place_scratch::<f64>(ur, k, bs(ur, k), Par::Seq, Default::default()),
+        qr::qr_in_place_scratch::<f64>(n + mm, mm, bs(n + mm, mm), Par::Seq, Default::default()),
+        qr::qr_in_place_scratch::<f64>(k, k, bs(k, k), Par::Seq, Default::default()),
         llt::factor::cholesky_in_place_scratch::<f64>(
             n.max(m).max(1),
             Par::Seq,
@@ -151,15 +157,21 @@ fn cov_factor(
     Ok(())
 }
 
-/// After an in-place QR of `a` (`rows x k`), write `R^T` (lower, non-negative diagonal) into
-/// `out` (`k x k`).
-fn r_transpose(a: &Mat<f64>, mut out: MatMut<'_, f64>) {
+/// After an in-place QR whose `R` is the top `k x k` of `a`, write `R^T` (lower,
+/// non-negative diagonal) into `out` (`k x k`).
+fn upper_to_lower(a: MatRef<'_, f64>, mut out: MatMut<'_, f64>) {
     let k = out.nrows();
+    out.copy_from(a.submatrix(0, 0, k, k).transpose());
     for i in 0..k {
-        // row i of R -> column i of L
-        let sign = if a[(i, i)] < 0.0 { -1.0 } else { 1.0 };
-        for j in 0..k {
-            out[(j, i)] = if j >= i { sign * a[(i, j)] } else { 0.0 };
+        let mut c = out.rb_mut().col_mut(i);
+        let flip = c[i] < 0.0;
+        for j in 0..i {
+            c[j] = 0.0;
+        }
+        if flip {
+            for j in i..k {
+                c[j] = -c[j];
+            }
         }
     }
 }
@@ -223,7 +235,7 @@ pub(crate) fn predict_factor<P: ProcessModel, M: MeasurementModel, S: SigmaPoint
         MemStack::new(&mut f.mem),
         Default::default(),
     );
-    r_transpose(&sq.pa, sq.l_new.as_mut());
+    upper_to_lower(sq.pa.as_ref(), sq.l_new.as_mut());
     for r in 0..n {
         sq.w[(r, 0)] = f.dev[r];
     }
@@ -244,27 +256,27 @@ pub(crate) fn predict_factor<P: ProcessModel, M: MeasurementModel, S: SigmaPoint
     Ok(())
 }
 
-/// Square-root update; `self.dz` holds the compact deviations `E_i` (`m x L`), `self.dev` the
-/// state deviations, `self.v` the innovation, `self.rows` the present rows.
+/// Square-root update; `self.dz` holds the compact deviations `E_i` (`m x L`), `self.l` the
+/// factor the points were drawn from, `self.v` the innovation, `self.rows` the present rows.
 pub(crate) fn update_factor<P: ProcessModel, M: MeasurementModel, S: SigmaPoints>(
     f: &mut Ukf<P, M, S>,
     m: usize,
     r: &Covariance,
 ) -> Result<Innovation, FilterError> {
     let n = f.n;
-    let nl = f.w.len();
     let k = m + n;
-    let ur = nl - 1 + m;
-    let sw = f.w.wi.sqrt();
+    // Outer point j (+) and n + j (-) scaled by sqrt(W_i), combined by the orthogonal pair
+    // rotation (a, b) -> ((a + b), (a - b)) / sqrt(2).
+    let h = (0.5 * f.w.wi).sqrt();
     let sq = &mut f.sq;
-    // A^T: (nl - 1 + m) x (m + n) in the top-left corner of ua.
-    let mut ua = sq.ua.as_mut().submatrix_mut(0, 0, ur, k);
-    for j in 1..nl {
-        for a in 0..m {
-            ua[(j - 1, a)] = sw * f.dz[j * m + a];
-        }
-        for rr in 0..n {
-            ua[(j - 1, m + rr)] = sw * f.dev[j * n + rr];
+    let plus = |j: usize, a: usize| f.dz[(1 + j) * m + a];
+    let minus = |j: usize, a: usize| f.dz[(1 + n + j) * m + a];
+    // Stage 1: the sum rows and sqrt(R) have no state part; QR of [Es^T; sqrt(R)^T]
+    // ((n + m) x m) reduces them to R1 (m x m) at O(n m^2).
+    let mut a1 = sq.ua1.as_mut().submatrix_mut(0, 0, n + m, m);
+    for a in 0..m {
+        for j in 0..n {
+            a1[(j, a)] = h * (plus(j, a) + minus(j, a));
         }
     }
     {
@@ -278,37 +290,43 @@ pub(crate) fn update_factor<P: ProcessModel, M: MeasurementModel, S: SigmaPoints
         )?;
         for i in 0..m {
             for a in 0..m {
-                ua[(nl - 1 + i, a)] = lr[(a, i)];
-            }
-            for rr in 0..n {
-                ua[(nl - 1 + i, m + rr)] = 0.0;
+                a1[(n + i, a)] = lr[(a, i)];
             }
         }
     }
-    let kk = k.min(ur);
-    let hb = bs(ur, k).min(sq.ua_h.nrows());
+    let hb1 = bs(n + m, m).min(sq.ua1_h.nrows());
+    qr::qr_in_place(
+        a1.rb_mut(),
+        sq.ua1_h.as_mut().submatrix_mut(0, 0, hb1, m),
+        Par::Seq,
+        MemStack::new(&mut f.mem),
+        Default::default(),
+    );
+    // Stage 2: the square pre-array [[R1, 0], [Ed^T, L^T]] ((m + n) x (m + n)); the state
+    // part of the difference rows is sqrt(2 W_i) gamma L[:, j] = L[:, j] exactly.
+    let mut ua = sq.ua.as_mut().submatrix_mut(0, 0, k, k);
+    for a in 0..m {
+        for i in 0..m {
+            ua[(i, a)] = if i <= a { a1[(i, a)] } else { 0.0 };
+        }
+        for j in 0..n {
+            ua[(m + j, a)] = h * (plus(j, a) - minus(j, a));
+        }
+    }
+    ua.rb_mut().submatrix_mut(0, m, m, n).fill(0.0);
+    ua.rb_mut()
+        .submatrix_mut(m, m, n, n)
+        .copy_from(f.l.as_ref().transpose());
+    let hb = bs(k, k).min(sq.ua_h.nrows());
     qr::qr_in_place(
         ua.rb_mut(),
-        sq.ua_h.as_mut().submatrix_mut(0, 0, hb, kk),
+        sq.ua_h.as_mut().submatrix_mut(0, 0, hb, k),
         Par::Seq,
         MemStack::new(&mut f.mem),
         Default::default(),
     );
     let mut t = sq.t.as_mut().submatrix_mut(0, 0, k, k);
-    for i in 0..k {
-        let sign = if i < ur && ua[(i, i)] < 0.0 {
-            -1.0
-        } else {
-            1.0
-        };
-        for j in 0..k {
-            t[(j, i)] = if j >= i && i < ur {
-                sign * ua[(i, j)]
-            } else {
-                0.0
-            };
-        }
-    }
+    upper_to_lower(ua.rb(), t.rb_mut());
     for a in 0..m {
         sq.w[(a, 0)] = f.dz[a];
     }

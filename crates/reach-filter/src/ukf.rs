@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt;
 use faer::linalg::matmul::matmul;
+use faer::linalg::matmul::triangular::{self as tri, BlockStructure};
 use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
 use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::{Accum, Mat, MatMut, MatRef, Par};
@@ -1151,7 +1152,8 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
         }
         // The points were drawn as x^- ± gamma L[:, j] by plain addition, so their state
         // residual is that displacement (the state hooks apply where points come back from f).
-        {
+        // The square-root form uses `L` itself.
+        if !self.opts.square_root {
             let xm = &self.x[..n];
             for (s, d) in self.sig.chunks(n).zip(self.dev.chunks_mut(n)) {
                 for rr in 0..n {
@@ -1168,6 +1170,11 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
                 stage: Stage::Measurement,
             });
         }
+        if self.opts.square_root {
+            let innovation = sqrt::update_factor(self, m, r)?;
+            self.publish(m);
+            return Ok(innovation);
+        }
         let dx = MatRef::from_column_major_slice(&self.dev, n, nl);
         let dz = MatRef::from_column_major_slice(&self.dz[..m * nl], m, nl);
         let dzw = MatRef::from_column_major_slice(&self.dzw[..m * nl], m, nl);
@@ -1180,11 +1187,6 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
             1.0,
             Par::Seq,
         );
-        if self.opts.square_root {
-            let innovation = sqrt::update_factor(self, m, r)?;
-            self.publish(m);
-            return Ok(innovation);
-        }
         // S = Dz diag(Wc) Dz^T + R
         {
             let mut s = self.s.as_mut().submatrix_mut(0, 0, m, m);
@@ -1295,17 +1297,22 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
         self.m_last = m;
     }
 
-    /// Square-root form: recompute `P = L L^T` from the propagated factor.
+    /// Square-root form: recompute `P = L L^T` from the propagated factor: only the lower
+    /// triangle of the triangular product (a sixth of the flops of the dense `L L^T`), then
+    /// mirrored.
     pub(crate) fn refresh_factor_products(&mut self) {
         let l = self.l.as_ref();
-        matmul(
+        tri::matmul(
             self.p.as_mut(),
+            BlockStructure::TriangularLower,
             Accum::Replace,
             l,
+            BlockStructure::TriangularLower,
             l.transpose(),
+            BlockStructure::TriangularUpper,
             1.0,
             Par::Seq,
         );
-        symmetrize(self.p.as_mut());
+        mirror_lower(self.p.as_mut());
     }
 }

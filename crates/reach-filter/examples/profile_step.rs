@@ -1,0 +1,26 @@
+//! Steps of the benchmark's filter for an instruction-count profiler, which is robust to
+//! other jobs on the machine where wall time is not:
+//!
+//! ```text
+//! cargo build --release --example profile_step -p reach-filter
+//! valgrind --tool=callgrind target/release/examples/profile_step 131 sqrt 20
+//! callgrind_annotate --inclusive=yes callgrind.out.<pid> | grep -E 'Ukf.*(predict|update)'
+//! ```
+//!
+//! Arguments: state dimension `n`, `standard` or `sqrt`, number of predict + update steps.
+
+#[path = "../benches/common/mod.rs"]
+mod common;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let n: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(131);
+    let sr = args.get(2).is_some_and(|a| a == "sqrt");
+    let steps: usize = args.get(3).and_then(|a| a.parse().ok()).unwrap_or(20);
+    let mut case = common::Case::new(n, sr);
+    let mut nis = 0.0;
+    for _ in 0..steps {
+        nis += case.step();
+    }
+    println!("n = {n}, square_root = {sr}, {steps} steps, mean NIS {:.4}", nis / steps as f64);
+}
