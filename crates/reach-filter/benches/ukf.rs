@@ -1,80 +1,77 @@
 //! One predict + update of the filter's own algebra with a cheap model (n = 41, 71, 131; m = 5;
-//! serial). Run: `cargo bench -p reach-filter --bench ukf`.
+//! serial), standard and square-root form. Run: `cargo bench -p reach-filter --bench ukf`.
+//!
+//! After criterion's figures the run prints a table with the square-root / standard ratio per
+//! `n`, measured in this run with the two forms interleaved (alternating blocks of steps, median
+//! per form), so that a change of machine load affects both forms alike.
 
-use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use faer::Mat;
-use reach_filter::{Covariance, MeasurementModel, ProcessModel, SigmaScheme, Ukf, UkfOptions};
+mod common;
+
+use common::Case;
+use criterion::{BenchmarkId, Criterion};
 use std::hint::black_box;
+use std::time::Instant;
 
-/// A nearly free model: a stable linear map plus a small nonlinearity on one coordinate.
-struct Cheap {
-    n: usize,
-    m: usize,
-}
-impl ProcessModel for Cheap {
-    type Workspace = ();
-    fn state_dim(&self) -> usize {
-        self.n
-    }
-    fn workspace(&self) {}
-    fn f(&self, _: &mut (), x: &[f64], _t: f64, dt: f64, out: &mut [f64]) {
-        let n = self.n;
-        for i in 0..n {
-            out[i] = x[i] + dt * (x[(i + 1) % n] - x[i]);
-        }
-        out[0] += dt * x[0].sin();
-    }
-}
-impl MeasurementModel for Cheap {
-    type Workspace = ();
-    fn measurement_dim(&self) -> usize {
-        self.m
-    }
-    fn workspace(&self) {}
-    fn h(&self, _: &mut (), x: &[f64], _t: f64, out: &mut [f64]) {
-        for j in 0..self.m {
-            out[j] = x[(j * 13) % self.n];
-        }
-    }
-}
+const DIMS: [usize; 3] = [41, 71, 131];
 
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("predict_update");
-    for &n in &[41usize, 71, 131] {
+    for &n in &DIMS {
         for &sr in &[false, true] {
-            let m = 5;
-            let model = Cheap { n, m };
-            let x0: Vec<f64> = (0..n).map(|i| 0.01 * i as f64).collect();
-            let p0 = Mat::from_fn(n, n, |i, j| if i == j { 0.1 } else { 0.0 });
-            let q = Covariance::Diagonal(vec![1e-4; n]);
-            let r = Covariance::Diagonal(vec![1e-2; m]);
-            let mut ukf = Ukf::new(
-                &model,
-                &model,
-                &x0,
-                p0,
-                UkfOptions {
-                    scheme: SigmaScheme::Paper {
-                        n_sigma: 3f64.sqrt(),
-                    },
-                    square_root: sr,
-                    ..Default::default()
-                },
-            )
-            .unwrap();
-            let z = vec![0.1; m];
-            let present = vec![true; m];
+            let mut case = Case::new(n, sr);
             let name = if sr { "square_root" } else { "standard" };
             g.bench_with_input(BenchmarkId::new(name, n), &n, |b, _| {
-                b.iter(|| {
-                    ukf.predict(&model, 0.0, 0.01, &q).unwrap();
-                    black_box(ukf.update(&model, 0.0, &z, &present, &r).unwrap());
-                })
+                b.iter(|| black_box(case.step()))
             });
         }
     }
     g.finish();
 }
 
-criterion_group!(benches, bench);
-criterion_main!(benches);
+/// Median time of one step over `blocks` blocks of `steps` steps, the two forms alternating.
+fn interleaved(n: usize, blocks: usize) -> (f64, f64) {
+    let mut cases = [Case::new(n, false), Case::new(n, true)];
+    // About 20 ms per block and form on the standard form's first estimate.
+    for c in &mut cases {
+        black_box(c.step());
+    }
+    let t0 = Instant::now();
+    black_box(cases[0].step());
+    let per = t0.elapsed().as_secs_f64().max(1e-6);
+    let steps = ((0.02 / per) as usize).clamp(5, 2000);
+    let mut times = [Vec::new(), Vec::new()];
+    for _ in 0..blocks {
+        for (c, t) in cases.iter_mut().zip(times.iter_mut()) {
+            let t0 = Instant::now();
+            for _ in 0..steps {
+                black_box(c.step());
+            }
+            t.push(t0.elapsed().as_secs_f64() / steps as f64);
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let [a, b] = &mut times;
+    (median(a), median(b))
+}
+
+fn ratios() {
+    println!("\npredict + update, interleaved medians (this run):");
+    println!(
+        "{:>5} {:>14} {:>16} {:>14}",
+        "n", "standard (us)", "square-root (us)", "sqrt/standard"
+    );
+    for &n in &DIMS {
+        let (s, r) = interleaved(n, 31);
+        println!("{n:>5} {:>14.1} {:>16.1} {:>14.2}", s * 1e6, r * 1e6, r / s);
+    }
+}
+
+fn main() {
+    let mut c = Criterion::default().configure_from_args();
+    bench(&mut c);
+    c.final_summary();
+    ratios();
+}

@@ -22,5 +22,8 @@ fn main() {
     for _ in 0..steps {
         nis += case.step();
     }
-    println!("n = {n}, square_root = {sr}, {steps} steps, mean NIS {:.4}", nis / steps as f64);
+    println!(
+        "n = {n}, square_root = {sr}, {steps} steps, mean NIS {:.4}",
+        nis / steps as f64
+    );
 }

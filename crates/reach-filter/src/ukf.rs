@@ -343,7 +343,7 @@ fn factor(
             Some(c) => {
                 let c = c.as_slice_mut();
                 c[..j].fill(0.0);
-                if !c[j..].iter().all(|v| v.is_finite()) {
+                if !finite(&c[j..]) {
                     return Err(FilterError::NonFinite { stage });
                 }
             }
@@ -374,32 +374,43 @@ fn symmetrize(mut a: MatMut<'_, f64>) {
     }
 }
 
-/// `dst = alpha a b^T` (or `dst += ...`) on the lower triangle and on part of the upper one:
-/// row blocks of 32 times the columns up to the block's end, each a plain (allocation-free)
-/// matmul. About `(1 + 1/k)/2` of the flops of the full product for `k` blocks; the strict
-/// upper triangle is left partly written and must be mirrored afterwards.
+/// `dst = alpha a b^T` (or `dst += ...`) on the lower triangle only, with faer's
+/// triangular-output product (half the flops of the full product, no allocation); the strict
+/// upper triangle is not touched and must be mirrored afterwards.
 fn lower_product(
-    mut dst: MatMut<'_, f64>,
+    dst: MatMut<'_, f64>,
     accum: Accum,
     a: MatRef<'_, f64>,
     b: MatRef<'_, f64>,
     alpha: f64,
 ) {
-    const BS: usize = 32;
-    let n = dst.nrows();
-    let mut r0 = 0;
-    while r0 < n {
-        let r1 = (r0 + BS).min(n);
-        matmul(
-            dst.rb_mut().submatrix_mut(r0, 0, r1 - r0, r1),
-            accum,
-            a.subrows(r0, r1 - r0),
-            b.subrows(0, r1).transpose(),
-            alpha,
-            Par::Seq,
-        );
-        r0 = r1;
+    tri::matmul(
+        dst,
+        BlockStructure::TriangularLower,
+        accum,
+        a,
+        BlockStructure::Rectangular,
+        b.transpose(),
+        BlockStructure::Rectangular,
+        alpha,
+        Par::Seq,
+    );
+}
+
+/// `a += alpha d d^T` on the lower triangle.
+fn add_rank1_lower(mut a: MatMut<'_, f64>, d: &[f64], alpha: f64) {
+    for (j, &dj) in d.iter().enumerate() {
+        let s = alpha * dj;
+        let mut c = a.rb_mut().col_mut(j);
+        for (i, &di) in d.iter().enumerate().skip(j) {
+            c[i] += s * di;
+        }
     }
+}
+
+/// Whether every entry is finite.
+pub(crate) fn finite(v: &[f64]) -> bool {
+    v.iter().all(|x| x.is_finite())
 }
 
 /// Copy the strict lower triangle into the upper one (exact symmetry).
@@ -437,7 +448,7 @@ pub(crate) fn all_finite(a: MatRef<'_, f64>) -> bool {
         let c = a.col(j);
         match c.try_as_col_major() {
             Some(c) => {
-                if !c.as_slice().iter().all(|v| v.is_finite()) {
+                if !finite(c.as_slice()) {
                     return false;
                 }
             }
@@ -478,11 +489,10 @@ pub struct Ukf<P: ProcessModel, M: MeasurementModel, S: SigmaPoints = SigmaSchem
     pub(crate) l_work: Mat<f64>,
     pub(crate) x_new: Vec<f64>,
     pub(crate) p_new: Mat<f64>,
-    /// Sigma points / propagated points / deviations / weighted deviations, `n x L`.
+    /// Sigma points / propagated points / deviations, `n x L`.
     pub(crate) sig: Vec<f64>,
     pub(crate) prop: Vec<f64>,
     pub(crate) dev: Vec<f64>,
-    pub(crate) devw: Vec<f64>,
     /// Measurement buffers: full `h` outputs `m_max x L`, compact present rows, deviations.
     pub(crate) zfull: Vec<f64>,
     pub(crate) zc: Vec<f64>,
@@ -587,7 +597,6 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
             sig: vec![0.0; n * nl],
             prop: vec![0.0; n * nl],
             dev: vec![0.0; n * nl],
-            devw: vec![0.0; n * nl],
             zfull: vec![0.0; mm * nl],
             zc: vec![0.0; mm * nl],
             dz: vec![0.0; mm * nl],
@@ -626,7 +635,7 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
         let n = self.n;
         let nl = self.w.len();
         let a = MatRef::from_column_major_slice(&self.dev, n, nl);
-        let b = MatRef::from_column_major_slice(&self.devw, n, nl);
+        let b = a;
         matmul(
             self.p_new.as_mut(),
             Accum::Replace,
@@ -940,7 +949,7 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
         let tp = Instant::now();
         self.propagate(process, t, dt, nl);
         self.stats.process_time += tp.elapsed();
-        if self.prop[..n * nl].iter().any(|v| !v.is_finite()) {
+        if !finite(&self.prop[..n * nl]) {
             return Err(FilterError::NonFinite {
                 stage: Stage::Process,
             });
@@ -959,26 +968,19 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
         clip_bounds(&mut self.x_new, &self.opts.bounds);
         {
             let xm = &self.x_new[..n];
-            for (i, ((y, d), dw)) in self.prop[..n * nl]
-                .chunks(n)
-                .zip(self.dev.chunks_mut(n))
-                .zip(self.devw.chunks_mut(n))
-                .enumerate()
-            {
-                let wc = w.cov(i);
+            for (y, d) in self.prop[..n * nl].chunks(n).zip(self.dev.chunks_mut(n)) {
                 process.state_residual(y, xm, d);
-                for r in 0..n {
-                    dw[r] = wc * d[r];
-                }
             }
         }
         if self.opts.square_root {
             sqrt::predict_factor(self, q)?;
         } else {
-            let dev = MatRef::from_column_major_slice(&self.dev[..n * nl], n, nl);
-            let devw = MatRef::from_column_major_slice(&self.devw[..n * nl], n, nl);
-            // Lower triangle only (half the flops), then mirrored.
-            lower_product(self.p_new.as_mut(), Accum::Replace, devw, dev, 1.0);
+            // The outer points share one weight: W_i D D^T over them (no weighted copy of the
+            // deviations), then the central point as a rank-1 term. Lower triangle only
+            // (half the flops), then mirrored.
+            let outer = MatRef::from_column_major_slice(&self.dev[n..n * nl], n, nl - 1);
+            lower_product(self.p_new.as_mut(), Accum::Replace, outer, outer, w.wi);
+            add_rank1_lower(self.p_new.as_mut(), &self.dev[..n], w.wc0);
             add_cov(self.p_new.as_mut(), q, true);
             mirror_lower(self.p_new.as_mut());
             if !all_finite(self.p_new.as_ref()) {
