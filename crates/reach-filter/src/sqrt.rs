@@ -12,18 +12,24 @@
 //!
 //! followed by a rank-1 Cholesky update (`Wc_0 > 0`) or downdate (`Wc_0 < 0`) with `D_0`.
 //!
-//! **Update.** With redrawn sigma points (`X_i - x^- = ±gamma L^-[:, i]`) and compact
-//! measurement deviations `E_i = Z_i - z^`, the joint pre-array
+//! **Update.** With redrawn sigma points (`X_j - x^- = gamma L^-[:, j]`, `X_{n+j} - x^- =
+//! -gamma L^-[:, j]`) and compact measurement deviations `E_i = Z_i - z^`, the joint pre-array
 //!
 //! ```text
 //! A = [ sqrt(W_i) E_1 .. sqrt(W_i) E_2n   sqrt(R) ]      (m rows)
 //!     [ sqrt(W_i) DX_1 .. sqrt(W_i) DX_2n     0   ]      (n rows)
 //! ```
 //!
-//! satisfies `A A^T = [[S - Wc_0 E_0 E_0^T, P_zx], [P_xz, P^-]]`. A QR factorisation of `A^T`
-//! and a rank-1 update/downdate of the `(m + n)` factor with `[E_0; 0]` (`DX_0 = 0`) give the
-//! lower-triangular `T = [[S_z, 0], [Kbar, L^+]]` with `S_z S_z^T = S`, `Kbar = P_xz S_z^-T`
-//! and `L^+ L^+^T = P^- - P_xz S^-1 P_xz^T`: the posterior factor comes out of orthogonal
+//! satisfies `A A^T = [[S - Wc_0 E_0 E_0^T, P_zx], [P_xz, P^-]]`. Its columns come in pairs
+//! `(j, n + j)`; rotating each pair to `((a + b), (a - b)) / sqrt(2)` is orthogonal (it leaves
+//! `A A^T` unchanged) and, because `2 W_i gamma^2 = 1`, turns the state part of the sum columns
+//! into 0 and that of the difference columns into `L^-[:, j]` exactly. So the QR of `A^T` is
+//! done in two stages instead of one on `(2n + m) x (m + n)`: a QR of the `(n + m) x m`
+//! rows without state part, `[Es^T; sqrt(R)^T] = Q_1 [R_1; 0]` (`O(n m^2)`), then a QR of the
+//! square `(m + n) x (m + n)` array `[[R_1, 0], [Ed^T, L^-^T]]`. A rank-1 update/downdate of
+//! the `(m + n)` factor with `[E_0; 0]` (`DX_0 = 0`) then gives the lower-triangular
+//! `T = [[S_z, 0], [Kbar, L^+]]` with `S_z S_z^T = S`, `Kbar = P_xz S_z^-T` and
+//! `L^+ L^+^T = P^- - P_xz S^-1 P_xz^T`: the posterior factor comes out of orthogonal
 //! transformations, without the subtraction of the standard form. Then
 //! `e = S_z^-1 v`, `nis = e^T e`, `x^+ = x^- + Kbar e` (`K = Kbar S_z^-1`).
 //!
@@ -33,8 +39,10 @@
 //! jitter policy applies only to the initial covariance here (nothing else is factorised). The
 //! square-root form needs `W_i > 0`, true for every valid scheme.
 //!
-//! Cost: the two QR factorisations make a step about 2-3 times as expensive as the standard
-//! form; use it for ill-conditioned problems.
+//! Cost: the QR of the `3n x n` predict pre-array (`16/3 n^3` flops) is the floor of this
+//! form: at `n = 131` it alone takes more instructions than a whole standard step, so a step
+//! costs about three times the standard form (`docs/results/perf.md`); use it for
+//! ill-conditioned problems.
 
 use faer::dyn_stack::{MemStack, StackReq};
 use faer::linalg::cholesky::llt;
