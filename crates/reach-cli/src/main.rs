@@ -699,8 +699,8 @@ fn tune_cmd(
         target,
         Some(&|k| bar.set(k)),
     )
-        .with_context(|| format!("tuning scenario {}", sc.source))
-        .map_err(runtime)?;
+    .with_context(|| format!("tuning scenario {}", sc.source))
+    .map_err(runtime)?;
     bar.finish();
     let row = |name: &str, p: &TunePoint| {
         println!(

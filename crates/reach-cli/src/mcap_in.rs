@@ -748,7 +748,7 @@ mod tests {
                 .step_by(2)
                 .map(|i| u8::from_str_radix(&tail[i..i + 2], 16).expect("hex")),
         );
-        let e = McapLog::parse(&bytes, "crash.mcap").err().expect("refused");
+        let e = McapLog::parse(&bytes, "crash.mcap").expect_err("refused");
         let m = e.to_string();
         assert!(
             m.starts_with("crash.mcap: ") && m.contains("corrupt"),

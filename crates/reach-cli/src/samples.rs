@@ -407,8 +407,7 @@ pub fn open_log(path: &Path, opts: &OpenOptions) -> Result<OpenedLog, String> {
             let sc = opts.config.ok_or(format!(
                 "{file}: line 1 (header): the log has imu/gps columns: give the scenario that recorded it (--config)"
             ))?;
-            let log =
-                parse_measurement_csv(&text, &file, sc, opts.skip_bad_rows, opts.strict)?;
+            let log = parse_measurement_csv(&text, &file, sc, opts.skip_bad_rows, opts.strict)?;
             if let Some(note) = crate::trial::unknown_note(&log.file, &log.unknown) {
                 warnings.push(note);
             }
