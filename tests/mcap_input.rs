@@ -6,9 +6,6 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use byteorder::LittleEndian;
-use serde::Serialize;
-
 #[path = "support/cli.rs"]
 mod cli;
 use cli::{
@@ -91,53 +88,12 @@ fn ros2_bag_from_an_independent_writer_replays_like_the_csv() {
 
 // ---- bags written here (CDR by cdr-encoding), for the error cases ---------------------------
 
-#[derive(Serialize)]
-struct Float64 {
-    data: f64,
-}
+#[path = "support/ros2_msgs.rs"]
+mod ros2_msgs;
+use ros2_msgs::{Float64, Imu};
 
-#[derive(Serialize)]
-struct Time {
-    sec: i32,
-    nanosec: u32,
-}
-
-#[derive(Serialize)]
-struct Header {
-    stamp: Time,
-    frame_id: String,
-}
-
-#[derive(Serialize)]
-struct V3 {
-    x: f64,
-    y: f64,
-    z: f64,
-}
-
-#[derive(Serialize)]
-struct Quat {
-    x: f64,
-    y: f64,
-    z: f64,
-    w: f64,
-}
-
-#[derive(Serialize)]
-struct Imu {
-    header: Header,
-    orientation: Quat,
-    orientation_covariance: [f64; 9],
-    angular_velocity: V3,
-    angular_velocity_covariance: [f64; 9],
-    linear_acceleration: V3,
-    linear_acceleration_covariance: [f64; 9],
-}
-
-fn cdr<T: Serialize>(m: &T) -> Vec<u8> {
-    let mut d = vec![0u8, 1, 0, 0];
-    d.extend(cdr_encoding::to_vec::<T, LittleEndian>(m).unwrap());
-    d
+fn cdr<T: serde::Serialize>(m: &T) -> Vec<u8> {
+    ros2_msgs::cdr(m, true)
 }
 
 /// One message: topic, schema name, log time (ns), CDR bytes.
@@ -239,34 +195,10 @@ fn bad_bags_exit_2_naming_topic_and_log_time() {
     let dir = scratch("mcap-input-ros2-bad");
     let (sc, sim) = simulate(&dir, BEND_SCENARIO, &[]);
     let msgs = bend_messages(&sim.join("measurements.csv"));
-    let imu = Imu {
-        header: Header {
-            stamp: Time {
-                sec: 0,
-                nanosec: 500_000_000,
-            },
-            frame_id: "x".into(),
-        },
-        orientation: Quat {
-            x: 0.0,
-            y: 0.0,
-            z: 0.0,
-            w: 1.0,
-        },
-        orientation_covariance: [0.0; 9],
-        angular_velocity: V3 {
-            x: 0.0,
-            y: 0.0,
-            z: 0.1,
-        },
-        angular_velocity_covariance: [0.0; 9],
-        linear_acceleration: V3 {
-            x: 0.0,
-            y: 0.0,
-            z: 0.0,
-        },
-        linear_acceleration_covariance: [0.0; 9],
-    };
+    // At rest (zero acceleration, not even gravity): the value is beside the point, the type
+    // is wrong for a bend topic.
+    let mut imu = Imu::planar(500_000_000, 0.0, 0.0, 0.1);
+    imu.linear_acceleration.z = 0.0;
     let at = |k: usize| {
         msgs.iter()
             .position(|m| m.2 == k as u64 * 10_000_000)

@@ -21,7 +21,6 @@ use libfuzzer_sys::arbitrary::{Result as AResult, Unstructured};
 use libfuzzer_sys::fuzz_target;
 use reach_cli::mcap_in::{MCAP_MAGIC, McapLog};
 use reach_cli::scenario::Scenario;
-use serde::Serialize;
 
 const FILE: &str = "fuzz.mcap";
 
@@ -57,44 +56,9 @@ const NAMES: &[&str] = &[
     "imu_4_ax", "gps_x", "nope",
 ];
 
-#[derive(Serialize)]
-struct Time {
-    sec: i32,
-    nanosec: u32,
-}
-#[derive(Serialize)]
-struct Header {
-    stamp: Time,
-    frame_id: String,
-}
-#[derive(Serialize)]
-struct Vector3 {
-    x: f64,
-    y: f64,
-    z: f64,
-}
-#[derive(Serialize)]
-struct Imu {
-    header: Header,
-    orientation: [f64; 4],
-    orientation_covariance: [f64; 9],
-    angular_velocity: Vector3,
-    angular_velocity_covariance: [f64; 9],
-    linear_acceleration: Vector3,
-    linear_acceleration_covariance: [f64; 9],
-}
-#[derive(Serialize)]
-struct Dim {
-    label: String,
-    size: u32,
-    stride: u32,
-}
-#[derive(Serialize)]
-struct MultiArray {
-    dim: Vec<Dim>,
-    data_offset: u32,
-    data: Vec<f64>,
-}
+#[path = "../../tests/support/ros2_msgs.rs"]
+mod ros2_msgs;
+use ros2_msgs::{Dim, Imu, MultiArray, cdr};
 
 /// A value: mostly ordinary, sometimes one of the edge cases.
 fn value(u: &mut Unstructured) -> AResult<f64> {
@@ -108,62 +72,21 @@ fn value(u: &mut Unstructured) -> AResult<f64> {
     })
 }
 
-fn cdr<T: Serialize>(m: &T, little: bool) -> Vec<u8> {
-    let (head, body) = if little {
-        (
-            [0u8, 1, 0, 0],
-            cdr_encoding::to_vec::<_, byteorder::LittleEndian>(m),
-        )
-    } else {
-        (
-            [0u8, 0, 0, 0],
-            cdr_encoding::to_vec::<_, byteorder::BigEndian>(m),
-        )
-    };
-    let mut out = head.to_vec();
-    out.extend(body.expect("plain structs serialise"));
-    out
-}
-
 /// One message's payload for the given schema, well-formed or not.
 fn payload(u: &mut Unstructured, schema: usize, stamp_ns: u64) -> AResult<Vec<u8>> {
     let little = u.arbitrary()?;
     let mut data = match (schema, u.int_in_range(0..=5u8)?) {
         (_, 0) => u.arbitrary::<Vec<u8>>()?,
-        (0, _) => cdr(
-            &Imu {
-                header: Header {
-                    stamp: Time {
-                        sec: if u.ratio(1, 16)? {
-                            u.arbitrary()?
-                        } else {
-                            (stamp_ns / 1_000_000_000) as i32
-                        },
-                        nanosec: if u.ratio(1, 16)? {
-                            u.arbitrary()?
-                        } else {
-                            (stamp_ns % 1_000_000_000) as u32
-                        },
-                    },
-                    frame_id: "imu".into(),
-                },
-                orientation: [0.0, 0.0, 0.0, 1.0],
-                orientation_covariance: [0.0; 9],
-                angular_velocity: Vector3 {
-                    x: 0.0,
-                    y: 0.0,
-                    z: value(u)?,
-                },
-                angular_velocity_covariance: [0.0; 9],
-                linear_acceleration: Vector3 {
-                    x: value(u)?,
-                    y: value(u)?,
-                    z: 9.81,
-                },
-                linear_acceleration_covariance: [0.0; 9],
-            },
-            little,
-        ),
+        (0, _) => {
+            let mut m = Imu::planar(stamp_ns, value(u)?, value(u)?, value(u)?);
+            if u.ratio(1, 16)? {
+                m.header.stamp.sec = u.arbitrary()?;
+            }
+            if u.ratio(1, 16)? {
+                m.header.stamp.nanosec = u.arbitrary()?;
+            }
+            cdr(&m, little)
+        }
         (1, _) => cdr(&value(u)?, little),
         (2, _) => {
             let n = u.int_in_range(0..=6usize)?;

@@ -1,0 +1,124 @@
+//! ROS 2 messages as REACH reads them from bags (`sensor_msgs/msg/Imu`, `std_msgs/msg/Float64`,
+//! `std_msgs/msg/Float64MultiArray`), serialisable with `cdr-encoding`, for the tests and the
+//! MCAP fuzz target that write bags (shared by `#[path]`).
+#![allow(dead_code)]
+
+use serde::Serialize;
+
+/// `builtin_interfaces/msg/Time`.
+#[derive(Serialize)]
+pub struct Time {
+    pub sec: i32,
+    pub nanosec: u32,
+}
+
+/// `std_msgs/msg/Header`.
+#[derive(Serialize)]
+pub struct Header {
+    pub stamp: Time,
+    pub frame_id: String,
+}
+
+/// `geometry_msgs/msg/Vector3`.
+#[derive(Serialize)]
+pub struct V3 {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+/// `geometry_msgs/msg/Quaternion`.
+#[derive(Serialize)]
+pub struct Quat {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub w: f64,
+}
+
+/// `sensor_msgs/msg/Imu`.
+#[derive(Serialize)]
+pub struct Imu {
+    pub header: Header,
+    pub orientation: Quat,
+    pub orientation_covariance: [f64; 9],
+    pub angular_velocity: V3,
+    pub angular_velocity_covariance: [f64; 9],
+    pub linear_acceleration: V3,
+    pub linear_acceleration_covariance: [f64; 9],
+}
+
+impl Imu {
+    /// An IMU sample at `stamp_ns` reading (ax, ay) m/s² and wz rad/s (the rest at rest).
+    pub fn planar(stamp_ns: u64, ax: f64, ay: f64, wz: f64) -> Imu {
+        Imu {
+            header: Header {
+                stamp: Time {
+                    sec: (stamp_ns / 1_000_000_000) as i32,
+                    nanosec: (stamp_ns % 1_000_000_000) as u32,
+                },
+                frame_id: "imu".into(),
+            },
+            orientation: Quat {
+                x: 0.0,
+                y: 0.0,
+                z: 0.0,
+                w: 1.0,
+            },
+            orientation_covariance: [0.0; 9],
+            angular_velocity: V3 {
+                x: 0.0,
+                y: 0.0,
+                z: wz,
+            },
+            angular_velocity_covariance: [0.0; 9],
+            linear_acceleration: V3 {
+                x: ax,
+                y: ay,
+                z: 9.81,
+            },
+            linear_acceleration_covariance: [0.0; 9],
+        }
+    }
+}
+
+/// `std_msgs/msg/Float64`.
+#[derive(Serialize)]
+pub struct Float64 {
+    pub data: f64,
+}
+
+/// `std_msgs/msg/MultiArrayDimension`.
+#[derive(Serialize)]
+pub struct Dim {
+    pub label: String,
+    pub size: u32,
+    pub stride: u32,
+}
+
+/// `std_msgs/msg/Float64MultiArray` (its layout flattened: `dim`, `data_offset`, then `data`).
+#[derive(Serialize)]
+pub struct MultiArray {
+    pub dim: Vec<Dim>,
+    pub data_offset: u32,
+    pub data: Vec<f64>,
+}
+
+/// A message as a bag stores it: the 4-byte CDR encapsulation header (little- or big-endian
+/// plain CDR), then the body.
+pub fn cdr<T: Serialize>(m: &T, little: bool) -> Vec<u8> {
+    let (head, body) = if little {
+        (
+            [0u8, 1, 0, 0],
+            cdr_encoding::to_vec::<_, byteorder::LittleEndian>(m),
+        )
+    } else {
+        (
+            [0u8, 0, 0, 0],
+            cdr_encoding::to_vec::<_, byteorder::BigEndian>(m),
+        )
+    };
+    let mut out = head.to_vec();
+    out.extend(body.expect("plain structs serialise"));
+    out
+}
