@@ -4,9 +4,9 @@
 //! injected model faults. The fuzz target `fuzz/fuzz_targets/estimator.rs` runs the same check
 //! on libFuzzer's inputs; the inputs it found crashing are replayed here first.
 #[path = "support/estimator_props.rs"]
-mod estimator_props;
+mod contract;
 
-use estimator_props::{CaseStats, check_case, configs};
+use contract::{CaseStats, check_case, configs};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -64,7 +64,7 @@ fn random_sample_sequences_keep_the_contract() {
 }
 
 /// The same check on many more sequences, for as long as asked (not in CI):
-/// `REACH_PROPS_SECONDS=600 cargo test -p reach-cli --test estimator_props -- --ignored --nocapture`
+/// `REACH_PROPS_SECONDS=600 cargo test -p reach-cli --test e2e estimator_props -- --ignored --nocapture`
 /// (seeds from `REACH_PROPS_SEED`, default 1).
 #[test]
 #[ignore = "long: random sequences for REACH_PROPS_SECONDS (default 600 s)"]

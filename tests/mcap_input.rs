@@ -6,8 +6,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-#[path = "support/cli.rs"]
-mod cli;
+use crate::cli;
 use cli::{
     Table, max_diff, ok, replay, samples_after_t0, scratch, simulate, stream, write_ros2_bag,
 };

@@ -302,7 +302,8 @@ fn check_run_mcap(path: &Path, samples: usize) {
     let summary = mcap::Summary::read(&bytes)
         .unwrap()
         .expect("a summary section");
-    let mut validators = std::collections::HashMap::new();
+    let mut schema_index = std::collections::HashMap::new();
+    let mut schemas = Vec::new();
     for topic in TOPICS {
         let ch = summary
             .channels
@@ -315,24 +316,27 @@ fn check_run_mcap(path: &Path, samples: usize) {
             ("json", "jsonschema")
         );
         let parsed: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
-        validators.insert(
-            topic.to_string(),
-            jsonschema::validator_for(&parsed).unwrap(),
-        );
+        schema_index.insert(topic.to_string(), schemas.len());
+        schemas.push(parsed);
     }
     let mut counts = std::collections::BTreeMap::<String, usize>::new();
+    let mut messages = Vec::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
-        let errors: Vec<String> = validators[&m.channel.topic]
-            .iter_errors(&v)
-            .map(|e| e.to_string())
-            .collect();
-        assert!(errors.is_empty(), "{}: {errors:?}", m.channel.topic);
         if let Some(t) = v.get("t").and_then(|t| t.as_f64()) {
             assert_eq!(m.log_time, (t * 1e9).round() as u64, "{}", m.channel.topic);
         }
         *counts.entry(m.channel.topic.clone()).or_default() += 1;
+        messages.push((schema_index[&m.channel.topic], v));
+    }
+    let instances: Vec<(usize, &serde_json::Value)> =
+        messages.iter().map(|(k, v)| (*k, v)).collect();
+    for ((k, _), verdict) in instances
+        .iter()
+        .zip(crate::json_schema::validate(&schemas, &instances))
+    {
+        assert!(verdict.is_none(), "{}: {verdict:?}", TOPICS[*k]);
     }
     for topic in TOPICS {
         if topic != TOPIC_ALARMS {

@@ -11,7 +11,7 @@
 //!
 //! ```sh
 //! REACH_LONG_SIM_S=86400 REACH_LONG_SEGMENT_S=3600 \
-//!   cargo test --release -p reach-cli --test stream_long -- --ignored --nocapture
+//!   cargo test --release -p reach-cli --test e2e stream_long -- --ignored --nocapture
 //! ```
 //! Per segment it prints and writes (`target/tmp/stream-long.csv`): samples, latency p50, p99
 //! and max from the `latency_ms` column, VmRSS and VmHWM of the process at the segment's end.
@@ -163,6 +163,17 @@ fn a_long_100_hz_stream_keeps_memory_and_latency_flat() {
     assert!(child.wait().unwrap().success());
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    // The last segment closes at end of input, when the process may already have exited and
+    // /proc reads nothing; its memory is then the stream's own end-of-run VmHWM report, so the
+    // flat-memory check below always compares two real readings.
+    let peak_at_end = summary["peak_rss_kib"]
+        .as_u64()
+        .expect("summary.json: peak_rss_kib (VmHWM at the end of the run)");
+    if let Some(last) = segments.last_mut() {
+        if last.hwm_kib == 0 {
+            last.hwm_kib = peak_at_end;
+        }
+    }
     eprintln!(
         "{} s simulated in {:.1} s wall: {} estimates, {} bad rows, {} recoveries, {} deadline misses, peak RSS {} KiB",
         sim_s,
@@ -198,6 +209,10 @@ fn a_long_100_hz_stream_keeps_memory_and_latency_flat() {
     assert_eq!(summary["bad_rows"], 0);
     // Flat memory: the peak at the end within 1 MiB + 5 % of the peak after the first segment.
     let (first, last) = (&segments[0], segments.last().unwrap());
+    assert!(
+        first.hwm_kib > 0,
+        "no memory reading after the first segment"
+    );
     assert!(
         last.hwm_kib <= first.hwm_kib + 1024 + first.hwm_kib / 20,
         "VmHWM {} KiB after the first segment, {} KiB at the end",

@@ -8,8 +8,7 @@
 
 use std::path::Path;
 
-#[path = "support/cli.rs"]
-mod cli;
+use crate::cli;
 use cli::{Table, ok, replay, samples_after_t0, scratch, simulate, stream, write_ros2_bag};
 
 const IMU: &str = include_str!("../fixtures/scenarios/imu-linear.toml");

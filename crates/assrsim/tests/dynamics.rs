@@ -1,7 +1,7 @@
 //! Dynamic checks on the paper fish: T5 momentum, T6 energy, T7 symmetry, T8 plausibility,
 //! T9 sub-step convergence, turning, braking, actuator failure.
 
-mod common;
+use crate::common;
 
 use std::f64::consts::PI;
 

@@ -1,7 +1,7 @@
 //! T10: the laboratory fish `ucsd-3` with 1e12 Pa passive segments (rigid-body reduction)
 //! against a run with the passive modulus capped at 1e8 Pa (no reduction, fully flexible).
 
-mod common;
+use crate::common;
 
 use assrsim::{FishDesign, Gait, Model, Stepper};
 use common::{stats, swim};

@@ -12,6 +12,8 @@ use reach_cli::output::mcap_out::{
 };
 use serde_json::Value;
 
+use crate::json_schema;
+
 fn scratch(name: &str) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("output_mcap_{name}"));
     let _ = fs::remove_dir_all(&dir);
@@ -99,7 +101,8 @@ fn every_topic_reads_back_and_validates() {
     let summary = mcap::Summary::read(&bytes)
         .unwrap()
         .expect("a summary section");
-    let mut validators = HashMap::new();
+    let mut schema_index = HashMap::new();
+    let mut schemas = Vec::new();
     for topic in TOPICS {
         let channel = summary
             .channels
@@ -113,9 +116,8 @@ fn every_topic_reads_back_and_validates() {
         assert_eq!(schema.name, name);
         let parsed: Value = serde_json::from_slice(&schema.data).unwrap();
         assert_eq!(parsed, expected, "{topic}: stored schema differs");
-        let validator = jsonschema::validator_for(&parsed)
-            .unwrap_or_else(|e| panic!("{topic}: schema is not a valid JSON schema: {e}"));
-        validators.insert(topic.to_string(), validator);
+        schema_index.insert(topic.to_string(), schemas.len());
+        schemas.push(parsed);
     }
     let body = summary
         .channels
@@ -132,18 +134,24 @@ fn every_topic_reads_back_and_validates() {
         let topic = message.channel.topic.clone();
         let value: Value = serde_json::from_slice(&message.data)
             .unwrap_or_else(|e| panic!("{topic}: message is not JSON: {e}"));
-        let validator = &validators[&topic];
-        let errors: Vec<String> = validator
-            .iter_errors(&value)
-            .map(|e| e.to_string())
-            .collect();
-        assert!(
-            errors.is_empty(),
-            "{topic}: {value} fails its schema: {errors:?}"
-        );
         assert_eq!(message.log_time, message.publish_time, "{topic}");
         assert_eq!(message.log_time, message_time_ns(&topic, &value), "{topic}");
         per_topic.entry(topic).or_default().push(value);
+    }
+    // One validation pass for all messages (validate() checks each schema itself first).
+    let instances: Vec<(usize, &Value)> = per_topic
+        .iter()
+        .flat_map(|(topic, msgs)| msgs.iter().map(|m| (schema_index[topic], m)))
+        .collect();
+    for ((k, value), verdict) in instances
+        .iter()
+        .zip(json_schema::validate(&schemas, &instances))
+    {
+        assert!(
+            verdict.is_none(),
+            "{}: {value} fails its schema: {verdict:?}",
+            TOPICS[*k]
+        );
     }
     let counts: BTreeMap<&str, usize> = per_topic
         .iter()
@@ -235,8 +243,7 @@ fn every_topic_reads_back_and_validates() {
 fn schemas_reject_what_they_should() {
     let check = |topic: &str, message: Value| {
         let (_, schema) = schema_for(topic).unwrap();
-        let validator = jsonschema::validator_for(&schema).unwrap();
-        validator.is_valid(&message)
+        json_schema::is_valid(&schema, &message)
     };
     // A number field holding a string, a missing field, an unknown alarm kind.
     assert!(!check(

@@ -10,6 +10,8 @@ use std::process::Command;
 use reach_cli::output::mcap_out::{TOPIC_BODY, health_colour, schema_for};
 use serde_json::Value;
 
+use crate::json_schema;
+
 fn scratch(name: &str) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("scene-{name}"));
     let _ = std::fs::remove_dir_all(&dir);
@@ -42,11 +44,12 @@ fn entity<'a>(msg: &'a Value, id: &str) -> Option<&'a Value> {
 }
 
 fn validate_all(path: &Path) -> Vec<Value> {
-    let validator = jsonschema::validator_for(&official_schema()).unwrap();
     let msgs = messages(path, TOPIC_BODY);
     assert!(!msgs.is_empty());
-    for (k, m) in msgs.iter().enumerate() {
-        if let Err(e) = validator.validate(m) {
+    let instances: Vec<(usize, &Value)> = msgs.iter().map(|m| (0, m)).collect();
+    let verdicts = json_schema::validate(&[official_schema()], &instances);
+    for (k, verdict) in verdicts.iter().enumerate() {
+        if let Some(e) = verdict {
             panic!(
                 "{}: scene message {k} is not a foxglove.SceneUpdate: {e}",
                 path.display()

@@ -5,7 +5,7 @@
 //! (`FnProcess`, `FnMeasurement` with the bearing row declared an angle) give the same bits as
 //! the trait models.
 
-mod common;
+use crate::common;
 use common::{Radar, RangeBearing, cv_q, fn_cv, fn_radar};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

@@ -2,7 +2,7 @@
 //! its formulas reproduces the built-in `SigmaScheme::Julier` run to 1e-12 (standard,
 //! square-root and low-rank predicts), and a set that breaks the weight identities is refused.
 
-mod common;
+use crate::common;
 use common::{RangeBearing, cv_q};
 use faer::Mat;
 use reach_filter::{Covariance, FilterError, SigmaPoints, SigmaScheme, Ukf, UkfOptions, Weights};

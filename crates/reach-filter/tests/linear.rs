@@ -1,7 +1,7 @@
 //! On a linear-Gaussian model every sigma-point scheme (standard and square-root form) equals
 //! the exact Kalman filter, including updates with missing rows.
 
-mod common;
+use crate::common;
 use common::*;
 use faer::Mat;
 use rand::SeedableRng;

@@ -1,7 +1,7 @@
 //! Nonlinear range-bearing tracking: NIS and NEES consistency, and the verdicts for a
 //! mis-specified R.
 
-mod common;
+use crate::common;
 use common::*;
 use faer::Mat;
 use rand::SeedableRng;

@@ -2,7 +2,7 @@
 //! constraints; serial and parallel propagation give identical bits; the square-root form
 //! survives an ill-conditioned update that breaks the standard form.
 
-mod common;
+use crate::common;
 use common::*;
 use faer::Mat;
 use rand::SeedableRng;

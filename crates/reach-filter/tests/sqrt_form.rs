@@ -1,7 +1,7 @@
 //! The square-root form equals the standard form on a well-conditioned problem and survives
 //! an ill-conditioned one where the standard form loses positive definiteness.
 
-mod common;
+use crate::common;
 use common::*;
 use faer::Mat;
 use rand::SeedableRng;

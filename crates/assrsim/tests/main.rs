@@ -1,0 +1,10 @@
+//! The crate's integration tests as one binary: each file is a module, so the test build links
+//! once instead of once per file. `alloc.rs` stays a binary of its own because it installs a
+//! counting global allocator for the whole process.
+
+mod common;
+
+mod api;
+mod dynamics;
+mod labfish;
+mod structure;
