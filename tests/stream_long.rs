@@ -1,6 +1,8 @@
 //! Long-run harness for `reach stream` (issue 17, item 5), `#[ignore]`d: a simulated 100 Hz
 //! bend log of the healthy default fish, streamed for hours, must keep its peak memory flat and
-//! its latency p99 unchanged from the first segment to the last.
+//! its latency p99 unchanged: the last segment's p99 within 1.5x of that of a fresh process run
+//! over one segment right after the long one (the control separates the stream's age from the
+//! machine's drift over the hours; the first segment's p99 is printed too).
 //!
 //! The log: 12 s of the default fish at full health simulated once; its rows from t = 2 s (after
 //! the gait's ramp) to 12 s are ten gait periods, repeated with shifted time stamps, so the
@@ -13,6 +15,7 @@
 //! REACH_LONG_SIM_S=86400 REACH_LONG_SEGMENT_S=3600 \
 //!   cargo test --release -p reach-cli --test e2e stream_long -- --ignored --nocapture
 //! ```
+//! Pin it to one core for a steady figure (`RAYON_NUM_THREADS=1 taskset -c 1 ...`).
 //! Per segment it prints and writes (`target/tmp/stream-long.csv`): samples, latency p50, p99
 //! and max from the `latency_ms` column, VmRSS and VmHWM of the process at the segment's end.
 
@@ -58,27 +61,19 @@ struct Segment {
     hwm_kib: u64,
 }
 
-#[test]
-#[ignore = "long run: hours of simulated stream; see the module docs"]
-fn a_long_100_hz_stream_keeps_memory_and_latency_flat() {
-    let sim_s = env_f64("REACH_LONG_SIM_S", 86_400.0);
-    let segment_s = env_f64("REACH_LONG_SEGMENT_S", 3_600.0);
-    let speedup = env_f64("REACH_LONG_SPEEDUP", f64::INFINITY);
-    let text = "health = []\n".to_string()
-        + &DEFAULT_SCENARIO
-            .replace("duration = 10.0", "duration = 12.0")
-            .replace("[[health]]\nactuator = 1\ntime = 1.0\nvalue = 0.0\n", "");
-    let sc = Scenario::from_toml(&text, "long").unwrap();
-    let dt = sc.dt;
-    let rec = run::run(&sc, &RunOptions::default()).unwrap();
-    let first = rec.t.iter().position(|&t| t >= 2.0 - 1e-9).unwrap();
-    let period: Vec<Vec<f64>> = rec.measurements[first..first + 1000]
-        .iter()
-        .map(|m| m.iter().map(|v| v.unwrap()).collect())
-        .collect();
+/// One `reach stream` process fed `sim_s` of the repeated signal; its per-segment figures and
+/// its `summary.json`.
+fn stream_run(
+    name: &str,
+    period: &[Vec<f64>],
+    dt: f64,
+    sim_s: f64,
+    segment_s: f64,
+    speedup: f64,
+) -> (Vec<Segment>, serde_json::Value) {
+    let period = period.to_vec();
     let n_total = (sim_s / dt).round() as usize;
-
-    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("stream-long");
+    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
     let _ = std::fs::remove_dir_all(&out);
     let mut child = Command::new(env!("CARGO_BIN_EXE_reach"))
         .args(["stream", "--quiet", "--out"])
@@ -184,6 +179,44 @@ fn a_long_100_hz_stream_keeps_memory_and_latency_flat() {
         summary["deadline_misses"],
         summary["peak_rss_kib"]
     );
+    assert_eq!(summary["estimates"].as_u64().unwrap() as usize, n_total);
+    assert_eq!(summary["bad_rows"], 0);
+    (segments, summary)
+}
+
+#[test]
+#[ignore = "long run: hours of simulated stream; see the module docs"]
+fn a_long_100_hz_stream_keeps_memory_and_latency_flat() {
+    let sim_s = env_f64("REACH_LONG_SIM_S", 86_400.0);
+    let segment_s = env_f64("REACH_LONG_SEGMENT_S", 3_600.0);
+    let speedup = env_f64("REACH_LONG_SPEEDUP", f64::INFINITY);
+    let text = "health = []\n".to_string()
+        + &DEFAULT_SCENARIO
+            .replace("duration = 10.0", "duration = 12.0")
+            .replace("[[health]]\nactuator = 1\ntime = 1.0\nvalue = 0.0\n", "");
+    let sc = Scenario::from_toml(&text, "long").unwrap();
+    let dt = sc.dt;
+    let rec = run::run(&sc, &RunOptions::default()).unwrap();
+    let first = rec.t.iter().position(|&t| t >= 2.0 - 1e-9).unwrap();
+    let period: Vec<Vec<f64>> = rec.measurements[first..first + 1000]
+        .iter()
+        .map(|m| m.iter().map(|v| v.unwrap()).collect())
+        .collect();
+
+    let (segments, _) = stream_run("stream-long", &period, dt, sim_s, segment_s, speedup);
+    // The control: a fresh process over one segment, started the moment the long one ends, on
+    // the same machine in the same state. A machine whose speed drifts over the hours (other
+    // load, clock, cache neighbours) moves both; a per-sample cost that grows with the stream's
+    // age moves only the long run's last segment.
+    eprintln!("control: a fresh stream over one segment");
+    let (control, _) = stream_run(
+        "stream-long-control",
+        &period,
+        dt,
+        segment_s,
+        segment_s,
+        speedup,
+    );
     let mut csv =
         String::from("segment,end_sim_s,samples,p50_ms,p99_ms,max_ms,vmrss_kib,vmhwm_kib\n");
     for (i, s) in segments.iter().enumerate() {
@@ -199,14 +232,22 @@ fn a_long_100_hz_stream_keeps_memory_and_latency_flat() {
             s.hwm_kib
         ));
     }
+    let fresh = &control[0];
+    csv.push_str(&format!(
+        "control,{},{},{},{},{},{},{}\n",
+        segment_s,
+        fresh.samples,
+        fresh.p50_ms,
+        fresh.p99_ms,
+        fresh.max_ms,
+        fresh.rss_kib,
+        fresh.hwm_kib
+    ));
     std::fs::write(
         Path::new(env!("CARGO_TARGET_TMPDIR")).join("stream-long.csv"),
         csv,
     )
     .unwrap();
-
-    assert_eq!(summary["estimates"].as_u64().unwrap() as usize, n_total);
-    assert_eq!(summary["bad_rows"], 0);
     // Flat memory: the peak at the end within 1 MiB + 5 % of the peak after the first segment.
     let (first, last) = (&segments[0], segments.last().unwrap());
     assert!(
@@ -219,12 +260,18 @@ fn a_long_100_hz_stream_keeps_memory_and_latency_flat() {
         first.hwm_kib,
         last.hwm_kib
     );
-    // Unchanged p99: within 50 % of the first segment's (a shared machine's noise; a growing
-    // per-sample cost from accumulating state would show as a steady rise, not noise).
+    // Unchanged p99: the 24-hour-old process's last segment within 1.5x of the fresh process's
+    // (p99 of a shared core is noisy: between segments of one run it ranged 0.32-0.63 ms
+    // here, docs/results/reliability.md). The first segment's p99 is printed beside them; it is
+    // not the reference because the machine's speed can drift over the hours the run takes.
+    eprintln!(
+        "p99: first segment {:.4} ms, last segment {:.4} ms, fresh process {:.4} ms (p50 {:.4} / {:.4} / {:.4} ms)",
+        first.p99_ms, last.p99_ms, fresh.p99_ms, first.p50_ms, last.p50_ms, fresh.p50_ms
+    );
     assert!(
-        last.p99_ms <= 1.5 * first.p99_ms,
-        "p99 {} ms in the first segment, {} ms in the last",
-        first.p99_ms,
-        last.p99_ms
+        last.p99_ms <= 1.5 * fresh.p99_ms,
+        "p99 {} ms in the long run's last segment, {} ms in a fresh process right after it",
+        last.p99_ms,
+        fresh.p99_ms
     );
 }
