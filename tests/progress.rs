@@ -153,13 +153,19 @@ fn fit_stiffness_counts_to_its_most_evaluations() {
     };
     let z = replay::angles(&sc, &log, &opts).unwrap();
     let fi = lab::fit_inputs(&sc, &log, 0.1);
+    // The counting does not depend on the log's length, so the fit sees the first 3 s of its
+    // window only (lab.rs's test fits the whole log).
+    let n =
+        fi.t.iter()
+            .position(|&t| t > fi.t_start + 3.0)
+            .unwrap_or(fi.t.len());
     let seen: Mutex<Vec<(u64, u64)>> = Mutex::default();
     let tick = |done: u64, total: u64| seen.lock().unwrap().push((done, total));
     let fit = lab::fit_stiffness(
         &sc,
         &fi.health,
-        &fi.t,
-        &z,
+        &fi.t[..n],
+        &z[..n],
         log.period(),
         fi.t_start,
         Some(&tick),

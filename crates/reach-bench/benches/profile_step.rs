@@ -2,18 +2,18 @@
 //! other jobs on the machine where wall time is not:
 //!
 //! ```text
-//! cargo build --release --example profile_step -p reach-filter
-//! valgrind --tool=callgrind target/release/examples/profile_step 131 sqrt 20
+//! cargo bench -p reach-bench --bench profile_step --no-run   # prints the binary's path
+//! valgrind --tool=callgrind target/release/deps/profile_step-<hash> 131 sqrt 20
 //! callgrind_annotate --inclusive=yes callgrind.out.<pid> | grep -E 'Ukf.*(predict|update)'
 //! ```
 //!
-//! Arguments: state dimension `n`, `standard` or `sqrt`, number of predict + update steps.
+//! Arguments: state dimension `n`, `standard` or `sqrt`, number of predict + update steps
+//! (flags such as the `--bench` that `cargo bench` passes are ignored).
 
-#[path = "../benches/common/mod.rs"]
 mod common;
 
 fn main() {
-    let args: Vec<String> = std::env::args().collect();
+    let args: Vec<String> = std::env::args().filter(|a| !a.starts_with("--")).collect();
     let n: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(131);
     let sr = args.get(2).is_some_and(|a| a == "sqrt");
     let steps: usize = args.get(3).and_then(|a| a.parse().ok()).unwrap_or(20);
