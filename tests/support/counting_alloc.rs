@@ -4,16 +4,31 @@
 #![allow(unsafe_code)]
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
 static COUNT: AtomicUsize = AtomicUsize::new(0);
-static ON: AtomicBool = AtomicBool::new(false);
+
+thread_local! {
+    // Only the thread inside `counted` counts. Counting every thread made the tests flaky on a
+    // busy core: libtest's main thread, blocking on its result channel after spawning the test
+    // thread, allocates a waiter entry, and when the scheduler lets it run only after the test
+    // has started counting, that allocation was charged to the code under test (4 to 6
+    // allocations, about one run in six with the test pinned to a loaded core). The hot paths
+    // these tests measure run serially (`parallel = false`), on the calling thread.
+    // A `const` thread-local without destructor: reading it never allocates.
+    static ON: Cell<bool> = const { Cell::new(false) };
+}
+
+fn on() -> bool {
+    ON.with(Cell::get)
+}
 
 // SAFETY: forwards to the system allocator, only counting calls.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if ON.load(Ordering::Relaxed) {
+        if on() {
             COUNT.fetch_add(1, Ordering::Relaxed);
         }
         unsafe { System.alloc(layout) }
@@ -22,13 +37,13 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        if ON.load(Ordering::Relaxed) {
+        if on() {
             COUNT.fetch_add(1, Ordering::Relaxed);
         }
         unsafe { System.alloc_zeroed(layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if ON.load(Ordering::Relaxed) {
+        if on() {
             COUNT.fetch_add(1, Ordering::Relaxed);
         }
         unsafe { System.realloc(ptr, layout, new_size) }
@@ -38,12 +53,12 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-/// Allocations made by `f` (on any thread, while it runs).
+/// Allocations made by `f` on the calling thread.
 pub fn counted(f: impl FnOnce()) -> usize {
     COUNT.store(0, Ordering::SeqCst);
-    ON.store(true, Ordering::SeqCst);
+    ON.with(|on| on.set(true));
     f();
-    ON.store(false, Ordering::SeqCst);
+    ON.with(|on| on.set(false));
     COUNT.load(Ordering::SeqCst)
 }
 

@@ -168,21 +168,45 @@ pub fn combinations(n: usize, k: usize) -> Vec<Vec<usize>> {
     out
 }
 
-fn sensors_on(kind: SensorKind, actuators: &[usize]) -> Vec<Sensor> {
+/// The noise of a `kind` sensor in the base scenario: its truth covariance and its filter R,
+/// from the base's first sensor of that kind (a tuned preset such as
+/// `fixtures/scenarios/tuned/imu-linear.toml` sets R per sensor type), or the kind's default for
+/// both when the base has none.
+fn base_noise(base: &Scenario, kind: SensorKind) -> (Vec<f64>, Vec<f64>) {
+    base.sensors
+        .iter()
+        .zip(&base.filter_covariance)
+        .find(|(s, _)| s.kind == kind)
+        .map(|(s, r)| (s.covariance.clone(), r.clone()))
+        .unwrap_or_else(|| {
+            let c = Sensor::default_covariance(kind);
+            (c.clone(), c)
+        })
+}
+
+/// `kind` sensors on `actuators`, with the base scenario's noise for that kind.
+fn place_sensors(sc: &mut Scenario, base: &Scenario, kind: SensorKind, actuators: &[usize]) {
+    let (covariance, r) = base_noise(base, kind);
     let make = |a: Option<usize>| Sensor {
         kind,
         actuator: a,
-        covariance: Sensor::default_covariance(kind),
+        covariance: covariance.clone(),
         rate_hz: None,
     };
-    match kind {
+    let sensors: Vec<Sensor> = match kind {
         SensorKind::Gps => vec![make(None)],
         _ => actuators.iter().map(|&a| make(Some(a))).collect(),
-    }
+    };
+    let n = sensors.len();
+    sc.set_sensors(sensors);
+    sc.filter_covariance = vec![r; n];
 }
 
 /// Build the plan of a study from a base scenario (fish, duration, filter settings, seed and
 /// failure time are taken from it; a study's own variables replace its sensors, gait and health).
+/// The placed sensors keep the base's noise for their type (truth covariance and filter R of its
+/// first sensor of that type; the type's default when it has none), so a study on a tuned
+/// preset runs with the preset's Q and R.
 pub fn plan(kind: StudyKind, base: &Scenario) -> Result<Vec<RunSpec>, StudyError> {
     let n = base.n_actuators();
     let fail_time = base.health.events.first().map_or(1.0, |e| e.time);
@@ -230,7 +254,7 @@ pub fn plan(kind: StudyKind, base: &Scenario) -> Result<Vec<RunSpec>, StudyError
         .enumerate()
         .map(|(index, (sensor, acts, gait_name, failed, slot))| {
             let mut sc = base.clone();
-            sc.set_sensors(sensors_on(sensor, &acts));
+            place_sensors(&mut sc, base, sensor, &acts);
             sc.gait = Gait::preset(&gait_name, &sc.truth_design)
                 .map_err(|e| StudyError::Usage(format!("gait {gait_name}: {e}")))?;
             sc.health.events = vec![HealthEvent {
@@ -1159,6 +1183,45 @@ mod tests {
         .unwrap()
         {
             assert!(elements(&s).iter().all(|&k| k == 3), "{}", s.id);
+        }
+    }
+
+    /// The tuned IMU preset's R (and its Q, which lives in `[filter]`) reach every IMU run of a
+    /// study on it; sensor types the preset has no sensor of keep their defaults.
+    #[test]
+    fn placed_sensors_keep_the_base_scenarios_noise_for_their_type() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../fixtures/scenarios/tuned/imu-linear.toml"
+        );
+        let base = Scenario::from_path(std::path::Path::new(path)).unwrap();
+        let tuned_r = base.filter_covariance[0].clone();
+        assert_ne!(tuned_r, Sensor::default_covariance(SensorKind::Imu));
+        let imu = plan(
+            StudyKind::Placement {
+                sensor: SensorKind::Imu,
+            },
+            &base,
+        )
+        .unwrap();
+        for s in &imu {
+            assert_eq!(s.scenario.filter_covariance.len(), s.scenario.sensors.len());
+            assert!(
+                s.scenario.filter_covariance.iter().all(|r| *r == tuned_r),
+                "{}",
+                s.id
+            );
+            assert_eq!(s.scenario.filter.q_rate_sd, base.filter.q_rate_sd);
+        }
+        for s in plan(StudyKind::Sensors, &base).unwrap() {
+            for (sensor, r) in s.scenario.sensors.iter().zip(&s.scenario.filter_covariance) {
+                let want = if sensor.kind == SensorKind::Imu {
+                    tuned_r.clone()
+                } else {
+                    Sensor::default_covariance(sensor.kind)
+                };
+                assert_eq!(*r, want, "{}", s.id);
+            }
         }
     }
 }
