@@ -432,6 +432,39 @@ mod tests {
         assert!((log.period() - 0.1).abs() < 1e-12);
     }
 
+    /// formats.md: an empty sensor (or health) cell is a missing sample, read as NaN; "inf",
+    /// "NaN" and 1e999 (which parses to infinity) are bad rows, so a row never carries an
+    /// infinite value. (The fuzz target's contract once said "every value finite"; libFuzzer
+    /// found the empty cell.)
+    #[test]
+    fn an_empty_cell_is_a_missing_sample_and_infinities_are_refused() {
+        let log = parse_trial(
+            "t,bend_1,bend_2,health_1,health_2\n0,0.1,,1,\n0.1,0.2,0.3,1,1\n",
+            "e.csv",
+            false,
+        )
+        .unwrap();
+        assert!(log.rows[0].signal[1].is_nan());
+        assert_eq!(log.rows[0].signal[0], 0.1);
+        assert!(log.rows[0].health.as_ref().unwrap()[1].is_nan());
+        for cell in ["inf", "-inf", "NaN", "1e999"] {
+            let text = format!("t,bend_1\n0,0.1\n0.1,{cell}\n0.2,0.3\n");
+            let err = parse_trial(&text, "e.csv", false).unwrap_err().to_string();
+            assert!(
+                err.contains("line 3") && err.contains("bend_1"),
+                "{cell}: {err}"
+            );
+            let skipped = parse_trial(&text, "e.csv", true).unwrap();
+            assert_eq!(skipped.rows.len(), 2, "{cell}");
+            assert!(
+                skipped
+                    .rows
+                    .iter()
+                    .all(|r| r.signal.iter().all(|v| v.is_finite()))
+            );
+        }
+    }
+
     #[test]
     fn bad_rows_name_line_and_column() {
         let cases = [
