@@ -15,7 +15,6 @@
 
 use std::collections::BTreeMap;
 use std::io::Cursor;
-use std::sync::OnceLock;
 
 use libfuzzer_sys::arbitrary::{Result as AResult, Unstructured};
 use libfuzzer_sys::fuzz_target;
@@ -24,20 +23,9 @@ use reach_cli::scenario::Scenario;
 
 const FILE: &str = "fuzz.mcap";
 
-fn scenarios() -> &'static [Scenario] {
-    static S: OnceLock<Vec<Scenario>> = OnceLock::new();
-    S.get_or_init(|| {
-        vec![
-            Scenario::default_scenario(),
-            Scenario::from_toml(
-                include_str!("../../fixtures/scenarios/imu-linear.toml"),
-                "imu-linear.toml",
-            )
-            .expect("the IMU fixture parses"),
-            reach_cli::lab::ucsd3_scenario(),
-        ]
-    })
-}
+#[path = "support/scenarios.rs"]
+mod support;
+use support::scenarios;
 
 const TOPICS: &[&str] = &[
     "/imu_1", "/imu_2", "/imu_3", "/bend_1", "/bend_2", "/bend_3", "/bend_4", "/bend_5",

@@ -6,27 +6,14 @@
 //! infinite value (NaN is "no sample"); a bad row names its own line.
 #![no_main]
 
-use std::sync::OnceLock;
 
 use libfuzzer_sys::fuzz_target;
 use reach::config::MAX_GAP_S;
 use reach_cli::samples::{RowLayout, measurement_names};
-use reach_cli::scenario::Scenario;
 
-fn scenarios() -> &'static [Scenario] {
-    static S: OnceLock<Vec<Scenario>> = OnceLock::new();
-    S.get_or_init(|| {
-        vec![
-            Scenario::default_scenario(),
-            Scenario::from_toml(
-                include_str!("../../fixtures/scenarios/imu-linear.toml"),
-                "imu-linear.toml",
-            )
-            .expect("the IMU fixture parses"),
-            reach_cli::lab::ucsd3_scenario(),
-        ]
-    })
-}
+#[path = "support/scenarios.rs"]
+mod support;
+use support::scenarios;
 
 fuzz_target!(|data: &[u8]| {
     let Some((&pick, rest)) = data.split_first() else {
