@@ -12,7 +12,7 @@ static COUNT: AtomicUsize = AtomicUsize::new(0);
 
 thread_local! {
     // Only the thread inside `counted` counts. Counting every thread made the tests flaky on a
-    // busy core: libtest's main thread, blocking on its result channel after spawning the test
+    // busy core, most likely through libtest's main thread (not traced to the allocation): blocking on its result channel after spawning the test
     // thread, allocates a waiter entry, and when the scheduler lets it run only after the test
     // has started counting, that allocation was charged to the code under test (4 to 6
     // allocations, about one run in six with the test pinned to a loaded core). The hot paths
