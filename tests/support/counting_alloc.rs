@@ -12,11 +12,12 @@ static COUNT: AtomicUsize = AtomicUsize::new(0);
 
 thread_local! {
     // Only the thread inside `counted` counts. Counting every thread made the tests flaky on a
-    // busy core, most likely through libtest's main thread (not traced to the allocation): blocking on its result channel after spawning the test
-    // thread, allocates a waiter entry, and when the scheduler lets it run only after the test
-    // has started counting, that allocation was charged to the code under test (4 to 6
-    // allocations, about one run in six with the test pinned to a loaded core). The hot paths
-    // these tests measure run serially (`parallel = false`), on the calling thread.
+    // busy core (4 to 6 allocations, about one run in six with the test pinned to a loaded
+    // core), most likely through libtest's main thread: it blocks on its result channel after
+    // spawning the test thread, which may allocate a waiter entry, and when the scheduler runs
+    // it only after the test has started counting, that was charged to the code under test (not
+    // traced to the allocation itself). The hot paths these tests measure run serially
+    // (`parallel = false`), on the calling thread.
     // A `const` thread-local without destructor: reading it never allocates.
     static ON: Cell<bool> = const { Cell::new(false) };
 }
