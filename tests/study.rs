@@ -90,7 +90,7 @@ fn every_study_subcommand_runs_a_reduced_study() {
         let mut lines = csv.lines();
         assert_eq!(
             lines.next().unwrap(),
-            "study,sensor,placement,gait,failed_actuator,seed,rise_time_s,settling_time_s,rms,rating,consistency_fraction,rtf"
+            "study,sensor,placement,gait,failed_actuator,seed,rise_time_s,settling_time_s,rms,rating,consistency_fraction,final_health_sd,health_bound,rtf"
         );
         assert_eq!(lines.count(), runs, "{dir}");
         assert!(
@@ -113,6 +113,32 @@ fn every_study_subcommand_runs_a_reduced_study() {
         .collect();
     assert_eq!(placements.len(), 30);
     assert!(placements.contains("S2345") && placements.contains("S1"));
+    // Every placement run carries the filter's final sd and the Cramér–Rao bound of its failed
+    // actuator. A bend sensor on the failed actuator itself resolves it better than the same
+    // number of sensors elsewhere (its own segment's curvature answers its torque directly).
+    let field = |l: &str, i: usize| -> f64 { l.split(',').nth(i).unwrap().parse().unwrap() };
+    let row = |p: &str, a: &str| {
+        csv.lines()
+            .find(|l| l.starts_with(&format!("placement-bend,bend,{p},linear,{a},")))
+            .unwrap_or_else(|| panic!("{p} {a}"))
+    };
+    for l in csv.lines().skip(1) {
+        let (sd, bound) = (field(l, 11), field(l, 12));
+        assert!(sd.is_finite() && sd > 0.0, "{l}");
+        assert!(bound > 0.0, "{l}");
+    }
+    for a in 1..=5 {
+        let own = field(row(&format!("S{a}"), &format!("A{a}")), 12);
+        for other in (1..=5).filter(|&o| o != a) {
+            let elsewhere = field(row(&format!("S{other}"), &format!("A{a}")), 12);
+            assert!(own < elsewhere, "A{a}: own sensor {own} vs S{other} {elsewhere}");
+        }
+    }
+    let summary = std::fs::read_to_string(out.join("placement-bend/summary.md")).unwrap();
+    assert!(
+        summary.contains("## The filter against the Cramér–Rao bound"),
+        "{summary}"
+    );
     // With bend sensors on all five actuators the A1 failure of the short runs is found.
     let sensors = std::fs::read_to_string(out.join("sensors/runs.csv")).unwrap();
     let bend_a1 = sensors

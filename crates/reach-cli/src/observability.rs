@@ -11,7 +11,7 @@ use reach::observability::{HealthBound, ObservabilityConfig, ObservabilityError,
 use crate::output::OutputError;
 use crate::output::atomic::write_atomic;
 use crate::scenario::Scenario;
-use crate::study::{combinations, placement_label};
+use crate::study::{base_noise, combinations, placement_label};
 
 /// What to analyse.
 #[derive(Debug, Clone)]
@@ -66,17 +66,66 @@ fn kind_name(k: SensorKind) -> &'static str {
     }
 }
 
-/// Candidate sensors of one type on every actuator, with the study's noise (the kind's
-/// default covariance, as `reach study placement` uses).
-fn candidates(kind: SensorKind, n: usize) -> Vec<Sensor> {
-    (1..=n)
+/// Candidate sensors of one type on every actuator, with the scenario's true noise for that
+/// type: the covariance `reach study placement` gives its placed sensors (the type's default
+/// when the scenario has no sensor of that type).
+fn candidates(sc: &Scenario, kind: SensorKind) -> Vec<Sensor> {
+    let (covariance, _) = base_noise(sc, kind);
+    (1..=sc.n_actuators())
         .map(|a| Sensor {
             kind,
             actuator: Some(a),
-            covariance: Sensor::default_covariance(kind),
+            covariance: covariance.clone(),
             rate_hz: None,
         })
         .collect()
+}
+
+/// The sensitivities of every candidate `kind` sensor over `[skip_s, duration]`, linearised
+/// at full health.
+fn sensitivities(
+    sc: &Scenario,
+    kind: SensorKind,
+    duration: f64,
+    skip_s: f64,
+    delta: f64,
+    progress: Option<&(dyn Fn() + Sync)>,
+) -> Result<Sensitivities, ObservabilityError> {
+    let cfg = ObservabilityConfig {
+        design: sc.truth_design.clone(),
+        model_options: sc.truth_options,
+        substeps: sc.truth_substeps,
+        gait: sc.gait.clone(),
+        sensors: candidates(sc, kind),
+        dt: sc.dt,
+        duration,
+        skip_s,
+        health: vec![1.0; sc.n_actuators()],
+        delta,
+    };
+    Sensitivities::of_fish_with_progress(&cfg, progress)
+}
+
+/// The bound of each of `placements` (1-based actuator lists, in the order given) of `kind`
+/// sensors, over the window from `skip_s` to the scenario's end with the default
+/// finite-difference step: what `reach study placement` records beside each run, with `skip_s`
+/// the failure time, so that the information counted is what the sensors see of the failed
+/// actuator after it failed.
+pub fn placement_bounds(
+    sc: &Scenario,
+    kind: SensorKind,
+    placements: &[Vec<usize>],
+    skip_s: f64,
+) -> Result<Vec<HealthBound>, ObservabilityError> {
+    let delta = ObservabilityOptions::default().delta;
+    let sens = sensitivities(sc, kind, sc.duration, skip_s, delta, None)?;
+    Ok(placements
+        .iter()
+        .map(|p| {
+            let subset: Vec<usize> = p.iter().map(|a| a - 1).collect();
+            reach::observability::bound(&sens.fisher(&subset))
+        })
+        .collect())
 }
 
 /// The number of fish simulations [`analyse`] runs for a fish of `n` actuators, the length of
@@ -109,19 +158,14 @@ pub fn analyse(
         }
     }
     let per_kind = |kind: SensorKind| -> Result<Vec<PlacementBound>, ObservabilityError> {
-        let cfg = ObservabilityConfig {
-            design: sc.truth_design.clone(),
-            model_options: sc.truth_options,
-            substeps: sc.truth_substeps,
-            gait: sc.gait.clone(),
-            sensors: candidates(kind, n),
-            dt: sc.dt,
-            duration: opts.duration.unwrap_or(sc.duration),
-            skip_s: opts.skip_s,
-            health: vec![1.0; n],
-            delta: opts.delta,
-        };
-        let sens = Sensitivities::of_fish_with_progress(&cfg, progress)?;
+        let sens = sensitivities(
+            sc,
+            kind,
+            opts.duration.unwrap_or(sc.duration),
+            opts.skip_s,
+            opts.delta,
+            progress,
+        )?;
         let mut rows: Vec<PlacementBound> = placements
             .iter()
             .map(|p| {

@@ -45,6 +45,9 @@ pub enum StudyError {
     /// Bad command-line value.
     #[error("{0}")]
     Usage(String),
+    /// The Cramér–Rao bound of the placements could not be computed.
+    #[error("the placements' health bound: {0}")]
+    Bound(#[from] reach::observability::ObservabilityError),
 }
 
 /// Which study.
@@ -108,6 +111,10 @@ pub struct RunSpec {
     pub failed_actuator: usize,
     /// Seed of this run (derived from the base seed and the run index).
     pub seed: u64,
+    /// Cramér–Rao bound on the failed actuator's health sd from this run's sensors, over the
+    /// window from the failure to the end, linearised at full health (placement study only).
+    /// Units: 1.
+    pub health_bound: Option<f64>,
     /// The scenario to run.
     pub scenario: Scenario,
 }
@@ -137,6 +144,11 @@ pub struct RunRow {
     pub rating: String,
     /// Fraction of updates with the windowed NIS inside its bounds.
     pub consistency_fraction: f64,
+    /// The filter's health sd of the failed actuator at the last sample. Units: 1.
+    pub final_health_sd: f64,
+    /// Cramér–Rao bound on that sd from the run's sensors (placement study only; see
+    /// [`RunSpec::health_bound`]). Units: 1.
+    pub health_bound: Option<f64>,
     /// Real-time factor of the filter (wall-clock dependent; everything else is deterministic).
     pub rtf: f64,
 }
@@ -172,7 +184,7 @@ pub fn combinations(n: usize, k: usize) -> Vec<Vec<usize>> {
 /// from the base's first sensor of that kind (a tuned preset such as
 /// `fixtures/scenarios/tuned/imu-linear.toml` sets R per sensor type), or the kind's default for
 /// both when the base has none.
-fn base_noise(base: &Scenario, kind: SensorKind) -> (Vec<f64>, Vec<f64>) {
+pub(crate) fn base_noise(base: &Scenario, kind: SensorKind) -> (Vec<f64>, Vec<f64>) {
     base.sensors
         .iter()
         .zip(&base.filter_covariance)
@@ -249,6 +261,20 @@ pub fn plan(kind: StudyKind, base: &Scenario) -> Result<Vec<RunSpec>, StudyError
         }
     }
     let study = kind.name();
+    let bounds = match kind {
+        StudyKind::Placement { sensor } => {
+            let placements = dedup(cases.iter().map(|c| c.1.clone()));
+            let b = crate::observability::placement_bounds(base, sensor, &placements, fail_time)?;
+            placements.into_iter().zip(b).collect()
+        }
+        _ => Vec::new(),
+    };
+    let bound_of = |acts: &[usize], failed: usize| -> Option<f64> {
+        bounds
+            .iter()
+            .find(|(p, _)| p.as_slice() == acts)
+            .map(|(_, b)| b.sd[failed - 1])
+    };
     cases
         .into_iter()
         .enumerate()
@@ -290,6 +316,7 @@ pub fn plan(kind: StudyKind, base: &Scenario) -> Result<Vec<RunSpec>, StudyError
                 gait: gait_name,
                 failed_actuator: failed,
                 seed,
+                health_bound: bound_of(&acts, failed),
                 scenario: sc,
             })
         })
@@ -371,11 +398,11 @@ fn csv_opt(v: Option<f64>) -> String {
         .map_or(String::new(), |x| format!("{x}"))
 }
 
-const RUNS_HEADER: &str = "study,sensor,placement,gait,failed_actuator,seed,rise_time_s,settling_time_s,rms,rating,consistency_fraction,rtf";
+const RUNS_HEADER: &str = "study,sensor,placement,gait,failed_actuator,seed,rise_time_s,settling_time_s,rms,rating,consistency_fraction,final_health_sd,health_bound,rtf";
 
 fn row_line(r: &RunRow) -> String {
     format!(
-        "{},{},{},{},{},{},{},{},{},{},{},{}",
+        "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
         r.study,
         r.sensor,
         r.placement,
@@ -387,6 +414,8 @@ fn row_line(r: &RunRow) -> String {
         csv_opt(Some(r.rms)),
         r.rating,
         csv_opt(Some(r.consistency_fraction)),
+        csv_opt(Some(r.final_health_sd)),
+        r.health_bound.map_or(String::new(), |b| format!("{b}")),
         csv_opt(Some(r.rtf)),
     )
 }
@@ -402,8 +431,8 @@ fn parse_row(path: &Path, text: &str) -> Result<RunRow, StudyError> {
     }
     let line = lines.next().ok_or_else(|| bad("no data row".into()))?;
     let f: Vec<&str> = line.split(',').collect();
-    if f.len() != 12 {
-        return Err(bad(format!("line 2: expected 12 fields, got {}", f.len())));
+    if f.len() != 14 {
+        return Err(bad(format!("line 2: expected 14 fields, got {}", f.len())));
     }
     let num = |i: usize, name: &str| -> Result<f64, StudyError> {
         f[i].parse::<f64>()
@@ -430,7 +459,9 @@ fn parse_row(path: &Path, text: &str) -> Result<RunRow, StudyError> {
         rms: num(8, "rms")?,
         rating: f[9].into(),
         consistency_fraction: num(10, "consistency_fraction")?,
-        rtf: num(11, "rtf")?,
+        final_health_sd: num(11, "final_health_sd")?,
+        health_bound: opt(12, "health_bound")?,
+        rtf: num(13, "rtf")?,
     })
 }
 
@@ -506,6 +537,11 @@ fn execute(spec: &RunSpec, dir: &Path, keep_series: bool) -> Result<(), StudyErr
         rms: m.rms,
         rating: rating.as_str().into(),
         consistency_fraction: m.consistency_fraction,
+        final_health_sd: rec
+            .estimate
+            .last()
+            .map_or(f64::NAN, |e| e.sd[spec.failed_actuator - 1]),
+        health_bound: spec.health_bound,
         rtf: m.rtf,
     };
     if keep_series {
@@ -931,8 +967,8 @@ fn failure_marker(se: &Series) -> Option<plot::Marker> {
     })
 }
 
-fn dedup(it: impl Iterator<Item = String>) -> Vec<String> {
-    let mut v: Vec<String> = Vec::new();
+fn dedup<T: PartialEq>(it: impl Iterator<Item = T>) -> Vec<T> {
+    let mut v: Vec<T> = Vec::new();
     for x in it {
         if !v.contains(&x) {
             v.push(x);
@@ -996,6 +1032,7 @@ fn summarize_placement(
     for (k, (np, all_ex, ex, runs)) in &by_count {
         writeln!(md, "| {k} | {np} | {all_ex} | {ex} of {runs} |").ok();
     }
+    bound_check(rows, md);
     let cell_refs: Vec<Vec<Option<&str>>> = cells
         .iter()
         .map(|r| r.iter().map(|c| c.as_deref()).collect())
@@ -1015,6 +1052,73 @@ fn summarize_placement(
         &by_placement,
     )?;
     Ok(())
+}
+
+/// A failed actuator whose bound exceeds this cannot be resolved to the accuracy an excellent
+/// rating needs (its RMS limit), so no such run should rate excellent. Units: 1.
+const BOUND_RESOLVED: f64 = 0.1;
+
+/// The check of the filter against the Cramér–Rao bound: runs whose failed actuator is not
+/// resolvable should not rate excellent, and a filter whose final sd lies below the bound
+/// claims more than the sensors carry (over-confidence).
+fn bound_check(rows: &[RunRow], md: &mut String) {
+    let with: Vec<&RunRow> = rows.iter().filter(|r| r.health_bound.is_some()).collect();
+    if with.is_empty() {
+        return;
+    }
+    let bound = |r: &RunRow| r.health_bound.unwrap_or(f64::NAN);
+    let unresolved: Vec<&&RunRow> = with.iter().filter(|r| bound(r) > BOUND_RESOLVED).collect();
+    let unresolved_excellent: Vec<&&RunRow> = unresolved
+        .iter()
+        .filter(|r| r.rating == "excellent")
+        .copied()
+        .collect();
+    let below: Vec<&&RunRow> = with
+        .iter()
+        .filter(|r| r.final_health_sd < bound(r))
+        .collect();
+    writeln!(
+        md,
+        "
+## The filter against the Cramér–Rao bound
+
+Bound: the lower bound on the failed actuator's health sd that this placement's sensors allow over the window from the failure to the end, linearised at full health (`reach observability`).
+"
+    )
+    .ok();
+    writeln!(
+        md,
+        "- Runs whose failed actuator's bound exceeds {BOUND_RESOLVED}: {} of {}; rated excellent among them: {} (should be 0).",
+        unresolved.len(),
+        with.len(),
+        unresolved_excellent.len()
+    )
+    .ok();
+    writeln!(
+        md,
+        "- Runs whose final filter sd of the failed actuator lies below its bound (over-confident): {} of {}.",
+        below.len(),
+        with.len()
+    )
+    .ok();
+    let listed: Vec<&&RunRow> = unresolved_excellent.iter().chain(&below).copied().collect();
+    if !listed.is_empty() {
+        writeln!(md, "
+| placement | failed | rating | final sd | bound |
+|---|---|---|---|---|").ok();
+        for r in listed {
+            writeln!(
+                md,
+                "| {} | {} | {} | {:.4} | {:.4} |",
+                r.placement,
+                r.failed_actuator,
+                r.rating,
+                r.final_health_sd,
+                bound(r)
+            )
+            .ok();
+        }
+    }
 }
 
 fn mean_sd(v: &[f64]) -> (f64, f64) {
