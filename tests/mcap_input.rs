@@ -62,6 +62,108 @@ fn run_mcap_replays_like_measurements_csv() {
     );
 }
 
+/// In a REACH recording a quantity left out of `values` (this recorder) or given as `null`
+/// (recordings made before the Foxglove-compatible schemas) is a missing sample, as an empty cell
+/// is in the CSV: the three replays give the same estimates.
+#[test]
+fn left_out_and_null_quantities_are_missing_samples() {
+    use reach_cli::output::mcap_out::McapRecorder;
+
+    let dir = scratch("mcap-input-missing");
+    let (sc, sim) = simulate(&dir, BEND_SCENARIO, &[]);
+    let text = std::fs::read_to_string(sim.join("measurements.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let names: Vec<String> = header[1..].to_vec();
+    // bend_2 has no sample on every third row, bend_4 on every fifth (and t = 0 has none).
+    let gap = |k: usize, n: &str| (n == "bend_2" && k % 3 == 1) || (n == "bend_4" && k % 5 == 2);
+    let rows: Vec<(f64, Vec<Option<f64>>)> = lines
+        .enumerate()
+        .map(|(k, l)| {
+            let f: Vec<&str> = l.split(',').collect();
+            let v = names
+                .iter()
+                .zip(&f[1..])
+                .map(|(n, x)| if gap(k, n) { None } else { x.parse().ok() })
+                .collect();
+            (f[0].parse().unwrap(), v)
+        })
+        .collect();
+    let mut csv = header.join(",");
+    csv.push('\n');
+    for (t, v) in &rows {
+        csv.push_str(&t.to_string());
+        for x in v {
+            csv.push(',');
+            if let Some(x) = x {
+                csv.push_str(&x.to_string());
+            }
+        }
+        csv.push('\n');
+    }
+    let gapped_csv = dir.join("gapped.csv");
+    std::fs::write(&gapped_csv, csv).unwrap();
+
+    let left_out = dir.join("left-out.mcap");
+    let mut rec = McapRecorder::create(&left_out, &names).unwrap();
+    for (t, v) in &rows {
+        rec.measurements(*t, &names, v).unwrap();
+    }
+    rec.finish().unwrap();
+
+    let nulls = dir.join("nulls.mcap");
+    {
+        let file = std::io::BufWriter::new(std::fs::File::create(&nulls).unwrap());
+        let mut w = mcap::Writer::new(file).unwrap();
+        let schema = w.add_schema("reach.Measurements", "jsonschema", b"{}").unwrap();
+        let ch = w
+            .add_channel(schema, "/reach/measurements", "json", &BTreeMap::new())
+            .unwrap();
+        for (k, (t, v)) in rows.iter().enumerate() {
+            let values: serde_json::Map<String, serde_json::Value> = names
+                .iter()
+                .zip(v)
+                .map(|(n, x)| (n.clone(), x.map_or(serde_json::Value::Null, Into::into)))
+                .collect();
+            let data = serde_json::to_vec(&serde_json::json!({"t": t, "values": values})).unwrap();
+            let ns = (t * 1e9).round() as u64;
+            let header = mcap::records::MessageHeader {
+                channel_id: ch,
+                sequence: k as u32,
+                log_time: ns,
+                publish_time: ns,
+            };
+            w.write_to_known_channel(&header, &data).unwrap();
+        }
+        w.finish().unwrap();
+    }
+
+    let (a, b, c) = (dir.join("a"), dir.join("b"), dir.join("c"));
+    ok(replay(&gapped_csv, Some(&sc), &a, &[]));
+    ok(replay(&left_out, Some(&sc), &b, &[]));
+    ok(replay(&nulls, Some(&sc), &c, &[]));
+    // The two recordings agree exactly. Against the CSV the health estimates agree within the
+    // 1e-9 of `run_mcap_replays_like_measurements_csv` (9e-13 seen); a window mean sitting on
+    // its bound can then flip the verdict, so only health and its sd are compared.
+    assert_eq!(max_diff(&b, &c), 0.0);
+    let (ta, tb) = (Table::estimate(&a), Table::estimate(&b));
+    for name in ta.header.iter().filter(|h| h.starts_with("health_")) {
+        for (u, v) in ta.numbers(name).iter().zip(tb.numbers(name)) {
+            assert!((u - v).abs() <= 1e-9, "{name}: {u} vs {v}");
+        }
+    }
+    // The gaps reached the filter: the estimate differs from the full log's.
+    let full = dir.join("full");
+    ok(replay(&sim.join("measurements.csv"), Some(&sc), &full, &[]));
+    let tf = Table::estimate(&full);
+    assert!(
+        ta.numbers("health_sd_2")
+            .iter()
+            .zip(tf.numbers("health_sd_2"))
+            .any(|(u, v)| u != &v)
+    );
+}
+
 /// A ROS 2 bag written by mcap-ros2-support (Imu on /imu_3, Float64MultiArray on /bends) from a
 /// simulated IMU run replays to the estimates of the CSV replay of the same samples (≤ 1e-9:
 /// both carry the same f64 values; only the time stamps pass through integer ns).

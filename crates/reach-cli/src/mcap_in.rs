@@ -2,7 +2,8 @@
 //! (see docs/design/formats-mcap.md).
 //!
 //! **REACH recordings** (a `/reach/measurements` channel, JSON): each message's `t` and
-//! `values{name: value or null}` is one sample; `null` is no sample. The recording's scenario
+//! `values{name: value}` is one sample; a quantity left out (or `null`, as recordings before
+//! the Foxglove-compatible schemas wrote it) has no sample. The recording's scenario
 //! (metadata `reach`/`scenario`) is the default scenario.
 //!
 //! **ROS 2 bags** (channels with message encoding `cdr`): `sensor_msgs/msg/Imu` feeds an IMU
@@ -275,13 +276,8 @@ impl McapLog {
             let mut row = Vec::with_capacity(names.len());
             for n in &names {
                 row.push(match values.get(n) {
-                    None => {
-                        return Err(at(format!(
-                            "no value `{n}` (the scenario {} measures it)",
-                            sc.source
-                        )));
-                    }
-                    Some(serde_json::Value::Null) => f64::NAN,
+                    // Left out (this recorder) or null (recordings before it): no sample.
+                    None | Some(serde_json::Value::Null) => f64::NAN,
                     Some(x) => x
                         .as_f64()
                         .filter(|x| x.is_finite())

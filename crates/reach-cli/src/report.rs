@@ -422,13 +422,13 @@ pub fn write_summary(dir: &Path, doc: &serde_json::Value) -> Result<(), OutputEr
 
 /// Write `run.mcap`.
 pub fn write_mcap(dir: &Path, sc: &Scenario, rec: &RunRecord) -> Result<(), OutputError> {
-    let mut mcap = McapRecorder::create(dir.join("run.mcap"))?;
+    let mut mcap = McapRecorder::create(dir.join("run.mcap"), &rec.measurement_names)?;
     let mut meta = BTreeMap::new();
     meta.insert("scenario".to_string(), sc.text.clone());
     meta.insert("scenario_name".to_string(), sc.name.clone());
     meta.insert("version".to_string(), VERSION.to_string());
     meta.insert("seed".to_string(), sc.seed.to_string());
-    mcap.metadata("reach", meta)?;
+    mcap.metadata("reach", meta);
     let mut next_alarm = 0;
     let n = sc.n_actuators();
     let filter_layout = actuator_spans(&sc.filter_design).unwrap_or_default();

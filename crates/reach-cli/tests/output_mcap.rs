@@ -23,24 +23,28 @@ fn scratch(name: &str) -> PathBuf {
 
 const SCENARIO: &str = "[run]\nduration = 0.003\ndt = 0.001\nseed = 7\n";
 
+fn names() -> Vec<String> {
+    ["bend_1", "bend_2", "gps_x"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+}
+
 /// Writes a small recording exercising every topic, with NaN and missing values.
 fn write_recording(path: &Path) {
-    let mut rec = McapRecorder::create(path).unwrap();
+    let names = names();
+    let mut rec = McapRecorder::create(path, &names).unwrap();
     let mut meta = BTreeMap::new();
     meta.insert("scenario_toml".to_string(), SCENARIO.to_string());
     meta.insert("version".to_string(), "0.1.0".to_string());
-    rec.metadata("scenario", meta).unwrap();
-    let names: Vec<String> = ["bend_1", "bend_2", "gps_x"]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
+    rec.metadata("scenario", meta);
     for k in 0..3 {
         let t = 0.001 * k as f64;
         let truth = [1.0, 1.0 - 0.1 * k as f64];
         rec.health(
             t,
             &[0.98, 0.5],
-            &[0.01, if k == 1 { f64::NAN } else { 0.02 }],
+            &[0.01, 0.02],
             if k == 2 { None } else { Some(&truth) },
         )
         .unwrap();
@@ -64,7 +68,7 @@ fn write_recording(path: &Path) {
             -0.05,
             0.0,
             &[0.1, -0.2],
-            &[1e-3, f64::NEG_INFINITY],
+            &[1e-3, if k == 1 { f64::NEG_INFINITY } else { -1e-3 }],
             &truth,
         )
         .unwrap();
@@ -112,7 +116,7 @@ fn every_topic_reads_back_and_validates() {
         assert_eq!(channel.message_encoding, "json", "{topic}");
         let schema = channel.schema.as_ref().expect("channel has a schema");
         assert_eq!(schema.encoding, "jsonschema", "{topic}");
-        let (name, expected) = schema_for(topic).unwrap();
+        let (name, expected) = schema_for(topic, &names()).unwrap();
         assert_eq!(schema.name, name);
         let parsed: Value = serde_json::from_slice(&schema.data).unwrap();
         assert_eq!(parsed, expected, "{topic}: stored schema differs");
@@ -174,30 +178,47 @@ fn every_topic_reads_back_and_validates() {
     let times: Vec<f64> = health.iter().map(|m| m["t"].as_f64().unwrap()).collect();
     assert_eq!(times, vec![0.0, 0.001, 0.002]);
 
-    // NaN and missing values became null.
-    assert_eq!(health[1]["sd"][1], Value::Null);
+    // Unknown and non-finite values are left out of their messages (Foxglove's JSON-schema
+    // reader takes no nullable types), and nothing is null.
+    let absent = |m: &Value, k: &str| m.as_object().unwrap().get(k).is_none();
     assert_eq!(health[1]["estimate"][1].as_f64(), Some(0.5));
-    assert_eq!(health[2]["truth"], Value::Null);
+    assert!(absent(&health[2], "truth"));
     assert_eq!(health[0]["truth"][1].as_f64(), Some(1.0));
     let nis = &per_topic[TOPIC_NIS];
-    assert_eq!(nis[0]["nis"], Value::Null);
+    assert!(absent(&nis[0], "nis"));
     assert_eq!(nis[1]["nis"].as_f64(), Some(3.2));
-    assert_eq!(nis[2]["window_mean"], Value::Null);
-    assert_eq!(nis[2]["upper"], Value::Null);
+    assert!(absent(&nis[0], "window_mean"));
+    assert!(absent(&nis[2], "window_mean"));
+    assert!(absent(&nis[2], "upper"));
+    assert_eq!(nis[2]["lower"].as_f64(), Some(1.1));
     assert_eq!(nis[2]["dof"].as_u64(), Some(2));
     assert_eq!(nis[2]["verdict"], "consistent");
     let meas = &per_topic[TOPIC_MEASUREMENTS][0]["values"];
     assert_eq!(meas["bend_1"].as_f64(), Some(0.1));
-    assert_eq!(meas["bend_2"], Value::Null);
-    assert_eq!(meas["gps_x"], Value::Null);
+    assert!(absent(meas, "bend_2"));
+    assert!(absent(meas, "gps_x"));
     let state = &per_topic[TOPIC_STATE];
-    assert_eq!(state[1]["head_x"], Value::Null);
+    assert!(absent(&state[1], "head_x"));
     assert_eq!(state[0]["head_x"].as_f64(), Some(0.01));
-    assert_eq!(state[0]["torques"][1], Value::Null);
+    // An array with a non-finite element is left out whole; the others stay.
+    assert!(absent(&state[1], "torques"));
+    assert_eq!(state[1]["bends"][1].as_f64(), Some(-0.2));
+    assert_eq!(state[0]["torques"][1].as_f64(), Some(-1e-3));
     let alarms = &per_topic[TOPIC_ALARMS];
     assert_eq!(alarms[0]["kind"], "raised");
     assert_eq!(alarms[0]["actuator"].as_u64(), Some(2));
-    assert_eq!(alarms[1]["probability"], Value::Null);
+    assert!(absent(&alarms[1], "probability"));
+    fn no_null(v: &Value) -> bool {
+        match v {
+            Value::Null => false,
+            Value::Array(a) => a.iter().all(no_null),
+            Value::Object(o) => o.values().all(no_null),
+            _ => true,
+        }
+    }
+    for (topic, msgs) in &per_topic {
+        assert!(msgs.iter().all(no_null), "{topic} holds a null");
+    }
     assert_eq!(
         alarms
             .iter()
@@ -221,6 +242,16 @@ fn every_topic_reads_back_and_validates() {
     assert!(points.iter().all(|p| p["z"].as_f64() == Some(0.0)));
     assert_eq!(entities[0]["timestamp"]["nsec"].as_u64(), Some(1_000_000));
 
+    // Every chunk holds messages: a chunk of only schemas and channels (what a metadata record
+    // written before the messages leaves) makes Foxglove's reader refuse the file.
+    assert!(!summary.chunk_indexes.is_empty());
+    for c in &summary.chunk_indexes {
+        assert!(
+            c.message_index_length > 0 && !c.message_index_offsets.is_empty(),
+            "a chunk without messages: {c:?}"
+        );
+    }
+
     // The metadata record carries the scenario and version.
     let index = summary
         .metadata_indexes
@@ -239,28 +270,86 @@ fn every_topic_reads_back_and_validates() {
     assert_eq!(names, vec![std::ffi::OsString::from("run.mcap")]);
 }
 
+/// What Foxglove's JSON-schema reader needs (its `parseJsonSchema`, foxglove/studio
+/// `packages/mcap-support`): one `"type"` string on every node that has one, and `properties`
+/// on every object. A list such as `["number", "null"]` makes it drop the whole channel.
+fn foxglove_readable(node: &Value, at: &str) -> Result<(), String> {
+    match node {
+        Value::Object(o) => {
+            if let Some(t) = o.get("type") {
+                let Some(t) = t.as_str() else {
+                    return Err(format!("{at}: type {t} is not one string"));
+                };
+                if t == "object" && !o.contains_key("properties") {
+                    return Err(format!("{at}: an object without properties"));
+                }
+            }
+            for (k, v) in o {
+                foxglove_readable(v, &format!("{at}/{k}"))?;
+            }
+            Ok(())
+        }
+        Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .try_for_each(|(i, v)| foxglove_readable(v, &format!("{at}/{i}"))),
+        _ => Ok(()),
+    }
+}
+
+#[test]
+fn every_reach_schema_is_one_foxglove_reads() {
+    for topic in TOPICS.iter().filter(|t| **t != TOPIC_BODY) {
+        let (_, schema) = schema_for(topic, &names()).unwrap();
+        foxglove_readable(&schema, topic).unwrap_or_else(|e| panic!("{e}"));
+    }
+    // The check itself catches what Foxglove refused.
+    let nullable = serde_json::json!({"properties": {"x": {"type": ["number", "null"]}}});
+    assert!(foxglove_readable(&nullable, "t").is_err());
+    let open = serde_json::json!({"type": "object", "additionalProperties": {"type": "number"}});
+    assert!(foxglove_readable(&open, "t").is_err());
+}
+
 #[test]
 fn schemas_reject_what_they_should() {
     let check = |topic: &str, message: Value| {
-        let (_, schema) = schema_for(topic).unwrap();
+        let (_, schema) = schema_for(topic, &names()).unwrap();
         json_schema::is_valid(&schema, &message)
     };
     // A number field holding a string, a missing field, an unknown alarm kind.
     assert!(!check(
         TOPIC_HEALTH,
-        serde_json::json!({"t": 0.0, "estimate": ["x"], "sd": [], "truth": null})
+        serde_json::json!({"t": 0.0, "estimate": ["x"], "sd": []})
     ));
     assert!(!check(
         TOPIC_HEALTH,
-        serde_json::json!({"t": 0.0, "estimate": [], "sd": []})
+        serde_json::json!({"t": 0.0, "estimate": [], "sd": [], "truth": null})
     ));
+    assert!(check(
+        TOPIC_HEALTH,
+        serde_json::json!({"t": 0.0, "estimate": [1.0], "sd": [0.1]})
+    ));
+    assert!(!check(TOPIC_HEALTH, serde_json::json!({"t": 0.0, "estimate": []})));
     assert!(!check(
         TOPIC_ALARMS,
         serde_json::json!({"t": 0.0, "actuator": 1, "kind": "maybe", "probability": 0.5})
     ));
     assert!(check(
         TOPIC_ALARMS,
-        serde_json::json!({"t": 0.0, "actuator": 1, "kind": "raised", "probability": null})
+        serde_json::json!({"t": 0.0, "actuator": 1, "kind": "raised"})
+    ));
+    // A quantity the recording does not measure, or a null, is refused.
+    assert!(!check(
+        TOPIC_MEASUREMENTS,
+        serde_json::json!({"t": 0.0, "values": {"bend_9": 0.1}})
+    ));
+    assert!(!check(
+        TOPIC_MEASUREMENTS,
+        serde_json::json!({"t": 0.0, "values": {"bend_1": null}})
+    ));
+    assert!(check(
+        TOPIC_MEASUREMENTS,
+        serde_json::json!({"t": 0.0, "values": {"bend_1": 0.1}})
     ));
     // The scene schema insists on numbers in points (Foxglove has no nullable numbers).
     let mut scene = serde_json::json!({"deletions": [], "entities": [{
@@ -286,7 +375,7 @@ fn schemas_reject_what_they_should() {
 fn bad_input_is_an_error_naming_the_file() {
     let dir = scratch("bad_input");
     let path = dir.join("run.mcap");
-    let mut rec = McapRecorder::create(&path).unwrap();
+    let mut rec = McapRecorder::create(&path, &names()).unwrap();
     assert_eq!(rec.path(), path.as_path());
     let err = rec.alarm(0.0, 1, "bogus", 0.5).unwrap_err();
     assert!(matches!(err, OutputError::Invalid { .. }));
@@ -296,6 +385,11 @@ fn bad_input_is_an_error_naming_the_file() {
     assert!(rec.health(0.0, &[1.0], &[0.1, 0.2], None).is_err());
     assert!(rec.health(0.0, &[1.0], &[0.1], Some(&[])).is_err());
     assert!(rec.measurements(0.0, &["bend_1".to_string()], &[]).is_err());
+    // Other quantities than the schema's, and non-finite array elements, are refused.
+    assert!(rec.measurements(0.0, &["bend_9".to_string()], &[None]).is_err());
+    let err = rec.health(0.0, &[f64::NAN], &[0.1], None).unwrap_err();
+    assert!(err.to_string().contains("estimate[0]"), "{err}");
+    assert!(rec.health(0.0, &[1.0], &[0.1, 0.2], Some(&[1.0])).is_err());
     assert!(rec.body(f64::INFINITY, &[]).is_err());
     // The recorder is still usable after rejected input.
     rec.health(0.0, &[1.0], &[0.1], None).unwrap();
@@ -310,7 +404,7 @@ fn dropping_an_unfinished_recording_leaves_no_file() {
     let dir = scratch("unfinished");
     let path = dir.join("run.mcap");
     {
-        let mut rec = McapRecorder::create(&path).unwrap();
+        let mut rec = McapRecorder::create(&path, &names()).unwrap();
         rec.health(0.0, &[1.0], &[0.1], Some(&[1.0])).unwrap();
         rec.body(0.0, &[[0.0, 0.0], [0.1, 0.0]]).unwrap();
     }
@@ -322,7 +416,7 @@ fn dropping_an_unfinished_recording_leaves_no_file() {
 fn long_recordings_span_several_chunks() {
     let dir = scratch("long");
     let path = dir.join("run.mcap");
-    let mut rec = McapRecorder::create(&path).unwrap();
+    let mut rec = McapRecorder::create(&path, &names()).unwrap();
     let nodes: Vec<[f64; 2]> = (0..41).map(|i| [0.01 * i as f64, 0.0]).collect();
     let steps = 4000;
     for k in 0..steps {

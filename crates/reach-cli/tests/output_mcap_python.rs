@@ -16,20 +16,19 @@ fn recording_reads_back_with_the_python_mcap_reader() {
     fs::create_dir_all(&dir).unwrap();
     let path = dir.join("run.mcap");
 
-    let mut rec = McapRecorder::create(&path).unwrap();
+    let names = vec!["bend_1".to_string(), "imu_3_ax".to_string()];
+    let mut rec = McapRecorder::create(&path, &names).unwrap();
     rec.metadata(
         "scenario",
         BTreeMap::from([
             ("scenario_toml".to_string(), "[run]\nseed = 1\n".to_string()),
             ("version".to_string(), "0.1.0".to_string()),
         ]),
-    )
-    .unwrap();
-    let names = vec!["bend_1".to_string(), "imu_3_ax".to_string()];
+    );
     for k in 0..2000 {
         let t = 0.001 * k as f64;
         let h = [1.0, if t > 1.0 { 0.0 } else { 1.0 }];
-        rec.health(t, &[0.99, 0.5], &[0.01, f64::NAN], Some(&h))
+        rec.health(t, &[0.99, 0.5], &[0.01, 0.02], Some(&h))
             .unwrap();
         rec.nis(t, Some(1.5), 2, None, Some(1.1), Some(3.0), "consistent")
             .unwrap();

@@ -80,7 +80,7 @@ fn scene_messages_validate_and_show_health() {
     assert!(st.success());
     let run = out.join("run.mcap");
     // The recording carries the official schema itself.
-    assert_eq!(schema_for(TOPIC_BODY).unwrap().1, official_schema());
+    assert_eq!(schema_for(TOPIC_BODY, &[]).unwrap().1, official_schema());
     let msgs = validate_all(&run);
     let health = messages(&run, "/reach/health");
     assert_eq!(msgs.len(), health.len());
@@ -88,20 +88,25 @@ fn scene_messages_validate_and_show_health() {
     let body = entity(last, "body").expect("true body");
     assert_eq!(body["lines"][0]["points"].as_array().unwrap().len(), 21);
     let est = entity(last, "estimate").expect("estimated body");
-    // Two grey passive parts, then one line per actuator coloured by its estimated health.
+    // The paper fish is actuators from head to tail, so no grey passive part: one line per
+    // actuator, coloured by its estimated health.
     let lines = est["lines"].as_array().unwrap();
-    assert_eq!(lines.len(), 2 + 5);
+    assert_eq!(lines.len(), 5);
+    assert!(
+        lines.iter().all(|l| l["points"].as_array().unwrap().len() >= 2),
+        "a line strip of fewer than two points draws nothing"
+    );
     let h_last = &health.last().unwrap()["estimate"];
     for k in 0..5 {
         let h = h_last[k].as_f64().unwrap();
         let c = health_colour(h);
         assert!(
-            (lines[2 + k]["color"]["r"].as_f64().unwrap() - c[0]).abs() < 1e-12,
+            (lines[k]["color"]["r"].as_f64().unwrap() - c[0]).abs() < 1e-12,
             "A{}",
             k + 1
         );
         assert!(
-            (lines[2 + k]["color"]["g"].as_f64().unwrap() - c[1]).abs() < 1e-12,
+            (lines[k]["color"]["g"].as_f64().unwrap() - c[1]).abs() < 1e-12,
             "A{}",
             k + 1
         );
@@ -111,8 +116,8 @@ fn scene_messages_validate_and_show_health() {
         h_last[0].as_f64().unwrap() < 0.5 && h_last[1].as_f64().unwrap() > 0.8,
         "{h_last}"
     );
-    assert!(lines[2]["color"]["r"].as_f64() > lines[2]["color"]["g"].as_f64());
-    assert!(lines[3]["color"]["g"].as_f64() > lines[3]["color"]["r"].as_f64());
+    assert!(lines[0]["color"]["r"].as_f64() > lines[0]["color"]["g"].as_f64());
+    assert!(lines[1]["color"]["g"].as_f64() > lines[1]["color"]["r"].as_f64());
     // The estimate lies near the truth (the filter tracks the body to within 5 cm).
     let head = |e: &Value, i: usize| {
         let p = &e["lines"][i]["points"][0];
@@ -136,6 +141,18 @@ fn scene_messages_validate_and_show_health() {
         labels.contains(&"imu_3") && labels.contains(&"bend_5"),
         "{labels:?}"
     );
+    // Each label sits above its sphere, not on it (Foxglove centres a label on its point and
+    // hid the sphere under it).
+    for (sphere, label) in sensors["spheres"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(sensors["texts"].as_array().unwrap())
+    {
+        let y = |v: &Value| v["pose"]["position"]["y"].as_f64().unwrap();
+        let size = sphere["size"]["x"].as_f64().unwrap();
+        assert!(y(label) - y(sphere) > size, "{label}");
+    }
     // Some message shows the A1 alarm raised (thick line and label) once the failure is found.
     let alarmed = msgs.iter().any(|m| {
         entity(m, "estimate").is_some_and(|e| {
@@ -144,7 +161,7 @@ fn scene_messages_validate_and_show_health() {
                 .unwrap()
                 .iter()
                 .any(|t| t["text"] == "A1 alarm")
-                && e["lines"][2]["thickness"].as_f64() == Some(12.0)
+                && e["lines"][0]["thickness"].as_f64() == Some(12.0)
         })
     });
     assert!(alarmed, "no scene message shows the A1 alarm");
@@ -175,13 +192,19 @@ fn layout_names_existing_topics_and_fields() {
     assert_eq!(panels.keys().filter(|k| k.starts_with("Plot!")).count(), 2);
     let three_d = panels.iter().find(|(k, _)| k.starts_with("3D!")).unwrap().1;
     assert!(three_d["topics"][TOPIC_BODY]["visible"].as_bool().unwrap());
+    // The world frame's axes and label sit at the origin, over the fish: hidden.
+    assert_eq!(
+        three_d["transforms"]["frame:world"]["visible"].as_bool(),
+        Some(false)
+    );
     let mut n = 0;
     for (_, cfg) in panels.iter().filter(|(k, _)| k.starts_with("Plot!")) {
         for path in cfg["paths"].as_array().unwrap() {
             let v = path["value"].as_str().unwrap();
             let (topic, field) = v.split_once('.').unwrap();
             let field = field.split('[').next().unwrap();
-            let (_, schema) = schema_for(topic).unwrap_or_else(|| panic!("{v}: no topic {topic}"));
+            let (_, schema) =
+                schema_for(topic, &[]).unwrap_or_else(|| panic!("{v}: no topic {topic}"));
             assert!(
                 schema["properties"].get(field).is_some(),
                 "{v}: no field {field}"

@@ -2,14 +2,28 @@
 //! official `mcap` readers.
 //!
 //! Message encoding `json`, schema encoding `jsonschema`; every message's log time and publish
-//! time is its simulation time in nanoseconds. A non-finite number is written as JSON `null`, and
-//! every schema field that can receive one is declared `"type": ["number", "null"]`.
+//! time is its simulation time in nanoseconds.
+//!
+//! The schemas keep to what Foxglove's JSON-schema reader accepts, checked by opening a
+//! recording in Foxglove (`docs/foxglove/check/`): one `"type"` string per field (a list such
+//! as `["number", "null"]` makes Foxglove drop the whole channel) and `properties` on every
+//! object. So a value that is unknown or not finite is left out of its message, and such fields
+//! are optional in the schema: `nis` without a measurement, the window's mean and bounds before
+//! the window is full, a quantity without a sample in `values`. An array of the truth side
+//! (`truth` health, the state's `bends`, `torques`, `health`) with a non-finite element, such as
+//! a replay's unknown health or a missing bend sample, is left out whole rather than shift the
+//! others; the estimator's arrays (`estimate`, `sd`) are always finite, and the recorder refuses
+//! a non-finite element there.
+//!
+//! The metadata record is written after the messages, just before the summary: written first,
+//! it would close a chunk holding only schemas and channels, a chunk without message indexes,
+//! which Foxglove's MCAP reader refuses when a read starts at the first message time.
 //!
 //! | topic | schema | content |
 //! | --- | --- | --- |
-//! | `/reach/health` | `reach.Health` | `t`, `estimate[]`, `sd[]`, `truth[]` or `null` |
+//! | `/reach/health` | `reach.Health` | `t`, `estimate[]`, `sd[]`, `truth[]` (left out when unknown) |
 //! | `/reach/nis` | `reach.Nis` | `t`, `nis`, `dof`, `window_mean`, `lower`, `upper`, `verdict` |
-//! | `/reach/measurements` | `reach.Measurements` | `t`, `values{name: value or null}` |
+//! | `/reach/measurements` | `reach.Measurements` | `t`, `values{name: value}` (a quantity without a sample left out) |
 //! | `/reach/alarms` | `reach.Alarm` | `t`, `actuator`, `kind` (`raised`/`cleared`), `probability` |
 //! | `/assrsim/state` | `assrsim.State` | `t`, head pose, centre of mass, `bends[]`, `torques[]`, `health[]` |
 //! | `/assrsim/body` | `foxglove.SceneUpdate` | frame `world`: entity `body` (true body), `estimate` (estimated body, each actuator coloured by its health, thick while alarmed), `sensors` (spheres and labels) |
@@ -71,6 +85,10 @@ pub struct McapRecorder {
     writer: Writer<AtomicFile>,
     channel_ids: [u16; 6],
     sequences: [u32; 6],
+    /// Metadata records, written by [`finish`](Self::finish) after the messages.
+    metadata: Vec<Metadata>,
+    /// The quantities of `/reach/measurements`, as its schema lists them.
+    measurement_names: Vec<String>,
 }
 
 impl std::fmt::Debug for McapRecorder {
@@ -81,29 +99,33 @@ impl std::fmt::Debug for McapRecorder {
     }
 }
 
-/// A finite `f64` as a JSON number, anything else as `null`.
-fn num(x: f64) -> Value {
-    if x.is_finite() {
-        Value::from(x)
-    } else {
-        Value::Null
+/// Inserts `key: x` into `message` when `x` is a finite number; otherwise the key is left out
+/// (the schema has it optional).
+fn put(message: &mut Value, key: &str, x: Option<f64>) {
+    if let (Some(x), Some(o)) = (x.filter(|x| x.is_finite()), message.as_object_mut()) {
+        o.insert(key.to_string(), Value::from(x));
     }
 }
 
-fn num_opt(x: Option<f64>) -> Value {
-    x.map_or(Value::Null, num)
+/// Inserts `key: xs` into `message` when every element is finite; otherwise the key is left out.
+fn put_array(message: &mut Value, key: &str, xs: Option<&[f64]>) {
+    if let (Some(xs), Some(o)) = (
+        xs.filter(|xs| xs.iter().all(|x| x.is_finite())),
+        message.as_object_mut(),
+    ) {
+        o.insert(
+            key.to_string(),
+            Value::Array(xs.iter().map(|&x| Value::from(x)).collect()),
+        );
+    }
 }
 
-fn nums(xs: &[f64]) -> Value {
-    Value::Array(xs.iter().copied().map(num).collect())
+fn number(description: &str) -> Value {
+    json!({"type": "number", "description": description})
 }
 
-fn nullable_number(description: &str) -> Value {
-    json!({"type": ["number", "null"], "description": description})
-}
-
-fn nullable_number_array(description: &str) -> Value {
-    json!({"type": "array", "items": {"type": ["number", "null"]}, "description": description})
+fn number_array(description: &str) -> Value {
+    json!({"type": "array", "items": {"type": "number"}, "description": description})
 }
 
 fn time_field() -> Value {
@@ -114,9 +136,18 @@ fn time_field() -> Value {
     })
 }
 
-/// An object schema whose listed properties are all required and no others are allowed.
-fn strict_object(title: &str, description: &str, properties: Vec<(&str, Value)>) -> Value {
-    let required: Vec<Value> = properties.iter().map(|(k, _)| json!(k)).collect();
+/// An object schema with exactly the listed properties, all required except `optional` ones.
+fn strict_object(
+    title: &str,
+    description: &str,
+    properties: Vec<(&str, Value)>,
+    optional: &[&str],
+) -> Value {
+    let required: Vec<Value> = properties
+        .iter()
+        .filter(|(k, _)| !optional.contains(k))
+        .map(|(k, _)| json!(k))
+        .collect();
     let props: Map<String, Value> = properties
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
@@ -139,21 +170,20 @@ fn health_schema() -> Value {
             ("t", time_field()),
             (
                 "estimate",
-                nullable_number_array("estimated health per actuator (1 = healthy, 0 = failed)"),
+                number_array("estimated health per actuator (1 = healthy, 0 = failed)"),
             ),
             (
                 "sd",
-                nullable_number_array("standard deviation of the estimate per actuator"),
+                number_array("standard deviation of the estimate per actuator"),
             ),
             (
                 "truth",
-                json!({
-                    "type": ["array", "null"],
-                    "items": {"type": ["number", "null"]},
-                    "description": "true health per actuator, null when unknown (replayed logs)"
-                }),
+                number_array(
+                    "true health per actuator; left out when unknown (a replayed log without health)",
+                ),
             ),
         ],
+        &["truth"],
     )
 }
 
@@ -165,7 +195,7 @@ fn nis_schema() -> Value {
             ("t", time_field()),
             (
                 "nis",
-                nullable_number("NIS of this update; null when there was no measurement"),
+                number("NIS of this update; left out when there was no measurement"),
             ),
             (
                 "dof",
@@ -173,25 +203,30 @@ fn nis_schema() -> Value {
             ),
             (
                 "window_mean",
-                nullable_number("mean NIS over the consistency window"),
+                number("mean NIS over the consistency window; left out until it is full"),
             ),
             (
                 "lower",
-                nullable_number("lower chi-square bound of the window mean"),
+                number("lower chi-square bound of the window mean; left out until it is full"),
             ),
             (
                 "upper",
-                nullable_number("upper chi-square bound of the window mean"),
+                number("upper chi-square bound of the window mean; left out until it is full"),
             ),
             (
                 "verdict",
                 json!({"type": "string", "description": "consistency verdict of the window"}),
             ),
         ],
+        &["nis", "window_mean", "lower", "upper"],
     )
 }
 
-fn measurements_schema() -> Value {
+fn measurements_schema(names: &[String]) -> Value {
+    let quantities: Map<String, Value> = names
+        .iter()
+        .map(|n| (n.clone(), json!({"type": "number"})))
+        .collect();
     strict_object(
         "reach.Measurements",
         "Sensor samples at one time step, keyed by measured quantity (as in measurements.csv)",
@@ -201,11 +236,13 @@ fn measurements_schema() -> Value {
                 "values",
                 json!({
                     "type": "object",
-                    "additionalProperties": {"type": ["number", "null"]},
-                    "description": "value per quantity, e.g. bend_2, imu_3_ax, gps_x; null = no sample"
+                    "properties": quantities,
+                    "additionalProperties": false,
+                    "description": "value per quantity, e.g. bend_2, imu_3_ax, gps_x; a quantity left out has no sample"
                 }),
             ),
         ],
+        &[],
     )
 }
 
@@ -225,9 +262,10 @@ fn alarm_schema() -> Value {
             ),
             (
                 "probability",
-                nullable_number("probability that the actuator has failed"),
+                number("probability that the actuator has failed"),
             ),
         ],
+        &["probability"],
     )
 }
 
@@ -237,23 +275,28 @@ fn state_schema() -> Value {
         "Simulated (true) state of the swimmer at one time step",
         vec![
             ("t", time_field()),
-            ("head_x", nullable_number("head position x (m)")),
-            ("head_y", nullable_number("head position y (m)")),
-            ("heading", nullable_number("heading angle (rad)")),
-            ("com_x", nullable_number("centre of mass x (m)")),
-            ("com_y", nullable_number("centre of mass y (m)")),
+            ("head_x", number("head position x (m)")),
+            ("head_y", number("head position y (m)")),
+            ("heading", number("heading angle (rad)")),
+            ("com_x", number("centre of mass x (m)")),
+            ("com_y", number("centre of mass y (m)")),
             (
                 "bends",
-                nullable_number_array("bend angle per actuator (rad)"),
+                number_array("bend angle per actuator (rad); left out when one is unknown"),
             ),
             (
                 "torques",
-                nullable_number_array("applied actuator torque per actuator (N m)"),
+                number_array("applied actuator torque per actuator (N m)"),
             ),
             (
                 "health",
-                nullable_number_array("true health per actuator (1 = healthy, 0 = failed)"),
+                number_array(
+                    "true health per actuator (1 = healthy, 0 = failed); left out when unknown",
+                ),
             ),
+        ],
+        &[
+            "head_x", "head_y", "heading", "com_x", "com_y", "bends", "torques", "health",
         ],
     )
 }
@@ -269,14 +312,15 @@ fn scene_update_schema() -> Value {
     serde_json::from_str(SCENE_UPDATE_SCHEMA_JSON).expect("the vendored schema is valid JSON")
 }
 
-/// The JSON schema registered for `topic` (one of [`TOPICS`]), or `None` for an unknown topic.
+/// The JSON schema registered for `topic` (one of [`TOPICS`]) in a recording whose
+/// measurements are the quantities `names`, or `None` for an unknown topic.
 ///
 /// Exposed so that tests and tools can validate messages without reading them back.
-pub fn schema_for(topic: &str) -> Option<(&'static str, Value)> {
+pub fn schema_for(topic: &str, names: &[String]) -> Option<(&'static str, Value)> {
     match topic {
         TOPIC_HEALTH => Some(("reach.Health", health_schema())),
         TOPIC_NIS => Some(("reach.Nis", nis_schema())),
-        TOPIC_MEASUREMENTS => Some(("reach.Measurements", measurements_schema())),
+        TOPIC_MEASUREMENTS => Some(("reach.Measurements", measurements_schema(names))),
         TOPIC_ALARMS => Some(("reach.Alarm", alarm_schema())),
         TOPIC_STATE => Some(("assrsim.State", state_schema())),
         TOPIC_BODY => Some((SCENE_UPDATE_SCHEMA_NAME, scene_update_schema())),
@@ -326,6 +370,12 @@ fn pose(p: &[f64; 2], z: f64) -> Value {
         "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
     })
 }
+
+/// Diameter of a sensor's sphere in the scene: an eighth of a paper-fish actuator (0.2 m), so
+/// that it shows at the shipped layout's zoom. Units: m.
+pub const SENSOR_SPHERE_M: f64 = 0.025;
+/// How far above its sphere (world +y) a sensor's label sits. Units: m.
+pub const SENSOR_LABEL_OFFSET_M: f64 = 0.03;
 
 /// Health 0 → red, 1 → green (clamped; a non-finite health is grey).
 pub fn health_colour(h: f64) -> [f64; 4] {
@@ -392,11 +442,15 @@ fn entity(
 
 impl McapRecorder {
     /// Creates the recording at `path` (written under a temporary name until
-    /// [`finish`](Self::finish)) and registers the schema and channel of every topic.
+    /// [`finish`](Self::finish)) and registers the schema and channel of every topic; the
+    /// measurements are the quantities `measurement_names` (the `measurements.csv` columns).
     ///
     /// Chunks are zstd-compressed on the calling thread (no compression worker threads, so many
     /// recorders can run in parallel in a study).
-    pub fn create(path: impl AsRef<Path>) -> Result<Self, OutputError> {
+    pub fn create(
+        path: impl AsRef<Path>,
+        measurement_names: &[String],
+    ) -> Result<Self, OutputError> {
         let path = path.as_ref().to_path_buf();
         let file = AtomicFile::create(&path)?;
         let mcap_err = |source| OutputError::Mcap {
@@ -409,7 +463,8 @@ impl McapRecorder {
         let mut writer = options.create(file).map_err(mcap_err)?;
         let mut channel_ids = [0u16; 6];
         for (i, topic) in TOPICS.iter().enumerate() {
-            let (name, schema) = schema_for(topic).expect("every listed topic has a schema");
+            let (name, schema) =
+                schema_for(topic, measurement_names).expect("every listed topic has a schema");
             let data = serde_json::to_vec(&schema).expect("a JSON value always serialises");
             let schema_id = writer
                 .add_schema(name, "jsonschema", &data)
@@ -423,7 +478,20 @@ impl McapRecorder {
             writer,
             channel_ids,
             sequences: [0; 6],
+            metadata: Vec::new(),
+            measurement_names: measurement_names.to_vec(),
         })
+    }
+
+    /// `xs` as a JSON array, refusing a non-finite element (`field` names it in the error).
+    fn finite_array(&self, topic: &str, field: &str, xs: &[f64]) -> Result<Value, OutputError> {
+        if let Some(i) = xs.iter().position(|x| !x.is_finite()) {
+            return Err(self.invalid(format!(
+                "{topic}: {field}[{i}] is {}, not a finite number",
+                xs[i]
+            )));
+        }
+        Ok(Value::Array(xs.iter().map(|&x| Value::from(x)).collect()))
     }
 
     /// The final path of the recording.
@@ -490,12 +558,12 @@ impl McapRecorder {
                 truth.map_or("no".to_string(), |h| h.len().to_string())
             )));
         }
-        let message = json!({
+        let mut message = json!({
             "t": t,
-            "estimate": nums(estimate),
-            "sd": nums(sd),
-            "truth": truth.map_or(Value::Null, nums),
+            "estimate": self.finite_array(TOPIC_HEALTH, "estimate", estimate)?,
+            "sd": self.finite_array(TOPIC_HEALTH, "sd", sd)?,
         });
+        put_array(&mut message, "truth", truth);
         self.write(Topic::Health, t, &message)
     }
 
@@ -512,22 +580,19 @@ impl McapRecorder {
         upper: Option<f64>,
         verdict: &str,
     ) -> Result<(), OutputError> {
-        let message = json!({
-            "t": t,
-            "nis": num_opt(nis),
-            "dof": dof,
-            "window_mean": num_opt(window_mean),
-            "lower": num_opt(lower),
-            "upper": num_opt(upper),
-            "verdict": verdict,
-        });
+        let mut message = json!({"t": t, "dof": dof, "verdict": verdict});
+        put(&mut message, "nis", nis);
+        put(&mut message, "window_mean", window_mean);
+        put(&mut message, "lower", lower);
+        put(&mut message, "upper", upper);
         self.write(Topic::Nis, t, &message)
     }
 
     /// `/reach/measurements`: the sensor samples at time `t` (s) as an object `values` keyed by
-    /// quantity name (the `measurements.csv` column names); `None` (no sample) becomes `null`.
+    /// quantity name (the `measurements.csv` column names); a quantity with `None` (no sample)
+    /// or a non-finite value is left out.
     ///
-    /// `names` and `values` must have the same length.
+    /// `names` must be the names the recorder was created with, and `values` as long.
     pub fn measurements(
         &mut self,
         t: f64,
@@ -541,10 +606,19 @@ impl McapRecorder {
                 values.len()
             )));
         }
+        if names != self.measurement_names.as_slice() {
+            return Err(self.invalid(format!(
+                "{TOPIC_MEASUREMENTS}: quantities {names:?} differ from the schema's {:?}",
+                self.measurement_names
+            )));
+        }
         let map: Map<String, Value> = names
             .iter()
             .zip(values)
-            .map(|(n, v)| (n.clone(), num_opt(*v)))
+            .filter_map(|(n, v)| {
+                v.filter(|x| x.is_finite())
+                    .map(|x| (n.clone(), Value::from(x)))
+            })
             .collect();
         let message = json!({"t": t, "values": map});
         self.write(Topic::Measurements, t, &message)
@@ -564,12 +638,8 @@ impl McapRecorder {
                 "{TOPIC_ALARMS}: alarm kind {kind:?} is neither \"raised\" nor \"cleared\""
             )));
         }
-        let message = json!({
-            "t": t,
-            "actuator": actuator,
-            "kind": kind,
-            "probability": num(probability),
-        });
+        let mut message = json!({"t": t, "actuator": actuator, "kind": kind});
+        put(&mut message, "probability", Some(probability));
         self.write(Topic::Alarms, t, &message)
     }
 
@@ -588,17 +658,15 @@ impl McapRecorder {
         torques: &[f64],
         health: &[f64],
     ) -> Result<(), OutputError> {
-        let message = json!({
-            "t": t,
-            "head_x": num(head_x),
-            "head_y": num(head_y),
-            "heading": num(heading),
-            "com_x": num(com_x),
-            "com_y": num(com_y),
-            "bends": nums(bends),
-            "torques": nums(torques),
-            "health": nums(health),
-        });
+        let mut message = json!({"t": t});
+        put_array(&mut message, "bends", Some(bends));
+        put_array(&mut message, "torques", Some(torques));
+        put_array(&mut message, "health", Some(health));
+        put(&mut message, "head_x", Some(head_x));
+        put(&mut message, "head_y", Some(head_y));
+        put(&mut message, "heading", Some(heading));
+        put(&mut message, "com_x", Some(com_x));
+        put(&mut message, "com_y", Some(com_y));
         self.write(Topic::State, t, &message)
     }
 
@@ -682,8 +750,15 @@ impl McapRecorder {
             let grey = [0.6, 0.6, 0.6, 1.0];
             let first = scene.estimate_actuators.first().map_or(0, |a| a.0);
             let last = scene.estimate_actuators.last().map_or(0, |a| a.1);
-            lines.push(line_strip(&nodes[..=first.min(nodes.len() - 1)], 6.0, grey));
-            lines.push(line_strip(&nodes[last.min(nodes.len())..], 6.0, grey));
+            // A passive end drawn only where the model has nodes beyond the actuators (a
+            // one-point strip draws nothing and only clutters the scene).
+            let head = &nodes[..=first.min(nodes.len() - 1)];
+            let tail = &nodes[last.min(nodes.len())..];
+            for part in [head, tail] {
+                if part.len() > 1 {
+                    lines.push(line_strip(part, 6.0, grey));
+                }
+            }
             for (k, &(a, b)) in scene.estimate_actuators.iter().enumerate() {
                 let span = &nodes[a.min(nodes.len())..(b + 1).min(nodes.len())];
                 let colour = health_colour(scene.health[k]);
@@ -708,12 +783,15 @@ impl McapRecorder {
                 "gps" => [1.0, 0.9, 0.2, 1.0],
                 _ => [1.0, 1.0, 1.0, 1.0],
             };
+            // Foxglove centres a label on its point: the label sits above the sphere (+y in the
+            // world frame) so that both stay visible.
             spheres.push(json!({
                 "pose": pose(&s.position, 0.003),
-                "size": {"x": 0.012, "y": 0.012, "z": 0.012},
+                "size": {"x": SENSOR_SPHERE_M, "y": SENSOR_SPHERE_M, "z": SENSOR_SPHERE_M},
                 "color": rgba(colour)
             }));
-            texts.push(text(&s.position, &s.label, colour));
+            let above = [s.position[0], s.position[1] + SENSOR_LABEL_OFFSET_M];
+            texts.push(text(&above, &s.label, colour));
         }
         if !spheres.is_empty() {
             entities.push(entity(&stamp, "sensors", vec![], spheres, texts));
@@ -722,31 +800,29 @@ impl McapRecorder {
         self.write(Topic::Body, t, &message)
     }
 
-    /// Writes an MCAP metadata record `name` holding `map` (e.g. `name = "scenario"` with the
+    /// Adds an MCAP metadata record `name` holding `map` (e.g. `name = "scenario"` with the
     /// scenario TOML and the program version).
-    pub fn metadata(
-        &mut self,
-        name: &str,
-        map: BTreeMap<String, String>,
-    ) -> Result<(), OutputError> {
-        let record = Metadata {
+    ///
+    /// The record is kept and written by [`finish`](Self::finish), after the messages (see
+    /// the module documentation for why).
+    pub fn metadata(&mut self, name: &str, map: BTreeMap<String, String>) {
+        self.metadata.push(Metadata {
             name: name.to_string(),
             metadata: map,
-        };
-        self.writer
-            .write_metadata(&record)
-            .map_err(|source| OutputError::Mcap {
-                path: self.path.clone(),
-                source,
-            })
+        });
     }
 
-    /// Writes the summary and footer, then commits the file to its final name.
+    /// Writes the metadata records, the summary and the footer, then commits the file to its
+    /// final name.
     pub fn finish(mut self) -> Result<(), OutputError> {
-        self.writer.finish().map_err(|source| OutputError::Mcap {
+        let mcap_err = |source| OutputError::Mcap {
             path: self.path.clone(),
             source,
-        })?;
+        };
+        for record in std::mem::take(&mut self.metadata) {
+            self.writer.write_metadata(&record).map_err(mcap_err)?;
+        }
+        self.writer.finish().map_err(mcap_err)?;
         self.writer.into_inner().commit()
     }
 }
