@@ -1,7 +1,8 @@
 //! The per-sample path of the one estimator, `Estimator::push`, allocates nothing once it is
 //! built: on the embedded ucsd-3 scenario (modal body-covariance reset, low-rank sigma points,
 //! health restart after the ramp, delay correction, stiffness scales) and on the embedded
-//! default (diagonal P0, no reset). This binary installs a counting global allocator, so it
+//! default (diagonal P0, no reset); with the health change detector, every push but one that
+//! detects a change (whose re-opening builds a matrix, as a recovery does). This binary installs a counting global allocator, so it
 //! holds only this test.
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
@@ -54,4 +55,39 @@ fn push_allocates_nothing() {
         }
         assert!(est.estimate().health.iter().all(|h| h.is_finite()));
     }
+    with_the_change_detector_only_a_detecting_push_allocates();
+}
+
+/// With the change detector, every push without a detection allocates nothing (called from the
+/// one test: the counter is global, so two counting tests must not run at once).
+fn with_the_change_detector_only_a_detecting_push_allocates() {
+    let mut cfg = Scenario::from_toml(DEFAULT_SCENARIO, "default")
+        .unwrap()
+        .estimator_config();
+    cfg.filter.parallel = false;
+    cfg.change.enabled = true;
+    let mut est = Estimator::from_config(&cfg).unwrap();
+    let m = est.model().measurement_dim();
+    let (mut z, all) = (vec![0.0; m], vec![true; m]);
+    push_range(&mut est, cfg.dt, 0, 5, &mut z, &all);
+    assert_counting();
+    let (mut quiet, mut detecting) = (0, 0);
+    for k in 5..200 {
+        let before = est.counters().health_changes;
+        let c = counted(|| push_range(&mut est, cfg.dt, k, k + 1, &mut z, &all));
+        if est.counters().health_changes == before {
+            assert_eq!(
+                c, 0,
+                "sample {k}: a push without a detection allocated {c} times"
+            );
+            quiet += 1;
+        } else {
+            detecting += 1;
+        }
+    }
+    // The made-up swim is far from what the model predicts, so both kinds occur.
+    assert!(
+        quiet > 100 && detecting > 0,
+        "{quiet} quiet, {detecting} detecting"
+    );
 }

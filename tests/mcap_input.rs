@@ -115,7 +115,9 @@ fn left_out_and_null_quantities_are_missing_samples() {
     {
         let file = std::io::BufWriter::new(std::fs::File::create(&nulls).unwrap());
         let mut w = mcap::Writer::new(file).unwrap();
-        let schema = w.add_schema("reach.Measurements", "jsonschema", b"{}").unwrap();
+        let schema = w
+            .add_schema("reach.Measurements", "jsonschema", b"{}")
+            .unwrap();
         let ch = w
             .add_channel(schema, "/reach/measurements", "json", &BTreeMap::new())
             .unwrap();

@@ -131,7 +131,10 @@ fn every_study_subcommand_runs_a_reduced_study() {
         let own = field(row(&format!("S{a}"), &format!("A{a}")), 12);
         for other in (1..=5).filter(|&o| o != a) {
             let elsewhere = field(row(&format!("S{other}"), &format!("A{a}")), 12);
-            assert!(own < elsewhere, "A{a}: own sensor {own} vs S{other} {elsewhere}");
+            assert!(
+                own < elsewhere,
+                "A{a}: own sensor {own} vs S{other} {elsewhere}"
+            );
         }
     }
     let summary = std::fs::read_to_string(out.join("placement-bend/summary.md")).unwrap();

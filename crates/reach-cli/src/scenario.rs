@@ -10,11 +10,12 @@ use assrsim::{
     FishDesign, Gait, HealthEvent, HealthSchedule, ModelOptions, Sensor, SensorKind, Waveform,
 };
 use reach::alarm::AlarmSettings;
+use reach::change::ChangeSettings;
 pub use reach::config::{FilterSettings, SigmaKind};
 use reach::recovery::DivergenceSettings;
 use reach::{ConsistencySettings, EstimatorConfig, SimulationConfig};
 
-use crate::sections::{AlarmSection, DivergenceSection};
+use crate::sections::{AlarmSection, ChangeSection, DivergenceSection};
 use serde::{Deserialize, Serialize};
 
 /// The embedded default scenario: the paper fish, linear gait, bend sensors on all five
@@ -281,6 +282,9 @@ pub struct ScenarioFile {
     /// `[divergence]`: divergence detection (see [`reach::recovery`]).
     #[serde(default)]
     pub divergence: DivergenceSection,
+    /// `[health_change]`: the health change detector (see [`reach::change`]).
+    #[serde(default)]
+    pub health_change: ChangeSection,
 }
 
 /// A fully resolved, validated scenario.
@@ -335,6 +339,8 @@ pub struct Scenario {
     pub alarm: AlarmSettings,
     /// Divergence criterion.
     pub divergence: DivergenceSettings,
+    /// Health change detector.
+    pub change: ChangeSettings,
 }
 
 /// Largest `elements_per_segment` a scenario may ask for (the paper uses 4).
@@ -822,6 +828,10 @@ impl Scenario {
             .divergence
             .resolve()
             .map_err(|(field, message)| invalid(&field, message))?;
+        let change = raw
+            .health_change
+            .resolve()
+            .map_err(|(field, message)| invalid(&field, message))?;
 
         let filter_resolution_default =
             raw.filter_model.elements.is_none() && raw.filter_model.elements_per_segment.is_none();
@@ -854,6 +864,7 @@ impl Scenario {
             formats,
             alarm,
             divergence,
+            change,
         };
         scenario
             .estimator_config()
@@ -886,6 +897,7 @@ impl Scenario {
             },
             alarm: self.alarm,
             divergence: self.divergence,
+            change: self.change,
             ..EstimatorConfig::new(
                 self.filter_design.clone(),
                 self.gait.clone(),
@@ -1128,6 +1140,17 @@ mod tests {
         assert!(e.contains("truth.safety"), "{e}");
         let e = err("[divergence]\nnis_updates = 0\n");
         assert!(e.contains("divergence.nis_updates"), "{e}");
+        let e = err("[health_change]\nalpha = 0.7\n");
+        assert!(e.contains("health_change.alpha"), "{e}");
+        let e = err("[health_change]\nwindw = 5\n");
+        assert!(e.contains("windw"), "{e}");
+        // Left out, the detector is off; given with only `enabled`, it takes the defaults.
+        let off = Scenario::from_toml("[run]\nname = \"x\"\n", "t").unwrap();
+        assert_eq!(off.estimator_config().change, ChangeSettings::default());
+        let on = Scenario::from_toml("[health_change]\nenabled = true\n", "t").unwrap();
+        let c = on.estimator_config().change;
+        assert!(c.enabled);
+        assert_eq!((c.window, c.alpha), (5, 1e-3));
         let e = err("[filter]\nmodal_sigma_points = true\n");
         assert!(
             e.contains("filter.modal_sigma_points") && e.contains("reset_modes_below_hz"),

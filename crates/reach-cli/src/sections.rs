@@ -1,7 +1,8 @@
-//! The policy sections of a scenario file, `[alarm]` and `[divergence]`, as written, and their
-//! resolution into the estimator's typed settings.
+//! The policy sections of a scenario file, `[alarm]`, `[divergence]` and `[health_change]`,
+//! as written, and their resolution into the estimator's typed settings.
 
 use reach::alarm::AlarmSettings;
+use reach::change::ChangeSettings;
 use reach::recovery::DivergenceSettings;
 use serde::{Deserialize, Serialize};
 
@@ -93,6 +94,43 @@ impl DivergenceSection {
     }
 }
 
+/// `[health_change]` as written in a scenario file.
+#[derive(Debug, Clone, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct ChangeSection {
+    /// Whether the short-window change detector runs (default false).
+    pub enabled: Option<bool>,
+    /// Window length M (default 5). Units: updates.
+    pub window: Option<usize>,
+    /// False-detection probability of one full window (default 1e-3), in (0, 0.5).
+    pub alpha: Option<f64>,
+}
+
+impl ChangeSection {
+    /// Fill in defaults and validate; the error is `(field, message)`.
+    pub fn resolve(&self) -> Result<ChangeSettings, (String, String)> {
+        let d = ChangeSettings::default();
+        let s = ChangeSettings {
+            enabled: self.enabled.unwrap_or(d.enabled),
+            window: self.window.unwrap_or(d.window),
+            alpha: self.alpha.unwrap_or(d.alpha),
+        };
+        if s.window == 0 {
+            return Err((
+                "health_change.window".into(),
+                "must be at least 1, got 0".into(),
+            ));
+        }
+        if !(s.alpha > 0.0 && s.alpha < 0.5) {
+            return Err((
+                "health_change.alpha".into(),
+                format!("must lie strictly between 0 and 0.5, got {}", s.alpha),
+            ));
+        }
+        Ok(s)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -136,5 +174,33 @@ mod tests {
             DivergenceSection::default().resolve().unwrap(),
             DivergenceSettings::default()
         );
+    }
+
+    #[test]
+    fn change_validation_names_the_field_and_left_out_keys_take_the_default() {
+        let bad = ChangeSection {
+            window: Some(0),
+            ..Default::default()
+        };
+        assert_eq!(bad.resolve().unwrap_err().0, "health_change.window");
+        for a in [0.0, 0.5, f64::NAN] {
+            let bad = ChangeSection {
+                alpha: Some(a),
+                ..Default::default()
+            };
+            assert_eq!(bad.resolve().unwrap_err().0, "health_change.alpha");
+        }
+        assert_eq!(
+            ChangeSection::default().resolve().unwrap(),
+            ChangeSettings::default()
+        );
+        let on = ChangeSection {
+            enabled: Some(true),
+            ..Default::default()
+        }
+        .resolve()
+        .unwrap();
+        assert!(on.enabled);
+        assert_eq!((on.window, on.alpha), (5, 1e-3));
     }
 }

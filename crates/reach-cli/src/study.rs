@@ -1103,9 +1103,13 @@ Bound: the lower bound on the failed actuator's health sd that this placement's 
     .ok();
     let listed: Vec<&&RunRow> = unresolved_excellent.iter().chain(&below).copied().collect();
     if !listed.is_empty() {
-        writeln!(md, "
+        writeln!(
+            md,
+            "
 | placement | failed | rating | final sd | bound |
-|---|---|---|---|---|").ok();
+|---|---|---|---|---|"
+        )
+        .ok();
         for r in listed {
             writeln!(
                 md,

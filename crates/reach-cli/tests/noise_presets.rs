@@ -22,15 +22,32 @@ const BEND_MIN: f64 = 0.82;
 const IMU_MIN: f64 = 0.57;
 const GPS_MIN: f64 = 0.95;
 
-fn check(file: &str, min_fraction: f64, worst_rating: Rating) {
+/// The IMU preset with the change detector on seed 7 measured 60.6 % (the plain preset 59.3 %).
+const IMU_CHANGE_MIN: f64 = 0.58;
+
+/// Run a preset on the held-out seed, with its A1 failure moved to `failed`.
+fn run_preset(file: &str, failed: usize) -> reach::metrics::RunMetrics {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../fixtures/scenarios/tuned")
         .join(file);
-    let mut sc = Scenario::from_path(&path).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert_eq!(
+        text.matches("\nactuator = 1\n").count(),
+        1,
+        "{file}: one failure"
+    );
+    let text = text.replace("\nactuator = 1\n", &format!("\nactuator = {failed}\n"));
+    let mut sc = Scenario::from_toml(&text, &path.display().to_string()).unwrap();
     sc.seed = HELD_OUT_SEED;
     sc.duration = DURATION_S;
-    let rec = run::run(&sc, &RunOptions::default()).unwrap();
-    let m = rec.metrics.unwrap();
+    run::run(&sc, &RunOptions::default())
+        .unwrap()
+        .metrics
+        .unwrap()
+}
+
+fn check(file: &str, min_fraction: f64, worst_rating: Rating) {
+    let m = run_preset(file, 1);
     println!(
         "{file}: consistent {:.3}, rating {:?}, rise {:?}, rms {:.3}",
         m.consistency_fraction, m.rating, m.rise_time_s, m.rms
@@ -58,4 +75,30 @@ fn gps_preset_is_consistent_on_a_held_out_seed() {
     // GPS on the head cannot tell which actuator failed (rated poor before and after tuning):
     // only the consistency is at stake.
     check("gps-linear.toml", GPS_MIN, Rating::Poor);
+}
+
+#[test]
+fn imu_change_preset_is_consistent_on_a_held_out_seed() {
+    check("imu-linear-change.toml", IMU_CHANGE_MIN, Rating::Excellent);
+}
+
+/// After a mid-body failure (A3) the plain IMU preset's large health random walk leaves its
+/// NIS far from its bounds (held-out seeds 4-8: 11-23 % consistent); the small random walk with
+/// the change detector gives 37-58 % on the same seeds, both rated excellent. A gain of at
+/// least 15 points is half the smallest one measured there (seed 6: 25.5).
+#[test]
+fn the_change_detector_keeps_the_imu_filter_consistent_after_a_mid_body_failure() {
+    let plain = run_preset("imu-linear.toml", 3);
+    let change = run_preset("imu-linear-change.toml", 3);
+    println!(
+        "A3: plain {:.3} {:?}, with the detector {:.3} {:?}",
+        plain.consistency_fraction, plain.rating, change.consistency_fraction, change.rating
+    );
+    assert!(
+        change.consistency_fraction >= plain.consistency_fraction + 0.15,
+        "with the detector {} vs plain {}",
+        change.consistency_fraction,
+        plain.consistency_fraction
+    );
+    assert_eq!(change.rating, Rating::Excellent);
 }

@@ -329,7 +329,10 @@ fn schemas_reject_what_they_should() {
         TOPIC_HEALTH,
         serde_json::json!({"t": 0.0, "estimate": [1.0], "sd": [0.1]})
     ));
-    assert!(!check(TOPIC_HEALTH, serde_json::json!({"t": 0.0, "estimate": []})));
+    assert!(!check(
+        TOPIC_HEALTH,
+        serde_json::json!({"t": 0.0, "estimate": []})
+    ));
     assert!(!check(
         TOPIC_ALARMS,
         serde_json::json!({"t": 0.0, "actuator": 1, "kind": "maybe", "probability": 0.5})
@@ -386,7 +389,10 @@ fn bad_input_is_an_error_naming_the_file() {
     assert!(rec.health(0.0, &[1.0], &[0.1], Some(&[])).is_err());
     assert!(rec.measurements(0.0, &["bend_1".to_string()], &[]).is_err());
     // Other quantities than the schema's, and non-finite array elements, are refused.
-    assert!(rec.measurements(0.0, &["bend_9".to_string()], &[None]).is_err());
+    assert!(
+        rec.measurements(0.0, &["bend_9".to_string()], &[None])
+            .is_err()
+    );
     let err = rec.health(0.0, &[f64::NAN], &[0.1], None).unwrap_err();
     assert!(err.to_string().contains("estimate[0]"), "{err}");
     assert!(rec.health(0.0, &[1.0], &[0.1, 0.2], Some(&[1.0])).is_err());

@@ -93,7 +93,9 @@ fn scene_messages_validate_and_show_health() {
     let lines = est["lines"].as_array().unwrap();
     assert_eq!(lines.len(), 5);
     assert!(
-        lines.iter().all(|l| l["points"].as_array().unwrap().len() >= 2),
+        lines
+            .iter()
+            .all(|l| l["points"].as_array().unwrap().len() >= 2),
         "a line strip of fewer than two points draws nothing"
     );
     let h_last = &health.last().unwrap()["estimate"];

@@ -6,6 +6,7 @@ use assrsim::{FishDesign, Gait, ModelOptions, Sensor};
 use serde::Serialize;
 
 use crate::alarm::AlarmSettings;
+use crate::change::ChangeSettings;
 use crate::error::ConfigError;
 use crate::recovery::DivergenceSettings;
 
@@ -154,6 +155,8 @@ pub struct EstimatorConfig {
     pub alarm: AlarmSettings,
     /// Divergence criterion and recovery.
     pub divergence: DivergenceSettings,
+    /// Health change detection.
+    pub change: ChangeSettings,
     /// A gap between samples longer than this is refused by [`crate::Estimator::push`].
     /// Units: s.
     pub max_gap_s: f64,
@@ -180,6 +183,7 @@ impl EstimatorConfig {
             consistency: ConsistencySettings::default(),
             alarm: AlarmSettings::default(),
             divergence: DivergenceSettings::default(),
+            change: ChangeSettings::default(),
             max_gap_s: MAX_GAP_S,
         }
     }
@@ -311,6 +315,16 @@ impl EstimatorConfig {
                 "filter.modal_sigma_points",
                 "needs filter.reset_modes_below_hz (the modes it draws the sigma points from)"
                     .into(),
+            );
+        }
+        if self.change.window == 0 {
+            return bad("health_change.window", "must be at least 1, got 0".into());
+        }
+        let c = self.change.alpha;
+        if !(c > 0.0 && c < 0.5) {
+            return bad(
+                "health_change.alpha",
+                format!("must lie strictly between 0 and 0.5, got {c}"),
             );
         }
         if self.consistency.window == 0 {

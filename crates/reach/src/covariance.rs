@@ -1,9 +1,11 @@
 //! The covariance policies: P0 and Q of the augmented state, the per-sample body-covariance
 //! reset (diagonal or modal, with the modal factor handed to the filter for low-rank sigma
-//! points), the health restart after the gait's ramp, and the recovery's re-inflation.
+//! points), the health restart after the gait's ramp, the recovery's re-inflation, and the
+//! change detector's re-opening of health.
 //!
-//! All of them keep what the filter knows of health: they replace the body block
-//! `[q; qdot]` of P and zero its cross-covariance with health.
+//! All but the last keep what the filter knows of health: they replace the body block
+//! `[q; qdot]` of P and zero its cross-covariance with health. The re-opening widens the
+//! health variances too, because the detector has just said they are out of date.
 
 use faer::Mat;
 use faer::dyn_stack::{MemBuffer, MemStack};
@@ -332,4 +334,25 @@ pub fn reinflate(
         ukf.set_covariance(Covariance::Diagonal(p0.to_vec()))?;
     }
     Ok(())
+}
+
+/// The change detector's response ([`crate::change`]): the body block back to P0's diagonal,
+/// every health variance raised to at least its P0 value (the health block's off-diagonal
+/// terms dropped), cross terms zeroed. Builds an `n x n` matrix (a detection is rare).
+pub fn reopen_health(
+    ukf: &mut Ukf<ReachModel, ReachModel>,
+    off: usize,
+    p0: &[f64],
+) -> Result<(), FilterError> {
+    let v: Vec<f64> = (0..p0.len())
+        .map(|i| {
+            let cur = ukf.variance(i);
+            if i >= off && cur.is_finite() {
+                cur.max(p0[i])
+            } else {
+                p0[i]
+            }
+        })
+        .collect();
+    ukf.set_covariance(Covariance::Diagonal(v))
 }

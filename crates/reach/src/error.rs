@@ -86,6 +86,8 @@ pub enum EstimatorStage {
     Reset,
     /// The health restart after the ramp.
     HealthRestart,
+    /// The response to a detected health change.
+    HealthChange,
     /// Crossing dropped samples with the mean only.
     Coast,
 }
@@ -98,6 +100,7 @@ impl std::fmt::Display for EstimatorStage {
             EstimatorStage::Recovery => "recovery",
             EstimatorStage::Reset => "covariance reset",
             EstimatorStage::HealthRestart => "health restart",
+            EstimatorStage::HealthChange => "health change",
             EstimatorStage::Coast => "coast",
         })
     }

@@ -14,10 +14,11 @@
 //! **Per sample, in order:** the health restart once the gait's amplitude ramp has ended
 //! ([`crate::FilterSettings::restart_health_after_ramp`]); the filter steps, each with the
 //! divergence recovery of [`crate::recovery`]; the windowed NIS test and its divergence
-//! criterion; the body-covariance reset ([`crate::covariance`]); the health alarms.
+//! criterion; the health change detector ([`crate::change`]); the body-covariance reset ([`crate::covariance`]); the health alarms.
 //!
 //! **Allocation.** After [`Estimator::from_config`] a sample allocates nothing unless a
-//! recovery happens (tested with a counting allocator); the full-matrix covariance resets
+//! recovery or a health change detection happens (tested with a counting allocator); the
+//! full-matrix covariance resets
 //! build an `n x n` matrix, the modal reset with low-rank sigma points does not.
 
 use assrsim::Model;
@@ -27,6 +28,7 @@ use reach_filter::{
 };
 
 use crate::alarm::{AlarmMonitor, AlarmSummary};
+use crate::change::ChangeDetector;
 use crate::config::{EstimatorConfig, SigmaKind};
 use crate::covariance::{self, CovarianceReset, Stage, body_health_variances};
 use crate::error::{EstimatorError, EstimatorStage, SampleProblem};
@@ -59,6 +61,9 @@ pub struct Counters {
     pub covariance_resets: u64,
     /// Health restarts after the ramp.
     pub health_restarts: u64,
+    /// Health changes detected ([`crate::change`]), each answered by re-opening the health
+    /// covariance.
+    pub health_changes: u64,
 }
 
 /// REACH: the augmented-state model, its filter, the noise models, the consistency monitor,
@@ -70,6 +75,7 @@ pub struct Estimator {
     q: Covariance,
     r: Covariance,
     consistency: Consistency,
+    change: Option<ChangeDetector>,
     alarms: AlarmMonitor,
     resets: CovarianceReset,
     p0: Vec<f64>,
@@ -153,9 +159,15 @@ impl Estimator {
             Ukf::new(&rm, &rm, &x0, Covariance::Diagonal(p0.clone()), options).map_err(&init)?;
         let consistency =
             Consistency::new(config.consistency.window, config.consistency.alpha).map_err(&init)?;
+        let change = if config.change.enabled {
+            Some(ChangeDetector::new(config.change.window, config.change.alpha).map_err(&init)?)
+        } else {
+            None
+        };
         let m = rm.measurement_dim();
         let n_act = rm.n_actuators();
         let mut est = Estimator {
+            change,
             alarms: AlarmMonitor::new(config.alarm, n_act),
             resets: CovarianceReset::new(&rm),
             coast_ws: ProcessModel::workspace(&rm),
@@ -351,6 +363,11 @@ impl Estimator {
                     self.note_recovery(t, RecoveryCause::Nis, false);
                 }
             }
+            if self.change.as_mut().is_some_and(|c| c.push(nis, dof)) {
+                self.counters.health_changes += 1;
+                covariance::reopen_health(&mut self.ukf, self.model.health_offset(), &self.p0)
+                    .map_err(filter_error(t, EstimatorStage::HealthChange))?;
+            }
         }
         Ok(innovation)
     }
@@ -387,6 +404,9 @@ impl Estimator {
         )
         .map_err(&err)?;
         self.nis_run = 0;
+        if let Some(c) = self.change.as_mut() {
+            c.clear();
+        }
         Ok(())
     }
 

@@ -14,8 +14,9 @@
 //! | [`model`] | the augmented-state process and measurement model `x = [q; qdot; H]` |
 //! | [`estimator`] | [`Estimator`]: time handling, delay correction, filter steps, counters |
 //! | [`sample`] | what goes in ([`Sample`]) and comes out ([`Estimate`]) per sample |
-//! | [`covariance`] | P0 and Q, the body-covariance reset (diagonal, modal, low-rank factor), the health restart after the ramp, the recovery's re-inflation |
+//! | [`covariance`] | P0 and Q, the body-covariance reset (diagonal, modal, low-rank factor), the health restart after the ramp, the recovery's re-inflation, the change detector's re-opening |
 //! | [`recovery`] | divergence criterion and recovery causes |
+//! | [`change`] | the short-window NIS test that re-opens the health covariance after a change |
 //! | [`alarm`] | the health-alarm decision rule |
 //! | [`noise`] | Q and the model part of R measured from the filter model's own error against the truth |
 //! | [`metrics`] | rise time, settling time, RMS, rating, where the experiment starts |
@@ -30,6 +31,7 @@
 #![forbid(unsafe_code)]
 
 pub mod alarm;
+pub mod change;
 pub mod config;
 pub mod covariance;
 pub mod error;
