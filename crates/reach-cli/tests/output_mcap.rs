@@ -7,8 +7,9 @@ use std::path::{Path, PathBuf};
 
 use reach_cli::output::OutputError;
 use reach_cli::output::mcap_out::{
-    McapRecorder, SCENE_UPDATE_SCHEMA_NAME, TOPIC_ALARMS, TOPIC_BODY, TOPIC_HEALTH,
-    TOPIC_MEASUREMENTS, TOPIC_NIS, TOPIC_STATE, TOPICS, schema_for,
+    BodyScene, FRAME_TRANSFORM_SCHEMA_NAME, McapRecorder, SCENE_UPDATE_SCHEMA_NAME, TOPIC_ALARMS,
+    TOPIC_BODY, TOPIC_FRAME, TOPIC_HEALTH, TOPIC_MEASUREMENTS, TOPIC_NIS, TOPIC_STATE, TOPICS,
+    centroid, schema_for,
 };
 use serde_json::Value;
 
@@ -28,6 +29,12 @@ fn names() -> Vec<String> {
         .iter()
         .map(|s| s.to_string())
         .collect()
+}
+
+/// The body nodes of `write_recording` at step `k`: a NaN node at step 1.
+fn body_nodes(k: usize) -> [[f64; 2]; 4] {
+    let nan = if k == 1 { f64::NAN } else { 0.07 };
+    [[0.0, 0.0], [0.05, 0.01], [nan, 0.0], [0.1, -0.01]]
 }
 
 /// Writes a small recording exercising every topic, with NaN and missing values.
@@ -72,25 +79,22 @@ fn write_recording(path: &Path) {
             &truth,
         )
         .unwrap();
-        rec.body(
-            t,
-            &[[0.0, 0.0], [0.05, 0.01], [f64::NAN, 0.0], [0.1, -0.01]],
-        )
-        .unwrap();
+        rec.body(t, &body_nodes(k)).unwrap();
     }
     rec.alarm(0.002, 2, "raised", 0.97).unwrap();
     rec.alarm(0.003, 2, "cleared", f64::NAN).unwrap();
     rec.finish().unwrap();
 }
 
-/// The expected log time (ns) of a message: its `t` field, or for the scene update the entity
-/// time stamp.
+/// The expected log time (ns) of a message: its `t` field, for the scene update the entity
+/// time stamp, for the frame transform its time stamp.
 fn message_time_ns(topic: &str, msg: &Value) -> u64 {
-    if topic == TOPIC_BODY {
-        let ts = &msg["entities"][0]["timestamp"];
-        ts["sec"].as_u64().unwrap() * 1_000_000_000 + ts["nsec"].as_u64().unwrap()
-    } else {
-        (msg["t"].as_f64().unwrap() * 1e9).round() as u64
+    let ns =
+        |ts: &Value| ts["sec"].as_u64().unwrap() * 1_000_000_000 + ts["nsec"].as_u64().unwrap();
+    match topic {
+        TOPIC_BODY => ns(&msg["entities"][0]["timestamp"]),
+        TOPIC_FRAME => ns(&msg["timestamp"]),
+        _ => (msg["t"].as_f64().unwrap() * 1e9).round() as u64,
     }
 }
 
@@ -130,6 +134,16 @@ fn every_topic_reads_back_and_validates() {
         .unwrap();
     assert_eq!(body.schema.as_ref().unwrap().name, SCENE_UPDATE_SCHEMA_NAME);
     assert_eq!(SCENE_UPDATE_SCHEMA_NAME, "foxglove.SceneUpdate");
+    let frame = summary
+        .channels
+        .values()
+        .find(|c| c.topic == TOPIC_FRAME)
+        .unwrap();
+    assert_eq!(
+        frame.schema.as_ref().unwrap().name,
+        FRAME_TRANSFORM_SCHEMA_NAME
+    );
+    assert_eq!(FRAME_TRANSFORM_SCHEMA_NAME, "foxglove.FrameTransform");
 
     // Messages: each is JSON, valid against its schema, timed at its simulation time.
     let mut per_topic: BTreeMap<String, Vec<Value>> = BTreeMap::new();
@@ -166,6 +180,7 @@ fn every_topic_reads_back_and_validates() {
         BTreeMap::from([
             (TOPIC_ALARMS, 2),
             (TOPIC_BODY, 3),
+            (TOPIC_FRAME, 2),
             (TOPIC_HEALTH, 3),
             (TOPIC_MEASUREMENTS, 3),
             (TOPIC_NIS, 3),
@@ -242,6 +257,30 @@ fn every_topic_reads_back_and_validates() {
     assert!(points.iter().all(|p| p["z"].as_f64() == Some(0.0)));
     assert_eq!(entities[0]["timestamp"]["nsec"].as_u64(), Some(1_000_000));
 
+    // The fish frame: one per body message whose nodes are all finite (not at step 1, where a
+    // node is NaN), at the nodes' mean, z = 0, no rotation, stamped with the message time.
+    let frames = &per_topic[TOPIC_FRAME];
+    let stamps: Vec<u64> = frames
+        .iter()
+        .map(|f| message_time_ns(TOPIC_FRAME, f))
+        .collect();
+    assert_eq!(stamps, vec![0, 2_000_000]);
+    for (f, k) in frames.iter().zip([0, 2]) {
+        assert_eq!(f["parent_frame_id"], "world");
+        assert_eq!(f["child_frame_id"], "fish");
+        let c = centroid(&body_nodes(k)).unwrap();
+        assert_eq!(f["translation"]["x"].as_f64(), Some(c[0]));
+        assert_eq!(f["translation"]["y"].as_f64(), Some(c[1]));
+        assert_eq!(f["translation"]["z"].as_f64(), Some(0.0));
+        assert_eq!(
+            f["rotation"],
+            serde_json::json!({"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0})
+        );
+    }
+    assert!((frames[0]["translation"]["x"].as_f64().unwrap() - 0.055).abs() < 1e-15);
+    assert!(centroid(&body_nodes(1)).is_none());
+    assert!(centroid(&[]).is_none());
+
     // Every chunk holds messages: a chunk of only schemas and channels (what a metadata record
     // written before the messages leaves) makes Foxglove's reader refuse the file.
     assert!(!summary.chunk_indexes.is_empty());
@@ -299,6 +338,8 @@ fn foxglove_readable(node: &Value, at: &str) -> Result<(), String> {
 
 #[test]
 fn every_reach_schema_is_one_foxglove_reads() {
+    // The vendored SceneUpdate is Foxglove's own, read by name, and left out; the official
+    // FrameTransform, as simple as REACH's, is checked with them.
     for topic in TOPICS.iter().filter(|t| **t != TOPIC_BODY) {
         let (_, schema) = schema_for(topic, &names()).unwrap();
         foxglove_readable(&schema, topic).unwrap_or_else(|e| panic!("{e}"));
@@ -372,6 +413,17 @@ fn schemas_reject_what_they_should() {
     scene["entities"][0]["lines"][0]["points"][0]["x"] = 0.0.into();
     scene["entities"][0]["lines"][0]["type"] = 7.into();
     assert!(!check(TOPIC_BODY, scene));
+    // The frame schema insists on numbers in the translation, and on both frame ids.
+    let mut frame = serde_json::json!({
+        "timestamp": {"sec": 1, "nsec": 5}, "parent_frame_id": "world", "child_frame_id": "fish",
+        "translation": {"x": 0.5, "y": -0.1, "z": 0.0},
+        "rotation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}});
+    assert!(check(TOPIC_FRAME, frame.clone()));
+    frame["translation"]["x"] = Value::Null;
+    assert!(!check(TOPIC_FRAME, frame.clone()));
+    frame["translation"]["x"] = 0.5.into();
+    frame.as_object_mut().unwrap().remove("child_frame_id");
+    assert!(!check(TOPIC_FRAME, frame));
 }
 
 #[test]
@@ -397,6 +449,18 @@ fn bad_input_is_an_error_naming_the_file() {
     assert!(err.to_string().contains("estimate[0]"), "{err}");
     assert!(rec.health(0.0, &[1.0], &[0.1, 0.2], Some(&[1.0])).is_err());
     assert!(rec.body(f64::INFINITY, &[]).is_err());
+    // A refused scene writes no fish frame either (the count below).
+    let nodes = [[0.0, 0.0], [0.1, 0.0]];
+    let bad_scene = BodyScene {
+        truth: None,
+        estimate: Some(&nodes),
+        estimate_actuators: &[(0, 1)],
+        health: &[1.0],
+        alarm: &[],
+        sensors: &[],
+    };
+    assert!(rec.scene(0.0, &bad_scene).is_err());
+    assert!(rec.scene(-1.0, &bad_scene).is_err());
     // The recorder is still usable after rejected input.
     rec.health(0.0, &[1.0], &[0.1], None).unwrap();
     rec.finish().unwrap();
@@ -435,13 +499,18 @@ fn long_recordings_span_several_chunks() {
     let bytes = fs::read(&path).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     assert!(summary.chunk_indexes.len() > 1, "expected several chunks");
-    assert_eq!(summary.stats.unwrap().message_count, 2 * steps as u64);
+    // Per step the fish frame, the body and the health.
+    assert_eq!(summary.stats.unwrap().message_count, 3 * steps as u64);
     let mut last = 0;
     for (i, m) in mcap::MessageStream::new(&bytes).unwrap().enumerate() {
         let m = m.unwrap();
         assert!(m.log_time >= last, "messages in time order");
         last = m.log_time;
-        if i == 2 * (steps - 1) {
+        if i == 3 * (steps - 1) {
+            assert_eq!(
+                m.channel.topic, TOPIC_FRAME,
+                "the frame comes before its body"
+            );
             assert_eq!(
                 m.log_time,
                 (0.001 * (steps - 1) as f64 * 1e9).round() as u64

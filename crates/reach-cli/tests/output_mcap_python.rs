@@ -67,6 +67,7 @@ fn recording_reads_back_with_the_python_mcap_reader() {
         ("/reach/alarms", 1),
         ("/assrsim/state", 2000),
         ("/assrsim/body", 2000),
+        ("/reach/frame", 2000),
     ] {
         assert!(
             stdout.lines().any(|l| l == format!("{topic}\t{count}")),

@@ -246,7 +246,8 @@ const server = createServer((req, res) => {
 
 // ---------------------------------------------------------------- pixel analysis
 // Counts the pixels of a PNG (decoded in the page: no image library needed here) near each
-// colour of `palette` (RGB distance <= tol).
+// colour of `palette` (RGB distance <= tol). `centres[k]` is the mean position of colour k's
+// pixels as a fraction of the image's width and height (0.5, 0.5 = the middle), when it has any.
 async function countColours(page, pngBuffer, palette, tol = 40) {
   return page.evaluate(
     async ({ b64, palette, tol }) => {
@@ -260,19 +261,34 @@ async function countColours(page, pngBuffer, palette, tol = 40) {
       ctx.drawImage(img, 0, 0);
       const d = ctx.getImageData(0, 0, c.width, c.height).data;
       const out = {};
-      for (const k of Object.keys(palette)) out[k] = 0;
+      const sx = {}, sy = {};
+      for (const k of Object.keys(palette)) out[k] = sx[k] = sy[k] = 0;
       const entries = Object.entries(palette);
       for (let i = 0; i < d.length; i += 4) {
         for (const [k, [r, g, b]] of entries) {
           const dr = d[i] - r, dg = d[i + 1] - g, db = d[i + 2] - b;
-          if (dr * dr + dg * dg + db * db <= tol * tol) out[k]++;
+          if (dr * dr + dg * dg + db * db <= tol * tol) {
+            out[k]++;
+            const p = i / 4;
+            sx[k] += p % c.width;
+            sy[k] += Math.floor(p / c.width);
+          }
         }
       }
-      return out;
+      const centres = {};
+      for (const k of Object.keys(palette)) {
+        if (out[k]) centres[k] = [sx[k] / out[k] / c.width, sy[k] / out[k] / c.height];
+      }
+      return { counts: out, centres };
     },
     { b64: pngBuffer.toString("base64"), palette, tol },
   );
 }
+
+// The frame of the scene's entities (the recording's root frame), and the schemas Foxglove reads
+// as transforms between frames.
+const SCENE_FRAME = "world";
+const TRANSFORM_SCHEMAS = new Set(["foxglove.FrameTransform", "foxglove.FrameTransforms", "tf2_msgs/msg/TFMessage", "tf2_msgs/TFMessage"]);
 
 const hex = (h) => [1, 3, 5].map((i) => parseInt(h.slice(i, i + 2), 16));
 const rgb01 = (r, g, b) => [r, g, b].map((x) => Math.round(x * 255));
@@ -306,6 +322,12 @@ async function main() {
     const n = summary.stats.counts.get(ch.id) ?? 0;
     mcapTopics.set(ch.topic, { ...ch, schema: s?.name, schemaEncoding: s?.encoding, count: n });
     console.log(`  channel ${ch.topic}  ${ch.messageEncoding} / ${s?.encoding}:${s?.name}  ${n} messages`);
+  }
+  const transformTopics = [...mcapTopics.values()].filter((c) => TRANSFORM_SCHEMAS.has(c.schema));
+  for (const c of transformTopics) console.log(`  transforms on ${c.topic} (${c.schema}, ${c.count} messages)`);
+  const followTf = Object.entries(layout.configById ?? {}).find(([id]) => id.startsWith("3D!"))?.[1]?.followTf;
+  if (followTf && followTf !== SCENE_FRAME && !transformTopics.some((c) => c.count > 0)) {
+    fail(`the layout's 3D panel follows frame "${followTf}", but the recording has no transform messages`);
   }
   for (const [panel, topics] of Object.entries(panelTopics)) {
     for (const t of topics) {
@@ -446,7 +468,8 @@ async function main() {
         palette = {};
         for (const p of cfg.paths ?? []) if (p.enabled !== false && p.color) palette[p.label ?? p.value] = hex(p.color);
       }
-      const counts = palette ? await countColours(page, png, palette, type === "3D" ? 30 : 40) : {};
+      const measured = palette ? await countColours(page, png, palette, type === "3D" ? 30 : 40) : { counts: {}, centres: {} };
+      const counts = measured.counts;
       console.log(`panel  ${id}: ${file}`);
       console.log(`         text: ${text.slice(0, 300)}`);
       console.log(`         pixels near colour: ${JSON.stringify(counts)}`);
@@ -463,9 +486,23 @@ async function main() {
       if (emptyHints) fail(`${id} says "${emptyHints[0]}"`);
       if (type === "3D") {
         const scene = counts.trueBody + counts.healthRed + counts.healthGreen + counts.imuCyan + counts.gpsYellow;
-        if (scene < 20) fail(`${id}: nothing of the scene is in view (${scene} px of its colours; the camera does not follow the body)`);
+        if (scene < 20) fail(`${id}: nothing of the scene is in view (${scene} px of its colours; does the camera follow the body?)`);
         else if (counts.healthRed + counts.healthGreen < 20) fail(`${id}: the estimated body (health colours) is not in view`);
         if (counts.trueBody < 10) notes.push(`${id}: the true body (orange) is not visible (${counts.trueBody} px): out of view, or hidden under the estimate`);
+        // The camera follows a frame of its own (the recording's `fish` frame at the estimated
+        // body's centroid): then the estimated body is drawn about the panel's middle.
+        const followed = cfg.followTf && cfg.followTf !== SCENE_FRAME && cfg.followMode !== "follow-none";
+        const pixels = counts.healthRed + counts.healthGreen;
+        if (followed && pixels >= 20) {
+          const [rx, ry] = measured.centres.healthRed ?? [0, 0];
+          const [gx, gy] = measured.centres.healthGreen ?? [0, 0];
+          const cx = (rx * counts.healthRed + gx * counts.healthGreen) / pixels;
+          const cy = (ry * counts.healthRed + gy * counts.healthGreen) / pixels;
+          const off = Math.max(Math.abs(cx - 0.5), Math.abs(cy - 0.5));
+          const where = `(${cx.toFixed(2)}, ${cy.toFixed(2)}) of the panel`;
+          if (off > 0.2) fail(`${id}: the estimated body is drawn at ${where}, not about the middle: the camera does not follow frame "${cfg.followTf}"`);
+          else ok(`${id}: the estimated body is drawn about the middle, at ${where} (camera follows "${cfg.followTf}")`);
+        }
       } else if (type === "Plot") {
         if (drawn < 200) fail(`${id}: no series drawn (${drawn} px of the series colours)`);
       }
@@ -497,6 +534,14 @@ async function main() {
       writeFileSync(path.join(opts.out, "settings-3D.json"), JSON.stringify(settings, null, 2));
       if (settings.errors.length) for (const e of settings.errors) fail(`3D panel settings error: ${e}`);
       else ok(`3D panel settings: no errors (${settings.nodes} settings rows)`);
+      // A display frame the app does not know is no settings error in 1.48: the panel falls
+      // back to another frame without a word. So the frame must be among its Transforms.
+      const want = layout.configById[order[threeD]]?.followTf;
+      if (want) {
+        if (!settings.frames.length) fail("could not read the 3D panel's frames (settings → Transforms)");
+        else if (!settings.frames.includes(want)) fail(`3D panel: the display frame "${want}" is not among the app's frames ${JSON.stringify(settings.frames)}`);
+        else ok(`3D panel: display frame "${want}" is one of the app's frames ${JSON.stringify(settings.frames)}`);
+      }
     }
     // Without the sidebar: the three panels at full width.
     const selected = page.locator("button[role=tab][data-sidebar-key][aria-selected=true]").first();
@@ -589,7 +634,7 @@ async function inspectDataSource(page) {
 async function inspectPanelSettings(page, tile, shotFile) {
   // The panel toolbar's gear (the first toolbar button) selects the panel and opens its settings.
   const gear = tile.locator("[data-testid=mosaic-drag-handle] button:has([data-testid=SettingsIcon])").first();
-  const out = { errors: [], nodes: 0, opened: false };
+  const out = { errors: [], nodes: 0, opened: false, frames: [] };
   if (await gear.count()) {
     await gear.click();
     out.opened = true;
@@ -612,6 +657,26 @@ async function inspectPanelSettings(page, tile, shotFile) {
     out.errors.push(`${label}: ${tip}`.trim());
   }
   out.nodes = await page.locator("[class*=nodeHeader]").count();
+  // The frames the panel knows: the last n rows under "Transforms (n)" (opened by a click on
+  // it), after its own "Settings" row.
+  const transforms = page.locator("[class*=nodeHeaderToggle]", { hasText: /^Transforms \(\d+\)$/ }).first();
+  if (await transforms.count()) {
+    await transforms.click();
+    await page.waitForTimeout(800);
+    out.frames = await page.evaluate(() => {
+      const rows = [...document.querySelectorAll("[class*=nodeHeaderToggle]")];
+      const i = rows.findIndex((r) => /^Transforms \(\d+\)$/.test(r.innerText.trim()));
+      if (i < 0) return [];
+      const indent = (r) => parseFloat(r.style.marginLeft) || 0;
+      const n = Number(/\((\d+)\)/.exec(rows[i].innerText)[1]);
+      const children = [];
+      for (const r of rows.slice(i + 1)) {
+        if (indent(r) <= indent(rows[i])) break;
+        children.push(r.innerText.trim());
+      }
+      return n ? children.slice(-n) : [];
+    });
+  }
   out.text = await page.evaluate(() => {
     const h = [...document.querySelectorAll("h2, h4")].find((e) => /settings/i.test(e.innerText));
     return h?.closest(".mosaic-tile")?.innerText.slice(0, 3000) ?? "";

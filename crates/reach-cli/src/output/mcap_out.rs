@@ -27,6 +27,16 @@
 //! | `/reach/alarms` | `reach.Alarm` | `t`, `actuator`, `kind` (`raised`/`cleared`), `probability` |
 //! | `/assrsim/state` | `assrsim.State` | `t`, head pose, centre of mass, `bends[]`, `torques[]`, `health[]` |
 //! | `/assrsim/body` | `foxglove.SceneUpdate` | frame `world`: entity `body` (true body), `estimate` (estimated body, each actuator coloured by its health, thick while alarmed), `sensors` (spheres and labels) |
+//! | `/reach/frame` | `foxglove.FrameTransform` | frame `fish` in `world`: translation = centroid of the estimated body's nodes (z = 0), rotation identity |
+//!
+//! The `fish` frame is what the shipped layout's 3D camera follows (`docs/foxglove/`); the
+//! scene's entities stay in `world`. One frame message goes with each scene message, at the
+//! same time, written just before it. Its centroid is the mean of the nodes the scene draws as
+//! the estimated body ([`BodyScene::estimate`]; the nodes given to [`McapRecorder::body`]), so a
+//! replay has it too. A scene without that body, or with a node that is not finite, has no
+//! frame message at that time (Foxglove's schema takes no nulls, and a mean of the finite nodes
+//! only would jump): Foxglove then takes the frame from the messages around that time (during
+//! playback the last one).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -50,19 +60,27 @@ pub const TOPIC_ALARMS: &str = "/reach/alarms";
 pub const TOPIC_STATE: &str = "/assrsim/state";
 /// Topic of the body outline for Foxglove's 3D panel ([`McapRecorder::body`]).
 pub const TOPIC_BODY: &str = "/assrsim/body";
+/// Topic of the `fish` frame, the estimated body's centroid in `world`, for Foxglove's 3D
+/// camera to follow (written by [`McapRecorder::scene`] and [`McapRecorder::body`]).
+pub const TOPIC_FRAME: &str = "/reach/frame";
 /// Every topic a recorder registers, in registration order.
-pub const TOPICS: [&str; 6] = [
+pub const TOPICS: [&str; 7] = [
     TOPIC_HEALTH,
     TOPIC_NIS,
     TOPIC_MEASUREMENTS,
     TOPIC_ALARMS,
     TOPIC_STATE,
     TOPIC_BODY,
+    TOPIC_FRAME,
 ];
 /// Schema name of the body topic, the one Foxglove recognises for 3D scene entities.
 pub const SCENE_UPDATE_SCHEMA_NAME: &str = "foxglove.SceneUpdate";
-/// Frame id of the body entity.
+/// Schema name of the frame topic, the one Foxglove recognises for a transform between frames.
+pub const FRAME_TRANSFORM_SCHEMA_NAME: &str = "foxglove.FrameTransform";
+/// Frame id of the scene entities, and the parent of [`FISH_FRAME_ID`].
 pub const BODY_FRAME_ID: &str = "world";
+/// Frame id of the fish: origin at the estimated body's centroid, axes parallel to `world`'s.
+pub const FISH_FRAME_ID: &str = "fish";
 
 /// Index of each topic in [`TOPICS`].
 #[derive(Clone, Copy)]
@@ -73,6 +91,7 @@ enum Topic {
     Alarms = 3,
     State = 4,
     Body = 5,
+    Frame = 6,
 }
 
 /// Writes a REACH run as an MCAP file through an [`AtomicFile`].
@@ -83,8 +102,8 @@ enum Topic {
 pub struct McapRecorder {
     path: PathBuf,
     writer: Writer<AtomicFile>,
-    channel_ids: [u16; 6],
-    sequences: [u32; 6],
+    channel_ids: [u16; TOPICS.len()],
+    sequences: [u32; TOPICS.len()],
     /// Metadata records, written by [`finish`](Self::finish) after the messages.
     metadata: Vec<Metadata>,
     /// The quantities of `/reach/measurements`, as its schema lists them.
@@ -312,6 +331,14 @@ fn scene_update_schema() -> Value {
     serde_json::from_str(SCENE_UPDATE_SCHEMA_JSON).expect("the vendored schema is valid JSON")
 }
 
+/// The official `foxglove.FrameTransform` JSON schema, vendored from `@foxglove/schemas` as
+/// [`SCENE_UPDATE_SCHEMA_JSON`] is; Foxglove takes a channel of this schema name as transforms.
+pub const FRAME_TRANSFORM_SCHEMA_JSON: &str = include_str!("foxglove/FrameTransform.json");
+
+fn frame_transform_schema() -> Value {
+    serde_json::from_str(FRAME_TRANSFORM_SCHEMA_JSON).expect("the vendored schema is valid JSON")
+}
+
 /// The JSON schema registered for `topic` (one of [`TOPICS`]) in a recording whose
 /// measurements are the quantities `names`, or `None` for an unknown topic.
 ///
@@ -324,6 +351,7 @@ pub fn schema_for(topic: &str, names: &[String]) -> Option<(&'static str, Value)
         TOPIC_ALARMS => Some(("reach.Alarm", alarm_schema())),
         TOPIC_STATE => Some(("assrsim.State", state_schema())),
         TOPIC_BODY => Some((SCENE_UPDATE_SCHEMA_NAME, scene_update_schema())),
+        TOPIC_FRAME => Some((FRAME_TRANSFORM_SCHEMA_NAME, frame_transform_schema())),
         _ => None,
     }
 }
@@ -358,6 +386,23 @@ pub struct SensorMark {
 
 fn finite(p: &[f64; 2]) -> bool {
     p[0].is_finite() && p[1].is_finite()
+}
+
+/// The mean of `nodes`, or `None` when there are none or the mean is not finite (a node with a
+/// non-finite coordinate makes it so).
+pub fn centroid(nodes: &[[f64; 2]]) -> Option<[f64; 2]> {
+    if nodes.is_empty() {
+        return None;
+    }
+    let n = nodes.len() as f64;
+    let (sx, sy) = nodes
+        .iter()
+        .fold((0.0, 0.0), |(sx, sy), p| (sx + p[0], sy + p[1]));
+    Some([sx / n, sy / n]).filter(finite)
+}
+
+fn stamp(log_time: u64) -> Value {
+    json!({"sec": log_time / 1_000_000_000, "nsec": log_time % 1_000_000_000})
 }
 
 fn rgba(c: [f64; 4]) -> Value {
@@ -461,7 +506,7 @@ impl McapRecorder {
             .compression(Some(mcap::Compression::Zstd))
             .compression_threads(0);
         let mut writer = options.create(file).map_err(mcap_err)?;
-        let mut channel_ids = [0u16; 6];
+        let mut channel_ids = [0u16; TOPICS.len()];
         for (i, topic) in TOPICS.iter().enumerate() {
             let (name, schema) =
                 schema_for(topic, measurement_names).expect("every listed topic has a schema");
@@ -477,7 +522,7 @@ impl McapRecorder {
             path,
             writer,
             channel_ids,
-            sequences: [0; 6],
+            sequences: [0; TOPICS.len()],
             metadata: Vec::new(),
             measurement_names: measurement_names.to_vec(),
         })
@@ -675,9 +720,11 @@ impl McapRecorder {
     /// `LINE_STRIP` at z = 0.
     ///
     /// Foxglove's schema has no null numbers, so nodes with a non-finite coordinate are left out
-    /// of the strip.
+    /// of the strip. Before it, [`TOPIC_FRAME`] gets the `fish` frame at the nodes' centroid
+    /// (none when a node is not finite).
     pub fn body(&mut self, t: f64, nodes_xy: &[[f64; 2]]) -> Result<(), OutputError> {
         let log_time = self.log_time(TOPIC_BODY, t)?;
+        self.frame(t, log_time, nodes_xy)?;
         let points: Vec<Value> = nodes_xy
             .iter()
             .filter(|p| p[0].is_finite() && p[1].is_finite())
@@ -698,10 +745,7 @@ impl McapRecorder {
             "indices": []
         });
         let entity = json!({
-            "timestamp": {
-                "sec": log_time / 1_000_000_000,
-                "nsec": log_time % 1_000_000_000
-            },
+            "timestamp": stamp(log_time),
             "frame_id": BODY_FRAME_ID,
             "id": "body",
             "lifetime": {"sec": 0, "nsec": 0},
@@ -728,6 +772,9 @@ impl McapRecorder {
     /// `sensors` (a sphere and a label per sensor, on the true body when there is one).
     ///
     /// Nodes with a non-finite coordinate are left out (Foxglove's schema has no nulls).
+    ///
+    /// Before it, [`TOPIC_FRAME`] gets the `fish` frame at the centroid of `scene.estimate`
+    /// (none without an estimate, or when one of its nodes is not finite).
     pub fn scene(&mut self, t: f64, scene: &BodyScene<'_>) -> Result<(), OutputError> {
         let log_time = self.log_time(TOPIC_BODY, t)?;
         let n = scene.health.len();
@@ -738,7 +785,8 @@ impl McapRecorder {
                 scene.estimate_actuators.len()
             )));
         }
-        let stamp = json!({"sec": log_time / 1_000_000_000, "nsec": log_time % 1_000_000_000});
+        self.frame(t, log_time, scene.estimate.unwrap_or(&[]))?;
+        let stamp = stamp(log_time);
         let mut entities = Vec::new();
         if let Some(nodes) = scene.truth {
             let line = line_strip(nodes, 2.0, [0.95, 0.45, 0.1, 1.0]);
@@ -798,6 +846,24 @@ impl McapRecorder {
         }
         let message = json!({"deletions": [], "entities": entities});
         self.write(Topic::Body, t, &message)
+    }
+
+    /// `/reach/frame`: the `fish` frame at time `t` (s, `log_time` in ns) as a
+    /// `foxglove.FrameTransform` from `world`, translated to the centroid of `nodes` at z = 0
+    /// with the identity rotation; nothing when the centroid is not finite (or there are no
+    /// nodes).
+    fn frame(&mut self, t: f64, log_time: u64, nodes: &[[f64; 2]]) -> Result<(), OutputError> {
+        let Some(c) = centroid(nodes) else {
+            return Ok(());
+        };
+        let message = json!({
+            "timestamp": stamp(log_time),
+            "parent_frame_id": BODY_FRAME_ID,
+            "child_frame_id": FISH_FRAME_ID,
+            "translation": {"x": c[0], "y": c[1], "z": 0.0},
+            "rotation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
+        });
+        self.write(Topic::Frame, t, &message)
     }
 
     /// Adds an MCAP metadata record `name` holding `map` (e.g. `name = "scenario"` with the
