@@ -4,7 +4,7 @@
 Usage: read_mcap.py FILE [--topic TOPIC ...] [--metadata NAME ...]
 
 Checks that the file reads back with `mcap.reader.make_reader`, that every expected topic
-(default: all six REACH topics) has a channel with message encoding `json` and a `jsonschema`
+(default: all seven REACH topics) has a channel with message encoding `json` and a `jsonschema`
 schema that parses as JSON, that every message parses as JSON with log_time == publish_time,
 that the body topic uses the `foxglove.SceneUpdate` schema, and that each expected metadata
 record (default: none) is present. Prints a per-topic message count and exits 1 on the first
@@ -26,6 +26,7 @@ DEFAULT_TOPICS = [
     "/reach/alarms",
     "/assrsim/state",
     "/assrsim/body",
+    "/reach/frame",
 ]
 
 
