@@ -22,8 +22,8 @@ const BEND_MIN: f64 = 0.82;
 const IMU_MIN: f64 = 0.57;
 const GPS_MIN: f64 = 0.95;
 
-/// The IMU preset with the change detector on seed 7 measured 60.6 % (the plain preset 59.3 %).
-const IMU_CHANGE_MIN: f64 = 0.58;
+/// The IMU preset with the change detector on seed 7 measured 70.4 % (the plain preset 59.3 %).
+const IMU_CHANGE_MIN: f64 = 0.68;
 
 /// Run a preset on the held-out seed, with its A1 failure moved to `failed`.
 fn run_preset(file: &str, failed: usize) -> reach::metrics::RunMetrics {
@@ -82,10 +82,10 @@ fn imu_change_preset_is_consistent_on_a_held_out_seed() {
     check("imu-linear-change.toml", IMU_CHANGE_MIN, Rating::Excellent);
 }
 
-/// After a mid-body failure (A3) the plain IMU preset's large health random walk leaves its
-/// NIS far from its bounds (held-out seeds 4-8: 11-23 % consistent); the small random walk with
-/// the change detector gives 37-58 % on the same seeds, both rated excellent. A gain of at
-/// least 15 points is half the smallest one measured there (seed 6: 25.5).
+/// After a mid-body failure (A3) the plain IMU preset's NIS lies far from its bounds (held-out
+/// seeds 4-13: 6-25 % consistent); the same preset with the change detector gives 37-49 % on the
+/// same seeds, all rated excellent. The pass mark, a gain of at least 15 points, is below the
+/// smallest gain measured there (seed 12: 17.7).
 #[test]
 fn the_change_detector_keeps_the_imu_filter_consistent_after_a_mid_body_failure() {
     let plain = run_preset("imu-linear.toml", 3);

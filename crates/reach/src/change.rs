@@ -10,6 +10,12 @@
 //! (`docs/results/noise.md`, "The IMU filter with its own model as the truth"). The detector
 //! lets a small random walk handle constant health and answers a change when it happens.
 //!
+//! **Where it helps.** With five IMUs, the IMU preset plus the detector is 11-30 points more
+//! consistent on held-out seeds and keeps every rating. With fewer sensors it harms: each
+//! re-opening widens the health of actuators no sensor sees, and nothing pulls them back
+//! (the IMU placement grid rates 38 of 150 runs excellent against 104;
+//! `docs/results/noise.md`, "Health change detection"). Hence off by default.
+//!
 //! **Test.** Over the last `M = window` updates with NIS `eps_k` on `nz_k` rows,
 //!
 //! ```text
