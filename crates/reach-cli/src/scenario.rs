@@ -1151,6 +1151,16 @@ mod tests {
         let c = on.estimator_config().change;
         assert!(c.enabled);
         assert_eq!((c.window, c.alpha), (5, 1e-3));
+        let both = Scenario::from_toml("[health_change]\nresponse = \"health-and-body\"\n", "t")
+            .unwrap()
+            .estimator_config()
+            .change;
+        assert_eq!(both.response, reach::change::ChangeResponse::HealthAndBody);
+        let e = err("[health_change]\nresponse = \"body\"\n");
+        assert!(
+            e.contains("response") && e.contains("health-and-body"),
+            "{e}"
+        );
         let e = err("[filter]\nmodal_sigma_points = true\n");
         assert!(
             e.contains("filter.modal_sigma_points") && e.contains("reset_modes_below_hz"),

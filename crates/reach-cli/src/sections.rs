@@ -2,7 +2,7 @@
 //! as written, and their resolution into the estimator's typed settings.
 
 use reach::alarm::AlarmSettings;
-use reach::change::ChangeSettings;
+use reach::change::{ChangeResponse, ChangeSettings};
 use reach::recovery::DivergenceSettings;
 use serde::{Deserialize, Serialize};
 
@@ -104,6 +104,8 @@ pub struct ChangeSection {
     pub window: Option<usize>,
     /// False-detection probability of one full window (default 1e-3), in (0, 0.5).
     pub alpha: Option<f64>,
+    /// What a detection re-opens: `"health"` (default) or `"health-and-body"`.
+    pub response: Option<ChangeResponse>,
 }
 
 impl ChangeSection {
@@ -114,6 +116,7 @@ impl ChangeSection {
             enabled: self.enabled.unwrap_or(d.enabled),
             window: self.window.unwrap_or(d.window),
             alpha: self.alpha.unwrap_or(d.alpha),
+            response: self.response.unwrap_or(d.response),
         };
         if s.window == 0 {
             return Err((
@@ -202,5 +205,6 @@ mod tests {
         .unwrap();
         assert!(on.enabled);
         assert_eq!((on.window, on.alpha), (5, 1e-3));
+        assert_eq!(on.response, ChangeResponse::Health);
     }
 }

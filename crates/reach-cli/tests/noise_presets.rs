@@ -22,11 +22,23 @@ const BEND_MIN: f64 = 0.82;
 const IMU_MIN: f64 = 0.57;
 const GPS_MIN: f64 = 0.95;
 
-/// The IMU preset with the change detector on seed 7 measured 70.4 % (the plain preset 59.3 %).
-const IMU_CHANGE_MIN: f64 = 0.68;
+/// The IMU preset with the change detector re-opening health and body, on seed 7: 70.4 % (the
+/// plain preset 59.3 %).
+const IMU_CHANGE_BODY_MIN: f64 = 0.68;
 
 /// Run a preset on the held-out seed, with its A1 failure moved to `failed`.
 fn run_preset(file: &str, failed: usize) -> reach::metrics::RunMetrics {
+    run_preset_with(file, failed, HELD_OUT_SEED, None)
+}
+
+/// Run a preset on `seed` with its A1 failure moved to `failed`, keeping only the sensors on
+/// the actuators `only` (all when None).
+fn run_preset_with(
+    file: &str,
+    failed: usize,
+    seed: u64,
+    only: Option<&[usize]>,
+) -> reach::metrics::RunMetrics {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../fixtures/scenarios/tuned")
         .join(file);
@@ -38,7 +50,20 @@ fn run_preset(file: &str, failed: usize) -> reach::metrics::RunMetrics {
     );
     let text = text.replace("\nactuator = 1\n", &format!("\nactuator = {failed}\n"));
     let mut sc = Scenario::from_toml(&text, &path.display().to_string()).unwrap();
-    sc.seed = HELD_OUT_SEED;
+    if let Some(only) = only {
+        let keep: Vec<usize> = (0..sc.sensors.len())
+            .filter(|&i| sc.sensors[i].actuator.is_some_and(|a| only.contains(&a)))
+            .collect();
+        let sensors = keep.iter().map(|&i| sc.sensors[i].clone()).collect();
+        let r: Vec<Vec<f64>> = keep
+            .iter()
+            .map(|&i| sc.filter_covariance[i].clone())
+            .collect();
+        // set_sensors takes R from the sensors; the preset's filter R is set back after it.
+        sc.set_sensors(sensors);
+        sc.filter_covariance = r;
+    }
+    sc.seed = seed;
     sc.duration = DURATION_S;
     run::run(&sc, &RunOptions::default())
         .unwrap()
@@ -78,18 +103,41 @@ fn gps_preset_is_consistent_on_a_held_out_seed() {
 }
 
 #[test]
-fn imu_change_preset_is_consistent_on_a_held_out_seed() {
-    check("imu-linear-change.toml", IMU_CHANGE_MIN, Rating::Excellent);
+fn imu_change_body_preset_is_consistent_on_a_held_out_seed() {
+    check(
+        "imu-linear-change-body.toml",
+        IMU_CHANGE_BODY_MIN,
+        Rating::Excellent,
+    );
+}
+
+/// Two IMUs, at A1 and A4 (the paper's S14), on an A2 failure: on fresh seeds 9-13 the plain
+/// preset diverges after it (rated poor on seeds 10-13), while with the detector re-opening
+/// health every one of the 25 runs S14 x A1..A5 rates excellent. Seeds 10 and 11, both poor
+/// plain, are checked here.
+#[test]
+fn with_the_change_detector_two_imus_follow_an_a2_failure() {
+    for seed in [10, 11] {
+        let plain = run_preset_with("imu-linear.toml", 2, seed, Some(&[1, 4]));
+        let change = run_preset_with("imu-linear-change.toml", 2, seed, Some(&[1, 4]));
+        println!(
+            "S14 A2 seed {seed}: plain {:?} rms {:.3}, detector {:?} rms {:.3}",
+            plain.rating, plain.rms, change.rating, change.rms
+        );
+        assert_eq!(change.rating, Rating::Excellent, "seed {seed}");
+        assert!(change.rms < plain.rms, "seed {seed}");
+    }
 }
 
 /// After a mid-body failure (A3) the plain IMU preset's NIS lies far from its bounds (held-out
-/// seeds 4-13: 6-25 % consistent); the same preset with the change detector gives 37-49 % on the
+/// seeds 4-13: 6-25 % consistent); the same preset with the change detector re-opening health
+/// and body gives 37-49 % on the
 /// same seeds, all rated excellent. The pass mark, a gain of at least 15 points, is below the
 /// smallest gain measured there (seed 12: 17.7).
 #[test]
 fn the_change_detector_keeps_the_imu_filter_consistent_after_a_mid_body_failure() {
     let plain = run_preset("imu-linear.toml", 3);
-    let change = run_preset("imu-linear-change.toml", 3);
+    let change = run_preset("imu-linear-change-body.toml", 3);
     println!(
         "A3: plain {:.3} {:?}, with the detector {:.3} {:?}",
         plain.consistency_fraction, plain.rating, change.consistency_fraction, change.rating

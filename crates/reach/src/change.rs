@@ -9,12 +9,7 @@
 //! walk allows, and the model mismatch meanwhile drives the NIS far above its bound
 //! (`docs/results/noise.md`, "The IMU filter with its own model as the truth"). The detector
 //! lets a small random walk handle constant health and answers a change when it happens.
-//!
-//! **Where it helps.** With five IMUs, the IMU preset plus the detector is 11-30 points more
-//! consistent on held-out seeds and keeps every rating. With fewer sensors it harms: each
-//! re-opening widens the health of actuators no sensor sees, and nothing pulls them back
-//! (the IMU placement grid rates 38 of 150 runs excellent against 104;
-//! `docs/results/noise.md`, "Health change detection"). Hence off by default.
+
 //!
 //! **Test.** Over the last `M = window` updates with NIS `eps_k` on `nz_k` rows,
 //!
@@ -29,25 +24,48 @@
 //! than a fraction `alpha` of its updates (at the defaults M = 5 and alpha = 1e-3, fewer than
 //! one in 1 000 updates, 10 s at 100 Hz).
 //!
-//! **Response** ([`crate::covariance::reopen_health`]): every health variance is raised to at
-//! least `p0_health_sd²`, the body block goes back to the diagonal P0 (the body estimate has
-//! followed the wrong torques since the change), and the cross-covariances are zeroed. The
-//! means are kept. The windowed NIS test of [`crate::ConsistencySettings`] is not touched: the
-//! run's consistent fraction counts the transient as it is. Each detection is counted
+//! **Response** ([`crate::covariance::reopen_health`]), one of two ([`ChangeResponse`]):
+//! - `health` (default): every health variance is raised to at least `p0_health_sd²`; the rest
+//!   of P, the body block and its cross-covariance with health included, is kept. Adding to
+//!   the diagonal keeps P positive definite.
+//! - `health-and-body`: the same for health, and the body block goes back to the diagonal P0
+//!   with the cross-covariances zeroed (the body estimate has followed the wrong torques since
+//!   the change).
+//!
+//! The means are kept. The windowed NIS test of [`crate::ConsistencySettings`] is not touched:
+//! the run's consistent fraction counts the transient as it is. Each detection is counted
 //! ([`crate::Counters::health_changes`]).
+//!
+//! **Which.** Measured on the IMU preset (`docs/results/noise.md`, "Health change detection"):
+//! `health-and-body` makes five IMUs 11-30 points more consistent on held-out seeds, but on
+//! sparse placements it harms (38 of 150 runs excellent against 104), because resetting the
+//! body block throws away the body-health correlation through which sparse sensors see health.
+//! `health` leaves the consistency where it was and rescues the placements whose plain filter
+//! diverges after a failure (S14 on an A2 failure); it is the default.
 //!
 //! Scenario section (`reach-cli` resolves it into [`ChangeSettings`]; every key optional):
 //!
 //! ```toml
 //! [health_change]
-//! enabled = false   # default off: the paper's filter has no detector
-//! window = 5        # M, updates
-//! alpha = 1e-3      # false-detection probability per full window
+//! enabled = false     # default off: the paper's filter has no detector
+//! window = 5          # M, updates
+//! alpha = 1e-3        # false-detection probability per full window
+//! response = "health" # or "health-and-body"
 //! ```
 
 use serde::Serialize;
 
 use reach_filter::FilterError;
+
+/// What a detection re-opens.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ChangeResponse {
+    /// Health variances raised to at least P0; the rest of P kept.
+    Health,
+    /// Health as above, and the body block back to P0 with the cross terms zeroed.
+    HealthAndBody,
+}
 
 /// Resolved change-detection settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -56,8 +74,10 @@ pub struct ChangeSettings {
     pub enabled: bool,
     /// Window length M. Units: updates.
     pub window: usize,
-    /// False-detection probability of one full window of a consistent filter, in (0, 1).
+    /// False-detection probability of one full window of a consistent filter, in (0, 0.5).
     pub alpha: f64,
+    /// What a detection re-opens.
+    pub response: ChangeResponse,
 }
 
 impl Default for ChangeSettings {
@@ -66,6 +86,7 @@ impl Default for ChangeSettings {
             enabled: false,
             window: 5,
             alpha: 1e-3,
+            response: ChangeResponse::Health,
         }
     }
 }

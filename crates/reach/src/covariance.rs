@@ -336,23 +336,32 @@ pub fn reinflate(
     Ok(())
 }
 
-/// The change detector's response ([`crate::change`]): the body block back to P0's diagonal,
-/// every health variance raised to at least its P0 value (the health block's off-diagonal
-/// terms dropped), cross terms zeroed. Builds an `n x n` matrix (a detection is rare).
+/// The change detector's response ([`crate::change`]): every health variance raised to at
+/// least its P0 value; with `body`, also the body block back to P0's diagonal with the health
+/// block's off-diagonal and the cross terms zeroed, else the rest of P kept (adding to the
+/// diagonal keeps it positive definite). Builds an `n x n` matrix (a detection is rare).
 pub fn reopen_health(
     ukf: &mut Ukf<ReachModel, ReachModel>,
     off: usize,
     p0: &[f64],
+    body: bool,
 ) -> Result<(), FilterError> {
-    let v: Vec<f64> = (0..p0.len())
-        .map(|i| {
-            let cur = ukf.variance(i);
-            if i >= off && cur.is_finite() {
-                cur.max(p0[i])
-            } else {
-                p0[i]
-            }
-        })
-        .collect();
-    ukf.set_covariance(Covariance::Diagonal(v))
+    let raise = |i: usize, v: f64| if v.is_finite() { v.max(p0[i]) } else { p0[i] };
+    if body {
+        let v: Vec<f64> = (0..p0.len())
+            .map(|i| {
+                if i >= off {
+                    raise(i, ukf.variance(i))
+                } else {
+                    p0[i]
+                }
+            })
+            .collect();
+        return ukf.set_covariance(Covariance::Diagonal(v));
+    }
+    let mut m = ukf.covariance().to_owned();
+    for i in off..p0.len() {
+        m[(i, i)] = raise(i, m[(i, i)]);
+    }
+    ukf.set_covariance(Covariance::Full(m))
 }

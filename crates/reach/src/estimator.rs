@@ -28,7 +28,7 @@ use reach_filter::{
 };
 
 use crate::alarm::{AlarmMonitor, AlarmSummary};
-use crate::change::ChangeDetector;
+use crate::change::{ChangeDetector, ChangeResponse};
 use crate::config::{EstimatorConfig, SigmaKind};
 use crate::covariance::{self, CovarianceReset, Stage, body_health_variances};
 use crate::error::{EstimatorError, EstimatorStage, SampleProblem};
@@ -365,8 +365,14 @@ impl Estimator {
             }
             if self.change.as_mut().is_some_and(|c| c.push(nis, dof)) {
                 self.counters.health_changes += 1;
-                covariance::reopen_health(&mut self.ukf, self.model.health_offset(), &self.p0)
-                    .map_err(filter_error(t, EstimatorStage::HealthChange))?;
+                let body = self.config.change.response == ChangeResponse::HealthAndBody;
+                covariance::reopen_health(
+                    &mut self.ukf,
+                    self.model.health_offset(),
+                    &self.p0,
+                    body,
+                )
+                .map_err(filter_error(t, EstimatorStage::HealthChange))?;
             }
         }
         Ok(innovation)

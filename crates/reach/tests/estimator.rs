@@ -236,3 +236,34 @@ fn a_detected_change_reopens_health_and_the_failure_is_followed() {
     let with = est.estimate().health[0];
     assert!(with < 0.5, "one second after the failure A1 = {with}");
 }
+
+/// Both responses re-open health on a detection and follow the failure.
+#[test]
+fn the_health_and_body_response_reopens_health_too() {
+    let (t, z) = measurements();
+    let mut cfg = config();
+    cfg.filter.q_health_sd = 1e-5;
+    cfg.change.enabled = true;
+    cfg.change.response = reach::change::ChangeResponse::HealthAndBody;
+    let mut est = Estimator::from_config(&cfg).unwrap();
+    let present = vec![true; 5];
+    for k in 0..t.len() {
+        let before = est.counters().health_changes;
+        let e = est
+            .push(&Sample::new(t[k], &z[k], &present))
+            .unwrap()
+            .clone();
+        if est.counters().health_changes > before {
+            assert!(
+                e.sd.iter()
+                    .all(|sd| *sd >= cfg.filter.p0_health_sd * (1.0 - 1e-12))
+            );
+        }
+    }
+    assert!(est.counters().health_changes > 0);
+    assert!(
+        est.estimate().health[0] < 0.5,
+        "{:?}",
+        est.estimate().health
+    );
+}
