@@ -1,6 +1,9 @@
-//! One REACH sample through `Estimator::push` (predict + update with bend sensors on all five actuators) on the default
-//! scenario, and with the paper-fidelity 20-element filter model. Prints the real-time factor
-//! (simulated seconds per wall-clock second; one step is dt = 0.01 s of swimming).
+//! One REACH sample through `Estimator::push` (predict + update) on the default scenario (bend
+//! sensors on all five actuators) at 1, 2 and 4 filter elements per segment (4 is the
+//! paper-fidelity 20-element model), and on the IMU scenario (five IMUs, 2 elements per
+//! segment), each serial (one thread) and parallel (the rayon pool, 2 threads on the 2-core
+//! box). Prints the real-time factor (simulated seconds per wall-clock second; one step is
+//! dt = 0.01 s of swimming).
 
 use std::hint::black_box;
 use std::time::Duration;
@@ -10,13 +13,23 @@ use reach::{Estimator, Sample};
 use reach_cli::scenario::{DEFAULT_SCENARIO, Scenario};
 
 fn scenario(elements: usize, parallel: bool, substeps: Option<usize>) -> Scenario {
-    let sub = substeps.map_or(String::new(), |n| format!("\nsubsteps = {n}"));
-    let mut text = DEFAULT_SCENARIO.replace(
-        "[filter_model]\nelements_per_segment = 1",
-        &format!("[filter_model]{sub}\nelements_per_segment = {elements}"),
-    );
-    text = text.replace("parallel = true", &format!("parallel = {parallel}"));
-    Scenario::from_toml(&text, "bench").expect("valid bench scenario")
+    // Set in the resolved scenario, not by editing the TOML text: a text edit that no longer
+    // matches the embedded file would silently bench the default resolution.
+    let mut sc = Scenario::from_toml(DEFAULT_SCENARIO, "bench").expect("valid bench scenario");
+    sc.filter_design = sc.filter_design.with_elements_per_segment(elements);
+    sc.filter_resolution_default = false;
+    sc.filter_substeps = substeps;
+    sc.filter.parallel = parallel;
+    sc
+}
+
+/// The IMU scenario (`fixtures/scenarios/imu-linear.toml`: five IMUs, 2 elements per segment).
+fn imu_scenario(parallel: bool) -> Scenario {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fixtures/scenarios/imu-linear.toml");
+    let mut sc = Scenario::from_path(&path).expect("valid IMU scenario");
+    sc.filter.parallel = parallel;
+    sc
 }
 
 fn bench(c: &mut Criterion) {
@@ -28,12 +41,24 @@ fn bench(c: &mut Criterion) {
     for (label, elements, parallel, substeps) in [
         ("default_1el_serial", 1, false, None),
         ("default_1el_parallel", 1, true, None),
+        ("default_2el_serial", 2, false, None),
+        ("default_2el_parallel", 2, true, None),
         ("paper_20el_serial", 4, false, None),
         ("paper_20el_parallel", 4, true, None),
         ("paper_20el_parallel_24sub", 4, true, Some(24)),
+        ("imu_2el_serial", 0, false, None),
+        ("imu_2el_parallel", 0, true, None),
     ] {
-        let sc = scenario(elements, parallel, substeps);
+        // elements 0: the IMU scenario at its own resolution.
+        let sc = if elements == 0 {
+            imu_scenario(parallel)
+        } else {
+            scenario(elements, parallel, substeps)
+        };
         let mut reach = Estimator::from_config(&sc.estimator_config()).expect("filter set-up");
+        // n = 6 (nodes) x (elements + 1) + 5 health: 41, 71 and 131 at 1, 2 and 4 per segment.
+        let per_segment = if elements == 0 { 2 } else { elements };
+        assert_eq!(reach.model().state_dim(), 6 * (5 * per_segment + 1) + 5, "{label}");
         let m = reach.model().measurement_dim();
         // A plausible measurement: the bends of a gently swimming fish.
         let z: Vec<f64> = (0..m).map(|i| 0.05 * (i as f64).sin()).collect();
