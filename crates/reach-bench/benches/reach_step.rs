@@ -56,9 +56,14 @@ fn bench(c: &mut Criterion) {
             scenario(elements, parallel, substeps)
         };
         let mut reach = Estimator::from_config(&sc.estimator_config()).expect("filter set-up");
-        // n = 6 (nodes) x (elements + 1) + 5 health: 41, 71 and 131 at 1, 2 and 4 per segment.
+        // n = 6 per node (3 DOF and their rates) x (5 segments x per segment + 1 nodes) + 5
+        // health: 41, 71 and 131 at 1, 2 and 4 elements per segment.
         let per_segment = if elements == 0 { 2 } else { elements };
-        assert_eq!(reach.model().state_dim(), 6 * (5 * per_segment + 1) + 5, "{label}");
+        assert_eq!(
+            reach.model().state_dim(),
+            6 * (5 * per_segment + 1) + 5,
+            "{label}"
+        );
         let m = reach.model().measurement_dim();
         // A plausible measurement: the bends of a gently swimming fish.
         let z: Vec<f64> = (0..m).map(|i| 0.05 * (i as f64).sin()).collect();
