@@ -1140,6 +1140,21 @@ mod tests {
         assert!(e.contains("truth.safety"), "{e}");
         let e = err("[divergence]\nnis_updates = 0\n");
         assert!(e.contains("divergence.nis_updates"), "{e}");
+        let e = err("[filter_model]\nelements_per_segment = 1000\n");
+        assert!(
+            e.contains("filter_model") && e.contains("5000 elements"),
+            "{e}"
+        );
+        let e = err("[consistency]\nwindow = 100000000000\n");
+        assert!(
+            e.contains("consistency.window") && e.contains("at most"),
+            "{e}"
+        );
+        let e = err("[health_change]\nwindow = 100000000000\n");
+        assert!(
+            e.contains("health_change.window") && e.contains("at most"),
+            "{e}"
+        );
         let e = err("[health_change]\nalpha = 0.7\n");
         assert!(e.contains("health_change.alpha"), "{e}");
         let e = err("[health_change]\nwindw = 5\n");

@@ -165,6 +165,17 @@ pub struct EstimatorConfig {
 /// Default for [`EstimatorConfig::max_gap_s`]. Units: s.
 pub const MAX_GAP_S: f64 = 10.0;
 
+/// Largest NIS window (consistency test and change detector) a configuration may ask for: a
+/// million updates, 2.8 hours at 100 Hz. The window's buffer is allocated when the estimator
+/// is built, so a larger one would abort the process instead of returning an error. Units:
+/// updates.
+pub const MAX_WINDOW: usize = 1_000_000;
+
+/// Largest filter model (elements in all): the filter's covariance and sigma points are dense,
+/// so n = 6 (elements + 1) + actuators bounds its memory by about 10 n² doubles. At 500
+/// elements (n ≈ 3 000) that is about 0.7 GB; the paper's filter has 20. Units: elements.
+pub const MAX_FILTER_ELEMENTS: usize = 500;
+
 impl EstimatorConfig {
     /// A configuration with the default filter settings for a design, gait and sensors at
     /// period `dt` (s).
@@ -316,6 +327,29 @@ impl EstimatorConfig {
                 "needs filter.reset_modes_below_hz (the modes it draws the sigma points from)"
                     .into(),
             );
+        }
+        let elements: usize = self.design.segments.iter().map(|s| s.elements).sum();
+        if elements > MAX_FILTER_ELEMENTS {
+            return bad(
+                "filter_model",
+                format!(
+                    "the filter model has {elements} elements, at most {MAX_FILTER_ELEMENTS}: its \
+                     state (6 per node) and 2n + 1 sigma points are dense matrices"
+                ),
+            );
+        }
+        for (field, w) in [
+            ("health_change.window", self.change.window),
+            ("consistency.window", self.consistency.window),
+        ] {
+            if w > MAX_WINDOW {
+                return bad(
+                    field,
+                    format!(
+                        "must be at most {MAX_WINDOW} updates (its buffer is allocated up front), got {w}"
+                    ),
+                );
+            }
         }
         if self.change.window == 0 {
             return bad("health_change.window", "must be at least 1, got 0".into());
