@@ -62,6 +62,8 @@ fn bad_placements_and_settings_exit_2_naming_them() {
         (vec!["--placements", "X2"], "--placements"),
         (vec!["--delta", "0"], "delta"),
         (vec!["--duration", "0.5"], "duration"),
+        (vec!["--skip-s", "nan"], "skip_s"),
+        (vec!["--skip-s", "100"], "duration"),
     ] {
         let out = reach().arg("observability").args(&args).output().unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);

@@ -159,11 +159,20 @@ impl Sensitivities {
                 message: format!("{} is not in (0, 1)", cfg.delta),
             });
         }
-        if !(cfg.dt > 0.0 && cfg.duration > cfg.skip_s && cfg.skip_s >= 0.0) {
+        if !(cfg.skip_s.is_finite() && cfg.skip_s >= 0.0) {
+            return Err(ObservabilityError::Config {
+                field: "skip_s",
+                message: format!(
+                    "must be a finite number of seconds >= 0, got {}",
+                    cfg.skip_s
+                ),
+            });
+        }
+        if !(cfg.dt > 0.0 && cfg.duration > cfg.skip_s) {
             return Err(ObservabilityError::Config {
                 field: "duration",
                 message: format!(
-                    "the window ({} s after {} s, step {} s) is empty",
+                    "the window ({} s, after skip_s = {} s, step {} s) is empty",
                     cfg.duration, cfg.skip_s, cfg.dt
                 ),
             });

@@ -137,4 +137,8 @@ fn bad_settings_name_the_field() {
     c.health.pop();
     let e = Sensitivities::of_fish(&c).unwrap_err().to_string();
     assert!(e.starts_with("health:"), "{e}");
+    let mut c = fish(vec![Sensor::bend(1)]);
+    c.skip_s = f64::NAN;
+    let e = Sensitivities::of_fish(&c).unwrap_err().to_string();
+    assert!(e.starts_with("skip_s:"), "{e}");
 }
