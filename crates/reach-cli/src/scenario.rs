@@ -828,10 +828,7 @@ impl Scenario {
             .divergence
             .resolve()
             .map_err(|(field, message)| invalid(&field, message))?;
-        let change = raw
-            .health_change
-            .resolve()
-            .map_err(|(field, message)| invalid(&field, message))?;
+        let change = raw.health_change.resolve();
 
         let filter_resolution_default =
             raw.filter_model.elements.is_none() && raw.filter_model.elements_per_segment.is_none();
@@ -1155,6 +1152,10 @@ mod tests {
             e.contains("health_change.window") && e.contains("at most"),
             "{e}"
         );
+        let e = err("[health_change]\nwindow = 0\n");
+        assert!(e.contains("health_change.window"), "{e}");
+        let e = err("[health_change]\nalpha = nan\n");
+        assert!(e.contains("health_change.alpha"), "{e}");
         let e = err("[health_change]\nalpha = 0.7\n");
         assert!(e.contains("health_change.alpha"), "{e}");
         let e = err("[health_change]\nwindw = 5\n");

@@ -109,28 +109,16 @@ pub struct ChangeSection {
 }
 
 impl ChangeSection {
-    /// Fill in defaults and validate; the error is `(field, message)`.
-    pub fn resolve(&self) -> Result<ChangeSettings, (String, String)> {
+    /// Fill in defaults. The values are checked with the rest of the estimator's configuration
+    /// ([`reach::EstimatorConfig::validate`], which names `health_change.window` or `.alpha`).
+    pub fn resolve(&self) -> ChangeSettings {
         let d = ChangeSettings::default();
-        let s = ChangeSettings {
+        ChangeSettings {
             enabled: self.enabled.unwrap_or(d.enabled),
             window: self.window.unwrap_or(d.window),
             alpha: self.alpha.unwrap_or(d.alpha),
             response: self.response.unwrap_or(d.response),
-        };
-        if s.window == 0 {
-            return Err((
-                "health_change.window".into(),
-                "must be at least 1, got 0".into(),
-            ));
         }
-        if !(s.alpha > 0.0 && s.alpha < 0.5) {
-            return Err((
-                "health_change.alpha".into(),
-                format!("must lie strictly between 0 and 0.5, got {}", s.alpha),
-            ));
-        }
-        Ok(s)
     }
 }
 
@@ -180,29 +168,16 @@ mod tests {
     }
 
     #[test]
-    fn change_validation_names_the_field_and_left_out_keys_take_the_default() {
-        let bad = ChangeSection {
-            window: Some(0),
-            ..Default::default()
-        };
-        assert_eq!(bad.resolve().unwrap_err().0, "health_change.window");
-        for a in [0.0, 0.5, f64::NAN] {
-            let bad = ChangeSection {
-                alpha: Some(a),
-                ..Default::default()
-            };
-            assert_eq!(bad.resolve().unwrap_err().0, "health_change.alpha");
-        }
+    fn left_out_change_keys_take_the_default() {
         assert_eq!(
-            ChangeSection::default().resolve().unwrap(),
+            ChangeSection::default().resolve(),
             ChangeSettings::default()
         );
         let on = ChangeSection {
             enabled: Some(true),
             ..Default::default()
         }
-        .resolve()
-        .unwrap();
+        .resolve();
         assert!(on.enabled);
         assert_eq!((on.window, on.alpha), (5, 1e-3));
         assert_eq!(on.response, ChangeResponse::Health);

@@ -205,65 +205,45 @@ fn health_restart_after_the_ramp() {
 }
 
 /// The change detector ([`reach::change`]): with a health random walk too small to follow the
-/// A1 failure, the innovations after it trip the detector. A detecting push ends with every
-/// health sd at least `p0_health_sd` (the re-opening follows that sample's update), the first
-/// detection comes soon after the failure, and the estimate follows it.
+/// A1 failure, the innovations after it trip the detector. For either response, a detecting
+/// push ends with every health sd at least `p0_health_sd` (the re-opening follows that sample's
+/// update), the first detection comes soon after the failure, and the estimate follows it.
 #[test]
 fn a_detected_change_reopens_health_and_the_failure_is_followed() {
+    use reach::change::ChangeResponse;
     let (t, z) = measurements();
-    let mut cfg = config();
-    cfg.filter.q_health_sd = 1e-5;
-    cfg.change.enabled = true;
-    let mut est = Estimator::from_config(&cfg).unwrap();
-    let present = vec![true; 5];
-    let mut first = None;
-    for k in 0..t.len() {
-        let before = est.counters().health_changes;
-        let e = est
-            .push(&Sample::new(t[k], &z[k], &present))
-            .unwrap()
-            .clone();
-        if est.counters().health_changes > before {
-            for sd in &e.sd {
-                assert!(*sd >= cfg.filter.p0_health_sd * (1.0 - 1e-12), "{:?}", e.sd);
+    for response in [ChangeResponse::Health, ChangeResponse::HealthAndBody] {
+        let mut cfg = config();
+        cfg.filter.q_health_sd = 1e-5;
+        cfg.change.enabled = true;
+        cfg.change.response = response;
+        let mut est = Estimator::from_config(&cfg).unwrap();
+        let present = vec![true; 5];
+        let mut first = None;
+        for k in 0..t.len() {
+            let before = est.counters().health_changes;
+            let e = est
+                .push(&Sample::new(t[k], &z[k], &present))
+                .unwrap()
+                .clone();
+            if est.counters().health_changes > before {
+                for sd in &e.sd {
+                    let floor = cfg.filter.p0_health_sd * (1.0 - 1e-12);
+                    assert!(*sd >= floor, "{response:?}: {:?}", e.sd);
+                }
+                first.get_or_insert(t[k]);
             }
-            first.get_or_insert(t[k]);
         }
+        let first = first.unwrap_or_else(|| panic!("{response:?}: no detection"));
+        // The failure is at 0.5 s; a detection needs a full window of large innovations after it.
+        assert!(
+            first > 0.5 && first < 0.8,
+            "{response:?}: first detection at {first}"
+        );
+        let a1 = est.estimate().health[0];
+        assert!(
+            a1 < 0.5,
+            "{response:?}: one second after the failure A1 = {a1}"
+        );
     }
-    let first = first.expect("a detection");
-    // The failure is at 0.5 s; a detection needs a full window of large innovations after it.
-    assert!(first > 0.5 && first < 0.8, "first detection at {first}");
-    let with = est.estimate().health[0];
-    assert!(with < 0.5, "one second after the failure A1 = {with}");
-}
-
-/// Both responses re-open health on a detection and follow the failure.
-#[test]
-fn the_health_and_body_response_reopens_health_too() {
-    let (t, z) = measurements();
-    let mut cfg = config();
-    cfg.filter.q_health_sd = 1e-5;
-    cfg.change.enabled = true;
-    cfg.change.response = reach::change::ChangeResponse::HealthAndBody;
-    let mut est = Estimator::from_config(&cfg).unwrap();
-    let present = vec![true; 5];
-    for k in 0..t.len() {
-        let before = est.counters().health_changes;
-        let e = est
-            .push(&Sample::new(t[k], &z[k], &present))
-            .unwrap()
-            .clone();
-        if est.counters().health_changes > before {
-            assert!(
-                e.sd.iter()
-                    .all(|sd| *sd >= cfg.filter.p0_health_sd * (1.0 - 1e-12))
-            );
-        }
-    }
-    assert!(est.counters().health_changes > 0);
-    assert!(
-        est.estimate().health[0] < 0.5,
-        "{:?}",
-        est.estimate().health
-    );
 }
