@@ -14,12 +14,13 @@
 //! **Per sample, in order:** the health restart once the gait's amplitude ramp has ended
 //! ([`crate::FilterSettings::restart_health_after_ramp`]); the filter steps, each with the
 //! divergence recovery of [`crate::recovery`]; the windowed NIS test and its divergence
-//! criterion; the health change detector ([`crate::change`]); the body-covariance reset ([`crate::covariance`]); the health alarms.
+//! criterion; the health change detector ([`crate::change`]); the body-covariance reset
+//! ([`crate::covariance`]); the health alarms.
 //!
 //! **Allocation.** After [`Estimator::from_config`] a sample allocates nothing unless a
 //! recovery or a health change detection happens (tested with a counting allocator); the
-//! full-matrix covariance resets
-//! build an `n x n` matrix, the modal reset with low-rank sigma points does not.
+//! full-matrix covariance resets build an `n x n` matrix, the modal reset with low-rank sigma
+//! points does not.
 
 use assrsim::Model;
 use reach_filter::{
