@@ -22,7 +22,10 @@
 //!   `ceil(dt / stable_substep)`, `stable_substep = 0.5 * 2/omega_max`, omega_max from a dense
 //!   eigen-solve of the dry lumped `M^-1 K` at rest (its Gershgorin upper bound above
 //!   `OMEGA_MAX_DENSE_DOF`, so the sub-step is stable by construction).
-//!   paper-sim-5: omega_max = 2711 rad/s, 28 sub-steps per 0.01 s.
+//!   paper-sim-5: omega_max = 2711 rad/s, 28 sub-steps per 0.01 s. The reference for the truth.
+//! * [`implicit`]: for the filter model, Bathe's L-stable implicit step (or the trapezoidal
+//!   rule) over the whole output step, with one iteration matrix shared by many callers
+//!   ([`IterationMatrix`], [`ImplicitStepper`]).
 //! * Kernel: one `atan2` per flexible element (chord angle) and series sin/cos of the small
 //!   local angles for the nodal normals; no allocation in [`Stepper::step`] and
 //!   [`Stepper::accelerations`].
@@ -48,6 +51,7 @@ pub mod element;
 pub mod error;
 pub mod gait;
 pub mod health;
+pub mod implicit;
 pub mod modal;
 pub mod model;
 pub mod sensors;
@@ -57,6 +61,10 @@ pub use design::{BendPlane, CrossSection, FishDesign, HydroParams, Segment, Segm
 pub use error::{DesignError, GaitError, HealthError, SensorError, StepError};
 pub use gait::{Gait, Waveform};
 pub use health::{HealthEvent, HealthSchedule};
+pub use implicit::{
+    ImplicitCounters, ImplicitError, ImplicitSettings, ImplicitStepper, Integrator,
+    IterationMatrix, Scheme,
+};
 pub use modal::{ModalAnalysis, ModalError};
 pub use model::{
     Body, Model, ModelOptions, NodeKinematics, OMEGA_MAX_DENSE_DOF, State, wrap_angle,

@@ -1,10 +1,14 @@
-//! After construction, `Stepper::step` and `ModalAnalysis::compute` allocate nothing. This
+//! After construction, `Stepper::step`, `ModalAnalysis::compute`, `IterationMatrix::refresh`
+//! and `ImplicitStepper::step` allocate nothing. This
 //! binary installs a counting global allocator, so it holds only this test.
 #[path = "../../../tests/support/counting_alloc.rs"]
 mod counting_alloc;
 use counting_alloc::{assert_counting, counted};
 
-use assrsim::{FishDesign, Gait, ModalAnalysis, Model, Stepper};
+use assrsim::{
+    FishDesign, Gait, ImplicitSettings, ImplicitStepper, IterationMatrix, ModalAnalysis, Model,
+    Scheme, Stepper,
+};
 
 #[test]
 fn step_and_modal_analysis_allocate_nothing() {
@@ -35,5 +39,16 @@ fn step_and_modal_analysis_allocate_nothing() {
             }
         });
         assert_eq!(c, 0, "{preset}: ModalAnalysis::compute allocated {c} times");
+        let mut mat = IterationMatrix::new(&model, 0.01, Scheme::Bathe);
+        let mut imp = ImplicitStepper::new(&model, ImplicitSettings::default());
+        // Converged or not (the error path must not allocate either).
+        let _ = imp.step_refreshing(&model, &gait, &health, &mut st, 0.2, &mut mat);
+        let c = counted(|| {
+            for i in 21..30 {
+                let t = 0.01 * i as f64;
+                let _ = imp.step_refreshing(&model, &gait, &health, &mut st, t, &mut mat);
+            }
+        });
+        assert_eq!(c, 0, "{preset}: the implicit step allocated {c} times");
     }
 }

@@ -6,5 +6,6 @@ mod common;
 
 mod api;
 mod dynamics;
+mod implicit;
 mod labfish;
 mod structure;

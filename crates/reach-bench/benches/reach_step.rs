@@ -3,16 +3,24 @@
 //! paper-fidelity 20-element model), and on the IMU scenario (five IMUs, 2 elements per
 //! segment), each serial (one thread) and parallel (the rayon pool, 2 threads on the 2-core
 //! box). Prints the real-time factor (simulated seconds per wall-clock second; one step is
-//! dt = 0.01 s of swimming).
+//! dt = 0.01 s of swimming). The `_bathe` cases run the filter model with the implicit step
+//! (`[filter_model] integrator = "bathe"`, 3 or 6 iterations per stage) and print how many
+//! sigma points fell back to the explicit stepper.
 
 use std::hint::black_box;
 use std::time::Duration;
 
+use assrsim::{ImplicitSettings, Integrator};
 use criterion::{Criterion, criterion_group, criterion_main};
 use reach::{Estimator, Sample};
 use reach_cli::scenario::{DEFAULT_SCENARIO, Scenario};
 
-fn scenario(elements: usize, parallel: bool, substeps: Option<usize>) -> Scenario {
+fn scenario(
+    elements: usize,
+    parallel: bool,
+    substeps: Option<usize>,
+    implicit: Option<usize>,
+) -> Scenario {
     // Set in the resolved scenario, not by editing the TOML text: a text edit that no longer
     // matches the embedded file would silently bench the default resolution.
     let mut sc = Scenario::from_toml(DEFAULT_SCENARIO, "bench").expect("valid bench scenario");
@@ -20,6 +28,12 @@ fn scenario(elements: usize, parallel: bool, substeps: Option<usize>) -> Scenari
     sc.filter_resolution_default = false;
     sc.filter_substeps = substeps;
     sc.filter.parallel = parallel;
+    if let Some(iterations) = implicit {
+        sc.filter_integrator = Integrator::Implicit(ImplicitSettings {
+            iterations,
+            ..Default::default()
+        });
+    }
     sc
 }
 
@@ -38,22 +52,25 @@ fn bench(c: &mut Criterion) {
     group.sample_size(20);
     // The last case runs the 20-element filter model at a fixed 24 sub-steps per step instead
     // of the count from assrsim's stability limit (see docs/results/stream.md).
-    for (label, elements, parallel, substeps) in [
-        ("default_1el_serial", 1, false, None),
-        ("default_1el_parallel", 1, true, None),
-        ("default_2el_serial", 2, false, None),
-        ("default_2el_parallel", 2, true, None),
-        ("paper_20el_serial", 4, false, None),
-        ("paper_20el_parallel", 4, true, None),
-        ("paper_20el_parallel_24sub", 4, true, Some(24)),
-        ("imu_2el_serial", 0, false, None),
-        ("imu_2el_parallel", 0, true, None),
+    for (label, elements, parallel, substeps, implicit) in [
+        ("default_1el_serial", 1, false, None, None),
+        ("default_1el_parallel", 1, true, None, None),
+        ("default_1el_serial_bathe", 1, false, None, Some(3)),
+        ("default_2el_serial", 2, false, None, None),
+        ("default_2el_parallel", 2, true, None, None),
+        ("paper_20el_serial", 4, false, None, None),
+        ("paper_20el_parallel", 4, true, None, None),
+        ("paper_20el_parallel_24sub", 4, true, Some(24), None),
+        ("paper_20el_parallel_bathe", 4, true, None, Some(3)),
+        ("paper_20el_parallel_bathe6", 4, true, None, Some(6)),
+        ("imu_2el_serial", 0, false, None, None),
+        ("imu_2el_parallel", 0, true, None, None),
     ] {
         // elements 0: the IMU scenario at its own resolution.
         let sc = if elements == 0 {
             imu_scenario(parallel)
         } else {
-            scenario(elements, parallel, substeps)
+            scenario(elements, parallel, substeps, implicit)
         };
         let mut reach = Estimator::from_config(&sc.estimator_config()).expect("filter set-up");
         // n = 6 per node (3 DOF and their rates) x (5 segments x per segment + 1 nodes) + 5
@@ -92,12 +109,14 @@ fn bench(c: &mut Criterion) {
         }
         let per_step = start.elapsed().as_secs_f64() / 100.0;
         eprintln!(
-            "{label}: n = {}, {} sigma points, {} sub-steps: {:.1} us per step over 100 steps -> real-time factor {:.1}x",
+            "{label}: n = {}, {} sigma points, {} sub-steps: {:.1} us per step over 100 steps -> real-time factor {:.1}x; implicit fallbacks {} of {} steps",
             reach.model().state_dim(),
             2 * reach.model().state_dim() + 1,
             reach.model().substeps(),
             per_step * 1e6,
-            dt / per_step
+            dt / per_step,
+            reach.counters().implicit_fallbacks,
+            reach.counters().steps,
         );
     }
     group.finish();

@@ -7,7 +7,8 @@
 use std::path::Path;
 
 use assrsim::{
-    FishDesign, Gait, HealthEvent, HealthSchedule, ModelOptions, Sensor, SensorKind, Waveform,
+    FishDesign, Gait, HealthEvent, HealthSchedule, ImplicitSettings, Integrator, ModelOptions,
+    Scheme, Sensor, SensorKind, Waveform,
 };
 use reach::alarm::AlarmSettings;
 use reach::change::ChangeSettings;
@@ -17,6 +18,49 @@ use reach::{ConsistencySettings, EstimatorConfig, SimulationConfig};
 
 use crate::sections::{AlarmSection, ChangeSection, DivergenceSection};
 use serde::{Deserialize, Serialize};
+
+/// `[filter_model] integrator`, `iterations`, `fail_tol` as an [`Integrator`]; a key the chosen
+/// integrator does not use is refused, not ignored. Errors are (field, message).
+fn filter_integrator(sec: &ResolutionSection) -> Result<Integrator, (String, String)> {
+    let name = sec.integrator.as_deref().unwrap_or("explicit");
+    let scheme = match name {
+        "explicit" => None,
+        "bathe" => Some(Scheme::Bathe),
+        "trapezoidal" => Some(Scheme::Trapezoidal),
+        other => {
+            return Err((
+                "filter_model.integrator".into(),
+                format!("unknown integrator {other:?}: expected explicit, bathe or trapezoidal"),
+            ));
+        }
+    };
+    let Some(scheme) = scheme else {
+        for (key, given) in [
+            ("iterations", sec.iterations.is_some()),
+            ("fail_tol", sec.fail_tol.is_some()),
+        ] {
+            if given {
+                return Err((
+                    format!("filter_model.{key}"),
+                    "only the implicit integrators (bathe, trapezoidal) iterate".into(),
+                ));
+            }
+        }
+        return Ok(Integrator::Explicit);
+    };
+    if sec.substeps.is_some() {
+        return Err((
+            "filter_model.substeps".into(),
+            format!("the {name} integrator takes the whole filter step; substeps is explicit only"),
+        ));
+    }
+    let d = ImplicitSettings::default();
+    Ok(Integrator::Implicit(ImplicitSettings {
+        scheme,
+        iterations: sec.iterations.unwrap_or(d.iterations),
+        fail_tol: sec.fail_tol.unwrap_or(d.fail_tol),
+    }))
+}
 
 /// The embedded default scenario: the paper fish, linear gait, bend sensors on all five
 /// actuators, A1 failing to 0 at t = 1 s, 10 s. Printed by `reach scenario default`.
@@ -95,6 +139,14 @@ pub struct ResolutionSection {
     /// Safety factor on the damped explicit stability limit that sets the sub-step (see
     /// [`assrsim::Model::stable_substep`]), in (0, 1]. Units: 1. Default 0.6.
     pub safety: Option<f64>,
+    /// `[filter_model]` only: `"explicit"` (default, the reference Verlet), `"bathe"` or
+    /// `"trapezoidal"` (an implicit step over the whole filter step, [`assrsim::implicit`]).
+    pub integrator: Option<String>,
+    /// `[filter_model]`, implicit only: simplified Newton iterations per stage. Default 3.
+    pub iterations: Option<usize>,
+    /// `[filter_model]`, implicit only: a step whose last iteration changes a velocity by more
+    /// than this falls back to the explicit stepper. Units: m/s. Default 1e-3.
+    pub fail_tol: Option<f64>,
 }
 
 /// `[gait]`: a preset with optional overrides of the gait-law parameters.
@@ -314,6 +366,8 @@ pub struct Scenario {
     pub truth_substeps: Option<usize>,
     /// Filter sub-steps per dt (None = from the stability limit).
     pub filter_substeps: Option<usize>,
+    /// The filter model's integrator (`[filter_model] integrator`).
+    pub filter_integrator: Integrator,
     /// Build options of the truth model (its `[truth] safety`).
     pub truth_options: ModelOptions,
     /// Build options of the filter model (its `[filter_model] safety`).
@@ -533,6 +587,22 @@ impl Scenario {
             Ok((d, opts))
         };
         let (truth_design, truth_options) = resolution(&raw.truth, "truth", None)?;
+        for (key, given) in [
+            ("integrator", raw.truth.integrator.is_some()),
+            ("iterations", raw.truth.iterations.is_some()),
+            ("fail_tol", raw.truth.fail_tol.is_some()),
+        ] {
+            if given {
+                return Err(invalid(
+                    &format!("truth.{key}"),
+                    "the truth keeps the explicit reference integrator; the implicit one is a \
+                     filter-model option ([filter_model])"
+                        .into(),
+                ));
+            }
+        }
+        let filter_integrator =
+            filter_integrator(&raw.filter_model).map_err(|(f, m)| invalid(&f, m))?;
         let (filter_design, filter_options) = resolution(
             &raw.filter_model,
             "filter_model",
@@ -849,6 +919,7 @@ impl Scenario {
             filter_resolution_default,
             truth_substeps: raw.truth.substeps,
             filter_substeps: raw.filter_model.substeps,
+            filter_integrator,
             truth_options,
             filter_options,
             gait,
@@ -887,6 +958,7 @@ impl Scenario {
             design: self.filter_design.clone(),
             model_options: self.filter_options,
             substeps: self.filter_substeps,
+            integrator: self.filter_integrator,
             filter: self.filter.clone(),
             consistency: ConsistencySettings {
                 window: self.window,
@@ -1070,6 +1142,49 @@ mod tests {
 
     fn err(text: &str) -> String {
         Scenario::from_toml(text, "x.toml").unwrap_err().to_string()
+    }
+
+    /// `[filter_model] integrator`: left out it is the explicit reference, as the field's doc
+    /// says; an implicit one takes the documented iteration defaults; a key the chosen
+    /// integrator cannot use, or one in `[truth]`, is refused with its field named.
+    #[test]
+    fn the_filter_integrator_and_its_keys() {
+        let d = Scenario::from_toml("", "x.toml").unwrap();
+        assert_eq!(d.filter_integrator, Integrator::Explicit);
+        assert_eq!(d.estimator_config().integrator, Integrator::Explicit);
+        let b = Scenario::from_toml("[filter_model]\nintegrator = \"bathe\"\n", "x.toml").unwrap();
+        assert_eq!(
+            b.estimator_config().integrator,
+            Integrator::Implicit(ImplicitSettings::default())
+        );
+        let t = Scenario::from_toml(
+            "[filter_model]\nintegrator = \"trapezoidal\"\niterations = 5\nfail_tol = 0.01\n",
+            "x.toml",
+        )
+        .unwrap();
+        assert_eq!(
+            t.filter_integrator,
+            Integrator::Implicit(ImplicitSettings {
+                scheme: Scheme::Trapezoidal,
+                iterations: 5,
+                fail_tol: 0.01,
+            })
+        );
+        let e = err("[filter_model]\nintegrator = \"rk4\"\n");
+        assert!(
+            e.contains("x.toml") && e.contains("filter_model.integrator") && e.contains("rk4"),
+            "{e}"
+        );
+        let e = err("[filter_model]\niterations = 4\n");
+        assert!(e.contains("filter_model.iterations"), "{e}");
+        let e = err("[filter_model]\nintegrator = \"explicit\"\nfail_tol = 1e-3\n");
+        assert!(e.contains("filter_model.fail_tol"), "{e}");
+        let e = err("[filter_model]\nintegrator = \"bathe\"\nsubsteps = 10\n");
+        assert!(e.contains("filter_model.substeps"), "{e}");
+        let e = err("[filter_model]\nintegrator = \"bathe\"\niterations = 0\n");
+        assert!(e.contains("filter_model.iterations"), "{e}");
+        let e = err("[truth]\nintegrator = \"bathe\"\n");
+        assert!(e.contains("truth.integrator"), "{e}");
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! and every per-sample policy. It knows nothing of TOML: `reach-cli` resolves a scenario file
 //! into it, the Python package builds it from a dict, a robot builds it in code.
 
-use assrsim::{FishDesign, Gait, ModelOptions, Sensor};
+use assrsim::{FishDesign, Gait, Integrator, ModelOptions, Sensor};
 use serde::Serialize;
 
 use crate::alarm::AlarmSettings;
@@ -135,6 +135,9 @@ pub struct EstimatorConfig {
     pub model_options: ModelOptions,
     /// Fixed integrator sub-steps per filter step (None: from the stability limit).
     pub substeps: Option<usize>,
+    /// The filter model's integrator: the explicit reference (default) or the implicit step
+    /// over the whole filter step ([`assrsim::implicit`]).
+    pub integrator: Integrator,
     /// The gait the robot swims (its torque law drives the filter model).
     pub gait: Gait,
     /// The measured sensors, in measurement order; their `covariance` is the filter's R.
@@ -176,6 +179,11 @@ pub const MAX_WINDOW: usize = 1_000_000;
 /// elements (n ≈ 3 000) that is about 0.7 GB; the paper's filter has 20. Units: elements.
 pub const MAX_FILTER_ELEMENTS: usize = 500;
 
+/// Most simplified Newton iterations per implicit stage a configuration may ask for: the
+/// iteration contracts about a hundredfold per iteration, so more than a few only repeat
+/// round-off. Units: 1.
+pub const MAX_IMPLICIT_ITERATIONS: usize = 20;
+
 impl EstimatorConfig {
     /// A configuration with the default filter settings for a design, gait and sensors at
     /// period `dt` (s).
@@ -184,6 +192,7 @@ impl EstimatorConfig {
             design,
             model_options: ModelOptions::default(),
             substeps: None,
+            integrator: Integrator::Explicit,
             gait,
             sensors,
             dt,
@@ -327,6 +336,23 @@ impl EstimatorConfig {
                 "needs filter.reset_modes_below_hz (the modes it draws the sigma points from)"
                     .into(),
             );
+        }
+        if let Integrator::Implicit(imp) = self.integrator {
+            if imp.iterations == 0 || imp.iterations > MAX_IMPLICIT_ITERATIONS {
+                return bad(
+                    "filter_model.iterations",
+                    format!(
+                        "must lie in 1..={MAX_IMPLICIT_ITERATIONS}, got {}",
+                        imp.iterations
+                    ),
+                );
+            }
+            if !(imp.fail_tol.is_finite() && imp.fail_tol > 0.0) {
+                return bad(
+                    "filter_model.fail_tol",
+                    format!("must be a positive number, got {}", imp.fail_tol),
+                );
+            }
         }
         let elements: usize = self.design.segments.iter().map(|s| s.elements).sum();
         if elements > MAX_FILTER_ELEMENTS {

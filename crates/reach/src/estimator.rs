@@ -65,6 +65,9 @@ pub struct Counters {
     /// Health changes detected ([`crate::change`]), each answered by re-opening the health
     /// covariance.
     pub health_changes: u64,
+    /// Sigma-point propagations of the implicit integrator that fell back to the explicit
+    /// stepper (its iteration missed `fail_tol`); zero with the explicit integrator.
+    pub implicit_fallbacks: u64,
 }
 
 /// REACH: the augmented-state model, its filter, the noise models, the consistency monitor,
@@ -114,7 +117,7 @@ impl Estimator {
         let fmodel =
             Model::with_options(&design, config.model_options).map_err(EstimatorError::Model)?;
         let f = &config.filter;
-        let rm = ReachModel::new(
+        let mut rm = ReachModel::new(
             fmodel,
             config.gait.clone(),
             config.sensors.clone(),
@@ -122,6 +125,7 @@ impl Estimator {
             config.substeps,
             f.health_bounds,
         );
+        rm.set_integrator(config.integrator);
         let n = rm.state_dim();
         let off = rm.health_offset();
         let nd = rm.n_dof();
@@ -319,6 +323,9 @@ impl Estimator {
         self.counters.steps += 1;
         for attempt in 0..ATTEMPTS {
             let mask = if update { &self.present[..] } else { present };
+            if !predicted {
+                self.model.prepare(self.ukf.state(), t_prev);
+            }
             match attempt_step(
                 &mut self.ukf,
                 &self.model,
@@ -349,6 +356,7 @@ impl Estimator {
         if let Some(cause) = cause {
             self.note_recovery(t, cause, skipped);
         }
+        self.counters.implicit_fallbacks = self.model.implicit_fallbacks().0;
         if let Some((nis, dof)) = innovation {
             self.counters.updates += 1;
             let w = self.consistency.push(nis, dof);
@@ -427,6 +435,7 @@ impl Estimator {
         self.coast_x.copy_from_slice(self.ukf.state());
         for k in 0..steps {
             let t = t_prev + k as f64 * dt;
+            self.model.prepare(&self.coast_x, t);
             self.model
                 .f(&mut self.coast_ws, &self.coast_x, t, dt, &mut self.coast_y);
             std::mem::swap(&mut self.coast_x, &mut self.coast_y);

@@ -1,7 +1,12 @@
 //! The REACH model: the filter model's FEM state augmented with actuator health,
 //! `x = [q; qdot; H]`, as a process and measurement model for the sigma-point filter.
 
-use assrsim::{Gait, Model, Sensor, State, Stepper};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use assrsim::{
+    Gait, ImplicitSettings, ImplicitStepper, Integrator, IterationMatrix, Model, Sensor, State,
+    Stepper,
+};
 use reach_filter::{MeasurementModel, ProcessModel};
 
 /// The augmented-state model the filter runs: one assrsim step per `f`, the configured sensors'
@@ -18,6 +23,32 @@ pub struct ReachModel {
     needs_accel: bool,
     meas_dim: usize,
     fault: Option<(f64, f64)>,
+    implicit: Option<ImplicitPart>,
+}
+
+/// The shared half of the implicit integrator: its settings, the iteration matrix refreshed
+/// by [`ReachModel::prepare`] and the fallback count (an atomic, as `f` takes `&self`).
+#[derive(Debug)]
+struct ImplicitPart {
+    settings: ImplicitSettings,
+    matrix: IterationMatrix,
+    state: State,
+    health: Vec<f64>,
+    fallbacks: AtomicU64,
+    refresh_failures: u64,
+}
+
+impl Clone for ImplicitPart {
+    fn clone(&self) -> Self {
+        ImplicitPart {
+            settings: self.settings,
+            matrix: self.matrix.clone(),
+            state: self.state.clone(),
+            health: self.health.clone(),
+            fallbacks: AtomicU64::new(self.fallbacks.load(Ordering::Relaxed)),
+            refresh_failures: self.refresh_failures,
+        }
+    }
 }
 
 /// Per-sigma-point scratch: a stepper with its own buffers, a state and a health vector, so
@@ -25,6 +56,7 @@ pub struct ReachModel {
 #[derive(Debug, Clone)]
 pub struct ReachWorkspace {
     stepper: Stepper,
+    implicit: Option<ImplicitStepper>,
     state: State,
     health: Vec<f64>,
 }
@@ -62,7 +94,62 @@ impl ReachModel {
             needs_accel,
             meas_dim,
             fault: None,
+            implicit: None,
         }
+    }
+
+    /// Chooses the integrator of the filter model (the default is [`Integrator::Explicit`]).
+    /// With [`Integrator::Implicit`], call [`ReachModel::prepare`] at the prior mean before
+    /// every prediction.
+    pub fn set_integrator(&mut self, integrator: Integrator) {
+        self.implicit = match integrator {
+            Integrator::Explicit => None,
+            Integrator::Implicit(settings) => Some(ImplicitPart {
+                settings,
+                matrix: IterationMatrix::new(&self.model, self.stepper.dt(), settings.scheme),
+                state: self.model.initial_state(),
+                health: vec![1.0; self.n_act],
+                fallbacks: AtomicU64::new(0),
+                refresh_failures: 0,
+            }),
+        };
+    }
+
+    /// The integrator of the filter model.
+    pub fn integrator(&self) -> Integrator {
+        match &self.implicit {
+            None => Integrator::Explicit,
+            Some(p) => Integrator::Implicit(p.settings),
+        }
+    }
+
+    /// Refreshes the implicit integrator's iteration matrix at the augmented state `x` and time
+    /// `t` (s), the start of the step that follows; a no-op for the explicit integrator. A
+    /// refresh that fails (a non-finite state) keeps the previous matrix, which only slows the
+    /// iteration; the points that then miss the tolerance fall back to the explicit stepper.
+    pub fn prepare(&mut self, x: &[f64], t: f64) {
+        let off = self.health_offset();
+        let [lo, hi] = self.health_bounds;
+        if let Some(p) = self.implicit.as_mut() {
+            p.state.read_from(&x[..off]);
+            for (h, &v) in p.health.iter_mut().zip(&x[off..]) {
+                *h = v.clamp(lo, hi);
+            }
+            if p.matrix
+                .refresh(&self.model, &self.gait, &p.health, &p.state, t)
+                .is_err()
+            {
+                p.refresh_failures += 1;
+            }
+        }
+    }
+
+    /// Implicit steps that fell back to the explicit stepper, and refreshes that failed, so
+    /// far (zero for the explicit integrator).
+    pub fn implicit_fallbacks(&self) -> (u64, u64) {
+        self.implicit.as_ref().map_or((0, 0), |p| {
+            (p.fallbacks.load(Ordering::Relaxed), p.refresh_failures)
+        })
     }
 
     /// Fault injection (for robustness tests): while a step starts at a time `t` with
@@ -141,6 +228,10 @@ impl ProcessModel for ReachModel {
     fn workspace(&self) -> ReachWorkspace {
         ReachWorkspace {
             stepper: self.stepper.clone(),
+            implicit: self
+                .implicit
+                .as_ref()
+                .map(|p| ImplicitStepper::new(&self.model, p.settings)),
             state: self.model.initial_state(),
             health: vec![1.0; self.n_act],
         }
@@ -154,8 +245,30 @@ impl ProcessModel for ReachModel {
             }
         }
         self.load(ws, x);
-        ws.stepper
-            .step(&self.model, &self.gait, &ws.health, &mut ws.state, t);
+        let done = match (&self.implicit, ws.implicit.as_mut()) {
+            (Some(p), Some(imp)) => {
+                let ok = imp
+                    .step(
+                        &self.model,
+                        &self.gait,
+                        &ws.health,
+                        &mut ws.state,
+                        t,
+                        &p.matrix,
+                    )
+                    .is_ok();
+                if !ok {
+                    p.fallbacks.fetch_add(1, Ordering::Relaxed);
+                }
+                ok
+            }
+            _ => false,
+        };
+        if !done {
+            // The explicit reference; a failed implicit step left ws.state as loaded.
+            ws.stepper
+                .step(&self.model, &self.gait, &ws.health, &mut ws.state, t);
+        }
         let off = self.health_offset();
         ws.state.write_to(&mut out[..off]);
         // Health is a random walk: its mean carries over, Q adds the spread.

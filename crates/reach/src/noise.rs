@@ -221,7 +221,7 @@ pub fn derive_noise(
             source,
         })?;
     let proj = Projection::new(&truth, &fmodel)?;
-    let rm = ReachModel::new(
+    let mut rm = ReachModel::new(
         fmodel,
         est.gait.clone(),
         est.sensors.clone(),
@@ -229,6 +229,7 @@ pub fn derive_noise(
         est.substeps,
         est.filter.health_bounds,
     );
+    rm.set_integrator(est.integrator);
     let mut fws = ProcessModel::workspace(&rm);
     let mut hws = MeasurementModel::workspace(&rm);
     let mut tstep = match sim.substeps {
@@ -268,6 +269,7 @@ pub fn derive_noise(
             proj.project(&truth, &state, &mut x[..off]);
             x[off..].copy_from_slice(&health);
             for s in 0..steps {
+                rm.prepare(&x, t_prev + s as f64 * fdt);
                 ProcessModel::f(&rm, &mut fws, &x, t_prev + s as f64 * fdt, fdt, &mut xf);
                 x.copy_from_slice(&xf);
             }

@@ -2,7 +2,10 @@
 //! samples leave it unchanged, and the delay correction, stiffness scales and health restart
 //! do what their docs say.
 
-use assrsim::{FishDesign, Gait, HealthSchedule, ModelOptions, Sensor, SensorKind};
+use assrsim::{
+    FishDesign, Gait, HealthSchedule, ImplicitSettings, Integrator, ModelOptions, Sensor,
+    SensorKind,
+};
 use reach::{
     Estimate, Estimator, EstimatorConfig, EstimatorError, Sample, SampleProblem, SimulationConfig,
     simulate,
@@ -101,6 +104,49 @@ fn configuration_errors_name_the_field() {
     let mut c = config();
     c.steps_per_sample = 0;
     assert_eq!(field_of(&c), "steps_per_sample");
+    let implicit = |iterations, fail_tol| {
+        let mut c = config();
+        c.integrator = Integrator::Implicit(ImplicitSettings {
+            iterations,
+            fail_tol,
+            ..Default::default()
+        });
+        c
+    };
+    assert_eq!(field_of(&implicit(0, 1e-3)), "filter_model.iterations");
+    assert_eq!(field_of(&implicit(21, 1e-3)), "filter_model.iterations");
+    assert_eq!(field_of(&implicit(3, f64::NAN)), "filter_model.fail_tol");
+    assert_eq!(field_of(&implicit(3, 0.0)), "filter_model.fail_tol");
+}
+
+/// The implicit filter model (Bathe, default settings) is an approximation of the explicit
+/// one, not another filter: on the same samples it follows the failure and ends within 0.02
+/// of the explicit run's health (the accuracy `docs/results/perf.md` asks of a faster
+/// integrator), and almost every sigma point converges (a miss falls back to explicit).
+#[test]
+fn the_implicit_filter_model_gives_the_explicit_answer() {
+    let (t, z) = measurements();
+    let explicit = run(&config(), &t, &z, 0.0);
+    let mut cfg = config();
+    cfg.integrator = Integrator::Implicit(ImplicitSettings::default());
+    let mut est = Estimator::from_config(&cfg).unwrap();
+    let present = vec![true; z[0].len()];
+    let mut last = None;
+    for (&tk, zk) in t.iter().zip(&z) {
+        last = Some(est.push(&Sample::new(tk, zk, &present)).unwrap().clone());
+    }
+    let (a, b) = (&explicit.last().unwrap().health, &last.unwrap().health);
+    println!("explicit {a:.3?}\nimplicit {b:.3?}\n{:?}", est.counters());
+    assert!(a[0] < 0.5 && b[0] < 0.5, "A1 fails at 0.5 s: {a:?} {b:?}");
+    for (x, y) in a.iter().zip(b) {
+        assert!((x - y).abs() <= 0.02, "{a:?} vs {b:?}");
+    }
+    let propagations = est.counters().steps * (2 * est.model().state_dim() as u64 + 1);
+    assert!(
+        est.counters().implicit_fallbacks * 100 < propagations,
+        "{} of {propagations} propagations fell back",
+        est.counters().implicit_fallbacks
+    );
 }
 
 /// A refused sample returns the reason and changes nothing: the next good sample gives what it
