@@ -293,3 +293,20 @@ fn a_detected_change_reopens_health_and_the_failure_is_followed() {
         );
     }
 }
+
+/// The implicit integrator keeps the estimator's determinism: its iteration matrix is shared
+/// read-only and every sigma point's step depends only on its own input, so parallel sigma
+/// points give the serial estimates to the bit.
+#[test]
+fn the_implicit_filter_model_is_bit_identical_in_serial_and_parallel() {
+    let (t, z) = measurements();
+    let mut cfg = config();
+    cfg.integrator = Integrator::Implicit(ImplicitSettings::default());
+    let serial = run(&cfg, &t, &z, 0.0);
+    cfg.filter.parallel = true;
+    let parallel = run(&cfg, &t, &z, 0.0);
+    for (a, b) in serial.iter().zip(&parallel) {
+        assert_eq!(a.health, b.health, "t = {}", a.t);
+        assert_eq!(a.sd, b.sd, "t = {}", a.t);
+    }
+}
