@@ -85,10 +85,11 @@ pub struct ImplicitSettings {
 }
 
 impl Default for ImplicitSettings {
-    /// Bathe, three iterations per stage, `fail_tol = 1e-3`. At 20 elements the iteration
-    /// contracts 25- to 70-fold per iteration (measured), so three leave an error near
-    /// 1e-7 m/s against the default filter's velocity process noise of 1e-3 m/s per step. A
-    /// last increment of `fail_tol`, that noise, leaves an error of a few percent of it.
+    /// Bathe, three iterations per stage, `fail_tol = 1e-3`. On a swimming state of the
+    /// 20-element fish the iteration contracts 25- to 70-fold per iteration (measured), and
+    /// the third increment is about 1e-6 m/s, a thousandth of the default filter's velocity
+    /// process noise (1e-3 m/s per step). A last increment of `fail_tol`, that noise, leaves
+    /// an error of a few percent of it.
     fn default() -> Self {
         ImplicitSettings {
             scheme: Scheme::Bathe,

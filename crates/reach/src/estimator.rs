@@ -356,7 +356,7 @@ impl Estimator {
         if let Some(cause) = cause {
             self.note_recovery(t, cause, skipped);
         }
-        self.counters.implicit_fallbacks = self.model.implicit_fallbacks().0;
+        self.counters.implicit_fallbacks = self.model.implicit_fallbacks();
         if let Some((nis, dof)) = innovation {
             self.counters.updates += 1;
             let w = self.consistency.push(nis, dof);

@@ -35,7 +35,6 @@ struct ImplicitPart {
     state: State,
     health: Vec<f64>,
     fallbacks: AtomicU64,
-    refresh_failures: u64,
 }
 
 impl Clone for ImplicitPart {
@@ -46,7 +45,6 @@ impl Clone for ImplicitPart {
             state: self.state.clone(),
             health: self.health.clone(),
             fallbacks: AtomicU64::new(self.fallbacks.load(Ordering::Relaxed)),
-            refresh_failures: self.refresh_failures,
         }
     }
 }
@@ -110,17 +108,8 @@ impl ReachModel {
                 state: self.model.initial_state(),
                 health: vec![1.0; self.n_act],
                 fallbacks: AtomicU64::new(0),
-                refresh_failures: 0,
             }),
         };
-    }
-
-    /// The integrator of the filter model.
-    pub fn integrator(&self) -> Integrator {
-        match &self.implicit {
-            None => Integrator::Explicit,
-            Some(p) => Integrator::Implicit(p.settings),
-        }
     }
 
     /// Refreshes the implicit integrator's iteration matrix at the augmented state `x` and time
@@ -128,28 +117,23 @@ impl ReachModel {
     /// refresh that fails (a non-finite state) keeps the previous matrix, which only slows the
     /// iteration; the points that then miss the tolerance fall back to the explicit stepper.
     pub fn prepare(&mut self, x: &[f64], t: f64) {
-        let off = self.health_offset();
-        let [lo, hi] = self.health_bounds;
+        let (off, bounds) = (self.health_offset(), self.health_bounds);
         if let Some(p) = self.implicit.as_mut() {
-            p.state.read_from(&x[..off]);
-            for (h, &v) in p.health.iter_mut().zip(&x[off..]) {
-                *h = v.clamp(lo, hi);
-            }
-            if p.matrix
-                .refresh(&self.model, &self.gait, &p.health, &p.state, t)
-                .is_err()
-            {
-                p.refresh_failures += 1;
-            }
+            split_state(x, off, bounds, &mut p.state, &mut p.health);
+            // A failed refresh needs no answer here: the previous matrix stays, and the points
+            // it cannot serve fall back (and are counted) in `f`.
+            let _ = p
+                .matrix
+                .refresh(&self.model, &self.gait, &p.health, &p.state, t);
         }
     }
 
-    /// Implicit steps that fell back to the explicit stepper, and refreshes that failed, so
-    /// far (zero for the explicit integrator).
-    pub fn implicit_fallbacks(&self) -> (u64, u64) {
-        self.implicit.as_ref().map_or((0, 0), |p| {
-            (p.fallbacks.load(Ordering::Relaxed), p.refresh_failures)
-        })
+    /// Implicit steps that fell back to the explicit stepper so far (zero for the explicit
+    /// integrator).
+    pub fn implicit_fallbacks(&self) -> u64 {
+        self.implicit
+            .as_ref()
+            .map_or(0, |p| p.fallbacks.load(Ordering::Relaxed))
     }
 
     /// Fault injection (for robustness tests): while a step starts at a time `t` with
@@ -209,12 +193,23 @@ impl ReachModel {
     }
 
     fn load(&self, ws: &mut ReachWorkspace, x: &[f64]) {
-        let off = self.health_offset();
-        ws.state.read_from(&x[..off]);
-        let [lo, hi] = self.health_bounds;
-        for (h, &v) in ws.health.iter_mut().zip(&x[off..]) {
-            *h = v.clamp(lo, hi);
-        }
+        split_state(
+            x,
+            self.health_offset(),
+            self.health_bounds,
+            &mut ws.state,
+            &mut ws.health,
+        );
+    }
+}
+
+/// `x = [q; qdot; H]` into the FEM state and the health the model applies, clipped to
+/// `bounds` so that a sigma point outside them still drives a physical torque.
+fn split_state(x: &[f64], off: usize, bounds: [f64; 2], state: &mut State, health: &mut [f64]) {
+    state.read_from(&x[..off]);
+    let [lo, hi] = bounds;
+    for (h, &v) in health.iter_mut().zip(&x[off..]) {
+        *h = v.clamp(lo, hi);
     }
 }
 
