@@ -188,7 +188,7 @@ fn bathe_damps_the_stiff_modes_and_the_trapezoidal_rule_does_not() {
 /// evaluation has `Σ m g = 0`, so the Jacobians have `1ᵀ M G = 0`, hence `1ᵀ M S^-1 = 1ᵀ M`,
 /// and each update `a -= S^-1 (a - g)` leaves `Σ m a = 0`.
 #[test]
-fn implicit_step_conserves_momentum_to_the_iteration_error() {
+fn implicit_step_conserves_momentum_to_round_off() {
     let m = paper20(HydroParams::off());
     let g = Gait::paper_default(5);
     let mut st = m.initial_state();
