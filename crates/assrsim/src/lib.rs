@@ -67,7 +67,7 @@ pub use implicit::{
 };
 pub use modal::{ModalAnalysis, ModalError};
 pub use model::{
-    Body, Model, ModelOptions, NodeKinematics, OMEGA_MAX_DENSE_DOF, State, wrap_angle,
+    Body, EndMass, Model, ModelOptions, NodeKinematics, OMEGA_MAX_DENSE_DOF, State, wrap_angle,
 };
 pub use sensors::{Sensor, SensorKind, SensorNoise};
 pub use stepper::{StepCounters, Stepper};

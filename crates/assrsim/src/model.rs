@@ -26,6 +26,9 @@ pub struct ModelOptions {
     /// Safety factor applied to the explicit (damped) stability limit. Default 0.6: the linear
     /// limit is exact for the straight fish and `docs/design/model.md` section 4.1 reports stability up to ~1.1x it.
     pub safety: f64,
+    /// Mass of a free end node (`docs/design/model.md` section 2.3). Default
+    /// [`EndMass::Lumped`], the specification's.
+    pub end_mass: EndMass,
 }
 
 impl Default for ModelOptions {
@@ -33,8 +36,32 @@ impl Default for ModelOptions {
         ModelOptions {
             rigid_ratio: 1e3,
             safety: 0.6,
+            end_mass: EndMass::Lumped,
         }
     }
+}
+
+/// How the mass of a free end of the beam (a head or tail node joined to a flexible element) is
+/// lumped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum EndMass {
+    /// Half the end element's mass and rotary inertia on the node, as everywhere else. The
+    /// free-free bending frequencies then converge as `l^2` (-2.9 % on the first mode of
+    /// `paper-sim-5` at 10 elements): the half element's mass sits on the node although it
+    /// lies on one side of it.
+    #[default]
+    Lumped,
+    /// The node also carries the end half element's first moment of mass about it, `S =
+    /// rho*A*l^2/12` along the node's tangent (outwards), coupling its translation and
+    /// rotation as in a rigid body whose centre of mass is offset from the node. 1/12 cancels the
+    /// `l^2` term of the free end's moment equation (the interior equations are already
+    /// accurate to `l^4`), so the frequencies converge as `l^4`: within 0.11 % of the continuum
+    /// limit on the first three modes of `paper-sim-5` at 10 elements. Where the element is so
+    /// coarse that `J < 2 S^2/m` (`l > sqrt(18) r`, r the radius of gyration), the node's
+    /// rotary inertia is raised to `2 S^2/m`, keeping the block positive definite, and the
+    /// accuracy falls to `l^3`. Rigid-group ends are exact rigid bodies already and keep
+    /// their mass.
+    Corrected,
 }
 
 /// One body of the generalized-coordinate layout.
@@ -149,6 +176,10 @@ pub struct Model {
     pub(crate) safety: f64,
     pub(crate) damping: f64,
     pub(crate) q0: Vec<f64>,
+    /// First moment of mass of each free end's half element about its node, `[head, tail]`,
+    /// signed along the node's tangent (the tail's half element lies behind it), zero unless
+    /// [`EndMass::Corrected`]. Units: kg*m.
+    pub(crate) end_s: [f64; 2],
 }
 
 pub(crate) const GAUSS: [f64; 2] = [
@@ -225,12 +256,15 @@ impl Model {
             safety: opts.safety,
             damping: design.structural_damping,
             q0: Vec::new(),
+            end_s: [0.0; 2],
         };
         // rigid flags per node
         let mut node_rigid_seg: Vec<Option<usize>> = vec![None; n_nodes];
         let mut e0 = 0usize;
         let mut s0 = 0.0;
         let mut last_ma = 0.0;
+        // rho*A of the first and the last element, for EndMass::Corrected
+        let mut end_rho_a = [0.0; 2];
         for (si, seg) in design.segments.iter().enumerate() {
             let ne = seg.elements;
             let l0 = seg.length / ne as f64;
@@ -264,6 +298,12 @@ impl Model {
                 m.el_slice
                     .push(if h.lighthill_slice { w * ma } else { 0.0 });
                 let e = e0 + k;
+                if e == 0 {
+                    end_rho_a[0] = rho_a;
+                }
+                if e + 1 == n_el {
+                    end_rho_a[1] = rho_a;
+                }
                 for node in [e, e + 1] {
                     m.node_m[node] += rho_a * w;
                     m.node_j[node] += seg.density * p.second_moment * w;
@@ -293,6 +333,9 @@ impl Model {
         }
         m.node_s[n_nodes - 1] = s0;
         m.tail_ma = if h.lighthill_tail { last_ma } else { 0.0 };
+        if opts.end_mass == EndMass::Corrected {
+            m.correct_end_masses(n_el, &node_rigid_seg, end_rho_a);
+        }
         m.total_mass = m.node_m.iter().sum();
         m.node_inv_m = m.node_m.iter().map(|x| 1.0 / x).collect();
         m.node_inv_j = m.node_j.iter().map(|x| 1.0 / x).collect();
@@ -387,10 +430,31 @@ impl Model {
             return Err(DesignError::InvalidValue {
                 field: "segments".into(),
                 value: format!("omega_max = {}", m.omega_max),
-                reason: "the stability analysis failed (no flexible element, or a non-diagonal dry mass)".into(),
+                reason: "the stability analysis failed (no flexible element, or a dry mass that is not positive definite)".into(),
             });
         }
         Ok(m)
+    }
+
+    /// [`EndMass::Corrected`]: the first moment of each free end's half element, and the end
+    /// rotary inertia raised where the element is too coarse for a positive-definite block.
+    fn correct_end_masses(&mut self, n_el: usize, node_rigid: &[Option<usize>], rho_a: [f64; 2]) {
+        for (k, (node, e, sign)) in [(0, 0, 1.0), (n_el, n_el - 1, -1.0)]
+            .into_iter()
+            .enumerate()
+        {
+            if node_rigid[node].is_some() || !self.el_flex[e] {
+                continue;
+            }
+            let l0 = self.el_l0[e];
+            let s = rho_a[k] * l0 * l0 / 12.0;
+            self.end_s[k] = sign * s;
+            // keeps the Schur complement J - S^2/m of the dry block at least J/2
+            let floor = 2.0 * s * s / self.node_m[node];
+            if self.node_j[node] < floor {
+                self.node_j[node] = floor;
+            }
+        }
     }
 
     /// The design this model was built from.
@@ -632,13 +696,19 @@ impl Model {
     pub fn heading(&self, state: &State) -> f64 {
         wrap_angle(self.node_kinematics(state, 0).theta - PI)
     }
-    /// Centre of mass (dry lumped masses). Units: m.
+    /// Centre of mass (dry lumped masses, with the ends' first moments). Units: m.
     pub fn center_of_mass(&self, state: &State) -> [f64; 2] {
         let (mut x, mut y) = (0.0, 0.0);
         for i in 0..self.n_nodes {
             let k = self.node_kinematics(state, i);
             x += self.node_m[i] * k.x;
             y += self.node_m[i] * k.y;
+            let es = self.end_moment(i);
+            if es != 0.0 {
+                let (s, c) = k.theta.sin_cos();
+                x += es * c;
+                y += es * s;
+            }
         }
         [x / self.total_mass, y / self.total_mass]
     }
@@ -669,7 +739,8 @@ impl Model {
             let vn = -s * k.vx + c * k.vy;
             t += self.node_m[i] * (k.vx * k.vx + k.vy * k.vy)
                 + self.node_ma[i] * vn * vn
-                + self.node_j[i] * k.omega * k.omega;
+                + self.node_j[i] * k.omega * k.omega
+                + 2.0 * self.end_moment(i) * k.omega * vn;
         }
         0.5 * t
     }
@@ -687,25 +758,51 @@ impl Model {
         }
         u
     }
-    /// Linear momentum of the dry body `sum m_i v_i`. Units: kg*m/s.
+    /// Linear momentum of the dry body `sum m_i v_i` (plus `S_i omega_i n_i` at an end with
+    /// [`EndMass::Corrected`]). Units: kg*m/s.
     pub fn linear_momentum(&self, state: &State) -> [f64; 2] {
         let (mut px, mut py) = (0.0, 0.0);
         for i in 0..self.n_nodes {
             let k = self.node_kinematics(state, i);
-            px += self.node_m[i] * k.vx;
-            py += self.node_m[i] * k.vy;
+            let so = self.end_moment(i) * k.omega;
+            let (s, c) = if so != 0.0 {
+                k.theta.sin_cos()
+            } else {
+                (0.0, 0.0)
+            };
+            px += self.node_m[i] * k.vx - so * s;
+            py += self.node_m[i] * k.vy + so * c;
         }
         [px, py]
     }
     /// Angular momentum of the dry body about the origin,
-    /// `sum m_i (r_i x v_i) + J_i omega_i`. Units: kg*m^2/s.
+    /// `sum m_i (r_i x v_i) + J_i omega_i` (plus `S_i (omega_i r_i x n_i + v_i . n_i)` at an
+    /// end with [`EndMass::Corrected`]). Units: kg*m^2/s.
     pub fn angular_momentum(&self, state: &State) -> f64 {
         let mut l = 0.0;
         for i in 0..self.n_nodes {
             let k = self.node_kinematics(state, i);
             l += self.node_m[i] * (k.x * k.vy - k.y * k.vx) + self.node_j[i] * k.omega;
+            let es = self.end_moment(i);
+            if es != 0.0 {
+                let (s, c) = k.theta.sin_cos();
+                let (nx, ny) = (-s, c);
+                l += es * (k.omega * (k.x * ny - k.y * nx) + k.vx * nx + k.vy * ny);
+            }
         }
         l
+    }
+
+    /// Signed first moment of mass of node `i`'s end half element ([`EndMass::Corrected`];
+    /// zero elsewhere). Units: kg*m.
+    pub fn end_moment(&self, i: usize) -> f64 {
+        if i == 0 {
+            self.end_s[0]
+        } else if i + 1 == self.n_nodes {
+            self.end_s[1]
+        } else {
+            0.0
+        }
     }
 
     // ------------------------------------------------------------------ statics / linear
@@ -831,6 +928,14 @@ impl Model {
                     m[(d, d)] = self.node_m[i];
                     m[(d + 1, d + 1)] = self.node_m[i];
                     m[(d + 2, d + 2)] = self.node_j[i];
+                    let es = self.end_moment(i);
+                    if es != 0.0 {
+                        let (s, c) = state.q[d + 2].sin_cos();
+                        for (r, nr) in [(d, -s), (d + 1, c)] {
+                            m[(r, d + 2)] = es * nr;
+                            m[(d + 2, r)] = es * nr;
+                        }
+                    }
                     if added {
                         let (s, c) = state.q[d + 2].sin_cos();
                         let (nx, ny) = (-s, c);
@@ -900,8 +1005,8 @@ impl Model {
     }
 
     /// The largest angular frequency of the dry model at rest, `sqrt(lambda_max(M^-1 K))`,
-    /// by the method [`OMEGA_MAX_DENSE_DOF`] picks. The dry lumped mass is diagonal, so the
-    /// generalized problem is the standard one of `A = M^-1/2 K M^-1/2`. Units: rad/s.
+    /// by the method [`OMEGA_MAX_DENSE_DOF`] picks. The dry mass is block-diagonal by body, so the
+    /// generalized problem is the standard one of `A = L^-1 K L^-T` (`M = L L^T`). Units: rad/s.
     fn compute_omega_max(&self) -> f64 {
         let a = self.scaled_rest_stiffness();
         if a.nrows() <= OMEGA_MAX_DENSE_DOF {
@@ -922,8 +1027,10 @@ impl Model {
         omega_max_gershgorin(&self.scaled_rest_stiffness())
     }
 
-    /// `M^-1/2 K M^-1/2` at rest with the dry mass (NaN if the mass is not diagonal, which
-    /// `Model::new` then refuses).
+    /// `L^-1 K L^-T` at rest, `M = L L^T` the dry mass, which is block-diagonal by body (3x3
+    /// blocks, diagonal except at a corrected end), so `L^-1` is too and the congruence costs
+    /// two passes over `K`. It has the eigenvalues of `M^-1 K`. NaN if a block is not positive
+    /// definite, which `Model::new` then refuses.
     fn scaled_rest_stiffness(&self) -> faer::Mat<f64> {
         let n = self.n_dof();
         let st = self.initial_state();
@@ -932,17 +1039,36 @@ impl Model {
         self.stiffness_into(&st, &mut scratch, &mut k);
         let mut m = faer::Mat::<f64>::zeros(n, n);
         self.mass_into(&st, false, &mut m);
-        let diagonal = (0..n).all(|j| (0..n).all(|i| i == j || m[(i, j)] == 0.0));
-        let d: Vec<f64> = (0..n)
-            .map(|i| {
-                if diagonal {
-                    1.0 / m[(i, i)].sqrt()
-                } else {
-                    f64::NAN
+        // per body: T_b = L_b^-1 (lower triangular)
+        let nb = n / 3;
+        let mut t = vec![[[0.0f64; 3]; 3]; nb];
+        for (b, tb) in t.iter_mut().enumerate() {
+            let d = 3 * b;
+            let blk = nalgebra::Matrix3::from_fn(|r, c| m[(d + r, d + c)]);
+            match blk.cholesky().and_then(|ch| ch.l().try_inverse()) {
+                Some(li) => {
+                    for r in 0..3 {
+                        for c in 0..3 {
+                            tb[r][c] = li[(r, c)];
+                        }
+                    }
                 }
-            })
-            .collect();
-        faer::Mat::from_fn(n, n, |i, j| k[(i, j)] * d[i] * d[j])
+                None => *tb = [[f64::NAN; 3]; 3],
+            }
+        }
+        // rows: B = T K, then columns: A = B T^T
+        let mut bm = faer::Mat::<f64>::zeros(n, n);
+        for bi in 0..nb {
+            for r in 0..3 {
+                for j in 0..n {
+                    bm[(3 * bi + r, j)] = (0..3).map(|c| t[bi][r][c] * k[(3 * bi + c, j)]).sum();
+                }
+            }
+        }
+        faer::Mat::from_fn(n, n, |i, j| {
+            let (bj, r) = (j / 3, j % 3);
+            (0..3).map(|c| bm[(i, 3 * bj + c)] * t[bj][r][c]).sum()
+        })
     }
 }
 
@@ -1338,9 +1464,46 @@ impl Workspace {
         }
     }
 
-    /// Solves M(q) a = gf (dry mass, plus added mass if `added`).
+    /// Solves M(q) a = gf (dry mass, plus added mass if `added`), with the free ends' mass
+    /// coupling of [`EndMass::Corrected`] when the model has it.
     #[inline]
     pub fn solve(&self, m: &Model, added: bool, acc: &mut [f64]) {
+        self.solve_lumped(m, added, acc);
+        if m.end_s != [0.0; 2] {
+            self.correct_ends(m, added, acc);
+        }
+    }
+
+    /// The end nodes' 3x3 blocks `[A, S n; S n^T, J]` (A the 2x2 translational mass, n the
+    /// node's normal) with the velocity term of the offset mass, `+S omega^2 tau` on the
+    /// force: the Euler-Lagrange equations of `T = 1/2 v^T A v + S omega v.n + 1/2 J omega^2`.
+    /// `A n = (m + m_a) n` and `A tau = m tau`, so the block is solved in closed form from the
+    /// lumped answer `A^-1 F` already in `acc`.
+    #[inline]
+    fn correct_ends(&self, m: &Model, added: bool, acc: &mut [f64]) {
+        for (k, node) in [0, m.n_nodes - 1].into_iter().enumerate() {
+            let s = m.end_s[k];
+            if s == 0.0 {
+                continue;
+            }
+            let d = 3 * m.node_body[node];
+            let (sn, cs) = (self.sn[node], self.cs[node]);
+            let (nx, ny) = (-sn, cs);
+            let mn = m.node_m[node] + if added { m.node_ma[node] } else { 0.0 };
+            let f_n = self.gf[d] * nx + self.gf[d + 1] * ny;
+            let alpha = (self.gf[d + 2] - s * f_n / mn) / (m.node_j[node] - s * s / mn);
+            let w = self.om[node];
+            let kt = s * w * w * m.node_inv_m[node];
+            let kn = s * alpha / mn;
+            acc[d] += kt * cs - kn * nx;
+            acc[d + 1] += kt * sn - kn * ny;
+            acc[d + 2] = alpha;
+        }
+    }
+
+    /// [`Workspace::solve`] with every node's mass lumped.
+    #[inline]
+    fn solve_lumped(&self, m: &Model, added: bool, acc: &mut [f64]) {
         if m.all_free {
             let nn = m.n_nodes;
             let gf = &self.gf[..3 * nn];

@@ -6,6 +6,7 @@ mod common;
 
 mod api;
 mod dynamics;
+mod end_mass;
 mod implicit;
 mod labfish;
 mod structure;

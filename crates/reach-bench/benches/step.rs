@@ -1,10 +1,13 @@
 //! Cost of one 0.01 s output step (all sub-steps) of the paper fish at truth resolution
-//! (4 elements per actuator) and at 1 element per actuator, plus the lab fish.
-//! Run: `cargo bench -p assrsim --bench step`.
+//! (4 elements per actuator) and at 1 element per actuator, plus the lab fish; and accuracy per
+//! cost of the dry 1 m rod (issue 14, goal 5) at 10, 20 and 40 elements with the lumped and the
+//! corrected end mass: the first three bending frequencies' error against the continuum limit
+//! next to the on-CPU cost per simulated second.
+//! Run: `cargo bench -p reach-bench --bench step`.
 
 use std::hint::black_box;
 
-use assrsim::{FishDesign, Gait, Model, Stepper};
+use assrsim::{EndMass, FishDesign, Gait, HydroParams, Model, ModelOptions, Stepper};
 use criterion::{Criterion, criterion_group, criterion_main};
 
 fn bench_case(c: &mut Criterion, label: &str, preset: &str, k: usize) {
@@ -77,12 +80,77 @@ fn bench_case(c: &mut Criterion, label: &str, preset: &str, k: usize) {
     });
 }
 
+/// The dry rod (`paper-sim-5` without water), swimming gait, `k` elements per segment.
+fn dry_rod(k: usize, end_mass: EndMass) -> Model {
+    let mut d = FishDesign::preset("paper-sim-5")
+        .expect("preset")
+        .with_elements_per_segment(k);
+    d.hydro = HydroParams::off();
+    let opts = ModelOptions {
+        end_mass,
+        ..ModelOptions::default()
+    };
+    Model::with_options(&d, opts).expect("model")
+}
+
+fn bending(m: &Model) -> [f64; 3] {
+    let f = m.natural_frequencies(false);
+    [f[3], f[4], f[5]]
+}
+
+/// Goal 5's table: per model, the worst relative error of the first three dry bending
+/// frequencies against the continuum limit (Richardson from the corrected model at 40 and 80
+/// elements, `l^4`) and the on-CPU time per simulated second.
+fn accuracy_per_cost() {
+    let (a, b) = (
+        bending(&dry_rod(8, EndMass::Corrected)),
+        bending(&dry_rod(16, EndMass::Corrected)),
+    );
+    let limit: Vec<f64> = (0..3).map(|i| b[i] + (b[i] - a[i]) / 15.0).collect();
+    eprintln!("dry rod, continuum limit of the first three bending modes: {limit:.5?} Hz");
+    for end_mass in [EndMass::Lumped, EndMass::Corrected] {
+        for k in [2, 4, 8] {
+            let m = dry_rod(k, end_mass);
+            let f = bending(&m);
+            let err: Vec<f64> = (0..3).map(|i| 100.0 * (f[i] / limit[i] - 1.0)).collect();
+            let gait = Gait::preset("linear", m.design()).expect("gait");
+            let health = vec![1.0; m.n_actuators()];
+            let mut stepper = Stepper::new(&m, 0.01);
+            let mut st = m.initial_state();
+            let n = 3_000u32;
+            let (cpu0, w0) = (on_cpu_ns(), std::time::Instant::now());
+            for s in 0..n {
+                stepper.step(&m, &gait, &health, &mut st, s as f64 * 0.01);
+            }
+            let wall = w0.elapsed().as_secs_f64();
+            let cpu = match (cpu0, on_cpu_ns()) {
+                (Some(x), Some(y)) => (y - x) as f64 * 1e-9,
+                _ => wall,
+            };
+            let sim = n as f64 * 0.01;
+            eprintln!(
+                "dry rod {:>2} el {end_mass:?}: errors {:+.3} {:+.3} {:+.3} %, {} sub-steps, \
+                 {:.3} ms on-CPU per simulated s (wall {:.3})",
+                m.n_elements(),
+                err[0],
+                err[1],
+                err[2],
+                stepper.substeps(),
+                1e3 * cpu / sim,
+                1e3 * wall / sim,
+            );
+            black_box(st.q[0]);
+        }
+    }
+}
+
 fn on_cpu_ns() -> Option<u64> {
     let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
     s.split_whitespace().next()?.parse().ok()
 }
 
 fn benches(c: &mut Criterion) {
+    accuracy_per_cost();
     bench_case(c, "step_paper-sim-5_4el", "paper-sim-5", 4);
     bench_case(c, "step_paper-sim-5_1el", "paper-sim-5", 1);
     bench_case(c, "step_ucsd-3_4el_rigid", "ucsd-3", 4);

@@ -139,6 +139,10 @@ pub struct ResolutionSection {
     /// Safety factor on the damped explicit stability limit that sets the sub-step (see
     /// [`assrsim::Model::stable_substep`]), in (0, 1]. Units: 1. Default 0.6.
     pub safety: Option<f64>,
+    /// `"lumped"` (default, the specification's) or `"corrected"`: the free ends also carry
+    /// their half element's first moment of mass, so the bending frequencies converge as `l^4`
+    /// instead of `l^2` ([`assrsim::EndMass`], `docs/design/model.md` section 2.3).
+    pub end_mass: Option<String>,
     /// `[filter_model]` only: `"explicit"` (default, the reference Verlet), `"bathe"` or
     /// `"trapezoidal"` (an implicit step over the whole filter step, [`assrsim::implicit`]).
     pub integrator: Option<String>,
@@ -584,6 +588,16 @@ impl Scenario {
                 }
                 opts.safety = f;
             }
+            opts.end_mass = match sec.end_mass.as_deref() {
+                None | Some("lumped") => assrsim::EndMass::Lumped,
+                Some("corrected") => assrsim::EndMass::Corrected,
+                Some(other) => {
+                    return Err(invalid(
+                        &format!("{name}.end_mass"),
+                        format!("must be \"lumped\" or \"corrected\", got \"{other}\""),
+                    ));
+                }
+            };
             Ok((d, opts))
         };
         let (truth_design, truth_options) = resolution(&raw.truth, "truth", None)?;
@@ -1185,6 +1199,28 @@ mod tests {
         assert!(e.contains("filter_model.iterations"), "{e}");
         let e = err("[truth]\nintegrator = \"bathe\"\n");
         assert!(e.contains("truth.integrator"), "{e}");
+    }
+
+    /// `end_mass`: left out it is the lumped mass in both models, as the field's doc says;
+    /// `"corrected"` reaches the model that is built; anything else is refused by name.
+    #[test]
+    fn the_end_mass_key() {
+        let d = Scenario::from_toml("", "x.toml").unwrap();
+        assert_eq!(d.truth_options.end_mass, assrsim::EndMass::Lumped);
+        assert_eq!(d.filter_options.end_mass, assrsim::EndMass::Lumped);
+        let c =
+            Scenario::from_toml("[filter_model]\nend_mass = \"corrected\"\n", "x.toml").unwrap();
+        assert_eq!(c.filter_options.end_mass, assrsim::EndMass::Corrected);
+        assert_eq!(c.truth_options.end_mass, assrsim::EndMass::Lumped);
+        let m = assrsim::Model::with_options(&c.filter_design, c.filter_options).unwrap();
+        assert!(m.end_moment(0) > 0.0 && m.end_moment(m.n_nodes() - 1) < 0.0);
+        let t = Scenario::from_toml("[truth]\nend_mass = \"lumped\"\n", "x.toml").unwrap();
+        assert_eq!(t.truth_options, assrsim::ModelOptions::default());
+        let e = err("[truth]\nend_mass = \"consistent\"\n");
+        assert!(
+            e.contains("x.toml") && e.contains("truth.end_mass") && e.contains("consistent"),
+            "{e}"
+        );
     }
 
     #[test]
