@@ -1,4 +1,4 @@
-//! After construction, `Stepper::step`, `ModalAnalysis::compute`, `IterationMatrix::refresh`
+//! After construction, `Stepper::step` (lumped and corrected end masses), `ModalAnalysis::compute`, `IterationMatrix::refresh`
 //! and `ImplicitStepper::step` allocate nothing. This
 //! binary installs a counting global allocator, so it holds only this test.
 #[path = "../../../tests/support/counting_alloc.rs"]
@@ -6,19 +6,28 @@ mod counting_alloc;
 use counting_alloc::{assert_counting, counted};
 
 use assrsim::{
-    FishDesign, Gait, ImplicitSettings, ImplicitStepper, IterationMatrix, ModalAnalysis, Model,
-    Scheme, Stepper,
+    EndMass, FishDesign, Gait, ImplicitSettings, ImplicitStepper, IterationMatrix, ModalAnalysis,
+    Model, ModelOptions, Scheme, Stepper,
 };
 
 #[test]
 fn step_and_modal_analysis_allocate_nothing() {
     assert_counting();
-    // ucsd-3: rigid groups (central-difference stiffness); paper-sim-5: all nodes free.
-    for (preset, k) in [("ucsd-3", 2), ("paper-sim-5", 1)] {
+    // ucsd-3: rigid groups (central-difference stiffness); paper-sim-5: all nodes free, with
+    // the lumped and the corrected end mass (its 3x3 end solve).
+    for (preset, k, end_mass) in [
+        ("ucsd-3", 2, EndMass::Lumped),
+        ("paper-sim-5", 1, EndMass::Lumped),
+        ("paper-sim-5", 2, EndMass::Corrected),
+    ] {
         let d = FishDesign::preset(preset)
             .unwrap()
             .with_elements_per_segment(k);
-        let model = Model::new(&d).unwrap();
+        let opts = ModelOptions {
+            end_mass,
+            ..ModelOptions::default()
+        };
+        let model = Model::with_options(&d, opts).unwrap();
         let gait = Gait::paper_default(model.n_actuators());
         let health = vec![0.8; model.n_actuators()];
         let mut st = model.initial_state();

@@ -1020,8 +1020,16 @@ impl Scenario {
     }
 
     /// Filter-model elements per segment, as a summary states it: `2` when uniform, else the
-    /// list (`1,2,3,2,1`).
+    /// list (`1,2,3,2,1`), followed by ` (corrected ends)` with `end_mass = "corrected"`.
     pub fn filter_resolution(&self) -> String {
+        let ends = match self.filter_options.end_mass {
+            assrsim::EndMass::Lumped => "",
+            assrsim::EndMass::Corrected => " (corrected ends)",
+        };
+        format!("{}{ends}", self.filter_elements_text())
+    }
+
+    fn filter_elements_text(&self) -> String {
         let e: Vec<usize> = self
             .filter_design
             .segments
@@ -1212,6 +1220,8 @@ mod tests {
             Scenario::from_toml("[filter_model]\nend_mass = \"corrected\"\n", "x.toml").unwrap();
         assert_eq!(c.filter_options.end_mass, assrsim::EndMass::Corrected);
         assert_eq!(c.truth_options.end_mass, assrsim::EndMass::Lumped);
+        assert_eq!(d.filter_resolution(), "1");
+        assert_eq!(c.filter_resolution(), "1 (corrected ends)");
         let m = assrsim::Model::with_options(&c.filter_design, c.filter_options).unwrap();
         assert!(m.end_moment(0) > 0.0 && m.end_moment(m.n_nodes() - 1) < 0.0);
         let t = Scenario::from_toml("[truth]\nend_mass = \"lumped\"\n", "x.toml").unwrap();

@@ -39,10 +39,28 @@ fn run_preset_with(
     seed: u64,
     only: Option<&[usize]>,
 ) -> reach::metrics::RunMetrics {
+    let (path, text) = preset_text(file);
+    run_text(&text, &path, failed, seed, only)
+}
+
+/// A preset's path and text.
+fn preset_text(file: &str) -> (std::path::PathBuf, String) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../fixtures/scenarios/tuned")
         .join(file);
     let text = std::fs::read_to_string(&path).unwrap();
+    (path, text)
+}
+
+/// [`run_preset_with`] on a preset's (possibly edited) text.
+fn run_text(
+    text: &str,
+    path: &Path,
+    failed: usize,
+    seed: u64,
+    only: Option<&[usize]>,
+) -> reach::metrics::RunMetrics {
+    let file = path.display();
     assert_eq!(
         text.matches("\nactuator = 1\n").count(),
         1,
@@ -149,4 +167,28 @@ fn the_change_detector_keeps_the_imu_filter_consistent_after_a_mid_body_failure(
         plain.consistency_fraction
     );
     assert_eq!(change.rating, Rating::Excellent);
+}
+
+/// `[filter_model] end_mass = "corrected"` on the plain IMU preset, nothing else changed: on
+/// held-out seeds 3-7 it raised the consistent fraction by 7.6-10.5 points (seed 7: 59.3 % to
+/// 66.9 %) and lowered every actuator's health RMS (`docs/results/noise.md`, "The corrected
+/// end mass in the filter model"). The pass mark, a gain of 4 points, is about half the
+/// smallest gain measured there.
+#[test]
+fn corrected_ends_make_the_imu_filter_more_consistent() {
+    let (path, text) = preset_text("imu-linear.toml");
+    assert_eq!(text.matches("\n[filter_model]\n").count(), 1);
+    let lumped = run_text(&text, &path, 1, HELD_OUT_SEED, None);
+    let corrected = text.replace(
+        "\n[filter_model]\n",
+        "\n[filter_model]\nend_mass = \"corrected\"\n",
+    );
+    let corrected = run_text(&corrected, &path, 1, HELD_OUT_SEED, None);
+    println!(
+        "imu-linear.toml, seed {HELD_OUT_SEED}: lumped {:.3} (rms {:.4}), corrected {:.3} (rms {:.4})",
+        lumped.consistency_fraction, lumped.rms, corrected.consistency_fraction, corrected.rms
+    );
+    assert!(corrected.consistency_fraction >= lumped.consistency_fraction + 0.04);
+    assert!(corrected.rms < lumped.rms);
+    assert_eq!(corrected.rating, Rating::Excellent);
 }
