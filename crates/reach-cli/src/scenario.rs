@@ -139,9 +139,11 @@ pub struct ResolutionSection {
     /// Safety factor on the damped explicit stability limit that sets the sub-step (see
     /// [`assrsim::Model::stable_substep`]), in (0, 1]. Units: 1. Default 0.6.
     pub safety: Option<f64>,
-    /// `"lumped"` (default, the specification's) or `"corrected"`: the free ends also carry
-    /// their half element's first moment of mass, so the bending frequencies converge as `l^4`
-    /// instead of `l^2` ([`assrsim::EndMass`], `docs/design/model.md` section 2.3).
+    /// `"lumped"` (the specification's) or `"corrected"`: the free ends also carry their half
+    /// element's first moment of mass, so the bending frequencies converge as `l^4` instead of
+    /// `l^2` ([`assrsim::EndMass`], `docs/design/model.md` section 2.3). Left out: lumped in
+    /// `[truth]`; in `[filter_model]` corrected with any IMU, else lumped
+    /// ([`default_filter_end_mass`]).
     pub end_mass: Option<String>,
     /// `[filter_model]` only: `"explicit"` (default, the reference Verlet), `"bathe"` or
     /// `"trapezoidal"` (an implicit step over the whole filter step, [`assrsim::implicit`]).
@@ -366,6 +368,9 @@ pub struct Scenario {
     /// the sensors ([`default_filter_elements`]), also when a study or tool swaps them
     /// ([`Scenario::set_sensors`]).
     pub filter_resolution_default: bool,
+    /// True when `[filter_model]` gave no `end_mass`: the filter's end mass then follows the
+    /// sensors ([`default_filter_end_mass`]), also through [`Scenario::set_sensors`].
+    pub filter_end_mass_default: bool,
     /// Truth sub-steps per dt (None = from the stability limit).
     pub truth_substeps: Option<usize>,
     /// Filter sub-steps per dt (None = from the stability limit).
@@ -425,6 +430,19 @@ pub fn default_filter_elements(sensors: &[Sensor]) -> usize {
         IMU_FILTER_ELEMENTS
     } else {
         DEFAULT_FILTER_ELEMENTS
+    }
+}
+
+/// The filter model's end mass when `[filter_model] end_mass` is left out: corrected with any
+/// IMU, lumped otherwise. An IMU reads accelerations, which depend on the model's dynamics; on
+/// held-out seeds the corrected ends raised the five-IMU filter's windowed-NIS consistency by
+/// 7.6-10.5 points and lowered every health RMS, while bend filters gained nothing (at one
+/// element per segment they lost 2.9 points; `docs/results/noise.md`).
+pub fn default_filter_end_mass(sensors: &[Sensor]) -> assrsim::EndMass {
+    if sensors.iter().any(|s| s.kind == SensorKind::Imu) {
+        assrsim::EndMass::Corrected
+    } else {
+        assrsim::EndMass::Lumped
     }
 }
 
@@ -921,6 +939,11 @@ impl Scenario {
         } else {
             filter_design
         };
+        let filter_end_mass_default = raw.filter_model.end_mass.is_none();
+        let mut filter_options = filter_options;
+        if filter_end_mass_default {
+            filter_options.end_mass = default_filter_end_mass(&sensors);
+        }
         let scenario = Scenario {
             name: raw.run.name.clone().unwrap_or_else(|| "unnamed".into()),
             source: source.to_string(),
@@ -931,6 +954,7 @@ impl Scenario {
             truth_design,
             filter_design,
             filter_resolution_default,
+            filter_end_mass_default,
             truth_substeps: raw.truth.substeps,
             filter_substeps: raw.filter_model.substeps,
             filter_integrator,
@@ -1007,7 +1031,8 @@ impl Scenario {
     }
 
     /// Replaces the sensors; the filter's measurement noise becomes theirs, and a default
-    /// filter resolution follows them ([`default_filter_elements`]).
+    /// filter resolution and end mass follow them ([`default_filter_elements`],
+    /// [`default_filter_end_mass`]).
     pub fn set_sensors(&mut self, sensors: Vec<Sensor>) {
         self.filter_covariance = sensors.iter().map(|s| s.covariance.clone()).collect();
         if self.filter_resolution_default {
@@ -1015,6 +1040,9 @@ impl Scenario {
                 .filter_design
                 .clone()
                 .with_elements_per_segment(default_filter_elements(&sensors));
+        }
+        if self.filter_end_mass_default {
+            self.filter_options.end_mass = default_filter_end_mass(&sensors);
         }
         self.sensors = sensors;
     }
@@ -1077,7 +1105,7 @@ mod tests {
         let imu_toml = "[[sensors]]\nkind = \"imu\"\nactuators = [1, 4]\n";
         let imu = Scenario::from_toml(imu_toml, "x.toml").unwrap();
         assert_eq!(els(&imu), vec![IMU_FILTER_ELEMENTS; 5]);
-        assert_eq!(imu.filter_resolution(), "2");
+        assert_eq!(imu.filter_resolution(), "2 (corrected ends)");
         let given = Scenario::from_toml(
             &format!("{imu_toml}[filter_model]\nelements_per_segment = 1\n"),
             "x.toml",
@@ -1209,8 +1237,10 @@ mod tests {
         assert!(e.contains("truth.integrator"), "{e}");
     }
 
-    /// `end_mass`: left out it is the lumped mass in both models, as the field's doc says;
-    /// `"corrected"` reaches the model that is built; anything else is refused by name.
+    /// `end_mass`: left out it is lumped in the truth and in a bend filter and corrected in
+    /// an IMU filter, also after a study swaps the sensors, as the field's doc says; an
+    /// explicit value holds; `"corrected"` reaches the model that is built; anything else is
+    /// refused by name.
     #[test]
     fn the_end_mass_key() {
         let d = Scenario::from_toml("", "x.toml").unwrap();
@@ -1224,6 +1254,20 @@ mod tests {
         assert_eq!(c.filter_resolution(), "1 (corrected ends)");
         let m = assrsim::Model::with_options(&c.filter_design, c.filter_options).unwrap();
         assert!(m.end_moment(0) > 0.0 && m.end_moment(m.n_nodes() - 1) < 0.0);
+        // the per-sensor default, also after the sensors are swapped; an explicit key holds
+        let imu = "[[sensors]]\nkind = \"imu\"\nactuators = [1]\n";
+        let i = Scenario::from_toml(imu, "x.toml").unwrap();
+        assert_eq!(i.filter_options.end_mass, assrsim::EndMass::Corrected);
+        assert_eq!(i.truth_options.end_mass, assrsim::EndMass::Lumped);
+        let mut swapped = d.clone();
+        swapped.set_sensors(i.sensors.clone());
+        assert_eq!(swapped.filter_options.end_mass, assrsim::EndMass::Corrected);
+        let pinned = format!("{imu}[filter_model]\nend_mass = \"lumped\"\n");
+        let mut p = Scenario::from_toml(&pinned, "x.toml").unwrap();
+        assert_eq!(p.filter_options.end_mass, assrsim::EndMass::Lumped);
+        p.set_sensors(d.sensors.clone());
+        p.set_sensors(i.sensors.clone());
+        assert_eq!(p.filter_options.end_mass, assrsim::EndMass::Lumped);
         let t = Scenario::from_toml("[truth]\nend_mass = \"lumped\"\n", "x.toml").unwrap();
         assert_eq!(t.truth_options, assrsim::ModelOptions::default());
         let e = err("[truth]\nend_mass = \"consistent\"\n");

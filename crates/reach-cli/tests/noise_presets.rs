@@ -16,31 +16,21 @@ const HELD_OUT_SEED: u64 = 7;
 const DURATION_S: f64 = 10.0;
 
 /// Thresholds just below what seed 7 measured (the runs are deterministic): bend 84.5 %, IMU
-/// 59.3 %, GPS 96.9 %. The scenarios' original noise gives bend 84.5 %, IMU 0 %, and an ideal
+/// 66.9 % (with the corrected ends an IMU filter now takes by default; 59.3 % with the lumped
+/// ones), GPS 96.9 %. The scenarios' original noise gives bend 84.5 %, IMU 0 %, and an ideal
 /// filter's fraction averages 95 % with a 10th percentile of 92 % (crates/reach/tests/noise.rs).
 const BEND_MIN: f64 = 0.82;
-const IMU_MIN: f64 = 0.57;
+const IMU_MIN: f64 = 0.65;
 const GPS_MIN: f64 = 0.95;
 
-/// The IMU preset with the change detector re-opening health and body, on seed 7: 70.4 % (the
-/// plain preset 59.3 %).
-const IMU_CHANGE_BODY_MIN: f64 = 0.68;
+/// The IMU preset with the change detector re-opening health and body, on seed 7: 70.9 % with
+/// the corrected ends (70.4 % lumped; the plain preset 66.9 %).
+const IMU_CHANGE_BODY_MIN: f64 = 0.69;
 
 /// Run a preset on the held-out seed, with its A1 failure moved to `failed`.
 fn run_preset(file: &str, failed: usize) -> reach::metrics::RunMetrics {
-    run_preset_with(file, failed, HELD_OUT_SEED, None)
-}
-
-/// Run a preset on `seed` with its A1 failure moved to `failed`, keeping only the sensors on
-/// the actuators `only` (all when None).
-fn run_preset_with(
-    file: &str,
-    failed: usize,
-    seed: u64,
-    only: Option<&[usize]>,
-) -> reach::metrics::RunMetrics {
     let (path, text) = preset_text(file);
-    run_text(&text, &path, failed, seed, only)
+    run_text(&text, &path, failed, HELD_OUT_SEED, None)
 }
 
 /// A preset's path and text.
@@ -52,7 +42,8 @@ fn preset_text(file: &str) -> (std::path::PathBuf, String) {
     (path, text)
 }
 
-/// [`run_preset_with`] on a preset's (possibly edited) text.
+/// Run a preset's (possibly edited) text on `seed` with its A1 failure moved to `failed`,
+/// keeping only the sensors on the actuators `only` (all when None).
 fn run_text(
     text: &str,
     path: &Path,
@@ -129,15 +120,29 @@ fn imu_change_body_preset_is_consistent_on_a_held_out_seed() {
     );
 }
 
-/// Two IMUs, at A1 and A4 (the paper's S14), on an A2 failure: on fresh seeds 9-13 the plain
-/// preset diverges after it (rated poor on seeds 10-13), while with the detector re-opening
-/// health every one of the 25 runs S14 x A1..A5 rates excellent. Seeds 10 and 11, both poor
-/// plain, are checked here.
+/// Run a preset with its filter model's ends pinned to `"lumped"`, the default before
+/// 2026-12-21: the change detector's tests measure what it does against a filter model whose
+/// error is large (with the corrected ends, now an IMU filter's default, the plain preset
+/// already gives 55.9 % on the A3 case below and rates S14 excellent on seeds 10-13).
+fn run_lumped(
+    file: &str,
+    failed: usize,
+    seed: u64,
+    only: Option<&[usize]>,
+) -> reach::metrics::RunMetrics {
+    let (path, text) = preset_text(file);
+    run_text(&with_end_mass(&text, "lumped"), &path, failed, seed, only)
+}
+
+/// Two IMUs, at A1 and A4 (the paper's S14), on an A2 failure, lumped ends: on fresh seeds
+/// 9-13 the plain preset diverges after it (rated poor on seeds 10-13), while with the
+/// detector re-opening health every one of the 25 runs S14 x A1..A5 rates excellent. Seeds 10
+/// and 11, both poor plain, are checked here.
 #[test]
 fn with_the_change_detector_two_imus_follow_an_a2_failure() {
     for seed in [10, 11] {
-        let plain = run_preset_with("imu-linear.toml", 2, seed, Some(&[1, 4]));
-        let change = run_preset_with("imu-linear-change.toml", 2, seed, Some(&[1, 4]));
+        let plain = run_lumped("imu-linear.toml", 2, seed, Some(&[1, 4]));
+        let change = run_lumped("imu-linear-change.toml", 2, seed, Some(&[1, 4]));
         println!(
             "S14 A2 seed {seed}: plain {:?} rms {:.3}, detector {:?} rms {:.3}",
             plain.rating, plain.rms, change.rating, change.rms
@@ -147,15 +152,15 @@ fn with_the_change_detector_two_imus_follow_an_a2_failure() {
     }
 }
 
-/// After a mid-body failure (A3) the plain IMU preset's NIS lies far from its bounds (held-out
-/// seeds 4-13: 6-25 % consistent); the same preset with the change detector re-opening health
+/// After a mid-body failure (A3), with lumped ends, the plain IMU preset's NIS lies far from
+/// its bounds (held-out seeds 4-13: 6-25 % consistent); the same preset with the change detector re-opening health
 /// and body gives 37-49 % on the
 /// same seeds, all rated excellent. The pass mark, a gain of at least 15 points, is below the
 /// smallest gain measured there (seed 12: 17.7).
 #[test]
 fn the_change_detector_keeps_the_imu_filter_consistent_after_a_mid_body_failure() {
-    let plain = run_preset("imu-linear.toml", 3);
-    let change = run_preset("imu-linear-change-body.toml", 3);
+    let plain = run_lumped("imu-linear.toml", 3, HELD_OUT_SEED, None);
+    let change = run_lumped("imu-linear-change-body.toml", 3, HELD_OUT_SEED, None);
     println!(
         "A3: plain {:.3} {:?}, with the detector {:.3} {:?}",
         plain.consistency_fraction, plain.rating, change.consistency_fraction, change.rating
@@ -169,6 +174,15 @@ fn the_change_detector_keeps_the_imu_filter_consistent_after_a_mid_body_failure(
     assert_eq!(change.rating, Rating::Excellent);
 }
 
+/// A preset's text with `end_mass` set under `[filter_model]`.
+fn with_end_mass(text: &str, end_mass: &str) -> String {
+    assert_eq!(text.matches("\n[filter_model]\n").count(), 1);
+    text.replace(
+        "\n[filter_model]\n",
+        &format!("\n[filter_model]\nend_mass = \"{end_mass}\"\n"),
+    )
+}
+
 /// `[filter_model] end_mass = "corrected"` on the plain IMU preset, nothing else changed: on
 /// held-out seeds 3-7 it raised the consistent fraction by 7.6-10.5 points (seed 7: 59.3 % to
 /// 66.9 %) and lowered every actuator's health RMS (`docs/results/noise.md`, "The corrected
@@ -177,13 +191,23 @@ fn the_change_detector_keeps_the_imu_filter_consistent_after_a_mid_body_failure(
 #[test]
 fn corrected_ends_make_the_imu_filter_more_consistent() {
     let (path, text) = preset_text("imu-linear.toml");
-    assert_eq!(text.matches("\n[filter_model]\n").count(), 1);
-    let lumped = run_text(&text, &path, 1, HELD_OUT_SEED, None);
-    let corrected = text.replace(
-        "\n[filter_model]\n",
-        "\n[filter_model]\nend_mass = \"corrected\"\n",
+    let lumped = run_text(
+        &with_end_mass(&text, "lumped"),
+        &path,
+        1,
+        HELD_OUT_SEED,
+        None,
     );
-    let corrected = run_text(&corrected, &path, 1, HELD_OUT_SEED, None);
+    let corrected = run_text(
+        &with_end_mass(&text, "corrected"),
+        &path,
+        1,
+        HELD_OUT_SEED,
+        None,
+    );
+    // left out, an IMU filter takes the corrected ends (`default_filter_end_mass`)
+    let default = run_text(&text, &path, 1, HELD_OUT_SEED, None);
+    assert_eq!(default.consistency_fraction, corrected.consistency_fraction);
     println!(
         "imu-linear.toml, seed {HELD_OUT_SEED}: lumped {:.3} (rms {:.4}), corrected {:.3} (rms {:.4})",
         lumped.consistency_fraction, lumped.rms, corrected.consistency_fraction, corrected.rms
