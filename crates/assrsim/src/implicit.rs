@@ -570,11 +570,21 @@ mod tests {
     /// columns, an error of the order of the entries).
     #[test]
     fn coloured_jacobian_matches_the_dense_one() {
-        for (preset, k) in [("paper-sim-5", 4), ("ucsd-3", 2)] {
+        // the corrected end mass couples an end node's translation and rotation inside its
+        // body, so the colouring by bodies still separates the columns
+        for (preset, k, end_mass) in [
+            ("paper-sim-5", 4, crate::EndMass::Lumped),
+            ("paper-sim-5", 2, crate::EndMass::Corrected),
+            ("ucsd-3", 2, crate::EndMass::Lumped),
+        ] {
             let design = FishDesign::preset(preset)
                 .unwrap()
                 .with_elements_per_segment(k);
-            let model = Model::new(&design).unwrap();
+            let opts = crate::ModelOptions {
+                end_mass,
+                ..crate::ModelOptions::default()
+            };
+            let model = Model::with_options(&design, opts).unwrap();
             let gait = Gait::paper_default(model.n_actuators());
             let health = vec![1.0; model.n_actuators()];
             let mut s = model.initial_state();
