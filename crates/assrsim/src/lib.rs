@@ -26,6 +26,8 @@
 //! * [`implicit`]: for the filter model, Bathe's L-stable implicit step (or the trapezoidal
 //!   rule) over the whole output step, with one iteration matrix shared by many callers
 //!   ([`IterationMatrix`], [`ImplicitStepper`]).
+//! * [`batch`]: four states in SIMD lanes ([`BatchStepper`], over the [`lanes`] kernels), to
+//!   the bit of [`Stepper::step`], for a filter's sigma points.
 //! * Kernel: one `atan2` per flexible element (chord angle) and series sin/cos of the small
 //!   local angles for the nodal normals; no allocation in [`Stepper::step`] and
 //!   [`Stepper::accelerations`].
@@ -46,17 +48,20 @@
 
 #![forbid(unsafe_code)]
 
+pub mod batch;
 pub mod design;
 pub mod element;
 pub mod error;
 pub mod gait;
 pub mod health;
 pub mod implicit;
+pub mod lanes;
 pub mod modal;
 pub mod model;
 pub mod sensors;
 pub mod stepper;
 
+pub use batch::{BatchCounters, BatchStepper};
 pub use design::{BendPlane, CrossSection, FishDesign, HydroParams, Segment, SegmentKind};
 pub use error::{DesignError, GaitError, HealthError, SensorError, StepError};
 pub use gait::{Gait, Waveform};
@@ -65,6 +70,7 @@ pub use implicit::{
     ImplicitCounters, ImplicitError, ImplicitSettings, ImplicitStepper, Integrator,
     IterationMatrix, Scheme,
 };
+pub use lanes::LANES;
 pub use modal::{ModalAnalysis, ModalError};
 pub use model::{
     Body, EndMass, Model, ModelOptions, NodeKinematics, OMEGA_MAX_DENSE_DOF, State, wrap_angle,

@@ -1586,7 +1586,7 @@ impl Workspace {
 
 /// wrap to [-pi, pi] without a division-free fmod (cheap rounding form).
 #[inline(always)]
-fn wrap_fast(d: f64) -> f64 {
+pub(crate) fn wrap_fast(d: f64) -> f64 {
     if d.abs() <= PI {
         d
     } else if d > PI && d <= 3.0 * PI {
@@ -1598,25 +1598,21 @@ fn wrap_fast(d: f64) -> f64 {
     }
 }
 
-/// atan2 for finite arguments: the fdlibm (Sun, freely distributable) argument reduction and
-/// polynomial of atan, with the reduced argument formed from y and x by one division (libm's
-/// atan2 takes about three times longer); within 1 ulp of libm. Zero, huge, tiny or
-/// non-finite arguments go to libm.
-#[inline]
-pub(crate) fn atan2_fast(y: f64, x: f64) -> f64 {
-    const ATANHI: [f64; 4] = [
+/// fdlibm's atan constants, as their bit patterns (shared with the lane kernel).
+pub(crate) mod atan2_consts {
+    pub(crate) const ATANHI: [f64; 4] = [
         f64::from_bits(0x3FDDAC670561BB4F),
         std::f64::consts::FRAC_PI_4,
         f64::from_bits(0x3FEF730BD281F69B),
         std::f64::consts::FRAC_PI_2,
     ];
-    const ATANLO: [f64; 4] = [
+    pub(crate) const ATANLO: [f64; 4] = [
         f64::from_bits(0x3C7A2B7F222F65E2),
         f64::from_bits(0x3C81A62633145C07),
         f64::from_bits(0x3C7007887AF0CBBD),
         f64::from_bits(0x3C91A62633145C07),
     ];
-    const AT: [f64; 11] = [
+    pub(crate) const AT: [f64; 11] = [
         f64::from_bits(0x3FD555555555550D),
         f64::from_bits(0xBFC999999998EBC4),
         f64::from_bits(0x3FC24924920083FF),
@@ -1629,7 +1625,16 @@ pub(crate) fn atan2_fast(y: f64, x: f64) -> f64 {
         f64::from_bits(0xBFA2B4442C6A6C2F),
         f64::from_bits(0x3F90AD3AE322DA11),
     ];
-    const PI_LO: f64 = f64::from_bits(0x3CA1A62633145C07);
+    pub(crate) const PI_LO: f64 = f64::from_bits(0x3CA1A62633145C07);
+}
+
+/// atan2 for finite arguments: the fdlibm (Sun, freely distributable) argument reduction and
+/// polynomial of atan, with the reduced argument formed from y and x by one division (libm's
+/// atan2 takes about three times longer); within 1 ulp of libm. Zero, huge, tiny or
+/// non-finite arguments go to libm.
+#[inline]
+pub(crate) fn atan2_fast(y: f64, x: f64) -> f64 {
+    use atan2_consts::{AT, ATANHI, ATANLO, PI_LO};
     let (ax, ay) = (x.abs(), y.abs());
     let big = ax.max(ay);
     if !(big < 1e300 && ax.min(ay) > 1e-300) {

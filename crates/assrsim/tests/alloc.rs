@@ -1,13 +1,14 @@
-//! After construction, `Stepper::step` (lumped and corrected end masses), `ModalAnalysis::compute`, `IterationMatrix::refresh`
-//! and `ImplicitStepper::step` allocate nothing. This
+//! After construction, `Stepper::step` (lumped and corrected end masses), `BatchStepper`'s
+//! load, step and store, `ModalAnalysis::compute`, `IterationMatrix::refresh` and
+//! `ImplicitStepper::step` allocate nothing. This
 //! binary installs a counting global allocator, so it holds only this test.
 #[path = "../../../tests/support/counting_alloc.rs"]
 mod counting_alloc;
 use counting_alloc::{assert_counting, counted};
 
 use assrsim::{
-    EndMass, FishDesign, Gait, ImplicitSettings, ImplicitStepper, IterationMatrix, ModalAnalysis,
-    Model, ModelOptions, Scheme, Stepper,
+    BatchStepper, EndMass, FishDesign, Gait, ImplicitSettings, ImplicitStepper, IterationMatrix,
+    LANES, ModalAnalysis, Model, ModelOptions, Scheme, Stepper,
 };
 
 #[test]
@@ -48,6 +49,21 @@ fn step_and_modal_analysis_allocate_nothing() {
             }
         });
         assert_eq!(c, 0, "{preset}: ModalAnalysis::compute allocated {c} times");
+        if BatchStepper::supports(&model) {
+            let mut batch = BatchStepper::from_stepper(&model, &stepper).unwrap();
+            // the first step outside the count (pulp's one-time feature detection)
+            batch.step(&model, &gait, 0.2);
+            let c = counted(|| {
+                for i in 0..5 {
+                    for l in 0..LANES {
+                        batch.load(l, &st.q, &st.v, &health);
+                    }
+                    batch.step(&model, &gait, 0.2 + 0.01 * i as f64);
+                    batch.store(i % LANES, &mut st.q, &mut st.v);
+                }
+            });
+            assert_eq!(c, 0, "{preset}: BatchStepper allocated {c} times");
+        }
         let mut mat = IterationMatrix::new(&model, 0.01, Scheme::Bathe);
         let mut imp = ImplicitStepper::new(&model, ImplicitSettings::default());
         // Converged or not (the error path must not allocate either).

@@ -5,6 +5,7 @@
 mod common;
 
 mod api;
+mod batch;
 mod dynamics;
 mod end_mass;
 mod implicit;

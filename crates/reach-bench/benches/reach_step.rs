@@ -6,6 +6,10 @@
 //! dt = 0.01 s of swimming). The `_bathe` cases run the filter model with the implicit step
 //! (`[filter_model] integrator = "bathe"`, 3 or 6 iterations per stage) and print how many
 //! sigma points fell back to the explicit stepper.
+//!
+//! First, issue 14's lever 2 side by side: the real-time factor of every explicit case with the
+//! sigma points propagated one at a time and four at a time in SIMD lanes
+//! (`batch_sigma_points`, the default; same bits), interleaved in one run, best of three.
 
 use std::hint::black_box;
 use std::time::Duration;
@@ -46,7 +50,76 @@ fn imu_scenario(parallel: bool) -> Scenario {
     sc
 }
 
+/// Wall time per `push` over `steps` samples from time `*t` on.
+fn per_push(
+    reach: &mut Estimator,
+    z: &[f64],
+    present: &[bool],
+    dt: f64,
+    t: &mut f64,
+    steps: usize,
+) -> f64 {
+    let start = std::time::Instant::now();
+    for _ in 0..steps {
+        *t += dt;
+        black_box(
+            reach
+                .push(&Sample::new(*t, z, present))
+                .expect("push")
+                .health[0],
+        );
+    }
+    start.elapsed().as_secs_f64() / steps as f64
+}
+
+/// Real-time factors without and with batched sigma points, interleaved (best of three rounds
+/// of 1 s of swimming each, so that other jobs on the machine count against both alike).
+fn batching_side_by_side() {
+    eprintln!("case | n | sub-steps | one at a time | batched x4 | ratio");
+    for (label, elements, parallel) in [
+        ("default_1el_serial", 1, false),
+        ("default_1el_parallel", 1, true),
+        ("default_2el_serial", 2, false),
+        ("default_2el_parallel", 2, true),
+        ("paper_20el_serial", 4, false),
+        ("paper_20el_parallel", 4, true),
+        ("imu_2el_serial", 0, false),
+        ("imu_2el_parallel", 0, true),
+    ] {
+        let sc = if elements == 0 {
+            imu_scenario(parallel)
+        } else {
+            scenario(elements, parallel, None, None)
+        };
+        let mut cfg = sc.estimator_config();
+        let mut best = [f64::INFINITY; 2];
+        let mut reaches = [false, true].map(|on| {
+            cfg.batch_sigma_points = on;
+            Estimator::from_config(&cfg).expect("filter set-up")
+        });
+        let m = reaches[0].model().measurement_dim();
+        let z: Vec<f64> = (0..m).map(|i| 0.05 * (i as f64).sin()).collect();
+        let present = vec![true; m];
+        let mut ts = [0.0; 2];
+        for _ in 0..3 {
+            for k in 0..2 {
+                let p = per_push(&mut reaches[k], &z, &present, sc.dt, &mut ts[k], 100);
+                best[k] = best[k].min(p);
+            }
+        }
+        eprintln!(
+            "{label} | {} | {} | {:.1}x | {:.1}x | {:.2}",
+            reaches[0].model().state_dim(),
+            reaches[0].model().substeps(),
+            sc.dt / best[0],
+            sc.dt / best[1],
+            best[0] / best[1]
+        );
+    }
+}
+
 fn bench(c: &mut Criterion) {
+    batching_side_by_side();
     let mut group = c.benchmark_group("reach_step");
     group.measurement_time(Duration::from_secs(5));
     group.sample_size(20);
@@ -97,17 +170,7 @@ fn bench(c: &mut Criterion) {
             })
         });
         // A fixed run of 100 steps (1 s of swimming) gives the real-time factor directly.
-        let start = std::time::Instant::now();
-        for _ in 0..100 {
-            t += dt;
-            black_box(
-                reach
-                    .push(&Sample::new(t, &z, &present))
-                    .expect("push")
-                    .health[0],
-            );
-        }
-        let per_step = start.elapsed().as_secs_f64() / 100.0;
+        let per_step = per_push(&mut reach, &z, &present, dt, &mut t, 100);
         eprintln!(
             "{label}: n = {}, {} sigma points, {} sub-steps: {:.1} us per step over 100 steps -> real-time factor {:.1}x; implicit fallbacks {} of {} steps",
             reach.model().state_dim(),

@@ -3,11 +3,16 @@
 //! cost of the dry 1 m rod (issue 14, goal 5) at 10, 20 and 40 elements with the lumped and the
 //! corrected end mass: the first three bending frequencies' error against the continuum limit
 //! next to the on-CPU cost per simulated second.
+//! Then issue 14's lever 2: [`BatchStepper`] (four sigma points in SIMD lanes) against four
+//! scalar steps from fresh accelerations, as the filter propagates its points, at 1, 2 and 4
+//! elements per segment: on-CPU time per state-step and the ratio, in one run.
 //! Run: `cargo bench -p reach-bench --bench step`.
 
 use std::hint::black_box;
 
-use assrsim::{EndMass, FishDesign, Gait, HydroParams, Model, ModelOptions, Stepper};
+use assrsim::{
+    BatchStepper, EndMass, FishDesign, Gait, HydroParams, LANES, Model, ModelOptions, Stepper,
+};
 use criterion::{Criterion, criterion_group, criterion_main};
 
 fn bench_case(c: &mut Criterion, label: &str, preset: &str, k: usize) {
@@ -144,6 +149,65 @@ fn accuracy_per_cost() {
     }
 }
 
+/// On-CPU µs per state-step of the scalar stepper and of the batch, `k` elements per segment.
+fn batch_vs_scalar(k: usize, end_mass: EndMass) {
+    let design = FishDesign::preset("paper-sim-5")
+        .expect("preset")
+        .with_elements_per_segment(k);
+    let opts = ModelOptions {
+        end_mass,
+        ..ModelOptions::default()
+    };
+    let model = Model::with_options(&design, opts).expect("model");
+    let gait = Gait::preset("linear", &design).expect("gait");
+    let health = vec![1.0; model.n_actuators()];
+    let dt = 0.01;
+    let mut stepper = Stepper::new(&model, dt);
+    let mut start = model.initial_state();
+    for j in 0..300 {
+        stepper.step(&model, &gait, &health, &mut start, j as f64 * dt);
+    }
+    let t0 = 3.0;
+    let reps = (80_000 / (k * k)).max(4000);
+    let mut best = [f64::INFINITY; 2];
+    // best of three rounds, alternating, against the other jobs of a shared machine
+    for _ in 0..3 {
+        let mut st = start.clone();
+        let a = on_cpu_ns();
+        for j in 0..reps * LANES {
+            if j % 100 == 0 {
+                st.clone_from(&start);
+            }
+            stepper.invalidate();
+            stepper.step(&model, &gait, &health, &mut st, t0 + (j % 100) as f64 * dt);
+        }
+        let b = on_cpu_ns();
+        let mut batch = BatchStepper::from_stepper(&model, &stepper).expect("batchable");
+        for j in 0..reps {
+            if j % 100 == 0 {
+                for l in 0..LANES {
+                    batch.load(l, &start.q, &start.v, &health);
+                }
+            }
+            batch.step(&model, &gait, t0 + (j % 100) as f64 * dt);
+        }
+        let c = on_cpu_ns();
+        black_box(st.q[0]);
+        if let (Some(a), Some(b), Some(c)) = (a, b, c) {
+            let per = (reps * LANES) as f64 * 1e3;
+            best[0] = best[0].min((b - a) as f64 / per);
+            best[1] = best[1].min((c - b) as f64 / per);
+        }
+    }
+    eprintln!(
+        "batch {k} el {end_mass:?}: {} sub-steps; on-CPU per state-step: scalar {:.2} us, batch of {LANES} {:.2} us; scalar/batch {:.2}",
+        stepper.substeps(),
+        best[0],
+        best[1],
+        best[0] / best[1]
+    );
+}
+
 fn on_cpu_ns() -> Option<u64> {
     let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
     s.split_whitespace().next()?.parse().ok()
@@ -151,6 +215,13 @@ fn on_cpu_ns() -> Option<u64> {
 
 fn benches(c: &mut Criterion) {
     accuracy_per_cost();
+    for (k, end) in [
+        (1, EndMass::Lumped),
+        (2, EndMass::Corrected),
+        (4, EndMass::Lumped),
+    ] {
+        batch_vs_scalar(k, end);
+    }
     bench_case(c, "step_paper-sim-5_4el", "paper-sim-5", 4);
     bench_case(c, "step_paper-sim-5_1el", "paper-sim-5", 1);
     bench_case(c, "step_ucsd-3_4el_rigid", "ucsd-3", 4);

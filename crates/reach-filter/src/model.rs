@@ -28,6 +28,25 @@ pub trait ProcessModel: Sync {
     /// deterministic for serial and parallel runs to give the same bits.
     fn f(&self, ws: &mut Self::Workspace, x: &[f64], t: f64, dt: f64, out: &mut [f64]);
 
+    /// How many points one [`ProcessModel::f_batch`] call takes (default 1: no batching). The
+    /// filter hands `f_batch` consecutive groups of this many sigma points (the last group may
+    /// be shorter), each with the workspace of the group's index. Read once per predict.
+    fn batch_width(&self) -> usize {
+        1
+    }
+
+    /// `f` on `k = x.len() / n` points at once (`1 <= k <= batch_width()`): `x` and `out` are
+    /// column-major `n x k`. It must write, for every point, the bits `f` writes, so that the
+    /// batch width never changes a result (a model that vectorises across the points, as a
+    /// simulator stepping sigma points in SIMD lanes does, implements it). Default: `f` per
+    /// point. Must not allocate.
+    fn f_batch(&self, ws: &mut Self::Workspace, x: &[f64], t: f64, dt: f64, out: &mut [f64]) {
+        let n = self.state_dim();
+        for (xi, oi) in x.chunks(n).zip(out.chunks_mut(n)) {
+            self.f(ws, xi, t, dt, oi);
+        }
+    }
+
     /// State residual `out = a ⊖ b` (filterpy's `residual_x`), used for the deviations
     /// `Y_i ⊖ x^-` of the propagated points from the predicted mean, which form `P^-` (and the
     /// square-root pre-array). Default: `a - b`. Must not allocate.

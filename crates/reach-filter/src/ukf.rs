@@ -813,22 +813,39 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
         Ok(())
     }
 
-    /// Propagate `f` over the first `nl` sigma points in `sig` into `prop`.
+    /// Propagate `f` over the first `nl` sigma points in `sig` into `prop`, in groups of the
+    /// model's [`ProcessModel::batch_width`] (group `g` with workspace `g`).
     fn propagate(&mut self, process: &P, t: f64, dt: f64, nl: usize) {
         let n = self.n;
         let (sig, prop) = (&self.sig[..n * nl], &mut self.prop[..n * nl]);
-        if self.opts.parallel {
-            sig.par_chunks(n)
-                .zip(prop.par_chunks_mut(n))
+        let w = process.batch_width().max(1);
+        if w == 1 {
+            if self.opts.parallel {
+                sig.par_chunks(n)
+                    .zip(prop.par_chunks_mut(n))
+                    .zip(self.pws.par_iter_mut())
+                    .for_each(|((x, out), ws)| process.f(ws, x, t, dt, out));
+            } else {
+                for ((x, out), ws) in sig
+                    .chunks(n)
+                    .zip(prop.chunks_mut(n))
+                    .zip(self.pws.iter_mut())
+                {
+                    process.f(ws, x, t, dt, out);
+                }
+            }
+        } else if self.opts.parallel {
+            sig.par_chunks(w * n)
+                .zip(prop.par_chunks_mut(w * n))
                 .zip(self.pws.par_iter_mut())
-                .for_each(|((x, out), ws)| process.f(ws, x, t, dt, out));
+                .for_each(|((x, out), ws)| process.f_batch(ws, x, t, dt, out));
         } else {
             for ((x, out), ws) in sig
-                .chunks(n)
-                .zip(prop.chunks_mut(n))
+                .chunks(w * n)
+                .zip(prop.chunks_mut(w * n))
                 .zip(self.pws.iter_mut())
             {
-                process.f(ws, x, t, dt, out);
+                process.f_batch(ws, x, t, dt, out);
             }
         }
     }

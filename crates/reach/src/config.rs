@@ -138,6 +138,11 @@ pub struct EstimatorConfig {
     /// The filter model's integrator: the explicit reference (default) or the implicit step
     /// over the whole filter step ([`assrsim::implicit`]).
     pub integrator: Integrator,
+    /// Propagate the sigma points [`assrsim::LANES`] at a time in SIMD lanes
+    /// ([`assrsim::BatchStepper`]) where the model allows it (explicit integrator, no rigid
+    /// groups). The results are the point-by-point propagation's to the bit, so only the speed
+    /// changes. Default true.
+    pub batch_sigma_points: bool,
     /// The gait the robot swims (its torque law drives the filter model).
     pub gait: Gait,
     /// The measured sensors, in measurement order; their `covariance` is the filter's R.
@@ -193,6 +198,7 @@ impl EstimatorConfig {
             model_options: ModelOptions::default(),
             substeps: None,
             integrator: Integrator::Explicit,
+            batch_sigma_points: true,
             gait,
             sensors,
             dt,

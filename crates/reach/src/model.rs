@@ -4,8 +4,8 @@
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use assrsim::{
-    Gait, ImplicitSettings, ImplicitStepper, Integrator, IterationMatrix, Model, Sensor, State,
-    Stepper,
+    BatchStepper, Gait, ImplicitSettings, ImplicitStepper, Integrator, IterationMatrix, LANES,
+    Model, Sensor, State, Stepper,
 };
 use reach_filter::{MeasurementModel, ProcessModel};
 
@@ -24,6 +24,7 @@ pub struct ReachModel {
     meas_dim: usize,
     fault: Option<(f64, f64)>,
     implicit: Option<ImplicitPart>,
+    batch: bool,
 }
 
 /// The shared half of the implicit integrator: its settings, the iteration matrix refreshed
@@ -55,6 +56,8 @@ impl Clone for ImplicitPart {
 pub struct ReachWorkspace {
     stepper: Stepper,
     implicit: Option<ImplicitStepper>,
+    // the sigma points of one `f_batch` call in SIMD lanes (explicit integrator, free nodes)
+    batch: Option<BatchStepper>,
     state: State,
     health: Vec<f64>,
 }
@@ -93,6 +96,24 @@ impl ReachModel {
             meas_dim,
             fault: None,
             implicit: None,
+            batch: true,
+        }
+    }
+
+    /// Whether `f_batch` steps [`LANES`] sigma points at once in SIMD lanes
+    /// ([`BatchStepper`]), which it does by default where it can: with the explicit integrator
+    /// on a model without rigid groups. Batching gives the bits of the point-by-point
+    /// propagation (tested), so this switch only changes speed; it exists to measure that.
+    pub fn set_batching(&mut self, on: bool) {
+        self.batch = on;
+    }
+
+    /// Sigma points per `f_batch` call: [`LANES`] when batching applies, else 1.
+    pub fn batch_width(&self) -> usize {
+        if self.batch && self.implicit.is_none() && BatchStepper::supports(&self.model) {
+            LANES
+        } else {
+            1
         }
     }
 
@@ -222,6 +243,9 @@ impl ProcessModel for ReachModel {
 
     fn workspace(&self) -> ReachWorkspace {
         ReachWorkspace {
+            batch: (self.batch_width() > 1)
+                .then(|| BatchStepper::from_stepper(&self.model, &self.stepper).ok())
+                .flatten(),
             stepper: self.stepper.clone(),
             implicit: self
                 .implicit
@@ -268,6 +292,48 @@ impl ProcessModel for ReachModel {
         ws.state.write_to(&mut out[..off]);
         // Health is a random walk: its mean carries over, Q adds the spread.
         out[off..].copy_from_slice(&x[off..]);
+    }
+
+    fn batch_width(&self) -> usize {
+        ReachModel::batch_width(self)
+    }
+
+    /// Up to [`LANES`] points in the lanes of one [`BatchStepper`]; a short last group repeats
+    /// its last point in the spare lanes, whose results are dropped.
+    fn f_batch(&self, ws: &mut ReachWorkspace, x: &[f64], t: f64, dt: f64, out: &mut [f64]) {
+        let n = ReachModel::state_dim(self);
+        let k = x.len() / n;
+        if ws.batch.is_none() || self.batch_width() == 1 {
+            for (xi, oi) in x.chunks(n).zip(out.chunks_mut(n)) {
+                self.f(ws, xi, t, dt, oi);
+            }
+            return;
+        }
+        if let Some((from, to)) = self.fault {
+            if t >= from && t < to {
+                out.fill(f64::NAN);
+                return;
+            }
+        }
+        let (nd, off) = (self.n_dof, self.health_offset());
+        let [lo, hi] = self.health_bounds;
+        let Some(batch) = ws.batch.as_mut() else {
+            return;
+        };
+        for lane in 0..LANES {
+            let xi = &x[lane.min(k - 1) * n..][..n];
+            for (h, &v) in ws.health.iter_mut().zip(&xi[off..]) {
+                *h = v.clamp(lo, hi);
+            }
+            batch.load(lane, &xi[..nd], &xi[nd..off], &ws.health);
+        }
+        batch.step(&self.model, &self.gait, t);
+        for (lane, (xi, oi)) in x.chunks(n).zip(out.chunks_mut(n)).enumerate() {
+            let (q, rest) = oi.split_at_mut(nd);
+            batch.store(lane, q, &mut rest[..off - nd]);
+            // Health is a random walk: its mean carries over, Q adds the spread.
+            oi[off..].copy_from_slice(&xi[off..]);
+        }
     }
 }
 

@@ -3,7 +3,7 @@
 //! do what their docs say.
 
 use assrsim::{
-    FishDesign, Gait, HealthSchedule, ImplicitSettings, Integrator, ModelOptions, Sensor,
+    EndMass, FishDesign, Gait, HealthSchedule, ImplicitSettings, Integrator, ModelOptions, Sensor,
     SensorKind,
 };
 use reach::{
@@ -308,5 +308,43 @@ fn the_implicit_filter_model_is_bit_identical_in_serial_and_parallel() {
     for (a, b) in serial.iter().zip(&parallel) {
         assert_eq!(a.health, b.health, "t = {}", a.t);
         assert_eq!(a.sd, b.sd, "t = {}", a.t);
+    }
+}
+
+/// Sigma points in SIMD lanes (`batch_sigma_points`, the default) give the point-by-point
+/// estimates to the bit, serial and parallel, on the one- and two-element filter models; the
+/// corrected end mass is covered by the two-element case, as for an IMU filter. Only the speed
+/// may differ (`cargo bench -p reach-bench --bench reach_step`).
+#[test]
+fn batched_sigma_points_give_the_point_by_point_bits() {
+    let (t, z) = measurements();
+    for (eps, end_mass) in [(1, EndMass::Lumped), (2, EndMass::Corrected)] {
+        let mut cfg = config();
+        cfg.design = FishDesign::preset("paper-sim-5")
+            .unwrap()
+            .with_elements_per_segment(eps);
+        cfg.model_options.end_mass = end_mass;
+        assert!(cfg.batch_sigma_points, "the default");
+        let batched = run(&cfg, &t, &z, 0.0);
+        cfg.filter.parallel = true;
+        let batched_parallel = run(&cfg, &t, &z, 0.0);
+        cfg.batch_sigma_points = false;
+        cfg.filter.parallel = false;
+        let single = run(&cfg, &t, &z, 0.0);
+        for ((a, b), c) in batched.iter().zip(&single).zip(&batched_parallel) {
+            assert_eq!(a.health, b.health, "{eps} el, t = {}", a.t);
+            assert_eq!(a.sd, b.sd, "{eps} el, t = {}", a.t);
+            assert_eq!(
+                a.nis.map(f64::to_bits),
+                b.nis.map(f64::to_bits),
+                "t = {}",
+                a.t
+            );
+            assert_eq!(a.health, c.health, "{eps} el parallel, t = {}", a.t);
+        }
+        assert!(
+            single.last().unwrap().health[0] < 0.5,
+            "A1's failure is followed"
+        );
     }
 }
