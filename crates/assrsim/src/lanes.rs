@@ -152,7 +152,7 @@ impl SubAssign for V {
 /// libm (a zero, huge, tiny or non-finite argument); their value here is meaningless.
 #[inline(always)]
 pub(crate) fn atan2(y: V, x: V) -> (V, Mask) {
-    use crate::model::atan2_consts::{AT, ATANHI, ATANLO, PI_LO};
+    use crate::model::atan2_consts::{ATANHI, ATANLO};
     let s = V::splat;
     let (ax, ay) = (x.abs(), y.abs());
     let big = ax.max(ay);
@@ -164,6 +164,11 @@ pub(crate) fn atan2(y: V, x: V) -> (V, Mask) {
         libm[l] = !(ok[l] && ok2[l]);
     }
     let c0 = ay.lt(s(0.4375) * ax);
+    if c0.0.iter().all(|&b| b) {
+        // every chord within 23.6 degrees of the x axis (a fish swimming along it): the first
+        // reduction interval only
+        return (quadrant(y, x, poly_small(ay / ax)), Mask(libm));
+    }
     let c1 = ay.lt(s(0.6875) * ax);
     let c2 = ay.lt(s(1.1875) * ax);
     let c3 = ay.lt(s(2.4375) * ax);
@@ -197,25 +202,48 @@ pub(crate) fn atan2(y: V, x: V) -> (V, Mask) {
         select(c2, s(ATANLO[1]), select(c3, s(ATANLO[2]), s(ATANLO[3]))),
     );
     let t = num / den;
+    let (s1, s2) = atan_series(t);
+    let a = select(c0, t - t * (s1 + s2), hi - ((t * (s1 + s2) - lo) - t));
+    (quadrant(y, x, a), Mask(libm))
+}
+
+/// atan(t) on the first reduction interval, `t - t (s1 + s2)` of fdlibm.
+#[inline(always)]
+fn poly_small(t: V) -> V {
+    let (s1, s2) = atan_series(t);
+    t - t * (s1 + s2)
+}
+
+/// fdlibm's odd and even parts of the atan polynomial at `t`.
+#[inline(always)]
+fn atan_series(t: V) -> (V, V) {
+    use crate::model::atan2_consts::AT;
+    let s = V::splat;
     let z = t * t;
     let w = z * z;
     let s1 = z
         * (s(AT[0])
             + w * (s(AT[2]) + w * (s(AT[4]) + w * (s(AT[6]) + w * (s(AT[8]) + w * s(AT[10]))))));
     let s2 = w * (s(AT[1]) + w * (s(AT[3]) + w * (s(AT[5]) + w * (s(AT[7]) + w * s(AT[9])))));
-    let a = select(c0, t - t * (s1 + s2), hi - ((t * (s1 + s2) - lo) - t));
+    (s1, s2)
+}
+
+/// atan2's signs and quadrant from atan(|y| / |x|) = `a`.
+#[inline(always)]
+fn quadrant(y: V, x: V, a: V) -> V {
+    use crate::model::atan2_consts::PI_LO;
+    let s = V::splat;
     let xneg = x.lt(V::ZERO);
     let mut yneg = [false; LANES];
     for l in 0..LANES {
         yneg[l] = y.0[l].is_sign_negative();
     }
     let yneg = Mask(yneg);
-    let r = select(
+    select(
         xneg,
         select(yneg, (a - s(PI_LO)) - s(PI), s(PI) - (a - s(PI_LO))),
         select(yneg, -a, a),
-    );
-    (r, Mask(libm))
+    )
 }
 
 /// `crate::model::wrap_fast` per lane for |d| <= 3 pi; the mask marks the other lanes.
@@ -253,6 +281,12 @@ pub(crate) fn sincos_small(x: V) -> (V, V, Mask) {
                 + x2 * (s(-1.0 / 720.0)
                     + x2 * (s(1.0 / 40_320.0)
                         + x2 * (s(-1.0 / 3_628_800.0) + x2 / s(479_001_600.0))))));
+    let ax = x.abs();
+    let near = ax.lt(s(0.25));
+    // A swimming fish's local angles are all small: then the longer series is not needed.
+    if near.0.iter().all(|&b| b) {
+        return (s_a, c_a, Mask([false; LANES]));
+    }
     // 0.25 <= |x| < 0.8: the series to x^15 and x^16
     let s_b = x
         * (s(1.0)
@@ -272,8 +306,6 @@ pub(crate) fn sincos_small(x: V) -> (V, V, Mask) {
                             + x2 * (s(1.0 / 479_001_600.0)
                                 + x2 * (s(-1.0 / 87_178_291_200.0)
                                     + x2 / s(20_922_789_888_000.0))))))));
-    let ax = x.abs();
-    let near = ax.lt(s(0.25));
     let inside = ax.lt(s(0.8)).0;
     let mut out = [false; LANES];
     for l in 0..LANES {

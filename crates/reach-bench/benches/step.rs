@@ -123,16 +123,25 @@ fn accuracy_per_cost() {
             let mut stepper = Stepper::new(&m, 0.01);
             let mut st = m.initial_state();
             let n = 3_000u32;
+            // The same 30 s trajectory, repeated for at least 1 s of wall time: the thread's
+            // on-CPU clock advances in scheduler ticks (4 ms here), which one 30 ms run of the
+            // 10-element rod would quantise by 13 %.
             let (cpu0, w0) = (on_cpu_ns(), std::time::Instant::now());
-            for s in 0..n {
-                stepper.step(&m, &gait, &health, &mut st, s as f64 * 0.01);
+            let mut reps = 0u32;
+            while reps == 0 || w0.elapsed().as_secs_f64() < 1.0 {
+                st = m.initial_state();
+                stepper.invalidate();
+                for s in 0..n {
+                    stepper.step(&m, &gait, &health, &mut st, s as f64 * 0.01);
+                }
+                reps += 1;
             }
             let wall = w0.elapsed().as_secs_f64();
             let cpu = match (cpu0, on_cpu_ns()) {
                 (Some(x), Some(y)) => (y - x) as f64 * 1e-9,
                 _ => wall,
             };
-            let sim = n as f64 * 0.01;
+            let sim = (reps * n) as f64 * 0.01;
             eprintln!(
                 "dry rod {:>2} el {end_mass:?}: errors {:+.3} {:+.3} {:+.3} %, {} sub-steps, \
                  {:.3} ms on-CPU per simulated s (wall {:.3})",

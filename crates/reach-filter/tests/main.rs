@@ -5,6 +5,7 @@
 mod common;
 
 mod atomic;
+mod batch;
 mod bearing;
 mod closure;
 mod consistency;
