@@ -146,15 +146,21 @@ fn output_headers_follow_the_formats_note() {
     }
 }
 
-/// The same scenario and seed give byte-identical CSV files.
+/// The same scenario and seed give byte-identical CSV files, also with the sigma points
+/// propagated one at a time instead of in SIMD lanes (`[filter] batch_sigma_points = false`).
 #[test]
 fn same_seed_gives_identical_csv() {
     let cfg_text = "[run]\nduration = 1.5\nseed = 11\n[[sensors]]\nkind = \"imu\"\nactuators = [1, 4]\n[[sensors]]\nkind = \"bend\"\nactuators = [1, 2, 3, 4, 5]\n";
     let mut dirs = Vec::new();
-    for i in 0..2 {
+    for i in 0..3 {
         let out = scratch(&format!("det{i}"));
         let cfg = out.join("s.toml");
-        std::fs::write(&cfg, cfg_text).unwrap();
+        let text = if i == 2 {
+            format!("{cfg_text}[filter]\nbatch_sigma_points = false\n")
+        } else {
+            cfg_text.to_string()
+        };
+        std::fs::write(&cfg, text).unwrap();
         let status = reach()
             .args(["simulate", "--quiet", "--config"])
             .arg(&cfg)
@@ -177,6 +183,8 @@ fn same_seed_gives_identical_csv() {
             a == b,
             "{f} differs between two runs of the same scenario and seed"
         );
+        let c = std::fs::read(dirs[2].join(f)).unwrap();
+        assert!(a == c, "{f} differs without batched sigma points");
     }
     // A different seed changes the noise.
     let out = scratch("det-other");

@@ -94,7 +94,7 @@ fn batching_side_by_side() {
         let mut cfg = sc.estimator_config();
         let mut best = [f64::INFINITY; 2];
         let mut reaches = [false, true].map(|on| {
-            cfg.batch_sigma_points = on;
+            cfg.filter.batch_sigma_points = on;
             Estimator::from_config(&cfg).expect("filter set-up")
         });
         let m = reaches[0].model().measurement_dim();

@@ -265,6 +265,10 @@ pub struct FilterSection {
     pub health_bounds: Option<[f64; 2]>,
     /// Run sigma points in parallel (rayon); results are bit-identical to serial.
     pub parallel: Option<bool>,
+    /// Propagate the sigma points four at a time in SIMD lanes where the filter model allows
+    /// it (explicit integrator, no rigid groups); the estimates are the same to the bit.
+    /// Default true.
+    pub batch_sigma_points: Option<bool>,
 }
 
 /// `[consistency]`: the windowed NIS test.
@@ -724,6 +728,7 @@ impl Scenario {
             initial_health: f.initial_health.unwrap_or(1.0),
             health_bounds: bounds,
             parallel: f.parallel.unwrap_or(true),
+            batch_sigma_points: f.batch_sigma_points.unwrap_or(true),
         };
         // The angle DOF default to the position / rate values.
         let mut filter = filter;
@@ -1273,6 +1278,26 @@ mod tests {
         let e = err("[truth]\nend_mass = \"consistent\"\n");
         assert!(
             e.contains("x.toml") && e.contains("truth.end_mass") && e.contains("consistent"),
+            "{e}"
+        );
+    }
+
+    /// `[filter] batch_sigma_points`: left out it is true, as its field's doc says; false
+    /// holds; a value that is not a boolean is refused by name.
+    #[test]
+    fn the_batch_sigma_points_key() {
+        assert!(
+            Scenario::from_toml("", "x.toml")
+                .unwrap()
+                .filter
+                .batch_sigma_points
+        );
+        let off = Scenario::from_toml("[filter]\nbatch_sigma_points = false\n", "x.toml").unwrap();
+        assert!(!off.filter.batch_sigma_points);
+        assert!(!off.estimator_config().filter.batch_sigma_points);
+        let e = err("[filter]\nbatch_sigma_points = 4\n");
+        assert!(
+            e.contains("x.toml") && e.contains("batch_sigma_points"),
             "{e}"
         );
     }

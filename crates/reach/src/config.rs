@@ -76,6 +76,11 @@ pub struct FilterSettings {
     pub health_bounds: [f64; 2],
     /// Run sigma points in parallel (rayon); results are bit-identical to serial.
     pub parallel: bool,
+    /// Propagate the sigma points [`assrsim::LANES`] at a time in SIMD lanes
+    /// ([`assrsim::BatchStepper`]) where the model allows it (explicit integrator, no rigid
+    /// groups). The results are the point-by-point propagation's to the bit, so only the speed
+    /// changes. Default true.
+    pub batch_sigma_points: bool,
 }
 
 impl Default for FilterSettings {
@@ -104,6 +109,7 @@ impl Default for FilterSettings {
             initial_health: 1.0,
             health_bounds: [0.0, 1.5],
             parallel: true,
+            batch_sigma_points: true,
         }
     }
 }
@@ -138,11 +144,6 @@ pub struct EstimatorConfig {
     /// The filter model's integrator: the explicit reference (default) or the implicit step
     /// over the whole filter step ([`assrsim::implicit`]).
     pub integrator: Integrator,
-    /// Propagate the sigma points [`assrsim::LANES`] at a time in SIMD lanes
-    /// ([`assrsim::BatchStepper`]) where the model allows it (explicit integrator, no rigid
-    /// groups). The results are the point-by-point propagation's to the bit, so only the speed
-    /// changes. Default true.
-    pub batch_sigma_points: bool,
     /// The gait the robot swims (its torque law drives the filter model).
     pub gait: Gait,
     /// The measured sensors, in measurement order; their `covariance` is the filter's R.
@@ -198,7 +199,6 @@ impl EstimatorConfig {
             model_options: ModelOptions::default(),
             substeps: None,
             integrator: Integrator::Explicit,
-            batch_sigma_points: true,
             gait,
             sensors,
             dt,

@@ -126,7 +126,7 @@ impl Estimator {
             f.health_bounds,
         );
         rm.set_integrator(config.integrator);
-        rm.set_batching(config.batch_sigma_points);
+        rm.set_batching(config.filter.batch_sigma_points);
         let n = rm.state_dim();
         let off = rm.health_offset();
         let nd = rm.n_dof();

@@ -324,11 +324,11 @@ fn batched_sigma_points_give_the_point_by_point_bits() {
             .unwrap()
             .with_elements_per_segment(eps);
         cfg.model_options.end_mass = end_mass;
-        assert!(cfg.batch_sigma_points, "the default");
+        assert!(cfg.filter.batch_sigma_points, "the default");
         let batched = run(&cfg, &t, &z, 0.0);
         cfg.filter.parallel = true;
         let batched_parallel = run(&cfg, &t, &z, 0.0);
-        cfg.batch_sigma_points = false;
+        cfg.filter.batch_sigma_points = false;
         cfg.filter.parallel = false;
         let single = run(&cfg, &t, &z, 0.0);
         for ((a, b), c) in batched.iter().zip(&single).zip(&batched_parallel) {
