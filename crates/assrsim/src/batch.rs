@@ -165,6 +165,29 @@ impl BatchStepper {
         });
     }
 
+    /// Accelerations of every lane's state at time `t`, as [`Stepper::accelerations`] gives
+    /// them one state at a time (to the bit); read them with [`BatchStepper::acceleration`].
+    /// Does not allocate.
+    pub fn accelerations(&mut self, model: &Model, gait: &Gait, t: f64) {
+        self.law.prepare(gait);
+        pulp::Arch::new().dispatch(AccelOp {
+            stepper: self,
+            model,
+            gait,
+            t,
+        });
+    }
+
+    /// `lane`'s generalized accelerations from the last [`BatchStepper::accelerations`] or
+    /// [`BatchStepper::step`] into `out` (`n_dof`). Units: m/s², m/s², rad/s² per node.
+    pub fn acceleration(&self, lane: usize, out: &mut [f64]) {
+        for i in 0..self.ax.len() {
+            out[3 * i] = self.ax[i].0[lane];
+            out[3 * i + 1] = self.ay[i].0[lane];
+            out[3 * i + 2] = self.at[i].0[lane];
+        }
+    }
+
     #[inline(always)]
     fn step_lanes(&mut self, model: &Model, gait: &Gait, t: f64) {
         self.accel(model, gait, t);
@@ -365,6 +388,22 @@ impl pulp::WithSimd for StepOp<'_> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
         self.stepper.step_lanes(self.model, self.gait, self.t);
+    }
+}
+
+/// [`BatchStepper::accelerations`] as a `pulp` operation (see [`StepOp`]).
+struct AccelOp<'a> {
+    stepper: &'a mut BatchStepper,
+    model: &'a Model,
+    gait: &'a Gait,
+    t: f64,
+}
+
+impl pulp::WithSimd for AccelOp<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        self.stepper.accel(self.model, self.gait, self.t);
     }
 }
 

@@ -1,5 +1,5 @@
 //! After construction, `Stepper::step` (lumped and corrected end masses), `BatchStepper`'s
-//! load, step and store, `ModalAnalysis::compute`, `IterationMatrix::refresh` and
+//! load, step, store and accelerations, `ModalAnalysis::compute`, `IterationMatrix::refresh` and
 //! `ImplicitStepper::step` allocate nothing. This
 //! binary installs a counting global allocator, so it holds only this test.
 #[path = "../../../tests/support/counting_alloc.rs"]
@@ -51,6 +51,7 @@ fn step_and_modal_analysis_allocate_nothing() {
         assert_eq!(c, 0, "{preset}: ModalAnalysis::compute allocated {c} times");
         if BatchStepper::supports(&model) {
             let mut batch = BatchStepper::from_stepper(&model, &stepper).unwrap();
+            let mut acc = vec![0.0; model.n_dof()];
             // the first step outside the count (pulp's one-time feature detection)
             batch.step(&model, &gait, 0.2);
             let c = counted(|| {
@@ -60,6 +61,8 @@ fn step_and_modal_analysis_allocate_nothing() {
                     }
                     batch.step(&model, &gait, 0.2 + 0.01 * i as f64);
                     batch.store(i % LANES, &mut st.q, &mut st.v);
+                    batch.accelerations(&model, &gait, 0.3);
+                    batch.acceleration(i % LANES, &mut acc);
                 }
             });
             assert_eq!(c, 0, "{preset}: BatchStepper allocated {c} times");

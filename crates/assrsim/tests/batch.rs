@@ -113,3 +113,30 @@ fn rigid_groups_are_refused() {
     assert!(err.to_string().contains("all free"), "{err}");
     assert!(BatchStepper::supports(&model(1, EndMass::Lumped)));
 }
+
+/// `BatchStepper::accelerations` gives `Stepper::accelerations` per lane, to the bit (the IMU
+/// measurement model's input).
+#[test]
+fn lane_accelerations_match_the_scalar_ones() {
+    let m = model(2, EndMass::Corrected);
+    let gait = Gait::preset("linear", m.design()).unwrap();
+    let mut scalar = Stepper::new(&m, 0.01);
+    let mut batch = BatchStepper::from_stepper(&m, &scalar).unwrap();
+    let states = lane_states(&m, &gait, 0.01);
+    let healths: Vec<Vec<f64>> = (0..LANES)
+        .map(|l| vec![1.0 - 0.2 * l as f64; m.n_actuators()])
+        .collect();
+    for (l, s) in states.iter().enumerate() {
+        batch.load(l, &s.q, &s.v, &healths[l]);
+    }
+    batch.accelerations(&m, &gait, 0.73);
+    let mut got = vec![0.0; m.n_dof()];
+    for (l, s) in states.iter().enumerate() {
+        batch.acceleration(l, &mut got);
+        let want = scalar.accelerations(&m, &gait, &healths[l], s, 0.73);
+        assert!(want.iter().any(|a| a.abs() > 1e-3));
+        for (i, (a, b)) in got.iter().zip(want).enumerate() {
+            assert_eq!(a.to_bits(), b.to_bits(), "lane {l} acc[{i}]: {a} vs {b}");
+        }
+    }
+}

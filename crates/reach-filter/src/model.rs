@@ -81,6 +81,23 @@ pub trait MeasurementModel: Sync {
     /// Write `h(x, t)` into `out` (`x.len() == n`, `out.len() == m`). Must not allocate.
     fn h(&self, ws: &mut Self::Workspace, x: &[f64], t: f64, out: &mut [f64]);
 
+    /// How many points one [`MeasurementModel::h_batch`] call takes (default 1), as
+    /// [`ProcessModel::batch_width`] for `f`.
+    fn batch_width(&self) -> usize {
+        1
+    }
+
+    /// `h` on `k = x.len() / n` points at once (`1 <= k <= batch_width()`): `x` is column-major
+    /// `n x k`, `out` column-major `m x k`. It must write, for every point, the bits `h` writes.
+    /// Default: `h` per point. Must not allocate.
+    fn h_batch(&self, ws: &mut Self::Workspace, x: &[f64], t: f64, out: &mut [f64]) {
+        let m = self.measurement_dim();
+        let n = x.len() / (out.len() / m).max(1);
+        for (xi, oi) in x.chunks(n).zip(out.chunks_mut(m)) {
+            self.h(ws, xi, t, oi);
+        }
+    }
+
     /// Measurement residual `out = a ⊖ b` over the present `rows` (filterpy's `residual_z`),
     /// used for the deviations `Z_i ⊖ z^` (which form `S` and `P_xz`) and for the innovation
     /// `v = z ⊖ z^` (and so the NIS). Default: `a - b`. Must not allocate.

@@ -855,20 +855,35 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
         let m = self.m_max;
         let nl = self.w.len();
         let zfull = &mut self.zfull[..m * nl];
-        if self.opts.parallel {
-            self.sig
-                .par_chunks(n)
-                .zip(zfull.par_chunks_mut(m))
+        let sig = &self.sig[..n * nl];
+        let w = measurement.batch_width().max(1);
+        if w == 1 {
+            if self.opts.parallel {
+                sig.par_chunks(n)
+                    .zip(zfull.par_chunks_mut(m))
+                    .zip(self.mws.par_iter_mut())
+                    .for_each(|((x, out), ws)| measurement.h(ws, x, t, out));
+            } else {
+                for ((x, out), ws) in sig
+                    .chunks(n)
+                    .zip(zfull.chunks_mut(m))
+                    .zip(self.mws.iter_mut())
+                {
+                    measurement.h(ws, x, t, out);
+                }
+            }
+        } else if self.opts.parallel {
+            sig.par_chunks(w * n)
+                .zip(zfull.par_chunks_mut(w * m))
                 .zip(self.mws.par_iter_mut())
-                .for_each(|((x, out), ws)| measurement.h(ws, x, t, out));
+                .for_each(|((x, out), ws)| measurement.h_batch(ws, x, t, out));
         } else {
-            for ((x, out), ws) in self
-                .sig
-                .chunks(n)
-                .zip(zfull.chunks_mut(m))
+            for ((x, out), ws) in sig
+                .chunks(w * n)
+                .zip(zfull.chunks_mut(w * m))
                 .zip(self.mws.iter_mut())
             {
-                measurement.h(ws, x, t, out);
+                measurement.h_batch(ws, x, t, out);
             }
         }
     }

@@ -56,8 +56,10 @@ impl Clone for ImplicitPart {
 pub struct ReachWorkspace {
     stepper: Stepper,
     implicit: Option<ImplicitStepper>,
-    // the sigma points of one `f_batch` call in SIMD lanes (explicit integrator, free nodes)
+    // the sigma points of one `f_batch` or `h_batch` call in SIMD lanes (free nodes)
     batch: Option<BatchStepper>,
+    // one lane's accelerations, for the IMU outputs of `h_batch`
+    acc: Vec<f64>,
     state: State,
     health: Vec<f64>,
 }
@@ -243,9 +245,10 @@ impl ProcessModel for ReachModel {
 
     fn workspace(&self) -> ReachWorkspace {
         ReachWorkspace {
-            batch: (self.batch_width() > 1)
+            batch: (self.batch && BatchStepper::supports(&self.model))
                 .then(|| BatchStepper::from_stepper(&self.model, &self.stepper).ok())
                 .flatten(),
+            acc: vec![0.0; self.n_dof],
             stepper: self.stepper.clone(),
             implicit: self
                 .implicit
@@ -361,6 +364,50 @@ impl MeasurementModel for ReachModel {
             let d = s.dim();
             s.output(&self.model, &ws.state, accel, &mut out[off..off + d]);
             off += d;
+        }
+    }
+
+    /// [`LANES`] when the sensors need accelerations (an IMU) and batching applies (a model
+    /// without rigid groups), else 1: the other sensors read the state only.
+    fn batch_width(&self) -> usize {
+        if self.needs_accel && self.batch && BatchStepper::supports(&self.model) {
+            LANES
+        } else {
+            1
+        }
+    }
+
+    /// The accelerations of up to [`LANES`] points from one batched force evaluation; the
+    /// sensors' outputs per point as in `h`.
+    fn h_batch(&self, ws: &mut ReachWorkspace, x: &[f64], t: f64, out: &mut [f64]) {
+        let n = ReachModel::state_dim(self);
+        let m = self.meas_dim;
+        let k = x.len() / n;
+        let Some(batch) = ws.batch.as_mut() else {
+            for (xi, oi) in x.chunks(n).zip(out.chunks_mut(m)) {
+                self.h(ws, xi, t, oi);
+            }
+            return;
+        };
+        let (nd, off) = (self.n_dof, self.health_offset());
+        let [lo, hi] = self.health_bounds;
+        for lane in 0..LANES {
+            let xi = &x[lane.min(k - 1) * n..][..n];
+            for (h, &v) in ws.health.iter_mut().zip(&xi[off..]) {
+                *h = v.clamp(lo, hi);
+            }
+            batch.load(lane, &xi[..nd], &xi[nd..off], &ws.health);
+        }
+        batch.accelerations(&self.model, &self.gait, t);
+        for (lane, (xi, oi)) in x.chunks(n).zip(out.chunks_mut(m)).enumerate() {
+            ws.state.read_from(&xi[..off]);
+            batch.acceleration(lane, &mut ws.acc);
+            let mut row = 0;
+            for s in &self.sensors {
+                let d = s.dim();
+                s.output(&self.model, &ws.state, &ws.acc, &mut oi[row..row + d]);
+                row += d;
+            }
         }
     }
 }

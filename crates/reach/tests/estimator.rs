@@ -10,6 +10,7 @@ use reach::{
     Estimate, Estimator, EstimatorConfig, EstimatorError, Sample, SampleProblem, SimulationConfig,
     simulate,
 };
+use reach_filter::MeasurementModel;
 
 fn bend_sensors(n: usize) -> Vec<Sensor> {
     (1..=n)
@@ -38,6 +39,11 @@ fn config() -> EstimatorConfig {
 
 /// 1.5 s of the paper fish with A1 failing at 0.5 s: times and measurements (first row empty).
 fn measurements() -> (Vec<f64>, Vec<Vec<f64>>) {
+    measurements_of(bend_sensors(5))
+}
+
+/// [`measurements`] of any sensors.
+fn measurements_of(sensors: Vec<Sensor>) -> (Vec<f64>, Vec<Vec<f64>>) {
     let design = FishDesign::preset("paper-sim-5").unwrap();
     let gait = Gait::preset("linear", &design).unwrap();
     let sim = SimulationConfig {
@@ -46,7 +52,7 @@ fn measurements() -> (Vec<f64>, Vec<Vec<f64>>) {
         substeps: None,
         gait,
         health: HealthSchedule::single(1, 0.5, 0.0),
-        sensors: bend_sensors(5),
+        sensors,
         dt: 0.01,
         duration: 1.5,
         seed: 3,
@@ -347,4 +353,41 @@ fn batched_sigma_points_give_the_point_by_point_bits() {
             "A1's failure is followed"
         );
     }
+}
+
+/// With IMUs, the measurement model's accelerations come from the lanes too (`h_batch`): the
+/// same bits as one point at a time, serial and parallel.
+#[test]
+fn batched_imu_accelerations_give_the_point_by_point_bits() {
+    let sensors: Vec<Sensor> = [1, 3, 5].into_iter().map(Sensor::imu).collect();
+    let (t, z) = measurements_of(sensors.clone());
+    let mut cfg = config();
+    cfg.design = FishDesign::preset("paper-sim-5")
+        .unwrap()
+        .with_elements_per_segment(2);
+    cfg.model_options.end_mass = EndMass::Corrected;
+    cfg.sensors = sensors;
+    let est = Estimator::from_config(&cfg).unwrap();
+    assert_eq!(MeasurementModel::batch_width(est.model()), assrsim::LANES);
+    let batched = run(&cfg, &t, &z, 0.0);
+    cfg.filter.parallel = true;
+    let parallel = run(&cfg, &t, &z, 0.0);
+    cfg.filter.batch_sigma_points = false;
+    cfg.filter.parallel = false;
+    let single = run(&cfg, &t, &z, 0.0);
+    for ((a, b), c) in batched.iter().zip(&single).zip(&parallel) {
+        assert_eq!(a.health, b.health, "t = {}", a.t);
+        assert_eq!(a.sd, b.sd, "t = {}", a.t);
+        assert_eq!(
+            a.nis.map(f64::to_bits),
+            b.nis.map(f64::to_bits),
+            "t = {}",
+            a.t
+        );
+        assert_eq!(a.health, c.health, "parallel, t = {}", a.t);
+    }
+    assert!(
+        single.last().unwrap().health[0] < 0.5,
+        "A1's failure is followed"
+    );
 }
