@@ -215,6 +215,31 @@ impl ReachModel {
         x
     }
 
+    /// Up to [`LANES`] points of `x` (column-major `n x k`) into the lanes of `batch`, their
+    /// health clipped as [`split_state`] clips it (`health` is scratch); a short group repeats
+    /// its last point in the spare lanes, whose results the callers drop.
+    fn load_lanes(&self, batch: &mut BatchStepper, health: &mut [f64], x: &[f64]) {
+        let n = self.state_dim();
+        let k = x.len() / n;
+        let (nd, off) = (self.n_dof, self.health_offset());
+        for lane in 0..LANES {
+            let xi = &x[lane.min(k - 1) * n..][..n];
+            clip_health(&xi[off..], self.health_bounds, health);
+            batch.load(lane, &xi[..nd], &xi[nd..off], health);
+        }
+    }
+
+    /// The sensors' noise-free outputs at `state` with its accelerations `accel` (empty when
+    /// no sensor needs them), in measurement order.
+    fn outputs(&self, state: &State, accel: &[f64], out: &mut [f64]) {
+        let mut row = 0;
+        for s in &self.sensors {
+            let d = s.dim();
+            s.output(&self.model, state, accel, &mut out[row..row + d]);
+            row += d;
+        }
+    }
+
     fn load(&self, ws: &mut ReachWorkspace, x: &[f64]) {
         split_state(
             x,
@@ -230,9 +255,13 @@ impl ReachModel {
 /// `bounds` so that a sigma point outside them still drives a physical torque.
 fn split_state(x: &[f64], off: usize, bounds: [f64; 2], state: &mut State, health: &mut [f64]) {
     state.read_from(&x[..off]);
-    let [lo, hi] = bounds;
-    for (h, &v) in health.iter_mut().zip(&x[off..]) {
-        *h = v.clamp(lo, hi);
+    clip_health(&x[off..], bounds, health);
+}
+
+/// `out = clamp(h, bounds)` per actuator.
+fn clip_health(h: &[f64], [lo, hi]: [f64; 2], out: &mut [f64]) {
+    for (o, &v) in out.iter_mut().zip(h) {
+        *o = v.clamp(lo, hi);
     }
 }
 
@@ -305,7 +334,6 @@ impl ProcessModel for ReachModel {
     /// its last point in the spare lanes, whose results are dropped.
     fn f_batch(&self, ws: &mut ReachWorkspace, x: &[f64], t: f64, dt: f64, out: &mut [f64]) {
         let n = ReachModel::state_dim(self);
-        let k = x.len() / n;
         if ws.batch.is_none() || self.batch_width() == 1 {
             for (xi, oi) in x.chunks(n).zip(out.chunks_mut(n)) {
                 self.f(ws, xi, t, dt, oi);
@@ -319,17 +347,10 @@ impl ProcessModel for ReachModel {
             }
         }
         let (nd, off) = (self.n_dof, self.health_offset());
-        let [lo, hi] = self.health_bounds;
         let Some(batch) = ws.batch.as_mut() else {
             return;
         };
-        for lane in 0..LANES {
-            let xi = &x[lane.min(k - 1) * n..][..n];
-            for (h, &v) in ws.health.iter_mut().zip(&xi[off..]) {
-                *h = v.clamp(lo, hi);
-            }
-            batch.load(lane, &xi[..nd], &xi[nd..off], &ws.health);
-        }
+        self.load_lanes(batch, &mut ws.health, x);
         batch.step(&self.model, &self.gait, t);
         for (lane, (xi, oi)) in x.chunks(n).zip(out.chunks_mut(n)).enumerate() {
             let (q, rest) = oi.split_at_mut(nd);
@@ -359,12 +380,7 @@ impl MeasurementModel for ReachModel {
         } else {
             &[]
         };
-        let mut off = 0;
-        for s in &self.sensors {
-            let d = s.dim();
-            s.output(&self.model, &ws.state, accel, &mut out[off..off + d]);
-            off += d;
-        }
+        self.outputs(&ws.state, accel, out);
     }
 
     /// [`LANES`] when the sensors need accelerations (an IMU) and batching applies (a model
@@ -382,32 +398,18 @@ impl MeasurementModel for ReachModel {
     fn h_batch(&self, ws: &mut ReachWorkspace, x: &[f64], t: f64, out: &mut [f64]) {
         let n = ReachModel::state_dim(self);
         let m = self.meas_dim;
-        let k = x.len() / n;
         let Some(batch) = ws.batch.as_mut() else {
             for (xi, oi) in x.chunks(n).zip(out.chunks_mut(m)) {
                 self.h(ws, xi, t, oi);
             }
             return;
         };
-        let (nd, off) = (self.n_dof, self.health_offset());
-        let [lo, hi] = self.health_bounds;
-        for lane in 0..LANES {
-            let xi = &x[lane.min(k - 1) * n..][..n];
-            for (h, &v) in ws.health.iter_mut().zip(&xi[off..]) {
-                *h = v.clamp(lo, hi);
-            }
-            batch.load(lane, &xi[..nd], &xi[nd..off], &ws.health);
-        }
+        self.load_lanes(batch, &mut ws.health, x);
         batch.accelerations(&self.model, &self.gait, t);
         for (lane, (xi, oi)) in x.chunks(n).zip(out.chunks_mut(m)).enumerate() {
-            ws.state.read_from(&xi[..off]);
+            ws.state.read_from(&xi[..self.health_offset()]);
             batch.acceleration(lane, &mut ws.acc);
-            let mut row = 0;
-            for s in &self.sensors {
-                let d = s.dim();
-                s.output(&self.model, &ws.state, &ws.acc, &mut oi[row..row + d]);
-                row += d;
-            }
+            self.outputs(&ws.state, &ws.acc, oi);
         }
     }
 }

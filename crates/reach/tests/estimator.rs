@@ -317,6 +317,33 @@ fn the_implicit_filter_model_is_bit_identical_in_serial_and_parallel() {
     }
 }
 
+/// Runs `cfg` batched (serial, then parallel) and one point at a time, and asserts the three
+/// give the same estimates to the bit and follow A1's failure.
+fn assert_batching_keeps_the_bits(mut cfg: EstimatorConfig, t: &[f64], z: &[Vec<f64>], what: &str) {
+    assert!(cfg.filter.batch_sigma_points, "the default");
+    let batched = run(&cfg, t, z, 0.0);
+    cfg.filter.parallel = true;
+    let parallel = run(&cfg, t, z, 0.0);
+    cfg.filter.batch_sigma_points = false;
+    cfg.filter.parallel = false;
+    let single = run(&cfg, t, z, 0.0);
+    for ((a, b), c) in batched.iter().zip(&single).zip(&parallel) {
+        assert_eq!(a.health, b.health, "{what}, t = {}", a.t);
+        assert_eq!(a.sd, b.sd, "{what}, t = {}", a.t);
+        assert_eq!(
+            a.nis.map(f64::to_bits),
+            b.nis.map(f64::to_bits),
+            "{what}, t = {}",
+            a.t
+        );
+        assert_eq!(a.health, c.health, "{what} parallel, t = {}", a.t);
+    }
+    assert!(
+        single.last().unwrap().health[0] < 0.5,
+        "{what}: A1's failure is followed"
+    );
+}
+
 /// Sigma points in SIMD lanes (`batch_sigma_points`, the default) give the point-by-point
 /// estimates to the bit, serial and parallel, on the one- and two-element filter models; the
 /// corrected end mass is covered by the two-element case, as for an IMU filter. Only the speed
@@ -330,28 +357,7 @@ fn batched_sigma_points_give_the_point_by_point_bits() {
             .unwrap()
             .with_elements_per_segment(eps);
         cfg.model_options.end_mass = end_mass;
-        assert!(cfg.filter.batch_sigma_points, "the default");
-        let batched = run(&cfg, &t, &z, 0.0);
-        cfg.filter.parallel = true;
-        let batched_parallel = run(&cfg, &t, &z, 0.0);
-        cfg.filter.batch_sigma_points = false;
-        cfg.filter.parallel = false;
-        let single = run(&cfg, &t, &z, 0.0);
-        for ((a, b), c) in batched.iter().zip(&single).zip(&batched_parallel) {
-            assert_eq!(a.health, b.health, "{eps} el, t = {}", a.t);
-            assert_eq!(a.sd, b.sd, "{eps} el, t = {}", a.t);
-            assert_eq!(
-                a.nis.map(f64::to_bits),
-                b.nis.map(f64::to_bits),
-                "t = {}",
-                a.t
-            );
-            assert_eq!(a.health, c.health, "{eps} el parallel, t = {}", a.t);
-        }
-        assert!(
-            single.last().unwrap().health[0] < 0.5,
-            "A1's failure is followed"
-        );
+        assert_batching_keeps_the_bits(cfg, &t, &z, &format!("{eps} el"));
     }
 }
 
@@ -369,25 +375,5 @@ fn batched_imu_accelerations_give_the_point_by_point_bits() {
     cfg.sensors = sensors;
     let est = Estimator::from_config(&cfg).unwrap();
     assert_eq!(MeasurementModel::batch_width(est.model()), assrsim::LANES);
-    let batched = run(&cfg, &t, &z, 0.0);
-    cfg.filter.parallel = true;
-    let parallel = run(&cfg, &t, &z, 0.0);
-    cfg.filter.batch_sigma_points = false;
-    cfg.filter.parallel = false;
-    let single = run(&cfg, &t, &z, 0.0);
-    for ((a, b), c) in batched.iter().zip(&single).zip(&parallel) {
-        assert_eq!(a.health, b.health, "t = {}", a.t);
-        assert_eq!(a.sd, b.sd, "t = {}", a.t);
-        assert_eq!(
-            a.nis.map(f64::to_bits),
-            b.nis.map(f64::to_bits),
-            "t = {}",
-            a.t
-        );
-        assert_eq!(a.health, c.health, "parallel, t = {}", a.t);
-    }
-    assert!(
-        single.last().unwrap().health[0] < 0.5,
-        "A1's failure is followed"
-    );
+    assert_batching_keeps_the_bits(cfg, &t, &z, "three IMUs");
 }
