@@ -629,3 +629,78 @@ fn harmless_variants_give_the_plain_estimates() {
         }
     }
 }
+
+/// A log that starts before the gait (t < 0) is refused at its line, in replay and stream, and
+/// replay leaves no output behind (the MCAP writer cannot take a negative log time, and the
+/// CSVs used to be written before it failed).
+#[test]
+fn negative_times_exit_2_naming_the_line() {
+    let dir = scratch("negative-time");
+    let log = dir.join("neg.csv");
+    let text = short_log(30);
+    let mut lines: Vec<&str> = text.lines().collect();
+    let first = lines[1].split_once(',').unwrap().1.to_string();
+    let shifted = format!("-0.5,{first}");
+    lines[1] = &shifted;
+    std::fs::write(&log, lines.join("\n") + "\n").unwrap();
+    let out = dir.join("out");
+    let e = assert_status(&replay(&log, &[], &out), 2, "replay");
+    assert!(
+        e.contains("neg.csv") && e.contains("line 2") && e.contains("negative"),
+        "{e}"
+    );
+    assert!(!out.exists(), "replay left {}", out.display());
+    let e = assert_status(
+        &stream((lines.join("\n") + "\n").as_bytes(), &[]),
+        0,
+        "stream",
+    );
+    assert!(e.contains("line 2") && e.contains("negative"), "{e}");
+}
+
+/// A calibration that maps the raw outputs to absurd angles (1e300 rad) makes every update fail
+/// even after the recovery; the run still completes (its outputs say what happened) but warns
+/// on stderr, also under --quiet, instead of reporting only a rating.
+#[test]
+fn skipped_steps_are_warned_about() {
+    let dir = scratch("skipped-steps");
+    let log = dir.join("short.csv");
+    std::fs::write(&log, short_log(40)).unwrap();
+    let cal = std::fs::read_to_string(trials().join("calibration.toml")).unwrap();
+    let absurd: String = cal
+        .lines()
+        .map(|l| {
+            if l.starts_with("c1 = ") {
+                "c1 = 1e300".to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let cal_path = dir.join("absurd.toml");
+    std::fs::write(&cal_path, absurd).unwrap();
+    let out = dir.join("out");
+    let o = run(
+        reach()
+            .arg("replay")
+            .arg(&log)
+            .arg("--calibration")
+            .arg(&cal_path)
+            .args(["--quiet", "--out"])
+            .arg(&out),
+        None,
+    );
+    let e = assert_status(&o, 0, "replay");
+    assert!(
+        e.contains("warning") && e.contains("skipped") && e.contains("short.csv"),
+        "{e}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(summary["skipped_steps"].as_u64().unwrap() > 0, "{summary}");
+    // The committed calibration gives no such warning.
+    let o = replay(&log, &[], &dir.join("good"));
+    let e = assert_status(&o, 0, "replay, good calibration");
+    assert!(!e.contains("skipped"), "{e}");
+}

@@ -377,3 +377,62 @@ fn bad_bags_exit_2_naming_topic_and_log_time() {
     std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
     check("cut", &cut, &["truncated", "topic /bend_", "log time"]);
 }
+
+/// A `/reach/measurements` message stamped before the gait's start (t < 0) is refused, naming
+/// the topic, as the CSV reader refuses such a row.
+#[test]
+fn a_negative_time_exits_2_naming_the_topic() {
+    let dir = scratch("mcap-input-negative-t");
+    let (sc, sim) = simulate(&dir, BEND_SCENARIO, &[]);
+    let text = std::fs::read_to_string(sim.join("measurements.csv")).unwrap();
+    let mut lines = text.lines();
+    let names: Vec<String> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .skip(1)
+        .map(String::from)
+        .collect();
+    let path = dir.join("negative.mcap");
+    {
+        let file = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
+        let mut w = mcap::Writer::new(file).unwrap();
+        let schema = w
+            .add_schema("reach.Measurements", "jsonschema", b"{}")
+            .unwrap();
+        let ch = w
+            .add_channel(schema, "/reach/measurements", "json", &BTreeMap::new())
+            .unwrap();
+        for (k, l) in lines.enumerate() {
+            let f: Vec<&str> = l.split(',').collect();
+            let t: f64 = if k == 0 { -0.5 } else { f[0].parse().unwrap() };
+            let values: serde_json::Map<String, serde_json::Value> = names
+                .iter()
+                .zip(&f[1..])
+                .map(|(n, x)| {
+                    let v = x.parse::<f64>().map_or(serde_json::Value::Null, Into::into);
+                    (n.clone(), v)
+                })
+                .collect();
+            let data = serde_json::to_vec(&serde_json::json!({"t": t, "values": values})).unwrap();
+            let ns = (t.max(0.0) * 1e9).round() as u64;
+            let header = mcap::records::MessageHeader {
+                channel_id: ch,
+                sequence: k as u32,
+                log_time: ns,
+                publish_time: ns,
+            };
+            w.write_to_known_channel(&header, &data).unwrap();
+        }
+        w.finish().unwrap();
+    }
+    let out = dir.join("out");
+    let o = replay(&path, Some(&sc), &out, &[]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("negative.mcap") && e.contains("/reach/measurements") && e.contains("negative"),
+        "{e}"
+    );
+    assert!(!out.exists());
+}

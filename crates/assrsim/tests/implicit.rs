@@ -203,3 +203,36 @@ fn implicit_step_conserves_momentum_to_round_off() {
     assert!(bmax > 0.1);
     assert!(pmax <= 1e-12);
 }
+
+/// `ImplicitStepper::new` documents that `iterations = 0` is treated as 1: the same bits as one
+/// iteration, and one iteration per stage counted.
+#[test]
+fn zero_iterations_are_taken_as_one() {
+    let m = paper20(HydroParams::default());
+    let gait = Gait::preset("linear", m.design()).unwrap();
+    let h = vec![1.0; m.n_actuators()];
+    let run = |iterations: usize| {
+        // One iteration does not meet the default fail_tol on this fish; the bits are compared
+        // here, not the convergence.
+        let settings = ImplicitSettings {
+            iterations,
+            fail_tol: 1e9,
+            ..Default::default()
+        };
+        let mut imp = ImplicitStepper::new(&m, settings);
+        let mut mat = IterationMatrix::new(&m, 0.01, settings.scheme);
+        let mut st = m.initial_state();
+        for k in 0..30 {
+            imp.step_refreshing(&m, &gait, &h, &mut st, k as f64 * 0.01, &mut mat)
+                .unwrap();
+        }
+        (st, imp.settings().iterations, imp.counters().iterations)
+    };
+    let (s0, it0, n0) = run(0);
+    let (s1, it1, n1) = run(1);
+    assert_eq!((it0, n0), (it1, n1), "settings and counted iterations");
+    assert_eq!(it1, 1);
+    assert!(n1 > 0);
+    assert_eq!(s0.q, s1.q);
+    assert_eq!(s0.v, s1.v);
+}

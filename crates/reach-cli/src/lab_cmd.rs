@@ -294,6 +294,9 @@ pub(crate) fn replay(
         report::write_plots(&out, sc, rec, Some(&log.file), opts.delay_s).map_err(io)?;
     }
     report::write_summary(&out, &report::summary_json(sc, rec, extra)).map_err(io)?;
+    if let Some(w) = report::skipped_steps_warning(&log.file, rec.counters.as_ref()) {
+        eprintln!("{w}");
+    }
     if !quiet {
         let est = rec
             .estimate

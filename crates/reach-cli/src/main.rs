@@ -519,6 +519,9 @@ fn simulate(
     report::write_all(&out, &sc, &rec, outputs, serde_json::json!({}))
         .with_context(|| format!("writing outputs to {}", out.display()))
         .map_err(runtime)?;
+    if let Some(w) = report::skipped_steps_warning(&sc.source, rec.counters.as_ref()) {
+        eprintln!("{w}");
+    }
     if !quiet {
         match &rec.metrics {
             Some(m) => {
@@ -814,6 +817,9 @@ fn stream_cmd(
         _ => runtime(e),
     })?;
     eprintln!("{}", stream::describe(&report));
+    if let Some(w) = reach_cli::report::skipped_steps_warning("<stdin>", report.counters.as_ref()) {
+        eprintln!("{w}");
+    }
     if let (Some(dir), Some(sc)) = (out, &report.scenario) {
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("creating {}", dir.display()))

@@ -264,6 +264,11 @@ impl McapLog {
                 .as_f64()
                 .filter(|x| x.is_finite())
                 .ok_or_else(|| at("no finite number `t`".into()))?;
+            if ti < 0.0 {
+                return Err(at(format!(
+                    "t = {ti} s is negative: times count from the gait's start, t = 0"
+                )));
+            }
             let values = v["values"]
                 .as_object()
                 .ok_or_else(|| at("no object `values`".into()))?;

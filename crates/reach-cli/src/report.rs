@@ -331,6 +331,22 @@ fn jnum(v: f64) -> serde_json::Value {
 }
 
 /// The `summary.json` document.
+/// The stderr warning for a run in which the filter failed on some steps even after its
+/// recovery and skipped them (`None` when it skipped none). Printed by every front end, with
+/// or without `--quiet`: a rating over a run whose updates were skipped says little about the
+/// estimator, and only `summary.json`'s `skipped_steps` would tell otherwise.
+pub fn skipped_steps_warning(source: &str, counters: Option<&reach::Counters>) -> Option<String> {
+    let c = counters?;
+    (c.skipped_steps > 0).then(|| {
+        format!(
+            "{source}: warning: the filter failed on {} of {} steps even after recovery and \
+             skipped them ({} measurement updates done); the estimates did not use those \
+             samples (summary.json: skipped_steps, recovery_events)",
+            c.skipped_steps, c.steps, c.updates
+        )
+    })
+}
+
 pub fn summary_json(sc: &Scenario, rec: &RunRecord, extra: serde_json::Value) -> serde_json::Value {
     use serde_json::json;
     let mut doc = json!({

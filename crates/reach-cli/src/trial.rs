@@ -220,10 +220,24 @@ impl TrialHeader {
                 .map(|&j| cells.optional(j))
                 .collect::<Result<Vec<f64>, BadRow>>()
         };
+        let health = match self.health_cols.as_deref() {
+            Some(cols) => {
+                let h = many(cols)?;
+                // Known health is a fraction of full torque, as in a scenario's [[health]].
+                if let Some(k) = h.iter().position(|&v| v < 0.0) {
+                    return Err(cells.bad(
+                        cols[k],
+                        format!("health {} is negative (0 = failed, 1 = full torque)", h[k]),
+                    ));
+                }
+                Some(h)
+            }
+            None => None,
+        };
         Ok(TrialRow {
             t,
             signal: many(&self.sensor_cols)?,
-            health: self.health_cols.as_deref().map(many).transpose()?,
+            health,
             flow: self.flow_cols.as_deref().map(many).transpose()?,
         })
     }
@@ -324,9 +338,18 @@ impl<'a> Cells<'a> {
         }
     }
 
-    /// The time (column 0), which must exceed `last_t`, the previous accepted row's. Units: s.
+    /// The time (column 0), which must be >= 0 and exceed `last_t`, the previous accepted
+    /// row's. Units: s.
     pub fn time(&self, last_t: Option<f64>) -> Result<f64, BadRow> {
         let t = self.number(0)?;
+        // The gait law, and so the estimator's clock, starts at t = 0, and MCAP log times
+        // cannot go below it: a negative time is refused here rather than after the filter ran.
+        if t < 0.0 {
+            return Err(self.bad(
+                0,
+                format!("time {t} is negative: times count from the gait's start, t = 0"),
+            ));
+        }
         if let Some(prev) = last_t {
             if t <= prev {
                 return Err(self.bad(
@@ -471,6 +494,12 @@ mod tests {
             ("t,bend_1\n0,0.1\n0.1,abc\n", "line 3", "bend_1"),
             ("t,bend_1\n0,0.1\n0.1,NaN\n", "line 3", "bend_1"),
             ("t,bend_1\n0,0.1\n0.0,0.2\n", "line 3", "does not increase"),
+            ("t,bend_1\n-5,0.1\n0.1,0.2\n", "line 2", "negative"),
+            (
+                "t,bend_1,health_1\n0,0.1,1\n0.1,0.2,-1\n",
+                "line 3",
+                "health_1",
+            ),
             (
                 "t,bend_1\n0,0.1\n0.1,0.2,7\n",
                 "line 3",

@@ -410,17 +410,32 @@ fn add_rank1_lower(mut a: MatMut<'_, f64>, d: &[f64], alpha: f64) {
 
 /// Whether every entry is finite.
 pub(crate) fn finite(v: &[f64]) -> bool {
-    v.iter().all(|x| x.is_finite())
+    // An exponent of all ones is inf or NaN. The test is on the bits, OR-ed over a block without
+    // an early exit, so that it vectorises; `all(is_finite)` stops at every element and did not
+    // (8 % of a predict + update at n = 131).
+    const EXP: u64 = 0x7ff0_0000_0000_0000;
+    v.chunks(64).all(|c| {
+        c.iter()
+            .fold(0u64, |m, x| m | u64::from(x.to_bits() & EXP == EXP))
+            == 0
+    })
 }
 
-/// Copy the strict lower triangle into the upper one (exact symmetry).
-fn mirror_lower(mut a: MatMut<'_, f64>) {
+/// Copy the strict lower triangle into the upper one (exact symmetry); returns whether the
+/// lower triangle, and so the whole matrix, is finite (one pass instead of two).
+fn mirror_lower(mut a: MatMut<'_, f64>) -> bool {
     let n = a.nrows();
+    let mut ok = true;
     for j in 0..n {
+        ok &= match a.rb().col(j).subrows(j, n - j).try_as_col_major() {
+            Some(c) => finite(c.as_slice()),
+            None => (j..n).all(|i| a[(i, j)].is_finite()),
+        };
         for i in j + 1..n {
             a[(j, i)] = a[(i, j)];
         }
     }
+    ok
 }
 
 /// Add the symmetric part of the covariance to `a`: to its lower triangle only when
@@ -992,7 +1007,7 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
             }
         }
         process.state_mean(&self.prop[..n * nl], &w, &mut self.x_new);
-        if self.x_new.iter().any(|v| !v.is_finite()) {
+        if !finite(&self.x_new) {
             return Err(FilterError::NonFinite {
                 stage: Stage::Process,
             });
@@ -1014,8 +1029,7 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
             lower_product(self.p_new.as_mut(), Accum::Replace, outer, outer, w.wi);
             add_rank1_lower(self.p_new.as_mut(), &self.dev[..n], w.wc0);
             add_cov(self.p_new.as_mut(), q, true);
-            mirror_lower(self.p_new.as_mut());
-            if !all_finite(self.p_new.as_ref()) {
+            if !mirror_lower(self.p_new.as_mut()) {
                 return Err(FilterError::NonFinite {
                     stage: Stage::PredictCovariance,
                 });
@@ -1288,11 +1302,8 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
                 -1.0,
             );
         }
-        mirror_lower(self.p_new.as_mut());
-        if !nis.is_finite()
-            || self.x_new.iter().any(|v| !v.is_finite())
-            || !all_finite(self.p_new.as_ref())
-        {
+        let p_finite = mirror_lower(self.p_new.as_mut());
+        if !nis.is_finite() || !finite(&self.x_new) || !p_finite {
             return Err(FilterError::NonFinite {
                 stage: Stage::Update,
             });
@@ -1348,5 +1359,52 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
             Par::Seq,
         );
         mirror_lower(self.p.as_mut());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{finite, mirror_lower};
+    use faer::Mat;
+
+    /// The bit test flags NaN and both infinities wherever they sit in a block (first, last, the
+    /// next block, the short tail), and passes the extreme finite values.
+    #[test]
+    fn finite_finds_every_non_finite_value() {
+        let ok = [
+            f64::MAX,
+            -f64::MAX,
+            f64::MIN_POSITIVE,
+            5e-324,
+            -0.0,
+            0.0,
+            1.0,
+        ];
+        let mut v: Vec<f64> = (0..150).map(|i| ok[i % ok.len()]).collect();
+        assert!(finite(&v));
+        assert!(finite(&[]));
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            for at in [0, 63, 64, 127, 128, 149] {
+                let keep = v[at];
+                v[at] = bad;
+                assert!(!finite(&v), "{bad} at {at}");
+                v[at] = keep;
+            }
+        }
+    }
+
+    /// `mirror_lower` makes the matrix symmetric and reports a non-finite lower triangle
+    /// (an upper-triangle value is overwritten, so it does not count).
+    #[test]
+    fn mirror_lower_mirrors_and_checks_the_lower_triangle() {
+        let mut a = Mat::from_fn(
+            5,
+            5,
+            |i, j| if i >= j { (i * 5 + j) as f64 } else { f64::NAN },
+        );
+        assert!(mirror_lower(a.as_mut()));
+        assert!((0..5).all(|i| (0..5).all(|j| a[(i, j)] == a[(j, i)])));
+        a[(4, 2)] = f64::INFINITY;
+        assert!(!mirror_lower(a.as_mut()));
     }
 }

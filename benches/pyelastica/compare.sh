@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# The simulator against PyElastica on the same dry rod (issue 14's comparison, not part of
+# `cargo test`): assrsim's `dry_rod` example and benches/pyelastica/rod.py, at 10, 20 and 40
+# elements, one after the other on this machine. Creates its own venv (PyElastica from PyPI).
+#
+#   bash benches/pyelastica/compare.sh            # venv in target/pyelastica-venv
+#   VENV=/tmp/pe bash benches/pyelastica/compare.sh
+set -euo pipefail
+root="$(cd "$(dirname "$0")/../.." && pwd)"
+venv="${VENV:-$root/target/pyelastica-venv}"
+version="${PYELASTICA_VERSION:-1.0.0}"
+if [ ! -x "$venv/bin/python" ]; then
+  python3 -m venv "$venv"
+fi
+"$venv/bin/python" -m pip install --quiet "pyelastica==$version"
+cargo build --quiet --release -p assrsim --example dry_rod --manifest-path "$root/Cargo.toml"
+bin="$root/target/release/examples/dry_rod"
+printf '%-9s %-12s %-14s %-16s %-16s %s\n' elements "assrsim sub" "PyElastica sub" "assrsim ms/sim s" "PyElastica ms/s" "PyElastica/assrsim"
+for k in 2 4 8; do
+  a="$("$bin" "$k" lumped)"
+  p="$(printf '%s' "$a" | "$venv/bin/python" "$root/benches/pyelastica/rod.py" 3.0)"
+  python3 - "$a" "$p" <<'PY'
+import json, sys
+a, p = json.loads(sys.argv[1]), json.loads(sys.argv[2])
+print(f"{a['elements']:<9} {a['substeps']:<12} {p['steps_per_0.01_s']:<14.1f} "
+      f"{a['ms_per_simulated_s']:<16.3f} {p['ms_per_simulated_s']:<16.2f} "
+      f"{p['ms_per_simulated_s'] / a['ms_per_simulated_s']:.1f}x")
+PY
+done
+echo "(assrsim: explicit stepper at 0.6 of its stability limit, lumped ends; PyElastica $version:"
+echo " position Verlet at 0.6 of the bisected limit; wall time, best of 3 for PyElastica)"
