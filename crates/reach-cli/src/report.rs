@@ -330,7 +330,6 @@ fn jnum(v: f64) -> serde_json::Value {
         .unwrap_or(serde_json::Value::Null)
 }
 
-/// The `summary.json` document.
 /// The stderr warning for a run in which the filter failed on some steps even after its
 /// recovery and skipped them (`None` when it skipped none). Printed by every front end, with
 /// or without `--quiet`: a rating over a run whose updates were skipped says little about the
@@ -347,6 +346,7 @@ pub fn skipped_steps_warning(source: &str, counters: Option<&reach::Counters>) -
     })
 }
 
+/// The `summary.json` document.
 pub fn summary_json(sc: &Scenario, rec: &RunRecord, extra: serde_json::Value) -> serde_json::Value {
     use serde_json::json;
     let mut doc = json!({
