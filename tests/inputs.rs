@@ -704,3 +704,48 @@ fn skipped_steps_are_warned_about() {
     let e = assert_status(&o, 0, "replay, good calibration");
     assert!(!e.contains("skipped"), "{e}");
 }
+
+/// A model too fine to step (its explicit stability limit asks for more than 1e5 sub-steps per
+/// step, or the truth has more than 1 000 elements) is refused up front with exit 2 naming the
+/// section, for the truth and for the filter model; before, 1 000 elements per segment panicked
+/// in the stepper after 20 s of building dense matrices.
+#[test]
+fn models_too_fine_to_step_exit_2() {
+    let dir = scratch("too-fine");
+    let cases = [
+        (
+            "[truth]\nelements_per_segment = 100\n",
+            "`truth`",
+            "sub-steps",
+        ),
+        (
+            "[truth]\nelements_per_segment = 1000\n",
+            "`truth`",
+            "at most 1000",
+        ),
+        (
+            "[filter_model]\nelements_per_segment = 100\n",
+            "`filter_model`",
+            "sub-steps",
+        ),
+    ];
+    for (k, (text, field, what)) in cases.iter().enumerate() {
+        let sc = dir.join(format!("fine-{k}.toml"));
+        std::fs::write(&sc, text).unwrap();
+        let out = dir.join(format!("o{k}"));
+        let o = run(
+            reach()
+                .args(["simulate", "--config"])
+                .arg(&sc)
+                .arg("--out")
+                .arg(&out),
+            None,
+        );
+        let e = assert_status(&o, 2, text);
+        assert!(
+            e.contains(&sc.display().to_string()) && e.contains(field) && e.contains(what),
+            "{e}"
+        );
+        assert!(!out.exists());
+    }
+}

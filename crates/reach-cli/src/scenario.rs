@@ -981,6 +981,10 @@ impl Scenario {
             .estimator_config()
             .validate()
             .map_err(|e| invalid(&e.field, e.message))?;
+        scenario
+            .simulation_config()
+            .validate()
+            .map_err(|e| invalid(&e.field, e.message))?;
         Ok(scenario)
     }
 

@@ -185,6 +185,36 @@ pub const MAX_WINDOW: usize = 1_000_000;
 /// elements (n ≈ 3 000) that is about 0.7 GB; the paper's filter has 20. Units: elements.
 pub const MAX_FILTER_ELEMENTS: usize = 500;
 
+/// Most integrator sub-steps per step a model may need at its explicit stability limit (the
+/// same bound as an explicit `substeps`): beyond it a run of seconds takes hours, so the
+/// configuration is refused up front instead. Units: 1.
+pub const MAX_SUBSTEPS: usize = 100_000;
+
+/// Largest truth model (elements in all). Building a model forms dense `n x n` matrices of its
+/// DOF to find its stability limit (1.8 GB each at 5 000 elements), and above 200 elements that
+/// limit comes from a Gershgorin bound that asks for far more sub-steps than needed (1.8
+/// million per 0.01 s at 500), so a finer truth is refused before it is built. Units: elements.
+pub const MAX_TRUTH_ELEMENTS: usize = 1_000;
+
+/// The explicit sub-steps `model` needs per `dt` at its stability limit, or the error to report
+/// for `field` when it needs more than [`MAX_SUBSTEPS`].
+pub fn check_substeps(model: &assrsim::Model, dt: f64, field: &str) -> Result<usize, ConfigError> {
+    let n = (dt / model.stable_substep()).ceil();
+    if n.is_finite() && n <= MAX_SUBSTEPS as f64 {
+        return Ok(n.max(1.0) as usize);
+    }
+    Err(ConfigError {
+        field: field.to_string(),
+        message: format!(
+            "a model of {} elements needs {n:.0} sub-steps per {dt} s step at its explicit \
+             stability limit (omega_max = {:.4e} rad/s), more than {MAX_SUBSTEPS}: use fewer \
+             elements",
+            model.n_elements(),
+            model.omega_max()
+        ),
+    })
+}
+
 /// Most simplified Newton iterations per implicit stage a configuration may ask for: the
 /// iteration contracts about a hundredfold per iteration, so more than a few only repeat
 /// round-off. Units: 1.
@@ -369,6 +399,17 @@ impl EstimatorConfig {
                      state (6 per node) and 2n + 1 sigma points are dense matrices"
                 ),
             );
+        }
+        if self.substeps.is_none() {
+            // Every integrator keeps the explicit stepper (the implicit one falls back to it).
+            let model =
+                assrsim::Model::with_options(&self.design, self.model_options).map_err(|e| {
+                    ConfigError {
+                        field: "filter_model".into(),
+                        message: e.to_string(),
+                    }
+                })?;
+            check_substeps(&model, self.filter_dt(), "filter_model")?;
         }
         for (field, w) in [
             ("health_change.window", self.change.window),

@@ -50,4 +50,4 @@ pub use error::{ConfigError, EstimatorError, EstimatorStage, SampleProblem};
 pub use estimator::{Counters, Estimator};
 pub use model::ReachModel;
 pub use sample::{Estimate, GapPolicy, Sample};
-pub use simulation::{RunRecord, SimulationConfig, TruthSample, simulate};
+pub use simulation::{RunRecord, SimulationConfig, SimulationError, TruthSample, simulate};

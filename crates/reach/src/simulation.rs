@@ -9,7 +9,8 @@ use assrsim::{
 };
 
 use crate::alarm::{AlarmEvent, AlarmSummary};
-use crate::config::EstimatorConfig;
+use crate::config::{EstimatorConfig, MAX_TRUTH_ELEMENTS, check_substeps};
+use crate::error::ConfigError;
 use crate::error::EstimatorError;
 use crate::estimator::{Counters, Estimator};
 use crate::metrics::{self, RunMetrics};
@@ -40,6 +41,30 @@ pub struct SimulationConfig {
 }
 
 impl SimulationConfig {
+    /// Refuse a truth that cannot be run in reasonable time: more than
+    /// [`MAX_TRUTH_ELEMENTS`] elements, a design that does not build, or a stability limit
+    /// that needs more than [`crate::config::MAX_SUBSTEPS`] sub-steps per step (unless `substeps` fixes them).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let elements: usize = self.design.segments.iter().map(|s| s.elements).sum();
+        if elements > MAX_TRUTH_ELEMENTS {
+            return Err(ConfigError {
+                field: "truth".into(),
+                message: format!(
+                    "the truth model has {elements} elements, at most {MAX_TRUTH_ELEMENTS}"
+                ),
+            });
+        }
+        let model =
+            Model::with_options(&self.design, self.model_options).map_err(|e| ConfigError {
+                field: "truth".into(),
+                message: e.to_string(),
+            })?;
+        if self.substeps.is_none() {
+            check_substeps(&model, self.dt, "truth")?;
+        }
+        Ok(())
+    }
+
     /// Number of output steps (excluding t = 0).
     pub fn n_steps(&self) -> usize {
         (self.duration / self.dt).round() as usize
@@ -67,6 +92,10 @@ pub enum SimulationError {
     /// The truth design could not be built into a model.
     #[error("building the truth model: {0}")]
     Truth(#[source] assrsim::DesignError),
+    /// The truth's integrator could not be set up for the step (see
+    /// [`SimulationConfig::validate`], which refuses such a configuration up front).
+    #[error("setting up the truth's integrator: {0}")]
+    TruthStep(#[source] assrsim::StepError),
     /// The estimator could not be built or failed beyond its recovery.
     #[error(transparent)]
     Estimator(#[from] EstimatorError),
@@ -229,7 +258,7 @@ pub fn simulate(
         Model::with_options(&sim.design, sim.model_options).map_err(SimulationError::Truth)?;
     let mut stepper = match sim.substeps {
         Some(n) => Stepper::with_substeps(&truth_model, dt, n),
-        None => Stepper::new(&truth_model, dt),
+        None => Stepper::try_new(&truth_model, dt).map_err(SimulationError::TruthStep)?,
     };
     let mut state = truth_model.initial_state();
     let mut noise = SensorNoise::new(derive_seed(sim.seed, "sensor-noise"));

@@ -377,3 +377,57 @@ fn batched_imu_accelerations_give_the_point_by_point_bits() {
     assert_eq!(MeasurementModel::batch_width(est.model()), assrsim::LANES);
     assert_batching_keeps_the_bits(cfg, &t, &z, "three IMUs");
 }
+
+/// A model too fine to step is a typed configuration error naming its section, for the filter
+/// (`EstimatorConfig::validate`) and for the truth (`SimulationConfig::validate`); `simulate`
+/// on such a truth returns an error instead of panicking in the stepper.
+#[test]
+fn models_too_fine_to_step_are_refused() {
+    let fish = |k| {
+        FishDesign::preset("paper-sim-5")
+            .unwrap()
+            .with_elements_per_segment(k)
+    };
+    let mut cfg = config();
+    cfg.design = fish(100);
+    let e = cfg.validate().unwrap_err();
+    assert_eq!(e.field, "filter_model");
+    assert!(e.message.contains("sub-steps"), "{}", e.message);
+    // The same model with its sub-steps fixed is not checked against the limit.
+    cfg.substeps = Some(10);
+    cfg.validate().unwrap();
+
+    let design = FishDesign::preset("paper-sim-5").unwrap();
+    let gait = Gait::preset("linear", &design).unwrap();
+    let mut sim = SimulationConfig {
+        design: fish(4),
+        model_options: ModelOptions::default(),
+        substeps: None,
+        gait,
+        health: HealthSchedule::single(1, 0.5, 0.0),
+        sensors: bend_sensors(5),
+        dt: 0.01,
+        duration: 0.02,
+        seed: 3,
+    };
+    sim.validate().unwrap();
+    sim.design = fish(100);
+    let e = sim.validate().unwrap_err();
+    assert_eq!(e.field, "truth");
+    assert!(
+        e.message.contains("sub-steps per 0.01 s step"),
+        "{}",
+        e.message
+    );
+    sim.design = fish(201);
+    let e = sim.validate().unwrap_err();
+    assert!(e.message.contains("1005 elements"), "{}", e.message);
+    // A step the stepper refuses (here a NaN dt, which validation would also refuse) comes
+    // back as an error from `simulate`; `Stepper::new` used to panic on it.
+    sim.design = fish(1);
+    sim.dt = f64::NAN;
+    assert!(matches!(
+        simulate(&sim, None, None),
+        Err(reach::SimulationError::TruthStep(_))
+    ));
+}
