@@ -749,3 +749,27 @@ fn models_too_fine_to_step_exit_2() {
         assert!(!out.exists());
     }
 }
+
+/// A stiffness file whose scale count does not fit the fish is named in the error (not the log
+/// or the scenario), in replay and stream.
+#[test]
+fn a_stiffness_file_of_the_wrong_length_is_named() {
+    let dir = scratch("stiffness-count");
+    let log = dir.join("log.csv");
+    std::fs::write(&log, short_log(20)).unwrap();
+    let st = dir.join("two.toml");
+    std::fs::write(&st, "scale = [1.0, 1.0]\n").unwrap();
+    let s = st.to_str().unwrap();
+    let e = assert_status(
+        &replay(&log, &["--stiffness", s], &dir.join("o")),
+        2,
+        "replay",
+    );
+    assert!(e.contains(s) && e.contains("2 scales"), "{e}");
+    let e = assert_status(
+        &stream(short_log(20).as_bytes(), &["--stiffness", s]),
+        2,
+        "stream",
+    );
+    assert!(e.contains(s) && e.contains("2 scales"), "{e}");
+}

@@ -51,6 +51,7 @@ pub fn lab_options(
             .transpose()
             .map_err(errors::input)?
             .map(|s| s.scale),
+        stiffness_source: stiffness.as_ref().map(|p| p.display().to_string()),
         delay_s,
         steps_per_sample,
         keep_body_covariance,

@@ -205,6 +205,7 @@ pub(crate) fn lab_options(lab: &LabArgs) -> Result<LabOptions, Failure> {
     Ok(LabOptions {
         calibration: load_calibration(&lab.calibration)?,
         stiffness: stiffness.map(|s| s.scale),
+        stiffness_source: lab.stiffness.as_ref().map(|p| p.display().to_string()),
         delay_s: lab.delay_s,
         steps_per_sample: lab.steps_per_sample,
         keep_body_covariance: lab.keep_body_covariance,

@@ -69,6 +69,9 @@ pub struct LabOptions {
     pub calibration: Option<Calibration>,
     /// Per-actuator stiffness scales of the filter model.
     pub stiffness: Option<Vec<f64>>,
+    /// The file the scales came from, named by an error about them (a scale count that does
+    /// not fit the scenario's fish is only found once the scenario is known).
+    pub stiffness_source: Option<String>,
     /// Measurement delay to correct. Units: s.
     pub delay_s: f64,
     /// Filter steps per log sample (>= 1).
@@ -84,6 +87,7 @@ impl Default for LabOptions {
         LabOptions {
             calibration: None,
             stiffness: None,
+            stiffness_source: None,
             delay_s: 0.0,
             steps_per_sample: 1,
             keep_body_covariance: false,
@@ -93,6 +97,15 @@ impl Default for LabOptions {
 }
 
 impl LabOptions {
+    /// The file to name in front of a configuration error: the stiffness file for an error
+    /// about the stiffness scales, else `default` (the log or the scenario).
+    pub fn error_source<'a>(&'a self, field: &str, default: &'a str) -> &'a str {
+        match &self.stiffness_source {
+            Some(s) if field.starts_with("stiffness_scale") => s,
+            _ => default,
+        }
+    }
+
     /// The estimator's configuration: the scenario's, with these options on top.
     pub fn estimator_config(&self, sc: &Scenario) -> EstimatorConfig {
         let mut cfg = sc.estimator_config();
