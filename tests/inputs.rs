@@ -773,3 +773,39 @@ fn a_stiffness_file_of_the_wrong_length_is_named() {
     );
     assert!(e.contains(s) && e.contains("2 scales"), "{e}");
 }
+
+/// A bend log of some actuators only (bend_1, bend_3, bend_5) without a scenario says how to read
+/// it; with the scenario that places those sensors it replays.
+#[test]
+fn a_log_of_some_actuators_points_to_config() {
+    let dir = scratch("sparse-bend");
+    let log = dir.join("b135.csv");
+    let mut text = String::from("t,bend_1,bend_3,bend_5\n");
+    for k in 0..100 {
+        text.push_str(&format!("{:.2},0.01,0.02,0.01\n", k as f64 * 0.01));
+    }
+    std::fs::write(&log, text).unwrap();
+    let o = run(
+        reach()
+            .arg("replay")
+            .arg(&log)
+            .args(["--quiet", "--out"])
+            .arg(dir.join("o1")),
+        None,
+    );
+    let e = assert_status(&o, 2, "no --config");
+    assert!(e.contains("b135.csv") && e.contains("--config"), "{e}");
+    let sc = dir.join("s135.toml");
+    std::fs::write(&sc, "[[sensors]]\nkind = \"bend\"\nactuators = [1, 3, 5]\n").unwrap();
+    let o = run(
+        reach()
+            .arg("replay")
+            .arg(&log)
+            .arg("--config")
+            .arg(&sc)
+            .args(["--quiet", "--out"])
+            .arg(dir.join("o2")),
+        None,
+    );
+    assert_status(&o, 0, "with --config");
+}

@@ -413,8 +413,20 @@ pub fn open_log(path: &Path, opts: &OpenOptions) -> Result<OpenedLog, String> {
             }
             (sc.clone(), log, None)
         } else {
-            let trial = crate::trial::parse_trial(&text, &file, opts.skip_bad_rows)
-                .map_err(|e| e.to_string())?;
+            let trial =
+                crate::trial::parse_trial(&text, &file, opts.skip_bad_rows).map_err(|e| {
+                    let e = e.to_string();
+                    // Sensors on some actuators only (bend_1, bend_3, bend_5): a trial log
+                    // numbers every actuator, a measurement table needs the scenario.
+                    if opts.config.is_none() && e.contains("are not complete") {
+                        format!(
+                            "{e}; a log of sensors on some actuators only needs the scenario \
+                             that places them (--config), and is then read as a measurement table"
+                        )
+                    } else {
+                        e
+                    }
+                })?;
             if opts.strict {
                 trial.header.check_strict(&trial.file)?;
             } else if let Some(note) = trial.header.unknown_note(&trial.file) {
