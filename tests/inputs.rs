@@ -809,3 +809,28 @@ fn a_log_of_some_actuators_points_to_config() {
     );
     assert_status(&o, 0, "with --config");
 }
+
+/// A gap beyond the estimator's 10 s is an error, and no warning before it claims that the
+/// filter predicts through it.
+#[test]
+fn a_gap_beyond_the_limit_is_an_error_without_a_contradicting_warning() {
+    let dir = scratch("huge-gap");
+    let text = short_log(30);
+    let shifted: String = text
+        .lines()
+        .enumerate()
+        .map(|(k, l)| {
+            if k > 20 {
+                let (t, rest) = l.split_once(',').unwrap();
+                format!("{},{rest}\n", t.parse::<f64>().unwrap() + 100.0)
+            } else {
+                format!("{l}\n")
+            }
+        })
+        .collect();
+    let log = dir.join("gap.csv");
+    std::fs::write(&log, shifted).unwrap();
+    let e = assert_status(&replay(&log, &[], &dir.join("o")), 2, "replay");
+    assert!(e.contains("more than 10 s"), "{e}");
+    assert!(!e.contains("predicts through"), "{e}");
+}

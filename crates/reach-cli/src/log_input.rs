@@ -43,7 +43,10 @@ pub fn median(values: &[f64]) -> Option<f64> {
 }
 
 /// The stderr warning for a gap of `GAP_WARNING_PERIODS` or more between rows at `t_prev` and
-/// `t` (`line` names the later row where known).
+/// `t` (`line` names the later row where known). None for a gap beyond
+/// [`reach::config::MAX_GAP_S`]: the estimator refuses that sample, and the error (or the
+/// stream's bad-row report) says so; a warning that the filter predicts through it would
+/// contradict it.
 pub fn gap_warning(
     file: &str,
     line: Option<usize>,
@@ -52,7 +55,7 @@ pub fn gap_warning(
     dt: f64,
 ) -> Option<String> {
     let periods = (t - t_prev) / dt;
-    (periods >= GAP_WARNING_PERIODS).then(|| {
+    (periods >= GAP_WARNING_PERIODS && t - t_prev <= reach::config::MAX_GAP_S).then(|| {
         let at = line.map_or(String::new(), |l| format!("line {l}: "));
         format!(
             "{file}: {at}warning: a gap of {:.3} s ({:.0} sample periods) before t = {t} s; the filter predicts through it (counted as gap_samples)",
