@@ -112,33 +112,17 @@ fn left_out_and_null_quantities_are_missing_samples() {
     rec.finish().unwrap();
 
     let nulls = dir.join("nulls.mcap");
-    {
-        let file = std::io::BufWriter::new(std::fs::File::create(&nulls).unwrap());
-        let mut w = mcap::Writer::new(file).unwrap();
-        let schema = w
-            .add_schema("reach.Measurements", "jsonschema", b"{}")
-            .unwrap();
-        let ch = w
-            .add_channel(schema, "/reach/measurements", "json", &BTreeMap::new())
-            .unwrap();
-        for (k, (t, v)) in rows.iter().enumerate() {
-            let values: serde_json::Map<String, serde_json::Value> = names
+    write_measurement_messages(
+        &nulls,
+        rows.iter().map(|(t, v)| {
+            let values = names
                 .iter()
                 .zip(v)
                 .map(|(n, x)| (n.clone(), x.map_or(serde_json::Value::Null, Into::into)))
                 .collect();
-            let data = serde_json::to_vec(&serde_json::json!({"t": t, "values": values})).unwrap();
-            let ns = (t * 1e9).round() as u64;
-            let header = mcap::records::MessageHeader {
-                channel_id: ch,
-                sequence: k as u32,
-                log_time: ns,
-                publish_time: ns,
-            };
-            w.write_to_known_channel(&header, &data).unwrap();
-        }
-        w.finish().unwrap();
-    }
+            (*t, values)
+        }),
+    );
 
     let (a, b, c) = (dir.join("a"), dir.join("b"), dir.join("c"));
     ok(replay(&gapped_csv, Some(&sc), &a, &[]));
@@ -394,19 +378,12 @@ fn a_negative_time_exits_2_naming_the_topic() {
         .map(String::from)
         .collect();
     let path = dir.join("negative.mcap");
-    {
-        let file = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
-        let mut w = mcap::Writer::new(file).unwrap();
-        let schema = w
-            .add_schema("reach.Measurements", "jsonschema", b"{}")
-            .unwrap();
-        let ch = w
-            .add_channel(schema, "/reach/measurements", "json", &BTreeMap::new())
-            .unwrap();
-        for (k, l) in lines.enumerate() {
+    write_measurement_messages(
+        &path,
+        lines.enumerate().map(|(k, l)| {
             let f: Vec<&str> = l.split(',').collect();
             let t: f64 = if k == 0 { -0.5 } else { f[0].parse().unwrap() };
-            let values: serde_json::Map<String, serde_json::Value> = names
+            let values = names
                 .iter()
                 .zip(&f[1..])
                 .map(|(n, x)| {
@@ -414,18 +391,9 @@ fn a_negative_time_exits_2_naming_the_topic() {
                     (n.clone(), v)
                 })
                 .collect();
-            let data = serde_json::to_vec(&serde_json::json!({"t": t, "values": values})).unwrap();
-            let ns = (t.max(0.0) * 1e9).round() as u64;
-            let header = mcap::records::MessageHeader {
-                channel_id: ch,
-                sequence: k as u32,
-                log_time: ns,
-                publish_time: ns,
-            };
-            w.write_to_known_channel(&header, &data).unwrap();
-        }
-        w.finish().unwrap();
-    }
+            (t, values)
+        }),
+    );
     let out = dir.join("out");
     let o = replay(&path, Some(&sc), &out, &[]);
     let e = String::from_utf8_lossy(&o.stderr);
@@ -435,4 +403,33 @@ fn a_negative_time_exits_2_naming_the_topic() {
         "{e}"
     );
     assert!(!out.exists());
+}
+
+/// A `/reach/measurements` recording written by hand (JSON messages `{t, values}`), for
+/// recordings that `McapRecorder` would not write: nulls, or a time below 0 (its log time is
+/// then clamped to 0, as MCAP log times cannot go below it).
+fn write_measurement_messages(
+    path: &Path,
+    messages: impl Iterator<Item = (f64, serde_json::Map<String, serde_json::Value>)>,
+) {
+    let file = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+    let mut w = mcap::Writer::new(file).unwrap();
+    let schema = w
+        .add_schema("reach.Measurements", "jsonschema", b"{}")
+        .unwrap();
+    let ch = w
+        .add_channel(schema, "/reach/measurements", "json", &BTreeMap::new())
+        .unwrap();
+    for (k, (t, values)) in messages.enumerate() {
+        let data = serde_json::to_vec(&serde_json::json!({"t": t, "values": values})).unwrap();
+        let ns = (t.max(0.0) * 1e9).round() as u64;
+        let header = mcap::records::MessageHeader {
+            channel_id: ch,
+            sequence: k as u32,
+            log_time: ns,
+            publish_time: ns,
+        };
+        w.write_to_known_channel(&header, &data).unwrap();
+    }
+    w.finish().unwrap();
 }
