@@ -175,8 +175,18 @@ pub fn simulate(
             )
         })
         .map_err(|e| errors::runtime(format!("running scenario {}: {e}", sc.source)))?;
+    warn_skipped_steps(py, &sc.source, &rec)?;
     let summary = report::summary_json(&sc, &rec, serde_json::json!({}));
     Run::new(py, &sc, &rec, true, summary)
+}
+
+/// The CLI's stderr warning for skipped filter steps (`report::skipped_steps_warning`) as a
+/// Python warning, like the log reader's warnings.
+fn warn_skipped_steps(py: Python<'_>, source: &str, rec: &RunRecord) -> PyResult<()> {
+    if let Some(w) = report::skipped_steps_warning(source, rec.counters.as_ref()) {
+        py.import("warnings")?.call_method1("warn", (w,))?;
+    }
+    Ok(())
 }
 
 /// Replay a recorded trial log through REACH, as `reach replay` does.
@@ -266,6 +276,7 @@ pub fn replay(
         "skipped_rows_count": log.skipped.len(),
         "gap_samples": r.record.counters.map_or(0, |c| c.gap_samples),
     });
+    warn_skipped_steps(py, &log.file, &r.record)?;
     let summary = report::summary_json(&r.scenario, &r.record, extra);
     Run::new(py, &r.scenario, &r.record, false, summary)
 }

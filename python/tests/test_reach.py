@@ -11,6 +11,7 @@ import json
 import pathlib
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -184,6 +185,22 @@ def test_estimator_refuses_bad_samples_and_stays_usable():
     # A missing reading is not an error; the refused samples left the estimator unchanged.
     hat, sd = est.push(1 / 12, [np.nan, 0.0, 0.0], [False, True, True])
     assert np.all(np.isfinite(hat)) and np.all(sd > 0)
+
+
+def test_skipped_filter_steps_warn_like_the_cli(tmp_path, trials):
+    """A calibration that maps the raw outputs to 1e300 rad makes every update fail even after
+    the recovery: the replay completes, with the CLI's stderr warning as a Python warning."""
+    cal = (trials / "calibration.toml").read_text().splitlines()
+    absurd = tmp_path / "absurd.toml"
+    absurd.write_text("\n".join("c1 = 1e300" if l.startswith("c1 = ") else l for l in cal))
+    log = tmp_path / "short.csv"
+    log.write_text("\n".join((trials / "T1.csv").read_text().splitlines()[:41]) + "\n")
+    with pytest.warns(UserWarning, match="skipped"):
+        run = reach.replay(log, calibration=absurd)
+    assert run.summary["skipped_steps"] > 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        reach.replay(log, calibration=trials / "calibration.toml")
 
 
 def test_bad_scenario_dict_names_the_field():
