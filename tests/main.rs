@@ -14,6 +14,7 @@ mod inputs;
 mod lab;
 mod mcap_input;
 mod progress;
+mod refusals;
 mod simulate;
 mod stream;
 mod stream_long;

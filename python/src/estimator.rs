@@ -31,8 +31,11 @@ pub fn lab_options(
     keep_body_covariance: bool,
     no_health_restart: bool,
 ) -> PyResult<LabOptions> {
-    if steps_per_sample == 0 {
-        return Err(errors::input("steps_per_sample: must be at least 1"));
+    if !(1..=reach::config::MAX_STEPS_PER_SAMPLE).contains(&steps_per_sample) {
+        return Err(errors::input(format!(
+            "steps_per_sample: must be 1 to {}, got {steps_per_sample}",
+            reach::config::MAX_STEPS_PER_SAMPLE
+        )));
     }
     if !(delay_s.is_finite() && delay_s >= 0.0) {
         return Err(errors::input(format!(

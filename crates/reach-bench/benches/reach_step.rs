@@ -118,8 +118,60 @@ fn batching_side_by_side() {
     }
 }
 
+/// The filter model's explicit sub-step at 0.6 (the default), 0.9 and 1.0 of its damped
+/// stability limit (`[filter_model] safety`), interleaved, best of three rounds of 1 s each.
+/// Batched sigma points throughout. The accuracy side of this lever is in
+/// `docs/results/perf.md` ("Lever 3").
+fn safety_side_by_side() {
+    eprintln!(
+        "case | n | sub-steps at 0.6 / 0.9 / 1.0 | real-time factor at 0.6 / 0.9 / 1.0 | 1.0 vs 0.6"
+    );
+    for (label, elements, parallel) in [
+        ("default_1el_serial", 1, false),
+        ("paper_20el_serial", 4, false),
+        ("paper_20el_parallel", 4, true),
+        ("imu_2el_serial", 0, false),
+    ] {
+        let safeties = [0.6, 0.9, 1.0];
+        let mut reaches = safeties.map(|s| {
+            let mut sc = if elements == 0 {
+                imu_scenario(parallel)
+            } else {
+                scenario(elements, parallel, None, None)
+            };
+            sc.filter_options.safety = s;
+            Estimator::from_config(&sc.estimator_config()).expect("filter set-up")
+        });
+        let dt = 0.01;
+        let m = reaches[0].model().measurement_dim();
+        let z: Vec<f64> = (0..m).map(|i| 0.05 * (i as f64).sin()).collect();
+        let present = vec![true; m];
+        let mut best = [f64::INFINITY; 3];
+        let mut ts = [0.0; 3];
+        for _ in 0..3 {
+            for k in 0..3 {
+                let p = per_push(&mut reaches[k], &z, &present, dt, &mut ts[k], 100);
+                best[k] = best[k].min(p);
+            }
+        }
+        let sub = reaches.each_ref().map(|r| r.model().substeps());
+        eprintln!(
+            "{label} | {} | {} / {} / {} | {:.1}x / {:.1}x / {:.1}x | {:.2}",
+            reaches[0].model().state_dim(),
+            sub[0],
+            sub[1],
+            sub[2],
+            dt / best[0],
+            dt / best[1],
+            dt / best[2],
+            best[0] / best[2]
+        );
+    }
+}
+
 fn bench(c: &mut Criterion) {
     batching_side_by_side();
+    safety_side_by_side();
     let mut group = c.benchmark_group("reach_step");
     group.measurement_time(Duration::from_secs(5));
     group.sample_size(20);

@@ -127,21 +127,30 @@ pub fn parse_markers(text: &str, file: &str) -> Result<Markers, CalibrationError
         line,
         message,
     };
-    let mut lines = text.lines();
-    let header: Vec<String> = lines
+    // The harmless variants a lab produces, as the trial logs accept them: a UTF-8 byte-order
+    // mark, CRLF endings (`lines` drops the CR; cells are trimmed) and blank lines, also before
+    // the header.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .skip_while(|(_, l)| l.trim().is_empty());
+    let (header_index, header_line) = lines
         .next()
-        .ok_or_else(|| err(1, "the file is empty".into()))?
+        .ok_or_else(|| err(1, "the file is empty".into()))?;
+    let hl = header_index + 1;
+    let header: Vec<String> = header_line
         .split(',')
         .map(|c| c.trim().to_string())
         .collect();
     let n_raw = header.iter().filter(|c| c.starts_with("raw_")).count();
     if n_raw == 0 {
-        return Err(err(1, "no raw_i columns".into()));
+        return Err(err(hl, "no raw_i columns".into()));
     }
     let expected = markers_header(n_raw);
     if header != expected {
         return Err(err(
-            1,
+            hl,
             format!("expected the header {}", expected.join(",")),
         ));
     }
@@ -151,8 +160,8 @@ pub fn parse_markers(text: &str, file: &str) -> Result<Markers, CalibrationError
         pairs: vec![],
         raw: vec![],
     };
-    for (i, line) in lines.enumerate() {
-        let ln = i + 2;
+    for (i, line) in lines {
+        let ln = i + 1;
         if line.trim().is_empty() {
             continue;
         }

@@ -172,9 +172,11 @@ fn replay_failure(e: ReplayError) -> Failure {
 /// The lab options of `replay` and `stream`, files read and values checked (exit 2 naming the
 /// option or file).
 pub(crate) fn lab_options(lab: &LabArgs) -> Result<LabOptions, Failure> {
-    if lab.steps_per_sample == 0 {
+    if !(1..=reach::config::MAX_STEPS_PER_SAMPLE).contains(&lab.steps_per_sample) {
         return Err(bad_input(anyhow::anyhow!(
-            "--steps-per-sample: must be at least 1"
+            "--steps-per-sample: must be 1 to {}, got {}",
+            reach::config::MAX_STEPS_PER_SAMPLE,
+            lab.steps_per_sample
         )));
     }
     if !(lab.delay_s.is_finite() && lab.delay_s >= 0.0) {
@@ -221,6 +223,20 @@ pub(crate) fn replay(
     quiet: bool,
 ) -> Result<(), Failure> {
     check_out_dir(&out)?;
+    let run_files = report::RUN_FILES.map(|name| out.join(name));
+    let outputs: Vec<(&str, Option<&std::path::Path>)> = run_files
+        .iter()
+        .map(|p| ("the output", Some(p.as_path())))
+        .collect();
+    crate::distinct_files(
+        &[
+            ("the log", Some(&trial_path)),
+            ("--config", lab.config.as_deref()),
+            ("--calibration", lab.calibration.as_deref()),
+            ("--stiffness", lab.stiffness.as_deref()),
+        ],
+        &outputs,
+    )?;
     let config = lab
         .config
         .as_deref()
@@ -284,17 +300,25 @@ pub(crate) fn replay(
         .with_context(|| format!("creating {}", out.display()))
         .map_err(runtime)?;
     let n = sc.n_actuators();
+    let mut written = vec!["summary.json"];
     if outputs.csv {
         report::write_measurements(&out, rec).map_err(io)?;
         report::write_estimate(&out, rec, n).map_err(io)?;
+        written.extend(["measurements.csv", "estimate.csv"]);
+        if rec.metrics.is_some() {
+            written.push("metrics.csv");
+        }
     }
     if outputs.mcap {
         report::write_mcap(&out, sc, rec).map_err(io)?;
+        written.push("run.mcap");
     }
     if outputs.svg {
         report::write_plots(&out, sc, rec, Some(&log.file), opts.delay_s).map_err(io)?;
+        written.extend(["health.svg", "nis.svg"]);
     }
     report::write_summary(&out, &report::summary_json(sc, rec, extra)).map_err(io)?;
+    report::remove_stale(&out, &written).map_err(io)?;
     if let Some(w) = report::skipped_steps_warning(&log.file, rec.counters.as_ref()) {
         eprintln!("{w}");
     }
@@ -359,6 +383,25 @@ pub(crate) fn fit_stiffness(
     };
     let z = replay::angles(&sc, &log, &opts).map_err(replay_failure)?;
     let FitInputs { health, t, t_start } = lab::fit_inputs(&sc, &log, delay_s);
+    // The fit compares fundamental amplitudes and phases over whole gait periods after the
+    // pump's ramp: a log that ends before one such period holds nothing to fit.
+    let period_wave = 2.0 * std::f64::consts::PI / (sc.gait.c_w * sc.gait.omega).abs();
+    let last = t.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if last.is_nan() || last < t_start + period_wave {
+        return Err(bad_input(anyhow::anyhow!(
+            "{}: the fit needs at least one gait period ({:.3} s) of samples after t = {:.3} s \
+             (the gait's ramp and one settling period{}), but the log ends at t = {:.3} s",
+            log.file,
+            period_wave,
+            t_start + delay_s,
+            if delay_s > 0.0 {
+                format!(", plus --delay-s {delay_s}")
+            } else {
+                String::new()
+            },
+            last + delay_s,
+        )));
+    }
     let bar = Progress::new(
         &format!("fitting stiffness scales to {}", log.file),
         "simulations",

@@ -427,6 +427,83 @@ pub(crate) fn check_out_dir(out: &std::path::Path) -> Result<(), Failure> {
     }
 }
 
+/// A file as the file system names it: canonical where it exists, else its canonical parent
+/// joined with its name (an output not yet written), else as given.
+fn file_identity(p: &std::path::Path) -> PathBuf {
+    if let Ok(c) = std::fs::canonicalize(p) {
+        return c;
+    }
+    let parent = match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    match (std::fs::canonicalize(&parent), p.file_name()) {
+        (Ok(d), Some(name)) => d.join(name),
+        _ => p.to_path_buf(),
+    }
+}
+
+/// Refuse (exit 2, before any work) a command whose outputs would overwrite one of its inputs
+/// or each other: the sweep of 2026-12-23 found `calibrate m.csv --out m.csv` replacing the
+/// markers with the calibration, and `tune --out F --report F` losing the tuned scenario.
+/// Each entry is the option's name and its path.
+pub(crate) fn distinct_files(
+    inputs: &[(&str, Option<&std::path::Path>)],
+    outputs: &[(&str, Option<&std::path::Path>)],
+) -> Result<(), Failure> {
+    let ids = |v: &[(&str, Option<&std::path::Path>)]| -> Vec<(String, PathBuf, PathBuf)> {
+        v.iter()
+            .filter_map(|(name, p)| {
+                p.map(|p| (name.to_string(), p.to_path_buf(), file_identity(p)))
+            })
+            .collect()
+    };
+    let (ins, outs) = (ids(inputs), ids(outputs));
+    for (k, (oname, opath, oid)) in outs.iter().enumerate() {
+        let clash = ins
+            .iter()
+            .chain(outs[..k].iter())
+            .find(|(_, _, id)| id == oid);
+        if let Some((name, path, _)) = clash {
+            return Err(bad_input(anyhow::anyhow!(
+                "{oname} {}: the same file as {name} {}; it would be overwritten (give another name)",
+                opath.display(),
+                path.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// An output file given as an option (`tune --out`, `--report`): checked before any work instead
+/// of after a whole tune. A directory there is bad input (exit 2); a directory that cannot be
+/// reached is the same runtime failure (exit 1, with the OS reason) as a write that fails.
+pub(crate) fn check_out_file(option: &str, path: Option<&std::path::Path>) -> Result<(), Failure> {
+    let Some(path) = path else { return Ok(()) };
+    if path.is_dir() {
+        return Err(bad_input(anyhow::anyhow!(
+            "{option} {}: is a directory (give a file name)",
+            path.display()
+        )));
+    }
+    match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => match std::fs::metadata(d) {
+            Ok(m) if m.is_dir() => Ok(()),
+            Ok(_) => Err(runtime(anyhow::anyhow!(
+                "{option} {}: {} is not a directory",
+                path.display(),
+                d.display()
+            ))),
+            Err(e) => Err(runtime(anyhow::Error::new(e).context(format!(
+                "{option} {}: cannot write into {}",
+                path.display(),
+                d.display()
+            )))),
+        },
+        _ => Ok(()),
+    }
+}
+
 fn manpage(out: Option<PathBuf>) -> Result<(), Failure> {
     use clap::CommandFactory;
     let render = |cmd: clap::Command| -> Vec<u8> {
@@ -482,6 +559,12 @@ fn simulate(
     quiet: bool,
 ) -> Result<(), Failure> {
     check_out_dir(&out)?;
+    let run_files = report::RUN_FILES.map(|name| out.join(name));
+    let outputs: Vec<(&str, Option<&std::path::Path>)> = run_files
+        .iter()
+        .map(|p| ("the output", Some(p.as_path())))
+        .collect();
+    distinct_files(&[("--config", config.as_deref())], &outputs)?;
     let mut sc = load_scenario(&config)?;
     if let Some(d) = duration {
         if !(d.is_finite() && d >= sc.dt && d / sc.dt <= reach_cli::scenario::MAX_STEPS) {
@@ -702,8 +785,25 @@ fn tune_cmd(
         target,
         Some(&|k| bar.set(k)),
     )
-    .with_context(|| format!("tuning scenario {}", sc.source))
-    .map_err(runtime)?;
+    .map_err(|e| {
+        // A run too short to hold the derivation's window is the scenario's fault (exit 2).
+        let input = matches!(
+            e,
+            tune::TuneError::Derive(
+                reach::noise::NoiseError::EmptyWindow { .. } | reach::noise::NoiseError::Config(_)
+            )
+        );
+        let e = anyhow::Error::new(e).context(format!(
+            "tuning scenario {}{}",
+            sc.source,
+            if input {
+                " (run.duration: the run must reach past the window)"
+            } else {
+                ""
+            }
+        ));
+        if input { bad_input(e) } else { runtime(e) }
+    })?;
     bar.finish();
     let row = |name: &str, p: &TunePoint| {
         println!(
@@ -836,7 +936,8 @@ fn parse_placements(s: &str) -> Result<Vec<Vec<usize>>, Failure> {
     if s.trim() == "all" {
         return Ok(Vec::new());
     }
-    s.split(',')
+    let placements: Vec<Vec<usize>> = s
+        .split(',')
         .map(|p| {
             let p = p.trim();
             let digits = p.strip_prefix('S').unwrap_or(p);
@@ -845,12 +946,41 @@ fn parse_placements(s: &str) -> Result<Vec<Vec<usize>>, Failure> {
                     "--placements: {p:?} is not a placement like S245 (actuator digits)"
                 )));
             }
-            Ok(digits
+            let acts: Vec<usize> = digits
                 .chars()
                 .map(|c| c.to_digit(10).expect("checked digit") as usize)
-                .collect())
+                .collect();
+            // One sensor per actuator, as a scenario's `actuators` list is checked: S11 would
+            // count one sensor's information twice.
+            if let Some(a) = acts
+                .iter()
+                .enumerate()
+                .find_map(|(i, a)| acts[..i].contains(a).then_some(a))
+            {
+                return Err(bad_input(anyhow::anyhow!(
+                    "--placements: {p:?} lists A{a} twice (one sensor per actuator)"
+                )));
+            }
+            Ok(acts)
         })
-        .collect()
+        .collect::<Result<_, _>>()?;
+    let sorted: Vec<Vec<usize>> = placements
+        .iter()
+        .map(|p| {
+            let mut q = p.clone();
+            q.sort_unstable();
+            q
+        })
+        .collect();
+    for (j, q) in sorted.iter().enumerate() {
+        if sorted[..j].contains(q) {
+            return Err(bad_input(anyhow::anyhow!(
+                "--placements: S{} is given twice",
+                q.iter().map(|a| a.to_string()).collect::<String>()
+            )));
+        }
+    }
+    Ok(placements)
 }
 
 fn observability_cmd(
@@ -863,6 +993,9 @@ fn observability_cmd(
     out: Option<PathBuf>,
 ) -> Result<(), Failure> {
     use reach_cli::observability::{self, ObservabilityOptions};
+    if let Some(dir) = &out {
+        check_out_dir(dir)?;
+    }
     let sc = load_scenario(&config)?;
     let kinds = match sensor {
         None => vec![assrsim::SensorKind::Imu, assrsim::SensorKind::Bend],
@@ -921,9 +1054,17 @@ fn main() -> ExitCode {
             target,
             out,
             report,
-        } => tune_cmd(
-            config, derive, blocks, tune_r, iterations, target, out, report,
-        ),
+        } => distinct_files(
+            &[("--config", config.as_deref())],
+            &[("--out", out.as_deref()), ("--report", report.as_deref())],
+        )
+        .and_then(|()| check_out_file("--out", out.as_deref()))
+        .and_then(|()| check_out_file("--report", report.as_deref()))
+        .and_then(|()| {
+            tune_cmd(
+                config, derive, blocks, tune_r, iterations, target, out, report,
+            )
+        }),
         Command::Stream {
             lab,
             json,
@@ -952,7 +1093,11 @@ fn main() -> ExitCode {
             print!("{}", reach_cli::lab::UCSD3_SCENARIO);
             Ok(())
         }
-        Command::Calibrate { markers, out } => lab_cmd::calibrate(markers, out),
+        Command::Calibrate { markers, out } => {
+            distinct_files(&[("markers", Some(&markers))], &[("--out", out.as_deref())])
+                .and_then(|()| check_out_file("--out", out.as_deref()))
+                .and_then(|()| lab_cmd::calibrate(markers, out))
+        }
         Command::GenerateTrial {
             health,
             seed,
@@ -963,9 +1108,23 @@ fn main() -> ExitCode {
             config,
             out,
             markers,
-        } => lab_cmd::generate_trial(
-            health, seed, robot_seed, duration, delay_s, raw_noise, config, out, markers,
-        ),
+        } => {
+            // The name generate_trial gives the truth file beside the log.
+            let truth = PathBuf::from(format!("{}.truth.toml", out.display()));
+            distinct_files(
+                &[("--config", config.as_deref())],
+                &[
+                    ("--out", Some(&out)),
+                    ("the truth file", Some(&truth)),
+                    ("--markers", markers.as_deref()),
+                ],
+            )
+            .and_then(|()| {
+                lab_cmd::generate_trial(
+                    health, seed, robot_seed, duration, delay_s, raw_noise, config, out, markers,
+                )
+            })
+        }
         Command::Replay {
             trial,
             lab,
@@ -979,7 +1138,16 @@ fn main() -> ExitCode {
             calibration,
             delay_s,
             out,
-        } => lab_cmd::fit_stiffness(trial, config, calibration, delay_s, out),
+        } => distinct_files(
+            &[
+                ("the trial log", Some(&trial)),
+                ("--config", config.as_deref()),
+                ("--calibration", calibration.as_deref()),
+            ],
+            &[("--out", out.as_deref())],
+        )
+        .and_then(|()| check_out_file("--out", out.as_deref()))
+        .and_then(|()| lab_cmd::fit_stiffness(trial, config, calibration, delay_s, out)),
         Command::Completions { shell } => {
             use clap::CommandFactory;
             use std::io::Write;

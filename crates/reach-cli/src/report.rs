@@ -705,19 +705,58 @@ pub fn write_all(
         source,
     })?;
     let n_act = sc.n_actuators();
+    let mut written = vec!["summary.json"];
     if outputs.csv {
         write_truth(dir, rec, n_act)?;
+        written.extend(["truth.csv", "measurements.csv"]);
         if !rec.estimate.is_empty() {
             write_estimate(dir, rec, n_act)?;
             write_alarms(dir, rec)?;
+            written.extend(["estimate.csv", "alarms.csv"]);
+            if rec.metrics.is_some() {
+                written.push("metrics.csv");
+            }
         }
     }
     if outputs.mcap {
         write_mcap(dir, sc, rec)?;
+        written.push("run.mcap");
     }
     if outputs.svg {
         write_plots(dir, sc, rec, None, 0.0)?;
+        written.extend(["health.svg", "nis.svg"]);
     }
     // The summary goes last: its presence means every other output is complete.
-    write_summary(dir, &summary_json(sc, rec, extra_summary))
+    write_summary(dir, &summary_json(sc, rec, extra_summary))?;
+    remove_stale(dir, &written)
+}
+
+/// Every file `reach simulate` or `reach replay` may write in its output directory.
+pub const RUN_FILES: [&str; 9] = [
+    "truth.csv",
+    "measurements.csv",
+    "estimate.csv",
+    "metrics.csv",
+    "alarms.csv",
+    "summary.json",
+    "run.mcap",
+    "health.svg",
+    "nis.svg",
+];
+
+/// Once a run has written `written` (names from [`RUN_FILES`]), remove the other run files an
+/// earlier run left in `dir`. A `--truth-only` run into the directory of a full one otherwise
+/// left the old `estimate.csv` beside the new `summary.json`, which vouches for what is beside
+/// it. Removed only after the new outputs are complete, so a failed run changes nothing old.
+pub fn remove_stale(dir: &Path, written: &[&str]) -> Result<(), OutputError> {
+    for name in RUN_FILES.iter().filter(|n| !written.contains(n)) {
+        let path = dir.join(name);
+        match std::fs::remove_file(&path) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(OutputError::Io { path, source: e });
+            }
+            _ => {}
+        }
+    }
+    Ok(())
 }

@@ -307,10 +307,10 @@ pub fn parse_measurement_csv(
     skip_bad_rows: bool,
     strict: bool,
 ) -> Result<SampleLog, String> {
-    let mut lines = text.lines().enumerate();
-    let (_, header) = lines.next().ok_or(format!("{file}: the file is empty"))?;
+    let (header_no, header, lines) = crate::trial::first_nonblank_line(text);
+    let header = header.ok_or(format!("{file}: the file is empty"))?;
     let header = MeasurementHeader::parse(header, sc)
-        .map_err(|m| format!("{file}: line 1 (header): {m}"))?;
+        .map_err(|m| format!("{file}: line {header_no} (header): {m}"))?;
     if strict {
         RowLayout::Measurements(header.clone()).check_strict(file)?;
     }
@@ -402,7 +402,8 @@ pub fn open_log(path: &Path, opts: &OpenOptions) -> Result<OpenedLog, String> {
         let text = String::from_utf8(bytes).map_err(|_| {
             format!("{file}: neither MCAP (no MCAP magic) nor a CSV text file (not valid UTF-8)")
         })?;
-        let first = text.lines().next().unwrap_or("");
+        let (_, first, _) = crate::trial::first_nonblank_line(&text);
+        let first = first.unwrap_or("");
         if is_measurement_table(first, opts.config, opts.calibration) {
             let sc = opts.config.ok_or(format!(
                 "{file}: line 1 (header): the log has imu/gps columns: give the scenario that recorded it (--config)"

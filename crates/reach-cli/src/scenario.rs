@@ -261,8 +261,9 @@ pub struct FilterSection {
     pub q_health_sd: Option<f64>,
     /// Initial health estimate of every actuator. Units: 1.
     pub initial_health: Option<f64>,
-    /// Health bounds [h_min, h_max]. Units: 1.
-    pub health_bounds: Option<[f64; 2]>,
+    /// Health bounds [h_min, h_max]. Units: 1. Read as a list and checked for two entries:
+    /// serde's fixed-size array silently dropped a third (the sweep of 2026-12-23).
+    pub health_bounds: Option<Vec<f64>>,
     /// Run sigma points in parallel (rayon); results are bit-identical to serial.
     pub parallel: Option<bool>,
     /// Propagate the sigma points four at a time in SIMD lanes where the filter model allows
@@ -685,7 +686,16 @@ impl Scenario {
 
         // Filter settings (validated before health, whose bounds they carry).
         let f = &raw.filter;
-        let bounds = f.health_bounds.unwrap_or([0.0, 1.5]);
+        let bounds = match f.health_bounds.as_deref() {
+            None => [0.0, 1.5],
+            Some(&[lo, hi]) => [lo, hi],
+            Some(v) => {
+                return Err(invalid(
+                    "filter.health_bounds",
+                    format!("must be [low, high], got {} values", v.len()),
+                ));
+            }
+        };
         if !(bounds[0].is_finite() && bounds[1].is_finite() && bounds[0] < bounds[1]) {
             return Err(invalid(
                 "filter.health_bounds",
@@ -694,6 +704,30 @@ impl Scenario {
                     bounds[0], bounds[1]
                 ),
             ));
+        }
+        // A scaling key of another scheme would be ignored: refuse it rather than let a user
+        // believe `kappa = 3` changed the paper points (the sweep of 2026-12-23).
+        let sigma_kind = f.sigma.unwrap_or(SigmaKind::Paper);
+        let (scheme, used): (&str, &[&str]) = match sigma_kind {
+            SigmaKind::Paper => ("paper", &["n_sigma"]),
+            SigmaKind::Julier => ("julier", &["kappa"]),
+            SigmaKind::Merwe => ("merwe", &["alpha", "beta", "kappa"]),
+        };
+        for (key, given) in [
+            ("n_sigma", f.n_sigma.is_some()),
+            ("alpha", f.alpha.is_some()),
+            ("beta", f.beta.is_some()),
+            ("kappa", f.kappa.is_some()),
+        ] {
+            if given && !used.contains(&key) {
+                return Err(invalid(
+                    &format!("filter.{key}"),
+                    format!(
+                        "has no effect with sigma = \"{scheme}\", which takes only {} (remove it, or choose the scheme it belongs to)",
+                        used.join(", ")
+                    ),
+                ));
+            }
         }
         let sd =
             |field: &str, v: Option<f64>, default: f64| non_negative(field, v.unwrap_or(default));
@@ -784,6 +818,22 @@ impl Scenario {
                 ));
             }
         }
+        // Two events of one actuator at one time contradict each other (the sweep of
+        // 2026-12-23 found the last one taken silently).
+        for (j, b) in events.iter().enumerate() {
+            if let Some(i) = events[..j]
+                .iter()
+                .position(|a| a.actuator == b.actuator && a.time == b.time)
+            {
+                return Err(invalid(
+                    &format!("health[{j}]"),
+                    format!(
+                        "A{} already has an event at t = {} s (health[{i}]): one value per actuator and time",
+                        b.actuator, b.time
+                    ),
+                ));
+            }
+        }
         let health = HealthSchedule {
             events,
             bounds: (bounds[0], bounds[1]),
@@ -867,8 +917,12 @@ impl Scenario {
                     return Err(invalid(
                         &field(name),
                         format!(
-                            "a {:?} sensor has {} components, got {} values",
-                            s.kind,
+                            "{} has {} components, got {} values",
+                            match s.kind {
+                                SensorKind::Gps => "a GPS",
+                                SensorKind::Imu => "an IMU",
+                                SensorKind::Bend => "a bend sensor",
+                            },
                             default_cov.len(),
                             c.len()
                         ),
@@ -1328,6 +1382,35 @@ mod tests {
 
     #[test]
     fn bad_inputs_name_the_field() {
+        // Found by the sweep of 2026-12-23: each was accepted and silently ignored in part.
+        let e = err("[filter]\nhealth_bounds = [0.0, 1.5, 0.2]\n");
+        assert!(
+            e.contains("filter.health_bounds") && e.contains("3 values"),
+            "{e}"
+        );
+        let e = err("[filter]\nhealth_bounds = [0.5]\n");
+        assert!(e.contains("filter.health_bounds"), "{e}");
+        for (text, key) in [
+            ("sigma = \"paper\"\nkappa = 3.0", "filter.kappa"),
+            ("alpha = 0.5", "filter.alpha"),
+            ("sigma = \"merwe\"\nn_sigma = 3.0", "filter.n_sigma"),
+            ("sigma = \"julier\"\nbeta = 2.0", "filter.beta"),
+        ] {
+            let e = err(&format!("[filter]\n{text}\n"));
+            assert!(e.contains(key) && e.contains("no effect"), "{text}: {e}");
+        }
+        for ok in [
+            "sigma = \"merwe\"\nalpha = 0.3\nbeta = 2.0\nkappa = 0.0",
+            "sigma = \"julier\"\nkappa = 1.0",
+            "n_sigma = 6.0",
+        ] {
+            Scenario::from_toml(&format!("[filter]\n{ok}\n"), "x.toml").expect(ok);
+        }
+        let e = err("[[health]]\nactuator = 1\ntime = 0.1\nvalue = 0.0\n\
+             [[health]]\nactuator = 1\ntime = 0.1\nvalue = 0.5\n");
+        assert!(e.contains("health[1]") && e.contains("health[0]"), "{e}");
+        let e = err("[[sensors]]\nkind = \"imu\"\nactuators = [1]\ncovariance = [1e-4]\n");
+        assert!(e.contains("an IMU has 3 components"), "{e}");
         let e = err("[run]\nduratoin = 3\n");
         assert!(e.contains("x.toml") && e.contains("duratoin"), "{e}");
         let e = err("[run]\nduration = -1\n");

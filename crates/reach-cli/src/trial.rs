@@ -35,10 +35,12 @@ pub enum TrialError {
         message: String,
     },
     /// The header is missing or wrong.
-    #[error("{file}: line 1 (header): {message}")]
+    #[error("{file}: line {line} (header): {message}")]
     Header {
         /// File name.
         file: String,
+        /// Line of the header (1-based; blank lines may precede it).
+        line: usize,
         /// What is wrong.
         message: String,
     },
@@ -375,22 +377,47 @@ pub struct TrialLog {
     pub skipped: Vec<BadRow>,
 }
 
+/// The first line of `text` that is not blank, as (1-based line number, line, the lines after it
+/// with their 0-based indices); a leading UTF-8 byte-order mark is dropped. No such line:
+/// `(1, None, ..)`.
+pub fn first_nonblank_line(
+    text: &str,
+) -> (
+    usize,
+    Option<&str>,
+    impl Iterator<Item = (usize, &str)> + '_,
+) {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .skip_while(|(_, l)| l.trim().is_empty());
+    match lines.next() {
+        Some((i, l)) => (i + 1, Some(l), lines),
+        None => (1, None, lines),
+    }
+}
+
 /// Parse a whole log. With `skip_bad_rows` a malformed row is dropped and listed instead of
 /// being an error (the filter then sees a gap).
 pub fn parse_trial(text: &str, file: &str, skip_bad_rows: bool) -> Result<TrialLog, TrialError> {
-    let mut lines = text.lines();
-    let header_line = lines.next().ok_or_else(|| TrialError::Header {
+    // Blank lines (and a byte-order mark) before the header are a harmless lab variant, as
+    // after it; `reach stream` accepted them already.
+    let (header_no, header_line, lines) = first_nonblank_line(text);
+    let header_line = header_line.ok_or_else(|| TrialError::Header {
         file: file.into(),
+        line: 1,
         message: "the file is empty".into(),
     })?;
     let header = TrialHeader::parse(header_line).map_err(|message| TrialError::Header {
         file: file.into(),
+        line: header_no,
         message,
     })?;
     let mut rows: Vec<TrialRow> = Vec::new();
     let mut skipped = Vec::new();
-    for (i, line) in lines.enumerate() {
-        let line_no = i + 2;
+    for (i, line) in lines {
+        let line_no = i + 1;
         if line.trim().is_empty() {
             continue;
         }
@@ -408,6 +435,7 @@ pub fn parse_trial(text: &str, file: &str, skip_bad_rows: bool) -> Result<TrialL
     if rows.len() < 2 {
         return Err(TrialError::Header {
             file: file.into(),
+            line: header_no,
             message: format!("needs at least two data rows, found {}", rows.len()),
         });
     }

@@ -141,3 +141,18 @@ fn errors_name_the_path() {
     let err = write_atomic(&path, b"x").unwrap_err();
     assert!(err.to_string().contains("truth.csv"));
 }
+
+/// A commit whose rename fails (the final name is taken by a directory) removes its temporary:
+/// the sweep of 2026-12-23 found `.truth.csv.tmp-*` left behind by `reach simulate`.
+#[test]
+fn a_failed_commit_leaves_no_temporary() {
+    let dir = scratch("failed_commit");
+    fs::create_dir(dir.join("taken.csv")).unwrap();
+    fs::write(dir.join("taken.csv").join("inside"), b"x").unwrap();
+    let mut f = AtomicFile::create(dir.join("taken.csv")).unwrap();
+    f.write_all(b"a,b\n").unwrap();
+    assert!(f.commit().is_err());
+    assert_eq!(entries(&dir), ["taken.csv"]);
+    assert!(write_atomic(dir.join("taken.csv"), b"a,b\n").is_err());
+    assert_eq!(entries(&dir), ["taken.csv"]);
+}

@@ -185,6 +185,12 @@ pub const MAX_WINDOW: usize = 1_000_000;
 /// elements (n ≈ 3 000) that is about 0.7 GB; the paper's filter has 20. Units: elements.
 pub const MAX_FILTER_ELEMENTS: usize = 500;
 
+/// Most filter steps per sample (`steps_per_sample`): each is a whole predict of every sigma
+/// point, so beyond this a log of seconds takes hours (`--steps-per-sample 1000000000` hung
+/// `reach replay`). A thousand steps per sample already put a 12 Hz log's filter step at 83 µs,
+/// below the explicit sub-step of the paper fish. Units: 1.
+pub const MAX_STEPS_PER_SAMPLE: usize = 1000;
+
 /// Most integrator sub-steps per step a model may need at its explicit stability limit (the
 /// same bound as an explicit `substeps`): beyond it a run of seconds takes hours, so the
 /// configuration is refused up front instead. Units: 1.
@@ -266,8 +272,14 @@ impl EstimatorConfig {
         if !(self.dt.is_finite() && self.dt > 0.0) {
             return bad("dt", format!("must be a positive number, got {}", self.dt));
         }
-        if self.steps_per_sample == 0 {
-            return bad("steps_per_sample", "must be at least 1, got 0".into());
+        if !(1..=MAX_STEPS_PER_SAMPLE).contains(&self.steps_per_sample) {
+            return bad(
+                "steps_per_sample",
+                format!(
+                    "must be 1 to {MAX_STEPS_PER_SAMPLE}, got {}",
+                    self.steps_per_sample
+                ),
+            );
         }
         if !(self.delay_s.is_finite() && self.delay_s >= 0.0) {
             return bad(

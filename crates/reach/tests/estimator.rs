@@ -110,6 +110,10 @@ fn configuration_errors_name_the_field() {
     let mut c = config();
     c.steps_per_sample = 0;
     assert_eq!(field_of(&c), "steps_per_sample");
+    c.steps_per_sample = reach::config::MAX_STEPS_PER_SAMPLE + 1;
+    assert_eq!(field_of(&c), "steps_per_sample");
+    c.steps_per_sample = reach::config::MAX_STEPS_PER_SAMPLE;
+    assert!(c.validate().is_ok());
     let implicit = |iterations, fail_tol| {
         let mut c = config();
         c.integrator = Integrator::Implicit(ImplicitSettings {

@@ -144,9 +144,13 @@ impl Seek for AtomicFile {
 impl Drop for AtomicFile {
     fn drop(&mut self) {
         if let Some(writer) = self.file.take() {
-            // Uncommitted: discard the buffer unwritten and remove the temporary file.
+            // Uncommitted: discard the buffer unwritten.
             let (file, _unwritten) = writer.into_parts();
             drop(file);
+        }
+        // Also after a commit that failed past closing the file (a rename onto a directory,
+        // say): the temporary must not outlive the error. A successful commit cleared the path.
+        if !self.temp_path.as_os_str().is_empty() {
             let _ = fs::remove_file(&self.temp_path);
         }
     }

@@ -1,0 +1,317 @@
+//! End-to-end tests of what the second bad-input sweep (2026-12-23) found mishandled: a panic
+//! on a log too short to fit, outputs that overwrote their own inputs or mixed two runs,
+//! temporaries left behind, lab variants refused (a byte-order mark on a markers file, blank
+//! lines before a header), and values accepted that meant nothing (`S11`, a billion steps per
+//! sample, an output file in a directory that does not exist). Each case exits 2 before any
+//! work and names the option or file, or is accepted as the plain file is.
+
+use std::path::Path;
+use std::process::Output;
+
+use crate::cli::{reach, scratch};
+
+fn trials() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/trials")
+}
+
+fn status(o: &Output, code: i32, what: &str) -> String {
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(code), "{what}: stderr: {e}");
+    e
+}
+
+fn names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+/// The header and first `rows` rows of T1 (12 Hz raw columns).
+fn head_of_t1(rows: usize) -> String {
+    let text = std::fs::read_to_string(trials().join("T1.csv")).unwrap();
+    text.lines()
+        .take(rows + 1)
+        .map(|l| format!("{l}\n"))
+        .collect()
+}
+
+#[test]
+fn a_log_too_short_to_fit_exits_2_instead_of_panicking() {
+    let dir = scratch("refusals-fit-short");
+    let log = dir.join("short.csv");
+    // 40 rows at 12 Hz end at 3.25 s, inside the ucsd-3 gait's ramp and settling period.
+    std::fs::write(&log, head_of_t1(40)).unwrap();
+    let cal = trials().join("calibration.toml");
+    let o = reach()
+        .arg("fit-stiffness")
+        .arg(&log)
+        .arg("--calibration")
+        .arg(&cal)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "fit-stiffness on 40 rows");
+    assert!(
+        e.contains(log.to_str().unwrap()) && e.contains("gait period") && !e.contains("panicked"),
+        "{e}"
+    );
+}
+
+#[test]
+fn outputs_that_would_overwrite_an_input_exit_2_and_leave_it() {
+    let dir = scratch("refusals-clobber");
+    let markers = dir.join("m.csv");
+    std::fs::copy(trials().join("markers.csv"), &markers).unwrap();
+    let before = std::fs::read(&markers).unwrap();
+    let o = reach()
+        .arg("calibrate")
+        .arg(&markers)
+        .arg("--out")
+        .arg(&markers)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "calibrate --out its input");
+    assert!(e.contains("--out") && e.contains("markers"), "{e}");
+    assert_eq!(std::fs::read(&markers).unwrap(), before);
+
+    // The same file by another spelling.
+    let o = reach()
+        .current_dir(&dir)
+        .args(["calibrate", "m.csv", "--out", "./m.csv"])
+        .output()
+        .unwrap();
+    status(&o, 2, "calibrate --out ./m.csv");
+
+    // tune: --out and --report the same file, refused before the tune runs.
+    let sc = dir.join("tune.toml");
+    std::fs::write(&sc, "[run]\nduration = 0.3\n").unwrap();
+    let f = dir.join("f.toml");
+    let o = reach()
+        .arg("tune")
+        .arg("--config")
+        .arg(&sc)
+        .arg("--out")
+        .arg(&f)
+        .arg("--report")
+        .arg(&f)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "tune --out F --report F");
+    assert!(e.contains("--report") && e.contains("--out"), "{e}");
+    assert!(!f.exists());
+
+    // replay of a log that sits in --out under an output's name.
+    let out = dir.join("o");
+    std::fs::create_dir(&out).unwrap();
+    let log = out.join("measurements.csv");
+    std::fs::write(&log, head_of_t1(30)).unwrap();
+    let o = reach()
+        .arg("replay")
+        .arg(&log)
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .arg("--quiet")
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "replay into the log's own name");
+    assert!(
+        e.contains("the log") && e.contains("measurements.csv"),
+        "{e}"
+    );
+    assert_eq!(names(&out), ["measurements.csv"]);
+}
+
+#[test]
+fn a_run_into_an_earlier_runs_directory_removes_what_it_does_not_write() {
+    let dir = scratch("refusals-stale");
+    let sc = dir.join("s.toml");
+    std::fs::write(&sc, "[run]\nduration = 0.2\n").unwrap();
+    let out = dir.join("o");
+    let sim = |extra: &[&str]| {
+        let o = reach()
+            .args(["simulate", "--quiet", "--config"])
+            .arg(&sc)
+            .arg("--out")
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        status(&o, 0, "simulate");
+    };
+    sim(&["--plot"]);
+    assert!(out.join("estimate.csv").exists() && out.join("health.svg").exists());
+    // A file of the user's own stays.
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    sim(&["--truth-only", "--seed", "5"]);
+    assert_eq!(
+        names(&out),
+        [
+            "measurements.csv",
+            "notes.txt",
+            "run.mcap",
+            "summary.json",
+            "truth.csv"
+        ]
+    );
+}
+
+#[test]
+fn a_failed_write_leaves_no_temporary_file() {
+    let dir = scratch("refusals-temp");
+    let sc = dir.join("s.toml");
+    std::fs::write(&sc, "[run]\nduration = 0.2\n").unwrap();
+    let out = dir.join("o");
+    std::fs::create_dir_all(out.join("truth.csv")).unwrap();
+    let o = reach()
+        .args(["simulate", "--quiet", "--config"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_ne!(o.status.code(), Some(0));
+    assert_eq!(names(&out), ["truth.csv"]);
+}
+
+#[test]
+fn a_byte_order_mark_and_leading_blank_lines_are_accepted() {
+    let dir = scratch("refusals-variants");
+    let plain = std::fs::read_to_string(trials().join("markers.csv")).unwrap();
+    let calibrate = |name: &str, text: String| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        let o = reach().arg("calibrate").arg(&p).output().unwrap();
+        status(&o, 0, name);
+        o.stdout
+    };
+    let want = calibrate("plain.csv", plain.clone());
+    assert_eq!(calibrate("bom.csv", format!("\u{feff}{plain}")), want);
+    assert_eq!(
+        calibrate(
+            "blank.csv",
+            format!("\u{feff}\r\n\n{}", plain.replace('\n', "\r\n"))
+        ),
+        want
+    );
+
+    // replay: blank lines before the header, as stream already accepted them.
+    let log = head_of_t1(30);
+    let replay = |name: &str, text: String| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        let out = dir.join(format!("o-{name}"));
+        let o = reach()
+            .arg("replay")
+            .arg(&p)
+            .arg("--calibration")
+            .arg(trials().join("calibration.toml"))
+            .arg("--quiet")
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        status(&o, 0, name);
+        std::fs::read_to_string(out.join("estimate.csv")).unwrap()
+    };
+    assert_eq!(
+        replay("lead.csv", format!("\n\n{log}")),
+        replay("plain.csv", log)
+    );
+
+    // A bad header after blank lines is named at its own line.
+    let p = dir.join("badhead.csv");
+    std::fs::write(&p, "\n\nx,raw_1\n0,1\n").unwrap();
+    let o = reach()
+        .arg("replay")
+        .arg(&p)
+        .arg("--quiet")
+        .arg("--out")
+        .arg(dir.join("o-bad"))
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "bad header after blank lines");
+    assert!(e.contains("line 3 (header)"), "{e}");
+}
+
+#[test]
+fn meaningless_arguments_exit_2_before_any_work() {
+    let dir = scratch("refusals-args");
+    for p in ["S11", "S1,S1", "S12,S21"] {
+        let o = reach()
+            .args([
+                "observability",
+                "--sensor",
+                "bend",
+                "--duration",
+                "1.3",
+                "--placements",
+                p,
+            ])
+            .output()
+            .unwrap();
+        let e = status(&o, 2, p);
+        assert!(
+            e.contains("--placements") && e.contains("twice"),
+            "{p}: {e}"
+        );
+    }
+
+    let o = reach()
+        .args(["stream", "--steps-per-sample", "1000000000"])
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "--steps-per-sample 1e9");
+    assert!(
+        e.contains("--steps-per-sample") && e.contains("1000"),
+        "{e}"
+    );
+
+    let sc = dir.join("t.toml");
+    std::fs::write(&sc, "[run]\nduration = 0.3\n").unwrap();
+    let o = reach()
+        .arg("tune")
+        .arg("--config")
+        .arg(&sc)
+        .arg("--out")
+        .arg(dir.join("missing/x.toml"))
+        .output()
+        .unwrap();
+    // Exit 1, as any output that cannot be written (tests/inputs.rs), but before the tune.
+    let e = status(&o, 1, "tune --out in a missing directory");
+    assert!(e.contains("--out") && e.contains("os error"), "{e}");
+
+    // --derive on a run too short for its window is the scenario's fault.
+    let o = reach()
+        .arg("tune")
+        .arg("--config")
+        .arg(&sc)
+        .args(["--derive", "--iterations", "1"])
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "tune --derive on 0.3 s");
+    assert!(e.contains("run.duration"), "{e}");
+
+    let file = dir.join("plain-file");
+    std::fs::write(&file, "x").unwrap();
+    let o = reach()
+        .args([
+            "observability",
+            "--sensor",
+            "bend",
+            "--placements",
+            "S1",
+            "--out",
+        ])
+        .arg(&file)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "observability --out a file");
+    assert!(e.contains("not a directory"), "{e}");
+}
