@@ -227,3 +227,148 @@ fn a_resumed_study_skips_the_runs_already_done() {
     let other = Scenario::from_toml(&SHORT.replace("seed = 7", "seed = 8"), "short").unwrap();
     assert!(study::run_study(StudyKind::Consistency, &other, &dir, opts(1, None)).is_err());
 }
+
+/// `reach study ARGS --quiet --duration 0.2 --jobs 1 --out OUT`: exit status and stderr.
+fn study_cli(args: &[&str], out: &Path) -> (i32, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_reach"))
+        .arg("study")
+        .args(args)
+        .args(["--quiet", "--duration", "0.2", "--jobs", "1", "--out"])
+        .arg(out)
+        .output()
+        .unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+fn merge_cli(out: &Path, shards: &[&Path]) -> (i32, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_reach"))
+        .args(["study", "merge", "--out"])
+        .arg(out)
+        .args(shards)
+        .output()
+        .unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// Every file under `dir` with its bytes (empty when `dir` does not exist).
+fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut files = Vec::new();
+    let mut todo = vec![dir.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        for e in std::fs::read_dir(&d).into_iter().flatten() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                todo.push(p);
+            } else {
+                files.push((p.clone(), std::fs::read(&p).unwrap()));
+            }
+        }
+    }
+    files.sort();
+    files
+}
+
+/// The two shards of the consistency study (3 runs) under `dir`: `dir/s1`, `dir/s2`.
+fn consistency_shards(dir: &Path) -> (PathBuf, PathBuf) {
+    for i in 1..=2 {
+        let shard = format!("{i}/2");
+        let (code, err) = study_cli(
+            &["consistency", "--shard", &shard],
+            &dir.join(format!("s{i}")),
+        );
+        assert_eq!(code, 0, "{err}");
+    }
+    (dir.join("s1/consistency"), dir.join("s2/consistency"))
+}
+
+#[test]
+fn a_refused_merge_leaves_out_as_it_was_and_names_the_input() {
+    let dir = scratch("merge-refused");
+    let (s1, s2) = consistency_shards(&dir);
+    // A complete study of another plan as --out: refused, and its runs are not replaced.
+    let cfg = dir.join("other.toml");
+    std::fs::write(&cfg, "[run]\nseed = 9\n").unwrap();
+    let other = dir.join("other");
+    let (code, err) = study_cli(&["consistency", "--config", cfg.to_str().unwrap()], &other);
+    assert_eq!(code, 0, "{err}");
+    let foreign = other.join("consistency");
+    let before = snapshot(&foreign);
+    let (code, err) = merge_cli(&foreign, &[&s1, &s2]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("different study"), "{err}");
+    assert_eq!(snapshot(&foreign), before);
+    // Shards of different plans: nothing is created.
+    let m = dir.join("m");
+    let (code, err) = merge_cli(&m, &[&s1, &foreign]);
+    assert_eq!(code, 2, "{err}");
+    assert!(!m.exists(), "{err}");
+    // A truncated run file is named as the shard holds it, and nothing is created.
+    let run = std::fs::read_dir(s2.join("runs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| !p.to_string_lossy().ends_with(".series.csv"))
+        .unwrap();
+    let text = std::fs::read(&run).unwrap();
+    std::fs::write(&run, &text[..50]).unwrap();
+    let (code, err) = merge_cli(&m, &[&s1, &s2]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains(&format!("{}: header differs", run.display())),
+        "{err}"
+    );
+    assert!(!m.exists(), "{err}");
+}
+
+#[test]
+fn merge_refuses_two_different_copies_of_a_run() {
+    let dir = scratch("merge-copies");
+    let (s1, s2) = consistency_shards(&dir);
+    let copy = dir.join("copy");
+    std::fs::create_dir_all(copy.join("runs")).unwrap();
+    std::fs::copy(s1.join("study.json"), copy.join("study.json")).unwrap();
+    for e in std::fs::read_dir(s1.join("runs")).unwrap() {
+        let p = e.unwrap().path();
+        std::fs::copy(&p, copy.join("runs").join(p.file_name().unwrap())).unwrap();
+    }
+    // Identical copies merge.
+    let (code, err) = merge_cli(&dir.join("same"), &[&s1, &copy, &s2]);
+    assert_eq!(code, 0, "{err}");
+    let run = std::fs::read_dir(copy.join("runs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| !p.to_string_lossy().ends_with(".series.csv"))
+        .unwrap();
+    let text = std::fs::read_to_string(&run).unwrap();
+    std::fs::write(&run, text.replace(",linear,", ",linear2,")).unwrap();
+    let m = dir.join("m");
+    let (code, err) = merge_cli(&m, &[&s1, &copy, &s2]);
+    assert_eq!(code, 2, "{err}");
+    let original = s1.join("runs").join(run.file_name().unwrap());
+    assert!(
+        err.contains(&run.display().to_string()) && err.contains(&original.display().to_string()),
+        "{err}"
+    );
+    assert!(!m.exists());
+}
+
+#[test]
+fn merge_of_a_directory_without_study_json_names_it_and_the_study_inside() {
+    let dir = scratch("merge-nostudy");
+    let (code, err) = merge_cli(&dir.join("m"), &[&dir.join("nonexist")]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("nonexist: no such directory"), "{err}");
+    let inner = dir.join("out/sensors");
+    std::fs::create_dir_all(&inner).unwrap();
+    std::fs::write(inner.join("study.json"), "{}").unwrap();
+    let (code, err) = merge_cli(&dir.join("m"), &[&dir.join("out")]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("holds no study.json"), "{err}");
+    assert!(err.contains(&inner.display().to_string()), "{err}");
+    assert!(!dir.join("m").exists());
+}

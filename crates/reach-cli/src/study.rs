@@ -480,6 +480,16 @@ const SERIES_HEADER: &str = "t,health_hat,health_true,nis_window_mean,nis_lower,
 
 fn read_series(path: &Path) -> Result<Series, StudyError> {
     let text = std::fs::read_to_string(path).map_err(|e| io_err(path, e))?;
+    parse_series(path, &text)
+}
+
+fn parse_series(path: &Path, text: &str) -> Result<Series, StudyError> {
+    if text.lines().next() != Some(SERIES_HEADER) {
+        return Err(StudyError::Invalid {
+            path: path.to_path_buf(),
+            message: format!("header differs from the series header `{SERIES_HEADER}`"),
+        });
+    }
     let mut s = Series {
         t: vec![],
         est: vec![],
@@ -607,10 +617,7 @@ fn write_manifest(dir: &Path, manifest: &StudyManifest) -> Result<(), StudyError
     if path.exists() {
         let old = read_manifest(dir)?;
         if &old != manifest {
-            return Err(StudyError::Invalid {
-                path,
-                message: "this directory holds a different study (kind, scenario or plan); use another --out".into(),
-            });
+            return Err(different_study(dir));
         }
         return Ok(());
     }
@@ -619,13 +626,117 @@ fn write_manifest(dir: &Path, manifest: &StudyManifest) -> Result<(), StudyError
     Ok(())
 }
 
+fn different_study(dir: &Path) -> StudyError {
+    StudyError::Invalid {
+        path: dir.join("study.json"),
+        message:
+            "this directory holds a different study (kind, scenario or plan); use another --out"
+                .into(),
+    }
+}
+
 fn read_manifest(dir: &Path) -> Result<StudyManifest, StudyError> {
     let path = dir.join("study.json");
-    let text = std::fs::read_to_string(&path).map_err(|e| io_err(&path, e))?;
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(no_study(dir)),
+        Err(e) => return Err(io_err(&path, e)),
+    };
     serde_json::from_str(&text).map_err(|e| StudyError::Invalid {
         path,
         message: format!("not a study manifest: {e}"),
     })
+}
+
+/// Why `dir` is no study directory, pointing at the study directories inside it: `OUT` given
+/// where `OUT/<study>` was meant is the likely slip.
+fn no_study(dir: &Path) -> StudyError {
+    let message = if !dir.exists() {
+        "no such directory (give a study directory, one holding study.json)".to_string()
+    } else if !dir.is_dir() {
+        "not a directory (give a study directory, one holding study.json)".to_string()
+    } else {
+        let mut inside: Vec<String> = std::fs::read_dir(dir)
+            .into_iter()
+            .flatten()
+            .filter_map(|e| e.ok())
+            .map(|e| e.path())
+            .filter(|p| p.join("study.json").is_file())
+            .map(|p| p.display().to_string())
+            .collect();
+        inside.sort();
+        if inside.is_empty() {
+            "holds no study.json, so it is no study directory".to_string()
+        } else {
+            format!(
+                "holds no study.json, so it is no study directory; the study directories in it: {} (give one of them)",
+                inside.join(", ")
+            )
+        }
+    };
+    StudyError::Invalid {
+        path: dir.to_path_buf(),
+        message,
+    }
+}
+
+/// A temporary of [`crate::output::atomic`] (`.NAME.tmp-PID-N`), never a result.
+fn is_temporary(name: &std::ffi::OsStr) -> bool {
+    let name = name.to_string_lossy();
+    name.starts_with('.') && name.contains(".tmp-")
+}
+
+/// Check `dir` as the target of a study or merge before anything is written into it: the
+/// manifest it already holds, if any. A directory with files but no `study.json` is refused,
+/// so a study never mixes into (or leaves a `study.json` in) someone else's files; an empty
+/// `runs/` and temporaries are what a study killed before its manifest leaves, and are allowed.
+fn check_target(dir: &Path) -> Result<Option<StudyManifest>, StudyError> {
+    match std::fs::metadata(dir) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(io_err(dir, e)),
+        Ok(m) if !m.is_dir() => {
+            return Err(StudyError::Invalid {
+                path: dir.to_path_buf(),
+                message: "exists and is not a directory".into(),
+            });
+        }
+        Ok(_) => {}
+    }
+    let runs = runs_dir(dir);
+    if runs.exists() && !runs.is_dir() {
+        return Err(StudyError::Invalid {
+            path: runs,
+            message: "exists and is not a directory (a study keeps its runs there)".into(),
+        });
+    }
+    if dir.join("study.json").exists() {
+        return read_manifest(dir).map(Some);
+    }
+    let listing = |d: &Path| -> Result<Vec<PathBuf>, StudyError> {
+        Ok(std::fs::read_dir(d)
+            .map_err(|e| io_err(d, e))?
+            .filter_map(|e| e.ok())
+            .filter(|e| !is_temporary(&e.file_name()))
+            .map(|e| e.path())
+            .collect())
+    };
+    let mut foreign = listing(dir)?;
+    if runs.is_dir() {
+        foreign.retain(|p| p != &runs);
+        foreign.extend(listing(&runs)?);
+    }
+    foreign.sort();
+    if let Some(first) = foreign.first() {
+        return Err(StudyError::Invalid {
+            path: dir.to_path_buf(),
+            message: format!(
+                "holds files ({}{}) but no study.json, so it is no study directory; use another --out",
+                first.display(),
+                if foreign.len() > 1 { ", ..." } else { "" }
+            ),
+        });
+    }
+    Ok(None)
 }
 
 /// Remove the temporaries (`.NAME.tmp-PID-N`, see [`crate::output::atomic`]) that a killed
@@ -723,22 +834,33 @@ pub fn run_study(
     })
 }
 
-/// Join shard directories into `out` and write the tables and figures.
+/// Join shard directories into `out` and write the tables and figures. Every shard (its plan
+/// and every run file) and `out` itself are checked before anything is written, so a refused
+/// merge leaves `out` as it was; a new `out` is built under a temporary sibling name and
+/// renamed into place once complete.
 pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<StudyReport, StudyError> {
     let start = Instant::now();
     let first = shards.first().ok_or_else(|| {
         StudyError::Usage("study merge needs at least one shard directory".into())
     })?;
     let manifest = read_manifest(first)?;
-    std::fs::create_dir_all(runs_dir(out)).map_err(|e| io_err(out, e))?;
     for d in shards {
-        let m = read_manifest(d)?;
-        if m != manifest {
+        if read_manifest(d)? != manifest {
             return Err(StudyError::Invalid {
                 path: d.join("study.json"),
                 message: format!("planned a different study than {}", first.display()),
             });
         }
+    }
+    let existing = check_target(out)?;
+    if existing.as_ref().is_some_and(|m| m != &manifest) {
+        return Err(different_study(out));
+    }
+    // Run files by name, with the file each came from. What `out` already holds counts as a
+    // source too, so a differing copy is refused rather than silently replaced.
+    let mut files: BTreeMap<std::ffi::OsString, (PathBuf, Vec<u8>)> = BTreeMap::new();
+    let sources = existing.is_some().then_some(out).into_iter();
+    for d in sources.chain(shards.iter().map(PathBuf::as_path)) {
         let rd = runs_dir(d);
         if !rd.is_dir() {
             continue;
@@ -748,19 +870,64 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<StudyReport, StudyError> 
             .filter_map(|e| e.ok())
             .map(|e| e.path())
             .filter(|p| p.extension().is_some_and(|x| x == "csv"))
+            .filter(|p| !p.file_name().is_some_and(is_temporary))
             .collect();
         entries.sort();
         for p in entries {
-            let name = p.file_name().expect("file name").to_owned();
-            let target = runs_dir(out).join(&name);
-            if p != target {
-                let bytes = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
-                write_atomic(&target, &bytes)?;
+            let bytes = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
+            let text = std::str::from_utf8(&bytes).map_err(|_| StudyError::Invalid {
+                path: p.clone(),
+                message: "not UTF-8 text".into(),
+            })?;
+            if p.to_string_lossy().ends_with(".series.csv") {
+                parse_series(&p, text)?;
+            } else {
+                parse_row(&p, text)?;
+            }
+            let name = p.file_name().expect("a listed file has a name").to_owned();
+            match files.get(&name) {
+                Some((q, b)) if *b != bytes => {
+                    return Err(StudyError::Invalid {
+                        path: p.clone(),
+                        message: format!(
+                            "differs from {}: two shards hold this run with different results; keep one",
+                            q.display()
+                        ),
+                    });
+                }
+                Some(_) => {}
+                None => {
+                    files.insert(name, (p, bytes));
+                }
             }
         }
     }
-    write_manifest(out, &manifest)?;
-    let finalized = finalize_if_complete(out, &manifest, start.elapsed().as_secs_f64())?;
+    let build = |dir: &Path| -> Result<bool, StudyError> {
+        let rd = runs_dir(dir);
+        std::fs::create_dir_all(&rd).map_err(|e| io_err(&rd, e))?;
+        for (name, (_, bytes)) in &files {
+            let target = rd.join(name);
+            if std::fs::read(&target).ok().as_deref() != Some(bytes.as_slice()) {
+                write_atomic(&target, bytes)?;
+            }
+        }
+        write_manifest(dir, &manifest)?;
+        finalize_if_complete(dir, &manifest, start.elapsed().as_secs_f64())
+    };
+    let finalized = if out.exists() {
+        build(out)?
+    } else {
+        let staging = staging_dir(out)?;
+        let built = build(&staging).and_then(|f| {
+            std::fs::rename(&staging, out)
+                .map(|()| f)
+                .map_err(|e| io_err(out, e))
+        });
+        if built.is_err() {
+            let _ = std::fs::remove_dir_all(&staging);
+        }
+        built?
+    };
     let present = manifest
         .runs
         .iter()
@@ -773,6 +940,25 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<StudyReport, StudyError> 
         finalized,
         wall_s: start.elapsed().as_secs_f64(),
     })
+}
+
+/// A new, empty temporary sibling of `out` (`.NAME.tmp-PID-merge`, so the final rename stays on
+/// one file system), its parents created.
+fn staging_dir(out: &Path) -> Result<PathBuf, StudyError> {
+    let name = out.file_name().ok_or_else(|| StudyError::Invalid {
+        path: out.to_path_buf(),
+        message: "--out needs a directory name".into(),
+    })?;
+    let mut temp = std::ffi::OsString::from(".");
+    temp.push(name);
+    temp.push(format!(".tmp-{}-merge", std::process::id()));
+    let staging = out.with_file_name(temp);
+    if let Some(parent) = staging.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| io_err(parent, e))?;
+    }
+    let _ = std::fs::remove_dir_all(&staging);
+    std::fs::create_dir(&staging).map_err(|e| io_err(&staging, e))?;
+    Ok(staging)
 }
 
 fn finalize_if_complete(
