@@ -372,3 +372,35 @@ fn merge_of_a_directory_without_study_json_names_it_and_the_study_inside() {
     assert!(err.contains(&inner.display().to_string()), "{err}");
     assert!(!dir.join("m").exists());
 }
+
+#[test]
+fn a_refused_study_writes_nothing() {
+    let dir = scratch("study-refused");
+    // A filter model too large for any run: refused as the option, before OUT/sensors exists.
+    let fe = dir.join("fe");
+    let (code, err) = study_cli(&["consistency", "--filter-elements", "5000"], &fe);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--filter-elements 5000"), "{err}");
+    assert!(!fe.exists());
+    // Someone else's directory: no study.json appears in it.
+    let foreign = dir.join("foreign/consistency");
+    std::fs::create_dir_all(foreign.join("runs")).unwrap();
+    std::fs::write(foreign.join("notes.txt"), "notes\n").unwrap();
+    let (code, err) = study_cli(&["consistency"], &dir.join("foreign"));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("no study.json"), "{err}");
+    assert!(!foreign.join("study.json").exists());
+    // A runs/ that is a file is named, not its parent.
+    let blocked = dir.join("blocked/consistency");
+    std::fs::create_dir_all(&blocked).unwrap();
+    std::fs::write(blocked.join("runs"), "").unwrap();
+    let (code, err) = study_cli(&["consistency"], &dir.join("blocked"));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains(&format!(
+            "{}: exists and is not a directory",
+            blocked.join("runs").display()
+        )),
+        "{err}"
+    );
+}

@@ -567,7 +567,9 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
         StudyCommand::Merge { out, dirs } => {
             check_out_dir(&out)?;
             let r = study::merge(&out, &dirs).map_err(|e| match e {
-                study::StudyError::Invalid { .. } | study::StudyError::Usage(_) => bad_input(e),
+                study::StudyError::Invalid { .. }
+                | study::StudyError::Usage(_)
+                | study::StudyError::Config { .. } => bad_input(e),
                 _ => runtime(e),
             })?;
             if r.finalized {
@@ -615,6 +617,9 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
         }
         base.filter_design = base.filter_design.clone().with_elements_per_segment(k);
         base.filter_resolution_default = false;
+        base.estimator_config()
+            .validate()
+            .map_err(|e| bad_input(anyhow::anyhow!("--filter-elements {k}: {}", e.message)))?;
     }
     if let Some(d) = args.duration {
         if !(d.is_finite() && d > base.dt) {
@@ -639,7 +644,9 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
             progress: Some(&tick),
         };
         let r = study::run_study(kind, &base, &dir, opts).map_err(|e| match e {
-            study::StudyError::Usage(_) | study::StudyError::Invalid { .. } => bad_input(e),
+            study::StudyError::Usage(_)
+            | study::StudyError::Invalid { .. }
+            | study::StudyError::Config { .. } => bad_input(e),
             _ => runtime(e),
         })?;
         bar.finish();

@@ -45,6 +45,14 @@ pub enum StudyError {
     /// Bad command-line value.
     #[error("{0}")]
     Usage(String),
+    /// A planned run's configuration is refused (checked before anything is written).
+    #[error("run {id}: {source}")]
+    Config {
+        /// Run id.
+        id: String,
+        /// What is wrong.
+        source: reach::ConfigError,
+    },
     /// The Cramér–Rao bound of the placements could not be computed.
     #[error("the placements' health bound: {0}")]
     Bound(#[from] reach::observability::ObservabilityError),
@@ -776,7 +784,21 @@ pub fn run_study(
 ) -> Result<StudyReport, StudyError> {
     let start = Instant::now();
     let specs = plan(kind, base)?;
-    std::fs::create_dir_all(runs_dir(dir)).map_err(|e| io_err(dir, e))?;
+    // A run refused only once the study has started would leave its manifest behind.
+    for spec in &specs {
+        let refused = |source| StudyError::Config {
+            id: spec.id.clone(),
+            source,
+        };
+        spec.scenario
+            .estimator_config()
+            .validate()
+            .map_err(refused)?;
+        spec.scenario
+            .simulation_config()
+            .validate()
+            .map_err(refused)?;
+    }
     let manifest = StudyManifest {
         kind,
         scenario: base.text.clone(),
@@ -794,6 +816,12 @@ pub fn run_study(
             .collect(),
         runs: specs.iter().map(|s| s.id.clone()).collect(),
     };
+    if let Some(old) = check_target(dir)? {
+        if old != manifest {
+            return Err(different_study(dir));
+        }
+    }
+    std::fs::create_dir_all(runs_dir(dir)).map_err(|e| io_err(&runs_dir(dir), e))?;
     write_manifest(dir, &manifest)?;
     remove_stale_temporaries(dir);
     remove_stale_temporaries(&runs_dir(dir));
