@@ -834,3 +834,45 @@ fn a_gap_beyond_the_limit_is_an_error_without_a_contradicting_warning() {
     assert!(e.contains("more than 10 s"), "{e}");
     assert!(!e.contains("predicts through"), "{e}");
 }
+
+/// A duration beyond the 1e8-step bound of `run.duration` is refused as the option, before any
+/// record is allocated or any file written (it used to abort out of memory).
+#[test]
+fn huge_durations_exit_2_before_anything_is_written() {
+    let dir = scratch("huge-duration");
+    let study = dir.join("study");
+    let trial = dir.join("x.csv");
+    let cases: [Vec<std::ffi::OsString>; 3] = [
+        vec![
+            "study".into(),
+            "sensors".into(),
+            "--quiet".into(),
+            "--jobs".into(),
+            "1".into(),
+            "--shard".into(),
+            "15/15".into(),
+            "--out".into(),
+            study.clone().into(),
+        ],
+        vec![
+            "generate-trial".into(),
+            "--health".into(),
+            "1,1,1".into(),
+            "--out".into(),
+            trial.clone().into(),
+        ],
+        vec![
+            "observability".into(),
+            "--sensor".into(),
+            "bend".into(),
+            "--placements".into(),
+            "S1".into(),
+        ],
+    ];
+    for args in cases {
+        let o = run(reach().args(&args).args(["--duration", "1e12"]), None);
+        let e = assert_status(&o, 2, &format!("{args:?}"));
+        assert!(e.contains("--duration") && e.contains("1e8 steps"), "{e}");
+    }
+    assert!(!study.exists() && !trial.exists());
+}

@@ -111,6 +111,8 @@ pub(crate) fn generate_trial(
             )));
         }
     }
+    reach_cli::scenario::check_duration_override(duration, sc.dt)
+        .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
     let bar = Progress::new(
         "simulating the trial",
         "frames",

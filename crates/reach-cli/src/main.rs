@@ -484,13 +484,8 @@ fn simulate(
     check_out_dir(&out)?;
     let mut sc = load_scenario(&config)?;
     if let Some(d) = duration {
-        if !(d.is_finite() && d >= sc.dt && d / sc.dt <= reach_cli::scenario::MAX_STEPS) {
-            return Err(bad_input(anyhow::anyhow!(
-                "--duration: must be a number of seconds from the step ({} s) to {:e} steps, got {d}",
-                sc.dt,
-                reach_cli::scenario::MAX_STEPS
-            )));
-        }
+        reach_cli::scenario::check_duration_override(d, sc.dt)
+            .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
         sc.duration = d;
     }
     if let Some(s) = seed {
@@ -628,6 +623,8 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
                 base.dt
             )));
         }
+        reach_cli::scenario::check_duration_override(d, base.dt)
+            .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
         base.duration = d;
     }
     let jobs = args
@@ -871,6 +868,10 @@ fn observability_cmd(
 ) -> Result<(), Failure> {
     use reach_cli::observability::{self, ObservabilityOptions};
     let sc = load_scenario(&config)?;
+    if let Some(d) = duration {
+        reach_cli::scenario::check_duration_override(d, sc.dt)
+            .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
+    }
     let kinds = match sensor {
         None => vec![assrsim::SensorKind::Imu, assrsim::SensorKind::Bend],
         Some(PlacementSensor::Imu) => vec![assrsim::SensorKind::Imu],

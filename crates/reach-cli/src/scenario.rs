@@ -416,6 +416,19 @@ pub const MAX_ELEMENTS_PER_SEGMENT: usize = 1000;
 /// Largest number of steps (`duration / dt`) of one run (1e8: about 12 days at 100 Hz).
 pub const MAX_STEPS: f64 = 1e8;
 
+/// Check a `--duration` override of a run at step `dt` (s) against the bound a scenario's own
+/// `run.duration` has: at least one step and at most [`MAX_STEPS`], which every command must
+/// enforce before it allocates a run's records. The error is the option's message.
+pub fn check_duration_override(duration: f64, dt: f64) -> Result<(), String> {
+    if duration.is_finite() && duration >= dt && duration / dt <= MAX_STEPS {
+        Ok(())
+    } else {
+        Err(format!(
+            "--duration: must be a number of seconds from the step ({dt} s) to {MAX_STEPS:e} steps, got {duration}"
+        ))
+    }
+}
+
 /// Default filter-model resolution: one element per segment (`docs/design/model.md` section 7),
 /// enough for bend and GPS sensors.
 pub const DEFAULT_FILTER_ELEMENTS: usize = 1;
