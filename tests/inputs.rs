@@ -876,3 +876,36 @@ fn huge_durations_exit_2_before_anything_is_written() {
     }
     assert!(!study.exists() && !trial.exists());
 }
+
+/// generate-trial writes its log, truth sidecar and markers all or none: an output path that
+/// cannot be written is refused (exit 2, naming it) before the trial is simulated.
+#[test]
+fn generate_trial_writes_all_outputs_or_none() {
+    let dir = scratch("trial-outputs");
+    let gen_trial = |out: &Path, extra: &[&std::ffi::OsStr]| {
+        run(
+            reach()
+                .args(["generate-trial", "--health", "1,1,1", "--duration", "0.2"])
+                .arg("--out")
+                .arg(out)
+                .args(extra),
+            None,
+        )
+    };
+    let a = dir.join("a.csv");
+    let markers = dir.join("nope/m.csv");
+    let o = gen_trial(&a, &["--markers".as_ref(), markers.as_os_str()]);
+    let e = assert_status(&o, 2, "markers in a missing directory");
+    assert!(e.contains(&markers.display().to_string()), "{e}");
+    let b = dir.join("b.csv");
+    std::fs::create_dir(dir.join("b.csv.truth.toml")).unwrap();
+    let o = gen_trial(&b, &[]);
+    let e = assert_status(&o, 2, "a directory where the sidecar goes");
+    assert!(e.contains("b.csv.truth.toml: is a directory"), "{e}");
+    let mut left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    left.sort();
+    assert_eq!(left, ["b.csv.truth.toml"]);
+}

@@ -28,6 +28,52 @@ fn write(path: &Path, text: &str) -> Result<(), Failure> {
         .map_err(runtime)
 }
 
+/// Refuse an output path that cannot be written (its directory missing or no directory, or a
+/// directory in its place) before any work, naming the option and the path.
+fn check_output_path(option: &str, path: &Path) -> Result<(), Failure> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let problem = if !dir.is_dir() {
+        Some(format!("directory {} does not exist", dir.display()))
+    } else if path.is_dir() {
+        Some("is a directory".to_string())
+    } else {
+        None
+    };
+    match problem {
+        Some(p) => Err(bad_input(anyhow::anyhow!(
+            "{option} {}: {p}",
+            path.display()
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// Write every `(path, text)` or, on failure, none: all go to temporaries first, which are
+/// renamed into place only once each is complete.
+fn write_all_or_none(files: &[(&Path, &str)]) -> Result<(), Failure> {
+    use std::io::Write;
+    let mut pending = Vec::with_capacity(files.len());
+    for (path, text) in files {
+        let mut f = reach_cli::output::AtomicFile::create(path)
+            .with_context(|| format!("writing {}", path.display()))
+            .map_err(runtime)?;
+        f.write_all(text.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))
+            .map_err(runtime)?;
+        pending.push(f);
+    }
+    for f in pending {
+        let path = f.path().to_path_buf();
+        f.commit()
+            .with_context(|| format!("writing {}", path.display()))
+            .map_err(runtime)?;
+    }
+    Ok(())
+}
+
 fn load_calibration(p: &Option<PathBuf>) -> Result<Option<Calibration>, Failure> {
     p.as_deref()
         .map(Calibration::from_path)
@@ -113,6 +159,12 @@ pub(crate) fn generate_trial(
     }
     reach_cli::scenario::check_duration_override(duration, sc.dt)
         .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
+    let truth_path = PathBuf::from(format!("{}.truth.toml", out.display()));
+    check_output_path("--out", &out)?;
+    check_output_path("--out (its truth sidecar)", &truth_path)?;
+    if let Some(m) = &markers {
+        check_output_path("--markers", m)?;
+    }
     let bar = Progress::new(
         "simulating the trial",
         "frames",
@@ -134,12 +186,11 @@ pub(crate) fn generate_trial(
     )
     .map_err(runtime)?;
     bar.finish();
-    write(&out, &g.log)?;
-    let truth_path = PathBuf::from(format!("{}.truth.toml", out.display()));
-    write(&truth_path, &g.truth)?;
+    let mut files = vec![(out.as_path(), g.log.as_str()), (&truth_path, &g.truth)];
     if let Some(m) = &markers {
-        write(m, &g.markers)?;
+        files.push((m, &g.markers));
     }
+    write_all_or_none(&files)?;
     eprintln!(
         "{}: {duration} s at {:.3} Hz, stiffness scales {:?} -> {} (truth in {})",
         sc.name,
