@@ -909,3 +909,26 @@ fn generate_trial_writes_all_outputs_or_none() {
     left.sort();
     assert_eq!(left, ["b.csv.truth.toml"]);
 }
+
+/// A trial of the 5-actuator paper fish has no pump flows to write (the pump capacities are the
+/// lab fish's): its log leaves the flow columns out instead of writing NaN.
+#[test]
+fn generate_trial_of_a_five_actuator_fish_writes_no_nan() {
+    let dir = scratch("trial-five");
+    let cfg = dir.join("d02.toml");
+    std::fs::write(&cfg, "[run]\nduration = 0.2\n").unwrap();
+    let out = dir.join("gp.csv");
+    let o = run(
+        reach()
+            .args(["generate-trial", "--health", "1,1,1,1,1", "--config"])
+            .arg(&cfg)
+            .arg("--out")
+            .arg(&out),
+        None,
+    );
+    assert_status(&o, 0, "five actuators");
+    let log = std::fs::read_to_string(&out).unwrap();
+    assert!(log.starts_with("t,raw_1,"), "{log}");
+    assert!(!log.lines().next().unwrap().contains("flow_"), "{log}");
+    assert!(!log.contains("NaN"), "{log}");
+}

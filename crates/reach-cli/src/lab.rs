@@ -290,7 +290,12 @@ pub fn generate_trial(
     let mut header = vec!["t".to_string()];
     header.extend((1..=n).map(|i| format!("raw_{i}")));
     header.extend((1..=n).map(|i| format!("health_{i}")));
-    header.extend((1..=n).map(|i| format!("flow_{i}")));
+    // The pump capacities are those of the lab fish; for a fish with more actuators there is
+    // no pump to command, and the optional flow columns are left out rather than written NaN.
+    let flows = n <= FULL_FLOW_ML_MIN.len();
+    if flows {
+        header.extend((1..=n).map(|i| format!("flow_{i}")));
+    }
     log.push_str(&header.join(","));
     log.push('\n');
     let mut markers = markers_header(n).join(",");
@@ -317,14 +322,11 @@ pub fn generate_trial(
             raw_now.push(round(map.raw(bends_fine[now][i]) + e, 5));
         }
         row.extend(opts.health.iter().copied());
-        for i in 0..n {
+        for i in (0..n).filter(|_| flows) {
             let wave = sc
                 .gait
                 .wave(sc.gait.c_w * sc.gait.omega * t + sc.gait.phase[i]);
-            let flow = opts.health[i]
-                * FULL_FLOW_ML_MIN.get(i).copied().unwrap_or(f64::NAN)
-                * wave
-                * sc.gait.ramp(t);
+            let flow = opts.health[i] * FULL_FLOW_ML_MIN[i] * wave * sc.gait.ramp(t);
             row.push(round(flow, 2));
         }
         fmt_row(&mut log, &row);
