@@ -834,3 +834,101 @@ fn a_gap_beyond_the_limit_is_an_error_without_a_contradicting_warning() {
     assert!(e.contains("more than 10 s"), "{e}");
     assert!(!e.contains("predicts through"), "{e}");
 }
+
+/// A duration beyond the 1e8-step bound of `run.duration` is refused as the option, before any
+/// record is allocated or any file written (it used to abort out of memory).
+#[test]
+fn huge_durations_exit_2_before_anything_is_written() {
+    let dir = scratch("huge-duration");
+    let study = dir.join("study");
+    let trial = dir.join("x.csv");
+    let cases: [Vec<std::ffi::OsString>; 3] = [
+        vec![
+            "study".into(),
+            "sensors".into(),
+            "--quiet".into(),
+            "--jobs".into(),
+            "1".into(),
+            "--shard".into(),
+            "15/15".into(),
+            "--out".into(),
+            study.clone().into(),
+        ],
+        vec![
+            "generate-trial".into(),
+            "--health".into(),
+            "1,1,1".into(),
+            "--out".into(),
+            trial.clone().into(),
+        ],
+        vec![
+            "observability".into(),
+            "--sensor".into(),
+            "bend".into(),
+            "--placements".into(),
+            "S1".into(),
+        ],
+    ];
+    for args in cases {
+        let o = run(reach().args(&args).args(["--duration", "1e12"]), None);
+        let e = assert_status(&o, 2, &format!("{args:?}"));
+        assert!(e.contains("--duration") && e.contains("1e8 steps"), "{e}");
+    }
+    assert!(!study.exists() && !trial.exists());
+}
+
+/// generate-trial writes its log, truth sidecar and markers all or none: an output path that
+/// cannot be written is refused (exit 2, naming it) before the trial is simulated.
+#[test]
+fn generate_trial_writes_all_outputs_or_none() {
+    let dir = scratch("trial-outputs");
+    let gen_trial = |out: &Path, extra: &[&std::ffi::OsStr]| {
+        run(
+            reach()
+                .args(["generate-trial", "--health", "1,1,1", "--duration", "0.2"])
+                .arg("--out")
+                .arg(out)
+                .args(extra),
+            None,
+        )
+    };
+    let a = dir.join("a.csv");
+    let markers = dir.join("nope/m.csv");
+    let o = gen_trial(&a, &["--markers".as_ref(), markers.as_os_str()]);
+    let e = assert_status(&o, 2, "markers in a missing directory");
+    assert!(e.contains(&markers.display().to_string()), "{e}");
+    let b = dir.join("b.csv");
+    std::fs::create_dir(dir.join("b.csv.truth.toml")).unwrap();
+    let o = gen_trial(&b, &[]);
+    let e = assert_status(&o, 2, "a directory where the sidecar goes");
+    assert!(e.contains("b.csv.truth.toml: is a directory"), "{e}");
+    let mut left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    left.sort();
+    assert_eq!(left, ["b.csv.truth.toml"]);
+}
+
+/// A trial of the 5-actuator paper fish has no pump flows to write (the pump capacities are the
+/// lab fish's): its log leaves the flow columns out instead of writing NaN.
+#[test]
+fn generate_trial_of_a_five_actuator_fish_writes_no_nan() {
+    let dir = scratch("trial-five");
+    let cfg = dir.join("d02.toml");
+    std::fs::write(&cfg, "[run]\nduration = 0.2\n").unwrap();
+    let out = dir.join("gp.csv");
+    let o = run(
+        reach()
+            .args(["generate-trial", "--health", "1,1,1,1,1", "--config"])
+            .arg(&cfg)
+            .arg("--out")
+            .arg(&out),
+        None,
+    );
+    assert_status(&o, 0, "five actuators");
+    let log = std::fs::read_to_string(&out).unwrap();
+    assert!(log.starts_with("t,raw_1,"), "{log}");
+    assert!(!log.lines().next().unwrap().contains("flow_"), "{log}");
+    assert!(!log.contains("NaN"), "{log}");
+}

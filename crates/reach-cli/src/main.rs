@@ -567,13 +567,8 @@ fn simulate(
     distinct_files(&[("--config", config.as_deref())], &outputs)?;
     let mut sc = load_scenario(&config)?;
     if let Some(d) = duration {
-        if !(d.is_finite() && d >= sc.dt && d / sc.dt <= reach_cli::scenario::MAX_STEPS) {
-            return Err(bad_input(anyhow::anyhow!(
-                "--duration: must be a number of seconds from the step ({} s) to {:e} steps, got {d}",
-                sc.dt,
-                reach_cli::scenario::MAX_STEPS
-            )));
-        }
+        reach_cli::scenario::check_duration_override(d, sc.dt)
+            .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
         sc.duration = d;
     }
     if let Some(s) = seed {
@@ -650,7 +645,9 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
         StudyCommand::Merge { out, dirs } => {
             check_out_dir(&out)?;
             let r = study::merge(&out, &dirs).map_err(|e| match e {
-                study::StudyError::Invalid { .. } | study::StudyError::Usage(_) => bad_input(e),
+                study::StudyError::Invalid { .. }
+                | study::StudyError::Usage(_)
+                | study::StudyError::Config { .. } => bad_input(e),
                 _ => runtime(e),
             })?;
             if r.finalized {
@@ -698,6 +695,9 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
         }
         base.filter_design = base.filter_design.clone().with_elements_per_segment(k);
         base.filter_resolution_default = false;
+        base.estimator_config()
+            .validate()
+            .map_err(|e| bad_input(anyhow::anyhow!("--filter-elements {k}: {}", e.message)))?;
     }
     if let Some(d) = args.duration {
         if !(d.is_finite() && d > base.dt) {
@@ -706,6 +706,8 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
                 base.dt
             )));
         }
+        reach_cli::scenario::check_duration_override(d, base.dt)
+            .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
         base.duration = d;
     }
     let jobs = args
@@ -722,7 +724,9 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
             progress: Some(&tick),
         };
         let r = study::run_study(kind, &base, &dir, opts).map_err(|e| match e {
-            study::StudyError::Usage(_) | study::StudyError::Invalid { .. } => bad_input(e),
+            study::StudyError::Usage(_)
+            | study::StudyError::Invalid { .. }
+            | study::StudyError::Config { .. } => bad_input(e),
             _ => runtime(e),
         })?;
         bar.finish();
@@ -997,6 +1001,10 @@ fn observability_cmd(
         check_out_dir(dir)?;
     }
     let sc = load_scenario(&config)?;
+    if let Some(d) = duration {
+        reach_cli::scenario::check_duration_override(d, sc.dt)
+            .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
+    }
     let kinds = match sensor {
         None => vec![assrsim::SensorKind::Imu, assrsim::SensorKind::Bend],
         Some(PlacementSensor::Imu) => vec![assrsim::SensorKind::Imu],
