@@ -699,6 +699,9 @@ fn skipped_steps_are_warned_about() {
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert!(summary["skipped_steps"].as_u64().unwrap() > 0, "{summary}");
+    // Every step skipped: the estimate is the prior, which matches the log's constant health
+    // labels, yet no estimation was done, so the run is not rated on it.
+    assert_eq!(summary["rating"], "poor", "{summary}");
     // The committed calibration gives no such warning.
     let o = replay(&log, &[], &dir.join("good"));
     let e = assert_status(&o, 0, "replay, good calibration");

@@ -345,6 +345,23 @@ fn merge_refuses_two_different_copies_of_a_run() {
         .find(|p| !p.to_string_lossy().ends_with(".series.csv"))
         .unwrap();
     let text = std::fs::read_to_string(&run).unwrap();
+    // A copy that differs only in its wall-clock column (`rtf`, last) is the same result, as
+    // the same run re-done on another machine gives.
+    let retimed: String = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i == 0 {
+                format!("{l}\n")
+            } else {
+                format!("{},123.5\n", l.rsplit_once(',').unwrap().0)
+            }
+        })
+        .collect();
+    assert_ne!(retimed, text);
+    std::fs::write(&run, &retimed).unwrap();
+    let (code, err) = merge_cli(&dir.join("retimed"), &[&s1, &copy, &s2]);
+    assert_eq!(code, 0, "{err}");
     std::fs::write(&run, text.replace(",linear,", ",linear2,")).unwrap();
     let m = dir.join("m");
     let (code, err) = merge_cli(&m, &[&s1, &copy, &s2]);

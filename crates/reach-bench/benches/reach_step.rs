@@ -10,6 +10,9 @@
 //! First, issue 14's lever 2 side by side: the real-time factor of every explicit case with the
 //! sigma points propagated one at a time and four at a time in SIMD lanes
 //! (`batch_sigma_points`, the default; same bits), interleaved in one run, best of three.
+//! Then lever 3: the filter model's sub-step at 0.6 (the default), 0.9 and 1.0 of its
+//! stability limit (`[filter_model] safety`), also interleaved. Run with a filter that matches
+//! no case (`--test zzz`) to print the two tables alone.
 
 use std::hint::black_box;
 use std::time::Duration;

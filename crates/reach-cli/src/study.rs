@@ -542,7 +542,9 @@ fn execute(spec: &RunSpec, dir: &Path, keep_series: bool) -> Result<(), StudyErr
         })?;
     let m = rec.metrics.as_ref().expect("a filter run has metrics");
     let a = &m.actuators[spec.failed_actuator - 1];
-    let rating = Rating::from(Some(a.rise_time_s), m.rms);
+    let c = rec.counters.as_ref().expect("a filter run has counters");
+    let rating =
+        Rating::from(Some(a.rise_time_s), m.rms).with_skipped_steps(c.skipped_steps, c.steps);
     let row = RunRow {
         study: spec.study.clone(),
         sensor: spec.sensor.clone(),
@@ -862,6 +864,28 @@ pub fn run_study(
     })
 }
 
+/// A run file's bytes without its wall-clock column (`rtf`, the last one), which differs between
+/// two runs of the same plan and seed on different machines: such copies are the same result.
+fn without_timing(bytes: &[u8]) -> Vec<u8> {
+    let text = String::from_utf8_lossy(bytes);
+    let timed = text
+        .lines()
+        .next()
+        .is_some_and(|h| h.trim_end().ends_with(",rtf"));
+    if !timed {
+        return bytes.to_vec();
+    }
+    text.lines()
+        .flat_map(|l| {
+            let l = l.trim_end();
+            let kept = l.rsplit_once(',').map_or(l, |(head, _)| head);
+            [kept.as_bytes(), b"\n"]
+        })
+        .flatten()
+        .copied()
+        .collect()
+}
+
 /// Join shard directories into `out` and write the tables and figures. Every shard (its plan
 /// and every run file) and `out` itself are checked before anything is written, so a refused
 /// merge leaves `out` as it was; a new `out` is built under a temporary sibling name and
@@ -914,7 +938,7 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<StudyReport, StudyError> 
             }
             let name = p.file_name().expect("a listed file has a name").to_owned();
             match files.get(&name) {
-                Some((q, b)) if *b != bytes => {
+                Some((q, b)) if without_timing(b) != without_timing(&bytes) => {
                     return Err(StudyError::Invalid {
                         path: p.clone(),
                         message: format!(

@@ -8,6 +8,11 @@ pub const HEALTH_TOLERANCE: f64 = 0.1;
 /// Number of final steps over which the RMS error is taken (the last second at dt = 0.01 s).
 pub const RMS_STEPS: usize = 100;
 
+/// Largest fraction of a run's filter steps that may be skipped for the run to be rated on its
+/// estimate at all ([`Rating::with_skipped_steps`]): past half, the estimate is mostly the
+/// prior carried forward. Units: 1.
+pub const MAX_SKIPPED_FRACTION: f64 = 0.5;
+
 /// Qualitative rating of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -42,6 +47,19 @@ impl Rating {
             Rating::Acceptable
         } else {
             Rating::Poor
+        }
+    }
+
+    /// The rating of a run whose filter skipped `skipped` of its `steps` steps (each one a
+    /// predict or update that failed even after recovery, so the estimate stayed where it
+    /// was): [`Rating::Poor`] when more than [`MAX_SKIPPED_FRACTION`] of them, else `self`.
+    /// A filter that skipped every step still shows its prior, which matches a truth that
+    /// never changed: the sweep of 2026-12-23 found such a run rated excellent.
+    pub fn with_skipped_steps(self, skipped: u64, steps: u64) -> Rating {
+        if steps > 0 && skipped as f64 > MAX_SKIPPED_FRACTION * steps as f64 {
+            Rating::Poor
+        } else {
+            self
         }
     }
 
@@ -296,6 +314,17 @@ mod tests {
         assert_eq!(
             experiment_change_times(&c, 3.0),
             vec![Some(3.0), Some(5.0), None]
+        );
+    }
+
+    #[test]
+    fn a_run_that_skipped_most_steps_is_poor() {
+        assert_eq!(Rating::Excellent.with_skipped_steps(28, 28), Rating::Poor);
+        assert_eq!(Rating::Excellent.with_skipped_steps(51, 100), Rating::Poor);
+        assert_eq!(Rating::Good.with_skipped_steps(50, 100), Rating::Good);
+        assert_eq!(
+            Rating::Excellent.with_skipped_steps(0, 0),
+            Rating::Excellent
         );
     }
 

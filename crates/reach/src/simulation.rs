@@ -184,14 +184,17 @@ impl RunRecord {
             let truth_h: Vec<Vec<f64>> = self.truth.iter().map(|s| s.health.clone()).collect();
             let est_h: Vec<Vec<f64>> = self.estimate.iter().map(|s| s.health.clone()).collect();
             let rtf = duration / self.filter_time.as_secs_f64().max(1e-12);
-            self.metrics = Some(metrics::compute(
+            let mut m = metrics::compute(
                 &self.t,
                 &est_h,
                 &truth_h,
                 &change,
                 est.consistency_fraction(),
                 rtf,
-            ));
+            );
+            let c = est.counters();
+            m.rating = m.rating.with_skipped_steps(c.skipped_steps, c.steps);
+            self.metrics = Some(m);
         }
     }
 }
