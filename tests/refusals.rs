@@ -273,6 +273,23 @@ fn meaningless_arguments_exit_2_before_any_work() {
         "{e}"
     );
 
+    // A lag beyond the longest gap the filter predicts through (10 s) is a unit slip.
+    for cmd in [
+        &["stream"][..],
+        &["generate-trial", "--health", "1,1,1", "--out", "x.csv"],
+    ] {
+        let o = reach()
+            .current_dir(&dir)
+            .args(cmd)
+            .args(["--delay-s", "1e6"])
+            .stdin(std::process::Stdio::null())
+            .output()
+            .unwrap();
+        let e = status(&o, 2, &format!("{cmd:?} --delay-s 1e6"));
+        assert!(e.contains("--delay-s") && e.contains("1000000"), "{e}");
+    }
+    assert!(!dir.join("x.csv").exists());
+
     let sc = dir.join("t.toml");
     std::fs::write(&sc, "[run]\nduration = 0.3\n").unwrap();
     let o = reach()
@@ -314,4 +331,64 @@ fn meaningless_arguments_exit_2_before_any_work() {
         .unwrap();
     let e = status(&o, 2, "observability --out a file");
     assert!(e.contains("not a directory"), "{e}");
+}
+
+#[test]
+fn a_stream_of_bad_rows_only_and_a_study_too_short_for_its_bound_exit_2() {
+    // Every row has a trailing comma (one column too many): none is usable.
+    let rows: String = head_of_t1(10)
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i == 0 {
+                format!("{l}\n")
+            } else {
+                format!("{l},\n")
+            }
+        })
+        .collect();
+    let mut child = reach()
+        .arg("stream")
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    {
+        use std::io::Write;
+        child
+            .stdin
+            .take()
+            .unwrap()
+            .write_all(rows.as_bytes())
+            .unwrap();
+    }
+    let o = child.wait_with_output().unwrap();
+    let e = status(&o, 2, "stream of bad rows");
+    assert!(
+        e.contains("no row was accepted") && e.contains("line 2"),
+        "{e}"
+    );
+
+    let dir = scratch("refusals-bound");
+    let out = dir.join("study");
+    let o = reach()
+        .args([
+            "study",
+            "placement",
+            "--sensor",
+            "bend",
+            "--duration",
+            "0.2",
+            "--quiet",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "placement study of 0.2 s");
+    assert!(e.contains("--duration"), "{e}");
+    assert!(!out.exists());
 }

@@ -37,9 +37,11 @@ pub fn lab_options(
             reach::config::MAX_STEPS_PER_SAMPLE
         )));
     }
-    if !(delay_s.is_finite() && delay_s >= 0.0) {
+    let max = reach::config::MAX_GAP_S;
+    if !(delay_s.is_finite() && (0.0..=max).contains(&delay_s)) {
         return Err(errors::input(format!(
-            "delay_s: must be a finite number >= 0, got {delay_s}"
+            "delay_s: must be a number of seconds from 0 to {max} (the longest gap the filter \
+             predicts through), got {delay_s}"
         )));
     }
     Ok(LabOptions {

@@ -159,6 +159,7 @@ pub(crate) fn generate_trial(
     }
     reach_cli::scenario::check_duration_override(duration, sc.dt)
         .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
+    check_delay(delay_s)?;
     let truth_path = PathBuf::from(format!("{}.truth.toml", out.display()));
     check_output_path("--out", &out)?;
     check_output_path("--out (its truth sidecar)", &truth_path)?;
@@ -222,6 +223,19 @@ fn replay_failure(e: ReplayError) -> Failure {
     }
 }
 
+/// `--delay-s`: a finite lag from 0 to the estimator's longest gap ([`reach::config::MAX_GAP_S`]),
+/// as `reach::EstimatorConfig::validate` has it, but named as the option.
+fn check_delay(delay_s: f64) -> Result<(), Failure> {
+    let max = reach::config::MAX_GAP_S;
+    if !(delay_s.is_finite() && (0.0..=max).contains(&delay_s)) {
+        return Err(bad_input(anyhow::anyhow!(
+            "--delay-s: must be a number of seconds from 0 to {max} (the longest gap the filter \
+             predicts through), got {delay_s}"
+        )));
+    }
+    Ok(())
+}
+
 /// The lab options of `replay` and `stream`, files read and values checked (exit 2 naming the
 /// option or file).
 pub(crate) fn lab_options(lab: &LabArgs) -> Result<LabOptions, Failure> {
@@ -232,12 +246,7 @@ pub(crate) fn lab_options(lab: &LabArgs) -> Result<LabOptions, Failure> {
             lab.steps_per_sample
         )));
     }
-    if !(lab.delay_s.is_finite() && lab.delay_s >= 0.0) {
-        return Err(bad_input(anyhow::anyhow!(
-            "--delay-s: must be a finite number >= 0, got {}",
-            lab.delay_s
-        )));
-    }
+    check_delay(lab.delay_s)?;
     let stiffness = lab
         .stiffness
         .as_deref()
@@ -412,11 +421,7 @@ pub(crate) fn fit_stiffness(
     delay_s: f64,
     out: Option<PathBuf>,
 ) -> Result<(), Failure> {
-    if !(delay_s.is_finite() && delay_s >= 0.0) {
-        return Err(bad_input(anyhow::anyhow!(
-            "--delay-s: must be a finite number >= 0, got {delay_s}"
-        )));
-    }
+    check_delay(delay_s)?;
     let sc = load(&config)?;
     let log = read_log(&trial_path, false, false)?;
     let cal = load_calibration(&calibration)?;

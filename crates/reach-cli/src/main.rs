@@ -727,6 +727,13 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
             study::StudyError::Usage(_)
             | study::StudyError::Invalid { .. }
             | study::StudyError::Config { .. } => bad_input(e),
+            // The bound's settings come from the scenario and --duration (a run too short for
+            // the bound's window): the input's fault, not the machine's.
+            study::StudyError::Bound(reach::observability::ObservabilityError::Config {
+                ..
+            }) => bad_input(anyhow::Error::new(e).context(
+                "the run length (--duration or run.duration) must reach past the bound's window",
+            )),
             _ => runtime(e),
         })?;
         bar.finish();
@@ -923,6 +930,18 @@ fn stream_cmd(
     eprintln!("{}", stream::describe(&report));
     if let Some(w) = reach_cli::report::skipped_steps_warning("<stdin>", report.counters.as_ref()) {
         eprintln!("{w}");
+    }
+    // Rows came and none was usable: the input was wrong throughout, not a run that went well.
+    if report.estimates == 0 && report.bad_rows > 0 {
+        let first = report
+            .bad_row_list
+            .first()
+            .map(|b| format!(" (the first: line {}: {})", b.line, b.describe()))
+            .unwrap_or_default();
+        return Err(bad_input(anyhow::anyhow!(
+            "<stdin>: no row was accepted: {} bad rows{first}",
+            report.bad_rows
+        )));
     }
     if let (Some(dir), Some(sc)) = (out, &report.scenario) {
         std::fs::create_dir_all(&dir)

@@ -287,6 +287,19 @@ impl EstimatorConfig {
                 format!("must be a non-negative number, got {}", self.delay_s),
             );
         }
+        // A lag longer than the longest gap the filter predicts through is no sensor's: it is a
+        // unit slip (milliseconds given as seconds), and it would leave a log of seconds with
+        // no sample inside the model's time (`--delay-s 1e6` was accepted).
+        if self.delay_s > self.max_gap_s.min(MAX_GAP_S) {
+            return bad(
+                "delay_s",
+                format!(
+                    "must be at most {} s (the longest gap the filter predicts through), got {}",
+                    self.max_gap_s.min(MAX_GAP_S),
+                    self.delay_s
+                ),
+            );
+        }
         if self.max_gap_s.is_nan() || self.max_gap_s <= 0.0 {
             return bad(
                 "max_gap_s",

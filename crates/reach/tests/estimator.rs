@@ -114,6 +114,10 @@ fn configuration_errors_name_the_field() {
     assert_eq!(field_of(&c), "steps_per_sample");
     c.steps_per_sample = reach::config::MAX_STEPS_PER_SAMPLE;
     assert!(c.validate().is_ok());
+    c.delay_s = reach::config::MAX_GAP_S * 1.01;
+    assert_eq!(field_of(&c), "delay_s");
+    c.delay_s = reach::config::MAX_GAP_S;
+    assert!(c.validate().is_ok());
     let implicit = |iterations, fail_tol| {
         let mut c = config();
         c.integrator = Integrator::Implicit(ImplicitSettings {
