@@ -392,3 +392,58 @@ fn a_stream_of_bad_rows_only_and_a_study_too_short_for_its_bound_exit_2() {
     assert!(e.contains("--duration"), "{e}");
     assert!(!out.exists());
 }
+
+/// Rows of T1 with every time from row `from` on shifted by `shift` s.
+fn jumped_log(rows: usize, from: usize, shift: f64, only_one: bool) -> String {
+    head_of_t1(rows)
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            let shifted = if only_one { i == from } else { i >= from };
+            if i == 0 || !shifted {
+                return format!("{l}\n");
+            }
+            let (t, rest) = l.split_once(',').unwrap();
+            format!("{},{rest}\n", t.parse::<f64>().unwrap() + shift)
+        })
+        .collect()
+}
+
+fn stream_of(text: &str) -> Output {
+    let mut child = reach()
+        .arg("stream")
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    {
+        use std::io::Write;
+        child
+            .stdin
+            .take()
+            .unwrap()
+            .write_all(text.as_bytes())
+            .unwrap();
+    }
+    child.wait_with_output().unwrap()
+}
+
+#[test]
+fn a_stream_skips_one_outlying_time_but_stops_where_the_log_jumps_past_the_gap_limit() {
+    // Line 12 (data row 11) alone at +30 s: skipped, and the stream goes on.
+    let o = stream_of(&jumped_log(30, 11, 30.0, true));
+    let e = status(&o, 0, "one outlier");
+    assert!(e.contains("line 12") && e.contains("29 estimates"), "{e}");
+    // Every row from line 12 on at +15 s: the log jumped; exit 2 naming lines 12 and 13, with
+    // the estimates before the jump already written.
+    let o = stream_of(&jumped_log(30, 11, 15.0, false));
+    let e = status(&o, 2, "a jump");
+    assert!(
+        e.contains("lines 12 and 13") && e.contains("new stream"),
+        "{e}"
+    );
+    assert_eq!(String::from_utf8_lossy(&o.stdout).lines().count(), 11);
+}

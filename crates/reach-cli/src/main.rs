@@ -922,9 +922,10 @@ fn stream_cmd(
         opts,
     )
     .map_err(|e| match e {
-        StreamError::Header { .. } | StreamError::Scenario(_) | StreamError::Period(_) => {
-            bad_input(e)
-        }
+        StreamError::Header { .. }
+        | StreamError::Scenario(_)
+        | StreamError::Period(_)
+        | StreamError::Gap(_) => bad_input(e),
         _ => runtime(e),
     })?;
     eprintln!("{}", stream::describe(&report));

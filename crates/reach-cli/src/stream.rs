@@ -90,6 +90,11 @@ pub enum StreamError {
     /// [`crate::log_input::PERIOD_TOLERANCE`]).
     #[error("{0}")]
     Period(String),
+    /// The log resumed beyond the estimator's longest gap and stayed there (two rows in a row
+    /// refused for it): one outlying time stamp is a bad row, this is the log's own jump, and
+    /// every later row would be refused too (bad input, exit status 2).
+    #[error("{0}")]
+    Gap(String),
     /// Reading the input or writing the output failed.
     #[error("{0}")]
     Io(String),
@@ -581,7 +586,8 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                  est: &Estimator,
                  report: &mut StreamReport,
                  diag: &mut D,
-                 intervals: &mut Vec<f64>|
+                 intervals: &mut Vec<f64>,
+                 gap_rows: &mut Vec<BadRow>|
      -> Option<SampleRow> {
         if line.text().trim().is_empty() && !matches!(line, Line::TooLong(_)) {
             return None;
@@ -596,12 +602,21 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
             Line::Text(line) => layout.parse_row(line, line_no, last_t),
         }
         .and_then(|row| {
-            est.check_time(row.t).map(|_| row).map_err(|reason| BadRow {
-                line: line_no,
-                column: Some("t".into()),
-                reason: reason.to_string(),
+            est.check_time(row.t).map(|_| row).map_err(|reason| {
+                let bad = BadRow {
+                    line: line_no,
+                    column: Some("t".into()),
+                    reason: reason.to_string(),
+                };
+                if matches!(reason, SampleProblem::Gap { .. }) {
+                    gap_rows.push(bad.clone());
+                }
+                bad
             })
         });
+        if r.is_ok() {
+            gap_rows.clear();
+        }
         match r {
             Ok(row) => {
                 if let Some(prev) = last_t {
@@ -633,6 +648,8 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
     };
 
     let mut pending: Option<(Line, Instant)> = None;
+    // Rows refused in a row for a gap beyond the estimator's limit (cleared by a good row).
+    let mut gap_rows: Vec<BadRow> = Vec::new();
     let mut ended = false;
     while !ended {
         let (line, arrived) = match pending.take() {
@@ -651,7 +668,15 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
             &mut report,
             &mut diag,
             &mut intervals,
+            &mut gap_rows,
         ) else {
+            if gap_rows.len() >= 2 {
+                return Err(StreamError::Gap(format!(
+                    "{source_name}: lines {} and {}: the log resumes beyond the estimator's longest \
+                     gap ({}); it cannot predict across it (start a new stream from line {})",
+                    gap_rows[0].line, gap_rows[1].line, gap_rows[0].reason, gap_rows[0].line
+                )));
+            }
             continue;
         };
         if !period_checked && intervals.len() == STREAM_PERIOD_INTERVALS {
@@ -695,6 +720,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                             &mut report,
                             &mut diag,
                             &mut intervals,
+                            &mut gap_rows,
                         ) {
                             report.dropped += 1;
                             coast = true;
