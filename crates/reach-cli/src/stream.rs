@@ -764,7 +764,9 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
         buf.push('\n');
         output.write_all(buf.as_bytes()).map_err(io)?;
         output.flush().map_err(io)?;
-        let compute = start.elapsed();
+        // The figure the row printed: the percentiles and the misses count what each row's
+        // `latency_ms` says (the write and flush go into `lag_max_s`, arrival to flush). A
+        // second reading after the flush let a row that printed 9.9 ms count as a miss.
         hist.record(compute);
         if compute.as_secs_f64() > period {
             report.deadline_misses += 1;
