@@ -447,3 +447,41 @@ fn a_stream_skips_one_outlying_time_but_stops_where_the_log_jumps_past_the_gap_l
     );
     assert_eq!(String::from_utf8_lossy(&o.stdout).lines().count(), 11);
 }
+
+#[test]
+fn a_health_event_after_the_runs_end_is_warned_about() {
+    let dir = scratch("refusals-late-event");
+    let sc = dir.join("s.toml");
+    std::fs::write(
+        &sc,
+        "[run]\nduration = 0.2\n[[health]]\nactuator = 2\ntime = 50.0\nvalue = 0.0\n",
+    )
+    .unwrap();
+    let o = reach()
+        .args(["simulate", "--quiet", "--truth-only", "--config"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(dir.join("o"))
+        .output()
+        .unwrap();
+    let e = status(&o, 0, "late event");
+    assert!(
+        e.contains("health[0]") && e.contains("never happens"),
+        "{e}"
+    );
+    // The default failure (A1 at 1 s) inside a 10 s run: no such warning.
+    let o = reach()
+        .args([
+            "simulate",
+            "--quiet",
+            "--truth-only",
+            "--duration",
+            "1.5",
+            "--out",
+        ])
+        .arg(dir.join("d"))
+        .output()
+        .unwrap();
+    let e = status(&o, 0, "default");
+    assert!(!e.contains("never happens"), "{e}");
+}

@@ -574,6 +574,16 @@ fn simulate(
     if let Some(s) = seed {
         sc.seed = s;
     }
+    // An event after the run's end never happens; say so rather than rate a run that never saw
+    // its failure (with or without --quiet: it changes what the run means).
+    for (i, ev) in sc.health.events.iter().enumerate() {
+        if ev.time >= sc.duration {
+            eprintln!(
+                "warning: {}: health[{i}] (A{} at t = {} s) is at or after the run's end ({} s): it never happens",
+                sc.source, ev.actuator, ev.time, sc.duration
+            );
+        }
+    }
     let bar = Progress::new(
         if truth_only {
             "simulating"
