@@ -83,7 +83,7 @@ pub fn lab_options(
 ///
 /// Raises:
 ///     reach.InputError: the scenario, a file or an option cannot be used (the CLI's message).
-#[pyclass(module = "reach", unsendable)]
+#[pyclass(module = "reach")]
 pub struct Estimator {
     est: reach::Estimator,
     feed: Feed,

@@ -23,7 +23,7 @@ use crate::errors;
 ///
 /// Raises:
 ///     reach.InputError: unknown preset, invalid design or step.
-#[pyclass(module = "reach", unsendable)]
+#[pyclass(module = "reach")]
 pub struct Fish {
     model: Model,
     state: State,
