@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use numpy::PyArray1;
+use numpy::{AllowTypeChange, Element, PyArray1, PyArrayLike1};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString};
 
@@ -137,4 +137,39 @@ pub fn columns_to_dict<'py>(py: Python<'py>, cols: &[Column]) -> PyResult<Bound<
         }
     }
     Ok(d)
+}
+
+/// A 1-D array-like argument (`name`, e.g. `z`), converted to `T` as numpy casts it. What
+/// numpy cannot make a 1-D array of `T` (None, a nested list, a 2-D array, text that is no
+/// number) is an [`errors::InputError`] naming the argument, the shape and what it must be
+/// (`expected`, e.g. "3 numbers, one per sensor"); the caller checks the length.
+pub fn vector_arg<'py, T>(name: &str, obj: &Bound<'py, PyAny>, expected: &str) -> PyResult<Vec<T>>
+where
+    T: Element + Copy + for<'a> FromPyObject<'a, 'py> + 'py,
+{
+    match obj.extract::<PyArrayLike1<'py, T, AllowTypeChange>>() {
+        Ok(a) => Ok(a.as_array().to_vec()),
+        Err(e) => {
+            let py = obj.py();
+            let ty = obj.get_type().name().map_or("?".into(), |n| n.to_string());
+            let shape = py
+                .import("numpy")
+                .and_then(|np| np.call_method1("shape", (obj,)))
+                .ok()
+                .and_then(|s| s.extract::<Vec<usize>>().ok());
+            let got = match shape {
+                Some(s) if s.len() != 1 => format!(
+                    "got {ty} of shape ({})",
+                    s.iter()
+                        .map(|d| d.to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+                _ => format!("got {ty}: {}", e.value(py)),
+            };
+            Err(errors::input(format!(
+                "{name}: expected a 1-D array-like of {expected}, {got}"
+            )))
+        }
+    }
 }

@@ -5,7 +5,7 @@
 //! with the default gap policy. Every policy (time, delay, gaps, resets, alarms) is the
 //! estimator's; nothing is decided here.
 
-use numpy::{AllowTypeChange, PyArray1, PyArrayLike1, PyArrayMethods};
+use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -15,7 +15,7 @@ use reach_cli::lab::Stiffness;
 use reach_cli::log_input::{Feed, LabOptions};
 use reach_cli::trial::{TrialHeader, TrialRow};
 
-use crate::convert::{path_arg, scenario_arg};
+use crate::convert::{path_arg, scenario_arg, vector_arg};
 use crate::errors;
 
 /// Health mean and standard deviation, one entry per actuator.
@@ -166,27 +166,31 @@ impl Estimator {
     ///     actuator (the stream's `health_hat_i`, `health_sd_i`).
     ///
     /// Raises:
-    ///     reach.InputError: wrong number of values, a present value that is not finite, or a
-    ///         sample the estimator refuses (time not increasing, a gap beyond `max_gap_s`);
-    ///         the estimator is then unchanged.
+    ///     reach.InputError: `z` or `present` not a 1-D array-like of one value per sensor, a
+    ///         present value that is not finite, or a sample the estimator refuses (time not
+    ///         increasing, a gap beyond `max_gap_s`); the estimator is then unchanged.
     ///     reach.ReachError: the filter failed beyond its recovery.
     #[pyo3(signature = (t, z, present=None))]
     fn push<'py>(
         &mut self,
         py: Python<'py>,
         t: f64,
-        z: PyArrayLike1<'py, f64, AllowTypeChange>,
-        present: Option<PyArrayLike1<'py, bool, AllowTypeChange>>,
+        z: &Bound<'py, PyAny>,
+        present: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<MeanAndSd<'py>> {
         let n = self.n_sensors;
-        let z = z.as_array();
+        let per_sensor = format!("{n} values, one per sensor");
+        let z: Vec<f64> = vector_arg(&format!("push at t = {t} s: z"), z, &per_sensor)?;
         if z.len() != n {
             return Err(errors::input(format!(
                 "push at t = {t} s: z has {} values, the estimator's fish has {n} sensors",
                 z.len()
             )));
         }
-        let present = present.map(|p| p.as_array().to_vec());
+        let present: Option<Vec<bool>> = present
+            .filter(|p| !p.is_none())
+            .map(|p| vector_arg(&format!("push at t = {t} s: present"), p, &per_sensor))
+            .transpose()?;
         if let Some(p) = &present {
             if p.len() != n {
                 return Err(errors::input(format!(

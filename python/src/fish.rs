@@ -6,11 +6,12 @@
 //! (`C_A = 0`) and whose offset torques are the user's (`C_O = 1`), so the integrator, its
 //! sub-steps and its hydrodynamics are exactly those of `reach simulate`.
 
-use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
+use numpy::PyArray1;
 use pyo3::prelude::*;
 
 use assrsim::{FishDesign, Gait, Model, State, Stepper, Waveform};
 
+use crate::convert::vector_arg;
 use crate::errors;
 
 /// A simulated soft fish to drive with your own torques.
@@ -88,10 +89,15 @@ impl Fish {
     ///     float: the time after the step (s).
     ///
     /// Raises:
-    ///     reach.InputError: wrong number of torques or a torque that is not finite.
-    fn step(&mut self, torques: PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<f64> {
-        let u = torques.as_array();
+    ///     reach.InputError: `torques` not a 1-D array-like of one number per actuator, or a
+    ///         torque that is not finite.
+    fn step(&mut self, torques: &Bound<'_, PyAny>) -> PyResult<f64> {
         let n = self.gait.tau_offset.len();
+        let u: Vec<f64> = vector_arg(
+            "torques",
+            torques,
+            &format!("{n} numbers, one per actuator"),
+        )?;
         if u.len() != n {
             return Err(errors::input(format!(
                 "torques: {} values for a fish with {n} actuators",

@@ -44,3 +44,47 @@ def test_estimator_and_fish_work_from_another_thread():
     fish = reach.Fish("ucsd-3")
     assert run_in_thread(lambda: fish.step([0.1, 0.0, 0.0])) == pytest.approx(0.01)
     assert fish.t == pytest.approx(0.01)
+
+
+@pytest.mark.parametrize(
+    "z, shape",
+    [
+        (None, "()"),
+        (0.0, "()"),
+        ([[0.0, 0.0, 0.0]], "(1, 3)"),
+        (np.zeros((3, 1)), "(3, 1)"),
+    ],
+)
+def test_push_z_of_the_wrong_shape_names_z(z, shape):
+    est = reach.Estimator("ucsd-3")
+    with pytest.raises(reach.InputError) as e:
+        est.push(0.0, z)
+    msg = str(e.value)
+    assert "z: expected a 1-D array-like of 3 values" in msg and shape in msg, msg
+    # The refused sample left the estimator unchanged and usable.
+    hat, _ = est.push(0.0, [0.0, 0.0, 0.0])
+    assert np.all(np.isfinite(hat))
+
+
+def test_push_z_that_is_no_number_names_z():
+    est = reach.Estimator("ucsd-3")
+    with pytest.raises(reach.InputError, match=r"z: .*could not convert string to float"):
+        est.push(0.0, ["a", "b", "c"])
+    with pytest.raises(reach.InputError, match=r"present: expected a 1-D array-like"):
+        est.push(0.0, [0.0, 0.0, 0.0], [[True, True, True]])
+
+
+def test_fish_step_with_torques_of_the_wrong_shape_names_torques():
+    fish = reach.Fish("ucsd-3")
+    for bad in (None, [[0.0, 0.0, 0.0]], np.zeros((3, 1))):
+        with pytest.raises(reach.InputError, match=r"torques: expected a 1-D array-like of 3"):
+            fish.step(bad)
+    with pytest.raises(reach.InputError, match="torques: .*could not convert"):
+        fish.step(["a", "b", "c"])
+    with pytest.raises(reach.InputError, match=r"torques: .*got str of shape \(\)"):
+        fish.step("abc")
+    assert fish.t == 0.0
+    # Other dtypes and strides still convert as numpy casts them.
+    fish.step(np.zeros(3, dtype=np.float32))
+    fish.step(np.zeros(6)[::2])
+    assert fish.t == pytest.approx(0.02)
