@@ -155,7 +155,8 @@ impl Estimator {
     /// Push one sample and return the health estimate after it.
     ///
     /// Args:
-    ///     t (float): the sample's time stamp (s), increasing from sample to sample.
+    ///     t (float): the sample's time stamp (s), >= 0 (the gait's start), increasing from
+    ///         sample to sample.
     ///     z (array-like of float): one value per sensor, sensor i on actuator i (A1 first):
     ///         angles in rad, or raw outputs when the estimator has a calibration.
     ///     present (array-like of bool, optional): False where a sensor has no reading (its
@@ -167,8 +168,9 @@ impl Estimator {
     ///
     /// Raises:
     ///     reach.InputError: `z` or `present` not a 1-D array-like of one value per sensor, a
-    ///         present value that is not finite, or a sample the estimator refuses (time not
-    ///         increasing, a gap beyond `max_gap_s`); the estimator is then unchanged.
+    ///         present value that is not finite, a negative time, or a sample the estimator
+    ///         refuses (time not increasing, a gap beyond `max_gap_s`); the estimator is then
+    ///         unchanged.
     ///     reach.ReachError: the filter failed beyond its recovery.
     #[pyo3(signature = (t, z, present=None))]
     fn push<'py>(
@@ -179,6 +181,13 @@ impl Estimator {
         present: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<MeanAndSd<'py>> {
         let n = self.n_sensors;
+        // A log row with a negative time is a bad row for `reach stream` (the gait law, and so
+        // the estimator's clock, starts at t = 0); the estimator itself only orders samples.
+        if t < 0.0 {
+            return Err(errors::input(format!(
+                "push at t = {t} s: the time is negative: times count from the gait's start, t = 0"
+            )));
+        }
         let per_sensor = format!("{n} values, one per sensor");
         let z: Vec<f64> = vector_arg(&format!("push at t = {t} s: z"), z, &per_sensor)?;
         if z.len() != n {

@@ -88,3 +88,14 @@ def test_fish_step_with_torques_of_the_wrong_shape_names_torques():
     fish.step(np.zeros(3, dtype=np.float32))
     fish.step(np.zeros(6)[::2])
     assert fish.t == pytest.approx(0.02)
+
+
+def test_push_refuses_a_negative_time_like_reach_stream():
+    """A log row with t < 0 is a bad row for `reach stream` (formats.md: t >= 0); `push` is one
+    row of the stream, so the first sample cannot be negative either."""
+    est = reach.Estimator("ucsd-3")
+    with pytest.raises(reach.InputError, match=r"t = -1 s: the time is negative"):
+        est.push(-1.0, [0.0, 0.0, 0.0])
+    assert est.counters()["samples"] == 0
+    est.push(0.0, [0.0, 0.0, 0.0])
+    assert est.counters()["samples"] == 1
