@@ -8,6 +8,7 @@
 
 use numpy::PyArray1;
 use pyo3::prelude::*;
+use pyo3::types::IntoPyDict;
 
 use assrsim::{FishDesign, Gait, Model, State, Stepper, Waveform};
 
@@ -46,10 +47,22 @@ impl Fish {
                 FishDesign::preset(&d.extract::<String>()?).map_err(errors::input)?
             }
             Some(design) => {
+                // Only JSON-like values (dicts, lists, str, numbers, bool) spell a design.
                 let text: String = design
                     .py()
                     .import("json")?
-                    .call_method1("dumps", (design,))?
+                    .call_method(
+                        "dumps",
+                        (design,),
+                        Some(&[("allow_nan", false)].into_py_dict(design.py())?),
+                    )
+                    .map_err(|e| {
+                        errors::input(format!(
+                            "design: expected None, a preset name or a dict of FishDesign fields \
+                             with JSON-like finite values ({})",
+                            e.value(design.py())
+                        ))
+                    })?
                     .extract()?;
                 serde_json::from_str(&text).map_err(|e| errors::input(format!("design: {e}")))?
             }

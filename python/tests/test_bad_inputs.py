@@ -99,3 +99,14 @@ def test_push_refuses_a_negative_time_like_reach_stream():
     assert est.counters()["samples"] == 0
     est.push(0.0, [0.0, 0.0, 0.0])
     assert est.counters()["samples"] == 1
+
+
+@pytest.mark.parametrize("design", [object(), b"ucsd-3", {"name": object()}])
+def test_fish_design_that_is_no_design_names_design(design):
+    with pytest.raises(reach.InputError, match="design: expected None, a preset name or a dict"):
+        reach.Fish(design)
+
+
+def test_fish_design_with_nan_is_refused_naming_design():
+    with pytest.raises(reach.InputError, match="design: .*finite values .*Out of range float"):
+        reach.Fish({"name": "x", "segments": [float("nan")]})
