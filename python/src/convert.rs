@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use numpy::{AllowTypeChange, Element, PyArray1, PyArrayLike1};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList, PyString};
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
 use reach_cli::report::{Column, ColumnData};
 use reach_cli::scenario::Scenario;
@@ -62,46 +62,84 @@ pub fn path_arg(name: &str, arg: Option<&Bound<'_, PyAny>>) -> PyResult<Option<P
     }
 }
 
-/// A Python dict as TOML text, through JSON (so only JSON-like values: str, int, float, bool,
-/// lists and dicts; `None` has no TOML spelling and is refused naming the key).
+/// How deep a dict scenario may nest (the scenario's own tables are three levels deep); deeper is
+/// refused rather than recursed into (a dict that contains itself would never end).
+const MAX_DICT_DEPTH: usize = 32;
+
+/// A Python dict as TOML text: tables are dicts, arrays lists or tuples (or numpy arrays), and
+/// the values str, int, float (NaN and inf too, as TOML spells them), bool. Anything else
+/// (`None`, which has no TOML spelling, an object, a key that is not a str) is refused naming
+/// its key.
 fn dict_to_toml(d: &Bound<'_, PyAny>) -> PyResult<String> {
-    let json = d.py().import("json")?;
-    let text: String = json
-        .call_method1("dumps", (d,))
-        .map_err(|e| errors::InputError::new_err(format!("{DICT_SOURCE}: {e}")))?
-        .extract()?;
-    let value: serde_json::Value = serde_json::from_str(&text)
-        .map_err(|e| errors::InputError::new_err(format!("{DICT_SOURCE}: {e}")))?;
-    if let Some(key) = null_key(&value, "") {
-        return Err(errors::InputError::new_err(format!(
-            "{DICT_SOURCE}: field `{key}`: None has no TOML equivalent (leave the key out for its default)"
-        )));
-    }
-    let table = toml::Value::try_from(&value)
-        .map_err(|e| errors::InputError::new_err(format!("{DICT_SOURCE}: {e}")))?;
+    let table = py_to_toml(d, "", 0)?;
     toml::to_string(&table).map_err(|e| errors::InputError::new_err(format!("{DICT_SOURCE}: {e}")))
 }
 
-/// The dotted path of the first `null` in a JSON document.
-fn null_key(v: &serde_json::Value, at: &str) -> Option<String> {
-    match v {
-        serde_json::Value::Null => Some(at.to_string()),
-        serde_json::Value::Object(o) => o.iter().find_map(|(k, v)| {
-            null_key(
-                v,
-                &if at.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{at}.{k}")
-                },
-            )
-        }),
-        serde_json::Value::Array(a) => a
-            .iter()
-            .enumerate()
-            .find_map(|(i, v)| null_key(v, &format!("{at}[{i}]"))),
-        _ => None,
+/// One Python value as TOML, `at` its dotted key (`run.duration`, `sensors[0].kind`).
+fn py_to_toml(v: &Bound<'_, PyAny>, at: &str, depth: usize) -> PyResult<toml::Value> {
+    let bad = |what: String| {
+        let field = if at.is_empty() {
+            String::new()
+        } else {
+            format!(" field `{at}`:")
+        };
+        errors::InputError::new_err(format!("{DICT_SOURCE}:{field} {what}"))
+    };
+    if depth > MAX_DICT_DEPTH {
+        return Err(bad(format!(
+            "nested more than {MAX_DICT_DEPTH} levels deep (a dict or list that contains itself?)"
+        )));
     }
+    if v.is_none() {
+        return Err(bad(
+            "None has no TOML equivalent (leave the key out for its default)".into(),
+        ));
+    }
+    if v.is_instance_of::<PyBool>() {
+        return Ok(toml::Value::Boolean(v.extract()?));
+    }
+    if v.is_instance_of::<PyString>() {
+        return Ok(toml::Value::String(v.extract()?));
+    }
+    if let Ok(d) = v.cast::<PyDict>() {
+        let mut table = toml::Table::new();
+        for (k, x) in d.iter() {
+            let Ok(k) = k.extract::<String>() else {
+                return Err(bad(format!("key {} is not a str", k.repr()?)));
+            };
+            let key = if at.is_empty() {
+                k.clone()
+            } else {
+                format!("{at}.{k}")
+            };
+            table.insert(k, py_to_toml(&x, &key, depth + 1)?);
+        }
+        return Ok(toml::Value::Table(table));
+    }
+    if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
+        let mut items = Vec::new();
+        for (i, x) in v.try_iter()?.enumerate() {
+            items.push(py_to_toml(&x?, &format!("{at}[{i}]"), depth + 1)?);
+        }
+        return Ok(toml::Value::Array(items));
+    }
+    if v.is_instance_of::<PyInt>() {
+        return v
+            .extract::<i64>()
+            .map(toml::Value::Integer)
+            .map_err(|_| bad(format!("{v} is out of range for a TOML integer (64-bit)")));
+    }
+    if v.is_instance_of::<PyFloat>() {
+        return Ok(toml::Value::Float(v.extract()?));
+    }
+    // numpy scalars and arrays: as the Python numbers and lists they stand for.
+    if v.hasattr("tolist")? {
+        return py_to_toml(&v.call_method0("tolist")?, at, depth + 1);
+    }
+    let ty = v.get_type().name().map_or("?".into(), |n| n.to_string());
+    Err(bad(format!(
+        "a value of type `{ty}` has no TOML equivalent (use dicts, lists, str, int, float or bool)"
+    )))
 }
 
 /// The TOML text of a scenario argument as the CLI would read it (a dict turned into TOML,

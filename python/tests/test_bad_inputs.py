@@ -110,3 +110,40 @@ def test_fish_design_that_is_no_design_names_design(design):
 def test_fish_design_with_nan_is_refused_naming_design():
     with pytest.raises(reach.InputError, match="design: .*finite values .*Out of range float"):
         reach.Fish({"name": "x", "segments": [float("nan")]})
+
+
+@pytest.mark.parametrize("value, shown", [(float("nan"), "NaN"), (float("inf"), "inf")])
+def test_scenario_dict_with_a_non_finite_number_names_the_field(value, shown):
+    """A dict scenario is the TOML document it spells, and TOML spells nan and inf: the
+    message is the TOML one, naming `run.duration`, not a JSON parser's column."""
+    with pytest.raises(reach.InputError) as e:
+        reach.simulate({"run": {"duration": value}})
+    msg = str(e.value)
+    assert "<dict>" in msg and "run.duration" in msg and shown in msg, msg
+    with pytest.raises(reach.InputError, match=r"<dict>: field `run.duration`: must be a positive"):
+        reach.Estimator({"run": {"duration": value}})
+
+
+def test_scenario_dict_with_a_value_of_no_toml_type_names_the_key():
+    with pytest.raises(reach.InputError, match=r"`run.name`: a value of type `object` has no"):
+        reach.simulate({"run": {"duration": 0.1, "name": object()}})
+    with pytest.raises(reach.InputError, match=r"field `run.seed`: .*out of range"):
+        reach.simulate({"run": {"duration": 0.1, "seed": 2**64}})
+    with pytest.raises(reach.InputError, match=r"field `run`: key 1 is not a str"):
+        reach.simulate({"run": {1: 2}})
+    d = {"run": {"duration": 0.1}}
+    d["run"]["self"] = d
+    with pytest.raises(reach.InputError, match="nested more than"):
+        reach.simulate(d)
+
+
+def test_scenario_dict_takes_numpy_values_and_tuples():
+    d = {
+        "run": {"duration": np.float64(0.1), "seed": np.int64(3)},
+        "gait": {"amplitude": np.full(5, 7.0)},
+        "filter": {"health_bounds": (0.0, 1.5)},
+    }
+    text = reach.scenario_toml(d)
+    assert "seed = 3" in text and "amplitude = [7.0, 7.0, 7.0, 7.0, 7.0]" in text, text
+    run = reach.simulate(d)
+    assert len(run.estimate["t"]) == 11
