@@ -104,6 +104,7 @@ impl Fish {
     /// Raises:
     ///     reach.InputError: `torques` not a 1-D array-like of one number per actuator, or a
     ///         torque that is not finite.
+    ///     reach.ReachError: the body diverged under the torques (the fish is then unchanged).
     fn step(&mut self, torques: &Bound<'_, PyAny>) -> PyResult<f64> {
         let n = self.gait.tau_offset.len();
         let u: Vec<f64> = vector_arg(
@@ -125,6 +126,7 @@ impl Fish {
         for (o, &v) in self.gait.tau_offset.iter_mut().zip(u.iter()) {
             *o = v;
         }
+        let before = self.state.clone();
         self.stepper.step(
             &self.model,
             &self.gait,
@@ -132,6 +134,23 @@ impl Fish {
             &mut self.state,
             self.t,
         );
+        // Torques far beyond the body's range blow the integrator up: refuse the step rather
+        // than hand back NaN positions, and keep the body where it was.
+        if self
+            .state
+            .q
+            .iter()
+            .chain(&self.state.v)
+            .any(|x| !x.is_finite())
+        {
+            self.state = before;
+            self.stepper.invalidate();
+            return Err(errors::runtime(format!(
+                "step at t = {} s: the body diverged (a non-finite position or velocity) under \
+                 torques {:?} N·m; the fish is unchanged",
+                self.t, u
+            )));
+        }
         self.t += self.stepper.dt();
         Ok(self.t)
     }

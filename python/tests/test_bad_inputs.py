@@ -147,3 +147,17 @@ def test_scenario_dict_takes_numpy_values_and_tuples():
     assert "seed = 3" in text and "amplitude = [7.0, 7.0, 7.0, 7.0, 7.0]" in text, text
     run = reach.simulate(d)
     assert len(run.estimate["t"]) == 11
+
+
+def test_fish_step_that_diverges_raises_and_keeps_the_body():
+    """A finite but absurd torque makes the integrator produce NaN: the step is refused with
+    reach.ReachError instead of returning NaN positions silently, and the fish is unchanged."""
+    fish = reach.Fish("ucsd-3")
+    fish.step([0.1, 0.0, 0.0])
+    before = fish.node_positions()
+    with pytest.raises(reach.ReachError, match=r"step at t = 0.01 s: the body diverged"):
+        fish.step([1e300, 0.0, 0.0])
+    assert fish.t == pytest.approx(0.01)
+    np.testing.assert_array_equal(fish.node_positions(), before)
+    fish.step([0.1, 0.0, 0.0])
+    assert np.all(np.isfinite(fish.node_positions())) and fish.t == pytest.approx(0.02)
