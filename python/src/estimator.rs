@@ -5,7 +5,7 @@
 //! with the default gap policy. Every policy (time, delay, gaps, resets, alarms) is the
 //! estimator's; nothing is decided here.
 
-use numpy::{AllowTypeChange, PyArray1, PyArrayLike1, PyArrayMethods};
+use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -15,7 +15,7 @@ use reach_cli::lab::Stiffness;
 use reach_cli::log_input::{Feed, LabOptions};
 use reach_cli::trial::{TrialHeader, TrialRow};
 
-use crate::convert::{path_arg, scenario_arg};
+use crate::convert::{path_arg, scenario_arg, vector_arg};
 use crate::errors;
 
 /// Health mean and standard deviation, one entry per actuator.
@@ -83,7 +83,7 @@ pub fn lab_options(
 ///
 /// Raises:
 ///     reach.InputError: the scenario, a file or an option cannot be used (the CLI's message).
-#[pyclass(module = "reach", unsendable)]
+#[pyclass(module = "reach")]
 pub struct Estimator {
     est: reach::Estimator,
     feed: Feed,
@@ -155,7 +155,8 @@ impl Estimator {
     /// Push one sample and return the health estimate after it.
     ///
     /// Args:
-    ///     t (float): the sample's time stamp (s), increasing from sample to sample.
+    ///     t (float): the sample's time stamp (s), >= 0 (the gait's start), increasing from
+    ///         sample to sample.
     ///     z (array-like of float): one value per sensor, sensor i on actuator i (A1 first):
     ///         angles in rad, or raw outputs when the estimator has a calibration.
     ///     present (array-like of bool, optional): False where a sensor has no reading (its
@@ -166,27 +167,39 @@ impl Estimator {
     ///     actuator (the stream's `health_hat_i`, `health_sd_i`).
     ///
     /// Raises:
-    ///     reach.InputError: wrong number of values, a present value that is not finite, or a
-    ///         sample the estimator refuses (time not increasing, a gap beyond `max_gap_s`);
-    ///         the estimator is then unchanged.
+    ///     reach.InputError: `z` or `present` not a 1-D array-like of one value per sensor, a
+    ///         present value that is not finite, a negative time, or a sample the estimator
+    ///         refuses (time not increasing, a gap beyond `max_gap_s`); the estimator is then
+    ///         unchanged.
     ///     reach.ReachError: the filter failed beyond its recovery.
     #[pyo3(signature = (t, z, present=None))]
     fn push<'py>(
         &mut self,
         py: Python<'py>,
         t: f64,
-        z: PyArrayLike1<'py, f64, AllowTypeChange>,
-        present: Option<PyArrayLike1<'py, bool, AllowTypeChange>>,
+        z: &Bound<'py, PyAny>,
+        present: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<MeanAndSd<'py>> {
         let n = self.n_sensors;
-        let z = z.as_array();
+        // A log row with a negative time is a bad row for `reach stream` (the gait law, and so
+        // the estimator's clock, starts at t = 0); the estimator itself only orders samples.
+        if t < 0.0 {
+            return Err(errors::input(format!(
+                "push at t = {t} s: the time is negative: times count from the gait's start, t = 0"
+            )));
+        }
+        let per_sensor = format!("{n} values, one per sensor");
+        let z: Vec<f64> = vector_arg(&format!("push at t = {t} s: z"), z, &per_sensor)?;
         if z.len() != n {
             return Err(errors::input(format!(
                 "push at t = {t} s: z has {} values, the estimator's fish has {n} sensors",
                 z.len()
             )));
         }
-        let present = present.map(|p| p.as_array().to_vec());
+        let present: Option<Vec<bool>> = present
+            .filter(|p| !p.is_none())
+            .map(|p| vector_arg(&format!("push at t = {t} s: present"), p, &per_sensor))
+            .transpose()?;
         if let Some(p) = &present {
             if p.len() != n {
                 return Err(errors::input(format!(

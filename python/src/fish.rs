@@ -6,11 +6,13 @@
 //! (`C_A = 0`) and whose offset torques are the user's (`C_O = 1`), so the integrator, its
 //! sub-steps and its hydrodynamics are exactly those of `reach simulate`.
 
-use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
+use numpy::PyArray1;
 use pyo3::prelude::*;
+use pyo3::types::IntoPyDict;
 
 use assrsim::{FishDesign, Gait, Model, State, Stepper, Waveform};
 
+use crate::convert::vector_arg;
 use crate::errors;
 
 /// A simulated soft fish to drive with your own torques.
@@ -23,7 +25,7 @@ use crate::errors;
 ///
 /// Raises:
 ///     reach.InputError: unknown preset, invalid design or step.
-#[pyclass(module = "reach", unsendable)]
+#[pyclass(module = "reach")]
 pub struct Fish {
     model: Model,
     state: State,
@@ -45,10 +47,22 @@ impl Fish {
                 FishDesign::preset(&d.extract::<String>()?).map_err(errors::input)?
             }
             Some(design) => {
+                // Only JSON-like values (dicts, lists, str, numbers, bool) spell a design.
                 let text: String = design
                     .py()
                     .import("json")?
-                    .call_method1("dumps", (design,))?
+                    .call_method(
+                        "dumps",
+                        (design,),
+                        Some(&[("allow_nan", false)].into_py_dict(design.py())?),
+                    )
+                    .map_err(|e| {
+                        errors::input(format!(
+                            "design: expected None, a preset name or a dict of FishDesign fields \
+                             with JSON-like finite values ({})",
+                            e.value(design.py())
+                        ))
+                    })?
                     .extract()?;
                 serde_json::from_str(&text).map_err(|e| errors::input(format!("design: {e}")))?
             }
@@ -88,10 +102,16 @@ impl Fish {
     ///     float: the time after the step (s).
     ///
     /// Raises:
-    ///     reach.InputError: wrong number of torques or a torque that is not finite.
-    fn step(&mut self, torques: PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<f64> {
-        let u = torques.as_array();
+    ///     reach.InputError: `torques` not a 1-D array-like of one number per actuator, or a
+    ///         torque that is not finite.
+    ///     reach.ReachError: the body diverged under the torques (the fish is then unchanged).
+    fn step(&mut self, torques: &Bound<'_, PyAny>) -> PyResult<f64> {
         let n = self.gait.tau_offset.len();
+        let u: Vec<f64> = vector_arg(
+            "torques",
+            torques,
+            &format!("{n} numbers, one per actuator"),
+        )?;
         if u.len() != n {
             return Err(errors::input(format!(
                 "torques: {} values for a fish with {n} actuators",
@@ -106,6 +126,7 @@ impl Fish {
         for (o, &v) in self.gait.tau_offset.iter_mut().zip(u.iter()) {
             *o = v;
         }
+        let before = self.state.clone();
         self.stepper.step(
             &self.model,
             &self.gait,
@@ -113,6 +134,23 @@ impl Fish {
             &mut self.state,
             self.t,
         );
+        // Torques far beyond the body's range blow the integrator up: refuse the step rather
+        // than hand back NaN positions, and keep the body where it was.
+        if self
+            .state
+            .q
+            .iter()
+            .chain(&self.state.v)
+            .any(|x| !x.is_finite())
+        {
+            self.state = before;
+            self.stepper.invalidate();
+            return Err(errors::runtime(format!(
+                "step at t = {} s: the body diverged (a non-finite position or velocity) under \
+                 torques {:?} N·m; the fish is unchanged",
+                self.t, u
+            )));
+        }
         self.t += self.stepper.dt();
         Ok(self.t)
     }
