@@ -485,3 +485,25 @@ fn a_health_event_after_the_runs_end_is_warned_about() {
     let e = status(&o, 0, "default");
     assert!(!e.contains("never happens"), "{e}");
 }
+
+#[test]
+fn a_truth_that_blows_up_is_an_error_not_a_run_of_nan() {
+    let dir = scratch("refusals-blowup");
+    let sc = dir.join("s.toml");
+    std::fs::write(
+        &sc,
+        "[run]\nduration = 0.2\n[gait]\namplitude = [1e300, 1.0, 1.0, 1.0, 1.0]\n",
+    )
+    .unwrap();
+    let out = dir.join("o");
+    let o = reach()
+        .args(["simulate", "--quiet", "--config"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = status(&o, 1, "amplitude 1e300");
+    assert!(e.contains("blew up") && e.contains("amplitude"), "{e}");
+    assert!(!out.exists());
+}

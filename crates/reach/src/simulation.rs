@@ -96,6 +96,16 @@ pub enum SimulationError {
     /// [`SimulationConfig::validate`], which refuses such a configuration up front).
     #[error("setting up the truth's integrator: {0}")]
     TruthStep(#[source] assrsim::StepError),
+    /// The truth's state stopped being finite (the body blew up): a gait or fish far outside
+    /// what the model can integrate, or a fixed `[truth] substeps` beyond the stability limit.
+    /// Before this check such a run went on and wrote an all-NaN truth.
+    #[error(
+        "the truth simulation blew up at t = {t_s} s (its state is no longer finite): check the gait's amplitudes, the fish's properties and [truth] substeps"
+    )]
+    TruthDiverged {
+        /// End of the step whose state was not finite. Units: s.
+        t_s: f64,
+    },
     /// The estimator could not be built or failed beyond its recovery.
     #[error(transparent)]
     Estimator(#[from] EstimatorError),
@@ -302,6 +312,9 @@ pub fn simulate(
         let t = k as f64 * dt;
         sim.health.at(t_prev, &mut health);
         stepper.step(&truth_model, &sim.gait, &health, &mut state, t_prev);
+        if !state.q.iter().chain(&state.v).all(|x| x.is_finite()) {
+            return Err(SimulationError::TruthDiverged { t_s: t });
+        }
         sim.health.at(t, &mut health);
         // Sensors: noise-free outputs, then seeded noise, only where a sample is due.
         let accel = stepper.accelerations(&truth_model, &sim.gait, &health, &state, t);
