@@ -157,6 +157,27 @@ fn a_run_into_an_earlier_runs_directory_removes_what_it_does_not_write() {
             "truth.csv"
         ]
     );
+    // replay writes no truth.csv: the simulated one goes, the user's file stays.
+    let log = dir.join("t1.csv");
+    std::fs::write(&log, head_of_t1(30)).unwrap();
+    let o = reach()
+        .arg("replay")
+        .arg(&log)
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .arg("--quiet")
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    status(&o, 0, "replay into the run's directory");
+    let after = names(&out);
+    assert!(
+        !after.contains(&"truth.csv".to_string())
+            && after.contains(&"notes.txt".to_string())
+            && after.contains(&"estimate.csv".to_string()),
+        "{after:?}"
+    );
 }
 
 #[test]
@@ -347,25 +368,7 @@ fn a_stream_of_bad_rows_only_and_a_study_too_short_for_its_bound_exit_2() {
             }
         })
         .collect();
-    let mut child = reach()
-        .arg("stream")
-        .arg("--calibration")
-        .arg(trials().join("calibration.toml"))
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    {
-        use std::io::Write;
-        child
-            .stdin
-            .take()
-            .unwrap()
-            .write_all(rows.as_bytes())
-            .unwrap();
-    }
-    let o = child.wait_with_output().unwrap();
+    let o = stream_of(&rows);
     let e = status(&o, 2, "stream of bad rows");
     assert!(
         e.contains("no row was accepted") && e.contains("line 2"),
