@@ -20,6 +20,20 @@ fn status(o: &Output, code: i32, what: &str) -> String {
     e
 }
 
+/// `reach replay LOG --calibration <committed> --quiet --out OUT`.
+fn replay_calibrated(log: &Path, out: &Path) -> Output {
+    reach()
+        .arg("replay")
+        .arg(log)
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .arg("--quiet")
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
 fn names(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir)
         .unwrap()
@@ -107,16 +121,7 @@ fn outputs_that_would_overwrite_an_input_exit_2_and_leave_it() {
     std::fs::create_dir(&out).unwrap();
     let log = out.join("measurements.csv");
     std::fs::write(&log, head_of_t1(30)).unwrap();
-    let o = reach()
-        .arg("replay")
-        .arg(&log)
-        .arg("--calibration")
-        .arg(trials().join("calibration.toml"))
-        .arg("--quiet")
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = replay_calibrated(&log, &out);
     let e = status(&o, 2, "replay into the log's own name");
     assert!(
         e.contains("the log") && e.contains("measurements.csv"),
@@ -160,16 +165,7 @@ fn a_run_into_an_earlier_runs_directory_removes_what_it_does_not_write() {
     // replay writes no truth.csv: the simulated one goes, the user's file stays.
     let log = dir.join("t1.csv");
     std::fs::write(&log, head_of_t1(30)).unwrap();
-    let o = reach()
-        .arg("replay")
-        .arg(&log)
-        .arg("--calibration")
-        .arg(trials().join("calibration.toml"))
-        .arg("--quiet")
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = replay_calibrated(&log, &out);
     status(&o, 0, "replay into the run's directory");
     let after = names(&out);
     assert!(
@@ -225,16 +221,7 @@ fn a_byte_order_mark_and_leading_blank_lines_are_accepted() {
         let p = dir.join(name);
         std::fs::write(&p, text).unwrap();
         let out = dir.join(format!("o-{name}"));
-        let o = reach()
-            .arg("replay")
-            .arg(&p)
-            .arg("--calibration")
-            .arg(trials().join("calibration.toml"))
-            .arg("--quiet")
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
+        let o = replay_calibrated(&p, &out);
         status(&o, 0, name);
         std::fs::read_to_string(out.join("estimate.csv")).unwrap()
     };
