@@ -834,8 +834,11 @@ fn a_gap_beyond_the_limit_is_an_error_without_a_contradicting_warning() {
     let log = dir.join("gap.csv");
     std::fs::write(&log, shifted).unwrap();
     let e = assert_status(&replay(&log, &[], &dir.join("o")), 2, "replay");
-    assert!(e.contains("more than 10 s"), "{e}");
-    assert!(!e.contains("predicts through"), "{e}");
+    assert!(
+        e.contains("more than the 10 s") && e.contains("line 22"),
+        "{e}"
+    );
+    assert!(!e.contains("warning"), "{e}");
 }
 
 /// A duration beyond the 1e8-step bound of `run.duration` is refused as the option, before any

@@ -362,10 +362,11 @@ fn bad_bags_exit_2_naming_topic_and_log_time() {
     check("cut", &cut, &["truncated", "topic /bend_", "log time"]);
 }
 
-/// A `/reach/measurements` message stamped before the gait's start (t < 0) is refused, naming
-/// the topic, as the CSV reader refuses such a row.
+/// A `/reach/measurements` message stamped before the gait's start (t < 0), or more than the
+/// estimator's longest gap after the previous one, is refused, naming the topic, as the CSV
+/// reader refuses such a row.
 #[test]
-fn a_negative_time_exits_2_naming_the_topic() {
+fn a_negative_time_or_a_jump_exits_2_naming_the_topic() {
     let dir = scratch("mcap-input-negative-t");
     let (sc, sim) = simulate(&dir, BEND_SCENARIO, &[]);
     let text = std::fs::read_to_string(sim.join("measurements.csv")).unwrap();
@@ -377,32 +378,43 @@ fn a_negative_time_exits_2_naming_the_topic() {
         .skip(1)
         .map(String::from)
         .collect();
-    let path = dir.join("negative.mcap");
-    write_measurement_messages(
-        &path,
-        lines.enumerate().map(|(k, l)| {
-            let f: Vec<&str> = l.split(',').collect();
-            let t: f64 = if k == 0 { -0.5 } else { f[0].parse().unwrap() };
-            let values = names
-                .iter()
-                .zip(&f[1..])
-                .map(|(n, x)| {
-                    let v = x.parse::<f64>().map_or(serde_json::Value::Null, Into::into);
-                    (n.clone(), v)
-                })
-                .collect();
-            (t, values)
-        }),
-    );
-    let out = dir.join("out");
-    let o = replay(&path, Some(&sc), &out, &[]);
-    let e = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{e}");
-    assert!(
-        e.contains("negative.mcap") && e.contains("/reach/measurements") && e.contains("negative"),
-        "{e}"
-    );
-    assert!(!out.exists());
+    let rows: Vec<&str> = lines.collect();
+    // `time(k, t)`: the time written for row k, whose simulated time is t.
+    let write = |name: &str, time: &dyn Fn(usize, f64) -> f64| {
+        let path = dir.join(name);
+        write_measurement_messages(
+            &path,
+            rows.iter().enumerate().map(|(k, l)| {
+                let f: Vec<&str> = l.split(',').collect();
+                let values = names
+                    .iter()
+                    .zip(&f[1..])
+                    .map(|(n, x)| {
+                        let v = x.parse::<f64>().map_or(serde_json::Value::Null, Into::into);
+                        (n.clone(), v)
+                    })
+                    .collect();
+                (time(k, f[0].parse().unwrap()), values)
+            }),
+        );
+        path
+    };
+    let negative = write("negative.mcap", &|k, t| if k == 0 { -0.5 } else { t });
+    // The recording resumes 100 s later from its fifth message on: beyond the estimator's
+    // 10 s, named at the message rather than by the estimator after the filter ran.
+    let jump = write("jump.mcap", &|k, t| if k >= 4 { t + 100.0 } else { t });
+    for (path, what) in [(&negative, "negative"), (&jump, "more than the 10 s")] {
+        let out = dir.join("out");
+        let o = replay(path, Some(&sc), &out, &[]);
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{e}");
+        let file = path.file_name().unwrap().to_string_lossy();
+        assert!(
+            e.contains(&*file) && e.contains("/reach/measurements") && e.contains(what),
+            "{e}"
+        );
+        assert!(!out.exists());
+    }
 }
 
 /// A `/reach/measurements` recording written by hand (JSON messages `{t, values}`), for

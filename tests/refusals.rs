@@ -308,9 +308,10 @@ fn meaningless_arguments_exit_2_before_any_work() {
         .arg(dir.join("missing/x.toml"))
         .output()
         .unwrap();
-    // Exit 1, as any output that cannot be written (tests/inputs.rs), but before the tune.
-    let e = status(&o, 1, "tune --out in a missing directory");
-    assert!(e.contains("--out") && e.contains("os error"), "{e}");
+    // A directory that does not exist is a wrong argument, as for generate-trial (exit 2),
+    // refused before the tune.
+    let e = status(&o, 2, "tune --out in a missing directory");
+    assert!(e.contains("--out") && e.contains("does not exist"), "{e}");
 
     // --derive on a run too short for its window is the scenario's fault.
     let o = reach()
@@ -496,4 +497,82 @@ fn a_truth_that_blows_up_is_an_error_not_a_run_of_nan() {
     let e = status(&o, 1, "amplitude 1e300");
     assert!(e.contains("blew up") && e.contains("amplitude"), "{e}");
     assert!(!out.exists());
+}
+
+/// A lone time stamp far ahead in a log is one bad row: named at its line, dropped by
+/// `--skip-bad-rows` with every row after it kept. Two such rows in a row are the log resuming
+/// later: an error naming both lines, skipping or not. Times print short (`1e300`, not 301
+/// digits; `50.083333`, not `50.083332999999996`).
+#[test]
+fn a_lone_outlying_time_is_a_bad_row_and_a_jump_names_both_lines() {
+    let dir = scratch("refusals-outlier");
+    let text = std::fs::read_to_string(trials().join("T1.csv")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    // Line 101 (1-based) of T1 moved 50 s (or 1e300 s) ahead; `jump`: every row from it on.
+    let shifted = |from: usize, to: usize, by: f64| -> String {
+        let mut out = String::new();
+        for (i, l) in lines.iter().enumerate() {
+            let n = i + 1;
+            if (from..=to).contains(&n) {
+                let (t, rest) = l.split_once(',').unwrap();
+                let t: f64 = t.parse().unwrap();
+                out += &format!("{},{rest}\n", t + by);
+            } else {
+                out += &format!("{l}\n");
+            }
+        }
+        out
+    };
+    let lone = dir.join("lone.csv");
+    std::fs::write(&lone, shifted(101, 101, 50.0)).unwrap();
+    let huge = dir.join("huge.csv");
+    std::fs::write(&huge, shifted(101, 101, 1e300)).unwrap();
+    let jump = dir.join("jump.csv");
+    std::fs::write(&jump, shifted(101, lines.len(), 50.0)).unwrap();
+    let replay = |log: &Path, out: &str, skip: bool| {
+        let mut c = reach();
+        c.arg("replay")
+            .arg(log)
+            .arg("--calibration")
+            .arg(trials().join("calibration.toml"))
+            .arg("--quiet")
+            .arg("--out")
+            .arg(dir.join(out));
+        if skip {
+            c.arg("--skip-bad-rows");
+        }
+        c.output().unwrap()
+    };
+
+    let e = status(&replay(&lone, "a", false), 2, "lone outlier");
+    assert!(
+        e.contains("line 101") && e.contains("line 100") && e.contains("--skip-bad-rows"),
+        "{e}"
+    );
+    assert!(!dir.join("a").exists());
+    let e = status(&replay(&huge, "b", false), 2, "1e300 outlier");
+    assert!(e.contains("1e300") && !e.contains("0000000000"), "{e}");
+
+    status(&replay(&lone, "c", true), 0, "lone outlier skipped");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("c/summary.json")).unwrap())
+            .unwrap();
+    let skipped = summary["skipped_rows"].as_array().unwrap();
+    assert_eq!(skipped.len(), 1, "{skipped:?}");
+    assert_eq!(skipped[0]["line"], 101);
+    // Every row but the outlier reached the estimator: T1 has 289 data rows.
+    assert_eq!(summary["rows"], 288, "{summary}");
+
+    for skip in [false, true] {
+        let e = status(&replay(&jump, "d", skip), 2, "a jump");
+        let want: &[&str] = if skip {
+            &["lines 101 and 102", "split the log at line 101"]
+        } else {
+            &["line 101", "50.083333 s after"]
+        };
+        for w in want {
+            assert!(e.contains(w), "skip {skip}: {w}: {e}");
+        }
+        assert!(!dir.join("d").exists());
+    }
 }

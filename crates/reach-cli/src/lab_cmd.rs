@@ -28,29 +28,6 @@ fn write(path: &Path, text: &str) -> Result<(), Failure> {
         .map_err(runtime)
 }
 
-/// Refuse an output path that cannot be written (its directory missing or no directory, or a
-/// directory in its place) before any work, naming the option and the path.
-fn check_output_path(option: &str, path: &Path) -> Result<(), Failure> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let problem = if !dir.is_dir() {
-        Some(format!("directory {} does not exist", dir.display()))
-    } else if path.is_dir() {
-        Some("is a directory".to_string())
-    } else {
-        None
-    };
-    match problem {
-        Some(p) => Err(bad_input(anyhow::anyhow!(
-            "{option} {}: {p}",
-            path.display()
-        ))),
-        None => Ok(()),
-    }
-}
-
 /// Write every `(path, text)` or, on failure, none: all go to temporaries first, which are
 /// renamed into place only once each is complete.
 fn write_all_or_none(files: &[(&Path, &str)]) -> Result<(), Failure> {
@@ -161,10 +138,10 @@ pub(crate) fn generate_trial(
         .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
     check_delay(delay_s)?;
     let truth_path = PathBuf::from(format!("{}.truth.toml", out.display()));
-    check_output_path("--out", &out)?;
-    check_output_path("--out (its truth sidecar)", &truth_path)?;
+    crate::check_out_file("--out", Some(&out))?;
+    crate::check_out_file("--out (its truth sidecar)", Some(&truth_path))?;
     if let Some(m) = &markers {
-        check_output_path("--markers", m)?;
+        crate::check_out_file("--markers", Some(m))?;
     }
     let bar = Progress::new(
         "simulating the trial",

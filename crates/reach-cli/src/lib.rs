@@ -12,6 +12,7 @@
 //! | [`replay`] | `reach replay`: a log read whole, one `push` per row |
 //! | [`stream`] | `reach stream`: a log read row by row, one `push` per row, latency |
 //! | [`trial`] | the trial-log CSV format |
+//! | [`row_times`] | a whole log's times held to the estimator's longest gap: a lone outlier is a bad row, a jump an error |
 //! | [`samples`] | any log as the estimator's samples; which reader a file needs |
 //! | [`mcap_in`] | MCAP input: REACH recordings and ROS 2 bags (CDR) |
 //! | [`calibrate`] | bend-sensor calibration (markers CSV, quadratic fit, TOML) |
@@ -36,6 +37,7 @@ pub mod output;
 pub mod progress;
 pub mod replay;
 pub mod report;
+pub mod row_times;
 pub mod run;
 pub mod samples;
 pub mod scenario;

@@ -26,8 +26,9 @@ pub const GAP_WARNING_PERIODS: f64 = 5.0;
 pub fn check_period(period: f64, sc: &Scenario) -> Result<(), String> {
     if (period - sc.dt).abs() > PERIOD_TOLERANCE * sc.dt {
         return Err(format!(
-            "median sample period {period} s differs from the scenario's run.dt = {} s ({}) by more than {} %; give a scenario written for this rate (--config)",
-            sc.dt,
+            "median sample period {} s differs from the scenario's run.dt = {} s ({}) by more than {} %; give a scenario written for this rate (--config)",
+            reach::error::Num(period),
+            reach::error::Num(sc.dt),
             sc.source,
             100.0 * PERIOD_TOLERANCE
         ));
@@ -44,9 +45,9 @@ pub fn median(values: &[f64]) -> Option<f64> {
 
 /// The stderr warning for a gap of `GAP_WARNING_PERIODS` or more between rows at `t_prev` and
 /// `t` (`line` names the later row where known). None for a gap beyond
-/// [`reach::config::MAX_GAP_S`]: the estimator refuses that sample, and the error (or the
-/// stream's bad-row report) says so; a warning that the filter predicts through it would
-/// contradict it.
+/// [`reach::config::MAX_GAP_S`]: that row is refused ([`crate::row_times`] for a whole log,
+/// the estimator's time check in `stream`), and the error or the bad-row report says so; a
+/// warning that the filter predicts through it would contradict it.
 pub fn gap_warning(
     file: &str,
     line: Option<usize>,
@@ -58,9 +59,10 @@ pub fn gap_warning(
     (periods >= GAP_WARNING_PERIODS && t - t_prev <= reach::config::MAX_GAP_S).then(|| {
         let at = line.map_or(String::new(), |l| format!("line {l}: "));
         format!(
-            "{file}: {at}warning: a gap of {:.3} s ({:.0} sample periods) before t = {t} s; the filter predicts through it (counted as gap_samples)",
+            "{file}: {at}warning: a gap of {:.3} s ({:.0} sample periods) before t = {} s; the filter predicts through it (counted as gap_samples)",
             t - t_prev,
-            periods
+            periods,
+            reach::error::Num(t)
         )
     })
 }

@@ -475,9 +475,11 @@ pub(crate) fn distinct_files(
     Ok(())
 }
 
-/// An output file given as an option (`tune --out`, `--report`): checked before any work instead
-/// of after a whole tune. A directory there is bad input (exit 2); a directory that cannot be
-/// reached is the same runtime failure (exit 1, with the OS reason) as a write that fails.
+/// An output file given as an option (`tune --out`, `--report`, `generate-trial --markers`):
+/// checked before any work instead of after a whole tune. A directory in its place, a parent
+/// that does not exist or is no directory are wrong arguments (exit 2); a parent that cannot be
+/// reached otherwise (permissions) is the same runtime failure (exit 1, with the OS reason) as
+/// a write that fails.
 pub(crate) fn check_out_file(option: &str, path: Option<&std::path::Path>) -> Result<(), Failure> {
     let Some(path) = path else { return Ok(()) };
     if path.is_dir() {
@@ -489,8 +491,15 @@ pub(crate) fn check_out_file(option: &str, path: Option<&std::path::Path>) -> Re
     match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => match std::fs::metadata(d) {
             Ok(m) if m.is_dir() => Ok(()),
-            Ok(_) => Err(runtime(anyhow::anyhow!(
+            Ok(_) => Err(bad_input(anyhow::anyhow!(
                 "{option} {}: {} is not a directory",
+                path.display(),
+                d.display()
+            ))),
+            // A path naming no directory is a wrong argument, like a missing input file; other
+            // failures (permissions, a dead mount) are the system's, with its reason.
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Err(bad_input(anyhow::anyhow!(
+                "{option} {}: directory {} does not exist",
                 path.display(),
                 d.display()
             ))),

@@ -21,6 +21,7 @@
 use std::collections::BTreeMap;
 
 use byteorder::{BigEndian, LittleEndian};
+use reach::error::Num;
 use serde::Deserialize;
 
 use crate::calibrate::Calibration;
@@ -266,7 +267,8 @@ impl McapLog {
                 .ok_or_else(|| at("no finite number `t`".into()))?;
             if ti < 0.0 {
                 return Err(at(format!(
-                    "t = {ti} s is negative: times count from the gait's start, t = 0"
+                    "t = {} s is negative: times count from the gait's start, t = 0",
+                    Num(ti)
                 )));
             }
             let values = v["values"]
@@ -292,7 +294,19 @@ impl McapLog {
             if let Some(&prev) = t.last() {
                 if ti <= prev {
                     return Err(at(format!(
-                        "t = {ti} s does not increase (previous: {prev} s)"
+                        "t = {} s does not increase (previous: {} s)",
+                        Num(ti),
+                        Num(prev)
+                    )));
+                }
+                // Named here, at its message, rather than by the estimator's refusal later.
+                if ti - prev > reach::config::MAX_GAP_S {
+                    return Err(at(format!(
+                        "t = {} s is {} s after the previous sample's, more than the {} s the \
+                         estimator predicts through",
+                        Num(ti),
+                        Num(ti - prev),
+                        Num(reach::config::MAX_GAP_S)
                     )));
                 }
             }

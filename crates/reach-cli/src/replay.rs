@@ -141,7 +141,7 @@ pub fn replay_samples_with_progress(
             .push(&Sample::new(t, z, &present))
             .map_err(|e| match e {
                 EstimatorError::Sample { t, reason } => {
-                    input(format!("row at t = {t} s: {reason}"))
+                    input(format!("row at t = {} s: {reason}", reach::error::Num(t)))
                 }
                 e => ReplayError::Estimator(e),
             })?;

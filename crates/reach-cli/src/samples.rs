@@ -317,19 +317,24 @@ pub fn parse_measurement_csv(
     let mut t: Vec<f64> = Vec::new();
     let mut z = Vec::new();
     let mut skipped = Vec::new();
+    let mut times = crate::row_times::TimeGate::new(skip_bad_rows);
+    let refuse = |bad: BadRow| format!("{file}: line {}: {}", bad.line, bad.describe());
     for (i, line) in lines {
         if line.trim().is_empty() {
             continue;
         }
-        match header.parse_row(line, i + 1, t.last().copied()) {
+        match header.parse_row(line, i + 1, times.last_t()) {
             Ok(row) => {
-                t.push(row.t);
-                z.push(row.z);
+                if times.admit(row.t, i + 1, &mut skipped).map_err(refuse)? {
+                    t.push(row.t);
+                    z.push(row.z);
+                }
             }
             Err(bad) if skip_bad_rows => skipped.push(bad),
-            Err(bad) => return Err(format!("{file}: line {}: {}", bad.line, bad.describe())),
+            Err(bad) => return Err(refuse(bad)),
         }
     }
+    times.finish(&mut skipped);
     if t.len() < 2 {
         return Err(format!(
             "{file}: needs at least two data rows, found {}",

@@ -10,6 +10,7 @@
 
 use std::path::Path;
 
+use reach::error::Num;
 use serde::Serialize;
 
 /// What the sensor columns hold.
@@ -349,14 +350,21 @@ impl<'a> Cells<'a> {
         if t < 0.0 {
             return Err(self.bad(
                 0,
-                format!("time {t} is negative: times count from the gait's start, t = 0"),
+                format!(
+                    "time {} is negative: times count from the gait's start, t = 0",
+                    Num(t)
+                ),
             ));
         }
         if let Some(prev) = last_t {
             if t <= prev {
                 return Err(self.bad(
                     0,
-                    format!("time {t} does not increase (previous row: {prev})"),
+                    format!(
+                        "time {} does not increase (previous row: {})",
+                        Num(t),
+                        Num(prev)
+                    ),
                 ));
             }
         }
@@ -416,22 +424,27 @@ pub fn parse_trial(text: &str, file: &str, skip_bad_rows: bool) -> Result<TrialL
     })?;
     let mut rows: Vec<TrialRow> = Vec::new();
     let mut skipped = Vec::new();
+    let mut times = crate::row_times::TimeGate::new(skip_bad_rows);
+    let refuse = |row| TrialError::Row {
+        file: file.into(),
+        row,
+    };
     for (i, line) in lines {
         let line_no = i + 1;
         if line.trim().is_empty() {
             continue;
         }
-        match header.parse_row(line, line_no, rows.last().map(|r| r.t)) {
-            Ok(r) => rows.push(r),
-            Err(row) if skip_bad_rows => skipped.push(row),
-            Err(row) => {
-                return Err(TrialError::Row {
-                    file: file.into(),
-                    row,
-                });
+        match header.parse_row(line, line_no, times.last_t()) {
+            Ok(r) => {
+                if times.admit(r.t, line_no, &mut skipped).map_err(refuse)? {
+                    rows.push(r);
+                }
             }
+            Err(row) if skip_bad_rows => skipped.push(row),
+            Err(row) => return Err(refuse(row)),
         }
     }
+    times.finish(&mut skipped);
     if rows.len() < 2 {
         return Err(TrialError::Header {
             file: file.into(),

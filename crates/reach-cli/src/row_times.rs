@@ -1,0 +1,155 @@
+//! A whole log's times held to the longest gap the estimator predicts through
+//! ([`reach::config::MAX_GAP_S`]), at read time, so that the error names the line.
+//!
+//! One row more than the gap after the previous accepted row, followed by a row within the gap
+//! of that previous row, is a lone bad time stamp (a clock glitch, a digit lost): a bad row,
+//! which `--skip-bad-rows` drops. When the row after it is beyond the gap too, the log itself
+//! resumes later, and dropping rows cannot help: that is an error naming both lines, with or
+//! without `--skip-bad-rows`. `reach stream` applies the same rule as rows arrive
+//! (`crate::stream`). Without this, a lone outlier made every later row "not increasing",
+//! and the estimator's refusal of a real jump named a time but no line.
+
+use reach::config::MAX_GAP_S;
+use reach::error::Num;
+
+use crate::trial::BadRow;
+
+/// The admission of rows in file order by their (already parsed, increasing) times.
+#[derive(Debug, Default)]
+pub struct TimeGate {
+    skip_bad_rows: bool,
+    /// The last accepted row: time (s) and line.
+    prev: Option<(f64, usize)>,
+    /// A row beyond the gap (its time, s), waiting for the next row to tell a glitch from a
+    /// jump.
+    held: Option<(f64, BadRow)>,
+}
+
+impl TimeGate {
+    /// A gate for a log read with or without `--skip-bad-rows`.
+    pub fn new(skip_bad_rows: bool) -> TimeGate {
+        TimeGate {
+            skip_bad_rows,
+            ..TimeGate::default()
+        }
+    }
+
+    /// The time of the last accepted row, which the next row must exceed. Units: s.
+    pub fn last_t(&self) -> Option<f64> {
+        self.prev.map(|(t, _)| t)
+    }
+
+    /// Whether the row at `line` with time `t` (s) is accepted (`Ok(true)`) or held as a
+    /// possible lone outlier (`Ok(false)`, only when skipping bad rows). A held row that the
+    /// next accepted row shows to be an outlier goes to `skipped`. `Err` refuses the log.
+    pub fn admit(
+        &mut self,
+        t: f64,
+        line: usize,
+        skipped: &mut Vec<BadRow>,
+    ) -> Result<bool, BadRow> {
+        let Some((p, p_line)) = self.prev.filter(|&(p, _)| t - p > MAX_GAP_S) else {
+            skipped.extend(self.held.take().map(|(_, b)| b));
+            self.prev = Some((t, line));
+            return Ok(true);
+        };
+        let bad = |line, reason| BadRow {
+            line,
+            column: Some("t".into()),
+            reason,
+        };
+        if !self.skip_bad_rows {
+            return Err(bad(
+                line,
+                format!(
+                    "time {} is {} s after the previous row's (line {p_line}), more than the {} s \
+                     the estimator predicts through (`replay --skip-bad-rows` drops one wrong time)",
+                    Num(t),
+                    Num(t - p),
+                    Num(MAX_GAP_S)
+                ),
+            ));
+        }
+        match self.held.take() {
+            None => {
+                let reason = format!(
+                    "time {} is {} s after the previous row's (line {p_line}), more than the {} s \
+                     the estimator predicts through",
+                    Num(t),
+                    Num(t - p),
+                    Num(MAX_GAP_S)
+                );
+                self.held = Some((t, bad(line, reason)));
+                Ok(false)
+            }
+            Some((t1, first)) => Err(bad(
+                first.line,
+                format!(
+                    "times {} and {} (lines {} and {line}) are both more than the {} s the \
+                     estimator predicts through after line {p_line}'s {}: the log resumes there, \
+                     it is not one wrong time; split the log at line {}",
+                    Num(t1),
+                    Num(t),
+                    first.line,
+                    Num(MAX_GAP_S),
+                    Num(p),
+                    first.line
+                ),
+            )),
+        }
+    }
+
+    /// At the end of the log: a row still held had no successor, so it is a lone outlier.
+    pub fn finish(self, skipped: &mut Vec<BadRow>) {
+        skipped.extend(self.held.map(|(_, b)| b));
+        skipped.sort_by_key(|b| b.line);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(times: &[f64], skip: bool) -> Result<(Vec<usize>, Vec<usize>), BadRow> {
+        let mut gate = TimeGate::new(skip);
+        let mut skipped = Vec::new();
+        let mut kept = Vec::new();
+        for (i, &t) in times.iter().enumerate() {
+            if gate.admit(t, i + 2, &mut skipped)? {
+                kept.push(i + 2);
+            }
+        }
+        gate.finish(&mut skipped);
+        Ok((kept, skipped.into_iter().map(|b| b.line).collect()))
+    }
+
+    #[test]
+    fn a_lone_outlier_is_a_bad_row_and_a_jump_an_error() {
+        // Within the gap: everything kept, skipping or not.
+        assert_eq!(
+            run(&[0.0, 0.1, 9.0], false).unwrap(),
+            (vec![2, 3, 4], vec![])
+        );
+        // A lone outlier at line 4: an error there, or dropped with the rows after it kept.
+        let e = run(&[0.0, 0.1, 50.0, 0.2, 0.3], false).unwrap_err();
+        assert_eq!(e.line, 4);
+        assert!(
+            e.reason.contains("line 3") && e.reason.contains("49.9 s"),
+            "{}",
+            e.reason
+        );
+        assert_eq!(
+            run(&[0.0, 0.1, 50.0, 0.2, 0.3], true).unwrap(),
+            (vec![2, 3, 5, 6], vec![4])
+        );
+        // The last row an outlier: dropped.
+        assert_eq!(run(&[0.0, 0.1, 50.0], true).unwrap(), (vec![2, 3], vec![4]));
+        // Two rows in a row beyond the gap: the log resumes later, an error even when skipping,
+        // naming the first of them, the second and the last row within the gap.
+        let e = run(&[0.0, 0.1, 50.0, 50.1, 50.2], true).unwrap_err();
+        assert_eq!(e.line, 4);
+        for want in ["lines 4 and 5", "after line 3", "split the log at line 4"] {
+            assert!(e.reason.contains(want), "{want}: {}", e.reason);
+        }
+    }
+}
