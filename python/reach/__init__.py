@@ -10,13 +10,23 @@ The Rust implementation (the same code as the ``reach`` command) from Python:
 * ``reach.Fish(design)`` -- the simulated body, stepped with your own torques.
 
 Bad input raises ``reach.InputError`` (a ``ValueError``) with the command's message (file,
-field or line); a run-time failure raises ``reach.ReachError`` (a ``RuntimeError``).
+field or line); a run-time failure raises ``reach.ReachError`` (a ``RuntimeError``). An
+argument of the wrong type (``est.push("abc", z)``, ``Fish(dt=None)``, ``steps_per_sample=1.5``,
+a path that is no str) raises ``reach.InputTypeError``, both an ``InputError`` and a
+``TypeError``, whose message names the argument, the type it needs and the type it got
+(``t: expected a real number, got str``).
+
+A ``numpy.ma.MaskedArray`` keeps its mask: in ``Estimator.push`` a masked entry of ``z`` is a
+sensor without a reading (as NaN or ``present=False``); where a mask means nothing (``torques``
+of ``Fish.step``, ``present``, values of a dict scenario) a masked entry is refused with
+``InputError`` naming the argument, and an array with nothing masked is taken as its data.
 """
 
 from ._native import (
     Estimator,
     Fish,
     InputError,
+    InputTypeError,
     ReachError,
     Run,
     __version__,
@@ -29,6 +39,7 @@ __all__ = [
     "Estimator",
     "Fish",
     "InputError",
+    "InputTypeError",
     "ReachError",
     "Run",
     "__version__",

@@ -1,11 +1,14 @@
 //! Arguments in, results out: a scenario argument resolved into a [`Scenario`] with the CLI's
-//! parser, JSON documents (the summaries) into Python objects, output columns into numpy arrays.
+//! parser, scalar and array arguments checked with messages that name them, JSON documents
+//! (the summaries) into Python objects, output columns into numpy arrays.
 
 use std::path::PathBuf;
 
 use numpy::{AllowTypeChange, Element, PyArray1, PyArrayLike1};
+use pyo3::exceptions::{PyOverflowError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple, PyType};
 
 use reach_cli::report::{Column, ColumnData};
 use reach_cli::scenario::Scenario;
@@ -44,10 +47,7 @@ pub fn scenario_arg(arg: Option<&Bound<'_, PyAny>>) -> PyResult<Scenario> {
         };
     }
     let path: PathBuf = arg.extract().map_err(|_| {
-        errors::InputError::new_err(format!(
-            "scenario: expected None, a dict, a TOML string or a path, got {}",
-            arg.get_type().name().map_or("?".into(), |n| n.to_string())
-        ))
+        errors::input_type("scenario", "None, a dict, a TOML string or a path", arg)
     })?;
     Scenario::from_path(&path).map_err(errors::input)
 }
@@ -56,9 +56,10 @@ pub fn scenario_arg(arg: Option<&Bound<'_, PyAny>>) -> PyResult<Scenario> {
 pub fn path_arg(name: &str, arg: Option<&Bound<'_, PyAny>>) -> PyResult<Option<PathBuf>> {
     match arg.filter(|a| !a.is_none()) {
         None => Ok(None),
-        Some(a) => a.extract::<PathBuf>().map(Some).map_err(|_| {
-            errors::InputError::new_err(format!("{name}: expected a path (str or os.PathLike)"))
-        }),
+        Some(a) => a
+            .extract::<PathBuf>()
+            .map(Some)
+            .map_err(|_| errors::input_type(name, "a path (str or os.PathLike)", a)),
     }
 }
 
@@ -132,6 +133,15 @@ fn py_to_toml(v: &Bound<'_, PyAny>, at: &str, depth: usize) -> PyResult<toml::Va
     if v.is_instance_of::<PyFloat>() {
         return Ok(toml::Value::Float(v.extract()?));
     }
+    // A masked entry's `tolist` is None, which would be refused as a key left empty; the mask
+    // is what the user wrote, so name it.
+    if is_masked(v)? {
+        return Err(bad(
+            "a masked array with masked entries has no TOML equivalent (fill them, e.g. with \
+             numpy.ma.filled, or leave the key out for its default)"
+                .into(),
+        ));
+    }
     // numpy scalars and arrays: as the Python numbers and lists they stand for.
     if v.hasattr("tolist")? {
         return py_to_toml(&v.call_method0("tolist")?, at, depth + 1);
@@ -177,11 +187,143 @@ pub fn columns_to_dict<'py>(py: Python<'py>, cols: &[Column]) -> PyResult<Bound<
     Ok(d)
 }
 
-/// A 1-D array-like argument (`name`, e.g. `z`), converted to `T` as numpy casts it. What
-/// numpy cannot make a 1-D array of `T` (None, a nested list, a 2-D array, text that is no
-/// number) is an [`errors::InputError`] naming the argument, the shape and what it must be
-/// (`expected`, e.g. "3 numbers, one per sensor"); the caller checks the length.
+/// A real-number argument (`t`, `dt`, `delay_s`): what Python's `float()` takes from a number
+/// (int, float, numpy scalars; not a str). A wrong type is an `InputTypeError` naming `name`.
+pub fn real_arg(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<f64> {
+    obj.extract::<f64>()
+        .map_err(|e| scalar_error(name, "a real number", obj, e))
+}
+
+/// An integer argument (`steps_per_sample`): an int or anything with `__index__` (numpy
+/// integers), not a float; the caller checks the range.
+pub fn int_arg(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<i64> {
+    obj.extract::<i64>()
+        .map_err(|e| scalar_error(name, "an integer", obj, e))
+}
+
+/// A flag (`truth_only`, ...): True or False (numpy's bool too), as pyo3 takes a `bool`; an int
+/// or None is refused rather than read as true or false.
+pub fn bool_arg(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<bool> {
+    obj.extract::<bool>()
+        .map_err(|e| scalar_error(name, "a bool (True or False)", obj, e))
+}
+
+/// pyo3's conversion error as ours: a `TypeError` is the wrong type; an `OverflowError` or a
+/// `ValueError` (an int beyond 64 bits or beyond a float) a value that cannot be used. Anything
+/// else (a user's `__float__` raising `KeyboardInterrupt`) is not ours to reword.
+fn scalar_error(name: &str, expected: &str, obj: &Bound<'_, PyAny>, e: PyErr) -> PyErr {
+    let py = obj.py();
+    if e.is_instance_of::<PyTypeError>(py) {
+        errors::input_type(name, expected, obj)
+    } else if e.is_instance_of::<PyOverflowError>(py) || e.is_instance_of::<PyValueError>(py) {
+        errors::input(format!("{name}: out of range ({})", e.value(py)))
+    } else {
+        e
+    }
+}
+
+/// The extractors of `#[pyo3(from_py_with = ...)]`, one per public scalar argument: pyo3 hands
+/// an extractor the object alone, and the error has to name the argument.
+pub mod arg {
+    use pyo3::prelude::*;
+
+    macro_rules! named {
+        ($($name:ident: $ty:ty = $conv:ident;)*) => {$(
+            #[doc = concat!("The argument `", stringify!($name), "` (", stringify!($ty), ").")]
+            pub fn $name(obj: &Bound<'_, PyAny>) -> PyResult<$ty> {
+                super::$conv(stringify!($name), obj)
+            }
+        )*};
+    }
+
+    named! {
+        t: f64 = real_arg;
+        dt: f64 = real_arg;
+        delay_s: f64 = real_arg;
+        steps_per_sample: i64 = int_arg;
+        truth_only: bool = bool_arg;
+        skip_bad_rows: bool = bool_arg;
+        keep_body_covariance: bool = bool_arg;
+        no_health_restart: bool = bool_arg;
+    }
+}
+
+static MASKED_ARRAY: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+
+/// Whether `obj` is a `numpy.ma.MaskedArray` (`numpy.ma.masked` included). numpy converts one
+/// to its data and drops the mask, so the mask has to be read before.
+fn is_masked_array(obj: &Bound<'_, PyAny>) -> PyResult<bool> {
+    obj.is_instance(MASKED_ARRAY.import(obj.py(), "numpy.ma", "MaskedArray")?)
+}
+
+/// Whether `obj` is a masked array with at least one masked entry.
+fn is_masked(obj: &Bound<'_, PyAny>) -> PyResult<bool> {
+    if !is_masked_array(obj)? {
+        return Ok(false);
+    }
+    obj.py()
+        .import("numpy.ma")?
+        .call_method1("is_masked", (obj,))?
+        .is_truthy()
+}
+
+/// A 1-D array-like of measurements (`z`) and the entries a `numpy.ma.MaskedArray` masks
+/// (None for anything else: a plain array, a list). The values are numpy's conversion, as in
+/// [`vector_arg`]; a masked entry's value is its data, which the caller must not use.
+pub fn masked_vector_arg<'py, T>(
+    name: &str,
+    obj: &Bound<'py, PyAny>,
+    expected: &str,
+) -> PyResult<(Vec<T>, Option<Vec<bool>>)>
+where
+    T: Element + Copy + for<'a> FromPyObject<'a, 'py> + 'py,
+{
+    let values = unmasked_vector_arg(name, obj, expected)?;
+    if !is_masked_array(obj)? {
+        return Ok((values, None));
+    }
+    let mask = obj
+        .py()
+        .import("numpy.ma")?
+        .call_method1("getmaskarray", (obj,))?;
+    let mask: Vec<bool> = unmasked_vector_arg(name, &mask, expected)?;
+    Ok((values, Some(mask)))
+}
+
+/// A 1-D array-like argument where a mask has no meaning (`torques`, `present`): a
+/// `numpy.ma.MaskedArray` is taken as its data when nothing is masked, and refused naming the
+/// argument and the masked entries otherwise (a masked torque is no torque; reading its data
+/// would apply a value the user hid). The conversion is `unmasked_vector_arg`'s.
 pub fn vector_arg<'py, T>(name: &str, obj: &Bound<'py, PyAny>, expected: &str) -> PyResult<Vec<T>>
+where
+    T: Element + Copy + for<'a> FromPyObject<'a, 'py> + 'py,
+{
+    let (values, mask) = masked_vector_arg(name, obj, expected)?;
+    let masked: Vec<usize> = mask
+        .iter()
+        .flatten()
+        .enumerate()
+        .filter_map(|(i, &m)| m.then_some(i))
+        .collect();
+    if !masked.is_empty() {
+        return Err(errors::input(format!(
+            "{name}: a masked array masked at {masked:?}: a masked entry has no meaning here; give \
+             every value (numpy.ma.filled fills the masked ones)"
+        )));
+    }
+    Ok(values)
+}
+
+/// A 1-D array-like argument (`name`, e.g. `z`), converted to `T` as numpy casts it (a masked
+/// array to its data: the callers above read the mask). What numpy cannot make a 1-D array of
+/// `T` (None, a nested list, a 2-D array, text that is no number) is an [`errors::InputError`]
+/// naming the argument, the shape and what it must be (`expected`, e.g. "3 numbers, one per
+/// sensor"); the caller checks the length.
+fn unmasked_vector_arg<'py, T>(
+    name: &str,
+    obj: &Bound<'py, PyAny>,
+    expected: &str,
+) -> PyResult<Vec<T>>
 where
     T: Element + Copy + for<'a> FromPyObject<'a, 'py> + 'py,
 {

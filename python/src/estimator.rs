@@ -15,7 +15,7 @@ use reach_cli::lab::Stiffness;
 use reach_cli::log_input::{Feed, LabOptions};
 use reach_cli::trial::{TrialHeader, TrialRow};
 
-use crate::convert::{path_arg, scenario_arg, vector_arg};
+use crate::convert::{arg, masked_vector_arg, path_arg, scenario_arg, vector_arg};
 use crate::errors;
 
 /// Health mean and standard deviation, one entry per actuator.
@@ -27,16 +27,20 @@ pub fn lab_options(
     calibration: Option<std::path::PathBuf>,
     stiffness: Option<std::path::PathBuf>,
     delay_s: f64,
-    steps_per_sample: usize,
+    steps_per_sample: i64,
     keep_body_covariance: bool,
     no_health_restart: bool,
 ) -> PyResult<LabOptions> {
-    if !(1..=reach::config::MAX_STEPS_PER_SAMPLE).contains(&steps_per_sample) {
+    // Signed, so that a negative count gets this message rather than pyo3's OverflowError.
+    let Some(steps_per_sample) = usize::try_from(steps_per_sample)
+        .ok()
+        .filter(|s| (1..=reach::config::MAX_STEPS_PER_SAMPLE).contains(s))
+    else {
         return Err(errors::input(format!(
             "steps_per_sample: must be 1 to {}, got {steps_per_sample}",
             reach::config::MAX_STEPS_PER_SAMPLE
         )));
-    }
+    };
     let max = reach::config::MAX_GAP_S;
     if !(delay_s.is_finite() && (0.0..=max).contains(&delay_s)) {
         return Err(errors::input(format!(
@@ -82,7 +86,8 @@ pub fn lab_options(
 ///     steps_per_sample (int): filter steps per sample (>= 1).
 ///
 /// Raises:
-///     reach.InputError: the scenario, a file or an option cannot be used (the CLI's message).
+///     reach.InputError: the scenario, a file or an option cannot be used (the CLI's message);
+///         an argument of the wrong type is a reach.InputTypeError, also a TypeError.
 #[pyclass(module = "reach")]
 pub struct Estimator {
     est: reach::Estimator,
@@ -102,10 +107,10 @@ impl Estimator {
         scenario: Option<&Bound<'_, PyAny>>,
         calibration: Option<&Bound<'_, PyAny>>,
         stiffness: Option<&Bound<'_, PyAny>>,
-        delay_s: f64,
-        keep_body_covariance: bool,
-        no_health_restart: bool,
-        steps_per_sample: usize,
+        #[pyo3(from_py_with = arg::delay_s)] delay_s: f64,
+        #[pyo3(from_py_with = arg::keep_body_covariance)] keep_body_covariance: bool,
+        #[pyo3(from_py_with = arg::no_health_restart)] no_health_restart: bool,
+        #[pyo3(from_py_with = arg::steps_per_sample)] steps_per_sample: i64,
     ) -> PyResult<Estimator> {
         let sc = scenario_arg(scenario)?;
         let lab = lab_options(
@@ -158,25 +163,28 @@ impl Estimator {
     ///     t (float): the sample's time stamp (s), >= 0 (the gait's start), increasing from
     ///         sample to sample.
     ///     z (array-like of float): one value per sensor, sensor i on actuator i (A1 first):
-    ///         angles in rad, or raw outputs when the estimator has a calibration.
+    ///         angles in rad, or raw outputs when the estimator has a calibration. NaN, or a
+    ///         masked entry of a `numpy.ma.MaskedArray`, is a sensor without a reading.
     ///     present (array-like of bool, optional): False where a sensor has no reading (its
-    ///         value is ignored); default: every finite value is present.
+    ///         value is ignored); a sensor is read where it is present and `z` is not masked.
+    ///         Default: every finite, unmasked value is present.
     ///
     /// Returns:
     ///     tuple[numpy.ndarray, numpy.ndarray]: the health mean and its standard deviation per
     ///     actuator (the stream's `health_hat_i`, `health_sd_i`).
     ///
     /// Raises:
-    ///     reach.InputError: `z` or `present` not a 1-D array-like of one value per sensor, a
-    ///         present value that is not finite, a negative time, or a sample the estimator
-    ///         refuses (time not increasing, a gap beyond `max_gap_s`); the estimator is then
-    ///         unchanged.
+    ///     reach.InputError: `z` or `present` not a 1-D array-like of one value per sensor (or
+    ///         `present` a masked array with masked entries), a present value that is not
+    ///         finite, a negative time, or a sample the estimator refuses (time not increasing,
+    ///         a gap beyond `max_gap_s`); the estimator is then unchanged. `t` not a number is
+    ///         a reach.InputTypeError (also a TypeError).
     ///     reach.ReachError: the filter failed beyond its recovery.
     #[pyo3(signature = (t, z, present=None))]
     fn push<'py>(
         &mut self,
         py: Python<'py>,
-        t: f64,
+        #[pyo3(from_py_with = arg::t)] t: f64,
         z: &Bound<'py, PyAny>,
         present: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<MeanAndSd<'py>> {
@@ -189,7 +197,8 @@ impl Estimator {
             )));
         }
         let per_sensor = format!("{n} values, one per sensor");
-        let z: Vec<f64> = vector_arg(&format!("push at t = {t} s: z"), z, &per_sensor)?;
+        let (z, masked): (Vec<f64>, _) =
+            masked_vector_arg(&format!("push at t = {t} s: z"), z, &per_sensor)?;
         if z.len() != n {
             return Err(errors::input(format!(
                 "push at t = {t} s: z has {} values, the estimator's fish has {n} sensors",
@@ -209,7 +218,9 @@ impl Estimator {
             }
         }
         for (i, &v) in z.iter().enumerate() {
-            let here = present.as_ref().is_none_or(|p| p[i]);
+            // A masked entry is a reading the user struck out, as `present = False` is.
+            let here =
+                present.as_ref().is_none_or(|p| p[i]) && masked.as_ref().is_none_or(|m| !m[i]);
             if here && present.is_some() && !v.is_finite() {
                 return Err(errors::input(format!(
                     "push at t = {t} s: z[{i}] = {v} is marked present but is not finite"

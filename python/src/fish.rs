@@ -12,7 +12,7 @@ use pyo3::types::IntoPyDict;
 
 use assrsim::{FishDesign, Gait, Model, State, Stepper, Waveform};
 
-use crate::convert::vector_arg;
+use crate::convert::{arg, vector_arg};
 use crate::errors;
 
 /// A simulated soft fish to drive with your own torques.
@@ -24,7 +24,8 @@ use crate::errors;
 ///     dt (float): the step (s); the simulator sub-steps inside it for stability.
 ///
 /// Raises:
-///     reach.InputError: unknown preset, invalid design or step.
+///     reach.InputError: unknown preset, invalid design or step (`dt` not a number: a
+///         reach.InputTypeError, also a TypeError).
 #[pyclass(module = "reach")]
 pub struct Fish {
     model: Model,
@@ -40,7 +41,10 @@ pub struct Fish {
 impl Fish {
     #[new]
     #[pyo3(signature = (design=None, dt=0.01))]
-    fn new(design: Option<&Bound<'_, PyAny>>, dt: f64) -> PyResult<Fish> {
+    fn new(
+        design: Option<&Bound<'_, PyAny>>,
+        #[pyo3(from_py_with = arg::dt)] dt: f64,
+    ) -> PyResult<Fish> {
         let design = match design.filter(|d| !d.is_none()) {
             None => FishDesign::preset("paper-sim-5").map_err(errors::input)?,
             Some(d) if d.extract::<String>().is_ok() => {
@@ -102,8 +106,9 @@ impl Fish {
     ///     float: the time after the step (s).
     ///
     /// Raises:
-    ///     reach.InputError: `torques` not a 1-D array-like of one number per actuator, or a
-    ///         torque that is not finite.
+    ///     reach.InputError: `torques` not a 1-D array-like of one number per actuator, a
+    ///         torque that is not finite, or a masked array with masked entries (a torque
+    ///         cannot be missing; an all-unmasked one is taken as its data).
     ///     reach.ReachError: the body diverged under the torques (the fish is then unchanged).
     fn step(&mut self, torques: &Bound<'_, PyAny>) -> PyResult<f64> {
         let n = self.gait.tau_offset.len();

@@ -32,6 +32,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("ReachError", py.get_type::<errors::ReachError>())?;
     m.add("InputError", py.get_type::<errors::InputError>())?;
+    m.add("InputTypeError", errors::input_type_error(py)?)?;
     m.add("__version__", reach_cli::report::VERSION)?;
     m.add_function(wrap_pyfunction!(runs::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(runs::replay, m)?)?;

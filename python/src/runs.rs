@@ -11,7 +11,7 @@ use reach_cli::run::{RunOptions, RunRecord};
 use reach_cli::samples::{OpenOptions, open_log};
 use reach_cli::scenario::Scenario;
 
-use crate::convert::{columns_to_dict, json_to_py, path_arg, scenario_arg};
+use crate::convert::{arg, columns_to_dict, json_to_py, path_arg, scenario_arg};
 use crate::errors;
 use crate::estimator::lab_options;
 
@@ -154,14 +154,16 @@ impl Run {
 ///     column names), `alarms` and `summary` (the `summary.json` dict).
 ///
 /// Raises:
-///     reach.InputError: the scenario is invalid (the message names the source and the field).
+///     reach.InputError: the scenario is invalid (the message names the source and the field);
+///         an argument of the wrong type (`truth_only` not a bool) is a reach.InputTypeError,
+///         also a TypeError.
 ///     reach.ReachError: the run failed.
 #[pyfunction]
 #[pyo3(signature = (scenario=None, *, truth_only=false))]
 pub fn simulate(
     py: Python<'_>,
     scenario: Option<&Bound<'_, PyAny>>,
-    truth_only: bool,
+    #[pyo3(from_py_with = arg::truth_only)] truth_only: bool,
 ) -> PyResult<Run> {
     let sc = scenario_arg(scenario)?;
     let rec = py
@@ -211,7 +213,9 @@ fn warn_skipped_steps(py: Python<'_>, source: &str, rec: &RunRecord) -> PyResult
 ///     reach.Run: `measurements`, `estimate`, `alarms`, `summary` (`truth` is None).
 ///
 /// Raises:
-///     reach.InputError: bad log, scenario, calibration, stiffness or option (the CLI's message).
+///     reach.InputError: bad log, scenario, calibration, stiffness or option (the CLI's message);
+///         an argument of the wrong type (`delay_s="x"`, `steps_per_sample=1.5`) is a
+///         reach.InputTypeError, also a TypeError.
 ///     reach.ReachError: the estimator failed.
 #[pyfunction]
 #[pyo3(signature = (path, scenario=None, *, calibration=None, stiffness=None, delay_s=0.0,
@@ -222,14 +226,15 @@ pub fn replay(
     scenario: Option<&Bound<'_, PyAny>>,
     calibration: Option<&Bound<'_, PyAny>>,
     stiffness: Option<&Bound<'_, PyAny>>,
-    delay_s: f64,
-    skip_bad_rows: bool,
-    keep_body_covariance: bool,
-    no_health_restart: bool,
-    steps_per_sample: usize,
+    #[pyo3(from_py_with = arg::delay_s)] delay_s: f64,
+    #[pyo3(from_py_with = arg::skip_bad_rows)] skip_bad_rows: bool,
+    #[pyo3(from_py_with = arg::keep_body_covariance)] keep_body_covariance: bool,
+    #[pyo3(from_py_with = arg::no_health_restart)] no_health_restart: bool,
+    #[pyo3(from_py_with = arg::steps_per_sample)] steps_per_sample: i64,
 ) -> PyResult<Run> {
-    let path = path_arg("path", Some(path))?
-        .ok_or_else(|| errors::input("path: expected the trial log's path, got None"))?;
+    let path = path_arg("path", Some(path))?.ok_or_else(|| {
+        errors::input_type("path", "the trial log's path (str or os.PathLike)", path)
+    })?;
     let calibration_path = path_arg("calibration", calibration)?;
     let opts = lab_options(
         calibration_path.clone(),

@@ -2,6 +2,8 @@
 argument, field or file and the problem; never a PanicException, never a crash, never a silent
 garbage result."""
 
+import inspect
+import pathlib
 import threading
 
 import numpy as np
@@ -161,3 +163,205 @@ def test_fish_step_that_diverges_raises_and_keeps_the_body():
     np.testing.assert_array_equal(fish.node_positions(), before)
     fish.step([0.1, 0.0, 0.0])
     assert np.all(np.isfinite(fish.node_positions())) and fish.t == pytest.approx(0.02)
+
+
+TRIALS = pathlib.Path(__file__).resolve().parents[2] / "fixtures" / "trials"
+
+
+def trial_estimator():
+    """An estimator for the ucsd-3 trial logs (raw outputs through their calibration)."""
+    return reach.Estimator(
+        "ucsd-3",
+        calibration=TRIALS / "calibration.toml",
+        stiffness=TRIALS / "stiffness.toml",
+        delay_s=0.1,
+    )
+
+
+def trial_rows(n=72):
+    """The first n rows of T2 (A1 at half health): t and the raw outputs, shape (n, 3)."""
+    rows = np.genfromtxt(TRIALS / "T2.csv", delimiter=",", names=True, max_rows=n)
+    return rows["t"], np.column_stack([rows[f"raw_{i}"] for i in (1, 2, 3)])
+
+
+def push_all(est, samples):
+    """Push (t, z, present) samples; the (hat, sd) after each."""
+    return [est.push(t, z, p) for t, z, p in samples]
+
+
+def test_push_with_z_masked_at_a_row_is_push_with_nan_at_that_row():
+    """numpy.ma keeps what a user hid: a masked entry of z is no reading of that sensor, the
+    same sample as NaN there, bit for bit; its data (a wrong reading here) is never read."""
+    t, raw = trial_rows()
+    masked, nan, read = [], [], []
+    for k in range(len(t)):
+        mask = [False, k % 3 == 1, False]
+        hidden = np.where(mask, raw[k] + 0.3, raw[k])
+        masked.append((t[k], np.ma.masked_array(hidden, mask=mask), None))
+        nan.append((t[k], np.where(mask, np.nan, raw[k]), None))
+        read.append((t[k], hidden, None))
+    a, b, c = trial_estimator(), trial_estimator(), trial_estimator()
+    for (ha, sa), (hb, sb) in zip(push_all(a, masked), push_all(b, nan)):
+        assert ha.tobytes() == hb.tobytes() and sa.tobytes() == sb.tobytes(), (ha, hb)
+    assert a.counters() == b.counters()
+    # The comparison can fail: the masked data read as readings give another estimate.
+    hc, sc = push_all(c, read)[-1]
+    assert np.max(np.abs(hc - hb)) > 1e-3 or np.max(np.abs(sc - sb)) > 1e-3, (hb, hc)
+
+
+def test_push_reads_a_sensor_where_present_and_not_masked():
+    t, raw = trial_rows(36)
+    samples_m, samples_p = [], []
+    for k in range(len(t)):
+        every_other = k % 2 == 0
+        zm = np.ma.masked_array(raw[k] + [0.3, 0, 0], mask=[True, False, False])
+        samples_m.append((t[k], zm, [True, True, every_other]))
+        samples_p.append((t[k], raw[k], [False, True, every_other]))
+    a, b = trial_estimator(), trial_estimator()
+    for (ha, sa), (hb, sb) in zip(push_all(a, samples_m), push_all(b, samples_p)):
+        assert ha.tobytes() == hb.tobytes() and sa.tobytes() == sb.tobytes(), (ha, hb)
+    # A masked entry is absent, so its data may be anything, even where present says True.
+    z = np.ma.masked_array([np.inf, *raw[0][1:]], mask=[True, False, False])
+    hat, _ = a.push(t[-1] + 1 / 12, z, [True, True, True])
+    assert np.all(np.isfinite(hat))
+    # Nothing masked: the data, as a plain array.
+    c, d = trial_estimator(), trial_estimator()
+    hc, _ = c.push(t[0], np.ma.masked_array(raw[0], mask=False))
+    hd, _ = d.push(t[0], raw[0])
+    assert hc.tobytes() == hd.tobytes()
+
+
+def test_masked_torques_are_refused_naming_torques():
+    """A torque cannot be missing: a masked one is refused, not applied as its hidden data."""
+    fish = reach.Fish("ucsd-3")
+    bad = np.ma.masked_array([0.1, 5.0, 0.0], mask=[False, True, False])
+    with pytest.raises(reach.InputError, match=r"^torques: .*masked at \[1\]"):
+        fish.step(bad)
+    assert fish.t == 0.0
+    np.testing.assert_array_equal(fish.node_positions(), reach.Fish("ucsd-3").node_positions())
+    # Nothing masked: the data.
+    plain = reach.Fish("ucsd-3")
+    fish.step(np.ma.masked_array([0.1, 5.0, 0.0], mask=False))
+    plain.step([0.1, 5.0, 0.0])
+    np.testing.assert_array_equal(fish.node_positions(), plain.node_positions())
+
+
+def test_masked_present_and_masked_scenario_values_are_refused_naming_them():
+    est = reach.Estimator("ucsd-3")
+    present = np.ma.masked_array([True, True, True], mask=[False, False, True])
+    with pytest.raises(reach.InputError, match=r"present: .*masked at \[2\]"):
+        est.push(0.0, [0.0, 0.0, 0.0], present)
+    assert est.counters()["samples"] == 0
+    amplitude = np.ma.masked_array(np.full(5, 7.0), mask=[False, True, False, False, False])
+    with pytest.raises(reach.InputError, match=r"`gait.amplitude`: a masked array"):
+        reach.scenario_toml({"gait": {"amplitude": amplitude}})
+    text = reach.scenario_toml({"gait": {"amplitude": np.ma.masked_array(np.full(5, 7.0))}})
+    assert "amplitude = [7.0, 7.0, 7.0, 7.0, 7.0]" in text, text
+
+
+REAL, INT, FLAG = ["abc", None, [0.0]], ["abc", None, 1.5, [1]], ["yes", None, 1, [True]]
+PATH = [3, ["T3.csv"]]
+# Any log: the arguments are converted before the log is read.
+LOG = str(TRIALS / "T3.csv")
+
+# Every public scalar (number, count, flag) and path argument of the package: (callable, name,
+# wrong values). `test_every_argument_is_classified` keeps this list complete.
+SCALAR_ARGS = [
+    ("simulate", "truth_only", lambda v: reach.simulate(truth_only=v), FLAG),
+    ("replay", "path", lambda v: reach.replay(v), PATH),
+    ("replay", "calibration", lambda v: reach.replay(LOG, calibration=v), PATH),
+    ("replay", "stiffness", lambda v: reach.replay(LOG, stiffness=v), PATH),
+    ("replay", "delay_s", lambda v: reach.replay(LOG, delay_s=v), REAL),
+    ("replay", "skip_bad_rows", lambda v: reach.replay(LOG, skip_bad_rows=v), FLAG),
+    ("replay", "keep_body_covariance", lambda v: reach.replay(LOG, keep_body_covariance=v), FLAG),
+    ("replay", "no_health_restart", lambda v: reach.replay(LOG, no_health_restart=v), FLAG),
+    ("replay", "steps_per_sample", lambda v: reach.replay(LOG, steps_per_sample=v), INT),
+    ("Estimator", "calibration", lambda v: reach.Estimator(calibration=v), PATH),
+    ("Estimator", "stiffness", lambda v: reach.Estimator(stiffness=v), PATH),
+    ("Estimator", "delay_s", lambda v: reach.Estimator(delay_s=v), REAL),
+    ("Estimator", "keep_body_covariance", lambda v: reach.Estimator(keep_body_covariance=v), FLAG),
+    ("Estimator", "no_health_restart", lambda v: reach.Estimator(no_health_restart=v), FLAG),
+    ("Estimator", "steps_per_sample", lambda v: reach.Estimator(steps_per_sample=v), INT),
+    ("Estimator.push", "t", lambda v: reach.Estimator("ucsd-3").push(v, [0.0] * 3), REAL),
+    ("Fish", "dt", lambda v: reach.Fish(dt=v), REAL),
+]
+
+# Arguments that are not one scalar: what they take, and how a wrong one is refused, is tested
+# above (scenarios, designs, arrays).
+NOT_SCALAR = {
+    ("simulate", "scenario"),
+    ("replay", "scenario"),
+    ("scenario_toml", "scenario"),
+    ("Estimator", "scenario"),
+    ("Estimator.push", "z"),
+    ("Estimator.push", "present"),
+    ("Fish", "design"),
+    ("Fish.step", "torques"),
+}
+
+
+@pytest.mark.parametrize(
+    "name, call, value",
+    [(n, c, v) for _, n, c, vs in SCALAR_ARGS for v in vs],
+    ids=[f"{w}-{n}-{type(v).__name__}" for w, n, _, vs in SCALAR_ARGS for v in vs],
+)
+def test_a_scalar_argument_of_the_wrong_type_is_named_in_the_message(name, call, value):
+    """pyo3's TypeError named the argument in __notes__ only; the message itself must say
+    which argument, what it takes and what it got, and stay a TypeError (and an InputError)."""
+    with pytest.raises(TypeError) as e:
+        call(value)
+    msg = str(e.value)
+    assert msg.startswith(f"{name}: expected "), msg
+    assert msg.endswith(f", got {type(value).__name__}"), msg
+    assert isinstance(e.value, reach.InputError) and isinstance(e.value, reach.InputTypeError)
+
+
+def public_callables():
+    """(label, callable) for every public function, constructor and method of the package."""
+    for name in reach.__all__:
+        obj = getattr(reach, name)
+        if isinstance(obj, type) and issubclass(obj, BaseException) or name == "__version__":
+            continue
+        # A class without a text signature (Run) has no constructor to call from Python.
+        if not isinstance(obj, type) or obj.__text_signature__ is not None:
+            yield name, obj
+        if isinstance(obj, type):
+            for attr, member in vars(obj).items():
+                if not attr.startswith("_") and callable(member):
+                    yield f"{name}.{attr}", member
+
+
+def test_every_argument_is_classified():
+    """A new argument must be added to SCALAR_ARGS (and so tested) or to NOT_SCALAR."""
+    scalar = {(w, n) for w, n, _, _ in SCALAR_ARGS}
+    seen = set()
+    for label, f in public_callables():
+        for p in inspect.signature(f).parameters.values():
+            if p.name not in ("self", "cls"):
+                seen.add((label, p.name))
+    assert seen, "no signatures found"
+    assert seen == scalar | NOT_SCALAR, (seen - scalar - NOT_SCALAR, (scalar | NOT_SCALAR) - seen)
+
+
+def test_a_scalar_out_of_range_is_an_input_error_naming_it():
+    for v in (-1, 0, 2**70):
+        with pytest.raises(reach.InputError, match=r"^steps_per_sample: ") as e:
+            reach.Estimator(steps_per_sample=v)
+        assert not isinstance(e.value, TypeError)
+    with pytest.raises(reach.InputError, match=r"^t: out of range \(.*too large"):
+        reach.Estimator("ucsd-3").push(10**400, [0.0] * 3)
+
+
+def test_scalars_take_what_python_and_numpy_call_numbers_and_bools():
+    est = reach.Estimator(
+        "ucsd-3",
+        delay_s=np.float32(0),
+        steps_per_sample=np.int64(2),
+        keep_body_covariance=np.bool_(True),
+    )
+    est.push(0, [0.0] * 3)
+    est.push(np.float64(1 / 12), [0.0] * 3)
+    est.push(np.array(2 / 12), [0.0] * 3)
+    assert est.counters()["samples"] == 3
+    assert reach.Fish(dt=np.float64(0.02)).dt == pytest.approx(0.02)
+    assert reach.Fish(dt=1).dt == 1.0
