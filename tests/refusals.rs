@@ -497,3 +497,57 @@ fn a_truth_that_blows_up_is_an_error_not_a_run_of_nan() {
     assert!(e.contains("blew up") && e.contains("amplitude"), "{e}");
     assert!(!out.exists());
 }
+
+/// Found by the per-key scenario sweep (2026-12-23, /tmp/toml-sweep): a scale whose square
+/// overflows failed the filter at init (exit 1, naming `sigma.gamma` or no key at all), and a
+/// square wave at a phase beyond 5.8e19 rad blew the truth up. Each refusal names the file and
+/// key and leaves no output directory.
+#[test]
+fn scenario_values_that_overflowed_at_run_time_exit_2_or_run() {
+    let dir = scratch("refusals-toml-sweep");
+    for (i, (toml, code, key)) in [
+        (
+            "[filter]\np0_position_sd = 1e300\n",
+            2,
+            "filter.p0_position_sd",
+        ),
+        ("[filter]\nq_rate_sd = 1e300\n", 2, "filter.q_rate_sd"),
+        ("[filter]\nn_sigma = 1e300\n", 2, "filter.n_sigma"),
+        (
+            "[filter]\nsigma = \"merwe\"\nalpha = 1e300\n",
+            2,
+            "filter.alpha",
+        ),
+        ("[fish]\nhydro = [1.0]\n", 2, "fish.hydro"),
+        (
+            "[gait]\nwaveform = { shape = \"square\", rise_s = 0.05 }\n\
+             phase = [1e20, 0.5, 1.0, 1.5, 2.0]\n",
+            0,
+            "",
+        ),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let sc = dir.join(format!("s{i}.toml"));
+        std::fs::write(&sc, format!("[run]\nduration = 0.1\n{toml}")).unwrap();
+        let out = dir.join(format!("o{i}"));
+        let o = reach()
+            .args(["simulate", "--quiet", "--config"])
+            .arg(&sc)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let e = status(&o, code, toml);
+        if code == 2 {
+            assert!(
+                e.contains(&format!("s{i}.toml")) && e.contains(&format!("field `{key}`")),
+                "{toml}: {e}"
+            );
+            assert!(!out.exists(), "{toml}: left {out:?}");
+        } else {
+            assert!(out.join("truth.csv").exists(), "{toml}: {e}");
+        }
+    }
+}

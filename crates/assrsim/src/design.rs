@@ -378,6 +378,44 @@ impl FishDesign {
             if let Some(t) = s.lateral_taper {
                 check_pos(|| format!("segments[{i}].lateral_taper"), t)?;
             }
+            // Finite positive inputs can still overflow or underflow an element (a 1e300 m
+            // diameter has an infinite second moment, a 1e300 m segment no stiffness): such a
+            // design failed later under `gait.preset` or `filter_model`, naming neither the fish
+            // nor the segment.
+            let le = s.length / s.elements as f64;
+            for xi in [0.0, 1.0] {
+                let p = s.props_at(self.bend_plane, xi);
+                let e = s.youngs_modulus;
+                for (what, v) in [
+                    (
+                        format!(
+                            "element bending stiffness E I / l^3 (E = {e:e} Pa, I = {:e} m^4, \
+                             l = {le:e} m)",
+                            p.second_moment
+                        ),
+                        e * p.second_moment / (le * le * le),
+                    ),
+                    (
+                        format!(
+                            "element mass rho A l (rho = {:e} kg/m^3, A = {:e} m^2, l = {le:e} m)",
+                            s.density, p.area
+                        ),
+                        s.density * p.area * le,
+                    ),
+                ] {
+                    if !(v.is_finite() && v > 0.0) {
+                        return Err(DesignError::InvalidValue {
+                            field: format!("segments[{i}]"),
+                            value: format!("{v:e}"),
+                            reason: format!(
+                                "its {what} at the {} end is not a finite positive number: a \
+                                 dimension or material property is out of range",
+                                if xi == 0.0 { "head-side" } else { "tail-side" }
+                            ),
+                        });
+                    }
+                }
+            }
         }
         if self.n_actuators() == 0 {
             return Err(DesignError::NoActuator);

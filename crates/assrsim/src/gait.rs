@@ -439,8 +439,15 @@ impl GaitFactors {
 #[inline]
 fn smooth_square(x: f64, half: f64, inv_half: f64) -> f64 {
     const TAU: f64 = 2.0 * PI;
-    // truncation by the integer cast: f64::floor is a libm call on baseline x86-64
-    let mut psi = x - TAU * ((x * (1.0 / TAU)) as i64) as f64;
+    // truncation by the integer cast: f64::floor is a libm call on baseline x86-64. The cast
+    // saturates beyond i64 (|x| above about 5.8e19 rad, e.g. `phase = [1e20, ...]`), which left
+    // psi huge, the cubic edge at -inf and the truth blown up; such a phase reduces exactly.
+    let turns = x * (1.0 / TAU);
+    let mut psi = if turns.abs() < 4e18 {
+        x - TAU * (turns as i64) as f64
+    } else {
+        x.rem_euclid(TAU)
+    };
     if psi < 0.0 {
         psi += TAU;
     } else if psi >= TAU {
@@ -487,6 +494,17 @@ mod tests {
                 let b = super::smooth_square(x, half, inv);
                 assert!((a - b).abs() < 1e-12, "{x} {half}: {a} {b}");
             }
+        }
+    }
+
+    /// Beyond the integer cast's range the reduction is the exact one: a phase of 1e20 rad
+    /// gave -inf and blew the truth up.
+    #[test]
+    fn square_of_a_huge_phase_is_the_exact_reduction() {
+        for x in [6e19, -6e19, 1e20, 1e300, -1e300, f64::MAX] {
+            let b = super::smooth_square(x, 0.1, 10.0);
+            assert!(b.abs() <= 1.0, "{x}: {b}");
+            assert_eq!(b, reference(x, 0.1), "{x}");
         }
     }
 }

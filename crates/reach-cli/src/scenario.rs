@@ -464,6 +464,90 @@ pub fn default_filter_end_mass(sensors: &[Sensor]) -> assrsim::EndMass {
     }
 }
 
+/// Where the scenario's sections and entries sit: each must be a TOML table. serde's derived
+/// structs also take an array, field by field in declaration order, so `[fish] hydro = [1.0]`
+/// set the water density to 1 and left every other coefficient at its default, and
+/// `health = [[1, 0.5, 0.0]]` was a health event (the sweep of 2026-12-23). A struct read from
+/// a sequence has no key names to check, so the file's shape is checked here first.
+const TABLES: &[&str] = &[
+    "log",
+    "log.topics",
+    "run",
+    "fish",
+    "fish.hydro",
+    "truth",
+    "filter_model",
+    "gait",
+    "gait.waveform",
+    "filter",
+    "consistency",
+    "output",
+    "alarm",
+    "divergence",
+    "health_change",
+];
+
+/// Arrays whose every entry is a table (`[[health]]`, `[[sensors]]`, `[[fish.segments]]`),
+/// and the table key inside each entry.
+const TABLE_ARRAYS: &[(&str, &[&str])] = &[
+    ("health", &[]),
+    ("sensors", &[]),
+    ("fish.segments", &["section"]),
+];
+
+/// Refuses an array (or any non-table) where [`TABLES`] and [`TABLE_ARRAYS`] expect a table;
+/// the error is `(field, message)`. Values of the wrong scalar type are left to serde.
+fn check_tables(doc: &toml::Table) -> Result<(), (String, String)> {
+    fn get<'a>(doc: &'a toml::Table, path: &str) -> Option<&'a toml::Value> {
+        let (head, rest) = match path.split_once('.') {
+            Some((h, r)) => (h, Some(r)),
+            None => (path, None),
+        };
+        let v = doc.get(head)?;
+        match (rest, v) {
+            (None, v) => Some(v),
+            (Some(r), toml::Value::Table(t)) => get(t, r),
+            // the parent is not a table: reported at the parent
+            (Some(_), _) => None,
+        }
+    }
+    let not_table = |field: String, v: &toml::Value| {
+        Err((
+            field,
+            format!(
+                "must be a table ({{ key = value, ... }} or a [section]), got {} {v}",
+                match v {
+                    toml::Value::Array(_) => "the array",
+                    _ => "the value",
+                }
+            ),
+        ))
+    };
+    for path in TABLES {
+        match get(doc, path) {
+            None | Some(toml::Value::Table(_)) => {}
+            Some(v) => return not_table(path.to_string(), v),
+        }
+    }
+    for (path, inner) in TABLE_ARRAYS {
+        let Some(toml::Value::Array(list)) = get(doc, path) else {
+            continue; // absent, or not an array: serde names it
+        };
+        for (i, entry) in list.iter().enumerate() {
+            let toml::Value::Table(t) = entry else {
+                return not_table(format!("{path}[{i}]"), entry);
+            };
+            for key in *inner {
+                match t.get(*key) {
+                    None | Some(toml::Value::Table(_)) => {}
+                    Some(v) => return not_table(format!("{path}[{i}].{key}"), v),
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 /// The embedded default scenario as written (its arrays are the defaults of left-out arrays).
 fn default_file() -> &'static ScenarioFile {
     static FILE: std::sync::OnceLock<ScenarioFile> = std::sync::OnceLock::new();
@@ -491,10 +575,17 @@ impl Scenario {
 
     /// Parse and resolve scenario TOML; `source` names it in errors.
     pub fn from_toml(text: &str, source: &str) -> Result<Scenario, ScenarioError> {
-        let raw: ScenarioFile = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+        let parse = |e: toml::de::Error| ScenarioError::Parse {
             file: source.to_string(),
             message: e.to_string().trim_end().to_string(),
+        };
+        let value: toml::Table = toml::from_str(text).map_err(parse)?;
+        check_tables(&value).map_err(|(field, message)| ScenarioError::Invalid {
+            file: source.to_string(),
+            field,
+            message,
         })?;
+        let raw: ScenarioFile = toml::from_str(text).map_err(parse)?;
         Scenario::resolve(raw, text, source)
     }
 
@@ -827,6 +918,17 @@ impl Scenario {
                     format!(
                         "must be a finite number >= 0 (0 = failed, 1 = full torque), got {}",
                         ev.value
+                    ),
+                ));
+            }
+            // The truth's health is clamped to the filter's bounds: outside them the value
+            // would be replaced silently (2.0 swam at 1.5).
+            if !(bounds[0]..=bounds[1]).contains(&ev.value) {
+                return Err(invalid(
+                    &format!("health[{i}].value"),
+                    format!(
+                        "{} lies outside filter.health_bounds [{}, {}], which the true health is clamped to",
+                        ev.value, bounds[0], bounds[1]
                     ),
                 ));
             }
@@ -1391,6 +1493,101 @@ mod tests {
         assert_eq!(sc.filter.p0_angle_sd, 1e-4);
         assert_eq!(sc.filter.p0_angular_rate_sd, sc.filter.p0_rate_sd);
         assert_eq!(sc.filter.q_angle_sd, sc.filter.q_position_sd);
+    }
+
+    /// Found by the per-key sweep of scenario values (2026-12-23): each was accepted with a
+    /// meaning the file did not say, or refused later under another key or as a runtime error.
+    #[test]
+    fn values_the_key_sweep_found_are_refused_by_name() {
+        for (text, key, what) in [
+            // serde's structs took arrays positionally: water density 1, every other default
+            ("[fish]\nhydro = [1.0]\n", "fish.hydro", "must be a table"),
+            ("health = [[1, 0.5, 0.0]]\n", "health[0]", "must be a table"),
+            (
+                "[fish]\nsegments = [[\"actuator\", 0.2, 4, 1e6, 1000.0, { shape = \"circle\", diameter = 0.1 }]]\n",
+                "fish.segments[0]",
+                "must be a table",
+            ),
+            (
+                "[fish]\nsegments = [{ kind = \"actuator\", length = 0.2, elements = 4, youngs_modulus = 1e6, density = 1000.0, section = [\"circle\", 0.1] }]\n",
+                "fish.segments[0].section",
+                "must be a table",
+            ),
+            (
+                "[gait]\nwaveform = [\"sine\"]\n",
+                "gait.waveform",
+                "must be a table",
+            ),
+            ("filter = [\"paper\"]\n", "filter", "must be a table"),
+            // clamped to the bounds without a word
+            (
+                "[[health]]\nactuator = 1\ntime = 0.5\nvalue = 2.0\n",
+                "health[0].value",
+                "filter.health_bounds",
+            ),
+            // the variance overflows: the filter failed at init or on every step
+            (
+                "[filter]\np0_health_sd = 1e300\n",
+                "filter.p0_health_sd",
+                "variance",
+            ),
+            (
+                "[filter]\nq_angle_sd = 1e200\n",
+                "filter.q_angle_sd",
+                "variance",
+            ),
+            // no valid sigma points for the filter's dimension (was a runtime error)
+            (
+                "[filter]\nn_sigma = 1e300\n",
+                "filter.n_sigma",
+                "sigma points",
+            ),
+            (
+                "[filter]\nsigma = \"julier\"\nkappa = -1000.0\n",
+                "filter.kappa",
+                "n + kappa",
+            ),
+            (
+                "[filter]\nsigma = \"merwe\"\nalpha = 1e300\n",
+                "filter.alpha",
+                "sigma points",
+            ),
+            // an alarm that could never be raised, or never cleared
+            (
+                "[alarm]\nthreshold = -0.5\n",
+                "alarm.threshold",
+                "health_bounds",
+            ),
+            (
+                "[alarm]\nthreshold = 1e300\n",
+                "alarm.threshold",
+                "health_bounds",
+            ),
+            // a section overflowing its element: was refused as `gait.preset`
+            (
+                "[fish]\nsegments = [{ kind = \"actuator\", length = 0.2, elements = 4, youngs_modulus = 1e6, density = 1000.0, section = { shape = \"circle\", diameter = 1e300 } }]\n",
+                "fish",
+                "segments[0]",
+            ),
+        ] {
+            let e = err(text);
+            assert!(
+                e.contains("x.toml") && e.contains(&format!("field `{key}`")) && e.contains(what),
+                "{text}: {e}"
+            );
+        }
+        // Values with a meaning stay accepted: a stronger-than-nominal actuator within the
+        // bounds, noiseless process noise, an alarm at the lower bound, a huge but finite angle.
+        for ok in [
+            "[[health]]\nactuator = 1\ntime = 0.5\nvalue = 1.2\n",
+            "[filter]\nq_position_sd = 0.0\nq_rate_sd = 0.0\n",
+            "[alarm]\nthreshold = 0.0\n",
+            "[fish.hydro]\nc_d = 0.5\n",
+            "[fish]\nhydro = { c_d = 0.5 }\n",
+            "[gait]\nwaveform = { shape = \"square\", rise_s = 0.05 }\nphase = [1e20, 0.0, 0.0, 0.0, 0.0]\n",
+        ] {
+            Scenario::from_toml(ok, "x.toml").expect(ok);
+        }
     }
 
     #[test]

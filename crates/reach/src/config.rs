@@ -3,6 +3,7 @@
 //! into it, the Python package builds it from a dict, a robot builds it in code.
 
 use assrsim::{FishDesign, Gait, Integrator, ModelOptions, Sensor};
+use reach_filter::SigmaScheme;
 use serde::Serialize;
 
 use crate::alarm::AlarmSettings;
@@ -81,6 +82,24 @@ pub struct FilterSettings {
     /// groups). The results are the point-by-point propagation's to the bit, so only the speed
     /// changes. Default true.
     pub batch_sigma_points: bool,
+}
+
+impl FilterSettings {
+    /// The sigma-point scheme for a state of dimension `n` (the paper's `n_sigma` defaults to
+    /// sqrt(n)).
+    pub fn sigma_scheme(&self, n: usize) -> SigmaScheme {
+        match self.sigma {
+            SigmaKind::Paper => SigmaScheme::Paper {
+                n_sigma: self.n_sigma.unwrap_or((n as f64).sqrt()),
+            },
+            SigmaKind::Julier => SigmaScheme::Julier { kappa: self.kappa },
+            SigmaKind::Merwe => SigmaScheme::Merwe {
+                alpha: self.alpha,
+                beta: self.beta,
+                kappa: self.kappa,
+            },
+        }
+    }
 }
 
 impl Default for FilterSettings {
@@ -358,6 +377,17 @@ impl EstimatorConfig {
                 format!("must be [low, high] with low < high, got [{lo}, {hi}]"),
             );
         }
+        // Outside the bounds the estimate is clipped to, the alarm could never be raised
+        // (below them) or never cleared (above): `threshold = -0.5` was accepted.
+        let th = self.alarm.threshold;
+        if !(lo..=hi).contains(&th) {
+            return bad(
+                "alarm.threshold",
+                format!(
+                    "{th} lies outside filter.health_bounds [{lo}, {hi}], which the health estimate is clipped to"
+                ),
+            );
+        }
         if !(f.initial_health >= lo && f.initial_health <= hi) {
             return bad(
                 "filter.initial_health",
@@ -381,6 +411,14 @@ impl EstimatorConfig {
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(name, format!("must be a non-negative number, got {v}"));
+            }
+            // The filter works with variances: beyond 1.3e154 the square is infinite, and the
+            // filter failed at init (P0) or on every step (Q) instead of refusing the value.
+            if !(v * v).is_finite() {
+                return bad(
+                    name,
+                    format!("{v:e} is too large: its square, the variance, is not a finite number"),
+                );
             }
         }
         if let Some(fc) = f.reset_modes_below_hz {
@@ -425,16 +463,52 @@ impl EstimatorConfig {
                 ),
             );
         }
+        let model =
+            assrsim::Model::with_options(&self.design, self.model_options).map_err(|e| {
+                ConfigError {
+                    field: "filter_model".into(),
+                    message: e.to_string(),
+                }
+            })?;
         if self.substeps.is_none() {
             // Every integrator keeps the explicit stepper (the implicit one falls back to it).
-            let model =
-                assrsim::Model::with_options(&self.design, self.model_options).map_err(|e| {
-                    ConfigError {
-                        field: "filter_model".into(),
-                        message: e.to_string(),
-                    }
-                })?;
             check_substeps(&model, self.filter_dt(), "filter_model")?;
+        }
+        // The sigma points' weights depend on the state dimension, so a scaling that is valid
+        // on its face can still fail (n_sigma = 1e300 overflows its square, Julier's kappa = -n
+        // leaves no spread); the estimator found it only when built, as a runtime error that
+        // named `sigma.gamma` or `kappa` rather than the key.
+        let n = 2 * model.n_dof() + n_act;
+        let weights = match f.sigma_scheme(n).weights(n) {
+            Ok(w) => [
+                ("sigma.gamma", w.gamma),
+                ("sigma.wm0", w.wm0),
+                ("sigma.wc0", w.wc0),
+                ("sigma.wi", w.wi),
+            ]
+            .into_iter()
+            .find(|(_, v)| !v.is_finite())
+            .map(|(name, _)| (name, "must be finite")),
+            Err(reach_filter::FilterError::InvalidParameter { name, reason, .. }) => {
+                Some((name, reason))
+            }
+            Err(_) => None,
+        };
+        if let Some((name, reason)) = weights {
+            let field = match (f.sigma, name) {
+                (SigmaKind::Paper, _) => "filter.n_sigma",
+                (SigmaKind::Julier, _) => "filter.kappa",
+                (SigmaKind::Merwe, "beta") => "filter.beta",
+                (SigmaKind::Merwe, _) if !(f.alpha * f.alpha).is_finite() => "filter.alpha",
+                (SigmaKind::Merwe, "alpha") => "filter.alpha",
+                (SigmaKind::Merwe, _) => "filter.kappa",
+            };
+            return bad(
+                field,
+                format!(
+                    "gives no valid sigma points for the filter's {n} states ({name}: {reason})"
+                ),
+            );
         }
         for (field, w) in [
             ("health_change.window", self.change.window),

@@ -24,13 +24,12 @@
 
 use assrsim::Model;
 use reach_filter::{
-    Consistency, Covariance, FilterError, FilterStats, JitterPolicy, ProcessModel, SigmaScheme,
-    Ukf, UkfOptions,
+    Consistency, Covariance, FilterError, FilterStats, JitterPolicy, ProcessModel, Ukf, UkfOptions,
 };
 
 use crate::alarm::{AlarmMonitor, AlarmSummary};
 use crate::change::{ChangeDetector, ChangeResponse};
-use crate::config::{EstimatorConfig, SigmaKind};
+use crate::config::EstimatorConfig;
 use crate::covariance::{self, CovarianceReset, Stage, body_health_variances};
 use crate::error::{EstimatorError, EstimatorStage, SampleProblem};
 use crate::model::{ReachModel, ReachWorkspace};
@@ -140,17 +139,7 @@ impl Estimator {
                 .flat_map(|s| s.covariance.iter().copied())
                 .collect(),
         );
-        let scheme = match f.sigma {
-            SigmaKind::Paper => SigmaScheme::Paper {
-                n_sigma: f.n_sigma.unwrap_or((n as f64).sqrt()),
-            },
-            SigmaKind::Julier => SigmaScheme::Julier { kappa: f.kappa },
-            SigmaKind::Merwe => SigmaScheme::Merwe {
-                alpha: f.alpha,
-                beta: f.beta,
-                kappa: f.kappa,
-            },
-        };
+        let scheme = f.sigma_scheme(n);
         let options = UkfOptions {
             scheme,
             parallel: f.parallel,
