@@ -228,12 +228,19 @@ pub fn check_substeps(model: &assrsim::Model, dt: f64, field: &str) -> Result<us
     if n.is_finite() && n <= MAX_SUBSTEPS as f64 {
         return Ok(n.max(1.0) as usize);
     }
+    // Fewer elements lengthen the step only while it stays finite; a limit of zero comes from
+    // the material (a modulus or mass at the edge of f64), which no mesh fixes.
+    let advice = if n.is_finite() {
+        "use fewer elements, or check the segments' material: a stiffer or lighter fish needs \
+         a shorter step"
+    } else {
+        "no mesh can step it: check the segments' material (youngs_modulus, density, section)"
+    };
     Err(ConfigError {
         field: field.to_string(),
         message: format!(
             "a model of {} elements needs {n:.0} sub-steps per {dt} s step at its explicit \
-             stability limit (omega_max = {:.4e} rad/s), more than {MAX_SUBSTEPS}: use fewer \
-             elements",
+             stability limit (omega_max = {:.4e} rad/s), more than {MAX_SUBSTEPS}: {advice}",
             model.n_elements(),
             model.omega_max()
         ),

@@ -401,9 +401,21 @@ fn models_too_fine_to_step_are_refused() {
     let e = cfg.validate().unwrap_err();
     assert_eq!(e.field, "filter_model");
     assert!(e.message.contains("sub-steps"), "{}", e.message);
+    assert!(e.message.contains("use fewer elements"), "{}", e.message);
     // The same model with its sub-steps fixed is not checked against the limit.
     cfg.substeps = Some(10);
     cfg.validate().unwrap();
+    // A material whose stability limit overflows: no mesh helps, and the advice says so.
+    cfg.substeps = None;
+    cfg.design = fish(1);
+    cfg.design.segments[0].youngs_modulus = 1e300;
+    let e = cfg.validate().unwrap_err();
+    assert_eq!(e.field, "filter_model");
+    assert!(
+        e.message.contains("youngs_modulus") && !e.message.contains("fewer elements"),
+        "{}",
+        e.message
+    );
 
     let design = FishDesign::preset("paper-sim-5").unwrap();
     let gait = Gait::preset("linear", &design).unwrap();
