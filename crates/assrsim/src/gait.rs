@@ -207,9 +207,14 @@ impl Gait {
                 return Err(GaitError::InvalidValue {
                     field: "gait.waveform.rise_s".into(),
                     value: format!("{rise_s}"),
+                    // The period comes from two other keys; name them, since a wild omega
+                    // shows up here first.
                     reason: format!(
-                        "must be > 0 and at most half a period ({:.6} s)",
-                        0.5 * period
+                        "must be > 0 and at most half a period of the gait (pi/|omega*c_w| = \
+                         {} s, with gait.omega = {} rad/s and gait.c_w = {})",
+                        short(0.5 * period),
+                        short(self.omega),
+                        short(self.c_w)
                     ),
                 });
             }
@@ -465,6 +470,16 @@ fn smooth_square(x: f64, half: f64, inv_half: f64) -> f64 {
     sign * (1.5 * r - 0.5 * r * r * r)
 }
 
+/// A value for a message: exponent form outside 1e-3..1e6, where `{}` would print hundreds of
+/// digits (1e300) or a row of zeros (`{:.6}` of 1e-300).
+fn short(x: f64) -> String {
+    if x != 0.0 && !(1e-3..1e6).contains(&x.abs()) {
+        format!("{x:.3e}")
+    } else {
+        format!("{x}")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use std::f64::consts::PI;
@@ -495,6 +510,19 @@ mod tests {
                 assert!((a - b).abs() < 1e-12, "{x} {half}: {a} {b}");
             }
         }
+    }
+
+    /// A rise time refused because of a wild frequency names the frequency, in a few digits.
+    #[test]
+    fn a_rise_time_beyond_half_a_period_names_omega_shortly() {
+        let design = crate::FishDesign::preset("paper-sim-5").unwrap();
+        let mut g = super::Gait::preset("linear", &design).unwrap();
+        g.waveform = super::Waveform::Square { rise_s: 0.05 };
+        g.validate(5).unwrap();
+        g.omega = 1e300;
+        let e = g.validate(5).unwrap_err().to_string();
+        assert!(e.contains("gait.omega = 1.000e300"), "{e}");
+        assert!(e.len() < 300, "{e}");
     }
 
     /// Beyond the integer cast's range the reduction is the exact one: a phase of 1e20 rad
