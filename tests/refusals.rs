@@ -400,7 +400,7 @@ fn jumped_log(rows: usize, from: usize, shift: f64, only_one: bool) -> String {
         .collect()
 }
 
-fn stream_of(text: &str) -> Output {
+fn stream_of(text: impl AsRef<[u8]>) -> Output {
     let mut child = reach()
         .arg("stream")
         .arg("--calibration")
@@ -416,7 +416,7 @@ fn stream_of(text: &str) -> Output {
             .stdin
             .take()
             .unwrap()
-            .write_all(text.as_bytes())
+            .write_all(text.as_ref())
             .unwrap();
     }
     child.wait_with_output().unwrap()
@@ -425,12 +425,12 @@ fn stream_of(text: &str) -> Output {
 #[test]
 fn a_stream_skips_one_outlying_time_but_stops_where_the_log_jumps_past_the_gap_limit() {
     // Line 12 (data row 11) alone at +30 s: skipped, and the stream goes on.
-    let o = stream_of(&jumped_log(30, 11, 30.0, true));
+    let o = stream_of(jumped_log(30, 11, 30.0, true));
     let e = status(&o, 0, "one outlier");
     assert!(e.contains("line 12") && e.contains("29 estimates"), "{e}");
     // Every row from line 12 on at +15 s: the log jumped; exit 2 naming lines 12 and 13, with
     // the estimates before the jump already written.
-    let o = stream_of(&jumped_log(30, 11, 15.0, false));
+    let o = stream_of(jumped_log(30, 11, 15.0, false));
     let e = status(&o, 2, "a jump");
     assert!(
         e.contains("lines 12 and 13") && e.contains("new stream"),
@@ -506,29 +506,14 @@ fn a_truth_that_blows_up_is_an_error_not_a_run_of_nan() {
 #[test]
 fn a_lone_outlying_time_is_a_bad_row_and_a_jump_names_both_lines() {
     let dir = scratch("refusals-outlier");
-    let text = std::fs::read_to_string(trials().join("T1.csv")).unwrap();
-    let lines: Vec<&str> = text.lines().collect();
-    // Line 101 (1-based) of T1 moved 50 s (or 1e300 s) ahead; `jump`: every row from it on.
-    let shifted = |from: usize, to: usize, by: f64| -> String {
-        let mut out = String::new();
-        for (i, l) in lines.iter().enumerate() {
-            let n = i + 1;
-            if (from..=to).contains(&n) {
-                let (t, rest) = l.split_once(',').unwrap();
-                let t: f64 = t.parse().unwrap();
-                out += &format!("{},{rest}\n", t + by);
-            } else {
-                out += &format!("{l}\n");
-            }
-        }
-        out
-    };
+    // T1's 289 rows with line 101 (1-based) moved 50 s (or 1e300 s) ahead; `jump`: every row
+    // from it on.
     let lone = dir.join("lone.csv");
-    std::fs::write(&lone, shifted(101, 101, 50.0)).unwrap();
+    std::fs::write(&lone, jumped_log(289, 100, 50.0, true)).unwrap();
     let huge = dir.join("huge.csv");
-    std::fs::write(&huge, shifted(101, 101, 1e300)).unwrap();
+    std::fs::write(&huge, jumped_log(289, 100, 1e300, true)).unwrap();
     let jump = dir.join("jump.csv");
-    std::fs::write(&jump, shifted(101, lines.len(), 50.0)).unwrap();
+    std::fs::write(&jump, jumped_log(289, 100, 50.0, false)).unwrap();
     let replay = |log: &Path, out: &str, skip: bool| {
         let mut c = reach();
         c.arg("replay")
@@ -629,4 +614,38 @@ fn scenario_values_that_overflowed_at_run_time_exit_2_or_run() {
             assert!(out.join("truth.csv").exists(), "{toml}: {e}");
         }
     }
+}
+
+/// A log saved as UTF-16 (a spreadsheet's "Unicode text") or with a Latin-1 byte (`µ`) is
+/// named as such, at its line, in `replay` (exit 2) and `stream` (the header: exit 2; a row: a
+/// bad row, skipped). The stream used to report the Latin-1 row as "expected 4 columns, got 1".
+#[test]
+fn logs_that_are_not_utf8_are_named_as_such_at_their_line() {
+    let dir = scratch("refusals-encoding");
+    let text = head_of_t1(20);
+    let mut utf16 = vec![0xff, 0xfe];
+    utf16.extend(text.encode_utf16().flat_map(u16::to_le_bytes));
+    let mut latin1 = text.clone().into_bytes();
+    // The first byte of line 3 (1-based): the second data row.
+    let third = text.match_indices('\n').nth(1).unwrap().0 + 1;
+    latin1.insert(third + 2, 0xb5);
+    for (name, bytes, line, want) in [
+        ("u16.csv", &utf16, 1, "UTF-16"),
+        ("latin1.csv", &latin1, 3, "(0xb5) is not UTF-8"),
+    ] {
+        let log = dir.join(name);
+        std::fs::write(&log, bytes).unwrap();
+        let out = dir.join(format!("o-{name}"));
+        let e = status(&replay_calibrated(&log, &out), 2, name);
+        assert!(
+            e.contains(&format!("{name}: line {line}:")) && e.contains(want),
+            "{e}"
+        );
+        assert!(!out.exists());
+    }
+    let e = status(&stream_of(&latin1), 0, "stream of a Latin-1 row");
+    assert!(
+        e.contains("line 3: byte 3 of the line (0xb5) is not UTF-8 text"),
+        "{e}"
+    );
 }

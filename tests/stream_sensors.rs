@@ -151,7 +151,7 @@ fn bad_measurement_rows_are_named_by_line_and_column() {
         (
             "nan",
             with_cell(21, "imu_3_ay", "NaN"),
-            "line 21: column imu_3_ay: not a finite number: \"NaN\"",
+            "line 21: column imu_3_ay: not a finite number: \"NaN\" (a missing sample is an empty cell)",
         ),
         (
             "text",

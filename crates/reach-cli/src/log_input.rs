@@ -25,8 +25,16 @@ pub const GAP_WARNING_PERIODS: f64 = 5.0;
 /// Refuse a median sample period more than [`PERIOD_TOLERANCE`] away from the scenario's step.
 pub fn check_period(period: f64, sc: &Scenario) -> Result<(), String> {
     if (period - sc.dt).abs() > PERIOD_TOLERANCE * sc.dt {
+        // A logger that stamps milliseconds or microseconds is the common cause of a period
+        // 10^3 or 10^6 times the step; say so rather than ask for a scenario at that rate.
+        let unit = [(1e3, "milliseconds"), (1e6, "microseconds")]
+            .into_iter()
+            .find(|(f, _)| (period / f - sc.dt).abs() <= PERIOD_TOLERANCE * sc.dt)
+            .map_or(String::new(), |(_, u)| {
+                format!(" (the times look like {u}: `t` is in seconds)")
+            });
         return Err(format!(
-            "median sample period {} s differs from the scenario's run.dt = {} s ({}) by more than {} %; give a scenario written for this rate (--config)",
+            "median sample period {} s differs from the scenario's run.dt = {} s ({}) by more than {} %{unit}; give a scenario written for this rate (--config)",
             reach::error::Num(period),
             reach::error::Num(sc.dt),
             sc.source,
@@ -246,6 +254,19 @@ impl Feed {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A period a thousand or a million times the step is named as a clock in ms or µs.
+    #[test]
+    fn a_period_in_other_units_is_named() {
+        let (sc, _) = scenario_for_columns(3);
+        check_period(sc.dt, &sc).unwrap();
+        for (factor, unit) in [(1e3, "milliseconds"), (1e6, "microseconds")] {
+            let e = check_period(sc.dt * factor, &sc).unwrap_err();
+            assert!(e.contains(unit) && e.contains("run.dt"), "{e}");
+        }
+        let e = check_period(sc.dt * 2.0, &sc).unwrap_err();
+        assert!(!e.contains("look like"), "{e}");
+    }
 
     /// The lab flags only turn the scenario's policies off; delay, stiffness and steps per
     /// sample land in the estimator's configuration.

@@ -20,6 +20,8 @@ pub struct TimeGate {
     skip_bad_rows: bool,
     /// The last accepted row: time (s) and line.
     prev: Option<(f64, usize)>,
+    /// Rows accepted so far.
+    accepted: usize,
     /// A row beyond the gap (its time, s), waiting for the next row to tell a glitch from a
     /// jump.
     held: Option<(f64, BadRow)>,
@@ -51,7 +53,15 @@ impl TimeGate {
         let Some((p, p_line)) = self.prev.filter(|&(p, _)| t - p > MAX_GAP_S) else {
             skipped.extend(self.held.take().map(|(_, b)| b));
             self.prev = Some((t, line));
+            self.accepted += 1;
             return Ok(true);
+        };
+        // Beyond the gap from the very first row: more likely a clock in other units than
+        // one wrong time.
+        let (units, hint) = if self.accepted == 1 {
+            (" (the log's first interval: are its times in seconds?)", "")
+        } else {
+            ("", " (`replay --skip-bad-rows` drops one wrong time)")
         };
         let bad = |line, reason| BadRow {
             line,
@@ -63,7 +73,7 @@ impl TimeGate {
                 line,
                 format!(
                     "time {} is {} s after the previous row's (line {p_line}), more than the {} s \
-                     the estimator predicts through (`replay --skip-bad-rows` drops one wrong time)",
+                     the estimator predicts through{units}{hint}",
                     Num(t),
                     Num(t - p),
                     Num(MAX_GAP_S)
@@ -74,7 +84,7 @@ impl TimeGate {
             None => {
                 let reason = format!(
                     "time {} is {} s after the previous row's (line {p_line}), more than the {} s \
-                     the estimator predicts through",
+                     the estimator predicts through{units}",
                     Num(t),
                     Num(t - p),
                     Num(MAX_GAP_S)
@@ -86,8 +96,8 @@ impl TimeGate {
                 first.line,
                 format!(
                     "times {} and {} (lines {} and {line}) are both more than the {} s the \
-                     estimator predicts through after line {p_line}'s {}: the log resumes there, \
-                     it is not one wrong time; split the log at line {}",
+                     estimator predicts through after line {p_line}'s {}{units}: the log resumes \
+                     there, it is not one wrong time; split the log at line {}",
                     Num(t1),
                     Num(t),
                     first.line,
@@ -142,6 +152,11 @@ mod tests {
             run(&[0.0, 0.1, 50.0, 0.2, 0.3], true).unwrap(),
             (vec![2, 3, 5, 6], vec![4])
         );
+        // Beyond the gap from the first row on: a clock in other units is named.
+        let e = run(&[0.0, 83.3, 166.7], false).unwrap_err();
+        assert!(e.reason.contains("in seconds?"), "{}", e.reason);
+        let e = run(&[0.0, 0.1, 50.0], false).unwrap_err();
+        assert!(!e.reason.contains("in seconds?"), "{}", e.reason);
         // The last row an outlier: dropped.
         assert_eq!(run(&[0.0, 0.1, 50.0], true).unwrap(), (vec![2, 3], vec![4]));
         // Two rows in a row beyond the gap: the log resumes later, an error even when skipping,

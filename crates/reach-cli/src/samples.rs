@@ -352,6 +352,25 @@ pub fn parse_measurement_csv(
     })
 }
 
+/// Why a line that is not UTF-8 cannot be read, and what to do. A spreadsheet's "Unicode text"
+/// is UTF-16, which is named as such; otherwise the first bad byte (often a Latin-1 `µ` or
+/// `°` in a lab's header).
+pub fn not_utf8(line: &[u8]) -> String {
+    if line.starts_with(&[0xff, 0xfe]) || line.starts_with(&[0xfe, 0xff]) || line.contains(&0) {
+        return "the text is UTF-16 (a spreadsheet's \"Unicode text\") or binary: save the log as \
+                UTF-8 CSV"
+            .into();
+    }
+    let at = std::str::from_utf8(line)
+        .err()
+        .map_or(0, |e| e.valid_up_to());
+    format!(
+        "byte {} of the line (0x{:02x}) is not UTF-8 text: save the log as UTF-8",
+        at + 1,
+        line.get(at).copied().unwrap_or(0)
+    )
+}
+
 /// How [`open_log`] reads a log.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct OpenOptions<'a> {
@@ -404,8 +423,22 @@ pub fn open_log(path: &Path, opts: &OpenOptions) -> Result<OpenedLog, String> {
             .map_err(|e| e.to_string())?;
         (sc, log, note)
     } else {
-        let text = String::from_utf8(bytes).map_err(|_| {
-            format!("{file}: neither MCAP (no MCAP magic) nor a CSV text file (not valid UTF-8)")
+        let text = String::from_utf8(bytes).map_err(|e| {
+            let bytes = e.as_bytes();
+            let at = e.utf8_error().valid_up_to();
+            let start = bytes[..at]
+                .iter()
+                .rposition(|&b| b == b'\n')
+                .map_or(0, |p| p + 1);
+            let end = bytes[start..]
+                .iter()
+                .position(|&b| b == b'\n')
+                .map_or(bytes.len(), |p| start + p);
+            let line = 1 + bytes[..start].iter().filter(|&&b| b == b'\n').count();
+            format!(
+                "{file}: line {line}: neither MCAP (no MCAP magic) nor CSV text: {}",
+                not_utf8(&bytes[start..end])
+            )
         })?;
         let (_, first, _) = crate::trial::first_nonblank_line(&text);
         let first = first.unwrap_or("");

@@ -372,17 +372,31 @@ pub const MAX_LINE_BYTES: usize = 16 * 1024;
 
 /// A line as the reader thread hands it over.
 enum Line {
-    /// The line's text (invalid UTF-8 becomes U+FFFD, a bad row).
+    /// The line's text.
     Text(String),
     /// A line longer than [`MAX_LINE_BYTES`], discarded; its length in bytes.
     TooLong(u64),
+    /// A line that is not UTF-8 text, a bad row; what is wrong with it
+    /// ([`crate::samples::not_utf8`]).
+    NotUtf8(String),
 }
 
 impl Line {
     fn text(&self) -> &str {
         match self {
             Line::Text(s) => s,
-            Line::TooLong(_) => "",
+            Line::TooLong(_) | Line::NotUtf8(_) => "",
+        }
+    }
+
+    /// What makes the line unreadable, if anything.
+    fn problem(&self) -> Option<String> {
+        match self {
+            Line::Text(_) => None,
+            Line::TooLong(len) => Some(format!(
+                "the line is {len} bytes long (at most {MAX_LINE_BYTES})"
+            )),
+            Line::NotUtf8(why) => Some(why.clone()),
         }
     }
 }
@@ -436,10 +450,10 @@ fn spawn_reader<R: BufRead + Send + 'static>(mut input: R) -> mpsc::Receiver<Arr
                 }
                 Ok(Some(len)) if len > MAX_LINE_BYTES as u64 => Line::TooLong(len),
                 // Invalid UTF-8 is a bad line, not the end of the stream.
-                Ok(Some(_)) => Line::Text(
-                    String::from_utf8(std::mem::take(&mut buf))
-                        .unwrap_or_else(|_| "\u{fffd}".into()),
-                ),
+                Ok(Some(_)) => match String::from_utf8(std::mem::take(&mut buf)) {
+                    Ok(text) => Line::Text(text),
+                    Err(e) => Line::NotUtf8(crate::samples::not_utf8(e.as_bytes())),
+                },
                 Err(e) => {
                     let _ = tx.send(Err(e.to_string()));
                     return;
@@ -489,13 +503,11 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
             }
             Some((line, _)) => {
                 line_no += 1;
-                if let Line::TooLong(len) = line {
+                if let Some(message) = line.problem() {
                     return Err(StreamError::Header {
                         source_name: source_name.into(),
                         line: line_no,
-                        message: format!(
-                            "the header is {len} bytes long (at most {MAX_LINE_BYTES})"
-                        ),
+                        message,
                     });
                 }
                 let line = line.text();
@@ -589,17 +601,18 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                  intervals: &mut Vec<f64>,
                  gap_rows: &mut Vec<BadRow>|
      -> Option<SampleRow> {
-        if line.text().trim().is_empty() && !matches!(line, Line::TooLong(_)) {
+        let problem = line.problem();
+        if line.text().trim().is_empty() && problem.is_none() {
             return None;
         }
         report.lines += 1;
-        let r = match line {
-            Line::TooLong(len) => Err(BadRow {
+        let r = match (line, problem) {
+            (Line::Text(line), None) => layout.parse_row(line, line_no, last_t),
+            (_, reason) => Err(BadRow {
                 line: line_no,
                 column: None,
-                reason: format!("the line is {len} bytes long (at most {MAX_LINE_BYTES})"),
+                reason: reason.unwrap_or_default(),
             }),
-            Line::Text(line) => layout.parse_row(line, line_no, last_t),
         }
         .and_then(|row| {
             est.check_time(row.t).map(|_| row).map_err(|reason| {
@@ -704,7 +717,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                                 .is_ok_and(|r| {
                                     matches!(est.check_time(r.t), Err(SampleProblem::Gap { .. }))
                                 }),
-                            Line::TooLong(_) => false,
+                            Line::TooLong(_) | Line::NotUtf8(_) => false,
                         };
                         if beyond_gap {
                             pending = Some((next, at));

@@ -145,9 +145,10 @@ pub fn header_columns(line: &str) -> Result<Vec<String>, String> {
         .map(|c| c.trim().to_string())
         .collect();
     if columns.first().map(String::as_str) != Some("t") {
+        let first = columns.first().map_or("", |c| c.as_str());
         return Err(format!(
-            "the first column must be `t`, got `{}`",
-            columns.first().map_or("", |c| c.as_str())
+            "the first column must be `t`, got `{first}`{}",
+            header_hint(first)
         ));
     }
     if let Some(j) = columns.iter().position(String::is_empty) {
@@ -159,6 +160,25 @@ pub fn header_columns(line: &str) -> Result<Vec<String>, String> {
         }
     }
     Ok(columns)
+}
+
+/// What a lab's other CSV dialects look like from the first column, said in the error rather
+/// than guessed at: a semicolon file may carry decimal commas, so it is not read as if it were
+/// comma-separated.
+fn header_hint(first: &str) -> &'static str {
+    if first.starts_with("t;") {
+        " (the columns are separated by `;`: REACH reads comma-separated logs, with `.` decimals)"
+    } else if first.starts_with("t\t") {
+        " (the columns are separated by tabs: REACH reads comma-separated logs)"
+    } else if first == "\"t\"" || first == "'t'" {
+        " (the column names are quoted: write them without quotes)"
+    } else if first == "T" {
+        " (column names are lower case: `t`, `bend_1`, `raw_1`, ...)"
+    } else if first.starts_with('#') {
+        " (comment lines are not part of the format: remove the lines before the header)"
+    } else {
+        ""
+    }
 }
 
 impl TrialHeader {
@@ -337,7 +357,13 @@ impl<'a> Cells<'a> {
         if self.fields[j].is_empty() {
             Ok(f64::NAN)
         } else {
-            self.number(j)
+            // MATLAB's writetable marks a missing value `NaN`; say how this format marks it.
+            self.number(j).map_err(|mut bad| {
+                if self.fields[j].parse::<f64>().is_ok_and(f64::is_nan) {
+                    bad.reason += " (a missing sample is an empty cell)";
+                }
+                bad
+            })
         }
     }
 
@@ -533,7 +559,7 @@ mod tests {
     fn bad_rows_name_line_and_column() {
         let cases = [
             ("t,bend_1\n0,0.1\n0.1,abc\n", "line 3", "bend_1"),
-            ("t,bend_1\n0,0.1\n0.1,NaN\n", "line 3", "bend_1"),
+            ("t,bend_1\n0,0.1\n0.1,NaN\n", "line 3", "is an empty cell"),
             ("t,bend_1\n0,0.1\n0.0,0.2\n", "line 3", "does not increase"),
             ("t,bend_1\n-5,0.1\n0.1,0.2\n", "line 2", "negative"),
             (
@@ -590,6 +616,24 @@ mod tests {
         );
         let e = parse_trial("t,bend_1,\n0,1,\n0.1,1,\n", "x.csv", false).unwrap_err();
         assert!(e.to_string().contains("column 3 has no name"), "{e}");
+    }
+
+    /// Other dialects are refused with what to change, not only "the first column must be t".
+    #[test]
+    fn other_csv_dialects_are_named_in_the_header_error() {
+        for (text, want) in [
+            ("t;bend_1\n0;0,1\n0,01;0,2\n", "separated by `;`"),
+            ("t\tbend_1\n0\t0.1\n0.01\t0.2\n", "separated by tabs"),
+            ("\"t\",\"bend_1\"\n0,0.1\n0.01,0.2\n", "quoted"),
+            ("T,BEND_1\n0,0.1\n0.01,0.2\n", "lower case"),
+            ("# fish 3\nt,bend_1\n0,0.1\n0.01,0.2\n", "comment lines"),
+        ] {
+            let e = parse_trial(text, "x.csv", false).unwrap_err().to_string();
+            assert!(
+                e.contains("line 1 (header)") && e.contains(want),
+                "{want}: {e}"
+            );
+        }
     }
 
     #[test]
