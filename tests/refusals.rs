@@ -34,6 +34,21 @@ fn replay_calibrated(log: &Path, out: &Path) -> Output {
         .unwrap()
 }
 
+/// `reach simulate --quiet --config DIR/NAME.toml --out OUT EXTRA...`, with `toml` written to
+/// DIR/NAME.toml first.
+fn simulate_toml(dir: &Path, name: &str, toml: &str, out: &Path, extra: &[&str]) -> Output {
+    let sc = dir.join(format!("{name}.toml"));
+    std::fs::write(&sc, toml).unwrap();
+    reach()
+        .args(["simulate", "--quiet", "--config"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
 fn names(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir)
         .unwrap()
@@ -133,18 +148,9 @@ fn outputs_that_would_overwrite_an_input_exit_2_and_leave_it() {
 #[test]
 fn a_run_into_an_earlier_runs_directory_removes_what_it_does_not_write() {
     let dir = scratch("refusals-stale");
-    let sc = dir.join("s.toml");
-    std::fs::write(&sc, "[run]\nduration = 0.2\n").unwrap();
     let out = dir.join("o");
     let sim = |extra: &[&str]| {
-        let o = reach()
-            .args(["simulate", "--quiet", "--config"])
-            .arg(&sc)
-            .arg("--out")
-            .arg(&out)
-            .args(extra)
-            .output()
-            .unwrap();
+        let o = simulate_toml(&dir, "s", "[run]\nduration = 0.2\n", &out, extra);
         status(&o, 0, "simulate");
     };
     sim(&["--plot"]);
@@ -179,17 +185,9 @@ fn a_run_into_an_earlier_runs_directory_removes_what_it_does_not_write() {
 #[test]
 fn a_failed_write_leaves_no_temporary_file() {
     let dir = scratch("refusals-temp");
-    let sc = dir.join("s.toml");
-    std::fs::write(&sc, "[run]\nduration = 0.2\n").unwrap();
     let out = dir.join("o");
     std::fs::create_dir_all(out.join("truth.csv")).unwrap();
-    let o = reach()
-        .args(["simulate", "--quiet", "--config"])
-        .arg(&sc)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = simulate_toml(&dir, "s", "[run]\nduration = 0.2\n", &out, &[]);
     assert_ne!(o.status.code(), Some(0));
     assert_eq!(names(&out), ["truth.csv"]);
 }
@@ -442,19 +440,13 @@ fn a_stream_skips_one_outlying_time_but_stops_where_the_log_jumps_past_the_gap_l
 #[test]
 fn a_health_event_after_the_runs_end_is_warned_about() {
     let dir = scratch("refusals-late-event");
-    let sc = dir.join("s.toml");
-    std::fs::write(
-        &sc,
+    let o = simulate_toml(
+        &dir,
+        "s",
         "[run]\nduration = 0.2\n[[health]]\nactuator = 2\ntime = 50.0\nvalue = 0.0\n",
-    )
-    .unwrap();
-    let o = reach()
-        .args(["simulate", "--quiet", "--truth-only", "--config"])
-        .arg(&sc)
-        .arg("--out")
-        .arg(dir.join("o"))
-        .output()
-        .unwrap();
+        &dir.join("o"),
+        &["--truth-only"],
+    );
     let e = status(&o, 0, "late event");
     assert!(
         e.contains("health[0]") && e.contains("never happens"),
@@ -480,20 +472,14 @@ fn a_health_event_after_the_runs_end_is_warned_about() {
 #[test]
 fn a_truth_that_blows_up_is_an_error_not_a_run_of_nan() {
     let dir = scratch("refusals-blowup");
-    let sc = dir.join("s.toml");
-    std::fs::write(
-        &sc,
-        "[run]\nduration = 0.2\n[gait]\namplitude = [1e300, 1.0, 1.0, 1.0, 1.0]\n",
-    )
-    .unwrap();
     let out = dir.join("o");
-    let o = reach()
-        .args(["simulate", "--quiet", "--config"])
-        .arg(&sc)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = simulate_toml(
+        &dir,
+        "s",
+        "[run]\nduration = 0.2\n[gait]\namplitude = [1e300, 1.0, 1.0, 1.0, 1.0]\n",
+        &out,
+        &[],
+    );
     let e = status(&o, 1, "amplitude 1e300");
     assert!(e.contains("blew up") && e.contains("amplitude"), "{e}");
     assert!(!out.exists());
@@ -593,16 +579,9 @@ fn scenario_values_that_overflowed_at_run_time_exit_2_or_run() {
     .into_iter()
     .enumerate()
     {
-        let sc = dir.join(format!("s{i}.toml"));
-        std::fs::write(&sc, format!("[run]\nduration = 0.1\n{toml}")).unwrap();
         let out = dir.join(format!("o{i}"));
-        let o = reach()
-            .args(["simulate", "--quiet", "--config"])
-            .arg(&sc)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
+        let toml_text = format!("[run]\nduration = 0.1\n{toml}");
+        let o = simulate_toml(&dir, &format!("s{i}"), &toml_text, &out, &[]);
         let e = status(&o, code, toml);
         if code == 2 {
             assert!(
