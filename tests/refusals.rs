@@ -628,3 +628,44 @@ fn logs_that_are_not_utf8_are_named_as_such_at_their_line() {
         "{e}"
     );
 }
+
+/// A log whose clock counts milliseconds (T1's times × 1000): its first interval, 83 "s", is
+/// beyond the estimator's gap. Both readers ask about the units rather than calling it a jump;
+/// before, `stream` said only that the log resumed beyond the gap.
+#[test]
+fn a_log_in_milliseconds_is_asked_about_its_units_by_replay_and_stream() {
+    let ms: String = head_of_t1(30)
+        .lines()
+        .enumerate()
+        .map(|(i, l)| match (i, l.split_once(',')) {
+            (0, _) | (_, None) => format!("{l}\n"),
+            (_, Some((t, rest))) => format!("{},{rest}\n", t.parse::<f64>().unwrap() * 1000.0),
+        })
+        .collect();
+    let dir = scratch("refusals-ms");
+    let log = dir.join("ms.csv");
+    std::fs::write(&log, &ms).unwrap();
+    let o = reach()
+        .arg("replay")
+        .arg(&log)
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .arg("--out")
+        .arg(dir.join("r"))
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "replay of a millisecond log");
+    assert!(e.contains("line 3") && e.contains("in seconds?"), "{e}");
+    let e = status(&stream_of(&ms), 2, "stream of a millisecond log");
+    assert!(
+        e.contains("lines 3 and 4") && e.contains("in seconds?"),
+        "{e}"
+    );
+    // A later jump is not the first interval, and is not asked about.
+    let e = status(
+        &stream_of(jumped_log(30, 11, 30.0, false)),
+        2,
+        "a later jump",
+    );
+    assert!(!e.contains("in seconds?"), "{e}");
+}

@@ -14,6 +14,10 @@ use reach::error::Num;
 
 use crate::trial::BadRow;
 
+/// Said of a row beyond the gap from the log's first row, in `replay` and `stream` alike: a
+/// first interval that long is more likely a clock in milliseconds than one wrong time.
+pub const FIRST_INTERVAL_HINT: &str = " (the log's first interval: are its times in seconds?)";
+
 /// The admission of rows in file order by their (already parsed, increasing) times.
 #[derive(Debug, Default)]
 pub struct TimeGate {
@@ -59,7 +63,7 @@ impl TimeGate {
         // Beyond the gap from the very first row: more likely a clock in other units than
         // one wrong time.
         let (units, hint) = if self.accepted == 1 {
-            (" (the log's first interval: are its times in seconds?)", "")
+            (FIRST_INTERVAL_HINT, "")
         } else {
             ("", " (`replay --skip-bad-rows` drops one wrong time)")
         };

@@ -616,12 +616,19 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
         }
         .and_then(|row| {
             est.check_time(row.t).map(|_| row).map_err(|reason| {
+                let gap = matches!(reason, SampleProblem::Gap { .. });
+                // One accepted row and no interval yet: the gap is the log's first interval.
+                let units = if gap && last_t.is_some() && intervals.is_empty() {
+                    crate::row_times::FIRST_INTERVAL_HINT
+                } else {
+                    ""
+                };
                 let bad = BadRow {
                     line: line_no,
                     column: Some("t".into()),
-                    reason: reason.to_string(),
+                    reason: format!("{reason}{units}"),
                 };
-                if matches!(reason, SampleProblem::Gap { .. }) {
+                if gap {
                     gap_rows.push(bad.clone());
                 }
                 bad
