@@ -17,10 +17,14 @@ impl ProcessModel for Cheap {
     }
     fn workspace(&self) {}
     fn f(&self, _: &mut (), x: &[f64], _t: f64, dt: f64, out: &mut [f64]) {
+        // The shift map x_i + dt (x_{i+1} - x_i), cyclic. Written without `(i + 1) % n`: that
+        // divided on every entry and was 10 % of the step at n = 131, which the model is meant
+        // not to be.
         let n = self.n;
-        for i in 0..n {
-            out[i] = x[i] + dt * (x[(i + 1) % n] - x[i]);
+        for ((o, &xi), &xn) in out.iter_mut().zip(x).zip(&x[1..n]) {
+            *o = xi + dt * (xn - xi);
         }
+        out[n - 1] = x[n - 1] + dt * (x[0] - x[n - 1]);
         out[0] += dt * x[0].sin();
     }
 }
