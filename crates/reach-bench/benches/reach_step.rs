@@ -11,14 +11,16 @@
 //! sigma points propagated one at a time and four at a time in SIMD lanes
 //! (`batch_sigma_points`, the default; same bits), interleaved in one run, best of three.
 //! Then lever 3: the filter model's sub-step at 0.6 (the default), 0.9 and 1.0 of its
-//! stability limit (`[filter_model] safety`), also interleaved. Run with a filter that matches
-//! no case (`--test zzz`) to print the two tables alone.
+//! stability limit (`[filter_model] safety`), also interleaved. Then lever 4: the spherical
+//! simplex set (`n + 1` sigma points) against the symmetric one (`2n + 1`), at both sub-steps.
+//! Run with a filter that matches no case (`--test zzz`) to print the three tables alone.
 
 use std::hint::black_box;
 use std::time::Duration;
 
 use assrsim::{ImplicitSettings, Integrator};
 use criterion::{Criterion, criterion_group, criterion_main};
+use reach::config::SigmaKind;
 use reach::{Estimator, Sample};
 use reach_cli::scenario::{DEFAULT_SCENARIO, Scenario};
 
@@ -172,9 +174,68 @@ fn safety_side_by_side() {
     }
 }
 
+/// Lever 4: the symmetric paper set (`2n + 1` points, the default) against the spherical
+/// simplex set (`sigma = "simplex"`, `n + 1` points), each at the default sub-step and at
+/// `safety = 1.0`, interleaved, best of three rounds of 1 s each, batched sigma points
+/// throughout. The accuracy side is in `docs/results/perf.md` ("Lever 4").
+fn simplex_side_by_side() {
+    eprintln!(
+        "case | n | points symmetric / simplex | real-time factor symmetric / simplex at 0.6 | at 1.0 | simplex vs symmetric at 0.6 / 1.0"
+    );
+    for (label, elements, parallel) in [
+        ("default_1el_serial", 1, false),
+        ("paper_20el_serial", 4, false),
+        ("paper_20el_parallel", 4, true),
+        ("imu_2el_serial", 0, false),
+        ("imu_2el_parallel", 0, true),
+    ] {
+        let cases = [
+            (SigmaKind::Paper, 0.6),
+            (SigmaKind::Simplex, 0.6),
+            (SigmaKind::Paper, 1.0),
+            (SigmaKind::Simplex, 1.0),
+        ];
+        let mut reaches = cases.map(|(sigma, safety)| {
+            let mut sc = if elements == 0 {
+                imu_scenario(parallel)
+            } else {
+                scenario(elements, parallel, None, None)
+            };
+            sc.filter_options.safety = safety;
+            sc.filter.sigma = sigma;
+            Estimator::from_config(&sc.estimator_config()).expect("filter set-up")
+        });
+        let dt = 0.01;
+        let n = reaches[0].model().state_dim();
+        let m = reaches[0].model().measurement_dim();
+        let z: Vec<f64> = (0..m).map(|i| 0.05 * (i as f64).sin()).collect();
+        let present = vec![true; m];
+        let mut best = [f64::INFINITY; 4];
+        let mut ts = [0.0; 4];
+        for _ in 0..3 {
+            for k in 0..4 {
+                let p = per_push(&mut reaches[k], &z, &present, dt, &mut ts[k], 100);
+                best[k] = best[k].min(p);
+            }
+        }
+        eprintln!(
+            "{label} | {n} | {} / {} | {:.1}x / {:.1}x | {:.1}x / {:.1}x | {:.2} / {:.2}",
+            2 * n + 1,
+            n + 1,
+            dt / best[0],
+            dt / best[1],
+            dt / best[2],
+            dt / best[3],
+            best[0] / best[1],
+            best[2] / best[3]
+        );
+    }
+}
+
 fn bench(c: &mut Criterion) {
     batching_side_by_side();
     safety_side_by_side();
+    simplex_side_by_side();
     let mut group = c.benchmark_group("reach_step");
     group.measurement_time(Duration::from_secs(5));
     group.sample_size(20);

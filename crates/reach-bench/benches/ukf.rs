@@ -3,7 +3,9 @@
 //!
 //! After criterion's figures the run prints a table with the square-root / standard ratio per
 //! `n`, measured in this run with the two forms interleaved (alternating blocks of steps, median
-//! per form), so that a change of machine load affects both forms alike.
+//! per form), so that a change of machine load affects both forms alike. A third column runs
+//! the standard form with the spherical simplex set (`n + 1` points instead of `2n + 1`;
+//! issue 14's lever 4) in the same rotation.
 
 mod common;
 
@@ -28,9 +30,14 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-/// Median time of one step over `blocks` blocks of `steps` steps, the two forms alternating.
-fn interleaved(n: usize, blocks: usize) -> (f64, f64) {
-    let mut cases = [Case::new(n, false), Case::new(n, true)];
+/// Median time of one step over `blocks` blocks of `steps` steps, the three cases (standard,
+/// square root, standard with the simplex set) in rotation.
+fn interleaved(n: usize, blocks: usize) -> [f64; 3] {
+    let mut cases = [
+        Case::new(n, false),
+        Case::new(n, true),
+        Case::with_scheme(n, false, reach_filter::SigmaScheme::Simplex),
+    ];
     // About 20 ms per block and form on the standard form's first estimate.
     for c in &mut cases {
         black_box(c.step());
@@ -39,7 +46,7 @@ fn interleaved(n: usize, blocks: usize) -> (f64, f64) {
     black_box(cases[0].step());
     let per = t0.elapsed().as_secs_f64().max(1e-6);
     let steps = ((0.02 / per) as usize).clamp(5, 2000);
-    let mut times = [Vec::new(), Vec::new()];
+    let mut times = [Vec::new(), Vec::new(), Vec::new()];
     for _ in 0..blocks {
         for (c, t) in cases.iter_mut().zip(times.iter_mut()) {
             let t0 = Instant::now();
@@ -49,23 +56,33 @@ fn interleaved(n: usize, blocks: usize) -> (f64, f64) {
             t.push(t0.elapsed().as_secs_f64() / steps as f64);
         }
     }
-    let median = |v: &mut Vec<f64>| {
+    times.map(|mut v| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
-    };
-    let [a, b] = &mut times;
-    (median(a), median(b))
+    })
 }
 
 fn ratios() {
     println!("\npredict + update, interleaved medians (this run):");
     println!(
-        "{:>5} {:>14} {:>16} {:>14}",
-        "n", "standard (us)", "square-root (us)", "sqrt/standard"
+        "{:>5} {:>14} {:>16} {:>14} {:>14} {:>17}",
+        "n",
+        "standard (us)",
+        "square-root (us)",
+        "sqrt/standard",
+        "simplex (us)",
+        "simplex/standard"
     );
     for &n in &DIMS {
-        let (s, r) = interleaved(n, 31);
-        println!("{n:>5} {:>14.1} {:>16.1} {:>14.2}", s * 1e6, r * 1e6, r / s);
+        let [s, r, x] = interleaved(n, 31);
+        println!(
+            "{n:>5} {:>14.1} {:>16.1} {:>14.2} {:>14.1} {:>17.2}",
+            s * 1e6,
+            r * 1e6,
+            r / s,
+            x * 1e6,
+            x / s
+        );
     }
 }
 

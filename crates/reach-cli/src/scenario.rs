@@ -816,6 +816,7 @@ impl Scenario {
             SigmaKind::Paper => ("paper", &["n_sigma"]),
             SigmaKind::Julier => ("julier", &["kappa"]),
             SigmaKind::Merwe => ("merwe", &["alpha", "beta", "kappa"]),
+            SigmaKind::Simplex => ("simplex", &[]),
         };
         for (key, given) in [
             ("n_sigma", f.n_sigma.is_some()),
@@ -827,8 +828,12 @@ impl Scenario {
                 return Err(invalid(
                     &format!("filter.{key}"),
                     format!(
-                        "has no effect with sigma = \"{scheme}\", which takes only {} (remove it, or choose the scheme it belongs to)",
-                        used.join(", ")
+                        "has no effect with sigma = \"{scheme}\", which takes {} (remove it, or choose the scheme it belongs to)",
+                        if used.is_empty() {
+                            "no scaling key".to_string()
+                        } else {
+                            format!("only {}", used.join(", "))
+                        }
                     ),
                 ));
             }
@@ -1605,14 +1610,18 @@ mod tests {
             ("alpha = 0.5", "filter.alpha"),
             ("sigma = \"merwe\"\nn_sigma = 3.0", "filter.n_sigma"),
             ("sigma = \"julier\"\nbeta = 2.0", "filter.beta"),
+            ("sigma = \"simplex\"\nn_sigma = 3.0", "filter.n_sigma"),
         ] {
             let e = err(&format!("[filter]\n{text}\n"));
             assert!(e.contains(key) && e.contains("no effect"), "{text}: {e}");
         }
+        let e = err("[filter]\nsigma = \"simplex\"\nkappa = 1.0\n");
+        assert!(e.contains("takes no scaling key"), "{e}");
         for ok in [
             "sigma = \"merwe\"\nalpha = 0.3\nbeta = 2.0\nkappa = 0.0",
             "sigma = \"julier\"\nkappa = 1.0",
             "n_sigma = 6.0",
+            "sigma = \"simplex\"",
         ] {
             Scenario::from_toml(&format!("[filter]\n{ok}\n"), "x.toml").expect(ok);
         }

@@ -183,6 +183,7 @@
 //! | `def hx(x): return ...` | `let hx = FnMeasurement::new(dim_z, \|x, t, out\| ...)`, or a type implementing [`MeasurementModel::h`] |
 //! | `MerweScaledSigmaPoints(n, alpha, beta, kappa)` | `SigmaScheme::Merwe { alpha, beta, kappa }` (`n` from the model) |
 //! | `JulierSigmaPoints(n, kappa)` | `SigmaScheme::Julier { kappa }` |
+//! | `SimplexSigmaPoints(n)` (`n + 1` points of weight `1/(n + 1)`) | `SigmaScheme::Simplex` (Julier's spherical simplex; the same weights and radius, points in another orientation, so a nonlinear model gives a slightly different answer) |
 //! | a custom `points` object | any type implementing [`SigmaPoints`], via [`UkfOptions::with_sigma_points`] |
 //! | `ukf.predict()` | `ukf.predict(&process, t, dt, &q)?` |
 //! | `ukf.update(z)` | `ukf.update(&measurement, t, &z, &present, &r)?` (returns the NIS; `present` masks missing rows) |
@@ -241,5 +242,5 @@ pub use faer;
 pub use model::{
     MeasurementModel, ProcessModel, circular_mean, residual, weighted_mean, wrap_angle,
 };
-pub use sigma::{SigmaPoints, SigmaScheme, Weights};
+pub use sigma::{Shape, SigmaPoints, SigmaScheme, Weights};
 pub use ukf::{Covariance, FilterStats, Innovation, JitterPolicy, Ukf, UkfOptions};

@@ -1,7 +1,7 @@
-//! Sigma-point schemes, their weights and the generation of the symmetric point set.
+//! Sigma-point schemes, their weights and the generation of the point sets.
 //!
-//! All three schemes generate the same symmetric set of `2n + 1` points from a mean `x` and the
-//! lower Cholesky factor `L` of the covariance (`P = L L^T`):
+//! The symmetric schemes generate `2n + 1` points from a mean `x` and the lower Cholesky factor
+//! `L` of the covariance (`P = L L^T`):
 //!
 //! ```text
 //! X_0 = x,   X_i = x + gamma L[:, i-1],   X_{n+i} = x - gamma L[:, i-1]   (i = 1..n)
@@ -28,15 +28,32 @@
 //! this can make `S` or `P^+` indefinite, which the filter reports as
 //! [`FilterError::NotPositiveDefinite`]. `n_sigma >= sqrt(n)` (`W_0 >= 0`) avoids it.
 //!
+//! # The spherical simplex set
+//! `Simplex` (Julier, "The spherical simplex unscented transformation", ACC 2003, with a
+//! centre weight of 0; filterpy's `SimplexSigmaPoints` is the same family) uses `n + 1` points of
+//! equal weight `W = 1 / (n + 1)` instead of `2n + 1`, all at `sqrt(n)` standard deviations from
+//! the mean, as the paper set with `n_sigma = sqrt(n)` places its own:
+//!
+//! ```text
+//! X_k = x + L u_k  (k = 0..n),   u_k[j] = 0 (j < k - 1),   u_k[k - 1] = k / sqrt(k (k + 1) W),
+//! u_k[j] = -1 / sqrt((j + 1) (j + 2) W)  (j >= k)      (rows j = 0..n-1)
+//! ```
+//!
+//! so that `sum_k W u_k = 0` and `sum_k W u_k u_k^T = I`: the mean and covariance of a linear
+//! map are again exact, at half the model runs. What it gives up is the symmetry that cancels
+//! the odd moments, so a nonlinear map's third-order terms enter the mean and covariance. The
+//! points share a suffix sum, so they are written in `O(n^2)` like the symmetric set.
+//!
 //! # Custom sets
 //! The filter takes its set through the [`SigmaPoints`] trait, which [`SigmaScheme`]
 //! implements; a caller can supply any other spread and weights of the symmetric `2n + 1`
-//! family (a different parametrisation, weights tuned offline, a set for one known `n`). The
-//! filter checks the two identities above (`|Wm_0 + 2 n W_i - 1| <= 1e-9 (1 + |Wm_0|)` and
-//! `|2 W_i gamma^2 - 1| <= 1e-9`) when it is built and rejects a set that breaks them, since the mean and
-//! the linear-map covariance would then be wrong. Sets of another shape (simplex, fifth-order
-//! sets with more points) are not supported: the generation, the low-rank and the square-root
-//! paths rely on the symmetric structure.
+//! family (a different parametrisation, weights tuned offline, a set for one known `n`), or of
+//! the simplex shape. The filter checks the identities of the shape when it is built and
+//! rejects a set that breaks them, since the mean and the linear-map covariance would then be
+//! wrong: for the symmetric shape `|Wm_0 + 2 n W_i - 1| <= 1e-9 (1 + |Wm_0|)` and
+//! `|2 W_i gamma^2 - 1| <= 1e-9`; for the simplex `Wm_0 = Wc_0 = W_i` and `|(n + 1) W_i - 1| <=
+//! 1e-9`. Sets of another shape (fifth-order sets with more points) are not supported. The
+//! square-root form needs the symmetric shape: its update rotates the `±` pairs.
 
 use crate::error::FilterError;
 
@@ -62,10 +79,22 @@ pub enum SigmaScheme {
         /// Secondary scaling, usually 0 or `3 - n`.
         kappa: f64,
     },
+    /// The spherical simplex set: `n + 1` points of weight `1 / (n + 1)` (module docs).
+    Simplex,
 }
 
-/// A sigma-point set of the symmetric `2n + 1` family: its spread and weights for a given
-/// dimension. Called once when the filter is built (for `n`) and by
+/// The shape of a sigma-point set: how many points there are and how they are drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Shape {
+    /// `2n + 1` points: the mean and `x ± gamma L[:, j]`.
+    #[default]
+    Symmetric,
+    /// `n + 1` points of equal weight on a sphere of radius `gamma` (no central point).
+    Simplex,
+}
+
+/// A sigma-point set of the symmetric `2n + 1` family or of the simplex shape: its spread and
+/// weights for a given dimension. Called once when the filter is built (for `n`) and by
 /// [`crate::Ukf::set_covariance_factor`] (for the factor's rank `r`), so it should not allocate.
 pub trait SigmaPoints {
     /// Spread and weights for dimension `n` (`Weights::n` must equal `n`), or an error for
@@ -117,6 +146,26 @@ pub(crate) fn checked_weights<S: SigmaPoints + ?Sized>(
     if w.gamma <= 0.0 {
         return bad("sigma.gamma", w.gamma, "must be > 0");
     }
+    if w.shape == Shape::Simplex {
+        // One weight for every point, or the suffix-sum generation would not give the
+        // identity covariance.
+        if w.wm0 != w.wi || w.wc0 != w.wi {
+            return bad(
+                "sigma.wm0",
+                w.wm0,
+                "a simplex set has one weight for every point (Wm_0 = Wc_0 = W_i)",
+            );
+        }
+        let sum = (n + 1) as f64 * w.wi;
+        if (sum - 1.0).abs() > 1e-9 {
+            return bad(
+                "sigma.wi",
+                sum,
+                "simplex weights must sum to 1 ((n + 1) W_i)",
+            );
+        }
+        return Ok(w);
+    }
     let sum = w.wm0 + 2.0 * n as f64 * w.wi;
     // Relative to |Wm_0|: a strongly negative central weight cancels against the outer ones.
     if (sum - 1.0).abs() > 1e-9 * (1.0 + w.wm0.abs()) {
@@ -142,22 +191,39 @@ pub(crate) fn checked_weights<S: SigmaPoints + ?Sized>(
 pub struct Weights {
     /// State dimension the weights were computed for.
     pub n: usize,
-    /// Spread: `X_{i} = x ± gamma L[:, i-1]`.
+    /// Spread: `X_{i} = x ± gamma L[:, i-1]` (symmetric shape); the points' distance from the
+    /// mean in standard deviations of the whitened state, `sqrt(n)` (simplex).
     pub gamma: f64,
-    /// Mean weight of the central point.
+    /// Mean weight of the first point (the central one in the symmetric shape).
     pub wm0: f64,
-    /// Covariance weight of the central point.
+    /// Covariance weight of the first point.
     pub wc0: f64,
-    /// Weight (mean and covariance) of each of the `2n` outer points.
+    /// Weight (mean and covariance) of each of the other points.
     pub wi: f64,
+    /// How many points there are and how they are drawn.
+    pub shape: Shape,
 }
 
 impl Weights {
-    /// Number of sigma points, `2n + 1`.
-    pub fn len(&self) -> usize {
-        2 * self.n + 1
+    /// The weights of a set of the symmetric `2n + 1` family.
+    pub fn symmetric(n: usize, gamma: f64, wm0: f64, wc0: f64, wi: f64) -> Weights {
+        Weights {
+            n,
+            gamma,
+            wm0,
+            wc0,
+            wi,
+            shape: Shape::Symmetric,
+        }
     }
-    /// Always false (there is at least the central point).
+    /// Number of sigma points: `2n + 1` (symmetric) or `n + 1` (simplex).
+    pub fn len(&self) -> usize {
+        match self.shape {
+            Shape::Symmetric => 2 * self.n + 1,
+            Shape::Simplex => self.n + 1,
+        }
+    }
+    /// Always false (there is at least one point).
     pub fn is_empty(&self) -> bool {
         false
     }
@@ -202,6 +268,17 @@ impl SigmaScheme {
             });
         }
         let nf = n as f64;
+        if let SigmaScheme::Simplex = self {
+            let w = 1.0 / (nf + 1.0);
+            return Ok(Weights {
+                n,
+                gamma: nf.sqrt(),
+                wm0: w,
+                wc0: w,
+                wi: w,
+                shape: Shape::Simplex,
+            });
+        }
         // c = n + lambda (the squared spread).
         let (c, wm0, wc0) = match *self {
             SigmaScheme::Paper { n_sigma } => {
@@ -253,14 +330,9 @@ impl SigmaScheme {
                 let wm0 = lambda / c;
                 (c, wm0, wm0 + 1.0 - alpha * alpha + beta)
             }
+            SigmaScheme::Simplex => unreachable!("returned above"),
         };
-        Ok(Weights {
-            n,
-            gamma: c.sqrt(),
-            wm0,
-            wc0,
-            wi: 0.5 / c,
-        })
+        Ok(Weights::symmetric(n, c.sqrt(), wm0, wc0, 0.5 / c))
     }
 }
 
@@ -299,6 +371,46 @@ pub fn generate(x: &[f64], l: faer::MatRef<'_, f64>, gamma: f64, out: &mut [f64]
             let d = gamma * l[(i, j)];
             plus[i] = x[i] + d;
             minus[i] = x[i] - d;
+        }
+    }
+}
+
+/// Write the `r + 1` points of the spherical simplex set of `(x, S)` for a covariance factor
+/// `P = S S^T` (`n x r`; lower triangular when `lower`, so that only its lower triangle is read)
+/// with point weight `w = 1 / (r + 1)` into `out` (column-major, point `k` in
+/// `out[k n .. (k + 1) n]`); `t` (length `n`) is scratch. Panics if `out.len() < n (r + 1)` or
+/// `t.len() < n`.
+///
+/// Point `k` is `x + T_k + d_k S[:, k-1]` with the suffix sum `T_k = sum_{j >= k} c_j S[:, j]`,
+/// `c_j = -1 / sqrt((j + 1) (j + 2) w)` and `d_k = k / sqrt(k (k + 1) w)` (module docs), built
+/// from the last point back so that every point costs one or two columns.
+pub fn generate_simplex(
+    x: &[f64],
+    s: faer::MatRef<'_, f64>,
+    lower: bool,
+    w: f64,
+    out: &mut [f64],
+    t: &mut [f64],
+) {
+    let n = x.len();
+    let r = s.ncols();
+    let t = &mut t[..n];
+    t.fill(0.0);
+    for k in (0..=r).rev() {
+        let pt = &mut out[k * n..(k + 1) * n];
+        for ((p, &xi), &ti) in pt.iter_mut().zip(x).zip(t.iter()) {
+            *p = xi + ti;
+        }
+        if k >= 1 {
+            let col = k - 1;
+            let first = if lower { col } else { 0 };
+            let d = k as f64 / ((k * (k + 1)) as f64 * w).sqrt();
+            let c = -1.0 / ((k * (k + 1)) as f64 * w).sqrt();
+            for i in first..n {
+                let v = s[(i, col)];
+                pt[i] += d * v;
+                t[i] += c * v;
+            }
         }
     }
 }

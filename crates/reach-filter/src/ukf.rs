@@ -16,7 +16,7 @@ use rayon::prelude::*;
 
 use crate::error::{FilterError, Stage};
 use crate::model::{MeasurementModel, ProcessModel};
-use crate::sigma::{self, SigmaPoints, SigmaScheme, Weights};
+use crate::sigma::{self, Shape, SigmaPoints, SigmaScheme, Weights};
 use crate::sqrt;
 
 /// A covariance matrix: diagonal (what REACH uses for `Q` and `R`) or dense.
@@ -397,6 +397,14 @@ fn lower_product(
     );
 }
 
+/// The full sigma-point set of `(x, L)` (`L` lower triangular) into `sig`.
+fn draw(x: &[f64], l: MatRef<'_, f64>, w: &Weights, sig: &mut [f64], suffix: &mut [f64]) {
+    match w.shape {
+        Shape::Symmetric => sigma::generate(x, l, w.gamma, sig),
+        Shape::Simplex => sigma::generate_simplex(x, l, true, w.wi, sig, suffix),
+    }
+}
+
 /// `a += alpha d d^T` on the lower triangle.
 fn add_rank1_lower(mut a: MatMut<'_, f64>, d: &[f64], alpha: f64) {
     for (j, &dj) in d.iter().enumerate() {
@@ -530,6 +538,8 @@ pub struct Ukf<P: ProcessModel, M: MeasurementModel, S: SigmaPoints = SigmaSchem
     /// Set by [`Ukf::set_covariance_factor`]: the next predict draws its `2r + 1` points from
     /// the first `r` columns of `l` with these weights (for dimension `r`).
     pub(crate) low_rank: Option<Weights>,
+    /// Scratch for the simplex set's suffix sum.
+    pub(crate) suffix: Vec<f64>,
     pub(crate) neg_ones: Mat<f64>,
     pub(crate) s: Mat<f64>,
     pub(crate) ls: Mat<f64>,
@@ -582,6 +592,14 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
                 });
             }
         }
+        if options.square_root && w.shape != Shape::Symmetric {
+            return Err(FilterError::InvalidParameter {
+                name: "square_root",
+                value: 1.0,
+                reason: "the square-root form needs a symmetric sigma-point set (its update \
+                         rotates the +/- pairs)",
+            });
+        }
         if options.square_root && (w.wi.is_nan() || w.wi <= 0.0) {
             return Err(FilterError::InvalidParameter {
                 name: "square_root",
@@ -610,6 +628,7 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
             x_new: vec![0.0; n],
             p_new: Mat::zeros(n, n),
             sig: vec![0.0; n * nl],
+            suffix: vec![0.0; n],
             prop: vec![0.0; n * nl],
             dev: vec![0.0; n * nl],
             zfull: vec![0.0; mm * nl],
@@ -977,19 +996,33 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
         // Whether P was factorised into l_work here (swapped into l on success).
         let mut factored = false;
         match low {
-            Some(wl) => sigma::generate_factor(
-                &self.x,
-                self.l.as_ref().subcols(0, wl.n),
-                wl.gamma,
-                &mut self.sig,
-            ),
+            Some(wl) => {
+                let s = self.l.as_ref().subcols(0, wl.n);
+                match wl.shape {
+                    Shape::Symmetric => sigma::generate_factor(&self.x, s, wl.gamma, &mut self.sig),
+                    Shape::Simplex => sigma::generate_simplex(
+                        &self.x,
+                        s,
+                        false,
+                        wl.wi,
+                        &mut self.sig,
+                        &mut self.suffix,
+                    ),
+                }
+            }
             None => {
                 if !self.opts.square_root && !self.l_valid {
                     self.factor_p(Stage::Predict)?;
                     factored = true;
                 }
                 let l = if factored { &self.l_work } else { &self.l };
-                sigma::generate(&self.x, l.as_ref(), self.w.gamma, &mut self.sig);
+                draw(
+                    &self.x,
+                    l.as_ref(),
+                    &self.w,
+                    &mut self.sig,
+                    &mut self.suffix,
+                );
             }
         }
 
@@ -1162,7 +1195,13 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
             // p_new now holds P^- (possibly jittered): it is the prior used below.
             &self.l_work
         };
-        sigma::generate(&self.x, l.as_ref(), self.w.gamma, &mut self.sig);
+        draw(
+            &self.x,
+            l.as_ref(),
+            &self.w,
+            &mut self.sig,
+            &mut self.suffix,
+        );
         let tm = Instant::now();
         self.measure(measurement, t);
         self.stats.measurement_time += tm.elapsed();

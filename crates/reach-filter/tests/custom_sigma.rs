@@ -15,13 +15,13 @@ struct MyJulier {
 impl SigmaPoints for MyJulier {
     fn weights(&self, n: usize) -> Result<Weights, FilterError> {
         let c = n as f64 + self.kappa;
-        Ok(Weights {
+        Ok(Weights::symmetric(
             n,
-            gamma: c.sqrt(),
-            wm0: self.kappa / c,
-            wc0: self.kappa / c,
-            wi: 1.0 / (2.0 * c),
-        })
+            c.sqrt(),
+            self.kappa / c,
+            self.kappa / c,
+            1.0 / (2.0 * c),
+        ))
     }
 }
 
@@ -29,13 +29,7 @@ impl SigmaPoints for MyJulier {
 struct Broken;
 impl SigmaPoints for Broken {
     fn weights(&self, n: usize) -> Result<Weights, FilterError> {
-        Ok(Weights {
-            n,
-            gamma: 1.0,
-            wm0: 0.5,
-            wc0: 0.5,
-            wi: 0.5,
-        })
+        Ok(Weights::symmetric(n, 1.0, 0.5, 0.5, 0.5))
     }
 }
 

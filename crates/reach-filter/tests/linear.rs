@@ -118,6 +118,78 @@ fn every_scheme_equals_the_kalman_filter() {
     }
 }
 
+/// The spherical simplex set (n + 1 points) is exact on a linear model too; the square-root
+/// form, which rotates the symmetric set's pairs, refuses it.
+#[test]
+fn the_simplex_set_equals_the_kalman_filter_and_the_square_root_form_refuses_it() {
+    let e = run(SigmaScheme::Simplex, false);
+    println!("Simplex: worst relative difference {e:.3e}");
+    assert!(e < 1e-10, "{e}");
+    let lin = model();
+    let r = Ukf::new(
+        &lin,
+        &lin,
+        &[0.0; 4],
+        Covariance::Diagonal(vec![1.0; 4]),
+        UkfOptions {
+            scheme: SigmaScheme::Simplex,
+            square_root: true,
+            ..Default::default()
+        },
+    );
+    let e = r.err().expect("square root with a simplex set").to_string();
+    assert!(e.contains("symmetric"), "{e}");
+}
+
+/// The points themselves: `n + 1` of them, weight `1 / (n + 1)` each, all `sqrt(n)` whitened
+/// standard deviations from the mean, with the mean and covariance of `(x, L L^T)` to
+/// rounding, for a full lower-triangular `L` and for a general `n x r` factor.
+#[test]
+fn simplex_points_carry_the_mean_and_covariance() {
+    use reach_filter::sigma::generate_simplex;
+    let n = 7;
+    let w = SigmaScheme::Simplex.weights(n).unwrap();
+    assert_eq!(w.len(), n + 1);
+    assert!((w.wi * (n + 1) as f64 - 1.0).abs() < 1e-15);
+    assert_eq!((w.wm0, w.wc0), (w.wi, w.wi));
+    let x: Vec<f64> = (0..n).map(|i| 0.3 * i as f64 - 1.0).collect();
+    let l = Mat::from_fn(n, n, |i, j| match i.cmp(&j) {
+        std::cmp::Ordering::Less => 0.0,
+        std::cmp::Ordering::Equal => 1.0 + 0.1 * i as f64,
+        std::cmp::Ordering::Greater => 0.2 * ((i * 3 + j) % 5) as f64 - 0.4,
+    });
+    let s = Mat::from_fn(n, 3, |i, j| ((i + 2 * j) % 4) as f64 * 0.5 - 0.7);
+    for (f, lower) in [(l.as_ref(), true), (s.as_ref(), false)] {
+        let r = f.ncols();
+        let wr = SigmaScheme::Simplex.weights(r).unwrap();
+        let mut pts = vec![0.0; n * (r + 1)];
+        generate_simplex(&x, f, lower, wr.wi, &mut pts, &mut vec![0.0; n]);
+        let want = f * f.transpose();
+        for i in 0..n {
+            let mean: f64 = (0..=r).map(|k| wr.wi * pts[k * n + i]).sum();
+            assert!((mean - x[i]).abs() < 1e-12, "r {r}: mean[{i}] {mean}");
+            for j in 0..n {
+                let c: f64 = (0..=r)
+                    .map(|k| wr.wi * (pts[k * n + i] - x[i]) * (pts[k * n + j] - x[j]))
+                    .sum();
+                assert!((c - want[(i, j)]).abs() < 1e-12, "r {r}: P[{i},{j}]");
+            }
+        }
+    }
+    // The radius, in whitened coordinates of L: solve L u = X - x.
+    let mut pts = vec![0.0; n * (n + 1)];
+    generate_simplex(&x, l.as_ref(), true, w.wi, &mut pts, &mut vec![0.0; n]);
+    for k in 0..=n {
+        let mut u = vec![0.0; n];
+        for i in 0..n {
+            let acc: f64 = (0..i).map(|j| l[(i, j)] * u[j]).sum();
+            u[i] = (pts[k * n + i] - x[i] - acc) / l[(i, i)];
+        }
+        let radius = u.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert!((radius - w.gamma).abs() < 1e-12, "point {k}: {radius}");
+    }
+}
+
 #[test]
 fn square_root_form_equals_the_kalman_filter() {
     for s in schemes() {

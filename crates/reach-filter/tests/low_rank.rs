@@ -96,23 +96,29 @@ fn filter(model: &Lin, scheme: SigmaScheme) -> Ukf<Lin, First> {
     Ukf::new(model, &First, &x0(), Covariance::scalar(N, 1.0), opts).unwrap()
 }
 
+/// The simplex set takes `r + 1` points where the symmetric ones take `2r + 1`.
 #[test]
 fn linear_predict_is_exact_with_2r_plus_1_calls() {
     let model = Lin::new(false);
     let s = factor();
-    for scheme in [
-        SigmaScheme::Paper { n_sigma: 2.0 },
-        SigmaScheme::Merwe {
-            alpha: 0.3,
-            beta: 2.0,
-            kappa: 0.0,
-        },
+    for (scheme, calls, full) in [
+        (SigmaScheme::Paper { n_sigma: 2.0 }, 2 * 2 + 1, 2 * N + 1),
+        (
+            SigmaScheme::Merwe {
+                alpha: 0.3,
+                beta: 2.0,
+                kappa: 0.0,
+            },
+            2 * 2 + 1,
+            2 * N + 1,
+        ),
+        (SigmaScheme::Simplex, 2 + 1, N + 1),
     ] {
         let mut ukf = filter(&model, scheme);
         ukf.set_covariance_factor(s.as_ref()).unwrap();
         model.calls.store(0, Ordering::Relaxed);
         ukf.predict(&model, 0.0, 0.1, &q()).unwrap();
-        assert_eq!(model.calls.load(Ordering::Relaxed), 2 * 2 + 1, "{scheme:?}");
+        assert_eq!(model.calls.load(Ordering::Relaxed), calls, "{scheme:?}");
         let mut fx = vec![0.0; N];
         model.apply(&x0(), &mut fx);
         // F S, then F S S^T F^T + Q
@@ -138,7 +144,7 @@ fn linear_predict_is_exact_with_2r_plus_1_calls() {
         // The factor served one predict: the next one uses all 2n + 1 points again.
         model.calls.store(0, Ordering::Relaxed);
         ukf.predict(&model, 0.1, 0.1, &q()).unwrap();
-        assert_eq!(model.calls.load(Ordering::Relaxed), 2 * N + 1);
+        assert_eq!(model.calls.load(Ordering::Relaxed), full, "{scheme:?}");
     }
 }
 

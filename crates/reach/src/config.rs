@@ -21,6 +21,9 @@ pub enum SigmaKind {
     Julier,
     /// Van der Merwe's scaled set with `alpha`, `beta`, `kappa`.
     Merwe,
+    /// The spherical simplex set: `n + 1` points instead of `2n + 1`, no scaling key
+    /// ([`reach_filter::sigma`]).
+    Simplex,
 }
 
 /// Filter settings: sigma points, initial covariance, process noise, health bounds and the
@@ -98,6 +101,7 @@ impl FilterSettings {
                 beta: self.beta,
                 kappa: self.kappa,
             },
+            SigmaKind::Simplex => SigmaScheme::Simplex,
         }
     }
 }
@@ -509,6 +513,7 @@ impl EstimatorConfig {
                 (SigmaKind::Merwe, _) if !(f.alpha * f.alpha).is_finite() => "filter.alpha",
                 (SigmaKind::Merwe, "alpha") => "filter.alpha",
                 (SigmaKind::Merwe, _) => "filter.kappa",
+                (SigmaKind::Simplex, _) => "filter.sigma",
             };
             return bad(
                 field,

@@ -451,3 +451,31 @@ fn models_too_fine_to_step_are_refused() {
         Err(reach::SimulationError::TruthStep(_))
     ));
 }
+
+/// The spherical simplex set (`sigma = "simplex"`, `n + 1` points instead of `2n + 1`) runs
+/// through the same estimator: batched and parallel give its point-by-point bits, and it ends
+/// where the symmetric set ends to within twice the symmetric run's posterior sd. Both
+/// approximate the same posterior to second order and differ only by third-order terms, so a
+/// difference beyond the posterior's own spread would be a bug, not the set (measured on
+/// held-out seeds, docs/results/perf.md, lever 4: at most 0.8 sd).
+#[test]
+fn the_simplex_set_follows_the_failure_as_the_symmetric_set_does() {
+    let (t, z) = measurements();
+    let mut cfg = config();
+    cfg.filter.sigma = reach::SigmaKind::Simplex;
+    assert_batching_keeps_the_bits(cfg.clone(), &t, &z, "simplex");
+    let sym = run(&config(), &t, &z, 0.0);
+    let spx = run(&cfg, &t, &z, 0.0);
+    let (a, b) = (sym.last().unwrap(), spx.last().unwrap());
+    println!(
+        "symmetric {:.3?} sd {:.3?}\nsimplex   {:.3?}",
+        a.health, a.sd, b.health
+    );
+    for i in 0..a.health.len() {
+        assert!(
+            (a.health[i] - b.health[i]).abs() <= 2.0 * a.sd[i],
+            "A{}: {a:?} vs {b:?}",
+            i + 1
+        );
+    }
+}

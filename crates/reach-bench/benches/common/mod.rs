@@ -55,6 +55,17 @@ pub struct Case {
 impl Case {
     /// State dimension `n`, `m = 5` measurements, paper sigma points with `n_sigma = sqrt(3)`.
     pub fn new(n: usize, square_root: bool) -> Self {
+        Self::with_scheme(
+            n,
+            square_root,
+            SigmaScheme::Paper {
+                n_sigma: 3f64.sqrt(),
+            },
+        )
+    }
+
+    /// As [`Case::new`] with another sigma-point set.
+    pub fn with_scheme(n: usize, square_root: bool, scheme: SigmaScheme) -> Self {
         let m = 5;
         let model = Cheap { n, m };
         let x0: Vec<f64> = (0..n).map(|i| 0.01 * i as f64).collect();
@@ -65,9 +76,7 @@ impl Case {
             &x0,
             p0,
             UkfOptions {
-                scheme: SigmaScheme::Paper {
-                    n_sigma: 3f64.sqrt(),
-                },
+                scheme,
                 square_root,
                 ..Default::default()
             },
