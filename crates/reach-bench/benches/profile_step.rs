@@ -7,7 +7,8 @@
 //! callgrind_annotate --inclusive=yes callgrind.out.<pid> | grep -E 'Ukf.*(predict|update)'
 //! ```
 //!
-//! Arguments: state dimension `n`, `standard` or `sqrt`, number of predict + update steps
+//! Arguments: state dimension `n`, `standard`, `sqrt` or `simplex` (the standard form with the
+//! spherical simplex set), number of predict + update steps
 //! (flags such as the `--bench` that `cargo bench` passes are ignored).
 
 mod common;
@@ -15,9 +16,14 @@ mod common;
 fn main() {
     let args: Vec<String> = std::env::args().filter(|a| !a.starts_with("--")).collect();
     let n: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(131);
-    let sr = args.get(2).is_some_and(|a| a == "sqrt");
+    let form = args.get(2).map_or("standard", String::as_str);
+    let sr = form == "sqrt";
     let steps: usize = args.get(3).and_then(|a| a.parse().ok()).unwrap_or(20);
-    let mut case = common::Case::new(n, sr);
+    let mut case = if form == "simplex" {
+        common::Case::with_scheme(n, false, reach_filter::SigmaScheme::Simplex)
+    } else {
+        common::Case::new(n, sr)
+    };
     let mut nis = 0.0;
     for _ in 0..steps {
         nis += case.step();
