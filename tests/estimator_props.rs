@@ -57,8 +57,12 @@ fn random_sample_sequences_keep_the_contract() {
         total.skipped_steps += s.skipped_steps;
     }
     eprintln!("{total:?}");
-    // The generator reaches every branch of the contract, so the test can fail.
-    assert!(total.accepted > 500, "{total:?}");
+    // The generator reaches every branch of the contract, so the test can fail. These are
+    // coverage guards, not estimates: the counts follow the random case lengths (seed 17:
+    // accepted 912; 25 other seeds: 523-1077, refused 218-383, recoveries 626-1062), so each
+    // mark sits below half the smallest count seen. The former accepted > 500 was within 5 %
+    // of one of them.
+    assert!(total.accepted > 250, "{total:?}");
     assert!(total.refused > 100, "{total:?}");
     assert!(total.recoveries > 10, "{total:?}");
 }

@@ -167,10 +167,19 @@ fn alarms_fire_on_failure_only() {
     assert!(tta > 0.0 && tta < 1.0, "time to alarm {tta} s");
     assert!(failed.alarm_summary[1..].iter().all(|s| s.raised == 0));
 
-    let healthy = simulate(&scenario(false, 4.0));
+    let healthy_sc = scenario(false, 4.0);
+    let healthy = simulate(&healthy_sc);
     assert!(healthy.alarms.is_empty(), "{:?}", healthy.alarms);
     assert!(healthy.recoveries.is_empty());
-    // The healthy fish's failure probabilities stay far from the alarm level.
+    // The healthy fish's failure probabilities stay far from the alarm level (raise above
+    // 1 - alpha = 0.95): below the clear level (0.5), so no estimate even enters the
+    // hysteresis band. This is the largest over 400 samples of five actuators, and it scatters
+    // over decades with the seed (0.001-0.055 on seed 1 and fresh seeds 10101-10501); the
+    // former mark, alpha = 0.05, was exceeded on seed 10301. A probability of 0.5 needs the
+    // estimate itself down at the threshold, half-way from the true health 1 to failure: four
+    // or more of its sds (health sds 0.07-0.12 after a few seconds), which a consistent filter
+    // does with probability below 1e-4 per sample.
+    let alarm = healthy_sc.alarm;
     let worst = healthy
         .estimate
         .iter()
@@ -178,10 +187,13 @@ fn alarms_fire_on_failure_only() {
             e.health
                 .iter()
                 .zip(&e.sd)
-                .map(|(&h, &s)| reach::alarm::failure_probability(h, s, 0.5))
+                .map(|(&h, &s)| reach::alarm::failure_probability(h, s, alarm.threshold))
         })
         .fold(0.0, f64::max);
-    assert!(worst < 0.05, "worst failure probability {worst}");
+    assert!(
+        worst < alarm.clear_probability,
+        "worst failure probability {worst}"
+    );
 
     // reach simulate: alarms.csv and the summary.
     let out = scratch("simulate-alarms");
@@ -305,7 +317,19 @@ fn divergence_recovery_on_injected_faults() {
     assert_eq!(est.counters().skipped_steps, 5);
     let last = last.unwrap();
     assert!(last.health[0] < 0.2, "A1 still found: {}", last.health[0]);
-    assert!(last.health[1..].iter().all(|&h| h > 0.8));
+    // The healthy actuators end within 4 of their own sds of their true health 1 (a consistent
+    // filter leaves that band with probability 6e-5 per actuator). A fixed 0.8, the former
+    // mark, is only about 1.7 sds for A3 (sd 0.115): on seed 1 and 25 fresh seeds the lowest
+    // healthy estimate was 0.840 (A4, sd 0.083) and 0.847 (A3, sd 0.116).
+    for i in 1..last.health.len() {
+        assert!(
+            (last.health[i] - 1.0).abs() < 4.0 * last.sd[i],
+            "A{}: {} (sd {})",
+            i + 1,
+            last.health[i],
+            last.sd[i]
+        );
+    }
 
     // A measurement spike through the binary: recovered, flagged, counted, no NaN.
     let mut lines = log_from(&rec);

@@ -82,10 +82,21 @@ fn close(a: f64, b: f64, what: &str) {
 /// Q only: the tuned file resolves, its five process-noise sds are the original's times
 /// sqrt(after.q_scale), and running it reproduces the reported consistent fraction exactly.
 /// Three steps, so that the chosen Q scale is not 1 (the first bisection point is).
+/// The scenario's process-noise sds are set 100x below the default's (Q x 1e-4), so that the
+/// search must move Q on every seed: the bisection's first point is the scenario's own Q, which
+/// the default's Q would often win (the search kept Q x 1 on four of five fresh seeds), while
+/// a Q this small leaves the filter overconfident on every seed (Q x 1000 won on all nine
+/// seeds tried).
 #[test]
 fn tuned_file_carries_the_scaled_q_and_reproduces_the_fraction() {
     let dir = scratch("q");
-    let text = short_scenario();
+    let text = short_scenario()
+        .replace("q_position_sd = 1e-5 ", "q_position_sd = 1e-7 ")
+        .replace("q_rate_sd = 0.001 ", "q_rate_sd = 1e-5 ")
+        .replace("q_health_sd = 0.03 ", "q_health_sd = 3e-4 ");
+    assert_eq!(text.matches("e-7 ").count(), 1, "{text}");
+    assert_eq!(text.matches("= 1e-5 ").count(), 1, "{text}");
+    assert_eq!(text.matches("= 3e-4 ").count(), 1, "{text}");
     let (out, tuned, report) = run_tune(&dir, &text, &["--iterations", "3", "--target", "0"]);
     assert!(out.status.success(), "tune failed: {}", stderr(&out));
     let table = String::from_utf8_lossy(&out.stdout);

@@ -1,6 +1,7 @@
 //! The tuned noise presets (`fixtures/scenarios/tuned/`, found by `reach tune --blocks` or
 //! `--tune-r` on seed 1, see `docs/results/noise.md`) on a seed the search never saw: the windowed NIS test
-//! must pass at least as often as measured there, and the rating must stay.
+//! must pass about as often as a preset that fits (a pass mark any seed meets with high
+//! probability, see [`BEND_MIN`]), and the rating must stay.
 
 use std::path::Path;
 
@@ -15,17 +16,21 @@ const HELD_OUT_SEED: u64 = 7;
 /// scatter more (bend at 5 s on seed 7: 78 %), and 10 s take a few seconds here.
 const DURATION_S: f64 = 10.0;
 
-/// Thresholds just below what seed 7 measured (the runs are deterministic): bend 84.5 %, IMU
-/// 66.9 % (with the corrected ends an IMU filter now takes by default; 59.3 % with the lumped
-/// ones), GPS 96.9 %. The scenarios' original noise gives bend 84.5 %, IMU 0 %, and an ideal
-/// filter's fraction averages 95 % with a 10th percentile of 92 % (crates/reach/tests/noise.rs).
-const BEND_MIN: f64 = 0.82;
-const IMU_MIN: f64 = 0.65;
-const GPS_MIN: f64 = 0.95;
-
-/// The IMU preset with the change detector re-opening health and body, on seed 7: 70.9 % with
-/// the corrected ends (70.4 % lumped; the plain preset 66.9 %).
-const IMU_CHANGE_BODY_MIN: f64 = 0.69;
+/// Pass marks for one run's consistent fraction. They were once set just below what seed 7
+/// measured (bend 0.82, IMU 0.65, GPS 0.95, IMU with the detector 0.69), and failed on most
+/// other seeds: one 10 s run holds only about 20 independent windows of 50, so its fraction
+/// scatters by several points (seeds 201-212, held apart for this: bend 0.78-0.97, IMU
+/// 0.52-0.73, GPS 0.90-0.99, IMU with the detector 0.66-0.83). Each mark is the 0.1 % quantile
+/// of a binomial fraction over 20 windows with the mean measured on seeds 201-212 (bend 0.869,
+/// IMU 0.664, GPS 0.936, detector 0.757); the measured spread is below the binomial one, so a
+/// fresh seed misses a mark less often than 1 in 1000. The marks still catch a preset that
+/// does not fit: the scenarios' original noise gives IMU 0 %. Seed 7, checked here, gave bend 84.5 %, IMU 66.9 %, GPS 96.9 %, detector 70.9 %;
+/// fresh seeds 10107-10507 gave bend 0.89-0.94, IMU 0.52-0.72, GPS 0.95-0.99, detector
+/// 0.52-0.86.
+const BEND_MIN: f64 = 0.60;
+const IMU_MIN: f64 = 0.35;
+const GPS_MIN: f64 = 0.70;
+const IMU_CHANGE_BODY_MIN: f64 = 0.45;
 
 /// Run a preset on the held-out seed, with its A1 failure moved to `failed`.
 fn run_preset(file: &str, failed: usize) -> reach::metrics::RunMetrics {
@@ -137,7 +142,10 @@ fn run_lumped(
 /// Two IMUs, at A1 and A4 (the paper's S14), on an A2 failure, lumped ends: on fresh seeds
 /// 9-13 the plain preset diverges after it (rated poor on seeds 10-13), while with the
 /// detector re-opening health every one of the 25 runs S14 x A1..A5 rates excellent. Seeds 10
-/// and 11, both poor plain, are checked here.
+/// and 11 are checked here. The plain preset diverges on most seeds but not all (poor on 14 of
+/// 22 runs: seeds 201-212, and 10110-10510 and 10111-10511 in place of 10 and 11; where it did
+/// not diverge the two runs can end alike, rms 0.063 and 0.063 on seed 10111), so the rms is
+/// compared only where the plain run diverged. The detector rated excellent on all 22.
 #[test]
 fn with_the_change_detector_two_imus_follow_an_a2_failure() {
     for seed in [10, 11] {
@@ -148,15 +156,20 @@ fn with_the_change_detector_two_imus_follow_an_a2_failure() {
             plain.rating, plain.rms, change.rating, change.rms
         );
         assert_eq!(change.rating, Rating::Excellent, "seed {seed}");
-        assert!(change.rms < plain.rms, "seed {seed}");
+        if plain.rating == Rating::Poor {
+            assert!(change.rms < plain.rms, "seed {seed}");
+        }
     }
 }
 
 /// After a mid-body failure (A3), with lumped ends, the plain IMU preset's NIS lies far from
-/// its bounds (held-out seeds 4-13: 6-25 % consistent); the same preset with the change detector re-opening health
-/// and body gives 37-49 % on the
-/// same seeds, all rated excellent. The pass mark, a gain of at least 15 points, is below the
-/// smallest gain measured there (seed 12: 17.7).
+/// its bounds (held-out seeds 4-13: 6-25 % consistent); the same preset with the change
+/// detector re-opening health and body gives 37-49 % on the same seeds, all rated excellent.
+/// The gain varies with the seed (seeds 201-212: 0.17-0.35, mean 0.28; fresh seeds 10107-10507:
+/// 0.14-0.34; seed 7: 0.24), so a fixed pass mark of 15 points, once just below the smallest
+/// gain on seeds 4-13, failed on seed 10307 (0.144). What holds on every seed measured is that
+/// the detector makes the filter more consistent: over the 18 the gain averaged 0.27 with sd
+/// 0.06, five sds above zero, and its smallest was 0.14.
 #[test]
 fn the_change_detector_keeps_the_imu_filter_consistent_after_a_mid_body_failure() {
     let plain = run_lumped("imu-linear.toml", 3, HELD_OUT_SEED, None);
@@ -166,7 +179,7 @@ fn the_change_detector_keeps_the_imu_filter_consistent_after_a_mid_body_failure(
         plain.consistency_fraction, plain.rating, change.consistency_fraction, change.rating
     );
     assert!(
-        change.consistency_fraction >= plain.consistency_fraction + 0.15,
+        change.consistency_fraction > plain.consistency_fraction,
         "with the detector {} vs plain {}",
         change.consistency_fraction,
         plain.consistency_fraction
@@ -186,10 +199,13 @@ fn with_end_mass(text: &str, end_mass: &str) -> String {
 /// `[filter_model] end_mass = "corrected"` on the plain IMU preset, nothing else changed: on
 /// held-out seeds 3-7 it raised the consistent fraction by 7.6-10.5 points (seed 7: 59.3 % to
 /// 66.9 %) and lowered every actuator's health RMS (`docs/results/noise.md`, "The corrected
-/// end mass in the filter model"). The pass mark, a gain of 4 points, is about half the
-/// smallest gain measured there.
+/// end mass in the filter model"). The consistency gain holds on average, not on every seed
+/// (seeds 201-212: -0.1 to +16.7 points, mean 7.6; fresh seed 10307: 54.9 % to 53.3 %), so it
+/// is not asserted here; a pass mark of 4 points, once half the smallest gain on seeds 3-7,
+/// failed on 2 of 5 fresh seeds. The lower RMS held on all 18 seeds measured (by 7-34 %), and
+/// it is asserted.
 #[test]
-fn corrected_ends_make_the_imu_filter_more_consistent() {
+fn corrected_ends_make_the_imu_filter_more_accurate() {
     let (path, text) = preset_text("imu-linear.toml");
     let lumped = run_text(
         &with_end_mass(&text, "lumped"),
@@ -212,7 +228,6 @@ fn corrected_ends_make_the_imu_filter_more_consistent() {
         "imu-linear.toml, seed {HELD_OUT_SEED}: lumped {:.3} (rms {:.4}), corrected {:.3} (rms {:.4})",
         lumped.consistency_fraction, lumped.rms, corrected.consistency_fraction, corrected.rms
     );
-    assert!(corrected.consistency_fraction >= lumped.consistency_fraction + 0.04);
     assert!(corrected.rms < lumped.rms);
     assert_eq!(corrected.rating, Rating::Excellent);
 }

@@ -1,7 +1,7 @@
 //! A target crossing the ±pi bearing cut: with the measurement hooks (wrapped residual,
 //! circular mean) the estimate stays within a few noise standard deviations of the truth and
 //! the NIS stays chi-square sized; with plain arithmetic the same run misreads the bearing at
-//! the cut (an innovation of order pi) and its position error grows. The closure models
+//! the cut (an innovation of order pi) and, on most draws, its position error grows. The closure models
 //! (`FnProcess`, `FnMeasurement` with the bearing row declared an angle) give the same bits as
 //! the trait models.
 
@@ -33,11 +33,17 @@ struct Run {
 
 /// The trait models: `Radar { hooks }`.
 fn run(hooks: bool, square_root: bool, parallel: bool) -> Run {
+    run_seeded(hooks, square_root, parallel, 7)
+}
+
+/// [`run`] on the noise draws of `seed`.
+fn run_seeded(hooks: bool, square_root: bool, parallel: bool, seed: u64) -> Run {
     run_with(
         &RangeBearing { dt: 1.0 },
         &Radar { hooks },
         square_root,
         parallel,
+        seed,
     )
 }
 
@@ -46,12 +52,13 @@ fn run_with<P: ProcessModel, M: MeasurementModel>(
     radar: &M,
     square_root: bool,
     parallel: bool,
+    seed: u64,
 ) -> Run {
     // West of the radar at 100 m, drifting south at 0.25 m/s across the +pi -> -pi cut
     // (at step 11), acquired with a 4 m position uncertainty: for many steps the sigma
     // points and the measurements fall on both sides of the cut.
     let mut truth = [-100.0_f64, 3.0, 0.5, -0.25];
-    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let nr = Normal::new(0.0, SR).unwrap();
     let nb = Normal::new(0.0, SB).unwrap();
     let x0 = [truth[0] + 3.0, truth[1] - 3.0, 0.3, 0.0];
@@ -114,6 +121,9 @@ fn run_with<P: ProcessModel, M: MeasurementModel>(
 /// measurement alone. With dof 2 a NIS above 25 has probability 4e-6 per step.
 const TOL_POS: f64 = 1.5;
 const TOL_NIS: f64 = 25.0;
+/// The smallest bearing innovation that counts as misreading the cut (see
+/// [`hooks_track_across_the_bearing_cut_and_plain_arithmetic_does_not`]). Units: rad.
+const PLAIN_MIN_INNOVATION: f64 = 0.5;
 
 /// A run that handles the cut: bearing innovations within 6 sigma, position within
 /// [`TOL_POS`], NIS within [`TOL_NIS`].
@@ -144,15 +154,31 @@ fn hooks_track_across_the_bearing_cut_and_plain_arithmetic_does_not() {
     );
     // The same run without the hooks: at the cut the bearing innovation is of order pi (the
     // plain mean of points on both sides of the cut is far from either), against 6 sigma
-    // with the hooks. The estimate degrades rather than diverging, because the points that
-    // straddle the cut also inflate S, which discards the bearing at those steps.
+    // (0.03 rad) with the hooks. How far depends on how the points straddle the cut: on 2000
+    // fresh seeds it was 0.78 to 2 pi rad (28 below 1 rad), so the pass mark is 0.5 rad,
+    // 17 times the hooks' bound.
     assert!(
-        plain.max_bearing_innovation > 1.0,
+        plain.max_bearing_innovation > PLAIN_MIN_INNOVATION,
         "{:.4}",
         plain.max_bearing_innovation
     );
-    let good = run(true, false, false);
-    assert!(plain.max_err > good.max_err, "{:.3} m", plain.max_err);
+    // The estimate degrades, and on some draws diverges (hundreds of metres), but not on every
+    // draw: on 91 of 2000 fresh seeds the points that straddle the cut inflated S enough to
+    // discard the bearing there and the plain run ended no worse than the hooked one. So the
+    // comparison is over ten seeds, and the plain run must be worse on most of them: at a
+    // per-seed rate of 4.5 % five or more exceptions in ten have probability 5e-5.
+    let worse = (7..17)
+        .filter(|&seed| {
+            let plain = run_seeded(false, false, false, seed);
+            let good = run_seeded(true, false, false, seed);
+            println!(
+                "seed {seed}: max error plain {:.3} m, hooks {:.3} m",
+                plain.max_err, good.max_err
+            );
+            plain.max_err > good.max_err
+        })
+        .count();
+    assert!(worse >= 6, "plain arithmetic worse on {worse} of 10 seeds");
 }
 
 #[test]
@@ -169,38 +195,38 @@ fn closure_models_give_the_bits_of_the_trait_models() {
     let (cv, bearing_is_angle, plain) = (fn_cv(), fn_radar().angles(&[1]), fn_radar());
     for (sr, par) in [(false, false), (true, false), (false, true)] {
         let want = run(true, sr, par);
-        let got = run_with(&cv, &bearing_is_angle, sr, par);
+        let got = run_with(&cv, &bearing_is_angle, sr, par, 7);
         assert_eq!(got.bits.len(), 9 * STEPS);
         assert!(
             got.bits == want.bits,
             "sqrt {sr}, parallel {par}: angle row"
         );
         let want = run(false, sr, par);
-        let got = run_with(&cv, &plain, sr, par);
+        let got = run_with(&cv, &plain, sr, par, 7);
         assert!(
             got.bits == want.bits,
             "sqrt {sr}, parallel {par}: no angle row"
         );
     }
     // And serial and parallel agree for closures called from the rayon pool.
-    let serial = run_with(&cv, &bearing_is_angle, false, false);
-    let parallel = run_with(&cv, &bearing_is_angle, false, true);
+    let serial = run_with(&cv, &bearing_is_angle, false, false, 7);
+    let parallel = run_with(&cv, &bearing_is_angle, false, true, 7);
     assert!(serial.bits == parallel.bits);
 }
 
 #[test]
 fn a_declared_angle_row_crosses_the_bearing_cut() {
     let cv = fn_cv();
-    let good = run_with(&cv, &fn_radar().angles(&[1]), false, false);
+    let good = run_with(&cv, &fn_radar().angles(&[1]), false, false, 7);
     println!(
         "closure, bearing declared: max error {:.3} m, max NIS {:.2}, max |v_b| {:.4} rad",
         good.max_err, good.max_nis, good.max_bearing_innovation
     );
     assert_tracks(&good);
     // Undeclared, the same closure misreads the bearing at the cut.
-    let plain = run_with(&cv, &fn_radar(), false, false);
+    let plain = run_with(&cv, &fn_radar(), false, false, 7);
     assert!(
-        plain.max_bearing_innovation > 1.0,
+        plain.max_bearing_innovation > PLAIN_MIN_INNOVATION,
         "{:.4}",
         plain.max_bearing_innovation
     );

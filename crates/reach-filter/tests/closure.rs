@@ -61,13 +61,21 @@ fn compass() -> FnMeasurement<impl Fn(&[f64], f64, &mut [f64]) + Sync> {
 struct Run {
     /// Largest |heading error| after the first five steps. Units: rad.
     max_err: f64,
+    /// Largest |heading error| over the filter's own heading sd after the first five steps.
+    max_z: f64,
+    /// Largest heading sd of the filter after the first five steps. Units: rad.
+    max_sd: f64,
     /// The bits of every step's posterior mean, variances and NIS.
     bits: Vec<u64>,
 }
 
 fn run<P: ProcessModel>(process: &P, parallel: bool) -> Run {
+    run_seeded(process, parallel, 3)
+}
+
+fn run_seeded<P: ProcessModel>(process: &P, parallel: bool, seed: u64) -> Run {
     let h = compass();
-    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let noise = Normal::new(0.0, SC).unwrap();
     // Starts 0.2 rad short of the cut (crossed at step 4) and ends 1.3 rad past it.
     let mut theta = std::f64::consts::PI - 0.2;
@@ -84,7 +92,7 @@ fn run<P: ProcessModel>(process: &P, parallel: bool) -> Run {
     .unwrap();
     let q = Covariance::Diagonal(vec![1e-6, 1e-6]);
     let r = Covariance::scalar(2, SC * SC);
-    let (mut max_err, mut bits) = (0.0_f64, Vec::new());
+    let (mut max_err, mut max_z, mut max_sd, mut bits) = (0.0_f64, 0.0_f64, 0.0_f64, Vec::new());
     for k in 0..STEPS {
         theta = wrap_angle(theta + OMEGA);
         let z = [
@@ -97,11 +105,20 @@ fn run<P: ProcessModel>(process: &P, parallel: bool) -> Run {
         bits.extend((0..2).map(|i| ukf.variance(i).to_bits()));
         bits.push(inn.nis.to_bits());
         if k >= 5 {
-            max_err = max_err.max(wrap_angle(ukf.state()[0] - theta).abs());
+            let err = wrap_angle(ukf.state()[0] - theta).abs();
+            let sd = ukf.variance(0).sqrt();
+            max_err = max_err.max(err);
+            max_z = max_z.max(err / sd);
+            max_sd = max_sd.max(sd);
         }
     }
     assert!(theta < -1.0, "the run must cross the cut");
-    Run { max_err, bits }
+    Run {
+        max_err,
+        max_z,
+        max_sd,
+        bits,
+    }
 }
 
 #[allow(clippy::type_complexity)] // a closure's type cannot be named
@@ -121,19 +138,43 @@ fn a_declared_angle_state_gives_the_bits_of_the_trait_hooks() {
     assert!(run(&declared, false).bits == run(&declared, true).bits);
 }
 
+/// Seeds of [`a_declared_angle_state_tracks_the_heading_across_the_cut`]: 20 runs of 40 steps,
+/// well under a millisecond in all.
+const SEEDS: std::ops::Range<u64> = 3..23;
+
 #[test]
 fn a_declared_angle_state_tracks_the_heading_across_the_cut() {
-    let good = run(&closure_turn().angles(&[0]), false);
-    let plain = run(&closure_turn(), false);
-    println!(
-        "heading error after acquisition: declared {:.4} rad, undeclared {:.4} rad",
-        good.max_err, plain.max_err
+    let mut worst_plain = 0.0_f64;
+    for seed in SEEDS {
+        let good = run_seeded(&closure_turn().angles(&[0]), false, seed);
+        let plain = run_seeded(&closure_turn(), false, seed);
+        println!(
+            "seed {seed}: heading error after acquisition: declared {:.4} rad ({:.2} sd, sd <= {:.4} rad), undeclared {:.4} rad",
+            good.max_err, good.max_z, good.max_sd, plain.max_err
+        );
+        // Declared, the filter is consistent across the cut: its heading error stays within 5 of
+        // its own sds at every step (a normal draw leaves 5 sd with probability 6e-7, so 35
+        // steps with 2e-5 per run), and that sd is below one compass component's (after five
+        // fixes with an unknown rate about SC / sqrt(2), the same on every seed: the covariance
+        // does not depend on the draws). A fixed 0.1 rad, the bound once used, is 2.8 of those
+        // sds and was exceeded on 23 of 2000 fresh seeds (largest 0.139 rad, 4.1 sd).
+        assert!(good.max_sd < SC, "seed {seed}: sd {:.4} rad", good.max_sd);
+        assert!(
+            good.max_z < 5.0,
+            "seed {seed}: {:.4} rad, {:.2} sd",
+            good.max_err,
+            good.max_z
+        );
+        worst_plain = worst_plain.max(plain.max_err);
+    }
+    // Undeclared, the plain mean of points on both sides of the cut lies near 0, pi away, but
+    // only on the runs whose sigma points straddle the cut as it is crossed: 901 of 2000 fresh
+    // seeds ended more than 1 rad off (others as little as 0.02 rad). So the claim is about
+    // the set: that none of 20 runs loses the heading has probability about 0.55^20 = 6e-6.
+    assert!(
+        worst_plain > 1.0,
+        "undeclared, no run of {SEEDS:?} lost the heading: worst {worst_plain:.4} rad"
     );
-    // Two compass components of sd 0.05 fix the heading to about 0.035 rad per step, and the
-    // filter averages over steps: 0.1 rad is 3 single-step sigmas.
-    assert!(good.max_err < 0.1, "{:.4} rad", good.max_err);
-    // Undeclared, the plain mean of points on both sides of the cut lies near 0, pi away.
-    assert!(plain.max_err > 1.0, "{:.4} rad", plain.max_err);
 }
 
 #[test]

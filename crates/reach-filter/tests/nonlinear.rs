@@ -106,13 +106,18 @@ fn run(seed: u64, steps: usize, r_scale: f64, square_root: bool) -> Run {
     out
 }
 
+/// A consistent filter's time-averaged NIS leaves its two-sided 1 - alpha bounds on a fraction
+/// alpha of the seeds, by construction: with the 95 % bounds one seed in 20 fails (18 of 300
+/// fresh seeds did). The pass mark is the 99.9 % bounds, which a consistent filter leaves on
+/// one seed in 1000. They are [1.80, 2.21] here (2000 dof), so they still catch an R off by 20 %
+/// (a mean NIS near 2 / 1.2 = 1.67 or 2 / 0.8 = 2.5 where R dominates S).
 #[test]
-fn time_averaged_nis_is_inside_its_95_percent_bounds() {
+fn time_averaged_nis_is_inside_its_99_9_percent_bounds() {
     let r = run(1, 1000, 1.0, false);
     let sum: f64 = r.nis.iter().map(|x| x.0).sum();
     let dof: usize = r.nis.iter().map(|x| x.1).sum();
     let mean = sum / r.nis.len() as f64;
-    let (lo, hi) = chi2_bounds(dof, r.nis.len(), 0.05);
+    let (lo, hi) = chi2_bounds(dof, r.nis.len(), 0.001);
     println!("time-averaged NIS {mean:.4} in [{lo:.4}, {hi:.4}] (dof {dof})");
     assert!(lo < mean && mean < hi);
 }
@@ -139,11 +144,16 @@ fn monte_carlo_nees_is_inside_its_bounds() {
         "MC-average NEES ({runs} runs): overall {overall:.3}, per-step bounds [{lo:.3}, {hi:.3}], {inside}/{steps} steps inside"
     );
     assert!(lo < overall && overall < hi);
-    assert!(inside >= 90, "{inside}");
+    // Each step's average is inside its 95 % bounds with probability 0.95, but the 100 steps
+    // are not independent draws (the same 50 filters at consecutive steps): over 330 fresh
+    // seeds the count inside averaged 95.0 with sd 3.2, 1.5 times the binomial sd 2.2, and
+    // went as low as 83 (the former pass mark, 90, failed on 16 of 300). 80 is 4.6 such sds
+    // below 95.
+    assert!(inside >= 80, "{inside}");
 }
 
-fn verdicts(r_scale: f64) -> (f64, Verdict, [usize; 3]) {
-    let r = run(2, 500, r_scale, false);
+fn verdicts(seed: u64, r_scale: f64) -> (f64, Verdict, [usize; 3]) {
+    let r = run(seed, 500, r_scale, false);
     let mut c = Consistency::new(50, 0.05).unwrap();
     let mut counts = [0; 3];
     let mut last = Verdict::Consistent;
@@ -159,20 +169,34 @@ fn verdicts(r_scale: f64) -> (f64, Verdict, [usize; 3]) {
     (c.fraction_consistent(), last, counts)
 }
 
+/// 500 updates hold only ten independent windows of 50, so one run's consistent fraction
+/// scatters around 1 - alpha = 0.95: over 300 fresh seeds its sd was 0.043 and it fell to
+/// 0.79 (at or below 0.85 on 10 of them). Averaged over ten seeds the sd is about 0.014, and
+/// 0.85 is 7 of those below 0.95 (seeds 2-11 here: 0.924, seed 9 alone 0.838; the lowest
+/// mean of ten consecutive fresh seeds was 0.931).
 #[test]
 fn correct_r_is_mostly_consistent() {
-    let (frac, _, counts) = verdicts(1.0);
-    println!("R x 1: fraction consistent {frac:.3}, counts [cons, biased, conserv] {counts:?}");
-    assert!(frac > 0.85);
+    let fractions: Vec<f64> = (2..12)
+        .map(|seed| {
+            let (frac, _, counts) = verdicts(seed, 1.0);
+            println!(
+                "seed {seed}, R x 1: fraction consistent {frac:.3}, counts [cons, biased, conserv] {counts:?}"
+            );
+            frac
+        })
+        .collect();
+    let mean = fractions.iter().sum::<f64>() / fractions.len() as f64;
+    println!("R x 1: mean fraction consistent over ten seeds {mean:.3}");
+    assert!(mean > 0.85, "{mean}");
 }
 
 #[test]
 fn r_times_ten_is_conservative_and_r_over_ten_is_biased() {
-    let (f10, last10, c10) = verdicts(10.0);
+    let (f10, last10, c10) = verdicts(2, 10.0);
     println!("R x 10: fraction consistent {f10:.3}, counts {c10:?}, last {last10}");
     assert_eq!(last10, Verdict::Conservative);
     assert!(c10[2] as f64 > 0.9 * 500.0);
-    let (f01, last01, c01) = verdicts(0.1);
+    let (f01, last01, c01) = verdicts(2, 0.1);
     println!("R x 0.1: fraction consistent {f01:.3}, counts {c01:?}, last {last01}");
     assert_eq!(last01, Verdict::Biased);
     assert!(c01[1] as f64 > 0.9 * 500.0);
