@@ -164,9 +164,10 @@ fn hooks_track_across_the_bearing_cut_and_plain_arithmetic_does_not() {
     );
     // The estimate degrades, and on some draws diverges (hundreds of metres), but not on every
     // draw: on 91 of 2000 fresh seeds the points that straddle the cut inflated S enough to
-    // discard the bearing there and the plain run ended no worse than the hooked one. So the
-    // comparison is over ten seeds, and the plain run must be worse on most of them: at a
-    // per-seed rate of 4.5 % five or more exceptions in ten have probability 5e-5.
+    // discard the bearing there, and the plain run's largest error was no larger than the
+    // hooked one's. So the comparison is over ten seeds, and the plain run must be worse on
+    // most of them: at a per-seed rate of 4.5 % five or more exceptions in ten have
+    // probability 5e-5.
     let worse = (7..17)
         .filter(|&seed| {
             let plain = run_seeded(false, false, false, seed);

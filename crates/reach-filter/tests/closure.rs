@@ -157,7 +157,8 @@ fn a_declared_angle_state_tracks_the_heading_across_the_cut() {
         // steps with 2e-5 per run), and that sd is below one compass component's (after five
         // fixes with an unknown rate about SC / sqrt(2), the same on every seed: the covariance
         // does not depend on the draws). A fixed 0.1 rad, the bound once used, is 2.8 of those
-        // sds and was exceeded on 23 of 2000 fresh seeds (largest 0.139 rad, 4.1 sd).
+        // sds and was exceeded on 23 of 2000 fresh seeds (largest 0.139 rad; the largest error
+        // in sds, on any of them, 4.1).
         assert!(good.max_sd < SC, "seed {seed}: sd {:.4} rad", good.max_sd);
         assert!(
             good.max_z < 5.0,

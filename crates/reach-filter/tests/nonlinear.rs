@@ -145,7 +145,7 @@ fn monte_carlo_nees_is_inside_its_bounds() {
     );
     assert!(lo < overall && overall < hi);
     // Each step's average is inside its 95 % bounds with probability 0.95, but the 100 steps
-    // are not independent draws (the same 50 filters at consecutive steps): over 330 fresh
+    // are not independent draws (the same 50 filters at consecutive steps): over 300 fresh
     // seeds the count inside averaged 95.0 with sd 3.2, 1.5 times the binomial sd 2.2, and
     // went as low as 83 (the former pass mark, 90, failed on 16 of 300). 80 is 4.6 such sds
     // below 95.
