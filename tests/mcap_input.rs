@@ -43,8 +43,8 @@ fn run_mcap_replays_like_measurements_csv() {
     ok(replay(&sim.join("run.mcap"), None, &a, &[]));
     ok(replay(&sim.join("measurements.csv"), Some(&sc), &b, &[]));
     let d = max_diff(&a, &b);
-    // measurements.csv rounds values for text (4e-13 seen in the estimates); run.mcap keeps
-    // every f64 exactly.
+    // Both inputs hold every f64 exactly (shortest round-trip text, and JSON read with
+    // serde_json's float_roundtrip); run_mcap_reads_back_to_the_bit_on_a_sensitive_fish checks 0.
     assert!(
         d <= 1e-9,
         "run.mcap and measurements.csv replays differ by {d}"
@@ -444,4 +444,24 @@ fn write_measurement_messages(
         w.write_to_known_channel(&header, &data).unwrap();
     }
     w.finish().unwrap();
+}
+
+/// simulate's run.mcap decodes to its measurements to the bit, so its replay gives simulate's
+/// own estimates exactly. A short stiff fish (five 2 cm actuators) shows why this matters: JSON
+/// numbers read back one unit in the last place off (serde_json without `float_roundtrip`)
+/// grew there into 0.05 of health within 2 s (the robot sweep of 2026-12-24).
+#[test]
+fn run_mcap_reads_back_to_the_bit_on_a_sensitive_fish() {
+    let dir = scratch("mcap-input-bits");
+    let seg = "[[fish.segments]]\nkind = \"actuator\"\nlength = 0.02\nelements = 4\nyoungs_modulus = 1e6\ndensity = 1000.0\nsection = { shape = \"circle\", diameter = 0.01 }\n";
+    let scenario = format!("[run]\nduration = 2.0\n[fish]\n{}", seg.repeat(5));
+    let (_, sim) = simulate(&dir, &scenario, &[]);
+    let out = dir.join("from-mcap");
+    ok(replay(&sim.join("run.mcap"), None, &out, &[]));
+    let read = |d: &Path| std::fs::read_to_string(d.join("measurements.csv")).unwrap();
+    assert!(
+        read(&sim) == read(&out),
+        "run.mcap's measurements decode to other numbers than simulate wrote"
+    );
+    assert_eq!(max_diff(&sim, &out), 0.0);
 }
