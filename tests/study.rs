@@ -421,3 +421,38 @@ fn a_refused_study_writes_nothing() {
         "{err}"
     );
 }
+
+/// A fish of `n` equal 0.2 m actuators with a bend sensor on each (the sweep of robots not in
+/// the fixtures, 2026-12-24).
+fn fish_of(n: usize) -> String {
+    let seg = "[[fish.segments]]\nkind = \"actuator\"\nlength = 0.2\nelements = 4\nyoungs_modulus = 1e6\ndensity = 1000.0\nsection = { shape = \"circle\", diameter = 0.1 }\n";
+    let acts: Vec<String> = (1..=n).map(|i| i.to_string()).collect();
+    format!(
+        "[run]\nduration = 1.5\n[fish]\n{}[[sensors]]\nkind = \"bend\"\nactuators = [{}]\n",
+        seg.repeat(n),
+        acts.join(", ")
+    )
+}
+
+/// The placement plan is every placement of 1..=min(n, 4) sensors (Σ C(n, k), as
+/// docs/design/experiment.md says) on any fish: a 1-actuator fish used to get an empty plan
+/// (empty tables, exit 0) and a 3-actuator one lost its placement with a sensor on each.
+#[test]
+fn placement_plans_cover_every_placement_on_small_fish() {
+    for (n, placements) in [(1, 1), (3, 7), (4, 15), (5, 30), (7, 98)] {
+        let base = Scenario::from_toml(&fish_of(n), "fish").unwrap();
+        let plan = study::plan(
+            StudyKind::Placement {
+                sensor: assrsim::SensorKind::Bend,
+            },
+            &base,
+        )
+        .unwrap();
+        let distinct: std::collections::BTreeSet<&str> =
+            plan.iter().map(|r| r.placement.as_str()).collect();
+        assert_eq!(distinct.len(), placements, "n = {n}: {distinct:?}");
+        assert_eq!(plan.len(), placements * n, "n = {n}");
+        let all: String = (1..=n.min(4)).map(|i| i.to_string()).collect();
+        assert!(distinct.contains(format!("S{all}").as_str()), "n = {n}");
+    }
+}

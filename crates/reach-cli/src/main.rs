@@ -345,9 +345,9 @@ enum PlacementSensor {
 
 #[derive(Debug, Subcommand)]
 enum StudyCommand {
-    /// GPS, IMU and bend sensor on every actuator, against the five failure cases.
+    /// GPS, IMU and bend sensor on every actuator, each actuator failing in turn.
     Sensors(StudyArgs),
-    /// Every placement of 1..4 sensors (default: both IMU and bend), against the five failures.
+    /// Every placement of 1..4 sensors (default: both IMU and bend), each actuator failing in turn.
     Placement {
         /// Sensor type (default: both).
         #[arg(long, value_enum)]

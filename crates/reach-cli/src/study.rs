@@ -62,9 +62,9 @@ pub enum StudyError {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case", tag = "study")]
 pub enum StudyKind {
-    /// GPS, IMU and bend sensor (one on every actuator), five failure cases each.
+    /// GPS, IMU and bend sensor (one on every actuator), each actuator failing in turn.
     Sensors,
-    /// Every placement of 1..4 sensors of one kind, against the five failure cases.
+    /// Every placement of 1..4 sensors of one kind, each actuator failing in turn.
     Placement {
         /// `imu` or `bend`.
         sensor: SensorKind,
@@ -247,7 +247,9 @@ pub fn plan(kind: StudyKind, base: &Scenario) -> Result<Vec<RunSpec>, StudyError
                     "the placement study takes --sensor imu or --sensor bend (a GPS has no placement)".into(),
                 ));
             }
-            for k in 1..n.min(5) {
+            // Up to four sensors, and on a fish of four actuators or fewer up to one on each:
+            // a 1-actuator fish still has its one placement (an empty plan wrote empty tables).
+            for k in 1..=n.min(4) {
                 for p in combinations(n, k) {
                     for f in 1..=n {
                         cases.push((sensor, p.clone(), "linear".into(), f, 0));
@@ -1251,7 +1253,7 @@ fn summarize_placement(
         }
         writeln!(md).ok();
     }
-    writeln!(md, "\n| sensors | placements | placements rating excellent on all five failures | runs rated excellent |\n|---|---|---|---|").ok();
+    writeln!(md, "\n| sensors | placements | placements rating excellent on every failure | runs rated excellent |\n|---|---|---|---|").ok();
     let mut by_count: BTreeMap<usize, (usize, usize, usize, usize)> = BTreeMap::new();
     for (j, p) in placements.iter().enumerate() {
         let k = p.len() - 1;
