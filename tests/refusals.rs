@@ -628,3 +628,31 @@ fn logs_that_are_not_utf8_are_named_as_such_at_their_line() {
         "{e}"
     );
 }
+
+/// A log whose clock did not start with the gait (T1 with 1000 s added to every time, as a
+/// DAQ's uptime would stamp it) is estimated as the scenario says, the gait law taken 1000 s
+/// in, but no longer silently: `replay` and `stream` warn, naming the start and the remedy. A
+/// start within the estimator's 10 s gap limit (predicted from t = 0) gets no warning.
+#[test]
+fn a_log_that_starts_long_after_the_gaits_origin_is_warned_about() {
+    let dir = scratch("refusals-late-start");
+    for (shift, warned) in [(1000.0, true), (5.0, false)] {
+        let log = dir.join(format!("late-{shift}.csv"));
+        let text = jumped_log(40, 1, shift, false);
+        std::fs::write(&log, &text).unwrap();
+        let replayed = replay_calibrated(&log, &dir.join(format!("out-{shift}")));
+        let streamed = stream_of(&text);
+        for (what, o) in [("replay", &replayed), ("stream", &streamed)] {
+            let err = status(o, 0, what);
+            let says = err.contains("warning: the log starts at t = ")
+                && err.contains("after the gait's t = 0")
+                && err.contains("subtract its first time");
+            assert_eq!(says, warned, "{what}, shift {shift}: {err}");
+        }
+        if warned {
+            let err = String::from_utf8_lossy(&replayed.stderr);
+            assert!(err.contains(&log.display().to_string()), "{err}");
+            assert!(err.contains("t = 1000 s"), "{err}");
+        }
+    }
+}

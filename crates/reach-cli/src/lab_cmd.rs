@@ -303,6 +303,12 @@ pub(crate) fn replay(
     for w in &opened.warnings {
         eprintln!("{w}");
     }
+    let late = log.t.first().and_then(|&t| {
+        reach_cli::log_input::late_start_warning(&log.file, &opts.estimator_config(base), t)
+    });
+    if let Some(w) = late {
+        eprintln!("{w}");
+    }
     let bar = Progress::new(
         &format!("replaying {}", log.file),
         "samples",

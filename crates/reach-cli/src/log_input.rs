@@ -75,6 +75,27 @@ pub fn gap_warning(
     })
 }
 
+/// The stderr warning for a log whose first sample (stamped `t`) lies more than the
+/// estimator's longest gap after the gait's t = 0 (a lab clock that did not start with the
+/// gait, as a DAQ's uptime): the estimator then starts there, at rest, with the gait law that
+/// far in and its ramp over, which is silently wrong unless the robot really swam that long.
+pub fn late_start_warning(
+    file: &str,
+    cfg: &reach::config::EstimatorConfig,
+    t: f64,
+) -> Option<String> {
+    let start = cfg.start_time(t);
+    (start > 0.0).then(|| {
+        format!(
+            "{file}: warning: the log starts at t = {} s, more than {} s after the gait's t = 0: the estimator starts there, at rest, with the gait law {} s in (its {} s ramp over); if the log's clock did not start with the gait, subtract its first time",
+            reach::error::Num(t),
+            reach::error::Num(cfg.max_gap_s),
+            reach::error::Num(start),
+            reach::error::Num(cfg.gait.ramp_s),
+        )
+    })
+}
+
 /// The lab options of `replay` and `stream` (one clap struct in the binary).
 #[derive(Debug, Clone)]
 pub struct LabOptions {

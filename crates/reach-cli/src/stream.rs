@@ -59,7 +59,9 @@ use serde::Serialize;
 use reach::alarm::AlarmKind;
 use reach::{Estimate, Estimator, EstimatorError, GapPolicy, Sample, SampleProblem};
 
-use crate::log_input::{LabOptions, STREAM_PERIOD_INTERVALS, check_period, gap_warning, median};
+use crate::log_input::{
+    LabOptions, STREAM_PERIOD_INTERVALS, check_period, gap_warning, late_start_warning, median,
+};
 use crate::samples::{RowLayout, SampleRow};
 use crate::scenario::Scenario;
 use crate::trial::{BadRow, unknown_note};
@@ -632,6 +634,11 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
         }
         match r {
             Ok(row) => {
+                if last_t.is_none() {
+                    if let Some(w) = late_start_warning(source_name, est.config(), row.t) {
+                        let _ = writeln!(diag, "{w}");
+                    }
+                }
                 if let Some(prev) = last_t {
                     if intervals.len() < STREAM_PERIOD_INTERVALS {
                         intervals.push(row.t - prev);

@@ -253,6 +253,19 @@ pub fn check_substeps(model: &assrsim::Model, dt: f64, field: &str) -> Result<us
 pub const MAX_IMPLICIT_ITERATIONS: usize = 20;
 
 impl EstimatorConfig {
+    /// The model time an estimator starts from when its first sample is stamped `t`: 0, the
+    /// gait law's origin, when the sample's model time lies within [`EstimatorConfig::max_gap_s`]
+    /// after it; else that model time itself (the gait then taken as already that far in).
+    /// Units: s.
+    pub fn start_time(&self, t: f64) -> f64 {
+        let tm = t - self.delay_s;
+        if (0.0..=self.max_gap_s).contains(&tm) {
+            0.0
+        } else {
+            tm
+        }
+    }
+
     /// A configuration with the default filter settings for a design, gait and sensors at
     /// period `dt` (s).
     pub fn new(design: FishDesign, gait: Gait, sensors: Vec<Sensor>, dt: f64) -> EstimatorConfig {

@@ -238,11 +238,7 @@ impl Estimator {
                 from
             }
             None => {
-                let origin = if (0.0..=max_gap).contains(&tm) {
-                    0.0
-                } else {
-                    tm
-                };
+                let origin = self.config.start_time(s.t);
                 self.t_model = Some(origin);
                 origin
             }
