@@ -656,3 +656,29 @@ fn a_log_that_starts_long_after_the_gaits_origin_is_warned_about() {
         }
     }
 }
+
+/// `fit-stiffness` simulates the fish from rest at the gait's t = 0 up to the log's end, so a
+/// log on another clock is refused (exit 2, naming the file and its start) instead of being
+/// fitted: at t = 1000 s every evaluation simulated 1000 s, a fit of over an hour, against a
+/// gait phase it cannot know. 20 s is enough to show it (beyond the 10 s the estimator
+/// predicts from t = 0) and keeps the old behaviour, a fit, short.
+#[test]
+fn fit_stiffness_refuses_a_log_that_starts_long_after_the_gaits_origin() {
+    let dir = scratch("refusals-fit-late");
+    let log = dir.join("late.csv");
+    std::fs::write(&log, jumped_log(40, 1, 20.0, false)).unwrap();
+    let out = reach()
+        .arg("fit-stiffness")
+        .arg(&log)
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .arg("--out")
+        .arg(dir.join("stiffness.toml"))
+        .output()
+        .unwrap();
+    let err = status(&out, 2, "fit-stiffness");
+    assert!(err.contains(&log.display().to_string()), "{err}");
+    assert!(err.contains("starts at t = 20 s"), "{err}");
+    assert!(!err.contains("  "), "{err}");
+    assert!(!dir.join("stiffness.toml").exists());
+}

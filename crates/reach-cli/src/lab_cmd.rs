@@ -443,6 +443,20 @@ pub(crate) fn fit_stiffness(
             last + delay_s,
         )));
     }
+    // Every evaluation simulates the fish from rest at the gait's t = 0 up to the log's end: a
+    // log on another clock (t = 1000 s) cost 1000 s of simulation per evaluation (an hour-long
+    // fit) and fitted a gait phase it cannot know.
+    let first = t.first().copied().unwrap_or(0.0);
+    if first > reach::config::MAX_GAP_S {
+        return Err(bad_input(anyhow::anyhow!(
+            "{}: the log starts at t = {} s, more than {} s after the gait's t = 0; the fit \
+             simulates the fish from rest at t = 0, so the log's times must count from the \
+             gait's start (subtract its first time if the gait began with the log)",
+            log.file,
+            reach::error::Num(first + delay_s),
+            reach::error::Num(reach::config::MAX_GAP_S),
+        )));
+    }
     let bar = Progress::new(
         &format!("fitting stiffness scales to {}", log.file),
         "simulations",
