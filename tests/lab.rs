@@ -408,3 +408,37 @@ fn replay_t1_to_t9_final_health() {
         }
     }
 }
+
+/// `generate-trial --health` takes what a scenario's `[[health]]` takes: a pump fraction within
+/// the scenario's `filter.health_bounds` ([0, 1.5] in ucsd-3). 2 used to write a trial whose
+/// logged health no replay could reach (its estimate is clipped to 1.5); now exit 2 names the
+/// value, the actuator and the bounds, and nothing is written. 1.5 itself is accepted.
+#[test]
+fn generate_trial_refuses_a_health_outside_the_filters_bounds() {
+    let dir = scratch("lab-health-bounds");
+    let out = dir.join("t.csv");
+    let o = reach()
+        .args(["generate-trial", "--health", "1,2,1", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--health: value 2 (A2)") && err.contains("health_bounds [0, 1.5]"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    run_ok(
+        reach()
+            .args([
+                "generate-trial",
+                "--health",
+                "1,1.5,1",
+                "--duration",
+                "1",
+                "--out",
+            ])
+            .arg(&out),
+    );
+}

@@ -121,6 +121,20 @@ pub(crate) fn generate_trial(
             i + 1
         )));
     }
+    // As a scenario's [[health]] value: a pump fraction the filter's bounds exclude makes a
+    // trial no replay of it can estimate (2 was written and then never reached).
+    let [lo, hi] = sc.filter.health_bounds;
+    if let Some((i, h)) = health
+        .iter()
+        .enumerate()
+        .find(|(_, h)| !(lo..=hi).contains(*h))
+    {
+        return Err(bad_input(anyhow::anyhow!(
+            "--health: value {h} (A{}) lies outside the scenario's filter.health_bounds [{lo}, {hi}] ({}), which a replay clips its estimate to",
+            i + 1,
+            sc.source
+        )));
+    }
     let duration = duration.unwrap_or(sc.duration);
     for (name, v, strict) in [
         ("--duration", duration, true),

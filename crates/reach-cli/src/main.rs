@@ -147,7 +147,7 @@ enum Command {
     /// Writes FILE (the log), FILE.truth.toml (true stiffness scales, sensor quadratics, delay,
     /// seeds) and with --markers the matching calibration markers file.
     GenerateTrial {
-        /// Pump fraction (health) per actuator, e.g. 1,0.5,1.
+        /// Pump fraction (health) per actuator, e.g. 1,0.5,1, within the scenario's `[filter] health_bounds`.
         #[arg(long, value_delimiter = ',', required = true)]
         health: Vec<f64>,
         /// Seed of this trial's noise draws.
