@@ -669,3 +669,57 @@ fn a_log_in_milliseconds_is_asked_about_its_units_by_replay_and_stream() {
     );
     assert!(!e.contains("in seconds?"), "{e}");
 }
+
+/// A log whose clock did not start with the gait (T1 with 1000 s added to every time, as a
+/// DAQ's uptime would stamp it) is estimated as the scenario says, the gait law taken 1000 s
+/// in, but no longer silently: `replay` and `stream` warn, naming the start and the remedy. A
+/// start within the estimator's 10 s gap limit (predicted from t = 0) gets no warning.
+#[test]
+fn a_log_that_starts_long_after_the_gaits_origin_is_warned_about() {
+    let dir = scratch("refusals-late-start");
+    for (shift, warned) in [(1000.0, true), (5.0, false)] {
+        let log = dir.join(format!("late-{shift}.csv"));
+        let text = jumped_log(40, 1, shift, false);
+        std::fs::write(&log, &text).unwrap();
+        let replayed = replay_calibrated(&log, &dir.join(format!("out-{shift}")));
+        let streamed = stream_of(&text);
+        for (what, o) in [("replay", &replayed), ("stream", &streamed)] {
+            let err = status(o, 0, what);
+            let says = err.contains("warning: the log starts at t = ")
+                && err.contains("after the gait's t = 0")
+                && err.contains("subtract its first time");
+            assert_eq!(says, warned, "{what}, shift {shift}: {err}");
+        }
+        if warned {
+            let err = String::from_utf8_lossy(&replayed.stderr);
+            assert!(err.contains(&log.display().to_string()), "{err}");
+            assert!(err.contains("t = 1000 s"), "{err}");
+        }
+    }
+}
+
+/// `fit-stiffness` simulates the fish from rest at the gait's t = 0 up to the log's end, so a
+/// log on another clock is refused (exit 2, naming the file and its start) instead of being
+/// fitted: at t = 1000 s every evaluation simulated 1000 s, a fit of over an hour, against a
+/// gait phase it cannot know. 20 s is enough to show it (beyond the 10 s the estimator
+/// predicts from t = 0) and keeps the old behaviour, a fit, short.
+#[test]
+fn fit_stiffness_refuses_a_log_that_starts_long_after_the_gaits_origin() {
+    let dir = scratch("refusals-fit-late");
+    let log = dir.join("late.csv");
+    std::fs::write(&log, jumped_log(40, 1, 20.0, false)).unwrap();
+    let out = reach()
+        .arg("fit-stiffness")
+        .arg(&log)
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .arg("--out")
+        .arg(dir.join("stiffness.toml"))
+        .output()
+        .unwrap();
+    let err = status(&out, 2, "fit-stiffness");
+    assert!(err.contains(&log.display().to_string()), "{err}");
+    assert!(err.contains("starts at t = 20 s"), "{err}");
+    assert!(!err.contains("  "), "{err}");
+    assert!(!dir.join("stiffness.toml").exists());
+}

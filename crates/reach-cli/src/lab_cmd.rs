@@ -121,6 +121,20 @@ pub(crate) fn generate_trial(
             i + 1
         )));
     }
+    // As a scenario's [[health]] value: a pump fraction the filter's bounds exclude makes a
+    // trial no replay of it can estimate (2 was written and then never reached).
+    let [lo, hi] = sc.filter.health_bounds;
+    if let Some((i, h)) = health
+        .iter()
+        .enumerate()
+        .find(|(_, h)| !(lo..=hi).contains(*h))
+    {
+        return Err(bad_input(anyhow::anyhow!(
+            "--health: value {h} (A{}) lies outside the scenario's filter.health_bounds [{lo}, {hi}] ({}), which a replay clips its estimate to",
+            i + 1,
+            sc.source
+        )));
+    }
     let duration = duration.unwrap_or(sc.duration);
     for (name, v, strict) in [
         ("--duration", duration, true),
@@ -303,6 +317,12 @@ pub(crate) fn replay(
     for w in &opened.warnings {
         eprintln!("{w}");
     }
+    let late = log.t.first().and_then(|&t| {
+        reach_cli::log_input::late_start_warning(&log.file, &opts.estimator_config(base), t)
+    });
+    if let Some(w) = late {
+        eprintln!("{w}");
+    }
     let bar = Progress::new(
         &format!("replaying {}", log.file),
         "samples",
@@ -435,6 +455,20 @@ pub(crate) fn fit_stiffness(
                 String::new()
             },
             last + delay_s,
+        )));
+    }
+    // Every evaluation simulates the fish from rest at the gait's t = 0 up to the log's end: a
+    // log on another clock (t = 1000 s) cost 1000 s of simulation per evaluation (an hour-long
+    // fit) and fitted a gait phase it cannot know.
+    let first = t.first().copied().unwrap_or(0.0);
+    if first > reach::config::MAX_GAP_S {
+        return Err(bad_input(anyhow::anyhow!(
+            "{}: the log starts at t = {} s, more than {} s after the gait's t = 0; the fit \
+             simulates the fish from rest at t = 0, so the log's times must count from the \
+             gait's start (subtract its first time if the gait began with the log)",
+            log.file,
+            reach::error::Num(first + delay_s),
+            reach::error::Num(reach::config::MAX_GAP_S),
         )));
     }
     let bar = Progress::new(
