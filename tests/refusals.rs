@@ -723,3 +723,32 @@ fn fit_stiffness_refuses_a_log_that_starts_long_after_the_gaits_origin() {
     assert!(!err.contains("  "), "{err}");
     assert!(!dir.join("stiffness.toml").exists());
 }
+
+/// A trial log with fewer sensor columns than the scenario's fish has actuators (a 2-actuator
+/// robot's log against the 5-actuator default) is refused by name, and the message says what
+/// to give instead rather than leaving the user to guess at `--config`.
+#[test]
+fn a_log_of_another_robot_names_both_counts_and_asks_for_its_scenario() {
+    let dir = scratch("refusals-other-robot");
+    let log = dir.join("two.csv");
+    std::fs::write(&log, "t,raw_1,raw_2\n0,1.5,1.6\n0.083333,1.5,1.6\n").unwrap();
+    let o = reach()
+        .arg("replay")
+        .arg(&log)
+        .arg("--config")
+        .arg(trials().join("../scenarios/bend-linear.toml"))
+        .arg("--out")
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "another robot's log");
+    for want in [
+        log.display().to_string(),
+        "2 sensor columns".into(),
+        "5 actuators".into(),
+        "give the scenario of the robot that wrote the log".into(),
+    ] {
+        assert!(e.contains(&want), "{want}: {e}");
+    }
+    assert!(!dir.join("out").exists());
+}

@@ -194,7 +194,8 @@ impl Feed {
     ) -> Result<Feed, String> {
         if header.n != sc.n_actuators() {
             return Err(format!(
-                "{} sensor columns but the fish of {} has {} actuators",
+                "{} sensor columns but the fish of {} has {} actuators (give the scenario of \
+                 the robot that wrote the log)",
                 header.n,
                 sc.source,
                 sc.n_actuators()
