@@ -752,3 +752,65 @@ fn a_log_of_another_robot_names_both_counts_and_asks_for_its_scenario() {
     }
     assert!(!dir.join("out").exists());
 }
+
+#[test]
+fn an_imu_filter_model_given_one_element_per_segment_is_warned_about() {
+    let dir = scratch("refusals-imu-coarse");
+    let imu = "[run]\nduration = 0.3\n[[sensors]]\nkind = \"imu\"\nactuators = [2, 5]\n";
+    let o = simulate_toml(
+        &dir,
+        "coarse",
+        &format!("{imu}[filter_model]\nelements_per_segment = 1\n"),
+        &dir.join("c"),
+        &[],
+    );
+    let e = status(&o, 0, "coarse IMU model");
+    let warned = |e: &str| {
+        e.contains("coarse.toml: warning: the IMU on A2, A5") && e.contains("fewer than 2")
+    };
+    assert!(warned(&e), "{e}");
+    // replay, stream and tune of the same scenario say it too.
+    let config = dir.join("coarse.toml");
+    let log = dir.join("c").join("measurements.csv");
+    let replayed = reach()
+        .args(["replay", "--quiet", "--config"])
+        .arg(&config)
+        .arg(&log)
+        .arg("--out")
+        .arg(dir.join("r"))
+        .output()
+        .unwrap();
+    let streamed = reach()
+        .args(["stream", "--quiet", "--config"])
+        .arg(&config)
+        .stdin(std::fs::File::open(&log).unwrap())
+        .output()
+        .unwrap();
+    let tuned = reach()
+        .args(["tune", "--iterations", "1", "--target", "0", "--config"])
+        .arg(&config)
+        .arg("--out")
+        .arg(dir.join("tuned.toml"))
+        .output()
+        .unwrap();
+    for (what, o) in [
+        ("replay", &replayed),
+        ("stream", &streamed),
+        ("tune", &tuned),
+    ] {
+        let e = status(o, 0, what);
+        assert!(warned(&e), "{what}: {e}");
+    }
+    // The same sensors with the resolution left out (two elements): no warning; nor with
+    // --truth-only, which runs no filter model.
+    let o = simulate_toml(&dir, "default", imu, &dir.join("d"), &[]);
+    assert!(!status(&o, 0, "default IMU model").contains("the IMU on"));
+    let o = simulate_toml(
+        &dir,
+        "truth",
+        &format!("{imu}[filter_model]\nelements_per_segment = 1\n"),
+        &dir.join("t"),
+        &["--truth-only"],
+    );
+    assert!(!status(&o, 0, "truth only").contains("the IMU on"));
+}

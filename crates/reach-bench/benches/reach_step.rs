@@ -13,7 +13,9 @@
 //! Then lever 3: the filter model's sub-step at 0.6 (the default), 0.9 and 1.0 of its
 //! stability limit (`[filter_model] safety`), also interleaved. Then lever 4: the spherical
 //! simplex set (`n + 1` sigma points) against the symmetric one (`2n + 1`), at both sub-steps.
-//! Run with a filter that matches no case (`--test zzz`) to print the three tables alone.
+//! Then the thread counts: serial against parallel, with the parallel estimator pushed from a
+//! front end's (non-pool) thread and from inside the pool.
+//! Run with a filter that matches no case (`--test zzz`) to print the four tables alone.
 
 use std::hint::black_box;
 use std::time::Duration;
@@ -53,6 +55,19 @@ fn imu_scenario(parallel: bool) -> Scenario {
     let mut sc = Scenario::from_path(&path).expect("valid IMU scenario");
     sc.filter.parallel = parallel;
     sc
+}
+
+/// The estimator of [`scenario`] (or [`imu_scenario`] for `elements == 0`) with the given
+/// sigma-point set and sub-step safety factor.
+fn with_sigma(elements: usize, parallel: bool, sigma: SigmaKind, safety: f64) -> Estimator {
+    let mut sc = if elements == 0 {
+        imu_scenario(parallel)
+    } else {
+        scenario(elements, parallel, None, None)
+    };
+    sc.filter_options.safety = safety;
+    sc.filter.sigma = sigma;
+    Estimator::from_config(&sc.estimator_config()).expect("filter set-up")
 }
 
 /// Wall time per `push` over `steps` samples from time `*t` on.
@@ -195,16 +210,8 @@ fn simplex_side_by_side() {
             (SigmaKind::Paper, 1.0),
             (SigmaKind::Simplex, 1.0),
         ];
-        let mut reaches = cases.map(|(sigma, safety)| {
-            let mut sc = if elements == 0 {
-                imu_scenario(parallel)
-            } else {
-                scenario(elements, parallel, None, None)
-            };
-            sc.filter_options.safety = safety;
-            sc.filter.sigma = sigma;
-            Estimator::from_config(&sc.estimator_config()).expect("filter set-up")
-        });
+        let mut reaches =
+            cases.map(|(sigma, safety)| with_sigma(elements, parallel, sigma, safety));
         let dt = 0.01;
         let n = reaches[0].model().state_dim();
         let m = reaches[0].model().measurement_dim();
@@ -232,10 +239,68 @@ fn simplex_side_by_side() {
     }
 }
 
+/// Goal 1's two thread counts measured together: each case serial, parallel pushed from this
+/// (non-pool) thread as every front end pushes, and parallel with the whole loop inside a
+/// 2-thread pool (`ThreadPool::install`), the bound for how the parallel sigma points are
+/// handed to the pool. Interleaved, best of seven rounds; batched sigma points throughout.
+/// The last case is the fastest paper-fidelity option: the simplex set at `safety = 1.0`.
+fn threads_side_by_side() {
+    eprintln!(
+        "case | n | sigma points | real-time factor serial / parallel / parallel inside the pool | parallel vs serial | inside vs serial"
+    );
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .expect("a 2-thread pool");
+    for (label, elements, sigma, safety) in [
+        ("default_1el", 1, SigmaKind::Paper, 0.6),
+        ("imu_2el", 0, SigmaKind::Paper, 0.6),
+        ("paper_20el", 4, SigmaKind::Paper, 0.6),
+        ("paper_20el_simplex_safety1", 4, SigmaKind::Simplex, 1.0),
+    ] {
+        let mut reaches =
+            [false, true, true].map(|parallel| with_sigma(elements, parallel, sigma, safety));
+        let dt = 0.01;
+        let n = reaches[0].model().state_dim();
+        let points = if sigma == SigmaKind::Simplex {
+            n + 1
+        } else {
+            2 * n + 1
+        };
+        let m = reaches[0].model().measurement_dim();
+        let z: Vec<f64> = (0..m).map(|i| 0.05 * (i as f64).sin()).collect();
+        let present = vec![true; m];
+        // About 0.3 s of wall time per case and round whatever the model's cost.
+        let steps = if elements == 1 { 400 } else { 60 };
+        let mut best = [f64::INFINITY; 3];
+        let mut ts = [0.0; 3];
+        for _ in 0..7 {
+            for k in 0..3 {
+                let (reach, t) = (&mut reaches[k], &mut ts[k]);
+                let p = if k == 2 {
+                    pool.install(|| per_push(reach, &z, &present, dt, t, steps))
+                } else {
+                    per_push(reach, &z, &present, dt, t, steps)
+                };
+                best[k] = best[k].min(p);
+            }
+        }
+        eprintln!(
+            "{label} | {n} | {points} | {:.1}x / {:.1}x / {:.1}x | {:.2} | {:.2}",
+            dt / best[0],
+            dt / best[1],
+            dt / best[2],
+            best[0] / best[1],
+            best[0] / best[2]
+        );
+    }
+}
+
 fn bench(c: &mut Criterion) {
     batching_side_by_side();
     safety_side_by_side();
     simplex_side_by_side();
+    threads_side_by_side();
     let mut group = c.benchmark_group("reach_step");
     group.measurement_time(Duration::from_secs(5));
     group.sample_size(20);

@@ -317,6 +317,9 @@ pub(crate) fn replay(
     for w in &opened.warnings {
         eprintln!("{w}");
     }
+    if let Some(w) = base.imu_resolution_warning() {
+        eprintln!("{w}");
+    }
     let late = log.t.first().and_then(|&t| {
         reach_cli::log_input::late_start_warning(&log.file, &opts.estimator_config(base), t)
     });

@@ -583,6 +583,9 @@ fn simulate(
     if let Some(s) = seed {
         sc.seed = s;
     }
+    if !truth_only && let Some(w) = sc.imu_resolution_warning() {
+        eprintln!("{w}");
+    }
     // An event after the run's end never happens; say so rather than rate a run that never saw
     // its failure (with or without --quiet: it changes what the run means).
     for (i, ev) in sc.health.events.iter().enumerate() {
@@ -800,6 +803,9 @@ fn tune_cmd(
         )));
     }
     let sc = load_scenario(&config)?;
+    if let Some(w) = sc.imu_resolution_warning() {
+        eprintln!("{w}");
+    }
     let bar = Progress::new(
         "tuning",
         "evaluations",
@@ -931,6 +937,9 @@ fn stream_cmd(
         options.calibration.as_ref(),
     )
     .map_err(|m| bad_input(anyhow::anyhow!(m)))?;
+    if let Some(w) = sc.as_ref().and_then(Scenario::imu_resolution_warning) {
+        eprintln!("{w}");
+    }
     let report = stream::run_stream(
         sc.as_ref(),
         &options,

@@ -1257,6 +1257,39 @@ impl Scenario {
         }
     }
 
+    /// The stderr warning for an IMU on an actuator whose filter-model segment has fewer than
+    /// [`IMU_FILTER_ELEMENTS`] elements: a resolution given explicitly (a left-out one is
+    /// already [`default_filter_elements`]). Such a filter runs, but it cannot predict the
+    /// acceleration the IMU reads, so its health is that of a model error, not of the robot.
+    pub fn imu_resolution_warning(&self) -> Option<String> {
+        let actuator_elements: Vec<usize> = self
+            .filter_design
+            .segments
+            .iter()
+            .filter(|s| s.kind == assrsim::SegmentKind::Actuator)
+            .map(|s| s.elements)
+            .collect();
+        let coarse: Vec<String> = self
+            .sensors
+            .iter()
+            .filter(|s| s.kind == SensorKind::Imu)
+            .filter_map(|s| s.actuator)
+            .filter(|&a| {
+                actuator_elements
+                    .get(a.wrapping_sub(1))
+                    .is_some_and(|&k| k < IMU_FILTER_ELEMENTS)
+            })
+            .map(|a| format!("A{a}"))
+            .collect();
+        (!coarse.is_empty()).then(|| {
+            format!(
+                "{}: warning: the IMU on {} sits on a filter-model segment of fewer than {IMU_FILTER_ELEMENTS} elements, which cannot predict the acceleration it reads; leave `[filter_model] elements_per_segment` out (the cheapest resolution the sensors need) or give at least {IMU_FILTER_ELEMENTS}",
+                self.source,
+                coarse.join(", ")
+            )
+        })
+    }
+
     /// Number of actuators.
     pub fn n_actuators(&self) -> usize {
         self.truth_design.n_actuators()
@@ -1271,6 +1304,37 @@ impl Scenario {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An IMU on a filter-model segment of fewer than two elements is warned about by
+    /// actuator, whether the coarse resolution is uniform or per segment; the default
+    /// resolution, a fine enough one and bend sensors on a coarse one are not.
+    #[test]
+    fn an_imu_on_a_coarse_filter_segment_is_warned_about() {
+        let imu = "[[sensors]]\nkind = \"imu\"\nactuators = [1, 4]\n";
+        let warning = |toml: &str| {
+            Scenario::from_toml(toml, "x.toml")
+                .unwrap()
+                .imu_resolution_warning()
+        };
+        assert_eq!(warning(imu), None);
+        let w = warning(&format!("{imu}[filter_model]\nelements_per_segment = 1\n")).unwrap();
+        assert!(
+            w.starts_with("x.toml: warning: the IMU on A1, A4 sits"),
+            "{w}"
+        );
+        let w = warning(&format!(
+            "{imu}[filter_model]\nelements = [2, 1, 1, 1, 2]\n"
+        ))
+        .unwrap();
+        assert!(w.contains("the IMU on A4 sits"), "{w}");
+        assert_eq!(
+            warning(&format!(
+                "{imu}[filter_model]\nelements = [2, 1, 1, 3, 1]\n"
+            )),
+            None
+        );
+        assert_eq!(warning("[filter_model]\nelements_per_segment = 1\n"), None);
+    }
 
     /// A left-out filter resolution follows the sensors; an explicit one holds.
     #[test]

@@ -205,7 +205,23 @@ impl Estimator {
     /// A refused sample (wrong sizes, time not increasing, a gap beyond `max_gap_s`) returns
     /// [`EstimatorError::Sample`] and leaves the estimator unchanged. A failing filter step is
     /// recovered and retried ([`crate::recovery`]); the estimate is always finite.
+    ///
+    /// With `parallel` on and the caller outside the rayon pool (a front end's main thread),
+    /// the whole sample runs on a pool thread: each step's propagation and measurement then
+    /// start on a thread already in the pool, instead of the caller handing every parallel
+    /// region to sleeping workers and waiting for both (two hand-overs per step). Same bits
+    /// as serial either way; inside the pool (a study's parallel runs) it runs in place.
     pub fn push(&mut self, s: &Sample<'_>) -> Result<&Estimate, EstimatorError> {
+        if self.config.filter.parallel && rayon::current_thread_index().is_none() {
+            rayon::scope(|_| self.advance(s))?;
+        } else {
+            self.advance(s)?;
+        }
+        Ok(&self.estimate)
+    }
+
+    /// [`Self::push`] on the calling thread.
+    fn advance(&mut self, s: &Sample<'_>) -> Result<(), EstimatorError> {
         let m = self.present.len();
         let refuse = |reason| Err(EstimatorError::Sample { t: s.t, reason });
         for (what, got) in [("z", s.z.len()), ("present", s.present.len())] {
@@ -249,7 +265,7 @@ impl Estimator {
             // The start sample: the initial estimate, no update.
             self.estimate.events.clear();
             self.estimate.t = s.t;
-            return Ok(&self.estimate);
+            return Ok(());
         }
         if self.restart_pending && from >= self.config.gait.ramp_s {
             self.restart_pending = false;
@@ -287,7 +303,7 @@ impl Estimator {
         }
         self.t_model = Some(tm);
         self.fill_estimate(s.t, innovation);
-        Ok(&self.estimate)
+        Ok(())
     }
 
     /// One filter step from `t_prev` over `dt` with its recovery; with `update` the rows of

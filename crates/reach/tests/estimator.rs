@@ -325,6 +325,29 @@ fn the_implicit_filter_model_is_bit_identical_in_serial_and_parallel() {
     }
 }
 
+/// A parallel estimator pushed from outside the rayon pool moves each sample onto a pool
+/// thread; pushed from a pool thread (a study's runs) it runs in place. Both give the serial
+/// bits.
+#[test]
+fn parallel_pushes_from_inside_and_outside_the_pool_give_the_serial_bits() {
+    let (t, z) = measurements();
+    let mut cfg = config();
+    let serial = run(&cfg, &t, &z, 0.0);
+    cfg.filter.parallel = true;
+    let outside = run(&cfg, &t, &z, 0.0);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let inside = pool.install(|| run(&cfg, &t, &z, 0.0));
+    for ((a, b), c) in serial.iter().zip(&outside).zip(&inside) {
+        assert_eq!(a.health, b.health, "outside, t = {}", a.t);
+        assert_eq!(a.sd, b.sd, "outside, t = {}", a.t);
+        assert_eq!(a.health, c.health, "inside, t = {}", a.t);
+        assert_eq!(a.sd, c.sd, "inside, t = {}", a.t);
+    }
+}
+
 /// Runs `cfg` batched (serial, then parallel) and one point at a time, and asserts the three
 /// give the same estimates to the bit and follow A1's failure.
 fn assert_batching_keeps_the_bits(mut cfg: EstimatorConfig, t: &[f64], z: &[Vec<f64>], what: &str) {
