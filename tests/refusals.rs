@@ -814,3 +814,104 @@ fn an_imu_filter_model_given_one_element_per_segment_is_warned_about() {
     );
     assert!(!status(&o, 0, "truth only").contains("the IMU on"));
 }
+
+/// `reach study consistency --quiet --duration 0.2 EXTRA... --out OUT` (3 runs of 0.2 s), killed
+/// and failed after a minute (a `--jobs` of a hundred billion threads did not return).
+fn consistency_study(out: &Path, extra: &[&str]) -> Output {
+    let mut child = reach()
+        .args(["study", "consistency", "--quiet", "--duration", "0.2"])
+        .args(extra)
+        .arg("--out")
+        .arg(out)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while child.try_wait().unwrap().is_none() {
+        if std::time::Instant::now() > deadline {
+            child.kill().unwrap();
+            child.wait().unwrap();
+            panic!("reach study consistency {extra:?} ran for more than 60 s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child.wait_with_output().unwrap()
+}
+
+#[test]
+fn study_jobs_of_zero_exits_2_and_more_jobs_than_runs_is_one_per_run() {
+    let dir = scratch("refusals-study-jobs");
+    let out = dir.join("zero");
+    let e = status(&consistency_study(&out, &["--jobs", "0"]), 2, "--jobs 0");
+    assert!(e.contains("--jobs: must be at least 1"), "{e}");
+    assert!(!out.exists(), "{e}");
+    // A typo of a count: three runs need three threads, not a hundred billion.
+    let out = dir.join("huge");
+    let o = consistency_study(&out, &["--jobs", "100000000000"]);
+    status(&o, 0, "--jobs 100000000000");
+    assert!(out.join("consistency/runs.csv").is_file());
+}
+
+#[test]
+fn a_damaged_result_in_a_study_directory_is_refused_before_any_run() {
+    let dir = scratch("refusals-study-damaged");
+    let out = dir.join("s");
+    // Shard 1/2 of the three runs: runs 0000 (GPS) and 0002 (bend); 0001 (IMU) is missing.
+    status(
+        &consistency_study(&out, &["--jobs", "1", "--shard", "1/2"]),
+        0,
+        "shard 1/2",
+    );
+    let runs = out.join("consistency/runs");
+    let bend = runs.join("0002-bend-S12345-A1.csv");
+    let good = std::fs::read_to_string(&bend).unwrap();
+    let imu = runs.join("0001-imu-S12345-A1.csv");
+    let refused = |what: &str, extra: &[&str], why: &str| {
+        let e = status(&consistency_study(&out, extra), 2, what);
+        assert!(
+            e.contains(&format!("{}: {why}", bend.display()))
+                && e.contains("remove it to run 0002-bend-S12345-A1 again"),
+            "{what}: {e}"
+        );
+        assert!(!imu.exists(), "{what}: a run was run before the refusal");
+    };
+    // Truncated: was counted as done by the shard, and refused only after the missing runs.
+    std::fs::write(&bend, &good[..60]).unwrap();
+    refused(
+        "truncated, shard",
+        &["--jobs", "1", "--shard", "1/2"],
+        "header differs",
+    );
+    refused("truncated, whole study", &["--jobs", "1"], "header differs");
+    // Another run's result under this run's name.
+    std::fs::write(&bend, good.replace(",A1,", ",A2,")).unwrap();
+    refused(
+        "another run's row",
+        &["--jobs", "1"],
+        "holds the result of another run",
+    );
+    // The row without the series the figures are drawn from.
+    std::fs::write(&bend, &good).unwrap();
+    let series = runs.join("0002-bend-S12345-A1.series.csv");
+    let series_text = std::fs::read(&series).unwrap();
+    std::fs::remove_file(&series).unwrap();
+    refused("series missing", &["--jobs", "1"], "its series");
+    // A directory where the run file goes: bad input (was exit 1 at the end, "Is a directory").
+    std::fs::write(&series, &series_text).unwrap();
+    std::fs::remove_file(&bend).unwrap();
+    std::fs::create_dir(&bend).unwrap();
+    refused(
+        "directory",
+        &["--jobs", "1"],
+        "is a directory, not a run file",
+    );
+    // Removed as the message says, the run is run again and the study completes.
+    std::fs::remove_dir(&bend).unwrap();
+    status(
+        &consistency_study(&out, &["--jobs", "1"]),
+        0,
+        "after removal",
+    );
+    assert!(out.join("consistency/runs.csv").is_file() && bend.is_file());
+}

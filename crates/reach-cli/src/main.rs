@@ -317,7 +317,7 @@ struct StudyArgs {
     /// Base scenario (fish, duration, filter settings, seed, failure time); default: embedded.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Parallel runs (default: all cores).
+    /// Parallel runs, at least 1 (default: all cores; never more than the runs to do).
     #[arg(long)]
     jobs: Option<usize>,
     /// Run only every N-th run, starting at the I-th (1-based): I/N.
@@ -731,6 +731,11 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
         reach_cli::scenario::check_duration_override(d, base.dt)
             .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
         base.duration = d;
+    }
+    if args.jobs == Some(0) {
+        return Err(bad_input(anyhow::anyhow!(
+            "--jobs: must be at least 1 (leave it out for one run per core), got 0"
+        )));
     }
     let jobs = args
         .jobs

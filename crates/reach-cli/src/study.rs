@@ -778,6 +778,84 @@ fn remove_stale_temporaries(dir: &Path) {
     }
 }
 
+/// Check the result files of `spec` that `dir` already holds, as a resumed study would skip
+/// them: a run file that does not read (truncated, edited, copied in part) or that holds another
+/// run would otherwise count as done, and be refused only at the end, once every missing run had
+/// been run, or never in a shard. Nothing to check when the run is not done yet.
+fn check_done(dir: &Path, spec: &RunSpec, keep_series: bool) -> Result<(), StudyError> {
+    let row_path = runs_dir(dir).join(format!("{}.csv", spec.id));
+    if !row_path.exists() {
+        return Ok(());
+    }
+    let redo = |path: &Path, what: String| StudyError::Invalid {
+        path: path.to_path_buf(),
+        message: format!(
+            "{what}; a damaged result of an earlier run, not resumed: remove it to run {} again",
+            spec.id
+        ),
+    };
+    let read = |path: &Path| -> Result<String, StudyError> {
+        if path.is_dir() {
+            return Err(redo(path, "is a directory, not a run file".into()));
+        }
+        let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
+        String::from_utf8(bytes).map_err(|_| redo(path, "not UTF-8 text".into()))
+    };
+    let unwrap_invalid = |e: StudyError| match e {
+        StudyError::Invalid { path, message } => redo(&path, message),
+        e => e,
+    };
+    let row = parse_row(&row_path, &read(&row_path)?).map_err(unwrap_invalid)?;
+    let expected = (
+        spec.study.as_str(),
+        spec.sensor.as_str(),
+        spec.placement.as_str(),
+        spec.gait.as_str(),
+        format!("A{}", spec.failed_actuator),
+        spec.seed,
+    );
+    let found = (
+        row.study.as_str(),
+        row.sensor.as_str(),
+        row.placement.as_str(),
+        row.gait.as_str(),
+        row.failed_actuator.clone(),
+        row.seed,
+    );
+    if found != expected {
+        return Err(redo(
+            &row_path,
+            format!(
+                "holds the result of another run ({} {} {} {} {} seed {}, where this plan has {} {} {} {} {} seed {})",
+                found.0,
+                found.1,
+                found.2,
+                found.3,
+                found.4,
+                found.5,
+                expected.0,
+                expected.1,
+                expected.2,
+                expected.3,
+                expected.4,
+                expected.5
+            ),
+        ));
+    }
+    if keep_series {
+        // The series goes first and the row last (`execute`): a row without its series lost it.
+        let series = runs_dir(dir).join(format!("{}.series.csv", spec.id));
+        if !series.exists() {
+            return Err(redo(
+                &row_path,
+                format!("its series {} is missing", series.display()),
+            ));
+        }
+        parse_series(&series, &read(&series)?).map_err(unwrap_invalid)?;
+    }
+    Ok(())
+}
+
 /// Run (a shard of) a study into `dir`, skipping runs already done; when the whole plan is
 /// present, write the tables and figures.
 pub fn run_study(
@@ -825,27 +903,32 @@ pub fn run_study(
             return Err(different_study(dir));
         }
     }
+    let mine: Vec<&RunSpec> = specs
+        .iter()
+        .filter(|s| opts.shard.is_none_or(|sh| sh.runs(s.index)))
+        .collect();
+    let keep = kind.keeps_series();
+    for spec in &mine {
+        check_done(dir, spec, keep)?;
+    }
     std::fs::create_dir_all(runs_dir(dir)).map_err(|e| io_err(&runs_dir(dir), e))?;
     write_manifest(dir, &manifest)?;
     remove_stale_temporaries(dir);
     remove_stale_temporaries(&runs_dir(dir));
-    let todo: Vec<&RunSpec> = specs
+    let todo: Vec<&RunSpec> = mine
         .iter()
-        .filter(|s| opts.shard.is_none_or(|sh| sh.runs(s.index)))
+        .copied()
         .filter(|s| !runs_dir(dir).join(format!("{}.csv", s.id)).exists())
         .collect();
-    let mine = specs
-        .iter()
-        .filter(|s| opts.shard.is_none_or(|sh| sh.runs(s.index)))
-        .count();
-    let skipped = mine - todo.len();
+    let skipped = mine.len() - todo.len();
+    // More threads than runs would only idle, and a count far beyond the machine's (a typo)
+    // would try to spawn that many threads.
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.jobs.max(1))
+        .num_threads(opts.jobs.min(todo.len()).max(1))
         .build()
         .map_err(|e| StudyError::Usage(format!("--jobs: {e}")))?;
     let done = std::sync::atomic::AtomicU64::new(0);
     let total = todo.len() as u64;
-    let keep = kind.keeps_series();
     pool.install(|| {
         todo.par_iter().try_for_each(|spec| {
             execute(spec, dir, keep)?;
