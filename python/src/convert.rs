@@ -35,31 +35,65 @@ pub fn scenario_arg(arg: Option<&Bound<'_, PyAny>>) -> PyResult<Scenario> {
         return Scenario::from_toml(&text, DICT_SOURCE).map_err(errors::input);
     }
     if arg.is_instance_of::<PyString>() {
-        let s: String = arg.extract()?;
+        let s = str_arg("scenario", arg)?;
         let s = s.as_str();
         return match s {
             "default" => Ok(Scenario::default_scenario()),
             "ucsd-3" => Ok(reach_cli::lab::ucsd3_scenario()),
+            // Read as a path, it would be refused as a file with no name.
+            _ if s.trim().is_empty() => Err(errors::input(format!(
+                "scenario: {s:?} is neither a path nor TOML text (None is the default scenario)"
+            ))),
             _ if s.contains('\n') || s.contains('=') => {
                 Scenario::from_toml(s, STRING_SOURCE).map_err(errors::input)
             }
             _ => Scenario::from_path(std::path::Path::new(s)).map_err(errors::input),
         };
     }
-    let path: PathBuf = arg.extract().map_err(|_| {
-        errors::input_type("scenario", "None, a dict, a TOML string or a path", arg)
-    })?;
+    if !is_path_like(arg)? {
+        return Err(errors::input_type(
+            "scenario",
+            "None, a dict, a TOML string or a path",
+            arg,
+        ));
+    }
+    let path = path_arg("scenario", Some(arg))?.expect("a path-like is not None");
     Scenario::from_path(&path).map_err(errors::input)
 }
 
-/// An optional path argument (`str` or `os.PathLike`).
+/// A str argument as Rust text: a str that UTF-8 cannot encode (a lone surrogate, as
+/// `os.fsdecode` makes of undecodable bytes) is bad input naming `name`, not Python's bare
+/// `UnicodeEncodeError`.
+fn str_arg(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<String> {
+    obj.extract::<String>().map_err(|e| {
+        errors::input(format!(
+            "{name}: a str that is not valid Unicode text ({})",
+            e.value(obj.py())
+        ))
+    })
+}
+
+/// Whether `obj` is a str or an `os.PathLike` (has `__fspath__`).
+fn is_path_like(obj: &Bound<'_, PyAny>) -> PyResult<bool> {
+    Ok(obj.is_instance_of::<PyString>() || obj.hasattr("__fspath__")?)
+}
+
+/// An optional path argument (`str` or `os.PathLike`). A str or path-like that is no file name
+/// (one the file system encoding cannot encode) is refused as a value, not as the wrong type.
 pub fn path_arg(name: &str, arg: Option<&Bound<'_, PyAny>>) -> PyResult<Option<PathBuf>> {
     match arg.filter(|a| !a.is_none()) {
         None => Ok(None),
-        Some(a) => a
-            .extract::<PathBuf>()
-            .map(Some)
-            .map_err(|_| errors::input_type(name, "a path (str or os.PathLike)", a)),
+        Some(a) => a.extract::<PathBuf>().map(Some).map_err(|e| {
+            if is_path_like(a).unwrap_or(false) {
+                errors::input(format!(
+                    "{name}: {} cannot be a file name ({})",
+                    a.repr().map_or_else(|_| "?".into(), |r| r.to_string()),
+                    e.value(a.py())
+                ))
+            } else {
+                errors::input_type(name, "a path (str or os.PathLike)", a)
+            }
+        }),
     }
 }
 
@@ -100,13 +134,23 @@ fn py_to_toml(v: &Bound<'_, PyAny>, at: &str, depth: usize) -> PyResult<toml::Va
         return Ok(toml::Value::Boolean(v.extract()?));
     }
     if v.is_instance_of::<PyString>() {
-        return Ok(toml::Value::String(v.extract()?));
+        return v.extract().map(toml::Value::String).map_err(|e| {
+            bad(format!(
+                "a str that is not valid Unicode text ({})",
+                e.value(v.py())
+            ))
+        });
     }
     if let Ok(d) = v.cast::<PyDict>() {
         let mut table = toml::Table::new();
         for (k, x) in d.iter() {
             let Ok(k) = k.extract::<String>() else {
-                return Err(bad(format!("key {} is not a str", k.repr()?)));
+                let what = if k.is_instance_of::<PyString>() {
+                    "is not valid Unicode text"
+                } else {
+                    "is not a str"
+                };
+                return Err(bad(format!("key {} {what}", k.repr()?)));
             };
             let key = if at.is_empty() {
                 k.clone()
@@ -312,6 +356,25 @@ where
         )));
     }
     Ok(values)
+}
+
+/// Whether a flag array (`present`) holds booleans (Python's or numpy's), else an
+/// [`errors::InputError`] naming it: numpy's cast to bool reads any non-zero number, NaN and any
+/// non-empty str ("no", "False") as True, which would mark present a sensor the user meant
+/// absent.
+pub fn require_bools(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<()> {
+    let dtype = obj
+        .py()
+        .import("numpy")?
+        .call_method1("asarray", (obj,))?
+        .getattr("dtype")?;
+    if dtype.getattr("kind")?.extract::<String>()? == "b" {
+        return Ok(());
+    }
+    Err(errors::input(format!(
+        "{name}: expected True or False per sensor, got values of dtype {dtype} (a number or str \
+         is not read as a flag: numpy would take 0.5, NaN or \"no\" as True)"
+    )))
 }
 
 /// A 1-D array-like argument (`name`, e.g. `z`), converted to `T` as numpy casts it (a masked

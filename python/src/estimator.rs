@@ -12,10 +12,10 @@ use pyo3::types::{PyDict, PyList};
 use reach::{EstimatorError, Sample};
 use reach_cli::calibrate::Calibration;
 use reach_cli::lab::Stiffness;
-use reach_cli::log_input::{Feed, LabOptions};
+use reach_cli::log_input::{Feed, LabOptions, late_start_warning};
 use reach_cli::trial::{TrialHeader, TrialRow};
 
-use crate::convert::{arg, masked_vector_arg, path_arg, scenario_arg, vector_arg};
+use crate::convert::{arg, masked_vector_arg, path_arg, require_bools, scenario_arg, vector_arg};
 use crate::errors;
 
 /// Health mean and standard deviation, one entry per actuator.
@@ -167,6 +167,7 @@ impl Estimator {
     ///         masked entry of a `numpy.ma.MaskedArray`, is a sensor without a reading.
     ///     present (array-like of bool, optional): False where a sensor has no reading (its
     ///         value is ignored); a sensor is read where it is present and `z` is not masked.
+    ///         True/False only (a bool array or a list of bools): numbers and str are refused.
     ///         Default: every finite, unmasked value is present.
     ///
     /// Returns:
@@ -175,10 +176,14 @@ impl Estimator {
     ///
     /// Raises:
     ///     reach.InputError: `z` or `present` not a 1-D array-like of one value per sensor (or
-    ///         `present` a masked array with masked entries), a present value that is not
-    ///         finite, a negative time, or a sample the estimator refuses (time not increasing,
-    ///         a gap beyond `max_gap_s`); the estimator is then unchanged. `t` not a number is
-    ///         a reach.InputTypeError (also a TypeError).
+    ///         `present` a masked array with masked entries, or not of bools), a present value
+    ///         that is not finite, a negative time, or a sample the estimator refuses (time not
+    ///         increasing, a gap beyond `max_gap_s`); the estimator is then unchanged. `t` not a
+    ///         number is a reach.InputTypeError (also a TypeError).
+    ///
+    /// Warns:
+    ///     UserWarning: the first sample lies more than `max_gap_s` after the gait's t = 0 (as
+    ///         `reach stream` warns of such a log).
     ///     reach.ReachError: the filter failed beyond its recovery.
     #[pyo3(signature = (t, z, present=None))]
     fn push<'py>(
@@ -205,8 +210,8 @@ impl Estimator {
                 z.len()
             )));
         }
-        let present: Option<Vec<bool>> = present
-            .filter(|p| !p.is_none())
+        let present_arg = present.filter(|p| !p.is_none());
+        let present: Option<Vec<bool>> = present_arg
             .map(|p| vector_arg(&format!("push at t = {t} s: present"), p, &per_sensor))
             .transpose()?;
         if let Some(p) = &present {
@@ -216,6 +221,9 @@ impl Estimator {
                     p.len()
                 )));
             }
+        }
+        if let Some(p) = present_arg {
+            require_bools(&format!("push at t = {t} s: present"), p)?;
         }
         for (i, &v) in z.iter().enumerate() {
             // A masked entry is a reading the user struck out, as `present = False` is.
@@ -232,6 +240,7 @@ impl Estimator {
         }
         self.row.t = t;
         self.feed.fill(&self.row, &mut self.z, &mut self.present);
+        let first = self.est.counters().samples == 0;
         let e = self
             .est
             .push(&Sample::new(t, &self.z, &self.present))
@@ -239,10 +248,18 @@ impl Estimator {
                 EstimatorError::Sample { .. } => errors::input(e),
                 e => errors::runtime(e),
             })?;
-        Ok((
+        let (health, sd) = (
             PyArray1::from_slice(py, &e.health),
             PyArray1::from_slice(py, &e.sd),
-        ))
+        );
+        // `reach stream` warns of a log whose first row lies far past the gait's origin (a
+        // clock that did not start with the gait); the first push is that row.
+        if first {
+            if let Some(w) = late_start_warning("Estimator.push", self.est.config(), t) {
+                py.import("warnings")?.call_method1("warn", (w,))?;
+            }
+        }
+        Ok((health, sd))
     }
 
     /// The estimate after the last push, as the stream's output row.

@@ -5,6 +5,7 @@ garbage result."""
 import inspect
 import pathlib
 import threading
+import warnings
 
 import numpy as np
 import pytest
@@ -365,3 +366,72 @@ def test_scalars_take_what_python_and_numpy_call_numbers_and_bools():
     assert est.counters()["samples"] == 3
     assert reach.Fish(dt=np.float64(0.02)).dt == pytest.approx(0.02)
     assert reach.Fish(dt=1).dt == 1.0
+
+
+@pytest.mark.parametrize(
+    "present", [["yes", "no", "x"], [2, 0, 1], [np.nan, 0.0, 1.0], np.array([0.5, 1.0, 1.0])]
+)
+def test_present_that_is_no_bools_is_refused_naming_present(present):
+    """numpy's cast to bool made "no", 2, NaN and 0.5 all True: a sensor the user meant absent
+    read as present. Only True/False are flags, as for the scalar flags."""
+    est = reach.Estimator("ucsd-3")
+    with pytest.raises(reach.InputError, match=r"t = 0 s: present: expected True or False") as e:
+        est.push(0.0, [0.0, 0.0, 0.0], present)
+    assert "dtype" in str(e.value), str(e.value)
+    assert est.counters()["samples"] == 0
+    # Bools as Python, numpy and a list of numpy's spell them.
+    est.push(0.0, [0.0, 0.0, 0.0], [True, False, True])
+    est.push(1 / 12, [0.0, 0.0, 0.0], np.array([True, True, False]))
+    est.push(2 / 12, [0.0, 0.0, 0.0], [np.bool_(True)] * 3)
+    assert est.counters()["samples"] == 3
+
+
+def test_a_str_that_is_no_unicode_is_an_input_error_naming_the_argument():
+    """A lone surrogate (what os.fsdecode makes of undecodable bytes) raised a bare
+    UnicodeEncodeError naming nothing, or called a str "no path (got str)"."""
+    cases = [
+        (lambda: reach.scenario_toml("\ud800"), r"^scenario: a str that is not valid Unicode"),
+        (
+            lambda: reach.simulate("[run]\nname = '\ud800'\n"),
+            r"^scenario: a str that is not valid Unicode",
+        ),
+        (
+            lambda: reach.scenario_toml({"run": {"name": "\ud800"}}),
+            r"^<dict>: field `run.name`: a str that is not valid Unicode",
+        ),
+        (lambda: reach.scenario_toml({"\ud800": 1}), r"^<dict>: key '\\ud800' is not valid Unicode"),
+        (lambda: reach.replay("\ud800.csv"), r"^path: '\\ud800.csv' cannot be a file name"),
+        (
+            lambda: reach.Estimator(calibration=pathlib.PurePosixPath("\ud800")),
+            r"^calibration: PurePosixPath\('\\ud800'\) cannot be a file name",
+        ),
+        (
+            lambda: reach.simulate(pathlib.PurePosixPath("/tmp/\ud800.toml")),
+            r"^scenario: PurePosixPath\('/tmp/\\ud800.toml'\) cannot be a file name",
+        ),
+    ]
+    for call, message in cases:
+        with pytest.raises(reach.InputError, match=message) as e:
+            call()
+        assert not isinstance(e.value, (UnicodeError, TypeError)), repr(e.value)
+
+
+@pytest.mark.parametrize("text", ["", "   "])
+def test_an_empty_scenario_string_is_refused_naming_scenario(text):
+    """Read as a path, "" was refused as the file `` (": cannot read: No such file")."""
+    with pytest.raises(reach.InputError, match=r"^scenario: .* is neither a path nor TOML text"):
+        reach.simulate(text)
+    with pytest.raises(reach.InputError, match=r"^scenario: .* is neither a path nor TOML text"):
+        reach.Estimator(text)
+
+
+def test_a_first_push_long_after_the_gaits_origin_warns_like_reach_stream():
+    """`reach stream` warns of a log that starts past the longest gap after t = 0 (the gait law
+    then far in, its ramp over); the first push is that row and said nothing."""
+    est = reach.Estimator("ucsd-3")
+    with pytest.warns(UserWarning, match=r"starts at t = 100 s, more than 10 s after the gait"):
+        est.push(100.0, [0.0, 0.0, 0.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        est.push(100.1, [0.0, 0.0, 0.0])
+        reach.Estimator("ucsd-3").push(1.0, [0.0, 0.0, 0.0])
