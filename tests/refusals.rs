@@ -915,3 +915,45 @@ fn a_damaged_result_in_a_study_directory_is_refused_before_any_run() {
     );
     assert!(out.join("consistency/runs.csv").is_file() && bend.is_file());
 }
+
+#[test]
+fn a_step_of_1e_minus_300_is_named_in_exponent_form_not_300_digits() {
+    let dir = scratch("refusals-tiny-dt");
+    let o = simulate_toml(
+        &dir,
+        "tiny",
+        "[run]\nduration = 0.1\ndt = 1e-300\n",
+        &dir.join("out"),
+        &[],
+    );
+    let e = status(&o, 2, "dt = 1e-300");
+    assert!(
+        e.contains("field `run.duration`: 0.1 s at dt = 1e-300 s is 1e299 steps"),
+        "{e}"
+    );
+    assert!(e.len() < 400, "{e}");
+    let o = simulate_toml(
+        &dir,
+        "short",
+        "[run]\nduration = 1e-300\n",
+        &dir.join("out"),
+        &[],
+    );
+    let e = status(&o, 2, "duration = 1e-300");
+    assert!(
+        e.contains("step 0.01 s is longer than the run (1e-300 s)"),
+        "{e}"
+    );
+    let o = reach()
+        .arg("replay")
+        .arg(trials().join("T3.csv"))
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .args(["--delay-s", "1e300", "--quiet", "--out"])
+        .arg(dir.join("r"))
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "--delay-s 1e300");
+    assert!(e.contains("--delay-s: ") && e.contains("got 1e300"), "{e}");
+    assert!(e.len() < 400, "{e}");
+}

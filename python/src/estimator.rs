@@ -9,6 +9,7 @@ use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
+use reach::error::Num;
 use reach::{EstimatorError, Sample};
 use reach_cli::calibrate::Calibration;
 use reach_cli::lab::Stiffness;
@@ -45,7 +46,8 @@ pub fn lab_options(
     if !(delay_s.is_finite() && (0.0..=max).contains(&delay_s)) {
         return Err(errors::input(format!(
             "delay_s: must be a number of seconds from 0 to {max} (the longest gap the filter \
-             predicts through), got {delay_s}"
+             predicts through), got {}",
+            Num(delay_s)
         )));
     }
     Ok(LabOptions {
@@ -194,36 +196,37 @@ impl Estimator {
         present: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<MeanAndSd<'py>> {
         let n = self.n_sensors;
+        // As the estimator's own messages print the time (`1e300`, not its 301 digits).
+        let at = format!("push at t = {} s", Num(t));
         // A log row with a negative time is a bad row for `reach stream` (the gait law, and so
         // the estimator's clock, starts at t = 0); the estimator itself only orders samples.
         if t < 0.0 {
             return Err(errors::input(format!(
-                "push at t = {t} s: the time is negative: times count from the gait's start, t = 0"
+                "{at}: the time is negative: times count from the gait's start, t = 0"
             )));
         }
         let per_sensor = format!("{n} values, one per sensor");
-        let (z, masked): (Vec<f64>, _) =
-            masked_vector_arg(&format!("push at t = {t} s: z"), z, &per_sensor)?;
+        let (z, masked): (Vec<f64>, _) = masked_vector_arg(&format!("{at}: z"), z, &per_sensor)?;
         if z.len() != n {
             return Err(errors::input(format!(
-                "push at t = {t} s: z has {} values, the estimator's fish has {n} sensors",
+                "{at}: z has {} values, the estimator's fish has {n} sensors",
                 z.len()
             )));
         }
         let present_arg = present.filter(|p| !p.is_none());
         let present: Option<Vec<bool>> = present_arg
-            .map(|p| vector_arg(&format!("push at t = {t} s: present"), p, &per_sensor))
+            .map(|p| vector_arg(&format!("{at}: present"), p, &per_sensor))
             .transpose()?;
         if let Some(p) = &present {
             if p.len() != n {
                 return Err(errors::input(format!(
-                    "push at t = {t} s: present has {} values, the estimator's fish has {n} sensors",
+                    "{at}: present has {} values, the estimator's fish has {n} sensors",
                     p.len()
                 )));
             }
         }
         if let Some(p) = present_arg {
-            require_bools(&format!("push at t = {t} s: present"), p)?;
+            require_bools(&format!("{at}: present"), p)?;
         }
         for (i, &v) in z.iter().enumerate() {
             // A masked entry is a reading the user struck out, as `present = False` is.
@@ -231,7 +234,7 @@ impl Estimator {
                 present.as_ref().is_none_or(|p| p[i]) && masked.as_ref().is_none_or(|m| !m[i]);
             if here && present.is_some() && !v.is_finite() {
                 return Err(errors::input(format!(
-                    "push at t = {t} s: z[{i}] = {v} is marked present but is not finite"
+                    "{at}: z[{i}] = {v} is marked present but is not finite"
                 )));
             }
             // An absent reading is NaN in the row, as a log's empty cell: the feed marks it

@@ -10,7 +10,8 @@ use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::IntoPyDict;
 
-use assrsim::{FishDesign, Gait, Model, State, Stepper, Waveform};
+use assrsim::{FishDesign, Gait, Model, State, StepError, Stepper, Waveform};
+use reach::error::Num;
 
 use crate::convert::{arg, vector_arg};
 use crate::errors;
@@ -72,7 +73,25 @@ impl Fish {
             }
         };
         let model = Model::new(&design).map_err(errors::input)?;
-        let stepper = Stepper::try_new(&model, dt).map_err(errors::input)?;
+        // The sub-step limit comes from the design as much as from dt: say so, and print dt as
+        // the estimator prints numbers (`1e300`, not its 301 digits).
+        let stepper = Stepper::try_new(&model, dt).map_err(|e| match e {
+            StepError::InvalidValue { field, reason, .. }
+                if field == "dt" && dt.is_finite() && dt > 0.0 =>
+            {
+                errors::input(format!(
+                    "dt = {} s: {reason} of the design's stable sub-step ({} s): give a shorter \
+                     dt, or check the design's material (a stiffer or lighter fish needs a \
+                     shorter step)",
+                    Num(dt),
+                    Num(model.stable_substep())
+                ))
+            }
+            StepError::InvalidValue { field, reason, .. } if field == "dt" => {
+                errors::input(format!("dt = {}: {reason}", Num(dt)))
+            }
+            e => errors::input(e),
+        })?;
         let n = model.n_actuators();
         let gait = Gait {
             c_a: 0.0,

@@ -399,7 +399,10 @@ def test_a_str_that_is_no_unicode_is_an_input_error_naming_the_argument():
             lambda: reach.scenario_toml({"run": {"name": "\ud800"}}),
             r"^<dict>: field `run.name`: a str that is not valid Unicode",
         ),
-        (lambda: reach.scenario_toml({"\ud800": 1}), r"^<dict>: key '\\ud800' is not valid Unicode"),
+        (
+            lambda: reach.scenario_toml({"\ud800": 1}),
+            r"^<dict>: key '\\ud800' is not valid Unicode",
+        ),
         (lambda: reach.replay("\ud800.csv"), r"^path: '\\ud800.csv' cannot be a file name"),
         (
             lambda: reach.Estimator(calibration=pathlib.PurePosixPath("\ud800")),
@@ -435,3 +438,37 @@ def test_a_first_push_long_after_the_gaits_origin_warns_like_reach_stream():
         warnings.simplefilter("error")
         est.push(100.1, [0.0, 0.0, 0.0])
         reach.Estimator("ucsd-3").push(1.0, [0.0, 0.0, 0.0])
+
+
+def test_extreme_numbers_in_messages_are_printed_as_the_estimator_prints_them():
+    """Rust's `{}` printed 1e300 with all 301 digits (reach::error::Num is the project's form)."""
+    cases = [
+        (
+            lambda: reach.Estimator("ucsd-3").push(1e300, [0.0, 0.0]),
+            r"^push at t = 1e300 s: z has 2",
+        ),
+        (lambda: reach.Estimator(delay_s=1e300), r"^delay_s: .*, got 1e300$"),
+        (lambda: reach.Fish(dt=1e300), r"^dt = 1e300 s: needs more than 1e9 sub-steps"),
+        (
+            lambda: reach.simulate({"run": {"duration": 0.1, "dt": 1e-300}}),
+            r"field `run.duration`: 0.1 s at dt = 1e-300 s is 1e299 steps",
+        ),
+    ]
+    for call, message in cases:
+        with pytest.raises(reach.InputError, match=message) as e:
+            call()
+        assert len(str(e.value)) < 300, str(e.value)
+
+
+def test_a_design_too_stiff_for_the_step_names_the_design_not_only_dt():
+    """dt = 0.01 is no bad step; the design that needs 1e9 sub-steps in it is the cause."""
+    seg = {
+        "kind": "actuator",
+        "length": 0.2,
+        "elements": 4,
+        "youngs_modulus": 1e300,
+        "density": 1000.0,
+        "section": {"shape": "circle", "diameter": 0.1},
+    }
+    with pytest.raises(reach.InputError, match=r"^dt = 0.01 s: .*check the design's material"):
+        reach.Fish({"name": "stiff", "segments": [seg]})

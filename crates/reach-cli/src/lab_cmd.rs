@@ -221,7 +221,8 @@ fn check_delay(delay_s: f64) -> Result<(), Failure> {
     if !(delay_s.is_finite() && (0.0..=max).contains(&delay_s)) {
         return Err(bad_input(anyhow::anyhow!(
             "--delay-s: must be a number of seconds from 0 to {max} (the longest gap the filter \
-             predicts through), got {delay_s}"
+             predicts through), got {}",
+            reach::error::Num(delay_s)
         )));
     }
     Ok(())

@@ -13,6 +13,7 @@ use assrsim::{
 use reach::alarm::AlarmSettings;
 use reach::change::ChangeSettings;
 pub use reach::config::{FilterSettings, SigmaKind};
+use reach::error::Num;
 use reach::recovery::DivergenceSettings;
 use reach::{ConsistencySettings, EstimatorConfig, SimulationConfig};
 
@@ -622,14 +623,20 @@ impl Scenario {
         if dt > duration {
             return Err(invalid(
                 "run.dt",
-                format!("step {dt} s is longer than the run ({duration} s)"),
+                format!(
+                    "step {} s is longer than the run ({} s)",
+                    Num(dt),
+                    Num(duration)
+                ),
             ));
         }
         if duration / dt > MAX_STEPS {
             return Err(invalid(
                 "run.duration",
                 format!(
-                    "{duration} s at dt = {dt} s is {:e} steps, more than {MAX_STEPS:e}",
+                    "{} s at dt = {} s is {:e} steps, more than {MAX_STEPS:e}",
+                    Num(duration),
+                    Num(dt),
                     duration / dt
                 ),
             ));
