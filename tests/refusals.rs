@@ -957,3 +957,65 @@ fn a_step_of_1e_minus_300_is_named_in_exponent_form_not_300_digits() {
     assert!(e.contains("--delay-s: ") && e.contains("got 1e300"), "{e}");
     assert!(e.len() < 400, "{e}");
 }
+
+#[test]
+fn merge_names_a_file_given_as_a_shard_and_a_directory_among_the_run_files() {
+    let dir = scratch("refusals-merge-kinds");
+    let shard = dir.join("s");
+    status(
+        &consistency_study(&shard, &["--jobs", "1", "--shard", "1/2"]),
+        0,
+        "shard 1/2",
+    );
+    let shard = shard.join("consistency");
+    let merge = |out: &Path, dirs: &[&Path]| {
+        reach()
+            .args(["study", "merge", "--out"])
+            .arg(out)
+            .args(dirs)
+            .output()
+            .unwrap()
+    };
+    // A file as a shard: was exit 1, "FILE/study.json: Not a directory (os error 20)".
+    let file = dir.join("notes.txt");
+    std::fs::write(&file, "notes\n").unwrap();
+    let out = dir.join("m");
+    let e = status(&merge(&out, &[&shard, &file]), 2, "a file as a shard");
+    assert!(
+        e.contains(&format!("{}: not a directory", file.display())),
+        "{e}"
+    );
+    assert!(!out.exists());
+    // A directory named like a run file: was exit 1, "Is a directory (os error 21)".
+    let odd = shard.join("runs/0001-imu-S12345-A1.csv");
+    std::fs::create_dir(&odd).unwrap();
+    let e = status(&merge(&out, &[&shard]), 2, "a directory among the runs");
+    assert!(
+        e.contains(&format!(
+            "{}: is a directory, not a run file",
+            odd.display()
+        )),
+        "{e}"
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn a_study_whose_failure_comes_after_the_runs_end_is_warned_about() {
+    let dir = scratch("refusals-study-late-failure");
+    // The default failure is at 1 s: runs of 0.2 s never see it.
+    let o = consistency_study(&dir.join("short"), &["--jobs", "1"]);
+    let e = status(&o, 0, "0.2 s runs");
+    assert!(
+        e.contains("warning: <embedded default>: every run's failure (at t = 1 s")
+            && e.contains("the run's end (0.2 s"),
+        "{e}"
+    );
+    let cfg = dir.join("early.toml");
+    std::fs::write(&cfg, "[[health]]\nactuator = 1\ntime = 0.1\nvalue = 0.0\n").unwrap();
+    let o = consistency_study(
+        &dir.join("early"),
+        &["--jobs", "1", "--config", cfg.to_str().unwrap()],
+    );
+    assert!(!status(&o, 0, "failure at 0.1 s").contains("warning"));
+}

@@ -732,6 +732,17 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
             .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
         base.duration = d;
     }
+    // As `simulate` warns of an event after the end: every run would be rated on a failure it
+    // never saw (with or without --quiet: it changes what the study means).
+    let fail = study::failure_time(&base);
+    if fail >= base.duration {
+        eprintln!(
+            "warning: {}: every run's failure (at t = {} s: the first [[health]] event, else 1 s) is at or after the run's end ({} s, run.duration or --duration): it never happens, so no run can find it",
+            base.source,
+            reach::error::Num(fail),
+            reach::error::Num(base.duration)
+        );
+    }
     if args.jobs == Some(0) {
         return Err(bad_input(anyhow::anyhow!(
             "--jobs: must be at least 1 (leave it out for one run per core), got 0"

@@ -222,6 +222,11 @@ fn place_sensors(sc: &mut Scenario, base: &Scenario, kind: SensorKind, actuators
     sc.filter_covariance = vec![r; n];
 }
 
+/// When every run's actuator fails: the base scenario's first health event, else at 1 s.
+pub fn failure_time(base: &Scenario) -> f64 {
+    base.health.events.first().map_or(1.0, |e| e.time)
+}
+
 /// Build the plan of a study from a base scenario (fish, duration, filter settings, seed and
 /// failure time are taken from it; a study's own variables replace its sensors, gait and health).
 /// The placed sensors keep the base's noise for their type (truth covariance and filter R of its
@@ -229,7 +234,7 @@ fn place_sensors(sc: &mut Scenario, base: &Scenario, kind: SensorKind, actuators
 /// preset runs with the preset's Q and R.
 pub fn plan(kind: StudyKind, base: &Scenario) -> Result<Vec<RunSpec>, StudyError> {
     let n = base.n_actuators();
-    let fail_time = base.health.events.first().map_or(1.0, |e| e.time);
+    let fail_time = failure_time(base);
     let all: Vec<usize> = (1..=n).collect();
     // (sensor kind, actuators, gait, failed actuator, seed slot)
     let mut cases: Vec<(SensorKind, Vec<usize>, String, usize, usize)> = Vec::new();
@@ -648,6 +653,11 @@ fn different_study(dir: &Path) -> StudyError {
 }
 
 fn read_manifest(dir: &Path) -> Result<StudyManifest, StudyError> {
+    // A file given as the directory fails to open `FILE/study.json` as "not a directory", an
+    // I/O error of the machine's rather than the input's.
+    if dir.exists() && !dir.is_dir() {
+        return Err(no_study(dir));
+    }
     let path = dir.join("study.json");
     let text = match std::fs::read_to_string(&path) {
         Ok(t) => t,
@@ -1011,6 +1021,12 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<StudyReport, StudyError> 
             .collect();
         entries.sort();
         for p in entries {
+            if p.is_dir() {
+                return Err(StudyError::Invalid {
+                    path: p,
+                    message: "is a directory, not a run file".into(),
+                });
+            }
             let bytes = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
             let text = std::str::from_utf8(&bytes).map_err(|_| StudyError::Invalid {
                 path: p.clone(),
