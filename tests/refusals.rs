@@ -1019,3 +1019,33 @@ fn a_study_whose_failure_comes_after_the_runs_end_is_warned_about() {
     );
     assert!(!status(&o, 0, "failure at 0.1 s").contains("warning"));
 }
+
+#[test]
+fn observability_placements_take_the_dotted_labels_of_large_fish() {
+    let run = |p: &str| {
+        reach()
+            .args(["observability", "--sensor", "bend", "--placements", p])
+            .output()
+            .unwrap()
+    };
+    // `S1.2` is `S12`, the label a fish of 10 or more actuators gives it.
+    let dotted = run("S1.2");
+    let plain = run("S12");
+    status(&dotted, 0, "S1.2");
+    assert_eq!(dotted.stdout, status_ok_stdout(&plain));
+    for bad in ["S1..2", "S1.2."] {
+        let e = status(&run(bad), 2, bad);
+        assert!(
+            e.contains(&format!("--placements: \"{bad}\" is not a placement")),
+            "{e}"
+        );
+    }
+    let e = status(&run("S99999999999999999999999.1"), 2, "huge");
+    assert!(e.contains("names an actuator beyond any fish"), "{e}");
+}
+
+/// The stdout of a command that exited 0.
+fn status_ok_stdout(o: &Output) -> Vec<u8> {
+    status(o, 0, "reference");
+    o.stdout.clone()
+}

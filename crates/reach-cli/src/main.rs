@@ -228,7 +228,8 @@ enum Command {
         /// Sensor type (default: both IMU and bend).
         #[arg(long, value_enum)]
         sensor: Option<PlacementSensor>,
-        /// `all` (every placement of 1..n sensors) or a comma list such as `S14,S245`.
+        /// `all` (every placement of 1..n sensors) or a comma list such as `S14,S245`
+        /// (`S1.2.13` on a fish of 10 or more actuators).
         #[arg(long, default_value = "all")]
         placements: String,
         /// End of the analysed window (default: the scenario's duration). Units: s.
@@ -1009,15 +1010,29 @@ fn parse_placements(s: &str) -> Result<Vec<Vec<usize>>, Failure> {
         .map(|p| {
             let p = p.trim();
             let digits = p.strip_prefix('S').unwrap_or(p);
-            if digits.is_empty() || !digits.chars().all(|c| c.is_ascii_digit()) {
+            // `S1.2.13`, as a fish of 10 or more actuators labels them (`study::placement_label`).
+            let numbers: Vec<&str> = if digits.contains('.') {
+                digits.split('.').collect()
+            } else {
+                digits.matches(|_| true).collect()
+            };
+            if numbers
+                .iter()
+                .any(|d| d.is_empty() || !d.chars().all(|c| c.is_ascii_digit()))
+            {
                 return Err(bad_input(anyhow::anyhow!(
-                    "--placements: {p:?} is not a placement like S245 (actuator digits)"
+                    "--placements: {p:?} is not a placement like S245 (actuator digits) or S1.2.13"
                 )));
             }
-            let acts: Vec<usize> = digits
-                .chars()
-                .map(|c| c.to_digit(10).expect("checked digit") as usize)
-                .collect();
+            let Ok(acts) = numbers
+                .iter()
+                .map(|d| d.parse::<usize>())
+                .collect::<Result<Vec<usize>, _>>()
+            else {
+                return Err(bad_input(anyhow::anyhow!(
+                    "--placements: {p:?} names an actuator beyond any fish"
+                )));
+            };
             // One sensor per actuator, as a scenario's `actuators` list is checked: S11 would
             // count one sensor's information twice.
             if let Some(a) = acts

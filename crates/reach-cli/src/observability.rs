@@ -52,9 +52,9 @@ pub struct PlacementBound {
 }
 
 impl PlacementBound {
-    /// `S245`.
-    pub fn label(&self) -> String {
-        placement_label(&self.actuators)
+    /// `S245` (on a fish of `n_actuators`, see [`placement_label`]).
+    pub fn label(&self, n_actuators: usize) -> String {
+        placement_label(&self.actuators, n_actuators)
     }
 }
 
@@ -216,7 +216,7 @@ pub fn table(rows: &[PlacementBound], n_act: usize) -> String {
             s,
             "| {} | {} | {} |",
             kind_name(r.kind),
-            r.label(),
+            r.label(n_act),
             fmt_sd(r.bound.worst())
         )
         .expect("writing to a String");
@@ -251,7 +251,7 @@ pub fn write(dir: &Path, rows: &[PlacementBound], n_act: usize) -> Result<(), Ou
             csv,
             "{},{},{}",
             kind_name(r.kind),
-            r.label(),
+            r.label(n_act),
             fmt_sd(r.bound.worst())
         )
         .expect("writing to a String");
@@ -269,7 +269,7 @@ pub fn write(dir: &Path, rows: &[PlacementBound], n_act: usize) -> Result<(), Ou
     // The figure keeps one category order (by placement label) for every type.
     let mut labels: Vec<(usize, String)> = rows
         .iter()
-        .map(|r| (r.actuators.len(), r.label()))
+        .map(|r| (r.actuators.len(), r.label(n_act)))
         .collect();
     labels.sort();
     labels.dedup();
@@ -283,7 +283,7 @@ pub fn write(dir: &Path, rows: &[PlacementBound], n_act: usize) -> Result<(), Ou
                 .iter()
                 .map(|c| {
                     rows.iter()
-                        .find(|r| r.kind == k && &r.label() == c)
+                        .find(|r| r.kind == k && &r.label(n_act) == c)
                         .map(|r| r.bound.worst().log10())
                         .filter(|v| v.is_finite())
                 })

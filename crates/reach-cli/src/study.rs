@@ -161,13 +161,13 @@ pub struct RunRow {
     pub rtf: f64,
 }
 
-/// Placement label: `S245` for sensors on A2, A4, A5.
-pub fn placement_label(actuators: &[usize]) -> String {
-    let mut s = String::from("S");
-    for a in actuators {
-        write!(s, "{a}").expect("writing to a String");
-    }
-    s
+/// Placement label: `S245` for sensors on A2, A4, A5; on a fish of 10 or more actuators the
+/// numbers are separated (`S1.2.13`), since run together A1, A2, A13 and A12, A13 would both
+/// be `S1213`, and the tables and figures, which group runs by label, would merge them.
+pub fn placement_label(actuators: &[usize], n_actuators: usize) -> String {
+    let sep = if n_actuators >= 10 { "." } else { "" };
+    let numbers: Vec<String> = actuators.iter().map(|a| a.to_string()).collect();
+    format!("S{}", numbers.join(sep))
 }
 
 /// Every subset of 1..=n of size k, in lexicographic order.
@@ -313,7 +313,7 @@ pub fn plan(kind: StudyKind, base: &Scenario) -> Result<Vec<RunSpec>, StudyError
             let placement = if sensor == SensorKind::Gps {
                 String::new()
             } else {
-                placement_label(&acts)
+                placement_label(&acts, n)
             };
             let sname = sensor_name(sensor).to_string();
             let id = match kind {
@@ -1590,6 +1590,24 @@ mod tests {
             .iter()
             .map(|s| s.elements)
             .collect()
+    }
+
+    /// Run together, the numbers of A1, A2, A13 and of A12, A13 were both `S1213`: the tables
+    /// and figures, which group runs by label, merged two placements into one row.
+    #[test]
+    fn placement_labels_stay_distinct_on_a_fish_of_ten_or_more_actuators() {
+        assert_eq!(placement_label(&[2, 4, 5], 5), "S245");
+        assert_eq!(placement_label(&[1, 2, 13], 13), "S1.2.13");
+        for n in [9, 10, 13, 25] {
+            let mut labels: Vec<String> = (1..=4)
+                .flat_map(|k| combinations(n, k))
+                .map(|p| placement_label(&p, n))
+                .collect();
+            let all = labels.len();
+            labels.sort();
+            labels.dedup();
+            assert_eq!(labels.len(), all, "{n} actuators");
+        }
     }
 
     /// Without an explicit `[filter_model]`, IMU runs get the two elements per segment an IMU
