@@ -1049,3 +1049,25 @@ fn status_ok_stdout(o: &Output) -> Vec<u8> {
     status(o, 0, "reference");
     o.stdout.clone()
 }
+
+#[test]
+fn study_durations_out_of_range_are_named_in_exponent_form() {
+    let dir = scratch("refusals-study-duration");
+    for (d, shown) in [
+        ("1e300", "to 1e8 steps, got 1e300"),
+        ("1e-300", "longer than the step (0.01 s), got 1e-300"),
+    ] {
+        let o = reach()
+            .args(["study", "consistency", "--quiet", "--duration", d, "--out"])
+            .arg(dir.join("s"))
+            .output()
+            .unwrap();
+        let e = status(&o, 2, d);
+        assert!(
+            e.contains("--duration: must be") && e.contains(shown),
+            "{e}"
+        );
+        assert!(e.len() < 300, "{e}");
+        assert!(!dir.join("s").exists());
+    }
+}

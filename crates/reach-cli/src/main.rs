@@ -725,8 +725,9 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
     if let Some(d) = args.duration {
         if !(d.is_finite() && d > base.dt) {
             return Err(bad_input(anyhow::anyhow!(
-                "--duration: must be longer than the step ({} s), got {d}",
-                base.dt
+                "--duration: must be longer than the step ({} s), got {}",
+                reach::error::Num(base.dt),
+                reach::error::Num(d)
             )));
         }
         reach_cli::scenario::check_duration_override(d, base.dt)

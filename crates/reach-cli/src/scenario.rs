@@ -426,7 +426,9 @@ pub fn check_duration_override(duration: f64, dt: f64) -> Result<(), String> {
         Ok(())
     } else {
         Err(format!(
-            "--duration: must be a number of seconds from the step ({dt} s) to {MAX_STEPS:e} steps, got {duration}"
+            "--duration: must be a number of seconds from the step ({} s) to {MAX_STEPS:e} steps, got {}",
+            Num(dt),
+            Num(duration)
         ))
     }
 }
