@@ -1033,7 +1033,7 @@ fn observability_placements_take_the_dotted_labels_of_large_fish() {
     let plain = run("S12");
     status(&dotted, 0, "S1.2");
     assert_eq!(dotted.stdout, status_ok_stdout(&plain));
-    for bad in ["S1..2", "S1.2."] {
+    for bad in ["S1..2", "S1.2.", "S", "", ".", "S.1"] {
         let e = status(&run(bad), 2, bad);
         assert!(
             e.contains(&format!("--placements: \"{bad}\" is not a placement")),

@@ -1017,9 +1017,10 @@ fn parse_placements(s: &str) -> Result<Vec<Vec<usize>>, Failure> {
             } else {
                 digits.matches(|_| true).collect()
             };
-            if numbers
-                .iter()
-                .any(|d| d.is_empty() || !d.chars().all(|c| c.is_ascii_digit()))
+            if numbers.is_empty()
+                || numbers
+                    .iter()
+                    .any(|d| d.is_empty() || !d.chars().all(|c| c.is_ascii_digit()))
             {
                 return Err(bad_input(anyhow::anyhow!(
                     "--placements: {p:?} is not a placement like S245 (actuator digits) or S1.2.13"
