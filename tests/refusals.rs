@@ -814,3 +814,260 @@ fn an_imu_filter_model_given_one_element_per_segment_is_warned_about() {
     );
     assert!(!status(&o, 0, "truth only").contains("the IMU on"));
 }
+
+/// `reach study consistency --quiet --duration 0.2 EXTRA... --out OUT` (3 runs of 0.2 s), killed
+/// and failed after a minute (a `--jobs` of a hundred billion threads did not return).
+fn consistency_study(out: &Path, extra: &[&str]) -> Output {
+    let mut child = reach()
+        .args(["study", "consistency", "--quiet", "--duration", "0.2"])
+        .args(extra)
+        .arg("--out")
+        .arg(out)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while child.try_wait().unwrap().is_none() {
+        if std::time::Instant::now() > deadline {
+            child.kill().unwrap();
+            child.wait().unwrap();
+            panic!("reach study consistency {extra:?} ran for more than 60 s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child.wait_with_output().unwrap()
+}
+
+#[test]
+fn study_jobs_of_zero_exits_2_and_more_jobs_than_runs_is_one_per_run() {
+    let dir = scratch("refusals-study-jobs");
+    let out = dir.join("zero");
+    let e = status(&consistency_study(&out, &["--jobs", "0"]), 2, "--jobs 0");
+    assert!(e.contains("--jobs: must be at least 1"), "{e}");
+    assert!(!out.exists(), "{e}");
+    // A typo of a count: three runs need three threads, not a hundred billion.
+    let out = dir.join("huge");
+    let o = consistency_study(&out, &["--jobs", "100000000000"]);
+    status(&o, 0, "--jobs 100000000000");
+    assert!(out.join("consistency/runs.csv").is_file());
+}
+
+#[test]
+fn a_damaged_result_in_a_study_directory_is_refused_before_any_run() {
+    let dir = scratch("refusals-study-damaged");
+    let out = dir.join("s");
+    // Shard 1/2 of the three runs: runs 0000 (GPS) and 0002 (bend); 0001 (IMU) is missing.
+    status(
+        &consistency_study(&out, &["--jobs", "1", "--shard", "1/2"]),
+        0,
+        "shard 1/2",
+    );
+    let runs = out.join("consistency/runs");
+    let bend = runs.join("0002-bend-S12345-A1.csv");
+    let good = std::fs::read_to_string(&bend).unwrap();
+    let imu = runs.join("0001-imu-S12345-A1.csv");
+    let refused = |what: &str, extra: &[&str], why: &str| {
+        let e = status(&consistency_study(&out, extra), 2, what);
+        assert!(
+            e.contains(&format!("{}: {why}", bend.display()))
+                && e.contains("remove it to run 0002-bend-S12345-A1 again"),
+            "{what}: {e}"
+        );
+        assert!(!imu.exists(), "{what}: a run was run before the refusal");
+    };
+    // Truncated: was counted as done by the shard, and refused only after the missing runs.
+    std::fs::write(&bend, &good[..60]).unwrap();
+    refused(
+        "truncated, shard",
+        &["--jobs", "1", "--shard", "1/2"],
+        "header differs",
+    );
+    refused("truncated, whole study", &["--jobs", "1"], "header differs");
+    // Another run's result under this run's name.
+    std::fs::write(&bend, good.replace(",A1,", ",A2,")).unwrap();
+    refused(
+        "another run's row",
+        &["--jobs", "1"],
+        "holds the result of another run",
+    );
+    // The row without the series the figures are drawn from.
+    std::fs::write(&bend, &good).unwrap();
+    let series = runs.join("0002-bend-S12345-A1.series.csv");
+    let series_text = std::fs::read(&series).unwrap();
+    std::fs::remove_file(&series).unwrap();
+    refused("series missing", &["--jobs", "1"], "its series");
+    // A directory where the run file goes: bad input (was exit 1 at the end, "Is a directory").
+    std::fs::write(&series, &series_text).unwrap();
+    std::fs::remove_file(&bend).unwrap();
+    std::fs::create_dir(&bend).unwrap();
+    refused(
+        "directory",
+        &["--jobs", "1"],
+        "is a directory, not a run file",
+    );
+    // Removed as the message says, the run is run again and the study completes.
+    std::fs::remove_dir(&bend).unwrap();
+    status(
+        &consistency_study(&out, &["--jobs", "1"]),
+        0,
+        "after removal",
+    );
+    assert!(out.join("consistency/runs.csv").is_file() && bend.is_file());
+}
+
+#[test]
+fn a_step_of_1e_minus_300_is_named_in_exponent_form_not_300_digits() {
+    let dir = scratch("refusals-tiny-dt");
+    let o = simulate_toml(
+        &dir,
+        "tiny",
+        "[run]\nduration = 0.1\ndt = 1e-300\n",
+        &dir.join("out"),
+        &[],
+    );
+    let e = status(&o, 2, "dt = 1e-300");
+    assert!(
+        e.contains("field `run.duration`: 0.1 s at dt = 1e-300 s is 1e299 steps"),
+        "{e}"
+    );
+    assert!(e.len() < 400, "{e}");
+    let o = simulate_toml(
+        &dir,
+        "short",
+        "[run]\nduration = 1e-300\n",
+        &dir.join("out"),
+        &[],
+    );
+    let e = status(&o, 2, "duration = 1e-300");
+    assert!(
+        e.contains("step 0.01 s is longer than the run (1e-300 s)"),
+        "{e}"
+    );
+    let o = reach()
+        .arg("replay")
+        .arg(trials().join("T3.csv"))
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .args(["--delay-s", "1e300", "--quiet", "--out"])
+        .arg(dir.join("r"))
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "--delay-s 1e300");
+    assert!(e.contains("--delay-s: ") && e.contains("got 1e300"), "{e}");
+    assert!(e.len() < 400, "{e}");
+}
+
+#[test]
+fn merge_names_a_file_given_as_a_shard_and_a_directory_among_the_run_files() {
+    let dir = scratch("refusals-merge-kinds");
+    let shard = dir.join("s");
+    status(
+        &consistency_study(&shard, &["--jobs", "1", "--shard", "1/2"]),
+        0,
+        "shard 1/2",
+    );
+    let shard = shard.join("consistency");
+    let merge = |out: &Path, dirs: &[&Path]| {
+        reach()
+            .args(["study", "merge", "--out"])
+            .arg(out)
+            .args(dirs)
+            .output()
+            .unwrap()
+    };
+    // A file as a shard: was exit 1, "FILE/study.json: Not a directory (os error 20)".
+    let file = dir.join("notes.txt");
+    std::fs::write(&file, "notes\n").unwrap();
+    let out = dir.join("m");
+    let e = status(&merge(&out, &[&shard, &file]), 2, "a file as a shard");
+    assert!(
+        e.contains(&format!("{}: not a directory", file.display())),
+        "{e}"
+    );
+    assert!(!out.exists());
+    // A directory named like a run file: was exit 1, "Is a directory (os error 21)".
+    let odd = shard.join("runs/0001-imu-S12345-A1.csv");
+    std::fs::create_dir(&odd).unwrap();
+    let e = status(&merge(&out, &[&shard]), 2, "a directory among the runs");
+    assert!(
+        e.contains(&format!(
+            "{}: is a directory, not a run file",
+            odd.display()
+        )),
+        "{e}"
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn a_study_whose_failure_comes_after_the_runs_end_is_warned_about() {
+    let dir = scratch("refusals-study-late-failure");
+    // The default failure is at 1 s: runs of 0.2 s never see it.
+    let o = consistency_study(&dir.join("short"), &["--jobs", "1"]);
+    let e = status(&o, 0, "0.2 s runs");
+    assert!(
+        e.contains("warning: <embedded default>: every run's failure (at t = 1 s")
+            && e.contains("the run's end (0.2 s"),
+        "{e}"
+    );
+    let cfg = dir.join("early.toml");
+    std::fs::write(&cfg, "[[health]]\nactuator = 1\ntime = 0.1\nvalue = 0.0\n").unwrap();
+    let o = consistency_study(
+        &dir.join("early"),
+        &["--jobs", "1", "--config", cfg.to_str().unwrap()],
+    );
+    assert!(!status(&o, 0, "failure at 0.1 s").contains("warning"));
+}
+
+#[test]
+fn observability_placements_take_the_dotted_labels_of_large_fish() {
+    let run = |p: &str| {
+        reach()
+            .args(["observability", "--sensor", "bend", "--placements", p])
+            .output()
+            .unwrap()
+    };
+    // `S1.2` is `S12`, the label a fish of 10 or more actuators gives it.
+    let dotted = run("S1.2");
+    let plain = run("S12");
+    status(&dotted, 0, "S1.2");
+    assert_eq!(dotted.stdout, status_ok_stdout(&plain));
+    for bad in ["S1..2", "S1.2.", "S", "", ".", "S.1"] {
+        let e = status(&run(bad), 2, bad);
+        assert!(
+            e.contains(&format!("--placements: \"{bad}\" is not a placement")),
+            "{e}"
+        );
+    }
+    let e = status(&run("S99999999999999999999999.1"), 2, "huge");
+    assert!(e.contains("names an actuator beyond any fish"), "{e}");
+}
+
+/// The stdout of a command that exited 0.
+fn status_ok_stdout(o: &Output) -> Vec<u8> {
+    status(o, 0, "reference");
+    o.stdout.clone()
+}
+
+#[test]
+fn study_durations_out_of_range_are_named_in_exponent_form() {
+    let dir = scratch("refusals-study-duration");
+    for (d, shown) in [
+        ("1e300", "to 1e8 steps, got 1e300"),
+        ("1e-300", "longer than the step (0.01 s), got 1e-300"),
+    ] {
+        let o = reach()
+            .args(["study", "consistency", "--quiet", "--duration", d, "--out"])
+            .arg(dir.join("s"))
+            .output()
+            .unwrap();
+        let e = status(&o, 2, d);
+        assert!(
+            e.contains("--duration: must be") && e.contains(shown),
+            "{e}"
+        );
+        assert!(e.len() < 300, "{e}");
+        assert!(!dir.join("s").exists());
+    }
+}

@@ -9,13 +9,14 @@ use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
+use reach::error::Num;
 use reach::{EstimatorError, Sample};
 use reach_cli::calibrate::Calibration;
 use reach_cli::lab::Stiffness;
-use reach_cli::log_input::{Feed, LabOptions};
+use reach_cli::log_input::{Feed, LabOptions, late_start_warning};
 use reach_cli::trial::{TrialHeader, TrialRow};
 
-use crate::convert::{arg, masked_vector_arg, path_arg, scenario_arg, vector_arg};
+use crate::convert::{arg, masked_vector_arg, path_arg, require_bools, scenario_arg, vector_arg};
 use crate::errors;
 
 /// Health mean and standard deviation, one entry per actuator.
@@ -45,7 +46,8 @@ pub fn lab_options(
     if !(delay_s.is_finite() && (0.0..=max).contains(&delay_s)) {
         return Err(errors::input(format!(
             "delay_s: must be a number of seconds from 0 to {max} (the longest gap the filter \
-             predicts through), got {delay_s}"
+             predicts through), got {}",
+            Num(delay_s)
         )));
     }
     Ok(LabOptions {
@@ -167,6 +169,7 @@ impl Estimator {
     ///         masked entry of a `numpy.ma.MaskedArray`, is a sensor without a reading.
     ///     present (array-like of bool, optional): False where a sensor has no reading (its
     ///         value is ignored); a sensor is read where it is present and `z` is not masked.
+    ///         True/False only (a bool array or a list of bools): numbers and str are refused.
     ///         Default: every finite, unmasked value is present.
     ///
     /// Returns:
@@ -175,10 +178,14 @@ impl Estimator {
     ///
     /// Raises:
     ///     reach.InputError: `z` or `present` not a 1-D array-like of one value per sensor (or
-    ///         `present` a masked array with masked entries), a present value that is not
-    ///         finite, a negative time, or a sample the estimator refuses (time not increasing,
-    ///         a gap beyond `max_gap_s`); the estimator is then unchanged. `t` not a number is
-    ///         a reach.InputTypeError (also a TypeError).
+    ///         `present` a masked array with masked entries, or not of bools), a present value
+    ///         that is not finite, a negative time, or a sample the estimator refuses (time not
+    ///         increasing, a gap beyond `max_gap_s`); the estimator is then unchanged. `t` not a
+    ///         number is a reach.InputTypeError (also a TypeError).
+    ///
+    /// Warns:
+    ///     UserWarning: the first sample lies more than `max_gap_s` after the gait's t = 0 (as
+    ///         `reach stream` warns of such a log).
     ///     reach.ReachError: the filter failed beyond its recovery.
     #[pyo3(signature = (t, z, present=None))]
     fn push<'py>(
@@ -189,33 +196,37 @@ impl Estimator {
         present: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<MeanAndSd<'py>> {
         let n = self.n_sensors;
+        // As the estimator's own messages print the time (`1e300`, not its 301 digits).
+        let at = format!("push at t = {} s", Num(t));
         // A log row with a negative time is a bad row for `reach stream` (the gait law, and so
         // the estimator's clock, starts at t = 0); the estimator itself only orders samples.
         if t < 0.0 {
             return Err(errors::input(format!(
-                "push at t = {t} s: the time is negative: times count from the gait's start, t = 0"
+                "{at}: the time is negative: times count from the gait's start, t = 0"
             )));
         }
         let per_sensor = format!("{n} values, one per sensor");
-        let (z, masked): (Vec<f64>, _) =
-            masked_vector_arg(&format!("push at t = {t} s: z"), z, &per_sensor)?;
+        let (z, masked): (Vec<f64>, _) = masked_vector_arg(&format!("{at}: z"), z, &per_sensor)?;
         if z.len() != n {
             return Err(errors::input(format!(
-                "push at t = {t} s: z has {} values, the estimator's fish has {n} sensors",
+                "{at}: z has {} values, the estimator's fish has {n} sensors",
                 z.len()
             )));
         }
-        let present: Option<Vec<bool>> = present
-            .filter(|p| !p.is_none())
-            .map(|p| vector_arg(&format!("push at t = {t} s: present"), p, &per_sensor))
+        let present_arg = present.filter(|p| !p.is_none());
+        let present: Option<Vec<bool>> = present_arg
+            .map(|p| vector_arg(&format!("{at}: present"), p, &per_sensor))
             .transpose()?;
         if let Some(p) = &present {
             if p.len() != n {
                 return Err(errors::input(format!(
-                    "push at t = {t} s: present has {} values, the estimator's fish has {n} sensors",
+                    "{at}: present has {} values, the estimator's fish has {n} sensors",
                     p.len()
                 )));
             }
+        }
+        if let Some(p) = present_arg {
+            require_bools(&format!("{at}: present"), p)?;
         }
         for (i, &v) in z.iter().enumerate() {
             // A masked entry is a reading the user struck out, as `present = False` is.
@@ -223,7 +234,7 @@ impl Estimator {
                 present.as_ref().is_none_or(|p| p[i]) && masked.as_ref().is_none_or(|m| !m[i]);
             if here && present.is_some() && !v.is_finite() {
                 return Err(errors::input(format!(
-                    "push at t = {t} s: z[{i}] = {v} is marked present but is not finite"
+                    "{at}: z[{i}] = {v} is marked present but is not finite"
                 )));
             }
             // An absent reading is NaN in the row, as a log's empty cell: the feed marks it
@@ -232,6 +243,7 @@ impl Estimator {
         }
         self.row.t = t;
         self.feed.fill(&self.row, &mut self.z, &mut self.present);
+        let first = self.est.counters().samples == 0;
         let e = self
             .est
             .push(&Sample::new(t, &self.z, &self.present))
@@ -239,10 +251,18 @@ impl Estimator {
                 EstimatorError::Sample { .. } => errors::input(e),
                 e => errors::runtime(e),
             })?;
-        Ok((
+        let (health, sd) = (
             PyArray1::from_slice(py, &e.health),
             PyArray1::from_slice(py, &e.sd),
-        ))
+        );
+        // `reach stream` warns of a log whose first row lies far past the gait's origin (a
+        // clock that did not start with the gait); the first push is that row.
+        if first {
+            if let Some(w) = late_start_warning("Estimator.push", self.est.config(), t) {
+                py.import("warnings")?.call_method1("warn", (w,))?;
+            }
+        }
+        Ok((health, sd))
     }
 
     /// The estimate after the last push, as the stream's output row.

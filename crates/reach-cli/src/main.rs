@@ -228,7 +228,8 @@ enum Command {
         /// Sensor type (default: both IMU and bend).
         #[arg(long, value_enum)]
         sensor: Option<PlacementSensor>,
-        /// `all` (every placement of 1..n sensors) or a comma list such as `S14,S245`.
+        /// `all` (every placement of 1..n sensors) or a comma list such as `S14,S245`
+        /// (`S1.2.13` on a fish of 10 or more actuators).
         #[arg(long, default_value = "all")]
         placements: String,
         /// End of the analysed window (default: the scenario's duration). Units: s.
@@ -317,7 +318,7 @@ struct StudyArgs {
     /// Base scenario (fish, duration, filter settings, seed, failure time); default: embedded.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Parallel runs (default: all cores).
+    /// Parallel runs, at least 1 (default: all cores; never more than the runs to do).
     #[arg(long)]
     jobs: Option<usize>,
     /// Run only every N-th run, starting at the I-th (1-based): I/N.
@@ -724,13 +725,30 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
     if let Some(d) = args.duration {
         if !(d.is_finite() && d > base.dt) {
             return Err(bad_input(anyhow::anyhow!(
-                "--duration: must be longer than the step ({} s), got {d}",
-                base.dt
+                "--duration: must be longer than the step ({} s), got {}",
+                reach::error::Num(base.dt),
+                reach::error::Num(d)
             )));
         }
         reach_cli::scenario::check_duration_override(d, base.dt)
             .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
         base.duration = d;
+    }
+    // As `simulate` warns of an event after the end: every run would be rated on a failure it
+    // never saw (with or without --quiet: it changes what the study means).
+    let fail = study::failure_time(&base);
+    if fail >= base.duration {
+        eprintln!(
+            "warning: {}: every run's failure (at t = {} s: the first [[health]] event, else 1 s) is at or after the run's end ({} s, run.duration or --duration): it never happens, so no run can find it",
+            base.source,
+            reach::error::Num(fail),
+            reach::error::Num(base.duration)
+        );
+    }
+    if args.jobs == Some(0) {
+        return Err(bad_input(anyhow::anyhow!(
+            "--jobs: must be at least 1 (leave it out for one run per core), got 0"
+        )));
     }
     let jobs = args
         .jobs
@@ -993,15 +1011,30 @@ fn parse_placements(s: &str) -> Result<Vec<Vec<usize>>, Failure> {
         .map(|p| {
             let p = p.trim();
             let digits = p.strip_prefix('S').unwrap_or(p);
-            if digits.is_empty() || !digits.chars().all(|c| c.is_ascii_digit()) {
+            // `S1.2.13`, as a fish of 10 or more actuators labels them (`study::placement_label`).
+            let numbers: Vec<&str> = if digits.contains('.') {
+                digits.split('.').collect()
+            } else {
+                digits.matches(|_| true).collect()
+            };
+            if numbers.is_empty()
+                || numbers
+                    .iter()
+                    .any(|d| d.is_empty() || !d.chars().all(|c| c.is_ascii_digit()))
+            {
                 return Err(bad_input(anyhow::anyhow!(
-                    "--placements: {p:?} is not a placement like S245 (actuator digits)"
+                    "--placements: {p:?} is not a placement like S245 (actuator digits) or S1.2.13"
                 )));
             }
-            let acts: Vec<usize> = digits
-                .chars()
-                .map(|c| c.to_digit(10).expect("checked digit") as usize)
-                .collect();
+            let Ok(acts) = numbers
+                .iter()
+                .map(|d| d.parse::<usize>())
+                .collect::<Result<Vec<usize>, _>>()
+            else {
+                return Err(bad_input(anyhow::anyhow!(
+                    "--placements: {p:?} names an actuator beyond any fish"
+                )));
+            };
             // One sensor per actuator, as a scenario's `actuators` list is checked: S11 would
             // count one sensor's information twice.
             if let Some(a) = acts

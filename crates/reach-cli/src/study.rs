@@ -161,13 +161,13 @@ pub struct RunRow {
     pub rtf: f64,
 }
 
-/// Placement label: `S245` for sensors on A2, A4, A5.
-pub fn placement_label(actuators: &[usize]) -> String {
-    let mut s = String::from("S");
-    for a in actuators {
-        write!(s, "{a}").expect("writing to a String");
-    }
-    s
+/// Placement label: `S245` for sensors on A2, A4, A5; on a fish of 10 or more actuators the
+/// numbers are separated (`S1.2.13`), since run together A1, A2, A13 and A12, A13 would both
+/// be `S1213`, and the tables and figures, which group runs by label, would merge them.
+pub fn placement_label(actuators: &[usize], n_actuators: usize) -> String {
+    let sep = if n_actuators >= 10 { "." } else { "" };
+    let numbers: Vec<String> = actuators.iter().map(|a| a.to_string()).collect();
+    format!("S{}", numbers.join(sep))
 }
 
 /// Every subset of 1..=n of size k, in lexicographic order.
@@ -222,6 +222,11 @@ fn place_sensors(sc: &mut Scenario, base: &Scenario, kind: SensorKind, actuators
     sc.filter_covariance = vec![r; n];
 }
 
+/// When every run's actuator fails: the base scenario's first health event, else at 1 s.
+pub fn failure_time(base: &Scenario) -> f64 {
+    base.health.events.first().map_or(1.0, |e| e.time)
+}
+
 /// Build the plan of a study from a base scenario (fish, duration, filter settings, seed and
 /// failure time are taken from it; a study's own variables replace its sensors, gait and health).
 /// The placed sensors keep the base's noise for their type (truth covariance and filter R of its
@@ -229,7 +234,7 @@ fn place_sensors(sc: &mut Scenario, base: &Scenario, kind: SensorKind, actuators
 /// preset runs with the preset's Q and R.
 pub fn plan(kind: StudyKind, base: &Scenario) -> Result<Vec<RunSpec>, StudyError> {
     let n = base.n_actuators();
-    let fail_time = base.health.events.first().map_or(1.0, |e| e.time);
+    let fail_time = failure_time(base);
     let all: Vec<usize> = (1..=n).collect();
     // (sensor kind, actuators, gait, failed actuator, seed slot)
     let mut cases: Vec<(SensorKind, Vec<usize>, String, usize, usize)> = Vec::new();
@@ -308,7 +313,7 @@ pub fn plan(kind: StudyKind, base: &Scenario) -> Result<Vec<RunSpec>, StudyError
             let placement = if sensor == SensorKind::Gps {
                 String::new()
             } else {
-                placement_label(&acts)
+                placement_label(&acts, n)
             };
             let sname = sensor_name(sensor).to_string();
             let id = match kind {
@@ -648,6 +653,11 @@ fn different_study(dir: &Path) -> StudyError {
 }
 
 fn read_manifest(dir: &Path) -> Result<StudyManifest, StudyError> {
+    // A file given as the directory fails to open `FILE/study.json` as "not a directory", an
+    // I/O error of the machine's rather than the input's.
+    if dir.exists() && !dir.is_dir() {
+        return Err(no_study(dir));
+    }
     let path = dir.join("study.json");
     let text = match std::fs::read_to_string(&path) {
         Ok(t) => t,
@@ -778,6 +788,84 @@ fn remove_stale_temporaries(dir: &Path) {
     }
 }
 
+/// Check the result files of `spec` that `dir` already holds, as a resumed study would skip
+/// them: a run file that does not read (truncated, edited, copied in part) or that holds another
+/// run would otherwise count as done, and be refused only at the end, once every missing run had
+/// been run, or never in a shard. Nothing to check when the run is not done yet.
+fn check_done(dir: &Path, spec: &RunSpec, keep_series: bool) -> Result<(), StudyError> {
+    let row_path = runs_dir(dir).join(format!("{}.csv", spec.id));
+    if !row_path.exists() {
+        return Ok(());
+    }
+    let redo = |path: &Path, what: String| StudyError::Invalid {
+        path: path.to_path_buf(),
+        message: format!(
+            "{what}; a damaged result of an earlier run, not resumed: remove it to run {} again",
+            spec.id
+        ),
+    };
+    let read = |path: &Path| -> Result<String, StudyError> {
+        if path.is_dir() {
+            return Err(redo(path, "is a directory, not a run file".into()));
+        }
+        let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
+        String::from_utf8(bytes).map_err(|_| redo(path, "not UTF-8 text".into()))
+    };
+    let unwrap_invalid = |e: StudyError| match e {
+        StudyError::Invalid { path, message } => redo(&path, message),
+        e => e,
+    };
+    let row = parse_row(&row_path, &read(&row_path)?).map_err(unwrap_invalid)?;
+    let expected = (
+        spec.study.as_str(),
+        spec.sensor.as_str(),
+        spec.placement.as_str(),
+        spec.gait.as_str(),
+        format!("A{}", spec.failed_actuator),
+        spec.seed,
+    );
+    let found = (
+        row.study.as_str(),
+        row.sensor.as_str(),
+        row.placement.as_str(),
+        row.gait.as_str(),
+        row.failed_actuator.clone(),
+        row.seed,
+    );
+    if found != expected {
+        return Err(redo(
+            &row_path,
+            format!(
+                "holds the result of another run ({} {} {} {} {} seed {}, where this plan has {} {} {} {} {} seed {})",
+                found.0,
+                found.1,
+                found.2,
+                found.3,
+                found.4,
+                found.5,
+                expected.0,
+                expected.1,
+                expected.2,
+                expected.3,
+                expected.4,
+                expected.5
+            ),
+        ));
+    }
+    if keep_series {
+        // The series goes first and the row last (`execute`): a row without its series lost it.
+        let series = runs_dir(dir).join(format!("{}.series.csv", spec.id));
+        if !series.exists() {
+            return Err(redo(
+                &row_path,
+                format!("its series {} is missing", series.display()),
+            ));
+        }
+        parse_series(&series, &read(&series)?).map_err(unwrap_invalid)?;
+    }
+    Ok(())
+}
+
 /// Run (a shard of) a study into `dir`, skipping runs already done; when the whole plan is
 /// present, write the tables and figures.
 pub fn run_study(
@@ -825,27 +913,32 @@ pub fn run_study(
             return Err(different_study(dir));
         }
     }
+    let mine: Vec<&RunSpec> = specs
+        .iter()
+        .filter(|s| opts.shard.is_none_or(|sh| sh.runs(s.index)))
+        .collect();
+    let keep = kind.keeps_series();
+    for spec in &mine {
+        check_done(dir, spec, keep)?;
+    }
     std::fs::create_dir_all(runs_dir(dir)).map_err(|e| io_err(&runs_dir(dir), e))?;
     write_manifest(dir, &manifest)?;
     remove_stale_temporaries(dir);
     remove_stale_temporaries(&runs_dir(dir));
-    let todo: Vec<&RunSpec> = specs
+    let todo: Vec<&RunSpec> = mine
         .iter()
-        .filter(|s| opts.shard.is_none_or(|sh| sh.runs(s.index)))
+        .copied()
         .filter(|s| !runs_dir(dir).join(format!("{}.csv", s.id)).exists())
         .collect();
-    let mine = specs
-        .iter()
-        .filter(|s| opts.shard.is_none_or(|sh| sh.runs(s.index)))
-        .count();
-    let skipped = mine - todo.len();
+    let skipped = mine.len() - todo.len();
+    // More threads than runs would only idle, and a count far beyond the machine's (a typo)
+    // would try to spawn that many threads.
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.jobs.max(1))
+        .num_threads(opts.jobs.min(todo.len()).max(1))
         .build()
         .map_err(|e| StudyError::Usage(format!("--jobs: {e}")))?;
     let done = std::sync::atomic::AtomicU64::new(0);
     let total = todo.len() as u64;
-    let keep = kind.keeps_series();
     pool.install(|| {
         todo.par_iter().try_for_each(|spec| {
             execute(spec, dir, keep)?;
@@ -928,6 +1021,12 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<StudyReport, StudyError> 
             .collect();
         entries.sort();
         for p in entries {
+            if p.is_dir() {
+                return Err(StudyError::Invalid {
+                    path: p,
+                    message: "is a directory, not a run file".into(),
+                });
+            }
             let bytes = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
             let text = std::str::from_utf8(&bytes).map_err(|_| StudyError::Invalid {
                 path: p.clone(),
@@ -1491,6 +1590,24 @@ mod tests {
             .iter()
             .map(|s| s.elements)
             .collect()
+    }
+
+    /// Run together, the numbers of A1, A2, A13 and of A12, A13 were both `S1213`: the tables
+    /// and figures, which group runs by label, merged two placements into one row.
+    #[test]
+    fn placement_labels_stay_distinct_on_a_fish_of_ten_or_more_actuators() {
+        assert_eq!(placement_label(&[2, 4, 5], 5), "S245");
+        assert_eq!(placement_label(&[1, 2, 13], 13), "S1.2.13");
+        for n in [9, 10, 13, 25] {
+            let mut labels: Vec<String> = (1..=4)
+                .flat_map(|k| combinations(n, k))
+                .map(|p| placement_label(&p, n))
+                .collect();
+            let all = labels.len();
+            labels.sort();
+            labels.dedup();
+            assert_eq!(labels.len(), all, "{n} actuators");
+        }
     }
 
     /// Without an explicit `[filter_model]`, IMU runs get the two elements per segment an IMU
