@@ -814,3 +814,300 @@ fn an_imu_filter_model_given_one_element_per_segment_is_warned_about() {
     );
     assert!(!status(&o, 0, "truth only").contains("the IMU on"));
 }
+
+/// The header and first `rows` rows of the committed markers file.
+fn head_of_markers(rows: usize) -> String {
+    let text = std::fs::read_to_string(trials().join("markers.csv")).unwrap();
+    text.lines()
+        .take(rows + 1)
+        .map(|l| format!("{l}\n"))
+        .collect()
+}
+
+/// A stiffness scale of 1e300 passed the checks of the nominal filter model and panicked
+/// (exit 101) when the estimator built its stepper. It is the stiffness file's error now.
+#[test]
+fn a_stiffness_scale_too_stiff_to_step_exits_2_naming_the_file() {
+    let dir = scratch("refusals-stiffness-huge");
+    let st = dir.join("huge.toml");
+    std::fs::write(&st, "scale = [1e300, 1.0, 1.0]\n").unwrap();
+    let out = dir.join("out");
+    let o = reach()
+        .arg("replay")
+        .arg(trials().join("T1.csv"))
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .arg("--stiffness")
+        .arg(&st)
+        .arg("--quiet")
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "replay with scale 1e300");
+    let want = format!("{}: field `stiffness_scale`: ", st.display());
+    assert!(e.contains(&want) && e.contains("too stiff to step"), "{e}");
+    assert!(!out.exists());
+    let o = reach()
+        .arg("stream")
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .arg("--stiffness")
+        .arg(&st)
+        .stdin(std::fs::File::open(trials().join("T1.csv")).unwrap())
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "stream with scale 1e300");
+    assert!(e.contains(&want) && e.contains("too stiff to step"), "{e}");
+}
+
+/// `fit-stiffness` and `calibrate` read their CSV with `read_to_string`, which said only
+/// "stream did not contain valid UTF-8"; they name the line and byte now, as `replay` does.
+#[test]
+fn fit_stiffness_and_calibrate_name_the_line_of_a_byte_that_is_not_utf8() {
+    let dir = scratch("refusals-encoding-lab");
+    for (cmd, text) in [
+        ("fit-stiffness", head_of_t1(20)),
+        ("calibrate", head_of_markers(20)),
+    ] {
+        let mut latin1 = text.clone().into_bytes();
+        let third = text.match_indices('\n').nth(1).unwrap().0 + 1;
+        latin1.insert(third + 2, 0xb5);
+        let log = dir.join(format!("{cmd}.csv"));
+        std::fs::write(&log, &latin1).unwrap();
+        let out = dir.join(format!("{cmd}.toml"));
+        let mut c = reach();
+        c.arg(cmd).arg(&log).arg("--out").arg(&out);
+        if cmd == "fit-stiffness" {
+            c.arg("--calibration")
+                .arg(trials().join("calibration.toml"));
+        }
+        let o = c.output().unwrap();
+        let e = status(&o, 2, cmd);
+        let want = format!(
+            "{}: line 3: byte 3 of the line (0xb5) is not UTF-8 text",
+            log.display()
+        );
+        assert!(e.contains(&want), "{cmd}: {e}");
+        assert!(!out.exists(), "{cmd}");
+    }
+}
+
+/// Markers that show no bend: a pair whose two markers are at one point (a lost marker written
+/// as 0,0) gave an angle of 0, and an actuator that never bent gave c1 = c2 = 0 and `r2 = nan`
+/// in the written TOML. Both exit 2 naming the line or sensor, and nothing is written.
+#[test]
+fn markers_that_show_no_bend_are_refused_not_written_with_nan() {
+    let dir = scratch("refusals-markers-no-bend");
+    let text = head_of_markers(40);
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let lost = {
+        let mut l = lines.clone();
+        let mut f: Vec<String> = l[5].split(',').map(str::to_string).collect();
+        // m2L and m2R (columns 5..=8) both at the origin.
+        for c in &mut f[5..=8] {
+            *c = "0".into();
+        }
+        l[5] = f.join(",");
+        l
+    };
+    // Every frame's markers those of the first frame; the raw outputs still vary.
+    let first: Vec<String> = lines[1].split(',').map(str::to_string).collect();
+    for l in lines.iter_mut().skip(1) {
+        let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
+        f[1..17].clone_from_slice(&first[1..17]);
+        *l = f.join(",");
+    }
+    for (name, rows, want) in [
+        (
+            "lost.csv",
+            lost,
+            "lost.csv: line 6: markers m2L and m2R are at the same point (0, 0)".to_string(),
+        ),
+        (
+            "still.csv",
+            lines,
+            "still.csv: sensor raw_1: the marker angle of A1 is".to_string(),
+        ),
+    ] {
+        let m = dir.join(name);
+        std::fs::write(&m, rows.join("\n") + "\n").unwrap();
+        let out = dir.join(format!("{name}.toml"));
+        let o = reach()
+            .arg("calibrate")
+            .arg(&m)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let e = status(&o, 2, name);
+        assert!(e.contains(&want), "{name}: {e}");
+        if name == "still.csv" {
+            assert!(
+                e.contains("in all 40 frames") && e.contains("no bending"),
+                "{e}"
+            );
+        }
+        assert!(!out.exists(), "{name}");
+    }
+}
+
+/// A markers file in another dialect said only "no raw_i columns"; it gets the trial log's
+/// hint now. A file with classic Mac line ends (CR only) is one line, and the trial log's
+/// readers said "column `1` appears twice"; all four name the line ends.
+#[test]
+fn csv_dialects_and_bare_cr_line_ends_are_named_in_every_reader() {
+    let dir = scratch("refusals-dialects");
+    let markers = head_of_markers(10);
+    for (name, text, want) in [
+        ("semi.csv", markers.replace(',', ";"), "separated by `;`"),
+        ("tab.csv", markers.replace(',', "\t"), "separated by tabs"),
+        ("upper.csv", markers.to_uppercase(), "lower case"),
+        ("cr.csv", markers.replace('\n', "\r"), "bare CR"),
+    ] {
+        let m = dir.join(name);
+        std::fs::write(&m, text).unwrap();
+        let o = reach().arg("calibrate").arg(&m).output().unwrap();
+        let e = status(&o, 2, name);
+        assert!(
+            e.contains(&format!("{}: line 1: ", m.display())) && e.contains(want),
+            "{name}: {e}"
+        );
+    }
+    let cr = head_of_t1(20).replace('\n', "\r");
+    let log = dir.join("cr-log.csv");
+    std::fs::write(&log, &cr).unwrap();
+    let want = "line 1 (header): the lines end with a bare CR";
+    let out = dir.join("out");
+    let e = status(&replay_calibrated(&log, &out), 2, "replay of CR lines");
+    assert!(e.contains(&format!("{}: {want}", log.display())), "{e}");
+    assert!(!out.exists());
+    let e = status(&stream_of(&cr), 2, "stream of CR lines");
+    assert!(e.contains(&format!("<stdin>: {want}")), "{e}");
+    let o = reach()
+        .arg("fit-stiffness")
+        .arg(&log)
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "fit-stiffness of CR lines");
+    assert!(e.contains(&format!("{}: {want}", log.display())), "{e}");
+}
+
+/// `residual_rms` and `r2` are only reported, but a negative or NaN one was read silently.
+#[test]
+fn a_calibration_with_a_fit_quality_no_fit_has_is_refused() {
+    let dir = scratch("refusals-calibration-quality");
+    let good = std::fs::read_to_string(trials().join("calibration.toml")).unwrap();
+    let rms = good.replacen(
+        "residual_rms = 0.014010766391077819",
+        "residual_rms = -1.0",
+        1,
+    );
+    let r2 = good.replacen("r2 = 0.9932787913145236", "r2 = nan", 1);
+    assert!(rms != good && r2 != good);
+    for (name, text, want) in [
+        (
+            "rms.toml",
+            rms,
+            "sensor[0].residual_rms: must be a number >= 0, got -1",
+        ),
+        (
+            "r2.toml",
+            r2,
+            "sensor[1].r2: must be a number <= 1, got NaN",
+        ),
+    ] {
+        let cal = dir.join(name);
+        std::fs::write(&cal, text).unwrap();
+        let out = dir.join(format!("out-{name}"));
+        let o = reach()
+            .arg("replay")
+            .arg(trials().join("T1.csv"))
+            .arg("--calibration")
+            .arg(&cal)
+            .arg("--quiet")
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let e = status(&o, 2, name);
+        assert!(e.contains(&format!("{}: {want}", cal.display())), "{e}");
+        assert!(!out.exists());
+    }
+}
+
+/// A ROS 2 message longer than its type (a Float64 with 8 more bytes, as a Float64MultiArray
+/// declared as Float64 is) was read from its first bytes, silently; CDR pads at most 3.
+#[test]
+fn a_ros2_message_longer_than_its_type_exits_2_naming_the_topic() {
+    use std::collections::BTreeMap;
+    let dir = scratch("refusals-cdr-long");
+    let bag = dir.join("long.mcap");
+    let mut w = mcap::WriteOptions::new()
+        .create(std::io::BufWriter::new(
+            std::fs::File::create(&bag).unwrap(),
+        ))
+        .unwrap();
+    let mut ids = Vec::new();
+    for k in 1..=5 {
+        let s = w
+            .add_schema("std_msgs/msg/Float64", "ros2msg", b"")
+            .unwrap();
+        ids.push(
+            w.add_channel(s, &format!("/bend_{k}"), "cdr", &BTreeMap::new())
+                .unwrap(),
+        );
+    }
+    let mut data = vec![0u8, 1, 0, 0];
+    data.extend(0.1f64.to_le_bytes());
+    data.extend([0u8; 8]);
+    for i in 0..20u64 {
+        for &id in &ids {
+            let header = mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: 0,
+                log_time: i * 10_000_000,
+                publish_time: i * 10_000_000,
+            };
+            w.write_to_known_channel(&header, &data).unwrap();
+        }
+    }
+    w.finish().unwrap();
+    drop(w);
+    let out = dir.join("out");
+    let o = reach()
+        .arg("replay")
+        .arg(&bag)
+        .arg("--quiet")
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "a long Float64");
+    assert!(
+        e.contains(&format!(
+            "{}: topic /bend_1 at log time 0 s: ",
+            bag.display()
+        )) && e.contains("8 bytes left after the message (12 of 20 bytes decoded)"),
+        "{e}"
+    );
+    assert!(!out.exists());
+}
+
+/// `observability --delta 1e-300` moved no health at all and ranked every placement
+/// "unobservable" with exit 0; at 1e-12 its bounds were off by a factor of 3.
+#[test]
+fn observability_refuses_a_delta_at_round_off() {
+    let o = reach()
+        .args(["observability", "--delta", "1e-300", "--placements", "S1"])
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "--delta 1e-300");
+    assert!(
+        e.contains("delta: 1e-300 is not in [1e-6, 1)") && e.contains("round-off"),
+        "{e}"
+    );
+    assert!(o.stdout.is_empty());
+}

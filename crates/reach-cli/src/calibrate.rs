@@ -139,19 +139,24 @@ pub fn parse_markers(text: &str, file: &str) -> Result<Markers, CalibrationError
         .next()
         .ok_or_else(|| err(1, "the file is empty".into()))?;
     let hl = header_index + 1;
+    if header_line.contains('\r') {
+        return Err(err(hl, crate::trial::CR_ONLY.into()));
+    }
     let header: Vec<String> = header_line
         .split(',')
         .map(|c| c.trim().to_string())
         .collect();
+    // The trial log's hints for the other dialects (`;`, tabs, quoted or upper-case names).
+    let hint = crate::trial::header_hint(&header[0]);
     let n_raw = header.iter().filter(|c| c.starts_with("raw_")).count();
     if n_raw == 0 {
-        return Err(err(hl, "no raw_i columns".into()));
+        return Err(err(hl, format!("no raw_i columns{hint}")));
     }
     let expected = markers_header(n_raw);
     if header != expected {
         return Err(err(
             hl,
-            format!("expected the header {}", expected.join(",")),
+            format!("expected the header {}{hint}", expected.join(",")),
         ));
     }
     let mut m = Markers {
@@ -186,12 +191,25 @@ pub fn parse_markers(text: &str, file: &str) -> Result<Markers, CalibrationError
                 })?;
             v.push(y);
         }
+        let pairs: Vec<[f64; 4]> = (0..=n_raw)
+            .map(|p| [v[1 + 4 * p], v[2 + 4 * p], v[3 + 4 * p], v[4 + 4 * p]])
+            .collect();
+        // A pair at one point has no direction: its angle came out 0, a bend that was never
+        // measured (a marker the tracker lost, written as 0,0 for both).
+        if let Some(p) = pairs.iter().position(|q| q[0] == q[2] && q[1] == q[3]) {
+            return Err(err(
+                ln,
+                format!(
+                    "markers m{0}L and m{0}R are at the same point ({1}, {2}): the pair has no \
+                     direction to measure a bend from",
+                    p + 1,
+                    pairs[p][0],
+                    pairs[p][1]
+                ),
+            ));
+        }
         m.t.push(v[0]);
-        m.pairs.push(
-            (0..=n_raw)
-                .map(|p| [v[1 + 4 * p], v[2 + 4 * p], v[3 + 4 * p], v[4 + 4 * p]])
-                .collect(),
-        );
+        m.pairs.push(pairs);
         m.raw.push(v[1 + 4 * (n_raw + 1)..].to_vec());
     }
     Ok(m)
@@ -283,13 +301,25 @@ pub fn calibrate(markers: &Markers, file: &str) -> Result<Calibration, Calibrati
             .map(|(&xi, &yi)| (yi - c.angle(xi)).powi(2))
             .sum();
         let ss_tot: f64 = theta.iter().map(|y| (y - mean).powi(2)).sum();
+        // An actuator that never bent gives a curve of c1 = c2 = 0, every output read as one
+        // angle, and an R² of NaN, which the TOML was written with. (The mean of equal angles
+        // need not equal them, so `ss_tot` alone can be a rounding error above 0.)
+        if ss_tot <= 0.0 || theta.iter().all(|&y| y == theta[0]) {
+            return Err(CalibrationError::Fit {
+                file: file.into(),
+                sensor: i + 1,
+                message: format!(
+                    "the marker angle of A{} is {} rad in all {} frames: the markers show no \
+                     bending to calibrate against",
+                    i + 1,
+                    theta[0],
+                    theta.len()
+                ),
+            });
+        }
         sensor.push(SensorCalibration {
             residual_rms: (ss_res / x.len() as f64).sqrt(),
-            r2: if ss_tot > 0.0 {
-                1.0 - ss_res / ss_tot
-            } else {
-                f64::NAN
-            },
+            r2: 1.0 - ss_res / ss_tot,
             ..c
         });
     }
@@ -323,6 +353,23 @@ impl Calibration {
                 return Err(CalibrationError::File {
                     file,
                     message: format!("sensor[{i}]: coefficients must be finite"),
+                });
+            }
+            // Only reported, but a fit quality no fit can have (`residual_rms = -1`,
+            // `r2 = nan`) marks a file that was edited or written by something else.
+            if !(s.residual_rms.is_finite() && s.residual_rms >= 0.0) {
+                return Err(CalibrationError::File {
+                    file,
+                    message: format!(
+                        "sensor[{i}].residual_rms: must be a number >= 0, got {}",
+                        s.residual_rms
+                    ),
+                });
+            }
+            if !(s.r2.is_finite() && s.r2 <= 1.0) {
+                return Err(CalibrationError::File {
+                    file,
+                    message: format!("sensor[{i}].r2: must be a number <= 1, got {}", s.r2),
                 });
             }
         }

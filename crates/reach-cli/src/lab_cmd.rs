@@ -60,9 +60,11 @@ fn load_calibration(p: &Option<PathBuf>) -> Result<Option<Calibration>, Failure>
 
 pub(crate) fn calibrate(markers: PathBuf, out: Option<PathBuf>) -> Result<(), Failure> {
     let file = markers.display().to_string();
-    let text = std::fs::read_to_string(&markers)
+    let bytes = std::fs::read(&markers)
         .with_context(|| format!("{file}: cannot read"))
         .map_err(bad_input)?;
+    let text = reach_cli::samples::utf8_text(bytes)
+        .map_err(|(line, why)| bad_input(anyhow::anyhow!("{file}: line {line}: {why}")))?;
     let m = calibrate::parse_markers(&text, &file).map_err(bad_input)?;
     let cal = calibrate::calibrate(&m, &file).map_err(bad_input)?;
     eprintln!("{file}: {} frames, theta = C1 x^2 + C2 x + C3", m.t.len());

@@ -237,7 +237,8 @@ enum Command {
         /// Start-up transient left out of the information. Units: s.
         #[arg(long, default_value_t = 1.0)]
         skip_s: f64,
-        /// Finite-difference step of the health.
+        /// Finite-difference step of the health, in [1e-6, 1) (below, the difference of two
+        /// runs is round-off).
         #[arg(long, default_value_t = 0.05)]
         delta: f64,
         /// Also write observability.csv and observability.svg into this directory.

@@ -713,8 +713,19 @@ fn cdr<'de, T: Deserialize<'de>>(data: &'de [u8], schema: &str) -> Result<T, Str
         }
         _ => unreachable!("a two-byte slice"),
     };
-    r.map(|(v, _)| v)
-        .map_err(|e| format!("{schema}: cannot decode the CDR message: {e}"))
+    let (v, used) = r.map_err(|e| format!("{schema}: cannot decode the CDR message: {e}"))?;
+    // CDR pads a message to 4 bytes at most; more left over is a message of another type (a
+    // Float64MultiArray read as a Float64 gave its layout's bytes as the value).
+    if body.len() - used > 3 {
+        return Err(format!(
+            "{schema}: {} bytes left after the message ({} of {} bytes decoded): the payload is \
+             not a {schema}",
+            body.len() - used,
+            used + 4,
+            data.len()
+        ));
+    }
+    Ok(v)
 }
 
 fn decode(schema: &str, data: &[u8]) -> Result<Decoded, String> {
@@ -780,6 +791,11 @@ mod tests {
         );
         let e = decode("std_msgs/msg/Float64", &d0[..7]).err().unwrap();
         assert!(e.contains("std_msgs/msg/Float64"), "{e}");
+        let long = [&d0[..], &[0u8; 8][..]].concat();
+        let e = decode("std_msgs/msg/Float64", &long).err().unwrap();
+        assert!(e.contains("8 bytes left"), "{e}");
+        let padded = [&d0[..], &[0u8; 3][..]].concat();
+        assert!(decode("std_msgs/msg/Float64", &padded).is_ok());
         let e = decode("geometry_msgs/msg/Twist", &d0).err().unwrap();
         assert!(e.contains("wrong message type"), "{e}");
     }

@@ -371,6 +371,25 @@ pub fn not_utf8(line: &[u8]) -> String {
     )
 }
 
+/// A whole file as text, or the 1-based line of its first byte that is not UTF-8 with
+/// [`not_utf8`] of that line: every CSV reader names the line, not only `replay`'s.
+pub fn utf8_text(bytes: Vec<u8>) -> Result<String, (usize, String)> {
+    String::from_utf8(bytes).map_err(|e| {
+        let bytes = e.as_bytes();
+        let at = e.utf8_error().valid_up_to();
+        let start = bytes[..at]
+            .iter()
+            .rposition(|&b| b == b'\n')
+            .map_or(0, |p| p + 1);
+        let end = bytes[start..]
+            .iter()
+            .position(|&b| b == b'\n')
+            .map_or(bytes.len(), |p| start + p);
+        let line = 1 + bytes[..start].iter().filter(|&&b| b == b'\n').count();
+        (line, not_utf8(&bytes[start..end]))
+    })
+}
+
 /// How [`open_log`] reads a log.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct OpenOptions<'a> {
@@ -423,22 +442,8 @@ pub fn open_log(path: &Path, opts: &OpenOptions) -> Result<OpenedLog, String> {
             .map_err(|e| e.to_string())?;
         (sc, log, note)
     } else {
-        let text = String::from_utf8(bytes).map_err(|e| {
-            let bytes = e.as_bytes();
-            let at = e.utf8_error().valid_up_to();
-            let start = bytes[..at]
-                .iter()
-                .rposition(|&b| b == b'\n')
-                .map_or(0, |p| p + 1);
-            let end = bytes[start..]
-                .iter()
-                .position(|&b| b == b'\n')
-                .map_or(bytes.len(), |p| start + p);
-            let line = 1 + bytes[..start].iter().filter(|&&b| b == b'\n').count();
-            format!(
-                "{file}: line {line}: neither MCAP (no MCAP magic) nor CSV text: {}",
-                not_utf8(&bytes[start..end])
-            )
+        let text = utf8_text(bytes).map_err(|(line, why)| {
+            format!("{file}: line {line}: neither MCAP (no MCAP magic) nor CSV text: {why}")
         })?;
         let (_, first, _) = crate::trial::first_nonblank_line(&text);
         let first = first.unwrap_or("");

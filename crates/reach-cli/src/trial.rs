@@ -138,12 +138,15 @@ fn numbered_columns(cols: &[String], prefix: &str) -> Result<Option<Vec<usize>>,
 /// The column names of a header line (both CSV layouts): a UTF-8 byte-order mark and a CRLF
 /// ending are accepted; the first column must be `t`, and every column needs a distinct name.
 pub fn header_columns(line: &str) -> Result<Vec<String>, String> {
-    let columns: Vec<String> = line
+    let line = line
         .trim_start_matches('\u{feff}')
-        .trim_end_matches(['\r', '\n'])
-        .split(',')
-        .map(|c| c.trim().to_string())
-        .collect();
+        .trim_end_matches(['\r', '\n']);
+    // The whole file is one line then, and the error was about its cells (`column `1` appears
+    // twice`), not its line ends.
+    if line.contains('\r') {
+        return Err(CR_ONLY.into());
+    }
+    let columns: Vec<String> = line.split(',').map(|c| c.trim().to_string()).collect();
     if columns.first().map(String::as_str) != Some("t") {
         let first = columns.first().map_or("", |c| c.as_str());
         return Err(format!(
@@ -162,10 +165,14 @@ pub fn header_columns(line: &str) -> Result<Vec<String>, String> {
     Ok(columns)
 }
 
+/// The error for a header line with a CR inside: a file with classic Mac line ends.
+pub(crate) const CR_ONLY: &str = "the lines end with a bare CR (classic Mac line ends, Excel's \
+                                  \"CSV (Macintosh)\"): save the file with LF or CRLF line ends";
+
 /// What a lab's other CSV dialects look like from the first column, said in the error rather
 /// than guessed at: a semicolon file may carry decimal commas, so it is not read as if it were
 /// comma-separated.
-fn header_hint(first: &str) -> &'static str {
+pub(crate) fn header_hint(first: &str) -> &'static str {
     if first.starts_with("t;") {
         " (the columns are separated by `;`: REACH reads comma-separated logs, with `.` decimals)"
     } else if first.starts_with("t\t") {
@@ -489,9 +496,18 @@ pub fn parse_trial(text: &str, file: &str, skip_bad_rows: bool) -> Result<TrialL
 /// Read and parse a log file.
 pub fn read_trial(path: &Path, skip_bad_rows: bool) -> Result<TrialLog, TrialError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| TrialError::Io {
+    let bytes = std::fs::read(path).map_err(|e| TrialError::Io {
         file: file.clone(),
         message: e.to_string(),
+    })?;
+    // `read_to_string` said only "stream did not contain valid UTF-8", with no line.
+    let text = crate::samples::utf8_text(bytes).map_err(|(line, message)| TrialError::Row {
+        file: file.clone(),
+        row: BadRow {
+            line,
+            column: None,
+            reason: message,
+        },
     })?;
     parse_trial(&text, &file, skip_bad_rows)
 }

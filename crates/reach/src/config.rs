@@ -498,6 +498,28 @@ impl EstimatorConfig {
             // Every integrator keeps the explicit stepper (the implicit one falls back to it).
             check_substeps(&model, self.filter_dt(), "filter_model")?;
         }
+        // The scales move the stability limit: `scale = [1e300, 1, 1]` passed the check of the
+        // nominal model above and panicked when the estimator built its stepper.
+        if let (Some(s), None) = (&self.stiffness_scale, self.substeps) {
+            let scaled = crate::stiffness::scale_stiffness(&self.design, s)?;
+            let too_stiff = |detail: String| ConfigError {
+                field: "stiffness_scale".into(),
+                message: format!(
+                    "scales this large make the filter model too stiff to step ({detail}); a \
+                     fitted scale lies near 1"
+                ),
+            };
+            let m = assrsim::Model::with_options(&scaled, self.model_options)
+                .map_err(|e| too_stiff(e.to_string()))?;
+            let n = (self.filter_dt() / m.stable_substep()).ceil();
+            if !(n.is_finite() && n <= MAX_SUBSTEPS as f64) {
+                return Err(too_stiff(format!(
+                    "{n:.0} sub-steps per {} s step at its explicit stability limit, more than \
+                     {MAX_SUBSTEPS}",
+                    self.filter_dt()
+                )));
+            }
+        }
         // The sigma points' weights depend on the state dimension, so a scaling that is valid
         // on its face can still fail (n_sigma = 1e300 overflows its square, Julier's kappa = -n
         // leaves no spread); the estimator found it only when built, as a runtime error that

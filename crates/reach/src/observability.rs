@@ -93,6 +93,11 @@ pub struct Sensitivities {
     rows: Vec<Vec<f64>>,
 }
 
+/// Smallest finite-difference step of the health. The bounds agree to four digits from 0.05
+/// down to 1e-8 on the paper fish, and are wrong by a factor of 3 at 1e-12 (`--delta 1e-300`
+/// gave every placement "unobservable"), so a step well above round-off is asked for.
+pub const MIN_DELTA: f64 = 1e-6;
+
 impl Sensitivities {
     /// From a user's simulation `run(h) -> y`, where `y[k][c]` is component `c` at sample `k`
     /// (`None`: not sampled). `groups` partitions the components into sensors, `wrapped[c]`
@@ -153,10 +158,14 @@ impl Sensitivities {
                 message: format!("{} values for {n_act} actuators", cfg.health.len()),
             });
         }
-        if !(cfg.delta > 0.0 && cfg.delta < 1.0) {
+        if !(cfg.delta >= MIN_DELTA && cfg.delta < 1.0) {
             return Err(ObservabilityError::Config {
                 field: "delta",
-                message: format!("{} is not in (0, 1)", cfg.delta),
+                message: format!(
+                    "{} is not in [{MIN_DELTA:e}, 1): below it the difference of two runs is \
+                     round-off",
+                    crate::error::Num(cfg.delta)
+                ),
             });
         }
         if !(cfg.skip_s.is_finite() && cfg.skip_s >= 0.0) {
