@@ -1111,3 +1111,68 @@ fn observability_refuses_a_delta_at_round_off() {
     );
     assert!(o.stdout.is_empty());
 }
+
+/// A cell of 3 million digits reads as inf, and `replay` quoted all of it: a 3 MB error line
+/// (and a 3 MB reason in summary.json with --skip-bad-rows). The message quotes its start and
+/// its length, as `stream`'s capped line does.
+#[test]
+fn a_huge_cell_is_quoted_by_its_start_and_length() {
+    let dir = scratch("refusals-huge-cell");
+    let mut lines: Vec<String> = head_of_t1(20).lines().map(str::to_string).collect();
+    let (t, rest) = lines[5].split_once(',').unwrap();
+    let (_, rest) = rest.split_once(',').unwrap();
+    lines[5] = format!("{t},{},{rest}", "9".repeat(3_000_000));
+    let log = dir.join("huge-cell.csv");
+    std::fs::write(&log, lines.join("\n") + "\n").unwrap();
+    let out = dir.join("out");
+    let e = status(&replay_calibrated(&log, &out), 2, "a 3 MB cell");
+    assert!(e.len() < 1000, "{} bytes of stderr", e.len());
+    assert!(
+        e.contains(&format!(
+            "{}: line 6: column raw_1: not a finite number: \"{}\"... (3000000 bytes)",
+            log.display(),
+            "9".repeat(40)
+        )),
+        "{e}"
+    );
+    assert!(!out.exists());
+}
+
+/// The TOML inputs said "cannot read: stream did not contain valid UTF-8" for a Latin-1 byte
+/// (a `µ` in a comment); they name its line and byte, as the CSV readers do.
+#[test]
+fn toml_inputs_name_the_line_of_a_byte_that_is_not_utf8() {
+    let dir = scratch("refusals-toml-encoding");
+    let bad = dir.join("latin1.toml");
+    std::fs::write(
+        &bad,
+        b"# fitted\n# 12 \xb5m markers\nscale = [1.0, 1.0, 1.0]\n",
+    )
+    .unwrap();
+    let t1 = trials().join("T1.csv");
+    let cal = trials().join("calibration.toml");
+    let out = dir.join("out");
+    for (what, flag) in [
+        ("calibration", "--calibration"),
+        ("stiffness", "--stiffness"),
+        ("scenario", "--config"),
+    ] {
+        let mut c = reach();
+        c.arg("replay")
+            .arg(&t1)
+            .arg("--quiet")
+            .arg("--out")
+            .arg(&out);
+        if flag != "--calibration" {
+            c.arg("--calibration").arg(&cal);
+        }
+        let o = c.arg(flag).arg(&bad).output().unwrap();
+        let e = status(&o, 2, what);
+        let want = format!(
+            "{}: line 2: byte 6 of the line (0xb5) is not UTF-8 text",
+            bad.display()
+        );
+        assert!(e.contains(&want), "{what}: {e}");
+        assert!(!out.exists(), "{what}");
+    }
+}

@@ -186,7 +186,11 @@ pub fn parse_markers(text: &str, file: &str) -> Result<Markers, CalibrationError
                 .ok_or_else(|| {
                     err(
                         ln,
-                        format!("column {}: not a finite number: {x:?}", header[j]),
+                        format!(
+                            "column {}: not a finite number: {}",
+                            header[j],
+                            crate::trial::quoted_cell(x)
+                        ),
                     )
                 })?;
             v.push(y);
@@ -330,10 +334,15 @@ impl Calibration {
     /// Read a calibration TOML file.
     pub fn from_path(path: &Path) -> Result<Calibration, CalibrationError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| CalibrationError::Io {
+        let bytes = std::fs::read(path).map_err(|e| CalibrationError::Io {
             file: file.clone(),
             message: e.to_string(),
         })?;
+        let text =
+            crate::samples::utf8_text(bytes).map_err(|(line, why)| CalibrationError::File {
+                file: file.clone(),
+                message: format!("line {line}: {why}"),
+            })?;
         let c: Calibration = toml::from_str(&text).map_err(|e| CalibrationError::File {
             file: file.clone(),
             message: e.to_string().trim_end().to_string(),

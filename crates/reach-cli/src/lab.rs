@@ -100,9 +100,13 @@ impl Stiffness {
     /// Read a stiffness TOML file (`scale = [s1, s2, s3]`).
     pub fn from_path(path: &Path) -> Result<Stiffness, StiffnessError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| StiffnessError {
+        let bytes = std::fs::read(path).map_err(|e| StiffnessError {
             file: file.clone(),
             message: format!("cannot read: {e}"),
+        })?;
+        let text = crate::samples::utf8_text(bytes).map_err(|(line, why)| StiffnessError {
+            file: file.clone(),
+            message: format!("line {line}: {why}"),
         })?;
         let s: Stiffness = toml::from_str(&text).map_err(|e| StiffnessError {
             file: file.clone(),

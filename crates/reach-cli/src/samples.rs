@@ -365,7 +365,7 @@ pub fn not_utf8(line: &[u8]) -> String {
         .err()
         .map_or(0, |e| e.valid_up_to());
     format!(
-        "byte {} of the line (0x{:02x}) is not UTF-8 text: save the log as UTF-8",
+        "byte {} of the line (0x{:02x}) is not UTF-8 text: save the file as UTF-8",
         at + 1,
         line.get(at).copied().unwrap_or(0)
     )

@@ -566,10 +566,16 @@ impl Scenario {
     /// Read and resolve a scenario file.
     pub fn from_path(path: &Path) -> Result<Scenario, ScenarioError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+        let bytes = std::fs::read(path).map_err(|source| ScenarioError::Io {
             file: file.clone(),
             source,
         })?;
+        // `read_to_string` named no line ("stream did not contain valid UTF-8"), as for a log.
+        let text =
+            crate::samples::utf8_text(bytes).map_err(|(line, why)| ScenarioError::Parse {
+                file: file.clone(),
+                message: format!("line {line}: {why}"),
+            })?;
         Scenario::from_toml(&text, &file)
     }
 

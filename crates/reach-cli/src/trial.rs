@@ -165,6 +165,20 @@ pub fn header_columns(line: &str) -> Result<Vec<String>, String> {
     Ok(columns)
 }
 
+/// A cell as a message quotes it: whole when short, else its start and its length. A 3 MB
+/// cell of digits overflowed to inf and `replay` printed all of it as its error line.
+pub(crate) fn quoted_cell(s: &str) -> String {
+    const MAX: usize = 40;
+    if s.len() <= MAX {
+        return format!("{s:?}");
+    }
+    let end = (0..=MAX)
+        .rev()
+        .find(|&i| s.is_char_boundary(i))
+        .unwrap_or(0);
+    format!("{:?}... ({} bytes)", &s[..end], s.len())
+}
+
 /// The error for a header line with a CR inside: a file with classic Mac line ends.
 pub(crate) const CR_ONLY: &str = "the lines end with a bare CR (classic Mac line ends, Excel's \
                                   \"CSV (Macintosh)\"): save the file with LF or CRLF line ends";
@@ -351,9 +365,12 @@ impl<'a> Cells<'a> {
     pub fn number(&self, j: usize) -> Result<f64, BadRow> {
         let v: f64 = self.fields[j]
             .parse()
-            .map_err(|_| self.bad(j, format!("not a number: {:?}", self.fields[j])))?;
+            .map_err(|_| self.bad(j, format!("not a number: {}", quoted_cell(self.fields[j]))))?;
         if !v.is_finite() {
-            return Err(self.bad(j, format!("not a finite number: {:?}", self.fields[j])));
+            return Err(self.bad(
+                j,
+                format!("not a finite number: {}", quoted_cell(self.fields[j])),
+            ));
         }
         Ok(v)
     }
