@@ -1176,3 +1176,115 @@ fn toml_inputs_name_the_line_of_a_byte_that_is_not_utf8() {
         assert!(!out.exists(), "{what}");
     }
 }
+
+/// A raw output the calibration maps to no finite angle (1e200 through the quadratic, or any
+/// output through `c1 = 1e308`) was taken for a missing sample, silently: `replay`,
+/// `fit-stiffness` and `stream` ran with exit 0. It is a bad row naming its line and column.
+#[test]
+fn a_raw_value_the_calibration_overflows_is_a_bad_row() {
+    let dir = scratch("refusals-calibration-overflow");
+    let mut lines: Vec<String> = head_of_t1(40).lines().map(str::to_string).collect();
+    let (t, rest) = lines[11].split_once(',').unwrap();
+    let (_, rest) = rest.split_once(',').unwrap();
+    lines[11] = format!("{t},1e200,{rest}");
+    let text = lines.join("\n") + "\n";
+    let log = dir.join("overflow.csv");
+    std::fs::write(&log, &text).unwrap();
+    let want =
+        "line 12: column raw_1: 1e200 gives no finite angle through the calibration's sensor[0]";
+    let out = dir.join("out");
+    let e = status(&replay_calibrated(&log, &out), 2, "replay");
+    assert!(e.contains(&format!("{}: {want}", log.display())), "{e}");
+    assert!(!out.exists());
+    let o = reach()
+        .arg("fit-stiffness")
+        .arg(&log)
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "fit-stiffness");
+    assert!(e.contains(&format!("{}: {want}", log.display())), "{e}");
+    let e = status(&stream_of(&text), 0, "stream");
+    assert!(
+        e.contains(&format!("<stdin>: {want}")) && e.contains("1 bad rows"),
+        "{e}"
+    );
+    // A calibration that overflows every output: the first row names it.
+    let cal = dir.join("c1-huge.toml");
+    let good = std::fs::read_to_string(trials().join("calibration.toml")).unwrap();
+    std::fs::write(
+        &cal,
+        good.replacen("c1 = 0.12291413283779119", "c1 = 1e308", 1),
+    )
+    .unwrap();
+    let o = reach()
+        .arg("replay")
+        .arg(trials().join("T1.csv"))
+        .arg("--calibration")
+        .arg(&cal)
+        .arg("--quiet")
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "replay through c1 = 1e308");
+    assert!(
+        e.contains("T1.csv: line 2: column raw_1: 1.51753 gives no finite angle")
+            && e.contains("theta = 1e308 x^2"),
+        "{e}"
+    );
+    assert!(!out.exists());
+}
+
+/// The same in a ROS 2 bag of raw outputs: the calibrated sample is refused naming the topic
+/// and log time instead of being read as no sample.
+#[test]
+fn a_ros2_raw_value_the_calibration_overflows_exits_2_naming_the_topic() {
+    use std::collections::BTreeMap;
+    let dir = scratch("refusals-calibration-overflow-bag");
+    let bag = dir.join("raw.mcap");
+    let mut w = mcap::WriteOptions::new()
+        .create(std::io::BufWriter::new(
+            std::fs::File::create(&bag).unwrap(),
+        ))
+        .unwrap();
+    let mut ids = Vec::new();
+    for k in 1..=3 {
+        let s = w
+            .add_schema("std_msgs/msg/Float64", "ros2msg", b"")
+            .unwrap();
+        ids.push(
+            w.add_channel(s, &format!("/bend_{k}"), "cdr", &BTreeMap::new())
+                .unwrap(),
+        );
+    }
+    for i in 0..24u64 {
+        for (j, &id) in ids.iter().enumerate() {
+            let v: f64 = if i == 10 && j == 1 { 1e200 } else { 1.6 };
+            let mut data = vec![0u8, 1, 0, 0];
+            data.extend(v.to_le_bytes());
+            let ns = i * 1_000_000_000 / 12;
+            let header = mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: 0,
+                log_time: ns,
+                publish_time: ns,
+            };
+            w.write_to_known_channel(&header, &data).unwrap();
+        }
+    }
+    w.finish().unwrap();
+    drop(w);
+    let out = dir.join("out");
+    let e = status(&replay_calibrated(&bag, &out), 2, "a raw 1e200 in a bag");
+    assert!(
+        e.contains(&format!(
+            "{}: topic /bend_2 at log time 0.833333333 s: data = 1e200 gives no finite angle \
+             through the calibration's sensor[1]",
+            bag.display()
+        )),
+        "{e}"
+    );
+    assert!(!out.exists());
+}

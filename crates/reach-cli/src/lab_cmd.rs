@@ -197,8 +197,13 @@ pub(crate) fn generate_trial(
 }
 
 /// Read a log; unknown columns are refused with `strict`, else named on stderr.
-fn read_log(trial: &Path, skip: bool, strict: bool) -> Result<trial::TrialLog, Failure> {
-    let log = trial::read_trial(trial, skip).map_err(bad_input)?;
+fn read_log(
+    trial: &Path,
+    skip: bool,
+    strict: bool,
+    calibration: Option<&Calibration>,
+) -> Result<trial::TrialLog, Failure> {
+    let log = trial::read_trial_calibrated(trial, skip, calibration).map_err(bad_input)?;
     if strict {
         log.header
             .check_strict(&log.file)
@@ -425,8 +430,8 @@ pub(crate) fn fit_stiffness(
 ) -> Result<(), Failure> {
     check_delay(delay_s)?;
     let sc = load(&config)?;
-    let log = read_log(&trial_path, false, false)?;
     let cal = load_calibration(&calibration)?;
+    let log = read_log(&trial_path, false, false, cal.as_ref())?;
     reach_cli::samples::check_calibration_count(&log, cal.as_ref(), calibration.as_deref())
         .map_err(|m| bad_input(anyhow::anyhow!(m)))?;
     if log.header.n != sc.n_actuators() {

@@ -246,6 +246,11 @@ impl Feed {
         self.source.len()
     }
 
+    /// The calibration raw columns go through.
+    pub fn calibration(&self) -> Option<&Calibration> {
+        self.calibration.as_ref()
+    }
+
     /// The measurement vector of a row (angles, rad), NaN where it has no sample.
     pub fn values(&self, row: &TrialRow) -> Vec<f64> {
         let mut z = vec![0.0; self.dim()];

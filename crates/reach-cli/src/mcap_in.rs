@@ -427,10 +427,27 @@ impl McapLog {
                     topic_ids.len() - 1
                 }
             };
-            for (row, v) in route.rows().iter().zip(vals) {
+            for (i, (row, v)) in route.rows().iter().zip(vals).enumerate() {
                 if let Some(row) = *row {
                     let v = match (calibration, bend_actuator[row]) {
-                        (Some(c), Some(a)) => c.sensor[a - 1].angle(v),
+                        (Some(c), Some(a)) => {
+                            let s = &c.sensor[a - 1];
+                            let angle = s.angle(v);
+                            // A non-finite sample is taken for a missing one downstream.
+                            if !angle.is_finite() {
+                                return Err(at(format!(
+                                    "{} = {} gives no finite angle through the calibration's \
+                                     sensor[{}] (theta = {} x^2 + {} x + {})",
+                                    decoded.field(i),
+                                    reach::error::Num(v),
+                                    a - 1,
+                                    reach::error::Num(s.c1),
+                                    reach::error::Num(s.c2),
+                                    reach::error::Num(s.c3)
+                                )));
+                            }
+                            angle
+                        }
                         _ => v,
                     };
                     values.push((stamp, ti, row, v, m.log_time));

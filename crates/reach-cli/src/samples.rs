@@ -268,6 +268,7 @@ impl RowLayout {
         match self {
             RowLayout::Trial { header, feed } => {
                 let row = header.parse_row(line, line_no, last_t)?;
+                header.check_calibrated(&row, line_no, feed.calibration())?;
                 Ok(SampleRow {
                     t: row.t,
                     z: feed.values(&row),
@@ -457,20 +458,25 @@ pub fn open_log(path: &Path, opts: &OpenOptions) -> Result<OpenedLog, String> {
             }
             (sc.clone(), log, None)
         } else {
-            let trial =
-                crate::trial::parse_trial(&text, &file, opts.skip_bad_rows).map_err(|e| {
-                    let e = e.to_string();
-                    // Sensors on some actuators only (bend_1, bend_3, bend_5): a trial log
-                    // numbers every actuator, a measurement table needs the scenario.
-                    if opts.config.is_none() && e.contains("are not complete") {
-                        format!(
-                            "{e}; a log of sensors on some actuators only needs the scenario \
+            let trial = crate::trial::parse_trial_calibrated(
+                &text,
+                &file,
+                opts.skip_bad_rows,
+                opts.calibration,
+            )
+            .map_err(|e| {
+                let e = e.to_string();
+                // Sensors on some actuators only (bend_1, bend_3, bend_5): a trial log
+                // numbers every actuator, a measurement table needs the scenario.
+                if opts.config.is_none() && e.contains("are not complete") {
+                    format!(
+                        "{e}; a log of sensors on some actuators only needs the scenario \
                              that places them (--config), and is then read as a measurement table"
-                        )
-                    } else {
-                        e
-                    }
-                })?;
+                    )
+                } else {
+                    e
+                }
+            })?;
             if opts.strict {
                 trial.header.check_strict(&trial.file)?;
             } else if let Some(note) = trial.header.unknown_note(&trial.file) {

@@ -11,6 +11,8 @@
 use std::path::Path;
 
 use reach::error::Num;
+
+use crate::calibrate::Calibration;
 use serde::Serialize;
 
 /// What the sensor columns hold.
@@ -286,6 +288,41 @@ impl TrialHeader {
         })
     }
 
+    /// A raw value of `row` (line `line_no`) that `calibration` maps to no finite angle, as a
+    /// bad row. The estimator took such an angle for a missing sample, silently: a raw `1e200`
+    /// (or any output through `c1 = 1e300`) overflows the quadratic. A calibration of another
+    /// sensor count is refused elsewhere, naming both counts.
+    pub fn check_calibrated(
+        &self,
+        row: &TrialRow,
+        line_no: usize,
+        calibration: Option<&Calibration>,
+    ) -> Result<(), BadRow> {
+        let Some(cal) = calibration.filter(|c| c.sensor.len() == self.n) else {
+            return Ok(());
+        };
+        if self.signal != SignalKind::Raw {
+            return Ok(());
+        }
+        for (i, (&x, s)) in row.signal.iter().zip(&cal.sensor).enumerate() {
+            if x.is_finite() && !s.angle(x).is_finite() {
+                return Err(BadRow {
+                    line: line_no,
+                    column: Some(self.columns[self.sensor_cols[i]].clone()),
+                    reason: format!(
+                        "{} gives no finite angle through the calibration's sensor[{i}] \
+                         (theta = {} x^2 + {} x + {})",
+                        Num(x),
+                        Num(s.c1),
+                        Num(s.c2),
+                        Num(s.c3)
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
     /// The stderr note naming the ignored columns of `file`, if any.
     pub fn unknown_note(&self, file: &str) -> Option<String> {
         unknown_note(file, &self.unknown)
@@ -459,6 +496,17 @@ pub fn first_nonblank_line(
 /// Parse a whole log. With `skip_bad_rows` a malformed row is dropped and listed instead of
 /// being an error (the filter then sees a gap).
 pub fn parse_trial(text: &str, file: &str, skip_bad_rows: bool) -> Result<TrialLog, TrialError> {
+    parse_trial_calibrated(text, file, skip_bad_rows, None)
+}
+
+/// [`parse_trial`], with a raw value that `calibration` maps to no finite angle a bad row
+/// ([`TrialHeader::check_calibrated`]).
+pub fn parse_trial_calibrated(
+    text: &str,
+    file: &str,
+    skip_bad_rows: bool,
+    calibration: Option<&Calibration>,
+) -> Result<TrialLog, TrialError> {
     // Blank lines (and a byte-order mark) before the header are a harmless lab variant, as
     // after it; `reach stream` accepted them already.
     let (header_no, header_line, lines) = first_nonblank_line(text);
@@ -484,7 +532,14 @@ pub fn parse_trial(text: &str, file: &str, skip_bad_rows: bool) -> Result<TrialL
         if line.trim().is_empty() {
             continue;
         }
-        match header.parse_row(line, line_no, times.last_t()) {
+        let row = header
+            .parse_row(line, line_no, times.last_t())
+            .and_then(|r| {
+                header
+                    .check_calibrated(&r, line_no, calibration)
+                    .map(|()| r)
+            });
+        match row {
             Ok(r) => {
                 if times.admit(r.t, line_no, &mut skipped).map_err(refuse)? {
                     rows.push(r);
@@ -512,6 +567,15 @@ pub fn parse_trial(text: &str, file: &str, skip_bad_rows: bool) -> Result<TrialL
 
 /// Read and parse a log file.
 pub fn read_trial(path: &Path, skip_bad_rows: bool) -> Result<TrialLog, TrialError> {
+    read_trial_calibrated(path, skip_bad_rows, None)
+}
+
+/// [`read_trial`] through [`parse_trial_calibrated`].
+pub fn read_trial_calibrated(
+    path: &Path,
+    skip_bad_rows: bool,
+    calibration: Option<&Calibration>,
+) -> Result<TrialLog, TrialError> {
     let file = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|e| TrialError::Io {
         file: file.clone(),
@@ -526,7 +590,7 @@ pub fn read_trial(path: &Path, skip_bad_rows: bool) -> Result<TrialLog, TrialErr
             reason: message,
         },
     })?;
-    parse_trial(&text, &file, skip_bad_rows)
+    parse_trial_calibrated(&text, &file, skip_bad_rows, calibration)
 }
 
 impl TrialLog {
