@@ -938,3 +938,29 @@ fn generate_trial_of_a_five_actuator_fish_writes_no_nan() {
     assert!(!log.lines().next().unwrap().contains("flow_"), "{log}");
     assert!(!log.contains("NaN"), "{log}");
 }
+
+/// An error about the stiffness scales names the stiffness file's own key, `scale`: it said
+/// "field `stiffness_scale`", the estimator's name, which the file does not have.
+#[test]
+fn a_stiffness_count_error_names_the_files_key() {
+    let dir = scratch("stiffness-key");
+    let log = dir.join("log.csv");
+    std::fs::write(&log, short_log(20)).unwrap();
+    let st = dir.join("four.toml");
+    std::fs::write(&st, "scale = [1.0, 1.0, 1.0, 1.0]\n").unwrap();
+    let s = st.to_str().unwrap();
+    let want = format!("{s}: field `scale`: 4 scales for a fish with 3 actuators");
+    let e = assert_status(
+        &replay(&log, &["--stiffness", s], &dir.join("o")),
+        2,
+        "replay",
+    );
+    assert!(e.contains(&want), "{e}");
+    assert!(!dir.join("o").exists());
+    let e = assert_status(
+        &stream(short_log(20).as_bytes(), &["--stiffness", s]),
+        2,
+        "stream",
+    );
+    assert!(e.contains(&want), "{e}");
+}

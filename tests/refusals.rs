@@ -845,7 +845,7 @@ fn a_stiffness_scale_too_stiff_to_step_exits_2_naming_the_file() {
         .output()
         .unwrap();
     let e = status(&o, 2, "replay with scale 1e300");
-    let want = format!("{}: field `stiffness_scale`: ", st.display());
+    let want = format!("{}: field `scale`: ", st.display());
     assert!(e.contains(&want) && e.contains("too stiff to step"), "{e}");
     assert!(!out.exists());
     let o = reach()

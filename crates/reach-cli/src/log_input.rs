@@ -131,12 +131,16 @@ impl Default for LabOptions {
 }
 
 impl LabOptions {
-    /// The file to name in front of a configuration error: the stiffness file for an error
-    /// about the stiffness scales, else `default` (the log or the scenario).
-    pub fn error_source<'a>(&'a self, field: &str, default: &'a str) -> &'a str {
-        match &self.stiffness_source {
-            Some(s) if field.starts_with("stiffness_scale") => s,
-            _ => default,
+    /// A configuration error with the file to name in front of it: the stiffness file for an
+    /// error about the stiffness scales, under that file's key `scale` (the estimator's field
+    /// `stiffness_scale` is no key of it), else `default` (the log or the scenario).
+    pub fn config_error(&self, c: &reach::error::ConfigError, default: &str) -> String {
+        match (
+            &self.stiffness_source,
+            c.field.strip_prefix("stiffness_scale"),
+        ) {
+            (Some(s), Some(index)) => format!("{s}: field `scale{index}`: {}", c.message),
+            _ => format!("{default}: {c}"),
         }
     }
 

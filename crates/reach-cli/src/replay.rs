@@ -90,9 +90,6 @@ pub fn replay_samples_with_progress(
 ) -> Result<Replay, ReplayError> {
     let wall = Instant::now();
     let input = |m: String| ReplayError::Input(format!("{}: {m}", log.file));
-    let input_for = |field: &str, m: String| {
-        ReplayError::Input(format!("{}: {m}", opts.error_source(field, &log.file)))
-    };
     let period = log.period();
     crate::log_input::check_period(period, base).map_err(input)?;
     let m = log.names.len();
@@ -105,7 +102,7 @@ pub fn replay_samples_with_progress(
     }
     let cfg = opts.estimator_config(base);
     let mut est = Estimator::from_config(&cfg).map_err(|e| match e {
-        EstimatorError::Config(c) => input_for(&c.field, format!("{c}")),
+        EstimatorError::Config(c) => ReplayError::Input(opts.config_error(&c, &log.file)),
         e => ReplayError::Estimator(e),
     })?;
     let mut sc = base.clone();

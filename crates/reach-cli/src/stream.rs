@@ -540,9 +540,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
     let n_act = sc.n_actuators();
     let cfg = lab.estimator_config(sc);
     let mut est = Estimator::from_config(&cfg).map_err(|e| match e {
-        EstimatorError::Config(c) => {
-            StreamError::Scenario(format!("{}: {c}", lab.error_source(&c.field, &sc.source)))
-        }
+        EstimatorError::Config(c) => StreamError::Scenario(lab.config_error(&c, &sc.source)),
         e => StreamError::Estimator(e),
     })?;
     let mut present = vec![false; crate::samples::measurement_names(sc).len()];
