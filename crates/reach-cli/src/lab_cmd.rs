@@ -60,9 +60,11 @@ fn load_calibration(p: &Option<PathBuf>) -> Result<Option<Calibration>, Failure>
 
 pub(crate) fn calibrate(markers: PathBuf, out: Option<PathBuf>) -> Result<(), Failure> {
     let file = markers.display().to_string();
-    let text = std::fs::read_to_string(&markers)
+    let bytes = std::fs::read(&markers)
         .with_context(|| format!("{file}: cannot read"))
         .map_err(bad_input)?;
+    let text = reach_cli::samples::utf8_text(bytes)
+        .map_err(|(line, why)| bad_input(anyhow::anyhow!("{file}: line {line}: {why}")))?;
     let m = calibrate::parse_markers(&text, &file).map_err(bad_input)?;
     let cal = calibrate::calibrate(&m, &file).map_err(bad_input)?;
     eprintln!("{file}: {} frames, theta = C1 x^2 + C2 x + C3", m.t.len());
@@ -195,8 +197,13 @@ pub(crate) fn generate_trial(
 }
 
 /// Read a log; unknown columns are refused with `strict`, else named on stderr.
-fn read_log(trial: &Path, skip: bool, strict: bool) -> Result<trial::TrialLog, Failure> {
-    let log = trial::read_trial(trial, skip).map_err(bad_input)?;
+fn read_log(
+    trial: &Path,
+    skip: bool,
+    strict: bool,
+    calibration: Option<&Calibration>,
+) -> Result<trial::TrialLog, Failure> {
+    let log = trial::read_trial_calibrated(trial, skip, calibration).map_err(bad_input)?;
     if strict {
         log.header
             .check_strict(&log.file)
@@ -424,8 +431,8 @@ pub(crate) fn fit_stiffness(
 ) -> Result<(), Failure> {
     check_delay(delay_s)?;
     let sc = load(&config)?;
-    let log = read_log(&trial_path, false, false)?;
     let cal = load_calibration(&calibration)?;
+    let log = read_log(&trial_path, false, false, cal.as_ref())?;
     reach_cli::samples::check_calibration_count(&log, cal.as_ref(), calibration.as_deref())
         .map_err(|m| bad_input(anyhow::anyhow!(m)))?;
     if log.header.n != sc.n_actuators() {

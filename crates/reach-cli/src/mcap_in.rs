@@ -427,10 +427,27 @@ impl McapLog {
                     topic_ids.len() - 1
                 }
             };
-            for (row, v) in route.rows().iter().zip(vals) {
+            for (i, (row, v)) in route.rows().iter().zip(vals).enumerate() {
                 if let Some(row) = *row {
                     let v = match (calibration, bend_actuator[row]) {
-                        (Some(c), Some(a)) => c.sensor[a - 1].angle(v),
+                        (Some(c), Some(a)) => {
+                            let s = &c.sensor[a - 1];
+                            let angle = s.angle(v);
+                            // A non-finite sample is taken for a missing one downstream.
+                            if !angle.is_finite() {
+                                return Err(at(format!(
+                                    "{} = {} gives no finite angle through the calibration's \
+                                     sensor[{}] (theta = {} x^2 + {} x + {})",
+                                    decoded.field(i),
+                                    reach::error::Num(v),
+                                    a - 1,
+                                    reach::error::Num(s.c1),
+                                    reach::error::Num(s.c2),
+                                    reach::error::Num(s.c3)
+                                )));
+                            }
+                            angle
+                        }
                         _ => v,
                     };
                     values.push((stamp, ti, row, v, m.log_time));
@@ -713,8 +730,19 @@ fn cdr<'de, T: Deserialize<'de>>(data: &'de [u8], schema: &str) -> Result<T, Str
         }
         _ => unreachable!("a two-byte slice"),
     };
-    r.map(|(v, _)| v)
-        .map_err(|e| format!("{schema}: cannot decode the CDR message: {e}"))
+    let (v, used) = r.map_err(|e| format!("{schema}: cannot decode the CDR message: {e}"))?;
+    // CDR pads a message to 4 bytes at most; more left over is a message of another type (a
+    // Float64MultiArray read as a Float64 gave its layout's bytes as the value).
+    if body.len() - used > 3 {
+        return Err(format!(
+            "{schema}: {} bytes left after the message ({} of {} bytes decoded): the payload is \
+             not a {schema}",
+            body.len() - used,
+            used + 4,
+            data.len()
+        ));
+    }
+    Ok(v)
 }
 
 fn decode(schema: &str, data: &[u8]) -> Result<Decoded, String> {
@@ -780,6 +808,11 @@ mod tests {
         );
         let e = decode("std_msgs/msg/Float64", &d0[..7]).err().unwrap();
         assert!(e.contains("std_msgs/msg/Float64"), "{e}");
+        let long = [&d0[..], &[0u8; 8][..]].concat();
+        let e = decode("std_msgs/msg/Float64", &long).err().unwrap();
+        assert!(e.contains("8 bytes left"), "{e}");
+        let padded = [&d0[..], &[0u8; 3][..]].concat();
+        assert!(decode("std_msgs/msg/Float64", &padded).is_ok());
         let e = decode("geometry_msgs/msg/Twist", &d0).err().unwrap();
         assert!(e.contains("wrong message type"), "{e}");
     }

@@ -268,6 +268,7 @@ impl RowLayout {
         match self {
             RowLayout::Trial { header, feed } => {
                 let row = header.parse_row(line, line_no, last_t)?;
+                header.check_calibrated(&row, line_no, feed.calibration())?;
                 Ok(SampleRow {
                     t: row.t,
                     z: feed.values(&row),
@@ -365,10 +366,29 @@ pub fn not_utf8(line: &[u8]) -> String {
         .err()
         .map_or(0, |e| e.valid_up_to());
     format!(
-        "byte {} of the line (0x{:02x}) is not UTF-8 text: save the log as UTF-8",
+        "byte {} of the line (0x{:02x}) is not UTF-8 text: save the file as UTF-8",
         at + 1,
         line.get(at).copied().unwrap_or(0)
     )
+}
+
+/// A whole file as text, or the 1-based line of its first byte that is not UTF-8 with
+/// [`not_utf8`] of that line: every CSV reader names the line, not only `replay`'s.
+pub fn utf8_text(bytes: Vec<u8>) -> Result<String, (usize, String)> {
+    String::from_utf8(bytes).map_err(|e| {
+        let bytes = e.as_bytes();
+        let at = e.utf8_error().valid_up_to();
+        let start = bytes[..at]
+            .iter()
+            .rposition(|&b| b == b'\n')
+            .map_or(0, |p| p + 1);
+        let end = bytes[start..]
+            .iter()
+            .position(|&b| b == b'\n')
+            .map_or(bytes.len(), |p| start + p);
+        let line = 1 + bytes[..start].iter().filter(|&&b| b == b'\n').count();
+        (line, not_utf8(&bytes[start..end]))
+    })
 }
 
 /// How [`open_log`] reads a log.
@@ -423,22 +443,8 @@ pub fn open_log(path: &Path, opts: &OpenOptions) -> Result<OpenedLog, String> {
             .map_err(|e| e.to_string())?;
         (sc, log, note)
     } else {
-        let text = String::from_utf8(bytes).map_err(|e| {
-            let bytes = e.as_bytes();
-            let at = e.utf8_error().valid_up_to();
-            let start = bytes[..at]
-                .iter()
-                .rposition(|&b| b == b'\n')
-                .map_or(0, |p| p + 1);
-            let end = bytes[start..]
-                .iter()
-                .position(|&b| b == b'\n')
-                .map_or(bytes.len(), |p| start + p);
-            let line = 1 + bytes[..start].iter().filter(|&&b| b == b'\n').count();
-            format!(
-                "{file}: line {line}: neither MCAP (no MCAP magic) nor CSV text: {}",
-                not_utf8(&bytes[start..end])
-            )
+        let text = utf8_text(bytes).map_err(|(line, why)| {
+            format!("{file}: line {line}: neither MCAP (no MCAP magic) nor CSV text: {why}")
         })?;
         let (_, first, _) = crate::trial::first_nonblank_line(&text);
         let first = first.unwrap_or("");
@@ -452,20 +458,25 @@ pub fn open_log(path: &Path, opts: &OpenOptions) -> Result<OpenedLog, String> {
             }
             (sc.clone(), log, None)
         } else {
-            let trial =
-                crate::trial::parse_trial(&text, &file, opts.skip_bad_rows).map_err(|e| {
-                    let e = e.to_string();
-                    // Sensors on some actuators only (bend_1, bend_3, bend_5): a trial log
-                    // numbers every actuator, a measurement table needs the scenario.
-                    if opts.config.is_none() && e.contains("are not complete") {
-                        format!(
-                            "{e}; a log of sensors on some actuators only needs the scenario \
+            let trial = crate::trial::parse_trial_calibrated(
+                &text,
+                &file,
+                opts.skip_bad_rows,
+                opts.calibration,
+            )
+            .map_err(|e| {
+                let e = e.to_string();
+                // Sensors on some actuators only (bend_1, bend_3, bend_5): a trial log
+                // numbers every actuator, a measurement table needs the scenario.
+                if opts.config.is_none() && e.contains("are not complete") {
+                    format!(
+                        "{e}; a log of sensors on some actuators only needs the scenario \
                              that places them (--config), and is then read as a measurement table"
-                        )
-                    } else {
-                        e
-                    }
-                })?;
+                    )
+                } else {
+                    e
+                }
+            })?;
             if opts.strict {
                 trial.header.check_strict(&trial.file)?;
             } else if let Some(note) = trial.header.unknown_note(&trial.file) {

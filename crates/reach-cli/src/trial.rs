@@ -11,6 +11,8 @@
 use std::path::Path;
 
 use reach::error::Num;
+
+use crate::calibrate::Calibration;
 use serde::Serialize;
 
 /// What the sensor columns hold.
@@ -138,12 +140,15 @@ fn numbered_columns(cols: &[String], prefix: &str) -> Result<Option<Vec<usize>>,
 /// The column names of a header line (both CSV layouts): a UTF-8 byte-order mark and a CRLF
 /// ending are accepted; the first column must be `t`, and every column needs a distinct name.
 pub fn header_columns(line: &str) -> Result<Vec<String>, String> {
-    let columns: Vec<String> = line
+    let line = line
         .trim_start_matches('\u{feff}')
-        .trim_end_matches(['\r', '\n'])
-        .split(',')
-        .map(|c| c.trim().to_string())
-        .collect();
+        .trim_end_matches(['\r', '\n']);
+    // The whole file is one line then, and the error was about its cells (`column `1` appears
+    // twice`), not its line ends.
+    if line.contains('\r') {
+        return Err(CR_ONLY.into());
+    }
+    let columns: Vec<String> = line.split(',').map(|c| c.trim().to_string()).collect();
     if columns.first().map(String::as_str) != Some("t") {
         let first = columns.first().map_or("", |c| c.as_str());
         return Err(format!(
@@ -162,10 +167,28 @@ pub fn header_columns(line: &str) -> Result<Vec<String>, String> {
     Ok(columns)
 }
 
+/// A cell as a message quotes it: whole when short, else its start and its length. A 3 MB
+/// cell of digits overflowed to inf and `replay` printed all of it as its error line.
+pub(crate) fn quoted_cell(s: &str) -> String {
+    const MAX: usize = 40;
+    if s.len() <= MAX {
+        return format!("{s:?}");
+    }
+    let end = (0..=MAX)
+        .rev()
+        .find(|&i| s.is_char_boundary(i))
+        .unwrap_or(0);
+    format!("{:?}... ({} bytes)", &s[..end], s.len())
+}
+
+/// The error for a header line with a CR inside: a file with classic Mac line ends.
+pub(crate) const CR_ONLY: &str = "the lines end with a bare CR (classic Mac line ends, Excel's \
+                                  \"CSV (Macintosh)\"): save the file with LF or CRLF line ends";
+
 /// What a lab's other CSV dialects look like from the first column, said in the error rather
 /// than guessed at: a semicolon file may carry decimal commas, so it is not read as if it were
 /// comma-separated.
-fn header_hint(first: &str) -> &'static str {
+pub(crate) fn header_hint(first: &str) -> &'static str {
     if first.starts_with("t;") {
         " (the columns are separated by `;`: REACH reads comma-separated logs, with `.` decimals)"
     } else if first.starts_with("t\t") {
@@ -265,6 +288,41 @@ impl TrialHeader {
         })
     }
 
+    /// A raw value of `row` (line `line_no`) that `calibration` maps to no finite angle, as a
+    /// bad row. The estimator took such an angle for a missing sample, silently: a raw `1e200`
+    /// (or any output through `c1 = 1e300`) overflows the quadratic. A calibration of another
+    /// sensor count is refused elsewhere, naming both counts.
+    pub fn check_calibrated(
+        &self,
+        row: &TrialRow,
+        line_no: usize,
+        calibration: Option<&Calibration>,
+    ) -> Result<(), BadRow> {
+        let Some(cal) = calibration.filter(|c| c.sensor.len() == self.n) else {
+            return Ok(());
+        };
+        if self.signal != SignalKind::Raw {
+            return Ok(());
+        }
+        for (i, (&x, s)) in row.signal.iter().zip(&cal.sensor).enumerate() {
+            if x.is_finite() && !s.angle(x).is_finite() {
+                return Err(BadRow {
+                    line: line_no,
+                    column: Some(self.columns[self.sensor_cols[i]].clone()),
+                    reason: format!(
+                        "{} gives no finite angle through the calibration's sensor[{i}] \
+                         (theta = {} x^2 + {} x + {})",
+                        Num(x),
+                        Num(s.c1),
+                        Num(s.c2),
+                        Num(s.c3)
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
     /// The stderr note naming the ignored columns of `file`, if any.
     pub fn unknown_note(&self, file: &str) -> Option<String> {
         unknown_note(file, &self.unknown)
@@ -344,9 +402,12 @@ impl<'a> Cells<'a> {
     pub fn number(&self, j: usize) -> Result<f64, BadRow> {
         let v: f64 = self.fields[j]
             .parse()
-            .map_err(|_| self.bad(j, format!("not a number: {:?}", self.fields[j])))?;
+            .map_err(|_| self.bad(j, format!("not a number: {}", quoted_cell(self.fields[j]))))?;
         if !v.is_finite() {
-            return Err(self.bad(j, format!("not a finite number: {:?}", self.fields[j])));
+            return Err(self.bad(
+                j,
+                format!("not a finite number: {}", quoted_cell(self.fields[j])),
+            ));
         }
         Ok(v)
     }
@@ -435,6 +496,17 @@ pub fn first_nonblank_line(
 /// Parse a whole log. With `skip_bad_rows` a malformed row is dropped and listed instead of
 /// being an error (the filter then sees a gap).
 pub fn parse_trial(text: &str, file: &str, skip_bad_rows: bool) -> Result<TrialLog, TrialError> {
+    parse_trial_calibrated(text, file, skip_bad_rows, None)
+}
+
+/// [`parse_trial`], with a raw value that `calibration` maps to no finite angle a bad row
+/// ([`TrialHeader::check_calibrated`]).
+pub fn parse_trial_calibrated(
+    text: &str,
+    file: &str,
+    skip_bad_rows: bool,
+    calibration: Option<&Calibration>,
+) -> Result<TrialLog, TrialError> {
     // Blank lines (and a byte-order mark) before the header are a harmless lab variant, as
     // after it; `reach stream` accepted them already.
     let (header_no, header_line, lines) = first_nonblank_line(text);
@@ -460,7 +532,14 @@ pub fn parse_trial(text: &str, file: &str, skip_bad_rows: bool) -> Result<TrialL
         if line.trim().is_empty() {
             continue;
         }
-        match header.parse_row(line, line_no, times.last_t()) {
+        let row = header
+            .parse_row(line, line_no, times.last_t())
+            .and_then(|r| {
+                header
+                    .check_calibrated(&r, line_no, calibration)
+                    .map(|()| r)
+            });
+        match row {
             Ok(r) => {
                 if times.admit(r.t, line_no, &mut skipped).map_err(refuse)? {
                     rows.push(r);
@@ -488,12 +567,30 @@ pub fn parse_trial(text: &str, file: &str, skip_bad_rows: bool) -> Result<TrialL
 
 /// Read and parse a log file.
 pub fn read_trial(path: &Path, skip_bad_rows: bool) -> Result<TrialLog, TrialError> {
+    read_trial_calibrated(path, skip_bad_rows, None)
+}
+
+/// [`read_trial`] through [`parse_trial_calibrated`].
+pub fn read_trial_calibrated(
+    path: &Path,
+    skip_bad_rows: bool,
+    calibration: Option<&Calibration>,
+) -> Result<TrialLog, TrialError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| TrialError::Io {
+    let bytes = std::fs::read(path).map_err(|e| TrialError::Io {
         file: file.clone(),
         message: e.to_string(),
     })?;
-    parse_trial(&text, &file, skip_bad_rows)
+    // `read_to_string` said only "stream did not contain valid UTF-8", with no line.
+    let text = crate::samples::utf8_text(bytes).map_err(|(line, message)| TrialError::Row {
+        file: file.clone(),
+        row: BadRow {
+            line,
+            column: None,
+            reason: message,
+        },
+    })?;
+    parse_trial_calibrated(&text, &file, skip_bad_rows, calibration)
 }
 
 impl TrialLog {
