@@ -1295,44 +1295,52 @@ fn a_calibration_with_a_fit_quality_no_fit_has_is_refused() {
     }
 }
 
+/// A ROS 2 bag of `topics` `std_msgs/msg/Float64` channels `/bend_1..`, `rows` messages on each,
+/// row `i` at `log_time(i)` ns; `payload(row, topic)` is the CDR message (encapsulation header
+/// included).
+fn float64_bag(
+    bag: &Path,
+    topics: usize,
+    rows: u64,
+    log_time: impl Fn(u64) -> u64,
+    payload: impl Fn(u64, usize) -> Vec<u8>,
+) {
+    let mut w = mcap::WriteOptions::new()
+        .create(std::io::BufWriter::new(std::fs::File::create(bag).unwrap()))
+        .unwrap();
+    let ids: Vec<u16> = (1..=topics)
+        .map(|k| {
+            let s = w
+                .add_schema("std_msgs/msg/Float64", "ros2msg", b"")
+                .unwrap();
+            w.add_channel(s, &format!("/bend_{k}"), "cdr", &Default::default())
+                .unwrap()
+        })
+        .collect();
+    for i in 0..rows {
+        for (j, &id) in ids.iter().enumerate() {
+            let header = mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: 0,
+                log_time: log_time(i),
+                publish_time: log_time(i),
+            };
+            w.write_to_known_channel(&header, &payload(i, j)).unwrap();
+        }
+    }
+    w.finish().unwrap();
+}
+
 /// A ROS 2 message longer than its type (a Float64 with 8 more bytes, as a Float64MultiArray
 /// declared as Float64 is) was read from its first bytes, silently; CDR pads at most 3.
 #[test]
 fn a_ros2_message_longer_than_its_type_exits_2_naming_the_topic() {
-    use std::collections::BTreeMap;
     let dir = scratch("refusals-cdr-long");
     let bag = dir.join("long.mcap");
-    let mut w = mcap::WriteOptions::new()
-        .create(std::io::BufWriter::new(
-            std::fs::File::create(&bag).unwrap(),
-        ))
-        .unwrap();
-    let mut ids = Vec::new();
-    for k in 1..=5 {
-        let s = w
-            .add_schema("std_msgs/msg/Float64", "ros2msg", b"")
-            .unwrap();
-        ids.push(
-            w.add_channel(s, &format!("/bend_{k}"), "cdr", &BTreeMap::new())
-                .unwrap(),
-        );
-    }
     let mut data = vec![0u8, 1, 0, 0];
     data.extend(0.1f64.to_le_bytes());
     data.extend([0u8; 8]);
-    for i in 0..20u64 {
-        for &id in &ids {
-            let header = mcap::records::MessageHeader {
-                channel_id: id,
-                sequence: 0,
-                log_time: i * 10_000_000,
-                publish_time: i * 10_000_000,
-            };
-            w.write_to_known_channel(&header, &data).unwrap();
-        }
-    }
-    w.finish().unwrap();
-    drop(w);
+    float64_bag(&bag, 5, 20, |i| i * 10_000_000, |_, _| data.clone());
     let out = dir.join("out");
     let o = reach()
         .arg("replay")
@@ -1498,41 +1506,20 @@ fn a_raw_value_the_calibration_overflows_is_a_bad_row() {
 /// and log time instead of being read as no sample.
 #[test]
 fn a_ros2_raw_value_the_calibration_overflows_exits_2_naming_the_topic() {
-    use std::collections::BTreeMap;
     let dir = scratch("refusals-calibration-overflow-bag");
     let bag = dir.join("raw.mcap");
-    let mut w = mcap::WriteOptions::new()
-        .create(std::io::BufWriter::new(
-            std::fs::File::create(&bag).unwrap(),
-        ))
-        .unwrap();
-    let mut ids = Vec::new();
-    for k in 1..=3 {
-        let s = w
-            .add_schema("std_msgs/msg/Float64", "ros2msg", b"")
-            .unwrap();
-        ids.push(
-            w.add_channel(s, &format!("/bend_{k}"), "cdr", &BTreeMap::new())
-                .unwrap(),
-        );
-    }
-    for i in 0..24u64 {
-        for (j, &id) in ids.iter().enumerate() {
+    float64_bag(
+        &bag,
+        3,
+        24,
+        |i| i * 1_000_000_000 / 12,
+        |i, j| {
             let v: f64 = if i == 10 && j == 1 { 1e200 } else { 1.6 };
             let mut data = vec![0u8, 1, 0, 0];
             data.extend(v.to_le_bytes());
-            let ns = i * 1_000_000_000 / 12;
-            let header = mcap::records::MessageHeader {
-                channel_id: id,
-                sequence: 0,
-                log_time: ns,
-                publish_time: ns,
-            };
-            w.write_to_known_channel(&header, &data).unwrap();
-        }
-    }
-    w.finish().unwrap();
-    drop(w);
+            data
+        },
+    );
     let out = dir.join("out");
     let e = status(&replay_calibrated(&bag, &out), 2, "a raw 1e200 in a bag");
     assert!(
