@@ -1042,6 +1042,16 @@ fn observability_placements_take_the_dotted_labels_of_large_fish() {
     }
     let e = status(&run("S99999999999999999999999.1"), 2, "huge");
     assert!(e.contains("names an actuator beyond any fish"), "{e}");
+    // The embedded fish has A1..A5: A0 and A6 are named as the flag's, not the library's field.
+    for (bad, a) in [("S0", 0), ("S26", 6), ("S1.6", 6)] {
+        let e = status(&run(bad), 2, bad);
+        assert!(
+            e.contains(&format!(
+                "--placements: \"{bad}\" names A{a}, not one of this fish's actuators A1..A5"
+            )),
+            "{e}"
+        );
+    }
 }
 
 /// The stdout of a command that exited 0.
@@ -1531,4 +1541,90 @@ fn a_ros2_raw_value_the_calibration_overflows_exits_2_naming_the_topic() {
         "{e}"
     );
     assert!(!out.exists());
+}
+
+/// Values far out of range are printed as the estimator prints them (`-1e300`), not as 301
+/// digits, in the scenario's, the stiffness file's and the flags' own checks.
+#[test]
+fn out_of_range_values_are_named_in_exponent_form_across_inputs() {
+    let dir = scratch("refusals-exponent-form");
+    for (i, (toml, field)) in [
+        ("[run]\nduration = -1e300\n", "field `run.duration`"),
+        (
+            "[filter_model]\nsafety = 1e300\n",
+            "field `filter_model.safety`",
+        ),
+        (
+            "[[health]]\nactuator = 1\ntime = 1.0\nvalue = -1e300\n",
+            "field `health[0].value`",
+        ),
+        ("[alarm]\nalpha = 1e300\n", "field `alarm.alpha`"),
+        (
+            "[divergence]\nnis_factor = -1e300\n",
+            "field `divergence.nis_factor`",
+        ),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let o = simulate_toml(
+            &dir,
+            &format!("s{i}"),
+            toml,
+            &dir.join(format!("o{i}")),
+            &[],
+        );
+        let e = status(&o, 2, field);
+        assert!(
+            e.contains(field) && e.contains("got ") && e.contains("e300"),
+            "{e}"
+        );
+        assert!(e.len() < 300, "{e}");
+    }
+    let stiffness = dir.join("stiffness.toml");
+    std::fs::write(&stiffness, "scale = [-1e300, 1, 1]\n").unwrap();
+    let replayed = reach()
+        .arg("replay")
+        .arg(trials().join("T1.csv"))
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .arg("--stiffness")
+        .arg(&stiffness)
+        .arg("--out")
+        .arg(dir.join("r"))
+        .output()
+        .unwrap();
+    let tuned = reach().args(["tune", "--target=1e300"]).output().unwrap();
+    let generated = reach()
+        .args([
+            "generate-trial",
+            "--health",
+            "1,1,1",
+            "--raw-noise=-1e300",
+            "--out",
+        ])
+        .arg(dir.join("g.csv"))
+        .output()
+        .unwrap();
+    for (what, o, says) in [
+        (
+            "stiffness",
+            &replayed,
+            "field `scale[0]`: must be a positive number, got -1e300",
+        ),
+        (
+            "tune",
+            &tuned,
+            "--target: must lie in [0, 1] (a consistent fraction), got 1e300",
+        ),
+        (
+            "generate-trial",
+            &generated,
+            "--raw-noise: must be a non-negative number, got -1e300",
+        ),
+    ] {
+        let e = status(o, 2, what);
+        assert!(e.contains(says), "{what}: {e}");
+    }
+    assert!(!dir.join("r").exists() && !dir.join("g.csv").exists());
 }

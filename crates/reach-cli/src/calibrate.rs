@@ -371,14 +371,17 @@ impl Calibration {
                     file,
                     message: format!(
                         "sensor[{i}].residual_rms: must be a number >= 0, got {}",
-                        s.residual_rms
+                        reach::error::Num(s.residual_rms)
                     ),
                 });
             }
             if !(s.r2.is_finite() && s.r2 <= 1.0) {
                 return Err(CalibrationError::File {
                     file,
-                    message: format!("sensor[{i}].r2: must be a number <= 1, got {}", s.r2),
+                    message: format!(
+                        "sensor[{i}].r2: must be a number <= 1, got {}",
+                        reach::error::Num(s.r2)
+                    ),
                 });
             }
         }

@@ -116,7 +116,10 @@ impl Stiffness {
             if !(v.is_finite() && *v > 0.0) {
                 return Err(StiffnessError {
                     file,
-                    message: format!("field `scale[{i}]`: must be a positive number, got {v}"),
+                    message: format!(
+                        "field `scale[{i}]`: must be a positive number, got {}",
+                        reach::error::Num(*v)
+                    ),
                 });
             }
         }

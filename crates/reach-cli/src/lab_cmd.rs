@@ -145,8 +145,9 @@ pub(crate) fn generate_trial(
     ] {
         if !(v.is_finite() && (v > 0.0 || (!strict && v == 0.0))) {
             return Err(bad_input(anyhow::anyhow!(
-                "{name}: must be a {} number, got {v}",
-                if strict { "positive" } else { "non-negative" }
+                "{name}: must be a {} number, got {}",
+                if strict { "positive" } else { "non-negative" },
+                reach::error::Num(v)
             )));
         }
     }
@@ -260,8 +261,9 @@ pub(crate) fn lab_options(lab: &LabArgs) -> Result<LabOptions, Failure> {
             .find(|(_, v)| !(v.is_finite() && **v > 0.0))
         {
             return Err(bad_input(anyhow::anyhow!(
-                "{}: field `scale[{i}]`: must be a positive number, got {v}",
-                p.display()
+                "{}: field `scale[{i}]`: must be a positive number, got {}",
+                p.display(),
+                reach::error::Num(*v)
             )));
         }
     }

@@ -818,7 +818,8 @@ fn tune_cmd(
         && !(0.0..=1.0).contains(&t)
     {
         return Err(bad_input(anyhow::anyhow!(
-            "--target: must lie in [0, 1] (a consistent fraction), got {t}"
+            "--target: must lie in [0, 1] (a consistent fraction), got {}",
+            reach::error::Num(t)
         )));
     }
     let sc = load_scenario(&config)?;
@@ -1002,8 +1003,9 @@ fn stream_cmd(
     Ok(())
 }
 
-/// `S14,S245` -> [[1, 4], [2, 4, 5]]; `all` -> [] (every placement).
-fn parse_placements(s: &str) -> Result<Vec<Vec<usize>>, Failure> {
+/// `S14,S245` -> [[1, 4], [2, 4, 5]]; `all` -> [] (every placement). Each actuator must be
+/// one of the fish's `n_actuators`.
+fn parse_placements(s: &str, n_actuators: usize) -> Result<Vec<Vec<usize>>, Failure> {
     if s.trim() == "all" {
         return Ok(Vec::new());
     }
@@ -1036,6 +1038,11 @@ fn parse_placements(s: &str) -> Result<Vec<Vec<usize>>, Failure> {
                     "--placements: {p:?} names an actuator beyond any fish"
                 )));
             };
+            if let Some(a) = acts.iter().find(|&&a| a == 0 || a > n_actuators) {
+                return Err(bad_input(anyhow::anyhow!(
+                    "--placements: {p:?} names A{a}, not one of this fish's actuators A1..A{n_actuators}"
+                )));
+            }
             // One sensor per actuator, as a scenario's `actuators` list is checked: S11 would
             // count one sensor's information twice.
             if let Some(a) = acts
@@ -1094,7 +1101,7 @@ fn observability_cmd(
     };
     let opts = ObservabilityOptions {
         kinds,
-        placements: parse_placements(placements)?,
+        placements: parse_placements(placements, sc.n_actuators())?,
         duration,
         skip_s,
         delta,

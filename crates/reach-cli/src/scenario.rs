@@ -611,7 +611,7 @@ impl Scenario {
             } else {
                 Err(invalid(
                     field,
-                    format!("must be a positive number, got {v}"),
+                    format!("must be a positive number, got {}", Num(v)),
                 ))
             }
         };
@@ -621,7 +621,7 @@ impl Scenario {
             } else {
                 Err(invalid(
                     field,
-                    format!("must be a non-negative number, got {v}"),
+                    format!("must be a non-negative number, got {}", Num(v)),
                 ))
             }
         };
@@ -725,7 +725,7 @@ impl Scenario {
                 if !(f.is_finite() && f > 0.0 && f <= 1.0) {
                     return Err(invalid(
                         &format!("{name}.safety"),
-                        format!("must lie in (0, 1], got {f}"),
+                        format!("must lie in (0, 1], got {}", Num(f)),
                     ));
                 }
                 opts.safety = f;
@@ -937,7 +937,7 @@ impl Scenario {
                     &format!("health[{i}].value"),
                     format!(
                         "must be a finite number >= 0 (0 = failed, 1 = full torque), got {}",
-                        ev.value
+                        Num(ev.value)
                     ),
                 ));
             }

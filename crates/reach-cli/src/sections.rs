@@ -3,6 +3,7 @@
 
 use reach::alarm::AlarmSettings;
 use reach::change::{ChangeResponse, ChangeSettings};
+use reach::error::Num;
 use reach::recovery::DivergenceSettings;
 use serde::{Deserialize, Serialize};
 
@@ -33,13 +34,13 @@ impl AlarmSection {
         if !s.threshold.is_finite() {
             return Err((
                 "alarm.threshold".into(),
-                format!("must be a finite number, got {}", s.threshold),
+                format!("must be a finite number, got {}", Num(s.threshold)),
             ));
         }
         if !(s.alpha > 0.0 && s.alpha < 1.0) {
             return Err((
                 "alarm.alpha".into(),
-                format!("must lie strictly between 0 and 1, got {}", s.alpha),
+                format!("must lie strictly between 0 and 1, got {}", Num(s.alpha)),
             ));
         }
         if !(s.clear_probability >= 0.0 && s.clear_probability <= 1.0 - s.alpha) {
@@ -47,8 +48,8 @@ impl AlarmSection {
                 "alarm.clear_probability".into(),
                 format!(
                     "must lie in [0, 1 - alarm.alpha] = [0, {}], got {}",
-                    1.0 - s.alpha,
-                    s.clear_probability
+                    Num(1.0 - s.alpha),
+                    Num(s.clear_probability)
                 ),
             ));
         }
@@ -81,7 +82,7 @@ impl DivergenceSection {
         if !(s.nis_factor.is_finite() && s.nis_factor >= 1.0) {
             return Err((
                 "divergence.nis_factor".into(),
-                format!("must be a finite number >= 1, got {}", s.nis_factor),
+                format!("must be a finite number >= 1, got {}", Num(s.nis_factor)),
             ));
         }
         if s.nis_updates == 0 {
