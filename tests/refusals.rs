@@ -1149,15 +1149,20 @@ fn fit_stiffness_and_calibrate_name_the_line_of_a_byte_that_is_not_utf8() {
             c.arg("--calibration")
                 .arg(trials().join("calibration.toml"));
         }
-        let o = c.output().unwrap();
-        let e = status(&o, 2, cmd);
-        let want = format!(
-            "{}: line 3: byte 3 of the line (0xb5) is not UTF-8 text",
-            log.display()
-        );
-        assert!(e.contains(&want), "{cmd}: {e}");
-        assert!(!out.exists(), "{cmd}");
+        refused_as_not_utf8(&c.output().unwrap(), cmd, &log, "line 3: byte 3", &out);
     }
+}
+
+/// `o` exited 2 naming `file`, `at` (`line L: byte B`) and the Latin-1 `µ` there, and wrote no
+/// `out`.
+fn refused_as_not_utf8(o: &Output, what: &str, file: &Path, at: &str, out: &Path) {
+    let e = status(o, 2, what);
+    let want = format!(
+        "{}: {at} of the line (0xb5) is not UTF-8 text",
+        file.display()
+    );
+    assert!(e.contains(&want), "{what}: {e}");
+    assert!(!out.exists(), "{what}");
 }
 
 /// Markers that show no bend: a pair whose two markers are at one point (a lost marker written
@@ -1442,13 +1447,7 @@ fn toml_inputs_name_the_line_of_a_byte_that_is_not_utf8() {
             c.arg("--calibration").arg(&cal);
         }
         let o = c.arg(flag).arg(&bad).output().unwrap();
-        let e = status(&o, 2, what);
-        let want = format!(
-            "{}: line 2: byte 6 of the line (0xb5) is not UTF-8 text",
-            bad.display()
-        );
-        assert!(e.contains(&want), "{what}: {e}");
-        assert!(!out.exists(), "{what}");
+        refused_as_not_utf8(&o, what, &bad, "line 2: byte 6", &out);
     }
 }
 
