@@ -1,7 +1,7 @@
 //! The per-sample path of the one estimator, `Estimator::push`, allocates nothing once it is
 //! built: on the embedded ucsd-3 scenario (modal body-covariance reset, low-rank sigma points,
 //! health restart after the ramp, delay correction, stiffness scales) and on the embedded
-//! default (diagonal P0, no reset, sigma points in SIMD lanes), also with the simplex set; with the health change detector, every push but one that
+//! default (diagonal P0, no reset, sigma points in SIMD lanes), also with the simplex and paired simplex sets (and the paired set with ucsd-3's low-rank points); with the health change detector, every push but one that
 //! detects a change (whose re-opening builds a matrix, as a recovery does). This binary installs a counting global allocator, so it
 //! holds only this test.
 #[path = "support/counting_alloc.rs"]
@@ -38,16 +38,29 @@ fn push_allocates_nothing() {
     // The simplex set draws its points through a suffix sum in a preallocated buffer.
     let mut simplex = def.clone();
     simplex.filter.sigma = reach::SigmaKind::Simplex;
+    // The paired set factors the reversed covariance in a preallocated copy.
+    let mut paired = def.clone();
+    paired.filter.sigma = reach::SigmaKind::PairedSimplex;
+    // ucsd-3's low-rank modal points with the paired set: the pairs on the reset's health
+    // columns.
+    let mut ucsd_paired = cfg.clone();
+    ucsd_paired.filter.sigma = reach::SigmaKind::PairedSimplex;
     for (name, cfg, warm, counted_samples) in [
         ("ucsd-3", cfg, 5, 50),
+        ("ucsd-3-paired", ucsd_paired, 5, 50),
         ("default", def, 5, 50),
         ("default-simplex", simplex, 5, 50),
+        ("default-paired", paired, 5, 50),
     ] {
         let mut est = Estimator::from_config(&cfg).unwrap();
         let m = est.model().measurement_dim();
         // the default propagates its sigma points in SIMD lanes; the lab fish (rigid groups)
         // one at a time
-        let width = if name == "ucsd-3" { 1 } else { assrsim::LANES };
+        let width = if name.starts_with("ucsd-3") {
+            1
+        } else {
+            assrsim::LANES
+        };
         assert_eq!(est.model().batch_width(), width, "{name}");
         let mut z = vec![0.0; m];
         let all = vec![true; m];

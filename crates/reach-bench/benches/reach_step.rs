@@ -243,7 +243,8 @@ fn simplex_side_by_side() {
 /// (non-pool) thread as every front end pushes, and parallel with the whole loop inside a
 /// 2-thread pool (`ThreadPool::install`), the bound for how the parallel sigma points are
 /// handed to the pool. Interleaved, best of seven rounds; batched sigma points throughout.
-/// The last case is the fastest paper-fidelity option: the simplex set at `safety = 1.0`.
+/// The simplex set at `safety = 1.0` is the fastest paper-fidelity option; the last two cases
+/// are the full set drawn health first and the paired simplex set that approximates it.
 fn threads_side_by_side() {
     eprintln!(
         "case | n | sigma points | real-time factor serial / parallel / parallel inside the pool | parallel vs serial | inside vs serial"
@@ -257,15 +258,22 @@ fn threads_side_by_side() {
         ("imu_2el", 0, SigmaKind::Paper, 0.6),
         ("paper_20el", 4, SigmaKind::Paper, 0.6),
         ("paper_20el_simplex_safety1", 4, SigmaKind::Simplex, 1.0),
+        ("paper_20el_health_first", 4, SigmaKind::HealthFirst, 0.6),
+        (
+            "paper_20el_paired_simplex_safety1",
+            4,
+            SigmaKind::PairedSimplex,
+            1.0,
+        ),
     ] {
         let mut reaches =
             [false, true, true].map(|parallel| with_sigma(elements, parallel, sigma, safety));
         let dt = 0.01;
         let n = reaches[0].model().state_dim();
-        let points = if sigma == SigmaKind::Simplex {
-            n + 1
-        } else {
-            2 * n + 1
+        let points = match sigma {
+            SigmaKind::Simplex => n + 1,
+            SigmaKind::PairedSimplex => n + reaches[0].model().n_actuators() + 1,
+            _ => 2 * n + 1,
         };
         let m = reaches[0].model().measurement_dim();
         let z: Vec<f64> = (0..m).map(|i| 0.05 * (i as f64).sin()).collect();

@@ -832,6 +832,8 @@ impl Scenario {
             SigmaKind::Julier => ("julier", &["kappa"]),
             SigmaKind::Merwe => ("merwe", &["alpha", "beta", "kappa"]),
             SigmaKind::Simplex => ("simplex", &[]),
+            SigmaKind::PairedSimplex => ("paired-simplex", &[]),
+            SigmaKind::HealthFirst => ("health-first", &[]),
         };
         for (key, given) in [
             ("n_sigma", f.n_sigma.is_some()),
@@ -1690,6 +1692,11 @@ mod tests {
             ("sigma = \"merwe\"\nn_sigma = 3.0", "filter.n_sigma"),
             ("sigma = \"julier\"\nbeta = 2.0", "filter.beta"),
             ("sigma = \"simplex\"\nn_sigma = 3.0", "filter.n_sigma"),
+            (
+                "sigma = \"paired-simplex\"\nn_sigma = 3.0",
+                "filter.n_sigma",
+            ),
+            ("sigma = \"health-first\"\nalpha = 0.5", "filter.alpha"),
         ] {
             let e = err(&format!("[filter]\n{text}\n"));
             assert!(e.contains(key) && e.contains("no effect"), "{text}: {e}");
@@ -1701,8 +1708,22 @@ mod tests {
             "sigma = \"julier\"\nkappa = 1.0",
             "n_sigma = 6.0",
             "sigma = \"simplex\"",
+            "sigma = \"paired-simplex\"",
+            "sigma = \"health-first\"",
         ] {
             Scenario::from_toml(&format!("[filter]\n{ok}\n"), "x.toml").expect(ok);
+        }
+        // The two health-first sets resolve to the filter's scheme with the fish's actuators
+        // (or every coordinate) as pairs.
+        for (kind, pairs) in [("paired-simplex", 5), ("health-first", 1000)] {
+            let sc = Scenario::from_toml(&format!("[filter]\nsigma = \"{kind}\"\n"), "x.toml")
+                .expect(kind);
+            let n = 1000;
+            assert_eq!(
+                sc.filter.sigma_scheme(n, 5),
+                reach_filter::SigmaScheme::PairedSimplex { pairs },
+                "{kind}"
+            );
         }
         let e = err("[[health]]\nactuator = 1\ntime = 0.1\nvalue = 0.0\n\
              [[health]]\nactuator = 1\ntime = 0.1\nvalue = 0.5\n");

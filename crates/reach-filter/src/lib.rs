@@ -184,6 +184,7 @@
 //! | `MerweScaledSigmaPoints(n, alpha, beta, kappa)` | `SigmaScheme::Merwe { alpha, beta, kappa }` (`n` from the model) |
 //! | `JulierSigmaPoints(n, kappa)` | `SigmaScheme::Julier { kappa }` |
 //! | `SimplexSigmaPoints(n)` (`n + 1` points of weight `1/(n + 1)`) | `SigmaScheme::Simplex` (Julier's spherical simplex; the same weights and radius, points in another orientation, so a nonlinear model gives a slightly different answer) |
+//! | (none) | `SigmaScheme::PairedSimplex { pairs }` (symmetric pairs for the last `pairs` coordinates, a simplex for the rest given them; `n + pairs + 1` points) |
 //! | a custom `points` object | any type implementing [`SigmaPoints`], via [`UkfOptions::with_sigma_points`] |
 //! | `ukf.predict()` | `ukf.predict(&process, t, dt, &q)?` |
 //! | `ukf.update(z)` | `ukf.update(&measurement, t, &z, &present, &r)?` (returns the NIS; `present` masks missing rows) |

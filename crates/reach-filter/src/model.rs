@@ -133,14 +133,27 @@ pub fn weighted_mean(points: &[f64], d: usize, w: &Weights, out: &mut [f64]) {
     let out = &mut out[..d];
     out.fill(0.0);
     // Column by column (contiguous); for each row the sum still runs over i = 1..L in order.
-    for i in 1..l {
+    let split = match w.shape {
+        crate::sigma::Shape::Paired { pairs } => 2 * pairs,
+        _ => l,
+    };
+    for i in 1..split {
         let xi = &points[i * d..(i + 1) * d];
         for r in 0..d {
             out[r] += xi[r] - x0[r];
         }
     }
     for r in 0..d {
-        out[r] = x0[r] + w.wi * out[r];
+        out[r] *= w.wi;
+    }
+    for i in split..l {
+        let xi = &points[i * d..(i + 1) * d];
+        for r in 0..d {
+            out[r] += w.wb * (xi[r] - x0[r]);
+        }
+    }
+    for r in 0..d {
+        out[r] += x0[r];
     }
 }
 

@@ -44,6 +44,28 @@
 //! the odd moments, so a nonlinear map's third-order terms enter the mean and covariance. The
 //! points share a suffix sum, so they are written in `O(n^2)` like the symmetric set.
 //!
+//! # The paired simplex set
+//! `PairedSimplex { pairs }` keeps the symmetric pairs for the last `k = pairs` coordinates
+//! and uses a simplex for the other `m = n - k`. It is drawn from the lower Cholesky factor of
+//! the reversed covariance, `J P J = R R^T` (`J` reverses the coordinates), so that the first
+//! `k` columns of `R` factor the marginal covariance of the last `k` coordinates and the others
+//! the rest given them:
+//!
+//! ```text
+//! X_{2i}, X_{2i+1} = x ± gamma J R[:, i]   (i < k, weight W_i = 1 / (2n), gamma = sqrt(n))
+//! X_{2k+j} = x + J R[:, k..] u_j           (j = 0..m, the simplex above with weight
+//!                                           W_b = m / (n (m + 1)), also at sqrt(n))
+//! ```
+//!
+//! `2k W_i + (m + 1) W_b = 1`, and the mean and covariance of a linear map are exact. The
+//! simplex points leave the last `k` coordinates at the mean and the pairs are symmetric, so
+//! every third central moment that involves one of those coordinates is zero, as for a
+//! Gaussian. Only the odd moments among the other coordinates are the simplex's. `pairs >= n`
+//! is the paper set with `n_sigma = sqrt(n)` (`W_0 = 0`) drawn from `R`: the same full set in
+//! the other orientation. The [`crate::Ukf`] keeps `R` instead of `P`'s own factor for this
+//! shape (its downdate takes `J B^T`), so the order costs nothing. With a low-rank factor
+//! ([`crate::Ukf::set_covariance_factor`]) the pairs go to its last `k` columns.
+//!
 //! # Custom sets
 //! The filter takes its set through the [`SigmaPoints`] trait, which [`SigmaScheme`]
 //! implements; a caller can supply any other spread and weights of the symmetric `2n + 1`
@@ -52,8 +74,9 @@
 //! rejects a set that breaks them, since the mean and the linear-map covariance would then be
 //! wrong: for the symmetric shape `|Wm_0 + 2 n W_i - 1| <= 1e-9 (1 + |Wm_0|)` and
 //! `|2 W_i gamma^2 - 1| <= 1e-9`; for the simplex `Wm_0 = Wc_0 = W_i` and `|(n + 1) W_i - 1| <=
-//! 1e-9`. Sets of another shape (fifth-order sets with more points) are not supported. The
-//! square-root form needs the symmetric shape: its update rotates the `±` pairs.
+//! 1e-9`; for the paired shape `Wm_0 = Wc_0 = W_i`, `2 pairs W_i + (n - pairs + 1) W_b = 1`
+//! and `2 W_i gamma^2 = 1`. Sets of another shape (fifth-order sets with more points) are not
+//! supported. The square-root form needs the symmetric shape: its update rotates the `±` pairs.
 
 use crate::error::FilterError;
 
@@ -81,6 +104,13 @@ pub enum SigmaScheme {
     },
     /// The spherical simplex set: `n + 1` points of weight `1 / (n + 1)` (module docs).
     Simplex,
+    /// The paired simplex set: `±` pairs for the last `pairs` coordinates, a simplex for the
+    /// others given them, `n + pairs + 1` points (module docs). `pairs >= n` is the symmetric
+    /// set with `W_0 = 0` drawn from the factor that orders the coordinates last to first.
+    PairedSimplex {
+        /// How many trailing coordinates get `±` pairs (`>= 1`; more than `n` means `n`).
+        pairs: usize,
+    },
 }
 
 /// The shape of a sigma-point set: how many points there are and how they are drawn.
@@ -91,6 +121,13 @@ pub enum Shape {
     Symmetric,
     /// `n + 1` points of equal weight on a sphere of radius `gamma` (no central point).
     Simplex,
+    /// `n + pairs + 1` points: `±gamma` pairs along the marginal factor of the last `pairs`
+    /// coordinates (weight `W_i` each) and a simplex over the others given them (weight `W_b`
+    /// each), all `gamma = sqrt(n)` whitened standard deviations from the mean.
+    Paired {
+        /// How many trailing coordinates get `±` pairs.
+        pairs: usize,
+    },
 }
 
 /// A sigma-point set of the symmetric `2n + 1` family or of the simplex shape: its spread and
@@ -146,42 +183,57 @@ pub(crate) fn checked_weights<S: SigmaPoints + ?Sized>(
     if w.gamma <= 0.0 {
         return bad("sigma.gamma", w.gamma, "must be > 0");
     }
-    if w.shape == Shape::Simplex {
-        // One weight for every point, or the suffix-sum generation would not give the
-        // identity covariance.
+    // Every point but the first shares a weight in the simplex and paired shapes: the
+    // suffix-sum generation gives the identity covariance only then.
+    let one_weight = |reason| {
         if w.wm0 != w.wi || w.wc0 != w.wi {
-            return bad(
-                "sigma.wm0",
-                w.wm0,
-                "a simplex set has one weight for every point (Wm_0 = Wc_0 = W_i)",
-            );
+            bad("sigma.wm0", w.wm0, reason)
+        } else {
+            Ok(w)
         }
-        let sum = (n + 1) as f64 * w.wi;
-        if (sum - 1.0).abs() > 1e-9 {
-            return bad(
-                "sigma.wi",
+    };
+    const SPREAD: &str = "need 2 W_i gamma^2 = 1 (covariance of a linear map)";
+    match w.shape {
+        Shape::Paired { pairs } => {
+            finite("sigma.wb", w.wb)?;
+            if pairs == 0 || pairs > n {
+                return bad("sigma.pairs", pairs as f64, "must be in 1..=n");
+            }
+            one_weight("a paired set has one weight for the pairs (Wm_0 = Wc_0 = W_i)")?;
+            if w.wi <= 0.0 || w.wb < 0.0 {
+                return bad("sigma.wb", w.wb, "need W_i > 0 and W_b >= 0");
+            }
+            let sum = 2.0 * pairs as f64 * w.wi + (n - pairs + 1) as f64 * w.wb;
+            near_one(
                 sum,
-                "simplex weights must sum to 1 ((n + 1) W_i)",
-            );
+                1e-9,
+                "sigma.wi",
+                "paired weights must sum to 1 (2 pairs W_i + (n - pairs + 1) W_b)",
+            )?;
+            near_one(2.0 * w.wi * w.gamma * w.gamma, 1e-9, "sigma.wi", SPREAD)?;
         }
-        return Ok(w);
-    }
-    let sum = w.wm0 + 2.0 * n as f64 * w.wi;
-    // Relative to |Wm_0|: a strongly negative central weight cancels against the outer ones.
-    if (sum - 1.0).abs() > 1e-9 * (1.0 + w.wm0.abs()) {
-        return bad(
-            "sigma.wm0",
-            sum,
-            "mean weights must sum to 1 (Wm_0 + 2 n W_i)",
-        );
-    }
-    let spread = 2.0 * w.wi * w.gamma * w.gamma;
-    if (spread - 1.0).abs() > 1e-9 {
-        return bad(
-            "sigma.wi",
-            spread,
-            "need 2 W_i gamma^2 = 1 (covariance of a linear map)",
-        );
+        Shape::Simplex => {
+            one_weight("a simplex set has one weight for every point (Wm_0 = Wc_0 = W_i)")?;
+            let sum = (n + 1) as f64 * w.wi;
+            near_one(
+                sum,
+                1e-9,
+                "sigma.wi",
+                "simplex weights must sum to 1 ((n + 1) W_i)",
+            )?;
+        }
+        Shape::Symmetric => {
+            // Relative to |Wm_0|: a strongly negative central weight cancels against the
+            // outer ones.
+            let sum = w.wm0 + 2.0 * n as f64 * w.wi;
+            near_one(
+                sum,
+                1e-9 * (1.0 + w.wm0.abs()),
+                "sigma.wm0",
+                "mean weights must sum to 1 (Wm_0 + 2 n W_i)",
+            )?;
+            near_one(2.0 * w.wi * w.gamma * w.gamma, 1e-9, "sigma.wi", SPREAD)?;
+        }
     }
     Ok(w)
 }
@@ -198,8 +250,11 @@ pub struct Weights {
     pub wm0: f64,
     /// Covariance weight of the first point.
     pub wc0: f64,
-    /// Weight (mean and covariance) of each of the other points.
+    /// Weight (mean and covariance) of each of the other points (of the pairs, for the mixed
+    /// shape).
     pub wi: f64,
+    /// Weight of each point of the mixed shape's simplex part (`= wi` for the other shapes).
+    pub wb: f64,
     /// How many points there are and how they are drawn.
     pub shape: Shape,
 }
@@ -213,14 +268,17 @@ impl Weights {
             wm0,
             wc0,
             wi,
+            wb: wi,
             shape: Shape::Symmetric,
         }
     }
-    /// Number of sigma points: `2n + 1` (symmetric) or `n + 1` (simplex).
+    /// Number of sigma points: `2n + 1` (symmetric), `n + 1` (simplex) or `n + pairs + 1`
+    /// (paired).
     pub fn len(&self) -> usize {
         match self.shape {
             Shape::Symmetric => 2 * self.n + 1,
             Shape::Simplex => self.n + 1,
+            Shape::Paired { pairs } => self.n + pairs + 1,
         }
     }
     /// Always false (there is at least one point).
@@ -229,11 +287,19 @@ impl Weights {
     }
     /// Mean weight of point `i`.
     pub fn mean(&self, i: usize) -> f64 {
-        if i == 0 { self.wm0 } else { self.wi }
+        match self.shape {
+            Shape::Paired { pairs } if i >= 2 * pairs => self.wb,
+            _ if i == 0 => self.wm0,
+            _ => self.wi,
+        }
     }
     /// Covariance weight of point `i`.
     pub fn cov(&self, i: usize) -> f64 {
-        if i == 0 { self.wc0 } else { self.wi }
+        match self.shape {
+            Shape::Paired { pairs } if i >= 2 * pairs => self.wb,
+            _ if i == 0 => self.wc0,
+            _ => self.wi,
+        }
     }
     /// All mean weights (allocates; for inspection).
     pub fn mean_weights(&self) -> Vec<f64> {
@@ -242,6 +308,24 @@ impl Weights {
     /// All covariance weights (allocates; for inspection).
     pub fn cov_weights(&self) -> Vec<f64> {
         (0..self.len()).map(|i| self.cov(i)).collect()
+    }
+}
+
+/// `value` within `tol` of 1, or the named parameter error.
+fn near_one(
+    value: f64,
+    tol: f64,
+    name: &'static str,
+    reason: &'static str,
+) -> Result<(), FilterError> {
+    if (value - 1.0).abs() > tol {
+        Err(FilterError::InvalidParameter {
+            name,
+            value,
+            reason,
+        })
+    } else {
+        Ok(())
     }
 }
 
@@ -268,6 +352,28 @@ impl SigmaScheme {
             });
         }
         let nf = n as f64;
+        if let SigmaScheme::PairedSimplex { pairs } = *self {
+            if pairs == 0 {
+                return Err(FilterError::InvalidParameter {
+                    name: "pairs",
+                    value: 0.0,
+                    reason: "must be at least 1 (with no pairs, use Simplex)",
+                });
+            }
+            let k = pairs.min(n);
+            let wa = 0.5 / nf;
+            let m = (n - k) as f64;
+            let wb = m / (nf * (m + 1.0));
+            return Ok(Weights {
+                n,
+                gamma: nf.sqrt(),
+                wm0: wa,
+                wc0: wa,
+                wi: wa,
+                wb,
+                shape: Shape::Paired { pairs: k },
+            });
+        }
         if let SigmaScheme::Simplex = self {
             let w = 1.0 / (nf + 1.0);
             return Ok(Weights {
@@ -276,6 +382,7 @@ impl SigmaScheme {
                 wm0: w,
                 wc0: w,
                 wi: w,
+                wb: w,
                 shape: Shape::Simplex,
             });
         }
@@ -330,7 +437,9 @@ impl SigmaScheme {
                 let wm0 = lambda / c;
                 (c, wm0, wm0 + 1.0 - alpha * alpha + beta)
             }
-            SigmaScheme::Simplex => unreachable!("returned above"),
+            SigmaScheme::Simplex | SigmaScheme::PairedSimplex { .. } => {
+                unreachable!("returned above")
+            }
         };
         Ok(Weights::symmetric(n, c.sqrt(), wm0, wc0, 0.5 / c))
     }
@@ -413,4 +522,128 @@ pub fn generate_simplex(
             }
         }
     }
+}
+
+/// The pairs, their spread `1 / sqrt(2 W_i)` and the simplex weight of a paired set.
+fn paired(w: &Weights) -> (usize, f64, f64) {
+    match w.shape {
+        Shape::Paired { pairs } => (pairs, 1.0 / (2.0 * w.wi).sqrt(), w.wb),
+        _ => panic!("weights of the paired shape expected, got {:?}", w.shape),
+    }
+}
+
+/// Write the paired set into `out` (column-major, point `i` in `out[i n .. (i + 1) n]`) from
+/// `rev`, the lower Cholesky factor of the reversed covariance `J P J` (`J` reverses the
+/// coordinates), so that its first `pairs` columns factor the marginal covariance of the last
+/// `pairs` coordinates. Points `0..2 pairs` are `x ± gamma J rev[:, i]` with `gamma = 1 / sqrt(2
+/// W_i)`; the `n - pairs + 1` others are the spherical simplex of weight `wb` over the remaining
+/// columns, which leave the last `pairs` coordinates at the mean. `t` (length `n`) is scratch.
+/// `w` holds `pairs` (its shape), `W_i` and `W_b`. Panics if `w` is not of the
+/// paired shape, `out` holds fewer than `n + pairs + 1` points or `rev` is smaller than `n x n`.
+pub fn generate_paired(
+    x: &[f64],
+    rev: faer::MatRef<'_, f64>,
+    w: &Weights,
+    out: &mut [f64],
+    t: &mut [f64],
+) {
+    let n = x.len();
+    let (k, a, wb) = paired(w);
+    // Columns are read as slices when contiguous (the filter's own factor always is), so
+    // that the reversed writes need no bounds checks.
+    for i in 0..k {
+        let (plus, minus) = out[2 * i * n..(2 * i + 2) * n].split_at_mut(n);
+        plus.copy_from_slice(x);
+        minus.copy_from_slice(x);
+        // Row r of the reversed factor is coordinate n - 1 - r: rows i.. are coordinates
+        // ..n - i, walked backwards.
+        let (plus, minus) = (&mut plus[..n - i], &mut minus[..n - i]);
+        match rev.col(i).try_as_col_major() {
+            Some(c) => {
+                let c = &c.as_slice()[i..n];
+                for ((p, q), &v) in plus.iter_mut().rev().zip(minus.iter_mut().rev()).zip(c) {
+                    let d = a * v;
+                    *p += d;
+                    *q -= d;
+                }
+            }
+            None => {
+                for (r, (p, q)) in (i..n).zip(plus.iter_mut().rev().zip(minus.iter_mut().rev())) {
+                    let d = a * rev[(r, i)];
+                    *p += d;
+                    *q -= d;
+                }
+            }
+        }
+    }
+    let m = n - k;
+    let base = 2 * k;
+    let t = &mut t[..n];
+    t.fill(0.0);
+    for kk in (0..=m).rev() {
+        let pt = &mut out[(base + kk) * n..(base + kk + 1) * n];
+        for ((p, &xi), &tr) in pt.iter_mut().rev().zip(x.iter().rev()).zip(t.iter()) {
+            *p = xi + tr;
+        }
+        if kk >= 1 {
+            let col = k + kk - 1;
+            let f = ((kk * (kk + 1)) as f64 * wb).sqrt();
+            let (d, c) = (kk as f64 / f, -1.0 / f);
+            let (pt, t) = (&mut pt[..n - col], &mut t[col..]);
+            match rev.col(col).try_as_col_major() {
+                Some(cv) => {
+                    let cv = &cv.as_slice()[col..n];
+                    for ((p, tr), &v) in pt.iter_mut().rev().zip(t.iter_mut()).zip(cv) {
+                        *p += d * v;
+                        *tr += c * v;
+                    }
+                }
+                None => {
+                    for (r, (p, tr)) in (col..n).zip(pt.iter_mut().rev().zip(t.iter_mut())) {
+                        let v = rev[(r, col)];
+                        *p += d * v;
+                        *tr += c * v;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The paired set of `(x, S)` for a covariance factor `P = S S^T` (`n x r`, any shape) into
+/// `out`: `±gamma` pairs along the last `pairs` columns of `S` and the simplex of weight `wb`
+/// over its first `r - pairs` columns (`gamma = 1 / sqrt(2 W_i)`; point order as in
+/// [`generate_paired`]). A factor whose last columns alone carry the last coordinates (the
+/// low-rank reset's modes, then its health block) gets the same property. `t` is scratch.
+/// `w` are the weights for dimension `r`. Panics if `w` is not of the paired shape, `out` holds
+/// fewer than `r + pairs + 1` points or `pairs > r`.
+pub fn generate_paired_factor(
+    x: &[f64],
+    s: faer::MatRef<'_, f64>,
+    w: &Weights,
+    out: &mut [f64],
+    t: &mut [f64],
+) {
+    let n = x.len();
+    let r = s.ncols();
+    let (k, a, wb) = paired(w);
+    let m = r - k;
+    for i in 0..k {
+        let col = m + i;
+        let (plus, minus) = out[2 * i * n..(2 * i + 2) * n].split_at_mut(n);
+        for row in 0..n {
+            let d = a * s[(row, col)];
+            plus[row] = x[row] + d;
+            minus[row] = x[row] - d;
+        }
+    }
+    let base = 2 * k;
+    generate_simplex(
+        x,
+        s.subcols(0, m),
+        false,
+        wb,
+        &mut out[base * n..(base + m + 1) * n],
+        t,
+    );
 }

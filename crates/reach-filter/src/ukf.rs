@@ -397,11 +397,67 @@ fn lower_product(
     );
 }
 
-/// The full sigma-point set of `(x, L)` (`L` lower triangular) into `sig`.
+/// The order in which the filter factors `P`. The paired shape needs the marginal factor of
+/// the last coordinates, so it keeps `L` as the lower Cholesky factor of the reversed
+/// covariance `J P J` (`J` reverses the coordinates) instead of `P`'s own, at no extra cost:
+/// `rev` holds the reversed copy that is factored.
+pub(crate) struct Order {
+    reversed: bool,
+    rev: Mat<f64>,
+}
+
+impl Order {
+    fn new(n: usize, shape: Shape) -> Order {
+        let reversed = matches!(shape, Shape::Paired { .. });
+        // The other shapes keep no n x n scratch for it.
+        let m = if reversed { n } else { 0 };
+        Order {
+            reversed,
+            rev: Mat::zeros(m, m),
+        }
+    }
+
+    /// [`factor`] in this order: `l` factors `a` (or `J a J`); a jitter lands on `a`'s
+    /// diagonal either way.
+    fn factor(
+        &mut self,
+        mut a: MatMut<'_, f64>,
+        l: MatMut<'_, f64>,
+        stack: &mut MemStack,
+        jitter: Option<JitterPolicy>,
+        stage: Stage,
+        retries: &mut u64,
+    ) -> Result<(), FilterError> {
+        if !self.reversed {
+            return factor(a, l, stack, jitter, stage, retries);
+        }
+        let n = a.nrows();
+        for j in 0..n {
+            for i in j..n {
+                self.rev[(i, j)] = a[(n - 1 - i, n - 1 - j)];
+            }
+        }
+        factor(self.rev.as_mut(), l, stack, jitter, stage, retries).map_err(|e| match e {
+            FilterError::NotPositiveDefinite { stage, index } => FilterError::NotPositiveDefinite {
+                stage,
+                index: n - 1 - index,
+            },
+            e => e,
+        })?;
+        for i in 0..n {
+            a[(n - 1 - i, n - 1 - i)] = self.rev[(i, i)];
+        }
+        Ok(())
+    }
+}
+
+/// The full sigma-point set of `(x, L)` (`L` lower triangular: `P = L L^T`, or `J P J = L
+/// L^T` for the paired shape, see [`Order`]) into `sig`.
 fn draw(x: &[f64], l: MatRef<'_, f64>, w: &Weights, sig: &mut [f64], suffix: &mut [f64]) {
     match w.shape {
         Shape::Symmetric => sigma::generate(x, l, w.gamma, sig),
         Shape::Simplex => sigma::generate_simplex(x, l, true, w.wi, sig, suffix),
+        Shape::Paired { .. } => sigma::generate_paired(x, l, w, sig, suffix),
     }
 }
 
@@ -540,6 +596,8 @@ pub struct Ukf<P: ProcessModel, M: MeasurementModel, S: SigmaPoints = SigmaSchem
     pub(crate) low_rank: Option<Weights>,
     /// Scratch for the simplex set's suffix sum.
     pub(crate) suffix: Vec<f64>,
+    /// The order in which `P` is factored (reversed for the paired shape).
+    pub(crate) order: Order,
     pub(crate) neg_ones: Mat<f64>,
     pub(crate) s: Mat<f64>,
     pub(crate) ls: Mat<f64>,
@@ -629,6 +687,7 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
             p_new: Mat::zeros(n, n),
             sig: vec![0.0; n * nl],
             suffix: vec![0.0; n],
+            order: Order::new(n, w.shape),
             prop: vec![0.0; n * nl],
             dev: vec![0.0; n * nl],
             zfull: vec![0.0; mm * nl],
@@ -775,7 +834,7 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
         self.p_new.fill(0.0);
         add_cov(self.p_new.as_mut(), &c, false);
         let mut retries = 0;
-        let r = factor(
+        let r = self.order.factor(
             self.p_new.as_mut(),
             self.l_work.as_mut(),
             MemStack::new(&mut self.mem),
@@ -927,7 +986,7 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
     fn factor_p(&mut self, stage: Stage) -> Result<(), FilterError> {
         let mut retries = 0;
         self.p_new.copy_from(self.p.as_ref());
-        let r = factor(
+        let r = self.order.factor(
             self.p_new.as_mut(),
             self.l_work.as_mut(),
             MemStack::new(&mut self.mem),
@@ -1008,6 +1067,13 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
                         &mut self.sig,
                         &mut self.suffix,
                     ),
+                    Shape::Paired { .. } => sigma::generate_paired_factor(
+                        &self.x,
+                        s,
+                        &wl,
+                        &mut self.sig,
+                        &mut self.suffix,
+                    ),
                 }
             }
             None => {
@@ -1058,9 +1124,18 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
             // The outer points share one weight: W_i D D^T over them (no weighted copy of the
             // deviations), then the central point as a rank-1 term. Lower triangle only
             // (half the flops), then mirrored.
-            let outer = MatRef::from_column_major_slice(&self.dev[n..n * nl], n, nl - 1);
+            let split = match w.shape {
+                Shape::Paired { pairs } => 2 * pairs,
+                _ => nl,
+            };
+            let outer = MatRef::from_column_major_slice(&self.dev[n..n * split], n, split - 1);
             lower_product(self.p_new.as_mut(), Accum::Replace, outer, outer, w.wi);
             add_rank1_lower(self.p_new.as_mut(), &self.dev[..n], w.wc0);
+            if split < nl {
+                let rest =
+                    MatRef::from_column_major_slice(&self.dev[n * split..n * nl], n, nl - split);
+                lower_product(self.p_new.as_mut(), Accum::Add, rest, rest, w.wb);
+            }
             add_cov(self.p_new.as_mut(), q, true);
             if !mirror_lower(self.p_new.as_mut()) {
                 return Err(FilterError::NonFinite {
@@ -1352,7 +1427,17 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
         // positivity, the next predict refactorises P^+ as usual (with the jitter policy).
         {
             let mut w = self.pxz.as_mut().submatrix_mut(0, 0, n, m);
-            w.copy_from(self.bt.as_ref().submatrix(0, 0, m, n).transpose());
+            let bt = self.bt.as_ref().submatrix(0, 0, m, n).transpose();
+            if self.order.reversed {
+                // L factors J P J: downdate by J B^T.
+                for a in 0..m {
+                    for i in 0..n {
+                        w[(i, a)] = bt[(n - 1 - i, a)];
+                    }
+                }
+            } else {
+                w.copy_from(bt);
+            }
             let alpha = self.neg_ones.as_mut().submatrix_mut(0, 0, m, 1);
             let ok = llt::update::rank_r_update_clobber(
                 self.l_work.as_mut(),

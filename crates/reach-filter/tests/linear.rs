@@ -272,3 +272,119 @@ fn weights_are_inspectable_and_equivalent() {
         .is_err()
     );
 }
+
+/// The paired simplex set is exact on a linear model for any number of pairs, including all
+/// of them (the symmetric set drawn from the reversed factor) and more than `n`.
+#[test]
+fn the_paired_simplex_set_equals_the_kalman_filter() {
+    for pairs in [1, 2, 4, 9] {
+        let s = SigmaScheme::PairedSimplex { pairs };
+        let e = run(s, false);
+        println!("{s:?}: worst relative difference {e:.3e}");
+        assert!(e < 1e-10, "{s:?}: {e}");
+        let w = s.weights(4).unwrap();
+        assert_eq!(w.len(), 4 + pairs.min(4) + 1);
+    }
+    assert!(SigmaScheme::PairedSimplex { pairs: 0 }.weights(4).is_err());
+}
+
+/// The paired points: mean and covariance of `(x, P)`, all at `sqrt(n)` whitened standard
+/// deviations, the simplex part leaving the paired coordinates at the mean, and every third
+/// central moment that involves a paired coordinate zero (as for a Gaussian), while the
+/// moments among the other coordinates are not (they are a simplex's).
+#[test]
+fn paired_points_cancel_every_third_moment_of_the_paired_coordinates() {
+    use reach_filter::sigma::{generate_paired, generate_paired_factor};
+    let (n, k) = (7, 2);
+    let w = SigmaScheme::PairedSimplex { pairs: k }.weights(n).unwrap();
+    let x: Vec<f64> = (0..n).map(|i| 0.3 * i as f64 - 1.0).collect();
+    // Any lower factor with a positive diagonal is the Cholesky factor of J P J for the P below.
+    let rev = Mat::from_fn(n, n, |i, j| match i.cmp(&j) {
+        std::cmp::Ordering::Less => 0.0,
+        std::cmp::Ordering::Equal => 1.0 + 0.1 * i as f64,
+        std::cmp::Ordering::Greater => 0.2 * ((i * 3 + j) % 5) as f64 - 0.4,
+    });
+    let rr = &rev * rev.transpose();
+    let p = Mat::from_fn(n, n, |i, j| rr[(n - 1 - i, n - 1 - j)]);
+    let len = w.len();
+    let mut pts = vec![0.0; n * len];
+    generate_paired(&x, rev.as_ref(), &w, &mut pts, &mut vec![0.0; n]);
+    // A row-major view of the same factor takes the indexed path: the same points.
+    let rev_t = rev.transpose().to_owned();
+    let mut pts_view = vec![0.0; n * len];
+    generate_paired(&x, rev_t.transpose(), &w, &mut pts_view, &mut vec![0.0; n]);
+    assert_eq!(pts, pts_view);
+    let d = |q: usize, i: usize| pts[q * n + i] - x[i];
+    let total: f64 = (0..len).map(|q| w.mean(q)).sum();
+    assert!((total - 1.0).abs() < 1e-14, "{total}");
+    for i in 0..n {
+        let mean: f64 = (0..len).map(|q| w.mean(q) * d(q, i)).sum();
+        assert!(mean.abs() < 1e-12, "mean[{i}] {mean}");
+        for j in 0..n {
+            let c: f64 = (0..len).map(|q| w.cov(q) * d(q, i) * d(q, j)).sum();
+            assert!((c - p[(i, j)]).abs() < 1e-12, "P[{i},{j}] {c}");
+        }
+    }
+    for q in 2 * k..len {
+        for a in n - k..n {
+            assert!(
+                d(q, a).abs() < 1e-15,
+                "simplex point {q} moved paired coordinate {a}"
+            );
+        }
+    }
+    let third = |a: usize, i: usize, j: usize| -> f64 {
+        (0..len)
+            .map(|q| w.cov(q) * d(q, a) * d(q, i) * d(q, j))
+            .sum()
+    };
+    let mut body_third: f64 = 0.0;
+    for i in 0..n {
+        for j in 0..n {
+            for a in n - k..n {
+                assert!(third(a, i, j).abs() < 1e-12, "E[d{a} d{i} d{j}]");
+            }
+            for b in 0..n - k {
+                body_third = body_third.max(third(b, i, j).abs());
+            }
+        }
+    }
+    assert!(
+        body_third > 0.1,
+        "the simplex part should carry third moments: {body_third}"
+    );
+    // Radius: whitened by P's Cholesky factor, every point lies sqrt(n) from the mean.
+    let l = p.llt(faer::Side::Lower).unwrap();
+    for q in 0..len {
+        if w.mean(q) == 0.0 {
+            continue;
+        }
+        let mut u = Mat::from_fn(n, 1, |i, _| d(q, i));
+        l.L().solve_lower_triangular_in_place(u.as_mut());
+        let radius = (0..n).map(|i| u[(i, 0)] * u[(i, 0)]).sum::<f64>().sqrt();
+        assert!((radius - w.gamma).abs() < 1e-10, "point {q}: {radius}");
+    }
+    // A low-rank factor whose last k columns alone carry the last k coordinates.
+    let r = 5;
+    let s = Mat::from_fn(n, r, |i, j| {
+        let paired_row = i >= n - k;
+        let paired_col = j >= r - k;
+        if paired_row != paired_col {
+            0.0
+        } else {
+            ((i + 2 * j) % 4) as f64 * 0.5 - 0.7 + if i == j { 1.0 } else { 0.0 }
+        }
+    });
+    let wr = SigmaScheme::PairedSimplex { pairs: k }.weights(r).unwrap();
+    let mut pts = vec![0.0; n * wr.len()];
+    generate_paired_factor(&x, s.as_ref(), &wr, &mut pts, &mut vec![0.0; n]);
+    let want = &s * s.transpose();
+    for i in 0..n {
+        for j in 0..n {
+            let c: f64 = (0..wr.len())
+                .map(|q| wr.cov(q) * (pts[q * n + i] - x[i]) * (pts[q * n + j] - x[j]))
+                .sum();
+            assert!((c - want[(i, j)]).abs() < 1e-12, "low rank P[{i},{j}] {c}");
+        }
+    }
+}

@@ -24,6 +24,15 @@ pub enum SigmaKind {
     /// The spherical simplex set: `n + 1` points instead of `2n + 1`, no scaling key
     /// ([`reach_filter::sigma`]).
     Simplex,
+    /// The paired simplex set: `±` pairs along the marginal factor of the health block and a
+    /// simplex over the body given health, `n + actuators + 1` points, no scaling key. It
+    /// approximates [`SigmaKind::HealthFirst`], not [`SigmaKind::Paper`]
+    /// (`docs/design/estimator.md`).
+    PairedSimplex,
+    /// The paper set with `n_sigma = sqrt(n)` (`W_0 = 0`) drawn from the Cholesky factor that
+    /// orders health first: the full `2n + 1` set that [`SigmaKind::PairedSimplex`]
+    /// approximates. No scaling key.
+    HealthFirst,
 }
 
 /// Filter settings: sigma points, initial covariance, process noise, health bounds and the
@@ -88,9 +97,9 @@ pub struct FilterSettings {
 }
 
 impl FilterSettings {
-    /// The sigma-point scheme for a state of dimension `n` (the paper's `n_sigma` defaults to
-    /// sqrt(n)).
-    pub fn sigma_scheme(&self, n: usize) -> SigmaScheme {
+    /// The sigma-point scheme for a state of dimension `n` whose last `n_health` entries are
+    /// health (the paper's `n_sigma` defaults to sqrt(n)).
+    pub fn sigma_scheme(&self, n: usize, n_health: usize) -> SigmaScheme {
         match self.sigma {
             SigmaKind::Paper => SigmaScheme::Paper {
                 n_sigma: self.n_sigma.unwrap_or((n as f64).sqrt()),
@@ -102,6 +111,8 @@ impl FilterSettings {
                 kappa: self.kappa,
             },
             SigmaKind::Simplex => SigmaScheme::Simplex,
+            SigmaKind::PairedSimplex => SigmaScheme::PairedSimplex { pairs: n_health },
+            SigmaKind::HealthFirst => SigmaScheme::PairedSimplex { pairs: n },
         }
     }
 }
@@ -525,7 +536,7 @@ impl EstimatorConfig {
         // leaves no spread); the estimator found it only when built, as a runtime error that
         // named `sigma.gamma` or `kappa` rather than the key.
         let n = 2 * model.n_dof() + n_act;
-        let weights = match f.sigma_scheme(n).weights(n) {
+        let weights = match f.sigma_scheme(n, n_act).weights(n) {
             Ok(w) => [
                 ("sigma.gamma", w.gamma),
                 ("sigma.wm0", w.wm0),
@@ -548,7 +559,9 @@ impl EstimatorConfig {
                 (SigmaKind::Merwe, _) if !(f.alpha * f.alpha).is_finite() => "filter.alpha",
                 (SigmaKind::Merwe, "alpha") => "filter.alpha",
                 (SigmaKind::Merwe, _) => "filter.kappa",
-                (SigmaKind::Simplex, _) => "filter.sigma",
+                (SigmaKind::Simplex | SigmaKind::PairedSimplex | SigmaKind::HealthFirst, _) => {
+                    "filter.sigma"
+                }
             };
             return bad(
                 field,

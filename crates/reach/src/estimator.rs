@@ -139,7 +139,7 @@ impl Estimator {
                 .flat_map(|s| s.covariance.iter().copied())
                 .collect(),
         );
-        let scheme = f.sigma_scheme(n);
+        let scheme = f.sigma_scheme(n, n - off);
         let options = UkfOptions {
             scheme,
             parallel: f.parallel,

@@ -502,3 +502,52 @@ fn the_simplex_set_follows_the_failure_as_the_symmetric_set_does() {
         );
     }
 }
+
+/// The paired simplex set draws health's pairs exactly as the full health-first set does and
+/// a simplex over the body that leaves health at its mean, so every third moment that involves
+/// health is a Gaussian's (`reach-filter`'s `paired_points_cancel_every_third_moment...`). What
+/// is left between the two runs is the body's own odd moments, which the bend sensors observe
+/// directly: on held-out 10 s runs the final health differed by at most 0.0043 at one element
+/// per segment and 0.0015 at four (docs/results/perf.md, lever 6), a twentieth of the posterior
+/// sd, against up to 0.8 sd for the plain simplex set. A quarter of the sd is the bound here.
+#[test]
+fn the_paired_simplex_set_gives_the_health_first_answer() {
+    let (t, z) = measurements();
+    let mut hf = config();
+    hf.filter.sigma = reach::SigmaKind::HealthFirst;
+    let mut ps = config();
+    ps.filter.sigma = reach::SigmaKind::PairedSimplex;
+    assert_batching_keeps_the_bits(ps.clone(), &t, &z, "paired simplex");
+    let full = run(&hf, &t, &z, 0.0);
+    let paired = run(&ps, &t, &z, 0.0);
+    let (a, b) = (full.last().unwrap(), paired.last().unwrap());
+    let plain = {
+        let mut c = config();
+        c.filter.sigma = reach::SigmaKind::Simplex;
+        run(&c, &t, &z, 0.0).last().unwrap().health.clone()
+    };
+    println!(
+        "health first   {:.4?} sd {:.3?}\npaired simplex {:.4?}\nsimplex        {plain:.4?}",
+        a.health, a.sd, b.health
+    );
+    // The failed actuator is followed by both.
+    assert!(a.health[0] < 0.5 && b.health[0] < 0.5, "{a:?} {b:?}");
+    for i in 0..a.health.len() {
+        assert!(
+            (a.health[i] - b.health[i]).abs() <= 0.25 * a.sd[i],
+            "A{}: {:?} vs {:?} (sd {:?})",
+            i + 1,
+            a.health,
+            b.health,
+            a.sd
+        );
+    }
+    let mut par = ps.clone();
+    par.filter.parallel = true;
+    let p = run(&par, &t, &z, 0.0);
+    assert_eq!(
+        p.last().unwrap().health,
+        b.health,
+        "parallel and serial paired runs must agree to the bit"
+    );
+}
