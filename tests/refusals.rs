@@ -1627,3 +1627,36 @@ fn out_of_range_values_are_named_in_exponent_form_across_inputs() {
     }
     assert!(!dir.join("r").exists() && !dir.join("g.csv").exists());
 }
+
+/// An --out where no directory can be made fails before the run, as the write failure
+/// `inputs::unwritable_out_exits_1_with_one_line_and_no_partial_file` describes (exit 1, the
+/// system's reason), and says so. The check creates a missing --out and removes it again: a
+/// nested new --out still works, and a run refused for another reason leaves no directory.
+#[test]
+fn an_out_directory_is_checked_before_the_run_and_leaves_nothing_behind() {
+    let dir = scratch("refusals-out-dir");
+    let file = dir.join("plain-file");
+    std::fs::write(&file, "x").unwrap();
+    let short = "[run]\nduration = 0.05\n";
+    let o = simulate_toml(&dir, "s", short, &file.join("sub"), &["--truth-only"]);
+    let e = status(&o, 1, "under a file");
+    assert!(
+        e.contains("--out") && e.contains("checked before the run"),
+        "{e}"
+    );
+    let nested = dir.join("a").join("b");
+    status(
+        &simulate_toml(&dir, "s", short, &nested, &["--truth-only"]),
+        0,
+        "nested",
+    );
+    assert!(nested.join("truth.csv").exists());
+    let gone = dir.join("c").join("d");
+    let o = simulate_toml(&dir, "bad", "[run]\nduration = -1.0\n", &gone, &[]);
+    status(&o, 2, "bad scenario");
+    assert!(
+        !dir.join("c").exists(),
+        "the probe left {}",
+        dir.join("c").display()
+    );
+}

@@ -166,6 +166,9 @@ pub fn simulate(
     #[pyo3(from_py_with = arg::truth_only)] truth_only: bool,
 ) -> PyResult<Run> {
     let sc = scenario_arg(scenario)?;
+    if !truth_only {
+        warn_imu_resolution(py, &sc)?;
+    }
     let rec = py
         .detach(|| {
             reach_cli::run::run(
@@ -186,6 +189,17 @@ pub fn simulate(
 /// Python warning, like the log reader's warnings.
 fn warn_skipped_steps(py: Python<'_>, source: &str, rec: &RunRecord) -> PyResult<()> {
     if let Some(w) = report::skipped_steps_warning(source, rec.counters.as_ref()) {
+        py.import("warnings")?.call_method1("warn", (w,))?;
+    }
+    Ok(())
+}
+
+/// The CLI's stderr warning for an IMU on a filter-model segment too coarse to predict its
+/// acceleration (`Scenario::imu_resolution_warning`) as a Python warning: `simulate` (unless
+/// `truth_only`) and `replay` give it, as `reach simulate`, `replay`, `stream` and `tune` do
+/// (`Estimator` takes bend sensors only).
+pub(crate) fn warn_imu_resolution(py: Python<'_>, sc: &Scenario) -> PyResult<()> {
+    if let Some(w) = sc.imu_resolution_warning() {
         py.import("warnings")?.call_method1("warn", (w,))?;
     }
     Ok(())
@@ -248,6 +262,7 @@ pub fn replay(
         Some(_) => Some(scenario_arg(scenario)?),
         None => None,
     };
+
     // The same reader and checks as `reach replay`: trial logs, measurement tables, MCAP.
     let opened = open_log(
         &path,
@@ -264,6 +279,7 @@ pub fn replay(
     for w in &opened.warnings {
         warn.call_method1("warn", (w.as_str(),))?;
     }
+    warn_imu_resolution(py, &opened.scenario)?;
     let log = &opened.log;
     let r = py
         .detach(|| reach_cli::replay::replay_samples(&opened.scenario, log, &opts))

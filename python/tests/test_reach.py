@@ -279,3 +279,33 @@ def test_every_public_function_has_a_docstring():
         for attr in dir(cls):
             if not attr.startswith("_"):
                 assert getattr(cls, attr).__doc__, f"{cls.__name__}.{attr}"
+
+
+def test_an_imu_on_a_coarse_filter_model_warns_like_the_cli(tmp_path, reach_bin):
+    """`reach simulate`, `replay`, `stream` and `tune` warn of an IMU whose filter-model
+    segment has one element (it cannot predict the acceleration it reads); so do
+    `reach.simulate` (not `truth_only`) and `reach.replay` (`reach.Estimator` takes bend sensors
+    only). The default resolution, or the truth alone, says nothing."""
+    base = (
+        "[run]\nduration = 0.05\n"
+        '[[sensors]]\nkind = "imu"\nactuators = [1, 3]\n'
+    )
+    coarse = base + "[filter_model]\nelements_per_segment = 1\n"
+    match = r"IMU on A1, A3 sits on a filter-model segment of fewer than 2 elements"
+    with pytest.warns(UserWarning, match=match):
+        run = reach.simulate(coarse)
+    cfg = tmp_path / "coarse.toml"
+    cfg.write_text(coarse)
+    out = tmp_path / "run"
+    subprocess.run(
+        [reach_bin, "simulate", "--config", cfg, "--truth-only", "--quiet", "--out", out],
+        check=True,
+    )
+    with pytest.warns(UserWarning, match=match):
+        reach.replay(out / "measurements.csv", scenario=coarse)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        reach.simulate(coarse, truth_only=True)
+        reach.simulate(base)
+        reach.replay(out / "measurements.csv", scenario=base)
+    assert run.summary["rating"]

@@ -97,7 +97,13 @@ pub fn configs() -> Vec<EstimatorConfig> {
     lab.delay_s = 0.1;
     lab.max_gap_s = 1.0;
     lab.gait.ramp_s = lab.gait.ramp_s.min(0.5);
-    vec![def, reset, lab]
+    // The paired simplex set, which keeps the reversed factor and downdates it, on the default
+    // with resets and recoveries, and with the lab robot's low-rank points.
+    let mut paired = reset.clone();
+    paired.filter.sigma = reach::SigmaKind::PairedSimplex;
+    let mut lab_paired = lab.clone();
+    lab_paired.filter.sigma = reach::SigmaKind::PairedSimplex;
+    vec![def, reset, lab, paired, lab_paired]
 }
 
 /// Decode `data` into a sample sequence on one of `configs` and check the contract on every

@@ -115,7 +115,7 @@ pub(crate) fn check_pos(field: impl FnOnce() -> String, v: f64) -> Result<(), De
     } else {
         Err(DesignError::InvalidValue {
             field: field(),
-            value: format!("{v}"),
+            value: crate::Num(v).to_string(),
             reason: "must be a finite number > 0".into(),
         })
     }
@@ -127,7 +127,7 @@ pub(crate) fn check_nonneg(field: impl FnOnce() -> String, v: f64) -> Result<(),
     } else {
         Err(DesignError::InvalidValue {
             field: field(),
-            value: format!("{v}"),
+            value: crate::Num(v).to_string(),
             reason: "must be a finite number >= 0".into(),
         })
     }

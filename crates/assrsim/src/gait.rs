@@ -122,7 +122,7 @@ impl Gait {
             if !(c.is_finite() && c > 0.0) {
                 return Err(GaitError::InvalidValue {
                     field: format!("fish.actuator[{}]", k + 1),
-                    value: format!("{c}"),
+                    value: crate::Num(c).to_string(),
                     reason: "bending compliance must be finite and positive (validate the design)"
                         .into(),
                 });
@@ -170,7 +170,7 @@ impl Gait {
                 if !x.is_finite() {
                     return Err(GaitError::InvalidValue {
                         field: format!("{field}[{i}]"),
-                        value: format!("{x}"),
+                        value: crate::Num(*x).to_string(),
                         reason: "must be finite".into(),
                     });
                 }
@@ -185,7 +185,7 @@ impl Gait {
             if !v.is_finite() {
                 return Err(GaitError::InvalidValue {
                     field: field.into(),
-                    value: format!("{v}"),
+                    value: crate::Num(v).to_string(),
                     reason: "must be finite".into(),
                 });
             }
@@ -193,7 +193,7 @@ impl Gait {
         if !(self.ramp_s.is_finite() && self.ramp_s >= 0.0) {
             return Err(GaitError::InvalidValue {
                 field: "gait.ramp_s".into(),
-                value: format!("{}", self.ramp_s),
+                value: crate::Num(self.ramp_s).to_string(),
                 reason: "must be a finite number >= 0".into(),
             });
         }
@@ -206,7 +206,7 @@ impl Gait {
             if !(rise_s.is_finite() && rise_s > 0.0 && rise_s <= 0.5 * period) {
                 return Err(GaitError::InvalidValue {
                     field: "gait.waveform.rise_s".into(),
-                    value: format!("{rise_s}"),
+                    value: crate::Num(rise_s).to_string(),
                     // The period comes from two other keys; name them, since a wild omega
                     // shows up here first.
                     reason: format!(

@@ -65,7 +65,7 @@ impl HealthSchedule {
         if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
             return Err(HealthError::InvalidValue {
                 field: "health.bounds".into(),
-                value: format!("({lo}, {hi})"),
+                value: format!("({}, {})", crate::Num(lo), crate::Num(hi)),
                 reason: "must be finite with lower <= upper".into(),
             });
         }
@@ -80,21 +80,21 @@ impl HealthSchedule {
             if !(e.time.is_finite() && e.time >= 0.0) {
                 return Err(HealthError::InvalidValue {
                     field: format!("health[{i}].time"),
-                    value: format!("{}", e.time),
+                    value: crate::Num(e.time).to_string(),
                     reason: "must be a finite number >= 0".into(),
                 });
             }
             if !e.value.is_finite() {
                 return Err(HealthError::InvalidValue {
                     field: format!("health[{i}].value"),
-                    value: format!("{}", e.value),
+                    value: crate::Num(e.value).to_string(),
                     reason: "must be finite".into(),
                 });
             }
             if !(e.ramp_s.is_finite() && e.ramp_s >= 0.0) {
                 return Err(HealthError::InvalidValue {
                     field: format!("health[{i}].ramp_s"),
-                    value: format!("{}", e.ramp_s),
+                    value: crate::Num(e.ramp_s).to_string(),
                     reason: "must be a finite number >= 0".into(),
                 });
             }

@@ -58,6 +58,7 @@ pub mod implicit;
 pub mod lanes;
 pub mod modal;
 pub mod model;
+pub mod num;
 pub mod sensors;
 pub mod stepper;
 
@@ -75,6 +76,7 @@ pub use modal::{ModalAnalysis, ModalError};
 pub use model::{
     Body, EndMass, Model, ModelOptions, NodeKinematics, OMEGA_MAX_DENSE_DOF, State, wrap_angle,
 };
+pub use num::Num;
 pub use sensors::{Sensor, SensorKind, SensorNoise};
 pub use stepper::{StepCounters, Stepper};
 

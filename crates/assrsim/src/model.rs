@@ -199,14 +199,14 @@ impl Model {
         if !(opts.safety.is_finite() && opts.safety > 0.0 && opts.safety <= 1.0) {
             return Err(DesignError::InvalidValue {
                 field: "options.safety".into(),
-                value: format!("{}", opts.safety),
+                value: crate::Num(opts.safety).to_string(),
                 reason: "must be in (0, 1]".into(),
             });
         }
         if opts.rigid_ratio.is_nan() || opts.rigid_ratio <= 0.0 {
             return Err(DesignError::InvalidValue {
                 field: "options.rigid_ratio".into(),
-                value: format!("{}", opts.rigid_ratio),
+                value: crate::Num(opts.rigid_ratio).to_string(),
                 reason: "must be > 0 (infinity disables the rigid reduction)".into(),
             });
         }
@@ -429,7 +429,7 @@ impl Model {
         if !(m.omega_max.is_finite() && m.omega_max > 0.0) {
             return Err(DesignError::InvalidValue {
                 field: "segments".into(),
-                value: format!("omega_max = {}", m.omega_max),
+                value: format!("omega_max = {}", crate::Num(m.omega_max)),
                 reason: "the stability analysis failed (no flexible element, or a dry mass that is not positive definite)".into(),
             });
         }

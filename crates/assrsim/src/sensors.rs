@@ -152,7 +152,7 @@ impl Sensor {
             if !(c.is_finite() && *c >= 0.0) {
                 return Err(SensorError::InvalidValue {
                     field: format!("sensors.{name}.covariance[{i}]"),
-                    value: format!("{c}"),
+                    value: crate::Num(*c).to_string(),
                     reason: "must be a finite number >= 0".into(),
                 });
             }
@@ -162,7 +162,7 @@ impl Sensor {
         {
             return Err(SensorError::InvalidValue {
                 field: format!("sensors.{name}.rate_hz"),
-                value: format!("{r}"),
+                value: crate::Num(r).to_string(),
                 reason: "must be a finite number > 0".into(),
             });
         }

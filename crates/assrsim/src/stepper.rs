@@ -63,7 +63,7 @@ impl Stepper {
         if n > 1e9 {
             return Err(StepError::InvalidValue {
                 field: "dt".into(),
-                value: format!("{dt}"),
+                value: crate::Num(dt).to_string(),
                 reason: "needs more than 1e9 sub-steps".into(),
             });
         }
@@ -223,7 +223,7 @@ fn check_dt(dt: f64) -> Result<(), StepError> {
     } else {
         Err(StepError::InvalidValue {
             field: "dt".into(),
-            value: format!("{dt}"),
+            value: crate::Num(dt).to_string(),
             reason: "must be a finite number > 0".into(),
         })
     }

@@ -500,3 +500,22 @@ fn stepping_is_deterministic_and_independent_of_call_pattern() {
     println!("fresh-stepper vs cached trajectory: max |dq| = {diff:.2e}");
     assert!(diff < 1e-3, "FSAL reuse vs recomputation differ by {diff}");
 }
+
+/// Values far outside the ordinary print in exponent form (`assrsim::Num`), not with the
+/// hundreds of digits Rust's `{}` gives `1e300` (the sweep of 2026-12-24): a refused design
+/// value and a refused sensor covariance.
+#[test]
+fn refused_values_print_extreme_numbers_in_exponent_form() {
+    let mut d = FishDesign::preset("paper-sim-5").unwrap();
+    d.segments[2].youngs_modulus = -1e300;
+    let e = d.validate().unwrap_err().to_string();
+    assert!(e.contains("= -1e300:") && e.len() < 120, "{e}");
+    let s = Sensor {
+        kind: SensorKind::Bend,
+        actuator: Some(1),
+        covariance: vec![-2.5e-300],
+        rate_hz: None,
+    };
+    let e = s.validate(5).unwrap_err().to_string();
+    assert!(e.contains("= -2.5e-300:") && e.len() < 120, "{e}");
+}

@@ -417,15 +417,39 @@ fn error_line(error: &anyhow::Error) -> String {
     line
 }
 
-/// An output directory given as --out: an existing non-directory there is bad input (exit 2),
-/// refused before any work.
+/// An output directory given as --out, checked before any work: an existing non-directory
+/// there is bad input (exit 2). A directory that does not exist yet is created and removed
+/// again at once (with any parents it needed), so that a path no directory can be made at (a
+/// file among its parents, a place like `/proc`, no permission) fails now rather than after
+/// the whole run, as the same write failure it would have been (exit 1, the system's reason
+/// once; `tests/inputs.rs`).
 pub(crate) fn check_out_dir(out: &std::path::Path) -> Result<(), Failure> {
     match std::fs::metadata(out) {
         Ok(m) if !m.is_dir() => Err(bad_input(anyhow::anyhow!(
             "--out {}: exists and is not a directory (give a directory, or a new name)",
             out.display()
         ))),
-        _ => Ok(()),
+        Ok(_) => Ok(()),
+        Err(_) => {
+            // Deepest first, so that they can be removed in this order.
+            let missing: Vec<&std::path::Path> = out
+                .ancestors()
+                .filter(|a| !a.as_os_str().is_empty())
+                .take_while(|a| std::fs::symlink_metadata(a).is_err())
+                .collect();
+            match std::fs::create_dir_all(out) {
+                Ok(()) => {
+                    for m in &missing {
+                        let _ = std::fs::remove_dir(m);
+                    }
+                    Ok(())
+                }
+                Err(e) => Err(runtime(anyhow::Error::new(e).context(format!(
+                    "--out {}: cannot create the directory (checked before the run)",
+                    out.display()
+                )))),
+            }
+        }
     }
 }
 
