@@ -776,7 +776,9 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
     }
     /// Lower Cholesky factor of `P`: in the square-root form the propagated factor; in the
     /// standard form the factor computed in the last successful step (not necessarily of the
-    /// current `P`; after [`Ukf::set_covariance_factor`] its first `r` columns are `S`).
+    /// current `P`; after [`Ukf::set_covariance_factor`] its first `r` columns are `S`). With
+    /// the paired sigma-point shape it factors the reversed covariance `J P J` instead
+    /// (`sigma` module docs), so that `P = J L L^T J`.
     pub fn covariance_factor(&self) -> MatRef<'_, f64> {
         self.l.as_ref()
     }

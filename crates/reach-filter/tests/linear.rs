@@ -388,3 +388,42 @@ fn paired_points_cancel_every_third_moment_of_the_paired_coordinates() {
         }
     }
 }
+
+/// With the paired shape the filter keeps the factor of the reversed covariance, as
+/// `Ukf::covariance_factor` says: `P = J L L^T J`, after the initial factorisation and after an
+/// update's downdate.
+#[test]
+fn the_paired_shape_keeps_the_reversed_factor() {
+    let lin = model();
+    let n = 4;
+    let p0 = Mat::from_fn(n, n, |i, j| if i == j { 2.0 + i as f64 } else { 0.3 });
+    let mut ukf = Ukf::new(
+        &lin,
+        &lin,
+        &[1.0, -2.0, 0.5, 0.3],
+        p0,
+        UkfOptions {
+            scheme: SigmaScheme::PairedSimplex { pairs: 2 },
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let check = |ukf: &Ukf<Linear, Linear>, when: &str| {
+        let l = ukf.covariance_factor();
+        let ll = l * l.transpose();
+        let p = ukf.covariance();
+        for i in 0..n {
+            for j in 0..n {
+                let rev = ll[(n - 1 - i, n - 1 - j)];
+                assert!((rev - p[(i, j)]).abs() < 1e-12, "{when}: P[{i},{j}]");
+            }
+        }
+    };
+    check(&ukf, "initial");
+    let q = Covariance::Full(cv_q(0.1, 0.5));
+    let r = Covariance::Diagonal(vec![0.2, 0.3, 0.1]);
+    ukf.predict(&lin, 0.0, 0.1, &q).unwrap();
+    ukf.update(&lin, 0.1, &[0.5, -1.0, 0.2], &[true; 3], &r)
+        .unwrap();
+    check(&ukf, "after the update");
+}
