@@ -22,6 +22,7 @@ fn opts(jobs: usize, shard: Option<Shard>) -> StudyOptions<'static> {
         jobs,
         shard,
         progress: None,
+        warn: None,
     }
 }
 
@@ -454,5 +455,26 @@ fn placement_plans_cover_every_placement_on_small_fish() {
         assert_eq!(plan.len(), placements * n, "n = {n}");
         let all: String = (1..=n.min(4)).map(|i| i.to_string()).collect();
         assert!(distinct.contains(format!("S{all}").as_str()), "n = {n}");
+    }
+}
+
+/// A study whose IMU runs get a filter model too coarse for the IMU (`--filter-elements 1`)
+/// says so once on stderr, as `simulate` does for one such scenario; with the per-type default
+/// or a fine enough resolution it says nothing (the runs themselves go ahead either way).
+#[test]
+fn a_study_with_a_coarse_imu_filter_warns_once() {
+    let dir = scratch("study-coarse-imu");
+    let (code, err) = study_cli(&["consistency", "--filter-elements", "1"], &dir.join("one"));
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(err.matches("warning: study consistency").count(), 1, "{err}");
+    assert!(
+        err.contains("1 of its 3 runs put an IMU on a filter-model segment of fewer than 2 elements"),
+        "{err}"
+    );
+    for args in [&["consistency"][..], &["consistency", "--filter-elements", "2"]] {
+        let (code, err) = study_cli(args, &dir.join(format!("ok{}", args.len())));
+        assert_eq!(code, 0, "{err}");
+        // (study_cli's 0.2 s runs end before the failure, which has its own warning)
+        assert!(!err.contains("IMU"), "{args:?}: {err}");
     }
 }

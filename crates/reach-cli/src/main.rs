@@ -787,6 +787,7 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
             jobs,
             shard: args.shard,
             progress: Some(&tick),
+            warn: Some(&|w: &str| eprintln!("{w}")),
         };
         let r = study::run_study(kind, &base, &dir, opts).map_err(|e| match e {
             study::StudyError::Usage(_)

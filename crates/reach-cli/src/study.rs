@@ -222,6 +222,27 @@ fn place_sensors(sc: &mut Scenario, base: &Scenario, kind: SensorKind, actuators
     sc.filter_covariance = vec![r; n];
 }
 
+/// The study-level form of [`Scenario::imu_resolution_warning`]: one line if any planned run
+/// puts an IMU on a filter-model segment too coarse to predict its acceleration (a resolution
+/// given by `--filter-elements` or `[filter_model]`; a left-out one follows the sensor type).
+/// Said once, not per run: a placement study would repeat it 150 times.
+pub fn resolution_warnings(kind: StudyKind, specs: &[RunSpec]) -> Vec<String> {
+    let coarse = specs
+        .iter()
+        .filter(|s| s.scenario.imu_resolution_warning().is_some())
+        .count();
+    if coarse == 0 {
+        return Vec::new();
+    }
+    vec![format!(
+        "warning: study {}: {coarse} of its {} runs put an IMU on a filter-model segment of fewer than {} elements, which cannot predict the acceleration it reads; leave out --filter-elements and `[filter_model] elements_per_segment` (each sensor type then gets the cheapest resolution it needs) or give at least {}",
+        kind.name(),
+        specs.len(),
+        crate::scenario::IMU_FILTER_ELEMENTS,
+        crate::scenario::IMU_FILTER_ELEMENTS,
+    )]
+}
+
 /// When every run's actuator fails: the base scenario's first health event, else at 1 s.
 pub fn failure_time(base: &Scenario) -> f64 {
     base.health.events.first().map_or(1.0, |e| e.time)
@@ -612,6 +633,9 @@ pub struct StudyOptions<'a> {
     pub shard: Option<Shard>,
     /// Called after each finished run with (done, total), for a progress bar.
     pub progress: Option<&'a (dyn Fn(u64, u64) + Sync)>,
+    /// Called once per warning about the plan (before any run), for stderr: the same
+    /// warnings `simulate` gives for one scenario, said once for the study.
+    pub warn: Option<&'a dyn Fn(&str)>,
 }
 
 /// What a `reach study` invocation did.
@@ -876,6 +900,11 @@ pub fn run_study(
 ) -> Result<StudyReport, StudyError> {
     let start = Instant::now();
     let specs = plan(kind, base)?;
+    if let Some(warn) = opts.warn {
+        for w in resolution_warnings(kind, &specs) {
+            warn(&w);
+        }
+    }
     // A run refused only once the study has started would leave its manifest behind.
     for spec in &specs {
         let refused = |source| StudyError::Config {
