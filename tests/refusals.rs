@@ -1660,3 +1660,86 @@ fn an_out_directory_is_checked_before_the_run_and_leaves_nothing_behind() {
         dir.join("c").display()
     );
 }
+
+// The third sweep (2026-12-24): outputs that replaced what their path named, a calibration
+// ignored while summary.json named it, curves and figures that meant nothing.
+
+/// Every output is renamed into place, so `--out` naming a FIFO or a device (`/dev/null`, which
+/// as root is then a regular file) replaced it with exit 0; a symbolic link was replaced by the
+/// file, leaving its target as it was. Such a node is refused before any work (exit 2); a link
+/// is written through, as a shell's `>` writes.
+#[cfg(unix)]
+#[test]
+fn an_output_on_a_fifo_is_refused_and_one_on_a_link_is_written_through() {
+    use std::os::unix::fs::FileTypeExt;
+    let dir = scratch("refusals-out-node");
+    let fifo = dir.join("fifo");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    let markers = trials().join("markers.csv");
+    let o = reach()
+        .arg("calibrate")
+        .arg(&markers)
+        .arg("--out")
+        .arg(&fifo)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "calibrate --out FIFO");
+    assert!(
+        e.contains("--out") && e.contains("fifo") && e.contains("not a regular file"),
+        "{e}"
+    );
+    let log = dir.join("g.csv");
+    let o = reach()
+        .args(["generate-trial", "--health", "1,1,1", "--duration", "6"])
+        .arg("--out")
+        .arg(&log)
+        .arg("--markers")
+        .arg(&fifo)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "generate-trial --markers FIFO");
+    assert!(
+        e.contains("--markers") && e.contains("not a regular file"),
+        "{e}"
+    );
+    assert!(
+        std::fs::symlink_metadata(&fifo)
+            .unwrap()
+            .file_type()
+            .is_fifo()
+    );
+    assert_eq!(names(&dir), ["fifo"]);
+
+    let target = dir.join("calibration-v2.toml");
+    std::fs::write(&target, "old").unwrap();
+    let link = dir.join("calibration.toml");
+    std::os::unix::fs::symlink("calibration-v2.toml", &link).unwrap();
+    let o = reach()
+        .arg("calibrate")
+        .arg(&markers)
+        .arg("--out")
+        .arg(&link)
+        .output()
+        .unwrap();
+    status(&o, 0, "calibrate --out LINK");
+    assert!(
+        std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
+    assert!(
+        std::fs::read_to_string(&target)
+            .unwrap()
+            .contains("[[sensor]]")
+    );
+    assert_eq!(
+        names(&dir),
+        ["calibration-v2.toml", "calibration.toml", "fifo"]
+    );
+}
+

@@ -514,6 +514,18 @@ pub(crate) fn check_out_file(option: &str, path: Option<&std::path::Path>) -> Re
             path.display()
         )));
     }
+    // Every output is renamed into place (output/atomic.rs), so a device or FIFO there
+    // (`--out /dev/null`) would be replaced by a regular file: as root, /dev/null itself.
+    if let Ok(m) = std::fs::metadata(path) {
+        if !m.is_file() {
+            return Err(bad_input(anyhow::anyhow!(
+                "{option} {}: is not a regular file (a device, FIFO or socket), which the \
+                 output, written under a temporary name and renamed, would replace (give a \
+                 file name; calibrate and fit-stiffness write to stdout without --out)",
+                path.display()
+            )));
+        }
+    }
     match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => match std::fs::metadata(d) {
             Ok(m) if m.is_dir() => Ok(()),

@@ -29,7 +29,15 @@ impl AtomicFile {
     /// Opens a new temporary sibling of `path` for writing. `path` itself is not touched until
     /// [`commit`](Self::commit); an existing file there is replaced only then.
     pub fn create(path: impl AsRef<Path>) -> Result<Self, OutputError> {
-        let final_path = path.as_ref().to_path_buf();
+        let given = path.as_ref();
+        // Through a symbolic link to the file it names, as a shell's `>` writes: renamed onto
+        // the link itself, the output replaced the link and left its target as it was.
+        let final_path = match fs::symlink_metadata(given) {
+            Ok(m) if m.file_type().is_symlink() => {
+                fs::canonicalize(given).unwrap_or_else(|_| given.to_path_buf())
+            }
+            _ => given.to_path_buf(),
+        };
         let io_err = |source| OutputError::Io {
             path: final_path.clone(),
             source,
