@@ -1743,3 +1743,57 @@ fn an_output_on_a_fifo_is_refused_and_one_on_a_link_is_written_through() {
     );
 }
 
+/// A curve `c1 = c2 = 0` maps every raw output to one angle: the replay ran on sensors that
+/// show no bend (what `calibrate` refuses to fit), and a coefficient that is not finite was
+/// not named.
+#[test]
+fn a_calibration_without_slope_or_with_an_infinite_coefficient_names_it() {
+    let dir = scratch("refusals-calibration-flat");
+    let text = std::fs::read_to_string(trials().join("calibration.toml")).unwrap();
+    let mut sensor = 0;
+    let flat: Vec<String> = text
+        .lines()
+        .map(|l| {
+            if l.starts_with("[[sensor]]") {
+                sensor += 1;
+            }
+            match sensor == 2 && (l.starts_with("c1 = ") || l.starts_with("c2 = ")) {
+                true => format!("{} = 0.0", &l[..2]),
+                false => l.to_string(),
+            }
+        })
+        .collect();
+    let infinite = text.replacen("c3 = ", "c3 = inf # ", 1);
+    for (name, body, says) in [
+        (
+            "flat",
+            flat.join("\n"),
+            "sensor[1]: c1 = c2 = 0 maps every raw output",
+        ),
+        (
+            "infinite",
+            infinite,
+            "sensor[0].c3: coefficients must be finite, got inf",
+        ),
+    ] {
+        let cal = dir.join(format!("{name}.toml"));
+        std::fs::write(&cal, body).unwrap();
+        let out = dir.join(format!("o-{name}"));
+        let o = reach()
+            .arg("replay")
+            .arg(trials().join("T1.csv"))
+            .arg("--calibration")
+            .arg(&cal)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let e = status(&o, 2, name);
+        assert!(
+            e.contains(&format!("{name}.toml")) && e.contains(says),
+            "{e}"
+        );
+        assert!(!out.exists());
+    }
+}
+

@@ -358,10 +358,28 @@ impl Calibration {
                     ),
                 });
             }
-            if ![s.c1, s.c2, s.c3].iter().all(|v| v.is_finite()) {
+            if let Some((name, v)) = [("c1", s.c1), ("c2", s.c2), ("c3", s.c3)]
+                .into_iter()
+                .find(|(_, v)| !v.is_finite())
+            {
                 return Err(CalibrationError::File {
                     file,
-                    message: format!("sensor[{i}]: coefficients must be finite"),
+                    message: format!(
+                        "sensor[{i}].{name}: coefficients must be finite, got {}",
+                        reach::error::Num(v)
+                    ),
+                });
+            }
+            // A curve without slope maps every output to c3: the replay then estimated from a
+            // sensor that shows no bend, as `calibrate` refuses to fit markers that show none.
+            if s.c1 == 0.0 && s.c2 == 0.0 {
+                return Err(CalibrationError::File {
+                    file,
+                    message: format!(
+                        "sensor[{i}]: c1 = c2 = 0 maps every raw output to one angle (c3 = {}), \
+                         so the sensor would show no bend",
+                        reach::error::Num(s.c3)
+                    ),
                 });
             }
             // Only reported, but a fit quality no fit can have (`residual_rms = -1`,
