@@ -1743,6 +1743,82 @@ fn an_output_on_a_fifo_is_refused_and_one_on_a_link_is_written_through() {
     );
 }
 
+/// `--calibration` maps raw_i outputs; a log of bend_i angles, a table of measurement columns
+/// or a REACH recording has none, and the calibration was ignored with exit 0 while
+/// summary.json named it as the one applied. Each is refused naming the log and the option.
+#[test]
+fn a_calibration_for_a_log_without_raw_outputs_is_refused() {
+    let dir = scratch("refusals-calibration-unused");
+    let sim = dir.join("sim");
+    // With the filter: a --truth-only recording has no /reach/* topics, and reads as a bag.
+    let o = simulate_toml(&dir, "s", "[run]\nduration = 0.3\n", &sim, &[]);
+    status(&o, 0, "simulate");
+    let cal = trials().join("calibration.toml");
+    let bend = sim.join("measurements.csv");
+    let imu = dir.join("imu");
+    let imu_toml = "[run]\nduration = 0.3\n[[sensors]]\nkind = \"imu\"\nactuators = [1]\n";
+    let o = simulate_toml(&dir, "imu", imu_toml, &imu, &["--truth-only"]);
+    status(&o, 0, "simulate imu");
+    let table = imu.join("measurements.csv");
+    let sc = dir.join("imu.toml");
+    for (what, log, config) in [
+        ("bend log", &bend, false),
+        ("measurement table", &table, true),
+        ("REACH recording", &sim.join("run.mcap"), false),
+    ] {
+        let out = dir.join("out");
+        let mut c = reach();
+        c.arg("replay").arg(log).arg("--calibration").arg(&cal);
+        if config {
+            c.arg("--config").arg(&sc);
+        }
+        let o = c.arg("--out").arg(&out).output().unwrap();
+        let e = status(&o, 2, what);
+        let name = log.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(
+            e.contains(&name) && e.contains("--calibration") && e.contains("angles"),
+            "{what}: {e}"
+        );
+        assert!(
+            !out.exists(),
+            "{what}: the refused replay left {}",
+            out.display()
+        );
+        let mut c = reach();
+        c.arg("stream").arg("--calibration").arg(&cal);
+        if config {
+            c.arg("--config").arg(&sc);
+        }
+        let o = c.stdin(std::fs::File::open(log).unwrap()).output().unwrap();
+        let e = status(&o, 2, &format!("stream of a {what}"));
+        assert!(
+            e.contains("--calibration") && e.contains("angles"),
+            "{what}: {e}"
+        );
+        assert!(
+            o.stdout.is_empty(),
+            "{what}: {}",
+            String::from_utf8_lossy(&o.stdout)
+        );
+    }
+    let out = dir.join("stiffness.toml");
+    let o = reach()
+        .arg("fit-stiffness")
+        .arg(&bend)
+        .arg("--calibration")
+        .arg(&cal)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "fit-stiffness");
+    assert!(
+        e.contains("measurements.csv") && e.contains("--calibration"),
+        "{e}"
+    );
+    assert!(!out.exists());
+}
+
 /// A curve `c1 = c2 = 0` maps every raw output to one angle: the replay ran on sensors that
 /// show no bend (what `calibrate` refuses to fit), and a coefficient that is not finite was
 /// not named.

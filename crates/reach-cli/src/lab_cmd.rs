@@ -437,6 +437,14 @@ pub(crate) fn fit_stiffness(
     let log = read_log(&trial_path, false, false, cal.as_ref())?;
     reach_cli::samples::check_calibration_count(&log, cal.as_ref(), calibration.as_deref())
         .map_err(|m| bad_input(anyhow::anyhow!(m)))?;
+    if log.header.signal == reach_cli::trial::SignalKind::Bend {
+        reach_cli::samples::check_calibration_applies(
+            &log.file,
+            "its header has bend_i columns (angles, rad), not raw_i",
+            cal.as_ref(),
+        )
+        .map_err(|m| bad_input(anyhow::anyhow!(m)))?;
+    }
     if log.header.n != sc.n_actuators() {
         return Err(bad_input(anyhow::anyhow!(
             "{}: {} sensor columns but the fish has {} actuators",

@@ -977,7 +977,7 @@ fn stream_cmd(
         .map(Scenario::from_path)
         .transpose()
         .map_err(bad_input)?;
-    let options = lab_cmd::lab_options(&lab)?;
+    let mut options = lab_cmd::lab_options(&lab)?;
     let stdout = std::io::stdout().lock();
     let stderr = std::io::stderr();
     let opts = StreamOptions {
@@ -987,12 +987,16 @@ fn stream_cmd(
         strict: lab.strict,
     };
     // An MCAP file on stdin (REACH recording or ROS 2 bag, any sensors) becomes table rows.
-    let (input, sc) = reach_cli::samples::stream_input(
+    let (input, sc, from_mcap) = reach_cli::samples::stream_input(
         std::io::BufReader::new(std::io::stdin()),
         sc,
         options.calibration.as_ref(),
     )
     .map_err(|m| bad_input(anyhow::anyhow!(m)))?;
+    if from_mcap {
+        // Its rows are angles already, calibrated on the way where the bag held raw outputs.
+        options.calibration = None;
+    }
     if let Some(w) = sc.as_ref().and_then(Scenario::imu_resolution_warning) {
         eprintln!("{w}");
     }

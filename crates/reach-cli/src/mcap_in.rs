@@ -231,6 +231,14 @@ impl McapLog {
         calibration: Option<&Calibration>,
     ) -> Result<SampleLog, McapInError> {
         if self.is_reach() {
+            // Its bend values are the angles the recorded run estimated from: a calibration
+            // would be ignored here, and summary.json would name it as applied.
+            if calibration.is_some() {
+                return Err(self.err(format!(
+                    "a REACH recording holds angles (rad), not raw outputs: {}",
+                    crate::samples::CALIBRATION_UNUSED
+                )));
+            }
             self.reach_samples(sc)
         } else {
             self.ros2_samples(sc, calibration)

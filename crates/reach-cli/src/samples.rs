@@ -452,6 +452,11 @@ pub fn open_log(path: &Path, opts: &OpenOptions) -> Result<OpenedLog, String> {
             let sc = opts.config.ok_or(format!(
                 "{file}: line 1 (header): the log has imu/gps columns: give the scenario that recorded it (--config)"
             ))?;
+            check_calibration_applies(
+                &file,
+                "its header names measurement columns, which hold angles (rad), not raw outputs",
+                opts.calibration,
+            )?;
             let log = parse_measurement_csv(&text, &file, sc, opts.skip_bad_rows, opts.strict)?;
             if let Some(note) = crate::trial::unknown_note(&log.file, &log.unknown) {
                 warnings.push(note);
@@ -483,6 +488,13 @@ pub fn open_log(path: &Path, opts: &OpenOptions) -> Result<OpenedLog, String> {
                 warnings.push(note);
             }
             check_calibration_count(&trial, opts.calibration, opts.calibration_path)?;
+            if trial.header.signal == crate::trial::SignalKind::Bend {
+                check_calibration_applies(
+                    &file,
+                    "its header has bend_i columns (angles, rad), not raw_i",
+                    opts.calibration,
+                )?;
+            }
             let (sc, note) = match opts.config {
                 Some(sc) => (sc.clone(), None),
                 None => {
@@ -512,6 +524,25 @@ pub fn open_log(path: &Path, opts: &OpenOptions) -> Result<OpenedLog, String> {
     })
 }
 
+/// What to do about a `--calibration` given for a log without raw outputs (`bend_i` angles, a
+/// table of measurement columns, a REACH recording): it used to be ignored, while summary.json
+/// named it as the calibration applied.
+pub const CALIBRATION_UNUSED: &str =
+    "--calibration maps raw_i outputs to angles and has nothing to map here (leave it out)";
+
+/// Refuse a calibration for a log that has no raw outputs ([`CALIBRATION_UNUSED`]); `what`
+/// says what the log has instead.
+pub fn check_calibration_applies(
+    file: &str,
+    what: &str,
+    calibration: Option<&Calibration>,
+) -> Result<(), String> {
+    match calibration {
+        Some(_) => Err(format!("{file}: {what}: {CALIBRATION_UNUSED}")),
+        None => Ok(()),
+    }
+}
+
 /// A raw log needs a calibration with one curve per sensor column (naming both files).
 pub fn check_calibration_count(
     log: &TrialLog,
@@ -537,19 +568,19 @@ pub fn check_calibration_count(
 /// `reach stream`'s input: the reader as is for CSV rows, or, when it starts with the MCAP
 /// magic, the whole MCAP file read and turned into CSV rows of measurement columns
 /// ([`SampleLog::to_measurement_csv`]; bend values already calibrated, so no calibration is
-/// applied again), for any sensors. Returns the reader and the scenario (the recording's own
-/// when none is given).
+/// applied again), for any sensors. Returns the reader, the scenario (the recording's own
+/// when none is given) and whether the input was MCAP (its rows then need no calibration).
 #[allow(clippy::type_complexity)]
 pub fn stream_input<R: std::io::BufRead + Send + 'static>(
     mut input: R,
     config: Option<Scenario>,
     calibration: Option<&Calibration>,
-) -> Result<(Box<dyn std::io::BufRead + Send>, Option<Scenario>), String> {
+) -> Result<(Box<dyn std::io::BufRead + Send>, Option<Scenario>, bool), String> {
     let head = input
         .fill_buf()
         .map_err(|e| format!("<stdin>: cannot read: {e}"))?;
     if !crate::mcap_in::is_mcap(head) {
-        return Ok((Box::new(input), config));
+        return Ok((Box::new(input), config, false));
     }
     let mut bytes = Vec::new();
     input
@@ -568,7 +599,11 @@ pub fn stream_input<R: std::io::BufRead + Send + 'static>(
     };
     let log = raw.samples(&sc, calibration).map_err(|e| e.to_string())?;
     let csv = log.to_measurement_csv();
-    Ok((Box::new(std::io::Cursor::new(csv.into_bytes())), Some(sc)))
+    Ok((
+        Box::new(std::io::Cursor::new(csv.into_bytes())),
+        Some(sc),
+        true,
+    ))
 }
 
 #[cfg(test)]

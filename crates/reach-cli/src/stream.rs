@@ -64,7 +64,7 @@ use crate::log_input::{
 };
 use crate::samples::{RowLayout, SampleRow};
 use crate::scenario::Scenario;
-use crate::trial::{BadRow, unknown_note};
+use crate::trial::{BadRow, SignalKind, unknown_note};
 
 /// Bounded input queue between the reader thread and the filter (lines).
 const QUEUE_LINES: usize = 1024;
@@ -526,6 +526,23 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
             line: header_line,
             message,
         })?;
+    let unused = match &layout {
+        _ if lab.calibration.is_none() => None,
+        RowLayout::Measurements(_) => {
+            Some("the header names measurement columns, which hold angles (rad), not raw outputs")
+        }
+        RowLayout::Trial { header, .. } if header.signal == SignalKind::Bend => {
+            Some("the header has bend_i columns (angles, rad), not raw_i")
+        }
+        RowLayout::Trial { .. } => None,
+    };
+    if let Some(what) = unused {
+        return Err(StreamError::Header {
+            source_name: source_name.into(),
+            line: header_line,
+            message: format!("{what}: {}", crate::samples::CALIBRATION_UNUSED),
+        });
+    }
     if let Some(note) = note {
         let _ = writeln!(diag, "{note}");
     }
