@@ -1873,3 +1873,34 @@ fn a_calibration_without_slope_or_with_an_infinite_coefficient_names_it() {
     }
 }
 
+/// Two messages that printed a value the file does not hold: `--skip-s 1e300` as 301 digits,
+/// and a segment of 1e300 m as `segments[0] = 0e0` (the stiffness it gives, not a key).
+#[test]
+fn derived_values_are_named_as_such_and_in_exponent_form() {
+    let dir = scratch("refusals-derived-values");
+    let o = reach()
+        .args(["observability", "--sensor", "bend", "--placements", "S1"])
+        .args(["--duration", "2", "--skip-s", "1e300"])
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "observability --skip-s 1e300");
+    assert!(e.contains("skip_s = 1e300 s") && e.len() < 200, "{e}");
+    let seg = "[[fish.segments]]\nkind = \"actuator\"\nlength = 1e300\nelements = 4\n\
+               youngs_modulus = 1e6\ndensity = 1000.0\nsection = { shape = \"circle\", diameter = 0.1 }\n";
+    let o = simulate_toml(
+        &dir,
+        "long",
+        &format!("[run]\nduration = 0.3\n[fish]\n{seg}"),
+        &dir.join("o"),
+        &[],
+    );
+    let e = status(&o, 2, "a 1e300 m segment");
+    assert!(
+        e.contains(
+            "segments[0]: its element bending stiffness E I / l^3 at the head-side end = 0:"
+        ) && e.contains("l = 2.5e299 m")
+            && !e.contains("0e0"),
+        "{e}"
+    );
+    assert!(!dir.join("o").exists());
+}

@@ -5,6 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::Num;
 use crate::error::{DesignError, check_nonneg, check_pos};
 
 /// Role of a segment. Only [`SegmentKind::Actuator`] segments receive torque; all others are passive.
@@ -386,31 +387,40 @@ impl FishDesign {
             for xi in [0.0, 1.0] {
                 let p = s.props_at(self.bend_plane, xi);
                 let e = s.youngs_modulus;
-                for (what, v) in [
+                for (what, inputs, v) in [
                     (
+                        "element bending stiffness E I / l^3",
                         format!(
-                            "element bending stiffness E I / l^3 (E = {e:e} Pa, I = {:e} m^4, \
-                             l = {le:e} m)",
-                            p.second_moment
+                            "E = {} Pa, I = {} m^4, l = {} m",
+                            Num(e),
+                            Num(p.second_moment),
+                            Num(le)
                         ),
                         e * p.second_moment / (le * le * le),
                     ),
                     (
+                        "element mass rho A l",
                         format!(
-                            "element mass rho A l (rho = {:e} kg/m^3, A = {:e} m^2, l = {le:e} m)",
-                            s.density, p.area
+                            "rho = {} kg/m^3, A = {} m^2, l = {} m",
+                            Num(s.density),
+                            Num(p.area),
+                            Num(le)
                         ),
                         s.density * p.area * le,
                     ),
                 ] {
                     if !(v.is_finite() && v > 0.0) {
+                        // The quantity in the field: `segments[0] = 0e0` named no value of the
+                        // file and read as if the segment itself were zero.
                         return Err(DesignError::InvalidValue {
-                            field: format!("segments[{i}]"),
-                            value: format!("{v:e}"),
-                            reason: format!(
-                                "its {what} at the {} end is not a finite positive number: a \
-                                 dimension or material property is out of range",
+                            field: format!(
+                                "segments[{i}]: its {what} at the {} end",
                                 if xi == 0.0 { "head-side" } else { "tail-side" }
+                            ),
+                            value: Num(v).to_string(),
+                            reason: format!(
+                                "not a finite positive number ({inputs}): a dimension or \
+                                 material property is out of range"
                             ),
                         });
                     }

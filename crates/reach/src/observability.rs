@@ -173,7 +173,7 @@ impl Sensitivities {
                 field: "skip_s",
                 message: format!(
                     "must be a finite number of seconds >= 0, got {}",
-                    cfg.skip_s
+                    crate::error::Num(cfg.skip_s)
                 ),
             });
         }
@@ -182,7 +182,9 @@ impl Sensitivities {
                 field: "duration",
                 message: format!(
                     "the window ({} s, after skip_s = {} s, step {} s) is empty",
-                    cfg.duration, cfg.skip_s, cfg.dt
+                    crate::error::Num(cfg.duration),
+                    crate::error::Num(cfg.skip_s),
+                    crate::error::Num(cfg.dt)
                 ),
             });
         }
