@@ -378,3 +378,27 @@ fn fixture_scenarios_resolve() {
     }
     assert!(n >= 5, "{n} scenario files in {}", dir.display());
 }
+
+/// A control character in a name (here `run.name`) passed plotters' escaping into the SVG,
+/// where XML 1.0 allows none: the figures did not open. It is replaced by U+FFFD.
+#[test]
+fn a_control_character_in_the_run_name_leaves_the_figures_well_formed() {
+    let out = scratch("control-name");
+    let sc = out.join("s.toml");
+    std::fs::write(&sc, "[run]\nname = \"bell\\u0007 <&>\"\nduration = 0.3\n").unwrap();
+    let o = reach()
+        .args(["simulate", "--quiet", "--plot", "--config"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(out.join("o"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for fig in ["health.svg", "nis.svg"] {
+        let svg = std::fs::read_to_string(out.join("o").join(fig)).unwrap();
+        if let Err(e) = roxmltree::Document::parse(&svg) {
+            panic!("{fig}: {e}");
+        }
+        assert!(svg.contains("bell\u{FFFD} &lt;&amp;&gt;"), "{fig}");
+    }
+}

@@ -81,6 +81,17 @@ fn save(
             message: e.to_string(),
         })?;
     }
+    // A control character from a name (`run.name = "a\u0007"`, a log's file name) passes
+    // plotters' escaping but is not allowed in XML 1.0, and the figure would not open; the
+    // markup itself has none but tabs and line ends.
+    let svg: String = svg
+        .chars()
+        .map(|c| match c {
+            '\t' | '\n' | '\r' => c,
+            c if c.is_control() => '\u{FFFD}',
+            c => c,
+        })
+        .collect();
     write_atomic(path, svg.as_bytes())
 }
 
