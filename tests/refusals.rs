@@ -1660,3 +1660,247 @@ fn an_out_directory_is_checked_before_the_run_and_leaves_nothing_behind() {
         dir.join("c").display()
     );
 }
+
+// The third sweep (2026-12-24): outputs that replaced what their path named, a calibration
+// ignored while summary.json named it, curves and figures that meant nothing.
+
+/// Every output is renamed into place, so `--out` naming a FIFO or a device (`/dev/null`, which
+/// as root is then a regular file) replaced it with exit 0; a symbolic link was replaced by the
+/// file, leaving its target as it was. Such a node is refused before any work (exit 2); a link
+/// is written through, as a shell's `>` writes.
+#[cfg(unix)]
+#[test]
+fn an_output_on_a_fifo_is_refused_and_one_on_a_link_is_written_through() {
+    use std::os::unix::fs::FileTypeExt;
+    let dir = scratch("refusals-out-node");
+    let fifo = dir.join("fifo");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    let markers = trials().join("markers.csv");
+    let o = reach()
+        .arg("calibrate")
+        .arg(&markers)
+        .arg("--out")
+        .arg(&fifo)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "calibrate --out FIFO");
+    assert!(
+        e.contains("--out") && e.contains("fifo") && e.contains("not a regular file"),
+        "{e}"
+    );
+    let log = dir.join("g.csv");
+    let o = reach()
+        .args(["generate-trial", "--health", "1,1,1", "--duration", "6"])
+        .arg("--out")
+        .arg(&log)
+        .arg("--markers")
+        .arg(&fifo)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "generate-trial --markers FIFO");
+    assert!(
+        e.contains("--markers") && e.contains("not a regular file"),
+        "{e}"
+    );
+    assert!(
+        std::fs::symlink_metadata(&fifo)
+            .unwrap()
+            .file_type()
+            .is_fifo()
+    );
+    assert_eq!(names(&dir), ["fifo"]);
+
+    let target = dir.join("calibration-v2.toml");
+    std::fs::write(&target, "old").unwrap();
+    let link = dir.join("calibration.toml");
+    std::os::unix::fs::symlink("calibration-v2.toml", &link).unwrap();
+    let o = reach()
+        .arg("calibrate")
+        .arg(&markers)
+        .arg("--out")
+        .arg(&link)
+        .output()
+        .unwrap();
+    status(&o, 0, "calibrate --out LINK");
+    assert!(
+        std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
+    assert!(
+        std::fs::read_to_string(&target)
+            .unwrap()
+            .contains("[[sensor]]")
+    );
+    assert_eq!(
+        names(&dir),
+        ["calibration-v2.toml", "calibration.toml", "fifo"]
+    );
+}
+
+/// `--calibration` maps raw_i outputs; a log of bend_i angles, a table of measurement columns
+/// or a REACH recording has none, and the calibration was ignored with exit 0 while
+/// summary.json named it as the one applied. Each is refused naming the log and the option.
+#[test]
+fn a_calibration_for_a_log_without_raw_outputs_is_refused() {
+    let dir = scratch("refusals-calibration-unused");
+    let sim = dir.join("sim");
+    // With the filter: a --truth-only recording has no /reach/* topics, and reads as a bag.
+    let o = simulate_toml(&dir, "s", "[run]\nduration = 0.3\n", &sim, &[]);
+    status(&o, 0, "simulate");
+    let cal = trials().join("calibration.toml");
+    let bend = sim.join("measurements.csv");
+    let imu = dir.join("imu");
+    let imu_toml = "[run]\nduration = 0.3\n[[sensors]]\nkind = \"imu\"\nactuators = [1]\n";
+    let o = simulate_toml(&dir, "imu", imu_toml, &imu, &["--truth-only"]);
+    status(&o, 0, "simulate imu");
+    let table = imu.join("measurements.csv");
+    let sc = dir.join("imu.toml");
+    for (what, log, config) in [
+        ("bend log", &bend, false),
+        ("measurement table", &table, true),
+        ("REACH recording", &sim.join("run.mcap"), false),
+    ] {
+        let out = dir.join("out");
+        let mut c = reach();
+        c.arg("replay").arg(log).arg("--calibration").arg(&cal);
+        if config {
+            c.arg("--config").arg(&sc);
+        }
+        let o = c.arg("--out").arg(&out).output().unwrap();
+        let e = status(&o, 2, what);
+        let name = log.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(
+            e.contains(&name) && e.contains("--calibration") && e.contains("angles"),
+            "{what}: {e}"
+        );
+        assert!(
+            !out.exists(),
+            "{what}: the refused replay left {}",
+            out.display()
+        );
+        let mut c = reach();
+        c.arg("stream").arg("--calibration").arg(&cal);
+        if config {
+            c.arg("--config").arg(&sc);
+        }
+        let o = c.stdin(std::fs::File::open(log).unwrap()).output().unwrap();
+        let e = status(&o, 2, &format!("stream of a {what}"));
+        assert!(
+            e.contains("--calibration") && e.contains("angles"),
+            "{what}: {e}"
+        );
+        assert!(
+            o.stdout.is_empty(),
+            "{what}: {}",
+            String::from_utf8_lossy(&o.stdout)
+        );
+    }
+    let out = dir.join("stiffness.toml");
+    let o = reach()
+        .arg("fit-stiffness")
+        .arg(&bend)
+        .arg("--calibration")
+        .arg(&cal)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "fit-stiffness");
+    assert!(
+        e.contains("measurements.csv") && e.contains("--calibration"),
+        "{e}"
+    );
+    assert!(!out.exists());
+}
+
+/// A curve `c1 = c2 = 0` maps every raw output to one angle: the replay ran on sensors that
+/// show no bend (what `calibrate` refuses to fit), and a coefficient that is not finite was
+/// not named.
+#[test]
+fn a_calibration_without_slope_or_with_an_infinite_coefficient_names_it() {
+    let dir = scratch("refusals-calibration-flat");
+    let text = std::fs::read_to_string(trials().join("calibration.toml")).unwrap();
+    let mut sensor = 0;
+    let flat: Vec<String> = text
+        .lines()
+        .map(|l| {
+            if l.starts_with("[[sensor]]") {
+                sensor += 1;
+            }
+            match sensor == 2 && (l.starts_with("c1 = ") || l.starts_with("c2 = ")) {
+                true => format!("{} = 0.0", &l[..2]),
+                false => l.to_string(),
+            }
+        })
+        .collect();
+    let infinite = text.replacen("c3 = ", "c3 = inf # ", 1);
+    for (name, body, says) in [
+        (
+            "flat",
+            flat.join("\n"),
+            "sensor[1]: c1 = c2 = 0 maps every raw output",
+        ),
+        (
+            "infinite",
+            infinite,
+            "sensor[0].c3: coefficients must be finite, got inf",
+        ),
+    ] {
+        let cal = dir.join(format!("{name}.toml"));
+        std::fs::write(&cal, body).unwrap();
+        let out = dir.join(format!("o-{name}"));
+        let o = reach()
+            .arg("replay")
+            .arg(trials().join("T1.csv"))
+            .arg("--calibration")
+            .arg(&cal)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let e = status(&o, 2, name);
+        assert!(
+            e.contains(&format!("{name}.toml")) && e.contains(says),
+            "{e}"
+        );
+        assert!(!out.exists());
+    }
+}
+
+/// Two messages that printed a value the file does not hold: `--skip-s 1e300` as 301 digits,
+/// and a segment of 1e300 m as `segments[0] = 0e0` (the stiffness it gives, not a key).
+#[test]
+fn derived_values_are_named_as_such_and_in_exponent_form() {
+    let dir = scratch("refusals-derived-values");
+    let o = reach()
+        .args(["observability", "--sensor", "bend", "--placements", "S1"])
+        .args(["--duration", "2", "--skip-s", "1e300"])
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "observability --skip-s 1e300");
+    assert!(e.contains("skip_s = 1e300 s") && e.len() < 200, "{e}");
+    let seg = "[[fish.segments]]\nkind = \"actuator\"\nlength = 1e300\nelements = 4\n\
+               youngs_modulus = 1e6\ndensity = 1000.0\nsection = { shape = \"circle\", diameter = 0.1 }\n";
+    let o = simulate_toml(
+        &dir,
+        "long",
+        &format!("[run]\nduration = 0.3\n[fish]\n{seg}"),
+        &dir.join("o"),
+        &[],
+    );
+    let e = status(&o, 2, "a 1e300 m segment");
+    assert!(
+        e.contains(
+            "segments[0]: its element bending stiffness E I / l^3 at the head-side end = 0:"
+        ) && e.contains("l = 2.5e299 m")
+            && !e.contains("0e0"),
+        "{e}"
+    );
+    assert!(!dir.join("o").exists());
+}

@@ -514,6 +514,18 @@ pub(crate) fn check_out_file(option: &str, path: Option<&std::path::Path>) -> Re
             path.display()
         )));
     }
+    // Every output is renamed into place (output/atomic.rs), so a device or FIFO there
+    // (`--out /dev/null`) would be replaced by a regular file: as root, /dev/null itself.
+    if let Ok(m) = std::fs::metadata(path) {
+        if !m.is_file() {
+            return Err(bad_input(anyhow::anyhow!(
+                "{option} {}: is not a regular file (a device, FIFO or socket), which the \
+                 output, written under a temporary name and renamed, would replace (give a \
+                 file name; calibrate and fit-stiffness write to stdout without --out)",
+                path.display()
+            )));
+        }
+    }
     match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => match std::fs::metadata(d) {
             Ok(m) if m.is_dir() => Ok(()),
@@ -966,7 +978,7 @@ fn stream_cmd(
         .map(Scenario::from_path)
         .transpose()
         .map_err(bad_input)?;
-    let options = lab_cmd::lab_options(&lab)?;
+    let mut options = lab_cmd::lab_options(&lab)?;
     let stdout = std::io::stdout().lock();
     let stderr = std::io::stderr();
     let opts = StreamOptions {
@@ -976,12 +988,16 @@ fn stream_cmd(
         strict: lab.strict,
     };
     // An MCAP file on stdin (REACH recording or ROS 2 bag, any sensors) becomes table rows.
-    let (input, sc) = reach_cli::samples::stream_input(
+    let (input, sc, from_mcap) = reach_cli::samples::stream_input(
         std::io::BufReader::new(std::io::stdin()),
         sc,
         options.calibration.as_ref(),
     )
     .map_err(|m| bad_input(anyhow::anyhow!(m)))?;
+    if from_mcap {
+        // Its rows are angles already, calibrated on the way where the bag held raw outputs.
+        options.calibration = None;
+    }
     if let Some(w) = sc.as_ref().and_then(Scenario::imu_resolution_warning) {
         eprintln!("{w}");
     }
