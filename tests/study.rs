@@ -466,12 +466,21 @@ fn a_study_with_a_coarse_imu_filter_warns_once() {
     let dir = scratch("study-coarse-imu");
     let (code, err) = study_cli(&["consistency", "--filter-elements", "1"], &dir.join("one"));
     assert_eq!(code, 0, "{err}");
-    assert_eq!(err.matches("warning: study consistency").count(), 1, "{err}");
-    assert!(
-        err.contains("1 of its 3 runs put an IMU on a filter-model segment of fewer than 2 elements"),
+    assert_eq!(
+        err.matches("warning: study consistency").count(),
+        1,
         "{err}"
     );
-    for args in [&["consistency"][..], &["consistency", "--filter-elements", "2"]] {
+    assert!(
+        err.contains(
+            "1 of its 3 runs put an IMU on a filter-model segment of fewer than 2 elements"
+        ),
+        "{err}"
+    );
+    for args in [
+        &["consistency"][..],
+        &["consistency", "--filter-elements", "2"],
+    ] {
         let (code, err) = study_cli(args, &dir.join(format!("ok{}", args.len())));
         assert_eq!(code, 0, "{err}");
         // (study_cli's 0.2 s runs end before the failure, which has its own warning)
