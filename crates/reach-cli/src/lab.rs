@@ -658,7 +658,7 @@ pub fn fit_stiffness(
             }
         }
         // Levenberg-Marquardt step: (J^T J + lambda diag) dp = -J^T r.
-        let mut a = nalgebra_free_solve(&jac, &r, lambda);
+        let mut a = lm_step(&jac, &r, lambda);
         let step_norm = a.iter().map(|v| v * v).sum::<f64>().sqrt();
         if step_norm > 0.5 {
             a.iter_mut().for_each(|v| *v *= 0.5 / step_norm);
@@ -692,44 +692,27 @@ pub fn fit_stiffness(
     })
 }
 
-/// Solve `(J^T J + lambda diag(J^T J)) x = -J^T r` by Gaussian elimination (n is tiny).
-fn nalgebra_free_solve(jac: &[Vec<f64>], r: &[f64], lambda: f64) -> Vec<f64> {
+/// Solve `(J^T J + lambda diag(J^T J)) x = -J^T r` (the Levenberg-Marquardt step) with faer's
+/// Cholesky factorisation: the damped normal matrix is symmetric positive definite (each
+/// diagonal entry is kept at least `1e-9` before the damping), so the factorisation only
+/// fails on non-finite residuals, and then the step is zero and the caller raises `lambda`.
+fn lm_step(jac: &[Vec<f64>], r: &[f64], lambda: f64) -> Vec<f64> {
+    use faer::linalg::solvers::Solve;
     let n = jac.first().map_or(0, |j| j.len());
-    let mut a = vec![vec![0.0; n + 1]; n];
+    let mut a = faer::Mat::<f64>::from_fn(n, n, |i, c| jac.iter().map(|row| row[i] * row[c]).sum());
     for i in 0..n {
-        for c in 0..n {
-            a[i][c] = jac.iter().map(|row| row[i] * row[c]).sum();
-        }
-        a[i][i] += lambda * a[i][i].max(1e-9);
-        a[i][n] = -jac.iter().zip(r).map(|(row, v)| row[i] * v).sum::<f64>();
+        a[(i, i)] += lambda * a[(i, i)].max(1e-9);
     }
-    for col in 0..n {
-        let piv = (col..n)
-            .max_by(|&x, &y| a[x][col].abs().total_cmp(&a[y][col].abs()))
-            .unwrap_or(col);
-        a.swap(col, piv);
-        let d = a[col][col];
-        if d.abs() < 1e-300 {
-            continue;
+    let b = faer::Mat::<f64>::from_fn(n, 1, |i, _| {
+        -jac.iter().zip(r).map(|(row, v)| row[i] * v).sum::<f64>()
+    });
+    match a.llt(faer::Side::Lower) {
+        Ok(l) => {
+            let x = l.solve(&b);
+            (0..n).map(|i| x[(i, 0)]).collect()
         }
-        for row in 0..n {
-            if row != col {
-                let f = a[row][col] / d;
-                for c in col..=n {
-                    a[row][c] -= f * a[col][c];
-                }
-            }
-        }
+        Err(_) => vec![0.0; n],
     }
-    (0..n)
-        .map(|i| {
-            if a[i][i].abs() < 1e-300 {
-                0.0
-            } else {
-                a[i][n] / a[i][i]
-            }
-        })
-        .collect()
 }
 
 #[cfg(test)]
