@@ -207,8 +207,7 @@ impl Default for JitterPolicy {
 pub struct UkfOptions<S = SigmaScheme> {
     /// Sigma-point set.
     pub scheme: S,
-    /// Propagate sigma points through `f` and `h` in parallel with rayon, and split the predicted
-    /// covariance's product across its threads (bit-identical to serial).
+    /// Propagate sigma points through `f` and `h` in parallel with rayon (bit-identical to serial).
     pub parallel: bool,
     /// Optional jitter-and-retry policy for failed Cholesky factorisations.
     pub jitter: Option<JitterPolicy>,
@@ -377,16 +376,13 @@ fn symmetrize(mut a: MatMut<'_, f64>) {
 
 /// `dst = alpha a b^T` (or `dst += ...`) on the lower triangle only, with faer's
 /// triangular-output product (half the flops of the full product, no allocation); the strict
-/// upper triangle is not touched and must be mirrored afterwards. `par` splits the output
-/// blocks across threads; each entry's sum runs in the same order either way, so the bits
-/// do not depend on it (tested through the estimator's serial/parallel comparisons).
+/// upper triangle is not touched and must be mirrored afterwards.
 fn lower_product(
     dst: MatMut<'_, f64>,
     accum: Accum,
     a: MatRef<'_, f64>,
     b: MatRef<'_, f64>,
     alpha: f64,
-    par: Par,
 ) {
     tri::matmul(
         dst,
@@ -397,7 +393,7 @@ fn lower_product(
         b.transpose(),
         BlockStructure::Rectangular,
         alpha,
-        par,
+        Par::Seq,
     );
 }
 
@@ -1130,23 +1126,17 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
             // The outer points share one weight: W_i D D^T over them (no weighted copy of the
             // deviations), then the central point as a rank-1 term. Lower triangle only
             // (half the flops), then mirrored.
-            // The covariance product is the one algebra step large enough to share.
-            let par = if self.opts.parallel {
-                Par::rayon(0)
-            } else {
-                Par::Seq
-            };
             let split = match w.shape {
                 Shape::Paired { pairs } => 2 * pairs,
                 _ => nl,
             };
             let outer = MatRef::from_column_major_slice(&self.dev[n..n * split], n, split - 1);
-            lower_product(self.p_new.as_mut(), Accum::Replace, outer, outer, w.wi, par);
+            lower_product(self.p_new.as_mut(), Accum::Replace, outer, outer, w.wi);
             add_rank1_lower(self.p_new.as_mut(), &self.dev[..n], w.wc0);
             if split < nl {
                 let rest =
                     MatRef::from_column_major_slice(&self.dev[n * split..n * nl], n, nl - split);
-                lower_product(self.p_new.as_mut(), Accum::Add, rest, rest, w.wb, par);
+                lower_product(self.p_new.as_mut(), Accum::Add, rest, rest, w.wb);
             }
             add_cov(self.p_new.as_mut(), q, true);
             if !mirror_lower(self.p_new.as_mut()) {
@@ -1426,7 +1416,6 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
                 bt.transpose(),
                 bt.transpose(),
                 -1.0,
-                Par::Seq,
             );
         }
         let p_finite = mirror_lower(self.p_new.as_mut());

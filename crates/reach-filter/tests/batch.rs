@@ -143,20 +143,3 @@ fn groups_of_the_batch_width_give_the_unbatched_bits() {
         }
     }
 }
-
-/// With `parallel`, the predicted covariance's product is split across rayon's threads, which
-/// faer does only for matrices large enough to be worth it: at n = 160 (321 points, the size of
-/// the estimator's paper-fidelity filter) the state and every covariance bit are the serial
-/// ones, one point at a time or in groups of 4. (The small cases above never split it.)
-#[test]
-fn the_parallel_covariance_product_keeps_the_serial_bits() {
-    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-    let (xs, ps, _, _) = run(160, 1, false);
-    for width in [1, 4] {
-        let (xp, pp, _, _) = run(160, width, true);
-        assert_eq!(bits(&xs), bits(&xp), "width {width}");
-        assert_eq!(bits(&ps), bits(&pp), "width {width}");
-    }
-    // The run is not a trivial one: the covariance moved away from its diagonal start.
-    assert!(ps.iter().filter(|v| v.abs() > 1e-12).count() > 160);
-}
