@@ -388,7 +388,16 @@ fn batched_sigma_points_give_the_point_by_point_bits() {
             .unwrap()
             .with_elements_per_segment(eps);
         cfg.model_options.end_mass = end_mass;
-        assert_batching_keeps_the_bits(cfg, &t, &z, &format!("{eps} el"));
+        assert_batching_keeps_the_bits(cfg.clone(), &t, &z, &format!("{eps} el"));
+        // A last group of one point is stepped on its own (the paired set at n = 71 has
+        // 77 = 19 x 4 + 1 points; the sets above leave groups of three).
+        if eps == 2 {
+            cfg.filter.sigma = reach::SigmaKind::PairedSimplex;
+            let est = Estimator::from_config(&cfg).unwrap();
+            let n = est.model().state_dim();
+            assert_eq!((n + 5 + 1) % assrsim::LANES, 1, "n = {n}");
+            assert_batching_keeps_the_bits(cfg, &t, &z, "2 el, paired simplex");
+        }
     }
 }
 
