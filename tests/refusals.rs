@@ -1904,3 +1904,51 @@ fn derived_values_are_named_as_such_and_in_exponent_form() {
     );
     assert!(!dir.join("o").exists());
 }
+
+/// A full-health trial whose `raw_2` never moves (a dead sensor) used to give a stiffness file
+/// like any other, its A2 scale wherever the search stopped. The fit explains no bend of that
+/// sensor (0 rad measured against the model's tenths of a radian), so it is refused naming the
+/// column, and no file is written; the committed trial, whose amplitudes the fit matches to
+/// 0.1 %, still fits (`lab::fit_stiffness_recovers_the_generated_variation`).
+#[test]
+fn a_stiffness_fit_that_explains_no_bend_of_a_sensor_writes_nothing() {
+    let dir = scratch("refusals-dead-sensor");
+    let text = std::fs::read_to_string(trials().join("T1.csv")).unwrap();
+    let mut first = None;
+    // The first 8 s (ramp, settling and a few gait periods) keep the fit short.
+    let dead: Vec<String> = text
+        .lines()
+        .take_while(|l| {
+            l.split(',')
+                .next()
+                .and_then(|t| t.parse::<f64>().ok())
+                .is_none_or(|t| t <= 8.0)
+        })
+        .enumerate()
+        .map(|(k, l)| {
+            if k == 0 {
+                return l.to_string();
+            }
+            let mut f: Vec<&str> = l.split(',').collect();
+            let v = first.get_or_insert_with(|| f[2].to_string()).clone();
+            f[2] = &v;
+            f.join(",")
+        })
+        .collect();
+    let log = dir.join("dead.csv");
+    std::fs::write(&log, dead.join("\n") + "\n").unwrap();
+    let out = dir.join("stiffness.toml");
+    let o = reach()
+        .arg("fit-stiffness")
+        .arg(&log)
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .args(["--delay-s", "0.1", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "fit-stiffness of a dead raw_2");
+    assert!(e.contains("dead.csv: column raw_2 (A2)"), "{e}");
+    assert!(e.contains("nothing is written"), "{e}");
+    assert!(!out.exists());
+}

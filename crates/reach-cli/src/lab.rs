@@ -466,6 +466,33 @@ pub struct StiffnessFit {
     pub fitted_amplitude: Vec<f64>,
 }
 
+/// How far a fitted amplitude may lie from the measured one before the fit is said not to
+/// explain that sensor: a factor of 2. A fit that explains its log matches each amplitude to
+/// a few per cent (T1: 0.1 %; a trial with two actuators off, whose passive bends are 1 % of
+/// the driven one's: 7 %), while a dead or disconnected sensor, or a log of another fish,
+/// leaves a factor no stiffness in the search closes (a constant `raw_2`: 0 rad measured).
+pub const FIT_AMPLITUDE_FACTOR: f64 = 2.0;
+
+impl StiffnessFit {
+    /// The sensor (0-based) whose fitted fundamental amplitude is furthest off its measured
+    /// one, if that is more than [`FIT_AMPLITUDE_FACTOR`]: the fit explains nothing and must
+    /// not be written. The worst one is named because one dead sensor drags its neighbours'
+    /// scales off too (a constant `raw_2` left A1 a factor 2.6 off, A2 a factor 1e299).
+    pub fn unexplained(&self) -> Option<usize> {
+        let off: Vec<f64> = self
+            .measured_amplitude
+            .iter()
+            .zip(&self.fitted_amplitude)
+            .map(|(&m, &f)| {
+                let r = (f.max(1e-300) / m.max(1e-300)).ln().abs();
+                if r.is_nan() { f64::INFINITY } else { r }
+            })
+            .collect();
+        let worst = (0..off.len()).max_by(|&a, &b| off[a].total_cmp(&off[b]))?;
+        (off[worst] > FIT_AMPLITUDE_FACTOR.ln()).then_some(worst)
+    }
+}
+
 /// Residual features of a bend record: log fundamental amplitude per sensor, then the phase of
 /// sensors 2..n relative to sensor 1 (delay-invariant).
 fn features(t: &[f64], bends: &[Vec<f64>], w: f64) -> (Vec<f64>, Vec<f64>) {

@@ -515,6 +515,26 @@ pub(crate) fn fit_stiffness(
             fit.fitted_amplitude[i]
         );
     }
+    if let Some(i) = fit.unexplained() {
+        return Err(bad_input(anyhow::anyhow!(
+            "{}: column {}{} (A{}): its fundamental bend amplitude is {} rad, but the best \
+             fit gives {} rad (scale {:.4}), more than a factor {} apart: no stiffness explains \
+             it, so nothing is written. A dead or disconnected sensor, a calibration of another \
+             sensor, or a log of another fish gives this",
+            log.file,
+            if log.header.signal == reach_cli::trial::SignalKind::Bend {
+                "bend_"
+            } else {
+                "raw_"
+            },
+            i + 1,
+            i + 1,
+            reach::error::Num(fit.measured_amplitude[i]),
+            reach::error::Num(fit.fitted_amplitude[i]),
+            fit.scale[i],
+            lab::FIT_AMPLITUDE_FACTOR,
+        )));
+    }
     let text = Stiffness {
         scale: fit.scale.clone(),
     }
