@@ -465,3 +465,38 @@ fn run_mcap_reads_back_to_the_bit_on_a_sensitive_fish() {
     );
     assert_eq!(max_diff(&sim, &out), 0.0);
 }
+
+/// A recording damaged by one flipped bit in its data section is refused (exit 2), never
+/// replayed: zstd alone let such flips through, and one in 60 changed the estimates silently,
+/// so the chunk and data-section CRCs are checked too. 40 flips, spread over the data
+/// section (everything before the DataEnd record; the summary after it is an index the replay
+/// does not read), on the 1.5 s default recording.
+#[test]
+fn a_flipped_bit_in_the_data_section_is_refused() {
+    let dir = scratch("mcap-input-flips");
+    let (_, sim) = simulate(&dir, BEND_SCENARIO, &[]);
+    let clean = std::fs::read(sim.join("run.mcap")).unwrap();
+    // Walk the records (opcode, u64 length) from the magic to DataEnd (opcode 0x0F).
+    let mut pos = 8;
+    let data_end = loop {
+        let len = u64::from_le_bytes(clean[pos + 1..pos + 9].try_into().unwrap()) as usize;
+        if clean[pos] == 0x0F {
+            break pos;
+        }
+        pos += 9 + len;
+    };
+    assert!(data_end > 10_000, "a data section of {data_end} bytes");
+    for k in 0..40 {
+        let at = 8 + (data_end - 8) * (2 * k + 1) / 80;
+        let mut bytes = clean.clone();
+        bytes[at] ^= 1 << (k % 8);
+        let log = dir.join(format!("flip-{k}.mcap"));
+        std::fs::write(&log, &bytes).unwrap();
+        let out = dir.join(format!("out-{k}"));
+        let o = replay(&log, None, &out, &[]);
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "byte {at} bit {}: {e}", k % 8);
+        assert!(e.contains(&format!("flip-{k}.mcap")), "{e}");
+        assert!(!out.join("estimate.csv").exists(), "byte {at}");
+    }
+}

@@ -110,10 +110,14 @@ impl McapLog {
         // length near u64::MAX overflows inside it (a panic, found by
         // fuzz/fuzz_targets/mcap_log.rs); its sans-io reader takes a limit, so it is driven
         // here. The bytes fed are at most the file's, so memory stays bounded by the file.
-        let mut reader = mcap::sans_io::MessageReader::new_with_options(
-            mcap::sans_io::LinearReaderOptions::default()
-                .with_record_length_limit(MAX_RECORD_BYTES),
-        );
+        // The CRCs too (mcap checks none by default): zstd alone let one flipped bit in 60
+        // through into the estimates, silently. A writer that left a CRC at 0 computed none,
+        // and that part goes unchecked, as the format says.
+        let mut opts = mcap::sans_io::LinearReaderOptions::default()
+            .with_record_length_limit(MAX_RECORD_BYTES)
+            .with_validate_chunk_crcs(true);
+        opts.validate_data_section_crc = true;
+        let mut reader = mcap::sans_io::MessageReader::new_with_options(opts);
         let mut rest = bytes;
         let mut messages: Vec<RawMessage> = Vec::new();
         while let Some(event) = reader.next_event() {
