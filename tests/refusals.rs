@@ -1952,3 +1952,58 @@ fn a_stiffness_fit_that_explains_no_bend_of_a_sensor_writes_nothing() {
     assert!(e.contains("nothing is written"), "{e}");
     assert!(!out.exists());
 }
+
+/// An `--out` directory where a run's output name is taken by a directory (`summary.json/`)
+/// failed only after the whole run (exit 1), and one taken by a FIFO (`estimate.csv`) was
+/// replaced by a regular file. Both are refused before any work, naming the path, and the
+/// directory is left as it was; `replay` checks the same names.
+#[test]
+fn a_run_output_name_taken_by_a_directory_or_fifo_is_refused_before_the_run() {
+    let dir = scratch("refusals-run-file-kinds");
+    let blocked = dir.join("blocked");
+    std::fs::create_dir_all(blocked.join("summary.json")).unwrap();
+    let o = reach()
+        .args(["simulate", "--duration", "0.2", "--quiet", "--out"])
+        .arg(&blocked)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "simulate into a summary.json directory");
+    assert!(
+        e.contains("summary.json exists and is not a regular file (a directory)"),
+        "{e}"
+    );
+    let names = |d: &Path| {
+        let mut v: Vec<String> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|f| f.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(names(&blocked), ["summary.json"]);
+    let fifo_dir = dir.join("fifo");
+    std::fs::create_dir_all(&fifo_dir).unwrap();
+    let fifo = fifo_dir.join("estimate.csv");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    let o = reach()
+        .arg("replay")
+        .arg(trials().join("T1.csv"))
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .args(["--quiet", "--out"])
+        .arg(&fifo_dir)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "replay into a directory with an estimate.csv FIFO");
+    assert!(
+        e.contains("estimate.csv exists and is not a regular file (a FIFO"),
+        "{e}"
+    );
+    let m = std::fs::symlink_metadata(&fifo).unwrap();
+    assert!(!m.is_file() && !m.is_dir(), "the FIFO is still there");
+    assert_eq!(names(&fifo_dir), ["estimate.csv"]);
+}

@@ -287,6 +287,7 @@ pub(crate) fn replay(
 ) -> Result<(), Failure> {
     check_out_dir(&out)?;
     let run_files = report::RUN_FILES.map(|name| out.join(name));
+    crate::check_run_files(&out, &run_files)?;
     let outputs: Vec<(&str, Option<&std::path::Path>)> = run_files
         .iter()
         .map(|p| ("the output", Some(p.as_path())))

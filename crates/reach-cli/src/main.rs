@@ -453,6 +453,31 @@ pub(crate) fn check_out_dir(out: &std::path::Path) -> Result<(), Failure> {
     }
 }
 
+/// A run's outputs are renamed into `out` when complete, so one of their names taken there by
+/// something other than a regular file (a directory, a FIFO, a device) would fail only after
+/// the whole run (a directory), or be replaced by a regular file (a FIFO): refused before any
+/// work instead. A symbolic link to a regular file is written through, as elsewhere.
+pub(crate) fn check_run_files(out: &std::path::Path, files: &[PathBuf]) -> Result<(), Failure> {
+    for p in files {
+        if let Ok(m) = std::fs::metadata(p) {
+            if !m.is_file() {
+                return Err(bad_input(anyhow::anyhow!(
+                    "--out {}: {} exists and is not a regular file ({}), which the run's output \
+                     of that name would have to replace; remove it or give another --out",
+                    out.display(),
+                    p.display(),
+                    if m.is_dir() {
+                        "a directory"
+                    } else {
+                        "a FIFO, device or socket"
+                    }
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// A file as the file system names it: canonical where it exists, else its canonical parent
 /// joined with its name (an output not yet written), else as given.
 fn file_identity(p: &std::path::Path) -> PathBuf {
@@ -607,6 +632,7 @@ fn simulate(
 ) -> Result<(), Failure> {
     check_out_dir(&out)?;
     let run_files = report::RUN_FILES.map(|name| out.join(name));
+    check_run_files(&out, &run_files)?;
     let outputs: Vec<(&str, Option<&std::path::Path>)> = run_files
         .iter()
         .map(|p| ("the output", Some(p.as_path())))
