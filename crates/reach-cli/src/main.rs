@@ -1180,7 +1180,17 @@ fn observability_cmd(
         true,
     );
     let rows = observability::analyse(&sc, &opts, Some(&|| bar.inc())).map_err(|e| match e {
-        reach::observability::ObservabilityError::Config { .. } => bad_input(e),
+        // The library names its settings; here they came from flags, so the flag is named.
+        reach::observability::ObservabilityError::Config { field, message } => {
+            let flag = match field {
+                "skip_s" => "--skip-s",
+                "delta" => "--delta",
+                "duration" => "--duration (or the scenario's run.duration)",
+                "placements" => "--placements",
+                other => other,
+            };
+            bad_input(anyhow::anyhow!("{flag}: {message}"))
+        }
         _ => runtime(e),
     })?;
     bar.finish();

@@ -60,10 +60,16 @@ fn bad_placements_and_settings_exit_2_naming_them() {
     for (args, needle) in [
         (vec!["--placements", "S19"], "placements"),
         (vec!["--placements", "X2"], "--placements"),
-        (vec!["--delta", "0"], "delta"),
-        (vec!["--duration", "0.5"], "duration"),
-        (vec!["--skip-s", "nan"], "skip_s"),
-        (vec!["--skip-s", "100"], "duration"),
+        (vec!["--delta", "0"], "--delta: "),
+        (
+            vec!["--duration", "0.5"],
+            "--duration (or the scenario's run.duration): ",
+        ),
+        (vec!["--skip-s", "nan"], "--skip-s: "),
+        (
+            vec!["--skip-s", "100"],
+            "--duration (or the scenario's run.duration): ",
+        ),
     ] {
         let out = reach().arg("observability").args(&args).output().unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
