@@ -334,8 +334,9 @@ impl ProcessModel for ReachModel {
     /// its last point in the spare lanes, whose results are dropped.
     fn f_batch(&self, ws: &mut ReachWorkspace, x: &[f64], t: f64, dt: f64, out: &mut [f64]) {
         let n = ReachModel::state_dim(self);
-        // A lone point (the last group of 137 = 34 x 4 + 1) costs 0.6 of a four-lane step
-        // when stepped alone: the lanes give the scalar kernel's bits, so either is the same.
+        // A lone point (the last group of 137 = 34 x 4 + 1) costs about 0.7 of a four-lane
+        // step's instructions when stepped alone; the lanes give the scalar kernel's bits, so
+        // the answer is the same either way.
         if ws.batch.is_none() || self.batch_width() == 1 || x.len() == n {
             for (xi, oi) in x.chunks(n).zip(out.chunks_mut(n)) {
                 self.f(ws, xi, t, dt, oi);
