@@ -198,9 +198,12 @@
 //! | `ukf.x = ...` / `ukf.x` | [`Ukf::set_state`] / [`Ukf::state`] |
 //! | `ukf.y`, `ukf.S` | [`Ukf::innovation`], [`Ukf::innovation_covariance`] |
 //!
-//! Two differences in the equations: the update redraws its sigma points from `(x^-, P^-)`
-//! (filterpy reuses the propagated points), which makes the filter exact on linear models,
-//! and the state residual is applied to the propagated points only (see above). The example
+//! The update redraws its sigma points from `(x^-, P^-)`, as filterpy 2.0 does at the end of
+//! its `predict` (`sigmas_f = points_fn.sigma_points(x, P)`), which makes the filter exact on
+//! linear models. With the same model, points and hooks the two filters give the same means,
+//! covariances and NIS to round-off: `tests/filterpy.rs` runs filterpy itself on the
+//! range-bearing tracker below and finds them within 1e-13. One difference in the equations:
+//! the state residual is applied to the propagated points only (see above). The example
 //! above is filterpy's range-bearing tracker ported with the traits; `examples/bearing.rs`
 //! ports its filterpy twin `examples/bearing_filterpy.py` with the closure models, line for
 //! line and in as many lines:

@@ -10,6 +10,7 @@ mod bearing;
 mod closure;
 mod consistency;
 mod custom_sigma;
+mod filterpy;
 mod linear;
 mod low_rank;
 mod nonlinear;
