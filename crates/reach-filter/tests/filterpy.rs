@@ -1,6 +1,6 @@
 //! reach-filter against filterpy 2.0 itself, as an independent implementation: filterpy's
 //! range-bearing tracker (`tests/python/filterpy_bearing.py`, the original of
-//! `examples/bearing.rs`) and reach-filter with the same model, Merwe points, noise and hooks
+//! `examples/bearing.rs`) and reach-filter with the same model, points (Merwe's and Julier's), noise and hooks
 //! (wrapped bearing residual, circular mean), fed the same 30 measurements across the ±pi
 //! bearing cut. Both redraw the update's points from `(x^-, P^-)` (filterpy at the end of its
 //! `predict`, `sigmas_f = points_fn.sigma_points(x, P)`), so every step's mean, covariance and
@@ -12,7 +12,9 @@ use std::process::{Command, Stdio};
 
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
-use reach_filter::{Covariance, FnMeasurement, FnProcess, Ukf, UkfOptions, wrap_angle};
+use reach_filter::{
+    Covariance, FnMeasurement, FnProcess, SigmaScheme, Ukf, UkfOptions, wrap_angle,
+};
 
 /// Per step: x (4), P (16, row-major), NIS.
 type Steps = Vec<[f64; 21]>;
@@ -32,7 +34,7 @@ fn measurements() -> Vec<[f64; 2]> {
         .collect()
 }
 
-fn reach_filter(z: &[[f64; 2]]) -> Steps {
+fn reach_filter(z: &[[f64; 2]], scheme: SigmaScheme) -> Steps {
     let fx = FnProcess::new(4, |x, _t, dt, out| {
         out.copy_from_slice(&[x[0] + dt * x[2], x[1] + dt * x[3], x[2], x[3]])
     });
@@ -40,8 +42,10 @@ fn reach_filter(z: &[[f64; 2]]) -> Steps {
         out.copy_from_slice(&[x[0].hypot(x[1]), x[1].atan2(x[0])])
     })
     .angles(&[1]);
-    // The default points are filterpy's MerweScaledSigmaPoints(4, alpha=1, beta=2, kappa=0).
-    let opts = UkfOptions::default();
+    let opts = UkfOptions {
+        scheme,
+        ..UkfOptions::default()
+    };
     let p0 = Covariance::Diagonal(vec![10.0, 10.0, 1.0, 1.0]);
     let mut ukf = Ukf::new(&fx, &hx, &[-100.0, 15.0, 0.5, -1.0], p0, opts).unwrap();
     let q = Covariance::scalar(4, 0.01);
@@ -64,13 +68,14 @@ fn reach_filter(z: &[[f64; 2]]) -> Steps {
         .collect()
 }
 
-fn filterpy(z: &[[f64; 2]]) -> Steps {
+fn filterpy(z: &[[f64; 2]], points: &str) -> Steps {
     let script = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/tests/python/filterpy_bearing.py"
     );
     let mut child = Command::new("python3")
         .arg(script)
+        .arg(points)
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -110,23 +115,32 @@ fn max_rel(a: &Steps, b: &Steps) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// Merwe's points (the default, filterpy's MerweScaledSigmaPoints(4, alpha=1, beta=2,
+/// kappa=0)) and Julier's (JulierSigmaPoints(4, kappa=1)).
 #[test]
 fn the_filter_gives_filterpys_numbers() {
     let z = measurements();
-    let fp = filterpy(&z);
-    assert_eq!(fp.len(), 30);
-    let d = max_rel(&reach_filter(&z), &fp);
-    eprintln!("largest relative difference from filterpy over 30 steps: {d:e}");
-    // Round-off only: the sums run in another order (1e-13 seen), over 30
-    // steps of a covariance that shrinks by 80 times. A filter off by one term, such as an update
-    // that reused the propagated points instead of redrawing, is 1e-2 off here.
-    assert!(d < 1e-9, "reach-filter against filterpy: {d:e}");
-    // Not a vacuous comparison: the run crosses the bearing cut and the filter converges.
+    let merwe = UkfOptions::default().scheme;
+    for (points, scheme) in [
+        ("merwe", merwe),
+        ("julier", SigmaScheme::Julier { kappa: 1.0 }),
+    ] {
+        let fp = filterpy(&z, points);
+        assert_eq!(fp.len(), 30, "{points}");
+        let d = max_rel(&reach_filter(&z, scheme), &fp);
+        eprintln!("{points}: largest relative difference from filterpy over 30 steps: {d:e}");
+        // Round-off only: the sums run in another order (1e-13 seen), over 30 steps of a
+        // covariance that shrinks by 80 times. A filter off by one term, such as an update
+        // that reused the propagated points instead of redrawing, is 1e-2 off here.
+        assert!(d < 1e-9, "{points}: reach-filter against filterpy: {d:e}");
+        // Not a vacuous comparison: the filter converges.
+        assert!(
+            fp[29][4] < 1.0,
+            "{points}: P[0][0] at the end, from 10: {}",
+            fp[29][4]
+        );
+    }
+    // And the run crosses the bearing cut, where the hooks matter.
     let bearings = z.iter().map(|v| v[1]);
     assert!(bearings.clone().any(|b| b > 3.0) && bearings.clone().any(|b| b < -3.0));
-    assert!(
-        fp[29][4] < 1.0,
-        "P[0][0] at the end, from 10: {}",
-        fp[29][4]
-    );
 }

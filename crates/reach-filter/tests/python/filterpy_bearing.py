@@ -1,11 +1,12 @@
 """filterpy's range-bearing UKF (examples/bearing_filterpy.py) on measurements read from stdin,
 one "range bearing" line per step; prints, per step, x (4 values), P (16, row-major) and the
-NIS on one line. Run by tests/filterpy.rs, which feeds the same measurements to reach-filter
+NIS on one line. The argument picks the points: `merwe` (alpha 1, beta 2, kappa 0, the
+default) or `julier` (kappa 1). Run by tests/filterpy.rs, which feeds the same measurements to reach-filter
 with `reuse_predicted_points` and compares. Needs filterpy (`pip install filterpy`)."""
 import sys
 
 import numpy as np
-from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+from filterpy.kalman import JulierSigmaPoints, MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 
 def fx(x, dt):
@@ -33,7 +34,10 @@ def z_mean(sigmas, wm):
     return z
 
 
-points = MerweScaledSigmaPoints(4, alpha=1.0, beta=2.0, kappa=0.0)
+if sys.argv[1:] == ["julier"]:
+    points = JulierSigmaPoints(4, kappa=1.0)
+else:
+    points = MerweScaledSigmaPoints(4, alpha=1.0, beta=2.0, kappa=0.0)
 ukf = UnscentedKalmanFilter(dim_x=4, dim_z=2, dt=1.0, hx=hx, fx=fx, points=points,
                             residual_z=residual_z, z_mean_fn=z_mean)
 ukf.x = np.array([-100.0, 15.0, 0.5, -1.0])
