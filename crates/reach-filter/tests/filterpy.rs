@@ -1,8 +1,8 @@
 //! reach-filter against filterpy 2.0 itself, as an independent implementation: filterpy's
 //! range-bearing tracker (`tests/python/filterpy_bearing.py`, the original of
-//! `examples/bearing.rs`) and reach-filter with the same model, points (Merwe's and Julier's), noise and hooks
-//! (wrapped bearing residual, circular mean), fed the same 30 measurements across the ±pi
-//! bearing cut. Both redraw the update's points from `(x^-, P^-)` (filterpy at the end of its
+//! `examples/bearing.rs`) and reach-filter with the same model, points (Merwe's and Julier's),
+//! noise and hooks (wrapped bearing residual, circular mean), fed the same 30 measurements
+//! across the ±pi bearing cut. Both redraw the update's points from `(x^-, P^-)` (filterpy at the end of its
 //! `predict`, `sigmas_f = points_fn.sigma_points(x, P)`), so every step's mean, covariance and
 //! NIS must agree to round-off. Needs python3 with filterpy (`.ci/run` installs it); without
 //! it the test fails and says so.
