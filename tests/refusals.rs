@@ -1913,17 +1913,11 @@ fn derived_values_are_named_as_such_and_in_exponent_form() {
 #[test]
 fn a_stiffness_fit_that_explains_no_bend_of_a_sensor_writes_nothing() {
     let dir = scratch("refusals-dead-sensor");
-    let text = std::fs::read_to_string(trials().join("T1.csv")).unwrap();
+    // The first 8 s of T1 (97 rows at 12 Hz: ramp, settling and a few gait periods) keep the
+    // fit short.
     let mut first = None;
-    // The first 8 s (ramp, settling and a few gait periods) keep the fit short.
-    let dead: Vec<String> = text
+    let dead: Vec<String> = head_of_t1(97)
         .lines()
-        .take_while(|l| {
-            l.split(',')
-                .next()
-                .and_then(|t| t.parse::<f64>().ok())
-                .is_none_or(|t| t <= 8.0)
-        })
         .enumerate()
         .map(|(k, l)| {
             if k == 0 {

@@ -2,7 +2,8 @@
 //! constant-velocity target west of the radar crosses the ±pi bearing cut. Same model, noise,
 //! steps and printed lines; the random draws differ (ChaCha8 here, numpy's PCG64 there).
 //! Lines of code (non-blank lines that are not comments, `grep -cvE '^\s*(//|#|$)'` on both
-//! files): 30 here, 33 in the filterpy original.
+//! files): 30 here, 37 in the filterpy original (whose filter is a function that the filterpy
+//! cross-check, `tests/filterpy.rs`, imports).
 //! Run: cargo run -p reach-filter --example bearing
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};

@@ -206,7 +206,7 @@
 //! the state residual is applied to the propagated points only (see above). The example
 //! above is filterpy's range-bearing tracker ported with the traits; `examples/bearing.rs`
 //! ports its filterpy twin `examples/bearing_filterpy.py` with the closure models, line for
-//! line and in as many lines:
+//! line, in fewer lines:
 //! ```
 //! use reach_filter::{FnMeasurement, FnProcess, Ukf, UkfOptions, Covariance};
 //! let fx = FnProcess::new(4, |x, _t, dt, out| {
