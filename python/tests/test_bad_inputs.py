@@ -472,3 +472,16 @@ def test_a_design_too_stiff_for_the_step_names_the_design_not_only_dt():
     }
     with pytest.raises(reach.InputError, match=r"^dt = 0.01 s: .*check the design's material"):
         reach.Fish({"name": "stiff", "segments": [seg]})
+
+
+def test_a_calibration_for_a_log_of_angles_is_refused(tmp_path):
+    """A log of bend angles has no raw outputs to calibrate: `calibration=` used to be ignored
+    while the summary named it as applied; it is refused with the CLI's message, and the same
+    log replays without it."""
+    log = tmp_path / "angles.csv"
+    rows = ["t,bend_1,bend_2,bend_3"] + [f"{k / 12!r},0,0,0" for k in range(40)]
+    log.write_text("\n".join(rows) + "\n")
+    with pytest.raises(reach.InputError, match=r"angles\.csv: its header has bend_i columns"):
+        reach.replay(log, calibration=TRIALS / "calibration.toml")
+    run = reach.replay(log)
+    assert len(run.estimate["t"]) == 40
