@@ -34,6 +34,20 @@ fn replay_calibrated(log: &Path, out: &Path) -> Output {
         .unwrap()
 }
 
+/// `reach fit-stiffness LOG --calibration <committed> EXTRA... [--out OUT]`.
+fn fit_calibrated(log: &Path, out: Option<&Path>, extra: &[&str]) -> Output {
+    let mut c = reach();
+    c.arg("fit-stiffness")
+        .arg(log)
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .args(extra);
+    if let Some(out) = out {
+        c.arg("--out").arg(out);
+    }
+    c.output().unwrap()
+}
+
 /// `reach simulate --quiet --config DIR/NAME.toml --out OUT EXTRA...`, with `toml` written to
 /// DIR/NAME.toml first.
 fn simulate_toml(dir: &Path, name: &str, toml: &str, out: &Path, extra: &[&str]) -> Output {
@@ -73,14 +87,7 @@ fn a_log_too_short_to_fit_exits_2_instead_of_panicking() {
     let log = dir.join("short.csv");
     // 40 rows at 12 Hz end at 3.25 s, inside the ucsd-3 gait's ramp and settling period.
     std::fs::write(&log, head_of_t1(40)).unwrap();
-    let cal = trials().join("calibration.toml");
-    let o = reach()
-        .arg("fit-stiffness")
-        .arg(&log)
-        .arg("--calibration")
-        .arg(&cal)
-        .output()
-        .unwrap();
+    let o = fit_calibrated(&log, None, &[]);
     let e = status(&o, 2, "fit-stiffness on 40 rows");
     assert!(
         e.contains(log.to_str().unwrap()) && e.contains("gait period") && !e.contains("panicked"),
@@ -708,15 +715,7 @@ fn fit_stiffness_refuses_a_log_that_starts_long_after_the_gaits_origin() {
     let dir = scratch("refusals-fit-late");
     let log = dir.join("late.csv");
     std::fs::write(&log, jumped_log(40, 1, 20.0, false)).unwrap();
-    let out = reach()
-        .arg("fit-stiffness")
-        .arg(&log)
-        .arg("--calibration")
-        .arg(trials().join("calibration.toml"))
-        .arg("--out")
-        .arg(dir.join("stiffness.toml"))
-        .output()
-        .unwrap();
+    let out = fit_calibrated(&log, Some(&dir.join("stiffness.toml")), &[]);
     let err = status(&out, 2, "fit-stiffness");
     assert!(err.contains(&log.display().to_string()), "{err}");
     assert!(err.contains("starts at t = 20 s"), "{err}");
@@ -1256,13 +1255,7 @@ fn csv_dialects_and_bare_cr_line_ends_are_named_in_every_reader() {
     assert!(!out.exists());
     let e = status(&stream_of(&cr), 2, "stream of CR lines");
     assert!(e.contains(&format!("<stdin>: {want}")), "{e}");
-    let o = reach()
-        .arg("fit-stiffness")
-        .arg(&log)
-        .arg("--calibration")
-        .arg(trials().join("calibration.toml"))
-        .output()
-        .unwrap();
+    let o = fit_calibrated(&log, None, &[]);
     let e = status(&o, 2, "fit-stiffness of CR lines");
     assert!(e.contains(&format!("{}: {want}", log.display())), "{e}");
 }
@@ -1470,13 +1463,7 @@ fn a_raw_value_the_calibration_overflows_is_a_bad_row() {
     let e = status(&replay_calibrated(&log, &out), 2, "replay");
     assert!(e.contains(&format!("{}: {want}", log.display())), "{e}");
     assert!(!out.exists());
-    let o = reach()
-        .arg("fit-stiffness")
-        .arg(&log)
-        .arg("--calibration")
-        .arg(trials().join("calibration.toml"))
-        .output()
-        .unwrap();
+    let o = fit_calibrated(&log, None, &[]);
     let e = status(&o, 2, "fit-stiffness");
     assert!(e.contains(&format!("{}: {want}", log.display())), "{e}");
     let e = status(&stream_of(&text), 0, "stream");
@@ -1802,15 +1789,7 @@ fn a_calibration_for_a_log_without_raw_outputs_is_refused() {
         );
     }
     let out = dir.join("stiffness.toml");
-    let o = reach()
-        .arg("fit-stiffness")
-        .arg(&bend)
-        .arg("--calibration")
-        .arg(&cal)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = fit_calibrated(&bend, Some(&out), &[]);
     let e = status(&o, 2, "fit-stiffness");
     assert!(
         e.contains("measurements.csv") && e.contains("--calibration"),
@@ -1932,15 +1911,7 @@ fn a_stiffness_fit_that_explains_no_bend_of_a_sensor_writes_nothing() {
     let log = dir.join("dead.csv");
     std::fs::write(&log, dead.join("\n") + "\n").unwrap();
     let out = dir.join("stiffness.toml");
-    let o = reach()
-        .arg("fit-stiffness")
-        .arg(&log)
-        .arg("--calibration")
-        .arg(trials().join("calibration.toml"))
-        .args(["--delay-s", "0.1", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = fit_calibrated(&log, Some(&out), &["--delay-s", "0.1"]);
     let e = status(&o, 2, "fit-stiffness of a dead raw_2");
     assert!(e.contains("dead.csv: column raw_2 (A2)"), "{e}");
     assert!(e.contains("nothing is written"), "{e}");
@@ -1966,14 +1937,6 @@ fn a_run_output_name_taken_by_a_directory_or_fifo_is_refused_before_the_run() {
         e.contains("summary.json exists and is not a regular file (a directory)"),
         "{e}"
     );
-    let names = |d: &Path| {
-        let mut v: Vec<String> = std::fs::read_dir(d)
-            .unwrap()
-            .map(|f| f.unwrap().file_name().to_string_lossy().into_owned())
-            .collect();
-        v.sort();
-        v
-    };
     assert_eq!(names(&blocked), ["summary.json"]);
     let fifo_dir = dir.join("fifo");
     std::fs::create_dir_all(&fifo_dir).unwrap();
@@ -1983,15 +1946,7 @@ fn a_run_output_name_taken_by_a_directory_or_fifo_is_refused_before_the_run() {
         .status()
         .unwrap();
     assert!(made.success());
-    let o = reach()
-        .arg("replay")
-        .arg(trials().join("T1.csv"))
-        .arg("--calibration")
-        .arg(trials().join("calibration.toml"))
-        .args(["--quiet", "--out"])
-        .arg(&fifo_dir)
-        .output()
-        .unwrap();
+    let o = replay_calibrated(&trials().join("T1.csv"), &fifo_dir);
     let e = status(&o, 2, "replay into a directory with an estimate.csv FIFO");
     assert!(
         e.contains("estimate.csv exists and is not a regular file (a FIFO"),
