@@ -10,15 +10,9 @@
 # Prints the load average before and after, then one table; the raw JSON lines go to
 # target/mujoco-compare.jsonl.
 set -euo pipefail
-root="$(cd "$(dirname "$0")/../.." && pwd)"
-venv="${VENV:-$root/target/mujoco-venv}"
+source "$(dirname "$0")/../common.sh"
 version="${MUJOCO_VERSION:-4.2.0}"
-if [ ! -x "$venv/bin/python" ]; then
-  python3 -m venv "$venv"
-fi
-"$venv/bin/python" -m pip install --quiet "mujoco==$version" scipy
-cargo build --quiet --release -p assrsim --example dry_rod --manifest-path "$root/Cargo.toml"
-bin="$root/target/release/examples/dry_rod"
+bench_setup mujoco "mujoco==$version" scipy
 raw="$root/target/mujoco-compare.jsonl"
 echo "before: $(uptime)"
 "$venv/bin/python" - "$bin" "$root/benches/mujoco/chain.py" "$raw" <<'PY'

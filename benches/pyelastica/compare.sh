@@ -6,15 +6,9 @@
 #   bash benches/pyelastica/compare.sh            # venv in target/pyelastica-venv
 #   VENV=/tmp/pe bash benches/pyelastica/compare.sh
 set -euo pipefail
-root="$(cd "$(dirname "$0")/../.." && pwd)"
-venv="${VENV:-$root/target/pyelastica-venv}"
+source "$(dirname "$0")/../common.sh"
 version="${PYELASTICA_VERSION:-1.0.0}"
-if [ ! -x "$venv/bin/python" ]; then
-  python3 -m venv "$venv"
-fi
-"$venv/bin/python" -m pip install --quiet "pyelastica==$version"
-cargo build --quiet --release -p assrsim --example dry_rod --manifest-path "$root/Cargo.toml"
-bin="$root/target/release/examples/dry_rod"
+bench_setup pyelastica "pyelastica==$version"
 printf '%-9s %-12s %-14s %-16s %-16s %s\n' elements "assrsim sub" "PyElastica sub" "assrsim ms/sim s" "PyElastica ms/s" "PyElastica/assrsim"
 for k in 2 4 8; do
   a="$("$bin" "$k" lumped)"
