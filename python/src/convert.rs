@@ -377,6 +377,59 @@ pub fn require_bools(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<()> {
     )))
 }
 
+static NUMBERS_REAL: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static NUMPY_BOOL: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+
+/// Whether a numeric array-like (`z`, `torques`) holds real numbers, else an
+/// [`errors::InputError`] naming it and what it holds. numpy's cast to float, which the
+/// conversion uses, reads True as 1, a complex number as its real part (with only a warning),
+/// a date as its count of days since 1970 and a numeric str as its number: each would be taken
+/// as a reading or a torque the user did not mean. Integers are real numbers (a raw output
+/// is often an ADC count), and None in a list of objects is numpy's NaN, a missing reading.
+/// What numpy cannot make a 1-D array of is left to the conversion, which names the shape.
+/// Called before the conversion, so that numpy's cast warns of nothing.
+pub fn require_reals(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<()> {
+    let py = obj.py();
+    let Ok(arr) = py.import("numpy")?.call_method1("asarray", (obj,)) else {
+        return Ok(());
+    };
+    if arr.getattr("ndim")?.extract::<usize>()? != 1 {
+        return Ok(());
+    }
+    let dtype = arr.getattr("dtype")?;
+    let kind: String = dtype.getattr("kind")?.extract()?;
+    let what = match kind.as_str() {
+        "f" | "i" | "u" => return Ok(()),
+        "O" => {
+            let real = NUMBERS_REAL.import(py, "numbers", "Real")?;
+            let np_bool = NUMPY_BOOL.import(py, "numpy", "bool_")?;
+            let mut odd = None;
+            for item in arr.call_method0("ravel")?.try_iter()? {
+                let item = item?;
+                let is_real = item.is_instance(real)?
+                    && !item.is_instance_of::<PyBool>()
+                    && !item.is_instance(np_bool)?;
+                if !item.is_none() && !is_real {
+                    odd = Some(item.get_type().name()?.to_string());
+                    break;
+                }
+            }
+            match odd {
+                None => return Ok(()),
+                Some(ty) => format!("an entry of type {ty}"),
+            }
+        }
+        "b" => format!("values of dtype {dtype} (True would be read as 1)"),
+        "c" => format!("values of dtype {dtype} (the imaginary part would be dropped)"),
+        "M" | "m" => format!("values of dtype {dtype} (a date or duration is no reading)"),
+        "U" | "S" => format!("values of dtype {dtype} (text; convert it with float() first)"),
+        _ => format!("values of dtype {dtype}"),
+    };
+    Err(errors::input(format!(
+        "{name}: expected real numbers (float or int), got {what}"
+    )))
+}
+
 /// A 1-D array-like argument (`name`, e.g. `z`), converted to `T` as numpy casts it (a masked
 /// array to its data: the callers above read the mask). What numpy cannot make a 1-D array of
 /// `T` (None, a nested list, a 2-D array, text that is no number) is an [`errors::InputError`]

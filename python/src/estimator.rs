@@ -16,7 +16,9 @@ use reach_cli::lab::Stiffness;
 use reach_cli::log_input::{Feed, LabOptions, late_start_warning};
 use reach_cli::trial::{TrialHeader, TrialRow};
 
-use crate::convert::{arg, masked_vector_arg, path_arg, require_bools, scenario_arg, vector_arg};
+use crate::convert::{
+    arg, masked_vector_arg, path_arg, require_bools, require_reals, scenario_arg, vector_arg,
+};
 use crate::errors;
 
 /// Health mean and standard deviation, one entry per actuator.
@@ -165,8 +167,9 @@ impl Estimator {
     ///     t (float): the sample's time stamp (s), >= 0 (the gait's start), increasing from
     ///         sample to sample.
     ///     z (array-like of float): one value per sensor, sensor i on actuator i (A1 first):
-    ///         angles in rad, or raw outputs when the estimator has a calibration. NaN, or a
-    ///         masked entry of a `numpy.ma.MaskedArray`, is a sensor without a reading.
+    ///         angles in rad, or raw outputs when the estimator has a calibration. NaN, None
+    ///         in a list, or a masked entry of a `numpy.ma.MaskedArray`, is a sensor without a
+    ///         reading.
     ///     present (array-like of bool, optional): False where a sensor has no reading (its
     ///         value is ignored); a sensor is read where it is present and `z` is not masked.
     ///         True/False only (a bool array or a list of bools): numbers and str are refused.
@@ -177,7 +180,8 @@ impl Estimator {
     ///     actuator (the stream's `health_hat_i`, `health_sd_i`).
     ///
     /// Raises:
-    ///     reach.InputError: `z` or `present` not a 1-D array-like of one value per sensor (or
+    ///     reach.InputError: `z` or `present` not a 1-D array-like of one value per sensor, `z`
+    ///         not of real numbers (bools, complex numbers, dates or text are refused, not cast; or
     ///         `present` a masked array with masked entries, or not of bools), a present value
     ///         that is not finite, a negative time, or a sample the estimator refuses (time not
     ///         increasing, a gap beyond `max_gap_s`); the estimator is then unchanged. `t` not a
@@ -206,6 +210,7 @@ impl Estimator {
             )));
         }
         let per_sensor = format!("{n} values, one per sensor");
+        require_reals(&format!("{at}: z"), z)?;
         let (z, masked): (Vec<f64>, _) = masked_vector_arg(&format!("{at}: z"), z, &per_sensor)?;
         if z.len() != n {
             return Err(errors::input(format!(

@@ -13,7 +13,7 @@ use pyo3::types::IntoPyDict;
 use assrsim::{FishDesign, Gait, Model, State, StepError, Stepper, Waveform};
 use reach::error::Num;
 
-use crate::convert::{arg, vector_arg};
+use crate::convert::{arg, require_reals, vector_arg};
 use crate::errors;
 
 /// A simulated soft fish to drive with your own torques.
@@ -125,12 +125,14 @@ impl Fish {
     ///     float: the time after the step (s).
     ///
     /// Raises:
-    ///     reach.InputError: `torques` not a 1-D array-like of one number per actuator, a
+    ///     reach.InputError: `torques` not a 1-D array-like of one real number per actuator
+    ///         (bools, complex numbers, dates or text are refused, not cast), a
     ///         torque that is not finite, or a masked array with masked entries (a torque
     ///         cannot be missing; an all-unmasked one is taken as its data).
     ///     reach.ReachError: the body diverged under the torques (the fish is then unchanged).
     fn step(&mut self, torques: &Bound<'_, PyAny>) -> PyResult<f64> {
         let n = self.gait.tau_offset.len();
+        require_reals("torques", torques)?;
         let u: Vec<f64> = vector_arg(
             "torques",
             torques,

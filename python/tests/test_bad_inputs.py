@@ -71,7 +71,7 @@ def test_push_z_of_the_wrong_shape_names_z(z, shape):
 
 def test_push_z_that_is_no_number_names_z():
     est = reach.Estimator("ucsd-3")
-    with pytest.raises(reach.InputError, match=r"z: .*could not convert string to float"):
+    with pytest.raises(reach.InputError, match=r"z: expected real numbers .*dtype <U1 \(text"):
         est.push(0.0, ["a", "b", "c"])
     with pytest.raises(reach.InputError, match=r"present: expected a 1-D array-like"):
         est.push(0.0, [0.0, 0.0, 0.0], [[True, True, True]])
@@ -82,7 +82,7 @@ def test_fish_step_with_torques_of_the_wrong_shape_names_torques():
     for bad in (None, [[0.0, 0.0, 0.0]], np.zeros((3, 1))):
         with pytest.raises(reach.InputError, match=r"torques: expected a 1-D array-like of 3"):
             fish.step(bad)
-    with pytest.raises(reach.InputError, match="torques: .*could not convert"):
+    with pytest.raises(reach.InputError, match="torques: expected real numbers .*text"):
         fish.step(["a", "b", "c"])
     with pytest.raises(reach.InputError, match=r"torques: .*got str of shape \(\)"):
         fish.step("abc")
@@ -91,6 +91,41 @@ def test_fish_step_with_torques_of_the_wrong_shape_names_torques():
     fish.step(np.zeros(3, dtype=np.float32))
     fish.step(np.zeros(6)[::2])
     assert fish.t == pytest.approx(0.02)
+
+
+@pytest.mark.parametrize(
+    "z, what",
+    [
+        (np.array([True, False, True]), "dtype bool"),
+        ([True, False, True], "dtype bool"),
+        (np.array([0.01 + 0.5j] * 3), "dtype complex128"),
+        (np.array(["2020-01-01"] * 3, dtype="datetime64[D]"), "dtype datetime64"),
+        (np.array(["0.01"] * 3), "dtype <U4"),
+        (["0.01", "0.02", "0.03"], "dtype <U4"),
+        (np.array([0.01, "x", 0.02], dtype=object), "an entry of type str"),
+        (np.array([0.01, True, 0.02], dtype=object), "an entry of type bool"),
+    ],
+)
+def test_z_and_torques_that_are_no_real_numbers_are_refused_not_cast(z, what):
+    """numpy's cast read True as 1 rad, a complex number as its real part, a date as its day
+    count (18 262: every health estimate went to its bound) and "0.01" as 0.01."""
+    est = reach.Estimator("ucsd-3")
+    with pytest.raises(reach.InputError, match=r"t = 0 s: z: expected real numbers") as e:
+        est.push(0.0, z)
+    assert what in str(e.value), str(e.value)
+    assert est.counters()["samples"] == 0
+    fish = reach.Fish("ucsd-3")
+    with pytest.raises(reach.InputError, match=r"^torques: expected real numbers") as e:
+        fish.step(z)
+    assert what in str(e.value), str(e.value)
+    assert fish.t == 0.0
+    # What stays accepted: ints (ADC counts), float16/32 and, in a list, None for no reading.
+    est.push(0.0, np.array([0, 1, 2], dtype=np.int16))
+    est.push(1 / 12, np.zeros(3, dtype=np.float16))
+    hat, _ = est.push(2 / 12, [0.01, None, 0.02])
+    assert np.all(np.isfinite(hat)) and est.counters()["samples"] == 3
+    fish.step([0, 0, 0])
+    assert fish.t > 0.0
 
 
 def test_push_refuses_a_negative_time_like_reach_stream():
