@@ -275,6 +275,74 @@ fn ros2_bag_of_bend_topics_replays_like_the_csv_in_any_order() {
     assert_eq!(max_diff(&dir.join("bag"), &dir.join("unsorted")), 0.0);
 }
 
+/// A robot's sensor drivers stamp with their own clocks, so one sample's messages differ by a
+/// fraction of a millisecond. Each /bend_k here is stamped up to ±0.4 ms off the sample
+/// (a fixed pattern per topic and sample). Such a bag was refused: every message made a
+/// sample of its own, and the median period came out at a fifth of `run.dt`. The messages
+/// within `[log] sync_window_s` (default half a step) now make one sample, at the mean of their
+/// stamps, so the bag replays with the CSV's 150 samples, at times within 0.4 ms of them, and
+/// with health within 0.01 of the CSV replay. That is a tenth of the 0.1 band the rating
+/// counts as found: 0.4 ms of a 1 Hz gait moves a bend reading by about 1e-3 rad, a tenth
+/// of the sensor's noise.
+#[test]
+fn a_bag_whose_topics_are_stamped_apart_groups_into_the_csvs_samples() {
+    let dir = scratch("mcap-input-ros2-sync");
+    let (sc, sim) = simulate(&dir, BEND_SCENARIO, &[]);
+    let csv = dir.join("samples.csv");
+    samples_after_t0(&sim, &csv);
+    let mut msgs = bend_messages(&sim.join("measurements.csv"));
+    for (i, m) in msgs.iter_mut().enumerate() {
+        // -0.4 .. +0.4 ms in 0.1 ms steps, different for each topic and sample.
+        let off = ((i * 7) % 9) as i64 * 100_000 - 400_000;
+        m.2 = (m.2 as i64 + off) as u64;
+    }
+    let bag = dir.join("apart.mcap");
+    write_bag(&bag, &msgs);
+    ok(replay(&csv, Some(&sc), &dir.join("from-csv"), &[]));
+    ok(replay(&bag, Some(&sc), &dir.join("from-bag"), &[]));
+    let (a, b) = (
+        Table::estimate(&dir.join("from-bag")),
+        Table::estimate(&dir.join("from-csv")),
+    );
+    let (ta, tb) = (a.numbers("t"), b.numbers("t"));
+    assert_eq!(ta.len(), tb.len());
+    let dt = ta
+        .iter()
+        .zip(&tb)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    assert!(dt <= 0.4e-3 + 1e-9, "sample times {dt} s off");
+    for k in 1..=5 {
+        let name = format!("health_hat_{k}");
+        let (ha, hb) = (a.numbers(&name), b.numbers(&name));
+        let d = ha
+            .iter()
+            .zip(&hb)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        assert!(d <= 0.01, "{name}: bag and CSV differ by {d}");
+    }
+    // Not vacuous: the failure was seen, and with no window the bag is refused as before.
+    assert!(a.numbers("health_hat_1")[149] < 0.7);
+    let text = std::fs::read_to_string(&sc).unwrap();
+    for (name, window, want) in [
+        ("exact", "0.0", "median sample period"),
+        (
+            "whole-step",
+            "0.01",
+            "[log] sync_window_s = 0.01: must be at least 0 and less than",
+        ),
+        ("negative", "-1e-3", "[log] sync_window_s = -0.001"),
+    ] {
+        let cfg = dir.join(format!("{name}.toml"));
+        std::fs::write(&cfg, format!("{text}\n[log]\nsync_window_s = {window}\n")).unwrap();
+        let out = replay(&bag, Some(&cfg), &dir.join(name), &[]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        assert!(err.contains(want), "{name}: no {want:?} in {err}");
+    }
+}
+
 /// Bad logs exit 2 and name the topic and the log time: a truncated file, an unknown topic,
 /// a wrong message type, a NaN in a message, and one topic twice at one stamp.
 #[test]

@@ -12,8 +12,9 @@
 //! entry. The scenario's `[log.topics]` maps topics to measurement names (default: `/imu_k` for
 //! the IMU on actuator k, `/bend_k` for its bend sensor); `[log] ignore` lists topics to skip.
 //! Times: an Imu's `header.stamp`; the headerless std_msgs types use the message's log time.
-//! Messages are sorted by that time (stable), and all messages with the same time (to the ns)
-//! make one sample; one topic twice at the same time is an error. With `--calibration` bend
+//! Messages are sorted by that time (stable), and the messages within `[log] sync_window_s`
+//! (default: half a step) of a sample's first one make that sample, one per topic, at the mean
+//! of their times; one topic twice at the same time is an error. With `--calibration` bend
 //! values are raw sensor outputs (voltages) mapped to angles, else angles (rad).
 //!
 //! Every error names the file, the topic and the message's log time (s).
@@ -54,6 +55,29 @@ pub struct LogSection {
     /// Topics in the bag that feed nothing (any other unmapped topic is an error).
     #[serde(default)]
     pub ignore: Vec<String>,
+    /// Messages stamped within this window of a sample's first message join that sample
+    /// (ROS's approximate-time synchronisation), unless their topic is already in it.
+    /// Default: half of `run.dt`. Units: s; `0 <= sync_window_s < run.dt`.
+    pub sync_window_s: Option<f64>,
+}
+
+impl LogSection {
+    /// The sample window in ns for a scenario step `dt` (s), or why the given one cannot be
+    /// used. Why a window at all: the drivers of a robot's sensors stamp their messages with
+    /// their own clocks, so one sample's messages differ by a fraction of a millisecond, and
+    /// grouping only equal stamps made every message a sample of its own.
+    pub fn sync_window_ns(&self, dt: f64) -> Result<u64, String> {
+        let w = self.sync_window_s.unwrap_or(0.5 * dt);
+        if !(w.is_finite() && w >= 0.0 && w < dt) {
+            return Err(format!(
+                "[log] sync_window_s = {}: must be at least 0 and less than run.dt = {} s \
+                 (a window of a whole step would merge consecutive samples)",
+                reach::error::Num(w),
+                reach::error::Num(dt)
+            ));
+        }
+        Ok((w * 1e9).round() as u64)
+    }
 }
 
 /// What one topic feeds.
@@ -355,6 +379,9 @@ impl McapLog {
     ) -> Result<SampleLog, McapInError> {
         let names = measurement_names(sc);
         let log: LogSection = log_section(sc).map_err(|e| self.err(e))?;
+        let window = log
+            .sync_window_ns(sc.dt)
+            .map_err(|e| self.err(format!("{}: {e}", sc.source)))?;
         let routes = routes(sc, &log, &names).map_err(|e| self.err(e))?;
         // Rows of a bend sensor's measurement (calibrated when a calibration is given).
         let bend_actuator: Vec<Option<usize>> = sc
@@ -470,23 +497,45 @@ impl McapLog {
         values.sort_by_key(|v| v.0);
         let mut t = Vec::new();
         let mut z: Vec<Vec<f64>> = Vec::new();
-        let mut seen: Vec<(usize, usize)> = Vec::new();
+        // The open sample: its first stamp, and per row the topic and stamp that filled it.
+        let mut first: Option<u64> = None;
+        let mut seen: Vec<(usize, usize, u64)> = Vec::new();
+        let close = |seen: &[(usize, usize, u64)], t: &mut Vec<f64>| {
+            // The sample's time is the mean of its messages' stamps (one per topic), the best
+            // estimate of the instant the sensors were read.
+            let mut topics: Vec<(usize, u64)> = seen.iter().map(|&(a, _, s)| (a, s)).collect();
+            topics.sort_unstable();
+            topics.dedup();
+            let sum: u128 = topics.iter().map(|&(_, s)| u128::from(s)).sum();
+            t.push(sum as f64 / topics.len() as f64 * 1e-9);
+        };
         for (stamp, ti, row, v, log_time) in values {
-            let ts = secs(stamp);
-            if t.last() != Some(&ts) {
-                t.push(ts);
+            if let Some((_, _, s)) = seen.iter().find(|&&(a, r, _)| a == ti && r == row) {
+                if *s == stamp {
+                    return Err(self.err(format!(
+                        "topic {} at log time {} s: a second message stamped {} s (one sample \
+                         per topic and stamp)",
+                        topic_ids[ti],
+                        secs(log_time),
+                        secs(stamp)
+                    )));
+                }
+            }
+            let joins = first.is_some_and(|f| stamp == f || stamp - f < window)
+                && !seen.iter().any(|&(a, r, _)| a == ti && r == row);
+            if !joins {
+                if first.is_some() {
+                    close(&seen, &mut t);
+                }
+                first = Some(stamp);
                 z.push(vec![f64::NAN; names.len()]);
                 seen.clear();
             }
-            if seen.iter().any(|&(a, r)| a == ti && r == row) {
-                return Err(self.err(format!(
-                    "topic {} at log time {} s: a second message stamped {ts} s (one sample per topic and stamp)",
-                    topic_ids[ti],
-                    secs(log_time)
-                )));
-            }
-            seen.push((ti, row));
+            seen.push((ti, row, stamp));
             z.last_mut().expect("a row was pushed")[row] = v;
+        }
+        if first.is_some() {
+            close(&seen, &mut t);
         }
         for (topic, route) in &routes {
             if !topic_ids.contains(&topic.as_str()) {
