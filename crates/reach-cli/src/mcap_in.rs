@@ -251,6 +251,7 @@ impl McapLog {
 
     fn reach_samples(&self, sc: &Scenario) -> Result<SampleLog, McapInError> {
         let names = measurement_names(sc);
+        self.check_recorded_robot(sc, &names)?;
         let mut t = Vec::new();
         let mut z = Vec::new();
         for m in self
@@ -326,6 +327,75 @@ impl McapLog {
             z.push(row);
         }
         self.finish(names, t, z)
+    }
+
+    /// A REACH recording read with another scenario (`--config`) must come from the same robot:
+    /// the body its recorded scenario swam ([`crate::scenario::body_mismatch`]) and every
+    /// measurement the scenario expects (a sensor the robot did not carry would never get a
+    /// sample, and the filter would run on fewer sensors than its scenario says, silently).
+    /// Without the recorded scenario (or one this version no longer reads) every measurement of
+    /// the scenario must occur in some message instead.
+    fn check_recorded_robot(&self, sc: &Scenario, names: &[String]) -> Result<(), McapInError> {
+        let recorded = self.scenario_text.as_deref().and_then(|text| {
+            Scenario::from_toml(text, &format!("{} (recorded scenario)", self.file)).ok()
+        });
+        let measured: Vec<String> = match &recorded {
+            Some(rec) => {
+                if let Some(why) = crate::scenario::body_mismatch(
+                    &rec.truth_design,
+                    "the recorded robot",
+                    &sc.truth_design,
+                    &format!("the fish of {}", sc.source),
+                ) {
+                    return Err(self.err(format!(
+                        "{why}: the log comes from another robot; replay it with its own \
+                         scenario (leave --config out to use the recorded one)"
+                    )));
+                }
+                measurement_names(rec)
+            }
+            None => {
+                let mut seen: Vec<String> = Vec::new();
+                for m in self
+                    .messages
+                    .iter()
+                    .filter(|m| m.topic == REACH_MEASUREMENTS)
+                {
+                    let v: serde_json::Value = match serde_json::from_slice(&m.data) {
+                        Ok(v) => v,
+                        Err(_) => continue, // named, with its time, by the reading below
+                    };
+                    if let Some(values) = v["values"].as_object() {
+                        for (k, x) in values {
+                            if !x.is_null() && !seen.contains(k) {
+                                seen.push(k.clone());
+                            }
+                        }
+                    }
+                }
+                seen
+            }
+        };
+        let missing: Vec<&str> = names
+            .iter()
+            .filter(|n| !measured.contains(n))
+            .map(String::as_str)
+            .collect();
+        if !missing.is_empty() {
+            return Err(self.err(format!(
+                "the scenario ({}) measures {} but the recording has no such sensor ({}): \
+                 it comes from a robot with other sensors; give the scenario of the robot that \
+                 recorded it",
+                sc.source,
+                missing.join(", "),
+                if recorded.is_some() {
+                    "recorded scenario"
+                } else {
+                    "no message holds it"
+                }
+            )));
+        }
+        Ok(())
     }
 
     fn finish(
