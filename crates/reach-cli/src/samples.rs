@@ -159,11 +159,28 @@ impl MeasurementHeader {
                 ))
             })
             .collect::<Result<Vec<usize>, String>>()?;
-        let unknown = columns[1..]
+        let unknown: Vec<String> = columns[1..]
             .iter()
             .filter(|c| !names.contains(c))
             .cloned()
             .collect();
+        // A column that names a sensor on an actuator this fish does not have (`bend_8` in a
+        // log read for a four-actuator fish) is not an extra column to ignore: the log comes
+        // from another robot, and estimating it with this one's model gives wrong health.
+        let n = sc.n_actuators();
+        let beyond: Vec<&str> = unknown
+            .iter()
+            .filter(|c| column_actuator(c).is_some_and(|k| k > n))
+            .map(String::as_str)
+            .collect();
+        if !beyond.is_empty() {
+            return Err(format!(
+                "column(s) {} name actuators the fish of {} does not have (it has {n}): the log \
+                 comes from another robot; give the scenario of the robot that wrote it (--config)",
+                beyond.join(", "),
+                sc.source
+            ));
+        }
         Ok(MeasurementHeader {
             columns,
             unknown,
@@ -188,6 +205,22 @@ impl MeasurementHeader {
             .collect::<Result<Vec<f64>, BadRow>>()?;
         Ok(SampleRow { t, z, health: None })
     }
+}
+
+/// The actuator (1-based) a per-actuator column names: `bend_k`, `raw_k`, `health_k`, `flow_k`
+/// and `imu_k_ax`/`_ay`/`_wz`; None for any other column.
+fn column_actuator(column: &str) -> Option<usize> {
+    if let Some(rest) = column.strip_prefix("imu_") {
+        let (k, comp) = rest.split_once('_')?;
+        return ["ax", "ay", "wz"]
+            .contains(&comp)
+            .then(|| k.parse().ok())
+            .flatten();
+    }
+    ["bend_", "raw_", "health_", "flow_"]
+        .iter()
+        .find_map(|p| column.strip_prefix(p))
+        .and_then(|k| k.parse().ok())
 }
 
 /// One data row on the scenario's measurement rows, from either CSV layout.
