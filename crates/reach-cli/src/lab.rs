@@ -60,6 +60,16 @@ pub fn ucsd3_scenario() -> Scenario {
         .expect("the embedded ucsd-3 scenario is valid (checked by a unit test)")
 }
 
+/// Whether `design` is the laboratory fish's body (ucsd-3, whose pumps [`FULL_FLOW_ML_MIN`]
+/// lists), whatever its element counts and stiffness: the fish a trial log's `flow_i` columns
+/// are written for.
+pub fn has_lab_pumps(design: &FishDesign) -> bool {
+    FishDesign::preset("ucsd-3").is_ok_and(|lab| {
+        crate::scenario::body_mismatch(design, "", &lab, "").is_none()
+            && design.n_actuators() == FULL_FLOW_ML_MIN.len()
+    })
+}
+
 /// Torque amplitude per unit pump flow of each actuator: the preset amplitude at full flow
 /// divided by the full-capacity flow (the model maps flow amplitude to torque linearly).
 /// Units: N·m per ml/min.
@@ -297,9 +307,11 @@ pub fn generate_trial(
     let mut header = vec!["t".to_string()];
     header.extend((1..=n).map(|i| format!("raw_{i}")));
     header.extend((1..=n).map(|i| format!("health_{i}")));
-    // The pump capacities are those of the lab fish; for a fish with more actuators there is
-    // no pump to command, and the optional flow columns are left out rather than written NaN.
-    let flows = n <= FULL_FLOW_ML_MIN.len();
+    // The pump capacities are those of the lab fish (ucsd-3); any other fish has pumps of
+    // unknown capacity (or fewer actuators than the table, whose flows would then be another
+    // actuator's), so the optional flow columns are left out rather than written in the lab's
+    // ml/min.
+    let flows = has_lab_pumps(&sc.truth_design);
     if flows {
         header.extend((1..=n).map(|i| format!("flow_{i}")));
     }
