@@ -15,6 +15,7 @@ mod lab;
 mod mcap_input;
 mod progress;
 mod refusals;
+mod robots;
 mod simulate;
 mod stream;
 mod stream_long;

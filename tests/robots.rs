@@ -1,0 +1,146 @@
+//! Logs of robots other than the fixtures' (the robot sweep of 2026-12-24: 3, 4, 6 and 8
+//! actuators, shorter and longer bodies, other sensors). A log is estimated with the model of
+//! the robot that wrote it; one read with another robot's scenario is refused, naming the
+//! difference, instead of being estimated with the wrong body (a four-actuator recording read
+//! as an eight-actuator fish put four actuators without sensors near 0 health, silently).
+
+use std::path::Path;
+use std::process::Output;
+
+use crate::cli::{Table, ok, replay, scratch, simulate, stream};
+
+/// Four 0.2 m actuators (0.8 m), bend sensors on all, A3 failing to 0 at 1 s, 2.5 s.
+fn four(length: f64) -> String {
+    let seg = format!(
+        "[[fish.segments]]\nkind = \"actuator\"\nlength = {length}\nelements = 4\n\
+         youngs_modulus = 1e6\ndensity = 1000.0\nsection = {{ shape = \"circle\", diameter = 0.1 }}\n"
+    );
+    format!(
+        "[run]\nduration = 2.5\n[[health]]\nactuator = 3\ntime = 1.0\nvalue = 0.0\n\
+         [fish]\n{}",
+        seg.repeat(4)
+    )
+}
+
+fn refused(o: &Output, needles: &[&str]) {
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "expected exit 2: {e}");
+    for n in needles {
+        assert!(e.contains(n), "stderr lacks {n:?}: {e}");
+    }
+}
+
+fn final_health(dir: &Path) -> Vec<f64> {
+    let t = Table::estimate(dir);
+    (1..=4)
+        .map(|i| *t.numbers(&format!("health_hat_{i}")).last().unwrap())
+        .collect()
+}
+
+/// A four-actuator fish's run.mcap replays with its recorded scenario to the failure it
+/// recorded (A3 below 0.3 at the end, 1.5 s after it failed; the healthy ones within 0.3 of
+/// 1: the run's own estimates, 0.07 and 1.00-1.05). Read with the scenario of another robot it
+/// is refused (exit 2) by replay and stream alike, naming what differs: the actuator count
+/// (the default five-actuator fish), a segment length (the same four actuators, 0.25 m), or a
+/// sensor the recording does not carry.
+#[test]
+fn a_recording_is_refused_with_another_robots_scenario() {
+    let dir = scratch("robots-mcap");
+    let (_, sim) = simulate(&dir, &four(0.2), &[]);
+    let mcap = sim.join("run.mcap");
+    let own = dir.join("own");
+    ok(replay(&mcap, None, &own, &[]));
+    let h = final_health(&own);
+    assert!(h[2] < 0.3, "A3 failed but is estimated {h:?}");
+    for i in [0, 1, 3] {
+        assert!((h[i] - 1.0).abs() < 0.3, "A{} healthy but {h:?}", i + 1);
+    }
+
+    let five = dir.join("five.toml");
+    std::fs::write(&five, "[run]\nduration = 2.5\n").unwrap();
+    let longer = dir.join("longer.toml");
+    std::fs::write(&longer, four(0.25)).unwrap();
+    let more_sensors = dir.join("imu.toml");
+    std::fs::write(
+        &more_sensors,
+        four(0.2) + "[[sensors]]\nkind = \"imu\"\nactuators = [2]\n",
+    )
+    .unwrap();
+    for (sc, needles) in [
+        (&five, &["4 actuators", "five.toml 5"][..]),
+        (&longer, &["segment 1", "length 0.2 m against 0.25 m"][..]),
+        (&more_sensors, &["imu_2_ax", "no such sensor"][..]),
+    ] {
+        refused(&replay(&mcap, Some(sc), &dir.join("x"), &[]), needles);
+        assert!(!dir.join("x").exists());
+        refused(&stream(&mcap, Some(sc), &[]), needles);
+    }
+}
+
+/// A measurement table whose columns name an actuator the scenario's fish does not have
+/// (`imu_5_*`, `bend_5` of a five-actuator robot read with a four-actuator scenario) is refused
+/// naming those columns, where they were ignored as extra columns and the log estimated with
+/// the wrong body; the same table with its own scenario is read.
+#[test]
+fn a_table_naming_actuators_beyond_the_fish_is_refused() {
+    let dir = scratch("robots-table");
+    let sc5 = "[run]\nduration = 0.3\n[[sensors]]\nkind = \"imu\"\nactuators = [5]\n\
+               [[sensors]]\nkind = \"bend\"\nactuators = [1, 2, 3, 4]\n";
+    let (own, sim) = simulate(&dir, sc5, &["--truth-only"]);
+    let log = sim.join("measurements.csv");
+    let four_sc = dir.join("four.toml");
+    std::fs::write(
+        &four_sc,
+        four(0.2).replace("duration = 2.5", "duration = 0.3")
+            + "[[sensors]]\nkind = \"bend\"\nactuators = [2, 3, 4]\n",
+    )
+    .unwrap();
+    let needles = ["imu_5_ax", "imu_5_wz", "has 4", "another robot"];
+    refused(&replay(&log, Some(&four_sc), &dir.join("x"), &[]), &needles);
+    refused(&stream(&log, Some(&four_sc), &[]), &needles);
+    ok(replay(&log, Some(&own), &dir.join("own"), &[]));
+}
+
+/// `generate-trial` writes the commanded pump flows (`flow_i`, ml/min) for the lab fish only,
+/// whose pumps they are: on ucsd-3 a flow peaks at health × the pump's capacity once the 3 s
+/// ramp is over (A1 575 ml/min at health 1, A2 345 × 0.5; within 5 %, the square wave's
+/// smoothing). A three-actuator fish that is not ucsd-3 has pumps of unknown capacity, and its
+/// log leaves the columns out, where it was given the lab's capacities.
+#[test]
+fn generate_trial_writes_pump_flows_for_the_lab_fish_only() {
+    let dir = scratch("robots-flows");
+    let gen_to = |cfg: Option<&Path>, out: &Path, duration: &str| {
+        let mut cmd = crate::cli::reach();
+        cmd.args([
+            "generate-trial",
+            "--health",
+            "1,0.5,1",
+            "--duration",
+            duration,
+        ]);
+        if let Some(c) = cfg {
+            cmd.arg("--config").arg(c);
+        }
+        ok(cmd.arg("--out").arg(out).output().unwrap());
+        Table::parse(&std::fs::read_to_string(out).unwrap())
+    };
+    let lab = gen_to(None, &dir.join("lab.csv"), "4");
+    for (name, peak) in [("flow_1", 575.0), ("flow_2", 0.5 * 345.0)] {
+        let max = lab.numbers(name).iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        assert!(
+            max <= peak * 1.0001 && max >= 0.95 * peak,
+            "{name} peaks at {max}, expected about {peak}"
+        );
+    }
+    let three = dir.join("three.toml");
+    let seg = "[[fish.segments]]\nkind = \"actuator\"\nlength = 0.25\nelements = 2\n\
+               youngs_modulus = 1e6\ndensity = 1000.0\nsection = { shape = \"circle\", diameter = 0.08 }\n";
+    std::fs::write(&three, format!("[fish]\n{}", seg.repeat(3))).unwrap();
+    let other = gen_to(Some(&three), &dir.join("other.csv"), "0.2");
+    assert!(
+        !other.header.iter().any(|h| h.starts_with("flow_")),
+        "{:?}",
+        other.header
+    );
+    assert!(other.header.iter().any(|h| h == "health_3"));
+}
