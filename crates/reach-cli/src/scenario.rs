@@ -1318,6 +1318,68 @@ impl Scenario {
     }
 }
 
+/// How the body of `log` (the robot a log was recorded on, `log_label` such as "the recorded
+/// robot") differs from that of `model` (the scenario it is read with, `model_label` such as
+/// "the fish of robot.toml"), or None when they are the same robot: the same number of
+/// actuators and, segment by segment from the head, the same kind, length, cross-section and
+/// tapers (lengths and sizes to a relative 1e-9). The element counts and the material are the
+/// model's choice (`[truth]`, `[filter_model]`, `--stiffness`) and are not compared.
+pub fn body_mismatch(
+    log: &FishDesign,
+    log_label: &str,
+    model: &FishDesign,
+    model_label: &str,
+) -> Option<String> {
+    let (na, nb) = (log.n_actuators(), model.n_actuators());
+    if na != nb {
+        return Some(format!(
+            "{log_label} has {na} actuators, {model_label} {nb}"
+        ));
+    }
+    if log.segments.len() != model.segments.len() {
+        return Some(format!(
+            "{log_label} has {} segments, {model_label} {}",
+            log.segments.len(),
+            model.segments.len()
+        ));
+    }
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs());
+    let section = |s: &assrsim::CrossSection| match *s {
+        assrsim::CrossSection::Circle { diameter } => vec![diameter],
+        assrsim::CrossSection::Ellipse { height, width } => vec![f64::NAN, height, width],
+    };
+    let taper = |t: Option<f64>| t.unwrap_or(1.0);
+    for (i, (a, b)) in log.segments.iter().zip(&model.segments).enumerate() {
+        let (sa, sb) = (section(&a.section), section(&b.section));
+        let same_section = sa.len() == sb.len()
+            && sa
+                .iter()
+                .zip(&sb)
+                .all(|(x, y)| (x.is_nan() && y.is_nan()) || close(*x, *y));
+        let what = if a.kind != b.kind {
+            format!("kind {:?} against {:?}", a.kind, b.kind)
+        } else if !close(a.length, b.length) {
+            format!("length {} m against {} m", Num(a.length), Num(b.length))
+        } else if !same_section {
+            format!("section {:?} against {:?}", a.section, b.section)
+        } else if !close(taper(a.taper), taper(b.taper))
+            || !close(taper(a.lateral_taper), taper(b.lateral_taper))
+        {
+            format!(
+                "taper {:?}/{:?} against {:?}/{:?}",
+                a.taper, a.lateral_taper, b.taper, b.lateral_taper
+            )
+        } else {
+            continue;
+        };
+        return Some(format!(
+            "segment {} (head first) differs between {log_label} and {model_label}: {what}",
+            i + 1
+        ));
+    }
+    None
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1819,66 +1881,4 @@ mod tests {
             "{e}"
         );
     }
-}
-
-/// How the body of `log` (the robot a log was recorded on, `log_label` such as "the recorded
-/// robot") differs from that of `model` (the scenario it is read with, `model_label` such as
-/// "the fish of robot.toml"), or None when they are the same robot: the same number of
-/// actuators and, segment by segment from the head, the same kind, length, cross-section and
-/// tapers (lengths and sizes to a relative 1e-9). The element counts and the material are the
-/// model's choice (`[truth]`, `[filter_model]`, `--stiffness`) and are not compared.
-pub fn body_mismatch(
-    log: &FishDesign,
-    log_label: &str,
-    model: &FishDesign,
-    model_label: &str,
-) -> Option<String> {
-    let (na, nb) = (log.n_actuators(), model.n_actuators());
-    if na != nb {
-        return Some(format!(
-            "{log_label} has {na} actuators, {model_label} {nb}"
-        ));
-    }
-    if log.segments.len() != model.segments.len() {
-        return Some(format!(
-            "{log_label} has {} segments, {model_label} {}",
-            log.segments.len(),
-            model.segments.len()
-        ));
-    }
-    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs());
-    let section = |s: &assrsim::CrossSection| match *s {
-        assrsim::CrossSection::Circle { diameter } => vec![diameter],
-        assrsim::CrossSection::Ellipse { height, width } => vec![f64::NAN, height, width],
-    };
-    let taper = |t: Option<f64>| t.unwrap_or(1.0);
-    for (i, (a, b)) in log.segments.iter().zip(&model.segments).enumerate() {
-        let (sa, sb) = (section(&a.section), section(&b.section));
-        let same_section = sa.len() == sb.len()
-            && sa
-                .iter()
-                .zip(&sb)
-                .all(|(x, y)| (x.is_nan() && y.is_nan()) || close(*x, *y));
-        let what = if a.kind != b.kind {
-            format!("kind {:?} against {:?}", a.kind, b.kind)
-        } else if !close(a.length, b.length) {
-            format!("length {} m against {} m", Num(a.length), Num(b.length))
-        } else if !same_section {
-            format!("section {:?} against {:?}", a.section, b.section)
-        } else if !close(taper(a.taper), taper(b.taper))
-            || !close(taper(a.lateral_taper), taper(b.lateral_taper))
-        {
-            format!(
-                "taper {:?}/{:?} against {:?}/{:?}",
-                a.taper, a.lateral_taper, b.taper, b.lateral_taper
-            )
-        } else {
-            continue;
-        };
-        return Some(format!(
-            "segment {} (head first) differs between {log_label} and {model_label}: {what}",
-            i + 1
-        ));
-    }
-    None
 }
