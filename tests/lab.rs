@@ -145,6 +145,80 @@ fn generate_trial_is_deterministic() {
     assert!(head.starts_with("t,raw_1,raw_2,raw_3,health_1,health_2,health_3,flow_1"));
 }
 
+/// fixtures/README.md's commands rebuild the committed lab files byte for byte: T1 with its
+/// markers, T5 (two actuators off, the log with the most flows at zero) with its truth
+/// sidecar, and the calibration fitted from those markers. Before, 7 to 282 `flow_i` cells
+/// per log came out `-0` or `0` by the sign of a 1e-16 residue, so the commands did not
+/// rebuild the files they document. A change to the simulator or the generator that moves
+/// these files fails here; regenerate them all with the README's commands and say so.
+#[test]
+fn the_fixture_commands_rebuild_the_committed_files() {
+    let dir = scratch("fixtures-rebuild");
+    let f = fixtures();
+    run_ok(
+        reach()
+            .args([
+                "generate-trial",
+                "--health",
+                "1,1,1",
+                "--seed",
+                "1",
+                "--robot-seed",
+                "1",
+            ])
+            .args(["--duration", "24", "--out"])
+            .arg(dir.join("T1.csv"))
+            .arg("--markers")
+            .arg(dir.join("markers.csv")),
+    );
+    run_ok(
+        reach()
+            .args([
+                "generate-trial",
+                "--health",
+                "0,1,0",
+                "--seed",
+                "5",
+                "--robot-seed",
+                "1",
+            ])
+            .args(["--duration", "24", "--out"])
+            .arg(dir.join("T5.csv")),
+    );
+    run_ok(
+        reach()
+            .arg("calibrate")
+            .arg(dir.join("markers.csv"))
+            .arg("--out")
+            .arg(dir.join("calibration.toml")),
+    );
+    for name in [
+        "T1.csv",
+        "T1.csv.truth.toml",
+        "markers.csv",
+        "T5.csv",
+        "T5.csv.truth.toml",
+    ] {
+        assert!(
+            std::fs::read(dir.join(name)).unwrap() == std::fs::read(f.join(name)).unwrap(),
+            "{name} differs from fixtures/trials/{name}"
+        );
+    }
+    // The calibration records where it was fitted from; the curves must be the committed ones.
+    let curves = |p: &Path| {
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .map(String::from)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        curves(&dir.join("calibration.toml")),
+        curves(&f.join("calibration.toml"))
+    );
+}
+
 fn corrupt(src: &Path, dst: &Path, line: usize, replace_field: usize, value: &str) {
     let text = std::fs::read_to_string(src).unwrap();
     let mut out = String::new();

@@ -528,6 +528,18 @@ fn a_lone_outlying_time_is_a_bad_row_and_a_jump_names_both_lines() {
         "{e}"
     );
     assert!(!dir.join("a").exists());
+    // fit-stiffness has no --skip-bad-rows, so its refusal does not offer one.
+    let fit = dir.join("fit.toml");
+    let e = status(
+        &fit_calibrated(&lone, Some(&fit), &[]),
+        2,
+        "fit-stiffness outlier",
+    );
+    assert!(
+        e.contains("line 101") && !e.contains("skip-bad-rows"),
+        "{e}"
+    );
+    assert!(!fit.exists());
     let e = status(&replay(&huge, "b", false), 2, "1e300 outlier");
     assert!(e.contains("1e300") && !e.contains("0000000000"), "{e}");
 

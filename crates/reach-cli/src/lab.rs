@@ -263,7 +263,9 @@ fn fmt_row(out: &mut String, v: &[f64]) {
 /// Round to `d` decimals (keeps fixture files small; the noise is far larger).
 fn round(x: f64, d: i32) -> f64 {
     let p = 10f64.powi(d);
-    (x * p).round() / p
+    // `+ 0.0` turns -0 into 0: a flow whose wave crosses zero at a frame rounds to -0 or 0 by
+    // the sign of a 1e-16 residue, so the same command wrote `-0` or `0` from build to build.
+    (x * p).round() / p + 0.0
 }
 
 /// The number of frames (log rows) of a generated trial of `duration` at the frame period

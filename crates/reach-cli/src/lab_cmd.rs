@@ -204,7 +204,16 @@ fn read_log(
     strict: bool,
     calibration: Option<&Calibration>,
 ) -> Result<trial::TrialLog, Failure> {
-    let log = trial::read_trial_calibrated(trial, skip, calibration).map_err(bad_input)?;
+    let log = trial::read_trial_calibrated(trial, skip, calibration)
+        .map_err(|e| match e {
+            // fit-stiffness (the only caller without --skip-bad-rows) cannot drop a row.
+            trial::TrialError::Row { file, row } if !skip => trial::TrialError::Row {
+                file,
+                row: row.without_skip_hint(),
+            },
+            e => e,
+        })
+        .map_err(bad_input)?;
     if strict {
         log.header
             .check_strict(&log.file)

@@ -40,7 +40,8 @@ enum Command {
         /// which runs no filter).
         #[arg(long, conflicts_with = "truth_only")]
         plot: bool,
-        /// The simulator alone (no filter): truth.csv and measurements.csv.
+        /// The simulator alone (no filter): truth.csv, measurements.csv, run.mcap (no filter
+        /// topics) and summary.json.
         #[arg(long)]
         truth_only: bool,
         /// Run length, overriding the scenario's `run.duration`. Units: s.

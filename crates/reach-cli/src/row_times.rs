@@ -18,6 +18,10 @@ use crate::trial::BadRow;
 /// first interval that long is more likely a clock in milliseconds than one wrong time.
 pub const FIRST_INTERVAL_HINT: &str = " (the log's first interval: are its times in seconds?)";
 
+/// Said of a later row beyond the gap, by the commands that can drop a bad row; a command
+/// without `--skip-bad-rows` (`fit-stiffness`) strips it with [`BadRow::without_skip_hint`].
+pub const SKIP_HINT: &str = " (`replay --skip-bad-rows` drops one wrong time)";
+
 /// The admission of rows in file order by their (already parsed, increasing) times.
 #[derive(Debug, Default)]
 pub struct TimeGate {
@@ -65,7 +69,7 @@ impl TimeGate {
         let (units, hint) = if self.accepted == 1 {
             (FIRST_INTERVAL_HINT, "")
         } else {
-            ("", " (`replay --skip-bad-rows` drops one wrong time)")
+            ("", SKIP_HINT)
         };
         let bad = |line, reason| BadRow {
             line,

@@ -69,6 +69,13 @@ pub struct BadRow {
 }
 
 impl BadRow {
+    /// The row without the hint that `replay --skip-bad-rows` would drop it, for a command
+    /// that has no such option.
+    pub fn without_skip_hint(mut self) -> BadRow {
+        self.reason = self.reason.replace(crate::row_times::SKIP_HINT, "");
+        self
+    }
+
     /// `column raw_2: not a number: "abc"` or the bare reason.
     pub fn describe(&self) -> String {
         match &self.column {
