@@ -540,6 +540,17 @@ fn a_lone_outlying_time_is_a_bad_row_and_a_jump_names_both_lines() {
         "{e}"
     );
     assert!(!fit.exists());
+    // A log that resumes after the gap: fit-stiffness names the first row beyond it.
+    let e = status(
+        &fit_calibrated(&jump, Some(&fit), &[]),
+        2,
+        "fit-stiffness jump",
+    );
+    assert!(
+        e.contains("line 101") && e.contains("50.083333 s after"),
+        "{e}"
+    );
+    assert!(!fit.exists());
     let e = status(&replay(&huge, "b", false), 2, "1e300 outlier");
     assert!(e.contains("1e300") && !e.contains("0000000000"), "{e}");
 

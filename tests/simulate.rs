@@ -232,6 +232,23 @@ fn invalid_scenarios_exit_2_naming_the_field() {
             "[consistency]\nalpha = -0.1\n",
             "consistency.alpha",
         ),
+        // docs/design/formats.md's key table: each of these is refused, naming the field.
+        (
+            "initial-health.toml",
+            "[filter]\ninitial_health = 1.7\n",
+            "filter.initial_health`: 1.7 lies outside filter.health_bounds",
+        ),
+        (
+            "iterations.toml",
+            "[filter_model]\nintegrator = \"bathe\"\niterations = 21\n",
+            "filter_model.iterations`: must lie in 1..=20",
+        ),
+        (
+            "two-events.toml",
+            "[[health]]\nactuator = 2\ntime = 1.0\nvalue = 0.5\n\
+             [[health]]\nactuator = 2\ntime = 1.0\nvalue = 0.2\n",
+            "health[1]`: A2 already has an event at t = 1 s",
+        ),
     ];
     for (name, text, field) in cases {
         let cfg = out.join(name);
@@ -265,6 +282,65 @@ fn invalid_scenarios_exit_2_naming_the_field() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
+}
+
+/// What docs/design/formats.md and model.md say of a scenario that leaves `[run] name` out:
+/// the run is "unnamed" (only the embedded file sets "default"), and the paper fish's
+/// 20-element truth takes 26 explicit sub-steps per 0.01 s (its stability limit at the
+/// default safety factor, rounded up). Its `--truth-only` run.mcap has no filter topics.
+#[test]
+fn a_left_out_name_is_unnamed_and_the_paper_truth_takes_26_substeps() {
+    let out = scratch("unnamed");
+    let cfg = out.join("s.toml");
+    std::fs::write(&cfg, "[run]\nduration = 0.2\n").unwrap();
+    let o = reach()
+        .args(["simulate", "--quiet", "--truth-only", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(out.join("o"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("o/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(s["scenario"], "unnamed", "{s}");
+    assert_eq!(s["truth_substeps"], 26, "{s}");
+    // --truth-only's run.mcap, as formats.md lists it: measurements, the true state and a
+    // scene without the estimated body; nothing of the filter.
+    let bytes = std::fs::read(out.join("o/run.mcap")).unwrap();
+    let mut count = std::collections::BTreeMap::<String, usize>::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic == "/assrsim/body" {
+            let scene: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            let ids: Vec<&str> = scene["entities"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|e| e["id"].as_str().unwrap())
+                .collect();
+            assert!(
+                ids.contains(&"body") && !ids.contains(&"estimate"),
+                "{ids:?}"
+            );
+        }
+        *count.entry(m.channel.topic.clone()).or_default() += 1;
+    }
+    for topic in ["/reach/measurements", "/assrsim/state", "/assrsim/body"] {
+        assert!(
+            count.get(topic).copied().unwrap_or(0) > 0,
+            "{topic}: {count:?}"
+        );
+    }
+    for topic in [
+        "/reach/health",
+        "/reach/nis",
+        "/reach/alarms",
+        "/reach/frame",
+    ] {
+        assert_eq!(count.get(topic), None, "{topic}: {count:?}");
+    }
 }
 
 /// `reach scenario default` prints TOML that reads back as the same scenario.
