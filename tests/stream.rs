@@ -166,6 +166,51 @@ fn alarms_fire_on_failure_only() {
     let tta = failed.alarm_summary[0].time_to_alarm_s.unwrap();
     assert!(tta > 0.0 && tta < 1.0, "time to alarm {tta} s");
     assert!(failed.alarm_summary[1..].iter().all(|s| s.raised == 0));
+    // The stream's forms of the same alarm (docs/design/formats.md, `stream`): CSV `events`
+    // `raised:A1` on the sample that raised it and `alarms` `A1` from then on; JSON lines with
+    // `events` as objects and `alarms` as actuator numbers.
+    let input = log_from(&failed).join("\n") + "\n";
+    let out = run_stream_bin(&[], input.as_bytes());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (header, body) = rows(&out.stdout);
+    let (ti, ai, ei) = (
+        col(&header, "t"),
+        col(&header, "alarms"),
+        col(&header, "events"),
+    );
+    let raised: Vec<usize> = (0..body.len())
+        .filter(|&k| !body[k][ei].is_empty())
+        .collect();
+    assert_eq!(raised.len(), 1, "{raised:?}");
+    let k = raised[0];
+    assert_eq!(body[k][ei], "raised:A1");
+    assert!(
+        (f(&body[k][ti]) - a.t).abs() < 1e-9,
+        "{} vs {}",
+        body[k][ti],
+        a.t
+    );
+    assert!(body[..k].iter().all(|r| r[ai].is_empty()));
+    assert!(body[k..].iter().all(|r| r[ai] == "A1"));
+    let out = run_stream_bin(&["--json"], input.as_bytes());
+    let docs: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let ev = &docs[k]["events"];
+    assert_eq!(
+        (ev[0]["actuator"].as_u64(), ev[0]["kind"].as_str()),
+        (Some(1), Some("raised"))
+    );
+    assert!((ev[0]["probability"].as_f64().unwrap() - a.probability).abs() < 1e-12);
+    assert_eq!(docs[k - 1]["events"], serde_json::json!([]));
+    assert_eq!(docs[k]["alarms"], serde_json::json!([1]));
+    assert_eq!(docs[k]["health_hat"].as_array().unwrap().len(), 5);
 
     let healthy_sc = scenario(false, 4.0);
     let healthy = simulate(&healthy_sc);
