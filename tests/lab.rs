@@ -320,6 +320,34 @@ fn replay_writes_outputs_and_lists_skipped_rows() {
     assert!(s["gap_samples"].as_u64().unwrap() >= 1);
     assert!(s["rtf"].as_f64().unwrap() > 1.0);
     assert!((s["period_s"].as_f64().unwrap() - 1.0 / 12.0).abs() < 1e-4);
+    assert!(
+        s["truth_csv"].as_str().unwrap().starts_with("not written"),
+        "{s}"
+    );
+    // A replay has no true state: /assrsim/state holds the estimated head, the measured bends
+    // and the log's health, and no heading or centre of mass (docs/design/formats.md).
+    let bytes = std::fs::read(out.join("run.mcap")).unwrap();
+    let mut states = 0;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic != "/assrsim/state" {
+            continue;
+        }
+        let st: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        for key in ["heading", "com_x", "com_y"] {
+            assert!(st.get(key).is_none(), "{key} in {st}");
+        }
+        for key in ["head_x", "head_y"] {
+            assert!(
+                st[key].as_f64().is_some_and(f64::is_finite),
+                "{key} in {st}"
+            );
+        }
+        assert_eq!(st["bends"].as_array().unwrap().len(), 3, "{st}");
+        assert_eq!(st["health"], serde_json::json!([0.0, 1.0, 1.0]), "{st}");
+        states += 1;
+    }
+    assert!(states > 200, "{states} states");
     let est = std::fs::read_to_string(out.join("estimate.csv")).unwrap();
     // 289 rows in the log, one skipped, plus the header.
     assert_eq!(est.lines().count(), 289);
