@@ -34,6 +34,33 @@ fn ranks_placements_and_writes_its_files() {
     );
     println!("{stdout}");
     let csv = std::fs::read_to_string(dir.join("observability.csv")).unwrap();
+    // The columns and the rounding docs/design/formats.md gives: 4 decimals, `condition` in
+    // exponent form, the confused pair as actuator numbers.
+    assert_eq!(
+        csv.lines().next().unwrap(),
+        "type,placement,worst_sd,sd_a1,sd_a2,sd_a3,sd_a4,sd_a5,confused_a,confused_b,\
+         correlation,condition"
+    );
+    for line in csv.lines().skip(1) {
+        let cells: Vec<&str> = line.split(',').collect();
+        for c in cells[2..8].iter().chain(&cells[10..11]) {
+            let decimals = c.split_once('.').map_or(0, |(_, d)| d.len());
+            assert!(*c == "inf" || decimals == 4, "{c} in {line}");
+        }
+        for c in &cells[8..10] {
+            assert!(
+                (1..=5).contains(&c.parse::<usize>().unwrap()),
+                "{c} in {line}"
+            );
+        }
+        let (m, e) = cells[11]
+            .split_once('e')
+            .unwrap_or_else(|| panic!("{line}"));
+        assert!(
+            m.split_once('.').unwrap().1.len() == 4 && e.parse::<i32>().is_ok(),
+            "{line}"
+        );
+    }
     let rows: Vec<Vec<&str>> = csv
         .lines()
         .skip(1)
