@@ -466,17 +466,12 @@ fn run_mcap_reads_back_to_the_bit_on_a_sensitive_fish() {
     assert_eq!(max_diff(&sim, &out), 0.0);
 }
 
-/// A recording damaged by one flipped bit in its data section is refused (exit 2), never
-/// replayed: zstd alone let such flips through, and one in 60 changed the estimates silently,
-/// so the chunk and data-section CRCs are checked too. 40 flips, spread over the data
-/// section (everything before the DataEnd record; the summary after it is an index the replay
-/// does not read), on the 1.5 s default recording.
-#[test]
-fn a_flipped_bit_in_the_data_section_is_refused() {
-    let dir = scratch("mcap-input-flips");
-    let (_, sim) = simulate(&dir, BEND_SCENARIO, &[]);
+/// The 1.5 s default recording and the offset of its DataEnd record (opcode 0x0F), the end of
+/// its data section: the summary follows it.
+fn recording_and_data_end(dir: &Path) -> (Vec<u8>, usize) {
+    let (_, sim) = simulate(dir, BEND_SCENARIO, &[]);
     let clean = std::fs::read(sim.join("run.mcap")).unwrap();
-    // Walk the records (opcode, u64 length) from the magic to DataEnd (opcode 0x0F).
+    // Walk the records (opcode, u64 length) from the magic to DataEnd.
     let mut pos = 8;
     let data_end = loop {
         let len = u64::from_le_bytes(clean[pos + 1..pos + 9].try_into().unwrap()) as usize;
@@ -485,10 +480,14 @@ fn a_flipped_bit_in_the_data_section_is_refused() {
         }
         pos += 9 + len;
     };
-    assert!(data_end > 10_000, "a data section of {data_end} bytes");
-    for k in 0..40 {
-        let at = 8 + (data_end - 8) * (2 * k + 1) / 80;
-        let mut bytes = clean.clone();
+    (clean, data_end)
+}
+
+/// Replay `clean` with one bit flipped at each offset of `at` (bit k % 8 for the k-th), each
+/// of which must be refused (exit 2) naming the file and writing nothing.
+fn flips_are_refused(dir: &Path, clean: &[u8], at: impl Iterator<Item = usize>) {
+    for (k, at) in at.enumerate() {
+        let mut bytes = clean.to_vec();
         bytes[at] ^= 1 << (k % 8);
         let log = dir.join(format!("flip-{k}.mcap"));
         std::fs::write(&log, &bytes).unwrap();
@@ -499,4 +498,41 @@ fn a_flipped_bit_in_the_data_section_is_refused() {
         assert!(e.contains(&format!("flip-{k}.mcap")), "{e}");
         assert!(!out.join("estimate.csv").exists(), "byte {at}");
     }
+}
+
+/// A recording damaged by one flipped bit in its data section is refused (exit 2), never
+/// replayed: zstd alone let such flips through, and one in 60 changed the estimates silently,
+/// so the chunk and data-section CRCs are checked too. 40 flips, spread over the data
+/// section (everything before the DataEnd record), on the 1.5 s default recording.
+#[test]
+fn a_flipped_bit_in_the_data_section_is_refused() {
+    let dir = scratch("mcap-input-flips");
+    let (clean, data_end) = recording_and_data_end(&dir);
+    assert!(data_end > 10_000, "a data section of {data_end} bytes");
+    flips_are_refused(
+        &dir,
+        &clean,
+        (0..40).map(|k| 8 + (data_end - 8) * (2 * k + 1) / 80),
+    );
+}
+
+/// The same for the summary section (DataEnd up to the footer's CRC, the end magic excluded,
+/// which the magic check covers): an index the replay does not use, but a damaged file, which
+/// went through as if whole until the footer's summary CRC was checked (the sweep of
+/// 2026-12-24). 20 flips spread over the summary, and every byte of the footer record.
+#[test]
+fn a_flipped_bit_in_the_summary_section_is_refused() {
+    let dir = scratch("mcap-input-summary-flips");
+    let (clean, data_end) = recording_and_data_end(&dir);
+    // The footer: opcode, length 20, summary start, summary offset start, summary CRC; then the
+    // 8 bytes of end magic.
+    let footer = clean.len() - 8 - 29;
+    assert_eq!(clean[footer], 0x02, "the footer record");
+    assert!(
+        footer - data_end > 1_000,
+        "a summary of {} bytes",
+        footer - data_end
+    );
+    let spread = (0..20).map(|k| data_end + (footer - data_end) * (2 * k + 1) / 40);
+    flips_are_refused(&dir, &clean, spread.chain(footer..footer + 29));
 }

@@ -111,12 +111,16 @@ impl McapLog {
         // fuzz/fuzz_targets/mcap_log.rs); its sans-io reader takes a limit, so it is driven
         // here. The bytes fed are at most the file's, so memory stays bounded by the file.
         // The CRCs too (mcap checks none by default): zstd alone let one flipped bit in 60
-        // through into the estimates, silently. A writer that left a CRC at 0 computed none,
-        // and that part goes unchecked, as the format says.
-        let mut opts = mcap::sans_io::LinearReaderOptions::default()
+        // through into the estimates, silently. The summary section's CRC (in the footer) as
+        // well: the message reader reads on through the summary to the end magic, and a
+        // damaged summary is a damaged file, which a tool reading the index would misread. A
+        // writer that left a CRC at 0 computed none, and that part goes unchecked, as the
+        // format says.
+        let opts = mcap::sans_io::LinearReaderOptions::default()
             .with_record_length_limit(MAX_RECORD_BYTES)
-            .with_validate_chunk_crcs(true);
-        opts.validate_data_section_crc = true;
+            .with_validate_chunk_crcs(true)
+            .with_validate_data_section_crc(true)
+            .with_validate_summary_section_crc(true);
         let mut reader = mcap::sans_io::MessageReader::new_with_options(opts);
         let mut rest = bytes;
         let mut messages: Vec<RawMessage> = Vec::new();
