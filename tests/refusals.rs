@@ -1606,7 +1606,7 @@ fn out_of_range_values_are_named_in_exponent_form_across_inputs() {
         (
             "generate-trial",
             &generated,
-            "--raw-noise: must be a non-negative number, got -1e300",
+            "--raw-noise: must be a standard deviation from 0 to 1 V, got -1e300",
         ),
     ] {
         let e = status(o, 2, what);
@@ -1955,4 +1955,61 @@ fn a_run_output_name_taken_by_a_directory_or_fifo_is_refused_before_the_run() {
     let m = std::fs::symlink_metadata(&fifo).unwrap();
     assert!(!m.is_file() && !m.is_dir(), "the FIFO is still there");
     assert_eq!(names(&fifo_dir), ["estimate.csv"]);
+}
+
+#[test]
+fn tune_iterations_beyond_round_off_exit_2_naming_the_bound() {
+    let dir = scratch("refusals-tune-iterations");
+    let sc = dir.join("t.toml");
+    std::fs::write(&sc, "[run]\nduration = 0.3\n").unwrap();
+    for n in ["65", "1000000000"] {
+        for extra in [&[][..], &["--blocks"]] {
+            let o = reach()
+                .arg("tune")
+                .arg("--config")
+                .arg(&sc)
+                .args(["--iterations", n])
+                .args(extra)
+                .arg("--report")
+                .arg(dir.join("r.json"))
+                .output()
+                .unwrap();
+            let e = status(&o, 2, &format!("tune --iterations {n} {extra:?}"));
+            assert!(
+                e.contains(&format!("--iterations: at most 64, got {n}"))
+                    && e.contains("precision"),
+                "{e}"
+            );
+            assert!(o.stdout.is_empty(), "the tune ran");
+        }
+    }
+    assert_eq!(names(&dir), ["t.toml"]);
+}
+
+#[test]
+fn generate_trial_refuses_a_raw_noise_beyond_the_sensors_swing() {
+    let dir = scratch("refusals-raw-noise");
+    for v in ["1e300", "1.5", "-0.1", "inf"] {
+        let o = reach()
+            .current_dir(&dir)
+            .args(["generate-trial", "--health", "1,1,1", "--duration", "2"])
+            .arg(format!("--raw-noise={v}"))
+            .args(["--out", "g.csv", "--markers", "m.csv"])
+            .output()
+            .unwrap();
+        let e = status(&o, 2, &format!("--raw-noise {v}"));
+        assert!(
+            e.contains("--raw-noise: must be a standard deviation from 0 to 1 V"),
+            "{v}: {e}"
+        );
+        assert!(names(&dir).is_empty(), "{v}: {:?}", names(&dir));
+    }
+    // The bound itself is a trial (noisy, but a trial).
+    let o = reach()
+        .current_dir(&dir)
+        .args(["generate-trial", "--health", "1,1,1", "--duration", "2"])
+        .args(["--raw-noise", "1", "--out", "g.csv"])
+        .output()
+        .unwrap();
+    status(&o, 0, "--raw-noise 1");
 }

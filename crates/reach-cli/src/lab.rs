@@ -45,6 +45,12 @@ pub const DEFAULT_DELAY_S: f64 = 0.1;
 /// Default sensor noise of a generated log (on the raw output). Units: V.
 pub const DEFAULT_RAW_NOISE_V: f64 = 0.01;
 
+/// Largest raw sensor noise a generated log takes (`--raw-noise`). The generated sensors sit
+/// at 1.5-1.8 V at zero bend and swing about 0.7 V peak to peak over a gait cycle (about 1 rad/V),
+/// so a noise sd of 1 V already buries the signal; a larger value is a unit slip (mV for V)
+/// or a typo, and 1e300 wrote cells of 300 digits. Units: V.
+pub const MAX_RAW_NOISE_V: f64 = 1.0;
+
 /// Default marker-position noise of a generated markers file. Units: m.
 pub const DEFAULT_MARKER_NOISE_M: f64 = 2e-4;
 

@@ -141,7 +141,6 @@ pub(crate) fn generate_trial(
     for (name, v, strict) in [
         ("--duration", duration, true),
         ("--delay-s", delay_s, false),
-        ("--raw-noise", raw_noise, false),
     ] {
         if !(v.is_finite() && (v > 0.0 || (!strict && v == 0.0))) {
             return Err(bad_input(anyhow::anyhow!(
@@ -154,6 +153,15 @@ pub(crate) fn generate_trial(
     reach_cli::scenario::check_duration_override(duration, sc.dt)
         .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
     check_delay(delay_s)?;
+    let max_noise = lab::MAX_RAW_NOISE_V;
+    if !(raw_noise.is_finite() && (0.0..=max_noise).contains(&raw_noise)) {
+        return Err(bad_input(anyhow::anyhow!(
+            "--raw-noise: must be a standard deviation from 0 to {max_noise} V, got {} (the \
+             generated sensors swing about 0.7 V over a gait cycle, so more buries the signal; \
+             is it in mV?)",
+            reach::error::Num(raw_noise)
+        )));
+    }
     let truth_path = PathBuf::from(format!("{}.truth.toml", out.display()));
     crate::check_out_file("--out", Some(&out))?;
     crate::check_out_file("--out (its truth sidecar)", Some(&truth_path))?;

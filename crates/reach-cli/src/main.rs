@@ -84,7 +84,8 @@ enum Command {
         /// [[sensors]] with --out.
         #[arg(long)]
         blocks: bool,
-        /// Bisection steps per factor (at least 1; 0 with --derive: the derived noise alone).
+        /// Bisection steps per factor, 1 to 64 (0 with --derive: the derived noise alone; past
+        /// about 58 a step only repeats a point already run).
         #[arg(long, default_value_t = 8)]
         iterations: usize,
         /// Consistent-fraction target in [0, 1]; default: 1 - alpha of the scenario's
@@ -162,7 +163,7 @@ enum Command {
         /// Measurement delay (s).
         #[arg(long, default_value_t = reach_cli::lab::DEFAULT_DELAY_S)]
         delay_s: f64,
-        /// Raw sensor noise standard deviation (V).
+        /// Raw sensor noise standard deviation, 0 to 1 (V).
         #[arg(long, default_value_t = reach_cli::lab::DEFAULT_RAW_NOISE_V)]
         raw_noise: f64,
         /// Scenario (fish, gait, rate); default: the embedded ucsd-3 scenario.
@@ -875,6 +876,15 @@ fn tune_cmd(
     if iterations == 0 && !derive {
         return Err(bad_input(anyhow::anyhow!(
             "--iterations: must be at least 1 (0 only with --derive), got 0"
+        )));
+    }
+    if iterations > tune::MAX_ITERATIONS {
+        return Err(bad_input(anyhow::anyhow!(
+            "--iterations: at most {max}, got {iterations}: each step halves the search \
+             interval (8 decades of scale; a --blocks sweep halves its step), so after about 58 \
+             steps the next point equals the last to a double's precision and every further \
+             step only repeats a point already run (default 8)",
+            max = tune::MAX_ITERATIONS
         )));
     }
     if let Some(t) = target

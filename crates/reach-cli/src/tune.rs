@@ -167,6 +167,13 @@ fn evaluate_blocks(
     })
 }
 
+/// The most `--iterations` [`tune`] takes. Each bisection step halves an interval of 8 decades
+/// (variance scales 1e-4..1e4) and each `--blocks` sweep halves its step of 10^1: after about 58
+/// of either the next point is the last one to a double's precision (a scale 10^(8 x 2^-58) =
+/// 1 + 7e-17 apart), so every further step only finds a point already run. 64 leaves margin; the
+/// default is 8. A larger count (a typo, 1e9) would loop for hours doing nothing new.
+pub const MAX_ITERATIONS: usize = 64;
+
 /// The number of points [`tune`] evaluates at most, the length of its progress: the scenario
 /// as it is, the derived noise with `derive`, then `iterations` bisection steps on Q (and as
 /// many on R when `tune_r`), or with `blocks` up to 8 points per sweep. Units: points.
