@@ -406,10 +406,16 @@ fn jumped_log(rows: usize, from: usize, shift: f64, only_one: bool) -> String {
 }
 
 fn stream_of(text: impl AsRef<[u8]>) -> Output {
+    stream_of_with(text, &[])
+}
+
+/// `reach stream --calibration <committed> EXTRA...` on `text`.
+fn stream_of_with(text: impl AsRef<[u8]>, extra: &[&str]) -> Output {
     let mut child = reach()
         .arg("stream")
         .arg("--calibration")
         .arg(trials().join("calibration.toml"))
+        .args(extra)
         .stdin(std::process::Stdio::piped())
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
@@ -817,11 +823,18 @@ fn an_imu_filter_model_given_one_element_per_segment_is_warned_about() {
 /// `reach study consistency --quiet --duration 0.2 EXTRA... --out OUT` (3 runs of 0.2 s), killed
 /// and failed after a minute (a `--jobs` of a hundred billion threads did not return).
 fn consistency_study(out: &Path, extra: &[&str]) -> Output {
-    let mut child = reach()
-        .args(["study", "consistency", "--quiet", "--duration", "0.2"])
-        .args(extra)
-        .arg("--out")
-        .arg(out)
+    within_a_minute(
+        reach()
+            .args(["study", "consistency", "--quiet", "--duration", "0.2"])
+            .args(extra)
+            .arg("--out")
+            .arg(out),
+    )
+}
+
+/// The output of `cmd`, killed and failed after a minute (a command that hangs, on a FIFO say).
+fn within_a_minute(cmd: &mut std::process::Command) -> Output {
+    let mut child = cmd
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -831,7 +844,7 @@ fn consistency_study(out: &Path, extra: &[&str]) -> Output {
         if std::time::Instant::now() > deadline {
             child.kill().unwrap();
             child.wait().unwrap();
-            panic!("reach study consistency {extra:?} ran for more than 60 s");
+            panic!("{cmd:?} ran for more than 60 s");
         }
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
@@ -903,7 +916,7 @@ fn a_damaged_result_in_a_study_directory_is_refused_before_any_run() {
     refused(
         "directory",
         &["--jobs", "1"],
-        "is a directory, not a run file",
+        "exists and is not a regular file (a directory), not a run file",
     );
     // Removed as the message says, the run is run again and the study completes.
     std::fs::remove_dir(&bend).unwrap();
@@ -1661,11 +1674,7 @@ fn an_output_on_a_fifo_is_refused_and_one_on_a_link_is_written_through() {
     use std::os::unix::fs::FileTypeExt;
     let dir = scratch("refusals-out-node");
     let fifo = dir.join("fifo");
-    let made = std::process::Command::new("mkfifo")
-        .arg(&fifo)
-        .status()
-        .unwrap();
-    assert!(made.success());
+    mkfifo(&fifo);
     let markers = trials().join("markers.csv");
     let o = reach()
         .arg("calibrate")
@@ -1941,11 +1950,7 @@ fn a_run_output_name_taken_by_a_directory_or_fifo_is_refused_before_the_run() {
     let fifo_dir = dir.join("fifo");
     std::fs::create_dir_all(&fifo_dir).unwrap();
     let fifo = fifo_dir.join("estimate.csv");
-    let made = std::process::Command::new("mkfifo")
-        .arg(&fifo)
-        .status()
-        .unwrap();
-    assert!(made.success());
+    mkfifo(&fifo);
     let o = replay_calibrated(&trials().join("T1.csv"), &fifo_dir);
     let e = status(&o, 2, "replay into a directory with an estimate.csv FIFO");
     assert!(
@@ -1955,6 +1960,15 @@ fn a_run_output_name_taken_by_a_directory_or_fifo_is_refused_before_the_run() {
     let m = std::fs::symlink_metadata(&fifo).unwrap();
     assert!(!m.is_file() && !m.is_dir(), "the FIFO is still there");
     assert_eq!(names(&fifo_dir), ["estimate.csv"]);
+}
+
+/// `mkfifo PATH`.
+fn mkfifo(path: &Path) {
+    let made = std::process::Command::new("mkfifo")
+        .arg(path)
+        .status()
+        .unwrap();
+    assert!(made.success());
 }
 
 #[test]
@@ -2012,4 +2026,111 @@ fn generate_trial_refuses_a_raw_noise_beyond_the_sensors_swing() {
         .output()
         .unwrap();
     status(&o, 0, "--raw-noise 1");
+}
+
+#[test]
+fn an_output_name_taken_by_a_directory_or_fifo_is_refused_by_stream_observability_and_study() {
+    let dir = scratch("refusals-out-file-kinds");
+    let log = head_of_t1(30);
+
+    // stream: refused before the first row, not after the whole input.
+    let blocked = dir.join("stream-dir");
+    std::fs::create_dir_all(blocked.join("summary.json")).unwrap();
+    let fifo_dir = dir.join("stream-fifo");
+    std::fs::create_dir_all(&fifo_dir).unwrap();
+    mkfifo(&fifo_dir.join("summary.json"));
+    for (out, kind) in [(&blocked, "(a directory)"), (&fifo_dir, "(a FIFO")] {
+        let o = stream_of_with(&log, &["--quiet", "--out", out.to_str().unwrap()]);
+        let e = status(&o, 2, &format!("stream --out {}", out.display()));
+        assert!(
+            e.contains(&format!(
+                "summary.json exists and is not a regular file {kind}"
+            )),
+            "{e}"
+        );
+        assert!(o.stdout.is_empty(), "rows were streamed");
+        assert_eq!(names(out), ["summary.json"]);
+    }
+    let m = std::fs::symlink_metadata(fifo_dir.join("summary.json")).unwrap();
+    assert!(!m.is_file() && !m.is_dir(), "the FIFO is still there");
+
+    // observability: the CSV was written, then the figure failed (or replaced the FIFO).
+    let obs = dir.join("obs");
+    std::fs::create_dir_all(&obs).unwrap();
+    mkfifo(&obs.join("observability.svg"));
+    let o = reach()
+        .args(["observability", "--sensor", "bend", "--placements", "S1"])
+        .args(["--duration", "1.3", "--out"])
+        .arg(&obs)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "observability into a FIFO");
+    assert!(
+        e.contains("observability.svg exists and is not a regular file (a FIFO"),
+        "{e}"
+    );
+    assert_eq!(names(&obs), ["observability.svg"]);
+
+    // study: a directory as summary.md failed only once the missing run had run; a FIFO as
+    // study.json hung the study reading it (consistency_study kills it after 60 s).
+    let out = dir.join("study");
+    status(&consistency_study(&out, &[]), 0, "the first study");
+    let sd = out.join("consistency");
+    let run = sd.join("runs/0001-imu-S12345-A1.csv");
+    std::fs::remove_file(&run).unwrap();
+    std::fs::remove_file(sd.join("summary.md")).unwrap();
+    std::fs::create_dir(sd.join("summary.md")).unwrap();
+    let e = status(&consistency_study(&out, &[]), 2, "summary.md a directory");
+    assert!(
+        e.contains("summary.md") && e.contains("not a regular file (a directory)"),
+        "{e}"
+    );
+    assert!(!run.exists(), "the missing run was run");
+    std::fs::remove_dir(sd.join("summary.md")).unwrap();
+    std::fs::rename(sd.join("study.json"), dir.join("study.json")).unwrap();
+    mkfifo(&sd.join("study.json"));
+    let e = status(&consistency_study(&out, &[]), 2, "study.json a FIFO");
+    assert!(
+        e.contains("study.json") && e.contains("not a regular file (a FIFO"),
+        "{e}"
+    );
+
+    // merge: into a study directory whose timing.md is a directory, after runs.csv and
+    // summary.md had been rewritten; and from a shard whose run file is a FIFO.
+    std::fs::remove_file(sd.join("study.json")).unwrap();
+    std::fs::rename(dir.join("study.json"), sd.join("study.json")).unwrap();
+    status(&consistency_study(&out, &[]), 0, "the study completed");
+    let merged = dir.join("merged");
+    let merge = |into: &Path, from: &Path| {
+        within_a_minute(
+            reach()
+                .args(["study", "merge", "--out"])
+                .arg(into)
+                .arg(from),
+        )
+    };
+    status(&merge(&merged, &sd), 0, "the first merge");
+    std::fs::remove_file(merged.join("timing.md")).unwrap();
+    std::fs::create_dir(merged.join("timing.md")).unwrap();
+    std::fs::remove_file(merged.join("runs.csv")).unwrap();
+    let e = status(&merge(&merged, &sd), 2, "merge into a timing.md directory");
+    assert!(
+        e.contains("timing.md") && e.contains("(a directory)"),
+        "{e}"
+    );
+    assert!(
+        !merged.join("runs.csv").exists(),
+        "the merge wrote runs.csv"
+    );
+    std::fs::remove_file(&run).unwrap();
+    mkfifo(&run);
+    let e = status(
+        &merge(&dir.join("merged-2"), &sd),
+        2,
+        "merge of a FIFO run file",
+    );
+    assert!(
+        e.contains("0001-imu-S12345-A1.csv") && e.contains("(a FIFO"),
+        "{e}"
+    );
 }

@@ -1007,6 +1007,7 @@ fn stream_cmd(
     use reach_cli::stream::{self, StreamError, StreamOptions};
     if let Some(dir) = &out {
         check_out_dir(dir)?;
+        check_run_files(dir, &[dir.join("summary.json")])?;
     }
     let sc = lab
         .config
@@ -1165,6 +1166,7 @@ fn observability_cmd(
     use reach_cli::observability::{self, ObservabilityOptions};
     if let Some(dir) = &out {
         check_out_dir(dir)?;
+        check_run_files(dir, &observability::FILES.map(|f| dir.join(f)))?;
     }
     let sc = load_scenario(&config)?;
     if let Some(d) = duration {

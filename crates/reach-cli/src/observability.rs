@@ -238,6 +238,10 @@ pub fn table(rows: &[PlacementBound], n_act: usize) -> String {
     s
 }
 
+/// The files [`write`] writes into its directory (checked before the analysis: a directory or
+/// FIFO standing under one of these names is refused).
+pub const FILES: [&str; 2] = ["observability.csv", "observability.svg"];
+
 /// `observability.csv` (one row per placement; `inf` for an unbounded actuator) and
 /// `observability.svg` (log10 of the worst bound per placement and type) under `dir`.
 pub fn write(dir: &Path, rows: &[PlacementBound], n_act: usize) -> Result<(), OutputError> {
@@ -265,7 +269,7 @@ pub fn write(dir: &Path, rows: &[PlacementBound], n_act: usize) -> Result<(), Ou
         .expect("writing to a String");
         writeln!(csv, ",{:.4e}", r.bound.condition).expect("writing to a String");
     }
-    write_atomic(dir.join("observability.csv"), csv.as_bytes())?;
+    write_atomic(dir.join(FILES[0]), csv.as_bytes())?;
     // The figure keeps one category order (by placement label) for every type.
     let mut labels: Vec<(usize, String)> = rows
         .iter()
@@ -292,7 +296,7 @@ pub fn write(dir: &Path, rows: &[PlacementBound], n_act: usize) -> Result<(), Ou
         })
         .collect();
     crate::output::plot::bars_svg(
-        &dir.join("observability.svg"),
+        &dir.join(FILES[1]),
         "Cramér–Rao bound on health per placement (lower is better)",
         &categories,
         &series,

@@ -683,6 +683,12 @@ fn read_manifest(dir: &Path) -> Result<StudyManifest, StudyError> {
         return Err(no_study(dir));
     }
     let path = dir.join("study.json");
+    // A FIFO there would block the read forever.
+    if let Ok(m) = std::fs::metadata(&path)
+        && !m.is_file()
+    {
+        return Err(not_a_regular_file(path, &m, "so it is no study manifest"));
+    }
     let text = match std::fs::read_to_string(&path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(no_study(dir)),
@@ -723,6 +729,76 @@ fn no_study(dir: &Path) -> StudyError {
     StudyError::Invalid {
         path: dir.to_path_buf(),
         message,
+    }
+}
+
+/// Every file a study of `kind` with the runs `ids` reads back or writes into its directory:
+/// the manifest, the tables, the figures and each run's files under `runs/` (with its id).
+fn study_files(kind: StudyKind, ids: &[String]) -> Vec<(PathBuf, Option<&str>)> {
+    let mut names: Vec<String> = ["study.json", "runs.csv", "summary.md", "timing.md"]
+        .map(String::from)
+        .to_vec();
+    match kind {
+        StudyKind::Sensors => {
+            names.extend(["rms.svg".into(), "rise_time.svg".into()]);
+            names.extend(["gps", "imu", "bend"].map(|s| format!("health_{s}.svg")));
+        }
+        StudyKind::Placement { sensor } => {
+            names.push(format!("placement_{}.svg", sensor_name(sensor)));
+        }
+        StudyKind::Gaits => names.extend(["gaits_rms.svg".into(), "gaits_rise_time.svg".into()]),
+        StudyKind::Consistency => {
+            names.extend(["gps", "imu", "bend"].map(|s| format!("nis_{s}.svg")));
+        }
+    }
+    let mut files: Vec<(PathBuf, Option<&str>)> =
+        names.iter().map(|n| (PathBuf::from(n), None)).collect();
+    for id in ids {
+        for ext in ["csv", "series.csv"] {
+            files.push((Path::new("runs").join(format!("{id}.{ext}")), Some(id)));
+        }
+    }
+    files
+}
+
+/// Refuse, before anything is read or written, a study directory where one of the study's
+/// files ([`study_files`]) is taken by something other than a regular file: a directory there
+/// failed only once every run had run (writing the tables), a FIFO as `study.json` or a run
+/// file hung the study reading it, and one as `summary.md` was silently replaced. A symbolic
+/// link to a regular file is read and written through, as elsewhere.
+fn check_study_files(dir: &Path, kind: StudyKind, ids: &[String]) -> Result<(), StudyError> {
+    if !dir.is_dir() {
+        return Ok(());
+    }
+    for (name, id) in study_files(kind, ids) {
+        let path = dir.join(&name);
+        if let Ok(m) = std::fs::metadata(&path)
+            && !m.is_file()
+        {
+            let why = match id {
+                Some(id) => format!("not a run file: remove it to run {id} again"),
+                None => "where the study reads or writes its file of that name; remove it or \
+                         use another --out"
+                    .into(),
+            };
+            return Err(not_a_regular_file(path, &m, &why));
+        }
+    }
+    Ok(())
+}
+
+/// `path` (metadata `m`) is no regular file; `why` says what that stops.
+fn not_a_regular_file(path: PathBuf, m: &std::fs::Metadata, why: &str) -> StudyError {
+    StudyError::Invalid {
+        path,
+        message: format!(
+            "exists and is not a regular file ({}), {why}",
+            if m.is_dir() {
+                "a directory"
+            } else {
+                "a FIFO, device or socket"
+            }
+        ),
     }
 }
 
@@ -937,6 +1013,7 @@ pub fn run_study(
             .collect(),
         runs: specs.iter().map(|s| s.id.clone()).collect(),
     };
+    check_study_files(dir, kind, &manifest.runs)?;
     if let Some(old) = check_target(dir)? {
         if old != manifest {
             return Err(different_study(dir));
@@ -1028,6 +1105,7 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<StudyReport, StudyError> 
             });
         }
     }
+    check_study_files(out, manifest.kind, &manifest.runs)?;
     let existing = check_target(out)?;
     if existing.as_ref().is_some_and(|m| m != &manifest) {
         return Err(different_study(out));
@@ -1055,6 +1133,12 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<StudyReport, StudyError> 
                     path: p,
                     message: "is a directory, not a run file".into(),
                 });
+            }
+            // A FIFO would block the read forever.
+            if let Ok(m) = std::fs::metadata(&p)
+                && !m.is_file()
+            {
+                return Err(not_a_regular_file(p, &m, "not a run file"));
             }
             let bytes = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
             let text = std::str::from_utf8(&bytes).map_err(|_| StudyError::Invalid {
