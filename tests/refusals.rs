@@ -1562,6 +1562,40 @@ fn out_of_range_values_are_named_in_exponent_form_across_inputs() {
             "[divergence]\nnis_factor = -1e300\n",
             "field `divergence.nis_factor`",
         ),
+        // These printed all 301 digits (the sweep of 2026-12-24).
+        (
+            "[alarm]\nthreshold = 1e300\n",
+            "field `alarm.threshold`: 1e300",
+        ),
+        (
+            "[consistency]\nalpha = 1e300\n",
+            "field `consistency.alpha`",
+        ),
+        (
+            "[health_change]\nenabled = true\nalpha = 1e300\n",
+            "field `health_change.alpha`",
+        ),
+        (
+            "[filter]\ninitial_health = 1e300\n",
+            "field `filter.initial_health`: 1e300",
+        ),
+        (
+            "[filter]\nhealth_bounds = [1e300, 1e299]\n",
+            "field `filter.health_bounds`",
+        ),
+        (
+            "[[health]]\nactuator = 1\ntime = 0.5\nvalue = 1e300\n",
+            "field `health[0].value`: 1e300",
+        ),
+        (
+            "[[sensors]]\nkind = \"bend\"\nactuators = [1]\nrate = 1e300\n",
+            "field `sensors[0].rate`: 1e300 Hz",
+        ),
+        (
+            "[[health]]\nactuator = 1\ntime = 1e300\nvalue = 0.0\n\
+             [[health]]\nactuator = 1\ntime = 1e300\nvalue = 0.5\n",
+            "field `health[1]`: A1 already has an event at t = 1e300 s",
+        ),
     ]
     .into_iter()
     .enumerate()
@@ -1574,10 +1608,7 @@ fn out_of_range_values_are_named_in_exponent_form_across_inputs() {
             &[],
         );
         let e = status(&o, 2, field);
-        assert!(
-            e.contains(field) && e.contains("got ") && e.contains("e300"),
-            "{e}"
-        );
+        assert!(e.contains(field) && e.contains("e300"), "{e}");
         assert!(e.len() < 300, "{e}");
     }
     let stiffness = dir.join("stiffness.toml");

@@ -820,7 +820,8 @@ impl Scenario {
                 "filter.health_bounds",
                 format!(
                     "must be [low, high] with low < high, got [{}, {}]",
-                    bounds[0], bounds[1]
+                    Num(bounds[0]),
+                    Num(bounds[1])
                 ),
             ));
         }
@@ -912,7 +913,9 @@ impl Scenario {
                 "filter.initial_health",
                 format!(
                     "{} lies outside filter.health_bounds [{}, {}]",
-                    filter.initial_health, bounds[0], bounds[1]
+                    Num(filter.initial_health),
+                    Num(bounds[0]),
+                    Num(bounds[1])
                 ),
             ));
         }
@@ -950,7 +953,9 @@ impl Scenario {
                     &format!("health[{i}].value"),
                     format!(
                         "{} lies outside filter.health_bounds [{}, {}], which the true health is clamped to",
-                        ev.value, bounds[0], bounds[1]
+                        Num(ev.value),
+                        Num(bounds[0]),
+                        Num(bounds[1])
                     ),
                 ));
             }
@@ -966,7 +971,8 @@ impl Scenario {
                     &format!("health[{j}]"),
                     format!(
                         "A{} already has an event at t = {} s (health[{i}]): one value per actuator and time",
-                        b.actuator, b.time
+                        b.actuator,
+                        Num(b.time)
                     ),
                 ));
             }
@@ -1008,7 +1014,11 @@ impl Scenario {
                 if r > 1.0 / dt * (1.0 + 1e-9) {
                     return Err(invalid(
                         &field("rate"),
-                        format!("{r} Hz is faster than the step rate {} Hz", 1.0 / dt),
+                        format!(
+                            "{} Hz is faster than the step rate {} Hz",
+                            Num(r),
+                            Num(1.0 / dt)
+                        ),
                     ));
                 }
             }

@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use crate::alarm::AlarmSettings;
 use crate::change::ChangeSettings;
-use crate::error::ConfigError;
+use crate::error::{ConfigError, Num};
 use crate::recovery::DivergenceSettings;
 
 /// Sigma-point scheme.
@@ -324,7 +324,10 @@ impl EstimatorConfig {
         };
         let n_act = self.design.n_actuators();
         if !(self.dt.is_finite() && self.dt > 0.0) {
-            return bad("dt", format!("must be a positive number, got {}", self.dt));
+            return bad(
+                "dt",
+                format!("must be a positive number, got {}", Num(self.dt)),
+            );
         }
         if !(1..=MAX_STEPS_PER_SAMPLE).contains(&self.steps_per_sample) {
             return bad(
@@ -338,7 +341,7 @@ impl EstimatorConfig {
         if !(self.delay_s.is_finite() && self.delay_s >= 0.0) {
             return bad(
                 "delay_s",
-                format!("must be a non-negative number, got {}", self.delay_s),
+                format!("must be a non-negative number, got {}", Num(self.delay_s)),
             );
         }
         // A lag longer than the longest gap the filter predicts through is no sensor's: it is a
@@ -349,15 +352,15 @@ impl EstimatorConfig {
                 "delay_s",
                 format!(
                     "must be at most {} s (the longest gap the filter predicts through), got {}",
-                    self.max_gap_s.min(MAX_GAP_S),
-                    self.delay_s
+                    Num(self.max_gap_s.min(MAX_GAP_S)),
+                    Num(self.delay_s)
                 ),
             );
         }
         if self.max_gap_s.is_nan() || self.max_gap_s <= 0.0 {
             return bad(
                 "max_gap_s",
-                format!("must be positive, got {}", self.max_gap_s),
+                format!("must be positive, got {}", Num(self.max_gap_s)),
             );
         }
         if self.sensors.is_empty() {
@@ -376,7 +379,7 @@ impl EstimatorConfig {
             if let Some(v) = s.covariance.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
                 return bad(
                     &format!("sensors[{i}].covariance"),
-                    format!("must be positive numbers, got {v}"),
+                    format!("must be positive numbers, got {}", Num(*v)),
                 );
             }
             if let Some(a) = s.actuator.filter(|&a| a == 0 || a > n_act) {
@@ -400,7 +403,7 @@ impl EstimatorConfig {
             {
                 return bad(
                     &format!("stiffness_scale[{i}]"),
-                    format!("must be a positive number, got {v}"),
+                    format!("must be a positive number, got {}", Num(*v)),
                 );
             }
         }
@@ -409,7 +412,11 @@ impl EstimatorConfig {
         if !(lo.is_finite() && hi.is_finite() && lo < hi) {
             return bad(
                 "filter.health_bounds",
-                format!("must be [low, high] with low < high, got [{lo}, {hi}]"),
+                format!(
+                    "must be [low, high] with low < high, got [{}, {}]",
+                    Num(lo),
+                    Num(hi)
+                ),
             );
         }
         // Outside the bounds the estimate is clipped to, the alarm could never be raised
@@ -419,7 +426,10 @@ impl EstimatorConfig {
             return bad(
                 "alarm.threshold",
                 format!(
-                    "{th} lies outside filter.health_bounds [{lo}, {hi}], which the health estimate is clipped to"
+                    "{} lies outside filter.health_bounds [{}, {}], which the health estimate is clipped to",
+                    Num(th),
+                    Num(lo),
+                    Num(hi)
                 ),
             );
         }
@@ -427,8 +437,10 @@ impl EstimatorConfig {
             return bad(
                 "filter.initial_health",
                 format!(
-                    "{} lies outside filter.health_bounds [{lo}, {hi}]",
-                    f.initial_health
+                    "{} lies outside filter.health_bounds [{}, {}]",
+                    Num(f.initial_health),
+                    Num(lo),
+                    Num(hi)
                 ),
             );
         }
@@ -445,7 +457,10 @@ impl EstimatorConfig {
             ("filter.q_health_sd", f.q_health_sd),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return bad(name, format!("must be a non-negative number, got {v}"));
+                return bad(
+                    name,
+                    format!("must be a non-negative number, got {}", Num(v)),
+                );
             }
             // The filter works with variances: beyond 1.3e154 the square is infinite, and the
             // filter failed at init (P0) or on every step (Q) instead of refusing the value.
@@ -460,7 +475,7 @@ impl EstimatorConfig {
             if !(fc.is_finite() && fc > 0.0) {
                 return bad(
                     "filter.reset_modes_below_hz",
-                    format!("must be a positive number, got {fc}"),
+                    format!("must be a positive number, got {}", Num(fc)),
                 );
             }
         }
@@ -484,7 +499,7 @@ impl EstimatorConfig {
             if !(imp.fail_tol.is_finite() && imp.fail_tol > 0.0) {
                 return bad(
                     "filter_model.fail_tol",
-                    format!("must be a positive number, got {}", imp.fail_tol),
+                    format!("must be a positive number, got {}", Num(imp.fail_tol)),
                 );
             }
         }
@@ -527,7 +542,7 @@ impl EstimatorConfig {
                 return Err(too_stiff(format!(
                     "{n:.0} sub-steps per {} s step at its explicit stability limit, more than \
                      {MAX_SUBSTEPS}",
-                    self.filter_dt()
+                    Num(self.filter_dt())
                 )));
             }
         }
@@ -590,7 +605,7 @@ impl EstimatorConfig {
         if !(c > 0.0 && c < 0.5) {
             return bad(
                 "health_change.alpha",
-                format!("must lie strictly between 0 and 0.5, got {c}"),
+                format!("must lie strictly between 0 and 0.5, got {}", Num(c)),
             );
         }
         if self.consistency.window == 0 {
@@ -600,7 +615,7 @@ impl EstimatorConfig {
         if !(a > 0.0 && a < 1.0) {
             return bad(
                 "consistency.alpha",
-                format!("must lie strictly between 0 and 1, got {a}"),
+                format!("must lie strictly between 0 and 1, got {}", Num(a)),
             );
         }
         Ok(())
