@@ -2165,3 +2165,30 @@ fn an_output_name_taken_by_a_directory_or_fifo_is_refused_by_stream_observabilit
         "{e}"
     );
 }
+
+/// A raw output of 1e300 in a markers file overflowed the fit, which then refused the sensor as
+/// one "with no varying output", naming no line; it is named at its line and column.
+#[test]
+fn a_markers_raw_output_too_large_to_fit_is_named_at_its_line() {
+    let dir = scratch("refusals-markers-huge-raw");
+    let mut lines: Vec<String> = head_of_markers(40).lines().map(str::to_string).collect();
+    let mut f: Vec<String> = lines[11].split(',').map(str::to_string).collect();
+    *f.last_mut().unwrap() = "1e300".into();
+    lines[11] = f.join(",");
+    let m = dir.join("m.csv");
+    std::fs::write(&m, lines.join("\n") + "\n").unwrap();
+    let out = dir.join("c.toml");
+    let o = reach()
+        .arg("calibrate")
+        .arg(&m)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "a raw output of 1e300");
+    assert!(
+        e.contains("m.csv: line 12: column raw_3: 1e300 is too large a raw output"),
+        "{e}"
+    );
+    assert!(!out.exists());
+}

@@ -100,6 +100,11 @@ pub struct Markers {
     pub raw: Vec<Vec<f64>>,
 }
 
+/// The largest raw output a markers file may hold, in size: the calibration fit sums the
+/// squares of the outputs' deviations from their mean, which overflows a double beyond about
+/// 1e154. A raw output is a voltage or an ADC count, far below.
+pub const MAX_RAW: f64 = 1e150;
+
 /// Signed bend angle between two marker-pair vectors. Units: rad.
 pub fn pair_angle(a: [f64; 4], b: [f64; 4]) -> f64 {
     let v = [a[0] - a[2], a[1] - a[3]];
@@ -193,6 +198,20 @@ pub fn parse_markers(text: &str, file: &str) -> Result<Markers, CalibrationError
                         ),
                     )
                 })?;
+            // Beyond this the fit's sums of squares overflow, and the sensor was refused as
+            // one "with no varying output", naming no line (the sweep of 2026-12-24).
+            if j > 4 * (n_raw + 1) && y.abs() > MAX_RAW {
+                return Err(err(
+                    ln,
+                    format!(
+                        "column {}: {} is too large a raw output (at most {MAX_RAW:e} in size: \
+                         beyond, the least-squares fit overflows; a raw output is a voltage or \
+                         an ADC count)",
+                        header[j],
+                        reach::error::Num(y)
+                    ),
+                ));
+            }
             v.push(y);
         }
         let pairs: Vec<[f64; 4]> = (0..=n_raw)
