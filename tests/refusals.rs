@@ -1396,6 +1396,26 @@ fn observability_refuses_a_delta_at_round_off() {
         "{e}"
     );
     assert!(o.stdout.is_empty());
+    // Above the range the reason is another, and was given as the round-off one.
+    let o = reach()
+        .args(["observability", "--delta", "1", "--placements", "S1"])
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "--delta 1");
+    assert!(
+        e.contains("delta: 1 is not in [1e-6, 1)") && e.contains("reaches 0, a failed actuator"),
+        "{e}"
+    );
+    // A --skip-s past the end was reported as the duration's fault alone.
+    let o = reach()
+        .args(["observability", "--skip-s", "1e300", "--placements", "S1"])
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "--skip-s 1e300");
+    assert!(
+        e.contains("skip_s = 1e300 s") && e.contains("skip_s must be less than the duration"),
+        "{e}"
+    );
 }
 
 /// A cell of 3 million digits reads as inf, and `replay` quoted all of it: a 3 MB error line

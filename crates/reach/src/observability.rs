@@ -162,9 +162,11 @@ impl Sensitivities {
             return Err(ObservabilityError::Config {
                 field: "delta",
                 message: format!(
-                    "{} is not in [{MIN_DELTA:e}, 1): below it the difference of two runs is \
-                     round-off",
-                    crate::error::Num(cfg.delta)
+                    "{} is not in [{MIN_DELTA:e}, 1): below {MIN_DELTA:e} the difference of two \
+                     runs is round-off, and from 1 on the health moved down by it (from {}) \
+                     reaches 0, a failed actuator",
+                    crate::error::Num(cfg.delta),
+                    cfg.health.iter().copied().fold(f64::INFINITY, f64::min)
                 ),
             });
         }
@@ -181,9 +183,10 @@ impl Sensitivities {
             return Err(ObservabilityError::Config {
                 field: "duration",
                 message: format!(
-                    "the window ({} s, after skip_s = {} s, step {} s) is empty",
-                    crate::error::Num(cfg.duration),
+                    "the window from skip_s = {} s to the end at {} s (step {} s) is empty: \
+                     skip_s must be less than the duration",
                     crate::error::Num(cfg.skip_s),
+                    crate::error::Num(cfg.duration),
                     crate::error::Num(cfg.dt)
                 ),
             });
