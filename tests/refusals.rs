@@ -2212,3 +2212,41 @@ fn a_markers_raw_output_too_large_to_fit_is_named_at_its_line() {
     );
     assert!(!out.exists());
 }
+
+/// `generate-trial --duration 8e6` lay within the scenarios' 1e8-step bound (96 million frames
+/// at 12 Hz) and aborted allocating 23 GB up front (exit 134, "memory allocation failed"); a
+/// trial past 1e6 frames is refused before it is simulated, as are 1e300 health values printed
+/// in full.
+#[test]
+fn generate_trial_refuses_a_trial_too_long_to_build_in_memory() {
+    let dir = scratch("refusals-trial-frames");
+    for (args, says) in [
+        (
+            &["--health", "1,1,1", "--duration", "8e6"][..],
+            "--duration: a generated trial has at most 1e6 frames",
+        ),
+        (
+            &["--health", "1,1,1", "--duration", "100000"],
+            "got 100000 s (1200001 frames)",
+        ),
+        (
+            &["--health=1e300,1,1"],
+            "--health: value 1e300 (A1) lies outside",
+        ),
+        (
+            &["--health=-1e300,1,1"],
+            "--health: value -1e300 (A1) must be a finite number",
+        ),
+    ] {
+        let o = reach()
+            .current_dir(&dir)
+            .arg("generate-trial")
+            .args(args)
+            .args(["--out", "g.csv"])
+            .output()
+            .unwrap();
+        let e = status(&o, 2, &format!("{args:?}"));
+        assert!(e.contains(says) && e.len() < 400, "{args:?}: {e}");
+    }
+    assert!(names(&dir).is_empty(), "{:?}", names(&dir));
+}

@@ -51,6 +51,13 @@ pub const DEFAULT_RAW_NOISE_V: f64 = 0.01;
 /// or a typo, and 1e300 wrote cells of 300 digits. Units: V.
 pub const MAX_RAW_NOISE_V: f64 = 1.0;
 
+/// Most frames (log rows) a generated trial has. Its log and markers file are built in memory
+/// (about 300 bytes a frame) so that they are written all or none, and it simulates about a
+/// hundred frames in 10 ms: 1e6 frames, 23 h at the lab fish's 12 Hz, are about 300 MB and 15
+/// minutes. The scenarios' bound of 1e8 steps let `--duration 8e6` ask for 96 million frames,
+/// tens of gigabytes. A laboratory trial lasts minutes.
+pub const MAX_TRIAL_FRAMES: u64 = 1_000_000;
+
 /// Default marker-position noise of a generated markers file. Units: m.
 pub const DEFAULT_MARKER_NOISE_M: f64 = 2e-4;
 
@@ -290,11 +297,16 @@ pub fn generate_trial(
     let mut noise = SensorNoise::new(derive_seed(opts.seed, "trial-noise"));
     let mut mnoise = SensorNoise::new(derive_seed(opts.seed, "marker-noise"));
 
-    // Bends at every fine point (index j = time j*h).
-    let mut bends_fine: Vec<Vec<f64>> = Vec::with_capacity(n_frames * FINE_PER_FRAME + 1);
+    // Bends at the fine points (index j = time j*h), the last `delay_fine + 1` of them: a row
+    // reads the bend of now and of `delay_fine` fine points before. All of them, allocated up
+    // front, were 24 GB at the longest trial the duration bound allowed (an abort, not an
+    // error: the sweep of 2026-12-24).
+    let ring = delay_fine + 1;
+    let mut bends_fine: Vec<Vec<f64>> = Vec::with_capacity(ring);
     let mut b = vec![0.0; n];
     model.bends(&state, &mut b);
     bends_fine.push(b.clone());
+    let mut fine = 0usize;
     let mut nodes = vec![0.0; 3 * model.n_nodes()];
     let mut marker_nodes: Vec<usize> = (0..n).map(|k| model.actuator_nodes(k).0).collect();
     marker_nodes.push(model.actuator_nodes(n - 1).1);
@@ -320,19 +332,25 @@ pub fn generate_trial(
                 let t0 = ((k - 1) * FINE_PER_FRAME + j) as f64 * h;
                 stepper.step(&model, &sc.gait, &opts.health, &mut state, t0);
                 model.bends(&state, &mut b);
-                bends_fine.push(b.clone());
+                fine += 1;
+                if bends_fine.len() < ring {
+                    bends_fine.push(b.clone());
+                } else {
+                    bends_fine[fine % ring].clone_from(&b);
+                }
             }
         }
         let t = k as f64 * frame;
         let now = k * FINE_PER_FRAME;
-        let delayed = &bends_fine[now.saturating_sub(delay_fine)];
+        debug_assert_eq!(now, fine);
+        let delayed = &bends_fine[now.saturating_sub(delay_fine) % ring];
         let mut row = vec![round(t, 6)];
         let mut raw_now = Vec::with_capacity(n);
         for i in 0..n {
             let map = &robot.sensors[i];
             let e = opts.raw_noise_v * noise.standard_normal();
             row.push(round(map.raw(delayed[i]) + e, 5));
-            raw_now.push(round(map.raw(bends_fine[now][i]) + e, 5));
+            raw_now.push(round(map.raw(bends_fine[now % ring][i]) + e, 5));
         }
         row.extend(opts.health.iter().copied());
         for i in (0..n).filter(|_| flows) {

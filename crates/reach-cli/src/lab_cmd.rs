@@ -119,7 +119,7 @@ pub(crate) fn generate_trial(
     {
         return Err(bad_input(anyhow::anyhow!(
             "--health: value {} (A{}) must be a finite number >= 0",
-            h,
+            reach::error::Num(*h),
             i + 1
         )));
     }
@@ -132,8 +132,11 @@ pub(crate) fn generate_trial(
         .find(|(_, h)| !(lo..=hi).contains(*h))
     {
         return Err(bad_input(anyhow::anyhow!(
-            "--health: value {h} (A{}) lies outside the scenario's filter.health_bounds [{lo}, {hi}] ({}), which a replay clips its estimate to",
+            "--health: value {} (A{}) lies outside the scenario's filter.health_bounds [{}, {}] ({}), which a replay clips its estimate to",
+            reach::error::Num(*h),
             i + 1,
+            reach::error::Num(lo),
+            reach::error::Num(hi),
             sc.source
         )));
     }
@@ -152,6 +155,18 @@ pub(crate) fn generate_trial(
     }
     reach_cli::scenario::check_duration_override(duration, sc.dt)
         .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
+    let frames = lab::trial_frames(duration, sc.dt);
+    if frames > lab::MAX_TRIAL_FRAMES {
+        return Err(bad_input(anyhow::anyhow!(
+            "--duration: a generated trial has at most {:e} frames (its log and markers are \
+             built in memory, about 300 bytes a frame, and written all or none), {} s at the \
+             scenario's {} s period, got {} s ({frames} frames)",
+            lab::MAX_TRIAL_FRAMES as f64,
+            reach::error::Num((lab::MAX_TRIAL_FRAMES - 1) as f64 * sc.dt),
+            reach::error::Num(sc.dt),
+            reach::error::Num(duration)
+        )));
+    }
     check_delay(delay_s)?;
     let max_noise = lab::MAX_RAW_NOISE_V;
     if !(raw_noise.is_finite() && (0.0..=max_noise).contains(&raw_noise)) {
