@@ -2250,3 +2250,66 @@ fn generate_trial_refuses_a_trial_too_long_to_build_in_memory() {
     }
     assert!(names(&dir).is_empty(), "{:?}", names(&dir));
 }
+
+/// The first `rows` rows of T1 with the raw cells of the sensors `empty` (1-based) left empty.
+fn t1_without(rows: usize, empty: &[usize]) -> String {
+    head_of_t1(rows)
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            let mut f: Vec<&str> = l.split(',').collect();
+            for &s in empty.iter().filter(|_| i > 0) {
+                f[s] = "";
+            }
+            format!("{}\n", f.join(","))
+        })
+        .collect()
+}
+
+/// A log without one sample (every sensor cell empty) was replayed and streamed as a run that
+/// went well, exit 0: the filter only predicted. It is refused; a single sensor that never
+/// reported is warned about; and fit-stiffness refuses such a sensor at once, not after the
+/// whole fit with an amplitude of NaN.
+#[test]
+fn a_log_without_samples_is_refused_and_a_sensor_without_any_is_named() {
+    let dir = scratch("refusals-no-samples");
+    let log = dir.join("empty.csv");
+    std::fs::write(&log, t1_without(40, &[1, 2, 3])).unwrap();
+    let out = dir.join("o");
+    let e = status(&replay_calibrated(&log, &out), 2, "replay of no samples");
+    assert!(
+        e.contains(
+            "empty.csv: no row holds a sample: all 3 measurement(s) (bend_1, bend_2, bend_3)"
+        ),
+        "{e}"
+    );
+    assert!(!out.exists());
+    let o = stream_of_with(
+        t1_without(40, &[1, 2, 3]),
+        &["--quiet", "--out", out.to_str().unwrap()],
+    );
+    let e = status(&o, 2, "stream of no samples");
+    assert!(e.contains("<stdin>: no row held a sample"), "{e}");
+    assert!(!out.exists());
+
+    let one = dir.join("one.csv");
+    std::fs::write(&one, t1_without(40, &[2])).unwrap();
+    let e = status(&replay_calibrated(&one, &out), 0, "replay without raw_2");
+    assert!(
+        e.contains("one.csv: warning: measurement(s) bend_2 hold no sample in any of the 40 rows"),
+        "{e}"
+    );
+    let long = dir.join("long.csv");
+    std::fs::write(&long, t1_without(120, &[2])).unwrap();
+    let started = std::time::Instant::now();
+    let e = status(
+        &fit_calibrated(&long, None, &[]),
+        2,
+        "fit-stiffness without raw_2",
+    );
+    assert!(
+        e.contains("long.csv: column raw_2 holds no sample in any of the 120 rows"),
+        "{e}"
+    );
+    assert!(started.elapsed().as_secs() < 5, "the fit ran first");
+}

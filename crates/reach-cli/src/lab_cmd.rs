@@ -482,6 +482,23 @@ pub(crate) fn fit_stiffness(
         ..LabOptions::default()
     };
     let z = replay::angles(&sc, &log, &opts).map_err(replay_failure)?;
+    // A sensor without a single sample was fitted all the same, and refused only after the
+    // whole fit (20 s) with an amplitude of NaN.
+    let names = reach_cli::samples::measurement_names(&sc);
+    if let Some(j) = (0..names.len()).find(|&j| z.iter().all(|r| r[j].is_nan())) {
+        // Sensor column i of a log feeds the bend sensor of A i (measurement bend_i).
+        let column = match log.header.signal {
+            reach_cli::trial::SignalKind::Raw => names[j].replacen("bend_", "raw_", 1),
+            _ => names[j].clone(),
+        };
+        return Err(bad_input(anyhow::anyhow!(
+            "{}: column {column} holds no sample in any of the {} rows (every cell empty): \
+             there is nothing to fit its actuator's stiffness against (a dead or disconnected \
+             sensor?)",
+            log.file,
+            z.len()
+        )));
+    }
     let FitInputs { health, t, t_start } = lab::fit_inputs(&sc, &log, delay_s);
     // The fit compares fundamental amplitudes and phases over whole gait periods after the
     // pump's ramp: a log that ends before one such period holds nothing to fit.

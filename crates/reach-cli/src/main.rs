@@ -1070,6 +1070,20 @@ fn stream_cmd(
             report.bad_rows
         )));
     }
+    // Rows came and not one held a sample: the filter only predicted throughout (a sensor that
+    // never reported, or a table of other sensors' columns), which is no estimate.
+    if report.estimates > 0
+        && report
+            .counters
+            .as_ref()
+            .is_some_and(|c| c.updates == 0 && c.skipped_steps == 0)
+    {
+        return Err(bad_input(anyhow::anyhow!(
+            "<stdin>: no row held a sample: every sensor cell of all {} rows was empty, so the \
+             filter only predicted (nothing written with --out)",
+            report.estimates
+        )));
+    }
     if let (Some(dir), Some(sc)) = (out, &report.scenario) {
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("creating {}", dir.display()))

@@ -100,6 +100,17 @@ pub fn replay_samples_with_progress(
             crate::samples::measurement_names(base).len()
         )));
     }
+    // A log without a single sample (every sensor cell empty) was replayed as a run that went
+    // well: the filter only predicted, and its health drifted by Q alone (the sweep of
+    // 2026-12-24).
+    if log.z.iter().all(|z| z.iter().all(|v| v.is_nan())) {
+        return Err(input(format!(
+            "no row holds a sample: all {m} measurement(s) ({}) are empty in all {} rows, so \
+             the filter would only predict",
+            crate::samples::first_names(&log.names),
+            log.len()
+        )));
+    }
     let cfg = opts.estimator_config(base);
     let mut est = Estimator::from_config(&cfg).map_err(|e| match e {
         EstimatorError::Config(c) => ReplayError::Input(opts.config_error(&c, &log.file)),

@@ -15,6 +15,14 @@ use crate::log_input::{Feed, scenario_for_columns};
 use crate::scenario::Scenario;
 use crate::trial::{BadRow, Cells, TrialHeader, TrialLog, check_strict, header_columns};
 
+/// Column names for a message: the first five, then how many more.
+pub fn first_names(names: &[String]) -> String {
+    match names.len() {
+        0..=5 => names.join(", "),
+        n => format!("{}, and {} more", names[..5].join(", "), n - 5),
+    }
+}
+
 /// Samples of a log on the scenario's measurement rows.
 #[derive(Debug, Clone)]
 pub struct SampleLog {
@@ -515,6 +523,21 @@ pub fn open_log(path: &Path, opts: &OpenOptions) -> Result<OpenedLog, String> {
     warnings.extend(gaps.into_iter().take(LISTED_GAPS));
     if more > 0 {
         warnings.push(format!("{}: {more} more gaps not listed", log.file));
+    }
+    // A column without a single sample is a sensor the filter silently ran without (a dead or
+    // disconnected one). Every column empty is refused by the replay itself.
+    let empty: Vec<String> = (0..log.names.len())
+        .filter(|&j| log.z.iter().all(|z| z[j].is_nan()))
+        .map(|j| log.names[j].clone())
+        .collect();
+    if !empty.is_empty() && empty.len() < log.names.len() {
+        warnings.push(format!(
+            "{}: warning: measurement(s) {} hold no sample in any of the {} rows (every cell \
+             empty): the filter runs without them (a dead or disconnected sensor?)",
+            log.file,
+            first_names(&empty),
+            log.len()
+        ));
     }
     Ok(OpenedLog {
         scenario,
