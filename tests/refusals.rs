@@ -2313,3 +2313,19 @@ fn a_log_without_samples_is_refused_and_a_sensor_without_any_is_named() {
     );
     assert!(started.elapsed().as_secs() < 5, "the fit ran first");
 }
+
+/// A sensor whose `rate` is too low to sample within the run (1e-300 Hz) ran silently; the
+/// run now says which measurements got no sample.
+#[test]
+fn simulate_warns_of_a_sensor_that_never_samples() {
+    let dir = scratch("refusals-never-samples");
+    let toml = "[run]\nduration = 0.3\n[[health]]\nactuator = 1\ntime = 0.1\nvalue = 0.0\n\
+                [[sensors]]\nkind = \"bend\"\nactuators = [1]\nrate = 1e-300\n\
+                [[sensors]]\nkind = \"bend\"\nactuators = [2]\n";
+    let o = simulate_toml(&dir, "slow", toml, &dir.join("o"), &[]);
+    let e = status(&o, 0, "a sensor at 1e-300 Hz");
+    assert!(
+        e.contains("measurement(s) bend_1 got no sample in the 0.3 s run") && !e.contains("bend_2"),
+        "{e}"
+    );
+}

@@ -687,6 +687,21 @@ fn simulate(
     if let Some(w) = report::skipped_steps_warning(&sc.source, rec.counters.as_ref()) {
         eprintln!("{w}");
     }
+    // A sensor that never sampled (`rate = 1e-300`: one sample per 1e300 s) ran silently in
+    // the sweep of 2026-12-24; with or without --quiet, as the event warning above.
+    let never: Vec<String> = (0..rec.measurement_names.len())
+        .filter(|&j| rec.measurements.iter().all(|z| z[j].is_none()))
+        .map(|j| rec.measurement_names[j].clone())
+        .collect();
+    if !never.is_empty() {
+        eprintln!(
+            "warning: {}: measurement(s) {} got no sample in the {} s run: the filter ran without \
+             them (is the sensor's `rate` too low for the run?)",
+            sc.source,
+            reach_cli::samples::first_names(&never),
+            reach::error::Num(sc.duration)
+        );
+    }
     if !quiet {
         match &rec.metrics {
             Some(m) => {
