@@ -2329,3 +2329,22 @@ fn simulate_warns_of_a_sensor_that_never_samples() {
         "{e}"
     );
 }
+
+/// `manpage --out DIR` with a directory under one page's name wrote the pages before it and
+/// then failed (exit 1): refused before any page, as a run's output files are.
+#[test]
+fn manpage_refuses_a_page_name_taken_by_a_directory_before_writing_any() {
+    let dir = scratch("refusals-manpage");
+    std::fs::create_dir_all(dir.join("reach-tune.1")).unwrap();
+    let o = reach()
+        .args(["manpage", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "manpage into a reach-tune.1 directory");
+    assert!(
+        e.contains("reach-tune.1 exists and is not a regular file (a directory)"),
+        "{e}"
+    );
+    assert_eq!(names(&dir), ["reach-tune.1"]);
+}

@@ -608,9 +608,20 @@ fn manpage(out: Option<PathBuf>) -> Result<(), Failure> {
     }
     let mut all = Vec::new();
     pages(&cmd, &mut all);
-    for page in all {
-        let name = clap_mangen::Man::new(page.clone()).get_filename();
-        reach_cli::output::write_atomic(dir.join(&name), &render(page)).map_err(runtime)?;
+    let named: Vec<(PathBuf, clap::Command)> = all
+        .into_iter()
+        .map(|page| {
+            (
+                dir.join(clap_mangen::Man::new(page.clone()).get_filename()),
+                page,
+            )
+        })
+        .collect();
+    // A directory or FIFO under one page's name failed after the pages before it were written.
+    let paths: Vec<PathBuf> = named.iter().map(|(p, _)| p.clone()).collect();
+    check_run_files(&dir, &paths)?;
+    for (path, page) in named {
+        reach_cli::output::write_atomic(path, &render(page)).map_err(runtime)?;
     }
     Ok(())
 }
