@@ -2348,3 +2348,23 @@ fn manpage_refuses_a_page_name_taken_by_a_directory_before_writing_any() {
     );
     assert_eq!(names(&dir), ["reach-tune.1"]);
 }
+
+/// A stream of a header and no row exited 0, reporting latencies of 0 ms and writing a
+/// summary.json of them; it is refused as an input that ended before its first row.
+#[test]
+fn a_stream_of_a_header_alone_exits_2_and_writes_nothing() {
+    let dir = scratch("refusals-stream-header-only");
+    let out = dir.join("o");
+    for text in [
+        head_of_t1(0),
+        head_of_t1(0).replace('\n', "\r\n") + "\r\n\r\n",
+    ] {
+        let o = stream_of_with(&text, &["--quiet", "--out", out.to_str().unwrap()]);
+        let e = status(&o, 2, "a header alone");
+        assert!(
+            e.contains("<stdin>: the input ended after its header, before the first row"),
+            "{e}"
+        );
+        assert!(!out.exists());
+    }
+}

@@ -1084,6 +1084,14 @@ fn stream_cmd(
     if let Some(w) = reach_cli::report::skipped_steps_warning("<stdin>", report.counters.as_ref()) {
         eprintln!("{w}");
     }
+    // A header and not one row: nothing was estimated, and the latencies above are no
+    // measurement (they were reported as 0 ms, with a summary.json of them, exit 0).
+    if report.estimates == 0 && report.bad_rows == 0 {
+        return Err(bad_input(anyhow::anyhow!(
+            "<stdin>: the input ended after its header, before the first row: nothing was \
+             estimated (nothing written with --out)"
+        )));
+    }
     // Rows came and none was usable: the input was wrong throughout, not a run that went well.
     if report.estimates == 0 && report.bad_rows > 0 {
         let first = report
