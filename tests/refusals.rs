@@ -406,10 +406,16 @@ fn jumped_log(rows: usize, from: usize, shift: f64, only_one: bool) -> String {
 }
 
 fn stream_of(text: impl AsRef<[u8]>) -> Output {
+    stream_of_with(text, &[])
+}
+
+/// `reach stream --calibration <committed> EXTRA...` on `text`.
+fn stream_of_with(text: impl AsRef<[u8]>, extra: &[&str]) -> Output {
     let mut child = reach()
         .arg("stream")
         .arg("--calibration")
         .arg(trials().join("calibration.toml"))
+        .args(extra)
         .stdin(std::process::Stdio::piped())
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
@@ -840,11 +846,18 @@ fn an_imu_filter_model_given_one_element_per_segment_is_warned_about() {
 /// `reach study consistency --quiet --duration 0.2 EXTRA... --out OUT` (3 runs of 0.2 s), killed
 /// and failed after a minute (a `--jobs` of a hundred billion threads did not return).
 fn consistency_study(out: &Path, extra: &[&str]) -> Output {
-    let mut child = reach()
-        .args(["study", "consistency", "--quiet", "--duration", "0.2"])
-        .args(extra)
-        .arg("--out")
-        .arg(out)
+    within_a_minute(
+        reach()
+            .args(["study", "consistency", "--quiet", "--duration", "0.2"])
+            .args(extra)
+            .arg("--out")
+            .arg(out),
+    )
+}
+
+/// The output of `cmd`, killed and failed after a minute (a command that hangs, on a FIFO say).
+fn within_a_minute(cmd: &mut std::process::Command) -> Output {
+    let mut child = cmd
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -854,7 +867,7 @@ fn consistency_study(out: &Path, extra: &[&str]) -> Output {
         if std::time::Instant::now() > deadline {
             child.kill().unwrap();
             child.wait().unwrap();
-            panic!("reach study consistency {extra:?} ran for more than 60 s");
+            panic!("{cmd:?} ran for more than 60 s");
         }
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
@@ -926,7 +939,7 @@ fn a_damaged_result_in_a_study_directory_is_refused_before_any_run() {
     refused(
         "directory",
         &["--jobs", "1"],
-        "is a directory, not a run file",
+        "exists and is not a regular file (a directory), not a run file",
     );
     // Removed as the message says, the run is run again and the study completes.
     std::fs::remove_dir(&bend).unwrap();
@@ -1406,6 +1419,26 @@ fn observability_refuses_a_delta_at_round_off() {
         "{e}"
     );
     assert!(o.stdout.is_empty());
+    // Above the range the reason is another, and was given as the round-off one.
+    let o = reach()
+        .args(["observability", "--delta", "1", "--placements", "S1"])
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "--delta 1");
+    assert!(
+        e.contains("delta: 1 is not in [1e-6, 1)") && e.contains("reaches 0, a failed actuator"),
+        "{e}"
+    );
+    // A --skip-s past the end was reported as the duration's fault alone.
+    let o = reach()
+        .args(["observability", "--skip-s", "1e300", "--placements", "S1"])
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "--skip-s 1e300");
+    assert!(
+        e.contains("skip_s = 1e300 s") && e.contains("skip_s must be less than the duration"),
+        "{e}"
+    );
 }
 
 /// A cell of 3 million digits reads as inf, and `replay` quoted all of it: a 3 MB error line
@@ -1572,6 +1605,40 @@ fn out_of_range_values_are_named_in_exponent_form_across_inputs() {
             "[divergence]\nnis_factor = -1e300\n",
             "field `divergence.nis_factor`",
         ),
+        // These printed all 301 digits (the sweep of 2026-12-24).
+        (
+            "[alarm]\nthreshold = 1e300\n",
+            "field `alarm.threshold`: 1e300",
+        ),
+        (
+            "[consistency]\nalpha = 1e300\n",
+            "field `consistency.alpha`",
+        ),
+        (
+            "[health_change]\nenabled = true\nalpha = 1e300\n",
+            "field `health_change.alpha`",
+        ),
+        (
+            "[filter]\ninitial_health = 1e300\n",
+            "field `filter.initial_health`: 1e300",
+        ),
+        (
+            "[filter]\nhealth_bounds = [1e300, 1e299]\n",
+            "field `filter.health_bounds`",
+        ),
+        (
+            "[[health]]\nactuator = 1\ntime = 0.5\nvalue = 1e300\n",
+            "field `health[0].value`: 1e300",
+        ),
+        (
+            "[[sensors]]\nkind = \"bend\"\nactuators = [1]\nrate = 1e300\n",
+            "field `sensors[0].rate`: 1e300 Hz",
+        ),
+        (
+            "[[health]]\nactuator = 1\ntime = 1e300\nvalue = 0.0\n\
+             [[health]]\nactuator = 1\ntime = 1e300\nvalue = 0.5\n",
+            "field `health[1]`: A1 already has an event at t = 1e300 s",
+        ),
     ]
     .into_iter()
     .enumerate()
@@ -1584,10 +1651,7 @@ fn out_of_range_values_are_named_in_exponent_form_across_inputs() {
             &[],
         );
         let e = status(&o, 2, field);
-        assert!(
-            e.contains(field) && e.contains("got ") && e.contains("e300"),
-            "{e}"
-        );
+        assert!(e.contains(field) && e.contains("e300"), "{e}");
         assert!(e.len() < 300, "{e}");
     }
     let stiffness = dir.join("stiffness.toml");
@@ -1629,7 +1693,7 @@ fn out_of_range_values_are_named_in_exponent_form_across_inputs() {
         (
             "generate-trial",
             &generated,
-            "--raw-noise: must be a non-negative number, got -1e300",
+            "--raw-noise: must be a standard deviation from 0 to 1 V, got -1e300",
         ),
     ] {
         let e = status(o, 2, what);
@@ -1684,11 +1748,7 @@ fn an_output_on_a_fifo_is_refused_and_one_on_a_link_is_written_through() {
     use std::os::unix::fs::FileTypeExt;
     let dir = scratch("refusals-out-node");
     let fifo = dir.join("fifo");
-    let made = std::process::Command::new("mkfifo")
-        .arg(&fifo)
-        .status()
-        .unwrap();
-    assert!(made.success());
+    mkfifo(&fifo);
     let markers = trials().join("markers.csv");
     let o = reach()
         .arg("calibrate")
@@ -1964,11 +2024,7 @@ fn a_run_output_name_taken_by_a_directory_or_fifo_is_refused_before_the_run() {
     let fifo_dir = dir.join("fifo");
     std::fs::create_dir_all(&fifo_dir).unwrap();
     let fifo = fifo_dir.join("estimate.csv");
-    let made = std::process::Command::new("mkfifo")
-        .arg(&fifo)
-        .status()
-        .unwrap();
-    assert!(made.success());
+    mkfifo(&fifo);
     let o = replay_calibrated(&trials().join("T1.csv"), &fifo_dir);
     let e = status(&o, 2, "replay into a directory with an estimate.csv FIFO");
     assert!(
@@ -1978,4 +2034,360 @@ fn a_run_output_name_taken_by_a_directory_or_fifo_is_refused_before_the_run() {
     let m = std::fs::symlink_metadata(&fifo).unwrap();
     assert!(!m.is_file() && !m.is_dir(), "the FIFO is still there");
     assert_eq!(names(&fifo_dir), ["estimate.csv"]);
+}
+
+/// `mkfifo PATH`.
+fn mkfifo(path: &Path) {
+    let made = std::process::Command::new("mkfifo")
+        .arg(path)
+        .status()
+        .unwrap();
+    assert!(made.success());
+}
+
+#[test]
+fn tune_iterations_beyond_round_off_exit_2_naming_the_bound() {
+    let dir = scratch("refusals-tune-iterations");
+    let sc = dir.join("t.toml");
+    std::fs::write(&sc, "[run]\nduration = 0.3\n").unwrap();
+    for n in ["65", "1000000000"] {
+        for extra in [&[][..], &["--blocks"]] {
+            let o = reach()
+                .arg("tune")
+                .arg("--config")
+                .arg(&sc)
+                .args(["--iterations", n])
+                .args(extra)
+                .arg("--report")
+                .arg(dir.join("r.json"))
+                .output()
+                .unwrap();
+            let e = status(&o, 2, &format!("tune --iterations {n} {extra:?}"));
+            assert!(
+                e.contains(&format!("--iterations: at most 64, got {n}"))
+                    && e.contains("precision"),
+                "{e}"
+            );
+            assert!(o.stdout.is_empty(), "the tune ran");
+        }
+    }
+    assert_eq!(names(&dir), ["t.toml"]);
+}
+
+#[test]
+fn generate_trial_refuses_a_raw_noise_beyond_the_sensors_swing() {
+    let dir = scratch("refusals-raw-noise");
+    for v in ["1e300", "1.5", "-0.1", "inf"] {
+        let o = reach()
+            .current_dir(&dir)
+            .args(["generate-trial", "--health", "1,1,1", "--duration", "2"])
+            .arg(format!("--raw-noise={v}"))
+            .args(["--out", "g.csv", "--markers", "m.csv"])
+            .output()
+            .unwrap();
+        let e = status(&o, 2, &format!("--raw-noise {v}"));
+        assert!(
+            e.contains("--raw-noise: must be a standard deviation from 0 to 1 V"),
+            "{v}: {e}"
+        );
+        assert!(names(&dir).is_empty(), "{v}: {:?}", names(&dir));
+    }
+    // The bound itself is a trial (noisy, but a trial).
+    let o = reach()
+        .current_dir(&dir)
+        .args(["generate-trial", "--health", "1,1,1", "--duration", "2"])
+        .args(["--raw-noise", "1", "--out", "g.csv"])
+        .output()
+        .unwrap();
+    status(&o, 0, "--raw-noise 1");
+}
+
+#[test]
+fn an_output_name_taken_by_a_directory_or_fifo_is_refused_by_stream_observability_and_study() {
+    let dir = scratch("refusals-out-file-kinds");
+    let log = head_of_t1(30);
+
+    // stream: refused before the first row, not after the whole input.
+    let blocked = dir.join("stream-dir");
+    std::fs::create_dir_all(blocked.join("summary.json")).unwrap();
+    let fifo_dir = dir.join("stream-fifo");
+    std::fs::create_dir_all(&fifo_dir).unwrap();
+    mkfifo(&fifo_dir.join("summary.json"));
+    for (out, kind) in [(&blocked, "(a directory)"), (&fifo_dir, "(a FIFO")] {
+        let o = stream_of_with(&log, &["--quiet", "--out", out.to_str().unwrap()]);
+        let e = status(&o, 2, &format!("stream --out {}", out.display()));
+        assert!(
+            e.contains(&format!(
+                "summary.json exists and is not a regular file {kind}"
+            )),
+            "{e}"
+        );
+        assert!(o.stdout.is_empty(), "rows were streamed");
+        assert_eq!(names(out), ["summary.json"]);
+    }
+    let m = std::fs::symlink_metadata(fifo_dir.join("summary.json")).unwrap();
+    assert!(!m.is_file() && !m.is_dir(), "the FIFO is still there");
+
+    // observability: the CSV was written, then the figure failed (or replaced the FIFO).
+    let obs = dir.join("obs");
+    std::fs::create_dir_all(&obs).unwrap();
+    mkfifo(&obs.join("observability.svg"));
+    let o = reach()
+        .args(["observability", "--sensor", "bend", "--placements", "S1"])
+        .args(["--duration", "1.3", "--out"])
+        .arg(&obs)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "observability into a FIFO");
+    assert!(
+        e.contains("observability.svg exists and is not a regular file (a FIFO"),
+        "{e}"
+    );
+    assert_eq!(names(&obs), ["observability.svg"]);
+
+    // study: a directory as summary.md failed only once the missing run had run; a FIFO as
+    // study.json hung the study reading it (consistency_study kills it after 60 s).
+    let out = dir.join("study");
+    status(&consistency_study(&out, &[]), 0, "the first study");
+    let sd = out.join("consistency");
+    let run = sd.join("runs/0001-imu-S12345-A1.csv");
+    std::fs::remove_file(&run).unwrap();
+    std::fs::remove_file(sd.join("summary.md")).unwrap();
+    std::fs::create_dir(sd.join("summary.md")).unwrap();
+    let e = status(&consistency_study(&out, &[]), 2, "summary.md a directory");
+    assert!(
+        e.contains("summary.md") && e.contains("not a regular file (a directory)"),
+        "{e}"
+    );
+    assert!(!run.exists(), "the missing run was run");
+    std::fs::remove_dir(sd.join("summary.md")).unwrap();
+    std::fs::rename(sd.join("study.json"), dir.join("study.json")).unwrap();
+    mkfifo(&sd.join("study.json"));
+    let e = status(&consistency_study(&out, &[]), 2, "study.json a FIFO");
+    assert!(
+        e.contains("study.json") && e.contains("not a regular file (a FIFO"),
+        "{e}"
+    );
+
+    // merge: into a study directory whose timing.md is a directory, after runs.csv and
+    // summary.md had been rewritten; and from a shard whose run file is a FIFO.
+    std::fs::remove_file(sd.join("study.json")).unwrap();
+    std::fs::rename(dir.join("study.json"), sd.join("study.json")).unwrap();
+    status(&consistency_study(&out, &[]), 0, "the study completed");
+    let merged = dir.join("merged");
+    let merge = |into: &Path, from: &Path| {
+        within_a_minute(
+            reach()
+                .args(["study", "merge", "--out"])
+                .arg(into)
+                .arg(from),
+        )
+    };
+    status(&merge(&merged, &sd), 0, "the first merge");
+    std::fs::remove_file(merged.join("timing.md")).unwrap();
+    std::fs::create_dir(merged.join("timing.md")).unwrap();
+    std::fs::remove_file(merged.join("runs.csv")).unwrap();
+    let e = status(&merge(&merged, &sd), 2, "merge into a timing.md directory");
+    assert!(
+        e.contains("timing.md") && e.contains("(a directory)"),
+        "{e}"
+    );
+    assert!(
+        !merged.join("runs.csv").exists(),
+        "the merge wrote runs.csv"
+    );
+    std::fs::remove_file(&run).unwrap();
+    mkfifo(&run);
+    let e = status(
+        &merge(&dir.join("merged-2"), &sd),
+        2,
+        "merge of a FIFO run file",
+    );
+    assert!(
+        e.contains("0001-imu-S12345-A1.csv") && e.contains("(a FIFO"),
+        "{e}"
+    );
+}
+
+/// A raw output of 1e300 in a markers file overflowed the fit, which then refused the sensor as
+/// one "with no varying output", naming no line; it is named at its line and column.
+#[test]
+fn a_markers_raw_output_too_large_to_fit_is_named_at_its_line() {
+    let dir = scratch("refusals-markers-huge-raw");
+    let mut lines: Vec<String> = head_of_markers(40).lines().map(str::to_string).collect();
+    let mut f: Vec<String> = lines[11].split(',').map(str::to_string).collect();
+    *f.last_mut().unwrap() = "1e300".into();
+    lines[11] = f.join(",");
+    let m = dir.join("m.csv");
+    std::fs::write(&m, lines.join("\n") + "\n").unwrap();
+    let out = dir.join("c.toml");
+    let o = reach()
+        .arg("calibrate")
+        .arg(&m)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "a raw output of 1e300");
+    assert!(
+        e.contains("m.csv: line 12: column raw_3: 1e300 is too large a raw output"),
+        "{e}"
+    );
+    assert!(!out.exists());
+}
+
+/// `generate-trial --duration 8e6` lay within the scenarios' 1e8-step bound (96 million frames
+/// at 12 Hz) and aborted allocating 23 GB up front (exit 134, "memory allocation failed"); a
+/// trial past 1e6 frames is refused before it is simulated, as are 1e300 health values printed
+/// in full.
+#[test]
+fn generate_trial_refuses_a_trial_too_long_to_build_in_memory() {
+    let dir = scratch("refusals-trial-frames");
+    for (args, says) in [
+        (
+            &["--health", "1,1,1", "--duration", "8e6"][..],
+            "--duration: a generated trial has at most 1e6 frames",
+        ),
+        (
+            &["--health", "1,1,1", "--duration", "100000"],
+            "got 100000 s (1200001 frames)",
+        ),
+        (
+            &["--health=1e300,1,1"],
+            "--health: value 1e300 (A1) lies outside",
+        ),
+        (
+            &["--health=-1e300,1,1"],
+            "--health: value -1e300 (A1) must be a finite number",
+        ),
+    ] {
+        let o = reach()
+            .current_dir(&dir)
+            .arg("generate-trial")
+            .args(args)
+            .args(["--out", "g.csv"])
+            .output()
+            .unwrap();
+        let e = status(&o, 2, &format!("{args:?}"));
+        assert!(e.contains(says) && e.len() < 400, "{args:?}: {e}");
+    }
+    assert!(names(&dir).is_empty(), "{:?}", names(&dir));
+}
+
+/// The first `rows` rows of T1 with the raw cells of the sensors `empty` (1-based) left empty.
+fn t1_without(rows: usize, empty: &[usize]) -> String {
+    head_of_t1(rows)
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            let mut f: Vec<&str> = l.split(',').collect();
+            for &s in empty.iter().filter(|_| i > 0) {
+                f[s] = "";
+            }
+            format!("{}\n", f.join(","))
+        })
+        .collect()
+}
+
+/// A log without one sample (every sensor cell empty) was replayed and streamed as a run that
+/// went well, exit 0: the filter only predicted. It is refused; a single sensor that never
+/// reported is warned about; and fit-stiffness refuses such a sensor at once, not after the
+/// whole fit with an amplitude of NaN.
+#[test]
+fn a_log_without_samples_is_refused_and_a_sensor_without_any_is_named() {
+    let dir = scratch("refusals-no-samples");
+    let log = dir.join("empty.csv");
+    std::fs::write(&log, t1_without(40, &[1, 2, 3])).unwrap();
+    let out = dir.join("o");
+    let e = status(&replay_calibrated(&log, &out), 2, "replay of no samples");
+    assert!(
+        e.contains(
+            "empty.csv: no row holds a sample: all 3 measurement(s) (bend_1, bend_2, bend_3)"
+        ),
+        "{e}"
+    );
+    assert!(!out.exists());
+    let o = stream_of_with(
+        t1_without(40, &[1, 2, 3]),
+        &["--quiet", "--out", out.to_str().unwrap()],
+    );
+    let e = status(&o, 2, "stream of no samples");
+    assert!(e.contains("<stdin>: no row held a sample"), "{e}");
+    assert!(!out.exists());
+
+    let one = dir.join("one.csv");
+    std::fs::write(&one, t1_without(40, &[2])).unwrap();
+    let e = status(&replay_calibrated(&one, &out), 0, "replay without raw_2");
+    assert!(
+        e.contains("one.csv: warning: measurement(s) bend_2 hold no sample in any of the 40 rows"),
+        "{e}"
+    );
+    let long = dir.join("long.csv");
+    std::fs::write(&long, t1_without(120, &[2])).unwrap();
+    let started = std::time::Instant::now();
+    let e = status(
+        &fit_calibrated(&long, None, &[]),
+        2,
+        "fit-stiffness without raw_2",
+    );
+    assert!(
+        e.contains("long.csv: column raw_2 holds no sample in any of the 120 rows"),
+        "{e}"
+    );
+    assert!(started.elapsed().as_secs() < 5, "the fit ran first");
+}
+
+/// A sensor whose `rate` is too low to sample within the run (1e-300 Hz) ran silently; the
+/// run now says which measurements got no sample.
+#[test]
+fn simulate_warns_of_a_sensor_that_never_samples() {
+    let dir = scratch("refusals-never-samples");
+    let toml = "[run]\nduration = 0.3\n[[health]]\nactuator = 1\ntime = 0.1\nvalue = 0.0\n\
+                [[sensors]]\nkind = \"bend\"\nactuators = [1]\nrate = 1e-300\n\
+                [[sensors]]\nkind = \"bend\"\nactuators = [2]\n";
+    let o = simulate_toml(&dir, "slow", toml, &dir.join("o"), &[]);
+    let e = status(&o, 0, "a sensor at 1e-300 Hz");
+    assert!(
+        e.contains("measurement(s) bend_1 got no sample in the 0.3 s run") && !e.contains("bend_2"),
+        "{e}"
+    );
+}
+
+/// `manpage --out DIR` with a directory under one page's name wrote the pages before it and
+/// then failed (exit 1): refused before any page, as a run's output files are.
+#[test]
+fn manpage_refuses_a_page_name_taken_by_a_directory_before_writing_any() {
+    let dir = scratch("refusals-manpage");
+    std::fs::create_dir_all(dir.join("reach-tune.1")).unwrap();
+    let o = reach()
+        .args(["manpage", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "manpage into a reach-tune.1 directory");
+    assert!(
+        e.contains("reach-tune.1 exists and is not a regular file (a directory)"),
+        "{e}"
+    );
+    assert_eq!(names(&dir), ["reach-tune.1"]);
+}
+
+/// A stream of a header and no row exited 0, reporting latencies of 0 ms and writing a
+/// summary.json of them; it is refused as an input that ended before its first row.
+#[test]
+fn a_stream_of_a_header_alone_exits_2_and_writes_nothing() {
+    let dir = scratch("refusals-stream-header-only");
+    let out = dir.join("o");
+    for text in [
+        head_of_t1(0),
+        head_of_t1(0).replace('\n', "\r\n") + "\r\n\r\n",
+    ] {
+        let o = stream_of_with(&text, &["--quiet", "--out", out.to_str().unwrap()]);
+        let e = status(&o, 2, "a header alone");
+        assert!(
+            e.contains("<stdin>: the input ended after its header, before the first row"),
+            "{e}"
+        );
+        assert!(!out.exists());
+    }
 }

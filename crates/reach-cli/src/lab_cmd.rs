@@ -119,7 +119,7 @@ pub(crate) fn generate_trial(
     {
         return Err(bad_input(anyhow::anyhow!(
             "--health: value {} (A{}) must be a finite number >= 0",
-            h,
+            reach::error::Num(*h),
             i + 1
         )));
     }
@@ -132,8 +132,11 @@ pub(crate) fn generate_trial(
         .find(|(_, h)| !(lo..=hi).contains(*h))
     {
         return Err(bad_input(anyhow::anyhow!(
-            "--health: value {h} (A{}) lies outside the scenario's filter.health_bounds [{lo}, {hi}] ({}), which a replay clips its estimate to",
+            "--health: value {} (A{}) lies outside the scenario's filter.health_bounds [{}, {}] ({}), which a replay clips its estimate to",
+            reach::error::Num(*h),
             i + 1,
+            reach::error::Num(lo),
+            reach::error::Num(hi),
             sc.source
         )));
     }
@@ -141,7 +144,6 @@ pub(crate) fn generate_trial(
     for (name, v, strict) in [
         ("--duration", duration, true),
         ("--delay-s", delay_s, false),
-        ("--raw-noise", raw_noise, false),
     ] {
         if !(v.is_finite() && (v > 0.0 || (!strict && v == 0.0))) {
             return Err(bad_input(anyhow::anyhow!(
@@ -153,7 +155,28 @@ pub(crate) fn generate_trial(
     }
     reach_cli::scenario::check_duration_override(duration, sc.dt)
         .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
+    let frames = lab::trial_frames(duration, sc.dt);
+    if frames > lab::MAX_TRIAL_FRAMES {
+        return Err(bad_input(anyhow::anyhow!(
+            "--duration: a generated trial has at most {:e} frames (its log and markers are \
+             built in memory, about 300 bytes a frame, and written all or none), {} s at the \
+             scenario's {} s period, got {} s ({frames} frames)",
+            lab::MAX_TRIAL_FRAMES as f64,
+            reach::error::Num((lab::MAX_TRIAL_FRAMES - 1) as f64 * sc.dt),
+            reach::error::Num(sc.dt),
+            reach::error::Num(duration)
+        )));
+    }
     check_delay(delay_s)?;
+    let max_noise = lab::MAX_RAW_NOISE_V;
+    if !(raw_noise.is_finite() && (0.0..=max_noise).contains(&raw_noise)) {
+        return Err(bad_input(anyhow::anyhow!(
+            "--raw-noise: must be a standard deviation from 0 to {max_noise} V, got {} (the \
+             generated sensors swing about 0.7 V over a gait cycle, so more buries the signal; \
+             is it in mV?)",
+            reach::error::Num(raw_noise)
+        )));
+    }
     let truth_path = PathBuf::from(format!("{}.truth.toml", out.display()));
     crate::check_out_file("--out", Some(&out))?;
     crate::check_out_file("--out (its truth sidecar)", Some(&truth_path))?;
@@ -468,6 +491,23 @@ pub(crate) fn fit_stiffness(
         ..LabOptions::default()
     };
     let z = replay::angles(&sc, &log, &opts).map_err(replay_failure)?;
+    // A sensor without a single sample was fitted all the same, and refused only after the
+    // whole fit (20 s) with an amplitude of NaN.
+    let names = reach_cli::samples::measurement_names(&sc);
+    if let Some(j) = (0..names.len()).find(|&j| z.iter().all(|r| r[j].is_nan())) {
+        // Sensor column i of a log feeds the bend sensor of A i (measurement bend_i).
+        let column = match log.header.signal {
+            reach_cli::trial::SignalKind::Raw => names[j].replacen("bend_", "raw_", 1),
+            _ => names[j].clone(),
+        };
+        return Err(bad_input(anyhow::anyhow!(
+            "{}: column {column} holds no sample in any of the {} rows (every cell empty): \
+             there is nothing to fit its actuator's stiffness against (a dead or disconnected \
+             sensor?)",
+            log.file,
+            z.len()
+        )));
+    }
     let FitInputs { health, t, t_start } = lab::fit_inputs(&sc, &log, delay_s);
     // The fit compares fundamental amplitudes and phases over whole gait periods after the
     // pump's ramp: a log that ends before one such period holds nothing to fit.

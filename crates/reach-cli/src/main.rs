@@ -85,7 +85,8 @@ enum Command {
         /// [[sensors]] with --out.
         #[arg(long)]
         blocks: bool,
-        /// Bisection steps per factor (at least 1; 0 with --derive: the derived noise alone).
+        /// Bisection steps per factor, 1 to 64 (0 with --derive: the derived noise alone; past
+        /// about 58 a step only repeats a point already run).
         #[arg(long, default_value_t = 8)]
         iterations: usize,
         /// Consistent-fraction target in [0, 1]; default: 1 - alpha of the scenario's
@@ -163,7 +164,7 @@ enum Command {
         /// Measurement delay (s).
         #[arg(long, default_value_t = reach_cli::lab::DEFAULT_DELAY_S)]
         delay_s: f64,
-        /// Raw sensor noise standard deviation (V).
+        /// Raw sensor noise standard deviation, 0 to 1 (V).
         #[arg(long, default_value_t = reach_cli::lab::DEFAULT_RAW_NOISE_V)]
         raw_noise: f64,
         /// Scenario (fish, gait, rate); default: the embedded ucsd-3 scenario.
@@ -608,9 +609,20 @@ fn manpage(out: Option<PathBuf>) -> Result<(), Failure> {
     }
     let mut all = Vec::new();
     pages(&cmd, &mut all);
-    for page in all {
-        let name = clap_mangen::Man::new(page.clone()).get_filename();
-        reach_cli::output::write_atomic(dir.join(&name), &render(page)).map_err(runtime)?;
+    let named: Vec<(PathBuf, clap::Command)> = all
+        .into_iter()
+        .map(|page| {
+            (
+                dir.join(clap_mangen::Man::new(page.clone()).get_filename()),
+                page,
+            )
+        })
+        .collect();
+    // A directory or FIFO under one page's name failed after the pages before it were written.
+    let paths: Vec<PathBuf> = named.iter().map(|(p, _)| p.clone()).collect();
+    check_run_files(&dir, &paths)?;
+    for (path, page) in named {
+        reach_cli::output::write_atomic(path, &render(page)).map_err(runtime)?;
     }
     Ok(())
 }
@@ -686,6 +698,21 @@ fn simulate(
         .map_err(runtime)?;
     if let Some(w) = report::skipped_steps_warning(&sc.source, rec.counters.as_ref()) {
         eprintln!("{w}");
+    }
+    // A sensor that never sampled (`rate = 1e-300`: one sample per 1e300 s) ran silently in
+    // the sweep of 2026-12-24; with or without --quiet, as the event warning above.
+    let never: Vec<String> = (0..rec.measurement_names.len())
+        .filter(|&j| rec.measurements.iter().all(|z| z[j].is_none()))
+        .map(|j| rec.measurement_names[j].clone())
+        .collect();
+    if !never.is_empty() {
+        eprintln!(
+            "warning: {}: measurement(s) {} got no sample in the {} s run: the filter ran without \
+             them (is the sensor's `rate` too low for the run?)",
+            sc.source,
+            reach_cli::samples::first_names(&never),
+            reach::error::Num(sc.duration)
+        );
     }
     if !quiet {
         match &rec.metrics {
@@ -878,6 +905,15 @@ fn tune_cmd(
             "--iterations: must be at least 1 (0 only with --derive), got 0"
         )));
     }
+    if iterations > tune::MAX_ITERATIONS {
+        return Err(bad_input(anyhow::anyhow!(
+            "--iterations: at most {max}, got {iterations}: each step halves the search \
+             interval (8 decades of scale; a --blocks sweep halves its step), so after about 58 \
+             steps the next point equals the last to a double's precision and every further \
+             step only repeats a point already run (default 8)",
+            max = tune::MAX_ITERATIONS
+        )));
+    }
     if let Some(t) = target
         && !(0.0..=1.0).contains(&t)
     {
@@ -998,6 +1034,7 @@ fn stream_cmd(
     use reach_cli::stream::{self, StreamError, StreamOptions};
     if let Some(dir) = &out {
         check_out_dir(dir)?;
+        check_run_files(dir, &[dir.join("summary.json")])?;
     }
     let sc = lab
         .config
@@ -1048,6 +1085,14 @@ fn stream_cmd(
     if let Some(w) = reach_cli::report::skipped_steps_warning("<stdin>", report.counters.as_ref()) {
         eprintln!("{w}");
     }
+    // A header and not one row: nothing was estimated, and the latencies above are no
+    // measurement (they were reported as 0 ms, with a summary.json of them, exit 0).
+    if report.estimates == 0 && report.bad_rows == 0 {
+        return Err(bad_input(anyhow::anyhow!(
+            "<stdin>: the input ended after its header, before the first row: nothing was \
+             estimated (nothing written with --out)"
+        )));
+    }
     // Rows came and none was usable: the input was wrong throughout, not a run that went well.
     if report.estimates == 0 && report.bad_rows > 0 {
         let first = report
@@ -1058,6 +1103,20 @@ fn stream_cmd(
         return Err(bad_input(anyhow::anyhow!(
             "<stdin>: no row was accepted: {} bad rows{first}",
             report.bad_rows
+        )));
+    }
+    // Rows came and not one held a sample: the filter only predicted throughout (a sensor that
+    // never reported, or a table of other sensors' columns), which is no estimate.
+    if report.estimates > 0
+        && report
+            .counters
+            .as_ref()
+            .is_some_and(|c| c.updates == 0 && c.skipped_steps == 0)
+    {
+        return Err(bad_input(anyhow::anyhow!(
+            "<stdin>: no row held a sample: every sensor cell of all {} rows was empty, so the \
+             filter only predicted (nothing written with --out)",
+            report.estimates
         )));
     }
     if let (Some(dir), Some(sc)) = (out, &report.scenario) {
@@ -1156,6 +1215,7 @@ fn observability_cmd(
     use reach_cli::observability::{self, ObservabilityOptions};
     if let Some(dir) = &out {
         check_out_dir(dir)?;
+        check_run_files(dir, &observability::FILES.map(|f| dir.join(f)))?;
     }
     let sc = load_scenario(&config)?;
     if let Some(d) = duration {
