@@ -841,7 +841,7 @@ fn a_gap_beyond_the_limit_is_an_error_without_a_contradicting_warning() {
     assert!(!e.contains("warning"), "{e}");
 }
 
-/// A duration beyond the 1e8-step bound of `run.duration` is refused as the option, before any
+/// A duration beyond the 2e6-step bound of `run.duration` is refused as the option, before any
 /// record is allocated or any file written (it used to abort out of memory).
 #[test]
 fn huge_durations_exit_2_before_anything_is_written() {
@@ -878,9 +878,42 @@ fn huge_durations_exit_2_before_anything_is_written() {
     for args in cases {
         let o = run(reach().args(&args).args(["--duration", "1e12"]), None);
         let e = assert_status(&o, 2, &format!("{args:?}"));
-        assert!(e.contains("--duration") && e.contains("1e8 steps"), "{e}");
+        assert!(
+            e.contains("--duration") && e.contains("2e6 steps") && e.contains("reach stream"),
+            "{e}"
+        );
     }
     assert!(!study.exists() && !trial.exists());
+    // 3e6 steps of the default's 0.01 s: within the former 1e8, but some 4 GB of records
+    // (`simulate --duration 9e5` aborted allocating). The option and the scenario key alike.
+    let sim = dir.join("sim");
+    let o = run(
+        reach()
+            .args(["simulate", "--quiet", "--duration", "30000", "--out"])
+            .arg(&sim),
+        None,
+    );
+    let e = assert_status(&o, 2, "simulate --duration 30000");
+    assert!(
+        e.contains("--duration") && e.contains("1.3 kB a step"),
+        "{e}"
+    );
+    let cfg = dir.join("long.toml");
+    std::fs::write(&cfg, "[run]\nduration = 30000.0\n").unwrap();
+    let o = run(
+        reach()
+            .args(["simulate", "--quiet", "--config"])
+            .arg(&cfg)
+            .arg("--out")
+            .arg(&sim),
+        None,
+    );
+    let e = assert_status(&o, 2, "run.duration = 30000");
+    assert!(
+        e.contains("run.duration") && e.contains("3e6 steps, more than 2e6"),
+        "{e}"
+    );
+    assert!(!sim.exists());
 }
 
 /// generate-trial writes its log, truth sidecar and markers all or none: an output path that

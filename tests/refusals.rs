@@ -1099,7 +1099,7 @@ fn status_ok_stdout(o: &Output) -> Vec<u8> {
 fn study_durations_out_of_range_are_named_in_exponent_form() {
     let dir = scratch("refusals-study-duration");
     for (d, shown) in [
-        ("1e300", "to 1e8 steps, got 1e300"),
+        ("1e300", "to 2e6 steps, got 1e300"),
         ("1e-300", "longer than the step (0.01 s), got 1e-300"),
     ] {
         let o = reach()
@@ -2236,7 +2236,7 @@ fn a_markers_raw_output_too_large_to_fit_is_named_at_its_line() {
     assert!(!out.exists());
 }
 
-/// `generate-trial --duration 8e6` lay within the scenarios' 1e8-step bound (96 million frames
+/// `generate-trial --duration 8e6` lay within the scenarios' former 1e8-step bound (96 million frames
 /// at 12 Hz) and aborted allocating 23 GB up front (exit 134, "memory allocation failed"); a
 /// trial past 1e6 frames is refused before it is simulated, as are 1e300 health values printed
 /// in full.

@@ -415,8 +415,16 @@ pub struct Scenario {
 /// Largest `elements_per_segment` a scenario may ask for (the paper uses 4).
 pub const MAX_ELEMENTS_PER_SEGMENT: usize = 1000;
 
-/// Largest number of steps (`duration / dt`) of one run (1e8: about 12 days at 100 Hz).
-pub const MAX_STEPS: f64 = 1e8;
+/// Largest number of steps (`duration / dt`) of one run: 2e6, 5.6 h at 100 Hz. A run holds
+/// its records in memory until it writes them all or none, about 1.3 kB a step with the
+/// default fish (measured: 19 MB at 5 000 steps, 39 MB at 20 000), so 2e6 steps take about
+/// 2.6 GB. The former 1e8 would have taken 130 GB, and `simulate --duration 9e5` aborted
+/// allocating. A longer run is a stream (`reach stream`), which keeps nothing per sample.
+pub const MAX_STEPS: f64 = 2e6;
+
+/// Why [`MAX_STEPS`] bounds a run, said with the refusal.
+const MAX_STEPS_WHY: &str = "a run holds its records in memory, about 1.3 kB a step; \
+                             `reach stream` takes a longer log";
 
 /// Check a `--duration` override of a run at step `dt` (s) against the bound a scenario's own
 /// `run.duration` has: at least one step and at most [`MAX_STEPS`], which every command must
@@ -426,7 +434,7 @@ pub fn check_duration_override(duration: f64, dt: f64) -> Result<(), String> {
         Ok(())
     } else {
         Err(format!(
-            "--duration: must be a number of seconds from the step ({} s) to {MAX_STEPS:e} steps, got {}",
+            "--duration: must be a number of seconds from the step ({} s) to {MAX_STEPS:e} steps, got {} ({MAX_STEPS_WHY})",
             Num(dt),
             Num(duration)
         ))
@@ -642,7 +650,7 @@ impl Scenario {
             return Err(invalid(
                 "run.duration",
                 format!(
-                    "{} s at dt = {} s is {:e} steps, more than {MAX_STEPS:e}",
+                    "{} s at dt = {} s is {:e} steps, more than {MAX_STEPS:e} ({MAX_STEPS_WHY})",
                     Num(duration),
                     Num(dt),
                     duration / dt
