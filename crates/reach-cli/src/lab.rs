@@ -54,7 +54,7 @@ pub const MAX_RAW_NOISE_V: f64 = 1.0;
 /// Most frames (log rows) a generated trial has. Its log and markers file are built in memory
 /// (about 300 bytes a frame) so that they are written all or none, and it simulates about a
 /// hundred frames in 10 ms: 1e6 frames, 23 h at the lab fish's 12 Hz, are about 300 MB and 15
-/// minutes. The scenarios' bound of 1e8 steps let `--duration 8e6` ask for 96 million frames,
+/// minutes. The scenarios' former bound of 1e8 steps let `--duration 8e6` ask for 96 million frames,
 /// tens of gigabytes. A laboratory trial lasts minutes.
 pub const MAX_TRIAL_FRAMES: u64 = 1_000_000;
 
