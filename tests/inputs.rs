@@ -658,35 +658,34 @@ fn negative_times_exit_2_naming_the_line() {
     assert!(e.contains("line 2") && e.contains("negative"), "{e}");
 }
 
-/// A calibration that maps the raw outputs to absurd angles (1e300 rad) makes every update fail
-/// even after the recovery; the run still completes (its outputs say what happened) but warns
-/// on stderr, also under --quiet, instead of reporting only a rating.
+/// A filter whose every step fails even after the recovery (here a modal-rate prior of
+/// 1e4 rad/s on the lab fish, which puts sigma points where the model cannot step) still
+/// completes the run (its outputs say what happened) but warns on stderr, also under --quiet,
+/// instead of reporting only a rating. (A calibration that maps raw outputs to 1e300 rad did
+/// this until such angles became bad rows.)
 #[test]
 fn skipped_steps_are_warned_about() {
     let dir = scratch("skipped-steps");
     let log = dir.join("short.csv");
     std::fs::write(&log, short_log(40)).unwrap();
-    let cal = std::fs::read_to_string(trials().join("calibration.toml")).unwrap();
-    let absurd: String = cal
-        .lines()
-        .map(|l| {
-            if l.starts_with("c1 = ") {
-                "c1 = 1e300".to_string()
-            } else {
-                l.to_string()
-            }
-        })
-        .collect::<Vec<_>>()
-        .join("\n");
-    let cal_path = dir.join("absurd.toml");
-    std::fs::write(&cal_path, absurd).unwrap();
+    let o = run(reach().args(["scenario", "ucsd-3"]), None);
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert!(text.contains("\np0_angular_rate_sd = 0.1 "), "{text}");
+    let cfg = dir.join("wild.toml");
+    std::fs::write(
+        &cfg,
+        text.replace("\np0_angular_rate_sd = 0.1 ", "\np0_angular_rate_sd = 1e4 "),
+    )
+    .unwrap();
     let out = dir.join("out");
     let o = run(
         reach()
             .arg("replay")
             .arg(&log)
             .arg("--calibration")
-            .arg(&cal_path)
+            .arg(trials().join("calibration.toml"))
+            .arg("--config")
+            .arg(&cfg)
             .args(["--quiet", "--out"])
             .arg(&out),
         None,

@@ -344,7 +344,8 @@ fn a_bag_whose_topics_are_stamped_apart_groups_into_the_csvs_samples() {
 }
 
 /// Bad logs exit 2 and name the topic and the log time: a truncated file, an unknown topic,
-/// a wrong message type, a NaN in a message, and one topic twice at one stamp.
+/// a wrong message type, a NaN in a message, one topic twice at one stamp, and a bend angle
+/// beyond a full turn (a bag in degrees).
 #[test]
 fn bad_bags_exit_2_naming_topic_and_log_time() {
     let dir = scratch("mcap-input-ros2-bad");
@@ -382,7 +383,10 @@ fn bad_bags_exit_2_naming_topic_and_log_time() {
     nan[i].3 = cdr(&Float64 { data: f64::NAN });
     let mut dup = msgs.clone();
     dup.insert(at(20) + 1, dup[at(20)].clone());
-    let cases: [(&str, Vec<Msg>, &[&str]); 4] = [
+    let mut degrees = msgs.clone();
+    let i = at(40) + 1;
+    degrees[i].3 = cdr(&Float64 { data: 45.0 });
+    let cases: [(&str, Vec<Msg>, &[&str]); 5] = [
         (
             "unknown",
             unknown,
@@ -400,6 +404,16 @@ fn bad_bags_exit_2_naming_topic_and_log_time() {
         ),
         ("nan", nan, &["/bend_3", "log time 0.3 s", "not finite"]),
         ("dup", dup, &["/bend_1", "log time 0.2 s", "second message"]),
+        (
+            "degrees",
+            degrees,
+            &[
+                "/bend_2",
+                "log time 0.4 s",
+                "bend angle of 45 rad",
+                "in degrees?",
+            ],
+        ),
     ];
     let check = |name: &str, path: &Path, want: &[&str]| {
         let out = replay(path, Some(&sc), &dir.join(format!("out-{name}")), &[]);

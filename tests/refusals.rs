@@ -2391,3 +2391,91 @@ fn a_stream_of_a_header_alone_exits_2_and_writes_nothing() {
         assert!(!out.exists());
     }
 }
+
+/// A bend angle beyond a full turn of the actuator (±2π rad) is a bad row, naming its line and
+/// column and asking whether the log is in degrees: a soft actuator bends a few tenths of a
+/// radian, and a log in degrees was taken as a robot bending tens of radians. The same holds
+/// for a trial log's `bend_i`, a measurement table's `bend_k` and a ROS 2 bag's bend message
+/// (`mcap_input.rs`); an angle that a calibration makes of a raw output asks whether the
+/// calibration is the sensor's.
+#[test]
+fn a_bend_angle_beyond_a_full_turn_is_a_bad_row_asking_for_degrees() {
+    let dir = scratch("refusals-bend-degrees");
+    let want = "beyond ±2π rad (a full turn of the actuator): are the angles in degrees?";
+    // ucsd-3's three sensors (the embedded scenario for three columns), at its 12 Hz.
+    let trial = dir.join("deg.csv");
+    std::fs::write(
+        &trial,
+        "t,bend_1,bend_2,bend_3\n0,0.1,0.2,0.1\n0.083333,22.5,0.2,0.1\n",
+    )
+    .unwrap();
+    let o = reach()
+        .arg("replay")
+        .arg(&trial)
+        .args(["--quiet", "--out"])
+        .arg(dir.join("a"))
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "a trial log in degrees");
+    assert!(
+        e.contains("line 3: column bend_1: a bend angle of 22.5 rad") && e.contains(want),
+        "{e}"
+    );
+    // Within a full turn is a bend, however large for this fish.
+    std::fs::write(
+        &trial,
+        "t,bend_1,bend_2,bend_3\n0,0.1,0.2,0.1\n0.083333,6.2,0.2,0.1\n",
+    )
+    .unwrap();
+    let o = stream_of_with(&std::fs::read_to_string(&trial).unwrap(), &["--quiet"]);
+    assert!(!String::from_utf8_lossy(&o.stderr).contains(want));
+    // A measurement table (bend sensors on A2 and A4 of the default fish).
+    let sc = dir.join("two.toml");
+    std::fs::write(&sc, "[[sensors]]\nkind = \"bend\"\nactuators = [2, 4]\n").unwrap();
+    let table = dir.join("table.csv");
+    std::fs::write(&table, "t,bend_4,bend_2\n0.01,0.1,0.1\n0.02,0.1,-40\n").unwrap();
+    let o = reach()
+        .arg("replay")
+        .arg(&table)
+        .arg("--config")
+        .arg(&sc)
+        .args(["--quiet", "--out"])
+        .arg(dir.join("b"))
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "a table in degrees");
+    assert!(
+        e.contains("line 3: column bend_2: a bend angle of -40 rad") && e.contains(want),
+        "{e}"
+    );
+    // A calibration whose curve sits 10 rad off.
+    let cal = dir.join("off.toml");
+    let text = std::fs::read_to_string(trials().join("calibration.toml")).unwrap();
+    let shifted: String = text
+        .lines()
+        .map(|l| match l.strip_prefix("c3 = ") {
+            Some(v) => format!("c3 = {}\n", v.parse::<f64>().unwrap() + 10.0),
+            None => format!("{l}\n"),
+        })
+        .collect();
+    std::fs::write(&cal, shifted).unwrap();
+    let o = reach()
+        .arg("replay")
+        .arg(trials().join("T1.csv"))
+        .arg("--calibration")
+        .arg(&cal)
+        .args(["--quiet", "--out"])
+        .arg(dir.join("c"))
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "a calibration 10 rad off");
+    assert!(
+        e.contains("line 2: column raw_1")
+            && e.contains("sensor[0]")
+            && e.contains("beyond ±2π rad (a full turn of the actuator): is the calibration"),
+        "{e}"
+    );
+    for d in ["a", "b", "c"] {
+        assert!(!dir.join(d).exists(), "{d}");
+    }
+}

@@ -248,6 +248,17 @@ impl Estimator {
         }
         self.row.t = t;
         self.feed.fill(&self.row, &mut self.z, &mut self.present);
+        // The estimator's sensors are bend sensors: an angle beyond a full turn is refused as
+        // a log's row is (`reach stream`), before the estimator sees it.
+        for (i, (&a, &p)) in self.z.iter().zip(&self.present).enumerate() {
+            let why = match self.feed.calibration() {
+                Some(_) => reach_cli::trial::implausible_calibrated_bend(a),
+                None => reach_cli::trial::implausible_bend(a),
+            };
+            if let Some(why) = why.filter(|_| p) {
+                return Err(errors::input(format!("{at}: z[{i}]: {why}")));
+            }
+        }
         let first = self.est.counters().samples == 0;
         let e = self
             .est

@@ -128,6 +128,18 @@ def test_z_and_torques_that_are_no_real_numbers_are_refused_not_cast(z, what):
     assert fish.t > 0.0
 
 
+def test_push_refuses_a_bend_beyond_a_full_turn_like_reach_stream():
+    """z in degrees (22.5 for 0.39 rad) was taken as a robot bending 22.5 rad."""
+    est = reach.Estimator("ucsd-3")
+    with pytest.raises(reach.InputError, match=r"t = 0 s: z\[1\]: a bend angle of 22.5 rad .*degrees"):
+        est.push(0.0, [0.1, 22.5, 0.1])
+    assert est.counters()["samples"] == 0
+    # Within a full turn it is a reading; a sensor marked absent is not read at all.
+    est.push(0.0, [0.1, 6.2, 0.1])
+    est.push(1 / 12, [0.1, 22.5, 0.1], [True, False, True])
+    assert est.counters()["samples"] == 2
+
+
 def test_push_refuses_a_negative_time_like_reach_stream():
     """A log row with t < 0 is a bad row for `reach stream` (formats.md: t >= 0); `push` is one
     row of the stream, so the first sample cannot be negative either."""

@@ -188,15 +188,17 @@ def test_estimator_refuses_bad_samples_and_stays_usable():
 
 
 def test_skipped_filter_steps_warn_like_the_cli(tmp_path, trials):
-    """A calibration that maps the raw outputs to 1e300 rad makes every update fail even after
-    the recovery: the replay completes, with the CLI's stderr warning as a Python warning."""
-    cal = (trials / "calibration.toml").read_text().splitlines()
-    absurd = tmp_path / "absurd.toml"
-    absurd.write_text("\n".join("c1 = 1e300" if l.startswith("c1 = ") else l for l in cal))
+    """A modal-rate prior of 1e4 rad/s puts sigma points where the lab fish's model cannot
+    step, so every step fails even after the recovery: the replay completes, with the CLI's
+    stderr warning as a Python warning."""
+    text = reach.scenario_toml("ucsd-3")
+    assert "\np0_angular_rate_sd = 0.1 " in text
+    wild = tmp_path / "wild.toml"
+    wild.write_text(text.replace("\np0_angular_rate_sd = 0.1 ", "\np0_angular_rate_sd = 1e4 "))
     log = tmp_path / "short.csv"
     log.write_text("\n".join((trials / "T1.csv").read_text().splitlines()[:41]) + "\n")
     with pytest.warns(UserWarning, match="skipped"):
-        run = reach.replay(log, calibration=absurd)
+        run = reach.replay(log, wild, calibration=trials / "calibration.toml")
     assert run.summary["skipped_steps"] > 0
     with warnings.catch_warnings():
         warnings.simplefilter("error")

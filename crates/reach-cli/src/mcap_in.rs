@@ -563,6 +563,12 @@ impl McapLog {
                         }
                         _ => v,
                     };
+                    if let Some(why) = bend_actuator[row].and_then(|_| match calibration {
+                        Some(_) => crate::trial::implausible_calibrated_bend(v),
+                        None => crate::trial::implausible_bend(v),
+                    }) {
+                        return Err(at(format!("{}: {why}", decoded.field(i))));
+                    }
                     values.push((stamp, ti, row, v, m.log_time));
                 }
             }

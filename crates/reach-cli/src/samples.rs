@@ -211,6 +211,17 @@ impl MeasurementHeader {
             .iter()
             .map(|&j| cells.optional(j))
             .collect::<Result<Vec<f64>, BadRow>>()?;
+        for (&j, &v) in self.index.iter().zip(&z) {
+            if self.columns[j].starts_with("bend_") {
+                if let Some(why) = crate::trial::implausible_bend(v) {
+                    return Err(BadRow {
+                        line: line_no,
+                        column: Some(self.columns[j].clone()),
+                        reason: why,
+                    });
+                }
+            }
+        }
         Ok(SampleRow { t, z, health: None })
     }
 }

@@ -25,6 +25,33 @@ pub enum SignalKind {
     Bend,
 }
 
+/// The largest bend angle a log may give: a full turn of the actuator. Units: rad. A soft
+/// actuator bends a few tenths of a radian; a log written in degrees gives tens, which the
+/// estimator would take as a failure of the body rather than of the log.
+pub const MAX_BEND_RAD: f64 = std::f64::consts::TAU;
+
+/// Why a bend angle `v` (rad) read from a log beyond [`MAX_BEND_RAD`] is refused, else None.
+pub fn implausible_bend(v: f64) -> Option<String> {
+    (v.abs() > MAX_BEND_RAD).then(|| {
+        format!(
+            "a bend angle of {} rad lies beyond ±2π rad (a full turn of the actuator): are the \
+             angles in degrees?",
+            Num(v)
+        )
+    })
+}
+
+/// Why the angle `v` (rad) that a calibration makes of a raw output is refused, else None.
+pub fn implausible_calibrated_bend(v: f64) -> Option<String> {
+    (v.abs() > MAX_BEND_RAD).then(|| {
+        format!(
+            "the angle {} rad, beyond ±2π rad (a full turn of the actuator): is the \
+             calibration this sensor's?",
+            Num(v)
+        )
+    })
+}
+
 /// A trial-log problem. Every variant names the file and the line (1-based, the header is
 /// line 1).
 #[derive(Debug, Clone, thiserror::Error)]
@@ -287,9 +314,17 @@ impl TrialHeader {
             }
             None => None,
         };
+        let signal = many(&self.sensor_cols)?;
+        if self.signal == SignalKind::Bend {
+            for (&j, &v) in self.sensor_cols.iter().zip(&signal) {
+                if let Some(why) = implausible_bend(v) {
+                    return Err(cells.bad(j, why));
+                }
+            }
+        }
         Ok(TrialRow {
             t,
-            signal: many(&self.sensor_cols)?,
+            signal,
             health,
             flow: self.flow_cols.as_deref().map(many).transpose()?,
         })
@@ -312,6 +347,21 @@ impl TrialHeader {
             return Ok(());
         }
         for (i, (&x, s)) in row.signal.iter().zip(&cal.sensor).enumerate() {
+            let angle = s.angle(x);
+            if let Some(why) = implausible_calibrated_bend(angle).filter(|_| angle.is_finite()) {
+                return Err(BadRow {
+                    line: line_no,
+                    column: Some(self.columns[self.sensor_cols[i]].clone()),
+                    reason: format!(
+                        "{} through the calibration's sensor[{i}] (theta = {} x^2 + {} x + {}) gives \
+                         {why}",
+                        Num(x),
+                        Num(s.c1),
+                        Num(s.c2),
+                        Num(s.c3)
+                    ),
+                });
+            }
             if x.is_finite() && !s.angle(x).is_finite() {
                 return Err(BadRow {
                     line: line_no,
