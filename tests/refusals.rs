@@ -2237,16 +2237,16 @@ fn a_markers_raw_output_too_large_to_fit_is_named_at_its_line() {
 }
 
 /// `generate-trial --duration 8e6` lay within the scenarios' former 1e8-step bound (96 million frames
-/// at 12 Hz) and aborted allocating 23 GB up front (exit 134, "memory allocation failed"); a
-/// trial past 1e6 frames is refused before it is simulated, as are 1e300 health values printed
-/// in full.
+/// at 12 Hz) and aborted allocating 23 GB up front (exit 134, "memory allocation failed"); it
+/// is now past the runs' 2e6 steps, and a trial past 1e6 frames, within them, is refused before
+/// it is simulated, as are 1e300 health values printed in full.
 #[test]
 fn generate_trial_refuses_a_trial_too_long_to_build_in_memory() {
     let dir = scratch("refusals-trial-frames");
     for (args, says) in [
         (
             &["--health", "1,1,1", "--duration", "8e6"][..],
-            "--duration: a generated trial has at most 1e6 frames",
+            "--duration: must be a number of seconds from the step (0.0833333333333 s) to 2e6 steps",
         ),
         (
             &["--health", "1,1,1", "--duration", "100000"],

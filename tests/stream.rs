@@ -376,39 +376,95 @@ fn divergence_recovery_on_injected_faults() {
         );
     }
 
-    // A measurement spike through the binary: recovered, flagged, counted, no NaN.
+    // A measurement spike through the binary. Beyond a full turn of the actuator (1000 rad)
+    // it is a bad row: reported, counted and skipped. Within one (±6 rad, some 600 of the
+    // sensor's sds, alternating over five samples) the filter takes it without a recovery or
+    // a NaN, and A1 is still found.
     let mut lines = log_from(&rec);
     let spike = 300;
     let mut cells: Vec<String> = lines[spike].split(',').map(String::from).collect();
     cells[1] = "1000".into();
     cells[2] = "-500".into();
     lines[spike] = cells.join(",");
+    for k in 1..6 {
+        let mut cells: Vec<String> = lines[spike + k].split(',').map(String::from).collect();
+        let s = if k % 2 == 0 { 1.0 } else { -1.0 };
+        cells[1] = format!("{}", 6.0 * s);
+        cells[2] = format!("{}", -6.0 * s);
+        lines[spike + k] = cells.join(",");
+    }
     let out_dir = scratch("spike");
     let out = run_stream_bin(
         &["--out", out_dir.to_str().unwrap()],
         (lines.join("\n") + "\n").as_bytes(),
     );
     assert!(out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains(&format!(
+            "line {}: column bend_1: a bend angle of 1000 rad",
+            spike + 1
+        )),
+        "{stderr}"
+    );
     let (h, body) = rows(&out.stdout);
-    assert_eq!(body.len(), lines.len() - 1);
+    assert_eq!(body.len(), lines.len() - 2);
     assert!(
         body.iter()
             .all(|r| r.iter().all(|c| !c.to_lowercase().contains("nan")))
     );
-    let flagged: Vec<f64> = body
-        .iter()
-        .filter(|r| !r[col(&h, "recovery")].is_empty())
-        .map(|r| f(&r[0]))
-        .collect();
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
             .unwrap();
-    assert!(!flagged.is_empty(), "the spike forces a recovery");
-    assert_eq!(summary["recoveries"], flagged.len() as u64);
-    let t_spike = f(&body[spike - 1][0]);
-    assert!(flagged.iter().all(|&t| t >= t_spike), "{flagged:?}");
+    assert_eq!(summary["bad_rows"], 1, "{summary}");
     let final_a1 = f(&body.last().unwrap()[col(&h, "health_hat_1")]);
     assert!(final_a1 < 0.2, "A1 after the spike: {final_a1}");
+
+    // Recoveries through the binary: a modal-rate prior of 1e4 rad/s on the lab fish puts
+    // sigma points where its model cannot step, so every sample recovers; each is flagged in
+    // the `recovery` column and counted in summary.json.
+    let o = reach().args(["scenario", "ucsd-3"]).output().unwrap();
+    let text = String::from_utf8(o.stdout).unwrap();
+    let wild = out_dir.join("wild.toml");
+    std::fs::write(
+        &wild,
+        text.replace("\np0_angular_rate_sd = 0.1 ", "\np0_angular_rate_sd = 1e4 "),
+    )
+    .unwrap();
+    let trials = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/trials");
+    let t1: Vec<String> = std::fs::read_to_string(trials.join("T1.csv"))
+        .unwrap()
+        .lines()
+        .take(21)
+        .map(String::from)
+        .collect();
+    let out_dir = scratch("wild");
+    let out = run_stream_bin(
+        &[
+            "--config",
+            wild.to_str().unwrap(),
+            "--calibration",
+            trials.join("calibration.toml").to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+        ],
+        (t1.join("\n") + "\n").as_bytes(),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (h, body) = rows(&out.stdout);
+    let flagged = body
+        .iter()
+        .filter(|r| !r[col(&h, "recovery")].is_empty())
+        .count();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+            .unwrap();
+    assert!(flagged > 0, "no recovery flagged");
+    assert_eq!(summary["recoveries"], flagged as u64, "{summary}");
 }
 
 /// A windowed NIS far above its bound for a long window triggers the NIS recovery: a filter
