@@ -886,32 +886,29 @@ fn huge_durations_exit_2_before_anything_is_written() {
     // 3e6 steps of the default's 0.01 s: within the former 1e8, but some 4 GB of records
     // (`simulate --duration 9e5` aborted allocating). The option and the scenario key alike.
     let sim = dir.join("sim");
-    let o = run(
-        reach()
-            .args(["simulate", "--quiet", "--duration", "30000", "--out"])
-            .arg(&sim),
-        None,
-    );
-    let e = assert_status(&o, 2, "simulate --duration 30000");
-    assert!(
-        e.contains("--duration") && e.contains("1.3 kB a step"),
-        "{e}"
-    );
     let cfg = dir.join("long.toml");
     std::fs::write(&cfg, "[run]\nduration = 30000.0\n").unwrap();
-    let o = run(
-        reach()
-            .args(["simulate", "--quiet", "--config"])
-            .arg(&cfg)
-            .arg("--out")
-            .arg(&sim),
-        None,
-    );
-    let e = assert_status(&o, 2, "run.duration = 30000");
-    assert!(
-        e.contains("run.duration") && e.contains("3e6 steps, more than 2e6"),
-        "{e}"
-    );
+    for (args, says) in [
+        (
+            ["--duration", "30000"],
+            "--duration: must be a number of seconds",
+        ),
+        (
+            ["--config", cfg.to_str().unwrap()],
+            "run.duration`: 30000 s at dt = 0.01 s is 3e6 steps, more than 2e6",
+        ),
+    ] {
+        let o = run(
+            reach()
+                .args(["simulate", "--quiet"])
+                .args(args)
+                .arg("--out")
+                .arg(&sim),
+            None,
+        );
+        let e = assert_status(&o, 2, says);
+        assert!(e.contains(says) && e.contains("1.3 kB a step"), "{e}");
+    }
     assert!(!sim.exists());
 }
 

@@ -2392,6 +2392,18 @@ fn a_stream_of_a_header_alone_exits_2_and_writes_nothing() {
     }
 }
 
+/// `reach replay LOG EXTRA... --quiet --out OUT`.
+fn replay_quiet(log: &Path, extra: &[&std::ffi::OsStr], out: &Path) -> Output {
+    reach()
+        .arg("replay")
+        .arg(log)
+        .args(extra)
+        .args(["--quiet", "--out"])
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
 /// A bend angle beyond a full turn of the actuator (±2π rad) is a bad row, naming its line and
 /// column and asking whether the log is in degrees: a soft actuator bends a few tenths of a
 /// radian, and a log in degrees was taken as a robot bending tens of radians. The same holds
@@ -2409,13 +2421,7 @@ fn a_bend_angle_beyond_a_full_turn_is_a_bad_row_asking_for_degrees() {
         "t,bend_1,bend_2,bend_3\n0,0.1,0.2,0.1\n0.083333,22.5,0.2,0.1\n",
     )
     .unwrap();
-    let o = reach()
-        .arg("replay")
-        .arg(&trial)
-        .args(["--quiet", "--out"])
-        .arg(dir.join("a"))
-        .output()
-        .unwrap();
+    let o = replay_quiet(&trial, &[], &dir.join("a"));
     let e = status(&o, 2, "a trial log in degrees");
     assert!(
         e.contains("line 3: column bend_1: a bend angle of 22.5 rad") && e.contains(want),
@@ -2427,22 +2433,18 @@ fn a_bend_angle_beyond_a_full_turn_is_a_bad_row_asking_for_degrees() {
         "t,bend_1,bend_2,bend_3\n0,0.1,0.2,0.1\n0.083333,6.2,0.2,0.1\n",
     )
     .unwrap();
-    let o = stream_of_with(&std::fs::read_to_string(&trial).unwrap(), &["--quiet"]);
+    let o = stream_of_with(std::fs::read_to_string(&trial).unwrap(), &["--quiet"]);
     assert!(!String::from_utf8_lossy(&o.stderr).contains(want));
     // A measurement table (bend sensors on A2 and A4 of the default fish).
     let sc = dir.join("two.toml");
     std::fs::write(&sc, "[[sensors]]\nkind = \"bend\"\nactuators = [2, 4]\n").unwrap();
     let table = dir.join("table.csv");
     std::fs::write(&table, "t,bend_4,bend_2\n0.01,0.1,0.1\n0.02,0.1,-40\n").unwrap();
-    let o = reach()
-        .arg("replay")
-        .arg(&table)
-        .arg("--config")
-        .arg(&sc)
-        .args(["--quiet", "--out"])
-        .arg(dir.join("b"))
-        .output()
-        .unwrap();
+    let o = replay_quiet(
+        &table,
+        &["--config".as_ref(), sc.as_os_str()],
+        &dir.join("b"),
+    );
     let e = status(&o, 2, "a table in degrees");
     assert!(
         e.contains("line 3: column bend_2: a bend angle of -40 rad") && e.contains(want),
@@ -2459,15 +2461,12 @@ fn a_bend_angle_beyond_a_full_turn_is_a_bad_row_asking_for_degrees() {
         })
         .collect();
     std::fs::write(&cal, shifted).unwrap();
-    let o = reach()
-        .arg("replay")
-        .arg(trials().join("T1.csv"))
-        .arg("--calibration")
-        .arg(&cal)
-        .args(["--quiet", "--out"])
-        .arg(dir.join("c"))
-        .output()
-        .unwrap();
+    let t1 = trials().join("T1.csv");
+    let o = replay_quiet(
+        &t1,
+        &["--calibration".as_ref(), cal.as_os_str()],
+        &dir.join("c"),
+    );
     let e = status(&o, 2, "a calibration 10 rad off");
     assert!(
         e.contains("line 2: column raw_1")

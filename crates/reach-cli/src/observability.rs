@@ -238,7 +238,7 @@ pub fn table(rows: &[PlacementBound], n_act: usize) -> String {
     s
 }
 
-/// The files [`write`] writes into its directory (checked before the analysis: a directory or
+/// The files [`write()`] writes into its directory (checked before the analysis: a directory or
 /// FIFO standing under one of these names is refused).
 pub const FILES: [&str; 2] = ["observability.csv", "observability.svg"];
 
