@@ -101,6 +101,45 @@ fn a_table_naming_actuators_beyond_the_fish_is_refused() {
     ok(replay(&log, Some(&own), &dir.join("own"), &[]));
 }
 
+/// A trial log numbers every actuator. Read with a scenario that has no bend sensor on A1,
+/// its `bend_1` column fed nothing, and `replay` and `stream` said nothing of it. Now both name
+/// the column and where the scenario's sensors sit, and `--strict` refuses the log.
+#[test]
+fn a_trial_column_that_feeds_no_sensor_is_named_and_refused_with_strict() {
+    let dir = scratch("robots-unread");
+    let (_, sim) = simulate(&dir, "[run]\nduration = 0.3\n", &["--truth-only"]);
+    let log = sim.join("measurements.csv");
+    let no1 = dir.join("no1.toml");
+    std::fs::write(
+        &no1,
+        "[run]\nduration = 0.3\n[[sensors]]\nkind = \"bend\"\nactuators = [2, 3, 4, 5]\n",
+    )
+    .unwrap();
+    let says = "bend_1 feeds no sensor of";
+    let where_ = "whose bend sensors sit on A2, A3, A4, A5";
+    for o in [
+        ok(replay(&log, Some(&no1), &dir.join("a"), &[])),
+        ok(stream(&log, Some(&no1), &[])),
+    ] {
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            e.contains(says) && e.contains(where_) && e.contains("; ignored"),
+            "{e}"
+        );
+    }
+    refused(
+        &replay(&log, Some(&no1), &dir.join("b"), &["--strict"]),
+        &[says, "(--strict)"],
+    );
+    refused(
+        &stream(&log, Some(&no1), &["--strict"]),
+        &[says, "(--strict)"],
+    );
+    // Every column read: nothing said.
+    let o = ok(replay(&log, None, &dir.join("c"), &[]));
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("feeds no sensor"));
+}
+
 /// `generate-trial` writes the commanded pump flows (`flow_i`, ml/min) for the lab fish only,
 /// whose pumps they are: on ucsd-3 a flow peaks at health × the pump's capacity once the 3 s
 /// ramp is over (A1 575 ml/min at health 1, A2 345 × 0.5; within 5 %, the square wave's

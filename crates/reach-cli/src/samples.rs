@@ -473,6 +473,46 @@ pub struct OpenedLog {
     pub warnings: Vec<String>,
 }
 
+/// The trial log's sensor columns that feed no sensor of `sc`, said as `file: bend_1 feeds no
+/// sensor of S, whose bend sensors sit on A2, A3`; None when every column is read. A trial log
+/// numbers every actuator, so a scenario without a bend sensor on one of them leaves that
+/// column unread: `replay` and `stream` say so (as of an unknown column), and `--strict`
+/// refuses the log.
+pub fn unread_sensor_columns(file: &str, header: &TrialHeader, sc: &Scenario) -> Option<String> {
+    let sensed: Vec<usize> = sc
+        .sensors
+        .iter()
+        .filter(|s| s.kind == assrsim::SensorKind::Bend)
+        .filter_map(|s| s.actuator)
+        .collect();
+    let prefix = match header.signal {
+        crate::trial::SignalKind::Raw => "raw",
+        crate::trial::SignalKind::Bend => "bend",
+    };
+    let unread: Vec<String> = (1..=header.n)
+        .filter(|a| !sensed.contains(a))
+        .map(|a| format!("{prefix}_{a}"))
+        .collect();
+    if unread.is_empty() {
+        return None;
+    }
+    let on = if sensed.is_empty() {
+        "no actuator".to_string()
+    } else {
+        sensed
+            .iter()
+            .map(|a| format!("A{a}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    Some(format!(
+        "{file}: {} feed{} no sensor of {}, whose bend sensors sit on {on}",
+        unread.join(", "),
+        if unread.len() == 1 { "s" } else { "" },
+        sc.source
+    ))
+}
+
 /// At most this many gaps are listed one by one; the rest are counted in one line.
 const LISTED_GAPS: usize = 10;
 
@@ -554,6 +594,12 @@ pub fn open_log(path: &Path, opts: &OpenOptions) -> Result<OpenedLog, String> {
                     (sc, Some(note))
                 }
             };
+            if let Some(what) = unread_sensor_columns(&file, &trial.header, &sc) {
+                if opts.strict {
+                    return Err(format!("{what} (--strict)"));
+                }
+                warnings.push(format!("{what}; ignored"));
+            }
             let log = SampleLog::from_trial(&sc, &trial, opts.calibration)?;
             (sc, log, note)
         }

@@ -546,12 +546,26 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
     if let Some(note) = note {
         let _ = writeln!(diag, "{note}");
     }
+    let unread = match &layout {
+        RowLayout::Trial { header, .. } => {
+            crate::samples::unread_sensor_columns(source_name, header, &sc)
+        }
+        RowLayout::Measurements(_) => None,
+    };
     if opts.strict {
         layout
             .check_strict(source_name)
             .map_err(StreamError::Scenario)?;
-    } else if let Some(note) = unknown_note(source_name, layout.unknown()) {
-        let _ = writeln!(diag, "{note}");
+        if let Some(what) = unread {
+            return Err(StreamError::Scenario(format!("{what} (--strict)")));
+        }
+    } else {
+        if let Some(note) = unknown_note(source_name, layout.unknown()) {
+            let _ = writeln!(diag, "{note}");
+        }
+        if let Some(what) = unread {
+            let _ = writeln!(diag, "{what}; ignored");
+        }
     }
     let sc: &Scenario = &sc;
     let n_act = sc.n_actuators();
