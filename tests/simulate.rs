@@ -244,6 +244,18 @@ fn invalid_scenarios_exit_2_naming_the_field() {
             "filter_model.iterations`: must lie in 1..=20",
         ),
         (
+            "bend-noise.toml",
+            "[[sensors]]\nkind = \"bend\"\nactuators = [1, 2]\ncovariance = [1e300]\n",
+            "sensors[0].covariance`: component 0: a variance of 1e300 (an sd of 1e150 rad)",
+        ),
+        (
+            "gyro-noise.toml",
+            "[[sensors]]\nkind = \"imu\"\nactuators = [1]\n\
+             filter_covariance = [0.0061, 0.0061, 1e5]\n",
+            "filter_covariance`: component 2: a variance of 100000 (an sd of 316.227766017 rad/s) is \
+             more than the largest noise such a sensor can have, an sd of 100 rad/s",
+        ),
+        (
             "two-events.toml",
             "[[health]]\nactuator = 2\ntime = 1.0\nvalue = 0.5\n\
              [[health]]\nactuator = 2\ntime = 1.0\nvalue = 0.2\n",

@@ -79,6 +79,20 @@ impl Sensor {
         }
     }
 
+    /// The largest noise sd per component that a sensor of `kind` can have while still
+    /// measuring something, each set by the quantity's full range rather than by any one
+    /// device: GPS 10 km per axis (past a test site's size); IMU 1000 m/s^2 per acceleration
+    /// axis and 100 rad/s for the yaw rate (beyond any IMU's full scale, about 160 m/s^2 and
+    /// 35 rad/s); bend 2π rad (a full turn of the actuator). Units: m; m/s^2, m/s^2, rad/s;
+    /// rad.
+    pub fn max_noise_sd(kind: SensorKind) -> Vec<f64> {
+        match kind {
+            SensorKind::Gps => vec![1e4, 1e4],
+            SensorKind::Imu => vec![1e3, 1e3, 1e2],
+            SensorKind::Bend => vec![std::f64::consts::TAU],
+        }
+    }
+
     /// Number of output components: GPS 2, IMU 3, bend 1.
     pub fn dim(&self) -> usize {
         match self.kind {

@@ -1083,8 +1083,30 @@ impl Scenario {
                         ),
                     ));
                 }
-                for &v in c {
+                let units = match s.kind {
+                    SensorKind::Gps => ["m", "m", ""],
+                    SensorKind::Imu => ["m/s^2", "m/s^2", "rad/s"],
+                    SensorKind::Bend => ["rad", "", ""],
+                };
+                for (i, (&v, sd)) in c.iter().zip(Sensor::max_noise_sd(s.kind)).enumerate() {
                     positive(&field(name), v)?;
+                    // A noise larger than the quantity's full range measures nothing; a
+                    // covariance of 1e300 was accepted, and its readings were 1e150.
+                    if v > sd * sd {
+                        return Err(invalid(
+                            &field(name),
+                            format!(
+                                "component {i}: a variance of {} (an sd of {} {}) is more than the \
+                                 largest noise such a sensor can have, an sd of {} {} \
+                                 (docs/design/formats.md)",
+                                Num(v),
+                                Num(v.sqrt()),
+                                units[i],
+                                Num(sd),
+                                units[i]
+                            ),
+                        ));
+                    }
                 }
                 Ok(c.clone())
             };
