@@ -177,7 +177,7 @@ fn ros2_bag_from_an_independent_writer_replays_like_the_csv() {
 
 #[path = "support/ros2_msgs.rs"]
 mod ros2_msgs;
-use ros2_msgs::{Float64, Imu};
+use ros2_msgs::{Float32, Float64, Imu, MultiArray32};
 
 fn cdr<T: serde::Serialize>(m: &T) -> Vec<u8> {
     ros2_msgs::cdr(m, true)
@@ -273,6 +273,70 @@ fn ros2_bag_of_bend_topics_replays_like_the_csv_in_any_order() {
     let d = max_diff(&dir.join("csv"), &dir.join("bag"));
     assert!(d <= 1e-9, "bag and CSV replays differ by {d}");
     assert_eq!(max_diff(&dir.join("bag"), &dir.join("unsorted")), 0.0);
+}
+
+/// A microcontroller's driver (micro-ROS) tends to publish single precision. A bag of
+/// `std_msgs/msg/Float32` on /bend_1../bend_4 and a `Float32MultiArray` on /tail carrying
+/// bend_5 replays like the CSV of the same samples: the angles are rounded to f32 (a relative
+/// 6e-8, some 2e-8 rad, a millionth of the sensor's noise), so health agrees to 1e-5.
+#[test]
+fn a_bag_of_single_precision_bends_replays_like_the_csv() {
+    let dir = scratch("mcap-input-ros2-f32");
+    let (sc, sim) = simulate(&dir, BEND_SCENARIO, &[]);
+    let csv = dir.join("samples.csv");
+    samples_after_t0(&sim, &csv);
+    let msgs: Vec<Msg> = bend_messages(&sim.join("measurements.csv"))
+        .into_iter()
+        .map(|(topic, _, ns, data)| {
+            // The Float64 body after the 4-byte header, narrowed.
+            let x = f64::from_le_bytes(data[4..12].try_into().unwrap()) as f32;
+            if topic == "/bend_5" {
+                let m = MultiArray32 {
+                    dim: Vec::new(),
+                    data_offset: 0,
+                    data: vec![x],
+                };
+                (
+                    "/tail".into(),
+                    "std_msgs/msg/Float32MultiArray",
+                    ns,
+                    cdr(&m),
+                )
+            } else {
+                (topic, "std_msgs/msg/Float32", ns, cdr(&Float32 { data: x }))
+            }
+        })
+        .collect();
+    let bag = dir.join("f32.mcap");
+    write_bag(&bag, &msgs);
+    let cfg = dir.join("f32.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "{}\n[log.topics]\n\"/bend_1\" = \"bend_1\"\n\"/bend_2\" = \"bend_2\"\n\
+             \"/bend_3\" = \"bend_3\"\n\"/bend_4\" = \"bend_4\"\n\"/tail\" = [\"bend_5\"]\n",
+            std::fs::read_to_string(&sc).unwrap()
+        ),
+    )
+    .unwrap();
+    ok(replay(&bag, Some(&cfg), &dir.join("from-bag"), &[]));
+    ok(replay(&csv, Some(&sc), &dir.join("from-csv"), &[]));
+    let (a, b) = (
+        Table::estimate(&dir.join("from-bag")),
+        Table::estimate(&dir.join("from-csv")),
+    );
+    for k in 1..=5 {
+        let name = format!("health_hat_{k}");
+        let (ha, hb) = (a.numbers(&name), b.numbers(&name));
+        assert_eq!(ha.len(), 150);
+        let d = ha
+            .iter()
+            .zip(&hb)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        assert!(d <= 1e-5, "{name}: bag and CSV differ by {d}");
+    }
+    assert!(a.numbers("health_hat_1")[149] < 0.7);
 }
 
 /// A robot's sensor drivers stamp with their own clocks, so one sample's messages differ by a

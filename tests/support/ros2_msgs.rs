@@ -1,5 +1,5 @@
 //! ROS 2 messages as REACH reads them from bags (`sensor_msgs/msg/Imu`, `std_msgs/msg/Float64`,
-//! `std_msgs/msg/Float64MultiArray`), serialisable with `cdr-encoding`, for the tests and the
+//! `std_msgs/msg/Float64MultiArray` and their Float32 forms), serialisable with `cdr-encoding`, for the tests and the
 //! MCAP fuzz target that write bags (shared by `#[path]`).
 #![allow(dead_code)]
 
@@ -102,6 +102,20 @@ pub struct MultiArray {
     pub dim: Vec<Dim>,
     pub data_offset: u32,
     pub data: Vec<f64>,
+}
+
+/// `std_msgs/msg/Float32`.
+#[derive(Serialize)]
+pub struct Float32 {
+    pub data: f32,
+}
+
+/// `std_msgs/msg/Float32MultiArray` (layout flattened as in [`MultiArray`]).
+#[derive(Serialize)]
+pub struct MultiArray32 {
+    pub dim: Vec<Dim>,
+    pub data_offset: u32,
+    pub data: Vec<f32>,
 }
 
 /// A message as a bag stores it: the 4-byte CDR encapsulation header (little- or big-endian

@@ -835,6 +835,19 @@ struct Float64MultiArray {
     data: Vec<f64>,
 }
 
+/// `std_msgs/msg/Float32`: what a microcontroller's driver (micro-ROS) tends to publish.
+#[derive(Deserialize)]
+struct Float32 {
+    data: f32,
+}
+
+#[derive(Deserialize)]
+struct Float32MultiArray {
+    #[allow(dead_code)]
+    layout: MultiArrayLayout,
+    data: Vec<f32>,
+}
+
 /// A decoded message: what REACH reads of it.
 enum Decoded {
     Imu { stamp: u64, v: [f64; 3] },
@@ -910,8 +923,20 @@ fn decode(schema: &str, data: &[u8]) -> Result<Decoded, String> {
         "std_msgs/msg/Float64MultiArray" => {
             Ok(Decoded::Array(cdr::<Float64MultiArray>(data, schema)?.data))
         }
+        // Single precision is widened exactly; a bend sensor's reading needs no more.
+        "std_msgs/msg/Float32" => Ok(Decoded::Float64(f64::from(
+            cdr::<Float32>(data, schema)?.data,
+        ))),
+        "std_msgs/msg/Float32MultiArray" => Ok(Decoded::Array(
+            cdr::<Float32MultiArray>(data, schema)?
+                .data
+                .into_iter()
+                .map(f64::from)
+                .collect(),
+        )),
         other => Err(format!(
-            "wrong message type {other:?}: REACH reads sensor_msgs/msg/Imu, std_msgs/msg/Float64 and std_msgs/msg/Float64MultiArray"
+            "wrong message type {other:?}: REACH reads sensor_msgs/msg/Imu, std_msgs/msg/Float64, \
+             std_msgs/msg/Float64MultiArray, std_msgs/msg/Float32 and std_msgs/msg/Float32MultiArray"
         )),
     }
 }
