@@ -256,6 +256,12 @@ fn invalid_scenarios_exit_2_naming_the_field() {
              more than the largest noise such a sensor can have, an sd of 100 rad/s",
         ),
         (
+            "omega.toml",
+            "[gait]\nomega = 1e300\n",
+            "gait.omega`: the gait's angular frequency c_w × omega = 1e300 rad/s is at or above \
+             the Nyquist frequency of run.dt = 0.01 s",
+        ),
+        (
             "two-events.toml",
             "[[health]]\nactuator = 2\ntime = 1.0\nvalue = 0.5\n\
              [[health]]\nactuator = 2\ntime = 1.0\nvalue = 0.2\n",

@@ -810,6 +810,26 @@ impl Scenario {
         }
         gait.validate(n_act)
             .map_err(|e| invalid("gait", e.to_string()))?;
+        // A gait at or above the Nyquist frequency of the step cannot be followed by samples
+        // one step apart (and `omega = 1e300` ran on as noise).
+        let w = (gait.c_w * gait.omega).abs();
+        if w >= std::f64::consts::PI / dt {
+            return Err(invalid(
+                if g.omega.is_some() {
+                    "gait.omega"
+                } else {
+                    "gait.c_w"
+                },
+                format!(
+                    "the gait's angular frequency c_w × omega = {} rad/s is at or above the \
+                     Nyquist frequency of run.dt = {} s, π / dt = {} rad/s: samples one step \
+                     apart cannot follow it",
+                    Num(w),
+                    Num(dt),
+                    Num(std::f64::consts::PI / dt)
+                ),
+            ));
+        }
 
         // Filter settings (validated before health, whose bounds they carry).
         let f = &raw.filter;
