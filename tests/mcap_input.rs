@@ -32,6 +32,24 @@ actuators = [1, 2, 3, 4, 5]
 "/bends" = ["bend_1", "bend_2", "bend_3", "bend_4", "bend_5"]
 "#;
 
+/// A fresh scratch directory `name` with `scenario` simulated in it, and the run's samples
+/// after t = 0 as `samples.csv`: (dir, scenario file, run directory, samples).
+fn simulated_samples(
+    name: &str,
+    scenario: &str,
+) -> (
+    std::path::PathBuf,
+    std::path::PathBuf,
+    std::path::PathBuf,
+    std::path::PathBuf,
+) {
+    let dir = scratch(name);
+    let (sc, sim) = simulate(&dir, scenario, &[]);
+    let csv = dir.join("samples.csv");
+    samples_after_t0(&sim, &csv);
+    (dir, sc, sim, csv)
+}
+
 /// `reach simulate`'s run.mcap replays to the same estimates as its measurements.csv, with the
 /// recording's scenario found in its metadata; `reach stream` gives the same from either input.
 #[test]
@@ -155,10 +173,7 @@ fn left_out_and_null_quantities_are_missing_samples() {
 /// both carry the same f64 values; only the time stamps pass through integer ns).
 #[test]
 fn ros2_bag_from_an_independent_writer_replays_like_the_csv() {
-    let dir = scratch("mcap-input-ros2-python");
-    let (sc, sim) = simulate(&dir, IMU_SCENARIO, &[]);
-    let csv = dir.join("samples.csv");
-    samples_after_t0(&sim, &csv);
+    let (dir, sc, _, csv) = simulated_samples("mcap-input-ros2-python", IMU_SCENARIO);
     let bag = dir.join("robot.mcap");
     assert_eq!(write_ros2_bag(&csv, &bag), "wrote 300 messages");
     let a = dir.join("from-bag");
@@ -245,10 +260,7 @@ fn write_bag(path: &Path, msgs: &[Msg]) {
 /// without --config the bag's five /bend_k topics pick the embedded default scenario.
 #[test]
 fn ros2_bag_of_bend_topics_replays_like_the_csv_in_any_order() {
-    let dir = scratch("mcap-input-ros2-rust");
-    let (sc, sim) = simulate(&dir, BEND_SCENARIO, &[]);
-    let csv = dir.join("samples.csv");
-    samples_after_t0(&sim, &csv);
+    let (dir, sc, sim, csv) = simulated_samples("mcap-input-ros2-rust", BEND_SCENARIO);
     let msgs = bend_messages(&sim.join("measurements.csv"));
     let bag = dir.join("sorted.mcap");
     write_bag(&bag, &msgs);
@@ -275,16 +287,27 @@ fn ros2_bag_of_bend_topics_replays_like_the_csv_in_any_order() {
     assert_eq!(max_diff(&dir.join("bag"), &dir.join("unsorted")), 0.0);
 }
 
+/// The largest difference between two estimate tables over the columns `prefix1..prefixN`.
+fn max_column_diff(a: &Table, b: &Table, prefix: &str, n: usize) -> f64 {
+    (1..=n)
+        .flat_map(|k| {
+            let name = format!("{prefix}{k}");
+            a.numbers(&name)
+                .into_iter()
+                .zip(b.numbers(&name))
+                .map(|(x, y)| (x - y).abs())
+                .collect::<Vec<_>>()
+        })
+        .fold(0.0, f64::max)
+}
+
 /// A microcontroller's driver (micro-ROS) tends to publish single precision. A bag of
 /// `std_msgs/msg/Float32` on /bend_1../bend_4 and a `Float32MultiArray` on /tail carrying
 /// bend_5 replays like the CSV of the same samples: the angles are rounded to f32 (a relative
 /// 6e-8, some 2e-8 rad, a millionth of the sensor's noise), so health agrees to 1e-5.
 #[test]
 fn a_bag_of_single_precision_bends_replays_like_the_csv() {
-    let dir = scratch("mcap-input-ros2-f32");
-    let (sc, sim) = simulate(&dir, BEND_SCENARIO, &[]);
-    let csv = dir.join("samples.csv");
-    samples_after_t0(&sim, &csv);
+    let (dir, sc, sim, csv) = simulated_samples("mcap-input-ros2-f32", BEND_SCENARIO);
     let msgs: Vec<Msg> = bend_messages(&sim.join("measurements.csv"))
         .into_iter()
         .map(|(topic, _, ns, data)| {
@@ -325,17 +348,9 @@ fn a_bag_of_single_precision_bends_replays_like_the_csv() {
         Table::estimate(&dir.join("from-bag")),
         Table::estimate(&dir.join("from-csv")),
     );
-    for k in 1..=5 {
-        let name = format!("health_hat_{k}");
-        let (ha, hb) = (a.numbers(&name), b.numbers(&name));
-        assert_eq!(ha.len(), 150);
-        let d = ha
-            .iter()
-            .zip(&hb)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max);
-        assert!(d <= 1e-5, "{name}: bag and CSV differ by {d}");
-    }
+    assert_eq!(a.numbers("health_hat_1").len(), 150);
+    let d = max_column_diff(&a, &b, "health_hat_", 5);
+    assert!(d <= 1e-5, "bag and CSV health differ by {d}");
     assert!(a.numbers("health_hat_1")[149] < 0.7);
 }
 
@@ -350,10 +365,7 @@ fn a_bag_of_single_precision_bends_replays_like_the_csv() {
 /// of the sensor's noise.
 #[test]
 fn a_bag_whose_topics_are_stamped_apart_groups_into_the_csvs_samples() {
-    let dir = scratch("mcap-input-ros2-sync");
-    let (sc, sim) = simulate(&dir, BEND_SCENARIO, &[]);
-    let csv = dir.join("samples.csv");
-    samples_after_t0(&sim, &csv);
+    let (dir, sc, sim, csv) = simulated_samples("mcap-input-ros2-sync", BEND_SCENARIO);
     let mut msgs = bend_messages(&sim.join("measurements.csv"));
     for (i, m) in msgs.iter_mut().enumerate() {
         // -0.4 .. +0.4 ms in 0.1 ms steps, different for each topic and sample.
@@ -376,16 +388,8 @@ fn a_bag_whose_topics_are_stamped_apart_groups_into_the_csvs_samples() {
         .map(|(x, y)| (x - y).abs())
         .fold(0.0, f64::max);
     assert!(dt <= 0.4e-3 + 1e-9, "sample times {dt} s off");
-    for k in 1..=5 {
-        let name = format!("health_hat_{k}");
-        let (ha, hb) = (a.numbers(&name), b.numbers(&name));
-        let d = ha
-            .iter()
-            .zip(&hb)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max);
-        assert!(d <= 0.01, "{name}: bag and CSV differ by {d}");
-    }
+    let d = max_column_diff(&a, &b, "health_hat_", 5);
+    assert!(d <= 0.01, "bag and CSV health differ by {d}");
     // Not vacuous: the failure was seen, and with no window the bag is refused as before.
     assert!(a.numbers("health_hat_1")[149] < 0.7);
     let text = std::fs::read_to_string(&sc).unwrap();
