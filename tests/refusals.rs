@@ -1127,7 +1127,9 @@ fn head_of_markers(rows: usize) -> String {
 }
 
 /// A stiffness scale of 1e300 passed the checks of the nominal filter model and panicked
-/// (exit 101) when the estimator built its stepper. It is the stiffness file's error now.
+/// (exit 101) when the estimator built its stepper. It is the stiffness file's error now:
+/// since 2026-12-24 for its range (at most a thousandfold) before the model is built, in
+/// `replay` and `stream` alike.
 #[test]
 fn a_stiffness_scale_too_stiff_to_step_exits_2_naming_the_file() {
     let dir = scratch("refusals-stiffness-huge");
@@ -1147,8 +1149,8 @@ fn a_stiffness_scale_too_stiff_to_step_exits_2_naming_the_file() {
         .output()
         .unwrap();
     let e = status(&o, 2, "replay with scale 1e300");
-    let want = format!("{}: field `scale`: ", st.display());
-    assert!(e.contains(&want) && e.contains("too stiff to step"), "{e}");
+    let want = format!("{}: field `scale[0]`: 1e300 lies outside 1e-3..=1e3", st.display());
+    assert!(e.contains(&want), "{e}");
     assert!(!out.exists());
     let o = reach()
         .arg("stream")
@@ -1160,7 +1162,7 @@ fn a_stiffness_scale_too_stiff_to_step_exits_2_naming_the_file() {
         .output()
         .unwrap();
     let e = status(&o, 2, "stream with scale 1e300");
-    assert!(e.contains(&want) && e.contains("too stiff to step"), "{e}");
+    assert!(e.contains(&want), "{e}");
 }
 
 /// `fit-stiffness` and `calibrate` read their CSV with `read_to_string`, which said only
@@ -2477,4 +2479,54 @@ fn a_bend_angle_beyond_a_full_turn_is_a_bad_row_asking_for_degrees() {
     for d in ["a", "b", "c"] {
         assert!(!dir.join(d).exists(), "{d}");
     }
+}
+
+/// A stiffness scale a thousand times or more off nominal is refused, naming the entry: a
+/// fitted scale lies near 1 (0.86 to 1.02 on the committed trials), and `scale = [1e-300]`
+/// had replayed a fish with no bending stiffness. Within the range it is a correction.
+#[test]
+fn a_stiffness_scale_beyond_a_thousandfold_is_refused_naming_it() {
+    let dir = scratch("refusals-stiffness-range");
+    let t1 = trials().join("T1.csv");
+    let cal = trials().join("calibration.toml");
+    for (i, (scale, says)) in [
+        (
+            "[1e-300, 1, 1]",
+            "field `scale[0]`: 1e-300 lies outside 1e-3..=1e3",
+        ),
+        (
+            "[1, 1, 2000]",
+            "field `scale[2]`: 2000 lies outside 1e-3..=1e3",
+        ),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let s = dir.join(format!("s{i}.toml"));
+        std::fs::write(&s, format!("scale = {scale}\n")).unwrap();
+        let args = [
+            "--calibration".as_ref(),
+            cal.as_os_str(),
+            "--stiffness".as_ref(),
+            s.as_os_str(),
+        ];
+        let e = status(&replay_quiet(&t1, &args, &dir.join("r")), 2, scale);
+        assert!(e.contains(says) && e.contains("youngs_modulus"), "{e}");
+        assert!(!dir.join("r").exists());
+    }
+    let s = dir.join("ok.toml");
+    std::fs::write(&s, "scale = [0.002, 1, 500]\n").unwrap();
+    let args = [
+        "--calibration".as_ref(),
+        cal.as_os_str(),
+        "--stiffness".as_ref(),
+        s.as_os_str(),
+    ];
+    let head = dir.join("head.csv");
+    std::fs::write(&head, head_of_t1(24)).unwrap();
+    status(
+        &replay_quiet(&head, &args, &dir.join("ok")),
+        0,
+        "scales within the range",
+    );
 }

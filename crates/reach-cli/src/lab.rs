@@ -135,14 +135,11 @@ impl Stiffness {
             file: file.clone(),
             message: e.to_string().trim_end().to_string(),
         })?;
-        for (i, v) in s.scale.iter().enumerate() {
-            if !(v.is_finite() && *v > 0.0) {
+        for (i, &v) in s.scale.iter().enumerate() {
+            if let Some(why) = reach::stiffness::scale_problem(v) {
                 return Err(StiffnessError {
                     file,
-                    message: format!(
-                        "field `scale[{i}]`: must be a positive number, got {}",
-                        reach::error::Num(*v)
-                    ),
+                    message: format!("field `scale[{i}]`: {why}"),
                 });
             }
         }

@@ -286,16 +286,15 @@ pub(crate) fn lab_options(lab: &LabArgs) -> Result<LabOptions, Failure> {
         .transpose()
         .map_err(bad_input)?;
     if let (Some(s), Some(p)) = (&stiffness, &lab.stiffness) {
-        if let Some((i, v)) = s
+        if let Some((i, why)) = s
             .scale
             .iter()
             .enumerate()
-            .find(|(_, v)| !(v.is_finite() && **v > 0.0))
+            .find_map(|(i, &v)| reach::stiffness::scale_problem(v).map(|w| (i, w)))
         {
             return Err(bad_input(anyhow::anyhow!(
-                "{}: field `scale[{i}]`: must be a positive number, got {}",
-                p.display(),
-                reach::error::Num(*v)
+                "{}: field `scale[{i}]`: {why}",
+                p.display()
             )));
         }
     }
