@@ -1149,7 +1149,10 @@ fn a_stiffness_scale_too_stiff_to_step_exits_2_naming_the_file() {
         .output()
         .unwrap();
     let e = status(&o, 2, "replay with scale 1e300");
-    let want = format!("{}: field `scale[0]`: 1e300 lies outside 1e-3..=1e3", st.display());
+    let want = format!(
+        "{}: field `scale[0]`: 1e300 lies outside 1e-3..=1e3",
+        st.display()
+    );
     assert!(e.contains(&want), "{e}");
     assert!(!out.exists());
     let o = reach()
