@@ -124,6 +124,11 @@ def test_z_and_torques_that_are_no_real_numbers_are_refused_not_cast(z, what):
     est.push(1 / 12, np.zeros(3, dtype=np.float16))
     hat, _ = est.push(2 / 12, [0.01, None, 0.02])
     assert np.all(np.isfinite(hat)) and est.counters()["samples"] == 3
+    # None is a sensor without a reading, as NaN is: the same estimate to the bit.
+    twin = reach.Estimator("ucsd-3")
+    twin.push(0.0, np.array([0, 1, 2], dtype=np.int16))
+    twin.push(1 / 12, np.zeros(3, dtype=np.float16))
+    assert np.array_equal(twin.push(2 / 12, [0.01, np.nan, 0.02])[0], hat)
     fish.step([0, 0, 0])
     assert fish.t > 0.0
 

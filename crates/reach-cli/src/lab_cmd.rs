@@ -285,19 +285,7 @@ pub(crate) fn lab_options(lab: &LabArgs) -> Result<LabOptions, Failure> {
         .map(Stiffness::from_path)
         .transpose()
         .map_err(bad_input)?;
-    if let (Some(s), Some(p)) = (&stiffness, &lab.stiffness) {
-        if let Some((i, why)) = s
-            .scale
-            .iter()
-            .enumerate()
-            .find_map(|(i, &v)| reach::stiffness::scale_problem(v).map(|w| (i, w)))
-        {
-            return Err(bad_input(anyhow::anyhow!(
-                "{}: field `scale[{i}]`: {why}",
-                p.display()
-            )));
-        }
-    }
+    // Stiffness::from_path has checked every scale (reach::stiffness::scale_problem).
     Ok(LabOptions {
         calibration: load_calibration(&lab.calibration)?,
         stiffness: stiffness.map(|s| s.scale),
