@@ -563,7 +563,23 @@ fn with_extra_column(text: &str) -> String {
     out
 }
 
-/// CRLF endings, a UTF-8 byte-order mark, trailing blank lines and an unknown column give the
+fn quoted_names(text: &str) -> String {
+    let (header, rows) = text.split_once('\n').unwrap();
+    let names: Vec<String> = header.split(',').map(|c| format!("\"{c}\"")).collect();
+    format!("{}\n{rows}", names.join(","))
+}
+
+fn quoted_cells(text: &str) -> String {
+    text.lines()
+        .map(|l| {
+            let cells: Vec<String> = l.split(',').map(|c| format!("\"{c}\"")).collect();
+            cells.join(",") + "\n"
+        })
+        .collect()
+}
+
+/// CRLF endings, a UTF-8 byte-order mark, trailing blank lines, RFC 4180 double quotes (R's
+/// `write.csv` on the names, pandas' `QUOTE_ALL` on every cell) and an unknown column give the
 /// same estimates as the plain log, in replay and in stream; the unknown column is named on
 /// stderr, and `--strict` refuses it (exit 2).
 #[test]
@@ -574,6 +590,8 @@ fn harmless_variants_give_the_plain_estimates() {
         ("crlf", plain.replace('\n', "\r\n")),
         ("bom", format!("\u{feff}{plain}")),
         ("blank", format!("{plain}\n\n \r\n\n")),
+        ("r-names", quoted_names(&plain)),
+        ("quote-all", quoted_cells(&plain)),
         ("extra", with_extra_column(&plain)),
         (
             "all",

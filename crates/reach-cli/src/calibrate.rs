@@ -149,9 +149,9 @@ pub fn parse_markers(text: &str, file: &str) -> Result<Markers, CalibrationError
     }
     let header: Vec<String> = header_line
         .split(',')
-        .map(|c| c.trim().to_string())
+        .map(|c| crate::trial::csv_cell(c).to_string())
         .collect();
-    // The trial log's hints for the other dialects (`;`, tabs, quoted or upper-case names).
+    // The trial log's hints for the other dialects (`;`, tabs, single-quoted or upper-case names).
     let hint = crate::trial::header_hint(&header[0]);
     let n_raw = header.iter().filter(|c| c.starts_with("raw_")).count();
     if n_raw == 0 {
@@ -175,7 +175,7 @@ pub fn parse_markers(text: &str, file: &str) -> Result<Markers, CalibrationError
         if line.trim().is_empty() {
             continue;
         }
-        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        let f: Vec<&str> = line.split(',').map(crate::trial::csv_cell).collect();
         if f.len() != header.len() {
             return Err(err(
                 ln,

@@ -122,7 +122,7 @@ pub fn measurement_names(sc: &Scenario) -> Vec<String> {
 pub fn is_measurement_header(header: &str) -> bool {
     header
         .split(',')
-        .map(str::trim)
+        .map(crate::trial::csv_cell)
         .any(|c| c.starts_with("imu_") || c.starts_with("gps_"))
 }
 

@@ -182,7 +182,7 @@ pub fn header_columns(line: &str) -> Result<Vec<String>, String> {
     if line.contains('\r') {
         return Err(CR_ONLY.into());
     }
-    let columns: Vec<String> = line.split(',').map(|c| c.trim().to_string()).collect();
+    let columns: Vec<String> = line.split(',').map(|c| csv_cell(c).to_string()).collect();
     if columns.first().map(String::as_str) != Some("t") {
         let first = columns.first().map_or("", |c| c.as_str());
         return Err(format!(
@@ -216,6 +216,19 @@ pub(crate) fn quoted_cell(s: &str) -> String {
 }
 
 /// The error for a header line with a CR inside: a file with classic Mac line ends.
+/// One cell of a CSV line, trimmed, with RFC 4180's enclosing double quotes removed: R's
+/// `write.csv` quotes every column name and pandas' `QUOTE_ALL` every cell, and `"0.1"` is the
+/// same cell as `0.1` in that standard. A quote anywhere else is left in place, so the cell is
+/// then refused as not a number or not a column name (no cell of these logs holds a comma or
+/// a quote).
+pub(crate) fn csv_cell(cell: &str) -> &str {
+    let c = cell.trim();
+    match c.strip_prefix('"').and_then(|c| c.strip_suffix('"')) {
+        Some(inner) if !inner.contains('"') => inner.trim(),
+        _ => c,
+    }
+}
+
 pub(crate) const CR_ONLY: &str = "the lines end with a bare CR (classic Mac line ends, Excel's \
                                   \"CSV (Macintosh)\"): save the file with LF or CRLF line ends";
 
@@ -227,8 +240,8 @@ pub(crate) fn header_hint(first: &str) -> &'static str {
         " (the columns are separated by `;`: REACH reads comma-separated logs, with `.` decimals)"
     } else if first.starts_with("t\t") {
         " (the columns are separated by tabs: REACH reads comma-separated logs)"
-    } else if first == "\"t\"" || first == "'t'" {
-        " (the column names are quoted: write them without quotes)"
+    } else if first == "'t'" {
+        " (the column names are in single quotes: CSV quotes with `\"`, or write them without quotes)"
     } else if first == "T" {
         " (column names are lower case: `t`, `bend_1`, `raw_1`, ...)"
     } else if first.starts_with('#') {
@@ -431,7 +444,7 @@ impl<'a> Cells<'a> {
         let fields: Vec<&str> = line
             .trim_end_matches(['\r', '\n'])
             .split(',')
-            .map(str::trim)
+            .map(csv_cell)
             .collect();
         if fields.len() != columns.len() {
             return Err(BadRow {
@@ -778,7 +791,7 @@ mod tests {
         for (text, want) in [
             ("t;bend_1\n0;0,1\n0,01;0,2\n", "separated by `;`"),
             ("t\tbend_1\n0\t0.1\n0.01\t0.2\n", "separated by tabs"),
-            ("\"t\",\"bend_1\"\n0,0.1\n0.01,0.2\n", "quoted"),
+            ("'t','bend_1'\n0,0.1\n0.01,0.2\n", "single quotes"),
             ("T,BEND_1\n0,0.1\n0.01,0.2\n", "lower case"),
             ("# fish 3\nt,bend_1\n0,0.1\n0.01,0.2\n", "comment lines"),
         ] {
@@ -788,6 +801,21 @@ mod tests {
                 "{want}: {e}"
             );
         }
+    }
+
+    /// RFC 4180 quoting (R's `write.csv` quotes the names, pandas' `QUOTE_ALL` every cell)
+    /// reads as the unquoted log; a quote inside a cell is still a bad cell.
+    #[test]
+    fn double_quoted_cells_read_as_the_unquoted_log() {
+        let plain = parse_trial("t,bend_1\n0,0.1\n0.01,0.2\n", "x.csv", false).unwrap();
+        for text in [
+            "\"t\",\"bend_1\"\n0,0.1\n0.01,0.2\n",
+            "\"t\",\"bend_1\"\r\n\"0\",\" 0.1\"\r\n\"0.01\",\"0.2\"\r\n",
+        ] {
+            assert_eq!(parse_trial(text, "x.csv", false).unwrap().rows, plain.rows);
+        }
+        let e = parse_trial("t,bend_1\n0,\"0.\"1\n", "x.csv", false).unwrap_err();
+        assert!(e.to_string().contains("line 2"), "{e}");
     }
 
     #[test]
