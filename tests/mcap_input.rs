@@ -192,7 +192,7 @@ fn ros2_bag_from_an_independent_writer_replays_like_the_csv() {
 
 #[path = "support/ros2_msgs.rs"]
 mod ros2_msgs;
-use ros2_msgs::{Float32, Float64, Imu, MultiArray32};
+use ros2_msgs::{Float32, Float64, Imu, MultiArray32, PointStamped};
 
 fn cdr<T: serde::Serialize>(m: &T) -> Vec<u8> {
     ros2_msgs::cdr(m, true)
@@ -253,6 +253,95 @@ fn write_bag(path: &Path, msgs: &[Msg]) {
         .unwrap();
     }
     w.finish().unwrap();
+}
+
+const GPS_SCENARIO: &str = r#"[run]
+duration = 1.5
+
+[[sensors]]
+kind = "gps"
+rate = 10.0
+
+[[sensors]]
+kind = "imu"
+actuators = [3]
+"#;
+
+/// A GPS (or motion-capture) position as `geometry_msgs/msg/PoseStamped` from mcap-ros2-support,
+/// or as `PointStamped` written here, on the default topic `/gps` at its own 10 Hz beside an IMU
+/// on `/imu_3` at 100 Hz: both bags replay like the CSV of the same samples (≤ 1e-9, as above).
+/// A `/gps` topic of another type is refused naming the types it needs.
+#[test]
+fn a_bag_of_gps_poses_or_points_replays_like_the_csv() {
+    let (dir, sc, _, csv) = simulated_samples("mcap-input-gps", GPS_SCENARIO);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let col = |n: &str| header.iter().position(|c| *c == n).unwrap();
+    let rows: Vec<Vec<&str>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    let fixes = rows.iter().filter(|r| !r[col("gps_x")].is_empty()).count();
+    // Not vacuous: the GPS samples at its own rate, so most rows carry no fix.
+    assert!(
+        (10..=16).contains(&fixes),
+        "{fixes} fixes in 1.5 s at 10 Hz"
+    );
+    let pose = dir.join("pose.mcap");
+    assert_eq!(
+        write_ros2_bag(&csv, &pose),
+        format!("wrote {} messages", rows.len() + fixes)
+    );
+    let mut msgs: Vec<Msg> = Vec::new();
+    for r in &rows {
+        let ns = (r[0].parse::<f64>().unwrap() * 1e9).round() as u64;
+        let v = |n: &str| r[col(n)].parse::<f64>().unwrap();
+        if !r[col("gps_x")].is_empty() {
+            let m = PointStamped::planar(ns, v("gps_x"), v("gps_y"));
+            msgs.push(("/gps".into(), "geometry_msgs/msg/PointStamped", ns, cdr(&m)));
+        }
+        let m = Imu::planar(ns, v("imu_3_ax"), v("imu_3_ay"), v("imu_3_wz"));
+        msgs.push(("/imu_3".into(), "sensor_msgs/msg/Imu", ns, cdr(&m)));
+    }
+    let point = dir.join("point.mcap");
+    write_bag(&point, &msgs);
+    let from_csv = dir.join("from-csv");
+    ok(replay(&csv, Some(&sc), &from_csv, &[]));
+    for bag in [&pose, &point] {
+        let out = dir.join(format!(
+            "from-{}",
+            bag.file_stem().unwrap().to_string_lossy()
+        ));
+        ok(replay(bag, Some(&sc), &out, &[]));
+        let d = max_diff(&out, &from_csv);
+        assert!(
+            d <= 1e-9,
+            "{}: bag and CSV replays differ by {d}",
+            bag.display()
+        );
+    }
+    let wrong: Vec<Msg> = msgs
+        .iter()
+        .map(|(t, s, ns, d)| match t.as_str() {
+            "/gps" => (
+                t.clone(),
+                "std_msgs/msg/Float64",
+                *ns,
+                cdr(&Float64 { data: 0.0 }),
+            ),
+            _ => (t.clone(), *s, *ns, d.clone()),
+        })
+        .collect();
+    let bag = dir.join("wrong.mcap");
+    write_bag(&bag, &wrong);
+    let o = replay(&bag, Some(&sc), &dir.join("from-wrong"), &[]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("topic /gps") && e.contains("geometry_msgs/msg/PointStamped or PoseStamped"),
+        "{e}"
+    );
 }
 
 /// A bag of the samples replays like the CSV of the same samples (≤ 1e-9); shuffled messages

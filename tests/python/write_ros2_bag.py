@@ -5,8 +5,9 @@ usage: write_ros2_bag.py MEASUREMENTS_CSV OUT_MCAP
 
 Columns imu_K_ax, imu_K_ay, imu_K_wz become sensor_msgs/msg/Imu on /imu_K (header.stamp = t,
 linear_acceleration.x/.y and angular_velocity.z); the bend_K columns become one
-std_msgs/msg/Float64MultiArray on /bends (entries in column order). Rows with no sample are
-left out. Log and publish times are t in ns.
+std_msgs/msg/Float64MultiArray on /bends (entries in column order), gps_x and gps_y a
+geometry_msgs/msg/PoseStamped on /gps (header.stamp = t, pose.position.x/.y). Rows with no
+sample are left out. Log and publish times are t in ns.
 """
 
 import csv
@@ -42,6 +43,32 @@ float64 x
 float64 y
 float64 z
 """
+POSE = f"""std_msgs/Header header
+geometry_msgs/Pose pose
+{SEP}
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+{SEP}
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+{SEP}
+MSG: geometry_msgs/Pose
+geometry_msgs/Point position
+geometry_msgs/Quaternion orientation
+{SEP}
+MSG: geometry_msgs/Point
+float64 x
+float64 y
+float64 z
+{SEP}
+MSG: geometry_msgs/Quaternion
+float64 x
+float64 y
+float64 z
+float64 w
+"""
 ARRAY = f"""std_msgs/MultiArrayLayout layout
 float64[] data
 {SEP}
@@ -66,6 +93,7 @@ def main(src, dst):
         w = Writer(out)
         imu_schema = w.register_msgdef("sensor_msgs/msg/Imu", IMU)
         arr_schema = w.register_msgdef("std_msgs/msg/Float64MultiArray", ARRAY)
+        pose_schema = w.register_msgdef("geometry_msgs/msg/PoseStamped", POSE)
         written = 0
         for r in rows:
             t = float(r["t"])
@@ -87,6 +115,20 @@ def main(src, dst):
                     "linear_acceleration_covariance": [0.0] * 9,
                 }
                 w.write_message(f"/imu_{k}", imu_schema, msg, log_time=ns, publish_time=ns)
+                written += 1
+            g = [r.get("gps_x", ""), r.get("gps_y", "")]
+            if all(x != "" for x in g):
+                msg = {
+                    "header": {
+                        "stamp": {"sec": ns // 10**9, "nanosec": ns % 10**9},
+                        "frame_id": "world",
+                    },
+                    "pose": {
+                        "position": {"x": float(g[0]), "y": float(g[1]), "z": 0.0},
+                        "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+                    },
+                }
+                w.write_message("/gps", pose_schema, msg, log_time=ns, publish_time=ns)
                 written += 1
             b = [r[c] for c in bends]
             if bends and all(x != "" for x in b):

@@ -96,7 +96,8 @@ pub fn samples_after_t0(sim: &Path, dest: &Path) {
 }
 
 /// A ROS 2 bag of the samples of `csv` (imu_K_* columns as sensor_msgs/msg/Imu on /imu_K, bend
-/// columns as one Float64MultiArray on /bends), written by the independent writer of PyPI
+/// columns as one Float64MultiArray on /bends, gps_x and gps_y as geometry_msgs/msg/PoseStamped
+/// on /gps), written by the independent writer of PyPI
 /// `mcap-ros2-support` (tests/python/write_ros2_bag.py; CI installs it). Returns its report line
 /// (`wrote N messages`).
 pub fn write_ros2_bag(csv: &Path, bag: &Path) -> String {

@@ -1,4 +1,5 @@
-//! ROS 2 messages as REACH reads them from bags (`sensor_msgs/msg/Imu`, `std_msgs/msg/Float64`,
+//! ROS 2 messages as REACH reads them from bags (`sensor_msgs/msg/Imu`,
+//! `geometry_msgs/msg/PointStamped`, `std_msgs/msg/Float64`,
 //! `std_msgs/msg/Float64MultiArray` and their Float32 forms), serialisable with `cdr-encoding`, for the tests and the
 //! MCAP fuzz target that write bags (shared by `#[path]`).
 #![allow(dead_code)]
@@ -78,6 +79,29 @@ impl Imu {
                 z: 9.81,
             },
             linear_acceleration_covariance: [0.0; 9],
+        }
+    }
+}
+
+/// `geometry_msgs/msg/PointStamped`.
+#[derive(Serialize)]
+pub struct PointStamped {
+    pub header: Header,
+    pub point: V3,
+}
+
+impl PointStamped {
+    /// A position fix (x, y) m at `stamp_ns`, in the world frame.
+    pub fn planar(stamp_ns: u64, x: f64, y: f64) -> PointStamped {
+        PointStamped {
+            header: Header {
+                stamp: Time {
+                    sec: (stamp_ns / 1_000_000_000) as i32,
+                    nanosec: (stamp_ns % 1_000_000_000) as u32,
+                },
+                frame_id: "world".into(),
+            },
+            point: V3 { x, y, z: 0.0 },
         }
     }
 }

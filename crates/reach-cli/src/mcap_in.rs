@@ -9,9 +9,13 @@
 //! **ROS 2 bags** (channels with message encoding `cdr`): `sensor_msgs/msg/Imu` feeds an IMU
 //! (`linear_acceleration.x`, `.y`, `angular_velocity.z` → `imu_k_ax`, `imu_k_ay`, `imu_k_wz`),
 //! `std_msgs/msg/Float64` one bend row, `std_msgs/msg/Float64MultiArray` one bend row per
-//! entry. The scenario's `[log.topics]` maps topics to measurement names (default: `/imu_k` for
-//! the IMU on actuator k, `/bend_k` for its bend sensor); `[log] ignore` lists topics to skip.
-//! Times: an Imu's `header.stamp`; the headerless std_msgs types use the message's log time.
+//! entry, and `geometry_msgs/msg/PointStamped` or `PoseStamped` the GPS (`point.x`, `.y` or
+//! `pose.position.x`, `.y` → `gps_x`, `gps_y`: a position fix or a motion-capture pose in the
+//! world frame, m). The scenario's `[log.topics]` maps topics to measurement names (default:
+//! `/imu_k` for the IMU on actuator k, `/bend_k` for its bend sensor, `/gps` for the GPS);
+//! `[log] ignore` lists topics to skip.
+//! Times: the stamped types' `header.stamp`; the headerless std_msgs types use the message's
+//! log time.
 //! Messages are sorted by that time (stable), and the messages within `[log] sync_window_s`
 //! (default: half a step) of a sample's first one make that sample, one per topic, at the mean
 //! of their times; one topic twice at the same time is an error. With `--calibration` bend
@@ -507,6 +511,7 @@ impl McapLog {
             let decoded = decode(&m.schema, &m.data).map_err(at)?;
             let (stamp, vals) = match (&decoded, route) {
                 (Decoded::Imu { stamp, v }, Route::Imu(_)) => (*stamp, v.to_vec()),
+                (Decoded::Position { stamp, v, .. }, Route::Position(_)) => (*stamp, v.to_vec()),
                 (Decoded::Float64(x), Route::Rows(r)) if r.len() == 1 => (m.log_time, vec![*x]),
                 (Decoded::Array(xs), Route::Rows(r)) => {
                     if xs.len() != r.len() {
@@ -645,6 +650,7 @@ pub fn log_section(sc: &Scenario) -> Result<LogSection, String> {
 #[derive(Debug, Clone)]
 enum Route {
     Imu([Option<usize>; 3]),
+    Position([Option<usize>; 2]),
     Rows(Vec<Option<usize>>),
 }
 
@@ -652,6 +658,7 @@ impl Route {
     fn rows(&self) -> Vec<Option<usize>> {
         match self {
             Route::Imu(r) => r.to_vec(),
+            Route::Position(r) => r.to_vec(),
             Route::Rows(r) => r.clone(),
         }
     }
@@ -666,6 +673,9 @@ impl Route {
                     .collect::<Vec<_>>()
                     .join(", ")
             ),
+            Route::Position(_) => {
+                "the GPS (gps_x, gps_y; needs geometry_msgs/msg/PointStamped or PoseStamped)".into()
+            }
             Route::Rows(r) => format!(
                 "{} (needs std_msgs/msg/Float64{})",
                 r.iter()
@@ -694,10 +704,13 @@ fn routes(
         if let Some(r) = row(&format!("{n}_ax")) {
             return Ok(Route::Imu([Some(r), Some(r + 1), Some(r + 2)]));
         }
+        if let Some(r) = row(&format!("{n}_x")).filter(|_| n == "gps") {
+            return Ok(Route::Position([Some(r), Some(r + 1)]));
+        }
         match row(n) {
             Some(r) if n.starts_with("bend_") => Ok(Route::Rows(vec![Some(r)])),
             _ => Err(format!(
-                "{}: [log.topics] \"{topic}\" = \"{n}\": not an imu_k or bend_k sensor of the scenario (it measures {names:?})",
+                "{}: [log.topics] \"{topic}\" = \"{n}\": not an imu_k, bend_k or gps sensor of the scenario (it measures {names:?})",
                 sc.source
             )),
         }
@@ -709,12 +722,7 @@ fn routes(
             let (topic, n) = match s.kind {
                 assrsim::SensorKind::Imu => (format!("/imu_{k}"), format!("imu_{k}")),
                 assrsim::SensorKind::Bend => (format!("/bend_{k}"), format!("bend_{k}")),
-                assrsim::SensorKind::Gps => {
-                    return Err(format!(
-                        "{}: the scenario's gps sensor has no ROS 2 message type here; a bag feeds imu and bend sensors",
-                        sc.source
-                    ));
-                }
+                assrsim::SensorKind::Gps => ("/gps".to_string(), "gps".to_string()),
             };
             let r = target(&topic, &n)?;
             out.insert(topic, r);
@@ -731,8 +739,8 @@ fn routes(
                             }
                             match target(topic, n)? {
                                 Route::Rows(r) => Ok(r[0]),
-                                Route::Imu(_) => Err(format!(
-                                    "{}: [log.topics] \"{topic}\": an array lists bend rows, not the IMU {n}",
+                                Route::Imu(_) | Route::Position(_) => Err(format!(
+                                    "{}: [log.topics] \"{topic}\": an array lists bend rows, not the sensor {n}",
                                     sc.source
                                 )),
                             }
@@ -808,6 +816,34 @@ struct Imu {
     linear_acceleration_covariance: [f64; 9],
 }
 
+/// `geometry_msgs/msg/Point`.
+#[derive(Deserialize)]
+struct Point {
+    x: f64,
+    y: f64,
+    #[allow(dead_code)]
+    z: f64,
+}
+
+#[derive(Deserialize)]
+struct PointStamped {
+    header: Header,
+    point: Point,
+}
+
+#[derive(Deserialize)]
+struct Pose {
+    position: Point,
+    #[allow(dead_code)]
+    orientation: Quaternion,
+}
+
+#[derive(Deserialize)]
+struct PoseStamped {
+    header: Header,
+    pose: Pose,
+}
+
 #[derive(Deserialize)]
 struct Float64 {
     data: f64,
@@ -850,7 +886,16 @@ struct Float32MultiArray {
 
 /// A decoded message: what REACH reads of it.
 enum Decoded {
-    Imu { stamp: u64, v: [f64; 3] },
+    Imu {
+        stamp: u64,
+        v: [f64; 3],
+    },
+    /// `fields`: where x and y were read, for the messages.
+    Position {
+        stamp: u64,
+        v: [f64; 2],
+        fields: [&'static str; 2],
+    },
     Float64(f64),
     Array(Vec<f64>),
 }
@@ -864,6 +909,7 @@ impl Decoded {
                 "angular_velocity.z",
             ][i]
                 .into(),
+            Decoded::Position { fields, .. } => fields[i].into(),
             Decoded::Float64(_) => "data".into(),
             Decoded::Array(_) => format!("data[{i}]"),
         }
@@ -899,24 +945,45 @@ fn cdr<'de, T: Deserialize<'de>>(data: &'de [u8], schema: &str) -> Result<T, Str
     Ok(v)
 }
 
+/// A header's stamp in ns since the epoch of the log's clock.
+fn stamp_ns(h: &Header) -> Result<u64, String> {
+    let s = &h.stamp;
+    if s.sec < 0 || s.nanosec >= 1_000_000_000 {
+        return Err(format!(
+            "header.stamp {}.{:09} is not a valid non-negative time",
+            s.sec, s.nanosec
+        ));
+    }
+    Ok(s.sec as u64 * 1_000_000_000 + u64::from(s.nanosec))
+}
+
 fn decode(schema: &str, data: &[u8]) -> Result<Decoded, String> {
     match schema {
         "sensor_msgs/msg/Imu" => {
             let m: Imu = cdr(data, schema)?;
-            let s = m.header.stamp;
-            if s.sec < 0 || s.nanosec >= 1_000_000_000 {
-                return Err(format!(
-                    "header.stamp {}.{:09} is not a valid non-negative time",
-                    s.sec, s.nanosec
-                ));
-            }
             Ok(Decoded::Imu {
-                stamp: s.sec as u64 * 1_000_000_000 + s.nanosec as u64,
+                stamp: stamp_ns(&m.header)?,
                 v: [
                     m.linear_acceleration.x,
                     m.linear_acceleration.y,
                     m.angular_velocity.z,
                 ],
+            })
+        }
+        "geometry_msgs/msg/PointStamped" => {
+            let m: PointStamped = cdr(data, schema)?;
+            Ok(Decoded::Position {
+                stamp: stamp_ns(&m.header)?,
+                v: [m.point.x, m.point.y],
+                fields: ["point.x", "point.y"],
+            })
+        }
+        "geometry_msgs/msg/PoseStamped" => {
+            let m: PoseStamped = cdr(data, schema)?;
+            Ok(Decoded::Position {
+                stamp: stamp_ns(&m.header)?,
+                v: [m.pose.position.x, m.pose.position.y],
+                fields: ["pose.position.x", "pose.position.y"],
             })
         }
         "std_msgs/msg/Float64" => Ok(Decoded::Float64(cdr::<Float64>(data, schema)?.data)),
@@ -935,7 +1002,8 @@ fn decode(schema: &str, data: &[u8]) -> Result<Decoded, String> {
                 .collect(),
         )),
         other => Err(format!(
-            "wrong message type {other:?}: REACH reads sensor_msgs/msg/Imu, std_msgs/msg/Float64, \
+            "wrong message type {other:?}: REACH reads sensor_msgs/msg/Imu, \
+             geometry_msgs/msg/PointStamped, geometry_msgs/msg/PoseStamped, std_msgs/msg/Float64, \
              std_msgs/msg/Float64MultiArray, std_msgs/msg/Float32 and std_msgs/msg/Float32MultiArray"
         )),
     }
