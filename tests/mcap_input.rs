@@ -192,7 +192,7 @@ fn ros2_bag_from_an_independent_writer_replays_like_the_csv() {
 
 #[path = "support/ros2_msgs.rs"]
 mod ros2_msgs;
-use ros2_msgs::{Float32, Float64, Imu, MultiArray32, PointStamped};
+use ros2_msgs::{Float32, Float64, Imu, JointState, MultiArray32, PointStamped};
 
 fn cdr<T: serde::Serialize>(m: &T) -> Vec<u8> {
     ros2_msgs::cdr(m, true)
@@ -374,6 +374,42 @@ fn ros2_bag_of_bend_topics_replays_like_the_csv_in_any_order() {
     let d = max_diff(&dir.join("csv"), &dir.join("bag"));
     assert!(d <= 1e-9, "bag and CSV replays differ by {d}");
     assert_eq!(max_diff(&dir.join("bag"), &dir.join("unsorted")), 0.0);
+}
+
+/// The bend angles as one `sensor_msgs/msg/JointState` per sample (`position` in the order
+/// `[log.topics]` lists), recorded 2.5 ms after their `header.stamp`: the replay takes the stamp,
+/// so it gives the CSV's estimates (≤ 1e-9) where the log time would move every sample.
+#[test]
+fn a_bag_of_joint_states_replays_like_the_csv_at_its_header_stamps() {
+    let sc_text = format!(
+        "{BEND_SCENARIO}\n[log.topics]\n\"/joint_states\" = [\"bend_1\", \"bend_2\", \"bend_3\", \"bend_4\", \"bend_5\"]\n"
+    );
+    let (dir, sc, _, csv) = simulated_samples("mcap-input-joint-states", &sc_text);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let msgs: Vec<Msg> = text
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            let ns = (f[0] * 1e9).round() as u64;
+            let m = JointState::angles(ns, f[1..].to_vec());
+            let recorded = ns + 2_500_000;
+            (
+                "/joint_states".into(),
+                "sensor_msgs/msg/JointState",
+                recorded,
+                cdr(&m),
+            )
+        })
+        .collect();
+    assert_eq!(msgs.len(), 150);
+    let bag = dir.join("joints.mcap");
+    write_bag(&bag, &msgs);
+    let (a, b) = (dir.join("from-bag"), dir.join("from-csv"));
+    ok(replay(&bag, Some(&sc), &a, &[]));
+    ok(replay(&csv, Some(&sc), &b, &[]));
+    let d = max_diff(&a, &b);
+    assert!(d <= 1e-9, "bag and CSV replays differ by {d}");
 }
 
 /// The largest difference between two estimate tables over the columns `prefix1..prefixN`.

@@ -1,5 +1,5 @@
 //! ROS 2 messages as REACH reads them from bags (`sensor_msgs/msg/Imu`,
-//! `geometry_msgs/msg/PointStamped`, `std_msgs/msg/Float64`,
+//! `sensor_msgs/msg/JointState`, `geometry_msgs/msg/PointStamped`, `std_msgs/msg/Float64`,
 //! `std_msgs/msg/Float64MultiArray` and their Float32 forms), serialisable with `cdr-encoding`, for the tests and the
 //! MCAP fuzz target that write bags (shared by `#[path]`).
 #![allow(dead_code)]
@@ -102,6 +102,36 @@ impl PointStamped {
                 frame_id: "world".into(),
             },
             point: V3 { x, y, z: 0.0 },
+        }
+    }
+}
+
+/// `sensor_msgs/msg/JointState`.
+#[derive(Serialize)]
+pub struct JointState {
+    pub header: Header,
+    pub name: Vec<String>,
+    pub position: Vec<f64>,
+    pub velocity: Vec<f64>,
+    pub effort: Vec<f64>,
+}
+
+impl JointState {
+    /// Joint angles (rad) at `stamp_ns`, named `joint_1`, `joint_2`, ..., with no velocity or
+    /// effort (ROS leaves those empty when a driver has none).
+    pub fn angles(stamp_ns: u64, position: Vec<f64>) -> JointState {
+        JointState {
+            header: Header {
+                stamp: Time {
+                    sec: (stamp_ns / 1_000_000_000) as i32,
+                    nanosec: (stamp_ns % 1_000_000_000) as u32,
+                },
+                frame_id: String::new(),
+            },
+            name: (1..=position.len()).map(|k| format!("joint_{k}")).collect(),
+            position,
+            velocity: vec![],
+            effort: vec![],
         }
     }
 }

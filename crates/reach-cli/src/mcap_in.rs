@@ -9,7 +9,8 @@
 //! **ROS 2 bags** (channels with message encoding `cdr`): `sensor_msgs/msg/Imu` feeds an IMU
 //! (`linear_acceleration.x`, `.y`, `angular_velocity.z` → `imu_k_ax`, `imu_k_ay`, `imu_k_wz`),
 //! `std_msgs/msg/Float64` one bend row, `std_msgs/msg/Float64MultiArray` one bend row per
-//! entry, and `geometry_msgs/msg/PointStamped` or `PoseStamped` the GPS (`point.x`, `.y` or
+//! entry, `sensor_msgs/msg/JointState` one bend row per `position` entry (at its
+//! `header.stamp`), and `geometry_msgs/msg/PointStamped` or `PoseStamped` the GPS (`point.x`, `.y` or
 //! `pose.position.x`, `.y` → `gps_x`, `gps_y`: a position fix or a motion-capture pose in the
 //! world frame, m). The scenario's `[log.topics]` maps topics to measurement names (default:
 //! `/imu_k` for the IMU on actuator k, `/bend_k` for its bend sensor, `/gps` for the GPS);
@@ -513,7 +514,8 @@ impl McapLog {
                 (Decoded::Imu { stamp, v }, Route::Imu(_)) => (*stamp, v.to_vec()),
                 (Decoded::Position { stamp, v, .. }, Route::Position(_)) => (*stamp, v.to_vec()),
                 (Decoded::Float64(x), Route::Rows(r)) if r.len() == 1 => (m.log_time, vec![*x]),
-                (Decoded::Array(xs), Route::Rows(r)) => {
+                (Decoded::Array(xs), Route::Rows(r))
+                | (Decoded::Joints { position: xs, .. }, Route::Rows(r)) => {
                     if xs.len() != r.len() {
                         return Err(at(format!(
                             "{} entries but [log.topics] maps {}",
@@ -521,7 +523,11 @@ impl McapLog {
                             r.len()
                         )));
                     }
-                    (m.log_time, xs.clone())
+                    let stamp = match &decoded {
+                        Decoded::Joints { stamp, .. } => *stamp,
+                        _ => m.log_time,
+                    };
+                    (stamp, xs.clone())
                 }
                 _ => {
                     return Err(at(format!(
@@ -677,7 +683,7 @@ impl Route {
                 "the GPS (gps_x, gps_y; needs geometry_msgs/msg/PointStamped or PoseStamped)".into()
             }
             Route::Rows(r) => format!(
-                "{} (needs std_msgs/msg/Float64{})",
+                "{} (needs std_msgs/msg/Float64{}, or sensor_msgs/msg/JointState)",
                 r.iter()
                     .flatten()
                     .map(|&i| names[i].as_str())
@@ -871,6 +877,19 @@ struct Float64MultiArray {
     data: Vec<f64>,
 }
 
+/// `sensor_msgs/msg/JointState`: how ROS publishes joint angles, here the bend angles.
+#[derive(Deserialize)]
+struct JointState {
+    header: Header,
+    #[allow(dead_code)]
+    name: Vec<String>,
+    position: Vec<f64>,
+    #[allow(dead_code)]
+    velocity: Vec<f64>,
+    #[allow(dead_code)]
+    effort: Vec<f64>,
+}
+
 /// `std_msgs/msg/Float32`: what a microcontroller's driver (micro-ROS) tends to publish.
 #[derive(Deserialize)]
 struct Float32 {
@@ -898,6 +917,11 @@ enum Decoded {
     },
     Float64(f64),
     Array(Vec<f64>),
+    /// A JointState's `position`, at its header's stamp.
+    Joints {
+        stamp: u64,
+        position: Vec<f64>,
+    },
 }
 
 impl Decoded {
@@ -912,6 +936,7 @@ impl Decoded {
             Decoded::Position { fields, .. } => fields[i].into(),
             Decoded::Float64(_) => "data".into(),
             Decoded::Array(_) => format!("data[{i}]"),
+            Decoded::Joints { .. } => format!("position[{i}]"),
         }
     }
 }
@@ -986,6 +1011,13 @@ fn decode(schema: &str, data: &[u8]) -> Result<Decoded, String> {
                 fields: ["pose.position.x", "pose.position.y"],
             })
         }
+        "sensor_msgs/msg/JointState" => {
+            let m: JointState = cdr(data, schema)?;
+            Ok(Decoded::Joints {
+                stamp: stamp_ns(&m.header)?,
+                position: m.position,
+            })
+        }
         "std_msgs/msg/Float64" => Ok(Decoded::Float64(cdr::<Float64>(data, schema)?.data)),
         "std_msgs/msg/Float64MultiArray" => {
             Ok(Decoded::Array(cdr::<Float64MultiArray>(data, schema)?.data))
@@ -1003,7 +1035,8 @@ fn decode(schema: &str, data: &[u8]) -> Result<Decoded, String> {
         )),
         other => Err(format!(
             "wrong message type {other:?}: REACH reads sensor_msgs/msg/Imu, \
-             geometry_msgs/msg/PointStamped, geometry_msgs/msg/PoseStamped, std_msgs/msg/Float64, \
+             sensor_msgs/msg/JointState, geometry_msgs/msg/PointStamped, \
+             geometry_msgs/msg/PoseStamped, std_msgs/msg/Float64, \
              std_msgs/msg/Float64MultiArray, std_msgs/msg/Float32 and std_msgs/msg/Float32MultiArray"
         )),
     }
