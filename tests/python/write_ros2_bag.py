@@ -16,6 +16,22 @@ import sys
 from mcap_ros2.writer import Writer
 
 SEP = "=" * 80
+# The definitions the stamped messages share, in the concatenated form ROS 2 bags carry.
+HEADER = f"""MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+{SEP}
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+"""
+QUATERNION = """MSG: geometry_msgs/Quaternion
+float64 x
+float64 y
+float64 z
+float64 w
+"""
+XYZ = "float64 x\nfloat64 y\nfloat64 z\n"
 IMU = f"""std_msgs/Header header
 geometry_msgs/Quaternion orientation
 float64[9] orientation_covariance
@@ -24,51 +40,21 @@ float64[9] angular_velocity_covariance
 geometry_msgs/Vector3 linear_acceleration
 float64[9] linear_acceleration_covariance
 {SEP}
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-{SEP}
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-{SEP}
-MSG: geometry_msgs/Quaternion
-float64 x
-float64 y
-float64 z
-float64 w
-{SEP}
+{HEADER}{SEP}
+{QUATERNION}{SEP}
 MSG: geometry_msgs/Vector3
-float64 x
-float64 y
-float64 z
-"""
+{XYZ}"""
 POSE = f"""std_msgs/Header header
 geometry_msgs/Pose pose
 {SEP}
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-{SEP}
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-{SEP}
+{HEADER}{SEP}
 MSG: geometry_msgs/Pose
 geometry_msgs/Point position
 geometry_msgs/Quaternion orientation
 {SEP}
 MSG: geometry_msgs/Point
-float64 x
-float64 y
-float64 z
-{SEP}
-MSG: geometry_msgs/Quaternion
-float64 x
-float64 y
-float64 z
-float64 w
-"""
+{XYZ}{SEP}
+{QUATERNION}"""
 ARRAY = f"""std_msgs/MultiArrayLayout layout
 float64[] data
 {SEP}

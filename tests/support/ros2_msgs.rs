@@ -20,6 +20,19 @@ pub struct Header {
     pub frame_id: String,
 }
 
+impl Header {
+    /// A header stamped `stamp_ns` (ns since the log clock's epoch).
+    pub fn at(stamp_ns: u64, frame_id: &str) -> Header {
+        Header {
+            stamp: Time {
+                sec: (stamp_ns / 1_000_000_000) as i32,
+                nanosec: (stamp_ns % 1_000_000_000) as u32,
+            },
+            frame_id: frame_id.into(),
+        }
+    }
+}
+
 /// `geometry_msgs/msg/Vector3`.
 #[derive(Serialize)]
 pub struct V3 {
@@ -53,13 +66,7 @@ impl Imu {
     /// An IMU sample at `stamp_ns` reading (ax, ay) m/s² and wz rad/s (the rest at rest).
     pub fn planar(stamp_ns: u64, ax: f64, ay: f64, wz: f64) -> Imu {
         Imu {
-            header: Header {
-                stamp: Time {
-                    sec: (stamp_ns / 1_000_000_000) as i32,
-                    nanosec: (stamp_ns % 1_000_000_000) as u32,
-                },
-                frame_id: "imu".into(),
-            },
+            header: Header::at(stamp_ns, "imu"),
             orientation: Quat {
                 x: 0.0,
                 y: 0.0,
@@ -94,13 +101,7 @@ impl PointStamped {
     /// A position fix (x, y) m at `stamp_ns`, in the world frame.
     pub fn planar(stamp_ns: u64, x: f64, y: f64) -> PointStamped {
         PointStamped {
-            header: Header {
-                stamp: Time {
-                    sec: (stamp_ns / 1_000_000_000) as i32,
-                    nanosec: (stamp_ns % 1_000_000_000) as u32,
-                },
-                frame_id: "world".into(),
-            },
+            header: Header::at(stamp_ns, "world"),
             point: V3 { x, y, z: 0.0 },
         }
     }
@@ -121,13 +122,7 @@ impl JointState {
     /// effort (ROS leaves those empty when a driver has none).
     pub fn angles(stamp_ns: u64, position: Vec<f64>) -> JointState {
         JointState {
-            header: Header {
-                stamp: Time {
-                    sec: (stamp_ns / 1_000_000_000) as i32,
-                    nanosec: (stamp_ns % 1_000_000_000) as u32,
-                },
-                frame_id: String::new(),
-            },
+            header: Header::at(stamp_ns, ""),
             name: (1..=position.len()).map(|k| format!("joint_{k}")).collect(),
             position,
             velocity: vec![],
