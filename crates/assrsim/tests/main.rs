@@ -10,4 +10,5 @@ mod dynamics;
 mod end_mass;
 mod implicit;
 mod labfish;
+mod spec_reference;
 mod structure;
