@@ -21,6 +21,32 @@ fn chi_square_bounds_match_published_quantiles() {
     assert!((a / 3.940299 - 1.0).abs() < 1e-6 && (b / 18.307038 - 1.0).abs() < 1e-6);
 }
 
+/// The quantiles at the window sizes the studies use (N = 50 updates of GPS 2, bend 5 and
+/// five IMUs 15 rows; one update of five rows at warm-up; one row) and the change detector's
+/// one-sided 1 - 1e-3 quantile (`chi2_quantiles(d, 2e-3).1`), against SciPy 1.17:
+/// `python3 -c "from scipy.stats import chi2; print(chi2.ppf(0.025, 250), chi2.ppf(0.975, 250))"`
+/// and so on. statrs inverts the CDF numerically; 1e-9 relative leaves room for that and still
+/// catches a quantile taken at alpha instead of alpha/2, or a dof off by one (1e-3 at 750).
+#[test]
+fn chi_square_quantiles_match_scipy() {
+    let two_sided = [
+        (1, 0.0009820691171752555, 5.023886187314888),
+        (5, 0.8312116134866625, 12.832501994030027),
+        (100, 74.22192747492373, 129.5611971858366),
+        (250, 208.09779814500047, 295.6886281787862),
+        (750, 676.0026142707586, 827.7852704009148),
+    ];
+    for (dof, lo, hi) in two_sided {
+        let (a, b) = chi2_quantiles(dof, 0.05).unwrap();
+        assert!((a / lo - 1.0).abs() < 1e-9, "dof {dof}: {a} against {lo}");
+        assert!((b / hi - 1.0).abs() < 1e-9, "dof {dof}: {b} against {hi}");
+    }
+    for (dof, q) in [(25, 52.619655776172834), (75, 118.59909476379528)] {
+        let b = chi2_quantiles(dof, 2e-3).unwrap().1;
+        assert!((b / q - 1.0).abs() < 1e-9, "dof {dof}: {b} against {q}");
+    }
+}
+
 #[test]
 fn alpha_and_window_are_validated() {
     for alpha in [0.0, 1.0, -0.1, 1.5, f64::NAN] {
