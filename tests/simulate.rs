@@ -56,11 +56,95 @@ fn default_scenario_finds_a1_failure_excellently() {
         assert!(out.join(f).is_file(), "{f} missing");
     }
     check_run_mcap(&out.join("run.mcap"), 1001);
+    summary_follows_from_the_csv_files(&out, &summary);
     // No temporary files are left behind.
     for entry in std::fs::read_dir(&out).unwrap() {
         let name = entry.unwrap().file_name().to_string_lossy().to_string();
         assert!(!name.contains(".tmp"), "leftover temporary file {name}");
     }
+}
+
+/// Reads a CSV file as a header and rows of cells.
+fn table(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text
+        .lines()
+        .map(|l| l.split(',').map(str::to_string).collect());
+    (lines.next().unwrap(), lines.collect())
+}
+
+/// The summary's figures recomputed from `estimate.csv` and `truth.csv` by the definitions
+/// of the specification (`estimator.md`: RMS over the last 100 steps and all actuators, rise
+/// and settling times of the 0.1 band, the windowed NIS mean over N = 50 updates and its
+/// two-sided chi-square bounds at alpha = 0.05, the consistent fraction), sharing no code
+/// with `reach::metrics` or `reach_filter::Consistency`. The bounds after warm-up (dof =
+/// 50 x 5 bend rows = 250) are SciPy's: `chi2.ppf(0.025, 250) / 50`, `chi2.ppf(0.975, 250) / 50`.
+fn summary_follows_from_the_csv_files(out: &Path, summary: &serde_json::Value) {
+    let (eh, est) = table(&out.join("estimate.csv"));
+    let (th, truth) = table(&out.join("truth.csv"));
+    let col = |h: &[String], name: &str| h.iter().position(|c| c == name).unwrap();
+    let num = |s: &str| s.parse::<f64>().unwrap();
+    assert_eq!(est.len(), truth.len());
+    let err: Vec<[f64; 5]> = est
+        .iter()
+        .zip(&truth)
+        .map(|(e, t)| {
+            assert_eq!(num(&e[0]), num(&t[0]), "the files share their time column");
+            std::array::from_fn(|i| {
+                num(&e[col(&eh, &format!("health_hat_{}", i + 1))])
+                    - num(&t[col(&th, &format!("health_{}", i + 1))])
+            })
+        })
+        .collect();
+    let last: Vec<f64> = err[err.len() - 100..].iter().flatten().copied().collect();
+    let rms = (last.iter().map(|e| e * e).sum::<f64>() / last.len() as f64).sqrt();
+    let close = |a: f64, b: &serde_json::Value| (a - b.as_f64().unwrap()).abs() < 1e-12;
+    assert!(close(rms, &summary["rms"]), "rms {rms}: {}", summary["rms"]);
+    // A1 fails at t = 1 s: rise is the first sample in the band, settling the one after the
+    // last sample outside it.
+    let t: Vec<f64> = est.iter().map(|r| num(&r[0])).collect();
+    let kc = t.iter().position(|&x| x >= 1.0 - 1e-9).unwrap();
+    let inside = |k: usize| err[k][0].abs() <= 0.1;
+    let rise = t[(kc..t.len()).find(|&k| inside(k)).unwrap()] - 1.0;
+    let settle = t[(kc..t.len()).rev().find(|&k| !inside(k)).unwrap() + 1] - 1.0;
+    assert!(close(rise, &summary["rise_time_s"]), "rise {rise}");
+    assert!(
+        close(settle, &summary["settling_time_s"]),
+        "settling {settle}"
+    );
+    let (b_l, b_u) = (208.09779814500047 / 50.0, 295.6886281787862 / 50.0);
+    let (mut nis, mut consistent) = (Vec::new(), 0);
+    for r in est.iter().filter(|r| !r[col(&eh, "nis")].is_empty()) {
+        nis.push(num(&r[col(&eh, "nis")]));
+        assert_eq!(r[col(&eh, "nis_dof")], "5");
+        let window = &nis[nis.len().saturating_sub(50)..];
+        let mean = window.iter().sum::<f64>() / window.len() as f64;
+        let got = num(&r[col(&eh, "nis_window_mean")]);
+        assert!((got - mean).abs() <= 1e-12 * mean, "{got} against {mean}");
+        let verdict = &r[col(&eh, "verdict")];
+        if window.len() == 50 {
+            let (lo, hi) = (
+                num(&r[col(&eh, "nis_lower")]),
+                num(&r[col(&eh, "nis_upper")]),
+            );
+            assert!((lo / b_l - 1.0).abs() < 1e-9 && (hi / b_u - 1.0).abs() < 1e-9);
+            let want = if mean <= b_l {
+                "conservative"
+            } else if mean >= b_u {
+                "biased"
+            } else {
+                "consistent"
+            };
+            assert_eq!(verdict, want, "at t = {}", r[0]);
+        }
+        consistent += usize::from(verdict == "consistent");
+    }
+    assert_eq!(nis.len(), 1000);
+    let fraction = consistent as f64 / nis.len() as f64;
+    assert!(
+        close(fraction, &summary["consistency_fraction"]),
+        "{fraction}"
+    );
 }
 
 /// Column headers exactly as docs/design/formats.md gives them.
