@@ -128,7 +128,7 @@ cases += [("full", {k: True for k in KEYS})]
 for name, sw in cases:
     acc = accel(sw, T, HEALTH)
     print(f"// {name}")
-    print("[" + ", ".join(f"{v:.17e}" for v in acc.ravel()) + "],")
+    print("[" + ", ".join(repr(float(v)) for v in acc.ravel()) + "],")
 acc = accel(cases[-1][1], T, HEALTH)
 out, bend = imu(acc, 3)
-print("imu_3:", ", ".join(f"{v:.17e}" for v in out), " bend_3:", f"{bend:.17e}")
+print("imu_3:", ", ".join(repr(float(v)) for v in out), " bend_3:", repr(float(bend)))
