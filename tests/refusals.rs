@@ -423,12 +423,13 @@ fn stream_of_with(text: impl AsRef<[u8]>, extra: &[&str]) -> Output {
         .unwrap();
     {
         use std::io::Write;
-        child
-            .stdin
-            .take()
-            .unwrap()
-            .write_all(text.as_ref())
-            .unwrap();
+        // A stream refused before its first row (an output name it cannot write) exits
+        // without reading stdin, so the write may meet a closed pipe; its status and stderr
+        // are what the callers check.
+        let w = child.stdin.take().unwrap().write_all(text.as_ref());
+        if let Err(e) = w {
+            assert_eq!(e.kind(), std::io::ErrorKind::BrokenPipe, "{e}");
+        }
     }
     child.wait_with_output().unwrap()
 }
