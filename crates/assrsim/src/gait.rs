@@ -1,5 +1,9 @@
 //! The gait law (`docs/design/model.md` sections 2.4 and 6):
-//! `u_i(t) = H_i * [C_A * A_i * w(C_w*omega*t + phi_i) * ramp(t) + C_O * tauO_i]`.
+//! `u_i(t) = H_i * ramp(t) * [C_A * A_i * w(C_w*omega*t + phi_i) + C_O * tauO_i]`.
+//!
+//! The ramp scales the offset as well as the oscillation, so every torque starts from zero
+//! (the specification's model.md section 4.2: `u(0) != 0` gives an impulsive start; a
+//! turning gait's unramped offset was a 5.9 N*m step at t = 0 on `turn-high`).
 //!
 //! The law is written once ([`Gait::torque`]); the integrator evaluates the same code with its
 //! per-step factors hoisted, so a logged `H_i * torque(i, t)` is the applied torque exactly.
@@ -47,7 +51,8 @@ pub struct Gait {
     pub phase: Vec<f64>,
     /// Offset torques tauO_i (multiplied by C_O). Units: N*m.
     pub tau_offset: Vec<f64>,
-    /// Linear ramp-in duration of the oscillating part (0 = no ramp). Units: s.
+    /// Linear ramp-in duration of the whole torque, oscillation and offset (0 = no ramp).
+    /// Units: s.
     #[serde(default)]
     pub ramp_s: f64,
     /// Waveform (default sine).
@@ -232,7 +237,7 @@ impl Gait {
     /// Waveform value at phase `x` (rad). Units: dimensionless, in [-1, 1].
     ///
     /// For the sine the torque law evaluates `sin(x + phi_i)` by angle addition, so
-    /// [`Gait::torque`] may differ from `C_A*A_i*wave(x)*ramp(t) + C_O*tauO_i` by round-off.
+    /// [`Gait::torque`] may differ from `ramp(t)*(C_A*A_i*wave(x) + C_O*tauO_i)` by round-off.
     #[inline]
     pub fn wave(&self, x: f64) -> f64 {
         match self.waveform {
@@ -245,7 +250,7 @@ impl Gait {
     }
 
     /// Torque of actuator `i` (0-based) at time `t`, without health:
-    /// `C_A*A_i*w(C_w*omega*t + phi_i)*ramp(t) + C_O*tauO_i`. An actuator lacking any of
+    /// `ramp(t)*(C_A*A_i*w(C_w*omega*t + phi_i) + C_O*tauO_i)`. An actuator lacking any of
     /// `A_i`, `phi_i`, `tauO_i` (an out-of-range `i`, or a gait [`Gait::validate`] would reject)
     /// is undriven: 0. This is the integrator's law, value for value: `health[i] * torque(i, t)`
     /// is the torque [`Stepper`](crate::Stepper) applies at `t`. Units: N*m.
@@ -286,8 +291,10 @@ impl Gait {
             Waveform::Sine => base.sin_cos(),
             Waveform::Square { .. } => (0.0, 0.0),
         };
+        let ramp = self.ramp_with(s, t);
         Instant {
-            amp: self.c_a * self.ramp_with(s, t),
+            amp: self.c_a * ramp,
+            off: self.c_o * ramp,
             base,
             sin_base,
             cos_base,
@@ -320,7 +327,9 @@ impl Gait {
             }
             Waveform::Square { .. } => smooth_square(at.base + p, s.sq_half, s.sq_inv_half),
         };
-        at.amp * a * w + self.c_o * o
+        // (C_A ramp) A w + (C_O ramp) tauO: with C_O = 0 the bits of the law before the offset
+        // was ramped, so gaits without an offset are unchanged to the bit.
+        at.amp * a * w + at.off * o
     }
 
     /// [`Gait::torques_into`] with the phase sine source of the caller.
@@ -376,6 +385,8 @@ impl LawScalars {
 struct Instant {
     // C_A * ramp(t)
     amp: f64,
+    // C_O * ramp(t)
+    off: f64,
     // C_w * omega * t and, for the sine, its sine and cosine
     base: f64,
     sin_base: f64,

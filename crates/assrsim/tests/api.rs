@@ -152,6 +152,18 @@ fn gait_law_presets_and_braking() {
     assert!((g.torque(2, t) - expect).abs() < 1e-12);
     assert!((g.torque(2, 0.25) - 0.5 * 7.36 * (g.omega * 0.25 + g.phase[2]).sin()).abs() < 1e-12);
     assert_eq!(g.torque(99, 1.0), 0.0);
+    // The ramp scales the offset too: a turning gait starts from zero torque (model.md 4.2 of
+    // the specification: u(0) != 0 is an impulsive start) and is at half its law mid-ramp.
+    let turn = Gait::preset("turn-high", &d).unwrap();
+    let full = |i: usize, t: f64| {
+        turn.c_a * turn.amplitude[i] * (turn.omega * t + turn.phase[i]).sin()
+            + turn.c_o * turn.tau_offset[i]
+    };
+    for i in 0..5 {
+        assert_eq!(turn.torque(i, 0.0), 0.0, "actuator {i} at t = 0");
+        assert!((turn.torque(i, 0.25) - 0.5 * full(i, 0.25)).abs() < 1e-12);
+        assert!((turn.torque(i, 0.8) - full(i, 0.8)).abs() < 1e-12);
+    }
     let lin = Gait::preset("linear", &d).unwrap();
     assert!(
         (lin.amplitude[0] - 7.363).abs() < 1e-3,
