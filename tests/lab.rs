@@ -96,6 +96,60 @@ fn calibration_recovers_the_generating_quadratic() {
     }
 }
 
+/// `reach calibrate` on the committed markers against NumPy 2.4 on the same file
+/// (experiment.md: `theta_i = atan2(v_i x v_(i+1), v_i . v_(i+1))` with `v = m^L - m^R`, then
+/// `numpy.polyfit(x, theta, 2)`, residual RMS and `R^2 = 1 - SS_res / SS_tot`). The two solve the
+/// least-squares problem differently (NumPy by an SVD of the scaled Vandermonde matrix): at
+/// most 4e-14 relative apart (A3's c1); 1e-10 still fails a fit weighted or centred otherwise.
+#[test]
+fn calibration_matches_numpy_on_the_committed_markers() {
+    let dir = scratch("calibrate-numpy");
+    let cal = dir.join("cal.toml");
+    run_ok(
+        reach()
+            .arg("calibrate")
+            .arg(fixtures().join("markers.csv"))
+            .arg("--out")
+            .arg(&cal),
+    );
+    // [c1, c2, c3, residual_rms, r2] per sensor
+    let numpy = [
+        [
+            0.12291413283779266,
+            0.5630878463756704,
+            -1.1528223013635643,
+            0.01401076639107781,
+            0.9971974204432602,
+        ],
+        [
+            0.09379799643917407,
+            0.636488338121599,
+            -1.3180093383728828,
+            0.01418115189486799,
+            0.9932787913145236,
+        ],
+        [
+            0.06977624130125538,
+            0.6633065302597676,
+            -1.3588504050325998,
+            0.01357591800289303,
+            0.9975329809014686,
+        ],
+    ];
+    let fitted = Calibration::from_path(&cal).unwrap();
+    assert_eq!(fitted.sensor.len(), 3);
+    for (f, want) in fitted.sensor.iter().zip(numpy) {
+        let got = [f.c1, f.c2, f.c3, f.residual_rms, f.r2];
+        for (k, (a, b)) in got.iter().zip(want).enumerate() {
+            assert!(
+                (a - b).abs() <= 1e-10 * b.abs(),
+                "A{} field {k}: {a} against NumPy's {b}",
+                f.actuator
+            );
+        }
+    }
+}
+
 /// `fit-stiffness` on the committed full-health trial recovers the generated stiffness scales
 /// within 10 %.
 #[test]
