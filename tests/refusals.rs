@@ -421,16 +421,17 @@ fn stream_of_with(text: impl AsRef<[u8]>, extra: &[&str]) -> Output {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    {
+    // A refusal may exit before it reads its input, so a broken pipe is no error; a thread
+    // writes so that a long input cannot block against a full stdout pipe.
+    let mut pipe = child.stdin.take().unwrap();
+    let data = text.as_ref().to_vec();
+    let writer = std::thread::spawn(move || {
         use std::io::Write;
-        child
-            .stdin
-            .take()
-            .unwrap()
-            .write_all(text.as_ref())
-            .unwrap();
-    }
-    child.wait_with_output().unwrap()
+        let _ = pipe.write_all(&data);
+    });
+    let out = child.wait_with_output().unwrap();
+    writer.join().unwrap();
+    out
 }
 
 #[test]
