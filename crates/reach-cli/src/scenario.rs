@@ -464,8 +464,9 @@ pub fn default_filter_elements(sensors: &[Sensor]) -> usize {
 
 /// The filter model's end mass when `[filter_model] end_mass` is left out: corrected with any
 /// IMU, lumped otherwise. An IMU reads accelerations, which depend on the model's dynamics; on
-/// held-out seeds the corrected ends raised the five-IMU filter's windowed-NIS consistency by
-/// 7.6-10.5 points and lowered every health RMS, while bend filters gained nothing (at one
+/// held-out seeds the corrected ends lowered every health RMS of the five-IMU filter and raised
+/// its windowed-NIS consistency on average (seeds 3-7: 7.6-10.5 points; 11-18: 0.1-11.0, mean
+/// 6.4), while bend filters gained nothing (at one
 /// element per segment they lost 2.9 points; `docs/results/noise.md`).
 pub fn default_filter_end_mass(sensors: &[Sensor]) -> assrsim::EndMass {
     if sensors.iter().any(|s| s.kind == SensorKind::Imu) {
