@@ -421,17 +421,17 @@ fn stream_of_with(text: impl AsRef<[u8]>, extra: &[&str]) -> Output {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    {
+    // A refusal may exit before it reads its input, so a broken pipe is no error; a thread
+    // writes so that a long input cannot block against a full stdout pipe.
+    let mut pipe = child.stdin.take().unwrap();
+    let data = text.as_ref().to_vec();
+    let writer = std::thread::spawn(move || {
         use std::io::Write;
-        // A stream refused before its first row (an output name it cannot write) exits
-        // without reading stdin, so the write may meet a closed pipe; its status and stderr
-        // are what the callers check.
-        let w = child.stdin.take().unwrap().write_all(text.as_ref());
-        if let Err(e) = w {
-            assert_eq!(e.kind(), std::io::ErrorKind::BrokenPipe, "{e}");
-        }
-    }
-    child.wait_with_output().unwrap()
+        let _ = pipe.write_all(&data);
+    });
+    let out = child.wait_with_output().unwrap();
+    writer.join().unwrap();
+    out
 }
 
 #[test]
