@@ -183,3 +183,81 @@ fn generate_trial_writes_pump_flows_for_the_lab_fish_only() {
     );
     assert!(other.header.iter().any(|h| h == "health_3"));
 }
+
+/// `n` actuators of 0.05 m, one element each: the cheapest fish of many actuators.
+fn many(n: usize) -> String {
+    let seg = "[[fish.segments]]\nkind = \"actuator\"\nlength = 0.05\nelements = 1\n\
+               youngs_modulus = 1e6\ndensity = 1000.0\n\
+               section = { shape = \"circle\", diameter = 0.1 }\n";
+    format!("[run]\nduration = 2.0\n[fish]\n{}", seg.repeat(n))
+}
+
+/// The placements of a fish grow as 2^n (observability) and as n^5 (the placement study):
+/// on 40 actuators `observability` ran out of memory enumerating them and `study placement`
+/// planned for hours without a word. Both now refuse at once (exit 2, nothing written),
+/// naming the count and what to do instead; a 12-actuator fish still ranks `all`.
+#[test]
+fn placements_of_a_fish_of_many_actuators_are_refused_before_any_work() {
+    use crate::cli::reach;
+    let dir = scratch("robots-many");
+    let forty = dir.join("forty.toml");
+    std::fs::write(&forty, many(40)).unwrap();
+    let t0 = std::time::Instant::now();
+    let o = reach()
+        .args(["observability", "--sensor", "bend", "--config"])
+        .arg(&forty)
+        .output()
+        .unwrap();
+    refused(
+        &o,
+        &[
+            "--placements: `all` on a fish of 40 actuators",
+            "list the placements",
+        ],
+    );
+    let o = reach()
+        .args(["study", "placement", "--quiet", "--config"])
+        .arg(&forty)
+        .arg("--out")
+        .arg(dir.join("study"))
+        .output()
+        .unwrap();
+    refused(
+        &o,
+        &[
+            "of 40 actuators, is 4083600 runs",
+            "reach observability --placements",
+        ],
+    );
+    assert!(!dir.join("study").exists());
+    assert!(t0.elapsed().as_secs() < 10, "{:?}", t0.elapsed());
+    // A chosen placement of the same fish is ranked.
+    ok(reach()
+        .args([
+            "observability",
+            "--sensor",
+            "bend",
+            "--placements",
+            "S1.40",
+            "--config",
+        ])
+        .arg(&forty)
+        .output()
+        .unwrap());
+    let twelve = dir.join("twelve.toml");
+    std::fs::write(&twelve, many(12)).unwrap();
+    let o = ok(reach()
+        .args([
+            "observability",
+            "--sensor",
+            "bend",
+            "--duration",
+            "1.5",
+            "--config",
+        ])
+        .arg(&twelve)
+        .output()
+        .unwrap());
+    // Header, rule and 2^12 - 1 placements.
+    assert_eq!(String::from_utf8_lossy(&o.stdout).lines().count(), 2 + 4095);
+}

@@ -230,8 +230,8 @@ enum Command {
         /// Sensor type (default: both IMU and bend).
         #[arg(long, value_enum)]
         sensor: Option<PlacementSensor>,
-        /// `all` (every placement of 1..n sensors) or a comma list such as `S14,S245`
-        /// (`S1.2.13` on a fish of 10 or more actuators).
+        /// `all` (every placement of 1..n sensors, on a fish of at most 12 actuators) or a
+        /// comma list such as `S14,S245` (`S1.2.13` on a fish of 10 or more actuators).
         #[arg(long, default_value = "all")]
         placements: String,
         /// End of the analysed window (default: the scenario's duration). Units: s.

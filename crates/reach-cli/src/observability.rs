@@ -135,6 +135,11 @@ pub fn simulations(opts: &ObservabilityOptions, n: usize) -> u64 {
     (opts.kinds.len() * 2 * n) as u64
 }
 
+/// The most actuators `--placements all` takes: 4095 placements per sensor type, ranked in
+/// about 40 s on two cores for a 48-element fish over 10 s (the ranking costs samples x
+/// placements, the simulations only 2 n runs).
+pub const MAX_ALL_ACTUATORS: usize = 12;
+
 /// Bounds of every requested placement, best (smallest worst-actuator bound) first within
 /// each sensor type. `progress` is called after each simulation ([`simulations`] in all; the
 /// sensor types run in parallel, so it may be called from several threads).
@@ -145,6 +150,19 @@ pub fn analyse(
 ) -> Result<Vec<PlacementBound>, ObservabilityError> {
     let n = sc.n_actuators();
     let placements: Vec<Vec<usize>> = if opts.placements.is_empty() {
+        // Every placement is 2^n - 1 of them: a fish of 20 actuators ran for many minutes
+        // without output and one of 40 ran out of memory enumerating them.
+        if n > MAX_ALL_ACTUATORS {
+            return Err(ObservabilityError::Config {
+                field: "placements",
+                message: format!(
+                    "`all` on a fish of {n} actuators is 2^{n} - 1 placements per sensor type; \
+                     it is taken up to {MAX_ALL_ACTUATORS} actuators ({} placements): list the \
+                     placements to rank instead (S1.2.13,S4.5)",
+                    (1u64 << MAX_ALL_ACTUATORS) - 1
+                ),
+            });
+        }
         (1..=n).flat_map(|k| combinations(n, k)).collect()
     } else {
         opts.placements.clone()

@@ -243,6 +243,16 @@ pub fn resolution_warnings(kind: StudyKind, specs: &[RunSpec]) -> Vec<String> {
     )]
 }
 
+/// The most runs a placement study plans: 14 196 are a fish of 13 actuators. Each planned run
+/// holds its scenario and is checked before the first run starts (7 s for the 9 516 runs of
+/// a 12-actuator fish, without output; a 16-actuator fish's 40 256 had not started in 25 s).
+pub const MAX_PLACEMENT_RUNS: usize = 15_000;
+
+/// `n` choose `k`, exact (every intermediate product is a binomial times at most `n`).
+fn binomial(n: usize, k: usize) -> u128 {
+    (0..k as u128).fold(1, |c, i| c * (n as u128 - i) / (i + 1))
+}
+
 /// When every run's actuator fails: the base scenario's first health event, else at 1 s.
 pub fn failure_time(base: &Scenario) -> f64 {
     base.health.events.first().map_or(1.0, |e| e.time)
@@ -272,6 +282,18 @@ pub fn plan(kind: StudyKind, base: &Scenario) -> Result<Vec<RunSpec>, StudyError
                 return Err(StudyError::Usage(
                     "the placement study takes --sensor imu or --sensor bend (a GPS has no placement)".into(),
                 ));
+            }
+            // Counted before any is built: a fish of 40 actuators has 4 million such runs,
+            // which the plan spent hours and gigabytes on without a word.
+            let runs: u128 = (1..=n.min(4)).map(|k| binomial(n, k) * n as u128).sum();
+            if runs > MAX_PLACEMENT_RUNS as u128 {
+                return Err(StudyError::Usage(format!(
+                    "the placement study of the scenario's fish, of {n} actuators, is {runs} \
+                     runs (every placement of 1 to 4 sensors, each actuator failing in turn), \
+                     beyond the {MAX_PLACEMENT_RUNS} a study plans (13 actuators at most); \
+                     `reach observability --placements S1.2,...` bounds chosen placements \
+                     without a filter run"
+                )));
             }
             // Up to four sensors, and on a fish of four actuators or fewer up to one on each:
             // a 1-actuator fish still has its one placement (an empty plan wrote empty tables).
