@@ -8,7 +8,9 @@ use numpy::{AllowTypeChange, Element, PyArray1, PyArrayLike1};
 use pyo3::exceptions::{PyOverflowError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
-use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple, PyType};
+use pyo3::types::{
+    PyBool, PyByteArray, PyBytes, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple, PyType,
+};
 
 use reach_cli::report::{Column, ColumnData};
 use reach_cli::scenario::Scenario;
@@ -234,13 +236,37 @@ pub fn columns_to_dict<'py>(py: Python<'py>, cols: &[Column]) -> PyResult<Bound<
 /// A real-number argument (`t`, `dt`, `delay_s`): what Python's `float()` takes from a number
 /// (int, float, numpy scalars; not a str). A wrong type is an `InputTypeError` naming `name`.
 pub fn real_arg(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<f64> {
+    // `push(True, z)` was a sample at t = 1 s and `Fish(dt=True)` a 1 s step: a flag where a
+    // number belongs, refused as `z` refuses True.
+    if is_bool(obj)? {
+        return Err(errors::input_type(name, "a real number", obj));
+    }
     obj.extract::<f64>()
         .map_err(|e| scalar_error(name, "a real number", obj, e))
+}
+
+/// Whether `obj` is Python's or numpy's bool (0-d bool arrays included), which `float()` and
+/// `__index__` read as 0 or 1.
+fn is_bool(obj: &Bound<'_, PyAny>) -> PyResult<bool> {
+    if obj.is_instance_of::<PyBool>()
+        || obj.is_instance(NUMPY_BOOL.import(obj.py(), "numpy", "bool_")?)?
+    {
+        return Ok(true);
+    }
+    if obj.hasattr("dtype")?
+        && obj.getattr("ndim").and_then(|n| n.extract::<usize>()).ok() == Some(0)
+    {
+        return Ok(obj.getattr("dtype")?.getattr("kind")?.extract::<String>()? == "b");
+    }
+    Ok(false)
 }
 
 /// An integer argument (`steps_per_sample`): an int or anything with `__index__` (numpy
 /// integers), not a float; the caller checks the range.
 pub fn int_arg(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<i64> {
+    if is_bool(obj)? {
+        return Err(errors::input_type(name, "an integer", obj));
+    }
     obj.extract::<i64>()
         .map_err(|e| scalar_error(name, "an integer", obj, e))
 }
@@ -390,6 +416,15 @@ static NUMPY_BOOL: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 /// Called before the conversion, so that numpy's cast warns of nothing.
 pub fn require_reals(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<()> {
     let py = obj.py();
+    // The conversion reads bytes as a sequence of ints: b"\x01\x02" was two readings of 1
+    // and 2 rad.
+    if obj.is_instance_of::<PyBytes>() || obj.is_instance_of::<PyByteArray>() {
+        return Err(errors::input(format!(
+            "{name}: expected real numbers (float or int), got {} (binary data; \
+             numpy.frombuffer reads it with its dtype)",
+            errors::type_name(obj)
+        )));
+    }
     let Ok(arr) = py.import("numpy")?.call_method1("asarray", (obj,)) else {
         return Ok(());
     };
@@ -399,6 +434,21 @@ pub fn require_reals(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<()> {
     let dtype = arr.getattr("dtype")?;
     let kind: String = dtype.getattr("kind")?.extract()?;
     let what = match kind.as_str() {
+        // numpy makes a float array of a list mixing bools and numbers ([0.01, True, 0.02]),
+        // True as 1: only an array of numbers is already numbers.
+        "f" | "i" | "u" if !obj.hasattr("dtype")? => {
+            let mut bool_at = None;
+            for (i, item) in obj.try_iter()?.enumerate() {
+                if is_bool(&item?)? {
+                    bool_at = Some(i);
+                    break;
+                }
+            }
+            match bool_at {
+                None => return Ok(()),
+                Some(i) => format!("a bool at [{i}] (True would be read as 1)"),
+            }
+        }
         "f" | "i" | "u" => return Ok(()),
         "O" => {
             let real = NUMBERS_REAL.import(py, "numbers", "Real")?;

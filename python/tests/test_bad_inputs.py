@@ -537,3 +537,34 @@ def test_a_calibration_for_a_log_of_angles_is_refused(tmp_path):
         reach.replay(log, calibration=TRIALS / "calibration.toml")
     run = reach.replay(log)
     assert len(run.estimate["t"]) == 40
+
+
+def test_a_bool_or_bytes_where_numbers_belong_is_refused_not_read_as_1():
+    """numpy made a float array of [0.01, True] (True as 1 rad), the conversion read bytes as
+    a list of ints (b"\\x01\\x02" as 1 and 2 rad), and t=True was a sample at 1 s: each now
+    refused, naming the argument, as a bool array already was."""
+    est = reach.Estimator("ucsd-3")
+    for z, what in [
+        ([0.01, True, 0.02], r"a bool at \[1\]"),
+        ((0.01, 0.0, np.bool_(False)), r"a bool at \[2\]"),
+        (b"\x01\x02\x03", "got bytes"),
+        (bytearray(3), "got bytearray"),
+    ]:
+        with pytest.raises(reach.InputError, match=r"z: expected real numbers .*" + what):
+            est.push(0.0, z)
+    for t in [True, np.bool_(False), np.array(True)]:
+        with pytest.raises(reach.InputTypeError, match="t: expected a real number"):
+            est.push(t, [0.0] * 3)
+    assert est.counters()["samples"] == 0
+    with pytest.raises(reach.InputTypeError, match="dt: expected a real number, got bool"):
+        reach.Fish(dt=True)
+    with pytest.raises(reach.InputTypeError, match="steps_per_sample: expected an integer"):
+        reach.Estimator("ucsd-3", steps_per_sample=True)
+    fish = reach.Fish("ucsd-3")
+    with pytest.raises(reach.InputError, match=r"torques: .*a bool at \[0\]"):
+        fish.step([True, 0.0, 0.0])
+    assert fish.t == 0.0
+    # Numbers in a list, tuple or memoryview still convert.
+    est.push(0.0, [0.0, 1, np.float32(0.5)])
+    est.push(1 / 12, memoryview(np.zeros(3)))
+    assert est.counters()["samples"] == 2
