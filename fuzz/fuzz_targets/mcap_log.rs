@@ -3,8 +3,8 @@
 //!
 //! Raw bytes rarely get past MCAP's chunk CRCs, so most inputs are decoded as a *recipe*: the
 //! target writes a real MCAP (mcap's own writer) with fuzzer-chosen topics, message types,
-//! encodings, stamps and payloads (well-formed CDR of ROS 2 `Imu`, `Float64` and
-//! `Float64MultiArray` with arbitrary values, NaN and inf included; truncated or arbitrary
+//! encodings, stamps and payloads (well-formed CDR of ROS 2 `Imu`, `Float64`,
+//! `Float64MultiArray`, `JointState`, `PointStamped` and `PoseStamped` with arbitrary values, NaN and inf included; truncated or arbitrary
 //! payloads; REACH JSON recordings), optionally cut short, and feeds that. One input in four is
 //! fed as raw bytes after the MCAP magic.
 //!
@@ -29,7 +29,7 @@ use support::scenarios;
 
 const TOPICS: &[&str] = &[
     "/imu_1", "/imu_2", "/imu_3", "/bend_1", "/bend_2", "/bend_3", "/bend_4", "/bend_5",
-    "/bend_9", "/fin/bend", "/reach/measurements", "/other",
+    "/bend_9", "/fin/bend", "/reach/measurements", "/other", "/gps", "/joint_states",
 ];
 const SCHEMAS: &[&str] = &[
     "sensor_msgs/msg/Imu",
@@ -37,6 +37,9 @@ const SCHEMAS: &[&str] = &[
     "std_msgs/msg/Float64MultiArray",
     "geometry_msgs/msg/Twist",
     "reach.Measurements",
+    "sensor_msgs/msg/JointState",
+    "geometry_msgs/msg/PointStamped",
+    "geometry_msgs/msg/PoseStamped",
 ];
 const ENCODINGS: &[&str] = &["cdr", "json", "ros1"];
 const NAMES: &[&str] = &[
@@ -46,7 +49,7 @@ const NAMES: &[&str] = &[
 
 #[path = "../../tests/support/ros2_msgs.rs"]
 mod ros2_msgs;
-use ros2_msgs::{Dim, Imu, MultiArray, cdr};
+use ros2_msgs::{Dim, Header, Imu, JointState, MultiArray, PointStamped, Quat, V3, cdr};
 
 /// A value: mostly ordinary, sometimes one of the edge cases.
 fn value(u: &mut Unstructured) -> AResult<f64> {
@@ -91,6 +94,50 @@ fn payload(u: &mut Unstructured, schema: usize, stamp_ns: u64) -> AResult<Vec<u8
                     }],
                     data_offset: 0,
                     data,
+                },
+                little,
+            )
+        }
+        (5, _) => {
+            let n = u.int_in_range(0..=6usize)?;
+            let mut position = Vec::with_capacity(n);
+            for _ in 0..n {
+                position.push(value(u)?);
+            }
+            let mut m = JointState::angles(stamp_ns, position);
+            if u.ratio(1, 8)? {
+                m.name.clear();
+            }
+            cdr(&m, little)
+        }
+        (6, _) => cdr(
+            &PointStamped::planar(stamp_ns, value(u)?, value(u)?),
+            little,
+        ),
+        (7, _) => {
+            #[derive(serde::Serialize)]
+            struct Pose {
+                position: V3,
+                orientation: Quat,
+            }
+            #[derive(serde::Serialize)]
+            struct PoseStamped {
+                header: Header,
+                pose: Pose,
+            }
+            let (x, y) = (value(u)?, value(u)?);
+            cdr(
+                &PoseStamped {
+                    header: Header::at(stamp_ns, "world"),
+                    pose: Pose {
+                        position: V3 { x, y, z: 0.0 },
+                        orientation: Quat {
+                            x: 0.0,
+                            y: 0.0,
+                            z: 0.0,
+                            w: 1.0,
+                        },
+                    },
                 },
                 little,
             )

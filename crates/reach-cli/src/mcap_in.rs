@@ -150,6 +150,7 @@ impl McapLog {
             .with_validate_chunk_crcs(true)
             .with_validate_data_section_crc(true)
             .with_validate_summary_section_crc(true);
+        check_attachments(bytes, opts.clone()).map_err(|e| err(format!("corrupt: {e}")))?;
         let mut reader = mcap::sans_io::MessageReader::new_with_options(opts);
         let mut rest = bytes;
         let mut messages: Vec<RawMessage> = Vec::new();
@@ -640,6 +641,62 @@ impl McapLog {
     }
 }
 
+/// The MCAP attachment opcode.
+const OP_ATTACHMENT: u8 = 0x09;
+
+/// mcap 0.26's `parse_record` slices an attachment's body before checking its length, so an
+/// attachment shorter than its own header and CRC panics inside the crate (found by
+/// fuzz/fuzz_targets/mcap_log.rs; mcap's message reader parses every record, in chunks too).
+/// This pass reads the records as the message reader will, with its options (chunks
+/// decompressed, CRCs checked), and refuses such an attachment first. Errors other than that
+/// one are left to the message reader, which names the message they follow.
+fn check_attachments(bytes: &[u8], opts: mcap::sans_io::LinearReaderOptions) -> Result<(), String> {
+    let mut reader = mcap::sans_io::LinearReader::new_with_options(opts);
+    let mut rest = bytes;
+    while let Some(event) = reader.next_event() {
+        match event {
+            Err(_) => return Ok(()),
+            Ok(mcap::sans_io::LinearReadEvent::ReadRequest(need)) => {
+                let n = need.min(rest.len());
+                reader.insert(n).copy_from_slice(&rest[..n]);
+                reader.notify_read(n);
+                rest = &rest[n..];
+            }
+            Ok(mcap::sans_io::LinearReadEvent::Record { opcode, data }) => {
+                if opcode == OP_ATTACHMENT && !attachment_fits(data) {
+                    return Err(format!(
+                        "an attachment record of {} bytes is shorter than its header and CRC",
+                        data.len()
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Whether an attachment's body holds its header (two times, name, media type, data length)
+/// and its 4-byte CRC: what mcap slices before its own checks (a data length beyond the body is
+/// an error there).
+fn attachment_fits(body: &[u8]) -> bool {
+    let u32_at = |at: usize| -> Option<usize> {
+        let b = body.get(at..at.checked_add(4)?)?;
+        Some(u32::from_le_bytes(b.try_into().ok()?) as usize)
+    };
+    let u64_at = |at: usize| -> Option<u64> {
+        let b = body.get(at..at.checked_add(8)?)?;
+        Some(u64::from_le_bytes(b.try_into().ok()?))
+    };
+    let fits = || -> Option<bool> {
+        let name = 16usize;
+        let media = name.checked_add(4)?.checked_add(u32_at(name)?)?;
+        let len_at = media.checked_add(4)?.checked_add(u32_at(media)?)?;
+        u64_at(len_at)?;
+        Some(len_at.checked_add(8)?.checked_add(4)? <= body.len())
+    };
+    fits().unwrap_or(false)
+}
+
 /// The scenario's `[log]` section (read from its text, so that the scenario struct stays as is).
 pub fn log_section(sc: &Scenario) -> Result<LogSection, String> {
     #[derive(Deserialize)]
@@ -1045,6 +1102,34 @@ fn decode(schema: &str, data: &[u8]) -> Result<Decoded, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Regression (fuzz/fuzz_targets/mcap_log.rs, raw mode, crash-4cd3add): a 32-byte attachment
+    /// record, whose header and CRC need 36, panicked inside mcap's `parse_record` (a slice
+    /// 32..28). It must be a corrupt-file error naming the file; an attachment that fits reads.
+    #[test]
+    fn an_attachment_shorter_than_its_header_is_an_error_not_a_panic() {
+        let mut bytes = MCAP_MAGIC.to_vec();
+        bytes.push(OP_ATTACHMENT);
+        bytes.extend(32u64.to_le_bytes());
+        bytes.extend([0u8; 16]); // log and create time
+        bytes.extend(0u32.to_le_bytes()); // name ""
+        bytes.extend(0u32.to_le_bytes()); // media type ""
+        bytes.extend(0u64.to_le_bytes()); // data length 0, and no room for the CRC
+        let e = McapLog::parse(&bytes, "crash.mcap").expect_err("refused");
+        let e = e.to_string();
+        assert!(
+            e.starts_with("crash.mcap: ") && e.contains("attachment"),
+            "{e}"
+        );
+        // Well formed: 16 + 4 + 4 + 8 bytes of header, no data, a CRC of 0 (none computed).
+        let mut body = vec![0u8; 16];
+        body.extend(0u32.to_le_bytes());
+        body.extend(0u32.to_le_bytes());
+        body.extend(0u64.to_le_bytes());
+        body.extend(0u32.to_le_bytes());
+        assert!(attachment_fits(&body));
+        assert!(!attachment_fits(&body[..body.len() - 1]));
+    }
 
     /// Regression (fuzz/fuzz_targets/mcap_log.rs, raw mode): a record whose length is near
     /// u64::MAX made mcap's `MessageStream` overflow (a panic in the test profile, a wrapped

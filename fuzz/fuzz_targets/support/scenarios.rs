@@ -1,5 +1,6 @@
 //! The scenarios the reader targets map logs onto: the default (five bend sensors), the IMU
-//! fixture and the laboratory fish ucsd-3 (three bend sensors at 12 Hz).
+//! fixture, the laboratory fish ucsd-3 (three bend sensors at 12 Hz), a GPS beside an IMU, and
+//! the default's bend sensors fed by one JointState topic.
 
 use std::sync::OnceLock;
 
@@ -17,6 +18,16 @@ pub fn scenarios() -> &'static [Scenario] {
             )
             .expect("the IMU fixture parses"),
             reach_cli::lab::ucsd3_scenario(),
+            Scenario::from_toml(
+                "[[sensors]]\nkind = \"gps\"\nrate = 10.0\n\n[[sensors]]\nkind = \"imu\"\nactuators = [2]\n",
+                "gps.toml",
+            )
+            .expect("the GPS scenario parses"),
+            Scenario::from_toml(
+                "[log.topics]\n\"/joint_states\" = [\"bend_1\", \"bend_2\", \"bend_3\", \"bend_4\", \"bend_5\"]\n",
+                "joints.toml",
+            )
+            .expect("the JointState scenario parses"),
         ]
     })
 }
