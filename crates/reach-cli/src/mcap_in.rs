@@ -150,7 +150,9 @@ impl McapLog {
             .with_validate_chunk_crcs(true)
             .with_validate_data_section_crc(true)
             .with_validate_summary_section_crc(true);
-        check_attachments(bytes, opts.clone()).map_err(|e| err(format!("corrupt: {e}")))?;
+        check_structure(bytes)
+            .and_then(|()| check_attachments(bytes, opts.clone()))
+            .map_err(|e| err(format!("corrupt: {e}")))?;
         let mut reader = mcap::sans_io::MessageReader::new_with_options(opts);
         let mut rest = bytes;
         let mut messages: Vec<RawMessage> = Vec::new();
@@ -641,8 +643,86 @@ impl McapLog {
     }
 }
 
-/// The MCAP attachment opcode.
+/// The MCAP attachment and chunk opcodes.
 const OP_ATTACHMENT: u8 = 0x09;
+const OP_CHUNK: u8 = 0x06;
+
+/// An opcode and a record length: what every record starts with.
+const RECORD_HEAD: usize = 9;
+
+/// mcap 0.26 reads an uncompressed chunk's records without checking that each fits in the
+/// chunk (`compressed_remaining -= 9 + len` overflows: a panic with overflow checks, records
+/// read past the chunk without them; found by fuzz/fuzz_targets/mcap_log.rs). This walks the
+/// top-level records and the records of every uncompressed chunk, refusing a record that runs
+/// past its chunk and an attachment too short for its header (see [`check_attachments`]).
+/// Records past the file's end are left to the message reader, which calls the file truncated.
+fn check_structure(bytes: &[u8]) -> Result<(), String> {
+    let u32_at = |b: &[u8], at: usize| -> Option<usize> {
+        Some(u32::from_le_bytes(b.get(at..at.checked_add(4)?)?.try_into().ok()?) as usize)
+    };
+    let u64_at = |b: &[u8], at: usize| -> Option<u64> {
+        Some(u64::from_le_bytes(
+            b.get(at..at.checked_add(8)?)?.try_into().ok()?,
+        ))
+    };
+    // (opcode, body) of each whole record in `b` from `at`; None past the last whole one.
+    let record = |b: &[u8], at: usize| -> Option<(u8, usize, usize)> {
+        let op = *b.get(at)?;
+        let len = usize::try_from(u64_at(b, at + 1)?).ok()?;
+        let start = at.checked_add(RECORD_HEAD)?;
+        let end = start.checked_add(len)?;
+        (end <= b.len()).then_some((op, start, end))
+    };
+    let mut at = MCAP_MAGIC.len();
+    while let Some((op, start, end)) = record(bytes, at) {
+        let body = &bytes[start..end];
+        if op == OP_ATTACHMENT && !attachment_fits(body) {
+            return Err(format!(
+                "the attachment record at byte {at} ({} bytes) is shorter than its header and CRC",
+                body.len()
+            ));
+        }
+        if op == OP_CHUNK {
+            // Start and end times, uncompressed size and CRC, then the compression's name.
+            let name = 8 + 8 + 8 + 4;
+            let Some(name_len) = u32_at(body, name) else {
+                break;
+            };
+            let Some(records_at) = (name + 4).checked_add(name_len) else {
+                break;
+            };
+            let uncompressed = name_len == 0;
+            let (Some(records_len), Some(first)) =
+                (u64_at(body, records_at), records_at.checked_add(8))
+            else {
+                break;
+            };
+            let records_len = usize::try_from(records_len).unwrap_or(usize::MAX);
+            if uncompressed && records_len <= body.len().saturating_sub(first) {
+                let inner = &body[first..first + records_len];
+                let mut i = 0;
+                while i < inner.len() {
+                    let Some((op, s, e)) = record(inner, i) else {
+                        return Err(format!(
+                            "a record at byte {} of the uncompressed chunk at byte {at} runs past \
+                             the chunk's {records_len} bytes of records",
+                            i
+                        ));
+                    };
+                    if op == OP_ATTACHMENT && !attachment_fits(&inner[s..e]) {
+                        return Err(format!(
+                            "an attachment record in the chunk at byte {at} is shorter than its \
+                             header and CRC"
+                        ));
+                    }
+                    i = e;
+                }
+            }
+        }
+        at = end;
+    }
+    Ok(())
+}
 
 /// mcap 0.26's `parse_record` slices an attachment's body before checking its length, so an
 /// attachment shorter than its own header and CRC panics inside the crate (found by
@@ -1102,6 +1182,37 @@ fn decode(schema: &str, data: &[u8]) -> Result<Decoded, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Regression (fuzz/fuzz_targets/mcap_log.rs, raw mode, crash-a148489): an uncompressed chunk
+    /// whose one record claims more bytes than the chunk holds overflowed mcap's count of the
+    /// chunk's remaining bytes (a panic with overflow checks). It must be an error naming the
+    /// file; the same chunk with the record's true length is not refused by this check.
+    #[test]
+    fn a_record_longer_than_its_uncompressed_chunk_is_an_error_not_a_panic() {
+        let chunk = |claimed: u64| {
+            let mut inner = vec![0x05u8]; // a message record
+            inner.extend(claimed.to_le_bytes());
+            inner.extend([0u8; 22]); // channel, sequence, two times: 22 bytes, no data
+            let mut body = vec![0u8; 24]; // start and end times, uncompressed size
+            body.extend(0u32.to_le_bytes()); // CRC 0: none computed
+            body.extend(0u32.to_le_bytes()); // compression "" (uncompressed)
+            body.extend((inner.len() as u64).to_le_bytes());
+            body.extend(&inner);
+            let mut bytes = MCAP_MAGIC.to_vec();
+            bytes.push(OP_CHUNK);
+            bytes.extend((body.len() as u64).to_le_bytes());
+            bytes.extend(body);
+            bytes
+        };
+        let e = McapLog::parse(&chunk(1000), "crash.mcap").expect_err("refused");
+        let e = e.to_string();
+        assert!(
+            e.starts_with("crash.mcap: ") && e.contains("runs past"),
+            "{e}"
+        );
+        assert!(check_structure(&chunk(1000)).is_err());
+        assert!(check_structure(&chunk(22)).is_ok());
+    }
 
     /// Regression (fuzz/fuzz_targets/mcap_log.rs, raw mode, crash-4cd3add): a 32-byte attachment
     /// record, whose header and CRC need 36, panicked inside mcap's `parse_record` (a slice
