@@ -665,18 +665,21 @@ fn check_structure(bytes: &[u8]) -> Result<(), String> {
             b.get(at..at.checked_add(8)?)?.try_into().ok()?,
         ))
     };
-    // (opcode, body) of each whole record in `b` from `at`; None past the last whole one.
-    let record = |b: &[u8], at: usize| -> Option<(u8, usize, usize)> {
+    // A record's opcode, the start of its body and its declared end, which may lie past `b`
+    // (a file cut short); None where not even the opcode and length are there.
+    let head = |b: &[u8], at: usize| -> Option<(u8, usize, usize)> {
         let op = *b.get(at)?;
-        let len = usize::try_from(u64_at(b, at + 1)?).ok()?;
-        let start = at.checked_add(RECORD_HEAD)?;
-        let end = start.checked_add(len)?;
-        (end <= b.len()).then_some((op, start, end))
+        let len = usize::try_from(u64_at(b, at + 1)?).unwrap_or(usize::MAX);
+        let start = at + RECORD_HEAD;
+        Some((op, start, start.saturating_add(len)))
     };
     let mut at = MCAP_MAGIC.len();
-    while let Some((op, start, end)) = record(bytes, at) {
-        let body = &bytes[start..end];
-        if op == OP_ATTACHMENT && !attachment_fits(body) {
+    while let Some((op, start, end)) = head(bytes, at) {
+        // mcap streams a chunk's records before the whole chunk is read, so a chunk cut short
+        // is checked as far as it goes.
+        let body = &bytes[start..end.min(bytes.len())];
+        let whole = end <= bytes.len();
+        if op == OP_ATTACHMENT && whole && !attachment_fits(body) {
             return Err(format!(
                 "the attachment record at byte {at} ({} bytes) is shorter than its header and CRC",
                 body.len()
@@ -688,27 +691,40 @@ fn check_structure(bytes: &[u8]) -> Result<(), String> {
             let Some(name_len) = u32_at(body, name) else {
                 break;
             };
-            let Some(records_at) = (name + 4).checked_add(name_len) else {
+            let records_at = name + 4 + name_len;
+            let Some(records_len) = u64_at(body, records_at) else {
                 break;
             };
-            let uncompressed = name_len == 0;
-            let (Some(records_len), Some(first)) =
-                (u64_at(body, records_at), records_at.checked_add(8))
-            else {
-                break;
-            };
-            let records_len = usize::try_from(records_len).unwrap_or(usize::MAX);
-            if uncompressed && records_len <= body.len().saturating_sub(first) {
-                let inner = &body[first..first + records_len];
+            let first = records_at + 8;
+            let declared = usize::try_from(records_len).unwrap_or(usize::MAX);
+            if declared > (end - start).saturating_sub(first) {
+                return Err(format!(
+                    "the chunk at byte {at} declares {records_len} bytes of records, more than \
+                     the chunk holds"
+                ));
+            }
+            if name_len == 0 {
+                let inner = &body[first.min(body.len())..(first + declared).min(body.len())];
                 let mut i = 0;
-                while i < inner.len() {
-                    let Some((op, s, e)) = record(inner, i) else {
+                while i < declared {
+                    if declared - i < RECORD_HEAD {
                         return Err(format!(
-                            "a record at byte {} of the uncompressed chunk at byte {at} runs past \
-                             the chunk's {records_len} bytes of records",
-                            i
+                            "the uncompressed chunk at byte {at} ends inside a record's opcode \
+                             and length"
                         ));
+                    }
+                    let Some((op, s, e)) = head(inner, i) else {
+                        break;
                     };
+                    if e > declared {
+                        return Err(format!(
+                            "a record at byte {i} of the uncompressed chunk at byte {at} runs \
+                             past the chunk's {records_len} bytes of records"
+                        ));
+                    }
+                    if e > inner.len() {
+                        break;
+                    }
                     if op == OP_ATTACHMENT && !attachment_fits(&inner[s..e]) {
                         return Err(format!(
                             "an attachment record in the chunk at byte {at} is shorter than its \
@@ -718,6 +734,9 @@ fn check_structure(bytes: &[u8]) -> Result<(), String> {
                     i = e;
                 }
             }
+        }
+        if !whole {
+            break;
         }
         at = end;
     }
@@ -1212,6 +1231,12 @@ mod tests {
         );
         assert!(check_structure(&chunk(1000)).is_err());
         assert!(check_structure(&chunk(22)).is_ok());
+        // crash-a148489: the file ends inside the chunk; mcap streams the chunk's records
+        // before it has all of them, so the check goes as far as the bytes do.
+        let cut = chunk(1000);
+        assert!(check_structure(&cut[..cut.len() - 5]).is_err());
+        let cut = chunk(22);
+        assert!(check_structure(&cut[..cut.len() - 5]).is_ok());
     }
 
     /// Regression (fuzz/fuzz_targets/mcap_log.rs, raw mode, crash-4cd3add): a 32-byte attachment
