@@ -150,8 +150,12 @@ impl McapLog {
             .with_validate_chunk_crcs(true)
             .with_validate_data_section_crc(true)
             .with_validate_summary_section_crc(true);
+        // Only a compressed chunk hides records from the structural walk.
         check_structure(bytes)
-            .and_then(|()| check_attachments(bytes, opts.clone()))
+            .and_then(|compressed| match compressed {
+                true => check_attachments(bytes),
+                false => Ok(()),
+            })
             .map_err(|e| err(format!("corrupt: {e}")))?;
         let mut reader = mcap::sans_io::MessageReader::new_with_options(opts);
         let mut rest = bytes;
@@ -656,7 +660,9 @@ const RECORD_HEAD: usize = 9;
 /// top-level records and the records of every uncompressed chunk, refusing a record that runs
 /// past its chunk and an attachment too short for its header (see [`check_attachments`]).
 /// Records past the file's end are left to the message reader, which calls the file truncated.
-fn check_structure(bytes: &[u8]) -> Result<(), String> {
+/// Returns whether the file has a compressed chunk, whose records this walk cannot see.
+fn check_structure(bytes: &[u8]) -> Result<bool, String> {
+    let mut compressed = false;
     let u32_at = |b: &[u8], at: usize| -> Option<usize> {
         Some(u32::from_le_bytes(b.get(at..at.checked_add(4)?)?.try_into().ok()?) as usize)
     };
@@ -703,6 +709,7 @@ fn check_structure(bytes: &[u8]) -> Result<(), String> {
                      the chunk holds"
                 ));
             }
+            compressed |= name_len != 0;
             if name_len == 0 {
                 let inner = &body[first.min(body.len())..(first + declared).min(body.len())];
                 let mut i = 0;
@@ -740,16 +747,21 @@ fn check_structure(bytes: &[u8]) -> Result<(), String> {
         }
         at = end;
     }
-    Ok(())
+    Ok(compressed)
 }
 
 /// mcap 0.26's `parse_record` slices an attachment's body before checking its length, so an
 /// attachment shorter than its own header and CRC panics inside the crate (found by
 /// fuzz/fuzz_targets/mcap_log.rs; mcap's message reader parses every record, in chunks too).
-/// This pass reads the records as the message reader will, with its options (chunks
-/// decompressed, CRCs checked), and refuses such an attachment first. Errors other than that
-/// one are left to the message reader, which names the message they follow.
-fn check_attachments(bytes: &[u8], opts: mcap::sans_io::LinearReaderOptions) -> Result<(), String> {
+/// This pass reads the records as the message reader will (chunks decompressed), and refuses
+/// such an attachment first. It checks no CRC: mcap checks a chunk's only after emitting its
+/// records, so the checks would not come sooner, and the message reader checks them all
+/// (35 ms instead of 43 ms on a 7.9 MB `run.mcap` of 60 s, whose whole parse takes 112 ms).
+/// Errors other than that one are left to the message reader, which names the message they
+/// follow.
+fn check_attachments(bytes: &[u8]) -> Result<(), String> {
+    let opts =
+        mcap::sans_io::LinearReaderOptions::default().with_record_length_limit(MAX_RECORD_BYTES);
     let mut reader = mcap::sans_io::LinearReader::new_with_options(opts);
     let mut rest = bytes;
     while let Some(event) = reader.next_event() {
@@ -1230,7 +1242,7 @@ mod tests {
             "{e}"
         );
         assert!(check_structure(&chunk(1000)).is_err());
-        assert!(check_structure(&chunk(22)).is_ok());
+        assert_eq!(check_structure(&chunk(22)), Ok(false));
         // crash-a148489: the file ends inside the chunk; mcap streams the chunk's records
         // before it has all of them, so the check goes as far as the bytes do.
         let cut = chunk(1000);
