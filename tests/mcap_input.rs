@@ -412,6 +412,166 @@ fn a_bag_of_joint_states_replays_like_the_csv_at_its_header_stamps() {
     assert!(d <= 1e-9, "bag and CSV replays differ by {d}");
 }
 
+/// A JointState topic mapped by joint name reads each position by its `name`, whatever the
+/// driver's order, with joints that are no bend sensor skipped (`""`) and the joints of one
+/// sample split over two messages of one stamp: the bag replays like the CSV. A joint the
+/// table does not know, a `name` shorter than `position`, a joint named twice, and a table
+/// mapping a joint to an IMU are refused naming the topic (and the joint).
+#[test]
+fn a_bag_of_joint_states_mapped_by_name_replays_like_the_csv_whatever_the_joint_order() {
+    let table = "[log.topics.\"/joint_states\"]\nfin_a1 = \"bend_1\"\nfin_a2 = \"bend_2\"\n\
+                 fin_a3 = \"bend_3\"\nfin_a4 = \"bend_4\"\nfin_a5 = \"bend_5\"\npump = \"\"\n";
+    let sc_text = format!("{BEND_SCENARIO}\n{table}");
+    let (dir, sc, _, csv) = simulated_samples("mcap-input-joint-names", &sc_text);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 150);
+    // Two messages per sample, in an order that changes with the sample, as a driver that
+    // publishes its buses one by one does.
+    let named = |ns: u64, joints: &[(&str, f64)]| {
+        let mut m = JointState::angles(ns, joints.iter().map(|j| j.1).collect());
+        m.name = joints.iter().map(|j| j.0.to_string()).collect();
+        cdr(&m)
+    };
+    let msg = |ns: u64, data: Vec<u8>| -> Msg {
+        (
+            "/joint_states".into(),
+            "sensor_msgs/msg/JointState",
+            ns + 1_000_000,
+            data,
+        )
+    };
+    let mut msgs: Vec<Msg> = Vec::new();
+    for (k, f) in rows.iter().enumerate() {
+        let ns = (f[0] * 1e9).round() as u64;
+        let mut a = vec![("pump", 0.7), ("fin_a3", f[3]), ("fin_a1", f[1])];
+        let mut b = vec![("fin_a5", f[5]), ("fin_a2", f[2]), ("fin_a4", f[4])];
+        if k % 2 == 1 {
+            a.reverse();
+            b.rotate_left(1);
+            std::mem::swap(&mut a, &mut b);
+        }
+        msgs.push(msg(ns, named(ns, &a)));
+        msgs.push(msg(ns, named(ns, &b)));
+    }
+    let bag = dir.join("named.mcap");
+    write_bag(&bag, &msgs);
+    let (a, b) = (dir.join("from-bag"), dir.join("from-csv"));
+    ok(replay(&bag, Some(&sc), &a, &[]));
+    ok(replay(&csv, Some(&sc), &b, &[]));
+    let d = max_diff(&a, &b);
+    assert!(d <= 1e-9, "bag and CSV replays differ by {d}");
+    // Not vacuous: with A1's and A5's joint names swapped in the table, the same bag is
+    // another robot.
+    let swapped = dir.join("swapped.toml");
+    let swapped_table = table
+        .replace("fin_a1 = \"bend_1\"", "fin_a1 = \"bend_5\"")
+        .replace("fin_a5 = \"bend_5\"", "fin_a5 = \"bend_1\"");
+    std::fs::write(&swapped, format!("{BEND_SCENARIO}\n{swapped_table}")).unwrap();
+    let c = dir.join("from-swapped");
+    ok(replay(&bag, Some(&swapped), &c, &[]));
+    let d = max_column_diff(&Table::estimate(&c), &Table::estimate(&b), "health_hat_", 5);
+    assert!(
+        d > 0.1,
+        "swapping two joints' names moved health by only {d}"
+    );
+
+    let bad = |name: &str, first: Vec<u8>, cfg: &Path, want: &[&str]| {
+        let mut m = msgs.clone();
+        m[0].3 = first;
+        let bag = dir.join(format!("{name}.mcap"));
+        write_bag(&bag, &m);
+        let out = dir.join(name);
+        let o = replay(&bag, Some(cfg), &out, &[]);
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{name}: {e}");
+        for w in want {
+            assert!(e.contains(w), "{name}: no {w:?} in {e}");
+        }
+        assert!(!out.exists(), "{name}: wrote {}", out.display());
+    };
+    let ns = (rows[0][0] * 1e9).round() as u64;
+    bad(
+        "unknown-joint",
+        named(ns, &[("fin_a1", 0.0), ("tail_cam", 0.1)]),
+        &sc,
+        &[
+            "topic /joint_states",
+            "joint \"tail_cam\" (name[1])",
+            "to skip it",
+        ],
+    );
+    let mut short = JointState::angles(ns, vec![0.0, 0.1, 0.2]);
+    short.name.truncate(2);
+    bad(
+        "short-names",
+        cdr(&short),
+        &sc,
+        &["name has 2 entries and position 3"],
+    );
+    bad(
+        "twice",
+        named(ns, &[("fin_a1", 0.0), ("fin_a1", 0.1)]),
+        &sc,
+        &["joint \"fin_a1\" appears twice"],
+    );
+    let imu = dir.join("imu-joint.toml");
+    std::fs::write(
+        &imu,
+        format!(
+            "{BEND_SCENARIO}\n[[sensors]]\nkind = \"imu\"\nactuators = [3]\n[[sensors]]\n\
+             kind = \"bend\"\nactuators = [1, 2, 3, 4, 5]\n{table}imu = \"imu_3\"\n"
+        ),
+    )
+    .unwrap();
+    // Every message renames fin_a4, to a joint the table skips: bend_4 would have no sample
+    // in the whole run.
+    let renamed: Vec<Msg> = msgs
+        .iter()
+        .map(|m| {
+            let mut m = m.clone();
+            let (from, to) = (b"fin_a4".as_slice(), b"fin_b4".as_slice());
+            if let Some(i) = m.3.windows(6).position(|w| w == from) {
+                m.3[i..i + 6].copy_from_slice(to);
+            }
+            m
+        })
+        .collect();
+    let renamed_bag = dir.join("renamed.mcap");
+    write_bag(&renamed_bag, &renamed);
+    let skip_b4 = dir.join("skip-b4.toml");
+    std::fs::write(&skip_b4, format!("{BEND_SCENARIO}\n{table}fin_b4 = \"\"\n")).unwrap();
+    let o = replay(&renamed_bag, Some(&skip_b4), &dir.join("from-renamed"), &[]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("no message names the joint \"fin_a4\" (feeding bend_4)"),
+        "{e}"
+    );
+    let empty = dir.join("no-joint.toml");
+    std::fs::write(
+        &empty,
+        format!("{BEND_SCENARIO}\n[log.topics.\"/joint_states\"]\n"),
+    )
+    .unwrap();
+    bad(
+        "empty-table",
+        named(ns, &[("fin_a1", 0.0)]),
+        &empty,
+        &["[log.topics.\"/joint_states\"]: the table names no joint"],
+    );
+    bad(
+        "to-imu",
+        named(ns, &[("fin_a1", 0.0)]),
+        &imu,
+        &["\"imu\" = \"imu_3\": a joint feeds a bend row, not the sensor imu_3"],
+    );
+}
+
 /// The largest difference between two estimate tables over the columns `prefix1..prefixN`.
 fn max_column_diff(a: &Table, b: &Table, prefix: &str, n: usize) -> f64 {
     (1..=n)

@@ -10,7 +10,7 @@
 //! (`linear_acceleration.x`, `.y`, `angular_velocity.z` → `imu_k_ax`, `imu_k_ay`, `imu_k_wz`),
 //! `std_msgs/msg/Float64` one bend row, `std_msgs/msg/Float64MultiArray` one bend row per
 //! entry, `sensor_msgs/msg/JointState` one bend row per `position` entry (at its
-//! `header.stamp`), and `geometry_msgs/msg/PointStamped` or `PoseStamped` the GPS (`point.x`, `.y` or
+//! `header.stamp`; by index, or by the joint's `name` when the topic maps a table of names), and `geometry_msgs/msg/PointStamped` or `PoseStamped` the GPS (`point.x`, `.y` or
 //! `pose.position.x`, `.y` → `gps_x`, `gps_y`: a position fix or a motion-capture pose in the
 //! world frame, m). The scenario's `[log.topics]` maps topics to measurement names (default:
 //! `/imu_k` for the IMU on actuator k, `/bend_k` for its bend sensor, `/gps` for the GPS);
@@ -53,8 +53,9 @@ pub fn is_mcap(bytes: &[u8]) -> bool {
 #[derive(Debug, Clone, Default, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct LogSection {
-    /// Topic → measurement name (`"imu_3"` for an Imu topic, `"bend_2"` for a Float64) or
-    /// names (a Float64MultiArray's entries in order; `""` skips an entry).
+    /// Topic → measurement name (`"imu_3"` for an Imu topic, `"bend_2"` for a Float64),
+    /// names (a Float64MultiArray's or JointState's entries in order; `""` skips an entry), or
+    /// a table of a JointState's joint names → measurement names.
     #[serde(default)]
     pub topics: BTreeMap<String, TopicTarget>,
     /// Topics in the bag that feed nothing (any other unmapped topic is an error).
@@ -86,13 +87,50 @@ impl LogSection {
 }
 
 /// What one topic feeds.
-#[derive(Debug, Clone, Deserialize, serde::Serialize)]
+#[derive(Debug, Clone, serde::Serialize)]
 #[serde(untagged)]
 pub enum TopicTarget {
     /// One sensor (`imu_k`) or one measurement row (`bend_k`).
     One(String),
-    /// A Float64MultiArray's entries, in order.
+    /// A Float64MultiArray's or JointState's entries, in order.
     Many(Vec<String>),
+    /// A JointState's joints by `name`: joint name → measurement (`""` skips the joint).
+    /// Why by name: ROS identifies a joint by its name, not its place, and a driver (or
+    /// `joint_state_broadcaster`) may order the joints as it likes, add joints that are no
+    /// bend sensor, or publish each joint in a message of its own.
+    Named(BTreeMap<String, String>),
+}
+
+/// By hand rather than `untagged`, whose error ("data did not match any variant") names
+/// neither the entry nor what it should be.
+impl<'de> Deserialize<'de> for TopicTarget {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let name = |v: toml::Value, at: String| match v {
+            toml::Value::String(s) => Ok(s),
+            other => Err(D::Error::custom(format!(
+                "{at}: expected a measurement name (a string), got {other}"
+            ))),
+        };
+        match toml::Value::deserialize(d)? {
+            toml::Value::String(s) => Ok(TopicTarget::One(s)),
+            toml::Value::Array(a) => a
+                .into_iter()
+                .enumerate()
+                .map(|(i, v)| name(v, format!("entry {i}")))
+                .collect::<Result<_, _>>()
+                .map(TopicTarget::Many),
+            toml::Value::Table(t) => t
+                .into_iter()
+                .map(|(j, v)| name(v, format!("joint {j:?}")).map(|n| (j, n)))
+                .collect::<Result<_, _>>()
+                .map(TopicTarget::Named),
+            other => Err(D::Error::custom(format!(
+                "expected a measurement name, a list of names, or a table of joint names, got \
+                 {other}"
+            ))),
+        }
+    }
 }
 
 /// A bad MCAP log (exit 2).
@@ -517,10 +555,26 @@ impl McapLog {
                 )));
             }
             let decoded = decode(&m.schema, &m.data).map_err(at)?;
-            let (stamp, vals) = match (&decoded, route) {
-                (Decoded::Imu { stamp, v }, Route::Imu(_)) => (*stamp, v.to_vec()),
-                (Decoded::Position { stamp, v, .. }, Route::Position(_)) => (*stamp, v.to_vec()),
-                (Decoded::Float64(x), Route::Rows(r)) if r.len() == 1 => (m.log_time, vec![*x]),
+            let (stamp, rows, vals) = match (&decoded, route) {
+                (Decoded::Imu { stamp, v }, Route::Imu(_)) => (*stamp, route.rows(), v.to_vec()),
+                (Decoded::Position { stamp, v, .. }, Route::Position(_)) => {
+                    (*stamp, route.rows(), v.to_vec())
+                }
+                (Decoded::Float64(x), Route::Rows(r)) if r.len() == 1 => {
+                    (m.log_time, route.rows(), vec![*x])
+                }
+                (
+                    Decoded::Joints {
+                        stamp,
+                        name,
+                        position,
+                    },
+                    Route::Joints(joints),
+                ) => (
+                    *stamp,
+                    joint_rows(name, position, joints).map_err(at)?,
+                    position.clone(),
+                ),
                 (Decoded::Array(xs), Route::Rows(r))
                 | (Decoded::Joints { position: xs, .. }, Route::Rows(r)) => {
                     if xs.len() != r.len() {
@@ -534,7 +588,7 @@ impl McapLog {
                         Decoded::Joints { stamp, .. } => *stamp,
                         _ => m.log_time,
                     };
-                    (stamp, xs.clone())
+                    (stamp, route.rows(), xs.clone())
                 }
                 _ => {
                     return Err(at(format!(
@@ -558,7 +612,7 @@ impl McapLog {
                     topic_ids.len() - 1
                 }
             };
-            for (i, (row, v)) in route.rows().iter().zip(vals).enumerate() {
+            for (i, (row, v)) in rows.iter().zip(vals).enumerate() {
                 if let Some(row) = *row {
                     let v = match (calibration, bend_actuator[row]) {
                         (Some(c), Some(a)) => {
@@ -642,9 +696,59 @@ impl McapLog {
                     route.describe(&names)
                 )));
             }
+            // A joint mapped by name that no message carries would leave its sensor without a
+            // sample for the whole run: a renamed joint, most likely.
+            if let Route::Joints(joints) = route {
+                for (j, r) in joints {
+                    if let Some(r) = r.filter(|&r| z.iter().all(|row| row[r].is_nan())) {
+                        return Err(self.err(format!(
+                            "topic {topic}: no message names the joint {j:?} (feeding {}); the \
+                             joints it names are not in [log.topics.\"{topic}\"] or are mapped \
+                             to \"\"",
+                            names[r]
+                        )));
+                    }
+                }
+            }
         }
         self.finish(names, t, z)
     }
+}
+
+/// The rows a JointState's entries feed, by joint name, or why the message cannot be read
+/// that way. A mapped joint the message leaves out has no sample from it (a driver may publish
+/// each joint in a message of its own); a joint the table does not know is an error, as an
+/// unmapped topic is, so that a renamed joint is not dropped silently.
+fn joint_rows(
+    name: &[String],
+    position: &[f64],
+    joints: &BTreeMap<String, Option<usize>>,
+) -> Result<Vec<Option<usize>>, String> {
+    if name.len() != position.len() {
+        return Err(format!(
+            "name has {} entries and position {}: [log.topics] maps this topic's joints by \
+             name, so every position needs its name",
+            name.len(),
+            position.len()
+        ));
+    }
+    let mut rows = Vec::with_capacity(name.len());
+    for (i, j) in name.iter().enumerate() {
+        if name[..i].contains(j) {
+            return Err(format!("joint {j:?} appears twice (name[{i}])"));
+        }
+        match joints.get(j) {
+            Some(r) => rows.push(*r),
+            None => {
+                return Err(format!(
+                    "joint {j:?} (name[{i}]) is not in the topic's [log.topics] table (it maps \
+                     {:?}); map it to a measurement, or to \"\" to skip it",
+                    joints.keys().collect::<Vec<_>>()
+                ));
+            }
+        }
+    }
+    Ok(rows)
 }
 
 /// The MCAP attachment and chunk opcodes.
@@ -826,6 +930,8 @@ enum Route {
     Imu([Option<usize>; 3]),
     Position([Option<usize>; 2]),
     Rows(Vec<Option<usize>>),
+    /// A JointState's joint name → row (None = a joint that feeds nothing).
+    Joints(BTreeMap<String, Option<usize>>),
 }
 
 impl Route {
@@ -834,6 +940,7 @@ impl Route {
             Route::Imu(r) => r.to_vec(),
             Route::Position(r) => r.to_vec(),
             Route::Rows(r) => r.clone(),
+            Route::Joints(m) => m.values().copied().collect(),
         }
     }
 
@@ -862,6 +969,13 @@ impl Route {
                 } else {
                     "MultiArray"
                 }
+            ),
+            Route::Joints(m) => format!(
+                "{} by joint name (needs sensor_msgs/msg/JointState)",
+                m.iter()
+                    .filter_map(|(j, r)| r.map(|i| format!("{j:?} -> {}", names[i])))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ),
         }
     }
@@ -913,7 +1027,7 @@ fn routes(
                             }
                             match target(topic, n)? {
                                 Route::Rows(r) => Ok(r[0]),
-                                Route::Imu(_) | Route::Position(_) => Err(format!(
+                                Route::Imu(_) | Route::Position(_) | Route::Joints(_) => Err(format!(
                                     "{}: [log.topics] \"{topic}\": an array lists bend rows, not the sensor {n}",
                                     sc.source
                                 )),
@@ -921,6 +1035,31 @@ fn routes(
                         })
                         .collect::<Result<_, String>>()?,
                 ),
+                TopicTarget::Named(joints) => {
+                    if joints.is_empty() {
+                        return Err(format!(
+                            "{}: [log.topics.\"{topic}\"]: the table names no joint",
+                            sc.source
+                        ));
+                    }
+                    Route::Joints(
+                        joints
+                            .iter()
+                            .map(|(j, n)| {
+                                if n.is_empty() {
+                                    return Ok((j.clone(), None));
+                                }
+                                match target(topic, n)? {
+                                    Route::Rows(r) => Ok((j.clone(), r[0])),
+                                    _ => Err(format!(
+                                        "{}: [log.topics.\"{topic}\"] {j:?} = {n:?}: a joint feeds a bend row, not the sensor {n}",
+                                        sc.source
+                                    )),
+                                }
+                            })
+                            .collect::<Result<_, String>>()?,
+                    )
+                }
             };
             out.insert(topic.clone(), r);
         }
@@ -1049,7 +1188,6 @@ struct Float64MultiArray {
 #[derive(Deserialize)]
 struct JointState {
     header: Header,
-    #[allow(dead_code)]
     name: Vec<String>,
     position: Vec<f64>,
     #[allow(dead_code)]
@@ -1085,9 +1223,10 @@ enum Decoded {
     },
     Float64(f64),
     Array(Vec<f64>),
-    /// A JointState's `position`, at its header's stamp.
+    /// A JointState's `name` and `position`, at its header's stamp.
     Joints {
         stamp: u64,
+        name: Vec<String>,
         position: Vec<f64>,
     },
 }
@@ -1104,7 +1243,10 @@ impl Decoded {
             Decoded::Position { fields, .. } => fields[i].into(),
             Decoded::Float64(_) => "data".into(),
             Decoded::Array(_) => format!("data[{i}]"),
-            Decoded::Joints { .. } => format!("position[{i}]"),
+            Decoded::Joints { name, .. } => match name.get(i) {
+                Some(j) => format!("position[{i}] (joint {j:?})"),
+                None => format!("position[{i}]"),
+            },
         }
     }
 }
@@ -1183,6 +1325,7 @@ fn decode(schema: &str, data: &[u8]) -> Result<Decoded, String> {
             let m: JointState = cdr(data, schema)?;
             Ok(Decoded::Joints {
                 stamp: stamp_ns(&m.header)?,
+                name: m.name,
                 position: m.position,
             })
         }
@@ -1213,6 +1356,37 @@ fn decode(schema: &str, data: &[u8]) -> Result<Decoded, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `[log.topics]` takes a name, a list of names or a table of joint names; any other value
+    /// is refused naming the entry and what it should be.
+    #[test]
+    fn a_topic_target_is_a_name_a_list_or_a_joint_table() {
+        let read = |t: &str| toml::from_str::<LogSection>(&format!("[topics]\n{t}\n"));
+        let ok = read("\"/a\" = \"bend_1\"\n\"/b\" = [\"bend_2\", \"\"]\n\"/c\" = { j1 = \"bend_3\", j2 = \"\" }")
+            .unwrap();
+        assert!(matches!(&ok.topics["/a"], TopicTarget::One(n) if n == "bend_1"));
+        assert!(matches!(&ok.topics["/b"], TopicTarget::Many(v) if v.len() == 2));
+        assert!(
+            matches!(&ok.topics["/c"], TopicTarget::Named(m) if m["j1"] == "bend_3" && m["j2"].is_empty())
+        );
+        for (t, want) in [
+            (
+                "\"/a\" = 3",
+                "a list of names, or a table of joint names, got 3",
+            ),
+            (
+                "\"/b\" = [\"bend_1\", 2]",
+                "entry 1: expected a measurement name (a string), got 2",
+            ),
+            (
+                "\"/c\" = { j1 = true }",
+                "joint \"j1\": expected a measurement name (a string), got true",
+            ),
+        ] {
+            let e = read(t).unwrap_err().to_string();
+            assert!(e.contains(want), "{t}: no {want:?} in {e}");
+        }
+    }
 
     /// Regression (fuzz/fuzz_targets/mcap_log.rs, raw mode, crash-a148489): an uncompressed chunk
     /// whose one record claims more bytes than the chunk holds overflowed mcap's count of the
