@@ -64,6 +64,62 @@ fn default_scenario_finds_a1_failure_excellently() {
     }
 }
 
+/// The end-of-run report gives each actuator's final estimate with the filter's posterior sd
+/// (those of estimate.csv's last row), and warns, with the count of summary.json, exactly when
+/// the filter diverged and recovered: the GPS-only fixture recovers once (a non-finite
+/// prediction late in the run, a fact of this deterministic scenario), the default never.
+#[test]
+fn the_report_gives_each_estimate_its_sd_and_warns_of_recoveries() {
+    for (name, config) in [
+        ("default", None),
+        ("gps", Some("../../fixtures/scenarios/gps-linear.toml")),
+    ] {
+        let out = scratch(&format!("report-{name}"));
+        let mut cmd = reach();
+        cmd.args(["simulate", "--out"]).arg(&out);
+        if let Some(c) = config {
+            cmd.arg("--config")
+                .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join(c));
+        }
+        let o = cmd.output().unwrap();
+        assert!(o.status.success());
+        let e = String::from_utf8_lossy(&o.stderr);
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        let n = summary["recoveries"].as_u64().unwrap();
+        let warned = e
+            .lines()
+            .filter(|l| l.contains("warning: the filter diverged and recovered"))
+            .collect::<Vec<_>>();
+        match n {
+            0 => assert!(warned.is_empty(), "{name}: {e}"),
+            _ => assert!(
+                warned.len() == 1
+                    && warned[0].contains(&format!("recovered {n} time"))
+                    && warned[0].contains("in 1000 steps"),
+                "{name}: {n} recoveries but {e}"
+            ),
+        }
+        assert_eq!(n > 0, name == "gps", "{name}: {n} recoveries");
+        let (head, rows) = table(&out.join("estimate.csv"));
+        let last = rows.last().unwrap();
+        for k in 1..=5 {
+            let cell = |c: &str| -> f64 {
+                let i = head.iter().position(|h| *h == format!("{c}_{k}")).unwrap();
+                last[i].parse().unwrap()
+            };
+            let want = format!(
+                "  A{k}: true {}, estimated {:.3} ± {:.3}",
+                if k == 1 { "0.00" } else { "1.00" },
+                cell("health_hat"),
+                cell("health_sd")
+            );
+            assert!(e.lines().any(|l| l == want), "{name}: no {want:?} in {e}");
+        }
+    }
+}
+
 /// Reads a CSV file as a header and rows of cells.
 fn table(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
     let text = std::fs::read_to_string(path).unwrap();

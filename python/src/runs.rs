@@ -185,10 +185,10 @@ pub fn simulate(
     Run::new(py, &sc, &rec, true, summary)
 }
 
-/// The CLI's stderr warning for skipped filter steps (`report::skipped_steps_warning`) as a
-/// Python warning, like the log reader's warnings.
+/// The CLI's stderr warnings for a filter that diverged and recovered, or skipped steps
+/// (`report::filter_warnings`), as Python warnings, like the log reader's warnings.
 fn warn_skipped_steps(py: Python<'_>, source: &str, rec: &RunRecord) -> PyResult<()> {
-    if let Some(w) = report::skipped_steps_warning(source, rec.counters.as_ref()) {
+    for w in report::filter_warnings(source, rec.counters.as_ref()) {
         py.import("warnings")?.call_method1("warn", (w,))?;
     }
     Ok(())

@@ -411,15 +411,10 @@ pub(crate) fn replay(
     }
     report::write_summary(&out, &report::summary_json(sc, rec, extra)).map_err(io)?;
     report::remove_stale(&out, &written).map_err(io)?;
-    if let Some(w) = report::skipped_steps_warning(&log.file, rec.counters.as_ref()) {
+    for w in report::filter_warnings(&log.file, rec.counters.as_ref()) {
         eprintln!("{w}");
     }
     if !quiet {
-        let est = rec
-            .estimate
-            .last()
-            .map(|e| e.health.clone())
-            .unwrap_or_default();
         eprintln!(
             "{}: {} rows ({} skipped, {} gap samples) at {:.3} Hz, {:.0}x real time -> {}",
             log.file,
@@ -430,12 +425,12 @@ pub(crate) fn replay(
             rtf,
             out.display()
         );
-        for (i, e) in est.iter().enumerate() {
-            let truth = log.health.as_ref().and_then(|h| h.last()).map(|h| h[i]);
-            match truth {
-                Some(h) => eprintln!("  A{}: estimated {e:.3} (log health {h:.2})", i + 1),
-                None => eprintln!("  A{}: estimated {e:.3}", i + 1),
-            }
+        let truth = log.health.as_ref().and_then(|h| h.last());
+        for l in report::final_health_lines(
+            rec.estimate.last(),
+            truth.map(|h| ("log health", h.as_slice())),
+        ) {
+            eprintln!("{l}");
         }
         if let Some(m) = &rec.metrics {
             eprintln!("  rating {}, RMS {:.4}", m.rating, m.rms);

@@ -696,7 +696,7 @@ fn simulate(
     report::write_all(&out, &sc, &rec, outputs, serde_json::json!({}))
         .with_context(|| format!("writing outputs to {}", out.display()))
         .map_err(runtime)?;
-    if let Some(w) = report::skipped_steps_warning(&sc.source, rec.counters.as_ref()) {
+    for w in report::filter_warnings(&sc.source, rec.counters.as_ref()) {
         eprintln!("{w}");
     }
     // A sensor that never sampled (`rate = 1e-300`: one sample per 1e300 s) ran silently in
@@ -730,15 +730,12 @@ fn simulate(
                     m.rtf,
                     out.display()
                 );
-                for a in &m.actuators {
-                    let e = rec
-                        .estimate
-                        .last()
-                        .map_or(f64::NAN, |e| e.health[a.actuator - 1]);
-                    eprintln!(
-                        "  A{}: true {:.2}, estimated {:.3}",
-                        a.actuator, a.true_health_final, e
-                    );
+                let truth: Vec<f64> = m.actuators.iter().map(|a| a.true_health_final).collect();
+                for l in reach_cli::report::final_health_lines(
+                    rec.estimate.last(),
+                    Some(("true", &truth)),
+                ) {
+                    eprintln!("{l}");
                 }
             }
             None => eprintln!(
@@ -1082,7 +1079,7 @@ fn stream_cmd(
         _ => runtime(e),
     })?;
     eprintln!("{}", stream::describe(&report));
-    if let Some(w) = reach_cli::report::skipped_steps_warning("<stdin>", report.counters.as_ref()) {
+    for w in reach_cli::report::filter_warnings("<stdin>", report.counters.as_ref()) {
         eprintln!("{w}");
     }
     // A header and not one row: nothing was estimated, and the latencies above are no

@@ -346,6 +346,62 @@ pub fn skipped_steps_warning(source: &str, counters: Option<&reach::Counters>) -
     })
 }
 
+/// The stderr warning for a run in which the filter diverged and recovered
+/// (`reach::recovery`: a failed step, or a windowed NIS above `nis_factor` times its bound for
+/// `nis_updates` updates; `None` when it never did). Printed by every front end beside
+/// [`skipped_steps_warning`], with or without `--quiet`: after a recovery the body's covariance
+/// restarts from `P0`, and a run that needs one says that the model or the noise does not fit
+/// the robot, which its final estimates alone do not show.
+pub fn recoveries_warning(source: &str, counters: Option<&reach::Counters>) -> Option<String> {
+    let c = counters?;
+    (c.recoveries > 0).then(|| {
+        format!(
+            "{source}: warning: the filter diverged and recovered {} time{} in {} steps (its \
+             body covariance restarted from P0; summary.json: recovery_events): a filter \
+             that needs this does not fit this robot's model or noise well",
+            c.recoveries,
+            if c.recoveries == 1 { "" } else { "s" },
+            c.steps
+        )
+    })
+}
+
+/// Every end-of-run warning about the filter: [`recoveries_warning`], then
+/// [`skipped_steps_warning`].
+pub fn filter_warnings(source: &str, counters: Option<&reach::Counters>) -> Vec<String> {
+    [
+        recoveries_warning(source, counters),
+        skipped_steps_warning(source, counters),
+    ]
+    .into_iter()
+    .flatten()
+    .collect()
+}
+
+/// The per-actuator lines that end a run's report: the final estimate with its posterior
+/// standard deviation, so that a health the sensors cannot resolve (a GPS-only fish ends at
+/// 0.75 ± 0.2 on every actuator) does not read like a measurement. `truth`: the true (or the
+/// log's) final health per actuator, and what to call it.
+pub fn final_health_lines(
+    last: Option<&reach::Estimate>,
+    truth: Option<(&str, &[f64])>,
+) -> Vec<String> {
+    let Some(e) = last else {
+        return Vec::new();
+    };
+    e.health
+        .iter()
+        .zip(&e.sd)
+        .enumerate()
+        .map(|(i, (h, sd))| {
+            let t = truth
+                .and_then(|(what, v)| v.get(i).map(|x| format!("{what} {x:.2}, ")))
+                .unwrap_or_default();
+            format!("  A{}: {t}estimated {h:.3} ± {sd:.3}", i + 1)
+        })
+        .collect()
+}
+
 /// The `summary.json` document.
 pub fn summary_json(sc: &Scenario, rec: &RunRecord, extra: serde_json::Value) -> serde_json::Value {
     use serde_json::json;
