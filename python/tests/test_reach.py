@@ -205,6 +205,19 @@ def test_skipped_filter_steps_warn_like_the_cli(tmp_path, trials):
         reach.replay(log, calibration=trials / "calibration.toml")
 
 
+def test_a_filter_that_diverged_warns_like_the_cli():
+    """The GPS-only fixture's filter recovers once (a non-finite prediction late in its
+    deterministic run): `simulate` warns with the count, as `reach simulate` does on stderr;
+    the default scenario's filter never recovers and gives no warning."""
+    gps = pathlib.Path(__file__).resolve().parents[2] / "fixtures" / "scenarios" / "gps-linear.toml"
+    with pytest.warns(UserWarning, match=r"diverged and recovered 1 time in 1000 steps"):
+        run = reach.simulate(gps)
+    assert run.summary["recoveries"] == 1
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert reach.simulate(short_default()).summary["recoveries"] == 0
+
+
 def test_bad_scenario_dict_names_the_field():
     d = short_default()
     d["run"]["dt"] = -0.01
