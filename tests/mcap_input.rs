@@ -339,7 +339,10 @@ fn a_bag_of_gps_poses_or_points_replays_like_the_csv() {
     assert_eq!(o.status.code(), Some(2));
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(
-        e.contains("topic /gps") && e.contains("geometry_msgs/msg/PointStamped or PoseStamped"),
+        e.contains("topic /gps")
+            && e.contains(
+                "geometry_msgs/msg/PointStamped, PoseStamped, or sensor_msgs/msg/NavSatFix"
+            ),
         "{e}"
     );
 }
@@ -374,6 +377,101 @@ fn ros2_bag_of_bend_topics_replays_like_the_csv_in_any_order() {
     let d = max_diff(&dir.join("csv"), &dir.join("bag"));
     assert!(d <= 1e-9, "bag and CSV replays differ by {d}");
     assert_eq!(max_diff(&dir.join("bag"), &dir.join("unsorted")), 0.0);
+}
+
+/// A GNSS receiver's `sensor_msgs/msg/NavSatFix` on `/gps`, its latitude and longitude placed
+/// by PyPI `pymap3d` (WGS 84, independent of REACH's conversion) for a fish starting at UCSD's
+/// pier facing 57° east of north, with a message without a fix before each fix: with the same
+/// `[log] gps_origin` the bag gives the CSV's GPS samples to 1e-6 m (the round trip through
+/// degrees keeps about 1e-9 m; pymap3d iterates its inverse to a tolerance) and the CSV's
+/// health to 1e-6, and the fixless messages are counted on stderr, not read as (0°, 0°). Without
+/// the origin the topic is refused saying what to give; an origin off the globe names its key;
+/// one with latitude and longitude swapped is warned about.
+#[test]
+fn a_bag_of_navsatfix_replays_like_the_csv_from_its_gps_origin() {
+    let (dir, _, _, csv) = simulated_samples("mcap-input-navsatfix", GPS_SCENARIO);
+    let (lat, lon, heading) = ("32.8665", "-117.2571", "57");
+    let bag = dir.join("fix.mcap");
+    let wrote = cli::write_ros2_bag_with(&csv, &bag, &["--navsatfix", lat, lon, heading]);
+    let fixes = Table::parse(&std::fs::read_to_string(&csv).unwrap())
+        .numbers("gps_x")
+        .iter()
+        .filter(|x| x.is_finite())
+        .count();
+    assert!(fixes >= 10, "{fixes} fixes: {wrote}");
+    let with_origin = |name: &str, origin: &str| {
+        let cfg = dir.join(format!("{name}.toml"));
+        std::fs::write(
+            &cfg,
+            format!("{GPS_SCENARIO}\n[log]\ngps_origin = {{ {origin} }}\n"),
+        )
+        .unwrap();
+        cfg
+    };
+    let sc = with_origin(
+        "origin",
+        &format!("latitude = {lat}, longitude = {lon}, heading_deg = {heading}"),
+    );
+    let (a, b) = (dir.join("from-bag"), dir.join("from-csv"));
+    let o = ok(replay(&bag, Some(&sc), &a, &[]));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains(&format!(
+            "topic /gps: {fixes} sensor_msgs/msg/NavSatFix messages without a fix (status -1) gave no sample"
+        )),
+        "{e}"
+    );
+    ok(replay(&csv, Some(&sc), &b, &[]));
+    let (ma, mb) = (
+        Table::parse(&std::fs::read_to_string(a.join("measurements.csv")).unwrap()),
+        Table::parse(&std::fs::read_to_string(b.join("measurements.csv")).unwrap()),
+    );
+    let mut d: f64 = 0.0;
+    for c in ["gps_x", "gps_y"] {
+        let (x, y) = (ma.numbers(c), mb.numbers(c));
+        assert_eq!(x.len(), y.len(), "{c}");
+        for (u, v) in x.iter().zip(&y) {
+            assert_eq!(u.is_finite(), v.is_finite(), "{c}: {u} against {v}");
+            if u.is_finite() {
+                d = d.max((u - v).abs());
+            }
+        }
+    }
+    assert!(d <= 1e-6, "GPS positions differ by {d} m");
+    let h = max_column_diff(&Table::estimate(&a), &Table::estimate(&b), "health_hat_", 5);
+    assert!(h <= 1e-6, "health differs by {h}");
+
+    let refused = |cfg: &Path, want: &str| {
+        let out = dir.join("refused");
+        let o = replay(&bag, Some(cfg), &out, &[]);
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{e}");
+        assert!(e.contains(want), "no {want:?} in {e}");
+        assert!(!out.exists());
+    };
+    let plain = dir.join("plain.toml");
+    std::fs::write(&plain, GPS_SCENARIO).unwrap();
+    refused(
+        &plain,
+        "a sensor_msgs/msg/NavSatFix (latitude, longitude) needs the fish's start",
+    );
+    refused(
+        &with_origin(
+            "off",
+            "latitude = -117.2571, longitude = 32.8665, heading_deg = 57",
+        ),
+        "[log] gps_origin.latitude = -117.2571: must be a number of degrees from -90 to 90",
+    );
+    let swapped = with_origin(
+        "swapped",
+        "latitude = 32.8665, longitude = 117.2571, heading_deg = 57",
+    );
+    let o = ok(replay(&bag, Some(&swapped), &dir.join("from-swapped"), &[]));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("m from [log] gps_origin, where the head starts"),
+        "{e}"
+    );
 }
 
 /// The bend angles as one `sensor_msgs/msg/JointState` per sample (`position` in the order

@@ -101,16 +101,23 @@ pub fn samples_after_t0(sim: &Path, dest: &Path) {
 /// `mcap-ros2-support` (tests/python/write_ros2_bag.py; CI installs it). Returns its report line
 /// (`wrote N messages`).
 pub fn write_ros2_bag(csv: &Path, bag: &Path) -> String {
+    write_ros2_bag_with(csv, bag, &[])
+}
+
+/// [`write_ros2_bag`] with the script's options (`--navsatfix LAT LON HEADING_DEG`: the GPS as
+/// `sensor_msgs/msg/NavSatFix`, placed by PyPI `pymap3d`, which CI installs).
+pub fn write_ros2_bag_with(csv: &Path, bag: &Path, options: &[&str]) -> String {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/python/write_ros2_bag.py");
     let out = Command::new("python3")
         .arg(&script)
         .arg(csv)
         .arg(bag)
+        .args(options)
         .output()
         .unwrap_or_else(|e| panic!("cannot run python3 (CI installs it): {e}"));
     assert!(
         out.status.success(),
-        "{} failed; is mcap-ros2-support installed (`pip install mcap-ros2-support`)?\n{}",
+        "{} failed; are mcap-ros2-support and pymap3d installed (`pip install mcap-ros2-support pymap3d`)?\n{}",
         script.display(),
         String::from_utf8_lossy(&out.stderr)
     );

@@ -15,6 +15,7 @@
 //! | [`row_times`] | a whole log's times held to the estimator's longest gap: a lone outlier is a bad row, a jump an error |
 //! | [`samples`] | any log as the estimator's samples; which reader a file needs |
 //! | [`mcap_in`] | MCAP input: REACH recordings and ROS 2 bags (CDR) |
+//! | [`geodetic`] | GNSS fixes (latitude, longitude) in the fish's world frame (`[log] gps_origin`) |
 //! | [`calibrate`] | bend-sensor calibration (markers CSV, quadratic fit, TOML) |
 //! | [`lab`] | the laboratory fish: embedded scenario, synthetic trials, stiffness fit and TOML |
 //! | [`study`] | the paper's studies, sharded and resumable |
@@ -29,6 +30,7 @@
 #![forbid(unsafe_code)]
 
 pub mod calibrate;
+pub mod geodetic;
 pub mod lab;
 pub mod log_input;
 pub mod mcap_in;

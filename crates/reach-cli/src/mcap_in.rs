@@ -12,7 +12,9 @@
 //! entry, `sensor_msgs/msg/JointState` one bend row per `position` entry (at its
 //! `header.stamp`; by index, or by the joint's `name` when the topic maps a table of names), and `geometry_msgs/msg/PointStamped` or `PoseStamped` the GPS (`point.x`, `.y` or
 //! `pose.position.x`, `.y` → `gps_x`, `gps_y`: a position fix or a motion-capture pose in the
-//! world frame, m). The scenario's `[log.topics]` maps topics to measurement names (default:
+//! world frame, m), or `sensor_msgs/msg/NavSatFix` the GPS (latitude and longitude placed in the
+//! world frame from `[log] gps_origin`, see [`crate::geodetic`]; a message without a fix is no
+//! sample). The scenario's `[log.topics]` maps topics to measurement names (default:
 //! `/imu_k` for the IMU on actuator k, `/bend_k` for its bend sensor, `/gps` for the GPS);
 //! `[log] ignore` lists topics to skip.
 //! Times: the stamped types' `header.stamp`; the headerless std_msgs types use the message's
@@ -65,6 +67,9 @@ pub struct LogSection {
     /// (ROS's approximate-time synchronisation), unless their topic is already in it.
     /// Default: half of `run.dt`. Units: s; `0 <= sync_window_s < run.dt`.
     pub sync_window_s: Option<f64>,
+    /// Where and which way the head starts, for `sensor_msgs/msg/NavSatFix` GPS topics
+    /// (latitude and longitude); none: such a topic is refused.
+    pub gps_origin: Option<crate::geodetic::GpsOrigin>,
 }
 
 impl LogSection {
@@ -493,6 +498,7 @@ impl McapLog {
             health: None,
             skipped: Vec::new(),
             unknown: Vec::new(),
+            notes: Vec::new(),
         })
     }
 
@@ -507,6 +513,13 @@ impl McapLog {
             .sync_window_ns(sc.dt)
             .map_err(|e| self.err(format!("{}: {e}", sc.source)))?;
         let routes = routes(sc, &log, &names).map_err(|e| self.err(e))?;
+        if let Some(p) = log.gps_origin.and_then(|o| o.problem()) {
+            return Err(self.err(format!("{}: {p}", sc.source)));
+        }
+        // NavSatFix messages without a fix, per topic; and whether a fix has been placed yet.
+        let mut no_fix: BTreeMap<&str, usize> = BTreeMap::new();
+        let mut notes = Vec::new();
+        let mut placed = false;
         // Rows of a bend sensor's measurement (calibrated when a calibration is given).
         let bend_actuator: Vec<Option<usize>> = sc
             .sensors
@@ -562,6 +575,59 @@ impl McapLog {
                 }
                 (Decoded::Float64(x), Route::Rows(r)) if r.len() == 1 => {
                     (m.log_time, route.rows(), vec![*x])
+                }
+                (
+                    Decoded::Fix {
+                        stamp,
+                        fixed,
+                        latitude,
+                        longitude,
+                    },
+                    Route::Position(_),
+                ) => {
+                    let Some(origin) = log.gps_origin else {
+                        return Err(at(format!(
+                            "a sensor_msgs/msg/NavSatFix (latitude, longitude) needs the fish's \
+                             start in that frame: give [log] gps_origin = {{ latitude, \
+                             longitude, heading_deg }} in {} (the head's position and the \
+                             heading, clockwise from north, at t = 0)",
+                            sc.source
+                        )));
+                    };
+                    // A receiver publishes while it has no fix (at power-up, under a bridge);
+                    // the coordinates of such a message mean nothing, so it is no sample.
+                    if !fixed {
+                        *no_fix.entry(m.topic.as_str()).or_default() += 1;
+                        continue;
+                    }
+                    for (what, v, lim) in [
+                        ("latitude", latitude, 90.0),
+                        ("longitude", longitude, 180.0),
+                    ] {
+                        if !(v.is_finite() && v.abs() <= lim) {
+                            return Err(at(format!(
+                                "{what} = {}: not a {what} in degrees (-{lim}..={lim})",
+                                Num(*v)
+                            )));
+                        }
+                    }
+                    let xy = origin.world(*latitude, *longitude);
+                    let far = xy[0].hypot(xy[1]);
+                    // 1 km: farther than a lab or lake run starts from its origin; an origin with
+                    // latitude and longitude swapped, or in the wrong hemisphere, lands here.
+                    if !placed && far > 1e3 {
+                        notes.push(format!(
+                            "{}: warning: topic {} at log time {} s: the first fix is {} m from \
+                             [log] gps_origin, where the head starts; is the origin the robot's \
+                             start (latitude and longitude not swapped)?",
+                            self.file,
+                            m.topic,
+                            secs(m.log_time),
+                            Num(far.round())
+                        ));
+                    }
+                    placed = true;
+                    (*stamp, route.rows(), xy.to_vec())
                 }
                 (
                     Decoded::Joints {
@@ -711,7 +777,17 @@ impl McapLog {
                 }
             }
         }
-        self.finish(names, t, z)
+        for (topic, n) in no_fix {
+            notes.push(format!(
+                "{}: warning: topic {topic}: {n} sensor_msgs/msg/NavSatFix message{} without a \
+                 fix (status -1) gave no sample",
+                self.file,
+                if n == 1 { "" } else { "s" }
+            ));
+        }
+        let mut log = self.finish(names, t, z)?;
+        log.notes = notes;
+        Ok(log)
     }
 }
 
@@ -954,9 +1030,9 @@ impl Route {
                     .collect::<Vec<_>>()
                     .join(", ")
             ),
-            Route::Position(_) => {
-                "the GPS (gps_x, gps_y; needs geometry_msgs/msg/PointStamped or PoseStamped)".into()
-            }
+            Route::Position(_) => "the GPS (gps_x, gps_y; needs geometry_msgs/msg/PointStamped, \
+                 PoseStamped, or sensor_msgs/msg/NavSatFix with [log] gps_origin)"
+                .into(),
             Route::Rows(r) => format!(
                 "{} (needs std_msgs/msg/Float64{}, or sensor_msgs/msg/JointState)",
                 r.iter()
@@ -1184,6 +1260,30 @@ struct Float64MultiArray {
     data: Vec<f64>,
 }
 
+/// `sensor_msgs/msg/NavSatStatus`.
+#[derive(Deserialize)]
+struct NavSatStatus {
+    /// `STATUS_NO_FIX` = -1, `STATUS_FIX` = 0, `SBAS_FIX` = 1, `GBAS_FIX` = 2.
+    status: i8,
+    #[allow(dead_code)]
+    service: u16,
+}
+
+/// `sensor_msgs/msg/NavSatFix`: what a GNSS receiver's ROS driver publishes.
+#[derive(Deserialize)]
+struct NavSatFix {
+    header: Header,
+    status: NavSatStatus,
+    latitude: f64,
+    longitude: f64,
+    #[allow(dead_code)]
+    altitude: f64,
+    #[allow(dead_code)]
+    position_covariance: [f64; 9],
+    #[allow(dead_code)]
+    position_covariance_type: u8,
+}
+
 /// `sensor_msgs/msg/JointState`: how ROS publishes joint angles, here the bend angles.
 #[derive(Deserialize)]
 struct JointState {
@@ -1223,6 +1323,14 @@ enum Decoded {
     },
     Float64(f64),
     Array(Vec<f64>),
+    /// A NavSatFix's fix (degrees), at its header's stamp; `fixed`: its status is not
+    /// `STATUS_NO_FIX` (-1).
+    Fix {
+        stamp: u64,
+        fixed: bool,
+        latitude: f64,
+        longitude: f64,
+    },
     /// A JointState's `name` and `position`, at its header's stamp.
     Joints {
         stamp: u64,
@@ -1241,6 +1349,7 @@ impl Decoded {
             ][i]
                 .into(),
             Decoded::Position { fields, .. } => fields[i].into(),
+            Decoded::Fix { .. } => ["latitude", "longitude"][i].into(),
             Decoded::Float64(_) => "data".into(),
             Decoded::Array(_) => format!("data[{i}]"),
             Decoded::Joints { name, .. } => match name.get(i) {
@@ -1319,6 +1428,15 @@ fn decode(schema: &str, data: &[u8]) -> Result<Decoded, String> {
                 stamp: stamp_ns(&m.header)?,
                 v: [m.pose.position.x, m.pose.position.y],
                 fields: ["pose.position.x", "pose.position.y"],
+            })
+        }
+        "sensor_msgs/msg/NavSatFix" => {
+            let m: NavSatFix = cdr(data, schema)?;
+            Ok(Decoded::Fix {
+                stamp: stamp_ns(&m.header)?,
+                fixed: m.status.status >= 0,
+                latitude: m.latitude,
+                longitude: m.longitude,
             })
         }
         "sensor_msgs/msg/JointState" => {

@@ -40,6 +40,9 @@ pub struct SampleLog {
     pub skipped: Vec<BadRow>,
     /// Columns of a CSV log that were ignored (named on stderr; `--strict` refuses them).
     pub unknown: Vec<String>,
+    /// Warnings about the log that are no error, for stderr (a ROS 2 bag's NavSatFix messages
+    /// without a fix).
+    pub notes: Vec<String>,
 }
 
 impl SampleLog {
@@ -65,6 +68,7 @@ impl SampleLog {
             }),
             skipped: log.skipped.clone(),
             unknown: log.header.unknown.clone(),
+            notes: Vec::new(),
         })
     }
 
@@ -402,6 +406,7 @@ pub fn parse_measurement_csv(
         health: None,
         skipped,
         unknown: header.unknown,
+        notes: Vec::new(),
     })
 }
 
@@ -533,6 +538,7 @@ pub fn open_log(path: &Path, opts: &OpenOptions) -> Result<OpenedLog, String> {
         let log = raw
             .samples(&sc, opts.calibration)
             .map_err(|e| e.to_string())?;
+        warnings.extend(log.notes.iter().cloned());
         (sc, log, note)
     } else {
         let text = utf8_text(bytes).map_err(|(line, why)| {
@@ -711,6 +717,9 @@ pub fn stream_input<R: std::io::BufRead + Send + 'static>(
         }
     };
     let log = raw.samples(&sc, calibration).map_err(|e| e.to_string())?;
+    for n in &log.notes {
+        eprintln!("{n}");
+    }
     let csv = log.to_measurement_csv();
     Ok((
         Box::new(std::io::Cursor::new(csv.into_bytes())),
@@ -780,6 +789,7 @@ mod tests {
             health: None,
             skipped: Vec::new(),
             unknown: Vec::new(),
+            notes: Vec::new(),
         };
         let back =
             parse_measurement_csv(&log.to_measurement_csv(), "x", &imu, false, true).unwrap();

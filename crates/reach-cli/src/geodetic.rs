@@ -1,0 +1,137 @@
+//! GNSS fixes (latitude, longitude) in the fish's world frame: the `[log] gps_origin` of a
+//! scenario, and the WGS 84 conversion that places a `sensor_msgs/msg/NavSatFix` there.
+//!
+//! The world frame (`docs/design/model.md`) has the head at the origin at t = 0 and the fish
+//! facing +x, with +y to its left. A fix is taken to the local east-north-up frame at the
+//! origin (geodetic → ECEF → ENU, exact on the WGS 84 ellipsoid, no flat-earth
+//! approximation), and east-north is turned so that the heading at t = 0 is +x.
+
+use serde::{Deserialize, Serialize};
+
+/// WGS 84 semi-major axis. Units: m.
+const WGS84_A: f64 = 6_378_137.0;
+/// WGS 84 flattening. Units: 1.
+const WGS84_F: f64 = 1.0 / 298.257_223_563;
+
+/// Where and which way the fish starts, for GNSS fixes (`[log] gps_origin`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct GpsOrigin {
+    /// Latitude of the head at t = 0 (WGS 84). Units: degrees, -90..=90.
+    pub latitude: f64,
+    /// Longitude of the head at t = 0 (WGS 84). Units: degrees, -180..=180.
+    pub longitude: f64,
+    /// Ellipsoidal height of the water surface. Units: m. Default 0; it moves a fix within
+    /// 100 m of the origin by less than 2e-5 m per 1000 m of error.
+    #[serde(default)]
+    pub altitude: f64,
+    /// The fish's heading at t = 0, clockwise from true north (90 = facing east). Units:
+    /// degrees, -360..=360.
+    pub heading_deg: f64,
+}
+
+impl GpsOrigin {
+    /// Why the origin cannot be used, naming the key (`None` when it can).
+    pub fn problem(&self) -> Option<String> {
+        let check = |key: &str, v: f64, lo: f64, hi: f64, unit: &str| {
+            (!(v.is_finite() && (lo..=hi).contains(&v))).then(|| {
+                format!(
+                    "[log] gps_origin.{key} = {}: must be a number of {unit} from {lo} to {hi}",
+                    reach::error::Num(v)
+                )
+            })
+        };
+        check("latitude", self.latitude, -90.0, 90.0, "degrees")
+            .or_else(|| check("longitude", self.longitude, -180.0, 180.0, "degrees"))
+            // From the deepest ocean trench to above any lake.
+            .or_else(|| check("altitude", self.altitude, -11_000.0, 10_000.0, "m"))
+            .or_else(|| check("heading_deg", self.heading_deg, -360.0, 360.0, "degrees"))
+    }
+
+    /// A fix at `latitude`, `longitude` (degrees) in the world frame, `[x, y]` (m). The fix's
+    /// altitude is not used: the fish swims in the plane of the water surface, and a
+    /// receiver's altitude (often NaN, or metres off) would move a fix 100 m from the origin by
+    /// at most some 1.6e-5 m per metre of error.
+    pub fn world(&self, latitude: f64, longitude: f64) -> [f64; 2] {
+        let (lat0, lon0) = (self.latitude.to_radians(), self.longitude.to_radians());
+        let p0 = ecef(lat0, lon0, self.altitude);
+        let p = ecef(latitude.to_radians(), longitude.to_radians(), self.altitude);
+        let d = [p[0] - p0[0], p[1] - p0[1], p[2] - p0[2]];
+        let (sl, cl) = lon0.sin_cos();
+        let (sp, cp) = lat0.sin_cos();
+        let east = -sl * d[0] + cl * d[1];
+        let north = -sp * cl * d[0] - sp * sl * d[1] + cp * d[2];
+        // +x along the heading (sin b, cos b) in east-north; +y a quarter turn anticlockwise.
+        let (sb, cb) = self.heading_deg.to_radians().sin_cos();
+        [east * sb + north * cb, -east * cb + north * sb]
+    }
+}
+
+/// Geodetic (rad, rad, m) → Earth-centred, Earth-fixed (m), on WGS 84.
+fn ecef(lat: f64, lon: f64, h: f64) -> [f64; 3] {
+    let e2 = WGS84_F * (2.0 - WGS84_F);
+    let (sp, cp) = lat.sin_cos();
+    let (sl, cl) = lon.sin_cos();
+    let n = WGS84_A / (1.0 - e2 * sp * sp).sqrt();
+    [
+        (n + h) * cp * cl,
+        (n + h) * cp * sl,
+        (n * (1.0 - e2) + h) * sp,
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn origin(heading_deg: f64) -> GpsOrigin {
+        GpsOrigin {
+            latitude: 32.8801,
+            longitude: -117.2340,
+            altitude: 0.0,
+            heading_deg,
+        }
+    }
+
+    /// The origin maps to (0, 0); a fix north of it lies along +x for a fish facing north and
+    /// along -y (to its right) for one facing west; one east of it, to the right of a fish
+    /// facing north. The distances agree with the meridian and parallel arc lengths of WGS 84
+    /// (M = a(1-e²)/(1-e² sin²φ)^1.5, N cos φ) to 1e-6 relative over 1e-4 degrees.
+    #[test]
+    fn fixes_land_where_the_heading_puts_them() {
+        let o = origin(0.0);
+        let [x, y] = o.world(o.latitude, o.longitude);
+        assert!(x.abs() < 1e-9 && y.abs() < 1e-9, "{x} {y}");
+        let e2 = WGS84_F * (2.0 - WGS84_F);
+        let s2 = o.latitude.to_radians().sin().powi(2);
+        let m = WGS84_A * (1.0 - e2) / (1.0 - e2 * s2).powf(1.5);
+        let n = WGS84_A / (1.0 - e2 * s2).sqrt() * o.latitude.to_radians().cos();
+        let step = 1e-4_f64;
+        let (north, east) = (m * step.to_radians(), n * step.to_radians());
+        let [x, y] = o.world(o.latitude + step, o.longitude);
+        assert!(
+            (x - north).abs() < 1e-6 * north && y.abs() < 1e-6 * north,
+            "{x} {y}"
+        );
+        let [x, y] = o.world(o.latitude, o.longitude + step);
+        assert!(
+            x.abs() < 1e-3 * east && (y + east).abs() < 1e-6 * east,
+            "{x} {y}"
+        );
+        let [x, y] = origin(270.0).world(o.latitude + step, o.longitude);
+        assert!(
+            x.abs() < 1e-6 * north && (y + north).abs() < 1e-6 * north,
+            "{x} {y}"
+        );
+    }
+
+    #[test]
+    fn an_origin_off_the_globe_is_refused_naming_the_key() {
+        let mut o = origin(10.0);
+        assert_eq!(o.problem(), None);
+        o.latitude = 117.2;
+        assert!(o.problem().unwrap().contains("gps_origin.latitude = 117.2"));
+        o = origin(f64::NAN);
+        assert!(o.problem().unwrap().contains("gps_origin.heading_deg"));
+    }
+}
