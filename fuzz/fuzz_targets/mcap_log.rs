@@ -4,7 +4,7 @@
 //! Raw bytes rarely get past MCAP's chunk CRCs, so most inputs are decoded as a *recipe*: the
 //! target writes a real MCAP (mcap's own writer) with fuzzer-chosen topics, message types,
 //! encodings, stamps and payloads (well-formed CDR of ROS 2 `Imu`, `Float64`,
-//! `Float64MultiArray`, `JointState`, `PointStamped` and `PoseStamped` with arbitrary values, NaN and inf included; truncated or arbitrary
+//! `Float64MultiArray`, `JointState` (joint names chosen too), `PointStamped`, `PoseStamped` and `NavSatFix` with arbitrary values, NaN and inf included; truncated or arbitrary
 //! payloads; REACH JSON recordings), optionally cut short, and feeds that. One input in four is
 //! fed as raw bytes after the MCAP magic.
 //!
@@ -40,6 +40,11 @@ const SCHEMAS: &[&str] = &[
     "sensor_msgs/msg/JointState",
     "geometry_msgs/msg/PointStamped",
     "geometry_msgs/msg/PoseStamped",
+    "sensor_msgs/msg/NavSatFix",
+];
+/// Joint names a JointState may carry: the named scenario's, one it skips, and unknown ones.
+const JOINTS: &[&str] = &[
+    "fin_a1", "fin_a2", "fin_a3", "fin_a4", "fin_a5", "pump", "joint_1", "",
 ];
 const ENCODINGS: &[&str] = &["cdr", "json", "ros1"];
 const NAMES: &[&str] = &[
@@ -49,7 +54,9 @@ const NAMES: &[&str] = &[
 
 #[path = "../../tests/support/ros2_msgs.rs"]
 mod ros2_msgs;
-use ros2_msgs::{Dim, Header, Imu, JointState, MultiArray, PointStamped, Quat, V3, cdr};
+use ros2_msgs::{
+    Dim, Header, Imu, JointState, MultiArray, NavSatFix, PointStamped, Quat, V3, cdr,
+};
 
 /// A value: mostly ordinary, sometimes one of the edge cases.
 fn value(u: &mut Unstructured) -> AResult<f64> {
@@ -105,7 +112,13 @@ fn payload(u: &mut Unstructured, schema: usize, stamp_ns: u64) -> AResult<Vec<u8
                 position.push(value(u)?);
             }
             let mut m = JointState::angles(stamp_ns, position);
-            if u.ratio(1, 8)? {
+            if u.ratio(1, 2)? {
+                // Names by choice, repeats and a length that may not match `position`.
+                let k = u.int_in_range(0..=7usize)?;
+                m.name = (0..k)
+                    .map(|_| u.choose(JOINTS).map(|j| j.to_string()))
+                    .collect::<AResult<_>>()?;
+            } else if u.ratio(1, 8)? {
                 m.name.clear();
             }
             cdr(&m, little)
@@ -141,6 +154,20 @@ fn payload(u: &mut Unstructured, schema: usize, stamp_ns: u64) -> AResult<Vec<u8
                 },
                 little,
             )
+        }
+        (8, _) => {
+            // Near the navsatfix scenario's origin, or anywhere, or not a number.
+            let near = |u: &mut Unstructured, at: f64| -> AResult<f64> {
+                let v = value(u)?;
+                Ok(if u.ratio(3, 4)? { at + v * 1e-3 } else { v })
+            };
+            let status = match u.int_in_range(0..=3u8)? {
+                0 => -1,
+                1 => u.arbitrary()?,
+                _ => 0,
+            };
+            let (lat, lon) = (near(u, 32.8665)?, near(u, -117.2571)?);
+            cdr(&NavSatFix::at(stamp_ns, status, lat, lon), little)
         }
         _ => {
             // A REACH recording's JSON message, with fuzzer-chosen names and values.

@@ -1,5 +1,5 @@
 //! ROS 2 messages as REACH reads them from bags (`sensor_msgs/msg/Imu`,
-//! `sensor_msgs/msg/JointState`, `geometry_msgs/msg/PointStamped`, `std_msgs/msg/Float64`,
+//! `sensor_msgs/msg/JointState`, `sensor_msgs/msg/NavSatFix`, `geometry_msgs/msg/PointStamped`, `std_msgs/msg/Float64`,
 //! `std_msgs/msg/Float64MultiArray` and their Float32 forms), serialisable with `cdr-encoding`, for the tests and the
 //! MCAP fuzz target that write bags (shared by `#[path]`).
 #![allow(dead_code)]
@@ -103,6 +103,41 @@ impl PointStamped {
         PointStamped {
             header: Header::at(stamp_ns, "world"),
             point: V3 { x, y, z: 0.0 },
+        }
+    }
+}
+
+/// `sensor_msgs/msg/NavSatStatus`.
+#[derive(Serialize)]
+pub struct NavSatStatus {
+    pub status: i8,
+    pub service: u16,
+}
+
+/// `sensor_msgs/msg/NavSatFix`.
+#[derive(Serialize)]
+pub struct NavSatFix {
+    pub header: Header,
+    pub status: NavSatStatus,
+    pub latitude: f64,
+    pub longitude: f64,
+    pub altitude: f64,
+    pub position_covariance: [f64; 9],
+    pub position_covariance_type: u8,
+}
+
+impl NavSatFix {
+    /// A GNSS fix (degrees) at `stamp_ns` with receiver status `status` (-1: no fix), altitude
+    /// and covariance unknown.
+    pub fn at(stamp_ns: u64, status: i8, latitude: f64, longitude: f64) -> NavSatFix {
+        NavSatFix {
+            header: Header::at(stamp_ns, "gps"),
+            status: NavSatStatus { status, service: 1 },
+            latitude,
+            longitude,
+            altitude: f64::NAN,
+            position_covariance: [0.0; 9],
+            position_covariance_type: 0,
         }
     }
 }
