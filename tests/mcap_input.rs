@@ -501,13 +501,29 @@ fn a_bag_of_joint_states_replays_like_the_csv_at_its_header_stamps() {
         })
         .collect();
     assert_eq!(msgs.len(), 150);
-    let bag = dir.join("joints.mcap");
-    write_bag(&bag, &msgs);
-    let (a, b) = (dir.join("from-bag"), dir.join("from-csv"));
-    ok(replay(&bag, Some(&sc), &a, &[]));
-    ok(replay(&csv, Some(&sc), &b, &[]));
+    bag_replays_like_the_csv(&dir, "joints", &msgs, &csv, &sc);
+}
+
+/// Writes `msgs` as `dir/<name>.mcap` and replays it and `csv` with the scenario `sc`: the
+/// estimates agree to 1e-9. Returns the bag and the two output directories.
+fn bag_replays_like_the_csv(
+    dir: &Path,
+    name: &str,
+    msgs: &[Msg],
+    csv: &Path,
+    sc: &Path,
+) -> (std::path::PathBuf, std::path::PathBuf, std::path::PathBuf) {
+    let bag = dir.join(format!("{name}.mcap"));
+    write_bag(&bag, msgs);
+    let (a, b) = (
+        dir.join(format!("{name}-from-bag")),
+        dir.join(format!("{name}-from-csv")),
+    );
+    ok(replay(&bag, Some(sc), &a, &[]));
+    ok(replay(csv, Some(sc), &b, &[]));
     let d = max_diff(&a, &b);
-    assert!(d <= 1e-9, "bag and CSV replays differ by {d}");
+    assert!(d <= 1e-9, "{name}: bag and CSV replays differ by {d}");
+    (bag, a, b)
 }
 
 /// A JointState topic mapped by joint name reads each position by its `name`, whatever the
@@ -556,13 +572,7 @@ fn a_bag_of_joint_states_mapped_by_name_replays_like_the_csv_whatever_the_joint_
         msgs.push(msg(ns, named(ns, &a)));
         msgs.push(msg(ns, named(ns, &b)));
     }
-    let bag = dir.join("named.mcap");
-    write_bag(&bag, &msgs);
-    let (a, b) = (dir.join("from-bag"), dir.join("from-csv"));
-    ok(replay(&bag, Some(&sc), &a, &[]));
-    ok(replay(&csv, Some(&sc), &b, &[]));
-    let d = max_diff(&a, &b);
-    assert!(d <= 1e-9, "bag and CSV replays differ by {d}");
+    let (bag, _, b) = bag_replays_like_the_csv(&dir, "named", &msgs, &csv, &sc);
     // Not vacuous: with A1's and A5's joint names swapped in the table, the same bag is
     // another robot.
     let swapped = dir.join("swapped.toml");
