@@ -2534,3 +2534,194 @@ fn a_stiffness_scale_beyond_a_thousandfold_is_refused_naming_it() {
         "scales within the range",
     );
 }
+
+// The third sweep (2026-12-24): leftovers of the second and values nobody had tried.
+
+/// A step below a nanosecond is refused naming `run.dt`, whatever the duration: with
+/// `duration = dt = 1e-300` the steps stayed under the bound and the run wrote times of 300
+/// digits. A nanosecond itself is a step.
+#[test]
+fn a_step_below_a_nanosecond_is_refused_even_when_the_run_is_as_short() {
+    let dir = scratch("refusals-sub-ns-dt");
+    for (i, run) in [
+        "duration = 1e-300\ndt = 1e-300",
+        "duration = 1e-6\ndt = 1e-10",
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let out = dir.join(format!("o{i}"));
+        let o = simulate_toml(&dir, "tiny", &format!("[run]\n{run}\n"), &out, &[]);
+        let e = status(&o, 2, run);
+        assert!(
+            e.contains("field `run.dt`:") && e.contains("shorter than the shortest step, 1e-9 s"),
+            "{e}"
+        );
+        assert!(e.len() < 400, "{e}");
+        assert!(!out.exists());
+    }
+    let o = simulate_toml(
+        &dir,
+        "ns",
+        "[run]\nduration = 1e-8\ndt = 1e-9\n[[health]]\nactuator = 1\ntime = 0.0\nvalue = 0.5\n",
+        &dir.join("ns"),
+        &[],
+    );
+    status(&o, 0, "dt = 1e-9");
+}
+
+/// A noise variance below a double's resolution over the quantity's full range (an sd of
+/// 1.4e-15 rad for a bend sensor) is refused naming the field: 1e-300 was accepted, changed no
+/// bit of a reading, and as the filter's R made every update lean on the filter's jitter (the
+/// run was the same for 1e-300 as for 5e-324). The smallest variance itself is accepted.
+#[test]
+fn a_noise_below_a_doubles_resolution_is_refused_naming_the_field() {
+    let dir = scratch("refusals-tiny-noise");
+    for (key, value, says) in [
+        (
+            "covariance",
+            "[1e-300]",
+            "sensors[0].covariance`: component 0",
+        ),
+        (
+            "filter_covariance",
+            "[1e-300]",
+            "sensors[0].filter_covariance`: component 0",
+        ),
+        (
+            "covariance",
+            "[1.0, 1e-30, 1.0]",
+            "sensors[0].covariance`: component 1",
+        ),
+    ] {
+        let kind = if value.contains(',') { "imu" } else { "bend" };
+        let toml = format!(
+            "[run]\nduration = 0.2\n[[sensors]]\nkind = \"{kind}\"\nactuators = [1]\n{key} = {value}\n"
+        );
+        let out = dir.join("o");
+        let e = status(&simulate_toml(&dir, "noise", &toml, &out, &[]), 2, &toml);
+        assert!(
+            e.contains(says) && e.contains("less than the smallest noise such a sensor can have"),
+            "{e}"
+        );
+        assert!(!out.exists());
+    }
+    let toml = "[run]\nduration = 0.2\n[[sensors]]\nkind = \"bend\"\nactuators = [1, 2, 3, 4, 5]\n\
+                covariance = [2e-30]\n";
+    status(
+        &simulate_toml(&dir, "least", toml, &dir.join("least"), &[]),
+        0,
+        "the least variance",
+    );
+}
+
+/// Health bounds beyond ±10 are refused naming `filter.health_bounds`: `[0, 1e300]` was
+/// accepted, and with `initial_health = 1e300` the filter failed on every step while the run
+/// exited 0 with an RMS of inf.
+#[test]
+fn health_bounds_beyond_tenfold_are_refused() {
+    let dir = scratch("refusals-health-bounds");
+    for bounds in ["[-1e300, 1e300]", "[0.0, 1e300]", "[-11.0, 1.5]"] {
+        let toml = format!("[run]\nduration = 0.2\n[filter]\nhealth_bounds = {bounds}\n");
+        let out = dir.join("o");
+        let e = status(&simulate_toml(&dir, "hb", &toml, &out, &[]), 2, bounds);
+        assert!(
+            e.contains("field `filter.health_bounds`:") && e.contains("reaches beyond ±10"),
+            "{e}"
+        );
+        assert!(!out.exists());
+    }
+    let toml = "[run]\nduration = 0.2\n[filter]\nhealth_bounds = [-10.0, 10.0]\n";
+    status(
+        &simulate_toml(&dir, "ten", toml, &dir.join("ten"), &[]),
+        0,
+        "bounds of ±10",
+    );
+}
+
+/// `[output] formats = []` asks for none of the optional files: the run writes `summary.json`
+/// alone (its metrics, for a sweep that wants no series), and `--plot` still adds the figures.
+#[test]
+fn an_empty_formats_list_writes_the_summary_alone() {
+    let dir = scratch("refusals-no-formats");
+    let toml = "[run]\nduration = 0.3\n[output]\nformats = []\n";
+    let out = dir.join("o");
+    status(
+        &simulate_toml(&dir, "none", toml, &out, &[]),
+        0,
+        "formats = []",
+    );
+    assert_eq!(names(&out), ["summary.json"]);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(s["rms"].is_number(), "{s}");
+    let plotted = dir.join("p");
+    status(
+        &simulate_toml(&dir, "none", toml, &plotted, &["--plot"]),
+        0,
+        "formats = [] --plot",
+    );
+    assert_eq!(names(&plotted), ["health.svg", "nis.svg", "summary.json"]);
+    let twice = dir.join("t");
+    let toml = "[run]\nduration = 0.3\n[output]\nformats = [\"csv\", \"csv\"]\n";
+    status(
+        &simulate_toml(&dir, "twice", toml, &twice, &[]),
+        0,
+        "csv twice",
+    );
+    assert_eq!(
+        names(&twice),
+        [
+            "alarms.csv",
+            "estimate.csv",
+            "measurements.csv",
+            "metrics.csv",
+            "summary.json",
+            "truth.csv"
+        ]
+    );
+}
+
+/// A Slurm array larger than the study (`--shard 4/4` of the consistency study's 3 runs) gives
+/// an empty shard: it exits 0 writing `study.json` alone, warns naming the counts, and the merge
+/// takes it with the others (before, it finished silently with `--quiet`).
+#[test]
+fn a_shard_past_the_studys_runs_is_empty_and_merges() {
+    let dir = scratch("refusals-empty-shard");
+    let shard = |i: usize| {
+        reach()
+            .args([
+                "study",
+                "consistency",
+                "--quiet",
+                "--duration",
+                "0.2",
+                "--jobs",
+                "1",
+            ])
+            .args(["--shard", &format!("{i}/4"), "--out"])
+            .arg(dir.join(format!("s{i}")))
+            .output()
+            .unwrap()
+    };
+    for i in 1..=3 {
+        status(&shard(i), 0, &format!("shard {i}/4"));
+    }
+    let e = status(&shard(4), 0, "shard 4/4");
+    assert!(
+        e.contains("shard 4/4 holds none of the study's 3 runs"),
+        "{e}"
+    );
+    assert_eq!(names(&dir.join("s4/consistency")), ["runs", "study.json"]);
+    assert!(names(&dir.join("s4/consistency/runs")).is_empty());
+    // Run again (a resubmitted task): the same empty shard.
+    status(&shard(4), 0, "shard 4/4 again");
+    let mut merge = reach();
+    merge.args(["study", "merge", "--out"]).arg(dir.join("m"));
+    for i in 1..=4 {
+        merge.arg(dir.join(format!("s{i}/consistency")));
+    }
+    status(&merge.output().unwrap(), 0, "merge with the empty shard");
+    let rows = std::fs::read_to_string(dir.join("m/runs.csv")).unwrap();
+    assert_eq!(rows.lines().count(), 4, "{rows}");
+}

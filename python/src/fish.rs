@@ -22,7 +22,8 @@ use crate::errors;
 ///     design: None or a preset name ("paper-sim-5", the paper's five-actuator fish, the
 ///         default; "ucsd-3", the laboratory fish) or a dict with the fields of assrsim's
 ///         `FishDesign`.
-///     dt (float): the step (s); the simulator sub-steps inside it for stability.
+///     dt (float): the step (s), at least 1e-9 s (REACH resolves time to the nanosecond);
+///         the simulator sub-steps inside it for stability.
 ///
 /// Raises:
 ///     reach.InputError: unknown preset, invalid design or step (`dt` not a number: a
@@ -72,6 +73,11 @@ impl Fish {
                 serde_json::from_str(&text).map_err(|e| errors::input(format!("design: {e}")))?
             }
         };
+        // The estimator's shortest step, so a Fish and a scenario agree on what a step is: at
+        // dt = 1e-300 every step left every coordinate unchanged and the fish never moved.
+        if dt.is_finite() && dt > 0.0 {
+            reach::config::check_dt(dt).map_err(|reason| errors::input(format!("dt: {reason}")))?;
+        }
         let model = Model::new(&design).map_err(errors::input)?;
         // The sub-step limit comes from the design as much as from dt: say so, and print dt as
         // the estimator prints numbers (`1e300`, not its 301 digits).

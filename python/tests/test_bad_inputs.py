@@ -568,3 +568,33 @@ def test_a_bool_or_bytes_where_numbers_belong_is_refused_not_read_as_1():
     est.push(0.0, [0.0, 1, np.float32(0.5)])
     est.push(1 / 12, memoryview(np.zeros(3)))
     assert est.counters()["samples"] == 2
+
+
+def test_a_fish_step_below_a_nanosecond_is_refused():
+    """Fish(dt=1e-300) was accepted, and no step moved a coordinate of the body by one bit: the
+    estimator's shortest step (reach::config::MIN_DT, 1e-9 s) bounds it as it bounds a
+    scenario's run.dt, and a nanosecond itself is a step."""
+    for dt in [1e-300, 5e-324, 1e-10]:
+        with pytest.raises(reach.InputError, match=r"^dt: .* is shorter than the shortest step, 1e-9 s"):
+            reach.Fish(dt=dt)
+    fish = reach.Fish(dt=1e-9)
+    assert fish.step([0.0] * fish.n_actuators) == pytest.approx(1e-9)
+    with pytest.raises(reach.InputError, match=r"field `run.dt`: 1e-300 s is shorter"):
+        reach.simulate({"run": {"duration": 1e-300, "dt": 1e-300}})
+
+
+def test_noise_and_health_bounds_beyond_their_range_are_refused_as_in_the_cli():
+    """A variance of 1e-300 (below a double's resolution over the sensor's range) and health
+    bounds of ±1e300 were accepted; the scenario refuses them for Python as for the CLI."""
+    bend = {"kind": "bend", "actuators": [1, 2, 3, 4, 5]}
+    cases = [
+        ({"sensors": [{**bend, "covariance": [1e-300]}]}, r"sensors\[0\].covariance`: component 0"),
+        (
+            {"sensors": [{**bend, "filter_covariance": [1e-300]}]},
+            r"sensors\[0\].filter_covariance`: component 0",
+        ),
+        ({"filter": {"health_bounds": [-1e300, 1e300]}}, r"filter.health_bounds`: .* beyond ±10"),
+    ]
+    for scenario, message in cases:
+        with pytest.raises(reach.InputError, match=message):
+            reach.simulate({"run": {"duration": 0.1}, **scenario})

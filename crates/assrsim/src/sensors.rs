@@ -93,6 +93,20 @@ impl Sensor {
         }
     }
 
+    /// The smallest noise sd per component: the resolution of a double over the quantity's
+    /// full range, `f64::EPSILON` times [`Sensor::max_noise_sd`] (1.4e-15 rad for a bend
+    /// sensor, 2.2e-13 m/s^2, 2.2e-14 rad/s and 2.2e-12 m). A smaller noise changes no bit of a
+    /// reading at that range, so it is no noise; as the filter's R it lies far below the
+    /// rounding of the filter's own predicted measurement covariance, whose factorisation then
+    /// fails (a variance of 1e-300 was accepted, and every update then needed the filter's
+    /// jitter, whatever the value). Units: as [`Sensor::max_noise_sd`].
+    pub fn min_noise_sd(kind: SensorKind) -> Vec<f64> {
+        Sensor::max_noise_sd(kind)
+            .into_iter()
+            .map(|sd| sd * f64::EPSILON)
+            .collect()
+    }
+
     /// Number of output components: GPS 2, IMU 3, bend 1.
     pub fn dim(&self) -> usize {
         match self.kind {

@@ -658,6 +658,9 @@ impl Scenario {
                 ),
             ));
         }
+        // A step below a nanosecond passed while `duration` kept the steps under the bound
+        // (`dt = duration = 1e-300` ran, writing times of 300 digits).
+        reach::config::check_dt(dt).map_err(|reason| invalid("run.dt", reason))?;
         let seed = raw.run.seed.unwrap_or(1);
 
         // Fish design: preset or inline segments, never both.
@@ -844,16 +847,8 @@ impl Scenario {
                 ));
             }
         };
-        if !(bounds[0].is_finite() && bounds[1].is_finite() && bounds[0] < bounds[1]) {
-            return Err(invalid(
-                "filter.health_bounds",
-                format!(
-                    "must be [low, high] with low < high, got [{}, {}]",
-                    Num(bounds[0]),
-                    Num(bounds[1])
-                ),
-            ));
-        }
+        reach::config::check_health_bounds(bounds[0], bounds[1])
+            .map_err(|reason| invalid("filter.health_bounds", reason))?;
         // A scaling key of another scheme would be ignored: refuse it rather than let a user
         // believe `kappa = 3` changed the paper points (the sweep of 2026-12-23).
         let sigma_kind = f.sigma.unwrap_or(SigmaKind::Paper);
@@ -1109,8 +1104,25 @@ impl Scenario {
                     SensorKind::Imu => ["m/s^2", "m/s^2", "rad/s"],
                     SensorKind::Bend => ["rad", "", ""],
                 };
+                let min_sd = Sensor::min_noise_sd(s.kind);
                 for (i, (&v, sd)) in c.iter().zip(Sensor::max_noise_sd(s.kind)).enumerate() {
                     positive(&field(name), v)?;
+                    if v < min_sd[i] * min_sd[i] {
+                        return Err(invalid(
+                            &field(name),
+                            format!(
+                                "component {i}: a variance of {} (an sd of {} {}) is less than \
+                                 the smallest noise such a sensor can have, an sd of {:.1e} {} \
+                                 (a double's resolution over its full range; \
+                                 docs/design/formats.md)",
+                                Num(v),
+                                Num(v.sqrt()),
+                                units[i],
+                                min_sd[i],
+                                units[i]
+                            ),
+                        ));
+                    }
                     // A noise larger than the quantity's full range measures nothing; a
                     // covariance of 1e300 was accepted, and its readings were 1e150.
                     if v > sd * sd {

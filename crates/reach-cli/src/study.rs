@@ -1045,6 +1045,22 @@ pub fn run_study(
         .iter()
         .filter(|s| opts.shard.is_none_or(|sh| sh.runs(s.index)))
         .collect();
+    // A Slurm array larger than the study gives shards past its run count: each is a valid
+    // empty shard (its study.json, no run files) that `study merge` takes, so the array's
+    // extra tasks succeed; it says so rather than finishing silently.
+    if let (Some(sh), Some(warn)) = (opts.shard, opts.warn) {
+        if mine.is_empty() {
+            warn(&format!(
+                "warning: shard {}/{} holds none of the study's {} runs (shard I/N runs plan \
+                 entries I, I+N, ...; N above {} leaves shards empty): it writes study.json \
+                 alone, which `reach study merge` accepts",
+                sh.index,
+                sh.count,
+                specs.len(),
+                specs.len()
+            ));
+        }
+    }
     let keep = kind.keeps_series();
     for spec in &mine {
         check_done(dir, spec, keep)?;

@@ -208,6 +208,62 @@ pub struct EstimatorConfig {
 /// Default for [`EstimatorConfig::max_gap_s`]. Units: s.
 pub const MAX_GAP_S: f64 = 10.0;
 
+/// Shortest step (`dt`) a run, an estimator or a `reach.Fish` may take: one nanosecond. Time in
+/// REACH is resolved to the nanosecond: a recording's messages are stamped in integer
+/// nanoseconds (MCAP log times, ROS 2 stamps), and the sampling of a sensor's `rate` and the
+/// metrics' change time compare times to 1e-9 s, so steps shorter than that collapse onto one
+/// time stamp and one sample. At a nanosecond a body moving 0.1 m/s still moves by 1e-10 m a
+/// step, far above the 1e-17 m resolution of its coordinates; at `dt = 1e-300` a step moved no
+/// coordinate by one bit and a `reach.Fish` stood still however long it was stepped.
+/// Units: s.
+pub const MIN_DT: f64 = 1e-9;
+
+/// Check a step `dt` (s): finite, positive and at least [`MIN_DT`]. The error is the reason,
+/// for the caller to name its field.
+pub fn check_dt(dt: f64) -> Result<(), String> {
+    if !(dt.is_finite() && dt > 0.0) {
+        Err(format!("must be a positive number, got {}", Num(dt)))
+    } else if dt < MIN_DT {
+        Err(format!(
+            "{} s is shorter than the shortest step, {MIN_DT:e} s (REACH resolves time to the \
+             nanosecond: recordings stamp it in integer ns)",
+            Num(dt)
+        ))
+    } else {
+        Ok(())
+    }
+}
+
+/// Largest magnitude of either health bound (`filter.health_bounds`): ten times the nominal
+/// torque. Health scales an actuator's torque (1 = as designed, 0 = none); an actuator
+/// delivering ten times its design torque is no degraded actuator but another one, whose torque
+/// belongs in the gait's amplitudes. The bounds also admit the true health and the filter's
+/// initial health, and on the paper fish a health of 100 makes the truth blow up and the filter
+/// fail on most steps (measured); bounds of ±1e300 were accepted, and `initial_health = 1e300`
+/// then ran a filter that failed on every step. Units: 1.
+pub const MAX_HEALTH_BOUND: f64 = 10.0;
+
+/// Check the health bounds `[lo, hi]`: finite, `lo < hi`, each within ±[`MAX_HEALTH_BOUND`].
+/// The error is the reason, for the caller to name `filter.health_bounds`.
+pub fn check_health_bounds(lo: f64, hi: f64) -> Result<(), String> {
+    if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+        Err(format!(
+            "must be [low, high] with low < high, got [{}, {}]",
+            Num(lo),
+            Num(hi)
+        ))
+    } else if lo.abs() > MAX_HEALTH_BOUND || hi.abs() > MAX_HEALTH_BOUND {
+        Err(format!(
+            "[{}, {}] reaches beyond ±{MAX_HEALTH_BOUND} (health is the fraction of an \
+             actuator's design torque it delivers; ten times it is another actuator)",
+            Num(lo),
+            Num(hi)
+        ))
+    } else {
+        Ok(())
+    }
+}
+
 /// Largest NIS window (consistency test and change detector) a configuration may ask for: a
 /// million updates, 2.8 hours at 100 Hz. The window's buffer is allocated when the estimator
 /// is built, so a larger one would abort the process instead of returning an error. Units:
@@ -323,11 +379,8 @@ impl EstimatorConfig {
             })
         };
         let n_act = self.design.n_actuators();
-        if !(self.dt.is_finite() && self.dt > 0.0) {
-            return bad(
-                "dt",
-                format!("must be a positive number, got {}", Num(self.dt)),
-            );
+        if let Err(reason) = check_dt(self.dt) {
+            return bad("dt", reason);
         }
         if !(1..=MAX_STEPS_PER_SAMPLE).contains(&self.steps_per_sample) {
             return bad(
@@ -409,15 +462,8 @@ impl EstimatorConfig {
         }
         let f = &self.filter;
         let [lo, hi] = f.health_bounds;
-        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-            return bad(
-                "filter.health_bounds",
-                format!(
-                    "must be [low, high] with low < high, got [{}, {}]",
-                    Num(lo),
-                    Num(hi)
-                ),
-            );
+        if let Err(reason) = check_health_bounds(lo, hi) {
+            return bad("filter.health_bounds", reason);
         }
         // Outside the bounds the estimate is clipped to, the alarm could never be raised
         // (below them) or never cleared (above): `threshold = -0.5` was accepted.

@@ -107,6 +107,20 @@ fn configuration_errors_name_the_field() {
     let mut c = config();
     c.filter.health_bounds = [1.0, 0.0];
     assert_eq!(field_of(&c), "filter.health_bounds");
+    // Bounds of ±1e300 let an initial health of 1e300 through, and the filter then failed on
+    // every step; a step of 1e-300 let a run's clock and body stand still.
+    c.filter.health_bounds = [0.0, 1e300];
+    assert_eq!(field_of(&c), "filter.health_bounds");
+    c.filter.health_bounds = [
+        -reach::config::MAX_HEALTH_BOUND,
+        reach::config::MAX_HEALTH_BOUND,
+    ];
+    assert!(c.validate().is_ok());
+    let mut c = config();
+    c.dt = 1e-300;
+    assert_eq!(field_of(&c), "dt");
+    c.dt = reach::config::MIN_DT;
+    assert!(c.validate().is_ok());
     let mut c = config();
     c.steps_per_sample = 0;
     assert_eq!(field_of(&c), "steps_per_sample");
