@@ -2725,3 +2725,60 @@ fn a_shard_past_the_studys_runs_is_empty_and_merges() {
     let rows = std::fs::read_to_string(dir.join("m/runs.csv")).unwrap();
     assert_eq!(rows.lines().count(), 4, "{rows}");
 }
+
+/// `[gait] tau_offset` is refused while `c_o` is 0 (the `linear` preset's, or given): the offset
+/// torque is c_o × tau_offset, so `tau_offset = [1e300, ...]` ran as if left out. With a
+/// turning preset's c_o it is the offset.
+#[test]
+fn a_torque_offset_without_its_gain_is_refused() {
+    let dir = scratch("refusals-tau-offset");
+    for (gait, says) in [
+        (
+            "tau_offset = [1e300, 0, 0, 0, 0]",
+            "the `linear` preset's c_o",
+        ),
+        (
+            "preset = \"turn-low\"\nc_o = 0.0\ntau_offset = [1, 0, 0, 0, 0]",
+            "c_o given as 0",
+        ),
+    ] {
+        let toml = format!("[run]\nduration = 0.2\n[gait]\n{gait}\n");
+        let out = dir.join("o");
+        let e = status(&simulate_toml(&dir, "g", &toml, &out, &[]), 2, gait);
+        assert!(
+            e.contains("field `gait.tau_offset`: has no effect with gait.c_o = 0")
+                && e.contains(says),
+            "{e}"
+        );
+        assert!(!out.exists());
+    }
+    let toml =
+        "[run]\nduration = 0.2\n[gait]\npreset = \"turn-low\"\ntau_offset = [1, 0, 0, 0, 0]\n";
+    status(
+        &simulate_toml(&dir, "turn", toml, &dir.join("turn"), &[]),
+        0,
+        "an offset with c_o",
+    );
+}
+
+/// `[truth] safety = 1e-300` is refused naming `truth`, with the sub-step count in exponent
+/// form: the message printed it with all its 300 digits.
+#[test]
+fn a_tiny_safety_factor_names_the_sub_steps_in_exponent_form() {
+    let dir = scratch("refusals-tiny-safety");
+    for section in ["truth", "filter_model"] {
+        let toml = format!("[run]\nduration = 0.2\n[{section}]\nsafety = 1e-300\n");
+        let e = status(
+            &simulate_toml(&dir, "safety", &toml, &dir.join("o"), &[]),
+            2,
+            section,
+        );
+        assert!(
+            e.contains(&format!("field `{section}`: a model of"))
+                && e.contains("e30")
+                && e.contains("sub-steps per 0.01 s step"),
+            "{e}"
+        );
+        assert!(e.len() < 500, "{e}");
+    }
+}

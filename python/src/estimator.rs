@@ -169,11 +169,11 @@ impl Estimator {
     ///     z (array-like of float): one value per sensor, sensor i on actuator i (A1 first):
     ///         angles in rad, or raw outputs when the estimator has a calibration. NaN, None
     ///         in a list, or a masked entry of a `numpy.ma.MaskedArray`, is a sensor without a
-    ///         reading.
+    ///         reading; an infinity is refused, as in a log's row.
     ///     present (array-like of bool, optional): False where a sensor has no reading (its
     ///         value is ignored); a sensor is read where it is present and `z` is not masked.
     ///         True/False only (a bool array or a list of bools): numbers and str are refused.
-    ///         Default: every finite, unmasked value is present.
+    ///         Default: every value that is not NaN and not masked is present.
     ///
     /// Returns:
     ///     tuple[numpy.ndarray, numpy.ndarray]: the health mean and its standard deviation per
@@ -183,7 +183,8 @@ impl Estimator {
     ///     reach.InputError: `z` or `present` not a 1-D array-like of one value per sensor, `z`
     ///         not of real numbers (bools, complex numbers, dates or text are refused, not cast; or
     ///         `present` a masked array with masked entries, or not of bools), a present value
-    ///         that is not finite, a negative time, or a sample the estimator refuses (time not
+    ///         that is not finite, a raw output the calibration maps to no finite angle or one
+    ///         beyond a full turn, a negative time, or a sample the estimator refuses (time not
     ///         increasing, a gap beyond `max_gap_s`); the estimator is then unchanged. `t` not a
     ///         number is a reach.InputTypeError (also a TypeError).
     ///
@@ -241,6 +242,25 @@ impl Estimator {
                 return Err(errors::input(format!(
                     "{at}: z[{i}] = {v} is marked present but is not finite"
                 )));
+            }
+            // NaN is the missing reading; an infinity is an overflowed one, a bad cell in a
+            // log's row (`reach stream` refuses "inf"), and was taken for missing here.
+            if here && v.is_infinite() {
+                return Err(errors::input(format!(
+                    "{at}: z[{i}] = {v} is not finite (NaN, None, a masked entry or \
+                     present=False marks a sensor without a reading)"
+                )));
+            }
+            // A raw output the calibration maps to no finite angle was taken for a missing
+            // reading, even marked present; a log's row with it is refused.
+            if let Some(cal) = self.feed.calibration().filter(|_| here) {
+                if let Some(why) = cal
+                    .sensor
+                    .get(i)
+                    .and_then(|s| reach_cli::trial::calibrated_reading_problem(v, i, s))
+                {
+                    return Err(errors::input(format!("{at}: z[{i}]: {why}")));
+                }
             }
             // An absent reading is NaN in the row, as a log's empty cell: the feed marks it
             // missing.

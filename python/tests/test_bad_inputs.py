@@ -598,3 +598,26 @@ def test_noise_and_health_bounds_beyond_their_range_are_refused_as_in_the_cli():
     for scenario, message in cases:
         with pytest.raises(reach.InputError, match=message):
             reach.simulate({"run": {"duration": 0.1}, **scenario})
+
+
+def test_an_infinite_or_uncalibratable_reading_is_refused_as_in_a_log():
+    """push(t, [inf, ...]) and, with a calibration, a raw output it maps to no finite angle
+    (1e200) were taken for missing readings, even marked present, where `reach stream` refuses
+    the row. They are refused naming z[i]; NaN and masked entries stay missing readings."""
+    est = reach.Estimator("ucsd-3")
+    for z in ([np.inf, 0.0, 0.0], [0.0, 0.0, -np.inf]):
+        with pytest.raises(reach.InputError, match=r"^push at t = 0 s: z\[\d\] = -?inf is not finite"):
+            est.push(0.0, z)
+    assert est.counters()["samples"] == 0
+    est.push(0.0, [np.nan, 0.0, 0.0])
+    est.push(1 / 12, np.ma.masked_array([np.inf, 0.0, 0.0], mask=[True, False, False]))
+    est.push(2 / 12, [np.inf, 0.0, 0.0], [False, True, True])
+    cal = reach.Estimator("ucsd-3", calibration=TRIALS / "calibration.toml")
+    for present in (None, [True] * 3):
+        with pytest.raises(
+            reach.InputError,
+            match=r"z\[0\]: 1e200 gives no finite angle through the calibration's sensor\[0\]",
+        ):
+            cal.push(0.0, [1e200, 1.5, 1.5], present)
+    assert cal.counters()["samples"] == 0
+    cal.push(0.0, [1.5, 1.5, 1.5])

@@ -814,6 +814,22 @@ impl Scenario {
         }
         gait.validate(n_act)
             .map_err(|e| invalid("gait", e.to_string()))?;
+        // The offset enters the law as c_o × tau_offset: with c_o = 0 (the linear preset's) a
+        // given tau_offset, even 1e300, ran as if left out.
+        if g.tau_offset.is_some() && gait.c_o == 0.0 {
+            return Err(invalid(
+                "gait.tau_offset",
+                format!(
+                    "has no effect with gait.c_o = 0 (the torque is c_a A w + c_o tau_offset; \
+                     {}): set c_o, or leave tau_offset out",
+                    if g.c_o.is_some() {
+                        "c_o given as 0".to_string()
+                    } else {
+                        format!("the `{preset}` preset's c_o")
+                    }
+                ),
+            ));
+        }
         // A gait at or above the Nyquist frequency of the step cannot be followed by samples
         // one step apart (and `omega = 1e300` ran on as noise).
         let w = (gait.c_w * gait.omega).abs();

@@ -12,7 +12,7 @@ use std::path::Path;
 
 use reach::error::Num;
 
-use crate::calibrate::Calibration;
+use crate::calibrate::{Calibration, SensorCalibration};
 use serde::Serialize;
 
 /// What the sensor columns hold.
@@ -360,33 +360,11 @@ impl TrialHeader {
             return Ok(());
         }
         for (i, (&x, s)) in row.signal.iter().zip(&cal.sensor).enumerate() {
-            let angle = s.angle(x);
-            if let Some(why) = implausible_calibrated_bend(angle).filter(|_| angle.is_finite()) {
+            if let Some(reason) = calibrated_reading_problem(x, i, s) {
                 return Err(BadRow {
                     line: line_no,
                     column: Some(self.columns[self.sensor_cols[i]].clone()),
-                    reason: format!(
-                        "{} through the calibration's sensor[{i}] (theta = {} x^2 + {} x + {}) gives \
-                         {why}",
-                        Num(x),
-                        Num(s.c1),
-                        Num(s.c2),
-                        Num(s.c3)
-                    ),
-                });
-            }
-            if x.is_finite() && !s.angle(x).is_finite() {
-                return Err(BadRow {
-                    line: line_no,
-                    column: Some(self.columns[self.sensor_cols[i]].clone()),
-                    reason: format!(
-                        "{} gives no finite angle through the calibration's sensor[{i}] \
-                         (theta = {} x^2 + {} x + {})",
-                        Num(x),
-                        Num(s.c1),
-                        Num(s.c2),
-                        Num(s.c3)
-                    ),
+                    reason,
                 });
             }
         }
@@ -407,6 +385,38 @@ impl TrialHeader {
     pub fn has_health(&self) -> bool {
         self.health_cols.is_some()
     }
+}
+
+/// What is wrong with the finite raw output `x` of sensor `i` through its calibration `s`, if
+/// anything: an angle beyond a full turn, or none that is finite (a raw `1e200` overflows the
+/// quadratic, and the estimator took the angle for a missing sample). A log's row
+/// ([`TrialHeader::check_calibrated`]) and Python's `Estimator.push` refuse such a reading
+/// alike. A value that is not finite is the caller's to judge (an empty cell is no sample).
+pub fn calibrated_reading_problem(x: f64, i: usize, s: &SensorCalibration) -> Option<String> {
+    if !x.is_finite() {
+        return None;
+    }
+    let angle = s.angle(x);
+    if let Some(why) = implausible_calibrated_bend(angle).filter(|_| angle.is_finite()) {
+        return Some(format!(
+            "{} through the calibration's sensor[{i}] (theta = {} x^2 + {} x + {}) gives {why}",
+            Num(x),
+            Num(s.c1),
+            Num(s.c2),
+            Num(s.c3)
+        ));
+    }
+    if !angle.is_finite() {
+        return Some(format!(
+            "{} gives no finite angle through the calibration's sensor[{i}] \
+             (theta = {} x^2 + {} x + {})",
+            Num(x),
+            Num(s.c1),
+            Num(s.c2),
+            Num(s.c3)
+        ));
+    }
+    None
 }
 
 /// The stderr note naming the ignored columns of `file`, if any (both CSV layouts).

@@ -310,9 +310,11 @@ pub fn check_substeps(model: &assrsim::Model, dt: f64, field: &str) -> Result<us
     Err(ConfigError {
         field: field.to_string(),
         message: format!(
-            "a model of {} elements needs {n:.0} sub-steps per {dt} s step at its explicit \
+            "a model of {} elements needs {} sub-steps per {} s step at its explicit \
              stability limit (omega_max = {:.4e} rad/s), more than {MAX_SUBSTEPS}: {advice}",
             model.n_elements(),
+            Num(n),
+            Num(dt),
             model.omega_max()
         ),
     })
@@ -586,8 +588,9 @@ impl EstimatorConfig {
             let n = (self.filter_dt() / m.stable_substep()).ceil();
             if !(n.is_finite() && n <= MAX_SUBSTEPS as f64) {
                 return Err(too_stiff(format!(
-                    "{n:.0} sub-steps per {} s step at its explicit stability limit, more than \
+                    "{} sub-steps per {} s step at its explicit stability limit, more than \
                      {MAX_SUBSTEPS}",
+                    Num(n),
                     Num(self.filter_dt())
                 )));
             }
