@@ -2782,3 +2782,43 @@ fn a_tiny_safety_factor_names_the_sub_steps_in_exponent_form() {
         assert!(e.len() < 500, "{e}");
     }
 }
+
+/// A trial log's `health_i` above ten times full torque is a bad row naming its line and
+/// column, and asks whether the column is in percent: `health_1 = 1e300` was accepted and the
+/// metrics' RMS overflowed to null; a lab logging 100 for a healthy pump gave RMS 99. Ten itself
+/// is a health.
+#[test]
+fn a_logged_health_above_tenfold_is_a_bad_row() {
+    let dir = scratch("refusals-log-health");
+    let with_health = |v: &str| -> String {
+        let text = head_of_t1(24);
+        let mut lines = text.lines();
+        let mut out = format!("{}\n", lines.next().unwrap());
+        for (k, l) in lines.enumerate() {
+            let mut cells: Vec<&str> = l.split(',').collect();
+            if k == 3 {
+                cells[4] = v;
+            }
+            out.push_str(&cells.join(","));
+            out.push('\n');
+        }
+        out
+    };
+    let cal = trials().join("calibration.toml");
+    let args = ["--calibration".as_ref(), cal.as_os_str()];
+    for v in ["1e300", "100"] {
+        let log = dir.join("h.csv");
+        std::fs::write(&log, with_health(v)).unwrap();
+        let e = status(&replay_quiet(&log, &args, &dir.join("o")), 2, v);
+        assert!(
+            e.contains("line 5: column health_1")
+                && e.contains(&format!("health {v} is more than 10 times full torque"))
+                && e.contains("in percent?"),
+            "{e}"
+        );
+        assert!(!dir.join("o").exists());
+    }
+    let log = dir.join("ten.csv");
+    std::fs::write(&log, with_health("10")).unwrap();
+    status(&replay_quiet(&log, &args, &dir.join("ten")), 0, "health 10");
+}

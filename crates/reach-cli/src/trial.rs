@@ -323,6 +323,19 @@ impl TrialHeader {
                         format!("health {} is negative (0 = failed, 1 = full torque)", h[k]),
                     ));
                 }
+                // A health of 1e300 was accepted and made the metrics' RMS overflow to null;
+                // one of 50 or 100 is a percentage.
+                let max = reach::config::MAX_HEALTH_BOUND;
+                if let Some(k) = h.iter().position(|&v| v > max) {
+                    return Err(cells.bad(
+                        cols[k],
+                        format!(
+                            "health {} is more than {max} times full torque (0 = failed, 1 = \
+                             full torque): is the column in percent?",
+                            Num(h[k])
+                        ),
+                    ));
+                }
                 Some(h)
             }
             None => None,
