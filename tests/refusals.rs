@@ -2822,3 +2822,73 @@ fn a_logged_health_above_tenfold_is_a_bad_row() {
     std::fs::write(&log, with_health("10")).unwrap();
     status(&replay_quiet(&log, &args, &dir.join("ten")), 0, "health 10");
 }
+
+/// A measurement table's IMU or GPS value beyond its quantity's full range (1000 m/s², 100
+/// rad/s, 10 km) is a bad row naming line and column, as a bend angle beyond a full turn is:
+/// `imu_2_ax = 1e300` made the filter fail on every step of a replay that exited 0. The
+/// simulation's own table replays.
+#[test]
+fn a_measurement_beyond_its_full_range_is_a_bad_row() {
+    let dir = scratch("refusals-measurement-range");
+    let sc = dir.join("imu-gps.toml");
+    std::fs::write(
+        &sc,
+        "[run]\nduration = 0.3\n[[sensors]]\nkind = \"imu\"\nactuators = [2]\n\
+         [[sensors]]\nkind = \"gps\"\n",
+    )
+    .unwrap();
+    let sim = dir.join("sim");
+    let o = reach()
+        .args(["simulate", "--quiet", "--config"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(&sim)
+        .output()
+        .unwrap();
+    status(&o, 0, "simulate");
+    let table = std::fs::read_to_string(sim.join("measurements.csv")).unwrap();
+    assert!(
+        table.starts_with("t,imu_2_ax,imu_2_ay,imu_2_wz,gps_x,gps_y\n"),
+        "{table}"
+    );
+    let args = ["--config".as_ref(), sc.as_os_str()];
+    for (col, v, says) in [
+        (
+            1,
+            "1e300",
+            "column imu_2_ax: an acceleration of 1e300 m/s² lies beyond ±1000 m/s²",
+        ),
+        (
+            3,
+            "-200",
+            "column imu_2_wz: a yaw rate of -200 rad/s lies beyond ±100 rad/s",
+        ),
+        (
+            4,
+            "20000",
+            "column gps_x: a GPS position of 20000 m lies beyond ±10000 m",
+        ),
+    ] {
+        let bad: String = table
+            .lines()
+            .enumerate()
+            .map(|(k, l)| {
+                let mut cells: Vec<&str> = l.split(',').collect();
+                if k == 3 {
+                    cells[col] = v;
+                }
+                format!("{}\n", cells.join(","))
+            })
+            .collect();
+        let log = dir.join("bad.csv");
+        std::fs::write(&log, bad).unwrap();
+        let e = status(&replay_quiet(&log, &args, &dir.join("o")), 2, says);
+        assert!(e.contains("line 4: ") && e.contains(says), "{e}");
+        assert!(!dir.join("o").exists());
+    }
+    status(
+        &replay_quiet(&sim.join("measurements.csv"), &args, &dir.join("ok")),
+        0,
+        "the simulated table",
+    );
+}

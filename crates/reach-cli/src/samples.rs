@@ -10,6 +10,8 @@
 use std::borrow::Cow;
 use std::path::Path;
 
+use reach::error::Num;
+
 use crate::calibrate::Calibration;
 use crate::log_input::{Feed, scenario_for_columns};
 use crate::scenario::Scenario;
@@ -212,18 +214,62 @@ impl MeasurementHeader {
             .map(|&j| cells.optional(j))
             .collect::<Result<Vec<f64>, BadRow>>()?;
         for (&j, &v) in self.index.iter().zip(&z) {
-            if self.columns[j].starts_with("bend_") {
-                if let Some(why) = crate::trial::implausible_bend(v) {
-                    return Err(BadRow {
-                        line: line_no,
-                        column: Some(self.columns[j].clone()),
-                        reason: why,
-                    });
-                }
+            if let Some(why) = implausible_measurement(&self.columns[j], v) {
+                return Err(BadRow {
+                    line: line_no,
+                    column: Some(self.columns[j].clone()),
+                    reason: why,
+                });
             }
         }
         Ok(SampleRow { t, z, health: None })
     }
+}
+
+/// Why the value `v` of measurement column `column` lies beyond the full range of its
+/// quantity, else None: a bend angle beyond a full turn (as in a trial log), an IMU
+/// acceleration beyond 1000 m/s², a yaw rate beyond 100 rad/s, a GPS position beyond 10 km of
+/// the start: the ranges [`assrsim::Sensor::max_noise_sd`] bounds a sensor's noise by. Only
+/// the bend angle was checked, and an `imu_2_ax` or `gps_x` of 1e300 made the filter fail on
+/// every step of a run that exited 0.
+fn implausible_measurement(column: &str, v: f64) -> Option<String> {
+    use assrsim::{Sensor, SensorKind};
+    if column.starts_with("bend_") {
+        return crate::trial::implausible_bend(v);
+    }
+    let imu = Sensor::max_noise_sd(SensorKind::Imu);
+    let (range, quantity, unit, hint) = if column.starts_with("gps_") {
+        (
+            Sensor::max_noise_sd(SensorKind::Gps)[0],
+            "a GPS position",
+            "m",
+            "of the start (the fish starts at the origin): are the positions relative to the \
+             start, in m?",
+        )
+    } else if column.starts_with("imu_") && column.ends_with("_wz") {
+        (
+            imu[2],
+            "a yaw rate",
+            "rad/s",
+            "(an IMU's full scale is about 35 rad/s): is it in deg/s?",
+        )
+    } else if column.starts_with("imu_") {
+        (
+            imu[0],
+            "an acceleration",
+            "m/s²",
+            "(an IMU's full scale is about 160 m/s²): is it in other units?",
+        )
+    } else {
+        return None;
+    };
+    (v.abs() > range).then(|| {
+        format!(
+            "{quantity} of {} {unit} lies beyond ±{} {unit} {hint}",
+            Num(v),
+            Num(range)
+        )
+    })
 }
 
 /// The actuator (1-based) a per-actuator column names: `bend_k`, `raw_k`, `health_k`, `flow_k`
