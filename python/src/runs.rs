@@ -169,6 +169,10 @@ pub fn simulate(
     if !truth_only {
         warn_imu_resolution(py, &sc)?;
     }
+    let warnings = py.import("warnings")?;
+    for w in sc.late_health_warnings() {
+        warnings.call_method1("warn", (w,))?;
+    }
     let rec = py
         .detach(|| {
             reach_cli::run::run(
@@ -181,6 +185,9 @@ pub fn simulate(
         })
         .map_err(|e| errors::runtime(format!("running scenario {}: {e}", sc.source)))?;
     warn_skipped_steps(py, &sc.source, &rec)?;
+    if let Some(w) = report::unsampled_warning(&sc, &rec) {
+        warnings.call_method1("warn", (w,))?;
+    }
     let summary = report::summary_json(&sc, &rec, serde_json::json!({}));
     Run::new(py, &sc, &rec, true, summary)
 }

@@ -621,3 +621,17 @@ def test_an_infinite_or_uncalibratable_reading_is_refused_as_in_a_log():
             cal.push(0.0, [1e200, 1.5, 1.5], present)
     assert cal.counters()["samples"] == 0
     cal.push(0.0, [1.5, 1.5, 1.5])
+
+
+def test_simulate_warns_as_the_cli_of_events_that_never_happen_and_sensors_never_read():
+    """`reach simulate` warns of a health event at or after the run's end and of a measurement
+    that got no sample (`rate = 1e-300`); reach.simulate ran both silently. It now gives the
+    CLI's text through warnings.warn (times printed short: 1e300, not 301 digits)."""
+    with pytest.warns(UserWarning, match=r"health\[0\] \(A1 at t = 1e300 s\) is at or after the run's end \(0.2 s\)"):
+        reach.simulate({"run": {"duration": 0.2}, "health": [{"actuator": 1, "time": 1e300, "value": 0.5}]})
+    sensors = [{"kind": "bend", "actuators": [1, 2, 3, 4, 5]}, {"kind": "gps", "rate": 1e-300}]
+    with pytest.warns(UserWarning, match=r"measurement\(s\) gps_x, gps_y got no sample in the 0.2 s run"):
+        reach.simulate({"run": {"duration": 0.2}, "health": [], "sensors": sensors})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        reach.simulate({"run": {"duration": 0.2}, "health": []})

@@ -288,8 +288,9 @@ def test_an_imu_on_a_coarse_filter_model_warns_like_the_cli(tmp_path, reach_bin)
     segment has one element (it cannot predict the acceleration it reads); so do
     `reach.simulate` (not `truth_only`) and `reach.replay` (`reach.Estimator` takes bend sensors
     only). The default resolution, or the truth alone, says nothing."""
+    # No health event: the default one at 1 s lies past this run's end, and is warned about.
     base = (
-        "[run]\nduration = 0.05\n"
+        "health = []\n[run]\nduration = 0.05\n"
         '[[sensors]]\nkind = "imu"\nactuators = [1, 3]\n'
     )
     coarse = base + "[filter_model]\nelements_per_segment = 1\n"

@@ -665,13 +665,8 @@ fn simulate(
     }
     // An event after the run's end never happens; say so rather than rate a run that never saw
     // its failure (with or without --quiet: it changes what the run means).
-    for (i, ev) in sc.health.events.iter().enumerate() {
-        if ev.time >= sc.duration {
-            eprintln!(
-                "warning: {}: health[{i}] (A{} at t = {} s) is at or after the run's end ({} s): it never happens",
-                sc.source, ev.actuator, ev.time, sc.duration
-            );
-        }
+    for w in sc.late_health_warnings() {
+        eprintln!("{w}");
     }
     let bar = Progress::new(
         if truth_only {
@@ -701,18 +696,8 @@ fn simulate(
     }
     // A sensor that never sampled (`rate = 1e-300`: one sample per 1e300 s) ran silently in
     // the sweep of 2026-12-24; with or without --quiet, as the event warning above.
-    let never: Vec<String> = (0..rec.measurement_names.len())
-        .filter(|&j| rec.measurements.iter().all(|z| z[j].is_none()))
-        .map(|j| rec.measurement_names[j].clone())
-        .collect();
-    if !never.is_empty() {
-        eprintln!(
-            "warning: {}: measurement(s) {} got no sample in the {} s run: the filter ran without \
-             them (is the sensor's `rate` too low for the run?)",
-            sc.source,
-            reach_cli::samples::first_names(&never),
-            reach::error::Num(sc.duration)
-        );
+    if let Some(w) = report::unsampled_warning(&sc, &rec) {
+        eprintln!("{w}");
     }
     if !quiet {
         match &rec.metrics {

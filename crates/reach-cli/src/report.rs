@@ -346,6 +346,25 @@ pub fn skipped_steps_warning(source: &str, counters: Option<&reach::Counters>) -
     })
 }
 
+/// The warning for measurements that got no sample in the run (`rate = 1e-300`: one sample per
+/// 1e300 s), else None: the filter ran without them. Given by `reach simulate` on stderr with or
+/// without `--quiet`, and by Python's `reach.simulate` through `warnings.warn`, which gave none.
+pub fn unsampled_warning(sc: &Scenario, rec: &RunRecord) -> Option<String> {
+    let never: Vec<String> = (0..rec.measurement_names.len())
+        .filter(|&j| rec.measurements.iter().all(|z| z[j].is_none()))
+        .map(|j| rec.measurement_names[j].clone())
+        .collect();
+    (!never.is_empty()).then(|| {
+        format!(
+            "warning: {}: measurement(s) {} got no sample in the {} s run: the filter ran without \
+             them (is the sensor's `rate` too low for the run?)",
+            sc.source,
+            crate::samples::first_names(&never),
+            reach::error::Num(sc.duration)
+        )
+    })
+}
+
 /// The `summary.json` document.
 pub fn summary_json(sc: &Scenario, rec: &RunRecord, extra: serde_json::Value) -> serde_json::Value {
     use serde_json::json;

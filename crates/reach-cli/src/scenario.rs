@@ -1363,6 +1363,28 @@ impl Scenario {
         }
     }
 
+    /// The warnings for health events at or after the run's end, which never happen: given by
+    /// `reach simulate` on stderr (with or without `--quiet`: they change what the run means)
+    /// and by Python's `reach.simulate` through `warnings.warn`, which gave none.
+    pub fn late_health_warnings(&self) -> Vec<String> {
+        self.health
+            .events
+            .iter()
+            .enumerate()
+            .filter(|(_, ev)| ev.time >= self.duration)
+            .map(|(i, ev)| {
+                format!(
+                    "warning: {}: health[{i}] (A{} at t = {} s) is at or after the run's end ({} \
+                     s): it never happens",
+                    self.source,
+                    ev.actuator,
+                    Num(ev.time),
+                    Num(self.duration)
+                )
+            })
+            .collect()
+    }
+
     /// The stderr warning for an IMU on an actuator whose filter-model segment has fewer than
     /// [`IMU_FILTER_ELEMENTS`] elements: a resolution given explicitly (a left-out one is
     /// already [`default_filter_elements`]). Such a filter runs, but it cannot predict the
