@@ -13,7 +13,11 @@ use reach::error::Num;
 use reach::{EstimatorError, Sample};
 use reach_cli::calibrate::Calibration;
 use reach_cli::lab::Stiffness;
-use reach_cli::log_input::{Feed, LabOptions, late_start_warning};
+use reach_cli::log_input::{
+    Feed, LabOptions, STREAM_PERIOD_INTERVALS, check_period, gap_warning, late_start_warning,
+    median,
+};
+use reach_cli::scenario::Scenario;
 use reach_cli::trial::{TrialHeader, TrialRow};
 
 use crate::convert::{
@@ -100,6 +104,12 @@ pub struct Estimator {
     row: TrialRow,
     z: Vec<f64>,
     present: Vec<bool>,
+    /// For `reach stream`'s period check and gap warning: the scenario, the last accepted
+    /// time, the first sample intervals and whether they were checked.
+    scenario: Scenario,
+    last_t: Option<f64>,
+    intervals: Vec<f64>,
+    period_checked: bool,
 }
 
 #[pymethods]
@@ -158,6 +168,10 @@ impl Estimator {
             },
             z: vec![0.0; m],
             present: vec![false; m],
+            scenario: sc,
+            last_t: None,
+            intervals: Vec::with_capacity(STREAM_PERIOD_INTERVALS),
+            period_checked: false,
         })
     }
 
@@ -185,12 +199,15 @@ impl Estimator {
     ///         `present` a masked array with masked entries, or not of bools), a present value
     ///         that is not finite, a raw output the calibration maps to no finite angle or one
     ///         beyond a full turn, a negative time, or a sample the estimator refuses (time not
-    ///         increasing, a gap beyond `max_gap_s`); the estimator is then unchanged. `t` not a
+    ///         increasing, a gap beyond `max_gap_s`, or the push that completes the first five
+    ///         sample intervals when their median differs from the scenario's `run.dt` by more
+    ///         than 1 %, as `reach stream` refuses such a log); the estimator is then unchanged. `t` not a
     ///         number is a reach.InputTypeError (also a TypeError).
     ///
     /// Warns:
-    ///     UserWarning: the first sample lies more than `max_gap_s` after the gait's t = 0 (as
-    ///         `reach stream` warns of such a log).
+    ///     UserWarning: the first sample lies more than `max_gap_s` after the gait's t = 0, or
+    ///         a sample lies five periods or more after the previous one (as `reach stream`
+    ///         warns of such a log).
     ///     reach.ReachError: the filter failed beyond its recovery.
     #[pyo3(signature = (t, z, present=None))]
     fn push<'py>(
@@ -279,6 +296,26 @@ impl Estimator {
                 return Err(errors::input(format!("{at}: z[{i}]: {why}")));
             }
         }
+        // `reach stream` refuses a log whose first sample intervals differ from run.dt and
+        // warns of long gaps; pushes at 1 s into a 12 Hz estimator ran as gaps, silently. The
+        // interval is kept only once the push is accepted, so a refused one changes nothing.
+        let mut intervals = self.intervals.clone();
+        let mut gap = None;
+        if let Some(prev) = self.last_t.filter(|&p| t > p) {
+            if intervals.len() < STREAM_PERIOD_INTERVALS {
+                intervals.push(t - prev);
+            }
+            if !self.period_checked && intervals.len() == STREAM_PERIOD_INTERVALS {
+                if let Some(m) =
+                    median(&intervals).and_then(|p| check_period(p, &self.scenario).err())
+                {
+                    return Err(errors::input(format!(
+                        "{at}: the first {STREAM_PERIOD_INTERVALS} sample intervals: {m}"
+                    )));
+                }
+            }
+            gap = gap_warning("Estimator.push", None, prev, t, self.scenario.dt);
+        }
         let first = self.est.counters().samples == 0;
         let e = self
             .est
@@ -297,6 +334,12 @@ impl Estimator {
             if let Some(w) = late_start_warning("Estimator.push", self.est.config(), t) {
                 py.import("warnings")?.call_method1("warn", (w,))?;
             }
+        }
+        self.period_checked = intervals.len() == STREAM_PERIOD_INTERVALS;
+        self.intervals = intervals;
+        self.last_t = Some(t);
+        if let Some(w) = gap {
+            py.import("warnings")?.call_method1("warn", (w,))?;
         }
         Ok((health, sd))
     }

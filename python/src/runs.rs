@@ -288,6 +288,18 @@ pub fn replay(
     }
     warn_imu_resolution(py, &opened.scenario)?;
     let log = &opened.log;
+    // `reach replay` warns of a log starting far past the gait's t = 0 (a clock that did not
+    // start with the gait), as Estimator.push does; reach.replay said nothing.
+    let late = log.t.first().and_then(|&t| {
+        reach_cli::log_input::late_start_warning(
+            &log.file,
+            &opts.estimator_config(&opened.scenario),
+            t,
+        )
+    });
+    if let Some(w) = late {
+        warn.call_method1("warn", (w,))?;
+    }
     let r = py
         .detach(|| reach_cli::replay::replay_samples(&opened.scenario, log, &opts))
         .map_err(|e| match e {

@@ -635,3 +635,44 @@ def test_simulate_warns_as_the_cli_of_events_that_never_happen_and_sensors_never
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         reach.simulate({"run": {"duration": 0.2}, "health": []})
+
+
+def test_replay_warns_as_the_cli_of_a_log_starting_far_past_the_gaits_start(tmp_path):
+    """`reach replay` warns of a log whose first sample lies more than 10 s after the gait's
+    t = 0 (Estimator.push too); reach.replay ran it silently."""
+    rows = (TRIALS / "T1.csv").read_text().splitlines()
+    shifted = [rows[0]] + [
+        ",".join([repr(float(r.split(",")[0]) + 1000.0)] + r.split(",")[1:]) for r in rows[1:60]
+    ]
+    log = tmp_path / "late.csv"
+    log.write_text("\n".join(shifted) + "\n")
+    with pytest.warns(UserWarning, match=r"late\.csv: warning: the log starts at t = 1000 s"):
+        reach.replay(log, calibration=TRIALS / "calibration.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        reach.replay(TRIALS / "T1.csv", calibration=TRIALS / "calibration.toml")
+
+
+def test_pushes_at_another_rate_are_refused_and_gaps_warned_as_in_a_stream():
+    """Pushes 1 s apart into the 12 Hz lab estimator ran as 11-sample gaps, silently, where
+    `reach stream` refuses a log whose first five intervals are not run.dt and warns of gaps of
+    five periods or more. The refused push leaves the estimator unchanged; a missing sample or
+    two is no other rate."""
+    est = reach.Estimator("ucsd-3")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for k in range(5):
+            est.push(float(k), [0.1, 0.1, 0.1])
+    with pytest.raises(
+        reach.InputError,
+        match=r"^push at t = 5 s: the first 5 sample intervals: median sample period 1 s differs "
+        r"from the scenario's run\.dt = 0\.0833333333333 s",
+    ):
+        est.push(5.0, [0.1, 0.1, 0.1])
+    assert est.counters()["samples"] == 5
+    est = reach.Estimator("ucsd-3")
+    times = [k / 12 for k in range(4)] + [9 / 12] + [k / 12 for k in range(10, 14)]
+    with pytest.warns(UserWarning, match=r"Estimator\.push: warning: a gap of 0\.500 s \(6 sample periods\) before t = 0\.75 s"):
+        for t in times:
+            est.push(t, [0.1, 0.1, 0.1])
+    assert est.counters()["samples"] == len(times)
