@@ -26,7 +26,8 @@ use crate::errors;
 ///         the simulator sub-steps inside it for stability.
 ///
 /// Raises:
-///     reach.InputError: unknown preset, invalid design or step (`dt` not a number: a
+///     reach.InputError: unknown preset, invalid design (more than 1000 elements in all, as
+///         a scenario's truth), or invalid step (`dt` not a number: a
 ///         reach.InputTypeError, also a TypeError).
 #[pyclass(module = "reach")]
 pub struct Fish {
@@ -77,6 +78,17 @@ impl Fish {
         // dt = 1e-300 every step left every coordinate unchanged and the fish never moved.
         if dt.is_finite() && dt > 0.0 {
             reach::config::check_dt(dt).map_err(|reason| errors::input(format!("dt: {reason}")))?;
+        }
+        // The bound a scenario's truth has: building the model forms dense matrices of its
+        // DOF, and a design of 8000 elements raised a PanicException allocating 4.6 GB (at the
+        // former 100 000 per segment the process would have aborted).
+        let elements: usize = design.segments.iter().map(|s| s.elements).sum();
+        if elements > reach::config::MAX_TRUTH_ELEMENTS {
+            return Err(errors::input(format!(
+                "design: {elements} elements in all, at most {} (a scenario's truth has the same \
+                 bound: the model's stability analysis forms dense matrices of its DOF)",
+                reach::config::MAX_TRUTH_ELEMENTS
+            )));
         }
         let model = Model::new(&design).map_err(errors::input)?;
         // The sub-step limit comes from the design as much as from dt: say so, and print dt as

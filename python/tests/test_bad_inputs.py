@@ -676,3 +676,21 @@ def test_pushes_at_another_rate_are_refused_and_gaps_warned_as_in_a_stream():
         for t in times:
             est.push(t, [0.1, 0.1, 0.1])
     assert est.counters()["samples"] == len(times)
+
+
+def test_a_fish_design_beyond_the_truths_element_bound_is_refused_before_it_is_built():
+    """A design of 8000 elements raised a PanicException allocating 4.6 GB for the model's
+    dense matrices (each segment allowed 100 000); a scenario's truth is bounded at 1000
+    elements in all, and so is a Fish now."""
+    seg = {
+        "kind": "actuator",
+        "length": 0.2,
+        "elements": 8000,
+        "youngs_modulus": 1e5,
+        "density": 1000.0,
+        "section": {"shape": "circle", "diameter": 0.05},
+    }
+    with pytest.raises(reach.InputError, match=r"^design: 8000 elements in all, at most 1000"):
+        reach.Fish({"name": "fine", "segments": [seg]})
+    with pytest.raises(reach.InputError, match=r"^design: 1001 elements in all"):
+        reach.Fish({"name": "fine", "segments": [{**seg, "elements": 1000}, {**seg, "elements": 1}]})
