@@ -2892,3 +2892,36 @@ fn a_measurement_beyond_its_full_range_is_a_bad_row() {
         "the simulated table",
     );
 }
+
+/// A trial log's `health_i` with an empty cell is refused by `replay`, naming the column and
+/// the time: the cell was read as NaN, and the run was rated "poor" with an RMS of null.
+#[test]
+fn an_empty_health_cell_is_refused_by_replay() {
+    let dir = scratch("refusals-empty-health");
+    let text = head_of_t1(24);
+    let log: String = text
+        .lines()
+        .enumerate()
+        .map(|(k, l)| {
+            let mut cells: Vec<&str> = l.split(',').collect();
+            if k == 5 {
+                cells[5] = "";
+            }
+            format!("{}\n", cells.join(","))
+        })
+        .collect();
+    let path = dir.join("gap.csv");
+    std::fs::write(&path, log).unwrap();
+    let cal = trials().join("calibration.toml");
+    let args = ["--calibration".as_ref(), cal.as_os_str()];
+    let e = status(
+        &replay_quiet(&path, &args, &dir.join("o")),
+        2,
+        "empty health_2",
+    );
+    assert!(
+        e.contains("gap.csv: column health_2: empty at t = 0.333333 s (1 of 24 rows)"),
+        "{e}"
+    );
+    assert!(!dir.join("o").exists());
+}

@@ -13,6 +13,7 @@
 
 use std::time::Instant;
 
+use reach::error::Num;
 use reach::metrics;
 use reach::{Estimator, EstimatorError, RunRecord, Sample, TruthSample};
 
@@ -110,6 +111,24 @@ pub fn replay_samples_with_progress(
             crate::samples::first_names(&log.names),
             log.len()
         )));
+    }
+    // The metrics compare the estimate with the known health on every sample: an empty
+    // `health_i` cell was read as NaN, and the run was rated "poor" with an RMS of null.
+    if let Some(h) = &log.health {
+        let empty = |i: usize| h.iter().filter(|row| row[i].is_nan()).count();
+        if let Some((i, k)) = (0..h.first().map_or(0, Vec::len))
+            .find_map(|i| h.iter().position(|row| row[i].is_nan()).map(|k| (i, k)))
+        {
+            return Err(input(format!(
+                "column health_{}: empty at t = {} s ({} of {} rows): the metrics compare the \
+                 estimate with the known health on every row; fill it in, or leave the \
+                 health_i columns out",
+                i + 1,
+                Num(log.t[k]),
+                empty(i),
+                log.len()
+            )));
+        }
     }
     let cfg = opts.estimator_config(base);
     let mut est = Estimator::from_config(&cfg).map_err(|e| match e {
