@@ -2925,3 +2925,51 @@ fn an_empty_health_cell_is_refused_by_replay() {
     );
     assert!(!dir.join("o").exists());
 }
+
+/// `fit-stiffness` refuses a log whose known health it cannot use, before the fit: an empty
+/// `health_i` cell made every fitted amplitude NaN and the error blamed the sensor, and a health
+/// that changes during the log was fitted as the first row's, silently.
+#[test]
+fn fit_stiffness_refuses_an_empty_or_changing_health() {
+    let dir = scratch("refusals-fit-health");
+    let text = std::fs::read_to_string(trials().join("T1.csv")).unwrap();
+    let edit = |f: &dyn Fn(usize, &mut Vec<String>)| -> String {
+        text.lines()
+            .enumerate()
+            .map(|(k, l)| {
+                let mut cells: Vec<String> = l.split(',').map(str::to_string).collect();
+                if k > 0 {
+                    f(k, &mut cells);
+                }
+                format!("{}\n", cells.join(","))
+            })
+            .collect()
+    };
+    for (name, log, says) in [
+        (
+            "empty",
+            edit(&|k, c| {
+                if k == 1 {
+                    c[4].clear();
+                }
+            }),
+            "column health_1: empty at t = 0 s: the fit simulates the fish at the log's known health",
+        ),
+        (
+            "changing",
+            edit(&|k, c| {
+                if k > 150 {
+                    c[4] = "0.2".into();
+                }
+            }),
+            "column health_1: changes from 1 to 0.2 at t = 12.5 s",
+        ),
+    ] {
+        let path = dir.join(format!("{name}.csv"));
+        std::fs::write(&path, log).unwrap();
+        let out = dir.join("s.toml");
+        let e = status(&fit_calibrated(&path, Some(&out), &[]), 2, name);
+        assert!(e.contains(says), "{e}");
+        assert!(!out.exists());
+    }
+}

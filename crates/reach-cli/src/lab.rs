@@ -19,6 +19,7 @@
 //! number of frames. The true stiffness scales, the generating quadratics, the delay and the
 //! seeds go to a sidecar `FILE.truth.toml` (a comment line in the CSV would break readers).
 
+use reach::error::Num;
 use std::f64::consts::PI;
 use std::path::Path;
 
@@ -590,6 +591,44 @@ pub struct FitInputs {
     /// Start of the fitted window: after the pump ramp-up and one more wave period of
     /// transient. Units: s.
     pub t_start: f64,
+}
+
+/// Refuse a log whose known health the fit cannot use: [`fit_inputs`] simulates the fish at
+/// the first row's health for the whole log, so an empty `health_i` cell (NaN) made every
+/// fitted amplitude NaN, blamed on the sensor, and a health that changes during the log
+/// (a failure at t = 12.5 s) was fitted as constant, silently.
+pub fn check_fit_health(log: &crate::trial::TrialLog) -> Result<(), String> {
+    let Some(first) = log.rows.first().and_then(|r| r.health.as_ref()) else {
+        return Ok(());
+    };
+    for row in &log.rows {
+        let Some(h) = &row.health else { continue };
+        for (i, (&v, &v0)) in h.iter().zip(first).enumerate() {
+            if v.is_nan() {
+                return Err(format!(
+                    "{}: column health_{}: empty at t = {} s: the fit simulates the fish at the \
+                     log's known health; fill it in, or leave the health_i columns out (full \
+                     health)",
+                    log.file,
+                    i + 1,
+                    Num(row.t)
+                ));
+            }
+            if v != v0 {
+                return Err(format!(
+                    "{}: column health_{}: changes from {} to {} at t = {} s: the fit simulates \
+                     the fish at one health for the whole log; fit a trial at constant health \
+                     (normally full health)",
+                    log.file,
+                    i + 1,
+                    Num(v0),
+                    Num(v),
+                    Num(row.t)
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The [`FitInputs`] of a trial log whose measurements lag by `delay_s` (s).

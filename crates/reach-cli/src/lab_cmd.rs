@@ -495,6 +495,7 @@ pub(crate) fn fit_stiffness(
             z.len()
         )));
     }
+    lab::check_fit_health(&log).map_err(|m| bad_input(anyhow::anyhow!(m)))?;
     let FitInputs { health, t, t_start } = lab::fit_inputs(&sc, &log, delay_s);
     // The fit compares fundamental amplitudes and phases over whole gait periods after the
     // pump's ramp: a log that ends before one such period holds nothing to fit.
