@@ -2534,3 +2534,442 @@ fn a_stiffness_scale_beyond_a_thousandfold_is_refused_naming_it() {
         "scales within the range",
     );
 }
+
+// The third sweep (2026-12-24): leftovers of the second and values nobody had tried.
+
+/// A step below a nanosecond is refused naming `run.dt`, whatever the duration: with
+/// `duration = dt = 1e-300` the steps stayed under the bound and the run wrote times of 300
+/// digits. A nanosecond itself is a step.
+#[test]
+fn a_step_below_a_nanosecond_is_refused_even_when_the_run_is_as_short() {
+    let dir = scratch("refusals-sub-ns-dt");
+    for (i, run) in [
+        "duration = 1e-300\ndt = 1e-300",
+        "duration = 1e-6\ndt = 1e-10",
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let out = dir.join(format!("o{i}"));
+        let o = simulate_toml(&dir, "tiny", &format!("[run]\n{run}\n"), &out, &[]);
+        let e = status(&o, 2, run);
+        assert!(
+            e.contains("field `run.dt`:") && e.contains("shorter than the shortest step, 1e-9 s"),
+            "{e}"
+        );
+        assert!(e.len() < 400, "{e}");
+        assert!(!out.exists());
+    }
+    let o = simulate_toml(
+        &dir,
+        "ns",
+        "[run]\nduration = 1e-8\ndt = 1e-9\n[[health]]\nactuator = 1\ntime = 0.0\nvalue = 0.5\n",
+        &dir.join("ns"),
+        &[],
+    );
+    status(&o, 0, "dt = 1e-9");
+}
+
+/// A noise variance below a double's resolution over the quantity's full range (an sd of
+/// 1.4e-15 rad for a bend sensor) is refused naming the field: 1e-300 was accepted, changed no
+/// bit of a reading, and as the filter's R made every update lean on the filter's jitter (the
+/// run was the same for 1e-300 as for 5e-324). The smallest variance itself is accepted.
+#[test]
+fn a_noise_below_a_doubles_resolution_is_refused_naming_the_field() {
+    let dir = scratch("refusals-tiny-noise");
+    for (key, value, says) in [
+        (
+            "covariance",
+            "[1e-300]",
+            "sensors[0].covariance`: component 0",
+        ),
+        (
+            "filter_covariance",
+            "[1e-300]",
+            "sensors[0].filter_covariance`: component 0",
+        ),
+        (
+            "covariance",
+            "[1.0, 1e-30, 1.0]",
+            "sensors[0].covariance`: component 1",
+        ),
+    ] {
+        let kind = if value.contains(',') { "imu" } else { "bend" };
+        let toml = format!(
+            "[run]\nduration = 0.2\n[[sensors]]\nkind = \"{kind}\"\nactuators = [1]\n{key} = {value}\n"
+        );
+        let out = dir.join("o");
+        let e = status(&simulate_toml(&dir, "noise", &toml, &out, &[]), 2, &toml);
+        assert!(
+            e.contains(says) && e.contains("less than the smallest noise such a sensor can have"),
+            "{e}"
+        );
+        assert!(!out.exists());
+    }
+    let toml = "[run]\nduration = 0.2\n[[sensors]]\nkind = \"bend\"\nactuators = [1, 2, 3, 4, 5]\n\
+                covariance = [2e-30]\n";
+    status(
+        &simulate_toml(&dir, "least", toml, &dir.join("least"), &[]),
+        0,
+        "the least variance",
+    );
+}
+
+/// Health bounds beyond ±10 are refused naming `filter.health_bounds`: `[0, 1e300]` was
+/// accepted, and with `initial_health = 1e300` the filter failed on every step while the run
+/// exited 0 with an RMS of inf.
+#[test]
+fn health_bounds_beyond_tenfold_are_refused() {
+    let dir = scratch("refusals-health-bounds");
+    for bounds in ["[-1e300, 1e300]", "[0.0, 1e300]", "[-11.0, 1.5]"] {
+        let toml = format!("[run]\nduration = 0.2\n[filter]\nhealth_bounds = {bounds}\n");
+        let out = dir.join("o");
+        let e = status(&simulate_toml(&dir, "hb", &toml, &out, &[]), 2, bounds);
+        assert!(
+            e.contains("field `filter.health_bounds`:") && e.contains("reaches beyond ±10"),
+            "{e}"
+        );
+        assert!(!out.exists());
+    }
+    let toml = "[run]\nduration = 0.2\n[filter]\nhealth_bounds = [-10.0, 10.0]\n";
+    status(
+        &simulate_toml(&dir, "ten", toml, &dir.join("ten"), &[]),
+        0,
+        "bounds of ±10",
+    );
+}
+
+/// `[output] formats = []` asks for none of the optional files: the run writes `summary.json`
+/// alone (its metrics, for a sweep that wants no series), and `--plot` still adds the figures.
+#[test]
+fn an_empty_formats_list_writes_the_summary_alone() {
+    let dir = scratch("refusals-no-formats");
+    let toml = "[run]\nduration = 0.3\n[output]\nformats = []\n";
+    let out = dir.join("o");
+    status(
+        &simulate_toml(&dir, "none", toml, &out, &[]),
+        0,
+        "formats = []",
+    );
+    assert_eq!(names(&out), ["summary.json"]);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(s["rms"].is_number(), "{s}");
+    let plotted = dir.join("p");
+    status(
+        &simulate_toml(&dir, "none", toml, &plotted, &["--plot"]),
+        0,
+        "formats = [] --plot",
+    );
+    assert_eq!(names(&plotted), ["health.svg", "nis.svg", "summary.json"]);
+    let twice = dir.join("t");
+    let toml = "[run]\nduration = 0.3\n[output]\nformats = [\"csv\", \"csv\"]\n";
+    status(
+        &simulate_toml(&dir, "twice", toml, &twice, &[]),
+        0,
+        "csv twice",
+    );
+    assert_eq!(
+        names(&twice),
+        [
+            "alarms.csv",
+            "estimate.csv",
+            "measurements.csv",
+            "metrics.csv",
+            "summary.json",
+            "truth.csv"
+        ]
+    );
+}
+
+/// A Slurm array larger than the study (`--shard 4/4` of the consistency study's 3 runs) gives
+/// an empty shard: it exits 0 writing `study.json` alone, warns naming the counts, and the merge
+/// takes it with the others (before, it finished silently with `--quiet`).
+#[test]
+fn a_shard_past_the_studys_runs_is_empty_and_merges() {
+    let dir = scratch("refusals-empty-shard");
+    let shard = |i: usize| {
+        reach()
+            .args([
+                "study",
+                "consistency",
+                "--quiet",
+                "--duration",
+                "0.2",
+                "--jobs",
+                "1",
+            ])
+            .args(["--shard", &format!("{i}/4"), "--out"])
+            .arg(dir.join(format!("s{i}")))
+            .output()
+            .unwrap()
+    };
+    for i in 1..=3 {
+        status(&shard(i), 0, &format!("shard {i}/4"));
+    }
+    let e = status(&shard(4), 0, "shard 4/4");
+    assert!(
+        e.contains("shard 4/4 holds none of the study's 3 runs"),
+        "{e}"
+    );
+    assert_eq!(names(&dir.join("s4/consistency")), ["runs", "study.json"]);
+    assert!(names(&dir.join("s4/consistency/runs")).is_empty());
+    // Run again (a resubmitted task): the same empty shard.
+    status(&shard(4), 0, "shard 4/4 again");
+    let mut merge = reach();
+    merge.args(["study", "merge", "--out"]).arg(dir.join("m"));
+    for i in 1..=4 {
+        merge.arg(dir.join(format!("s{i}/consistency")));
+    }
+    status(&merge.output().unwrap(), 0, "merge with the empty shard");
+    let rows = std::fs::read_to_string(dir.join("m/runs.csv")).unwrap();
+    assert_eq!(rows.lines().count(), 4, "{rows}");
+}
+
+/// `[gait] tau_offset` is refused while `c_o` is 0 (the `linear` preset's, or given): the offset
+/// torque is c_o × tau_offset, so `tau_offset = [1e300, ...]` ran as if left out. With a
+/// turning preset's c_o it is the offset.
+#[test]
+fn a_torque_offset_without_its_gain_is_refused() {
+    let dir = scratch("refusals-tau-offset");
+    for (gait, says) in [
+        (
+            "tau_offset = [1e300, 0, 0, 0, 0]",
+            "the `linear` preset's c_o",
+        ),
+        (
+            "preset = \"turn-low\"\nc_o = 0.0\ntau_offset = [1, 0, 0, 0, 0]",
+            "c_o given as 0",
+        ),
+    ] {
+        let toml = format!("[run]\nduration = 0.2\n[gait]\n{gait}\n");
+        let out = dir.join("o");
+        let e = status(&simulate_toml(&dir, "g", &toml, &out, &[]), 2, gait);
+        assert!(
+            e.contains("field `gait.tau_offset`: has no effect with gait.c_o = 0")
+                && e.contains(says),
+            "{e}"
+        );
+        assert!(!out.exists());
+    }
+    let toml =
+        "[run]\nduration = 0.2\n[gait]\npreset = \"turn-low\"\ntau_offset = [1, 0, 0, 0, 0]\n";
+    status(
+        &simulate_toml(&dir, "turn", toml, &dir.join("turn"), &[]),
+        0,
+        "an offset with c_o",
+    );
+}
+
+/// `[truth] safety = 1e-300` is refused naming `truth`, with the sub-step count in exponent
+/// form: the message printed it with all its 300 digits.
+#[test]
+fn a_tiny_safety_factor_names_the_sub_steps_in_exponent_form() {
+    let dir = scratch("refusals-tiny-safety");
+    for section in ["truth", "filter_model"] {
+        let toml = format!("[run]\nduration = 0.2\n[{section}]\nsafety = 1e-300\n");
+        let e = status(
+            &simulate_toml(&dir, "safety", &toml, &dir.join("o"), &[]),
+            2,
+            section,
+        );
+        assert!(
+            e.contains(&format!("field `{section}`: a model of"))
+                && e.contains("e30")
+                && e.contains("sub-steps per 0.01 s step"),
+            "{e}"
+        );
+        assert!(e.len() < 500, "{e}");
+    }
+}
+
+/// A trial log's `health_i` above ten times full torque is a bad row naming its line and
+/// column, and asks whether the column is in percent: `health_1 = 1e300` was accepted and the
+/// metrics' RMS overflowed to null; a lab logging 100 for a healthy pump gave RMS 99. Ten itself
+/// is a health.
+#[test]
+fn a_logged_health_above_tenfold_is_a_bad_row() {
+    let dir = scratch("refusals-log-health");
+    let with_health = |v: &str| -> String {
+        let text = head_of_t1(24);
+        let mut lines = text.lines();
+        let mut out = format!("{}\n", lines.next().unwrap());
+        for (k, l) in lines.enumerate() {
+            let mut cells: Vec<&str> = l.split(',').collect();
+            if k == 3 {
+                cells[4] = v;
+            }
+            out.push_str(&cells.join(","));
+            out.push('\n');
+        }
+        out
+    };
+    let cal = trials().join("calibration.toml");
+    let args = ["--calibration".as_ref(), cal.as_os_str()];
+    for v in ["1e300", "100"] {
+        let log = dir.join("h.csv");
+        std::fs::write(&log, with_health(v)).unwrap();
+        let e = status(&replay_quiet(&log, &args, &dir.join("o")), 2, v);
+        assert!(
+            e.contains("line 5: column health_1")
+                && e.contains(&format!("health {v} is more than 10 times full torque"))
+                && e.contains("in percent?"),
+            "{e}"
+        );
+        assert!(!dir.join("o").exists());
+    }
+    let log = dir.join("ten.csv");
+    std::fs::write(&log, with_health("10")).unwrap();
+    status(&replay_quiet(&log, &args, &dir.join("ten")), 0, "health 10");
+}
+
+/// A measurement table's IMU or GPS value beyond its quantity's full range (1000 m/s², 100
+/// rad/s, 10 km) is a bad row naming line and column, as a bend angle beyond a full turn is:
+/// `imu_2_ax = 1e300` made the filter fail on every step of a replay that exited 0. The
+/// simulation's own table replays.
+#[test]
+fn a_measurement_beyond_its_full_range_is_a_bad_row() {
+    let dir = scratch("refusals-measurement-range");
+    let sc = dir.join("imu-gps.toml");
+    std::fs::write(
+        &sc,
+        "[run]\nduration = 0.3\n[[sensors]]\nkind = \"imu\"\nactuators = [2]\n\
+         [[sensors]]\nkind = \"gps\"\n",
+    )
+    .unwrap();
+    let sim = dir.join("sim");
+    let o = reach()
+        .args(["simulate", "--quiet", "--config"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(&sim)
+        .output()
+        .unwrap();
+    status(&o, 0, "simulate");
+    let table = std::fs::read_to_string(sim.join("measurements.csv")).unwrap();
+    assert!(
+        table.starts_with("t,imu_2_ax,imu_2_ay,imu_2_wz,gps_x,gps_y\n"),
+        "{table}"
+    );
+    let args = ["--config".as_ref(), sc.as_os_str()];
+    for (col, v, says) in [
+        (
+            1,
+            "1e300",
+            "column imu_2_ax: an acceleration of 1e300 m/s² lies beyond ±1000 m/s²",
+        ),
+        (
+            3,
+            "-200",
+            "column imu_2_wz: a yaw rate of -200 rad/s lies beyond ±100 rad/s",
+        ),
+        (
+            4,
+            "20000",
+            "column gps_x: a GPS position of 20000 m lies beyond ±10000 m",
+        ),
+    ] {
+        let bad: String = table
+            .lines()
+            .enumerate()
+            .map(|(k, l)| {
+                let mut cells: Vec<&str> = l.split(',').collect();
+                if k == 3 {
+                    cells[col] = v;
+                }
+                format!("{}\n", cells.join(","))
+            })
+            .collect();
+        let log = dir.join("bad.csv");
+        std::fs::write(&log, bad).unwrap();
+        let e = status(&replay_quiet(&log, &args, &dir.join("o")), 2, says);
+        assert!(e.contains("line 4: ") && e.contains(says), "{e}");
+        assert!(!dir.join("o").exists());
+    }
+    status(
+        &replay_quiet(&sim.join("measurements.csv"), &args, &dir.join("ok")),
+        0,
+        "the simulated table",
+    );
+}
+
+/// A trial log's `health_i` with an empty cell is refused by `replay`, naming the column and
+/// the time: the cell was read as NaN, and the run was rated "poor" with an RMS of null.
+#[test]
+fn an_empty_health_cell_is_refused_by_replay() {
+    let dir = scratch("refusals-empty-health");
+    let text = head_of_t1(24);
+    let log: String = text
+        .lines()
+        .enumerate()
+        .map(|(k, l)| {
+            let mut cells: Vec<&str> = l.split(',').collect();
+            if k == 5 {
+                cells[5] = "";
+            }
+            format!("{}\n", cells.join(","))
+        })
+        .collect();
+    let path = dir.join("gap.csv");
+    std::fs::write(&path, log).unwrap();
+    let cal = trials().join("calibration.toml");
+    let args = ["--calibration".as_ref(), cal.as_os_str()];
+    let e = status(
+        &replay_quiet(&path, &args, &dir.join("o")),
+        2,
+        "empty health_2",
+    );
+    assert!(
+        e.contains("gap.csv: column health_2: empty at t = 0.333333 s (1 of 24 rows)"),
+        "{e}"
+    );
+    assert!(!dir.join("o").exists());
+}
+
+/// `fit-stiffness` refuses a log whose known health it cannot use, before the fit: an empty
+/// `health_i` cell made every fitted amplitude NaN and the error blamed the sensor, and a health
+/// that changes during the log was fitted as the first row's, silently.
+#[test]
+fn fit_stiffness_refuses_an_empty_or_changing_health() {
+    let dir = scratch("refusals-fit-health");
+    let text = std::fs::read_to_string(trials().join("T1.csv")).unwrap();
+    let edit = |f: &dyn Fn(usize, &mut Vec<String>)| -> String {
+        text.lines()
+            .enumerate()
+            .map(|(k, l)| {
+                let mut cells: Vec<String> = l.split(',').map(str::to_string).collect();
+                if k > 0 {
+                    f(k, &mut cells);
+                }
+                format!("{}\n", cells.join(","))
+            })
+            .collect()
+    };
+    for (name, log, says) in [
+        (
+            "empty",
+            edit(&|k, c| {
+                if k == 1 {
+                    c[4].clear();
+                }
+            }),
+            "column health_1: empty at t = 0 s: the fit simulates the fish at the log's known health",
+        ),
+        (
+            "changing",
+            edit(&|k, c| {
+                if k > 150 {
+                    c[4] = "0.2".into();
+                }
+            }),
+            "column health_1: changes from 1 to 0.2 at t = 12.5 s",
+        ),
+    ] {
+        let path = dir.join(format!("{name}.csv"));
+        std::fs::write(&path, log).unwrap();
+        let out = dir.join("s.toml");
+        let e = status(&fit_calibrated(&path, Some(&out), &[]), 2, name);
+        assert!(e.contains(says), "{e}");
+        assert!(!out.exists());
+    }
+}

@@ -568,3 +568,129 @@ def test_a_bool_or_bytes_where_numbers_belong_is_refused_not_read_as_1():
     est.push(0.0, [0.0, 1, np.float32(0.5)])
     est.push(1 / 12, memoryview(np.zeros(3)))
     assert est.counters()["samples"] == 2
+
+
+def test_a_fish_step_below_a_nanosecond_is_refused():
+    """Fish(dt=1e-300) was accepted, and no step moved a coordinate of the body by one bit: the
+    estimator's shortest step (reach::config::MIN_DT, 1e-9 s) bounds it as it bounds a
+    scenario's run.dt, and a nanosecond itself is a step."""
+    for dt in [1e-300, 5e-324, 1e-10]:
+        with pytest.raises(reach.InputError, match=r"^dt: .* is shorter than the shortest step, 1e-9 s"):
+            reach.Fish(dt=dt)
+    fish = reach.Fish(dt=1e-9)
+    assert fish.step([0.0] * fish.n_actuators) == pytest.approx(1e-9)
+    with pytest.raises(reach.InputError, match=r"field `run.dt`: 1e-300 s is shorter"):
+        reach.simulate({"run": {"duration": 1e-300, "dt": 1e-300}})
+
+
+def test_noise_and_health_bounds_beyond_their_range_are_refused_as_in_the_cli():
+    """A variance of 1e-300 (below a double's resolution over the sensor's range) and health
+    bounds of ±1e300 were accepted; the scenario refuses them for Python as for the CLI."""
+    bend = {"kind": "bend", "actuators": [1, 2, 3, 4, 5]}
+    cases = [
+        ({"sensors": [{**bend, "covariance": [1e-300]}]}, r"sensors\[0\].covariance`: component 0"),
+        (
+            {"sensors": [{**bend, "filter_covariance": [1e-300]}]},
+            r"sensors\[0\].filter_covariance`: component 0",
+        ),
+        ({"filter": {"health_bounds": [-1e300, 1e300]}}, r"filter.health_bounds`: .* beyond ±10"),
+    ]
+    for scenario, message in cases:
+        with pytest.raises(reach.InputError, match=message):
+            reach.simulate({"run": {"duration": 0.1}, **scenario})
+
+
+def test_an_infinite_or_uncalibratable_reading_is_refused_as_in_a_log():
+    """push(t, [inf, ...]) and, with a calibration, a raw output it maps to no finite angle
+    (1e200) were taken for missing readings, even marked present, where `reach stream` refuses
+    the row. They are refused naming z[i]; NaN and masked entries stay missing readings."""
+    est = reach.Estimator("ucsd-3")
+    for z in ([np.inf, 0.0, 0.0], [0.0, 0.0, -np.inf]):
+        with pytest.raises(reach.InputError, match=r"^push at t = 0 s: z\[\d\] = -?inf is not finite"):
+            est.push(0.0, z)
+    assert est.counters()["samples"] == 0
+    est.push(0.0, [np.nan, 0.0, 0.0])
+    est.push(1 / 12, np.ma.masked_array([np.inf, 0.0, 0.0], mask=[True, False, False]))
+    est.push(2 / 12, [np.inf, 0.0, 0.0], [False, True, True])
+    cal = reach.Estimator("ucsd-3", calibration=TRIALS / "calibration.toml")
+    for present in (None, [True] * 3):
+        with pytest.raises(
+            reach.InputError,
+            match=r"z\[0\]: 1e200 gives no finite angle through the calibration's sensor\[0\]",
+        ):
+            cal.push(0.0, [1e200, 1.5, 1.5], present)
+    assert cal.counters()["samples"] == 0
+    cal.push(0.0, [1.5, 1.5, 1.5])
+
+
+def test_simulate_warns_as_the_cli_of_events_that_never_happen_and_sensors_never_read():
+    """`reach simulate` warns of a health event at or after the run's end and of a measurement
+    that got no sample (`rate = 1e-300`); reach.simulate ran both silently. It now gives the
+    CLI's text through warnings.warn (times printed short: 1e300, not 301 digits)."""
+    with pytest.warns(UserWarning, match=r"health\[0\] \(A1 at t = 1e300 s\) is at or after the run's end \(0.2 s\)"):
+        reach.simulate({"run": {"duration": 0.2}, "health": [{"actuator": 1, "time": 1e300, "value": 0.5}]})
+    sensors = [{"kind": "bend", "actuators": [1, 2, 3, 4, 5]}, {"kind": "gps", "rate": 1e-300}]
+    with pytest.warns(UserWarning, match=r"measurement\(s\) gps_x, gps_y got no sample in the 0.2 s run"):
+        reach.simulate({"run": {"duration": 0.2}, "health": [], "sensors": sensors})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        reach.simulate({"run": {"duration": 0.2}, "health": []})
+
+
+def test_replay_warns_as_the_cli_of_a_log_starting_far_past_the_gaits_start(tmp_path):
+    """`reach replay` warns of a log whose first sample lies more than 10 s after the gait's
+    t = 0 (Estimator.push too); reach.replay ran it silently."""
+    rows = (TRIALS / "T1.csv").read_text().splitlines()
+    shifted = [rows[0]] + [
+        ",".join([repr(float(r.split(",")[0]) + 1000.0)] + r.split(",")[1:]) for r in rows[1:60]
+    ]
+    log = tmp_path / "late.csv"
+    log.write_text("\n".join(shifted) + "\n")
+    with pytest.warns(UserWarning, match=r"late\.csv: warning: the log starts at t = 1000 s"):
+        reach.replay(log, calibration=TRIALS / "calibration.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        reach.replay(TRIALS / "T1.csv", calibration=TRIALS / "calibration.toml")
+
+
+def test_pushes_at_another_rate_are_refused_and_gaps_warned_as_in_a_stream():
+    """Pushes 1 s apart into the 12 Hz lab estimator ran as 11-sample gaps, silently, where
+    `reach stream` refuses a log whose first five intervals are not run.dt and warns of gaps of
+    five periods or more. The refused push leaves the estimator unchanged; a missing sample or
+    two is no other rate."""
+    est = reach.Estimator("ucsd-3")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for k in range(5):
+            est.push(float(k), [0.1, 0.1, 0.1])
+    with pytest.raises(
+        reach.InputError,
+        match=r"^push at t = 5 s: the first 5 sample intervals: median sample period 1 s differs "
+        r"from the scenario's run\.dt = 0\.0833333333333 s",
+    ):
+        est.push(5.0, [0.1, 0.1, 0.1])
+    assert est.counters()["samples"] == 5
+    est = reach.Estimator("ucsd-3")
+    times = [k / 12 for k in range(4)] + [9 / 12] + [k / 12 for k in range(10, 14)]
+    with pytest.warns(UserWarning, match=r"Estimator\.push: warning: a gap of 0\.500 s \(6 sample periods\) before t = 0\.75 s"):
+        for t in times:
+            est.push(t, [0.1, 0.1, 0.1])
+    assert est.counters()["samples"] == len(times)
+
+
+def test_a_fish_design_beyond_the_truths_element_bound_is_refused_before_it_is_built():
+    """A design of 8000 elements raised a PanicException allocating 4.6 GB for the model's
+    dense matrices (each segment allowed 100 000); a scenario's truth is bounded at 1000
+    elements in all, and so is a Fish now."""
+    seg = {
+        "kind": "actuator",
+        "length": 0.2,
+        "elements": 8000,
+        "youngs_modulus": 1e5,
+        "density": 1000.0,
+        "section": {"shape": "circle", "diameter": 0.05},
+    }
+    with pytest.raises(reach.InputError, match=r"^design: 8000 elements in all, at most 1000"):
+        reach.Fish({"name": "fine", "segments": [seg]})
+    with pytest.raises(reach.InputError, match=r"^design: 1001 elements in all"):
+        reach.Fish({"name": "fine", "segments": [{**seg, "elements": 1000}, {**seg, "elements": 1}]})
