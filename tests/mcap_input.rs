@@ -270,7 +270,9 @@ actuators = [3]
 /// A GPS (or motion-capture) position as `geometry_msgs/msg/PoseStamped` from mcap-ros2-support,
 /// or as `PointStamped` written here, on the default topic `/gps` at its own 10 Hz beside an IMU
 /// on `/imu_3` at 100 Hz: both bags replay like the CSV of the same samples (≤ 1e-9, as above).
-/// A `/gps` topic of another type is refused naming the types it needs.
+/// A `/gps` topic of another type is refused naming the types it needs; a fix 20 km out or an
+/// acceleration of 5000 m/s² (beyond the full ranges a measurement table is held to) is refused
+/// naming the topic and field.
 #[test]
 fn a_bag_of_gps_poses_or_points_replays_like_the_csv() {
     let (dir, sc, _, csv) = simulated_samples("mcap-input-gps", GPS_SCENARIO);
@@ -345,6 +347,33 @@ fn a_bag_of_gps_poses_or_points_replays_like_the_csv() {
             ),
         "{e}"
     );
+    let first = |topic: &str| msgs.iter().position(|m| m.0 == topic).unwrap();
+    for (name, topic, data, want) in [
+        (
+            "far",
+            "/gps",
+            cdr(&PointStamped::planar(msgs[first("/gps")].2, 2e4, 0.0)),
+            "point.x: a GPS position of 20000 m lies beyond ±10000 m",
+        ),
+        (
+            "hard",
+            "/imu_3",
+            cdr(&Imu::planar(msgs[first("/imu_3")].2, 5000.0, 0.0, 0.0)),
+            "linear_acceleration.x: an acceleration of 5000 m/s² lies beyond ±1000 m/s²",
+        ),
+    ] {
+        let mut bad = msgs.clone();
+        bad[first(topic)].3 = data;
+        let bag = dir.join(format!("{name}.mcap"));
+        write_bag(&bag, &bad);
+        let o = replay(&bag, Some(&sc), &dir.join(format!("from-{name}")), &[]);
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{name}: {e}");
+        assert!(
+            e.contains(&format!("topic {topic}")) && e.contains(want),
+            "{name}: {e}"
+        );
+    }
 }
 
 /// A bag of the samples replays like the CSV of the same samples (≤ 1e-9); shuffled messages
@@ -386,7 +415,8 @@ fn ros2_bag_of_bend_topics_replays_like_the_csv_in_any_order() {
 /// degrees keeps about 1e-9 m; pymap3d iterates its inverse to a tolerance) and the CSV's
 /// health to 1e-6, and the fixless messages are counted on stderr, not read as (0°, 0°). Without
 /// the origin the topic is refused saying what to give; an origin off the globe names its key;
-/// one with latitude and longitude swapped is warned about.
+/// one with latitude and longitude swapped puts the fixes beyond the GPS's range and is refused;
+/// one 2 km away is warned about.
 #[test]
 fn a_bag_of_navsatfix_replays_like_the_csv_from_its_gps_origin() {
     let (dir, _, _, csv) = simulated_samples("mcap-input-navsatfix", GPS_SCENARIO);
@@ -462,11 +492,19 @@ fn a_bag_of_navsatfix_replays_like_the_csv_from_its_gps_origin() {
         ),
         "[log] gps_origin.latitude = -117.2571: must be a number of degrees from -90 to 90",
     );
-    let swapped = with_origin(
-        "swapped",
-        "latitude = 32.8665, longitude = 117.2571, heading_deg = 57",
+    refused(
+        &with_origin(
+            "swapped",
+            "latitude = 32.8665, longitude = 117.2571, heading_deg = 57",
+        ),
+        "km from [log] gps_origin, beyond the GPS's full range of ±10 km",
     );
-    let o = ok(replay(&bag, Some(&swapped), &dir.join("from-swapped"), &[]));
+    // 2 km south: within the GPS's range, but far from where a run starts.
+    let south = with_origin(
+        "south",
+        "latitude = 32.8845, longitude = -117.2571, heading_deg = 57",
+    );
+    let o = ok(replay(&bag, Some(&south), &dir.join("from-south"), &[]));
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(
         e.contains("m from [log] gps_origin, where the head starts"),
@@ -906,8 +944,8 @@ fn bad_bags_exit_2_naming_topic_and_log_time() {
 }
 
 /// A `/reach/measurements` message stamped before the gait's start (t < 0), or more than the
-/// estimator's longest gap after the previous one, is refused, naming the topic, as the CSV
-/// reader refuses such a row.
+/// estimator's longest gap after the previous one, or carrying a bend angle beyond a full turn,
+/// is refused, naming the topic, as the CSV reader refuses such a row.
 #[test]
 fn a_negative_time_or_a_jump_exits_2_naming_the_topic() {
     let dir = scratch("mcap-input-negative-t");
@@ -923,7 +961,7 @@ fn a_negative_time_or_a_jump_exits_2_naming_the_topic() {
         .collect();
     let rows: Vec<&str> = lines.collect();
     // `time(k, t)`: the time written for row k, whose simulated time is t.
-    let write = |name: &str, time: &dyn Fn(usize, f64) -> f64| {
+    let write_with = |name: &str, time: &dyn Fn(usize, f64) -> f64, degrees: Option<usize>| {
         let path = dir.join(name);
         write_measurement_messages(
             &path,
@@ -933,7 +971,11 @@ fn a_negative_time_or_a_jump_exits_2_naming_the_topic() {
                     .iter()
                     .zip(&f[1..])
                     .map(|(n, x)| {
-                        let v = x.parse::<f64>().map_or(serde_json::Value::Null, Into::into);
+                        let v = match x.parse::<f64>() {
+                            Ok(v) if degrees == Some(k) => (v.to_degrees() + 45.0).into(),
+                            Ok(v) => v.into(),
+                            Err(_) => serde_json::Value::Null,
+                        };
                         (n.clone(), v)
                     })
                     .collect();
@@ -942,11 +984,18 @@ fn a_negative_time_or_a_jump_exits_2_naming_the_topic() {
         );
         path
     };
+    let write = |name: &str, time: &dyn Fn(usize, f64) -> f64| write_with(name, time, None);
     let negative = write("negative.mcap", &|k, t| if k == 0 { -0.5 } else { t });
     // The recording resumes 100 s later from its fifth message on: beyond the estimator's
     // 10 s, named at the message rather than by the estimator after the filter ran.
     let jump = write("jump.mcap", &|k, t| if k >= 4 { t + 100.0 } else { t });
-    for (path, what) in [(&negative, "negative"), (&jump, "more than the 10 s")] {
+    // Row 3 in degrees (and 45° more, so that no angle is near 0).
+    let degrees = write_with("degrees.mcap", &|_, t| t, Some(3));
+    for (path, what) in [
+        (&negative, "negative"),
+        (&jump, "more than the 10 s"),
+        (&degrees, "`bend_1`: a bend angle of"),
+    ] {
         let out = dir.join("out");
         let o = replay(path, Some(&sc), &out, &[]);
         let e = String::from_utf8_lossy(&o.stderr);

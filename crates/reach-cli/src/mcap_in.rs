@@ -381,10 +381,15 @@ impl McapLog {
                 row.push(match values.get(n) {
                     // Left out (this recorder) or null (recordings before it): no sample.
                     None | Some(serde_json::Value::Null) => f64::NAN,
-                    Some(x) => x
-                        .as_f64()
-                        .filter(|x| x.is_finite())
-                        .ok_or_else(|| at(format!("`{n}` is not a finite number or null: {x}")))?,
+                    Some(x) => {
+                        let v = x.as_f64().filter(|x| x.is_finite()).ok_or_else(|| {
+                            at(format!("`{n}` is not a finite number or null: {x}"))
+                        })?;
+                        if let Some(why) = crate::samples::implausible_measurement(n, v) {
+                            return Err(at(format!("`{n}`: {why}")));
+                        }
+                        v
+                    }
                 });
             }
             if let Some(&prev) = t.last() {
@@ -613,8 +618,20 @@ impl McapLog {
                     }
                     let xy = origin.world(*latitude, *longitude);
                     let far = xy[0].hypot(xy[1]);
-                    // 1 km: farther than a lab or lake run starts from its origin; an origin with
-                    // latitude and longitude swapped, or in the wrong hemisphere, lands here.
+                    let range = assrsim::Sensor::max_noise_sd(assrsim::SensorKind::Gps)[0];
+                    if xy.iter().any(|v| v.abs() > range) {
+                        return Err(at(format!(
+                            "the fix ({}°, {}°) lies {} km from [log] gps_origin, beyond the \
+                             GPS's full range of ±{} km of the start: is the origin the robot's \
+                             start (latitude and longitude not swapped)?",
+                            Num(*latitude),
+                            Num(*longitude),
+                            Num((far / 1e3).round()),
+                            Num(range / 1e3)
+                        )));
+                    }
+                    // 1 km: farther than a lab or lake run starts from its origin, though within
+                    // the GPS's range.
                     if !placed && far > 1e3 {
                         notes.push(format!(
                             "{}: warning: topic {} at log time {} s: the first fix is {} m from \
@@ -701,10 +718,14 @@ impl McapLog {
                         }
                         _ => v,
                     };
-                    if let Some(why) = bend_actuator[row].and_then(|_| match calibration {
-                        Some(_) => crate::trial::implausible_calibrated_bend(v),
-                        None => crate::trial::implausible_bend(v),
-                    }) {
+                    // The full ranges of a measurement table's rows (a bend beyond a turn, an IMU
+                    // beyond 1000 m/s² or 100 rad/s, a GPS beyond 10 km): 1e300 on an Imu topic
+                    // made the filter fail on every step of a replay that exited 0.
+                    let why = match (bend_actuator[row], calibration) {
+                        (Some(_), Some(_)) => crate::trial::implausible_calibrated_bend(v),
+                        _ => crate::samples::implausible_measurement(&names[row], v),
+                    };
+                    if let Some(why) = why {
                         return Err(at(format!("{}: {why}", decoded.field(i))));
                     }
                     values.push((stamp, ti, row, v, m.log_time));
