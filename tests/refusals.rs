@@ -2973,3 +2973,35 @@ fn fit_stiffness_refuses_an_empty_or_changing_health() {
         assert!(!out.exists());
     }
 }
+
+/// A bad `[log]` is refused when the scenario is read, whatever the log: `sync_window_s` of a
+/// whole step or more and a `gps_origin` off the globe were checked only where a ROS 2 bag is
+/// read, so a scenario carrying them simulated and replayed CSV logs with exit 0.
+#[test]
+fn a_bad_log_section_is_refused_with_the_scenario() {
+    let dir = scratch("refusals-log-section");
+    for (name, log, want) in [
+        (
+            "window",
+            "sync_window_s = 0.02",
+            "field `log.sync_window_s`: [log] sync_window_s = 0.02: must be at least 0 and less than run.dt = 0.01 s",
+        ),
+        (
+            "origin",
+            "gps_origin = { latitude = 95, longitude = 0, heading_deg = 0 }",
+            "field `log.gps_origin`: [log] gps_origin.latitude = 95: must be a number of degrees from -90 to 90",
+        ),
+        (
+            "heading",
+            "gps_origin = { latitude = 32.9, longitude = -117.3, heading_deg = inf }",
+            "[log] gps_origin.heading_deg = inf",
+        ),
+    ] {
+        let out = dir.join(name);
+        let toml = format!("[run]\nduration = 0.2\n\n[log]\n{log}\n");
+        let o = simulate_toml(&dir, name, &toml, &out, &[]);
+        let e = status(&o, 2, name);
+        assert!(e.contains(want), "{name}: no {want:?} in {e}");
+        assert!(!out.exists(), "{name}: wrote {}", out.display());
+    }
+}

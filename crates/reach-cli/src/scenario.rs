@@ -637,6 +637,15 @@ impl Scenario {
 
         let duration = positive("run.duration", raw.run.duration.unwrap_or(10.0))?;
         let dt = positive("run.dt", raw.run.dt.unwrap_or(0.01))?;
+        // Checked here, not only where a ROS 2 bag reads them: a bad `[log]` in a scenario
+        // replayed on a CSV log was accepted, and refused only once the same scenario met a bag.
+        if let Some(log) = &raw.log {
+            log.sync_window_ns(dt)
+                .map_err(|e| invalid("log.sync_window_s", e))?;
+            if let Some(p) = log.gps_origin.and_then(|o| o.problem()) {
+                return Err(invalid("log.gps_origin", p));
+            }
+        }
         if dt > duration {
             return Err(invalid(
                 "run.dt",
