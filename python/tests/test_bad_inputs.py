@@ -648,9 +648,16 @@ def test_replay_warns_as_the_cli_of_a_log_starting_far_past_the_gaits_start(tmp_
     log.write_text("\n".join(shifted) + "\n")
     with pytest.warns(UserWarning, match=r"late\.csv: warning: the log starts at t = 1000 s"):
         reach.replay(log, calibration=TRIALS / "calibration.toml")
+    # The log as recorded, with the lab options the README gives it (without them the filter
+    # diverges once, which is warned about too).
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        reach.replay(TRIALS / "T1.csv", calibration=TRIALS / "calibration.toml")
+        reach.replay(
+            TRIALS / "T1.csv",
+            calibration=TRIALS / "calibration.toml",
+            stiffness=TRIALS / "stiffness.toml",
+            delay_s=0.1,
+        )
 
 
 def test_pushes_at_another_rate_are_refused_and_gaps_warned_as_in_a_stream():
