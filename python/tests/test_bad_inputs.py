@@ -512,16 +512,21 @@ def test_extreme_numbers_in_messages_are_printed_as_the_estimator_prints_them():
         assert len(str(e.value)) < 300, str(e.value)
 
 
-def test_a_design_too_stiff_for_the_step_names_the_design_not_only_dt():
-    """dt = 0.01 is no bad step; the design that needs 1e9 sub-steps in it is the cause."""
-    seg = {
+def actuator_segment(elements, youngs_modulus, diameter):
+    """A 0.2 m actuator segment of a round section, for a Fish design."""
+    return {
         "kind": "actuator",
         "length": 0.2,
-        "elements": 4,
-        "youngs_modulus": 1e300,
+        "elements": elements,
+        "youngs_modulus": youngs_modulus,
         "density": 1000.0,
-        "section": {"shape": "circle", "diameter": 0.1},
+        "section": {"shape": "circle", "diameter": diameter},
     }
+
+
+def test_a_design_too_stiff_for_the_step_names_the_design_not_only_dt():
+    """dt = 0.01 is no bad step; the design that needs 1e9 sub-steps in it is the cause."""
+    seg = actuator_segment(elements=4, youngs_modulus=1e300, diameter=0.1)
     with pytest.raises(reach.InputError, match=r"^dt = 0.01 s: .*check the design's material"):
         reach.Fish({"name": "stiff", "segments": [seg]})
 
@@ -689,14 +694,7 @@ def test_a_fish_design_beyond_the_truths_element_bound_is_refused_before_it_is_b
     """A design of 8000 elements raised a PanicException allocating 4.6 GB for the model's
     dense matrices (each segment allowed 100 000); a scenario's truth is bounded at 1000
     elements in all, and so is a Fish now."""
-    seg = {
-        "kind": "actuator",
-        "length": 0.2,
-        "elements": 8000,
-        "youngs_modulus": 1e5,
-        "density": 1000.0,
-        "section": {"shape": "circle", "diameter": 0.05},
-    }
+    seg = actuator_segment(elements=8000, youngs_modulus=1e5, diameter=0.05)
     with pytest.raises(reach.InputError, match=r"^design: 8000 elements in all, at most 1000"):
         reach.Fish({"name": "fine", "segments": [seg]})
     with pytest.raises(reach.InputError, match=r"^design: 1001 elements in all"):
