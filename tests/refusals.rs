@@ -1054,6 +1054,30 @@ fn a_study_whose_failure_comes_after_the_runs_end_is_warned_about() {
         &["--jobs", "1", "--config", cfg.to_str().unwrap()],
     );
     assert!(!status(&o, 0, "failure at 0.1 s").contains("warning"));
+    // Two events, or one to 0.5: only the first event's time is used.
+    for (name, events) in [
+        (
+            "two",
+            "[[health]]\nactuator = 1\ntime = 0.1\nvalue = 0.0\n[[health]]\nactuator = 3\ntime = 0.15\nvalue = 0.5\n",
+        ),
+        (
+            "half",
+            "[[health]]\nactuator = 2\ntime = 0.1\nvalue = 0.5\n",
+        ),
+    ] {
+        let cfg = dir.join(format!("{name}.toml"));
+        std::fs::write(&cfg, events).unwrap();
+        let o = consistency_study(
+            &dir.join(name),
+            &["--jobs", "1", "--config", cfg.to_str().unwrap()],
+        );
+        let e = status(&o, 0, name);
+        assert!(
+            e.contains("a study fails one actuator per run, to health 0 at once at t = 0.1 s")
+                && e.contains("is not used"),
+            "{name}: {e}"
+        );
+    }
 }
 
 #[test]

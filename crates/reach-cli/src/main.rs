@@ -818,6 +818,24 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
             reach::error::Num(base.duration)
         );
     }
+    // Each run fails one actuator, to 0 at once at `fail`: a base scenario's other events, or
+    // its event's value and ramp, ran unused without a word.
+    let events = &base.health.events;
+    if events.len() > 1
+        || events
+            .first()
+            .is_some_and(|e| e.value != 0.0 || e.ramp_s != 0.0)
+    {
+        eprintln!(
+            "warning: {}: a study fails one actuator per run, to health 0 at once at t = {} s \
+             (the first [[health]] event's time); the rest of the base scenario's [[health]] \
+             ({} event{}) is not used",
+            base.source,
+            reach::error::Num(fail),
+            events.len(),
+            if events.len() == 1 { "" } else { "s" }
+        );
+    }
     if args.jobs == Some(0) {
         return Err(bad_input(anyhow::anyhow!(
             "--jobs: must be at least 1 (leave it out for one run per core), got 0"
