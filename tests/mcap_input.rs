@@ -470,6 +470,7 @@ fn a_bag_of_navsatfix_replays_like_the_csv_from_its_gps_origin() {
     assert!(d <= 1e-6, "GPS positions differ by {d} m");
     let h = max_column_diff(&Table::estimate(&a), &Table::estimate(&b), "health_hat_", 5);
     assert!(h <= 1e-6, "health differs by {h}");
+    run_mcap_puts_the_fixes_on_the_map(&bag, &a.join("run.mcap"));
 
     let refused = |cfg: &Path, want: &str| {
         let out = dir.join("refused");
@@ -510,6 +511,76 @@ fn a_bag_of_navsatfix_replays_like_the_csv_from_its_gps_origin() {
         e.contains("m from [log] gps_origin, where the head starts"),
         "{e}"
     );
+}
+
+/// The replay's run.mcap, from a scenario with a `[log] gps_origin`, carries the GPS samples
+/// and the estimated head as `foxglove.LocationFix` for Foxglove's Map panel: every message
+/// valid against the vendored schema (Python's jsonschema); the GPS fixes back at the bag's own
+/// latitudes and longitudes (placed by pymap3d) to 1e-6 m, through REACH's world frame and back;
+/// one estimated head per scene message, within 5 m (five sd of the fix's noise) of the fix at
+/// each GPS sample.
+fn run_mcap_puts_the_fixes_on_the_map(bag: &Path, run: &Path) {
+    let read = |path: &Path| std::fs::read(path).unwrap();
+    let (bag, run) = (read(bag), read(run));
+    let mut sent = Vec::new();
+    for m in mcap::MessageStream::new(&bag).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic != "/gps" {
+            continue;
+        }
+        let f: ros2_msgs::NavSatFix =
+            cdr_encoding::from_bytes::<_, byteorder::LittleEndian>(&m.data[4..])
+                .unwrap()
+                .0;
+        if f.status.status >= 0 {
+            sent.push((m.log_time, f.latitude, f.longitude));
+        }
+    }
+    let schema: serde_json::Value =
+        serde_json::from_str(reach_cli::output::mcap_out::LOCATION_FIX_SCHEMA_JSON).unwrap();
+    let (mut gps, mut head, mut scenes) = (Vec::new(), BTreeMap::new(), 0);
+    let mut all = Vec::new();
+    for m in mcap::MessageStream::new(&run).unwrap() {
+        let m = m.unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        let ll = || {
+            (
+                v["latitude"].as_f64().unwrap(),
+                v["longitude"].as_f64().unwrap(),
+            )
+        };
+        match m.channel.topic.as_str() {
+            "/reach/fix/gps" => gps.push((m.log_time, ll().0, ll().1)),
+            "/reach/fix/estimate" => {
+                head.insert(m.log_time, ll());
+            }
+            "/assrsim/body" => scenes += 1,
+            _ => continue,
+        }
+        if m.channel.topic.starts_with("/reach/fix/") {
+            assert_eq!(
+                m.channel.schema.as_ref().unwrap().name,
+                "foxglove.LocationFix"
+            );
+            all.push(v);
+        }
+    }
+    let verdicts =
+        crate::json_schema::validate(&[schema], &all.iter().map(|v| (0, v)).collect::<Vec<_>>());
+    assert!(verdicts.iter().all(Option::is_none), "{verdicts:?}");
+    assert_eq!(gps.len(), sent.len());
+    assert_eq!(head.len(), scenes);
+    // Metres per degree north and east at 32.87° N (WGS 84).
+    let (m_lat, m_lon) = (110_900.0, 93_600.0);
+    for (&(t, la, lo), &(ts, sla, slo)) in gps.iter().zip(&sent) {
+        assert_eq!(t, ts);
+        let d = ((la - sla) * m_lat).hypot((lo - slo) * m_lon);
+        assert!(d <= 1e-6, "fix at {t} ns moved {d} m");
+        let (hla, hlo) = head[&t];
+        let d = ((hla - la) * m_lat).hypot((hlo - lo) * m_lon);
+        // The fix's noise is 1 m per axis (the GPS default): 5 m is five of its sd.
+        assert!(d <= 5.0, "estimated head {d} m from the fix at {t} ns");
+    }
 }
 
 /// The bend angles as one `sensor_msgs/msg/JointState` per sample (`position` in the order

@@ -544,6 +544,14 @@ fn check_run_mcap(path: &Path, samples: usize) {
     let summary = mcap::Summary::read(&bytes)
         .unwrap()
         .expect("a summary section");
+    // The map topics come only with a [log] gps_origin (tests/mcap_input.rs).
+    assert!(
+        summary
+            .channels
+            .values()
+            .all(|c| !c.topic.starts_with("/reach/fix/")),
+        "a run without a gps_origin has no fix topics"
+    );
     let mut schema_index = std::collections::HashMap::new();
     let mut schemas = Vec::new();
     for topic in TOPICS {

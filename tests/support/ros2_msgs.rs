@@ -4,17 +4,17 @@
 //! MCAP fuzz target that write bags (shared by `#[path]`).
 #![allow(dead_code)]
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// `builtin_interfaces/msg/Time`.
-#[derive(Serialize)]
+#[derive(Serialize, Deserialize)]
 pub struct Time {
     pub sec: i32,
     pub nanosec: u32,
 }
 
 /// `std_msgs/msg/Header`.
-#[derive(Serialize)]
+#[derive(Serialize, Deserialize)]
 pub struct Header {
     pub stamp: Time,
     pub frame_id: String,
@@ -108,14 +108,14 @@ impl PointStamped {
 }
 
 /// `sensor_msgs/msg/NavSatStatus`.
-#[derive(Serialize)]
+#[derive(Serialize, Deserialize)]
 pub struct NavSatStatus {
     pub status: i8,
     pub service: u16,
 }
 
-/// `sensor_msgs/msg/NavSatFix`.
-#[derive(Serialize)]
+/// `sensor_msgs/msg/NavSatFix` (also read back, from the bags PyPI `mcap-ros2-support` writes).
+#[derive(Serialize, Deserialize)]
 pub struct NavSatFix {
     pub header: Header,
     pub status: NavSatStatus,

@@ -4,7 +4,9 @@
 //! The world frame (`docs/design/model.md`) has the head at the origin at t = 0 and the fish
 //! facing +x, with +y to its left. A fix is taken to the local east-north-up frame at the
 //! origin (geodetic → ECEF → ENU, exact on the WGS 84 ellipsoid, no flat-earth
-//! approximation), and east-north is turned so that the heading at t = 0 is +x.
+//! approximation), and east-north is turned so that the heading at t = 0 is +x. The way back
+//! ([`GpsOrigin::geodetic`], for the `foxglove.LocationFix` topics of `run.mcap`) inverts that
+//! map by Newton's iteration.
 
 use serde::{Deserialize, Serialize};
 
@@ -65,6 +67,40 @@ impl GpsOrigin {
         let (sb, cb) = self.heading_deg.to_radians().sin_cos();
         [east * sb + north * cb, -east * cb + north * sb]
     }
+
+    /// The latitude and longitude (degrees) whose fix [`world`](Self::world) puts at `xy`
+    /// (m), at the origin's altitude. Newton's iteration on `world`, started from the
+    /// meridian and parallel radii at the origin. It stops when `world` of the result is within
+    /// 1e-8 m of `xy`: ten times the rounding of `world` itself, whose ECEF coordinates of
+    /// 6.4e6 m carry about 1e-9 m each (within the GPS's 10 km that takes two or three steps).
+    pub fn geodetic(&self, xy: [f64; 2]) -> [f64; 2] {
+        let e2 = WGS84_F * (2.0 - WGS84_F);
+        let lat0 = self.latitude.to_radians();
+        let s2 = lat0.sin().powi(2);
+        // Metres per degree north and east at the origin.
+        let m = (WGS84_A * (1.0 - e2) / (1.0 - e2 * s2).powf(1.5)).to_radians();
+        let n = (WGS84_A / (1.0 - e2 * s2).sqrt() * lat0.cos()).to_radians();
+        let (sb, cb) = self.heading_deg.to_radians().sin_cos();
+        // The world offset (m) as east and north (m), then as degrees.
+        let to_deg = |d: [f64; 2]| {
+            let (east, north) = (d[0] * sb - d[1] * cb, d[0] * cb + d[1] * sb);
+            [north / m, east / n.max(f64::MIN_POSITIVE)]
+        };
+        let mut ll = {
+            let d = to_deg(xy);
+            [self.latitude + d[0], self.longitude + d[1]]
+        };
+        for _ in 0..8 {
+            let at = self.world(ll[0], ll[1]);
+            let miss = [xy[0] - at[0], xy[1] - at[1]];
+            if miss[0].hypot(miss[1]) < 1e-8 {
+                break;
+            }
+            let d = to_deg(miss);
+            ll = [ll[0] + d[0], ll[1] + d[1]];
+        }
+        ll
+    }
 }
 
 /// Geodetic (rad, rad, m) → Earth-centred, Earth-fixed (m), on WGS 84.
@@ -123,6 +159,34 @@ mod tests {
             x.abs() < 1e-6 * north && (y + north).abs() < 1e-6 * north,
             "{x} {y}"
         );
+    }
+
+    /// `geodetic` inverts `world`: points out to the GPS's 10 km, in every direction, for
+    /// origins at the equator, at 60° S facing west and at 80° N, come back to within 1e-8 m
+    /// (`world`'s own rounding is about 1e-9 m).
+    #[test]
+    fn geodetic_inverts_world() {
+        for (lat, lon, heading) in [(0.0, 10.0, 0.0), (-60.0, 170.0, 270.0), (80.0, -5.0, 33.0)] {
+            let o = GpsOrigin {
+                latitude: lat,
+                longitude: lon,
+                altitude: 12.0,
+                heading_deg: heading,
+            };
+            for k in 0..16 {
+                let a = k as f64 * std::f64::consts::PI / 8.0;
+                for r in [0.0, 0.5, 100.0, 1e4] {
+                    let xy = [r * a.cos(), r * a.sin()];
+                    let [la, lo] = o.geodetic(xy);
+                    let back = o.world(la, lo);
+                    let d = (back[0] - xy[0]).hypot(back[1] - xy[1]);
+                    assert!(
+                        d < 1e-8,
+                        "{lat} {lon} {heading}: {xy:?} -> {back:?} ({d} m)"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

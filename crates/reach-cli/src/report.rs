@@ -514,6 +514,13 @@ pub fn write_summary(dir: &Path, doc: &serde_json::Value) -> Result<(), OutputEr
 /// Write `run.mcap`.
 pub fn write_mcap(dir: &Path, sc: &Scenario, rec: &RunRecord) -> Result<(), OutputError> {
     let mut mcap = McapRecorder::create(dir.join("run.mcap"), &rec.measurement_names)?;
+    // The scenario was checked when read, so its [log] parses here.
+    if let Some(origin) = crate::mcap_in::log_section(sc)
+        .ok()
+        .and_then(|l| l.gps_origin)
+    {
+        mcap.locate(origin)?;
+    }
     let mut meta = BTreeMap::new();
     meta.insert("scenario".to_string(), sc.text.clone());
     meta.insert("scenario_name".to_string(), sc.name.clone());

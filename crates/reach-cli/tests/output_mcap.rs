@@ -518,3 +518,67 @@ fn long_recordings_span_several_chunks() {
         }
     }
 }
+
+/// With `locate`, a scene writes its estimated head and a measurement row with both GPS
+/// values writes that fix as `foxglove.LocationFix`; a head that is not finite, or a GPS row
+/// missing a value, writes none; `locate` twice is refused. The origin itself maps to the
+/// origin's latitude and longitude.
+#[test]
+fn located_recordings_write_the_head_and_the_fixes_in_latitude_and_longitude() {
+    let dir = scratch("located");
+    let path = dir.join("run.mcap");
+    let names: Vec<String> = ["gps_x", "gps_y"].iter().map(|s| s.to_string()).collect();
+    let mut rec = McapRecorder::create(&path, &names).unwrap();
+    let origin = reach_cli::geodetic::GpsOrigin {
+        latitude: 32.8665,
+        longitude: -117.2571,
+        altitude: 0.0,
+        heading_deg: 57.0,
+    };
+    rec.locate(origin).unwrap();
+    assert!(rec.locate(origin).is_err());
+    fn scene(nodes: &[[f64; 2]]) -> BodyScene<'_> {
+        BodyScene {
+            truth: None,
+            estimate: Some(nodes),
+            estimate_actuators: &[(0, 1)],
+            health: &[1.0],
+            alarm: &[false],
+            sensors: &[],
+        }
+    }
+    rec.scene(0.0, &scene(&[[0.0, 0.0], [-0.1, 0.0]])).unwrap();
+    rec.scene(0.01, &scene(&[[f64::NAN, 0.0], [-0.1, 0.0]]))
+        .unwrap();
+    rec.measurements(0.0, &names, &[Some(3.0), Some(-4.0)])
+        .unwrap();
+    rec.measurements(0.01, &names, &[Some(3.0), None]).unwrap();
+    rec.finish().unwrap();
+    let bytes = fs::read(&path).unwrap();
+    let fixes: Vec<(String, Value)> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(Result::unwrap)
+        .filter(|m| m.channel.topic.starts_with("/reach/fix/"))
+        .map(|m| {
+            (
+                m.channel.topic.clone(),
+                serde_json::from_slice(&m.data).unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(fixes.len(), 2, "{fixes:?}");
+    let (topic, head) = &fixes[0];
+    assert_eq!(topic, "/reach/fix/estimate");
+    assert!((head["latitude"].as_f64().unwrap() - 32.8665).abs() < 1e-12);
+    assert!((head["longitude"].as_f64().unwrap() + 117.2571).abs() < 1e-12);
+    let (topic, gps) = &fixes[1];
+    assert_eq!(topic, "/reach/fix/gps");
+    let back = origin.world(
+        gps["latitude"].as_f64().unwrap(),
+        gps["longitude"].as_f64().unwrap(),
+    );
+    assert!(
+        (back[0] - 3.0).abs() < 1e-8 && (back[1] + 4.0).abs() < 1e-8,
+        "{back:?}"
+    );
+}

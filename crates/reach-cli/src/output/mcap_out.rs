@@ -28,6 +28,12 @@
 //! | `/assrsim/state` | `assrsim.State` | `t`, head pose, centre of mass, `bends[]`, `torques[]`, `health[]` |
 //! | `/assrsim/body` | `foxglove.SceneUpdate` | frame `world`: entity `body` (true body), `estimate` (estimated body, each actuator coloured by its health, thick while alarmed), `sensors` (spheres and labels) |
 //! | `/reach/frame` | `foxglove.FrameTransform` | frame `fish` in `world`: translation = centroid of the estimated body's nodes (z = 0), rotation identity |
+//! | `/reach/fix/estimate` | `foxglove.LocationFix` | only with a `[log] gps_origin`: the estimated head (the estimated body's first node) in latitude and longitude, one per scene message |
+//! | `/reach/fix/gps` | `foxglove.LocationFix` | only with a `[log] gps_origin`: each GPS sample (`gps_x`, `gps_y`) in latitude and longitude |
+//!
+//! The two `LocationFix` topics ([`McapRecorder::locate`]) are what Foxglove's Map panel draws:
+//! a robot with a GNSS receiver is shown on the map, its fixes beside the head REACH estimates.
+//! Their altitude is the origin's, and their `position_covariance` is unknown (type 0).
 //!
 //! The `fish` frame is what the shipped layout's 3D camera follows (`docs/foxglove/`); the
 //! scene's entities stay in `world`. One frame message goes with each scene message, at the
@@ -63,7 +69,14 @@ pub const TOPIC_BODY: &str = "/assrsim/body";
 /// Topic of the `fish` frame, the estimated body's centroid in `world`, for Foxglove's 3D
 /// camera to follow (written by [`McapRecorder::scene`] and [`McapRecorder::body`]).
 pub const TOPIC_FRAME: &str = "/reach/frame";
-/// Every topic a recorder registers, in registration order.
+/// Topic of the estimated head in latitude and longitude ([`McapRecorder::locate`]).
+pub const TOPIC_FIX_ESTIMATE: &str = "/reach/fix/estimate";
+/// Topic of the GPS samples in latitude and longitude ([`McapRecorder::locate`]).
+pub const TOPIC_FIX_GPS: &str = "/reach/fix/gps";
+/// Schema name of the two fix topics, the one Foxglove's Map panel reads.
+pub const LOCATION_FIX_SCHEMA_NAME: &str = "foxglove.LocationFix";
+/// Every topic a recorder registers, in registration order (the fix topics only when asked,
+/// [`McapRecorder::locate`]).
 pub const TOPICS: [&str; 7] = [
     TOPIC_HEALTH,
     TOPIC_NIS,
@@ -108,6 +121,18 @@ pub struct McapRecorder {
     metadata: Vec<Metadata>,
     /// The quantities of `/reach/measurements`, as its schema lists them.
     measurement_names: Vec<String>,
+    /// The fix topics, once [`locate`](Self::locate) registered them.
+    fixes: Option<LocationFixes>,
+}
+
+/// The `foxglove.LocationFix` topics of a recording with a map origin.
+struct LocationFixes {
+    origin: crate::geodetic::GpsOrigin,
+    /// Channel ids of [`TOPIC_FIX_ESTIMATE`] and [`TOPIC_FIX_GPS`].
+    channels: [u16; 2],
+    sequences: [u32; 2],
+    /// Rows of `gps_x` and `gps_y` among the measurements.
+    gps_rows: Option<[usize; 2]>,
 }
 
 impl std::fmt::Debug for McapRecorder {
@@ -339,6 +364,10 @@ fn frame_transform_schema() -> Value {
     serde_json::from_str(FRAME_TRANSFORM_SCHEMA_JSON).expect("the vendored schema is valid JSON")
 }
 
+/// The official `foxglove.LocationFix` JSON schema, vendored from `@foxglove/schemas` as
+/// [`SCENE_UPDATE_SCHEMA_JSON`] is; Foxglove's Map panel draws a channel of this schema name.
+pub const LOCATION_FIX_SCHEMA_JSON: &str = include_str!("foxglove/LocationFix.json");
+
 /// The JSON schema registered for `topic` (one of [`TOPICS`]) in a recording whose
 /// measurements are the quantities `names`, or `None` for an unknown topic.
 ///
@@ -525,7 +554,82 @@ impl McapRecorder {
             sequences: [0; TOPICS.len()],
             metadata: Vec::new(),
             measurement_names: measurement_names.to_vec(),
+            fixes: None,
         })
+    }
+
+    /// Registers [`TOPIC_FIX_ESTIMATE`] and [`TOPIC_FIX_GPS`] (`foxglove.LocationFix`), with
+    /// `origin` placing the world frame on the globe: from now on each [`scene`](Self::scene)
+    /// also writes the estimated head, and each [`measurements`](Self::measurements) with a GPS
+    /// sample that sample, in latitude and longitude. Called once, before the messages.
+    pub fn locate(&mut self, origin: crate::geodetic::GpsOrigin) -> Result<(), OutputError> {
+        if self.fixes.is_some() {
+            return Err(self.invalid("the fix topics are registered already".into()));
+        }
+        let mcap_err = |source| OutputError::Mcap {
+            path: self.path.clone(),
+            source,
+        };
+        let schema = self
+            .writer
+            .add_schema(
+                LOCATION_FIX_SCHEMA_NAME,
+                "jsonschema",
+                LOCATION_FIX_SCHEMA_JSON.as_bytes(),
+            )
+            .map_err(mcap_err)?;
+        let mut channels = [0u16; 2];
+        for (c, topic) in channels.iter_mut().zip([TOPIC_FIX_ESTIMATE, TOPIC_FIX_GPS]) {
+            *c = self
+                .writer
+                .add_channel(schema, topic, "json", &BTreeMap::new())
+                .map_err(mcap_err)?;
+        }
+        let row = |n: &str| self.measurement_names.iter().position(|x| x == n);
+        self.fixes = Some(LocationFixes {
+            origin,
+            channels,
+            sequences: [0; 2],
+            gps_rows: row("gps_x").zip(row("gps_y")).map(|(x, y)| [x, y]),
+        });
+        Ok(())
+    }
+
+    /// One `foxglove.LocationFix` of world point `xy` (m) on fix topic `which` (0: estimate,
+    /// 1: GPS) at log time `log_time`; nothing without [`locate`](Self::locate), or for a
+    /// point that is not finite (Foxglove's schema takes no nulls).
+    fn fix(&mut self, which: usize, log_time: u64, xy: [f64; 2]) -> Result<(), OutputError> {
+        let Some(f) = self.fixes.as_mut() else {
+            return Ok(());
+        };
+        if !(xy[0].is_finite() && xy[1].is_finite()) {
+            return Ok(());
+        }
+        let [latitude, longitude] = f.origin.geodetic(xy);
+        let frame_id = ["estimate", "gps"][which];
+        let message = json!({
+            "timestamp": stamp(log_time),
+            "frame_id": frame_id,
+            "latitude": latitude,
+            "longitude": longitude,
+            "altitude": f.origin.altitude,
+            "position_covariance": [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            "position_covariance_type": 0
+        });
+        let data = serde_json::to_vec(&message).expect("a JSON value always serialises");
+        let header = MessageHeader {
+            channel_id: f.channels[which],
+            sequence: f.sequences[which],
+            log_time,
+            publish_time: log_time,
+        };
+        f.sequences[which] = f.sequences[which].wrapping_add(1);
+        self.writer
+            .write_to_known_channel(&header, &data)
+            .map_err(|source| OutputError::Mcap {
+                path: self.path.clone(),
+                source,
+            })
     }
 
     /// `xs` as a JSON array, refusing a non-finite element (`field` names it in the error).
@@ -666,7 +770,14 @@ impl McapRecorder {
             })
             .collect();
         let message = json!({"t": t, "values": map});
-        self.write(Topic::Measurements, t, &message)
+        self.write(Topic::Measurements, t, &message)?;
+        if let Some([x, y]) = self.fixes.as_ref().and_then(|f| f.gps_rows) {
+            if let (Some(gx), Some(gy)) = (values[x], values[y]) {
+                let log_time = self.log_time(TOPIC_FIX_GPS, t)?;
+                self.fix(1, log_time, [gx, gy])?;
+            }
+        }
+        Ok(())
     }
 
     /// `/reach/alarms`: an alarm of `kind` `"raised"` or `"cleared"` for `actuator` (its number,
@@ -786,6 +897,9 @@ impl McapRecorder {
             )));
         }
         self.frame(t, log_time, scene.estimate.unwrap_or(&[]))?;
+        if let Some(head) = scene.estimate.and_then(|e| e.first()) {
+            self.fix(0, log_time, *head)?;
+        }
         let stamp = stamp(log_time);
         let mut entities = Vec::new();
         if let Some(nodes) = scene.truth {
