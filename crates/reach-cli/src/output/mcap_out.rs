@@ -514,6 +514,32 @@ fn entity(
     })
 }
 
+/// Writes `message` on channel `channel_id` at `log_time` (ns, also its publish time) with the
+/// channel's next sequence number.
+fn emit(
+    writer: &mut Writer<AtomicFile>,
+    path: &Path,
+    channel_id: u16,
+    sequence: &mut u32,
+    log_time: u64,
+    message: &Value,
+) -> Result<(), OutputError> {
+    let data = serde_json::to_vec(message).expect("a JSON value always serialises");
+    let header = MessageHeader {
+        channel_id,
+        sequence: *sequence,
+        log_time,
+        publish_time: log_time,
+    };
+    *sequence = sequence.wrapping_add(1);
+    writer
+        .write_to_known_channel(&header, &data)
+        .map_err(|source| OutputError::Mcap {
+            path: path.to_path_buf(),
+            source,
+        })
+}
+
 impl McapRecorder {
     /// Creates the recording at `path` (written under a temporary name until
     /// [`finish`](Self::finish)) and registers the schema and channel of every topic; the
@@ -616,20 +642,14 @@ impl McapRecorder {
             "position_covariance": [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             "position_covariance_type": 0
         });
-        let data = serde_json::to_vec(&message).expect("a JSON value always serialises");
-        let header = MessageHeader {
-            channel_id: f.channels[which],
-            sequence: f.sequences[which],
+        emit(
+            &mut self.writer,
+            &self.path,
+            f.channels[which],
+            &mut f.sequences[which],
             log_time,
-            publish_time: log_time,
-        };
-        f.sequences[which] = f.sequences[which].wrapping_add(1);
-        self.writer
-            .write_to_known_channel(&header, &data)
-            .map_err(|source| OutputError::Mcap {
-                path: self.path.clone(),
-                source,
-            })
+            &message,
+        )
     }
 
     /// `xs` as a JSON array, refusing a non-finite element (`field` names it in the error).
@@ -672,20 +692,14 @@ impl McapRecorder {
     fn write(&mut self, topic: Topic, t: f64, message: &Value) -> Result<(), OutputError> {
         let index = topic as usize;
         let log_time = self.log_time(TOPICS[index], t)?;
-        let data = serde_json::to_vec(message).expect("a JSON value always serialises");
-        let header = MessageHeader {
-            channel_id: self.channel_ids[index],
-            sequence: self.sequences[index],
+        emit(
+            &mut self.writer,
+            &self.path,
+            self.channel_ids[index],
+            &mut self.sequences[index],
             log_time,
-            publish_time: log_time,
-        };
-        self.sequences[index] = self.sequences[index].wrapping_add(1);
-        self.writer
-            .write_to_known_channel(&header, &data)
-            .map_err(|source| OutputError::Mcap {
-                path: self.path.clone(),
-                source,
-            })
+            message,
+        )
     }
 
     /// `/reach/health`: the estimated health and its standard deviation per actuator at
