@@ -23,8 +23,9 @@ pub struct GpsOrigin {
     pub latitude: f64,
     /// Longitude of the head at t = 0 (WGS 84). Units: degrees, -180..=180.
     pub longitude: f64,
-    /// Ellipsoidal height of the water surface. Units: m. Default 0; it moves a fix within
-    /// 100 m of the origin by less than 2e-5 m per 1000 m of error.
+    /// Ellipsoidal height of the water surface. Units: m. Default 0; an error in it scales the
+    /// distances from the origin by 1 + error / 6.4e6 m, so it moves a fix 100 m out by about
+    /// 1.6e-5 m per metre of error.
     #[serde(default)]
     pub altitude: f64,
     /// The fish's heading at t = 0, clockwise from true north (90 = facing east). Units:
@@ -187,6 +188,22 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The altitude's documented effect: 1000 m of error moves a fix 100 m north of the origin
+    /// by 100 m × 1000 m / (the radius of curvature there, some 6.35e6 m), 1.6e-2 m.
+    #[test]
+    fn an_altitude_error_scales_the_distances_by_the_radius() {
+        let (low, mut high) = (origin(0.0), origin(0.0));
+        high.altitude = 1000.0;
+        let step = 100.0 / 110_900.0;
+        let (a, b) = (
+            low.world(low.latitude + step, low.longitude),
+            high.world(high.latitude + step, high.longitude),
+        );
+        let moved = b[0] - a[0];
+        assert!((a[0] - 100.0).abs() < 0.1, "{a:?}");
+        assert!((moved - 1.6e-2).abs() < 0.1e-2, "moved {moved} m");
     }
 
     #[test]

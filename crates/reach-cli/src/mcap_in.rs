@@ -518,9 +518,6 @@ impl McapLog {
             .sync_window_ns(sc.dt)
             .map_err(|e| self.err(format!("{}: {e}", sc.source)))?;
         let routes = routes(sc, &log, &names).map_err(|e| self.err(e))?;
-        if let Some(p) = log.gps_origin.and_then(|o| o.problem()) {
-            return Err(self.err(format!("{}: {p}", sc.source)));
-        }
         // NavSatFix messages without a fix, per topic; and whether a fix has been placed yet.
         let mut no_fix: BTreeMap<&str, usize> = BTreeMap::new();
         let mut notes = Vec::new();
