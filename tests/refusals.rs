@@ -328,6 +328,22 @@ fn meaningless_arguments_exit_2_before_any_work() {
         .unwrap();
     let e = status(&o, 2, "tune --derive on 0.3 s");
     assert!(e.contains("run.duration"), "{e}");
+    // So is a plain tune of a run shorter than the NIS window (30 updates, window 50): every
+    // window was partial, and the tune reported 100 % consistent.
+    let o = reach()
+        .arg("tune")
+        .arg("--config")
+        .arg(&sc)
+        .args(["--iterations", "1"])
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "tune on 0.3 s");
+    assert!(
+        e.contains("run.duration")
+            && e.contains("gives 30 filter updates, fewer than")
+            && e.contains("window of 50"),
+        "{e}"
+    );
 
     let file = dir.join("plain-file");
     std::fs::write(&file, "x").unwrap();
@@ -785,7 +801,8 @@ fn a_log_of_another_robot_names_both_counts_and_asks_for_its_scenario() {
 #[test]
 fn an_imu_filter_model_given_one_element_per_segment_is_warned_about() {
     let dir = scratch("refusals-imu-coarse");
-    let imu = "[run]\nduration = 0.3\n[[sensors]]\nkind = \"imu\"\nactuators = [2, 5]\n";
+    // The window within the run's 30 updates, which `tune` needs.
+    let imu = "[run]\nduration = 0.3\n[consistency]\nwindow = 10\n[[sensors]]\nkind = \"imu\"\nactuators = [2, 5]\n";
     let o = simulate_toml(
         &dir,
         "coarse",
@@ -1228,6 +1245,42 @@ fn refused_as_not_utf8(o: &Output, what: &str, file: &Path, at: &str, out: &Path
     );
     assert!(e.contains(&want), "{what}: {e}");
     assert!(!out.exists(), "{what}");
+}
+
+/// Frames out of time order: a frame written twice counted twice in the fit, and swapped
+/// frames read as a video that ran backwards; both were accepted. Each exits 2 naming both
+/// lines, and nothing is written.
+#[test]
+fn repeated_or_reordered_marker_frames_are_refused() {
+    let dir = scratch("refusals-markers-order");
+    let lines: Vec<String> = head_of_markers(20).lines().map(str::to_string).collect();
+    let mut repeated = lines.clone();
+    repeated.insert(8, lines[7].clone());
+    let mut swapped = lines.clone();
+    swapped.swap(10, 11);
+    for (name, rows, want) in [
+        ("repeated.csv", repeated, "repeated.csv: line 9: t = "),
+        ("swapped.csv", swapped, "swapped.csv: line 12: t = "),
+    ] {
+        let m = dir.join(name);
+        std::fs::write(&m, rows.join("\n") + "\n").unwrap();
+        let out = dir.join(format!("{name}.toml"));
+        let o = reach()
+            .arg("calibrate")
+            .arg(&m)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let e = status(&o, 2, name);
+        assert!(
+            e.contains(want) && e.contains("is not after the previous frame's"),
+            "{name}: {e}"
+        );
+        let prev = if name == "repeated.csv" { 8 } else { 11 };
+        assert!(e.contains(&format!("(line {prev})")), "{name}: {e}");
+        assert!(!out.exists(), "{name}");
+    }
 }
 
 /// Markers that show no bend: a pair whose two markers are at one point (a lost marker written
@@ -3000,7 +3053,9 @@ fn fit_stiffness_refuses_an_empty_or_changing_health() {
 
 /// A bad `[log]` is refused when the scenario is read, whatever the log: `sync_window_s` of a
 /// whole step or more and a `gps_origin` off the globe were checked only where a ROS 2 bag is
-/// read, so a scenario carrying them simulated and replayed CSV logs with exit 0.
+/// read, so a scenario carrying them simulated and replayed CSV logs with exit 0. An `ignore`
+/// list naming a topic twice, an empty topic or a mapped topic was accepted; a mapped topic
+/// listed there was silently skipped.
 #[test]
 fn a_bad_log_section_is_refused_with_the_scenario() {
     let dir = scratch("refusals-log-section");
@@ -3019,6 +3074,21 @@ fn a_bad_log_section_is_refused_with_the_scenario() {
             "heading",
             "gps_origin = { latitude = 32.9, longitude = -117.3, heading_deg = inf }",
             "[log] gps_origin.heading_deg = inf",
+        ),
+        (
+            "ignore-twice",
+            "ignore = [\"/camera\", \"/camera\"]",
+            "field `log.ignore`: [log] ignore lists the topic \"/camera\" twice",
+        ),
+        (
+            "ignore-empty",
+            "ignore = [\"/camera\", \"\"]",
+            "field `log.ignore`: [log] ignore: entry 1 is an empty topic name",
+        ),
+        (
+            "ignore-mapped",
+            "ignore = [\"/bend_1\"]\ntopics = { \"/bend_1\" = \"bend_1\" }",
+            "[log] ignore lists the topic \"/bend_1\", which [log.topics] maps",
         ),
     ] {
         let out = dir.join(name);

@@ -170,6 +170,13 @@ impl Segment {
     }
 }
 
+/// Largest `hydro.water_density` a design may give. Units: kg/m^3.
+pub const MAX_WATER_DENSITY: f64 = 20_000.0;
+
+/// Largest drag, friction or added-mass coefficient a design may give: a hundred times the
+/// largest any body of this kind has. Units: dimensionless.
+pub const MAX_HYDRO_COEFFICIENT: f64 = 100.0;
+
 /// Hydrodynamic coefficients and the switch of every term (`docs/design/model.md` section 3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -435,6 +442,42 @@ impl FishDesign {
         check_nonneg(|| "hydro.c_d".into(), h.c_d)?;
         check_nonneg(|| "hydro.c_f".into(), h.c_f)?;
         check_nonneg(|| "hydro.c_a".into(), h.c_a)?;
+        // Physical ceilings (the sweep of 2026-12-24: 1e300 passed here and blew the truth up
+        // at run time, exit 1 rather than a refused input).
+        for (field, v, max, why) in [
+            (
+                "hydro.water_density",
+                h.water_density,
+                MAX_WATER_DENSITY,
+                "the densest liquid, mercury, is 13 534 kg/m^3",
+            ),
+            (
+                "hydro.c_d",
+                h.c_d,
+                MAX_HYDRO_COEFFICIENT,
+                "a bluff body's drag coefficient is of order 1 (a flat plate's is 2)",
+            ),
+            (
+                "hydro.c_f",
+                h.c_f,
+                MAX_HYDRO_COEFFICIENT,
+                "a skin-friction coefficient is of order 0.01",
+            ),
+            (
+                "hydro.c_a",
+                h.c_a,
+                MAX_HYDRO_COEFFICIENT,
+                "a cylinder's added-mass coefficient is 1",
+            ),
+        ] {
+            if v > max {
+                return Err(DesignError::InvalidValue {
+                    field: field.into(),
+                    value: Num(v).to_string(),
+                    reason: format!("must be at most {max}: {why}"),
+                });
+            }
+        }
         check_nonneg(|| "structural_damping".into(), self.structural_damping)?;
         Ok(())
     }

@@ -63,7 +63,10 @@ pub mod sensors;
 pub mod stepper;
 
 pub use batch::{BatchCounters, BatchStepper};
-pub use design::{BendPlane, CrossSection, FishDesign, HydroParams, Segment, SegmentKind};
+pub use design::{
+    BendPlane, CrossSection, FishDesign, HydroParams, MAX_HYDRO_COEFFICIENT, MAX_WATER_DENSITY,
+    Segment, SegmentKind,
+};
 pub use error::{DesignError, GaitError, HealthError, SensorError, StepError};
 pub use gait::{Gait, Waveform};
 pub use health::{HealthEvent, HealthSchedule};

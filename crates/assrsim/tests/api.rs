@@ -56,6 +56,28 @@ fn bad_designs_give_typed_errors_naming_the_field() {
     let mut d = good.clone();
     d.hydro.c_d = -1.0;
     assert!(d.validate().unwrap_err().to_string().contains("hydro.c_d"));
+    // Above the physical ceilings (1e300 blew the truth up at run time); at them, accepted.
+    for (set, field) in [
+        (
+            (|h: &mut assrsim::HydroParams, v| h.water_density = v) as fn(&mut _, f64),
+            "hydro.water_density",
+        ),
+        (|h, v| h.c_d = v, "hydro.c_d"),
+        (|h, v| h.c_f = v, "hydro.c_f"),
+        (|h, v| h.c_a = v, "hydro.c_a"),
+    ] {
+        let max = if field == "hydro.water_density" {
+            assrsim::MAX_WATER_DENSITY
+        } else {
+            assrsim::MAX_HYDRO_COEFFICIENT
+        };
+        let mut d = good.clone();
+        set(&mut d.hydro, max);
+        assert!(d.validate().is_ok(), "{field} = {max}");
+        set(&mut d.hydro, max * 1.01);
+        let e = d.validate().unwrap_err().to_string();
+        assert!(e.contains(field) && e.contains("at most"), "{e}");
+    }
     let mut d = good.clone();
     for s in &mut d.segments {
         s.kind = assrsim::SegmentKind::Connection;

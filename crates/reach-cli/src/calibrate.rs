@@ -170,6 +170,7 @@ pub fn parse_markers(text: &str, file: &str) -> Result<Markers, CalibrationError
         pairs: vec![],
         raw: vec![],
     };
+    let mut last_frame: Option<(f64, usize)> = None;
     for (i, line) in lines {
         let ln = i + 1;
         if line.trim().is_empty() {
@@ -231,6 +232,22 @@ pub fn parse_markers(text: &str, file: &str) -> Result<Markers, CalibrationError
                 ),
             ));
         }
+        // A repeated frame counted twice in the fit, and frames out of order read as a video
+        // that ran backwards (the sweep of 2026-12-24 found both accepted).
+        if let Some(&(prev, prev_line)) = last_frame.as_ref()
+            && v[0] <= prev
+        {
+            return Err(err(
+                ln,
+                format!(
+                    "t = {} s is not after the previous frame's t = {} s (line {prev_line}): \
+                     frames must be in time order, each once",
+                    reach::error::Num(v[0]),
+                    reach::error::Num(prev)
+                ),
+            ));
+        }
+        last_frame = Some((v[0], ln));
         m.t.push(v[0]);
         m.pairs.push(pairs);
         m.raw.push(v[1 + 4 * (n_raw + 1)..].to_vec());

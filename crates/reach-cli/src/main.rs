@@ -942,17 +942,19 @@ fn tune_cmd(
         Some(&|k| bar.set(k)),
     )
     .map_err(|e| {
-        // A run too short to hold the derivation's window is the scenario's fault (exit 2).
-        let input = matches!(
+        // A run too short to hold the derivation's window, or the NIS window, is the
+        // scenario's fault (exit 2).
+        let derive_window = matches!(
             e,
             tune::TuneError::Derive(
                 reach::noise::NoiseError::EmptyWindow { .. } | reach::noise::NoiseError::Config(_)
             )
         );
+        let input = derive_window || matches!(e, tune::TuneError::TooShort { .. });
         let e = anyhow::Error::new(e).context(format!(
             "tuning scenario {}{}",
             sc.source,
-            if input {
+            if derive_window {
                 " (run.duration: the run must reach past the window)"
             } else {
                 ""

@@ -89,6 +89,27 @@ impl LogSection {
         }
         Ok((w * 1e9).round() as u64)
     }
+
+    /// Why `ignore` cannot be used as given, if it cannot: a topic listed twice, an empty
+    /// topic name, or a topic both ignored and mapped in `topics` (the list would silently win
+    /// and the sensor it maps get no sample). Found by the sweep of 2026-12-24.
+    pub fn ignore_problem(&self) -> Option<String> {
+        for (i, t) in self.ignore.iter().enumerate() {
+            if t.is_empty() {
+                return Some(format!("[log] ignore: entry {i} is an empty topic name"));
+            }
+            if self.ignore[..i].contains(t) {
+                return Some(format!("[log] ignore lists the topic {t:?} twice"));
+            }
+            if self.topics.contains_key(t) {
+                return Some(format!(
+                    "[log] ignore lists the topic {t:?}, which [log.topics] maps: a topic is either read or \
+                     ignored, not both"
+                ));
+            }
+        }
+        None
+    }
 }
 
 /// What one topic feeds.

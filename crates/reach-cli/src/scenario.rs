@@ -122,7 +122,7 @@ pub struct FishSection {
     pub segments: Option<Vec<assrsim::Segment>>,
     /// Hydrodynamic coefficients and switches (defaults: `docs/design/model.md` section 3).
     pub hydro: Option<assrsim::HydroParams>,
-    /// Name of an inline design.
+    /// Name of an inline design (refused beside a preset, which carries its own).
     pub name: Option<String>,
 }
 
@@ -645,6 +645,9 @@ impl Scenario {
             if let Some(p) = log.gps_origin.and_then(|o| o.problem()) {
                 return Err(invalid("log.gps_origin", p));
             }
+            if let Some(p) = log.ignore_problem() {
+                return Err(invalid("log.ignore", p));
+            }
         }
         if dt > duration {
             return Err(invalid(
@@ -673,6 +676,17 @@ impl Scenario {
         let seed = raw.run.seed.unwrap_or(1);
 
         // Fish design: preset or inline segments, never both.
+        if raw.fish.name.is_some() && raw.fish.segments.is_none() {
+            // It named nothing: a preset carries its own name, and the summary showed that one.
+            return Err(invalid(
+                "fish.name",
+                format!(
+                    "names an inline design (`[[fish.segments]]`); the fish here is the preset \
+                     `{}`, which carries its own name",
+                    raw.fish.preset.as_deref().unwrap_or("paper-sim-5")
+                ),
+            ));
+        }
         let mut design = match (&raw.fish.preset, &raw.fish.segments) {
             (Some(_), Some(_)) => {
                 return Err(invalid(
@@ -836,6 +850,48 @@ impl Scenario {
                     } else {
                         format!("the `{preset}` preset's c_o")
                     }
+                ),
+            ));
+        }
+        // Found by the sweep of 2026-12-24, each of which ran: a gait that drives no torque, one
+        // of zero frequency, and a ramp longer than the run (1e300 s), under which the torque
+        // stayed near zero all run. The estimator then had nothing to see health by.
+        let drives = gait.amplitude.iter().any(|a| gait.c_a * a != 0.0)
+            || gait.tau_offset.iter().any(|o| gait.c_o * o != 0.0);
+        if !drives {
+            return Err(invalid(
+                "gait",
+                "drives no torque: c_a x amplitude and c_o x tau_offset are zero on every \
+                 actuator, so the fish does not move and no measurement depends on health"
+                    .into(),
+            ));
+        }
+        if gait.c_w * gait.omega == 0.0 && gait.amplitude.iter().any(|a| gait.c_a * a != 0.0) {
+            return Err(invalid(
+                if g.omega.is_some() {
+                    "gait.omega"
+                } else {
+                    "gait.c_w"
+                },
+                format!(
+                    "the gait's angular frequency c_w x omega is 0 (c_w = {}, omega = {} rad/s): \
+                     the wave would be a constant torque c_a A sin(phi); for a static bend set \
+                     c_a = 0 and give c_o and tau_offset",
+                    Num(gait.c_w),
+                    Num(gait.omega)
+                ),
+            ));
+        }
+        // Only a ramp given: the default half second is a convenience a short test run
+        // keeps.
+        if g.ramp_s.is_some_and(|r| r >= duration) {
+            return Err(invalid(
+                "gait.ramp_s",
+                format!(
+                    "the amplitude ramp of {} s is not shorter than the run (run.duration = {} s): \
+                     the gait would never reach its amplitude",
+                    Num(gait.ramp_s),
+                    Num(duration)
                 ),
             ));
         }
@@ -1831,6 +1887,44 @@ mod tests {
                 "alarm.threshold",
                 "health_bounds",
             ),
+            // found by the sweep of 2026-12-24, each of which ran
+            (
+                "[fish]\npreset = \"paper-sim-5\"\nname = \"my eel\"\n",
+                "fish.name",
+                "carries its own name",
+            ),
+            ("[fish]\nname = \"my eel\"\n", "fish.name", "paper-sim-5"),
+            ("[gait]\nomega = 0.0\n", "gait.omega", "constant torque"),
+            ("[gait]\nc_w = 0.0\n", "gait.c_w", "constant torque"),
+            ("[gait]\nc_a = 0.0\n", "gait", "drives no torque"),
+            (
+                "[gait]\namplitude = [0.0, 0.0, 0.0, 0.0, 0.0]\n",
+                "gait",
+                "drives no torque",
+            ),
+            ("[gait]\nramp_s = 1e300\n", "gait.ramp_s", "never reach"),
+            (
+                "[gait]\nramp_s = 10.0\n",
+                "gait.ramp_s",
+                "not shorter than the run",
+            ),
+            (
+                "[divergence]\nnis_factor = 1e300\n",
+                "divergence.nis_factor",
+                "enabled = false",
+            ),
+            (
+                "[filter_model]\nintegrator = \"bathe\"\nfail_tol = 1e300\n",
+                "filter_model.fail_tol",
+                "swimming speed",
+            ),
+            (
+                "[filter_model]\nintegrator = \"bathe\"\nfail_tol = 1e-300\n",
+                "filter_model.fail_tol",
+                "round-off",
+            ),
+            ("[fish.hydro]\nwater_density = 1e300\n", "fish", "mercury"),
+            ("[fish.hydro]\nc_d = 1e300\n", "fish", "hydro.c_d"),
             // a section overflowing its element: was refused as `gait.preset`
             (
                 "[fish]\nsegments = [{ kind = \"actuator\", length = 0.2, elements = 4, youngs_modulus = 1e6, density = 1000.0, section = { shape = \"circle\", diameter = 1e300 } }]\n",
@@ -1853,6 +1947,11 @@ mod tests {
             "[fish.hydro]\nc_d = 0.5\n",
             "[fish]\nhydro = { c_d = 0.5 }\n",
             "[gait]\nwaveform = { shape = \"square\", rise_s = 0.05 }\nphase = [1e20, 0.0, 0.0, 0.0, 0.0]\n",
+            // a static bend (no wave, an offset torque), and a ramp within the run
+            "[gait]\npreset = \"turn-low\"\nc_a = 0.0\nomega = 0.0\n",
+            "[gait]\nramp_s = 9.9\n",
+            "[fish]\nname = \"my eel\"\nsegments = [{ kind = \"actuator\", length = 0.2, elements = 4, youngs_modulus = 1e6, density = 1000.0, section = { shape = \"circle\", diameter = 0.05 } }]\n",
+            "[fish.hydro]\nwater_density = 13534.0\nc_d = 2.0\n",
         ] {
             Scenario::from_toml(ok, "x.toml").expect(ok);
         }

@@ -70,6 +70,10 @@ pub struct DivergenceSection {
     pub nis_updates: Option<usize>,
 }
 
+/// The largest `[divergence] nis_factor`: a windowed NIS mean this many times its upper bound
+/// is residuals about a thousand standard deviations out.
+pub const MAX_NIS_FACTOR: f64 = 1e6;
+
 impl DivergenceSection {
     /// Fill in defaults and validate; the error is `(field, message)`.
     pub fn resolve(&self) -> Result<DivergenceSettings, (String, String)> {
@@ -79,10 +83,17 @@ impl DivergenceSection {
             nis_factor: self.nis_factor.unwrap_or(d.nis_factor),
             nis_updates: self.nis_updates.unwrap_or(d.nis_updates),
         };
-        if !(s.nis_factor.is_finite() && s.nis_factor >= 1.0) {
+        // Above MAX_NIS_FACTOR the criterion could never fire (1e300 was accepted): a NIS mean
+        // 1e6 times its bound is residuals a thousand standard deviations out, so any larger
+        // factor only disguises `enabled = false`.
+        if !(s.nis_factor.is_finite() && (1.0..=MAX_NIS_FACTOR).contains(&s.nis_factor)) {
             return Err((
                 "divergence.nis_factor".into(),
-                format!("must be a finite number >= 1, got {}", Num(s.nis_factor)),
+                format!(
+                    "must lie in [1, {MAX_NIS_FACTOR:e}], got {} (to turn the NIS criterion off, \
+                     set divergence.enabled = false)",
+                    Num(s.nis_factor)
+                ),
             ));
         }
         if s.nis_updates == 0 {
@@ -157,6 +168,22 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(bad.resolve().unwrap_err().0, "divergence.nis_factor");
+        for f in [1e300, 1.0001e6] {
+            let bad = DivergenceSection {
+                nis_factor: Some(f),
+                ..Default::default()
+            };
+            let (field, why) = bad.resolve().unwrap_err();
+            assert_eq!(field, "divergence.nis_factor");
+            assert!(why.contains("enabled = false"), "{why}");
+        }
+        for f in [1.0, MAX_NIS_FACTOR] {
+            let ok = DivergenceSection {
+                nis_factor: Some(f),
+                ..Default::default()
+            };
+            assert_eq!(ok.resolve().unwrap().nis_factor, f);
+        }
         let bad = DivergenceSection {
             nis_updates: Some(0),
             ..Default::default()

@@ -38,6 +38,8 @@ pub struct TunePoint {
     pub rms: f64,
     /// Rise time of the changed actuator(s). Units: s.
     pub rise_time_s: Option<f64>,
+    /// Filter updates in the run (samples that carried a measurement). Units: 1.
+    pub updates: usize,
 }
 
 /// What `tune` found.
@@ -145,11 +147,13 @@ fn evaluate_blocks(
         &scaled_blocks(sc, q_scale, q_blocks, r_scale),
         &RunOptions::default(),
     )?;
-    let (sum, rows) = rec
+    let (sum, rows, updates) = rec
         .estimate
         .iter()
         .filter_map(|e| e.nis.map(|n| (n, e.dof)))
-        .fold((0.0, 0usize), |(s, r), (n, d)| (s + n, r + d));
+        .fold((0.0, 0usize, 0usize), |(s, r, u), (n, d)| {
+            (s + n, r + d, u + 1)
+        });
     let m = rec.metrics.expect("a filter run has metrics");
     Ok(TunePoint {
         q_scale,
@@ -164,6 +168,7 @@ fn evaluate_blocks(
         consistency_fraction: m.consistency_fraction,
         rms: m.rms,
         rise_time_s: m.rise_time_s,
+        updates,
     })
 }
 
@@ -230,6 +235,12 @@ pub fn tune(
     };
     let before = evaluate(sc, 1.0, 1.0)?;
     tick();
+    if before.updates < sc.window {
+        return Err(TuneError::TooShort {
+            updates: before.updates,
+            window: sc.window,
+        });
+    }
     let derived = if derive_noise {
         Some(derive(sc)?)
     } else {
@@ -348,6 +359,19 @@ pub enum TuneError {
     /// The noise could not be derived from the model error.
     #[error("deriving the noise from the model error: {0}")]
     Derive(#[from] NoiseError),
+    /// The run has fewer updates than the NIS window, so every window is partial: its wide
+    /// bounds pass any filter, and the search would report 100 % consistent.
+    #[error(
+        "run.duration: the run gives {updates} filter updates, fewer than the windowed NIS \
+         test's window of {window} ([consistency] window): no window is ever full, and a \
+         partial one passes any filter; lengthen the run or shorten the window"
+    )]
+    TooShort {
+        /// Updates in the run.
+        updates: usize,
+        /// The window.
+        window: usize,
+    },
 }
 
 /// A scale factor for people: `1`, `3.16`, `1.2e-1`.
@@ -531,6 +555,7 @@ mod tests {
             consistency_fraction: 0.5,
             rms: 0.1,
             rise_time_s: None,
+            updates: 100,
         }
     }
 

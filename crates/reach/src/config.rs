@@ -320,6 +320,15 @@ pub fn check_substeps(model: &assrsim::Model, dt: f64, field: &str) -> Result<us
     })
 }
 
+/// Smallest `fail_tol` of an implicit filter model: the last iteration's change of a velocity
+/// of 0.1 m/s bottoms out near its round-off (1e-17 m/s) and contracts 25- to 70-fold per
+/// iteration, so 1e-12 m/s is reachable within [`MAX_IMPLICIT_ITERATIONS`]. Units: m/s.
+pub const MIN_FAIL_TOL: f64 = 1e-12;
+
+/// Largest `fail_tol`: 1 m/s is ten times the fish's swimming speed, so a step whose last
+/// iteration still changes a velocity by more has not converged by any measure. Units: m/s.
+pub const MAX_FAIL_TOL: f64 = 1.0;
+
 /// Most simplified Newton iterations per implicit stage a configuration may ask for: the
 /// iteration contracts about a hundredfold per iteration, so more than a few only repeat
 /// round-off. Units: 1.
@@ -544,10 +553,17 @@ impl EstimatorConfig {
                     ),
                 );
             }
-            if !(imp.fail_tol.is_finite() && imp.fail_tol > 0.0) {
+            if !(imp.fail_tol.is_finite() && (MIN_FAIL_TOL..=MAX_FAIL_TOL).contains(&imp.fail_tol))
+            {
                 return bad(
                     "filter_model.fail_tol",
-                    format!("must be a positive number, got {}", Num(imp.fail_tol)),
+                    format!(
+                        "must lie in [{MIN_FAIL_TOL:e}, {MAX_FAIL_TOL:e}] m/s, got {}: below, \
+                         the round-off of a velocity fails every implicit step (each falls back \
+                         to the explicit stepper); above, a change larger than the fish's \
+                         swimming speed would pass as converged",
+                        Num(imp.fail_tol)
+                    ),
                 );
             }
         }

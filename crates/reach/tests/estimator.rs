@@ -145,6 +145,13 @@ fn configuration_errors_name_the_field() {
     assert_eq!(field_of(&implicit(21, 1e-3)), "filter_model.iterations");
     assert_eq!(field_of(&implicit(3, f64::NAN)), "filter_model.fail_tol");
     assert_eq!(field_of(&implicit(3, 0.0)), "filter_model.fail_tol");
+    // The extremes the sweep of 2026-12-24 found running: a tolerance no step can meet, and
+    // one that passes everything.
+    assert_eq!(field_of(&implicit(3, 1e-300)), "filter_model.fail_tol");
+    assert_eq!(field_of(&implicit(3, 1e300)), "filter_model.fail_tol");
+    for ok in [reach::config::MIN_FAIL_TOL, reach::config::MAX_FAIL_TOL] {
+        assert!(implicit(3, ok).validate().is_ok(), "{ok}");
+    }
 }
 
 /// The implicit filter model (Bathe, default settings) is an approximation of the explicit
