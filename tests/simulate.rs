@@ -644,3 +644,101 @@ fn a_control_character_in_the_run_name_leaves_the_figures_well_formed() {
         assert!(svg.contains("bell\u{FFFD} &lt;&amp;&gt;"), "{fig}");
     }
 }
+
+/// The circle Foxglove's Map panel draws around the estimated head is the filter's own: on a
+/// GPS run placed on the globe, `/reach/fix/estimate` carries the posterior covariance of the
+/// head (type 3, known), and the true head lies inside its 95 % ellipse (normalised squared
+/// error below chi-square(2)'s 95 % point, 5.99) on at least 75 % of the samples. A consistent
+/// filter gives 95 %; one whose sds were half the true errors would give 53 %. (This run, seed
+/// 1: 94 % in its first 3 s, 89 % after; seeds 2-7 of the late part 82-100 %.)
+#[test]
+fn the_estimated_heads_fix_carries_the_filters_covariance() {
+    let dir = scratch("fix-covariance");
+    let fixture =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/scenarios/gps-linear.toml");
+    let origin = reach_cli::geodetic::GpsOrigin {
+        latitude: 32.8801,
+        longitude: -117.234,
+        altitude: 0.0,
+        heading_deg: 30.0,
+    };
+    let text = format!(
+        "{}\n[log]\ngps_origin = {{ latitude = {}, longitude = {}, heading_deg = {} }}\n",
+        std::fs::read_to_string(fixture).unwrap(),
+        origin.latitude,
+        origin.longitude,
+        origin.heading_deg
+    );
+    let sc = dir.join("located.toml");
+    std::fs::write(&sc, text).unwrap();
+    let out = dir.join("out");
+    let o = reach()
+        .args(["simulate", "--quiet", "--config"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let bytes = std::fs::read(out.join("run.mcap")).unwrap();
+    let mut truth = std::collections::BTreeMap::new();
+    let mut fixes = Vec::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        match m.channel.topic.as_str() {
+            "/assrsim/state" => {
+                truth.insert(
+                    m.log_time,
+                    [v["head_x"].as_f64().unwrap(), v["head_y"].as_f64().unwrap()],
+                );
+            }
+            "/reach/fix/estimate" => fixes.push((m.log_time, v)),
+            _ => {}
+        }
+    }
+    assert_eq!(fixes.len(), truth.len());
+    let (sb, cb) = origin.heading_deg.to_radians().sin_cos();
+    let mut inside = 0;
+    for (t, v) in &fixes {
+        assert_eq!(v["position_covariance_type"], 3, "at {t} ns");
+        let k: Vec<f64> = v["position_covariance"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert_eq!(k[1], k[3], "symmetric at {t} ns");
+        // Back to the world frame: C = A^T K A, A the world-to-east-north turn.
+        let a = [[sb, -cb], [cb, sb]];
+        let mut c = [[0.0; 2]; 2];
+        for (i, row) in c.iter_mut().enumerate() {
+            for (j, x) in row.iter_mut().enumerate() {
+                for p in 0..2 {
+                    for q in 0..2 {
+                        *x += a[p][i] * k[3 * p + q] * a[q][j];
+                    }
+                }
+            }
+        }
+        let det = c[0][0] * c[1][1] - c[0][1] * c[1][0];
+        assert!(
+            c[0][0] > 0.0 && det > 0.0,
+            "not positive definite at {t} ns: {c:?}"
+        );
+        let p = origin.world(
+            v["latitude"].as_f64().unwrap(),
+            v["longitude"].as_f64().unwrap(),
+        );
+        let h = truth[t];
+        let d = [p[0] - h[0], p[1] - h[1]];
+        let nees =
+            (c[1][1] * d[0] * d[0] - 2.0 * c[0][1] * d[0] * d[1] + c[0][0] * d[1] * d[1]) / det;
+        inside += usize::from(nees < 5.991);
+    }
+    let share = inside as f64 / fixes.len() as f64;
+    assert!(
+        share >= 0.75,
+        "the true head inside the 95 % ellipse on {share:.3} of the samples"
+    );
+}

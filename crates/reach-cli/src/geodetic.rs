@@ -69,6 +69,31 @@ impl GpsOrigin {
         [east * sb + north * cb, -east * cb + north * sb]
     }
 
+    /// A world-frame position covariance `[xx, xy, yy]` (m^2) as the row-major 3 x 3
+    /// east-north-up covariance of a `NavSatFix` or `foxglove.LocationFix`: east-north is the
+    /// world frame turned by the heading ([`world`](Self::world)), `C_en = A C A^T` with
+    /// `A = [[sin b, -cos b], [cos b, sin b]]`. Up is not estimated (the fish swims in the
+    /// plane of the surface, at the origin's altitude), so its row and column are 0.
+    pub fn enu_covariance(&self, c: [f64; 3]) -> [f64; 9] {
+        let (sb, cb) = self.heading_deg.to_radians().sin_cos();
+        let a = [[sb, -cb], [cb, sb]];
+        let m = [[c[0], c[1]], [c[1], c[2]]];
+        let mut en = [[0.0; 2]; 2];
+        for (i, row) in en.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                for k in 0..2 {
+                    for l in 0..2 {
+                        *v += a[i][k] * m[k][l] * a[j][l];
+                    }
+                }
+            }
+        }
+        // One off-diagonal for both: the two sums round differently.
+        [
+            en[0][0], en[0][1], 0.0, en[0][1], en[1][1], 0.0, 0.0, 0.0, 0.0,
+        ]
+    }
+
     /// The latitude and longitude (degrees) whose fix [`world`](Self::world) puts at `xy`
     /// (m), at the origin's altitude. Newton's iteration on `world`, started from the
     /// meridian and parallel radii at the origin. It stops when `world` of the result is within
@@ -165,6 +190,36 @@ mod tests {
     /// `geodetic` inverts `world`: points out to the GPS's 10 km, in every direction, for
     /// origins at the equator, at 60° S facing west and at 80° N, come back to within 1e-8 m
     /// (`world`'s own rounding is about 1e-9 m).
+    /// The covariance turns with the heading: facing east (90) the world's x is east, facing
+    /// north (0) it is north; at any heading the turn keeps the variance along every direction
+    /// (so the trace and the determinant).
+    #[test]
+    fn a_covariance_turns_with_the_heading_into_east_north() {
+        let c = [4.0, 0.0, 1.0];
+        let close = |a: [f64; 9], b: [f64; 9]| a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-12);
+        let east = origin(90.0).enu_covariance(c);
+        assert!(
+            close(east, [4.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]),
+            "{east:?}"
+        );
+        let north = origin(0.0).enu_covariance(c);
+        assert!(
+            close(north, [1.0, 0.0, 0.0, 0.0, 4.0, 0.0, 0.0, 0.0, 0.0]),
+            "{north:?}"
+        );
+        let c = [3.0, 0.7, 2.0];
+        let o = origin(-37.0);
+        let k = o.enu_covariance(c);
+        assert_eq!(k[1], k[3], "symmetric");
+        assert!((k[0] + k[4] - 5.0).abs() < 1e-12);
+        assert!((k[0] * k[4] - k[1] * k[3] - (6.0 - 0.49)).abs() < 1e-12);
+        // The variance along the world's x is the variance along its east-north image.
+        let (sb, cb) = (-37.0f64).to_radians().sin_cos();
+        let u = [sb, cb];
+        let along = u[0] * (k[0] * u[0] + k[1] * u[1]) + u[1] * (k[3] * u[0] + k[4] * u[1]);
+        assert!((along - 3.0).abs() < 1e-12, "{along}");
+    }
+
     #[test]
     fn geodetic_inverts_world() {
         for (lat, lon, heading) in [(0.0, 10.0, 0.0), (-60.0, 170.0, 270.0), (80.0, -5.0, 33.0)] {

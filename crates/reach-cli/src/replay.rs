@@ -177,6 +177,7 @@ pub fn replay_samples_with_progress(
         let nodes = est.node_positions();
         let head = nodes[0];
         rec.estimated_nodes.push(nodes);
+        rec.estimated_head_covariance.push(est.head_covariance());
         let t_model = t - cfg.delay_s;
         rec.t.push(t);
         rec.truth.push(TruthSample {

@@ -519,7 +519,13 @@ pub fn write_mcap(dir: &Path, sc: &Scenario, rec: &RunRecord) -> Result<(), Outp
         .ok()
         .and_then(|l| l.gps_origin)
     {
-        mcap.locate(origin)?;
+        let gps_variance = sc
+            .sensors
+            .iter()
+            .zip(&sc.filter_covariance)
+            .find(|(s, _)| s.kind == assrsim::SensorKind::Gps)
+            .and_then(|(_, r)| Some([*r.first()?, *r.get(1)?]));
+        mcap.locate(origin, gps_variance)?;
     }
     let mut meta = BTreeMap::new();
     meta.insert("scenario".to_string(), sc.text.clone());
@@ -577,6 +583,7 @@ pub fn write_mcap(dir: &Path, sc: &Scenario, rec: &RunRecord) -> Result<(), Outp
                 health: &health,
                 alarm: &alarm,
                 sensors: &marks,
+                estimate_head_covariance: rec.estimated_head_covariance.get(k).copied(),
             },
         )?;
     }

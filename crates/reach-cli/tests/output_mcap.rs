@@ -458,6 +458,7 @@ fn bad_input_is_an_error_naming_the_file() {
         health: &[1.0],
         alarm: &[],
         sensors: &[],
+        estimate_head_covariance: None,
     };
     assert!(rec.scene(0.0, &bad_scene).is_err());
     assert!(rec.scene(-1.0, &bad_scene).is_err());
@@ -535,8 +536,8 @@ fn located_recordings_write_the_head_and_the_fixes_in_latitude_and_longitude() {
         altitude: 0.0,
         heading_deg: 57.0,
     };
-    rec.locate(origin).unwrap();
-    assert!(rec.locate(origin).is_err());
+    rec.locate(origin, Some([0.25, 0.25])).unwrap();
+    assert!(rec.locate(origin, None).is_err());
     fn scene(nodes: &[[f64; 2]]) -> BodyScene<'_> {
         BodyScene {
             truth: None,
@@ -545,6 +546,8 @@ fn located_recordings_write_the_head_and_the_fixes_in_latitude_and_longitude() {
             health: &[1.0],
             alarm: &[false],
             sensors: &[],
+            // 2 cm sd along the world's x, 1 cm across.
+            estimate_head_covariance: Some([4e-4, 0.0, 1e-4]),
         }
     }
     rec.scene(0.0, &scene(&[[0.0, 0.0], [-0.1, 0.0]])).unwrap();
@@ -571,6 +574,23 @@ fn located_recordings_write_the_head_and_the_fixes_in_latitude_and_longitude() {
     assert_eq!(topic, "/reach/fix/estimate");
     assert!((head["latitude"].as_f64().unwrap() - 32.8665).abs() < 1e-12);
     assert!((head["longitude"].as_f64().unwrap() + 117.2571).abs() < 1e-12);
+    // The head's covariance in east-north-up: the 2 cm sd lies along the heading (57 degrees
+    // east of north), and the variance along any direction is the world frame's.
+    assert_eq!(head["position_covariance_type"], 3);
+    let k: Vec<f64> = head["position_covariance"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let (sb, cb) = 57f64.to_radians().sin_cos();
+    let along = sb * (k[0] * sb + k[1] * cb) + cb * (k[3] * sb + k[4] * cb);
+    let across = cb * (k[0] * cb - k[1] * sb) - sb * (k[3] * cb - k[4] * sb);
+    assert!(
+        (along - 4e-4).abs() < 1e-15 && (across - 1e-4).abs() < 1e-15,
+        "{k:?}"
+    );
+    assert_eq!((k[2], k[5], k[8]), (0.0, 0.0, 0.0), "up is not estimated");
     let (topic, gps) = &fixes[1];
     assert_eq!(topic, "/reach/fix/gps");
     let back = origin.world(
@@ -581,4 +601,13 @@ fn located_recordings_write_the_head_and_the_fixes_in_latitude_and_longitude() {
         (back[0] - 3.0).abs() < 1e-8 && (back[1] + 4.0).abs() < 1e-8,
         "{back:?}"
     );
+    // The GPS's own isotropic R (0.5 m sd) at any heading.
+    assert_eq!(gps["position_covariance_type"], 3);
+    let k = &gps["position_covariance"];
+    for (i, want) in [0.25, 0.0, 0.0, 0.0, 0.25, 0.0, 0.0, 0.0, 0.0]
+        .iter()
+        .enumerate()
+    {
+        assert!((k[i].as_f64().unwrap() - want).abs() < 1e-15, "{k}");
+    }
 }

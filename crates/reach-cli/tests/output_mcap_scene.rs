@@ -449,3 +449,45 @@ fn layout_names_existing_topics_and_fields() {
         assert!(panels.contains_key(&id), "{id}");
     }
 }
+
+/// The map layout (docs/foxglove/reach-map-layout.json, for a recording with a `[log]
+/// gps_origin`) is the shipped layout with a Map panel added: every other panel is configured
+/// as there (so the checks above hold for it too), and the Map panel follows and colours the
+/// two fix topics the recorder writes, no other.
+#[test]
+fn the_map_layout_is_the_shipped_one_with_the_fix_topics_on_a_map() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/foxglove/reach-map-layout.json");
+    let map: Value = serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+    let base = layout();
+    let panels = map["configById"].as_object().unwrap();
+    for (id, cfg) in base["configById"].as_object().unwrap() {
+        assert_eq!(panels.get(id), Some(cfg), "panel {id}");
+    }
+    let extra: Vec<&String> = panels
+        .keys()
+        .filter(|k| !base["configById"].as_object().unwrap().contains_key(*k))
+        .collect();
+    assert_eq!(extra, ["map!fixes"]);
+    let m = &panels["map!fixes"];
+    use reach_cli::output::mcap_out::{TOPIC_FIX_ESTIMATE, TOPIC_FIX_GPS};
+    assert_eq!(m["followTopic"], TOPIC_FIX_ESTIMATE);
+    let coloured: Vec<&String> = m["topicColors"].as_object().unwrap().keys().collect();
+    assert_eq!(coloured, [TOPIC_FIX_ESTIMATE, TOPIC_FIX_GPS]);
+    // Every panel of the configuration is placed in the mosaic, once.
+    fn leaves<'a>(n: &'a Value, out: &mut Vec<&'a str>) {
+        match n {
+            Value::String(s) => out.push(s),
+            Value::Object(o) => {
+                leaves(&o["first"], out);
+                leaves(&o["second"], out);
+            }
+            _ => panic!("not a mosaic node: {n}"),
+        }
+    }
+    let mut placed = Vec::new();
+    leaves(&map["layout"], &mut placed);
+    placed.sort_unstable();
+    let mut ids: Vec<&str> = panels.keys().map(String::as_str).collect();
+    ids.sort_unstable();
+    assert_eq!(placed, ids);
+}

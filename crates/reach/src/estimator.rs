@@ -579,6 +579,34 @@ impl Estimator {
         flat.chunks_exact(3).map(|c| [c[0], c[1]]).collect()
     }
 
+    /// Posterior covariance of the head's position (the first node), `[xx, xy, yy]` in the
+    /// world frame, from the filter's `P`. The head node is its body's reference point, or a
+    /// point `w` off it on a rigid head, where the position is `q + R(theta) w`; `P` is then
+    /// mapped through that map linearised at the mean, `J = [[1, 0, -w_y], [0, 1, w_x]]` on
+    /// the body's `(x, y, theta)`. Why: a map that draws the estimated head (Foxglove's, on
+    /// `/reach/fix/estimate`) should draw how sure the filter is of it. Units: m^2.
+    pub fn head_covariance(&self) -> [f64; 3] {
+        let model = self.model.model();
+        let mut st = model.initial_state();
+        st.read_from(&self.ukf.state()[..self.model.health_offset()]);
+        let b = model.node_body(0);
+        let d = 3 * b;
+        let k = model.node_kinematics(&st, 0);
+        let (wx, wy) = (k.x - st.q[d], k.y - st.q[d + 1]);
+        let p = self.ukf.covariance();
+        let j = [[1.0, 0.0, -wy], [0.0, 1.0, wx]];
+        let c = |r: usize, s: usize| {
+            let mut acc = 0.0;
+            for (a, ja) in j[r].iter().enumerate() {
+                for (bb, jb) in j[s].iter().enumerate() {
+                    acc += ja * p[(d + a, d + bb)] * jb;
+                }
+            }
+            acc
+        };
+        [c(0, 0), c(0, 1), c(1, 1)]
+    }
+
     /// Fault injection (robustness tests): while a filter step starts at a model time in
     /// `[from, to)` the process model returns NaN, as a model blowing up would.
     pub fn inject_fault(&mut self, window: Option<(f64, f64)>) {

@@ -148,6 +148,9 @@ pub struct RunRecord {
     /// Node positions of the estimator's posterior-mean body per sample, head to tail (empty
     /// for a truth-only run; the MCAP scene draws it beside the true body). Units: m.
     pub estimated_nodes: Vec<Vec<[f64; 2]>>,
+    /// The posterior covariance of the estimated head's position per sample, `[xx, xy, yy]`
+    /// ([`crate::Estimator::head_covariance`]; empty for a truth-only run). Units: m^2.
+    pub estimated_head_covariance: Vec<[f64; 3]>,
     /// Metrics (runs with a known truth only).
     pub metrics: Option<RunMetrics>,
     /// Wall-clock time spent in the estimator.
@@ -306,6 +309,7 @@ pub fn simulate(
         let out = e.push(&Sample::new(0.0, &z, &present))?;
         rec.push_estimate(out);
         rec.estimated_nodes.push(e.node_positions());
+        rec.estimated_head_covariance.push(e.head_covariance());
     }
     for k in 1..=n_steps {
         let t_prev = (k - 1) as f64 * dt;
@@ -342,6 +346,7 @@ pub fn simulate(
             rec.filter_time += t0.elapsed();
             rec.push_estimate(out);
             rec.estimated_nodes.push(e.node_positions());
+            rec.estimated_head_covariance.push(e.head_covariance());
         }
         if let Some(p) = progress {
             p(k as u64);

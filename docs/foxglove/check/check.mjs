@@ -451,6 +451,10 @@ async function main() {
         trueBody: rgb01(0.95, 0.45, 0.1),
         healthRed: rgb01(1.0, 0.2, 0.2),
         healthGreen: rgb01(0.0, 0.8, 0.2),
+        // health_colour's ramp between them (a GPS-only fish ends near 0.75 everywhere).
+        healthQuarter: rgb01(0.75, 0.35, 0.2),
+        healthHalf: rgb01(0.5, 0.5, 0.2),
+        healthThreeQuarters: rgb01(0.25, 0.65, 0.2),
         passiveGrey: rgb01(0.6, 0.6, 0.6),
         imuCyan: rgb01(0.2, 0.8, 1.0),
         gpsYellow: rgb01(1.0, 0.9, 0.2),
@@ -467,6 +471,11 @@ async function main() {
       if (type === "Plot") {
         palette = {};
         for (const p of cfg.paths ?? []) if (p.enabled !== false && p.color) palette[p.label ?? p.value] = hex(p.color);
+      } else if (type === "map") {
+        palette = {};
+        // The panel draws a topic's fixes in `lightColor` of its colour (tinycolor's
+        // brighten(15): each channel + 38, clamped), the current one in `darkColor`.
+        for (const [t, c] of Object.entries(cfg.topicColors ?? {})) palette[t] = hex(c).map((v) => Math.min(255, v + 38));
       }
       const measured = palette ? await countColours(page, png, palette, type === "3D" ? 30 : 40) : { counts: {}, centres: {} };
       const counts = measured.counts;
@@ -485,19 +494,23 @@ async function main() {
       const emptyHints = /waiting for|no data|no messages|unknown topic|not available/i.exec(text);
       if (emptyHints) fail(`${id} says "${emptyHints[0]}"`);
       if (type === "3D") {
-        const scene = counts.trueBody + counts.healthRed + counts.healthGreen + counts.imuCyan + counts.gpsYellow;
+        const health = counts.healthRed + counts.healthGreen + counts.healthQuarter + counts.healthHalf + counts.healthThreeQuarters;
+        const scene = counts.trueBody + health + counts.imuCyan + counts.gpsYellow;
         if (scene < 20) fail(`${id}: nothing of the scene is in view (${scene} px of its colours; does the camera follow the body?)`);
-        else if (counts.healthRed + counts.healthGreen < 20) fail(`${id}: the estimated body (health colours) is not in view`);
+        else if (health < 20) fail(`${id}: the estimated body (health colours) is not in view`);
         if (counts.trueBody < 10) notes.push(`${id}: the true body (orange) is not visible (${counts.trueBody} px): out of view, or hidden under the estimate`);
         // The camera follows a frame of its own (the recording's `fish` frame at the estimated
         // body's centroid): then the estimated body is drawn about the panel's middle.
         const followed = cfg.followTf && cfg.followTf !== SCENE_FRAME && cfg.followMode !== "follow-none";
-        const pixels = counts.healthRed + counts.healthGreen;
+        const pixels = health;
         if (followed && pixels >= 20) {
-          const [rx, ry] = measured.centres.healthRed ?? [0, 0];
-          const [gx, gy] = measured.centres.healthGreen ?? [0, 0];
-          const cx = (rx * counts.healthRed + gx * counts.healthGreen) / pixels;
-          const cy = (ry * counts.healthRed + gy * counts.healthGreen) / pixels;
+          let cx = 0;
+          let cy = 0;
+          for (const k of ["healthRed", "healthGreen", "healthQuarter", "healthHalf", "healthThreeQuarters"]) {
+            const [x, y] = measured.centres[k] ?? [0, 0];
+            cx += (x * counts[k]) / pixels;
+            cy += (y * counts[k]) / pixels;
+          }
           const off = Math.max(Math.abs(cx - 0.5), Math.abs(cy - 0.5));
           const where = `(${cx.toFixed(2)}, ${cy.toFixed(2)}) of the panel`;
           if (off > 0.2) fail(`${id}: the estimated body is drawn at ${where}, not about the middle: the camera does not follow frame "${cfg.followTf}"`);
@@ -505,6 +518,14 @@ async function main() {
         }
       } else if (type === "Plot") {
         if (drawn < 200) fail(`${id}: no series drawn (${drawn} px of the series colours)`);
+      } else if (type === "map") {
+        // Each fix topic draws its points in its own colour (tiles need the internet, and a
+        // map without them is still the check: the points are the data).
+        for (const t of Object.keys(palette)) {
+          if (!mcapTopics.has(t)) fail(`${id} colours ${t}, which the recording does not have`);
+          else if (counts[t] < 20) fail(`${id}: the fixes of ${t} are not drawn (${counts[t]} px of its colour)`);
+          else ok(`${id}: ${t} drawn (${counts[t]} px of its colour)`);
+        }
       }
       panels[i].id = id;
       panels[i].counts = counts;

@@ -33,7 +33,10 @@
 //!
 //! The two `LocationFix` topics ([`McapRecorder::locate`]) are what Foxglove's Map panel draws:
 //! a robot with a GNSS receiver is shown on the map, its fixes beside the head REACH estimates.
-//! Their altitude is the origin's, and their `position_covariance` is unknown (type 0).
+//! Their altitude is the origin's. Their `position_covariance` (type 3, known; east-north-up,
+//! up not estimated and 0) is the filter's posterior covariance of the head for the estimate
+//! and the filter's R of the GPS for the samples: the Map panel draws its largest sd as a
+//! circle around each point.
 //!
 //! The `fish` frame is what the shipped layout's 3D camera follows (`docs/foxglove/`); the
 //! scene's entities stay in `world`. One frame message goes with each scene message, at the
@@ -133,6 +136,8 @@ struct LocationFixes {
     sequences: [u32; 2],
     /// Rows of `gps_x` and `gps_y` among the measurements.
     gps_rows: Option<[usize; 2]>,
+    /// The filter's variances of `gps_x` and `gps_y`. Units: m^2.
+    gps_variance: Option<[f64; 2]>,
 }
 
 impl std::fmt::Debug for McapRecorder {
@@ -400,6 +405,9 @@ pub struct BodyScene<'a> {
     pub alarm: &'a [bool],
     /// The sensors' positions.
     pub sensors: &'a [SensorMark],
+    /// The posterior covariance of the estimated head's position, `[xx, xy, yy]` in the world
+    /// frame (m^2); it gives `/reach/fix/estimate` its `position_covariance`.
+    pub estimate_head_covariance: Option<[f64; 3]>,
 }
 
 /// A sensor drawn in the scene.
@@ -588,7 +596,14 @@ impl McapRecorder {
     /// `origin` placing the world frame on the globe: from now on each [`scene`](Self::scene)
     /// also writes the estimated head, and each [`measurements`](Self::measurements) with a GPS
     /// sample that sample, in latitude and longitude. Called once, before the messages.
-    pub fn locate(&mut self, origin: crate::geodetic::GpsOrigin) -> Result<(), OutputError> {
+    ///
+    /// `gps_variance`: the variances of the GPS's x and y (m^2, the filter's R), which give
+    /// `/reach/fix/gps` its `position_covariance`.
+    pub fn locate(
+        &mut self,
+        origin: crate::geodetic::GpsOrigin,
+        gps_variance: Option<[f64; 2]>,
+    ) -> Result<(), OutputError> {
         if self.fixes.is_some() {
             return Err(self.invalid("the fix topics are registered already".into()));
         }
@@ -617,6 +632,7 @@ impl McapRecorder {
             channels,
             sequences: [0; 2],
             gps_rows: row("gps_x").zip(row("gps_y")).map(|(x, y)| [x, y]),
+            gps_variance,
         });
         Ok(())
     }
@@ -624,7 +640,16 @@ impl McapRecorder {
     /// One `foxglove.LocationFix` of world point `xy` (m) on fix topic `which` (0: estimate,
     /// 1: GPS) at log time `log_time`; nothing without [`locate`](Self::locate), or for a
     /// point that is not finite (Foxglove's schema takes no nulls).
-    fn fix(&mut self, which: usize, log_time: u64, xy: [f64; 2]) -> Result<(), OutputError> {
+    /// `covariance`, `[xx, xy, yy]` in the world frame (m^2), becomes its east-north-up
+    /// `position_covariance` (type 3, known); without one, or with one not finite, the type is
+    /// 0 (unknown) with zeros.
+    fn fix(
+        &mut self,
+        which: usize,
+        log_time: u64,
+        xy: [f64; 2],
+        covariance: Option<[f64; 3]>,
+    ) -> Result<(), OutputError> {
         let Some(f) = self.fixes.as_mut() else {
             return Ok(());
         };
@@ -632,6 +657,11 @@ impl McapRecorder {
             return Ok(());
         }
         let [latitude, longitude] = f.origin.geodetic(xy);
+        let (position_covariance, position_covariance_type) =
+            match covariance.filter(|c| c.iter().all(|v| v.is_finite())) {
+                Some(c) => (f.origin.enu_covariance(c), 3),
+                None => ([0.0; 9], 0),
+            };
         let frame_id = ["estimate", "gps"][which];
         let message = json!({
             "timestamp": stamp(log_time),
@@ -639,8 +669,8 @@ impl McapRecorder {
             "latitude": latitude,
             "longitude": longitude,
             "altitude": f.origin.altitude,
-            "position_covariance": [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            "position_covariance_type": 0
+            "position_covariance": position_covariance,
+            "position_covariance_type": position_covariance_type
         });
         emit(
             &mut self.writer,
@@ -788,7 +818,13 @@ impl McapRecorder {
         if let Some([x, y]) = self.fixes.as_ref().and_then(|f| f.gps_rows) {
             if let (Some(gx), Some(gy)) = (values[x], values[y]) {
                 let log_time = self.log_time(TOPIC_FIX_GPS, t)?;
-                self.fix(1, log_time, [gx, gy])?;
+                let covariance = self.fixes.as_ref().and_then(|f| f.gps_variance);
+                self.fix(
+                    1,
+                    log_time,
+                    [gx, gy],
+                    covariance.map(|[vx, vy]| [vx, 0.0, vy]),
+                )?;
             }
         }
         Ok(())
@@ -912,7 +948,7 @@ impl McapRecorder {
         }
         self.frame(t, log_time, scene.estimate.unwrap_or(&[]))?;
         if let Some(head) = scene.estimate.and_then(|e| e.first()) {
-            self.fix(0, log_time, *head)?;
+            self.fix(0, log_time, *head, scene.estimate_head_covariance)?;
         }
         let stamp = stamp(log_time);
         let mut entities = Vec::new();
