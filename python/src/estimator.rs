@@ -390,6 +390,16 @@ impl Estimator {
         nodes_array(py, &nodes)
     }
 
+    /// Posterior covariance of the head's position (the first node) in the world frame,
+    /// shape (2, 2), in m²: how sure the filter is of where the robot is (the circle
+    /// Foxglove's Map panel draws around `/reach/fix/estimate`).
+    fn head_covariance<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let [xx, xy, yy] = self.est.head_covariance();
+        PyArray1::from_vec(py, vec![xx, xy, xy, yy])
+            .reshape([2, 2])
+            .map(Bound::into_any)
+    }
+
     /// The estimator's counters (updates, gap samples, recoveries, skipped steps, resets).
     ///
     /// Returns:

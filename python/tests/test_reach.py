@@ -173,6 +173,38 @@ def test_replay_reads_mcap_like_reach_replay(tmp_path, reach_bin):
         np.testing.assert_allclose(from_csv.estimate[col], from_mcap.estimate[col], rtol=0, atol=TOL)
 
 
+def test_head_covariance_is_the_filters_and_grows_where_nothing_measures_position(trials):
+    """`Estimator.head_covariance()` is a symmetric positive-semidefinite 2 x 2 block in m².
+    With the lab scenario's modal reset after every sample it is the reset's, drawn from one
+    elastic mode, so near-singular (and 0 where the mode leaves the head still). Kept across samples
+    (`keep_body_covariance`) it is the filter's own, and it grows: bend sensors measure shape,
+    not where the fish is, and bends and the body's dynamics are the same after any
+    translation, so no update reins the head's position in while the process noise spreads it
+    (measured: 6.9e-9 m² at the first sample of T2, 4.0e-3 m² at its last)."""
+    log = trials / "T2.csv"
+    rows = read_csv(log)
+    t = as_floats(rows["t"])
+    raw = np.column_stack([as_floats(rows[f"raw_{i}"]) for i in (1, 2, 3)])
+    traces = {}
+    for keep in (False, True):
+        est = reach.Estimator(
+            "ucsd-3",
+            calibration=trials / "calibration.toml",
+            delay_s=0.1,
+            keep_body_covariance=keep,
+        )
+        traces[keep] = []
+        for k in range(len(t)):
+            est.push(t[k], raw[k], np.ones(3, dtype=bool))
+            c = est.head_covariance()
+            assert c.shape == (2, 2) and c[0, 1] == c[1, 0], (keep, k, c)
+            w = np.linalg.eigvalsh(c)
+            assert np.all(np.isfinite(w)) and w[0] >= -1e-9 * max(w[1], 1e-300), (keep, k, c)
+            traces[keep].append(np.trace(c))
+    grow = traces[True]
+    assert grow[-1] > 1e4 * grow[0], (grow[0], grow[-1])
+
+
 def test_estimator_refuses_bad_samples_and_stays_usable():
     est = reach.Estimator("ucsd-3")
     est.push(0.0, [0.0, 0.0, 0.0])
