@@ -650,7 +650,14 @@ fn a_control_character_in_the_run_name_leaves_the_figures_well_formed() {
 /// head (type 3, known), and the true head lies inside its 95 % ellipse (normalised squared
 /// error below chi-square(2)'s 95 % point, 5.99) on at least 75 % of the samples. A consistent
 /// filter gives 95 %; one whose sds were half the true errors would give 53 %. (This run, seed
-/// 1: 94 % in its first 3 s, 89 % after; seeds 2-7 of the late part 82-100 %.)
+/// 1: 94 % in its first 3 s; seeds 2-7 of the late part 82-100 %.)
+///
+/// The run's filter diverges once, at 9.26 s (its P had blown up to 1e159 m^2), and recovers.
+/// Before the recovery kept the fish's rigid translation covariance
+/// (`reach::covariance::reinflate`) it restarted the position from P0's 1 mm, and the true
+/// head, 0.1 m off, lay outside the ellipse on every one of the 75 samples after it; now it
+/// lies inside on at least half (measured: 56 of 75, the first 20 of them 2.5-3 sds out
+/// while the GPS pulls the estimate back).
 #[test]
 fn the_estimated_heads_fix_carries_the_filters_covariance() {
     let dir = scratch("fix-covariance");
@@ -699,7 +706,7 @@ fn the_estimated_heads_fix_carries_the_filters_covariance() {
     }
     assert_eq!(fixes.len(), truth.len());
     let (sb, cb) = origin.heading_deg.to_radians().sin_cos();
-    let mut inside = 0;
+    let mut inside = Vec::new();
     for (t, v) in &fixes {
         assert_eq!(v["position_covariance_type"], 3, "at {t} ns");
         let k: Vec<f64> = v["position_covariance"]
@@ -734,11 +741,32 @@ fn the_estimated_heads_fix_carries_the_filters_covariance() {
         let d = [p[0] - h[0], p[1] - h[1]];
         let nees =
             (c[1][1] * d[0] * d[0] - 2.0 * c[0][1] * d[0] * d[1] + c[0][0] * d[1] * d[1]) / det;
-        inside += usize::from(nees < 5.991);
+        inside.push((*t, nees < 5.991));
     }
-    let share = inside as f64 / fixes.len() as f64;
+    let share = |from: u64| {
+        let s: Vec<bool> = inside
+            .iter()
+            .filter(|(t, _)| *t >= from)
+            .map(|x| x.1)
+            .collect();
+        (
+            s.iter().filter(|&&x| x).count() as f64 / s.len() as f64,
+            s.len(),
+        )
+    };
+    let (all, _) = share(0);
     assert!(
-        share >= 0.75,
-        "the true head inside the 95 % ellipse on {share:.3} of the samples"
+        all >= 0.75,
+        "the true head inside the 95 % ellipse on {all:.3} of the samples"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let events = summary["recovery_events"].as_array().unwrap();
+    assert_eq!(events.len(), 1, "{events:?}");
+    let at = (events[0]["t"].as_f64().unwrap() * 1e9).round() as u64;
+    let (after, n) = share(at);
+    assert!(
+        n > 50 && after >= 0.5,
+        "after the recovery the true head inside the 95 % ellipse on {after:.3} of {n} samples"
     );
 }

@@ -553,6 +553,24 @@ fn located_recordings_write_the_head_and_the_fixes_in_latitude_and_longitude() {
     rec.scene(0.0, &scene(&[[0.0, 0.0], [-0.1, 0.0]])).unwrap();
     rec.scene(0.01, &scene(&[[f64::NAN, 0.0], [-0.1, 0.0]]))
         .unwrap();
+    // A covariance that is no covariance (a diverging filter's) is written as unknown.
+    for (k, bad) in [
+        [-1e61, 0.0, -1e61],
+        [1e-4, 2e-4, 1e-4],
+        [f64::INFINITY, 0.0, 1.0],
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        rec.scene(
+            0.02 + 0.01 * k as f64,
+            &BodyScene {
+                estimate_head_covariance: Some(bad),
+                ..scene(&[[0.0, 0.0], [-0.1, 0.0]])
+            },
+        )
+        .unwrap();
+    }
     rec.measurements(0.0, &names, &[Some(3.0), Some(-4.0)])
         .unwrap();
     rec.measurements(0.01, &names, &[Some(3.0), None]).unwrap();
@@ -569,7 +587,16 @@ fn located_recordings_write_the_head_and_the_fixes_in_latitude_and_longitude() {
             )
         })
         .collect();
-    assert_eq!(fixes.len(), 2, "{fixes:?}");
+    assert_eq!(fixes.len(), 5, "{fixes:?}");
+    for (topic, fix) in &fixes[1..4] {
+        assert_eq!(topic, "/reach/fix/estimate");
+        assert_eq!(fix["position_covariance_type"], 0, "{fix}");
+        assert_eq!(
+            fix["position_covariance"],
+            serde_json::json!([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+            "{fix}"
+        );
+    }
     let (topic, head) = &fixes[0];
     assert_eq!(topic, "/reach/fix/estimate");
     assert!((head["latitude"].as_f64().unwrap() - 32.8665).abs() < 1e-12);
@@ -591,7 +618,7 @@ fn located_recordings_write_the_head_and_the_fixes_in_latitude_and_longitude() {
         "{k:?}"
     );
     assert_eq!((k[2], k[5], k[8]), (0.0, 0.0, 0.0), "up is not estimated");
-    let (topic, gps) = &fixes[1];
+    let (topic, gps) = &fixes[4];
     assert_eq!(topic, "/reach/fix/gps");
     let back = origin.world(
         gps["latitude"].as_f64().unwrap(),

@@ -293,13 +293,26 @@ pub fn shrink_body_covariance(
     ukf.set_covariance(Covariance::Full(m))
 }
 
-/// The recovery's re-inflation: non-health covariance back to P0's diagonal, the health block
-/// kept where both variances are usable (finite and positive), cross terms zeroed. Falls back to
-/// the diagonal of that, then to P0, if the filter refuses the matrix.
+/// The recovery's re-inflation: non-health covariance back to P0's diagonal plus the
+/// rigid translation's covariance from before the recovery, the health block kept where both
+/// variances are usable (finite and positive), cross terms zeroed. Falls back to the diagonal
+/// of that, then to P0, if the filter refuses the matrix.
+///
+/// Why the translation: P0 is the certainty of t = 0, when the fish starts straight and at
+/// rest at the origin (a position sd of 1 mm by default). Mid-run the filter knows where the
+/// fish is far less well, so P0 alone made it claim millimetres after a recovery while the
+/// head was 0.1 m off (the GPS fixture's recovery at 9.26 s: the true head outside the
+/// estimate's 95 % ellipse, and the windowed NIS above its bound, for the next 0.75 s). The
+/// head body's `(x, y)` block before the recovery is added to every body's `(x, y)` as one
+/// rigid shift (`T C T^T`, `T` ones on each body's x or y): the dynamics do not change under a
+/// translation, so the retried sigma points differ by where the fish is, not by its shape.
+/// That block is scaled down, if need be, so that neither sd exceeds `max_shift_sd` (m; the
+/// estimator gives the body length).
 pub fn reinflate(
     ukf: &mut Ukf<ReachModel, ReachModel>,
     off: usize,
     p0: &[f64],
+    max_shift_sd: f64,
 ) -> Result<(), FilterError> {
     let n = p0.len();
     let p = ukf.covariance();
@@ -307,15 +320,41 @@ pub fn reinflate(
         let v = p[(i, i)];
         v.is_finite() && v > 0.0
     };
+    // The positions are the first half of the body part, three DOF per body: x, y, angle.
+    let n_pos = off / 2;
+    let shift = {
+        let c = [p[(0, 0)], p[(0, 1)], p[(1, 1)]];
+        let usable = n_pos >= 3
+            && c.iter().all(|v| v.is_finite())
+            && c[0] > 0.0
+            && c[2] > 0.0
+            && c[0] * c[2] >= c[1] * c[1];
+        // A diverged filter's P can be anything (1e159 m^2 at that recovery): held to the
+        // body length, an estimate that has lost the fish says so without claiming more.
+        let cap = max_shift_sd * max_shift_sd;
+        let scale = if usable {
+            (cap / c[0].max(c[2])).min(1.0)
+        } else {
+            0.0
+        };
+        c.map(|v| v * scale)
+    };
+    let axis = |i: usize| (i < n_pos && i % 3 < 2).then_some(i % 3);
+    let translation = |i: usize, j: usize| match (axis(i), axis(j)) {
+        (Some(0), Some(0)) => shift[0],
+        (Some(1), Some(1)) => shift[2],
+        (Some(_), Some(_)) => shift[1],
+        _ => 0.0,
+    };
     let full = Mat::from_fn(n, n, |i, j| {
         let keep = i >= off && j >= off && health_ok(i) && health_ok(j);
         if keep {
             let v = p[(i, j)];
             if v.is_finite() { v } else { 0.0 }
         } else if i == j {
-            p0[i]
+            p0[i] + translation(i, j)
         } else {
-            0.0
+            translation(i, j)
         }
     });
     let fallback = Covariance::Diagonal(

@@ -405,7 +405,8 @@ impl Estimator {
     fn reinflate(&mut self, reset_mean: bool, t: f64) -> Result<(), EstimatorError> {
         let err = filter_error(t, EstimatorStage::Recovery);
         let off = self.model.health_offset();
-        covariance::reinflate(&mut self.ukf, off, &self.p0).map_err(&err)?;
+        let length = self.model.model().design().length();
+        covariance::reinflate(&mut self.ukf, off, &self.p0, length).map_err(&err)?;
         if reset_mean {
             self.coast_x.copy_from_slice(self.ukf.state());
             self.coast_x[..off].copy_from_slice(&self.x0[..off]);

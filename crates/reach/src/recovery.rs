@@ -12,7 +12,10 @@
 //!
 //! **Recovery** (the same for every cause):
 //! 1. the covariance of the non-health states (nodal positions and rates) is re-inflated to its
-//!    initial value `P0` and their cross-covariance with health is zeroed;
+//!    initial value `P0`, plus the head's position covariance from before as one rigid
+//!    translation of the body (held to a body length in sd: P0 alone is the certainty of
+//!    t = 0, see [`crate::covariance::reinflate`]), and their cross-covariance with health is
+//!    zeroed;
 //! 2. the health estimate and its covariance block are kept (a health variance that is not
 //!    finite and positive is reset to `p0_health_sd²`);
 //! 3. the mean is kept (the filter never stores a non-finite mean);

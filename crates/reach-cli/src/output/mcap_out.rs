@@ -641,8 +641,10 @@ impl McapRecorder {
     /// 1: GPS) at log time `log_time`; nothing without [`locate`](Self::locate), or for a
     /// point that is not finite (Foxglove's schema takes no nulls).
     /// `covariance`, `[xx, xy, yy]` in the world frame (m^2), becomes its east-north-up
-    /// `position_covariance` (type 3, known); without one, or with one not finite, the type is
-    /// 0 (unknown) with zeros.
+    /// `position_covariance` (type 3, known); without one, or with one that is not finite or
+    /// not positive semidefinite, the type is 0 (unknown) with zeros. Why the check: a filter
+    /// about to diverge hands over its P as it is, and on the GPS fixture (seed 8) the head's
+    /// block was -2.6e61 m^2 one step before the recovery; the Map panel takes its square root.
     fn fix(
         &mut self,
         which: usize,
@@ -657,11 +659,15 @@ impl McapRecorder {
             return Ok(());
         }
         let [latitude, longitude] = f.origin.geodetic(xy);
-        let (position_covariance, position_covariance_type) =
-            match covariance.filter(|c| c.iter().all(|v| v.is_finite())) {
-                Some(c) => (f.origin.enu_covariance(c), 3),
-                None => ([0.0; 9], 0),
-            };
+        let (position_covariance, position_covariance_type) = match covariance.filter(|c| {
+            c.iter().all(|v| v.is_finite())
+                && c[0] >= 0.0
+                && c[2] >= 0.0
+                && c[0] * c[2] >= c[1] * c[1]
+        }) {
+            Some(c) => (f.origin.enu_covariance(c), 3),
+            None => ([0.0; 9], 0),
+        };
         let frame_id = ["estimate", "gps"][which];
         let message = json!({
             "timestamp": stamp(log_time),
