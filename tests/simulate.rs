@@ -652,7 +652,10 @@ fn a_control_character_in_the_run_name_leaves_the_figures_well_formed() {
 /// filter gives 95 %; one whose sds were half the true errors would give 53 %. (This run, seed
 /// 1: 94 % in its first 3 s; seeds 2-7 of the late part 82-100 %.)
 ///
-/// The run's filter diverges once, at 9.26 s (its P had blown up to 1e159 m^2), and recovers.
+/// The run's filter diverges at 9.25 s: one update took every health sd from 0.13 to 4.6e87
+/// (the head's position variance to 1e159 m^2), which the estimator now catches as a runaway
+/// covariance and re-inflates at once, so that no written sd carries it; the next step fails
+/// and recovers once more.
 /// Before the recovery kept the fish's rigid translation covariance
 /// (`reach::covariance::reinflate`) it restarted the position from P0's 1 mm, and the true
 /// head, 0.1 m off, lay outside the ellipse on every one of the 75 samples after it; now it
@@ -762,8 +765,18 @@ fn the_estimated_heads_fix_carries_the_filters_covariance() {
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let events = summary["recovery_events"].as_array().unwrap();
-    assert_eq!(events.len(), 1, "{events:?}");
+    assert!(
+        (1..=2).contains(&events.len()) && events[0]["cause"] == "runaway",
+        "{events:?}"
+    );
     let at = (events[0]["t"].as_f64().unwrap() * 1e9).round() as u64;
+    // No sample carries the runaway covariance: every health sd written is one of health.
+    let table = crate::cli::Table::estimate(&out);
+    for k in 1..=5 {
+        let sd = table.numbers(&format!("health_sd_{k}"));
+        let worst = sd.iter().cloned().fold(0.0, f64::max);
+        assert!(worst < 1.0, "health_sd_{k} reached {worst}");
+    }
     let (after, n) = share(at);
     assert!(
         n > 50 && after >= 0.5,

@@ -238,13 +238,15 @@ def test_skipped_filter_steps_warn_like_the_cli(tmp_path, trials):
 
 
 def test_a_filter_that_diverged_warns_like_the_cli():
-    """The GPS-only fixture's filter recovers once (a non-finite prediction late in its
-    deterministic run): `simulate` warns with the count, as `reach simulate` does on stderr;
-    the default scenario's filter never recovers and gives no warning."""
+    """The GPS-only fixture's filter recovers twice late in its deterministic run (a runaway
+    covariance after an update at 9.25 s, then a non-finite prediction): `simulate` warns with
+    the count, as `reach simulate` does on stderr; the default scenario's filter never
+    recovers and gives no warning."""
     gps = pathlib.Path(__file__).resolve().parents[2] / "fixtures" / "scenarios" / "gps-linear.toml"
-    with pytest.warns(UserWarning, match=r"diverged and recovered 1 time in 1000 steps"):
+    with pytest.warns(UserWarning, match=r"diverged and recovered 2 times in 1000 steps"):
         run = reach.simulate(gps)
-    assert run.summary["recoveries"] == 1
+    assert run.summary["recoveries"] == 2
+    assert [e["cause"] for e in run.summary["recovery_events"]] == ["runaway", "non-finite"]
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert reach.simulate(short_default()).summary["recoveries"] == 0

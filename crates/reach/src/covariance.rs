@@ -293,9 +293,18 @@ pub fn shrink_body_covariance(
     ukf.set_covariance(Covariance::Full(m))
 }
 
+/// The largest health sd a filter may carry: past it the covariance has run away (one
+/// update on the GPS fixture took every health sd from 0.13 to 4.6e87), and the estimator
+/// re-inflates it ([`crate::recovery::RecoveryCause::Runaway`]). A health outside [0, 10] is
+/// refused as input, so an sd of 1000 is no estimate; the health random walk alone reaches it
+/// only after (1000 / q_health_sd)^2 steps, 1.1e9 at the default 0.03 (130 days at 100 Hz).
+/// Units: 1.
+pub const MAX_HEALTH_SD: f64 = 1e3;
+
 /// The recovery's re-inflation: non-health covariance back to P0's diagonal plus the
 /// rigid translation's covariance from before the recovery, the health block kept where both
-/// variances are usable (finite and positive), cross terms zeroed. Falls back to the diagonal
+/// variances are usable (finite, positive and at most [`MAX_HEALTH_SD`]²; else P0's), cross
+/// terms zeroed. Falls back to the diagonal
 /// of that, then to P0, if the filter refuses the matrix.
 ///
 /// Why the translation: P0 is the certainty of t = 0, when the fish starts straight and at
@@ -318,7 +327,7 @@ pub fn reinflate(
     let p = ukf.covariance();
     let health_ok = |i: usize| {
         let v = p[(i, i)];
-        v.is_finite() && v > 0.0
+        v.is_finite() && v > 0.0 && v <= MAX_HEALTH_SD * MAX_HEALTH_SD
     };
     // The positions are the first half of the body part, three DOF per body: x, y, angle.
     let n_pos = off / 2;

@@ -358,6 +358,13 @@ impl Estimator {
         if let Some(cause) = cause {
             self.note_recovery(t, cause, skipped);
         }
+        // A step can succeed and still leave a covariance that means nothing: on the GPS
+        // fixture one update took every health sd from 0.13 to 4.6e87 (and the next step then
+        // failed). Such a P is re-inflated at once, so no output carries it.
+        if !skipped && self.health_ran_away() {
+            self.reinflate(false, t)?;
+            self.note_recovery(t, RecoveryCause::Runaway, false);
+        }
         self.counters.implicit_fallbacks = self.model.implicit_fallbacks();
         if let Some((nis, dof)) = innovation {
             self.counters.updates += 1;
@@ -397,6 +404,16 @@ impl Estimator {
             cause,
             skipped,
         });
+    }
+
+    /// Whether a health variance is not finite or beyond [`covariance::MAX_HEALTH_SD`]².
+    fn health_ran_away(&self) -> bool {
+        let p = self.ukf.covariance();
+        let cap = covariance::MAX_HEALTH_SD * covariance::MAX_HEALTH_SD;
+        (self.model.health_offset()..p.nrows()).any(|i| {
+            let v = p[(i, i)];
+            !(v.is_finite() && v <= cap)
+        })
     }
 
     /// The recovery of [`crate::recovery`]: non-health covariance back to P0, health block

@@ -5,6 +5,9 @@
 //!   wild sigma point) or a covariance that is not positive definite even after the jitter
 //!   retry (`FilterError::NotPositiveDefinite`); the filter leaves its state as it was before
 //!   the failing call, so no NaN ever reaches an output; or
+//! - a step succeeds but leaves a health variance that is not finite or above
+//!   [`crate::covariance::MAX_HEALTH_SD`]² (cause `runaway`: the covariance is re-inflated at
+//!   once, and the step, whose measurement was used, is not retried); or
 //! - the windowed NIS mean stays above `nis_factor` times its upper bound for `nis_updates`
 //!   consecutive updates (a filter that no longer believes its measurements, or is overconfident
 //!   by orders of magnitude). The defaults (10 x the bound for 100 updates = 1 s at 100 Hz) lie
@@ -69,17 +72,22 @@ pub enum RecoveryCause {
     NotPositiveDefinite,
     /// The windowed NIS stayed far above its bound.
     Nis,
+    /// A step succeeded but left a health variance that is not finite or above
+    /// [`crate::covariance::MAX_HEALTH_SD`]²; the covariance is re-inflated at once (the step
+    /// is not retried: its measurement is used).
+    Runaway,
     /// Any other filter error.
     Other,
 }
 
 impl RecoveryCause {
-    /// `non-finite`, `not-positive-definite`, `nis` or `other`.
+    /// `non-finite`, `not-positive-definite`, `nis`, `runaway` or `other`.
     pub fn as_str(self) -> &'static str {
         match self {
             RecoveryCause::NonFinite => "non-finite",
             RecoveryCause::NotPositiveDefinite => "not-positive-definite",
             RecoveryCause::Nis => "nis",
+            RecoveryCause::Runaway => "runaway",
             RecoveryCause::Other => "other",
         }
     }
