@@ -1247,6 +1247,24 @@ fn refused_as_not_utf8(o: &Output, what: &str, file: &Path, at: &str, out: &Path
     assert!(!out.exists(), "{what}");
 }
 
+/// `reach calibrate` of markers `rows` written to `dir/name` with `--out`: it must exit 2 and
+/// write nothing; returns its stderr.
+fn refused_calibration(dir: &Path, name: &str, rows: &[String]) -> String {
+    let m = dir.join(name);
+    std::fs::write(&m, rows.join("\n") + "\n").unwrap();
+    let out = dir.join(format!("{name}.toml"));
+    let o = reach()
+        .arg("calibrate")
+        .arg(&m)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = status(&o, 2, name);
+    assert!(!out.exists(), "{name}: wrote {}", out.display());
+    e
+}
+
 /// Frames out of time order: a frame written twice counted twice in the fit, and swapped
 /// frames read as a video that ran backwards; both were accepted. Each exits 2 naming both
 /// lines, and nothing is written.
@@ -1262,24 +1280,13 @@ fn repeated_or_reordered_marker_frames_are_refused() {
         ("repeated.csv", repeated, "repeated.csv: line 9: t = "),
         ("swapped.csv", swapped, "swapped.csv: line 12: t = "),
     ] {
-        let m = dir.join(name);
-        std::fs::write(&m, rows.join("\n") + "\n").unwrap();
-        let out = dir.join(format!("{name}.toml"));
-        let o = reach()
-            .arg("calibrate")
-            .arg(&m)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        let e = status(&o, 2, name);
+        let e = refused_calibration(&dir, name, &rows);
         assert!(
             e.contains(want) && e.contains("is not after the previous frame's"),
             "{name}: {e}"
         );
         let prev = if name == "repeated.csv" { 8 } else { 11 };
         assert!(e.contains(&format!("(line {prev})")), "{name}: {e}");
-        assert!(!out.exists(), "{name}");
     }
 }
 
@@ -1320,17 +1327,7 @@ fn markers_that_show_no_bend_are_refused_not_written_with_nan() {
             "still.csv: sensor raw_1: the marker angle of A1 is".to_string(),
         ),
     ] {
-        let m = dir.join(name);
-        std::fs::write(&m, rows.join("\n") + "\n").unwrap();
-        let out = dir.join(format!("{name}.toml"));
-        let o = reach()
-            .arg("calibrate")
-            .arg(&m)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        let e = status(&o, 2, name);
+        let e = refused_calibration(&dir, name, &rows);
         assert!(e.contains(&want), "{name}: {e}");
         if name == "still.csv" {
             assert!(
@@ -1338,7 +1335,6 @@ fn markers_that_show_no_bend_are_refused_not_written_with_nan() {
                 "{e}"
             );
         }
-        assert!(!out.exists(), "{name}");
     }
 }
 
