@@ -2297,22 +2297,11 @@ fn a_markers_raw_output_too_large_to_fit_is_named_at_its_line() {
     let mut f: Vec<String> = lines[11].split(',').map(str::to_string).collect();
     *f.last_mut().unwrap() = "1e300".into();
     lines[11] = f.join(",");
-    let m = dir.join("m.csv");
-    std::fs::write(&m, lines.join("\n") + "\n").unwrap();
-    let out = dir.join("c.toml");
-    let o = reach()
-        .arg("calibrate")
-        .arg(&m)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    let e = status(&o, 2, "a raw output of 1e300");
+    let e = refused_calibration(&dir, "m.csv", &lines);
     assert!(
         e.contains("m.csv: line 12: column raw_3: 1e300 is too large a raw output"),
         "{e}"
     );
-    assert!(!out.exists());
 }
 
 /// `generate-trial --duration 8e6` lay within the scenarios' former 1e8-step bound (96 million frames
