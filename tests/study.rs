@@ -363,7 +363,20 @@ fn merge_refuses_two_different_copies_of_a_run() {
     std::fs::write(&run, &retimed).unwrap();
     let (code, err) = merge_cli(&dir.join("retimed"), &[&s1, &copy, &s2]);
     assert_eq!(code, 0, "{err}");
-    std::fs::write(&run, text.replace(",linear,", ",linear2,")).unwrap();
+    // Another result of the same run (its rms, column 9, changed).
+    let other: String = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            let mut f: Vec<&str> = l.split(',').collect();
+            if i == 1 {
+                f[8] = "0.5";
+            }
+            format!("{}\n", f.join(","))
+        })
+        .collect();
+    assert_ne!(other, text);
+    std::fs::write(&run, other).unwrap();
     let m = dir.join("m");
     let (code, err) = merge_cli(&m, &[&s1, &copy, &s2]);
     assert_eq!(code, 2, "{err}");
@@ -373,6 +386,105 @@ fn merge_refuses_two_different_copies_of_a_run() {
         "{err}"
     );
     assert!(!m.exists());
+}
+
+/// A shard directory tampered with: a run file holding another run (copied over, or from another
+/// study), a file of no planned run, a number a run never writes, two rows in one file, a run
+/// list edited in study.json. Each merged without a word into tables of the wrong runs.
+#[test]
+fn merge_refuses_run_files_that_are_not_the_runs_their_plan_names() {
+    let dir = scratch("merge-tampered");
+    let (s1, s2) = consistency_shards(&dir);
+    let runs = |d: &Path| -> Vec<PathBuf> {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(d.join("runs"))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| !p.to_string_lossy().ends_with(".series.csv"))
+            .collect();
+        v.sort();
+        v
+    };
+    let refused = |what: &str, expect: &str| {
+        let m = dir.join("m");
+        let (code, err) = merge_cli(&m, &[&s1, &s2]);
+        assert_eq!(code, 2, "{what}: {err}");
+        assert!(err.contains(expect), "{what}: {err}");
+        assert!(!m.exists(), "{what}: {err}");
+    };
+    let (gps, imu) = (runs(&s1)[0].clone(), runs(&s2)[0].clone());
+    let imu_text = std::fs::read_to_string(&imu).unwrap();
+    // Another run's result under this run's name.
+    std::fs::copy(&gps, &imu).unwrap();
+    refused(
+        "copied over",
+        &format!(
+            "{}: holds the result of another run (consistency gps  linear A1",
+            imu.display()
+        ),
+    );
+    std::fs::write(&imu, &imu_text).unwrap();
+    // A run of no planned run.
+    let stray = s2.join("runs/0007-imu-S12345-A1.csv");
+    std::fs::write(&stray, &imu_text).unwrap();
+    refused(
+        "stray",
+        &format!(
+            "{}: is no run of this study (its plan in study.json has no run `0007-imu-S12345-A1`)",
+            stray.display()
+        ),
+    );
+    std::fs::remove_file(&stray).unwrap();
+    // Numbers no run writes, a rating no run has, a second row.
+    let row: Vec<String> = imu_text
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .map(String::from)
+        .collect();
+    let with = |k: usize, v: &str| {
+        let mut f = row.clone();
+        f[k] = v.into();
+        format!("{}\n{}\n", imu_text.lines().next().unwrap(), f.join(","))
+    };
+    for (k, v, expect) in [
+        (8, "NaN", "column rms: `NaN` is not a finite number"),
+        (
+            10,
+            "inf",
+            "column consistency_fraction: `inf` is not a finite number",
+        ),
+        (
+            9,
+            "superb",
+            "column rating: `superb` is none of excellent, good",
+        ),
+    ] {
+        std::fs::write(&imu, with(k, v)).unwrap();
+        refused(v, &format!("{}: line 2, {expect}", imu.display()));
+    }
+    std::fs::write(&imu, format!("{imu_text}{}\n", row.join(","))).unwrap();
+    refused("two rows", "line 3: a run file holds one data row");
+    std::fs::write(&imu, &imu_text).unwrap();
+    let series = s2.join("runs/0001-imu-S12345-A1.series.csv");
+    let series_text = std::fs::read_to_string(&series).unwrap();
+    let line3 = series_text.lines().nth(2).unwrap();
+    let nan = format!("NaN{}", &line3[line3.find(',').unwrap()..]);
+    std::fs::write(&series, series_text.replacen(line3, &nan, 1)).unwrap();
+    refused("series NaN", "line 3: malformed series row");
+    std::fs::write(&series, &series_text).unwrap();
+    // A run list edited in study.json (in every shard, so the shards still agree).
+    for s in [&s1, &s2] {
+        let p = s.join("study.json");
+        let text = std::fs::read_to_string(&p).unwrap();
+        let edited = text.replace("\"0001-imu-S12345-A1\",", "");
+        assert_ne!(edited, text);
+        std::fs::write(&p, edited).unwrap();
+    }
+    refused(
+        "edited study.json",
+        "study.json: its run list (2 runs) is not the plan of its scenario (3 runs; they differ at entry 2)",
+    );
 }
 
 #[test]

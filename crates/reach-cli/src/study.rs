@@ -264,6 +264,12 @@ pub fn failure_time(base: &Scenario) -> f64 {
 /// first sensor of that type; the type's default when it has none), so a study on a tuned
 /// preset runs with the preset's Q and R.
 pub fn plan(kind: StudyKind, base: &Scenario) -> Result<Vec<RunSpec>, StudyError> {
+    plan_runs(kind, base, true)
+}
+
+/// [`plan`], with the placement study's health bounds only when `bounds` (they take filter-free
+/// simulations; a merge checking its run files by their plan needs the runs alone).
+fn plan_runs(kind: StudyKind, base: &Scenario, bounds: bool) -> Result<Vec<RunSpec>, StudyError> {
     let n = base.n_actuators();
     let fail_time = failure_time(base);
     let all: Vec<usize> = (1..=n).collect();
@@ -320,7 +326,7 @@ pub fn plan(kind: StudyKind, base: &Scenario) -> Result<Vec<RunSpec>, StudyError
     }
     let study = kind.name();
     let bounds = match kind {
-        StudyKind::Placement { sensor } => {
+        StudyKind::Placement { sensor } if bounds => {
             let placements = dedup(cases.iter().map(|c| c.1.clone()));
             let b = crate::observability::placement_bounds(base, sensor, &placements, fail_time)?;
             placements.into_iter().zip(b).collect()
@@ -492,17 +498,51 @@ fn parse_row(path: &Path, text: &str) -> Result<RunRow, StudyError> {
     if f.len() != 14 {
         return Err(bad(format!("line 2: expected 14 fields, got {}", f.len())));
     }
-    let num = |i: usize, name: &str| -> Result<f64, StudyError> {
-        f[i].parse::<f64>()
-            .map_err(|_| bad(format!("line 2, column {name}: not a number: `{}`", f[i])))
+    // A run never writes a non-finite number (an empty cell instead, see `csv_opt`), except an
+    // infinite health bound (a placement that cannot see the actuator): `NaN` or `inf` elsewhere
+    // was an edit, and went into the tables and figures as such.
+    let num_of = |i: usize, name: &str, infinite: bool| -> Result<f64, StudyError> {
+        match f[i].parse::<f64>() {
+            Ok(v) if v.is_finite() || (infinite && v == f64::INFINITY) => Ok(v),
+            Ok(_) => Err(bad(format!(
+                "line 2, column {name}: `{}` is not a finite number (a run writes none)",
+                f[i]
+            ))),
+            Err(_) => Err(bad(format!(
+                "line 2, column {name}: not a number: `{}`",
+                f[i]
+            ))),
+        }
     };
+    let num = |i: usize, name: &str| num_of(i, name, false);
     let opt = |i: usize, name: &str| -> Result<Option<f64>, StudyError> {
         if f[i].is_empty() {
             Ok(None)
         } else {
-            num(i, name).map(Some)
+            num_of(i, name, name == "health_bound").map(Some)
         }
     };
+    // One run, one row: a second one (two run files joined) went unread.
+    if let Some((k, _)) = lines.enumerate().find(|(_, l)| !l.trim().is_empty()) {
+        return Err(bad(format!(
+            "line {}: a run file holds one data row, this one more",
+            k + 3
+        )));
+    }
+    let ratings = [
+        Rating::Excellent,
+        Rating::Good,
+        Rating::Acceptable,
+        Rating::Poor,
+    ]
+    .map(Rating::as_str);
+    if !ratings.contains(&f[9]) {
+        return Err(bad(format!(
+            "line 2, column rating: `{}` is none of {}",
+            f[9],
+            ratings.join(", ")
+        )));
+    }
     Ok(RunRow {
         study: f[0].into(),
         sensor: f[1].into(),
@@ -565,7 +605,13 @@ fn parse_series(path: &Path, text: &str) -> Result<Series, StudyError> {
         if f.len() != 6 {
             return Err(bad());
         }
-        let p = |x: &str| x.parse::<f64>().map_err(|_| bad());
+        // A run writes finite numbers only (`execute`): `NaN` went into the figures as a gap.
+        let p = |x: &str| {
+            x.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(bad)
+        };
         let o = |x: &str| {
             if x.is_empty() {
                 Ok(None)
@@ -938,6 +984,26 @@ fn check_done(dir: &Path, spec: &RunSpec, keep_series: bool) -> Result<(), Study
         e => e,
     };
     let row = parse_row(&row_path, &read(&row_path)?).map_err(unwrap_invalid)?;
+    if let Some(why) = other_run(&row, spec) {
+        return Err(redo(&row_path, why));
+    }
+    if keep_series {
+        // The series goes first and the row last (`execute`): a row without its series lost it.
+        let series = runs_dir(dir).join(format!("{}.series.csv", spec.id));
+        if !series.exists() {
+            return Err(redo(
+                &row_path,
+                format!("its series {} is missing", series.display()),
+            ));
+        }
+        parse_series(&series, &read(&series)?).map_err(unwrap_invalid)?;
+    }
+    Ok(())
+}
+
+/// Why `row` is not the result of `spec`, if it is not: it holds another run (a file copied or
+/// renamed from another study, another shard's run or another seed).
+fn other_run(row: &RunRow, spec: &RunSpec) -> Option<String> {
     let expected = (
         spec.study.as_str(),
         spec.sensor.as_str(),
@@ -954,38 +1020,23 @@ fn check_done(dir: &Path, spec: &RunSpec, keep_series: bool) -> Result<(), Study
         row.failed_actuator.clone(),
         row.seed,
     );
-    if found != expected {
-        return Err(redo(
-            &row_path,
-            format!(
-                "holds the result of another run ({} {} {} {} {} seed {}, where this plan has {} {} {} {} {} seed {})",
-                found.0,
-                found.1,
-                found.2,
-                found.3,
-                found.4,
-                found.5,
-                expected.0,
-                expected.1,
-                expected.2,
-                expected.3,
-                expected.4,
-                expected.5
-            ),
-        ));
-    }
-    if keep_series {
-        // The series goes first and the row last (`execute`): a row without its series lost it.
-        let series = runs_dir(dir).join(format!("{}.series.csv", spec.id));
-        if !series.exists() {
-            return Err(redo(
-                &row_path,
-                format!("its series {} is missing", series.display()),
-            ));
-        }
-        parse_series(&series, &read(&series)?).map_err(unwrap_invalid)?;
-    }
-    Ok(())
+    (found != expected).then(|| {
+        format!(
+            "holds the result of another run ({} {} {} {} {} seed {}, where this plan has {} {} {} {} {} seed {})",
+            found.0,
+            found.1,
+            found.2,
+            found.3,
+            found.4,
+            found.5,
+            expected.0,
+            expected.1,
+            expected.2,
+            expected.3,
+            expected.4,
+            expected.5
+        )
+    })
 }
 
 /// Run (a shard of) a study into `dir`, skipping runs already done; when the whole plan is
@@ -1143,6 +1194,7 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<StudyReport, StudyError> 
             });
         }
     }
+    let specs = manifest_plan(first, &manifest)?;
     check_study_files(out, manifest.kind, &manifest.runs)?;
     let existing = check_target(out)?;
     if existing.as_ref().is_some_and(|m| m != &manifest) {
@@ -1183,10 +1235,28 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<StudyReport, StudyError> 
                 path: p.clone(),
                 message: "not UTF-8 text".into(),
             })?;
-            if p.to_string_lossy().ends_with(".series.csv") {
+            let file_name = p.file_name().map(|n| n.to_string_lossy().into_owned());
+            let file_name = file_name.unwrap_or_default();
+            let (id, series) = match file_name.strip_suffix(".series.csv") {
+                Some(id) => (id, true),
+                None => (file_name.trim_end_matches(".csv"), false),
+            };
+            // A file of no planned run was copied into the result, unread by its tables.
+            let spec = specs.get(id).ok_or_else(|| StudyError::Invalid {
+                path: p.clone(),
+                message: format!(
+                    "is no run of this study (its plan in study.json has no run `{id}`): a file \
+                     of another study? remove it"
+                ),
+            })?;
+            if series {
                 parse_series(&p, text)?;
-            } else {
-                parse_row(&p, text)?;
+            } else if let Some(why) = other_run(&parse_row(&p, text)?, spec) {
+                // The tables group the runs by what their row says, not by file name.
+                return Err(StudyError::Invalid {
+                    path: p.clone(),
+                    message: format!("{why}: a file of another run or study? remove it"),
+                });
             }
             let name = p.file_name().expect("a listed file has a name").to_owned();
             match files.get(&name) {
@@ -1244,6 +1314,39 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<StudyReport, StudyError> 
         finalized,
         wall_s: start.elapsed().as_secs_f64(),
     })
+}
+
+/// The runs `manifest` (the `study.json` of `dir`) plans, by id, planned again from its scenario:
+/// the runs a merge may take. A run list edited in `study.json` (a run left out, a run of another
+/// plan) is refused, since the tables would then be made of what the list says.
+fn manifest_plan(
+    dir: &Path,
+    manifest: &StudyManifest,
+) -> Result<BTreeMap<String, RunSpec>, StudyError> {
+    let invalid = |message: String| StudyError::Invalid {
+        path: dir.join("study.json"),
+        message,
+    };
+    let base = Scenario::from_toml(&manifest.scenario, &manifest.scenario_source)
+        .map_err(|e| invalid(format!("its scenario does not read: {e}")))?;
+    let specs = plan_runs(manifest.kind, &base, false)
+        .map_err(|e| invalid(format!("its scenario plans no study: {e}")))?;
+    let ids: Vec<&String> = specs.iter().map(|s| &s.id).collect();
+    if ids.len() != manifest.runs.len() || ids.iter().zip(&manifest.runs).any(|(a, b)| *a != b) {
+        let first = ids
+            .iter()
+            .zip(&manifest.runs)
+            .position(|(a, b)| *a != b)
+            .unwrap_or(ids.len().min(manifest.runs.len()));
+        return Err(invalid(format!(
+            "its run list ({} runs) is not the plan of its scenario ({} runs; they differ at \
+             entry {}): was study.json edited?",
+            manifest.runs.len(),
+            ids.len(),
+            first + 1
+        )));
+    }
+    Ok(specs.into_iter().map(|s| (s.id.clone(), s)).collect())
 }
 
 /// A new, empty temporary sibling of `out` (`.NAME.tmp-PID-merge`, so the final rename stays on
