@@ -506,12 +506,23 @@ fn a_truth_that_blows_up_is_an_error_not_a_run_of_nan() {
     let o = simulate_toml(
         &dir,
         "s",
+        "[run]\nduration = 0.2\n[truth]\nsubsteps = 1\n",
+        &out,
+        &[],
+    );
+    let e = status(&o, 1, "truth substeps 1");
+    assert!(e.contains("blew up") && e.contains("substeps"), "{e}");
+    assert!(!out.exists());
+    // An amplitude of 1e300 blew up the same way; it is now refused before the run.
+    let o = simulate_toml(
+        &dir,
+        "s",
         "[run]\nduration = 0.2\n[gait]\namplitude = [1e300, 1.0, 1.0, 1.0, 1.0]\n",
         &out,
         &[],
     );
-    let e = status(&o, 1, "amplitude 1e300");
-    assert!(e.contains("blew up") && e.contains("amplitude"), "{e}");
+    let e = status(&o, 2, "amplitude 1e300");
+    assert!(e.contains("field `gait.amplitude`: bends A1 by"), "{e}");
     assert!(!out.exists());
 }
 

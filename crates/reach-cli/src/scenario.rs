@@ -426,6 +426,18 @@ pub const MAX_STEPS: f64 = 2e6;
 const MAX_STEPS_WHY: &str = "a run holds its records in memory, about 1.3 kB a step; \
                              `reach stream` takes a longer log";
 
+/// Smallest static bend (torque times compliance) a gait must give some actuator: below, the
+/// fish does not move measurably (a bend sensor's noise is about 0.01 rad). Units: rad.
+pub const MIN_GAIT_BEND: f64 = 1e-9;
+
+/// Largest static bend a gait may give an actuator: a full turn, the bend a log's angle may not
+/// pass either. Units: rad.
+pub const MAX_GAIT_BEND: f64 = 2.0 * std::f64::consts::PI;
+
+/// Smallest angle the gait's wave must turn by in a step (`c_w` x `omega` x `run.dt`): over
+/// the longest run, [`MAX_STEPS`] steps, a few millionths of a radian. Units: rad.
+pub const MIN_GAIT_STEP_ADVANCE: f64 = 1e-12;
+
 /// Check a `--duration` override of a run at step `dt` (s) against the bound a scenario's own
 /// `run.duration` has: at least one step and at most [`MAX_STEPS`], which every command must
 /// enforce before it allocates a run's records. The error is the option's message.
@@ -866,7 +878,62 @@ impl Scenario {
                     .into(),
             ));
         }
-        if gait.c_w * gait.omega == 0.0 && gait.amplitude.iter().any(|a| gait.c_a * a != 0.0) {
+        // The same, and its opposite, by the static bend each torque gives (torque times the
+        // actuator's compliance; a preset's amplitude bends by PRESET_BEND): `c_a = 5e-324` or
+        // an amplitude of 1e-300 N*m passed the test for zero and ran a fish that never moved,
+        // and `c_a = 1e300` ran until the truth blew up (exit 1, as a failure of the machine's).
+        let bend = |k: usize| {
+            let c = design.actuator_compliance(k).unwrap_or(f64::NAN);
+            let a = gait.amplitude.get(k).map_or(0.0, |a| (gait.c_a * a).abs());
+            let o = gait.tau_offset.get(k).map_or(0.0, |o| (gait.c_o * o).abs());
+            (a * c, o * c)
+        };
+        let bends: Vec<(f64, f64)> = (0..n_act).map(bend).collect();
+        let largest = bends
+            .iter()
+            .enumerate()
+            .map(|(k, &(a, o))| (k, a.max(o)))
+            .fold((0, 0.0), |m, x| if x.1 > m.1 { x } else { m });
+        if largest.1 < MIN_GAIT_BEND {
+            return Err(invalid(
+                "gait",
+                format!(
+                    "drives no measurable torque: the largest static bend it gives (torque times \
+                     the actuator's compliance; the preset's gives {} rad) is {} rad, on A{}, \
+                     below {} rad: the fish would not move",
+                    Num(assrsim::gait::PRESET_BEND),
+                    Num(largest.1),
+                    largest.0 + 1,
+                    Num(MIN_GAIT_BEND)
+                ),
+            ));
+        }
+        if largest.1 > MAX_GAIT_BEND {
+            let field = match (bends[largest.0].0 >= bends[largest.0].1, g) {
+                (true, GaitSection { c_a: Some(_), .. }) if g.amplitude.is_none() => "gait.c_a",
+                (true, _) => "gait.amplitude",
+                (false, GaitSection { c_o: Some(_), .. }) if g.tau_offset.is_none() => "gait.c_o",
+                (false, _) => "gait.tau_offset",
+            };
+            return Err(invalid(
+                field,
+                format!(
+                    "bends A{} by {} rad statically (torque times the actuator's compliance; the \
+                     preset's gives {} rad), more than {} rad, a full turn, as a log's bend may \
+                     not be: is the torque in N*mm, or c_a or c_o too large?",
+                    largest.0 + 1,
+                    Num(largest.1),
+                    Num(assrsim::gait::PRESET_BEND),
+                    Num(MAX_GAIT_BEND)
+                ),
+            ));
+        }
+        // Zero to a run's precision: the wave turns by less than 1e-12 rad a step, so even
+        // the longest run (MAX_STEPS) sees it turn by a few millionths of a radian
+        // (`omega = 5e-324` passed the test for zero). By the step, not the run: a run of a
+        // few steps is short, not constant.
+        let advance = (gait.c_w * gait.omega).abs() * dt;
+        if advance < MIN_GAIT_STEP_ADVANCE && gait.amplitude.iter().any(|a| gait.c_a * a != 0.0) {
             return Err(invalid(
                 if g.omega.is_some() {
                     "gait.omega"
@@ -874,11 +941,14 @@ impl Scenario {
                     "gait.c_w"
                 },
                 format!(
-                    "the gait's angular frequency c_w x omega is 0 (c_w = {}, omega = {} rad/s): \
-                     the wave would be a constant torque c_a A sin(phi); for a static bend set \
-                     c_a = 0 and give c_o and tau_offset",
+                    "the gait's angular frequency c_w x omega is 0 (c_w = {}, omega = {} rad/s) \
+                     or so small that the wave turns by {} rad a step of run.dt (at least {} \
+                     rad): the wave would be a constant torque c_a A sin(phi); for a static bend \
+                     set c_a = 0 and give c_o and tau_offset",
                     Num(gait.c_w),
-                    Num(gait.omega)
+                    Num(gait.omega),
+                    Num(advance),
+                    Num(MIN_GAIT_STEP_ADVANCE)
                 ),
             ));
         }
@@ -1903,6 +1973,34 @@ mod tests {
                 "drives no torque",
             ),
             ("[gait]\nramp_s = 1e300\n", "gait.ramp_s", "never reach"),
+            // found by the fourth sweep of 2026-12-24, each of which ran (or blew up, exit 1)
+            (
+                "[gait]\nc_a = 5e-324\n",
+                "gait",
+                "drives no measurable torque",
+            ),
+            (
+                "[gait]\namplitude = [0.0, 0.0, 0.0, 0.0, 1e-300]\n",
+                "gait",
+                "below 1e-9 rad",
+            ),
+            ("[gait]\nomega = 5e-324\n", "gait.omega", "constant torque"),
+            (
+                "[gait]\nc_w = 5e-324\n",
+                "gait.c_w",
+                "so small that the wave turns",
+            ),
+            ("[gait]\nc_a = 1e300\n", "gait.c_a", "a full turn"),
+            (
+                "[gait]\namplitude = [1e300, 1.0, 1.0, 1.0, 1.0]\n",
+                "gait.amplitude",
+                "bends A1 by",
+            ),
+            (
+                "[gait]\npreset = \"turn-high\"\nc_o = 1e3\n",
+                "gait.c_o",
+                "bends A1 by 300 rad",
+            ),
             (
                 "[gait]\nramp_s = 10.0\n",
                 "gait.ramp_s",
