@@ -528,6 +528,22 @@ impl EstimatorConfig {
                 );
             }
         }
+        // Without either variance (0, or an sd whose square underflows to 0) the health never
+        // moves from its initial value: a run printed "estimated 1.000 ± 0.000" for an actuator
+        // that had failed, silently.
+        if f.p0_health_sd * f.p0_health_sd == 0.0 && f.q_health_sd * f.q_health_sd == 0.0 {
+            return bad(
+                "filter.q_health_sd",
+                format!(
+                    "is {} with filter.p0_health_sd = {}: the health then has no variance, initial \
+                     or added, so its estimate stays at filter.initial_health all run; give either \
+                     a positive sd (above 1e-154, whose square is no 0; the defaults are 0.1 and \
+                     0.03)",
+                    Num(f.q_health_sd),
+                    Num(f.p0_health_sd)
+                ),
+            );
+        }
         if let Some(fc) = f.reset_modes_below_hz {
             if !(fc.is_finite() && fc > 0.0) {
                 return bad(

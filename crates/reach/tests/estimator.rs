@@ -132,6 +132,19 @@ fn configuration_errors_name_the_field() {
     assert_eq!(field_of(&c), "delay_s");
     c.delay_s = reach::config::MAX_GAP_S;
     assert!(c.validate().is_ok());
+    // Found by the fourth sweep of 2026-12-24: no health variance at all froze the estimate.
+    for (p0, q) in [(0.0, 0.0), (1e-200, 0.0), (0.0, 5e-324)] {
+        let mut c = config();
+        c.filter.p0_health_sd = p0;
+        c.filter.q_health_sd = q;
+        assert_eq!(field_of(&c), "filter.q_health_sd", "{p0} {q}");
+    }
+    for (p0, q) in [(0.1, 0.0), (0.0, 0.03)] {
+        let mut c = config();
+        c.filter.p0_health_sd = p0;
+        c.filter.q_health_sd = q;
+        assert!(c.validate().is_ok(), "{p0} {q}");
+    }
     let implicit = |iterations, fail_tol| {
         let mut c = config();
         c.integrator = Integrator::Implicit(ImplicitSettings {
