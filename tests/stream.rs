@@ -592,6 +592,38 @@ fn unusable_input_exits_2() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("Imu"));
 }
 
+/// A log whose clock restarts (a second recording appended to the first) stops the stream
+/// naming the lines, as a resumption beyond the longest gap does: its rows were skipped one by
+/// one to the end with exit status 0, or, once the new clock passed the old, estimated as the
+/// first recording's continuation. A few rows sent twice stay bad rows.
+#[test]
+fn a_log_whose_clock_restarts_stops_the_stream() {
+    let head = "t,bend_1,bend_2,bend_3,bend_4,bend_5\n";
+    let body: String = (0..40)
+        .map(|k| format!("{},0.01,0,0,0,0\n", k as f64 * 0.01))
+        .collect();
+    let out = run_stream_bin(&["--quiet"], format!("{head}{body}{head}{body}").as_bytes());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(
+            "<stdin>: lines 43 to 47: the time went back from 0.39 s to 0 s and runs on from there"
+        ) && err.contains("start a new stream from line 43"),
+        "{err}"
+    );
+    let lines: Vec<&str> = body.lines().collect();
+    let twice = format!(
+        "{head}{}\n{}\n{}\n",
+        lines[..20].join("\n"),
+        lines[16..20].join("\n"),
+        lines[20..].join("\n")
+    );
+    let out = run_stream_bin(&["--quiet"], twice.as_bytes());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("4 bad rows"), "{err}");
+}
+
 /// With --drop-late a log fed faster than real time is skipped through to its newest samples:
 /// every sample is either estimated or dropped (counted), times stay increasing, no NaN.
 #[test]

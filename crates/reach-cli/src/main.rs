@@ -1080,7 +1080,8 @@ fn stream_cmd(
         StreamError::Header { .. }
         | StreamError::Scenario(_)
         | StreamError::Period(_)
-        | StreamError::Gap(_) => bad_input(e),
+        | StreamError::Gap(_)
+        | StreamError::Restarted(_) => bad_input(e),
         _ => runtime(e),
     })?;
     eprintln!("{}", stream::describe(&report));

@@ -57,6 +57,7 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 
 use reach::alarm::AlarmKind;
+use reach::error::Num;
 use reach::{Estimate, Estimator, EstimatorError, GapPolicy, Sample, SampleProblem};
 
 use crate::log_input::{
@@ -65,6 +66,10 @@ use crate::log_input::{
 use crate::samples::{RowLayout, SampleRow};
 use crate::scenario::Scenario;
 use crate::trial::{BadRow, SignalKind, unknown_note};
+
+/// Rows in a row refused as going back in time, each later than the one before, that make a
+/// restarted clock ([`StreamError::Restarted`]) rather than a few rows sent twice.
+pub const RESTART_ROWS: usize = 5;
 
 /// Bounded input queue between the reader thread and the filter (lines).
 const QUEUE_LINES: usize = 1024;
@@ -97,6 +102,12 @@ pub enum StreamError {
     /// every later row would be refused too (bad input, exit status 2).
     #[error("{0}")]
     Gap(String),
+    /// The log's time went back and ran on from there ([`RESTART_ROWS`] rows in a row refused
+    /// as not increasing, each later than the one before): its clock restarted (a second
+    /// recording appended, a sender rebooted), and every row would be refused until the new
+    /// clock passed the old one, then taken as if nothing had happened (bad input, exit 2).
+    #[error("{0}")]
+    Restarted(String),
     /// Reading the input or writing the output failed.
     #[error("{0}")]
     Io(String),
@@ -706,6 +717,9 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
     let mut pending: Option<(Line, Instant)> = None;
     // Rows refused in a row for a gap beyond the estimator's limit (cleared by a good row).
     let mut gap_rows: Vec<BadRow> = Vec::new();
+    // Rows refused in a row as not increasing, with their times (line, t; cleared by a good
+    // row): a clock that restarted runs on below the last accepted time.
+    let mut back_rows: Vec<(usize, f64)> = Vec::new();
     let mut ended = false;
     while !ended {
         let (line, arrived) = match pending.take() {
@@ -733,8 +747,36 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                     gap_rows[0].line, gap_rows[1].line, gap_rows[0].reason, gap_rows[0].line
                 )));
             }
+            // Without this, a log whose clock restarted (T1.csv appended to itself) was skipped
+            // row by row to its end, with exit status 0, or until the new clock passed the old
+            // and its rows were estimated as the continuation of the first recording.
+            if let (Line::Text(text), Some(prev)) = (&line, last_t) {
+                if let Ok(r) = layout.parse_row(text, line_no, None) {
+                    if r.t <= prev {
+                        if back_rows.last().is_some_and(|&(_, t)| r.t <= t) {
+                            back_rows.clear();
+                        }
+                        back_rows.push((line_no, r.t));
+                    }
+                }
+            }
+            if back_rows.len() >= RESTART_ROWS {
+                let (first, t0) = back_rows[0];
+                let (last, t1) = back_rows[back_rows.len() - 1];
+                return Err(StreamError::Restarted(format!(
+                    "{source_name}: lines {first} to {last}: the time went back from {} s to {} s \
+                     and runs on from there ({} s at line {last}; {} rows in a row refused as not \
+                     increasing): the log's clock restarted (a second recording appended?); start \
+                     a new stream from line {first}",
+                    Num(last_t.unwrap_or(f64::NAN)),
+                    Num(t0),
+                    Num(t1),
+                    back_rows.len()
+                )));
+            }
             continue;
         };
+        back_rows.clear();
         if !period_checked && intervals.len() == STREAM_PERIOD_INTERVALS {
             period_checked = true;
             if let Some(e) = period_error(&intervals) {
