@@ -605,6 +605,23 @@ def test_noise_and_health_bounds_beyond_their_range_are_refused_as_in_the_cli():
             reach.simulate({"run": {"duration": 0.1}, **scenario})
 
 
+def test_a_frozen_health_and_a_gait_of_no_torque_or_frequency_are_refused_as_in_the_cli():
+    """Found by the fourth sweep: no health variance at all (the estimate stayed at its initial
+    value), and gaits whose torque or frequency is a subnormal number, or whose torque bends an
+    actuator beyond a full turn, ran (the last until the truth blew up)."""
+    cases = [
+        ({"filter": {"p0_health_sd": 0.0, "q_health_sd": 0.0}}, r"filter.q_health_sd`: is 0"),
+        ({"gait": {"c_a": 5e-324}}, r"field `gait`: drives no measurable torque"),
+        ({"gait": {"omega": 5e-324}}, r"field `gait.omega`: .* so small that the wave turns"),
+        ({"gait": {"c_a": 1e300}}, r"field `gait.c_a`: bends A1 by 3e299 rad"),
+    ]
+    for scenario, message in cases:
+        with pytest.raises(reach.InputError, match=message):
+            reach.simulate({"run": {"duration": 0.1}, **scenario})
+        with pytest.raises(reach.InputError, match=message):
+            reach.Estimator({"run": {"duration": 0.1}, **scenario})
+
+
 def test_an_infinite_or_uncalibratable_reading_is_refused_as_in_a_log():
     """push(t, [inf, ...]) and, with a calibration, a raw output it maps to no finite angle
     (1e200) were taken for missing readings, even marked present, where `reach stream` refuses
