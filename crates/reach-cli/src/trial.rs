@@ -620,6 +620,7 @@ pub fn parse_trial_calibrated(
         file: file.into(),
         row,
     };
+    let mut folds = CurveFolds::new(&header, calibration);
     for (i, line) in lines {
         let line_no = i + 1;
         if line.trim().is_empty() {
@@ -635,6 +636,7 @@ pub fn parse_trial_calibrated(
         match row {
             Ok(r) => {
                 if times.admit(r.t, line_no, &mut skipped).map_err(refuse)? {
+                    folds.check(&header, &r, line_no).map_err(refuse)?;
                     rows.push(r);
                 }
             }
@@ -656,6 +658,79 @@ pub fn parse_trial_calibrated(
         rows,
         skipped,
     })
+}
+
+/// The turning point of each sensor's calibration curve and the side of it the log's outputs
+/// lie on. A quadratic folds back at `x = -c2 / (2 c1)`: a log whose raw outputs lie on both
+/// sides maps two different bends to one angle, and past the turning point a bend shows with
+/// the wrong sign. A least-squares fit over markers of a monotonic sensor turns outside their
+/// range; a log crossing that point was recorded beyond the range the curve was fitted over (or
+/// is another sensor's), and was estimated from folded angles without a word.
+struct CurveFolds {
+    /// Per sensor: the turning point (raw units; none without curvature, or for angles) and the
+    /// first output seen with its line (the side every output must share).
+    sensors: Vec<(Option<f64>, Option<FirstOutput>)>,
+}
+
+/// A sensor's first finite raw output in a log and its line.
+type FirstOutput = (f64, usize);
+
+impl CurveFolds {
+    fn new(header: &TrialHeader, calibration: Option<&Calibration>) -> CurveFolds {
+        let curves = calibration
+            .filter(|c| header.signal == SignalKind::Raw && c.sensor.len() == header.n)
+            .map(|c| c.sensor.as_slice())
+            .unwrap_or_default();
+        CurveFolds {
+            sensors: curves
+                .iter()
+                .map(|s| {
+                    let v = -s.c2 / (2.0 * s.c1);
+                    (v.is_finite().then_some(v), None)
+                })
+                .collect(),
+        }
+    }
+
+    /// Refuse `row` (at `line_no`) if one of its outputs lies across a turning point from the
+    /// first output of its sensor.
+    fn check(
+        &mut self,
+        header: &TrialHeader,
+        row: &TrialRow,
+        line_no: usize,
+    ) -> Result<(), BadRow> {
+        for (i, (turn, first)) in self.sensors.iter_mut().enumerate() {
+            let (Some(v), Some(&x)) = (*turn, row.signal.get(i)) else {
+                continue;
+            };
+            if !x.is_finite() || x == v {
+                continue;
+            }
+            match *first {
+                None => *first = Some((x, line_no)),
+                Some((x0, line0)) if (x0 > v) != (x > v) => {
+                    return Err(BadRow {
+                        line: line_no,
+                        column: Some(header.columns[header.sensor_cols[i]].clone()),
+                        reason: format!(
+                            "{} lies across the turning point of the calibration's sensor[{i}] \
+                             curve, x = -c2 / (2 c1) = {}, from the log's first output {} (line \
+                             {line0}): the quadratic folds back there, so outputs either side \
+                             map different bends to one angle; was the log recorded beyond the \
+                             range the curve was fitted over, or is the calibration another \
+                             sensor's?",
+                            Num(x),
+                            Num(v),
+                            Num(x0)
+                        ),
+                    });
+                }
+                Some(_) => {}
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Read and parse a log file.
@@ -853,5 +928,38 @@ mod tests {
             log.skipped.iter().map(|b| b.line).collect::<Vec<_>>(),
             vec![3, 5]
         );
+    }
+
+    /// Found by the fourth sweep of 2026-12-24: a calibration curve turning inside the log's
+    /// range of outputs (here at x = 1) was read as given, folding the bends back.
+    #[test]
+    fn a_log_across_its_calibration_curves_turning_point_is_refused() {
+        let cal = |c1: f64| Calibration {
+            sensor: vec![SensorCalibration {
+                actuator: 1,
+                c1,
+                c2: -2.0 * c1,
+                c3: 0.0,
+                residual_rms: 0.0,
+                r2: 1.0,
+            }],
+        };
+        let text = "t,raw_1\n0,0.5\n0.1,0.9\n0.2,1.2\n";
+        for skip in [false, true] {
+            let e = parse_trial_calibrated(text, "x.csv", skip, Some(&cal(0.1))).unwrap_err();
+            let e = e.to_string();
+            assert!(
+                e.starts_with("x.csv: line 4: column raw_1: 1.2 lies across the turning point")
+                    && e.contains("x = -c2 / (2 c1) = 1,")
+                    && e.contains("first output 0.5 (line 2)"),
+                "{e}"
+            );
+        }
+        // On one side of it, and through a line (no turning point), the log reads.
+        let one_side = "t,raw_1\n0,0.5\n0.1,0.9\n0.2,0.7\n";
+        assert!(parse_trial_calibrated(one_side, "x.csv", false, Some(&cal(0.1))).is_ok());
+        let mut line = cal(0.1);
+        line.sensor[0].c1 = 0.0;
+        assert!(parse_trial_calibrated(text, "x.csv", false, Some(&line)).is_ok());
     }
 }
