@@ -497,6 +497,27 @@ fn a_health_event_after_the_runs_end_is_warned_about() {
         .unwrap();
     let e = status(&o, 0, "default");
     assert!(!e.contains("never happens"), "{e}");
+    // An event inside the run whose ramp reaches almost nothing of its change by the end
+    // (found by the fourth sweep of 2026-12-24: it ran without a word); one that reaches part
+    // of it, a degradation still under way, is not warned about.
+    for (ramp, warned) in [("1e300", true), ("1000.0", true), ("1.0", false)] {
+        let o = simulate_toml(
+            &dir,
+            "r",
+            &format!(
+                "[run]\nduration = 0.2\n[[health]]\nactuator = 2\ntime = 0.1\nvalue = 0.0\nramp_s = {ramp}\n"
+            ),
+            &dir.join(format!("r{ramp}")),
+            &["--truth-only"],
+        );
+        let e = status(&o, 0, ramp);
+        assert_eq!(
+            e.contains("health[0] (A2 from t = 0.1 s, ramp_s = ")
+                && e.contains("of its change by the run's end (0.2 s): it hardly happens"),
+            warned,
+            "{ramp}: {e}"
+        );
+    }
 }
 
 #[test]

@@ -430,6 +430,10 @@ const MAX_STEPS_WHY: &str = "a run holds its records in memory, about 1.3 kB a s
 /// fish does not move measurably (a bend sensor's noise is about 0.01 rad). Units: rad.
 pub const MIN_GAIT_BEND: f64 = 1e-9;
 
+/// Share of a health event's change its ramp must reach by the run's end not to be warned
+/// about as hardly happening ([`Scenario::late_health_warnings`]).
+pub const MIN_RAMP_REACHED: f64 = 1e-3;
+
 /// Largest static bend a gait may give an actuator: a full turn, the bend a log's angle may not
 /// pass either. Units: rad.
 pub const MAX_GAIT_BEND: f64 = 2.0 * std::f64::consts::PI;
@@ -1506,16 +1510,32 @@ impl Scenario {
             .events
             .iter()
             .enumerate()
-            .filter(|(_, ev)| ev.time >= self.duration)
-            .map(|(i, ev)| {
-                format!(
-                    "warning: {}: health[{i}] (A{} at t = {} s) is at or after the run's end ({} \
-                     s): it never happens",
-                    self.source,
-                    ev.actuator,
-                    Num(ev.time),
-                    Num(self.duration)
-                )
+            .filter_map(|(i, ev)| {
+                if ev.time >= self.duration {
+                    return Some(format!(
+                        "warning: {}: health[{i}] (A{} at t = {} s) is at or after the run's end \
+                         ({} s): it never happens",
+                        self.source,
+                        ev.actuator,
+                        Num(ev.time),
+                        Num(self.duration)
+                    ));
+                }
+                // The same by its ramp: `ramp_s = 1e300` started in the run but moved the health
+                // by nothing before its end, without a word.
+                let reached = (self.duration - ev.time) / ev.ramp_s;
+                (ev.ramp_s > 0.0 && reached < MIN_RAMP_REACHED).then(|| {
+                    format!(
+                        "warning: {}: health[{i}] (A{} from t = {} s, ramp_s = {} s) reaches {} % \
+                         of its change by the run's end ({} s): it hardly happens",
+                        self.source,
+                        ev.actuator,
+                        Num(ev.time),
+                        Num(ev.ramp_s),
+                        Num(reached * 100.0),
+                        Num(self.duration)
+                    )
+                })
             })
             .collect()
     }
