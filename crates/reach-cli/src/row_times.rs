@@ -33,6 +33,8 @@ pub struct TimeGate {
     /// A row beyond the gap (its time, s), waiting for the next row to tell a glitch from a
     /// jump.
     held: Option<(f64, BadRow)>,
+    /// Rows in a row skipped as not increasing, each later than the one before: (line, t).
+    back: Vec<(usize, f64)>,
 }
 
 impl TimeGate {
@@ -58,6 +60,7 @@ impl TimeGate {
         line: usize,
         skipped: &mut Vec<BadRow>,
     ) -> Result<bool, BadRow> {
+        self.back.clear();
         let Some((p, p_line)) = self.prev.filter(|&(p, _)| t - p > MAX_GAP_S) else {
             skipped.extend(self.held.take().map(|(_, b)| b));
             self.prev = Some((t, line));
@@ -115,6 +118,39 @@ impl TimeGate {
                 ),
             )),
         }
+    }
+
+    /// A row at `line` dropped (with `--skip-bad-rows`) as not increasing, whose own time is
+    /// `t` (s). [`crate::stream::RESTART_ROWS`] of them in a row, each later than the one
+    /// before, are a clock that restarted (a recording appended to another), refused as
+    /// `reach stream` refuses it: dropping rows cannot help, and the rows after it were dropped
+    /// to the end of the log, or estimated as the first recording's continuation once their
+    /// times passed it.
+    pub fn went_back(&mut self, t: f64, line: usize) -> Result<(), BadRow> {
+        let Some((p, _)) = self.prev.filter(|&(p, _)| t <= p) else {
+            return Ok(());
+        };
+        if self.back.last().is_some_and(|&(_, b)| t <= b) {
+            self.back.clear();
+        }
+        self.back.push((line, t));
+        if self.back.len() < crate::stream::RESTART_ROWS {
+            return Ok(());
+        }
+        let (first, t0) = self.back[0];
+        Err(BadRow {
+            line: first,
+            column: Some("t".into()),
+            reason: format!(
+                "the time goes back from {} s to {} s and runs on from there ({} s at line {line}; \
+                 {} rows in a row not increasing): the log's clock restarted (a second \
+                 recording appended?); split the log at line {first}",
+                Num(p),
+                Num(t0),
+                Num(t),
+                self.back.len()
+            ),
+        })
     }
 
     /// At the end of the log: a row still held had no successor, so it is a lone outlier.

@@ -433,7 +433,12 @@ pub fn parse_measurement_csv(
                     z.push(row.z);
                 }
             }
-            Err(bad) if skip_bad_rows => skipped.push(bad),
+            Err(bad) if skip_bad_rows => {
+                if let Ok(row) = header.parse_row(line, i + 1, None) {
+                    times.went_back(row.t, i + 1).map_err(refuse)?;
+                }
+                skipped.push(bad)
+            }
             Err(bad) => return Err(refuse(bad)),
         }
     }

@@ -640,7 +640,12 @@ pub fn parse_trial_calibrated(
                     rows.push(r);
                 }
             }
-            Err(row) if skip_bad_rows => skipped.push(row),
+            Err(row) if skip_bad_rows => {
+                if let Ok(r) = header.parse_row(line, line_no, None) {
+                    times.went_back(r.t, line_no).map_err(refuse)?;
+                }
+                skipped.push(row)
+            }
             Err(row) => return Err(refuse(row)),
         }
     }
@@ -961,5 +966,31 @@ mod tests {
         let mut line = cal(0.1);
         line.sensor[0].c1 = 0.0;
         assert!(parse_trial_calibrated(text, "x.csv", false, Some(&line)).is_ok());
+    }
+
+    /// Found by the fourth sweep of 2026-12-24: with `--skip-bad-rows` a log appended to itself
+    /// had its second recording dropped row by row; a few rows sent twice are still dropped.
+    #[test]
+    fn skip_bad_rows_refuses_a_clock_that_restarts() {
+        let body: String = (0..10)
+            .map(|k| format!("{},0.1\n", k as f64 * 0.1))
+            .collect();
+        let e = parse_trial(&format!("t,bend_1\n{body}{body}"), "x.csv", true).unwrap_err();
+        let e = e.to_string();
+        assert!(
+            e.starts_with("x.csv: line 12: column t: the time goes back from 0.9 s to 0 s")
+                && e.contains("5 rows in a row not increasing")
+                && e.ends_with("split the log at line 12"),
+            "{e}"
+        );
+        let lines: Vec<&str> = body.lines().collect();
+        let twice = format!(
+            "t,bend_1\n{}\n{}\n{}\n",
+            lines[..6].join("\n"),
+            lines[2..6].join("\n"),
+            lines[6..].join("\n")
+        );
+        let log = parse_trial(&twice, "x.csv", true).unwrap();
+        assert_eq!((log.rows.len(), log.skipped.len()), (10, 4));
     }
 }
