@@ -716,3 +716,20 @@ def test_a_fish_design_beyond_the_truths_element_bound_is_refused_before_it_is_b
         reach.Fish({"name": "fine", "segments": [seg]})
     with pytest.raises(reach.InputError, match=r"^design: 1001 elements in all"):
         reach.Fish({"name": "fine", "segments": [{**seg, "elements": 1000}, {**seg, "elements": 1}]})
+
+
+def test_replay_refuses_a_folded_calibration_and_a_restarted_clock_as_the_cli(tmp_path):
+    """Found by the fourth sweep: a calibration curve turning inside the log's outputs, and (with
+    skip_bad_rows) a log appended to itself, replayed without a word."""
+    cal = (TRIALS / "calibration.toml").read_text()
+    folded = tmp_path / "folded.toml"
+    folded.write_text(cal.replace("c1 = 0.12291413283779119", "c1 = -0.176"))
+    with pytest.raises(reach.InputError, match=r"line 8: column raw_1: .* turning point"):
+        reach.replay(TRIALS / "T1.csv", calibration=folded, delay_s=0.1)
+    text = (TRIALS / "T1.csv").read_text()
+    twice = tmp_path / "twice.csv"
+    twice.write_text(text + text)
+    with pytest.raises(reach.InputError, match=r"line 292: column t: the time goes back .* split the log at line 292"):
+        reach.replay(
+            twice, calibration=TRIALS / "calibration.toml", delay_s=0.1, skip_bad_rows=True
+        )
