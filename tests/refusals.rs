@@ -497,6 +497,27 @@ fn a_health_event_after_the_runs_end_is_warned_about() {
         .unwrap();
     let e = status(&o, 0, "default");
     assert!(!e.contains("never happens"), "{e}");
+    // An event inside the run whose ramp reaches almost nothing of its change by the end
+    // (found by the fourth sweep of 2026-12-24: it ran without a word); one that reaches part
+    // of it, a degradation still under way, is not warned about.
+    for (ramp, warned) in [("1e300", true), ("1000.0", true), ("1.0", false)] {
+        let o = simulate_toml(
+            &dir,
+            "r",
+            &format!(
+                "[run]\nduration = 0.2\n[[health]]\nactuator = 2\ntime = 0.1\nvalue = 0.0\nramp_s = {ramp}\n"
+            ),
+            &dir.join(format!("r{ramp}")),
+            &["--truth-only"],
+        );
+        let e = status(&o, 0, ramp);
+        assert_eq!(
+            e.contains("health[0] (A2 from t = 0.1 s, ramp_s = ")
+                && e.contains("of its change by the run's end (0.2 s): it hardly happens"),
+            warned,
+            "{ramp}: {e}"
+        );
+    }
 }
 
 #[test]
@@ -506,12 +527,23 @@ fn a_truth_that_blows_up_is_an_error_not_a_run_of_nan() {
     let o = simulate_toml(
         &dir,
         "s",
+        "[run]\nduration = 0.2\n[truth]\nsubsteps = 1\n",
+        &out,
+        &[],
+    );
+    let e = status(&o, 1, "truth substeps 1");
+    assert!(e.contains("blew up") && e.contains("substeps"), "{e}");
+    assert!(!out.exists());
+    // An amplitude of 1e300 blew up the same way; it is now refused before the run.
+    let o = simulate_toml(
+        &dir,
+        "s",
         "[run]\nduration = 0.2\n[gait]\namplitude = [1e300, 1.0, 1.0, 1.0, 1.0]\n",
         &out,
         &[],
     );
-    let e = status(&o, 1, "amplitude 1e300");
-    assert!(e.contains("blew up") && e.contains("amplitude"), "{e}");
+    let e = status(&o, 2, "amplitude 1e300");
+    assert!(e.contains("field `gait.amplitude`: bends A1 by"), "{e}");
     assert!(!out.exists());
 }
 
