@@ -316,7 +316,8 @@ pub const MAX_HEALTH_SD: f64 = 1e3;
 /// rigid shift (`T C T^T`, `T` ones on each body's x or y): the dynamics do not change under a
 /// translation, so the retried sigma points differ by where the fish is, not by its shape.
 /// That block is scaled down, if need be, so that neither sd exceeds `max_shift_sd` (m; the
-/// estimator gives the body length).
+/// estimator gives the body length), and taken as that sd on both axes where it is no
+/// covariance (not finite, or not positive semidefinite).
 pub fn reinflate(
     ukf: &mut Ukf<ReachModel, ReachModel>,
     off: usize,
@@ -333,20 +334,23 @@ pub fn reinflate(
     let n_pos = off / 2;
     let shift = {
         let c = [p[(0, 0)], p[(0, 1)], p[(1, 1)]];
-        let usable = n_pos >= 3
-            && c.iter().all(|v| v.is_finite())
+        let usable = c.iter().all(|v| v.is_finite())
             && c[0] > 0.0
             && c[2] > 0.0
             && c[0] * c[2] >= c[1] * c[1];
         // A diverged filter's P can be anything (1e159 m^2 at that recovery): held to the
-        // body length, an estimate that has lost the fish says so without claiming more.
+        // body length, an estimate that has lost the fish says so without claiming more. A
+        // block that is no covariance at all (-2.6e61 m^2 on seed 8) says the same: the fish
+        // is lost, by a body length (P0's 1 mm there left the NEES near 1e5 to the end).
         let cap = max_shift_sd * max_shift_sd;
-        let scale = if usable {
-            (cap / c[0].max(c[2])).min(1.0)
+        if n_pos < 3 {
+            [0.0; 3]
+        } else if usable {
+            let scale = (cap / c[0].max(c[2])).min(1.0);
+            c.map(|v| v * scale)
         } else {
-            0.0
-        };
-        c.map(|v| v * scale)
+            [cap, 0.0, cap]
+        }
     };
     let axis = |i: usize| (i < n_pos && i % 3 < 2).then_some(i % 3);
     let translation = |i: usize, j: usize| match (axis(i), axis(j)) {
