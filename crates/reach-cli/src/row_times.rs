@@ -33,8 +33,50 @@ pub struct TimeGate {
     /// A row beyond the gap (its time, s), waiting for the next row to tell a glitch from a
     /// jump.
     held: Option<(f64, BadRow)>,
-    /// Rows in a row skipped as not increasing, each later than the one before: (line, t).
+    /// Rows in a row skipped as not increasing, each later than the one before.
+    back: Restart,
+}
+
+/// The restarted-clock rule that `reach stream` and `replay --skip-bad-rows` share:
+/// [`crate::stream::RESTART_ROWS`] rows in a row that do not come after the last accepted one,
+/// each later than the one before, are a clock that restarted (a recording appended to
+/// another), not a few rows sent twice.
+#[derive(Debug, Default)]
+pub struct Restart {
+    /// The run so far: (line, t).
     back: Vec<(usize, f64)>,
+}
+
+/// A restarted clock found by [`Restart::went_back`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Restarted {
+    /// Line and time (s) of the run's first row.
+    pub first: (usize, f64),
+    /// Line and time (s) of its last row.
+    pub last: (usize, f64),
+    /// Rows in the run.
+    pub rows: usize,
+}
+
+impl Restart {
+    /// A row at `line`, time `t` (s), that does not come after the last accepted row: the run
+    /// it completes, once [`crate::stream::RESTART_ROWS`] long.
+    pub fn went_back(&mut self, line: usize, t: f64) -> Option<Restarted> {
+        if self.back.last().is_some_and(|&(_, b)| t <= b) {
+            self.back.clear();
+        }
+        self.back.push((line, t));
+        (self.back.len() >= crate::stream::RESTART_ROWS).then(|| Restarted {
+            first: self.back[0],
+            last: (line, t),
+            rows: self.back.len(),
+        })
+    }
+
+    /// A row accepted: the run, if any, is over.
+    pub fn clear(&mut self) {
+        self.back.clear();
+    }
 }
 
 impl TimeGate {
@@ -130,14 +172,14 @@ impl TimeGate {
         let Some((p, _)) = self.prev.filter(|&(p, _)| t <= p) else {
             return Ok(());
         };
-        if self.back.last().is_some_and(|&(_, b)| t <= b) {
-            self.back.clear();
-        }
-        self.back.push((line, t));
-        if self.back.len() < crate::stream::RESTART_ROWS {
+        let Some(Restarted {
+            first: (first, t0),
+            rows,
+            ..
+        }) = self.back.went_back(line, t)
+        else {
             return Ok(());
-        }
-        let (first, t0) = self.back[0];
+        };
         Err(BadRow {
             line: first,
             column: Some("t".into()),
@@ -148,7 +190,7 @@ impl TimeGate {
                 Num(p),
                 Num(t0),
                 Num(t),
-                self.back.len()
+                rows
             ),
         })
     }

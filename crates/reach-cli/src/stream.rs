@@ -719,7 +719,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
     let mut gap_rows: Vec<BadRow> = Vec::new();
     // Rows refused in a row as not increasing, with their times (line, t; cleared by a good
     // row): a clock that restarted runs on below the last accepted time.
-    let mut back_rows: Vec<(usize, f64)> = Vec::new();
+    let mut back_rows = crate::row_times::Restart::default();
     let mut ended = false;
     while !ended {
         let (line, arrived) = match pending.take() {
@@ -750,19 +750,20 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
             // Without this, a log whose clock restarted (T1.csv appended to itself) was skipped
             // row by row to its end, with exit status 0, or until the new clock passed the old
             // and its rows were estimated as the continuation of the first recording.
-            if let (Line::Text(text), Some(prev)) = (&line, last_t) {
-                if let Ok(r) = layout.parse_row(text, line_no, None) {
-                    if r.t <= prev {
-                        if back_rows.last().is_some_and(|&(_, t)| r.t <= t) {
-                            back_rows.clear();
-                        }
-                        back_rows.push((line_no, r.t));
-                    }
-                }
-            }
-            if back_rows.len() >= RESTART_ROWS {
-                let (first, t0) = back_rows[0];
-                let (last, t1) = back_rows[back_rows.len() - 1];
+            let restarted = match (&line, last_t) {
+                (Line::Text(text), Some(prev)) => layout
+                    .parse_row(text, line_no, None)
+                    .ok()
+                    .filter(|r| r.t <= prev)
+                    .and_then(|r| back_rows.went_back(line_no, r.t)),
+                _ => None,
+            };
+            if let Some(crate::row_times::Restarted {
+                first: (first, t0),
+                last: (last, t1),
+                rows,
+            }) = restarted
+            {
                 return Err(StreamError::Restarted(format!(
                     "{source_name}: lines {first} to {last}: the time went back from {} s to {} s \
                      and runs on from there ({} s at line {last}; {} rows in a row refused as not \
@@ -771,7 +772,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                     Num(last_t.unwrap_or(f64::NAN)),
                     Num(t0),
                     Num(t1),
-                    back_rows.len()
+                    rows
                 )));
             }
             continue;
