@@ -66,20 +66,25 @@ fn default_scenario_finds_a1_failure_excellently() {
 
 /// The end-of-run report gives each actuator's final estimate with the filter's posterior sd
 /// (those of estimate.csv's last row), and warns, with the count of summary.json, exactly when
-/// the filter diverged and recovered: the GPS-only fixture recovers once (a non-finite
-/// prediction late in the run, a fact of this deterministic scenario), the default never.
+/// the filter diverged and recovered: the GPS-only fixture with its filter model at the fish's
+/// own material damping (not the positions-only default's three times it) recovers late in
+/// the run, a fact of this deterministic scenario; the default never.
 #[test]
 fn the_report_gives_each_estimate_its_sd_and_warns_of_recoveries() {
-    for (name, config) in [
-        ("default", None),
-        ("gps", Some("../../fixtures/scenarios/gps-linear.toml")),
-    ] {
+    let gps = scratch("report-gps-scenario").join("gps.toml");
+    let fixture =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/scenarios/gps-linear.toml");
+    std::fs::write(
+        &gps,
+        std::fs::read_to_string(fixture).unwrap() + "\n[filter_model]\nstructural_damping = 1e-4\n",
+    )
+    .unwrap();
+    for (name, config) in [("default", None), ("gps", Some(&gps))] {
         let out = scratch(&format!("report-{name}"));
         let mut cmd = reach();
         cmd.args(["simulate", "--out"]).arg(&out);
         if let Some(c) = config {
-            cmd.arg("--config")
-                .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join(c));
+            cmd.arg("--config").arg(c);
         }
         let o = cmd.output().unwrap();
         assert!(o.status.success());
@@ -652,7 +657,10 @@ fn a_control_character_in_the_run_name_leaves_the_figures_well_formed() {
 /// filter gives 95 %; one whose sds were half the true errors would give 53 %. (This run, seed
 /// 1: 94 % in its first 3 s; seeds 2-7 of the late part 82-100 %.)
 ///
-/// The run's filter diverges at 9.25 s: one update took every health sd from 0.13 to 4.6e87
+/// The run pins the filter model's damping to the fish's own (`structural_damping = 1e-4`,
+/// not the positions-only default, see
+/// `a_positions_only_filter_damps_the_modes_it_cannot_see`), so that its filter diverges and
+/// the recovery is exercised: at 9.25 s one update took every health sd from 0.13 to 4.6e87
 /// (the head's position variance to 1e159 m^2), which the estimator now catches as a runaway
 /// covariance and re-inflates at once, so that no written sd carries it; the next step fails
 /// and recovers once more.
@@ -673,7 +681,8 @@ fn the_estimated_heads_fix_carries_the_filters_covariance() {
         heading_deg: 30.0,
     };
     let text = format!(
-        "{}\n[log]\ngps_origin = {{ latitude = {}, longitude = {}, heading_deg = {} }}\n",
+        "{}\n[filter_model]\nstructural_damping = 1e-4\n\
+         [log]\ngps_origin = {{ latitude = {}, longitude = {}, heading_deg = {} }}\n",
         std::fs::read_to_string(fixture).unwrap(),
         origin.latitude,
         origin.longitude,
@@ -781,5 +790,54 @@ fn the_estimated_heads_fix_carries_the_filters_covariance() {
     assert!(
         n > 50 && after >= 0.5,
         "after the recovery the true head inside the 95 % ellipse on {after:.3} of {n} samples"
+    );
+}
+
+/// A filter that sees positions only does not see its model's shape. At the fish's own
+/// material damping (1e-4 s) the model's bending modes near 100 rad/s keep a damping ratio of
+/// 0.5 %, take up the sigma points' health spread every step and grow until the filter
+/// diverges: on the GPS fixture its seeds 1, 6 and 8 each recovered at 9.25-9.37 s (seed 1
+/// with nodal angular-rate sds of 800 rad/s one step before). The positions-only default triples the damping
+/// (chosen on seeds 201-230: 8 of 30 runs diverged at 1x, none at 2x or 3x), and these three
+/// runs then finish with no recovery, every health sd a health's, and the summary stating the
+/// damping used; pinned back to 1e-4 s, seed 1 diverges again, so the default is what holds
+/// it.
+#[test]
+fn a_positions_only_filter_damps_the_modes_it_cannot_see() {
+    let fixture =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/scenarios/gps-linear.toml");
+    let text = std::fs::read_to_string(fixture).unwrap();
+    let run = |name: &str, text: &str, seed: &str| {
+        let dir = scratch(name);
+        let (_, out) = crate::cli::simulate(&dir, text, &["--seed", seed]);
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        (summary, out)
+    };
+    for seed in ["1", "6", "8"] {
+        let (s, out) = run(&format!("damped-{seed}"), &text, seed);
+        assert_eq!(
+            s["recoveries"], 0,
+            "seed {seed}: {:?}",
+            s["recovery_events"]
+        );
+        let beta = s["filter_structural_damping_s"].as_f64().unwrap();
+        assert!((beta - 3e-4).abs() < 1e-12, "seed {seed}: {beta}");
+        let table = crate::cli::Table::estimate(&out);
+        for k in 1..=5 {
+            let worst = table
+                .numbers(&format!("health_sd_{k}"))
+                .iter()
+                .cloned()
+                .fold(0.0, f64::max);
+            assert!(worst < 1.0, "seed {seed}: health_sd_{k} reached {worst}");
+        }
+    }
+    let pinned = format!("{text}\n[filter_model]\nstructural_damping = 1e-4\n");
+    let (s, _) = run("undamped-1", &pinned, "1");
+    assert!(
+        s["recoveries"].as_u64().unwrap() >= 1,
+        "at the fish's own damping seed 1 no longer diverges: {s}"
     );
 }

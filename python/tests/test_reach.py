@@ -237,18 +237,26 @@ def test_skipped_filter_steps_warn_like_the_cli(tmp_path, trials):
         reach.replay(log, calibration=trials / "calibration.toml")
 
 
-def test_a_filter_that_diverged_warns_like_the_cli():
-    """The GPS-only fixture's filter recovers twice late in its deterministic run (a runaway
-    covariance after an update at 9.25 s, then a non-finite prediction): `simulate` warns with
-    the count, as `reach simulate` does on stderr; the default scenario's filter never
-    recovers and gives no warning."""
+def test_a_filter_that_diverged_warns_like_the_cli(tmp_path):
+    """The GPS-only fixture's filter, with its model at the fish's own material damping
+    (1e-4 s, not the positions-only default's three times it), recovers twice late in its
+    deterministic run (a runaway covariance after an update at 9.25 s, then a non-finite
+    prediction): `simulate` warns with the count, as `reach simulate` does on stderr. At the
+    default damping, which Python resolves as the CLI does, and on the default scenario the
+    filter never recovers and gives no warning."""
     gps = pathlib.Path(__file__).resolve().parents[2] / "fixtures" / "scenarios" / "gps-linear.toml"
+    pinned = tmp_path / "gps-undamped.toml"
+    pinned.write_text(gps.read_text() + "\n[filter_model]\nstructural_damping = 1e-4\n")
     with pytest.warns(UserWarning, match=r"diverged and recovered 2 times in 1000 steps"):
-        run = reach.simulate(gps)
+        run = reach.simulate(pinned)
     assert run.summary["recoveries"] == 2
     assert [e["cause"] for e in run.summary["recovery_events"]] == ["runaway", "non-finite"]
+    assert run.summary["filter_structural_damping_s"] == pytest.approx(1e-4, rel=1e-12)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
+        damped = reach.simulate(gps)
+        assert damped.summary["recoveries"] == 0
+        assert damped.summary["filter_structural_damping_s"] == pytest.approx(3e-4, rel=1e-12)
         assert reach.simulate(short_default()).summary["recoveries"] == 0
 
 

@@ -177,6 +177,12 @@ pub const MAX_WATER_DENSITY: f64 = 20_000.0;
 /// largest any body of this kind has. Units: dimensionless.
 pub const MAX_HYDRO_COEFFICIENT: f64 = 100.0;
 
+/// Largest `structural_damping` a design may give. Units: s. At 0.1 s the first free–free
+/// bending mode of the paper fish (2.75 Hz) has the damping ratio 0.86; beyond it the body's
+/// bending is overdamped and the beam is no longer an elastic swimmer, and the explicit
+/// stepper's damped stability limit needs ever more sub-steps.
+pub const MAX_STRUCTURAL_DAMPING: f64 = 0.1;
+
 /// Hydrodynamic coefficients and the switch of every term (`docs/design/model.md` section 3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -479,6 +485,16 @@ impl FishDesign {
             }
         }
         check_nonneg(|| "structural_damping".into(), self.structural_damping)?;
+        if self.structural_damping > MAX_STRUCTURAL_DAMPING {
+            return Err(DesignError::InvalidValue {
+                field: "structural_damping".into(),
+                value: Num(self.structural_damping).to_string(),
+                reason: format!(
+                    "must be at most {MAX_STRUCTURAL_DAMPING} s: the bending modes would be \
+                     overdamped"
+                ),
+            });
+        }
         Ok(())
     }
 

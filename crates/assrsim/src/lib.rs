@@ -64,8 +64,8 @@ pub mod stepper;
 
 pub use batch::{BatchCounters, BatchStepper};
 pub use design::{
-    BendPlane, CrossSection, FishDesign, HydroParams, MAX_HYDRO_COEFFICIENT, MAX_WATER_DENSITY,
-    Segment, SegmentKind,
+    BendPlane, CrossSection, FishDesign, HydroParams, MAX_HYDRO_COEFFICIENT,
+    MAX_STRUCTURAL_DAMPING, MAX_WATER_DENSITY, Segment, SegmentKind,
 };
 pub use error::{DesignError, GaitError, HealthError, SensorError, StepError};
 pub use gait::{Gait, Waveform};

@@ -79,6 +79,15 @@ fn bad_designs_give_typed_errors_naming_the_field() {
         assert!(e.contains(field) && e.contains("at most"), "{e}");
     }
     let mut d = good.clone();
+    d.structural_damping = assrsim::MAX_STRUCTURAL_DAMPING;
+    assert!(d.validate().is_ok());
+    d.structural_damping = assrsim::MAX_STRUCTURAL_DAMPING * 1.01;
+    let e = d.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("structural_damping") && e.contains("at most"),
+        "{e}"
+    );
+    let mut d = good.clone();
     for s in &mut d.segments {
         s.kind = assrsim::SegmentKind::Connection;
     }

@@ -156,6 +156,7 @@ pub fn replay_samples_with_progress(
         estimate: Vec::with_capacity(log.len()),
         state_dim: est.model().state_dim(),
         filter_substeps: est.model().substeps(),
+        filter_structural_damping: est.model().model().structural_damping(),
         ..RunRecord::default()
     };
     let mut present = vec![false; m];

@@ -453,6 +453,10 @@ pub fn summary_json(sc: &Scenario, rec: &RunRecord, extra: serde_json::Value) ->
         o.insert("filter_state_dim".into(), json!(rec.state_dim));
         o.insert("filter_substeps".into(), json!(rec.filter_substeps));
         o.insert(
+            "filter_structural_damping_s".into(),
+            jnum(rec.filter_structural_damping),
+        );
+        o.insert(
             "jitter_retries".into(),
             json!(rec.filter_stats.map_or(0, |st| st.jitter_retries)),
         );

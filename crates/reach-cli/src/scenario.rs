@@ -146,6 +146,11 @@ pub struct ResolutionSection {
     /// `[truth]`; in `[filter_model]` corrected with any IMU, else lumped
     /// ([`default_filter_end_mass`]).
     pub end_mass: Option<String>,
+    /// `[filter_model]` only: the filter model's stiffness-proportional material damping beta
+    /// ([`assrsim::FishDesign::structural_damping`]), in [0, [`assrsim::MAX_STRUCTURAL_DAMPING`]].
+    /// Left out: the fish's, tripled when the filter sees positions only
+    /// ([`default_filter_damping`]). Units: s.
+    pub structural_damping: Option<f64>,
     /// `[filter_model]` only: `"explicit"` (default, the reference Verlet), `"bathe"` or
     /// `"trapezoidal"` (an implicit step over the whole filter step, [`assrsim::implicit`]).
     pub integrator: Option<String>,
@@ -377,6 +382,9 @@ pub struct Scenario {
     /// True when `[filter_model]` gave no `end_mass`: the filter's end mass then follows the
     /// sensors ([`default_filter_end_mass`]), also through [`Scenario::set_sensors`].
     pub filter_end_mass_default: bool,
+    /// True when `[filter_model]` gave no `structural_damping`: the filter model's damping then
+    /// follows the sensors ([`default_filter_damping`]), also through [`Scenario::set_sensors`].
+    pub filter_damping_default: bool,
     /// Truth sub-steps per dt (None = from the stability limit).
     pub truth_substeps: Option<usize>,
     /// Filter sub-steps per dt (None = from the stability limit).
@@ -489,6 +497,31 @@ pub fn default_filter_end_mass(sensors: &[Sensor]) -> assrsim::EndMass {
         assrsim::EndMass::Corrected
     } else {
         assrsim::EndMass::Lumped
+    }
+}
+
+/// Factor on the fish's material damping for a filter model that sees positions only (GPS, no
+/// bend sensor and no IMU). Nothing measures such a model's shape, so its bending modes above
+/// the swimming ones are held only by material damping (quadratic drag has no linear part): at
+/// the fish's own beta = 1e-4 s, the mode near 100 rad/s keeps a damping ratio of 0.5 %. The
+/// sigma points' health spread drives those modes every step, their angular-rate variance
+/// grows without bound, and on the GPS fixture the filter diverged at 9.25 s with nodal-rate
+/// sds of 800 rad/s. Chosen on held-out seeds (201-230, `docs/results/reliability.md` section
+/// 6): at 1x 8 of 30 runs diverged, at 2x and 3x none. 3x leaves a margin, and it raises the
+/// damping ratio of the 1 Hz swimming motion only from 0.03 % to 0.09 %.
+pub const POSITION_ONLY_DAMPING_FACTOR: f64 = 3.0;
+
+/// The filter model's material damping when `[filter_model] structural_damping` is left out:
+/// the fish's, times [`POSITION_ONLY_DAMPING_FACTOR`] when no sensor measures the body's
+/// shape (no bend sensor, no IMU). Units: s.
+pub fn default_filter_damping(fish_damping: f64, sensors: &[Sensor]) -> f64 {
+    if sensors
+        .iter()
+        .any(|s| matches!(s.kind, SensorKind::Bend | SensorKind::Imu))
+    {
+        fish_damping
+    } else {
+        POSITION_ONLY_DAMPING_FACTOR * fish_damping
     }
 }
 
@@ -794,6 +827,14 @@ impl Scenario {
             Ok((d, opts))
         };
         let (truth_design, truth_options) = resolution(&raw.truth, "truth", None)?;
+        if raw.truth.structural_damping.is_some() {
+            return Err(invalid(
+                "truth.structural_damping",
+                "the truth keeps the fish's material damping; a different one is a filter-model \
+                 option ([filter_model])"
+                    .into(),
+            ));
+        }
         for (key, given) in [
             ("integrator", raw.truth.integrator.is_some()),
             ("iterations", raw.truth.iterations.is_some()),
@@ -1368,6 +1409,22 @@ impl Scenario {
         if filter_end_mass_default {
             filter_options.end_mass = default_filter_end_mass(&sensors);
         }
+        let filter_damping_default = raw.filter_model.structural_damping.is_none();
+        let mut filter_design = filter_design;
+        filter_design.structural_damping = match raw.filter_model.structural_damping {
+            None => default_filter_damping(truth_design.structural_damping, &sensors),
+            Some(b) if b.is_finite() && (0.0..=assrsim::MAX_STRUCTURAL_DAMPING).contains(&b) => b,
+            Some(b) => {
+                return Err(invalid(
+                    "filter_model.structural_damping",
+                    format!(
+                        "must lie in [0, {}] s (above, the bending modes are overdamped), got {}",
+                        assrsim::MAX_STRUCTURAL_DAMPING,
+                        Num(b)
+                    ),
+                ));
+            }
+        };
         let scenario = Scenario {
             name: raw.run.name.clone().unwrap_or_else(|| "unnamed".into()),
             source: source.to_string(),
@@ -1379,6 +1436,7 @@ impl Scenario {
             filter_design,
             filter_resolution_default,
             filter_end_mass_default,
+            filter_damping_default,
             truth_substeps: raw.truth.substeps,
             filter_substeps: raw.filter_model.substeps,
             filter_integrator,
@@ -1471,6 +1529,10 @@ impl Scenario {
         }
         if self.filter_end_mass_default {
             self.filter_options.end_mass = default_filter_end_mass(&sensors);
+        }
+        if self.filter_damping_default {
+            self.filter_design.structural_damping =
+                default_filter_damping(self.truth_design.structural_damping, &sensors);
         }
         self.sensors = sensors;
     }
@@ -1867,6 +1929,59 @@ mod tests {
             e.contains("x.toml") && e.contains("truth.end_mass") && e.contains("consistent"),
             "{e}"
         );
+    }
+
+    /// `[filter_model] structural_damping`: left out it is the fish's with a bend sensor or an
+    /// IMU and three times it with positions only, also after the sensors are swapped, as the
+    /// field's doc says; the truth keeps the fish's; an explicit value holds and reaches the
+    /// model; one outside [0, 0.1] s, or the key in `[truth]`, is refused by name.
+    #[test]
+    fn the_filter_damping_key() {
+        let fish = assrsim::design::PRESET_STRUCTURAL_DAMPING;
+        let bend = Scenario::from_toml("", "x.toml").unwrap();
+        assert_eq!(bend.filter_design.structural_damping, fish);
+        assert_eq!(bend.truth_design.structural_damping, fish);
+        let gps = "[[sensors]]\nkind = \"gps\"\n";
+        let g = Scenario::from_toml(gps, "x.toml").unwrap();
+        assert_eq!(
+            g.filter_design.structural_damping,
+            POSITION_ONLY_DAMPING_FACTOR * fish
+        );
+        assert_eq!(g.truth_design.structural_damping, fish);
+        let imu = "[[sensors]]\nkind = \"imu\"\nactuators = [1]\n";
+        let i = Scenario::from_toml(&format!("{gps}{imu}"), "x.toml").unwrap();
+        assert_eq!(i.filter_design.structural_damping, fish);
+        let mut swapped = bend.clone();
+        swapped.set_sensors(g.sensors.clone());
+        assert_eq!(
+            swapped.filter_design.structural_damping,
+            POSITION_ONLY_DAMPING_FACTOR * fish
+        );
+        swapped.set_sensors(bend.sensors.clone());
+        assert_eq!(swapped.filter_design.structural_damping, fish);
+        let pinned = format!("{gps}[filter_model]\nstructural_damping = 2e-4\n");
+        let mut p = Scenario::from_toml(&pinned, "x.toml").unwrap();
+        assert_eq!(p.filter_design.structural_damping, 2e-4);
+        p.set_sensors(bend.sensors.clone());
+        assert_eq!(p.filter_design.structural_damping, 2e-4);
+        let m = assrsim::Model::with_options(&p.filter_design, p.filter_options).unwrap();
+        assert_eq!(m.structural_damping(), 2e-4);
+        for ok in ["0.0", "0.1"] {
+            let s = Scenario::from_toml(
+                &format!("[filter_model]\nstructural_damping = {ok}\n"),
+                "x.toml",
+            );
+            assert!(s.is_ok(), "{ok}: {:?}", s.err());
+        }
+        for bad in ["-1e-4", "nan", "inf", "0.1000001", "1e300"] {
+            let e = err(&format!("[filter_model]\nstructural_damping = {bad}\n"));
+            assert!(
+                e.contains("x.toml") && e.contains("filter_model.structural_damping"),
+                "{bad}: {e}"
+            );
+        }
+        let e = err("[truth]\nstructural_damping = 1e-4\n");
+        assert!(e.contains("truth.structural_damping"), "{e}");
     }
 
     /// `[filter] batch_sigma_points`: left out it is true, as its field's doc says; false

@@ -161,6 +161,9 @@ pub struct RunRecord {
     pub state_dim: usize,
     /// Filter-model sub-steps per step.
     pub filter_substeps: usize,
+    /// The filter model's material damping beta (the fish's, or `[filter_model]
+    /// structural_damping`, or the positions-only default). Units: s.
+    pub filter_structural_damping: f64,
     /// Truth-model sub-steps per step.
     pub truth_substeps: usize,
     /// The filter's per-stage counters and timers.
@@ -305,6 +308,7 @@ pub fn simulate(
     if let Some(e) = &mut est {
         rec.state_dim = e.model().state_dim();
         rec.filter_substeps = e.model().substeps();
+        rec.filter_structural_damping = e.model().model().structural_damping();
         // The empty first sample fixes the estimator's origin at t = 0.
         let out = e.push(&Sample::new(0.0, &z, &present))?;
         rec.push_estimate(out);
