@@ -67,7 +67,7 @@ fn default_scenario_finds_a1_failure_excellently() {
 /// The end-of-run report gives each actuator's final estimate with the filter's posterior sd
 /// (those of estimate.csv's last row), and warns, with the count of summary.json, exactly when
 /// the filter diverged and recovered: the GPS-only fixture with its filter model at the fish's
-/// own material damping (not the positions-only default's three times it) recovers late in
+/// own material damping (not the positions-only default's larger one) recovers late in
 /// the run, a fact of this deterministic scenario; the default never.
 #[test]
 fn the_report_gives_each_estimate_its_sd_and_warns_of_recoveries() {
@@ -797,11 +797,12 @@ fn the_estimated_heads_fix_carries_the_filters_covariance() {
 /// material damping (1e-4 s) the model's bending modes near 100 rad/s keep a damping ratio of
 /// 0.5 %, take up the sigma points' health spread every step and grow until the filter
 /// diverges: on the GPS fixture its seeds 1, 6 and 8 each recovered at 9.25-9.37 s (seed 1
-/// with nodal angular-rate sds of 800 rad/s one step before). The positions-only default triples the damping
-/// (chosen on seeds 201-230: 8 of 30 runs diverged at 1x, none at 2x or 3x), and these three
-/// runs then finish with no recovery, every health sd a health's, and the summary stating the
-/// damping used; pinned back to 1e-4 s, seed 1 diverges again, so the default is what holds
-/// it.
+/// with nodal angular-rate sds of 800 rad/s one step before). The positions-only default gives
+/// the filter model's second wet mode the damping ratio 3 % (the smallest that held seeds
+/// 301-305 lay below 1.13 %), and these three runs and the hardest gait, turn-high (which
+/// diverged on 10 of 10 held-out seeds at the fish's damping), then finish with no recovery,
+/// every health sd a health's, and the summary stating the damping used; pinned back to
+/// 1e-4 s, seed 1 diverges again, so the default is what holds it.
 #[test]
 fn a_positions_only_filter_damps_the_modes_it_cannot_see() {
     let fixture =
@@ -815,15 +816,27 @@ fn a_positions_only_filter_damps_the_modes_it_cannot_see() {
                 .unwrap();
         (summary, out)
     };
-    for seed in ["1", "6", "8"] {
-        let (s, out) = run(&format!("damped-{seed}"), &text, seed);
+    let turn = text.replace("preset = \"linear\"", "preset = \"turn-high\"");
+    assert_ne!(turn, text);
+    for (seed, text) in [("1", &text), ("6", &text), ("8", &text), ("2", &turn)] {
+        let (s, out) = run(&format!("damped-{seed}"), text, seed);
         assert_eq!(
             s["recoveries"], 0,
             "seed {seed}: {:?}",
             s["recovery_events"]
         );
+        // the damping the summary states gives the filter model's second wet mode 3 %
+        let sc = Scenario::from_toml(text, "gps.toml").unwrap();
+        let m = assrsim::Model::with_options(&sc.filter_design, sc.filter_options).unwrap();
+        let mut modes = assrsim::ModalAnalysis::new(&m);
+        modes.compute(&m, &m.initial_state(), true).unwrap();
+        let omega = 2.0 * std::f64::consts::PI * modes.frequencies()[4];
         let beta = s["filter_structural_damping_s"].as_f64().unwrap();
-        assert!((beta - 3e-4).abs() < 1e-12, "seed {seed}: {beta}");
+        assert!(
+            (beta * omega / 2.0 - 0.03).abs() < 1e-9,
+            "seed {seed}: beta {beta} s gives the second mode {}",
+            beta * omega / 2.0
+        );
         let table = crate::cli::Table::estimate(&out);
         for k in 1..=5 {
             let worst = table

@@ -239,7 +239,7 @@ def test_skipped_filter_steps_warn_like_the_cli(tmp_path, trials):
 
 def test_a_filter_that_diverged_warns_like_the_cli(tmp_path):
     """The GPS-only fixture's filter, with its model at the fish's own material damping
-    (1e-4 s, not the positions-only default's three times it), recovers twice late in its
+    (1e-4 s, not the positions-only default's larger one), recovers twice late in its
     deterministic run (a runaway covariance after an update at 9.25 s, then a non-finite
     prediction): `simulate` warns with the count, as `reach simulate` does on stderr. At the
     default damping, which Python resolves as the CLI does, and on the default scenario the
@@ -256,7 +256,8 @@ def test_a_filter_that_diverged_warns_like_the_cli(tmp_path):
         warnings.simplefilter("error")
         damped = reach.simulate(gps)
         assert damped.summary["recoveries"] == 0
-        assert damped.summary["filter_structural_damping_s"] == pytest.approx(3e-4, rel=1e-12)
+        # the CLI's default, which gives the model's second wet mode a 3 % damping ratio
+        assert damped.summary["filter_structural_damping_s"] > 10 * 1e-4
         assert reach.simulate(short_default()).summary["recoveries"] == 0
 
 

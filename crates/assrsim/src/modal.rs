@@ -18,6 +18,10 @@ use faer::{Mat, MatRef, Par};
 
 use crate::model::{Model, State, StiffnessScratch};
 
+/// Rigid-body modes of a free body in the plane (x, y, heading), the first three of every
+/// [`ModalAnalysis::frequencies`] (at frequency 0).
+pub const RIGID_BODY_MODES: usize = 3;
+
 /// The modal analysis of one [`Model`]: buffers for `K`, `M`, the eigen-solve and the sorted
 /// result. Build once per model, call [`ModalAnalysis::compute`] as often as needed.
 pub struct ModalAnalysis {
@@ -152,6 +156,16 @@ impl ModalAnalysis {
     /// Frequencies of the last [`ModalAnalysis::compute`], ascending. Units: Hz.
     pub fn frequencies(&self) -> &[f64] {
         &self.freqs
+    }
+
+    /// The stiffness-proportional damping coefficient beta that gives the `k`-th flexible mode
+    /// (1 = the first above the three rigid-body modes of a free planar body) of the last
+    /// [`ModalAnalysis::compute`] the damping ratio `zeta`: `beta * omega_k / 2 = zeta`
+    /// ([`crate::FishDesign::structural_damping`]). None when there is no such mode, or its
+    /// frequency is 0. Units: s.
+    pub fn stiffness_damping_for(&self, k: usize, zeta: f64) -> Option<f64> {
+        let f = *self.freqs.get(RIGID_BODY_MODES + k.checked_sub(1)?)?;
+        (f > 0.0).then(|| 2.0 * zeta / (2.0 * PI * f))
     }
 
     /// Mode shapes of the last [`ModalAnalysis::compute`] as columns (`n_dof` rows, the

@@ -417,6 +417,20 @@ fn modal_analysis_on_bent_states_and_free_fish() {
             ma.compute(&m, &bad, true),
             Err(assrsim::ModalError::Dimension { .. })
         ));
+        // The damping that gives the k-th flexible mode a ratio: beta * omega_k / 2 = zeta,
+        // counted above the three rigid-body modes; no mode 0 and none past the last.
+        ma.compute(&m, &st, true).unwrap();
+        let f = ma.frequencies();
+        for k in [1, 2, n - 3] {
+            let beta = ma.stiffness_damping_for(k, 0.03).unwrap();
+            let omega = 2.0 * std::f64::consts::PI * f[assrsim::modal::RIGID_BODY_MODES + k - 1];
+            assert!(
+                (beta * omega / 2.0 - 0.03).abs() < 1e-15,
+                "{preset}: mode {k}"
+            );
+        }
+        assert_eq!(ma.stiffness_damping_for(0, 0.03), None);
+        assert_eq!(ma.stiffness_damping_for(n - 2, 0.03), None);
     }
 }
 

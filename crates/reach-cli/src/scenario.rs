@@ -148,7 +148,7 @@ pub struct ResolutionSection {
     pub end_mass: Option<String>,
     /// `[filter_model]` only: the filter model's stiffness-proportional material damping beta
     /// ([`assrsim::FishDesign::structural_damping`]), in [0, [`assrsim::MAX_STRUCTURAL_DAMPING`]].
-    /// Left out: the fish's, tripled when the filter sees positions only
+    /// Left out: the fish's, raised when the filter sees positions only
     /// ([`default_filter_damping`]). Units: s.
     pub structural_damping: Option<f64>,
     /// `[filter_model]` only: `"explicit"` (default, the reference Verlet), `"bathe"` or
@@ -500,29 +500,57 @@ pub fn default_filter_end_mass(sensors: &[Sensor]) -> assrsim::EndMass {
     }
 }
 
-/// Factor on the fish's material damping for a filter model that sees positions only (GPS, no
-/// bend sensor and no IMU). Nothing measures such a model's shape, so its bending modes above
-/// the swimming ones are held only by material damping (quadratic drag has no linear part): at
-/// the fish's own beta = 1e-4 s, the mode near 100 rad/s keeps a damping ratio of 0.5 %. The
-/// sigma points' health spread drives those modes every step, their angular-rate variance
-/// grows without bound, and on the GPS fixture the filter diverged at 9.25 s with nodal-rate
-/// sds of 800 rad/s. Chosen on held-out seeds (201-230, `docs/results/reliability.md` section
-/// 6): at 1x 8 of 30 runs diverged, at 2x and 3x none. 3x leaves a margin, and it raises the
-/// damping ratio of the 1 Hz swimming motion only from 0.03 % to 0.09 %.
-pub const POSITION_ONLY_DAMPING_FACTOR: f64 = 3.0;
+/// Damping ratio that a filter model which sees positions only (GPS, no bend sensor and no
+/// IMU) gives its second flexible mode, and through the stiffness-proportional damping every
+/// mode above it. Nothing measures such a model's shape, so its bending modes above the
+/// swimming one are held only by material damping (the water's drag, quadratic in velocity,
+/// has no linear part): at the fish's own beta = 1e-4 s the paper fish's mode near 100 rad/s
+/// keeps a ratio of 0.5 %. The sigma points' health spread drives those modes every step, their
+/// angular-rate variance grows without bound, and on the GPS fixture the filter diverged at
+/// 9.25 s with nodal-rate sds of 800 rad/s. On seeds 301-305 the smallest damping that kept
+/// every run from diverging gave the second wet mode 0.71-1.0 % on the paper fish's hardest
+/// gait (turn-high) and 0.75-1.13 % on the ucsd-3 fish (`docs/results/reliability.md` section
+/// 6); 3 % leaves a margin of at least 2.6, and held all 60 runs of seeds 306-315.
+pub const POSITION_ONLY_DAMPING_RATIO: f64 = 0.03;
+
+/// The flexible mode (1 = the first above the rigid-body ones) that gets
+/// [`POSITION_ONLY_DAMPING_RATIO`]: the second, so that the first, the swimming mode, keeps
+/// less (1.2 % on the paper fish) and its swimming stays the fish's.
+pub const POSITION_ONLY_DAMPED_MODE: usize = 2;
 
 /// The filter model's material damping when `[filter_model] structural_damping` is left out:
-/// the fish's, times [`POSITION_ONLY_DAMPING_FACTOR`] when no sensor measures the body's
-/// shape (no bend sensor, no IMU). Units: s.
-pub fn default_filter_damping(fish_damping: f64, sensors: &[Sensor]) -> f64 {
+/// the fish's, unless no sensor measures the body's shape (no bend sensor, no IMU). Then it is
+/// the larger of the fish's and the beta that gives the model's [`POSITION_ONLY_DAMPED_MODE`]-th
+/// wet mode, straight and at rest, the ratio [`POSITION_ONLY_DAMPING_RATIO`], held to
+/// [`assrsim::MAX_STRUCTURAL_DAMPING`]. A model that cannot be built or analysed keeps the
+/// fish's (building it later reports why). Units: s.
+pub fn default_filter_damping(
+    fish_damping: f64,
+    filter_design: &FishDesign,
+    filter_options: ModelOptions,
+    sensors: &[Sensor],
+) -> f64 {
     if sensors
         .iter()
         .any(|s| matches!(s.kind, SensorKind::Bend | SensorKind::Imu))
     {
-        fish_damping
-    } else {
-        POSITION_ONLY_DAMPING_FACTOR * fish_damping
+        return fish_damping;
     }
+    let Ok(model) = assrsim::Model::with_options(filter_design, filter_options) else {
+        return fish_damping;
+    };
+    let mut modal = assrsim::ModalAnalysis::new(&model);
+    if modal.compute(&model, &model.initial_state(), true).is_err() {
+        return fish_damping;
+    }
+    modal
+        .stiffness_damping_for(POSITION_ONLY_DAMPED_MODE, POSITION_ONLY_DAMPING_RATIO)
+        .map_or(fish_damping, |b| {
+            b.clamp(
+                fish_damping,
+                assrsim::MAX_STRUCTURAL_DAMPING.max(fish_damping),
+            )
+        })
 }
 
 /// Where the scenario's sections and entries sit: each must be a TOML table. serde's derived
@@ -1412,7 +1440,12 @@ impl Scenario {
         let filter_damping_default = raw.filter_model.structural_damping.is_none();
         let mut filter_design = filter_design;
         filter_design.structural_damping = match raw.filter_model.structural_damping {
-            None => default_filter_damping(truth_design.structural_damping, &sensors),
+            None => default_filter_damping(
+                truth_design.structural_damping,
+                &filter_design,
+                filter_options,
+                &sensors,
+            ),
             Some(b) if b.is_finite() && (0.0..=assrsim::MAX_STRUCTURAL_DAMPING).contains(&b) => b,
             Some(b) => {
                 return Err(invalid(
@@ -1531,8 +1564,12 @@ impl Scenario {
             self.filter_options.end_mass = default_filter_end_mass(&sensors);
         }
         if self.filter_damping_default {
-            self.filter_design.structural_damping =
-                default_filter_damping(self.truth_design.structural_damping, &sensors);
+            self.filter_design.structural_damping = default_filter_damping(
+                self.truth_design.structural_damping,
+                &self.filter_design,
+                self.filter_options,
+                &sensors,
+            );
         }
         self.sensors = sensors;
     }
@@ -1931,10 +1968,23 @@ mod tests {
         );
     }
 
+    /// The damping ratios `beta * omega_k / 2` of a scenario's filter model's first two
+    /// flexible wet modes, straight and at rest.
+    fn filter_mode_ratios(s: &Scenario) -> [f64; 2] {
+        let m = assrsim::Model::with_options(&s.filter_design, s.filter_options).unwrap();
+        let mut a = assrsim::ModalAnalysis::new(&m);
+        a.compute(&m, &m.initial_state(), true).unwrap();
+        let f = &a.frequencies()[assrsim::modal::RIGID_BODY_MODES..];
+        let beta = m.structural_damping();
+        [0, 1].map(|k| beta * 2.0 * std::f64::consts::PI * f[k] / 2.0)
+    }
+
     /// `[filter_model] structural_damping`: left out it is the fish's with a bend sensor or an
-    /// IMU and three times it with positions only, also after the sensors are swapped, as the
-    /// field's doc says; the truth keeps the fish's; an explicit value holds and reaches the
-    /// model; one outside [0, 0.1] s, or the key in `[truth]`, is refused by name.
+    /// IMU; with positions only it gives the filter model's second wet mode the damping ratio
+    /// 3 %, and the first less, on either preset fish and at any resolution, also after the
+    /// sensors are swapped, as the field's doc says; the truth keeps the fish's; an explicit
+    /// value holds and reaches the model; one outside [0, 0.1] s, or the key in `[truth]`, is
+    /// refused by name.
     #[test]
     fn the_filter_damping_key() {
         let fish = assrsim::design::PRESET_STRUCTURAL_DAMPING;
@@ -1943,11 +1993,20 @@ mod tests {
         assert_eq!(bend.truth_design.structural_damping, fish);
         let gps = "[[sensors]]\nkind = \"gps\"\n";
         let g = Scenario::from_toml(gps, "x.toml").unwrap();
-        assert_eq!(
-            g.filter_design.structural_damping,
-            POSITION_ONLY_DAMPING_FACTOR * fish
-        );
+        assert!(g.filter_design.structural_damping > 5.0 * fish);
         assert_eq!(g.truth_design.structural_damping, fish);
+        for extra in [
+            "",
+            "[filter_model]\nelements_per_segment = 2\n",
+            "[fish]\npreset = \"ucsd-3\"\n",
+        ] {
+            let s = Scenario::from_toml(&format!("{gps}{extra}"), "x.toml").unwrap();
+            let [first, second] = filter_mode_ratios(&s);
+            assert!(
+                (second - POSITION_ONLY_DAMPING_RATIO).abs() < 1e-12 && first < second,
+                "{extra}: {first} {second}"
+            );
+        }
         let imu = "[[sensors]]\nkind = \"imu\"\nactuators = [1]\n";
         let i = Scenario::from_toml(&format!("{gps}{imu}"), "x.toml").unwrap();
         assert_eq!(i.filter_design.structural_damping, fish);
@@ -1955,7 +2014,7 @@ mod tests {
         swapped.set_sensors(g.sensors.clone());
         assert_eq!(
             swapped.filter_design.structural_damping,
-            POSITION_ONLY_DAMPING_FACTOR * fish
+            g.filter_design.structural_damping
         );
         swapped.set_sensors(bend.sensors.clone());
         assert_eq!(swapped.filter_design.structural_damping, fish);
