@@ -3068,6 +3068,42 @@ fn fit_stiffness_refuses_an_empty_or_changing_health() {
     }
 }
 
+/// `fit-stiffness` refuses a trial with a failed actuator before the fit: T3 (health 0, 1, 1)
+/// exited 0 with A1's scale 19 % off the truth and A2's 20 %, fitted to a bend A1 does not
+/// drive. T7 (0.8, 1, 1), a degraded but working actuator, is still fitted.
+#[test]
+fn fit_stiffness_refuses_a_trial_with_a_failed_actuator() {
+    let dir = scratch("refusals-fit-failed");
+    for (trial, says) in [
+        (
+            "T3.csv",
+            "T3.csv: column health_1: 0 at t = 0 s: actuator A1 is failed (health below 0.1)",
+        ),
+        (
+            "T5.csv",
+            "T5.csv: column health_1: 0 at t = 0 s: actuator A1 is failed",
+        ),
+        (
+            "T4.csv",
+            "T4.csv: column health_2: 0 at t = 0 s: actuator A2 is failed",
+        ),
+    ] {
+        let out = dir.join("s.toml");
+        let o = fit_calibrated(&trials().join(trial), Some(&out), &["--delay-s", "0.1"]);
+        let e = status(&o, 2, trial);
+        assert!(e.contains(says), "{trial}: {e}");
+        assert!(
+            !e.contains("iterations"),
+            "{trial}: fitted before refusing: {e}"
+        );
+        assert!(!out.exists(), "{trial}: wrote {}", out.display());
+    }
+    let out = dir.join("t7.toml");
+    let o = fit_calibrated(&trials().join("T7.csv"), Some(&out), &["--delay-s", "0.1"]);
+    status(&o, 0, "T7.csv");
+    assert!(out.exists());
+}
+
 /// A bad `[log]` is refused when the scenario is read, whatever the log: `sync_window_s` of a
 /// whole step or more and a `gps_origin` off the globe were checked only where a ROS 2 bag is
 /// read, so a scenario carrying them simulated and replayed CSV logs with exit 0. An `ignore`

@@ -504,8 +504,8 @@ pub struct StiffnessFit {
 
 /// How far a fitted amplitude may lie from the measured one before the fit is said not to
 /// explain that sensor: a factor of 2. A fit that explains its log matches each amplitude to
-/// a few per cent (T1: 0.1 %; a trial with two actuators off, whose passive bends are 1 % of
-/// the driven one's: 7 %), while a dead or disconnected sensor, or a log of another fish,
+/// a few per cent (T1: 0.1 %; T6, with two actuators off and their passive bends 1 % of the
+/// driven one's, 7 %, though [`check_fit_health`] now refuses it), while a dead or disconnected sensor, or a log of another fish,
 /// leaves a factor no stiffness in the search closes (a constant `raw_2`: 0 rad measured).
 pub const FIT_AMPLITUDE_FACTOR: f64 = 2.0;
 
@@ -596,7 +596,8 @@ pub struct FitInputs {
 /// Refuse a log whose known health the fit cannot use: [`fit_inputs`] simulates the fish at
 /// the first row's health for the whole log, so an empty `health_i` cell (NaN) made every
 /// fitted amplitude NaN, blamed on the sensor, and a health that changes during the log
-/// (a failure at t = 12.5 s) was fitted as constant, silently.
+/// (a failure at t = 12.5 s) was fitted as constant, silently; a log with a failed actuator
+/// (health below [`FIT_MIN_HEALTH`], T3) was fitted to scales that mean nothing, with exit 0.
 pub fn check_fit_health(log: &crate::trial::TrialLog) -> Result<(), String> {
     let Some(first) = log.rows.first().and_then(|r| r.health.as_ref()) else {
         return Ok(());
@@ -628,8 +629,33 @@ pub fn check_fit_health(log: &crate::trial::TrialLog) -> Result<(), String> {
             }
         }
     }
+    if let Some((i, &v)) = first.iter().enumerate().find(|(_, v)| **v < FIT_MIN_HEALTH) {
+        return Err(format!(
+            "{}: column health_{}: {} at t = {} s: actuator A{} is failed (health below \
+             {FIT_MIN_HEALTH}), so it drives no bend of its own and the log holds nothing its \
+             stiffness scale could be fitted to; its neighbours' scales come out wrong with it. \
+             Fit a trial where every actuator works (normally full health, T1)",
+            log.file,
+            i + 1,
+            Num(v),
+            Num(log.rows[0].t),
+            i + 1
+        ));
+    }
     Ok(())
 }
+
+/// The lowest health of any actuator in a log [`fit_stiffness`] fits. The fit finds an
+/// actuator's stiffness scale from the fundamental of its own driven bend, whose amplitude is
+/// proportional to health / stiffness; a failed actuator (health 0) bends only as its
+/// neighbours force it through the body (0.0027 rad in T3, under the 0.01 rad sensor noise),
+/// a bend its own stiffness hardly changes. Measured on logs of the fixture fish (seed 3 with
+/// A1's health changed): at health 0.1 (a 0.039 rad bend, four times the noise) A1's scale
+/// comes out 1.0 % from the truth, as close as at health 0.5 (T2: 0.5 %); at health 0 (T3,
+/// T6) it is 19 % and 32 % off and drags A2's 20 % and 11 % with it, the residual 60 times
+/// T2's. The fit refuses such a log rather than leave the actuator out: the failed actuator's
+/// passive bend still shapes its neighbours', so no subset of the scales is fitted right. Units: 1.
+pub const FIT_MIN_HEALTH: f64 = 0.1;
 
 /// The [`FitInputs`] of a trial log whose measurements lag by `delay_s` (s).
 pub fn fit_inputs(sc: &Scenario, log: &crate::trial::TrialLog, delay_s: f64) -> FitInputs {
