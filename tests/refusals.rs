@@ -654,9 +654,17 @@ fn scenario_values_that_overflowed_at_run_time_exit_2_or_run() {
             "filter.alpha",
         ),
         ("[fish]\nhydro = [1.0]\n", 2, "fish.hydro"),
+        // Since the fifth sweep refused beyond a million turns (`gait.phase`: 1e20 rad names no
+        // angle), the square wave's exact reduction is run at the bound.
         (
             "[gait]\nwaveform = { shape = \"square\", rise_s = 0.05 }\n\
              phase = [1e20, 0.5, 1.0, 1.5, 2.0]\n",
+            2,
+            "gait",
+        ),
+        (
+            "[gait]\nwaveform = { shape = \"square\", rise_s = 0.05 }\n\
+             phase = [6.2e6, 0.5, 1.0, 1.5, -6.2e6]\n",
             0,
             "",
         ),

@@ -65,6 +65,14 @@ const GAIT_PRESETS: &[&str] = &["linear", "turn-low", "turn-high"];
 /// Target static bend per actuator used to size preset amplitudes. Units: rad.
 pub const PRESET_BEND: f64 = 0.3;
 
+/// Largest magnitude of a gait phase (`gait.phase`): a million turns, 2π·1e6 rad. Whole turns
+/// change nothing, so a phase is a lag within a turn or a few (actuator i lags i Δφ), or at
+/// most a clock offset folded in (an hour of a 1 Hz gait is 3 600 turns). The phase is only as
+/// precise as its f64 spacing, which is 9.3e-10 rad here and grows with it: at 1e20 rad it is
+/// 16 384 rad, so the phase written names no angle (its neighbours in f64 point anywhere on
+/// the circle) and its sine and cosine are those of an arbitrary one. Units: rad.
+pub const MAX_PHASE_RAD: f64 = 2.0 * PI * 1e6;
+
 impl Gait {
     /// Names accepted by [`Gait::preset`].
     pub fn preset_names() -> &'static [&'static str] {
@@ -194,6 +202,23 @@ impl Gait {
                     reason: "must be finite".into(),
                 });
             }
+        }
+        if let Some((i, p)) = self
+            .phase
+            .iter()
+            .enumerate()
+            .find(|(_, p)| p.abs() > MAX_PHASE_RAD)
+        {
+            return Err(GaitError::InvalidValue {
+                field: format!("gait.phase[{i}]"),
+                value: crate::Num(*p).to_string(),
+                reason: format!(
+                    "must lie within ±{} rad (a million turns): whole turns change nothing, \
+                     and beyond it the f64 spacing of the phase exceeds a nanoradian, so the \
+                     angle written is not the one used (at 1e20 rad the spacing is 16 384 rad)",
+                    short(MAX_PHASE_RAD)
+                ),
+            });
         }
         if !(self.ramp_s.is_finite() && self.ramp_s >= 0.0) {
             return Err(GaitError::InvalidValue {

@@ -230,6 +230,30 @@ fn gait_law_presets_and_braking() {
             .to_string()
             .contains("gait.ramp_s")
     );
+    // A phase beyond a million turns names no angle in f64 (1e20 and 1e300 were accepted);
+    // at the bound, and at minus it, it is accepted.
+    for (p, ok) in [
+        (1e20, false),
+        (-1e300, false),
+        (assrsim::gait::MAX_PHASE_RAD * 1.0001, false),
+        (assrsim::gait::MAX_PHASE_RAD, true),
+        (-assrsim::gait::MAX_PHASE_RAD, true),
+        (-4.0 * std::f64::consts::PI, true),
+    ] {
+        let mut g = lin.clone();
+        g.phase[3] = p;
+        match g.validate(5) {
+            Ok(()) => assert!(ok, "phase {p} accepted"),
+            Err(e) => {
+                let e = e.to_string();
+                assert!(!ok, "phase {p} refused: {e}");
+                assert!(
+                    e.starts_with("gait.phase[3] = ") && e.contains("a million turns"),
+                    "{e}"
+                );
+            }
+        }
+    }
     // smoothed square wave: +-1 plateaus, continuous edges of the requested duration
     let sq = Gait {
         waveform: Waveform::Square { rise_s: 0.1 },

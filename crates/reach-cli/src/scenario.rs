@@ -1993,6 +1993,17 @@ mod tests {
                 "drives no torque",
             ),
             ("[gait]\nramp_s = 1e300\n", "gait.ramp_s", "never reach"),
+            // found by the fifth sweep of 2026-12-24: ran on the sine of an arbitrary angle
+            (
+                "[gait]\nphase = [1e300, 0.0, 0.0, 0.0, 0.0]\n",
+                "gait",
+                "gait.phase[0] = 1e300: must lie within ±6.283e6 rad (a million turns)",
+            ),
+            (
+                "[gait]\nphase = [0.0, 0.0, 0.0, 0.0, -1e20]\n",
+                "gait",
+                "gait.phase[4] = -1e20",
+            ),
             // found by the fourth sweep of 2026-12-24, each of which ran (or blew up, exit 1)
             (
                 "[gait]\nc_a = 5e-324\n",
@@ -2057,14 +2068,14 @@ mod tests {
             );
         }
         // Values with a meaning stay accepted: a stronger-than-nominal actuator within the
-        // bounds, noiseless process noise, an alarm at the lower bound, a huge but finite angle.
+        // bounds, noiseless process noise, an alarm at the lower bound, a phase of a million turns.
         for ok in [
             "[[health]]\nactuator = 1\ntime = 0.5\nvalue = 1.2\n",
             "[filter]\nq_position_sd = 0.0\nq_rate_sd = 0.0\n",
             "[alarm]\nthreshold = 0.0\n",
             "[fish.hydro]\nc_d = 0.5\n",
             "[fish]\nhydro = { c_d = 0.5 }\n",
-            "[gait]\nwaveform = { shape = \"square\", rise_s = 0.05 }\nphase = [1e20, 0.0, 0.0, 0.0, 0.0]\n",
+            "[gait]\nwaveform = { shape = \"square\", rise_s = 0.05 }\nphase = [6e6, 0.0, 0.0, 0.0, -6e6]\n",
             // a static bend (no wave, an offset torque), and a ramp within the run
             "[gait]\npreset = \"turn-low\"\nc_a = 0.0\nomega = 0.0\n",
             "[gait]\nramp_s = 9.9\n",
