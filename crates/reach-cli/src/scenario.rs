@@ -1966,6 +1966,27 @@ mod tests {
                 "filter.alpha",
                 "sigma points",
             ),
+            // found by the fifth sweep of 2026-12-24, each of which ran
+            (
+                "[filter]\nreset_modes_below_hz = 1e300\n",
+                "filter.reset_modes_below_hz",
+                "1 / (2 dt) = 50 Hz at dt = 0.01 s",
+            ),
+            (
+                "[filter]\nreset_modes_below_hz = 5e-324\n",
+                "filter.reset_modes_below_hz",
+                "so the reset would keep no mode",
+            ),
+            (
+                "[filter]\nsigma = \"merwe\"\nalpha = 1e-300\n",
+                "filter.alpha",
+                "1e-300 is below 1e-4",
+            ),
+            (
+                "[filter]\nsigma = \"merwe\"\nalpha = 1e-5\n",
+                "filter.alpha",
+                "lose 10 of an f64's 16 digits",
+            ),
             // an alarm that could never be raised, or never cleared
             (
                 "[alarm]\nthreshold = -0.5\n",
@@ -2079,6 +2100,8 @@ mod tests {
             // a static bend (no wave, an offset torque), and a ramp within the run
             "[gait]\npreset = \"turn-low\"\nc_a = 0.0\nomega = 0.0\n",
             "[gait]\nramp_s = 9.9\n",
+            "[filter]\nreset_modes_below_hz = 50.0\n",
+            "[filter]\nsigma = \"merwe\"\nalpha = 1e-4\n",
             "[fish]\nname = \"my eel\"\nsegments = [{ kind = \"actuator\", length = 0.2, elements = 4, youngs_modulus = 1e6, density = 1000.0, section = { shape = \"circle\", diameter = 0.05 } }]\n",
             "[fish.hydro]\nwater_density = 13534.0\nc_d = 2.0\n",
         ] {

@@ -329,6 +329,16 @@ pub const MIN_FAIL_TOL: f64 = 1e-12;
 /// iteration still changes a velocity by more has not converged by any measure. Units: m/s.
 pub const MAX_FAIL_TOL: f64 = 1.0;
 
+/// Smallest Merwe `alpha` (`filter.alpha`). The central weight is `1 - n / (alpha² (n +
+/// kappa))`, about `-1 / alpha²`, and the others `1 / (2 alpha² (n + kappa))`: the mean and
+/// covariance of the points are sums whose terms are `1 / alpha²` times larger than the
+/// result, so they lose `log10(1 / alpha²)` of an f64's 16 digits to cancellation. At 1e-4
+/// (the usual lower end of the scaled set's range) that is 8 digits, half; at 1e-8 every
+/// digit, and the predicted mean is round-off, while the points' spread `alpha sqrt(n +
+/// kappa)` sd falls below one f64 step of the state they are added to (`alpha = 1e-300` was
+/// accepted: its square is 0). Units: 1.
+pub const MIN_MERWE_ALPHA: f64 = 1e-4;
+
 /// Most simplified Newton iterations per implicit stage a configuration may ask for: the
 /// iteration contracts about a hundredfold per iteration, so more than a few only repeat
 /// round-off. Units: 1.
@@ -551,6 +561,29 @@ impl EstimatorConfig {
                     format!("must be a positive number, got {}", Num(fc)),
                 );
             }
+            // The reset gives variance to the elastic modes between the rigid-body ones
+            // (below RIGID_MODE_HZ) and the cutoff: a cutoff at or below RIGID_MODE_HZ keeps
+            // no mode at all. A mode above half the sampling rate turns more than half a cycle
+            // between two samples, so the measurements see it only aliased onto a slower one:
+            // a cutoff above that Nyquist frequency asks for modes no sample resolves
+            // (`1e300` was accepted, and kept every mode of the model).
+            let nyquist = 0.5 / self.dt;
+            let rigid = crate::covariance::RIGID_MODE_HZ;
+            if fc <= rigid || fc > nyquist {
+                return bad(
+                    "filter.reset_modes_below_hz",
+                    format!(
+                        "{} Hz must lie above {} Hz (below it are only the rigid-body modes, \
+                         so the reset would keep no mode) and at most the Nyquist frequency \
+                         of the samples, 1 / (2 dt) = {} Hz at dt = {} s (a faster mode turns \
+                         more than half a cycle between samples and is seen only aliased)",
+                        Num(fc),
+                        Num(rigid),
+                        Num(nyquist),
+                        Num(self.dt)
+                    ),
+                );
+            }
         }
         if f.modal_sigma_points && f.reset_modes_below_hz.is_none() {
             return bad(
@@ -632,6 +665,23 @@ impl EstimatorConfig {
         // leaves no spread); the estimator found it only when built, as a runtime error that
         // named `sigma.gamma` or `kappa` rather than the key.
         let n = 2 * model.n_dof() + n_act;
+        if f.sigma == SigmaKind::Merwe && f.alpha > 0.0 && f.alpha < MIN_MERWE_ALPHA {
+            return bad(
+                "filter.alpha",
+                format!(
+                    "{} is below {MIN_MERWE_ALPHA:e}: the sigma points' weights are about \
+                     1 / alpha² = {} and the mean and covariance they give lose {} of an f64's \
+                     16 digits to cancellation (at 1e-4, 8)",
+                    Num(f.alpha),
+                    Num(1.0 / (f.alpha * f.alpha)),
+                    if f.alpha < 1e-8 {
+                        "all".to_string()
+                    } else {
+                        format!("{:.0}", (1.0 / (f.alpha * f.alpha)).log10())
+                    }
+                ),
+            );
+        }
         let weights = match f.sigma_scheme(n, n_act).weights(n) {
             Ok(w) => [
                 ("sigma.gamma", w.gamma),

@@ -17,7 +17,7 @@ use crate::model::ReachModel;
 
 /// Frequency below which a mode counts as a rigid-body mode (not given the modal variance).
 /// Units: Hz.
-const RIGID_MODE_HZ: f64 = 0.02;
+pub const RIGID_MODE_HZ: f64 = 0.02;
 
 /// Smallest diagonal variance a reset installs, so the installed P stays positive definite.
 const VARIANCE_FLOOR: f64 = 1e-18;

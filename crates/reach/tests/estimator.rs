@@ -608,3 +608,48 @@ fn the_paired_simplex_set_gives_the_health_first_answer() {
         "parallel and serial paired runs must agree to the bit"
     );
 }
+
+/// A modal-reset cutoff no sample resolves and a Merwe alpha whose weights cancel every digit
+/// are refused by `EstimatorConfig::validate`, for the CLI and the Python package alike
+/// (`reset_modes_below_hz = 1e300` and `alpha = 1e-300` were accepted). At their bounds (the
+/// Nyquist frequency of dt = 0.01 s, 50 Hz; alpha = 1e-4) they are accepted.
+#[test]
+fn a_reset_cutoff_beyond_nyquist_and_a_vanishing_alpha_are_refused() {
+    for (fc, ok) in [
+        (1e300, false),
+        (50.000001, false),
+        (0.02, false),
+        (5e-324, false),
+        (50.0, true),
+        (2.0, true),
+    ] {
+        let mut cfg = config();
+        cfg.filter.reset_modes_below_hz = Some(fc);
+        match cfg.validate() {
+            Ok(()) => assert!(ok, "reset_modes_below_hz = {fc} accepted"),
+            Err(e) => {
+                assert!(!ok, "reset_modes_below_hz = {fc} refused: {}", e.message);
+                assert_eq!(e.field, "filter.reset_modes_below_hz");
+                assert!(
+                    e.message
+                        .contains("Nyquist frequency of the samples, 1 / (2 dt) = 50 Hz"),
+                    "{}",
+                    e.message
+                );
+            }
+        }
+    }
+    for (alpha, ok) in [(1e-300, false), (1e-5, false), (1e-4, true), (1e-3, true)] {
+        let mut cfg = config();
+        cfg.filter.sigma = reach::config::SigmaKind::Merwe;
+        cfg.filter.alpha = alpha;
+        match cfg.validate() {
+            Ok(()) => assert!(ok, "alpha = {alpha} accepted"),
+            Err(e) => {
+                assert!(!ok, "alpha = {alpha} refused: {}", e.message);
+                assert_eq!(e.field, "filter.alpha");
+                assert!(e.message.contains("is below 1e-4"), "{}", e.message);
+            }
+        }
+    }
+}
