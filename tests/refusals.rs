@@ -3112,6 +3112,37 @@ fn fit_stiffness_refuses_a_trial_with_a_failed_actuator() {
     assert!(out.exists());
 }
 
+/// A `--duration` goes through the checks of the scenario's own `run.duration`: with
+/// `[gait] ramp_s = 0.3` the scenario's `duration = 0.2` was refused, but `--duration 0.2`
+/// ran a gait that never reached its amplitude, with exit 0. A run past the ramp is accepted.
+#[test]
+fn a_duration_override_is_checked_against_the_gait_ramp() {
+    let dir = scratch("refusals-duration-ramp");
+    let toml = "[run]\nduration = 20.0\n\n[gait]\nramp_s = 0.3\n";
+    let says = "--duration 0.2: ";
+    let field = "field `gait.ramp_s`: the amplitude ramp of 0.3 s is not shorter than the run \
+                 (0.2 s: run.duration, or --duration)";
+    let out = dir.join("sim");
+    let o = simulate_toml(&dir, "ramp", toml, &out, &["--duration", "0.2"]);
+    let e = status(&o, 2, "simulate --duration 0.2");
+    assert!(e.contains(says) && e.contains(field), "{e}");
+    assert!(!out.exists(), "wrote {}", out.display());
+    let study = dir.join("study");
+    let sc = dir.join("ramp.toml");
+    let o = consistency_study(&study, &["--config", sc.to_str().unwrap(), "--jobs", "1"]);
+    let e = status(&o, 2, "study --duration 0.2");
+    assert!(e.contains(says) && e.contains(field), "{e}");
+    assert!(!study.exists(), "wrote {}", study.display());
+    let o = simulate_toml(
+        &dir,
+        "ramp",
+        toml,
+        &out,
+        &["--duration", "0.4", "--truth-only"],
+    );
+    status(&o, 0, "simulate --duration 0.4");
+}
+
 /// A bad `[log]` is refused when the scenario is read, whatever the log: `sync_window_s` of a
 /// whole step or more and a `gps_origin` off the globe were checked only where a ROS 2 bag is
 /// read, so a scenario carrying them simulated and replayed CSV logs with exit 0. An `ignore`

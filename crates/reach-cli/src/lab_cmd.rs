@@ -153,6 +153,9 @@ pub(crate) fn generate_trial(
             )));
         }
     }
+    // Only the step bound, not the rest of `duration_override_problem`: a trial shorter than
+    // the pump's ramp is a recording cut short, which `replay` takes as it is (a log sets the
+    // run's length), so the generator that stands in for the laboratory writes one too.
     reach_cli::scenario::check_duration_override(duration, sc.dt)
         .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
     let frames = lab::trial_frames(duration, sc.dt);

@@ -653,8 +653,9 @@ fn simulate(
     distinct_files(&[("--config", config.as_deref())], &outputs)?;
     let mut sc = load_scenario(&config)?;
     if let Some(d) = duration {
-        reach_cli::scenario::check_duration_override(d, sc.dt)
-            .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
+        if let Some(e) = reach_cli::scenario::duration_override_problem(&sc, d) {
+            return Err(bad_input(anyhow::anyhow!(e)));
+        }
         sc.duration = d;
     }
     if let Some(s) = seed {
@@ -803,8 +804,9 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
                 reach::error::Num(d)
             )));
         }
-        reach_cli::scenario::check_duration_override(d, base.dt)
-            .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
+        if let Some(e) = reach_cli::scenario::duration_override_problem(&base, d) {
+            return Err(bad_input(anyhow::anyhow!(e)));
+        }
         base.duration = d;
     }
     // As `simulate` warns of an event after the end: every run would be rated on a failure it
@@ -1222,8 +1224,9 @@ fn observability_cmd(
     }
     let sc = load_scenario(&config)?;
     if let Some(d) = duration {
-        reach_cli::scenario::check_duration_override(d, sc.dt)
-            .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
+        if let Some(e) = reach_cli::scenario::duration_override_problem(&sc, d) {
+            return Err(bad_input(anyhow::anyhow!(e)));
+        }
     }
     let kinds = match sensor {
         None => vec![assrsim::SensorKind::Imu, assrsim::SensorKind::Bend],

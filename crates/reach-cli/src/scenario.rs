@@ -457,6 +457,30 @@ pub fn check_duration_override(duration: f64, dt: f64) -> Result<(), String> {
     }
 }
 
+/// The error of a `--duration` override, `duration` (s), of the scenario `sc`: the bound
+/// [`check_duration_override`] enforces, then every check the scenario's own `run.duration`
+/// goes through, by resolving its text again with the override in place (`[gait] ramp_s = 10`
+/// with `--duration 5` ran a gait that never reached its amplitude, while `run.duration = 5`
+/// was refused). `None` when the override is valid.
+pub fn duration_override_problem(sc: &Scenario, duration: f64) -> Option<String> {
+    if let Err(e) = check_duration_override(duration, sc.dt) {
+        return Some(e);
+    }
+    let mut raw: ScenarioFile = match toml::from_str(&sc.text) {
+        Ok(raw) => raw,
+        // The text was resolved once already, so this is no input's fault.
+        Err(e) => {
+            return Some(format!(
+                "--duration: the scenario's text no longer parses: {e}"
+            ));
+        }
+    };
+    raw.run.duration = Some(duration);
+    Scenario::resolve(raw, &sc.text, &sc.source)
+        .err()
+        .map(|e| format!("--duration {}: {e}", Num(duration)))
+}
+
 /// Default filter-model resolution: one element per segment (`docs/design/model.md` section 7),
 /// enough for bend and GPS sensors.
 pub const DEFAULT_FILTER_ELEMENTS: usize = 1;
@@ -962,8 +986,8 @@ impl Scenario {
             return Err(invalid(
                 "gait.ramp_s",
                 format!(
-                    "the amplitude ramp of {} s is not shorter than the run (run.duration = {} s): \
-                     the gait would never reach its amplitude",
+                    "the amplitude ramp of {} s is not shorter than the run ({} s: run.duration, \
+                     or --duration): the gait would never reach its amplitude",
                     Num(gait.ramp_s),
                     Num(duration)
                 ),
