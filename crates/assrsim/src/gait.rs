@@ -65,6 +65,13 @@ const GAIT_PRESETS: &[&str] = &["linear", "turn-low", "turn-high"];
 /// Target static bend per actuator used to size preset amplitudes. Units: rad.
 pub const PRESET_BEND: f64 = 0.3;
 
+/// Shortest edge of the square wave (`gait.waveform.rise_s`): a nanosecond. Time is resolved
+/// to the nanosecond everywhere (a recording stamps it in integer ns, and no run steps by
+/// less, `reach::config::MIN_DT`), so a shorter edge is a sharp one to every run, and the
+/// law divides by the edge's width in phase: `rise_s = 5e-324` made that inverse infinite,
+/// the torque NaN and the truth blow up at its first step (exit 1). Units: s.
+pub const MIN_RISE_S: f64 = 1e-9;
+
 /// Largest magnitude of a gait phase (`gait.phase`): a million turns, 2π·1e6 rad. Whole turns
 /// change nothing, so a phase is a lag within a turn or a few (actuator i lags i Δφ), or at
 /// most a clock offset folded in (an hour of a 1 Hz gait is 3 600 turns). The phase is only as
@@ -233,6 +240,17 @@ impl Gait {
             } else {
                 f64::INFINITY
             };
+            if rise_s > 0.0 && rise_s < MIN_RISE_S {
+                return Err(GaitError::InvalidValue {
+                    field: "gait.waveform.rise_s".into(),
+                    value: crate::Num(rise_s).to_string(),
+                    reason: format!(
+                        "must be at least {MIN_RISE_S:e} s: time is resolved to the nanosecond, \
+                         so a shorter edge is a sharp one to any run (and its inverse width \
+                         overflows the gait law)"
+                    ),
+                });
+            }
             if !(rise_s.is_finite() && rise_s > 0.0 && rise_s <= 0.5 * period) {
                 return Err(GaitError::InvalidValue {
                     field: "gait.waveform.rise_s".into(),

@@ -254,6 +254,33 @@ fn gait_law_presets_and_braking() {
             }
         }
     }
+    // An edge shorter than a nanosecond made the law's inverse edge width infinite and the
+    // torque NaN (`rise_s = 5e-324`: the truth blew up, exit 1); a nanosecond is accepted.
+    for (rise_s, ok) in [
+        (5e-324, false),
+        (1e-300, false),
+        (0.99e-9, false),
+        (1e-9, true),
+    ] {
+        let g = Gait {
+            waveform: Waveform::Square { rise_s },
+            ..lin.clone()
+        };
+        match g.validate(5) {
+            Ok(()) => {
+                assert!(ok, "rise_s {rise_s} accepted");
+                assert!(g.torque(0, 0.3).is_finite() && g.torque(0, 0.0).is_finite());
+            }
+            Err(e) => {
+                let e = e.to_string();
+                assert!(!ok, "rise_s {rise_s} refused: {e}");
+                assert!(
+                    e.starts_with("gait.waveform.rise_s = ") && e.contains("at least 1e-9 s"),
+                    "{e}"
+                );
+            }
+        }
+    }
     // smoothed square wave: +-1 plateaus, continuous edges of the requested duration
     let sq = Gait {
         waveform: Waveform::Square { rise_s: 0.1 },
