@@ -339,6 +339,15 @@ pub const MAX_FAIL_TOL: f64 = 1.0;
 /// accepted: its square is 0). Units: 1.
 pub const MIN_MERWE_ALPHA: f64 = 1e-4;
 
+/// Widest sigma-point set (`gamma`, in standard deviations along each axis of P) a
+/// configuration may ask for, as a multiple of `sqrt(n)` for n states: ten. The mass of an
+/// n-dimensional Gaussian lies near a radius of `sqrt(n)` sd, where the paper's set
+/// (`n_sigma = sqrt(n)`) and Merwe's with `alpha = 1` put the points; at ten times that radius
+/// the density is `exp(-99 n / 2)` of it (1e-881 for the paper filter's 41 states), a state
+/// that never occurs, where the model's prediction means nothing (`n_sigma = 1e10` failed
+/// every filter step and exited 0). Units: 1.
+pub const MAX_SIGMA_SPREAD: f64 = 10.0;
+
 /// Most simplified Newton iterations per implicit stage a configuration may ask for: the
 /// iteration contracts about a hundredfold per iteration, so more than a few only repeat
 /// round-off. Units: 1.
@@ -715,6 +724,33 @@ impl EstimatorConfig {
                     "gives no valid sigma points for the filter's {n} states ({name}: {reason})"
                 ),
             );
+        }
+        // Too wide a set: the points sit gamma standard deviations from the mean along each
+        // axis of P, and a Gaussian's mass in n dimensions lies at a radius of sqrt(n) sd,
+        // where the paper's set puts them. `n_sigma = 1e10`, `alpha = 1e10` or `kappa = 1e300`
+        // sampled the model at states that never occur, failed every step and exited 0.
+        if let (SigmaKind::Paper | SigmaKind::Julier | SigmaKind::Merwe, Ok(w)) =
+            (f.sigma, f.sigma_scheme(n, n_act).weights(n))
+        {
+            let widest = MAX_SIGMA_SPREAD * (n as f64).sqrt();
+            if w.gamma > widest {
+                let field = match f.sigma {
+                    SigmaKind::Paper => "filter.n_sigma",
+                    SigmaKind::Merwe if f.alpha > 1.0 => "filter.alpha",
+                    _ => "filter.kappa",
+                };
+                return bad(
+                    field,
+                    format!(
+                        "puts the sigma points {} standard deviations from the mean, more than \
+                         {MAX_SIGMA_SPREAD} sqrt(n) = {} for the filter's {n} states (a \
+                         Gaussian's mass lies at sqrt(n) sd, where the paper's set puts them; \
+                         beyond, the model is sampled at states that never occur)",
+                        Num(w.gamma),
+                        Num(widest)
+                    ),
+                );
+            }
         }
         for (field, w) in [
             ("health_change.window", self.change.window),

@@ -653,3 +653,55 @@ fn a_reset_cutoff_beyond_nyquist_and_a_vanishing_alpha_are_refused() {
         }
     }
 }
+
+/// A sigma-point set wider than ten times sqrt(n) standard deviations is refused, naming its
+/// key (`n_sigma = 1e10`, Merwe `alpha = 1e10` and Julier `kappa = 1e300` ran, the filter failing
+/// on every step, with exit 0); the paper's sqrt(n), Merwe's alpha = 1 and ten times sqrt(n)
+/// are accepted.
+#[test]
+fn a_sigma_set_far_wider_than_sqrt_n_is_refused() {
+    use reach::config::SigmaKind;
+    let n = {
+        let cfg = config();
+        let model = assrsim::Model::new(&cfg.design).unwrap();
+        (2 * model.n_dof() + 5) as f64
+    };
+    let cases: [(SigmaKind, f64, f64, bool, &str); 8] = [
+        (SigmaKind::Paper, 1e10, 0.0, false, "filter.n_sigma"),
+        (
+            SigmaKind::Paper,
+            10.0 * n.sqrt() * 1.001,
+            0.0,
+            false,
+            "filter.n_sigma",
+        ),
+        (SigmaKind::Paper, 10.0 * n.sqrt() * 0.999, 0.0, true, ""),
+        (SigmaKind::Paper, n.sqrt(), 0.0, true, ""),
+        (SigmaKind::Merwe, 1e10, 0.0, false, "filter.alpha"),
+        (SigmaKind::Merwe, 1.0, 0.0, true, ""),
+        (SigmaKind::Merwe, 1.0, 1e300, false, "filter.kappa"),
+        (SigmaKind::Julier, 0.0, 1e300, false, "filter.kappa"),
+    ];
+    for (sigma, scale, kappa, ok, field) in cases {
+        let mut cfg = config();
+        cfg.filter.sigma = sigma;
+        match sigma {
+            SigmaKind::Paper => cfg.filter.n_sigma = Some(scale),
+            _ => cfg.filter.alpha = scale,
+        }
+        cfg.filter.kappa = kappa;
+        let what = format!("{sigma:?} {scale} kappa {kappa}");
+        match cfg.validate() {
+            Ok(()) => assert!(ok, "{what} accepted"),
+            Err(e) => {
+                assert!(!ok, "{what} refused: {}", e.message);
+                assert_eq!(e.field, field, "{what}: {}", e.message);
+                assert!(
+                    e.message.contains("standard deviations from the mean"),
+                    "{}",
+                    e.message
+                );
+            }
+        }
+    }
+}
