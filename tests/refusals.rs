@@ -2422,6 +2422,38 @@ fn a_log_without_samples_is_refused_and_a_sensor_without_any_is_named() {
     let e = status(&o, 2, "stream of no samples");
     assert!(e.contains("<stdin>: no row held a sample"), "{e}");
     assert!(!out.exists());
+    // One row, with samples: it was said to have every sensor cell empty. So was a log whose
+    // rows after the first were all refused (a clock stuck at 1e300 s, where 1/12 s is lost).
+    let stuck: String = head_of_t1(5)
+        .lines()
+        .enumerate()
+        .map(|(k, l)| match k {
+            0 => format!("{l}\n"),
+            _ => format!("1e300{}\n", &l[l.find(',').unwrap()..]),
+        })
+        .collect();
+    for (what, log, says) in [
+        (
+            "one row",
+            head_of_t1(1),
+            "<stdin>: only one row was estimated, and it made no measurement update (a row at \
+             the estimator's start time takes the initial estimate without one;",
+        ),
+        (
+            "a stuck clock",
+            stuck,
+            "<stdin>: only one row was estimated, the other 4 bad (the first: line 3: column t: \
+             time 1e300 does not increase",
+        ),
+    ] {
+        let o = stream_of_with(log, &["--quiet", "--out", out.to_str().unwrap()]);
+        let e = status(&o, 2, what);
+        assert!(
+            e.contains(says) && !e.contains("every sensor cell of all"),
+            "{what}: {e}"
+        );
+        assert!(!out.exists());
+    }
 
     let one = dir.join("one.csv");
     std::fs::write(&one, t1_without(40, &[2])).unwrap();

@@ -1118,6 +1118,30 @@ fn stream_cmd(
             .as_ref()
             .is_some_and(|c| c.updates == 0 && c.skipped_steps == 0)
     {
+        // One row estimated and no update: normally the row at the estimator's start time,
+        // which takes the initial estimate and no update whatever it holds. A one-row log, or
+        // one whose other rows were all bad, was said to have "every sensor cell empty" though
+        // its row had samples.
+        if report.estimates == 1 {
+            let bad = report
+                .bad_row_list
+                .first()
+                .map(|b| {
+                    format!(
+                        ", the other {} bad (the first: line {}: {})",
+                        report.bad_rows,
+                        b.line,
+                        b.describe()
+                    )
+                })
+                .unwrap_or_default();
+            return Err(bad_input(anyhow::anyhow!(
+                "<stdin>: only one row was estimated{bad}, and it made no measurement update \
+                 (a row at the estimator's start time takes the initial estimate without one; \
+                 a row with every sensor cell empty has none): nothing was estimated from the \
+                 log (nothing written with --out)"
+            )));
+        }
         return Err(bad_input(anyhow::anyhow!(
             "<stdin>: no row held a sample: every sensor cell of all {} rows was empty, so the \
              filter only predicted (nothing written with --out)",
