@@ -1305,6 +1305,67 @@ fn refused_calibration(dir: &Path, name: &str, rows: &[String]) -> String {
     e
 }
 
+/// A frame whose pair of markers is far off its usual distance (one coordinate of 1e300 m, a
+/// marker the tracker lost or swapped) read as a 90° bend and was fitted, exit 0. It exits 2
+/// naming the line and pair, and nothing is written; the same markers in millimetres, every
+/// distance scaled alike, are accepted.
+#[test]
+fn a_marker_pair_far_off_its_distance_is_refused() {
+    let dir = scratch("refusals-markers-span");
+    let lines: Vec<String> = head_of_markers(20).lines().map(str::to_string).collect();
+    let header: Vec<&str> = lines[0].split(',').collect();
+    let col = header.iter().position(|c| *c == "m2L_y").unwrap();
+    let edit = |k: usize, f: &dyn Fn(usize, &str) -> String| -> Vec<String> {
+        lines
+            .iter()
+            .enumerate()
+            .map(|(i, l)| {
+                if i == 0 || (k != 0 && i != k) {
+                    return l.clone();
+                }
+                l.split(',')
+                    .enumerate()
+                    .map(|(j, c)| f(j, c))
+                    .collect::<Vec<_>>()
+                    .join(",")
+            })
+            .collect()
+    };
+    let far = edit(7, &|j, c| if j == col { "1e300".into() } else { c.into() });
+    let e = refused_calibration(&dir, "far.csv", &far);
+    assert!(
+        e.contains("far.csv: line 8: markers m2L and m2R are 1e300 apart")
+            && e.contains("lost or swapped"),
+        "{e}"
+    );
+    // Swapped with the next pair's marker: the distance is the stations' spacing, not 40 mm.
+    let m3l = header.iter().position(|c| *c == "m3L_y").unwrap();
+    let swapped = edit(12, &|j, c| {
+        let cells: Vec<&str> = lines[12].split(',').collect();
+        match j {
+            j if j == col - 1 => cells[m3l - 1].into(),
+            j if j == col => cells[m3l].into(),
+            _ => c.into(),
+        }
+    });
+    let e = refused_calibration(&dir, "swapped.csv", &swapped);
+    assert!(
+        e.contains("swapped.csv: line 13: markers m2L and m2R are"),
+        "{e}"
+    );
+    let mm = edit(0, &|j, c| {
+        if j == 0 || j > 16 {
+            c.into()
+        } else {
+            format!("{}", c.parse::<f64>().unwrap() * 1000.0)
+        }
+    });
+    let m = dir.join("mm.csv");
+    std::fs::write(&m, mm.join("\n") + "\n").unwrap();
+    let o = reach().arg("calibrate").arg(&m).output().unwrap();
+    status(&o, 0, "markers in mm");
+}
+
 /// Frames out of time order: a frame written twice counted twice in the fit, and swapped
 /// frames read as a video that ran backwards; both were accepted. Each exits 2 naming both
 /// lines, and nothing is written.

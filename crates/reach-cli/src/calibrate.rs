@@ -171,6 +171,7 @@ pub fn parse_markers(text: &str, file: &str) -> Result<Markers, CalibrationError
         raw: vec![],
     };
     let mut last_frame: Option<(f64, usize)> = None;
+    let mut frame_lines = Vec::new();
     for (i, line) in lines {
         let ln = i + 1;
         if line.trim().is_empty() {
@@ -251,8 +252,51 @@ pub fn parse_markers(text: &str, file: &str) -> Result<Markers, CalibrationError
         m.t.push(v[0]);
         m.pairs.push(pairs);
         m.raw.push(v[1 + 4 * (n_raw + 1)..].to_vec());
+        frame_lines.push(ln);
     }
+    check_pair_spans(&m, &frame_lines).map_err(|(line, message)| err(line, message))?;
     Ok(m)
+}
+
+/// How far a frame's distance between a pair's two markers may lie from that pair's median
+/// distance over the file: a factor of 2. The two markers of a pair sit across the body at
+/// one station (the lab's: ±20 mm along the normal), fixed to it, so their distance is the
+/// same in every frame up to the tracker's noise (0.2 mm of 40 mm) whatever the bend; a
+/// frame where it halves or doubles has a marker the tracker lost or swapped, and its angle
+/// is no bend (`m2L_y = 1e300` in one frame read as a 90° bend and moved A1's fitted c1 by
+/// 2 %, exit 0). A ratio, not a length, so a file in millimetres is read as one in metres.
+/// Units: 1.
+pub const MAX_PAIR_SPAN_RATIO: f64 = 2.0;
+
+/// The first frame (its line) and pair whose marker distance lies more than
+/// [`MAX_PAIR_SPAN_RATIO`] from the pair's median distance, with the message.
+fn check_pair_spans(m: &Markers, lines: &[usize]) -> Result<(), (usize, String)> {
+    let pairs = m.pairs.first().map_or(0, |p| p.len());
+    let span = |q: &[f64; 4]| (q[0] - q[2]).hypot(q[1] - q[3]);
+    for p in 0..pairs {
+        let mut d: Vec<f64> = m.pairs.iter().map(|f| span(&f[p])).collect();
+        d.sort_by(f64::total_cmp);
+        let median = d[d.len() / 2];
+        for (k, f) in m.pairs.iter().enumerate() {
+            let r = span(&f[p]) / median;
+            if !(1.0 / MAX_PAIR_SPAN_RATIO..=MAX_PAIR_SPAN_RATIO).contains(&r) {
+                return Err((
+                    lines[k],
+                    format!(
+                        "markers m{0}L and m{0}R are {1} apart, {2} times their median \
+                         distance over the file ({3}): the two markers of a pair are fixed \
+                         across the body, so a frame more than a factor {MAX_PAIR_SPAN_RATIO} \
+                         off has a marker the tracker lost or swapped",
+                        p + 1,
+                        reach::error::Num(span(&f[p])),
+                        reach::error::Num(r),
+                        reach::error::Num(median)
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Least-squares quadratic `y = c1 x^2 + c2 x + c3`, with x centred and scaled before solving
