@@ -2956,8 +2956,9 @@ fn a_torque_offset_without_its_gain_is_refused() {
     );
 }
 
-/// `[truth] safety = 1e-300` is refused naming `truth`, with the sub-step count in exponent
-/// form: the message printed it with all its 300 digits.
+/// `[truth] safety = 1e-300` is refused naming `truth.safety` (since the fifth sweep; before,
+/// `truth` and a mesh to coarsen), with the sub-step count in exponent form: the message
+/// printed it with all its 300 digits.
 #[test]
 fn a_tiny_safety_factor_names_the_sub_steps_in_exponent_form() {
     let dir = scratch("refusals-tiny-safety");
@@ -2969,8 +2970,9 @@ fn a_tiny_safety_factor_names_the_sub_steps_in_exponent_form() {
             section,
         );
         assert!(
-            e.contains(&format!("field `{section}`: a model of"))
-                && e.contains("e30")
+            e.contains(&format!(
+                "field `{section}.safety`: 1e-300 makes the explicit sub-step"
+            )) && e.contains("e30")
                 && e.contains("sub-steps per 0.01 s step"),
             "{e}"
         );

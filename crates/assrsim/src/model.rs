@@ -543,8 +543,19 @@ impl Model {
     /// central differences of the exact internal forces). Added mass
     /// does not relax the limit (the limiting mode is a nodal rotation). Units: s.
     pub fn stable_substep(&self) -> f64 {
+        self.stable_substep_at(self.safety)
+    }
+
+    /// [`Model::stable_substep`] at another safety factor (the model's own is
+    /// [`Model::safety`]). Units: s.
+    pub fn stable_substep_at(&self, safety: f64) -> f64 {
         let zeta = 0.5 * self.damping * self.omega_max;
-        self.safety * 2.0 / self.omega_max * ((1.0 + zeta * zeta).sqrt() - zeta)
+        safety * 2.0 / self.omega_max * ((1.0 + zeta * zeta).sqrt() - zeta)
+    }
+
+    /// The safety factor the model was built with ([`ModelOptions::safety`]). Units: 1.
+    pub fn safety(&self) -> f64 {
+        self.safety
     }
 
     /// Structural damping coefficient beta (see [`FishDesign::structural_damping`]). Units: s.

@@ -1990,6 +1990,12 @@ mod tests {
                 "filter.alpha",
                 "sigma points",
             ),
+            // found by the fifth sweep: named `truth` and blamed the material
+            (
+                "[truth]\nsafety = 5e-324\n",
+                "truth.safety",
+                "at the default 0.6 it needs",
+            ),
             // found by the fifth sweep of 2026-12-24, each of which ran
             (
                 "[filter]\nreset_modes_below_hz = 1e300\n",

@@ -299,6 +299,26 @@ pub fn check_substeps(model: &assrsim::Model, dt: f64, field: &str) -> Result<us
     if n.is_finite() && n <= MAX_SUBSTEPS as f64 {
         return Ok(n.max(1.0) as usize);
     }
+    // A small safety factor, not the mesh or the material, when the default one would step
+    // the model: `[truth] safety = 1e-4` was told to "use fewer elements", and 5e-324 to check
+    // the segments' material, naming only `truth`.
+    let default = ModelOptions::default().safety;
+    let at_default = (dt / model.stable_substep_at(default)).ceil();
+    if model.safety() < default && at_default <= MAX_SUBSTEPS as f64 {
+        return Err(ConfigError {
+            field: format!("{field}.safety"),
+            message: format!(
+                "{} makes the explicit sub-step that fraction of the stability limit, so the \
+                 model needs {} sub-steps per {} s step, more than {MAX_SUBSTEPS}; at the \
+                 default {default} it needs {}: raise it (it trades sub-steps against the \
+                 margin below the limit, which is exact for the straight fish)",
+                Num(model.safety()),
+                Num(n),
+                Num(dt),
+                Num(at_default.max(1.0))
+            ),
+        });
+    }
     // Fewer elements lengthen the step only while it stays finite; a limit of zero comes from
     // the material (a modulus or mass at the edge of f64), which no mesh fixes.
     let advice = if n.is_finite() {

@@ -705,3 +705,51 @@ fn a_sigma_set_far_wider_than_sqrt_n_is_refused() {
         }
     }
 }
+
+/// A safety factor so small that the model needs too many sub-steps is named as the cause:
+/// `safety = 1e-6` was refused as a model to mesh more coarsely and `5e-324` as a material to
+/// check, with the field `filter_model` or `truth` only. A model the default safety cannot step
+/// either keeps the mesh advice.
+#[test]
+fn a_tiny_safety_factor_is_named_as_the_cause() {
+    for safety in [1e-6, 5e-324] {
+        let mut cfg = config();
+        cfg.model_options.safety = safety;
+        let e = cfg.validate().unwrap_err();
+        assert_eq!(e.field, "filter_model.safety", "{safety}: {}", e.message);
+        assert!(
+            e.message.contains("at the default 0.6 it needs") && e.message.contains("raise it"),
+            "{}",
+            e.message
+        );
+    }
+    let mut cfg = config();
+    cfg.model_options.safety = 0.3;
+    cfg.validate().unwrap();
+    cfg.design = FishDesign::preset("paper-sim-5")
+        .unwrap()
+        .with_elements_per_segment(100);
+    let e = cfg.validate().unwrap_err();
+    assert_eq!(e.field, "filter_model");
+    assert!(e.message.contains("use fewer elements"), "{}", e.message);
+
+    let design = FishDesign::preset("paper-sim-5").unwrap();
+    let mut sim = SimulationConfig {
+        design: design.clone().with_elements_per_segment(4),
+        model_options: ModelOptions {
+            safety: 1e-5,
+            ..ModelOptions::default()
+        },
+        substeps: None,
+        gait: Gait::preset("linear", &design).unwrap(),
+        health: HealthSchedule::single(1, 0.5, 0.0),
+        sensors: bend_sensors(5),
+        dt: 0.01,
+        duration: 0.02,
+        seed: 3,
+    };
+    let e = sim.validate().unwrap_err();
+    assert_eq!(e.field, "truth.safety", "{}", e.message);
+    sim.model_options.safety = 0.6;
+    sim.validate().unwrap();
+}
