@@ -2063,7 +2063,7 @@ fn a_calibration_for_a_log_without_raw_outputs_is_refused() {
 
 /// A curve `c1 = c2 = 0` maps every raw output to one angle: the replay ran on sensors that
 /// show no bend (what `calibrate` refuses to fit), and a coefficient that is not finite was
-/// not named.
+/// not named. So does a slope too small to move the angle by a nanoradian (`c2 = 1e-300`).
 #[test]
 fn a_calibration_without_slope_or_with_an_infinite_coefficient_names_it() {
     let dir = scratch("refusals-calibration-flat");
@@ -2082,7 +2082,15 @@ fn a_calibration_without_slope_or_with_an_infinite_coefficient_names_it() {
         })
         .collect();
     let infinite = text.replacen("c3 = ", "c3 = inf # ", 1);
+    // Not 0 but negligible (found by the fifth sweep): accepted, and replayed a constant.
+    let tiny = flat.join("\n").replacen("c2 = 0.0", "c2 = 1e-300", 1);
     for (name, body, says) in [
+        (
+            "tiny",
+            tiny,
+            "sensor[1]: c1 = 0 and c2 = 1e-300 move the angle by less than 1e-9 rad over every \
+             raw output a file may hold (|x| up to 1e150)",
+        ),
         (
             "flat",
             flat.join("\n"),

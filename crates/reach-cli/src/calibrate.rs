@@ -462,6 +462,25 @@ impl Calibration {
                     ),
                 });
             }
+            // The same when the slope is not 0 but negligible: `c1 = 0, c2 = 1e-300` passed the
+            // test for zero and replayed a sensor fixed at c3 (the fifth sweep of 2026-12-24).
+            // Over every raw output a file may hold (|x| <= MAX_RAW) such a curve moves the angle
+            // by less than the smallest bend REACH calls one (scenario::MIN_GAIT_BEND).
+            let swing = s.c1.abs() * MAX_RAW * MAX_RAW + s.c2.abs() * MAX_RAW;
+            if swing < crate::scenario::MIN_GAIT_BEND {
+                return Err(CalibrationError::File {
+                    file,
+                    message: format!(
+                        "sensor[{i}]: c1 = {} and c2 = {} move the angle by less than {} rad over \
+                         every raw output a file may hold (|x| up to {MAX_RAW:e}), so the sensor \
+                         would show no bend (c3 = {} throughout)",
+                        reach::error::Num(s.c1),
+                        reach::error::Num(s.c2),
+                        reach::error::Num(crate::scenario::MIN_GAIT_BEND),
+                        reach::error::Num(s.c3)
+                    ),
+                });
+            }
             // Only reported, but a fit quality no fit can have (`residual_rms = -1`,
             // `r2 = nan`) marks a file that was edited or written by something else.
             if !(s.residual_rms.is_finite() && s.residual_rms >= 0.0) {
