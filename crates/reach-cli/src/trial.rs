@@ -255,6 +255,16 @@ impl TrialHeader {
     /// Parse the header line. A UTF-8 byte-order mark and a CRLF ending are accepted.
     pub fn parse(line: &str) -> Result<TrialHeader, String> {
         let columns = header_columns(line)?;
+        // Before either is numbered: `t,bend_1,raw_2,bend_3` was refused as "columns
+        // raw_1..raw_1 are not complete", and advised a scenario for sensors on some
+        // actuators, when it mixes two kinds of signal.
+        let first = |prefix: &str| columns.iter().find(|c| c.starts_with(prefix));
+        if let (Some(r), Some(b)) = (first("raw_"), first("bend_")) {
+            return Err(format!(
+                "give raw_i or bend_i columns, not both (found `{r}` and `{b}`): a log holds \
+                 either raw sensor outputs or angles"
+            ));
+        }
         let raw = numbered_columns(&columns, "raw")?;
         let bend = numbered_columns(&columns, "bend")?;
         let (signal, sensor_cols) = match (raw, bend) {
@@ -790,6 +800,28 @@ mod tests {
         assert_eq!(log.rows.len(), 3);
         assert_eq!(log.rows[1].health.as_deref(), Some(&[1.0, 0.5][..]));
         assert!((log.period() - 0.1).abs() < 1e-12);
+    }
+
+    /// A header that mixes raw_i and bend_i columns says so, whatever their numbers: `t,bend_1,
+    /// raw_2,bend_3` was refused as "columns raw_1..raw_1 are not complete" (the fifth sweep).
+    #[test]
+    fn a_header_mixing_raw_and_bend_columns_says_so() {
+        for (header, r, b) in [
+            ("t,bend_1,raw_2,bend_3", "raw_2", "bend_1"),
+            ("t,raw_1,raw_2,bend_1,bend_2", "raw_1", "bend_1"),
+            ("t,raw_1,bend_3", "raw_1", "bend_3"),
+        ] {
+            let e = TrialHeader::parse(header).unwrap_err();
+            assert_eq!(
+                e,
+                format!(
+                    "give raw_i or bend_i columns, not both (found `{r}` and `{b}`): a log \
+                     holds either raw sensor outputs or angles"
+                ),
+                "{header}"
+            );
+        }
+        assert_eq!(TrialHeader::parse("t,bend_1,bend_2").unwrap().n, 2);
     }
 
     /// formats.md: an empty sensor (or health) cell is a missing sample, read as NaN; "inf",
