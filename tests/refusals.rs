@@ -654,9 +654,17 @@ fn scenario_values_that_overflowed_at_run_time_exit_2_or_run() {
             "filter.alpha",
         ),
         ("[fish]\nhydro = [1.0]\n", 2, "fish.hydro"),
+        // Since the fifth sweep refused beyond a million turns (`gait.phase`: 1e20 rad names no
+        // angle), the square wave's exact reduction is run at the bound.
         (
             "[gait]\nwaveform = { shape = \"square\", rise_s = 0.05 }\n\
              phase = [1e20, 0.5, 1.0, 1.5, 2.0]\n",
+            2,
+            "gait",
+        ),
+        (
+            "[gait]\nwaveform = { shape = \"square\", rise_s = 0.05 }\n\
+             phase = [6.2e6, 0.5, 1.0, 1.5, -6.2e6]\n",
             0,
             "",
         ),
@@ -1295,6 +1303,67 @@ fn refused_calibration(dir: &Path, name: &str, rows: &[String]) -> String {
     let e = status(&o, 2, name);
     assert!(!out.exists(), "{name}: wrote {}", out.display());
     e
+}
+
+/// A frame whose pair of markers is far off its usual distance (one coordinate of 1e300 m, a
+/// marker the tracker lost or swapped) read as a 90° bend and was fitted, exit 0. It exits 2
+/// naming the line and pair, and nothing is written; the same markers in millimetres, every
+/// distance scaled alike, are accepted.
+#[test]
+fn a_marker_pair_far_off_its_distance_is_refused() {
+    let dir = scratch("refusals-markers-span");
+    let lines: Vec<String> = head_of_markers(20).lines().map(str::to_string).collect();
+    let header: Vec<&str> = lines[0].split(',').collect();
+    let col = header.iter().position(|c| *c == "m2L_y").unwrap();
+    let edit = |k: usize, f: &dyn Fn(usize, &str) -> String| -> Vec<String> {
+        lines
+            .iter()
+            .enumerate()
+            .map(|(i, l)| {
+                if i == 0 || (k != 0 && i != k) {
+                    return l.clone();
+                }
+                l.split(',')
+                    .enumerate()
+                    .map(|(j, c)| f(j, c))
+                    .collect::<Vec<_>>()
+                    .join(",")
+            })
+            .collect()
+    };
+    let far = edit(7, &|j, c| if j == col { "1e300".into() } else { c.into() });
+    let e = refused_calibration(&dir, "far.csv", &far);
+    assert!(
+        e.contains("far.csv: line 8: markers m2L and m2R are 1e300 apart")
+            && e.contains("lost or swapped"),
+        "{e}"
+    );
+    // Swapped with the next pair's marker: the distance is the stations' spacing, not 40 mm.
+    let m3l = header.iter().position(|c| *c == "m3L_y").unwrap();
+    let swapped = edit(12, &|j, c| {
+        let cells: Vec<&str> = lines[12].split(',').collect();
+        match j {
+            j if j == col - 1 => cells[m3l - 1].into(),
+            j if j == col => cells[m3l].into(),
+            _ => c.into(),
+        }
+    });
+    let e = refused_calibration(&dir, "swapped.csv", &swapped);
+    assert!(
+        e.contains("swapped.csv: line 13: markers m2L and m2R are"),
+        "{e}"
+    );
+    let mm = edit(0, &|j, c| {
+        if j == 0 || j > 16 {
+            c.into()
+        } else {
+            format!("{}", c.parse::<f64>().unwrap() * 1000.0)
+        }
+    });
+    let m = dir.join("mm.csv");
+    std::fs::write(&m, mm.join("\n") + "\n").unwrap();
+    let o = reach().arg("calibrate").arg(&m).output().unwrap();
+    status(&o, 0, "markers in mm");
 }
 
 /// Frames out of time order: a frame written twice counted twice in the fit, and swapped
@@ -1994,7 +2063,7 @@ fn a_calibration_for_a_log_without_raw_outputs_is_refused() {
 
 /// A curve `c1 = c2 = 0` maps every raw output to one angle: the replay ran on sensors that
 /// show no bend (what `calibrate` refuses to fit), and a coefficient that is not finite was
-/// not named.
+/// not named. So does a slope too small to move the angle by a nanoradian (`c2 = 1e-300`).
 #[test]
 fn a_calibration_without_slope_or_with_an_infinite_coefficient_names_it() {
     let dir = scratch("refusals-calibration-flat");
@@ -2013,7 +2082,15 @@ fn a_calibration_without_slope_or_with_an_infinite_coefficient_names_it() {
         })
         .collect();
     let infinite = text.replacen("c3 = ", "c3 = inf # ", 1);
+    // Not 0 but negligible (found by the fifth sweep): accepted, and replayed a constant.
+    let tiny = flat.join("\n").replacen("c2 = 0.0", "c2 = 1e-300", 1);
     for (name, body, says) in [
+        (
+            "tiny",
+            tiny,
+            "sensor[1]: c1 = 0 and c2 = 1e-300 move the angle by less than 1e-9 rad over every \
+             raw output a file may hold (|x| up to 1e150)",
+        ),
         (
             "flat",
             flat.join("\n"),
@@ -2414,6 +2491,38 @@ fn a_log_without_samples_is_refused_and_a_sensor_without_any_is_named() {
     let e = status(&o, 2, "stream of no samples");
     assert!(e.contains("<stdin>: no row held a sample"), "{e}");
     assert!(!out.exists());
+    // One row, with samples: it was said to have every sensor cell empty. So was a log whose
+    // rows after the first were all refused (a clock stuck at 1e300 s, where 1/12 s is lost).
+    let stuck: String = head_of_t1(5)
+        .lines()
+        .enumerate()
+        .map(|(k, l)| match k {
+            0 => format!("{l}\n"),
+            _ => format!("1e300{}\n", &l[l.find(',').unwrap()..]),
+        })
+        .collect();
+    for (what, log, says) in [
+        (
+            "one row",
+            head_of_t1(1),
+            "<stdin>: only one row was estimated, and it made no measurement update (a row at \
+             the estimator's start time takes the initial estimate without one;",
+        ),
+        (
+            "a stuck clock",
+            stuck,
+            "<stdin>: only one row was estimated, the other 4 bad (the first: line 3: column t: \
+             time 1e300 does not increase",
+        ),
+    ] {
+        let o = stream_of_with(log, &["--quiet", "--out", out.to_str().unwrap()]);
+        let e = status(&o, 2, what);
+        assert!(
+            e.contains(says) && !e.contains("every sensor cell of all"),
+            "{what}: {e}"
+        );
+        assert!(!out.exists());
+    }
 
     let one = dir.join("one.csv");
     std::fs::write(&one, t1_without(40, &[2])).unwrap();
@@ -2855,8 +2964,9 @@ fn a_torque_offset_without_its_gain_is_refused() {
     );
 }
 
-/// `[truth] safety = 1e-300` is refused naming `truth`, with the sub-step count in exponent
-/// form: the message printed it with all its 300 digits.
+/// `[truth] safety = 1e-300` is refused naming `truth.safety` (since the fifth sweep; before,
+/// `truth` and a mesh to coarsen), with the sub-step count in exponent form: the message
+/// printed it with all its 300 digits.
 #[test]
 fn a_tiny_safety_factor_names_the_sub_steps_in_exponent_form() {
     let dir = scratch("refusals-tiny-safety");
@@ -2868,8 +2978,9 @@ fn a_tiny_safety_factor_names_the_sub_steps_in_exponent_form() {
             section,
         );
         assert!(
-            e.contains(&format!("field `{section}`: a model of"))
-                && e.contains("e30")
+            e.contains(&format!(
+                "field `{section}.safety`: 1e-300 makes the explicit sub-step"
+            )) && e.contains("e30")
                 && e.contains("sub-steps per 0.01 s step"),
             "{e}"
         );
@@ -3066,6 +3177,73 @@ fn fit_stiffness_refuses_an_empty_or_changing_health() {
         assert!(e.contains(says), "{e}");
         assert!(!out.exists());
     }
+}
+
+/// `fit-stiffness` refuses a trial with a failed actuator before the fit: T3 (health 0, 1, 1)
+/// exited 0 with A1's scale 19 % off the truth and A2's 20 %, fitted to a bend A1 does not
+/// drive. T7 (0.8, 1, 1), a degraded but working actuator, is still fitted.
+#[test]
+fn fit_stiffness_refuses_a_trial_with_a_failed_actuator() {
+    let dir = scratch("refusals-fit-failed");
+    for (trial, says) in [
+        (
+            "T3.csv",
+            "T3.csv: column health_1: 0 at t = 0 s: actuator A1 is failed (health below 0.1)",
+        ),
+        (
+            "T5.csv",
+            "T5.csv: column health_1: 0 at t = 0 s: actuator A1 is failed",
+        ),
+        (
+            "T4.csv",
+            "T4.csv: column health_2: 0 at t = 0 s: actuator A2 is failed",
+        ),
+    ] {
+        let out = dir.join("s.toml");
+        let o = fit_calibrated(&trials().join(trial), Some(&out), &["--delay-s", "0.1"]);
+        let e = status(&o, 2, trial);
+        assert!(e.contains(says), "{trial}: {e}");
+        assert!(
+            !e.contains("iterations"),
+            "{trial}: fitted before refusing: {e}"
+        );
+        assert!(!out.exists(), "{trial}: wrote {}", out.display());
+    }
+    let out = dir.join("t7.toml");
+    let o = fit_calibrated(&trials().join("T7.csv"), Some(&out), &["--delay-s", "0.1"]);
+    status(&o, 0, "T7.csv");
+    assert!(out.exists());
+}
+
+/// A `--duration` goes through the checks of the scenario's own `run.duration`: with
+/// `[gait] ramp_s = 0.3` the scenario's `duration = 0.2` was refused, but `--duration 0.2`
+/// ran a gait that never reached its amplitude, with exit 0. A run past the ramp is accepted.
+#[test]
+fn a_duration_override_is_checked_against_the_gait_ramp() {
+    let dir = scratch("refusals-duration-ramp");
+    let toml = "[run]\nduration = 20.0\n\n[gait]\nramp_s = 0.3\n";
+    let says = "--duration 0.2: ";
+    let field = "field `gait.ramp_s`: the amplitude ramp of 0.3 s is not shorter than the run \
+                 (0.2 s: run.duration, or --duration)";
+    let out = dir.join("sim");
+    let o = simulate_toml(&dir, "ramp", toml, &out, &["--duration", "0.2"]);
+    let e = status(&o, 2, "simulate --duration 0.2");
+    assert!(e.contains(says) && e.contains(field), "{e}");
+    assert!(!out.exists(), "wrote {}", out.display());
+    let study = dir.join("study");
+    let sc = dir.join("ramp.toml");
+    let o = consistency_study(&study, &["--config", sc.to_str().unwrap(), "--jobs", "1"]);
+    let e = status(&o, 2, "study --duration 0.2");
+    assert!(e.contains(says) && e.contains(field), "{e}");
+    assert!(!study.exists(), "wrote {}", study.display());
+    let o = simulate_toml(
+        &dir,
+        "ramp",
+        toml,
+        &out,
+        &["--duration", "0.4", "--truth-only"],
+    );
+    status(&o, 0, "simulate --duration 0.4");
 }
 
 /// A bad `[log]` is refused when the scenario is read, whatever the log: `sync_window_s` of a

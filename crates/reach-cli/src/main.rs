@@ -653,8 +653,9 @@ fn simulate(
     distinct_files(&[("--config", config.as_deref())], &outputs)?;
     let mut sc = load_scenario(&config)?;
     if let Some(d) = duration {
-        reach_cli::scenario::check_duration_override(d, sc.dt)
-            .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
+        if let Some(e) = reach_cli::scenario::duration_override_problem(&sc, d) {
+            return Err(bad_input(anyhow::anyhow!(e)));
+        }
         sc.duration = d;
     }
     if let Some(s) = seed {
@@ -803,8 +804,9 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
                 reach::error::Num(d)
             )));
         }
-        reach_cli::scenario::check_duration_override(d, base.dt)
-            .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
+        if let Some(e) = reach_cli::scenario::duration_override_problem(&base, d) {
+            return Err(bad_input(anyhow::anyhow!(e)));
+        }
         base.duration = d;
     }
     // As `simulate` warns of an event after the end: every run would be rated on a failure it
@@ -1116,6 +1118,30 @@ fn stream_cmd(
             .as_ref()
             .is_some_and(|c| c.updates == 0 && c.skipped_steps == 0)
     {
+        // One row estimated and no update: normally the row at the estimator's start time,
+        // which takes the initial estimate and no update whatever it holds. A one-row log, or
+        // one whose other rows were all bad, was said to have "every sensor cell empty" though
+        // its row had samples.
+        if report.estimates == 1 {
+            let bad = report
+                .bad_row_list
+                .first()
+                .map(|b| {
+                    format!(
+                        ", the other {} bad (the first: line {}: {})",
+                        report.bad_rows,
+                        b.line,
+                        b.describe()
+                    )
+                })
+                .unwrap_or_default();
+            return Err(bad_input(anyhow::anyhow!(
+                "<stdin>: only one row was estimated{bad}, and it made no measurement update \
+                 (a row at the estimator's start time takes the initial estimate without one; \
+                 a row with every sensor cell empty has none): nothing was estimated from the \
+                 log (nothing written with --out)"
+            )));
+        }
         return Err(bad_input(anyhow::anyhow!(
             "<stdin>: no row held a sample: every sensor cell of all {} rows was empty, so the \
              filter only predicted (nothing written with --out)",
@@ -1222,8 +1248,9 @@ fn observability_cmd(
     }
     let sc = load_scenario(&config)?;
     if let Some(d) = duration {
-        reach_cli::scenario::check_duration_override(d, sc.dt)
-            .map_err(|e| bad_input(anyhow::anyhow!(e)))?;
+        if let Some(e) = reach_cli::scenario::duration_override_problem(&sc, d) {
+            return Err(bad_input(anyhow::anyhow!(e)));
+        }
     }
     let kinds = match sensor {
         None => vec![assrsim::SensorKind::Imu, assrsim::SensorKind::Bend],

@@ -465,6 +465,30 @@ pub fn check_duration_override(duration: f64, dt: f64) -> Result<(), String> {
     }
 }
 
+/// The error of a `--duration` override, `duration` (s), of the scenario `sc`: the bound
+/// [`check_duration_override`] enforces, then every check the scenario's own `run.duration`
+/// goes through, by resolving its text again with the override in place (`[gait] ramp_s = 10`
+/// with `--duration 5` ran a gait that never reached its amplitude, while `run.duration = 5`
+/// was refused). `None` when the override is valid.
+pub fn duration_override_problem(sc: &Scenario, duration: f64) -> Option<String> {
+    if let Err(e) = check_duration_override(duration, sc.dt) {
+        return Some(e);
+    }
+    let mut raw: ScenarioFile = match toml::from_str(&sc.text) {
+        Ok(raw) => raw,
+        // The text was resolved once already, so this is no input's fault.
+        Err(e) => {
+            return Some(format!(
+                "--duration: the scenario's text no longer parses: {e}"
+            ));
+        }
+    };
+    raw.run.duration = Some(duration);
+    Scenario::resolve(raw, &sc.text, &sc.source)
+        .err()
+        .map(|e| format!("--duration {}: {e}", Num(duration)))
+}
+
 /// Default filter-model resolution: one element per segment (`docs/design/model.md` section 7),
 /// enough for bend and GPS sensors.
 pub const DEFAULT_FILTER_ELEMENTS: usize = 1;
@@ -1031,8 +1055,8 @@ impl Scenario {
             return Err(invalid(
                 "gait.ramp_s",
                 format!(
-                    "the amplitude ramp of {} s is not shorter than the run (run.duration = {} s): \
-                     the gait would never reach its amplitude",
+                    "the amplitude ramp of {} s is not shorter than the run ({} s: run.duration, \
+                     or --duration): the gait would never reach its amplitude",
                     Num(gait.ramp_s),
                     Num(duration)
                 ),
@@ -2140,6 +2164,33 @@ mod tests {
                 "filter.alpha",
                 "sigma points",
             ),
+            // found by the fifth sweep: named `truth` and blamed the material
+            (
+                "[truth]\nsafety = 5e-324\n",
+                "truth.safety",
+                "at the default 0.6 it needs",
+            ),
+            // found by the fifth sweep of 2026-12-24, each of which ran
+            (
+                "[filter]\nreset_modes_below_hz = 1e300\n",
+                "filter.reset_modes_below_hz",
+                "1 / (2 dt) = 50 Hz at dt = 0.01 s",
+            ),
+            (
+                "[filter]\nreset_modes_below_hz = 5e-324\n",
+                "filter.reset_modes_below_hz",
+                "so the reset would keep no mode",
+            ),
+            (
+                "[filter]\nsigma = \"merwe\"\nalpha = 1e-300\n",
+                "filter.alpha",
+                "1e-300 is below 1e-4",
+            ),
+            (
+                "[filter]\nsigma = \"merwe\"\nalpha = 1e-5\n",
+                "filter.alpha",
+                "lose 10 of an f64's 16 digits",
+            ),
             // an alarm that could never be raised, or never cleared
             (
                 "[alarm]\nthreshold = -0.5\n",
@@ -2167,6 +2218,17 @@ mod tests {
                 "drives no torque",
             ),
             ("[gait]\nramp_s = 1e300\n", "gait.ramp_s", "never reach"),
+            // found by the fifth sweep of 2026-12-24: ran on the sine of an arbitrary angle
+            (
+                "[gait]\nphase = [1e300, 0.0, 0.0, 0.0, 0.0]\n",
+                "gait",
+                "gait.phase[0] = 1e300: must lie within ±6.283e6 rad (a million turns)",
+            ),
+            (
+                "[gait]\nphase = [0.0, 0.0, 0.0, 0.0, -1e20]\n",
+                "gait",
+                "gait.phase[4] = -1e20",
+            ),
             // found by the fourth sweep of 2026-12-24, each of which ran (or blew up, exit 1)
             (
                 "[gait]\nc_a = 5e-324\n",
@@ -2231,17 +2293,19 @@ mod tests {
             );
         }
         // Values with a meaning stay accepted: a stronger-than-nominal actuator within the
-        // bounds, noiseless process noise, an alarm at the lower bound, a huge but finite angle.
+        // bounds, noiseless process noise, an alarm at the lower bound, a phase of a million turns.
         for ok in [
             "[[health]]\nactuator = 1\ntime = 0.5\nvalue = 1.2\n",
             "[filter]\nq_position_sd = 0.0\nq_rate_sd = 0.0\n",
             "[alarm]\nthreshold = 0.0\n",
             "[fish.hydro]\nc_d = 0.5\n",
             "[fish]\nhydro = { c_d = 0.5 }\n",
-            "[gait]\nwaveform = { shape = \"square\", rise_s = 0.05 }\nphase = [1e20, 0.0, 0.0, 0.0, 0.0]\n",
+            "[gait]\nwaveform = { shape = \"square\", rise_s = 0.05 }\nphase = [6e6, 0.0, 0.0, 0.0, -6e6]\n",
             // a static bend (no wave, an offset torque), and a ramp within the run
             "[gait]\npreset = \"turn-low\"\nc_a = 0.0\nomega = 0.0\n",
             "[gait]\nramp_s = 9.9\n",
+            "[filter]\nreset_modes_below_hz = 50.0\n",
+            "[filter]\nsigma = \"merwe\"\nalpha = 1e-4\n",
             "[fish]\nname = \"my eel\"\nsegments = [{ kind = \"actuator\", length = 0.2, elements = 4, youngs_modulus = 1e6, density = 1000.0, section = { shape = \"circle\", diameter = 0.05 } }]\n",
             "[fish.hydro]\nwater_density = 13534.0\nc_d = 2.0\n",
         ] {

@@ -299,6 +299,26 @@ pub fn check_substeps(model: &assrsim::Model, dt: f64, field: &str) -> Result<us
     if n.is_finite() && n <= MAX_SUBSTEPS as f64 {
         return Ok(n.max(1.0) as usize);
     }
+    // A small safety factor, not the mesh or the material, when the default one would step
+    // the model: `[truth] safety = 1e-4` was told to "use fewer elements", and 5e-324 to check
+    // the segments' material, naming only `truth`.
+    let default = ModelOptions::default().safety;
+    let at_default = (dt / model.stable_substep_at(default)).ceil();
+    if model.safety() < default && at_default <= MAX_SUBSTEPS as f64 {
+        return Err(ConfigError {
+            field: format!("{field}.safety"),
+            message: format!(
+                "{} makes the explicit sub-step that fraction of the stability limit, so the \
+                 model needs {} sub-steps per {} s step, more than {MAX_SUBSTEPS}; at the \
+                 default {default} it needs {}: raise it (it trades sub-steps against the \
+                 margin below the limit, which is exact for the straight fish)",
+                Num(model.safety()),
+                Num(n),
+                Num(dt),
+                Num(at_default.max(1.0))
+            ),
+        });
+    }
     // Fewer elements lengthen the step only while it stays finite; a limit of zero comes from
     // the material (a modulus or mass at the edge of f64), which no mesh fixes.
     let advice = if n.is_finite() {
@@ -328,6 +348,25 @@ pub const MIN_FAIL_TOL: f64 = 1e-12;
 /// Largest `fail_tol`: 1 m/s is ten times the fish's swimming speed, so a step whose last
 /// iteration still changes a velocity by more has not converged by any measure. Units: m/s.
 pub const MAX_FAIL_TOL: f64 = 1.0;
+
+/// Smallest Merwe `alpha` (`filter.alpha`). The central weight is `1 - n / (alpha² (n +
+/// kappa))`, about `-1 / alpha²`, and the others `1 / (2 alpha² (n + kappa))`: the mean and
+/// covariance of the points are sums whose terms are `1 / alpha²` times larger than the
+/// result, so they lose `log10(1 / alpha²)` of an f64's 16 digits to cancellation. At 1e-4
+/// (the usual lower end of the scaled set's range) that is 8 digits, half; at 1e-8 every
+/// digit, and the predicted mean is round-off, while the points' spread `alpha sqrt(n +
+/// kappa)` sd falls below one f64 step of the state they are added to (`alpha = 1e-300` was
+/// accepted: its square is 0). Units: 1.
+pub const MIN_MERWE_ALPHA: f64 = 1e-4;
+
+/// Widest sigma-point set (`gamma`, in standard deviations along each axis of P) a
+/// configuration may ask for, as a multiple of `sqrt(n)` for n states: ten. The mass of an
+/// n-dimensional Gaussian lies near a radius of `sqrt(n)` sd, where the paper's set
+/// (`n_sigma = sqrt(n)`) and Merwe's with `alpha = 1` put the points; at ten times that radius
+/// the density is `exp(-99 n / 2)` of it (1e-881 for the paper filter's 41 states), a state
+/// that never occurs, where the model's prediction means nothing (`n_sigma = 1e10` failed
+/// every filter step and exited 0). Units: 1.
+pub const MAX_SIGMA_SPREAD: f64 = 10.0;
 
 /// Most simplified Newton iterations per implicit stage a configuration may ask for: the
 /// iteration contracts about a hundredfold per iteration, so more than a few only repeat
@@ -551,6 +590,29 @@ impl EstimatorConfig {
                     format!("must be a positive number, got {}", Num(fc)),
                 );
             }
+            // The reset gives variance to the elastic modes between the rigid-body ones
+            // (below RIGID_MODE_HZ) and the cutoff: a cutoff at or below RIGID_MODE_HZ keeps
+            // no mode at all. A mode above half the sampling rate turns more than half a cycle
+            // between two samples, so the measurements see it only aliased onto a slower one:
+            // a cutoff above that Nyquist frequency asks for modes no sample resolves
+            // (`1e300` was accepted, and kept every mode of the model).
+            let nyquist = 0.5 / self.dt;
+            let rigid = crate::covariance::RIGID_MODE_HZ;
+            if fc <= rigid || fc > nyquist {
+                return bad(
+                    "filter.reset_modes_below_hz",
+                    format!(
+                        "{} Hz must lie above {} Hz (below it are only the rigid-body modes, \
+                         so the reset would keep no mode) and at most the Nyquist frequency \
+                         of the samples, 1 / (2 dt) = {} Hz at dt = {} s (a faster mode turns \
+                         more than half a cycle between samples and is seen only aliased)",
+                        Num(fc),
+                        Num(rigid),
+                        Num(nyquist),
+                        Num(self.dt)
+                    ),
+                );
+            }
         }
         if f.modal_sigma_points && f.reset_modes_below_hz.is_none() {
             return bad(
@@ -632,6 +694,23 @@ impl EstimatorConfig {
         // leaves no spread); the estimator found it only when built, as a runtime error that
         // named `sigma.gamma` or `kappa` rather than the key.
         let n = 2 * model.n_dof() + n_act;
+        if f.sigma == SigmaKind::Merwe && f.alpha > 0.0 && f.alpha < MIN_MERWE_ALPHA {
+            return bad(
+                "filter.alpha",
+                format!(
+                    "{} is below {MIN_MERWE_ALPHA:e}: the sigma points' weights are about \
+                     1 / alpha² = {} and the mean and covariance they give lose {} of an f64's \
+                     16 digits to cancellation (at 1e-4, 8)",
+                    Num(f.alpha),
+                    Num(1.0 / (f.alpha * f.alpha)),
+                    if f.alpha < 1e-8 {
+                        "all".to_string()
+                    } else {
+                        format!("{:.0}", (1.0 / (f.alpha * f.alpha)).log10())
+                    }
+                ),
+            );
+        }
         let weights = match f.sigma_scheme(n, n_act).weights(n) {
             Ok(w) => [
                 ("sigma.gamma", w.gamma),
@@ -665,6 +744,33 @@ impl EstimatorConfig {
                     "gives no valid sigma points for the filter's {n} states ({name}: {reason})"
                 ),
             );
+        }
+        // Too wide a set: the points sit gamma standard deviations from the mean along each
+        // axis of P, and a Gaussian's mass in n dimensions lies at a radius of sqrt(n) sd,
+        // where the paper's set puts them. `n_sigma = 1e10`, `alpha = 1e10` or `kappa = 1e300`
+        // sampled the model at states that never occur, failed every step and exited 0.
+        if let (SigmaKind::Paper | SigmaKind::Julier | SigmaKind::Merwe, Ok(w)) =
+            (f.sigma, f.sigma_scheme(n, n_act).weights(n))
+        {
+            let widest = MAX_SIGMA_SPREAD * (n as f64).sqrt();
+            if w.gamma > widest {
+                let field = match f.sigma {
+                    SigmaKind::Paper => "filter.n_sigma",
+                    SigmaKind::Merwe if f.alpha > 1.0 => "filter.alpha",
+                    _ => "filter.kappa",
+                };
+                return bad(
+                    field,
+                    format!(
+                        "puts the sigma points {} standard deviations from the mean, more than \
+                         {MAX_SIGMA_SPREAD} sqrt(n) = {} for the filter's {n} states (a \
+                         Gaussian's mass lies at sqrt(n) sd, where the paper's set puts them; \
+                         beyond, the model is sampled at states that never occur)",
+                        Num(w.gamma),
+                        Num(widest)
+                    ),
+                );
+            }
         }
         for (field, w) in [
             ("health_change.window", self.change.window),

@@ -608,3 +608,148 @@ fn the_paired_simplex_set_gives_the_health_first_answer() {
         "parallel and serial paired runs must agree to the bit"
     );
 }
+
+/// A modal-reset cutoff no sample resolves and a Merwe alpha whose weights cancel every digit
+/// are refused by `EstimatorConfig::validate`, for the CLI and the Python package alike
+/// (`reset_modes_below_hz = 1e300` and `alpha = 1e-300` were accepted). At their bounds (the
+/// Nyquist frequency of dt = 0.01 s, 50 Hz; alpha = 1e-4) they are accepted.
+#[test]
+fn a_reset_cutoff_beyond_nyquist_and_a_vanishing_alpha_are_refused() {
+    for (fc, ok) in [
+        (1e300, false),
+        (50.000001, false),
+        (0.02, false),
+        (5e-324, false),
+        (50.0, true),
+        (2.0, true),
+    ] {
+        let mut cfg = config();
+        cfg.filter.reset_modes_below_hz = Some(fc);
+        match cfg.validate() {
+            Ok(()) => assert!(ok, "reset_modes_below_hz = {fc} accepted"),
+            Err(e) => {
+                assert!(!ok, "reset_modes_below_hz = {fc} refused: {}", e.message);
+                assert_eq!(e.field, "filter.reset_modes_below_hz");
+                assert!(
+                    e.message
+                        .contains("Nyquist frequency of the samples, 1 / (2 dt) = 50 Hz"),
+                    "{}",
+                    e.message
+                );
+            }
+        }
+    }
+    for (alpha, ok) in [(1e-300, false), (1e-5, false), (1e-4, true), (1e-3, true)] {
+        let mut cfg = config();
+        cfg.filter.sigma = reach::config::SigmaKind::Merwe;
+        cfg.filter.alpha = alpha;
+        match cfg.validate() {
+            Ok(()) => assert!(ok, "alpha = {alpha} accepted"),
+            Err(e) => {
+                assert!(!ok, "alpha = {alpha} refused: {}", e.message);
+                assert_eq!(e.field, "filter.alpha");
+                assert!(e.message.contains("is below 1e-4"), "{}", e.message);
+            }
+        }
+    }
+}
+
+/// A sigma-point set wider than ten times sqrt(n) standard deviations is refused, naming its
+/// key (`n_sigma = 1e10`, Merwe `alpha = 1e10` and Julier `kappa = 1e300` ran, the filter failing
+/// on every step, with exit 0); the paper's sqrt(n), Merwe's alpha = 1 and ten times sqrt(n)
+/// are accepted.
+#[test]
+fn a_sigma_set_far_wider_than_sqrt_n_is_refused() {
+    use reach::config::SigmaKind;
+    let n = {
+        let cfg = config();
+        let model = assrsim::Model::new(&cfg.design).unwrap();
+        (2 * model.n_dof() + 5) as f64
+    };
+    let cases: [(SigmaKind, f64, f64, bool, &str); 8] = [
+        (SigmaKind::Paper, 1e10, 0.0, false, "filter.n_sigma"),
+        (
+            SigmaKind::Paper,
+            10.0 * n.sqrt() * 1.001,
+            0.0,
+            false,
+            "filter.n_sigma",
+        ),
+        (SigmaKind::Paper, 10.0 * n.sqrt() * 0.999, 0.0, true, ""),
+        (SigmaKind::Paper, n.sqrt(), 0.0, true, ""),
+        (SigmaKind::Merwe, 1e10, 0.0, false, "filter.alpha"),
+        (SigmaKind::Merwe, 1.0, 0.0, true, ""),
+        (SigmaKind::Merwe, 1.0, 1e300, false, "filter.kappa"),
+        (SigmaKind::Julier, 0.0, 1e300, false, "filter.kappa"),
+    ];
+    for (sigma, scale, kappa, ok, field) in cases {
+        let mut cfg = config();
+        cfg.filter.sigma = sigma;
+        match sigma {
+            SigmaKind::Paper => cfg.filter.n_sigma = Some(scale),
+            _ => cfg.filter.alpha = scale,
+        }
+        cfg.filter.kappa = kappa;
+        let what = format!("{sigma:?} {scale} kappa {kappa}");
+        match cfg.validate() {
+            Ok(()) => assert!(ok, "{what} accepted"),
+            Err(e) => {
+                assert!(!ok, "{what} refused: {}", e.message);
+                assert_eq!(e.field, field, "{what}: {}", e.message);
+                assert!(
+                    e.message.contains("standard deviations from the mean"),
+                    "{}",
+                    e.message
+                );
+            }
+        }
+    }
+}
+
+/// A safety factor so small that the model needs too many sub-steps is named as the cause:
+/// `safety = 1e-6` was refused as a model to mesh more coarsely and `5e-324` as a material to
+/// check, with the field `filter_model` or `truth` only. A model the default safety cannot step
+/// either keeps the mesh advice.
+#[test]
+fn a_tiny_safety_factor_is_named_as_the_cause() {
+    for safety in [1e-6, 5e-324] {
+        let mut cfg = config();
+        cfg.model_options.safety = safety;
+        let e = cfg.validate().unwrap_err();
+        assert_eq!(e.field, "filter_model.safety", "{safety}: {}", e.message);
+        assert!(
+            e.message.contains("at the default 0.6 it needs") && e.message.contains("raise it"),
+            "{}",
+            e.message
+        );
+    }
+    let mut cfg = config();
+    cfg.model_options.safety = 0.3;
+    cfg.validate().unwrap();
+    cfg.design = FishDesign::preset("paper-sim-5")
+        .unwrap()
+        .with_elements_per_segment(100);
+    let e = cfg.validate().unwrap_err();
+    assert_eq!(e.field, "filter_model");
+    assert!(e.message.contains("use fewer elements"), "{}", e.message);
+
+    let design = FishDesign::preset("paper-sim-5").unwrap();
+    let mut sim = SimulationConfig {
+        design: design.clone().with_elements_per_segment(4),
+        model_options: ModelOptions {
+            safety: 1e-5,
+            ..ModelOptions::default()
+        },
+        substeps: None,
+        gait: Gait::preset("linear", &design).unwrap(),
+        health: HealthSchedule::single(1, 0.5, 0.0),
+        sensors: bend_sensors(5),
+        dt: 0.01,
+        duration: 0.02,
+        seed: 3,
+    };
+    let e = sim.validate().unwrap_err();
+    assert_eq!(e.field, "truth.safety", "{}", e.message);
+    sim.model_options.safety = 0.6;
+    sim.validate().unwrap();
+}
