@@ -1391,6 +1391,37 @@ fn repeated_or_reordered_marker_frames_are_refused() {
     }
 }
 
+/// Three frames fit the quadratic exactly: `calibrate` wrote residual 0, r2 = 1 and c1 = -1542
+/// with exit 0. Fewer than 10 frames exit 2 naming the count and the minimum, nothing written;
+/// the first 10 frames of the same file are calibrated.
+#[test]
+fn a_calibration_from_a_few_frames_is_refused() {
+    let dir = scratch("refusals-markers-few");
+    for frames in [3, 9] {
+        let rows: Vec<String> = head_of_markers(frames)
+            .lines()
+            .map(str::to_string)
+            .collect();
+        let e = refused_calibration(&dir, &format!("few-{frames}.csv"), &rows);
+        assert!(
+            e.contains(&format!("{frames} frames")) && e.contains("at least 10"),
+            "{frames}: {e}"
+        );
+    }
+    let m = dir.join("ten.csv");
+    std::fs::write(&m, head_of_markers(10)).unwrap();
+    let out = dir.join("ten.toml");
+    let o = reach()
+        .arg("calibrate")
+        .arg(&m)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    status(&o, 0, "ten.csv");
+    assert!(out.exists());
+}
+
 /// Markers that show no bend: a pair whose two markers are at one point (a lost marker written
 /// as 0,0) gave an angle of 0, and an actuator that never bent gave c1 = c2 = 0 and `r2 = nan`
 /// in the written TOML. Both exit 2 naming the line or sensor, and nothing is written.

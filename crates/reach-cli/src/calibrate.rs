@@ -352,8 +352,25 @@ pub fn fit_quadratic(x: &[f64], y: &[f64]) -> Option<(f64, f64, f64)> {
     Some((c1, c2, c3))
 }
 
-/// Fit every sensor of a markers file.
+/// Fewest marker frames `calibrate` fits. A quadratic has 3 coefficients: 3 frames fit it
+/// exactly (residual 0 and r2 = 1 whatever the noise; the sweep of 2026-12-24 found c1 =
+/// -1542 written so), and the residual's relative sd is about 1 / sqrt(2 (n - 3)), 27 % at 10
+/// frames. A lab calibration records hundreds. Units: frames.
+pub const MIN_CALIBRATION_FRAMES: usize = 10;
+
+/// Fit every sensor of a markers file (at least [`MIN_CALIBRATION_FRAMES`] frames).
 pub fn calibrate(markers: &Markers, file: &str) -> Result<Calibration, CalibrationError> {
+    let frames = markers.pairs.len();
+    if frames < MIN_CALIBRATION_FRAMES {
+        return Err(CalibrationError::File {
+            file: file.into(),
+            message: format!(
+                "{frames} frames: a calibration needs at least {MIN_CALIBRATION_FRAMES}. A \
+                 quadratic has 3 coefficients, so 3 frames fit it exactly (residual 0, r2 = 1, \
+                 whatever the noise) and a few more leave its residual a guess"
+            ),
+        });
+    }
     let mut sensor = Vec::with_capacity(markers.n);
     for i in 0..markers.n {
         let theta: Vec<f64> = markers

@@ -359,6 +359,13 @@ pub const MAX_FAIL_TOL: f64 = 1.0;
 /// accepted: its square is 0). Units: 1.
 pub const MIN_MERWE_ALPHA: f64 = 1e-4;
 
+/// Largest Merwe `beta` (`filter.beta`). Beta carries the prior's fourth moment into the
+/// central covariance weight: `beta = kurtosis - 1` matches it (2 for a Gaussian, 5 for a
+/// Laplace distribution). A kurtosis is at least 1, so beta is at least 0; one above 1000 is
+/// no distribution a Gaussian filter carries, and its central weight then swamps every other
+/// point's (`beta = 1e300` was accepted and failed every filter step with exit 0). Units: 1.
+pub const MAX_MERWE_BETA: f64 = 1000.0;
+
 /// Widest sigma-point set (`gamma`, in standard deviations along each axis of P) a
 /// configuration may ask for, as a multiple of `sqrt(n)` for n states: ten. The mass of an
 /// n-dimensional Gaussian lies near a radius of `sqrt(n)` sd, where the paper's set
@@ -694,6 +701,17 @@ impl EstimatorConfig {
         // leaves no spread); the estimator found it only when built, as a runtime error that
         // named `sigma.gamma` or `kappa` rather than the key.
         let n = 2 * model.n_dof() + n_act;
+        if f.sigma == SigmaKind::Merwe && !(0.0..=MAX_MERWE_BETA).contains(&f.beta) {
+            return bad(
+                "filter.beta",
+                format!(
+                    "must lie in [0, {MAX_MERWE_BETA}], got {}: beta = kurtosis - 1 of the \
+                     prior (2 for a Gaussian), and a kurtosis is at least 1; beyond \
+                     {MAX_MERWE_BETA} the central weight swamps every other point's",
+                    Num(f.beta)
+                ),
+            );
+        }
         if f.sigma == SigmaKind::Merwe && f.alpha > 0.0 && f.alpha < MIN_MERWE_ALPHA {
             return bad(
                 "filter.alpha",

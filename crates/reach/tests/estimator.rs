@@ -612,7 +612,8 @@ fn the_paired_simplex_set_gives_the_health_first_answer() {
 /// A modal-reset cutoff no sample resolves and a Merwe alpha whose weights cancel every digit
 /// are refused by `EstimatorConfig::validate`, for the CLI and the Python package alike
 /// (`reset_modes_below_hz = 1e300` and `alpha = 1e-300` were accepted). At their bounds (the
-/// Nyquist frequency of dt = 0.01 s, 50 Hz; alpha = 1e-4) they are accepted.
+/// Nyquist frequency of dt = 0.01 s, 50 Hz; alpha = 1e-4) they are accepted. So is a Merwe
+/// beta outside [0, 1000] (`beta = 1e300` was accepted), and at its bounds accepted.
 #[test]
 fn a_reset_cutoff_beyond_nyquist_and_a_vanishing_alpha_are_refused() {
     for (fc, ok) in [
@@ -649,6 +650,29 @@ fn a_reset_cutoff_beyond_nyquist_and_a_vanishing_alpha_are_refused() {
                 assert!(!ok, "alpha = {alpha} refused: {}", e.message);
                 assert_eq!(e.field, "filter.alpha");
                 assert!(e.message.contains("is below 1e-4"), "{}", e.message);
+            }
+        }
+    }
+    // Merwe beta = kurtosis - 1 of the prior: at least 0, at most 1000 (1e300 failed every
+    // step with exit 0).
+    for (beta, ok) in [
+        (1e300, false),
+        (1000.1, false),
+        (-0.1, false),
+        (f64::NAN, false),
+        (0.0, true),
+        (2.0, true),
+        (1000.0, true),
+    ] {
+        let mut cfg = config();
+        cfg.filter.sigma = reach::config::SigmaKind::Merwe;
+        cfg.filter.beta = beta;
+        match cfg.validate() {
+            Ok(()) => assert!(ok, "beta = {beta} accepted"),
+            Err(e) => {
+                assert!(!ok, "beta = {beta} refused: {}", e.message);
+                assert_eq!(e.field, "filter.beta");
+                assert!(e.message.contains("kurtosis"), "{}", e.message);
             }
         }
     }
