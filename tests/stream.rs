@@ -497,6 +497,58 @@ fn nis_divergence_triggers_recovery() {
     );
 }
 
+/// A raw log whose outputs cross the calibration curve's turning point (`replay` refuses it at
+/// line 8) streamed every row through the folded curve with exit 0. Each row on the far side
+/// from the first is now a bad row naming the turning point and the first output's line,
+/// counted and skipped; the rows on the first side are estimated.
+#[test]
+fn rows_across_the_calibration_curves_turning_point_are_bad_rows() {
+    let trials = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/trials");
+    let dir = scratch("folded");
+    let cal = std::fs::read_to_string(trials.join("calibration.toml")).unwrap();
+    let folded = cal.replace("c1 = 0.12291413283779119", "c1 = -0.176");
+    assert_ne!(folded, cal);
+    let cal_path = dir.join("folded.toml");
+    std::fs::write(&cal_path, folded).unwrap();
+    let log = std::fs::read(trials.join("T1.csv")).unwrap();
+    let total = log
+        .split(|&b| b == b'\n')
+        .skip(1)
+        .filter(|l| !l.is_empty())
+        .count();
+    let out_dir = dir.join("out");
+    let out = run_stream_bin(
+        &[
+            "--calibration",
+            cal_path.to_str().unwrap(),
+            "--delay-s",
+            "0.1",
+            "--out",
+            out_dir.to_str().unwrap(),
+        ],
+        &log,
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("line 8: column raw_1: ")
+            && stderr.contains("lies across the turning point")
+            && stderr.contains("(line 2)"),
+        "{stderr}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+            .unwrap();
+    let bad = summary["bad_rows"].as_u64().unwrap() as usize;
+    let estimates = summary["estimates"].as_u64().unwrap() as usize;
+    assert!(
+        bad >= 1 && estimates >= 7,
+        "{bad} bad, {estimates} estimated"
+    );
+    assert_eq!(bad + estimates, total);
+    assert_eq!(summary["bad_row_list"][0]["line"], 8);
+}
+
 /// Raw logs go through the calibration; JSON lines carry the same numbers.
 #[test]
 fn raw_logs_with_calibration_and_json() {

@@ -18,7 +18,7 @@ use reach_cli::log_input::{
     median,
 };
 use reach_cli::scenario::Scenario;
-use reach_cli::trial::{TrialHeader, TrialRow};
+use reach_cli::trial::{CurveFolds, TrialHeader, TrialRow};
 
 use crate::convert::{
     arg, masked_vector_arg, path_arg, require_bools, require_reals, scenario_arg, vector_arg,
@@ -102,6 +102,10 @@ pub struct Estimator {
     feed: Feed,
     n_sensors: usize,
     row: TrialRow,
+    /// The log header the pushes stand for, and the side of each calibration curve's turning
+    /// point their raw outputs lie on (`reach replay`'s and `reach stream`'s rule).
+    header: TrialHeader,
+    folds: CurveFolds,
     z: Vec<f64>,
     present: Vec<bool>,
     /// For `reach stream`'s period check and gap warning: the scenario, the last accepted
@@ -156,9 +160,12 @@ impl Estimator {
             e => errors::runtime(e),
         })?;
         let m = feed.dim();
+        let folds = CurveFolds::new(&header, lab.calibration.as_ref()).counting("push");
         Ok(Estimator {
             est,
             feed,
+            header,
+            folds,
             n_sensors: n,
             row: TrialRow {
                 t: 0.0,
@@ -316,6 +323,13 @@ impl Estimator {
             }
             gap = gap_warning("Estimator.push", None, prev, t, self.scenario.dt);
         }
+        // Kept only once the push is accepted, as the intervals are.
+        let mut folds = self.folds.clone();
+        let ordinal = self.est.counters().samples as usize + 1;
+        if let Err(bad) = folds.check(&self.header, &self.row, ordinal) {
+            let column = bad.column.unwrap_or_default();
+            return Err(errors::input(format!("{at}: {column}: {}", bad.reason)));
+        }
         let first = self.est.counters().samples == 0;
         let e = self
             .est
@@ -337,6 +351,7 @@ impl Estimator {
         }
         self.period_checked = intervals.len() == STREAM_PERIOD_INTERVALS;
         self.intervals = intervals;
+        self.folds = folds;
         self.last_t = Some(t);
         if let Some(w) = gap {
             py.import("warnings")?.call_method1("warn", (w,))?;

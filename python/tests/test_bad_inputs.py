@@ -718,6 +718,26 @@ def test_a_fish_design_beyond_the_truths_element_bound_is_refused_before_it_is_b
         reach.Fish({"name": "fine", "segments": [{**seg, "elements": 1000}, {**seg, "elements": 1}]})
 
 
+def test_a_push_across_the_calibration_curves_turning_point_is_refused_as_the_log_is(tmp_path):
+    """`reach replay` refuses the log whose raw outputs cross a calibration curve's turning
+    point at its line 8; `Estimator.push` refused nothing and estimated from folded angles. The
+    same rows pushed one by one: the seventh (line 8) is refused, naming the first push's
+    side, and a refused push changes nothing: the next row on the first side is taken."""
+    cal = (TRIALS / "calibration.toml").read_text()
+    folded = tmp_path / "folded.toml"
+    folded.write_text(cal.replace("c1 = 0.12291413283779119", "c1 = -0.176"))
+    rows = [line.split(",") for line in (TRIALS / "T1.csv").read_text().splitlines()[1:]]
+    est = reach.Estimator("ucsd-3", calibration=folded, delay_s=0.1)
+    for r in rows[:6]:
+        est.push(float(r[0]), [float(v) for v in r[1:4]])
+    with pytest.raises(reach.InputError, match=r"raw_1: .* turning point .*\(push 1\)"):
+        est.push(float(rows[6][0]), [float(v) for v in rows[6][1:4]])
+    assert est.counters()["samples"] == 6
+    raw = [float(v) for v in rows[5][1:4]]
+    est.push(float(rows[6][0]), raw)
+    assert est.counters()["samples"] == 7
+
+
 def test_replay_refuses_a_folded_calibration_and_a_restarted_clock_as_the_cli(tmp_path):
     """Found by the fourth sweep: a calibration curve turning inside the log's outputs, and (with
     skip_bad_rows) a log appended to itself, replayed without a word."""

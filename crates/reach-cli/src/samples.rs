@@ -15,7 +15,9 @@ use reach::error::Num;
 use crate::calibrate::Calibration;
 use crate::log_input::{Feed, scenario_for_columns};
 use crate::scenario::Scenario;
-use crate::trial::{BadRow, Cells, TrialHeader, TrialLog, check_strict, header_columns};
+use crate::trial::{
+    BadRow, Cells, CurveFolds, TrialHeader, TrialLog, check_strict, header_columns,
+};
 
 /// Column names for a message: the first five, then how many more.
 pub fn first_names(names: &[String]) -> String {
@@ -378,6 +380,34 @@ impl RowLayout {
                 })
             }
             RowLayout::Measurements(h) => h.parse_row(line, line_no, last_t),
+        }
+    }
+
+    /// The turning points of the layout's calibration curves (none for a table of
+    /// measurements or of angles), for [`RowLayout::check_folds`].
+    pub fn curve_folds(&self) -> CurveFolds {
+        match self {
+            RowLayout::Trial { header, feed } => CurveFolds::new(header, feed.calibration()),
+            RowLayout::Measurements(_) => CurveFolds::none(),
+        }
+    }
+
+    /// Refuse a row [`RowLayout::parse_row`] accepted if one of its raw outputs lies across its
+    /// calibration curve's turning point from that sensor's first output (`folds` keeps the
+    /// first ones; [`CurveFolds`]). Separate from the parse, so that only the rows the stream
+    /// takes set the side.
+    pub fn check_folds(
+        &self,
+        line: &str,
+        line_no: usize,
+        folds: &mut CurveFolds,
+    ) -> Result<(), BadRow> {
+        match self {
+            RowLayout::Trial { header, .. } => match header.parse_row(line, line_no, None) {
+                Ok(row) => folds.check(header, &row, line_no),
+                Err(_) => Ok(()),
+            },
+            RowLayout::Measurements(_) => Ok(()),
         }
     }
 

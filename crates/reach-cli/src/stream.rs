@@ -65,7 +65,7 @@ use crate::log_input::{
 };
 use crate::samples::{RowLayout, SampleRow};
 use crate::scenario::Scenario;
-use crate::trial::{BadRow, SignalKind, unknown_note};
+use crate::trial::{BadRow, CurveFolds, SignalKind, unknown_note};
 
 /// Rows in a row refused as going back in time, each later than the one before, that make a
 /// restarted clock ([`StreamError::Restarted`]) rather than a few rows sent twice.
@@ -641,7 +641,8 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                  report: &mut StreamReport,
                  diag: &mut D,
                  intervals: &mut Vec<f64>,
-                 gap_rows: &mut Vec<BadRow>|
+                 gap_rows: &mut Vec<BadRow>,
+                 folds: &mut CurveFolds|
      -> Option<SampleRow> {
         let problem = line.problem();
         if line.text().trim().is_empty() && problem.is_none() {
@@ -675,6 +676,11 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                 }
                 bad
             })
+        })
+        // After the time check, so that only a row the stream takes sets a sensor's side.
+        .and_then(|row| match line {
+            Line::Text(text) => layout.check_folds(text, line_no, folds).map(|()| row),
+            _ => Ok(row),
         });
         if r.is_ok() {
             gap_rows.clear();
@@ -717,6 +723,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
     let mut pending: Option<(Line, Instant)> = None;
     // Rows refused in a row for a gap beyond the estimator's limit (cleared by a good row).
     let mut gap_rows: Vec<BadRow> = Vec::new();
+    let mut folds = layout.curve_folds();
     // Rows refused in a row as not increasing, with their times (line, t; cleared by a good
     // row): a clock that restarted runs on below the last accepted time.
     let mut back_rows = crate::row_times::Restart::default();
@@ -739,6 +746,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
             &mut diag,
             &mut intervals,
             &mut gap_rows,
+            &mut folds,
         ) else {
             if gap_rows.len() >= 2 {
                 return Err(StreamError::Gap(format!(
@@ -820,6 +828,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                             &mut diag,
                             &mut intervals,
                             &mut gap_rows,
+                            &mut folds,
                         ) {
                             report.dropped += 1;
                             coast = true;

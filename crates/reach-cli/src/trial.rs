@@ -680,18 +680,25 @@ pub fn parse_trial_calibrated(
 /// sides maps two different bends to one angle, and past the turning point a bend shows with
 /// the wrong sign. A least-squares fit over markers of a monotonic sensor turns outside their
 /// range; a log crossing that point was recorded beyond the range the curve was fitted over (or
-/// is another sensor's), and was estimated from folded angles without a word.
-struct CurveFolds {
+/// is another sensor's), and was estimated from folded angles without a word. `replay` and
+/// `fit-stiffness` refuse such a log, `reach stream` skips such a row as a bad one, and the
+/// Python `Estimator.push` refuses such a push: one rule for every front end.
+#[derive(Debug, Clone)]
+pub struct CurveFolds {
     /// Per sensor: the turning point (raw units; none without curvature, or for angles) and the
     /// first output seen with its line (the side every output must share).
     sensors: Vec<(Option<f64>, Option<FirstOutput>)>,
+    /// What a row's position counts: `line` in a file, `push` in the Python estimator.
+    unit: &'static str,
 }
 
 /// A sensor's first finite raw output in a log and its line.
 type FirstOutput = (f64, usize);
 
 impl CurveFolds {
-    fn new(header: &TrialHeader, calibration: Option<&Calibration>) -> CurveFolds {
+    /// The turning points of `calibration` for a log with `header` (none for angles, or
+    /// without a calibration); positions are counted in lines.
+    pub fn new(header: &TrialHeader, calibration: Option<&Calibration>) -> CurveFolds {
         let curves = calibration
             .filter(|c| header.signal == SignalKind::Raw && c.sensor.len() == header.n)
             .map(|c| c.sensor.as_slice())
@@ -704,12 +711,27 @@ impl CurveFolds {
                     (v.is_finite().then_some(v), None)
                 })
                 .collect(),
+            unit: "line",
         }
+    }
+
+    /// No curves: every row passes (a table of measurements or of angles).
+    pub fn none() -> CurveFolds {
+        CurveFolds {
+            sensors: Vec::new(),
+            unit: "line",
+        }
+    }
+
+    /// The same, with positions counted in `unit` (`push` for the Python estimator).
+    pub fn counting(mut self, unit: &'static str) -> CurveFolds {
+        self.unit = unit;
+        self
     }
 
     /// Refuse `row` (at `line_no`) if one of its outputs lies across a turning point from the
     /// first output of its sensor.
-    fn check(
+    pub fn check(
         &mut self,
         header: &TrialHeader,
         row: &TrialRow,
@@ -730,14 +752,15 @@ impl CurveFolds {
                         column: Some(header.columns[header.sensor_cols[i]].clone()),
                         reason: format!(
                             "{} lies across the turning point of the calibration's sensor[{i}] \
-                             curve, x = -c2 / (2 c1) = {}, from the log's first output {} (line \
+                             curve, x = -c2 / (2 c1) = {}, from the sensor's first output {} ({} \
                              {line0}): the quadratic folds back there, so outputs either side \
                              map different bends to one angle; was the log recorded beyond the \
                              range the curve was fitted over, or is the calibration another \
                              sensor's?",
                             Num(x),
                             Num(v),
-                            Num(x0)
+                            Num(x0),
+                            self.unit
                         ),
                     });
                 }
