@@ -792,6 +792,7 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
         }
         base.filter_design = base.filter_design.clone().with_elements_per_segment(k);
         base.filter_resolution_default = false;
+        base.refresh_filter_damping();
         base.estimator_config()
             .validate()
             .map_err(|e| bad_input(anyhow::anyhow!("--filter-elements {k}: {}", e.message)))?;

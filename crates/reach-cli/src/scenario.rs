@@ -1587,15 +1587,22 @@ impl Scenario {
         if self.filter_end_mass_default {
             self.filter_options.end_mass = default_filter_end_mass(&sensors);
         }
+        self.sensors = sensors;
+        self.refresh_filter_damping();
+    }
+
+    /// With `[filter_model] structural_damping` left out, the filter model's damping for its
+    /// present resolution and sensors ([`default_filter_damping`]); to call after either
+    /// changes (as `--filter-elements` does).
+    pub fn refresh_filter_damping(&mut self) {
         if self.filter_damping_default {
             self.filter_design.structural_damping = default_filter_damping(
                 self.truth_design.structural_damping,
                 &self.filter_design,
                 self.filter_options,
-                &sensors,
+                &self.sensors,
             );
         }
-        self.sensors = sensors;
     }
 
     /// Filter-model elements per segment, as a summary states it: `2` when uniform, else the
@@ -2042,6 +2049,19 @@ mod tests {
         );
         swapped.set_sensors(bend.sensors.clone());
         assert_eq!(swapped.filter_design.structural_damping, fish);
+        // a resolution changed afterwards (`--filter-elements`) gets its own
+        let mut two = g.clone();
+        two.filter_design = two.filter_design.clone().with_elements_per_segment(2);
+        two.refresh_filter_damping();
+        let [_, second] = filter_mode_ratios(&two);
+        assert!(
+            (second - POSITION_ONLY_DAMPING_RATIO).abs() < 1e-12,
+            "{second}"
+        );
+        assert_ne!(
+            two.filter_design.structural_damping,
+            g.filter_design.structural_damping
+        );
         let pinned = format!("{gps}[filter_model]\nstructural_damping = 2e-4\n");
         let mut p = Scenario::from_toml(&pinned, "x.toml").unwrap();
         assert_eq!(p.filter_design.structural_damping, 2e-4);
