@@ -2049,6 +2049,20 @@ mod tests {
         );
         swapped.set_sensors(bend.sensors.clone());
         assert_eq!(swapped.filter_design.structural_damping, fish);
+        // A fish so soft that 3 % on its second mode needs more than the largest damping gets
+        // the largest; a design that cannot be built keeps the fish's (building it reports why).
+        let mut soft = g.filter_design.clone();
+        for s in &mut soft.segments {
+            s.youngs_modulus *= 1e-4;
+        }
+        let opts = g.filter_options;
+        assert_eq!(
+            default_filter_damping(fish, &soft, opts, &g.sensors),
+            assrsim::MAX_STRUCTURAL_DAMPING
+        );
+        let mut none = soft.clone();
+        none.segments.clear();
+        assert_eq!(default_filter_damping(fish, &none, opts, &g.sensors), fish);
         // a resolution changed afterwards (`--filter-elements`) gets its own
         let mut two = g.clone();
         two.filter_design = two.filter_design.clone().with_elements_per_segment(2);
