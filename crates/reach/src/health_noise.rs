@@ -40,6 +40,13 @@
 //! trial. It also leaves more sparse bend placements over-confident against the Cramér–Rao
 //! bound (`docs/results/placement.md`). So it is off by default, as in the paper.
 //!
+//! **Its pull is weak.** On a health that does not move, `E[d_i^2] = q_i 2(1 - g)/(2 - g)`,
+//! where `g` is the share of the prior health variance one update removes. So each update
+//! lowers `q_i` by only about `(1 - a) g / 2` of itself: 1e-4 with `a = 0.98` and `g = 0.01`.
+//! The walk settles where the model error holds it (five bend sensors at one element per
+//! segment), or, with an exact model, stays about where the start-up's corrections left it
+//! (five IMUs at the truth's resolution: conservative in every window; `docs/results/noise.md`).
+//!
 //! Scenario section (`reach-cli` resolves it into [`HealthNoiseSettings`]; every key optional):
 //!
 //! ```toml
