@@ -14,6 +14,7 @@
 //! - [`sigma`]: sigma-point sets ([`SigmaScheme`], the [`SigmaPoints`] trait) and generation.
 //! - [`ukf`]: the filter ([`Ukf`]) and its options, covariances, stats and innovations.
 //! - [`sqrt`]: the square-root form.
+//! - `simd` (private): the filter's own loops compiled for the machine's widest instruction set.
 //! - [`consistency`]: the windowed NIS chi-square test.
 //! - [`error`]: typed failures.
 //!
@@ -234,6 +235,7 @@ pub mod consistency;
 pub mod error;
 pub mod model;
 pub mod sigma;
+mod simd;
 pub mod sqrt;
 pub mod ukf;
 

@@ -467,6 +467,7 @@ pub fn generate_factor(x: &[f64], s: faer::MatRef<'_, f64>, gamma: f64, out: &mu
 /// Write the `2n + 1` sigma points of `(x, L)` into `out` (column-major `n x (2n + 1)`, point `i`
 /// in `out[i n .. (i + 1) n]`). Only the lower triangle of `l` is read. Panics if
 /// `l` is smaller than `n x n` or `out.len() < n (2n + 1)`.
+#[inline(always)]
 pub fn generate(x: &[f64], l: faer::MatRef<'_, f64>, gamma: f64, out: &mut [f64]) {
     let n = x.len();
     out[..n].copy_from_slice(x);
@@ -476,10 +477,25 @@ pub fn generate(x: &[f64], l: faer::MatRef<'_, f64>, gamma: f64, out: &mut [f64]
         let plus = &mut plus[..n];
         plus[..j].copy_from_slice(&x[..j]);
         minus[..j].copy_from_slice(&x[..j]);
-        for i in j..n {
-            let d = gamma * l[(i, j)];
-            plus[i] = x[i] + d;
-            minus[i] = x[i] - d;
+        // On a contiguous column the loop vectorises; `l[(i, j)]` checks bounds at every entry.
+        match l.col(j).subrows(j, n - j).try_as_col_major() {
+            Some(c) => {
+                let (c, xs) = (c.as_slice(), &x[j..n]);
+                for (((p, m), &xi), &li) in
+                    plus[j..n].iter_mut().zip(&mut minus[j..n]).zip(xs).zip(c)
+                {
+                    let d = gamma * li;
+                    *p = xi + d;
+                    *m = xi - d;
+                }
+            }
+            None => {
+                for i in j..n {
+                    let d = gamma * l[(i, j)];
+                    plus[i] = x[i] + d;
+                    minus[i] = x[i] - d;
+                }
+            }
         }
     }
 }
@@ -493,6 +509,7 @@ pub fn generate(x: &[f64], l: faer::MatRef<'_, f64>, gamma: f64, out: &mut [f64]
 /// Point `k` is `x + T_k + d_k S[:, k-1]` with the suffix sum `T_k = sum_{j >= k} c_j S[:, j]`,
 /// `c_j = -1 / sqrt((j + 1) (j + 2) w)` and `d_k = k / sqrt(k (k + 1) w)` (module docs), built
 /// from the last point back so that every point costs one or two columns.
+#[inline(always)]
 pub fn generate_simplex(
     x: &[f64],
     s: faer::MatRef<'_, f64>,
@@ -540,6 +557,7 @@ fn paired(w: &Weights) -> (usize, f64, f64) {
 /// columns, which leave the last `pairs` coordinates at the mean. `t` (length `n`) is scratch.
 /// `w` holds `pairs` (its shape), `W_i` and `W_b`. Panics if `w` is not of the
 /// paired shape, `out` holds fewer than `n + pairs + 1` points or `rev` is smaller than `n x n`.
+#[inline(always)]
 pub fn generate_paired(
     x: &[f64],
     rev: faer::MatRef<'_, f64>,

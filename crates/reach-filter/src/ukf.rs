@@ -453,6 +453,7 @@ impl Order {
 
 /// The full sigma-point set of `(x, L)` (`L` lower triangular: `P = L L^T`, or `J P J = L
 /// L^T` for the paired shape, see [`Order`]) into `sig`.
+#[inline(always)]
 fn draw(x: &[f64], l: MatRef<'_, f64>, w: &Weights, sig: &mut [f64], suffix: &mut [f64]) {
     match w.shape {
         Shape::Symmetric => sigma::generate(x, l, w.gamma, sig),
@@ -462,32 +463,54 @@ fn draw(x: &[f64], l: MatRef<'_, f64>, w: &Weights, sig: &mut [f64], suffix: &mu
 }
 
 /// `a += alpha d d^T` on the lower triangle.
+#[inline(always)]
 fn add_rank1_lower(mut a: MatMut<'_, f64>, d: &[f64], alpha: f64) {
     for (j, &dj) in d.iter().enumerate() {
         let s = alpha * dj;
         let mut c = a.rb_mut().col_mut(j);
-        for (i, &di) in d.iter().enumerate().skip(j) {
-            c[i] += s * di;
+        match c.rb_mut().try_as_col_major_mut() {
+            Some(c) => {
+                for (ci, &di) in c.as_slice_mut()[j..].iter_mut().zip(&d[j..]) {
+                    *ci += s * di;
+                }
+            }
+            None => {
+                for (i, &di) in d.iter().enumerate().skip(j) {
+                    c[i] += s * di;
+                }
+            }
         }
     }
 }
 
 /// Whether every entry is finite.
+#[inline(always)]
 pub(crate) fn finite(v: &[f64]) -> bool {
-    // An exponent of all ones is inf or NaN. The test is on the bits, OR-ed over a block without
-    // an early exit, so that it vectorises; `all(is_finite)` stops at every element and did not
-    // (8 % of a predict + update at n = 131).
-    const EXP: u64 = 0x7ff0_0000_0000_0000;
-    v.chunks(64).all(|c| {
-        c.iter()
-            .fold(0u64, |m, x| m | u64::from(x.to_bits() & EXP == EXP))
-            == 0
-    })
+    // `x * 0` is 0 for every finite `x` and NaN for inf and NaN, so a sum of them is 0 exactly
+    // when all are finite. Eight independent sums vectorise on any SIMD width without
+    // reordering a floating-point sum; the earlier test on the exponent bits needed 64-bit
+    // integer compares, which baseline x86-64 (SSE2) emulates with three instructions.
+    let mut acc = [0.0f64; 8];
+    let mut chunks = v.chunks_exact(8);
+    for c in &mut chunks {
+        for (a, &x) in acc.iter_mut().zip(c) {
+            *a += x * 0.0;
+        }
+    }
+    for (a, &x) in acc.iter_mut().zip(chunks.remainder()) {
+        *a += x * 0.0;
+    }
+    acc.iter().sum::<f64>() == 0.0
 }
 
 /// Copy the strict lower triangle into the upper one (exact symmetry); returns whether the
 /// lower triangle, and so the whole matrix, is finite (one pass instead of two).
+#[inline(always)]
 fn mirror_lower(mut a: MatMut<'_, f64>) -> bool {
+    // In strips of `B` source columns: each upper column then takes `B` consecutive entries
+    // from `B` source columns that stay in cache, instead of one entry per source column
+    // (scattered stores: 10 % of a predict + update at n = 131).
+    const B: usize = 16;
     let n = a.nrows();
     let mut ok = true;
     for j in 0..n {
@@ -495,8 +518,40 @@ fn mirror_lower(mut a: MatMut<'_, f64>) -> bool {
             Some(c) => finite(c.as_slice()),
             None => (j..n).all(|i| a[(i, j)].is_finite()),
         };
-        for i in j + 1..n {
-            a[(j, i)] = a[(i, j)];
+    }
+    for jb in (0..n).step_by(B) {
+        let e = (jb + B).min(n);
+        for j in jb..e {
+            for i in j + 1..e {
+                a[(j, i)] = a[(i, j)];
+            }
+        }
+        let (left, mut right) = a.rb_mut().split_at_col_mut(e);
+        let src: [Option<&[f64]>; B] = std::array::from_fn(|k| {
+            (jb + k < e)
+                .then(|| {
+                    left.rb()
+                        .col(jb + k)
+                        .try_as_col_major()
+                        .map(|c| c.as_slice())
+                })
+                .flatten()
+        });
+        for i in e..n {
+            let mut dst = right.rb_mut().col_mut(i - e);
+            match dst.rb_mut().try_as_col_major_mut() {
+                Some(d) if src[..e - jb].iter().all(Option::is_some) => {
+                    let d = d.as_slice_mut();
+                    for (j, s) in (jb..e).zip(src.iter().flatten()) {
+                        d[j] = s[i];
+                    }
+                }
+                _ => {
+                    for j in jb..e {
+                        dst[j] = left[(i, j)];
+                    }
+                }
+            }
         }
     }
     ok
@@ -504,6 +559,7 @@ fn mirror_lower(mut a: MatMut<'_, f64>) -> bool {
 
 /// Add the symmetric part of the covariance to `a`: to its lower triangle only when
 /// `lower_only` (the caller mirrors it afterwards), else to the whole matrix.
+#[inline(always)]
 fn add_cov(mut a: MatMut<'_, f64>, c: &Covariance, lower_only: bool) {
     match c {
         Covariance::Diagonal(d) => {
@@ -522,6 +578,7 @@ fn add_cov(mut a: MatMut<'_, f64>, c: &Covariance, lower_only: bool) {
     }
 }
 
+#[inline(always)]
 pub(crate) fn all_finite(a: MatRef<'_, f64>) -> bool {
     for j in 0..a.ncols() {
         let c = a.col(j);
@@ -543,6 +600,7 @@ pub(crate) fn all_finite(a: MatRef<'_, f64>) -> bool {
     true
 }
 
+#[inline(always)]
 pub(crate) fn clip_bounds(x: &mut [f64], bounds: &[(usize, f64, f64)]) {
     for &(i, lo, hi) in bounds {
         x[i] = x[i].clamp(lo, hi);
@@ -1016,7 +1074,13 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
         q: &Covariance,
     ) -> Result<(), FilterError> {
         let start = Instant::now();
-        let r = self.predict_inner(process, t, dt, q);
+        let r = crate::simd::dispatch(PredictOp {
+            ukf: self,
+            process,
+            t,
+            dt,
+            q,
+        });
         let el = start.elapsed();
         self.stats.predict_time += el;
         self.stats.last_predict = el;
@@ -1027,6 +1091,7 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
         r
     }
 
+    #[inline(always)]
     fn predict_inner(
         &mut self,
         process: &P,
@@ -1178,7 +1243,14 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
         r: &Covariance,
     ) -> Result<Innovation, FilterError> {
         let start = Instant::now();
-        let res = self.update_inner(measurement, t, z, present, r);
+        let res = crate::simd::dispatch(UpdateOp {
+            ukf: self,
+            measurement,
+            t,
+            z,
+            present,
+            r,
+        });
         let el = start.elapsed();
         self.stats.update_time += el;
         self.stats.last_update = el;
@@ -1189,6 +1261,7 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
         res
     }
 
+    #[inline(always)]
     fn update_inner(
         &mut self,
         measurement: &M,
@@ -1488,10 +1561,131 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
     }
 }
 
+/// [`Ukf::predict`]'s body as a `pulp` operation ([`crate::simd`]).
+struct PredictOp<'a, P: ProcessModel, M: MeasurementModel, S: SigmaPoints> {
+    ukf: &'a mut Ukf<P, M, S>,
+    process: &'a P,
+    t: f64,
+    dt: f64,
+    q: &'a Covariance,
+}
+
+impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> pulp::WithSimd
+    for PredictOp<'_, P, M, S>
+{
+    type Output = Result<(), FilterError>;
+    #[inline(always)]
+    fn with_simd<V: pulp::Simd>(self, _simd: V) -> Self::Output {
+        self.ukf
+            .predict_inner(self.process, self.t, self.dt, self.q)
+    }
+}
+
+/// [`Ukf::update`]'s body as a `pulp` operation ([`crate::simd`]).
+struct UpdateOp<'a, P: ProcessModel, M: MeasurementModel, S: SigmaPoints> {
+    ukf: &'a mut Ukf<P, M, S>,
+    measurement: &'a M,
+    t: f64,
+    z: &'a [f64],
+    present: &'a [bool],
+    r: &'a Covariance,
+}
+
+impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> pulp::WithSimd
+    for UpdateOp<'_, P, M, S>
+{
+    type Output = Result<Innovation, FilterError>;
+    #[inline(always)]
+    fn with_simd<V: pulp::Simd>(self, _simd: V) -> Self::Output {
+        self.ukf
+            .update_inner(self.measurement, self.t, self.z, self.present, self.r)
+    }
+}
+
 #[cfg(test)]
 mod tests {
-    use super::{finite, mirror_lower};
+    use super::{Covariance, Ukf, UkfOptions, finite, mirror_lower};
+    use crate::{FnMeasurement, FnProcess, SigmaScheme};
     use faer::Mat;
+
+    /// The loops that [`crate::simd::dispatch`] compiles for the machine give the bits of the
+    /// baseline build: twenty steps of a nonlinear filter with an angle, bounds and a missing
+    /// row, for every sigma-point shape and both forms, with the dispatch forced to the
+    /// baseline and then left to detect the machine. (On a machine without AVX2 both runs take
+    /// the baseline and agree trivially; CI's has it.)
+    #[test]
+    fn the_wide_loops_give_the_baseline_bits() {
+        let n = 37;
+        let f = FnProcess::new(n, move |x: &[f64], _t, dt, out: &mut [f64]| {
+            for i in 0..n {
+                out[i] = x[i] + dt * (x[(i + 1) % n] - x[i]) + dt * 0.3 * x[(i + 5) % n].sin();
+            }
+        })
+        .angles(&[3]);
+        let h = FnMeasurement::new(6, move |x: &[f64], _t, out: &mut [f64]| {
+            for (j, o) in out.iter_mut().enumerate() {
+                *o = x[(7 * j) % n] + 0.1 * x[(7 * j + 1) % n].powi(2);
+            }
+        });
+        let schemes = [
+            SigmaScheme::Paper {
+                n_sigma: 3f64.sqrt(),
+            },
+            SigmaScheme::Simplex,
+            SigmaScheme::PairedSimplex { pairs: 4 },
+        ];
+        let run = |scheme: SigmaScheme, square_root: bool, baseline: bool| {
+            crate::simd::BASELINE.with(|b| b.set(baseline));
+            let x0: Vec<f64> = (0..n).map(|i| 0.05 * i as f64).collect();
+            let p0 = Mat::from_fn(n, n, |i, j| if i == j { 0.02 } else { 0.001 });
+            let mut ukf = Ukf::new(
+                &f,
+                &h,
+                &x0,
+                p0,
+                UkfOptions {
+                    scheme,
+                    square_root,
+                    bounds: vec![(n - 1, 0.0, 1.5)],
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            let q = Covariance::Diagonal(vec![1e-4; n]);
+            let r = Covariance::Diagonal(vec![1e-2; 6]);
+            let mut nis = Vec::new();
+            for k in 0..20 {
+                let z: Vec<f64> = (0..6).map(|j| 0.1 * ((k + j) as f64).sin()).collect();
+                let present: Vec<bool> = (0..6).map(|j| j != k % 7).collect();
+                ukf.predict(&f, 0.01 * k as f64, 0.01, &q).unwrap();
+                nis.push(
+                    ukf.update(&h, 0.01 * k as f64, &z, &present, &r)
+                        .unwrap()
+                        .nis,
+                );
+            }
+            crate::simd::BASELINE.with(|b| b.set(false));
+            let p: Vec<f64> = (0..n * n)
+                .map(|k| ukf.covariance()[(k % n, k / n)])
+                .collect();
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            (bits(ukf.state()), bits(&p), bits(&nis))
+        };
+        for scheme in schemes {
+            // The square-root form takes the symmetric set only.
+            let forms: &[bool] = match scheme {
+                SigmaScheme::Paper { .. } => &[false, true],
+                _ => &[false],
+            };
+            for &square_root in forms {
+                assert_eq!(
+                    run(scheme, square_root, true),
+                    run(scheme, square_root, false),
+                    "{scheme:?}, square root {square_root}"
+                );
+            }
+        }
+    }
 
     /// The bit test flags NaN and both infinities wherever they sit in a block (first, last, the
     /// next block, the short tail), and passes the extreme finite values.
@@ -1523,14 +1717,22 @@ mod tests {
     /// (an upper-triangle value is overwritten, so it does not count).
     #[test]
     fn mirror_lower_mirrors_and_checks_the_lower_triangle() {
-        let mut a = Mat::from_fn(
-            5,
-            5,
-            |i, j| if i >= j { (i * 5 + j) as f64 } else { f64::NAN },
-        );
-        assert!(mirror_lower(a.as_mut()));
-        assert!((0..5).all(|i| (0..5).all(|j| a[(i, j)] == a[(j, i)])));
-        a[(4, 2)] = f64::INFINITY;
-        assert!(!mirror_lower(a.as_mut()));
+        // Below, at and above one strip of 16 columns, and several strips with a short one.
+        for n in [1, 5, 16, 17, 37] {
+            let mut a = Mat::from_fn(
+                n,
+                n,
+                |i, j| if i >= j { (i * n + j) as f64 } else { f64::NAN },
+            );
+            assert!(mirror_lower(a.as_mut()), "n = {n}");
+            for i in 0..n {
+                for j in 0..n {
+                    let lower = (i.max(j) * n + i.min(j)) as f64;
+                    assert_eq!(a[(i, j)], lower, "n = {n}, ({i}, {j})");
+                }
+            }
+            a[(n - 1, n / 2)] = f64::INFINITY;
+            assert!(!mirror_lower(a.as_mut()), "n = {n}");
+        }
     }
 }
