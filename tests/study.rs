@@ -769,3 +769,93 @@ fn a_study_given_a_study_directory_as_out_is_refused_with_the_parent_to_give() {
     let (code, err) = study_cli(&["consistency", "--shard", "2/3"], &dir.join("p"));
     assert_eq!(code, 0, "{err}");
 }
+
+/// `study.json` records the build that planned the study (`reach --version`'s), and the runs of
+/// one study come from one build: a shard of another build is not merged, a study directory of
+/// another build is not resumed, and a `study.json` from before builds were recorded is named
+/// as such. Before, a shard run by an older binary merged without a word (the package version
+/// is 0.1.0 on every commit).
+#[test]
+fn a_study_of_another_build_is_neither_resumed_nor_merged() {
+    let dir = scratch("other-build");
+    let (s1, s2) = consistency_shards(&dir);
+    let this = reach_cli::BUILD;
+    assert!(
+        this.starts_with(&format!("{} (", env!("CARGO_PKG_VERSION"))) && this.ends_with(')'),
+        "{this}"
+    );
+    let version = Command::new(env!("CARGO_BIN_EXE_reach"))
+        .arg("--version")
+        .output()
+        .unwrap();
+    assert_eq!(
+        String::from_utf8_lossy(&version.stdout),
+        format!("reach {this}\n")
+    );
+    let json = s2.join("study.json");
+    let text = std::fs::read_to_string(&json).unwrap();
+    let field = format!("\"reach_build\": \"{this}\"");
+    assert!(text.contains(&field), "{text}");
+    let other = "0.1.0 (000000000000)";
+    std::fs::write(
+        &json,
+        text.replace(&field, &format!("\"reach_build\": \"{other}\"")),
+    )
+    .unwrap();
+
+    let m = dir.join("m");
+    let (code, err) = merge_cli(&m, &[&s1, &s2]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains(&json.display().to_string())
+            && err.contains(&format!("planned by reach {other}"))
+            && err.contains(&format!("by reach {this}"))
+            && err.contains("one build"),
+        "{err}"
+    );
+    assert!(!m.exists());
+
+    // Resumed by this build: refused before any run, and the shard is left as it was.
+    let before = snapshot(&s2);
+    let (code, err) = study_cli(&["consistency", "--shard", "2/2"], &dir.join("s2"));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains(&json.display().to_string())
+            && err.contains(&format!(
+                "planned by reach {other}, and this is reach {this}"
+            )),
+        "{err}"
+    );
+    assert_eq!(snapshot(&s2), before);
+
+    // A study.json from before builds were recorded.
+    std::fs::write(
+        &json,
+        text.replace(&format!("{field},\n"), "")
+            .replace(&format!(",\n  {field}"), ""),
+    )
+    .unwrap();
+    assert!(
+        !std::fs::read_to_string(&json)
+            .unwrap()
+            .contains("reach_build")
+    );
+    let (code, err) = study_cli(&["consistency", "--shard", "2/2"], &dir.join("s2"));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("a build of reach that did not record itself"),
+        "{err}"
+    );
+
+    // The same build resumes and merges as before.
+    std::fs::write(&json, &text).unwrap();
+    let (code, err) = study_cli(&["consistency", "--shard", "2/2"], &dir.join("s2"));
+    assert_eq!(code, 0, "{err}");
+    let (code, err) = merge_cli(&m, &[&s1, &s2]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        std::fs::read_to_string(m.join("study.json"))
+            .unwrap()
+            .contains(&field)
+    );
+}

@@ -48,3 +48,9 @@ pub mod stream;
 pub mod study;
 pub mod trial;
 pub mod tune;
+
+/// This build: the package version and the git commit it was built from (`build.rs`), for
+/// example `0.1.0 (3e908b7c2a41)`; `unknown` in place of the commit outside a git checkout.
+/// `reach --version` prints it, and a study records it in `study.json` (`reach_build`) so that
+/// shards and resumed runs of two builds are not mixed.
+pub const BUILD: &str = concat!(env!("CARGO_PKG_VERSION"), " (", env!("REACH_BUILD"), ")");

@@ -17,7 +17,7 @@ mod lab_cmd;
 
 /// REACH: real-time estimator of actuator control and health for soft swimming robots.
 #[derive(Debug, Parser)]
-#[command(name = "reach", version, about, long_about = None)]
+#[command(name = "reach", version = reach_cli::BUILD, about, long_about = None)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

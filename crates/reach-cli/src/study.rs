@@ -444,6 +444,10 @@ pub struct StudyManifest {
     pub filter_resolution: std::collections::BTreeMap<String, String>,
     /// Run ids in plan order.
     pub runs: Vec<String>,
+    /// The build that planned the study ([`crate::BUILD`]); empty in a `study.json` written
+    /// before builds were recorded. Shards and resumed runs must come from the same build.
+    #[serde(default)]
+    pub reach_build: String,
 }
 
 impl StudyManifest {
@@ -461,6 +465,7 @@ impl StudyManifest {
             filter_elements,
             filter_resolution,
             runs,
+            reach_build,
         } = self;
         *kind == other.kind
             && same_scenario(scenario, &other.scenario)
@@ -468,6 +473,16 @@ impl StudyManifest {
             && *filter_elements == other.filter_elements
             && *filter_resolution == other.filter_resolution
             && *runs == other.runs
+            && *reach_build == other.reach_build
+    }
+
+    /// The build that planned it, for a message.
+    pub fn build_name(&self) -> String {
+        if self.reach_build.is_empty() {
+            "a build of reach that did not record itself".to_string()
+        } else {
+            format!("reach {}", self.reach_build)
+        }
     }
 }
 
@@ -761,6 +776,9 @@ fn write_manifest(dir: &Path, manifest: &StudyManifest) -> Result<(), StudyError
     let path = dir.join("study.json");
     if path.exists() {
         let old = read_manifest(dir)?;
+        if old.reach_build != manifest.reach_build {
+            return Err(other_build(dir, &old, manifest));
+        }
         if !old.same_study(manifest) {
             return Err(different_study(dir));
         }
@@ -777,6 +795,19 @@ fn different_study(dir: &Path) -> StudyError {
         message:
             "this directory holds a different study (kind, scenario or plan); use another --out"
                 .into(),
+    }
+}
+
+/// A study directory whose `study.json` another build planned (`old`), resumed by this one.
+fn other_build(dir: &Path, old: &StudyManifest, this: &StudyManifest) -> StudyError {
+    StudyError::Invalid {
+        path: dir.join("study.json"),
+        message: format!(
+            "planned by {}, and this is {}: the runs of one study must come from one build \
+             (finish it with that build, or start a new study in another --out)",
+            old.build_name(),
+            this.build_name()
+        ),
     }
 }
 
@@ -1121,9 +1152,13 @@ pub fn run_study(
             .map(|s| (s.sensor.clone(), s.scenario.filter_resolution()))
             .collect(),
         runs: specs.iter().map(|s| s.id.clone()).collect(),
+        reach_build: crate::BUILD.to_string(),
     };
     check_study_files(dir, kind, &manifest.runs)?;
     if let Some(old) = check_target(dir)? {
+        if old.reach_build != manifest.reach_build {
+            return Err(other_build(dir, &old, &manifest));
+        }
         if !old.same_study(&manifest) {
             return Err(different_study(dir));
         }
@@ -1223,7 +1258,19 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<StudyReport, StudyError> 
     })?;
     let manifest = read_manifest(first)?;
     for d in shards {
-        if !read_manifest(d)?.same_study(&manifest) {
+        let m = read_manifest(d)?;
+        if m.reach_build != manifest.reach_build {
+            return Err(StudyError::Invalid {
+                path: d.join("study.json"),
+                message: format!(
+                    "planned by {}, but {} by {}: the shards of one study must come from one build",
+                    m.build_name(),
+                    first.join("study.json").display(),
+                    manifest.build_name()
+                ),
+            });
+        }
+        if !m.same_study(&manifest) {
             return Err(StudyError::Invalid {
                 path: d.join("study.json"),
                 message: format!("planned a different study than {}", first.display()),
@@ -1233,6 +1280,19 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<StudyReport, StudyError> 
     let specs = manifest_plan(first, &manifest)?;
     check_study_files(out, manifest.kind, &manifest.runs)?;
     let existing = check_target(out)?;
+    if let Some(m) = &existing
+        && m.reach_build != manifest.reach_build
+    {
+        return Err(StudyError::Invalid {
+            path: out.join("study.json"),
+            message: format!(
+                "holds a study planned by {}, the shards by {}: one study's runs must come \
+                 from one build; merge into another --out",
+                m.build_name(),
+                manifest.build_name()
+            ),
+        });
+    }
     if existing.as_ref().is_some_and(|m| !m.same_study(&manifest)) {
         return Err(different_study(out));
     }
