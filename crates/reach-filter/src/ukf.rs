@@ -433,8 +433,25 @@ impl Order {
         }
         let n = a.nrows();
         for j in 0..n {
-            for i in j..n {
-                self.rev[(i, j)] = a[(n - 1 - i, n - 1 - j)];
+            // Column j of `J a J` from row j down is column n - 1 - j of `a` from row n - 1 - j
+            // up: one reversed slice copy where both are contiguous.
+            let src = a.rb().col(n - 1 - j).subrows(0, n - j).try_as_col_major();
+            let mut dst = self.rev.as_mut().col_mut(j).subrows_mut(j, n - j);
+            match (src, dst.rb_mut().try_as_col_major_mut()) {
+                (Some(src), Some(dst)) => {
+                    for (d, &v) in dst
+                        .as_slice_mut()
+                        .iter_mut()
+                        .zip(src.as_slice().iter().rev())
+                    {
+                        *d = v;
+                    }
+                }
+                _ => {
+                    for i in j..n {
+                        self.rev[(i, j)] = a[(n - 1 - i, n - 1 - j)];
+                    }
+                }
             }
         }
         factor(self.rev.as_mut(), l, stack, jitter, stage, retries).map_err(|e| match e {
