@@ -532,10 +532,21 @@ pub fn generate_simplex(
             let first = if lower { col } else { 0 };
             let d = k as f64 / ((k * (k + 1)) as f64 * w).sqrt();
             let c = -1.0 / ((k * (k + 1)) as f64 * w).sqrt();
-            for i in first..n {
-                let v = s[(i, col)];
-                pt[i] += d * v;
-                t[i] += c * v;
+            match s.col(col).subrows(first, n - first).try_as_col_major() {
+                Some(cv) => {
+                    let (pt, t) = (&mut pt[first..], &mut t[first..]);
+                    for ((p, tr), &v) in pt.iter_mut().zip(t.iter_mut()).zip(cv.as_slice()) {
+                        *p += d * v;
+                        *tr += c * v;
+                    }
+                }
+                None => {
+                    for i in first..n {
+                        let v = s[(i, col)];
+                        pt[i] += d * v;
+                        t[i] += c * v;
+                    }
+                }
             }
         }
     }
