@@ -1015,8 +1015,9 @@ fn bad_bags_exit_2_naming_topic_and_log_time() {
 }
 
 /// A `/reach/measurements` message stamped before the gait's start (t < 0), or more than the
-/// estimator's longest gap after the previous one, or carrying a bend angle beyond a full turn,
-/// is refused, naming the topic, as the CSV reader refuses such a row.
+/// estimator's longest gap after the previous one, or at or beyond the last time a recording
+/// can stamp (1.8e10 s), or carrying a bend angle beyond a full turn, is refused, naming the
+/// topic, as the CSV reader refuses such a row.
 #[test]
 fn a_negative_time_or_a_jump_exits_2_naming_the_topic() {
     let dir = scratch("mcap-input-negative-t");
@@ -1062,10 +1063,17 @@ fn a_negative_time_or_a_jump_exits_2_naming_the_topic() {
     let jump = write("jump.mcap", &|k, t| if k >= 4 { t + 100.0 } else { t });
     // Row 3 in degrees (and 45° more, so that no angle is near 0).
     let degrees = write_with("degrees.mcap", &|_, t| t, Some(3));
+    // A clock 2e10 s in, past the last nanosecond a u64 log time holds: it was estimated and
+    // then failed writing run.mcap (exit 1), leaving estimate.csv and measurements.csv.
+    let beyond = write("beyond.mcap", &|_, t| t + 2e10);
     for (path, what) in [
         (&negative, "negative"),
         (&jump, "more than the 10 s"),
         (&degrees, "`bend_1`: a bend angle of"),
+        (
+            &beyond,
+            "t: time 20000000000 s is not below 18000000000 s (570 years)",
+        ),
     ] {
         let out = dir.join("out");
         let o = replay(path, Some(&sc), &out, &[]);

@@ -791,6 +791,34 @@ fn a_log_that_starts_long_after_the_gaits_origin_is_warned_about() {
     }
 }
 
+/// A clock at or beyond 1.8e10 s (570 years; `run.mcap` stamps times in u64 nanoseconds, which
+/// end at 1.8e10 s) is a bad row naming its line and `t`. `replay` estimated such a log (t =
+/// 2e10 s), then failed writing run.mcap ("time stamp 20000000000 s is too large", exit 1) and
+/// left estimate.csv and measurements.csv in the new output directory; `stream` took it.
+/// Now both exit 2 and nothing is written.
+#[test]
+fn a_time_beyond_a_recordings_last_stamp_is_a_bad_row() {
+    let dir = scratch("refusals-beyond-stamps");
+    let log = dir.join("beyond.csv");
+    let text = jumped_log(30, 1, 2e10, false);
+    std::fs::write(&log, &text).unwrap();
+    let out = dir.join("out");
+    let err = status(&replay_calibrated(&log, &out), 2, "replay");
+    let why = "time 20000000000 s is not below 18000000000 s (570 years)";
+    assert!(
+        err.contains(&log.display().to_string())
+            && err.contains("line 2: column t: ")
+            && err.contains(why),
+        "{err}"
+    );
+    assert!(!out.exists(), "{:?}", names(&out));
+    let err = status(&stream_of(&text), 2, "stream");
+    assert!(
+        err.contains("line 2: column t: ") && err.contains(why),
+        "{err}"
+    );
+}
+
 /// `fit-stiffness` simulates the fish from rest at the gait's t = 0 up to the log's end, so a
 /// log on another clock is refused (exit 2, naming the file and its start) instead of being
 /// fitted: at t = 1000 s every evaluation simulated 1000 s, a fit of over an hour, against a

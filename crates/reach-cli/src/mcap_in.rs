@@ -388,6 +388,9 @@ impl McapLog {
                     Num(ti)
                 )));
             }
+            if ti >= crate::trial::MAX_LOG_TIME_S {
+                return Err(at(format!("t: {}", crate::trial::log_time_too_large(ti))));
+            }
             let values = v["values"]
                 .as_object()
                 .ok_or_else(|| at("no object `values`".into()))?;

@@ -546,6 +546,9 @@ impl<'a> Cells<'a> {
                 ),
             ));
         }
+        if t >= MAX_LOG_TIME_S {
+            return Err(self.bad(0, log_time_too_large(t)));
+        }
         if let Some(prev) = last_t {
             if t <= prev {
                 return Err(self.bad(
@@ -560,6 +563,25 @@ impl<'a> Cells<'a> {
         }
         Ok(t)
     }
+}
+
+/// The first time (s) a log may not hold: `run.mcap`'s log times are integer nanoseconds in a
+/// `u64`, which end at 2^64 ns = 1.8446744073709552e10 s (584 years), and this bound lies just
+/// inside that, where no rounding of `t * 1e9` reaches the end. A time at or beyond it is refused as a bad row when read (a trial log's or measurement
+/// table's `t`, a REACH recording's `t`): `replay` estimated such a log and then failed writing
+/// `run.mcap` (exit 1), leaving `estimate.csv` and `measurements.csv` behind. A Unix clock in
+/// seconds (1.8e9) lies well inside it. Units: s.
+pub const MAX_LOG_TIME_S: f64 = 1.8e10;
+
+/// Why a time `t` (s) at or beyond [`MAX_LOG_TIME_S`] is refused.
+pub fn log_time_too_large(t: f64) -> String {
+    format!(
+        "time {} s is not below {} s (570 years), the bound of a recording's time stamps \
+         (run.mcap's log times are integer nanoseconds, which end at 2^64 ns); is the clock in \
+         seconds?",
+        Num(t),
+        Num(MAX_LOG_TIME_S)
+    )
 }
 
 /// A whole log.
