@@ -408,6 +408,43 @@ fn ros2_bag_of_bend_topics_replays_like_the_csv_in_any_order() {
     assert_eq!(max_diff(&dir.join("bag"), &dir.join("unsorted")), 0.0);
 }
 
+/// A bag whose clock restarted (a second recording appended to the first: its messages, in file
+/// order after the first's, stamped again from near 0) is refused, naming the topic, its log
+/// times and stamps, as a CSV log whose clock restarted is: sorted by stamp, the second
+/// recording's first 0.3 s (3 ms after the first's samples) were interleaved with the first's,
+/// and the replay exited 0 with estimates of the mixture (the median period stayed 0.01 s).
+/// Messages of a topic out of order one at a time, as in the shuffled bag above, are not such
+/// a run.
+#[test]
+fn a_bag_whose_clock_restarted_is_refused_not_interleaved() {
+    let (dir, sc, sim, _) = simulated_samples("mcap-input-restart", BEND_SCENARIO);
+    let mut msgs = bend_messages(&sim.join("measurements.csv"));
+    let again: Vec<Msg> = msgs
+        .iter()
+        .filter(|m| m.2 <= 300_000_000)
+        .map(|(topic, schema, ns, data)| (topic.clone(), *schema, ns + 3_000_000, data.clone()))
+        .collect();
+    msgs.extend(again);
+    let bag = dir.join("restarted.mcap");
+    write_bag(&bag, &msgs);
+    let out = dir.join("out");
+    let o = replay(&bag, Some(&sc), &out, &[]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    for needle in [
+        "restarted.mcap: topic /bend_1 from log time 0.013 s to 0.053 s: 5 messages in a row",
+        "before the topic's latest stamp 1.5 s",
+        "clock restarted",
+    ] {
+        assert!(e.contains(needle), "{needle:?} not in {e}");
+    }
+    assert!(!out.exists());
+    let o = stream(&bag, Some(&sc), &[]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("clock restarted"), "{e}");
+}
+
 /// A GNSS receiver's `sensor_msgs/msg/NavSatFix` on `/gps`, its latitude and longitude placed
 /// by PyPI `pymap3d` (WGS 84, independent of REACH's conversion) for a fish starting at UCSD's
 /// pier facing 57° east of north, with a message without a fix before each fix: with the same

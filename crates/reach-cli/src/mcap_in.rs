@@ -570,6 +570,11 @@ impl McapLog {
         // (time ns, topic index, row, value, log time ns) in file order, then sorted by time.
         let mut values: Vec<(u64, usize, usize, f64, u64)> = Vec::new();
         let mut topic_ids: Vec<&str> = Vec::new();
+        // Per topic, in file order (the order a recorder received the messages): the latest
+        // time so far, and the run of messages since then stamped before it, each later than
+        // the one before, as (log time, time) in ns. RESTART_ROWS of them are a clock that
+        // restarted (a second recording appended), not messages that arrived out of order.
+        let mut clocks: Vec<(u64, Vec<(u64, u64)>)> = Vec::new();
         for m in &self.messages {
             let at = |what: String| {
                 self.err(format!(
@@ -713,9 +718,36 @@ impl McapLog {
                 Some(i) => i,
                 None => {
                     topic_ids.push(&m.topic);
+                    clocks.push((stamp, Vec::new()));
                     topic_ids.len() - 1
                 }
             };
+            let (latest, back) = &mut clocks[ti];
+            if stamp > *latest {
+                *latest = stamp;
+                back.clear();
+            } else if stamp < *latest {
+                if back.last().is_some_and(|&(_, b)| stamp <= b) {
+                    back.clear();
+                }
+                back.push((m.log_time, stamp));
+                if back.len() >= crate::stream::RESTART_ROWS {
+                    return Err(self.err(format!(
+                        "topic {} from log time {} s to {} s: {} messages in a row stamped {} s \
+                         to {} s, before the topic's latest stamp {} s, each later than the one \
+                         before: its clock restarted (a second recording appended to the \
+                         first?), and sorted by stamp the two would interleave; split the log \
+                         there",
+                        m.topic,
+                        secs(back[0].0),
+                        secs(m.log_time),
+                        back.len(),
+                        secs(back[0].1),
+                        secs(stamp),
+                        secs(*latest)
+                    )));
+                }
+            }
             for (i, (row, v)) in rows.iter().zip(vals).enumerate() {
                 if let Some(row) = *row {
                     let v = match (calibration, bend_actuator[row]) {
