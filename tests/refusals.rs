@@ -819,6 +819,41 @@ fn a_time_beyond_a_recordings_last_stamp_is_a_bad_row() {
     );
 }
 
+/// A trial log with some of its health_i columns (health_2 alone) names the rule, one per sensor
+/// column or none, in replay and stream alike. It was refused as "columns health_1..health_1
+/// are not complete (found health_2 at position 1); a log of sensors on some actuators only
+/// needs the scenario that places them (--config)": advice for sensor columns, which a
+/// scenario cannot help here.
+#[test]
+fn a_log_with_some_health_columns_is_told_to_give_all_or_none() {
+    let dir = scratch("refusals-some-health");
+    let text: String = head_of_t1(20)
+        .lines()
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            format!("{},{},{},{},{}\n", f[0], f[1], f[2], f[3], f[5])
+        })
+        .collect();
+    assert!(text.starts_with("t,raw_1,raw_2,raw_3,health_2\n"), "{text}");
+    let log = dir.join("some-health.csv");
+    std::fs::write(&log, &text).unwrap();
+    let out = dir.join("out");
+    let replayed = replay_calibrated(&log, &out);
+    let streamed = stream_of(&text);
+    for (what, o) in [("replay", &replayed), ("stream", &streamed)] {
+        let err = status(o, 2, what);
+        assert!(
+            err.contains("line 1 (header)")
+                && err.contains(
+                    "health_i columns come one per sensor column (health_1..health_3) or not at all"
+                )
+                && !err.contains("--config"),
+            "{what}: {err}"
+        );
+    }
+    assert!(!out.exists());
+}
+
 /// `fit-stiffness` simulates the fish from rest at the gait's t = 0 up to the log's end, so a
 /// log on another clock is refused (exit 2, naming the file and its start) instead of being
 /// fitted: at t = 1000 s every evaluation simulated 1000 s, a fit of over an hour, against a

@@ -652,7 +652,10 @@ pub fn open_log(path: &Path, opts: &OpenOptions) -> Result<OpenedLog, String> {
                 let e = e.to_string();
                 // Sensors on some actuators only (bend_1, bend_3, bend_5): a trial log
                 // numbers every actuator, a measurement table needs the scenario.
-                if opts.config.is_none() && e.contains("are not complete") {
+                if opts.config.is_none()
+                    && (e.contains("columns raw_") || e.contains("columns bend_"))
+                    && e.contains("are not complete")
+                {
                     format!(
                         "{e}; a log of sensors on some actuators only needs the scenario \
                              that places them (--config), and is then read as a measurement table"

@@ -276,8 +276,19 @@ impl TrialHeader {
             }
         };
         let n = sensor_cols.len();
-        let health_cols = numbered_columns(&columns, "health")?;
-        let flow_cols = numbered_columns(&columns, "flow")?;
+        // One per sensor column or none: `health_2` alone was refused as "columns
+        // health_1..health_1 are not complete", with advice to give a scenario for sensors on
+        // some actuators, which cannot help (the sweep of 2026-12-25).
+        let per_sensor = |prefix: &str| {
+            numbered_columns(&columns, prefix).map_err(|e| {
+                format!(
+                    "{e}: {prefix}_i columns come one per sensor column ({prefix}_1..{prefix}_{n}) \
+                     or not at all"
+                )
+            })
+        };
+        let health_cols = per_sensor("health")?;
+        let flow_cols = per_sensor("flow")?;
         for (name, c) in [("health", &health_cols), ("flow", &flow_cols)] {
             if let Some(c) = c {
                 if c.len() != n {
@@ -922,6 +933,12 @@ mod tests {
             ("t,health_1\n0,1\n", "line 1", "missing required"),
             ("time,bend_1\n0,1\n", "line 1", "first column"),
             ("t,bend_1,bend_3\n0,1,1\n", "line 1", "not complete"),
+            (
+                "t,bend_1,bend_2,health_2\n0,1,1,1\n",
+                "line 1",
+                "columns health_1..health_1 are not complete (found health_2 at position 1): \
+                 health_i columns come one per sensor column (health_1..health_2) or not at all",
+            ),
         ];
         for (text, line, what) in cases {
             let e = parse_trial(text, "x.csv", false).unwrap_err().to_string();
