@@ -1125,6 +1125,55 @@ fn a_negative_time_or_a_jump_exits_2_naming_the_topic() {
     }
 }
 
+/// A REACH recording whose `reach` metadata holds an empty scenario is one without its
+/// scenario: exit 2 asking for --config. The empty text was read as the embedded default, and
+/// this recording of one bend sensor was replayed as the default five-actuator fish with exit
+/// 0 ("using the scenario recorded in ...").
+#[test]
+fn a_recording_of_an_empty_scenario_asks_for_config() {
+    let dir = scratch("mcap-input-empty-scenario");
+    let path = dir.join("empty-scenario.mcap");
+    let file = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
+    let mut w = mcap::Writer::new(file).unwrap();
+    let schema = w
+        .add_schema("reach.Measurements", "jsonschema", b"{}")
+        .unwrap();
+    let ch = w
+        .add_channel(schema, "/reach/measurements", "json", &BTreeMap::new())
+        .unwrap();
+    for k in 0..20u32 {
+        let t = f64::from(k) * 0.01;
+        let data =
+            serde_json::to_vec(&serde_json::json!({"t": t, "values": {"bend_1": 0.01}})).unwrap();
+        let ns = (t * 1e9).round() as u64;
+        let header = mcap::records::MessageHeader {
+            channel_id: ch,
+            sequence: k,
+            log_time: ns,
+            publish_time: ns,
+        };
+        w.write_to_known_channel(&header, &data).unwrap();
+    }
+    w.write_metadata(&mcap::records::Metadata {
+        name: "reach".into(),
+        metadata: BTreeMap::from([("scenario".to_string(), String::new())]),
+    })
+    .unwrap();
+    w.finish().unwrap();
+    drop(w);
+    let out = dir.join("out");
+    let o = replay(&path, None, &out, &[]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains(
+            "empty-scenario.mcap: a REACH recording without its scenario metadata: give --config"
+        ),
+        "{e}"
+    );
+    assert!(!out.exists());
+}
+
 /// A `/reach/measurements` recording written by hand (JSON messages `{t, values}`), for
 /// recordings that `McapRecorder` would not write: nulls, or a time below 0 (its log time is
 /// then clamped to 0, as MCAP log times cannot go below it).

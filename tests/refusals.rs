@@ -854,6 +854,55 @@ fn a_log_with_some_health_columns_is_told_to_give_all_or_none() {
     assert!(!out.exists());
 }
 
+/// A scenario file of no key (0 bytes, blank lines, only comments or a byte-order mark: a copy
+/// that failed) is refused naming the file, by simulate and replay alike, and nothing is
+/// written. It ran as the embedded default without a word (exit 0), where a run without
+/// --config says on stderr which embedded scenario it took.
+#[test]
+fn a_scenario_file_of_no_key_is_refused_not_run_as_the_default() {
+    let dir = scratch("refusals-empty-scenario");
+    let log = dir.join("log.csv");
+    std::fs::write(
+        &log,
+        "t,bend_1,bend_2,bend_3,bend_4,bend_5\n0,,,,,\n0.01,0,0,0,0,0\n0.02,0,0,0,0,0\n",
+    )
+    .unwrap();
+    for (name, text) in [
+        ("empty", &b""[..]),
+        ("blank", b"\n\r\n  \n"),
+        ("comments", b"# the robot's scenario\n# (to be filled in)\n"),
+        ("bom", b"\xef\xbb\xbf"),
+    ] {
+        let sc = dir.join(format!("{name}.toml"));
+        std::fs::write(&sc, text).unwrap();
+        let out = dir.join(format!("sim-{name}"));
+        let o = reach()
+            .args(["simulate", "--quiet", "--duration", "0.1", "--config"])
+            .arg(&sc)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let replayed = dir.join(format!("replay-{name}"));
+        let r = reach()
+            .args(["replay", "--quiet", "--config"])
+            .arg(&sc)
+            .arg(&log)
+            .arg("--out")
+            .arg(&replayed)
+            .output()
+            .unwrap();
+        for (what, o, out) in [("simulate", &o, &out), ("replay", &r, &replayed)] {
+            let err = status(o, 2, &format!("{what} {name}"));
+            assert!(
+                err.contains(&sc.display().to_string()) && err.contains("holds no section or key"),
+                "{what} {name}: {err}"
+            );
+            assert!(!out.exists(), "{what} {name}");
+        }
+    }
+}
+
 /// `fit-stiffness` simulates the fish from rest at the gait's t = 0 up to the log's end, so a
 /// log on another clock is refused (exit 2, naming the file and its start) instead of being
 /// fitted: at t = 1000 s every evaluation simulated 1000 s, a fit of over an hour, against a

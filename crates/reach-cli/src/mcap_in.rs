@@ -275,7 +275,12 @@ impl McapLog {
         for rec in mcap::read::LinearReader::new(bytes).map_err(|e| err(e.to_string()))? {
             match rec {
                 Ok(mcap::records::Record::Metadata(m)) if m.name == "reach" => {
-                    scenario_text = m.metadata.get("scenario").cloned();
+                    // An empty one is none: read, it would be the embedded default.
+                    scenario_text = m
+                        .metadata
+                        .get("scenario")
+                        .filter(|t| !crate::scenario::holds_no_key(t))
+                        .cloned();
                 }
                 Ok(_) => {}
                 Err(e) => return Err(err(format!("corrupt record: {e}"))),

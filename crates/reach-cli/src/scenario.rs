@@ -676,6 +676,12 @@ fn default_file() -> &'static ScenarioFile {
     })
 }
 
+/// Whether `text` is a TOML document without a single key (empty, blank or comments only): as
+/// a scenario file it would be the embedded default throughout.
+pub fn holds_no_key(text: &str) -> bool {
+    toml::from_str::<toml::Table>(text).is_ok_and(|t| t.is_empty())
+}
+
 impl Scenario {
     /// The embedded default scenario.
     pub fn default_scenario() -> Scenario {
@@ -696,6 +702,19 @@ impl Scenario {
                 file: file.clone(),
                 message: format!("line {line}: {why}"),
             })?;
+        // A file of no key (empty, blank, comments only: a copy that failed, a file cut to
+        // nothing) ran as the embedded default, silently: without --config a run says on
+        // stderr which embedded scenario it took, with such a file nothing did.
+        if holds_no_key(&text) {
+            return Err(ScenarioError::Parse {
+                file,
+                message: "the file holds no section or key (it is empty, or comments only), so \
+                          every value would be the embedded default's without a word: leave out \
+                          --config for the embedded default, or start from `reach scenario \
+                          default`"
+                    .into(),
+            });
+        }
         Scenario::from_toml(&text, &file)
     }
 
