@@ -1541,11 +1541,19 @@ fn decode(schema: &str, data: &[u8]) -> Result<Decoded, String> {
                 .map(f64::from)
                 .collect(),
         )),
+        // A channel without a schema (schema id 0) has no type to decode its CDR by; it was
+        // named as `wrong message type ""`.
+        "" => Err(
+            "the channel has no schema (schema id 0), so the message type is unknown: a ROS \
+             2 bag names each channel's type in its schema (e.g. std_msgs/msg/Float64)"
+                .into(),
+        ),
         other => Err(format!(
             "wrong message type {other:?}: REACH reads sensor_msgs/msg/Imu, \
-             sensor_msgs/msg/JointState, geometry_msgs/msg/PointStamped, \
-             geometry_msgs/msg/PoseStamped, std_msgs/msg/Float64, \
-             std_msgs/msg/Float64MultiArray, std_msgs/msg/Float32 and std_msgs/msg/Float32MultiArray"
+             sensor_msgs/msg/JointState, sensor_msgs/msg/NavSatFix, \
+             geometry_msgs/msg/PointStamped, geometry_msgs/msg/PoseStamped, \
+             std_msgs/msg/Float64, std_msgs/msg/Float64MultiArray, std_msgs/msg/Float32 and \
+             std_msgs/msg/Float32MultiArray"
         )),
     }
 }
@@ -1686,5 +1694,12 @@ mod tests {
         assert!(decode("std_msgs/msg/Float64", &padded).is_ok());
         let e = decode("geometry_msgs/msg/Twist", &d0).err().unwrap();
         assert!(e.contains("wrong message type"), "{e}");
+        assert!(e.contains("sensor_msgs/msg/NavSatFix"), "{e}");
+        // A channel without a schema: it was `wrong message type ""`.
+        let e = decode("", &d0).err().unwrap();
+        assert!(
+            e.starts_with("the channel has no schema (schema id 0)"),
+            "{e}"
+        );
     }
 }
