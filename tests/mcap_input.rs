@@ -445,6 +445,36 @@ fn a_bag_whose_clock_restarted_is_refused_not_interleaved() {
     assert!(e.contains("clock restarted"), "{e}");
 }
 
+/// A bag of a log whose times are decimals of whole nanoseconds (as a robot's logger writes
+/// them: `0.03`, not simulate's `k * dt`, `0.030000000000000002`) replays exactly like the log.
+/// The sample time was the stamp's nanoseconds times 1e-9, which is not exact, so 30 000 000 ns
+/// read as 0.030000000000000002 s against the log's 0.03, and the two replays differed (by
+/// 1e-12 here; by 1.5 of health on a nine-actuator fish whose filter kept recovering).
+#[test]
+fn a_bag_of_a_decimal_clock_replays_exactly_like_its_log() {
+    let (dir, sc, sim, _) = simulated_samples("mcap-input-decimal-clock", BEND_SCENARIO);
+    let text = std::fs::read_to_string(sim.join("measurements.csv")).unwrap();
+    let mut lines = text.lines();
+    let mut decimal = format!("{}\n", lines.next().unwrap());
+    for (k, l) in lines.enumerate() {
+        let (_, rest) = l.split_once(',').unwrap();
+        decimal += &format!("{},{rest}\n", k as f64 / 100.0);
+    }
+    let csv = dir.join("decimal.csv");
+    std::fs::write(&csv, &decimal).unwrap();
+    let bag = dir.join("decimal.mcap");
+    write_bag(&bag, &bend_messages(&csv));
+    for (name, log) in [("csv", &csv), ("bag", &bag)] {
+        ok(replay(log, Some(&sc), &dir.join(name), &[]));
+    }
+    // The CSV's first row (t = 0, no sample) has no message in the bag.
+    let mut csv_est = Table::estimate(&dir.join("csv"));
+    csv_est.rows.remove(0);
+    let bag_est = Table::estimate(&dir.join("bag"));
+    assert_eq!(csv_est.max_diff(&bag_est), 0.0);
+    assert_eq!(csv_est.column("t"), bag_est.column("t"));
+}
+
 /// A GNSS receiver's `sensor_msgs/msg/NavSatFix` on `/gps`, its latitude and longitude placed
 /// by PyPI `pymap3d` (WGS 84, independent of REACH's conversion) for a fish starting at UCSD's
 /// pier facing 57° east of north, with a message without a fix before each fix: with the same

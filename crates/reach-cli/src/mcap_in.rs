@@ -804,7 +804,13 @@ impl McapLog {
             topics.sort_unstable();
             topics.dedup();
             let sum: u128 = topics.iter().map(|&(_, s)| u128::from(s)).sum();
-            t.push(sum as f64 / topics.len() as f64 * 1e-9);
+            // Divided by 1e9, not multiplied by 1e-9 (which is not exact): a stamp of whole ns
+            // then reads back as the double nearest its decimal time, as a CSV log's `t` does,
+            // so a bag of a log's samples replays exactly like the log. `* 1e-9` made
+            // 30 000 000 ns 0.030000000000000002 s, one unit in the last place off the CSV's
+            // 0.03, and a filter that kept recovering on a nine-actuator fish ended 1.5 of
+            // health apart from the CSV's replay (the robot sweep of 2026-12-25).
+            t.push(sum as f64 / topics.len() as f64 / 1e9);
         };
         for (stamp, ti, row, v, log_time) in values {
             if let Some((_, _, s)) = seen.iter().find(|&&(a, r, _)| a == ti && r == row) {
