@@ -2638,13 +2638,14 @@ fn a_log_without_samples_is_refused_and_a_sensor_without_any_is_named() {
     assert!(e.contains("<stdin>: no row held a sample"), "{e}");
     assert!(!out.exists());
     // One row, with samples: it was said to have every sensor cell empty. So was a log whose
-    // rows after the first were all refused (a clock stuck at 1e300 s, where 1/12 s is lost).
+    // rows after the first were all refused (a clock stuck at 1e300 s, where 1/12 s is lost;
+    // such a time is now a bad row itself, beyond 1.8e10 s, so the clock here is stuck at 1000 s).
     let stuck: String = head_of_t1(5)
         .lines()
         .enumerate()
         .map(|(k, l)| match k {
             0 => format!("{l}\n"),
-            _ => format!("1e300{}\n", &l[l.find(',').unwrap()..]),
+            _ => format!("1000{}\n", &l[l.find(',').unwrap()..]),
         })
         .collect();
     for (what, log, says) in [
@@ -2658,7 +2659,7 @@ fn a_log_without_samples_is_refused_and_a_sensor_without_any_is_named() {
             "a stuck clock",
             stuck,
             "<stdin>: only one row was estimated, the other 4 bad (the first: line 3: column t: \
-             time 1e300 does not increase",
+             time 1000 does not increase",
         ),
     ] {
         let o = stream_of_with(log, &["--quiet", "--out", out.to_str().unwrap()]);
