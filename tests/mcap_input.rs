@@ -408,6 +408,73 @@ fn ros2_bag_of_bend_topics_replays_like_the_csv_in_any_order() {
     assert_eq!(max_diff(&dir.join("bag"), &dir.join("unsorted")), 0.0);
 }
 
+/// A bag whose clock restarted (a second recording appended to the first: its messages, in file
+/// order after the first's, stamped again from near 0) is refused, naming the topic, its log
+/// times and stamps, as a CSV log whose clock restarted is: sorted by stamp, the second
+/// recording's first 0.3 s (3 ms after the first's samples) were interleaved with the first's,
+/// and the replay exited 0 with estimates of the mixture (the median period stayed 0.01 s).
+/// Messages of a topic out of order one at a time, as in the shuffled bag above, are not such
+/// a run.
+#[test]
+fn a_bag_whose_clock_restarted_is_refused_not_interleaved() {
+    let (dir, sc, sim, _) = simulated_samples("mcap-input-restart", BEND_SCENARIO);
+    let mut msgs = bend_messages(&sim.join("measurements.csv"));
+    let again: Vec<Msg> = msgs
+        .iter()
+        .filter(|m| m.2 <= 300_000_000)
+        .map(|(topic, schema, ns, data)| (topic.clone(), *schema, ns + 3_000_000, data.clone()))
+        .collect();
+    msgs.extend(again);
+    let bag = dir.join("restarted.mcap");
+    write_bag(&bag, &msgs);
+    let out = dir.join("out");
+    let o = replay(&bag, Some(&sc), &out, &[]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    for needle in [
+        "restarted.mcap: topic /bend_1 from log time 0.013 s to 0.053 s: 5 messages in a row",
+        "before the topic's latest stamp 1.5 s",
+        "clock restarted",
+    ] {
+        assert!(e.contains(needle), "{needle:?} not in {e}");
+    }
+    assert!(!out.exists());
+    let o = stream(&bag, Some(&sc), &[]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("clock restarted"), "{e}");
+}
+
+/// A bag of a log whose times are decimals of whole nanoseconds (as a robot's logger writes
+/// them: `0.03`, not simulate's `k * dt`, `0.030000000000000002`) replays exactly like the log.
+/// The sample time was the stamp's nanoseconds times 1e-9, which is not exact, so 30 000 000 ns
+/// read as 0.030000000000000002 s against the log's 0.03, and the two replays differed (by
+/// 1e-12 here; by 1.5 of health on a nine-actuator fish whose filter kept recovering).
+#[test]
+fn a_bag_of_a_decimal_clock_replays_exactly_like_its_log() {
+    let (dir, sc, sim, _) = simulated_samples("mcap-input-decimal-clock", BEND_SCENARIO);
+    let text = std::fs::read_to_string(sim.join("measurements.csv")).unwrap();
+    let mut lines = text.lines();
+    let mut decimal = format!("{}\n", lines.next().unwrap());
+    for (k, l) in lines.enumerate() {
+        let (_, rest) = l.split_once(',').unwrap();
+        decimal += &format!("{},{rest}\n", k as f64 / 100.0);
+    }
+    let csv = dir.join("decimal.csv");
+    std::fs::write(&csv, &decimal).unwrap();
+    let bag = dir.join("decimal.mcap");
+    write_bag(&bag, &bend_messages(&csv));
+    for (name, log) in [("csv", &csv), ("bag", &bag)] {
+        ok(replay(log, Some(&sc), &dir.join(name), &[]));
+    }
+    // The CSV's first row (t = 0, no sample) has no message in the bag.
+    let mut csv_est = Table::estimate(&dir.join("csv"));
+    csv_est.rows.remove(0);
+    let bag_est = Table::estimate(&dir.join("bag"));
+    assert_eq!(csv_est.max_diff(&bag_est), 0.0);
+    assert_eq!(csv_est.column("t"), bag_est.column("t"));
+}
+
 /// A GNSS receiver's `sensor_msgs/msg/NavSatFix` on `/gps`, its latitude and longitude placed
 /// by PyPI `pymap3d` (WGS 84, independent of REACH's conversion) for a fish starting at UCSD's
 /// pier facing 57° east of north, with a message without a fix before each fix: with the same
@@ -1015,8 +1082,9 @@ fn bad_bags_exit_2_naming_topic_and_log_time() {
 }
 
 /// A `/reach/measurements` message stamped before the gait's start (t < 0), or more than the
-/// estimator's longest gap after the previous one, or carrying a bend angle beyond a full turn,
-/// is refused, naming the topic, as the CSV reader refuses such a row.
+/// estimator's longest gap after the previous one, or at or beyond the last time a recording
+/// can stamp (1.8e10 s), or carrying a bend angle beyond a full turn, is refused, naming the
+/// topic, as the CSV reader refuses such a row.
 #[test]
 fn a_negative_time_or_a_jump_exits_2_naming_the_topic() {
     let dir = scratch("mcap-input-negative-t");
@@ -1062,10 +1130,17 @@ fn a_negative_time_or_a_jump_exits_2_naming_the_topic() {
     let jump = write("jump.mcap", &|k, t| if k >= 4 { t + 100.0 } else { t });
     // Row 3 in degrees (and 45° more, so that no angle is near 0).
     let degrees = write_with("degrees.mcap", &|_, t| t, Some(3));
+    // A clock 2e10 s in, past the last nanosecond a u64 log time holds: it was estimated and
+    // then failed writing run.mcap (exit 1), leaving estimate.csv and measurements.csv.
+    let beyond = write("beyond.mcap", &|_, t| t + 2e10);
     for (path, what) in [
         (&negative, "negative"),
         (&jump, "more than the 10 s"),
         (&degrees, "`bend_1`: a bend angle of"),
+        (
+            &beyond,
+            "t: time 20000000000 s is not below 18000000000 s (570 years)",
+        ),
     ] {
         let out = dir.join("out");
         let o = replay(path, Some(&sc), &out, &[]);
@@ -1078,6 +1153,55 @@ fn a_negative_time_or_a_jump_exits_2_naming_the_topic() {
         );
         assert!(!out.exists());
     }
+}
+
+/// A REACH recording whose `reach` metadata holds an empty scenario is one without its
+/// scenario: exit 2 asking for --config. The empty text was read as the embedded default, and
+/// this recording of one bend sensor was replayed as the default five-actuator fish with exit
+/// 0 ("using the scenario recorded in ...").
+#[test]
+fn a_recording_of_an_empty_scenario_asks_for_config() {
+    let dir = scratch("mcap-input-empty-scenario");
+    let path = dir.join("empty-scenario.mcap");
+    let file = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
+    let mut w = mcap::Writer::new(file).unwrap();
+    let schema = w
+        .add_schema("reach.Measurements", "jsonschema", b"{}")
+        .unwrap();
+    let ch = w
+        .add_channel(schema, "/reach/measurements", "json", &BTreeMap::new())
+        .unwrap();
+    for k in 0..20u32 {
+        let t = f64::from(k) * 0.01;
+        let data =
+            serde_json::to_vec(&serde_json::json!({"t": t, "values": {"bend_1": 0.01}})).unwrap();
+        let ns = (t * 1e9).round() as u64;
+        let header = mcap::records::MessageHeader {
+            channel_id: ch,
+            sequence: k,
+            log_time: ns,
+            publish_time: ns,
+        };
+        w.write_to_known_channel(&header, &data).unwrap();
+    }
+    w.write_metadata(&mcap::records::Metadata {
+        name: "reach".into(),
+        metadata: BTreeMap::from([("scenario".to_string(), String::new())]),
+    })
+    .unwrap();
+    w.finish().unwrap();
+    drop(w);
+    let out = dir.join("out");
+    let o = replay(&path, None, &out, &[]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains(
+            "empty-scenario.mcap: a REACH recording without its scenario metadata: give --config"
+        ),
+        "{e}"
+    );
+    assert!(!out.exists());
 }
 
 /// A `/reach/measurements` recording written by hand (JSON messages `{t, values}`), for

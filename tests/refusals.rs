@@ -791,6 +791,118 @@ fn a_log_that_starts_long_after_the_gaits_origin_is_warned_about() {
     }
 }
 
+/// A clock at or beyond 1.8e10 s (570 years; `run.mcap` stamps times in u64 nanoseconds, which
+/// end at 1.8e10 s) is a bad row naming its line and `t`. `replay` estimated such a log (t =
+/// 2e10 s), then failed writing run.mcap ("time stamp 20000000000 s is too large", exit 1) and
+/// left estimate.csv and measurements.csv in the new output directory; `stream` took it.
+/// Now both exit 2 and nothing is written.
+#[test]
+fn a_time_beyond_a_recordings_last_stamp_is_a_bad_row() {
+    let dir = scratch("refusals-beyond-stamps");
+    let log = dir.join("beyond.csv");
+    let text = jumped_log(30, 1, 2e10, false);
+    std::fs::write(&log, &text).unwrap();
+    let out = dir.join("out");
+    let err = status(&replay_calibrated(&log, &out), 2, "replay");
+    let why = "time 20000000000 s is not below 18000000000 s (570 years)";
+    assert!(
+        err.contains(&log.display().to_string())
+            && err.contains("line 2: column t: ")
+            && err.contains(why),
+        "{err}"
+    );
+    assert!(!out.exists(), "{:?}", names(&out));
+    let err = status(&stream_of(&text), 2, "stream");
+    assert!(
+        err.contains("line 2: column t: ") && err.contains(why),
+        "{err}"
+    );
+}
+
+/// A trial log with some of its health_i columns (health_2 alone) names the rule, one per sensor
+/// column or none, in replay and stream alike. It was refused as "columns health_1..health_1
+/// are not complete (found health_2 at position 1); a log of sensors on some actuators only
+/// needs the scenario that places them (--config)": advice for sensor columns, which a
+/// scenario cannot help here.
+#[test]
+fn a_log_with_some_health_columns_is_told_to_give_all_or_none() {
+    let dir = scratch("refusals-some-health");
+    let text: String = head_of_t1(20)
+        .lines()
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            format!("{},{},{},{},{}\n", f[0], f[1], f[2], f[3], f[5])
+        })
+        .collect();
+    assert!(text.starts_with("t,raw_1,raw_2,raw_3,health_2\n"), "{text}");
+    let log = dir.join("some-health.csv");
+    std::fs::write(&log, &text).unwrap();
+    let out = dir.join("out");
+    let replayed = replay_calibrated(&log, &out);
+    let streamed = stream_of(&text);
+    for (what, o) in [("replay", &replayed), ("stream", &streamed)] {
+        let err = status(o, 2, what);
+        assert!(
+            err.contains("line 1 (header)")
+                && err.contains(
+                    "health_i columns come one per sensor column (health_1..health_3) or not at all"
+                )
+                && !err.contains("--config"),
+            "{what}: {err}"
+        );
+    }
+    assert!(!out.exists());
+}
+
+/// A scenario file of no key (0 bytes, blank lines, only comments or a byte-order mark: a copy
+/// that failed) is refused naming the file, by simulate and replay alike, and nothing is
+/// written. It ran as the embedded default without a word (exit 0), where a run without
+/// --config says on stderr which embedded scenario it took.
+#[test]
+fn a_scenario_file_of_no_key_is_refused_not_run_as_the_default() {
+    let dir = scratch("refusals-empty-scenario");
+    let log = dir.join("log.csv");
+    std::fs::write(
+        &log,
+        "t,bend_1,bend_2,bend_3,bend_4,bend_5\n0,,,,,\n0.01,0,0,0,0,0\n0.02,0,0,0,0,0\n",
+    )
+    .unwrap();
+    for (name, text) in [
+        ("empty", &b""[..]),
+        ("blank", b"\n\r\n  \n"),
+        ("comments", b"# the robot's scenario\n# (to be filled in)\n"),
+        ("bom", b"\xef\xbb\xbf"),
+    ] {
+        let sc = dir.join(format!("{name}.toml"));
+        std::fs::write(&sc, text).unwrap();
+        let out = dir.join(format!("sim-{name}"));
+        let o = reach()
+            .args(["simulate", "--quiet", "--duration", "0.1", "--config"])
+            .arg(&sc)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let replayed = dir.join(format!("replay-{name}"));
+        let r = reach()
+            .args(["replay", "--quiet", "--config"])
+            .arg(&sc)
+            .arg(&log)
+            .arg("--out")
+            .arg(&replayed)
+            .output()
+            .unwrap();
+        for (what, o, out) in [("simulate", &o, &out), ("replay", &r, &replayed)] {
+            let err = status(o, 2, &format!("{what} {name}"));
+            assert!(
+                err.contains(&sc.display().to_string()) && err.contains("holds no section or key"),
+                "{what} {name}: {err}"
+            );
+            assert!(!out.exists(), "{what} {name}");
+        }
+    }
+}
+
 /// `fit-stiffness` simulates the fish from rest at the gait's t = 0 up to the log's end, so a
 /// log on another clock is refused (exit 2, naming the file and its start) instead of being
 /// fitted: at t = 1000 s every evaluation simulated 1000 s, a fit of over an hour, against a
@@ -2526,13 +2638,14 @@ fn a_log_without_samples_is_refused_and_a_sensor_without_any_is_named() {
     assert!(e.contains("<stdin>: no row held a sample"), "{e}");
     assert!(!out.exists());
     // One row, with samples: it was said to have every sensor cell empty. So was a log whose
-    // rows after the first were all refused (a clock stuck at 1e300 s, where 1/12 s is lost).
+    // rows after the first were all refused (a clock stuck at 1e300 s, where 1/12 s is lost;
+    // such a time is now a bad row itself, beyond 1.8e10 s, so the clock here is stuck at 1000 s).
     let stuck: String = head_of_t1(5)
         .lines()
         .enumerate()
         .map(|(k, l)| match k {
             0 => format!("{l}\n"),
-            _ => format!("1e300{}\n", &l[l.find(',').unwrap()..]),
+            _ => format!("1000{}\n", &l[l.find(',').unwrap()..]),
         })
         .collect();
     for (what, log, says) in [
@@ -2546,7 +2659,7 @@ fn a_log_without_samples_is_refused_and_a_sensor_without_any_is_named() {
             "a stuck clock",
             stuck,
             "<stdin>: only one row was estimated, the other 4 bad (the first: line 3: column t: \
-             time 1e300 does not increase",
+             time 1000 does not increase",
         ),
     ] {
         let o = stream_of_with(log, &["--quiet", "--out", out.to_str().unwrap()]);

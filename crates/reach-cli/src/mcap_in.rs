@@ -275,7 +275,12 @@ impl McapLog {
         for rec in mcap::read::LinearReader::new(bytes).map_err(|e| err(e.to_string()))? {
             match rec {
                 Ok(mcap::records::Record::Metadata(m)) if m.name == "reach" => {
-                    scenario_text = m.metadata.get("scenario").cloned();
+                    // An empty one is none: read, it would be the embedded default.
+                    scenario_text = m
+                        .metadata
+                        .get("scenario")
+                        .filter(|t| !crate::scenario::holds_no_key(t))
+                        .cloned();
                 }
                 Ok(_) => {}
                 Err(e) => return Err(err(format!("corrupt record: {e}"))),
@@ -387,6 +392,9 @@ impl McapLog {
                     "t = {} s is negative: times count from the gait's start, t = 0",
                     Num(ti)
                 )));
+            }
+            if ti >= crate::trial::MAX_LOG_TIME_S {
+                return Err(at(format!("t: {}", crate::trial::log_time_too_large(ti))));
             }
             let values = v["values"]
                 .as_object()
@@ -567,6 +575,11 @@ impl McapLog {
         // (time ns, topic index, row, value, log time ns) in file order, then sorted by time.
         let mut values: Vec<(u64, usize, usize, f64, u64)> = Vec::new();
         let mut topic_ids: Vec<&str> = Vec::new();
+        // Per topic, in file order (the order a recorder received the messages): the latest
+        // time so far, and the run of messages since then stamped before it, each later than
+        // the one before, as (log time, time) in ns. RESTART_ROWS of them are a clock that
+        // restarted (a second recording appended), not messages that arrived out of order.
+        let mut clocks: Vec<(u64, Vec<(u64, u64)>)> = Vec::new();
         for m in &self.messages {
             let at = |what: String| {
                 self.err(format!(
@@ -710,9 +723,36 @@ impl McapLog {
                 Some(i) => i,
                 None => {
                     topic_ids.push(&m.topic);
+                    clocks.push((stamp, Vec::new()));
                     topic_ids.len() - 1
                 }
             };
+            let (latest, back) = &mut clocks[ti];
+            if stamp > *latest {
+                *latest = stamp;
+                back.clear();
+            } else if stamp < *latest {
+                if back.last().is_some_and(|&(_, b)| stamp <= b) {
+                    back.clear();
+                }
+                back.push((m.log_time, stamp));
+                if back.len() >= crate::stream::RESTART_ROWS {
+                    return Err(self.err(format!(
+                        "topic {} from log time {} s to {} s: {} messages in a row stamped {} s \
+                         to {} s, before the topic's latest stamp {} s, each later than the one \
+                         before: its clock restarted (a second recording appended to the \
+                         first?), and sorted by stamp the two would interleave; split the log \
+                         there",
+                        m.topic,
+                        secs(back[0].0),
+                        secs(m.log_time),
+                        back.len(),
+                        secs(back[0].1),
+                        secs(stamp),
+                        secs(*latest)
+                    )));
+                }
+            }
             for (i, (row, v)) in rows.iter().zip(vals).enumerate() {
                 if let Some(row) = *row {
                     let v = match (calibration, bend_actuator[row]) {
@@ -764,7 +804,13 @@ impl McapLog {
             topics.sort_unstable();
             topics.dedup();
             let sum: u128 = topics.iter().map(|&(_, s)| u128::from(s)).sum();
-            t.push(sum as f64 / topics.len() as f64 * 1e-9);
+            // Divided by 1e9, not multiplied by 1e-9 (which is not exact): a stamp of whole ns
+            // then reads back as the double nearest its decimal time, as a CSV log's `t` does,
+            // so a bag of a log's samples replays exactly like the log. `* 1e-9` made
+            // 30 000 000 ns 0.030000000000000002 s, one unit in the last place off the CSV's
+            // 0.03, and a filter that kept recovering on a nine-actuator fish ended 1.5 of
+            // health apart from the CSV's replay (the robot sweep of 2026-12-25).
+            t.push(sum as f64 / topics.len() as f64 / 1e9);
         };
         for (stamp, ti, row, v, log_time) in values {
             if let Some((_, _, s)) = seen.iter().find(|&&(a, r, _)| a == ti && r == row) {
@@ -1501,11 +1547,19 @@ fn decode(schema: &str, data: &[u8]) -> Result<Decoded, String> {
                 .map(f64::from)
                 .collect(),
         )),
+        // A channel without a schema (schema id 0) has no type to decode its CDR by; it was
+        // named as `wrong message type ""`.
+        "" => Err(
+            "the channel has no schema (schema id 0), so the message type is unknown: a ROS \
+             2 bag names each channel's type in its schema (e.g. std_msgs/msg/Float64)"
+                .into(),
+        ),
         other => Err(format!(
             "wrong message type {other:?}: REACH reads sensor_msgs/msg/Imu, \
-             sensor_msgs/msg/JointState, geometry_msgs/msg/PointStamped, \
-             geometry_msgs/msg/PoseStamped, std_msgs/msg/Float64, \
-             std_msgs/msg/Float64MultiArray, std_msgs/msg/Float32 and std_msgs/msg/Float32MultiArray"
+             sensor_msgs/msg/JointState, sensor_msgs/msg/NavSatFix, \
+             geometry_msgs/msg/PointStamped, geometry_msgs/msg/PoseStamped, \
+             std_msgs/msg/Float64, std_msgs/msg/Float64MultiArray, std_msgs/msg/Float32 and \
+             std_msgs/msg/Float32MultiArray"
         )),
     }
 }
@@ -1646,5 +1700,12 @@ mod tests {
         assert!(decode("std_msgs/msg/Float64", &padded).is_ok());
         let e = decode("geometry_msgs/msg/Twist", &d0).err().unwrap();
         assert!(e.contains("wrong message type"), "{e}");
+        assert!(e.contains("sensor_msgs/msg/NavSatFix"), "{e}");
+        // A channel without a schema: it was `wrong message type ""`.
+        let e = decode("", &d0).err().unwrap();
+        assert!(
+            e.starts_with("the channel has no schema (schema id 0)"),
+            "{e}"
+        );
     }
 }

@@ -276,8 +276,19 @@ impl TrialHeader {
             }
         };
         let n = sensor_cols.len();
-        let health_cols = numbered_columns(&columns, "health")?;
-        let flow_cols = numbered_columns(&columns, "flow")?;
+        // One per sensor column or none: `health_2` alone was refused as "columns
+        // health_1..health_1 are not complete", with advice to give a scenario for sensors on
+        // some actuators, which cannot help (the sweep of 2026-12-25).
+        let per_sensor = |prefix: &str| {
+            numbered_columns(&columns, prefix).map_err(|e| {
+                format!(
+                    "{e}: {prefix}_i columns come one per sensor column ({prefix}_1..{prefix}_{n}) \
+                     or not at all"
+                )
+            })
+        };
+        let health_cols = per_sensor("health")?;
+        let flow_cols = per_sensor("flow")?;
         for (name, c) in [("health", &health_cols), ("flow", &flow_cols)] {
             if let Some(c) = c {
                 if c.len() != n {
@@ -546,6 +557,9 @@ impl<'a> Cells<'a> {
                 ),
             ));
         }
+        if t >= MAX_LOG_TIME_S {
+            return Err(self.bad(0, log_time_too_large(t)));
+        }
         if let Some(prev) = last_t {
             if t <= prev {
                 return Err(self.bad(
@@ -560,6 +574,25 @@ impl<'a> Cells<'a> {
         }
         Ok(t)
     }
+}
+
+/// The first time (s) a log may not hold: `run.mcap`'s log times are integer nanoseconds in a
+/// `u64`, which end at 2^64 ns = 1.8446744073709552e10 s (584 years), and this bound lies just
+/// inside that, where no rounding of `t * 1e9` reaches the end. A time at or beyond it is refused as a bad row when read (a trial log's or measurement
+/// table's `t`, a REACH recording's `t`): `replay` estimated such a log and then failed writing
+/// `run.mcap` (exit 1), leaving `estimate.csv` and `measurements.csv` behind. A Unix clock in
+/// seconds (1.8e9) lies well inside it. Units: s.
+pub const MAX_LOG_TIME_S: f64 = 1.8e10;
+
+/// Why a time `t` (s) at or beyond [`MAX_LOG_TIME_S`] is refused.
+pub fn log_time_too_large(t: f64) -> String {
+    format!(
+        "time {} s is not below {} s (570 years), the bound of a recording's time stamps \
+         (run.mcap's log times are integer nanoseconds, which end at 2^64 ns); is the clock in \
+         seconds?",
+        Num(t),
+        Num(MAX_LOG_TIME_S)
+    )
 }
 
 /// A whole log.
@@ -900,6 +933,12 @@ mod tests {
             ("t,health_1\n0,1\n", "line 1", "missing required"),
             ("time,bend_1\n0,1\n", "line 1", "first column"),
             ("t,bend_1,bend_3\n0,1,1\n", "line 1", "not complete"),
+            (
+                "t,bend_1,bend_2,health_2\n0,1,1,1\n",
+                "line 1",
+                "columns health_1..health_1 are not complete (found health_2 at position 1): \
+                 health_i columns come one per sensor column (health_1..health_2) or not at all",
+            ),
         ];
         for (text, line, what) in cases {
             let e = parse_trial(text, "x.csv", false).unwrap_err().to_string();
