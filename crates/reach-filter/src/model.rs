@@ -50,7 +50,7 @@ pub trait ProcessModel: Sync {
     /// State residual `out = a ⊖ b` (filterpy's `residual_x`), used for the deviations
     /// `Y_i ⊖ x^-` of the propagated points from the predicted mean, which form `P^-` (and the
     /// square-root pre-array). Default: `a - b`. Must not allocate.
-    #[inline(always)]
+    #[inline]
     fn state_residual(&self, a: &[f64], b: &[f64], out: &mut [f64]) {
         residual(a, b, out);
     }
@@ -58,7 +58,7 @@ pub trait ProcessModel: Sync {
     /// State mean of the propagated sigma points (filterpy's `x_mean_fn`): `points` is
     /// column-major `n x L` (point `i` in `points[i n .. (i + 1) n]`, `L = weights.len()`),
     /// the mean weights are [`Weights::mean`]. Default: [`weighted_mean`]. Must not allocate.
-    #[inline(always)]
+    #[inline]
     fn state_mean(&self, points: &[f64], weights: &Weights, out: &mut [f64]) {
         weighted_mean(points, out.len(), weights, out);
     }
@@ -103,7 +103,6 @@ pub trait MeasurementModel: Sync {
     /// Measurement residual `out = a ⊖ b` over the present `rows` (filterpy's `residual_z`),
     /// used for the deviations `Z_i ⊖ z^` (which form `S` and `P_xz`) and for the innovation
     /// `v = z ⊖ z^` (and so the NIS). Default: `a - b`. Must not allocate.
-    #[inline(always)]
     fn measurement_residual(&self, rows: &[usize], a: &[f64], b: &[f64], out: &mut [f64]) {
         let _ = rows;
         residual(a, b, out);
@@ -112,27 +111,30 @@ pub trait MeasurementModel: Sync {
     /// Measurement mean of the sigma points over the present `rows` (filterpy's `z_mean_fn`):
     /// `points` is column-major `d x L` with `d = rows.len()` (point `i` in
     /// `points[i d .. (i + 1) d]`). Default: [`weighted_mean`]. Must not allocate.
-    #[inline(always)]
     fn measurement_mean(&self, rows: &[usize], points: &[f64], weights: &Weights, out: &mut [f64]) {
         weighted_mean(points, rows.len(), weights, out);
     }
 }
 
 /// The default residual, `out = a - b`.
-#[inline(always)]
+#[inline]
 pub fn residual(a: &[f64], b: &[f64], out: &mut [f64]) {
     for ((o, &x), &y) in out.iter_mut().zip(a).zip(b) {
         *o = x - y;
     }
 }
 
-/// The default mean: the weighted mean `sum_i Wm_i X_i` of the columns of `points`
-/// (column-major `d x L`, `L = w.len()`), written into `out[..d]`. It is computed as
-/// `X_0 + W_i sum_{i>=1} (X_i - X_0)` in a fixed order, which equals the weighted sum because
-/// `Wm_0 + (L - 1) W_i = 1`, is exact when the points coincide and is free of the cancellation
-/// a large negative `Wm_0` would cause.
+crate::simd::wide_fn! {
+    /// The default mean: the weighted mean `sum_i Wm_i X_i` of the columns of `points`
+    /// (column-major `d x L`, `L = w.len()`), written into `out[..d]`. It is computed as
+    /// `X_0 + W_i sum_{i>=1} (X_i - X_0)` in a fixed order, which equals the weighted sum because
+    /// `Wm_0 + (L - 1) W_i = 1`, is exact when the points coincide and is free of the cancellation
+    /// a large negative `Wm_0` would cause.
+    pub fn weighted_mean<'a>(points: &'a [f64], d: usize, w: &'a Weights, out: &'a mut [f64]) -> () = weighted_mean_in;
+}
+
 #[inline(always)]
-pub fn weighted_mean(points: &[f64], d: usize, w: &Weights, out: &mut [f64]) {
+fn weighted_mean_in(points: &[f64], d: usize, w: &Weights, out: &mut [f64]) {
     let l = w.len();
     let x0 = &points[..d];
     let out = &mut out[..d];

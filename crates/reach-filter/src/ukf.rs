@@ -468,10 +468,20 @@ impl Order {
     }
 }
 
-/// The full sigma-point set of `(x, L)` (`L` lower triangular: `P = L L^T`, or `J P J = L
-/// L^T` for the paired shape, see [`Order`]) into `sig`.
+crate::simd::wide_fn! {
+    /// The full sigma-point set of `(x, L)` (`L` lower triangular: `P = L L^T`, or `J P J = L
+    /// L^T` for the paired shape, see [`Order`]) into `sig`.
+    fn draw<'a>(
+        x: &'a [f64],
+        l: MatRef<'a, f64>,
+        w: &'a Weights,
+        sig: &'a mut [f64],
+        suffix: &'a mut [f64],
+    ) -> () = draw_in;
+}
+
 #[inline(always)]
-fn draw(x: &[f64], l: MatRef<'_, f64>, w: &Weights, sig: &mut [f64], suffix: &mut [f64]) {
+fn draw_in(x: &[f64], l: MatRef<'_, f64>, w: &Weights, sig: &mut [f64], suffix: &mut [f64]) {
     match w.shape {
         Shape::Symmetric => sigma::generate(x, l, w.gamma, sig),
         Shape::Simplex => sigma::generate_simplex(x, l, true, w.wi, sig, suffix),
@@ -479,9 +489,48 @@ fn draw(x: &[f64], l: MatRef<'_, f64>, w: &Weights, sig: &mut [f64], suffix: &mu
     }
 }
 
-/// `a += alpha d d^T` on the lower triangle.
+/// `out_i = points_i ⊖ mean` for every point, through the model's hook: an operation of its
+/// own (see `crate::simd::wide_fn!`), generic over the model so that the default residual is
+/// inlined into the wide loop.
+struct StateResiduals<'a, P> {
+    process: &'a P,
+    points: &'a [f64],
+    mean: &'a [f64],
+    out: &'a mut [f64],
+}
+
+impl<P: ProcessModel> pulp::WithSimd for StateResiduals<'_, P> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let n = self.mean.len();
+        for (y, d) in self.points.chunks(n).zip(self.out.chunks_mut(n)) {
+            self.process.state_residual(y, self.mean, d);
+        }
+    }
+}
+
+crate::simd::wide_fn! {
+    /// `dev_i = sig_i - x` for every point `i` (columns of length `x.len()`).
+    fn deviations<'a>(sig: &'a [f64], x: &'a [f64], dev: &'a mut [f64]) -> () = deviations_in;
+}
+
 #[inline(always)]
-fn add_rank1_lower(mut a: MatMut<'_, f64>, d: &[f64], alpha: f64) {
+fn deviations_in(sig: &[f64], x: &[f64], dev: &mut [f64]) {
+    for (s, d) in sig.chunks(x.len()).zip(dev.chunks_mut(x.len())) {
+        for ((d, &s), &x) in d.iter_mut().zip(s).zip(x) {
+            *d = s - x;
+        }
+    }
+}
+
+crate::simd::wide_fn! {
+    /// `a += alpha d d^T` on the lower triangle.
+    fn add_rank1_lower<'a>(a: MatMut<'a, f64>, d: &'a [f64], alpha: f64) -> () = add_rank1_lower_in;
+}
+
+#[inline(always)]
+fn add_rank1_lower_in(mut a: MatMut<'_, f64>, d: &[f64], alpha: f64) {
     for (j, &dj) in d.iter().enumerate() {
         let s = alpha * dj;
         let mut c = a.rb_mut().col_mut(j);
@@ -500,9 +549,13 @@ fn add_rank1_lower(mut a: MatMut<'_, f64>, d: &[f64], alpha: f64) {
     }
 }
 
-/// Whether every entry is finite.
+crate::simd::wide_fn! {
+    /// Whether every entry is finite.
+    pub(crate) fn finite<'a>(v: &'a [f64]) -> bool = finite_in;
+}
+
 #[inline(always)]
-pub(crate) fn finite(v: &[f64]) -> bool {
+fn finite_in(v: &[f64]) -> bool {
     // `x * 0` is 0 for every finite `x` and NaN for inf and NaN, so a sum of them is 0 exactly
     // when all are finite. Eight independent sums vectorise on any SIMD width without
     // reordering a floating-point sum; the earlier test on the exponent bits needed 64-bit
@@ -520,10 +573,14 @@ pub(crate) fn finite(v: &[f64]) -> bool {
     acc.iter().sum::<f64>() == 0.0
 }
 
-/// Copy the strict lower triangle into the upper one (exact symmetry); returns whether the
-/// lower triangle, and so the whole matrix, is finite (one pass instead of two).
+crate::simd::wide_fn! {
+    /// Copy the strict lower triangle into the upper one (exact symmetry); returns whether the
+    /// lower triangle, and so the whole matrix, is finite (one pass instead of two).
+    fn mirror_lower<'a>(a: MatMut<'a, f64>) -> bool = mirror_lower_in;
+}
+
 #[inline(always)]
-fn mirror_lower(mut a: MatMut<'_, f64>) -> bool {
+fn mirror_lower_in(mut a: MatMut<'_, f64>) -> bool {
     // In strips of `B` source columns: each upper column then takes `B` consecutive entries
     // from `B` source columns that stay in cache, instead of one entry per source column
     // (scattered stores: 10 % of a predict + update at n = 131).
@@ -532,7 +589,7 @@ fn mirror_lower(mut a: MatMut<'_, f64>) -> bool {
     let mut ok = true;
     for j in 0..n {
         ok &= match a.rb().col(j).subrows(j, n - j).try_as_col_major() {
-            Some(c) => finite(c.as_slice()),
+            Some(c) => finite_in(c.as_slice()),
             None => (j..n).all(|i| a[(i, j)].is_finite()),
         };
     }
@@ -576,7 +633,6 @@ fn mirror_lower(mut a: MatMut<'_, f64>) -> bool {
 
 /// Add the symmetric part of the covariance to `a`: to its lower triangle only when
 /// `lower_only` (the caller mirrors it afterwards), else to the whole matrix.
-#[inline(always)]
 fn add_cov(mut a: MatMut<'_, f64>, c: &Covariance, lower_only: bool) {
     match c {
         Covariance::Diagonal(d) => {
@@ -595,7 +651,6 @@ fn add_cov(mut a: MatMut<'_, f64>, c: &Covariance, lower_only: bool) {
     }
 }
 
-#[inline(always)]
 pub(crate) fn all_finite(a: MatRef<'_, f64>) -> bool {
     for j in 0..a.ncols() {
         let c = a.col(j);
@@ -617,7 +672,6 @@ pub(crate) fn all_finite(a: MatRef<'_, f64>) -> bool {
     true
 }
 
-#[inline(always)]
 pub(crate) fn clip_bounds(x: &mut [f64], bounds: &[(usize, f64, f64)]) {
     for &(i, lo, hi) in bounds {
         x[i] = x[i].clamp(lo, hi);
@@ -1091,13 +1145,7 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
         q: &Covariance,
     ) -> Result<(), FilterError> {
         let start = Instant::now();
-        let r = crate::simd::dispatch(PredictOp {
-            ukf: self,
-            process,
-            t,
-            dt,
-            q,
-        });
+        let r = self.predict_inner(process, t, dt, q);
         let el = start.elapsed();
         self.stats.predict_time += el;
         self.stats.last_predict = el;
@@ -1108,7 +1156,6 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
         r
     }
 
-    #[inline(always)]
     fn predict_inner(
         &mut self,
         process: &P,
@@ -1196,12 +1243,12 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
             });
         }
         clip_bounds(&mut self.x_new, &self.opts.bounds);
-        {
-            let xm = &self.x_new[..n];
-            for (y, d) in self.prop[..n * nl].chunks(n).zip(self.dev.chunks_mut(n)) {
-                process.state_residual(y, xm, d);
-            }
-        }
+        crate::simd::run(StateResiduals {
+            process,
+            points: &self.prop[..n * nl],
+            mean: &self.x_new[..n],
+            out: &mut self.dev[..n * nl],
+        });
         if self.opts.square_root {
             sqrt::predict_factor(self, q)?;
         } else {
@@ -1260,14 +1307,7 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
         r: &Covariance,
     ) -> Result<Innovation, FilterError> {
         let start = Instant::now();
-        let res = crate::simd::dispatch(UpdateOp {
-            ukf: self,
-            measurement,
-            t,
-            z,
-            present,
-            r,
-        });
+        let res = self.update_inner(measurement, t, z, present, r);
         let el = start.elapsed();
         self.stats.update_time += el;
         self.stats.last_update = el;
@@ -1278,7 +1318,6 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
         res
     }
 
-    #[inline(always)]
     fn update_inner(
         &mut self,
         measurement: &M,
@@ -1408,12 +1447,7 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
         // residual is that displacement (the state hooks apply where points come back from f).
         // The square-root form uses `L` itself.
         if !self.opts.square_root {
-            let xm = &self.x[..n];
-            for (s, d) in self.sig.chunks(n).zip(self.dev.chunks_mut(n)) {
-                for rr in 0..n {
-                    d[rr] = s[rr] - xm[rr];
-                }
-            }
+            deviations(&self.sig[..n * nl], &self.x[..n], &mut self.dev[..n * nl]);
         }
         for (a, &row) in rows.iter().enumerate() {
             self.zsel[a] = z[row];
@@ -1578,54 +1612,13 @@ impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> Ukf<P, M, S> {
     }
 }
 
-/// [`Ukf::predict`]'s body as a `pulp` operation ([`crate::simd`]).
-struct PredictOp<'a, P: ProcessModel, M: MeasurementModel, S: SigmaPoints> {
-    ukf: &'a mut Ukf<P, M, S>,
-    process: &'a P,
-    t: f64,
-    dt: f64,
-    q: &'a Covariance,
-}
-
-impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> pulp::WithSimd
-    for PredictOp<'_, P, M, S>
-{
-    type Output = Result<(), FilterError>;
-    #[inline(always)]
-    fn with_simd<V: pulp::Simd>(self, _simd: V) -> Self::Output {
-        self.ukf
-            .predict_inner(self.process, self.t, self.dt, self.q)
-    }
-}
-
-/// [`Ukf::update`]'s body as a `pulp` operation ([`crate::simd`]).
-struct UpdateOp<'a, P: ProcessModel, M: MeasurementModel, S: SigmaPoints> {
-    ukf: &'a mut Ukf<P, M, S>,
-    measurement: &'a M,
-    t: f64,
-    z: &'a [f64],
-    present: &'a [bool],
-    r: &'a Covariance,
-}
-
-impl<P: ProcessModel, M: MeasurementModel, S: SigmaPoints> pulp::WithSimd
-    for UpdateOp<'_, P, M, S>
-{
-    type Output = Result<Innovation, FilterError>;
-    #[inline(always)]
-    fn with_simd<V: pulp::Simd>(self, _simd: V) -> Self::Output {
-        self.ukf
-            .update_inner(self.measurement, self.t, self.z, self.present, self.r)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::{Covariance, Ukf, UkfOptions, finite, mirror_lower};
     use crate::{FnMeasurement, FnProcess, SigmaScheme};
     use faer::Mat;
 
-    /// The loops that [`crate::simd::dispatch`] compiles for the machine give the bits of the
+    /// The loops that [`crate::simd::run`] compiles for the machine give the bits of the
     /// baseline build: twenty steps of a nonlinear filter with an angle, bounds and a missing
     /// row, for every sigma-point shape and both forms, with the dispatch forced to the
     /// baseline and then left to detect the machine. (On a machine without AVX2 both runs take
