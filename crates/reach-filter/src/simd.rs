@@ -27,8 +27,9 @@ pub(crate) fn run<Op: pulp::WithSimd>(op: Op) -> Op::Output {
 /// `#[inline(always)]` function `body` on its arguments compiled for the machine.
 ///
 /// Why a macro: what is compiled for the wider set is only what is inlined into `pulp`'s
-/// `with_simd`. A closure there is not inlined (it stayed baseline code, measured), and the
-/// generic filter's whole predict inlined there was compiled again for every model type. So
+/// `with_simd`. A closure there was not inlined (its loop stayed baseline code, seen in a
+/// profile). The generic filter's whole predict and update inlined there were compiled again
+/// for every model type: a rebuild after a change in this crate took 67 s instead of 59 s. So
 /// each loop gets an operation type of its own, compiled twice (baseline and wide) in this
 /// crate, once. Every reference argument takes the one lifetime `'a`.
 macro_rules! wide_fn {
