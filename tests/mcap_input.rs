@@ -1163,34 +1163,14 @@ fn a_negative_time_or_a_jump_exits_2_naming_the_topic() {
 fn a_recording_of_an_empty_scenario_asks_for_config() {
     let dir = scratch("mcap-input-empty-scenario");
     let path = dir.join("empty-scenario.mcap");
-    let file = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
-    let mut w = mcap::Writer::new(file).unwrap();
-    let schema = w
-        .add_schema("reach.Measurements", "jsonschema", b"{}")
-        .unwrap();
-    let ch = w
-        .add_channel(schema, "/reach/measurements", "json", &BTreeMap::new())
-        .unwrap();
-    for k in 0..20u32 {
-        let t = f64::from(k) * 0.01;
-        let data =
-            serde_json::to_vec(&serde_json::json!({"t": t, "values": {"bend_1": 0.01}})).unwrap();
-        let ns = (t * 1e9).round() as u64;
-        let header = mcap::records::MessageHeader {
-            channel_id: ch,
-            sequence: k,
-            log_time: ns,
-            publish_time: ns,
-        };
-        w.write_to_known_channel(&header, &data).unwrap();
-    }
-    w.write_metadata(&mcap::records::Metadata {
-        name: "reach".into(),
-        metadata: BTreeMap::from([("scenario".to_string(), String::new())]),
-    })
-    .unwrap();
-    w.finish().unwrap();
-    drop(w);
+    write_recording(
+        &path,
+        (0..20).map(|k| {
+            let values = serde_json::Map::from_iter([("bend_1".to_string(), 0.01.into())]);
+            (f64::from(k) * 0.01, values)
+        }),
+        &[("scenario", "")],
+    );
     let out = dir.join("out");
     let o = replay(&path, None, &out, &[]);
     let e = String::from_utf8_lossy(&o.stderr);
@@ -1211,6 +1191,15 @@ fn write_measurement_messages(
     path: &Path,
     messages: impl Iterator<Item = (f64, serde_json::Map<String, serde_json::Value>)>,
 ) {
+    write_recording(path, messages, &[]);
+}
+
+/// [`write_measurement_messages`] with `reach` metadata entries (`scenario`, say) when given.
+fn write_recording(
+    path: &Path,
+    messages: impl Iterator<Item = (f64, serde_json::Map<String, serde_json::Value>)>,
+    metadata: &[(&str, &str)],
+) {
     let file = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
     let mut w = mcap::Writer::new(file).unwrap();
     let schema = w
@@ -1229,6 +1218,16 @@ fn write_measurement_messages(
             publish_time: ns,
         };
         w.write_to_known_channel(&header, &data).unwrap();
+    }
+    if !metadata.is_empty() {
+        w.write_metadata(&mcap::records::Metadata {
+            name: "reach".into(),
+            metadata: metadata
+                .iter()
+                .map(|(k, v)| ((*k).to_string(), (*v).to_string()))
+                .collect(),
+        })
+        .unwrap();
     }
     w.finish().unwrap();
 }
