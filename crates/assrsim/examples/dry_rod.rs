@@ -2,13 +2,19 @@
 //! (`benches/pyelastica/compare.sh`): prints one JSON line with the rod, the gait and the cost.
 //!
 //! ```text
-//! cargo run --release -p assrsim --example dry_rod -- <elements per segment> [lumped|corrected]
+//! cargo run --release -p assrsim --example dry_rod -- <elements per segment> [lumped|corrected] [explicit|implicit]
 //! ```
+//!
+//! `implicit` steps with [`ImplicitTrajectory`] (a few Bathe steps per output step, cost
+//! linear in the mesh) instead of the explicit reference.
 //!
 //! The cost is wall time per simulated second of a 30 s trajectory at the 0.01 s output step,
 //! repeated for at least 1 s of wall time (one run of a 10-element rod is too short to time).
 
-use assrsim::{CrossSection, EndMass, FishDesign, Gait, HydroParams, Model, ModelOptions, Stepper};
+use assrsim::{
+    CrossSection, EndMass, FishDesign, Gait, HydroParams, ImplicitTrajectory, Model, ModelOptions,
+    Stepper, TrajectorySettings,
+};
 use std::time::Instant;
 
 fn main() {
@@ -16,7 +22,9 @@ fn main() {
     let k: usize = match args.first().map(|a| a.parse()) {
         Some(Ok(k)) if k > 0 => k,
         _ => {
-            eprintln!("usage: dry_rod <elements per segment, >= 1> [lumped|corrected]");
+            eprintln!(
+                "usage: dry_rod <elements per segment, >= 1> [lumped|corrected] [explicit|implicit]"
+            );
             std::process::exit(2);
         }
     };
@@ -25,6 +33,14 @@ fn main() {
         Some("corrected") => EndMass::Corrected,
         Some(other) => {
             eprintln!("dry_rod: end mass must be lumped or corrected, not {other:?}");
+            std::process::exit(2);
+        }
+    };
+    let implicit = match args.get(2).map(String::as_str) {
+        None | Some("explicit") => false,
+        Some("implicit") => true,
+        Some(other) => {
+            eprintln!("dry_rod: the integrator must be explicit or implicit, not {other:?}");
             std::process::exit(2);
         }
     };
@@ -42,16 +58,28 @@ fn main() {
     let dt = 0.01;
     let steps = 3_000u32;
     let mut stepper = Stepper::new(&model, dt);
+    let mut trajectory = ImplicitTrajectory::new(&model, dt, TrajectorySettings::default());
     let (start, mut reps) = (Instant::now(), 0u32);
     let mut state = model.initial_state();
     while reps == 0 || start.elapsed().as_secs_f64() < 1.0 {
         state.clone_from(&model.initial_state());
         stepper.invalidate();
+        trajectory.invalidate();
         for s in 0..steps {
-            stepper.step(&model, &gait, &health, &mut state, f64::from(s) * dt);
+            let t = f64::from(s) * dt;
+            if implicit {
+                trajectory.step(&model, &gait, &health, &mut state, t);
+            } else {
+                stepper.step(&model, &gait, &health, &mut state, t);
+            }
         }
         reps += 1;
     }
+    let substeps = if implicit {
+        trajectory.substeps()
+    } else {
+        stepper.substeps()
+    };
     let wall = start.elapsed().as_secs_f64();
     let sim = f64::from(reps * steps) * dt;
     let f = model.natural_frequencies(false);
@@ -64,12 +92,13 @@ fn main() {
         _ => f64::NAN,
     };
     println!(
-        "{{\"elements\": {}, \"end_mass\": \"{end_mass:?}\", \"length_m\": {}, \"radius_m\": {}, \
+        "{{\"elements\": {}, \"end_mass\": \"{end_mass:?}\", \"integrator\": \"{}\", \"length_m\": {}, \"radius_m\": {}, \
          \"youngs_modulus_pa\": {}, \"density_kg_m3\": {}, \"structural_damping_s\": {}, \
          \"bending_hz\": [{}, {}, {}], \"substeps\": {}, \"ms_per_simulated_s\": {:.4}, \
          \"gait\": {{\"omega\": {}, \"c_a\": {}, \"c_o\": {}, \"ramp_s\": {}, \"amplitude\": {:?}, \
          \"phase\": {:?}, \"tau_offset\": {:?}}}, \"bends_at_30s_rad\": {:?}}}",
         model.n_elements(),
+        if implicit { "implicit" } else { "explicit" },
         design.length(),
         radius,
         seg.youngs_modulus,
@@ -78,7 +107,7 @@ fn main() {
         f[3],
         f[4],
         f[5],
-        stepper.substeps(),
+        substeps,
         1e3 * wall / sim,
         gait.omega,
         gait.c_a,

@@ -1,4 +1,5 @@
-//! An implicit one-step integrator for the filter model: Bathe's composite scheme (or the
+//! An implicit one-step integrator for the filter model (and, through
+//! [`crate::trajectory`], for a single trajectory): Bathe's composite scheme (or the
 //! trapezoidal rule) over the whole output step, solved by a fixed number of simplified Newton
 //! iterations with one iteration matrix that is built at a reference state and shared by every
 //! caller (`docs/design/model.md` section 4.4).
@@ -8,7 +9,7 @@
 //! excites. An L-stable implicit step takes the 0.01 s filter step whole and damps those modes,
 //! as the Kelvin–Voigt damping does physically. The sigma points of one filter step lie close to
 //! their mean, so one Jacobian at the mean serves all 2n + 1 of them: each point pays only
-//! force evaluations and a matrix-vector product per iteration.
+//! force evaluations and a banded solve per iteration.
 //!
 //! # Equations
 //! The model is `q'' = g(q, q', t) = M(q)^-1 F(q, q', t)`. Each implicit stage solves for its
@@ -40,12 +41,21 @@
 //!
 //! The Jacobians are forward differences of `g` at the reference state; the mesh couples only
 //! neighbouring bodies, so three colours of bodies (3 × 3 = 9 directions each for q and q')
-//! recover them exactly as a dense difference would, in 19 force evaluations.
+//! recover them exactly as a dense difference would, in 19 force evaluations. `S` lives on that
+//! band and is factored by faer's sparse LU, so a refresh and a solve are linear in the mesh.
+//!
+//! Newton starts from the stage's equation linearised about its start (the step's start for
+//! the first stage, the first stage's end for the second), `S a = g_r + G_q (q_p - q_r) +
+//! G_v (v_p - v_r)`, which settles the stiff modes before the first force evaluation (see
+//! [`ImplicitStepper`]'s `linear_guess`).
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::linalg::lu::partial_pivoting::{factor, inverse};
-use faer::linalg::matmul::matmul;
-use faer::{Accum, Mat, Par};
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::linalg::lu::{
+    LuRef, LuSymbolicParams, NumericLu, SymbolicLu, factorize_symbolic_lu,
+};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, Mat, Par};
 
 use crate::gait::{Gait, GaitFactors};
 use crate::model::{Model, State, Workspace};
@@ -156,20 +166,31 @@ fn stage_weight(scheme: Scheme, h: f64) -> f64 {
     }
 }
 
-/// The inverse iteration matrix `S^-1` of a scheme at a reference state, with the scratch that
-/// rebuilds it. One per filter; [`IterationMatrix::refresh`] once per step, then shared
-/// read-only by every [`ImplicitStepper`].
+/// The iteration matrix `S` of a scheme at a reference state, factored, with the scratch that
+/// rebuilds it. One per filter (or per trajectory); [`IterationMatrix::refresh`] once per step
+/// (or every few steps), then shared read-only by every [`ImplicitStepper`].
+///
+/// Why sparse: the mesh couples only neighbouring bodies, so `S` is banded (3 unknowns per
+/// body, each column reaches its own body and the two beside it). faer's sparse LU factors it
+/// and solves with it in time linear in the mesh; a dense LU and inverse cost `n^3` per refresh
+/// and `n^2` per iteration, which at 40 elements cost more than all the force evaluations
+/// (`docs/results/perf.md`, lever 8).
 pub struct IterationMatrix {
     scheme: Scheme,
     dt: f64,
     n: usize,
-    inv: Mat<f64>,
-    gq: Mat<f64>,
-    gv: Mat<f64>,
-    lu: Mat<f64>,
-    perm: Vec<usize>,
-    perm_inv: Vec<usize>,
+    band: Band,
+    /// `G_q`, `G_v` and `S` as the values of `band`'s pattern.
+    gq: Vec<f64>,
+    gv: Vec<f64>,
+    s: Vec<f64>,
+    symbolic: SymbolicLu<usize>,
+    /// The factors in use, and the spare that a refresh factors into: a failed refresh leaves
+    /// the previous factors in place.
+    numeric: NumericLu<usize, f64>,
+    spare: NumericLu<usize, f64>,
     mem: MemBuffer,
+    probe: Mat<f64>,
     ws: Workspace,
     law: GaitFactors,
     q: Vec<f64>,
@@ -178,6 +199,49 @@ pub struct IterationMatrix {
     g1: Vec<f64>,
     body_of_dof: Vec<usize>,
     refreshes: u64,
+}
+
+/// The column-compressed pattern of a matrix over 3-unknown bodies in which each body meets
+/// only its neighbours: column `j` holds rows `first[j]..first[j] + count`, contiguous.
+#[derive(Debug, Clone)]
+struct Band {
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+}
+
+impl Band {
+    fn new(n: usize) -> Band {
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::new();
+        col_ptr.push(0);
+        for col in 0..n {
+            row_idx.extend(Self::rows(n, col));
+            col_ptr.push(row_idx.len());
+        }
+        Band { col_ptr, row_idx }
+    }
+
+    /// The rows that column `col` reaches: its body's and its neighbours'.
+    fn rows(n: usize, col: usize) -> std::ops::Range<usize> {
+        let b = col / 3;
+        3 * b.saturating_sub(1)..(3 * (b + 2)).min(n)
+    }
+
+    /// The position of entry `(row, col)` in the values, if it is in the pattern.
+    #[cfg(test)]
+    fn at(&self, n: usize, row: usize, col: usize) -> Option<usize> {
+        let r = Self::rows(n, col);
+        r.contains(&row)
+            .then(|| self.col_ptr[col] + (row - r.start))
+    }
+
+    fn symbolic(&self, n: usize) -> SymbolicSparseColMatRef<'_, usize> {
+        SymbolicSparseColMatRef::new_checked(n, n, &self.col_ptr, None, &self.row_idx)
+    }
+
+    fn nnz(&self) -> usize {
+        self.row_idx.len()
+    }
 }
 
 impl std::fmt::Debug for IterationMatrix {
@@ -197,13 +261,15 @@ impl Clone for IterationMatrix {
             scheme: self.scheme,
             dt: self.dt,
             n: self.n,
-            inv: self.inv.clone(),
+            band: self.band.clone(),
             gq: self.gq.clone(),
             gv: self.gv.clone(),
-            lu: self.lu.clone(),
-            perm: self.perm.clone(),
-            perm_inv: self.perm_inv.clone(),
-            mem: MemBuffer::new(Self::scratch(self.n)),
+            s: self.s.clone(),
+            symbolic: self.symbolic.clone(),
+            numeric: self.numeric.clone(),
+            spare: self.spare.clone(),
+            mem: MemBuffer::new(Self::scratch(&self.symbolic)),
+            probe: self.probe.clone(),
             ws: self.ws.clone(),
             law: self.law.clone(),
             q: self.q.clone(),
@@ -220,6 +286,20 @@ impl Clone for IterationMatrix {
 /// order one (m, rad, m/s, rad/s). Units: as the state entry.
 const FD_STEP: f64 = 1e-7;
 
+/// The symbolic LU of the band pattern. Simplicial: at a few hundred unknowns with a band of
+/// 6 on each side, supernodes would be 3 wide and their bookkeeping would cost more than the
+/// arithmetic.
+fn band_symbolic(band: &Band, n: usize) -> SymbolicLu<usize> {
+    factorize_symbolic_lu(
+        band.symbolic(n),
+        LuSymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
+            ..Default::default()
+        },
+    )
+    .expect("the symbolic LU of a band of a few hundred unknowns fits in memory")
+}
+
 impl IterationMatrix {
     /// The matrix for `model`, output step `dt` (s) and `scheme`, built at the model's initial
     /// state with every health at 1 (call [`IterationMatrix::refresh`] at the state to step
@@ -227,17 +307,22 @@ impl IterationMatrix {
     pub fn new(model: &Model, dt: f64, scheme: Scheme) -> IterationMatrix {
         let n = model.n_dof();
         let body_of_dof = (0..n).map(|d| d / 3).collect();
+        let band = Band::new(n);
+        let symbolic = band_symbolic(&band, n);
+        let nnz = band.nnz();
         let mut m = IterationMatrix {
             scheme,
             dt,
             n,
-            inv: Mat::zeros(n, n),
-            gq: Mat::zeros(n, n),
-            gv: Mat::zeros(n, n),
-            lu: Mat::zeros(n, n),
-            perm: vec![0; n],
-            perm_inv: vec![0; n],
-            mem: MemBuffer::new(Self::scratch(n)),
+            band,
+            gq: vec![0.0; nnz],
+            gv: vec![0.0; nnz],
+            s: vec![0.0; nnz],
+            mem: MemBuffer::new(Self::scratch(&symbolic)),
+            symbolic,
+            numeric: NumericLu::new(),
+            spare: NumericLu::new(),
+            probe: Mat::zeros(n, 1),
             ws: Workspace::new(model),
             law: GaitFactors::new(model.n_actuators()),
             q: vec![0.0; n],
@@ -250,15 +335,58 @@ impl IterationMatrix {
         let st = model.initial_state();
         let health = vec![1.0; model.n_actuators()];
         let gait = Gait::paper_default(model.n_actuators());
+        m.reserve_fill();
         // At rest S is the identity plus a positive stiffness term: invertible; a failure here
         // would show again at the first refresh, which the caller checks.
         let _ = m.refresh(model, &gait, &health, &st, 0.0);
+        m.refreshes = 0;
         m
     }
 
-    fn scratch(n: usize) -> StackReq {
-        factor::lu_in_place_scratch::<usize, f64>(n, n, Par::Seq, Default::default())
-            .or(inverse::inverse_scratch::<usize, f64>(n, Par::Seq))
+    /// Sizes both factor buffers for the fill of partial pivoting anywhere on the band.
+    ///
+    /// Why: faer grows the factors' storage as the fill requires, and the fill depends on the
+    /// pivots, which change with the state; a refresh at a new kind of state would then
+    /// allocate (the counting-allocator test saw it, with random entries alone as the warm-up).
+    /// Factoring matrices of the band's pattern whose pivots fall on the last row of each
+    /// column, on the first, and anywhere (random entries) reaches the band's largest fill
+    /// first; a later growth, if any, reallocates with room to spare.
+    fn reserve_fill(&mut self) {
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let n = self.n;
+        // the bottom row of every column, then the top, then random magnitudes
+        for kind in 0..6 {
+            for col in 0..n {
+                let at = self.band.col_ptr[col];
+                for (k, row) in Band::rows(n, col).enumerate() {
+                    seed ^= seed << 13;
+                    seed ^= seed >> 7;
+                    seed ^= seed << 17;
+                    let r = (seed >> 11) as f64 / (1u64 << 53) as f64 + 0.5;
+                    self.s[at + k] = match kind {
+                        0 => 1.0 + row as f64,
+                        1 => 1.0 + (n - row) as f64,
+                        _ => r,
+                    };
+                }
+            }
+            for buf in [&mut self.spare, &mut self.numeric] {
+                let a = SparseColMatRef::new(self.band.symbolic(n), &self.s);
+                let _ = self.symbolic.factorize_numeric_lu(
+                    buf,
+                    a,
+                    Par::Seq,
+                    MemStack::new(&mut self.mem),
+                    Default::default(),
+                );
+            }
+        }
+    }
+
+    fn scratch(symbolic: &SymbolicLu<usize>) -> StackReq {
+        symbolic
+            .factorize_numeric_lu_scratch::<f64>(Par::Seq, Default::default())
+            .or(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq))
     }
 
     /// The scheme.
@@ -274,8 +402,38 @@ impl IterationMatrix {
         self.refreshes
     }
 
-    /// Rebuilds the Jacobians at `(state, t)` with torques `health * gait.torque(t)`, and `S^-1`
-    /// from them: 19 force evaluations, one LU and one inverse. Does not allocate.
+    /// Overwrites `rhs` (one column of `n`) with `S^-1 rhs`. Does not allocate.
+    fn solve_in_place(&self, rhs: faer::MatMut<'_, f64>, stack: &mut MemStack) {
+        LuRef::new_unchecked(&self.symbolic, &self.numeric).solve_in_place_with_conj(
+            Conj::No,
+            rhs,
+            Par::Seq,
+            stack,
+        );
+    }
+
+    /// Adds `G_q dq + G_v dv` to `out` (one column of `n`), over the band only.
+    fn apply_jacobians(&self, dq: &[f64], dv: &[f64], mut out: faer::MatMut<'_, f64>) {
+        for col in 0..self.n {
+            let at = self.band.col_ptr[col];
+            let (xq, xv) = (dq[col], dv[col]);
+            for (k, row) in Band::rows(self.n, col).enumerate() {
+                out[(row, 0)] += self.gq[at + k] * xq + self.gv[at + k] * xv;
+            }
+        }
+    }
+
+    /// `(G_q, G_v)[which]` at `(row, col)` (zero outside the band). Units: 1/s² or 1/s.
+    #[cfg(test)]
+    fn jacobian(&self, which: usize, row: usize, col: usize) -> f64 {
+        let g = if which == 0 { &self.gq } else { &self.gv };
+        self.band.at(self.n, row, col).map_or(0.0, |k| g[k])
+    }
+
+    /// Rebuilds the Jacobians at `(state, t)` with torques `health * gait.torque(t)`, and
+    /// factors `S` from them: 19 force evaluations and one sparse LU, in time linear in the
+    /// mesh. On error the previous factors stay. Does not allocate once both factor buffers
+    /// have seen the fill of the states being stepped.
     pub fn refresh(
         &mut self,
         model: &Model,
@@ -324,41 +482,49 @@ impl IterationMatrix {
                     }
                     // col's body and its neighbours are the only rows it reaches, and the only
                     // perturbed body those rows see (the rest of the column stays zero)
-                    let bc = self.body_of_dof[col];
-                    let rows = 3 * bc.saturating_sub(1)..(3 * (bc + 2)).min(n);
-                    for row in rows {
-                        g[(row, col)] = (self.g1[row] - self.g0[row]) / FD_STEP;
+                    let rows = Band::rows(n, col);
+                    let at = self.band.col_ptr[col];
+                    for (k, row) in rows.enumerate() {
+                        g[at + k] = (self.g1[row] - self.g0[row]) / FD_STEP;
                     }
                 }
             }
         }
         let gam = stage_weight(self.scheme, self.dt);
         let b = gam * gam;
-        for j in 0..n {
-            for i in 0..n {
-                let id = if i == j { 1.0 } else { 0.0 };
-                self.lu[(i, j)] = id - b * self.gq[(i, j)] - gam * self.gv[(i, j)];
+        for col in 0..n {
+            let at = self.band.col_ptr[col];
+            for (k, row) in Band::rows(n, col).enumerate() {
+                let id = if row == col { 1.0 } else { 0.0 };
+                self.s[at + k] = id - b * self.gq[at + k] - gam * self.gv[at + k];
             }
         }
-        if self.lu.as_ref().has_nan() || !self.lu.as_ref().is_all_finite() {
+        if self.s.iter().any(|x| !x.is_finite()) {
             return Err(ImplicitError::NonFinite { stage: 0 });
         }
         let stack = MemStack::new(&mut self.mem);
-        let (_, perm) = factor::lu_in_place(
-            self.lu.as_mut(),
-            &mut self.perm,
-            &mut self.perm_inv,
-            Par::Seq,
-            stack,
-            Default::default(),
-        );
-        // The factors share one matrix: L below the diagonal (unit diagonal implied), U on and
-        // above it; each inverse routine reads only its own triangle.
-        let lu = self.lu.as_ref();
-        if (0..n).any(|i| !(lu[(i, i)].is_finite() && lu[(i, i)] != 0.0)) {
+        let a = SparseColMatRef::new(self.band.symbolic(n), &self.s);
+        if self
+            .symbolic
+            .factorize_numeric_lu(&mut self.spare, a, Par::Seq, stack, Default::default())
+            .is_err()
+        {
             return Err(ImplicitError::Singular);
         }
-        inverse::inverse(self.inv.as_mut(), lu, lu, perm, Par::Seq, stack);
+        // A pivot that is tiny but not zero passes the factorisation; one solve shows it.
+        for k in 0..n {
+            self.probe[(k, 0)] = 1.0;
+        }
+        LuRef::new_unchecked(&self.symbolic, &self.spare).solve_in_place_with_conj(
+            Conj::No,
+            self.probe.as_mut(),
+            Par::Seq,
+            MemStack::new(&mut self.mem),
+        );
+        if !self.probe.as_ref().is_all_finite() {
+            return Err(ImplicitError::Singular);
+        }
+        std::mem::swap(&mut self.numeric, &mut self.spare);
         Ok(())
     }
 }
@@ -372,13 +538,41 @@ pub struct ImplicitStepper {
     a0: Vec<f64>,
     a: Vec<f64>,
     g: Vec<f64>,
-    r: Mat<f64>,
     da: Mat<f64>,
     qp: Vec<f64>,
     vp: Vec<f64>,
     qs: Vec<f64>,
     vs: Vec<f64>,
+    /// The solve's scratch (its size depends only on the mesh).
+    scratch: Scratch,
     counters: ImplicitCounters,
+}
+
+/// faer's scratch memory with the size it was made for, so that a clone gets its own.
+struct Scratch {
+    req: StackReq,
+    mem: MemBuffer,
+}
+
+impl Scratch {
+    fn new(req: StackReq) -> Scratch {
+        Scratch {
+            req,
+            mem: MemBuffer::new(req),
+        }
+    }
+}
+
+impl Clone for Scratch {
+    fn clone(&self) -> Self {
+        Scratch::new(self.req)
+    }
+}
+
+impl std::fmt::Debug for Scratch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Scratch({:?})", self.req)
+    }
 }
 
 impl ImplicitStepper {
@@ -390,6 +584,7 @@ impl ImplicitStepper {
             iterations: settings.iterations.max(1),
             ..settings
         };
+        let req = band_symbolic(&Band::new(n), n).solve_in_place_scratch::<f64>(1, Par::Seq);
         ImplicitStepper {
             settings,
             ws: Workspace::new(model),
@@ -397,12 +592,12 @@ impl ImplicitStepper {
             a0: z.clone(),
             a: z.clone(),
             g: z.clone(),
-            r: Mat::zeros(n, 1),
             da: Mat::zeros(n, 1),
             qp: z.clone(),
             vp: z.clone(),
             qs: z.clone(),
             vs: z,
+            scratch: Scratch::new(req),
             counters: ImplicitCounters::default(),
         }
     }
@@ -459,7 +654,12 @@ impl ImplicitStepper {
             self.qp[k] = q0[k] + h1 * v0[k] + gam * gam * self.a0[k];
             self.vp[k] = v0[k] + gam * self.a0[k];
         }
-        self.a.copy_from_slice(&self.a0);
+        // the guess: the stage's equation linearised about the start, (q_0, v_0, a_0)
+        for k in 0..n {
+            self.qs[k] = self.qp[k] - q0[k];
+            self.vs[k] = self.vp[k] - v0[k];
+        }
+        self.linear_guess(matrix, true);
         self.solve_stage(model, gait, health, t + h1, 0, gam, matrix)?;
         if matrix.scheme == Scheme::Bathe {
             // second stage: the backward difference through t, t + γh, t + h, with
@@ -467,8 +667,8 @@ impl ImplicitStepper {
             let g = BATHE_SPLIT;
             let c1 = (1.0 - g) / (g * h);
             let c2 = -1.0 / ((1.0 - g) * g * h);
-            // the guess extrapolates the acceleration linearly from t and t + γh to t + h
-            let ex = (1.0 - g) / g;
+            // the guess: the stage's equation linearised about the first stage's end,
+            // (q_γ, v_γ, a_γ)
             for k in 0..n {
                 let ag = self.a[k];
                 let qg = self.qp[k] + gam * gam * ag;
@@ -476,8 +676,10 @@ impl ImplicitStepper {
                 let vp = -gam * (c1 * v0[k] + c2 * vg);
                 self.vp[k] = vp;
                 self.qp[k] = gam * (vp - c1 * q0[k] - c2 * qg);
-                self.a[k] = ag + ex * (ag - self.a0[k]);
+                self.qs[k] = self.qp[k] - qg;
+                self.vs[k] = vp - vg;
             }
+            self.linear_guess(matrix, false);
             self.solve_stage(model, gait, health, t + h, 1, gam, matrix)?;
         }
         for k in 0..n {
@@ -485,6 +687,30 @@ impl ImplicitStepper {
             state.v[k] = self.vp[k] + gam * self.a[k];
         }
         Ok(())
+    }
+
+    /// Sets `self.a` to the solution of the stage equation linearised about a reference point
+    /// `(q_r, v_r)` where `g` is `g_r` (`a_0` for the first stage, else the last answer in
+    /// `self.a`): `S a = g_r + G_q (q_p - q_r) + G_v (v_p - v_r)`, with `q_p - q_r` and
+    /// `v_p - v_r` in `qs` and `vs`.
+    ///
+    /// Why: the predictor `q_p` carries `Γ² a_0`, and in a stiff mode `a_0` is `ω²` times the
+    /// mode's amplitude, so starting Newton from `a = a_0` puts the first iterate
+    /// `(Γω)²` amplitudes away, where the co-rotational forces are far from the Jacobian's
+    /// (measured: at 80 elements, `(Γω)² ≈ 300` and the iteration diverged within 0.2 s). The
+    /// linear answer already settles the stiff modes, so the iterations only correct the
+    /// nonlinearity of the swimming ones. It costs sparse products and a solve, no force
+    /// evaluation.
+    fn linear_guess(&mut self, matrix: &IterationMatrix, first: bool) {
+        let n = self.a.len();
+        for k in 0..n {
+            self.da[(k, 0)] = if first { self.a0[k] } else { self.a[k] };
+        }
+        matrix.apply_jacobians(&self.qs, &self.vs, self.da.as_mut());
+        matrix.solve_in_place(self.da.as_mut(), MemStack::new(&mut self.scratch.mem));
+        for k in 0..n {
+            self.a[k] = self.da[(k, 0)];
+        }
     }
 
     /// `settings.iterations` simplified Newton iterations for one stage from the guess in
@@ -511,16 +737,9 @@ impl ImplicitStepper {
             }
             self.ws.accel(model, &self.qs, &self.vs, &mut self.g);
             for k in 0..n {
-                self.r[(k, 0)] = self.a[k] - self.g[k];
+                self.da[(k, 0)] = self.a[k] - self.g[k];
             }
-            matmul(
-                self.da.as_mut(),
-                Accum::Replace,
-                matrix.inv.as_ref(),
-                self.r.as_ref(),
-                1.0,
-                Par::Seq,
-            );
+            matrix.solve_in_place(self.da.as_mut(), MemStack::new(&mut self.scratch.mem));
             last = 0.0;
             for k in 0..n {
                 let d = self.da[(k, 0)];
@@ -612,10 +831,9 @@ mod tests {
                         v[j] += FD_STEP;
                     }
                     ws.accel(&model, &q, &v, &mut g1);
-                    let g = if which == 0 { &m.gq } else { &m.gv };
                     for i in 0..n {
                         let d = (g1[i] - g0[i]) / FD_STEP;
-                        worst = worst.max((d - g[(i, j)]).abs());
+                        worst = worst.max((d - m.jacobian(which, i, j)).abs());
                         scale = scale.max(d.abs());
                     }
                 }

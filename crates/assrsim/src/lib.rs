@@ -26,6 +26,9 @@
 //! * [`implicit`]: for the filter model, Bathe's L-stable implicit step (or the trapezoidal
 //!   rule) over the whole output step, with one iteration matrix shared by many callers
 //!   ([`IterationMatrix`], [`ImplicitStepper`]).
+//! * [`trajectory`]: one trajectory (a truth, a dry rod) by a few implicit steps per output
+//!   step, chosen from the model's third bending frequency, at a cost linear in the mesh
+//!   ([`ImplicitTrajectory`]); an option, the explicit stepper stays the reference.
 //! * [`batch`]: four states in SIMD lanes ([`BatchStepper`], over the [`lanes`] kernels), to
 //!   the bit of [`Stepper::step`], for a filter's sigma points.
 //! * Kernel: one `atan2` per flexible element (chord angle) and series sin/cos of the small
@@ -61,6 +64,7 @@ pub mod model;
 pub mod num;
 pub mod sensors;
 pub mod stepper;
+pub mod trajectory;
 
 pub use batch::{BatchCounters, BatchStepper};
 pub use design::{
@@ -82,6 +86,7 @@ pub use model::{
 pub use num::Num;
 pub use sensors::{Sensor, SensorKind, SensorNoise};
 pub use stepper::{StepCounters, Stepper};
+pub use trajectory::{ImplicitTrajectory, TrajectoryCounters, TrajectorySettings};
 
 /// Diagnostics are methods on [`Model`] taking a [`State`]; this module re-exports them as
 /// free functions for callers that prefer that style.

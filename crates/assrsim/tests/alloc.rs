@@ -1,14 +1,15 @@
 //! After construction, `Stepper::step` (lumped and corrected end masses), `BatchStepper`'s
-//! load, step, store and accelerations, `ModalAnalysis::compute`, `IterationMatrix::refresh` and
-//! `ImplicitStepper::step` allocate nothing. This
+//! load, step, store and accelerations, `ModalAnalysis::compute`, `IterationMatrix::refresh`,
+//! `ImplicitStepper::step` and `ImplicitTrajectory::step` allocate nothing. This
 //! binary installs a counting global allocator, so it holds only this test.
 #[path = "../../../tests/support/counting_alloc.rs"]
 mod counting_alloc;
 use counting_alloc::{assert_counting, counted};
 
 use assrsim::{
-    BatchStepper, EndMass, FishDesign, Gait, ImplicitSettings, ImplicitStepper, IterationMatrix,
-    LANES, ModalAnalysis, Model, ModelOptions, Scheme, Stepper,
+    BatchStepper, EndMass, FishDesign, Gait, ImplicitSettings, ImplicitStepper, ImplicitTrajectory,
+    IterationMatrix, LANES, ModalAnalysis, Model, ModelOptions, Scheme, Stepper,
+    TrajectorySettings,
 };
 
 #[test]
@@ -78,5 +79,15 @@ fn step_and_modal_analysis_allocate_nothing() {
             }
         });
         assert_eq!(c, 0, "{preset}: the implicit step allocated {c} times");
+        let mut tr = ImplicitTrajectory::new(&model, 0.01, TrajectorySettings::default());
+        let c = counted(|| {
+            for i in 30..40 {
+                tr.step(&model, &gait, &health, &mut st, 0.01 * i as f64);
+            }
+        });
+        assert_eq!(
+            c, 0,
+            "{preset}: the implicit trajectory allocated {c} times"
+        );
     }
 }

@@ -12,3 +12,4 @@ mod implicit;
 mod labfish;
 mod spec_reference;
 mod structure;
+mod trajectory;

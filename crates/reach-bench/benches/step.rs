@@ -3,6 +3,8 @@
 //! cost of the dry 1 m rod (issue 14, goal 5) at 10, 20 and 40 elements with the lumped and the
 //! corrected end mass: the first three bending frequencies' error against the continuum limit
 //! next to the on-CPU cost per simulated second.
+//! Then goal 2: the dry rod at 10 to 80 elements by the explicit stepper and by the implicit
+//! trajectory (lever 8), cost per simulated second side by side and the 40 / 20 ratio.
 //! Then issue 14's lever 2: [`BatchStepper`] (four sigma points in SIMD lanes) against four
 //! scalar steps from fresh accelerations, as the filter propagates its points, at 1, 2 and 4
 //! elements per segment: on-CPU time per state-step and the ratio, in one run.
@@ -11,7 +13,8 @@
 use std::hint::black_box;
 
 use assrsim::{
-    BatchStepper, EndMass, FishDesign, Gait, HydroParams, LANES, Model, ModelOptions, Stepper,
+    BatchStepper, EndMass, FishDesign, Gait, HydroParams, ImplicitTrajectory, LANES, Model,
+    ModelOptions, Stepper, TrajectorySettings,
 };
 use criterion::{Criterion, criterion_group, criterion_main};
 
@@ -158,6 +161,79 @@ fn accuracy_per_cost() {
     }
 }
 
+/// Goal 2's table: the dry rod (lumped ends, linear gait) at 10, 20, 40 and 80 elements, by
+/// the explicit reference and by the implicit trajectory: on-CPU ms per simulated second, steps
+/// per 0.01 s, the cost at 40 elements over the cost at 20, and how far the implicit bends are
+/// from the explicit ones (RMS difference over their RMS, 10 s).
+fn linear_in_the_mesh() {
+    let mut cost = [[0.0f64; 4]; 2];
+    for (ki, k) in [2usize, 4, 8, 16].into_iter().enumerate() {
+        let m = dry_rod(k, EndMass::Lumped);
+        let gait = Gait::preset("linear", m.design()).expect("gait");
+        let health = vec![1.0; m.n_actuators()];
+        let mut explicit = Stepper::new(&m, 0.01);
+        let mut implicit = ImplicitTrajectory::new(&m, 0.01, TrajectorySettings::default());
+        let mut bends = [Vec::new(), Vec::new()];
+        for (which, out) in bends.iter_mut().enumerate() {
+            let mut st = m.initial_state();
+            // the 80-element explicit rod costs about 0.4 s per simulated s: 3 s of it
+            let n = if k == 16 { 300u32 } else { 3_000 };
+            let (cpu0, w0) = (on_cpu_ns(), std::time::Instant::now());
+            let mut reps = 0u32;
+            while reps == 0 || w0.elapsed().as_secs_f64() < 1.0 {
+                st = m.initial_state();
+                explicit.invalidate();
+                implicit.invalidate();
+                out.clear();
+                for s in 0..n {
+                    let t = f64::from(s) * 0.01;
+                    if which == 0 {
+                        explicit.step(&m, &gait, &health, &mut st, t);
+                    } else {
+                        implicit.step(&m, &gait, &health, &mut st, t);
+                    }
+                    if s < 1_000 {
+                        out.extend((0..m.n_actuators()).map(|a| m.bend(&st, a)));
+                    }
+                }
+                reps += 1;
+            }
+            let wall = w0.elapsed().as_secs_f64();
+            let cpu = match (cpu0, on_cpu_ns()) {
+                (Some(x), Some(y)) => (y - x) as f64 * 1e-9,
+                _ => wall,
+            };
+            cost[which][ki] = 1e3 * cpu / (f64::from(reps * n) * 0.01);
+            black_box(st.q[0]);
+        }
+        let (mut d2, mut r2) = (0.0, 0.0);
+        for (x, r) in bends[1].iter().zip(&bends[0]) {
+            d2 += (x - r) * (x - r);
+            r2 += r * r;
+        }
+        eprintln!(
+            "linear in the mesh, dry rod {:>2} el: explicit {:>3} sub-steps {:>8.3} ms on-CPU per \
+             simulated s; implicit {} steps {:>7.3} ms (explicit/implicit {:.2}); implicit \
+             bends {:.2e} from explicit",
+            m.n_elements(),
+            explicit.substeps(),
+            cost[0][ki],
+            implicit.substeps(),
+            cost[1][ki],
+            cost[0][ki] / cost[1][ki],
+            (d2 / r2).sqrt()
+        );
+    }
+    eprintln!(
+        "linear in the mesh: cost at 40 el / cost at 20 el: explicit {:.2}, implicit {:.2} \
+         (goal <= 2.5); 80 / 40: explicit {:.2}, implicit {:.2}",
+        cost[0][2] / cost[0][1],
+        cost[1][2] / cost[1][1],
+        cost[0][3] / cost[0][2],
+        cost[1][3] / cost[1][2]
+    );
+}
+
 /// On-CPU µs per state-step of the scalar stepper and of the batch, `k` elements per segment.
 fn batch_vs_scalar(k: usize, end_mass: EndMass) {
     let design = FishDesign::preset("paper-sim-5")
@@ -224,6 +300,7 @@ fn on_cpu_ns() -> Option<u64> {
 
 fn benches(c: &mut Criterion) {
     accuracy_per_cost();
+    linear_in_the_mesh();
     for (k, end) in [
         (1, EndMass::Lumped),
         (2, EndMass::Corrected),
