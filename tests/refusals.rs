@@ -985,7 +985,7 @@ fn an_imu_filter_model_given_one_element_per_segment_is_warned_about() {
         .output()
         .unwrap();
     let tuned = reach()
-        .args(["tune", "--iterations", "1", "--target", "0", "--config"])
+        .args(["tune", "--iterations", "1", "--target", "0.01", "--config"])
         .arg(&config)
         .arg("--out")
         .arg(dir.join("tuned.toml"))
@@ -2014,7 +2014,7 @@ fn out_of_range_values_are_named_in_exponent_form_across_inputs() {
         (
             "tune",
             &tuned,
-            "--target: must lie in [0, 1] (a consistent fraction), got 1e300",
+            "--target: must lie in (0, 1] (a consistent fraction; 0 is reached by any run), got 1e300",
         ),
         (
             "generate-trial",

@@ -97,7 +97,7 @@ fn tuned_file_carries_the_scaled_q_and_reproduces_the_fraction() {
     assert_eq!(text.matches("e-7 ").count(), 1, "{text}");
     assert_eq!(text.matches("= 1e-5 ").count(), 1, "{text}");
     assert_eq!(text.matches("= 3e-4 ").count(), 1, "{text}");
-    let (out, tuned, report) = run_tune(&dir, &text, &["--iterations", "3", "--target", "0"]);
+    let (out, tuned, report) = run_tune(&dir, &text, &["--iterations", "3", "--target", "0.01"]);
     assert!(out.status.success(), "tune failed: {}", stderr(&out));
     let table = String::from_utf8_lossy(&out.stdout);
     assert!(
@@ -155,7 +155,7 @@ fn tune_r_writes_the_scaled_filter_covariance() {
     let (out, tuned, report) = run_tune(
         &dir,
         &text,
-        &["--tune-r", "--iterations", "3", "--target", "0"],
+        &["--tune-r", "--iterations", "3", "--target", "0.01"],
     );
     assert!(out.status.success(), "tune failed: {}", stderr(&out));
     let (json_text, json) = report_json(&report);
@@ -197,7 +197,7 @@ fn tune_r_writes_the_scaled_filter_covariance() {
     );
 }
 
-/// A target outside [0, 1] is bad input (exit 2, naming --target); so are zero iterations.
+/// A target above 1 is bad input (exit 2, naming --target); so are zero iterations.
 /// An unreachable target exits 1 saying so, and the tuned file is still written and resolves.
 /// Unreachable: a 1 s run whose filter R is 100x the true noise, so every windowed NIS lies
 /// below its lower bound (conservative) and the fraction is 0 at the one point tried. (A
@@ -242,6 +242,34 @@ fn the_target_is_checked_and_enforced() {
     assert!(err.contains("target 95 % was not reached"), "{err}");
 }
 
+/// A target the consistent fraction cannot meaningfully be held to is bad input before any
+/// run: 0 (and -0) is reached by every run, so the exit status would say nothing; below 0,
+/// above 1 and NaN are no fraction. Each exits 2 naming --target and the range, and writes
+/// nothing.
+#[test]
+fn a_target_outside_zero_to_one_is_refused_before_any_run() {
+    let dir = scratch("target-range");
+    let text = short_scenario();
+    for bad in ["0", "-0", "-0.5", "1.5", "NaN", "inf", "-inf"] {
+        let (out, tuned, report) = run_tune(
+            &dir,
+            &text,
+            &["--iterations", "1", &format!("--target={bad}")],
+        );
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "--target {bad}: {err}");
+        assert!(
+            err.contains("--target") && err.contains("(0, 1]"),
+            "--target {bad}: {err}"
+        );
+        assert!(!err.contains("panicked"), "--target {bad}: {err}");
+        assert!(
+            !tuned.exists() && !report.exists(),
+            "--target {bad} wrote output"
+        );
+    }
+}
+
 /// `--blocks`: the joint search keeps only changes that raise the consistent fraction without a
 /// worse rating, its tuned file carries the block factors and reproduces the reported
 /// fraction; `--derive --iterations 0` writes the derived noise (bend sensors: their model
@@ -253,7 +281,7 @@ fn block_search_and_derived_noise() {
     let (out, tuned, report) = run_tune(
         &dir,
         &text,
-        &["--blocks", "--iterations", "1", "--target", "0"],
+        &["--blocks", "--iterations", "1", "--target", "0.01"],
     );
     assert!(out.status.success(), "tune failed: {}", stderr(&out));
     let (json_text, json) = report_json(&report);
@@ -281,7 +309,7 @@ fn block_search_and_derived_noise() {
     let (out, tuned, report) = run_tune(
         &dir,
         &text,
-        &["--derive", "--iterations", "0", "--target", "0"],
+        &["--derive", "--iterations", "0", "--target", "0.01"],
     );
     assert!(out.status.success(), "tune failed: {}", stderr(&out));
     let (_, json) = report_json(&report);

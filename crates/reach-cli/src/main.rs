@@ -89,8 +89,8 @@ enum Command {
         /// about 58 a step only repeats a point already run).
         #[arg(long, default_value_t = 8)]
         iterations: usize,
-        /// Consistent-fraction target in [0, 1]; default: 1 - alpha of the scenario's
-        /// [consistency].
+        /// Consistent-fraction target in (0, 1] (0 is reached by any run and is refused);
+        /// default: 1 - alpha of the scenario's [consistency].
         #[arg(long)]
         target: Option<f64>,
         /// Write the tuned scenario (TOML) to this file: the input scenario with the tuned
@@ -960,11 +960,13 @@ fn tune_cmd(
             max = tune::MAX_ITERATIONS
         )));
     }
+    // A fraction of at least 0 is reached by every run, so `--target 0` made the exit status
+    // say nothing while reading like a real threshold.
     if let Some(t) = target
-        && !(0.0..=1.0).contains(&t)
+        && !(t > 0.0 && t <= 1.0)
     {
         return Err(bad_input(anyhow::anyhow!(
-            "--target: must lie in [0, 1] (a consistent fraction), got {}",
+            "--target: must lie in (0, 1] (a consistent fraction; 0 is reached by any run), got {}",
             reach::error::Num(t)
         )));
     }
