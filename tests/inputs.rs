@@ -503,6 +503,109 @@ fn sample_period_mismatch_exits_2_in_replay_and_stream() {
     }
 }
 
+/// The log with its times scaled by `rate` and each stamp moved by up to `jitter` seconds (a
+/// fixed pseudo-random pattern, the same for every call), as a lab clock stamps its samples.
+fn jittered(text: &str, rate: f64, jitter: f64) -> String {
+    let mut lines = text.lines();
+    let mut out = format!("{}\n", lines.next().unwrap());
+    for (k, l) in lines.enumerate() {
+        let (t, rest) = l.split_once(',').unwrap();
+        let s = ((k * 7919 + 13) % 201) as f64 / 100.0 - 1.0;
+        let t = (t.parse::<f64>().unwrap() * rate + jitter * s).max(0.0);
+        out.push_str(&format!("{t},{rest}\n"));
+    }
+    out
+}
+
+/// The named numeric columns of a CSV table, by row.
+fn table_columns(text: &str, prefixes: &[&str]) -> Vec<Vec<f64>> {
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let cols: Vec<usize> = (0..header.len())
+        .filter(|&i| prefixes.iter().any(|p| header[i].starts_with(p)))
+        .collect();
+    assert!(!cols.is_empty(), "{header:?}");
+    lines
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            cols.iter()
+                .map(|&i| c[i].parse::<f64>().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect()
+}
+
+/// One estimator, one clock policy: the same jittery log gets the same answer from replay and
+/// from stream, both accepting it with the same estimates bit for bit, or both refusing it
+/// (exit 2) for the same reason. A jittery clock passed replay (the median of all its
+/// intervals) and failed the stream (the median of its first five), or the other way round. At
+/// the documented tolerance (the right rate, every stamp within ±10 % of a period of its
+/// nominal time) both accept; 3 % off the rate, both refuse whatever the jitter.
+#[test]
+fn a_jittery_clock_gets_one_answer_from_replay_and_stream() {
+    let dir = scratch("jitter");
+    let plain = short_log(40);
+    let dt = 1.0 / 12.0;
+    for (rate, jitter, accepted) in [
+        (1.0, 0.0, true),
+        (1.0, 0.03, true),
+        (1.0, 0.06, true),
+        (1.0, 0.10, true),
+        (1.005, 0.05, true),
+        (1.03, 0.10, false),
+        (0.97, 0.05, false),
+    ] {
+        let what = format!("rate x {rate}, jitter ±{} % of a period", 100.0 * jitter);
+        let text = jittered(&plain, rate, jitter * dt);
+        let log = dir.join(format!("log-{rate}-{jitter}.csv"));
+        std::fs::write(&log, &text).unwrap();
+        let out = dir.join(format!("out-{rate}-{jitter}"));
+        let o = replay(&log, &[], &out);
+        let s = stream(text.as_bytes(), &[]);
+        let (re, se) = (stderr(&o), stderr(&s));
+        match (o.status.code(), s.status.code()) {
+            (Some(0), Some(0)) => {
+                let est = std::fs::read_to_string(out.join("estimate.csv")).unwrap();
+                let cols = ["t", "health_hat_", "health_sd_", "nis"];
+                let (a, b) = (
+                    table_columns(&est, &cols),
+                    table_columns(&String::from_utf8_lossy(&s.stdout), &cols),
+                );
+                assert_eq!(a.len(), b.len(), "{what}: one row per sample in both");
+                for (x, y) in a.iter().zip(&b) {
+                    assert!(
+                        x.iter()
+                            .zip(y)
+                            .all(|(u, v)| u.to_bits() == v.to_bits() || u.is_nan() && v.is_nan()),
+                        "{what}: replay {x:?} and stream {y:?} differ"
+                    );
+                }
+            }
+            (Some(2), Some(2)) => {
+                let reason = |e: &str, name: &str| {
+                    let line = e.lines().find(|l| l.starts_with("error: ")).unwrap_or(e);
+                    line.split_once(&format!("{name}: "))
+                        .map_or(line.to_string(), |(_, r)| r.to_string())
+                };
+                let (a, b) = (
+                    reason(&re, &log.display().to_string()),
+                    reason(&se, "<stdin>"),
+                );
+                assert!(a.contains("run.dt"), "{what}: {a}");
+                assert_eq!(
+                    a, b,
+                    "{what}: replay and stream refuse for different reasons"
+                );
+                assert!(!out.join("estimate.csv").exists(), "{what}");
+            }
+            (r, st) => {
+                panic!("{what}: replay exits {r:?}, stream {st:?}\nreplay: {re}\nstream: {se}")
+            }
+        }
+        assert_eq!(o.status.success(), accepted, "{what}: {re}");
+    }
+}
+
 /// A gap of many periods is warned about on stderr and its missing samples counted: 20 rows
 /// removed from a 12 Hz log give one gap of 21 periods, so 20 gap samples in both summaries.
 #[test]

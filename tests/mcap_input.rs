@@ -963,7 +963,7 @@ fn a_bag_whose_topics_are_stamped_apart_groups_into_the_csvs_samples() {
     assert!(a.numbers("health_hat_1")[149] < 0.7);
     let text = std::fs::read_to_string(&sc).unwrap();
     for (name, window, want) in [
-        ("exact", "0.0", "median sample period"),
+        ("exact", "0.0", "sample intervals: sample period"),
         (
             "whole-step",
             "0.01",

@@ -14,8 +14,7 @@ use reach::{EstimatorError, Sample};
 use reach_cli::calibrate::Calibration;
 use reach_cli::lab::Stiffness;
 use reach_cli::log_input::{
-    Feed, LabOptions, STREAM_PERIOD_INTERVALS, check_period, gap_warning, late_start_warning,
-    median,
+    CLOCK_INTERVALS, Feed, LabOptions, check_clock, gap_warning, late_start_warning,
 };
 use reach_cli::scenario::Scenario;
 use reach_cli::trial::{CurveFolds, TrialHeader, TrialRow};
@@ -177,7 +176,7 @@ impl Estimator {
             present: vec![false; m],
             scenario: sc,
             last_t: None,
-            intervals: Vec::with_capacity(STREAM_PERIOD_INTERVALS),
+            intervals: Vec::with_capacity(CLOCK_INTERVALS),
             period_checked: false,
         })
     }
@@ -206,9 +205,9 @@ impl Estimator {
     ///         `present` a masked array with masked entries, or not of bools), a present value
     ///         that is not finite, a raw output the calibration maps to no finite angle or one
     ///         beyond a full turn, a negative time, or a sample the estimator refuses (time not
-    ///         increasing, a gap beyond `max_gap_s`, or the push that completes the first five
-    ///         sample intervals when their median differs from the scenario's `run.dt` by more
-    ///         than 1 %, as `reach stream` refuses such a log); the estimator is then unchanged. `t` not a
+    ///         increasing, a gap beyond `max_gap_s`, or the push that completes the first 20
+    ///         sample intervals when the period they give differs from the scenario's `run.dt`
+    ///         by more than 1 %, as `reach stream` and `reach replay` refuse such a log); the estimator is then unchanged. `t` not a
     ///         number is a reach.InputTypeError (also a TypeError).
     ///
     /// Warns:
@@ -309,16 +308,12 @@ impl Estimator {
         let mut intervals = self.intervals.clone();
         let mut gap = None;
         if let Some(prev) = self.last_t.filter(|&p| t > p) {
-            if intervals.len() < STREAM_PERIOD_INTERVALS {
+            if intervals.len() < CLOCK_INTERVALS {
                 intervals.push(t - prev);
             }
-            if !self.period_checked && intervals.len() == STREAM_PERIOD_INTERVALS {
-                if let Some(m) =
-                    median(&intervals).and_then(|p| check_period(p, &self.scenario).err())
-                {
-                    return Err(errors::input(format!(
-                        "{at}: the first {STREAM_PERIOD_INTERVALS} sample intervals: {m}"
-                    )));
+            if !self.period_checked && intervals.len() == CLOCK_INTERVALS {
+                if let Err(m) = check_clock(&intervals, &self.scenario) {
+                    return Err(errors::input(format!("{at}: {m}")));
                 }
             }
             gap = gap_warning("Estimator.push", None, prev, t, self.scenario.dt);
@@ -349,7 +344,7 @@ impl Estimator {
                 py.import("warnings")?.call_method1("warn", (w,))?;
             }
         }
-        self.period_checked = intervals.len() == STREAM_PERIOD_INTERVALS;
+        self.period_checked = intervals.len() == CLOCK_INTERVALS;
         self.intervals = intervals;
         self.folds = folds;
         self.last_t = Some(t);

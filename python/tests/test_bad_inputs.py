@@ -684,23 +684,23 @@ def test_replay_warns_as_the_cli_of_a_log_starting_far_past_the_gaits_start(tmp_
 
 def test_pushes_at_another_rate_are_refused_and_gaps_warned_as_in_a_stream():
     """Pushes 1 s apart into the 12 Hz lab estimator ran as 11-sample gaps, silently, where
-    `reach stream` refuses a log whose first five intervals are not run.dt and warns of gaps of
+    `reach stream` refuses a log whose first 20 intervals are not run.dt and warns of gaps of
     five periods or more. The refused push leaves the estimator unchanged; a missing sample or
     two is no other rate."""
     est = reach.Estimator("ucsd-3")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for k in range(5):
+        for k in range(20):
             est.push(float(k), [0.1, 0.1, 0.1])
     with pytest.raises(
         reach.InputError,
-        match=r"^push at t = 5 s: the first 5 sample intervals: median sample period 1 s differs "
+        match=r"^push at t = 20 s: the first 20 sample intervals: sample period 1 s differs "
         r"from the scenario's run\.dt = 0\.0833333333333 s",
     ):
-        est.push(5.0, [0.1, 0.1, 0.1])
-    assert est.counters()["samples"] == 5
+        est.push(20.0, [0.1, 0.1, 0.1])
+    assert est.counters()["samples"] == 20
     est = reach.Estimator("ucsd-3")
-    times = [k / 12 for k in range(4)] + [9 / 12] + [k / 12 for k in range(10, 14)]
+    times = [k / 12 for k in range(4)] + [9 / 12] + [k / 12 for k in range(10, 30)]
     with pytest.warns(UserWarning, match=r"Estimator\.push: warning: a gap of 0\.500 s \(6 sample periods\) before t = 0\.75 s"):
         for t in times:
             est.push(t, [0.1, 0.1, 0.1])

@@ -8,21 +8,57 @@ use crate::calibrate::Calibration;
 use crate::scenario::{DEFAULT_SCENARIO, Scenario};
 use crate::trial::{SignalKind, TrialHeader, TrialRow};
 
-/// Relative difference between a log's median sample period and the scenario's `run.dt`
-/// beyond which replay and stream refuse the log: the estimator steps on the scenario's time
-/// grid, so a log at another rate needs a scenario written for it. 1 % covers time stamps
-/// rounded to a few digits (12 Hz logs stamped to 1 µs differ by 4e-6).
+/// Relative difference between a log's sample period and the scenario's `run.dt` beyond which
+/// replay and stream refuse the log: the estimator steps on the scenario's time grid, so a log
+/// at another rate needs a scenario written for it. The period is read by [`clock_period`],
+/// whose jitter error [`CLOCK_INTERVALS`] bounds; 1 % is then the rate itself (a 12 Hz log
+/// stamped to the millisecond, 83 ms for 83.3 ms, is 0.4 % off per interval but not in rate).
 pub const PERIOD_TOLERANCE: f64 = 0.01;
 
-/// Sample intervals whose median `reach stream` checks against `run.dt` (the first ones; a
-/// live stream cannot wait for the whole log). A shorter stream is checked at its end.
-pub const STREAM_PERIOD_INTERVALS: usize = 5;
+/// Sample intervals (the first ones between accepted rows) from which `reach replay`,
+/// `reach stream` and the Python `Estimator.push` judge the log's clock, with one function
+/// ([`check_clock`]) on the same intervals: a stream cannot wait for the whole log, so replay
+/// judges the same beginning, and one log gets one answer (a jittery clock passed replay's
+/// whole-log median and failed the stream's median of five). A shorter log is judged on all
+/// its intervals, at its end in a stream.
+///
+/// Why 20: a lab clock is a DAQ or driver on a host that is not real time, which stamps each
+/// sample when its thread runs: scheduling latency of 0.1 to 1 ms, i.e. up to 10 % of a period
+/// at 100 Hz (about 1 % of the lab fish's 12 Hz), while its crystal drifts by under 100 ppm.
+/// The period over N intervals errs by at most twice the stamps' jitter over N, so with 20 a
+/// clock at the right rate whose every stamp lies anywhere within ±10 % of a period of its
+/// nominal time reads within 1 % (accepted), and a rate 3 % off is refused whatever such
+/// jitter does. A stream emits at most these many rows before refusing a wrong rate.
+pub const CLOCK_INTERVALS: usize = 20;
 
 /// A gap between two rows of this many sample periods or more gets a warning on stderr (the
 /// filter predicts through it; the missing samples are counted as `gap_samples`).
 pub const GAP_WARNING_PERIODS: f64 = 5.0;
 
-/// Refuse a median sample period more than [`PERIOD_TOLERANCE`] away from the scenario's step.
+/// The sample period of a clock from consecutive intervals: their whole span over the number of
+/// periods it holds, each interval counted as `round(interval / median)` periods (at least one).
+/// The median of a few jittery intervals is as jittery as one of them; the span's error is only
+/// that of its two end stamps, shared out over all the periods, and a gap (missing samples)
+/// counts its missing periods rather than stretching the estimate. `None` when empty.
+pub fn clock_period(intervals: &[f64]) -> Option<f64> {
+    let m = median(intervals)?;
+    let periods: f64 = intervals.iter().map(|d| (d / m).round().max(1.0)).sum();
+    Some(intervals.iter().sum::<f64>() / periods)
+}
+
+/// The one clock check of replay, stream and the Python estimator: the period of the log's first
+/// (at most [`CLOCK_INTERVALS`]) `intervals` ([`clock_period`]) must lie within
+/// [`PERIOD_TOLERANCE`] of the scenario's step. The reason names the intervals it judged.
+pub fn check_clock(intervals: &[f64], sc: &Scenario) -> Result<(), String> {
+    let intervals = &intervals[..intervals.len().min(CLOCK_INTERVALS)];
+    let Some(period) = clock_period(intervals) else {
+        return Ok(());
+    };
+    check_period(period, sc)
+        .map_err(|m| format!("the first {} sample intervals: {m}", intervals.len()))
+}
+
+/// Refuse a sample period more than [`PERIOD_TOLERANCE`] away from the scenario's step.
 pub fn check_period(period: f64, sc: &Scenario) -> Result<(), String> {
     if (period - sc.dt).abs() > PERIOD_TOLERANCE * sc.dt {
         // A logger that stamps milliseconds or microseconds is the common cause of a period
@@ -34,7 +70,7 @@ pub fn check_period(period: f64, sc: &Scenario) -> Result<(), String> {
                 format!(" (the times look like {u}: `t` is in seconds)")
             });
         return Err(format!(
-            "median sample period {} s differs from the scenario's run.dt = {} s ({}) by more than {} %{unit}; give a scenario written for this rate (--config)",
+            "sample period {} s differs from the scenario's run.dt = {} s ({}) by more than {} %{unit}; give a scenario written for this rate (--config)",
             reach::error::Num(period),
             reach::error::Num(sc.dt),
             sc.source,
@@ -324,6 +360,23 @@ mod tests {
         let (five, note) = scenario_for_columns(5);
         assert_eq!(five.n_actuators(), 5);
         assert!(note.contains("default"), "{note}");
+    }
+
+    /// The clock's period is the span over the periods it holds: stamps alternating ±10 % of a
+    /// period off read the period to within 2 × 10 % / 10 over ten intervals, where their
+    /// median is off by a fifth of a period; a gap counts its missing samples; a log at twice
+    /// the period is no gap.
+    #[test]
+    fn the_clock_period_is_the_span_over_its_periods() {
+        let t: Vec<f64> = (0..11)
+            .map(|k| k as f64 + if k % 2 == 0 { 0.1 } else { -0.1 })
+            .collect();
+        let d: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+        assert!((median(&d).unwrap() - 1.0).abs() >= 0.2 - 1e-12);
+        assert!((clock_period(&d).unwrap() - 1.0).abs() <= 0.02 + 1e-12);
+        assert_eq!(clock_period(&[1.0, 1.0, 6.0, 1.0, 1.0]), Some(1.0));
+        assert_eq!(clock_period(&[2.0; 5]), Some(2.0));
+        assert_eq!(clock_period(&[]), None);
     }
 
     /// A log at another rate than the scenario's `run.dt` is refused by replay, naming it.

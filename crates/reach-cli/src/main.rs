@@ -109,8 +109,9 @@ enum Command {
     /// columns (header `t` and names such as bend_2, imu_3_ax, gps_x, as in `reach simulate`'s
     /// measurements.csv; empty cell = no sample), for any sensors; other columns are named on
     /// stderr and ignored unless --strict. An MCAP file (REACH run.mcap or ROS 2 bag) on stdin is
-    /// read whole and streamed as such a table. The median of the first 5 sample intervals must lie within 1 % of the
-    /// scenario's run.dt (else exit 2, as `reach replay` does on the whole log); a gap of 5
+    /// read whole and streamed as such a table. The clock of the first 20 sample intervals (their span over the periods it
+    /// holds) must lie within 1 % of the scenario's run.dt (else exit 2, the check `reach
+    /// replay` makes of the same intervals); a gap of 5
     /// periods or more is warned about on stderr and counted (gap samples). Output: CSV `t,health_hat_1..n,health_sd_1..n,nis,nis_dof,
     /// nis_window_mean,nis_lower,nis_upper,verdict,alarms,events,recovery,latency_ms` or JSON
     /// lines. Bad rows are reported on stderr, counted and skipped (always: a live stream
@@ -180,8 +181,8 @@ enum Command {
     /// REACH on a recorded trial log, read whole; the same estimator and options as
     /// `reach stream`.
     ///
-    /// The log's median sample period must lie within 1 % of the scenario's run.dt (else exit
-    /// 2); a gap of 5 periods or more is warned about on stderr and counted (gap_samples in
+    /// The clock of the log's first 20 sample intervals (their span over the periods it holds,
+    /// as `reach stream` judges it) must lie within 1 % of the scenario's run.dt (else exit 2); a gap of 5 periods or more is warned about on stderr and counted (gap_samples in
     /// summary.json). CRLF line endings, a UTF-8 byte-order mark and blank lines are accepted;
     /// unknown columns are named on stderr and ignored unless --strict.
     Replay {

@@ -1,7 +1,8 @@
 //! `reach replay`: a recorded trial log read whole and fed to the one [`reach::Estimator`], row
 //! by row, exactly as `reach stream` feeds it (so both give the same estimates).
 //!
-//! The estimator steps on the scenario's time grid (`run.dt`); a log whose median period
+//! The estimator steps on the scenario's time grid (`run.dt`); a log whose clock, judged on its
+//! first intervals as `reach stream` judges it ([`check_clock`](crate::log_input::check_clock)),
 //! differs from it by more than [`PERIOD_TOLERANCE`](crate::log_input::PERIOD_TOLERANCE) is refused. Raw sensor columns go through
 //! the calibration ([`Feed`]); the delay correction, stiffness scales, covariance resets and
 //! health restart are the estimator's ([`LabOptions`]).
@@ -92,7 +93,13 @@ pub fn replay_samples_with_progress(
     let wall = Instant::now();
     let input = |m: String| ReplayError::Input(format!("{}: {m}", log.file));
     let period = log.period();
-    crate::log_input::check_period(period, base).map_err(input)?;
+    let intervals: Vec<f64> = log
+        .t
+        .windows(2)
+        .take(crate::log_input::CLOCK_INTERVALS)
+        .map(|w| w[1] - w[0])
+        .collect();
+    crate::log_input::check_clock(&intervals, base).map_err(input)?;
     let m = log.names.len();
     if m != crate::samples::measurement_names(base).len() {
         return Err(input(format!(

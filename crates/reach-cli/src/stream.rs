@@ -16,10 +16,11 @@
 //! stderr, counted and skipped: the stream never stops on one; the estimator sees the gap as
 //! missing measurements. An over-long line is consumed without being kept, so no input line can
 //! grow the stream's memory.
-//! The median of the first [`STREAM_PERIOD_INTERVALS`] intervals between accepted rows must lie
+//! The clock of the first [`CLOCK_INTERVALS`] intervals between accepted rows must lie
 //! within [`PERIOD_TOLERANCE`](crate::log_input::PERIOD_TOLERANCE) (1 %) of the scenario's
-//! `run.dt`, as `reach replay` requires of the whole log; otherwise the stream stops with
-//! [`StreamError::Period`] (a stream with fewer rows is checked at its end). A gap of
+//! `run.dt`, by the check `reach replay` makes of the same intervals ([`check_clock`]);
+//! otherwise the stream stops with [`StreamError::Period`] (a stream with fewer rows is checked
+//! at its end). A gap of
 //! [`GAP_WARNING_PERIODS`](crate::log_input::GAP_WARNING_PERIODS) periods or more is warned
 //! about on the diagnostics stream; the estimator counts its missing samples (`gap_samples`).
 //! Columns other than the known ones are named there and ignored, or refused with `strict`.
@@ -60,9 +61,7 @@ use reach::alarm::AlarmKind;
 use reach::error::Num;
 use reach::{Estimate, Estimator, EstimatorError, GapPolicy, Sample, SampleProblem};
 
-use crate::log_input::{
-    LabOptions, STREAM_PERIOD_INTERVALS, check_period, gap_warning, late_start_warning, median,
-};
+use crate::log_input::{CLOCK_INTERVALS, LabOptions, check_clock, gap_warning, late_start_warning};
 use crate::samples::{RowLayout, SampleRow};
 use crate::scenario::Scenario;
 use crate::trial::{BadRow, CurveFolds, SignalKind, unknown_note};
@@ -625,16 +624,12 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
     let mut last_t: Option<f64> = None;
     let mut alarm_log = Vec::new();
     // The first intervals between consecutive accepted rows, for the period check.
-    let mut intervals: Vec<f64> = Vec::with_capacity(STREAM_PERIOD_INTERVALS);
+    let mut intervals: Vec<f64> = Vec::with_capacity(CLOCK_INTERVALS);
     let mut period_checked = false;
     let period_error = |intervals: &[f64]| {
-        let p = median(intervals)?;
-        check_period(p, sc).err().map(|m| {
-            StreamError::Period(format!(
-                "{source_name}: the first {} sample intervals: {m}",
-                intervals.len()
-            ))
-        })
+        check_clock(intervals, sc)
+            .err()
+            .map(|m| StreamError::Period(format!("{source_name}: {m}")))
     };
 
     // Parse a line into a sample; bad rows are reported and counted here.
@@ -697,7 +692,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                     }
                 }
                 if let Some(prev) = last_t {
-                    if intervals.len() < STREAM_PERIOD_INTERVALS {
+                    if intervals.len() < CLOCK_INTERVALS {
                         intervals.push(row.t - prev);
                     }
                     if let Some(w) = gap_warning(source_name, Some(line_no), prev, row.t, sc.dt) {
@@ -790,7 +785,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
             continue;
         };
         back_rows.clear();
-        if !period_checked && intervals.len() == STREAM_PERIOD_INTERVALS {
+        if !period_checked && intervals.len() == CLOCK_INTERVALS {
             period_checked = true;
             if let Some(e) = period_error(&intervals) {
                 return Err(e);
