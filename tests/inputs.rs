@@ -349,6 +349,99 @@ fn unwritable_out_exits_1_with_one_line_and_no_partial_file() {
     assert!(!Path::new("/proc/reach-test-out").exists());
 }
 
+/// Every file of `dir` with its bytes (a symbolic link as its target's name), by name.
+fn dir_contents(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            let name = e.file_name().to_string_lossy().into_owned();
+            let bytes = match std::fs::read_link(e.path()) {
+                Ok(target) => target.display().to_string().into_bytes(),
+                Err(_) => std::fs::read(e.path()).unwrap(),
+            };
+            (name, bytes)
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+/// A run whose output set fails part-way (its `run.mcap` a link to a file in /proc, where no
+/// file can be created, even by root; the CSVs come before it) exits 1 naming the path, and
+/// leaves the directory as the earlier run left it: every file byte for byte, the figures that
+/// run drew (which a run without --plot removes) too, no new file and no temporary. The files
+/// of a run used to be renamed into place one by one, so the CSVs were the new run's beside
+/// the old summary.json. For `simulate` and `replay` alike.
+#[test]
+fn a_run_whose_outputs_fail_part_way_leaves_the_earlier_run_as_it_was() {
+    let dir = scratch("set");
+    let blocked = Path::new("/proc/version");
+    assert!(blocked.is_file());
+    let log = dir.join("log.csv");
+    std::fs::write(&log, short_log(30)).unwrap();
+    let simulate = |out: &Path, seed: &str, extra: &[&str]| {
+        run(
+            reach()
+                .args(["simulate", "--quiet", "--duration", "0.3", "--seed", seed])
+                .args(extra)
+                .arg("--out")
+                .arg(out),
+            None,
+        )
+    };
+    type Second<'a> = Box<dyn Fn(&Path) -> Output + 'a>;
+    let cases: [(&str, Second); 2] = [
+        ("simulate", Box::new(|out: &Path| simulate(out, "2", &[]))),
+        (
+            "replay",
+            Box::new(|out: &Path| replay(&log, &["--delay-s", "0.05"], out)),
+        ),
+    ];
+    for (what, second) in cases {
+        let out = dir.join(what);
+        let first = match what {
+            "simulate" => simulate(&out, "1", &["--plot"]),
+            _ => replay(&log, &["--plot"], &out),
+        };
+        assert_status(&first, 0, what);
+        assert!(out.join("health.svg").exists() && out.join("estimate.csv").exists());
+        std::fs::remove_file(out.join("run.mcap")).unwrap();
+        #[cfg(unix)]
+        std::os::unix::fs::symlink(blocked, out.join("run.mcap")).unwrap();
+        let before = dir_contents(&out);
+        let o = second(&out);
+        let e = assert_status(&o, 1, what);
+        let errors: Vec<&str> = e.lines().filter(|l| l.starts_with("error:")).collect();
+        assert_eq!(errors.len(), 1, "{what}: {e}");
+        assert!(
+            errors[0].contains(&out.display().to_string()) && errors[0].contains("/proc/version"),
+            "{what}: {e}"
+        );
+        assert!(!e.contains("panicked"), "{what}: {e}");
+        assert!(
+            dir_contents(&out) == before,
+            "{what}: the earlier run's files changed: {:?}",
+            dir_contents(&out)
+                .iter()
+                .filter(|f| !before.contains(f))
+                .map(|f| &f.0)
+                .collect::<Vec<_>>()
+        );
+        // Not vacuous: without the blocked file the same run replaces them.
+        std::fs::remove_file(out.join("run.mcap")).unwrap();
+        assert_status(&second(&out), 0, what);
+        let after = dir_contents(&out);
+        assert!(
+            !after.iter().any(|(n, _)| n == "health.svg"),
+            "{what}: stale figure kept"
+        );
+        let changed =
+            |name: &str| after.iter().find(|f| f.0 == name) != before.iter().find(|f| f.0 == name);
+        assert!(changed("estimate.csv") && changed("summary.json"), "{what}");
+    }
+}
+
 /// A missing input file's OS reason is printed once.
 #[test]
 fn each_error_is_printed_once() {

@@ -28,27 +28,16 @@ fn write(path: &Path, text: &str) -> Result<(), Failure> {
         .map_err(runtime)
 }
 
-/// Write every `(path, text)` or, on failure, none: all go to temporaries first, which are
-/// renamed into place only once each is complete.
+/// Write every `(path, text)` or, on failure, none, and leave the files they would replace as
+/// they were (one [`reach_cli::output::FileSet`]).
 fn write_all_or_none(files: &[(&Path, &str)]) -> Result<(), Failure> {
-    use std::io::Write;
-    let mut pending = Vec::with_capacity(files.len());
+    let set = reach_cli::output::FileSet::begin();
     for (path, text) in files {
-        let mut f = reach_cli::output::AtomicFile::create(path)
-            .with_context(|| format!("writing {}", path.display()))
-            .map_err(runtime)?;
-        f.write_all(text.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))
-            .map_err(runtime)?;
-        pending.push(f);
+        write(path, text)?;
     }
-    for f in pending {
-        let path = f.path().to_path_buf();
-        f.commit()
-            .with_context(|| format!("writing {}", path.display()))
-            .map_err(runtime)?;
-    }
-    Ok(())
+    set.commit()
+        .context("writing the output files (none was written)")
+        .map_err(runtime)
 }
 
 fn load_calibration(p: &Option<PathBuf>) -> Result<Option<Calibration>, Failure> {
@@ -391,29 +380,43 @@ pub(crate) fn replay(
     let io = |e: reach_cli::output::OutputError| {
         runtime(anyhow::Error::new(e).context(format!("writing outputs to {}", out.display())))
     };
+    let created = !out.exists();
     std::fs::create_dir_all(&out)
         .with_context(|| format!("creating {}", out.display()))
         .map_err(runtime)?;
     let n = sc.n_actuators();
-    let mut written = vec!["summary.json"];
-    if outputs.csv {
-        report::write_measurements(&out, rec).map_err(io)?;
-        report::write_estimate(&out, rec, n).map_err(io)?;
-        written.extend(["measurements.csv", "estimate.csv"]);
-        if rec.metrics.is_some() {
-            written.push("metrics.csv");
+    // One set: a write that fails part-way leaves the earlier run's files as they were.
+    let set = reach_cli::output::FileSet::begin();
+    let written = (|| {
+        let mut written = vec!["summary.json"];
+        if outputs.csv {
+            report::write_measurements(&out, rec)?;
+            report::write_estimate(&out, rec, n)?;
+            written.extend(["measurements.csv", "estimate.csv"]);
+            if rec.metrics.is_some() {
+                written.push("metrics.csv");
+            }
         }
+        if outputs.mcap {
+            report::write_mcap(&out, sc, rec)?;
+            written.push("run.mcap");
+        }
+        if outputs.svg {
+            report::write_plots(&out, sc, rec, Some(&log.file), opts.delay_s)?;
+            written.extend(["health.svg", "nis.svg"]);
+        }
+        report::write_summary(&out, &report::summary_json(sc, rec, extra))?;
+        report::remove_stale(&set, &out, &written);
+        Ok(())
+    })()
+    .and_then(|()| set.commit());
+    if let Err(e) = written {
+        // A directory this run made and failed to fill would be left behind empty.
+        if created {
+            let _ = std::fs::remove_dir(&out);
+        }
+        return Err(io(e));
     }
-    if outputs.mcap {
-        report::write_mcap(&out, sc, rec).map_err(io)?;
-        written.push("run.mcap");
-    }
-    if outputs.svg {
-        report::write_plots(&out, sc, rec, Some(&log.file), opts.delay_s).map_err(io)?;
-        written.extend(["health.svg", "nis.svg"]);
-    }
-    report::write_summary(&out, &report::summary_json(sc, rec, extra)).map_err(io)?;
-    report::remove_stale(&out, &written).map_err(io)?;
     for w in report::filter_warnings(&log.file, rec.counters.as_ref()) {
         eprintln!("{w}");
     }

@@ -263,6 +263,13 @@ pub const FILES: [&str; 2] = ["observability.csv", "observability.svg"];
 /// `observability.csv` (one row per placement; `inf` for an unbounded actuator) and
 /// `observability.svg` (log10 of the worst bound per placement and type) under `dir`.
 pub fn write(dir: &Path, rows: &[PlacementBound], n_act: usize) -> Result<(), OutputError> {
+    // Both files or neither: a table beside an earlier run's figure would disagree with it.
+    let set = crate::output::FileSet::begin();
+    write_files(dir, rows, n_act)?;
+    set.commit()
+}
+
+fn write_files(dir: &Path, rows: &[PlacementBound], n_act: usize) -> Result<(), OutputError> {
     let mut csv = String::from("type,placement,worst_sd");
     for a in 1..=n_act {
         write!(csv, ",sd_a{a}").expect("writing to a String");

@@ -10,7 +10,7 @@ use sha2::{Digest, Sha256};
 use crate::output::OutputError;
 use crate::output::mcap_out::{BodyScene, McapRecorder, SensorMark};
 use crate::output::plot;
-use crate::output::{AtomicFile, write_atomic};
+use crate::output::{AtomicFile, FileSet, write_atomic};
 use crate::run::RunRecord;
 use crate::scenario::{OutputFormat, Scenario};
 
@@ -800,10 +800,29 @@ pub fn write_all(
     outputs: Outputs,
     extra_summary: serde_json::Value,
 ) -> Result<(), OutputError> {
+    let created = !dir.exists();
     std::fs::create_dir_all(dir).map_err(|source| OutputError::Io {
         path: dir.to_path_buf(),
         source,
     })?;
+    let set = FileSet::begin();
+    let result =
+        write_run_files(dir, sc, rec, outputs, extra_summary, &set).and_then(|()| set.commit());
+    // A directory this run made and failed to fill would be left behind empty.
+    if result.is_err() && created {
+        let _ = std::fs::remove_dir(dir);
+    }
+    result
+}
+
+fn write_run_files(
+    dir: &Path,
+    sc: &Scenario,
+    rec: &RunRecord,
+    outputs: Outputs,
+    extra_summary: serde_json::Value,
+    set: &FileSet,
+) -> Result<(), OutputError> {
     let n_act = sc.n_actuators();
     let mut written = vec!["summary.json"];
     if outputs.csv {
@@ -828,7 +847,8 @@ pub fn write_all(
     }
     // The summary goes last: its presence means every other output is complete.
     write_summary(dir, &summary_json(sc, rec, extra_summary))?;
-    remove_stale(dir, &written)
+    remove_stale(set, dir, &written);
+    Ok(())
 }
 
 /// Every file `reach simulate` or `reach replay` may write in its output directory.
@@ -847,16 +867,9 @@ pub const RUN_FILES: [&str; 9] = [
 /// Once a run has written `written` (names from [`RUN_FILES`]), remove the other run files an
 /// earlier run left in `dir`. A `--truth-only` run into the directory of a full one otherwise
 /// left the old `estimate.csv` beside the new `summary.json`, which vouches for what is beside
-/// it. Removed only after the new outputs are complete, so a failed run changes nothing old.
-pub fn remove_stale(dir: &Path, written: &[&str]) -> Result<(), OutputError> {
+/// it. Removed with the set's commit, so a failed run changes nothing old.
+pub fn remove_stale(set: &FileSet, dir: &Path, written: &[&str]) {
     for name in RUN_FILES.iter().filter(|n| !written.contains(n)) {
-        let path = dir.join(name);
-        match std::fs::remove_file(&path) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                return Err(OutputError::Io { path, source: e });
-            }
-            _ => {}
-        }
+        set.remove(dir.join(name));
     }
-    Ok(())
 }

@@ -4,7 +4,7 @@ use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use reach_cli::output::{AtomicFile, OutputError, write_atomic};
+use reach_cli::output::{AtomicFile, FileSet, OutputError, write_atomic};
 
 /// A fresh, empty directory for one test.
 fn scratch(name: &str) -> PathBuf {
@@ -155,4 +155,107 @@ fn a_failed_commit_leaves_no_temporary() {
     assert_eq!(entries(&dir), ["taken.csv"]);
     assert!(write_atomic(dir.join("taken.csv"), b"a,b\n").is_err());
     assert_eq!(entries(&dir), ["taken.csv"]);
+}
+
+/// An earlier run's files: three outputs and one the new run leaves out (stale).
+fn earlier_run(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    for name in ["a.csv", "b.csv", "c.csv", "stale.svg"] {
+        fs::write(dir.join(name), format!("old {name}\n")).unwrap();
+    }
+    contents(dir)
+}
+
+/// Every file of `dir` with its bytes, by name.
+fn contents(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    entries(dir)
+        .into_iter()
+        .map(|n| {
+            let bytes = fs::read(dir.join(&n)).unwrap();
+            (n, bytes)
+        })
+        .collect()
+}
+
+/// A set publishes every file at once and removes the files given to it only then.
+#[test]
+fn a_file_set_publishes_all_its_files_and_removals_together() {
+    let dir = scratch("set_ok");
+    earlier_run(&dir);
+    let set = FileSet::begin();
+    for name in ["a.csv", "b.csv", "c.csv"] {
+        write_atomic(dir.join(name), format!("new {name}\n").as_bytes()).unwrap();
+        assert_eq!(
+            fs::read_to_string(dir.join(name)).unwrap(),
+            format!("old {name}\n"),
+            "published before the set"
+        );
+    }
+    set.remove(dir.join("stale.svg"));
+    set.remove(dir.join("never-there.svg"));
+    set.commit().unwrap();
+    assert_eq!(entries(&dir), ["a.csv", "b.csv", "c.csv"]);
+    for name in ["a.csv", "b.csv", "c.csv"] {
+        assert_eq!(
+            fs::read_to_string(dir.join(name)).unwrap(),
+            format!("new {name}\n")
+        );
+    }
+}
+
+/// A set whose last rename fails (its temporary gone) takes back the renames before it and puts
+/// every earlier file back, byte for byte, the stale one too; nothing else is left, and the
+/// error names the file. A set dropped on an error before its commit publishes nothing.
+#[test]
+fn a_file_set_that_fails_part_way_leaves_the_earlier_files_as_they_were() {
+    let dir = scratch("set_rename_fails");
+    let before = earlier_run(&dir);
+    let set = FileSet::begin();
+    write_atomic(dir.join("a.csv"), b"new a\n").unwrap();
+    write_atomic(dir.join("b.csv"), b"new b\n").unwrap();
+    let mut c = AtomicFile::create(dir.join("c.csv")).unwrap();
+    c.write_all(b"new c\n").unwrap();
+    let temp = c.temp_path().to_path_buf();
+    c.commit().unwrap();
+    assert!(
+        temp.exists(),
+        "the set keeps the temporary until its commit"
+    );
+    fs::remove_file(&temp).unwrap();
+    set.remove(dir.join("stale.svg"));
+    let err = set.commit().unwrap_err();
+    assert!(err.to_string().contains("c.csv"), "{err}");
+    assert_eq!(contents(&dir), before);
+
+    let dir = scratch("set_dropped");
+    let before = earlier_run(&dir);
+    {
+        let _set = FileSet::begin();
+        write_atomic(dir.join("a.csv"), b"new a\n").unwrap();
+        write_atomic(dir.join("new.csv"), b"new\n").unwrap();
+    }
+    assert_eq!(contents(&dir), before);
+    // The thread has no set open any more: a write now is published at once.
+    write_atomic(dir.join("a.csv"), b"new a\n").unwrap();
+    assert_eq!(fs::read(dir.join("a.csv")).unwrap(), b"new a\n");
+}
+
+/// A directory where one of the set's files goes fails the set before any file is renamed,
+/// and the files already moved aside come back.
+#[test]
+fn a_file_set_blocked_by_a_directory_leaves_the_earlier_files_as_they_were() {
+    let dir = scratch("set_dir");
+    let before = earlier_run(&dir);
+    let set = FileSet::begin();
+    write_atomic(dir.join("a.csv"), b"new a\n").unwrap();
+    let mut late = AtomicFile::create(dir.join("late.csv")).unwrap();
+    late.write_all(b"late\n").unwrap();
+    late.commit().unwrap();
+    // Made after the file was written, as another process could.
+    fs::create_dir(dir.join("late.csv")).unwrap();
+    fs::write(dir.join("late.csv").join("inside"), b"x").unwrap();
+    set.remove(dir.join("stale.svg"));
+    let err = set.commit().unwrap_err();
+    assert!(err.to_string().contains("late.csv"), "{err}");
+    fs::remove_dir_all(dir.join("late.csv")).unwrap();
+    assert_eq!(contents(&dir), before);
 }

@@ -3,7 +3,13 @@
 //! [`AtomicFile::create`] opens a temporary sibling (`.NAME.tmp-PID-N` in the same directory, so
 //! the final rename never crosses file systems); [`AtomicFile::commit`] flushes, fsyncs and renames
 //! it to the final name. Dropping an `AtomicFile` without committing removes the temporary file.
+//!
+//! A run writes a set of files, and a set half replaced is as misleading as a half-written
+//! file: [`FileSet`] makes the set atomic. While one is open on a thread, every
+//! [`AtomicFile::commit`] there only completes its temporary, and [`FileSet::commit`] renames them
+//! all into place, putting every file it replaced or removed back if any rename fails.
 
+use std::cell::RefCell;
 use std::fs::{self, File, OpenOptions};
 use std::io::{self, BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
@@ -13,6 +19,32 @@ use super::OutputError;
 
 /// Distinguishes temporary files created by one process for the same final name.
 static COUNTER: AtomicU64 = AtomicU64::new(0);
+
+/// A hidden sibling of `path` (`.NAME.KIND-PID-N`), unique in this process.
+fn sibling(path: &Path, kind: &str) -> Option<PathBuf> {
+    let mut name = std::ffi::OsString::from(".");
+    name.push(path.file_name()?);
+    name.push(format!(
+        ".{kind}-{}-{}",
+        std::process::id(),
+        COUNTER.fetch_add(1, Ordering::Relaxed)
+    ));
+    Some(path.with_file_name(name))
+}
+
+/// The files of the open [`FileSet`] of this thread: complete temporaries waiting for their
+/// rename, and files to remove.
+#[derive(Default)]
+struct Pending {
+    staged: Vec<(PathBuf, PathBuf)>,
+    removals: Vec<PathBuf>,
+}
+
+thread_local! {
+    // Thread-local rather than a handle passed down: every writer (CSV, MCAP, SVG, JSON) ends in
+    // `AtomicFile::commit`, and none of them had to learn about sets for the set to hold.
+    static OPEN_SET: RefCell<Option<Pending>> = const { RefCell::new(None) };
+}
 
 /// A file written under a temporary name and renamed to its final name by [`commit`](Self::commit).
 ///
@@ -42,20 +74,12 @@ impl AtomicFile {
             path: final_path.clone(),
             source,
         };
-        let name = final_path.file_name().ok_or_else(|| {
+        let temp_path = sibling(&final_path, "tmp").ok_or_else(|| {
             io_err(io::Error::new(
                 io::ErrorKind::InvalidInput,
                 "not a file name",
             ))
         })?;
-        let mut temp_name = std::ffi::OsString::from(".");
-        temp_name.push(name);
-        temp_name.push(format!(
-            ".tmp-{}-{}",
-            std::process::id(),
-            COUNTER.fetch_add(1, Ordering::Relaxed)
-        ));
-        let temp_path = final_path.with_file_name(temp_name);
         let file = OpenOptions::new()
             .write(true)
             .create_new(true)
@@ -91,6 +115,19 @@ impl AtomicFile {
         let file = writer.into_inner().map_err(|e| io_err(e.into_error()))?;
         file.sync_all().map_err(io_err)?;
         drop(file);
+        let deferred = OPEN_SET.with(|set| match set.borrow_mut().as_mut() {
+            Some(p) => {
+                p.staged
+                    .push((self.temp_path.clone(), self.final_path.clone()));
+                true
+            }
+            None => false,
+        });
+        if deferred {
+            // The set renames it, or removes it if the set fails.
+            self.temp_path = PathBuf::new();
+            return Ok(());
+        }
         fs::rename(&self.temp_path, &self.final_path).map_err(io_err)?;
         // The rename is durable only once the directory is synced; not every platform can open a
         // directory, so this step is best effort.
@@ -174,5 +211,149 @@ pub fn write_atomic(path: impl AsRef<Path>, bytes: &[u8]) -> Result<(), OutputEr
             path: file.path().to_path_buf(),
             source,
         }),
+    }
+}
+
+/// The output files of one run, published together: either every file of the set appears
+/// (replacing the earlier run's files of the same names, and removing those given to
+/// [`remove`](Self::remove)), or none does and every earlier file is left as it was.
+///
+/// While it is open, [`AtomicFile::commit`] on this thread completes (flushes and fsyncs) its
+/// temporary without renaming it. [`commit`](Self::commit) then moves each file the set
+/// replaces or removes aside to a hidden backup, renames the new files into place, and deletes
+/// the backups; a failure at any step deletes the new files renamed so far and renames the
+/// backups back. Dropped without a commit (an error on the way), it removes every temporary.
+/// A set begun while another is open on the thread joins it: the outer one publishes.
+#[must_use = "nothing is published until the set is committed"]
+pub struct FileSet {
+    owner: bool,
+    // Not Send: the files it holds are the ones committed on this thread.
+    _thread: std::marker::PhantomData<*const ()>,
+}
+
+impl FileSet {
+    /// Opens a set on this thread (or joins the one open).
+    pub fn begin() -> Self {
+        let owner = OPEN_SET.with(|set| {
+            let mut set = set.borrow_mut();
+            if set.is_some() {
+                false
+            } else {
+                *set = Some(Pending::default());
+                true
+            }
+        });
+        Self {
+            owner,
+            _thread: std::marker::PhantomData,
+        }
+    }
+
+    /// Removes `path` (if it exists) when the set is published, and only then.
+    pub fn remove(&self, path: impl AsRef<Path>) {
+        let path = path.as_ref().to_path_buf();
+        OPEN_SET.with(|set| {
+            if let Some(p) = set.borrow_mut().as_mut() {
+                p.removals.push(path);
+            }
+        });
+    }
+
+    /// Publishes the set (see the type's notes); the error names the file that failed.
+    pub fn commit(self) -> Result<(), OutputError> {
+        if !self.owner {
+            return Ok(());
+        }
+        let pending = OPEN_SET
+            .with(|set| set.borrow_mut().take())
+            .unwrap_or_default();
+        publish(pending)
+    }
+}
+
+impl Drop for FileSet {
+    fn drop(&mut self) {
+        if !self.owner {
+            return;
+        }
+        if let Some(p) = OPEN_SET.with(|set| set.borrow_mut().take()) {
+            for (temp, _) in p.staged {
+                let _ = fs::remove_file(temp);
+            }
+        }
+    }
+}
+
+fn publish(p: Pending) -> Result<(), OutputError> {
+    let io_err = |path: &Path, source| OutputError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut backups: Vec<(PathBuf, PathBuf)> = Vec::new();
+    let mut published: Vec<PathBuf> = Vec::new();
+    let mut renamed = 0;
+    let result = (|| -> Result<(), OutputError> {
+        let replaced = p.staged.iter().map(|(_, f)| f);
+        for path in replaced.chain(&p.removals) {
+            if backups.iter().any(|(f, _)| f == path) {
+                continue;
+            }
+            match fs::symlink_metadata(path) {
+                Ok(m) if m.is_dir() => {
+                    return Err(io_err(
+                        path,
+                        io::Error::other("is a directory, where an output file goes"),
+                    ));
+                }
+                Ok(_) => {
+                    let backup = sibling(path, "old")
+                        .ok_or_else(|| io_err(path, io::Error::other("not a file name")))?;
+                    fs::rename(path, &backup).map_err(|e| io_err(path, e))?;
+                    backups.push((path.clone(), backup));
+                }
+                Err(e) if e.kind() == io::ErrorKind::NotFound => {}
+                Err(e) => return Err(io_err(path, e)),
+            }
+        }
+        for (temp, path) in &p.staged {
+            fs::rename(temp, path).map_err(|e| io_err(path, e))?;
+            renamed += 1;
+            published.push(path.clone());
+        }
+        Ok(())
+    })();
+    match result {
+        Ok(()) => {
+            for (_, backup) in &backups {
+                let _ = fs::remove_file(backup);
+            }
+            let mut dirs: Vec<PathBuf> = p
+                .staged
+                .iter()
+                .map(|(_, f)| match f.parent() {
+                    Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+                    _ => PathBuf::from("."),
+                })
+                .collect();
+            dirs.dedup();
+            for d in dirs {
+                if let Ok(d) = File::open(&d) {
+                    let _ = d.sync_all();
+                }
+            }
+            Ok(())
+        }
+        Err(e) => {
+            for path in published.iter().rev() {
+                let _ = fs::remove_file(path);
+            }
+            for (path, backup) in backups.iter().rev() {
+                let _ = fs::rename(backup, path);
+            }
+            for (temp, _) in &p.staged[renamed..] {
+                let _ = fs::remove_file(temp);
+            }
+            Err(e)
+        }
     }
 }

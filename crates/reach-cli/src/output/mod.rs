@@ -11,7 +11,7 @@ pub mod plot;
 
 use std::path::PathBuf;
 
-pub use atomic::{AtomicFile, write_atomic};
+pub use atomic::{AtomicFile, FileSet, write_atomic};
 pub use mcap_out::McapRecorder;
 
 /// An error of the output layer; every variant names the file it concerns.
