@@ -3550,3 +3550,62 @@ fn a_health_noise_floor_above_every_cap_names_min_sd() {
         assert!(!out.exists(), "{name}: wrote {}", out.display());
     }
 }
+
+/// A TOML integer is 64-bit signed, so a `[run] seed` above 2^63 - 1 cannot be written (the seed
+/// itself is a u64, which `--seed` takes whole). It was refused with only the TOML library's
+/// "u64 value was too large" at its line, naming neither the field nor the limit. Now it, and any
+/// other integer past the limit, is named by its field (`sensors[1].rate` for an array of
+/// tables) with the limit and the line, exit 2, nothing written; 2^63 - 1 itself is a seed.
+#[test]
+fn a_toml_integer_above_2_63_names_its_field_and_the_limit() {
+    let dir = scratch("refusals-toml-i64");
+    let run = "[run]\nduration = 0.05\n";
+    for (i, (toml, field)) in [
+        (format!("{run}seed = 9223372036854775808\n"), "run.seed"),
+        (
+            format!("{run}seed = 18446744073709551615 # u64::MAX\n"),
+            "run.seed",
+        ),
+        (format!("{run}seed = 18446744073709551616\n"), "run.seed"),
+        (
+            format!("{run}[consistency]\nwindow = 9223372036854775808\n"),
+            "consistency.window",
+        ),
+        (
+            format!(
+                "{run}[[sensors]]\nkind = \"bend\"\nactuators = [1]\n[[sensors]]\nkind = \
+                 \"bend\"\nactuators = [2]\nrate = 9223372036854775808\n"
+            ),
+            "sensors[1].rate",
+        ),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let out = dir.join(format!("o{i}"));
+        let o = simulate_toml(&dir, &format!("s{i}"), &toml, &out, &["--truth-only"]);
+        let e = status(&o, 2, field);
+        let errors: Vec<&str> = e.lines().filter(|l| l.starts_with("error:")).collect();
+        assert_eq!(errors.len(), 1, "{field}: {e}");
+        for want in [
+            format!("s{i}.toml"),
+            format!("field `{field}`"),
+            "2^63 - 1 = 9223372036854775807".to_string(),
+            "line ".to_string(),
+        ] {
+            assert!(errors[0].contains(&want), "{want}: {e}");
+        }
+        assert_eq!(errors[0].contains("--seed"), field == "run.seed", "{e}");
+        assert!(!out.exists(), "{field}: {}", out.display());
+    }
+    let o = simulate_toml(
+        &dir,
+        "largest",
+        &format!("{run}seed = 9223372036854775807\n"),
+        &dir.join("largest"),
+        &["--truth-only"],
+    );
+    status(&o, 0, "the largest seed TOML holds");
+    let summary = std::fs::read_to_string(dir.join("largest").join("summary.json")).unwrap();
+    assert!(summary.contains("9223372036854775807"), "{summary}");
+}

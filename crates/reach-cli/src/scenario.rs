@@ -682,6 +682,73 @@ pub fn holds_no_key(text: &str) -> bool {
     toml::from_str::<toml::Table>(text).is_ok_and(|t| t.is_empty())
 }
 
+/// The largest integer a TOML file holds (the spec's integers are 64-bit signed).
+pub const MAX_TOML_INTEGER: u64 = i64::MAX as u64;
+
+/// An integer above [`MAX_TOML_INTEGER`] (a `[run] seed`, most likely: the one u64 of a
+/// scenario, whose `--seed` takes all of it), named by its field with the limit. The table parse
+/// refuses one with only "u64 value was too large" (or "... as i128" past 2^64) at its line and
+/// column, which names neither the field nor the limit. The field is the key on the value's
+/// line under the last table header before it; a value not written `key = value` on one line
+/// keeps the parser's message.
+fn integer_beyond_toml(text: &str, source: &str, e: &toml::de::Error) -> Option<ScenarioError> {
+    let m = e.message();
+    if !(m.contains("u64 value was too large") || m.contains("as i128")) {
+        return None;
+    }
+    let at = e.span()?.start;
+    let line_start = text[..at].rfind('\n').map_or(0, |i| i + 1);
+    let (key, value) = text[line_start..].lines().next()?.split_once('=')?;
+    let key = key.trim().trim_matches('"');
+    let value = value.trim();
+    let digits = value
+        .split(|c: char| c.is_whitespace() || c == '#')
+        .next()?;
+    if key.is_empty()
+        || !digits
+            .trim_start_matches('+')
+            .chars()
+            .all(|c| c.is_ascii_digit() || c == '_')
+    {
+        return None;
+    }
+    let header = text[..line_start]
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('['));
+    let field = match header {
+        None => key.to_string(),
+        Some(h) => {
+            let name = h.trim_matches(|c| c == '[' || c == ']').trim();
+            if h.starts_with("[[") {
+                // The entry's index, as the scenario's other errors name it (`sensors[0].rate`).
+                let n = text[..line_start].lines().filter(|l| l.trim() == h).count();
+                format!("{name}[{}].{key}", n.saturating_sub(1))
+            } else {
+                format!("{name}.{key}")
+            }
+        }
+    };
+    let hint = if field == "run.seed" {
+        format!(
+            "; give a seed from 0 to {MAX_TOML_INTEGER} (`reach simulate --seed` takes one up to \
+             2^64 - 1)"
+        )
+    } else {
+        String::new()
+    };
+    Some(ScenarioError::Invalid {
+        file: source.to_string(),
+        field,
+        message: format!(
+            "{digits} is above 2^63 - 1 = {MAX_TOML_INTEGER}, the largest integer TOML holds \
+             (line {}){hint}",
+            text[..line_start].lines().count() + 1
+        ),
+    })
+}
+
 impl Scenario {
     /// The embedded default scenario.
     pub fn default_scenario() -> Scenario {
@@ -724,7 +791,8 @@ impl Scenario {
             file: source.to_string(),
             message: e.to_string().trim_end().to_string(),
         };
-        let value: toml::Table = toml::from_str(text).map_err(parse)?;
+        let value: toml::Table = toml::from_str(text)
+            .map_err(|e| integer_beyond_toml(text, source, &e).unwrap_or_else(|| parse(e)))?;
         check_tables(&value).map_err(|(field, message)| ScenarioError::Invalid {
             file: source.to_string(),
             field,
