@@ -349,6 +349,99 @@ fn unwritable_out_exits_1_with_one_line_and_no_partial_file() {
     assert!(!Path::new("/proc/reach-test-out").exists());
 }
 
+/// Every file of `dir` with its bytes (a symbolic link as its target's name), by name.
+fn dir_contents(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            let name = e.file_name().to_string_lossy().into_owned();
+            let bytes = match std::fs::read_link(e.path()) {
+                Ok(target) => target.display().to_string().into_bytes(),
+                Err(_) => std::fs::read(e.path()).unwrap(),
+            };
+            (name, bytes)
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+/// A run whose output set fails part-way (its `run.mcap` a link to a file in /proc, where no
+/// file can be created, even by root; the CSVs come before it) exits 1 naming the path, and
+/// leaves the directory as the earlier run left it: every file byte for byte, the figures that
+/// run drew (which a run without --plot removes) too, no new file and no temporary. The files
+/// of a run used to be renamed into place one by one, so the CSVs were the new run's beside
+/// the old summary.json. For `simulate` and `replay` alike.
+#[test]
+fn a_run_whose_outputs_fail_part_way_leaves_the_earlier_run_as_it_was() {
+    let dir = scratch("set");
+    let blocked = Path::new("/proc/version");
+    assert!(blocked.is_file());
+    let log = dir.join("log.csv");
+    std::fs::write(&log, short_log(30)).unwrap();
+    let simulate = |out: &Path, seed: &str, extra: &[&str]| {
+        run(
+            reach()
+                .args(["simulate", "--quiet", "--duration", "0.3", "--seed", seed])
+                .args(extra)
+                .arg("--out")
+                .arg(out),
+            None,
+        )
+    };
+    type Second<'a> = Box<dyn Fn(&Path) -> Output + 'a>;
+    let cases: [(&str, Second); 2] = [
+        ("simulate", Box::new(|out: &Path| simulate(out, "2", &[]))),
+        (
+            "replay",
+            Box::new(|out: &Path| replay(&log, &["--delay-s", "0.05"], out)),
+        ),
+    ];
+    for (what, second) in cases {
+        let out = dir.join(what);
+        let first = match what {
+            "simulate" => simulate(&out, "1", &["--plot"]),
+            _ => replay(&log, &["--plot"], &out),
+        };
+        assert_status(&first, 0, what);
+        assert!(out.join("health.svg").exists() && out.join("estimate.csv").exists());
+        std::fs::remove_file(out.join("run.mcap")).unwrap();
+        #[cfg(unix)]
+        std::os::unix::fs::symlink(blocked, out.join("run.mcap")).unwrap();
+        let before = dir_contents(&out);
+        let o = second(&out);
+        let e = assert_status(&o, 1, what);
+        let errors: Vec<&str> = e.lines().filter(|l| l.starts_with("error:")).collect();
+        assert_eq!(errors.len(), 1, "{what}: {e}");
+        assert!(
+            errors[0].contains(&out.display().to_string()) && errors[0].contains("/proc/version"),
+            "{what}: {e}"
+        );
+        assert!(!e.contains("panicked"), "{what}: {e}");
+        assert!(
+            dir_contents(&out) == before,
+            "{what}: the earlier run's files changed: {:?}",
+            dir_contents(&out)
+                .iter()
+                .filter(|f| !before.contains(f))
+                .map(|f| &f.0)
+                .collect::<Vec<_>>()
+        );
+        // Not vacuous: without the blocked file the same run replaces them.
+        std::fs::remove_file(out.join("run.mcap")).unwrap();
+        assert_status(&second(&out), 0, what);
+        let after = dir_contents(&out);
+        assert!(
+            !after.iter().any(|(n, _)| n == "health.svg"),
+            "{what}: stale figure kept"
+        );
+        let changed =
+            |name: &str| after.iter().find(|f| f.0 == name) != before.iter().find(|f| f.0 == name);
+        assert!(changed("estimate.csv") && changed("summary.json"), "{what}");
+    }
+}
+
 /// A missing input file's OS reason is printed once.
 #[test]
 fn each_error_is_printed_once() {
@@ -500,6 +593,109 @@ fn sample_period_mismatch_exits_2_in_replay_and_stream() {
         let short: String = text.lines().take(4).map(|l| format!("{l}\n")).collect();
         let e = assert_status(&stream(short.as_bytes(), &[]), 2, "short stream");
         assert!(e.contains("run.dt"), "{e}");
+    }
+}
+
+/// The log with its times scaled by `rate` and each stamp moved by up to `jitter` seconds (a
+/// fixed pseudo-random pattern, the same for every call), as a lab clock stamps its samples.
+fn jittered(text: &str, rate: f64, jitter: f64) -> String {
+    let mut lines = text.lines();
+    let mut out = format!("{}\n", lines.next().unwrap());
+    for (k, l) in lines.enumerate() {
+        let (t, rest) = l.split_once(',').unwrap();
+        let s = ((k * 7919 + 13) % 201) as f64 / 100.0 - 1.0;
+        let t = (t.parse::<f64>().unwrap() * rate + jitter * s).max(0.0);
+        out.push_str(&format!("{t},{rest}\n"));
+    }
+    out
+}
+
+/// The named numeric columns of a CSV table, by row.
+fn table_columns(text: &str, prefixes: &[&str]) -> Vec<Vec<f64>> {
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let cols: Vec<usize> = (0..header.len())
+        .filter(|&i| prefixes.iter().any(|p| header[i].starts_with(p)))
+        .collect();
+    assert!(!cols.is_empty(), "{header:?}");
+    lines
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            cols.iter()
+                .map(|&i| c[i].parse::<f64>().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect()
+}
+
+/// One estimator, one clock policy: the same jittery log gets the same answer from replay and
+/// from stream, both accepting it with the same estimates bit for bit, or both refusing it
+/// (exit 2) for the same reason. A jittery clock passed replay (the median of all its
+/// intervals) and failed the stream (the median of its first five), or the other way round. At
+/// the documented tolerance (the right rate, every stamp within ±10 % of a period of its
+/// nominal time) both accept; 3 % off the rate, both refuse whatever the jitter.
+#[test]
+fn a_jittery_clock_gets_one_answer_from_replay_and_stream() {
+    let dir = scratch("jitter");
+    let plain = short_log(40);
+    let dt = 1.0 / 12.0;
+    for (rate, jitter, accepted) in [
+        (1.0, 0.0, true),
+        (1.0, 0.03, true),
+        (1.0, 0.06, true),
+        (1.0, 0.10, true),
+        (1.005, 0.05, true),
+        (1.03, 0.10, false),
+        (0.97, 0.05, false),
+    ] {
+        let what = format!("rate x {rate}, jitter ±{} % of a period", 100.0 * jitter);
+        let text = jittered(&plain, rate, jitter * dt);
+        let log = dir.join(format!("log-{rate}-{jitter}.csv"));
+        std::fs::write(&log, &text).unwrap();
+        let out = dir.join(format!("out-{rate}-{jitter}"));
+        let o = replay(&log, &[], &out);
+        let s = stream(text.as_bytes(), &[]);
+        let (re, se) = (stderr(&o), stderr(&s));
+        match (o.status.code(), s.status.code()) {
+            (Some(0), Some(0)) => {
+                let est = std::fs::read_to_string(out.join("estimate.csv")).unwrap();
+                let cols = ["t", "health_hat_", "health_sd_", "nis"];
+                let (a, b) = (
+                    table_columns(&est, &cols),
+                    table_columns(&String::from_utf8_lossy(&s.stdout), &cols),
+                );
+                assert_eq!(a.len(), b.len(), "{what}: one row per sample in both");
+                for (x, y) in a.iter().zip(&b) {
+                    assert!(
+                        x.iter()
+                            .zip(y)
+                            .all(|(u, v)| u.to_bits() == v.to_bits() || u.is_nan() && v.is_nan()),
+                        "{what}: replay {x:?} and stream {y:?} differ"
+                    );
+                }
+            }
+            (Some(2), Some(2)) => {
+                let reason = |e: &str, name: &str| {
+                    let line = e.lines().find(|l| l.starts_with("error: ")).unwrap_or(e);
+                    line.split_once(&format!("{name}: "))
+                        .map_or(line.to_string(), |(_, r)| r.to_string())
+                };
+                let (a, b) = (
+                    reason(&re, &log.display().to_string()),
+                    reason(&se, "<stdin>"),
+                );
+                assert!(a.contains("run.dt"), "{what}: {a}");
+                assert_eq!(
+                    a, b,
+                    "{what}: replay and stream refuse for different reasons"
+                );
+                assert!(!out.join("estimate.csv").exists(), "{what}");
+            }
+            (r, st) => {
+                panic!("{what}: replay exits {r:?}, stream {st:?}\nreplay: {re}\nstream: {se}")
+            }
+        }
+        assert_eq!(o.status.success(), accepted, "{what}: {re}");
     }
 }
 
