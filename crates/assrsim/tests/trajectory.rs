@@ -362,3 +362,52 @@ fn released_arc_keeps_the_energy_of_the_resolved_modes() {
         "the resolved modes lost energy"
     );
 }
+
+/// The lab fish, whose stiff segments are rigid bodies (the band then joins a rigid body to
+/// its neighbours' nodes), and the corrected end mass, which couples an end node's translation
+/// and rotation: 10 s in water on the linear gait follow the explicit run, the bends to 1 %
+/// of their RMS, with no step left to the explicit fallback.
+#[test]
+fn rigid_segments_and_corrected_ends_follow_the_explicit_run() {
+    for (preset, k, end_mass) in [
+        ("ucsd-3", 2, assrsim::EndMass::Lumped),
+        ("paper-sim-5", 2, assrsim::EndMass::Corrected),
+    ] {
+        let d = FishDesign::preset(preset)
+            .unwrap()
+            .with_elements_per_segment(k);
+        let opts = assrsim::ModelOptions {
+            end_mass,
+            ..assrsim::ModelOptions::default()
+        };
+        let m = Model::with_options(&d, opts).unwrap();
+        let g = Gait::preset("linear", &d).unwrap();
+        let na = m.n_actuators();
+        let mut traces = [Vec::new(), Vec::new()];
+        let mut fallbacks = 0;
+        for (i, implicit) in [false, true].into_iter().enumerate() {
+            let mut st = m.initial_state();
+            let tr = run(&m, &g, &mut st, 10.0, implicit, |s, _| {
+                traces[i].extend((0..na).map(|a| m.bend(s, a)))
+            });
+            if let Some(tr) = tr {
+                fallbacks = tr.counters().explicit_fallbacks;
+                println!(
+                    "{preset} {end_mass:?}: {} steps per 0.01 s, {:?}",
+                    tr.substeps(),
+                    tr.counters()
+                );
+            }
+        }
+        let (mut d2, mut r2) = (0.0, 0.0);
+        for (x, r) in traces[1].iter().zip(&traces[0]) {
+            d2 += (x - r) * (x - r);
+            r2 += r * r;
+        }
+        let rel = (d2 / r2).sqrt();
+        println!("{preset} {end_mass:?}: bends differ by {rel:.2e} of their RMS");
+        assert!(r2 > 0.0);
+        assert!(rel < 0.01, "{preset}: {rel:e}");
+        assert_eq!(fallbacks, 0, "{preset}");
+    }
+}
