@@ -2,7 +2,7 @@
 //! the first bending mode's period and amplitude (T2), damping of the stiff modes, momentum
 //! (T5).
 
-use crate::common::{Sample, stats};
+use crate::common::{sample, stats};
 
 use assrsim::{
     FishDesign, Gait, HydroParams, ImplicitSettings, ImplicitStepper, IterationMatrix, Model,
@@ -41,19 +41,6 @@ fn run_implicit(
         each(state, t + 0.01);
     }
     imp
-}
-
-fn sample(m: &Model, st: &State, t: f64) -> Sample {
-    let mut bends = vec![0.0; m.n_actuators()];
-    m.bends(st, &mut bends);
-    Sample {
-        t,
-        com: m.center_of_mass(st),
-        tail: m.tail_position(st),
-        head: m.head_position(st),
-        heading: m.heading(st),
-        bends,
-    }
 }
 
 /// T9's implicit line ("implicit at h = 10 ms against explicit is within 2 %") and the T8

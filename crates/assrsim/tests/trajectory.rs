@@ -3,7 +3,7 @@
 //! period), T5 momentum, T6 work balance, T8/T9 swimming, and the dry rod's bends at 40
 //! elements.
 
-use crate::common::{Sample, stats};
+use crate::common::{relative_rms, sample, stats};
 
 use assrsim::{
     FishDesign, Gait, HydroParams, ImplicitTrajectory, Model, State, Stepper, TrajectorySettings,
@@ -18,19 +18,6 @@ fn paper(k: usize, hydro: HydroParams, damping: Option<f64>) -> Model {
         d.structural_damping = b;
     }
     Model::new(&d).unwrap()
-}
-
-fn sample(m: &Model, st: &State, t: f64) -> Sample {
-    let mut bends = vec![0.0; m.n_actuators()];
-    m.bends(st, &mut bends);
-    Sample {
-        t,
-        com: m.center_of_mass(st),
-        tail: m.tail_position(st),
-        head: m.head_position(st),
-        heading: m.heading(st),
-        bends,
-    }
 }
 
 /// `duration` s of `gait` from `state`, by either integrator at the 0.01 s output step.
@@ -299,14 +286,8 @@ fn dry_rod_at_40_elements_follows_the_explicit_bends() {
             traces[i].extend((0..5).map(|a| m.bend(s, a)))
         });
     }
-    let (mut d2, mut r2) = (0.0, 0.0);
-    for (x, r) in traces[1].iter().zip(&traces[0]) {
-        d2 += (x - r) * (x - r);
-        r2 += r * r;
-    }
-    let rel = (d2 / r2).sqrt();
+    let rel = relative_rms(&traces[1], &traces[0]);
     println!("dry rod, 40 elements: bends differ by {rel:.2e} of their RMS");
-    assert!(r2 > 0.0);
     assert!(rel < 0.01);
 }
 
@@ -399,14 +380,8 @@ fn rigid_segments_and_corrected_ends_follow_the_explicit_run() {
                 );
             }
         }
-        let (mut d2, mut r2) = (0.0, 0.0);
-        for (x, r) in traces[1].iter().zip(&traces[0]) {
-            d2 += (x - r) * (x - r);
-            r2 += r * r;
-        }
-        let rel = (d2 / r2).sqrt();
+        let rel = relative_rms(&traces[1], &traces[0]);
         println!("{preset} {end_mass:?}: bends differ by {rel:.2e} of their RMS");
-        assert!(r2 > 0.0);
         assert!(rel < 0.01, "{preset}: {rel:e}");
         assert_eq!(fallbacks, 0, "{preset}");
     }

@@ -14,6 +14,32 @@ pub struct Sample {
     pub bends: Vec<f64>,
 }
 
+/// The sample of `state` at time `t` (s).
+pub fn sample(model: &Model, state: &State, t: f64) -> Sample {
+    let mut bends = vec![0.0; model.n_actuators()];
+    model.bends(state, &mut bends);
+    Sample {
+        t,
+        com: model.center_of_mass(state),
+        tail: model.tail_position(state),
+        head: model.head_position(state),
+        heading: model.heading(state),
+        bends,
+    }
+}
+
+/// The RMS of `x - reference` over the RMS of `reference`. Units: 1.
+pub fn relative_rms(x: &[f64], reference: &[f64]) -> f64 {
+    assert_eq!(x.len(), reference.len());
+    let (mut d2, mut r2) = (0.0, 0.0);
+    for (a, r) in x.iter().zip(reference) {
+        d2 += (a - r) * (a - r);
+        r2 += r * r;
+    }
+    assert!(r2 > 0.0, "the reference is all zero");
+    (d2 / r2).sqrt()
+}
+
 /// Runs `duration` seconds from `state` at time `t0`, with the gait chosen per step.
 pub fn run_with(
     model: &Model,
