@@ -49,7 +49,9 @@ pub struct TrajectorySettings {
     /// With `substeps = 0`: the largest period error of the third dry bending mode that the
     /// step may cause. Units: 1 (a fraction).
     pub period_error: f64,
-    /// Steps between rebuilds of the iteration matrix (1: every step). Units: 1.
+    /// Steps between rebuilds of the iteration matrix (1: every step; 0: once per output
+    /// step, that is every `substeps` steps). A step that misses `fail_tol` also rebuilds it.
+    /// Units: 1.
     pub refresh_every: usize,
     /// The implicit step itself.
     pub implicit: ImplicitSettings,

@@ -372,7 +372,10 @@ fn rigid_segments_and_corrected_ends_follow_the_explicit_run() {
                 traces[i].extend((0..na).map(|a| m.bend(s, a)))
             });
             if let Some(tr) = tr {
-                fallbacks = tr.counters().explicit_fallbacks;
+                let c = tr.counters();
+                fallbacks = c.explicit_fallbacks;
+                // the default rebuilds once per output step, and again before each retry
+                assert_eq!(c.refreshes, c.steps + c.retries, "{c:?}");
                 println!(
                     "{preset} {end_mass:?}: {} steps per 0.01 s, {:?}",
                     tr.substeps(),
