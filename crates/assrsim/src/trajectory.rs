@@ -26,6 +26,7 @@
 //! [`TrajectoryCounters::explicit_fallbacks`]). So [`ImplicitTrajectory::step`] cannot fail,
 //! like [`crate::Stepper::step`].
 
+use crate::error::StepError;
 use crate::gait::Gait;
 use crate::implicit::{ImplicitSettings, ImplicitStepper, IterationMatrix, Scheme};
 use crate::model::{Model, State};
@@ -115,19 +116,42 @@ impl ImplicitTrajectory {
     /// A trajectory stepper for `model` with output step `dt` (s).
     ///
     /// # Panics
-    /// If `dt` is not a finite positive number.
+    /// On the settings [`ImplicitTrajectory::try_new`] refuses.
     pub fn new(model: &Model, dt: f64, settings: TrajectorySettings) -> ImplicitTrajectory {
-        assert!(
-            dt.is_finite() && dt > 0.0,
-            "ImplicitTrajectory::new: invalid dt {dt}"
-        );
+        ImplicitTrajectory::try_new(model, dt, settings).expect("ImplicitTrajectory::new")
+    }
+
+    /// Like [`ImplicitTrajectory::new`], but refuses, naming the field: a `dt` that is not a
+    /// finite number > 0; with `substeps = 0`, a `period_error` that is not a finite number
+    /// > 0 (no step count meets a zero error); and a `fail_tol` that is not a finite
+    /// number > 0 (every step would miss it, or none could). `iterations = 0` is taken as 1,
+    /// as by [`ImplicitStepper::new`].
+    pub fn try_new(
+        model: &Model,
+        dt: f64,
+        settings: TrajectorySettings,
+    ) -> Result<ImplicitTrajectory, StepError> {
+        let positive = |field: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(StepError::InvalidValue {
+                    field: field.into(),
+                    value: crate::Num(v).to_string(),
+                    reason: "must be a finite number > 0".into(),
+                })
+            }
+        };
+        positive("dt", dt)?;
+        positive("fail_tol", settings.implicit.fail_tol)?;
         let substeps = if settings.substeps > 0 {
             settings.substeps
         } else {
+            positive("period_error", settings.period_error)?;
             Self::substeps_for(model, dt, settings.implicit.scheme, settings.period_error)
         };
         let h = dt / substeps as f64;
-        ImplicitTrajectory {
+        Ok(ImplicitTrajectory {
             dt,
             substeps,
             refresh_every: if settings.refresh_every > 0 {
@@ -138,13 +162,15 @@ impl ImplicitTrajectory {
             since_refresh: 0,
             matrix: IterationMatrix::new(model, h, settings.implicit.scheme),
             stepper: ImplicitStepper::new(model, settings.implicit),
-            fallback: Stepper::new(model, h),
+            fallback: Stepper::try_new(model, h)?,
             counters: TrajectoryCounters::default(),
-        }
+        })
     }
 
     /// Steps per output step `dt` for a period error of at most `period_error` under `scheme`
-    /// in the third dry bending mode (the first of the model's frequencies if it has fewer). Units: 1.
+    /// in the third dry bending mode (the highest bending mode if the model has fewer).
+    /// `period_error` must be a finite number > 0 (as [`ImplicitTrajectory::try_new`]
+    /// checks); otherwise, and for a model without bending modes, this is 1. Units: 1.
     pub fn substeps_for(model: &Model, dt: f64, scheme: Scheme, period_error: f64) -> usize {
         let f = model.natural_frequencies(false);
         // the first three entries are the free body's rigid motions

@@ -389,3 +389,61 @@ fn rigid_segments_and_corrected_ends_follow_the_explicit_run() {
         assert_eq!(fallbacks, 0, "{preset}");
     }
 }
+
+/// `ImplicitTrajectory::try_new` refuses what no step count or tolerance can serve, naming the
+/// field, and takes 0 iterations as 1 (as `ImplicitStepper::new` documents).
+#[test]
+fn bad_settings_are_refused_by_name() {
+    let m = paper(1, HydroParams::off(), None);
+    let base = TrajectorySettings::default();
+    let mut cases: Vec<(&str, f64, TrajectorySettings)> = Vec::new();
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        cases.push(("dt", bad, base));
+        cases.push((
+            "period_error",
+            0.01,
+            TrajectorySettings {
+                period_error: bad,
+                ..base
+            },
+        ));
+        let mut s = base;
+        s.implicit.fail_tol = bad;
+        cases.push(("fail_tol", 0.01, s));
+    }
+    for (field, dt, s) in cases {
+        let e = ImplicitTrajectory::try_new(&m, dt, s)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with(field), "{field}: {e}");
+    }
+    // a fixed step count needs no period error
+    let fixed = TrajectorySettings {
+        substeps: 4,
+        period_error: f64::NAN,
+        ..base
+    };
+    assert_eq!(
+        ImplicitTrajectory::try_new(&m, 0.01, fixed)
+            .unwrap()
+            .substeps(),
+        4
+    );
+    let mut zero = base;
+    zero.implicit.iterations = 0;
+    let mut one = base;
+    one.implicit.iterations = 1;
+    let (mut a, mut b) = (m.initial_state(), m.initial_state());
+    let g = Gait::paper_default(5);
+    let h = [1.0; 5];
+    let (mut ta, mut tb) = (
+        ImplicitTrajectory::new(&m, 0.01, zero),
+        ImplicitTrajectory::new(&m, 0.01, one),
+    );
+    for k in 0..20 {
+        ta.step(&m, &g, &h, &mut a, k as f64 * 0.01);
+        tb.step(&m, &g, &h, &mut b, k as f64 * 0.01);
+    }
+    assert_eq!(a.q, b.q);
+    assert_eq!(ta.counters(), tb.counters());
+}
