@@ -121,11 +121,13 @@ impl ImplicitTrajectory {
         ImplicitTrajectory::try_new(model, dt, settings).expect("ImplicitTrajectory::new")
     }
 
-    /// Like [`ImplicitTrajectory::new`], but refuses, naming the field: a `dt` that is not a
-    /// finite number > 0; with `substeps = 0`, a `period_error` that is not a finite number
-    /// > 0 (no step count meets a zero error); and a `fail_tol` that is not a finite
-    /// number > 0 (every step would miss it, or none could). `iterations = 0` is taken as 1,
-    /// as by [`ImplicitStepper::new`].
+    /// Like [`ImplicitTrajectory::new`], but refuses, naming the field, each of these unless
+    /// it is a finite number above 0:
+    /// * `dt`;
+    /// * `period_error` when `substeps = 0` (no step count meets a zero error);
+    /// * `fail_tol` (every step would miss it, or none could).
+    ///
+    /// `iterations = 0` is taken as 1, as by [`ImplicitStepper::new`].
     pub fn try_new(
         model: &Model,
         dt: f64,
