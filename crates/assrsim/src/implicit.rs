@@ -57,8 +57,11 @@ use faer::sparse::linalg::lu::{
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, Mat, Par};
 
+use crate::batch::BatchStepper;
 use crate::gait::{Gait, GaitFactors};
+use crate::lanes::LANES;
 use crate::model::{Model, State, Workspace};
+use crate::stepper::Stepper;
 
 /// The implicit scheme.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -198,6 +201,8 @@ pub struct IterationMatrix {
     g0: Vec<f64>,
     g1: Vec<f64>,
     body_of_dof: Vec<usize>,
+    /// Four states in SIMD lanes for the differences, on models without rigid groups.
+    batch: Option<BatchStepper>,
     refreshes: u64,
 }
 
@@ -277,6 +282,7 @@ impl Clone for IterationMatrix {
             g0: self.g0.clone(),
             g1: self.g1.clone(),
             body_of_dof: self.body_of_dof.clone(),
+            batch: self.batch.clone(),
             refreshes: self.refreshes,
         }
     }
@@ -285,6 +291,27 @@ impl Clone for IterationMatrix {
 /// Forward-difference step of the Jacobians: about sqrt(machine epsilon) for state entries of
 /// order one (m, rad, m/s, rad/s). Units: as the state entry.
 const FD_STEP: f64 = 1e-7;
+
+/// Colours of the finite differences: 3 colours of bodies (neighbours differ) x 3 unknowns.
+const COLOURS: usize = 9;
+/// Directions: the colours of `q`, then those of `v`.
+const DIRECTIONS: usize = 2 * COLOURS;
+
+/// Whether direction `k` (of [`DIRECTIONS`]) moves unknown `d`.
+fn perturbed(body_of_dof: &[usize], k: usize, d: usize) -> bool {
+    let colour = k % COLOURS;
+    d % 3 == colour % 3 && body_of_dof[d] % 3 == colour / 3
+}
+
+/// Adds `step` to every unknown of `q` (k < 9) or `v` that direction `k` moves.
+fn perturb(q: &mut [f64], v: &mut [f64], body_of_dof: &[usize], k: usize, step: f64) {
+    let x = if k < COLOURS { q } else { v };
+    for (d, xd) in x.iter_mut().enumerate() {
+        if perturbed(body_of_dof, k, d) {
+            *xd += step;
+        }
+    }
+}
 
 /// The symbolic LU of the band pattern. Simplicial: at a few hundred unknowns with a band of
 /// 6 on each side, supernodes would be 3 wide and their bookkeeping would cost more than the
@@ -330,6 +357,10 @@ impl IterationMatrix {
             g0: vec![0.0; n],
             g1: vec![0.0; n],
             body_of_dof,
+            // (a bad `dt` shows at the first step, as before; the batch only needs a valid one)
+            batch: (dt.is_finite() && dt > 0.0)
+                .then(|| BatchStepper::from_stepper(model, &Stepper::with_substeps(model, dt, 1)))
+                .and_then(Result::ok),
             refreshes: 0,
         };
         let st = model.initial_state();
@@ -452,43 +483,54 @@ impl IterationMatrix {
         if self.g0.iter().any(|x| !x.is_finite()) {
             return Err(ImplicitError::NonFinite { stage: 0 });
         }
-        for which in 0..2 {
-            for colour in 0..9 {
-                let (body_colour, comp) = (colour / 3, colour % 3);
-                let perturbed =
-                    |d: usize, bod: &[usize]| d % 3 == comp && bod[d] % 3 == body_colour;
-                {
-                    let x = if which == 0 { &mut self.q } else { &mut self.v };
-                    for d in 0..n {
-                        if perturbed(d, &self.body_of_dof) {
-                            x[d] += FD_STEP;
-                        }
-                    }
+        // The 18 directions (q or v, one of 9 colours), four at a time in SIMD lanes where
+        // the model allows: the batch gives the scalar accelerations to the bit, so the
+        // Jacobians are the same, at about 0.4 of the cost (`docs/results/perf.md`, lever 8).
+        let mut k0 = 0;
+        while k0 < DIRECTIONS {
+            let k1 = if self.batch.is_some() {
+                (k0 + LANES).min(DIRECTIONS)
+            } else {
+                k0 + 1
+            };
+            for k in k0..k1 {
+                perturb(&mut self.q, &mut self.v, &self.body_of_dof, k, FD_STEP);
+                match self.batch.as_mut() {
+                    Some(batch) => batch.load(k - k0, &self.q, &self.v, health),
+                    None => self.ws.accel(model, &self.q, &self.v, &mut self.g1),
                 }
-                self.ws.accel(model, &self.q, &self.v, &mut self.g1);
-                {
-                    let x = if which == 0 { &mut self.q } else { &mut self.v };
-                    let src = if which == 0 { &state.q } else { &state.v };
-                    x.copy_from_slice(src);
+                self.q.copy_from_slice(&state.q);
+                self.v.copy_from_slice(&state.v);
+            }
+            if let Some(batch) = self.batch.as_mut() {
+                for lane in k1 - k0..LANES {
+                    batch.load(lane, &state.q, &state.v, health);
                 }
-                let g = if which == 0 {
+                batch.accelerations(model, gait, t);
+            }
+            for k in k0..k1 {
+                if let Some(batch) = self.batch.as_ref() {
+                    batch.acceleration(k - k0, &mut self.g1);
+                }
+                let g = if k < COLOURS {
                     &mut self.gq
                 } else {
                     &mut self.gv
                 };
                 for col in 0..n {
-                    if !perturbed(col, &self.body_of_dof) {
+                    if !perturbed(&self.body_of_dof, k, col) {
                         continue;
                     }
                     // col's body and its neighbours are the only rows it reaches, and the only
                     // perturbed body those rows see (the rest of the column stays zero)
                     let rows = Band::rows(n, col);
                     let at = self.band.col_ptr[col];
-                    for (k, row) in rows.enumerate() {
-                        g[at + k] = (self.g1[row] - self.g0[row]) / FD_STEP;
+                    for (j, row) in rows.enumerate() {
+                        g[at + j] = (self.g1[row] - self.g0[row]) / FD_STEP;
                     }
                 }
             }
+            k0 = k1;
         }
         let gam = stage_weight(self.scheme, self.dt);
         let b = gam * gam;
