@@ -183,9 +183,13 @@ pub struct IterationMatrix {
     dt: f64,
     n: usize,
     band: Band,
-    /// `G_q`, `G_v` and `S` as the values of `band`'s pattern.
+    /// `G_q`, `G_v` and `S` as the values of `band`'s pattern; a refresh builds the Jacobians
+    /// in the spares and swaps them in with the factors, so that a failed one leaves both (the
+    /// linearised guess reads the Jacobians).
     gq: Vec<f64>,
     gv: Vec<f64>,
+    gq_spare: Vec<f64>,
+    gv_spare: Vec<f64>,
     s: Vec<f64>,
     symbolic: SymbolicLu<usize>,
     /// The factors in use, and the spare that a refresh factors into: a failed refresh leaves
@@ -269,6 +273,8 @@ impl Clone for IterationMatrix {
             band: self.band.clone(),
             gq: self.gq.clone(),
             gv: self.gv.clone(),
+            gq_spare: self.gq_spare.clone(),
+            gv_spare: self.gv_spare.clone(),
             s: self.s.clone(),
             symbolic: self.symbolic.clone(),
             numeric: self.numeric.clone(),
@@ -344,6 +350,8 @@ impl IterationMatrix {
             band,
             gq: vec![0.0; nnz],
             gv: vec![0.0; nnz],
+            gq_spare: vec![0.0; nnz],
+            gv_spare: vec![0.0; nnz],
             s: vec![0.0; nnz],
             mem: MemBuffer::new(Self::scratch(&symbolic)),
             symbolic,
@@ -463,7 +471,7 @@ impl IterationMatrix {
 
     /// Rebuilds the Jacobians at `(state, t)` with torques `health * gait.torque(t)`, and
     /// factors `S` from them: 19 force evaluations and one sparse LU, in time linear in the
-    /// mesh. On error the previous factors stay. Does not allocate once both factor buffers
+    /// mesh. On error the previous Jacobians and factors stay. Does not allocate once both factor buffers
     /// have seen the fill of the states being stepped.
     pub fn refresh(
         &mut self,
@@ -513,9 +521,9 @@ impl IterationMatrix {
                     batch.acceleration(k - k0, &mut self.g1);
                 }
                 let g = if k < COLOURS {
-                    &mut self.gq
+                    &mut self.gq_spare
                 } else {
-                    &mut self.gv
+                    &mut self.gv_spare
                 };
                 for col in 0..n {
                     if !perturbed(&self.body_of_dof, k, col) {
@@ -538,7 +546,7 @@ impl IterationMatrix {
             let at = self.band.col_ptr[col];
             for (k, row) in Band::rows(n, col).enumerate() {
                 let id = if row == col { 1.0 } else { 0.0 };
-                self.s[at + k] = id - b * self.gq[at + k] - gam * self.gv[at + k];
+                self.s[at + k] = id - b * self.gq_spare[at + k] - gam * self.gv_spare[at + k];
             }
         }
         if self.s.iter().any(|x| !x.is_finite()) {
@@ -567,6 +575,8 @@ impl IterationMatrix {
             return Err(ImplicitError::Singular);
         }
         std::mem::swap(&mut self.numeric, &mut self.spare);
+        std::mem::swap(&mut self.gq, &mut self.gq_spare);
+        std::mem::swap(&mut self.gv, &mut self.gv_spare);
         Ok(())
     }
 }

@@ -223,3 +223,30 @@ fn zero_iterations_are_taken_as_one() {
     assert_eq!(s0.q, s1.q);
     assert_eq!(s0.v, s1.v);
 }
+
+/// `IterationMatrix::refresh` documents that a failed refresh leaves the previous factors, and
+/// `ReachModel::prepare` relies on it: after a refresh at a non-finite state (an error), a step
+/// gives the bits it gave with the matrix of the last good refresh.
+#[test]
+fn a_failed_refresh_keeps_the_previous_factors() {
+    let m = paper20(HydroParams::default());
+    let gait = Gait::paper_default(5);
+    let h = vec![1.0; m.n_actuators()];
+    let mut st = m.initial_state();
+    let mut imp = ImplicitStepper::new(&m, ImplicitSettings::default());
+    let mut mat = IterationMatrix::new(&m, 0.01, Scheme::Bathe);
+    for k in 0..50 {
+        imp.step_refreshing(&m, &gait, &h, &mut st, k as f64 * 0.01, &mut mat)
+            .unwrap();
+    }
+    mat.refresh(&m, &gait, &h, &st, 0.5).unwrap();
+    let mut before = st.clone();
+    imp.step(&m, &gait, &h, &mut before, 0.5, &mat).unwrap();
+    let mut bad = st.clone();
+    bad.v[4] = f64::NAN;
+    assert!(mat.refresh(&m, &gait, &h, &bad, 0.5).is_err());
+    let mut after = st.clone();
+    imp.step(&m, &gait, &h, &mut after, 0.5, &mat).unwrap();
+    assert_eq!(before.q, after.q);
+    assert_eq!(before.v, after.v);
+}
