@@ -10,11 +10,11 @@
 //! evaluations and banded solves, both linear in it.
 //!
 //! # The step length
-//! Bathe's scheme lengthens a mode's period by about `0.04 (ω h)²` (measured in
-//! `docs/results/implicit_scalar.py`: +0.121 % at ω h = 0.173, +3.10 % at 0.890). The default
-//! step keeps that at or below [`TrajectorySettings::period_error`] (0.5 %, the tolerance of
-//! the free–free frequency test T2) for the third dry bending mode:
-//! `h ≤ sqrt(period_error / 0.04) / ω₃`. This is a physical choice, made on the model's own
+//! A scheme lengthens a mode's period by about `c (ω h)²`: `c = 1/24` for Bathe's (measured in
+//! `docs/results/implicit_scalar.py`: +0.121 % at ω h = 0.173, +3.10 % at 0.890), `1/12` for
+//! the trapezoidal rule. The default step keeps that at or below
+//! [`TrajectorySettings::period_error`] (0.5 %, the tolerance of the free–free frequency test
+//! T2) for the third dry bending mode: `h ≤ sqrt(period_error / c) / ω₃`. This is a physical choice, made on the model's own
 //! frequencies, not on any trajectory. The stiffer modes above are damped, as the
 //! Kelvin–Voigt damping does physically; the numerical damping of each mode is stated in
 //! `docs/results/perf.md`.
@@ -60,12 +60,14 @@ pub struct TrajectorySettings {
 
 impl Default for TrajectorySettings {
     /// Bathe, steps chosen for a 0.5 % period error of the third mode, the matrix rebuilt at
-    /// every output step, two iterations per stage, `fail_tol = 1e-6` m/s.
+    /// every output step, two iterations per stage, `fail_tol = 1e-3` m/s.
     ///
-    /// Two iterations: the linearised guess already settles the stiff modes, and a second
-    /// iteration at the dry rod changed the bends by 2e-5 of their amplitude (measured,
-    /// `docs/results/perf.md`). `fail_tol` is a thousandth of the default filter's velocity
-    /// noise: a truth must be finer than what the filter can see.
+    /// Two iterations: the linearised guess already settles the stiff modes. On the dry rod at
+    /// 20 elements, the bends of two iterations differ from those of six by 4.3e-6 of their
+    /// RMS, one iteration by 2.8e-4, and the scheme itself from the explicit run by 2.8e-3
+    /// (measured, `docs/results/perf.md`, lever 8). `fail_tol`: the last increment after two
+    /// iterations is about 1e-4 m/s there, so ten times that marks an iteration that is not
+    /// contracting (1e-6 failed almost every step with two iterations, measured).
     fn default() -> Self {
         TrajectorySettings {
             substeps: 0,

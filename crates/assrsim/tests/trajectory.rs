@@ -396,6 +396,16 @@ fn rigid_segments_and_corrected_ends_follow_the_explicit_run() {
 fn bad_settings_are_refused_by_name() {
     let m = paper(1, HydroParams::off(), None);
     let base = TrajectorySettings::default();
+    // the defaults as `TrajectorySettings::default` documents them
+    assert_eq!(
+        (base.substeps, base.period_error, base.refresh_every),
+        (0, 0.005, 0)
+    );
+    assert_eq!(base.implicit.scheme, assrsim::Scheme::Bathe);
+    assert_eq!(
+        (base.implicit.iterations, base.implicit.fail_tol),
+        (2, 1e-3)
+    );
     let mut cases: Vec<(&str, f64, TrajectorySettings)> = Vec::new();
     for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
         cases.push(("dt", bad, base));
