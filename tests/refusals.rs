@@ -1752,7 +1752,7 @@ fn observability_refuses_a_delta_at_round_off() {
         .unwrap();
     let e = status(&o, 2, "--delta 1");
     assert!(
-        e.contains("delta: 1 is not in [1e-6, 1)") && e.contains("reaches 0, a failed actuator"),
+        e.contains("delta: 1 is not in [1e-6, 1)") && e.contains("as large as full health"),
         "{e}"
     );
     // A --skip-s past the end was reported as the duration's fault alone.

@@ -584,6 +584,50 @@ fn imu_on_every_actuator_finds_each_failure_within_3_s() {
     }
 }
 
+/// IMUs on A1, A2 and A5 at the default noise, A2 failing: on some seeds the filter settles
+/// after the failure in a wrong mode (A3 near its bound of 1.5, the windowed NIS 1.5 times its
+/// upper bound for the rest of the run, never the 10 times of `nis_factor`). The default
+/// `biased_updates` re-opens health and body and the run rates excellent; with it off the same
+/// run rates poor. Seed 143 is one of seeds 131-150, run after the setting was fixed (by the
+/// window statistics, docs/design/estimator.md): it is the one of the 20 that rated poor
+/// without it, and all 20 rate excellent with it.
+#[test]
+fn a_filter_in_a_wrong_mode_is_reopened_and_recovers() {
+    use reach::metrics::Rating;
+    use reach::recovery::RecoveryCause;
+    let base = "[run]\nseed = 143\n[[health]]\nactuator = 2\ntime = 1.0\nvalue = 0.0\n\
+                [[sensors]]\nkind = \"imu\"\nactuators = [1, 2, 5]\n";
+    let on = run::run(
+        &Scenario::from_toml(base, "s125").unwrap(),
+        &RunOptions::default(),
+    )
+    .unwrap();
+    let off = run::run(
+        &Scenario::from_toml(&format!("{base}[divergence]\nbiased_updates = 0\n"), "off").unwrap(),
+        &RunOptions::default(),
+    )
+    .unwrap();
+    let (m_on, m_off) = (on.metrics.unwrap(), off.metrics.unwrap());
+    println!(
+        "on: {:?} rms {:.3} {:?}\noff: {:?} rms {:.3}",
+        m_on.rating, m_on.rms, on.recoveries, m_off.rating, m_off.rms
+    );
+    assert_eq!(m_off.rating, Rating::Poor);
+    assert!(off.recoveries.is_empty(), "{:?}", off.recoveries);
+    assert_eq!(m_on.rating, Rating::Excellent);
+    assert!(
+        !on.recoveries.is_empty()
+            && on
+                .recoveries
+                .iter()
+                .all(|r| r.cause == RecoveryCause::Biased),
+        "{:?}",
+        on.recoveries
+    );
+    let a3 = on.estimate.last().unwrap().health[2];
+    assert!((a3 - 1.0).abs() < 0.2, "A3 ends at {a3}");
+}
+
 /// `run.mcap` of a run reads back with the `mcap` crate: every topic has a JSON-schema channel,
 /// every message validates against it, log times are the simulation times, and the scenario is
 /// in a metadata record.

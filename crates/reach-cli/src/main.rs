@@ -246,6 +246,11 @@ enum Command {
         /// runs is round-off).
         #[arg(long, default_value_t = 0.05)]
         delta: f64,
+        /// Operating health, constant over the run, one value per actuator in [0, 10]: the
+        /// bounds are linearised there, so `1,0,1,1,1` bounds what the sensors still see of a
+        /// fish whose A2 has failed. Default: full health. Units: 1.
+        #[arg(long)]
+        health: Option<String>,
         /// Also write observability.csv and observability.svg into this directory.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -1289,6 +1294,31 @@ fn parse_placements(s: &str, n_actuators: usize) -> Result<Vec<Vec<usize>>, Fail
     Ok(placements)
 }
 
+/// `--health 1,0,1,1,1`: one number per actuator (its range is checked by the library, which
+/// names the actuator).
+fn parse_health(s: &str, n_actuators: usize) -> Result<Vec<f64>, Failure> {
+    let values: Vec<f64> = s
+        .split(',')
+        .enumerate()
+        .map(|(i, v)| {
+            v.trim().parse::<f64>().map_err(|_| {
+                bad_input(anyhow::anyhow!(
+                    "--health: value {} ({:?}) is not a number",
+                    i + 1,
+                    v.trim()
+                ))
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    if values.len() != n_actuators {
+        return Err(bad_input(anyhow::anyhow!(
+            "--health: {} values for a fish of {n_actuators} actuators",
+            values.len()
+        )));
+    }
+    Ok(values)
+}
+
 fn observability_cmd(
     config: Option<PathBuf>,
     sensor: Option<PlacementSensor>,
@@ -1296,6 +1326,7 @@ fn observability_cmd(
     duration: Option<f64>,
     skip_s: f64,
     delta: f64,
+    health: Option<&str>,
     out: Option<PathBuf>,
 ) -> Result<(), Failure> {
     use reach_cli::observability::{self, ObservabilityOptions};
@@ -1320,6 +1351,9 @@ fn observability_cmd(
         duration,
         skip_s,
         delta,
+        health: health
+            .map(|h| parse_health(h, sc.n_actuators()))
+            .transpose()?,
     };
     let bar = Progress::new(
         "observability",
@@ -1335,6 +1369,7 @@ fn observability_cmd(
                 "delta" => "--delta",
                 "duration" => "--duration (or the scenario's run.duration)",
                 "placements" => "--placements",
+                "health" => "--health",
                 other => other,
             };
             bad_input(anyhow::anyhow!("{flag}: {message}"))
@@ -1401,8 +1436,18 @@ fn main() -> ExitCode {
             duration,
             skip_s,
             delta,
+            health,
             out,
-        } => observability_cmd(config, sensor, &placements, duration, skip_s, delta, out),
+        } => observability_cmd(
+            config,
+            sensor,
+            &placements,
+            duration,
+            skip_s,
+            delta,
+            health.as_deref(),
+            out,
+        ),
         Command::Scenario {
             what: ScenarioCommand::Default,
         } => {

@@ -26,6 +26,10 @@ pub struct ObservabilityOptions {
     pub skip_s: f64,
     /// Finite-difference step of the health. Units: 1.
     pub delta: f64,
+    /// Operating health, one per actuator, constant over the run (None: full health). The
+    /// information is linearised there: what the sensors still see of a fish whose actuator
+    /// has failed is the information at the failed health. Units: 1.
+    pub health: Option<Vec<f64>>,
 }
 
 impl Default for ObservabilityOptions {
@@ -36,6 +40,7 @@ impl Default for ObservabilityOptions {
             duration: None,
             skip_s: 1.0,
             delta: 0.05,
+            health: None,
         }
     }
 }
@@ -82,15 +87,16 @@ fn candidates(sc: &Scenario, kind: SensorKind) -> Vec<Sensor> {
 }
 
 /// The sensitivities of every candidate `kind` sensor over `[skip_s, duration]`, linearised
-/// at full health.
+/// at the constant `health` (full health when None).
 fn sensitivities(
     sc: &Scenario,
     kind: SensorKind,
-    duration: f64,
-    skip_s: f64,
+    window: (f64, f64),
     delta: f64,
+    health: Option<&[f64]>,
     progress: Option<&(dyn Fn() + Sync)>,
 ) -> Result<Sensitivities, ObservabilityError> {
+    let (skip_s, duration) = window;
     let cfg = ObservabilityConfig {
         design: sc.truth_design.clone(),
         model_options: sc.truth_options,
@@ -100,30 +106,43 @@ fn sensitivities(
         dt: sc.dt,
         duration,
         skip_s,
-        health: vec![1.0; sc.n_actuators()],
+        health: health.map_or_else(|| vec![1.0; sc.n_actuators()], <[f64]>::to_vec),
         delta,
     };
     Sensitivities::of_fish_with_progress(&cfg, progress)
 }
 
-/// The bound of each of `placements` (1-based actuator lists, in the order given) of `kind`
-/// sensors, over the window from `skip_s` to the scenario's end with the default
-/// finite-difference step: what `reach study placement` records beside each run, with `skip_s`
-/// the failure time, so that the information counted is what the sensors see of the failed
-/// actuator after it failed.
+/// The bound of the failed actuator for each of `placements` (1-based actuator lists) of `kind`
+/// sensors, when actuator `failed` (1-based) fails to 0 at `fail_time`: what `reach study
+/// placement` records beside each run. The window runs from the failure to the scenario's end
+/// and the information is that of a fish swimming at the failed health: what the sensors see of
+/// the failed actuator after it failed, in steady swimming. The failure's own transient is left
+/// out on purpose: with the step's time known it carries far more (`docs/design/experiment.md`),
+/// and the filter's health random walk forgets it by the run's end, where its sd is compared.
+/// Default finite-difference step.
 pub fn placement_bounds(
     sc: &Scenario,
     kind: SensorKind,
     placements: &[Vec<usize>],
-    skip_s: f64,
-) -> Result<Vec<HealthBound>, ObservabilityError> {
+    failed: usize,
+    fail_time: f64,
+) -> Result<Vec<f64>, ObservabilityError> {
     let delta = ObservabilityOptions::default().delta;
-    let sens = sensitivities(sc, kind, sc.duration, skip_s, delta, None)?;
+    let mut health = vec![1.0; sc.n_actuators()];
+    health[failed - 1] = 0.0;
+    let sens = sensitivities(
+        sc,
+        kind,
+        (fail_time, sc.duration),
+        delta,
+        Some(&health),
+        None,
+    )?;
     Ok(placements
         .iter()
         .map(|p| {
             let subset: Vec<usize> = p.iter().map(|a| a - 1).collect();
-            reach::observability::bound(&sens.fisher(&subset))
+            reach::observability::bound(&sens.fisher(&subset)).sd[failed - 1]
         })
         .collect())
 }
@@ -179,9 +198,9 @@ pub fn analyse(
         let sens = sensitivities(
             sc,
             kind,
-            opts.duration.unwrap_or(sc.duration),
-            opts.skip_s,
+            (opts.skip_s, opts.duration.unwrap_or(sc.duration)),
             opts.delta,
+            opts.health.as_deref(),
             progress,
         )?;
         let mut rows: Vec<PlacementBound> = placements

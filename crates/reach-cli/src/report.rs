@@ -347,8 +347,8 @@ pub fn skipped_steps_warning(source: &str, counters: Option<&reach::Counters>) -
 }
 
 /// The stderr warning for a run in which the filter diverged and recovered
-/// (`reach::recovery`: a failed step, or a windowed NIS above `nis_factor` times its bound for
-/// `nis_updates` updates; `None` when it never did). Printed by every front end beside
+/// (`reach::recovery`: a failed step, a windowed NIS above `nis_factor` times its bound for
+/// `nis_updates` updates, or a biased window for `biased_updates`; `None` when it never did). Printed by every front end beside
 /// [`skipped_steps_warning`], with or without `--quiet`: after a recovery the body's covariance
 /// restarts from `P0`, and a run that needs one says that the model or the noise does not fit
 /// the robot, which its final estimates alone do not show.
@@ -357,8 +357,9 @@ pub fn recoveries_warning(source: &str, counters: Option<&reach::Counters>) -> O
     (c.recoveries > 0).then(|| {
         format!(
             "{source}: warning: the filter diverged and recovered {} time{} in {} steps (its \
-             body covariance restarted from P0; summary.json: recovery_events): a filter \
-             that needs this does not fit this robot's model or noise well",
+             body covariance restarted from P0, and its health's too after a `biased` one; \
+             summary.json: recovery_events): a filter that needs this does not fit this \
+             robot's model or noise well",
             c.recoveries,
             if c.recoveries == 1 { "" } else { "s" },
             c.steps

@@ -69,6 +69,9 @@ pub struct DivergenceSection {
     pub nis_factor: Option<f64>,
     /// Consecutive updates beyond it that trigger a recovery (default 100).
     pub nis_updates: Option<usize>,
+    /// Consecutive updates with a biased windowed NIS test that re-open health and body
+    /// (default 300; 0: off).
+    pub biased_updates: Option<usize>,
 }
 
 /// The largest `[divergence] nis_factor`: a windowed NIS mean this many times its upper bound
@@ -83,6 +86,7 @@ impl DivergenceSection {
             enabled: self.enabled.unwrap_or(d.enabled),
             nis_factor: self.nis_factor.unwrap_or(d.nis_factor),
             nis_updates: self.nis_updates.unwrap_or(d.nis_updates),
+            biased_updates: self.biased_updates.unwrap_or(d.biased_updates),
         };
         // Above MAX_NIS_FACTOR the criterion could never fire (1e300 was accepted): a NIS mean
         // 1e6 times its bound is residuals a thousand standard deviations out, so any larger

@@ -120,7 +120,7 @@ pub struct RunSpec {
     /// Seed of this run (derived from the base seed and the run index).
     pub seed: u64,
     /// Cramér–Rao bound on the failed actuator's health sd from this run's sensors, over the
-    /// window from the failure to the end, linearised at full health (placement study only).
+    /// window from the failure to the end, linearised at the failed health (placement study only).
     /// Units: 1.
     pub health_bound: Option<f64>,
     /// The scenario to run.
@@ -325,19 +325,36 @@ fn plan_runs(kind: StudyKind, base: &Scenario, bounds: bool) -> Result<Vec<RunSp
         }
     }
     let study = kind.name();
-    let bounds = match kind {
+    // One set of 2 n simulations per failed actuator, each linearised at its failed health.
+    let bounds: Vec<(usize, Vec<usize>, f64)> = match kind {
         StudyKind::Placement { sensor } if bounds => {
             let placements = dedup(cases.iter().map(|c| c.1.clone()));
-            let b = crate::observability::placement_bounds(base, sensor, &placements, fail_time)?;
-            placements.into_iter().zip(b).collect()
+            let mut out = Vec::new();
+            for failed in dedup(cases.iter().map(|c| c.3)) {
+                let b = crate::observability::placement_bounds(
+                    base,
+                    sensor,
+                    &placements,
+                    failed,
+                    fail_time,
+                )?;
+                out.extend(
+                    placements
+                        .iter()
+                        .cloned()
+                        .zip(b)
+                        .map(|(p, b)| (failed, p, b)),
+                );
+            }
+            out
         }
         _ => Vec::new(),
     };
     let bound_of = |acts: &[usize], failed: usize| -> Option<f64> {
         bounds
             .iter()
-            .find(|(p, _)| p.as_slice() == acts)
-            .map(|(_, b)| b.sd[failed - 1])
+            .find(|(f, p, _)| *f == failed && p.as_slice() == acts)
+            .map(|(_, _, b)| *b)
     };
     cases
         .into_iter()
@@ -1771,7 +1788,7 @@ fn bound_check(rows: &[RunRow], md: &mut String) {
         "
 ## The filter against the Cramér–Rao bound
 
-Bound: the lower bound on the failed actuator's health sd that this placement's sensors allow over the window from the failure to the end, linearised at full health (`reach observability`).
+Bound: the lower bound on the failed actuator's health sd that this placement's sensors allow over the window from the failure to the end, linearised at the failed health (`reach observability --health`).
 "
     )
     .ok();

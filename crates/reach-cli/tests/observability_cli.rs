@@ -94,6 +94,22 @@ fn bad_placements_and_settings_exit_2_naming_them() {
         ),
         (vec!["--skip-s", "nan"], "--skip-s: "),
         (
+            vec!["--health", "1,1,1,1"],
+            "--health: 4 values for a fish of 5 actuators",
+        ),
+        (
+            vec!["--health", "1,1,x,1,1"],
+            "--health: value 3 (\"x\") is not a number",
+        ),
+        (
+            vec!["--health", "1,1,1,1,inf"],
+            "--health: A5's health inf is not in [0, 10]",
+        ),
+        (
+            vec!["--health", "1,-0.5,1,1,1"],
+            "--health: A2's health -0.5 is not in [0, 10]",
+        ),
+        (
             vec!["--skip-s", "100"],
             "--duration (or the scenario's run.duration): ",
         ),
@@ -103,4 +119,47 @@ fn bad_placements_and_settings_exit_2_naming_them() {
         assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
         assert!(stderr.contains(needle), "{args:?}: {stderr}");
     }
+}
+
+/// `--health` left out is full health, as its help says: the same table to the digit as
+/// `--health 1,1,1,1,1`. At a failed A2 the table changes, and A2 stays the best-bounded
+/// actuator under its own bend sensor.
+#[test]
+fn health_left_out_is_full_health() {
+    let table = |extra: &[&str]| {
+        let out = reach()
+            .args([
+                "observability",
+                "--sensor",
+                "bend",
+                "--placements",
+                "S2,S245",
+            ])
+            .args(["--duration", "3"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let default = table(&[]);
+    assert_eq!(default, table(&["--health", "1,1,1,1,1"]));
+    let failed = table(&["--health", "1,0,1,1,1"]);
+    println!("{default}\n{failed}");
+    assert_ne!(default, failed);
+    let s2 = failed
+        .lines()
+        .find(|l| l.starts_with("| bend | S2 |"))
+        .unwrap();
+    let sd: Vec<f64> = s2
+        .split('|')
+        .skip(4)
+        .take(5)
+        .map(|c| c.trim().parse().unwrap())
+        .collect();
+    assert!((0..5).all(|a| a == 1 || sd[1] < sd[a]), "{s2}");
 }

@@ -88,6 +88,7 @@ pub struct Estimator {
     present: Vec<bool>,
     no_rows: Vec<bool>,
     nis_run: usize,
+    biased_run: usize,
     prior_steps: u64,
     prior_consistent: u64,
     recoveries: Vec<RecoveryEvent>,
@@ -189,6 +190,7 @@ impl Estimator {
             present: vec![false; m],
             no_rows: vec![false; m],
             nis_run: 0,
+            biased_run: 0,
             prior_steps: 0,
             prior_consistent: 0,
             recoveries: Vec::new(),
@@ -387,6 +389,7 @@ impl Estimator {
             self.counters.updates += 1;
             let w = self.consistency.push(nis, dof);
             let d = self.config.divergence;
+            let mut nis_recovered = false;
             if d.enabled && w.count >= self.config.consistency.window.min(d.nis_updates) {
                 if w.mean > d.nis_factor * w.upper {
                     self.nis_run += 1;
@@ -396,6 +399,31 @@ impl Estimator {
                 if self.nis_run >= d.nis_updates {
                     self.reinflate(false, t)?;
                     self.note_recovery(t, RecoveryCause::Nis, false);
+                    nis_recovered = true;
+                }
+            }
+            // Counted on full windows only. A recovery above emptied the window (`w` is from
+            // before it), so this update starts the count afresh.
+            if d.enabled
+                && d.biased_updates > 0
+                && !nis_recovered
+                && w.count >= self.config.consistency.window
+            {
+                if w.mean > w.upper {
+                    self.biased_run += 1;
+                } else {
+                    self.biased_run = 0;
+                }
+                if self.biased_run >= d.biased_updates {
+                    self.biased_run = 0;
+                    covariance::reopen_health(
+                        &mut self.ukf,
+                        self.model.health_offset(),
+                        &self.p0,
+                        true,
+                    )
+                    .map_err(filter_error(t, EstimatorStage::Recovery))?;
+                    self.note_recovery(t, RecoveryCause::Biased, false);
                 }
             }
             if self.change.as_mut().is_some_and(|c| c.push(nis, dof)) {
@@ -456,6 +484,7 @@ impl Estimator {
         )
         .map_err(&err)?;
         self.nis_run = 0;
+        self.biased_run = 0;
         if let Some(c) = self.change.as_mut() {
             c.clear();
         }

@@ -50,7 +50,8 @@ pub struct ObservabilityConfig {
     /// Samples before this time are simulated but carry no information (the start-up
     /// transient). Units: s.
     pub skip_s: f64,
-    /// Operating health (one per actuator). Units: 1.
+    /// Operating health (one per actuator), constant over the run: the point the
+    /// sensitivities are taken at. Units: 1.
     pub health: Vec<f64>,
     /// Finite-difference step of the health. Units: 1.
     pub delta: f64,
@@ -78,6 +79,34 @@ pub enum ObservabilityError {
         /// When. Units: s.
         t: f64,
     },
+}
+
+/// One value per actuator, each finite in `[0, MAX_HEALTH_BOUND]`. A health of 0 (a failed
+/// actuator) is allowed: the differences then probe it at `-delta`, a slight reversed torque,
+/// which the gait law takes linearly.
+fn check_health(field: &'static str, h: &[f64], n_act: usize) -> Result<(), ObservabilityError> {
+    if h.len() != n_act {
+        return Err(ObservabilityError::Config {
+            field,
+            message: format!("{} values for {n_act} actuators", h.len()),
+        });
+    }
+    let max = crate::config::MAX_HEALTH_BOUND;
+    match h
+        .iter()
+        .enumerate()
+        .find(|(_, h)| !(h.is_finite() && (0.0..=max).contains(*h)))
+    {
+        Some((a, &v)) => Err(ObservabilityError::Config {
+            field,
+            message: format!(
+                "A{}'s health {} is not in [0, {max}]",
+                a + 1,
+                crate::error::Num(v)
+            ),
+        }),
+        None => Ok(()),
+    }
 }
 
 /// Sensitivities of every measurement component to every actuator's health.
@@ -152,21 +181,14 @@ impl Sensitivities {
     ) -> Result<Sensitivities, ObservabilityError> {
         let model = Model::with_options(&cfg.design, cfg.model_options)?;
         let n_act = model.n_actuators();
-        if cfg.health.len() != n_act {
-            return Err(ObservabilityError::Config {
-                field: "health",
-                message: format!("{} values for {n_act} actuators", cfg.health.len()),
-            });
-        }
+        check_health("health", &cfg.health, n_act)?;
         if !(cfg.delta >= MIN_DELTA && cfg.delta < 1.0) {
             return Err(ObservabilityError::Config {
                 field: "delta",
                 message: format!(
                     "{} is not in [{MIN_DELTA:e}, 1): below {MIN_DELTA:e} the difference of two \
-                     runs is round-off, and from 1 on the health moved down by it (from {}) \
-                     reaches 0, a failed actuator",
+                     runs is round-off, and from 1 on the step is as large as full health",
                     crate::error::Num(cfg.delta),
-                    cfg.health.iter().copied().fold(f64::INFINITY, f64::min)
                 ),
             });
         }

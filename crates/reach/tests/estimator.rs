@@ -833,3 +833,48 @@ fn the_adaptive_health_noise_follows_the_corrections_and_restarts_on_a_recovery(
     assert!(!est.recoveries().is_empty());
     assert_eq!(health_q(&est), vec![start; 5]);
 }
+
+/// A filter whose R is a ninth of the sensors' noise is biased in every full window, but
+/// never ten times over the bound, so only `biased_updates` catches it. Each time the
+/// windowed test has said biased that many updates in a row, the health variances are
+/// re-opened to P0 with the body, the event is a `biased` recovery, and the count starts
+/// again; with the setting at 0 nothing happens.
+#[test]
+fn a_filter_biased_for_long_reopens_health_and_body() {
+    use reach::recovery::RecoveryCause;
+    let (t, z) = measurements();
+    let present = vec![true; 5];
+    let mut cfg = config();
+    for s in &mut cfg.sensors {
+        for v in &mut s.covariance {
+            *v /= 9.0;
+        }
+    }
+    cfg.divergence.biased_updates = 40;
+    let mut est = Estimator::from_config(&cfg).unwrap();
+    let mut at = Vec::new();
+    for k in 0..t.len() {
+        let before = est.recoveries().len();
+        let e = est
+            .push(&Sample::new(t[k], &z[k], &present))
+            .unwrap()
+            .clone();
+        if est.recoveries().len() > before {
+            let r = est.recoveries().last().unwrap();
+            assert_eq!(r.cause, RecoveryCause::Biased, "at {}", t[k]);
+            let floor = cfg.filter.p0_health_sd * (1.0 - 1e-12);
+            assert!(e.sd.iter().all(|&sd| sd >= floor), "{:?}", e.sd);
+            at.push(k);
+        }
+    }
+    // The window is full at update 50 (sample 50: sample 0 has no measurement), so the
+    // 40th biased full window in a row is at sample 89, and the next 40 later.
+    assert_eq!(at, vec![89, 129], "recoveries at samples {at:?}");
+
+    cfg.divergence.biased_updates = 0;
+    let mut est = Estimator::from_config(&cfg).unwrap();
+    for k in 0..t.len() {
+        est.push(&Sample::new(t[k], &z[k], &present)).unwrap();
+    }
+    assert!(est.recoveries().is_empty(), "{:?}", est.recoveries());
+}

@@ -141,4 +141,27 @@ fn bad_settings_name_the_field() {
     c.skip_s = f64::NAN;
     let e = Sensitivities::of_fish(&c).unwrap_err().to_string();
     assert!(e.starts_with("skip_s:"), "{e}");
+    // An operating health outside [0, 10] names its actuator.
+    for (bad, shown) in [(f64::NAN, "NaN"), (-0.1, "-0.1"), (10.5, "10.5")] {
+        let mut c = fish(vec![Sensor::bend(1)]);
+        c.health[2] = bad;
+        let e = Sensitivities::of_fish(&c).unwrap_err().to_string();
+        assert_eq!(e, format!("health: A3's health {shown} is not in [0, 10]"));
+    }
+}
+
+/// At a failed actuator's operating point (health 0, where the differences probe -delta), a
+/// bend sensor on it still bounds it more tightly than any actuator without one: the failed
+/// actuator's bend carries its health's signature even when it drives no torque.
+#[test]
+fn a_failed_actuator_is_bounded_by_its_own_bend_sensor() {
+    let mut c = fish((1..=5).map(Sensor::bend).collect());
+    c.health[1] = 0.0;
+    let sens = Sensitivities::of_fish(&c).unwrap();
+    let b = bound(&sens.fisher(&[1]));
+    println!("A2 failed, bend on A2: sd {:?}", b.sd);
+    assert!(b.sd[1].is_finite(), "{:?}", b.sd);
+    for a in [0, 2, 3, 4] {
+        assert!(b.sd[1] < b.sd[a], "A{}: {:?}", a + 1, b.sd);
+    }
 }
