@@ -1207,3 +1207,86 @@ fn a_stiffness_count_error_names_the_files_key() {
     );
     assert!(e.contains(&want), "{e}");
 }
+
+/// A GPS log in another frame (a motion-capture frame whose origin is not the fish's start)
+/// gets a warning naming the offset from replay and stream alike, and the same log in the
+/// simulation's frame gets none. The shift, 3 m and -2 m, is two body lengths and more off.
+#[test]
+fn a_gps_log_in_another_frame_is_warned_about() {
+    let dir = scratch("gps-frame");
+    let scenario =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/scenarios/gps-linear.toml");
+    let sim = dir.join("sim");
+    let o = run(
+        reach()
+            .args(["simulate", "--quiet", "--duration", "2", "--config"])
+            .arg(&scenario)
+            .arg("--out")
+            .arg(&sim),
+        None,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(sim.join("measurements.csv")).unwrap();
+    let shifted: String = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            let cells: Vec<&str> = l.split(',').collect();
+            if i == 0 || cells[1].is_empty() {
+                return format!("{l}\n");
+            }
+            let x: f64 = cells[1].parse().unwrap();
+            let y: f64 = cells[2].parse().unwrap();
+            format!("{},{},{}\n", cells[0], x + 3.0, y - 2.0)
+        })
+        .collect();
+    let right = dir.join("right.csv");
+    let moved = dir.join("moved.csv");
+    std::fs::write(&right, &text).unwrap();
+    std::fs::write(&moved, &shifted).unwrap();
+    for (log, warns) in [(&right, false), (&moved, true)] {
+        let replay = run(
+            reach()
+                .arg("replay")
+                .arg(log)
+                .arg("--config")
+                .arg(&scenario)
+                .args(["--quiet", "--out"])
+                .arg(dir.join("out")),
+            None,
+        );
+        let bytes = std::fs::read(log).unwrap();
+        let stream = run(
+            reach()
+                .args(["stream", "--quiet", "--config"])
+                .arg(&scenario),
+            Some(&bytes),
+        );
+        for (what, o) in [("replay", &replay), ("stream", &stream)] {
+            assert!(
+                o.status.success(),
+                "{what}: {}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+            let e = String::from_utf8_lossy(&o.stderr);
+            let said = e
+                .lines()
+                .filter(|l| l.contains("warning: the GPS fixes of the first 1 s"))
+                .collect::<Vec<_>>();
+            assert_eq!(
+                said.len(),
+                usize::from(warns),
+                "{what} {}: {e}",
+                log.display()
+            );
+            if warns {
+                assert!(
+                    said[0].contains("from the origin where the filter's fish starts")
+                        && said[0].contains("world frame"),
+                    "{what}: {}",
+                    said[0]
+                );
+            }
+        }
+    }
+}

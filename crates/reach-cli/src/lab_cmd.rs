@@ -348,6 +348,9 @@ pub(crate) fn replay(
     if let Some(w) = late {
         eprintln!("{w}");
     }
+    if let Some(w) = reach_cli::gps_frame::GpsFrameCheck::new(base).of_log(log) {
+        eprintln!("{w}");
+    }
     let bar = Progress::new(
         &format!("replaying {}", log.file),
         "samples",

@@ -16,6 +16,7 @@
 //! | [`samples`] | any log as the estimator's samples; which reader a file needs |
 //! | [`mcap_in`] | MCAP input: REACH recordings and ROS 2 bags (CDR) |
 //! | [`geodetic`] | GNSS fixes (latitude, longitude) in the fish's world frame (`[log] gps_origin`) |
+//! | [`gps_frame`] | the warning for a log whose GPS fixes start away from the fish's origin (replay, stream, Python) |
 //! | [`calibrate`] | bend-sensor calibration (markers CSV, quadratic fit, TOML) |
 //! | [`lab`] | the laboratory fish: embedded scenario, synthetic trials, stiffness fit and TOML |
 //! | [`study`] | the paper's studies, sharded and resumable |
@@ -31,6 +32,7 @@
 
 pub mod calibrate;
 pub mod geodetic;
+pub mod gps_frame;
 pub mod lab;
 pub mod log_input;
 pub mod mcap_in;

@@ -626,6 +626,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
     // The first intervals between consecutive accepted rows, for the period check.
     let mut intervals: Vec<f64> = Vec::with_capacity(CLOCK_INTERVALS);
     let mut period_checked = false;
+    let mut gps_frame = crate::gps_frame::GpsFrameCheck::new(sc);
     let period_error = |intervals: &[f64]| {
         check_clock(intervals, sc)
             .err()
@@ -864,6 +865,9 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                 GapPolicy::Predict
             },
         };
+        if let Some(w) = gps_frame.push(source_name, row.t, &row.z, &present) {
+            let _ = writeln!(diag, "{w}");
+        }
         let e = est.push(&sample)?;
         alarm_log.extend_from_slice(&e.events);
         let compute = start.elapsed();
@@ -883,6 +887,9 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
         last_t = Some(row.t);
     }
 
+    if let Some(w) = gps_frame.finish(source_name) {
+        let _ = writeln!(diag, "{w}");
+    }
     // A stream shorter than the check's intervals is checked at its end.
     if let Some(e) = period_error(&intervals).filter(|_| !period_checked) {
         return Err(e);
