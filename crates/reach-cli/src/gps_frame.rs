@@ -111,7 +111,8 @@ impl GpsFrameCheck {
         }
         self.done = true;
         let k = self.xs.len();
-        let (x, y) = (median(&mut self.xs), median(&mut self.ys));
+        let median = |v: &[f64]| crate::log_input::median(v).unwrap_or(f64::NAN);
+        let (x, y) = (median(&self.xs), median(&self.ys));
         let distance = x.hypot(y);
         // The median of k Gaussian draws has a standard error of about 1.25 sd / sqrt(k).
         let allowed = self.reach + SIGMAS * 1.2533 * self.sd / (k as f64).sqrt();
@@ -125,17 +126,6 @@ impl GpsFrameCheck {
                 WINDOW_S, x, y, distance, allowed
             )
         })
-    }
-}
-
-/// The median of a non-empty slice, reordering it.
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
     }
 }
 

@@ -416,29 +416,29 @@ impl Estimator {
                 }
                 if self.biased_run >= d.biased_updates {
                     self.biased_run = 0;
-                    covariance::reopen_health(
-                        &mut self.ukf,
-                        self.model.health_offset(),
-                        &self.p0,
-                        true,
-                    )
-                    .map_err(filter_error(t, EstimatorStage::Recovery))?;
+                    self.reopen_health(true, t, EstimatorStage::Recovery)?;
                     self.note_recovery(t, RecoveryCause::Biased, false);
                 }
             }
             if self.change.as_mut().is_some_and(|c| c.push(nis, dof)) {
                 self.counters.health_changes += 1;
                 let body = self.config.change.response == ChangeResponse::HealthAndBody;
-                covariance::reopen_health(
-                    &mut self.ukf,
-                    self.model.health_offset(),
-                    &self.p0,
-                    body,
-                )
-                .map_err(filter_error(t, EstimatorStage::HealthChange))?;
+                self.reopen_health(body, t, EstimatorStage::HealthChange)?;
             }
         }
         Ok(innovation)
+    }
+
+    /// Health variances raised to at least P0's, and with `body` the body block put back to
+    /// P0's diagonal ([`covariance::reopen_health`]); a failure is tagged with `stage`.
+    fn reopen_health(
+        &mut self,
+        body: bool,
+        t: f64,
+        stage: EstimatorStage,
+    ) -> Result<(), EstimatorError> {
+        covariance::reopen_health(&mut self.ukf, self.model.health_offset(), &self.p0, body)
+            .map_err(filter_error(t, stage))
     }
 
     fn note_recovery(&mut self, t_model: f64, cause: RecoveryCause, skipped: bool) {
