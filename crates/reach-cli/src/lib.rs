@@ -16,7 +16,7 @@
 //! | [`samples`] | any log as the estimator's samples; which reader a file needs |
 //! | [`mcap_in`] | MCAP input: REACH recordings and ROS 2 bags (CDR) |
 //! | [`geodetic`] | GNSS fixes (latitude, longitude) in the fish's world frame (`[log] gps_origin`) |
-//! | [`gps_frame`] | the warning for a log whose GPS fixes start away from the fish's origin (replay, stream, Python) |
+//! | [`gps_frame`] | the warning for a log whose GPS fixes start away from the fish's origin (replay, stream) |
 //! | [`calibrate`] | bend-sensor calibration (markers CSV, quadratic fit, TOML) |
 //! | [`lab`] | the laboratory fish: embedded scenario, synthetic trials, stiffness fit and TOML |
 //! | [`study`] | the paper's studies, sharded and resumable |

@@ -38,7 +38,8 @@
 //!    left it there. The consistency window is kept, so the next such recovery is at least
 //!    `biased_updates` later;
 //! 3. the mean is kept (the filter never stores a non-finite mean);
-//! 4. the consistency window is reset (the run's consistent fraction keeps its counts);
+//! 4. the consistency window is reset (the run's consistent fraction keeps its counts), except
+//!    for `biased`, as said in 2;
 //! 5. a failed step is retried once; if the retry fails too, the FEM part of the mean is reset to
 //!    the initial (straight, at rest) state and the step is retried again; if that fails, the
 //!    sample is skipped (the estimate is held, the time advances) and counted as `skipped`.
