@@ -838,7 +838,7 @@ fn the_adaptive_health_noise_follows_the_corrections_and_restarts_on_a_recovery(
 /// never ten times over the bound, so only `biased_updates` catches it. Each time the
 /// windowed test has said biased that many updates in a row, the health variances are
 /// re-opened to P0 with the body, the event is a `biased` recovery, and the count starts
-/// again; with the setting at 0 nothing happens.
+/// again; with the setting at 0, or the divergence criteria off, nothing happens.
 #[test]
 fn a_filter_biased_for_long_reopens_health_and_body() {
     use reach::recovery::RecoveryCause;
@@ -871,10 +871,14 @@ fn a_filter_biased_for_long_reopens_health_and_body() {
     // 40th biased full window in a row is at sample 89, and the next 40 later.
     assert_eq!(at, vec![89, 129], "recoveries at samples {at:?}");
 
-    cfg.divergence.biased_updates = 0;
-    let mut est = Estimator::from_config(&cfg).unwrap();
-    for k in 0..t.len() {
-        est.push(&Sample::new(t[k], &z[k], &present)).unwrap();
+    // Off with 0, and off with the divergence criteria (as formats.md says).
+    for (updates, enabled) in [(0, true), (40, false)] {
+        cfg.divergence.biased_updates = updates;
+        cfg.divergence.enabled = enabled;
+        let mut est = Estimator::from_config(&cfg).unwrap();
+        for k in 0..t.len() {
+            est.push(&Sample::new(t[k], &z[k], &present)).unwrap();
+        }
+        assert!(est.recoveries().is_empty(), "{:?}", est.recoveries());
     }
-    assert!(est.recoveries().is_empty(), "{:?}", est.recoveries());
 }
