@@ -1322,3 +1322,33 @@ fn a_flipped_bit_in_the_summary_section_is_refused() {
     let spread = (0..20).map(|k| data_end + (footer - data_end) * (2 * k + 1) / 40);
     flips_are_refused(&dir, &clean, spread.chain(footer..footer + 29));
 }
+
+/// A bag of a four-actuator robot's `/bend_1`..`/bend_4` without `--config` was read with the
+/// five-actuator default and refused for a `/bend_5` "with no message", a topic that robot
+/// does not have. It is refused as a trial log of four columns is, asking for the robot's
+/// scenario, and with that scenario it replays like its table.
+#[test]
+fn a_bag_of_another_robots_bend_topics_asks_for_its_scenario() {
+    let dir = scratch("mcap-input-four");
+    let seg = "[[fish.segments]]\nkind = \"actuator\"\nlength = 0.2\nelements = 1\n\
+               youngs_modulus = 1e6\ndensity = 1000.0\nsection = { shape = \"circle\", diameter = 0.1 }\n";
+    let text = format!("[run]\nduration = 0.5\n[fish]\n{}", seg.repeat(4));
+    let (sc, sim) = simulate(&dir, &text, &["--truth-only"]);
+    let bag = dir.join("four.mcap");
+    write_bag(&bag, &bend_messages(&sim.join("measurements.csv")));
+    for (o, file) in [
+        (replay(&bag, None, &dir.join("x"), &[]), "four.mcap"),
+        (stream(&bag, None, &[]), "<stdin>"),
+    ] {
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{e}");
+        assert!(
+            e.contains("4 /bend_k topics but the fish of <embedded default> has 5 actuators")
+                && e.contains(file)
+                && !e.contains("/bend_5"),
+            "{e}"
+        );
+    }
+    assert!(!dir.join("x").exists());
+    ok(replay(&bag, Some(&sc), &dir.join("own"), &[]));
+}

@@ -334,6 +334,17 @@ impl McapLog {
             ));
         }
         let (sc, note) = crate::log_input::scenario_for_columns(n);
+        // As a trial log of that many columns is refused: a bag of a four-actuator robot was
+        // read with the five-actuator default and refused for its missing `/bend_5`, which
+        // asked for a topic the robot does not have rather than for its scenario.
+        if n != sc.n_actuators() {
+            return Err(self.err(format!(
+                "{n} /bend_k topics but the fish of {} has {} actuators (give the scenario of \
+                 the robot that wrote the log, --config)",
+                sc.source,
+                sc.n_actuators()
+            )));
+        }
         Ok((sc, Some(note.replace("sensor columns", "/bend_k topics"))))
     }
 
