@@ -261,3 +261,87 @@ fn placements_of_a_fish_of_many_actuators_are_refused_before_any_work() {
     // Header, rule and 2^12 - 1 placements.
     assert_eq!(String::from_utf8_lossy(&o.stdout).lines().count(), 2 + 4095);
 }
+
+/// Bend sensors at 20 Hz on a fish stepped at `run.dt = 0.01` s.
+const AT_20_HZ: &str = "[run]\nduration = 1.0\n[[health]]\nactuator = 2\ntime = 0.5\nvalue = 0.0\n\
+                        [[sensors]]\nkind = \"bend\"\nactuators = [1, 2, 3, 4, 5]\nrate = 20.0\n";
+
+fn final_estimate(dir: &Path) -> Vec<f64> {
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    s["final_estimate"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect()
+}
+
+/// A robot whose every sensor reads slower than the step logs a row only when they read: here
+/// every 0.05 s at `run.dt = 0.01`, as a ROS 2 bag or a logger writes it. `replay` and `stream`
+/// refused it ("sample period 0.05 s differs from the scenario's run.dt"), while `simulate`'s
+/// own table of the same samples (a row every step, four in five empty) replayed. Now the rows
+/// 0.05 s apart give that table's final health, no gap is counted or warned about (each row
+/// was five periods of `run.dt` after the last), and a clock 3 % slow or a log sparser than
+/// its sensors is still refused.
+#[test]
+fn a_log_of_sensors_slower_than_the_step_replays_like_the_table_of_every_step() {
+    let dir = scratch("robots-rate");
+    let (sc, sim) = simulate(&dir, AT_20_HZ, &["--truth-only"]);
+    let text = std::fs::read_to_string(sim.join("measurements.csv")).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    let rows: Vec<&str> = lines.filter(|l| !l.ends_with(",,,,,")).collect();
+    let write = |name: &str, rows: &[&str], scale: f64| {
+        let p = dir.join(name);
+        let mut s = format!("{header}\n");
+        for r in rows {
+            let (t, rest) = r.split_once(',').unwrap();
+            s += &format!("{},{rest}\n", t.parse::<f64>().unwrap() * scale);
+        }
+        std::fs::write(&p, s).unwrap();
+        p
+    };
+    let sparse = write("at20.csv", &rows, 1.0);
+    ok(replay(
+        &sim.join("measurements.csv"),
+        Some(&sc),
+        &dir.join("every"),
+        &[],
+    ));
+    let o = ok(replay(&sparse, Some(&sc), &dir.join("rows"), &[]));
+    assert!(
+        !String::from_utf8_lossy(&o.stderr).contains("warning: a gap"),
+        "{o:?}"
+    );
+    let (a, b) = (
+        final_estimate(&dir.join("every")),
+        final_estimate(&dir.join("rows")),
+    );
+    for (x, y) in a.iter().zip(&b) {
+        assert!((x - y).abs() < 1e-9, "{a:?} against {b:?}");
+    }
+    assert!(b[1] < 0.5, "A2 failed but is estimated {b:?}");
+    let s = std::fs::read_to_string(dir.join("rows/summary.json")).unwrap();
+    assert!(s.contains("\"gap_samples\": 0"), "{s}");
+    let o = ok(stream(&sparse, Some(&sc), &[]));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !e.contains("warning: a gap") && e.contains(" 0 gap samples"),
+        "{e}"
+    );
+    let last = Table::of_stream(o).numbers("health_hat_2");
+    assert!((last.last().unwrap() - b[1]).abs() < 1e-9);
+    let slow = write("slow.csv", &rows, 1.03);
+    refused(
+        &replay(&slow, Some(&sc), &dir.join("x"), &[]),
+        &["sample period 0.0515 s"],
+    );
+    let thin: Vec<&str> = rows.iter().step_by(2).copied().collect();
+    let thin = write("thin.csv", &thin, 1.0);
+    refused(
+        &replay(&thin, Some(&sc), &dir.join("x"), &[]),
+        &["sample period 0.1 s"],
+    );
+    refused(&stream(&thin, Some(&sc), &[]), &["sample period 0.1 s"]);
+}

@@ -15,6 +15,7 @@ use reach_cli::calibrate::Calibration;
 use reach_cli::lab::Stiffness;
 use reach_cli::log_input::{
     CLOCK_INTERVALS, Feed, LabOptions, check_clock, gap_warning, late_start_warning,
+    sample_interval,
 };
 use reach_cli::scenario::Scenario;
 use reach_cli::trial::{CurveFolds, TrialHeader, TrialRow};
@@ -316,7 +317,13 @@ impl Estimator {
                     return Err(errors::input(format!("{at}: {m}")));
                 }
             }
-            gap = gap_warning("Estimator.push", None, prev, t, self.scenario.dt);
+            gap = gap_warning(
+                "Estimator.push",
+                None,
+                prev,
+                t,
+                sample_interval(&self.scenario),
+            );
         }
         // Kept only once the push is accepted, as the intervals are.
         let mut folds = self.folds.clone();

@@ -55,7 +55,59 @@ pub fn check_clock(intervals: &[f64], sc: &Scenario) -> Result<(), String> {
         return Ok(());
     };
     check_period(period, sc)
+        .or_else(|m| {
+            if on_sensor_schedule(intervals, sc) {
+                return Ok(());
+            }
+            let most = sample_steps(sc);
+            let rates = if most > 1.0 {
+                format!(
+                    "; its sensors all read slower than the step, so rows a whole number of \
+                     steps apart, up to {} s, are read too",
+                    reach::error::Num(most * sc.dt)
+                )
+            } else {
+                String::new()
+            };
+            Err(format!("{m}{rates}"))
+        })
         .map_err(|m| format!("the first {} sample intervals: {m}", intervals.len()))
+}
+
+/// The steps of `run.dt` between two samples of the scenario's fastest sensor
+/// ([`reach::simulation::sample_steps`]; 1 when one of them reads every step).
+pub fn sample_steps(sc: &Scenario) -> f64 {
+    reach::simulation::sample_steps(&sc.sensors, sc.dt)
+}
+
+/// The interval at which the robot's log has samples: `run.dt`, or a whole number of steps
+/// when every sensor reads slower than the step. Gaps are counted in it.
+pub fn sample_interval(sc: &Scenario) -> f64 {
+    sample_steps(sc) * sc.dt
+}
+
+/// Whether `intervals` are the clock of a robot whose every sensor reads slower than the step
+/// (all `rate`s below 1 / `run.dt`): such a robot logs only when a sensor reads, so a ROS 2
+/// bag or a logger's CSV of its 50 Hz IMUs at `run.dt = 0.01` has rows 0.02 s apart, which
+/// the period check refused while the same samples in `simulate`'s own recording (a row every
+/// step, most of them empty) replayed. Its intervals are whole steps: their span over the
+/// steps they hold must be `run.dt` within [`PERIOD_TOLERANCE`] (a clock 3 % off still fails,
+/// whatever the rates), and the log may be no sparser than its fastest sensor (the median
+/// interval at most that sensor's steps, so times in milliseconds still fail).
+fn on_sensor_schedule(intervals: &[f64], sc: &Scenario) -> bool {
+    let most = sample_steps(sc);
+    if most <= 1.0 {
+        return false;
+    }
+    let steps: Vec<f64> = intervals
+        .iter()
+        .map(|d| (d / sc.dt).round().max(1.0))
+        .collect();
+    let Some(typical) = median(&steps) else {
+        return false;
+    };
+    let span: f64 = intervals.iter().sum();
+    typical <= most && (span / steps.iter().sum::<f64>() - sc.dt).abs() <= PERIOD_TOLERANCE * sc.dt
 }
 
 /// Refuse a sample period more than [`PERIOD_TOLERANCE`] away from the scenario's step.
@@ -87,8 +139,9 @@ pub fn median(values: &[f64]) -> Option<f64> {
     d.get(d.len() / 2).copied()
 }
 
-/// The stderr warning for a gap of `GAP_WARNING_PERIODS` or more between rows at `t_prev` and
-/// `t` (`line` names the later row where known). None for a gap beyond
+/// The stderr warning for a gap of `GAP_WARNING_PERIODS` or more sample periods (`period`, the
+/// robot's [`sample_interval`]) between rows at `t_prev` and `t` (`line` names the later row
+/// where known). None for a gap beyond
 /// [`reach::config::MAX_GAP_S`]: that row is refused ([`crate::row_times`] for a whole log,
 /// the estimator's time check in `stream`), and the error or the bad-row report says so; a
 /// warning that the filter predicts through it would contradict it.
@@ -97,9 +150,9 @@ pub fn gap_warning(
     line: Option<usize>,
     t_prev: f64,
     t: f64,
-    dt: f64,
+    period: f64,
 ) -> Option<String> {
-    let periods = (t - t_prev) / dt;
+    let periods = (t - t_prev) / period;
     (periods >= GAP_WARNING_PERIODS && t - t_prev <= reach::config::MAX_GAP_S).then(|| {
         let at = line.map_or(String::new(), |l| format!("line {l}: "));
         format!(

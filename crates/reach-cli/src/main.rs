@@ -182,7 +182,7 @@ enum Command {
     /// `reach stream`.
     ///
     /// The clock of the log's first 20 sample intervals (their span over the periods it holds,
-    /// as `reach stream` judges it) must lie within 1 % of the scenario's run.dt (else exit 2); a gap of 5 periods or more is warned about on stderr and counted (gap_samples in
+    /// as `reach stream` judges it) must lie within 1 % of the scenario's run.dt, or when every sensor reads slower than the step be whole steps up to the fastest sensor's interval (else exit 2); a gap of 5 sample periods or more is warned about on stderr and counted (gap_samples in
     /// summary.json). CRLF line endings, a UTF-8 byte-order mark and blank lines are accepted;
     /// unknown columns are named on stderr and ignored unless --strict.
     Replay {

@@ -697,7 +697,15 @@ pub fn open_log(path: &Path, opts: &OpenOptions) -> Result<OpenedLog, String> {
     let gaps: Vec<String> = log
         .t
         .windows(2)
-        .filter_map(|w| crate::log_input::gap_warning(&log.file, None, w[0], w[1], scenario.dt))
+        .filter_map(|w| {
+            crate::log_input::gap_warning(
+                &log.file,
+                None,
+                w[0],
+                w[1],
+                crate::log_input::sample_interval(&scenario),
+            )
+        })
         .collect();
     let more = gaps.len().saturating_sub(LISTED_GAPS);
     warnings.extend(gaps.into_iter().take(LISTED_GAPS));

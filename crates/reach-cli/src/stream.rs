@@ -695,7 +695,13 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                     if intervals.len() < CLOCK_INTERVALS {
                         intervals.push(row.t - prev);
                     }
-                    if let Some(w) = gap_warning(source_name, Some(line_no), prev, row.t, sc.dt) {
+                    if let Some(w) = gap_warning(
+                        source_name,
+                        Some(line_no),
+                        prev,
+                        row.t,
+                        crate::log_input::sample_interval(sc),
+                    ) {
                         let _ = writeln!(diag, "{w}");
                     }
                 }

@@ -50,7 +50,8 @@ pub struct Counters {
     pub updates: u64,
     /// Filter steps (predictions), the update steps included.
     pub steps: u64,
-    /// Samples missing between two pushed samples (crossed by predict-only or coast steps).
+    /// Samples missing between two pushed samples (crossed by predict-only or coast steps),
+    /// in the robot's sample periods ([`crate::simulation::sample_steps`] steps each).
     pub gap_samples: u64,
     /// Filter steps crossed with the mean only ([`GapPolicy::Coast`]).
     pub coast_steps: u64,
@@ -292,8 +293,11 @@ impl Estimator {
         let dt = self.config.filter_dt();
         let steps = (((tm - from) / dt).round() as usize).max(1);
         let per_sample = self.config.steps_per_sample.max(1);
-        self.counters.gap_samples +=
-            ((steps + per_sample / 2) / per_sample).saturating_sub(1) as u64;
+        // Counted in the robot's own sample periods: a log whose sensors all read every
+        // second step misses no sample between two rows, and was counted one gap sample a row.
+        let periods = ((steps + per_sample / 2) / per_sample) as f64;
+        let nominal = crate::simulation::sample_steps(&self.config.sensors, self.config.dt);
+        self.counters.gap_samples += ((periods / nominal).round() as u64).saturating_sub(1);
         if s.gap == GapPolicy::Coast && steps > 1 {
             self.coast(from, dt, steps - 1)?;
         } else {

@@ -247,6 +247,20 @@ pub fn sampled(rate_hz: Option<f64>, k: usize, dt: f64) -> bool {
     }
 }
 
+/// The most filter steps of `dt` between two samples of the fastest of `sensors`, each read at
+/// the steps [`sampled`] gives: 1 when one of them reads every step (no `rate_hz`, or a rate
+/// at or above 1 / dt). A robot whose sensors all read slower than the step logs a sample only
+/// when one of them reads, so its log's period is this many steps, not `dt`. As an `f64`,
+/// since a rate of 1e-300 Hz is a valid (useless) scenario and its count overflows any integer.
+pub fn sample_steps(sensors: &[Sensor], dt: f64) -> f64 {
+    let fastest = sensors
+        .iter()
+        .map(|s| s.rate_hz.unwrap_or(f64::INFINITY))
+        .fold(0.0f64, f64::max);
+    // The eps of `sampled`: a rate that divides the step rate reads every 1 / (r dt) steps.
+    (1.0 / (fastest * dt) - 1e-9).ceil().max(1.0)
+}
+
 fn truth_sample(model: &Model, gait: &Gait, state: &State, health: &[f64], t: f64) -> TruthSample {
     let n = model.n_actuators();
     let mut bends = vec![0.0; n];

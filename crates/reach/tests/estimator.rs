@@ -833,3 +833,42 @@ fn the_adaptive_health_noise_follows_the_corrections_and_restarts_on_a_recovery(
     assert!(!est.recoveries().is_empty());
     assert_eq!(health_q(&est), vec![start; 5]);
 }
+
+/// `sample_steps` is the longest run of steps between two samples of the fastest sensor on the
+/// schedule `simulate` samples it on (`sampled`), so a log of those samples alone is judged
+/// and counted in its own periods: 1 whenever a sensor reads every step.
+#[test]
+fn sample_steps_is_the_fastest_sensors_longest_interval() {
+    use reach::simulation::{sample_steps, sampled};
+    let at = |rates: &[Option<f64>]| -> Vec<Sensor> {
+        rates
+            .iter()
+            .map(|&r| Sensor {
+                rate_hz: r,
+                ..Sensor::bend(1)
+            })
+            .collect()
+    };
+    let dt = 0.01;
+    for (rates, want) in [
+        (vec![None], 1.0),
+        (vec![Some(50.0), None], 1.0),
+        (vec![Some(200.0)], 1.0),
+        (vec![Some(100.0)], 1.0),
+        (vec![Some(50.0)], 2.0),
+        (vec![Some(20.0), Some(50.0)], 2.0),
+        (vec![Some(30.0)], 4.0),
+        (vec![Some(10.0)], 10.0),
+    ] {
+        assert_eq!(sample_steps(&at(&rates), dt), want, "{rates:?}");
+        let fastest = rates
+            .iter()
+            .map(|r| r.unwrap_or(f64::INFINITY))
+            .fold(0.0, f64::max);
+        let r = fastest.is_finite().then_some(fastest);
+        let ks: Vec<usize> = (0..1000).filter(|&k| sampled(r, k, dt)).collect();
+        let longest = ks.windows(2).map(|w| w[1] - w[0]).max().unwrap();
+        assert_eq!(longest as f64, want, "{rates:?}");
+    }
+    assert!(sample_steps(&at(&[Some(1e-300)]), dt) > 1e300);
+}
