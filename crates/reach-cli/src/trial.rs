@@ -265,7 +265,21 @@ impl TrialHeader {
                  either raw sensor outputs or angles"
             ));
         }
-        let raw = numbered_columns(&columns, "raw")?;
+        // A lab robot with sensors on some actuators only (`t,raw_1,raw_3,raw_4`) was told that
+        // raw_2 is missing, a sensor it does not have; bend angles of such a robot are read as a
+        // measurement table, raw outputs are not (the calibration numbers every actuator).
+        let raw = numbered_columns(&columns, "raw").map_err(|e| {
+            if e.contains("not complete") {
+                format!(
+                    "{e}: raw_i columns number the sensors from raw_1, one per actuator as a \
+                     calibration does, so raw outputs of sensors on some actuators only cannot \
+                     be read; give their calibrated angles as bend_k columns (a measurement \
+                     table, read with --config)"
+                )
+            } else {
+                e
+            }
+        })?;
         let bend = numbered_columns(&columns, "bend")?;
         let (signal, sensor_cols) = match (raw, bend) {
             (Some(_), Some(_)) => return Err("give raw_i or bend_i columns, not both".into()),
@@ -933,6 +947,12 @@ mod tests {
             ("t,health_1\n0,1\n", "line 1", "missing required"),
             ("time,bend_1\n0,1\n", "line 1", "first column"),
             ("t,bend_1,bend_3\n0,1,1\n", "line 1", "not complete"),
+            (
+                "t,raw_1,raw_3\n0,1,1\n",
+                "line 1",
+                "raw outputs of sensors on some actuators only cannot be read; give their \
+                 calibrated angles as bend_k columns",
+            ),
             (
                 "t,bend_1,bend_2,health_2\n0,1,1,1\n",
                 "line 1",
