@@ -707,6 +707,27 @@ def test_pushes_at_another_rate_are_refused_and_gaps_warned_as_in_a_stream():
     assert est.counters()["samples"] == len(times)
 
 
+def test_pushes_of_sensors_slower_than_the_step_are_their_own_clock():
+    """A robot whose bend sensors all read at 20 Hz on a 0.01 s step pushes a sample every
+    0.05 s: the twentieth push was refused ("sample period 0.05 s differs from the scenario's
+    run.dt") and each was a five-period gap. Now it is accepted without a warning and counts
+    no gap, and the same pushes into a robot whose sensors read every step are still refused."""
+    slow = "[run]\nduration = 2.0\n[[sensors]]\nkind = \"bend\"\nactuators = [1, 2, 3, 4, 5]\nrate = 20.0\n"
+    est = reach.Estimator(slow)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for k in range(1, 31):
+            est.push(0.05 * k, [0.01] * 5)
+    assert est.counters()["samples"] == 30
+    assert est.counters()["gap_samples"] == 0
+    est = reach.Estimator(slow.replace("rate = 20.0\n", ""))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(reach.InputError, match=r"sample period 0\.05 s differs"):
+            for k in range(1, 31):
+                est.push(0.05 * k, [0.01] * 5)
+
+
 def test_a_fish_design_beyond_the_truths_element_bound_is_refused_before_it_is_built():
     """A design of 8000 elements raised a PanicException allocating 4.6 GB for the model's
     dense matrices (each segment allowed 100 000); a scenario's truth is bounded at 1000
