@@ -345,3 +345,64 @@ fn a_log_of_sensors_slower_than_the_step_replays_like_the_table_of_every_step() 
     );
     refused(&stream(&thin, Some(&sc), &[]), &["sample period 0.1 s"]);
 }
+
+/// Markers recorded while an actuator was failed barely bend it: `calibrate` fitted its sensor
+/// at r2 = 0.064 (six actuators) or 0.702 (the four here) and wrote it without a word, and a
+/// replay through it was refused later for outputs across the curve's turning point. It now
+/// warns on stderr naming the actuator (the file is still written); markers of a healthy
+/// trial of the same robot give no warning.
+#[test]
+fn calibrate_warns_of_a_sensor_its_markers_do_not_bend() {
+    let dir = scratch("robots-calibrate");
+    let seg = "[[fish.segments]]\nkind = \"actuator\"\nlength = 0.2\nelements = 1\n\
+               youngs_modulus = 1e6\ndensity = 1000.0\nsection = { shape = \"circle\", diameter = 0.1 }\n";
+    let sc = dir.join("four.toml");
+    std::fs::write(
+        &sc,
+        format!(
+            "[run]\ndt = 0.05\n[gait]\nramp_s = 0.5\n[fish]\n{}",
+            seg.repeat(4)
+        ),
+    )
+    .unwrap();
+    let calibrate = |health: &str| {
+        let (log, markers) = (
+            dir.join(format!("{health}.csv")),
+            dir.join(format!("{health}.m.csv")),
+        );
+        ok(crate::cli::reach()
+            .args([
+                "generate-trial",
+                "--duration",
+                "3",
+                "--health",
+                health,
+                "--config",
+            ])
+            .arg(&sc)
+            .arg("--out")
+            .arg(&log)
+            .arg("--markers")
+            .arg(&markers)
+            .output()
+            .unwrap());
+        let out = dir.join(format!("{health}.toml"));
+        let o = ok(crate::cli::reach()
+            .arg("calibrate")
+            .arg(&markers)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap());
+        assert!(out.exists());
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let e = calibrate("1,1,0,1");
+    assert!(
+        e.contains("warning: A3's fit has r2 = 0.") && e.contains("below 0.9"),
+        "{e}"
+    );
+    assert_eq!(e.matches("warning").count(), 1, "{e}");
+    let e = calibrate("1,1,1,1");
+    assert!(!e.contains("warning"), "{e}");
+}

@@ -352,6 +352,29 @@ pub fn fit_quadratic(x: &[f64], y: &[f64]) -> Option<(f64, f64, f64)> {
     Some((c1, c2, c3))
 }
 
+/// An R² below which `calibrate` warns that a sensor's fit explains little of its marker angle.
+/// The committed markers fit at 0.97-0.997; markers recorded while an actuator was failed
+/// (a trial at health 0) barely bend it, and its fit came out at 0.064, written without a word,
+/// so that a later replay was refused for outputs across the curve's turning point.
+pub const MIN_GOOD_R2: f64 = 0.9;
+
+/// The stderr warnings for the sensors of `cal` whose fit explains little (R² below
+/// [`MIN_GOOD_R2`]), naming each; the calibration is still written.
+pub fn fit_warnings(cal: &Calibration, file: &str) -> Vec<String> {
+    cal.sensor
+        .iter()
+        .filter(|s| s.r2 < MIN_GOOD_R2)
+        .map(|s| {
+            format!(
+                "{file}: warning: A{}'s fit has r2 = {:.3} (below {MIN_GOOD_R2}): its output \
+                 explains little of its marker angle, as when the markers were recorded with \
+                 that actuator failed or still; calibrate from frames in which it bends",
+                s.actuator, s.r2
+            )
+        })
+        .collect()
+}
+
 /// Fewest marker frames `calibrate` fits. A quadratic has 3 coefficients: 3 frames fit it
 /// exactly (residual 0 and r2 = 1 whatever the noise; the sweep of 2026-12-24 found c1 =
 /// -1542 written so), and the residual's relative sd is about 1 / sqrt(2 (n - 3)), 27 % at 10

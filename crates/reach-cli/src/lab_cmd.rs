@@ -72,6 +72,9 @@ pub(crate) fn calibrate(markers: PathBuf, out: Option<PathBuf>) -> Result<(), Fa
             s.r2
         );
     }
+    for w in calibrate::fit_warnings(&cal, &file) {
+        eprintln!("{w}");
+    }
     let toml = cal.to_toml();
     match out {
         Some(p) => write(&p, &toml),
