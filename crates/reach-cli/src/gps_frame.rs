@@ -162,6 +162,8 @@ mod tests {
                 }
             }
             assert_eq!(said.len(), usize::from(warns), "dx {dx}: {said:?}");
+            // No sample grew the buffers past the size they were given.
+            assert_eq!((c.xs.capacity(), c.ys.capacity()), (MAX_FIXES, MAX_FIXES));
             if let Some((k, w)) = said.first() {
                 // Decided on the first fix after the window: 1 s after the first at 100 Hz.
                 assert!((101..=102).contains(k), "{k}: {w}");
@@ -173,6 +175,18 @@ mod tests {
             }
             assert!(c.finish("log.csv").is_none());
         }
+        // A GPS faster than the window: the check decides on its first MAX_FIXES fixes.
+        let mut c = GpsFrameCheck::new(&sc);
+        let mut said = None;
+        for k in 1..=1000 {
+            let [x, y] = fix(k, 100.0);
+            let t = k as f64 * 1e-3;
+            said = said.or(c.push("s", t, &[x, y, 0.0], &[true; 3]).map(|w| (k, w)));
+        }
+        let (k, w) = said.expect("decided");
+        assert_eq!(k, MAX_FIXES + 1, "{w}");
+        assert!(w.contains(&format!("(the median of {MAX_FIXES})")), "{w}");
+        assert_eq!(c.xs.capacity(), MAX_FIXES);
         let mut c = GpsFrameCheck::new(&sc);
         for k in 1..=10 {
             let [x, y] = fix(k, 100.0);
