@@ -90,6 +90,9 @@ pub struct Estimator {
     no_rows: Vec<bool>,
     nis_run: usize,
     biased_run: usize,
+    /// Filter steps per sample period of the robot's fastest sensor
+    /// ([`crate::simulation::sample_steps`]), fixed by the configuration.
+    sample_steps: f64,
     prior_steps: u64,
     prior_consistent: u64,
     recoveries: Vec<RecoveryEvent>,
@@ -192,6 +195,7 @@ impl Estimator {
             no_rows: vec![false; m],
             nis_run: 0,
             biased_run: 0,
+            sample_steps: crate::simulation::sample_steps(&config.sensors, config.dt),
             prior_steps: 0,
             prior_consistent: 0,
             recoveries: Vec::new(),
@@ -298,8 +302,8 @@ impl Estimator {
         // Counted in the robot's own sample periods: a log whose sensors all read every
         // second step misses no sample between two rows, and was counted one gap sample a row.
         let periods = ((steps + per_sample / 2) / per_sample) as f64;
-        let nominal = crate::simulation::sample_steps(&self.config.sensors, self.config.dt);
-        self.counters.gap_samples += ((periods / nominal).round() as u64).saturating_sub(1);
+        self.counters.gap_samples +=
+            ((periods / self.sample_steps).round() as u64).saturating_sub(1);
         if s.gap == GapPolicy::Coast && steps > 1 {
             self.coast(from, dt, steps - 1)?;
         } else {
