@@ -1622,28 +1622,46 @@ fn csv_dialects_and_bare_cr_line_ends_are_named_in_every_reader() {
     assert!(e.contains(&format!("{}: {want}", log.display())), "{e}");
 }
 
-/// `residual_rms` and `r2` are only reported, but a negative or NaN one was read silently.
+/// `residual_rms` and `r2` are only reported, but a negative or NaN one was read silently, and
+/// so were values no least-squares fit of angles can give (`residual_rms = 1e300`, `r2 = -1`).
 #[test]
 fn a_calibration_with_a_fit_quality_no_fit_has_is_refused() {
     let dir = scratch("refusals-calibration-quality");
     let good = std::fs::read_to_string(trials().join("calibration.toml")).unwrap();
-    let rms = good.replacen(
-        "residual_rms = 0.014010766391077819",
-        "residual_rms = -1.0",
-        1,
-    );
-    let r2 = good.replacen("r2 = 0.9932787913145236", "r2 = nan", 1);
-    assert!(rms != good && r2 != good);
-    for (name, text, want) in [
+    let rms_line = "residual_rms = 0.014010766391077819";
+    let r2_line = "r2 = 0.9932787913145236";
+    let with = |from: &str, to: &str| {
+        let t = good.replacen(from, to, 1);
+        assert!(t != good, "{from} is not in the fixture");
+        t
+    };
+    let rms_want = "sensor[0].residual_rms: must lie in [0, pi] rad";
+    let r2_want = "sensor[1].r2: must lie in [0, 1]";
+    for (name, text, want, got) in [
         (
             "rms.toml",
-            rms,
-            "sensor[0].residual_rms: must be a number >= 0, got -1",
+            with(rms_line, "residual_rms = -1.0"),
+            rms_want,
+            "got -1",
         ),
         (
-            "r2.toml",
-            r2,
-            "sensor[1].r2: must be a number <= 1, got NaN",
+            "rms-huge.toml",
+            with(rms_line, "residual_rms = 1e300"),
+            rms_want,
+            "got 1e300",
+        ),
+        (
+            "rms-pi.toml",
+            with(rms_line, "residual_rms = 3.2"),
+            rms_want,
+            "got 3.2",
+        ),
+        ("r2.toml", with(r2_line, "r2 = nan"), r2_want, "got NaN"),
+        (
+            "r2-negative.toml",
+            with(r2_line, "r2 = -1.0"),
+            r2_want,
+            "got -1",
         ),
     ] {
         let cal = dir.join(name);
@@ -1661,6 +1679,7 @@ fn a_calibration_with_a_fit_quality_no_fit_has_is_refused() {
             .unwrap();
         let e = status(&o, 2, name);
         assert!(e.contains(&format!("{}: {want}", cal.display())), "{e}");
+        assert!(e.contains(got), "{e}");
         assert!(!out.exists());
     }
 }

@@ -443,7 +443,9 @@ pub fn calibrate(markers: &Markers, file: &str) -> Result<Calibration, Calibrati
         }
         sensor.push(SensorCalibration {
             residual_rms: (ss_res / x.len() as f64).sqrt(),
-            r2: 1.0 - ss_res / ss_tot,
+            // Least squares with a constant term gives ss_res <= ss_tot; the max only keeps a
+            // rounding below 0 out of a file that `from_path` would then refuse.
+            r2: (1.0 - ss_res / ss_tot).max(0.0),
             ..c
         });
     }
@@ -521,22 +523,29 @@ impl Calibration {
                     ),
                 });
             }
-            // Only reported, but a fit quality no fit can have (`residual_rms = -1`,
-            // `r2 = nan`) marks a file that was edited or written by something else.
-            if !(s.residual_rms.is_finite() && s.residual_rms >= 0.0) {
+            // Only reported, but a fit quality no fit can have marks a file that was edited or
+            // written by something else. `calibrate` fits by least squares with a constant
+            // term (c3), so its residual sum is at most the angles' own (0 <= r2 <= 1), and
+            // its RMS is at most their spread, which for angles in [-pi, pi] is at most pi.
+            // Hence `residual_rms = 1e300` or `r2 = -1` are refused, not just NaN.
+            if !(s.residual_rms.is_finite()
+                && (0.0..=std::f64::consts::PI).contains(&s.residual_rms))
+            {
                 return Err(CalibrationError::File {
                     file,
                     message: format!(
-                        "sensor[{i}].residual_rms: must be a number >= 0, got {}",
+                        "sensor[{i}].residual_rms: must lie in [0, pi] rad (a least-squares fit \
+                         of angles in [-pi, pi] has no larger RMS), got {}",
                         reach::error::Num(s.residual_rms)
                     ),
                 });
             }
-            if !(s.r2.is_finite() && s.r2 <= 1.0) {
+            if !(s.r2.is_finite() && (0.0..=1.0).contains(&s.r2)) {
                 return Err(CalibrationError::File {
                     file,
                     message: format!(
-                        "sensor[{i}].r2: must be a number <= 1, got {}",
+                        "sensor[{i}].r2: must lie in [0, 1] (a least-squares fit with a \
+                         constant term), got {}",
                         reach::error::Num(s.r2)
                     ),
                 });
@@ -577,5 +586,34 @@ mod tests {
         assert!((c2 + 3e-4).abs() < 1e-9, "{c2}");
         assert!((c3 - 0.2).abs() < 1e-6, "{c3}");
         assert!(fit_quadratic(&[1.0, 1.0, 1.0], &[0.0, 1.0, 2.0]).is_none());
+    }
+
+    /// The fit-quality bounds that `from_path` checks are closed: a fit can have r2 = 0 (no
+    /// better than the mean), residual 0 (exact) or pi (angles at both ends of [-pi, pi]).
+    #[test]
+    fn fit_quality_bounds_are_closed() {
+        let dir = std::env::temp_dir().join(format!("reach-cal-bounds-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = |name: &str, rms: f64, r2: f64| {
+            let p = dir.join(name);
+            let text = format!(
+                "[[sensor]]\nactuator = 1\nc1 = 0.0\nc2 = 1.0\nc3 = 0.0\n\
+                 residual_rms = {rms:?}\nr2 = {r2:?}\n"
+            );
+            std::fs::write(&p, text).unwrap();
+            Calibration::from_path(&p)
+        };
+        for (rms, r2) in [(0.0, 0.0), (std::f64::consts::PI, 1.0), (0.01, 0.5)] {
+            assert!(file("ok.toml", rms, r2).is_ok(), "rms {rms}, r2 {r2}");
+        }
+        for (rms, r2) in [
+            (-1e-12, 0.5),
+            (3.15, 0.5),
+            (0.01, -1e-12),
+            (0.01, 1.0 + 1e-12),
+        ] {
+            assert!(file("bad.toml", rms, r2).is_err(), "rms {rms}, r2 {r2}");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
