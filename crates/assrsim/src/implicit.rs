@@ -552,6 +552,16 @@ impl IterationMatrix {
         if self.s.iter().any(|x| !x.is_finite()) {
             return Err(ImplicitError::NonFinite { stage: 0 });
         }
+        self.factor_s()?;
+        std::mem::swap(&mut self.gq, &mut self.gq_spare);
+        std::mem::swap(&mut self.gv, &mut self.gv_spare);
+        Ok(())
+    }
+
+    /// Factors the band `s` into the spare factors and, when they solve, makes them the
+    /// current ones. On [`ImplicitError::Singular`] the current factors stay.
+    fn factor_s(&mut self) -> Result<(), ImplicitError> {
+        let n = self.n;
         let stack = MemStack::new(&mut self.mem);
         let a = SparseColMatRef::new(self.band.symbolic(n), &self.s);
         if self
@@ -575,8 +585,6 @@ impl IterationMatrix {
             return Err(ImplicitError::Singular);
         }
         std::mem::swap(&mut self.numeric, &mut self.spare);
-        std::mem::swap(&mut self.gq, &mut self.gq_spare);
-        std::mem::swap(&mut self.gv, &mut self.gv_spare);
         Ok(())
     }
 }
@@ -835,6 +843,71 @@ impl ImplicitStepper {
 mod tests {
     use super::*;
     use crate::{FishDesign, Stepper};
+
+    /// A singular `S` is refused as `Singular`, whether the factorisation sees it (a zero
+    /// column) or only a solve does (a pivot of 1e-320, whose inverse overflows), and the matrix
+    /// keeps the factors of its last good refresh (`refresh` swaps in its Jacobians only after
+    /// `factor_s` succeeds): that is what lets `ImplicitTrajectory` step on with them, retry, or
+    /// fall back to the explicit step.
+    #[test]
+    fn a_singular_iteration_matrix_keeps_the_last_factors() {
+        let model = Model::new(&FishDesign::preset("paper-sim-5").unwrap()).unwrap();
+        let gait = Gait::paper_default(model.n_actuators());
+        let health = vec![1.0; model.n_actuators()];
+        let mut st = model.initial_state();
+        let mut stepper = Stepper::new(&model, 0.01);
+        for i in 0..50 {
+            stepper.step(&model, &gait, &health, &mut st, i as f64 * 0.01);
+        }
+        let mut m = IterationMatrix::new(&model, 0.01, Scheme::Bathe);
+        m.refresh(&model, &gait, &health, &st, 0.5).unwrap();
+        let n = m.n;
+        let solve = |m: &mut IterationMatrix| {
+            let mut x = Mat::from_fn(n, 1, |i, _| 1.0 + i as f64);
+            let mut mem = MemBuffer::new(IterationMatrix::scratch(&m.symbolic));
+            m.solve_in_place(x.as_mut(), MemStack::new(&mut mem));
+            (0..n).map(|i| x[(i, 0)]).collect::<Vec<f64>>()
+        };
+        let before = solve(&mut m);
+        let gq = m.gq.clone();
+        assert!(before.iter().all(|x| x.is_finite()));
+        let diagonal = |m: &IterationMatrix, pivot: Option<f64>, zero_col: Option<usize>| {
+            let mut s = vec![0.0; m.s.len()];
+            for col in 0..n {
+                let k = m.band.at(n, col, col).unwrap();
+                s[k] = if Some(col) == zero_col {
+                    0.0
+                } else if col == n / 2 {
+                    pivot.unwrap_or(1.0)
+                } else {
+                    1.0
+                };
+            }
+            s
+        };
+        for (what, s) in [
+            ("a zero column", diagonal(&m, None, Some(n / 3))),
+            ("a pivot of 1e-320", diagonal(&m, Some(1e-320), None)),
+        ] {
+            m.s = s;
+            assert!(
+                matches!(m.factor_s(), Err(ImplicitError::Singular)),
+                "{what}"
+            );
+            assert_eq!(solve(&mut m), before, "{what}: the factors changed");
+        }
+        // the check is no stricter than it must be: the identity factors and solves, and the
+        // next refresh restores the state's own matrix
+        m.s = diagonal(&m, None, None);
+        assert!(m.factor_s().is_ok(), "the identity");
+        assert_eq!(
+            solve(&mut m),
+            (0..n).map(|i| 1.0 + i as f64).collect::<Vec<_>>()
+        );
+        m.refresh(&model, &gait, &health, &st, 0.5).unwrap();
+        assert_eq!(solve(&mut m), before);
+        assert_eq!(m.gq, gq);
+    }
 
     /// The three-colour difference must equal a column-by-column one on a free mesh and on
     /// the lab fish, whose stiff segments are rigid bodies (a wrong colouring mixes two
