@@ -1,9 +1,11 @@
 //! `reach.Estimator`: live samples pushed one at a time, through exactly the path `reach stream`
 //! takes per row: the scenario with the lab options on top ([`LabOptions::estimator_config`]),
-//! the log's sensor `i` mapped onto the scenario's bend sensor on actuator `i` (raw values
-//! through the calibration) by the stream's own [`Feed`], then one [`reach::Estimator::push`]
-//! with the default gap policy. Every policy (time, delay, gaps, resets, alarms) is the
-//! estimator's; nothing is decided here.
+//! then one [`reach::Estimator::push`] with the default gap policy. A sample is laid out as one
+//! of the stream's two CSV layouts ([`Layout`]): a trial log's row (sensor `i` on actuator `i`,
+//! raw values through the calibration, by the stream's own [`Feed`]) or a row of a table of
+//! measurement columns (the scenario's measurement rows as they are, which is how IMU and GPS
+//! robots are read). Every policy (time, delay, gaps, resets, alarms) is the estimator's;
+//! nothing is decided here.
 
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
@@ -17,6 +19,7 @@ use reach_cli::log_input::{
     CLOCK_INTERVALS, Feed, LabOptions, check_clock, gap_warning, late_start_warning,
     sample_interval,
 };
+use reach_cli::samples::{implausible_measurement, measurement_names};
 use reach_cli::scenario::Scenario;
 use reach_cli::trial::{CurveFolds, TrialHeader, TrialRow};
 
@@ -84,8 +87,15 @@ pub fn lab_options(
 /// Args:
 ///     scenario: None (the embedded default), "default", "ucsd-3", a dict, a TOML string or a
 ///         path (see `reach.simulate`).
+///     layout (str, optional): what one `z` holds, as the two CSV layouts `reach stream`
+///         reads. "trial": one value per actuator, sensor i on actuator i (a trial log's
+///         `bend_i` or `raw_i` columns). "measurements": one value per measurement row of
+///         the scenario, in the order of `measurement_names` (a table of measurement columns:
+///         `imu_2_ax`, `gps_x`, `bend_3`, ...). Default: "measurements" when the scenario has
+///         an IMU or a GPS, which a trial log cannot carry, else "trial".
 ///     calibration: calibration TOML from `reach calibrate`; with it, `z` holds the sensors'
-///         raw outputs (the log's `raw_i`), without it angles in rad (`bend_i`).
+///         raw outputs (the log's `raw_i`), without it angles in rad (`bend_i`). Trial layout
+///         only: measurement columns hold angles.
 ///     stiffness: stiffness TOML from `reach fit-stiffness` (scales of the filter model).
 ///     delay_s (float): measurement delay to correct: a sample stamped t shows the body at
 ///         t - delay_s (s).
@@ -99,13 +109,10 @@ pub fn lab_options(
 #[pyclass(module = "reach")]
 pub struct Estimator {
     est: reach::Estimator,
-    feed: Feed,
-    n_sensors: usize,
-    row: TrialRow,
-    /// The log header the pushes stand for, and the side of each calibration curve's turning
-    /// point their raw outputs lie on (`reach replay`'s and `reach stream`'s rule).
-    header: TrialHeader,
-    folds: CurveFolds,
+    layout: Layout,
+    /// What each entry of `z` is: the trial log's `bend_i`/`raw_i` columns, or the scenario's
+    /// measurement names.
+    names: Vec<String>,
     z: Vec<f64>,
     present: Vec<bool>,
     /// For `reach stream`'s period check and gap warning: the scenario, the last accepted
@@ -116,13 +123,63 @@ pub struct Estimator {
     period_checked: bool,
 }
 
+/// How a pushed `z` maps onto the scenario's measurement vector: `reach stream`'s two CSV
+/// layouts (`reach_cli::samples::RowLayout`).
+// One per estimator, never in a collection, so the variants' sizes do not matter.
+#[allow(clippy::large_enum_variant)]
+enum Layout {
+    /// A trial log's row: one value per actuator, through the stream's [`Feed`].
+    Trial {
+        feed: Feed,
+        row: TrialRow,
+        /// The log header the pushes stand for, and the side of each calibration curve's
+        /// turning point their raw outputs lie on (`reach replay`'s and `reach stream`'s rule).
+        header: TrialHeader,
+        folds: CurveFolds,
+    },
+    /// A row of a table of measurement columns: one value per measurement row of the scenario,
+    /// in its order (bend angles in rad, IMU accelerations in m/s² and rates in rad/s, GPS
+    /// positions in m).
+    Measurements,
+}
+
+/// The `layout` argument: `"trial"`, `"measurements"`, or None for the one the scenario needs
+/// (measurements when it has an IMU or a GPS, which a trial log cannot carry).
+fn layout_arg(arg: Option<&Bound<'_, PyAny>>, sc: &Scenario) -> PyResult<bool> {
+    let auto = sc
+        .sensors
+        .iter()
+        .any(|s| s.kind != assrsim::SensorKind::Bend);
+    let Some(a) = arg.filter(|a| !a.is_none()) else {
+        return Ok(auto);
+    };
+    let Ok(name) = a.extract::<String>() else {
+        return Err(errors::input_type(
+            "layout",
+            "a str (\"trial\" or \"measurements\")",
+            a,
+        ));
+    };
+    match name.as_str() {
+        "trial" => Ok(false),
+        "measurements" => Ok(true),
+        other => Err(errors::input(format!(
+            "layout: must be \"trial\" (one value per actuator, as a trial log's bend_i or raw_i \
+             columns) or \"measurements\" (one per measurement row of the scenario, as a table \
+             of measurement columns), got {other:?}"
+        ))),
+    }
+}
+
 #[pymethods]
 impl Estimator {
     #[new]
-    #[pyo3(signature = (scenario=None, *, calibration=None, stiffness=None, delay_s=0.0,
-        keep_body_covariance=false, no_health_restart=false, steps_per_sample=1))]
+    #[pyo3(signature = (scenario=None, *, layout=None, calibration=None, stiffness=None,
+        delay_s=0.0, keep_body_covariance=false, no_health_restart=false, steps_per_sample=1))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         scenario: Option<&Bound<'_, PyAny>>,
+        layout: Option<&Bound<'_, PyAny>>,
         calibration: Option<&Bound<'_, PyAny>>,
         stiffness: Option<&Bound<'_, PyAny>>,
         #[pyo3(from_py_with = arg::delay_s)] delay_s: f64,
@@ -131,6 +188,7 @@ impl Estimator {
         #[pyo3(from_py_with = arg::steps_per_sample)] steps_per_sample: i64,
     ) -> PyResult<Estimator> {
         let sc = scenario_arg(scenario)?;
+        let measurements = layout_arg(layout, &sc)?;
         let lab = lab_options(
             path_arg("calibration", calibration)?,
             path_arg("stiffness", stiffness)?,
@@ -139,40 +197,59 @@ impl Estimator {
             keep_body_covariance,
             no_health_restart,
         )?;
-        // The header a log for this scenario would have: raw outputs with a calibration,
-        // angles without, one column per actuator (what `reach stream` accepts).
-        let n = sc.n_actuators();
-        let prefix = if lab.calibration.is_some() {
-            "raw"
+        let (layout, names) = if measurements {
+            // `reach stream` refuses a calibration with a table of measurement columns.
+            if lab.calibration.is_some() {
+                return Err(errors::input(format!(
+                    "calibration: the measurements layout holds angles (rad), not raw outputs: \
+                     {}",
+                    reach_cli::samples::CALIBRATION_UNUSED
+                )));
+            }
+            (Layout::Measurements, measurement_names(&sc))
         } else {
-            "bend"
+            // The header a log for this scenario would have: raw outputs with a calibration,
+            // angles without, one column per actuator (what `reach stream` accepts).
+            let n = sc.n_actuators();
+            let prefix = if lab.calibration.is_some() {
+                "raw"
+            } else {
+                "bend"
+            };
+            let names: Vec<String> = (1..=n).map(|i| format!("{prefix}_{i}")).collect();
+            let header =
+                TrialHeader::parse(&format!("t,{}", names.join(","))).map_err(errors::input)?;
+            let feed = Feed::new(&sc, &header, lab.calibration.as_ref()).map_err(|m| {
+                errors::input(format!(
+                    "{}: {m} (layout=\"measurements\" takes one value per measurement row)",
+                    sc.source
+                ))
+            })?;
+            let folds = CurveFolds::new(&header, lab.calibration.as_ref()).counting("push");
+            let row = TrialRow {
+                t: 0.0,
+                signal: vec![0.0; n],
+                health: None,
+                flow: None,
+            };
+            let layout = Layout::Trial {
+                feed,
+                row,
+                header,
+                folds,
+            };
+            (layout, names)
         };
-        let mut header = String::from("t");
-        for i in 1..=n {
-            header.push_str(&format!(",{prefix}_{i}"));
-        }
-        let header = TrialHeader::parse(&header).map_err(errors::input)?;
-        let feed = Feed::new(&sc, &header, lab.calibration.as_ref())
-            .map_err(|m| errors::input(format!("{}: {m}", sc.source)))?;
         let cfg = lab.estimator_config(&sc);
         let est = reach::Estimator::from_config(&cfg).map_err(|e| match e {
             EstimatorError::Config(c) => errors::input(format!("{}: {c}", sc.source)),
             e => errors::runtime(e),
         })?;
-        let m = feed.dim();
-        let folds = CurveFolds::new(&header, lab.calibration.as_ref()).counting("push");
+        let m = measurement_names(&sc).len();
         Ok(Estimator {
             est,
-            feed,
-            header,
-            folds,
-            n_sensors: n,
-            row: TrialRow {
-                t: 0.0,
-                signal: vec![0.0; n],
-                health: None,
-                flow: None,
-            },
+            layout,
+            names,
             z: vec![0.0; m],
             present: vec![false; m],
             scenario: sc,
@@ -187,8 +264,10 @@ impl Estimator {
     /// Args:
     ///     t (float): the sample's time stamp (s), >= 0 (the gait's start), increasing from
     ///         sample to sample.
-    ///     z (array-like of float): one value per sensor, sensor i on actuator i (A1 first):
-    ///         angles in rad, or raw outputs when the estimator has a calibration. NaN, None
+    ///     z (array-like of float): in the trial layout one value per sensor, sensor i on
+    ///         actuator i (A1 first): angles in rad, or raw outputs when the estimator has a
+    ///         calibration; in the measurements layout one value per `measurement_names`
+    ///         entry (m/s², rad/s, m, rad). NaN, None
     ///         in a list, or a masked entry of a `numpy.ma.MaskedArray`, is a sensor without a
     ///         reading; an infinity is refused, as in a log's row.
     ///     present (array-like of bool, optional): False where a sensor has no reading (its
@@ -201,7 +280,7 @@ impl Estimator {
     ///     actuator (the stream's `health_hat_i`, `health_sd_i`).
     ///
     /// Raises:
-    ///     reach.InputError: `z` or `present` not a 1-D array-like of one value per sensor, `z`
+    ///     reach.InputError: `z` or `present` not a 1-D array-like of `n_sensors` values, `z`
     ///         not of real numbers (bools, complex numbers, dates or text are refused, not cast; or
     ///         `present` a masked array with masked entries, or not of bools), a present value
     ///         that is not finite, a raw output the calibration maps to no finite angle or one
@@ -224,7 +303,7 @@ impl Estimator {
         z: &Bound<'py, PyAny>,
         present: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<MeanAndSd<'py>> {
-        let n = self.n_sensors;
+        let n = self.names.len();
         // As the estimator's own messages print the time (`1e300`, not its 301 digits).
         let at = format!("push at t = {} s", Num(t));
         // A log row with a negative time is a bad row for `reach stream` (the gait law, and so
@@ -234,23 +313,32 @@ impl Estimator {
                 "{at}: the time is negative: times count from the gait's start, t = 0"
             )));
         }
-        let per_sensor = format!("{n} values, one per sensor");
+        let (per, has) = match self.layout {
+            Layout::Trial { .. } => (
+                format!("{n} values, one per sensor"),
+                format!("the estimator's fish has {n} sensors"),
+            ),
+            Layout::Measurements => (
+                format!("{n} values, one per measurement row"),
+                format!("the scenario has {n} measurement rows (Estimator.measurement_names)"),
+            ),
+        };
         require_reals(&format!("{at}: z"), z)?;
-        let (z, masked): (Vec<f64>, _) = masked_vector_arg(&format!("{at}: z"), z, &per_sensor)?;
+        let (z, masked): (Vec<f64>, _) = masked_vector_arg(&format!("{at}: z"), z, &per)?;
         if z.len() != n {
             return Err(errors::input(format!(
-                "{at}: z has {} values, the estimator's fish has {n} sensors",
+                "{at}: z has {} values, {has}",
                 z.len()
             )));
         }
         let present_arg = present.filter(|p| !p.is_none());
         let present: Option<Vec<bool>> = present_arg
-            .map(|p| vector_arg(&format!("{at}: present"), p, &per_sensor))
+            .map(|p| vector_arg(&format!("{at}: present"), p, &per))
             .transpose()?;
         if let Some(p) = &present {
             if p.len() != n {
                 return Err(errors::input(format!(
-                    "{at}: present has {} values, the estimator's fish has {n} sensors",
+                    "{at}: present has {} values, {has}",
                     p.len()
                 )));
             }
@@ -258,6 +346,8 @@ impl Estimator {
         if let Some(p) = present_arg {
             require_bools(&format!("{at}: present"), p)?;
         }
+        // Read into the sample buffers; a refusal below leaves the estimator as it was (the
+        // buffers are rewritten whole by the next push).
         for (i, &v) in z.iter().enumerate() {
             // A masked entry is a reading the user struck out, as `present = False` is.
             let here =
@@ -275,32 +365,50 @@ impl Estimator {
                      present=False marks a sensor without a reading)"
                 )));
             }
-            // A raw output the calibration maps to no finite angle was taken for a missing
-            // reading, even marked present; a log's row with it is refused.
-            if let Some(cal) = self.feed.calibration().filter(|_| here) {
-                if let Some(why) = cal
-                    .sensor
-                    .get(i)
-                    .and_then(|s| reach_cli::trial::calibrated_reading_problem(v, i, s))
-                {
-                    return Err(errors::input(format!("{at}: z[{i}]: {why}")));
+            match &mut self.layout {
+                Layout::Trial { feed, row, .. } => {
+                    // A raw output the calibration maps to no finite angle was taken for a
+                    // missing reading, even marked present; a log's row with it is refused.
+                    if let Some(cal) = feed.calibration().filter(|_| here) {
+                        if let Some(why) = cal
+                            .sensor
+                            .get(i)
+                            .and_then(|s| reach_cli::trial::calibrated_reading_problem(v, i, s))
+                        {
+                            return Err(errors::input(format!("{at}: z[{i}]: {why}")));
+                        }
+                    }
+                    // An absent reading is NaN in the row, as a log's empty cell: the feed
+                    // marks it missing.
+                    row.signal[i] = if here { v } else { f64::NAN };
+                }
+                Layout::Measurements => {
+                    // A reading beyond its quantity's full range is a bad cell of a
+                    // measurement table's row for `reach stream`.
+                    if let Some(why) = implausible_measurement(&self.names[i], v).filter(|_| here) {
+                        return Err(errors::input(format!(
+                            "{at}: z[{i}] ({}): {why}",
+                            self.names[i]
+                        )));
+                    }
+                    self.z[i] = v;
+                    self.present[i] = here && v.is_finite();
                 }
             }
-            // An absent reading is NaN in the row, as a log's empty cell: the feed marks it
-            // missing.
-            self.row.signal[i] = if here { v } else { f64::NAN };
         }
-        self.row.t = t;
-        self.feed.fill(&self.row, &mut self.z, &mut self.present);
-        // The estimator's sensors are bend sensors: an angle beyond a full turn is refused as
-        // a log's row is (`reach stream`), before the estimator sees it.
-        for (i, (&a, &p)) in self.z.iter().zip(&self.present).enumerate() {
-            let why = match self.feed.calibration() {
-                Some(_) => reach_cli::trial::implausible_calibrated_bend(a),
-                None => reach_cli::trial::implausible_bend(a),
-            };
-            if let Some(why) = why.filter(|_| p) {
-                return Err(errors::input(format!("{at}: z[{i}]: {why}")));
+        if let Layout::Trial { feed, row, .. } = &mut self.layout {
+            row.t = t;
+            feed.fill(row, &mut self.z, &mut self.present);
+            // The estimator's sensors are bend sensors: an angle beyond a full turn is refused
+            // as a log's row is (`reach stream`), before the estimator sees it.
+            for (i, (&a, &p)) in self.z.iter().zip(&self.present).enumerate() {
+                let why = match feed.calibration() {
+                    Some(_) => reach_cli::trial::implausible_calibrated_bend(a),
+                    None => reach_cli::trial::implausible_bend(a),
+                };
+                if let Some(why) = why.filter(|_| p) {
+                    return Err(errors::input(format!("{at}: z[{i}]: {why}")));
+                }
             }
         }
         // `reach stream` refuses a log whose first sample intervals differ from run.dt and
@@ -326,12 +434,20 @@ impl Estimator {
             );
         }
         // Kept only once the push is accepted, as the intervals are.
-        let mut folds = self.folds.clone();
         let ordinal = self.est.counters().samples as usize + 1;
-        if let Err(bad) = folds.check(&self.header, &self.row, ordinal) {
-            let column = bad.column.unwrap_or_default();
-            return Err(errors::input(format!("{at}: {column}: {}", bad.reason)));
-        }
+        let folds = match &self.layout {
+            Layout::Trial {
+                folds, header, row, ..
+            } => {
+                let mut folds = folds.clone();
+                if let Err(bad) = folds.check(header, row, ordinal) {
+                    let column = bad.column.unwrap_or_default();
+                    return Err(errors::input(format!("{at}: {column}: {}", bad.reason)));
+                }
+                Some(folds)
+            }
+            Layout::Measurements => None,
+        };
         let first = self.est.counters().samples == 0;
         let e = self
             .est
@@ -353,7 +469,9 @@ impl Estimator {
         }
         self.period_checked = intervals.len() == CLOCK_INTERVALS;
         self.intervals = intervals;
-        self.folds = folds;
+        if let (Some(new), Layout::Trial { folds, .. }) = (folds, &mut self.layout) {
+            *folds = new;
+        }
         self.last_t = Some(t);
         if let Some(w) = gap {
             py.import("warnings")?.call_method1("warn", (w,))?;
@@ -395,10 +513,27 @@ impl Estimator {
         Ok(d)
     }
 
-    /// Number of sensors (values per `z`), one per actuator.
+    /// Number of values per `z`: one per actuator in the trial layout, one per measurement row
+    /// of the scenario in the measurements layout.
     #[getter]
     fn n_sensors(&self) -> usize {
-        self.n_sensors
+        self.names.len()
+    }
+
+    /// What each entry of `z` is, in order: the trial log's columns (`bend_1`.., or `raw_1`..
+    /// with a calibration), or the scenario's measurement names (`imu_1_ax`, `gps_x`, ...).
+    #[getter]
+    fn measurement_names(&self) -> Vec<String> {
+        self.names.clone()
+    }
+
+    /// The layout of `z`: "trial" or "measurements".
+    #[getter]
+    fn layout(&self) -> &'static str {
+        match self.layout {
+            Layout::Trial { .. } => "trial",
+            Layout::Measurements => "measurements",
+        }
     }
 
     /// Node positions of the posterior-mean body, head to tail, shape (nodes, 2), in m.

@@ -329,6 +329,7 @@ SCALAR_ARGS = [
     ("replay", "keep_body_covariance", lambda v: reach.replay(LOG, keep_body_covariance=v), FLAG),
     ("replay", "no_health_restart", lambda v: reach.replay(LOG, no_health_restart=v), FLAG),
     ("replay", "steps_per_sample", lambda v: reach.replay(LOG, steps_per_sample=v), INT),
+    ("Estimator", "layout", lambda v: reach.Estimator(layout=v), [3, ["trial"], b"trial"]),
     ("Estimator", "calibration", lambda v: reach.Estimator(calibration=v), PATH),
     ("Estimator", "stiffness", lambda v: reach.Estimator(stiffness=v), PATH),
     ("Estimator", "delay_s", lambda v: reach.Estimator(delay_s=v), REAL),
@@ -795,3 +796,39 @@ def test_a_bad_health_noise_section_is_refused_naming_its_key_in_simulate_and_es
     est = reach.Estimator({"health_noise": {"adaptive": np.bool_(True), "memory": np.float32(0.9)}})
     health, sd = est.push(0.0, np.zeros(est.n_sensors))
     assert health.shape == sd.shape == (est.n_sensors,)
+
+
+def test_estimator_layout_refusals():
+    """The layout argument and the measurements layout's samples are checked as `reach stream`
+    checks a table of measurement columns; a refused push leaves the estimator as it was."""
+    imu = "fixtures/scenarios/imu-linear.toml"
+    root = pathlib.Path(__file__).resolve().parents[2]
+    imu = str(root / imu)
+    with pytest.raises(reach.InputError, match=r"trial log carries bend sensors only.*layout=\"measurements\""):
+        reach.Estimator(imu, layout="trial")
+    with pytest.raises(reach.InputError, match=r'layout: must be "trial".*got "table"'):
+        reach.Estimator(imu, layout="table")
+    with pytest.raises(reach.InputTypeError, match=r"layout: expected a str"):
+        reach.Estimator(imu, layout=1)
+    with pytest.raises(reach.InputError, match=r"calibration: the measurements layout holds angles"):
+        reach.Estimator(imu, calibration=root / "fixtures" / "trials" / "calibration.toml")
+    est = reach.Estimator(imu)
+    z = np.zeros(15)
+    est.push(0.0, z)
+    with pytest.raises(reach.InputError, match=r"z has 5 values, the scenario has 15 measurement rows"):
+        est.push(0.01, np.zeros(5))
+    bad = z.copy()
+    bad[4] = 1e300  # imu_2_ay
+    with pytest.raises(reach.InputError, match=r"z\[4\] \(imu_2_ay\): an acceleration of 1e300"):
+        est.push(0.01, bad)
+    bad = z.copy()
+    bad[2] = np.inf
+    with pytest.raises(reach.InputError, match=r"z\[2\] = inf is not finite"):
+        est.push(0.01, bad)
+    assert est.counters()["samples"] == 1
+    # a missing reading is NaN or present=False, as in the trial layout
+    nan = z.copy()
+    nan[:3] = np.nan
+    est.push(0.01, nan)
+    est.push(0.02, z, np.arange(15) % 2 == 0)
+    assert est.counters()["samples"] == 3

@@ -139,6 +139,65 @@ def test_estimator_push_equals_reach_stream(reach_bin, trials):
     assert abs(hat[0] - 0.5) < 0.25 and abs(hat[1] - 1.0) < 0.25, hat
 
 
+def scenario_file(name, duration):
+    """fixtures/scenarios/NAME as a dict, shortened."""
+    if tomllib is None:
+        pytest.skip("tomllib needs Python 3.11")
+    root = pathlib.Path(__file__).resolve().parents[2]
+    d = tomllib.loads((root / "fixtures" / "scenarios" / name).read_text())
+    d["run"]["duration"] = duration
+    return d
+
+
+@pytest.mark.parametrize("name", ["imu-linear.toml", "gps-linear.toml"])
+def test_estimator_takes_imu_and_gps_measurements(tmp_path, reach_bin, name):
+    """An IMU or GPS robot is pushed as a table of measurement columns (a trial log carries bend
+    sensors only), and gets the numbers of `reach simulate` and of `reach stream` of the same
+    table: one estimator."""
+    d = scenario_file(name, 2.0)
+    run = reach.simulate(d)
+    est = reach.Estimator(d)
+    assert est.layout == "measurements"
+    names = est.measurement_names
+    assert names == [c for c in run.measurements if c != "t"]
+    assert est.n_sensors == len(names) == (15 if name.startswith("imu") else 2)
+    t = run.measurements["t"]
+    z = np.column_stack([run.measurements[c] for c in names])
+    n = 5
+    hats = np.array([est.push(t[k], z[k])[0] for k in range(len(t))])
+    sim = np.column_stack([run.estimate[f"health_hat_{i}"] for i in range(1, n + 1)])
+    np.testing.assert_array_equal(hats, sim)
+    # `reach stream` of the same table, with the same scenario
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(reach.scenario_toml(d))
+    table = tmp_path / "m.csv"
+    with open(table, "w") as f:
+        f.write(",".join(["t", *names]) + "\n")
+        for k in range(len(t)):
+            cells = ["" if np.isnan(v) else repr(float(v)) for v in z[k]]
+            f.write(",".join([repr(float(t[k])), *cells]) + "\n")
+    t_cli, hat_cli, _ = stream_rows(reach_bin, table, ["--config", str(cfg)])
+    np.testing.assert_array_equal(t_cli, t)
+    assert np.max(np.abs(hats - hat_cli)) <= TOL
+
+
+def test_bend_sensors_read_as_measurements_equal_the_trial_layout():
+    """The two layouts are two spellings of one sample: on bend sensors on every actuator they
+    give the same estimate to the bit."""
+    d = short_default(1.5)
+    run = reach.simulate(d)
+    trial, table = reach.Estimator(d), reach.Estimator(d, layout="measurements")
+    assert (trial.layout, table.layout) == ("trial", "measurements")
+    assert trial.measurement_names == table.measurement_names == [f"bend_{i}" for i in range(1, 6)]
+    t = run.measurements["t"]
+    z = np.column_stack([run.measurements[f"bend_{i}"] for i in range(1, 6)])
+    for k in range(len(t)):
+        a, b = trial.push(t[k], z[k]), table.push(t[k], z[k])
+        np.testing.assert_array_equal(a[0], b[0])
+        np.testing.assert_array_equal(a[1], b[1])
+    assert abs(a[0][0]) < 0.5  # A1 failed at 1 s
+
+
 def test_replay_equals_the_estimator(trials):
     log = trials / "T2.csv"
     cal, stiff = trials / "calibration.toml", trials / "stiffness.toml"

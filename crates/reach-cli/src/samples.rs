@@ -238,7 +238,7 @@ impl MeasurementHeader {
 /// the start: the ranges [`assrsim::Sensor::max_noise_sd`] bounds a sensor's noise by. Only
 /// the bend angle was checked, and an `imu_2_ax` or `gps_x` of 1e300 made the filter fail on
 /// every step of a run that exited 0.
-pub(crate) fn implausible_measurement(column: &str, v: f64) -> Option<String> {
+pub fn implausible_measurement(column: &str, v: f64) -> Option<String> {
     use assrsim::{Sensor, SensorKind};
     if column.starts_with("bend_") {
         return crate::trial::implausible_bend(v);
