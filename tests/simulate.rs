@@ -628,6 +628,75 @@ fn a_filter_in_a_wrong_mode_is_reopened_and_recovers() {
     assert!((a3 - 1.0).abs() < 0.2, "A3 ends at {a3}");
 }
 
+/// IMUs on A1 and A4 with the tuned preset, A2 failing: on some seeds the filter's NIS
+/// recoveries (the window ten times over its bound) come one after another, each keeping the
+/// health that has gone wrong, and every health ends near 0. The biased count runs on across
+/// them, so health is re-opened and the run rates excellent; with `biased_updates = 0` the
+/// same run rates poor. Seed 133 is one of seeds 131-140, run after the rule was fixed (it has
+/// no setting to choose): S14 then rated excellent on 10 of 10 against 7, and S24 on 10 against
+/// 6, where the count ended at each re-inflation (docs/results/placement.md).
+#[test]
+fn nis_recoveries_that_keep_a_wrong_health_are_followed_by_a_reopening() {
+    use reach::metrics::Rating;
+    use reach::recovery::RecoveryCause;
+    let preset = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../fixtures/scenarios/tuned/imu-linear.toml"),
+    )
+    .unwrap();
+    let mut blocks = preset.split("[[sensors]]");
+    let mut text = blocks.next().unwrap().to_string();
+    for b in blocks.filter(|b| b.contains("actuators = [1]") || b.contains("actuators = [4]")) {
+        text.push_str("[[sensors]]");
+        text.push_str(b);
+    }
+    let text = text
+        .replacen(
+            "[[health]]\nactuator = 1\n",
+            "[[health]]\nactuator = 2\n",
+            1,
+        )
+        .replacen("seed = 1\n", "seed = 133\n", 1);
+    assert_eq!(text.matches("[[sensors]]").count(), 2);
+    assert!(text.contains("actuator = 2\n") && text.contains("seed = 133\n"));
+    let on = run::run(
+        &Scenario::from_toml(&text, "s14").unwrap(),
+        &RunOptions::default(),
+    )
+    .unwrap();
+    let off = run::run(
+        &Scenario::from_toml(
+            &format!("{text}\n[divergence]\nbiased_updates = 0\n"),
+            "off",
+        )
+        .unwrap(),
+        &RunOptions::default(),
+    )
+    .unwrap();
+    let (m_on, m_off) = (on.metrics.unwrap(), off.metrics.unwrap());
+    println!(
+        "on: {:?} rms {:.3} {:?}\noff: {:?} rms {:.3} {:?}",
+        m_on.rating, m_on.rms, on.recoveries, m_off.rating, m_off.rms, off.recoveries
+    );
+    assert_eq!(m_off.rating, Rating::Poor);
+    assert!(off.recoveries.iter().all(|r| r.cause == RecoveryCause::Nis));
+    assert!(off.recoveries.len() >= 2, "{:?}", off.recoveries);
+    assert_eq!(m_on.rating, Rating::Excellent);
+    let first_nis = on
+        .recoveries
+        .iter()
+        .position(|r| r.cause == RecoveryCause::Nis);
+    let biased = on
+        .recoveries
+        .iter()
+        .position(|r| r.cause == RecoveryCause::Biased);
+    assert!(
+        matches!((first_nis, biased), (Some(n), Some(b)) if n < b),
+        "{:?}",
+        on.recoveries
+    );
+}
+
 /// `run.mcap` of a run reads back with the `mcap` crate: every topic has a JSON-schema channel,
 /// every message validates against it, log times are the simulation times, and the scenario is
 /// in a metadata record.

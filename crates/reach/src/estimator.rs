@@ -397,7 +397,6 @@ impl Estimator {
             self.counters.updates += 1;
             let w = self.consistency.push(nis, dof);
             let d = self.config.divergence;
-            let mut nis_recovered = false;
             if d.enabled && w.count >= self.config.consistency.window.min(d.nis_updates) {
                 if w.mean > d.nis_factor * w.upper {
                     self.nis_run += 1;
@@ -407,16 +406,13 @@ impl Estimator {
                 if self.nis_run >= d.nis_updates {
                     self.reinflate(false, t)?;
                     self.note_recovery(t, RecoveryCause::Nis, false);
-                    nis_recovered = true;
                 }
             }
-            // Counted on full windows only. A recovery above emptied the window (`w` is from
-            // before it), so this update starts the count afresh.
-            if d.enabled
-                && d.biased_updates > 0
-                && !nis_recovered
-                && w.count >= self.config.consistency.window
-            {
+            // Counted on full windows only (`w` is from before any recovery above). A
+            // re-inflation of the body keeps the health block, so it cannot move a filter out
+            // of a wrong mode of health; the count therefore runs on across it, and only a
+            // full window that is not biased ends it.
+            if d.enabled && d.biased_updates > 0 && w.count >= self.config.consistency.window {
                 if w.mean > w.upper {
                     self.biased_run += 1;
                 } else {
@@ -491,8 +487,8 @@ impl Estimator {
             self.config.consistency.alpha,
         )
         .map_err(&err)?;
+        // `biased_run` runs on: this keeps health, so it does not end a wrong mode of health.
         self.nis_run = 0;
-        self.biased_run = 0;
         if let Some(c) = self.change.as_mut() {
             c.clear();
         }

@@ -22,7 +22,11 @@
 //!   is biased 2.5 % of the time, so six independent ones in a row are ~2e-10. 300 is also
 //!   above the biased stretch of a failure the filter does follow (at most 194 updates in a
 //!   row in the runs above that recovered another way; 147–209 biased updates in all for a
-//!   bend filter with A3 failing).
+//!   bend filter with A3 failing). The count is taken on full windows and runs on across the
+//!   re-inflations of the other causes: those keep health and restart the window, so they
+//!   cannot end a wrong mode of health, and a filter whose NIS recoveries kept emptying the
+//!   window was never re-opened (IMUs on A1 and A4 with the tuned preset, A2 failing: six NIS
+//!   recoveries and every health ending at 0). Only a full window that is not biased ends it.
 //!
 //! **Recovery** (the same for every cause):
 //! 1. the covariance of the non-health states (nodal positions and rates) is re-inflated to its

@@ -883,6 +883,47 @@ fn a_filter_biased_for_long_reopens_health_and_body() {
     }
 }
 
+/// The biased count runs on across a re-inflation of another cause: that keeps health and
+/// restarts the window, so a filter whose NIS recoveries keep emptying the window (IMUs on A1
+/// and A4, A2 failing: six of them, every health ending at 0) is still re-opened. The R/9
+/// filter is biased in every full window; with a window of 20, `nis_factor = 1` and
+/// `nis_updates = 30` its NIS recovery comes 30 full windows in, before the 50 that
+/// `biased_updates` asks.
+#[test]
+fn the_biased_count_runs_on_across_an_nis_recovery() {
+    use reach::recovery::RecoveryCause;
+    let (t, z) = measurements();
+    let present = vec![true; 5];
+    let mut cfg = config();
+    for s in &mut cfg.sensors {
+        for v in &mut s.covariance {
+            *v /= 9.0;
+        }
+    }
+    cfg.consistency.window = 20;
+    cfg.divergence.nis_factor = 1.0;
+    cfg.divergence.nis_updates = 30;
+    cfg.divergence.biased_updates = 50;
+    let mut est = Estimator::from_config(&cfg).unwrap();
+    let mut at = Vec::new();
+    for k in 0..t.len() {
+        let before = est.recoveries().len();
+        est.push(&Sample::new(t[k], &z[k], &present)).unwrap();
+        for r in &est.recoveries()[before..] {
+            at.push((k, r.cause));
+        }
+    }
+    // Full windows from sample 20: the 30th over the bound is sample 49, an NIS recovery,
+    // and those 30 are biased too. The window is full again at sample 69 (20 updates after
+    // the reset), and the 20 more biased ones the count needs end at sample 88, before the
+    // next NIS recovery (30 in, at 98). Had the re-inflation ended the count, it would never
+    // reach 50.
+    assert!(
+        at.starts_with(&[(49, RecoveryCause::Nis), (88, RecoveryCause::Biased)]),
+        "{at:?}"
+    );
+}
+
 /// `sample_steps` is the longest run of steps between two samples of the fastest sensor on the
 /// schedule `simulate` samples it on (`sampled`), so a log of those samples alone is judged
 /// and counted in its own periods: 1 whenever a sensor reads every step.
