@@ -14,6 +14,7 @@ use pyo3::types::{PyDict, PyList};
 use reach::error::Num;
 use reach::{EstimatorError, Sample};
 use reach_cli::calibrate::Calibration;
+use reach_cli::gps_frame::GpsFrameCheck;
 use reach_cli::lab::Stiffness;
 use reach_cli::log_input::{
     CLOCK_INTERVALS, Feed, LabOptions, check_clock, gap_warning, late_start_warning,
@@ -121,6 +122,8 @@ pub struct Estimator {
     last_t: Option<f64>,
     intervals: Vec<f64>,
     period_checked: bool,
+    /// `reach stream`'s check that the GPS fixes lie in the model's world frame.
+    gps_frame: GpsFrameCheck,
 }
 
 /// How a pushed `z` maps onto the scenario's measurement vector: `reach stream`'s two CSV
@@ -246,6 +249,7 @@ impl Estimator {
             e => errors::runtime(e),
         })?;
         let m = measurement_names(&sc).len();
+        let gps_frame = GpsFrameCheck::new(&sc);
         Ok(Estimator {
             est,
             layout,
@@ -256,6 +260,7 @@ impl Estimator {
             last_t: None,
             intervals: Vec::with_capacity(CLOCK_INTERVALS),
             period_checked: false,
+            gps_frame,
         })
     }
 
@@ -291,9 +296,10 @@ impl Estimator {
     ///         number is a reach.InputTypeError (also a TypeError).
     ///
     /// Warns:
-    ///     UserWarning: the first sample lies more than `max_gap_s` after the gait's t = 0, or
-    ///         a sample lies five periods or more after the previous one (as `reach stream`
-    ///         warns of such a log).
+    ///     UserWarning: the first sample lies more than `max_gap_s` after the gait's t = 0, a
+    ///         sample lies five periods or more after the previous one, or the GPS fixes of the
+    ///         first second lie farther from the origin than the fish can swim (another frame),
+    ///         as `reach stream` warns of such a log.
     ///     reach.ReachError: the filter failed beyond its recovery.
     #[pyo3(signature = (t, z, present=None))]
     fn push<'py>(
@@ -474,6 +480,13 @@ impl Estimator {
         }
         self.last_t = Some(t);
         if let Some(w) = gap {
+            py.import("warnings")?.call_method1("warn", (w,))?;
+        }
+        // As `reach stream` warns of fixes in another frame; only accepted pushes reach it.
+        if let Some(w) = self
+            .gps_frame
+            .push("Estimator.push", t, &self.z, &self.present)
+        {
             py.import("warnings")?.call_method1("warn", (w,))?;
         }
         Ok((health, sd))

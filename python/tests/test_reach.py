@@ -181,6 +181,29 @@ def test_estimator_takes_imu_and_gps_measurements(tmp_path, reach_bin, name):
     assert np.max(np.abs(hats - hat_cli)) <= TOL
 
 
+def test_estimator_warns_of_gps_fixes_in_another_frame():
+    """`reach stream`'s warning of a GPS log in another frame (fixes a body length and more from
+    the origin where the model's fish starts) is a UserWarning of `push`, once; the same fixes
+    in the model's frame give none."""
+    d = scenario_file("gps-linear.toml", 2.0)
+    run = reach.simulate(d)
+    names = reach.Estimator(d).measurement_names
+    t = run.measurements["t"]
+    z = np.column_stack([run.measurements[c] for c in names])
+    for shift, warns in [((0.0, 0.0), 0), ((3.0, -2.0), 1)]:
+        est = reach.Estimator(d)
+        moved = z + np.array(shift)
+        with warnings.catch_warnings(record=True) as seen:
+            warnings.simplefilter("always")
+            for k in range(len(t)):
+                est.push(t[k], moved[k])
+        frame = [w for w in seen if "world frame" in str(w.message)]
+        assert len(frame) == warns, [str(w.message) for w in seen]
+        if warns:
+            assert issubclass(frame[0].category, UserWarning)
+            assert "Estimator.push: warning: the GPS fixes of the first 1 s" in str(frame[0].message)
+
+
 def test_bend_sensors_read_as_measurements_equal_the_trial_layout():
     """The two layouts are two spellings of one sample: on bend sensors on every actuator they
     give the same estimate to the bit."""

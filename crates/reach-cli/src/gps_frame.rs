@@ -1,5 +1,5 @@
-//! The check that a log's GPS is in the simulation's world frame, shared by `reach replay` and
-//! `reach stream` (the Python `Estimator.push` takes bend sensors only).
+//! The check that a log's GPS is in the simulation's world frame, shared by `reach replay`,
+//! `reach stream` and the Python `Estimator.push` (a `UserWarning` there).
 //!
 //! The filter's fish starts at rest with its head at the origin, facing +x
 //! (`docs/design/formats-mcap.md`). A lab's motion-capture frame, or a `gps_origin` given for
