@@ -6,6 +6,8 @@ The Rust implementation (the same code as the ``reach`` command) from Python:
   arrays keyed by the CSV column names of ``reach simulate``, and its summary as a dict;
 * ``reach.Estimator(scenario, calibration=..., stiffness=..., delay_s=...)`` -- live samples:
   ``est.push(t, z, present)`` returns the health mean and sd, the numbers ``reach stream`` gives;
+  ``z`` holds one value per actuator (a trial log's row), or for a robot with an IMU or a GPS
+  one per measurement row, in the order of ``est.measurement_names`` (``layout="measurements"``);
 * ``reach.replay(path, ...)`` -- a recorded trial log, as ``reach replay``;
 * ``reach.Fish(design)`` -- the simulated body, stepped with your own torques.
 
