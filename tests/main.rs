@@ -23,4 +23,5 @@ mod stream_robust;
 mod stream_sensors;
 mod study;
 mod study_kill;
+mod sweep12;
 mod tune;

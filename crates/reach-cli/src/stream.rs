@@ -526,6 +526,13 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                     });
                 }
                 let line = line.text();
+                // The input's byte-order mark starts its first line, blank or not: a BOM and a
+                // blank line before the header was refused as a header whose first column is
+                // `` (`replay` reads the same file).
+                let line = match line_no {
+                    1 => line.trim_start_matches('\u{feff}'),
+                    _ => line,
+                };
                 if line.trim().is_empty() {
                     continue;
                 }

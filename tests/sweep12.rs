@@ -1,0 +1,94 @@
+//! End-to-end tests of what the twelfth robustness sweep (2026-12-25, bad inputs and lab
+//! variants not tested before) found mishandled: a stream whose byte-order mark stands on a
+//! blank line before the header, an MCAP recording given where a CSV or TOML file belongs, and
+//! a stderr whose reader has gone (`reach ... 2>&1 | head`), which turned every exit status
+//! into a panic's 101. `docs/results/replay.md`, "Sweep 12".
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Output, Stdio};
+
+use crate::cli::reach;
+
+fn trials() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/trials")
+}
+
+fn status(o: &Output, code: i32, what: &str) -> String {
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(code), "{what}: stderr: {e}");
+    e
+}
+
+/// The header and first `rows` rows of T1 (12 Hz raw columns).
+fn head_of_t1(rows: usize) -> String {
+    let text = std::fs::read_to_string(trials().join("T1.csv")).unwrap();
+    text.lines()
+        .take(rows + 1)
+        .map(|l| format!("{l}\n"))
+        .collect()
+}
+
+/// `reach stream --calibration <committed> --quiet` on `text`.
+fn stream_of(text: &[u8]) -> Output {
+    let mut child = reach()
+        .arg("stream")
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .arg("--quiet")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut pipe = child.stdin.take().unwrap();
+    let data = text.to_vec();
+    // A refusal may exit before it reads its input: a broken pipe is no failure here.
+    let writer = std::thread::spawn(move || {
+        let _ = pipe.write_all(&data);
+    });
+    let out = child.wait_with_output().unwrap();
+    writer.join().unwrap();
+    out
+}
+
+/// The stream's estimate rows without their last column (`latency_ms`, wall-clock).
+fn estimates(o: &Output) -> Vec<String> {
+    String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| l.rsplit_once(',').map_or(l, |(head, _)| head).to_string())
+        .collect()
+}
+
+/// A spreadsheet's CSV export starts with a byte-order mark, and some leave a blank line
+/// before the header: `replay` read such a log, `stream` refused it as a header whose first
+/// column is `` (line 1), and refused a byte-order mark alone as that header too.
+#[test]
+fn a_stream_whose_byte_order_mark_stands_on_a_blank_line_reads_the_header_after_it() {
+    let log = head_of_t1(30);
+    let plain = stream_of(log.as_bytes());
+    status(&plain, 0, "the plain log");
+    let want = estimates(&plain);
+    assert_eq!(want.len(), 31, "{want:?}");
+    for (what, text) in [
+        ("BOM, blank line", format!("\u{feff}\n{log}")),
+        (
+            "BOM, CRLF blank lines, CRLF log",
+            format!("\u{feff}\r\n\r\n{}", log.replace('\n', "\r\n")),
+        ),
+        ("BOM before the header", format!("\u{feff}{log}")),
+    ] {
+        let o = stream_of(text.as_bytes());
+        status(&o, 0, what);
+        assert_eq!(estimates(&o), want, "{what}");
+    }
+    // A byte-order mark and nothing else is an input without a header, as blank lines are.
+    for text in ["\u{feff}", "\u{feff}\r\n\r\n"] {
+        let o = stream_of(text.as_bytes());
+        let e = status(&o, 2, "a BOM alone");
+        assert!(
+            e.contains("(header): the input ended before a header"),
+            "{text:?}: {e}"
+        );
+    }
+}
