@@ -8,7 +8,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Output, Stdio};
 
-use crate::cli::reach;
+use crate::cli::{reach, scratch};
 
 fn trials() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/trials")
@@ -90,5 +90,67 @@ fn a_stream_whose_byte_order_mark_stands_on_a_blank_line_reads_the_header_after_
             e.contains("(header): the input ended before a header"),
             "{text:?}: {e}"
         );
+    }
+}
+
+/// A `run.mcap` given to a command that reads CSV or TOML (`fit-stiffness`, `calibrate`,
+/// `--config`, `--calibration`, `--stiffness`) was refused as text whose byte 1 (0x89) is not
+/// UTF-8, with the advice to save the file as UTF-8; it is a recording, which only `replay`
+/// and `stream` read.
+#[test]
+fn an_mcap_recording_where_csv_or_toml_belongs_is_named_as_mcap() {
+    let dir = scratch("sweep12-mcap-as-text");
+    let run = dir.join("run");
+    let o = reach()
+        .args(["simulate", "--quiet", "--duration", "0.2", "--out"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    status(&o, 0, "simulate");
+    let mcap = run.join("run.mcap");
+    let mcap_s = mcap.to_str().unwrap();
+    let cal = trials().join("calibration.toml");
+    let cal_s = cal.to_str().unwrap();
+    let t1 = trials().join("T1.csv");
+    let t1_s = t1.to_str().unwrap();
+    let out = dir.join("out");
+    let out_s = out.to_str().unwrap();
+    let cases: [(&str, Vec<&str>); 6] = [
+        ("fit-stiffness", vec!["fit-stiffness", mcap_s]),
+        ("calibrate", vec!["calibrate", mcap_s]),
+        (
+            "simulate --config",
+            vec!["simulate", "--config", mcap_s, "--out", out_s],
+        ),
+        (
+            "replay --calibration",
+            vec!["replay", t1_s, "--calibration", mcap_s, "--out", out_s],
+        ),
+        (
+            "replay --stiffness",
+            vec![
+                "replay",
+                t1_s,
+                "--calibration",
+                cal_s,
+                "--stiffness",
+                mcap_s,
+                "--out",
+                out_s,
+            ],
+        ),
+        ("observability --config", vec!["observability", "--config", mcap_s]),
+    ];
+    for (what, args) in cases {
+        let o = reach().args(&args).output().unwrap();
+        let e = status(&o, 2, what);
+        assert!(
+            e.contains(mcap_s)
+                && e.contains("the file is MCAP (a REACH run.mcap or a ROS 2 bag)")
+                && e.contains("only `reach replay` and `reach stream` read MCAP")
+                && !e.contains("save the file as UTF-8"),
+            "{what}: {e}"
+        );
+        assert!(!out.exists(), "{what}");
     }
 }

@@ -510,11 +510,20 @@ pub fn not_utf8(line: &[u8]) -> String {
     )
 }
 
+/// Why an MCAP file is refused where a text file (CSV or TOML) belongs.
+pub const MCAP_NOT_TEXT: &str = "the file is MCAP (a REACH run.mcap or a ROS 2 bag), not the CSV or \
+     TOML text read here (only `reach replay` and `reach stream` read MCAP)";
+
 /// A whole file as text, or the 1-based line of its first byte that is not UTF-8 with
 /// [`not_utf8`] of that line: every CSV reader names the line, not only `replay`'s.
 pub fn utf8_text(bytes: Vec<u8>) -> Result<String, (usize, String)> {
     String::from_utf8(bytes).map_err(|e| {
         let bytes = e.as_bytes();
+        // A recording given where a text file belongs (`fit-stiffness run.mcap`, `--config
+        // run.mcap`) was told its byte 1 (0x89) is not UTF-8 and to save the file as UTF-8.
+        if crate::mcap_in::is_mcap(bytes) {
+            return (1, MCAP_NOT_TEXT.into());
+        }
         let at = e.utf8_error().valid_up_to();
         let start = bytes[..at]
             .iter()
