@@ -154,3 +154,31 @@ fn an_mcap_recording_where_csv_or_toml_belongs_is_named_as_mcap() {
         assert!(!out.exists(), "{what}");
     }
 }
+
+/// With stderr a pipe whose reader has gone (`reach stream < log 2>&1 | head -1` once `head`
+/// is done), every message to stderr failed and `eprintln!` panicked: the exit status was 101
+/// whatever happened, so a script could not tell a bad input (2) from a success (0).
+#[test]
+fn a_stderr_whose_reader_has_gone_keeps_the_exit_status() {
+    for (what, text, code) in [
+        ("a header alone", head_of_t1(0), 2),
+        ("a short log", head_of_t1(30), 0),
+    ] {
+        let mut child = reach()
+            .arg("stream")
+            .arg("--calibration")
+            .arg(trials().join("calibration.toml"))
+            .stdin(Stdio::piped())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // The reader goes before the stream has read (and so written) anything.
+        drop(child.stderr.take());
+        let mut stdin = child.stdin.take().unwrap();
+        let _ = stdin.write_all(text.as_bytes());
+        drop(stdin);
+        let st = child.wait().unwrap();
+        assert_eq!(st.code(), Some(code), "{what}: {st:?}");
+    }
+}

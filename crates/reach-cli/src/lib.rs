@@ -30,6 +30,16 @@
 
 #![forbid(unsafe_code)]
 
+/// `eprintln!` that drops a failed write: std's panics when stderr is a pipe whose reader has
+/// gone (`reach ... 2>&1 | head`), and the exit status was then 101 for every outcome, a bad
+/// input's 2 included.
+macro_rules! eprintln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
+
 pub mod calibrate;
 pub mod geodetic;
 pub mod gps_frame;

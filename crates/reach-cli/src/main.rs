@@ -13,6 +13,16 @@ use reach_cli::run::{self, RunOptions};
 use reach_cli::scenario::{DEFAULT_SCENARIO, Scenario};
 use reach_cli::study::{self, Shard, StudyKind, StudyOptions};
 
+/// `eprintln!` that drops a failed write: std's panics when stderr is a pipe whose reader has
+/// gone (`reach ... 2>&1 | head`), and the exit status was then 101 for every outcome, a bad
+/// input's 2 included.
+macro_rules! eprintln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
+
 mod lab_cmd;
 
 /// REACH: real-time estimator of actuator control and health for soft swimming robots.
