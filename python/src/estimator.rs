@@ -185,8 +185,8 @@ impl Estimator {
     /// Push one sample and return the health estimate after it.
     ///
     /// Args:
-    ///     t (float): the sample's time stamp (s), >= 0 (the gait's start), increasing from
-    ///         sample to sample.
+    ///     t (float): the sample's time stamp (s), >= 0 (the gait's start) and below 1.8e10
+    ///         (a recording's bound, as in a log), increasing from sample to sample.
     ///     z (array-like of float): one value per sensor, sensor i on actuator i (A1 first):
     ///         angles in rad, or raw outputs when the estimator has a calibration. NaN, None
     ///         in a list, or a masked entry of a `numpy.ma.MaskedArray`, is a sensor without a
@@ -205,7 +205,7 @@ impl Estimator {
     ///         not of real numbers (bools, complex numbers, dates or text are refused, not cast; or
     ///         `present` a masked array with masked entries, or not of bools), a present value
     ///         that is not finite, a raw output the calibration maps to no finite angle or one
-    ///         beyond a full turn, a negative time, or a sample the estimator refuses (time not
+    ///         beyond a full turn, a negative time or one at or beyond 1.8e10 s, or a sample the estimator refuses (time not
     ///         increasing, a gap beyond `max_gap_s`, or the push that completes the first 20
     ///         sample intervals when the period they give differs from the scenario's `run.dt`
     ///         by more than 1 %, as `reach stream` and `reach replay` refuse such a log); the estimator is then unchanged. `t` not a
@@ -232,6 +232,14 @@ impl Estimator {
         if t < 0.0 {
             return Err(errors::input(format!(
                 "{at}: the time is negative: times count from the gait's start, t = 0"
+            )));
+        }
+        // So is a time at or beyond a recording's bound: t = 1e300 was estimated (and the
+        // next push, 1e300 s later, refused only as a gap), where `reach stream` refuses it.
+        if t >= reach_cli::trial::MAX_LOG_TIME_S {
+            return Err(errors::input(format!(
+                "{at}: {}",
+                reach_cli::trial::log_time_too_large(t)
             )));
         }
         let per_sensor = format!("{n} values, one per sensor");

@@ -156,6 +156,24 @@ def test_push_refuses_a_negative_time_like_reach_stream():
     assert est.counters()["samples"] == 1
 
 
+def test_push_refuses_a_time_beyond_a_recordings_bound_like_reach_stream():
+    """`reach stream` refuses a row at t >= 1.8e10 s (570 years, where run.mcap's integer
+    nanoseconds end; a clock in ns read as s): a first push at t = 1e300 was estimated, from a
+    gait law 1e300 s in, and only the next push was refused, as a gap."""
+    est = reach.Estimator("ucsd-3")
+    for t, shown in ((1.8e10, "18000000000"), (1e300, "1e300")):
+        with pytest.raises(
+            reach.InputError,
+            match=rf"t = {shown} s: time {shown} s is not below 18000000000 s \(570 years\)",
+        ):
+            est.push(t, [0.0, 0.0, 0.0])
+    assert est.counters()["samples"] == 0
+    # A Unix clock in seconds lies well inside it (warned about as a late start, as in a stream).
+    with pytest.warns(UserWarning, match="more than 10 s after the gait's t = 0"):
+        est.push(1.7e9, [0.0, 0.0, 0.0])
+    assert est.counters()["samples"] == 1
+
+
 @pytest.mark.parametrize("design", [object(), b"ucsd-3", {"name": object()}])
 def test_fish_design_that_is_no_design_names_design(design):
     with pytest.raises(reach.InputError, match="design: expected None, a preset name or a dict"):
