@@ -182,3 +182,66 @@ fn a_stderr_whose_reader_has_gone_keeps_the_exit_status() {
         assert_eq!(st.code(), Some(code), "{what}: {st:?}");
     }
 }
+
+/// The rest of `[log]` (sync_window_s, gps_origin, ignore) is checked as the scenario is read;
+/// `[log.topics]` was checked only where a ROS 2 bag is read, so a scenario mapping a topic to
+/// a sensor it does not have (`bend_9`), or two topics to one sensor, ran `simulate` and the
+/// CSV replays with exit 0 and no word.
+#[test]
+fn a_log_topics_table_that_cannot_feed_the_scenario_is_refused_with_the_scenario() {
+    let dir = scratch("sweep12-log-topics");
+    let run = "[run]\nduration = 0.3\n";
+    for (i, (topics, want)) in [
+        (
+            "\"/b\" = \"bend_9\"\n",
+            "[log.topics] \"/b\" = \"bend_9\": not an imu_k, bend_k or gps sensor of the scenario",
+        ),
+        (
+            "\"/bends\" = [\"bend_1\", \"bend_2\", \"bend_3\", \"bend_4\", \"bend_5\"]\n\
+             \"/a1\" = \"bend_1\"\n",
+            "[log.topics]: 2 topics feed `bend_1`",
+        ),
+        (
+            "\"/bends\" = [\"bend_1\", \"bend_2\", \"bend_3\", \"bend_4\"]\n",
+            "[log.topics]: no topic feeds `bend_5`",
+        ),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let sc = dir.join(format!("s{i}.toml"));
+        std::fs::write(&sc, format!("{run}[log.topics]\n{topics}")).unwrap();
+        let out = dir.join(format!("o{i}"));
+        let o = reach()
+            .args(["simulate", "--quiet", "--truth-only", "--config"])
+            .arg(&sc)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let e = status(&o, 2, want);
+        assert!(
+            e.contains(&format!("s{i}.toml: field `log.topics`: {want}")),
+            "{want}: {e}"
+        );
+        assert!(!out.exists(), "{want}");
+    }
+    // A table that feeds every sensor once is a scenario like any other.
+    let sc = dir.join("good.toml");
+    std::fs::write(
+        &sc,
+        format!(
+            "{run}[log.topics]\n\"/bends\" = [\"bend_1\", \"bend_2\", \"bend_3\", \"bend_4\"]\n\
+             \"/tail\" = \"bend_5\"\n"
+        ),
+    )
+    .unwrap();
+    let o = reach()
+        .args(["simulate", "--quiet", "--truth-only", "--config"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(dir.join("good"))
+        .output()
+        .unwrap();
+    status(&o, 0, "a table that feeds every sensor");
+}

@@ -1153,6 +1153,13 @@ impl Route {
     }
 }
 
+/// Why the scenario's `[log.topics]` cannot feed its measurements, if it cannot (a name the
+/// scenario does not measure, a measurement fed twice or by no topic): what [`routes`] refuses
+/// when a bag is read, checked as the scenario is read. The message starts with its source.
+pub(crate) fn topics_problem(sc: &Scenario, log: &LogSection) -> Option<String> {
+    routes(sc, log, &crate::samples::measurement_names(sc)).err()
+}
+
 /// The topic table: the scenario's `[log.topics]`, or `/imu_k` and `/bend_k` per sensor.
 fn routes(
     sc: &Scenario,
