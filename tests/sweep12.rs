@@ -139,7 +139,10 @@ fn an_mcap_recording_where_csv_or_toml_belongs_is_named_as_mcap() {
                 out_s,
             ],
         ),
-        ("observability --config", vec!["observability", "--config", mcap_s]),
+        (
+            "observability --config",
+            vec!["observability", "--config", mcap_s],
+        ),
     ];
     for (what, args) in cases {
         let o = reach().args(&args).output().unwrap();
