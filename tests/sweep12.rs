@@ -248,3 +248,53 @@ fn a_log_topics_table_that_cannot_feed_the_scenario_is_refused_with_the_scenario
         .unwrap();
     status(&o, 0, "a table that feeds every sensor");
 }
+
+/// The write end of a pipe whose reader has already gone: what `| head -1` leaves once `head`
+/// is done.
+fn pipe_without_reader() -> Stdio {
+    let mut sink = std::process::Command::new("true")
+        .stdin(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let w = sink.stdin.take().unwrap();
+    sink.wait().unwrap();
+    Stdio::from(w)
+}
+
+/// `reach scenario default | head -1` (or `calibrate` to stdout) whose reader had gone
+/// panicked in `print!` (exit 101, a backtrace on stderr); now the failed write is a runtime
+/// failure naming what was written, as `reach manpage` had it (exit 1).
+#[test]
+fn stdout_whose_reader_has_gone_is_a_write_failure_not_a_panic() {
+    let markers = trials().join("markers.csv");
+    for (what, args, written) in [
+        (
+            "scenario default",
+            vec!["scenario", "default"],
+            "the scenario",
+        ),
+        (
+            "scenario ucsd-3",
+            vec!["scenario", "ucsd-3"],
+            "the scenario",
+        ),
+        (
+            "calibrate",
+            vec!["calibrate", markers.to_str().unwrap()],
+            "the calibration",
+        ),
+    ] {
+        let o = reach()
+            .args(&args)
+            .stdout(pipe_without_reader())
+            .stderr(Stdio::piped())
+            .output()
+            .unwrap();
+        let e = status(&o, 1, what);
+        assert!(
+            e.contains(&format!("error: writing {written} to stdout: Broken pipe"))
+                && !e.contains("panicked"),
+            "{what}: {e}"
+        );
+    }
+}

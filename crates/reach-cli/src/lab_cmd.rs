@@ -78,10 +78,7 @@ pub(crate) fn calibrate(markers: PathBuf, out: Option<PathBuf>) -> Result<(), Fa
     let toml = cal.to_toml();
     match out {
         Some(p) => write(&p, &toml),
-        None => {
-            print!("{toml}");
-            Ok(())
-        }
+        None => crate::to_stdout("the calibration", &toml),
     }
 }
 
@@ -589,9 +586,6 @@ pub(crate) fn fit_stiffness(
     ));
     match out {
         Some(p) => write(&p, &text),
-        None => {
-            print!("{text}");
-            Ok(())
-        }
+        None => crate::to_stdout("the stiffness scales", &text),
     }
 }

@@ -411,6 +411,19 @@ fn runtime(error: impl Into<anyhow::Error>) -> Failure {
     }
 }
 
+/// Writes `text` to stdout, a failed write being a runtime failure naming `what` (exit 1, as
+/// `manpage` and `completions` have it): `print!` panicked on a pipe whose reader had gone
+/// (`reach scenario default | head -1` once `head` is done, a closed pipe), exit 101 with a
+/// backtrace on stderr.
+pub(crate) fn to_stdout(what: &str, text: &str) -> Result<(), Failure> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .with_context(|| format!("writing {what} to stdout"))
+        .map_err(runtime)
+}
+
 /// The error and its causes on one line, each text once: a cause whose text is already shown
 /// (a library error that prints its source in its own message, as `path: os error` does) is
 /// left out, and a cause that repeats the path its context names loses that prefix.
@@ -1027,8 +1040,9 @@ fn tune_cmd(
         if input { bad_input(e) } else { runtime(e) }
     })?;
     bar.finish();
+    let mut table = String::new();
     let row = |name: &str, p: &TunePoint| {
-        println!(
+        format!(
             "{name:<7} Q x {:<10.4e} blocks {:?} R x {:<10.4e} mean NIS/row {:>7.3}  consistent {:>5.1} %  RMS {:.4}  rise {}  {:?}",
             p.q_scale,
             p.q_blocks.map(format_scale),
@@ -1039,12 +1053,12 @@ fn tune_cmd(
             p.rise_time_s
                 .map_or("never".into(), |r| format!("{r:.2} s")),
             p.rating
-        )
+        ) + "\n"
     };
-    row("before", &r.before);
+    table += &row("before", &r.before);
     if let Some(d) = &r.derived {
         let rows: Vec<String> = d.r_model.iter().map(|v| format!("{v:.3e}")).collect();
-        println!(
+        table += &(format!(
             "derived over [{}, {}] s ({} samples): Q sds position {:.3e} m, angle {:.3e} rad, \
              rate {:.3e} m/s, angular rate {:.3e} rad/s per step; R model error per row [{}]",
             d.window_s[0],
@@ -1055,14 +1069,15 @@ fn tune_cmd(
             d.q_rate_sd,
             d.q_angular_rate_sd,
             rows.join(", ")
-        );
-        row("derived", &r.tried[0]);
+        ) + "\n");
+        table += &row("derived", &r.tried[0]);
     }
-    row("after", &r.after);
-    println!(
-        "target consistent fraction {} %",
+    table += &row("after", &r.after);
+    table += &format!(
+        "target consistent fraction {} %\n",
         format_percent(r.target_fraction)
     );
+    to_stdout("the tune table", &table)?;
     if let Some(path) = &out {
         let text = tune::tuned_toml(&sc, &r)
             .with_context(|| format!("writing the tuned scenario {}", path.display()))
@@ -1387,7 +1402,10 @@ fn observability_cmd(
         _ => runtime(e),
     })?;
     bar.finish();
-    print!("{}", observability::table(&rows, sc.n_actuators()));
+    to_stdout(
+        "the ranking",
+        &observability::table(&rows, sc.n_actuators()),
+    )?;
     if let Some(dir) = out {
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("creating {}", dir.display()))
@@ -1460,16 +1478,10 @@ fn main() -> ExitCode {
         ),
         Command::Scenario {
             what: ScenarioCommand::Default,
-        } => {
-            print!("{DEFAULT_SCENARIO}");
-            Ok(())
-        }
+        } => to_stdout("the scenario", DEFAULT_SCENARIO),
         Command::Scenario {
             what: ScenarioCommand::Ucsd3,
-        } => {
-            print!("{}", reach_cli::lab::UCSD3_SCENARIO);
-            Ok(())
-        }
+        } => to_stdout("the scenario", reach_cli::lab::UCSD3_SCENARIO),
         Command::Calibrate { markers, out } => {
             distinct_files(&[("markers", Some(&markers))], &[("--out", out.as_deref())])
                 .and_then(|()| check_out_file("--out", out.as_deref()))
