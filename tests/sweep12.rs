@@ -1,8 +1,9 @@
 //! End-to-end tests of what the twelfth robustness sweep (2026-12-25, bad inputs and lab
 //! variants not tested before) found mishandled: a stream whose byte-order mark stands on a
-//! blank line before the header, an MCAP recording given where a CSV or TOML file belongs, and
-//! a stderr whose reader has gone (`reach ... 2>&1 | head`), which turned every exit status
-//! into a panic's 101. `docs/results/replay.md`, "Sweep 12".
+//! blank line before the header, an MCAP recording given where a CSV or TOML file belongs, a
+//! `[log.topics]` that cannot feed the scenario (checked only against a bag), and a stderr or
+//! stdout whose reader has gone (`reach ... | head`), which panicked (exit 101).
+//! `docs/results/replay.md`, "Sweep 12".
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
