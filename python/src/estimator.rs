@@ -234,14 +234,6 @@ impl Estimator {
                 "{at}: the time is negative: times count from the gait's start, t = 0"
             )));
         }
-        // So is a time at or beyond a recording's bound: t = 1e300 was estimated (and the
-        // next push, 1e300 s later, refused only as a gap), where `reach stream` refuses it.
-        if t >= reach_cli::trial::MAX_LOG_TIME_S {
-            return Err(errors::input(format!(
-                "{at}: {}",
-                reach_cli::trial::log_time_too_large(t)
-            )));
-        }
         let per_sensor = format!("{n} values, one per sensor");
         require_reals(&format!("{at}: z"), z)?;
         let (z, masked): (Vec<f64>, _) = masked_vector_arg(&format!("{at}: z"), z, &per_sensor)?;
@@ -265,6 +257,14 @@ impl Estimator {
         }
         if let Some(p) = present_arg {
             require_bools(&format!("{at}: present"), p)?;
+        }
+        // A time at or beyond a recording's bound is a bad row for `reach stream` too: t =
+        // 1e300 was estimated (and the next push, 1e300 s later, refused only as a gap).
+        if t >= reach_cli::trial::MAX_LOG_TIME_S {
+            return Err(errors::input(format!(
+                "{at}: {}",
+                reach_cli::trial::log_time_too_large(t)
+            )));
         }
         for (i, &v) in z.iter().enumerate() {
             // A masked entry is a reading the user struck out, as `present = False` is.
