@@ -299,3 +299,38 @@ fn stdout_whose_reader_has_gone_is_a_write_failure_not_a_panic() {
         );
     }
 }
+
+/// A markers header that is not the format's was refused as "expected the header t,m1L_x,...,
+/// raw_3", 20 names to compare by eye: now the message names the column that differs.
+#[test]
+fn a_markers_header_that_is_not_the_formats_names_the_column_that_differs() {
+    let dir = scratch("sweep12-markers-header");
+    let plain = std::fs::read_to_string(trials().join("markers.csv")).unwrap();
+    let header = plain.lines().next().unwrap().to_string();
+    let body: Vec<&str> = plain.lines().skip(1).collect();
+    for (name, new_header, want) in [
+        (
+            "extra",
+            format!("{header},frame"),
+            "after `raw_3` comes `frame`, which is not a column of the format",
+        ),
+        (
+            "swapped",
+            header.replacen("m1L_x,m1L_y", "m1L_y,m1L_x", 1),
+            "column 2 is `m1L_y` where `m1L_x` belongs",
+        ),
+    ] {
+        let extra = if name == "extra" { ",7" } else { "" };
+        let rows: String = body.iter().map(|l| format!("{l}{extra}\n")).collect();
+        let p = dir.join(format!("{name}.csv"));
+        std::fs::write(&p, format!("{new_header}\n{rows}")).unwrap();
+        let o = reach().arg("calibrate").arg(&p).output().unwrap();
+        let e = status(&o, 2, name);
+        assert!(
+            e.contains(&format!("{name}.csv: line 1: expected the header t,m1L_x,"))
+                && e.contains("(of 3 raw_i columns): ")
+                && e.contains(want),
+            "{name}: {e}"
+        );
+    }
+}

@@ -159,9 +159,42 @@ pub fn parse_markers(text: &str, file: &str) -> Result<Markers, CalibrationError
     }
     let expected = markers_header(n_raw);
     if header != expected {
+        // Which column differs: the header alone left the reader to compare 20 names by eye
+        // (an extra `frame` column at the end was "expected the header t,m1L_x,...").
+        let why = match header.iter().zip(&expected).position(|(h, e)| h != e) {
+            Some(j) => format!(
+                "column {} is `{}` where `{}` belongs",
+                j + 1,
+                header[j],
+                expected[j]
+            ),
+            None if header.len() > expected.len() => {
+                let extra = &header[expected.len()..];
+                format!(
+                    "after `{}` {} `{}`, {} of the format",
+                    expected[expected.len() - 1],
+                    if extra.len() == 1 { "comes" } else { "come" },
+                    extra.join("`, `"),
+                    if extra.len() == 1 {
+                        "which is not a column"
+                    } else {
+                        "which are not columns"
+                    }
+                )
+            }
+            None => format!(
+                "it ends at `{}`, before `{}`",
+                header[header.len() - 1],
+                expected[header.len()]
+            ),
+        };
         return Err(err(
             hl,
-            format!("expected the header {}{hint}", expected.join(",")),
+            format!(
+                "expected the header {} (of {n_raw} raw_i column{}): {why}{hint}",
+                expected.join(","),
+                if n_raw == 1 { "" } else { "s" }
+            ),
         ));
     }
     let mut m = Markers {
