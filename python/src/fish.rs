@@ -40,6 +40,38 @@ pub struct Fish {
     nodes: Vec<f64>,
 }
 
+/// The first float of a design dict that is not finite, with its dotted key
+/// (`segments[0].youngs_modulus`), looking through dicts, lists and tuples only.
+fn non_finite_at(v: &Bound<'_, PyAny>, at: &str, depth: usize) -> Option<(String, f64)> {
+    use pyo3::types::{PyDict, PyFloat, PyList, PyTuple};
+    if depth > 32 {
+        return None;
+    }
+    if v.is_instance_of::<PyFloat>() {
+        let x: f64 = v.extract().ok()?;
+        return (!x.is_finite()).then(|| (at.to_string(), x));
+    }
+    if let Ok(d) = v.cast::<PyDict>() {
+        return d.iter().find_map(|(k, x)| {
+            let k = k.str().ok()?.to_string();
+            let key = if at.is_empty() {
+                k
+            } else {
+                format!("{at}.{k}")
+            };
+            non_finite_at(&x, &key, depth + 1)
+        });
+    }
+    if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
+        return v
+            .try_iter()
+            .ok()?
+            .enumerate()
+            .find_map(|(i, x)| non_finite_at(&x.ok()?, &format!("{at}[{i}]"), depth + 1));
+    }
+    None
+}
+
 #[pymethods]
 impl Fish {
     #[new]
@@ -64,9 +96,14 @@ impl Fish {
                         Some(&[("allow_nan", false)].into_py_dict(design.py())?),
                     )
                     .map_err(|e| {
+                        // Which value, as a scenario dict's message names its field: the JSON
+                        // encoder's message names none.
+                        let at = non_finite_at(design, "", 0)
+                            .map(|(at, v)| format!(": `{at}` = {}", Num(v)))
+                            .unwrap_or_default();
                         errors::input(format!(
                             "design: expected None, a preset name or a dict of FishDesign fields \
-                             with JSON-like finite values ({})",
+                             with JSON-like finite values ({}){at}",
                             e.value(design.py())
                         ))
                     })?

@@ -185,6 +185,18 @@ def test_fish_design_with_nan_is_refused_naming_design():
         reach.Fish({"name": "x", "segments": [float("nan")]})
 
 
+@pytest.mark.parametrize("value, shown", [(float("nan"), "NaN"), (float("-inf"), "-inf")])
+def test_fish_design_with_a_non_finite_value_names_its_key(value, shown):
+    """A scenario dict names the field of a NaN; a design dict named only `design` (the JSON
+    encoder's "Out of range float values are not JSON compliant")."""
+    seg = {"kind": "actuator", "length": 0.3, "elements": 2, "youngs_modulus": 1e6,
+           "density": 1000.0, "section": {"shape": "circle", "diameter": 0.1}}
+    with pytest.raises(reach.InputError, match=rf"finite values .*: `segments\[1\]\.youngs_modulus` = {shown}$"):
+        reach.Fish({"name": "x", "segments": [seg, dict(seg, youngs_modulus=value)]})
+    with pytest.raises(reach.InputError, match=rf": `hydro\.water_density` = {shown}$"):
+        reach.Fish({"name": "x", "hydro": {"water_density": value}, "segments": [seg]})
+
+
 @pytest.mark.parametrize("value, shown", [(float("nan"), "NaN"), (float("inf"), "inf")])
 def test_scenario_dict_with_a_non_finite_number_names_the_field(value, shown):
     """A dict scenario is the TOML document it spells, and TOML spells nan and inf: the
