@@ -156,6 +156,24 @@ def test_push_refuses_a_negative_time_like_reach_stream():
     assert est.counters()["samples"] == 1
 
 
+def test_push_refuses_a_time_beyond_a_recordings_bound_like_reach_stream():
+    """`reach stream` refuses a row at t >= 1.8e10 s (570 years, where run.mcap's integer
+    nanoseconds end; a clock in ns read as s): a first push at t = 1e300 was estimated, from a
+    gait law 1e300 s in, and only the next push was refused, as a gap."""
+    est = reach.Estimator("ucsd-3")
+    for t, shown in ((1.8e10, "18000000000"), (1e300, "1e300")):
+        with pytest.raises(
+            reach.InputError,
+            match=rf"t = {shown} s: time {shown} s is not below 18000000000 s \(570 years\)",
+        ):
+            est.push(t, [0.0, 0.0, 0.0])
+    assert est.counters()["samples"] == 0
+    # A Unix clock in seconds lies well inside it (warned about as a late start, as in a stream).
+    with pytest.warns(UserWarning, match="more than 10 s after the gait's t = 0"):
+        est.push(1.7e9, [0.0, 0.0, 0.0])
+    assert est.counters()["samples"] == 1
+
+
 @pytest.mark.parametrize("design", [object(), b"ucsd-3", {"name": object()}])
 def test_fish_design_that_is_no_design_names_design(design):
     with pytest.raises(reach.InputError, match="design: expected None, a preset name or a dict"):
@@ -165,6 +183,18 @@ def test_fish_design_that_is_no_design_names_design(design):
 def test_fish_design_with_nan_is_refused_naming_design():
     with pytest.raises(reach.InputError, match="design: .*finite values .*Out of range float"):
         reach.Fish({"name": "x", "segments": [float("nan")]})
+
+
+@pytest.mark.parametrize("value, shown", [(float("nan"), "NaN"), (float("-inf"), "-inf")])
+def test_fish_design_with_a_non_finite_value_names_its_key(value, shown):
+    """A scenario dict names the field of a NaN; a design dict named only `design` (the JSON
+    encoder's "Out of range float values are not JSON compliant")."""
+    seg = {"kind": "actuator", "length": 0.3, "elements": 2, "youngs_modulus": 1e6,
+           "density": 1000.0, "section": {"shape": "circle", "diameter": 0.1}}
+    with pytest.raises(reach.InputError, match=rf"finite values .*: `segments\[1\]\.youngs_modulus` = {shown}$"):
+        reach.Fish({"name": "x", "segments": [seg, dict(seg, youngs_modulus=value)]})
+    with pytest.raises(reach.InputError, match=rf": `hydro\.water_density` = {shown}$"):
+        reach.Fish({"name": "x", "hydro": {"water_density": value}, "segments": [seg]})
 
 
 @pytest.mark.parametrize("value, shown", [(float("nan"), "NaN"), (float("inf"), "inf")])

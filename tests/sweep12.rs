@@ -1,0 +1,336 @@
+//! End-to-end tests of what the twelfth robustness sweep (2026-12-25, bad inputs and lab
+//! variants not tested before) found mishandled: a stream whose byte-order mark stands on a
+//! blank line before the header, an MCAP recording given where a CSV or TOML file belongs, a
+//! `[log.topics]` that cannot feed the scenario (checked only against a bag), and a stderr or
+//! stdout whose reader has gone (`reach ... | head`), which panicked (exit 101).
+//! `docs/results/replay.md`, "Sweep 12".
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Output, Stdio};
+
+use crate::cli::{reach, scratch};
+
+fn trials() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/trials")
+}
+
+fn status(o: &Output, code: i32, what: &str) -> String {
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(code), "{what}: stderr: {e}");
+    e
+}
+
+/// The header and first `rows` rows of T1 (12 Hz raw columns).
+fn head_of_t1(rows: usize) -> String {
+    let text = std::fs::read_to_string(trials().join("T1.csv")).unwrap();
+    text.lines()
+        .take(rows + 1)
+        .map(|l| format!("{l}\n"))
+        .collect()
+}
+
+/// `reach stream --calibration <committed> --quiet` on `text`.
+fn stream_of(text: &[u8]) -> Output {
+    let mut child = reach()
+        .arg("stream")
+        .arg("--calibration")
+        .arg(trials().join("calibration.toml"))
+        .arg("--quiet")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut pipe = child.stdin.take().unwrap();
+    let data = text.to_vec();
+    // A refusal may exit before it reads its input: a broken pipe is no failure here.
+    let writer = std::thread::spawn(move || {
+        let _ = pipe.write_all(&data);
+    });
+    let out = child.wait_with_output().unwrap();
+    writer.join().unwrap();
+    out
+}
+
+/// The stream's estimate rows without their last column (`latency_ms`, wall-clock).
+fn estimates(o: &Output) -> Vec<String> {
+    String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| l.rsplit_once(',').map_or(l, |(head, _)| head).to_string())
+        .collect()
+}
+
+/// A spreadsheet's CSV export starts with a byte-order mark, and some leave a blank line
+/// before the header: `replay` read such a log, `stream` refused it as a header whose first
+/// column is `` (line 1), and refused a byte-order mark alone as that header too.
+#[test]
+fn a_stream_whose_byte_order_mark_stands_on_a_blank_line_reads_the_header_after_it() {
+    let log = head_of_t1(30);
+    let plain = stream_of(log.as_bytes());
+    status(&plain, 0, "the plain log");
+    let want = estimates(&plain);
+    assert_eq!(want.len(), 31, "{want:?}");
+    for (what, text) in [
+        ("BOM, blank line", format!("\u{feff}\n{log}")),
+        (
+            "BOM, CRLF blank lines, CRLF log",
+            format!("\u{feff}\r\n\r\n{}", log.replace('\n', "\r\n")),
+        ),
+        ("BOM before the header", format!("\u{feff}{log}")),
+    ] {
+        let o = stream_of(text.as_bytes());
+        status(&o, 0, what);
+        assert_eq!(estimates(&o), want, "{what}");
+    }
+    // A byte-order mark and nothing else is an input without a header, as blank lines are.
+    for text in ["\u{feff}", "\u{feff}\r\n\r\n"] {
+        let o = stream_of(text.as_bytes());
+        let e = status(&o, 2, "a BOM alone");
+        assert!(
+            e.contains("(header): the input ended before a header"),
+            "{text:?}: {e}"
+        );
+    }
+}
+
+/// A `run.mcap` given to a command that reads CSV or TOML (`fit-stiffness`, `calibrate`,
+/// `--config`, `--calibration`, `--stiffness`) was refused as text whose byte 1 (0x89) is not
+/// UTF-8, with the advice to save the file as UTF-8; it is a recording, which only `replay`
+/// and `stream` read.
+#[test]
+fn an_mcap_recording_where_csv_or_toml_belongs_is_named_as_mcap() {
+    let dir = scratch("sweep12-mcap-as-text");
+    let run = dir.join("run");
+    let o = reach()
+        .args(["simulate", "--quiet", "--duration", "0.2", "--out"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    status(&o, 0, "simulate");
+    let mcap = run.join("run.mcap");
+    let mcap_s = mcap.to_str().unwrap();
+    let cal = trials().join("calibration.toml");
+    let cal_s = cal.to_str().unwrap();
+    let t1 = trials().join("T1.csv");
+    let t1_s = t1.to_str().unwrap();
+    let out = dir.join("out");
+    let out_s = out.to_str().unwrap();
+    let cases: [(&str, Vec<&str>); 6] = [
+        ("fit-stiffness", vec!["fit-stiffness", mcap_s]),
+        ("calibrate", vec!["calibrate", mcap_s]),
+        (
+            "simulate --config",
+            vec!["simulate", "--config", mcap_s, "--out", out_s],
+        ),
+        (
+            "replay --calibration",
+            vec!["replay", t1_s, "--calibration", mcap_s, "--out", out_s],
+        ),
+        (
+            "replay --stiffness",
+            vec![
+                "replay",
+                t1_s,
+                "--calibration",
+                cal_s,
+                "--stiffness",
+                mcap_s,
+                "--out",
+                out_s,
+            ],
+        ),
+        (
+            "observability --config",
+            vec!["observability", "--config", mcap_s],
+        ),
+    ];
+    for (what, args) in cases {
+        let o = reach().args(&args).output().unwrap();
+        let e = status(&o, 2, what);
+        assert!(
+            e.contains(mcap_s)
+                && e.contains("the file is MCAP (a REACH run.mcap or a ROS 2 bag)")
+                && e.contains("only `reach replay` and `reach stream` read MCAP")
+                && !e.contains("save the file as UTF-8"),
+            "{what}: {e}"
+        );
+        assert!(!out.exists(), "{what}");
+    }
+}
+
+/// With stderr a pipe whose reader has gone (`reach stream < log 2>&1 | head -1` once `head`
+/// is done), every message to stderr failed and `eprintln!` panicked: the exit status was 101
+/// whatever happened, so a script could not tell a bad input (2) from a success (0).
+#[test]
+fn a_stderr_whose_reader_has_gone_keeps_the_exit_status() {
+    for (what, text, code) in [
+        ("a header alone", head_of_t1(0), 2),
+        ("a short log", head_of_t1(30), 0),
+    ] {
+        let mut child = reach()
+            .arg("stream")
+            .arg("--calibration")
+            .arg(trials().join("calibration.toml"))
+            .stdin(Stdio::piped())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // The reader goes before the stream has read (and so written) anything.
+        drop(child.stderr.take());
+        let mut stdin = child.stdin.take().unwrap();
+        let _ = stdin.write_all(text.as_bytes());
+        drop(stdin);
+        let st = child.wait().unwrap();
+        assert_eq!(st.code(), Some(code), "{what}: {st:?}");
+    }
+}
+
+/// The rest of `[log]` (sync_window_s, gps_origin, ignore) is checked as the scenario is read;
+/// `[log.topics]` was checked only where a ROS 2 bag is read, so a scenario mapping a topic to
+/// a sensor it does not have (`bend_9`), or two topics to one sensor, ran `simulate` and the
+/// CSV replays with exit 0 and no word.
+#[test]
+fn a_log_topics_table_that_cannot_feed_the_scenario_is_refused_with_the_scenario() {
+    let dir = scratch("sweep12-log-topics");
+    let run = "[run]\nduration = 0.3\n";
+    for (i, (topics, want)) in [
+        (
+            "\"/b\" = \"bend_9\"\n",
+            "[log.topics] \"/b\" = \"bend_9\": not an imu_k, bend_k or gps sensor of the scenario",
+        ),
+        (
+            "\"/bends\" = [\"bend_1\", \"bend_2\", \"bend_3\", \"bend_4\", \"bend_5\"]\n\
+             \"/a1\" = \"bend_1\"\n",
+            "[log.topics]: 2 topics feed `bend_1`",
+        ),
+        (
+            "\"/bends\" = [\"bend_1\", \"bend_2\", \"bend_3\", \"bend_4\"]\n",
+            "[log.topics]: no topic feeds `bend_5`",
+        ),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let sc = dir.join(format!("s{i}.toml"));
+        std::fs::write(&sc, format!("{run}[log.topics]\n{topics}")).unwrap();
+        let out = dir.join(format!("o{i}"));
+        let o = reach()
+            .args(["simulate", "--quiet", "--truth-only", "--config"])
+            .arg(&sc)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let e = status(&o, 2, want);
+        assert!(
+            e.contains(&format!("s{i}.toml: field `log.topics`: {want}")),
+            "{want}: {e}"
+        );
+        assert!(!out.exists(), "{want}");
+    }
+    // A table that feeds every sensor once is a scenario like any other.
+    let sc = dir.join("good.toml");
+    std::fs::write(
+        &sc,
+        format!(
+            "{run}[log.topics]\n\"/bends\" = [\"bend_1\", \"bend_2\", \"bend_3\", \"bend_4\"]\n\
+             \"/tail\" = \"bend_5\"\n"
+        ),
+    )
+    .unwrap();
+    let o = reach()
+        .args(["simulate", "--quiet", "--truth-only", "--config"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(dir.join("good"))
+        .output()
+        .unwrap();
+    status(&o, 0, "a table that feeds every sensor");
+}
+
+/// The write end of a pipe whose reader has already gone: what `| head -1` leaves once `head`
+/// is done.
+fn pipe_without_reader() -> Stdio {
+    let mut sink = std::process::Command::new("true")
+        .stdin(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let w = sink.stdin.take().unwrap();
+    sink.wait().unwrap();
+    Stdio::from(w)
+}
+
+/// `reach scenario default | head -1` (or `calibrate` to stdout) whose reader had gone
+/// panicked in `print!` (exit 101, a backtrace on stderr); now the failed write is a runtime
+/// failure naming what was written, as `reach manpage` had it (exit 1).
+#[test]
+fn stdout_whose_reader_has_gone_is_a_write_failure_not_a_panic() {
+    let markers = trials().join("markers.csv");
+    for (what, args, written) in [
+        (
+            "scenario default",
+            vec!["scenario", "default"],
+            "the scenario",
+        ),
+        (
+            "scenario ucsd-3",
+            vec!["scenario", "ucsd-3"],
+            "the scenario",
+        ),
+        (
+            "calibrate",
+            vec!["calibrate", markers.to_str().unwrap()],
+            "the calibration",
+        ),
+    ] {
+        let o = reach()
+            .args(&args)
+            .stdout(pipe_without_reader())
+            .stderr(Stdio::piped())
+            .output()
+            .unwrap();
+        let e = status(&o, 1, what);
+        assert!(
+            e.contains(&format!("error: writing {written} to stdout: Broken pipe"))
+                && !e.contains("panicked"),
+            "{what}: {e}"
+        );
+    }
+}
+
+/// A markers header that is not the format's was refused as "expected the header t,m1L_x,...,
+/// raw_3", 20 names to compare by eye: now the message names the column that differs.
+#[test]
+fn a_markers_header_that_is_not_the_formats_names_the_column_that_differs() {
+    let dir = scratch("sweep12-markers-header");
+    let plain = std::fs::read_to_string(trials().join("markers.csv")).unwrap();
+    let header = plain.lines().next().unwrap().to_string();
+    let body: Vec<&str> = plain.lines().skip(1).collect();
+    for (name, new_header, want) in [
+        (
+            "extra",
+            format!("{header},frame"),
+            "after `raw_3` comes `frame`, which is not a column of the format",
+        ),
+        (
+            "swapped",
+            header.replacen("m1L_x,m1L_y", "m1L_y,m1L_x", 1),
+            "column 2 is `m1L_y` where `m1L_x` belongs",
+        ),
+    ] {
+        let extra = if name == "extra" { ",7" } else { "" };
+        let rows: String = body.iter().map(|l| format!("{l}{extra}\n")).collect();
+        let p = dir.join(format!("{name}.csv"));
+        std::fs::write(&p, format!("{new_header}\n{rows}")).unwrap();
+        let o = reach().arg("calibrate").arg(&p).output().unwrap();
+        let e = status(&o, 2, name);
+        assert!(
+            e.contains(&format!("{name}.csv: line 1: expected the header t,m1L_x,"))
+                && e.contains("(of 3 raw_i columns): ")
+                && e.contains(want),
+            "{name}: {e}"
+        );
+    }
+}
