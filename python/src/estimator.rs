@@ -1,7 +1,7 @@
 //! `reach.Estimator`: live samples pushed one at a time, through exactly the path `reach stream`
 //! takes per row: the scenario with the lab options on top ([`LabOptions::estimator_config`]),
 //! then one [`reach::Estimator::push`] with the default gap policy. A sample is laid out as one
-//! of the stream's two CSV layouts ([`Layout`]): a trial log's row (sensor `i` on actuator `i`,
+//! of the stream's two CSV layouts (`Layout`): a trial log's row (sensor `i` on actuator `i`,
 //! raw values through the calibration, by the stream's own [`Feed`]) or a row of a table of
 //! measurement columns (the scenario's measurement rows as they are, which is how IMU and GPS
 //! robots are read). Every policy (time, delay, gaps, resets, alarms) is the estimator's;
