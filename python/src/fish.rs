@@ -108,7 +108,7 @@ impl Fish {
                         ))
                     })?
                     .extract()?;
-                serde_json::from_str(&text).map_err(|e| errors::input(format!("design: {e}")))?
+                serde_json::from_str(&text).map_err(|e| errors::input(design_json_error(&e)))?
             }
         };
         // The estimator's shortest step, so a Fish and a scenario agree on what a step is: at
@@ -316,4 +316,19 @@ impl Fish {
     fn n_nodes(&self) -> usize {
         self.model.n_nodes()
     }
+}
+
+/// serde_json's message on a design dict, without its line and column: they point into the JSON
+/// text this module wrote from the dict, which the user never saw ("missing field `name` at line
+/// 1 column 16"). A `preset` key gets the way a preset is given.
+fn design_json_error(e: &serde_json::Error) -> String {
+    let text = e.to_string();
+    let suffix = format!(" at line {} column {}", e.line(), e.column());
+    let message = text.strip_suffix(&suffix).unwrap_or(&text);
+    let hint = if message.starts_with("unknown field `preset`") {
+        " (a preset is given by its name: reach.Fish(\"paper-sim-5\"))"
+    } else {
+        ""
+    };
+    format!("design: {message}{hint}")
 }

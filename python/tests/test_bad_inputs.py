@@ -185,6 +185,21 @@ def test_fish_design_with_nan_is_refused_naming_design():
         reach.Fish({"name": "x", "segments": [float("nan")]})
 
 
+def test_fish_design_dict_errors_do_not_point_into_json_the_user_never_wrote():
+    """serde_json's line and column are of the JSON text the package writes from the dict:
+    "missing field `name` at line 1 column 16" named a place the user cannot find."""
+    seg = {"kind": "actuator", "length": 0.3, "elements": 2, "youngs_modulus": 1e6,
+           "density": 1000.0, "section": {"shape": "circle", "diameter": 0.1}}
+    for design, message in [
+        ({"segments": [seg]}, r"^design: missing field `name`$"),
+        ({"name": "x", "segments": [dict(seg, elements=2.0**64)]}, r"^design: invalid type: floating point .*expected usize$"),
+        ({"preset": "paper-sim-5"}, r"^design: unknown field `preset`.*a preset is given by its name: reach\.Fish\(\"paper-sim-5\"\)\)$"),
+    ]:
+        with pytest.raises(reach.InputError, match=message) as e:
+            reach.Fish(design)
+        assert "line 1 column" not in str(e.value)
+
+
 @pytest.mark.parametrize("value, shown", [(float("nan"), "NaN"), (float("-inf"), "-inf")])
 def test_fish_design_with_a_non_finite_value_names_its_key(value, shown):
     """A scenario dict names the field of a NaN; a design dict named only `design` (the JSON

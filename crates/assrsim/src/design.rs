@@ -173,6 +173,12 @@ impl Segment {
 /// Largest `hydro.water_density` a design may give. Units: kg/m^3.
 pub const MAX_WATER_DENSITY: f64 = 20_000.0;
 
+/// The range of a segment's `density`: from a tenth of air's (below the lightest aerogels, about
+/// 1 kg/m^3 with their air) to above osmium's 22 590, the densest material. Units: kg/m^3. A
+/// density of 1e-300 passed the positive check and failed in the model's stability analysis as
+/// `segments = omega_max = 0`, naming neither the density nor the segment.
+pub const DENSITY_RANGE: (f64, f64) = (0.1, 25_000.0);
+
 /// Largest drag, friction or added-mass coefficient a design may give: a hundred times the
 /// largest any body of this kind has. Units: dimensionless.
 pub const MAX_HYDRO_COEFFICIENT: f64 = 100.0;
@@ -377,6 +383,17 @@ impl FishDesign {
             }
             check_pos(|| format!("segments[{i}].youngs_modulus"), s.youngs_modulus)?;
             check_pos(|| format!("segments[{i}].density"), s.density)?;
+            let (lo, hi) = DENSITY_RANGE;
+            if !(lo..=hi).contains(&s.density) {
+                return Err(DesignError::InvalidValue {
+                    field: format!("segments[{i}].density"),
+                    value: Num(s.density).to_string(),
+                    reason: format!(
+                        "must lie in [{lo}, {hi}] kg/m^3: a tenth of air's to above osmium's, \
+                         the densest material (silicone is about 1100)"
+                    ),
+                });
+            }
             match s.section {
                 CrossSection::Circle { diameter } => {
                     check_pos(|| format!("segments[{i}].section.diameter"), diameter)?

@@ -68,7 +68,7 @@ pub mod trajectory;
 
 pub use batch::{BatchCounters, BatchStepper};
 pub use design::{
-    BendPlane, CrossSection, FishDesign, HydroParams, MAX_HYDRO_COEFFICIENT,
+    BendPlane, CrossSection, DENSITY_RANGE, FishDesign, HydroParams, MAX_HYDRO_COEFFICIENT,
     MAX_STRUCTURAL_DAMPING, MAX_WATER_DENSITY, Segment, SegmentKind,
 };
 pub use error::{DesignError, GaitError, HealthError, SensorError, StepError};

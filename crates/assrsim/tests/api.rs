@@ -42,6 +42,30 @@ fn bad_designs_give_typed_errors_naming_the_field() {
             .to_string()
             .contains("segments[0].density")
     );
+    // Outside the physical range of densities (1e-300 failed later as `omega_max = 0`); at
+    // its ends, accepted.
+    let (lo, hi) = assrsim::DENSITY_RANGE;
+    for (v, ok) in [
+        (1e-300, false),
+        (lo * 0.99, false),
+        (lo, true),
+        (hi, true),
+        (hi * 1.01, false),
+    ] {
+        let mut d = good.clone();
+        d.segments[2].density = v;
+        match d.validate() {
+            Ok(()) => assert!(ok, "density {v} accepted"),
+            Err(e) => {
+                assert!(!ok, "density {v}: {e}");
+                assert!(
+                    matches!(&e, DesignError::InvalidValue { field, .. } if field == "segments[2].density"),
+                    "{e}"
+                );
+                assert!(e.to_string().contains("kg/m^3"), "{e}");
+            }
+        }
+    }
     let mut d = good.clone();
     d.segments[3].section = CrossSection::Ellipse {
         height: 0.05,
