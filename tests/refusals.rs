@@ -1223,15 +1223,18 @@ fn a_study_whose_failure_comes_after_the_runs_end_is_warned_about() {
         &["--jobs", "1", "--config", cfg.to_str().unwrap()],
     );
     assert!(!status(&o, 0, "failure at 0.1 s").contains("warning"));
-    // Two events, or one to 0.5: only the first event's time is used.
-    for (name, events) in [
+    // Two events, or one to 0.5: only the first event's time is used, and the warning says
+    // what is not (it said "the rest ... (1 event)" of a lone event whose time it used).
+    for (name, events, unused) in [
         (
             "two",
             "[[health]]\nactuator = 1\ntime = 0.1\nvalue = 0.0\n[[health]]\nactuator = 3\ntime = 0.15\nvalue = 0.5\n",
+            "of the base scenario's [[health]], its other 1 event and the first one's value and ramp are not used",
         ),
         (
             "half",
             "[[health]]\nactuator = 2\ntime = 0.1\nvalue = 0.5\n",
+            "of the base scenario's [[health]], its one event's value and ramp are not used",
         ),
     ] {
         let cfg = dir.join(format!("{name}.toml"));
@@ -1243,7 +1246,7 @@ fn a_study_whose_failure_comes_after_the_runs_end_is_warned_about() {
         let e = status(&o, 0, name);
         assert!(
             e.contains("a study fails one actuator per run, to health 0 at once at t = 0.1 s")
-                && e.contains("is not used"),
+                && e.contains(unused),
             "{name}: {e}"
         );
     }

@@ -862,14 +862,20 @@ fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
             .first()
             .is_some_and(|e| e.value != 0.0 || e.ramp_s != 0.0)
     {
+        // Say what is not used: one event's value or ramp, or the events after the first.
+        let unused = match events.len() {
+            1 => "its one event's value and ramp are not used".to_string(),
+            n => format!(
+                "its other {} event{} and the first one's value and ramp are not used",
+                n - 1,
+                if n == 2 { "" } else { "s" }
+            ),
+        };
         eprintln!(
             "warning: {}: a study fails one actuator per run, to health 0 at once at t = {} s \
-             (the first [[health]] event's time); the rest of the base scenario's [[health]] \
-             ({} event{}) is not used",
+             (the first [[health]] event's time); of the base scenario's [[health]], {unused}",
             base.source,
             reach::error::Num(fail),
-            events.len(),
-            if events.len() == 1 { "" } else { "s" }
         );
     }
     if args.jobs == Some(0) {
