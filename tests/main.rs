@@ -9,7 +9,9 @@ mod cli;
 #[path = "support/json_schema.rs"]
 mod json_schema;
 
+mod closed_pipes;
 mod estimator_props;
+mod input_forms;
 mod inputs;
 mod lab;
 mod mcap_input;
@@ -23,5 +25,4 @@ mod stream_robust;
 mod stream_sensors;
 mod study;
 mod study_kill;
-mod sweep12;
 mod tune;

@@ -1,9 +1,8 @@
-//! End-to-end tests of what the twelfth robustness sweep (2026-12-25, bad inputs and lab
-//! variants not tested before) found mishandled: a stream whose byte-order mark stands on a
-//! blank line before the header, an MCAP recording given where a CSV or TOML file belongs, a
-//! `[log.topics]` that cannot feed the scenario (checked only against a bag), and a stderr or
-//! stdout whose reader has gone (`reach ... | head`), which panicked (exit 101).
-//! `docs/results/replay.md`, "Sweep 12".
+//! Inputs in a form REACH misread before (the robustness sweep of 2026-12-25,
+//! `docs/results/replay.md`, "Sweep 12"): a stream whose byte-order mark stands on a blank line
+//! before the header, an MCAP recording given where a CSV or TOML file belongs, a
+//! `[log.topics]` that cannot feed the scenario (checked only against a bag), and a markers
+//! header that is not the format's.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -159,34 +158,6 @@ fn an_mcap_recording_where_csv_or_toml_belongs_is_named_as_mcap() {
     }
 }
 
-/// With stderr a pipe whose reader has gone (`reach stream < log 2>&1 | head -1` once `head`
-/// is done), every message to stderr failed and `eprintln!` panicked: the exit status was 101
-/// whatever happened, so a script could not tell a bad input (2) from a success (0).
-#[test]
-fn a_stderr_whose_reader_has_gone_keeps_the_exit_status() {
-    for (what, text, code) in [
-        ("a header alone", head_of_t1(0), 2),
-        ("a short log", head_of_t1(30), 0),
-    ] {
-        let mut child = reach()
-            .arg("stream")
-            .arg("--calibration")
-            .arg(trials().join("calibration.toml"))
-            .stdin(Stdio::piped())
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        // The reader goes before the stream has read (and so written) anything.
-        drop(child.stderr.take());
-        let mut stdin = child.stdin.take().unwrap();
-        let _ = stdin.write_all(text.as_bytes());
-        drop(stdin);
-        let st = child.wait().unwrap();
-        assert_eq!(st.code(), Some(code), "{what}: {st:?}");
-    }
-}
-
 /// The rest of `[log]` (sync_window_s, gps_origin, ignore) is checked as the scenario is read;
 /// `[log.topics]` was checked only where a ROS 2 bag is read, so a scenario mapping a topic to
 /// a sensor it does not have (`bend_9`), or two topics to one sensor, ran `simulate` and the
@@ -248,56 +219,6 @@ fn a_log_topics_table_that_cannot_feed_the_scenario_is_refused_with_the_scenario
         .output()
         .unwrap();
     status(&o, 0, "a table that feeds every sensor");
-}
-
-/// The write end of a pipe whose reader has already gone: what `| head -1` leaves once `head`
-/// is done.
-fn pipe_without_reader() -> Stdio {
-    let mut sink = std::process::Command::new("true")
-        .stdin(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let w = sink.stdin.take().unwrap();
-    sink.wait().unwrap();
-    Stdio::from(w)
-}
-
-/// `reach scenario default | head -1` (or `calibrate` to stdout) whose reader had gone
-/// panicked in `print!` (exit 101, a backtrace on stderr); now the failed write is a runtime
-/// failure naming what was written, as `reach manpage` had it (exit 1).
-#[test]
-fn stdout_whose_reader_has_gone_is_a_write_failure_not_a_panic() {
-    let markers = trials().join("markers.csv");
-    for (what, args, written) in [
-        (
-            "scenario default",
-            vec!["scenario", "default"],
-            "the scenario",
-        ),
-        (
-            "scenario ucsd-3",
-            vec!["scenario", "ucsd-3"],
-            "the scenario",
-        ),
-        (
-            "calibrate",
-            vec!["calibrate", markers.to_str().unwrap()],
-            "the calibration",
-        ),
-    ] {
-        let o = reach()
-            .args(&args)
-            .stdout(pipe_without_reader())
-            .stderr(Stdio::piped())
-            .output()
-            .unwrap();
-        let e = status(&o, 1, what);
-        assert!(
-            e.contains(&format!("error: writing {written} to stdout: Broken pipe"))
-                && !e.contains("panicked"),
-            "{what}: {e}"
-        );
-    }
 }
 
 /// A markers header that is not the format's was refused as "expected the header t,m1L_x,...,

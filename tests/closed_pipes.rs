@@ -1,0 +1,107 @@
+//! A stderr or stdout whose reader has gone (`reach ... | head` once `head` is done): every
+//! command keeps the exit status its run decides (0, 1 or 2) and says which write failed, where
+//! `eprintln!` and `print!` panicked (exit 101). Found by the robustness sweep of 2026-12-25
+//! (`docs/results/replay.md`, "Sweep 12").
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Output, Stdio};
+
+use crate::cli::reach;
+
+fn trials() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/trials")
+}
+
+fn status(o: &Output, code: i32, what: &str) -> String {
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(code), "{what}: stderr: {e}");
+    e
+}
+
+/// The header and first `rows` rows of T1 (12 Hz raw columns).
+fn head_of_t1(rows: usize) -> String {
+    let text = std::fs::read_to_string(trials().join("T1.csv")).unwrap();
+    text.lines()
+        .take(rows + 1)
+        .map(|l| format!("{l}\n"))
+        .collect()
+}
+
+/// The write end of a pipe whose reader has already gone: what `| head -1` leaves once `head`
+/// is done.
+fn pipe_without_reader() -> Stdio {
+    let mut sink = std::process::Command::new("true")
+        .stdin(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let w = sink.stdin.take().unwrap();
+    sink.wait().unwrap();
+    Stdio::from(w)
+}
+
+/// With stderr a pipe whose reader has gone (`reach stream < log 2>&1 | head -1` once `head`
+/// is done), every message to stderr failed and `eprintln!` panicked: the exit status was 101
+/// whatever happened, so a script could not tell a bad input (2) from a success (0).
+#[test]
+fn a_stderr_whose_reader_has_gone_keeps_the_exit_status() {
+    for (what, text, code) in [
+        ("a header alone", head_of_t1(0), 2),
+        ("a short log", head_of_t1(30), 0),
+    ] {
+        let mut child = reach()
+            .arg("stream")
+            .arg("--calibration")
+            .arg(trials().join("calibration.toml"))
+            .stdin(Stdio::piped())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // The reader goes before the stream has read (and so written) anything.
+        drop(child.stderr.take());
+        let mut stdin = child.stdin.take().unwrap();
+        let _ = stdin.write_all(text.as_bytes());
+        drop(stdin);
+        let st = child.wait().unwrap();
+        assert_eq!(st.code(), Some(code), "{what}: {st:?}");
+    }
+}
+
+/// `reach scenario default | head -1` (or `calibrate` to stdout) whose reader had gone
+/// panicked in `print!` (exit 101, a backtrace on stderr); now the failed write is a runtime
+/// failure naming what was written, as `reach manpage` had it (exit 1).
+#[test]
+fn stdout_whose_reader_has_gone_is_a_write_failure_not_a_panic() {
+    let markers = trials().join("markers.csv");
+    for (what, args, written) in [
+        (
+            "scenario default",
+            vec!["scenario", "default"],
+            "the scenario",
+        ),
+        (
+            "scenario ucsd-3",
+            vec!["scenario", "ucsd-3"],
+            "the scenario",
+        ),
+        (
+            "calibrate",
+            vec!["calibrate", markers.to_str().unwrap()],
+            "the calibration",
+        ),
+    ] {
+        let o = reach()
+            .args(&args)
+            .stdout(pipe_without_reader())
+            .stderr(Stdio::piped())
+            .output()
+            .unwrap();
+        let e = status(&o, 1, what);
+        assert!(
+            e.contains(&format!("error: writing {written} to stdout: Broken pipe"))
+                && !e.contains("panicked"),
+            "{what}: {e}"
+        );
+    }
+}
