@@ -4,29 +4,9 @@
 //! (`docs/results/replay.md`, "Sweep 12").
 
 use std::io::Write;
-use std::path::{Path, PathBuf};
-use std::process::{Output, Stdio};
+use std::process::Stdio;
 
-use crate::cli::reach;
-
-fn trials() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/trials")
-}
-
-fn status(o: &Output, code: i32, what: &str) -> String {
-    let e = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert_eq!(o.status.code(), Some(code), "{what}: stderr: {e}");
-    e
-}
-
-/// The header and first `rows` rows of T1 (12 Hz raw columns).
-fn head_of_t1(rows: usize) -> String {
-    let text = std::fs::read_to_string(trials().join("T1.csv")).unwrap();
-    text.lines()
-        .take(rows + 1)
-        .map(|l| format!("{l}\n"))
-        .collect()
-}
+use crate::cli::{head_of_t1, reach, status, trials};
 
 /// The write end of a pipe whose reader has already gone: what `| head -1` leaves once `head`
 /// is done.

@@ -5,29 +5,9 @@
 //! header that is not the format's.
 
 use std::io::Write;
-use std::path::{Path, PathBuf};
 use std::process::{Output, Stdio};
 
-use crate::cli::{reach, scratch};
-
-fn trials() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/trials")
-}
-
-fn status(o: &Output, code: i32, what: &str) -> String {
-    let e = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert_eq!(o.status.code(), Some(code), "{what}: stderr: {e}");
-    e
-}
-
-/// The header and first `rows` rows of T1 (12 Hz raw columns).
-fn head_of_t1(rows: usize) -> String {
-    let text = std::fs::read_to_string(trials().join("T1.csv")).unwrap();
-    text.lines()
-        .take(rows + 1)
-        .map(|l| format!("{l}\n"))
-        .collect()
-}
+use crate::cli::{head_of_t1, reach, scratch, status, trials};
 
 /// `reach stream --calibration <committed> --quiet` on `text`.
 fn stream_of(text: &[u8]) -> Output {

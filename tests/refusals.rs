@@ -8,17 +8,7 @@
 use std::path::Path;
 use std::process::Output;
 
-use crate::cli::{reach, scratch};
-
-fn trials() -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/trials")
-}
-
-fn status(o: &Output, code: i32, what: &str) -> String {
-    let e = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert_eq!(o.status.code(), Some(code), "{what}: stderr: {e}");
-    e
-}
+use crate::cli::{head_of_t1, reach, scratch, status, trials};
 
 /// `reach replay LOG --calibration <committed> --quiet --out OUT`.
 fn replay_calibrated(log: &Path, out: &Path) -> Output {
@@ -70,15 +60,6 @@ fn names(dir: &Path) -> Vec<String> {
         .collect();
     v.sort();
     v
-}
-
-/// The header and first `rows` rows of T1 (12 Hz raw columns).
-fn head_of_t1(rows: usize) -> String {
-    let text = std::fs::read_to_string(trials().join("T1.csv")).unwrap();
-    text.lines()
-        .take(rows + 1)
-        .map(|l| format!("{l}\n"))
-        .collect()
 }
 
 #[test]

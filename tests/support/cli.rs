@@ -1,12 +1,34 @@
-//! What the command-line tests of MCAP and measurement-table input share (tests/mcap_input.rs,
-//! tests/stream_sensors.rs): the built binary, scratch directories, simulated runs, ROS 2 bags
-//! from the independent Python writer, and estimate tables compared cell by cell.
+//! What the command-line tests share (tests/mcap_input.rs, tests/stream_sensors.rs,
+//! tests/refusals.rs and others): the built binary, scratch directories, the trial fixtures,
+//! exit-status checks, simulated runs, ROS 2 bags from the independent Python writer, and
+//! estimate tables compared cell by cell.
 //!
 //! Each test file uses a part of it.
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
+
+/// fixtures/trials: the synthetic ucsd-3 logs, their markers, calibration and stiffness.
+pub fn trials() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/trials")
+}
+
+/// The stderr of a command that exited with `code` (`what` names it in the failure).
+pub fn status(o: &Output, code: i32, what: &str) -> String {
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(code), "{what}: stderr: {e}");
+    e
+}
+
+/// The header and first `rows` rows of T1 (12 Hz raw columns).
+pub fn head_of_t1(rows: usize) -> String {
+    let text = std::fs::read_to_string(trials().join("T1.csv")).unwrap();
+    text.lines()
+        .take(rows + 1)
+        .map(|l| format!("{l}\n"))
+        .collect()
+}
 
 /// The `reach` binary under test.
 pub fn reach() -> Command {
