@@ -3612,3 +3612,35 @@ fn a_toml_integer_above_2_63_names_its_field_and_the_limit() {
     let summary = std::fs::read_to_string(dir.join("largest").join("summary.json")).unwrap();
     assert!(summary.contains("9223372036854775807"), "{summary}");
 }
+
+/// A replay keeps a record per row, as a run does, so a log longer than the longest run is
+/// refused before any output is written; at 2e6 steps the bound lies one row further on.
+#[test]
+fn a_log_longer_than_the_longest_run_is_refused_before_anything_is_written() {
+    use std::io::Write;
+    let dir = scratch("replay_too_long");
+    let log = dir.join("long.csv");
+    let mut w = std::io::BufWriter::new(std::fs::File::create(&log).unwrap());
+    writeln!(w, "t,bend_1,bend_2,bend_3,bend_4,bend_5").unwrap();
+    // 2e6 + 1 steps: rows 0..=2_000_001 at the default's 0.01 s.
+    for k in 0..=2_000_001u32 {
+        writeln!(w, "{}.{:02},0,0,0,0,0", k / 100, k % 100).unwrap();
+    }
+    drop(w);
+    let out = dir.join("out");
+    let o = reach()
+        .arg("replay")
+        .arg(&log)
+        .arg("--out")
+        .arg(&out)
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "a log of 2e6 + 1 steps");
+    assert!(e.contains("long.csv"), "names the file: {e}");
+    assert!(e.contains("2000002 rows"), "says how long it is: {e}");
+    assert!(e.contains("more than 2e6"), "gives the bound: {e}");
+    assert!(e.contains("reach stream"), "says what takes it: {e}");
+    assert!(!out.exists(), "wrote nothing");
+    std::fs::remove_file(&log).unwrap();
+}

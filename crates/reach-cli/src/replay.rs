@@ -100,6 +100,17 @@ pub fn replay_samples_with_progress(
         .map(|w| w[1] - w[0])
         .collect();
     crate::log_input::check_clock(&intervals, base).map_err(input)?;
+    // A replay keeps a record per row as a simulated run does, so it has the run's bound: a
+    // log of 1e7 rows would ask for 13 GB before writing anything.
+    let steps = log.len().saturating_sub(1);
+    if steps as f64 > crate::scenario::MAX_STEPS {
+        return Err(input(format!(
+            "{} rows, {steps:e} steps, more than {:e} ({})",
+            log.len(),
+            crate::scenario::MAX_STEPS,
+            crate::scenario::MAX_STEPS_WHY
+        )));
+    }
     let m = log.names.len();
     if m != crate::samples::measurement_names(base).len() {
         return Err(input(format!(

@@ -437,7 +437,7 @@ pub const MAX_ELEMENTS_PER_SEGMENT: usize = 1000;
 pub const MAX_STEPS: f64 = 2e6;
 
 /// Why [`MAX_STEPS`] bounds a run, said with the refusal.
-const MAX_STEPS_WHY: &str = "a run holds its records in memory, about 1.3 kB a step; \
+pub const MAX_STEPS_WHY: &str = "a run holds its records in memory, about 1.3 kB a step; \
                              `reach stream` takes a longer log";
 
 /// Smallest static bend (torque times compliance) a gait must give some actuator: below, the
