@@ -108,7 +108,8 @@ impl Fish {
                         ))
                     })?
                     .extract()?;
-                serde_json::from_str(&text).map_err(|e| errors::input(design_json_error(&e)))?
+                serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text))
+                    .map_err(|e| errors::input(design_json_error(&e)))?
             }
         };
         // The estimator's shortest step, so a Fish and a scenario agree on what a step is: at
@@ -318,17 +319,38 @@ impl Fish {
     }
 }
 
-/// serde_json's message on a design dict, without its line and column: they point into the JSON
-/// text this module wrote from the dict, which the user never saw ("missing field `name` at line
-/// 1 column 16"). A `preset` key gets the way a preset is given.
-fn design_json_error(e: &serde_json::Error) -> String {
-    let text = e.to_string();
-    let suffix = format!(" at line {} column {}", e.line(), e.column());
+/// serde_json's message on a design dict, with the dotted path of its field and without its
+/// line and column: they point into the JSON text this module wrote from the dict, which the
+/// user never saw ("missing field `name` at line 1 column 16"), and a nested field was named by
+/// nothing else ("invalid type: string \"x\", expected f64" of which segment?). A `preset` key
+/// gets the way a preset is given.
+fn design_json_error(e: &serde_path_to_error::Error<serde_json::Error>) -> String {
+    let inner = e.inner();
+    let text = inner.to_string();
+    let suffix = format!(" at line {} column {}", inner.line(), inner.column());
     let message = text.strip_suffix(&suffix).unwrap_or(&text);
     let hint = if message.starts_with("unknown field `preset`") {
         " (a preset is given by its name: reach.Fish(\"paper-sim-5\"))"
     } else {
         ""
     };
-    format!("design: {message}{hint}")
+    // The root's path is "."; a missing field is reported at the dict that lacks it, and an
+    // unknown one at itself, which its message names already, so at the dict that holds it.
+    let path = e.path().to_string();
+    // (Inside a tagged enum such as `section` the path stops at the enum.)
+    let unknown = message
+        .strip_prefix("unknown field `")
+        .and_then(|m| m.split_once('`'))
+        .map(|(field, _)| field);
+    let at = match (unknown, path.rsplit_once('.')) {
+        (Some(field), Some((dict, last))) if last == field => dict,
+        (Some(field), None) if path == field => "",
+        _ => path.as_str(),
+    };
+    let at = if at.is_empty() || at == "." {
+        String::new()
+    } else {
+        format!("`{at}`: ")
+    };
+    format!("design: {at}{message}{hint}")
 }

@@ -187,13 +187,20 @@ def test_fish_design_with_nan_is_refused_naming_design():
 
 def test_fish_design_dict_errors_do_not_point_into_json_the_user_never_wrote():
     """serde_json's line and column are of the JSON text the package writes from the dict:
-    "missing field `name` at line 1 column 16" named a place the user cannot find."""
+    "missing field `name` at line 1 column 16" named a place the user cannot find. The field's
+    dotted path is given instead."""
     seg = {"kind": "actuator", "length": 0.3, "elements": 2, "youngs_modulus": 1e6,
            "density": 1000.0, "section": {"shape": "circle", "diameter": 0.1}}
     for design, message in [
         ({"segments": [seg]}, r"^design: missing field `name`$"),
-        ({"name": "x", "segments": [dict(seg, elements=2.0**64)]}, r"^design: invalid type: floating point .*expected usize$"),
+        ({"name": "x", "segments": [dict(seg, elements=2.0**64)]}, r"^design: `segments\[0\]\.elements`: invalid type: floating point .*expected usize$"),
         ({"preset": "paper-sim-5"}, r"^design: unknown field `preset`.*a preset is given by its name: reach\.Fish\(\"paper-sim-5\"\)\)$"),
+        # A nested field is named by its dotted path, which nothing else in serde_json's
+        # message gives: which segment, which part of it.
+        ({"name": "x", "segments": [seg, dict(seg, length="0.3")]}, r"^design: `segments\[1\]\.length`: invalid type: string \"0\.3\", expected f64$"),
+        ({"name": "x", "segments": [seg, {k: v for k, v in seg.items() if k != "density"}]}, r"^design: `segments\[1\]`: missing field `density`$"),
+        ({"name": "x", "segments": [dict(seg, section={"shape": "circle", "diameter": 0.1, "diamter": 1})]}, r"^design: `segments\[0\]\.section`: unknown field `diamter`, expected `diameter`$"),
+        ({"name": "x", "segments": [dict(seg, lenght=0.3)]}, r"^design: `segments\[0\]`: unknown field `lenght`, expected one of"),
     ]:
         with pytest.raises(reach.InputError, match=message) as e:
             reach.Fish(design)
