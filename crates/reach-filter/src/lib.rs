@@ -12,7 +12,11 @@
 //! - [`closure`]: models from closures ([`FnProcess`], [`FnMeasurement`]) with declared angle
 //!   components.
 //! - [`sigma`]: sigma-point sets ([`SigmaScheme`], the [`SigmaPoints`] trait) and generation.
-//! - [`ukf`]: the filter ([`Ukf`]) and its options, covariances, stats and innovations.
+//! - [`ukf`]: the filter ([`Ukf`]), its options, stats and innovations.
+//! - [`covariance`]: the noise covariances `Q` and `R` ([`Covariance`]), diagonal or dense.
+//! - [`factor`]: Cholesky factors of a covariance, with the jitter retry ([`JitterPolicy`]) and
+//!   the order the sigma-point shape needs.
+//! - `kernels` (private): the passes over the point buffers and covariance triangles.
 //! - [`sqrt`]: the square-root form.
 //! - `simd` (private): the filter's own loops compiled for the machine's widest instruction set.
 //! - [`consistency`]: the windowed NIS chi-square test.
@@ -232,7 +236,10 @@
 
 pub mod closure;
 pub mod consistency;
+pub mod covariance;
 pub mod error;
+pub mod factor;
+mod kernels;
 pub mod model;
 pub mod sigma;
 mod simd;
@@ -243,10 +250,12 @@ pub use closure::{FnMeasurement, FnProcess};
 pub use consistency::{
     Consistency, Verdict, WindowStat, chi2_bounds, chi2_quantiles, try_chi2_bounds,
 };
+pub use covariance::Covariance;
 pub use error::{FilterError, Stage};
+pub use factor::JitterPolicy;
 pub use faer;
 pub use model::{
     MeasurementModel, ProcessModel, circular_mean, residual, weighted_mean, wrap_angle,
 };
 pub use sigma::{Shape, SigmaPoints, SigmaScheme, Weights};
-pub use ukf::{Covariance, FilterStats, Innovation, JitterPolicy, Ukf, UkfOptions};
+pub use ukf::{FilterStats, Innovation, Ukf, UkfOptions};

@@ -254,7 +254,7 @@ pub(crate) fn predict_factor<P: ProcessModel, M: MeasurementModel, S: SigmaPoint
         f.w.wc0,
         Stage::PredictCovariance,
     )?;
-    if !crate::ukf::all_finite(sq.l_new.as_ref()) {
+    if !crate::kernels::all_finite(sq.l_new.as_ref()) {
         return Err(FilterError::NonFinite {
             stage: Stage::PredictCovariance,
         });
@@ -383,11 +383,11 @@ pub(crate) fn update_factor<P: ProcessModel, M: MeasurementModel, S: SigmaPoints
             f.x_new[rr] += t[(m + rr, a)] * ea;
         }
     }
-    crate::ukf::clip_bounds(&mut f.x_new, &f.opts.bounds);
+    crate::kernels::clip_bounds(&mut f.x_new, &f.opts.bounds);
     sq.l_new.copy_from(t.submatrix(m, m, n, n));
     if !nis.is_finite()
         || f.x_new.iter().any(|v| !v.is_finite())
-        || !crate::ukf::all_finite(sq.l_new.as_ref())
+        || !crate::kernels::all_finite(sq.l_new.as_ref())
     {
         return Err(FilterError::NonFinite {
             stage: Stage::Update,
