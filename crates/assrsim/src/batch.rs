@@ -21,8 +21,9 @@
 use crate::error::StepError;
 use crate::gait::{Gait, GaitFactors};
 use crate::lanes::{self, LANES, Mask, V};
-use crate::model::{GAUSS, Model, atan2_fast, sincos_small, wrap_fast};
+use crate::model::{GAUSS, Model};
 use crate::stepper::Stepper;
+use crate::trig::{atan2_fast, sincos_small, wrap_fast};
 
 /// Work counters of a [`BatchStepper`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]

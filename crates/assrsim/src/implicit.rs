@@ -58,9 +58,10 @@ use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, Mat, Par};
 
 use crate::batch::BatchStepper;
+use crate::forces::Workspace;
 use crate::gait::{Gait, GaitFactors};
 use crate::lanes::LANES;
-use crate::model::{Model, State, Workspace};
+use crate::model::{Model, State};
 use crate::stepper::Stepper;
 
 /// The implicit scheme.

@@ -152,7 +152,7 @@ impl SubAssign for V {
 /// libm (a zero, huge, tiny or non-finite argument); their value here is meaningless.
 #[inline(always)]
 pub(crate) fn atan2(y: V, x: V) -> (V, Mask) {
-    use crate::model::atan2_consts::{ATANHI, ATANLO};
+    use crate::trig::atan2_consts::{ATANHI, ATANLO};
     let s = V::splat;
     let (ax, ay) = (x.abs(), y.abs());
     let big = ax.max(ay);
@@ -217,7 +217,7 @@ fn poly_small(t: V) -> V {
 /// fdlibm's odd and even parts of the atan polynomial at `t`.
 #[inline(always)]
 fn atan_series(t: V) -> (V, V) {
-    use crate::model::atan2_consts::AT;
+    use crate::trig::atan2_consts::AT;
     let s = V::splat;
     let z = t * t;
     let w = z * z;
@@ -231,7 +231,7 @@ fn atan_series(t: V) -> (V, V) {
 /// atan2's signs and quadrant from atan(|y| / |x|) = `a`.
 #[inline(always)]
 fn quadrant(y: V, x: V, a: V) -> V {
-    use crate::model::atan2_consts::PI_LO;
+    use crate::trig::atan2_consts::PI_LO;
     let s = V::splat;
     let xneg = x.lt(V::ZERO);
     let mut yneg = [false; LANES];
@@ -317,7 +317,7 @@ pub(crate) fn sincos_small(x: V) -> (V, V, Mask) {
 #[cfg(test)]
 mod tests {
     use super::{LANES, V, atan2, sincos_small, wrap};
-    use crate::model::{atan2_fast, sincos_small as sc_scalar, wrap_fast};
+    use crate::trig::{atan2_fast, sincos_small as sc_scalar, wrap_fast};
 
     fn lanes(f: impl Fn(usize) -> f64) -> V {
         let mut r = [0.0; LANES];

@@ -5,6 +5,23 @@
 //! a [`State`] holds generalized coordinates and velocities; a [`Stepper`] owns the
 //! preallocated workspace and advances the state with fixed-sub-step velocity Verlet.
 //!
+//! # Module map
+//! - [`design`]: fish designs (segment table, sections, hydrodynamic coefficients) and presets.
+//! - [`element`]: the co-rotational beam element, as pure functions of its six DOF.
+//! - [`model`]: the built [`Model`] (nodes, masses, rigid groups, DOF map), its [`State`], and
+//!   the model's matrices, frequencies and energies.
+//! - `forces` (private): the force kernel's preallocated workspace (elastic, gait, hydro loads
+//!   to accelerations); `trig` (private): its libm-matched fast trigonometry.
+//! - [`gait`]: the gait law; [`health`]: actuator health schedules.
+//! - [`sensors`]: noise-free sensor outputs and their seeded noise.
+//! - [`stepper`]: fixed-sub-step velocity Verlet, the reference integrator.
+//! - [`implicit`] and [`trajectory`]: Bathe's implicit step for the filter model, and a
+//!   trajectory by a few implicit steps per output step.
+//! - [`batch`] over [`lanes`]: four states in SIMD lanes, to the bit of the stepper.
+//! - [`modal`]: normal modes about a state, without allocating.
+//! - [`error`]: typed errors naming the field; [`num`]: how messages print numbers.
+//! - [`diagnostics`]: the [`Model`]'s diagnostics as free functions.
+//!
 //! # Physics and integration choices
 //! * Structure: 2D co-rotational Euler–Bernoulli beam ([`element`]), lumped translational mass
 //!   `rho*A*l/2` and rotary inertia `rho*I*l/2` per node; straight reference configuration.
@@ -55,6 +72,7 @@ pub mod batch;
 pub mod design;
 pub mod element;
 pub mod error;
+mod forces;
 pub mod gait;
 pub mod health;
 pub mod implicit;
@@ -65,6 +83,7 @@ pub mod num;
 pub mod sensors;
 pub mod stepper;
 pub mod trajectory;
+mod trig;
 
 pub use batch::{BatchCounters, BatchStepper};
 pub use design::{

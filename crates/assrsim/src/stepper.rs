@@ -2,8 +2,9 @@
 //! (`docs/design/model.md` section 4.2).
 
 use crate::error::StepError;
+use crate::forces::Workspace;
 use crate::gait::{Gait, GaitFactors};
-use crate::model::{Model, State, Workspace};
+use crate::model::{Model, State};
 
 /// Work counters of a [`Stepper`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
