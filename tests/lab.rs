@@ -354,7 +354,14 @@ fn replay_writes_outputs_and_lists_skipped_rows() {
             .arg(f.join("calibration.toml"))
             .arg("--stiffness")
             .arg(f.join("stiffness.toml"))
-            .args(["--delay-s", "0.1", "--skip-bad-rows", "--quiet", "--out"])
+            .args([
+                "--delay-s",
+                "0.1",
+                "--skip-bad-rows",
+                "--quiet",
+                "--timing",
+                "--out",
+            ])
             .arg(&out),
     );
     for file in [
@@ -362,6 +369,7 @@ fn replay_writes_outputs_and_lists_skipped_rows() {
         "metrics.csv",
         "measurements.csv",
         "run.mcap",
+        "timing.json",
     ] {
         assert!(out.join(file).exists(), "{file}");
     }
@@ -372,7 +380,14 @@ fn replay_writes_outputs_and_lists_skipped_rows() {
     assert_eq!(s["skipped_rows"][0]["line"], 40);
     assert_eq!(s["skipped_rows"][0]["column"], "raw_3");
     assert!(s["gap_samples"].as_u64().unwrap() >= 1);
-    assert!(s["rtf"].as_f64().unwrap() > 1.0);
+    assert!(
+        s.get("rtf").is_none(),
+        "wall-clock figures are timing.json's"
+    );
+    let timing: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("timing.json")).unwrap()).unwrap();
+    // The log's duration over the filter time: 24 s at 12 Hz replays far faster than that.
+    assert!(timing["rtf"].as_f64().unwrap() > 1.0, "{timing}");
     assert!((s["period_s"].as_f64().unwrap() - 1.0 / 12.0).abs() < 1e-4);
     assert!(
         s["truth_csv"].as_str().unwrap().starts_with("not written"),

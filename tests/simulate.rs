@@ -43,7 +43,6 @@ fn default_scenario_finds_a1_failure_excellently() {
     assert!(rise < 1.0, "rise time {rise} s");
     assert!(rms < 0.15, "RMS {rms}");
     assert_eq!(summary["rating"], "excellent");
-    assert!(summary["rtf"].as_f64().unwrap() > 0.0);
     for f in [
         "truth.csv",
         "measurements.csv",
@@ -283,7 +282,6 @@ fn output_headers_follow_the_formats_note() {
         "settling_time_s",
         "rms",
         "consistency_fraction",
-        "rtf",
         "seed",
         "version",
     ] {
@@ -335,23 +333,30 @@ fn the_summary_states_the_health_walk_the_run_ended_on() {
     }
 }
 
-/// The same scenario and seed give byte-identical CSV files, also with the sigma points
-/// propagated one at a time instead of in SIMD lanes (`[filter] batch_sigma_points = false`).
+/// The same scenario and seed give byte-identical files, every one of them (the CSV files,
+/// `summary.json`, `run.mcap` and the figures), also with the sigma points propagated one at a
+/// time instead of in SIMD lanes (`[filter] batch_sigma_points = false`). The wall-clock
+/// figures are `timing.json`'s, written only with `--timing`, which then holds the real-time
+/// factor and the filter's stage budget.
 #[test]
-fn same_seed_gives_identical_csv() {
+fn same_seed_gives_identical_files() {
     let cfg_text = "[run]\nduration = 1.5\nseed = 11\n[[sensors]]\nkind = \"imu\"\nactuators = [1, 4]\n[[sensors]]\nkind = \"bend\"\nactuators = [1, 2, 3, 4, 5]\n";
+    // One scenario file for the runs compared to the byte: its path is in summary.json.
+    let configs = scratch("det-configs");
+    let same = configs.join("s.toml");
+    std::fs::write(&same, cfg_text).unwrap();
+    let unbatched = configs.join("unbatched.toml");
+    std::fs::write(
+        &unbatched,
+        format!("{cfg_text}[filter]\nbatch_sigma_points = false\n"),
+    )
+    .unwrap();
     let mut dirs = Vec::new();
     for i in 0..3 {
+        let cfg = if i == 2 { &unbatched } else { &same };
         let out = scratch(&format!("det{i}"));
-        let cfg = out.join("s.toml");
-        let text = if i == 2 {
-            format!("{cfg_text}[filter]\nbatch_sigma_points = false\n")
-        } else {
-            cfg_text.to_string()
-        };
-        std::fs::write(&cfg, text).unwrap();
         let status = reach()
-            .args(["simulate", "--quiet", "--config"])
+            .args(["simulate", "--quiet", "--plot", "--config"])
             .arg(&cfg)
             .arg("--out")
             .arg(&out)
@@ -360,12 +365,33 @@ fn same_seed_gives_identical_csv() {
         assert!(status.success());
         dirs.push(out);
     }
-    for f in [
-        "truth.csv",
-        "measurements.csv",
-        "estimate.csv",
-        "metrics.csv",
-    ] {
+    let names = |d: &Path| -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    let files = names(&dirs[0]);
+    assert_eq!(
+        files,
+        [
+            "alarms.csv",
+            "estimate.csv",
+            "health.svg",
+            "measurements.csv",
+            "metrics.csv",
+            "nis.svg",
+            "run.mcap",
+            "summary.json",
+            "truth.csv"
+        ]
+    );
+    for d in &dirs[1..] {
+        assert_eq!(names(d), files);
+    }
+    for f in &files {
         let a = std::fs::read(dirs[0].join(f)).unwrap();
         let b = std::fs::read(dirs[1].join(f)).unwrap();
         assert!(
@@ -373,8 +399,52 @@ fn same_seed_gives_identical_csv() {
             "{f} differs between two runs of the same scenario and seed"
         );
         let c = std::fs::read(dirs[2].join(f)).unwrap();
-        assert!(a == c, "{f} differs without batched sigma points");
+        // Only the scenario (its path and hash in summary.json, its text in run.mcap's
+        // metadata) may tell the unbatched run apart.
+        if f != "summary.json" && f != "run.mcap" {
+            assert!(a == c, "{f} differs without batched sigma points");
+        }
     }
+    // --timing adds timing.json, and summary.json stays as it was.
+    let cfg = &same;
+    let out = scratch("det-timing");
+    assert!(
+        reach()
+            .args(["simulate", "--quiet", "--plot", "--timing", "--config"])
+            .arg(&cfg)
+            .arg("--out")
+            .arg(&out)
+            .status()
+            .unwrap()
+            .success()
+    );
+    assert_eq!(
+        std::fs::read(out.join("summary.json")).unwrap(),
+        std::fs::read(dirs[0].join("summary.json")).unwrap()
+    );
+    let timing: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("timing.json")).unwrap()).unwrap();
+    let keys: Vec<&String> = timing.as_object().unwrap().keys().collect();
+    assert_eq!(
+        keys,
+        ["filter_stages_s", "filter_time_s", "rtf", "wall_time_s"]
+    );
+    let filter = timing["filter_time_s"].as_f64().unwrap();
+    assert!(filter > 0.0 && filter <= timing["wall_time_s"].as_f64().unwrap());
+    assert!((timing["rtf"].as_f64().unwrap() - 1.5 / filter).abs() < 1e-9 * (1.5 / filter));
+    assert_eq!(timing["filter_stages_s"]["updates"], 150);
+    // A run without --timing into that directory removes the timing.json it would contradict.
+    assert!(
+        reach()
+            .args(["simulate", "--quiet", "--config"])
+            .arg(&cfg)
+            .arg("--out")
+            .arg(&out)
+            .status()
+            .unwrap()
+            .success()
+    );
+    assert!(!out.join("timing.json").exists());
     // A different seed changes the noise.
     let out = scratch("det-other");
     let cfg = out.join("s.toml");

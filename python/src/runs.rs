@@ -26,6 +26,9 @@ use crate::estimator::lab_options;
 ///         (`verdict` is a list of str; None with `truth_only=True`).
 ///     alarms (list[dict]): the rows of `alarms.csv` (t, actuator, kind, probability).
 ///     summary (dict): `summary.json`.
+///     timing (dict): `timing.json` (`reach simulate --timing`): wall time, filter time, the
+///         real-time factor `rtf` and the per-stage budget, which differ from run to run and so
+///         are not in `summary`.
 ///     scenario (str): the scenario's TOML text.
 #[pyclass(module = "reach", frozen)]
 pub struct Run {
@@ -44,6 +47,9 @@ pub struct Run {
     /// `summary.json` as a dict.
     #[pyo3(get)]
     summary: Py<PyAny>,
+    /// `timing.json` as a dict (wall-clock figures, not in `summary`).
+    #[pyo3(get)]
+    timing: Py<PyAny>,
     /// The scenario's TOML text.
     #[pyo3(get)]
     scenario: String,
@@ -134,6 +140,7 @@ impl Run {
             estimate,
             alarms: alarms.unbind(),
             summary: json_to_py(py, &summary)?.unbind(),
+            timing: json_to_py(py, &report::timing_json(sc, rec))?.unbind(),
             scenario: sc.text.clone(),
         })
     }

@@ -55,7 +55,7 @@ def test_simulate_from_dict_equals_reach_simulate(tmp_path, reach_bin):
     cfg.write_text(reach.scenario_toml(d))
     out = tmp_path / "out"
     subprocess.run(
-        [reach_bin, "simulate", "--config", str(cfg), "--out", str(out), "--quiet"],
+        [reach_bin, "simulate", "--config", str(cfg), "--out", str(out), "--quiet", "--timing"],
         check=True,
     )
     for name, table in [
@@ -77,6 +77,11 @@ def test_simulate_from_dict_equals_reach_simulate(tmp_path, reach_bin):
             assert np.max(np.abs(mine[ok] - theirs[ok]), initial=0.0) <= TOL, f"{name}.{col}"
     summary = json.loads((out / "summary.json").read_text())
     assert set(run.summary) == set(summary)
+    # The wall-clock figures are timing.json's (written with --timing), never the summary's.
+    assert not {"rtf", "wall_time_s", "filter_time_s", "filter_stages_s"} & set(run.summary)
+    assert set(run.timing) == {"wall_time_s", "filter_time_s", "rtf", "filter_stages_s"}
+    assert set(json.loads((out / "timing.json").read_text())) == set(run.timing)
+    assert run.timing["rtf"] > 0 and run.timing["filter_stages_s"]["predicts"] == 200
     for key in ["scenario_sha256", "rating", "rms", "consistency_fraction", "duration_s"]:
         assert run.summary[key] == summary[key], key
     # Rows on the scenario grid, t = 0..2 s at 0.01 s (both ends).

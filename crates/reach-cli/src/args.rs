@@ -34,6 +34,11 @@ pub(crate) enum Command {
         /// topics) and summary.json.
         #[arg(long)]
         truth_only: bool,
+        /// Also write timing.json: wall time, filter time, real-time factor and the filter's
+        /// per-stage budget, the only figures that differ between two runs of the same scenario
+        /// and seed (so that no other file holds them).
+        #[arg(long)]
+        timing: bool,
         /// Run length, overriding the scenario's `run.duration`. Units: s.
         #[arg(long)]
         duration: Option<f64>,
@@ -186,6 +191,11 @@ pub(crate) enum Command {
         /// Also write health.svg and nis.svg.
         #[arg(long)]
         plot: bool,
+        /// Also write timing.json: wall time, filter time, real-time factor and the filter's
+        /// per-stage budget, the only figures that differ between two runs of the same scenario
+        /// and seed (so that no other file holds them).
+        #[arg(long)]
+        timing: bool,
         /// No summary on stderr.
         #[arg(long)]
         quiet: bool,

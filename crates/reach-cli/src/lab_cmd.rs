@@ -294,6 +294,7 @@ pub(crate) fn replay(
     lab: LabArgs,
     out: PathBuf,
     plot: bool,
+    timing: bool,
     quiet: bool,
 ) -> Result<(), Failure> {
     check_out_dir(&out)?;
@@ -362,7 +363,10 @@ pub(crate) fn replay(
     bar.finish();
     let rec = &r.record;
     let sc = &r.scenario;
-    let outputs = Outputs::from_scenario(sc, plot);
+    let outputs = Outputs {
+        timing,
+        ..Outputs::from_scenario(sc, plot)
+    };
     let rtf = sc.duration / rec.filter_time.as_secs_f64().max(1e-12);
     let extra = serde_json::json!({
         "command": "replay",
@@ -376,7 +380,6 @@ pub(crate) fn replay(
         "skipped_rows_count": log.skipped.len(),
         "skipped_rows": log.skipped,
         "gap_samples": rec.counters.map_or(0, |c| c.gap_samples),
-        "rtf": rtf,
         "final_estimate": rec.estimate.last().map(|e| e.health.clone()),
         "truth_csv": "not written: a trial log has no truth (health_i columns, when present, are the reference)",
     });
@@ -407,6 +410,10 @@ pub(crate) fn replay(
         if outputs.svg {
             report::write_plots(&out, sc, rec, Some(&log.file), opts.delay_s)?;
             written.extend(["health.svg", "nis.svg"]);
+        }
+        if outputs.timing {
+            report::write_timing(&out, &report::timing_json(sc, rec))?;
+            written.push("timing.json");
         }
         report::write_summary(&out, &report::summary_json(sc, rec, extra))?;
         report::remove_stale(&set, &out, &written);

@@ -24,6 +24,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::Parser;
+use reach_cli::report;
 use reach_cli::scenario::{DEFAULT_SCENARIO, Scenario};
 
 /// `eprintln!` that drops a failed write: std's panics when stderr is a pipe whose reader has
@@ -121,10 +122,23 @@ fn main() -> ExitCode {
             out,
             plot,
             truth_only,
+            timing,
             duration,
             seed,
             quiet,
-        } => simulate(config, out, plot, truth_only, duration, seed, quiet),
+        } => simulate(
+            config,
+            out,
+            report::Outputs {
+                svg: plot,
+                timing,
+                ..report::Outputs::default()
+            },
+            truth_only,
+            duration,
+            seed,
+            quiet,
+        ),
         Command::Study { which } => study_cmd(which),
         Command::Tune {
             config,
@@ -215,8 +229,9 @@ fn main() -> ExitCode {
             lab,
             out,
             plot,
+            timing,
             quiet,
-        } => lab_cmd::replay(trial, lab, out, plot, quiet),
+        } => lab_cmd::replay(trial, lab, out, plot, timing, quiet),
         Command::FitStiffness {
             trial,
             config,

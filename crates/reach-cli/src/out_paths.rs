@@ -3,7 +3,6 @@
 
 use std::path::PathBuf;
 
-
 use crate::{Failure, bad_input, runtime};
 
 /// An output directory given as --out, checked before any work: an existing non-directory

@@ -26,6 +26,9 @@ pub struct Outputs {
     pub mcap: bool,
     /// `health.svg` and `nis.svg`.
     pub svg: bool,
+    /// `timing.json`: the wall-clock figures, the only ones that differ between two runs of
+    /// the same scenario and seed, so they stay out of every other file.
+    pub timing: bool,
 }
 
 impl Outputs {
@@ -35,6 +38,7 @@ impl Outputs {
             csv: sc.formats.contains(&OutputFormat::Csv),
             mcap: sc.formats.contains(&OutputFormat::Mcap),
             svg: plot || sc.formats.contains(&OutputFormat::Svg),
+            timing: false,
         }
     }
 }
@@ -431,7 +435,6 @@ pub fn summary_json(sc: &Scenario, rec: &RunRecord, extra: serde_json::Value) ->
         "scenario_sha256": scenario_hash(sc),
         "seed": sc.seed,
         "version": VERSION,
-        "wall_time_s": jnum(rec.wall_time.as_secs_f64()),
         "duration_s": jnum(sc.duration),
         "dt_s": jnum(sc.dt),
         "truth_substeps": rec.truth_substeps,
@@ -455,8 +458,6 @@ pub fn summary_json(sc: &Scenario, rec: &RunRecord, extra: serde_json::Value) ->
         );
         o.insert("rms".into(), jnum(m.rms));
         o.insert("consistency_fraction".into(), jnum(m.consistency_fraction));
-        o.insert("rtf".into(), jnum(m.rtf));
-        o.insert("filter_time_s".into(), jnum(rec.filter_time.as_secs_f64()));
         o.insert("filter_state_dim".into(), json!(rec.state_dim));
         o.insert("filter_substeps".into(), json!(rec.filter_substeps));
         o.insert(
@@ -470,20 +471,6 @@ pub fn summary_json(sc: &Scenario, rec: &RunRecord, extra: serde_json::Value) ->
         );
         if let Some(c) = &rec.counters {
             o.insert("estimator_counters".into(), json!(c));
-        }
-        if let Some(st) = &rec.filter_stats {
-            // Per-stage budget: where the filter's time goes.
-            o.insert(
-                "filter_stages_s".into(),
-                json!({
-                    "predict": jnum(st.predict_time.as_secs_f64()),
-                    "process_model": jnum(st.process_time.as_secs_f64()),
-                    "update": jnum(st.update_time.as_secs_f64()),
-                    "measurement_model": jnum(st.measurement_time.as_secs_f64()),
-                    "predicts": st.predicts,
-                    "updates": st.updates,
-                }),
-            );
         }
         let acts: Vec<serde_json::Value> = m
             .actuators
@@ -514,6 +501,42 @@ pub fn summary_json(sc: &Scenario, rec: &RunRecord, extra: serde_json::Value) ->
         o.extend(e);
     }
     doc
+}
+
+/// The `timing.json` document: how long the run took on this machine. `wall_time_s` always;
+/// with an estimator `filter_time_s`, `rtf` (the run's duration over the filter time) and the
+/// per-stage budget `filter_stages_s`.
+pub fn timing_json(sc: &Scenario, rec: &RunRecord) -> serde_json::Value {
+    use serde_json::json;
+    let mut doc = json!({ "wall_time_s": jnum(rec.wall_time.as_secs_f64()) });
+    if !rec.estimate.is_empty() {
+        let o = doc.as_object_mut().expect("object");
+        let filter = rec.filter_time.as_secs_f64();
+        o.insert("filter_time_s".into(), jnum(filter));
+        o.insert("rtf".into(), jnum(sc.duration / filter.max(1e-12)));
+        if let Some(st) = &rec.filter_stats {
+            // Per-stage budget: where the filter's time goes.
+            o.insert(
+                "filter_stages_s".into(),
+                json!({
+                    "predict": jnum(st.predict_time.as_secs_f64()),
+                    "process_model": jnum(st.process_time.as_secs_f64()),
+                    "update": jnum(st.update_time.as_secs_f64()),
+                    "measurement_model": jnum(st.measurement_time.as_secs_f64()),
+                    "predicts": st.predicts,
+                    "updates": st.updates,
+                }),
+            );
+        }
+    }
+    doc
+}
+
+/// Write `timing.json`.
+pub fn write_timing(dir: &Path, doc: &serde_json::Value) -> Result<(), OutputError> {
+    let mut text = serde_json::to_string_pretty(doc).expect("JSON values always serialise");
+    text.push('\n');
+    write_atomic(dir.join("timing.json"), text.as_bytes())
 }
 
 /// Write `summary.json`.
@@ -846,6 +869,10 @@ fn write_run_files(
         write_plots(dir, sc, rec, None, 0.0)?;
         written.extend(["health.svg", "nis.svg"]);
     }
+    if outputs.timing {
+        write_timing(dir, &timing_json(sc, rec))?;
+        written.push("timing.json");
+    }
     // The summary goes last: its presence means every other output is complete.
     write_summary(dir, &summary_json(sc, rec, extra_summary))?;
     remove_stale(set, dir, &written);
@@ -853,13 +880,14 @@ fn write_run_files(
 }
 
 /// Every file `reach simulate` or `reach replay` may write in its output directory.
-pub const RUN_FILES: [&str; 9] = [
+pub const RUN_FILES: [&str; 10] = [
     "truth.csv",
     "measurements.csv",
     "estimate.csv",
     "metrics.csv",
     "alarms.csv",
     "summary.json",
+    "timing.json",
     "run.mcap",
     "health.svg",
     "nis.svg",

@@ -15,7 +15,8 @@ use crate::{
 pub(crate) fn simulate(
     config: Option<PathBuf>,
     out: PathBuf,
-    plot: bool,
+    // `svg` from --plot and `timing` from --timing; the rest comes from the scenario.
+    asked: Outputs,
     truth_only: bool,
     duration: Option<f64>,
     seed: Option<u64>,
@@ -66,7 +67,10 @@ pub(crate) fn simulate(
         .with_context(|| format!("running scenario {}", sc.source))
         .map_err(runtime)?;
     bar.finish();
-    let outputs = Outputs::from_scenario(&sc, plot);
+    let outputs = Outputs {
+        timing: asked.timing,
+        ..Outputs::from_scenario(&sc, asked.svg)
+    };
     report::write_all(&out, &sc, &rec, outputs, serde_json::json!({}))
         .with_context(|| format!("writing outputs to {}", out.display()))
         .map_err(runtime)?;

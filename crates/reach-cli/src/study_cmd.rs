@@ -1,6 +1,5 @@
 //! `reach study`: the studies, their shards, resumes and merges.
 
-
 use reach_cli::progress::Progress;
 use reach_cli::study::{self, StudyKind, StudyOptions};
 
