@@ -357,7 +357,7 @@ fn same_seed_gives_identical_files() {
         let out = scratch(&format!("det{i}"));
         let status = reach()
             .args(["simulate", "--quiet", "--plot", "--config"])
-            .arg(&cfg)
+            .arg(cfg)
             .arg("--out")
             .arg(&out)
             .status()
@@ -411,7 +411,7 @@ fn same_seed_gives_identical_files() {
     assert!(
         reach()
             .args(["simulate", "--quiet", "--plot", "--timing", "--config"])
-            .arg(&cfg)
+            .arg(cfg)
             .arg("--out")
             .arg(&out)
             .status()
@@ -437,7 +437,7 @@ fn same_seed_gives_identical_files() {
     assert!(
         reach()
             .args(["simulate", "--quiet", "--config"])
-            .arg(&cfg)
+            .arg(cfg)
             .arg("--out")
             .arg(&out)
             .status()
