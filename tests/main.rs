@@ -16,6 +16,7 @@ mod inputs;
 mod lab;
 mod mcap_input;
 mod progress;
+mod reference_metrics;
 mod refusals;
 mod robots;
 mod simulate;

@@ -69,21 +69,6 @@ impl SimulationConfig {
     pub fn n_steps(&self) -> usize {
         (self.duration / self.dt).round() as usize
     }
-
-    /// The first time each actuator's true health changes: its earliest health event whose
-    /// value differs from 1 (the starting health) or that ramps. Units: s.
-    pub fn change_times(&self) -> Vec<Option<f64>> {
-        (1..=self.design.n_actuators())
-            .map(|a| {
-                self.health
-                    .events
-                    .iter()
-                    .filter(|e| e.actuator == a && (e.value != 1.0 || e.ramp_s > 0.0))
-                    .map(|e| e.time)
-                    .min_by(f64::total_cmp)
-            })
-            .collect()
-    }
 }
 
 /// Why a simulation failed (its configuration was valid).
@@ -375,7 +360,12 @@ pub fn simulate(
         }
     }
     if let Some(e) = &est {
-        rec.finish(e, Some(&sim.change_times()), sim.duration);
+        // The change times from the truth's samples, as `replay` and `stream` take them from a
+        // log's health columns, so that a run and the replay of its log score alike: a ramp
+        // that starts between two samples changes at the first sample after it.
+        let truth_h: Vec<Vec<f64>> = rec.truth.iter().map(|s| s.health.clone()).collect();
+        let change = metrics::change_times_of_series(&rec.t, &truth_h, 1.0);
+        rec.finish(e, Some(&change), sim.duration);
     }
     rec.wall_time = wall.elapsed();
     Ok(rec)
