@@ -2035,6 +2035,49 @@ fn out_of_range_values_are_named_in_exponent_form_across_inputs() {
 /// `inputs::unwritable_out_exits_1_with_one_line_and_no_partial_file` describes (exit 1, the
 /// system's reason), and says so. The check creates a missing --out and removes it again: a
 /// nested new --out still works, and a run refused for another reason leaves no directory.
+/// A false-positive rate so small that `1 - alpha` is 1 to a double: the consistency test's
+/// upper bound was infinite (every window "consistent", 100 %), and an alarm at
+/// `alpha = 1e-17` was never raised on an actuator failed to 0, both with exit 0 (sweep 13).
+/// At the bound, 1e-12, the run goes ahead.
+#[test]
+fn a_test_alpha_that_a_double_cannot_tell_from_0_is_refused() {
+    let dir = scratch("refusals-tiny-alpha");
+    for (i, (toml, field)) in [
+        ("[consistency]\nalpha = 1e-17\n", "consistency.alpha"),
+        ("[alarm]\nalpha = 1e-17\n", "alarm.alpha"),
+        (
+            "[health_change]\nenabled = true\nalpha = 1e-17\n",
+            "health_change.alpha",
+        ),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let o = simulate_toml(
+            &dir,
+            &format!("s{i}"),
+            toml,
+            &dir.join(format!("o{i}")),
+            &["--duration", "0.2"],
+        );
+        let e = status(&o, 2, field);
+        assert!(
+            e.contains(&format!("s{i}.toml: field `{field}`: 1e-17 is below 1e-12")),
+            "{e}"
+        );
+        assert!(!dir.join(format!("o{i}")).exists(), "{field}");
+        let at_bound = toml.replace("1e-17", "1e-12");
+        let o = simulate_toml(
+            &dir,
+            &format!("b{i}"),
+            &at_bound,
+            &dir.join(format!("b{i}")),
+            &["--duration", "0.2"],
+        );
+        status(&o, 0, field);
+    }
+}
+
 #[test]
 fn an_out_directory_is_checked_before_the_run_and_leaves_nothing_behind() {
     let dir = scratch("refusals-out-dir");

@@ -44,6 +44,9 @@ impl AlarmSection {
                 format!("must lie strictly between 0 and 1, got {}", Num(s.alpha)),
             ));
         }
+        if let Some(message) = reach::config::alpha_too_small(s.alpha) {
+            return Err(("alarm.alpha".into(), message));
+        }
         if !(s.clear_probability >= 0.0 && s.clear_probability <= 1.0 - s.alpha) {
             return Err((
                 "alarm.clear_probability".into(),

@@ -362,6 +362,14 @@ pub const MAX_FAIL_TOL: f64 = 1.0;
 /// accepted: its square is 0). Units: 1.
 pub const MIN_MERWE_ALPHA: f64 = 1e-4;
 
+/// Smallest false-positive rate of a test (`consistency.alpha`, `health_change.alpha`,
+/// `alarm.alpha`). Each test compares against `1 - alpha` (or `1 - alpha / 2`), which an f64
+/// holds to about 1.1e-16: below that it is 1, the chi-square bound infinite and the alarm's
+/// probability never above it, so the test never fires (`consistency.alpha = 1e-17` rated every
+/// window consistent, `alarm.alpha = 1e-17` raised no alarm on a failed actuator, both with exit
+/// 0). At 1e-12 the rate is still resolved to 1e-4 of itself. Units: 1.
+pub const MIN_TEST_ALPHA: f64 = 1e-12;
+
 /// Largest Merwe `beta` (`filter.beta`). Beta carries the prior's fourth moment into the
 /// central covariance weight: `beta = kurtosis - 1` matches it (2 for a Gaussian, 5 for a
 /// Laplace distribution). A kurtosis is at least 1, so beta is at least 0; one above 1000 is
@@ -839,6 +847,9 @@ impl EstimatorConfig {
                 format!("must lie strictly between 0 and 0.5, got {}", Num(c)),
             );
         }
+        if let Some(message) = alpha_too_small(c) {
+            return bad("health_change.alpha", message);
+        }
         if let Err((field, message)) = self.health_noise.check() {
             return bad(field, message);
         }
@@ -852,6 +863,21 @@ impl EstimatorConfig {
                 format!("must lie strictly between 0 and 1, got {}", Num(a)),
             );
         }
+        if let Some(message) = alpha_too_small(a) {
+            return bad("consistency.alpha", message);
+        }
         Ok(())
     }
+}
+
+/// Why a test's false-positive rate `alpha` (already in (0, 1)) is below [`MIN_TEST_ALPHA`], if
+/// it is.
+pub fn alpha_too_small(alpha: f64) -> Option<String> {
+    (alpha < MIN_TEST_ALPHA).then(|| {
+        format!(
+            "{} is below {MIN_TEST_ALPHA:e}: the test compares against 1 - alpha, which a double \
+             cannot tell from 1 below about 1e-16, so it would never fire",
+            Num(alpha)
+        )
+    })
 }
