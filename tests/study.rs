@@ -859,3 +859,44 @@ fn a_study_of_another_build_is_neither_resumed_nor_merged() {
             .contains(&field)
     );
 }
+
+/// A run's series cut at a line boundary (its header alone, or its first rows) read row by row
+/// and was resumed and merged as done: the figure then drew that run short, or not at all
+/// (sweep 13). Blank lines after it (an editor's final newline) were refused as a malformed row,
+/// where the run file takes them.
+#[test]
+fn a_series_cut_short_is_not_resumed_and_blank_lines_after_it_are() {
+    let dir = scratch("series-cut");
+    let (s1, s2) = consistency_shards(&dir);
+    let series = s2.join("runs/0001-imu-S12345-A1.series.csv");
+    let text = std::fs::read_to_string(&series).unwrap();
+    // 0.2 s at run.dt = 0.01: t = 0, 0.01, ..., 0.2.
+    assert_eq!(text.lines().count(), 1 + 21);
+    std::fs::write(&series, format!("{text}\n\n")).unwrap();
+    let (code, err) = study_cli(&["consistency", "--shard", "2/2"], &dir.join("s2"));
+    assert_eq!(code, 0, "blank lines: {err}");
+    let m = dir.join("m");
+    let (code, err) = merge_cli(&m, &[&s1, &s2]);
+    assert_eq!(code, 0, "blank lines: {err}");
+    std::fs::remove_dir_all(&m).unwrap();
+    for keep in [1, 6] {
+        let cut: String = text.lines().take(keep).map(|l| format!("{l}\n")).collect();
+        std::fs::write(&series, &cut).unwrap();
+        let (code, err) = study_cli(&["consistency", "--shard", "2/2"], &dir.join("s2"));
+        assert_eq!(code, 2, "{keep}: {err}");
+        let says = format!(
+            "{}: holds {} samples, the run writes 21 (one per step from t = 0): cut short or \
+             joined; a damaged result of an earlier run, not resumed",
+            series.display(),
+            keep - 1
+        );
+        assert!(err.contains(&says), "{keep}: {err}");
+        let (code, err) = merge_cli(&m, &[&s1, &s2]);
+        assert_eq!(code, 2, "{keep}: {err}");
+        assert!(
+            err.contains(&format!("{}: holds {} samples", series.display(), keep - 1)),
+            "{err}"
+        );
+        assert!(!m.exists());
+    }
+}

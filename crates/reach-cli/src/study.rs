@@ -646,10 +646,13 @@ const SERIES_HEADER: &str = "t,health_hat,health_true,nis_window_mean,nis_lower,
 
 fn read_series(path: &Path) -> Result<Series, StudyError> {
     let text = std::fs::read_to_string(path).map_err(|e| io_err(path, e))?;
-    parse_series(path, &text)
+    parse_series(path, &text, None)
 }
 
-fn parse_series(path: &Path, text: &str) -> Result<Series, StudyError> {
+/// `rows`, when known, is the number of samples the run writes (`execute`: one per step from
+/// t = 0): a series cut at a line boundary reads row by row, and with its header alone the run
+/// was drawn as no curve at all.
+fn parse_series(path: &Path, text: &str, rows: Option<usize>) -> Result<Series, StudyError> {
     if text.lines().next() != Some(SERIES_HEADER) {
         return Err(StudyError::Invalid {
             path: path.to_path_buf(),
@@ -665,6 +668,10 @@ fn parse_series(path: &Path, text: &str) -> Result<Series, StudyError> {
         upper: vec![],
     };
     for (ln, line) in text.lines().enumerate().skip(1) {
+        // Blank lines (an editor's final newline) are skipped, as in a run file.
+        if line.trim().is_empty() {
+            continue;
+        }
         let f: Vec<&str> = line.split(',').collect();
         let bad = || StudyError::Invalid {
             path: path.to_path_buf(),
@@ -693,6 +700,18 @@ fn parse_series(path: &Path, text: &str) -> Result<Series, StudyError> {
         s.mean.push(o(f[3])?);
         s.lower.push(o(f[4])?);
         s.upper.push(o(f[5])?);
+    }
+    if let Some(rows) = rows
+        && s.t.len() != rows
+    {
+        return Err(StudyError::Invalid {
+            path: path.to_path_buf(),
+            message: format!(
+                "holds {} samples, the run writes {rows} (one per step from t = 0): cut short \
+                 or joined",
+                s.t.len()
+            ),
+        });
     }
     Ok(s)
 }
@@ -1080,7 +1099,8 @@ fn check_done(dir: &Path, spec: &RunSpec, keep_series: bool) -> Result<(), Study
                 format!("its series {} is missing", series.display()),
             ));
         }
-        parse_series(&series, &read(&series)?).map_err(unwrap_invalid)?;
+        parse_series(&series, &read(&series)?, Some(spec.scenario.n_steps() + 1))
+            .map_err(unwrap_invalid)?;
     }
     Ok(())
 }
@@ -1363,7 +1383,9 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<StudyReport, StudyError> 
                 ),
             })?;
             if series {
-                parse_series(&p, text)?;
+                // The plan's scenarios keep the base's duration; the runs used the manifest's.
+                let rows = (manifest.duration / spec.scenario.dt).round() as usize + 1;
+                parse_series(&p, text, Some(rows))?;
             } else if let Some(why) = other_run(&parse_row(&p, text)?, spec) {
                 // The tables group the runs by what their row says, not by file name.
                 return Err(StudyError::Invalid {
