@@ -784,12 +784,18 @@ fn fixture_scenarios_resolve() {
 }
 
 /// A control character in a name (here `run.name`) passed plotters' escaping into the SVG,
-/// where XML 1.0 allows none: the figures did not open. It is replaced by U+FFFD.
+/// where XML 1.0 allows none: the figures did not open. It is replaced by U+FFFD, and so are
+/// the noncharacters U+FFFE and U+FFFF, which XML does not allow either (sweep 13: the figure of
+/// `name = "a\uFFFF"` did not parse).
 #[test]
 fn a_control_character_in_the_run_name_leaves_the_figures_well_formed() {
     let out = scratch("control-name");
     let sc = out.join("s.toml");
-    std::fs::write(&sc, "[run]\nname = \"bell\\u0007 <&>\"\nduration = 0.3\n").unwrap();
+    std::fs::write(
+        &sc,
+        "[run]\nname = \"bell\\u0007 <&> \\uFFFE\\uFFFF\"\nduration = 0.3\n",
+    )
+    .unwrap();
     let o = reach()
         .args(["simulate", "--quiet", "--plot", "--config"])
         .arg(&sc)
@@ -803,7 +809,10 @@ fn a_control_character_in_the_run_name_leaves_the_figures_well_formed() {
         if let Err(e) = roxmltree::Document::parse(&svg) {
             panic!("{fig}: {e}");
         }
-        assert!(svg.contains("bell\u{FFFD} &lt;&amp;&gt;"), "{fig}");
+        assert!(
+            svg.contains("bell\u{FFFD} &lt;&amp;&gt; \u{FFFD}\u{FFFD}"),
+            "{fig}"
+        );
     }
 }
 

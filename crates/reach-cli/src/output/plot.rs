@@ -83,11 +83,13 @@ fn save(
     }
     // A control character from a name (`run.name = "a\u0007"`, a log's file name) passes
     // plotters' escaping but is not allowed in XML 1.0, and the figure would not open; the
-    // markup itself has none but tabs and line ends.
+    // markup itself has none but tabs and line ends. Nor does XML allow the noncharacters
+    // U+FFFE and U+FFFF (`run.name = "a\uFFFF"` made a figure no XML parser opens).
     let svg: String = svg
         .chars()
         .map(|c| match c {
             '\t' | '\n' | '\r' => c,
+            '\u{FFFE}' | '\u{FFFF}' => '\u{FFFD}',
             c if c.is_control() => '\u{FFFD}',
             c => c,
         })
