@@ -201,6 +201,51 @@ fn a_log_topics_table_that_cannot_feed_the_scenario_is_refused_with_the_scenario
     status(&o, 0, "a table that feeds every sensor");
 }
 
+/// `[log] ignore` listing a topic that feeds a sensor by default (`/bend_1`, with no
+/// `[log.topics]`) was accepted with the scenario, and a bag that has that topic was then
+/// refused as "topic /bend_1 ... has no message in the log" (sweep 13). As a topic that
+/// `[log.topics]` maps, it is refused when the scenario is read; a topic no sensor reads is
+/// ignored as before.
+#[test]
+fn a_log_ignore_of_a_default_topic_is_refused_with_the_scenario() {
+    let dir = scratch("sweep13-log-ignore");
+    let sc = dir.join("s.toml");
+    std::fs::write(
+        &sc,
+        "[run]\nduration = 0.3\n[log]\nignore = [\"/rosout\", \"/bend_1\"]\n",
+    )
+    .unwrap();
+    let o = reach()
+        .args(["simulate", "--quiet", "--truth-only", "--config"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(dir.join("o"))
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "ignore /bend_1");
+    assert!(
+        e.contains(
+            "s.toml: field `log.ignore`: [log] ignore lists the topic \"/bend_1\", which feeds \
+             `bend_1` (the default topic of that sensor, without [log.topics])"
+        ),
+        "{e}"
+    );
+    assert!(!dir.join("o").exists());
+    std::fs::write(
+        &sc,
+        "[run]\nduration = 0.3\n[log]\nignore = [\"/rosout\"]\n",
+    )
+    .unwrap();
+    let o = reach()
+        .args(["simulate", "--quiet", "--truth-only", "--config"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(dir.join("o"))
+        .output()
+        .unwrap();
+    status(&o, 0, "ignore /rosout");
+}
+
 /// A markers header that is not the format's was refused as "expected the header t,m1L_x,...,
 /// raw_3", 20 names to compare by eye: now the message names the column that differs.
 #[test]

@@ -1191,6 +1191,16 @@ fn routes(
                 assrsim::SensorKind::Bend => (format!("/bend_{k}"), format!("bend_{k}")),
                 assrsim::SensorKind::Gps => ("/gps".to_string(), "gps".to_string()),
             };
+            // As for a topic `[log.topics]` maps (`LogSection::ignore_problem`): ignored, the
+            // bag's `/bend_1` was refused as "has no message in the log".
+            if log.ignore.contains(&topic) {
+                return Err(format!(
+                    "{}: [log] ignore lists the topic {topic:?}, which feeds `{n}` (the default \
+                     topic of that sensor, without [log.topics]): a topic is either read or \
+                     ignored, not both",
+                    sc.source
+                ));
+            }
             let r = target(&topic, &n)?;
             out.insert(topic, r);
         }

@@ -1618,10 +1618,16 @@ impl Scenario {
         // As the rest of `[log]`: a `[log.topics]` naming a measurement the scenario does not
         // have (`bend_9`), or feeding one twice or not at all, ran `simulate` and the CSV
         // replays with exit 0, and was refused only once the scenario met a ROS 2 bag.
-        if let Some(log) = raw.log.as_ref().filter(|l| !l.topics.is_empty()) {
+        // Without `[log.topics]` the default topics are checked against `[log] ignore`.
+        if let Some(log) = &raw.log {
             if let Some(e) = crate::mcap_in::topics_problem(&scenario, log) {
                 let e = e.strip_prefix(&format!("{source}: ")).unwrap_or(&e);
-                return Err(invalid("log.topics", e.to_string()));
+                let field = if log.topics.is_empty() {
+                    "log.ignore"
+                } else {
+                    "log.topics"
+                };
+                return Err(invalid(field, e.to_string()));
             }
         }
         Ok(scenario)
