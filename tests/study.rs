@@ -900,3 +900,32 @@ fn a_series_cut_short_is_not_resumed_and_blank_lines_after_it_are() {
         assert!(!m.exists());
     }
 }
+
+/// `study.json` and the run files opened and saved in an editor that adds a UTF-8 byte-order
+/// mark (as one on Windows does): the resume refused them as "not a study manifest: expected
+/// value at line 1 column 1" and "header differs from the runs.csv header" (sweep 13), where
+/// every other text input, CRLF line ends here included, takes it.
+#[test]
+fn a_study_whose_files_were_saved_with_a_byte_order_mark_resumes() {
+    let dir = scratch("study-bom");
+    let out = dir.join("o");
+    let (code, err) = study_cli(&["consistency"], &out);
+    assert_eq!(code, 0, "{err}");
+    let study = out.join("consistency");
+    let before = std::fs::read_to_string(study.join("runs.csv")).unwrap();
+    let mut files = vec![study.join("study.json")];
+    for e in std::fs::read_dir(study.join("runs")).unwrap() {
+        files.push(e.unwrap().path());
+    }
+    for p in &files {
+        let text = std::fs::read_to_string(p).unwrap();
+        std::fs::write(p, format!("\u{feff}{}", text.replace('\n', "\r\n"))).unwrap();
+    }
+    std::fs::remove_file(study.join("runs.csv")).unwrap();
+    let (code, err) = study_cli(&["consistency"], &out);
+    assert_eq!(code, 0, "{err}");
+    let after = std::fs::read_to_string(study.join("runs.csv")).unwrap();
+    assert_eq!(strip_rtf(&before), strip_rtf(&after));
+    let (code, err) = merge_cli(&dir.join("m"), &[&study]);
+    assert_eq!(code, 0, "{err}");
+}

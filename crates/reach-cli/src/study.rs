@@ -557,7 +557,7 @@ fn parse_row(path: &Path, text: &str) -> Result<RunRow, StudyError> {
         path: path.to_path_buf(),
         message: m,
     };
-    let mut lines = text.lines();
+    let mut lines = without_bom(text).lines();
     if lines.next() != Some(RUNS_HEADER) {
         return Err(bad("header differs from the runs.csv header".into()));
     }
@@ -653,6 +653,7 @@ fn read_series(path: &Path) -> Result<Series, StudyError> {
 /// t = 0): a series cut at a line boundary reads row by row, and with its header alone the run
 /// was drawn as no curve at all.
 fn parse_series(path: &Path, text: &str, rows: Option<usize>) -> Result<Series, StudyError> {
+    let text = without_bom(text);
     if text.lines().next() != Some(SERIES_HEADER) {
         return Err(StudyError::Invalid {
             path: path.to_path_buf(),
@@ -865,10 +866,17 @@ fn read_manifest(dir: &Path) -> Result<StudyManifest, StudyError> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(no_study(dir)),
         Err(e) => return Err(io_err(&path, e)),
     };
-    serde_json::from_str(&text).map_err(|e| StudyError::Invalid {
+    serde_json::from_str(without_bom(&text)).map_err(|e| StudyError::Invalid {
         path,
         message: format!("not a study manifest: {e}"),
     })
+}
+
+/// `text` without a leading UTF-8 byte-order mark: an editor on Windows adds one on saving, as
+/// it may CRLF line ends, which the study's files are read with too (the scenario, a trial log
+/// and every other text input take both).
+fn without_bom(text: &str) -> &str {
+    text.strip_prefix('\u{feff}').unwrap_or(text)
 }
 
 /// Why `dir` is no study directory, pointing at the study directories inside it: `OUT` given
