@@ -280,3 +280,58 @@ fn a_markers_header_that_is_not_the_formats_names_the_column_that_differs() {
         );
     }
 }
+
+/// A log that arrives compressed or as a spreadsheet (`T1.csv.gz`, `T1.xlsx`, a zip archive)
+/// was refused as "the text is UTF-16 ... or binary", which names neither what the file is nor
+/// what to do (sweep 13). Now the message names the format by its magic number and how to get
+/// the text out, in every reader of text: `replay`, `stream`, `calibrate`, `--config`.
+#[test]
+fn a_compressed_log_or_a_spreadsheet_is_named_as_such() {
+    let dir = scratch("sweep13-packed");
+    // The magic numbers, then bytes that are no UTF-8 (as the compressed data are).
+    let gz = dir.join("T1.csv.gz");
+    std::fs::write(
+        &gz,
+        b"\x1f\x8b\x08\x00\x00\x00\x00\x00\x00\x03\xcb\xff\x0a\xfe",
+    )
+    .unwrap();
+    let xlsx = dir.join("T1.xlsx");
+    std::fs::write(&xlsx, b"PK\x03\x04\x14\x00\x06\x00\x08\x00\xff\xfe\x0a\x00").unwrap();
+    let gunzip = "the file is gzip-compressed (a .gz file): decompress it first (gunzip)";
+    let unzip = "the file is a zip archive (an .xlsx spreadsheet is one): unzip it, or save the sheet as \
+         UTF-8 CSV";
+    let out = dir.join("out");
+    for (what, args, says) in [
+        (
+            "replay",
+            vec!["replay".into(), gz.clone(), "--out".into(), out.clone()],
+            gunzip,
+        ),
+        ("calibrate", vec!["calibrate".into(), xlsx.clone()], unzip),
+        (
+            "simulate --config",
+            vec![
+                "simulate".into(),
+                "--config".into(),
+                gz.clone(),
+                "--out".into(),
+                out.clone(),
+            ],
+            gunzip,
+        ),
+    ] {
+        let o = reach().args(&args).output().unwrap();
+        let e = status(&o, 2, what);
+        let file = if what == "calibrate" { &xlsx } else { &gz };
+        assert!(
+            e.contains(&format!("{}: line 1", file.display())) && e.contains(says),
+            "{what}: {e}"
+        );
+        assert!(!out.exists(), "{what}");
+    }
+    let e = status(&stream_of(&std::fs::read(&xlsx).unwrap()), 2, "stream");
+    assert!(
+        e.contains("<stdin>: line 1 (header): ") && e.contains(unzip),
+        "{e}"
+    );
+}

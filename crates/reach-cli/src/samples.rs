@@ -495,6 +495,9 @@ pub fn parse_measurement_csv(
 /// is UTF-16, which is named as such; otherwise the first bad byte (often a Latin-1 `µ` or
 /// `°` in a lab's header).
 pub fn not_utf8(line: &[u8]) -> String {
+    if let Some(what) = packed(line) {
+        return format!("the file is {what}");
+    }
     if line.starts_with(&[0xff, 0xfe]) || line.starts_with(&[0xfe, 0xff]) || line.contains(&0) {
         return "the text is UTF-16 (a spreadsheet's \"Unicode text\") or binary: save the log as \
                 UTF-8 CSV"
@@ -510,6 +513,39 @@ pub fn not_utf8(line: &[u8]) -> String {
     )
 }
 
+/// What a compressed file or an archive that `bytes` start with is, and how to get the text
+/// out, by its magic number: a lab ships logs as `.csv.gz` or a spreadsheet (`.xlsx`, a zip
+/// archive), which were told "the text is UTF-16 ... or binary" (sweep 13).
+fn packed(bytes: &[u8]) -> Option<&'static str> {
+    const PACKED: [(&[u8], &str); 4] = [
+        (
+            b"\x1f\x8b",
+            "gzip-compressed (a .gz file): decompress it first (gunzip)",
+        ),
+        (
+            b"PK\x03\x04",
+            "a zip archive (an .xlsx spreadsheet is one): unzip it, or save the sheet as UTF-8 CSV",
+        ),
+        (
+            b"\x28\xb5\x2f\xfd",
+            "zstd-compressed (a .zst file): decompress it first (unzstd)",
+        ),
+        (
+            b"\xfd7zXZ\x00",
+            "xz-compressed (a .xz file): decompress it first (unxz)",
+        ),
+    ];
+    if let Some(&(_, what)) = PACKED.iter().find(|(magic, _)| bytes.starts_with(magic)) {
+        return Some(what);
+    }
+    // "BZh", the block size and the first block's magic: text may start with "BZh" alone.
+    let bzip2 = bytes.len() >= 10
+        && bytes.starts_with(b"BZh")
+        && (b'1'..=b'9').contains(&bytes[3])
+        && &bytes[4..10] == b"1AY&SY";
+    bzip2.then_some("bzip2-compressed (a .bz2 file): decompress it first (bunzip2)")
+}
+
 /// Why an MCAP file is refused where a text file (CSV or TOML) belongs.
 pub const MCAP_NOT_TEXT: &str = "the file is MCAP (a REACH run.mcap or a ROS 2 bag), not the CSV or \
      TOML text read here (only `reach replay` and `reach stream` read MCAP)";
@@ -523,6 +559,10 @@ pub fn utf8_text(bytes: Vec<u8>) -> Result<String, (usize, String)> {
         // run.mcap`) was told its byte 1 (0x89) is not UTF-8 and to save the file as UTF-8.
         if crate::mcap_in::is_mcap(bytes) {
             return (1, MCAP_NOT_TEXT.into());
+        }
+        // Named by the file's first bytes, not by the line the first bad byte is on.
+        if let Some(what) = packed(bytes) {
+            return (1, format!("the file is {what}"));
         }
         let at = e.utf8_error().valid_up_to();
         let start = bytes[..at]
