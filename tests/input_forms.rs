@@ -335,3 +335,48 @@ fn a_compressed_log_or_a_spreadsheet_is_named_as_such() {
         "{e}"
     );
 }
+
+/// A log written by pandas' `to_csv` or R's `write.csv` with their defaults starts with an
+/// unnamed row-index column: it was refused as "the first column must be `t`, got ``", which
+/// says neither what the column is nor how to write the log without it (sweep 13).
+#[test]
+fn a_log_with_a_row_index_before_t_is_told_how_to_write_it_without() {
+    let dir = scratch("sweep13-row-index");
+    let t1 = head_of_t1(30);
+    let mut pandas = String::new();
+    let mut r = String::new();
+    for (i, line) in t1.lines().enumerate() {
+        if i == 0 {
+            pandas.push_str(&format!(",{line}\n"));
+            let quoted: Vec<String> = line.split(',').map(|c| format!("\"{c}\"")).collect();
+            r.push_str(&format!("\"\",{}\n", quoted.join(",")));
+        } else {
+            pandas.push_str(&format!("{},{line}\n", i - 1));
+            r.push_str(&format!("\"{i}\",{line}\n"));
+        }
+    }
+    let says = "line 1 (header): the first column must be `t`, got an unnamed column before it: \
+                a row index, as pandas' `to_csv` and R's `write.csv` write by default";
+    for (name, text) in [("pandas.csv", &pandas), ("r.csv", &r)] {
+        let log = dir.join(name);
+        std::fs::write(&log, text).unwrap();
+        let out = dir.join("out");
+        let o = reach()
+            .arg("replay")
+            .arg(&log)
+            .arg("--calibration")
+            .arg(trials().join("calibration.toml"))
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let e = status(&o, 2, name);
+        assert!(
+            e.contains(&format!("{}: {says}", log.display())),
+            "{name}: {e}"
+        );
+        assert!(!out.exists(), "{name}");
+        let e = status(&stream_of(text.as_bytes()), 2, name);
+        assert!(e.contains(&format!("<stdin>: {says}")), "{name}: {e}");
+    }
+}

@@ -185,6 +185,16 @@ pub fn header_columns(line: &str) -> Result<Vec<String>, String> {
     let columns: Vec<String> = line.split(',').map(|c| csv_cell(c).to_string()).collect();
     if columns.first().map(String::as_str) != Some("t") {
         let first = columns.first().map_or("", |c| c.as_str());
+        // pandas' `to_csv` and R's `write.csv` write the row index first, unnamed, by default:
+        // told "got ``", the lab had nothing to go on (sweep 13).
+        if first.is_empty() && columns.get(1).map(String::as_str) == Some("t") {
+            return Err(
+                "the first column must be `t`, got an unnamed column before it: a row index, as \
+                 pandas' `to_csv` and R's `write.csv` write by default; write the log without \
+                 it (`index=False`, `row.names = FALSE`) or delete that column"
+                    .into(),
+            );
+        }
         return Err(format!(
             "the first column must be `t`, got `{first}`{}",
             header_hint(first)
