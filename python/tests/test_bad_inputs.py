@@ -877,3 +877,16 @@ def test_estimator_layout_refusals():
     est.push(0.01, nan)
     est.push(0.02, z, np.arange(15) % 2 == 0)
     assert est.counters()["samples"] == 3
+
+
+@pytest.mark.parametrize("section", ["consistency", "alarm", "health_change"])
+def test_a_test_alpha_a_double_cannot_tell_from_0_is_refused_in_simulate_and_estimator(section):
+    """Sweep 13: at alpha = 1e-17, 1 - alpha is 1 to a double, so the consistency test passed
+    every window and no alarm was raised; the estimator built from the same dict refuses it."""
+    scenario = {"run": {"duration": 0.1}, section: {"alpha": 1e-17}}
+    message = rf"field `{section}.alpha`: 1e-17 is below 1e-12"
+    with pytest.raises(reach.InputError, match=message):
+        reach.simulate(scenario)
+    with pytest.raises(reach.InputError, match=message):
+        reach.Estimator(scenario)
+    reach.Estimator({**scenario, section: {"alpha": 1e-12}})
