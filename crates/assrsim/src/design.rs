@@ -179,6 +179,11 @@ pub const MAX_WATER_DENSITY: f64 = 20_000.0;
 /// `segments = omega_max = 0`, naming neither the density nor the segment.
 pub const DENSITY_RANGE: (f64, f64) = (0.1, 25_000.0);
 
+/// Smallest `youngs_modulus` of a segment: below the softest gels (about 10 Pa), and a
+/// fraction of the water pressure a swimming fish feels. Units: Pa. `1e-300` passed the
+/// positive check and ran, without a word, as a limp actuator the same as 1 Pa (sweep 13).
+pub const MIN_YOUNGS_MODULUS: f64 = 1.0;
+
 /// Largest drag, friction or added-mass coefficient a design may give: a hundred times the
 /// largest any body of this kind has. Units: dimensionless.
 pub const MAX_HYDRO_COEFFICIENT: f64 = 100.0;
@@ -382,6 +387,16 @@ impl FishDesign {
                 });
             }
             check_pos(|| format!("segments[{i}].youngs_modulus"), s.youngs_modulus)?;
+            if s.youngs_modulus < MIN_YOUNGS_MODULUS {
+                return Err(DesignError::InvalidValue {
+                    field: format!("segments[{i}].youngs_modulus"),
+                    value: Num(s.youngs_modulus).to_string(),
+                    reason: format!(
+                        "must be at least {MIN_YOUNGS_MODULUS} Pa: softer than any gel (silicone \
+                         rubber is about 1e6)"
+                    ),
+                });
+            }
             check_pos(|| format!("segments[{i}].density"), s.density)?;
             let (lo, hi) = DENSITY_RANGE;
             if !(lo..=hi).contains(&s.density) {

@@ -69,7 +69,7 @@ pub mod trajectory;
 pub use batch::{BatchCounters, BatchStepper};
 pub use design::{
     BendPlane, CrossSection, DENSITY_RANGE, FishDesign, HydroParams, MAX_HYDRO_COEFFICIENT,
-    MAX_STRUCTURAL_DAMPING, MAX_WATER_DENSITY, Segment, SegmentKind,
+    MAX_STRUCTURAL_DAMPING, MAX_WATER_DENSITY, MIN_YOUNGS_MODULUS, Segment, SegmentKind,
 };
 pub use error::{DesignError, GaitError, HealthError, SensorError, StepError};
 pub use gait::{Gait, Waveform};

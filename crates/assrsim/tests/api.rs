@@ -66,6 +66,26 @@ fn bad_designs_give_typed_errors_naming_the_field() {
             }
         }
     }
+    // A modulus below any gel's (1e-300 ran as a limp actuator, sweep 13); at the bound, accepted.
+    for (v, ok) in [
+        (1e-300, false),
+        (assrsim::MIN_YOUNGS_MODULUS * 0.99, false),
+        (assrsim::MIN_YOUNGS_MODULUS, true),
+    ] {
+        let mut d = good.clone();
+        d.segments[1].youngs_modulus = v;
+        match d.validate() {
+            Ok(()) => assert!(ok, "youngs_modulus {v} accepted"),
+            Err(e) => {
+                assert!(!ok, "youngs_modulus {v}: {e}");
+                assert!(
+                    matches!(&e, DesignError::InvalidValue { field, .. } if field == "segments[1].youngs_modulus"),
+                    "{e}"
+                );
+                assert!(e.to_string().contains("must be at least 1 Pa"), "{e}");
+            }
+        }
+    }
     let mut d = good.clone();
     d.segments[3].section = CrossSection::Ellipse {
         height: 0.05,
