@@ -85,3 +85,39 @@ fn stdout_whose_reader_has_gone_is_a_write_failure_not_a_panic() {
         );
     }
 }
+
+/// `reach --help`, a command's `--help` and `--version` into a pipe whose reader has gone (or
+/// `/dev/full`) exited 0 with nothing written: clap drops the failed write (sweep 13). Now
+/// exit 1 naming what was written, as a command's own output; written, they still exit 0.
+#[test]
+fn help_and_version_that_cannot_be_written_exit_1() {
+    for (args, written) in [
+        (vec!["--help"], "the help"),
+        (vec!["simulate", "--help"], "the help"),
+        (vec!["help", "replay"], "the help"),
+        (vec!["--version"], "the version"),
+    ] {
+        let o = reach()
+            .args(&args)
+            .stdout(pipe_without_reader())
+            .stderr(Stdio::piped())
+            .output()
+            .unwrap();
+        let e = status(&o, 1, &args.join(" "));
+        assert!(
+            e.contains(&format!("error: writing {written} to stdout: Broken pipe")),
+            "{args:?}: {e}"
+        );
+        let o = reach().args(&args).output().unwrap();
+        status(&o, 0, &args.join(" "));
+        assert!(!o.stdout.is_empty(), "{args:?}");
+    }
+    // A usage error keeps its status and goes to stderr.
+    let o = reach()
+        .arg("--no-such-flag")
+        .stdout(pipe_without_reader())
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "--no-such-flag");
+    assert!(e.contains("unexpected argument '--no-such-flag'"), "{e}");
+}

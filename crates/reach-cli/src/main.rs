@@ -1423,8 +1423,33 @@ fn observability_cmd(
     Ok(())
 }
 
+/// Print clap's help, version or usage error, and the status for it. clap's own
+/// `Error::exit` drops a failed write: `reach --help > /dev/full` (or into a pipe whose reader
+/// has gone) exited 0 with nothing written, where every command's own output exits 1 naming
+/// stdout. A usage error keeps its status 2 whether stderr took it or not.
+fn clap_exit(e: &clap::Error) -> ExitCode {
+    use std::io::Write;
+    let code = e.exit_code();
+    let written = e.print().and_then(|()| std::io::stdout().flush());
+    match written {
+        Err(w) if code == 0 => {
+            let what = if e.kind() == clap::error::ErrorKind::DisplayVersion {
+                "the version"
+            } else {
+                "the help"
+            };
+            eprintln!("error: writing {what} to stdout: {w}");
+            ExitCode::from(1)
+        }
+        _ => ExitCode::from(u8::try_from(code).unwrap_or(2)),
+    }
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return clap_exit(&e),
+    };
     let result = match cli.command {
         Command::Simulate {
             config,
