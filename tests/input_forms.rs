@@ -201,6 +201,51 @@ fn a_log_topics_table_that_cannot_feed_the_scenario_is_refused_with_the_scenario
     status(&o, 0, "a table that feeds every sensor");
 }
 
+/// `[log] ignore` listing a topic that feeds a sensor by default (`/bend_1`, with no
+/// `[log.topics]`) was accepted with the scenario, and a bag that has that topic was then
+/// refused as "topic /bend_1 ... has no message in the log" (sweep 13). As a topic that
+/// `[log.topics]` maps, it is refused when the scenario is read; a topic no sensor reads is
+/// ignored as before.
+#[test]
+fn a_log_ignore_of_a_default_topic_is_refused_with_the_scenario() {
+    let dir = scratch("sweep13-log-ignore");
+    let sc = dir.join("s.toml");
+    std::fs::write(
+        &sc,
+        "[run]\nduration = 0.3\n[log]\nignore = [\"/rosout\", \"/bend_1\"]\n",
+    )
+    .unwrap();
+    let o = reach()
+        .args(["simulate", "--quiet", "--truth-only", "--config"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(dir.join("o"))
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "ignore /bend_1");
+    assert!(
+        e.contains(
+            "s.toml: field `log.ignore`: [log] ignore lists the topic \"/bend_1\", which feeds \
+             `bend_1` (the default topic of that sensor, without [log.topics])"
+        ),
+        "{e}"
+    );
+    assert!(!dir.join("o").exists());
+    std::fs::write(
+        &sc,
+        "[run]\nduration = 0.3\n[log]\nignore = [\"/rosout\"]\n",
+    )
+    .unwrap();
+    let o = reach()
+        .args(["simulate", "--quiet", "--truth-only", "--config"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(dir.join("o"))
+        .output()
+        .unwrap();
+    status(&o, 0, "ignore /rosout");
+}
+
 /// A markers header that is not the format's was refused as "expected the header t,m1L_x,...,
 /// raw_3", 20 names to compare by eye: now the message names the column that differs.
 #[test]
@@ -233,5 +278,105 @@ fn a_markers_header_that_is_not_the_formats_names_the_column_that_differs() {
                 && e.contains(want),
             "{name}: {e}"
         );
+    }
+}
+
+/// A log that arrives compressed or as a spreadsheet (`T1.csv.gz`, `T1.xlsx`, a zip archive)
+/// was refused as "the text is UTF-16 ... or binary", which names neither what the file is nor
+/// what to do (sweep 13). Now the message names the format by its magic number and how to get
+/// the text out, in every reader of text: `replay`, `stream`, `calibrate`, `--config`.
+#[test]
+fn a_compressed_log_or_a_spreadsheet_is_named_as_such() {
+    let dir = scratch("sweep13-packed");
+    // The magic numbers, then bytes that are no UTF-8 (as the compressed data are).
+    let gz = dir.join("T1.csv.gz");
+    std::fs::write(
+        &gz,
+        b"\x1f\x8b\x08\x00\x00\x00\x00\x00\x00\x03\xcb\xff\x0a\xfe",
+    )
+    .unwrap();
+    let xlsx = dir.join("T1.xlsx");
+    std::fs::write(&xlsx, b"PK\x03\x04\x14\x00\x06\x00\x08\x00\xff\xfe\x0a\x00").unwrap();
+    let gunzip = "the file is gzip-compressed (a .gz file): decompress it first (gunzip)";
+    let unzip = "the file is a zip archive (an .xlsx spreadsheet is one): unzip it, or save the sheet as \
+         UTF-8 CSV";
+    let out = dir.join("out");
+    for (what, args, says) in [
+        (
+            "replay",
+            vec!["replay".into(), gz.clone(), "--out".into(), out.clone()],
+            gunzip,
+        ),
+        ("calibrate", vec!["calibrate".into(), xlsx.clone()], unzip),
+        (
+            "simulate --config",
+            vec![
+                "simulate".into(),
+                "--config".into(),
+                gz.clone(),
+                "--out".into(),
+                out.clone(),
+            ],
+            gunzip,
+        ),
+    ] {
+        let o = reach().args(&args).output().unwrap();
+        let e = status(&o, 2, what);
+        let file = if what == "calibrate" { &xlsx } else { &gz };
+        assert!(
+            e.contains(&format!("{}: line 1", file.display())) && e.contains(says),
+            "{what}: {e}"
+        );
+        assert!(!out.exists(), "{what}");
+    }
+    let e = status(&stream_of(&std::fs::read(&xlsx).unwrap()), 2, "stream");
+    assert!(
+        e.contains("<stdin>: line 1 (header): ") && e.contains(unzip),
+        "{e}"
+    );
+}
+
+/// A log written by pandas' `to_csv` or R's `write.csv` with their defaults starts with an
+/// unnamed row-index column: it was refused as "the first column must be `t`, got ``", which
+/// says neither what the column is nor how to write the log without it (sweep 13).
+#[test]
+fn a_log_with_a_row_index_before_t_is_told_how_to_write_it_without() {
+    let dir = scratch("sweep13-row-index");
+    let t1 = head_of_t1(30);
+    let mut pandas = String::new();
+    let mut r = String::new();
+    for (i, line) in t1.lines().enumerate() {
+        if i == 0 {
+            pandas.push_str(&format!(",{line}\n"));
+            let quoted: Vec<String> = line.split(',').map(|c| format!("\"{c}\"")).collect();
+            r.push_str(&format!("\"\",{}\n", quoted.join(",")));
+        } else {
+            pandas.push_str(&format!("{},{line}\n", i - 1));
+            r.push_str(&format!("\"{i}\",{line}\n"));
+        }
+    }
+    let says = "line 1 (header): the first column must be `t`, got an unnamed column before it: \
+                a row index, as pandas' `to_csv` and R's `write.csv` write by default";
+    for (name, text) in [("pandas.csv", &pandas), ("r.csv", &r)] {
+        let log = dir.join(name);
+        std::fs::write(&log, text).unwrap();
+        let out = dir.join("out");
+        let o = reach()
+            .arg("replay")
+            .arg(&log)
+            .arg("--calibration")
+            .arg(trials().join("calibration.toml"))
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let e = status(&o, 2, name);
+        assert!(
+            e.contains(&format!("{}: {says}", log.display())),
+            "{name}: {e}"
+        );
+        assert!(!out.exists(), "{name}");
+        let e = status(&stream_of(text.as_bytes()), 2, name);
+        assert!(e.contains(&format!("<stdin>: {says}")), "{name}: {e}");
     }
 }

@@ -557,7 +557,7 @@ fn parse_row(path: &Path, text: &str) -> Result<RunRow, StudyError> {
         path: path.to_path_buf(),
         message: m,
     };
-    let mut lines = text.lines();
+    let mut lines = without_bom(text).lines();
     if lines.next() != Some(RUNS_HEADER) {
         return Err(bad("header differs from the runs.csv header".into()));
     }
@@ -646,10 +646,14 @@ const SERIES_HEADER: &str = "t,health_hat,health_true,nis_window_mean,nis_lower,
 
 fn read_series(path: &Path) -> Result<Series, StudyError> {
     let text = std::fs::read_to_string(path).map_err(|e| io_err(path, e))?;
-    parse_series(path, &text)
+    parse_series(path, &text, None)
 }
 
-fn parse_series(path: &Path, text: &str) -> Result<Series, StudyError> {
+/// `rows`, when known, is the number of samples the run writes (`execute`: one per step from
+/// t = 0): a series cut at a line boundary reads row by row, and with its header alone the run
+/// was drawn as no curve at all.
+fn parse_series(path: &Path, text: &str, rows: Option<usize>) -> Result<Series, StudyError> {
+    let text = without_bom(text);
     if text.lines().next() != Some(SERIES_HEADER) {
         return Err(StudyError::Invalid {
             path: path.to_path_buf(),
@@ -665,6 +669,10 @@ fn parse_series(path: &Path, text: &str) -> Result<Series, StudyError> {
         upper: vec![],
     };
     for (ln, line) in text.lines().enumerate().skip(1) {
+        // Blank lines (an editor's final newline) are skipped, as in a run file.
+        if line.trim().is_empty() {
+            continue;
+        }
         let f: Vec<&str> = line.split(',').collect();
         let bad = || StudyError::Invalid {
             path: path.to_path_buf(),
@@ -693,6 +701,18 @@ fn parse_series(path: &Path, text: &str) -> Result<Series, StudyError> {
         s.mean.push(o(f[3])?);
         s.lower.push(o(f[4])?);
         s.upper.push(o(f[5])?);
+    }
+    if let Some(rows) = rows
+        && s.t.len() != rows
+    {
+        return Err(StudyError::Invalid {
+            path: path.to_path_buf(),
+            message: format!(
+                "holds {} samples, the run writes {rows} (one per step from t = 0): cut short \
+                 or joined",
+                s.t.len()
+            ),
+        });
     }
     Ok(s)
 }
@@ -846,10 +866,17 @@ fn read_manifest(dir: &Path) -> Result<StudyManifest, StudyError> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(no_study(dir)),
         Err(e) => return Err(io_err(&path, e)),
     };
-    serde_json::from_str(&text).map_err(|e| StudyError::Invalid {
+    serde_json::from_str(without_bom(&text)).map_err(|e| StudyError::Invalid {
         path,
         message: format!("not a study manifest: {e}"),
     })
+}
+
+/// `text` without a leading UTF-8 byte-order mark: an editor on Windows adds one on saving, as
+/// it may CRLF line ends, which the study's files are read with too (the scenario, a trial log
+/// and every other text input take both).
+fn without_bom(text: &str) -> &str {
+    text.strip_prefix('\u{feff}').unwrap_or(text)
 }
 
 /// Why `dir` is no study directory, pointing at the study directories inside it: `OUT` given
@@ -1080,7 +1107,8 @@ fn check_done(dir: &Path, spec: &RunSpec, keep_series: bool) -> Result<(), Study
                 format!("its series {} is missing", series.display()),
             ));
         }
-        parse_series(&series, &read(&series)?).map_err(unwrap_invalid)?;
+        parse_series(&series, &read(&series)?, Some(spec.scenario.n_steps() + 1))
+            .map_err(unwrap_invalid)?;
     }
     Ok(())
 }
@@ -1363,7 +1391,9 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<StudyReport, StudyError> 
                 ),
             })?;
             if series {
-                parse_series(&p, text)?;
+                // The plan's scenarios keep the base's duration; the runs used the manifest's.
+                let rows = (manifest.duration / spec.scenario.dt).round() as usize + 1;
+                parse_series(&p, text, Some(rows))?;
             } else if let Some(why) = other_run(&parse_row(&p, text)?, spec) {
                 // The tables group the runs by what their row says, not by file name.
                 return Err(StudyError::Invalid {
