@@ -243,10 +243,14 @@ fn a_burst_of_10000_rows_with_drop_late_stays_within_a_period() {
     // The rule: a sample starts within one period of its arrival unless the skipping ended on
     // it; then it waited for at most the skip (parsing the skipped rows) and the estimate
     // before it, which coasted over up to max_gap_s. So: one period, plus the largest compute
-    // latency, plus a period of slack for a shared 2-core machine's scheduling.
+    // latency, plus slack for a shared 2-core machine's scheduling: five periods. One period
+    // of slack failed once in the whole suite at a load average of 2.7, where the other
+    // tests' processes preempt this one for tens of milliseconds (alone it waits at most
+    // 0.0135 s). Five keep the test a test: without the skip the last sample waits for every
+    // estimate before it, seconds for this burst.
     let latency_max = summary["latency_max_s"].as_f64().unwrap();
     assert!(
-        wait <= 2.0 * DT + latency_max,
+        wait <= 6.0 * DT + latency_max,
         "waited {wait} s (latency max {latency_max} s)"
     );
 }
