@@ -215,13 +215,16 @@ fn a_log_ignore_of_a_default_topic_is_refused_with_the_scenario() {
         "[run]\nduration = 0.3\n[log]\nignore = [\"/rosout\", \"/bend_1\"]\n",
     )
     .unwrap();
-    let o = reach()
-        .args(["simulate", "--quiet", "--truth-only", "--config"])
-        .arg(&sc)
-        .arg("--out")
-        .arg(dir.join("o"))
-        .output()
-        .unwrap();
+    let run = || {
+        reach()
+            .args(["simulate", "--quiet", "--truth-only", "--config"])
+            .arg(&sc)
+            .arg("--out")
+            .arg(dir.join("o"))
+            .output()
+            .unwrap()
+    };
+    let o = run();
     let e = status(&o, 2, "ignore /bend_1");
     assert!(
         e.contains(
@@ -236,13 +239,7 @@ fn a_log_ignore_of_a_default_topic_is_refused_with_the_scenario() {
         "[run]\nduration = 0.3\n[log]\nignore = [\"/rosout\"]\n",
     )
     .unwrap();
-    let o = reach()
-        .args(["simulate", "--quiet", "--truth-only", "--config"])
-        .arg(&sc)
-        .arg("--out")
-        .arg(dir.join("o"))
-        .output()
-        .unwrap();
+    let o = run();
     status(&o, 0, "ignore /rosout");
 }
 

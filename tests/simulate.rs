@@ -341,6 +341,19 @@ fn the_summary_states_the_health_walk_the_run_ended_on() {
 #[test]
 fn same_seed_gives_identical_files() {
     let cfg_text = "[run]\nduration = 1.5\nseed = 11\n[[sensors]]\nkind = \"imu\"\nactuators = [1, 4]\n[[sensors]]\nkind = \"bend\"\nactuators = [1, 2, 3, 4, 5]\n";
+    // `reach simulate --quiet EXTRA --config CFG --out OUT`, which must succeed.
+    let simulate = |cfg: &Path, out: &Path, extra: &[&str]| {
+        let status = reach()
+            .args(["simulate", "--quiet"])
+            .args(extra)
+            .arg("--config")
+            .arg(cfg)
+            .arg("--out")
+            .arg(out)
+            .status()
+            .unwrap();
+        assert!(status.success(), "{cfg:?} {extra:?}");
+    };
     // One scenario file for the runs compared to the byte: its path is in summary.json.
     let configs = scratch("det-configs");
     let same = configs.join("s.toml");
@@ -355,14 +368,7 @@ fn same_seed_gives_identical_files() {
     for i in 0..3 {
         let cfg = if i == 2 { &unbatched } else { &same };
         let out = scratch(&format!("det{i}"));
-        let status = reach()
-            .args(["simulate", "--quiet", "--plot", "--config"])
-            .arg(cfg)
-            .arg("--out")
-            .arg(&out)
-            .status()
-            .unwrap();
-        assert!(status.success());
+        simulate(cfg, &out, &["--plot"]);
         dirs.push(out);
     }
     let names = |d: &Path| -> Vec<String> {
@@ -408,16 +414,7 @@ fn same_seed_gives_identical_files() {
     // --timing adds timing.json, and summary.json stays as it was.
     let cfg = &same;
     let out = scratch("det-timing");
-    assert!(
-        reach()
-            .args(["simulate", "--quiet", "--plot", "--timing", "--config"])
-            .arg(cfg)
-            .arg("--out")
-            .arg(&out)
-            .status()
-            .unwrap()
-            .success()
-    );
+    simulate(cfg, &out, &["--plot", "--timing"]);
     assert_eq!(
         std::fs::read(out.join("summary.json")).unwrap(),
         std::fs::read(dirs[0].join("summary.json")).unwrap()
@@ -434,31 +431,13 @@ fn same_seed_gives_identical_files() {
     assert!((timing["rtf"].as_f64().unwrap() - 1.5 / filter).abs() < 1e-9 * (1.5 / filter));
     assert_eq!(timing["filter_stages_s"]["updates"], 150);
     // A run without --timing into that directory removes the timing.json it would contradict.
-    assert!(
-        reach()
-            .args(["simulate", "--quiet", "--config"])
-            .arg(cfg)
-            .arg("--out")
-            .arg(&out)
-            .status()
-            .unwrap()
-            .success()
-    );
+    simulate(cfg, &out, &[]);
     assert!(!out.join("timing.json").exists());
     // A different seed changes the noise.
     let out = scratch("det-other");
     let cfg = out.join("s.toml");
     std::fs::write(&cfg, cfg_text.replace("seed = 11", "seed = 12")).unwrap();
-    assert!(
-        reach()
-            .args(["simulate", "--quiet", "--config"])
-            .arg(&cfg)
-            .arg("--out")
-            .arg(&out)
-            .status()
-            .unwrap()
-            .success()
-    );
+    simulate(&cfg, &out, &[]);
     assert_ne!(
         std::fs::read(dirs[0].join("measurements.csv")).unwrap(),
         std::fs::read(out.join("measurements.csv")).unwrap()
