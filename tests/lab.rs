@@ -370,12 +370,20 @@ fn replay_writes_outputs_and_lists_skipped_rows() {
         "measurements.csv",
         "run.mcap",
         "timing.json",
+        "alarms.csv",
     ] {
         assert!(out.join(file).exists(), "{file}");
     }
     assert!(!out.join("truth.csv").exists());
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    // alarms.csv holds the summary's alarm events, one row each, as simulate writes it.
+    let alarms = std::fs::read_to_string(out.join("alarms.csv")).unwrap();
+    assert_eq!(alarms.lines().next(), Some("t,actuator,kind,probability"));
+    assert_eq!(
+        alarms.lines().count() - 1,
+        s["alarm_events"].as_array().unwrap().len()
+    );
     assert_eq!(s["skipped_rows_count"], 1);
     assert_eq!(s["skipped_rows"][0]["line"], 40);
     assert_eq!(s["skipped_rows"][0]["column"], "raw_3");

@@ -386,47 +386,17 @@ pub(crate) fn replay(
     let io = |e: reach_cli::output::OutputError| {
         runtime(anyhow::Error::new(e).context(format!("writing outputs to {}", out.display())))
     };
-    let created = !out.exists();
-    std::fs::create_dir_all(&out)
-        .with_context(|| format!("creating {}", out.display()))
-        .map_err(runtime)?;
-    let n = sc.n_actuators();
-    // One set: a write that fails part-way leaves the earlier run's files as they were.
-    let set = reach_cli::output::FileSet::begin();
-    let written = (|| {
-        let mut written = vec!["summary.json"];
-        if outputs.csv {
-            report::write_measurements(&out, rec)?;
-            report::write_estimate(&out, rec, n)?;
-            written.extend(["measurements.csv", "estimate.csv"]);
-            if rec.metrics.is_some() {
-                written.push("metrics.csv");
-            }
-        }
-        if outputs.mcap {
-            report::write_mcap(&out, sc, rec)?;
-            written.push("run.mcap");
-        }
-        if outputs.svg {
-            report::write_plots(&out, sc, rec, Some(&log.file), opts.delay_s)?;
-            written.extend(["health.svg", "nis.svg"]);
-        }
-        if outputs.timing {
-            report::write_timing(&out, &report::timing_json(sc, rec))?;
-            written.push("timing.json");
-        }
-        report::write_summary(&out, &report::summary_json(sc, rec, extra))?;
-        report::remove_stale(&set, &out, &written);
-        Ok(())
-    })()
-    .and_then(|()| set.commit());
-    if let Err(e) = written {
-        // A directory this run made and failed to fill would be left behind empty.
-        if created {
-            let _ = std::fs::remove_dir(&out);
-        }
-        return Err(io(e));
-    }
+    // One set, as simulate writes it: a write that fails part-way leaves the earlier run's
+    // files as they were.
+    report::write_all(
+        &out,
+        sc,
+        rec,
+        outputs,
+        extra,
+        Some((&log.file, opts.delay_s)),
+    )
+    .map_err(io)?;
     for w in report::filter_warnings(&log.file, rec.counters.as_ref()) {
         eprintln!("{w}");
     }

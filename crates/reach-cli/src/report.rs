@@ -816,13 +816,16 @@ pub fn write_plots(
     plot::nis_svg(&dir.join("nis.svg"), &notes, &rec.t, &mean, &lo, &hi)
 }
 
-/// Write every requested output of a run into `dir` (created if needed).
+/// Write every requested output of a run into `dir` (created if needed), as one set.
+/// `replayed` is the log and delay (s) of a `reach replay`: such a run has no truth to write,
+/// and its figures name the log.
 pub fn write_all(
     dir: &Path,
     sc: &Scenario,
     rec: &RunRecord,
     outputs: Outputs,
     extra_summary: serde_json::Value,
+    replayed: Option<(&str, f64)>,
 ) -> Result<(), OutputError> {
     let created = !dir.exists();
     std::fs::create_dir_all(dir).map_err(|source| OutputError::Io {
@@ -830,8 +833,8 @@ pub fn write_all(
         source,
     })?;
     let set = FileSet::begin();
-    let result =
-        write_run_files(dir, sc, rec, outputs, extra_summary, &set).and_then(|()| set.commit());
+    let result = write_run_files(dir, sc, rec, outputs, extra_summary, replayed, &set)
+        .and_then(|()| set.commit());
     // A directory this run made and failed to fill would be left behind empty.
     if result.is_err() && created {
         let _ = std::fs::remove_dir(dir);
@@ -845,13 +848,19 @@ fn write_run_files(
     rec: &RunRecord,
     outputs: Outputs,
     extra_summary: serde_json::Value,
+    replayed: Option<(&str, f64)>,
     set: &FileSet,
 ) -> Result<(), OutputError> {
     let n_act = sc.n_actuators();
     let mut written = vec!["summary.json"];
     if outputs.csv {
-        write_truth(dir, rec, n_act)?;
-        written.extend(["truth.csv", "measurements.csv"]);
+        if replayed.is_none() {
+            write_truth(dir, rec, n_act)?;
+            written.push("truth.csv");
+        } else {
+            write_measurements(dir, rec)?;
+        }
+        written.push("measurements.csv");
         if !rec.estimate.is_empty() {
             write_estimate(dir, rec, n_act)?;
             write_alarms(dir, rec)?;
@@ -866,7 +875,8 @@ fn write_run_files(
         written.push("run.mcap");
     }
     if outputs.svg {
-        write_plots(dir, sc, rec, None, 0.0)?;
+        let (log, delay_s) = replayed.map_or((None, 0.0), |(f, d)| (Some(f), d));
+        write_plots(dir, sc, rec, log, delay_s)?;
         written.extend(["health.svg", "nis.svg"]);
     }
     if outputs.timing {

@@ -71,7 +71,7 @@ pub(crate) fn simulate(
         timing: asked.timing,
         ..Outputs::from_scenario(&sc, asked.svg)
     };
-    report::write_all(&out, &sc, &rec, outputs, serde_json::json!({}))
+    report::write_all(&out, &sc, &rec, outputs, serde_json::json!({}), None)
         .with_context(|| format!("writing outputs to {}", out.display()))
         .map_err(runtime)?;
     for w in report::filter_warnings(&sc.source, rec.counters.as_ref()) {
