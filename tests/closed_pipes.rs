@@ -20,6 +20,16 @@ fn pipe_without_reader() -> Stdio {
     Stdio::from(w)
 }
 
+/// `reach ARGS` with stdout a pipe whose reader has gone, stderr captured.
+fn into_gone_reader(args: &[&str]) -> std::process::Output {
+    reach()
+        .args(args)
+        .stdout(pipe_without_reader())
+        .stderr(Stdio::piped())
+        .output()
+        .unwrap()
+}
+
 /// With stderr a pipe whose reader has gone (`reach stream < log 2>&1 | head -1` once `head`
 /// is done), every message to stderr failed and `eprintln!` panicked: the exit status was 101
 /// whatever happened, so a script could not tell a bad input (2) from a success (0).
@@ -71,12 +81,7 @@ fn stdout_whose_reader_has_gone_is_a_write_failure_not_a_panic() {
             "the calibration",
         ),
     ] {
-        let o = reach()
-            .args(&args)
-            .stdout(pipe_without_reader())
-            .stderr(Stdio::piped())
-            .output()
-            .unwrap();
+        let o = into_gone_reader(&args);
         let e = status(&o, 1, what);
         assert!(
             e.contains(&format!("error: writing {written} to stdout: Broken pipe"))
@@ -97,12 +102,7 @@ fn help_and_version_that_cannot_be_written_exit_1() {
         (vec!["help", "replay"], "the help"),
         (vec!["--version"], "the version"),
     ] {
-        let o = reach()
-            .args(&args)
-            .stdout(pipe_without_reader())
-            .stderr(Stdio::piped())
-            .output()
-            .unwrap();
+        let o = into_gone_reader(&args);
         let e = status(&o, 1, &args.join(" "));
         assert!(
             e.contains(&format!("error: writing {written} to stdout: Broken pipe")),
