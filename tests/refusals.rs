@@ -2564,7 +2564,8 @@ fn an_output_name_taken_by_a_directory_or_fifo_is_refused_by_stream_observabilit
         )
     };
     status(&merge(&merged, &sd), 0, "the first merge");
-    std::fs::remove_file(merged.join("timing.md")).unwrap();
+    // (A study without --timing writes no timing.md, so the name is free for the directory.)
+    assert!(!merged.join("timing.md").exists());
     std::fs::create_dir(merged.join("timing.md")).unwrap();
     std::fs::remove_file(merged.join("runs.csv")).unwrap();
     let e = status(&merge(&merged, &sd), 2, "merge into a timing.md directory");

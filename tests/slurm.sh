@@ -2,8 +2,8 @@
 # End-to-end test of the Slurm path (issue 18): scripts/slurm-local.sh stands up a single-node
 # Slurm, scripts/slurm-study.sh runs the gait study (--duration 2) as a 4-task job array; one task
 # is cancelled mid-way (after its first run, before its last two) and resubmitted; the merged
-# runs.csv, summary.md, figures and per-run series equal the unsharded `reach study gaits` byte
-# for byte (runs.csv without its rtf column, the only wall-clock field, as in tests/study.rs).
+# runs.csv, summary.md, figures and per-run rows and series equal the unsharded `reach study
+# gaits` byte for byte (no study keeps a wall-clock figure without --timing).
 # The start and stop scripts are also checked for idempotence, for refusing a non-root user, and
 # for leaving no daemon behind.
 #
@@ -145,7 +145,7 @@ ok "resubmitted task $victim (job $job2) ran $(($(size "$victim") - kept)) runs 
 # 6. Byte comparison with the unsharded study.
 A=$W/whole/gaits
 B=$W/array/gaits/gaits
-cmp <(cut -d, -f1-11 "$A/runs.csv") <(cut -d, -f1-11 "$B/runs.csv") || fail "runs.csv differs"
+cmp "$A/runs.csv" "$B/runs.csv" || fail "runs.csv differs"
 [ "$(wc -l <"$B/runs.csv")" -eq 16 ] || fail "runs.csv has $(wc -l <"$B/runs.csv") lines, expected 16"
 cmp "$A/summary.md" "$B/summary.md" || fail "summary.md differs"
 cmp "$A/study.json" "$B/study.json" || fail "study.json differs"
@@ -153,12 +153,13 @@ svgs=$(cd "$A" && ls ./*.svg)
 [ "$svgs" = "$(cd "$B" && ls ./*.svg)" ] || fail "different figures"
 for f in $svgs; do cmp "$A/$f" "$B/$f" || fail "$f differs"; done
 n=0
-for f in "$A"/runs/*.series.csv; do
+for f in "$A"/runs/*.csv; do
   cmp "$f" "$B/runs/$(basename "$f")" || fail "$(basename "$f") differs"
   n=$((n + 1))
 done
-[ $n -eq 15 ] || fail "$n series files, expected 15"
-ok "merged study equals the unsharded one: runs.csv (without rtf), summary.md, study.json, $(echo "$svgs" | wc -w) SVGs, $n series files"
+[ $n -eq 30 ] || fail "$n run files, expected 15 rows and 15 series"
+[ "$(ls "$B"/runs/*.csv | wc -l)" -eq 30 ] || fail "the merged study holds other run files: $(ls "$B"/runs)"
+ok "merged study equals the unsharded one: runs.csv, summary.md, study.json, $(echo "$svgs" | wc -w) SVGs, $n run files (rows and series)"
 
 # 7. Stop, twice: no daemon of the cluster remains.
 survivors=$(pids)

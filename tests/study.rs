@@ -23,16 +23,8 @@ fn opts(jobs: usize, shard: Option<Shard>) -> StudyOptions<'static> {
         shard,
         progress: None,
         warn: None,
+        timing: false,
     }
-}
-
-fn strip_rtf(runs_csv: &str) -> String {
-    // rtf (the last column) is wall-clock time; everything else must match to the byte.
-    runs_csv
-        .lines()
-        .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string())
-        .collect::<Vec<_>>()
-        .join("\n")
 }
 
 #[test]
@@ -91,7 +83,7 @@ fn every_study_subcommand_runs_a_reduced_study() {
         let mut lines = csv.lines();
         assert_eq!(
             lines.next().unwrap(),
-            "study,sensor,placement,gait,failed_actuator,seed,rise_time_s,settling_time_s,rms,rating,consistency_fraction,final_health_sd,health_bound,rtf"
+            "study,sensor,placement,gait,failed_actuator,seed,rise_time_s,settling_time_s,rms,rating,consistency_fraction,final_health_sd,health_bound"
         );
         assert_eq!(lines.count(), runs, "{dir}");
         assert!(
@@ -182,7 +174,7 @@ fn two_shards_merged_equal_the_unsharded_study() {
     assert!(m.finalized);
     let a = std::fs::read_to_string(whole.join("runs.csv")).unwrap();
     let b = std::fs::read_to_string(merged.join("runs.csv")).unwrap();
-    assert_eq!(strip_rtf(&a), strip_rtf(&b));
+    assert_eq!(a, b);
     for f in ["summary.md", "gaits_rms.svg", "gaits_rise_time.svg"] {
         assert_eq!(
             std::fs::read(whole.join(f)).unwrap(),
@@ -223,10 +215,80 @@ fn a_resumed_study_skips_the_runs_already_done() {
     assert_eq!((again.executed, again.skipped), (1, 2));
     assert!(again.finalized);
     let after = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
-    assert_eq!(strip_rtf(&before), strip_rtf(&after));
+    assert_eq!(before, after);
     // A different study in the same directory is refused rather than mixed in.
     let other = Scenario::from_toml(&SHORT.replace("seed = 7", "seed = 8"), "short").unwrap();
     assert!(study::run_study(StudyKind::Consistency, &other, &dir, opts(1, None)).is_err());
+}
+
+/// The same plan and seed give the same bytes in every file of the study directory; the
+/// wall-clock figures are written only with `--timing`, into files of their own, and a study
+/// finished again without them drops an older `timing.md`.
+#[test]
+fn a_study_run_twice_writes_the_same_bytes_and_timing_only_when_asked() {
+    let dir = scratch("same-bytes");
+    let relative = |d: &Path| -> Vec<(PathBuf, Vec<u8>)> {
+        snapshot(d)
+            .into_iter()
+            .map(|(p, b)| (p.strip_prefix(d).unwrap().to_path_buf(), b))
+            .collect()
+    };
+    let mut runs = Vec::new();
+    for name in ["a", "b"] {
+        let (code, err) = study_cli(&["consistency"], &dir.join(name));
+        assert_eq!(code, 0, "{err}");
+        runs.push(relative(&dir.join(name).join("consistency")));
+    }
+    assert_eq!(runs[0], runs[1], "two studies of one plan and seed differ");
+    let names: Vec<String> = runs[0]
+        .iter()
+        .map(|(p, _)| p.display().to_string())
+        .collect();
+    assert!(names.contains(&"runs.csv".to_string()), "{names:?}");
+    assert!(
+        !names.iter().any(|n| n.contains("timing")),
+        "timing without --timing: {names:?}"
+    );
+    let (code, err) = study_cli(&["consistency", "--timing"], &dir.join("t"));
+    assert_eq!(code, 0, "{err}");
+    let timed_dir = dir.join("t/consistency");
+    let timed = relative(&timed_dir);
+    let (timing, rest): (Vec<_>, Vec<_>) = timed
+        .into_iter()
+        .partition(|(p, _)| p.to_string_lossy().contains("timing"));
+    assert_eq!(
+        rest, runs[0],
+        "--timing changed a file other than the timing ones"
+    );
+    assert_eq!(timing.len(), 4, "timing.md and three runs' timing files");
+    for (p, b) in &timing {
+        let text = String::from_utf8(b.clone()).unwrap();
+        if p == Path::new("timing.md") {
+            assert!(text.contains("| 3 of 3 |"), "{text}");
+        } else {
+            let rtf: f64 = text.strip_prefix("rtf\n").unwrap().trim().parse().unwrap();
+            assert!(rtf > 0.0 && rtf.is_finite(), "{}: {text}", p.display());
+        }
+    }
+    // A damaged timing file is named, as a damaged row is, before any run.
+    let (first, _) = timing.iter().find(|(p, _)| p.starts_with("runs")).unwrap();
+    std::fs::write(timed_dir.join(first), "rtf\nfast\n").unwrap();
+    let (code, err) = study_cli(&["consistency", "--timing"], &dir.join("t"));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains(&timed_dir.join(first).display().to_string())
+            && err.contains("`fast` is not a positive finite number"),
+        "{err}"
+    );
+    // The runs' timing files gone, the study finished again (no run to do) leaves no timing.md.
+    for (p, _) in &timing {
+        if p.starts_with("runs") {
+            std::fs::remove_file(timed_dir.join(p)).unwrap();
+        }
+    }
+    let (code, err) = study_cli(&["consistency"], &dir.join("t"));
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(relative(&timed_dir), runs[0]);
 }
 
 /// `reach study ARGS --quiet --duration 0.2 --jobs 1 --out OUT`: exit status and stderr.
@@ -346,23 +408,25 @@ fn merge_refuses_two_different_copies_of_a_run() {
         .find(|p| !p.to_string_lossy().ends_with(".series.csv"))
         .unwrap();
     let text = std::fs::read_to_string(&run).unwrap();
-    // A copy that differs only in its wall-clock column (`rtf`, last) is the same result, as
-    // the same run re-done on another machine gives.
-    let retimed: String = text
-        .lines()
-        .enumerate()
-        .map(|(i, l)| {
-            if i == 0 {
-                format!("{l}\n")
-            } else {
-                format!("{},123.5\n", l.rsplit_once(',').unwrap().0)
-            }
-        })
-        .collect();
-    assert_ne!(retimed, text);
-    std::fs::write(&run, &retimed).unwrap();
+    // Copies whose wall-clock records differ (`runs/<id>.timing.csv`, kept with --timing) are
+    // the same result, as the same run re-done on another machine gives: the first is kept.
+    let timing = run.with_extension("timing.csv");
+    std::fs::write(&timing, "rtf\n123.5\n").unwrap();
+    std::fs::write(
+        s1.join("runs").join(timing.file_name().unwrap()),
+        "rtf\n99.5\n",
+    )
+    .unwrap();
     let (code, err) = merge_cli(&dir.join("retimed"), &[&s1, &copy, &s2]);
     assert_eq!(code, 0, "{err}");
+    let kept = dir.join("retimed/runs").join(timing.file_name().unwrap());
+    assert_eq!(std::fs::read_to_string(kept).unwrap(), "rtf\n99.5\n");
+    let md = std::fs::read_to_string(dir.join("retimed/timing.md")).unwrap();
+    assert!(
+        md.contains("| 1 of 3 |") && md.contains("| 99.5 | 99.5 |"),
+        "{md}"
+    );
+    std::fs::remove_file(&timing).unwrap();
     // Another result of the same run (its rms, column 9, changed).
     let other: String = text
         .lines()
@@ -713,7 +777,7 @@ fn a_scenario_saved_with_crlf_or_another_comment_is_the_same_study() {
     assert_eq!(code, 0, "merge: {err}");
     let resumed = std::fs::read_to_string(dir.join("resumed/consistency/runs.csv")).unwrap();
     let merged = std::fs::read_to_string(dir.join("m/runs.csv")).unwrap();
-    assert_eq!(strip_rtf(&resumed), strip_rtf(&merged));
+    assert_eq!(resumed, merged);
     std::fs::write(dir.join("seed.toml"), lf.replace("seed = 9", "seed = 10")).unwrap();
     let (code, err) = study_cli(
         &[
@@ -925,7 +989,7 @@ fn a_study_whose_files_were_saved_with_a_byte_order_mark_resumes() {
     let (code, err) = study_cli(&["consistency"], &out);
     assert_eq!(code, 0, "{err}");
     let after = std::fs::read_to_string(study.join("runs.csv")).unwrap();
-    assert_eq!(strip_rtf(&before), strip_rtf(&after));
+    assert_eq!(before, after);
     let (code, err) = merge_cli(&dir.join("m"), &[&study]);
     assert_eq!(code, 0, "{err}");
 }

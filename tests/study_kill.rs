@@ -1,9 +1,8 @@
 //! A study killed with SIGKILL resumes to the same `runs.csv` and `summary.md` as an
 //! uninterrupted one (issue 17, item 3): the `reach` binary runs a reduced gaits study (15 short
 //! runs, one at a time) and is killed when the first, the eighth and the last run file has
-//! appeared; `reach study` on the same directory then finishes it. `rtf` (wall-clock speed, the
-//! last column) is the only field allowed to differ, as between any two uninterrupted runs; the
-//! rows kept from before the kill keep their `rtf` to the byte.
+//! appeared; `reach study` on the same directory then finishes it, to the byte, and the run files
+//! kept from before the kill are untouched.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -44,14 +43,6 @@ fn finished(dir: &Path) -> Vec<PathBuf> {
             !n.starts_with('.') && n.ends_with(".csv") && !n.ends_with(".series.csv")
         })
         .collect()
-}
-
-fn strip_rtf(runs_csv: &str) -> String {
-    runs_csv
-        .lines()
-        .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a))
-        .collect::<Vec<_>>()
-        .join("\n")
 }
 
 #[test]
@@ -102,18 +93,14 @@ fn a_study_killed_at_three_points_resumes_to_the_same_tables() {
         let resumed = study(&cfg, &out).status().unwrap();
         assert!(resumed.success(), "resume after a kill at {kill_after}");
         let csv = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
-        assert_eq!(
-            strip_rtf(&csv),
-            strip_rtf(&ref_csv),
-            "runs.csv after a kill at run {kill_after}"
-        );
+        assert_eq!(csv, ref_csv, "runs.csv after a kill at run {kill_after}");
         assert_eq!(
             std::fs::read(dir.join("summary.md")).unwrap(),
             ref_md,
             "summary.md after a kill at run {kill_after}"
         );
         // Runs finished before the kill were not redone: their files are unchanged and their
-        // rows (rtf included) are in runs.csv as written then.
+        // rows are in runs.csv as written then.
         for (p, bytes) in &kept {
             assert_eq!(&std::fs::read(p).unwrap(), bytes, "{}", p.display());
             let row = String::from_utf8(bytes.clone()).unwrap();

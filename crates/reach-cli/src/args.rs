@@ -51,8 +51,9 @@ pub(crate) enum Command {
     },
     /// The paper's studies: sensor types, placements, gaits, consistency.
     ///
-    /// Each study writes into OUT/<study>/ (runs.csv, summary.md, timing.md, SVG figures);
-    /// per-run results under runs/ make an interrupted study resume where it stopped.
+    /// Each study writes into OUT/<study>/ (runs.csv, summary.md, SVG figures, and timing.md
+    /// with --timing); per-run results under runs/ make an interrupted study resume where it
+    /// stopped.
     Study {
         #[command(subcommand)]
         which: StudyCommand,
@@ -346,6 +347,10 @@ pub(crate) struct StudyArgs {
     /// Run length of every run, overriding the scenario's. Units: s.
     #[arg(long)]
     pub(crate) duration: Option<f64>,
+    /// Also keep each run's real-time factor (runs/<id>.timing.csv) and write timing.md, the
+    /// only files that differ between two studies of the same scenario and seed.
+    #[arg(long)]
+    pub(crate) timing: bool,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]

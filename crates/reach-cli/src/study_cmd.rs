@@ -135,6 +135,7 @@ pub(crate) fn study_cmd(which: StudyCommand) -> Result<(), Failure> {
             shard: args.shard,
             progress: Some(&tick),
             warn: Some(&|w: &str| eprintln!("{w}")),
+            timing: args.timing,
         };
         let r = study::run_study(kind, &base, &dir, opts).map_err(|e| match e {
             study::StudyError::Usage(_)

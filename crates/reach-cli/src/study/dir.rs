@@ -87,7 +87,7 @@ pub(super) fn study_files(kind: StudyKind, ids: &[String]) -> Vec<(PathBuf, Opti
     let mut files: Vec<(PathBuf, Option<&str>)> =
         names.iter().map(|n| (PathBuf::from(n), None)).collect();
     for id in ids {
-        for ext in ["csv", "series.csv"] {
+        for ext in ["csv", "series.csv", "timing.csv"] {
             files.push((Path::new("runs").join(format!("{id}.{ext}")), Some(id)));
         }
     }

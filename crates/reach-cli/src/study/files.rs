@@ -23,11 +23,11 @@ pub(super) fn csv_opt(v: Option<f64>) -> String {
         .map_or(String::new(), |x| format!("{x}"))
 }
 
-pub(super) const RUNS_HEADER: &str = "study,sensor,placement,gait,failed_actuator,seed,rise_time_s,settling_time_s,rms,rating,consistency_fraction,final_health_sd,health_bound,rtf";
+pub(super) const RUNS_HEADER: &str = "study,sensor,placement,gait,failed_actuator,seed,rise_time_s,settling_time_s,rms,rating,consistency_fraction,final_health_sd,health_bound";
 
 pub(super) fn row_line(r: &RunRow) -> String {
     format!(
-        "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+        "{},{},{},{},{},{},{},{},{},{},{},{},{}",
         r.study,
         r.sensor,
         r.placement,
@@ -41,7 +41,6 @@ pub(super) fn row_line(r: &RunRow) -> String {
         csv_opt(Some(r.consistency_fraction)),
         csv_opt(Some(r.final_health_sd)),
         r.health_bound.map_or(String::new(), |b| format!("{b}")),
-        csv_opt(Some(r.rtf)),
     )
 }
 
@@ -56,8 +55,8 @@ pub(super) fn parse_row(path: &Path, text: &str) -> Result<RunRow, StudyError> {
     }
     let line = lines.next().ok_or_else(|| bad("no data row".into()))?;
     let f: Vec<&str> = line.split(',').collect();
-    if f.len() != 14 {
-        return Err(bad(format!("line 2: expected 14 fields, got {}", f.len())));
+    if f.len() != 13 {
+        return Err(bad(format!("line 2: expected 13 fields, got {}", f.len())));
     }
     // A run never writes a non-finite number (an empty cell instead, see `csv_opt`), except an
     // infinite health bound (a placement that cannot see the actuator): `NaN` or `inf` elsewhere
@@ -120,7 +119,6 @@ pub(super) fn parse_row(path: &Path, text: &str) -> Result<RunRow, StudyError> {
         consistency_fraction: num(10, "consistency_fraction")?,
         final_health_sd: num(11, "final_health_sd")?,
         health_bound: opt(12, "health_bound")?,
-        rtf: num(13, "rtf")?,
     })
 }
 
@@ -215,24 +213,44 @@ pub(super) fn parse_series(
     Ok(s)
 }
 
-/// A run file's bytes without its wall-clock column (`rtf`, the last one), which differs between
-/// two runs of the same plan and seed on different machines: such copies are the same result.
-pub(super) fn without_timing(bytes: &[u8]) -> Vec<u8> {
-    let text = String::from_utf8_lossy(bytes);
-    let timed = text
-        .lines()
-        .next()
-        .is_some_and(|h| h.trim_end().ends_with(",rtf"));
-    if !timed {
-        return bytes.to_vec();
+pub(super) const TIMING_HEADER: &str = "rtf";
+
+/// A run's wall-clock record (`runs/<id>.timing.csv`, written with `--timing`): the filter's
+/// real-time factor. Apart from the row, which is deterministic, so that the same plan and seed
+/// give the same bytes; two copies of one run may differ here alone.
+pub(super) fn timing_path(dir: &Path, id: &str) -> PathBuf {
+    runs_dir(dir).join(format!("{id}.timing.csv"))
+}
+
+pub(super) fn timing_text(rtf: f64) -> String {
+    format!("{TIMING_HEADER}\n{}\n", csv_opt(Some(rtf)))
+}
+
+/// The real-time factor a run's timing file holds.
+pub(super) fn parse_timing(path: &Path, text: &str) -> Result<f64, StudyError> {
+    let bad = |m: String| StudyError::Invalid {
+        path: path.to_path_buf(),
+        message: m,
+    };
+    let mut lines = without_bom(text).lines().filter(|l| !l.trim().is_empty());
+    if lines.next().map(str::trim_end) != Some(TIMING_HEADER) {
+        return Err(bad(format!(
+            "a run's timing file starts with the header `{TIMING_HEADER}`"
+        )));
     }
-    text.lines()
-        .flat_map(|l| {
-            let l = l.trim_end();
-            let kept = l.rsplit_once(',').map_or(l, |(head, _)| head);
-            [kept.as_bytes(), b"\n"]
-        })
-        .flatten()
-        .copied()
-        .collect()
+    let cell = lines
+        .next()
+        .ok_or_else(|| bad("no data row".into()))?
+        .trim_end();
+    if lines.next().is_some() {
+        return Err(bad(
+            "a run's timing file holds one data row, this one more".into()
+        ));
+    }
+    match cell.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(bad(format!(
+            "line 2, column rtf: `{cell}` is not a positive finite number"
+        ))),
+    }
 }

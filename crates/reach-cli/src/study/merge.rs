@@ -96,9 +96,12 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<StudyReport, StudyError> 
             })?;
             let file_name = p.file_name().map(|n| n.to_string_lossy().into_owned());
             let file_name = file_name.unwrap_or_default();
-            let (id, series) = match file_name.strip_suffix(".series.csv") {
-                Some(id) => (id, true),
-                None => (file_name.trim_end_matches(".csv"), false),
+            let (id, kind) = if let Some(id) = file_name.strip_suffix(".series.csv") {
+                (id, RunFile::Series)
+            } else if let Some(id) = file_name.strip_suffix(".timing.csv") {
+                (id, RunFile::Timing)
+            } else {
+                (file_name.trim_end_matches(".csv"), RunFile::Row)
             };
             // A file of no planned run was copied into the result, unread by its tables.
             let spec = specs.get(id).ok_or_else(|| StudyError::Invalid {
@@ -108,20 +111,31 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<StudyReport, StudyError> 
                      of another study? remove it"
                 ),
             })?;
-            if series {
-                // The plan's scenarios keep the base's duration; the runs used the manifest's.
-                let rows = (manifest.duration / spec.scenario.dt).round() as usize + 1;
-                parse_series(&p, text, Some(rows))?;
-            } else if let Some(why) = other_run(&parse_row(&p, text)?, spec) {
-                // The tables group the runs by what their row says, not by file name.
-                return Err(StudyError::Invalid {
-                    path: p.clone(),
-                    message: format!("{why}: a file of another run or study? remove it"),
-                });
+            match kind {
+                RunFile::Series => {
+                    // The plan's scenarios keep the base's duration; the runs used the
+                    // manifest's.
+                    let rows = (manifest.duration / spec.scenario.dt).round() as usize + 1;
+                    parse_series(&p, text, Some(rows))?;
+                }
+                RunFile::Timing => {
+                    parse_timing(&p, text)?;
+                }
+                RunFile::Row => {
+                    if let Some(why) = other_run(&parse_row(&p, text)?, spec) {
+                        // The tables group the runs by what their row says, not by file name.
+                        return Err(StudyError::Invalid {
+                            path: p.clone(),
+                            message: format!("{why}: a file of another run or study? remove it"),
+                        });
+                    }
+                }
             }
             let name = p.file_name().expect("a listed file has a name").to_owned();
             match files.get(&name) {
-                Some((q, b)) if without_timing(b) != without_timing(&bytes) => {
+                // Two shards that both ran one run (a resubmitted array task) measured its
+                // wall clock twice: the same result, and the first copy's timing is kept.
+                Some((q, b)) if kind != RunFile::Timing && *b != bytes => {
                     return Err(StudyError::Invalid {
                         path: p.clone(),
                         message: format!(
@@ -175,6 +189,14 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<StudyReport, StudyError> 
         finalized,
         wall_s: start.elapsed().as_secs_f64(),
     })
+}
+
+/// Which of a run's files (`runs/<id>.csv`, `.series.csv`, `.timing.csv`).
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum RunFile {
+    Row,
+    Series,
+    Timing,
 }
 
 /// The runs `manifest` (the `study.json` of `dir`) plans, by id, planned again from its scenario:
@@ -279,19 +301,35 @@ pub(super) fn finalize_if_complete(
         .ok();
     }
     write_atomic(dir.join("summary.md"), md.as_bytes())?;
-    // Timing is wall-clock dependent, so it lives apart from the deterministic tables.
-    let rtfs: Vec<f64> = rows.iter().map(|r| r.rtf).collect();
-    let mean_rtf = rtfs.iter().sum::<f64>() / rtfs.len().max(1) as f64;
+    // Wall-clock figures live apart from the deterministic tables, and only where a run kept
+    // them (`--timing`): a study without them leaves no timing.md, nor an older one.
+    let mut rtfs = Vec::new();
+    for id in &manifest.runs {
+        let p = timing_path(dir, id);
+        if p.exists() {
+            let text = std::fs::read_to_string(&p).map_err(|e| io_err(&p, e))?;
+            rtfs.push(parse_timing(&p, &text)?);
+        }
+    }
+    let timing_md = dir.join("timing.md");
+    if rtfs.is_empty() {
+        if timing_md.is_file() {
+            std::fs::remove_file(&timing_md).map_err(|e| io_err(&timing_md, e))?;
+        }
+        return Ok(true);
+    }
+    let mean_rtf = rtfs.iter().sum::<f64>() / rtfs.len() as f64;
     let min_rtf = rtfs.iter().copied().fold(f64::INFINITY, f64::min);
     let timing = format!(
-        "# {} timing\n\n| runs | last invocation wall time (s) | mean filter RTF | min filter RTF | cores |\n|---|---|---|---|---|\n| {} | {:.1} | {:.1} | {:.1} | {} |\n",
+        "# {} timing\n\n| runs timed | last invocation wall time (s) | mean filter RTF | min filter RTF | cores |\n|---|---|---|---|---|\n| {} of {} | {:.1} | {:.1} | {:.1} | {} |\n",
         manifest.kind.name(),
+        rtfs.len(),
         rows.len(),
         wall_s,
         mean_rtf,
         min_rtf,
         std::thread::available_parallelism().map_or(1, |n| n.get())
     );
-    write_atomic(dir.join("timing.md"), timing.as_bytes())?;
+    write_atomic(timing_md, timing.as_bytes())?;
     Ok(true)
 }

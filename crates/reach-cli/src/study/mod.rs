@@ -4,7 +4,8 @@
 //!
 //! A study directory holds `study.json` (what was planned), `runs/<id>.csv` (one finished run
 //! each, written atomically, so a resumed study skips what is done) and, once every run is
-//! present, `runs.csv`, `summary.md`, `timing.md` and the figures.
+//! present, `runs.csv`, `summary.md` and the figures. These are the same bytes for the same plan
+//! and seed; wall-clock figures (`runs/<id>.timing.csv`, `timing.md`) are kept only when asked.
 //!
 //! # Modules
 //! - `plan`: the runs a study plans; `manifest`: `study.json`; `files`: a run's row and series.
@@ -181,8 +182,6 @@ pub struct RunRow {
     /// Cramér–Rao bound on that sd from the run's sensors (placement study only; see
     /// [`RunSpec::health_bound`]). Units: 1.
     pub health_bound: Option<f64>,
-    /// Real-time factor of the filter (wall-clock dependent; everything else is deterministic).
-    pub rtf: f64,
 }
 
 /// A shard `I/N`: this invocation runs the plan entries whose index is I-1 modulo N.
@@ -234,6 +233,9 @@ pub struct StudyOptions<'a> {
     /// Called once per warning about the plan (before any run), for stderr: the same
     /// warnings `simulate` gives for one scenario, said once for the study.
     pub warn: Option<&'a dyn Fn(&str)>,
+    /// Also keep each run's wall-clock figure (`runs/<id>.timing.csv`) and write `timing.md`:
+    /// the only files that differ between two studies of the same plan and seed.
+    pub timing: bool,
 }
 
 /// What a `reach study` invocation did.

@@ -14,7 +14,12 @@ use reach::metrics::Rating;
 use super::*;
 
 /// Run one planned run and write its files.
-pub(super) fn execute(spec: &RunSpec, dir: &Path, keep_series: bool) -> Result<(), StudyError> {
+pub(super) fn execute(
+    spec: &RunSpec,
+    dir: &Path,
+    keep_series: bool,
+    timing: bool,
+) -> Result<(), StudyError> {
     let rec =
         run::run(&spec.scenario, &RunOptions::default()).map_err(|source| StudyError::Run {
             id: spec.id.clone(),
@@ -42,7 +47,6 @@ pub(super) fn execute(spec: &RunSpec, dir: &Path, keep_series: bool) -> Result<(
             .last()
             .map_or(f64::NAN, |e| e.sd[spec.failed_actuator - 1]),
         health_bound: spec.health_bound,
-        rtf: m.rtf,
     };
     if keep_series {
         let i = spec.failed_actuator - 1;
@@ -66,6 +70,9 @@ pub(super) fn execute(spec: &RunSpec, dir: &Path, keep_series: bool) -> Result<(
             runs_dir(dir).join(format!("{}.series.csv", spec.id)),
             text.as_bytes(),
         )?;
+    }
+    if timing {
+        write_atomic(timing_path(dir, &spec.id), timing_text(m.rtf).as_bytes())?;
     }
     // The row file goes last: its presence marks the run as done.
     let text = format!("{RUNS_HEADER}\n{}\n", row_line(&row));
@@ -118,6 +125,10 @@ pub(super) fn check_done(dir: &Path, spec: &RunSpec, keep_series: bool) -> Resul
         }
         parse_series(&series, &read(&series)?, Some(spec.scenario.n_steps() + 1))
             .map_err(unwrap_invalid)?;
+    }
+    let timing = timing_path(dir, &spec.id);
+    if timing.exists() {
+        parse_timing(&timing, &read(&timing)?).map_err(unwrap_invalid)?;
     }
     Ok(())
 }
@@ -261,7 +272,7 @@ pub fn run_study(
     let total = todo.len() as u64;
     pool.install(|| {
         todo.par_iter().try_for_each(|spec| {
-            execute(spec, dir, keep)?;
+            execute(spec, dir, keep, opts.timing)?;
             let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             if let Some(p) = opts.progress {
                 p(d, total);
