@@ -9,7 +9,9 @@ The Rust implementation (the same code as the ``reach`` command) from Python:
   ``z`` holds one value per actuator (a trial log's row), or for a robot with an IMU or a GPS
   one per measurement row, in the order of ``est.measurement_names`` (``layout="measurements"``);
 * ``reach.replay(path, ...)`` -- a recorded trial log, as ``reach replay``;
-* ``reach.Fish(design)`` -- the simulated body, stepped with your own torques.
+* ``reach.Fish(design)`` -- the simulated body, stepped with your own torques;
+* ``reach.observability(scenario, sensor="bend", placements="all")`` -- sensor placements
+  ranked by the Cramér-Rao bound on each actuator's health, as ``reach observability``.
 
 Bad input raises ``reach.InputError`` (a ``ValueError``) with the command's message (file,
 field or line); a run-time failure raises ``reach.ReachError`` (a ``RuntimeError``). An
@@ -32,6 +34,7 @@ from ._native import (
     ReachError,
     Run,
     __version__,
+    observability,
     replay,
     scenario_toml,
     simulate,
@@ -45,6 +48,7 @@ __all__ = [
     "ReachError",
     "Run",
     "__version__",
+    "observability",
     "replay",
     "scenario_toml",
     "simulate",

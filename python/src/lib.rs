@@ -11,6 +11,7 @@
 //! | [`runs`] | `simulate` and `replay`: a whole run, its CSV columns as numpy arrays, its summary |
 //! | [`estimator`] | `Estimator`: live samples pushed one by one, exactly as `reach stream` does |
 //! | [`fish`] | `Fish`: the assrsim body stepped with the user's own torques |
+//! | [`observability`] | `observability`: placements ranked by the Cramér–Rao bound, as `reach observability` |
 // The doc comments here are the Python docstrings, in Python's notation (`dict[str, ...]`,
 // `list[float]`), which rustdoc would read as links.
 #![allow(rustdoc::broken_intra_doc_links)]
@@ -21,6 +22,7 @@ pub mod convert;
 pub mod errors;
 pub mod estimator;
 pub mod fish;
+pub mod observability;
 pub mod runs;
 
 /// REACH: real-time estimator of actuator control and health for soft swimming robots.
@@ -37,6 +39,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(runs::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(runs::replay, m)?)?;
     m.add_function(wrap_pyfunction!(convert::scenario_toml, m)?)?;
+    m.add_function(wrap_pyfunction!(observability::observability, m)?)?;
     m.add_class::<runs::Run>()?;
     m.add_class::<estimator::Estimator>()?;
     m.add_class::<fish::Fish>()?;

@@ -472,3 +472,64 @@ def test_an_imu_on_a_coarse_filter_model_warns_like_the_cli(tmp_path, reach_bin)
         reach.simulate(base)
         reach.replay(out / "measurements.csv", scenario=base)
     assert run.summary["rating"]
+
+
+def test_observability_gives_the_commands_bounds(tmp_path, reach_bin):
+    """`reach.observability` runs `reach observability`'s analysis: the same placements in the
+    same order, the same bound per actuator (to the 4 decimals the CSV keeps) and the same most
+    confused pair; a list of actuator lists is the same request as the flag's string."""
+    out = tmp_path / "obs"
+    subprocess.run(
+        [reach_bin, "observability", "--sensor", "bend", "--placements", "S14,S245,S2",
+         "--duration", "3", "--out", str(out)],
+        check=True, capture_output=True,
+    )
+    with open(out / "observability.csv", newline="") as f:
+        cli = list(csv.DictReader(f))
+    rows = reach.observability(sensor="bend", placements="S14,S245,S2", duration=3)
+    assert [r["placement"] for r in rows] == [c["placement"] for c in cli]
+    for r, c in zip(rows, cli):
+        assert r["sensor"] == c["type"] == "bend"
+        assert r["sd"].shape == (5,) and r["correlation"].shape == (5, 5)
+        for a in range(5):
+            want = float(c[f"sd_a{a + 1}"])
+            assert abs(r["sd"][a] - want) <= 5e-5 + 1e-12 * want, (r["placement"], a)
+        assert f"{r['worst_sd']:.4f}" == c["worst_sd"]
+        a, b, corr = r["most_confused"]
+        assert (str(a), str(b), f"{corr:.4f}") == (c["confused_a"], c["confused_b"], c["correlation"])
+        # A bend sensor resolves its own actuator: each placed actuator's bound is below that of
+        # every actuator without a sensor.
+        placed = [r["sd"][k - 1] for k in r["actuators"]]
+        unplaced = [r["sd"][k] for k in range(5) if k + 1 not in r["actuators"]]
+        assert max(placed) < min(unplaced), r
+    listed = reach.observability(sensor="bend", placements=[[1, 4], [2, 4, 5], [2]], duration=3)
+    assert [(r["placement"], list(r["sd"])) for r in listed] == [
+        (r["placement"], list(r["sd"])) for r in rows
+    ]
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, match",
+    [
+        ({"sensor": "gps"}, reach.InputError, r"sensor: \"gps\" is not \"imu\" or \"bend\""),
+        ({"sensor": 1}, reach.InputTypeError, r"sensor: expected"),
+        ({"placements": "S16"}, reach.InputError, r"placements: \"S16\" names A6"),
+        ({"placements": [[1, 1]]}, reach.InputError, r"placements: \"S11\" lists A1 twice"),
+        ({"placements": [[1, 4], [4, 1]]}, reach.InputError, r"placements: S14 is given twice"),
+        ({"placements": [[0]]}, reach.InputError, r"placements\[0\]\[0\]: 0 is no actuator"),
+        ({"placements": [[1.5]]}, reach.InputTypeError, r"placements\[0\]\[0\]: expected an integer"),
+        ({"placements": [[True]]}, reach.InputTypeError, r"placements\[0\]\[0\]: expected an integer"),
+        ({"placements": ["S14"]}, reach.InputTypeError, r"placements\[0\]: expected a list"),
+        ({"placements": []}, reach.InputError, r"placements: an empty list"),
+        ({"placements": 14}, reach.InputTypeError, r"placements: expected"),
+        ({"health": [1, 1, 1]}, reach.InputError, r"health: 3 values for a fish of 5 actuators"),
+        ({"health": ["1"] * 5}, reach.InputError, r"health"),
+        ({"skip_s": 5.0}, reach.InputError, r"skip_s"),
+        ({"delta": "0.1"}, reach.InputTypeError, r"delta: expected a real number"),
+        ({"duration": -1.0}, reach.InputError, r"duration"),
+    ],
+)
+def test_observability_refuses_bad_arguments_naming_them(kwargs, error, match):
+    args = {"sensor": "bend", "placements": "S1", "duration": 3, **kwargs}
+    with pytest.raises(error, match=match):
+        reach.observability(**args)

@@ -147,6 +147,142 @@ pub fn placement_bounds(
         .collect())
 }
 
+/// `S14,S245` -> [[1, 4], [2, 4, 5]]; `all` -> [] (every placement), as `--placements` and the
+/// Python `reach.observability` take them; each placement then as [`check_placements`]. The
+/// error is the problem alone (the caller names its flag or argument).
+pub fn parse_placements(s: &str, n_actuators: usize) -> Result<Vec<Vec<usize>>, String> {
+    if s.trim() == "all" {
+        return Ok(Vec::new());
+    }
+    let placements: Vec<Vec<usize>> = s
+        .split(',')
+        .map(|p| {
+            let p = p.trim();
+            let digits = p.strip_prefix('S').unwrap_or(p);
+            // `S1.2.13`, as a fish of 10 or more actuators labels them (`study::placement_label`).
+            // On such a fish a label without dots is one actuator (the table's `S12` is A12
+            // alone): read digit by digit, `S12` ran A1 and A2, the placement labelled `S1.2`.
+            let dotted = digits.contains('.');
+            let large = n_actuators >= 10;
+            let numbers: Vec<&str> = if dotted || large {
+                digits.split('.').collect()
+            } else {
+                digits.matches(|_| true).collect()
+            };
+            if numbers.is_empty()
+                || numbers
+                    .iter()
+                    .any(|d| d.is_empty() || !d.chars().all(|c| c.is_ascii_digit()))
+            {
+                return Err(format!(
+                    "{p:?} is not a placement like S245 (actuator digits) or S1.2.13"
+                ));
+            }
+            let Ok(acts) = numbers
+                .iter()
+                .map(|d| d.parse::<usize>())
+                .collect::<Result<Vec<usize>, _>>()
+            else {
+                return Err(format!("{p:?} names an actuator beyond any fish"));
+            };
+            // Named as typed (`S1.6`), before `check_placements` would name it by its label.
+            if let Some(a) = acts.iter().find(|&&a| a == 0 || a > n_actuators) {
+                let hint = if large && !dotted && digits.len() > 1 {
+                    " (on a fish of 10 or more actuators the numbers are separated, as the \
+                     table labels them: S1.2.13; run together they are one actuator)"
+                } else {
+                    ""
+                };
+                return Err(format!(
+                    "{p:?} names A{a}, not one of this fish's actuators A1..A{n_actuators}{hint}"
+                ));
+            }
+            Ok(acts)
+        })
+        .collect::<Result<_, _>>()?;
+    check_placements(&placements, n_actuators)?;
+    Ok(placements)
+}
+
+/// Refuse a placement that names an actuator the fish of `n_actuators` lacks or one actuator
+/// twice (one sensor per actuator, as a scenario's `actuators` list is checked: S11 would count
+/// one sensor's information twice), and a placement given twice. An empty list is every
+/// placement.
+pub fn check_placements(placements: &[Vec<usize>], n_actuators: usize) -> Result<(), String> {
+    let label = |p: &[usize]| {
+        let digits: Vec<String> = p.iter().map(usize::to_string).collect();
+        format!(
+            "\"S{}\"",
+            digits.join(if n_actuators >= 10 { "." } else { "" })
+        )
+    };
+    for p in placements {
+        if p.is_empty() {
+            return Err("an empty placement (list at least one actuator)".into());
+        }
+        if let Some(a) = p.iter().find(|&&a| a == 0 || a > n_actuators) {
+            return Err(format!(
+                "{} names A{a}, not one of this fish's actuators A1..A{n_actuators}",
+                label(p)
+            ));
+        }
+        if let Some(a) = p
+            .iter()
+            .enumerate()
+            .find_map(|(i, a)| p[..i].contains(a).then_some(a))
+        {
+            return Err(format!(
+                "{} lists A{a} twice (one sensor per actuator)",
+                label(p)
+            ));
+        }
+    }
+    let sorted: Vec<Vec<usize>> = placements
+        .iter()
+        .map(|p| {
+            let mut q = p.clone();
+            q.sort_unstable();
+            q
+        })
+        .collect();
+    for (j, q) in sorted.iter().enumerate() {
+        if sorted[..j].contains(q) {
+            return Err(format!(
+                "{} is given twice",
+                placement_label(q, n_actuators)
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// `1,0,1,1,1`: one operating health per actuator, as `--health` takes it (its range is checked
+/// by [`analyse`], which names the actuator).
+pub fn parse_health(s: &str, n_actuators: usize) -> Result<Vec<f64>, String> {
+    let values: Vec<f64> = s
+        .split(',')
+        .enumerate()
+        .map(|(i, v)| {
+            v.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("value {} ({:?}) is not a number", i + 1, v.trim()))
+        })
+        .collect::<Result<_, _>>()?;
+    check_health_count(&values, n_actuators)?;
+    Ok(values)
+}
+
+/// One health per actuator of the fish.
+pub fn check_health_count(values: &[f64], n_actuators: usize) -> Result<(), String> {
+    if values.len() != n_actuators {
+        return Err(format!(
+            "{} values for a fish of {n_actuators} actuators",
+            values.len()
+        ));
+    }
+    Ok(())
+}
+
 /// The number of fish simulations [`analyse`] runs for a fish of `n` actuators, the length of
 /// its progress: `2 n` per sensor type (central differences in each actuator's health); the
 /// placements are then ranked from those without another simulation. Units: simulations.

@@ -11,114 +11,6 @@ use crate::{
     Failure, bad_input, check_out_dir, check_run_files, load_scenario, runtime, to_stdout,
 };
 
-/// `S14,S245` -> [[1, 4], [2, 4, 5]]; `all` -> [] (every placement). Each actuator must be
-/// one of the fish's `n_actuators`.
-pub(crate) fn parse_placements(s: &str, n_actuators: usize) -> Result<Vec<Vec<usize>>, Failure> {
-    if s.trim() == "all" {
-        return Ok(Vec::new());
-    }
-    let placements: Vec<Vec<usize>> = s
-        .split(',')
-        .map(|p| {
-            let p = p.trim();
-            let digits = p.strip_prefix('S').unwrap_or(p);
-            // `S1.2.13`, as a fish of 10 or more actuators labels them (`study::placement_label`).
-            // On such a fish a label without dots is one actuator (the table's `S12` is A12
-            // alone): read digit by digit, `S12` ran A1 and A2, the placement labelled `S1.2`.
-            let dotted = digits.contains('.');
-            let large = n_actuators >= 10;
-            let numbers: Vec<&str> = if dotted || large {
-                digits.split('.').collect()
-            } else {
-                digits.matches(|_| true).collect()
-            };
-            if numbers.is_empty()
-                || numbers
-                    .iter()
-                    .any(|d| d.is_empty() || !d.chars().all(|c| c.is_ascii_digit()))
-            {
-                return Err(bad_input(anyhow::anyhow!(
-                    "--placements: {p:?} is not a placement like S245 (actuator digits) or S1.2.13"
-                )));
-            }
-            let Ok(acts) = numbers
-                .iter()
-                .map(|d| d.parse::<usize>())
-                .collect::<Result<Vec<usize>, _>>()
-            else {
-                return Err(bad_input(anyhow::anyhow!(
-                    "--placements: {p:?} names an actuator beyond any fish"
-                )));
-            };
-            if let Some(a) = acts.iter().find(|&&a| a == 0 || a > n_actuators) {
-                let hint = if large && !dotted && digits.len() > 1 {
-                    " (on a fish of 10 or more actuators the numbers are separated, as the \
-                     table labels them: S1.2.13; run together they are one actuator)"
-                } else {
-                    ""
-                };
-                return Err(bad_input(anyhow::anyhow!(
-                    "--placements: {p:?} names A{a}, not one of this fish's actuators A1..A{n_actuators}{hint}"
-                )));
-            }
-            // One sensor per actuator, as a scenario's `actuators` list is checked: S11 would
-            // count one sensor's information twice.
-            if let Some(a) = acts
-                .iter()
-                .enumerate()
-                .find_map(|(i, a)| acts[..i].contains(a).then_some(a))
-            {
-                return Err(bad_input(anyhow::anyhow!(
-                    "--placements: {p:?} lists A{a} twice (one sensor per actuator)"
-                )));
-            }
-            Ok(acts)
-        })
-        .collect::<Result<_, _>>()?;
-    let sorted: Vec<Vec<usize>> = placements
-        .iter()
-        .map(|p| {
-            let mut q = p.clone();
-            q.sort_unstable();
-            q
-        })
-        .collect();
-    for (j, q) in sorted.iter().enumerate() {
-        if sorted[..j].contains(q) {
-            return Err(bad_input(anyhow::anyhow!(
-                "--placements: {} is given twice",
-                reach_cli::study::placement_label(q, n_actuators)
-            )));
-        }
-    }
-    Ok(placements)
-}
-
-/// `--health 1,0,1,1,1`: one number per actuator (its range is checked by the library, which
-/// names the actuator).
-pub(crate) fn parse_health(s: &str, n_actuators: usize) -> Result<Vec<f64>, Failure> {
-    let values: Vec<f64> = s
-        .split(',')
-        .enumerate()
-        .map(|(i, v)| {
-            v.trim().parse::<f64>().map_err(|_| {
-                bad_input(anyhow::anyhow!(
-                    "--health: value {} ({:?}) is not a number",
-                    i + 1,
-                    v.trim()
-                ))
-            })
-        })
-        .collect::<Result<_, _>>()?;
-    if values.len() != n_actuators {
-        return Err(bad_input(anyhow::anyhow!(
-            "--health: {} values for a fish of {n_actuators} actuators",
-            values.len()
-        )));
-    }
-    Ok(values)
-}
-
 pub(crate) fn observability_cmd(
     config: Option<PathBuf>,
     sensor: Option<PlacementSensor>,
@@ -147,13 +39,15 @@ pub(crate) fn observability_cmd(
     };
     let opts = ObservabilityOptions {
         kinds,
-        placements: parse_placements(placements, sc.n_actuators())?,
+        placements: observability::parse_placements(placements, sc.n_actuators())
+            .map_err(|e| bad_input(anyhow::anyhow!("--placements: {e}")))?,
         duration,
         skip_s,
         delta,
         health: health
-            .map(|h| parse_health(h, sc.n_actuators()))
-            .transpose()?,
+            .map(|h| observability::parse_health(h, sc.n_actuators()))
+            .transpose()
+            .map_err(|e| bad_input(anyhow::anyhow!("--health: {e}")))?,
     };
     let bar = Progress::new(
         "observability",
