@@ -865,6 +865,86 @@ fn a_control_character_in_the_run_name_leaves_the_figures_well_formed() {
     }
 }
 
+/// User text reaches stderr with its control characters escaped, the files keep it as given:
+/// a `run.name` holding an escape sequence was printed as it was and recoloured the terminal
+/// (sweep 13), as did a TOML line quoted in a parse error, a log's column, a stream's bad cell
+/// and a carriage return in a flag's value (which rewrites the line before it).
+#[test]
+fn control_characters_of_user_text_reach_stderr_escaped() {
+    let out = scratch("control-stderr");
+    let has_raw = |bytes: &[u8]| bytes.iter().any(|&b| b == 0x1b || b == b'\r');
+    let sc = out.join("s.toml");
+    std::fs::write(&sc, "[run]\nname = \"a\\u001b[31mRED\"\nduration = 0.2\n").unwrap();
+    let o = reach()
+        .args(["simulate", "--config"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(out.join("o"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!has_raw(&o.stderr), "simulate: {e:?}");
+    assert!(e.contains("a\\u{1b}[31mRED: rating"), "{e}");
+    let summary = std::fs::read_to_string(out.join("o").join("summary.json")).unwrap();
+    let doc: serde_json::Value = serde_json::from_str(&summary).unwrap();
+    assert_eq!(doc["scenario"], "a\u{1b}[31mRED", "the file keeps the name");
+
+    let bad = out.join("bad.toml");
+    std::fs::write(&bad, "[run]\nname = \"x\u{1b}[31m\"\n").unwrap();
+    let o = reach()
+        .args(["simulate", "--config"])
+        .arg(&bad)
+        .arg("--out")
+        .arg(out.join("o2"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !has_raw(&o.stderr) && e.contains("\"x\\u{1b}[31m\""),
+        "toml: {e:?}"
+    );
+    assert!(!out.join("o2").exists(), "no output of a refused scenario");
+
+    let log = out.join("l.csv");
+    std::fs::write(&log, "t,bend_1\u{1b}[31m,x\n0,1,2\n").unwrap();
+    let o = reach().arg("replay").arg(&log).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !has_raw(&o.stderr) && e.contains("`bend_1\\u{1b}[31m`"),
+        "replay: {e:?}"
+    );
+
+    let rows = out.join("rows.csv");
+    let t = [0.0, 1.0 / 12.0, 2.0 / 12.0];
+    let body: String = t.iter().map(|t| format!("{t},0,0,0,1\n")).collect();
+    std::fs::write(&rows, format!("t,bend_1,bend_2,bend_3,p\u{1b}[31m\n{body}")).unwrap();
+    let o = reach()
+        .arg("stream")
+        .stdin(std::fs::File::open(&rows).unwrap())
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!has_raw(&o.stderr), "stream: {e:?}");
+    assert!(
+        e.contains("unknown column(s) p\\u{1b}[31m (--strict"),
+        "stream: {e}"
+    );
+
+    let o = reach()
+        .args(["simulate", "--seed", "1\r2"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !has_raw(&o.stderr) && e.contains("'1\\u{d}2'"),
+        "clap: {e:?}"
+    );
+}
+
 /// The circle Foxglove's Map panel draws around the estimated head is the filter's own: on a
 /// GPS run placed on the globe, `/reach/fix/estimate` carries the posterior covariance of the
 /// head (type 3, known), and the true head lies inside its 95 % ellipse (normalised squared

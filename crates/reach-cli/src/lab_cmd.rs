@@ -11,6 +11,7 @@ use reach_cli::progress::Progress;
 use reach_cli::replay::{self, ReplayError};
 use reach_cli::report::{self, Outputs};
 use reach_cli::scenario::Scenario;
+use reach_cli::terminal::Shown;
 use reach_cli::trial;
 
 use crate::{Failure, LabArgs, bad_input, check_out_dir, runtime};
@@ -56,7 +57,11 @@ pub(crate) fn calibrate(markers: PathBuf, out: Option<PathBuf>) -> Result<(), Fa
         .map_err(|(line, why)| bad_input(anyhow::anyhow!("{file}: line {line}: {why}")))?;
     let m = calibrate::parse_markers(&text, &file).map_err(bad_input)?;
     let cal = calibrate::calibrate(&m, &file).map_err(bad_input)?;
-    eprintln!("{file}: {} frames, theta = C1 x^2 + C2 x + C3", m.t.len());
+    eprintln!(
+        "{}: {} frames, theta = C1 x^2 + C2 x + C3",
+        Shown(&file),
+        m.t.len()
+    );
     eprintln!(
         "{:>6} {:>14} {:>14} {:>14} {:>14} {:>10}",
         "sensor", "C1", "C2", "C3", "resid RMS rad", "R2"
@@ -203,11 +208,11 @@ pub(crate) fn generate_trial(
     write_all_or_none(&files)?;
     eprintln!(
         "{}: {duration} s at {:.3} Hz, stiffness scales {:?} -> {} (truth in {})",
-        sc.name,
+        Shown(&sc.name),
         1.0 / sc.dt,
         g.robot.stiffness,
-        out.display(),
-        truth_path.display()
+        Shown(&out.display().to_string()),
+        Shown(&truth_path.display().to_string())
     );
     Ok(())
 }
@@ -403,13 +408,13 @@ pub(crate) fn replay(
     if !quiet {
         eprintln!(
             "{}: {} rows ({} skipped, {} gap samples) at {:.3} Hz, {:.0}x real time -> {}",
-            log.file,
+            Shown(&log.file),
             log.len(),
             log.skipped.len(),
             rec.counters.map_or(0, |c| c.gap_samples),
             1.0 / r.period,
             rtf,
-            out.display()
+            Shown(&out.display().to_string())
         );
         let truth = log.health.as_ref().and_then(|h| h.last());
         for l in report::final_health_lines(
@@ -523,7 +528,10 @@ pub(crate) fn fit_stiffness(
     bar.finish();
     eprintln!(
         "{}: health {:?}, {} iterations, residual {:.3e}",
-        log.file, health, fit.iterations, fit.residual
+        Shown(&log.file),
+        health,
+        fit.iterations,
+        fit.residual
     );
     for i in 0..fit.scale.len() {
         eprintln!(

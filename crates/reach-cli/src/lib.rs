@@ -25,19 +25,18 @@
 //! | [`report`] | the run outputs (CSV, `summary.json`, MCAP, SVG) |
 //! | [`output`] | atomic files, the MCAP recorder, the SVG plots |
 //! | [`progress`] | the progress bars of the long commands (stderr, terminals only) |
+//! | [`terminal`] | text for stderr: control characters of user text escaped |
 //!
 //! Data flows one way: this crate uses `reach` (and through it `assrsim` and `reach-filter`).
 
 #![forbid(unsafe_code)]
 
-/// `eprintln!` that drops a failed write: std's panics when stderr is a pipe whose reader has
-/// gone (`reach ... 2>&1 | head`), and the exit status was then 101 for every outcome, a bad
-/// input's 2 included.
+/// `eprintln!` through [`terminal::eprint_line`]: a failed write dropped (std's panics on a
+/// pipe whose reader has gone, exit 101) and control characters from user text escaped.
 macro_rules! eprintln {
-    ($($arg:tt)*) => {{
-        use std::io::Write as _;
-        let _ = writeln!(std::io::stderr(), $($arg)*);
-    }};
+    ($($arg:tt)*) => {
+        $crate::terminal::eprint_line(format_args!($($arg)*))
+    };
 }
 
 pub mod calibrate;
@@ -58,6 +57,7 @@ pub mod scenario;
 pub mod sections;
 pub mod stream;
 pub mod study;
+pub mod terminal;
 pub mod trial;
 pub mod tune;
 

@@ -27,14 +27,13 @@ use clap::Parser;
 use reach_cli::report;
 use reach_cli::scenario::{DEFAULT_SCENARIO, Scenario};
 
-/// `eprintln!` that drops a failed write: std's panics when stderr is a pipe whose reader has
-/// gone (`reach ... 2>&1 | head`), and the exit status was then 101 for every outcome, a bad
-/// input's 2 included.
+/// `eprintln!` through `reach_cli::terminal::eprint_line`: a failed write dropped (std's
+/// panics on a pipe whose reader has gone, exit 101 for every outcome) and control characters
+/// from user text (a name, a path, a quoted TOML line) escaped.
 macro_rules! eprintln {
-    ($($arg:tt)*) => {{
-        use std::io::Write as _;
-        let _ = writeln!(std::io::stderr(), $($arg)*);
-    }};
+    ($($arg:tt)*) => {
+        reach_cli::terminal::eprint_line(format_args!($($arg)*))
+    };
 }
 
 mod args;
@@ -121,6 +120,21 @@ pub(crate) fn load_scenario(config: &Option<PathBuf>) -> Result<Scenario, Failur
 fn clap_exit(e: &clap::Error) -> ExitCode {
     use std::io::Write;
     let code = e.exit_code();
+    // A usage error quotes the value given (`--seed $'\e[31m'`), and clap writes it as it is
+    // to a terminal (it strips escape sequences only when stderr is not one). With a control
+    // character in any argument, clap's plain text (its styles and escape sequences stripped)
+    // goes out, the controls left in it escaped.
+    let controls =
+        std::env::args_os().any(|a| reach_cli::terminal::has_controls(&a.to_string_lossy()));
+    if code != 0 && controls {
+        let plain = e.render().to_string();
+        let _ = write!(
+            std::io::stderr(),
+            "{}",
+            reach_cli::terminal::escape_controls(&plain, true)
+        );
+        return ExitCode::from(u8::try_from(code).unwrap_or(2));
+    }
     let written = e.print().and_then(|()| std::io::stdout().flush());
     match written {
         Err(w) if code == 0 => {

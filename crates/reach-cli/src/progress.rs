@@ -47,7 +47,8 @@ impl Progress {
                 ))
                 .expect("valid template"),
             );
-            b.set_message(message.to_string());
+            // A file name in the label ("replaying <file>") is drawn on the terminal too.
+            b.set_message(crate::terminal::escape_controls(message, false).into_owned());
             // Redrawn between updates too, so the elapsed time moves during a slow evaluation.
             b.enable_steady_tick(Duration::from_millis(250));
             b

@@ -7,6 +7,7 @@ use anyhow::Context;
 use reach_cli::progress::Progress;
 use reach_cli::report::{self, Outputs};
 use reach_cli::run::{self, RunOptions};
+use reach_cli::terminal::Shown;
 
 use crate::{
     Failure, bad_input, check_out_dir, check_run_files, distinct_files, load_scenario, runtime,
@@ -90,13 +91,13 @@ pub(crate) fn simulate(
                     .map_or("never".to_string(), |r| format!("{r:.2} s"));
                 eprintln!(
                     "{}: rating {}, rise time {}, RMS {:.4}, consistency {:.0} %, {:.0}x real time -> {}",
-                    sc.name,
+                    Shown(&sc.name),
                     m.rating,
                     rise,
                     m.rms,
                     100.0 * m.consistency_fraction,
                     m.rtf,
-                    out.display()
+                    Shown(&out.display().to_string())
                 );
                 let truth: Vec<f64> = m.actuators.iter().map(|a| a.true_health_final).collect();
                 for l in reach_cli::report::final_health_lines(
@@ -108,11 +109,11 @@ pub(crate) fn simulate(
             }
             None => eprintln!(
                 "{}: simulated {} s ({} sub-steps per step) in {:.3} s -> {}",
-                sc.name,
+                Shown(&sc.name),
                 sc.duration,
                 rec.truth_substeps,
                 rec.wall_time.as_secs_f64(),
-                out.display()
+                Shown(&out.display().to_string())
             ),
         }
     }

@@ -30,7 +30,8 @@ pub(crate) fn stream_cmd(
         .map_err(bad_input)?;
     let mut options = crate::lab_cmd::lab_options(&lab)?;
     let stdout = std::io::stdout().lock();
-    let stderr = std::io::stderr();
+    // A bad row's report quotes its cells, user text bound for a terminal.
+    let stderr = reach_cli::terminal::EscapedLines::new(std::io::stderr());
     let opts = StreamOptions {
         json,
         drop_late,
