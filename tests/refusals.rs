@@ -2078,6 +2078,48 @@ fn a_test_alpha_that_a_double_cannot_tell_from_0_is_refused() {
     }
 }
 
+/// `[divergence] nis_updates` and `biased_updates` count consecutive updates; 2^63 - 1 was
+/// accepted (sweep 13), a criterion that never fires. Above the longest NIS window, a million
+/// updates, each is refused naming the field and how to turn the criterion off; the bound runs.
+#[test]
+fn divergence_counts_no_run_reaches_are_refused() {
+    let dir = scratch("refusals-divergence-counts");
+    for (i, (key, off)) in [
+        ("nis_updates", "divergence.enabled = false"),
+        ("biased_updates", "divergence.biased_updates = 0"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        for n in ["9223372036854775807", "1000001"] {
+            let out = dir.join(format!("o{i}-{n}"));
+            let o = simulate_toml(
+                &dir,
+                &format!("s{i}"),
+                &format!("[divergence]\n{key} = {n}\n"),
+                &out,
+                &["--duration", "0.2"],
+            );
+            let e = status(&o, 2, key);
+            assert!(
+                e.contains(&format!(
+                    "s{i}.toml: field `divergence.{key}`: must be at most 1000000 consecutive updates"
+                )) && e.contains(&format!("got {n}")) && e.contains(off),
+                "{e}"
+            );
+            assert!(!out.exists(), "{key} = {n}");
+        }
+        let o = simulate_toml(
+            &dir,
+            &format!("b{i}"),
+            &format!("[divergence]\n{key} = 1000000\n"),
+            &dir.join(format!("b{i}")),
+            &["--duration", "0.2"],
+        );
+        status(&o, 0, key);
+    }
+}
+
 #[test]
 fn an_out_directory_is_checked_before_the_run_and_leaves_nothing_behind() {
     let dir = scratch("refusals-out-dir");

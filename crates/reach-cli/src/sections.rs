@@ -81,6 +81,10 @@ pub struct DivergenceSection {
 /// is residuals about a thousand standard deviations out.
 pub const MAX_NIS_FACTOR: f64 = 1e6;
 
+/// The largest `[divergence] nis_updates` and `biased_updates`: the longest NIS window
+/// ([`reach::config::MAX_WINDOW`]). Units: updates.
+pub const MAX_DIVERGENCE_UPDATES: usize = reach::config::MAX_WINDOW;
+
 impl DivergenceSection {
     /// Fill in defaults and validate; the error is `(field, message)`.
     pub fn resolve(&self) -> Result<DivergenceSettings, (String, String)> {
@@ -109,6 +113,35 @@ impl DivergenceSection {
                 "divergence.nis_updates".into(),
                 "must be at least 1, got 0".into(),
             ));
+        }
+        // Both counts are consecutive updates: 2^63 - 1 was accepted, a criterion that never
+        // fires, so `enabled = false` (or `biased_updates = 0`) in disguise. The bound is the
+        // longest NIS window (`reach::config::MAX_WINDOW`, a million updates, 2.8 h at 100 Hz):
+        // the test these counts act on cannot look further back, and a filter left diverged
+        // or biased for hours is not being watched. A stream may be longer, but its recoveries
+        // are meant within minutes, as the defaults' 100 and 300 are.
+        for (field, n, off) in [
+            (
+                "divergence.nis_updates",
+                s.nis_updates,
+                "divergence.enabled = false",
+            ),
+            (
+                "divergence.biased_updates",
+                s.biased_updates,
+                "divergence.biased_updates = 0",
+            ),
+        ] {
+            if n > MAX_DIVERGENCE_UPDATES {
+                return Err((
+                    field.into(),
+                    format!(
+                        "must be at most {MAX_DIVERGENCE_UPDATES} consecutive updates (the longest \
+                         NIS window; 2.8 h at 100 Hz), got {n}: a count no run reaches never \
+                         fires (to turn the criterion off, set {off})"
+                    ),
+                ));
+            }
         }
         Ok(s)
     }
