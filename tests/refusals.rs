@@ -501,20 +501,78 @@ fn a_health_event_after_the_runs_end_is_warned_about() {
     }
 }
 
+/// A truth that blows up is an error, not a run of NaN. `[truth] substeps` beyond the explicit
+/// limit at rest blew up at once (1 sub-step: at 0.01 s; 13, one below the paper fish's limit
+/// of 14: at 0.06 s) and is now refused up front naming the field and the count needed;
+/// 14 runs 10 s of the default gait, but a square wave of 100 N·m pushes the moving fish past
+/// it (at 0.41 s, where the default 26 sub-steps run), the runtime failure.
 #[test]
 fn a_truth_that_blows_up_is_an_error_not_a_run_of_nan() {
     let dir = scratch("refusals-blowup");
     let out = dir.join("o");
+    for n in [1, 13] {
+        let o = simulate_toml(
+            &dir,
+            "s",
+            &format!("[run]\nduration = 0.2\n[truth]\nsubsteps = {n}\n"),
+            &out,
+            &[],
+        );
+        let e = status(&o, 2, "truth substeps below the limit");
+        assert!(
+            e.contains(&format!(
+                "s.toml: field `truth.substeps`: {n} sub-steps per 0.01 s"
+            )) && e.contains("stability limit 2 / omega_max = 0.00073785")
+                && e.contains("at least 14 are needed"),
+            "{e}"
+        );
+        assert!(!out.exists());
+    }
+    let square = "[gait]\namplitude = [100.0, 100.0, 100.0, 100.0, 100.0]\n\
+                  waveform = { shape = \"square\", rise_s = 1e-9 }\n";
     let o = simulate_toml(
         &dir,
         "s",
-        "[run]\nduration = 0.2\n[truth]\nsubsteps = 1\n",
+        &format!("[run]\nduration = 1\n[truth]\nsubsteps = 14\n{square}"),
+        &out,
+        &["--truth-only"],
+    );
+    let e = status(&o, 1, "truth substeps 14, square wave");
+    assert!(
+        e.contains("blew up at t = 0.41 s") && e.contains("substeps"),
+        "{e}"
+    );
+    assert!(!out.exists());
+    let o = simulate_toml(
+        &dir,
+        "s",
+        &format!("[run]\nduration = 1\n{square}"),
+        &dir.join("runs"),
+        &["--truth-only"],
+    );
+    status(&o, 0, "square wave at the default sub-steps");
+    // The filter model's limit is checked the same way (sweep 13: 1 and 2 ran with 45 and 25
+    // recoveries in 200 steps, rated poor); 3 is the paper filter model's limit.
+    let o = simulate_toml(
+        &dir,
+        "f",
+        "[run]\nduration = 0.2\n[filter_model]\nsubsteps = 2\n",
         &out,
         &[],
     );
-    let e = status(&o, 1, "truth substeps 1");
-    assert!(e.contains("blew up") && e.contains("substeps"), "{e}");
-    assert!(!out.exists());
+    let e = status(&o, 2, "filter_model substeps 2");
+    assert!(
+        e.contains("field `filter_model.substeps`: 2 sub-steps") && e.contains("at least 3"),
+        "{e}"
+    );
+    let o = simulate_toml(
+        &dir,
+        "f",
+        "[run]\nduration = 0.2\n[filter_model]\nsubsteps = 3\n",
+        &dir.join("runs"),
+        &[],
+    );
+    status(&o, 0, "filter_model substeps 3");
     // An amplitude of 1e300 blew up the same way; it is now refused before the run.
     let o = simulate_toml(
         &dir,

@@ -1035,6 +1035,18 @@ impl Model {
         omega_max_dense(&self.scaled_rest_stiffness())
     }
 
+    /// A value never above [`Model::omega_max_exact`] and as close as is cheap: the model's
+    /// own omega_max where that is exact (the dense eigen-solve, up to
+    /// [`OMEGA_MAX_DENSE_DOF`]), else the best Rayleigh quotient of power iterations (each
+    /// bounds lambda_max from below). A sub-step beyond `2 / omega_max_at_least()` is past
+    /// the explicit limit for certain. Units: rad/s.
+    pub fn omega_max_at_least(&self) -> f64 {
+        if self.n_dof() <= OMEGA_MAX_DENSE_DOF {
+            return self.omega_max;
+        }
+        omega_max_rayleigh(&self.scaled_rest_stiffness(), 100)
+    }
+
     /// Gershgorin's upper bound on [`Model::omega_max_exact`] (never below it). Units: rad/s.
     pub fn omega_max_gershgorin(&self) -> f64 {
         omega_max_gershgorin(&self.scaled_rest_stiffness())
@@ -1103,6 +1115,33 @@ fn omega_max_dense(a: &faer::Mat<f64>) -> f64 {
             .sqrt(),
         Err(_) => f64::NAN,
     }
+}
+
+/// `sqrt` of the largest Rayleigh quotient `x' a x / x' x` over `iterations` power iterations
+/// of the symmetric `a`, from the vector of alternating signs (the stiffest modes of a beam
+/// alternate node to node). A Rayleigh quotient never exceeds lambda_max. Units: rad/s.
+fn omega_max_rayleigh(a: &faer::Mat<f64>, iterations: usize) -> f64 {
+    let n = a.nrows();
+    let mut x: Vec<f64> = (0..n)
+        .map(|i| if i % 2 == 0 { 1.0 } else { -1.0 })
+        .collect();
+    let mut best = 0.0f64;
+    for _ in 0..iterations {
+        let ax: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|j| a[(i, j)] * x[j]).sum())
+            .collect();
+        let xx: f64 = x.iter().map(|v| v * v).sum();
+        let q = x.iter().zip(&ax).map(|(u, v)| u * v).sum::<f64>() / xx;
+        if q.is_finite() {
+            best = best.max(q);
+        }
+        let norm = ax.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if !(norm.is_finite() && norm > 0.0) {
+            break;
+        }
+        x = ax.into_iter().map(|v| v / norm).collect();
+    }
+    best.sqrt()
 }
 
 /// Gershgorin's bound `lambda_max <= max_i sum_j |a_ij|`, safe for any real symmetric `a`.

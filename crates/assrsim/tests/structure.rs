@@ -471,4 +471,15 @@ fn substep_omega_max_is_exact_or_a_safe_bound() {
     assert_eq!(m.omega_max(), m.omega_max_gershgorin());
     assert!(m.omega_max() >= exact * (1.0 - 1e-12));
     assert!(m.omega_max() <= 1.25 * exact);
+    // What a pinned `substeps` is checked against must never exceed the exact value (a stable
+    // count refused), and close enough below it to catch a count well past the limit.
+    let below = m.omega_max_at_least();
+    println!(
+        "41 el/segment: omega_max at least {below:.1} rad/s (x{:.4})",
+        below / exact
+    );
+    assert!(below <= exact * (1.0 + 1e-12), "{below} > {exact}");
+    assert!(below >= 0.5 * exact, "{below} vs {exact}");
+    let small = Model::new(&FishDesign::preset("paper-sim-5").unwrap()).unwrap();
+    assert_eq!(small.omega_max_at_least(), small.omega_max_exact());
 }

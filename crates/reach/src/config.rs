@@ -295,6 +295,43 @@ pub const MAX_SUBSTEPS: usize = 100_000;
 /// million per 0.01 s at 500), so a finer truth is refused before it is built. Units: elements.
 pub const MAX_TRUTH_ELEMENTS: usize = 1_000;
 
+/// The error for a `substeps` that pins the explicit sub-step `dt / substeps` beyond the
+/// stability limit `2 / omega_max` of `model` at rest, where it blows up for certain: the
+/// limit without damping, which damping only lowers, from an omega_max never above the exact
+/// one ([`assrsim::Model::omega_max_at_least`]), so no count that steps is refused. The paper
+/// fish's truth (dt 0.01 s) blew up at 13 sub-steps and ran 10 s at 14, which is what the
+/// limit gives; its default (safety 0.6, the damped limit) takes 26. Without this check the
+/// truth failed once its state was no longer finite and a filter model ran with a recovery
+/// every few steps (`[filter_model] substeps = 1`: 45 in 200 steps).
+pub fn check_pinned_substeps(
+    model: &assrsim::Model,
+    dt: f64,
+    substeps: usize,
+    field: &str,
+) -> Result<(), ConfigError> {
+    let omega = model.omega_max_at_least();
+    let limit = 2.0 / omega;
+    let h = dt / substeps as f64;
+    if !(omega.is_finite() && omega > 0.0) || h <= limit {
+        return Ok(());
+    }
+    let need = (dt / limit).ceil();
+    Err(ConfigError {
+        field: format!("{field}.substeps"),
+        message: format!(
+            "{substeps} sub-steps per {} s step make the explicit sub-step {} s, beyond the \
+             model's stability limit 2 / omega_max = {} s (omega_max {} rad/s at rest): the \
+             integration blows up; at least {} are needed (left out, substeps follows \
+             {field}.safety below the limit)",
+            Num(dt),
+            Num(h),
+            Num(limit),
+            Num(omega),
+            Num(need)
+        ),
+    })
+}
+
 /// The explicit sub-steps `model` needs per `dt` at its stability limit, or the error to report
 /// for `field` when it needs more than [`MAX_SUBSTEPS`].
 pub fn check_substeps(model: &assrsim::Model, dt: f64, field: &str) -> Result<usize, ConfigError> {
@@ -703,9 +740,21 @@ impl EstimatorConfig {
                     message: e.to_string(),
                 }
             })?;
-        if self.substeps.is_none() {
+        match self.substeps {
             // Every integrator keeps the explicit stepper (the implicit one falls back to it).
-            check_substeps(&model, self.filter_dt(), "filter_model")?;
+            None => {
+                check_substeps(&model, self.filter_dt(), "filter_model")?;
+            }
+            Some(n) => {
+                check_pinned_substeps(&model, self.filter_dt(), n, "filter_model")?;
+                // The scales stiffen the model the estimator steps, and with it its limit.
+                if let Some(s) = &self.stiffness_scale {
+                    let scaled = crate::stiffness::scale_stiffness(&self.design, s)?;
+                    if let Ok(m) = assrsim::Model::with_options(&scaled, self.model_options) {
+                        check_pinned_substeps(&m, self.filter_dt(), n, "filter_model")?;
+                    }
+                }
+            }
         }
         // The scales move the stability limit: `scale = [1e300, 1, 1]` passed the check of the
         // nominal model above and panicked when the estimator built its stepper.

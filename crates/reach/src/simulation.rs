@@ -9,7 +9,7 @@ use assrsim::{
 };
 
 use crate::alarm::{AlarmEvent, AlarmSummary};
-use crate::config::{EstimatorConfig, MAX_TRUTH_ELEMENTS, check_substeps};
+use crate::config::{EstimatorConfig, MAX_TRUTH_ELEMENTS, check_pinned_substeps, check_substeps};
 use crate::error::ConfigError;
 use crate::error::EstimatorError;
 use crate::estimator::{Counters, Estimator};
@@ -59,8 +59,11 @@ impl SimulationConfig {
                 field: "truth".into(),
                 message: e.to_string(),
             })?;
-        if self.substeps.is_none() {
-            check_substeps(&model, self.dt, "truth")?;
+        match self.substeps {
+            None => {
+                check_substeps(&model, self.dt, "truth")?;
+            }
+            Some(n) => check_pinned_substeps(&model, self.dt, n, "truth")?,
         }
         Ok(())
     }
@@ -82,10 +85,13 @@ pub enum SimulationError {
     #[error("setting up the truth's integrator: {0}")]
     TruthStep(#[source] assrsim::StepError),
     /// The truth's state stopped being finite (the body blew up): a gait or fish far outside
-    /// what the model can integrate, or a fixed `[truth] substeps` beyond the stability limit.
-    /// Before this check such a run went on and wrote an all-NaN truth.
+    /// what the model can integrate, or a fixed `[truth] substeps` at the stability limit at
+    /// rest (one beyond it is refused up front), which a moving fish may pass. Before this
+    /// check such a run went on and wrote an all-NaN truth. The time prints short: the step's
+    /// end as summed was `0.41000000000000003`.
     #[error(
-        "the truth simulation blew up at t = {t_s} s (its state is no longer finite): check the gait's amplitudes, the fish's properties and [truth] substeps"
+        "the truth simulation blew up at t = {} s (its state is no longer finite): check the gait's amplitudes, the fish's properties and [truth] substeps",
+        crate::error::Num(*t_s)
     )]
     TruthDiverged {
         /// End of the step whose state was not finite. Units: s.
