@@ -2207,6 +2207,72 @@ fn an_out_directory_is_checked_before_the_run_and_leaves_nothing_behind() {
     );
 }
 
+/// A directory that exists but takes no file: a mode-0555 directory, or (as root, who writes
+/// through permission bits) `/sys`, which refuses a new file to anyone.
+#[cfg(unix)]
+fn unwritable_dir(dir: &Path) -> std::path::PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let ro = dir.join("read-only");
+    std::fs::create_dir_all(&ro).unwrap();
+    std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o555)).unwrap();
+    if std::fs::write(ro.join("probe"), "x").is_err() {
+        return ro;
+    }
+    let sys = Path::new("/sys");
+    assert!(
+        std::fs::write(sys.join("reach-probe"), "x").is_err(),
+        "no directory here refuses a new file"
+    );
+    sys.to_path_buf()
+}
+
+/// An existing `--out` directory, or an output file's directory, that takes no file was found
+/// only when the outputs were written, after the work: `fit-stiffness --out /sys/s.toml`
+/// failed after its 12 s fit, `simulate --out /sys` after the run. Each is now the runtime
+/// failure it was (exit 1, the system's reason) before any work, and leaves nothing there.
+#[cfg(unix)]
+#[test]
+fn an_output_directory_that_takes_no_file_is_found_before_the_work() {
+    let dir = scratch("refusals-unwritable");
+    let ro = unwritable_dir(&dir);
+    let before: Vec<_> = std::fs::read_dir(&ro)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    let o = simulate_toml(&dir, "s", "[run]\nduration = 0.2\n", &ro, &[]);
+    let e = status(&o, 1, "simulate into an unwritable directory");
+    assert!(
+        e.contains(&format!(
+            "--out {}: cannot write into the directory (checked before the run)",
+            ro.display()
+        )),
+        "{e}"
+    );
+    let out = ro.join("s.toml");
+    let o = fit_calibrated(&trials().join("T1.csv"), Some(&out), &["--delay-s", "0.1"]);
+    let e = status(&o, 1, "fit-stiffness into an unwritable directory");
+    assert!(
+        e.contains(&format!(
+            "--out {}: cannot write into {}",
+            out.display(),
+            ro.display()
+        )),
+        "{e}"
+    );
+    let o = reach()
+        .args(["tune", "--iterations", "1", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = status(&o, 1, "tune into an unwritable directory");
+    assert!(e.contains("cannot write into"), "{e}");
+    let after: Vec<_> = std::fs::read_dir(&ro)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(before, after, "nothing left in {}", ro.display());
+}
+
 // The third sweep (2026-12-24): outputs that replaced what their path named, a calibration
 // ignored while summary.json named it, curves and figures that meant nothing.
 

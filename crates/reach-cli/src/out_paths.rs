@@ -17,7 +17,12 @@ pub(crate) fn check_out_dir(out: &std::path::Path) -> Result<(), Failure> {
             "--out {}: exists and is not a directory (give a directory, or a new name)",
             out.display()
         ))),
-        Ok(_) => Ok(()),
+        Ok(_) => writable(out).map_err(|e| {
+            runtime(anyhow::Error::new(e).context(format!(
+                "--out {}: cannot write into the directory (checked before the run)",
+                out.display()
+            )))
+        }),
         Err(_) => {
             // Deepest first, so that they can be removed in this order.
             let missing: Vec<&std::path::Path> = out
@@ -139,9 +144,16 @@ pub(crate) fn check_out_file(option: &str, path: Option<&std::path::Path>) -> Re
             )));
         }
     }
+    let cannot_write = |d: &std::path::Path, e: std::io::Error| {
+        runtime(anyhow::Error::new(e).context(format!(
+            "{option} {}: cannot write into {}",
+            path.display(),
+            d.display()
+        )))
+    };
     match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => match std::fs::metadata(d) {
-            Ok(m) if m.is_dir() => Ok(()),
+            Ok(m) if m.is_dir() => writable(d).map_err(|e| cannot_write(d, e)),
             Ok(_) => Err(bad_input(anyhow::anyhow!(
                 "{option} {}: {} is not a directory",
                 path.display(),
@@ -154,12 +166,29 @@ pub(crate) fn check_out_file(option: &str, path: Option<&std::path::Path>) -> Re
                 path.display(),
                 d.display()
             ))),
-            Err(e) => Err(runtime(anyhow::Error::new(e).context(format!(
-                "{option} {}: cannot write into {}",
-                path.display(),
-                d.display()
-            )))),
+            Err(e) => Err(cannot_write(d, e)),
         },
-        _ => Ok(()),
+        _ => {
+            let here = std::path::Path::new(".");
+            writable(here).map_err(|e| cannot_write(here, e))
+        }
     }
+}
+
+/// Whether a file can be made in the existing directory `dir`, by making one and removing it:
+/// the outputs are written there under temporary names (output/atomic.rs). A directory that
+/// exists but takes no file (`/sys`, a read-only mount, no permission) failed only at the
+/// end: `fit-stiffness --out /sys/s.toml` after its 12 s fit, `simulate --out /sys` after
+/// the whole run. Permission bits alone do not tell it (root writes through them, a
+/// read-only mount refuses root too).
+fn writable(dir: &std::path::Path) -> std::io::Result<()> {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    let probe = dir.join(format!(".reach-probe-{}-{nanos}", std::process::id()));
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)?;
+    std::fs::remove_file(&probe)
 }
