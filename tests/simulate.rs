@@ -945,6 +945,90 @@ fn control_characters_of_user_text_reach_stderr_escaped() {
     );
 }
 
+/// A command ended by SIGTERM or SIGINT while writing its outputs left their hidden
+/// temporaries in --out (`simulate --duration 60`: six `.NAME.tmp-PID-N` files, 6 MB, which
+/// no later run removes). Killed as soon as its first temporary appears, `simulate` and then
+/// `replay` of that run's log now end by the signal with no temporary left, and with either no
+/// output or the whole set (a set being renamed is finished first).
+#[cfg(unix)]
+#[test]
+fn a_signal_while_the_outputs_are_written_leaves_no_temporary() {
+    use std::os::unix::process::ExitStatusExt;
+    let out = scratch("signal-temporaries");
+    let entries = |d: &Path| -> Vec<String> {
+        std::fs::read_dir(d)
+            .map(|r| {
+                r.map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    let full = out.join("full");
+    let o = reach()
+        .args(["simulate", "--quiet", "--duration", "60", "--out"])
+        .arg(&full)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut whole = entries(&full);
+    whole.sort();
+    let log = full.join("measurements.csv");
+    for (signal, name, args) in [
+        (
+            "-TERM",
+            "simulate",
+            vec!["simulate", "--quiet", "--duration", "60"],
+        ),
+        (
+            "-INT",
+            "replay",
+            vec!["replay", log.to_str().unwrap(), "--quiet"],
+        ),
+    ] {
+        let dir = out.join(name);
+        let mut child = reach()
+            .args(&args)
+            .arg("--out")
+            .arg(&dir)
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        let t0 = std::time::Instant::now();
+        while !entries(&dir).iter().any(|n| n.contains(".tmp-")) {
+            assert!(
+                child.try_wait().unwrap().is_none(),
+                "{name} ended before its outputs were seen"
+            );
+            assert!(
+                t0.elapsed().as_secs() < 300,
+                "{name}: no temporary in 300 s"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        let k = std::process::Command::new("kill")
+            .arg(signal)
+            .arg(child.id().to_string())
+            .status()
+            .unwrap();
+        assert!(k.success());
+        let status = child.wait().unwrap();
+        let number = if signal == "-TERM" { 15 } else { 2 };
+        assert_eq!(status.signal(), Some(number), "{name}: {status:?}");
+        let mut left = entries(&dir);
+        left.sort();
+        assert!(
+            left.iter().all(|n| !n.starts_with('.')),
+            "{name}: temporaries left: {left:?}"
+        );
+        if name == "simulate" {
+            assert!(
+                left.is_empty() || left == whole,
+                "{name}: a part of the set: {left:?}"
+            );
+        }
+    }
+}
+
 /// The circle Foxglove's Map panel draws around the estimated head is the filter's own: on a
 /// GPS run placed on the globe, `/reach/fix/estimate` carries the posterior covariance of the
 /// head (type 3, known), and the true head lies inside its 95 % ellipse (normalised squared

@@ -150,7 +150,27 @@ fn clap_exit(e: &clap::Error) -> ExitCode {
     }
 }
 
+/// On SIGINT, SIGTERM or SIGHUP, the outputs being written are discarded before the process
+/// ends by the signal as it did before: an interrupted `simulate` or `replay` left its hidden
+/// temporaries in --out. A set of outputs being renamed into place is finished first.
+#[cfg(unix)]
+fn discard_temporaries_on_signal() {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
+        return;
+    };
+    std::thread::spawn(move || {
+        if let Some(signal) = signals.forever().next() {
+            let _publishing = reach_cli::output::atomic::discard_temporaries();
+            let _ = signal_hook::low_level::emulate_default_handler(signal);
+            std::process::exit(128 + signal);
+        }
+    });
+}
+
 fn main() -> ExitCode {
+    #[cfg(unix)]
+    discard_temporaries_on_signal();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => return clap_exit(&e),

@@ -14,11 +14,44 @@ use std::fs::{self, File, OpenOptions};
 use std::io::{self, BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Mutex, MutexGuard, PoisonError};
 
 use super::OutputError;
 
 /// Distinguishes temporary files created by one process for the same final name.
 static COUNTER: AtomicU64 = AtomicU64::new(0);
+
+/// The temporaries this process has on disk, for [`discard_temporaries`] when a signal ends
+/// it: SIGTERM while `simulate` wrote its outputs left six `.NAME.tmp-PID-N` files (6 MB) in
+/// `--out`, which no later run removes.
+static LIVE: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// Held while a [`FileSet`] is renamed into place, so that a signal waits for the set to be
+/// published whole (or put back) instead of ending the process with half of it renamed.
+static PUBLISHING: Mutex<()> = Mutex::new(());
+
+fn live() -> MutexGuard<'static, Vec<PathBuf>> {
+    LIVE.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+fn track(temp: &Path) {
+    live().push(temp.to_path_buf());
+}
+
+fn untrack(temp: &Path) {
+    live().retain(|p| p != temp);
+}
+
+/// Removes every temporary this process has on disk and returns with publishing held (a set
+/// being renamed finishes first; none starts after), for a signal handler that then ends the
+/// process: the outputs already published stay, the rest leave nothing behind.
+pub fn discard_temporaries() -> MutexGuard<'static, ()> {
+    let held = PUBLISHING.lock().unwrap_or_else(PoisonError::into_inner);
+    for p in live().drain(..) {
+        let _ = fs::remove_file(p);
+    }
+    held
+}
 
 /// A hidden sibling of `path` (`.NAME.KIND-PID-N`), unique in this process.
 fn sibling(path: &Path, kind: &str) -> Option<PathBuf> {
@@ -85,6 +118,7 @@ impl AtomicFile {
             .create_new(true)
             .open(&temp_path)
             .map_err(io_err)?;
+        track(&temp_path);
         Ok(Self {
             final_path,
             temp_path,
@@ -129,6 +163,7 @@ impl AtomicFile {
             return Ok(());
         }
         fs::rename(&self.temp_path, &self.final_path).map_err(io_err)?;
+        untrack(&self.temp_path);
         // The rename is durable only once the directory is synced; not every platform can open a
         // directory, so this step is best effort.
         let dir = match self.final_path.parent() {
@@ -197,6 +232,7 @@ impl Drop for AtomicFile {
         // say): the temporary must not outlive the error. A successful commit cleared the path.
         if !self.temp_path.as_os_str().is_empty() {
             let _ = fs::remove_file(&self.temp_path);
+            untrack(&self.temp_path);
         }
     }
 }
@@ -278,13 +314,15 @@ impl Drop for FileSet {
         }
         if let Some(p) = OPEN_SET.with(|set| set.borrow_mut().take()) {
             for (temp, _) in p.staged {
-                let _ = fs::remove_file(temp);
+                let _ = fs::remove_file(&temp);
+                untrack(&temp);
             }
         }
     }
 }
 
 fn publish(p: Pending) -> Result<(), OutputError> {
+    let _publishing = PUBLISHING.lock().unwrap_or_else(PoisonError::into_inner);
     let io_err = |path: &Path, source| OutputError::Io {
         path: path.to_path_buf(),
         source,
@@ -317,6 +355,7 @@ fn publish(p: Pending) -> Result<(), OutputError> {
         }
         for (temp, path) in &p.staged {
             fs::rename(temp, path).map_err(|e| io_err(path, e))?;
+            untrack(temp);
             renamed += 1;
             published.push(path.clone());
         }
@@ -352,6 +391,7 @@ fn publish(p: Pending) -> Result<(), OutputError> {
             }
             for (temp, _) in &p.staged[renamed..] {
                 let _ = fs::remove_file(temp);
+                untrack(temp);
             }
             Err(e)
         }
