@@ -1029,6 +1029,59 @@ fn a_signal_while_the_outputs_are_written_leaves_no_temporary() {
     }
 }
 
+/// A duration between two steps ran the nearest whole number of steps without a word:
+/// `--duration 0.015` at the default dt 0.01 s wrote rows to t = 0.02 s, 1.005 stopped at 1 s.
+/// It is said on stderr (with --quiet too: it changes what the run covers); a whole number of
+/// steps, as 1/12 s written to 13 digits is, gets no warning.
+#[test]
+fn a_duration_between_steps_is_warned_about_with_the_steps_run() {
+    let out = scratch("duration-steps");
+    for (d, warned, last) in [
+        (
+            "0.015",
+            Some(
+                "1.5 steps of run.dt = 0.01 s, not a whole number: the run takes 2 steps, to t = 0.02 s",
+            ),
+            "0.02",
+        ),
+        ("1.005", Some("the run takes 100 steps, to t = 1 s"), "1"),
+        ("0.02", None, "0.02"),
+    ] {
+        let dir = out.join(d);
+        let o = reach()
+            .args(["simulate", "--quiet", "--duration", d, "--out"])
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let e = String::from_utf8_lossy(&o.stderr);
+        match warned {
+            Some(w) => assert!(
+                e.contains(&format!(
+                    "warning: <embedded default>: run.duration {d} s is "
+                )) && e.contains(w),
+                "{d}: {e}"
+            ),
+            None => assert!(!e.contains("not a whole number"), "{d}: {e}"),
+        }
+        let text = std::fs::read_to_string(dir.join("estimate.csv")).unwrap();
+        let t = text.lines().last().unwrap().split(',').next().unwrap();
+        assert_eq!(t, last, "{d}");
+    }
+    let sc = out.join("ucsd3.toml");
+    std::fs::write(&sc, reach_cli::lab::UCSD3_SCENARIO).unwrap();
+    let o = reach()
+        .args(["simulate", "--quiet", "--duration", "4", "--config"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(out.join("u"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!e.contains("not a whole number"), "ucsd-3: {e}");
+}
+
 /// The circle Foxglove's Map panel draws around the estimated head is the filter's own: on a
 /// GPS run placed on the globe, `/reach/fix/estimate` carries the posterior covariance of the
 /// head (type 3, known), and the true head lies inside its 95 % ellipse (normalised squared

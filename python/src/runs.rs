@@ -177,7 +177,11 @@ pub fn simulate(
         warn_imu_resolution(py, &sc)?;
     }
     let warnings = py.import("warnings")?;
-    for w in sc.late_health_warnings() {
+    for w in sc
+        .late_health_warnings()
+        .into_iter()
+        .chain(sc.duration_steps_warning())
+    {
         warnings.call_method1("warn", (w,))?;
     }
     let rec = py

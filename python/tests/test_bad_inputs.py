@@ -712,6 +712,18 @@ def test_simulate_warns_as_the_cli_of_events_that_never_happen_and_sensors_never
         reach.simulate({"run": {"duration": 0.2}, "health": []})
 
 
+def test_simulate_warns_as_the_cli_of_a_duration_between_steps():
+    """A `run.duration` of 0.015 s at dt 0.01 s ran 2 steps, to 0.02 s, without a word; it is
+    warned about as `reach simulate` warns (tests/simulate.rs), and a whole number of steps is
+    not."""
+    with pytest.warns(UserWarning, match=r"run.duration 0.015 s is 1.5 steps of run.dt = 0.01 s, not a whole number: the run takes 2 steps, to t = 0.02 s"):
+        run = reach.simulate({"run": {"duration": 0.015}, "health": []})
+    assert run.estimate["t"][-1] == pytest.approx(0.02)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        reach.simulate({"run": {"duration": 0.02}, "health": []})
+
+
 def test_replay_warns_as_the_cli_of_a_log_starting_far_past_the_gaits_start(tmp_path):
     """`reach replay` warns of a log whose first sample lies more than 10 s after the gait's
     t = 0 (Estimator.push too); reach.replay ran it silently."""

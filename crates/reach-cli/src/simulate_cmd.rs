@@ -49,6 +49,9 @@ pub(crate) fn simulate(
     for w in sc.late_health_warnings() {
         eprintln!("{w}");
     }
+    if let Some(w) = sc.duration_steps_warning() {
+        eprintln!("{w}");
+    }
     let bar = Progress::new(
         if truth_only {
             "simulating"

@@ -1133,6 +1133,28 @@ impl Scenario {
     pub fn n_steps(&self) -> usize {
         (self.duration / self.dt).round() as usize
     }
+
+    /// The warning for a `run.duration` (or `--duration`) that is not a whole number of steps
+    /// of `run.dt`: the run has [`Scenario::n_steps`] steps, the nearest count, and so ends
+    /// before or after the time asked for. `--duration 0.015` at dt 0.01 ran to 0.02 s, and
+    /// 1.005 stopped at 1 s, without a word, while `summary.json` recorded the time asked for
+    /// as `duration_s`. A millionth of a step is rounding (1/12 s written to 13 digits).
+    pub fn duration_steps_warning(&self) -> Option<String> {
+        let steps = self.duration / self.dt;
+        let whole = steps.round();
+        ((steps - whole).abs() > 1e-6 * whole.max(1.0)).then(|| {
+            format!(
+                "warning: {}: run.duration {} s is {} steps of run.dt = {} s, not a whole \
+                 number: the run takes {} steps, to t = {} s",
+                self.source,
+                Num(self.duration),
+                Num(steps),
+                Num(self.dt),
+                self.n_steps(),
+                Num(self.n_steps() as f64 * self.dt)
+            )
+        })
+    }
 }
 
 /// How the body of `log` (the robot a log was recorded on, `log_label` such as "the recorded
