@@ -2273,6 +2273,37 @@ fn an_output_directory_that_takes_no_file_is_found_before_the_work() {
     assert_eq!(before, after, "nothing left in {}", ro.display());
 }
 
+/// An `--out` that is a symbolic link to nothing (or a loop of links) was "cannot create the
+/// directory (checked before the run): File exists (os error 17)", exit 1, naming neither the
+/// link nor its target. It is bad input naming both, exit 2; a link to a directory is written
+/// through.
+#[cfg(unix)]
+#[test]
+fn an_out_link_to_nothing_is_refused_naming_its_target() {
+    let dir = scratch("refusals-out-dangling");
+    let dangling = dir.join("dangling");
+    std::os::unix::fs::symlink(dir.join("missing"), &dangling).unwrap();
+    let looped = dir.join("loop");
+    std::os::unix::fs::symlink(&looped, &looped).unwrap();
+    for link in [&dangling, &looped] {
+        let o = simulate_toml(&dir, "s", "[run]\nduration = 0.2\n", link, &[]);
+        let e = status(&o, 2, "a link to nothing");
+        assert!(
+            e.contains(&format!("--out {}: is a symbolic link to ", link.display()))
+                && e.contains("which does not exist or is a loop"),
+            "{e}"
+        );
+    }
+    assert!(!dir.join("missing").exists());
+    let real = dir.join("real");
+    std::fs::create_dir(&real).unwrap();
+    let to_dir = dir.join("to-dir");
+    std::os::unix::fs::symlink(&real, &to_dir).unwrap();
+    let o = simulate_toml(&dir, "s", "[run]\nduration = 0.2\n", &to_dir, &[]);
+    status(&o, 0, "a link to a directory");
+    assert!(real.join("estimate.csv").exists());
+}
+
 // The third sweep (2026-12-24): outputs that replaced what their path named, a calibration
 // ignored while summary.json named it, curves and figures that meant nothing.
 

@@ -23,6 +23,16 @@ pub(crate) fn check_out_dir(out: &std::path::Path) -> Result<(), Failure> {
                 out.display()
             )))
         }),
+        // A symbolic link whose target is missing (or a loop of links) was "cannot create the
+        // directory ... File exists (os error 17)", exit 1: the path exists, as a link.
+        Err(_) if std::fs::symlink_metadata(out).is_ok_and(|m| m.file_type().is_symlink()) => {
+            Err(bad_input(anyhow::anyhow!(
+                "--out {}: is a symbolic link to {}, which does not exist or is a loop of \
+                 links (create its target, or give another --out)",
+                out.display(),
+                std::fs::read_link(out).map_or("?".into(), |t| t.display().to_string())
+            )))
+        }
         Err(_) => {
             // Deepest first, so that they can be removed in this order.
             let missing: Vec<&std::path::Path> = out
