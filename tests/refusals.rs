@@ -2380,6 +2380,31 @@ fn an_output_on_a_fifo_is_refused_and_one_on_a_link_is_written_through() {
         names(&dir),
         ["calibration-v2.toml", "calibration.toml", "fifo"]
     );
+
+    // A link made ahead of its file (and a link to that link) creates the file through them,
+    // as `>` does; the output replaced the first link by a regular file, the target absent.
+    let ahead = dir.join("next.toml");
+    std::os::unix::fs::symlink("via.toml", &ahead).unwrap();
+    std::os::unix::fs::symlink("calibration-v3.toml", dir.join("via.toml")).unwrap();
+    let o = reach()
+        .arg("calibrate")
+        .arg(&markers)
+        .arg("--out")
+        .arg(&ahead)
+        .output()
+        .unwrap();
+    status(&o, 0, "calibrate --out LINK-TO-NOTHING-YET");
+    assert!(
+        std::fs::symlink_metadata(&ahead)
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
+    assert!(
+        std::fs::read_to_string(dir.join("calibration-v3.toml"))
+            .unwrap()
+            .contains("[[sensor]]")
+    );
 }
 
 /// `--calibration` maps raw_i outputs; a log of bend_i angles, a table of measurement columns

@@ -98,9 +98,7 @@ impl AtomicFile {
         // Through a symbolic link to the file it names, as a shell's `>` writes: renamed onto
         // the link itself, the output replaced the link and left its target as it was.
         let final_path = match fs::symlink_metadata(given) {
-            Ok(m) if m.file_type().is_symlink() => {
-                fs::canonicalize(given).unwrap_or_else(|_| given.to_path_buf())
-            }
+            Ok(m) if m.file_type().is_symlink() => link_target(given),
             _ => given.to_path_buf(),
         };
         let io_err = |source| OutputError::Io {
@@ -235,6 +233,42 @@ impl Drop for AtomicFile {
             untrack(&self.temp_path);
         }
     }
+}
+
+/// The file a symbolic link names, to be written through it: canonical where it exists; where
+/// it does not yet (a link made ahead of the file), the target followed link by link and
+/// joined to its canonical directory, as a shell's `>` creates it. Renamed onto the link
+/// itself, `calibrate --out LINK` replaced a link to a missing file by a regular file and left
+/// the target absent. A chain that ends nowhere (a loop, a missing directory) is left as given.
+fn link_target(link: &Path) -> PathBuf {
+    if let Ok(c) = fs::canonicalize(link) {
+        return c;
+    }
+    let mut at = link.to_path_buf();
+    // Linux's own bound on links followed in one lookup.
+    for _ in 0..40 {
+        match fs::symlink_metadata(&at) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let Ok(next) = fs::read_link(&at) else { break };
+                at = match at.parent() {
+                    Some(d) if next.is_relative() => d.join(next),
+                    _ => next,
+                };
+            }
+            Ok(_) => break,
+            Err(_) => {
+                let dir = match at.parent() {
+                    Some(d) if !d.as_os_str().is_empty() => d,
+                    _ => Path::new("."),
+                };
+                if let (Ok(d), Some(name)) = (fs::canonicalize(dir), at.file_name()) {
+                    return d.join(name);
+                }
+                break;
+            }
+        }
+    }
+    link.to_path_buf()
 }
 
 /// Writes `bytes` to `path` atomically (temporary sibling, fsync, rename).
