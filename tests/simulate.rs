@@ -1080,6 +1080,44 @@ fn a_duration_between_steps_is_warned_about_with_the_steps_run() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(!e.contains("not a whole number"), "ucsd-3: {e}");
+    // The run's end for the health events is the last step's: an event at 0.016 s of a 0.015 s
+    // run (2 steps, to 0.02 s) happens at its last step, and was said never to.
+    for (time, never) in [("0.016", false), ("0.021", true)] {
+        let sc = out.join(format!("late-{time}.toml"));
+        std::fs::write(
+            &sc,
+            format!("[[health]]\nactuator = 1\ntime = {time}\nvalue = 0.0\n"),
+        )
+        .unwrap();
+        let dir = out.join(format!("late-{time}"));
+        let o = reach()
+            .args(["simulate", "--quiet", "--duration", "0.015", "--config"])
+            .arg(&sc)
+            .arg("--out")
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(
+            e.contains(&format!(
+                "(A1 at t = {time} s) is at or after the run's end (0.02 s)"
+            )),
+            never,
+            "{time}: {e}"
+        );
+        assert_eq!(e.contains("never happens"), never, "{time}: {e}");
+        let truth = std::fs::read_to_string(dir.join("truth.csv")).unwrap();
+        let header: Vec<&str> = truth.lines().next().unwrap().split(',').collect();
+        let h1 = header.iter().position(|c| *c == "health_1").unwrap();
+        let last: Vec<&str> = truth.lines().last().unwrap().split(',').collect();
+        assert_eq!(
+            last[h1] == "0",
+            !never,
+            "{time}: the last step's health_1 {}",
+            last[h1]
+        );
+    }
 }
 
 /// The circle Foxglove's Map panel draws around the estimated head is the filter's own: on a

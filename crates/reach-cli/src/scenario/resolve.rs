@@ -1057,24 +1057,34 @@ impl Scenario {
     /// `reach simulate` on stderr (with or without `--quiet`: they change what the run means)
     /// and by Python's `reach.simulate` through `warnings.warn`, which gave none.
     pub fn late_health_warnings(&self) -> Vec<String> {
+        // The end of the steps run: for a duration between two steps (which
+        // `duration_steps_warning` names) the nearest step's, else the duration as given, so
+        // that an event at exactly the end is still one that never happens. An event at
+        // 0.016 s of `--duration 0.015` at dt 0.01 was said never to happen while the run,
+        // to 0.02 s, failed A1 in its last step.
+        let end = if self.duration_steps_warning().is_some() {
+            self.n_steps() as f64 * self.dt
+        } else {
+            self.duration
+        };
         self.health
             .events
             .iter()
             .enumerate()
             .filter_map(|(i, ev)| {
-                if ev.time >= self.duration {
+                if ev.time >= end {
                     return Some(format!(
                         "warning: {}: health[{i}] (A{} at t = {} s) is at or after the run's end \
                          ({} s): it never happens",
                         self.source,
                         ev.actuator,
                         Num(ev.time),
-                        Num(self.duration)
+                        Num(end)
                     ));
                 }
                 // The same by its ramp: `ramp_s = 1e300` started in the run but moved the health
                 // by nothing before its end, without a word.
-                let reached = (self.duration - ev.time) / ev.ramp_s;
+                let reached = (end - ev.time) / ev.ramp_s;
                 (ev.ramp_s > 0.0 && reached < MIN_RAMP_REACHED).then(|| {
                     format!(
                         "warning: {}: health[{i}] (A{} from t = {} s, ramp_s = {} s) reaches {} % \
@@ -1084,7 +1094,7 @@ impl Scenario {
                         Num(ev.time),
                         Num(ev.ramp_s),
                         Num(reached * 100.0),
-                        Num(self.duration)
+                        Num(end)
                     )
                 })
             })
