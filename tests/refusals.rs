@@ -586,6 +586,103 @@ fn a_truth_that_blows_up_is_an_error_not_a_run_of_nan() {
     assert!(!out.exists());
 }
 
+/// One row stamped ahead of its neighbours by less than the estimator's 10 s gap (line 152 of
+/// a 100 Hz table moved 5 s on, to 6.5 s between 1.49 and 1.51 s) was taken for the rows after
+/// it going wrong: `replay` named line 153 as "does not increase", `replay --skip-bad-rows` and
+/// `stream` a restarted clock to split at line 153, and its bag a topic whose clock restarted.
+/// Each now names line 152 (the message at 6.5 s) as the one wrong time; a clock that does
+/// restart (the table appended to itself) is still said to.
+#[test]
+fn a_row_stamped_ahead_within_the_gap_is_named_not_taken_for_a_restart() {
+    let dir = scratch("refusals-lone-ahead");
+    let sim = dir.join("sim");
+    let o = reach()
+        .args(["simulate", "--quiet", "--duration", "3", "--out"])
+        .arg(&sim)
+        .output()
+        .unwrap();
+    status(&o, 0, "simulate");
+    let text = std::fs::read_to_string(sim.join("measurements.csv")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let ahead: String = lines
+        .iter()
+        .enumerate()
+        .map(|(i, l)| match (i + 1, l.split_once(',')) {
+            (152, Some((t, rest))) => format!("{},{rest}\n", t.parse::<f64>().unwrap() + 5.0),
+            _ => format!("{l}\n"),
+        })
+        .collect();
+    assert!(ahead.lines().nth(151).unwrap().starts_with("6.5,"));
+    let log = dir.join("ahead.csv");
+    std::fs::write(&log, &ahead).unwrap();
+    let blame = "line 152's time 6.5 s is 5.01 s after line 151's 1.49 s";
+    let replay = |extra: &[&str]| {
+        reach()
+            .arg("replay")
+            .arg(&log)
+            .args(["--quiet", "--out"])
+            .arg(dir.join("o"))
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let e = status(&replay(&[]), 2, "replay");
+    assert!(
+        e.contains("line 153: column t: time 1.51 does not increase") && e.contains(blame),
+        "{e}"
+    );
+    let e = status(&replay(&["--skip-bad-rows"]), 2, "replay --skip-bad-rows");
+    assert!(
+        e.contains("line 152: column t: lines 153 to 157 (1.51 s to 1.55 s) are not after it")
+            && e.contains(blame)
+            && !e.contains("clock restarted"),
+        "{e}"
+    );
+    let stream = |input: &Path| {
+        reach()
+            .args(["stream", "--quiet"])
+            .stdin(std::fs::File::open(input).unwrap())
+            .output()
+            .unwrap()
+    };
+    let e = status(&stream(&log), 2, "stream");
+    assert!(
+        e.contains("<stdin>: line 152: lines 153 to 157") && e.contains(blame),
+        "{e}"
+    );
+    let bag = dir.join("ahead.mcap");
+    crate::cli::write_ros2_bag(&log, &bag);
+    let topics = dir.join("topics.toml");
+    std::fs::write(
+        &topics,
+        "[log.topics]\n\"/bends\" = [\"bend_1\", \"bend_2\", \"bend_3\", \"bend_4\", \"bend_5\"]\n",
+    )
+    .unwrap();
+    let o = reach()
+        .arg("replay")
+        .arg(&bag)
+        .arg("--config")
+        .arg(&topics)
+        .args(["--quiet", "--out"])
+        .arg(dir.join("b"))
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "replay of the bag");
+    assert!(
+        e.contains(
+            "at log time 6.5 s: a message stamped 6.5 s, 5.01 s after the one before it (1.49 s)"
+        ) && e.contains("not a restarted clock"),
+        "{e}"
+    );
+    let twice = dir.join("twice.csv");
+    std::fs::write(&twice, format!("{text}{}\n", lines[2..].join("\n"))).unwrap();
+    let e = status(&stream(&twice), 2, "a restarted clock");
+    assert!(
+        e.contains("the log's clock restarted") && !e.contains("looks wrong"),
+        "{e}"
+    );
+}
+
 /// A lone time stamp far ahead in a log is one bad row: named at its line, dropped by
 /// `--skip-bad-rows` with every row after it kept. Two such rows in a row are the log resuming
 /// later: an error naming both lines, skipping or not. Times print short (`1e300`, not 301

@@ -22,12 +22,35 @@ pub const FIRST_INTERVAL_HINT: &str = " (the log's first interval: are its times
 /// without `--skip-bad-rows` (`fit-stiffness`) strips it with [`BadRow::without_skip_hint`].
 pub const SKIP_HINT: &str = " (`replay --skip-bad-rows` drops one wrong time)";
 
+/// Said of a row whose time `t` (s) is not after the last accepted row's (`last`: time, line)
+/// but is after the one accepted before it (`before`), when the last one had jumped ahead by
+/// more than twice as much: that row, not the ones after it, holds the wrong time. Line 152
+/// moved 5 s ahead (6.5 s between 1.49 and 1.51 s) was named as line 153 "does not
+/// increase", and by the restart rule as a restarted clock to split at line 153; the rule for
+/// a lone row beyond the gap ([`TimeGate::admit`]) sees only jumps of more than 10 s.
+pub fn lone_ahead_hint(before: Option<(f64, usize)>, last: (f64, usize), t: f64) -> Option<String> {
+    let (b, b_line) = before?;
+    let (p, p_line) = last;
+    (t > b && p - b > 2.0 * (t - b)).then(|| {
+        format!(
+            "; line {p_line}'s time {} s is {} s after line {b_line}'s {} s and the rows after \
+             it go on from there: line {p_line}'s time looks wrong, one row ahead of its \
+             neighbours (fix or delete it)",
+            Num(p),
+            Num(p - b),
+            Num(b)
+        )
+    })
+}
+
 /// The admission of rows in file order by their (already parsed, increasing) times.
 #[derive(Debug, Default)]
 pub struct TimeGate {
     skip_bad_rows: bool,
     /// The last accepted row: time (s) and line.
     prev: Option<(f64, usize)>,
+    /// The row accepted before it: time (s) and line.
+    before_prev: Option<(f64, usize)>,
     /// Rows accepted so far.
     accepted: usize,
     /// A row beyond the gap (its time, s), waiting for the next row to tell a glitch from a
@@ -93,6 +116,11 @@ impl TimeGate {
         self.prev.map(|(t, _)| t)
     }
 
+    /// [`lone_ahead_hint`] for a row at time `t` (s) refused as not increasing.
+    pub fn lone_ahead_hint(&self, t: f64) -> Option<String> {
+        lone_ahead_hint(self.before_prev, self.prev?, t)
+    }
+
     /// Whether the row at `line` with time `t` (s) is accepted (`Ok(true)`) or held as a
     /// possible lone outlier (`Ok(false)`, only when skipping bad rows). A held row that the
     /// next accepted row shows to be an outlier goes to `skipped`. `Err` refuses the log.
@@ -105,6 +133,7 @@ impl TimeGate {
         self.back.clear();
         let Some((p, p_line)) = self.prev.filter(|&(p, _)| t - p > MAX_GAP_S) else {
             skipped.extend(self.held.take().map(|(_, b)| b));
+            self.before_prev = self.prev;
             self.prev = Some((t, line));
             self.accepted += 1;
             return Ok(true);
@@ -180,6 +209,19 @@ impl TimeGate {
         else {
             return Ok(());
         };
+        if let (Some(hint), Some((_, p_line))) = (self.lone_ahead_hint(t0), self.prev) {
+            return Err(BadRow {
+                line: p_line,
+                column: Some("t".into()),
+                reason: format!(
+                    "lines {first} to {line} ({} s to {} s) are not after it, {rows} rows in a \
+                     row, not a restarted clock{hint}; --skip-bad-rows cannot drop it, read \
+                     before the rows that show it",
+                    Num(t0),
+                    Num(t)
+                ),
+            });
+        }
         Err(BadRow {
             line: first,
             column: Some("t".into()),

@@ -469,7 +469,16 @@ pub fn parse_measurement_csv(
                 }
                 skipped.push(bad)
             }
-            Err(bad) => return Err(refuse(bad)),
+            Err(mut bad) => {
+                if let Some(hint) = header
+                    .parse_row(line, i + 1, None)
+                    .ok()
+                    .and_then(|r| times.lone_ahead_hint(r.t))
+                {
+                    bad.reason.push_str(&hint);
+                }
+                return Err(refuse(bad));
+            }
         }
     }
     times.finish(&mut skipped);

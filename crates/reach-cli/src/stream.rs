@@ -740,6 +740,8 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
     // Rows refused in a row as not increasing, with their times (line, t; cleared by a good
     // row): a clock that restarted runs on below the last accepted time.
     let mut back_rows = crate::row_times::Restart::default();
+    // The last two accepted rows (time, line), to tell one row stamped ahead from a restart.
+    let mut accepted: [Option<(f64, usize)>; 2] = [None, None];
     let mut ended = false;
     while !ended {
         let (line, arrived) = match pending.take() {
@@ -785,6 +787,18 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
                 rows,
             }) = restarted
             {
+                if let Some((hint, (_, p_line))) = accepted[1].and_then(|l| {
+                    crate::row_times::lone_ahead_hint(accepted[0], l, t0).map(|h| (h, l))
+                }) {
+                    return Err(StreamError::Restarted(format!(
+                        "{source_name}: line {p_line}: lines {first} to {last} ({} s to {} s) \
+                         are not after it, {rows} rows in a row refused as not increasing, not \
+                         a restarted clock{hint}; the stream estimated it, so start a new stream \
+                         from line {first} or fix the log",
+                        Num(t0),
+                        Num(t1)
+                    )));
+                }
                 return Err(StreamError::Restarted(format!(
                     "{source_name}: lines {first} to {last}: the time went back from {} s to {} s \
                      and runs on from there ({} s at line {last}; {} rows in a row refused as not \
@@ -898,6 +912,7 @@ pub fn run_stream<R: BufRead + Send + 'static, W: Write, D: Write>(
         report.lag_max_s = report.lag_max_s.max(arrived.elapsed().as_secs_f64());
         report.estimates += 1;
         last_t = Some(row.t);
+        accepted = [accepted[1], Some((row.t, line_no))];
     }
 
     if let Some(w) = gps_frame.finish(source_name) {

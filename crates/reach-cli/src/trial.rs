@@ -713,7 +713,16 @@ pub fn parse_trial_calibrated(
                 }
                 skipped.push(row)
             }
-            Err(row) => return Err(refuse(row)),
+            Err(mut row) => {
+                if let Some(hint) = header
+                    .parse_row(line, line_no, None)
+                    .ok()
+                    .and_then(|r| times.lone_ahead_hint(r.t))
+                {
+                    row.reason.push_str(&hint);
+                }
+                return Err(refuse(row));
+            }
         }
     }
     times.finish(&mut skipped);

@@ -605,6 +605,9 @@ impl McapLog {
         // the one before, as (log time, time) in ns. RESTART_ROWS of them are a clock that
         // restarted (a second recording appended), not messages that arrived out of order.
         let mut clocks: Vec<(u64, Vec<(u64, u64)>)> = Vec::new();
+        // Per topic: the stamp before the latest, and the latest's log time, to tell one
+        // message stamped ahead (the run resumes after the stamp before it) from a restart.
+        let mut before_latest: Vec<(Option<u64>, u64)> = Vec::new();
         for m in &self.messages {
             let at = |what: String| {
                 self.err(format!(
@@ -749,11 +752,13 @@ impl McapLog {
                 None => {
                     topic_ids.push(&m.topic);
                     clocks.push((stamp, Vec::new()));
+                    before_latest.push((None, m.log_time));
                     topic_ids.len() - 1
                 }
             };
             let (latest, back) = &mut clocks[ti];
             if stamp > *latest {
+                before_latest[ti] = (Some(*latest), m.log_time);
                 *latest = stamp;
                 back.clear();
             } else if stamp < *latest {
@@ -761,6 +766,29 @@ impl McapLog {
                     back.clear();
                 }
                 back.push((m.log_time, stamp));
+                let (before, latest_log_time) = before_latest[ti];
+                let resumes = back[0].1;
+                if back.len() >= crate::stream::RESTART_ROWS
+                    && let Some(b) =
+                        before.filter(|&b| resumes > b && *latest - b > 2 * (resumes - b))
+                {
+                    return Err(self.err(format!(
+                        "topic {} at log time {} s: a message stamped {} s, {} s after the one \
+                         before it ({} s), and the {} messages after it (log times {} s to {} \
+                         s) go on from {} s: that message's stamp looks wrong, one message ahead \
+                         of its neighbours, not a restarted clock (fix the bag, or list the \
+                         topic in [log] ignore)",
+                        m.topic,
+                        secs(latest_log_time),
+                        secs(*latest),
+                        secs(*latest - b),
+                        secs(b),
+                        back.len(),
+                        secs(back[0].0),
+                        secs(m.log_time),
+                        secs(resumes)
+                    )));
+                }
                 if back.len() >= crate::stream::RESTART_ROWS {
                     return Err(self.err(format!(
                         "topic {} from log time {} s to {} s: {} messages in a row stamped {} s \
