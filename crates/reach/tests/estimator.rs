@@ -482,8 +482,15 @@ fn models_too_fine_to_step_are_refused() {
     assert_eq!(e.field, "filter_model");
     assert!(e.message.contains("sub-steps"), "{}", e.message);
     assert!(e.message.contains("use fewer elements"), "{}", e.message);
-    // The same model with its sub-steps fixed is not checked against the limit.
+    // The same model with its sub-steps fixed is not held to the bound on their count, but a
+    // count whose sub-step lies beyond the explicit limit is refused naming the key (10 ran
+    // into a blow-up; at 1503 DOF the limit comes from a Rayleigh quotient, never above the
+    // exact omega_max, so the count it asks for steps).
     cfg.substeps = Some(10);
+    let e = cfg.validate().unwrap_err();
+    assert_eq!(e.field, "filter_model.substeps");
+    assert!(e.message.contains("at least 6847 are needed"), "{}", e.message);
+    cfg.substeps = Some(6847);
     cfg.validate().unwrap();
     // A material whose stability limit overflows: no mesh helps, and the advice says so.
     cfg.substeps = None;
