@@ -501,20 +501,78 @@ fn a_health_event_after_the_runs_end_is_warned_about() {
     }
 }
 
+/// A truth that blows up is an error, not a run of NaN. `[truth] substeps` beyond the explicit
+/// limit at rest blew up at once (1 sub-step: at 0.01 s; 13, one below the paper fish's limit
+/// of 14: at 0.06 s) and is now refused up front naming the field and the count needed;
+/// 14 runs 10 s of the default gait, but a square wave of 100 N·m pushes the moving fish past
+/// it (at 0.41 s, where the default 26 sub-steps run), the runtime failure.
 #[test]
 fn a_truth_that_blows_up_is_an_error_not_a_run_of_nan() {
     let dir = scratch("refusals-blowup");
     let out = dir.join("o");
+    for n in [1, 13] {
+        let o = simulate_toml(
+            &dir,
+            "s",
+            &format!("[run]\nduration = 0.2\n[truth]\nsubsteps = {n}\n"),
+            &out,
+            &[],
+        );
+        let e = status(&o, 2, "truth substeps below the limit");
+        assert!(
+            e.contains(&format!(
+                "s.toml: field `truth.substeps`: {n} sub-steps per 0.01 s"
+            )) && e.contains("stability limit 2 / omega_max = 0.00073785")
+                && e.contains("at least 14 are needed"),
+            "{e}"
+        );
+        assert!(!out.exists());
+    }
+    let square = "[gait]\namplitude = [100.0, 100.0, 100.0, 100.0, 100.0]\n\
+                  waveform = { shape = \"square\", rise_s = 1e-9 }\n";
     let o = simulate_toml(
         &dir,
         "s",
-        "[run]\nduration = 0.2\n[truth]\nsubsteps = 1\n",
+        &format!("[run]\nduration = 1\n[truth]\nsubsteps = 14\n{square}"),
+        &out,
+        &["--truth-only"],
+    );
+    let e = status(&o, 1, "truth substeps 14, square wave");
+    assert!(
+        e.contains("blew up at t = 0.41 s") && e.contains("substeps"),
+        "{e}"
+    );
+    assert!(!out.exists());
+    let o = simulate_toml(
+        &dir,
+        "s",
+        &format!("[run]\nduration = 1\n{square}"),
+        &dir.join("runs"),
+        &["--truth-only"],
+    );
+    status(&o, 0, "square wave at the default sub-steps");
+    // The filter model's limit is checked the same way (sweep 13: 1 and 2 ran with 45 and 25
+    // recoveries in 200 steps, rated poor); 3 is the paper filter model's limit.
+    let o = simulate_toml(
+        &dir,
+        "f",
+        "[run]\nduration = 0.2\n[filter_model]\nsubsteps = 2\n",
         &out,
         &[],
     );
-    let e = status(&o, 1, "truth substeps 1");
-    assert!(e.contains("blew up") && e.contains("substeps"), "{e}");
-    assert!(!out.exists());
+    let e = status(&o, 2, "filter_model substeps 2");
+    assert!(
+        e.contains("field `filter_model.substeps`: 2 sub-steps") && e.contains("at least 3"),
+        "{e}"
+    );
+    let o = simulate_toml(
+        &dir,
+        "f",
+        "[run]\nduration = 0.2\n[filter_model]\nsubsteps = 3\n",
+        &dir.join("runs"),
+        &[],
+    );
+    status(&o, 0, "filter_model substeps 3");
     // An amplitude of 1e300 blew up the same way; it is now refused before the run.
     let o = simulate_toml(
         &dir,
@@ -526,6 +584,103 @@ fn a_truth_that_blows_up_is_an_error_not_a_run_of_nan() {
     let e = status(&o, 2, "amplitude 1e300");
     assert!(e.contains("field `gait.amplitude`: bends A1 by"), "{e}");
     assert!(!out.exists());
+}
+
+/// One row stamped ahead of its neighbours by less than the estimator's 10 s gap (line 152 of
+/// a 100 Hz table moved 5 s on, to 6.5 s between 1.49 and 1.51 s) was taken for the rows after
+/// it going wrong: `replay` named line 153 as "does not increase", `replay --skip-bad-rows` and
+/// `stream` a restarted clock to split at line 153, and its bag a topic whose clock restarted.
+/// Each now names line 152 (the message at 6.5 s) as the one wrong time; a clock that does
+/// restart (the table appended to itself) is still said to.
+#[test]
+fn a_row_stamped_ahead_within_the_gap_is_named_not_taken_for_a_restart() {
+    let dir = scratch("refusals-lone-ahead");
+    let sim = dir.join("sim");
+    let o = reach()
+        .args(["simulate", "--quiet", "--duration", "3", "--out"])
+        .arg(&sim)
+        .output()
+        .unwrap();
+    status(&o, 0, "simulate");
+    let text = std::fs::read_to_string(sim.join("measurements.csv")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let ahead: String = lines
+        .iter()
+        .enumerate()
+        .map(|(i, l)| match (i + 1, l.split_once(',')) {
+            (152, Some((t, rest))) => format!("{},{rest}\n", t.parse::<f64>().unwrap() + 5.0),
+            _ => format!("{l}\n"),
+        })
+        .collect();
+    assert!(ahead.lines().nth(151).unwrap().starts_with("6.5,"));
+    let log = dir.join("ahead.csv");
+    std::fs::write(&log, &ahead).unwrap();
+    let blame = "line 152's time 6.5 s is 5.01 s after line 151's 1.49 s";
+    let replay = |extra: &[&str]| {
+        reach()
+            .arg("replay")
+            .arg(&log)
+            .args(["--quiet", "--out"])
+            .arg(dir.join("o"))
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let e = status(&replay(&[]), 2, "replay");
+    assert!(
+        e.contains("line 153: column t: time 1.51 does not increase") && e.contains(blame),
+        "{e}"
+    );
+    let e = status(&replay(&["--skip-bad-rows"]), 2, "replay --skip-bad-rows");
+    assert!(
+        e.contains("line 152: column t: lines 153 to 157 (1.51 s to 1.55 s) are not after it")
+            && e.contains(blame)
+            && !e.contains("clock restarted"),
+        "{e}"
+    );
+    let stream = |input: &Path| {
+        reach()
+            .args(["stream", "--quiet"])
+            .stdin(std::fs::File::open(input).unwrap())
+            .output()
+            .unwrap()
+    };
+    let e = status(&stream(&log), 2, "stream");
+    assert!(
+        e.contains("<stdin>: line 152: lines 153 to 157") && e.contains(blame),
+        "{e}"
+    );
+    let bag = dir.join("ahead.mcap");
+    crate::cli::write_ros2_bag(&log, &bag);
+    let topics = dir.join("topics.toml");
+    std::fs::write(
+        &topics,
+        "[log.topics]\n\"/bends\" = [\"bend_1\", \"bend_2\", \"bend_3\", \"bend_4\", \"bend_5\"]\n",
+    )
+    .unwrap();
+    let o = reach()
+        .arg("replay")
+        .arg(&bag)
+        .arg("--config")
+        .arg(&topics)
+        .args(["--quiet", "--out"])
+        .arg(dir.join("b"))
+        .output()
+        .unwrap();
+    let e = status(&o, 2, "replay of the bag");
+    assert!(
+        e.contains(
+            "at log time 6.5 s: a message stamped 6.5 s, 5.01 s after the one before it (1.49 s)"
+        ) && e.contains("not a restarted clock"),
+        "{e}"
+    );
+    let twice = dir.join("twice.csv");
+    std::fs::write(&twice, format!("{text}{}\n", lines[2..].join("\n"))).unwrap();
+    let e = status(&stream(&twice), 2, "a restarted clock");
+    assert!(
+        e.contains("the log's clock restarted") && !e.contains("looks wrong"),
+        "{e}"
+    );
 }
 
 /// A lone time stamp far ahead in a log is one bad row: named at its line, dropped by
@@ -2078,6 +2233,48 @@ fn a_test_alpha_that_a_double_cannot_tell_from_0_is_refused() {
     }
 }
 
+/// `[divergence] nis_updates` and `biased_updates` count consecutive updates; 2^63 - 1 was
+/// accepted (sweep 13), a criterion that never fires. Above the longest NIS window, a million
+/// updates, each is refused naming the field and how to turn the criterion off; the bound runs.
+#[test]
+fn divergence_counts_no_run_reaches_are_refused() {
+    let dir = scratch("refusals-divergence-counts");
+    for (i, (key, off)) in [
+        ("nis_updates", "divergence.enabled = false"),
+        ("biased_updates", "divergence.biased_updates = 0"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        for n in ["9223372036854775807", "1000001"] {
+            let out = dir.join(format!("o{i}-{n}"));
+            let o = simulate_toml(
+                &dir,
+                &format!("s{i}"),
+                &format!("[divergence]\n{key} = {n}\n"),
+                &out,
+                &["--duration", "0.2"],
+            );
+            let e = status(&o, 2, key);
+            assert!(
+                e.contains(&format!(
+                    "s{i}.toml: field `divergence.{key}`: must be at most 1000000 consecutive updates"
+                )) && e.contains(&format!("got {n}")) && e.contains(off),
+                "{e}"
+            );
+            assert!(!out.exists(), "{key} = {n}");
+        }
+        let o = simulate_toml(
+            &dir,
+            &format!("b{i}"),
+            &format!("[divergence]\n{key} = 1000000\n"),
+            &dir.join(format!("b{i}")),
+            &["--duration", "0.2"],
+        );
+        status(&o, 0, key);
+    }
+}
+
 #[test]
 fn an_out_directory_is_checked_before_the_run_and_leaves_nothing_behind() {
     let dir = scratch("refusals-out-dir");
@@ -2105,6 +2302,103 @@ fn an_out_directory_is_checked_before_the_run_and_leaves_nothing_behind() {
         "the probe left {}",
         dir.join("c").display()
     );
+}
+
+/// A directory that exists but takes no file: a mode-0555 directory, or (as root, who writes
+/// through permission bits) `/sys`, which refuses a new file to anyone.
+#[cfg(unix)]
+fn unwritable_dir(dir: &Path) -> std::path::PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let ro = dir.join("read-only");
+    std::fs::create_dir_all(&ro).unwrap();
+    std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o555)).unwrap();
+    if std::fs::write(ro.join("probe"), "x").is_err() {
+        return ro;
+    }
+    let sys = Path::new("/sys");
+    assert!(
+        std::fs::write(sys.join("reach-probe"), "x").is_err(),
+        "no directory here refuses a new file"
+    );
+    sys.to_path_buf()
+}
+
+/// An existing `--out` directory, or an output file's directory, that takes no file was found
+/// only when the outputs were written, after the work: `fit-stiffness --out /sys/s.toml`
+/// failed after its 12 s fit, `simulate --out /sys` after the run. Each is now the runtime
+/// failure it was (exit 1, the system's reason) before any work, and leaves nothing there.
+#[cfg(unix)]
+#[test]
+fn an_output_directory_that_takes_no_file_is_found_before_the_work() {
+    let dir = scratch("refusals-unwritable");
+    let ro = unwritable_dir(&dir);
+    let before: Vec<_> = std::fs::read_dir(&ro)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    let o = simulate_toml(&dir, "s", "[run]\nduration = 0.2\n", &ro, &[]);
+    let e = status(&o, 1, "simulate into an unwritable directory");
+    assert!(
+        e.contains(&format!(
+            "--out {}: cannot write into the directory (checked before the run)",
+            ro.display()
+        )),
+        "{e}"
+    );
+    let out = ro.join("s.toml");
+    let o = fit_calibrated(&trials().join("T1.csv"), Some(&out), &["--delay-s", "0.1"]);
+    let e = status(&o, 1, "fit-stiffness into an unwritable directory");
+    assert!(
+        e.contains(&format!(
+            "--out {}: cannot write into {}",
+            out.display(),
+            ro.display()
+        )),
+        "{e}"
+    );
+    let o = reach()
+        .args(["tune", "--iterations", "1", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = status(&o, 1, "tune into an unwritable directory");
+    assert!(e.contains("cannot write into"), "{e}");
+    let after: Vec<_> = std::fs::read_dir(&ro)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(before, after, "nothing left in {}", ro.display());
+}
+
+/// An `--out` that is a symbolic link to nothing (or a loop of links) was "cannot create the
+/// directory (checked before the run): File exists (os error 17)", exit 1, naming neither the
+/// link nor its target. It is bad input naming both, exit 2; a link to a directory is written
+/// through.
+#[cfg(unix)]
+#[test]
+fn an_out_link_to_nothing_is_refused_naming_its_target() {
+    let dir = scratch("refusals-out-dangling");
+    let dangling = dir.join("dangling");
+    std::os::unix::fs::symlink(dir.join("missing"), &dangling).unwrap();
+    let looped = dir.join("loop");
+    std::os::unix::fs::symlink(&looped, &looped).unwrap();
+    for link in [&dangling, &looped] {
+        let o = simulate_toml(&dir, "s", "[run]\nduration = 0.2\n", link, &[]);
+        let e = status(&o, 2, "a link to nothing");
+        assert!(
+            e.contains(&format!("--out {}: is a symbolic link to ", link.display()))
+                && e.contains("which does not exist or is a loop"),
+            "{e}"
+        );
+    }
+    assert!(!dir.join("missing").exists());
+    let real = dir.join("real");
+    std::fs::create_dir(&real).unwrap();
+    let to_dir = dir.join("to-dir");
+    std::os::unix::fs::symlink(&real, &to_dir).unwrap();
+    let o = simulate_toml(&dir, "s", "[run]\nduration = 0.2\n", &to_dir, &[]);
+    status(&o, 0, "a link to a directory");
+    assert!(real.join("estimate.csv").exists());
 }
 
 // The third sweep (2026-12-24): outputs that replaced what their path named, a calibration
@@ -2182,6 +2476,31 @@ fn an_output_on_a_fifo_is_refused_and_one_on_a_link_is_written_through() {
     assert_eq!(
         names(&dir),
         ["calibration-v2.toml", "calibration.toml", "fifo"]
+    );
+
+    // A link made ahead of its file (and a link to that link) creates the file through them,
+    // as `>` does; the output replaced the first link by a regular file, the target absent.
+    let ahead = dir.join("next.toml");
+    std::os::unix::fs::symlink("via.toml", &ahead).unwrap();
+    std::os::unix::fs::symlink("calibration-v3.toml", dir.join("via.toml")).unwrap();
+    let o = reach()
+        .arg("calibrate")
+        .arg(&markers)
+        .arg("--out")
+        .arg(&ahead)
+        .output()
+        .unwrap();
+    status(&o, 0, "calibrate --out LINK-TO-NOTHING-YET");
+    assert!(
+        std::fs::symlink_metadata(&ahead)
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
+    assert!(
+        std::fs::read_to_string(dir.join("calibration-v3.toml"))
+            .unwrap()
+            .contains("[[sensor]]")
     );
 }
 

@@ -865,6 +865,261 @@ fn a_control_character_in_the_run_name_leaves_the_figures_well_formed() {
     }
 }
 
+/// User text reaches stderr with its control characters escaped, the files keep it as given:
+/// a `run.name` holding an escape sequence was printed as it was and recoloured the terminal
+/// (sweep 13), as did a TOML line quoted in a parse error, a log's column, a stream's bad cell
+/// and a carriage return in a flag's value (which rewrites the line before it).
+#[test]
+fn control_characters_of_user_text_reach_stderr_escaped() {
+    let out = scratch("control-stderr");
+    let has_raw = |bytes: &[u8]| bytes.iter().any(|&b| b == 0x1b || b == b'\r');
+    let sc = out.join("s.toml");
+    std::fs::write(&sc, "[run]\nname = \"a\\u001b[31mRED\"\nduration = 0.2\n").unwrap();
+    let o = reach()
+        .args(["simulate", "--config"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(out.join("o"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!has_raw(&o.stderr), "simulate: {e:?}");
+    assert!(e.contains("a\\u{1b}[31mRED: rating"), "{e}");
+    let summary = std::fs::read_to_string(out.join("o").join("summary.json")).unwrap();
+    let doc: serde_json::Value = serde_json::from_str(&summary).unwrap();
+    assert_eq!(doc["scenario"], "a\u{1b}[31mRED", "the file keeps the name");
+
+    let bad = out.join("bad.toml");
+    std::fs::write(&bad, "[run]\nname = \"x\u{1b}[31m\"\n").unwrap();
+    let o = reach()
+        .args(["simulate", "--config"])
+        .arg(&bad)
+        .arg("--out")
+        .arg(out.join("o2"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !has_raw(&o.stderr) && e.contains("\"x\\u{1b}[31m\""),
+        "toml: {e:?}"
+    );
+    assert!(!out.join("o2").exists(), "no output of a refused scenario");
+
+    let log = out.join("l.csv");
+    std::fs::write(&log, "t,bend_1\u{1b}[31m,x\n0,1,2\n").unwrap();
+    let o = reach().arg("replay").arg(&log).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !has_raw(&o.stderr) && e.contains("`bend_1\\u{1b}[31m`"),
+        "replay: {e:?}"
+    );
+
+    let rows = out.join("rows.csv");
+    let t = [0.0, 1.0 / 12.0, 2.0 / 12.0];
+    let body: String = t.iter().map(|t| format!("{t},0,0,0,1\n")).collect();
+    std::fs::write(&rows, format!("t,bend_1,bend_2,bend_3,p\u{1b}[31m\n{body}")).unwrap();
+    let o = reach()
+        .arg("stream")
+        .stdin(std::fs::File::open(&rows).unwrap())
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!has_raw(&o.stderr), "stream: {e:?}");
+    assert!(
+        e.contains("unknown column(s) p\\u{1b}[31m (--strict"),
+        "stream: {e}"
+    );
+
+    let o = reach()
+        .args(["simulate", "--seed", "1\r2"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !has_raw(&o.stderr) && e.contains("'1\\u{d}2'"),
+        "clap: {e:?}"
+    );
+}
+
+/// A command ended by SIGTERM or SIGINT while writing its outputs left their hidden
+/// temporaries in --out (`simulate --duration 60`: six `.NAME.tmp-PID-N` files, 6 MB, which
+/// no later run removes). Killed as soon as its first temporary appears, `simulate` and then
+/// `replay` of that run's log now end by the signal with no temporary left, and with either no
+/// output or the whole set (a set being renamed is finished first).
+#[cfg(unix)]
+#[test]
+fn a_signal_while_the_outputs_are_written_leaves_no_temporary() {
+    use std::os::unix::process::ExitStatusExt;
+    let out = scratch("signal-temporaries");
+    let entries = |d: &Path| -> Vec<String> {
+        std::fs::read_dir(d)
+            .map(|r| {
+                r.map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    let full = out.join("full");
+    let o = reach()
+        .args(["simulate", "--quiet", "--duration", "60", "--out"])
+        .arg(&full)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut whole = entries(&full);
+    whole.sort();
+    let log = full.join("measurements.csv");
+    for (signal, name, args) in [
+        (
+            "-TERM",
+            "simulate",
+            vec!["simulate", "--quiet", "--duration", "60"],
+        ),
+        (
+            "-INT",
+            "replay",
+            vec!["replay", log.to_str().unwrap(), "--quiet"],
+        ),
+    ] {
+        let dir = out.join(name);
+        let mut child = reach()
+            .args(&args)
+            .arg("--out")
+            .arg(&dir)
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        let t0 = std::time::Instant::now();
+        while !entries(&dir).iter().any(|n| n.contains(".tmp-")) {
+            assert!(
+                child.try_wait().unwrap().is_none(),
+                "{name} ended before its outputs were seen"
+            );
+            assert!(
+                t0.elapsed().as_secs() < 300,
+                "{name}: no temporary in 300 s"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        let k = std::process::Command::new("kill")
+            .arg(signal)
+            .arg(child.id().to_string())
+            .status()
+            .unwrap();
+        assert!(k.success());
+        let status = child.wait().unwrap();
+        let number = if signal == "-TERM" { 15 } else { 2 };
+        assert_eq!(status.signal(), Some(number), "{name}: {status:?}");
+        let mut left = entries(&dir);
+        left.sort();
+        assert!(
+            left.iter().all(|n| !n.starts_with('.')),
+            "{name}: temporaries left: {left:?}"
+        );
+        if name == "simulate" {
+            assert!(
+                left.is_empty() || left == whole,
+                "{name}: a part of the set: {left:?}"
+            );
+        }
+    }
+}
+
+/// A duration between two steps ran the nearest whole number of steps without a word:
+/// `--duration 0.015` at the default dt 0.01 s wrote rows to t = 0.02 s, 1.005 stopped at 1 s.
+/// It is said on stderr (with --quiet too: it changes what the run covers); a whole number of
+/// steps, as 1/12 s written to 13 digits is, gets no warning.
+#[test]
+fn a_duration_between_steps_is_warned_about_with_the_steps_run() {
+    let out = scratch("duration-steps");
+    for (d, warned, last) in [
+        (
+            "0.015",
+            Some(
+                "1.5 steps of run.dt = 0.01 s, not a whole number: the run takes 2 steps, to t = 0.02 s",
+            ),
+            "0.02",
+        ),
+        ("1.005", Some("the run takes 100 steps, to t = 1 s"), "1"),
+        ("0.02", None, "0.02"),
+    ] {
+        let dir = out.join(d);
+        let o = reach()
+            .args(["simulate", "--quiet", "--duration", d, "--out"])
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let e = String::from_utf8_lossy(&o.stderr);
+        match warned {
+            Some(w) => assert!(
+                e.contains(&format!(
+                    "warning: <embedded default>: run.duration {d} s is "
+                )) && e.contains(w),
+                "{d}: {e}"
+            ),
+            None => assert!(!e.contains("not a whole number"), "{d}: {e}"),
+        }
+        let text = std::fs::read_to_string(dir.join("estimate.csv")).unwrap();
+        let t = text.lines().last().unwrap().split(',').next().unwrap();
+        assert_eq!(t, last, "{d}");
+    }
+    let sc = out.join("ucsd3.toml");
+    std::fs::write(&sc, reach_cli::lab::UCSD3_SCENARIO).unwrap();
+    let o = reach()
+        .args(["simulate", "--quiet", "--duration", "4", "--config"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(out.join("u"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!e.contains("not a whole number"), "ucsd-3: {e}");
+    // The run's end for the health events is the last step's: an event at 0.016 s of a 0.015 s
+    // run (2 steps, to 0.02 s) happens at its last step, and was said never to.
+    for (time, never) in [("0.016", false), ("0.021", true)] {
+        let sc = out.join(format!("late-{time}.toml"));
+        std::fs::write(
+            &sc,
+            format!("[[health]]\nactuator = 1\ntime = {time}\nvalue = 0.0\n"),
+        )
+        .unwrap();
+        let dir = out.join(format!("late-{time}"));
+        let o = reach()
+            .args(["simulate", "--quiet", "--duration", "0.015", "--config"])
+            .arg(&sc)
+            .arg("--out")
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(
+            e.contains(&format!(
+                "(A1 at t = {time} s) is at or after the run's end (0.02 s)"
+            )),
+            never,
+            "{time}: {e}"
+        );
+        assert_eq!(e.contains("never happens"), never, "{time}: {e}");
+        let truth = std::fs::read_to_string(dir.join("truth.csv")).unwrap();
+        let header: Vec<&str> = truth.lines().next().unwrap().split(',').collect();
+        let h1 = header.iter().position(|c| *c == "health_1").unwrap();
+        let last: Vec<&str> = truth.lines().last().unwrap().split(',').collect();
+        assert_eq!(
+            last[h1] == "0",
+            !never,
+            "{time}: the last step's health_1 {}",
+            last[h1]
+        );
+    }
+}
+
 /// The circle Foxglove's Map panel draws around the estimated head is the filter's own: on a
 /// GPS run placed on the globe, `/reach/fix/estimate` carries the posterior covariance of the
 /// head (type 3, known), and the true head lies inside its 95 % ellipse (normalised squared

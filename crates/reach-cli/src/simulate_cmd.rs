@@ -7,6 +7,7 @@ use anyhow::Context;
 use reach_cli::progress::Progress;
 use reach_cli::report::{self, Outputs};
 use reach_cli::run::{self, RunOptions};
+use reach_cli::terminal::Shown;
 
 use crate::{
     Failure, bad_input, check_out_dir, check_run_files, distinct_files, load_scenario, runtime,
@@ -46,6 +47,9 @@ pub(crate) fn simulate(
     // An event after the run's end never happens; say so rather than rate a run that never saw
     // its failure (with or without --quiet: it changes what the run means).
     for w in sc.late_health_warnings() {
+        eprintln!("{w}");
+    }
+    if let Some(w) = sc.duration_steps_warning() {
         eprintln!("{w}");
     }
     let bar = Progress::new(
@@ -90,13 +94,13 @@ pub(crate) fn simulate(
                     .map_or("never".to_string(), |r| format!("{r:.2} s"));
                 eprintln!(
                     "{}: rating {}, rise time {}, RMS {:.4}, consistency {:.0} %, {:.0}x real time -> {}",
-                    sc.name,
+                    Shown(&sc.name),
                     m.rating,
                     rise,
                     m.rms,
                     100.0 * m.consistency_fraction,
                     m.rtf,
-                    out.display()
+                    Shown(&out.display().to_string())
                 );
                 let truth: Vec<f64> = m.actuators.iter().map(|a| a.true_health_final).collect();
                 for l in reach_cli::report::final_health_lines(
@@ -108,11 +112,11 @@ pub(crate) fn simulate(
             }
             None => eprintln!(
                 "{}: simulated {} s ({} sub-steps per step) in {:.3} s -> {}",
-                sc.name,
+                Shown(&sc.name),
                 sc.duration,
                 rec.truth_substeps,
                 rec.wall_time.as_secs_f64(),
-                out.display()
+                Shown(&out.display().to_string())
             ),
         }
     }

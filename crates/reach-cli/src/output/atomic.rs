@@ -14,11 +14,44 @@ use std::fs::{self, File, OpenOptions};
 use std::io::{self, BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Mutex, MutexGuard, PoisonError};
 
 use super::OutputError;
 
 /// Distinguishes temporary files created by one process for the same final name.
 static COUNTER: AtomicU64 = AtomicU64::new(0);
+
+/// The temporaries this process has on disk, for [`discard_temporaries`] when a signal ends
+/// it: SIGTERM while `simulate` wrote its outputs left six `.NAME.tmp-PID-N` files (6 MB) in
+/// `--out`, which no later run removes.
+static LIVE: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// Held while a [`FileSet`] is renamed into place, so that a signal waits for the set to be
+/// published whole (or put back) instead of ending the process with half of it renamed.
+static PUBLISHING: Mutex<()> = Mutex::new(());
+
+fn live() -> MutexGuard<'static, Vec<PathBuf>> {
+    LIVE.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+fn track(temp: &Path) {
+    live().push(temp.to_path_buf());
+}
+
+fn untrack(temp: &Path) {
+    live().retain(|p| p != temp);
+}
+
+/// Removes every temporary this process has on disk and returns with publishing held (a set
+/// being renamed finishes first; none starts after), for a signal handler that then ends the
+/// process: the outputs already published stay, the rest leave nothing behind.
+pub fn discard_temporaries() -> MutexGuard<'static, ()> {
+    let held = PUBLISHING.lock().unwrap_or_else(PoisonError::into_inner);
+    for p in live().drain(..) {
+        let _ = fs::remove_file(p);
+    }
+    held
+}
 
 /// A hidden sibling of `path` (`.NAME.KIND-PID-N`), unique in this process.
 fn sibling(path: &Path, kind: &str) -> Option<PathBuf> {
@@ -65,9 +98,7 @@ impl AtomicFile {
         // Through a symbolic link to the file it names, as a shell's `>` writes: renamed onto
         // the link itself, the output replaced the link and left its target as it was.
         let final_path = match fs::symlink_metadata(given) {
-            Ok(m) if m.file_type().is_symlink() => {
-                fs::canonicalize(given).unwrap_or_else(|_| given.to_path_buf())
-            }
+            Ok(m) if m.file_type().is_symlink() => link_target(given),
             _ => given.to_path_buf(),
         };
         let io_err = |source| OutputError::Io {
@@ -85,6 +116,7 @@ impl AtomicFile {
             .create_new(true)
             .open(&temp_path)
             .map_err(io_err)?;
+        track(&temp_path);
         Ok(Self {
             final_path,
             temp_path,
@@ -129,6 +161,7 @@ impl AtomicFile {
             return Ok(());
         }
         fs::rename(&self.temp_path, &self.final_path).map_err(io_err)?;
+        untrack(&self.temp_path);
         // The rename is durable only once the directory is synced; not every platform can open a
         // directory, so this step is best effort.
         let dir = match self.final_path.parent() {
@@ -197,8 +230,45 @@ impl Drop for AtomicFile {
         // say): the temporary must not outlive the error. A successful commit cleared the path.
         if !self.temp_path.as_os_str().is_empty() {
             let _ = fs::remove_file(&self.temp_path);
+            untrack(&self.temp_path);
         }
     }
+}
+
+/// The file a symbolic link names, to be written through it: canonical where it exists; where
+/// it does not yet (a link made ahead of the file), the target followed link by link and
+/// joined to its canonical directory, as a shell's `>` creates it. Renamed onto the link
+/// itself, `calibrate --out LINK` replaced a link to a missing file by a regular file and left
+/// the target absent. A chain that ends nowhere (a loop, a missing directory) is left as given.
+fn link_target(link: &Path) -> PathBuf {
+    if let Ok(c) = fs::canonicalize(link) {
+        return c;
+    }
+    let mut at = link.to_path_buf();
+    // Linux's own bound on links followed in one lookup.
+    for _ in 0..40 {
+        match fs::symlink_metadata(&at) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let Ok(next) = fs::read_link(&at) else { break };
+                at = match at.parent() {
+                    Some(d) if next.is_relative() => d.join(next),
+                    _ => next,
+                };
+            }
+            Ok(_) => break,
+            Err(_) => {
+                let dir = match at.parent() {
+                    Some(d) if !d.as_os_str().is_empty() => d,
+                    _ => Path::new("."),
+                };
+                if let (Ok(d), Some(name)) = (fs::canonicalize(dir), at.file_name()) {
+                    return d.join(name);
+                }
+                break;
+            }
+        }
+    }
+    link.to_path_buf()
 }
 
 /// Writes `bytes` to `path` atomically (temporary sibling, fsync, rename).
@@ -278,13 +348,15 @@ impl Drop for FileSet {
         }
         if let Some(p) = OPEN_SET.with(|set| set.borrow_mut().take()) {
             for (temp, _) in p.staged {
-                let _ = fs::remove_file(temp);
+                let _ = fs::remove_file(&temp);
+                untrack(&temp);
             }
         }
     }
 }
 
 fn publish(p: Pending) -> Result<(), OutputError> {
+    let _publishing = PUBLISHING.lock().unwrap_or_else(PoisonError::into_inner);
     let io_err = |path: &Path, source| OutputError::Io {
         path: path.to_path_buf(),
         source,
@@ -317,6 +389,7 @@ fn publish(p: Pending) -> Result<(), OutputError> {
         }
         for (temp, path) in &p.staged {
             fs::rename(temp, path).map_err(|e| io_err(path, e))?;
+            untrack(temp);
             renamed += 1;
             published.push(path.clone());
         }
@@ -352,6 +425,7 @@ fn publish(p: Pending) -> Result<(), OutputError> {
             }
             for (temp, _) in &p.staged[renamed..] {
                 let _ = fs::remove_file(temp);
+                untrack(temp);
             }
             Err(e)
         }

@@ -1057,24 +1057,34 @@ impl Scenario {
     /// `reach simulate` on stderr (with or without `--quiet`: they change what the run means)
     /// and by Python's `reach.simulate` through `warnings.warn`, which gave none.
     pub fn late_health_warnings(&self) -> Vec<String> {
+        // The end of the steps run: for a duration between two steps (which
+        // `duration_steps_warning` names) the nearest step's, else the duration as given, so
+        // that an event at exactly the end is still one that never happens. An event at
+        // 0.016 s of `--duration 0.015` at dt 0.01 was said never to happen while the run,
+        // to 0.02 s, failed A1 in its last step.
+        let end = if self.duration_steps_warning().is_some() {
+            self.n_steps() as f64 * self.dt
+        } else {
+            self.duration
+        };
         self.health
             .events
             .iter()
             .enumerate()
             .filter_map(|(i, ev)| {
-                if ev.time >= self.duration {
+                if ev.time >= end {
                     return Some(format!(
                         "warning: {}: health[{i}] (A{} at t = {} s) is at or after the run's end \
                          ({} s): it never happens",
                         self.source,
                         ev.actuator,
                         Num(ev.time),
-                        Num(self.duration)
+                        Num(end)
                     ));
                 }
                 // The same by its ramp: `ramp_s = 1e300` started in the run but moved the health
                 // by nothing before its end, without a word.
-                let reached = (self.duration - ev.time) / ev.ramp_s;
+                let reached = (end - ev.time) / ev.ramp_s;
                 (ev.ramp_s > 0.0 && reached < MIN_RAMP_REACHED).then(|| {
                     format!(
                         "warning: {}: health[{i}] (A{} from t = {} s, ramp_s = {} s) reaches {} % \
@@ -1084,7 +1094,7 @@ impl Scenario {
                         Num(ev.time),
                         Num(ev.ramp_s),
                         Num(reached * 100.0),
-                        Num(self.duration)
+                        Num(end)
                     )
                 })
             })
@@ -1132,6 +1142,28 @@ impl Scenario {
     /// Number of output steps (excluding t = 0).
     pub fn n_steps(&self) -> usize {
         (self.duration / self.dt).round() as usize
+    }
+
+    /// The warning for a `run.duration` (or `--duration`) that is not a whole number of steps
+    /// of `run.dt`: the run has [`Scenario::n_steps`] steps, the nearest count, and so ends
+    /// before or after the time asked for. `--duration 0.015` at dt 0.01 ran to 0.02 s, and
+    /// 1.005 stopped at 1 s, without a word, while `summary.json` recorded the time asked for
+    /// as `duration_s`. A millionth of a step is rounding (1/12 s written to 13 digits).
+    pub fn duration_steps_warning(&self) -> Option<String> {
+        let steps = self.duration / self.dt;
+        let whole = steps.round();
+        ((steps - whole).abs() > 1e-6 * whole.max(1.0)).then(|| {
+            format!(
+                "warning: {}: run.duration {} s is {} steps of run.dt = {} s, not a whole \
+                 number: the run takes {} steps, to t = {} s",
+                self.source,
+                Num(self.duration),
+                Num(steps),
+                Num(self.dt),
+                self.n_steps(),
+                Num(self.n_steps() as f64 * self.dt)
+            )
+        })
     }
 }
 
