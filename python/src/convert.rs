@@ -310,6 +310,8 @@ pub mod arg {
         t: f64 = real_arg;
         dt: f64 = real_arg;
         delay_s: f64 = real_arg;
+        skip_s: f64 = real_arg;
+        delta: f64 = real_arg;
         steps_per_sample: i64 = int_arg;
         truth_only: bool = bool_arg;
         skip_bad_rows: bool = bool_arg;

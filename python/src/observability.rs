@@ -9,7 +9,7 @@ use pyo3::types::{PyDict, PyList, PyString};
 use reach::observability::ObservabilityError;
 use reach_cli::observability::{self as ranking, ObservabilityOptions};
 
-use crate::convert::{int_arg, real_arg, require_reals, scenario_arg, vector_arg};
+use crate::convert::{arg, int_arg, real_arg, require_reals, scenario_arg, vector_arg};
 use crate::errors;
 
 /// Rank sensor placements by the Cramér–Rao bound on each actuator's health, before any
@@ -27,8 +27,10 @@ use crate::errors;
 ///         `--placements` takes it ("S14,S245"; "S1.2.13" on a fish of 10 or more actuators),
 ///         or a list of placements, each a list of 1-based actuators ([[1, 4], [2, 4, 5]]).
 ///     duration (float | None): the window's end (default: the scenario's `run.duration`). Units: s.
-///     skip_s (float): the start-up transient left out of the information. Units: s.
-///     delta (float): the finite-difference step of the health. Units: 1.
+///     skip_s (float): the start-up transient left out of the information (default 1 s, as
+///         `--skip-s`). Units: s.
+///     delta (float): the finite-difference step of the health (default 0.05, as `--delta`).
+///         Units: 1.
 ///     health (array-like | None): the operating health, one per actuator, where the
 ///         information is linearised (None: full health). Units: 1.
 ///
@@ -45,8 +47,8 @@ use crate::errors;
 ///         a wrong type is a reach.InputTypeError.
 ///     reach.ReachError: a simulation failed.
 #[pyfunction]
-#[pyo3(signature = (scenario=None, *, sensor=None, placements=None, duration=None, skip_s=None,
-    delta=None, health=None))]
+#[pyo3(signature = (scenario=None, *, sensor=None, placements=None, duration=None, skip_s=1.0,
+    delta=0.05, health=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn observability<'py>(
     py: Python<'py>,
@@ -54,8 +56,8 @@ pub fn observability<'py>(
     sensor: Option<&Bound<'py, PyAny>>,
     placements: Option<&Bound<'py, PyAny>>,
     duration: Option<&Bound<'py, PyAny>>,
-    skip_s: Option<&Bound<'py, PyAny>>,
-    delta: Option<&Bound<'py, PyAny>>,
+    #[pyo3(from_py_with = arg::skip_s)] skip_s: f64,
+    #[pyo3(from_py_with = arg::delta)] delta: f64,
     health: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyList>> {
     let sc = scenario_arg(scenario)?;
@@ -95,8 +97,8 @@ pub fn observability<'py>(
         kinds,
         placements,
         duration: real("duration", duration)?,
-        skip_s: real("skip_s", skip_s)?.unwrap_or(defaults.skip_s),
-        delta: real("delta", delta)?.unwrap_or(defaults.delta),
+        skip_s,
+        delta,
         health,
     };
     if let Some(d) = opts.duration

@@ -390,6 +390,11 @@ SCALAR_ARGS = [
     ("Estimator", "steps_per_sample", lambda v: reach.Estimator(steps_per_sample=v), INT),
     ("Estimator.push", "t", lambda v: reach.Estimator("ucsd-3").push(v, [0.0] * 3), REAL),
     ("Fish", "dt", lambda v: reach.Fish(dt=v), REAL),
+    # None is the scenario's run.duration.
+    ("observability", "duration", lambda v: reach.observability(sensor="bend", duration=v), ["abc", [3.0]]),
+    ("observability", "skip_s", lambda v: reach.observability(sensor="bend", skip_s=v), REAL),
+    ("observability", "delta", lambda v: reach.observability(sensor="bend", delta=v), REAL),
+    ("observability", "sensor", lambda v: reach.observability(sensor=v), [3, ["bend"], b"bend"]),
 ]
 
 # Arguments that are not one scalar: what they take, and how a wrong one is refused, is tested
@@ -403,6 +408,10 @@ NOT_SCALAR = {
     ("Estimator.push", "present"),
     ("Fish", "design"),
     ("Fish.step", "torques"),
+    # test_reach.py: test_observability_refuses_bad_arguments_naming_them
+    ("observability", "scenario"),
+    ("observability", "placements"),
+    ("observability", "health"),
 }
 
 

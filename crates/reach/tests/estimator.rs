@@ -489,7 +489,11 @@ fn models_too_fine_to_step_are_refused() {
     cfg.substeps = Some(10);
     let e = cfg.validate().unwrap_err();
     assert_eq!(e.field, "filter_model.substeps");
-    assert!(e.message.contains("at least 6847 are needed"), "{}", e.message);
+    assert!(
+        e.message.contains("at least 6847 are needed"),
+        "{}",
+        e.message
+    );
     cfg.substeps = Some(6847);
     cfg.validate().unwrap();
     // A material whose stability limit overflows: no mesh helps, and the advice says so.
