@@ -873,15 +873,18 @@ fn a_control_character_in_the_run_name_leaves_the_figures_well_formed() {
 fn control_characters_of_user_text_reach_stderr_escaped() {
     let out = scratch("control-stderr");
     let has_raw = |bytes: &[u8]| bytes.iter().any(|&b| b == 0x1b || b == b'\r');
+    let simulate = |config: &Path, dir: &Path| {
+        reach()
+            .args(["simulate", "--config"])
+            .arg(config)
+            .arg("--out")
+            .arg(dir)
+            .output()
+            .unwrap()
+    };
     let sc = out.join("s.toml");
     std::fs::write(&sc, "[run]\nname = \"a\\u001b[31mRED\"\nduration = 0.2\n").unwrap();
-    let o = reach()
-        .args(["simulate", "--config"])
-        .arg(&sc)
-        .arg("--out")
-        .arg(out.join("o"))
-        .output()
-        .unwrap();
+    let o = simulate(&sc, &out.join("o"));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(!has_raw(&o.stderr), "simulate: {e:?}");
@@ -892,13 +895,7 @@ fn control_characters_of_user_text_reach_stderr_escaped() {
 
     let bad = out.join("bad.toml");
     std::fs::write(&bad, "[run]\nname = \"x\u{1b}[31m\"\n").unwrap();
-    let o = reach()
-        .args(["simulate", "--config"])
-        .arg(&bad)
-        .arg("--out")
-        .arg(out.join("o2"))
-        .output()
-        .unwrap();
+    let o = simulate(&bad, &out.join("o2"));
     assert_eq!(o.status.code(), Some(2));
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(
