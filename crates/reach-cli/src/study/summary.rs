@@ -1,4 +1,5 @@
-//! A finished study's tables and figures: `summary.md`, `timing.md` and the SVGs.
+//! A finished study's tables and figures: `summary.md` and the SVGs (`timing.md` is
+//! `merge::finalize_if_complete`'s, with `--timing`).
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
