@@ -62,9 +62,8 @@ pub fn observability<'py>(
 ) -> PyResult<Bound<'py, PyList>> {
     let sc = scenario_arg(scenario)?;
     let n = sc.n_actuators();
-    let defaults = ObservabilityOptions::default();
     let kinds = match sensor.filter(|s| !s.is_none()) {
-        None => defaults.kinds.clone(),
+        None => ObservabilityOptions::default().kinds,
         Some(s) if s.is_instance_of::<PyString>() => match s.extract::<String>()?.as_str() {
             "imu" => vec![assrsim::SensorKind::Imu],
             "bend" => vec![assrsim::SensorKind::Bend],
@@ -78,11 +77,6 @@ pub fn observability<'py>(
         Some(s) => return Err(errors::input_type("sensor", "\"imu\", \"bend\" or None", s)),
     };
     let placements = placements_arg(placements, n)?;
-    let real = |name: &str, v: Option<&Bound<'py, PyAny>>| -> PyResult<Option<f64>> {
-        v.filter(|v| !v.is_none())
-            .map(|v| real_arg(name, v))
-            .transpose()
-    };
     let health = match health.filter(|h| !h.is_none()) {
         None => None,
         Some(h) => {
@@ -96,7 +90,10 @@ pub fn observability<'py>(
     let opts = ObservabilityOptions {
         kinds,
         placements,
-        duration: real("duration", duration)?,
+        duration: duration
+            .filter(|d| !d.is_none())
+            .map(|d| real_arg("duration", d))
+            .transpose()?,
         skip_s,
         delta,
         health,
