@@ -428,6 +428,12 @@ impl Scenario {
                 ),
             ));
         }
+        // The key a frequency error names: the one the scenario set of c_w x omega.
+        let frequency_field = if g.omega.is_some() {
+            "gait.omega"
+        } else {
+            "gait.c_w"
+        };
         // Zero to a run's precision: the wave turns by less than 1e-12 rad a step, so even
         // the longest run (MAX_STEPS) sees it turn by a few millionths of a radian
         // (`omega = 5e-324` passed the test for zero). By the step, not the run: a run of a
@@ -435,11 +441,7 @@ impl Scenario {
         let advance = (gait.c_w * gait.omega).abs() * dt;
         if advance < MIN_GAIT_STEP_ADVANCE && gait.amplitude.iter().any(|a| gait.c_a * a != 0.0) {
             return Err(invalid(
-                if g.omega.is_some() {
-                    "gait.omega"
-                } else {
-                    "gait.c_w"
-                },
+                frequency_field,
                 format!(
                     "the gait's angular frequency c_w x omega is 0 (c_w = {}, omega = {} rad/s) \
                      or so small that the wave turns by {} rad a step of run.dt (at least {} \
@@ -470,11 +472,7 @@ impl Scenario {
         let w = (gait.c_w * gait.omega).abs();
         if w >= std::f64::consts::PI / dt {
             return Err(invalid(
-                if g.omega.is_some() {
-                    "gait.omega"
-                } else {
-                    "gait.c_w"
-                },
+                frequency_field,
                 format!(
                     "the gait's angular frequency c_w × omega = {} rad/s is at or above the \
                      Nyquist frequency of run.dt = {} s, π / dt = {} rad/s: samples one step \
